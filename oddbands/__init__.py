@@ -1,0 +1,24 @@
+"""oddbands: spectra, exceptional points and moduli of 2D lattices of odd springs.
+
+The data flows one way: lattice -> symbolic D(q) -> numeric sweep -> analysis -> figure.
+Every sign and normalisation is in :mod:`oddbands.conventions`.
+"""
+from . import conventions
+from .bz import bz_grid, bz_path, high_symmetry_points, reciprocal_vectors
+from .lattice import Bond, Lattice, LatticeError, Site, mirrored, rotated
+from .library import honeycomb, kagome, square, triangular
+from .numeric import (NumericDynamicalMatrix, ParameterError, numeric_dynamical_matrix,
+                      reference_dynamical_matrix)
+from .spectrum import bands, spectrum, stability
+from .symbolic import dynamical_matrix, parameter_symbol, qx, qy
+
+__version__ = "0.1.0"
+
+__all__ = [
+    "conventions", "Bond", "Lattice", "LatticeError", "Site", "mirrored", "rotated",
+    "triangular", "honeycomb", "square", "kagome",
+    "dynamical_matrix", "parameter_symbol", "qx", "qy",
+    "NumericDynamicalMatrix", "ParameterError", "numeric_dynamical_matrix", "reference_dynamical_matrix",
+    "reciprocal_vectors", "high_symmetry_points", "bz_path", "bz_grid",
+    "spectrum", "bands", "stability",
+]

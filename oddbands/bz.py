@@ -1,0 +1,216 @@
+r"""Brillouin zone: reciprocal vectors, high-symmetry points, paths and grids.
+
+Reciprocal vectors obey :math:`\mathbf a_i\cdot\mathbf b_j = 2\pi\delta_{ij}`;
+wavevectors are Cartesian and include the :math:`2\pi`. High-symmetry points are found
+from the Wigner–Seitz cell of the reciprocal lattice, so they follow each lattice's
+orientation rather than a table: corners and edge midpoints of the first zone, the one
+with the smallest polar angle in :math:`[0, 2\pi)` taking the label.
+
+* hexagonal: Γ, M (edge midpoint), K (corner), K' = -K;
+* square: Γ, X (edge midpoint), M (corner);
+* rectangular: Γ, X (along the shorter reciprocal vector), Y, S (corner).
+"""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import xarray as xr
+
+from .lattice import Lattice
+
+__all__ = ["reciprocal_vectors", "high_symmetry_points", "bz_path", "bz_grid", "brillouin_zone", "fold"]
+
+_ALIASES = {"Γ": "G", "Gamma": "G", "GAMMA": "G"}
+
+
+def reciprocal_vectors(lattice: Lattice) -> np.ndarray:
+    r"""Rows ``b1, b2`` with :math:`\mathbf a_i\cdot\mathbf b_j = 2\pi\delta_{ij}`; shape (2, 2)."""
+    A = lattice.float_vectors()
+    return 2 * np.pi * np.linalg.inv(A).T
+
+
+def _reduced(b):
+    """Lagrange–Gauss reduced basis of a 2D lattice: shortest, then next shortest."""
+    u, v = b[0].copy(), b[1].copy()
+    if u @ u > v @ v:
+        u, v = v, u
+    while True:
+        m = round((u @ v) / (u @ u))
+        v = v - m * u
+        if v @ v >= u @ u - 1e-12 * (u @ u):
+            return u, v
+        u, v = v, u
+
+
+def brillouin_zone(lattice: Lattice) -> np.ndarray:
+    """Corners of the first Brillouin zone, counter-clockwise from the smallest polar angle.
+
+    Returns
+    -------
+    numpy.ndarray, shape (m, 2)
+        ``m = 6`` for hexagonal, 4 otherwise (generic oblique lattices give 6).
+    """
+    u, v = _reduced(reciprocal_vectors(lattice))
+    G = np.array([i * u + j * v for i in range(-2, 3) for j in range(-2, 3) if (i, j) != (0, 0)])
+    # Corners: intersections of pairs of bisector lines that satisfy every half-plane.
+    corners = []
+    scale = math.sqrt(u @ u)
+    for i in range(len(G)):
+        for j in range(i + 1, len(G)):
+            M = np.array([G[i], G[j]])
+            if abs(np.linalg.det(M)) < 1e-12 * scale**2:
+                continue
+            p = np.linalg.solve(M, 0.5 * np.array([G[i] @ G[i], G[j] @ G[j]]))
+            if np.all(G @ p <= 0.5 * np.einsum("ij,ij->i", G, G) + 1e-9 * scale**2):
+                if not any(np.allclose(p, c, atol=1e-9 * scale) for c in corners):
+                    corners.append(p)
+    corners = np.array(corners)
+    return corners[np.argsort(_polar(corners))]
+
+
+def _polar(p):
+    ang = np.mod(np.arctan2(p[..., 1], p[..., 0]), 2 * np.pi)
+    return np.where(ang > 2 * np.pi - 1e-9, 0.0, ang)
+
+
+def _kind(lattice):
+    u, v = _reduced(reciprocal_vectors(lattice))
+    nu, nv = math.sqrt(u @ u), math.sqrt(v @ v)
+    cos = abs(u @ v) / (nu * nv)
+    if abs(nu - nv) < 1e-9 * nu and abs(cos - 0.5) < 1e-9:
+        return "hexagonal"
+    if abs(cos) < 1e-9:
+        return "square" if abs(nu - nv) < 1e-9 * nu else "rectangular"
+    return "oblique"
+
+
+def high_symmetry_points(lattice: Lattice) -> dict:
+    """Named high-symmetry wavevectors ``{"G": (qx, qy), ...}`` for this lattice.
+
+    Raises
+    ------
+    ValueError
+        For an oblique lattice, which has no named points beyond Γ.
+    """
+    kind = _kind(lattice)
+    corners = brillouin_zone(lattice)
+    mids = 0.5 * (corners + np.roll(corners, -1, axis=0))
+    mids = mids[np.argsort(_polar(mids))]
+    pts = {"G": (0.0, 0.0)}
+    if kind == "hexagonal":
+        pts.update(M=mids[0], K=corners[0], **{"K'": -corners[0]})
+    elif kind == "square":
+        pts.update(X=mids[0], M=corners[0])
+    elif kind == "rectangular":
+        u, _ = _reduced(reciprocal_vectors(lattice))
+        along_u = [m for m in mids if abs(abs(m @ u) / (np.linalg.norm(m) * np.linalg.norm(u)) - 1) < 1e-9]
+        along_v = [m for m in mids if abs(m @ u) < 1e-9 * np.linalg.norm(u) ** 2]
+        pts.update(X=along_u[0], Y=along_v[0], S=corners[0])
+    else:
+        raise ValueError(f"lattice {lattice.name!r} is oblique: only 'G' is a named point; pass wavevectors")
+    tiny = 1e-12 * np.linalg.norm(corners[0])
+    return {k: tuple(0.0 if abs(c) < tiny else float(c) for c in v) for k, v in pts.items()}
+
+
+def _labels(path):
+    if isinstance(path, str):
+        out, i = [], 0
+        path = path.replace("Γ", "G")
+        while i < len(path):
+            lab = path[i]
+            i += 1
+            while i < len(path) and path[i] == "'":
+                lab += "'"
+                i += 1
+            out.append(lab)
+        return out
+    return [_ALIASES.get(p, p) for p in path]
+
+
+def bz_path(lattice: Lattice, path="GMKG", n=200) -> xr.DataArray:
+    """Wavevectors along a labelled path, spaced evenly in |q|.
+
+    Parameters
+    ----------
+    lattice : Lattice
+    path : str or sequence of str
+        Labels of :func:`high_symmetry_points`, e.g. ``"GMKG"`` or ``["G", "K'", "M"]``.
+    n : int
+        Approximate number of points (each segment gets points in proportion to its
+        length, at least one interval).
+
+    Returns
+    -------
+    xarray.DataArray, dims ("q", "xy")
+        Cartesian wavevectors; coords ``s`` (cumulative path length along ``q``), ``xy``.
+        attrs ``path``, ``ticks`` (s at each vertex) and ``tick_labels`` (space-separated).
+    """
+    labels = _labels(path)
+    if len(labels) < 2:
+        raise ValueError(f"a path needs at least two labels, got {labels}")
+    pts = high_symmetry_points(lattice)
+    bad = [lab for lab in labels if lab not in pts]
+    if bad:
+        raise ValueError(f"unknown path label(s) {bad} for lattice {lattice.name!r}; known: {sorted(pts)}")
+    if not isinstance(n, (int, np.integer)) or n < 2:
+        raise ValueError(f"n must be an integer >= 2, got {n!r}")
+    verts = np.array([pts[lab] for lab in labels])
+    seg = np.linalg.norm(np.diff(verts, axis=0), axis=1)
+    if np.any(seg == 0):
+        raise ValueError(f"path {labels} repeats a point in consecutive labels")
+    total = seg.sum()
+    counts = np.maximum(1, np.round((n - 1) * seg / total).astype(int))
+    qs, s = [], []
+    s0 = 0.0
+    for i, m in enumerate(counts):
+        t = np.arange(m) / m
+        qs.append(verts[i] + t[:, None] * (verts[i + 1] - verts[i]))
+        s.append(s0 + t * seg[i])
+        s0 += seg[i]
+    qs.append(verts[-1:])
+    s.append([s0])
+    q = np.concatenate(qs)
+    ticks = np.concatenate([[0.0], np.cumsum(seg)])
+    return xr.DataArray(
+        q,
+        dims=("q", "xy"),
+        coords={"s": ("q", np.concatenate(s)), "xy": ["x", "y"]},
+        name="q",
+        attrs={"path": "".join(labels), "ticks": ticks, "tick_labels": " ".join(labels)},
+    )
+
+
+def fold(lattice: Lattice, q):
+    """Map wavevectors (..., 2) into the first Brillouin zone (subtracting the nearest G)."""
+    q = np.asarray(q, dtype=float)
+    b = reciprocal_vectors(lattice)
+    u, v = _reduced(b)
+    out = q.copy()
+    for _ in range(3):  # converges in one step inside the reduced basis; repeat for safety
+        G = np.array([i * u + j * v for i in range(-2, 3) for j in range(-2, 3)])
+        d = np.linalg.norm(out[..., None, :] - G, axis=-1)
+        out = out - G[np.argmin(d, axis=-1)]
+    return out
+
+
+def bz_grid(lattice: Lattice, n=64, *, folded=True) -> xr.DataArray:
+    """A uniform ``n`` x ``n`` grid of one reciprocal cell, Γ included.
+
+    Points are ``q = (i/n) b1 + (j/n) b2``; with ``folded`` each is mapped into the first
+    Brillouin zone, which samples the zone uniformly (every point carries weight 1/n²).
+
+    Returns
+    -------
+    xarray.DataArray, dims ("q1", "q2", "xy")
+        Coords ``f1``, ``f2`` (the fractions i/n, j/n) and ``xy``.
+    """
+    if not isinstance(n, (int, np.integer)) or n < 1:
+        raise ValueError(f"n must be a positive integer, got {n!r}")
+    f = np.arange(n) / n
+    b = reciprocal_vectors(lattice)
+    q = f[:, None, None] * b[0] + f[None, :, None] * b[1]
+    if folded:
+        q = fold(lattice, q)
+    return xr.DataArray(q, dims=("q1", "q2", "xy"), coords={"f1": ("q1", f), "f2": ("q2", f), "xy": ["x", "y"]},
+                        name="q", attrs={"grid": f"{n}x{n}", "folded": int(folded)})

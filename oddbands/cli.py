@@ -1,0 +1,120 @@
+"""Command line: ``oddbands bands ...`` and ``oddbands reproduce``.
+
+Values given with ``--set name=value`` are parsed with ``float`` only: nothing a user types
+is ever evaluated (no ``eval``, no ``sympify``).
+"""
+from __future__ import annotations
+
+import argparse
+import math
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+from . import io
+from .library import LIBRARY
+from .spectrum import bands
+
+
+def _parse_sets(items):
+    params = {}
+    for item in items:
+        name, sep, value = item.partition("=")
+        name = name.strip()
+        if not sep or not name:
+            raise SystemExit(f"oddbands: --set expects name=value, got {item!r}")
+        try:
+            number = float(value)
+        except ValueError:
+            raise SystemExit(f"oddbands: --set {name}: {value!r} is not a number") from None
+        if not math.isfinite(number):
+            raise SystemExit(f"oddbands: --set {name}: value must be finite, got {value!r}")
+        params[name] = number
+    return params
+
+
+def _lattice(name):
+    if name not in LIBRARY:
+        raise SystemExit(f"oddbands: unknown lattice {name!r}; choose from {sorted(LIBRARY)}")
+    return LIBRARY[name]()
+
+
+def default_parameters(lattice):
+    """CLI defaults: every spring constant 1, every odd constant 0."""
+    fam = lattice.families
+    return {**{k: 1.0 for k in fam}, **{ko: 0.0 for ko in fam.values()}}
+
+
+def cmd_bands(args):
+    lattice = _lattice(args.lattice)
+    given = _parse_sets(args.set)
+    unknown = sorted(set(given) - set(lattice.parameters))
+    if unknown:
+        raise SystemExit(f"oddbands: lattice {lattice.name!r} has no parameter(s) {unknown}; "
+                         f"its parameters are {list(lattice.parameters)}")
+    params = {**default_parameters(lattice), **given}
+    try:
+        ds = bands(lattice, args.path, args.n, vectors=args.vectors, **params)
+    except ValueError as e:
+        raise SystemExit(f"oddbands: {e}") from None
+    if args.out:
+        io.save(ds, args.out)
+        print(f"wrote {args.out}", file=sys.stderr)
+    if args.json:
+        print(io.to_json(ds))
+    elif not args.out:
+        print(f"# {lattice.name} {ds.attrs['path']} {params}")
+        print("# s  " + "  ".join(f"Re_w{b} Im_w{b}" for b in ds.band.values))
+        for s, w in zip(ds.s.values, ds.omega.values):
+            print(f"{s:.6f} " + " ".join(f"{x.real:.10g} {x.imag:.10g}" for x in w))
+    return 0
+
+
+def cmd_reproduce(args):
+    """Regenerate figures. For now: the triangular Γ–M–K–Γ bands at k^o/k = 0.5."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    from .figures import FIGURES
+
+    out = Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
+    names = [args.only] if args.only else list(FIGURES)
+    for name in names:
+        if name not in FIGURES:
+            raise SystemExit(f"oddbands: unknown figure {name!r}; choose from {sorted(FIGURES)}")
+        t0 = time.perf_counter()
+        written = FIGURES[name](out, fast=args.fast)
+        print(f"{name}: {time.perf_counter() - t0:.2f} s -> {', '.join(str(w) for w in written)}")
+    return 0
+
+
+def main(argv=None):
+    parser = argparse.ArgumentParser(prog="oddbands", description="Spectra of lattices of odd springs.")
+    sub = parser.add_subparsers(dest="command", required=True)
+
+    p = sub.add_parser("bands", help="eigenvalues along a Brillouin-zone path")
+    p.add_argument("lattice", help=f"one of {sorted(LIBRARY)}")
+    p.add_argument("--path", default="GMKG", help="high-symmetry labels, e.g. GMKG (default)")
+    p.add_argument("--n", type=int, default=200, help="number of points along the path")
+    p.add_argument("--set", action="append", default=[], metavar="NAME=VALUE",
+                   help="a spring constant (default: every k = 1, every ko = 0)")
+    p.add_argument("--vectors", action="store_true", help="also compute eigenvectors")
+    p.add_argument("--out", help="write netCDF (complex encoded as a trailing 'reim' dim)")
+    p.add_argument("--json", action="store_true", help="print JSON to stdout")
+    p.set_defaults(func=cmd_bands)
+
+    r = sub.add_parser("reproduce", help="regenerate the figures into figures/")
+    r.add_argument("--out", default="figures")
+    r.add_argument("--fast", action="store_true", help="coarse versions")
+    r.add_argument("--only", help="one figure by name")
+    r.set_defaults(func=cmd_reproduce)
+
+    args = parser.parse_args(argv)
+    return args.func(args)
+
+
+if __name__ == "__main__":  # pragma: no cover
+    sys.exit(main())

@@ -1,0 +1,243 @@
+r"""Every sign, phase, index order and normalisation used by oddbands.
+
+This module is the formalism. Nothing else in the package restates a convention; it
+imports it from here. Each item is pinned by ``tests/test_conventions.py``. Equation
+labels refer to the LaTeX source of Scheibner *et al.*, "Odd elasticity", Nat. Phys. 16,
+475 (2020) (``shared/paper/odd_elasticity.tex``); where the printed paper is inconsistent
+this says so and states what we use.
+
+1. Levi-Civita symbol
+---------------------
+:math:`\epsilon_{xy} = +1,\ \epsilon_{yx} = -1,\ \epsilon_{xx} = \epsilon_{yy} = 0`
+(``EPSILON``). Then :math:`\Delta x^*_i = \epsilon_{ij}\Delta x_j = (\Delta y, -\Delta x)`
+is :math:`\Delta\mathbf x` turned *clockwise* by 90 degrees.
+
+2. Pair force law (SI Eq. ``Force``)
+-----------------------------------
+A bond of rest length :math:`\ell` joins particles at :math:`\mathbf x` and
+:math:`\mathbf y`; with :math:`\Delta\mathbf x = \mathbf y - \mathbf x` the force on
+:math:`\mathbf y` is
+
+.. math:: \mathbf F(\Delta\mathbf x) = -\Big(k\,\frac{\Delta\mathbf x}{|\Delta\mathbf x|}
+          + k^o\,\frac{\Delta\mathbf x^*}{|\Delta\mathbf x|}\Big)(|\Delta\mathbf x| - \ell),
+
+and the force on :math:`\mathbf x` is :math:`\mathbf F(-\Delta\mathbf x) = -\mathbf F
+(\Delta\mathbf x)` (equal and opposite, but not collinear: the pair feels a torque).
+With item 1, :math:`-\hat{\Delta\mathbf x}^* = \hat z\times\hat{\mathbf r} = \hat\phi`, so
+this equals the main-text Eq. (2), :math:`\mathbf F = (-k\hat{\mathbf r} +
+k^o\hat\phi)\,\mathbf u\cdot\hat{\mathbf r}`: a stretched bond with :math:`k^o>0` pushes
+:math:`\mathbf y` counter-clockwise about :math:`\mathbf x` (``bond_force``).
+
+Linearised about the rest state (:math:`\mathbf u = \mathbf u_y - \mathbf u_x`,
+:math:`\mathbf d` the rest bond vector) the force on :math:`\mathbf y` is
+:math:`-K\mathbf u` with the bond stiffness (``bond_stiffness``)
+
+.. math:: K_{ij} = (k\,\delta_{il} + k^o\,\epsilon_{il})\,\frac{d_l d_j}{\mathbf d\cdot\mathbf d},
+
+and the force on :math:`\mathbf x` is :math:`-K(\mathbf u_x - \mathbf u_y)`.
+
+3. Dynamical matrix, Fourier sign and Bloch phase (SI Eq. ``dynamical``)
+----------------------------------------------------------------------
+Overdamped motion :math:`\gamma\,\dot{\mathbf u} = \mathbf F = -D\,\mathbf u`. Bloch waves
+are :math:`\mathbf u_\alpha(\mathbf R) = \mathbf u_\alpha(\mathbf q)\,e^{+i\mathbf q\cdot
+\mathbf r_\alpha(\mathbf R)}` (``BLOCH_SIGN = +1``), so
+:math:`D(\mathbf q) = \sum_{\Delta\mathbf R} D(\Delta\mathbf R)\, e^{-i\mathbf q\cdot
+\Delta\mathbf R}` and a bond from site :math:`\alpha` (cell 0) to site :math:`\beta`
+(cell :math:`\mathbf n`) adds :math:`K` to the blocks :math:`D^{\alpha\alpha}` and
+:math:`D^{\beta\beta}`, :math:`-K e^{+i\mathbf q\cdot\boldsymbol\varphi}` to
+:math:`D^{\alpha\beta}` and :math:`-K e^{-i\mathbf q\cdot\boldsymbol\varphi}` to
+:math:`D^{\beta\alpha}`. The phase vector :math:`\boldsymbol\varphi` depends on the
+gauge (``GAUGES``):
+
+* ``"cell"`` (default): :math:`\mathbf r_\alpha(\mathbf R) = \mathbf R`, so
+  :math:`\boldsymbol\varphi = \mathbf n\cdot(\mathbf a_1, \mathbf a_2)` and
+  :math:`D(\mathbf q + \mathbf G) = D(\mathbf q)`. This is the gauge of the paper's printed
+  honeycomb blocks.
+* ``"site"``: :math:`\mathbf r_\alpha(\mathbf R) = \mathbf R + \boldsymbol\tau_\alpha`,
+  so :math:`\boldsymbol\varphi = \mathbf d` (the bond vector). Natural for the
+  long-wavelength expansion; :math:`D` differs from the cell gauge by the unitary
+  :math:`\mathrm{diag}(e^{i\mathbf q\cdot\boldsymbol\tau_\alpha})`, so the spectrum is the
+  same.
+
+The matrix index is :math:`2\alpha + i` (site major, Cartesian :math:`i \in \{x, y\}`
+minor). Wavevectors are Cartesian and include :math:`2\pi` (``q·a_j = 2π`` across a zone).
+
+4. Time dependence and frequencies
+----------------------------------
+Eigenvalues :math:`\lambda` of :math:`D` give modes :math:`\propto e^{-\lambda t/\gamma}
+= e^{-i\omega t}`, so :math:`\omega = -i\lambda/\gamma` (``omega_from_eigenvalue``):
+:math:`\mathrm{Re}\,\lambda > 0` decays, :math:`\mathrm{Re}\,\lambda < 0` is an
+instability, :math:`\mathrm{Im}\,\lambda \neq 0` is a propagating (oscillating) wave.
+The paper writes the microscopic equation of motion as
+:math:`-i\gamma\omega\,\mathbf u = D\mathbf u` (Methods, "Microscopic spectrum"); that
+sign would make every stable mode grow. Its printed spectrum
+:math:`\omega = -i(\ldots)` agrees with ours, so the printed equation has a sign slip.
+
+5. Eigenvalue order and eigenvector gauge
+-----------------------------------------
+Bands are sorted by ascending :math:`\mathrm{Re}\,\lambda`, ties (to ``SORT_RTOL`` of the
+largest :math:`|\lambda|` at that point) broken by ascending :math:`\mathrm{Im}\,\lambda`
+(``sort_order``). Right eigenvectors :math:`v_n` (columns: ``right[..., :, n]``) have unit
+2-norm and their largest-modulus component (the first, among those within
+``GAUGE_RTOL`` of the largest) real and positive. Left eigenvectors :math:`w_n` are
+biorthonormal, :math:`w_n^\dagger v_m = \delta_{nm}`, i.e. ``left = inv(right)^H``. ``D`` is
+non-Hermitian; it is never symmetrised, and ``eigh`` is used only to check the
+:math:`k^o = 0` limit.
+
+6. Continuum: stress index order and the τ basis (Methods, "Classification")
+------------------------------------------------------------------------------
+Displacement gradient :math:`u_{mn} = \partial_m u_n`; Hooke's law
+:math:`\sigma_{ij} = K_{ijmn}u_{mn}` (Methods Eq. ``elastdef``); the force density is
+:math:`\partial_i\sigma_{ij}` (Eq. ``bulkeqom``), so :math:`j` is the force component.
+The τ basis (``TAU``) is :math:`\tau^0 = 1`, :math:`\tau^1 = \begin{pmatrix}0&-1\\1&0
+\end{pmatrix}`, :math:`\tau^2 = \sigma_z`, :math:`\tau^3 = \sigma_x`, with components
+:math:`u^\alpha = \tau^\alpha_{ij}u_{ij}` and :math:`\sigma^\alpha = \tau^\alpha_{ij}
+\sigma_{ij}`.
+"""
+from __future__ import annotations
+
+import numpy as np
+
+#: Version of this set of conventions; recorded in every result's attrs.
+CONVENTIONS_VERSION = "1"
+
+#: Levi-Civita symbol, item 1: ``EPSILON[i, j] = ε_ij`` with ``ε_xy = +1``.
+EPSILON = np.array([[0, 1], [-1, 0]])
+
+#: Bloch phase sign, item 3: ``u(R) ∝ exp(BLOCH_SIGN · i q·r(R))``.
+BLOCH_SIGN = +1
+
+#: Bloch gauges, item 3; the first is the default.
+GAUGES = ("cell", "site")
+DEFAULT_GAUGE = GAUGES[0]
+
+#: Relative tolerance for ties in the band sort, item 5.
+SORT_RTOL = 1e-10
+#: Relative tolerance for "largest component" in the eigenvector phase gauge, item 5.
+GAUGE_RTOL = 1e-8
+
+#: τ basis of 2x2 matrices, item 6: ``TAU[alpha, i, j] = τ^α_ij``.
+TAU = np.array(
+    [
+        [[1, 0], [0, 1]],
+        [[0, -1], [1, 0]],
+        [[1, 0], [0, -1]],
+        [[0, 1], [1, 0]],
+    ]
+)
+
+
+def bond_force(dx, k, ko, rest):
+    r"""Nonlinear pair force on the particle at the head of a bond (item 2).
+
+    Parameters
+    ----------
+    dx : array_like, shape (..., 2)
+        Separation :math:`\Delta\mathbf x = \mathbf y - \mathbf x`.
+    k, ko : array_like, broadcastable to ``dx[..., 0]``
+        Spring constant and odd spring constant.
+    rest : array_like, broadcastable to ``dx[..., 0]``
+        Rest length :math:`\ell`.
+
+    Returns
+    -------
+    numpy.ndarray, shape (..., 2)
+        :math:`\mathbf F = -(k\,\hat{\Delta\mathbf x} + k^o\,\hat{\Delta\mathbf x}^*)
+        (|\Delta\mathbf x| - \ell)` on :math:`\mathbf y`; the tail feels its negative.
+    """
+    dx = np.asarray(dx, dtype=float)
+    r = np.sqrt(dx[..., 0] ** 2 + dx[..., 1] ** 2)
+    stretch = (r - rest) / r
+    star = dx @ EPSILON.T  # (ε Δx)_i = ε_ij Δx_j
+    return -(np.asarray(k)[..., None] * dx + np.asarray(ko)[..., None] * star) * stretch[..., None]
+
+
+def bond_stiffness(d, k, ko):
+    r"""Linearised bond stiffness :math:`K = (k\,1 + k^o\epsilon)\,\mathbf d\mathbf d^T/d^2`.
+
+    Generic over number types: works for sympy expressions (exact) and for numpy arrays
+    (then ``d`` has shape (..., 2) and the result (..., 2, 2)).
+
+    Parameters
+    ----------
+    d : sequence of two numbers or array_like, shape (..., 2)
+        Rest bond vector (its length drops out).
+    k, ko : number, sympy expression or array_like
+        Spring constants.
+
+    Returns
+    -------
+    list of lists (sympy input) or numpy.ndarray, shape (..., 2, 2)
+        ``K[i][j]``: the force on the head is ``-K @ (u_head - u_tail)`` (item 2).
+    """
+    array = isinstance(d, np.ndarray)
+    dx, dy = (d[..., 0], d[..., 1]) if array else (d[0], d[1])
+    dd = dx * dx + dy * dy
+    # rows of (k 1 + ko ε) d:  (k dx + ko dy, k dy - ko dx), by item 1
+    rx = (k * dx + ko * dy) / dd
+    ry = (k * dy - ko * dx) / dd
+    rows = [[rx * dx, rx * dy], [ry * dx, ry * dy]]
+    if array:
+        return np.stack([np.stack(r, axis=-1) for r in rows], axis=-2)
+    return rows
+
+
+def bloch_phase(q, r):
+    r"""Bloch factor :math:`e^{\,\mathrm{BLOCH\_SIGN}\, i\,\mathbf q\cdot\mathbf r}` (item 3).
+
+    ``q`` and ``r`` are array_like with a trailing axis of length 2 (Cartesian).
+    """
+    q = np.asarray(q, dtype=float)
+    r = np.asarray(r, dtype=float)
+    return np.exp(BLOCH_SIGN * 1j * (q[..., 0] * r[..., 0] + q[..., 1] * r[..., 1]))
+
+
+def omega_from_eigenvalue(lam, gamma=1.0):
+    r"""Complex frequency :math:`\omega = -i\lambda/\gamma` of a mode of eigenvalue λ (item 4)."""
+    return -1j * np.asarray(lam) / gamma
+
+
+def sort_order(lam):
+    """Indices that put eigenvalues in the band order of item 5.
+
+    Parameters
+    ----------
+    lam : numpy.ndarray, shape (..., n), complex
+        Eigenvalues, last axis the band axis.
+
+    Returns
+    -------
+    numpy.ndarray of int, shape (..., n)
+        ``np.take_along_axis(lam, order, -1)`` is sorted by ascending Re λ; real parts
+        equal to ``SORT_RTOL`` of the largest modulus count as ties, broken by Im λ.
+    """
+    lam = np.asarray(lam)
+    scale = np.max(np.abs(lam), axis=-1, keepdims=True)
+    scale = np.where(scale > 0, scale, 1.0)
+    # Quantise Re λ on the tie scale so that a conjugate pair whose real parts differ by
+    # round-off sorts by Im λ instead of by noise.
+    key_re = np.round(lam.real / (SORT_RTOL * scale))
+    return np.lexsort((lam.imag, key_re), axis=-1)
+
+
+def fix_gauge(vectors):
+    """Normalise right eigenvectors and fix their phase (item 5).
+
+    Parameters
+    ----------
+    vectors : numpy.ndarray, shape (..., m, n), complex
+        Columns are eigenvectors.
+
+    Returns
+    -------
+    numpy.ndarray, shape (..., m, n)
+        Unit-norm columns whose first component within ``GAUGE_RTOL`` of the largest
+        modulus is real and positive.
+    """
+    v = np.asarray(vectors, dtype=complex)
+    v = v / np.linalg.norm(v, axis=-2, keepdims=True)
+    mag = np.abs(v)
+    big = mag >= (1 - GAUGE_RTOL) * mag.max(axis=-2, keepdims=True)
+    first = np.argmax(big, axis=-2)[..., None, :]
+    pivot = np.take_along_axis(v, first, axis=-2)
+    return v * (np.abs(pivot) / pivot)

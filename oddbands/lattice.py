@@ -1,0 +1,292 @@
+"""Lattices of odd springs as small frozen value objects.
+
+A :class:`Lattice` is two primitive vectors, a basis of :class:`Site` s and a list of
+:class:`Bond` s. Geometry is stored exactly (sympy numbers) so that the symbolic dynamical
+matrix and the Cauchy–Born moduli come out exact; floats are accepted and kept as floats.
+Every bond's rest length is its geometric length in the undeformed lattice, so the
+lattice is a force-free rest state of the force law in :mod:`oddbands.conventions`.
+
+A bond carries the *names* of its spring constant and odd constant. All bonds of one
+family share a pair of names; numbers are supplied later, when a matrix is evaluated.
+"""
+from __future__ import annotations
+
+import math
+import numbers
+from dataclasses import dataclass, field
+from fractions import Fraction
+
+import sympy as sp
+
+__all__ = ["Site", "Bond", "Lattice", "LatticeError", "mirrored", "rotated"]
+
+#: Names the wavevector takes; no parameter may use them.
+RESERVED = frozenset({"qx", "qy", "q", "gamma"})
+
+
+class LatticeError(ValueError):
+    """A lattice, site or bond that does not describe a valid rest state."""
+
+
+def _number(x, what):
+    """An exact-where-possible sympy number from a Python/numpy/sympy real number."""
+    if isinstance(x, (bool, str, bytes)):
+        raise TypeError(f"{what} must be a real number, not {type(x).__name__} {x!r}")
+    if isinstance(x, sp.Basic):
+        if x.free_symbols:
+            raise LatticeError(f"{what} must be a number; {x} has free symbols {x.free_symbols}")
+        value = x
+    elif isinstance(x, Fraction):
+        value = sp.Rational(x.numerator, x.denominator)
+    elif isinstance(x, numbers.Integral):
+        value = sp.Integer(int(x))
+    elif isinstance(x, numbers.Real):
+        value = sp.Float(float(x))
+    else:
+        raise TypeError(f"{what} must be a real number, not {type(x).__name__}")
+    f = complex(sp.N(value))
+    if f.imag != 0 or not math.isfinite(f.real):
+        raise LatticeError(f"{what} must be finite and real, got {x!r}")
+    return value
+
+
+def _vector(v, what):
+    try:
+        items = tuple(v)
+    except TypeError:
+        raise TypeError(f"{what} must be a pair of numbers, got {v!r}") from None
+    if len(items) != 2:
+        raise LatticeError(f"{what} must have 2 components, got {len(items)}")
+    return tuple(_number(c, f"{what}[{i}]") for i, c in enumerate(items))
+
+
+@dataclass(frozen=True)
+class Site:
+    """A particle of the basis.
+
+    Parameters
+    ----------
+    name : str
+        Unique label within the lattice.
+    position : pair of numbers
+        Cartesian position in the unit cell at the origin.
+    """
+
+    name: str
+    position: tuple
+
+    def __post_init__(self):
+        if not isinstance(self.name, str) or not self.name:
+            raise LatticeError(f"site name must be a non-empty string, got {self.name!r}")
+        object.__setattr__(self, "position", _vector(self.position, f"position of site {self.name!r}"))
+
+
+@dataclass(frozen=True)
+class Bond:
+    """An odd spring from site ``tail`` in cell 0 to site ``head`` in cell ``cell``.
+
+    The bond vector is ``d = r_head + cell[0] a1 + cell[1] a2 - r_tail``; the rest length
+    is ``|d|``. The force law (``oddbands.conventions``, item 2) is symmetric under
+    swapping the ends, so the direction only fixes which cell the head is in.
+
+    Parameters
+    ----------
+    tail, head : str
+        Site names.
+    cell : pair of int
+        Cell of the head, in units of the primitive vectors.
+    k, ko : str
+        Names of the spring constant and odd spring constant of this bond's family.
+    """
+
+    tail: str
+    head: str
+    cell: tuple = (0, 0)
+    k: str = "k"
+    ko: str = "ko"
+
+    def __post_init__(self):
+        cell = tuple(self.cell)
+        if len(cell) != 2 or not all(isinstance(c, numbers.Integral) and not isinstance(c, bool) for c in cell):
+            raise LatticeError(f"bond cell must be a pair of integers, got {self.cell!r}")
+        object.__setattr__(self, "cell", tuple(int(c) for c in cell))
+        for role in ("k", "ko"):
+            name = getattr(self, role)
+            if not isinstance(name, str) or not name.isidentifier():
+                raise LatticeError(f"bond parameter name {role}={name!r} must be a Python identifier")
+            if name in RESERVED:
+                raise LatticeError(f"bond parameter name {name!r} is reserved (wavevector/drag)")
+        if self.k == self.ko:
+            raise LatticeError(f"a bond's k and ko must have different names, both are {self.k!r}")
+
+    def key(self):
+        """Orientation-free identity: the same spring written from either end."""
+        fwd = (self.tail, self.head, self.cell)
+        rev = (self.head, self.tail, (-self.cell[0], -self.cell[1]))
+        return min(fwd, rev)
+
+
+@dataclass(frozen=True)
+class Lattice:
+    """A periodic 2D lattice of particles joined by odd springs.
+
+    Parameters
+    ----------
+    vectors : pair of pairs of numbers
+        Primitive vectors ``a1, a2`` (Cartesian).
+    sites : sequence of Site
+    bonds : sequence of Bond
+    name : str, optional
+        Label recorded in results.
+
+    Raises
+    ------
+    LatticeError
+        Degenerate or non-finite primitive vectors, duplicate site names, a bond to an
+        unknown site, a zero-length or duplicate bond, or parameter names used
+        inconsistently between families.
+    """
+
+    vectors: tuple
+    sites: tuple
+    bonds: tuple
+    name: str = field(default="lattice")
+
+    def __post_init__(self):
+        vecs = tuple(self.vectors)
+        if len(vecs) != 2:
+            raise LatticeError(f"a 2D lattice needs 2 primitive vectors, got {len(vecs)}")
+        vecs = tuple(_vector(v, f"primitive vector a{i + 1}") for i, v in enumerate(vecs))
+        a1, a2 = (tuple(float(c) for c in v) for v in vecs)
+        cross = a1[0] * a2[1] - a1[1] * a2[0]
+        if abs(cross) <= 1e-12 * math.hypot(*a1) * math.hypot(*a2) or cross == 0:
+            raise LatticeError(f"primitive vectors {a1} and {a2} are degenerate (zero cell area)")
+        object.__setattr__(self, "vectors", vecs)
+
+        sites = tuple(self.sites)
+        if not sites:
+            raise LatticeError("a lattice needs at least one site")
+        for s in sites:
+            if not isinstance(s, Site):
+                raise TypeError(f"sites must be Site objects, got {type(s).__name__}")
+        names = [s.name for s in sites]
+        dup = {n for n in names if names.count(n) > 1}
+        if dup:
+            raise LatticeError(f"duplicate site names: {sorted(dup)}")
+        object.__setattr__(self, "sites", sites)
+
+        bonds = tuple(self.bonds)
+        if not bonds:
+            raise LatticeError("a lattice needs at least one bond")
+        seen = {}
+        families = {}
+        for b in bonds:
+            if not isinstance(b, Bond):
+                raise TypeError(f"bonds must be Bond objects, got {type(b).__name__}")
+            for end in (b.tail, b.head):
+                if end not in names:
+                    raise LatticeError(f"bond {b} refers to unknown site {end!r}; sites are {names}")
+            d = self.bond_vector(b)
+            if math.hypot(*map(float, d)) <= 1e-12 * min(math.hypot(*a1), math.hypot(*a2)):
+                raise LatticeError(f"bond {b} has zero length (its ends coincide)")
+            if b.key() in seen:
+                raise LatticeError(f"duplicate bond: {b} is the same spring as {seen[b.key()]}")
+            seen[b.key()] = b
+            if families.setdefault(b.k, b.ko) != b.ko:
+                raise LatticeError(
+                    f"spring constant {b.k!r} is paired with odd constants "
+                    f"{families[b.k]!r} and {b.ko!r}; one pair per bond family"
+                )
+        overlap = set(families) & set(families.values())
+        if overlap:
+            raise LatticeError(f"names {sorted(overlap)} are used both as k and as ko")
+        kos = list(families.values())
+        dup_ko = {n for n in kos if kos.count(n) > 1}
+        if dup_ko:
+            raise LatticeError(f"odd constants {sorted(dup_ko)} are shared by several k families")
+        object.__setattr__(self, "bonds", bonds)
+
+    # -- derived geometry -------------------------------------------------------------
+    @property
+    def n_sites(self):
+        return len(self.sites)
+
+    @property
+    def dim(self):
+        """Size of the dynamical matrix, ``2 * n_sites``."""
+        return 2 * len(self.sites)
+
+    def site_index(self, name):
+        for i, s in enumerate(self.sites):
+            if s.name == name:
+                return i
+        raise LatticeError(f"unknown site {name!r}")
+
+    def cell_vector(self, cell):
+        """Exact Cartesian ``n1 a1 + n2 a2``."""
+        (a1x, a1y), (a2x, a2y) = self.vectors
+        return (cell[0] * a1x + cell[1] * a2x, cell[0] * a1y + cell[1] * a2y)
+
+    def bond_vector(self, bond):
+        """Exact rest bond vector ``d`` of ``bond`` (head minus tail)."""
+        rt = self.sites[self.site_index(bond.tail)].position
+        rh = self.sites[self.site_index(bond.head)].position
+        R = self.cell_vector(bond.cell)
+        return tuple(sp.expand(rh[i] + R[i] - rt[i]) for i in range(2))
+
+    @property
+    def families(self):
+        """Bond families as ``{k_name: ko_name}``, in order of first appearance."""
+        fam = {}
+        for b in self.bonds:
+            fam.setdefault(b.k, b.ko)
+        return fam
+
+    @property
+    def parameters(self):
+        """All parameter names, sorted (the order lambdified functions take them)."""
+        return tuple(sorted(set(self.families) | set(self.families.values())))
+
+    @property
+    def area(self):
+        """Exact unit-cell area ``|a1 × a2|``."""
+        (a1x, a1y), (a2x, a2y) = self.vectors
+        return sp.Abs(a1x * a2y - a1y * a2x)
+
+    def float_vectors(self):
+        import numpy as np
+
+        return np.array([[float(c) for c in v] for v in self.vectors])
+
+    def float_positions(self):
+        import numpy as np
+
+        return np.array([[float(c) for c in s.position] for s in self.sites])
+
+
+def _transform(lattice, matrix, name):
+    def apply(v):
+        return (matrix[0][0] * v[0] + matrix[0][1] * v[1], matrix[1][0] * v[0] + matrix[1][1] * v[1])
+
+    return Lattice(
+        vectors=tuple(apply(v) for v in lattice.vectors),
+        sites=tuple(Site(s.name, apply(s.position)) for s in lattice.sites),
+        bonds=lattice.bonds,
+        name=name,
+    )
+
+
+def mirrored(lattice):
+    """The mirror image ``x -> -x`` of ``lattice`` (same bonds and parameter names).
+
+    A mirror is improper, so it maps the odd constants ``ko -> -ko``: the dynamical matrix
+    obeys ``D_mirror(P q; k, ko) = P D(q; k, -ko) P`` with ``P = diag(-1, 1)`` per site.
+    """
+    return _transform(lattice, ((-1, 0), (0, 1)), f"mirror({lattice.name})")
+
+
+def rotated(lattice, angle):
+    """``lattice`` rotated counter-clockwise by ``angle`` (radians, number or sympy)."""
+    angle = _number(angle, "rotation angle")
+    c, s = sp.cos(angle), sp.sin(angle)
+    return _transform(lattice, ((c, -s), (s, c)), f"rotate({lattice.name}, {angle})")

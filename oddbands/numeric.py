@@ -1,0 +1,175 @@
+"""Numeric D(q): the one seam between the symbolic matrix and numpy sweeps.
+
+:func:`numeric_dynamical_matrix` lambdifies :func:`oddbands.symbolic.dynamical_matrix`
+(common subexpressions eliminated, arguments sorted: ``qx, qy`` then the parameter names
+in sorted order) into a :class:`NumericDynamicalMatrix`, a frozen, printable object that
+keeps the sympy matrix it was built from. Calling it broadcasts over wavevector arrays of
+any shape and over parameter arrays, constant entries included (which ``sympy.lambdify``
+alone returns as scalars).
+
+:func:`reference_dynamical_matrix` is the slow, obvious version: an explicit loop over
+bonds at one wavevector, using the naive Bloch phases. It exists to test the fast path.
+"""
+from __future__ import annotations
+
+import inspect
+from dataclasses import dataclass, field
+from functools import lru_cache
+
+import numpy as np
+import sympy as sp
+
+from . import conventions
+from .lattice import Lattice
+from .symbolic import dynamical_matrix, parameter_symbol, qx, qy
+
+__all__ = [
+    "NumericDynamicalMatrix",
+    "numeric_dynamical_matrix",
+    "reference_dynamical_matrix",
+    "check_parameters",
+    "as_wavevectors",
+]
+
+
+class ParameterError(ValueError):
+    """Parameters that do not match a lattice, or are not finite."""
+
+
+def check_parameters(lattice: Lattice, params: dict) -> dict:
+    """Validate spring constants for ``lattice``.
+
+    Returns ``{name: float ndarray}`` in the lattice's sorted parameter order.
+
+    Raises
+    ------
+    ParameterError
+        A name the lattice does not have, a missing name, or a non-finite value.
+    """
+    known = lattice.parameters
+    unknown = sorted(set(params) - set(known))
+    if unknown:
+        raise ParameterError(
+            f"lattice {lattice.name!r} has no parameter(s) {unknown}; its parameters are {list(known)}"
+        )
+    missing = [p for p in known if p not in params]
+    if missing:
+        raise ParameterError(f"lattice {lattice.name!r} needs values for {missing}")
+    out = {}
+    for p in known:
+        value = params[p]
+        if isinstance(value, (str, bytes)):
+            raise ParameterError(f"parameter {p} must be numeric, got the string {value!r}")
+        try:
+            arr = np.asarray(value, dtype=float)
+        except (TypeError, ValueError):
+            raise ParameterError(f"parameter {p} must be real numbers, got {value!r}") from None
+        if not np.all(np.isfinite(arr)):
+            raise ParameterError(f"parameter {p} has non-finite values: {value!r}")
+        out[p] = arr
+    return out
+
+
+def as_wavevectors(q):
+    """Cartesian wavevectors as a float array of shape (..., 2), validated."""
+    try:
+        arr = np.asarray(q, dtype=float)
+    except (TypeError, ValueError):
+        raise ValueError(f"wavevectors must be real numbers, got {q!r}") from None
+    if arr.ndim == 0 or arr.shape[-1] != 2:
+        raise ValueError(f"wavevectors need a trailing axis of length 2 (qx, qy); got shape {arr.shape}")
+    if not np.all(np.isfinite(arr)):
+        raise ValueError("wavevectors contain non-finite values")
+    return arr
+
+
+@dataclass(frozen=True)
+class NumericDynamicalMatrix:
+    """D(q) of one lattice as a broadcasting numpy function.
+
+    Attributes
+    ----------
+    lattice : Lattice
+    gauge : str
+    matrix : sympy.Matrix
+        The symbolic source (``dynamical_matrix(lattice, gauge)``).
+    args : tuple of sympy.Symbol
+        Argument order of the compiled function: ``qx, qy, *sorted parameters``.
+    """
+
+    lattice: Lattice
+    gauge: str
+    matrix: sp.Matrix = field(repr=False)
+    args: tuple
+    _func: object = field(repr=False, compare=False)
+
+    def __repr__(self):
+        names = ", ".join(str(a) for a in self.args)
+        return (f"NumericDynamicalMatrix(lattice={self.lattice.name!r}, gauge={self.gauge!r}, "
+                f"args=({names}), matrix={self.matrix.shape[0]}x{self.matrix.shape[1]} sympy)")
+
+    @property
+    def source(self):
+        """The generated numpy code (what the fast path actually runs)."""
+        return inspect.getsource(self._func)
+
+    def __call__(self, q, **params):
+        """Evaluate D at wavevectors ``q`` (..., 2) and broadcastable parameter arrays.
+
+        Returns
+        -------
+        numpy.ndarray, complex, shape (broadcast(q[..., 0], *params), 2n, 2n)
+        """
+        q = as_wavevectors(q)
+        values = check_parameters(self.lattice, params)
+        inputs = [q[..., 0], q[..., 1], *(values[p] for p in self.lattice.parameters)]
+        shape = np.broadcast_shapes(*(np.shape(x) for x in inputs))
+        entries = self._func(*inputs)
+        n = self.lattice.dim
+        out = np.empty(shape + (n, n), dtype=complex)
+        for (i, j), e in zip(np.ndindex(n, n), entries):
+            out[..., i, j] = e  # numpy broadcasts constants and lower-rank entries
+        return out
+
+
+@lru_cache(maxsize=None)
+def numeric_dynamical_matrix(lattice: Lattice, gauge: str = conventions.DEFAULT_GAUGE):
+    """Lambdify the symbolic D(q) of ``lattice``; cached per lattice and gauge."""
+    D = dynamical_matrix(lattice, gauge)
+    args = (qx, qy, *(parameter_symbol(p) for p in lattice.parameters))
+    func = sp.lambdify(args, list(D), modules="numpy", cse=True)
+    return NumericDynamicalMatrix(lattice, gauge, D, args, func)
+
+
+def reference_dynamical_matrix(lattice: Lattice, q, gauge=conventions.DEFAULT_GAUGE, **params):
+    """D at a single wavevector by an explicit loop over bonds (slow; for tests).
+
+    Uses the naive phases ``K (1 - e^{iφ})`` etc., independent of the symbolic route.
+
+    Parameters
+    ----------
+    q : array_like, shape (2,)
+    params : float
+        One number per parameter name.
+
+    Returns
+    -------
+    numpy.ndarray, complex, shape (2n, 2n)
+    """
+    values = {p: float(v) for p, v in check_parameters(lattice, params).items()}
+    q = np.asarray(q, dtype=float)
+    n = lattice.dim
+    D = np.zeros((n, n), dtype=complex)
+    for bond in lattice.bonds:
+        a = lattice.site_index(bond.tail)
+        b = lattice.site_index(bond.head)
+        d = np.array([float(c) for c in lattice.bond_vector(bond)])
+        K = conventions.bond_stiffness(d, values[bond.k], values[bond.ko])
+        phi = d if gauge == "site" else np.array([float(c) for c in lattice.cell_vector(bond.cell)])
+        e = complex(conventions.bloch_phase(q, phi))
+        sa, sb = slice(2 * a, 2 * a + 2), slice(2 * b, 2 * b + 2)
+        D[sa, sa] += K
+        D[sb, sb] += K
+        D[sa, sb] -= K * e
+        D[sb, sa] -= K * np.conj(e)
+    return D

@@ -1,0 +1,50 @@
+"""Plot helpers: ``(data, *, ax=None, **style) -> Axes``. No physics here."""
+from __future__ import annotations
+
+import numpy as np
+
+__all__ = ["plot_bands"]
+
+_PARTS = {"real": ("real", r"Re $\omega$"), "imag": ("imag", r"Im $\omega$")}
+
+
+def plot_bands(ds, *, part="real", ax=None, **style):
+    """Draw Re ω or Im ω of a :func:`oddbands.bands` result along its path.
+
+    Parameters
+    ----------
+    ds : xarray.Dataset
+        From :func:`oddbands.bands`: dims ``q`` and ``band`` only (select swept
+        parameters first, e.g. ``ds.sel(ko=0.5)``).
+    part : {"real", "imag"}
+    ax : matplotlib Axes, optional
+    **style
+        Passed to ``Axes.plot``.
+
+    Returns
+    -------
+    matplotlib.axes.Axes
+    """
+    import matplotlib.pyplot as plt
+
+    if part not in _PARTS:
+        raise ValueError(f"part must be one of {sorted(_PARTS)}, got {part!r}")
+    omega = ds["omega"]
+    extra = [d for d in omega.dims if d not in ("q", "band")]
+    if extra:
+        raise ValueError(f"select a single value of {extra} before plotting, e.g. ds.isel({extra[0]}=0)")
+    if "s" not in ds.coords or "ticks" not in ds.attrs:
+        raise ValueError("plot_bands needs a path result from oddbands.bands (coord 's', attrs 'ticks')")
+    if ax is None:
+        _, ax = plt.subplots()
+    attr, label = _PARTS[part]
+    style = {"color": "k", "lw": 1.2, **style}
+    ax.plot(ds["s"].values, getattr(omega.values, attr), **style)
+    ticks = np.asarray(ds.attrs["ticks"], dtype=float)
+    labels = [r"$\Gamma$" if t == "G" else t for t in str(ds.attrs["tick_labels"]).split()]
+    for t in ticks[1:-1]:
+        ax.axvline(t, color="0.7", lw=0.8, zorder=0)
+    ax.set_xticks(ticks, labels)
+    ax.set_xlim(ticks[0], ticks[-1])
+    ax.set_ylabel(label)
+    return ax

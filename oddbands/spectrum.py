@@ -1,0 +1,271 @@
+r"""Complex spectra of D(q) as xarray objects.
+
+For a Bloch wave :math:`\gamma\dot{\mathbf u} = -D(\mathbf q)\mathbf u`, each eigenvalue
+:math:`\lambda` of :math:`D` is a mode :math:`\propto e^{-\lambda t/\gamma}`,
+:math:`\omega = -i\lambda/\gamma` (``conventions`` item 4). D is non-Hermitian: eigenpairs
+come from the general solver ``numpy.linalg.eig`` (real arithmetic where D(q) is real),
+never from ``eigh``, and are sorted and gauge-fixed by ``conventions`` item 5.
+"""
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import xarray as xr
+from scipy import optimize
+
+from . import conventions
+from .bz import bz_grid, bz_path
+from .lattice import Lattice
+from .numeric import as_wavevectors, check_parameters, numeric_dynamical_matrix
+
+__all__ = ["spectrum", "bands", "stability", "eig_sorted"]
+
+#: Matrices per batched eigen-solve: bounds temporary memory to ~100 MB for 6x6.
+CHUNK = 1 << 16
+
+
+def eig_sorted(D, vectors=False):
+    """Eigenvalues (and right/left eigenvectors) of a stack of matrices, in band order.
+
+    Parameters
+    ----------
+    D : numpy.ndarray, shape (..., m, m)
+    vectors : bool
+
+    Returns
+    -------
+    lam : numpy.ndarray, complex, shape (..., m)
+    right, left : numpy.ndarray, complex, shape (..., m, m), only if ``vectors``
+        Columns ``right[..., :, n]`` and ``left[..., :, n]`` with
+        ``left[..., :, n].conj() @ right[..., :, m] = δ_nm``.
+    """
+    D = np.asarray(D)
+    if np.iscomplexobj(D) and not np.any(D.imag):
+        D = D.real  # real arithmetic returns exact conjugate pairs
+    if not vectors:
+        lam = np.linalg.eigvals(D)
+        return np.take_along_axis(lam, conventions.sort_order(lam), axis=-1).astype(complex)
+    lam, V = np.linalg.eig(D)
+    order = conventions.sort_order(lam)
+    lam = np.take_along_axis(lam, order, axis=-1).astype(complex)
+    V = conventions.fix_gauge(np.take_along_axis(V, order[..., None, :], axis=-1))
+    try:
+        Vinv = np.linalg.inv(V)
+    except np.linalg.LinAlgError:
+        # Exactly defective (an exceptional point to machine precision): no biorthogonal
+        # basis exists; the pseudo-inverse keeps the result finite and flags itself by
+        # its huge norm (see issue on exceptional points for the proper treatment).
+        Vinv = np.linalg.pinv(V)
+    W = np.conj(np.swapaxes(Vinv, -1, -2))
+    return lam, V, W
+
+
+def _q_dataarray(q):
+    """Wavevectors as a DataArray with a trailing 'xy' dim and named q dims."""
+    if isinstance(q, xr.DataArray):
+        if "xy" not in q.dims or q.sizes["xy"] != 2:
+            raise ValueError(f"a wavevector DataArray needs a dim 'xy' of length 2; has dims {q.dims}")
+        q = q.transpose(..., "xy")
+        as_wavevectors(q.values)
+        return q
+    arr = as_wavevectors(q)
+    lead = arr.shape[:-1]
+    dims = () if not lead else ("q",) if len(lead) == 1 else tuple(f"q{i + 1}" for i in range(len(lead)))
+    return xr.DataArray(arr, dims=dims + ("xy",), coords={"xy": ["x", "y"]})
+
+
+def _parameter_dataarrays(lattice, params, qdims):
+    check_parameters(lattice, {k: np.asarray(v) for k, v in params.items()})
+    out = {}
+    for name, v in params.items():
+        if isinstance(v, xr.DataArray):
+            da = v.astype(float)
+        else:
+            arr = np.asarray(v, dtype=float)
+            if arr.ndim == 0:
+                da = xr.DataArray(arr)
+            elif arr.ndim == 1:
+                da = xr.DataArray(arr, dims=(name,), coords={name: arr})
+            else:
+                raise ValueError(
+                    f"parameter {name}: give a scalar, a 1-D array (a swept dim named {name!r}) "
+                    f"or an xarray.DataArray, not an array of shape {arr.shape}"
+                )
+        clash = set(da.dims) & set(qdims)
+        if clash:
+            raise ValueError(f"parameter {name} uses dims {sorted(clash)} that the wavevectors use")
+        out[name] = da
+    return out
+
+
+def spectrum(lattice: Lattice, q, *, vectors=False, gamma=1.0, gauge=conventions.DEFAULT_GAUGE, **params):
+    r"""Eigenvalues of D(q) (optionally eigenvectors) at any set of wavevectors.
+
+    Parameters
+    ----------
+    lattice : Lattice
+    q : array_like (..., 2) or xarray.DataArray with a dim ``xy``
+        Cartesian wavevectors. A plain array of shape (N, 2) gives a dim ``q``; (N1, N2, 2)
+        dims ``q1, q2``; a DataArray (e.g. from :func:`bz_path`, :func:`bz_grid`) keeps
+        its dims and coords.
+    vectors : bool
+        Also return right and biorthonormal left eigenvectors.
+    gamma : float
+        Drag coefficient γ, only used for ``omega``.
+    gauge : {"cell", "site"}
+        Bloch gauge of the eigenvectors (eigenvalues do not depend on it).
+    **params : float, 1-D array or xarray.DataArray
+        One value per parameter of the lattice. A 1-D array sweeps a dim named after the
+        parameter; DataArrays bring their own dims. All broadcast against ``q``.
+
+    Returns
+    -------
+    xarray.Dataset
+        ``eigenvalue`` λ (..., band) and ``omega`` = -iλ/γ; with ``vectors``, ``right`` and
+        ``left`` (..., component, band). Dims: parameter dims, then q dims, then matrix
+        dims. Coords ``qx``, ``qy`` and every parameter. attrs record the lattice,
+        parameters, gauge, γ and the conventions version.
+
+    Examples
+    --------
+    >>> import oddbands as ob
+    >>> ds = ob.spectrum(ob.triangular(), [[0.1, 0.0]], k=1.0, ko=[0.0, 0.5])
+    >>> ds.eigenvalue.dims
+    ('ko', 'q', 'band')
+    """
+    if not np.isfinite(gamma) or gamma <= 0:
+        raise ValueError(f"gamma must be a positive finite number, got {gamma!r}")
+    qda = _q_dataarray(q)
+    qdims = tuple(d for d in qda.dims if d != "xy")
+    pdas = _parameter_dataarrays(lattice, params, qdims)
+    qx_da, qy_da = qda.sel(xy="x", drop=True), qda.sel(xy="y", drop=True)
+    names = list(pdas)
+    *pb, qxb, qyb = xr.broadcast(*(pdas[n] for n in names), qx_da, qy_da)
+    dims = qxb.dims
+    shape = qxb.shape
+    m = lattice.dim
+    f = numeric_dynamical_matrix(lattice, gauge)
+    flat_q = np.stack([qxb.values.ravel(), qyb.values.ravel()], axis=-1)
+    flat_p = {n: b.values.ravel() for n, b in zip(names, pb)}
+    N = flat_q.shape[0]
+    lam = np.empty((N, m), dtype=complex)
+    if vectors:
+        right = np.empty((N, m, m), dtype=complex)
+        left = np.empty((N, m, m), dtype=complex)
+    for start in range(0, N, CHUNK):
+        sl = slice(start, start + CHUNK)
+        D = f(flat_q[sl], **{n: v[sl] for n, v in flat_p.items()})
+        if vectors:
+            lam[sl], right[sl], left[sl] = eig_sorted(D, vectors=True)
+        else:
+            lam[sl] = eig_sorted(D)
+    coords = {n: c for n, c in qxb.coords.items()}
+    coords["qx"] = (dims, qxb.values)
+    coords["qy"] = (dims, qyb.values)
+    for n in names:
+        if pdas[n].ndim == 0:
+            coords[n] = float(pdas[n])
+    coords["band"] = np.arange(m)
+    data = {
+        "eigenvalue": (dims + ("band",), lam.reshape(shape + (m,)),
+                       {"long_name": "eigenvalue λ of D(q)", "definition": "D u = λ u; u ∝ exp(-λ t/γ)"}),
+        "omega": (dims + ("band",), conventions.omega_from_eigenvalue(lam, gamma).reshape(shape + (m,)),
+                  {"long_name": "complex frequency ω", "definition": "ω = -i λ / γ"}),
+    }
+    if vectors:
+        comp = dims + ("component", "band")
+        data["right"] = (comp, right.reshape(shape + (m, m)), {"long_name": "right eigenvectors (columns)"})
+        data["left"] = (comp, left.reshape(shape + (m, m)),
+                        {"long_name": "left eigenvectors (columns), left^H right = 1"})
+        coords["component"] = np.arange(m)
+        coords["site"] = ("component", [s.name for s in lattice.sites for _ in range(2)])
+        coords["axis"] = ("component", ["x", "y"] * lattice.n_sites)
+    scalars = {n: float(pdas[n]) for n in names if pdas[n].ndim == 0}
+    attrs = {
+        "lattice": lattice.name,
+        "parameters": json.dumps(scalars),
+        "swept": " ".join(n for n in names if pdas[n].ndim > 0),
+        "gauge": gauge,
+        "gamma": float(gamma),
+        "conventions": conventions.CONVENTIONS_VERSION,
+        "band_order": "ascending Re λ, ties by Im λ",
+    }
+    attrs.update({k: v for k, v in qda.attrs.items()})
+    return xr.Dataset(data, coords=coords, attrs=attrs)
+
+
+def bands(lattice: Lattice, path="GMKG", n=200, **kwargs):
+    """:func:`spectrum` along a labelled Brillouin-zone path (:func:`bz_path`).
+
+    The result carries the path coordinate ``s`` and attrs ``ticks``, ``tick_labels``.
+
+    Examples
+    --------
+    >>> import oddbands as ob
+    >>> b = ob.bands(ob.triangular(), "GMKG", 50, k=1.0, ko=0.5)
+    >>> b.attrs["tick_labels"]
+    'G M K G'
+    """
+    return spectrum(lattice, bz_path(lattice, path, n), **kwargs)
+
+
+def stability(lattice: Lattice, n=48, *, refine=True, rtol=1e-10, **params):
+    r"""Least-stable mode over the Brillouin zone: :math:`\min_{\mathbf q,\,n}\mathrm{Re}\,\lambda_n`.
+
+    Scans an ``n`` x ``n`` zone grid, then (``refine``) minimises the smallest Re λ over q
+    from the best grid point (Nelder–Mead). A lattice is linearly stable when this minimum
+    is ``>= -rtol * max|λ|``: the translation modes at Γ are zero up to round-off. Even with
+    every k > 0 an odd lattice can be unstable when k^o is large.
+
+    Parameters
+    ----------
+    lattice : Lattice
+    n : int
+        Grid resolution.
+    **params : float
+        Scalar parameter values (sweep by calling repeatedly, or use :func:`spectrum`).
+
+    Returns
+    -------
+    xarray.Dataset
+        Scalars ``min_re`` (the minimum Re λ), ``qx``, ``qy`` (where), ``band`` (which),
+        ``max_abs`` (the scale), and ``stable`` (bool).
+    """
+    values = check_parameters(lattice, params)
+    for p, v in values.items():
+        if v.ndim:
+            raise ValueError(f"stability takes scalar parameters; {p} has shape {v.shape}")
+    grid = bz_grid(lattice, n)
+    ds = spectrum(lattice, grid, **params)
+    re = ds.eigenvalue.real
+    scale = float(np.abs(ds.eigenvalue).max())
+    # exclude Γ, where the translations sit at λ = 0 exactly
+    at_gamma = (np.hypot(ds.qx, ds.qy) == 0)
+    re_min = np.where(at_gamma.values, np.inf, re.isel(band=0).values)
+    idx = np.unravel_index(int(np.argmin(re_min)), re_min.shape)
+    best_q = np.array([float(ds.qx.values[idx]), float(ds.qy.values[idx])])
+    best = float(re_min[idx])
+    f = numeric_dynamical_matrix(lattice)
+    if refine:
+        def objective(qv):
+            return float(eig_sorted(f(qv, **params))[0].real)
+
+        res = optimize.minimize(objective, best_q, method="Nelder-Mead",
+                                options={"xatol": 1e-10, "fatol": 1e-14 * max(scale, 1.0)})
+        if res.fun < best and np.hypot(*res.x) > 0:
+            best, best_q = float(res.fun), res.x
+    lam = eig_sorted(f(best_q, **params))
+    band = int(np.argmin(lam.real))
+    return xr.Dataset(
+        {
+            "min_re": best,
+            "qx": float(best_q[0]),
+            "qy": float(best_q[1]),
+            "band": band,
+            "max_abs": scale,
+            "stable": bool(best >= -rtol * scale),
+        },
+        attrs={"lattice": lattice.name, "parameters": json.dumps({p: float(v) for p, v in values.items()}),
+               "grid": n, "conventions": conventions.CONVENTIONS_VERSION},
+    )

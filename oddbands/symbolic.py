@@ -1,0 +1,109 @@
+r"""Symbolic dynamical matrix D(q) of a lattice of odd springs, derived by sympy.
+
+Nothing here is typed in per lattice. Each bond's linearised stiffness comes from the force
+law (``conventions.bond_stiffness``) and is Bloch-summed into the blocks of D(q) with the
+phases of ``conventions`` item 3:
+
+.. math::
+   D^{\alpha\alpha} \mathrel{+}= K,\quad D^{\beta\beta} \mathrel{+}= K,\quad
+   D^{\alpha\beta} \mathrel{+}= -K e^{i\mathbf q\cdot\boldsymbol\varphi},\quad
+   D^{\beta\alpha} \mathrel{+}= -K e^{-i\mathbf q\cdot\boldsymbol\varphi}.
+
+A bond whose two ends are the same basis site contributes
+:math:`K(2 - 2\cos\mathbf q\cdot\mathbf d)`, which is written :math:`4K\sin^2(\mathbf q
+\cdot\mathbf d/2)`: the naive :math:`1-\cos` form loses every digit near Γ, where D and
+its eigenvalues are :math:`O(q^2)`.
+
+D(q) is linear in every spring constant, so it is also returned split by parameter
+(:func:`dynamical_matrix_terms`): :math:`D = \sum_p p\,D_p(\mathbf q)`.
+"""
+from __future__ import annotations
+
+from functools import lru_cache
+
+import sympy as sp
+
+from . import conventions
+from .lattice import Lattice
+
+__all__ = ["qx", "qy", "parameter_symbol", "dynamical_matrix", "dynamical_matrix_terms"]
+
+#: The Cartesian wavevector components (real symbols).
+qx, qy = sp.symbols("qx qy", real=True)
+
+
+def parameter_symbol(name):
+    """The real sympy symbol of a spring-constant name."""
+    return sp.Symbol(name, real=True)
+
+
+def _check_gauge(gauge):
+    if gauge not in conventions.GAUGES:
+        raise ValueError(f"unknown gauge {gauge!r}; choose one of {conventions.GAUGES}")
+
+
+@lru_cache(maxsize=None)
+def dynamical_matrix(lattice: Lattice, gauge: str = conventions.DEFAULT_GAUGE) -> sp.Matrix:
+    r"""Exact dynamical matrix :math:`D(\mathbf q)` of ``lattice``.
+
+    Parameters
+    ----------
+    lattice : Lattice
+    gauge : {"cell", "site"}
+        Bloch gauge (``conventions`` item 3).
+
+    Returns
+    -------
+    sympy.Matrix, shape (2n, 2n)
+        In the symbols ``qx``, ``qy`` and the lattice's parameter names (all real).
+        Index ``2 alpha + i``. The force on a Bloch wave is ``F(q) = -D(q) u(q)``.
+
+    Examples
+    --------
+    >>> import oddbands as ob
+    >>> D = ob.dynamical_matrix(ob.square())
+    >>> D[0, 1]
+    4*ko*sin(qx/2)**2
+    """
+    _check_gauge(gauge)
+    n = lattice.dim
+    D = [[sp.S.Zero] * n for _ in range(n)]
+    for bond in lattice.bonds:
+        a = lattice.site_index(bond.tail)
+        b = lattice.site_index(bond.head)
+        d = lattice.bond_vector(bond)
+        K = conventions.bond_stiffness(d, parameter_symbol(bond.k), parameter_symbol(bond.ko))
+        phi = d if gauge == "site" else lattice.cell_vector(bond.cell)
+        arg = conventions.BLOCH_SIGN * (qx * phi[0] + qy * phi[1])
+        if a == b:
+            # K (2 - e^{iφ} - e^{-iφ}) in the stable sin² form
+            factors = {(a, a): 4 * sp.sin(arg / 2) ** 2}
+        else:
+            factors = {(a, a): 1, (b, b): 1, (a, b): -sp.exp(sp.I * arg), (b, a): -sp.exp(-sp.I * arg)}
+        for (r, c), f in factors.items():
+            for i in range(2):
+                for j in range(2):
+                    D[2 * r + i][2 * c + j] += K[i][j] * f
+    syms = [parameter_symbol(p) for p in lattice.parameters]
+    return sp.Matrix(n, n, lambda i, j: _tidy(D[i][j], syms))
+
+
+def _tidy(expr, syms):
+    """Collect an entry as ``sum_p p * (geometry)`` without changing its functional form."""
+    expr = sp.expand(expr, power_exp=False, trig=False, log=False, multinomial=False)
+    return sp.collect(expr, syms)
+
+
+@lru_cache(maxsize=None)
+def dynamical_matrix_terms(lattice: Lattice, gauge: str = conventions.DEFAULT_GAUGE):
+    r"""D(q) split by parameter: ``{name: D_p(q)}`` with :math:`D = \sum_p p\,D_p`.
+
+    Exact because D is linear in every k and k^o.
+    """
+    D = dynamical_matrix(lattice, gauge)
+    zero = {parameter_symbol(p): 0 for p in lattice.parameters}
+    terms = {}
+    for p in lattice.parameters:
+        s = parameter_symbol(p)
+        terms[p] = D.subs({**zero, s: 1})
+    return terms
