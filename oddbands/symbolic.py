@@ -63,16 +63,18 @@ def dynamical_matrix(lattice: Lattice, gauge: str = conventions.DEFAULT_GAUGE) -
     >>> import oddbands as ob
     >>> D = ob.dynamical_matrix(ob.square())
     >>> D[0, 1]
-    4*ko*sin(qx/2)**2
+    4*ko*sin(qy/2)**2
     """
     _check_gauge(gauge)
     n = lattice.dim
-    D = [[sp.S.Zero] * n for _ in range(n)]
+    # terms[name][(row, col)]: geometric terms multiplying the parameter `name`. The
+    # entry is assembled as sum_p p * Add(terms) by hand: sympy's `collect` rewrites
+    # exp(-i x/3) as exp(i x)**(-1/3), which is wrong off the principal branch.
+    terms = {p: {} for p in lattice.parameters}
     for bond in lattice.bonds:
         a = lattice.site_index(bond.tail)
         b = lattice.site_index(bond.head)
         d = lattice.bond_vector(bond)
-        K = conventions.bond_stiffness(d, parameter_symbol(bond.k), parameter_symbol(bond.ko))
         phi = d if gauge == "site" else lattice.cell_vector(bond.cell)
         arg = conventions.BLOCH_SIGN * (qx * phi[0] + qy * phi[1])
         if a == b:
@@ -80,18 +82,18 @@ def dynamical_matrix(lattice: Lattice, gauge: str = conventions.DEFAULT_GAUGE) -
             factors = {(a, a): 4 * sp.sin(arg / 2) ** 2}
         else:
             factors = {(a, a): 1, (b, b): 1, (a, b): -sp.exp(sp.I * arg), (b, a): -sp.exp(-sp.I * arg)}
-        for (r, c), f in factors.items():
-            for i in range(2):
-                for j in range(2):
-                    D[2 * r + i][2 * c + j] += K[i][j] * f
-    syms = [parameter_symbol(p) for p in lattice.parameters]
-    return sp.Matrix(n, n, lambda i, j: _tidy(D[i][j], syms))
+        for name, unit in ((bond.k, (1, 0)), (bond.ko, (0, 1))):
+            K = conventions.bond_stiffness(d, *unit)  # the part of K proportional to `name`
+            for (r, c), f in factors.items():
+                for i in range(2):
+                    for j in range(2):
+                        if K[i][j] != 0:
+                            terms[name].setdefault((2 * r + i, 2 * c + j), []).append(K[i][j] * f)
 
+    def entry(i, j):
+        return sp.Add(*(parameter_symbol(p) * sp.Add(*t[(i, j)]) for p, t in terms.items() if (i, j) in t))
 
-def _tidy(expr, syms):
-    """Collect an entry as ``sum_p p * (geometry)`` without changing its functional form."""
-    expr = sp.expand(expr, power_exp=False, trig=False, log=False, multinomial=False)
-    return sp.collect(expr, syms)
+    return sp.Matrix(n, n, entry)
 
 
 @lru_cache(maxsize=None)

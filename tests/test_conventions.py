@@ -1,0 +1,139 @@
+"""Pin every item of oddbands/conventions.py by a check that would fail if it changed."""
+import numpy as np
+import pytest
+from scipy.linalg import expm
+
+import oddbands as ob
+from oddbands import conventions as C
+from oddbands.spectrum import eig_sorted
+
+
+def test_item1_epsilon_xy_is_plus_one_and_star_turns_clockwise():
+    assert C.EPSILON[0, 1] == 1 and C.EPSILON[1, 0] == -1 and C.EPSILON.trace() == 0
+    dx = np.array([1.0, 0.0])
+    star = C.EPSILON @ dx
+    np.testing.assert_array_equal(star, [0.0, -1.0])  # +x turned clockwise is -y
+
+
+def test_item2_stretched_bond_with_positive_ko_pushes_head_counterclockwise():
+    # Main-text Eq. (2): F = (-k r̂ + ko φ̂) (stretch), φ̂ = ẑ × r̂.
+    rng = np.random.default_rng(1)
+    for _ in range(10):
+        theta, stretch, k, ko = rng.uniform(0, 2 * np.pi), rng.uniform(0.01, 0.5), rng.uniform(0, 2), rng.uniform(-2, 2)
+        rhat = np.array([np.cos(theta), np.sin(theta)])
+        phihat = np.array([-rhat[1], rhat[0]])
+        F = C.bond_force((1 + stretch) * rhat, k, ko, 1.0)
+        np.testing.assert_allclose(F, (-k * rhat + ko * phihat) * stretch, rtol=1e-13, atol=1e-15)
+
+
+def test_item2_bond_force_is_odd_in_separation():
+    dx = np.array([0.3, 1.1])
+    np.testing.assert_allclose(C.bond_force(-dx, 1.0, 0.7, 1.0), -C.bond_force(dx, 1.0, 0.7, 1.0))
+
+
+def test_item2_linearised_stiffness_is_minus_jacobian_of_the_force_law():
+    rng = np.random.default_rng(2)
+    d = rng.normal(size=2)
+    k, ko = 1.3, -0.4
+    rest = np.linalg.norm(d)
+    h = 1e-6
+    jac = np.empty((2, 2))
+    for j in range(2):
+        e = np.zeros(2)
+        e[j] = h
+        jac[:, j] = (C.bond_force(d + e, k, ko, rest) - C.bond_force(d - e, k, ko, rest)) / (2 * h)
+    # central difference: error O(h^2) ~ 1e-12 relative to entries O(1)
+    np.testing.assert_allclose(-jac, C.bond_stiffness(d, k, ko), atol=1e-9)
+
+
+def test_item3_force_on_a_bloch_wave_is_minus_D_times_it():
+    """Sum the real-space forces on a finite periodic patch and compare with -D(q) u."""
+    lat = ob.honeycomb()
+    params = dict(k1=1.0, ko1=0.3, k2=0.2, ko2=-0.1)
+    N = 6  # a q allowed by an N x N periodic supercell
+    b = ob.reciprocal_vectors(lat)
+    q = (2 * b[0] + 1 * b[1]) / N
+    rng = np.random.default_rng(3)
+    u0 = rng.normal(size=(2, 2)) + 1j * rng.normal(size=(2, 2))  # u[site, xy]
+    A = lat.float_vectors()
+    tau = lat.float_positions()
+    for gauge in C.GAUGES:
+        def disp(cell, s):
+            R = cell @ A
+            r = R + (tau[s] if gauge == "site" else 0.0)
+            return u0[s] * C.bloch_phase(q, r)
+
+        F = np.zeros((2, 2), dtype=complex)  # force on sites of cell (0, 0)
+        for bond in lat.bonds:
+            a, h = lat.site_index(bond.tail), lat.site_index(bond.head)
+            d = np.array([float(c) for c in lat.bond_vector(bond)])
+            K = C.bond_stiffness(d, params[bond.k], params[bond.ko])
+            cell = np.array(bond.cell)
+            # bond tail in cell 0 -> head in cell n, and tail in cell -n -> head in cell 0
+            F[a] += -K @ (disp(np.zeros(2), a) - disp(cell, h))
+            F[h] += -K @ (disp(np.zeros(2), h) - disp(-cell, a))
+        # F_α(R) = -(D u)_α times the same Bloch factor as u_α(R)
+        own = np.array([C.bloch_phase(q, tau[s] if gauge == "site" else np.zeros(2)) for s in range(2)])
+        F = F / own[:, None]
+        D = ob.numeric_dynamical_matrix(lat, gauge)(q, **params)
+        np.testing.assert_allclose(F.ravel(), -D @ u0.ravel(), atol=1e-13)
+
+
+def test_item3_cell_gauge_is_periodic_and_site_gauge_is_a_unitary_transform():
+    lat = ob.kagome()
+    p = dict(k=1.0, ko=0.4)
+    q = np.array([0.7, -1.9])
+    G = ob.reciprocal_vectors(lat)[0]
+    Dc = ob.numeric_dynamical_matrix(lat, "cell")
+    Ds = ob.numeric_dynamical_matrix(lat, "site")
+    np.testing.assert_allclose(Dc(q + G, **p), Dc(q, **p), atol=1e-12)
+    U = np.diag(np.repeat(C.bloch_phase(q, lat.float_positions()), 2))
+    np.testing.assert_allclose(Ds(q, **p), U.conj().T @ Dc(q, **p) @ U, atol=1e-13)
+
+
+def test_item4_eigenmode_decays_as_exp_minus_lambda_t_over_gamma():
+    lat = ob.triangular()
+    gamma, t = 2.5, 0.3
+    ds = ob.spectrum(lat, [[1.0, 2.0]], vectors=True, gamma=gamma, k=1.0, ko=1.2)
+    D = ob.numeric_dynamical_matrix(lat)([1.0, 2.0], k=1.0, ko=1.2)
+    for n in range(2):
+        v = ds.right.values[0, :, n]
+        lam = ds.eigenvalue.values[0, n]
+        evolved = expm(-D * t / gamma) @ v  # γ du/dt = -D u
+        np.testing.assert_allclose(evolved, np.exp(-lam * t / gamma) * v, atol=1e-13)
+        omega = ds.omega.values[0, n]
+        np.testing.assert_allclose(np.exp(-1j * omega * t), np.exp(-lam * t / gamma), rtol=1e-13)
+
+
+def test_item5_sort_by_real_part_then_imaginary_part():
+    lam = np.array([3 + 0j, 1 + 2j, 1 - 2j, -1 + 0j])
+    np.testing.assert_array_equal(lam[C.sort_order(lam)], [-1, 1 - 2j, 1 + 2j, 3])
+    # a conjugate pair whose real parts differ by round-off still sorts by Im λ
+    noisy = np.array([1 + 1e-16 + 2j, 1 - 2j])
+    np.testing.assert_array_equal(noisy[C.sort_order(noisy)].imag, [-2, 2])
+
+
+def test_item5_gauge_largest_component_real_positive_and_left_biorthonormal():
+    rng = np.random.default_rng(4)
+    D = rng.normal(size=(4, 4)) + 1j * rng.normal(size=(4, 4))
+    lam, V, W = eig_sorted(D, vectors=True)
+    np.testing.assert_allclose(np.linalg.norm(V, axis=0), 1, rtol=1e-14)
+    for n in range(4):
+        i = np.argmax(np.abs(V[:, n]))
+        assert V[i, n].real > 0 and abs(V[i, n].imag) < 1e-15
+    np.testing.assert_allclose(W.conj().T @ V, np.eye(4), atol=1e-12)
+    np.testing.assert_allclose(D @ V, V * lam, atol=1e-12)
+    np.testing.assert_allclose(W.conj().T @ D, lam[:, None] * W.conj().T, atol=1e-12)
+
+
+def test_item6_tau_basis_and_rotation_component_sign():
+    assert C.TAU.shape == (4, 2, 2)
+    # the four matrices are orthogonal under tr(a^T b) with norm 2: a basis of 2x2 matrices
+    gram = np.einsum("aij,bij->ab", C.TAU, C.TAU)
+    np.testing.assert_array_equal(gram, 2 * np.eye(4))
+    # u_mn = ∂_m u_n of a counter-clockwise rotation u = θ(-y, x): u_xy = θ, u_yx = -θ
+    theta = 0.01
+    u = np.array([[0.0, theta], [-theta, 0.0]])
+    assert np.einsum("ij,ij", C.TAU[1], u) == pytest.approx(-2 * theta)
+    dilation = np.eye(2) * 0.5
+    assert np.einsum("ij,ij", C.TAU[0], dilation) == pytest.approx(1.0)
