@@ -208,16 +208,29 @@ def sort_order(lam):
     Returns
     -------
     numpy.ndarray of int, shape (..., n)
-        ``np.take_along_axis(lam, order, -1)`` is sorted by ascending Re λ; real parts
-        equal to ``SORT_RTOL`` of the largest modulus count as ties, broken by Im λ.
+        ``np.take_along_axis(lam, order, -1)`` is sorted by ascending Re λ; two real
+        parts within ``SORT_RTOL`` of the larger modulus of the pair count as tied and are
+        ordered by ascending Im λ (so a conjugate pair whose real parts differ by
+        round-off sorts by Im λ, not by noise).
     """
     lam = np.asarray(lam)
-    scale = np.max(np.abs(lam), axis=-1, keepdims=True)
-    scale = np.where(scale > 0, scale, 1.0)
-    # Quantise Re λ on the tie scale so that a conjugate pair whose real parts differ by
-    # round-off sorts by Im λ instead of by noise.
-    key_re = np.round(lam.real / (SORT_RTOL * scale))
-    return np.lexsort((lam.imag, key_re), axis=-1)
+    order = np.argsort(lam.real, axis=-1, kind="stable")
+    s = np.take_along_axis(lam, order, axis=-1)
+    n = lam.shape[-1]
+    for _ in range(n):  # odd-even transposition: n passes sort any tie group
+        changed = False
+        for j in range(n - 1):
+            a, b = s[..., j], s[..., j + 1]
+            tie = np.abs(a.real - b.real) <= SORT_RTOL * np.maximum(np.abs(a), np.abs(b))
+            swap = tie & (a.imag > b.imag)
+            if np.any(swap):
+                changed = True
+                s[..., j], s[..., j + 1] = np.where(swap, b, a), np.where(swap, a, b)
+                oj, ok = order[..., j].copy(), order[..., j + 1].copy()
+                order[..., j], order[..., j + 1] = np.where(swap, ok, oj), np.where(swap, oj, ok)
+        if not changed:
+            break
+    return order
 
 
 def fix_gauge(vectors):

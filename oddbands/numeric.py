@@ -21,11 +21,12 @@ import sympy as sp
 
 from . import conventions
 from .lattice import Lattice
-from .symbolic import dynamical_matrix, parameter_symbol, qx, qy
+from .symbolic import dynamical_matrix, parameter_symbol, qx, qy, translation_basis_matrix
 
 __all__ = [
     "NumericDynamicalMatrix",
     "numeric_dynamical_matrix",
+    "numeric_translation_basis_matrix",
     "reference_dynamical_matrix",
     "check_parameters",
     "as_wavevectors",
@@ -91,8 +92,10 @@ class NumericDynamicalMatrix:
     ----------
     lattice : Lattice
     gauge : str
+        ``"cell"`` or ``"site"``, or ``"translations"`` for the centre-of-mass basis of
+        :func:`oddbands.symbolic.translation_basis_matrix`.
     matrix : sympy.Matrix
-        The symbolic source (``dynamical_matrix(lattice, gauge)``).
+        The symbolic source.
     args : tuple of sympy.Symbol
         Argument order of the compiled function: ``qx, qy, *sorted parameters``.
     """
@@ -132,13 +135,22 @@ class NumericDynamicalMatrix:
         return out
 
 
+def _compile(lattice, label, D):
+    args = (qx, qy, *(parameter_symbol(p) for p in lattice.parameters))
+    func = sp.lambdify(args, list(D), modules="numpy", cse=True)
+    return NumericDynamicalMatrix(lattice, label, D, args, func)
+
+
 @lru_cache(maxsize=None)
 def numeric_dynamical_matrix(lattice: Lattice, gauge: str = conventions.DEFAULT_GAUGE):
     """Lambdify the symbolic D(q) of ``lattice``; cached per lattice and gauge."""
-    D = dynamical_matrix(lattice, gauge)
-    args = (qx, qy, *(parameter_symbol(p) for p in lattice.parameters))
-    func = sp.lambdify(args, list(D), modules="numpy", cse=True)
-    return NumericDynamicalMatrix(lattice, gauge, D, args, func)
+    return _compile(lattice, gauge, dynamical_matrix(lattice, gauge))
+
+
+@lru_cache(maxsize=None)
+def numeric_translation_basis_matrix(lattice: Lattice):
+    """Lambdified :func:`oddbands.symbolic.translation_basis_matrix` (label "translations")."""
+    return _compile(lattice, "translations", translation_basis_matrix(lattice))
 
 
 def reference_dynamical_matrix(lattice: Lattice, q, gauge=conventions.DEFAULT_GAUGE, **params):

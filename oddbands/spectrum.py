@@ -9,6 +9,7 @@ never from ``eigh``, and are sorted and gauge-fixed by ``conventions`` item 5.
 from __future__ import annotations
 
 import json
+from functools import lru_cache
 
 import numpy as np
 import xarray as xr
@@ -17,12 +18,42 @@ from scipy import optimize
 from . import conventions
 from .bz import bz_grid, bz_path
 from .lattice import Lattice
-from .numeric import as_wavevectors, check_parameters, numeric_dynamical_matrix
+from .numeric import (as_wavevectors, check_parameters, numeric_dynamical_matrix,
+                      numeric_translation_basis_matrix)
+from .symbolic import translation_basis
 
 __all__ = ["spectrum", "bands", "stability", "eig_sorted"]
 
 #: Matrices per batched eigen-solve: bounds temporary memory to ~100 MB for 6x6.
 CHUNK = 1 << 16
+
+
+def _finish(lam, V=None):
+    """Sort (and gauge-fix, and add left vectors to) raw eigenpairs, conventions item 5."""
+    order = conventions.sort_order(lam)
+    lam = np.take_along_axis(lam, order, axis=-1).astype(complex)
+    if V is None:
+        return lam
+    V = conventions.fix_gauge(np.take_along_axis(V, order[..., None, :], axis=-1))
+    try:
+        Vinv = np.linalg.inv(V)
+    except np.linalg.LinAlgError:
+        # Exactly defective (an exceptional point to machine precision): no biorthogonal
+        # basis exists; the pseudo-inverse keeps the result finite and flags itself by
+        # its huge norm.
+        Vinv = np.linalg.pinv(V)
+    W = np.conj(np.swapaxes(Vinv, -1, -2))
+    return lam, V, W
+
+
+def _eig_raw(D, vectors):
+    D = np.asarray(D)
+    if np.iscomplexobj(D) and not np.any(D.imag):
+        D = D.real  # real arithmetic returns exact conjugate pairs
+    if vectors:
+        lam, V = np.linalg.eig(D)
+        return lam.astype(complex), V.astype(complex)
+    return np.linalg.eigvals(D).astype(complex), None
 
 
 def eig_sorted(D, vectors=False):
@@ -40,25 +71,115 @@ def eig_sorted(D, vectors=False):
         Columns ``right[..., :, n]`` and ``left[..., :, n]`` with
         ``left[..., :, n].conj() @ right[..., :, m] = δ_nm``.
     """
-    D = np.asarray(D)
-    if np.iscomplexobj(D) and not np.any(D.imag):
-        D = D.real  # real arithmetic returns exact conjugate pairs
-    if not vectors:
-        lam = np.linalg.eigvals(D)
-        return np.take_along_axis(lam, conventions.sort_order(lam), axis=-1).astype(complex)
-    lam, V = np.linalg.eig(D)
-    order = conventions.sort_order(lam)
-    lam = np.take_along_axis(lam, order, axis=-1).astype(complex)
-    V = conventions.fix_gauge(np.take_along_axis(V, order[..., None, :], axis=-1))
-    try:
-        Vinv = np.linalg.inv(V)
-    except np.linalg.LinAlgError:
-        # Exactly defective (an exceptional point to machine precision): no biorthogonal
-        # basis exists; the pseudo-inverse keeps the result finite and flags itself by
-        # its huge norm (see issue on exceptional points for the proper treatment).
-        Vinv = np.linalg.pinv(V)
-    W = np.conj(np.swapaxes(Vinv, -1, -2))
-    return lam, V, W
+    lam, V = _eig_raw(D, vectors)
+    return _finish(lam, V)
+
+
+#: Refine the two acoustic eigenvalues when both are below this fraction of max |λ|:
+#: there a general eigensolver's absolute error ε‖D‖ is no longer small relative to them.
+ACOUSTIC_RTOL = 1e-3
+
+
+def _eig2(M):
+    """Eigenvalues of a stack of 2x2 matrices, each root without cancellation."""
+    a, b, c, d = M[..., 0, 0], M[..., 0, 1], M[..., 1, 0], M[..., 1, 1]
+    half = 0.5 * (a + d)
+    root = np.sqrt(0.25 * (a - d) ** 2 + b * c)  # = sqrt(tr²/4 - det) without its cancellation
+    root = np.where((np.conj(half) * root).real >= 0, root, -root)
+    big = half + root
+    det = a * d - b * c
+    small = np.divide(det, big, out=np.zeros_like(big), where=big != 0)
+    return np.stack([big, small], axis=-1)
+
+
+def _null2(M, mu):
+    """A null vector of the 2x2 matrices ``M - mu`` (the larger-norm of two candidates)."""
+    a, b, c, d = M[..., 0, 0] - mu, M[..., 0, 1], M[..., 1, 0], M[..., 1, 1] - mu
+    v1 = np.stack([b, -a], axis=-1)
+    v2 = np.stack([-d, c], axis=-1)
+    pick = (np.linalg.norm(v1, axis=-1) >= np.linalg.norm(v2, axis=-1))[..., None]
+    v = np.where(pick, v1, v2)
+    n = np.linalg.norm(v, axis=-1, keepdims=True)
+    return np.where(n > 0, v / np.where(n > 0, n, 1), np.array([1.0, 0.0]))
+
+
+@lru_cache(maxsize=None)
+def _extra_zero_modes(lattice):
+    """Number of zero modes of D(q=0) beyond the two translations (e.g. 1 for kagome).
+
+    These are the displacements that stretch no bond, the kernel of the compatibility
+    matrix; they do not depend on k or k^o. With any, the slow subspace near Γ is larger
+    than the translations and the acoustic refinement does not apply.
+    """
+    rows = []
+    for bond in lattice.bonds:
+        d = np.array([float(c) for c in lattice.bond_vector(bond)])
+        row = np.zeros(lattice.dim)
+        a, b = lattice.site_index(bond.tail), lattice.site_index(bond.head)
+        row[2 * b:2 * b + 2] += d / np.linalg.norm(d)
+        row[2 * a:2 * a + 2] -= d / np.linalg.norm(d)
+        rows.append(row)
+    sv = np.linalg.svd(np.array(rows), compute_uv=False)
+    rank = int(np.sum(sv > 1e-9 * sv.max()))
+    return lattice.dim - rank - 2
+
+
+def _refine_acoustic(lattice, q, params, lam, V, gauge):
+    r"""Recompute the two acoustic eigenpairs near Γ from the stable translation basis.
+
+    In the basis of :func:`oddbands.symbolic.translation_basis_matrix`,
+    :math:`D' = egin{pmatrix}T & C\ R & O\end{pmatrix}` with :math:`T = O(q^2)`,
+    :math:`C, R = O(q)` entry by entry. An acoustic eigenvalue solves the 2x2 problem
+    :math:`\lambda \in \mathrm{spec}\,[T - C(O-\lambda)^{-1}R]`, iterated to a fixed point
+    per branch; the contraction factor is :math:`O(|\lambda|/\mathrm{gap})`. Modifies
+    ``lam`` (N, m) and ``V`` (N, m, m) in place; returns the mask of refined points.
+    """
+    n = lattice.n_sites
+    mag = np.abs(lam)
+    scale = mag.max(axis=-1)
+    idx = np.argsort(mag, axis=-1)[:, :2]
+    sel = np.take_along_axis(mag, idx, axis=-1).max(axis=-1) <= ACOUSTIC_RTOL * scale
+    if n == 1 or not sel.any() or _extra_zero_modes(lattice):
+        return np.zeros_like(sel)
+    f = numeric_translation_basis_matrix(lattice)
+    Dp = f(q[sel], **{k: np.broadcast_to(v, sel.shape)[sel] for k, v in params.items()})
+    T, C, R, O = Dp[:, :2, :2], Dp[:, :2, 2:], Dp[:, 2:, :2], Dp[:, 2:, 2:]
+    eye = np.eye(2 * n - 2)
+
+    def schur(mu):
+        return T - C @ np.linalg.solve(O - mu[:, None, None] * eye, R)
+
+    mu = _eig2(schur(np.zeros(len(T), dtype=complex)))
+    ok = np.ones(len(T), dtype=bool)
+    for b in range(2):
+        m = mu[:, b].copy()
+        for _ in range(60):
+            ev = _eig2(schur(m))
+            new = np.take_along_axis(ev, np.argmin(np.abs(ev - m[:, None]), axis=-1)[:, None], -1)[:, 0]
+            done = np.abs(new - m) <= 4 * np.finfo(float).eps * np.abs(new)
+            m = new
+            if done.all():
+                break
+        ok &= done
+        mu[:, b] = m
+    rows = np.flatnonzero(sel)[ok]
+    lam[rows[:, None], idx[rows]] = mu[ok]
+    if V is not None:
+        U = np.kron(np.array(translation_basis(n).evalf(), dtype=float), np.eye(2))
+        tau = lattice.float_positions()
+        for b in range(2):
+            mb = mu[ok, b]
+            Mb = schur(mu[:, b])[ok]
+            s2 = _null2(Mb, mb)
+            rest = -np.linalg.solve(O[ok] - mb[:, None, None] * eye, R[ok] @ s2[..., None])[..., 0]
+            v = np.concatenate([s2, rest], axis=-1) @ U.T  # back to site order, site gauge
+            if gauge == "cell":
+                phase = conventions.bloch_phase(q[rows][:, None, :], tau[None, :, :])
+                v = v * np.repeat(phase, 2, axis=-1)
+            V[rows, :, idx[rows, b]] = v
+    refined = np.zeros_like(sel)
+    refined[rows] = True
+    return refined
 
 
 def _q_dataarray(q):
@@ -76,7 +197,7 @@ def _q_dataarray(q):
 
 
 def _parameter_dataarrays(lattice, params, qdims):
-    check_parameters(lattice, {k: np.asarray(v) for k, v in params.items()})
+    check_parameters(lattice, {k: (v.values if isinstance(v, xr.DataArray) else v) for k, v in params.items()})
     out = {}
     for name, v in params.items():
         if isinstance(v, xr.DataArray):
@@ -99,7 +220,8 @@ def _parameter_dataarrays(lattice, params, qdims):
     return out
 
 
-def spectrum(lattice: Lattice, q, *, vectors=False, gamma=1.0, gauge=conventions.DEFAULT_GAUGE, **params):
+def spectrum(lattice: Lattice, q, *, vectors=False, gamma=1.0, gauge=conventions.DEFAULT_GAUGE,
+             accurate_gamma=True, **params):
     r"""Eigenvalues of D(q) (optionally eigenvectors) at any set of wavevectors.
 
     Parameters
@@ -115,6 +237,13 @@ def spectrum(lattice: Lattice, q, *, vectors=False, gamma=1.0, gauge=conventions
         Drag coefficient γ, only used for ``omega``.
     gauge : {"cell", "site"}
         Bloch gauge of the eigenvectors (eigenvalues do not depend on it).
+    accurate_gamma : bool
+        Near Γ, where the two acoustic eigenvalues fall below ``ACOUSTIC_RTOL`` of the
+        largest, recompute them from the stable translation-basis matrix
+        (:func:`_refine_acoustic`), so that λ/|q|² keeps full relative accuracy down to
+        |q| ~ 1e-8 and below for multi-site lattices too. A general eigensolver alone has
+        absolute error ε‖D‖ there: at |q| = 1e-8 it returns noise, even spurious
+        instabilities. Single-site lattices need nothing: their D(q) is itself stable.
     **params : float, 1-D array or xarray.DataArray
         One value per parameter of the lattice. A 1-D array sweeps a dim named after the
         parameter; DataArrays bring their own dims. All broadcast against ``q``.
@@ -155,11 +284,14 @@ def spectrum(lattice: Lattice, q, *, vectors=False, gamma=1.0, gauge=conventions
         left = np.empty((N, m, m), dtype=complex)
     for start in range(0, N, CHUNK):
         sl = slice(start, start + CHUNK)
-        D = f(flat_q[sl], **{n: v[sl] for n, v in flat_p.items()})
+        pchunk = {n: v[sl] for n, v in flat_p.items()}
+        raw, V = _eig_raw(f(flat_q[sl], **pchunk), vectors)
+        if accurate_gamma:
+            _refine_acoustic(lattice, flat_q[sl], pchunk, raw, V, gauge)
         if vectors:
-            lam[sl], right[sl], left[sl] = eig_sorted(D, vectors=True)
+            lam[sl], right[sl], left[sl] = _finish(raw, V)
         else:
-            lam[sl] = eig_sorted(D)
+            lam[sl] = _finish(raw)
     coords = {n: c for n, c in qxb.coords.items()}
     coords["qx"] = (dims, qxb.values)
     coords["qy"] = (dims, qyb.values)

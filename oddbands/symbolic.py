@@ -109,3 +109,67 @@ def dynamical_matrix_terms(lattice: Lattice, gauge: str = conventions.DEFAULT_GA
         s = parameter_symbol(p)
         terms[p] = D.subs({**zero, s: 1})
     return terms
+
+
+def translation_basis(n):
+    """Exact orthogonal n x n matrix whose first column is the uniform vector 1/√n.
+
+    The other columns are the Helmert contrasts ``(1, ..., 1, -j, 0, ...)/√(j(j+1))``,
+    which keep the centre of mass fixed.
+    """
+    U = sp.zeros(n, n)
+    for i in range(n):
+        U[i, 0] = 1 / sp.sqrt(n)
+    for j in range(1, n):
+        for i in range(j):
+            U[i, j] = 1 / sp.sqrt(j * (j + 1))
+        U[j, j] = -j / sp.sqrt(j * (j + 1))
+    return U
+
+
+@lru_cache(maxsize=None)
+def translation_basis_matrix(lattice: Lattice) -> sp.Matrix:
+    r"""D(q) in the basis of centre-of-mass and relative motions, written stably.
+
+    With ``U = translation_basis(n)`` and site-gauge :math:`D_s`, this is
+    :math:`D' = (U\otimes 1_2)^T D_s (U\otimes 1_2)`. Each bond adds
+    :math:`(a' a'^\dagger)\otimes K` where :math:`a = e_\alpha - e^{-i\varphi}e_\beta`
+    and :math:`a' = U^T a`; the centre-of-mass component of :math:`a'` is
+    :math:`(1 - e^{-i\varphi})/\sqrt n = 2i\sin(\varphi/2)e^{-i\varphi/2}/\sqrt n`, so
+    the translation block is :math:`O(q^2)` and the coupling block :math:`O(q)` *entry by
+    entry*, with no cancellation left between blocks. Index ``2 j + i`` for basis vector
+    ``j`` (``j = 0`` the centre of mass) and Cartesian ``i``.
+
+    Returns
+    -------
+    sympy.Matrix, shape (2n, 2n)
+    """
+    n = lattice.n_sites
+    U = translation_basis(n)
+    terms = {p: {} for p in lattice.parameters}
+    for bond in lattice.bonds:
+        a_idx = lattice.site_index(bond.tail)
+        b_idx = lattice.site_index(bond.head)
+        d = lattice.bond_vector(bond)
+        phi = conventions.BLOCH_SIGN * (qx * d[0] + qy * d[1])
+        small = 2 * sp.I * sp.sin(phi / 2) * sp.exp(-sp.I * phi / 2)  # 1 - e^{-iφ}, stably
+        if a_idx == b_idx:
+            ap = [small * U[a_idx, j] for j in range(n)]
+        else:
+            ap = [small / sp.sqrt(n)] + [U[a_idx, j] - sp.exp(-sp.I * phi) * U[b_idx, j] for j in range(1, n)]
+        for name, unit in ((bond.k, (1, 0)), (bond.ko, (0, 1))):
+            K = conventions.bond_stiffness(d, *unit)
+            for r in range(n):
+                for c in range(n):
+                    w = ap[r] * sp.conjugate(ap[c])
+                    if w == 0:
+                        continue
+                    for i in range(2):
+                        for j in range(2):
+                            if K[i][j] != 0:
+                                terms[name].setdefault((2 * r + i, 2 * c + j), []).append(K[i][j] * w)
+
+    def entry(i, j):
+        return sp.Add(*(parameter_symbol(p) * sp.Add(*t[(i, j)]) for p, t in terms.items() if (i, j) in t))
+
+    return sp.Matrix(2 * n, 2 * n, entry)

@@ -1,0 +1,41 @@
+"""Shared test helpers (no fixtures with hidden state)."""
+import numpy as np
+import sympy as sp
+
+import oddbands as ob
+
+LIBRARY = {
+    "triangular": ob.triangular(),
+    "honeycomb": ob.honeycomb(),
+    "honeycomb-nn": ob.honeycomb(nnn=False),
+    "square": ob.square(),
+    "square-diagonals": ob.square(diagonals=True),
+    "kagome": ob.kagome(),
+}
+
+
+def is_zero(expr):
+    """Exact zero test for trigonometric/exponential polynomials in qx, qy."""
+    return sp.expand(sp.sympify(expr).rewrite(sp.exp)) == 0
+
+
+def matrix_is_zero(M):
+    return all(is_zero(e) for e in M)
+
+
+def random_params(lattice, rng, scale=1.0):
+    return {p: float(rng.uniform(-scale, scale) if p.startswith("ko") else rng.uniform(0.1, scale))
+            for p in lattice.parameters}
+
+
+def random_q(rng, n=None, spread=8.0):
+    shape = (2,) if n is None else (n, 2)
+    return rng.uniform(-spread, spread, size=shape)
+
+
+def translations(lattice):
+    """Rigid translations along x and y as columns, shape (2n, 2)."""
+    T = np.zeros((lattice.dim, 2))
+    T[0::2, 0] = 1
+    T[1::2, 1] = 1
+    return T

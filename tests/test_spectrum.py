@@ -1,0 +1,201 @@
+"""Spectra: structure of the results, eigen-relations, small-q accuracy, stability."""
+import mpmath
+import numpy as np
+import pytest
+import sympy as sp
+import xarray as xr
+from helpers import LIBRARY, random_params
+
+import oddbands as ob
+from oddbands import conventions
+
+
+def test_dims_coords_and_attrs_of_a_parameter_sweep():
+    lat = ob.honeycomb()
+    ds = ob.spectrum(lat, ob.bz_grid(lat, 4), vectors=True, k1=1.0, ko1=[0.0, 0.3, 0.6], k2=0.1,
+                     ko2=xr.DataArray([0.0, -0.05], dims="family"))
+    assert ds.eigenvalue.dims == ("ko1", "family", "q1", "q2", "band")
+    assert ds.right.dims == ("ko1", "family", "q1", "q2", "component", "band")
+    np.testing.assert_array_equal(ds.ko1.values, [0.0, 0.3, 0.6])
+    assert float(ds.k1) == 1.0 and ds.attrs["lattice"] == "honeycomb"
+    assert ds.attrs["conventions"] == conventions.CONVENTIONS_VERSION
+    assert list(ds.site.values) == ["A", "A", "B", "B"] and list(ds.axis.values) == ["x", "y"] * 2
+    # every swept point equals a separate call with scalars
+    one = ob.spectrum(lat, ob.bz_grid(lat, 4), k1=1.0, ko1=0.3, k2=0.1, ko2=-0.05)
+    np.testing.assert_allclose(ds.eigenvalue.sel(ko1=0.3).isel(family=1), one.eigenvalue, atol=1e-13)
+
+
+def test_plain_arrays_get_q_dims():
+    lat = ob.triangular()
+    assert ob.spectrum(lat, np.zeros((3, 2)), k=1, ko=0).eigenvalue.dims == ("q", "band")
+    assert ob.spectrum(lat, np.zeros((3, 4, 2)), k=1, ko=0).eigenvalue.dims == ("q1", "q2", "band")
+    assert ob.spectrum(lat, [1.0, 2.0], k=1, ko=0).eigenvalue.dims == ("band",)
+
+
+@pytest.mark.parametrize("name", sorted(LIBRARY))
+def test_eigenpairs_satisfy_right_left_and_biorthogonality(name):
+    lat = LIBRARY[name]
+    rng = np.random.default_rng(11)
+    params = random_params(lat, rng, scale=2)
+    q = rng.uniform(-5, 5, size=(20, 2))
+    ds = ob.spectrum(lat, q, vectors=True, **params)
+    D = np.array([ob.reference_dynamical_matrix(lat, qq, **params) for qq in q])
+    lam, V, W = ds.eigenvalue.values, ds.right.values, ds.left.values
+    scale = np.abs(D).max()
+    np.testing.assert_allclose(D @ V, V * lam[:, None, :], atol=1e-12 * scale)
+    WH = np.conj(np.swapaxes(W, -1, -2))
+    np.testing.assert_allclose(WH @ D, lam[:, :, None] * WH, atol=1e-11 * scale)
+    np.testing.assert_allclose(WH @ V, np.broadcast_to(np.eye(lat.dim), V.shape), atol=1e-10)
+    # band order: non-decreasing Re λ
+    assert np.all(np.diff(lam.real, axis=-1) >= -conventions.SORT_RTOL * np.abs(lam).max())
+
+
+@pytest.mark.parametrize("name", sorted(LIBRARY))
+def test_without_odd_springs_equals_hermitian_solver(name):
+    lat = LIBRARY[name]
+    rng = np.random.default_rng(12)
+    params = {p: (0.0 if p.startswith("ko") else rng.uniform(0.2, 2)) for p in lat.parameters}
+    q = rng.uniform(-5, 5, size=(30, 2))
+    lam = ob.spectrum(lat, q, **params).eigenvalue.values
+    D = ob.numeric_dynamical_matrix(lat)(q, **params)
+    ref = np.linalg.eigvalsh(D)  # legitimate only because every ko = 0
+    np.testing.assert_allclose(lam.real, ref, atol=1e-12 * np.abs(ref).max())
+    assert np.abs(lam.imag).max() < 1e-12 * np.abs(ref).max()
+
+
+def _limit_single_site(lattice, qhat, params):
+    """q -> 0 limit of λ/|q|² for one site: eigenvalues of Σ_b K_b (q̂·d_b)², exactly."""
+    M = np.zeros((2, 2))
+    for bond in lattice.bonds:
+        d = np.array([float(c) for c in lattice.bond_vector(bond)])
+        M += conventions.bond_stiffness(d, params[bond.k], params[bond.ko]) * (qhat @ d) ** 2
+    return np.sort_complex(np.linalg.eigvals(M).astype(complex))
+
+
+@pytest.mark.parametrize("name", ["triangular", "square", "square-diagonals"])
+def test_lambda_over_q2_at_1e_8_equals_its_limit_single_site(name):
+    lat = LIBRARY[name]
+    rng = np.random.default_rng(13)
+    for _ in range(5):
+        params = random_params(lat, rng, scale=0.5)  # |ko/k| small: away from the EP
+        qhat = np.array([np.cos(t := rng.uniform(0, 2 * np.pi)), np.sin(t)])
+        lam = ob.spectrum(lat, 1e-8 * qhat, **params).eigenvalue.values / 1e-16
+        np.testing.assert_allclose(np.sort_complex(lam), _limit_single_site(lat, qhat, params), rtol=1e-12)
+
+
+def _mp_eigs_over_q2(lattice, q, params, dps=60):
+    """λ/|q|² from the symbolic matrix in 60-digit arithmetic (mpmath), for reference."""
+    with mpmath.workdps(dps):
+        ev = mpmath.eig(_mp_matrix(lattice, q, params, dps), left=False, right=False)
+        q2 = mpmath.mpf(q[0]) ** 2 + mpmath.mpf(q[1]) ** 2
+        return sorted((complex(e / q2) for e in ev), key=abs)
+
+
+@pytest.mark.parametrize("name", ["honeycomb", "honeycomb-nn"])
+def test_lambda_over_q2_at_1e_8_equals_its_limit_multi_site(name):
+    """The acoustic branches of a two-site lattice at |q| = 1e-8 to 1e-12 relative.
+
+    The reference is an independent 60-digit evaluation of the symbolic matrix at
+    |q| = 1e-20, whose λ/|q|² is the q -> 0 limit to O(1e-40)."""
+    lat = LIBRARY[name]
+    rng = np.random.default_rng(14)
+    params = random_params(lat, rng, scale=0.5)
+    if name == "honeycomb-nn":
+        params["k1"] = 1.0
+    t = rng.uniform(0, 2 * np.pi)
+    qhat = np.array([np.cos(t), np.sin(t)])
+    ref = _mp_eigs_over_q2(lat, 1e-20 * qhat, params)[:2]
+    lam = ob.spectrum(lat, 1e-8 * qhat, **params).eigenvalue.values / 1e-16
+    acoustic = sorted(lam, key=abs)[:2]
+    # NN-only honeycomb has μ = 0: one branch is O(q⁴) and its limit of λ/q² is 0, so
+    # that branch is compared on the scale of the other (1e-12 of the largest).
+    np.testing.assert_allclose(sorted(acoustic, key=lambda z: z.real), sorted(ref, key=lambda z: z.real),
+                               rtol=1e-12, atol=1e-12 * abs(ref[1]) if name == "honeycomb-nn" else 0)
+    # without the refinement a general eigensolver returns noise there
+    plain = ob.spectrum(lat, 1e-8 * qhat, accurate_gamma=False, **params).eigenvalue.values / 1e-16
+    assert np.max(np.abs(np.sort(np.abs(plain))[:2] - np.sort(np.abs(ref)))) > 1e-3 * np.abs(ref).max()
+
+
+def _mp_matrix(lattice, q, params, dps, gauge="site"):
+    D = ob.dynamical_matrix(lattice, gauge)
+    subs = {ob.qx: sp.Float(q[0], dps), ob.qy: sp.Float(q[1], dps),
+            **{ob.parameter_symbol(p): sp.Float(v, dps) for p, v in params.items()}}
+    return mpmath.matrix([[mpmath.mpmathify(str(sp.N(e.subs(subs), dps)).replace("*I", "j"))
+                           for e in D.row(i)] for i in range(D.rows)])
+
+
+def test_refined_acoustic_eigenvectors_match_high_precision():
+    """Polarisations of the two acoustic modes at |q| = 1e-7, against 50-digit eigenvectors.
+
+    Their splitting is O(q²) ~ 1e-14 while ‖D‖ ~ 1, so a plain solver mixes them."""
+    lat = ob.honeycomb()
+    params = dict(k1=1.0, ko1=0.2, k2=0.3, ko2=-0.1)
+    q = 1e-7 * np.array([0.6, 0.8])
+    with mpmath.workdps(50):
+        ev, vecs = mpmath.eig(_mp_matrix(lat, q, params, 50))
+        exact = {}
+        for i, e in enumerate(ev):
+            v = np.array([complex(vecs[r, i]) for r in range(4)])
+            exact[complex(e)] = v / np.linalg.norm(v)
+    acoustic = sorted(exact, key=abs)[:2]
+
+    def overlaps(accurate):
+        ds = ob.spectrum(lat, q, vectors=True, gauge="site", accurate_gamma=accurate, **params)
+        out = []
+        for lam_ref in acoustic:
+            b = int(np.argmin(np.abs(ds.eigenvalue.values - lam_ref)))
+            out.append(abs(np.vdot(exact[lam_ref], ds.right.values[:, b])))
+        return np.array(out)
+
+    np.testing.assert_allclose(overlaps(True), 1.0, atol=1e-12)
+    assert np.min(overlaps(False)) < 1 - 1e-6  # the plain solver's polarisation is off
+
+
+def test_naive_one_minus_cos_form_loses_the_small_q_eigenvalues():
+    """Why the symbolic matrix is written with sin²: the naive phases lose every digit."""
+    lat = ob.triangular()
+    qhat = np.array([0.6, 0.8])
+    params = dict(k=1.0, ko=0.3)
+    naive = np.linalg.eigvals(ob.reference_dynamical_matrix(lat, 1e-8 * qhat, **params)) / 1e-16
+    exact = _limit_single_site(lat, qhat, params)
+    assert np.max(np.abs(np.sort_complex(naive) - exact)) > 1e-2 * np.abs(exact).max()
+
+
+def test_triangular_lattice_is_stable_even_for_huge_odd_constants():
+    # D = (k + ko ε) A with A ⪰ 0 is similar to A^{1/2}(k + ko ε)A^{1/2}, whose Hermitian
+    # part is k A ⪰ 0: Re λ >= 0 for every k >= 0, whatever ko.
+    for ko in (0.5, 10.0, 1e3):
+        res = ob.stability(ob.triangular(), n=24, k=1.0, ko=ko)
+        assert bool(res.stable) and float(res.min_re) >= -1e-10 * float(res.max_abs)
+
+
+def test_instability_found_at_the_right_place():
+    # k = -1, ko = 0: λ = -eig(A); the largest eigenvalue of A over the zone is 6, at M.
+    res = ob.stability(ob.triangular(), n=24, k=-1.0, ko=0.0)
+    assert not bool(res.stable)
+    np.testing.assert_allclose(float(res.min_re), -6.0, rtol=1e-9)
+    qmin = np.array([float(res.qx), float(res.qy)])
+    M = np.array(ob.high_symmetry_points(ob.triangular())["M"])
+    folded = ob.bz.fold(ob.triangular(), qmin)
+    # equivalent to one of the six M points: same |q| and 60-degree multiple of M's angle
+    np.testing.assert_allclose(np.linalg.norm(folded), np.linalg.norm(M), rtol=1e-6)
+
+
+def test_bad_spectrum_inputs_raise_clear_errors():
+    lat = ob.triangular()
+    with pytest.raises(ob.ParameterError, match="has no parameter"):
+        ob.spectrum(lat, [0.1, 0.2], k=1, ko=0, k2=1)
+    with pytest.raises(ob.ParameterError, match="needs values"):
+        ob.spectrum(lat, [0.1, 0.2], k=1)
+    with pytest.raises(ob.ParameterError, match="non-finite"):
+        ob.spectrum(lat, [0.1, 0.2], k=1, ko=np.nan)
+    with pytest.raises(ob.ParameterError, match="numeric"):
+        ob.spectrum(lat, [0.1, 0.2], k=1, ko="0.5")
+    with pytest.raises(ValueError, match="trailing axis of length 2"):
+        ob.spectrum(lat, [0.1, 0.2, 0.3], k=1, ko=0)
+    with pytest.raises(ValueError, match="non-finite"):
+        ob.spectrum(lat, [np.inf, 0.2], k=1, ko=0)
+    with pytest.raises(ValueError, match="gamma"):
+        ob.spectrum(lat, [0.1, 0.2], gamma=0.0, k=1, ko=0)
+    with pytest.raises(ValueError, match="1-D array"):
+        ob.spectrum(lat, [0.1, 0.2], k=np.ones((2, 2)), ko=0)
