@@ -9,6 +9,7 @@ from .lattice import Bond, Lattice, LatticeError, Site, mirrored, rotated
 from .library import honeycomb, kagome, square, triangular
 from .numeric import (NumericDynamicalMatrix, ParameterError, numeric_dynamical_matrix,
                       reference_dynamical_matrix)
+from .plotting import plot_bands
 from .spectrum import bands, spectrum, stability
 from .symbolic import dynamical_matrix, parameter_symbol, qx, qy
 
@@ -20,5 +21,5 @@ __all__ = [
     "dynamical_matrix", "parameter_symbol", "qx", "qy",
     "NumericDynamicalMatrix", "ParameterError", "numeric_dynamical_matrix", "reference_dynamical_matrix",
     "reciprocal_vectors", "high_symmetry_points", "bz_path", "bz_grid",
-    "spectrum", "bands", "stability",
+    "spectrum", "bands", "stability", "plot_bands",
 ]
