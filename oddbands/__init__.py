@@ -4,6 +4,9 @@ The data flows one way: lattice -> symbolic D(q) -> numeric sweep -> analysis ->
 Every sign and normalisation is in :mod:`oddbands.conventions`.
 """
 from . import conventions
+from . import checks, continuum
+from .checks import check
+from .cauchy_born import CauchyBornError, cauchy_born, long_wavelength_matrix
 from .bz import bz_grid, bz_path, high_symmetry_points, reciprocal_vectors
 from .lattice import Bond, Lattice, LatticeError, Site, mirrored, rotated
 from .library import honeycomb, kagome, square, triangular
@@ -22,4 +25,5 @@ __all__ = [
     "NumericDynamicalMatrix", "ParameterError", "numeric_dynamical_matrix", "reference_dynamical_matrix",
     "reciprocal_vectors", "high_symmetry_points", "bz_path", "bz_grid",
     "spectrum", "bands", "stability", "plot_bands",
+    "cauchy_born", "CauchyBornError", "long_wavelength_matrix", "check", "checks", "continuum",
 ]

@@ -1,4 +1,4 @@
-"""Command line: ``oddbands bands ...`` and ``oddbands reproduce``.
+"""Command line: ``oddbands bands ...``, ``oddbands check`` and ``oddbands reproduce``.
 
 Values given with ``--set name=value`` are parsed with ``float`` only: nothing a user types
 is ever evaluated (no ``eval``, no ``sympify``).
@@ -91,6 +91,28 @@ def cmd_reproduce(args):
     return 0
 
 
+def cmd_check(args):
+    """Run the derivation checks of the paper's printed claims."""
+    from . import checks
+
+    try:
+        results = checks.check(args.only or None)
+    except ValueError as e:
+        raise SystemExit(f"oddbands: {e}") from None
+    report = Path(args.report)
+    report.parent.mkdir(parents=True, exist_ok=True)
+    report.write_text(checks.report_markdown(results))
+    if args.json:
+        print(checks.to_json(results))
+        return 0
+    width = max(len(r["id"]) for r in results)
+    for r in results:
+        print(f"{r['id']:<{width}}  {r['verdict']:<9}  {r['difference']:.3g}  {r['reference']}")
+    n = sum(r["verdict"] == "agrees" for r in results)
+    print(f"{n} of {len(results)} agree; details in {report}", file=sys.stderr)
+    return 0
+
+
 def main(argv=None):
     parser = argparse.ArgumentParser(prog="oddbands", description="Spectra of lattices of odd springs.")
     sub = parser.add_subparsers(dest="command", required=True)
@@ -111,6 +133,12 @@ def main(argv=None):
     r.add_argument("--fast", action="store_true", help="coarse versions")
     r.add_argument("--only", help="one figure by name")
     r.set_defaults(func=cmd_reproduce)
+
+    c = sub.add_parser("check", help="check the paper's printed derivations")
+    c.add_argument("--json", action="store_true", help="print a JSON list of {id, reference, verdict, detail}")
+    c.add_argument("--report", default="figures/derivation_checks.md", help="Markdown report path")
+    c.add_argument("--only", action="append", metavar="ID", help="run only this claim (repeatable)")
+    c.set_defaults(func=cmd_check)
 
     args = parser.parse_args(argv)
     return args.func(args)

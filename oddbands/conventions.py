@@ -92,9 +92,32 @@ Displacement gradient :math:`u_{mn} = \partial_m u_n`; Hooke's law
 The τ basis (``TAU``) is :math:`\tau^0 = 1`, :math:`\tau^1 = \begin{pmatrix}0&-1\\1&0
 \end{pmatrix}`, :math:`\tau^2 = \sigma_z`, :math:`\tau^3 = \sigma_x`, with components
 :math:`u^\alpha = \tau^\alpha_{ij}u_{ij}` and :math:`\sigma^\alpha = \tau^\alpha_{ij}
-\sigma_{ij}`.
+\sigma_{ij}`; :math:`\tau^\alpha_{ij}\tau^\beta_{ij} = 2\delta^{\alpha\beta}`, so
+:math:`u_{ij} = \tfrac12\tau^\alpha_{ij}u^\alpha`. Note :math:`\tau^1_{ij} =
+-\epsilon_{ij}`: a counter-clockwise rotation by θ has :math:`u^1 = -2\theta`.
+
+7. Moduli normalisation (Methods Eqs. ``Kab``, ``isoform2``, ``Kgeneral``)
+---------------------------------------------------------------------------
+The 4x4 moduli matrix is :math:`M^{\alpha\beta} = \tfrac14\tau^\alpha_{ij}K_{ijmn}
+\tau^\beta_{mn}` (``MODULI_FACTOR = 1/4``), so that :math:`\sigma^\alpha =
+2M^{\alpha\beta}u^\beta` (the explicit 2 of Eq. ``Kab``) and the isotropic odd solid has
+:math:`M = \begin{pmatrix}B&0&0&0\\A&0&0&0\\0&0&\mu&K^o\\0&0&-K^o&\mu\end{pmatrix}`,
+equivalent to Eq. ``Kgeneral``: :math:`K_{ijmn} = B\delta_{ij}\delta_{mn} +
+\mu(\delta_{in}\delta_{jm} + \delta_{im}\delta_{jn} - \delta_{ij}\delta_{mn}) + K^o
+E_{ijmn} - A\epsilon_{ij}\delta_{mn}`. (The paper's written definition
+:math:`K^{\alpha\beta} = (\tau^\beta)^{-1}_{ij}K_{ijmn}\tau^\alpha_{mn}` does not
+reproduce its own Eq. ``isoform2``; the definition above does.)
+
+8. Work and drag
+----------------
+Work done *on* the material per unit area: :math:`dw = \sigma_{ij}\,du_{ij} =
+\tfrac12\sigma^\alpha du^\alpha = M^{\alpha\beta}u^\beta du^\alpha`. Continuum
+overdamped dynamics :math:`\eta\dot u_j = \partial_i\sigma_{ij}`; with drag γ on each of
+the n particles of a cell of area V, :math:`\eta = n\gamma/V` (``eta_from_gamma``).
 """
 from __future__ import annotations
+
+from fractions import Fraction
 
 import numpy as np
 
@@ -115,6 +138,9 @@ DEFAULT_GAUGE = GAUGES[0]
 SORT_RTOL = 1e-10
 #: Relative tolerance for "largest component" in the eigenvector phase gauge, item 5.
 GAUGE_RTOL = 1e-8
+
+#: Item 7: ``M^{αβ} = MODULI_FACTOR τ^α_ij K_ijmn τ^β_mn``, with ``σ^α = 2 M^{αβ} u^β``.
+MODULI_FACTOR = Fraction(1, 4)
 
 #: τ basis of 2x2 matrices, item 6: ``TAU[alpha, i, j] = τ^α_ij``.
 TAU = np.array(
@@ -190,6 +216,11 @@ def bloch_phase(q, r):
     q = np.asarray(q, dtype=float)
     r = np.asarray(r, dtype=float)
     return np.exp(BLOCH_SIGN * 1j * (q[..., 0] * r[..., 0] + q[..., 1] * r[..., 1]))
+
+
+def eta_from_gamma(gamma, n_sites, area):
+    """Continuum drag η = n γ / V for n particles of drag γ per cell of area V (item 8)."""
+    return n_sites * gamma / area
 
 
 def omega_from_eigenvalue(lam, gamma=1.0):
