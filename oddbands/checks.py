@@ -146,9 +146,10 @@ def _verify_tri_spectrum(printed):
     for _ in range(50):
         x, y, rr = rng.uniform(-4, 4), rng.uniform(-4, 4), rng.uniform(-2, 2)
         c, d = fc(x, y, rr), fd(x, y, rr)
-        lam = np.sort_complex(np.array([c - np.emath.sqrt(d), c + np.emath.sqrt(d)], dtype=complex))
-        ref = np.sort_complex(spectrum(lat, [x, y], k=1.0, ko=rr).eigenvalue.values)
-        worst = max(worst, float(np.abs(lam - ref).max()))
+        lam = np.array([c - np.emath.sqrt(d), c + np.emath.sqrt(d)], dtype=complex)
+        ref = spectrum(lat, [x, y], k=1.0, ko=rr).eigenvalue.values
+        # match the pairs both ways (sorting is fragile for conjugate pairs)
+        worst = max(worst, float(min(np.abs(lam - ref).max(), np.abs(lam[::-1] - ref).max())))
     ok = not bad and worst < 1e-10
     detail = (f"ω = -i(centre ± sqrt(discriminant)); centre and discriminant {'agree' if not bad else 'differ in ' + str(bad)}"
               f" exactly; max |λ_printed - λ_numeric| = {worst:.1e} over 50 random (q, r)")

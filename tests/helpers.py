@@ -39,3 +39,20 @@ def translations(lattice):
     T[0::2, 0] = 1
     T[1::2, 1] = 1
     return T
+
+
+def spectral_distance(a, b):
+    """Largest eigenvalue mismatch after optimal matching (sorting is fragile for conjugate
+    pairs whose real parts differ by round-off)."""
+    from scipy.optimize import linear_sum_assignment
+
+    a, b = np.asarray(a).ravel(), np.asarray(b).ravel()
+    assert a.shape == b.shape
+    cost = np.abs(a[:, None] - b[None, :])
+    i, j = linear_sum_assignment(cost)
+    return cost[i, j].max()
+
+
+def assert_same_spectrum(a, b, atol):
+    worst = spectral_distance(a, b)
+    assert worst <= atol, f"spectra differ by {worst:.3g} > {atol:.3g}: {a} vs {b}"

@@ -2,7 +2,7 @@
 import numpy as np
 from hypothesis import HealthCheck, assume, given, settings
 from hypothesis import strategies as st
-from helpers import translations
+from helpers import assert_same_spectrum, translations
 
 import oddbands as ob
 from oddbands import conventions
@@ -88,4 +88,4 @@ def test_random_lattice_mirror_and_spectrum(lat, seed):
     # mirrored spectra are identical with ko -> -ko
     a = ob.spectrum(ob.mirrored(lat), q * [-1, 1], **p).eigenvalue.values
     b = ob.spectrum(lat, q, **flipped).eigenvalue.values
-    np.testing.assert_allclose(np.sort_complex(a), np.sort_complex(b), atol=1e-10 * max(1, np.abs(b).max()))
+    assert_same_spectrum(a, b, atol=1e-10 * max(1, np.abs(b).max()))

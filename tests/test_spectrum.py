@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 import sympy as sp
 import xarray as xr
-from helpers import LIBRARY, random_params
+from helpers import LIBRARY, assert_same_spectrum, random_params, spectral_distance
 
 import oddbands as ob
 from oddbands import conventions
@@ -80,7 +80,8 @@ def test_lambda_over_q2_at_1e_8_equals_its_limit_single_site(name):
         params = random_params(lat, rng, scale=0.5)  # |ko/k| small: away from the EP
         qhat = np.array([np.cos(t := rng.uniform(0, 2 * np.pi)), np.sin(t)])
         lam = ob.spectrum(lat, 1e-8 * qhat, **params).eigenvalue.values / 1e-16
-        np.testing.assert_allclose(np.sort_complex(lam), _limit_single_site(lat, qhat, params), rtol=1e-12)
+        ref = _limit_single_site(lat, qhat, params)
+        assert_same_spectrum(lam, ref, atol=1e-12 * np.abs(ref).max())
 
 
 def _mp_eigs_over_q2(lattice, q, params, dps=60):
@@ -158,7 +159,7 @@ def test_naive_one_minus_cos_form_loses_the_small_q_eigenvalues():
     params = dict(k=1.0, ko=0.3)
     naive = np.linalg.eigvals(ob.reference_dynamical_matrix(lat, 1e-8 * qhat, **params)) / 1e-16
     exact = _limit_single_site(lat, qhat, params)
-    assert np.max(np.abs(np.sort_complex(naive) - exact)) > 1e-2 * np.abs(exact).max()
+    assert spectral_distance(naive, exact) > 1e-2 * np.abs(exact).max()
 
 
 def test_triangular_lattice_is_stable_even_for_huge_odd_constants():

@@ -2,7 +2,7 @@
 import numpy as np
 import pytest
 import sympy as sp
-from helpers import LIBRARY, is_zero, matrix_is_zero, random_params, translations
+from helpers import LIBRARY, assert_same_spectrum, is_zero, matrix_is_zero, random_params, translations
 
 import oddbands as ob
 
@@ -60,8 +60,7 @@ def test_paper_closed_form_triangular_spectrum_is_right():
     for _ in range(20):
         x, y, rr = rng.uniform(-4, 4), rng.uniform(-4, 4), rng.uniform(-2, 2)
         ds = ob.spectrum(ob.triangular(), [x, y], k=1.0, ko=rr)
-        printed = np.sort_complex(np.array(f(x, y, rr), dtype=complex))
-        np.testing.assert_allclose(np.sort_complex(ds.omega.values), printed, atol=1e-12)
+        assert_same_spectrum(ds.omega.values, np.array(f(x, y, rr), dtype=complex), atol=1e-12)
 
 
 def test_paper_printed_honeycomb_blocks_which_parts_are_right():
