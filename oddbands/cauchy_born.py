@@ -72,9 +72,15 @@ class CauchyBorn:
     fixed: dict = field(default_factory=dict)
 
     def latex(self):
-        """The isotropic moduli as a LaTeX ``aligned`` block."""
+        """The isotropic moduli as a LaTeX ``aligned`` block (``ko1`` printed as ``k^o_{1}``)."""
         names = {"B": "B", "mu": r"\mu", "A": "A", "Ko": "K^o"}
-        rows = [f"{names[n]} &= {sp.latex(self.moduli[n])}" for n in names]
+        symbols = {}
+        for p in self.lattice.parameters:
+            odd = p.startswith("ko")
+            index = p[2:] if odd else p[1:]
+            base = "k^o" if odd else "k"
+            symbols[parameter_symbol(p)] = f"{base}_{{{index}}}" if index else base
+        rows = [f"{names[n]} &= {sp.latex(sp.together(self.moduli[n]), symbol_names=symbols)}" for n in names]
         return "\\begin{aligned}\n" + " \\\\\n".join(rows) + "\n\\end{aligned}"
 
 

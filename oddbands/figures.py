@@ -33,5 +33,16 @@ def bands_triangular(out: Path, fast=False):
     return [png, nc]
 
 
+def derivation_checks(out: Path, fast=False):
+    """The derivation-check report of the paper's printed claims (Markdown + JSON)."""
+    from . import checks
+
+    results = checks.check()
+    md, js = out / "derivation_checks.md", out / "derivation_checks.json"
+    md.write_text(checks.report_markdown(results))
+    js.write_text(checks.to_json(results))
+    return [md, js]
+
+
 #: Figures by name, in the order ``oddbands reproduce`` makes them.
-FIGURES = {"bands_triangular": bands_triangular}
+FIGURES = {"bands_triangular": bands_triangular, "derivation_checks": derivation_checks}

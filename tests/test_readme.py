@@ -33,3 +33,9 @@ def test_readme_python_examples_run(tmp_path, monkeypatch):
     for i, code in enumerate(docs):
         runner.run(parser.get_doctest(code, {}, f"README[{i}]", "README.md", 0))
     assert runner.failures == 0 and runner.tries > 0
+
+
+def test_readme_shows_the_honeycomb_moduli_as_computed():
+    import oddbands as ob
+
+    assert ob.cauchy_born(ob.honeycomb()).latex() in README
