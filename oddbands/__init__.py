@@ -4,7 +4,8 @@ The data flows one way: lattice -> symbolic D(q) -> numeric sweep -> analysis ->
 Every sign and normalisation is in :mod:`oddbands.conventions`.
 """
 from . import conventions
-from . import checks, continuum
+from . import checks, continuum, exceptional
+from .exceptional import classify, critical_ratio, find_exceptional_points, wave_fraction
 from .checks import check
 from .cauchy_born import CauchyBornError, cauchy_born, long_wavelength_matrix
 from .bz import bz_grid, bz_path, high_symmetry_points, reciprocal_vectors
@@ -26,4 +27,5 @@ __all__ = [
     "reciprocal_vectors", "high_symmetry_points", "bz_path", "bz_grid",
     "spectrum", "bands", "stability", "plot_bands",
     "cauchy_born", "CauchyBornError", "long_wavelength_matrix", "check", "checks", "continuum",
+    "exceptional", "classify", "critical_ratio", "find_exceptional_points", "wave_fraction",
 ]

@@ -327,10 +327,14 @@ def spectrum(lattice: Lattice, q, *, vectors=False, gamma=1.0, gauge=conventions
     return xr.Dataset(data, coords=coords, attrs=attrs)
 
 
-def bands(lattice: Lattice, path="GMKG", n=200, **kwargs):
+def bands(lattice: Lattice, path="GMKG", n=200, *, connect=False, **kwargs):
     """:func:`spectrum` along a labelled Brillouin-zone path (:func:`bz_path`).
 
     The result carries the path coordinate ``s`` and attrs ``ticks``, ``tick_labels``.
+    With ``connect=True`` bands follow their eigenvectors along the path instead of the
+    sort order (:func:`oddbands.connection.connect`, which documents the rule at
+    exceptional points and crossings); eigenvectors are computed for that and kept only if
+    ``vectors=True``. Swept parameters are connected one value at a time.
 
     Examples
     --------
@@ -339,7 +343,24 @@ def bands(lattice: Lattice, path="GMKG", n=200, **kwargs):
     >>> b.attrs["tick_labels"]
     'G M K G'
     """
-    return spectrum(lattice, bz_path(lattice, path, n), **kwargs)
+    if not connect:
+        return spectrum(lattice, bz_path(lattice, path, n), **kwargs)
+    from .connection import connect as _connect
+
+    keep = kwargs.pop("vectors", False)
+    ds = spectrum(lattice, bz_path(lattice, path, n), vectors=True, **kwargs)
+    swept = [d for d in ds.eigenvalue.dims if d not in ("q", "band")]
+    if swept:
+        stacked = ds.stack(_sweep=swept)
+        parts = [_connect(stacked.isel(_sweep=i).drop_vars(["_sweep", *swept], errors="ignore"))
+                 for i in range(stacked.sizes["_sweep"])]
+        ds = xr.concat(parts, dim="_sweep").assign_coords(_sweep=stacked._sweep).unstack("_sweep")
+        ds = ds.transpose(*swept, "q", ...)
+    else:
+        ds = _connect(ds)
+    if not keep:
+        ds = ds.drop_vars(["right", "left", "component", "site", "axis"], errors="ignore")
+    return ds
 
 
 def stability(lattice: Lattice, n=48, *, refine=True, rtol=1e-10, **params):

@@ -1,0 +1,237 @@
+"""Exceptional points: discriminant, classification, location, thresholds, charge, bands."""
+import mpmath
+import numpy as np
+import pytest
+import sympy as sp
+
+import oddbands as ob
+from oddbands import exceptional as ex
+
+TRI = ob.triangular()
+S3 = np.sqrt(3)
+
+
+def tri_A(q):
+    c = np.cos(q[..., 0] / 2) * np.cos(S3 * q[..., 1] / 2)
+    Axx = 3 - 2 * np.cos(q[..., 0]) - c
+    Ayy = 3 - 3 * c
+    Axy = S3 * np.sin(q[..., 0] / 2) * np.sin(S3 * q[..., 1] / 2)
+    return Axx, Ayy, Axy
+
+
+def tri_rc(q):
+    """Independent closed form. D = (k + ko ε)A: tr D = k tr A, det D = (k² + ko²) det A, so
+    tr² - 4 det = k²[(Axx - Ayy)² + 4Axy²] - 4 ko² det A vanishes at
+    r_c² = [(Axx - Ayy)² + 4 Axy²] / (4 det A)."""
+    Axx, Ayy, Axy = tri_A(np.asarray(q, float))
+    return np.sqrt(((Axx - Ayy) ** 2 + 4 * Axy**2) / (4 * (Axx * Ayy - Axy**2)))
+
+
+def staggered_honeycomb():
+    """Honeycomb whose two NNN sublattices have their own constants: no inversion symmetry,
+    so the discriminant is complex and EPs are isolated points in a 2-D plane."""
+    base = ob.honeycomb()
+    bonds = [b if b.k == "k1" else ob.Bond(b.tail, b.head, b.cell, f"k2{b.tail}", f"ko2{b.tail}") for b in base.bonds]
+    return ob.Lattice(base.vectors, base.sites, bonds, name="honeycomb-staggered")
+
+
+STAG = dict(k1=1.0, ko1=0.2, k2A=0.3, k2B=0.3)
+
+
+def test_symbolic_discriminant_2x2_equals_trace_determinant_form():
+    d = ex.discriminant(TRI)
+    D = ob.dynamical_matrix(TRI)
+    assert sp.expand((d - (D.trace() ** 2 - 4 * D.det())).rewrite(sp.exp)) == 0
+
+
+def test_stable_discriminant_near_an_ep_against_50_digits():
+    # near K, D ≈ (9/2)(1 + rε): the pair's mean is large against its splitting, where
+    # tr² - 4 det cancels catastrophically and (a - d)² + 4bc does not
+    q = np.array(ob.high_symmetry_points(TRI)["K"]) + [0.02, 0.01]
+    rc = tri_rc(q)
+    k, ko = ob.parameter_symbol("k"), ob.parameter_symbol("ko")
+    D = ob.dynamical_matrix(TRI)
+    naive_errs, stable_errs = [], []
+    for rel in (1e-6, 1e-9, 1e-12):
+        r = rc * (1 + rel)
+        subs = {ob.qx: sp.Float(q[0], 50), ob.qy: sp.Float(q[1], 50), k: 1, ko: sp.Float(r, 50)}
+        exact = complex((D.trace() ** 2 - 4 * D.det()).evalf(50, subs=subs))
+        M = ob.numeric_dynamical_matrix(TRI)(q, k=1.0, ko=r)
+        stable = complex(ex.discriminant_values(TRI, q, k=1.0, ko=r))
+        naive = np.trace(M) ** 2 - 4 * np.linalg.det(M)
+        stable_errs.append(abs(stable - exact))
+        naive_errs.append(abs(naive - exact))
+    M = ob.numeric_dynamical_matrix(TRI)(q, k=1.0, ko=rc)
+    split = max(abs(M[0, 0] - M[1, 1]) ** 2, abs(4 * M[0, 1] * M[1, 0]))  # the pair's own scale
+    assert max(stable_errs) < 1e-13 * split  # round-off relative to the splitting terms
+    assert max(naive_errs) > 100 * max(stable_errs)  # tr² - 4 det: error ~ ε tr²
+
+
+def test_multi_site_pair_discriminant_against_50_digits():
+    lat = staggered_honeycomb()
+    q = np.array([0.9, 1.3])
+    params = dict(STAG, ko2A=0.25, ko2B=-0.1)
+    info = ex.pair_discriminant(ob.numeric_dynamical_matrix(lat)(q, **params))
+    syms = {ob.parameter_symbol(p): sp.Float(v, 50) for p, v in params.items()}
+    M = mpmath.matrix(ob.dynamical_matrix(lat).evalf(50, subs={ob.qx: sp.Float(q[0], 50), ob.qy: sp.Float(q[1], 50),
+                                                              **syms}).tolist())
+    with mpmath.workdps(50):
+        ev = [complex(e) for e in mpmath.eig(M, left=False, right=False)]
+    i, j = info["pair"]
+    exact = min(((a - b) ** 2 for a in ev for b in ev if a != b), key=lambda z: abs(z - info["disc"]))
+    assert abs(info["disc"] - exact) < 1e-13 * np.abs(ev).max() ** 2
+
+
+def test_classification_of_the_hard_cases():
+    q = np.array([1.0, 0.5])
+    rc = tri_rc(q)
+    K = np.array(ob.high_symmetry_points(TRI)["K"])
+    kinds = lambda qq, **p: [ex.KINDS[int(c)] for c in np.atleast_1d(ex.classify(TRI, qq, **p).kind.values)]  # noqa: E731
+    assert kinds(q, k=1.0, ko=rc) == ["exceptional"]  # exactly at the EP: no NaN, right class
+    assert kinds(q, k=1.0, ko=rc * (1 + 1e-10)) == ["waves"]
+    assert kinds(q, k=1.0, ko=rc * (1 - 1e-10)) == ["overdamped"]
+    assert kinds(K, k=1.0, ko=0.0) == ["diabolic"]  # K at k^o = 0: degenerate, diagonalisable
+    assert kinds(np.zeros(2), k=1.0, ko=0.3) == ["diabolic"]  # Γ: two translations
+    assert kinds(q, k=0.0, ko=1.0) == ["waves"]  # pure odd springs: λ = ±i sqrt(det A)
+    assert kinds(q, k=1.0, ko=1e6) == ["waves"]
+    assert kinds(q, k=-1.0, ko=0.0) == ["unstable"]
+    ds = ob.spectrum(TRI, q, vectors=True, k=1.0, ko=rc)  # vectors at the EP stay finite
+    assert np.all(np.isfinite(ds.right.values)) and np.all(np.isfinite(ds.left.values))
+
+
+def test_jordan_block_analytic():
+    # M = [[0, 1], [a, 0]]: λ = ±sqrt(a), Disc = 4a; an EP of order 2 at a = 0, winding 1
+    res = ex.pair_discriminant(np.array([[0.0, 1.0], [1e-20, 0.0]]))
+    assert res["disc"] == pytest.approx(4e-20, rel=1e-15)
+    w = ex.discriminant_winding(lambda x, y: np.array([[0, 1], [x + 1j * y, 0]]),
+                                [(np.cos(t), np.sin(t)) for t in np.linspace(0, 2 * np.pi, 16, endpoint=False)])
+    assert w["winding"] == 1 and w["swapped"]
+    code, flags, _ = ex._classify_matrix(np.array([[2.0, 1.0], [0.0, 2.0]]))
+    assert ex.KINDS[code] == "exceptional"
+
+
+def test_find_ep_in_ko_to_1e_13():
+    rng = np.random.default_rng(41)
+    for _ in range(5):
+        q = rng.uniform(-3, 3, size=2)
+        rc = tri_rc(q)
+        eps = ex.find_exceptional_points(TRI, "ko", q, (0.0, 3 * rc), k=1.0)
+        positive = eps.value.values[eps.value.values > 0]
+        assert len(positive) == 1
+        assert abs(positive[0] - rc) <= 1e-13 * rc
+        assert eps.kind.values[eps.value.values > 0][0] == "exceptional"
+        sig = eps.sel(ep=int(np.flatnonzero(eps.value.values > 0)[0]))
+        assert abs(float(sig.splitting_exponent) - 0.5) < 0.02  # √δ splitting
+        assert float(sig.petermann) > 1e6 and float(sig.phase_rigidity) < 1e-3  # coalescing vectors
+
+
+def test_find_ep_along_the_path():
+    # at k^o/k = 0.5 the GMKG path enters the wave region between M and K and leaves it on K-Γ
+    eps = ex.find_exceptional_points(TRI, "s", "GMKG", (0.0, 9.9), k=1.0, ko=0.5)
+    path = ob.bz_path(TRI, "GMKG", 2000)
+    exc = eps.value.values[eps.kind.values == "exceptional"]
+    assert len(exc) == 2
+    for s in exc:
+        assert abs(tri_rc(ex._path_point(path, s)) - 0.5) < 1e-12
+    # the path's ends are Γ, where D = 0: coalescent but diagonalisable
+    assert set(eps.kind.values[eps.kind.values != "exceptional"]) <= {"diabolic"}
+
+
+def test_critical_ratio_along_the_path_against_the_closed_form():
+    path = ob.bz_path(TRI, "GMKG", 120)
+    rc = ex.critical_ratio(TRI, path, k=1.0)
+    q = path.values
+    nonzero = np.hypot(q[:, 0], q[:, 1]) > 0
+    np.testing.assert_allclose(rc.values[nonzero], tri_rc(q[nonzero]), rtol=1e-12, atol=1e-14)
+    assert rc.dims == ("q",) and "s" in rc.coords
+    # 1/√3 on Γ-M, 0 at K, and 1/√3 as q -> 0
+    s, ticks = path.s.values, path.attrs["ticks"]
+    on_gm = (s >= 0) & (s <= ticks[1])
+    np.testing.assert_allclose(rc.values[on_gm], 1 / S3, rtol=1e-12)
+    assert float(rc.values[np.argmin(np.abs(s - ticks[2]))]) < 1e-7
+    for qq in (1e-3, 1e-6):
+        assert float(ex.critical_ratio(TRI, [qq * 0.8, qq * 0.6], k=1.0)) == pytest.approx(1 / S3, rel=1e-6)
+
+
+def test_critical_ratio_input_errors():
+    with pytest.raises(ValueError, match="only spring constants"):
+        ex.critical_ratio(TRI, [1.0, 0.0], k=1.0, ko=0.2)
+
+
+def test_wave_fraction_converges_within_its_error_estimate():
+    coarse = ex.wave_fraction(TRI, rtol=1e-4, k=1.0, ko=0.5)
+    fine = ex.wave_fraction(TRI, rtol=1e-7, n_max=4096, k=1.0, ko=0.5)
+    assert bool(coarse.attrs["converged"])
+    assert abs(float(coarse.value) - float(fine.value)) <= float(coarse.error) + float(fine.error)
+    raw = fine.raw.values
+    assert np.all(np.abs(np.diff(raw))[1:] < np.abs(np.diff(raw))[:-1])  # monotone convergence
+    # limits: no waves below the smallest r_c over the zone? r_c(K) = 0 so waves exist for any
+    # ko > 0 near K; far above every r_c the whole zone carries waves
+    assert float(ex.wave_fraction(TRI, k=1.0, ko=100.0).value) == pytest.approx(1.0, abs=1e-6)
+
+
+def test_wave_region_map_matches_the_closed_form():
+    m = ex.wave_region(TRI, n=48, k=1.0, ko=0.5)
+    q = np.stack([m.qx.values, m.qy.values], axis=-1)
+    rc = tri_rc(np.where(np.hypot(q[..., 0], q[..., 1])[..., None] > 0, q, 1e-3))
+    close = np.abs(rc - 0.5) < 1e-9
+    assert np.array_equal(m.values[~close], (rc < 0.5)[~close])
+
+
+def test_ep_contour_lies_on_the_threshold():
+    c = ex.ep_contour(TRI, n=48, k=1.0, ko=0.5)
+    q = np.stack([c.qx.values, c.qy.values], axis=-1)
+    assert len(q) > 50
+    np.testing.assert_allclose(tri_rc(q), 0.5, rtol=1e-10)
+
+
+def test_ep_winding_isolated_and_empty_loops():
+    lat = staggered_honeycomb()
+    q0 = 0.37 * ob.reciprocal_vectors(lat)[0] + 0.21 * ob.reciprocal_vectors(lat)[1]
+    # locate an isolated EP in the (ko2A, ko2B) plane: both parts of the discriminant vanish
+    from scipy.optimize import least_squares
+    f = ob.numeric_dynamical_matrix(lat)
+
+    def resid(x):
+        d = ex.pair_discriminant(f(q0, **STAG, ko2A=x[0], ko2B=x[1]))
+        return [d["disc"].real, d["disc"].imag]
+
+    sol = least_squares(resid, [-0.6, -0.2], xtol=1e-15, ftol=1e-15, gtol=1e-15)
+    assert np.hypot(*sol.fun) < 1e-12
+    around = ex.ep_charge(lat, sol.x, 0.03, plane=("ko2A", "ko2B"), q=q0, **STAG)
+    assert abs(around["winding"]) == 1 and around["swapped"]
+    empty = ex.ep_charge(lat, (1.2, 1.1), 0.03, plane=("ko2A", "ko2B"), q=q0, **STAG)
+    assert empty["winding"] == 0 and not empty["swapped"]
+
+
+def test_winding_is_refused_where_the_discriminant_is_real():
+    with pytest.raises(ValueError, match="real on this loop"):
+        ex.ep_charge(TRI, (1.0, 0.5), 0.1, plane=("qx", "qy"), k=1.0, ko=0.5)
+
+
+def test_connected_bands_are_continuous_where_sorted_ones_jump():
+    lat = ob.honeycomb()
+    p = dict(k1=1.0, k2=0.3, ko1=0.3, ko2=0.09)
+    n = 2000
+    sorted_ = ob.bands(lat, "GMKG", n, **p)
+    conn = ob.bands(lat, "GMKG", n, connect=True, **p)
+    ds = float(np.diff(sorted_.s.values).max())
+    scale = float(np.abs(sorted_.eigenvalue).max())
+    # near an EP eigenvalues move like sqrt(distance): the bound a continuous band obeys
+    bound = 3 * np.sqrt(ds * scale)
+    jumps_sorted = np.abs(np.diff(sorted_.eigenvalue.values, axis=0)).max()
+    jumps_conn = np.abs(np.diff(conn.eigenvalue.values, axis=0)).max()
+    assert jumps_sorted > bound > jumps_conn
+    # the same eigenvalues, permuted per point; the eigenvector relation survives
+    np.testing.assert_allclose(np.sort_complex(conn.eigenvalue.values), np.sort_complex(sorted_.eigenvalue.values),
+                               atol=1e-12)
+    conn_v = ob.bands(lat, "GMKG", 50, connect=True, vectors=True, **p)
+    D = ob.numeric_dynamical_matrix(lat)(ob.bz_path(lat, "GMKG", 50).values, **p)
+    lam, V = conn_v.eigenvalue.values, conn_v.right.values
+    np.testing.assert_allclose(D @ V, V * lam[:, None, :], atol=1e-11)
+
+
+def test_connect_needs_vectors():
+    from oddbands.connection import connect
+    with pytest.raises(ValueError, match="vectors=True"):
+        connect(ob.bands(TRI, "GMKG", 10, k=1.0, ko=0.5))
