@@ -3,9 +3,51 @@ from __future__ import annotations
 
 import numpy as np
 
-__all__ = ["plot_bands"]
+__all__ = ["plot_bands", "plot_along_path", "plot_zone_map"]
 
 _PARTS = {"real": ("real", r"Re $\omega$"), "imag": ("imag", r"Im $\omega$")}
+
+
+def _path_axes(ax, attrs):
+    ticks = np.asarray(attrs["ticks"], dtype=float)
+    labels = [r"$\Gamma$" if t == "G" else t for t in str(attrs["tick_labels"]).split()]
+    for t in ticks[1:-1]:
+        ax.axvline(t, color="0.7", lw=0.8, zorder=0)
+    ax.set_xticks(ticks, labels)
+    ax.set_xlim(ticks[0], ticks[-1])
+
+
+def plot_along_path(da, *, ax=None, **style):
+    """Draw a quantity on a path (a DataArray with coord ``s`` and path ticks in attrs)."""
+    import matplotlib.pyplot as plt
+
+    if "s" not in da.coords or "ticks" not in da.attrs:
+        raise ValueError("plot_along_path needs a path result (coord 's', attrs 'ticks')")
+    if ax is None:
+        _, ax = plt.subplots()
+    ax.plot(da["s"].values, np.asarray(da.values, float), **{"color": "k", "lw": 1.2, **style})
+    _path_axes(ax, da.attrs)
+    return ax
+
+
+def plot_zone_map(da, *, ax=None, zone=None, **style):
+    """Scatter a boolean map over the zone (e.g. :func:`oddbands.exceptional.wave_region`),
+    True points shaded; ``zone`` (m, 2) corners to outline."""
+    import matplotlib.pyplot as plt
+
+    if ax is None:
+        _, ax = plt.subplots()
+    qx = np.asarray(da.qx.values).ravel()
+    qy = np.asarray(da.qy.values).ravel()
+    v = np.asarray(da.values).ravel().astype(bool)
+    ax.scatter(qx[v], qy[v], s=style.pop("s", 2), c=style.pop("color", "0.6"), marker="s", lw=0, **style)
+    if zone is not None:
+        z = np.vstack([zone, zone[:1]])
+        ax.plot(z[:, 0], z[:, 1], color="k", lw=0.8)
+    ax.set_aspect("equal")
+    ax.set_xticks([])
+    ax.set_yticks([])
+    return ax
 
 
 def plot_bands(ds, *, part="real", ax=None, **style):
@@ -40,11 +82,6 @@ def plot_bands(ds, *, part="real", ax=None, **style):
     attr, label = _PARTS[part]
     style = {"color": "k", "lw": 1.2, **style}
     ax.plot(ds["s"].values, getattr(omega.values, attr), **style)
-    ticks = np.asarray(ds.attrs["ticks"], dtype=float)
-    labels = [r"$\Gamma$" if t == "G" else t for t in str(ds.attrs["tick_labels"]).split()]
-    for t in ticks[1:-1]:
-        ax.axvline(t, color="0.7", lw=0.8, zorder=0)
-    ax.set_xticks(ticks, labels)
-    ax.set_xlim(ticks[0], ticks[-1])
+    _path_axes(ax, ds.attrs)
     ax.set_ylabel(label)
     return ax

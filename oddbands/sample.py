@@ -122,7 +122,7 @@ class Sample:
     family: np.ndarray
 
     def __repr__(self):
-        per = "x".join("periodic" if p else "open" for p in self.periodic)
+        per = " x ".join("periodic" if p else "open" for p in self.periodic)
         return (f"Sample({self.lattice.name!r}, cells={self.cells}, {per}, cell={self.cell!r}, "
                 f"particles={self.n_particles}, springs={self.n_bonds})")
 
