@@ -9,6 +9,8 @@ never from ``eigh``, and are sorted and gauge-fixed by ``conventions`` item 5.
 from __future__ import annotations
 
 import json
+import os
+from concurrent.futures import ThreadPoolExecutor
 from functools import lru_cache
 
 import numpy as np
@@ -24,8 +26,10 @@ from .symbolic import translation_basis
 
 __all__ = ["spectrum", "bands", "stability", "eig_sorted"]
 
-#: Matrices per batched eigen-solve: bounds temporary memory to ~100 MB for 6x6.
-CHUNK = 1 << 16
+#: Matrices per batched eigen-solve: bounds temporary memory (~30 MB for 6x6).
+CHUNK = 1 << 14
+#: Threads for independent chunks of the general solver.
+THREADS = os.cpu_count() or 1
 
 
 def _finish(lam, V=None):
@@ -221,7 +225,7 @@ def _parameter_dataarrays(lattice, params, qdims):
 
 
 def spectrum(lattice: Lattice, q, *, vectors=False, gamma=1.0, gauge=conventions.DEFAULT_GAUGE,
-             accurate_gamma=True, **params):
+             accurate_gamma=True, omega=True, fast=True, **params):
     r"""Eigenvalues of D(q) (optionally eigenvectors) at any set of wavevectors.
 
     Parameters
@@ -237,6 +241,12 @@ def spectrum(lattice: Lattice, q, *, vectors=False, gamma=1.0, gauge=conventions
         Drag coefficient γ, only used for ``omega``.
     gauge : {"cell", "site"}
         Bloch gauge of the eigenvectors (eigenvalues do not depend on it).
+    omega : bool
+        Include ``omega`` (a second array as large as ``eigenvalue``; drop it for huge sweeps).
+    fast : bool
+        Use the fast paths of :mod:`oddbands.fast` (closed-form 2x2 eigenvalues; the real
+        form of inversion-symmetric lattices, solved on all cores). ``False`` runs the
+        general solver on D(q) itself (the reference the fast paths are tested against).
     accurate_gamma : bool
         Near Γ, where the two acoustic eigenvalues fall below ``ACOUSTIC_RTOL`` of the
         largest, recompute them from the stable translation-basis matrix
@@ -274,24 +284,13 @@ def spectrum(lattice: Lattice, q, *, vectors=False, gamma=1.0, gauge=conventions
     dims = qxb.dims
     shape = qxb.shape
     m = lattice.dim
-    f = numeric_dynamical_matrix(lattice, gauge)
     flat_q = np.stack([qxb.values.ravel(), qyb.values.ravel()], axis=-1)
     flat_p = {n: b.values.ravel() for n, b in zip(names, pb)}
     N = flat_q.shape[0]
-    lam = np.empty((N, m), dtype=complex)
     if vectors:
-        right = np.empty((N, m, m), dtype=complex)
-        left = np.empty((N, m, m), dtype=complex)
-    for start in range(0, N, CHUNK):
-        sl = slice(start, start + CHUNK)
-        pchunk = {n: v[sl] for n, v in flat_p.items()}
-        raw, V = _eig_raw(f(flat_q[sl], **pchunk), vectors)
-        if accurate_gamma:
-            _refine_acoustic(lattice, flat_q[sl], pchunk, raw, V, gauge)
-        if vectors:
-            lam[sl], right[sl], left[sl] = _finish(raw, V)
-        else:
-            lam[sl] = _finish(raw)
+        lam, right, left = _solve(lattice, flat_q, flat_p, True, gauge, accurate_gamma, fast)
+    else:
+        lam = _solve(lattice, flat_q, flat_p, False, gauge, accurate_gamma, fast)
     coords = {n: c for n, c in qxb.coords.items()}
     coords["qx"] = (dims, qxb.values)
     coords["qy"] = (dims, qyb.values)
@@ -302,9 +301,10 @@ def spectrum(lattice: Lattice, q, *, vectors=False, gamma=1.0, gauge=conventions
     data = {
         "eigenvalue": (dims + ("band",), lam.reshape(shape + (m,)),
                        {"long_name": "eigenvalue λ of D(q)", "definition": "D u = λ u; u ∝ exp(-λ t/γ)"}),
-        "omega": (dims + ("band",), conventions.omega_from_eigenvalue(lam, gamma).reshape(shape + (m,)),
-                  {"long_name": "complex frequency ω", "definition": "ω = -i λ / γ"}),
     }
+    if omega:
+        data["omega"] = (dims + ("band",), conventions.omega_from_eigenvalue(lam, gamma).reshape(shape + (m,)),
+                         {"long_name": "complex frequency ω", "definition": "ω = -i λ / γ"})
     if vectors:
         comp = dims + ("component", "band")
         data["right"] = (comp, right.reshape(shape + (m, m)), {"long_name": "right eigenvectors (columns)"})
@@ -325,6 +325,50 @@ def spectrum(lattice: Lattice, q, *, vectors=False, gamma=1.0, gauge=conventions
     }
     attrs.update({k: v for k, v in qda.attrs.items()})
     return xr.Dataset(data, coords=coords, attrs=attrs)
+
+
+def _solve(lattice, flat_q, flat_p, vectors, gauge, accurate_gamma, use_fast):
+    """Eigenpairs at flattened points: fast paths where they apply, else the general solver."""
+    from . import fast
+
+    N, m = flat_q.shape[0], lattice.dim
+    if use_fast and m == 2 and not vectors:
+        return fast.eigenvalues_2x2(lattice, flat_q, flat_p)
+    real = use_fast and m > 2 and fast.inversion_permutation(lattice) is not None
+    f = numeric_dynamical_matrix(lattice, gauge)
+    lam = np.empty((N, m), dtype=complex)
+    if vectors:
+        right = np.empty((N, m, m), dtype=complex)
+        left = np.empty((N, m, m), dtype=complex)
+
+    def chunk(start):
+        sl = slice(start, start + CHUNK)
+        pchunk = {n: v[sl] for n, v in flat_p.items()}
+        if real:
+            raw, V = _eig_raw(fast.real_matrices(lattice, flat_q[sl], pchunk), vectors)
+            if V is not None:
+                V = fast.numeric_real_form(lattice)[1] @ V  # site gauge
+                if gauge == "cell":
+                    ph = conventions.bloch_phase(flat_q[sl][:, None, :], lattice.float_positions()[None])
+                    V = np.repeat(ph, 2, axis=-1)[..., None] * V
+        else:
+            raw, V = _eig_raw(f(flat_q[sl], **pchunk), vectors)
+        if accurate_gamma:
+            _refine_acoustic(lattice, flat_q[sl], pchunk, raw, V, gauge)
+        if vectors:
+            lam[sl], right[sl], left[sl] = _finish(raw, V)
+        else:
+            lam[sl] = _finish(raw)
+
+    starts = range(0, N, CHUNK)
+    if len(starts) > 1 and THREADS > 1:
+        # LAPACK releases the GIL: independent chunks run on all cores
+        with ThreadPoolExecutor(THREADS) as pool:
+            list(pool.map(chunk, starts))
+    else:
+        for start in starts:
+            chunk(start)
+    return (lam, right, left) if vectors else lam
 
 
 def bands(lattice: Lattice, path="GMKG", n=200, *, connect=False, **kwargs):
