@@ -1,0 +1,147 @@
+r"""Parameter × Brillouin-zone sweeps as dask-backed xarray, in-process or on a cluster.
+
+dask is the standard partner of xarray for arrays larger than memory or spread over
+machines; it is an optional dependency (``pip install .[distributed]``). Blocks are
+independent: each is solved by the same code as :func:`oddbands.spectrum` (fast paths
+included), so a sweep is identical to the in-process result whatever the scheduler.
+
+* :func:`sweep`: eigenvalues on the broadcast of wavevectors and parameters, chunked over
+  both; ``client=None`` computes in this process, a ``dask.distributed.Client`` on its
+  cluster, ``compute=False`` returns the lazy Dataset.
+* :func:`wave_fraction_sweep`: the phase-diagram reduction (fraction of the zone carrying
+  waves) over a grid of activities ``k^o/k`` without storing the eigenvalues.
+"""
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import xarray as xr
+
+from . import conventions
+from .bz import bz_grid
+from .lattice import Lattice
+from .numeric import check_parameters
+
+__all__ = ["sweep", "wave_fraction_sweep"]
+
+
+def _require_dask():
+    try:
+        import dask  # noqa: F401
+        import dask.array  # noqa: F401
+    except ImportError as e:  # pragma: no cover - depends on the environment
+        raise ImportError("sweeps need dask: pip install 'oddbands[distributed]'") from e
+
+
+def _block_eigenvalues(qx, qy, *params, lattice, names, gauge):
+    """One block: flatten, solve with the package's paths, restore the block's shape."""
+    from .spectrum import _solve
+
+    shape = np.broadcast_shapes(qx.shape, qy.shape, *(p.shape for p in params))
+    q = np.stack([np.broadcast_to(qx, shape).ravel(), np.broadcast_to(qy, shape).ravel()], axis=-1)
+    p = {n: np.broadcast_to(v, shape).ravel() for n, v in zip(names, params)}
+    lam = _solve(lattice, q, p, False, gauge, True, True)
+    return lam.reshape(shape + (lattice.dim,))
+
+
+def sweep(lattice: Lattice, q, *, chunks=None, client=None, compute=True,
+          gauge=conventions.DEFAULT_GAUGE, **params):
+    """Eigenvalues over wavevectors × parameters, as a dask-backed Dataset.
+
+    Parameters
+    ----------
+    lattice : Lattice
+    q : xarray.DataArray with dim ``xy`` (e.g. :func:`oddbands.bz_grid`), or array (..., 2)
+    chunks : dict, optional
+        Chunk sizes by dim name (q dims and swept parameter dims); default: whole dims.
+    client : dask.distributed.Client, optional
+        Compute on its cluster; ``None`` computes in-process (threads).
+    compute : bool
+        Return the computed Dataset (default) or the lazy one.
+    **params : float, 1-D array (a dim named after the parameter) or DataArray
+
+    Returns
+    -------
+    xarray.Dataset
+        ``eigenvalue`` on (parameter dims, q dims, ``band``), attrs as :func:`oddbands.spectrum`.
+    """
+    _require_dask()
+    from .spectrum import _parameter_dataarrays, _q_dataarray
+
+    qda = _q_dataarray(q)
+    qdims = tuple(d for d in qda.dims if d != "xy")
+    pdas = _parameter_dataarrays(lattice, params, qdims)
+    names = list(lattice.parameters)
+    missing = [n for n in names if n not in pdas]
+    if missing:
+        check_parameters(lattice, {n: 0.0 for n in pdas})  # raises the clear message
+    chunks = dict(chunks or {})
+    qx = qda.sel(xy="x", drop=True)
+    qy = qda.sel(xy="y", drop=True)
+    order = list(pdas)
+    args = [pdas[n] for n in names]
+    # put every input on dask with the requested chunks (dims not named stay whole)
+    def chunked(da):
+        return da.chunk({d: chunks.get(d, -1) for d in da.dims}) if da.dims else da
+
+    lam = xr.apply_ufunc(
+        _block_eigenvalues, chunked(qx), chunked(qy), *(chunked(a) for a in args),
+        kwargs={"lattice": lattice, "names": names, "gauge": gauge},
+        output_core_dims=[["band"]], dask="parallelized", output_dtypes=[complex],
+        dask_gufunc_kwargs={"output_sizes": {"band": lattice.dim}},
+    )
+    dims = [d for d in order if pdas[d].ndim] + [d for d in lam.dims if d not in pdas and d != "band"]
+    dims = [d for d in dims if d in lam.dims]
+    lam = lam.transpose(*dict.fromkeys([*dims, *lam.dims]))
+    ds = xr.Dataset({"eigenvalue": lam}, coords={"band": np.arange(lattice.dim)},
+                    attrs={"lattice": lattice.name, "gauge": gauge, "conventions": conventions.CONVENTIONS_VERSION,
+                           "parameters": json.dumps({n: float(v) for n, v in pdas.items() if v.ndim == 0})})
+    if not compute:
+        return ds
+    if client is not None:
+        return client.compute(ds).result()
+    return ds.compute(scheduler="threads")
+
+
+def _count_waves(ratios, n, lattice, spring, block):
+    """Number of zone-grid points with a complex pair, for each ratio (one task)."""
+    from .spectrum import _solve
+
+    grid = bz_grid(lattice, n).values.reshape(-1, 2)
+    fam = lattice.families
+    counts = np.zeros(len(ratios), dtype=np.int64)
+    lo, hi = block
+    q = grid[lo:hi]
+    for i, r in enumerate(ratios):
+        p = {**{k: np.full(len(q), spring[k]) for k in fam}, **{ko: np.full(len(q), r * spring[k]) for k, ko in fam.items()}}
+        lam = _solve(lattice, q, p, False, conventions.DEFAULT_GAUGE, False, True)
+        scale = np.abs(lam).max(axis=-1, keepdims=True)
+        counts[i] = int(np.count_nonzero(np.any(np.abs(lam.imag) > 1e-12 * scale, axis=-1)))
+    return counts
+
+
+def wave_fraction_sweep(lattice: Lattice, ratios, n, *, spring=None, block=1 << 20, client=None):
+    r"""Fraction of an n x n zone grid carrying waves, for each activity :math:`r = k^o/k`.
+
+    Every odd constant is r times its spring constant (``spring``: ``{k_name: value}``,
+    default 1). ``len(ratios) * n²`` q-point evaluations in tasks of ``block`` points
+    (summed, never stored). ``client`` as in :func:`sweep`.
+
+    Returns
+    -------
+    xarray.DataArray
+        On dim ``ratio``; attrs ``evaluations``.
+    """
+    _require_dask()
+    import dask
+
+    ratios = np.asarray(ratios, float)
+    spring = {k: 1.0 for k in lattice.families} if spring is None else dict(spring)
+    total = n * n
+    tasks = [dask.delayed(_count_waves)(ratios, n, lattice, spring, (lo, min(lo + block, total)))
+             for lo in range(0, total, block)]
+    summed = dask.delayed(sum)(tasks)
+    counts = client.compute(summed).result() if client is not None else summed.compute(scheduler="threads")
+    return xr.DataArray(counts / total, dims="ratio", coords={"ratio": ratios}, name="wave_fraction",
+                        attrs={"lattice": lattice.name, "grid": f"{n}x{n}", "evaluations": int(len(ratios) * total)})
