@@ -36,7 +36,7 @@ from .lattice import Lattice
 from .numeric import ParameterError
 from .symbolic import dynamical_matrix, parameter_symbol, qx, qy, translation_basis
 
-__all__ = ["cauchy_born", "CauchyBorn", "CauchyBornError", "long_wavelength_matrix"]
+__all__ = ["cauchy_born", "CauchyBorn", "CauchyBornError", "long_wavelength_matrix", "numeric_stiffness"]
 
 _U = sp.Matrix(2, 2, lambda m, n: sp.Symbol(f"u_{'xy'[m]}{'xy'[n]}", real=True))
 
@@ -245,3 +245,63 @@ def long_wavelength_agrees(lattice: Lattice, **fixed):
     Q = continuum_matrix(cb.K, (qx, qy))
     diff = (S - lattice.area / lattice.n_sites * Q).applyfunc(lambda e: sp.simplify(sp.expand(e)))
     return diff == sp.zeros(2, 2)
+
+
+def numeric_stiffness(lattice: Lattice, h=1e-5, **params):
+    r"""Stiffness tensor by the slow, obvious route (a reference for :func:`cauchy_born`).
+
+    Uses the *nonlinear* force law on a finitely strained cell: map positions by
+    :math:`x_n \to x_m(\delta_{mn} + u_{mn})`, relax the internal sites by solving force
+    balance numerically (Levenberg–Marquardt, which tolerates zero modes), take the virial
+    stress :math:`-\frac1{V'}\sum_b d'_i F^{\rm head}_j` in the deformed cell, and
+    differentiate by central differences. Error O(h²) from the nonlinearity plus
+    O(ε/h) round-off: ~1e-10 at h = 1e-5.
+
+    Returns
+    -------
+    numpy.ndarray, shape (2, 2, 2, 2)
+    """
+    from scipy.optimize import least_squares
+
+    from .numeric import check_parameters
+
+    values = {p: float(v) for p, v in check_parameters(lattice, params).items()}
+    A0 = lattice.float_vectors()
+    tau0 = lattice.float_positions()
+    bonds = [(lattice.site_index(b.tail), lattice.site_index(b.head), np.array(b.cell), values[b.k], values[b.ko],
+              float(np.linalg.norm([float(c) for c in lattice.bond_vector(b)]))) for b in lattice.bonds]
+    n = lattice.n_sites
+
+    def stress(u):
+        F = np.eye(2) + u
+        A = A0 @ F
+
+        def bond_forces(w):
+            tau = tau0 @ F + np.vstack([np.zeros(2), w.reshape(n - 1, 2)])
+            return [(t, hd, tau[hd] + cell @ A - tau[t]) for t, hd, cell, _, _, _ in bonds]
+
+        def forces(w):
+            out = []
+            for (t, hd, d), (_, _, _, k, ko, rest) in zip(bond_forces(w), bonds):
+                out.append((t, hd, d, conventions.bond_force(d, k, ko, rest)))
+            return out
+
+        def residual(w):
+            net = np.zeros((n, 2))
+            for t, hd, _, f in forces(w):
+                net[hd] += f
+                net[t] -= f
+            return net[1:].ravel()
+
+        w = np.zeros(2 * (n - 1))
+        if n > 1:
+            w = least_squares(residual, w, xtol=1e-15, ftol=1e-15, gtol=1e-15, method="lm").x
+        return -sum(np.outer(d, f) for _, _, d, f in forces(w)) / abs(np.linalg.det(A))
+
+    K = np.zeros((2, 2, 2, 2))
+    for m in range(2):
+        for nn in range(2):
+            e = np.zeros((2, 2))
+            e[m, nn] = h
+            K[:, :, m, nn] = (stress(e) - stress(-e)) / (2 * h)
+    return K

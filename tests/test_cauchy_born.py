@@ -2,11 +2,9 @@
 import numpy as np
 import pytest
 import sympy as sp
-from scipy.optimize import least_squares
 
 import oddbands as ob
-from oddbands import conventions
-from oddbands.cauchy_born import long_wavelength_agrees
+from oddbands.cauchy_born import long_wavelength_agrees, numeric_stiffness
 
 S3 = sp.sqrt(3)
 P = {n: ob.parameter_symbol(n) for n in ("k", "ko", "k1", "ko1", "k2", "ko2")}
@@ -39,50 +37,9 @@ def test_long_wavelength_limit_of_D_equals_V_over_n_q_q_K(lattice):
     assert long_wavelength_agrees(lattice)
 
 
-def _numeric_K(lattice, params, h=1e-5):
-    """An independent route: the *nonlinear* force law on a finitely strained cell.
-
-    Deform the cell by x -> (1 + u)^T x, relax the internal positions by solving force
-    balance numerically, take the virial stress of the nonlinear bond forces in the
-    deformed cell, and differentiate by central differences (error O(h²) ~ 1e-10)."""
-    A0 = lattice.float_vectors()
-    tau0 = lattice.float_positions()
-    bonds = [(lattice.site_index(b.tail), lattice.site_index(b.head), np.array(b.cell),
-              params[b.k], params[b.ko], np.linalg.norm([float(c) for c in lattice.bond_vector(b)]))
-             for b in lattice.bonds]
-    n = lattice.n_sites
-
-    def stress(u):
-        F = np.eye(2) + u  # X_n = x_m (δ_mn + u_mn)
-        A = A0 @ F
-        def bond_forces(w):
-            tau = tau0 @ F + np.vstack([np.zeros(2), w.reshape(n - 1, 2)])
-            out = []
-            for t, hd, cell, k, ko, rest in bonds:
-                d = tau[hd] + cell @ A - tau[t]
-                out.append((t, hd, d, conventions.bond_force(d, k, ko, rest)))
-            return out
-
-        def residual(w):
-            net = np.zeros((n, 2))
-            for t, hd, _, f in bond_forces(w):
-                net[hd] += f
-                net[t] -= f
-            return net[1:].ravel()
-
-        w = np.zeros(2 * (n - 1))
-        if n > 1:
-            w = least_squares(residual, w, xtol=1e-15, ftol=1e-15, gtol=1e-15, method="lm").x
-        area = abs(np.linalg.det(A))
-        return -sum(np.outer(d, f) for _, _, d, f in bond_forces(w)) / area
-
-    K = np.zeros((2, 2, 2, 2))
-    for m in range(2):
-        for nn in range(2):
-            e = np.zeros((2, 2))
-            e[m, nn] = h
-            K[:, :, m, nn] = (stress(e) - stress(-e)) / (2 * h)
-    return K
+def _numeric_K(lattice, params):
+    """The slow reference route (nonlinear forces, numeric relaxation, finite differences)."""
+    return numeric_stiffness(lattice, **params)
 
 
 @pytest.mark.parametrize("lattice, fixed", [(ob.triangular(), {}), (ob.honeycomb(), {}),
