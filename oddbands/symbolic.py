@@ -14,8 +14,8 @@ A bond whose two ends are the same basis site contributes
 \cdot\mathbf d/2)`: the naive :math:`1-\cos` form loses every digit near Γ, where D and
 its eigenvalues are :math:`O(q^2)`.
 
-D(q) is linear in every spring constant, so it is also returned split by parameter
-(:func:`dynamical_matrix_terms`): :math:`D = \sum_p p\,D_p(\mathbf q)`.
+D(q) is linear in every spring constant: each entry is assembled as
+:math:`\sum_p p\,(\text{geometry})`.
 """
 from __future__ import annotations
 
@@ -26,7 +26,7 @@ import sympy as sp
 from . import conventions
 from .lattice import Lattice
 
-__all__ = ["qx", "qy", "parameter_symbol", "dynamical_matrix", "dynamical_matrix_terms"]
+__all__ = ["qx", "qy", "parameter_symbol", "dynamical_matrix", "translation_basis", "translation_basis_matrix"]
 
 #: The Cartesian wavevector components (real symbols).
 qx, qy = sp.symbols("qx qy", real=True)
@@ -66,25 +66,36 @@ def dynamical_matrix(lattice: Lattice, gauge: str = conventions.DEFAULT_GAUGE) -
     4*ko*sin(qy/2)**2
     """
     _check_gauge(gauge)
-    n = lattice.dim
-    # terms[name][(row, col)]: geometric terms multiplying the parameter `name`. The
-    # entry is assembled as sum_p p * Add(terms) by hand: sympy's `collect` rewrites
-    # exp(-i x/3) as exp(i x)**(-1/3), which is wrong off the principal branch.
+
+    def factors(bond, a, b, d):
+        phi = d if gauge == "site" else lattice.cell_vector(bond.cell)
+        arg = conventions.BLOCH_SIGN * (qx * phi[0] + qy * phi[1])
+        if a == b:
+            # K (2 - e^{iφ} - e^{-iφ}) in the stable sin² form
+            return {(a, a): 4 * sp.sin(arg / 2) ** 2}
+        return {(a, a): 1, (b, b): 1, (a, b): -sp.exp(sp.I * arg), (b, a): -sp.exp(-sp.I * arg)}
+
+    return _assemble(lattice, factors)
+
+
+def _assemble(lattice, factors):
+    """Sum bonds into a (2n, 2n) matrix: block (r, c) of bond b gets ``factors[(r, c)] K_b``.
+
+    ``factors(bond, tail_index, head_index, d)`` returns the site-block factors of a bond.
+    Entries are built as sum_p p * Add(terms) by hand: sympy's ``collect`` rewrites
+    exp(-i x/3) as exp(i x)**(-1/3), which is wrong off the principal branch.
+    """
     terms = {p: {} for p in lattice.parameters}
     for bond in lattice.bonds:
         a = lattice.site_index(bond.tail)
         b = lattice.site_index(bond.head)
         d = lattice.bond_vector(bond)
-        phi = d if gauge == "site" else lattice.cell_vector(bond.cell)
-        arg = conventions.BLOCH_SIGN * (qx * phi[0] + qy * phi[1])
-        if a == b:
-            # K (2 - e^{iφ} - e^{-iφ}) in the stable sin² form
-            factors = {(a, a): 4 * sp.sin(arg / 2) ** 2}
-        else:
-            factors = {(a, a): 1, (b, b): 1, (a, b): -sp.exp(sp.I * arg), (b, a): -sp.exp(-sp.I * arg)}
+        blocks = factors(bond, a, b, d)
         for name, unit in ((bond.k, (1, 0)), (bond.ko, (0, 1))):
             K = conventions.bond_stiffness(d, *unit)  # the part of K proportional to `name`
-            for (r, c), f in factors.items():
+            for (r, c), f in blocks.items():
+                if f == 0:
+                    continue
                 for i in range(2):
                     for j in range(2):
                         if K[i][j] != 0:
@@ -93,22 +104,7 @@ def dynamical_matrix(lattice: Lattice, gauge: str = conventions.DEFAULT_GAUGE) -
     def entry(i, j):
         return sp.Add(*(parameter_symbol(p) * sp.Add(*t[(i, j)]) for p, t in terms.items() if (i, j) in t))
 
-    return sp.Matrix(n, n, entry)
-
-
-@lru_cache(maxsize=None)
-def dynamical_matrix_terms(lattice: Lattice, gauge: str = conventions.DEFAULT_GAUGE):
-    r"""D(q) split by parameter: ``{name: D_p(q)}`` with :math:`D = \sum_p p\,D_p`.
-
-    Exact because D is linear in every k and k^o.
-    """
-    D = dynamical_matrix(lattice, gauge)
-    zero = {parameter_symbol(p): 0 for p in lattice.parameters}
-    terms = {}
-    for p in lattice.parameters:
-        s = parameter_symbol(p)
-        terms[p] = D.subs({**zero, s: 1})
-    return terms
+    return sp.Matrix(lattice.dim, lattice.dim, entry)
 
 
 def translation_basis(n):
@@ -146,30 +142,14 @@ def translation_basis_matrix(lattice: Lattice) -> sp.Matrix:
     """
     n = lattice.n_sites
     U = translation_basis(n)
-    terms = {p: {} for p in lattice.parameters}
-    for bond in lattice.bonds:
-        a_idx = lattice.site_index(bond.tail)
-        b_idx = lattice.site_index(bond.head)
-        d = lattice.bond_vector(bond)
+
+    def factors(bond, a_idx, b_idx, d):
         phi = conventions.BLOCH_SIGN * (qx * d[0] + qy * d[1])
         small = 2 * sp.I * sp.sin(phi / 2) * sp.exp(-sp.I * phi / 2)  # 1 - e^{-iφ}, stably
         if a_idx == b_idx:
             ap = [small * U[a_idx, j] for j in range(n)]
         else:
             ap = [small / sp.sqrt(n)] + [U[a_idx, j] - sp.exp(-sp.I * phi) * U[b_idx, j] for j in range(1, n)]
-        for name, unit in ((bond.k, (1, 0)), (bond.ko, (0, 1))):
-            K = conventions.bond_stiffness(d, *unit)
-            for r in range(n):
-                for c in range(n):
-                    w = ap[r] * sp.conjugate(ap[c])
-                    if w == 0:
-                        continue
-                    for i in range(2):
-                        for j in range(2):
-                            if K[i][j] != 0:
-                                terms[name].setdefault((2 * r + i, 2 * c + j), []).append(K[i][j] * w)
+        return {(r, c): ap[r] * sp.conjugate(ap[c]) for r in range(n) for c in range(n)}
 
-    def entry(i, j):
-        return sp.Add(*(parameter_symbol(p) * sp.Add(*t[(i, j)]) for p, t in terms.items() if (i, j) in t))
-
-    return sp.Matrix(2 * n, 2 * n, entry)
+    return _assemble(lattice, factors)
