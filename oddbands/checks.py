@@ -393,13 +393,11 @@ def _printed_spec():
 
 
 def _verify_spec(printed):
-    M = _printed_matrix()  # established by the previous claim's independent derivation
     Q = cont.continuum_matrix(_Kgen(), (1, 0))  # along x: u_∥ = u_x, u_⊥ = u_y
     centre = Q.trace() / 2
     disc = sp.expand(centre**2 - Q.det())
     d1, d2 = sp.simplify(printed[0] - centre), sp.simplify(printed[1] - disc)
     ok = d1 == 0 and d2 == 0
-    _ = M
     return _result(ok, f"eigenvalues of Q/q²: {centre} ± sqrt({disc}); with ω = -iλ/η",
                    "" if ok else f"λ = {centre} ± sqrt({disc})", 0 if ok else _size(sp.Abs(d1) + sp.Abs(d2), None))
 

@@ -126,18 +126,21 @@ def pair_discriminant(D):
 def discriminant_values(lattice: Lattice, q, **params):
     """Stable discriminant of D at wavevectors ``q`` (..., 2) and parameter values.
 
-    Returns a complex ``xarray.DataArray`` over the broadcast shape (dims as in
-    :func:`oddbands.spectrum`): the whole discriminant ``Π(λi - λj)²``.
+    Returns a complex ``xarray.DataArray`` over the broadcast shape (dims ``q`` or
+    ``q1, q2, …`` as in :func:`oddbands.spectrum`): the whole discriminant ``Π(λi - λj)²``.
     """
     f = numeric_dynamical_matrix(lattice)
-    D = f(q, **params)
+    D = f(as_wavevectors(q), **params)
     if lattice.dim == 2:
         d = _disc2(D)
     else:
         flat = D.reshape(-1, lattice.dim, lattice.dim)
         d = np.array([pair_discriminant(M)["full"] for M in flat]).reshape(D.shape[:-2])
-    dims = tuple(f"d{i}" for i in range(d.ndim))
-    return xr.DataArray(d, dims=dims, name="discriminant")
+    return xr.DataArray(d, dims=_dims(d.ndim), name="discriminant")
+
+
+def _dims(ndim):
+    return () if ndim == 0 else ("q",) if ndim == 1 else tuple(f"q{i + 1}" for i in range(ndim))
 
 
 # -- classification --------------------------------------------------------------------
@@ -215,7 +218,7 @@ def classify(lattice: Lattice, q, **params):
         for k in flags:
             flags[k].append(fl[k])
     shape = q.shape[:-1]
-    dims = () if not shape else ("q",) if len(shape) == 1 else tuple(f"q{i + 1}" for i in range(len(shape)))
+    dims = _dims(len(shape))
     data = {"kind": (dims, np.array(codes, np.int8).reshape(shape),
                      {"flag_values": np.arange(5, dtype=np.int8), "flag_meanings": " ".join(KINDS.values())})}
     for k, v in flags.items():
@@ -426,8 +429,7 @@ def critical_ratio(lattice: Lattice, q, r_max=1e7, **fixed):
         dims = tuple(d for d in qda.dims if d != "xy")
         coords = {k: v for k, v in qda.coords.items() if k != "xy" and set(v.dims) <= set(dims)}
         return xr.DataArray(res, dims=dims, coords=coords, name="critical_ratio", attrs=dict(qda.attrs))
-    dims = () if res.ndim == 0 else ("q",) if res.ndim == 1 else tuple(f"q{i + 1}" for i in range(res.ndim))
-    return xr.DataArray(res, dims=dims, name="critical_ratio")
+    return xr.DataArray(res, dims=_dims(res.ndim), name="critical_ratio")
 
 
 def _critical_at(lattice, q, fixed, r_max):
