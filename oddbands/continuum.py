@@ -26,7 +26,7 @@ __all__ = [
     "isotropic_moduli", "tau_components", "gradient_from_tau", "continuum_matrix",
     "continuum_eigenvalues", "discriminant", "exceptional_line", "instability_line",
     "phase_diagram", "uniaxial_response", "poisson_ratios", "work", "work_closed_form",
-    "rotation", "dilation", "shear", "cycle", "NoUniaxialState",
+    "rotation", "dilation", "shear", "cycle", "plane_wave", "NoUniaxialState",
 ]
 
 REGIONS = {0: "overdamped", 1: "waves", 2: "unstable"}
@@ -380,3 +380,54 @@ def cycle(*legs, n=1):
         for t in np.arange(1, n + 1) / n:
             pts.append(start + t * np.asarray(leg, float))
     return np.array(pts)
+
+
+def plane_wave(K, q, *, mode=0, t=(0.0,), x=None, eta=1.0, amplitude=1.0):
+    r"""An overdamped plane wave of the continuum and its strain and stress.
+
+    .. math:: \mathbf u(\mathbf x, t) = \mathrm{Re}\,[a\,\mathbf v\,e^{i\mathbf q\cdot\mathbf x}
+              e^{-\lambda t/\eta}],\qquad Q(\mathbf q)\mathbf v = \lambda\mathbf v,
+
+    with the eigenvector ``v`` of band ``mode`` (ascending Re λ; unit norm, its largest
+    component real positive) and :math:`u_{ij} = \partial_iu_j = \mathrm{Re}[iq_i a v_j
+    e^{\dots}]`, :math:`\sigma_{ij} = K_{ijmn}u_{mn}`.
+
+    Parameters
+    ----------
+    K : (2, 2, 2, 2) array
+    q : (2,) wavevector
+    t : 1-D array of times
+    x : array (..., 2) of positions, optional (default: the origin)
+    amplitude : complex
+        a; its phase sets where in its cycle the wave starts.
+
+    Returns
+    -------
+    xarray.Dataset
+        ``displacement`` (time, point, xy), ``strain`` and ``stress`` (time, point, i, j),
+        their τ components ``strain_tau``/``stress_tau`` (…, alpha: u^0…u^3, σ^0…σ^3; the
+        shear plane is alpha = 2, 3), and the complex ``eigenvalue`` λ.
+    """
+    K = np.asarray(K, float)
+    q = np.asarray(q, float)
+    Q = continuum_matrix(K, q)
+    lam, V = np.linalg.eig(Q.astype(complex))
+    order = conventions.sort_order(lam)
+    lam, V = lam[order], conventions.fix_gauge(V[:, order])
+    lam_m, v = lam[mode], V[:, mode]
+    t = np.atleast_1d(np.asarray(t, float))
+    x = np.zeros((1, 2)) if x is None else np.asarray(x, float).reshape(-1, 2)
+    phase = np.exp(1j * (x @ q))[None, :] * np.exp(-lam_m * t / eta)[:, None]  # (time, point)
+    disp = (amplitude * phase[..., None] * v).real
+    grad = (1j * amplitude * phase[..., None, None] * q[:, None] * v[None, :]).real  # u_ij = ∂_i u_j
+    stress = np.einsum("ijmn,tpmn->tpij", K, grad)
+    return xr.Dataset(
+        {"displacement": (("time", "point", "xy"), disp),
+         "strain": (("time", "point", "i", "j"), grad), "stress": (("time", "point", "i", "j"), stress),
+         "strain_tau": (("time", "point", "alpha"), tau_components(grad)),
+         "stress_tau": (("time", "point", "alpha"), tau_components(stress)),
+         "eigenvalue": lam_m},
+        coords={"time": t, "x": (("point",), x[:, 0]), "y": (("point",), x[:, 1])},
+        attrs={"definition": "u = Re[a v exp(i q.x - λ t/η)]", "band": mode, "eta": eta,
+               "conventions": conventions.CONVENTIONS_VERSION},
+    )

@@ -6,6 +6,8 @@ from __future__ import annotations
 
 from pathlib import Path
 
+import numpy as np
+
 from . import io
 from .library import triangular
 from .plotting import plot_bands
@@ -71,6 +73,178 @@ def fig4b(out: Path, fast=False):
     return [png, nc]
 
 
+def _triangular_moduli_of_r():
+    """Continuum moduli of the triangular lattice as functions of r = k^o/k (k = 1)."""
+    import sympy as sp
+
+    from .cauchy_born import cauchy_born
+    from .symbolic import parameter_symbol
+
+    m = cauchy_born(triangular()).moduli
+    r = sp.Symbol("r")
+    subs = {parameter_symbol("k"): 1, parameter_symbol("ko"): r}
+    return {name: sp.lambdify(r, m[name].subs(subs)) for name in ("B", "mu", "A", "Ko")}
+
+
+def fig4a(out: Path, fast=False):
+    """Phase diagram of the overdamped isotropic odd solid in the (K^o, A)/(B/2) plane at
+    μ/(B/2) = 1, with the exceptional-point and instability lines and the line the
+    triangular lattice traces as k^o/k varies (its moduli from Cauchy–Born).
+
+    Model: the continuum closed form only (exact per grid point); the region map on a
+    161 x 121 (fast) or 641 x 481 grid, the lines analytic.
+    """
+    import matplotlib.pyplot as plt
+    import xarray as xr
+
+    from .continuum import exceptional_line, instability_line, phase_diagram
+
+    mu_t = 1.0
+    Kt = np.linspace(-2.5, 2.5, 161 if fast else 641)
+    At = np.linspace(-4.0, 4.0, 121 if fast else 481)
+    pd = phase_diagram(Kt, At, mu_t)
+    m = _triangular_moduli_of_r()
+    r = np.linspace(-2.5, 2.5, 201)
+    B = m["B"](r) * np.ones_like(r)
+    tri_K, tri_A = 2 * m["Ko"](r) / B, 2 * m["A"](r) / B
+    kk = Kt[Kt != 0]
+    fig, ax = plt.subplots(figsize=(5, 4.2))
+    ax.pcolormesh(Kt, At, pd.region.values, cmap=plt.matplotlib.colors.ListedColormap(["white", "0.8", "#f4c7c3"]),
+                  vmin=-0.5, vmax=2.5, shading="nearest")
+    for branch in (kk[kk > 0], kk[kk < 0]):
+        ax.plot(branch, exceptional_line(branch), color="C3", lw=1.5)
+        ax.plot(branch, instability_line(branch, mu_t), color="k", lw=1.0, ls=":")
+    ax.plot(tri_K, tri_A, "k--", lw=1)
+    ax.set_xlim(Kt[0], Kt[-1]), ax.set_ylim(At[0], At[-1])
+    ax.set_xlabel(r"$K^o/(B/2)$"), ax.set_ylabel(r"$A/(B/2)$")
+    ax.set_title(r"white: overdamped, grey: waves, red: unstable ($\mu = B/2$)", fontsize=8)
+    fig.tight_layout()
+    png, nc = out / "fig4a.png", out / "fig4a.nc"
+    fig.savefig(png, dpi=150)
+    plt.close(fig)
+    data = pd.assign(triangular_Ko=("r", tri_K), triangular_A=("r", tri_A)).assign_coords(r=r)
+    io.save(data, nc)
+    return [png, nc]
+
+
+def fig4c(out: Path, fast=False):
+    """Eigenmode trajectories in shear space (S1 = u², S2 = u³) for the triangular lattice's
+    continuum moduli below (k^o = 0), at (k^o/k = 1/√3) and above (k^o/k = 3) the
+    exceptional point, over three decay times (60 or 400 samples). Above the EP the two
+    modes are complex conjugates and trace the same real spiral."""
+    import matplotlib.pyplot as plt
+    import xarray as xr
+
+    from .continuum import plane_wave, stiffness_tensor
+
+    m = _triangular_moduli_of_r()
+    cases = {"below": 0.0, "at": 1 / np.sqrt(3), "above": 3.0}
+    fig, axes = plt.subplots(1, 3, figsize=(9, 3.2), sharex=True, sharey=True)
+    data = {}
+    for ax, (label, r) in zip(axes, cases.items()):
+        K = stiffness_tensor(*(float(m[n](r)) for n in ("B", "mu", "A", "Ko")))
+        for mode, color in ((0, "C0"), (1, "C1")):
+            pw0 = plane_wave(K, [1.0, 0.0], mode=mode)
+            decay = 1 / max(float(np.real(pw0.eigenvalue)), 1e-12)
+            t = np.linspace(0, 3 * decay, 60 if fast else 400)
+            # amplitude -i: the patch at x = 0 starts at its maximal (real) strain
+            pw = plane_wave(K, [1.0, 0.0], mode=mode, t=t, amplitude=-1j)
+            S = pw.strain_tau.values[:, 0, 2:]
+            ax.plot(S[:, 0], S[:, 1], color=color, lw=1.2)
+            data[f"{label}_mode{mode}"] = (("t", "shear"), S)
+        ax.set_title(f"{label} the EP: $k^o/k$ = {r:.3g}", fontsize=9)
+        ax.set_aspect("equal")
+        ax.set_xlabel("$S_1$")
+    axes[0].set_ylabel("$S_2$")
+    fig.tight_layout()
+    png, nc = out / "fig4c.png", out / "fig4c.nc"
+    fig.savefig(png, dpi=150)
+    plt.close(fig)
+    io.save(xr.Dataset(data, coords={"shear": ["S1", "S2"]}, attrs={"ratios": list(cases.values())}), nc)
+    return [png, nc]
+
+
+def _fig3_wave(fast):
+    from .continuum import plane_wave, stiffness_tensor
+
+    K = stiffness_tensor(0.02, 0.02, 0.0, 1.0)  # K^o >> B, μ, A = 0
+    q = np.array([2 * np.pi, 0.0])  # wavelength 1
+    n = 9 if fast else 17
+    xs, ys = np.meshgrid(np.linspace(0, 2, 2 * n - 1), np.linspace(0, 1, n), indexing="ij")
+    pts = np.stack([xs.ravel(), ys.ravel()], axis=-1)
+    probe = plane_wave(K, q, amplitude=0.06)
+    period = 2 * np.pi / abs(float(np.imag(probe.eigenvalue)))
+    t = np.linspace(0, period, 12 if fast else 40, endpoint=False)
+    return K, q, xs.shape, pts, t, plane_wave(K, q, t=t, x=pts, amplitude=0.06)
+
+
+def fig3(out: Path, fast=False):
+    """An overdamped odd elastic plane wave (K^o = 1 >> B = μ = 0.02, A = 0, q along x):
+    (a) the deformed mesh with strain ellipses, (b) the strain and the stress of one
+    material patch in shear space over a period, coloured by time. Continuum plane wave
+    only (exact per point); mesh 9 (fast) or 17 lines per wavelength."""
+    import matplotlib.pyplot as plt
+
+    K, q, shape, pts, t, pw = _fig3_wave(fast)
+    fig, (a, b) = plt.subplots(1, 2, figsize=(10, 3.6), gridspec_kw={"width_ratios": [2, 1]})
+    _draw_mesh(a, pts, shape, pw.displacement.values[0], pw.strain.values[0])
+    a.set_title("(a) deformed mesh and strain ellipses")
+    S = pw.strain_tau.values[:, 0, 2:]
+    T = pw.stress_tau.values[:, 0, 2:]
+    sc = b.scatter(S[:, 0], S[:, 1], c=t, cmap="viridis", s=18, marker="o", label="strain")
+    b.scatter(T[:, 0] / 2, T[:, 1] / 2, c=t, cmap="viridis", s=18, marker="^", label="stress / 2")
+    b.set_aspect("equal"), b.set_xlabel("$S_1$"), b.set_ylabel("$S_2$"), b.legend(fontsize=7)
+    b.set_title("(b) one patch over a period")
+    fig.colorbar(sc, ax=b, label="t")
+    fig.tight_layout()
+    png, nc = out / "fig3.png", out / "fig3.nc"
+    fig.savefig(png, dpi=150)
+    plt.close(fig)
+    io.save(pw.drop_vars("eigenvalue").assign_attrs(eigenvalue_re=float(np.real(pw.eigenvalue)),
+                                                    eigenvalue_im=float(np.imag(pw.eigenvalue))), nc)
+    return [png, nc]
+
+
+def _draw_mesh(ax, pts, shape, disp, grad):
+    X = (pts + disp).reshape(shape + (2,))
+    P = pts.reshape(shape + (2,))
+    for k in range(shape[0]):
+        ax.plot(P[k, :, 0], P[k, :, 1], color="0.85", lw=0.6)
+        ax.plot(X[k, :, 0], X[k, :, 1], color="k", lw=1.0)
+    for k in range(shape[1]):
+        ax.plot(P[:, k, 0], P[:, k, 1], color="0.85", lw=0.6)
+        ax.plot(X[:, k, 0], X[:, k, 1], color="k", lw=1.0)
+    circle = np.stack([np.cos(np.linspace(0, 2 * np.pi, 40)), np.sin(np.linspace(0, 2 * np.pi, 40))])
+    G = grad.reshape(shape + (2, 2))
+    for i in range(1, shape[0] - 1, 2):
+        for j in range(1, shape[1] - 1, 2):
+            F = np.eye(2) + G[i, j].T  # a circle mapped by x_n -> x_n + x_m u_mn
+            e = 0.03 * F @ circle
+            ax.plot(X[i, j, 0] + e[0], X[i, j, 1] + e[1], color="C3", lw=0.8)
+    ax.set_aspect("equal")
+    ax.set_xticks([]), ax.set_yticks([])
+
+
+def fig3_animation(out: Path, fast=False):
+    """A GIF of the Fig. 3 wave over one period (12 or 40 frames)."""
+    import matplotlib.pyplot as plt
+    from matplotlib.animation import FuncAnimation, PillowWriter
+
+    K, q, shape, pts, t, pw = _fig3_wave(fast)
+    fig, ax = plt.subplots(figsize=(6, 3.2))
+
+    def frame(i):
+        ax.clear()
+        _draw_mesh(ax, pts, shape, pw.displacement.values[i], pw.strain.values[i])
+        ax.set_title(f"t = {t[i]:.2f}")
+
+    anim = FuncAnimation(fig, frame, frames=len(t))
+    gif = out / "fig3.gif"
+    anim.save(gif, writer=PillowWriter(fps=10))
+    plt.close(fig)
+    return [gif]
+
+
 def derivation_checks(out: Path, fast=False):
     """The derivation-check report of the paper's printed claims (Markdown + JSON)."""
     from . import checks
@@ -83,4 +257,5 @@ def derivation_checks(out: Path, fast=False):
 
 
 #: Figures by name, in the order ``oddbands reproduce`` makes them.
-FIGURES = {"bands_triangular": bands_triangular, "fig4b": fig4b, "derivation_checks": derivation_checks}
+FIGURES = {"bands_triangular": bands_triangular, "fig3": fig3, "fig3_animation": fig3_animation, "fig4a": fig4a,
+           "fig4b": fig4b, "fig4c": fig4c, "derivation_checks": derivation_checks}

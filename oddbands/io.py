@@ -19,7 +19,15 @@ import xarray as xr
 __all__ = ["save", "load", "to_json"]
 
 
+#: Global attribute names that the netCDF-3 writer (scipy) uses for itself.
+_RESERVED_ATTRS = {"mode", "filename", "fp", "version_byte", "dimensions", "variables", "use_mmap",
+                   "maskandscale", "_attributes", "_dims", "_recs", "_recsize"}
+
+
 def _encode(ds: xr.Dataset) -> xr.Dataset:
+    clash = sorted(set(ds.attrs) & _RESERVED_ATTRS)
+    if clash:
+        raise ValueError(f"attribute name(s) {clash} are reserved by the netCDF-3 writer; rename them")
     out = ds.copy()
     for name in list(out.variables):
         var = out[name]

@@ -32,3 +32,55 @@ def test_bands_figure_data(out):
     # (tr D = tr A = 8, det D = (1 + 1/4) det A = 15)
     i = int(np.argmin(np.abs(ds.s.values - ds.attrs["ticks"][1])))
     np.testing.assert_allclose(np.sort(ds.eigenvalue.values[i].real), [3.0, 5.0], atol=1e-9)
+
+
+def test_fig4a_data_on_the_analytic_lines(out):
+    from oddbands.continuum import exceptional_line
+
+    png, nc = figures.fig4a(out, fast=True)
+    ds = io.load(nc)
+    # the triangular lattice's line: A = 2K^o and B = 2μ (SI), so Ã = 2 K̃^o
+    np.testing.assert_allclose(ds.triangular_A.values, 2 * ds.triangular_Ko.values, rtol=1e-12)
+    np.testing.assert_allclose(ds.triangular_Ko.values, ds.r.values, rtol=1e-12)  # K̃^o = k^o/k
+    # the region map switches from overdamped to waves across Ã = 1/K̃ - K̃
+    for Kt in (0.4, 0.9, 1.6):
+        At = exceptional_line(Kt)
+        j = int(np.argmin(np.abs(ds.Ko.values - Kt)))
+        Kgrid = ds.Ko.values[j]
+        edge = exceptional_line(Kgrid)
+        above = ds.region.sel(Ko=Kgrid, A=edge + 0.3, method="nearest")
+        below = ds.region.sel(Ko=Kgrid, A=edge - 0.3, method="nearest")
+        assert (int(above), int(below)) == (1, 0), (Kt, At)
+
+
+def test_fig4c_orthogonal_colinear_spiral(out):
+    png, nc = figures.fig4c(out, fast=True)
+    ds = io.load(nc)
+    d0, d1 = ds.below_mode0.values[0], ds.below_mode1.values[0]
+    assert abs(np.dot(d0, d1)) < 1e-12 * np.linalg.norm(d0) * np.linalg.norm(d1)  # orthogonal at k^o = 0
+    a0, a1 = ds.at_mode0.values[0], ds.at_mode1.values[0]
+    assert abs(a0[0] * a1[1] - a0[1] * a1[0]) < 1e-6 * np.linalg.norm(a0) * np.linalg.norm(a1)  # colinear at the EP
+    s = ds.above_mode0.values
+    angle = np.unwrap(np.arctan2(s[:, 1], s[:, 0]))
+    assert abs(angle[-1] - angle[0]) > np.pi  # the spiral turns
+
+
+def test_fig3_strain_circle_and_quarter_period_lag(out):
+    from oddbands.continuum import continuum_eigenvalues
+
+    png, nc = figures.fig3(out, fast=True)
+    ds = io.load(nc)
+    lam = complex(ds.attrs["eigenvalue_re"], ds.attrs["eigenvalue_im"])
+    q2 = (2 * np.pi) ** 2
+    assert min(abs(lam - e) for e in continuum_eigenvalues(0.02, 0.02, 0.0, 1.0, 2 * np.pi)) < 1e-12 * q2
+    S = ds.strain_tau.values[:, 0, 2:]
+    T = ds.stress_tau.values[:, 0, 2:]
+    r = np.linalg.norm(S, axis=1)
+    # a decaying, nearly circular orbit: the polarisation (1 + s̃, -K̃) with K̃ = 2K^o/B = 100 and
+    # s̃ = sqrt(1 - K̃²) ≈ 100i is circular to O(1/K̃), so the radius wobbles by ~1%
+    envelope = r / (r[0] * np.exp(-lam.real * ds.time.values))
+    assert np.all(np.abs(envelope - 1) < 0.03)
+    cos = np.einsum("ti,ti->t", S, T) / (np.linalg.norm(S, axis=1) * np.linalg.norm(T, axis=1))
+    assert np.all(np.abs(cos) < 0.05)  # stress 90° out of phase with strain (K^o >> B, μ)
+    gif = figures.fig3_animation(out, fast=True)[0]
+    assert gif.read_bytes()[:6] in (b"GIF87a", b"GIF89a")
