@@ -284,7 +284,10 @@ def spectrum(lattice: Lattice, q, *, vectors=False, gamma=1.0, gauge=conventions
     dims = qxb.dims
     shape = qxb.shape
     m = lattice.dim
-    flat_q = np.stack([qxb.values.ravel(), qyb.values.ravel()], axis=-1)
+    if all(pdas[n].ndim == 0 for n in names):
+        flat_q = qda.values.reshape(-1, 2)  # a view: huge sweeps must not copy their wavevectors
+    else:
+        flat_q = np.stack([qxb.values.ravel(), qyb.values.ravel()], axis=-1)
     flat_p = {n: b.values.ravel() for n, b in zip(names, pb)}
     N = flat_q.shape[0]
     if vectors:

@@ -1,0 +1,1 @@
+"""Benchmarks (not collected by pytest): python -m benchmarks."""

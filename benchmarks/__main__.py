@@ -1,0 +1,373 @@
+"""``python -m benchmarks``: speed against error, written to benchmarks/REPORT.md.
+
+Every speed figure is a ratio of times measured in this one run, in this process (the
+machine is shared and noisy; absolute times are context only). ``--quick`` uses small
+sizes to check the script itself.
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import platform
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import sympy as sp
+
+import oddbands as ob
+from oddbands import exceptional as ex
+from oddbands import fast
+from oddbands.cauchy_born import numeric_stiffness
+
+HERE = Path(__file__).resolve().parent
+
+
+def best_of(fn, repeat=3):
+    times = []
+    for _ in range(repeat):
+        t = time.perf_counter()
+        out = fn()
+        times.append(time.perf_counter() - t)
+    return min(times), out
+
+
+# -- baselines --------------------------------------------------------------------------
+def loop_baseline(lattice, q, params, vectors):
+    """Per-point Python loop: build D with numpy at one q, call eigvals/eig (phonopy style)."""
+    f = ob.numeric_dynamical_matrix(lattice)
+    solve = np.linalg.eig if vectors else np.linalg.eigvals
+    for qq in q:
+        solve(f(qq, **params))
+
+
+def lambdify_baseline(lattice, q, params, vectors):
+    """sympy.lambdify of D (nested lists, constants broadcast by hand) + batched eigvals/eig."""
+    D = ob.dynamical_matrix(lattice)
+    args = (ob.qx, ob.qy, *(ob.parameter_symbol(p) for p in lattice.parameters))
+    f = lambdify_baseline.cache.get(lattice)
+    if f is None:
+        f = lambdify_baseline.cache[lattice] = sp.lambdify(args, D.tolist(), "numpy")
+    rows = f(q[:, 0], q[:, 1], *(params[p] for p in lattice.parameters))
+    M = np.array([[np.broadcast_to(e, q.shape[:1]) for e in row] for row in rows])
+    M = np.moveaxis(M, (0, 1), (-2, -1))
+    return (np.linalg.eig if vectors else np.linalg.eigvals)(M)
+
+
+lambdify_baseline.cache = {}
+
+
+# -- sections -----------------------------------------------------------------------------
+def section_speed(sizes, loop_max):
+    cases = [("triangular", ob.triangular(), {"k": 1.0, "ko": 0.5}),
+             ("honeycomb", ob.honeycomb(), {"k1": 1.0, "k2": 0.3, "ko1": 0.3, "ko2": 0.09})]
+    rows = []
+    rng = np.random.default_rng(0)
+    for name, lat, params in cases:
+        ob.spectrum(lat, rng.uniform(-5, 5, (10, 2)), **params)  # compile / cache
+        ob.spectrum(lat, rng.uniform(-5, 5, (10, 2)), vectors=True, **params)
+        lambdify_baseline(lat, rng.uniform(-5, 5, (10, 2)), params, False)
+        for vectors in (False, True):
+            for N in sizes:
+                q = rng.uniform(-5, 5, (N, 2))
+                rep = 3 if N <= 100_000 else 1
+                t_odd, _ = best_of(lambda: ob.spectrum(lat, q, vectors=vectors, omega=False, **params), rep)
+                t_lam, _ = best_of(lambda: lambdify_baseline(lat, q, params, vectors), rep)
+                nl = min(N, loop_max)
+                t_loop, _ = best_of(lambda: loop_baseline(lat, q[:nl], params, vectors), 1)
+                t_loop *= N / nl
+                rows.append({"lattice": name, "N": N, "mode": "vectors" if vectors else "values",
+                             "oddbands_s": t_odd, "lambdify_s": t_lam, "loop_s": t_loop,
+                             "loop_measured_points": nl,
+                             "vs_loop": t_loop / t_odd, "vs_lambdify": t_lam / t_odd, "ns_per_point": 1e9 * t_odd / N})
+                print(f"  {name:10s} {rows[-1]['mode']:7s} N={N:>8d}  {rows[-1]['ns_per_point']:8.1f} ns/pt  "
+                      f"x{rows[-1]['vs_loop']:7.1f} loop  x{rows[-1]['vs_lambdify']:5.2f} lambdify", flush=True)
+    return rows
+
+
+MEM_SCRIPT = """
+import resource, sys, numpy as np, oddbands as ob
+name, N, omega = sys.argv[1], int(sys.argv[2]), sys.argv[3] == "1"
+lat = ob.triangular() if name == "triangular" else ob.honeycomb()
+p = {"k": 1.0, "ko": 0.5} if name == "triangular" else {"k1": 1.0, "k2": 0.3, "ko1": 0.3, "ko2": 0.09}
+q = np.random.default_rng(0).uniform(-5, 5, (N, 2))
+ob.spectrum(lat, q[:10], **p)
+base = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
+ds = ob.spectrum(lat, q, omega=omega, **p)
+print(base, resource.getrusage(resource.RUSAGE_SELF).ru_maxrss, ds.eigenvalue.nbytes)
+"""
+
+
+def section_memory(N):
+    out = []
+    for name, omega in (("triangular", True), ("triangular", False), ("honeycomb", False)):
+        t = time.perf_counter()
+        res = subprocess.run([sys.executable, "-c", MEM_SCRIPT, name, str(N), "1" if omega else "0"],
+                             capture_output=True, text=True, check=True)
+        base, peak, nbytes = map(int, res.stdout.split())
+        out.append({"lattice": name, "N": N, "omega": omega, "peak_MB": peak / 1024, "before_sweep_MB": base / 1024,
+                    "result_MB": nbytes / 2**20, "seconds": time.perf_counter() - t})
+        print(f"  memory {name} omega={omega}: peak {peak / 1024:.0f} MB", flush=True)
+    return out
+
+
+def section_ep_location():
+    lat = ob.triangular()
+    q0 = np.array([1.0, 0.5])
+    A = ob.numeric_dynamical_matrix(lat)(q0, k=1.0, ko=0.0)  # = A(q0) for k = 1
+    exact = np.sqrt(((A[0, 0] - A[1, 1]) ** 2 + 4 * A[0, 1] ** 2) / (4 * np.linalg.det(A))).real
+    f = ob.numeric_dynamical_matrix(lat)
+
+    def split(r):
+        lam = np.linalg.eigvals(f(q0, k=1.0, ko=r))
+        return abs(lam[0] - lam[1])
+
+    from scipy import optimize
+    methods = {}
+    for M in (100, 10_000):
+        def grid(M=M):
+            rs = np.linspace(0, 1, M + 1)
+            return rs[np.argmin([split(r) for r in rs])]
+        methods[f"grid scan of |λ1-λ2| ({M} points)"] = grid
+    methods["minimiser of |λ1-λ2| (bounded Brent)"] = lambda: optimize.minimize_scalar(
+        split, bounds=(0, 1), method="bounded", options={"xatol": 1e-14}).x
+    methods["sign change of the eigenvalue indicator (Brent)"] = lambda: optimize.brentq(
+        lambda r: float(ex._wave_indicator_from_eigs(np.linalg.eigvals(f(q0, k=1.0, ko=r)))), 0.3, 1.0,
+        xtol=1e-300, rtol=4 * np.finfo(float).eps)
+    methods["root of the stable discriminant (find_exceptional_points)"] = lambda: float(
+        ex.find_exceptional_points(lat, "ko", q0, (0.3, 1.0), n_scan=8, k=1.0).value[0])
+    methods["closed form r_c = sqrt(((Axx-Ayy)^2 + 4Axy^2)/(4 det A))"] = lambda: np.sqrt(
+        ((A[0, 0] - A[1, 1]) ** 2 + 4 * A[0, 1] ** 2) / (4 * np.linalg.det(A))).real
+    rows = []
+    for name, fn in methods.items():
+        t, val = best_of(fn, 3)
+        rows.append({"method": name, "seconds": t, "rel_error": abs(float(val) - exact) / exact})
+    return rows, exact
+
+
+def _mp_eigs(lattice, q, params, dps=40):
+    import mpmath
+    D = ob.dynamical_matrix(lattice)
+    subs = {ob.qx: sp.Float(q[0], dps), ob.qy: sp.Float(q[1], dps),
+            **{ob.parameter_symbol(p): sp.Float(v, dps) for p, v in params.items()}}
+    with mpmath.workdps(dps):
+        return np.array([complex(e) for e in mpmath.eig(mpmath.matrix(D.evalf(dps, subs=subs).tolist()),
+                                                          left=False, right=False)])
+
+
+def _match_err(a, b):
+    from scipy.optimize import linear_sum_assignment
+    cost = np.abs(a[:, None] - b[None, :])
+    i, j = linear_sum_assignment(cost)
+    return cost[i, j].max()
+
+
+def section_fast_accuracy(npts):
+    rng = np.random.default_rng(3)
+    rows = []
+    tri, hc = ob.triangular(), ob.honeycomb()
+    pt, ph = {"k": 1.0, "ko": 0.5}, {"k1": 1.0, "k2": 0.3, "ko1": 0.3, "ko2": 0.09}
+    q = rng.uniform(-5, 5, (npts, 2))
+    refs_t = [_mp_eigs(tri, qq, pt) for qq in q]
+    refs_h = [_mp_eigs(hc, qq, ph) for qq in q]
+    paths = {
+        "triangular: closed form (numba)": lambda: fast.eigenvalues_2x2(tri, q, pt, use_numba=True) if fast.HAVE_NUMBA else None,
+        "triangular: closed form (numpy)": lambda: fast.eigenvalues_2x2(tri, q, pt, use_numba=False),
+        "triangular: general eig of D": lambda: ob.spectrum(tri, q, fast=False, **pt).eigenvalue.values,
+        "honeycomb: real form, threaded": lambda: ob.spectrum(hc, q, **ph).eigenvalue.values,
+        "honeycomb: general complex eig": lambda: ob.spectrum(hc, q, fast=False, **ph).eigenvalue.values,
+    }
+    for name, fn in paths.items():
+        lam = fn()
+        if lam is None:
+            continue
+        refs = refs_t if name.startswith("tri") else refs_h
+        err = max(_match_err(l, r) / np.abs(r).max() for l, r in zip(lam, refs))
+        rows.append({"path": name, "max_rel_error": err})
+    return rows
+
+
+def section_small_q():
+    rows = []
+    tri, hc = ob.triangular(), ob.honeycomb()
+    pt, ph = {"k": 1.0, "ko": 0.3}, {"k1": 1.0, "k2": 0.3, "ko1": 0.2, "ko2": -0.05}
+    qhat = np.array([0.6, 0.8])
+    for qq in 10.0 ** -np.arange(1, 9):
+        q = qq * qhat
+        ref_t = np.sort(np.abs(_mp_eigs(tri, q, pt, 60)))[:2] / qq**2
+        ref_h = np.sort(np.abs(_mp_eigs(hc, q, ph, 60)))[:2] / qq**2
+        naive_t = np.sort(np.abs(np.linalg.eigvals(ob.reference_dynamical_matrix(tri, q, **pt))))[:2] / qq**2
+        stable_t = np.sort(np.abs(ob.spectrum(tri, q, **pt).eigenvalue.values))[:2] / qq**2
+        plain_h = np.sort(np.abs(ob.spectrum(hc, q, accurate_gamma=False, **ph).eigenvalue.values))[:2] / qq**2
+        refined_h = np.sort(np.abs(ob.spectrum(hc, q, **ph).eigenvalue.values))[:2] / qq**2
+        rel = lambda a, r: float(np.max(np.abs(a - r) / np.abs(r)))  # noqa: E731
+        rows.append({"q": qq, "tri_naive_1-cos": rel(naive_t, ref_t), "tri_sin2": rel(stable_t, ref_t),
+                     "hc_plain_eig": rel(plain_h, ref_h), "hc_translation_basis": rel(refined_h, ref_h)})
+    return rows
+
+
+def section_cauchy_born():
+    rows = []
+    lat = ob.honeycomb()
+    params = {"k1": 1.0, "k2": 0.3, "ko1": 0.4, "ko2": -0.07}
+    t_sym, cb = best_of(lambda: ob.cauchy_born(lat), 1)
+    subs = {ob.parameter_symbol(p): v for p, v in params.items()}
+    exact = np.array(sp.Array(cb.K).subs(subs).tolist(), dtype=float)
+    rows.append({"method": "symbolic Cauchy–Born (exact; first call)", "h": None, "seconds": t_sym, "max_error": 0.0})
+    for h in (1e-2, 1e-3, 1e-4, 1e-5, 1e-6, 1e-7):
+        t, K = best_of(lambda: numeric_stiffness(lat, h=h, **params), 1)
+        rows.append({"method": "nonlinear finite differences", "h": h, "seconds": t,
+                     "max_error": float(np.abs(K - exact).max())})
+    return rows
+
+
+def section_distributed(n_ratios, n_grid):
+    from oddbands.sweep import wave_fraction_sweep
+    lat = ob.triangular()
+    ratios = np.linspace(0.0, 1.0, n_ratios)
+    wave_fraction_sweep(lat, ratios[:2], 16)
+    t = time.perf_counter()
+    frac = wave_fraction_sweep(lat, ratios, n_grid, block=1 << 20)
+    dt = time.perf_counter() - t
+    return {"evaluations": int(frac.attrs["evaluations"]), "seconds": dt,
+            "throughput_per_s": frac.attrs["evaluations"] / dt, "grid": f"{n_grid}x{n_grid}",
+            "ratios": n_ratios, "fraction_at_0.5": float(frac.sel(ratio=ratios[np.argmin(np.abs(ratios - 0.5))]))}
+
+
+def machine():
+    info = {"platform": platform.platform(), "python": platform.python_version(), "cpus": os.cpu_count(),
+            "numpy": np.__version__, "sympy": sp.__version__, "numba": None, "numba_threads": None,
+            "spectrum_threads": sys.modules["oddbands.spectrum"].THREADS,
+            "OPENBLAS_NUM_THREADS": os.environ.get("OPENBLAS_NUM_THREADS", "unset")}
+    if fast.HAVE_NUMBA:
+        import numba
+        info.update(numba=numba.__version__, numba_threads=numba.get_num_threads())
+    return info
+
+
+def plot(ep_rows, small_rows, cb_rows, path):
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    fig, axes = plt.subplots(1, 3, figsize=(13, 3.8))
+    ax = axes[0]
+    for r in ep_rows:
+        ax.loglog(r["seconds"], max(r["rel_error"], 1e-17), "o", label=r["method"].split("(")[0][:32])
+    ax.set_xlabel("time [s]"), ax.set_ylabel("relative error of r_c"), ax.set_title("locating an EP")
+    ax.legend(fontsize=6)
+    ax = axes[1]
+    qs = [r["q"] for r in small_rows]
+    for key in ("tri_naive_1-cos", "tri_sin2", "hc_plain_eig", "hc_translation_basis"):
+        ax.loglog(qs, [max(r[key], 1e-17) for r in small_rows], "o-", label=key)
+    ax.set_xlabel("|q|"), ax.set_ylabel("relative error of λ/|q|²"), ax.set_title("acoustic branches near Γ")
+    ax.legend(fontsize=7)
+    ax = axes[2]
+    fd = [r for r in cb_rows if r["h"]]
+    ax.loglog([r["h"] for r in fd], [r["max_error"] for r in fd], "o-")
+    ax.set_xlabel("strain step h"), ax.set_ylabel("max |K_FD - K_exact|"), ax.set_title("Cauchy–Born: FD vs symbolic")
+    fig.tight_layout()
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
+
+
+def report(res):
+    m = res["machine"]
+    L = ["# oddbands benchmark report", "",
+         f"Generated by `python -m benchmarks` on {m['platform']}, {m['cpus']} CPUs, Python {m['python']}, "
+         f"numpy {m['numpy']}, numba {m['numba']} ({m['numba_threads']} threads), spectrum threads "
+         f"{m['spectrum_threads']}, OPENBLAS_NUM_THREADS={m['OPENBLAS_NUM_THREADS']}. Every speed figure is a "
+         "ratio of times measured in this one run; absolute times are context only (the machine is shared).", "",
+         "## Spectral sweeps", "",
+         "Baselines, run in the same process: (i) a per-point Python loop building D with numpy and calling "
+         "`np.linalg.eigvals`/`eig` (how phonopy, PythTB and pybinding sweep k; for N = 1e6 timed on a "
+         "measured subset and scaled linearly), (ii) `sympy.lambdify` of D plus batched `np.linalg.eigvals`/`eig`. "
+         "oddbands is `spectrum(..., omega=False)` (sorted, gauge-fixed; with vectors also the biorthonormal left "
+         "vectors, which the baselines do not compute).", "",
+         "| lattice | mode | N | oddbands ns/pt | × per-point loop | × lambdify + batched |", "|---|---|---|---|---|---|"]
+    for r in res["speed"]:
+        L.append(f"| {r['lattice']} | {r['mode']} | {r['N']:.0e} | {r['ns_per_point']:.1f} | {r['vs_loop']:.0f} | "
+                 f"{r['vs_lambdify']:.2f} |")
+    floors = res["floors"]
+    L += ["", "Floors: " + "; ".join(f"{k}: {'**met**' if v['met'] else '**NOT met**'} ({v['value']})"
+                                      for k, v in floors.items()), "",
+          "## Peak memory of an N = 1e7 sweep", "",
+          "Peak resident memory of a fresh process (imports included) running one `spectrum` call on 1e7 random q.", "",
+          "| lattice | omega kept | peak MB | before the sweep MB | eigenvalue array MB |", "|---|---|---|---|---|"]
+    for r in res["memory"]:
+        L.append(f"| {r['lattice']} | {r['omega']} | {r['peak_MB']:.0f} | {r['before_sweep_MB']:.0f} | {r['result_MB']:.0f} |")
+    L += ["", "## Speed against error", "", "![speed against error](speed_error.png)", "",
+          f"### Locating an EP (triangular, q = (1, 0.5), exact r_c = {res['ep_exact']:.16f})", "",
+          "| method | time [s] | relative error |", "|---|---|---|"]
+    for r in res["ep"]:
+        L.append(f"| {r['method']} | {r['seconds']:.2e} | {r['rel_error']:.1e} |")
+    L += ["", "### Band eigenvalues of each path against 40-digit mpmath", "", "| path | max error / max|λ| |", "|---|---|"]
+    for r in res["accuracy"]:
+        L.append(f"| {r['path']} | {r['max_rel_error']:.1e} |")
+    L += ["", "### λ/|q|² near Γ against 60-digit mpmath (relative error of the two acoustic branches)", "",
+          "| |q| | triangular, naive 2-2cos | triangular, sin² form | honeycomb, plain eig | honeycomb, translation basis |",
+          "|---|---|---|---|---|"]
+    for r in res["small_q"]:
+        L.append(f"| {r['q']:.0e} | {r['tri_naive_1-cos']:.1e} | {r['tri_sin2']:.1e} | {r['hc_plain_eig']:.1e} | "
+                 f"{r['hc_translation_basis']:.1e} |")
+    L += ["", "### Cauchy–Born: symbolic against nonlinear finite differences (honeycomb)", "",
+          "| method | h | time [s] | max error |", "|---|---|---|---|"]
+    for r in res["cauchy_born"]:
+        L.append(f"| {r['method']} | {r['h'] if r['h'] else '—'} | {r['seconds']:.2e} | {r['max_error']:.1e} |")
+    if res.get("stepper"):
+        L += ["", "### Time-stepper", "", res["stepper"]]
+    d = res["distributed"]
+    L += ["", "## Distributed phase-diagram sweep", "",
+          f"`wave_fraction_sweep` over {d['ratios']} values of k^o/k × a {d['grid']} zone grid of the triangular "
+          f"lattice: {d['evaluations']:.2e} q-point evaluations in {d['seconds']:.1f} s, "
+          f"{d['throughput_per_s']:.2e} per second in-process (dask threads over numba-parallel blocks; the same "
+          f"tasks run unchanged on a `dask.distributed` cluster, tested on a two-process LocalCluster). Wave "
+          f"fraction at k^o/k = 0.5: {d['fraction_at_0.5']:.5f}.", ""]
+    return "\n".join(L)
+
+
+def main(argv=None):
+    ap = argparse.ArgumentParser(prog="python -m benchmarks")
+    ap.add_argument("--quick", action="store_true", help="small sizes (checks the script)")
+    args = ap.parse_args(argv)
+    quick = args.quick
+    res = {"machine": machine()}
+    print("speed", flush=True)
+    res["speed"] = section_speed([10_000, 20_000] if quick else [10_000, 100_000, 1_000_000],
+                                 loop_max=2_000 if quick else 1_000_000)
+    print("memory", flush=True)
+    res["memory"] = section_memory(200_000 if quick else 10_000_000)
+    print("speed vs error", flush=True)
+    res["ep"], res["ep_exact"] = section_ep_location()
+    res["accuracy"] = section_fast_accuracy(10 if quick else 100)
+    res["small_q"] = section_small_q()
+    res["cauchy_born"] = section_cauchy_born()
+    stepper = HERE / "stepper_report.md"
+    res["stepper"] = stepper.read_text() if stepper.exists() else ""
+    print("distributed", flush=True)
+    res["distributed"] = section_distributed(4 if quick else 100, 200 if quick else 1000)
+    big = [r for r in res["speed"] if r["N"] == max(x["N"] for x in res["speed"])]
+    get = lambda lat, mode: next(r for r in big if r["lattice"] == lat and r["mode"] == mode)  # noqa: E731
+    peak = max(r["peak_MB"] for r in res["memory"] if r["lattice"] == "triangular" and r["omega"])
+    res["floors"] = {
+        "2x2 values ≥ 100× loop": {"met": get("triangular", "values")["vs_loop"] >= 100,
+                                    "value": f"{get('triangular', 'values')['vs_loop']:.0f}×"},
+        "2x2 values ≥ 5× lambdify": {"met": get("triangular", "values")["vs_lambdify"] >= 5,
+                                      "value": f"{get('triangular', 'values')['vs_lambdify']:.1f}×"},
+        "4x4 values ≥ 2× lambdify": {"met": get("honeycomb", "values")["vs_lambdify"] >= 2,
+                                      "value": f"{get('honeycomb', 'values')['vs_lambdify']:.2f}×"},
+        "1e7 sweep ≤ 1.5 GB": {"met": peak <= 1536, "value": f"{peak:.0f} MB"},
+        "≥ 1e8 evaluations in the phase-diagram sweep": {"met": res["distributed"]["evaluations"] >= 1e8,
+                                                         "value": f"{res['distributed']['evaluations']:.1e}"},
+    }
+    plot(res["ep"], res["small_q"], res["cauchy_born"], HERE / "speed_error.png")
+    (HERE / ("REPORT_quick.md" if quick else "REPORT.md")).write_text(report(res))
+    (HERE / ("results_quick.json" if quick else "results.json")).write_text(json.dumps(res, indent=1, default=str))
+    print(json.dumps(res["floors"], indent=1))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
