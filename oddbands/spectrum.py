@@ -132,7 +132,7 @@ def _refine_acoustic(lattice, q, params, lam, V, gauge):
     r"""Recompute the two acoustic eigenpairs near Γ from the stable translation basis.
 
     In the basis of :func:`oddbands.symbolic.translation_basis_matrix`,
-    :math:`D' = egin{pmatrix}T & C\ R & O\end{pmatrix}` with :math:`T = O(q^2)`,
+    :math:`D' = \begin{pmatrix}T & C\\ R & O\end{pmatrix}` with :math:`T = O(q^2)`,
     :math:`C, R = O(q)` entry by entry. An acoustic eigenvalue solves the 2x2 problem
     :math:`\lambda \in \mathrm{spec}\,[T - C(O-\lambda)^{-1}R]`, iterated to a fixed point
     per branch; the contraction factor is :math:`O(|\lambda|/\mathrm{gap})`. Modifies
