@@ -137,8 +137,8 @@ def bz_path(lattice: Lattice, path="GMKG", n=200) -> xr.DataArray:
     path : str or sequence of str
         Labels of :func:`high_symmetry_points`, e.g. ``"GMKG"`` or ``["G", "K'", "M"]``.
     n : int
-        Approximate number of points (each segment gets points in proportion to its
-        length, at least one interval).
+        Number of points (each segment gets intervals in proportion to its length, at
+        least one; exactly ``n`` points unless there are more segments than ``n - 1``).
 
     Returns
     -------
@@ -160,7 +160,13 @@ def bz_path(lattice: Lattice, path="GMKG", n=200) -> xr.DataArray:
     if np.any(seg == 0):
         raise ValueError(f"path {labels} repeats a point in consecutive labels")
     total = seg.sum()
-    counts = np.maximum(1, np.round((n - 1) * seg / total).astype(int))
+    # largest-remainder apportionment of the n - 1 intervals, at least one per segment
+    share = (n - 1) * seg / total
+    counts = np.maximum(1, np.floor(share).astype(int))
+    for i in np.argsort(-(share - np.floor(share))):
+        if counts.sum() >= n - 1:
+            break
+        counts[i] += 1
     qs, s = [], []
     s0 = 0.0
     for i, m in enumerate(counts):

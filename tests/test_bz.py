@@ -59,7 +59,7 @@ def test_path_coordinates_and_ticks():
         np.testing.assert_allclose(p.values[i], pts[lab], atol=1e-12)
         assert abs(s[i] - t) < 1e-12
     np.testing.assert_allclose(np.linalg.norm(np.diff(p.values, axis=0), axis=1), np.diff(s), rtol=1e-12)
-    assert abs(len(s) - 100) <= 3
+    assert len(s) == 100
     q2 = ob.bz_path(lat, ["G", "K'", "M"], 20)
     assert q2.attrs["tick_labels"] == "G K' M"
     assert ob.bz_path(lat, "ΓK'M", 20).attrs["path"] == "GK'M"
