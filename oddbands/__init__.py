@@ -4,7 +4,11 @@ The data flows one way: lattice -> symbolic D(q) -> numeric sweep -> analysis ->
 Every sign and normalisation is in :mod:`oddbands.conventions`.
 """
 from . import conventions
-from . import checks, continuum, exceptional
+from . import checks, continuum, dynamics, exceptional, sample
+from .dynamics import (BlowUp, LinearlyUnstable, fit_strain, linear_stability, plane_wave_frequency,
+                       propagate_exact, run, static_response, uniaxial_compression, uniaxial_load)
+from .sample import (Sample, SampleError, allowed_wavevectors, bloch_wave, edge_sites, finite_sample,
+                     force_law, force_matrix, nonlinear_forces, rectangular_supercell, wavevector)
 from .exceptional import classify, critical_ratio, find_exceptional_points, wave_fraction
 from .checks import check
 from .cauchy_born import CauchyBornError, cauchy_born, long_wavelength_matrix
@@ -28,4 +32,8 @@ __all__ = [
     "spectrum", "bands", "stability", "plot_bands",
     "cauchy_born", "CauchyBornError", "long_wavelength_matrix", "check", "checks", "continuum",
     "exceptional", "classify", "critical_ratio", "find_exceptional_points", "wave_fraction",
+    "dynamics", "sample", "Sample", "SampleError", "finite_sample", "rectangular_supercell", "edge_sites",
+    "wavevector", "allowed_wavevectors", "bloch_wave", "force_law", "force_matrix", "nonlinear_forces",
+    "run", "propagate_exact", "plane_wave_frequency", "linear_stability", "static_response",
+    "fit_strain", "uniaxial_load", "uniaxial_compression", "BlowUp", "LinearlyUnstable",
 ]

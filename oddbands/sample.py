@@ -31,7 +31,6 @@ Allowed wavevectors are labelled by integers :math:`(m_1, m_2)`,
 """
 from __future__ import annotations
 
-import json
 from dataclasses import dataclass
 from functools import lru_cache
 
@@ -97,8 +96,10 @@ class Sample:
     cell_index : numpy.ndarray of int, shape (N, 2)
         Primitive cell :math:`\\mathbf n_p` of each particle
         (:math:`\\mathbf r_p = \\mathbf n_p\\cdot(\\mathbf a_1, \\mathbf a_2) + \\boldsymbol\\tau_{s(p)}`).
-        Particles are ordered by primitive cell, sites inner, so on a periodic sample
-        particle ``c * n_sites + s`` is site ``s`` of cell ``c``.
+        Particles are ordered by primitive cell, sites inner: particle ``c * n_sites + s``
+        is site ``s`` of primitive cell ``c`` (modulo box vectors: each particle is moved
+        by whole box vectors into the box, so its ``cell_index`` may differ from that of
+        the other sites of its cell by a box vector).
     tail, head : numpy.ndarray of int, shape (B,)
         Particles joined by each spring.
     rest : numpy.ndarray, shape (B, 2)
@@ -294,8 +295,9 @@ def finite_sample(lattice: Lattice, cells, *, periodic=True, cell="primitive") -
     Examples
     --------
     >>> import oddbands as ob
-    >>> ob.finite_sample(ob.honeycomb(), (4, 3), periodic=False, cell="rectangular")
-    Sample('honeycomb', cells=(4, 3), open x open, cell='rectangular', particles=48, springs=...)
+    >>> from oddbands.sample import finite_sample
+    >>> finite_sample(ob.honeycomb(), (4, 3), periodic=False, cell="rectangular")
+    Sample('honeycomb', cells=(4, 3), open x open, cell='rectangular', particles=48, springs=163)
     """
     if not isinstance(lattice, Lattice):
         raise TypeError(f"lattice must be a Lattice, got {type(lattice).__name__}")
@@ -315,13 +317,31 @@ def finite_sample(lattice: Lattice, cells, *, periodic=True, cell="primitive") -
     cell_index = np.repeat(ncell, ns, axis=0)
     basis = np.tile(np.arange(ns), len(ncell))
     positions = cell_index @ a + tau[basis]
+    # Then each particle is moved by whole box vectors into the half-open box
+    # [o, o + L1) x [o, o + L2), o at the lowest particle of the first cell: the sample's
+    # edges are then rows of particles (e.g. the honeycomb's armchair dimers), not the
+    # ragged outline of whole primitive cells. Periodic images are unaffected.
+    frac = positions @ np.linalg.inv(box)
+    first = np.all(_representatives(M)[:, None, :] == ncell[None, :, :], axis=-1).any(axis=0)
+    origin = frac[np.repeat(first, ns)].min(axis=0) - 1e-9
+    shift = np.floor(frac - origin).astype(np.int64)
+    cell_index = cell_index - shift @ Mbox
+    positions = positions - shift @ box
 
-    # Lookup of (reduced fractional cell coordinate, site) -> particle.
+    # Lookup of (cell coordinate, site) -> particle: along periodic directions the
+    # coordinate is reduced modulo the box, along open ones it is kept as it is.
     adj, D = _adjugate(Mbox)
-    g_p = cell_index @ adj  # in [0, D)^2 by construction
-    key_p = (g_p[:, 0] * D + g_p[:, 1]) * ns + basis
+
+    def keys(g, s):
+        g = g.copy()
+        for j in range(2):
+            g[:, j] = np.mod(g[:, j], D) if periodic[j] else g[:, j] + 2 * D
+        return (g[:, 0] * 4 * D + g[:, 1]) * ns + s
+
+    key_p = keys(cell_index @ adj, basis)
     order = np.argsort(key_p)
     sorted_keys = key_p[order]
+    assert len(np.unique(sorted_keys)) == len(sorted_keys)
 
     recip = 2 * np.pi * np.linalg.inv(box).T
     tails, heads, rests, fams = [], [], [], []
@@ -337,17 +357,12 @@ def finite_sample(lattice: Lattice, cells, *, periodic=True, cell="primitive") -
                     f"convention: bond {bond} spans {abs(frac[j]):.3g} of box vector L{j + 1} "
                     "(must be < 1/2); use more cells")
         t_idx = np.flatnonzero(basis == s_t)
-        g = (cell_index[t_idx] + np.array(bond.cell)) @ adj
-        inside = np.ones(len(t_idx), dtype=bool)
-        for j in range(2):
-            if periodic[j]:
-                g[:, j] = np.mod(g[:, j], D)
-            else:
-                inside &= (g[:, j] >= 0) & (g[:, j] < D)
-        t_idx, g = t_idx[inside], g[inside]
-        key = (g[:, 0] * D + g[:, 1]) * ns + s_h
-        pos = np.searchsorted(sorted_keys, key)
-        assert np.all(sorted_keys[pos] == key)
+        key = keys((cell_index[t_idx] + np.array(bond.cell)) @ adj, s_h)
+        pos = np.minimum(np.searchsorted(sorted_keys, key), len(sorted_keys) - 1)
+        inside = sorted_keys[pos] == key
+        if all(periodic):
+            assert inside.all()
+        t_idx, pos = t_idx[inside], pos[inside]
         h_idx = order[pos]
         if np.any(h_idx == t_idx):
             raise SampleError(f"bond {bond} joins a particle to its own image; use more cells")
@@ -559,13 +574,31 @@ class _NonlinearForce:
         self.incidence = sps.csr_array(
             (data, (np.concatenate([self.head, self.tail]), np.concatenate([np.arange(B)] * 2))), shape=(N, B))
 
+    def images_ok(self, u, d):
+        """Whether every minimum image is the spring itself: wrapped Δx = d + u_h - u_t.
+
+        ``u`` are unwrapped displacements, so ``d + u_h - u_t`` is the separation followed
+        continuously from rest; the minimum image picks another copy once a spring spans
+        half the box (a sample too small for its displacements).
+        """
+        if not self.wrap:
+            return True
+        x = self.r0 + u
+        dx = np.take(x, self.head, axis=0) - np.take(x, self.tail, axis=0)
+        dx -= np.round(dx @ self.W) @ self.L
+        true = d + np.take(u, self.head, axis=0) - np.take(u, self.tail, axis=0)
+        return bool(np.abs(dx - true).max() <= 1e-9 * np.abs(self.L).max())
+
     def __call__(self, u):
         """Forces (N, 2) at displacements ``u`` (N, 2)."""
         x = self.r0 + u
         dx = np.take(x, self.head, axis=0) - np.take(x, self.tail, axis=0)
         if self.wrap:
             dx -= np.round(dx @ self.W) @ self.L
-        fb = conventions.bond_force(dx, self.k, self.ko, self.length)
+        with np.errstate(divide="ignore", invalid="ignore"):
+            # two particles on top of each other give NaN forces, which a run reports as
+            # a blow-up, rather than a warning per step
+            fb = conventions.bond_force(dx, self.k, self.ko, self.length)
         return self.incidence @ fb
 
 
@@ -595,8 +628,11 @@ def _check_displacement(sample, u, name="u"):
 def force_law(sample: Sample, law: str = "nonlinear", **params):
     r"""A fast force function ``F(u_flat) -> F_flat`` (both shape (2N,)) for a stepper.
 
-    ``law="linear"`` is :math:`-D\mathbf u` with :func:`force_matrix`; ``"nonlinear"`` the
-    full pair law of :func:`nonlinear_forces`. Parameters are validated once, here.
+    ``law="linear"`` is :math:`-D\mathbf u` with :func:`force_matrix` (attribute
+    ``matrix``); ``"nonlinear"`` the full pair law of :func:`nonlinear_forces`, with an
+    attribute ``images_ok(u_flat)`` that tells whether every minimum image is still the
+    spring itself (false once a spring spans half a periodic box). Parameters are
+    validated once, here.
     """
     if law not in LAWS:
         raise ValueError(f"unknown law {law!r}; choose one of {LAWS}")
@@ -615,11 +651,7 @@ def force_law(sample: Sample, law: str = "nonlinear", **params):
     def nonlinear(u_flat):
         return f(u_flat.reshape(N, 2)).reshape(-1)
 
+    rest = np.asarray(sample.rest)
+    nonlinear.images_ok = lambda u_flat: f.images_ok(u_flat.reshape(N, 2), rest)
     return nonlinear
-
-
-def parameters_json(sample: Sample, params: dict) -> str:
-    """The validated scalar parameters as a JSON string (for attrs)."""
-    values = check_parameters(sample.lattice, params)
-    return json.dumps({p: float(v) for p, v in values.items()})
 

@@ -171,10 +171,17 @@ def _refine_acoustic(lattice, q, params, lam, V, gauge):
     if V is not None:
         U = np.kron(np.array(translation_basis(n).evalf(), dtype=float), np.eye(2))
         tau = lattice.float_positions()
+        first = None
         for b in range(2):
             mb = mu[ok, b]
             Mb = schur(mu[:, b])[ok]
             s2 = _null2(Mb, mb)
+            if b == 1:
+                # a degenerate pair with a diagonalisable block (Γ itself: S = 0) gives the same
+                # null vector twice; the second branch then takes the orthogonal polarisation
+                same = np.abs(np.einsum("ni,ni->n", first.conj(), s2)) > 1 - 1e-12
+                s2[same] = np.stack([-first[same, 1].conj(), first[same, 0].conj()], axis=-1)
+            first = s2
             rest = -np.linalg.solve(O[ok] - mb[:, None, None] * eye, R[ok] @ s2[..., None])[..., 0]
             v = np.concatenate([s2, rest], axis=-1) @ U.T  # back to site order, site gauge
             if gauge == "cell":

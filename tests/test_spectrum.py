@@ -200,3 +200,14 @@ def test_bad_spectrum_inputs_raise_clear_errors():
         ob.spectrum(lat, [0.1, 0.2], gamma=0.0, k=1, ko=0)
     with pytest.raises(ValueError, match="1-D array"):
         ob.spectrum(lat, [0.1, 0.2], k=np.ones((2, 2)), ko=0)
+
+
+@pytest.mark.parametrize("name", ["honeycomb", "honeycomb-nn"])
+def test_eigenvectors_at_gamma_are_independent_and_biorthonormal(name):
+    # at q = 0 the refined acoustic pair is degenerate with S = 0: both polarisations needed
+    lat = LIBRARY[name]
+    p = random_params(lat, np.random.default_rng(17))
+    ds = ob.spectrum(lat, [0.0, 0.0], vectors=True, **p)
+    V, W = ds.right.values, ds.left.values
+    np.testing.assert_allclose(W.conj().T @ V, np.eye(lat.dim), atol=1e-12)
+    assert np.linalg.cond(V) < 1e3

@@ -1,0 +1,362 @@
+"""``python -m benchmarks.bench_stepper``: the time stepper against scipy, and the long checks.
+
+Not collected by pytest. Every speed figure is a ratio of wall times measured in this one
+run, in this process (the machine is shared and noisy; absolute times are context only).
+Writes a Markdown report to stdout and to ``benchmarks/stepper_report.md``.
+
+Sections (``--only`` picks some):
+
+* ``stepper``: 30 x 30 triangular torus, the Supplementary Movie 2 wave (k = 0, k^o = 1,
+  amplitude 0.2), 20000 RK2 steps of the nonlinear law, against
+  ``scipy.integrate.solve_ivp`` (RK23, RK45) on the same right-hand side at matched final
+  error; the error of each is its largest displacement difference at t = 100 from RK4
+  with dt/4. Also a stiff case (an open honeycomb under load).
+* ``movie2``: the full Movie 2 run (t_f = 100): measured and predicted complex frequency,
+  and the amplitude² scaling of the nonlinear shift.
+* ``compression``: Fig. 2c, the 60 x 30 honeycomb sweep k1^o = 0 ... 6 with bulk and
+  sample stability, the finite-size study, the free-edge instability threshold and the
+  paper's own protocol (RK2 from the predicted affine strain for t_f = 1).
+
+``--quick`` shrinks everything to check the script itself.
+"""
+from __future__ import annotations
+
+import argparse
+import os
+import platform
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import scipy
+import scipy.linalg as sla
+from scipy.integrate import solve_ivp
+
+import oddbands as ob
+from oddbands import dynamics as dyn
+from oddbands import sample as smp
+
+HERE = Path(__file__).resolve().parent
+FIG2 = dict(k1=9.6, k2=0.4)
+
+
+def fig2(ko1):
+    return dict(FIG2, ko1=float(ko1), ko2=-float(ko1) / 6)
+
+
+def machine():
+    try:
+        affinity = len(os.sched_getaffinity(0))
+    except AttributeError:  # not Linux
+        affinity = os.cpu_count()
+    threads = {v: os.environ.get(v, "unset") for v in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS",
+                                                       "MKL_NUM_THREADS")}
+    try:
+        from threadpoolctl import threadpool_info
+
+        blas = ", ".join(f"{i['internal_api']}={i['num_threads']}" for i in threadpool_info())
+    except ImportError:
+        blas = "threadpoolctl not installed"
+    return [
+        f"- machine: {platform.platform()}, {platform.processor() or platform.machine()}",
+        f"- nproc: {os.cpu_count()} (usable: {affinity}); thread env: "
+        + ", ".join(f"{k}={v}" for k, v in threads.items()) + f"; BLAS pools: {blas}",
+        f"- python {platform.python_version()}, numpy {np.__version__}, scipy {scipy.__version__}",
+        "- the steppers and the solve_ivp runs are single-threaded Python loops over the same "
+        "numpy/scipy.sparse right-hand side",
+    ]
+
+
+def timed(fn):
+    t0 = time.perf_counter()
+    out = fn()
+    return out, time.perf_counter() - t0
+
+
+def table(header, rows):
+    lines = ["| " + " | ".join(header) + " |", "| " + " | ".join("---" for _ in header) + " |"]
+    lines += ["| " + " | ".join(str(c) for c in r) + " |" for r in rows]
+    return lines
+
+
+# -------------------------------------------------------------------------- stepper
+def _final(sample, u0, dt, T, method, force=None, **params):
+    return dyn.run(sample, u0, dt=dt, t_final=T, method=method, law="nonlinear", force=force,
+                   record_every=10**9, progress=False, **params).u.values[-1]
+
+
+def _versus_scipy(title, sample, u0, dt, T, params, force=None, rk4_dts=(), scale=1.0):
+    """RK2 at dt against solve_ivp RK23/RK45 at the loosest rtol that matches its error."""
+    F = smp.force_law(sample, "nonlinear", **params)
+    fe = np.zeros(sample.dim) if force is None else force.ravel()
+
+    def rhs(t, y):
+        return F(y) + fe
+
+    ref, t_ref = timed(lambda: _final(sample, u0, dt / 4, T, "rk4", force, **params))
+    u2, t2 = timed(lambda: _final(sample, u0, dt, T, "rk2", force, **params))
+    e2 = float(np.abs(u2 - ref).max())
+    n2 = int(round(T / dt))
+    y = u0.ravel().copy()
+    n_eval = 200
+    _, t_eval = timed(lambda: [rhs(0.0, y) for _ in range(n_eval)])
+    rows = [["oddbands RK2 (Methods midpoint), fixed dt", f"dt = {dt:g}, {n2} steps", 2 * n2,
+             f"{t2:.3f}", f"{e2:.2e}", "1 (reference)"]]
+    summary = {}
+    for method in ("RK23", "RK45"):
+        chosen = None
+        for k in range(3, 14):
+            rtol = 10.0**-k
+            sol, tt = timed(lambda: solve_ivp(rhs, (0.0, T), u0.ravel(), method=method, rtol=rtol,
+                                              atol=rtol * scale, t_eval=[T]))
+            err = float(np.abs(sol.y[:, -1].reshape(-1, 2) - ref).max())
+            if err <= e2:
+                chosen = (rtol, tt, err, sol.nfev)
+                break
+        if chosen is None:
+            rows.append([f"solve_ivp {method}", "no rtol down to 1e-13 matched", "", "", "", ""])
+            continue
+        rtol, tt, err, nfev = chosen
+        summary[method] = tt / t2
+        rows.append([f"solve_ivp {method}, loosest rtol = 10^k matching", f"rtol = {rtol:.0e}, atol = {rtol * scale:.0e}",
+                     nfev, f"{tt:.3f}", f"{err:.2e}", f"{tt / t2:.3g}"])
+    for dt4 in rk4_dts:  # coarsest fixed RK4 step that matches the RK2 error
+        u4, t4 = timed(lambda: _final(sample, u0, dt4, T, "rk4", force, **params))
+        e4 = float(np.abs(u4 - ref).max())
+        if e4 <= e2:
+            rows.append([f"oddbands RK4, coarsest fixed dt in {list(rk4_dts)} matching", f"dt = {dt4:g}",
+                         4 * int(round(T / dt4)), f"{t4:.3f}", f"{e4:.2e}", f"{t4 / t2:.3g}"])
+            summary["RK4"] = t4 / t2
+            break
+    lines = [f"### {title}", ""]
+    lines += table(["integrator", "setting", "RHS evaluations", "wall time (s)", "final error",
+                    "time / RK2 time"], rows)
+    lines += ["", f"Reference: oddbands RK4 with dt/4 = {dt / 4:g} ({t_ref:.1f} s). Error: largest "
+              "displacement difference at t_f from the reference. One RHS evaluation costs "
+              f"{t_eval / n_eval * 1e6:.0f} µs here ({sample.n_particles} particles, {sample.n_bonds} springs); "
+              "every integrator calls the same function."]
+    return lines, summary
+
+
+def _verdict(summ, omega):
+    met = all(summ.get(m, 0) >= 3 for m in ("RK23", "RK45"))
+    out = [f"**RK2 speed-up at matched error (solve_ivp time / RK2 time; target ≥ 3): RK23 "
+           f"{summ.get('RK23', float('nan')):.3g}, RK45 {summ.get('RK45', float('nan')):.3g}: "
+           f"{'met' if met else 'NOT met'}.**"]
+    if not met:
+        out += ["The paper's dt = 0.005 is far finer than this smooth, slow wave (Re ω = "
+                f"{omega:.3g}) needs: at the RK2 error the adaptive schemes take one to two orders of "
+                "magnitude fewer evaluations of the same right-hand side, and an evaluation costs the "
+                "same in both (the RK2 loop adds no measurable overhead)."]
+    if "RK4" in summ:
+        out += [f"At the same matched error the fixed-step RK4 of this module is "
+                f"{summ['RK23'] / summ['RK4']:.3g}x faster than RK23 and {summ['RK45'] / summ['RK4']:.3g}x "
+                "faster than RK45 (last row)." if "RK23" in summ and "RK45" in summ else ""]
+    return out + [""]
+
+
+def section_stepper(quick):
+    n = 12 if quick else 30
+    T = 10.0 if quick else 100.0
+    tri = ob.triangular()
+    s = smp.finite_sample(tri, (n, n))
+    P = dict(k=0.0, ko=1.0)
+    u0 = dyn.plane_wave(s, (0, -1), 1, 0.2, **P).u.values
+    lines = ["## Stepper against scipy.integrate.solve_ivp", ""]
+    part, summ = _versus_scipy(f"Movie 2: {n} x {n} triangular torus, nonlinear law, t_f = {T:g}",
+                               s, u0, 0.005, T, P, rk4_dts=(0.5, 0.4, 0.25, 0.2, 0.1, 0.05), scale=0.2)
+    lines += part
+    omega = float(complex(dyn.plane_wave(s, (0, -1), 1, 0.2, **P).omega).real)
+    lines += [""] + _verdict(summ, omega)
+    hc = ob.honeycomb()
+    cells = (10, 5) if quick else (30, 15)
+    s2 = smp.finite_sample(hc, cells, periodic=False, cell="rectangular")
+    P2 = fig2(3.0)
+    f = dyn.uniaxial_load(s2, -0.01 * 2.8264)
+    part, summ2 = _versus_scipy(f"Stiff: open {cells[0]} x {cells[1]} honeycomb under uniaxial load, k1^o = 3, "
+                                "nonlinear law, t_f = 20 (λ_max ≈ 31, dt near the RK2 stability limit)",
+                                s2, np.zeros((s2.n_particles, 2)), 0.04, 20.0, P2, force=f, scale=1e-2)
+    lines += part
+    lines += ["", "Here every explicit scheme is held to its stability limit (λ_max dt ≲ 2-3), so the "
+              "fixed RK2 step and the adaptive ones need similar numbers of evaluations. solve_ivp time / "
+              "RK2 time: " + ", ".join(f"{k} {v:.3g}" for k, v in summ2.items()) + ".", ""]
+    return lines
+
+
+# -------------------------------------------------------------------------- movie 2
+def section_movie2(quick):
+    n, T = (12, 10.0) if quick else (30, 100.0)
+    tri = ob.triangular()
+    args = (tri, (n, n), (0, -1), 1, 0.005, T)
+    nl, t_nl = timed(lambda: dyn.plane_wave_frequency(*args, 0.2, "nonlinear", progress=False, k=0.0, ko=1.0))
+    lin = dyn.plane_wave_frequency(*args, 0.2, "linear", progress=False, k=0.0, ko=1.0)
+    w = complex(nl.predicted_continuous)
+    rows = [
+        ["spectrum, ω = -iλ/γ", f"{w.real:.12f}", f"{w.imag:+.3e}"],
+        ["RK2 prediction, i ln(1 - z + z²/2)/dt", f"{complex(nl.predicted_rk2).real:.12f}",
+         f"{complex(nl.predicted_rk2).imag:+.3e}"],
+        ["measured, linear law", f"{complex(lin.measured).real:.12f}", f"{complex(lin.measured).imag:+.3e}"],
+        ["measured, nonlinear law (the movie)", f"{complex(nl.measured).real:.12f}",
+         f"{complex(nl.measured).imag:+.3e}"],
+    ]
+    lines = [f"## Supplementary Movie 2: {n} x {n} triangular torus, k = 0, k^o = 1, amplitude 0.2, "
+             f"dt = 0.005, t_f = {T:g}", ""]
+    lines += [f"q = ({float(nl.qx):g}, {float(nl.qy):.6f}) = -b2/{n} (along -y), band 1; period "
+              f"2π/Re ω = {2 * np.pi / w.real:.1f}. Amplitude 0.2 = the largest displacement of any "
+              "particle (semi-axes 0.2 along x, 0.115 along y). Nonlinear run: "
+              f"{t_nl:.1f} s.", ""]
+    lines += table(["ω", "Re ω", "Im ω"], rows)
+    lines += ["", f"Linear law: measured − RK2 prediction = {complex(lin.error_discrete):.2e}; RK2 "
+              f"amplifies the undamped wave by |G| − 1 = {float(lin.rk2_growth_per_step) - 1:.2e} per step. "
+              f"Nonlinear law: measured − spectrum = {complex(nl.error_continuous):.3e} "
+              f"(relative {float(nl.relative_error_continuous):.2e}).", ""]
+    rows = []
+    base = complex(lin.measured)
+    prev = None
+    for A in (0.025, 0.05, 0.1, 0.2):
+        r = nl if A == 0.2 else dyn.plane_wave_frequency(*args, A, "nonlinear", progress=False, k=0.0, ko=1.0)
+        d = complex(r.measured) - base
+        rows.append([A, f"{d.real:.4e}", f"{d.imag:.4e}", f"{(d / A**2).real:.6f}",
+                     "" if prev is None else f"{abs(d / prev):.4f}"])
+        prev = d
+    lines += ["Nonlinear shift δω = ω(nonlinear) − ω(linear), same dt, same window:", ""]
+    lines += table(["amplitude", "Re δω", "Im δω", "Re δω / A²", "|δω(A)/δω(A/2)|"], rows)
+    lines += ["", "δω ∝ A² (ratio 4 per doubling, the O(A⁴) correction ∝ A² on top).", ""]
+    return lines
+
+
+# ---------------------------------------------------------------------- compression
+def _minre(sample, params):
+    D = smp.force_matrix(sample, **params).toarray()
+    lam = sla.eigvals(D)
+    n_rigid = 2 if any(sample.periodic) else 3
+    return lam[np.argsort(np.abs(lam))[n_rigid:]].real.min()
+
+
+def section_compression(quick):
+    hc = ob.honeycomb()
+    lines = ["## Uniaxial compression (Fig. 2c): honeycomb, k1 = 9.6, k2 = 0.4, k1^o = −6 k2^o", ""]
+    big = (20, 10) if quick else (60, 30)
+    rows = []
+    for ko1 in np.arange(0.0, 6.01, 0.5):
+        P = fig2(ko1)
+        bulk = ob.stability(hc, **P)
+        mod = dyn._moduli(hc, P)
+        from oddbands.continuum import poisson_ratios
+
+        pr = poisson_ratios(mod["B"], mod["mu"], mod["Ko"])
+        cont = f"{pr['nu']:.4f}, {pr['nu_odd']:.4f}"
+        if not bool(bulk.stable):
+            rows.append([f"{ko1:.1f}", f"{mod['Ko']:.4f}", cont, "bulk UNSTABLE (min Re λ = "
+                         f"{float(bulk.min_re):.3g} at K)", "—", "—"])
+            continue
+        try:
+            r = dyn.uniaxial_compression(hc, big, **P)
+        except dyn.LinearlyUnstable as exc:
+            st = exc.stability
+            rows.append([f"{ko1:.1f}", f"{mod['Ko']:.4f}", cont, "bulk stable; sample UNSTABLE (free-edge mode, "
+                         f"λ = {complex(st.eigenvalue):.3g})", "—", "—"])
+            continue
+        rows.append([f"{ko1:.1f}", f"{mod['Ko']:.4f}", cont, "stable", f"{float(r.nu):.4f}",
+                     f"{float(r.nu_odd):.4f}"])
+    lines += [f"Open {big[0]} x {big[1]} rectangular cells ({big[0] * big[1] * 4} particles), loaded "
+              "through the top and bottom rows, exact linear static state (sparse solve), strain "
+              "fitted on the central half. Continuum: Cauchy–Born B = (k1 + 6k2)/(2√3), μ = √3k2/2, "
+              "K^o = √3k2^o/2 ≤ 0, A = 0.", ""]
+    lines += table(["k1^o", "K^o", "continuum ν, ν^o", "linear stability", "ν (sample)", "ν^o (sample)"], rows)
+    lines += [""]
+
+    # finite-size study
+    sizes = [(8, 4), (15, 8), (30, 15)] if quick else [(15, 8), (30, 15), (60, 30), (120, 60)]
+    rows = []
+    for ko1 in (0.0, 1.0, 2.0, 3.0, 4.0):
+        vals = []
+        for cells in sizes:
+            r = dyn.uniaxial_compression(hc, cells, check_sample=False, **fig2(ko1))
+            vals.append([float(r.nu), float(r.nu_odd)])
+        vals = np.array(vals)
+        pred = np.array([float(r.predicted_nu), float(r.predicted_nu_odd)])
+        dev = vals - pred
+        rich = 2 * vals[-1] - vals[-2] - pred
+        for name, j in (("ν", 0), ("ν^o", 1)):
+            ratios = ["—"] + [f"{dev[i - 1, j] / dev[i, j]:.2f}" if abs(dev[i, j]) > 1e-12 else "—"
+                              for i in range(1, len(sizes))]
+            rows.append([f"{ko1:.0f}", name, f"{pred[j]:.4f}"]
+                        + [f"{d:+.4f} ({q})" for d, q in zip(dev[:, j], ratios)] + [f"{rich[j]:+.1e}"])
+    lines += ["Finite-size study (static, linear law): deviation sample − continuum, and in brackets "
+              "its ratio to the next smaller size (2 means ∝ 1/L). Last column: Richardson "
+              "extrapolation 2x(L) − x(L/2) of the two largest sizes, minus the continuum.", ""]
+    lines += table(["k1^o", "ratio", "continuum"] + [f"{a} x {b}" for a, b in sizes] + ["Richardson − continuum"], rows)
+    lines += [""]
+
+    # the free-edge instability: long zigzag sides (periodic along y, open along x)
+    rows = []
+    for n2 in ((4, 5) if quick else (3, 4, 5, 6, 8, 11, 12)):
+        s = smp.finite_sample(hc, (8 if quick else 10, n2), periodic=(False, True), cell="rectangular")
+        lo, hi = 3.0, 5.7
+        for _ in range(20 if quick else 30):
+            mid = 0.5 * (lo + hi)
+            lo, hi = (lo, mid) if _minre(s, fig2(mid)) < -1e-12 else (mid, hi)
+        rows.append([n2, f"{0.5 * (lo + hi):.4f}"])
+    lines += ["Free-edge instability: a strip periodic along y (N2 rows) with open zigzag sides; the "
+              "k1^o above which it has a growing mode (bulk threshold 5.7131). Even N2 admits the edge "
+              "wavevector π, the most unstable.", ""]
+    lines += table(["N2 (edge period)", "threshold k1^o"], rows)
+    lines += [""]
+    rows = []
+    for cells in ([(8, 4), (15, 8)] if quick else [(15, 8), (30, 15), (60, 30)]):
+        s = smp.finite_sample(hc, cells, periodic=False, cell="rectangular")
+        states = []
+        for ko1 in (3.5, 4.0, 4.5, 5.0):
+            st = dyn.linear_stability(s, **fig2(ko1))
+            states.append("stable" if bool(st.stable) else f"unstable ({complex(st.eigenvalue):.2g})")
+        rows.append([f"{cells[0]} x {cells[1]}"] + states)
+    lines += table(["open sample", "k1^o = 3.5", "4.0", "4.5", "5.0"], rows)
+    lines += [""]
+
+    # the paper's protocol: RK2 from the predicted affine strain for t_f = 1
+    P = fig2(3.0)
+    static = dyn.uniaxial_compression(hc, big, **P)
+    paper, t_p = timed(lambda: dyn.uniaxial_compression(hc, big, relax="rk2", law="nonlinear", dt=0.001,
+                                                        t_final=1.0, check_sample=False, progress=False, **P))
+    lines += ["The paper's protocol (Methods): start from the continuum affine strain, relax with RK2 "
+              f"(dt = 0.001, t_f = 1, nonlinear law, ε = 0.01), k1^o = 3, {big[0]} x {big[1]}:", ""]
+    lines += table(["", "ν", "ν^o"], [
+        ["continuum (what the start puts in)", f"{float(static.predicted_nu):.4f}", f"{float(static.predicted_nu_odd):.4f}"],
+        ["RK2, t_f = 1 (paper)", f"{float(paper.nu):.4f}", f"{float(paper.nu_odd):.4f}"],
+        ["static state of the same sample", f"{float(static.nu):.4f}", f"{float(static.nu_odd):.4f}"]])
+    lines += ["", f"({t_p:.1f} s.) The slowest relaxation time of the sample is ~1/min Re λ ≫ 1, so after "
+              "t_f = 1 the bulk still carries mostly the strain it started with.", ""]
+    return lines
+
+
+SECTIONS = {"stepper": section_stepper, "movie2": section_movie2, "compression": section_compression}
+
+
+def main(argv=None):
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--quick", action="store_true", help="small sizes, to check the script")
+    ap.add_argument("--only", default=",".join(SECTIONS), help="comma-separated sections: " + ", ".join(SECTIONS))
+    ap.add_argument("--out", default=str(HERE / "stepper_report.md"))
+    a = ap.parse_args(argv)
+    chosen = [s.strip() for s in a.only.split(",") if s.strip()]
+    unknown = [s for s in chosen if s not in SECTIONS]
+    if unknown:
+        ap.error(f"unknown sections {unknown}")
+    lines = ["# oddbands.dynamics: stepper benchmark and long checks", "",
+             f"`python -m benchmarks.bench_stepper{' --quick' if a.quick else ''}` "
+             f"({time.strftime('%Y-%m-%d %H:%M')}). Ratios are of times measured in this one run.", ""]
+    lines += machine() + [""]
+    for name in chosen:
+        t0 = time.perf_counter()
+        lines += SECTIONS[name](a.quick)
+        lines += [f"_(section {name}: {time.perf_counter() - t0:.0f} s)_", ""]
+        print(f"[{name} done]", file=sys.stderr)
+    text = "\n".join(lines) + "\n"
+    print(text)
+    Path(a.out).write_text(text)
+
+
+if __name__ == "__main__":
+    main()
