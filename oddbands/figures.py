@@ -174,7 +174,7 @@ def _fig3_wave(fast):
     pts = np.stack([xs.ravel(), ys.ravel()], axis=-1)
     probe = plane_wave(K, q, amplitude=0.06)
     period = 2 * np.pi / abs(float(np.imag(probe.eigenvalue)))
-    t = np.linspace(0, period, 12 if fast else 40, endpoint=False)
+    t = np.linspace(0, period, 8 if fast else 40, endpoint=False)
     return K, q, xs.shape, pts, t, plane_wave(K, q, t=t, x=pts, amplitude=0.06)
 
 
@@ -226,7 +226,7 @@ def _draw_mesh(ax, pts, shape, disp, grad):
 
 
 def fig3_animation(out: Path, fast=False):
-    """A GIF of the Fig. 3 wave over one period (12 or 40 frames)."""
+    """A GIF of the Fig. 3 wave over one period (8 or 40 frames)."""
     import matplotlib.pyplot as plt
     from matplotlib.animation import FuncAnimation, PillowWriter
 
@@ -245,6 +245,76 @@ def fig3_animation(out: Path, fast=False):
     return [gif]
 
 
+def fig2c(out: Path, fast=False):
+    """Poisson ratio ν and odd ratio ν^o against the activity |2K^o/B| (Fig. 2c): continuum
+    curves (Methods Eqs. Pois, Oddrat with the Cauchy–Born moduli of the Fig. 2 honeycomb,
+    k1 = 9.6, k2 = 0.4, k1^o = -6 k2^o) and static uniaxial compressions of open samples
+    (15 x 8 cells, k1^o step 1, fast; 60 x 30, step 0.5). Points where the sample is
+    linearly unstable (free zigzag edges from k1^o ≈ 3.9, the bulk at K beyond 5.71) are
+    marked instead of given a ratio. The finite-size deviation is O(1/L) (see
+    oddbands.dynamics.uniaxial_compression)."""
+    import matplotlib.pyplot as plt
+    import xarray as xr
+
+    from .continuum import poisson_ratios
+    from .dynamics import LinearlyUnstable, uniaxial_compression
+    from .library import honeycomb
+
+    lat = honeycomb()
+    k1, k2 = 9.6, 0.4
+    mods = _honeycomb_fig2_moduli(k1, k2)
+    x = np.linspace(0, 6, 301)
+    B, mu, Ko = mods(x)
+    curve = poisson_ratios(B, mu, Ko)
+    cells = (15, 8) if fast else (60, 30)
+    ko1s = np.arange(0, 6.01, 1.0 if fast else 0.5)
+    nu, nuo, stable = [], [], []
+    for ko1 in ko1s:
+        try:
+            r = uniaxial_compression(lat, cells, k1=k1, k2=k2, ko1=float(ko1), ko2=-float(ko1) / 6)
+            nu.append(float(r.nu)), nuo.append(float(r.nu_odd)), stable.append(True)
+        except LinearlyUnstable:
+            nu.append(np.nan), nuo.append(np.nan), stable.append(False)
+    act = np.abs(2 * mods(ko1s)[2] / mods(ko1s)[0])
+    act_curve = np.abs(2 * Ko / B)
+    fig, (a, b) = plt.subplots(1, 2, figsize=(8, 3.4), sharex=True)
+    for ax, cv, pts, name in ((a, curve["nu"], nu, r"$\nu$"), (b, curve["nu_odd"], nuo, r"$\nu^o$")):
+        ax.plot(act_curve, cv, "k-", lw=1.2, label="continuum")
+        st = np.array(stable)
+        ax.plot(act[st], np.array(pts)[st], "o", color="C0", label=f"{cells[0]}x{cells[1]} sample")
+        for xv in act[~st]:
+            ax.axvline(xv, color="C3", lw=0.8, ls=":")
+        ax.set_xlabel(r"$|2K^o/B|$"), ax.set_ylabel(name)
+    a.plot([], [], color="C3", ls=":", label="linearly unstable")
+    a.legend(fontsize=7)
+    fig.tight_layout()
+    png, nc = out / "fig2c.png", out / "fig2c.nc"
+    fig.savefig(png, dpi=150)
+    plt.close(fig)
+    io.save(xr.Dataset({"nu": ("ko1", np.array(nu)), "nu_odd": ("ko1", np.array(nuo)),
+                        "stable": ("ko1", np.array(stable)), "activity": ("ko1", act),
+                        "curve_nu": ("x", curve["nu"]), "curve_nu_odd": ("x", curve["nu_odd"]),
+                        "curve_activity": ("x", act_curve)},
+                       coords={"ko1": ko1s, "x": x}, attrs={"cells": list(cells), "k1": k1, "k2": k2}), nc)
+    return [png, nc]
+
+
+def _honeycomb_fig2_moduli(k1, k2):
+    """(B, μ, K^o) of the honeycomb as functions of k1^o with k2^o = -k1^o/6 (A = 0)."""
+    import sympy as sp
+
+    from .cauchy_born import cauchy_born
+    from .library import honeycomb
+    from .symbolic import parameter_symbol
+
+    m = cauchy_born(honeycomb()).moduli
+    x = sp.Symbol("x")
+    subs = {parameter_symbol("k1"): k1, parameter_symbol("k2"): k2, parameter_symbol("ko1"): x,
+            parameter_symbol("ko2"): -x / 6}
+    fs = [sp.lambdify(x, m[n].subs(subs)) for n in ("B", "mu", "Ko")]
+    return lambda v: tuple(np.broadcast_to(f(v), np.shape(v)).astype(float) for f in fs)
+
+
 def derivation_checks(out: Path, fast=False):
     """The derivation-check report of the paper's printed claims (Markdown + JSON)."""
     from . import checks
@@ -257,5 +327,5 @@ def derivation_checks(out: Path, fast=False):
 
 
 #: Figures by name, in the order ``oddbands reproduce`` makes them.
-FIGURES = {"bands_triangular": bands_triangular, "fig3": fig3, "fig3_animation": fig3_animation, "fig4a": fig4a,
+FIGURES = {"bands_triangular": bands_triangular, "fig2c": fig2c, "fig3": fig3, "fig3_animation": fig3_animation, "fig4a": fig4a,
            "fig4b": fig4b, "fig4c": fig4c, "derivation_checks": derivation_checks}

@@ -84,3 +84,27 @@ def test_fig3_strain_circle_and_quarter_period_lag(out):
     assert np.all(np.abs(cos) < 0.05)  # stress 90° out of phase with strain (K^o >> B, μ)
     gif = figures.fig3_animation(out, fast=True)[0]
     assert gif.read_bytes()[:6] in (b"GIF87a", b"GIF89a")
+
+
+def test_fig2c_continuum_curves_and_sample_points(out):
+    from oddbands.continuum import poisson_ratios
+
+    png, nc = figures.fig2c(out, fast=True)
+    ds = io.load(nc)
+    k1, k2 = 9.6, 0.4
+    x = ds.x.values  # k1^o; k2^o = -k1^o/6 makes A = 0
+    B = (k1 + 6 * k2) / (2 * np.sqrt(3))  # SI Eqs. HexB-HexK (checked by oddbands check)
+    mu = np.sqrt(3) * k2 / 2
+    Ko = np.sqrt(3) * (-x / 6) / 2
+    closed = poisson_ratios(B, mu, Ko)
+    np.testing.assert_allclose(ds.curve_nu.values, closed["nu"], rtol=1e-12)
+    np.testing.assert_allclose(ds.curve_nu_odd.values, closed["nu_odd"], rtol=1e-12)
+    stable = ds.stable.values
+    ko1 = ds.ko1.values
+    assert stable[ko1 <= 3].all() and not stable[ko1 >= 5.75].any()  # bulk unstable beyond 5.7131
+    # the 15 x 8 points sit within the O(1/L) finite-size deviation of the continuum
+    Kp = np.sqrt(3) * (-ko1 / 6) / 2
+    pts = poisson_ratios(B, mu, Kp)
+    assert np.all(np.abs(ds.nu.values[stable] - pts["nu"][stable]) < 0.15)
+    assert np.all(np.abs(ds.nu_odd.values[stable] - pts["nu_odd"][stable]) < 0.15)
+    assert np.all(np.isnan(ds.nu.values[~stable]))
