@@ -200,6 +200,38 @@ def section_fast_accuracy(npts):
     return rows
 
 
+def charpoly_eigenvalues(M):
+    """Eigenvalues via the characteristic polynomial: Newton's identities on traces of
+    powers give the coefficients, then the roots as eigenvalues of the companion matrix."""
+    n = M.shape[-1]
+    P = np.broadcast_to(np.eye(n), M.shape).copy()
+    p = []
+    for _ in range(n):
+        P = P @ M
+        p.append(np.trace(P, axis1=-2, axis2=-1))
+    c = [np.ones(M.shape[:-2])]
+    for k in range(1, n + 1):
+        c.append(-sum(c[k - j] * p[j - 1] for j in range(1, k + 1)) / k)
+    comp = np.zeros(M.shape, dtype=M.dtype)
+    comp[..., 0, :] = -np.stack(c[1:], axis=-1)
+    comp[..., np.arange(1, n), np.arange(n - 1)] = 1
+    return np.linalg.eigvals(comp)
+
+
+def section_charpoly(N):
+    """Characteristic-polynomial route against the real-form eigen-solve (honeycomb)."""
+    hc = ob.honeycomb()
+    ph = {"k1": 1.0, "k2": 0.3, "ko1": 0.3, "ko2": 0.09}
+    q = np.random.default_rng(5).uniform(-5, 5, (N, 2))
+    pa = {k: np.float64(v) for k, v in ph.items()}
+    Dr = fast.real_matrices(hc, q, pa)
+    t_eig, e1 = best_of(lambda: np.linalg.eigvals(Dr))
+    t_cp, e2 = best_of(lambda: charpoly_eigenvalues(Dr))
+    refs = [_mp_eigs(hc, qq, ph) for qq in q[:50]]
+    err = lambda e: max(_match_err(a, r) / np.abs(r).max() for a, r in zip(e[:50], refs))  # noqa: E731
+    return {"N": N, "eig_s": t_eig, "charpoly_s": t_cp, "eig_err": err(e1), "charpoly_err": err(e2)}
+
+
 def section_small_q():
     rows = []
     tri, hc = ob.triangular(), ob.honeycomb()
@@ -319,6 +351,12 @@ def report(res):
     L += ["", "### Band eigenvalues of each path against 40-digit mpmath", "", "| path | max error / max|λ| |", "|---|---|"]
     for r in res["accuracy"]:
         L.append(f"| {r['path']} | {r['max_rel_error']:.1e} |")
+    if res.get("charpoly"):
+        c = res["charpoly"]
+        L += ["", f"### n x n: characteristic polynomial against eigen-solve (honeycomb real form, N = {c['N']:.0e})", "",
+              "| route | time [s] | max error / max|λ| (50 points vs mpmath) |", "|---|---|---|",
+              f"| batched eigvals of D_r (kept) | {c['eig_s']:.3f} | {c['eig_err']:.1e} |",
+              f"| Newton identities + companion eigvals | {c['charpoly_s']:.3f} | {c['charpoly_err']:.1e} |"]
     L += ["", "### λ/|q|² near Γ against 60-digit mpmath (relative error of the two acoustic branches)", "",
           "| |q| | triangular, naive 2-2cos | triangular, sin² form | honeycomb, plain eig | honeycomb, translation basis |",
           "|---|---|---|---|---|"]
@@ -365,6 +403,7 @@ def main(argv=None):
         res["accuracy"] = section_fast_accuracy(10 if quick else 100)
         res["small_q"] = section_small_q()
         res["cauchy_born"] = section_cauchy_born()
+        res["charpoly"] = section_charpoly(2_000 if quick else 100_000)
     stepper = HERE / "stepper_report.md"
     res["stepper"] = stepper.read_text() if stepper.exists() else ""
     if want("distributed"):
