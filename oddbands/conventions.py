@@ -114,6 +114,24 @@ Work done *on* the material per unit area: :math:`dw = \sigma_{ij}\,du_{ij} =
 \tfrac12\sigma^\alpha du^\alpha = M^{\alpha\beta}u^\beta du^\alpha`. Continuum
 overdamped dynamics :math:`\eta\dot u_j = \partial_i\sigma_{ij}`; with drag γ on each of
 the n particles of a cell of area V, :math:`\eta = n\gamma/V` (``eta_from_gamma``).
+
+9. Work over a lattice cycle and the sense of travel
+-----------------------------------------------------
+A periodic cell driven quasi-statically by deformation gradients :math:`F(s)`
+(:math:`\mathbf x\mapsto F\mathbf x`, :math:`F_{ij} = \delta_{ij} + u_{ji}`) around a
+closed path receives, per unit *reference* area, the work
+
+.. math:: w = -\frac1{V_0}\oint\sum_b\mathbf f_b\cdot d\mathbf d_b = \oint P_{ij}\,dF_{ij},
+
+:math:`\mathbf f_b` the force on the head of bond :math:`b` (item 2), :math:`\mathbf d_b`
+its current vector, :math:`P_{ij} = -\frac1{V_0}\sum_b f_{b,i}d^0_{b,j}`. :math:`w > 0`:
+the surroundings do work *on* the lattice (its active bonds absorb it); :math:`w < 0`: the
+lattice does work on its surroundings. To linear order this is item 8's
+:math:`\oint\sigma_{ij}du_{ij}`. Travelling the same loop the other way flips the sign.
+A loop is *counter-clockwise* in the plane :math:`(u^\alpha, u^\beta)` (first component
+horizontal) when its signed area :math:`\tfrac12\oint(u^\alpha du^\beta - u^\beta
+du^\alpha)` is positive; then :math:`w = A\,\mathcal A_{01} - 2K^o\mathcal A_{23}` to
+second order (``oddbands.work.work_cycle``).
 """
 from __future__ import annotations
 

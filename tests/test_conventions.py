@@ -137,3 +137,22 @@ def test_item6_tau_basis_and_rotation_component_sign():
     assert np.einsum("ij,ij", C.TAU[1], u) == pytest.approx(-2 * theta)
     dilation = np.eye(2) * 0.5
     assert np.einsum("ij,ij", C.TAU[0], dilation) == pytest.approx(1.0)
+
+
+def test_item9_work_on_the_lattice_is_positive_for_the_ccw_dilation_rotation_loop_with_positive_ko():
+    """Sign by item 2 alone: on the Fig. 1c loop only the clockwise rotation back (leg 3) is
+    done with stretched bonds; a stretched bond with k^o > 0 pushes its head
+    counter-clockwise, so on that leg the bonds do negative work and the surroundings
+    positive work. Reversing the loop flips the sign; A·area(u^0, u^1) > 0 agrees."""
+    from oddbands.work import dilation_rotation_cycle, work_cycle
+
+    lat, eps = ob.triangular(), 2e-3
+    path = dilation_rotation_cycle(eps, eps)
+    u4 = ob.continuum.tau_components(np.swapaxes(path, -1, -2) - np.eye(2))
+    area01 = 0.5 * np.sum(u4[:-1, 0] * u4[1:, 1] - u4[1:, 0] * u4[:-1, 1])
+    assert area01 > 0  # the loop is counter-clockwise in (u^0, u^1)
+    w = float(work_cycle(lat, path, continuum=False, k=0.0, ko=1.0).work)
+    w_rev = float(work_cycle(lat, path[::-1], continuum=False, k=0.0, ko=1.0).work)
+    assert w > 0 and w_rev == pytest.approx(-w, rel=1e-12)
+    # leading order A·area with A = √3 k^o/2; next order is O(eps) relative
+    assert w == pytest.approx(np.sqrt(3) / 2 * area01, rel=10 * eps)
