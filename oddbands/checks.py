@@ -530,10 +530,24 @@ def _verify_work(printed):
         worst = max(worst, abs(claimed - w))
         ok_all &= abs(claimed - w) < 1e-12 * max(1.0, abs(w)) + 1e-16
     even = cont.work(cont.stiffness_tensor(Bn, mn, 0, 0), rng.normal(size=(7, 2, 2)))
+    # second method: the triangular lattice itself (nonlinear forces) round the Fig. 1c and Fig. 1d loops
+    from .work import dilation_rotation_cycle, shear_cycle, work_cycle
+
+    f = sp.lambdify((A_, Ko_), [printed["coef01"], printed["coef23"]])
+    c01, c23 = f(np.sqrt(3) / 2 * 0.8, np.sqrt(3) / 4 * 0.8)  # A, K^o of k^o = 0.8 (tri_moduli)
+    lattice_rows = []
+    for name, path in (("Fig. 1c", dilation_rotation_cycle(2e-3, 2e-3)), ("Fig. 1d", shear_cycle(2e-3, 2e-3))):
+        u4 = cont.tau_components(np.swapaxes(path, -1, -2) - np.eye(2))
+        claimed = c01 * cont._signed_area(u4[:, 0], u4[:, 1]) + c23 * cont._signed_area(u4[:, 2], u4[:, 3])
+        w_lat = float(work_cycle(triangular(), path, continuum=False, k=1.0, ko=0.8).work)
+        rel = abs(claimed - w_lat) / abs(w_lat)
+        ok_all &= rel < 1e-2  # the lattice differs from the continuum at O(amplitude) = 2e-3 relative
+        lattice_rows.append(f"{name} loop (counter-clockwise, 2e-3): lattice {w_lat:.6e}, printed formula {claimed:.6e}")
     detail = (f"w = ∮σ_ij du_ij (work on the material) over random closed polygons equals A·area(u^0,u^1) − "
               f"2K^o·area(u^2,u^3), counter-clockwise areas; printed C·area + D·area {'matches' if ok_all else 'has the opposite sign'}"
               f" (max deviation {worst:.2e}); even part gives {even:.1e}. The printed dw = ½K_αβ u^α du^β transposes K: "
-              "with σ^α = K_αβ u^β, dw = ½σ^α du^α = ½K_αβ u^β du^α")
+              "with σ^α = K_αβ u^β, dw = ½σ^α du^α = ½K_αβ u^β du^α. Triangular lattice (k = 1, k^o = 0.8) by "
+              "work_cycle: " + "; ".join(lattice_rows))
     return _result(ok_all, detail, "w = A·area(u^0,u^1) − 2K^o·area(u^2,u^3) = −(C·area(A_c) + D·area(A_d))",
                    0 if ok_all else worst)
 
@@ -550,14 +564,21 @@ def _verify_fig1c(printed):
     path = cont.cycle(cont.rotation(th), cont.dilation(ev), cont.rotation(-th), cont.dilation(-ev))
     w_on = cont.work(K, path)
     torque_coef = abs(torque) / ev
+    # the same loop on the triangular lattice (nonlinear forces), A = √3k^o/2
+    from .work import dilation_rotation_cycle, work_cycle
+
+    ko_n = 2 * An / np.sqrt(3)
+    w_lat = float(work_cycle(triangular(), dilation_rotation_cycle(ev, th), continuum=False, k=1.0, ko=ko_n).work)
+    lattice_agrees = abs(w_lat - w_on) < 1e-2 * abs(w_on)
     by_solid = -w_on / (ev * th)
     f = sp.lambdify(A_, [printed["torque_density"], printed["work_by_solid"]])
     pt, pw = f(An)
-    ok = abs(pt - torque_coef) < 1e-9 and abs(pw - by_solid) < 1e-9
+    ok = abs(pt - torque_coef) < 1e-9 and abs(pw - by_solid) < 1e-9 and lattice_agrees
     detail = (f"cycle ccw rotation ε_θ, dilation ε_V, cw rotation, compression: |σ_xy − σ_yx| = {torque_coef / An:.6g} A ε_V; "
               f"work done on the material = {w_on / (An * ev * th):.6g} A ε_V ε_θ, so the solid does {by_solid / An:.6g} A ε_V ε_θ "
               "(for A > 0 the surroundings do work on it). In the (u^0, u^1) plane the loop encloses 2ε_Vε_θ "
-              "(u^1 = −2θ), so 'A times the area' holds there")
+              "(u^1 = −2θ), so 'A times the area' holds there. The triangular lattice driven round the same loop "
+              f"(work_cycle, k^o = {ko_n:.4f}) receives {w_lat / (An * ev * th):.6g} Aε_Vε_θ")
     return _result(ok, detail, f"torque density {torque_coef / An:.3g}Aε_V, work on the material "
                    f"{w_on / (An * ev * th):.3g}Aε_Vε_θ", 0 if ok else max(abs(pt - torque_coef), abs(pw - by_solid)) / An)
 
@@ -613,6 +634,497 @@ def _verify_fig2_stability(printed):
                    "so this instability is microscopic", f"stable only for k1^o < {xc:.6f}", -unstable[-1][1])
 
 
+# -- issue 13: further checkable statements -------------------------------------------
+def _printed_micro_eq():
+    # Methods "Microscopic spectrum": "−iγω u = D ũ"; the closed form is stated for "drag coefficient η" = 1
+    return {"sign_of_D": +1, "closed_form_drag": "eta"}
+
+
+def _verify_micro_eq(printed):
+    from scipy.linalg import expm
+
+    lat, gamma, t = triangular(), 1.7, 0.4
+    q = np.array([1.1, -0.6])
+    D = numeric_dynamical_matrix(lat)(q, k=1.0, ko=0.3)
+    lam, V = np.linalg.eig(D)
+    worst = 0.0
+    for n in range(2):
+        # SI Eq. dynamical (F = −D u) with the Numerics' γ dx/dt = F: u(t) = exp(−Dt/γ) u(0)
+        evolved = expm(-D * t / gamma) @ V[:, n]
+        omega = 1j * printed["sign_of_D"] * lam[n] / gamma  # −iγω v = s D v
+        worst = max(worst, float(np.abs(evolved - np.exp(-1j * omega * t) * V[:, n]).max()))
+    sign_ok = worst < 1e-12
+    # which drag: the printed closed-form centre against tr D/2 at k = 1 over the implied γ
+    x, y = q
+    centre = float(sp.lambdify((qx, qy), _printed_tri_spectrum()["centre"])(x, y))
+    area = float(lat.area)
+    implied = {"gamma": 1.0, "eta": area / lat.n_sites}[printed["closed_form_drag"]]  # η = nγ/V = 1 -> γ = V/n
+    rate = float(np.trace(D).real) / 2 / implied
+    drag_ok = abs(centre - rate) < 1e-12
+    detail = (f"u(t) = exp(−Dt/γ)u(0) (SI Eq. dynamical F = −Du, Numerics γẋ = F) is e^(−iωt) with ω = −iλ/γ; "
+              f"the printed sign gives ω = {'−' if printed['sign_of_D'] < 0 else '+'}iλ/γ "
+              f"(max mismatch on a mode after t = {t}: {worst:.2e}{'' if sign_ok else ': every decaying mode would grow'}). "
+              f"The printed closed form equals −iλ/γ with γ = 1 (centre {centre:.12g} = tr D/2); "
+              f"with drag '{printed['closed_form_drag']}' = 1 the rate is {rate:.12g}. The drag in the "
+              f"microscopic equation is the per-particle γ; η = nγ/V = {lat.n_sites / area:.6g}γ (eta_relation)")
+    return _result(sign_ok and drag_ok, detail,
+                   "−iγω ũ = −D ũ (i.e. iγωũ = Dũ); the closed form is at γ = 1 (η = nγ/V = 2/√3), not η = 1",
+                   0.0 if sign_ok and drag_ok else max(worst, abs(centre - rate)))
+
+
+def _printed_elastodynamics():
+    return {"sign": +1}  # "−iωη ũ_j = (sign) q_i q_m K_ijmn ũ_n"
+
+
+def _verify_elastodynamics(printed):
+    x, y, t, w, eta = sp.symbols("x y t omega eta", real=True)
+    U = sp.symbols("U_x U_y")
+    K = sp.MutableDenseNDimArray.zeros(2, 2, 2, 2)
+    for idx in np.ndindex(2, 2, 2, 2):  # a fully general K: nothing assumed about its symmetries
+        K[idx] = sp.Symbol("K_" + "".join("xy"[i] for i in idx), real=True)
+    X, q = (x, y), (qx, qy)
+    phase = sp.exp(sp.I * (qx * x + qy * y - w * t))
+    u = [U[n] * phase for n in range(2)]
+    size, bad = 0.0, []
+    for j in range(2):
+        # Eq. bulkeqom: η u̇_j = K_ijmn ∂_i ∂_m u_n, divided by the plane-wave factor
+        real_space = sp.simplify((eta * sp.diff(u[j], t)
+                                  - sum(K[i, j, m, n] * sp.diff(u[n], X[i], X[m])
+                                        for i in range(2) for m in range(2) for n in range(2))) / phase)
+        fourier = -sp.I * w * eta * U[j] - printed["sign"] * sum(q[i] * q[m] * K[i, j, m, n] * U[n]
+                                                                  for i in range(2) for m in range(2) for n in range(2))
+        d = sp.expand(real_space - fourier)
+        if d != 0:
+            bad.append(j)
+            size = max(size, _size(d, None))
+    ok = not bad
+    # and the printed Spec follows from the corrected sign: −iωη = −λ, ω = −iλ/η with λ the eigenvalues of Eq. matrix
+    detail = (f"substituting u = ũe^(i(q·x−ωt)) into η u̇_j = K_ijmn∂_i∂_m u_n (general K) gives −iωηũ_j = "
+              f"−q_iq_mK_ijmnũ_n (∂_i∂_m → −q_iq_m); the printed sign {'matches' if ok else 'is flipped'}. "
+              "Eq. Spec, ω = −i[B/2 + μ ± √Δ]q²/η, follows from the corrected form (with the printed one it "
+              "would be +i[…], every mode growing)")
+    return _result(ok, detail, "−iωη ũ_j = −q_i q_m K_ijmn ũ_n", size)
+
+
+def _printed_torque():
+    # main text after Eq. (2): "extension (compression) of a bond results in a clockwise (counterclockwise) torque"
+    return {"ko_sign": +1, "extension": "clockwise", "compression": "counterclockwise"}
+
+
+def _bond_torque(ko, stretch, theta=0.7):
+    from .conventions import bond_force
+
+    d = (1 + stretch) * np.array([np.cos(theta), np.sin(theta)])
+    f_head = bond_force(d, 0.8, ko, 1.0)
+    # torque about the midpoint: head at +d/2 feels f, tail at −d/2 feels −f
+    def cross(a, b):
+        return a[0] * b[1] - a[1] * b[0]
+
+    return float(cross(d / 2, f_head) + cross(-d / 2, -f_head))
+
+
+def _verify_torque(printed):
+    ko_n = 0.5 * printed["ko_sign"]
+    sense = {}
+    for name, s in (("extension", 0.05), ("compression", -0.05)):
+        tz = _bond_torque(ko_n, s)
+        sense[name] = "counterclockwise" if tz > 0 else "clockwise"
+    expected = abs(ko_n) * 1.05 * 0.05
+    magnitude_ok = abs(abs(_bond_torque(ko_n, 0.05)) - expected) < 1e-14
+    ok = sense["extension"] == printed["extension"] and sense["compression"] == printed["compression"]
+    s1 = np.sign(_bond_torque(1.0, 0.05)) != np.sign(_bond_torque(-1 / 6, 0.05))
+    detail = (f"Eq. Force with ε_xy = +1, k^o {'>' if printed['ko_sign'] > 0 else '<'} 0: the pair torque about the "
+              f"bond's midpoint is τ_z = k^o|Δx|(|Δx| − ℓ) ({'checked' if magnitude_ok else 'NOT'} to 1e-14), so "
+              f"extension gives a {sense['extension']} and compression a {sense['compression']} torque "
+              f"(printed: {printed['extension']}, {printed['compression']}). Fig. S1 ('k1^o = −6k2^o: torques of "
+              f"opposite handedness') {'holds' if s1 else 'fails'}")
+    return _result(ok and magnitude_ok, detail,
+                   "for k^o > 0 extension gives a counter-clockwise torque and compression a clockwise one "
+                   "(the printed sense holds for k^o < 0)", 0.0 if ok else 2 * expected)
+
+
+def _printed_fig1b():
+    # Fig. 1b caption: "always rotated 45° counter-clockwise"; main text: S2 strain -> positive S1 stress,
+    # S1 strain -> negative S2 stress
+    return {"caption_sense": "counterclockwise", "S2_strain_to_S1_stress": +1, "S1_strain_to_S2_stress": -1}
+
+
+def _odd_stress(ko, u4):
+    """Odd part of the real-space virial stress of the strained triangular lattice, τ components."""
+    from .work import _Cell
+
+    F = np.eye(2) + cont.gradient_from_tau(u4).T
+    out = []
+    for k_o in (ko, 0.0):
+        cell = _Cell(triangular(), {"k": 1.0, "ko": k_o})
+        sigma = F @ cell.piola(F, np.zeros(0)).T / np.linalg.det(F)  # Cauchy stress σ = F Pᵀ / det F
+        out.append(cont.tau_components(sigma))
+    return out[0] - out[1]
+
+
+def _axis_rotation(ko, u4):
+    s = _odd_stress(ko, u4)
+    theta_u = 0.5 * np.degrees(np.arctan2(u4[3], u4[2]))
+    theta_s = 0.5 * np.degrees(np.arctan2(s[3], s[2]))  # principal tension axis of the shear stress
+    return (theta_s - theta_u + 90) % 180 - 90, s
+
+
+def _verify_fig1b(printed):
+    h = 1e-6
+    rot1, s_from_S1 = _axis_rotation(0.6, np.array([0, 0, h, 0]))
+    rot2, s_from_S2 = _axis_rotation(0.6, np.array([0, 0, 0, h]))
+    rot_neg, _ = _axis_rotation(-0.6, np.array([0, 0, h, 0]))
+    sense = "counterclockwise" if rot1 > 0 else "clockwise"
+    Ko = np.sqrt(3) / 4 * 0.6
+    signs = {"S2_strain_to_S1_stress": int(np.sign(s_from_S2[2])), "S1_strain_to_S2_stress": int(np.sign(s_from_S1[3]))}
+    sign_ok = all(signs[n] == printed[n] for n in signs)
+    sense_ok = sense == printed["caption_sense"] and abs(abs(rot1) - 45) < 1e-3 and abs(rot2 - rot1) < 1e-3
+    detail = (f"real-space virial stress of the strained triangular lattice (k = 1, k^o = 0.6, K^o = {Ko:.4f} > 0), "
+              f"odd part (k^o minus k^o = 0): S1 strain u^2 = h gives σ^3 = {s_from_S1[3] / h:.6f}h (−2K^o h = "
+              f"{-2 * Ko:.6f}h), S2 strain gives σ^2 = {s_from_S2[2] / h:.6f}h; the principal tension axis of the "
+              f"odd stress is at {rot1:+.4f}° (S1) and {rot2:+.4f}° (S2) from the strain's extension axis, i.e. "
+              f"45° {sense}; for k^o < 0 it is {rot_neg:+.4f}°, so the sense is not 'always' the same. Main text "
+              f"(S2 strain -> {'positive' if signs['S2_strain_to_S1_stress'] > 0 else 'negative'} S1 stress, S1 strain -> "
+              f"{'positive' if signs['S1_strain_to_S2_stress'] > 0 else 'negative'} S2 stress): "
+              f"{'agrees' if sign_ok else 'disagrees'}")
+    return _result(sign_ok and sense_ok, detail,
+                   "the odd stress is rotated 45° clockwise from the applied shear strain for K^o > 0 "
+                   "(counter-clockwise for K^o < 0); the main-text signs stand",
+                   0.0 if sign_ok and sense_ok else abs(rot1 - 45 * (1 if printed["caption_sense"] == "counterclockwise" else -1)))
+
+
+def _printed_isoform():
+    return {"factor": 2}  # Eqs. isoform, isoform2: "K^{αβ} = 2(B 0 0 0; ...)"
+
+
+def _verify_isoform(printed):
+    from .conventions import TAU
+
+    K = _Kgen()
+    u4 = sp.symbols("u0:4", real=True)
+    u = [[sum(sp.Rational(1, 2) * int(TAU[b, i, j]) * u4[b] for b in range(4)) for j in range(2)] for i in range(2)]
+    sigma = [[sum(K[i, j, m, n] * u[m][n] for m in range(2) for n in range(2)) for j in range(2)] for i in range(2)]
+    s4 = sp.Matrix([sp.expand(sum(int(TAU[a, i, j]) * sigma[i][j] for i in range(2) for j in range(2)))
+                    for a in range(4)])
+    iso = sp.Matrix([[B_, 0, 0, 0], [A_, 0, 0, 0], [0, 0, mu_, Ko_], [0, 0, -Ko_, mu_]])
+    # Eq. Kab: σ^α = 2 K^{αβ} u^β with K^{αβ} = factor · iso
+    d = (s4 - 2 * printed["factor"] * iso * sp.Matrix(u4)).applyfunc(sp.expand)
+    ok = d == sp.zeros(4, 1)
+    f = sp.Symbol("f")
+    derived = sp.solve((s4 - 2 * f * iso * sp.Matrix(u4))[0], f)
+    detail = (f"from Eq. Kgeneral, σ^α = τ^α_ijK_ijmn u_mn with u_mn = ½τ^β_mn u^β gives σ = {s4.T.tolist()}; "
+              f"Eq. Kab (σ^α = 2K^{{αβ}}u^β) then needs K^{{αβ}} = {derived[0]}·(B 0 0 0; A 0 0 0; 0 0 μ K^o; 0 0 −K^o μ); "
+              f"the printed factor {printed['factor']} would give σ^0 = {2 * printed['factor']}Bu^0. "
+              "Agrees under the reading that Eqs. isoform/isoform2 display the full matrix 2K^{αβ} of Eq. Kab "
+              "(as the SI's Eq. mateq, 'σ^α = K^{αβ}u^β' with the same 2(…) matrix, uses it)")
+    return _result(ok, detail, "K^{αβ} = (B 0 0 0; A 0 0 0; 0 0 μ K^o; 0 0 −K^o μ), no factor 2 (σ^α = 2K^{αβ}u^β)",
+                   0.0 if ok else _size(sum(sp.Abs(e) for e in d), None))
+
+
+_u1, _u3, _p = sp.Symbol("u1", real=True), sp.Symbol("u3", real=True), sp.Symbol("p", real=True)
+
+
+def _printed_mateq():
+    den = Ko_**2 + mu_**2
+    return {"u1": -_u3, "uyx_from_tau": (_u3 - _u1) / 2,
+            "uxx": _p / 4 * (den - B_ * mu_) / (B_ * den), "uyy": _p / 4 * (den + B_ * mu_) / (B_ * den),
+            "uyx": _p / 2 * (-Ko_) / den}
+
+
+def _verify_mateq(printed):
+    from .conventions import TAU
+
+    uyx = sp.Symbol("u_yx", real=True)
+    grad = [[0, 0], [uyx, 0]]  # u_xy = 0 fixes the orientation; only the u_yx dependence matters here
+    comp = [sum(int(TAU[a, i, j]) * grad[i][j] for i in range(2) for j in range(2)) for a in range(4)]
+    u1_true = comp[1].subs(uyx, _u3 / comp[3].coeff(uyx))  # u^1 in terms of u^3
+    uyx_true = sp.Rational(1, 2) * (int(TAU[1, 1, 0]) * _u1 + int(TAU[3, 1, 0]) * _u3)  # u_yx = ½τ^α_yx u^α
+    vec_ok = sp.simplify(printed["u1"] - u1_true) == 0
+    rel_ok = sp.simplify(printed["uyx_from_tau"] - uyx_true) == 0
+    cancel = sp.simplify(printed["uyx_from_tau"].subs(_u1, printed["u1"]) - uyx_true.subs(_u1, u1_true)) == 0
+    res = cont.uniaxial_response(cont.stiffness_tensor(B_, mu_, 0, Ko_), p=1)
+    (uxx, _), (uyx_d, uyy) = res["u"]
+    derived = {"uxx": _p * uxx, "uyy": _p * uyy, "uyx": _p * uyx_d}
+    final_bad = [n for n in derived if sp.simplify(printed[n] - derived[n]) != 0]
+    pr = cont.poisson_ratios(B_, mu_, Ko_)
+    from_printed = {"nu": -printed["uxx"] / printed["uyy"], "nu_odd": -printed["uyx"] / (2 * printed["uyy"]),
+                    "E": _p / printed["uyy"]}
+    ratios_ok = all(sp.simplify(from_printed[n] - pr[n]) == 0 for n in pr)
+    ok = vec_ok and rel_ok and not final_bad and ratios_ok
+    size = max([_size(printed[n] - derived[n], None) for n in final_bad] +
+               [_size(printed["u1"] - u1_true, None) if not vec_ok else 0.0,
+                _size(printed["uyx_from_tau"] - uyx_true, None) if not rel_ok else 0.0])
+    detail = (f"with u_xy = 0 and τ^1 as printed, u^1 = τ^1_ij u_ij = u_yx = u^3, so u^1 = {u1_true} "
+              f"(printed {printed['u1']}: {'right' if vec_ok else 'wrong'}); u_yx = ½τ^α_yx u^α = {uyx_true} "
+              f"(printed {printed['uyx_from_tau']}: {'right' if rel_ok else 'wrong'}); the two slips "
+              f"{'cancel' if cancel else 'do not cancel'} (u_yx = u^3 either way), and column 1 of K is zero. "
+              f"Final u_xx, u_yy, u_yx: {'all as printed' if not final_bad else 'differ in ' + str(final_bad)}; "
+              f"ν, ν^o = −u^s_yx/u^s_yy, E from them {'equal' if ratios_ok else 'differ from'} Eqs. Pois, Oddrat, young")
+    return _result(ok, detail, "strain vector (u^0, +u^3, u^2, u^3) and u_yx = ½(u^1 + u^3); the slips cancel, "
+                   "so Eqs. uxx–uyx, Pois, Oddrat and young stand", size)
+
+
+def _printed_numerics_strain():
+    return {"uxx_coef": -1, "uyx_coef": -1}  # "u_yy = ε, u_xx = −νε, u_yx = −ν^0 ε"
+
+
+def _verify_numerics_strain(printed):
+    res = cont.uniaxial_response(cont.stiffness_tensor(B_, mu_, 0, Ko_), p=1)
+    (uxx, _), (uyx, uyy) = res["u"]
+    cx = sp.simplify(uxx / uyy / res["nu"])
+    cy = sp.simplify(uyx / uyy / res["nu_odd"])
+    ok = sp.simplify(cx - printed["uxx_coef"]) == 0 and sp.simplify(cy - printed["uyx_coef"]) == 0
+    E_ok = sp.simplify(res["E"] * uyy - 1) == 0
+    nu_o = float(res["nu_odd"].subs({B_: 2 * np.sqrt(3), mu_: np.sqrt(3) / 5, Ko_: -np.sqrt(3) / 4}))
+    detail = (f"the relaxed uniaxial state (u_xy = 0, as the SI derivation fixes it) has u_xx/u_yy = {cx}ν and "
+              f"u_yx/u_yy = {cy}ν^o under either definition of ν^o (they agree in that gauge); printed "
+              f"{printed['uxx_coef']}ν, {printed['uyx_coef']}ν^o. The load εE matches u^s_yy = ε: {E_ok}. E.g. Fig. 2 "
+              f"at k1^o = 3 (K^o = −√3/4): ν^o = {nu_o:.4f}, so the initial u_yx is {abs(printed['uyx_coef'] * nu_o * 0.01):.2e} "
+              f"against {abs(float(cy) * nu_o * 0.01):.2e} relaxed. Agrees under the reading that the initial strain is "
+              "the symmetric u_xy = u_yx = −ν^oε, which differs from the relaxed one by a rigid rotation (stress-free)")
+    return _result(ok and E_ok, detail, f"u_yx = {cy}ν^o ε with u_xy = 0 (or u_xy = u_yx = −ν^o ε)",
+                   0.0 if ok else float(abs(cy - printed["uyx_coef"]) + abs(cx - printed["uxx_coef"])))
+
+
+_uxx, _uxy, _uyx, _uyy = sp.symbols("u_xx u_xy u_yx u_yy", real=True)
+
+
+def _printed_nu_odd():
+    return {"main": -_uyx / (2 * _uyy),  # main text: ν^0 ≡ −u_yx/(2u_yy)
+            "methods": -((_uyx + _uxy) / 2) / _uyy}  # Eq. Oddrat: −u^s_yx/u^s_yy (u_yy = u^s_yy)
+
+
+def _verify_nu_odd(printed):
+    res = cont.uniaxial_response(cont.stiffness_tensor(B_, mu_, 0, Ko_), p=1)
+    (uxx, uxy), (uyx, uyy) = res["u"]
+    th = sp.Symbol("theta", real=True)
+    state = {_uxx: uxx, _uxy: uxy + th, _uyx: uyx - th, _uyy: uyy}  # plus a rigid rotation by θ (u_xy = θ)
+    main = sp.simplify(printed["main"].subs(state))
+    meth = sp.simplify(printed["methods"].subs(state))
+    target = sp.simplify(cont.poisson_ratios(B_, mu_, Ko_)["nu_odd"])
+    at0 = sp.simplify(main.subs(th, 0) - target) == 0 and sp.simplify(meth.subs(th, 0) - target) == 0
+    meth_inv = sp.simplify(sp.diff(meth, th)) == 0
+    main_dep = sp.simplify(sp.diff(main, th))
+    detail = (f"on the relaxed uniaxial state both give ν^o = {target} in the gauge u_xy = 0 "
+              f"({'both' if at0 else 'NOT both'}); turning the solid rigidly by θ changes the main-text one by "
+              f"∂ν^o/∂θ = {main_dep} while Eq. Oddrat's (symmetrised) one is {'invariant' if meth_inv else 'not invariant'}: "
+              "consistent in the gauge u_xy = 0 (SI 'Derivation of Poisson and odd ratios'), and only the "
+              "Methods' form is independent of the gauge")
+    return _result(at0 and meth_inv, detail, f"ν^o = −u^s_yx/u^s_yy = {target} (= −u_yx/(2u_yy) when u_xy = 0)",
+                   0.0 if at0 else _size(main.subs(th, 0) - target, None) + _size(meth.subs(th, 0) - target, None))
+
+
+_q, _R, _eta, _w = sp.symbols("q R eta omega", positive=True)
+
+
+def _printed_dissipation():
+    return {"radius": _q * _R, "work_by_material": 2 * sp.pi * Ko_ * _q**2 * _R**2,
+            "dissipation": 2 * sp.pi * _w * _R**2,  # Methods: "η|u̇|²T = 2πωR²"
+            "omega": Ko_ * _q**2 / _eta}
+
+
+def _wave_cycle(Kn, eta, qn, n=256):
+    """One period of the continuum K^o-only plane wave along x: R, ω, shear circle, work, dissipation."""
+    K = cont.stiffness_tensor(0.0, 0.0, 0.0, Kn)
+    lam = cont.plane_wave(K, (qn, 0.0), eta=eta).eigenvalue.item()
+    omega = abs(lam.imag) / eta
+    t = np.arange(n + 1) * (2 * np.pi / omega) / n
+    ds = cont.plane_wave(K, (qn, 0.0), t=t, eta=eta, amplitude=0.01)
+    # d/dt of Re[a v e^(iq·x − λt/η)] is the same wave with amplitude a(−λ/η): exact rates, and the
+    # periodic trapezoid rule on them is spectrally accurate
+    rate = cont.plane_wave(K, (qn, 0.0), t=t, eta=eta, amplitude=0.01 * (-lam / eta))
+    vel = rate.displacement.values[:, 0]
+    R = float(np.linalg.norm(ds.displacement.values[:, 0], axis=-1).mean())
+    u4 = ds.strain_tau.values[:, 0]
+    r = float(np.hypot(u4[:, 2], u4[:, 3]).mean())
+    w_on = float(np.einsum("tij,tij->", ds.stress.values[:-1, 0], rate.strain.values[:-1, 0]) * (t[1] - t[0]))
+    diss = eta * float(np.sum((vel[:-1] ** 2).sum(-1)) * (t[1] - t[0]))  # periodic: trapezoid = spectral
+    area23 = cont._signed_area(u4[:-1, 2], u4[:-1, 3])
+    return {"R": R, "omega": omega, "radius": r, "work_by_material": -w_on, "dissipation": diss, "area23": area23,
+            "circular": float(np.ptp(np.hypot(u4[:, 2], u4[:, 3]))) < 1e-12}
+
+
+def _verify_dissipation(printed):
+    Kn, eta, qn = 0.8, 1.6, 0.7
+    m = _wave_cycle(Kn, eta, qn)
+    vals = {_q: qn, _R: m["R"], _eta: eta, _w: m["omega"], Ko_: Kn}
+    rows, size = [], 0.0
+    for key in ("radius", "work_by_material", "dissipation", "omega"):
+        claimed = float(printed[key].subs(vals))
+        rel = abs(claimed - m[key]) / abs(m[key])
+        rows.append((key, claimed, m[key], rel < 1e-9))  # exact rates + periodic trapezoid: ~1e-15
+        size = max(size, rel if rel >= 1e-9 else 0.0)
+    balance = abs(m["work_by_material"] - m["dissipation"]) / m["dissipation"]
+    ok = all(r[3] for r in rows) and balance < 1e-9
+    detail = (f"continuum wave with B = μ = A = 0, K^o = {Kn}, η = {eta}, q = {qn} (one period, 256 steps): "
+              + "; ".join(f"{k}: printed {c:.6g}, measured {v:.6g}" for k, c, v, _ in rows)
+              + f"; the material's work equals the dissipation to {balance:.1e} (the shear circle is run "
+              f"{'counter-' if m['area23'] > 0 else ''}clockwise, w_on = −2K^o·area < 0). Main text has 2πηωR²")
+    return _result(ok, detail, "η|u̇|²T = 2πηωR² (the Methods drop η); then 2πηωR² = 2πK^oq²R² gives ω = K^oq²/η",
+                   size)
+
+
+def _printed_eigvecs_movie2():
+    Kt, At, s = sp.Symbol("Kt"), sp.Symbol("At"), sp.Symbol("s")
+    return {"moduli": {"B": 0, "mu": 0, "A": S3 / 2, "Ko": S3 / 4},  # SI Numerics, 'Plane waves': k = 0, k^o = 1
+            "vector": lambda B, mu, A, Ko, sign: _eigvec_tilde(B, A, Ko, sign)}
+
+
+def _eigvec_tilde(B, A, Ko, sign):
+    """Eq. eigvecs with the moduli over B/2: (∥, ⊥) components."""
+    Kt, At = Ko / (B / 2), A / (B / 2)
+    s = sp.sqrt(1 - Kt * At - Kt**2)
+    den = sp.sqrt(2 * (1 + sign * s) + Kt * At + At**2)
+    return (1 + sign * s) / den, -(At + Kt) / den
+
+
+def _eigvec_limit(B, A, Ko, sign):
+    """The same direction multiplied through by B/2, normalised by the Euclidean norm (finite at B = 0)."""
+    c = B / 2
+    par, perp = c + sign * sp.sqrt(c**2 - Ko * A - Ko**2), -(A + Ko)
+    nrm = sp.sqrt(sp.Abs(par) ** 2 + sp.Abs(perp) ** 2)
+    return par / nrm, perp / nrm
+
+
+def _verify_eigvecs_movie2(printed):
+    mod = cauchy_born(triangular()).moduli
+    derived = {n: sp.simplify(mod[n].subs({k: 0, ko: 1})) for n in ("B", "mu", "A", "Ko")}
+    mod_ok = all(sp.simplify(printed["moduli"][n] - derived[n]) == 0 for n in derived)
+    Bv, mv, Av, Kv = (derived[n] for n in ("B", "mu", "A", "Ko"))
+    Q = sp.Matrix([[Bv + mv, Kv], [-Kv - Av, mv]])
+    usable, worst = True, 0.0
+    for sign in (+1, -1):
+        with np.errstate(all="ignore"):
+            vec = [sp.nsimplify(sp.simplify(e)) for e in printed["vector"](Bv, mv, Av, Kv, sign)]
+        if any(e.has(sp.zoo, sp.nan, sp.oo) for e in vec):
+            usable = False
+            continue
+        v = sp.Matrix(vec)
+        lam = Bv / 2 + mv + sign * sp.sqrt((Bv / 2) ** 2 - Kv * Av - Kv**2)
+        res = (Q * v - lam * v).applyfunc(sp.simplify)
+        nrm = sp.simplify(sp.Abs(v[0]) ** 2 + sp.Abs(v[1]) ** 2 - 1)
+        worst = max(worst, float(sp.N(sp.Abs(res[0]) + sp.Abs(res[1]) + sp.Abs(nrm))))
+    ok = mod_ok and usable and worst < 1e-12
+    b = sp.Symbol("b", positive=True)
+    lim = [sp.limit(e * 1, b, 0) for e in _eigvec_tilde(b, Av, Kv, +1)]
+    ratio = sp.sqrt(sum(sp.Abs(e) ** 2 for e in lim))  # Euclidean norm of the B -> 0 limit of Eq. eigvecs
+    detail = (f"Movie 2 (k = 0, k^o = 1): Cauchy–Born gives B = {derived['B']}, μ = {derived['mu']}, "
+              f"A = {derived['A']}, K^o = {derived['Ko']} ({'as printed' if mod_ok else 'NOT as printed'}). "
+              f"Eq. eigvecs divides every modulus by B/2 = 0: {'undefined there' if not usable else 'defined'}. "
+              f"Its B -> 0 limit is finite, (∥, ⊥) = ({sp.simplify(lim[0])}, {sp.simplify(lim[1])}), but the "
+              f"denominator is the bilinear sqrt(u·u), not |u|: |u| = {sp.nsimplify(sp.simplify(ratio))} "
+              f"(√((A + 2K^o)/A)), so 'displacement amplitude 0.2' would be {float(0.2 * ratio):.4f}")
+    return _result(ok, detail, "u ∝ [(B/2 ± √((B/2)² − K^oA − (K^o)²)) q̂_i − (A + K^o) ε_ji q̂_j], divided by its "
+                   "Euclidean norm: at B = μ = 0, u = (±i√(K^o(A + K^o)) q̂ − (A + K^o) ε q̂)/√((A + K^o)(A + 2K^o))",
+                   0.0 if ok else (1.0 if not usable else worst))
+
+
+def _printed_fig2_numbers():
+    return {"B": 3.5, "B_over_mu": 10, "dt": 1e-3, "t_final": 1.0, "height_cells": 30, "equilibrated": True}
+
+
+def _fig2_slowest_rate(height):
+    """Slowest relaxation rate (γ = 1) of the Fig. 2 honeycomb at the longest wavelength along y."""
+    lat = honeycomb()
+    q = np.array([[0.0, 2 * np.pi / height], [2 * np.pi / height, 0.0]])
+    rates = []
+    for x in (0.0, 3.0):
+        # |q| = 0.21 is not small enough for round-off to matter (λ ~ 1e-2, ε‖D‖ ~ 1e-14): plain eig
+        lam = np.linalg.eigvals(numeric_dynamical_matrix(lat)(q, k1=9.6, k2=0.4, ko1=x, ko2=-x / 6))
+        rates.append(float(np.sort(lam.real, axis=-1)[:, :2].min()))
+    return min(rates)
+
+
+def _verify_fig2_numbers(printed):
+    from .bz import bz_grid
+    from .dynamics import amplification_factor
+
+    m = cauchy_born(honeycomb()).moduli
+    vals = {k1: 9.6, k2: 0.4}
+    B, mu = float(m["B"].subs(vals)), float(m["mu"].subs(vals))
+    B_ok = float(f"{B:.2g}") == printed["B"] and abs(B / mu - printed["B_over_mu"]) < 1e-12
+    q = bz_grid(honeycomb(), n=16).values.reshape(-1, 2)
+    gmax = 0.0
+    for x in np.arange(0, 5.51, 0.5):  # the linearly stable part of the family (fig2_stability)
+        lam = np.linalg.eigvals(numeric_dynamical_matrix(honeycomb())(q, k1=9.6, k2=0.4, ko1=x, ko2=-x / 6))
+        gmax = max(gmax, float(np.abs(amplification_factor(lam * printed["dt"], "rk2")).max()))
+    dt_ok = gmax <= 1 + 1e-12
+    rate = _fig2_slowest_rate(printed["height_cells"])
+    need = np.log(100) / rate  # time for the slowest long-wave error to fall to 1%
+    eq = printed["t_final"] >= need
+    ok = B_ok and dt_ok and eq == printed["equilibrated"]
+    detail = (f"k1 = 9.6, k2 = 0.4: B = {B:.6f} (3.5 to two figures: {B_ok}), B/μ = {B / mu:.12g}; RK2 with "
+              f"Δt = {printed['dt']}: max |G(λΔt)| over the zone for k1^o = 0…5.5 is {gmax:.12f} (stable: {dt_ok}); "
+              f"the slowest mode at wavelength {printed['height_cells']} (the sample's height) relaxes at "
+              f"λ/γ = {rate:.4g}, e-folding time {1 / rate:.4g}: after t_f = {printed['t_final']} it keeps "
+              f"{np.exp(-rate * printed['t_final']):.1%} of its initial error, so the run "
+              f"{'has' if eq else 'has not'} equilibrated (1% needs t ≥ {need:.0f} γ/k)")
+    return _result(ok, detail, f"t_f ≥ {need:.0f} (γ/k units) for a sample 30 cells high, or a smaller sample",
+                   0.0 if ok else float(need - printed["t_final"]))
+
+
+def _printed_fig3_circle():
+    return {"radius": _q * _R, "work_by_material": 2 * sp.pi * Ko_ * _q**2 * _R**2}
+
+
+def _verify_fig3_circle(printed):
+    from .work import work_cycle
+
+    Kn, eta, qn = 0.8, 1.6, 0.7
+    m = _wave_cycle(Kn, eta, qn)
+    radius = float(printed["radius"].subs({_q: qn, _R: m["R"]}))
+    r_ok = abs(radius - m["radius"]) < 1e-9 * m["radius"] and m["circular"]
+    # the lattice run: the triangular lattice driven round a circle of radius qR in (u^2, u^3), the wave's sense
+    r, sense = 1e-3, np.sign(m["area23"])
+
+    def F(s):
+        return np.eye(2) + cont.shear(r * np.cos(2 * np.pi * s), sense * r * np.sin(2 * np.pi * s)).T
+
+    Ko_tri = np.sqrt(3) / 4 * 0.9  # K^o = √3k^o/4 (tri_moduli)
+    w = work_cycle(triangular(), F, panels=16, k=1.0, ko=0.9)
+    by_lattice = -float(w.work)
+    claimed = float(printed["work_by_material"].subs({Ko_: Ko_tri, _q: 1, _R: r}))
+    rel = abs(claimed - by_lattice) / abs(by_lattice)
+    ok = r_ok and rel < 1e-4
+    detail = (f"continuum K^o-only wave (K^o = {Kn}, q = {qn}): displacement circle R = {m['R']:.6g}, shear-space "
+              f"circle radius {m['radius']:.8g} = {m['radius'] / (qn * m['R']):.10f} qR (printed {printed['radius']}), "
+              f"run {'counter-' if sense > 0 else ''}clockwise in (u^2, u^3). Lattice run (triangular, k = 1, k^o = 0.9, "
+              f"nonlinear forces) round a circle of radius qR = {r:g} in that sense: the lattice does work "
+              f"{by_lattice:.6e} per cycle, printed 2πK^oq²R² = {claimed:.6e} (relative difference {rel:.1e}, O(qR)); "
+              "so in the wave the material does work on its surroundings, which the dissipation takes up")
+    return _result(ok, detail, f"work by the material {by_lattice / (np.pi * r**2 * Ko_tri):.4f}πK^o(qR)²",
+                   0.0 if ok else max(rel, abs(radius - m["radius"])))
+
+
+def _printed_panels():
+    # transcribed from the LaTeX: panels referred to in the text, and the panels each caption has
+    refs = [("1", "a-b"), ("1", "c"), ("1", "d"), ("1", "f"), ("1", "g"), ("2", "a"), ("2", "b"), ("2", "d-e"),
+            ("2", "d"), ("3", "a"), ("3", "b"), ("4", "a"), ("4", "b"), ("4", "c")]
+    captions = {"1": "abcdefg", "2": "abc", "3": "ab", "4": "abc", "S1": "abcd"}
+    return {"references": refs, "captions": captions}
+
+
+def _panel_set(spec):
+    if "-" in spec:
+        a, b = spec.split("-")
+        return {chr(c) for c in range(ord(a), ord(b) + 1)}
+    return set(spec)
+
+
+def _verify_panels(printed):
+    missing = []
+    for fig, spec in printed["references"]:
+        have = set(printed["captions"].get(fig, ""))
+        lost = sorted(_panel_set(spec) - have)
+        if lost:
+            missing.append(f"Fig. {fig}{spec} (caption has {', '.join(sorted(have))})")
+    ok = not missing
+    detail = (f"{len(printed['references'])} panel references checked against the captions' panel labels; "
+              + ("all exist" if ok else "missing: " + "; ".join(missing)
+                 + ". The analytical ν, ν^o with numerical validation are Fig. 2c"))
+    return _result(ok, detail, "'Fig. 2d-e' and 'Fig. 2d' should read Fig. 2c", float(len(missing)))
+
+
 CLAIMS = [
     Claim("tri_A_matrix", "SI 'Microscopic model', Eq. trydyn and A_xx, A_yy, A_xy",
           "D = (kδ + k^oε)A with the printed A(q)", _printed_tri_A, _verify_tri_A),
@@ -661,6 +1173,45 @@ CLAIMS = [
           _printed_fig2_params, _verify_fig2_params),
     Claim("fig2_stability", "SI 'Numerics'; Fig. 2c", "the Fig. 2 honeycomb family is a stable solid throughout",
           _printed_fig2_stability, _verify_fig2_stability, "linear stability of the infinite lattice over the zone"),
+]
+
+
+CLAIMS += [
+    Claim("micro_spectrum_equation", "Methods 'Microscopic spectrum', first equation and the closed form's 'η = 1'",
+          "−iγω ũ = D ũ, with γ the microscopic drag", _printed_micro_eq, _verify_micro_eq),
+    Claim("elastodynamics_fourier", "Methods 'Elastodynamics', Fourier transform of Eq. bulkeqom",
+          "−iωη ũ_j = q_i q_m K_ijmn ũ_n", _printed_elastodynamics, _verify_elastodynamics),
+    Claim("bond_torque_handedness", "main text after Eq. (2); SI 'Microscopic model', Eq. Force; Fig. S1",
+          "extension (compression) of a bond gives a clockwise (counter-clockwise) torque", _printed_torque,
+          _verify_torque, "k^o > 0 (the sign of every example: A = √3k^o/2 > 0), ε_xy = +1"),
+    Claim("fig1b_rotation_sense", "Fig. 1b caption; main text 'S_2 strain induces positive S_1 stress…'",
+          "the odd stress is rotated 45° counter-clockwise from the strain; S2 -> +S1, S1 -> −S2",
+          _printed_fig1b, _verify_fig1b, "K^o > 0; rotation of the principal tension axis from the extension axis"),
+    Claim("isoform_factor", "Methods Eqs. isoform, isoform2 against Eq. Kab",
+          "K^{αβ} = 2(B 0 0 0; A 0 0 0; 0 0 μ K^o; 0 0 −K^o μ)", _printed_isoform, _verify_isoform,
+          "Eq. Kab literally: σ^α = 2K^{αβ}u^β"),
+    Claim("mateq_strain_vector", "SI 'Derivation of Poisson and odd ratios', Eqs. mateq, uxx–uyx",
+          "strain vector (u^0, −u^3, u^2, u^3), u_yx = ½(u^3 − u^1), and the final u_xx, u_yy, u_yx",
+          _printed_mateq, _verify_mateq),
+    Claim("numerics_initial_strain", "SI 'Numerics', uniaxial compression: initial affine strain",
+          "u_yy = ε, u_xx = −νε, u_yx = −ν^o ε", _printed_numerics_strain, _verify_numerics_strain,
+          "u_xy = 0, the gauge of the SI derivation"),
+    Claim("nu_odd_definitions", "main text 'ν^0 ≡ −u_yx/(2u_yy)'; Methods Eq. Oddrat 'ν^o = −u^s_yx/u^s_yy'",
+          "the two definitions of ν^o agree", _printed_nu_odd, _verify_nu_odd, "gauge u_xy = 0"),
+    Claim("dissipation_balance", "Methods 'Elastodynamics', last paragraph; main text (Fig. 3 discussion)",
+          "K^o ≫ B, μ, A: radius qR, work 2πK^oq²R², dissipation η|u̇|²T = 2πωR², ω = K^oq²/η",
+          _printed_dissipation, _verify_dissipation, "R the radius of the displacement circle"),
+    Claim("eigvecs_normalisation", "Methods Eq. eigvecs; SI 'Numerics', plane waves (Movie 2)",
+          "Eq. eigvecs gives the unit eigenvectors, usable for Movie 2 (k = 0, k^o = 1: B = μ = 0, A = 2K^o = √3/2)",
+          _printed_eigvecs_movie2, _verify_eigvecs_movie2, "'displacement amplitude' = Euclidean |u|"),
+    Claim("fig2_numbers", "SI 'Numerics', uniaxial compression (Fig. 2)",
+          "B = 10μ = 3.5; Δt = 0.001 and t_f = 1 on 60 × 30 cells, 'once the system has equilibrated'",
+          _printed_fig2_numbers, _verify_fig2_numbers, "γ = 1, times in γ/k; 1% residual for 'equilibrated'"),
+    Claim("fig3_circle", "main text (Fig. 3b discussion); Fig. 3 caption",
+          "a wave of amplitude R traces a circle of radius qR in shear space; the material does 2πK^oq²R² per cycle",
+          _printed_fig3_circle, _verify_fig3_circle, "K^o ≫ B, μ, A; work in the wave's own sense of travel"),
+    Claim("fig_panel_references", "main text: every 'Fig. Nx' against the panels of caption N",
+          "every panel referred to exists", _printed_panels, _verify_panels),
 ]
 
 

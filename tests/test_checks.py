@@ -10,7 +10,10 @@ from oddbands.checks import A_, B_, Ko_, k1, k2, ko, ko1, ko2, mu_, qx, qy
 IDS = ["tri_A_matrix", "tri_closed_form_spectrum", "tri_moduli", "hc_dynamical_matrix", "hc_moduli", "hc_A_zero",
        "coarse_graining_formula", "eta_relation", "stiffness_matrix_definition", "continuum_eom_components",
        "continuum_matrix", "continuum_spectrum", "ep_line", "instability_line", "eigenvectors", "critical_ratio",
-       "poisson_odd_young", "work_cycle", "fig1c_caption_work", "fig2_parameters", "fig2_stability"]
+       "poisson_odd_young", "work_cycle", "fig1c_caption_work", "fig2_parameters", "fig2_stability",
+       "micro_spectrum_equation", "elastodynamics_fourier", "bond_torque_handedness", "fig1b_rotation_sense",
+       "isoform_factor", "mateq_strain_vector", "numerics_initial_strain", "nu_odd_definitions",
+       "dissipation_balance", "eigvecs_normalisation", "fig2_numbers", "fig3_circle", "fig_panel_references"]
 
 
 @pytest.fixture(scope="module")
@@ -31,7 +34,15 @@ def test_every_claim_of_the_issue_is_checked(results):
 # the Fig. 1c caption misses the factor 2 of Eq. Kab; k1^o >= 0 with k1^o = -6k2^o gives
 # K^o <= 0; the Fig. 2 family goes unstable at K before k1^o = 6.
 DISAGREE = {"tri_A_matrix", "hc_dynamical_matrix", "eta_relation", "stiffness_matrix_definition",
-            "continuum_eom_components", "work_cycle", "fig1c_caption_work", "fig2_parameters", "fig2_stability"}
+            "continuum_eom_components", "work_cycle", "fig1c_caption_work", "fig2_parameters", "fig2_stability",
+            # issue 13, each derived by hand first: γu̇ = −Du gives −iγω = −λ; ∂_i∂_m -> −q_iq_m; a stretched
+            # bond with k^o > 0 turns counter-clockwise (conventions item 2); S1 strain -> −2K^o S2 stress is a
+            # clockwise turn for K^o > 0; σ^0 = 2Bu^0 from Kgeneral; with u_xy = 0, u^1 = u_yx = u^3; the relaxed
+            # u_yx is −2ν^oε; the dissipation η|u̇|²T carries η; B = 0 divides Eq. eigvecs by zero; a 30-cell-high
+            # sample relaxes on times ~ L²/(Vμ/nγ) ≫ 1; Fig. 2 has panels a–c only
+            "micro_spectrum_equation", "elastodynamics_fourier", "bond_torque_handedness", "fig1b_rotation_sense",
+            "isoform_factor", "mateq_strain_vector", "numerics_initial_strain", "dissipation_balance",
+            "eigvecs_normalisation", "fig2_numbers", "fig_panel_references"}
 
 
 def test_verdicts(results):
@@ -55,6 +66,8 @@ def _perturb(claim_id):
         "eigenvectors": lambda d: (d[0], d[1], [(a, -b, n) for a, b, n in d[2]]),
         "critical_ratio": lambda d: 1 / sp.sqrt(2),
         "poisson_odd_young": lambda d: {**d, "nu_odd": Ko_ * mu_ / (Ko_**2 + mu_**2 + B_ * mu_)},
+        "nu_odd_definitions": lambda d: {**d, "main": -checks._uyx / checks._uyy},
+        "fig3_circle": lambda d: {**d, "radius": 2 * checks._q * checks._R},
     }[claim_id]
     return wrong(data) if wrong else None
 
@@ -74,6 +87,21 @@ def test_the_corrected_forms_of_disagreeing_claims_agree():
         "work_cycle": {"coef01": A_, "coef23": -2 * Ko_},
         "fig1c_caption_work": {"torque_density": 2 * A_, "work_by_solid": -2 * A_},
         "fig2_stability": {"stable_for_all_k1o_in": (0.0, 5.5)},
+        "micro_spectrum_equation": {"sign_of_D": -1, "closed_form_drag": "gamma"},
+        "elastodynamics_fourier": {"sign": -1},
+        "bond_torque_handedness": {"ko_sign": 1, "extension": "counterclockwise", "compression": "clockwise"},
+        "fig1b_rotation_sense": {**checks._printed_fig1b(), "caption_sense": "clockwise"},
+        "isoform_factor": {"factor": 1},
+        "mateq_strain_vector": {**checks._printed_mateq(), "u1": checks._u3,
+                                "uyx_from_tau": (checks._u1 + checks._u3) / 2},
+        "numerics_initial_strain": {"uxx_coef": -1, "uyx_coef": -2},
+        "dissipation_balance": {**checks._printed_dissipation(),
+                                "dissipation": 2 * sp.pi * checks._eta * checks._w * checks._R**2},
+        "eigvecs_normalisation": {**checks._printed_eigvecs_movie2(),
+                                  "vector": lambda B, mu, A, Ko, sign: checks._eigvec_limit(B, A, Ko, sign)},
+        "fig2_numbers": {**checks._printed_fig2_numbers(), "t_final": 1000.0},
+        "fig_panel_references": {**checks._printed_panels(), "references": [
+            r if r[0] != "2" or r[1] in "ab" else ("2", "c") for r in checks._printed_panels()["references"]]},
     }
     for cid, data in fixes.items():
         if data is None:
@@ -99,3 +127,44 @@ def test_cli_json_and_report(tmp_path, capsys):
     text = report.read_text()
     assert "| `tri_moduli` |" in text and "**agrees**" in text
 
+
+
+def test_the_disagreeing_new_claims_still_catch_a_wrong_value_in_their_right_parts():
+    # the parts of a disagreeing claim that hold are checked too: break one and the corrected form fails
+    fixed = {**checks._printed_mateq(), "u1": checks._u3, "uyx_from_tau": (checks._u1 + checks._u3) / 2}
+    cases = {
+        "mateq_strain_vector": {**fixed, "uxx": 2 * fixed["uxx"]},
+        "fig1b_rotation_sense": {**checks._printed_fig1b(), "caption_sense": "clockwise", "S1_strain_to_S2_stress": +1},
+        "dissipation_balance": {**checks._printed_dissipation(), "omega": 2 * checks.Ko_ * checks._q**2 / checks._eta,
+                                "dissipation": 2 * sp.pi * checks._eta * checks._w * checks._R**2},
+        "fig2_numbers": {**checks._printed_fig2_numbers(), "t_final": 1000.0, "dt": 0.1},
+        "micro_spectrum_equation": {"sign_of_D": -1, "closed_form_drag": "eta"},
+    }
+    for cid, data in cases.items():
+        (res,) = checks.check([cid], printed={cid: data})
+        assert res["verdict"] == "disagrees", cid
+
+
+def test_panel_transcription_matches_the_paper_source():
+    """The panel references and caption labels are transcribed as data; re-derive them from the LaTeX."""
+    import re
+    from pathlib import Path
+
+    tex = Path("/work/shared/paper/odd_elasticity.tex")
+    if not tex.exists():
+        pytest.skip("paper source not available")
+    text = tex.read_text()
+    body = text.split("\\section{Methods}")[0]
+    captions = {}
+    for block in re.findall(r"\\caption\{(.*?)\\label\{(fig\d|fig:Sup2)\}", text, flags=re.S):
+        name = {"fig:Sup2": "S1"}.get(block[1], block[1][3:])
+        labels = set()
+        for spec in re.findall(r"\{\\bf ([a-g](?:\.?-[a-g])?)\.~\}", block[0]):
+            labels |= checks._panel_set(spec.replace(".", ""))
+        captions[name] = "".join(sorted(labels))
+    # references outside the captions, in the main text
+    outside = re.sub(r"\\caption\{.*?\\label\{[^}]*\}", "", body, flags=re.S)
+    refs = set(re.findall(r"Fig(?:ure|\.)~([1-4])([a-g](?:-[a-g])?)", outside))
+    printed = checks._printed_panels()
+    assert captions == printed["captions"]
+    assert refs == set(printed["references"])
