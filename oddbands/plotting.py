@@ -3,7 +3,7 @@ from __future__ import annotations
 
 import numpy as np
 
-__all__ = ["plot_bands", "plot_along_path", "plot_zone_map"]
+__all__ = ["plot_bands", "plot_along_path", "plot_zone_map", "plot_trajectory"]
 
 _PARTS = {"real": ("real", r"Re $\omega$"), "imag": ("imag", r"Im $\omega$")}
 
@@ -84,4 +84,49 @@ def plot_bands(ds, *, part="real", ax=None, **style):
     ax.plot(ds["s"].values, getattr(omega.values, attr), **style)
     _path_axes(ax, ds.attrs)
     ax.set_ylabel(label)
+    return ax
+
+
+def plot_trajectory(xy, t, *, ax=None, norm=None, cmap="viridis", arrows=4, **style):
+    """Draw a 2-D trajectory coloured by time, with arrowheads along it showing the sense of travel.
+
+    Parameters
+    ----------
+    xy : array_like, shape (n, 2)
+    t : array_like, shape (n,)
+        Time of each point; sets the colour through ``norm`` (default: t's own range).
+    ax : matplotlib Axes, optional
+    norm : matplotlib.colors.Normalize, optional
+        Share one between panels so that a colour means the same time everywhere.
+    arrows : int
+        Arrowheads, spaced evenly in arc length.
+    **style
+        Passed to ``LineCollection`` (e.g. ``linestyles="dashed"``, ``lw``).
+
+    Returns
+    -------
+    matplotlib.axes.Axes
+        ``ax.collections[-1]`` is the line, a mappable for a colour bar.
+    """
+    import matplotlib.pyplot as plt
+    from matplotlib.collections import LineCollection
+
+    xy, t = np.asarray(xy, float), np.asarray(t, float)
+    if xy.ndim != 2 or xy.shape[1] != 2 or xy.shape[0] != t.shape[0] or len(t) < 2:
+        raise ValueError(f"plot_trajectory needs xy (n >= 2, 2) and t (n,), got {xy.shape} and {t.shape}")
+    if ax is None:
+        _, ax = plt.subplots()
+    norm = norm or plt.Normalize(t.min(), t.max())
+    line = LineCollection(np.stack([xy[:-1], xy[1:]], axis=1), cmap=cmap, norm=norm, **{"lw": 1.6, **style})
+    line.set_array(0.5 * (t[:-1] + t[1:]))
+    arc = np.concatenate([[0.0], np.cumsum(np.hypot(*np.diff(xy, axis=0).T))])
+    for a in arc[-1] * (np.arange(arrows) + 0.5) / max(arrows, 1):
+        i = int(min(np.searchsorted(arc, a), len(xy) - 2))
+        if arrows and arc[-1] > 0:
+            ax.annotate("", xy=xy[i + 1], xytext=xy[i],
+                        arrowprops={"arrowstyle": "-|>", "color": line.cmap(norm(t[i])), "lw": 0,
+                                    "mutation_scale": 14, "shrinkA": 0, "shrinkB": 0})
+    ax.add_collection(line)
+    ax.update_datalim(xy)
+    ax.autoscale_view()
     return ax

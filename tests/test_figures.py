@@ -63,6 +63,11 @@ def test_fig4c_orthogonal_colinear_spiral(out):
     s = ds.above_mode0.values
     angle = np.unwrap(np.arctan2(s[:, 1], s[:, 0]))
     assert abs(angle[-1] - angle[0]) > np.pi  # the spiral turns
+    # times in γ/k: η = nγ/V with one site per cell of area √3/2
+    assert ds.attrs["time_unit"] == "gamma/k" and ds.attrs["eta"] == pytest.approx(2 / np.sqrt(3), rel=1e-14)
+    # the panels that say "coincide" are those whose two trajectories are one: a conjugate pair above the EP
+    np.testing.assert_allclose(ds.above_mode0.values, ds.above_mode1.values, atol=1e-12)
+    assert np.abs(ds.below_mode0.values - ds.below_mode1.values).max() > 0.5
 
 
 def test_fig3_strain_circle_and_quarter_period_lag(out):

@@ -27,3 +27,19 @@ def test_plot_bands_refuses_unselected_sweeps():
         ob.plot_bands(b)
     ax = ob.plot_bands(b.sel(ko=0.5))
     plt.close(ax.figure)
+
+
+def test_plot_trajectory_draws_the_given_points_coloured_by_time():
+    t = np.linspace(0, 2, 30)
+    xy = np.stack([np.cos(t), np.sin(t)], axis=-1)
+    fig, ax = plt.subplots()
+    assert ob.plotting.plot_trajectory(xy, t, ax=ax, arrows=3) is ax
+    line = ax.collections[-1]
+    segs = np.array(line.get_segments())
+    np.testing.assert_array_equal(segs[:, 0], xy[:-1])
+    np.testing.assert_array_equal(segs[:, 1], xy[1:])
+    np.testing.assert_allclose(line.get_array(), (t[:-1] + t[1:]) / 2)
+    assert len(ax.texts) == 3  # the arrowheads are annotations
+    with pytest.raises(ValueError, match="needs xy"):
+        ob.plotting.plot_trajectory(xy[:, :1], t, ax=ax)
+    plt.close(fig)
