@@ -965,7 +965,6 @@ def _verify_dissipation(printed):
 
 
 def _printed_eigvecs_movie2():
-    Kt, At, s = sp.Symbol("Kt"), sp.Symbol("At"), sp.Symbol("s")
     return {"moduli": {"B": 0, "mu": 0, "A": S3 / 2, "Ko": S3 / 4},  # SI Numerics, 'Plane waves': k = 0, k^o = 1
             "vector": lambda B, mu, A, Ko, sign: _eigvec_tilde(B, A, Ko, sign)}
 
@@ -994,8 +993,7 @@ def _verify_eigvecs_movie2(printed):
     Q = sp.Matrix([[Bv + mv, Kv], [-Kv - Av, mv]])
     usable, worst = True, 0.0
     for sign in (+1, -1):
-        with np.errstate(all="ignore"):
-            vec = [sp.nsimplify(sp.simplify(e)) for e in printed["vector"](Bv, mv, Av, Kv, sign)]
+        vec = [sp.nsimplify(sp.simplify(e)) for e in printed["vector"](Bv, mv, Av, Kv, sign)]
         if any(e.has(sp.zoo, sp.nan, sp.oo) for e in vec):
             usable = False
             continue

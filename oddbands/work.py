@@ -170,8 +170,8 @@ def work_cycle(lattice: Lattice, deformation, *, quadrature=8, panels=None, cont
         The callable's dF/ds is a fourth-order central difference.
     continuum : bool
         Also return the continuum prediction :math:`\oint\sigma_{ij}du_{ij}` with the
-        Cauchy–Born stiffness, :math:`u = F^T - 1`, on the same nodes (exact for
-        straight segments: the integrand is then a quadratic polynomial).
+        Cauchy–Born stiffness and :math:`u = F^T - 1`: :func:`oddbands.continuum.work` on
+        the vertices (exact for straight segments), or on the same nodes for a callable.
     **params : float
         The lattice's spring constants.
 
@@ -217,9 +217,12 @@ def work_cycle(lattice: Lattice, deformation, *, quadrature=8, panels=None, cont
     data = {"work": total}
     if continuum:
         K = _stiffness(lattice, values)
-        u = np.swapaxes(Fs, -1, -2) - np.eye(2)
-        sigma = np.einsum("ijmn,kmn->kij", K, u)
-        wc = float(np.dot(ws, np.einsum("kij,kji->k", sigma, dF)))  # du_ij = dF_ji
+        if callable(deformation):
+            u = np.swapaxes(Fs, -1, -2) - np.eye(2)
+            sigma = np.einsum("ijmn,kmn->kij", K, u)
+            wc = float(np.dot(ws, np.einsum("kij,kji->k", sigma, dF)))  # du_ij = dF_ji
+        else:  # straight segments in F are straight in u = Fᵀ − 1: continuum.work is exact
+            wc = cont.work(K, np.swapaxes(np.asarray(deformation, float), -1, -2) - np.eye(2))
         data.update(work_continuum=wc, difference=total - wc)
     return xr.Dataset(data, attrs={
         "lattice": lattice.name, "parameters": str(values), "nodes": len(Fs),

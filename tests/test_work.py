@@ -5,7 +5,7 @@ from scipy.integrate import quad
 
 import oddbands as ob
 from oddbands.numeric import ParameterError
-from oddbands.work import RelaxationError, dilation_rotation_cycle, shear_cycle, work_cycle
+from oddbands.work import dilation_rotation_cycle, shear_cycle, work_cycle
 
 HC = dict(k1=1.0, ko1=0.3, k2=0.4, ko2=-0.2)
 
@@ -104,7 +104,7 @@ def test_both_directions_and_continuum_limit(cycle, lat, p):
 
 def test_continuum_prediction_is_the_closed_form():
     a = 3e-3
-    for cycle, expect in ((dilation_rotation_cycle, lambda A, Ko, u4: A), (shear_cycle, lambda A, Ko, u4: -2 * Ko)):
+    for cycle in (dilation_rotation_cycle, shear_cycle):
         path = cycle(a, a)
         ds = work_cycle(ob.triangular(), path, k=1.0, ko=0.9)
         u = np.swapaxes(path, -1, -2) - np.eye(2)
