@@ -74,10 +74,24 @@ class _Cell:
     def relax(self, F, w0):
         if self.n == 1:
             return w0
-        from scipy.optimize import least_squares
+        # Newton from the previous node's state (1-3 steps), with the minimum-norm (lstsq) step
+        # so that an internal zero mode (the kagome twist) is left alone; Levenberg–Marquardt
+        # as the fallback
+        w, tol, h = np.array(w0, float), 1e-13 * self.scale, 1e-7
+        for _ in range(30):
+            r = self.residual(F, w)
+            if np.abs(r).max() <= tol:
+                break
+            J = np.empty((len(r), len(w)))
+            for j in range(len(w)):
+                e = np.zeros_like(w)
+                e[j] = h
+                J[:, j] = (self.residual(F, w + e) - self.residual(F, w - e)) / (2 * h)
+            w = w - np.linalg.lstsq(J, r, rcond=1e-10)[0]
+        else:
+            from scipy.optimize import least_squares
 
-        # Levenberg–Marquardt: tolerates internal zero modes (a stress-free twist)
-        w = least_squares(lambda w: self.residual(F, w), w0, xtol=1e-15, ftol=1e-15, gtol=1e-15, method="lm").x
+            w = least_squares(lambda v: self.residual(F, v), w, xtol=1e-15, ftol=1e-15, gtol=1e-15, method="lm").x
         res = float(np.abs(self.residual(F, w)).max())
         if res > 1e-10 * self.scale:
             raise RelaxationError(f"no force balance of the internal sites at F = {F.tolist()}: "
