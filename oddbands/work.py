@@ -104,7 +104,10 @@ class _Cell:
 
 
 def _segments(deformation):
-    F = np.asarray(deformation, dtype=float)
+    try:
+        F = np.asarray(deformation, dtype=float)
+    except (TypeError, ValueError) as e:
+        raise ParameterError(f"deformation must be an array (n, 2, 2) of numbers or a callable: {e}") from None
     if F.ndim != 3 or F.shape[1:] != (2, 2) or len(F) < 3:
         raise ParameterError(f"deformation must be an array (n >= 3, 2, 2) of deformation gradients, got shape {F.shape}")
     if not np.all(np.isfinite(F)):

@@ -125,6 +125,10 @@ def test_bad_input_is_refused_clearly():
         work_cycle(lat, np.array([np.eye(2), -np.eye(2), np.eye(2)]), k=1.0, ko=0.1)
     with pytest.raises(ParameterError):
         work_cycle(lat, ok, k=1.0)  # a missing spring constant
+    with pytest.raises(ParameterError, match="array"):
+        work_cycle(lat, "shear", k=1.0, ko=0.1)
+    with pytest.raises(ParameterError, match="callable"):
+        work_cycle(lat, lambda s: np.eye(2) * (1 + s), k=1.0, ko=0.1)  # F(0) != F(1)
 
 
 def test_kagome_twist_zero_mode_is_tolerated():
