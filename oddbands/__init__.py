@@ -11,6 +11,9 @@ from .sample import (Sample, SampleError, allowed_wavevectors, bloch_wave, edge_
                      force_law, force_matrix, nonlinear_forces, rectangular_supercell, wavevector)
 from .exceptional import classify, critical_ratio, find_exceptional_points, wave_fraction
 from .checks import check
+from . import inertia
+from .inertia import (inertial_bands, inertial_exceptional_points, inertial_phase_diagram, inertial_spectrum,
+                      inertial_stability)
 from .cauchy_born import CauchyBornError, cauchy_born, long_wavelength_matrix
 from .bz import bz_grid, bz_path, high_symmetry_points, reciprocal_vectors
 from .lattice import Bond, Lattice, LatticeError, Site, mirrored, rotated
@@ -36,4 +39,6 @@ __all__ = [
     "wavevector", "allowed_wavevectors", "bloch_wave", "force_law", "force_matrix", "nonlinear_forces",
     "run", "propagate_exact", "plane_wave_frequency", "linear_stability", "static_response",
     "fit_strain", "uniaxial_load", "uniaxial_compression", "BlowUp", "LinearlyUnstable",
+    "inertia", "inertial_spectrum", "inertial_bands", "inertial_stability", "inertial_exceptional_points",
+    "inertial_phase_diagram",
 ]

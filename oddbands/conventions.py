@@ -114,6 +114,27 @@ Work done *on* the material per unit area: :math:`dw = \sigma_{ij}\,du_{ij} =
 \tfrac12\sigma^\alpha du^\alpha = M^{\alpha\beta}u^\beta du^\alpha`. Continuum
 overdamped dynamics :math:`\eta\dot u_j = \partial_i\sigma_{ij}`; with drag γ on each of
 the n particles of a cell of area V, :math:`\eta = n\gamma/V` (``eta_from_gamma``).
+
+9. Inertia: exponents, frequencies and order (``oddbands.inertia``)
+------------------------------------------------------------------
+With masses :math:`M = \mathrm{diag}(m_\alpha)` and drags :math:`\Gamma =
+\mathrm{diag}(\gamma_\alpha)` (each repeated over x, y), :math:`M\ddot{\mathbf u} +
+\Gamma\dot{\mathbf u} = -D\mathbf u`. Bloch modes are :math:`\propto e^{st}` (``s`` the
+complex exponent, not the path coordinate), solving
+
+.. math:: (s^2 M + s\Gamma + D(\mathbf q))\,\mathbf v = 0,\qquad
+          \omega = i s\ \ (e^{st} = e^{-i\omega t}),
+
+so :math:`\mathrm{Re}\,s > 0` grows, :math:`\mathrm{Re}\,\omega = -\mathrm{Im}\,s` is the
+frequency and :math:`-\mathrm{Re}\,s` the decay rate (``omega_from_exponent``). Units:
+:math:`[s] = [\omega] = 1/[t]` for :math:`[k] = [F]/[L]`, :math:`[\gamma] = [F][t]/[L]`,
+:math:`[m] = [F][t]^2/[L]`. For uniform :math:`m, \gamma`, every eigenvalue λ of D gives
+the two roots of :math:`m s^2 + \gamma s + \lambda = 0` (``inertial_exponents``); as
+:math:`m\to 0` one tends to :math:`-\lambda/\gamma` (item 4, :math:`\omega \to
+-i\lambda/\gamma`) and the other to :math:`-\gamma/m` (the velocity relaxing). Modes are
+ordered by ``sort_order(-s)`` (``inertial_sort_order``): as :math:`m\to0` the first
+``2n`` are the bands of item 5 in their order, then the fast ones. The continuum
+density is :math:`\rho = \sum_\alpha m_\alpha/V` (``rho_from_mass``), as η in item 8.
 """
 from __future__ import annotations
 
@@ -285,3 +306,44 @@ def fix_gauge(vectors):
     first = np.argmax(big, axis=-2)[..., None, :]
     pivot = np.take_along_axis(v, first, axis=-2)
     return v * (np.abs(pivot) / pivot)
+
+
+def omega_from_exponent(s):
+    r"""Complex frequency :math:`\omega = i s` of a mode :math:`e^{st} = e^{-i\omega t}` (item 9)."""
+    return 1j * np.asarray(s)
+
+
+def rho_from_mass(mass, n_sites, area):
+    """Continuum mass density ρ = n m / V for n particles of mass m per cell of area V (item 9)."""
+    return n_sites * mass / area
+
+
+def inertial_exponents(lam, mass, gamma):
+    r"""The two roots of :math:`m s^2 + \gamma s + \lambda = 0` for each λ (item 9).
+
+    Computed without cancellation: with :math:`r = \sqrt{\gamma^2 - 4m\lambda}` on the
+    branch :math:`\mathrm{Re}\,r \ge 0`, :math:`s_{\rm slow} = -2\lambda/(\gamma + r)`
+    (:math:`\to -\lambda/\gamma` as :math:`m \to 0`) and :math:`s_{\rm fast} =
+    -(\gamma + r)/(2m)`.
+
+    Parameters
+    ----------
+    lam : array_like, complex, shape (...)
+    mass : float > 0
+    gamma : float >= 0
+
+    Returns
+    -------
+    numpy.ndarray, complex, shape (..., 2)
+        ``[..., 0]`` the slow root, ``[..., 1]`` the fast one.
+    """
+    lam = np.asarray(lam, dtype=complex)
+    r = np.sqrt(gamma**2 - 4 * mass * lam)  # principal branch: Re r >= 0
+    big = gamma + r  # |gamma + r| >= |gamma - r| as gamma >= 0, Re r >= 0
+    slow = np.divide(-2 * lam, big, out=np.zeros_like(big), where=big != 0)
+    return np.stack([slow, -big / (2 * mass)], axis=-1)
+
+
+def inertial_sort_order(s):
+    """Indices putting inertial exponents (..., 2m) in the order of item 9: ``sort_order(-s)``."""
+    return sort_order(-np.asarray(s))

@@ -185,8 +185,11 @@ def _classify_matrix(D, ref=0.0):
     return code, flags, info
 
 
-def classify(lattice: Lattice, q, **params):
+def classify(lattice: Lattice, q, *, mass=None, **params):
     """Classify wavevectors as overdamped, waves, exceptional, diabolic or unstable.
+
+    With ``mass`` (and optionally ``gamma``) the inertial problem is classified instead:
+    :func:`oddbands.inertia.inertial_classify`.
 
     Parameters
     ----------
@@ -202,6 +205,9 @@ def classify(lattice: Lattice, q, **params):
         boolean flags ``waves``, ``exceptional``, ``diabolic``, ``unstable`` (a point can be
         unstable and carry waves), and the stable pair discriminant ``pair_discriminant``.
     """
+    if mass is not None:
+        from .inertia import inertial_classify
+        return inertial_classify(lattice, q, mass=mass, **params)
     q = as_wavevectors(q)
     values = check_parameters(lattice, params)
     for p, v in values.items():
@@ -255,8 +261,11 @@ def _path_point(path_q, s):
     return np.stack([np.interp(s, sv, qv[:, 0]), np.interp(s, sv, qv[:, 1])], axis=-1)
 
 
-def find_exceptional_points(lattice: Lattice, vary, q, bracket, n_scan=400, **fixed):
+def find_exceptional_points(lattice: Lattice, vary, q, bracket, n_scan=400, *, mass=None, **fixed):
     r"""Parameter values in ``bracket`` where two eigenvalues of D coalesce.
+
+    With ``mass`` (and optionally ``gamma``), or ``vary="mass"``, the EPs of the inertial
+    problem instead: :func:`oddbands.inertia.inertial_exceptional_points`.
 
     Parameters
     ----------
@@ -280,6 +289,9 @@ def find_exceptional_points(lattice: Lattice, vary, q, bracket, n_scan=400, **fi
         :func:`ep_signatures` (``splitting_exponent``, ``petermann``, ``phase_rigidity``,
         ``condition``).
     """
+    if mass is not None or vary == "mass":
+        from .inertia import inertial_exceptional_points
+        return inertial_exceptional_points(lattice, vary, q, bracket, n_scan, mass=mass, **fixed)
     lo, hi = map(float, bracket)
     if not (np.isfinite(lo) and np.isfinite(hi) and hi > lo):
         raise ValueError(f"bracket must be two finite numbers lo < hi, got {bracket!r}")

@@ -1,0 +1,701 @@
+r"""Inertial spectra of odd lattices: underdamped waves, their stability and their EPs.
+
+With masses and drags on the sites (``conventions`` item 9),
+:math:`M\ddot{\mathbf u} + \Gamma\dot{\mathbf u} = -D\mathbf u`, a Bloch mode
+:math:`\mathbf v e^{st}` solves the quadratic eigenproblem
+
+.. math:: P(s)\,\mathbf v \equiv (s^2 M + s\Gamma + D(\mathbf q))\,\mathbf v = 0,
+
+:math:`2m` exponents per wavevector for a :math:`m\times m` matrix D (``m = 2 n_sites``).
+
+Two solvers, each tested against the other:
+
+* **general** (any masses and drags): the scaled first companion form
+  :math:`\hat L = \begin{pmatrix}0 & 1\\ -M^{-1}D/\sigma^2 & -M^{-1}\Gamma/\sigma\end{pmatrix}`,
+  :math:`s = \sigma\hat s`, with :math:`\sigma = \|M^{-1}D\|_F^{1/2}` (so both blocks are
+  O(1): Fan, Lin and Van Dooren's scaling), solved in batch by ``numpy.linalg.eig``. The
+  eigenvectors are :math:`(\mathbf v, \hat s\mathbf v)`; the left ones, biorthonormal to
+  them, give :math:`\mathbf w = M^{-1}\hat{\mathbf y}_2` with
+  :math:`\mathbf w^\dagger P(s) = 0`.
+* **fast** (uniform m and γ): each eigenvalue λ of D (from :func:`oddbands.spectrum`, with
+  its accurate acoustic branches near Γ) gives :math:`m s^2 + \gamma s + \lambda = 0`
+  (``conventions.inertial_exponents``), with the same right vector and
+  :math:`\mathbf w = \mathbf w_D/\overline{(2ms + \gamma)}`.
+
+Left vectors are normalised by :math:`\mathbf w^\dagger P'(s)\mathbf v = \mathbf
+w^\dagger(2sM + \Gamma)\mathbf v = 1`, which is the biorthonormality of the companion
+pencil; then the first-order change of s is :math:`\delta s = -\mathbf w^\dagger\,\delta P\,
+\mathbf v`.
+
+**Error bound** (``error_bound``), first order, per exponent: general path
+:math:`\sigma\,\epsilon\,\|\hat L\|_F\,\kappa(\hat s)` with the Wilkinson condition number
+:math:`\kappa = \|\hat{\mathbf x}\|\|\hat{\mathbf y}\|/|\hat{\mathbf y}^\dagger\hat{\mathbf
+x}|` of the scaled companion matrix (LAPACK Users' Guide §4.8, ``EPSMCH*ABNRM/RCONDE``);
+fast path :math:`\epsilon\|D\|_F\,\kappa_D(\lambda)/|2ms + \gamma| + 4\epsilon|s|`
+(the error of λ through :math:`ds/d\lambda = -1/(2ms+\gamma)`, plus the rounding of the
+root formula). Both diverge at an exceptional point, where first order fails (the true
+error there is :math:`\sim\sqrt{\epsilon}`).
+
+**Stability** (uniform m > 0, γ >= 0; derived in :func:`stability_condition` by
+Routh–Hurwitz on the real quartic :math:`p\bar p`): both roots of
+:math:`m s^2 + \gamma s + a + ib` have :math:`\mathrm{Re}\,s < 0` iff
+
+.. math:: \gamma^2 a > m\,b^2
+
+(which implies a > 0). So any mode with :math:`b \neq 0` (a wave of the overdamped
+problem) grows once :math:`m > m_c = \gamma^2 a/b^2`: inertia destabilises odd waves.
+
+**Mode kinds** (``MODE_KINDS``): overdamped (real s <= 0), underdamped (Im s != 0,
+Re s <= 0), growing (Re s > 0). **Exceptional points** of the quadratic problem (two s
+coalesce): for uniform m, γ they are :math:`\gamma^2 = 4m\lambda` with λ real, and the EPs
+of D itself (each then a double root twice); :func:`inertial_exceptional_points` locates
+them in any one parameter on the companion matrix with the machinery of
+:mod:`oddbands.exceptional` (a sign change of a real pair indicator refined by Brent,
+confirmed by :func:`oddbands.exceptional.ep_signatures`).
+"""
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import sympy as sp
+import xarray as xr
+from scipy import optimize
+
+from . import conventions
+from .bz import bz_grid, bz_path, high_symmetry_points
+from .lattice import Lattice
+from .numeric import ParameterError, as_wavevectors, check_parameters, numeric_dynamical_matrix
+from .spectrum import spectrum
+
+__all__ = [
+    "MODE_KINDS", "inertial_spectrum", "inertial_bands", "inertial_stability", "stability_condition",
+    "stable_closed_form", "growth_rate_closed_form", "critical_mass", "companion_matrix",
+    "inertial_classify", "inertial_exceptional_points", "inertial_phase_diagram", "PHASES",
+]
+
+#: Mode classification codes of :func:`inertial_spectrum` (``kind``).
+MODE_KINDS = {0: "overdamped", 1: "underdamped", 2: "growing"}
+#: Phases of :func:`inertial_phase_diagram`.
+PHASES = {0: "overdamped", 1: "underdamped", 2: "growing"}
+#: Re s or Im s counts as nonzero above max(4 error_bound, MODE_RTOL * max|s| at that q).
+MODE_RTOL = 1e-10
+
+_EPS = np.finfo(float).eps
+
+
+# -- masses and drags -------------------------------------------------------------------
+def _site_values(lattice, value, name, *, zero_ok):
+    """Per-site values (n_sites,) from a scalar or a dict site name -> value."""
+    names = [s.name for s in lattice.sites]
+    if isinstance(value, dict):
+        unknown = sorted(set(value) - set(names))
+        missing = [n for n in names if n not in value]
+        if unknown or missing:
+            raise ParameterError(f"{name} by site needs exactly the sites {names} of {lattice.name}; "
+                                 f"unknown {unknown}, missing {missing}")
+        vals = [value[n] for n in names]
+    else:
+        vals = [value] * len(names)
+    out = []
+    for n, v in zip(names, vals):
+        if isinstance(v, (bool, str, bytes)) or np.ndim(v) != 0:
+            raise ParameterError(f"{name} of site {n} must be a real number, got {v!r}")
+        try:
+            x = float(v)
+        except (TypeError, ValueError):
+            raise ParameterError(f"{name} of site {n} must be a real number, got {v!r}") from None
+        if not np.isfinite(x) or x < 0 or (x == 0 and not zero_ok):
+            need = "non-negative" if zero_ok else "positive"
+            raise ParameterError(f"{name} of site {n} must be a {need} finite number, got {v!r}")
+        out.append(x)
+    return np.array(out)
+
+
+def _diagonals(lattice, mass, gamma):
+    """(m_diag, g_diag) of length 2 n_sites, and whether both are uniform."""
+    m = _site_values(lattice, mass, "mass", zero_ok=False)
+    g = _site_values(lattice, gamma, "gamma", zero_ok=True)
+    uniform = bool(np.all(m == m[0]) and np.all(g == g[0]))
+    return np.repeat(m, 2), np.repeat(g, 2), uniform
+
+
+def companion_matrix(D, m_diag, g_diag):
+    r"""Scaled companion matrices :math:`\hat L` of :math:`s^2M + s\Gamma + D` and their scales σ.
+
+    Parameters
+    ----------
+    D : numpy.ndarray, shape (..., m, m)
+    m_diag, g_diag : numpy.ndarray, shape (m,)
+        Diagonals of M (> 0) and Γ (>= 0).
+
+    Returns
+    -------
+    L : numpy.ndarray, shape (..., 2m, 2m)
+        Eigenvalues :math:`\hat s = s/\sigma`, eigenvectors :math:`(\mathbf v, \hat s\mathbf v)`.
+    sigma : numpy.ndarray, shape (...)
+    """
+    D = np.asarray(D)
+    m = D.shape[-1]
+    A = -D / m_diag[:, None]  # -M^{-1} D
+    B = -g_diag / m_diag
+    sigma = np.sqrt(np.linalg.norm(A, axis=(-2, -1)))
+    # at Γ (D = 0) the drag sets the scale; with neither, any scale is exact
+    sigma = np.where(sigma > 0, sigma, np.max(np.abs(B)) if np.any(B) else 1.0)
+    L = np.zeros(D.shape[:-2] + (2 * m, 2 * m), dtype=np.result_type(D, float))
+    L[..., :m, m:] = np.eye(m)
+    L[..., m:, :m] = A / sigma[..., None, None] ** 2
+    L[..., m:, m:] = np.eye(m) * (B / sigma[..., None, None])
+    return L, sigma
+
+
+def _solve_general(D, m_diag, g_diag, vectors):
+    """Exponents (N, 2m), error bounds, and optionally right/left vectors of the QEP."""
+    m = D.shape[-1]
+    L, sigma = companion_matrix(D, m_diag, g_diag)
+    if np.iscomplexobj(L) and not np.any(L.imag):
+        L = L.real
+    sh, X = np.linalg.eig(L)
+    sh, X = sh.astype(complex), X.astype(complex)
+    try:
+        Y = np.conj(np.swapaxes(np.linalg.inv(X), -1, -2))  # Y^H X = 1
+    except np.linalg.LinAlgError:
+        Y = np.conj(np.swapaxes(np.linalg.pinv(X), -1, -2))
+    kappa = np.linalg.norm(X, axis=-2) * np.linalg.norm(Y, axis=-2)
+    bound = sigma[..., None] * _EPS * np.linalg.norm(L, axis=(-2, -1))[..., None] * kappa
+    s = sigma[..., None] * sh
+    if not vectors:
+        return s, bound, None, None
+    top, bot = X[..., :m, :], X[..., m:, :]
+    # v from whichever block carries it more accurately (the bottom is ŝ v)
+    use_top = (np.abs(sh) <= 1)[..., None, :]
+    V = np.where(use_top, top, bot / np.where(sh == 0, 1, sh)[..., None, :])
+    V = conventions.fix_gauge(V)
+    W = Y[..., m:, :] / m_diag[:, None]
+    W = _normalise_left(W, V, s, m_diag, g_diag)
+    return s, bound, V, W
+
+
+def _normalise_left(W, V, s, m_diag, g_diag):
+    """Scale left vectors so that w^H (2 s M + Γ) v = 1."""
+    Pv = (2 * s[..., None, :] * m_diag[:, None] + g_diag[:, None]) * V
+    norm = np.einsum("...in,...in->...n", np.conj(W), Pv)
+    return W / np.conj(np.where(norm != 0, norm, 1))[..., None, :]
+
+
+def _solve_uniform(lam, Vd, Wd, Dflat, mass, gamma, vectors):
+    """Fast path: the scalar quadratic per eigenvalue of D."""
+    s2 = conventions.inertial_exponents(lam, mass, gamma)  # (N, m, 2)
+    N, m = lam.shape
+    s = s2.reshape(N, 2 * m)
+    dP = np.abs(2 * mass * s + gamma)
+    kappa_d = np.linalg.norm(Wd, axis=-2)  # ‖v‖ = 1 and w^H v = 1
+    bound_lam = _EPS * np.linalg.norm(Dflat, axis=(-2, -1))[:, None] * kappa_d
+    bound = np.repeat(bound_lam, 2, axis=-1) / np.where(dP > 0, dP, np.inf) + 4 * _EPS * np.abs(s)
+    bound = np.where(dP > 0, bound, np.inf)
+    if not vectors:
+        return s, bound, None, None
+    V = np.repeat(Vd, 2, axis=-1)
+    W = np.repeat(Wd, 2, axis=-1) / np.conj(np.where(dP > 0, 2 * mass * s + gamma, 1))[:, None, :]
+    return s, bound, V, W
+
+
+def _flat_points(ds, lattice):
+    """Flattened wavevectors and parameter values in the layout of a spectrum Dataset."""
+    ref = ds.eigenvalue.isel(band=0, drop=True)
+    qx, qy = xr.broadcast(ds.qx, ref)[0], xr.broadcast(ds.qy, ref)[0]
+    q = np.stack([qx.transpose(*ref.dims).values.ravel(), qy.transpose(*ref.dims).values.ravel()], axis=-1)
+    p = {n: xr.broadcast(ds[n], ref)[0].transpose(*ref.dims).values.ravel() for n in lattice.parameters}
+    return q, p, ref.dims, ref.shape
+
+
+def _kinds(s, bound):
+    """Mode kind codes (MODE_KINDS) for exponents (..., 2m) with their error bounds."""
+    scale = np.abs(s).max(axis=-1, keepdims=True)
+    tol = np.maximum(4 * np.where(np.isfinite(bound), bound, 0), MODE_RTOL * scale)
+    kind = np.where(np.abs(s.imag) > tol, 1, 0)
+    return np.where(s.real > tol, 2, kind).astype(np.int8)
+
+
+def inertial_spectrum(lattice: Lattice, q, *, mass, gamma=1.0, vectors=False, fast=True,
+                      gauge=conventions.DEFAULT_GAUGE, **params):
+    r"""Exponents s of the inertial modes :math:`\mathbf v e^{st}` at any set of wavevectors.
+
+    Solves :math:`(s^2M + s\Gamma + D(\mathbf q))\mathbf v = 0` (``conventions`` item 9).
+
+    Parameters
+    ----------
+    lattice : Lattice
+    q : array_like (..., 2) or xarray.DataArray with a dim ``xy``
+        As for :func:`oddbands.spectrum`.
+    mass : float or dict
+        Mass m > 0 of every site, or a dict site name -> mass.
+    gamma : float or dict
+        Drag γ >= 0 (γ = 0: undamped), likewise.
+    vectors : bool
+        Also return right vectors ``right`` (unit norm, gauge of ``conventions`` item 5)
+        and left vectors ``left`` with :math:`\mathbf w^\dagger(2sM+\Gamma)\mathbf v = 1`.
+    fast : bool
+        Uniform mass and drag: the scalar quadratic per eigenvalue of D. ``False`` (or
+        site-dependent values) uses the companion form.
+    gauge : {"cell", "site"}
+    **params
+        Lattice parameters, scalars, 1-D sweeps or DataArrays as for :func:`oddbands.spectrum`.
+
+    Returns
+    -------
+    xarray.Dataset
+        ``s`` (..., mode) with 2m modes per q in the order ``conventions.inertial_sort_order``;
+        ``omega`` = i s; ``frequency`` = Re ω = -Im s; ``decay_rate`` = -Re s;
+        ``error_bound`` (first-order bound on |δs|, see the module docstring); ``kind``
+        (codes of ``MODE_KINDS``); with ``vectors``, ``right`` and ``left``
+        (..., component, mode). Dims and coords as :func:`oddbands.spectrum`, ``band``
+        replaced by ``mode``.
+
+    Examples
+    --------
+    >>> import oddbands as ob
+    >>> ds = ob.inertial_spectrum(ob.triangular(), [[0.3, 0.1]], mass=1.0, gamma=0.5, k=1.0, ko=0.4)
+    >>> ds.s.dims, ds.sizes["mode"]
+    (('q', 'mode'), 4)
+    """
+    m_diag, g_diag, uniform = _diagonals(lattice, mass, gamma)
+    use_fast = fast and uniform
+    ds = spectrum(lattice, q, vectors=use_fast, gauge=gauge, omega=False, **params)
+    flat_q, flat_p, dims, shape = _flat_points(ds, lattice)
+    m = lattice.dim
+    Dflat = numeric_dynamical_matrix(lattice, gauge)(flat_q, **flat_p).reshape(-1, m, m)
+    if use_fast:
+        lam = ds.eigenvalue.transpose(*dims, "band").values.reshape(-1, m)
+        Vd = ds.right.transpose(*dims, "component", "band").values.reshape(-1, m, m)
+        Wd = ds.left.transpose(*dims, "component", "band").values.reshape(-1, m, m)
+        s, bound, V, W = _solve_uniform(lam, Vd, Wd, Dflat, m_diag[0], g_diag[0], vectors)
+    else:
+        s, bound, V, W = _solve_general(Dflat, m_diag, g_diag, vectors)
+    order = conventions.inertial_sort_order(s)
+    s = np.take_along_axis(s, order, -1)
+    bound = np.take_along_axis(bound, order, -1)
+    kind = _kinds(s, bound)
+    mdims = tuple(dims) + ("mode",)
+    full = tuple(shape) + (2 * m,)
+    coords = {c: v for c, v in ds.coords.items() if "band" not in v.dims and "component" not in v.dims}
+    coords["mode"] = np.arange(2 * m)
+    omega = conventions.omega_from_exponent(s)
+    data = {
+        "s": (mdims, s.reshape(full), {"long_name": "exponent s of the mode v e^{st}",
+                                       "definition": "(s² M + s Γ + D) v = 0", "units": "1/time"}),
+        "omega": (mdims, omega.reshape(full), {"long_name": "complex frequency ω", "definition": "ω = i s"}),
+        "frequency": (mdims, omega.real.reshape(full), {"long_name": "frequency Re ω = -Im s"}),
+        "decay_rate": (mdims, -s.real.reshape(full), {"long_name": "decay rate -Re s"}),
+        "error_bound": (mdims, bound.reshape(full), {"long_name": "first-order bound on |δs|"}),
+        "kind": (mdims, kind.reshape(full), {"flag_values": np.arange(3, dtype=np.int8),
+                                             "flag_meanings": " ".join(MODE_KINDS.values())}),
+    }
+    if vectors:
+        V = np.take_along_axis(V, order[:, None, :], -1)
+        W = np.take_along_axis(W, order[:, None, :], -1)
+        comp = tuple(dims) + ("component", "mode")
+        data["right"] = (comp, V.reshape(tuple(shape) + (m, 2 * m)), {"long_name": "right vectors v (columns)"})
+        data["left"] = (comp, W.reshape(tuple(shape) + (m, 2 * m)),
+                        {"long_name": "left vectors w (columns), w^H (2sM + Γ) v = 1"})
+        coords["component"] = np.arange(m)
+        coords["site"] = ("component", [st.name for st in lattice.sites for _ in range(2)])
+        coords["axis"] = ("component", ["x", "y"] * lattice.n_sites)
+    attrs = {k: v for k, v in ds.attrs.items() if k not in ("gamma", "band_order")}
+    attrs.update(mass=json.dumps(dict(zip([st.name for st in lattice.sites], m_diag[::2].tolist()))),
+                 gamma=json.dumps(dict(zip([st.name for st in lattice.sites], g_diag[::2].tolist()))),
+                 solver="scalar quadratic per eigenvalue of D" if use_fast else "scaled companion form",
+                 mode_order="conventions.inertial_sort_order: ascending Re(-s), ties by Im(-s)",
+                 equation="(s² M + s Γ + D(q)) v = 0, modes v e^{st}, ω = i s")
+    return xr.Dataset(data, coords=coords, attrs=attrs)
+
+
+def inertial_bands(lattice: Lattice, path="GMKG", n=200, *, mass, gamma=1.0, **kwargs):
+    """:func:`inertial_spectrum` along a labelled zone path (:func:`oddbands.bz_path`)."""
+    return inertial_spectrum(lattice, bz_path(lattice, path, n), mass=mass, gamma=gamma, **kwargs)
+
+
+# -- stability --------------------------------------------------------------------------
+def stability_condition():
+    r"""Derive, with sympy, when both roots of :math:`m s^2 + \gamma s + a + ib` have Re s < 0.
+
+    A complex polynomial p is Hurwitz iff the real polynomial :math:`p\bar p` is (its
+    roots are those of p and their conjugates, with the same real parts). For the quartic
+    :math:`p\bar p = \sum_j c_j s^j` Routh–Hurwitz requires every :math:`c_j > 0` and
+    :math:`\Delta_3 = c_3c_2c_1 - c_1^2c_4 - c_3^2c_0 > 0`.
+
+    Returns
+    -------
+    dict
+        ``coefficients`` (c_4 … c_0), ``hurwitz`` (Δ_2, Δ_3, factored) and ``condition``
+        (the remaining factor that must be positive, in a, b, m, γ).
+    """
+    a, b, s = sp.symbols("a b s", real=True)
+    m, g = sp.symbols("m gamma", positive=True)
+    p = m * s**2 + g * s + a + sp.I * b
+    pbar = m * s**2 + g * s + a - sp.I * b
+    quartic = sp.Poly(sp.expand(p * pbar), s)
+    c4, c3, c2, c1, c0 = quartic.all_coeffs()
+    d2 = sp.factor(c3 * c2 - c4 * c1)
+    d3 = sp.factor(c3 * c2 * c1 - c1**2 * c4 - c3**2 * c0)
+    _, factors = sp.factor_list(d3)
+    cond = [f for f, _ in factors if f.free_symbols & {a, b}]
+    return {"coefficients": (c4, c3, c2, c1, c0), "hurwitz": (d2, d3),
+            "condition": cond[0] if len(cond) == 1 else sp.Mul(*cond), "symbols": (a, b, m, g)}
+
+
+def stable_closed_form(lam, mass, gamma):
+    r"""Closed-form stability of :math:`m s^2 + \gamma s + \lambda`: :math:`\gamma^2\,\mathrm{Re}\,\lambda
+    > m\,(\mathrm{Im}\,\lambda)^2` (see :func:`stability_condition`). Boolean array like ``lam``."""
+    lam = np.asarray(lam, dtype=complex)
+    return gamma**2 * lam.real > mass * lam.imag**2
+
+
+def growth_rate_closed_form(lam, mass, gamma):
+    r"""Largest Re s of the two roots of :math:`m s^2 + \gamma s + \lambda`:
+    :math:`(\mathrm{Re}\sqrt{\gamma^2 - 4m\lambda} - \gamma)/(2m)`."""
+    lam = np.asarray(lam, dtype=complex)
+    return (np.sqrt(gamma**2 - 4 * mass * lam).real - gamma) / (2 * mass)
+
+
+def critical_mass(lam, gamma):
+    r"""Mass :math:`m_c = \gamma^2 a/b^2` above which the mode of λ = a + ib grows (inf if b = 0
+    and a > 0; 0 if a <= 0)."""
+    lam = np.asarray(lam, dtype=complex)
+    a, b2 = lam.real, lam.imag**2
+    with np.errstate(divide="ignore", invalid="ignore"):
+        mc = np.where(b2 > 0, gamma**2 * a / np.where(b2 > 0, b2, 1), np.inf)
+    return np.where(a <= 0, 0.0, mc)
+
+
+def inertial_stability(lattice: Lattice, *, mass, gamma=1.0, n=48, refine=True, rtol=1e-10, fast=True, **params):
+    r"""Fastest-growing inertial mode over the Brillouin zone: :math:`\max_{\mathbf q,j}\mathrm{Re}\,s_j`.
+
+    Like :func:`oddbands.stability`: an ``n`` x ``n`` zone grid (plus the high-symmetry
+    points), then (``refine``) Nelder–Mead from the best grid point. At Γ the translation
+    modes (s = 0) are excluded. Stable when the maximum is ``<= rtol * max|s|``.
+
+    For uniform m, γ also the closed form (:func:`stability_condition`): ``critical_mass``
+    :math:`\min_{\mathbf q, n}\gamma^2 a_n/b_n^2` over the same points (refined likewise), the
+    mass above which some mode grows.
+
+    Returns
+    -------
+    xarray.Dataset
+        Scalars ``growth_rate``, ``s`` (the fastest mode), ``qx``, ``qy``, ``mode``,
+        ``max_abs``, ``stable``; for uniform m, γ ``critical_mass`` and ``stable_closed_form``.
+    """
+    values = check_parameters(lattice, params)
+    for p, v in values.items():
+        if v.ndim:
+            raise ParameterError(f"inertial_stability takes scalar parameters; {p} has shape {v.shape}")
+    m_diag, g_diag, uniform = _diagonals(lattice, mass, gamma)
+    grid = bz_grid(lattice, n).values.reshape(-1, 2)
+    pts = np.concatenate([grid, np.array(list(high_symmetry_points(lattice).values()), float)])
+
+    def exps(q):
+        ds = inertial_spectrum(lattice, np.atleast_2d(q), mass=mass, gamma=gamma, fast=fast, **params)
+        return ds.s.values
+
+    s = exps(pts)
+    scale = float(np.abs(s).max())
+    at_gamma = np.hypot(pts[:, 0], pts[:, 1]) == 0
+    re = np.where(at_gamma[:, None] & (np.abs(s) <= 1e-9 * scale), -np.inf, s.real)
+    i, j = np.unravel_index(int(np.argmax(re)), re.shape)
+    best, best_q = float(re[i, j]), pts[i]
+    if refine:
+        res = optimize.minimize(lambda qv: -float(exps(qv)[0].real.max()), best_q, method="Nelder-Mead",
+                                options={"xatol": 1e-10, "fatol": 1e-14 * max(scale, 1.0)})
+        if -res.fun > best and np.hypot(*res.x) > 0:
+            best, best_q = float(-res.fun), res.x
+    s_best = exps(best_q)[0]
+    mode = int(np.argmax(s_best.real))
+    out = {"growth_rate": best, "s": complex(s_best[mode]), "qx": float(best_q[0]), "qy": float(best_q[1]),
+           "mode": mode, "max_abs": scale, "stable": bool(best <= rtol * scale)}
+    if uniform:
+        f = numeric_dynamical_matrix(lattice)
+        lam = np.linalg.eigvals(f(pts, **params))
+        lam = np.where(at_gamma[:, None] & (np.abs(lam) <= 1e-9 * np.abs(lam).max()), np.inf, lam)
+        g0, m0 = g_diag[0], m_diag[0]
+        mc = np.where(np.isinf(lam.real), np.inf, critical_mass(np.where(np.isinf(lam.real), 1, lam), g0))
+        i = int(np.argmin(mc.min(axis=-1)))
+        mcrit = float(mc[i].min())
+        if refine and 0 < mcrit < np.inf:
+            def obj(qv):
+                if np.hypot(*qv) == 0:
+                    return np.inf
+                return float(critical_mass(np.linalg.eigvals(f(qv, **params)), g0).min())
+            res = optimize.minimize(obj, pts[i], method="Nelder-Mead", options={"xatol": 1e-10, "fatol": 1e-15})
+            if res.fun < mcrit:
+                mcrit = float(res.fun)
+        out["critical_mass"] = mcrit
+        out["stable_closed_form"] = bool(m0 < mcrit)
+    attrs = {"lattice": lattice.name, "parameters": json.dumps({p: float(v) for p, v in values.items()}),
+             "mass": json.dumps(m_diag[::2].tolist()), "gamma": json.dumps(g_diag[::2].tolist()),
+             "grid": n, "conventions": conventions.CONVENTIONS_VERSION}
+    return xr.Dataset({k: ((), v) for k, v in out.items()}, attrs=attrs)
+
+
+# -- classification and exceptional points ----------------------------------------------
+#: Point kinds of :func:`inertial_classify`, in priority order growing > exceptional > ...
+POINT_KINDS = {0: "overdamped", 1: "underdamped", 2: "exceptional", 3: "growing"}
+
+
+def _pair_indicator(s):
+    """min over real-part-adjacent pairs of Re (s_i - s_j)²: < 0 iff a complex pair exists.
+
+    Its sign changes where a real pair meets and becomes a complex pair (an EP); near one
+    it is the pair's discriminant, accurate to O(ε‖L‖²) even where each s is not.
+    """
+    order = np.argsort(s.real, axis=-1, kind="stable")
+    ss = np.take_along_axis(s, order, axis=-1)
+    return np.min(((ss[..., 1:] - ss[..., :-1]) ** 2).real, axis=-1)
+
+
+def inertial_classify(lattice: Lattice, q, *, mass, gamma=1.0, **params):
+    """Classify wavevectors of the inertial problem: overdamped, underdamped, exceptional, growing.
+
+    A point is ``exceptional`` where two exponents coalesce into a non-diagonalisable pair
+    (the stable pair discriminant of the companion matrix, :func:`oddbands.exceptional.
+    pair_discriminant`, vanishes to ``exceptional.COALESCE_RTOL``), ``growing`` where some
+    Re s > 0 (Γ's translations excluded), ``underdamped`` where some mode oscillates.
+
+    Returns
+    -------
+    xarray.Dataset
+        ``kind`` (codes of ``POINT_KINDS``) and ``pair_discriminant`` (in units of σ²).
+    """
+    from .exceptional import COALESCE_RTOL, DIABOLIC_RTOL, pair_discriminant
+
+    qa = as_wavevectors(q)
+    values = check_parameters(lattice, params)
+    m_diag, g_diag, _ = _diagonals(lattice, mass, gamma)
+    ds = inertial_spectrum(lattice, qa.reshape(-1, 2), mass=mass, gamma=gamma, **params)
+    D = numeric_dynamical_matrix(lattice)(qa.reshape(-1, 2), **params).reshape(-1, lattice.dim, lattice.dim)
+    L, sigma = companion_matrix(D, m_diag, g_diag)
+    kinds, discs = [], []
+    for Lk, kk in zip(L, ds.kind.values):
+        info = pair_discriminant(Lk)
+        scale = max(np.abs(info["lam"]).max(), 1.0)
+        coal = abs(info["disc"]) <= COALESCE_RTOL * scale**2
+        diag = False
+        if coal and info["block"] is not None:
+            B = info["block"]
+            diag = np.linalg.norm(B - 0.5 * np.trace(B) * np.eye(2)) <= DIABOLIC_RTOL * scale
+        code = 3 if np.any(kk == 2) else 2 if (coal and not diag) else 1 if np.any(kk == 1) else 0
+        kinds.append(code)
+        discs.append(info["disc"])
+    shape = qa.shape[:-1]
+    dims = ("q",) if len(shape) == 1 else () if not shape else tuple(f"q{i + 1}" for i in range(len(shape)))
+    return xr.Dataset(
+        {"kind": (dims, np.array(kinds, np.int8).reshape(shape),
+                  {"flag_values": np.arange(4, dtype=np.int8), "flag_meanings": " ".join(POINT_KINDS.values())}),
+         "pair_discriminant": (dims, np.array(discs).reshape(shape))},
+        coords={"qx": (dims, qa[..., 0]), "qy": (dims, qa[..., 1])},
+        attrs={"lattice": lattice.name, "parameters": json.dumps({p: float(v) for p, v in values.items()}),
+               "conventions": conventions.CONVENTIONS_VERSION})
+
+
+def inertial_exceptional_points(lattice: Lattice, vary, q, bracket, n_scan=400, *, mass=None, gamma=1.0,
+                                **fixed):
+    r"""Values of one parameter in ``bracket`` where two inertial exponents s coalesce.
+
+    Parameters
+    ----------
+    lattice : Lattice
+    vary : str
+        A lattice parameter (``q`` one wavevector), ``"s"`` (the path coordinate, ``q`` a
+        path as in :func:`oddbands.find_exceptional_points`), or ``"mass"`` / ``"gamma"``
+        (uniform, ``q`` one wavevector; the other one given).
+    q, bracket, n_scan
+        As :func:`oddbands.find_exceptional_points`.
+    mass, gamma : float or dict
+        Masses and drags (``mass`` ignored when ``vary="mass"``).
+    **fixed : float
+        Lattice parameters.
+
+    Returns
+    -------
+    xarray.Dataset
+        On dim ``ep``: ``value``, ``s`` (the coalesced exponent: the mean of the pair from
+        its Schur compression), ``kind`` ("exceptional" or "diabolic"), and the signatures
+        of :func:`oddbands.exceptional.ep_signatures` on the companion matrix
+        (``splitting_exponent`` 1/2 at an EP, ``petermann``, ``phase_rigidity``,
+        ``condition``).
+
+    Notes
+    -----
+    For uniform m, γ the EPs are where :math:`\gamma^2 = 4m\lambda` for a real eigenvalue λ
+    of D, and the EPs of D itself. Sign changes of :func:`_pair_indicator` locate a real
+    pair turning complex; for a lattice with a complex characteristic polynomial (no
+    inversion symmetry) EPs are not met in a generic one-parameter scan.
+    """
+    from .exceptional import ep_signatures, pair_discriminant
+
+    lo, hi = map(float, bracket)
+    if not (np.isfinite(lo) and np.isfinite(hi) and hi > lo):
+        raise ValueError(f"bracket must be two finite numbers lo < hi, got {bracket!r}")
+    f = numeric_dynamical_matrix(lattice)
+    if vary == "s":
+        path_q = bz_path(lattice, q, 2000) if isinstance(q, (str, list, tuple)) else q
+        check_parameters(lattice, fixed)
+        sv, qv = path_q["s"].values, path_q.values
+
+        def parts(x):
+            qq = np.stack([np.interp(x, sv, qv[:, 0]), np.interp(x, sv, qv[:, 1])], -1)
+            return qq, fixed, mass, gamma
+    elif vary in ("mass", "gamma"):
+        qq0 = as_wavevectors(q)
+        check_parameters(lattice, fixed)
+        if vary == "mass":
+            _site_values(lattice, gamma, "gamma", zero_ok=True)
+        else:
+            _site_values(lattice, mass, "mass", zero_ok=False)
+        if lo < 0 or (vary == "mass" and lo <= 0):
+            raise ParameterError(f"a bracket of {vary} must be positive, got {bracket!r}")
+
+        def parts(x):
+            return (qq0, fixed, x, gamma) if vary == "mass" else (qq0, fixed, mass, x)
+    else:
+        if vary not in lattice.parameters:
+            raise ValueError(f"vary must be 's', 'mass', 'gamma' or one of {list(lattice.parameters)}, got {vary!r}")
+        qq0 = as_wavevectors(q)
+        check_parameters(lattice, {**fixed, vary: 0.0})
+
+        def parts(x):
+            return qq0, {**fixed, vary: x}, mass, gamma
+    if vary != "mass":
+        _site_values(lattice, mass, "mass", zero_ok=False)
+
+    def matrix_of(x):
+        qq, pp, mm, gg = parts(x)
+        md, gd, _ = _diagonals(lattice, mm, gg)
+        L, sigma = companion_matrix(f(qq, **pp), md, gd)
+        return L * sigma  # unscaled eigenvalues s, O(1) entries are not needed here
+
+    def g(x):
+        L = matrix_of(x)
+        return float(_pair_indicator(np.linalg.eigvals(L).astype(complex)))
+
+    xs = np.linspace(lo, hi, n_scan + 1)
+    vals = np.array([g(x) for x in xs])
+    roots = []
+    for a, b, ga, gb in zip(xs[:-1], xs[1:], vals[:-1], vals[1:]):
+        if ga == 0:
+            roots.append(a)
+        elif ga * gb < 0:
+            roots.append(optimize.brentq(g, a, b, xtol=1e-300, rtol=4 * _EPS, maxiter=500))
+    if vals[-1] == 0:
+        roots.append(hi)
+    records = []
+    for r in roots:
+        L = matrix_of(r)
+        info = pair_discriminant(L)
+        block = info["block"] if info["block"] is not None else np.diag(info["lam"][list(info["pair"])])
+        scale = max(np.abs(info["lam"]).max(), np.finfo(float).tiny)
+        diabolic = np.linalg.norm(block - 0.5 * np.trace(block) * np.eye(2)) <= 1e-7 * scale
+        sig = ep_signatures(matrix_of, r, scale=max(abs(r), hi - lo))
+        records.append((r, 0.5 * np.trace(block), "diabolic" if diabolic else "exceptional", sig))
+    return xr.Dataset(
+        {"value": ("ep", np.array([r[0] for r in records], float)),
+         "s": ("ep", np.array([r[1] for r in records], complex)),
+         "kind": ("ep", np.array([r[2] for r in records], dtype="<U11")),
+         **{k: ("ep", np.array([r[3][k] for r in records], float))
+            for k in ("splitting_exponent", "petermann", "phase_rigidity", "condition")}},
+        coords={"ep": np.arange(len(records))},
+        attrs={"lattice": lattice.name, "vary": vary, "bracket": [lo, hi], "problem": "inertial",
+               "mass": json.dumps(mass) if vary != "mass" else "varied",
+               "gamma": json.dumps(gamma) if vary != "gamma" else "varied",
+               "fixed": json.dumps({k: float(v) for k, v in fixed.items()}),
+               "conventions": conventions.CONVENTIONS_VERSION},
+    )
+
+
+# -- phase diagram ----------------------------------------------------------------------
+def inertial_phase_diagram(lattice: Lattice, activity, inertia, *, stiffness, odd=None, gamma=1.0, n=24,
+                           **fixed):
+    r"""Phases over activity and the inertia number :math:`m k/\gamma^2`, uniform m and γ.
+
+    At activity :math:`r` the odd constants are :math:`k^o_f = c_f\,r\,k` with
+    :math:`k` the spring constant named ``stiffness`` and :math:`c_f` from ``odd`` (default:
+    every odd constant :math:`r` times its own spring constant); the mass is
+    :math:`m = \mathcal I\gamma^2/k`. Each point is
+
+    * ``growing`` if some mode has Re s > 0 (closed form, :func:`growth_rate_closed_form`),
+    * ``underdamped`` if not, but some mode oscillates (Im s != 0),
+    * ``overdamped`` otherwise,
+
+    over an ``n`` x ``n`` zone grid plus the high-symmetry points (Γ's translations
+    excluded). The eigenvalues of D are computed once per activity; s follows for every
+    inertia number from the scalar quadratic.
+
+    Parameters
+    ----------
+    activity, inertia : 1-D array_like
+        :math:`r = k^o/k` and :math:`\mathcal I = mk/\gamma^2` (dimensionless).
+    stiffness : str
+        Name of the reference spring constant k (it must be in ``fixed``).
+    odd : dict, optional
+        Odd constant name -> coefficient :math:`c_f`.
+    **fixed : float
+        Every spring constant.
+
+    Returns
+    -------
+    xarray.Dataset
+        On (activity, inertia): ``phase`` (codes of ``PHASES``), ``growth_rate`` (max Re s,
+        in units k/γ), ``oscillating_fraction`` (share of the zone points with an
+        oscillating mode); on activity: ``critical_inertia`` :math:`k\min\gamma^2a/(b^2
+        \gamma^2)` (growth above it) and ``overdamped_limit`` :math:`k/(4\max\lambda)` when
+        every λ is real (else 0), the two phase boundaries in closed form on these points.
+    """
+    activity = np.asarray(activity, float)
+    inertia = np.asarray(inertia, float)
+    if activity.ndim != 1 or inertia.ndim != 1 or not (np.all(np.isfinite(activity)) and np.all(inertia > 0)):
+        raise ParameterError("activity must be a 1-D array of numbers and inertia a 1-D array of positive numbers")
+    fam = lattice.families
+    if stiffness not in fam:
+        raise ParameterError(f"stiffness must name a spring constant of {lattice.name}: one of {list(fam)}")
+    missing = [k for k in fam if k not in fixed]
+    if missing or set(fixed) - set(fam):
+        raise ParameterError(f"give every spring constant {list(fam)} (and no odd constant): got {sorted(fixed)}")
+    k_ref = float(fixed[stiffness])
+    coef = {ko: float(fixed[k]) / k_ref for k, ko in fam.items()} if odd is None else dict(odd)
+    if set(coef) != set(fam.values()):
+        raise ParameterError(f"odd must give a coefficient for each odd constant {list(fam.values())}")
+    r = xr.DataArray(activity, dims=("activity",), coords={"activity": activity})
+    params = {**{k: float(v) for k, v in fixed.items()}, **{ko: c * k_ref * r for ko, c in coef.items()}}
+    pts = np.concatenate([bz_grid(lattice, n).values.reshape(-1, 2),
+                          np.array(list(high_symmetry_points(lattice).values()), float)])
+    lam = spectrum(lattice, pts, omega=False, **params).eigenvalue.transpose("activity", "q", "band").values
+    at_gamma = (np.hypot(pts[:, 0], pts[:, 1]) == 0)[None, :, None]
+    lmax = np.abs(lam).max(axis=(-2, -1), keepdims=True)
+    trans = at_gamma & (np.abs(lam) <= 1e-9 * lmax)
+    mass = inertia * gamma**2 / k_ref
+    s = conventions.inertial_exponents(lam[:, None], mass[None, :, None, None], gamma)  # (A, I, q, band, 2)
+    s = np.where(trans[:, None, ..., None], -np.inf, s)
+    scale = np.abs(np.where(np.isfinite(s), s, 0)).max(axis=(-3, -2, -1), keepdims=True)
+    tol = MODE_RTOL * scale
+    growth = np.where(np.isfinite(s.real), s.real, -np.inf).max(axis=(-3, -2, -1))
+    osc = (np.isfinite(s.real) & (np.abs(np.nan_to_num(s.imag)) > tol)).any(axis=(-2, -1))  # (A, I, q)
+    phase = np.where(growth > tol[..., 0, 0, 0], 2, np.where(osc.any(axis=-1), 1, 0)).astype(np.int8)
+    lam_ok = np.where(trans, np.nan, lam)
+    mc = np.where(trans, np.inf, critical_mass(np.where(trans, 1, lam), gamma))
+    crit = mc.min(axis=(-2, -1)) * k_ref / gamma**2
+    real_all = np.all(np.isnan(lam_ok) | (np.abs(lam_ok.imag) <= MODE_RTOL * lmax), axis=(-2, -1))
+    with np.errstate(divide="ignore"):
+        over = np.where(real_all, k_ref / (4 * np.nanmax(lam_ok.real, axis=(-2, -1))), 0.0)
+    return xr.Dataset(
+        {"phase": (("activity", "inertia"), phase, {"flag_values": np.arange(3, dtype=np.int8),
+                                                    "flag_meanings": " ".join(PHASES.values())}),
+         "growth_rate": (("activity", "inertia"), growth / (k_ref / gamma), {"long_name": "max Re s / (k/γ)"}),
+         "oscillating_fraction": (("activity", "inertia"), osc.mean(axis=-1),
+                                  {"long_name": "fraction of zone points with an oscillating mode"}),
+         "critical_inertia": ("activity", crit, {"long_name": "m_c k/γ²: some mode grows above it"}),
+         "overdamped_limit": ("activity", over, {"long_name": "m k/γ² below which every mode is overdamped"})},
+        coords={"activity": activity, "inertia": inertia},
+        attrs={"lattice": lattice.name, "stiffness": stiffness, "odd": json.dumps(coef),
+               "fixed": json.dumps({k: float(v) for k, v in fixed.items()}), "gamma": float(gamma), "grid": n,
+               "activity_definition": f"k^o_f = c_f r {stiffness}", "inertia_definition": f"m {stiffness} / γ²",
+               "conventions": conventions.CONVENTIONS_VERSION},
+    )
