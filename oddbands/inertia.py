@@ -28,13 +28,15 @@ pencil; then the first-order change of s is :math:`\delta s = -\mathbf w^\dagger
 \mathbf v`.
 
 **Error bound** (``error_bound``), first order, per exponent: general path
-:math:`\sigma\,\epsilon\,\|\hat L\|_F\,\kappa(\hat s)` with the Wilkinson condition number
-:math:`\kappa = \|\hat{\mathbf x}\|\|\hat{\mathbf y}\|/|\hat{\mathbf y}^\dagger\hat{\mathbf
-x}|` of the scaled companion matrix (LAPACK Users' Guide §4.8, ``EPSMCH*ABNRM/RCONDE``);
-fast path :math:`\epsilon\|D\|_F\,\kappa_D(\lambda)/|2ms + \gamma| + 4\epsilon|s|`
-(the error of λ through :math:`ds/d\lambda = -1/(2ms+\gamma)`, plus the rounding of the
-root formula). Both diverge at an exceptional point, where first order fails (the true
-error there is :math:`\sim\sqrt{\epsilon}`).
+:math:`\sigma\,p\,\epsilon\,\|\hat L\|_F\,\kappa(\hat s)` with the Wilkinson condition
+number :math:`\kappa = \|\hat{\mathbf x}\|\|\hat{\mathbf y}\|/|\hat{\mathbf y}^\dagger
+\hat{\mathbf x}|` of the scaled companion matrix and :math:`p = 2m` its dimension (LAPACK
+Users' Guide §4.8 gives ``EPSMCH*ABNRM/RCONDE`` without the factor p, the modest
+polynomial of the QR algorithm's backward error; without it the bound was exceeded by
+2x against a 60-digit reference); fast path :math:`m\,\epsilon\|D\|_F\,\kappa_D(\lambda)/
+|2ms + \gamma| + 4\epsilon|s|` (the error of λ through :math:`ds/d\lambda = -1/(2ms+\gamma)`,
+plus the rounding of the root formula). Both diverge at an exceptional point, where first
+order fails (the true error there is :math:`\sim\sqrt{\epsilon}`).
 
 **Stability** (uniform m > 0, γ >= 0; derived in :func:`stability_condition` by
 Routh–Hurwitz on the real quartic :math:`p\bar p`): both roots of
@@ -82,6 +84,10 @@ PHASES = {0: "overdamped", 1: "underdamped", 2: "growing"}
 MODE_RTOL = 1e-10
 
 _EPS = np.finfo(float).eps
+#: Exponents pair up (real-real or conjugate) when |Im(s_i + s_j)| <= this × max|s| (:func:`_ep_indicator`).
+PAIR_RTOL = 1e-6
+#: A refined sign change of the closest-pair discriminant is an EP when |disc| <= this × max|s|².
+EP_ACCEPT_RTOL = 1e-8
 
 
 # -- masses and drags -------------------------------------------------------------------
@@ -162,7 +168,7 @@ def _solve_general(D, m_diag, g_diag, vectors):
     except np.linalg.LinAlgError:
         Y = np.conj(np.swapaxes(np.linalg.pinv(X), -1, -2))
     kappa = np.linalg.norm(X, axis=-2) * np.linalg.norm(Y, axis=-2)
-    bound = sigma[..., None] * _EPS * np.linalg.norm(L, axis=(-2, -1))[..., None] * kappa
+    bound = sigma[..., None] * (2 * m) * _EPS * np.linalg.norm(L, axis=(-2, -1))[..., None] * kappa
     s = sigma[..., None] * sh
     if not vectors:
         return s, bound, None, None
@@ -190,7 +196,7 @@ def _solve_uniform(lam, Vd, Wd, Dflat, mass, gamma, vectors):
     s = s2.reshape(N, 2 * m)
     dP = np.abs(2 * mass * s + gamma)
     kappa_d = np.linalg.norm(Wd, axis=-2)  # ‖v‖ = 1 and w^H v = 1
-    bound_lam = _EPS * np.linalg.norm(Dflat, axis=(-2, -1))[:, None] * kappa_d
+    bound_lam = m * _EPS * np.linalg.norm(Dflat, axis=(-2, -1))[:, None] * kappa_d
     bound = np.repeat(bound_lam, 2, axis=-1) / np.where(dP > 0, dP, np.inf) + 4 * _EPS * np.abs(s)
     bound = np.where(dP > 0, bound, np.inf)
     if not vectors:
@@ -278,7 +284,9 @@ def inertial_spectrum(lattice: Lattice, q, *, mass, gamma=1.0, vectors=False, fa
     kind = _kinds(s, bound)
     mdims = tuple(dims) + ("mode",)
     full = tuple(shape) + (2 * m,)
-    coords = {c: v for c, v in ds.coords.items() if "band" not in v.dims and "component" not in v.dims}
+    # plain tuples: a DataArray would bring back the path coordinate "s", the exponent's name here
+    coords = {("path" if c == "s" else c): (v.dims, v.values, v.attrs) for c, v in ds.coords.items()
+              if "band" not in v.dims and "component" not in v.dims}
     coords["mode"] = np.arange(2 * m)
     omega = conventions.omega_from_exponent(s)
     data = {
@@ -311,7 +319,10 @@ def inertial_spectrum(lattice: Lattice, q, *, mass, gamma=1.0, vectors=False, fa
 
 
 def inertial_bands(lattice: Lattice, path="GMKG", n=200, *, mass, gamma=1.0, **kwargs):
-    """:func:`inertial_spectrum` along a labelled zone path (:func:`oddbands.bz_path`)."""
+    """:func:`inertial_spectrum` along a labelled zone path (:func:`oddbands.bz_path`).
+
+    The path coordinate is ``path`` (``s`` is the exponent); attrs ``ticks``, ``tick_labels``.
+    """
     return inertial_spectrum(lattice, bz_path(lattice, path, n), mass=mass, gamma=gamma, **kwargs)
 
 
@@ -441,15 +452,27 @@ def inertial_stability(lattice: Lattice, *, mass, gamma=1.0, n=48, refine=True, 
 POINT_KINDS = {0: "overdamped", 1: "underdamped", 2: "exceptional", 3: "growing"}
 
 
-def _pair_indicator(s):
-    """min over real-part-adjacent pairs of Re (s_i - s_j)²: < 0 iff a complex pair exists.
+def _ep_indicator(L):
+    r"""Re :math:`(s_i - s_j)^2` of the closest *admissible* pair of exponents of one matrix.
 
-    Its sign changes where a real pair meets and becomes a complex pair (an EP); near one
-    it is the pair's discriminant, accurate to O(ε‖L‖²) even where each s is not.
+    Admissible pairs can coalesce in a real characteristic polynomial: two real exponents
+    or a conjugate pair (:math:`|\mathrm{Im}(s_i + s_j)| \le` ``PAIR_RTOL`` max|s|).
+    The value is positive for a real pair, :math:`-4(\mathrm{Im}\,s)^2` for a conjugate
+    one, and passes through zero at *every* EP, also where two pairs coalesce at once (an
+    EP of D with uniform m, γ, which the sign of the whole discriminant misses). Near an
+    EP it is the pair's discriminant, accurate to :math:`O(\epsilon\|L\|^2)` although each
+    s is only accurate to :math:`\sqrt\epsilon`. A sign change can also be a switch of
+    which pair is closest; such jumps are rejected after refinement (no coalescence).
+    Returns (value, max|s|).
     """
-    order = np.argsort(s.real, axis=-1, kind="stable")
-    ss = np.take_along_axis(s, order, axis=-1)
-    return np.min(((ss[..., 1:] - ss[..., :-1]) ** 2).real, axis=-1)
+    s = np.linalg.eigvals(L).astype(complex)
+    scale = float(np.abs(s).max())
+    i, j = np.triu_indices(len(s), 1)
+    ok = np.abs(s[i].imag + s[j].imag) <= PAIR_RTOL * max(scale, 1e-300)
+    if not ok.any():
+        return np.inf, scale
+    v = ((s[i] - s[j]) ** 2).real[ok]
+    return float(v[np.argmin(np.abs(v))]), scale
 
 
 def inertial_classify(lattice: Lattice, q, *, mass, gamma=1.0, **params):
@@ -526,8 +549,8 @@ def inertial_exceptional_points(lattice: Lattice, vary, q, bracket, n_scan=400, 
     Notes
     -----
     For uniform m, γ the EPs are where :math:`\gamma^2 = 4m\lambda` for a real eigenvalue λ
-    of D, and the EPs of D itself. Sign changes of :func:`_pair_indicator` locate a real
-    pair turning complex; for a lattice with a complex characteristic polynomial (no
+    of D, and the EPs of D itself. Sign changes of :func:`_ep_indicator` locate a real
+    pair turning complex (or back); for a lattice with a complex characteristic polynomial (no
     inversion symmetry) EPs are not met in a generic one-parameter scan.
     """
     from .exceptional import ep_signatures, pair_discriminant
@@ -574,8 +597,7 @@ def inertial_exceptional_points(lattice: Lattice, vary, q, bracket, n_scan=400, 
         return L * sigma  # unscaled eigenvalues s, O(1) entries are not needed here
 
     def g(x):
-        L = matrix_of(x)
-        return float(_pair_indicator(np.linalg.eigvals(L).astype(complex)))
+        return _ep_indicator(matrix_of(x))[0]
 
     xs = np.linspace(lo, hi, n_scan + 1)
     vals = np.array([g(x) for x in xs])
@@ -587,6 +609,8 @@ def inertial_exceptional_points(lattice: Lattice, vary, q, bracket, n_scan=400, 
             roots.append(optimize.brentq(g, a, b, xtol=1e-300, rtol=4 * _EPS, maxiter=500))
     if vals[-1] == 0:
         roots.append(hi)
+    # a closest-pair switch is a jump, not a zero: keep only coalescences
+    roots = [r for r in roots if abs(g(r)) <= EP_ACCEPT_RTOL * max(_ep_indicator(matrix_of(r))[1], 1e-300) ** 2]
     records = []
     for r in roots:
         L = matrix_of(r)

@@ -1,0 +1,279 @@
+"""Inertial spectra: two solvers, a high-precision reference, limits, stability, EPs, phases."""
+import mpmath
+import numpy as np
+import pytest
+import sympy as sp
+
+import oddbands as ob
+from oddbands import inertia as I
+from oddbands.numeric import ParameterError
+
+from helpers import assert_same_spectrum
+
+
+def staggered_honeycomb():
+    """No inversion symmetry: complex characteristic polynomial (as in test_exceptional)."""
+    base = ob.honeycomb()
+    bonds = [b if b.k == "k1" else ob.Bond(b.tail, b.head, b.cell, f"k2{b.tail}", f"ko2{b.tail}") for b in base.bonds]
+    return ob.Lattice(base.vectors, base.sites, bonds, name="honeycomb-staggered")
+
+
+STAG = dict(k1=1.0, ko1=0.4, k2A=0.3, ko2A=-0.2, k2B=0.15, ko2B=0.25)
+HC = dict(k1=1.0, k2=0.3, ko1=0.5, ko2=-0.1)
+rng = np.random.default_rng(15)
+
+
+def _residuals(lat, ds, q, params, mass, gamma):
+    """max |P(s)v|, |w^H P(s)| relative to ‖P(s)‖, and max |w^H P'(s) v - 1|."""
+    D = ob.numeric_dynamical_matrix(lat)(q, **params)
+    md, gd, _ = I._diagonals(lat, mass, gamma)
+    s, V, W = ds.s.values, ds.right.values, ds.left.values
+    worst = [0.0, 0.0, 0.0]
+    for i in range(len(q)):
+        for j in range(s.shape[1]):
+            P = s[i, j] ** 2 * np.diag(md) + s[i, j] * np.diag(gd) + D[i]
+            nP = np.linalg.norm(P) + np.linalg.norm(D[i])
+            worst[0] = max(worst[0], np.linalg.norm(P @ V[i, :, j]) / nP)
+            worst[1] = max(worst[1], np.linalg.norm(W[i, :, j].conj() @ P) / (nP * np.linalg.norm(W[i, :, j])))
+            dP = 2 * s[i, j] * np.diag(md) + np.diag(gd)
+            worst[2] = max(worst[2], abs(W[i, :, j].conj() @ dP @ V[i, :, j] - 1))
+    return worst
+
+
+@pytest.mark.parametrize("lat,params", [(ob.triangular(), dict(k=1.0, ko=0.7)), (ob.honeycomb(), HC),
+                                        (staggered_honeycomb(), STAG), (ob.kagome(), dict(k=1.0, ko=0.3))])
+def test_fast_path_equals_companion_form_and_both_solve_the_qep(lat, params):
+    q = rng.uniform(-4, 4, size=(6, 2))
+    kw = dict(mass=0.7, gamma=0.4, vectors=True, **params)
+    a = I.inertial_spectrum(lat, q, **kw)
+    b = I.inertial_spectrum(lat, q, fast=False, **kw)
+    assert a.attrs["solver"] != b.attrs["solver"]
+    assert a.sizes["mode"] == 2 * lat.dim
+    for i in range(len(q)):
+        # both are backward stable: agreement to a few ε of the scale sqrt(|D|/m), |γ/m|
+        assert_same_spectrum(a.s.values[i], b.s.values[i], atol=1e-12)
+    for ds in (a, b):
+        r, l_, n = _residuals(lat, ds, q, params, 0.7, 0.4)
+        assert r < 1e-13 and l_ < 1e-12 and n < 1e-10
+
+
+def test_site_dependent_masses_against_60_digit_reference_within_the_error_bound():
+    lat = staggered_honeycomb()
+    mass, gamma = {"A": 0.5, "B": 2.0}, {"A": 0.1, "B": 0.6}
+    q = rng.uniform(-4, 4, size=(4, 2))
+    ds = I.inertial_spectrum(lat, q, mass=mass, gamma=gamma, vectors=True, **STAG)
+    r, l_, n = _residuals(lat, ds, q, STAG, mass, gamma)
+    assert r < 1e-13 and l_ < 1e-12 and n < 1e-10
+    D = ob.numeric_dynamical_matrix(lat)(q, **STAG)
+    md, gd, _ = I._diagonals(lat, mass, gamma)
+    mpmath.mp.dps = 60
+    for i in range(len(q)):
+        m = lat.dim
+        L = mpmath.zeros(2 * m, 2 * m)
+        for a in range(m):
+            L[a, m + a] = 1
+            L[m + a, m + a] = -mpmath.mpf(gd[a]) / mpmath.mpf(md[a])
+            for b in range(m):
+                L[m + a, b] = -mpmath.mpc(D[i, a, b].real, D[i, a, b].imag) / mpmath.mpf(md[a])
+        ref = np.array([complex(z) for z in mpmath.eig(L, left=False, right=False)])
+        s, bound = ds.s.values[i], ds.error_bound.values[i]
+        for j in range(2 * m):
+            err = np.min(np.abs(ref - s[j]))
+            assert err <= bound[j], (err, bound[j])  # the bound bounds
+            assert bound[j] < 1e-12 * max(1, abs(s[j]))  # and is not vacuous away from EPs
+    mpmath.mp.dps = 15
+
+
+def test_uniform_dict_masses_take_the_fast_path_and_bad_values_are_named():
+    lat = ob.honeycomb()
+    ds = I.inertial_spectrum(lat, [[0.3, 0.2]], mass={"A": 2.0, "B": 2.0}, gamma=0.5, **HC)
+    assert ds.attrs["solver"].startswith("scalar")
+    with pytest.raises(ParameterError, match="missing"):
+        I.inertial_spectrum(lat, [[0.3, 0.2]], mass={"A": 2.0}, **HC)
+    with pytest.raises(ParameterError, match="unknown"):
+        I.inertial_spectrum(lat, [[0.3, 0.2]], mass={"A": 2.0, "B": 1.0, "C": 1.0}, **HC)
+    with pytest.raises(ParameterError, match="mass of site A must be a positive"):
+        I.inertial_spectrum(lat, [[0.3, 0.2]], mass=0.0, **HC)
+    with pytest.raises(ParameterError, match="gamma of site B"):
+        I.inertial_spectrum(lat, [[0.3, 0.2]], mass=1.0, gamma={"A": 1.0, "B": -1.0}, **HC)
+    with pytest.raises(ParameterError, match="real number"):
+        I.inertial_spectrum(lat, [[0.3, 0.2]], mass="1", **HC)
+    with pytest.raises(ParameterError):
+        I.inertial_spectrum(lat, [[0.3, 0.2]], mass=np.nan, **HC)
+
+
+def test_sweeps_keep_the_spectrum_layout():
+    ds = I.inertial_spectrum(ob.triangular(), ob.bz_path(ob.triangular(), "GMKG", 20), mass=1.0, k=1.0,
+                             ko=[0.0, 0.5, 1.0])
+    assert ds.s.dims == ("ko", "q", "mode") and ds.path.dims == ("q",)  # path coordinate kept, renamed
+    b = I.inertial_spectrum(ob.triangular(), ob.bz_path(ob.triangular(), "GMKG", 20), mass=1.0, k=1.0,
+                            ko=0.5, fast=False)
+    np.testing.assert_allclose(ds.s.sel(ko=0.5).values, b.s.values, atol=1e-12)
+
+
+def test_undamped_normal_lattice_conserves_energy_and_gives_phonons():
+    """k^o = 0, γ = 0: D is real symmetric, so s = ±i sqrt(λ/m) (eigh allowed for this limit)."""
+    lat = ob.honeycomb()
+    p = dict(k1=1.0, k2=0.3, ko1=0.0, ko2=0.0)
+    q = rng.uniform(-3, 3, size=(5, 2))
+    ds = I.inertial_spectrum(lat, q, mass={"A": 1.0, "B": 3.0}, gamma=0.0, **p)
+    D = ob.numeric_dynamical_matrix(lat)(q, **p)
+    Mh = np.diag(np.repeat([1.0, 3.0], 2) ** -0.5)
+    for i in range(len(q)):
+        w2 = np.linalg.eigvalsh(Mh @ D[i] @ Mh)  # mass-weighted phonon problem
+        ref = np.concatenate([1j * np.sqrt(w2), -1j * np.sqrt(w2)])
+        assert_same_spectrum(ds.s.values[i], ref, atol=1e-12)
+    assert np.all(ds.kind.values == 1)
+
+
+def test_error_bound_diverges_at_an_exceptional_point():
+    lat = ob.triangular()
+    M = np.array(ob.high_symmetry_points(lat)["M"])
+    # at k^o = 0 the M-point eigenvalues are 2 and 6 (tr 8, det 12); m = γ²/(4·6) is an EP
+    near = I.inertial_spectrum(lat, [M], mass=1 / 24 * (1 - 1e-9), gamma=1.0, k=1.0, ko=0.0, fast=False)
+    far = I.inertial_spectrum(lat, [M], mass=1 / 48, gamma=1.0, k=1.0, ko=0.0, fast=False)
+    assert near.error_bound.max() > 1e3 * far.error_bound.max()
+
+
+# -- stability ------------------------------------------------------------------------
+def test_stability_condition_is_derived_by_routh_hurwitz():
+    res = I.stability_condition()
+    a, b, m, g = res["symbols"]
+    assert sp.expand(res["condition"] - (g**2 * a - m * b**2)) == 0 or \
+        sp.expand(res["condition"] + (g**2 * a - m * b**2)) == 0
+    d3 = res["hurwitz"][1]
+    assert sp.simplify(d3 - 4 * m * g**2 * (g**2 * a - m * b**2)) == 0
+    # independently: on the boundary a root sits on the imaginary axis, s = iω
+    w = sp.Symbol("omega", real=True)
+    p = m * (sp.I * w) ** 2 + g * sp.I * w + a + sp.I * b
+    sol = sp.solve([sp.re(sp.expand(p)), sp.im(sp.expand(p))], [a, w], dict=True)
+    assert len(sol) == 1 and sp.simplify(sol[0][a] - m * b**2 / g**2) == 0
+
+
+def test_closed_form_stability_and_growth_rate_against_the_batch_solver():
+    lam = rng.normal(size=400) * 2 + 1j * rng.normal(size=400) * 2
+    mass, gamma = rng.uniform(0.05, 3, 400), rng.uniform(0.0, 2, 400)
+    for lam_, m_, g_ in zip(lam, mass, gamma):
+        # a 2x2 normal D with eigenvalues lam_ and 1 (stable), solved in companion form
+        D = np.diag([lam_, 1.0])
+        s = np.linalg.eigvals(I.companion_matrix(D, np.full(2, m_), np.full(2, g_))[0]) * \
+            I.companion_matrix(D, np.full(2, m_), np.full(2, g_))[1]
+        s_lam = s[np.argsort(np.abs(m_ * s**2 + g_ * s + lam_))[:2]]
+        assert I.growth_rate_closed_form(lam_, m_, g_) == pytest.approx(s_lam.real.max(), abs=1e-9)
+        margin = g_**2 * lam_.real - m_ * lam_.imag**2
+        if abs(margin) > 1e-6:
+            assert I.stable_closed_form(lam_, m_, g_) == (s_lam.real.max() < 0)
+
+
+def test_inertial_stability_flips_at_the_critical_mass():
+    lat = ob.triangular()
+    p = dict(k=1.0, ko=0.6)
+    st = I.inertial_stability(lat, mass=1.0, gamma=0.3, **p)
+    mc = float(st.critical_mass)
+    assert not st.stable and not st.stable_closed_form
+    assert 0 < mc < 1
+    below = I.inertial_stability(lat, mass=mc * 0.97, gamma=0.3, fast=False, **p)
+    above = I.inertial_stability(lat, mass=mc * 1.03, gamma=0.3, fast=False, **p)
+    assert below.stable and not above.stable
+    # the overdamped-unstable lattice is unstable at any mass
+    hc = ob.honeycomb()
+    pu = dict(k1=9.6, k2=0.4, ko1=6.0, ko2=-1.0)
+    assert not ob.stability(hc, **pu).stable.item()
+    for m in (1e-3, 1.0):
+        s = I.inertial_stability(hc, mass=m, gamma=1.0, **pu)
+        assert not s.stable and float(s.critical_mass) == 0.0
+
+
+def test_m_to_zero_reduces_to_the_overdamped_spectrum():
+    """Conventions item 9 reduces to item 4: slow exponents → -λ/γ with error O(m)."""
+    lat = ob.honeycomb()
+    q = rng.uniform(-3, 3, size=(5, 2))
+    lam = ob.spectrum(lat, q, **HC).eigenvalue.values
+    errs = []
+    for m in (1e-4, 1e-5):
+        ds = I.inertial_spectrum(lat, q, mass=m, gamma=0.5, fast=False, **HC)
+        slow = ds.s.values[:, : lat.dim]
+        np.testing.assert_allclose(ds.s.values[:, lat.dim:].real, -0.5 / m, rtol=1e-2)
+        errs.append(np.abs(-0.5 * slow - lam).max())
+    assert errs[1] < errs[0] / 8  # O(m): ratio ~10
+
+
+# -- classification and EPs -----------------------------------------------------------
+def test_mass_ep_at_M_is_gamma_squared_over_four_lambda():
+    lat = ob.triangular()
+    M = ob.high_symmetry_points(lat)["M"]
+    lam = sp.Matrix(ob.dynamical_matrix(lat).subs({ob.qx: sp.pi, ob.qy: sp.pi / sp.sqrt(3)})).subs(
+        {ob.parameter_symbol("k"): 1, ob.parameter_symbol("ko"): 0}).eigenvals()
+    lmax = max(float(v) for v in lam)
+    assert lmax == pytest.approx(6.0)
+    for gamma in (1.0, 0.3):
+        ep = ob.find_exceptional_points(lat, "mass", M, (0.001, 0.5), gamma=gamma, k=1.0, ko=0.0)
+        # two EPs: one per real eigenvalue (λ = 2 and 6) inside the bracket
+        want = sorted(gamma**2 / (4 * float(v)) for v in lam if 0.001 < gamma**2 / (4 * float(v)) < 0.5)
+        np.testing.assert_allclose(np.sort(ep.value.values), want, rtol=1e-13)
+        for v, s in zip(ep.value.values, ep.s.values):
+            assert s == pytest.approx(-gamma / (2 * v), rel=1e-7)  # the double root -γ/2m
+        np.testing.assert_allclose(ep.splitting_exponent.values, 0.5, atol=0.02)
+        assert np.all(ep.kind.values == "exceptional") and np.all(ep.petermann.values > 1e4)
+
+
+def test_eps_of_D_are_eps_of_the_inertial_problem():
+    lat = ob.triangular()
+    q = [0.7, 0.2]
+    over = ob.find_exceptional_points(lat, "ko", q, (0.0, 1.0), k=1.0)
+    inert = ob.find_exceptional_points(lat, "ko", q, (0.0, 1.0), mass=0.02, gamma=1.0, k=1.0)
+    np.testing.assert_allclose(inert.value.values, over.value.values, rtol=1e-12)
+    np.testing.assert_allclose(inert.splitting_exponent.values, 0.5, atol=0.02)
+    # the coalesced exponent is a root of m s² + γ s + λ_EP
+    lam = complex(over.eigenvalue.values[0])
+    s = complex(inert.s.values[0])
+    assert abs(0.02 * s**2 + s + lam) < 1e-6
+
+
+def test_classify_with_mass_marks_growing_underdamped_and_exceptional():
+    lat = ob.triangular()
+    M = ob.high_symmetry_points(lat)["M"]
+    c = ob.classify(lat, [M, M], mass=1 / 24, gamma=1.0, k=1.0, ko=0.0)
+    assert c.kind.values[0] == 2  # the EP m = γ²/24
+    c = ob.classify(lat, [M], mass=1.0, gamma=1.0, k=1.0, ko=0.0)
+    assert c.kind.values[0] == 1
+    c = ob.classify(lat, [M], mass=1e-3, gamma=1.0, k=1.0, ko=0.0)
+    assert c.kind.values[0] == 0
+    st = I.inertial_stability(lat, mass=1.0, gamma=0.3, k=1.0, ko=0.6)
+    c = ob.classify(lat, [[float(st.qx), float(st.qy)]], mass=1.0, gamma=0.3, k=1.0, ko=0.6)
+    assert c.kind.values[0] == 3
+
+
+def test_mode_kinds():
+    lat = ob.triangular()
+    M = ob.high_symmetry_points(lat)["M"]
+    ds = I.inertial_spectrum(lat, [M], mass=0.1, gamma=1.0, k=1.0, ko=0.0)
+    # λ = 2: 0.1 s² + s + 2 has real roots; λ = 6: complex (4·0.1·6 > 1)
+    assert sorted(ds.kind.values[0].tolist()) == [0, 0, 1, 1]
+    st = I.inertial_stability(lat, mass=1.0, gamma=0.3, k=1.0, ko=0.6)
+    ds = I.inertial_spectrum(lat, [[float(st.qx), float(st.qy)]], mass=1.0, gamma=0.3, k=1.0, ko=0.6)
+    assert 2 in ds.kind.values
+
+
+# -- phase diagram --------------------------------------------------------------------
+def test_phase_diagram_boundaries_in_closed_form():
+    lat = ob.triangular()
+    act = np.array([0.0, 0.2, 0.6])
+    inertia = np.geomspace(1e-3, 1e3, 61)
+    pd = I.inertial_phase_diagram(lat, act, inertia, stiffness="k", k=1.0, n=12)
+    # k^o = 0: overdamped below 1/(4·6) (λ_max = 6 at M), underdamped above, never growing
+    assert float(pd.overdamped_limit.sel(activity=0.0)) == pytest.approx(1 / 24, rel=1e-12)
+    row = pd.phase.sel(activity=0.0).values
+    np.testing.assert_array_equal(row, np.where(inertia < 1 / 24, 0, 1))
+    # k^o > 0: K carries waves at any activity (critical ratio 0 there): never overdamped;
+    # growing above the critical inertia number
+    for a in (0.2, 0.6):
+        r = pd.phase.sel(activity=a).values
+        crit = float(pd.critical_inertia.sel(activity=a))
+        np.testing.assert_array_equal(r, np.where(inertia > crit, 2, 1))
+        # and the critical inertia is where inertial_stability flips (grid points only)
+    st = I.inertial_stability(lat, mass=float(pd.critical_inertia.sel(activity=0.6)) * 1.01, gamma=1.0, k=1.0,
+                              ko=0.6, refine=False, n=12)
+    assert not st.stable
+    with pytest.raises(ParameterError, match="stiffness"):
+        I.inertial_phase_diagram(lat, act, inertia, stiffness="k1", k=1.0)
