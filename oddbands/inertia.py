@@ -267,7 +267,9 @@ def inertial_spectrum(lattice: Lattice, q, *, mass, gamma=1.0, vectors=False, fa
     """
     m_diag, g_diag, uniform = _diagonals(lattice, mass, gamma)
     use_fast = fast and uniform
-    ds = spectrum(lattice, q, vectors=use_fast, gauge=gauge, omega=False, **params)
+    # fast=False: the real form of oddbands.fast only speeds up huge sweeps, and building it
+    # symbolically costs far more than the companion solves here
+    ds = spectrum(lattice, q, vectors=use_fast, gauge=gauge, omega=False, fast=False, **params)
     flat_q, flat_p, dims, shape = _flat_points(ds, lattice)
     m = lattice.dim
     Dflat = numeric_dynamical_matrix(lattice, gauge)(flat_q, **flat_p).reshape(-1, m, m)
@@ -404,11 +406,14 @@ def inertial_stability(lattice: Lattice, *, mass, gamma=1.0, n=48, refine=True, 
     grid = bz_grid(lattice, n).values.reshape(-1, 2)
     pts = np.concatenate([grid, np.array(list(high_symmetry_points(lattice).values()), float)])
 
-    def exps(q):
-        ds = inertial_spectrum(lattice, np.atleast_2d(q), mass=mass, gamma=gamma, fast=fast, **params)
-        return ds.s.values
+    f = numeric_dynamical_matrix(lattice)
 
-    s = exps(pts)
+    def exps(q):
+        # the companion solve alone (no xarray): Nelder-Mead calls this hundreds of times
+        L, sigma = companion_matrix(f(np.atleast_2d(q), **params), m_diag, g_diag)
+        return np.linalg.eigvals(L) * sigma[:, None]
+
+    s = inertial_spectrum(lattice, pts, mass=mass, gamma=gamma, fast=fast, **params).s.values
     scale = float(np.abs(s).max())
     at_gamma = np.hypot(pts[:, 0], pts[:, 1]) == 0
     re = np.where(at_gamma[:, None] & (np.abs(s) <= 1e-9 * scale), -np.inf, s.real)
@@ -424,7 +429,6 @@ def inertial_stability(lattice: Lattice, *, mass, gamma=1.0, n=48, refine=True, 
     out = {"growth_rate": best, "s": complex(s_best[mode]), "qx": float(best_q[0]), "qy": float(best_q[1]),
            "mode": mode, "max_abs": scale, "stable": bool(best <= rtol * scale)}
     if uniform:
-        f = numeric_dynamical_matrix(lattice)
         lam = np.linalg.eigvals(f(pts, **params))
         lam = np.where(at_gamma[:, None] & (np.abs(lam) <= 1e-9 * np.abs(lam).max()), np.inf, lam)
         g0, m0 = g_diag[0], m_diag[0]
@@ -691,7 +695,7 @@ def inertial_phase_diagram(lattice: Lattice, activity, inertia, *, stiffness, od
     params = {**{k: float(v) for k, v in fixed.items()}, **{ko: c * k_ref * r for ko, c in coef.items()}}
     pts = np.concatenate([bz_grid(lattice, n).values.reshape(-1, 2),
                           np.array(list(high_symmetry_points(lattice).values()), float)])
-    lam = spectrum(lattice, pts, omega=False, **params).eigenvalue.transpose("activity", "q", "band").values
+    lam = spectrum(lattice, pts, omega=False, fast=False, **params).eigenvalue.transpose("activity", "q", "band").values
     at_gamma = (np.hypot(pts[:, 0], pts[:, 1]) == 0)[None, :, None]
     lmax = np.abs(lam).max(axis=(-2, -1), keepdims=True)
     trans = at_gamma & (np.abs(lam) <= 1e-9 * lmax)

@@ -178,7 +178,8 @@ def test_inertial_stability_flips_at_the_critical_mass():
     # the overdamped-unstable lattice is unstable at any mass
     hc = ob.honeycomb()
     pu = dict(k1=9.6, k2=0.4, ko1=6.0, ko2=-1.0)
-    assert not ob.stability(hc, **pu).stable.item()
+    K = ob.high_symmetry_points(hc)["K"]
+    assert ob.spectrum(hc, [K], fast=False, **pu).eigenvalue.real.min() < 0  # k1^o > 5.71: unstable at K
     for m in (1e-3, 1.0):
         s = I.inertial_stability(hc, mass=m, gamma=1.0, **pu)
         assert not s.stable and float(s.critical_mass) == 0.0
@@ -188,7 +189,7 @@ def test_m_to_zero_reduces_to_the_overdamped_spectrum():
     """Conventions item 9 reduces to item 4: slow exponents → -λ/γ with error O(m)."""
     lat = ob.honeycomb()
     q = rng.uniform(-3, 3, size=(5, 2))
-    lam = ob.spectrum(lat, q, **HC).eigenvalue.values
+    lam = ob.spectrum(lat, q, fast=False, **HC).eigenvalue.values
     errs = []
     for m in (1e-4, 1e-5):
         ds = I.inertial_spectrum(lat, q, mass=m, gamma=0.5, fast=False, **HC)
