@@ -27,6 +27,7 @@ __all__ = [
     "continuum_eigenvalues", "discriminant", "exceptional_line", "instability_line",
     "phase_diagram", "uniaxial_response", "poisson_ratios", "work", "work_closed_form",
     "rotation", "dilation", "shear", "cycle", "plane_wave", "NoUniaxialState",
+    "inertial_exponents",
 ]
 
 REGIONS = {0: "overdamped", 1: "waves", 2: "unstable"}
@@ -217,6 +218,24 @@ def continuum_eigenvalues(B, mu, A, Ko, q=1.0):
     centre = np.asarray(B / 2 + mu, dtype=complex)
     q2 = np.asarray(q, float) ** 2
     return np.stack([q2 * (centre - root), q2 * (centre + root)], axis=-1)
+
+
+def inertial_exponents(rho, eta, B, mu, A, Ko, q=1.0):
+    r"""Exponents s of the inertial continuum :math:`\rho\ddot{\mathbf u} + \eta\dot{\mathbf u} = -Q\mathbf u`.
+
+    Modes :math:`e^{st}` (``conventions`` item 9): :math:`\rho s^2 + \eta s + \kappa_\pm =
+    0` for each eigenvalue :math:`\kappa_\pm` of Q (:func:`continuum_eigenvalues`), so
+    :math:`\rho` (= Σm/V, ``conventions.rho_from_mass``) and η (= Σγ/V) play m and γ of
+    the lattice. ``q`` is |q|.
+
+    Returns
+    -------
+    numpy.ndarray, complex, shape (..., 4)
+        (κ_-, slow), (κ_-, fast), (κ_+, slow), (κ_+, fast).
+    """
+    kappa = continuum_eigenvalues(B, mu, A, Ko, q)
+    s = conventions.inertial_exponents(kappa, np.asarray(rho, float)[..., None], np.asarray(eta, float)[..., None])
+    return s.reshape(s.shape[:-2] + (4,))
 
 
 def exceptional_line(Ko_t):

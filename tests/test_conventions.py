@@ -137,3 +137,37 @@ def test_item6_tau_basis_and_rotation_component_sign():
     assert np.einsum("ij,ij", C.TAU[1], u) == pytest.approx(-2 * theta)
     dilation = np.eye(2) * 0.5
     assert np.einsum("ij,ij", C.TAU[0], dilation) == pytest.approx(1.0)
+
+
+def test_item9_inertial_mode_is_e_to_the_st_with_omega_is_and_reduces_to_item4():
+    """A single damped oscillator m ü + γ u̇ = -λ u, integrated exactly as a 2x2 system."""
+    m, gamma = 0.3, 0.4
+    for lam in (2.0, 0.01, 1.0 + 0.7j):
+        s = C.inertial_exponents(lam, m, gamma)
+        A = np.array([[0, 1], [-lam / m, -gamma / m]], dtype=complex)
+        for sj in s:
+            y0 = np.array([1.0, sj])  # a pure mode: u̇ = s u
+            t = 1.7
+            np.testing.assert_allclose(expm(A * t) @ y0, np.exp(sj * t) * y0, rtol=1e-12)
+        np.testing.assert_allclose(C.omega_from_exponent(s), 1j * s)
+        # Re s > 0 grows; here every mode decays (γ² Re λ > m Im λ²)
+        assert np.all(s.real < 0)
+    # m → 0: the slow root → -λ/γ, ω → -iλ/γ (item 4); the fast one → -γ/m
+    lam = 1.3 + 0.4j
+    for m in (1e-6, 1e-9):
+        slow, fast = C.inertial_exponents(lam, m, gamma)
+        assert abs(slow + lam / gamma) <= 10 * m * abs(lam) ** 2 / gamma**3
+        assert C.omega_from_exponent(slow) == pytest.approx(C.omega_from_eigenvalue(lam, gamma), rel=1e-5)
+        assert fast.real == pytest.approx(-gamma / m, rel=1e-5)
+    # no cancellation in the slow root: λ tiny against γ²/m
+    slow, _ = C.inertial_exponents(1e-20, 1.0, 1.0)
+    assert slow == pytest.approx(-1e-20, rel=1e-12)
+
+
+def test_item9_mode_order_continues_the_band_order_and_rho_per_cell():
+    lam = np.array([3.0, 1 - 2j, 1 + 2j, -1.0])  # band order: -1, 1-2j, 1+2j, 3
+    s = C.inertial_exponents(lam, 1e-8, 1.0).reshape(-1)
+    o = C.inertial_sort_order(s)
+    np.testing.assert_allclose(-s[o][:4], lam[C.sort_order(lam)], rtol=1e-6)
+    assert np.all(s[o][4:].real < -1e7)  # then the fast modes
+    assert C.rho_from_mass(2.0, 2, 0.5) == 8.0

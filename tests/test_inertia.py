@@ -278,3 +278,52 @@ def test_phase_diagram_boundaries_in_closed_form():
     assert not st.stable
     with pytest.raises(ParameterError, match="stiffness"):
         I.inertial_phase_diagram(lat, act, inertia, stiffness="k1", k=1.0)
+
+
+# -- continuum limit ------------------------------------------------------------------
+def _moduli(lat, params):
+    m = ob.cauchy_born(lat).moduli
+    subs = {ob.parameter_symbol(k): v for k, v in params.items()}
+    return {n: float(m[n].subs(subs)) for n in ("B", "mu", "A", "Ko")}
+
+
+HC_SMALL = dict(k1=1.0, k2=0.3, ko1=0.3, ko2=-0.05)
+
+
+@pytest.mark.parametrize("lat,params,mass,gamma,order", [
+    (ob.triangular(), dict(k=1.0, ko=0.4), 1.0, 1.0, 2),
+    (ob.triangular(), dict(k=1.0, ko=0.4), 2.0, 0.0, 2),
+    (ob.honeycomb(), HC_SMALL, 1.5, 0.0, 2),
+    (ob.honeycomb(), HC_SMALL, {"A": 1.0, "B": 3.0}, 0.0, 1),
+])
+def test_long_wavelength_limit_is_the_inertial_continuum(lat, params, mass, gamma, order):
+    """rho = Σm/V and eta = Σγ/V (conventions items 8, 9) with the Cauchy–Born moduli.
+
+    Unequal masses on the honeycomb break its inversion symmetry (inversion swaps A and
+    B); with odd springs s² may then have a q³ term (for k^o = 0, time reversal keeps
+    ω² even in q), so the relative mismatch is O(q), not O(q²)."""
+    from oddbands import continuum, conventions
+
+    mods = _moduli(lat, params)
+    V = float(lat.area)
+    md = I._site_values(lat, mass, "mass", zero_ok=False)
+    gd = I._site_values(lat, gamma, "gamma", zero_ok=True)
+    rho = conventions.rho_from_mass(md.mean(), lat.n_sites, V)
+    eta = conventions.eta_from_gamma(gd.mean(), lat.n_sites, V)
+    direction = np.array([np.cos(0.37), np.sin(0.37)])
+    errs = []
+    for qn in (1e-2, 5e-3):
+        ds = I.inertial_spectrum(lat, [qn * direction], mass=mass, gamma=gamma, fast=False, **params)
+        s = ds.s.values[0]
+        cont = continuum.inertial_exponents(rho, eta, mods["B"], mods["mu"], mods["A"], mods["Ko"], qn)
+        if gamma == 0:  # undamped: the four acoustic exponents are the slowest
+            lat_ac = s[np.argsort(np.abs(s))[:4]]
+        else:  # the two slow ones, and the two relaxing at -γ/m
+            lat_ac = np.concatenate([s[np.argsort(np.abs(s))[:2]], s[np.argsort(np.abs(s + eta / rho))[:2]]])
+        scale = np.abs(cont)
+        from helpers import spectral_distance
+        # relative mismatch, each exponent against its own size
+        errs.append(max(np.min(np.abs(lat_ac - c)) / abs(c) for c in cont))
+        assert spectral_distance(lat_ac / scale.max(), cont / scale.max()) < 1e-3
+    # the lattice corrections are O(q^order): halving q divides the mismatch by ~2^order
+    assert errs[1] < errs[0] / (0.875 * 2**order) and errs[0] < 1e-2
