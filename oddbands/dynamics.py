@@ -963,6 +963,16 @@ def linear_stability(sample: Sample, *, gamma=1.0, mass=None, dt=None, method=No
     else:
         summary = (f"Linear spectrum ({source}): UNSTABLE, fastest-growing mode{where} λ = {complex(worst):.6g}, "
                    f"predicted growth rate {rate:.4g} per unit time.")
+    if mass is not None:
+        # inertial runs: name the exponent of m s² + γ s + λ = 0 (conventions item 9), and
+        # the criterion, which is not Re λ < 0 (γ² Re λ < m (Im λ)² grows, oddbands.inertia)
+        s_worst = conventions.inertial_exponents(worst, mass, gamma)
+        s_worst = complex(s_worst[int(np.argmax(s_worst.real))])
+        if stable:
+            summary = (f"Linear spectrum ({source}), inertial (m = {mass:g}, γ = {gamma:g}): stable, every mode "
+                       f"has Re s <= 0 (largest Re s {rate:.3g}, rigid zero modes excluded).")
+        else:
+            summary = summary[:-1] + f": inertial mode e^(st) with s = {s_worst:.6g} (m = {mass:g}, γ = {gamma:g})."
     if dt is not None and method is not None and mass is None:
         G = np.abs(amplification_factor(np.asarray(all_lam) * dt / gamma, method))
         out["max_amplification"] = float(G.max())

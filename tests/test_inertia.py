@@ -327,3 +327,85 @@ def test_long_wavelength_limit_is_the_inertial_continuum(lat, params, mass, gamm
         assert spectral_distance(lat_ac / scale.max(), cont / scale.max()) < 1e-3
     # the lattice corrections are O(q^order): halving q divides the mismatch by ~2^order
     assert errs[1] < errs[0] / (0.875 * 2**order) and errs[0] < 1e-2
+
+
+# -- time stepping --------------------------------------------------------------------
+def _inertial_plane_wave(sample, q, ds, j, amplitude):
+    """u0, v0 of the pure mode j (u̇ = s u), and the projector of its amplitude.
+
+    With the left vector w (w^H (2sM + Γ) v = 1) the companion-form left eigenvector gives
+    the amplitude a = (2/N_c) Σ_p conj(w e^{iq·R})·[(sM + Γ) u_p + M u̇_p]; a(0) = c.
+    """
+    s, v, w = complex(ds.s.values[0, j]), ds.right.values[0, :, j], ds.left.values[0, :, j]
+    bv, bw = ob.bloch_wave(sample, q, v), ob.bloch_wave(sample, q, w)
+    c = amplitude / np.abs(bv).max()
+    return (c * bv).real, (c * s * bv).real, s, c, bw
+
+
+def _project(res, bw, s, m, gamma, n_cells):
+    u, v = res.u.values, res.v.values
+    return (2.0 / n_cells) * np.einsum("pi,tpi->t", np.conj(bw), (s * m + gamma) * u + m * v)
+
+
+def test_time_stepped_inertial_plane_wave_has_the_spectrums_exponent():
+    from oddbands.dynamics import amplification_factor
+
+    lat = ob.triangular()
+    p = dict(k=1.0, ko=0.5)
+    m, gamma = 0.5, 0.3
+    sample = ob.finite_sample(lat, (8, 8))
+    q = ob.wavevector(sample, (1, 2))
+    ds = I.inertial_spectrum(lat, [q], mass=m, gamma=gamma, vectors=True, **p)
+    j = int(np.argmax(np.abs(ds.s.values[0].imag)))  # an underdamped, decaying wave
+    assert ds.kind.values[0, j] == 1
+    u0, v0, s, c, bw = _inertial_plane_wave(sample, q, ds, j, 1e-3)
+    errs = {}
+    for method, order in (("rk2", 2), ("rk4", 4)):
+        errs[method] = []
+        for dt in (0.02, 0.01):
+            n = int(round(4.0 / dt))
+            res = ob.run(sample, u0, v0=v0, mass=m, gamma=gamma, dt=dt, n_steps=n, method=method,
+                         record_every=1, progress=False, **p)
+            a = _project(res, bw, s, m, gamma, sample.n_cells)
+            assert a[0] == pytest.approx(c, rel=1e-12)
+            ratio = a[1:] / a[:-1]
+            # a pure mode: every step multiplies it by the same G(s h), the scheme's own
+            # exponent, to round-off
+            s_meas = np.log(ratio.mean()) / dt
+            np.testing.assert_allclose(ratio, ratio.mean(), rtol=1e-9)
+            s_h = np.log(amplification_factor(-s * dt, method)) / dt
+            assert abs(s_meas - s_h) < 1e-9 * abs(s)
+            errs[method].append(abs(s_meas - s))
+        # and it converges to the spectrum's s at the integrator's order
+        assert errs[method][0] / errs[method][1] == pytest.approx(2**order, rel=0.1)
+    assert errs["rk4"][1] < 1e-7 * abs(s)
+
+
+def test_growing_inertial_wave_blows_up_naming_the_predicted_rate():
+    lat = ob.triangular()
+    p = dict(k=1.0, ko=0.6)
+    m, gamma = 1.0, 0.3
+    sample = ob.finite_sample(lat, (6, 6))  # K is allowed by a 6 x 6 box
+    mq, qs = ob.allowed_wavevectors(sample)
+    ds_all = I.inertial_spectrum(lat, qs, mass=m, gamma=gamma, fast=False, **p)
+    re = ds_all.s.values.real
+    kq, j = np.unravel_index(int(np.argmax(re)), re.shape)
+    predicted = float(re[kq, j])
+    assert predicted > 0.1  # γ² Re λ < m (Im λ)² there
+    q = qs[kq]
+    ds = I.inertial_spectrum(lat, [q], mass=m, gamma=gamma, vectors=True, **p)
+    jj = int(np.argmax(ds.s.values[0].real))
+    assert ds.kind.values[0, jj] == 2
+    u0, v0, s, c, bw = _inertial_plane_wave(sample, q, ds, jj, 1e-3)
+    dt = 0.01
+    with pytest.raises(ob.BlowUp) as info:
+        ob.run(sample, u0, v0=v0, mass=m, gamma=gamma, dt=dt, t_final=100.0, method="rk4", progress=False, **p)
+    err = info.value
+    from oddbands.dynamics import amplification_factor
+    s_h = np.log(amplification_factor(-s * dt, "rk4")) / dt
+    # the 2-norm of a single growing plane wave grows exactly as e^{Re s_h t}
+    assert err.growth_rate == pytest.approx(s_h.real, rel=1e-6)
+    assert s_h.real == pytest.approx(predicted, rel=1e-7)  # RK4 at this dt: O(h⁴)
+    msg = str(err)
+    assert f"predicted growth rate {predicted:.4g}" in msg and "inertial mode e^(st)" in msg
+    assert float(err.predicted.growth_rate) == pytest.approx(predicted, rel=1e-10)
