@@ -326,6 +326,90 @@ def derivation_checks(out: Path, fast=False):
     return [md, js]
 
 
+def _inertial_cases(fast):
+    """The two lattices of the inertial figures: triangular (k = 1) and the Fig. 2 honeycomb
+    (k1 = 9.6, k2 = 0.4, k2^o = -k1^o/6), with activity k^o/k resp. k1^o/k1."""
+    from .library import honeycomb
+
+    act = np.linspace(0, 0.8, 33 if fast else 81)
+    return [("triangular", triangular(), dict(stiffness="k", k=1.0), act,
+             r"activity $k^o/k$", r"inertia number $mk/\gamma^2$"),
+            ("Fig. 2 honeycomb", honeycomb(), dict(stiffness="k1", k1=9.6, k2=0.4, odd={"ko1": 1.0, "ko2": -1 / 6}),
+             act, r"activity $k_1^o/k_1$ ($k_2^o = -k_1^o/6$)", r"inertia number $mk_1/\gamma^2$")]
+
+
+def inertial_phases(out: Path, fast=False):
+    """Inertial phase diagram: overdamped / underdamped / growing over activity and the
+    inertia number m k/γ² (both dimensionless), for the triangular lattice and the Fig. 2
+    honeycomb (uniform m, γ = 1).
+
+    Model: :func:`oddbands.inertial_phase_diagram`, the closed-form exponents of
+    m s² + γ s + λ = 0 on an n x n zone grid plus Γ, M, K (n = 16 fast, 24), 33 (81)
+    activities x 41 (81) inertia numbers from 1e-3 to 1e3. Colour: share of the zone with
+    an oscillating mode; hatched: growing; red line: the closed-form growth threshold
+    γ² Re λ = m (Im λ)² minimised over the sampled points; dots: the overdamped limit
+    k/(4 max λ) (only at k^o = 0: for any k^o > 0 the K point carries waves).
+    """
+    import matplotlib.pyplot as plt
+    import xarray as xr
+
+    from .inertia import inertial_phase_diagram
+    from .plotting import plot_inertial_phases
+
+    inertia = np.geomspace(1e-3, 1e3, 41 if fast else 81)
+    fig, axes = plt.subplots(1, 2, figsize=(10, 3.8))
+    parts = []
+    for ax, (title, lat, kw, act, xl, yl) in zip(axes, _inertial_cases(fast)):
+        ds = inertial_phase_diagram(lat, act, inertia, n=16 if fast else 24, **kw)
+        plot_inertial_phases(ds, ax=ax)
+        ax.set_title(title), ax.set_xlabel(xl), ax.set_ylabel(yl)
+        parts.append(ds.expand_dims(lattice=[lat.name]))
+    axes[0].legend(fontsize=7, loc="lower left")
+    fig.tight_layout()
+    png, nc = out / "inertial_phases.png", out / "inertial_phases.nc"
+    fig.savefig(png, dpi=150)
+    plt.close(fig)
+    merged = xr.concat(parts, dim="lattice", combine_attrs="drop")
+    io.save(merged, nc)
+    return [png, nc]
+
+
+def bands_inertial(out: Path, fast=False):
+    """Γ–M–K–Γ bands of the triangular lattice at k^o/k = 0.5 (k = 1, γ = 1): overdamped
+    (m = 0, ω = -iλ/γ) next to inertial (m = 0.5, ω = is, below the growth threshold
+    m_c = 0.889, from oddbands.inertial_stability). Frequencies in units of k/γ. 120 (fast) or 600 path points, exact per
+    point (closed-form 2x2 eigenvalues, then the scalar quadratic)."""
+    import matplotlib.pyplot as plt
+
+    from .inertia import inertial_bands
+    from .plotting import plot_inertial_bands
+
+    n = 120 if fast else 600
+    lat = triangular()
+    over = bands(lat, "GMKG", n, k=1.0, ko=0.5, gamma=1.0)
+    inert = inertial_bands(lat, "GMKG", n, mass=0.5, gamma=1.0, k=1.0, ko=0.5)
+    fig, ax = plt.subplots(2, 2, sharex=True, figsize=(8, 5))
+    plot_bands(over, part="real", ax=ax[0, 0])
+    plot_bands(over, part="imag", ax=ax[1, 0])
+    # dots: the mode index follows the sort order, so lines would jump where two modes swap
+    plot_inertial_bands(inert, part="real", ax=ax[0, 1], ls="none", marker=".", ms=1.5)
+    plot_inertial_bands(inert, part="imag", ax=ax[1, 1], ls="none", marker=".", ms=1.5)
+    ax[0, 0].set_title(r"overdamped, $\gamma\dot u = -Du$")
+    ax[0, 1].set_title(r"inertial, $m\ddot u + \gamma\dot u = -Du$, $mk/\gamma^2 = 0.5$")
+    for a in ax.ravel():
+        a.set_ylabel(a.get_ylabel() + r"  [$k/\gamma$]")
+        a.axhline(0, color="0.8", lw=0.6, zorder=0)
+    fig.suptitle(r"triangular lattice, $k^o/k = 0.5$", fontsize=10)
+    fig.tight_layout()
+    png, nc = out / "bands_inertial.png", out / "bands_inertial.nc"
+    fig.savefig(png, dpi=150)
+    plt.close(fig)
+    io.save(inert, nc)
+    return [png, nc]
+
+
 #: Figures by name, in the order ``oddbands reproduce`` makes them.
 FIGURES = {"bands_triangular": bands_triangular, "fig2c": fig2c, "fig3": fig3, "fig3_animation": fig3_animation, "fig4a": fig4a,
            "fig4b": fig4b, "fig4c": fig4c, "derivation_checks": derivation_checks}
+FIGURES["inertial_phases"] = inertial_phases
+FIGURES["bands_inertial"] = bands_inertial

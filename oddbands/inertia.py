@@ -700,13 +700,18 @@ def inertial_phase_diagram(lattice: Lattice, activity, inertia, *, stiffness, od
     lmax = np.abs(lam).max(axis=(-2, -1), keepdims=True)
     trans = at_gamma & (np.abs(lam) <= 1e-9 * lmax)
     mass = inertia * gamma**2 / k_ref
-    s = conventions.inertial_exponents(lam[:, None], mass[None, :, None, None], gamma)  # (A, I, q, band, 2)
-    s = np.where(trans[:, None, ..., None], -np.inf, s)
-    scale = np.abs(np.where(np.isfinite(s), s, 0)).max(axis=(-3, -2, -1), keepdims=True)
-    tol = MODE_RTOL * scale
-    growth = np.where(np.isfinite(s.real), s.real, -np.inf).max(axis=(-3, -2, -1))
-    osc = (np.isfinite(s.real) & (np.abs(np.nan_to_num(s.imag)) > tol)).any(axis=(-2, -1))  # (A, I, q)
-    phase = np.where(growth > tol[..., 0, 0, 0], 2, np.where(osc.any(axis=-1), 1, 0)).astype(np.int8)
+    growth = np.empty((len(activity), len(inertia)))
+    osc_frac = np.empty_like(growth)
+    phase = np.empty(growth.shape, np.int8)
+    for a in range(len(activity)):  # one activity at a time bounds the memory
+        s = conventions.inertial_exponents(lam[a][None], mass[:, None, None], gamma)  # (I, q, band, 2)
+        s = np.where(trans[a][None, ..., None], np.nan, s)  # Γ's translations: excluded
+        scale = np.nanmax(np.abs(s), axis=(-3, -2, -1))
+        tol = MODE_RTOL * scale
+        growth[a] = np.nanmax(s.real, axis=(-3, -2, -1))
+        osc = (np.abs(np.nan_to_num(s.imag)) > tol[:, None, None, None]).any(axis=(-2, -1))  # (I, q)
+        osc_frac[a] = osc.mean(axis=-1)
+        phase[a] = np.where(growth[a] > tol, 2, np.where(osc.any(axis=-1), 1, 0))
     lam_ok = np.where(trans, np.nan, lam)
     mc = np.where(trans, np.inf, critical_mass(np.where(trans, 1, lam), gamma))
     crit = mc.min(axis=(-2, -1)) * k_ref / gamma**2
@@ -717,7 +722,7 @@ def inertial_phase_diagram(lattice: Lattice, activity, inertia, *, stiffness, od
         {"phase": (("activity", "inertia"), phase, {"flag_values": np.arange(3, dtype=np.int8),
                                                     "flag_meanings": " ".join(PHASES.values())}),
          "growth_rate": (("activity", "inertia"), growth / (k_ref / gamma), {"long_name": "max Re s / (k/γ)"}),
-         "oscillating_fraction": (("activity", "inertia"), osc.mean(axis=-1),
+         "oscillating_fraction": (("activity", "inertia"), osc_frac,
                                   {"long_name": "fraction of zone points with an oscillating mode"}),
          "critical_inertia": ("activity", crit, {"long_name": "m_c k/γ²: some mode grows above it"}),
          "overdamped_limit": ("activity", over, {"long_name": "m k/γ² below which every mode is overdamped"})},

@@ -3,7 +3,7 @@ from __future__ import annotations
 
 import numpy as np
 
-__all__ = ["plot_bands", "plot_along_path", "plot_zone_map"]
+__all__ = ["plot_bands", "plot_along_path", "plot_zone_map", "plot_inertial_bands", "plot_inertial_phases"]
 
 _PARTS = {"real": ("real", r"Re $\omega$"), "imag": ("imag", r"Im $\omega$")}
 
@@ -84,4 +84,59 @@ def plot_bands(ds, *, part="real", ax=None, **style):
     ax.plot(ds["s"].values, getattr(omega.values, attr), **style)
     _path_axes(ax, ds.attrs)
     ax.set_ylabel(label)
+    return ax
+
+
+_INERTIAL_PARTS = {"real": ("frequency", r"Re $\omega = -$Im $s$"), "imag": ("growth", r"Im $\omega$ = Re $s$")}
+
+
+def plot_inertial_bands(ds, *, part="real", ax=None, **style):
+    """Draw Re ω (the frequency) or Im ω = Re s of a :func:`oddbands.inertial_bands` result.
+
+    ``ds`` has dims ``q`` and ``mode`` only, the path coordinate ``path`` and attrs
+    ``ticks``. Returns the Axes.
+    """
+    import matplotlib.pyplot as plt
+
+    if part not in _INERTIAL_PARTS:
+        raise ValueError(f"part must be one of {sorted(_INERTIAL_PARTS)}, got {part!r}")
+    extra = [d for d in ds["s"].dims if d not in ("q", "mode")]
+    if extra:
+        raise ValueError(f"select a single value of {extra} before plotting, e.g. ds.isel({extra[0]}=0)")
+    if "path" not in ds.coords or "ticks" not in ds.attrs:
+        raise ValueError("plot_inertial_bands needs a path result from oddbands.inertial_bands")
+    if ax is None:
+        _, ax = plt.subplots()
+    omega = ds["omega"].values
+    y = omega.real if part == "real" else omega.imag
+    ax.plot(ds["path"].values, y, **{"color": "k", "lw": 1.2, **style})
+    _path_axes(ax, ds.attrs)
+    ax.set_ylabel(_INERTIAL_PARTS[part][1])
+    return ax
+
+
+def plot_inertial_phases(ds, *, ax=None, cmap="Blues", **style):
+    """Map an :func:`oddbands.inertial_phase_diagram` result: the share of the zone with
+    oscillating modes (colour), the growing phase (red hatching) and the closed-form
+    boundaries ``critical_inertia`` (red) and ``overdamped_limit`` (black). Returns the Axes."""
+    import matplotlib.pyplot as plt
+
+    if ax is None:
+        _, ax = plt.subplots()
+    x, y = ds.activity.values, ds.inertia.values
+    frac = ds.oscillating_fraction.transpose("inertia", "activity").values
+    mesh = ax.pcolormesh(x, y, frac, cmap=cmap, vmin=0, vmax=1, shading="nearest", **style)
+    grow = (ds.phase.transpose("inertia", "activity").values == 2).astype(float)
+    ax.contourf(x, y, grow, levels=[0.5, 1.5], colors="none", hatches=["////"])
+    ax.contour(x, y, grow, levels=[0.5], colors="C3", linewidths=0.6)
+    crit = ds.critical_inertia.values
+    ok = np.isfinite(crit) & (crit > 0)
+    ax.plot(x[ok], crit[ok], color="C3", lw=1.4, label="growth threshold")
+    over = ds.overdamped_limit.values
+    ok = over > 0
+    if ok.any():
+        ax.plot(x[ok], over[ok], "k.", ms=6, label="overdamped below")
+    ax.set_yscale("log")
+    ax.set_ylim(y.min(), y.max())
+    ax.figure.colorbar(mesh, ax=ax, label="zone share with oscillating modes")
     return ax

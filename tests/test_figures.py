@@ -108,3 +108,43 @@ def test_fig2c_continuum_curves_and_sample_points(out):
     assert np.all(np.abs(ds.nu.values[stable] - pts["nu"][stable]) < 0.15)
     assert np.all(np.abs(ds.nu_odd.values[stable] - pts["nu_odd"][stable]) < 0.15)
     assert np.all(np.isnan(ds.nu.values[~stable]))
+
+
+def test_inertial_phases_data(out):
+    png, nc = figures.inertial_phases(out, fast=True)
+    assert png.stat().st_size > 10_000
+    ds = io.load(nc)
+    tri = ds.sel(lattice="triangular")
+    # k^o = 0: every mode is overdamped below m k/γ² = 1/(4 λ_max), λ_max = 6k at M
+    assert float(tri.overdamped_limit.sel(activity=0.0)) == pytest.approx(1 / 24, rel=1e-12)
+    assert np.all(tri.phase.sel(activity=0.0).values[tri.inertia.values < 1 / 24] == 0)
+    # growth above m_c = γ² a/b² minimised over the zone; the minimum is at K, where
+    # (sympy) λ = 9/2 (k ± i k^o), so m_c k/γ² = 2/(9 r²) (inertial_stability's
+    # Nelder-Mead over the whole zone finds the same, tests/test_inertia.py)
+    import sympy as sp
+    import oddbands as ob
+
+    K = ob.high_symmetry_points(ob.triangular())["K"]
+    k, ko = ob.parameter_symbol("k"), ob.parameter_symbol("ko")
+    DK = ob.dynamical_matrix(ob.triangular()).subs({ob.qx: sp.nsimplify(K[0] / np.pi) * sp.pi, ob.qy: 0})
+    lam = [sp.simplify(v) for v in DK.eigenvals()]
+    assert {sp.simplify(v - sp.Rational(9, 2) * (k + sp.I * ko)) == 0 for v in lam} == {True, False}
+    r = tri.activity.values[1:]
+    np.testing.assert_allclose(tri.critical_inertia.values[1:], 2 / (9 * r**2), rtol=1e-12)
+    for a in (0.2, 0.5):
+        row = tri.phase.sel(activity=a, method="nearest")
+        np.testing.assert_array_equal(row.values == 2, tri.inertia.values > 2 / (9 * float(row.activity) ** 2))
+    # the Fig. 2 honeycomb is overdamped-unstable at K beyond k1^o = 5.7131427 (k1 = 9.6):
+    # there every inertia number grows
+    hc = ds.sel(lattice="honeycomb")
+    beyond = hc.activity.values > 5.7131427 / 9.6
+    assert np.all(hc.phase.values[beyond] == 2) and np.all(hc.phase.values[~beyond][:, 0] != 2)
+
+
+def test_bands_inertial_data(out):
+    png, nc = figures.bands_inertial(out, fast=True)
+    ds = io.load(nc)
+    # at M, λ = 3 and 5 (test_bands_figure_data); 0.5 s² + s + λ = 0 gives s = -1 ± i√(2λ-1)
+    i = int(np.argmin(np.abs(ds.path.values - ds.attrs["ticks"][1])))
+    want = np.concatenate([-1 + 1j * np.sqrt([5, 9]), -1 - 1j * np.sqrt([5, 9])])
+    np.testing.assert_allclose(np.sort_complex(ds.s.values[i]), np.sort_complex(want), atol=1e-9)
