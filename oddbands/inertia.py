@@ -84,7 +84,7 @@ PHASES = {0: "overdamped", 1: "underdamped", 2: "growing"}
 MODE_RTOL = 1e-10
 
 _EPS = np.finfo(float).eps
-#: Exponents pair up (real-real or conjugate) when |Im(s_i + s_j)| <= this × max|s| (:func:`_ep_indicator`).
+#: Exponents are real, or conjugate to each other, to this × max|s| (:func:`_ep_indicator`).
 PAIR_RTOL = 1e-6
 #: A refined sign change of the closest-pair discriminant is an EP when |disc| <= this × max|s|².
 EP_ACCEPT_RTOL = 1e-8
@@ -460,7 +460,7 @@ def _ep_indicator(L):
     r"""Re :math:`(s_i - s_j)^2` of the closest *admissible* pair of exponents of one matrix.
 
     Admissible pairs can coalesce in a real characteristic polynomial: two real exponents
-    or a conjugate pair (:math:`|\mathrm{Im}(s_i + s_j)| \le` ``PAIR_RTOL`` max|s|).
+    or a conjugate pair (each to ``PAIR_RTOL`` max|s|).
     The value is positive for a real pair, :math:`-4(\mathrm{Im}\,s)^2` for a conjugate
     one, and passes through zero at *every* EP, also where two pairs coalesce at once (an
     EP of D with uniform m, γ, which the sign of the whole discriminant misses). Near an
@@ -472,7 +472,11 @@ def _ep_indicator(L):
     s = np.linalg.eigvals(L).astype(complex)
     scale = float(np.abs(s).max())
     i, j = np.triu_indices(len(s), 1)
-    ok = np.abs(s[i].imag + s[j].imag) <= PAIR_RTOL * max(scale, 1e-300)
+    tol = PAIR_RTOL * max(scale, 1e-300)
+    real = np.abs(s.imag) <= tol
+    # only pairs that can coalesce: two real exponents or a conjugate pair (two unrelated
+    # complex exponents would cross zero where |ΔRe| = |ΔIm|, without meeting)
+    ok = (real[i] & real[j]) | (np.abs(s[i] - np.conj(s[j])) <= tol)
     if not ok.any():
         return np.inf, scale
     v = ((s[i] - s[j]) ** 2).real[ok]

@@ -409,3 +409,56 @@ def test_growing_inertial_wave_blows_up_naming_the_predicted_rate():
     msg = str(err)
     assert f"predicted growth rate {predicted:.4g}" in msg and "inertial mode e^(st)" in msg
     assert float(err.predicted.growth_rate) == pytest.approx(predicted, rel=1e-10)
+
+
+def test_eps_with_site_dependent_masses_are_square_root_branch_points():
+    """No closed form here: each EP is certified by its √δ splitting, and the pair is real
+    on one side and complex on the other. Kagome: inversion about a site keeps every
+    sublattice, so unequal masses keep det P(s) real and EPs generic in one parameter
+    (on the honeycomb inversion swaps A and B, and unequal masses make them codimension 2)."""
+    lat = ob.kagome()
+    kw = dict(mass={"A": 0.2, "B": 0.5, "C": 0.3}, gamma={"A": 1.0, "B": 0.6, "C": 0.8}, k=1.0)
+    ep = ob.find_exceptional_points(lat, "ko", [0.9, 0.4], (0.0, 1.5), n_scan=150, **kw)
+    assert ep.sizes["ep"] == 2
+    np.testing.assert_allclose(ep.splitting_exponent.values, 0.5, atol=0.02)
+    md, gd, _ = I._diagonals(lat, kw["mass"], kw["gamma"])
+    f = ob.numeric_dynamical_matrix(lat)
+    for x in ep.value.values:
+        sides = []
+        for d in (-1e-6, 1e-6):
+            L, sig = I.companion_matrix(f(np.array([0.9, 0.4]), k=1.0, ko=x + d), md, gd)
+            s = np.linalg.eigvals(L) * sig
+            near = s[np.argsort(np.abs(s - complex(ep.s.values[ep.value.values == x][0])))[:2]]
+            sides.append(abs(near[0].imag) > 1e-6 * abs(near[0]))
+        assert sides[0] != sides[1]  # real on one side, a complex pair on the other
+
+
+def test_eps_along_a_path_with_mass():
+    lat = ob.triangular()
+    # k^o = 0 and m = 0.1: 4mλ = γ² where λ = 2.5 along the path
+    ep = ob.find_exceptional_points(lat, "s", "GMKG", (0.0, 3.0), mass=0.1, gamma=1.0, k=1.0, ko=0.0)
+    path = ob.bz_path(lat, "GMKG", 2000)
+    # Γ (s = 0) is a diabolic double root: the translations, s = 0 twice and -γ/m twice
+    assert list(ep.kind.values[ep.value.values == 0]) == ["diabolic"]
+    exc = ep.kind.values == "exceptional"
+    assert exc.sum() >= 1
+    for x, s in zip(ep.value.values[exc], ep.s.values[exc]):
+        q = np.array([np.interp(x, path.s.values, path.values[:, j]) for j in range(2)])
+        lam = np.linalg.eigvalsh(ob.numeric_dynamical_matrix(lat)(q, k=1.0, ko=0.0).real)  # k^o = 0: symmetric
+        assert np.min(np.abs(lam - 2.5)) < 1e-9
+        assert s == pytest.approx(-5.0, rel=1e-6)  # -γ/2m
+
+
+def test_closed_form_stability_on_a_lattice_without_inversion():
+    lat = staggered_honeycomb()
+    for m in (0.05, 0.5, 5.0):
+        st = I.inertial_stability(lat, mass=m, gamma=0.7, n=16, **STAG)
+        assert bool(st.stable) == bool(st.stable_closed_form)
+    mc = float(I.inertial_stability(lat, mass=1.0, gamma=0.7, n=16, **STAG).critical_mass)
+    assert I.inertial_stability(lat, mass=0.98 * mc, gamma=0.7, n=16, fast=False, **STAG).stable
+    assert not I.inertial_stability(lat, mass=1.02 * mc, gamma=0.7, n=16, fast=False, **STAG).stable
+
+
+def test_a_single_wavevector_gives_a_zero_dimensional_q():
+    ds = I.inertial_spectrum(ob.triangular(), [0.3, 0.2], mass=1.0, vectors=True, k=1.0, ko=0.2)
+    assert ds.s.dims == ("mode",) and ds.right.dims == ("component", "mode")
