@@ -653,13 +653,15 @@ def inertial_phase_diagram(lattice: Lattice, activity, inertia, *, stiffness, od
     every odd constant :math:`r` times its own spring constant); the mass is
     :math:`m = \mathcal I\gamma^2/k`. Each point is
 
-    * ``growing`` if some mode has Re s > 0 (closed form, :func:`growth_rate_closed_form`),
-    * ``underdamped`` if not, but some mode oscillates (Im s != 0),
+    * ``growing`` if some mode has Re s > 0: :math:`m > m_c = \gamma^2 a/b^2` for some
+      eigenvalue λ = a + ib of D (:func:`stability_condition`),
+    * ``underdamped`` if not, but some mode oscillates (Im s != 0: b != 0, or
+      :math:`4ma > \gamma^2`),
     * ``overdamped`` otherwise,
 
     over an ``n`` x ``n`` zone grid plus the high-symmetry points (Γ's translations
-    excluded). The eigenvalues of D are computed once per activity; s follows for every
-    inertia number from the scalar quadratic.
+    excluded). The eigenvalues of D are computed once per activity; the phases follow for
+    every inertia number from these closed forms of the scalar quadratic.
 
     Parameters
     ----------
@@ -675,9 +677,8 @@ def inertial_phase_diagram(lattice: Lattice, activity, inertia, *, stiffness, od
     Returns
     -------
     xarray.Dataset
-        On (activity, inertia): ``phase`` (codes of ``PHASES``), ``growth_rate`` (max Re s,
-        in units k/γ), ``oscillating_fraction`` (share of the zone points with an
-        oscillating mode); on activity: ``critical_inertia`` :math:`k\min\gamma^2a/(b^2
+        On (activity, inertia): ``phase`` (codes of ``PHASES``), ``oscillating_fraction``
+        (share of the zone points with an oscillating mode); on activity: ``critical_inertia`` :math:`k\min\gamma^2a/(b^2
         \gamma^2)` (growth above it) and ``overdamped_limit`` :math:`k/(4\max\lambda)` when
         every λ is real (else 0), the two phase boundaries in closed form on these points.
     """
@@ -703,29 +704,24 @@ def inertial_phase_diagram(lattice: Lattice, activity, inertia, *, stiffness, od
     at_gamma = (np.hypot(pts[:, 0], pts[:, 1]) == 0)[None, :, None]
     lmax = np.abs(lam).max(axis=(-2, -1), keepdims=True)
     trans = at_gamma & (np.abs(lam) <= 1e-9 * lmax)
-    mass = inertia * gamma**2 / k_ref
-    growth = np.empty((len(activity), len(inertia)))
-    osc_frac = np.empty_like(growth)
-    phase = np.empty(growth.shape, np.int8)
-    for a in range(len(activity)):  # one activity at a time bounds the memory
-        s = conventions.inertial_exponents(lam[a][None], mass[:, None, None], gamma)  # (I, q, band, 2)
-        s = np.where(trans[a][None, ..., None], np.nan, s)  # Γ's translations: excluded
-        scale = np.nanmax(np.abs(s), axis=(-3, -2, -1))
-        tol = MODE_RTOL * scale
-        growth[a] = np.nanmax(s.real, axis=(-3, -2, -1))
-        osc = (np.abs(np.nan_to_num(s.imag)) > tol[:, None, None, None]).any(axis=(-2, -1))  # (I, q)
-        osc_frac[a] = osc.mean(axis=-1)
-        phase[a] = np.where(growth[a] > tol, 2, np.where(osc.any(axis=-1), 1, 0))
+    # Closed forms per eigenvalue λ = a + ib (no roots needed): the pair of λ grows iff
+    # m > m_c = γ² a/b² (stability_condition), oscillates iff b != 0 or 4 m a > γ².
     lam_ok = np.where(trans, np.nan, lam)
     mc = np.where(trans, np.inf, critical_mass(np.where(trans, 1, lam), gamma))
     crit = mc.min(axis=(-2, -1)) * k_ref / gamma**2
-    real_all = np.all(np.isnan(lam_ok) | (np.abs(lam_ok.imag) <= MODE_RTOL * lmax), axis=(-2, -1))
-    with np.errstate(divide="ignore"):
-        over = np.where(real_all, k_ref / (4 * np.nanmax(lam_ok.real, axis=(-2, -1))), 0.0)
+    complex_ = np.abs(np.nan_to_num(lam_ok.imag)) > MODE_RTOL * lmax
+    with np.errstate(divide="ignore", invalid="ignore"):
+        # mass above which a mode at this q oscillates: 0 with a complex λ, else γ²/(4 max a)
+        m_osc = np.where(complex_.any(axis=-1), 0.0, gamma**2 / (4 * np.nanmax(np.where(
+            np.isnan(lam_ok.real), -np.inf, lam_ok.real), axis=-1)))  # (A, q)
+    m_osc = np.where(m_osc > 0, m_osc, np.where(complex_.any(axis=-1), 0.0, np.inf))
+    inert_osc = m_osc * k_ref / gamma**2
+    osc_frac = (inertia[None, :, None] > inert_osc[:, None, :]).mean(axis=-1)
+    over = np.where(~complex_.any(axis=(-2, -1)), inert_osc.min(axis=-1), 0.0)
+    phase = np.where(inertia[None, :] > crit[:, None], 2, np.where(osc_frac > 0, 1, 0)).astype(np.int8)
     return xr.Dataset(
         {"phase": (("activity", "inertia"), phase, {"flag_values": np.arange(3, dtype=np.int8),
                                                     "flag_meanings": " ".join(PHASES.values())}),
-         "growth_rate": (("activity", "inertia"), growth / (k_ref / gamma), {"long_name": "max Re s / (k/γ)"}),
          "oscillating_fraction": (("activity", "inertia"), osc_frac,
                                   {"long_name": "fraction of zone points with an oscillating mode"}),
          "critical_inertia": ("activity", crit, {"long_name": "m_c k/γ²: some mode grows above it"}),

@@ -280,6 +280,33 @@ def test_phase_diagram_boundaries_in_closed_form():
         I.inertial_phase_diagram(lat, act, inertia, stiffness="k1", k=1.0)
 
 
+@pytest.mark.parametrize("lat,kw", [(ob.triangular(), dict(stiffness="k", k=1.0)),
+                                    (ob.honeycomb(), dict(stiffness="k1", k1=9.6, k2=0.4,
+                                                          odd={"ko1": 1.0, "ko2": -1 / 6}))])
+def test_phase_diagram_against_the_companion_solver_on_its_own_points(lat, kw):
+    """The diagram's closed forms against exponents from the general solver, classified here."""
+    # inertia numbers off the exact EPs 4mλ = γ² of grid points (there the tie is round-off)
+    act, inertia = np.array([0.0, 0.3, 0.7]), np.array([1e-3, 0.047, 0.3, 3.0, 30.0])
+    pd = I.inertial_phase_diagram(lat, act, inertia, n=8, **kw)
+    pts = np.concatenate([ob.bz_grid(lat, 8).values.reshape(-1, 2),
+                          np.array(list(ob.high_symmetry_points(lat).values()), float)])
+    k_ref = kw[kw["stiffness"]]
+    odd = kw.get("odd") or {"ko": 1.0}
+    springs = {k: v for k, v in kw.items() if k not in ("stiffness", "odd")}
+    for a in act:
+        params = {**springs, **{name: c * a * k_ref for name, c in odd.items()}}
+        for x in inertia:
+            s = I.inertial_spectrum(lat, pts, mass=x / k_ref, gamma=1.0, fast=False, **params).s.values
+            gam = np.hypot(pts[:, 0], pts[:, 1]) == 0
+            s = np.where(gam[:, None] & (np.abs(s) < 1e-9), np.nan, s)  # Γ's translations
+            tol = 1e-8 * np.nanmax(np.abs(s))
+            osc = np.nan_to_num(np.abs(s.imag)) > tol
+            want = 2 if np.nanmax(s.real) > tol else 1 if osc.any() else 0
+            assert int(pd.phase.sel(activity=a, inertia=x)) == want, (a, x)
+            assert float(pd.oscillating_fraction.sel(activity=a, inertia=x)) == pytest.approx(
+                osc.any(axis=-1).mean(), abs=1e-12)
+
+
 # -- continuum limit ------------------------------------------------------------------
 def _moduli(lat, params):
     m = ob.cauchy_born(lat).moduli
