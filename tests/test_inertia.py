@@ -57,9 +57,10 @@ def test_fast_path_equals_companion_form_and_both_solve_the_qep(lat, params):
         assert r < 1e-13 and l_ < 1e-12 and n < 1e-10
 
 
-def test_site_dependent_masses_against_60_digit_reference_within_the_error_bound():
+@pytest.mark.parametrize("mass,gamma", [({"A": 0.5, "B": 2.0}, {"A": 0.1, "B": 0.6}),  # companion form
+                                        (0.8, 0.3)])  # the fast path
+def test_exponents_against_60_digit_reference_within_the_error_bound(mass, gamma):
     lat = staggered_honeycomb()
-    mass, gamma = {"A": 0.5, "B": 2.0}, {"A": 0.1, "B": 0.6}
     q = rng.uniform(-4, 4, size=(4, 2))
     ds = I.inertial_spectrum(lat, q, mass=mass, gamma=gamma, vectors=True, **STAG)
     r, l_, n = _residuals(lat, ds, q, STAG, mass, gamma)
@@ -216,6 +217,13 @@ def test_mass_ep_at_M_is_gamma_squared_over_four_lambda():
             assert s == pytest.approx(-gamma / (2 * v), rel=1e-7)  # the double root -γ/2m
         np.testing.assert_allclose(ep.splitting_exponent.values, 0.5, atol=0.02)
         assert np.all(ep.kind.values == "exceptional") and np.all(ep.petermann.values > 1e4)
+
+
+def test_drag_eps_at_M():
+    lat = ob.triangular()
+    M = ob.high_symmetry_points(lat)["M"]
+    ep = ob.find_exceptional_points(lat, "gamma", M, (0.1, 6.0), mass=1.0, k=1.0, ko=0.0)
+    np.testing.assert_allclose(ep.value.values, [2 * np.sqrt(2), 2 * np.sqrt(6)], rtol=1e-13)  # γ² = 4mλ
 
 
 def test_eps_of_D_are_eps_of_the_inertial_problem():
