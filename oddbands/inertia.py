@@ -163,10 +163,18 @@ def _solve_general(D, m_diag, g_diag, vectors):
         L = L.real
     sh, X = np.linalg.eig(L)
     sh, X = sh.astype(complex), X.astype(complex)
-    try:
-        Y = np.conj(np.swapaxes(np.linalg.inv(X), -1, -2))  # Y^H X = 1
-    except np.linalg.LinAlgError:
-        Y = np.conj(np.swapaxes(np.linalg.pinv(X), -1, -2))
+    # Y^H X = 1. Exactly defective points (an EP to machine precision, e.g. Γ with γ = 0,
+    # where u = u0 + v0 t is a Jordan block) have no biorthogonal basis: the
+    # pseudo-inverse keeps them finite, and their huge κ flags them.
+    with np.errstate(over="ignore", invalid="ignore", divide="ignore"):
+        try:
+            Xi = np.linalg.inv(X)
+        except np.linalg.LinAlgError:
+            Xi = np.full_like(X, np.inf)
+        bad = ~np.all(np.isfinite(Xi) & (np.abs(Xi) < 1e150), axis=(-2, -1))
+    if np.any(bad):
+        Xi[bad] = np.linalg.pinv(X[bad])
+    Y = np.conj(np.swapaxes(Xi, -1, -2))
     kappa = np.linalg.norm(X, axis=-2) * np.linalg.norm(Y, axis=-2)
     bound = sigma[..., None] * (2 * m) * _EPS * np.linalg.norm(L, axis=(-2, -1))[..., None] * kappa
     s = sigma[..., None] * sh

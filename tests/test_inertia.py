@@ -497,3 +497,13 @@ def test_closed_form_stability_on_a_lattice_without_inversion():
 def test_a_single_wavevector_gives_a_zero_dimensional_q():
     ds = I.inertial_spectrum(ob.triangular(), [0.3, 0.2], mass=1.0, vectors=True, k=1.0, ko=0.2)
     assert ds.s.dims == ("mode",) and ds.right.dims == ("component", "mode")
+
+
+def test_undamped_gamma_point_is_a_jordan_block_and_stays_finite():
+    """γ = 0 at Γ: translations move as u0 + v0 t, a defective s = 0 (no biorthogonal basis)."""
+    ds = I.inertial_spectrum(ob.honeycomb(), [[0.0, 0.0]], mass={"A": 1.0, "B": 2.0}, gamma=0.0, vectors=True,
+                             k1=1.0, k2=0.3, ko1=0.2, ko2=0.0)
+    assert np.all(np.isfinite(ds.right.values)) and np.all(np.isfinite(ds.left.values))
+    s, bound = ds.s.values[0], ds.error_bound.values[0]
+    zero = np.abs(s) < 1e-6
+    assert zero.sum() == 4 and np.all(np.abs(s[zero]) <= bound[zero])  # √ε-sized, and the bound says so
