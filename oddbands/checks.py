@@ -6,7 +6,10 @@ where the text is ambiguous) and a ``verify`` function that derives the same obj
 independently through the package — the symbolic D(q), Cauchy–Born, the continuum module,
 the spectrum — and compares. :func:`check` runs them; ``oddbands check`` prints the table,
 writes ``figures/derivation_checks.md`` and, with ``--json``, a list of
-``{"id", "reference", "verdict", "detail"}``.
+``{"id", "reference", "verdict", "reading", "detail"}``. ``verdict`` is "agrees" or "disagrees";
+``reading`` names the reading of an ambiguous text under which it holds ("" if the text is
+unambiguous), so "agrees" with reading X is the verdict "agrees under reading X" (the
+Markdown report and the CLI table print it so).
 
 A claim's verdict depends on its printed data: :func:`check` takes ``printed=`` overrides,
 so a deliberately wrong transcription of an agreeing claim must come out ``disagrees``.
@@ -814,9 +817,9 @@ def _verify_isoform(printed):
     derived = sp.solve((s4 - 2 * f * iso * sp.Matrix(u4))[0], f)
     detail = (f"from Eq. Kgeneral, σ^α = τ^α_ijK_ijmn u_mn with u_mn = ½τ^β_mn u^β gives σ = {s4.T.tolist()}; "
               f"Eq. Kab (σ^α = 2K^{{αβ}}u^β) then needs K^{{αβ}} = {derived[0]}·(B 0 0 0; A 0 0 0; 0 0 μ K^o; 0 0 −K^o μ); "
-              f"the printed factor {printed['factor']} would give σ^0 = {2 * printed['factor']}Bu^0. "
-              "Agrees under the reading that Eqs. isoform/isoform2 display the full matrix 2K^{αβ} of Eq. Kab "
-              "(as the SI's Eq. mateq, 'σ^α = K^{αβ}u^β' with the same 2(…) matrix, uses it)")
+              f"the printed factor {printed['factor']} gives σ^0 = {2 * printed['factor']}Bu^0. The text is not "
+              "ambiguous: both equations name the same K^{αβ}, so read together they count the 2 twice; the SI's "
+              "Eq. mateq ('σ^α = K^{αβ}u^β' with the 2(…) matrix) silently drops one of them")
     return _result(ok, detail, "K^{αβ} = (B 0 0 0; A 0 0 0; 0 0 μ K^o; 0 0 −K^o μ), no factor 2 (σ^α = 2K^{αβ}u^β)",
                    0.0 if ok else _size(sum(sp.Abs(e) for e in d), None))
 
@@ -865,25 +868,43 @@ def _verify_mateq(printed):
 
 
 def _printed_numerics_strain():
-    return {"uxx_coef": -1, "uyx_coef": -1}  # "u_yy = ε, u_xx = −νε, u_yx = −ν^0 ε"
+    # "u_yy = ε, u_xx = −νε, u_yx = −ν^0 ε": the text does not say what u_xy is. "Affine strain" with three
+    # components reads as the symmetric strain (u_xy = u_yx); u_ij ≡ ∂_iu_j elsewhere in the SI reads as the
+    # displacement gradient with the unnamed u_xy = 0 (the SI derivation's gauge). "uxy" records the reading.
+    return {"uxx_coef": -1, "uyx_coef": -1, "uxy": "symmetric"}
+
+
+def _numerics_initial_symmetric(printed, nu, nu_o):
+    """u^s (per ε) of the printed initial strain under the reading ``printed["uxy"]``."""
+    uyx = printed["uyx_coef"] * nu_o
+    uxy = {"symmetric": uyx, 0: 0}[printed["uxy"]]
+    return sp.Matrix([[printed["uxx_coef"] * nu, (uxy + uyx) / 2], [(uxy + uyx) / 2, 1]])
 
 
 def _verify_numerics_strain(printed):
     res = cont.uniaxial_response(cont.stiffness_tensor(B_, mu_, 0, Ko_), p=1)
-    (uxx, _), (uyx, uyy) = res["u"]
-    cx = sp.simplify(uxx / uyy / res["nu"])
-    cy = sp.simplify(uyx / uyy / res["nu_odd"])
-    ok = sp.simplify(cx - printed["uxx_coef"]) == 0 and sp.simplify(cy - printed["uyx_coef"]) == 0
+    (uxx, uxy), (uyx, uyy) = res["u"]
+    # relaxed state per ε (u^s_yy = ε); an initial state with the same symmetric part differs from it by a
+    # rigid rotation, which is stress-free (K^{α1} = 0), so it is the equilibrium the run should start from
+    relaxed = sp.Matrix([[uxx, (uxy + uyx) / 2], [(uxy + uyx) / 2, uyy]]) / uyy
+    diffs = {}
+    for reading in ("symmetric", 0):
+        d = (_numerics_initial_symmetric({**printed, "uxy": reading}, res["nu"], res["nu_odd"]) - relaxed)
+        diffs[reading] = d.applyfunc(sp.simplify)
+    ok = diffs[printed["uxy"]] == sp.zeros(2, 2)
     E_ok = sp.simplify(res["E"] * uyy - 1) == 0
+    name = {"symmetric": "symmetric strain, u_xy = u_yx", 0: "displacement gradient, u_xy = 0"}
+    verdicts = {r: "agrees" if diffs[r] == sp.zeros(2, 2) else
+                f"disagrees (u^s_yx off by ({sp.simplify(diffs[r][0, 1] / res['nu_odd'])})ν^oε)" for r in diffs}
     nu_o = float(res["nu_odd"].subs({B_: 2 * np.sqrt(3), mu_: np.sqrt(3) / 5, Ko_: -np.sqrt(3) / 4}))
-    detail = (f"the relaxed uniaxial state (u_xy = 0, as the SI derivation fixes it) has u_xx/u_yy = {cx}ν and "
-              f"u_yx/u_yy = {cy}ν^o under either definition of ν^o (they agree in that gauge); printed "
-              f"{printed['uxx_coef']}ν, {printed['uyx_coef']}ν^o. The load εE matches u^s_yy = ε: {E_ok}. E.g. Fig. 2 "
-              f"at k1^o = 3 (K^o = −√3/4): ν^o = {nu_o:.4f}, so the initial u_yx is {abs(printed['uyx_coef'] * nu_o * 0.01):.2e} "
-              f"against {abs(float(cy) * nu_o * 0.01):.2e} relaxed. Agrees under the reading that the initial strain is "
-              "the symmetric u_xy = u_yx = −ν^oε, which differs from the relaxed one by a rigid rotation (stress-free)")
-    return _result(ok and E_ok, detail, f"u_yx = {cy}ν^o ε with u_xy = 0 (or u_xy = u_yx = −ν^o ε)",
-                   0.0 if ok else float(abs(cy - printed["uyx_coef"]) + abs(cx - printed["uxx_coef"])))
+    cy = sp.simplify(uyx / uyy / res["nu_odd"])
+    detail = (f"the relaxed uniaxial state with ν, ν^o of Eqs. Pois, Oddrat has u^s_xx = ({sp.simplify(relaxed[0, 0] / res['nu'])})νε, "
+              f"u^s_yx = ({sp.simplify(relaxed[0, 1] / res['nu_odd'])})ν^oε (u_yx = ({cy})ν^oε in the gauge u_xy = 0); "
+              f"the printed u_xx = ({printed['uxx_coef']})νε, u_yx = ({printed['uyx_coef']})ν^oε, compared up to a "
+              f"stress-free rotation: as {name['symmetric']}: {verdicts['symmetric']}; as {name[0]}: {verdicts[0]}. "
+              f"The load εE matches u^s_yy = ε: {E_ok}. E.g. Fig. 2 at k1^o = 3 (K^o = −√3/4): ν^o = {nu_o:.4f}")
+    size = float(max(abs(_size(e, None)) for e in diffs[printed["uxy"]])) if not ok else 0.0
+    return _result(ok and E_ok, detail, f"u_yx = ({cy})ν^o ε with u_xy = 0 (or u_xy = u_yx = −ν^o ε)", size)
 
 
 _uxx, _uxy, _uyx, _uyy = sp.symbols("u_xx u_xy u_yx u_yy", real=True)
@@ -1186,14 +1207,13 @@ CLAIMS += [
           "the odd stress is rotated 45° counter-clockwise from the strain; S2 -> +S1, S1 -> −S2",
           _printed_fig1b, _verify_fig1b, "K^o > 0; rotation of the principal tension axis from the extension axis"),
     Claim("isoform_factor", "Methods Eqs. isoform, isoform2 against Eq. Kab",
-          "K^{αβ} = 2(B 0 0 0; A 0 0 0; 0 0 μ K^o; 0 0 −K^o μ)", _printed_isoform, _verify_isoform,
-          "Eq. Kab literally: σ^α = 2K^{αβ}u^β"),
+          "K^{αβ} = 2(B 0 0 0; A 0 0 0; 0 0 μ K^o; 0 0 −K^o μ)", _printed_isoform, _verify_isoform),
     Claim("mateq_strain_vector", "SI 'Derivation of Poisson and odd ratios', Eqs. mateq, uxx–uyx",
           "strain vector (u^0, −u^3, u^2, u^3), u_yx = ½(u^3 − u^1), and the final u_xx, u_yy, u_yx",
           _printed_mateq, _verify_mateq),
     Claim("numerics_initial_strain", "SI 'Numerics', uniaxial compression: initial affine strain",
           "u_yy = ε, u_xx = −νε, u_yx = −ν^o ε", _printed_numerics_strain, _verify_numerics_strain,
-          "u_xy = 0, the gauge of the SI derivation"),
+          "u_xy = u_yx (the initial strain is the symmetric strain; the text leaves u_xy unstated)"),
     Claim("nu_odd_definitions", "main text 'ν^0 ≡ −u_yx/(2u_yy)'; Methods Eq. Oddrat 'ν^o = −u^s_yx/u^s_yy'",
           "the two definitions of ν^o agree", _printed_nu_odd, _verify_nu_odd, "gauge u_xy = 0"),
     Claim("dissipation_balance", "Methods 'Elastodynamics', last paragraph; main text (Fig. 3 discussion)",
@@ -1219,7 +1239,8 @@ def check(ids=None, printed=None):
     Returns
     -------
     list of dict
-        ``id``, ``reference``, ``verdict`` ("agrees"/"disagrees"), ``detail`` (with the
+        ``id``, ``reference``, ``verdict`` ("agrees"/"disagrees", under ``reading`` if that is
+        not ""), ``detail`` (with the
         corrected expression and the size of the difference), plus ``corrected``,
         ``difference`` and ``reading``.
     """
@@ -1235,14 +1256,18 @@ def check(ids=None, printed=None):
         data = printed[c.id] if c.id in printed else c.printed()
         res = c.verify(data)
         detail = res["detail"]
-        if c.reading:
-            detail = f"[reading: {c.reading}] " + detail
         if not res["agrees"]:
             detail += f". Corrected: {res['corrected']}. Size of the difference: {res['difference']:.3g}"
         out.append({"id": c.id, "reference": c.reference, "verdict": "agrees" if res["agrees"] else "disagrees",
                     "detail": detail, "corrected": res["corrected"], "difference": res["difference"],
                     "reading": c.reading})
     return out
+
+
+def verdict_text(result, mark=""):
+    """"agrees" / "disagrees", followed by "under reading: X" when the claim names a reading."""
+    text = f"{mark}{result['verdict']}{mark}"
+    return f"{text} under reading: {result['reading']}" if result["reading"] else text
 
 
 def report_markdown(results):
@@ -1252,11 +1277,11 @@ def report_markdown(results):
              "| id | reference | verdict | difference | detail |", "| --- | --- | --- | --- | --- |"]
     for r in results:
         detail = r["detail"].replace("|", "\\|").replace("\n", " ")
-        lines.append(f"| `{r['id']}` | {r['reference']} | **{r['verdict']}** | {r['difference']:.3g} | {detail} |")
+        lines.append(f"| `{r['id']}` | {r['reference']} | {verdict_text(r, '**')} | {r['difference']:.3g} | {detail} |")
     n = sum(r["verdict"] == "agrees" for r in results)
     lines += ["", f"{n} of {len(results)} claims agree."]
     return "\n".join(lines) + "\n"
 
 
 def to_json(results):
-    return json.dumps([{k: r[k] for k in ("id", "reference", "verdict", "detail")} for r in results], ensure_ascii=False)
+    return json.dumps([{k: r[k] for k in ("id", "reference", "verdict", "reading", "detail")} for r in results], ensure_ascii=False)

@@ -107,7 +107,8 @@ def cmd_check(args):
         return 0
     width = max(len(r["id"]) for r in results)
     for r in results:
-        print(f"{r['id']:<{width}}  {r['verdict']:<9}  {r['difference']:.3g}  {r['reference']}")
+        print(f"{r['id']:<{width}}  {r['verdict']:<9}  {r['difference']:.3g}  {r['reference']}"
+              + (f"  [under reading: {r['reading']}]" if r["reading"] else ""))
     n = sum(r["verdict"] == "agrees" for r in results)
     print(f"{n} of {len(results)} agree; details in {report}", file=sys.stderr)
     return 0
@@ -135,7 +136,7 @@ def main(argv=None):
     r.set_defaults(func=cmd_reproduce)
 
     c = sub.add_parser("check", help="check the paper's printed derivations")
-    c.add_argument("--json", action="store_true", help="print a JSON list of {id, reference, verdict, detail}")
+    c.add_argument("--json", action="store_true", help="print a JSON list of {id, reference, verdict, reading, detail}")
     c.add_argument("--report", default="figures/derivation_checks.md", help="Markdown report path")
     c.add_argument("--only", action="append", metavar="ID", help="run only this claim (repeatable)")
     c.set_defaults(func=cmd_check)

@@ -37,11 +37,11 @@ DISAGREE = {"tri_A_matrix", "hc_dynamical_matrix", "eta_relation", "stiffness_ma
             "continuum_eom_components", "work_cycle", "fig1c_caption_work", "fig2_parameters", "fig2_stability",
             # issue 13, each derived by hand first: γu̇ = −Du gives −iγω = −λ; ∂_i∂_m -> −q_iq_m; a stretched
             # bond with k^o > 0 turns counter-clockwise (conventions item 2); S1 strain -> −2K^o S2 stress is a
-            # clockwise turn for K^o > 0; σ^0 = 2Bu^0 from Kgeneral; with u_xy = 0, u^1 = u_yx = u^3; the relaxed
-            # u_yx is −2ν^oε; the dissipation η|u̇|²T carries η; B = 0 divides Eq. eigvecs by zero; a 30-cell-high
+            # clockwise turn for K^o > 0; σ^0 = 2Bu^0 from Kgeneral; with u_xy = 0, u^1 = u_yx = u^3; the
+            # dissipation η|u̇|²T carries η; B = 0 divides Eq. eigvecs by zero; a 30-cell-high
             # sample relaxes on times ~ L²/(Vμ/nγ) ≫ 1; Fig. 2 has panels a–c only
             "micro_spectrum_equation", "elastodynamics_fourier", "bond_torque_handedness", "fig1b_rotation_sense",
-            "isoform_factor", "mateq_strain_vector", "numerics_initial_strain", "dissipation_balance",
+            "isoform_factor", "mateq_strain_vector", "dissipation_balance",
             "eigvecs_normalisation", "fig2_numbers", "fig_panel_references"}
 
 
@@ -68,6 +68,7 @@ def _perturb(claim_id):
         "poisson_odd_young": lambda d: {**d, "nu_odd": Ko_ * mu_ / (Ko_**2 + mu_**2 + B_ * mu_)},
         "nu_odd_definitions": lambda d: {**d, "main": -checks._uyx / checks._uyy},
         "fig3_circle": lambda d: {**d, "radius": 2 * checks._q * checks._R},
+        "numerics_initial_strain": lambda d: {**d, "uyx_coef": -2},
     }[claim_id]
     return wrong(data) if wrong else None
 
@@ -94,7 +95,6 @@ def test_the_corrected_forms_of_disagreeing_claims_agree():
         "isoform_factor": {"factor": 1},
         "mateq_strain_vector": {**checks._printed_mateq(), "u1": checks._u3,
                                 "uyx_from_tau": (checks._u1 + checks._u3) / 2},
-        "numerics_initial_strain": {"uxx_coef": -1, "uyx_coef": -2},
         "dissipation_balance": {**checks._printed_dissipation(),
                                 "dissipation": 2 * sp.pi * checks._eta * checks._w * checks._R**2},
         "eigvecs_normalisation": {**checks._printed_eigvecs_movie2(),
@@ -123,7 +123,7 @@ def test_cli_json_and_report(tmp_path, capsys):
     cli.main(["check", "--json", "--only", "tri_moduli", "--only", "ep_line", "--report", str(report)])
     doc = json.loads(capsys.readouterr().out)
     assert [d["id"] for d in doc] == ["tri_moduli", "ep_line"]
-    assert all(set(d) == {"id", "reference", "verdict", "detail"} for d in doc)
+    assert all(set(d) == {"id", "reference", "verdict", "reading", "detail"} for d in doc)
     text = report.read_text()
     assert "| `tri_moduli` |" in text and "**agrees**" in text
 
@@ -168,3 +168,44 @@ def test_panel_transcription_matches_the_paper_source():
     printed = checks._printed_panels()
     assert captions == printed["captions"]
     assert refs == set(printed["references"])
+
+
+def test_no_detail_contradicts_its_verdict(results):
+    # a "disagrees" whose detail says it agrees under some reading is a verdict nobody can act on:
+    # an ambiguous text gets the verdict "agrees" with a named reading instead
+    for r in results.values():
+        if r["verdict"] == "disagrees":
+            assert "agrees under" not in r["detail"].lower(), r["id"]
+    assert results["isoform_factor"]["reading"] == ""  # not ambiguous: Kab and isoform name the same K^{αβ}
+
+
+def test_numerics_initial_strain_agrees_only_under_the_symmetric_reading(results):
+    """Independently of the claim's code: the printed initial strain, with ν, ν^o from Eqs. Pois, Oddrat, must
+    give a uniaxial stress (σ_yy only) up to a stress-free rotation. As the symmetric strain (u_xy = u_yx) it
+    does; as the displacement gradient with u_xy = 0 it leaves a shear stress."""
+    import numpy as np
+    from oddbands import continuum as cont
+
+    r = results["numerics_initial_strain"]
+    assert r["verdict"] == "agrees" and "u_xy = u_yx" in r["reading"]
+    assert "under reading: u_xy = u_yx" in checks.report_markdown([r])
+    B, mu, Ko = 2 * np.sqrt(3), np.sqrt(3) / 5, -np.sqrt(3) / 4  # Fig. 2 at k1^o = 3
+    nu, nu_o = ((B * mu - Ko**2 - mu**2) / (Ko**2 + mu**2 + B * mu), Ko * B / (Ko**2 + mu**2 + B * mu))
+    K = np.asarray(cont.stiffness_tensor(B, mu, 0.0, Ko), float)
+    eps = 0.01
+
+    def stress(uxy):
+        u = np.array([[-nu * eps, uxy], [-nu_o * eps, eps]])  # u_ij = ∂_i u_j: u[1, 0] is u_yx
+        return np.einsum("ijmn,mn->ij", K, u)
+
+    s_sym, s_grad = stress(-nu_o * eps), stress(0.0)
+    scale = abs(s_sym[1, 1])
+    assert s_sym[1, 1] > 0 and np.allclose([s_sym[0, 0], s_sym[0, 1], s_sym[1, 0]], 0, atol=1e-12 * scale)
+    assert abs(s_grad[0, 1]) > 1e-2 * scale  # the other reading is not uniaxial
+    (other,) = checks.check(["numerics_initial_strain"],
+                            printed={"numerics_initial_strain": {**checks._printed_numerics_strain(), "uxy": 0}})
+    assert other["verdict"] == "disagrees" and other["difference"] > 0
+    # and the gradient reading with the relaxed u_yx = −2ν^oε is right
+    (fixed,) = checks.check(["numerics_initial_strain"], printed={"numerics_initial_strain": {
+        "uxx_coef": -1, "uyx_coef": -2, "uxy": 0}})
+    assert fixed["verdict"] == "agrees"
