@@ -117,6 +117,41 @@ def _segments(deformation):
     return F
 
 
+def _positive_int(name, value):
+    # an int, not a float that happens to be whole: 8.5 Gauss points has no meaning, and a
+    # silent int() would hide a caller's mistake
+    if isinstance(value, (bool, np.bool_)) or not isinstance(value, (int, np.integer)):
+        raise ParameterError(f"{name} must be a positive integer, got {value!r}")
+    if value < 1:
+        raise ParameterError(f"{name} must be a positive integer, got {value}")
+    return int(value)
+
+
+def _scalar_parameters(lattice, params):
+    values = check_parameters(lattice, params)
+    shaped = {p: v.shape for p, v in values.items() if v.shape != ()}
+    if shaped:
+        raise ParameterError(f"work_cycle takes one real number per spring constant; got arrays of shape {shaped}")
+    return {p: float(v) for p, v in values.items()}
+
+
+def _call(deformation, s):
+    """F(s) from a callable deformation, validated: a finite real (2, 2) array with det F > 0."""
+    try:
+        F = np.asarray(deformation(s), dtype=float)
+    except (TypeError, ValueError) as e:
+        raise ParameterError(f"the deformation callable must return real numbers; at s = {s:.6g}: {e}") from None
+    if F.shape != (2, 2):
+        raise ParameterError(f"the deformation callable must return a (2, 2) gradient; at s = {s:.6g} it "
+                             f"returned shape {F.shape}")
+    if not np.all(np.isfinite(F)):
+        raise ParameterError(f"the deformation callable returned non-finite entries at s = {s:.6g}: {F.tolist()}")
+    det = F[0, 0] * F[1, 1] - F[0, 1] * F[1, 0]
+    if det <= 0:
+        raise ParameterError(f"the path inverts or collapses the cell: det F = {det:.3g} at s = {s:.6g}")
+    return F
+
+
 def _derivative(f, s, h):
     # fourth-order central difference; h is chosen so that s ± 2h stays inside [0, 1]
     return (-f(s + 2 * h) + 8 * f(s + h) - 8 * f(s - h) + f(s - 2 * h)) / (12 * h)
@@ -127,14 +162,15 @@ def _nodes(deformation, quadrature, panels):
     x, wt = np.polynomial.legendre.leggauss(quadrature)
     x, wt = (x + 1) / 2, wt / 2
     if callable(deformation):
-        F0, F1 = np.asarray(deformation(0.0), float), np.asarray(deformation(1.0), float)
-        if F0.shape != (2, 2) or not np.allclose(F0, F1, rtol=0, atol=1e-12):
+        F0, F1 = _call(deformation, 0.0), _call(deformation, 1.0)
+        if not np.allclose(F0, F1, rtol=0, atol=1e-12):
             raise ParameterError("a callable deformation must return (2, 2) gradients with F(0) = F(1)")
         s = ((np.arange(panels)[:, None] + x[None, :]) / panels).ravel()
         ws = np.tile(wt, panels) / panels
-        Fs = np.array([np.asarray(deformation(si), float) for si in s])
+        Fs = np.array([_call(deformation, si) for si in s])
         h = np.minimum(1e-3 / panels, np.minimum(s, 1 - s) / 2.5)
-        dF = np.array([_derivative(lambda t: np.asarray(deformation(t), float), si, hi) for si, hi in zip(s, h)])
+        # the stencil's points are off the nodes: validated too, so a NaN there is named, not propagated
+        dF = np.array([_derivative(lambda t: _call(deformation, t), si, hi) for si, hi in zip(s, h)])
         return Fs, dF, ws
     F = _segments(deformation)
     # det of a straight chord a + t(b - a) is a quadratic in t: refuse a chord that collapses the cell
@@ -202,7 +238,9 @@ def work_cycle(lattice: Lattice, deformation, *, quadrature=8, panels=None, cont
     Raises
     ------
     ParameterError
-        A malformed or open path, non-finite entries, or det F <= 0 at a node.
+        A malformed or open path, non-finite entries, or det F <= 0 at a node; a callable
+        whose value is not a finite real (2, 2) array; ``quadrature`` or ``panels`` not a
+        positive integer; a spring constant that is not one finite real number.
     RelaxationError
         No force balance of the internal sites at some node.
 
@@ -214,13 +252,10 @@ def work_cycle(lattice: Lattice, deformation, *, quadrature=8, panels=None, cont
     >>> round(float(ds.work) / (2e-6 * 3**0.5 / 2), 3)  # A · area(u^0, u^1), A = √3 k^o/2
     1.0
     """
-    values = {p: float(v) for p, v in check_parameters(lattice, params).items()}
-    if int(quadrature) < 1:
-        raise ParameterError(f"quadrature must be a positive number of points, got {quadrature}")
-    panels = (64 if callable(deformation) else 1) if panels is None else int(panels)
-    if panels < 1:
-        raise ParameterError(f"panels must be positive, got {panels}")
-    Fs, dF, ws = _nodes(deformation, int(quadrature), panels)
+    values = _scalar_parameters(lattice, params)
+    quadrature = _positive_int("quadrature", quadrature)
+    panels = _positive_int("panels", (64 if callable(deformation) else 1) if panels is None else panels)
+    Fs, dF, ws = _nodes(deformation, quadrature, panels)
     det = np.linalg.det(Fs)
     if np.any(det <= 0):
         raise ParameterError(f"the path inverts or collapses the cell: det F = {det.min():.3g} at a node")

@@ -82,6 +82,12 @@ def test_smooth_callable_circle_in_shear_space_matches_continuum():
     assert abs(float(ds.difference)) < 1e-3 * abs(float(ds.work))
 
 
+def _split(path, t=0.3):
+    """The same polygon with every straight segment cut at the fraction t (same path, other nodes)."""
+    mid = path[:-1] + t * (path[1:] - path[:-1])
+    return np.concatenate([np.stack([path[:-1], mid], axis=1).reshape(-1, 2, 2), path[-1:]])
+
+
 @pytest.mark.parametrize("cycle", [dilation_rotation_cycle, shear_cycle])
 @pytest.mark.parametrize("lat, p", [(ob.triangular(), dict(k=1.0, ko=0.7)), (staggered_honeycomb(), STAG)])
 def test_both_directions_and_continuum_limit(cycle, lat, p):
@@ -89,7 +95,13 @@ def test_both_directions_and_continuum_limit(cycle, lat, p):
     diffs = []
     for a in amps:
         fwd = work_cycle(lat, cycle(a, a), **p)
-        rev = work_cycle(lat, cycle(a, a, reverse=True), **p)
+        # reversed AND resampled: each segment cut at 0.3 of its length, so no Gauss node of the
+        # reversed run mirrors one of the forward run (with the same vertices the symmetric Gauss
+        # rule would make rev = −fwd term by term). The work is a property of the oriented path
+        # alone, so this fails if the relaxation, the Piola contraction or dF depend on the sampling
+        rev = work_cycle(lat, _split(cycle(a, a, reverse=True)), **p)
+        # 8 Gauss points per panel on an analytic integrand: quadrature error far below 1e-12 of w;
+        # the relaxation's residual (1e-13 k) sets the floor
         assert float(rev.work) == pytest.approx(-float(fwd.work), rel=1e-10, abs=1e-18)
         assert float(rev.work_continuum) == pytest.approx(-float(fwd.work_continuum), rel=1e-12)
         diffs.append(abs(float(fwd.difference)))
@@ -138,3 +150,46 @@ def test_kagome_twist_zero_mode_is_tolerated():
     d = [abs(float(work_cycle(ob.kagome(), dilation_rotation_cycle(a, a), k=1.0, ko=0.5).difference)) for a in amps]
     w = float(work_cycle(ob.kagome(), dilation_rotation_cycle(2e-3, 2e-3), k=1.0, ko=0.5).work)
     assert d[1] < 1e-2 * abs(w) and np.log2(d[0] / d[1]) == pytest.approx(3.0, abs=0.15)
+
+
+def test_resampling_is_not_vacuous():
+    # the split path has other nodes: with 1 Gauss point per panel (midpoint rule, error O(h²)) the
+    # two samplings give visibly different numbers, so the agreement above is a test of accuracy
+    path = dilation_rotation_cycle(0.05, 0.05, n=2)
+    a = float(work_cycle(ob.triangular(), path, quadrature=1, continuum=False, k=1.0, ko=0.7).work)
+    b = float(work_cycle(ob.triangular(), _split(path), quadrature=1, continuum=False, k=1.0, ko=0.7).work)
+    assert abs(a - b) > 1e-6 * abs(a)
+
+
+def _circle(s, r=1e-3):
+    return np.eye(2) + ob.continuum.shear(r * np.cos(2 * np.pi * s), r * np.sin(2 * np.pi * s)).T
+
+
+@pytest.mark.parametrize("kw, match", [
+    (dict(quadrature="a"), "quadrature must be a positive integer"),
+    (dict(quadrature=2.5), "quadrature must be a positive integer"),
+    (dict(quadrature=0), "quadrature must be a positive integer"),
+    (dict(panels=-1), "panels must be a positive integer"),
+    (dict(panels=True), "panels must be a positive integer"),
+    (dict(ko=np.array([0.1, 0.2])), "one real number per spring constant"),
+    (dict(ko=0.1 + 1j), "parameter ko must be real"),
+    (dict(k=np.inf), "parameter k has non-finite"),
+])
+def test_bad_options_and_parameters_name_the_problem(kw, match):
+    with pytest.raises(ParameterError, match=match):
+        work_cycle(ob.triangular(), shear_cycle(0.01, 0.01), **{"k": 1.0, "ko": 0.1, **kw})
+
+
+@pytest.mark.parametrize("F, match", [
+    (lambda s: _circle(s) * (np.nan if 0.3 < s < 0.4 else 1.0), "non-finite entries at s = 0.3"),
+    (lambda s: "F", "must return real numbers"),
+    (lambda s: [[1.0, 0.0], [0.0, "x"]], "must return real numbers"),
+    (lambda s: np.eye(3), r"\(2, 2\) gradient; at s = 0 it returned shape \(3, 3\)"),
+    (lambda s: np.diag([1.0, -1.0]) @ _circle(s) if 0.3 < s < 0.4 else _circle(s), "det F = -1 at s = 0.3"),
+    (lambda s: _circle(s) * (0.0 if 0.6 < s < 0.61 else 1.0), "det F = 0 at s = 0.6"),
+])
+def test_bad_callable_output_is_a_parameter_error_naming_the_node(F, match):
+    # before: a NaN gave a RuntimeWarning in det (an error under filterwarnings=error), a string a
+    # bare ValueError from numpy; now each names what is wrong and where on the path
+    with pytest.raises(ParameterError, match=match):
+        work_cycle(ob.triangular(), F, k=1.0, ko=0.1)
