@@ -726,6 +726,23 @@ def _bond_torque(ko, stretch, theta=0.7):
     return float(cross(d / 2, f_head) + cross(-d / 2, -f_head))
 
 
+def _hc_torque_density(ko1, ko2, alpha, h=1e-5):
+    """dσ^1/du^α of the honeycomb cell (k1 = 1, k2 = 0.4), nonlinear force law, sites relaxed.
+
+    Central difference in ±h: the O(h) nonlinear remainder cancels, leaving O(h²) + round-off/h.
+    """
+    from .work import _Cell
+
+    cell = _Cell(honeycomb(), {"k1": 1.0, "ko1": ko1, "k2": 0.4, "ko2": ko2})
+    out = []
+    for sgn in (1, -1):
+        F = np.eye(2) + cont.gradient_from_tau(sgn * h * np.eye(4)[alpha]).T
+        w = cell.relax(F, np.zeros(2))
+        sigma = F @ cell.piola(F, w).T / np.linalg.det(F)  # Cauchy stress σ = F Pᵀ / det F
+        out.append(cont.tau_components(sigma)[1])
+    return (out[0] - out[1]) / (2 * h)
+
+
 def _verify_torque(printed):
     ko_n = 0.5 * printed["ko_sign"]
     sense = {}
@@ -735,12 +752,20 @@ def _verify_torque(printed):
     expected = abs(ko_n) * 1.05 * 0.05
     magnitude_ok = abs(abs(_bond_torque(ko_n, 0.05)) - expected) < 1e-14
     ok = sense["extension"] == printed["extension"] and sense["compression"] == printed["compression"]
-    s1 = np.sign(_bond_torque(1.0, 0.05)) != np.sign(_bond_torque(-1 / 6, 0.05))
+    # Fig. S1: k1^o = −6k2^o makes the NN and NNN torque densities cancel. The sign of each bond's torque
+    # follows from the sign of its k^o alone; the cancellation is a number of the lattice: the real-space
+    # torque density σ^1 of the relaxed, nonlinear honeycomb cell, per unit strain, for each family
+    t_nn, t_nnn = (_hc_torque_density(1.0, 0.0, 0), _hc_torque_density(0.0, -1 / 6, 0))
+    t_all = [_hc_torque_density(1.0, -1 / 6, a) for a in range(4)]
+    s1 = max(abs(t) for t in t_all) < 1e-7 * abs(t_nn) and t_nn * t_nnn < 0
     detail = (f"Eq. Force with ε_xy = +1, k^o {'>' if printed['ko_sign'] > 0 else '<'} 0: the pair torque about the "
               f"bond's midpoint is τ_z = k^o|Δx|(|Δx| − ℓ) ({'checked' if magnitude_ok else 'NOT'} to 1e-14), so "
               f"extension gives a {sense['extension']} and compression a {sense['compression']} torque "
-              f"(printed: {printed['extension']}, {printed['compression']}). Fig. S1 ('k1^o = −6k2^o: torques of "
-              f"opposite handedness') {'holds' if s1 else 'fails'}")
+              f"(printed: {printed['extension']}, {printed['compression']}). Fig. S1 (honeycomb, k1^o = −6k2^o, "
+              f"k1 = 1, k2 = 0.4, real-space virial stress): under dilation the NN bonds (k1^o = 1) give a torque "
+              f"density σ^1/u^0 = {t_nn:+.6f}, the NNN bonds (k2^o = −1/6) {t_nnn:+.6f}; together, per unit u^0, "
+              f"u^1, u^2, u^3: {', '.join(f'{t:+.1e}' for t in t_all)}, so the torques "
+              f"{'cancel for every linear deformation, as the caption says' if s1 else 'do NOT cancel'}")
     return _result(ok and magnitude_ok, detail,
                    "for k^o > 0 extension gives a counter-clockwise torque and compression a clockwise one "
                    "(the printed sense holds for k^o < 0)", 0.0 if ok else 2 * expected)

@@ -209,3 +209,21 @@ def test_numerics_initial_strain_agrees_only_under_the_symmetric_reading(results
     (fixed,) = checks.check(["numerics_initial_strain"], printed={"numerics_initial_strain": {
         "uxx_coef": -1, "uyx_coef": -2, "uxy": 0}})
     assert fixed["verdict"] == "agrees"
+
+
+def test_fig_s1_torque_cancellation_in_real_space():
+    """The Fig. S1 sub-check of bond_torque_handedness computes something that can fail: the torque
+    density of the relaxed honeycomb cell cancels at k1^o = −6k2^o only. Independent reference: the
+    Cauchy–Born A (σ^1 = 2Au^0, Eq. isoform2 with the corrected factor) of the symbolic D(q)."""
+    from oddbands.cauchy_born import cauchy_born
+    from oddbands.library import honeycomb
+
+    A = cauchy_born(honeycomb()).moduli["A"]
+    for ko1_, ko2_ in ((1.0, 0.0), (0.0, -1 / 6), (1.0, -1 / 3), (0.4, 0.9)):
+        ref = 2 * float(A.subs({ko1: ko1_, ko2: ko2_, k1: 1.0, k2: 0.4}))
+        # central difference with h = 1e-5: O(h²) ~ 1e-10 plus round-off/h ~ 1e-11
+        assert checks._hc_torque_density(ko1_, ko2_, 0) == pytest.approx(ref, abs=1e-8)
+        assert abs(ref) > 0.1
+    assert all(abs(checks._hc_torque_density(1.0, -1 / 6, a)) < 1e-8 for a in range(4))
+    (r,) = checks.check(["bond_torque_handedness"])
+    assert "cancel for every linear deformation" in r["detail"]
