@@ -68,6 +68,7 @@ from . import conventions
 from .bz import bz_grid, bz_path, high_symmetry_points
 from .lattice import Lattice
 from .numeric import ParameterError, as_wavevectors, check_parameters, numeric_dynamical_matrix
+from .spectrum import _solve as _solve_d
 from .spectrum import spectrum
 
 __all__ = [
@@ -398,7 +399,10 @@ def inertial_stability(lattice: Lattice, *, mass, gamma=1.0, n=48, refine=True, 
 
     For uniform m, γ also the closed form (:func:`stability_condition`): ``critical_mass``
     :math:`\min_{\mathbf q, n}\gamma^2 a_n/b_n^2` over the same points (refined likewise), the
-    mass above which some mode grows.
+    mass above which some mode grows. Its eigenvalues are :func:`oddbands.spectrum`'s, accurate
+    near Γ: there the acoustic λ = O(q²) have m_c = O(1/q²) → ∞, so Γ's optical modes (not
+    the translations) set m_c at Γ, and a refined m_c is kept only below the grid value and
+    where its eigenvalue is resolved (``RESOLVED_RTOL``).
 
     Returns
     -------
@@ -437,19 +441,27 @@ def inertial_stability(lattice: Lattice, *, mass, gamma=1.0, n=48, refine=True, 
     out = {"growth_rate": best, "s": complex(s_best[mode]), "qx": float(best_q[0]), "qy": float(best_q[1]),
            "mode": mode, "max_abs": scale, "stable": bool(best <= rtol * scale)}
     if uniform:
-        lam = np.linalg.eigvals(f(pts, **params))
-        lam = np.where(at_gamma[:, None] & (np.abs(lam) <= 1e-9 * np.abs(lam).max()), np.inf, lam)
         g0, m0 = g_diag[0], m_diag[0]
-        mc = np.where(np.isinf(lam.real), np.inf, critical_mass(np.where(np.isinf(lam.real), 1, lam), g0))
-        i = int(np.argmin(mc.min(axis=-1)))
-        mcrit = float(mc[i].min())
+
+        def mc_at(qs):
+            # spectrum's eigenvalues of D: near Γ its acoustic pair comes from the translation
+            # basis. A plain eig has absolute error ε‖D‖ there, so for |q| ≲ 1e-7 it returns
+            # Re λ <= 0 and m_c = 0, while the true acoustic λ = O(q²) has γ²a/b² = O(1/q²) → ∞
+            # (and at Γ itself the optical modes, not the translations, set m_c).
+            qs = np.atleast_2d(qs)
+            lam = _solve_d(lattice, qs, {p: np.full(len(qs), float(v)) for p, v in values.items()},
+                           False, "cell", True, False)
+            trans = (np.hypot(qs[:, 0], qs[:, 1]) == 0)[:, None] & (
+                np.abs(lam) <= 1e-9 * np.abs(lam).max(axis=-1, keepdims=True))
+            return np.where(trans, np.inf, critical_mass(np.where(trans, 1, lam), g0)).min(axis=-1)
+
+        mc = mc_at(pts)
+        i = int(np.argmin(mc))
+        mcrit = float(mc[i])
         if refine and 0 < mcrit < np.inf:
-            def obj(qv):
-                if np.hypot(*qv) == 0:
-                    return np.inf
-                return float(critical_mass(np.linalg.eigvals(f(qv, **params)), g0).min())
-            res = optimize.minimize(obj, pts[i], method="Nelder-Mead", options={"xatol": 1e-10, "fatol": 1e-15})
-            if res.fun < mcrit:
+            res = optimize.minimize(lambda qv: float(mc_at(qv)[0]), pts[i], method="Nelder-Mead",
+                                    options={"xatol": 1e-10, "fatol": 1e-15})
+            if res.fun < mcrit and _resolved(lattice, res.x, values, g0, float(res.fun)):
                 mcrit = float(res.fun)
         out["critical_mass"] = mcrit
         out["stable_closed_form"] = bool(m0 < mcrit)
@@ -457,6 +469,28 @@ def inertial_stability(lattice: Lattice, *, mass, gamma=1.0, n=48, refine=True, 
              "mass": json.dumps(m_diag[::2].tolist()), "gamma": json.dumps(g_diag[::2].tolist()),
              "grid": n, "conventions": conventions.CONVENTIONS_VERSION}
     return xr.Dataset({k: ((), v) for k, v in out.items()}, attrs=attrs)
+
+
+#: A refined critical mass is kept only where the eigenvalue that sets it carries digits:
+#: its first-order error bound m ε ‖D‖_F κ(λ) is at most this × |λ| (:func:`_resolved`).
+RESOLVED_RTOL = 1e-8
+
+
+def _resolved(lattice, q, values, gamma, mcrit):
+    """Whether the eigenvalue of D(q) with the smallest γ²a/b² is resolved to RESOLVED_RTOL.
+
+    Guards the Nelder–Mead refinement of :func:`inertial_stability` where spectrum's
+    acoustic refinement does not apply (extra zero modes): there λ below the round-off
+    level ε‖D‖ has no significant digit and its m_c is noise, not a threshold.
+    """
+    ds = spectrum(lattice, np.atleast_2d(q), vectors=True, omega=False, fast=False,
+                  **{p: float(v) for p, v in values.items()})
+    lam = ds.eigenvalue.values[0]
+    j = int(np.argmin(critical_mass(lam, gamma)))
+    D = numeric_dynamical_matrix(lattice)(np.atleast_2d(q), **values)[0]
+    bound = lattice.dim * _EPS * np.linalg.norm(D) * np.linalg.norm(ds.left.values[0][:, j])
+    return bool(bound <= RESOLVED_RTOL * abs(lam[j]) and np.isclose(critical_mass(lam[j], gamma), mcrit,
+                                                                      rtol=1e-6, atol=0))
 
 
 # -- classification and exceptional points ----------------------------------------------

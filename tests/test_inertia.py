@@ -186,6 +186,33 @@ def test_inertial_stability_flips_at_the_critical_mass():
         assert not s.stable and float(s.critical_mass) == 0.0
 
 
+
+@pytest.mark.parametrize("r", [0.1, 0.3])
+def test_fig2_honeycomb_critical_mass_survives_refinement_near_gamma(r):
+    """Fig. 2 honeycomb (k1 = 9.6, k2 = 0.4, k2^o = -k1^o/6) at activity r = k1^o/k1.
+
+    At Γ the NNN bonds drop out and the three NN bonds give the optical pair
+    λ = 3(k1 ± i k1^o), so m_c = γ²·3k1/(3k1^o)² = 1/(3 r² k1) (γ = 1): by hand, and
+    checked here against a dense zone scan of γ²a/b² with plain eigvals. The refinement
+    used to drift to |q| ~ 1e-7, where eig's round-off ε‖D‖ exceeds the acoustic λ ~ q²,
+    gave Re λ <= 0 and m_c = 0 (stable_closed_form False while stable was True)."""
+    lat = ob.honeycomb()
+    k1 = 9.6
+    p = dict(k1=k1, k2=0.4, ko1=r * k1, ko2=-r * k1 / 6)
+    mc_exact = 1 / (3 * r**2 * k1)
+    pts = np.concatenate([ob.bz_grid(lat, 96).values.reshape(-1, 2), [[0.0, 0.0]]])
+    lam = np.linalg.eigvals(ob.numeric_dynamical_matrix(lat)(pts, **p))
+    gam = np.hypot(pts[:, 0], pts[:, 1]) == 0
+    lam = lam[~(gam[:, None] & (np.abs(lam) < 1e-9))]  # Γ's translations
+    with np.errstate(divide="ignore"):
+        mc_scan = np.min(np.where(lam.imag != 0, lam.real / lam.imag**2, np.inf))
+    # 10 digits: the scan's and the solver's eigenvalues of the same D differ by ~ε‖D‖/|b|
+    assert mc_scan == pytest.approx(mc_exact, rel=1e-10)
+    for factor in (0.5, 2.0):
+        st = I.inertial_stability(lat, mass=factor * mc_exact, gamma=1.0, **p)
+        assert float(st.critical_mass) == pytest.approx(mc_scan, rel=1e-10)
+        assert bool(st.stable) == bool(st.stable_closed_form) == (factor < 1)
+
 def test_m_to_zero_reduces_to_the_overdamped_spectrum():
     """Conventions item 10 reduces to item 4: slow exponents → -λ/γ with error O(m)."""
     lat = ob.honeycomb()
