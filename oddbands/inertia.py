@@ -713,6 +713,8 @@ def inertial_phase_diagram(lattice: Lattice, activity, inertia, *, stiffness, od
         Name of the reference spring constant k (it must be in ``fixed``).
     odd : dict, optional
         Odd constant name -> coefficient :math:`c_f`.
+    gamma : float
+        Uniform drag γ > 0 (it sets the units of the inertia number).
     **fixed : float
         Every spring constant.
 
@@ -734,7 +736,18 @@ def inertial_phase_diagram(lattice: Lattice, activity, inertia, *, stiffness, od
     missing = [k for k in fam if k not in fixed]
     if missing or set(fixed) - set(fam):
         raise ParameterError(f"give every spring constant {list(fam)} (and no odd constant): got {sorted(fixed)}")
-    k_ref = float(fixed[stiffness])
+    # the inertia number m k/γ² and the activity k^o/k divide by γ and k
+    g_site = _site_values(lattice, gamma, "gamma", zero_ok=False)
+    if not np.all(g_site == g_site[0]):
+        raise ParameterError(f"inertial_phase_diagram takes a uniform drag gamma, got {gamma!r}")
+    gamma = float(g_site[0])
+    try:
+        k_ref = float(fixed[stiffness]) if not isinstance(fixed[stiffness], (bool, str, bytes)) else np.nan
+    except (TypeError, ValueError):
+        k_ref = np.nan
+    if not (np.isfinite(k_ref) and k_ref > 0):
+        raise ParameterError(f"the reference stiffness {stiffness} must be a positive finite number "
+                             f"(activity and inertia number are in its units), got {fixed[stiffness]!r}")
     coef = {ko: float(fixed[k]) / k_ref for k, ko in fam.items()} if odd is None else dict(odd)
     if set(coef) != set(fam.values()):
         raise ParameterError(f"odd must give a coefficient for each odd constant {list(fam.values())}")

@@ -311,8 +311,25 @@ def test_phase_diagram_boundaries_in_closed_form():
     st = I.inertial_stability(lat, mass=float(pd.critical_inertia.sel(activity=0.6)) * 1.01, gamma=1.0, k=1.0,
                               ko=0.6, refine=False, n=12)
     assert not st.stable
+    # and stable just below: the two bracket the threshold
+    st = I.inertial_stability(lat, mass=float(pd.critical_inertia.sel(activity=0.6)) * 0.99, gamma=1.0, k=1.0,
+                              ko=0.6, refine=False, n=12)
+    assert st.stable
     with pytest.raises(ParameterError, match="stiffness"):
         I.inertial_phase_diagram(lat, act, inertia, stiffness="k1", k=1.0)
+
+
+@pytest.mark.parametrize("kw,match", [(dict(gamma=0.0), "gamma of site A must be a positive"),
+                                      (dict(gamma=-1.0), "gamma of site A must be a positive"),
+                                      (dict(gamma="1"), "gamma of site A must be a real number"),
+                                      (dict(gamma={"Z": 1.0}), "gamma by site"),
+                                      (dict(k=0.0), "reference stiffness k must be a positive"),
+                                      (dict(k=-1.0), "reference stiffness k must be a positive"),
+                                      (dict(k=None), "reference stiffness k must be a positive")])
+def test_phase_diagram_rejects_bad_drag_and_stiffness(kw, match):
+    kw = {"k": 1.0, **kw}
+    with pytest.raises(ParameterError, match=match):
+        I.inertial_phase_diagram(ob.triangular(), [0.0, 0.3], [1.0], stiffness="k", n=4, **kw)
 
 
 @pytest.mark.parametrize("lat,kw", [(ob.triangular(), dict(stiffness="k", k=1.0)),
