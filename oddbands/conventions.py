@@ -13,7 +13,7 @@ this says so and states what we use.
 is :math:`\Delta\mathbf x` turned *clockwise* by 90 degrees.
 
 2. Pair force law (SI Eq. ``Force``)
------------------------------------
+------------------------------------
 A bond of rest length :math:`\ell` joins particles at :math:`\mathbf x` and
 :math:`\mathbf y`; with :math:`\Delta\mathbf x = \mathbf y - \mathbf x` the force on
 :math:`\mathbf y` is
@@ -37,7 +37,7 @@ Linearised about the rest state (:math:`\mathbf u = \mathbf u_y - \mathbf u_x`,
 and the force on :math:`\mathbf x` is :math:`-K(\mathbf u_x - \mathbf u_y)`.
 
 3. Dynamical matrix, Fourier sign and Bloch phase (SI Eq. ``dynamical``)
-----------------------------------------------------------------------
+------------------------------------------------------------------------
 Overdamped motion :math:`\gamma\,\dot{\mathbf u} = \mathbf F = -D\,\mathbf u`. Bloch waves
 are :math:`\mathbf u_\alpha(\mathbf R) = \mathbf u_\alpha(\mathbf q)\,e^{+i\mathbf q\cdot
 \mathbf r_\alpha(\mathbf R)}` (``BLOCH_SIGN = +1``), so
@@ -132,8 +132,9 @@ A loop is *counter-clockwise* in the plane :math:`(u^\alpha, u^\beta)` (first co
 horizontal) when its signed area :math:`\tfrac12\oint(u^\alpha du^\beta - u^\beta
 du^\alpha)` is positive; then :math:`w = A\,\mathcal A_{01} - 2K^o\mathcal A_{23}` to
 second order (``oddbands.work.work_cycle``).
+
 10. Inertia: exponents, frequencies and order (``oddbands.inertia``)
--------------------------------------------------------------------
+--------------------------------------------------------------------
 With masses :math:`M = \mathrm{diag}(m_\alpha)` and drags :math:`\Gamma =
 \mathrm{diag}(\gamma_\alpha)` (each repeated over x, y), :math:`M\ddot{\mathbf u} +
 \Gamma\dot{\mathbf u} = -D\mathbf u`. Bloch modes are :math:`\propto e^{st}` (``s`` the

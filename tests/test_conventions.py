@@ -188,3 +188,19 @@ def test_item10_mode_order_continues_the_band_order_and_rho_per_cell():
     np.testing.assert_allclose(-s[o][:4], lam[C.sort_order(lam)], rtol=1e-6)
     assert np.all(s[o][4:].real < -1e7)  # then the fast modes
     assert C.rho_from_mass(2.0, 2, 0.5) == 8.0
+
+
+def test_items_are_rst_sections_numbered_in_order():
+    """Each numbered item heading is an RST section: a blank line before it and an underline
+    at least as long (docutils otherwise folds it into the previous paragraph or warns)."""
+    import re
+
+    lines = C.__doc__.split("\n")
+    heads = [i for i, ln in enumerate(lines) if re.match(r"\d+\. \S", ln) and i + 1 < len(lines)
+             and re.fullmatch(r"-+", lines[i + 1])]
+    assert [int(lines[i].split(".")[0]) for i in heads] == list(range(1, len(heads) + 1))
+    assert len(heads) >= 10  # item 10 is inertia (oddbands.inertia)
+    assert "Inertia" in lines[heads[9]]
+    for i in heads:
+        assert lines[i - 1] == "", lines[i]
+        assert len(lines[i + 1]) >= len(lines[i]), lines[i]

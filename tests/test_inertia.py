@@ -376,7 +376,7 @@ HC_SMALL = dict(k1=1.0, k2=0.3, ko1=0.3, ko2=-0.05)
     (ob.honeycomb(), HC_SMALL, {"A": 1.0, "B": 3.0}, 0.0, 1),
 ])
 def test_long_wavelength_limit_is_the_inertial_continuum(lat, params, mass, gamma, order):
-    """rho = Σm/V and eta = Σγ/V (conventions items 8, 9) with the Cauchy–Born moduli.
+    """rho = Σm/V and eta = Σγ/V (conventions items 10, 8) with the Cauchy–Born moduli.
 
     Unequal masses on the honeycomb break its inversion symmetry (inversion swaps A and
     B); with odd springs s² may then have a q³ term (for k^o = 0, time reversal keeps
