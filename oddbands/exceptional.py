@@ -205,6 +205,8 @@ def classify(lattice: Lattice, q, *, mass=None, **params):
         boolean flags ``waves``, ``exceptional``, ``diabolic``, ``unstable`` (a point can be
         unstable and carry waves), and the stable pair discriminant ``pair_discriminant``.
     """
+    from .inertia import needs_mass
+    needs_mass("classify", mass, params)
     if mass is not None:
         from .inertia import inertial_classify
         return inertial_classify(lattice, q, mass=mass, **params)
@@ -289,6 +291,9 @@ def find_exceptional_points(lattice: Lattice, vary, q, bracket, n_scan=400, *, m
         :func:`ep_signatures` (``splitting_exponent``, ``petermann``, ``phase_rigidity``,
         ``condition``).
     """
+    from .inertia import needs_mass
+    if vary != "mass":  # varying the mass needs no mass=; varying gamma does
+        needs_mass("find_exceptional_points", mass, {**fixed, "gamma": 0} if vary == "gamma" else fixed)
     if mass is not None or vary == "mass":
         from .inertia import inertial_exceptional_points
         return inertial_exceptional_points(lattice, vary, q, bracket, n_scan, mass=mass, **fixed)
@@ -405,7 +410,7 @@ def _ratio_params(lattice, fixed, r):
     return {**{k: float(fixed[k]) for k in fam}, **{ko: r * float(fixed[k]) for k, ko in fam.items()}}
 
 
-def critical_ratio(lattice: Lattice, q, r_max=1e7, **fixed):
+def critical_ratio(lattice: Lattice, q, r_max=1e7, *, mass=None, **fixed):
     r"""Threshold :math:`r_c(\mathbf q) = |k^o/k|` above which waves propagate at q.
 
     Every odd constant is set to :math:`k^o_f = r\,k_f` (families scale together); ``fixed``
@@ -421,8 +426,14 @@ def critical_ratio(lattice: Lattice, q, r_max=1e7, **fixed):
     Returns
     -------
     xarray.DataArray
-        r_c on the q dims (with ``s`` for paths).
+        r_c on the q dims (with ``s`` for paths). With ``mass`` (and optionally ``gamma``)
+        the threshold of the inertial problem: :func:`oddbands.inertia.inertial_critical_ratio`.
     """
+    from .inertia import needs_mass
+    needs_mass("critical_ratio", mass, fixed)
+    if mass is not None:
+        from .inertia import inertial_critical_ratio
+        return inertial_critical_ratio(lattice, q, r_max, mass=mass, **fixed)
     if isinstance(q, str):
         q = bz_path(lattice, q, 200)
     qda = q if isinstance(q, xr.DataArray) else None
@@ -541,7 +552,7 @@ def wave_fraction(lattice: Lattice, rtol=1e-4, n0=32, n_max=2048, **params):
                              "converged": int(err <= rtol), "rtol": rtol})
 
 
-def ep_contour(lattice: Lattice, n=96, **params):
+def ep_contour(lattice: Lattice, n=96, *, mass=None, **params):
     """EP lines in the zone: zero contours of the wave indicator, refined by Newton steps.
 
     Contours of the indicator on the periodic reciprocal cell (contourpy), then each vertex
@@ -552,8 +563,14 @@ def ep_contour(lattice: Lattice, n=96, **params):
     -------
     xarray.Dataset
         On dim ``point``: ``qx``, ``qy``, ``segment`` (which contour line), ``residual``
-        (|indicator| after refinement).
+        (|indicator| after refinement). With ``mass`` (and optionally ``gamma``) the EP
+        lines of the inertial problem: :func:`oddbands.inertia.inertial_ep_contour`.
     """
+    from .inertia import needs_mass
+    needs_mass("ep_contour", mass, params)
+    if mass is not None:
+        from .inertia import inertial_ep_contour
+        return inertial_ep_contour(lattice, n, mass=mass, **params)
     import contourpy
 
     check_parameters(lattice, params)
@@ -653,7 +670,7 @@ def discriminant_winding(matrix_of, loop, max_step=np.pi / 8, max_refine=20):
     return {"winding": winding, "swapped": swapped, "points": len(pts) - 1}
 
 
-def ep_charge(lattice: Lattice, centre, radius, plane=("qx", "qy"), n=64, **params):
+def ep_charge(lattice: Lattice, centre, radius, plane=("qx", "qy"), n=64, *, mass=None, **params):
     """EP charge: :func:`discriminant_winding` on a circle in a plane of (qx, qy, parameters).
 
     Parameters
@@ -663,7 +680,14 @@ def ep_charge(lattice: Lattice, centre, radius, plane=("qx", "qy"), n=64, **para
     plane : pair of str
         Two of ``"qx"``, ``"qy"`` and the lattice's parameter names; the rest are fixed by
         ``params`` (and ``q=(qx, qy)`` if only one of them is in the plane).
+    mass, gamma : optional
+        The inertial problem's charge: :func:`oddbands.inertia.inertial_ep_charge`.
     """
+    from .inertia import needs_mass
+    needs_mass("ep_charge", mass, params)
+    if mass is not None:
+        from .inertia import inertial_ep_charge
+        return inertial_ep_charge(lattice, centre, radius, plane, n, mass=mass, **params)
     names = tuple(plane)
     allowed = {"qx", "qy", *lattice.parameters}
     if len(names) != 2 or not set(names) <= allowed:

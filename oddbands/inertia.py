@@ -75,6 +75,7 @@ __all__ = [
     "MODE_KINDS", "inertial_spectrum", "inertial_bands", "inertial_stability", "stability_condition",
     "stable_closed_form", "growth_rate_closed_form", "critical_mass", "companion_matrix",
     "inertial_classify", "inertial_exceptional_points", "inertial_phase_diagram", "PHASES",
+    "inertial_critical_ratio", "inertial_ep_contour", "inertial_ep_charge",
 ]
 
 #: Mode classification codes of :func:`inertial_spectrum` (``kind``).
@@ -683,6 +684,168 @@ def inertial_exceptional_points(lattice: Lattice, vary, q, bracket, n_scan=400, 
                "fixed": json.dumps({k: float(v) for k, v in fixed.items()}),
                "conventions": conventions.CONVENTIONS_VERSION},
     )
+
+
+
+# -- the overdamped EP tools with mass= (dispatched from oddbands.exceptional) ----------
+def needs_mass(tool, mass, params):
+    """ParameterError if ``gamma`` is given to an EP tool without ``mass``."""
+    if mass is None and "gamma" in params:
+        raise ParameterError(f"{tool}: gamma is the drag of the inertial problem and needs mass= "
+                             f"(without mass the overdamped spectrum is in units of γ and takes none)")
+
+
+def _exponents(lattice, q, params, mass, gamma):
+    """Exponents s (..., 2m) of the companion form at wavevectors q (..., 2)."""
+    m_diag, g_diag, _ = _diagonals(lattice, mass, gamma)
+    L, sigma = companion_matrix(numeric_dynamical_matrix(lattice)(q, **params), m_diag, g_diag)
+    return np.linalg.eigvals(L) * sigma[..., None]
+
+
+def _wave_indicator(lattice, q, params, mass, gamma):
+    """min over real-part-adjacent pairs of Re (s_i - s_j)²: < 0 iff some mode oscillates
+    (a complex pair of exponents), as :func:`oddbands.exceptional.critical_ratio`'s for λ."""
+    from .exceptional import _wave_indicator_from_eigs
+
+    return _wave_indicator_from_eigs(_exponents(lattice, q, params, mass, gamma))
+
+
+def inertial_critical_ratio(lattice: Lattice, q, r_max=1e7, *, mass, gamma=1.0, **fixed):
+    r"""Threshold :math:`r_c(\mathbf q) = |k^o/k|` above which some inertial mode at q oscillates.
+
+    As :func:`oddbands.exceptional.critical_ratio` (every :math:`k^o_f = r\,k_f`), for the
+    exponents s of :math:`s^2M + s\Gamma + D`. For uniform m, γ a mode oscillates iff its λ
+    is complex or :math:`4m\lambda > \gamma^2`, so :math:`r_c` is the overdamped threshold
+    when :math:`4m\lambda < \gamma^2` up to it (m → 0), earlier where a real λ reaches
+    :math:`\gamma^2/4m`, and 0 if one already has at r = 0 (or γ = 0).
+
+    Returns
+    -------
+    xarray.DataArray
+        r_c on the q dims (with ``s`` for paths).
+    """
+    from .bz import reciprocal_vectors
+    from .exceptional import COALESCE_RTOL, _dims, _ratio_params
+
+    _diagonals(lattice, mass, gamma)
+    if isinstance(q, str):
+        q = bz_path(lattice, q, 200)
+    qda = q if isinstance(q, xr.DataArray) else None
+    qv = as_wavevectors(q.values if qda is not None else q)
+    flat = qv.reshape(-1, 2)
+    scale = np.linalg.norm(reciprocal_vectors(lattice), axis=1).max()
+    grid = np.concatenate([[0.0], np.logspace(-8, np.log10(r_max), 400)])
+    out = np.full(len(flat), np.inf)
+    for n, qq in enumerate(flat):
+        if np.hypot(*qq) == 0:  # Γ: the q → 0 limit along the path, as critical_ratio
+            nb = flat[n + 1] if n + 1 < len(flat) and np.hypot(*flat[n + 1]) > 0 else \
+                (flat[n - 1] if n > 0 and np.hypot(*flat[n - 1]) > 0 else np.array([1.0, 0.0]))
+            qq = 1e-5 * scale * nb / np.hypot(*nb)
+
+        def g(r, qq=qq):
+            return float(_wave_indicator(lattice, qq, _ratio_params(lattice, fixed, r), mass, gamma))
+
+        g0 = g(0.0)
+        if g0 <= 0 and (g0 < 0 or g0 <= COALESCE_RTOL * abs(g(1.0))) or g(1e-12) < 0:
+            out[n] = 0.0
+            continue
+        for lo, hi in zip(grid[:-1], grid[1:]):
+            if g(hi) < 0:
+                out[n] = optimize.brentq(g, lo, hi, xtol=1e-300, rtol=4 * _EPS, maxiter=500)
+                break
+    res = out.reshape(qv.shape[:-1])
+    attrs = {"problem": "inertial", "mass": json.dumps(mass), "gamma": json.dumps(gamma)}
+    if qda is not None:
+        dims = tuple(d for d in qda.dims if d != "xy")
+        coords = {k: v for k, v in qda.coords.items() if k != "xy" and set(v.dims) <= set(dims)}
+        return xr.DataArray(res, dims=dims, coords=coords, name="critical_ratio", attrs={**qda.attrs, **attrs})
+    return xr.DataArray(res, dims=_dims(res.ndim), name="critical_ratio", attrs=attrs)
+
+
+def inertial_ep_contour(lattice: Lattice, n=96, *, mass, gamma=1.0, **params):
+    r"""EP lines of the inertial problem in the zone: where a real pair of exponents turns complex.
+
+    As :func:`oddbands.exceptional.ep_contour`, on the indicator of :func:`_wave_indicator`
+    (exponents of the companion form); for uniform m, γ these are the lines
+    :math:`4m\lambda(\mathbf q) = \gamma^2` (λ real) and the EP lines of D. Touching zeros
+    where the closest pair is diabolic (Γ's translations) are dropped.
+
+    Returns
+    -------
+    xarray.Dataset
+        On dim ``point``: ``qx``, ``qy``, ``segment``, ``residual`` (|indicator|).
+    """
+    import contourpy
+
+    from .bz import reciprocal_vectors
+    from .exceptional import DIABOLIC_RTOL, pair_discriminant
+
+    values = check_parameters(lattice, params)
+    m_diag, g_diag, _ = _diagonals(lattice, mass, gamma)
+    b = reciprocal_vectors(lattice)
+    fr = np.arange(n + 1) / n
+    F1, F2 = np.meshgrid(fr, fr, indexing="ij")
+    qg = F1[..., None] * b[0] + F2[..., None] * b[1]
+    lines = contourpy.contour_generator(F1, F2, _wave_indicator(lattice, qg, params, mass, gamma)).lines(0.0)
+
+    def ind(qq):
+        return float(_wave_indicator(lattice, qq, params, mass, gamma))
+
+    f = numeric_dynamical_matrix(lattice)
+    h, step = 1e-6 * np.linalg.norm(b[0]), 2.0 / n * np.linalg.norm(b[0])
+    pts, seg, res = [], [], []
+    for k, line in enumerate(lines):
+        for f1, f2 in line:
+            p = f1 * b[0] + f2 * b[1]
+            grad = np.array([ind(p + [h, 0]) - ind(p - [h, 0]), ind(p + [0, h]) - ind(p - [0, h])]) / (2 * h)
+            if np.linalg.norm(grad) > 0:
+                u = grad / np.linalg.norm(grad)
+                if ind(p - step * u) * ind(p + step * u) < 0:
+                    p = p + optimize.brentq(lambda t: ind(p + t * u), -step, step, xtol=1e-15 * np.linalg.norm(b[0])) * u
+            L, sigma = companion_matrix(f(p, **params), m_diag, g_diag)
+            info = pair_discriminant(L * sigma)
+            B = info["block"]
+            sc = max(np.abs(info["lam"]).max(), 1e-300)
+            if B is not None and np.linalg.norm(B - 0.5 * np.trace(B) * np.eye(2)) <= DIABOLIC_RTOL * sc:
+                continue
+            pts.append(p)
+            seg.append(k)
+            res.append(abs(ind(p)))
+    pts = np.array(pts).reshape(-1, 2)
+    return xr.Dataset({"qx": ("point", pts[:, 0]), "qy": ("point", pts[:, 1]),
+                       "segment": ("point", np.array(seg, int)), "residual": ("point", np.array(res))},
+                      attrs={"lattice": lattice.name, "problem": "inertial", "mass": json.dumps(mass),
+                             "gamma": json.dumps(gamma),
+                             "parameters": json.dumps({p: float(v) for p, v in values.items()})})
+
+
+def inertial_ep_charge(lattice: Lattice, centre, radius, plane=("qx", "qy"), n=64, *, mass, gamma=1.0,
+                       **params):
+    """EP charge of the inertial problem: :func:`oddbands.exceptional.discriminant_winding` of
+    the companion matrix (unscaled, eigenvalues s) on a circle; arguments as
+    :func:`oddbands.exceptional.ep_charge`."""
+    from .exceptional import discriminant_winding
+
+    names = tuple(plane)
+    allowed = {"qx", "qy", *lattice.parameters}
+    if len(names) != 2 or not set(names) <= allowed:
+        raise ValueError(f"plane must be two of {sorted(allowed)}, got {plane!r}")
+    m_diag, g_diag, _ = _diagonals(lattice, mass, gamma)
+    q_fixed = params.pop("q", (0.0, 0.0))
+    f = numeric_dynamical_matrix(lattice)
+
+    def matrix_of(x, y):
+        vals = dict(zip(names, (x, y)))
+        qq = np.array([vals.get("qx", q_fixed[0]), vals.get("qy", q_fixed[1])])
+        pp = {**params, **{k: v for k, v in vals.items() if k not in ("qx", "qy")}}
+        L, sigma = companion_matrix(f(qq, **pp), m_diag, g_diag)
+        return L * sigma
+
+    t = 2 * np.pi * np.arange(n) / n
+    loop = np.stack([centre[0] + radius * np.cos(t), centre[1] + radius * np.sin(t)], axis=-1)
+    out = discriminant_winding(matrix_of, loop)
+    out.update(centre=tuple(map(float, centre)), radius=float(radius), plane=names, problem="inertial")
+    return out
 
 
 # -- phase diagram ----------------------------------------------------------------------

@@ -551,3 +551,91 @@ def test_undamped_gamma_point_is_a_jordan_block_and_stays_finite():
     s, bound = ds.s.values[0], ds.error_bound.values[0]
     zero = np.abs(s) < 1e-6
     assert zero.sum() == 4 and np.all(np.abs(s[zero]) <= bound[zero])  # √ε-sized, and the bound says so
+
+
+# -- the overdamped EP tools with mass= -------------------------------------------------
+def test_critical_ratio_with_mass_between_its_two_limits():
+    """Uniform m, γ: a mode oscillates iff its λ is complex or 4mλ > γ². At these q the real
+    λ only fall as r grows (checked below), so the inertial threshold is D's while
+    4m λ_max(r=0) < γ² and 0 once it is above; λ_max(0) from eigvalsh (k^o = 0: D symmetric)."""
+    lat = ob.triangular()
+    f = ob.numeric_dynamical_matrix(lat)
+    q = np.array([[1.0, 0.3], [2.0, 0.5]])
+    od = ob.critical_ratio(lat, q, k=1.0).values
+    lmax = np.linalg.eigvalsh(f(q, k=1.0, ko=0.0).real).max(axis=-1)
+    for qq, rc, lm in zip(q, od, lmax):
+        lam_near = np.linalg.eigvals(f(qq, k=1.0, ko=0.999 * rc))
+        assert np.all(lam_near.real < lm) and np.all(lam_near.imag == 0)
+        # m → 0 and just below the onset: D's threshold (Brent to round-off on both sides)
+        for m in (1e-4, 0.99 / (4 * lm)):
+            assert float(ob.critical_ratio(lat, [qq], mass=m, gamma=1.0, k=1.0)[0]) == pytest.approx(rc, rel=1e-10)
+        assert float(ob.critical_ratio(lat, [qq], mass=1.01 / (4 * lm), gamma=1.0, k=1.0)[0]) == 0.0
+        assert float(ob.critical_ratio(lat, [qq], mass=1e-4, gamma=0.0, k=1.0)[0]) == 0.0  # undamped
+
+
+@pytest.mark.parametrize("ko", [0.0, 0.3])
+def test_ep_contour_with_mass_lies_on_four_m_lambda_equals_gamma_squared(ko):
+    """m = 1/12, γ = 1: the inertial EP lines are 4mλ(q) = γ², i.e. a real λ = 3 (λ from eigvals
+    here); with m → 0 they become D's own EP lines (zero discriminant of the 2x2 D)."""
+    lat = ob.triangular()
+    f = ob.numeric_dynamical_matrix(lat)
+    c = ob.exceptional.ep_contour(lat, n=32, mass=1 / 12, gamma=1.0, k=1.0, ko=ko)
+    q = np.stack([c.qx.values, c.qy.values], axis=-1)
+    assert len(q) > 30 and c.attrs["problem"] == "inertial"
+    lam = np.linalg.eigvals(f(q, k=1.0, ko=ko))
+    dist = np.where(np.abs(lam.imag) < 1e-12, np.abs(lam.real / 3 - 1), np.inf).min(axis=-1)
+    assert dist.max() < 1e-10  # Brent along the normal to round-off of the indicator
+    c0 = ob.exceptional.ep_contour(lat, n=32, mass=1e-3, gamma=1.0, k=1.0, ko=0.5)
+    D = f(np.stack([c0.qx.values, c0.qy.values], axis=-1), k=1.0, ko=0.5)
+    tr, det = np.trace(D, axis1=-2, axis2=-1), np.linalg.det(D)
+    assert len(D) > 30 and np.max(np.abs(tr**2 - 4 * det) / tr**2) < 1e-10
+
+
+def test_ep_charge_with_mass_winds_where_four_m_lambda_meets_gamma_squared():
+    """No inversion: λ complex, so 4mλ = γ² is an isolated point in (qx, qy). Put it at q*
+    where Im λ_0 = 0 by choosing m = γ²/(4 Re λ_0(q*)); the charge is the winding of
+    γ² - 4mλ_0 (λ_0 followed around the loop here), while D itself has none there."""
+    from scipy.optimize import brentq
+
+    lat = staggered_honeycomb()
+    f = ob.numeric_dynamical_matrix(lat)
+
+    def lam0(q):
+        lam = np.linalg.eigvals(f(np.asarray(q, float), **STAG))
+        return lam[np.argmin(lam.real)]
+
+    q0, e = np.array([1.0, 0.4]), np.array([0.0, 1.0])
+    qs = q0 + brentq(lambda t: lam0(q0 + t * e).imag, 1.16, 1.18, xtol=1e-15) * e
+    m, R = 1 / (4 * lam0(qs).real), 0.01
+    vals, cur = [], lam0(qs)
+    for t in 2 * np.pi * np.arange(400) / 400:
+        lam = np.linalg.eigvals(f(qs + R * np.array([np.cos(t), np.sin(t)]), **STAG))
+        cur = lam[np.argmin(np.abs(lam - cur))]
+        vals.append(1 - 4 * m * cur)
+    vals = np.array(vals)
+    expected = int(np.rint(np.sum(np.angle(np.roll(vals, -1) / vals)) / (2 * np.pi)))
+    assert abs(expected) == 1
+    ch = ob.exceptional.ep_charge(lat, tuple(qs), R, mass=m, gamma=1.0, **STAG)
+    assert ch["winding"] == expected and ch["swapped"] and ch["problem"] == "inertial"
+    assert ob.exceptional.ep_charge(lat, tuple(qs), R, **STAG)["winding"] == 0
+
+
+@pytest.mark.parametrize("call", [
+    lambda: ob.classify(ob.triangular(), [[0.3, 0.1]], gamma=0.5, k=1.0, ko=0.3),
+    lambda: ob.find_exceptional_points(ob.triangular(), "ko", [0.3, 0.1], (0, 1), gamma=0.5, k=1.0),
+    lambda: ob.find_exceptional_points(ob.triangular(), "gamma", [0.3, 0.1], (0.1, 1), k=1.0, ko=0.3),
+    lambda: ob.critical_ratio(ob.triangular(), [[0.3, 0.1]], gamma=0.5, k=1.0),
+    lambda: ob.exceptional.ep_contour(ob.triangular(), n=8, gamma=0.5, k=1.0, ko=0.3),
+    lambda: ob.exceptional.ep_charge(staggered_honeycomb(), (1.0, 1.5), 0.1, gamma=0.5, **STAG),
+])
+def test_ep_tools_name_gamma_without_mass(call):
+    with pytest.raises(ParameterError, match="gamma is the drag of the inertial problem and needs mass="):
+        call()
+
+
+def test_ep_tools_with_mass_name_a_bad_mass():
+    for call in (lambda: ob.critical_ratio(ob.triangular(), [[0.3, 0.1]], mass=-1.0, k=1.0),
+                 lambda: ob.exceptional.ep_contour(ob.triangular(), n=8, mass=0.0, k=1.0, ko=0.3),
+                 lambda: ob.exceptional.ep_charge(staggered_honeycomb(), (1.0, 1.5), 0.1, mass="1", **STAG)):
+        with pytest.raises(ParameterError, match="mass of site A must be"):
+            call()
