@@ -68,12 +68,14 @@ from . import conventions
 from .bz import bz_grid, bz_path, high_symmetry_points
 from .lattice import Lattice
 from .numeric import ParameterError, as_wavevectors, check_parameters, numeric_dynamical_matrix
+from .spectrum import _solve as _solve_d
 from .spectrum import spectrum
 
 __all__ = [
     "MODE_KINDS", "inertial_spectrum", "inertial_bands", "inertial_stability", "stability_condition",
     "stable_closed_form", "growth_rate_closed_form", "critical_mass", "companion_matrix",
     "inertial_classify", "inertial_exceptional_points", "inertial_phase_diagram", "PHASES",
+    "inertial_critical_ratio", "inertial_ep_contour", "inertial_ep_charge",
 ]
 
 #: Mode classification codes of :func:`inertial_spectrum` (``kind``).
@@ -398,7 +400,10 @@ def inertial_stability(lattice: Lattice, *, mass, gamma=1.0, n=48, refine=True, 
 
     For uniform m, γ also the closed form (:func:`stability_condition`): ``critical_mass``
     :math:`\min_{\mathbf q, n}\gamma^2 a_n/b_n^2` over the same points (refined likewise), the
-    mass above which some mode grows.
+    mass above which some mode grows. Its eigenvalues are :func:`oddbands.spectrum`'s, accurate
+    near Γ: there the acoustic λ = O(q²) have m_c = O(1/q²) → ∞, so Γ's optical modes (not
+    the translations) set m_c at Γ, and a refined m_c is kept only below the grid value and
+    where its eigenvalue is resolved (``RESOLVED_RTOL``).
 
     Returns
     -------
@@ -437,19 +442,27 @@ def inertial_stability(lattice: Lattice, *, mass, gamma=1.0, n=48, refine=True, 
     out = {"growth_rate": best, "s": complex(s_best[mode]), "qx": float(best_q[0]), "qy": float(best_q[1]),
            "mode": mode, "max_abs": scale, "stable": bool(best <= rtol * scale)}
     if uniform:
-        lam = np.linalg.eigvals(f(pts, **params))
-        lam = np.where(at_gamma[:, None] & (np.abs(lam) <= 1e-9 * np.abs(lam).max()), np.inf, lam)
         g0, m0 = g_diag[0], m_diag[0]
-        mc = np.where(np.isinf(lam.real), np.inf, critical_mass(np.where(np.isinf(lam.real), 1, lam), g0))
-        i = int(np.argmin(mc.min(axis=-1)))
-        mcrit = float(mc[i].min())
+
+        def mc_at(qs):
+            # spectrum's eigenvalues of D: near Γ its acoustic pair comes from the translation
+            # basis. A plain eig has absolute error ε‖D‖ there, so for |q| ≲ 1e-7 it returns
+            # Re λ <= 0 and m_c = 0, while the true acoustic λ = O(q²) has γ²a/b² = O(1/q²) → ∞
+            # (and at Γ itself the optical modes, not the translations, set m_c).
+            qs = np.atleast_2d(qs)
+            lam = _solve_d(lattice, qs, {p: np.full(len(qs), float(v)) for p, v in values.items()},
+                           False, "cell", True, False)
+            trans = (np.hypot(qs[:, 0], qs[:, 1]) == 0)[:, None] & (
+                np.abs(lam) <= 1e-9 * np.abs(lam).max(axis=-1, keepdims=True))
+            return np.where(trans, np.inf, critical_mass(np.where(trans, 1, lam), g0)).min(axis=-1)
+
+        mc = mc_at(pts)
+        i = int(np.argmin(mc))
+        mcrit = float(mc[i])
         if refine and 0 < mcrit < np.inf:
-            def obj(qv):
-                if np.hypot(*qv) == 0:
-                    return np.inf
-                return float(critical_mass(np.linalg.eigvals(f(qv, **params)), g0).min())
-            res = optimize.minimize(obj, pts[i], method="Nelder-Mead", options={"xatol": 1e-10, "fatol": 1e-15})
-            if res.fun < mcrit:
+            res = optimize.minimize(lambda qv: float(mc_at(qv)[0]), pts[i], method="Nelder-Mead",
+                                    options={"xatol": 1e-10, "fatol": 1e-15})
+            if res.fun < mcrit and _resolved(lattice, res.x, values, g0, float(res.fun)):
                 mcrit = float(res.fun)
         out["critical_mass"] = mcrit
         out["stable_closed_form"] = bool(m0 < mcrit)
@@ -457,6 +470,28 @@ def inertial_stability(lattice: Lattice, *, mass, gamma=1.0, n=48, refine=True, 
              "mass": json.dumps(m_diag[::2].tolist()), "gamma": json.dumps(g_diag[::2].tolist()),
              "grid": n, "conventions": conventions.CONVENTIONS_VERSION}
     return xr.Dataset({k: ((), v) for k, v in out.items()}, attrs=attrs)
+
+
+#: A refined critical mass is kept only where the eigenvalue that sets it carries digits:
+#: its first-order error bound m ε ‖D‖_F κ(λ) is at most this × |λ| (:func:`_resolved`).
+RESOLVED_RTOL = 1e-8
+
+
+def _resolved(lattice, q, values, gamma, mcrit):
+    """Whether the eigenvalue of D(q) with the smallest γ²a/b² is resolved to RESOLVED_RTOL.
+
+    Guards the Nelder–Mead refinement of :func:`inertial_stability` where spectrum's
+    acoustic refinement does not apply (extra zero modes): there λ below the round-off
+    level ε‖D‖ has no significant digit and its m_c is noise, not a threshold.
+    """
+    ds = spectrum(lattice, np.atleast_2d(q), vectors=True, omega=False, fast=False,
+                  **{p: float(v) for p, v in values.items()})
+    lam = ds.eigenvalue.values[0]
+    j = int(np.argmin(critical_mass(lam, gamma)))
+    D = numeric_dynamical_matrix(lattice)(np.atleast_2d(q), **values)[0]
+    bound = lattice.dim * _EPS * np.linalg.norm(D) * np.linalg.norm(ds.left.values[0][:, j])
+    return bool(bound <= RESOLVED_RTOL * abs(lam[j]) and np.isclose(critical_mass(lam[j], gamma), mcrit,
+                                                                      rtol=1e-6, atol=0))
 
 
 # -- classification and exceptional points ----------------------------------------------
@@ -651,6 +686,168 @@ def inertial_exceptional_points(lattice: Lattice, vary, q, bracket, n_scan=400, 
     )
 
 
+
+# -- the overdamped EP tools with mass= (dispatched from oddbands.exceptional) ----------
+def needs_mass(tool, mass, params):
+    """ParameterError if ``gamma`` is given to an EP tool without ``mass``."""
+    if mass is None and "gamma" in params:
+        raise ParameterError(f"{tool}: gamma is the drag of the inertial problem and needs mass= "
+                             f"(without mass the overdamped spectrum is in units of γ and takes none)")
+
+
+def _exponents(lattice, q, params, mass, gamma):
+    """Exponents s (..., 2m) of the companion form at wavevectors q (..., 2)."""
+    m_diag, g_diag, _ = _diagonals(lattice, mass, gamma)
+    L, sigma = companion_matrix(numeric_dynamical_matrix(lattice)(q, **params), m_diag, g_diag)
+    return np.linalg.eigvals(L) * sigma[..., None]
+
+
+def _wave_indicator(lattice, q, params, mass, gamma):
+    """min over real-part-adjacent pairs of Re (s_i - s_j)²: < 0 iff some mode oscillates
+    (a complex pair of exponents), as :func:`oddbands.exceptional.critical_ratio`'s for λ."""
+    from .exceptional import _wave_indicator_from_eigs
+
+    return _wave_indicator_from_eigs(_exponents(lattice, q, params, mass, gamma))
+
+
+def inertial_critical_ratio(lattice: Lattice, q, r_max=1e7, *, mass, gamma=1.0, **fixed):
+    r"""Threshold :math:`r_c(\mathbf q) = |k^o/k|` above which some inertial mode at q oscillates.
+
+    As :func:`oddbands.exceptional.critical_ratio` (every :math:`k^o_f = r\,k_f`), for the
+    exponents s of :math:`s^2M + s\Gamma + D`. For uniform m, γ a mode oscillates iff its λ
+    is complex or :math:`4m\lambda > \gamma^2`, so :math:`r_c` is the overdamped threshold
+    when :math:`4m\lambda < \gamma^2` up to it (m → 0), earlier where a real λ reaches
+    :math:`\gamma^2/4m`, and 0 if one already has at r = 0 (or γ = 0).
+
+    Returns
+    -------
+    xarray.DataArray
+        r_c on the q dims (with ``s`` for paths).
+    """
+    from .bz import reciprocal_vectors
+    from .exceptional import COALESCE_RTOL, _dims, _ratio_params
+
+    _diagonals(lattice, mass, gamma)
+    if isinstance(q, str):
+        q = bz_path(lattice, q, 200)
+    qda = q if isinstance(q, xr.DataArray) else None
+    qv = as_wavevectors(q.values if qda is not None else q)
+    flat = qv.reshape(-1, 2)
+    scale = np.linalg.norm(reciprocal_vectors(lattice), axis=1).max()
+    grid = np.concatenate([[0.0], np.logspace(-8, np.log10(r_max), 400)])
+    out = np.full(len(flat), np.inf)
+    for n, qq in enumerate(flat):
+        if np.hypot(*qq) == 0:  # Γ: the q → 0 limit along the path, as critical_ratio
+            nb = flat[n + 1] if n + 1 < len(flat) and np.hypot(*flat[n + 1]) > 0 else \
+                (flat[n - 1] if n > 0 and np.hypot(*flat[n - 1]) > 0 else np.array([1.0, 0.0]))
+            qq = 1e-5 * scale * nb / np.hypot(*nb)
+
+        def g(r, qq=qq):
+            return float(_wave_indicator(lattice, qq, _ratio_params(lattice, fixed, r), mass, gamma))
+
+        g0 = g(0.0)
+        if g0 <= 0 and (g0 < 0 or g0 <= COALESCE_RTOL * abs(g(1.0))) or g(1e-12) < 0:
+            out[n] = 0.0
+            continue
+        for lo, hi in zip(grid[:-1], grid[1:]):
+            if g(hi) < 0:
+                out[n] = optimize.brentq(g, lo, hi, xtol=1e-300, rtol=4 * _EPS, maxiter=500)
+                break
+    res = out.reshape(qv.shape[:-1])
+    attrs = {"problem": "inertial", "mass": json.dumps(mass), "gamma": json.dumps(gamma)}
+    if qda is not None:
+        dims = tuple(d for d in qda.dims if d != "xy")
+        coords = {k: v for k, v in qda.coords.items() if k != "xy" and set(v.dims) <= set(dims)}
+        return xr.DataArray(res, dims=dims, coords=coords, name="critical_ratio", attrs={**qda.attrs, **attrs})
+    return xr.DataArray(res, dims=_dims(res.ndim), name="critical_ratio", attrs=attrs)
+
+
+def inertial_ep_contour(lattice: Lattice, n=96, *, mass, gamma=1.0, **params):
+    r"""EP lines of the inertial problem in the zone: where a real pair of exponents turns complex.
+
+    As :func:`oddbands.exceptional.ep_contour`, on the indicator of :func:`_wave_indicator`
+    (exponents of the companion form); for uniform m, γ these are the lines
+    :math:`4m\lambda(\mathbf q) = \gamma^2` (λ real) and the EP lines of D. Touching zeros
+    where the closest pair is diabolic (Γ's translations) are dropped.
+
+    Returns
+    -------
+    xarray.Dataset
+        On dim ``point``: ``qx``, ``qy``, ``segment``, ``residual`` (|indicator|).
+    """
+    import contourpy
+
+    from .bz import reciprocal_vectors
+    from .exceptional import DIABOLIC_RTOL, pair_discriminant
+
+    values = check_parameters(lattice, params)
+    m_diag, g_diag, _ = _diagonals(lattice, mass, gamma)
+    b = reciprocal_vectors(lattice)
+    fr = np.arange(n + 1) / n
+    F1, F2 = np.meshgrid(fr, fr, indexing="ij")
+    qg = F1[..., None] * b[0] + F2[..., None] * b[1]
+    lines = contourpy.contour_generator(F1, F2, _wave_indicator(lattice, qg, params, mass, gamma)).lines(0.0)
+
+    def ind(qq):
+        return float(_wave_indicator(lattice, qq, params, mass, gamma))
+
+    f = numeric_dynamical_matrix(lattice)
+    h, step = 1e-6 * np.linalg.norm(b[0]), 2.0 / n * np.linalg.norm(b[0])
+    pts, seg, res = [], [], []
+    for k, line in enumerate(lines):
+        for f1, f2 in line:
+            p = f1 * b[0] + f2 * b[1]
+            grad = np.array([ind(p + [h, 0]) - ind(p - [h, 0]), ind(p + [0, h]) - ind(p - [0, h])]) / (2 * h)
+            if np.linalg.norm(grad) > 0:
+                u = grad / np.linalg.norm(grad)
+                if ind(p - step * u) * ind(p + step * u) < 0:
+                    p = p + optimize.brentq(lambda t: ind(p + t * u), -step, step, xtol=1e-15 * np.linalg.norm(b[0])) * u
+            L, sigma = companion_matrix(f(p, **params), m_diag, g_diag)
+            info = pair_discriminant(L * sigma)
+            B = info["block"]
+            sc = max(np.abs(info["lam"]).max(), 1e-300)
+            if B is not None and np.linalg.norm(B - 0.5 * np.trace(B) * np.eye(2)) <= DIABOLIC_RTOL * sc:
+                continue
+            pts.append(p)
+            seg.append(k)
+            res.append(abs(ind(p)))
+    pts = np.array(pts).reshape(-1, 2)
+    return xr.Dataset({"qx": ("point", pts[:, 0]), "qy": ("point", pts[:, 1]),
+                       "segment": ("point", np.array(seg, int)), "residual": ("point", np.array(res))},
+                      attrs={"lattice": lattice.name, "problem": "inertial", "mass": json.dumps(mass),
+                             "gamma": json.dumps(gamma),
+                             "parameters": json.dumps({p: float(v) for p, v in values.items()})})
+
+
+def inertial_ep_charge(lattice: Lattice, centre, radius, plane=("qx", "qy"), n=64, *, mass, gamma=1.0,
+                       **params):
+    """EP charge of the inertial problem: :func:`oddbands.exceptional.discriminant_winding` of
+    the companion matrix (unscaled, eigenvalues s) on a circle; arguments as
+    :func:`oddbands.exceptional.ep_charge`."""
+    from .exceptional import discriminant_winding
+
+    names = tuple(plane)
+    allowed = {"qx", "qy", *lattice.parameters}
+    if len(names) != 2 or not set(names) <= allowed:
+        raise ValueError(f"plane must be two of {sorted(allowed)}, got {plane!r}")
+    m_diag, g_diag, _ = _diagonals(lattice, mass, gamma)
+    q_fixed = params.pop("q", (0.0, 0.0))
+    f = numeric_dynamical_matrix(lattice)
+
+    def matrix_of(x, y):
+        vals = dict(zip(names, (x, y)))
+        qq = np.array([vals.get("qx", q_fixed[0]), vals.get("qy", q_fixed[1])])
+        pp = {**params, **{k: v for k, v in vals.items() if k not in ("qx", "qy")}}
+        L, sigma = companion_matrix(f(qq, **pp), m_diag, g_diag)
+        return L * sigma
+
+    t = 2 * np.pi * np.arange(n) / n
+    loop = np.stack([centre[0] + radius * np.cos(t), centre[1] + radius * np.sin(t)], axis=-1)
+    out = discriminant_winding(matrix_of, loop)
+    out.update(centre=tuple(map(float, centre)), radius=float(radius), plane=names, problem="inertial")
+    return out
+
+
 # -- phase diagram ----------------------------------------------------------------------
 def inertial_phase_diagram(lattice: Lattice, activity, inertia, *, stiffness, odd=None, gamma=1.0, n=24,
                            **fixed):
@@ -679,6 +876,8 @@ def inertial_phase_diagram(lattice: Lattice, activity, inertia, *, stiffness, od
         Name of the reference spring constant k (it must be in ``fixed``).
     odd : dict, optional
         Odd constant name -> coefficient :math:`c_f`.
+    gamma : float
+        Uniform drag γ > 0 (it sets the units of the inertia number).
     **fixed : float
         Every spring constant.
 
@@ -700,7 +899,18 @@ def inertial_phase_diagram(lattice: Lattice, activity, inertia, *, stiffness, od
     missing = [k for k in fam if k not in fixed]
     if missing or set(fixed) - set(fam):
         raise ParameterError(f"give every spring constant {list(fam)} (and no odd constant): got {sorted(fixed)}")
-    k_ref = float(fixed[stiffness])
+    # the inertia number m k/γ² and the activity k^o/k divide by γ and k
+    g_site = _site_values(lattice, gamma, "gamma", zero_ok=False)
+    if not np.all(g_site == g_site[0]):
+        raise ParameterError(f"inertial_phase_diagram takes a uniform drag gamma, got {gamma!r}")
+    gamma = float(g_site[0])
+    try:
+        k_ref = float(fixed[stiffness]) if not isinstance(fixed[stiffness], (bool, str, bytes)) else np.nan
+    except (TypeError, ValueError):
+        k_ref = np.nan
+    if not (np.isfinite(k_ref) and k_ref > 0):
+        raise ParameterError(f"the reference stiffness {stiffness} must be a positive finite number "
+                             f"(activity and inertia number are in its units), got {fixed[stiffness]!r}")
     coef = {ko: float(fixed[k]) / k_ref for k, ko in fam.items()} if odd is None else dict(odd)
     if set(coef) != set(fam.values()):
         raise ParameterError(f"odd must give a coefficient for each odd constant {list(fam.values())}")
