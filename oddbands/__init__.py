@@ -20,6 +20,8 @@ from .numeric import (NumericDynamicalMatrix, ParameterError, numeric_dynamical_
 from .plotting import plot_bands
 from .spectrum import bands, spectrum, stability
 from .symbolic import dynamical_matrix, parameter_symbol, qx, qy
+from .strips import Strip, strip
+from .edges import bulk_threshold, edge_threshold, open_spectrum, spectral_winding
 
 __version__ = "0.1.0"
 
@@ -36,4 +38,5 @@ __all__ = [
     "wavevector", "allowed_wavevectors", "bloch_wave", "force_law", "force_matrix", "nonlinear_forces",
     "run", "propagate_exact", "plane_wave_frequency", "linear_stability", "static_response",
     "fit_strain", "uniaxial_load", "uniaxial_compression", "BlowUp", "LinearlyUnstable",
+    "Strip", "strip", "edge_threshold", "bulk_threshold", "spectral_winding", "open_spectrum",
 ]

@@ -280,6 +280,9 @@ def spectrum(lattice: Lattice, q, *, vectors=False, gamma=1.0, gauge=conventions
     >>> ds.eigenvalue.dims
     ('ko', 'q', 'band')
     """
+    from .strips import Strip, strip_spectrum
+    if isinstance(lattice, Strip):  # a ribbon: 1-D q_par, edge weights (oddbands.strips)
+        return strip_spectrum(lattice, q, vectors=vectors, gamma=gamma, omega=omega, **params)
     if not np.isfinite(gamma) or gamma <= 0:
         raise ValueError(f"gamma must be a positive finite number, got {gamma!r}")
     qda = _q_dataarray(q)
@@ -397,6 +400,9 @@ def bands(lattice: Lattice, path="GMKG", n=200, *, connect=False, **kwargs):
     >>> b.attrs["tick_labels"]
     'G M K G'
     """
+    from .strips import Strip, strip_bands
+    if isinstance(lattice, Strip):  # path None: the strip's whole zone in q_par
+        return strip_bands(lattice, None if path == "GMKG" else path, n, connect=connect, **kwargs)
     if not connect:
         return spectrum(lattice, bz_path(lattice, path, n), **kwargs)
     from .connection import connect as _connect

@@ -1,0 +1,497 @@
+r"""Edge instabilities, open-boundary spectra and the non-Hermitian skin effect of strips.
+
+**Edge threshold.** A strip is linearly unstable when some mode grows,
+:math:`\min_{q_\parallel, n}\mathrm{Re}\,\lambda_n(q_\parallel) < 0` (``conventions`` item 4;
+the two translations at :math:`q_\parallel = 0` are exact zeros and excluded).
+:func:`edge_threshold` finds the smallest value of a scalar t along a parameter family at
+which that happens, the unstable :math:`q_\parallel`, and whether the mode lives at the
+edges; ``width=None`` extrapolates to the semi-infinite edge.
+
+**Skin effect.** A strip is a 1-D system: :math:`(D\mathbf u)_n = \sum_\alpha H_\alpha
+\mathbf u_{n+\alpha}` over cells n along T (:mod:`oddbands.strips`), with Bloch matrix
+:math:`D(\theta) = \sum_\alpha H_\alpha e^{i\alpha\theta}`, :math:`\theta = q_\parallel|T|`.
+Its spectral winding about a reference point is
+
+.. math:: W(\lambda_{\rm ref}) = \frac{1}{2\pi}\oint_0^{2\pi} d\theta\,
+          \partial_\theta \arg\det\big(D(\theta) - \lambda_{\rm ref}\big).
+
+For a finite piece of L cells with open ends, eigenmodes at eigenvalues with
+:math:`W(\lambda) > 0` pile up at the **start** (cell 0, the :math:`-\mathbf T` end) and
+with :math:`W < 0` at the **end** (cell L-1). (Scalar check: :math:`D = a e^{i\theta} + b
+e^{-i\theta}`, :math:`|a| > |b|`, has W(0) = +1 and open modes :math:`u_n \propto
+(b/a)^{n/2}\sin(\ldots)`, decaying away from n = 0.) When the characteristic polynomial is
+real, :math:`\det(D(\theta) - \lambda) = \det(D(-\theta) - \lambda)` (e.g. a strip with
+an inversion centre), W = 0 everywhere and there is no skin effect.
+
+The open piece's matrix is far from normal when W ≠ 0: its eigenvalues are
+ill-conditioned, so :func:`open_spectrum` reports each eigenvalue's condition number
+:math:`\kappa_i = \|w_i\|\|v_i\|/|w_i^\dagger v_i|` (left/right eigenvectors) and the
+first-order error bound :math:`\kappa_i\,\varepsilon\,\|D\|_2`.
+"""
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import scipy.linalg as sla
+import scipy.sparse as sps
+import xarray as xr
+from scipy import optimize
+
+from . import conventions
+from .lattice import Lattice
+from .strips import Strip, edge_weights, hopping, strip, strip_matrix
+
+__all__ = ["edge_threshold", "bulk_threshold", "strip_min_re", "spectral_winding", "winding_by_roots",
+           "open_matrix", "open_spectrum", "WIDTHS", "STABLE_RTOL"]
+
+#: Widths (cells) for the extrapolation to the semi-infinite edge.
+WIDTHS = (6, 12, 24)
+#: Unstable when min Re λ < -STABLE_RTOL max|λ| (the translations are zero to round-off).
+STABLE_RTOL = 1e-10
+#: A mode is edge-localised when this fraction of its weight is within the edge depth.
+LOCALISED = 0.5
+
+
+def _symmetric_zone(s, params):
+    """True when the spectrum is even in q_par (real characteristic polynomial), checked at
+    two generic points to round-off: then [0, π/|T|] covers the zone."""
+    q = np.array([0.37, 1.91]) / s.period
+    a = np.linalg.eigvals(strip_matrix(s, q, **params))
+    b = np.linalg.eigvals(strip_matrix(s, -q, **params))
+    scale = np.abs(a).max()
+    for x, y in zip(a, b):
+        d = np.abs(x[:, None] - y[None, :])
+        r, c = optimize.linear_sum_assignment(d)
+        if d[r, c].max() > 1e-8 * scale:
+            return False
+    return True
+
+
+def strip_min_re(s: Strip, n_q=64, *, q_hint=None, **params):
+    r"""Least-stable mode of a strip: :math:`\min_{q_\parallel,n}\mathrm{Re}\,\lambda_n`.
+
+    A grid of ``n_q`` points on the zone (half of it when the spectrum is even in
+    q_par) plus ``q_hint``, then a bounded scalar minimisation around the best point.
+    The two translations at q_par = 0 are excluded.
+
+    Returns
+    -------
+    dict
+        ``min_re``, ``q_par``, ``scale`` (max |λ|), ``eigenvalue``.
+    """
+    X = np.pi / s.period
+    half = _symmetric_zone(s, params)
+    q = np.linspace(0 if half else -X, X, n_q if half else 2 * n_q - 1)
+    if q_hint is not None:
+        q = np.unique(np.concatenate([q, np.atleast_1d(np.asarray(q_hint, float))]))
+    lam = np.linalg.eigvals(strip_matrix(s, q, **params))
+    scale = float(np.abs(lam).max())
+    re = lam.real.copy()
+    z = np.flatnonzero(q == 0)
+    for k in z:
+        re[k, np.argsort(np.abs(lam[k]))[:2]] = np.inf
+    i = int(np.argmin(re.min(axis=1)))
+    best, qb = float(re[i].min()), float(q[i])
+
+    def f(x):
+        ev = np.linalg.eigvals(strip_matrix(s, [x], **params)[0])
+        if x == 0:
+            ev = ev[np.argsort(np.abs(ev))[2:]]
+        return float(ev.real.min())
+
+    step = q[1] - q[0]
+    lo, hi = max(q[0], qb - step), min(q[-1], qb + step)
+    if hi > lo:
+        res = optimize.minimize_scalar(f, bounds=(lo, hi), method="bounded", options={"xatol": 1e-6 * X})
+        if res.fun < best:
+            best, qb = float(res.fun), float(res.x)
+    ev = np.linalg.eigvals(strip_matrix(s, [qb], **params)[0])
+    if qb == 0:
+        ev = ev[np.argsort(np.abs(ev))[2:]]
+    return {"min_re": best, "q_par": qb, "scale": scale, "eigenvalue": complex(ev[np.argmin(ev.real)])}
+
+
+def _check_family(family, t):
+    p = family(t)
+    if not isinstance(p, dict):
+        raise TypeError(f"family must map a number to a dict of parameters, got {type(p).__name__}")
+    return p
+
+
+def _first_crossing(g, bracket, n_scan, xtol):
+    """Smallest root of a continuous g on [a, b] with g(a) >= 0: a scan, then Brent."""
+    a, b = (float(v) for v in bracket)
+    if not b > a:
+        raise ValueError(f"bracket must be (low, high) with low < high, got {bracket!r}")
+    ts = np.linspace(a, b, n_scan)
+    prev_t, prev_g = ts[0], g(ts[0])
+    if prev_g < 0:
+        raise ValueError(f"already linearly unstable at the bracket's lower end t = {a}: lower it")
+    for t in ts[1:]:
+        gt = g(t)
+        if gt < 0:
+            return optimize.brentq(g, prev_t, t, xtol=xtol, rtol=4 * np.finfo(float).eps)
+        prev_t, prev_g = t, gt
+    raise ValueError(f"linearly stable throughout the bracket {bracket!r}: raise its upper end")
+
+
+def bulk_threshold(lattice: Lattice, family, bracket, *, n_scan=9, xtol=1e-10, n=48):
+    r"""Smallest t in ``bracket`` at which the infinite lattice (:func:`oddbands.stability`)
+    is linearly unstable along ``family``; a dict with ``value``, ``qx``, ``qy``."""
+    from .spectrum import stability
+
+    def g(t):
+        st = stability(lattice, n=n, **_check_family(family, t))
+        return float(st.min_re) + STABLE_RTOL * float(st.max_abs)
+
+    t = _first_crossing(g, bracket, n_scan, xtol)
+    st = stability(lattice, n=n, **family(t + 10 * xtol))
+    return {"value": t, "error": xtol, "qx": float(st.qx), "qy": float(st.qy)}
+
+
+def _local_min_re(s, q0, step, params):
+    """min Re λ over q_par in [q0 - step, q0 + step] (bounded scalar search), and where."""
+    X = np.pi / s.period
+
+    def f(x):
+        ev = np.linalg.eigvals(strip_matrix(s, [x], **params)[0])
+        if abs(x) < 1e-12 * X:
+            ev = ev[np.argsort(np.abs(ev))[2:]]
+        return float(ev.real.min())
+
+    lo, hi = max(-X, q0 - step), min(X, q0 + step)
+    res = optimize.minimize_scalar(f, bounds=(lo, hi), method="bounded", options={"xatol": 1e-6 * X})
+    best = min((f(q0), q0), (float(res.fun), float(res.x)))
+    return best
+
+
+def _threshold_at(s, family, bracket, n_q, n_scan, xtol, q_hint=None):
+    def g(t):
+        r = strip_min_re(s, n_q, q_hint=q_hint, **_check_family(family, t))
+        return r["min_re"] + STABLE_RTOL * r["scale"]
+
+    a, b = (float(v) for v in bracket)
+    for _ in range(3):
+        # the scan finds the first unstable sample and its mode; Brent then follows that
+        # mode only (a local search in q_par); a full check below t* guards against another
+        # mode going unstable first (then the bracket shrinks and it repeats)
+        ts = np.linspace(a, b, n_scan)
+        if g(ts[0]) < 0:
+            raise ValueError(f"already linearly unstable at the bracket's lower end t = {a}: lower it")
+        hit = None
+        for t0, t1 in zip(ts, ts[1:]):
+            r = strip_min_re(s, n_q, q_hint=q_hint, **_check_family(family, t1))
+            if r["min_re"] + STABLE_RTOL * r["scale"] < 0:
+                hit = (t0, t1, r)
+                break
+        if hit is None:
+            raise ValueError(f"linearly stable throughout the bracket {bracket!r}: raise its upper end")
+        t0, t1, r = hit
+        step = 2 * np.pi / s.period / n_q
+        state = {"q": r["q_par"]}
+
+        def h(t):
+            m, q = _local_min_re(s, state["q"], step, family(t))
+            state["q"] = q
+            return m + STABLE_RTOL * r["scale"]
+
+        if h(t1) >= 0 or h(t0) < 0:
+            t = _first_crossing(g, (t0, t1), 3, xtol)  # the mode moved: fall back to full scans
+        else:
+            t = optimize.brentq(h, t0, t1, xtol=xtol, rtol=4 * np.finfo(float).eps)
+        if g(t - 2 * xtol) >= 0:
+            break
+        a, b = t0, t
+    # just above the threshold the growing mode is resolved; report where and what it is
+    params = family(t + 10 * xtol)
+    r = strip_min_re(s, n_q, q_hint=q_hint, **params)
+    lam, right, _ = _eig_vectors(s, r["q_par"], params)
+    band = int(np.argmin(np.where(np.abs(lam) <= 1e-12 * r["scale"], np.inf, lam.real)))
+    weight, xi = edge_weights(s, right[None])
+    return t, r, weight[0, :, band], float(xi[0, band])
+
+
+def _eig_vectors(s, q, params):
+    from .spectrum import eig_sorted
+
+    lam, right, left = eig_sorted(strip_matrix(s, [q], **params), vectors=True)
+    return lam[0], right[0], left[0]
+
+
+def edge_threshold(lattice: Lattice, direction, family, bracket, width=None, *, edges="free", widths=WIDTHS,
+                   n_q=48, n_scan=9, xtol=1e-9):
+    r"""Smallest activity at which a strip of ``lattice`` becomes linearly unstable.
+
+    Parameters
+    ----------
+    lattice : Lattice
+    direction : {"zigzag", "armchair"} or pair of int
+        As for :func:`oddbands.strip`.
+    family : callable
+        ``t -> {parameter: value}``, e.g. ``lambda t: dict(k1=9.6, k2=0.4, ko1=t, ko2=-t/6)``.
+    bracket : (float, float)
+        The strip must be stable at the lower end; the smallest crossing above it is found
+        (a scan of ``n_scan`` points, then Brent's method to ``xtol``).
+    width : int or None
+        A strip of that many cells, or None: the semi-infinite edge, extrapolated from
+        the strips of ``widths`` cells.
+    edges : {"free", "clamped"} or pair
+
+    Returns
+    -------
+    xarray.Dataset
+        ``value`` (the threshold t*), ``error``, ``q_par`` (the unstable wavevector along
+        T̂, in [−π/|T|, π/|T|]), ``edge_weight`` (edge: lower, upper; of the growing mode
+        just above t*), ``edge_localised`` (total edge weight ≥ ``LOCALISED``),
+        ``localisation_length``, ``eigenvalue``; for ``width=None`` also
+        ``value_by_width`` and ``q_par_by_width`` on dim ``width``.
+
+    Notes
+    -----
+    Extrapolation: an edge-localised mode converges exponentially in the width (the two
+    edges couple through :math:`e^{-W w/\xi}`); the widest strip's value is returned with
+    error :math:`|t^*(W_3) - t^*(W_2)|` (+ ``xtol``), which bounds the remainder once the
+    convergence is geometric with ratio ≤ 1/2 (checked: otherwise the error is the full
+    spread of the three). A bulk mode (not edge-localised) has an :math:`O(W^{-2})`
+    quantisation error: Richardson extrapolation with that order, error the size of the
+    correction.
+    """
+    if width is not None:
+        s = strip(lattice, direction, width, edges)
+        t, r, w, xi = _threshold_at(s, family, bracket, n_q, n_scan, xtol)
+        return _result(s, t, xtol, r, w, xi, {})
+    ws = tuple(int(v) for v in widths)
+    if len(ws) != 3 or not all(b > a for a, b in zip(ws, ws[1:])):
+        raise ValueError(f"widths must be three increasing integers, got {widths!r}")
+    vals, qs, last = [], [], None
+    lo = bracket[0]
+    for wdt in ws:
+        s = strip(lattice, direction, wdt, edges)
+        t, r, w, xi = _threshold_at(s, family, (lo, bracket[1]), n_q, n_scan, xtol,
+                                    q_hint=None if last is None else [last, -last])
+        vals.append(t), qs.append(r["q_par"])
+        last = r["q_par"]
+        # a wider strip is never more stable than a narrower one minus its edge coupling:
+        # keep the full bracket, only the hint carries over
+        lo = bracket[0]
+    t1, t2, t3 = vals
+    localised = float(np.sum(w)) >= LOCALISED
+    if localised:
+        d32, d21 = abs(t3 - t2), abs(t2 - t1)
+        geometric = d21 > 0 and d32 <= 0.5 * d21 or d32 <= xtol
+        value, err = t3, (d32 if geometric else max(d32, d21)) + xtol
+        how = "widest strip; error |t(W3) - t(W2)| (exponential convergence of an edge mode)"
+    else:
+        scale = (ws[2] / ws[1]) ** 2
+        value = t3 + (t3 - t2) / (scale - 1)
+        err = abs(t3 - t2) / (scale - 1) + xtol
+        how = "Richardson, order 2 (bulk mode: transverse quantisation)"
+    ds = _result(s, value, err, r, w, xi, {"extrapolation": how})
+    ds["value_by_width"] = ("width", np.array(vals))
+    ds["q_par_by_width"] = ("width", np.array(qs))
+    return ds.assign_coords(width=np.array(ws))
+
+
+def _result(s, t, err, r, w, xi, extra):
+    attrs = {"strip": json.dumps(s.describe()), "lattice": s.lattice.name, "direction": list(s.direction),
+             "edges": " ".join(s.edges), "conventions": conventions.CONVENTIONS_VERSION,
+             "criterion": f"min Re λ < -{STABLE_RTOL} max|λ| over q_par, translations at q_par = 0 excluded",
+             **extra}
+    return xr.Dataset(
+        {"value": ((), float(t), {"long_name": "threshold t*"}),
+         "error": ((), float(err)),
+         "q_par": ((), float(r["q_par"]), {"long_name": "unstable wavevector along T", "units": "1/a"}),
+         "period": ((), s.period),
+         "edge_weight": (("edge",), np.asarray(w, float)),
+         "edge_localised": ((), bool(np.sum(w) >= LOCALISED)),
+         "localisation_length": ((), float(xi), {"units": "a"}),
+         "eigenvalue": ((), complex(r["eigenvalue"]), {"long_name": "least-stable λ just above t*"})},
+        coords={"edge": ["lower", "upper"]}, attrs=attrs)
+
+
+# -- skin effect -------------------------------------------------------------------------
+
+def spectral_winding(s: Strip, lambda_ref, *, n=256, max_n=1 << 15, **params) -> int:
+    r"""Winding number of :math:`\det(D(\theta) - \lambda_{\rm ref})` as θ goes once round.
+
+    The phase of the determinant (from the eigenvalues, a product of unit factors: no
+    overflow) is followed on a θ grid, doubled until every step turns it by less than π/4.
+
+    Raises
+    ------
+    ValueError
+        When ``lambda_ref`` is within 1e-8 max|λ| of the periodic spectrum (W undefined).
+    """
+    lam_ref = complex(lambda_ref)
+    if not np.isfinite(lam_ref):
+        raise ValueError(f"lambda_ref must be finite, got {lambda_ref!r}")
+    while True:
+        theta = 2 * np.pi * np.arange(n) / n
+        lam = np.linalg.eigvals(strip_matrix(s, theta / s.period, **params))
+        d = lam - lam_ref
+        dist = np.abs(d)
+        if dist.min() <= 1e-8 * np.abs(lam).max():
+            raise ValueError(f"lambda_ref = {lam_ref} lies on the periodic spectrum (distance {dist.min():.3g}); "
+                             "the winding is undefined there")
+        phase = np.prod(d / dist, axis=-1)
+        step = np.angle(np.roll(phase, -1) * np.conj(phase))
+        if np.abs(step).max() < np.pi / 4 or n >= max_n:
+            break
+        n *= 2
+    if np.abs(step).max() >= np.pi / 4:
+        raise ValueError(f"the determinant's phase is not resolved with {n} points")
+    return int(np.rint(step.sum() / (2 * np.pi)))
+
+
+def winding_by_roots(s: Strip, lambda_ref, **params) -> int:
+    r"""The same winding from the roots of :math:`P(z) = z^{Rm}\det(\sum_\alpha H_\alpha z^\alpha
+    - \lambda_{\rm ref})`: (number of roots with :math:`|z| < 1`) − Rm (argument principle),
+    the roots from the block companion pencil. An independent route for tests."""
+    alphas, H = hopping(s, **params)
+    R = int(alphas.max())
+    m = s.dim
+    C = [H[a].copy() for a in range(2 * R + 1)]  # coefficient of z^(alpha + R)
+    C[R] = C[R] - complex(lambda_ref) * np.eye(m)
+    deg = 2 * R
+    A = np.zeros((deg * m, deg * m), dtype=complex)
+    B = np.eye(deg * m, dtype=complex)
+    A[:-m, m:] = np.eye((deg - 1) * m)
+    for k in range(deg):
+        A[-m:, k * m:(k + 1) * m] = -C[k]
+    B[-m:, -m:] = C[deg]
+    z = sla.eig(A, B, right=False)
+    inside = np.sum(np.isfinite(z) & (np.abs(z) < 1))
+    return int(inside) - R * m
+
+
+def open_matrix(s: Strip, length: int, *, ends="free", **params) -> sps.csr_array:
+    r"""Real-space D of a piece of ``length`` cells of the strip, open at both ends.
+
+    :math:`D_{n, n+\alpha} = H_\alpha` for cells :math:`0\le n, n+\alpha < L`. With free
+    ends every bond that would leave the piece is removed: its contribution to the
+    diagonal block of its inner end, :math:`-\sum_b (H_\alpha)_{ab}` per site a (a bond
+    adds K to its ends' blocks and −K to the coupling, ``conventions`` item 3), is taken
+    off. ``ends="clamped"`` keeps it (the cells beyond are fixed). Index ``n m + c``.
+    """
+    if not isinstance(length, (int, np.integer)) or length < 1:
+        raise ValueError(f"length must be a positive integer, got {length!r}")
+    if ends not in ("free", "clamped"):
+        raise ValueError(f"ends must be 'free' or 'clamped', got {ends!r}")
+    alphas, H = hopping(s, **params)
+    m = s.dim
+    L = int(length)
+    D = sps.csr_array((L * m, L * m), dtype=complex)
+    for a, Ha in zip(alphas, H):
+        if np.any(Ha):
+            D = D + sps.kron(sps.eye_array(L, k=int(a)), sps.csr_array(Ha), format="csr")
+    if ends == "free":
+        corr = np.zeros((L, m, m), dtype=complex)
+        for a, Ha in zip(alphas, H):
+            if a == 0:
+                continue
+            # the site-block row sums sum_b (H_alpha)_{ab}, on site a's own 2x2 block
+            rs = Ha.reshape(m // 2, 2, m // 2, 2).sum(axis=2)
+            onsite = np.zeros((m, m), dtype=complex)
+            for i in range(m // 2):
+                onsite[2 * i:2 * i + 2, 2 * i:2 * i + 2] = rs[i]
+            n = np.arange(L)
+            out = (n + a < 0) | (n + a >= L)
+            corr[out] += onsite
+        D = D + sps.block_diag(list(corr), format="csr")
+    return sps.csr_array(D)
+
+
+#: Largest open piece solved densely by default.
+DENSE_LIMIT = 2500
+
+
+def open_spectrum(s: Strip, length: int, *, ends="free", k=None, target=0.0, vectors=False, winding=False,
+                  **params) -> xr.Dataset:
+    r"""Open-boundary spectrum of a piece of ``length`` cells of a strip, with skin weights.
+
+    Parameters
+    ----------
+    s : Strip
+    length : int
+        Cells along T.
+    ends : {"free", "clamped"}
+        See :func:`open_matrix`.
+    k : int or None
+        None: every eigenvalue (dense, up to ``DENSE_LIMIT`` degrees of freedom). An
+        integer: the k eigenvalues nearest ``target`` by sparse shift-invert (ARPACK).
+    target : complex
+        Shift for ``k``.
+    vectors : bool
+        Keep the right eigenvectors.
+    winding : bool
+        Also compute :func:`spectral_winding` at every eigenvalue (NaN where it is
+        undefined) and ``predicted_end`` = -sign(W): -1 the start (cell 0), +1 the end.
+
+    Returns
+    -------
+    xarray.Dataset on dim ``mode``
+        ``eigenvalue``; ``condition`` κ_i; ``error_bound`` κ_i ε ‖D‖₂ (first order:
+        what double precision can promise for that eigenvalue); ``skin`` = Σ_n ρ_n
+        sign(n − (L−1)/2) ∈ [−1, 1] (−1: all weight in the first half, at the start);
+        ``profile`` (mode, n) the weight per cell; with ``vectors``, ``right``.
+    """
+    D = open_matrix(s, length, ends=ends, **params)
+    N = D.shape[0]
+    m = s.dim
+    if k is None:
+        if N > DENSE_LIMIT:
+            raise ValueError(f"an open piece of {N} degrees of freedom is above DENSE_LIMIT = {DENSE_LIMIT}; "
+                             "give k (and target) for a sparse shift-invert solve")
+        Dd = D.toarray()
+        if not np.any(Dd.imag):
+            Dd = Dd.real
+        lam, vl, vr = sla.eig(Dd, left=True, right=True)
+        norm2 = float(np.linalg.norm(Dd, 2))
+    else:
+        from scipy.sparse.linalg import eigs
+
+        if not isinstance(k, (int, np.integer)) or not 0 < k < N - 1:
+            raise ValueError(f"k must be an integer with 0 < k < {N - 1}, got {k!r}")
+        sigma = complex(target)
+        lam, vr = eigs(D.astype(complex), k=int(k), sigma=sigma, which="LM")
+        laml, vl = eigs(D.conj().T.astype(complex), k=int(k), sigma=np.conj(sigma), which="LM")
+        # pair each left vector with the right one of the same eigenvalue
+        _, col = optimize.linear_sum_assignment(np.abs(lam[:, None] - np.conj(laml)[None, :]))
+        vl = vl[:, col]
+        from scipy.sparse.linalg import svds
+
+        norm2 = float(svds(D.astype(complex), k=1, return_singular_vectors=False)[0])
+    order = conventions.sort_order(lam)
+    lam, vl, vr = lam[order].astype(complex), vl[:, order], vr[:, order]
+    vr = vr / np.linalg.norm(vr, axis=0)
+    vl = vl / np.linalg.norm(vl, axis=0)
+    with np.errstate(divide="ignore"):
+        cond = 1.0 / np.abs(np.einsum("im,im->m", vl.conj(), vr))
+    eps = np.finfo(float).eps
+    rho = (np.abs(vr) ** 2).reshape(length, m, -1).sum(axis=1)  # (n, mode)
+    sign = np.sign(np.arange(length) - (length - 1) / 2)
+    skin = sign @ rho
+    data = {
+        "eigenvalue": (("mode",), lam, {"long_name": "open-boundary eigenvalue λ", "units": "k"}),
+        "condition": (("mode",), cond, {"long_name": "eigenvalue condition number ‖w‖‖v‖/|w^H v|"}),
+        "error_bound": (("mode",), cond * eps * norm2, {"long_name": "first-order bound κ ε ‖D‖₂", "units": "k"}),
+        "skin": (("mode",), skin, {"long_name": "Σ_n ρ_n sign(n - (L-1)/2): -1 start, +1 end"}),
+        "profile": (("n", "mode"), rho, {"long_name": "weight |u|² per cell along T"}),
+    }
+    if vectors:
+        data["right"] = (("component", "mode"), vr)
+    if winding:
+        W = np.full(len(lam), np.nan)
+        for i, x in enumerate(lam):
+            try:
+                W[i] = spectral_winding(s, x, **params)
+            except ValueError:
+                pass
+        data["winding"] = (("mode",), W)
+        data["predicted_end"] = (("mode",), -np.sign(W), {"long_name": "-sign W: -1 start, +1 end, 0 none"})
+    attrs = {"strip": json.dumps(s.describe()), "lattice": s.lattice.name, "length": int(length), "ends": ends,
+             "norm2": norm2, "solver": "dense LAPACK geev" if k is None else f"ARPACK shift-invert at {complex(target)}",
+             "parameters": json.dumps({p: float(v) for p, v in params.items()}),
+             "conventions": conventions.CONVENTIONS_VERSION}
+    return xr.Dataset(data, coords={"mode": np.arange(len(lam)), "n": np.arange(length)}, attrs=attrs)
