@@ -26,7 +26,7 @@ an inversion centre), W = 0 everywhere and there is no skin effect.
 The open piece's matrix is far from normal when W ≠ 0: its eigenvalues are
 ill-conditioned, so :func:`open_spectrum` reports each eigenvalue's condition number
 :math:`\kappa_i = \|w_i\|\|v_i\|/|w_i^\dagger v_i|` (left/right eigenvectors) and the
-first-order error bound :math:`\kappa_i\,\varepsilon\,\|D\|_2`.
+first-order error bound :math:`\kappa_i\,N\varepsilon\,\|D\|_2` (N the size).
 """
 from __future__ import annotations
 
@@ -68,12 +68,12 @@ def _symmetric_zone(s, params):
     return True
 
 
-def strip_min_re(s: Strip, n_q=64, *, q_hint=None, **params):
+def strip_min_re(s: Strip, n_q=64, *, q_hint=None, q_min=0.0, **params):
     r"""Least-stable mode of a strip: :math:`\min_{q_\parallel,n}\mathrm{Re}\,\lambda_n`.
 
     A grid of ``n_q`` points on the zone (half of it when the spectrum is even in
     q_par) plus ``q_hint``, then a bounded scalar minimisation around the best point.
-    The two translations at q_par = 0 are excluded.
+    The two translations at q_par = 0 are excluded, and so is ``|q_par| < q_min``.
 
     Returns
     -------
@@ -85,6 +85,8 @@ def strip_min_re(s: Strip, n_q=64, *, q_hint=None, **params):
     q = np.linspace(0 if half else -X, X, n_q if half else 2 * n_q - 1)
     if q_hint is not None:
         q = np.unique(np.concatenate([q, np.atleast_1d(np.asarray(q_hint, float))]))
+    if q_min > 0:
+        q = np.unique(np.concatenate([q[np.abs(q) >= q_min], [q_min, X] if half else [-X, -q_min, q_min, X]]))
     lam = np.linalg.eigvals(strip_matrix(s, q, **params))
     scale = float(np.abs(lam).max())
     re = lam.real.copy()
@@ -100,8 +102,12 @@ def strip_min_re(s: Strip, n_q=64, *, q_hint=None, **params):
             ev = ev[np.argsort(np.abs(ev))[2:]]
         return float(ev.real.min())
 
-    step = q[1] - q[0]
+    step = 2 * X / n_q
     lo, hi = max(q[0], qb - step), min(q[-1], qb + step)
+    if q_min > 0 and lo < q_min <= qb:
+        lo = q_min
+    if q_min > 0 and qb <= -q_min < hi:
+        hi = -q_min
     if hi > lo:
         res = optimize.minimize_scalar(f, bounds=(lo, hi), method="bounded", options={"xatol": 1e-6 * X})
         if res.fun < best:
@@ -150,7 +156,7 @@ def bulk_threshold(lattice: Lattice, family, bracket, *, n_scan=9, xtol=1e-10, n
     return {"value": t, "error": xtol, "qx": float(st.qx), "qy": float(st.qy)}
 
 
-def _local_min_re(s, q0, step, params):
+def _local_min_re(s, q0, step, params, q_min=0.0):
     """min Re λ over q_par in [q0 - step, q0 + step] (bounded scalar search), and where."""
     X = np.pi / s.period
 
@@ -161,14 +167,16 @@ def _local_min_re(s, q0, step, params):
         return float(ev.real.min())
 
     lo, hi = max(-X, q0 - step), min(X, q0 + step)
+    if q_min > 0:
+        lo, hi = (max(lo, q_min), hi) if q0 > 0 else (lo, min(hi, -q_min))
     res = optimize.minimize_scalar(f, bounds=(lo, hi), method="bounded", options={"xatol": 1e-6 * X})
     best = min((f(q0), q0), (float(res.fun), float(res.x)))
     return best
 
 
-def _threshold_at(s, family, bracket, n_q, n_scan, xtol, q_hint=None):
+def _threshold_at(s, family, bracket, n_q, n_scan, xtol, q_hint=None, q_min=0.0):
     def g(t):
-        r = strip_min_re(s, n_q, q_hint=q_hint, **_check_family(family, t))
+        r = strip_min_re(s, n_q, q_hint=q_hint, q_min=q_min, **_check_family(family, t))
         return r["min_re"] + STABLE_RTOL * r["scale"]
 
     a, b = (float(v) for v in bracket)
@@ -181,7 +189,7 @@ def _threshold_at(s, family, bracket, n_q, n_scan, xtol, q_hint=None):
             raise ValueError(f"already linearly unstable at the bracket's lower end t = {a}: lower it")
         hit = None
         for t0, t1 in zip(ts, ts[1:]):
-            r = strip_min_re(s, n_q, q_hint=q_hint, **_check_family(family, t1))
+            r = strip_min_re(s, n_q, q_hint=q_hint, q_min=q_min, **_check_family(family, t1))
             if r["min_re"] + STABLE_RTOL * r["scale"] < 0:
                 hit = (t0, t1, r)
                 break
@@ -192,7 +200,7 @@ def _threshold_at(s, family, bracket, n_q, n_scan, xtol, q_hint=None):
         state = {"q": r["q_par"]}
 
         def h(t):
-            m, q = _local_min_re(s, state["q"], step, family(t))
+            m, q = _local_min_re(s, state["q"], step, family(t), q_min)
             state["q"] = q
             return m + STABLE_RTOL * r["scale"]
 
@@ -205,7 +213,7 @@ def _threshold_at(s, family, bracket, n_q, n_scan, xtol, q_hint=None):
         a, b = t0, t
     # just above the threshold the growing mode is resolved; report where and what it is
     params = family(t + 10 * xtol)
-    r = strip_min_re(s, n_q, q_hint=q_hint, **params)
+    r = strip_min_re(s, n_q, q_hint=q_hint, q_min=q_min, **params)
     lam, right, _ = _eig_vectors(s, r["q_par"], params)
     band = int(np.argmin(np.where(np.abs(lam) <= 1e-12 * r["scale"], np.inf, lam.real)))
     weight, xi = edge_weights(s, right[None])
@@ -219,8 +227,8 @@ def _eig_vectors(s, q, params):
     return lam[0], right[0], left[0]
 
 
-def edge_threshold(lattice: Lattice, direction, family, bracket, width=None, *, edges="free", widths=WIDTHS,
-                   n_q=48, n_scan=9, xtol=1e-9):
+def edge_threshold(lattice: Lattice, direction, family, bracket, width=None, *, edges="free", widths=None,
+                   beam_cut=True, n_q=48, n_scan=9, xtol=1e-9):
     r"""Smallest activity at which a strip of ``lattice`` becomes linearly unstable.
 
     Parameters
@@ -237,6 +245,15 @@ def edge_threshold(lattice: Lattice, direction, family, bracket, width=None, *, 
         A strip of that many cells, or None: the semi-infinite edge, extrapolated from
         the strips of ``widths`` cells.
     edges : {"free", "clamped"} or pair
+    widths : three increasing ints, optional
+        Widths for ``width=None``; default ``(w0, 2 w0, 4 w0)`` with w0 the smallest width
+        (at least ``WIDTHS[0]``) whose beam cut leaves half of the zone.
+    beam_cut : bool
+        For ``width=None``: ignore modes with wavelengths longer than the strip's width,
+        :math:`|q_\parallel| < 2\pi/(W w)`. Those are whole-strip (beam) modes, which a
+        long strip of any width can have (its bending couples to stretching through the
+        odd moduli) but a semi-infinite edge cannot: the limit W → ∞ at fixed q_par removes
+        them. A fixed ``width`` keeps every mode.
 
     Returns
     -------
@@ -249,45 +266,52 @@ def edge_threshold(lattice: Lattice, direction, family, bracket, width=None, *, 
 
     Notes
     -----
-    Extrapolation: an edge-localised mode converges exponentially in the width (the two
-    edges couple through :math:`e^{-W w/\xi}`); the widest strip's value is returned with
-    error :math:`|t^*(W_3) - t^*(W_2)|` (+ ``xtol``), which bounds the remainder once the
-    convergence is geometric with ratio ≤ 1/2 (checked: otherwise the error is the full
-    spread of the three). A bulk mode (not edge-localised) has an :math:`O(W^{-2})`
-    quantisation error: Richardson extrapolation with that order, error the size of the
-    correction.
+    Extrapolation: with widths W1 < W2 < W3 and thresholds t1, t2, t3, a geometric
+    sequence (ratio r = (t3 - t2)/(t2 - t1) in (0, 1)) is extrapolated by Aitken's formula,
+    error the size of the correction. An edge mode at fixed q_par converges exponentially
+    (the edges couple through :math:`e^{-Ww/\xi}`: r ≪ 1); a long-wavelength edge mode
+    whose threshold falls as q_par → 0 is limited by the beam cut and converges slowly
+    (r ~ 1/2: a larger error). Anything else returns t3 with the spread as its error.
     """
     if width is not None:
         s = strip(lattice, direction, width, edges)
         t, r, w, xi = _threshold_at(s, family, bracket, n_q, n_scan, xtol)
         return _result(s, t, xtol, r, w, xi, {})
+    if widths is None:
+        # the smallest width whose beam cut leaves half the zone, at least WIDTHS[0]; doubled twice
+        s0 = strip(lattice, direction, 1, edges)
+        w0 = max(WIDTHS[0], int(np.ceil(2 * np.pi / (0.5 * np.pi / s0.period) / s0.cell_width)))
+        widths = (w0, 2 * w0, 4 * w0)
     ws = tuple(int(v) for v in widths)
     if len(ws) != 3 or not all(b > a for a, b in zip(ws, ws[1:])):
         raise ValueError(f"widths must be three increasing integers, got {widths!r}")
     vals, qs, last = [], [], None
-    lo = bracket[0]
     for wdt in ws:
         s = strip(lattice, direction, wdt, edges)
-        t, r, w, xi = _threshold_at(s, family, (lo, bracket[1]), n_q, n_scan, xtol,
-                                    q_hint=None if last is None else [last, -last])
+        q_min = 2 * np.pi / (wdt * s.cell_width) if beam_cut else 0.0
+        if q_min >= np.pi / s.period:
+            raise ValueError(f"width {wdt} is too narrow for the beam cut (wavelengths up to the width "
+                             f"{wdt * s.cell_width:.3g} fill the zone): use wider strips")
+        t, r, w, xi = _threshold_at(s, family, bracket, n_q, n_scan, xtol,
+                                    q_hint=None if last is None else [last, -last], q_min=q_min)
         vals.append(t), qs.append(r["q_par"])
         last = r["q_par"]
-        # a wider strip is never more stable than a narrower one minus its edge coupling:
-        # keep the full bracket, only the hint carries over
-        lo = bracket[0]
     t1, t2, t3 = vals
-    localised = float(np.sum(w)) >= LOCALISED
-    if localised:
-        d32, d21 = abs(t3 - t2), abs(t2 - t1)
-        geometric = d21 > 0 and d32 <= 0.5 * d21 or d32 <= xtol
-        value, err = t3, (d32 if geometric else max(d32, d21)) + xtol
-        how = "widest strip; error |t(W3) - t(W2)| (exponential convergence of an edge mode)"
+    d21, d32 = t2 - t1, t3 - t2
+    ratio = d32 / d21 if d21 != 0 else 0.0
+    if abs(d32) <= xtol:
+        value, err = t3, 2 * xtol
+        how = "converged: the two widest strips agree to xtol"
+    elif 0 < ratio < 1:
+        # geometric convergence (exponential in W for an edge mode): Aitken's limit, error the
+        # size of its correction (at least the next term of the series)
+        corr = d32 * ratio / (1 - ratio)
+        value, err = t3 + corr, max(abs(corr), abs(d32) * ratio) + xtol
+        how = f"Aitken (geometric ratio {ratio:.3g} between successive widths); error the correction"
     else:
-        scale = (ws[2] / ws[1]) ** 2
-        value = t3 + (t3 - t2) / (scale - 1)
-        err = abs(t3 - t2) / (scale - 1) + xtol
-        how = "Richardson, order 2 (bulk mode: transverse quantisation)"
-    ds = _result(s, value, err, r, w, xi, {"extrapolation": how})
+        value, err = t3, max(abs(d32), abs(d21)) + xtol
+        how = "not monotone in width: the widest strip, error the spread"
+    ds = _result(s, value, err, r, w, xi, {"extrapolation": how, "beam_cut": int(bool(beam_cut))})
     ds["value_by_width"] = ("width", np.array(vals))
     ds["q_par_by_width"] = ("width", np.array(qs))
     return ds.assign_coords(width=np.array(ws))
@@ -312,7 +336,7 @@ def _result(s, t, err, r, w, xi, extra):
 
 # -- skin effect -------------------------------------------------------------------------
 
-def spectral_winding(s: Strip, lambda_ref, *, n=256, max_n=1 << 15, **params) -> int:
+def spectral_winding(s: Strip, lambda_ref, *, n=256, max_n=1 << 12, **params) -> int:
     r"""Winding number of :math:`\det(D(\theta) - \lambda_{\rm ref})` as θ goes once round.
 
     The phase of the determinant (from the eigenvalues, a product of unit factors: no
@@ -340,7 +364,8 @@ def spectral_winding(s: Strip, lambda_ref, *, n=256, max_n=1 << 15, **params) ->
             break
         n *= 2
     if np.abs(step).max() >= np.pi / 4:
-        raise ValueError(f"the determinant's phase is not resolved with {n} points")
+        raise ValueError(f"lambda_ref = {lam_ref} is within {dist.min():.3g} of the periodic spectrum: the "
+                         f"determinant's phase is not resolved with {n} points (W is undefined on the spectrum)")
     return int(np.rint(step.sum() / (2 * np.pi)))
 
 
@@ -431,8 +456,9 @@ def open_spectrum(s: Strip, length: int, *, ends="free", k=None, target=0.0, vec
     Returns
     -------
     xarray.Dataset on dim ``mode``
-        ``eigenvalue``; ``condition`` κ_i; ``error_bound`` κ_i ε ‖D‖₂ (first order:
-        what double precision can promise for that eigenvalue); ``skin`` = Σ_n ρ_n
+        ``eigenvalue``; ``condition`` κ_i; ``error_bound`` κ_i N ε ‖D‖₂ (first order, with
+        the backward-error growth factor p(N) = N of the QR algorithm: what double
+        precision can promise for that eigenvalue); ``skin`` = Σ_n ρ_n
         sign(n − (L−1)/2) ∈ [−1, 1] (−1: all weight in the first half, at the start);
         ``profile`` (mode, n) the weight per cell; with ``vectors``, ``right``.
     """
@@ -475,7 +501,7 @@ def open_spectrum(s: Strip, length: int, *, ends="free", k=None, target=0.0, vec
     data = {
         "eigenvalue": (("mode",), lam, {"long_name": "open-boundary eigenvalue λ", "units": "k"}),
         "condition": (("mode",), cond, {"long_name": "eigenvalue condition number ‖w‖‖v‖/|w^H v|"}),
-        "error_bound": (("mode",), cond * eps * norm2, {"long_name": "first-order bound κ ε ‖D‖₂", "units": "k"}),
+        "error_bound": (("mode",), cond * N * eps * norm2, {"long_name": "first-order bound κ N ε ‖D‖₂", "units": "k"}),
         "skin": (("mode",), skin, {"long_name": "Σ_n ρ_n sign(n - (L-1)/2): -1 start, +1 end"}),
         "profile": (("n", "mode"), rho, {"long_name": "weight |u|² per cell along T"}),
     }

@@ -1,0 +1,282 @@
+"""Strips: spectra against finite samples and the bulk, edge thresholds, the time-stepper,
+spectral winding and the skin effect against open pieces and mpmath."""
+import mpmath
+import numpy as np
+import pytest
+from scipy.optimize import linear_sum_assignment
+
+import oddbands as ob
+from oddbands import edges
+from oddbands.sample import finite_sample, force_matrix
+from oddbands.strips import hopping, strip_matrix
+
+HC = ob.honeycomb()
+
+
+def fig2(t):
+    """The Fig. 2 family: k1 = 9.6, k2 = 0.4, k2^o = -k1^o/6."""
+    return dict(k1=9.6, k2=0.4, ko1=t, ko2=-t / 6)
+
+
+def staggered_honeycomb():
+    """Honeycomb whose NNN sublattices carry their own constants: no inversion centre."""
+    bonds = [b if b.k == "k1" else ob.Bond(b.tail, b.head, b.cell, f"k2{b.tail}", f"ko2{b.tail}")
+             for b in HC.bonds]
+    return ob.Lattice(HC.vectors, HC.sites, bonds, name="honeycomb-staggered")
+
+
+STAG = dict(k1=1.0, ko1=0.2, k2A=0.3, k2B=0.3, ko2A=0.4, ko2B=-0.3)
+
+
+def matched_distance(a, b):
+    d = np.abs(np.asarray(a)[:, None] - np.asarray(b)[None, :])
+    r, c = linear_sum_assignment(d)
+    return d[r, c].max()
+
+
+# -- construction -------------------------------------------------------------------------
+
+def test_directions_and_errors():
+    assert ob.strip(HC, "zigzag", 3).direction == (1, 0)
+    assert ob.strip(HC, "armchair", 3).direction == (1, 2)  # a1 + 2 a2 = (√3, 0)
+    assert ob.strip(ob.triangular(), "armchair", 3).direction == (-1, 2)
+    with pytest.raises(ob.LatticeError, match="hexagonal"):
+        ob.strip(ob.square(), "zigzag", 3)
+    with pytest.raises(ob.LatticeError, match="not primitive"):
+        ob.strip(HC, (2, 4), 3)
+    with pytest.raises(ob.LatticeError, match="positive integer"):
+        ob.strip(HC, "zigzag", 0)
+    with pytest.raises(ob.LatticeError, match="edges"):
+        ob.strip(HC, "zigzag", 3, edges="sticky")
+    with pytest.raises(ValueError, match="1-D wavevector"):
+        ob.spectrum(ob.strip(HC, "zigzag", 2), [[0.1, 0.2]], **fig2(1.0))
+
+
+def test_zigzag_termination_cuts_one_bond_per_edge_site():
+    s = ob.strip(HC, "zigzag", 4)
+    assert "lower ['A'], upper ['B']" in s.termination
+    counts = {}
+    for b in s.supercell.bonds:
+        if b.k == "k1":
+            for end in (b.tail, b.head):
+                counts[end] = counts.get(end, 0) + 1
+    assert counts["A[0]"] == 2 and counts["B[3]"] == 2  # zigzag: one NN bond cut
+    assert all(counts[n] == 3 for n in counts if n not in ("A[0]", "B[3]"))
+
+
+@pytest.mark.parametrize("lattice,params", [(HC, fig2(2.5)), (staggered_honeycomb(), STAG)])
+def test_zigzag_strip_equals_sample_periodic_along_the_edge(lattice, params):
+    # independent assembly: the sample's sparse real-space D (oddbands.sample), periodic
+    # along y = T with 4 rows (q_par = 2πm/4), open across: the union of D(q_par) spectra
+    s = ob.strip(lattice, "zigzag", 6)
+    smp = finite_sample(lattice, (3, 4), periodic=(False, True), cell="rectangular")  # 3 rect = 6 cells
+    ev = np.linalg.eigvals(force_matrix(smp, **params).toarray())
+    q = 2 * np.pi * np.arange(4) / 4
+    strip_ev = ob.spectrum(s, q, **params).eigenvalue.values.ravel()
+    assert matched_distance(ev, strip_ev) < 1e-11 * np.abs(ev).max()
+
+
+def test_armchair_strip_equals_sample_periodic_along_the_edge():
+    s = ob.strip(HC, "armchair", 6)  # 6 cells of width 1/2 = 3 rectangular cells along y
+    smp = finite_sample(HC, (4, 3), periodic=(True, False), cell="rectangular")
+    params = fig2(3.0)
+    ev = np.linalg.eigvals(force_matrix(smp, **params).toarray())
+    q = 2 * np.pi * np.arange(4) / (4 * s.period)
+    assert matched_distance(ev, ob.spectrum(s, q, **params).eigenvalue.values.ravel()) < 1e-11 * np.abs(ev).max()
+
+
+def test_clamped_edges_are_the_inner_block_of_a_wider_free_strip():
+    free = ob.strip(HC, "zigzag", 7)
+    clamped = ob.strip(HC, "zigzag", 3, edges="clamped")
+    reach = 2  # NNN bonds along a2 reach two cells across
+    inner = np.arange(2 * 2 * reach, 2 * 2 * (reach + 3))
+    q = np.array([0.3, 2.0])
+    Df = strip_matrix(free, q, **fig2(2.0))[:, inner[:, None], inner[None, :]]
+    assert np.abs(Df - strip_matrix(clamped, q, **fig2(2.0))).max() < 1e-13
+    # clamped: no zero modes at q = 0
+    assert np.abs(np.linalg.eigvals(strip_matrix(clamped, [0.0], **fig2(2.0))[0])).min() > 1e-3
+
+
+def test_harmonics_reproduce_the_symbolic_matrix():
+    s = ob.strip(staggered_honeycomb(), "armchair", 3)
+    f = ob.numeric_dynamical_matrix(s.supercell)
+    q = np.array([0.0, 0.77, -1.3])
+    sym = f(q[:, None] * s.tangent, **STAG)
+    assert np.abs(strip_matrix(s, q, **STAG) - sym).max() < 1e-13 * np.abs(sym).max()
+
+
+# -- bulk limit ---------------------------------------------------------------------------
+
+def test_strip_bands_fill_in_the_projected_bulk_bands():
+    # each bulk eigenvalue at (q_par, q_perp) is approached by a strip eigenvalue at q_par,
+    # more closely as the width grows: q_perp is quantised in steps ~ π/(W w), so the typical
+    # distance falls like 1/W (doubling W: ratio ~ 1/2; asserted < 0.7)
+    q_par = 1.1
+    params = fig2(2.0)
+    s0 = ob.strip(HC, "zigzag", 1)
+    qperp = np.linspace(-6, 6, 241)
+    qq = q_par * s0.tangent + qperp[:, None] * s0.normal
+    bulk = ob.spectrum(HC, qq, **params).eigenvalue.values.ravel()
+    med, p90 = [], []
+    for W in (6, 12, 24):
+        lam = ob.spectrum(ob.strip(HC, "zigzag", W), [q_par], **params).eigenvalue.values[0]
+        d = np.abs(bulk[:, None] - lam[None, :]).min(axis=1) / np.abs(bulk).max()
+        med.append(np.median(d)), p90.append(np.quantile(d, 0.9))
+    assert np.all(np.array(med[1:]) / med[:-1] < 0.7)
+    assert np.all(np.array(p90[1:]) / p90[:-1] < 0.8)
+    assert med[-1] < 2e-3
+
+
+def test_bulk_like_modes_spread_and_edge_modes_do_not():
+    ds = ob.spectrum(ob.strip(HC, "zigzag", 24), [np.pi], **fig2(3.8))
+    w = ds.edge_weight.sum("edge").values[0]
+    xi = ds.localisation_length.values[0]
+    assert w.max() > 0.9  # the zigzag edge modes at the zone edge
+    assert np.median(w) < 0.4  # most modes are bulk modes
+    loc = w > 0.9
+    assert xi[loc].max() < 2 * ds.attrs["edge_depth"] < np.median(xi[~loc])
+
+
+# -- edge threshold -----------------------------------------------------------------------
+
+def test_zigzag_threshold_agrees_with_the_periodic_sample():
+    r = ob.edge_threshold(HC, "zigzag", fig2, (3.0, 6.0), width=8, xtol=1e-9)
+    t = float(r.value)
+    assert 3.8 < t < 3.95 and abs(abs(float(r.q_par)) - np.pi) < 1e-5
+    assert bool(r.edge_localised)
+    # the sample (4 rectangular = 8 strip cells, periodic along the edge with 4 rows, so
+    # q = π is allowed), dense spectrum: stable just below t*, unstable just above
+    smp = finite_sample(HC, (4, 4), periodic=(False, True), cell="rectangular")
+
+    def min_re(x):
+        lam = np.linalg.eigvals(force_matrix(smp, **fig2(x)).toarray())
+        return np.sort_complex(lam[np.argsort(np.abs(lam))[2:]]).real.min()
+
+    assert min_re(t - 1e-6) > 0 > min_re(t + 1e-6)
+
+
+def test_threshold_bracket_errors():
+    with pytest.raises(ValueError, match="already linearly unstable"):
+        ob.edge_threshold(HC, "zigzag", fig2, (4.5, 6.0), width=4)
+    with pytest.raises(ValueError, match="stable throughout"):
+        ob.edge_threshold(HC, "zigzag", fig2, (0.0, 1.0), width=4)
+
+
+def test_time_stepper_growth_equals_the_strip_prediction():
+    t = 4.6
+    s = ob.strip(HC, "zigzag", 8)
+    ds = ob.spectrum(s, [np.pi], vectors=True, **fig2(t))
+    lam = ds.eigenvalue.values[0]
+    band = int(np.argmin(lam.real))
+    assert lam[band].real < 0 and abs(lam[band].imag) < 1e-12
+    v = ds.right.values[0][:, band]
+    v = (v / v[np.argmax(np.abs(v))]).real  # D(π) is real: so is its eigenvector
+    smp = finite_sample(HC, (4, 4), periodic=(False, True), cell="rectangular")
+    # the strip mode on the sample: same sublattice and transverse coordinate, Bloch phase
+    # e^{iπ n} along y
+    h = smp.positions @ s.normal
+    h = h - h.min() + s.h.min()
+    names = [s.supercell.sites[i].name.split("[")[0] for i in s.free]
+    u0 = np.zeros((smp.n_particles, 2))
+    for p in range(smp.n_particles):
+        j = [k for k in range(s.n_sites) if abs(s.h[k] - h[p]) < 1e-9
+             and names[k] == HC.sites[smp.basis[p]].name][0]
+        n = (smp.positions[p] @ s.tangent - s.x[j]) / s.period
+        u0[p] = v[2 * j:2 * j + 2] * np.cos(np.pi * np.rint(n))
+    T, dt = 20.0, 0.005
+    out = ob.run(smp, u0, dt=dt, t_final=T, law="linear", method="rk4", record_every=4000, progress=False, blowup_threshold=1e6,
+                 **fig2(t))
+    u = out.u.values
+    rate = np.log(np.linalg.norm(u[-1]) / np.linalg.norm(u[0])) / T
+    # RK4 at λ dt ~ 1e-3 per step: relative error ~ (λ dt)^4 / 120
+    assert abs(rate - (-lam[band].real)) < 1e-6 * abs(lam[band].real)
+
+
+# -- skin effect --------------------------------------------------------------------------
+
+def test_winding_by_phase_equals_winding_by_roots():
+    s = ob.strip(staggered_honeycomb(), "zigzag", 1)
+    theta = np.linspace(0, 2 * np.pi, 7, endpoint=False)
+    pbc = np.linalg.eigvals(strip_matrix(s, theta, **STAG)).ravel()
+    refs = [0.05 + 0.0j, 0.15 + 0.2j, 1.2, 3.0 + 0.1j, -1.0, 10.0] + list(pbc[::5] + 0.01 + 0.01j)
+    got = [(ob.spectral_winding(s, z, **STAG), edges.winding_by_roots(s, z, **STAG)) for z in refs]
+    assert all(a == b for a, b in got)
+    assert {a for a, _ in got} - {0}  # some nonzero windings are tested
+    with pytest.raises(ValueError, match="periodic spectrum"):
+        ob.spectral_winding(s, np.linalg.eigvals(strip_matrix(s, [0.4], **STAG)[0])[3], **STAG)
+
+
+def test_real_characteristic_polynomial_means_no_skin_effect():
+    # the honeycomb zigzag strip has an inversion centre: det(D(θ) - λ) = det(D(-θ) - λ),
+    # so W = 0 at every reference point off the periodic spectrum
+    s = ob.strip(HC, "zigzag", 2)
+    params = fig2(2.0)
+    refs = [0.5 + 0.5j, 5.0 - 1.0j, 20.0 + 0.3j, 30 + 2j, -1.0]
+    assert all(ob.spectral_winding(s, z, **params) == 0 for z in refs)
+    assert all(edges.winding_by_roots(s, z, **params) == 0 for z in refs)
+    op = ob.open_spectrum(s, 16, **params)
+    # inversion maps the open piece onto itself: a non-degenerate mode weighs both halves equally
+    lam = op.eigenvalue.values
+    gap = np.array([np.sort(np.abs(lam - x))[1] for x in lam])
+    single = gap > 1e-6 * np.abs(lam).max()
+    assert single.sum() > 0.5 * len(lam)
+    assert np.abs(op.skin.values[single]).max() < 1e-6
+
+
+def test_skin_modes_pile_up_on_the_side_the_winding_predicts():
+    s = ob.strip(staggered_honeycomb(), "zigzag", 1)
+    op = ob.open_spectrum(s, 40, winding=True, **STAG)
+    W, skin = op.winding.values, op.skin.values
+    wound = np.isfinite(W) & (W != 0)
+    assert wound.sum() > 0.8 * len(W)
+    assert np.all(np.sign(skin[wound]) == -np.sign(W[wound]))
+    # most of them are strongly localised at that end
+    assert np.median(np.abs(skin[wound])) > 0.9
+    # and the open spectrum is not the periodic one: it lies inside the loops
+    assert np.abs(op.condition.values[wound]).max() > 1e6
+
+
+def test_sparse_shift_invert_matches_dense():
+    s = ob.strip(staggered_honeycomb(), "zigzag", 1)
+    dense = ob.open_spectrum(s, 30, **STAG)
+    target = 1.5 + 0.1j
+    sparse = ob.open_spectrum(s, 30, k=6, target=target, **STAG)
+    near = dense.eigenvalue.values[np.argsort(np.abs(dense.eigenvalue.values - target))[:6]]
+    bound = dense.error_bound.values.max()
+    assert matched_distance(sparse.eigenvalue.values, near) < 10 * bound + 1e-12
+    assert np.all(sparse.condition.values >= 1)
+
+
+def test_open_piece_free_ends_against_the_open_sample():
+    # an open piece of a zigzag strip is a finite sample open in both directions
+    s = ob.strip(HC, "zigzag", 4)
+    params = fig2(2.0)
+    op = ob.open_spectrum(s, 6, **params)
+    smp = finite_sample(HC, (6, 4), periodic=False, cell="primitive")
+    ev = np.linalg.eigvals(force_matrix(smp, **params).toarray())
+    assert matched_distance(ev, op.eigenvalue.values) < 1e-10 * np.abs(ev).max()
+
+
+def test_open_spectrum_error_bounds_against_mpmath():
+    s = ob.strip(staggered_honeycomb(), "zigzag", 1)
+    L = 6
+    op = ob.open_spectrum(s, L, **STAG)
+    D = edges.open_matrix(s, L, **STAG).toarray()
+    with mpmath.workdps(40):
+        exact = np.array([complex(z) for z in mpmath.eig(mpmath.matrix(D.tolist()), left=False, right=False)])
+    lam = op.eigenvalue.values
+    err = np.abs(lam[:, None] - exact[None, :]).min(axis=1)
+    bound = op.error_bound.values
+    assert np.all(err <= bound + 1e-15)
+    # the bound is informative (not a blanket 1): within a few orders of the true error
+    assert bound.max() < 1e-9
+
+
+def test_open_spectrum_rejects_bad_input():
+    s = ob.strip(HC, "zigzag", 1)
+    with pytest.raises(ValueError, match="length"):
+        ob.open_spectrum(s, 0, **fig2(1.0))
+    with pytest.raises(ValueError, match="k must be"):
+        ob.open_spectrum(s, 5, k=100, **fig2(1.0))
+    with pytest.raises(ob.ParameterError):
+        ob.open_spectrum(s, 5, k1=1.0)
