@@ -1175,7 +1175,10 @@ def uniaxial_compression(lattice, cells, *, strain=0.01, stress=None, bulk=0.25,
 
     With ``check_sample`` the finite sample itself is checked too
     (:func:`linear_stability`): free edges can be unstable where the bulk is not (for
-    the Fig. 2 honeycomb family the free zigzag sides are, from :math:`k^o_1 \approx 3.9`).
+    the Fig. 2 honeycomb family the semi-infinite free zigzag edge is, from
+    :math:`k^o_1 = 3.90264` (:func:`oddbands.edge_threshold`). The finite sample's own
+    spectrum decides, not that threshold: a finite edge need not host the unstable
+    q_par = π mode, so e.g. the 60 x 30 sample is still stable at 4.0).
 
     Raises
     ------

@@ -249,9 +249,12 @@ def fig2c(out: Path, fast=False):
     """Poisson ratio ν and odd ratio ν^o against the activity |2K^o/B| (Fig. 2c): continuum
     curves (Methods Eqs. Pois, Oddrat with the Cauchy–Born moduli of the Fig. 2 honeycomb,
     k1 = 9.6, k2 = 0.4, k1^o = -6 k2^o) and static uniaxial compressions of open samples
-    (15 x 8 cells, k1^o step 1, fast; 60 x 30, step 0.5). Points where the sample is
-    linearly unstable (free zigzag edges from k1^o ≈ 3.9, the bulk at K beyond 5.71) are
-    marked instead of given a ratio. The finite-size deviation is O(1/L) (see
+    (15 x 8 cells, k1^o step 1, fast; 60 x 30, step 0.5). Shaded: where the semi-infinite
+    free zigzag edge (the samples' sides; :func:`oddbands.edge_threshold`, extrapolated in
+    width) and the bulk (:func:`oddbands.bulk_threshold`, at K) are linearly unstable. The
+    finite sample's own threshold is bracketed by its sampled points (its finite edges
+    cannot host the q_par = π mode exactly, so it holds a little beyond the edge threshold);
+    the legend states it. The finite-size deviation is O(1/L) (see
     oddbands.dynamics.uniaxial_compression)."""
     import matplotlib.pyplot as plt
     import xarray as xr
@@ -277,16 +280,28 @@ def fig2c(out: Path, fast=False):
             nu.append(np.nan), nuo.append(np.nan), stable.append(False)
     act = np.abs(2 * mods(ko1s)[2] / mods(ko1s)[0])
     act_curve = np.abs(2 * Ko / B)
-    fig, (a, b) = plt.subplots(1, 2, figsize=(8, 3.4), sharex=True)
+    from .edges import bulk_threshold, edge_threshold
+
+    # the unstable ranges from the computed thresholds: the semi-infinite free zigzag edge
+    # (the sample's sides) and the bulk (at K)
+    edge = edge_threshold(lat, "zigzag", _fig2_family, (3.0, 6.0), n_q=24, xtol=1e-7)
+    bulk = bulk_threshold(lat, _fig2_family, (4.0, 7.0), n=24, n_scan=4, xtol=1e-7)
+    t_edge, t_bulk = float(edge.value), float(bulk["value"])
+    x_edge, x_bulk = (float(np.abs(2 * mods(t)[2] / mods(t)[0])) for t in (t_edge, t_bulk))
+    st = np.array(stable)
+    last_ok = ko1s[st].max() if st.any() else np.nan
+    first_bad = ko1s[~st].min() if (~st).any() else np.nan
+    fig, (a, b) = plt.subplots(1, 2, figsize=(8.4, 3.6), sharex=True)
     for ax, cv, pts, name in ((a, curve["nu"], nu, r"$\nu$"), (b, curve["nu_odd"], nuo, r"$\nu^o$")):
+        ax.axvspan(x_edge, x_bulk, color="#f4c7c3", lw=0,
+                   label=f"free zigzag edge unstable ($k_1^o$ > {t_edge:.3f})")
+        ax.axvspan(x_bulk, act_curve.max(), color="#d98880", lw=0, label=f"bulk unstable ($k_1^o$ > {t_bulk:.3f})")
         ax.plot(act_curve, cv, "k-", lw=1.2, label="continuum")
-        st = np.array(stable)
-        ax.plot(act[st], np.array(pts)[st], "o", color="C0", label=f"{cells[0]}x{cells[1]} sample")
-        for xv in act[~st]:
-            ax.axvline(xv, color="C3", lw=0.8, ls=":")
-        ax.set_xlabel(r"$|2K^o/B|$"), ax.set_ylabel(name)
-    a.plot([], [], color="C3", ls=":", label="linearly unstable")
-    a.legend(fontsize=7)
+        ax.plot(act[st], np.array(pts)[st], "o", color="C0",
+                label=f"{cells[0]}x{cells[1]} sample (stable to $k_1^o$ = {last_ok:g}, unstable from {first_bad:g})")
+        ax.set_xlabel(r"activity $|2K^o/B|$"), ax.set_ylabel(name)
+        ax.set_xlim(0, act_curve.max())
+    a.legend(fontsize=6, loc="lower left")
     fig.tight_layout()
     png, nc = out / "fig2c.png", out / "fig2c.nc"
     fig.savefig(png, dpi=150)
@@ -295,7 +310,117 @@ def fig2c(out: Path, fast=False):
                         "stable": ("ko1", np.array(stable)), "activity": ("ko1", act),
                         "curve_nu": ("x", curve["nu"]), "curve_nu_odd": ("x", curve["nu_odd"]),
                         "curve_activity": ("x", act_curve)},
-                       coords={"ko1": ko1s, "x": x}, attrs={"cells": list(cells), "k1": k1, "k2": k2}), nc)
+                       coords={"ko1": ko1s, "x": x}, attrs={"cells": list(cells), "k1": k1, "k2": k2,
+                                                            "edge_threshold": t_edge,
+                                                            "edge_threshold_error": float(edge.error),
+                                                            "bulk_threshold": t_bulk}), nc)
+    return [png, nc]
+
+
+def _fig2_family(t):
+    """The Fig. 2 honeycomb family: k1 = 9.6, k2 = 0.4, k1^o = t, k2^o = -t/6."""
+    return dict(k1=9.6, k2=0.4, ko1=float(t), ko2=-float(t) / 6)
+
+
+def strip_bands_fig2(out: Path, fast=False):
+    """Zigzag strip of the Fig. 2 honeycomb (width 16 cells, free edges): Re ω and Im ω
+    against q_par below, at and above its edge threshold k1^o = t* (from
+    :func:`oddbands.edge_threshold` at that width), coloured by the edge weight (fraction
+    of |u|² within two cell widths of an edge). Im ω > 0 grows. 120 (fast) or 400 q_par
+    points; each eigenvalue exact to round-off."""
+    import matplotlib.pyplot as plt
+
+    from .edges import edge_threshold
+    from .library import honeycomb
+    from .plotting import plot_strip_bands
+    from .strips import strip
+
+    lat = honeycomb()
+    W = 16
+    thr = edge_threshold(lat, "zigzag", _fig2_family, (3.0, 6.0), width=W, n_q=32)
+    t_star = float(thr.value)
+    s = strip(lat, "zigzag", W)
+    cases = {"below": t_star - 1.0, "at": t_star, "above": t_star + 1.0}
+    fig, axes = plt.subplots(2, 3, figsize=(11, 5.6), sharex=True, sharey="row")
+    parts = []
+    for col, (label, t) in enumerate(cases.items()):
+        ds = bands(s, n=120 if fast else 400, **_fig2_family(t))
+        for row, part in enumerate(("real", "imag")):
+            plot_strip_bands(ds, part=part, ax=axes[row, col], colorbar=(col == 2))
+        axes[1, col].axhline(0, color="k", lw=0.6)
+        axes[0, col].set_title(f"{label} the edge threshold: $k_1^o$ = {t:.3f}", fontsize=9)
+        if col:
+            axes[0, col].set_ylabel(""), axes[1, col].set_ylabel("")
+        parts.append(ds[["omega", "edge_weight"]].expand_dims(ko1_case=[t]))
+    axes[1, 0].set_ylim(-0.6, 0.6)
+    fig.suptitle(f"honeycomb zigzag strip, width {W}, free edges; edge threshold $k_1^o$ = {t_star:.4f} "
+                 f"at $q_\\parallel$ = {abs(float(thr.q_par)):.4f}", fontsize=10)
+    fig.tight_layout()
+    png, nc = out / "strip_bands_fig2.png", out / "strip_bands_fig2.nc"
+    fig.savefig(png, dpi=150)
+    plt.close(fig)
+    import xarray as xr
+
+    data = xr.concat(parts, dim="ko1_case", coords="minimal", compat="override").drop_vars(["ko1", "ko2"],
+                                                                                           errors="ignore")
+    data.attrs = {"threshold": t_star, "threshold_q_par": float(thr.q_par), "width": W}
+    io.save(data, nc)
+    return [png, nc]
+
+
+def _staggered_honeycomb():
+    """The honeycomb whose two NNN sublattices carry their own constants (no inversion)."""
+    from .lattice import Bond, Lattice
+    from .library import honeycomb
+
+    base = honeycomb()
+    bonds = [b if b.k == "k1" else Bond(b.tail, b.head, b.cell, f"k2{b.tail}", f"ko2{b.tail}") for b in base.bonds]
+    return Lattice(base.vectors, base.sites, bonds, name="honeycomb-staggered")
+
+
+def skin_effect(out: Path, fast=False):
+    """Non-Hermitian skin effect of a zigzag strip (width 1) of the staggered honeycomb
+    (k1 = 1, k1^o = 0.2, k2 = 0.3 on both NNN sublattices, k2^o = 0.4 on A, -0.3 on B: no
+    inversion centre). Left: the periodic spectrum D(θ) (lines) and the open-boundary
+    spectrum of 40 cells (points, free ends). Right: weight per cell of the most localised
+    open mode of each spectral winding W present, and the share of modes at the end that
+    -sign W predicts. Dense
+    eigen-solve (condition numbers up to ~1e10 reported by open_spectrum)."""
+    import matplotlib.pyplot as plt
+
+    from .edges import open_spectrum
+    from .plotting import plot_complex_spectra
+    from .strips import strip, strip_matrix
+
+    params = dict(k1=1.0, ko1=0.2, k2A=0.3, k2B=0.3, ko2A=0.4, ko2B=-0.3)
+    s = strip(_staggered_honeycomb(), "zigzag", 1)
+    theta = np.linspace(0, 2 * np.pi, 200 if fast else 800)
+    from .spectrum import eig_sorted
+
+    per = eig_sorted(strip_matrix(s, theta / s.period, **params))
+    op = open_spectrum(s, 40, winding=True, **params)
+    fig, (a, b) = plt.subplots(1, 2, figsize=(10, 3.8))
+    plot_complex_spectra(per, op.eigenvalue.values, ax=a)
+    a.legend(fontsize=8)
+    a.set_title("periodic vs open (40 cells) spectrum", fontsize=9)
+    W = op.winding.values
+    shown = []
+    for w, color in ((-1, "C0"), (1, "C1")):
+        idx = np.flatnonzero(W == w)
+        if len(idx):
+            i = idx[np.argmax(np.abs(op.skin.values[idx]))]
+            b.semilogy(op.n.values, op.profile.values[:, i], "o-", ms=3, color=color,
+                       label=f"W = {w:+d}: λ = {complex(op.eigenvalue.values[i]):.3f}")
+            shown.append(f"W = {w:+d}: {np.mean(np.sign(op.skin.values[idx]) == -w):.0%} of {len(idx)} modes "
+                         f"at the {'end' if w < 0 else 'start'}")
+    b.set_xlabel("cell n along the strip"), b.set_ylabel(r"weight $|u|^2$ per cell")
+    b.legend(fontsize=8)
+    b.set_title("; ".join(shown) + " (as -sign W predicts)", fontsize=8)
+    fig.tight_layout()
+    png, nc = out / "skin_effect.png", out / "skin_effect.nc"
+    fig.savefig(png, dpi=150)
+    plt.close(fig)
+    io.save(op.assign_coords(theta=theta).assign(periodic=(("theta", "pband"), per)), nc)
     return [png, nc]
 
 
@@ -329,3 +454,4 @@ def derivation_checks(out: Path, fast=False):
 #: Figures by name, in the order ``oddbands reproduce`` makes them.
 FIGURES = {"bands_triangular": bands_triangular, "fig2c": fig2c, "fig3": fig3, "fig3_animation": fig3_animation, "fig4a": fig4a,
            "fig4b": fig4b, "fig4c": fig4c, "derivation_checks": derivation_checks}
+FIGURES.update(strip_bands_fig2=strip_bands_fig2, skin_effect=skin_effect)  # issue 14

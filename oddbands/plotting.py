@@ -3,7 +3,7 @@ from __future__ import annotations
 
 import numpy as np
 
-__all__ = ["plot_bands", "plot_along_path", "plot_zone_map"]
+__all__ = ["plot_bands", "plot_along_path", "plot_zone_map", "plot_strip_bands", "plot_complex_spectra"]
 
 _PARTS = {"real": ("real", r"Re $\omega$"), "imag": ("imag", r"Im $\omega$")}
 
@@ -84,4 +84,63 @@ def plot_bands(ds, *, part="real", ax=None, **style):
     ax.plot(ds["s"].values, getattr(omega.values, attr), **style)
     _path_axes(ax, ds.attrs)
     ax.set_ylabel(label)
+    return ax
+
+
+def plot_strip_bands(ds, *, part="real", ax=None, colorbar=True, **style):
+    """Scatter Re ω or Im ω of a strip spectrum against q_par, coloured by edge weight.
+
+    Parameters
+    ----------
+    ds : xarray.Dataset
+        From :func:`oddbands.spectrum` or :func:`oddbands.bands` of a strip (dims
+        ``q_par``, ``band``, variable ``edge_weight``).
+    part : {"real", "imag"}
+    colorbar : bool
+        Add a colour bar labelled with the edge weight.
+
+    Returns
+    -------
+    matplotlib.axes.Axes
+    """
+    import matplotlib.pyplot as plt
+
+    if part not in _PARTS:
+        raise ValueError(f"part must be one of {sorted(_PARTS)}, got {part!r}")
+    if "q_par" not in ds.dims or "edge_weight" not in ds:
+        raise ValueError("plot_strip_bands needs a strip spectrum (dim 'q_par', variable 'edge_weight')")
+    extra = [d for d in ds.omega.dims if d not in ("q_par", "band")]
+    if extra:
+        raise ValueError(f"select a single value of {extra} before plotting")
+    if ax is None:
+        _, ax = plt.subplots()
+    q = np.broadcast_to(ds.q_par.values[:, None], ds.omega.shape)
+    w = ds.edge_weight.sum("edge").transpose("q_par", "band").values
+    y = getattr(ds.omega.values, _PARTS[part][0])
+    order = np.argsort(w.ravel())  # edge modes drawn last, on top
+    sc = ax.scatter(q.ravel()[order], y.ravel()[order], c=w.ravel()[order], s=style.pop("s", 3),
+                    cmap=style.pop("cmap", "viridis"), vmin=0, vmax=1, lw=0, **style)
+    if colorbar:
+        ax.figure.colorbar(sc, ax=ax, label="edge weight")
+    ax.set_xlabel(r"$q_\parallel$ (1/a)")
+    ax.set_ylabel(_PARTS[part][1] + r" ($k/\gamma$)")
+    return ax
+
+
+def plot_complex_spectra(periodic, open_, *, ax=None, **style):
+    """Periodic (small grey points) and open-boundary (larger points) eigenvalues in the complex plane.
+
+    ``periodic`` : complex array (n_theta, bands); ``open_`` : complex array (modes,).
+    """
+    import matplotlib.pyplot as plt
+
+    if ax is None:
+        _, ax = plt.subplots()
+    per = np.asarray(periodic).ravel()
+    # points, not lines: sorted bands jump where they exchange order
+    ax.plot(per.real, per.imag, ".", ms=1.0, color="0.55", label="periodic")
+    o = np.asarray(open_)
+    ax.plot(o.real, o.imag, "o", ms=style.pop("ms", 2.5), color=style.pop("color", "C3"), label="open", **style)
+    ax.set_xlabel(r"Re $\lambda$ ($k$)")
+    ax.set_ylabel(r"Im $\lambda$ ($k$)")
     return ax
