@@ -72,6 +72,42 @@ def cmd_bands(args):
     return 0
 
 
+def cmd_strip(args):
+    """Spectrum of a strip (ribbon) along its 1-D zone, with edge weights."""
+    from .lattice import LatticeError
+    from .strips import strip
+
+    lattice = _lattice(args.lattice)
+    given = _parse_sets(args.set)
+    unknown = sorted(set(given) - set(lattice.parameters))
+    if unknown:
+        raise SystemExit(f"oddbands: lattice {lattice.name!r} has no parameter(s) {unknown}; "
+                         f"its parameters are {list(lattice.parameters)}")
+    params = {**default_parameters(lattice), **given}
+    direction = args.direction
+    if "," in direction:
+        try:
+            direction = tuple(int(v) for v in direction.split(","))
+        except ValueError:
+            raise SystemExit(f"oddbands: --direction {args.direction!r}: give zigzag, armchair or n1,n2") from None
+    try:
+        s = strip(lattice, direction, args.width, edges=args.edges)
+        ds = bands(s, None, args.n, vectors=args.vectors, **params)
+    except (ValueError, LatticeError) as e:
+        raise SystemExit(f"oddbands: {e}") from None
+    if args.out:
+        io.save(ds, args.out)
+        print(f"wrote {args.out}", file=sys.stderr)
+    if args.json:
+        print(io.to_json(ds))
+    elif not args.out:
+        print(f"# {s!r} {params}; columns: q_par, then per band Re_w Im_w edge_weight")
+        w = ds.edge_weight.sum("edge").transpose("q_par", "band").values
+        for q, om, ew in zip(ds.q_par.values, ds.omega.values, w):
+            print(f"{q:.6f} " + " ".join(f"{x.real:.10g} {x.imag:.10g} {e:.4f}" for x, e in zip(om, ew)))
+    return 0
+
+
 def cmd_reproduce(args):
     """Regenerate figures. For now: the triangular Γ–M–K–Γ bands at k^o/k = 0.5."""
     import matplotlib
@@ -127,6 +163,19 @@ def main(argv=None):
     p.add_argument("--out", help="write netCDF (complex encoded as a trailing 'reim' dim)")
     p.add_argument("--json", action="store_true", help="print JSON to stdout")
     p.set_defaults(func=cmd_bands)
+
+    st = sub.add_parser("strip", help="spectrum of a strip (ribbon) with edge weights")
+    st.add_argument("lattice", help=f"one of {sorted(LIBRARY)}")
+    st.add_argument("--direction", default="zigzag", help="zigzag, armchair or n1,n2 (default zigzag)")
+    st.add_argument("--width", type=int, default=20, help="cells across (default 20)")
+    st.add_argument("--edges", default="free", choices=["free", "clamped"])
+    st.add_argument("--n", type=int, default=200, help="q_par points on [-pi/|T|, pi/|T|]")
+    st.add_argument("--set", action="append", default=[], metavar="NAME=VALUE",
+                    help="a spring constant (default: every k = 1, every ko = 0)")
+    st.add_argument("--vectors", action="store_true", help="also keep eigenvectors")
+    st.add_argument("--out", help="write netCDF (complex encoded as a trailing 'reim' dim)")
+    st.add_argument("--json", action="store_true", help="print JSON to stdout")
+    st.set_defaults(func=cmd_strip)
 
     r = sub.add_parser("reproduce", help="regenerate the figures into figures/")
     r.add_argument("--out", default="figures")

@@ -108,3 +108,7 @@ def test_fig2c_continuum_curves_and_sample_points(out):
     assert np.all(np.abs(ds.nu.values[stable] - pts["nu"][stable]) < 0.15)
     assert np.all(np.abs(ds.nu_odd.values[stable] - pts["nu_odd"][stable]) < 0.15)
     assert np.all(np.isnan(ds.nu.values[~stable]))
+    # the shaded ranges: K-point bulk threshold 4√51/5 (oddbands check fig2_stability); the
+    # zigzag edge threshold of the strips (tests/test_strips.py ties it to a periodic sample)
+    assert abs(ds.attrs["bulk_threshold"] - 4 * np.sqrt(51) / 5) < 1e-6
+    assert 3.85 < ds.attrs["edge_threshold"] < 3.95 and ds.attrs["edge_threshold_error"] < 1e-3
