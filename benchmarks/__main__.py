@@ -61,6 +61,37 @@ lambdify_baseline.cache = {}
 
 
 # -- sections -----------------------------------------------------------------------------
+def section_strip(width, n_q):
+    """A strip sweep (issue 14): ``spectrum`` of a zigzag honeycomb strip (eigenvalues, right
+    and left vectors, edge weights) against a user's route: lambdify the strip's sympy D
+    (nested lists, constants broadcast by hand) and batched ``np.linalg.eig``."""
+    hc = ob.honeycomb()
+    params = dict(k1=9.6, k2=0.4, ko1=3.0, ko2=-0.5)
+    s = ob.strip(hc, "zigzag", width)
+    q = np.linspace(-np.pi, np.pi, n_q)
+    t0 = time.perf_counter()
+    D = ob.dynamical_matrix(s.supercell)  # the user's symbolic D of the ribbon
+    t_sym = time.perf_counter() - t0
+    args = (ob.qx, ob.qy, *(ob.parameter_symbol(p) for p in s.parameters))
+
+    def baseline():
+        f = sp.lambdify(args, D.tolist(), "numpy")
+        qq = q[:, None] * s.tangent
+        rows = f(qq[:, 0], qq[:, 1], *(params[p] for p in s.parameters))
+        M = np.array([[np.broadcast_to(e, q.shape) for e in row] for row in rows])
+        return np.linalg.eig(np.moveaxis(M, (0, 1), (-2, -1)))
+
+    t_base, (lam_b, _) = best_of(baseline, 1)
+    t0 = time.perf_counter()
+    ob.spectrum(s, q[:1], **params)  # first call: harmonics (lambdify once, cached)
+    t_setup = time.perf_counter() - t0
+    t_ob, ds = best_of(lambda: ob.spectrum(s, q, **params), 1)
+    err = max(_match_err(a, b) for a, b in zip(ds.eigenvalue.values[::97], lam_b[::97]))
+    return {"width": width, "n_q": n_q, "dim": s.dim, "symbolic_s": t_sym, "baseline_s": t_base,
+            "oddbands_setup_s": t_setup, "oddbands_s": t_ob, "ratio": t_base / t_ob,
+            "max_rel_difference": err / float(np.abs(lam_b).max())}
+
+
 def section_speed(sizes, loop_max):
     cases = [("triangular", ob.triangular(), {"k": 1.0, "ko": 0.5}),
              ("honeycomb", ob.honeycomb(), {"k1": 1.0, "k2": 0.3, "ko1": 0.3, "ko2": 0.09})]
@@ -369,6 +400,21 @@ def report(res):
         L.append(f"| {r['method']} | {r['h'] if r['h'] else '—'} | {r['seconds']:.2e} | {r['max_error']:.1e} |")
     if res.get("stepper"):
         L += ["", "### Time-stepper", "", res["stepper"]]
+    if res.get("strip"):
+        st = res["strip"]
+        L += ["", "## Strip sweep (issue 14)", "",
+              f"Zigzag honeycomb strip, width {st['width']} ({st['dim']} x {st['dim']} D), {st['n_q']} q_par points, "
+              "Fig. 2 constants at k1^o = 3. Baseline: `sympy.lambdify` of the strip's symbolic D plus batched "
+              "`np.linalg.eig` (what a user with the sympy matrix would write). oddbands: `spectrum(strip, q_par)` "
+              "(harmonics H_α read once off the same symbolic D, then D(q) = Σ H_α e^{iαθ}; sorted, gauge-fixed "
+              "right and biorthonormal left vectors, edge weights and localisation lengths).", "",
+              "| route | time [s] |", "|---|---|",
+              f"| symbolic D of the strip (shared input) | {st['symbolic_s']:.2f} |",
+              f"| lambdify + batched eig | {st['baseline_s']:.2f} |",
+              f"| oddbands one-off set-up (harmonics) | {st['oddbands_setup_s']:.2f} |",
+              f"| oddbands spectrum | {st['oddbands_s']:.2f} |", "",
+              f"Ratio baseline / oddbands: **{st['ratio']:.2f}×** (both are dominated by the complex eigen-solve; "
+              f"largest eigenvalue difference {st['max_rel_difference']:.1e} of max |λ|)."]
     d = res["distributed"]
     L += ["", "## Distributed phase-diagram sweep", "",
           f"`wave_fraction_sweep` over {d['ratios']} values of k^o/k × a {d['grid']} zone grid of the triangular "
@@ -382,7 +428,7 @@ def report(res):
 def main(argv=None):
     ap = argparse.ArgumentParser(prog="python -m benchmarks")
     ap.add_argument("--quick", action="store_true", help="small sizes (checks the script)")
-    ap.add_argument("--only", choices=["speed", "memory", "error", "distributed"],
+    ap.add_argument("--only", choices=["speed", "memory", "error", "distributed", "strip"],
                     help="re-measure one section, keep the others from results.json")
     args = ap.parse_args(argv)
     quick = args.quick
@@ -404,6 +450,9 @@ def main(argv=None):
         res["small_q"] = section_small_q()
         res["cauchy_born"] = section_cauchy_born()
         res["charpoly"] = section_charpoly(2_000 if quick else 100_000)
+    if want("strip"):
+        print("strip", flush=True)
+        res["strip"] = section_strip(8 if quick else 40, 50 if quick else 1000)
     stepper = HERE / "stepper_report.md"
     res["stepper"] = stepper.read_text() if stepper.exists() else ""
     if want("distributed"):

@@ -217,6 +217,11 @@ def _threshold_at(s, family, bracket, n_q, n_scan, xtol, q_hint=None, q_min=0.0)
     lam, right, _ = _eig_vectors(s, r["q_par"], params)
     band = int(np.argmin(np.where(np.abs(lam) <= 1e-12 * r["scale"], np.inf, lam.real)))
     weight, xi = edge_weights(s, right[None])
+    # the criterion's tolerance moves t* by STABLE_RTOL max|λ| / |d min Re λ / dt|
+    dt = 1e-4 * max(1.0, abs(t))
+    m1 = _local_min_re(s, r["q_par"], 2 * np.pi / s.period / n_q, family(t + dt))[0]
+    slope = abs(m1 + STABLE_RTOL * r["scale"]) / dt
+    r["offset"] = STABLE_RTOL * r["scale"] / slope if slope > 0 else dt
     return t, r, weight[0, :, band], float(xi[0, band])
 
 
@@ -240,7 +245,8 @@ def edge_threshold(lattice: Lattice, direction, family, bracket, width=None, *, 
         ``t -> {parameter: value}``, e.g. ``lambda t: dict(k1=9.6, k2=0.4, ko1=t, ko2=-t/6)``.
     bracket : (float, float)
         The strip must be stable at the lower end; the smallest crossing above it is found
-        (a scan of ``n_scan`` points, then Brent's method to ``xtol``).
+        (a scan of ``n_scan`` points, then Brent's method to ``xtol``). The error adds the
+        shift of t* by the instability criterion's tolerance (``STABLE_RTOL``).
     width : int or None
         A strip of that many cells, or None: the semi-infinite edge, extrapolated from
         the strips of ``widths`` cells.
@@ -276,7 +282,7 @@ def edge_threshold(lattice: Lattice, direction, family, bracket, width=None, *, 
     if width is not None:
         s = strip(lattice, direction, width, edges)
         t, r, w, xi = _threshold_at(s, family, bracket, n_q, n_scan, xtol)
-        return _result(s, t, xtol, r, w, xi, {})
+        return _result(s, t, xtol + r["offset"], r, w, xi, {})
     if widths is None:
         # the smallest width whose beam cut leaves half the zone, at least WIDTHS[0]; doubled twice
         s0 = strip(lattice, direction, 1, edges)
@@ -297,6 +303,7 @@ def edge_threshold(lattice: Lattice, direction, family, bracket, width=None, *, 
         vals.append(t), qs.append(r["q_par"])
         last = r["q_par"]
     t1, t2, t3 = vals
+    xtol = xtol + r["offset"]  # the widest strip's criterion offset joins the bisection tolerance
     d21, d32 = t2 - t1, t3 - t2
     ratio = d32 / d21 if d21 != 0 else 0.0
     if abs(d32) <= xtol:
