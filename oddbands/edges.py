@@ -40,7 +40,7 @@ from scipy import optimize
 
 from . import conventions
 from .lattice import Lattice
-from .strips import Strip, edge_weights, hopping, strip, strip_matrix
+from .strips import Strip, edge_weights, hopping, strip, strip_eigvals, strip_matrix
 
 __all__ = ["edge_threshold", "bulk_threshold", "strip_min_re", "spectral_winding", "winding_by_roots",
            "open_matrix", "open_spectrum", "WIDTHS", "STABLE_RTOL"]
@@ -57,8 +57,8 @@ def _symmetric_zone(s, params):
     """True when the spectrum is even in q_par (real characteristic polynomial), checked at
     two generic points to round-off: then [0, π/|T|] covers the zone."""
     q = np.array([0.37, 1.91]) / s.period
-    a = np.linalg.eigvals(strip_matrix(s, q, **params))
-    b = np.linalg.eigvals(strip_matrix(s, -q, **params))
+    a = strip_eigvals(s, q, **params)
+    b = strip_eigvals(s, -q, **params)
     scale = np.abs(a).max()
     for x, y in zip(a, b):
         d = np.abs(x[:, None] - y[None, :])
@@ -87,7 +87,7 @@ def strip_min_re(s: Strip, n_q=64, *, q_hint=None, q_min=0.0, **params):
         q = np.unique(np.concatenate([q, np.atleast_1d(np.asarray(q_hint, float))]))
     if q_min > 0:
         q = np.unique(np.concatenate([q[np.abs(q) >= q_min], [q_min, X] if half else [-X, -q_min, q_min, X]]))
-    lam = np.linalg.eigvals(strip_matrix(s, q, **params))
+    lam = strip_eigvals(s, q, **params)
     scale = float(np.abs(lam).max())
     re = lam.real.copy()
     z = np.flatnonzero(q == 0)
@@ -97,7 +97,7 @@ def strip_min_re(s: Strip, n_q=64, *, q_hint=None, q_min=0.0, **params):
     best, qb = float(re[i].min()), float(q[i])
 
     def f(x):
-        ev = np.linalg.eigvals(strip_matrix(s, [x], **params)[0])
+        ev = strip_eigvals(s, [x], **params)[0]
         if x == 0:
             ev = ev[np.argsort(np.abs(ev))[2:]]
         return float(ev.real.min())
@@ -112,7 +112,7 @@ def strip_min_re(s: Strip, n_q=64, *, q_hint=None, q_min=0.0, **params):
         res = optimize.minimize_scalar(f, bounds=(lo, hi), method="bounded", options={"xatol": 1e-6 * X})
         if res.fun < best:
             best, qb = float(res.fun), float(res.x)
-    ev = np.linalg.eigvals(strip_matrix(s, [qb], **params)[0])
+    ev = strip_eigvals(s, [qb], **params)[0]
     if qb == 0:
         ev = ev[np.argsort(np.abs(ev))[2:]]
     return {"min_re": best, "q_par": qb, "scale": scale, "eigenvalue": complex(ev[np.argmin(ev.real)])}
@@ -161,7 +161,7 @@ def _local_min_re(s, q0, step, params, q_min=0.0):
     X = np.pi / s.period
 
     def f(x):
-        ev = np.linalg.eigvals(strip_matrix(s, [x], **params)[0])
+        ev = strip_eigvals(s, [x], **params)[0]
         if abs(x) < 1e-12 * X:
             ev = ev[np.argsort(np.abs(ev))[2:]]
         return float(ev.real.min())

@@ -237,7 +237,9 @@ def spectrum(lattice: Lattice, q, *, vectors=False, gamma=1.0, gauge=conventions
 
     Parameters
     ----------
-    lattice : Lattice
+    lattice : Lattice or Strip
+        A :class:`~oddbands.strips.Strip` takes a 1-D ``q`` (``q_par`` along the strip) and
+        returns :func:`oddbands.strips.strip_spectrum` (with edge weights).
     q : array_like (..., 2) or xarray.DataArray with a dim ``xy``
         Cartesian wavevectors. A plain array of shape (N, 2) gives a dim ``q``; (N1, N2, 2)
         dims ``q1, q2``; a DataArray (e.g. from :func:`bz_path`, :func:`bz_grid`) keeps
@@ -282,7 +284,7 @@ def spectrum(lattice: Lattice, q, *, vectors=False, gamma=1.0, gauge=conventions
     """
     from .strips import Strip, strip_spectrum
     if isinstance(lattice, Strip):  # a ribbon: 1-D q_par, edge weights (oddbands.strips)
-        return strip_spectrum(lattice, q, vectors=vectors, gamma=gamma, omega=omega, **params)
+        return strip_spectrum(lattice, q, vectors=vectors, gamma=gamma, omega=omega, fast=fast, **params)
     if not np.isfinite(gamma) or gamma <= 0:
         raise ValueError(f"gamma must be a positive finite number, got {gamma!r}")
     qda = _q_dataarray(q)

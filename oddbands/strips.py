@@ -46,7 +46,8 @@ from . import conventions
 from .lattice import Bond, Lattice, LatticeError, Site
 from .numeric import ParameterError, check_parameters, numeric_dynamical_matrix
 
-__all__ = ["Strip", "strip", "strip_matrix", "strip_spectrum", "strip_bands", "EDGES", "EDGE_CELLS"]
+__all__ = ["Strip", "strip", "strip_matrix", "strip_spectrum", "strip_bands", "hopping", "edge_weights", "inversion",
+           "EDGES", "EDGE_CELLS"]
 
 #: Edge conditions of :func:`strip`.
 EDGES = ("free", "clamped")
@@ -409,19 +410,108 @@ def edge_weights(s: Strip, right, depth=None):
     return np.stack([lower, upper], axis=-2), xi
 
 
-def _eig(D, vectors):
-    from .spectrum import eig_sorted
+@lru_cache(maxsize=64)
+def inversion(s: Strip):
+    r"""Component permutation P of an inversion centre of the strip, or None.
 
-    return eig_sorted(D, vectors=vectors)
+    P maps site (x, h) to the site at (c - x mod |T|, h_min + h_max - h); it is accepted
+    when :math:`D_{
+m site}(q)^* = P D_{
+m site}(q) P` holds to round-off at random q
+    and parameters, with :math:`D_{
+m site} = \Phi^{-1}D\Phi`,
+    :math:`\Phi = {
+m diag}(e^{iqx_s})` (``conventions`` item 3). Then
+    :math:`S = (1 + iP)/\sqrt2` makes :math:`S^\dagger D_{
+m site}S = {
+m Re}\,D_{
+m site}
+    - {
+m Im}(D_{
+m site}P)` real, as for the bulk (:mod:`oddbands.fast`).
+    """
+    h, x, n = s.h, s.x, s.n_sites
+    H = h.min() + h.max()
+    tol = 1e-9 * max(1.0, s.period, s.cell_width)
+
+    def wrapped(v):
+        return np.abs((v / s.period + 0.5) % 1.0 - 0.5) * s.period
+
+    rng = np.random.default_rng(1)
+    q = rng.uniform(-3, 3, 2) / s.period
+    params = {p: rng.uniform(0.3, 1.7) for p in s.parameters}
+    D = strip_matrix(s, q, **params)
+    D = _to_site(s, q, D)
+    for j0 in np.flatnonzero(np.abs(h - (H - h[0])) < tol):
+        c = x[0] + x[j0]
+        site = []
+        for i in range(n):
+            m = np.flatnonzero((np.abs(h - (H - h[i])) < tol) & (wrapped(x + x[i] - c) < tol))
+            if len(m) != 1:
+                break
+            site.append(int(m[0]))
+        else:
+            perm = np.repeat(2 * np.array(site), 2) + np.tile([0, 1], n)
+            if np.all(perm[perm] == np.arange(2 * n)) and np.allclose(
+                    np.conj(D), D[:, perm][:, :, perm], atol=1e-12 * np.abs(D).max(), rtol=0):
+                perm.setflags(write=False)
+                return perm
+    return None
 
 
-def strip_spectrum(s: Strip, q_par, *, vectors=False, gamma=1.0, omega=True, edge_depth=None, **params):
+def _phases(s, q):
+    return np.repeat(np.exp(1j * np.outer(q, s.x)), 2, axis=-1)  # (N, m)
+
+
+def _to_site(s, q, D):
+    ph = _phases(s, q)
+    return np.conj(ph)[:, :, None] * D * ph[:, None, :]
+
+
+def strip_eigvals(s: Strip, q_par, fast=True, **params):
+    """Eigenvalues of D(q_par), unsorted, shape (N, m): the real form where it exists."""
+    q = _q_par(q_par)
+    D = strip_matrix(s, q, **params)
+    perm = inversion(s) if fast else None
+    if perm is None:
+        return np.linalg.eigvals(D)
+    Ds = _to_site(s, q, D)
+    return np.linalg.eigvals(Ds.real - Ds[:, :, perm].imag).astype(complex)
+
+
+def _eig(s, q, D, fast=True, left=True):
+    """Band-sorted, gauge-fixed eigenpairs of the stack D(q) (cell gauge), and the
+    biorthonormal left vectors if ``left`` (else None): the real form when the strip has an
+    inversion centre (``fast``), else the general complex solver."""
+    from .spectrum import _finish
+
+    perm = inversion(s) if fast else None
+    if perm is None:
+        lam, V = np.linalg.eig(D)
+    else:
+        Ds = _to_site(s, q, D)
+        lam, Vr = np.linalg.eig(Ds.real - Ds[:, :, perm].imag)  # Re D - Im(D P): real
+        ph = _phases(s, q)[:, :, None] / np.sqrt(2)
+        V = ph * Vr + (1j * ph) * Vr[:, perm, :]  # Φ S Vr: back to the cell gauge
+    lam = lam.astype(complex)
+    if left:
+        return _finish(lam, V)
+    order = conventions.sort_order(lam)
+    lam = np.take_along_axis(lam, order, axis=-1)
+    V = conventions.fix_gauge(np.take_along_axis(V, order[..., None, :], axis=-1))
+    return lam, V, None
+
+
+def strip_spectrum(s: Strip, q_par, *, vectors=False, gamma=1.0, omega=True, edge_depth=None, fast=True,
+                   **params):
     r"""Spectrum of a strip: eigenvalues, edge weights and localisation lengths on (q_par, band).
 
     Called by :func:`oddbands.spectrum` when given a :class:`Strip`. Eigenpairs of
     D(q∥) by the general solver (conventions items 4, 5); the edge weight and
     localisation length as in :func:`edge_weights`. Parameters are scalars, or 1-D arrays
-    each sweeping a dim of its name (an outer product).
+    each sweeping a dim of its name (an outer product). ``fast``: a strip with an
+    inversion centre (:func:`inversion`) is solved in its real form (``dgeev``, several
+    times cheaper); ``False`` always uses the complex solver (the reference).
 
     Near q∥ = 0 the two acoustic eigenvalues keep the solver's absolute accuracy
     ε‖D‖ (the bulk's translation-basis refinement is not applied to strips).
@@ -449,7 +539,7 @@ def strip_spectrum(s: Strip, q_par, *, vectors=False, gamma=1.0, omega=True, edg
         for idx in np.ndindex(grids[0].shape):
             point = {**params, **{n: float(g[idx]) for n, g in zip(names, grids)}}
             parts.append(strip_spectrum(s, q, vectors=vectors, gamma=gamma, omega=omega, edge_depth=edge_depth,
-                                        **point))
+                                        fast=fast, **point))
         ds = xr.concat(parts, dim="_sweep")
         ds = ds.drop_vars(names).assign_coords(
             _sweep=xr.Coordinates.from_pandas_multiindex(
@@ -459,7 +549,7 @@ def strip_spectrum(s: Strip, q_par, *, vectors=False, gamma=1.0, omega=True, edg
         ds.attrs["swept"] = " ".join(names)
         return ds.transpose(*names, "q_par", ...)
     D = strip_matrix(s, q, **params)
-    lam, right, left = _eig(D, True)
+    lam, right, left = _eig(s, q, D, fast, left=vectors)
     weight, xi = edge_weights(s, right, edge_depth)
     m = s.dim
     coords = {"q_par": q, "band": np.arange(m), "edge": ["lower", "upper"],

@@ -116,7 +116,7 @@ def test_strip_bands_fill_in_the_projected_bulk_bands():
     s0 = ob.strip(HC, "zigzag", 1)
     qperp = np.linspace(-6, 6, 241)
     qq = q_par * s0.tangent + qperp[:, None] * s0.normal
-    bulk = ob.spectrum(HC, qq, **params).eigenvalue.values.ravel()
+    bulk = ob.spectrum(HC, qq, fast=False, **params).eigenvalue.values.ravel()
     med, p90 = [], []
     for W in (6, 12, 24):
         lam = ob.spectrum(ob.strip(HC, "zigzag", W), [q_par], **params).eigenvalue.values[0]
@@ -315,3 +315,21 @@ def test_strip_figures_data(tmp_path):
     W = ds.winding.values
     wound = np.isfinite(W) & (W != 0)
     assert np.all(np.sign(ds.skin.values[wound]) == -np.sign(W[wound]))
+
+
+def test_real_form_of_inversion_symmetric_strips_equals_the_complex_solver():
+    from oddbands.strips import inversion
+
+    q = np.linspace(-3, 3, 7)
+    for d in ("zigzag", "armchair"):
+        s = ob.strip(HC, d, 5)
+        assert inversion(s) is not None
+        a = ob.spectrum(s, q, vectors=True, **fig2(3.0))
+        b = ob.spectrum(s, q, vectors=True, fast=False, **fig2(3.0))
+        scale = np.abs(b.eigenvalue).max().item()
+        assert np.abs(a.eigenvalue - b.eigenvalue).max().item() < 1e-12 * scale
+        V, L = a.right.values, a.left.values
+        D = strip_matrix(s, q, **fig2(3.0))
+        assert np.abs(D @ V - V * a.eigenvalue.values[:, None, :]).max() < 1e-12 * scale
+        assert np.abs(np.einsum("nib,nic->nbc", L.conj(), V) - np.eye(s.dim)).max() < 1e-10
+    assert inversion(ob.strip(staggered_honeycomb(), "zigzag", 3)) is None
