@@ -3,7 +3,7 @@ from __future__ import annotations
 
 import numpy as np
 
-__all__ = ["plot_bands", "plot_along_path", "plot_zone_map", "plot_strip_bands", "plot_complex_spectra"]
+__all__ = ["plot_bands", "plot_along_path", "plot_zone_map", "plot_strip_bands", "plot_complex_spectra", "plot_strip"]
 
 _PARTS = {"real": ("real", r"Re $\omega$"), "imag": ("imag", r"Im $\omega$")}
 
@@ -143,4 +143,56 @@ def plot_complex_spectra(periodic, open_, *, ax=None, **style):
     ax.plot(o.real, o.imag, "o", ms=style.pop("ms", 2.5), color=style.pop("color", "C3"), label="open", **style)
     ax.set_xlabel(r"Re $\lambda$ ($k$)")
     ax.set_ylabel(r"Im $\lambda$ ($k$)")
+    return ax
+
+
+def plot_strip(strip, *, periods=3, ax=None, **style):
+    """Draw a strip: its moving sites and springs over ``periods`` periods along T, the
+    fixed sites of clamped edges as crosses, and the two edge rows marked.
+
+    Parameters
+    ----------
+    strip : oddbands.strips.Strip
+    periods : int
+        Copies of the strip's cell drawn along T.
+
+    Returns
+    -------
+    matplotlib.axes.Axes
+    """
+    import matplotlib.pyplot as plt
+
+    if ax is None:
+        _, ax = plt.subplots()
+    sc = strip.supercell
+    pos0 = sc.float_positions()
+    T = np.asarray(sc.float_vectors()[0])
+    # every site moved by whole periods into one window along T (a drawing choice only)
+    wrap = np.floor(pos0 @ T / (T @ T) + 1e-9)
+    pos = pos0 - wrap[:, None] * T
+    moving = np.zeros(sc.n_sites, dtype=bool)
+    moving[np.asarray(strip.free)] = True
+    names = sorted(sc.families)
+    h = np.asarray(strip.h)
+    rows = np.concatenate([np.asarray(strip.free)[np.abs(h - e) < 1e-9] for e in (h.min(), h.max())])
+    for n in range(periods):
+        shift = n * T
+        for b in sc.bonds:
+            i, j = sc.site_index(b.tail), sc.site_index(b.head)
+            a = pos[i] + shift
+            hd = a + pos0[j] + b.cell[0] * T - pos0[i]
+            ax.plot([a[0], hd[0]], [a[1], hd[1]], color=f"C{names.index(b.k) % 10}", lw=0.8,
+                    alpha=1.0 if moving[i] and moving[j] else 0.4, zorder=1)
+        p = pos + shift
+        ax.plot(p[moving, 0], p[moving, 1], "o", color=style.get("color", "k"), ms=style.get("ms", 3), zorder=2)
+        if (~moving).any():
+            ax.plot(p[~moving, 0], p[~moving, 1], "x", color="0.4", ms=style.get("ms", 3) + 1, zorder=2)
+        ax.plot(p[rows, 0], p[rows, 1], "o", mfc="none", mec="C3", ms=style.get("ms", 3) + 4, zorder=3)
+    for i, k in enumerate(names):
+        ax.plot([], [], color=f"C{i % 10}", label=k)
+    ax.plot([], [], "o", mfc="none", mec="C3", label="edge row")
+    ax.set_aspect("equal")
+    ax.legend(fontsize=7, loc="upper right")
+    ax.set_title(f"{strip.lattice.name}: T = {strip.direction}, width {strip.width}, edges {'/'.join(strip.edges)}",
+                 fontsize=8)
     return ax

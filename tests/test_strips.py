@@ -88,7 +88,7 @@ def test_armchair_strip_equals_sample_periodic_along_the_edge():
 def test_clamped_edges_are_the_inner_block_of_a_wider_free_strip():
     free = ob.strip(HC, "zigzag", 7)
     clamped = ob.strip(HC, "zigzag", 3, edges="clamped")
-    reach = 2  # NNN bonds along a2 reach two cells across
+    reach = 2  # bonds reach one cell across (S = a2); two cells of margin is more than enough
     inner = np.arange(2 * 2 * reach, 2 * 2 * (reach + 3))
     q = np.array([0.3, 2.0])
     Df = strip_matrix(free, q, **fig2(2.0))[:, inner[:, None], inner[None, :]]
@@ -333,3 +333,20 @@ def test_real_form_of_inversion_symmetric_strips_equals_the_complex_solver():
         assert np.abs(D @ V - V * a.eigenvalue.values[:, None, :]).max() < 1e-12 * scale
         assert np.abs(np.einsum("nib,nic->nbc", L.conj(), V) - np.eye(s.dim)).max() < 1e-10
     assert inversion(ob.strip(staggered_honeycomb(), "zigzag", 3)) is None
+
+
+def test_plot_helpers_draw_the_strip_and_refuse_bulk_data():
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    from oddbands.plotting import plot_strip, plot_strip_bands
+
+    s = ob.strip(HC, "zigzag", 3, edges=("free", "clamped"))
+    ax = plot_strip(s, periods=2)
+    fixed = [ln for ln in ax.lines if ln.get_marker() == "x"]
+    assert fixed and sum(len(ln.get_xdata()) for ln in fixed) == 2 * 1 * 2  # 2 periods x 1 fixed cell (the bonds reach one cell) x 2 sites
+    with pytest.raises(ValueError, match="strip spectrum"):
+        plot_strip_bands(ob.bands(HC, "GMKG", 5, **fig2(1.0)))
+    plt.close("all")
