@@ -533,20 +533,16 @@ def strip_spectrum(s: Strip, q_par, *, vectors=False, gamma=1.0, omega=True, edg
         if np.ndim(v) > 1:
             raise ParameterError(f"parameter {p}: give a scalar or a 1-D array, not shape {np.shape(v)}")
     if swept:
-        names = list(swept)
-        grids = np.meshgrid(*swept.values(), indexing="ij")
-        parts = []
-        for idx in np.ndindex(grids[0].shape):
-            point = {**params, **{n: float(g[idx]) for n, g in zip(names, grids)}}
-            parts.append(strip_spectrum(s, q, vectors=vectors, gamma=gamma, omega=omega, edge_depth=edge_depth,
-                                        fast=fast, **point))
-        ds = xr.concat(parts, dim="_sweep")
-        ds = ds.drop_vars(names).assign_coords(
-            _sweep=xr.Coordinates.from_pandas_multiindex(
-                __import__("pandas").MultiIndex.from_arrays([g.ravel() for g in grids], names=names), "_sweep"))
-        ds = ds.unstack("_sweep")
-        ds.attrs = parts[0].attrs
-        ds.attrs["swept"] = " ".join(names)
+        # one swept parameter at a time (recursively), each value a scalar solve, stacked on
+        # a dim of the parameter's name
+        name = next(iter(swept))
+        parts = [strip_spectrum(s, q, vectors=vectors, gamma=gamma, omega=omega, edge_depth=edge_depth,
+                                fast=fast, **{**params, name: float(v)}) for v in swept[name]]
+        ds = xr.concat(parts, dim=name, coords="minimal", compat="override", join="override",
+                       combine_attrs="override")
+        ds.attrs["swept"] = " ".join(swept)
+        ds.attrs["parameters"] = json.dumps({p: float(v) for p, v in params.items() if p not in swept})
+        names = [n for n in ds.eigenvalue.dims if n in swept]
         return ds.transpose(*names, "q_par", ...)
     D = strip_matrix(s, q, **params)
     lam, right, left = _eig(s, q, D, fast, left=vectors)

@@ -350,3 +350,13 @@ def test_plot_helpers_draw_the_strip_and_refuse_bulk_data():
     with pytest.raises(ValueError, match="strip spectrum"):
         plot_strip_bands(ob.bands(HC, "GMKG", 5, **fig2(1.0)))
     plt.close("all")
+
+
+def test_swept_parameters_equal_scalar_calls():
+    s = ob.strip(HC, "zigzag", 3)
+    q = [0.1, 2.0]
+    ds = ob.spectrum(s, q, k1=1.0, k2=[0.5, 0.7], ko1=[0.0, 0.5, 1.0], ko2=0.1)
+    assert ds.eigenvalue.dims == ("k2", "ko1", "q_par", "band")
+    one = ob.spectrum(s, q, k1=1.0, k2=0.7, ko1=1.0, ko2=0.1)
+    np.testing.assert_array_equal(ds.eigenvalue.sel(k2=0.7, ko1=1.0).values, one.eigenvalue.values)
+    np.testing.assert_array_equal(ds.edge_weight.sel(k2=0.7, ko1=1.0).values, one.edge_weight.values)
