@@ -89,7 +89,9 @@ def section_strip(width, n_q):
     err = max(_match_err(a, b) for a, b in zip(ds.eigenvalue.values[::97], lam_b[::97]))
     return {"width": width, "n_q": n_q, "dim": s.dim, "symbolic_s": t_sym, "baseline_s": t_base,
             "oddbands_setup_s": t_setup, "oddbands_s": t_ob, "ratio": t_base / t_ob,
-            "max_rel_difference": err / float(np.abs(lam_b).max())}
+            "max_rel_difference": err / float(np.abs(lam_b).max()),
+            "real_form": ob.strips.inversion(s) is not None,
+            "OPENBLAS_NUM_THREADS": os.environ.get("OPENBLAS_NUM_THREADS", "unset")}
 
 
 def section_speed(sizes, loop_max):
@@ -413,8 +415,11 @@ def report(res):
               f"| lambdify + batched eig | {st['baseline_s']:.2f} |",
               f"| oddbands one-off set-up (harmonics) | {st['oddbands_setup_s']:.2f} |",
               f"| oddbands spectrum | {st['oddbands_s']:.2f} |", "",
-              f"Ratio baseline / oddbands: **{st['ratio']:.2f}×** (both are dominated by the complex eigen-solve; "
-              f"largest eigenvalue difference {st['max_rel_difference']:.1e} of max |λ|)."]
+              f"Ratio baseline / oddbands: **{st['ratio']:.2f}×** (both are dominated by the eigen-solve, real here against complex for the baseline; "
+              f"largest eigenvalue difference {st['max_rel_difference']:.1e} of max |λ|). oddbands solves this "
+              f"strip in its real form (an inversion centre: {st.get('real_form')}); measured with "
+              f"OPENBLAS_NUM_THREADS={st.get('OPENBLAS_NUM_THREADS')} (on this shared 2-core machine a "
+              "multi-threaded OpenBLAS eigen-solve of 160 x 160 matrices was ~30x slower than a single-threaded one)."]
     d = res["distributed"]
     L += ["", "## Distributed phase-diagram sweep", "",
           f"`wave_fraction_sweep` over {d['ratios']} values of k^o/k × a {d['grid']} zone grid of the triangular "
