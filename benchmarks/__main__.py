@@ -408,8 +408,8 @@ def report(res):
               f"Zigzag honeycomb strip, width {st['width']} ({st['dim']} x {st['dim']} D), {st['n_q']} q_par points, "
               "Fig. 2 constants at k1^o = 3. Baseline: `sympy.lambdify` of the strip's symbolic D plus batched "
               "`np.linalg.eig` (what a user with the sympy matrix would write). oddbands: `spectrum(strip, q_par)` "
-              "(harmonics H_α read once off the same symbolic D, then D(q) = Σ H_α e^{iαθ}; sorted, gauge-fixed "
-              "right and biorthonormal left vectors, edge weights and localisation lengths).", "",
+              "(harmonics H_α read once off the same symbolic D, then D(q) = Σ H_α e^{iαθ}; eigenvalues sorted, "
+              "right vectors gauge-fixed, edge weights and localisation lengths; no left vectors unless asked).", "",
               "| route | time [s] |", "|---|---|",
               f"| symbolic D of the strip (shared input) | {st['symbolic_s']:.2f} |",
               f"| lambdify + batched eig | {st['baseline_s']:.2f} |",
