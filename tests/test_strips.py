@@ -8,7 +8,7 @@ from scipy.optimize import linear_sum_assignment
 import oddbands as ob
 from oddbands import edges
 from oddbands.sample import finite_sample, force_matrix
-from oddbands.strips import hopping, strip_matrix
+from oddbands.strips import strip_matrix
 
 HC = ob.honeycomb()
 
