@@ -360,3 +360,15 @@ def test_swept_parameters_equal_scalar_calls():
     one = ob.spectrum(s, q, k1=1.0, k2=0.7, ko1=1.0, ko2=0.1)
     np.testing.assert_array_equal(ds.eigenvalue.sel(k2=0.7, ko1=1.0).values, one.eigenvalue.values)
     np.testing.assert_array_equal(ds.edge_weight.sel(k2=0.7, ko1=1.0).values, one.edge_weight.values)
+
+
+def test_width_extrapolation_error_covers_a_wider_strip():
+    # Aitken on widths 4, 6, 8; the 12-cell strip is within ~4e-6 of the semi-infinite value
+    # (the zigzag edge mode converges exponentially), so the extrapolation's stated error must
+    # cover the difference
+    r = ob.edge_threshold(HC, "zigzag", fig2, (3.0, 6.0), widths=(4, 6, 8), n_q=24)
+    wide = ob.edge_threshold(HC, "zigzag", fig2, (3.0, 6.0), width=12, n_q=24)
+    assert list(r.width.values) == [4, 6, 8] and bool(r.edge_localised)
+    assert abs(float(r.value) - float(wide.value)) <= float(r.error) + 1e-5
+    assert float(r.error) < 0.02
+    assert abs(float(r.value) - r.value_by_width.values[-1]) <= float(r.error)
