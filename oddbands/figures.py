@@ -284,7 +284,8 @@ def fig2c(out: Path, fast=False):
 
     # the unstable ranges from the computed thresholds: the semi-infinite free zigzag edge
     # (the sample's sides) and the bulk (at K)
-    edge = edge_threshold(lat, "zigzag", _fig2_family, (3.0, 6.0), n_q=24, xtol=1e-7)
+    edge = edge_threshold(lat, "zigzag", _fig2_family, (3.0, 6.0), n_q=24, xtol=1e-7,
+                          widths=(4, 6, 8) if fast else None)
     bulk = bulk_threshold(lat, _fig2_family, (4.0, 7.0), n=24, n_scan=4, xtol=1e-7)
     t_edge, t_bulk = float(edge.value), float(bulk["value"])
     x_edge, x_bulk = (float(np.abs(2 * mods(t)[2] / mods(t)[0])) for t in (t_edge, t_bulk))
@@ -323,7 +324,7 @@ def _fig2_family(t):
 
 
 def strip_bands_fig2(out: Path, fast=False):
-    """Zigzag strip of the Fig. 2 honeycomb (width 16 cells, free edges): Re ω and Im ω
+    """Zigzag strip of the Fig. 2 honeycomb (width 16 cells, 10 fast; free edges): Re ω and Im ω
     against q_par below, at and above its edge threshold k1^o = t* (from
     :func:`oddbands.edge_threshold` at that width), coloured by the edge weight (fraction
     of |u|² within two cell widths of an edge). Im ω > 0 grows. 120 (fast) or 400 q_par
@@ -336,7 +337,7 @@ def strip_bands_fig2(out: Path, fast=False):
     from .strips import strip
 
     lat = honeycomb()
-    W = 16
+    W = 10 if fast else 16
     thr = edge_threshold(lat, "zigzag", _fig2_family, (3.0, 6.0), width=W, n_q=32)
     t_star = float(thr.value)
     s = strip(lat, "zigzag", W)
@@ -382,7 +383,7 @@ def skin_effect(out: Path, fast=False):
     """Non-Hermitian skin effect of a zigzag strip (width 1) of the staggered honeycomb
     (k1 = 1, k1^o = 0.2, k2 = 0.3 on both NNN sublattices, k2^o = 0.4 on A, -0.3 on B: no
     inversion centre). Left: the periodic spectrum D(θ) (lines) and the open-boundary
-    spectrum of 40 cells (points, free ends). Right: weight per cell of the most localised
+    spectrum of 40 cells (30 fast; points, free ends). Right: weight per cell of the most localised
     open mode of each spectral winding W present, and the share of modes at the end that
     -sign W predicts. Dense
     eigen-solve (condition numbers up to ~1e10 reported by open_spectrum)."""
@@ -398,11 +399,11 @@ def skin_effect(out: Path, fast=False):
     from .spectrum import eig_sorted
 
     per = eig_sorted(strip_matrix(s, theta / s.period, **params))
-    op = open_spectrum(s, 40, winding=True, **params)
+    op = open_spectrum(s, 30 if fast else 40, winding=True, **params)
     fig, (a, b) = plt.subplots(1, 2, figsize=(10, 3.8))
     plot_complex_spectra(per, op.eigenvalue.values, ax=a)
     a.legend(fontsize=8)
-    a.set_title("periodic vs open (40 cells) spectrum", fontsize=9)
+    a.set_title(f"periodic vs open ({op.sizes['n']} cells) spectrum", fontsize=9)
     W = op.winding.values
     shown = []
     for w, color in ((-1, "C0"), (1, "C1")):
