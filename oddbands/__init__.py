@@ -25,6 +25,8 @@ from .spectrum import bands, spectrum, stability
 from .symbolic import dynamical_matrix, parameter_symbol, qx, qy
 from . import work
 from .work import work_cycle
+from .strips import Strip, strip
+from .edges import bulk_threshold, edge_threshold, open_spectrum, spectral_winding
 
 __version__ = "0.1.0"
 
@@ -44,4 +46,5 @@ __all__ = [
     "work", "work_cycle",
     "inertia", "inertial_spectrum", "inertial_bands", "inertial_stability", "inertial_exceptional_points",
     "inertial_phase_diagram",
+    "Strip", "strip", "edge_threshold", "bulk_threshold", "spectral_winding", "open_spectrum",
 ]

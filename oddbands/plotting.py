@@ -4,7 +4,7 @@ from __future__ import annotations
 import numpy as np
 
 __all__ = ["plot_bands", "plot_along_path", "plot_zone_map", "plot_trajectory", "plot_inertial_bands",
-           "plot_inertial_phases"]
+           "plot_inertial_phases", "plot_strip_bands", "plot_complex_spectra", "plot_strip"]
 
 _PARTS = {"real": ("real", r"Re $\omega$"), "imag": ("imag", r"Im $\omega$")}
 
@@ -185,4 +185,115 @@ def plot_inertial_phases(ds, *, ax=None, cmap="Blues", **style):
     ax.set_yscale("log")
     ax.set_ylim(y.min(), y.max())
     ax.figure.colorbar(mesh, ax=ax, label="zone share with oscillating modes")
+    return ax
+
+
+def plot_strip_bands(ds, *, part="real", ax=None, colorbar=True, **style):
+    """Scatter Re ω or Im ω of a strip spectrum against q_par, coloured by edge weight.
+
+    Parameters
+    ----------
+    ds : xarray.Dataset
+        From :func:`oddbands.spectrum` or :func:`oddbands.bands` of a strip (dims
+        ``q_par``, ``band``, variable ``edge_weight``).
+    part : {"real", "imag"}
+    colorbar : bool
+        Add a colour bar labelled with the edge weight.
+
+    Returns
+    -------
+    matplotlib.axes.Axes
+    """
+    import matplotlib.pyplot as plt
+
+    if part not in _PARTS:
+        raise ValueError(f"part must be one of {sorted(_PARTS)}, got {part!r}")
+    if "q_par" not in ds.dims or "edge_weight" not in ds:
+        raise ValueError("plot_strip_bands needs a strip spectrum (dim 'q_par', variable 'edge_weight')")
+    extra = [d for d in ds.omega.dims if d not in ("q_par", "band")]
+    if extra:
+        raise ValueError(f"select a single value of {extra} before plotting")
+    if ax is None:
+        _, ax = plt.subplots()
+    q = np.broadcast_to(ds.q_par.values[:, None], ds.omega.shape)
+    w = ds.edge_weight.sum("edge").transpose("q_par", "band").values
+    y = getattr(ds.omega.values, _PARTS[part][0])
+    order = np.argsort(w.ravel())  # edge modes drawn last, on top
+    sc = ax.scatter(q.ravel()[order], y.ravel()[order], c=w.ravel()[order], s=style.pop("s", 3),
+                    cmap=style.pop("cmap", "viridis"), vmin=0, vmax=1, lw=0, **style)
+    if colorbar:
+        ax.figure.colorbar(sc, ax=ax, label="edge weight")
+    ax.set_xlabel(r"$q_\parallel$ (1/a)")
+    ax.set_ylabel(_PARTS[part][1] + r" ($k/\gamma$)")
+    return ax
+
+
+def plot_complex_spectra(periodic, open_, *, ax=None, **style):
+    """Periodic (small grey points) and open-boundary (larger points) eigenvalues in the complex plane.
+
+    ``periodic`` : complex array (n_theta, bands); ``open_`` : complex array (modes,).
+    """
+    import matplotlib.pyplot as plt
+
+    if ax is None:
+        _, ax = plt.subplots()
+    per = np.asarray(periodic).ravel()
+    # points, not lines: sorted bands jump where they exchange order
+    ax.plot(per.real, per.imag, ".", ms=1.0, color="0.55", label="periodic")
+    o = np.asarray(open_)
+    ax.plot(o.real, o.imag, "o", ms=style.pop("ms", 2.5), color=style.pop("color", "C3"), label="open", **style)
+    ax.set_xlabel(r"Re $\lambda$ ($k$)")
+    ax.set_ylabel(r"Im $\lambda$ ($k$)")
+    return ax
+
+
+def plot_strip(strip, *, periods=3, ax=None, **style):
+    """Draw a strip: its moving sites and springs over ``periods`` periods along T, the
+    fixed sites of clamped edges as crosses, and the two edge rows marked.
+
+    Parameters
+    ----------
+    strip : oddbands.strips.Strip
+    periods : int
+        Copies of the strip's cell drawn along T.
+
+    Returns
+    -------
+    matplotlib.axes.Axes
+    """
+    import matplotlib.pyplot as plt
+
+    if ax is None:
+        _, ax = plt.subplots()
+    sc = strip.supercell
+    pos0 = sc.float_positions()
+    T = np.asarray(sc.float_vectors()[0])
+    # every site moved by whole periods into one window along T (a drawing choice only)
+    wrap = np.floor(pos0 @ T / (T @ T) + 1e-9)
+    pos = pos0 - wrap[:, None] * T
+    moving = np.zeros(sc.n_sites, dtype=bool)
+    moving[np.asarray(strip.free)] = True
+    names = sorted(sc.families)
+    h = np.asarray(strip.h)
+    rows = np.concatenate([np.asarray(strip.free)[np.abs(h - e) < 1e-9] for e in (h.min(), h.max())])
+    for n in range(periods):
+        shift = n * T
+        for b in sc.bonds:
+            i, j = sc.site_index(b.tail), sc.site_index(b.head)
+            a = pos[i] + shift
+            hd = a + pos0[j] + b.cell[0] * T - pos0[i]
+            ax.plot([a[0], hd[0]], [a[1], hd[1]], color=f"C{names.index(b.k) % 10}", lw=0.8,
+                    alpha=1.0 if moving[i] and moving[j] else 0.4, zorder=1)
+        p = pos + shift
+        ax.plot(p[moving, 0], p[moving, 1], "o", color=style.get("color", "k"), ms=style.get("ms", 3), zorder=2)
+        if (~moving).any():
+            ax.plot(p[~moving, 0], p[~moving, 1], "x", color="0.4", ms=style.get("ms", 3) + 1, zorder=2)
+        ax.plot(p[rows, 0], p[rows, 1], "o", mfc="none", mec="C3", ms=style.get("ms", 3) + 4, zorder=3)
+    for i, k in enumerate(names):
+        ax.plot([], [], color=f"C{i % 10}", label=k)
+    ax.plot([], [], "o", mfc="none", mec="C3", label="edge row")
+    ax.set_aspect("equal")
+    ax.legend(fontsize=7, loc="upper right")
+    ax.set_title(f"{strip.lattice.name}: T = {strip.direction}, width {strip.width}, edges {'/'.join(strip.edges)}",
+                 fontsize=8)
     return ax
