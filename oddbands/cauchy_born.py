@@ -93,8 +93,21 @@ def _fixed_values(lattice, fixed):
     for name, value in fixed.items():
         if isinstance(value, (str, bytes)):
             raise ParameterError(f"{name}: give a number or a sympy expression, not the string {value!r}")
+        if not isinstance(value, sp.Basic) and not _finite_number(value):
+            raise ParameterError(f"{name}: parameter values must be finite, got {value!r}")
         out[parameter_symbol(name)] = value if isinstance(value, sp.Basic) else sp.nsimplify(value)
+        if isinstance(value, sp.Basic) and value.has(sp.nan, sp.oo, -sp.oo, sp.zoo):
+            raise ParameterError(f"{name}: parameter values must be finite, got {value!r}")
     return out
+
+
+def _finite_number(value):
+    """Whether a non-sympy value is a finite real number (nan and ±inf would nsimplify to
+    sympy's nan/oo and give all-zero moduli, not an error)."""
+    try:
+        return bool(np.all(np.isfinite(np.asarray(value, dtype=float))))
+    except (TypeError, ValueError):
+        return True  # not a plain number: the symbolic route reports it
 
 
 def _generic_values(syms, seed=7):

@@ -106,3 +106,10 @@ def test_latex_of_the_moduli():
     assert tex.startswith("\\begin{aligned}") and tex.endswith("\\end{aligned}")
     assert "\\mu &= \\frac{\\sqrt{3} k_{2}}{2}" in tex and "K^o &= \\frac{\\sqrt{3} k^o_{2}}{2}" in tex
     assert "k^o_{1} + 6 k^o_{2}" in tex  # A ∝ k1^o + 6 k2^o
+
+
+@pytest.mark.parametrize("bad", [float("nan"), float("inf"), -float("inf"), np.nan, sp.nan, sp.oo])
+def test_non_finite_parameters_raise_parameter_error(bad):
+    # nan/inf used to nsimplify to sympy nan/oo and come back as all-zero moduli
+    with pytest.raises(ob.ParameterError, match="finite"):
+        ob.cauchy_born(ob.triangular(), ko=bad)
