@@ -9,7 +9,8 @@ from .dynamics import (BlowUp, LinearlyUnstable, fit_strain, linear_stability, p
                        propagate_exact, run, static_response, uniaxial_compression, uniaxial_load)
 from .sample import (Sample, SampleError, allowed_wavevectors, bloch_wave, edge_sites, finite_sample,
                      force_law, force_matrix, nonlinear_forces, rectangular_supercell, wavevector)
-from .exceptional import classify, critical_ratio, find_exceptional_points, wave_fraction
+from .exceptional import (classify, critical_ratio, find_exceptional_points, real_characteristic_polynomial,
+                          wave_fraction)
 from .checks import check
 from .cauchy_born import CauchyBornError, cauchy_born, long_wavelength_matrix
 from .bz import bz_grid, bz_path, high_symmetry_points, reciprocal_vectors
@@ -32,6 +33,7 @@ __all__ = [
     "spectrum", "bands", "stability", "plot_bands",
     "cauchy_born", "CauchyBornError", "long_wavelength_matrix", "check", "checks", "continuum",
     "exceptional", "classify", "critical_ratio", "find_exceptional_points", "wave_fraction",
+    "real_characteristic_polynomial",
     "dynamics", "sample", "Sample", "SampleError", "finite_sample", "rectangular_supercell", "edge_sites",
     "wavevector", "allowed_wavevectors", "bloch_wave", "force_law", "force_matrix", "nonlinear_forces",
     "run", "propagate_exact", "plane_wave_frequency", "linear_stability", "static_response",

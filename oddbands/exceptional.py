@@ -25,6 +25,7 @@ diagonalisable, e.g. Γ, or the triangular K point at k^o = 0), unstable (Re λ 
 from __future__ import annotations
 
 import json
+from functools import lru_cache
 
 import numpy as np
 import sympy as sp
@@ -35,10 +36,10 @@ from . import conventions
 from .bz import bz_grid, bz_path, reciprocal_vectors
 from .lattice import Lattice
 from .numeric import as_wavevectors, check_parameters, numeric_dynamical_matrix
-from .symbolic import dynamical_matrix
+from .symbolic import dynamical_matrix, qx, qy
 
 __all__ = [
-    "KINDS", "discriminant", "discriminant_values", "pair_discriminant", "classify",
+    "real_characteristic_polynomial", "KINDS", "discriminant", "discriminant_values", "pair_discriminant", "classify",
     "find_exceptional_points", "ep_signatures", "critical_ratio", "wave_region", "wave_fraction",
     "ep_contour", "discriminant_winding", "ep_charge",
 ]
@@ -53,6 +54,89 @@ COALESCE_RTOL = 1e-12
 DIABOLIC_RTOL = 1e-7
 #: Unstable when min Re λ < -STABLE_RTOL * max|λ| (translations sit at 0 ± round-off).
 STABLE_RTOL = 1e-12
+
+
+# -- which case a lattice is in --------------------------------------------------------
+def _bond_keys(lattice, perm=None, flip=False):
+    """Orientation-free multiset of bonds (sites, rounded vector, constants), optionally with
+    the sites permuted and the vectors reversed."""
+    L = max(np.hypot(*[float(c) for c in lattice.bond_vector(b)]) for b in lattice.bonds)
+    keys = []
+    for b in lattice.bonds:
+        t, h = lattice.site_index(b.tail), lattice.site_index(b.head)
+        d = np.array([float(c) for c in lattice.bond_vector(b)])
+        if perm is not None:
+            t, h = perm[t], perm[h]
+        if flip:
+            d = -d
+        fwd = (t, h, tuple(np.round(d / L, 10) + 0.0))
+        rev = (h, t, tuple(np.round(-d / L, 10) + 0.0))
+        keys.append((min(fwd, rev), b.k, b.ko))
+    return sorted(keys)
+
+
+@lru_cache(maxsize=None)
+def real_characteristic_polynomial(lattice: Lattice) -> bool:
+    r"""Whether :math:`\det(\lambda - D(\mathbf q))` has real coefficients for every real
+    wavevector and every set of real constants.
+
+    Criterion. The real-space force constants are real, so :math:`D(-\mathbf q) =
+    \overline{D(\mathbf q)}` and the coefficients obey :math:`c_k(-\mathbf q) =
+    \overline{c_k(\mathbf q)}`: they are real for all q if and only if the characteristic
+    polynomial is even in q, :math:`p(\lambda; \mathbf q) = p(\lambda; -\mathbf q)`.
+
+    Decision, made once per lattice:
+
+    1. *Sufficient (exact)*: a permutation π of the sites that maps the bond list onto
+       itself with every bond vector reversed, :math:`(t, h, \mathbf d, k, k^o) \mapsto
+       (\pi t, \pi h, -\mathbf d, k, k^o)` (orientation-free; an inversion, which in 2D is
+       a proper rotation by π and so keeps :math:`k^o`). Then, in the site gauge
+       :math:`D = \sum_b P_b^\dagger K_b P_b` with :math:`P_b = e^{i\mathbf q\cdot\mathbf
+       d_b}E_h - E_t`, so :math:`D(-\mathbf q) = \Pi D(\mathbf q)\Pi^T` with
+       :math:`\Pi = \pi\otimes 1_2`: similar matrices, the same polynomial. Every
+       one-site lattice passes with π = 1 (each bond is its own reverse), so its D is real.
+    2. *Otherwise*, the coefficients are evaluated in 50-digit arithmetic (mpmath) at three
+       random wavevectors and constants. A non-zero imaginary part (above 1e-30 of the
+       coefficient's scale) is a witness, hence a proof, that the polynomial is complex;
+       the imaginary parts being trigonometric polynomials, vanishing at random points
+       means vanishing identically (with probability one).
+
+    Returns
+    -------
+    bool
+    """
+    n = lattice.n_sites
+    target = _bond_keys(lattice)
+    from itertools import permutations
+
+    if n <= 7:
+        for perm in permutations(range(n)):
+            if _bond_keys(lattice, perm, flip=True) == target:
+                return True
+    return not _complex_witness(lattice)
+
+
+def _complex_witness(lattice):
+    import mpmath
+
+    D = dynamical_matrix(lattice, "site")
+    rng = np.random.default_rng(2024)
+    syms = [sp.Symbol(p, real=True) for p in lattice.parameters]
+    with mpmath.workdps(50):
+        for _ in range(3):
+            subs = {qx: sp.Rational(int(rng.integers(1, 97)), int(rng.integers(7, 53))),
+                    qy: sp.Rational(int(rng.integers(1, 97)), int(rng.integers(7, 53))),
+                    **{s_: sp.Rational(int(rng.integers(1, 97)), int(rng.integers(7, 53))) for s_ in syms}}
+            M = mpmath.matrix([[mpmath.mpc(complex(0)) + mpmath.mpmathify(sp.N(e.xreplace(subs), 60))
+                                for e in D.row(i)] for i in range(D.rows)])
+            ev = mpmath.eig(M, left=False, right=False)
+            c = [mpmath.mpc(1)]
+            for e in ev:  # prod (x - e): coefficients by repeated multiplication
+                c = [a - e * b for a, b in zip(c + [0], [0] + c)]
+            scale = max(abs(x) for x in c)
+            if max(abs(x.imag) for x in c) > mpmath.mpf(10) ** -30 * scale:
+                return True
+    return False
 
 
 # -- the discriminant ------------------------------------------------------------------

@@ -129,68 +129,18 @@ def _extra_zero_modes(lattice):
 
 
 def _refine_acoustic(lattice, q, params, lam, V, gauge):
-    r"""Recompute the two acoustic eigenpairs near Γ from the stable translation basis.
-
-    In the basis of :func:`oddbands.symbolic.translation_basis_matrix`,
-    :math:`D' = \begin{pmatrix}T & C\\ R & O\end{pmatrix}` with :math:`T = O(q^2)`,
-    :math:`C, R = O(q)` entry by entry. An acoustic eigenvalue solves the 2x2 problem
-    :math:`\lambda \in \mathrm{spec}\,[T - C(O-\lambda)^{-1}R]`, iterated to a fixed point
-    per branch; the contraction factor is :math:`O(|\lambda|/\mathrm{gap})`. Modifies
-    ``lam`` (N, m) and ``V`` (N, m, m) in place; returns the mask of refined points.
+    r"""Recompute the slow eigenpairs near Γ: every mode of the kernel of D(0) (the two
+    translations and any floppy mode, e.g. kagome's twist), from the stable slow-subspace
+    blocks of :func:`oddbands.accuracy.refine_slow` (its docstring has the derivation).
+    Modifies ``lam`` (N, m) and ``V`` (N, m, m) in place; returns the mask of refined points.
+    Points that cannot be refined keep the plain solver's values, and their ``error_bound``
+    says how accurate those are.
     """
-    n = lattice.n_sites
-    mag = np.abs(lam)
-    scale = mag.max(axis=-1)
-    idx = np.argsort(mag, axis=-1)[:, :2]
-    sel = np.take_along_axis(mag, idx, axis=-1).max(axis=-1) <= ACOUSTIC_RTOL * scale
-    if n == 1 or not sel.any() or _extra_zero_modes(lattice):
-        return np.zeros_like(sel)
-    f = numeric_translation_basis_matrix(lattice)
-    Dp = f(q[sel], **{k: np.broadcast_to(v, sel.shape)[sel] for k, v in params.items()})
-    T, C, R, O = Dp[:, :2, :2], Dp[:, :2, 2:], Dp[:, 2:, :2], Dp[:, 2:, 2:]
-    eye = np.eye(2 * n - 2)
+    if lattice.n_sites == 1:
+        return np.zeros(q.shape[0], dtype=bool)  # one site: D(q) itself is stable
+    from .accuracy import refine_slow
 
-    def schur(mu):
-        return T - C @ np.linalg.solve(O - mu[:, None, None] * eye, R)
-
-    mu = _eig2(schur(np.zeros(len(T), dtype=complex)))
-    ok = np.ones(len(T), dtype=bool)
-    for b in range(2):
-        m = mu[:, b].copy()
-        for _ in range(60):
-            ev = _eig2(schur(m))
-            new = np.take_along_axis(ev, np.argmin(np.abs(ev - m[:, None]), axis=-1)[:, None], -1)[:, 0]
-            done = np.abs(new - m) <= 4 * np.finfo(float).eps * np.abs(new)
-            m = new
-            if done.all():
-                break
-        ok &= done
-        mu[:, b] = m
-    rows = np.flatnonzero(sel)[ok]
-    lam[rows[:, None], idx[rows]] = mu[ok]
-    if V is not None:
-        U = np.kron(np.array(translation_basis(n).evalf(), dtype=float), np.eye(2))
-        tau = lattice.float_positions()
-        first = None
-        for b in range(2):
-            mb = mu[ok, b]
-            Mb = schur(mu[:, b])[ok]
-            s2 = _null2(Mb, mb)
-            if b == 1:
-                # a degenerate pair with a diagonalisable block (Γ itself: S = 0) gives the same
-                # null vector twice; the second branch then takes the orthogonal polarisation
-                same = np.abs(np.einsum("ni,ni->n", first.conj(), s2)) > 1 - 1e-12
-                s2[same] = np.stack([-first[same, 1].conj(), first[same, 0].conj()], axis=-1)
-            first = s2
-            rest = -np.linalg.solve(O[ok] - mb[:, None, None] * eye, R[ok] @ s2[..., None])[..., 0]
-            v = np.concatenate([s2, rest], axis=-1) @ U.T  # back to site order, site gauge
-            if gauge == "cell":
-                phase = conventions.bloch_phase(q[rows][:, None, :], tau[None, :, :])
-                v = v * np.repeat(phase, 2, axis=-1)
-            V[rows, :, idx[rows, b]] = v
-    refined = np.zeros_like(sel)
-    refined[rows] = True
-    return refined
+    return refine_slow(lattice, q, params, lam, V, gauge)
 
 
 def _q_dataarray(q):
@@ -232,7 +182,7 @@ def _parameter_dataarrays(lattice, params, qdims):
 
 
 def spectrum(lattice: Lattice, q, *, vectors=False, gamma=1.0, gauge=conventions.DEFAULT_GAUGE,
-             accurate_gamma=True, omega=True, fast=True, **params):
+             accurate_gamma=True, omega=True, fast=True, error_bound=True, **params):
     r"""Eigenvalues of D(q) (optionally eigenvectors) at any set of wavevectors.
 
     Parameters
@@ -261,6 +211,12 @@ def spectrum(lattice: Lattice, q, *, vectors=False, gamma=1.0, gauge=conventions
         |q| ~ 1e-8 and below for multi-site lattices too. A general eigensolver alone has
         absolute error ε‖D‖ there: at |q| = 1e-8 it returns noise, even spurious
         instabilities. Single-site lattices need nothing: their D(q) is itself stable.
+    error_bound : bool
+        Include ``error_bound`` (default): a first-order a-posteriori estimate of
+        \|λ_computed - λ_exact\| per eigenvalue (:mod:`oddbands.accuracy` documents it:
+        the backward error times the eigenvalue condition number from left and right
+        vectors, with the square-root regime at EPs and the slow-subspace bound near Γ).
+        Turning it off saves its cost (``benchmarks/REPORT.md``) on huge sweeps.
     **params : float, 1-D array or xarray.DataArray
         One value per parameter of the lattice. A 1-D array sweeps a dim named after the
         parameter; DataArrays bring their own dims. All broadcast against ``q``.
@@ -268,7 +224,8 @@ def spectrum(lattice: Lattice, q, *, vectors=False, gamma=1.0, gauge=conventions
     Returns
     -------
     xarray.Dataset
-        ``eigenvalue`` λ (..., band) and ``omega`` = -iλ/γ; with ``vectors``, ``right`` and
+        ``eigenvalue`` λ (..., band), ``error_bound`` (..., band) and ``omega`` = -iλ/γ;
+        with ``vectors``, ``right`` and
         ``left`` (..., component, band). Dims: parameter dims, then q dims, then matrix
         dims. Coords ``qx``, ``qy`` and every parameter. attrs record the lattice,
         parameters, gauge, γ and the conventions version.
@@ -312,6 +269,9 @@ def spectrum(lattice: Lattice, q, *, vectors=False, gamma=1.0, gauge=conventions
         "eigenvalue": (dims + ("band",), lam.reshape(shape + (m,)),
                        {"long_name": "eigenvalue λ of D(q)", "definition": "D u = λ u; u ∝ exp(-λ t/γ)"}),
     }
+    if error_bound:
+        data["error_bound"] = (dims + ("band",), _error_bound(lattice, flat_q, flat_p, lam).reshape(shape + (m,)),
+                               {"long_name": "error estimate of λ", "definition": "oddbands.accuracy.error_bound"})
     if omega:
         data["omega"] = (dims + ("band",), conventions.omega_from_eigenvalue(lam, gamma).reshape(shape + (m,)),
                          {"long_name": "complex frequency ω", "definition": "ω = -i λ / γ"})
@@ -335,6 +295,14 @@ def spectrum(lattice: Lattice, q, *, vectors=False, gamma=1.0, gauge=conventions
     }
     attrs.update({k: v for k, v in qda.attrs.items()})
     return xr.Dataset(data, coords=coords, attrs=attrs)
+
+
+def _error_bound(lattice, flat_q, flat_p, lam):
+    """Per-eigenvalue error estimate (N, m) of the computed ``lam``: kept apart from the
+    solver so that any fast path is bounded the same way (:func:`oddbands.accuracy.error_bound`)."""
+    from .accuracy import error_bound
+
+    return error_bound(lattice, flat_q, flat_p, lam)
 
 
 def _solve(lattice, flat_q, flat_p, vectors, gauge, accurate_gamma, use_fast):

@@ -1,0 +1,429 @@
+r"""Accuracy of computed spectra: slow-subspace refinement near Γ and per-eigenvalue error bounds.
+
+Bond form of D
+--------------
+In the site gauge :math:`D(\mathbf q) = \sum_b P_b^\dagger K_b P_b`, where bond b (tail t,
+head h, rest vector :math:`\mathbf d_b`, stiffness :math:`K_b = (k_b + k^o_b\epsilon)
+\hat{\mathbf d}_b\hat{\mathbf d}_b^T`) has the elongation operator
+:math:`P_b\mathbf u = e^{i\mathbf q\cdot\mathbf d_b}\mathbf u_h - \mathbf u_t`
+(``conventions`` items 2 and 3). Everything below is built from this form.
+
+Slow subspace (:func:`refine_slow`)
+-----------------------------------
+At Γ, :math:`D(0)` has a kernel of dimension z: the two translations, plus every floppy
+mode (kagome's twist; any user lattice with more). Near Γ those z eigenvalues are
+:math:`O(q^2)` while a general eigensolver's absolute error is :math:`\epsilon\|D\|`, so
+they come back as noise below :math:`|q|\sim\sqrt\epsilon`. Take the right kernel
+:math:`N` and left kernel of :math:`D(0)` (SVD), complete them to :math:`X = [N, Y]`
+with :math:`Y \perp` the left kernel, and :math:`X^{-1} = [L^\dagger; Z^\dagger]`. For a
+kernel vector :math:`K_b(N_h - N_t) = 0` and :math:`K_b^T(L_h - L_t) = 0` bond by bond,
+so with :math:`s_b = e^{i\mathbf q\cdot\mathbf d_b} - 1 = 2i\sin(\mathbf q\cdot\mathbf
+d_b/2)e^{i\mathbf q\cdot\mathbf d_b/2}` the blocks of :math:`X^{-1}DX` are, entry by
+entry and without cancellation,
+
+.. math::
+   T = \sum_b |s_b|^2 L_h^T K_b N_h = O(q^2),\quad
+   C = \sum_b \bar s_b L_h^T K_b P_b Y = O(q),\quad
+   R = \sum_b s_b (P_b Z)^\dagger K_b N_h = O(q),\quad O = Z^\dagger D Y.
+
+A slow eigenvalue solves the z x z problem :math:`\lambda\in\mathrm{spec}\,S(\lambda)`,
+:math:`S(\lambda) = T - C(O - \lambda)^{-1}R`, iterated to a fixed point per branch
+(contraction :math:`O(|\lambda|/\mathrm{gap})`). For two-site lattices this is the
+translation-basis refinement; for kagome it also refines the twist branch.
+
+Error bound (:func:`error_bound`)
+---------------------------------
+A first-order a-posteriori estimate per eigenvalue, documented here once:
+
+* backward error :math:`\eta = c\,\epsilon\,\sum_b \|K_b\|_F w_b(\mathbf q)`, with
+  :math:`\|K_b\|_F = \sqrt{k_b^2 + k_b^{o2}}`, :math:`w_b = 2` for a bond between two
+  sites and :math:`w_b = 4\sin^2(\mathbf q\cdot\mathbf d_b/2)` for a bond from a site to
+  its own image (the magnitude of the terms each entry of D is summed from; it bounds
+  :math:`\|D\|_F`), and :math:`c = 4m` (m = matrix size) for the eigensolver's backward
+  error;
+* the eigenvalue condition number :math:`\kappa_i = \|w_i\|\|v_i\|/|w_i^\dagger v_i|` from
+  the left and right vectors (2x2 in closed form, :math:`\kappa^2 = \tfrac12 +
+  \|D - \tfrac{\mathrm{tr}D}2\|_F^2/|\mathrm{Disc}|`, the same for both eigenvalues);
+* :math:`b_i = \min\big(\kappa_i\eta,\; 4\sqrt{\eta(\kappa_i g_i + \eta)}\big)` with
+  :math:`g_i` the distance to the nearest other eigenvalue. The first term is the
+  first-order bound; it grows like :math:`\delta^{-1/2}` toward an EP at distance δ. The
+  second is the square-root regime of a nearly defective pair (the perturbed pair solves
+  :math:`(\lambda-\lambda_1)(\lambda-\lambda_2) = O(t\eta)` with coupling
+  :math:`t \approx \kappa g`; the factor 4 allows a backward error up to 16η there), so
+  the bound stays finite at an EP itself.
+* Slow eigenvalues near Γ (when their |λ| are below ``SLOW_RTOL`` of the largest) take
+  the smaller of that bound and the slow-subspace one: the fixed-point residual
+  :math:`|\lambda - \mathrm{eig}\,S(\lambda)|` plus the same formula for the z x z
+  :math:`S`, whose backward error is :math:`c\epsilon` times the term magnitudes of
+  :math:`T + C(O-\lambda)^{-1}R`. The residual makes it an a-posteriori bound: it holds
+  whether or not the eigenvalues were refined.
+
+The bound is an estimate, not a proof (first order, constants as stated); tests check
+that it covers the true error against mpmath on random lattices and hard cases.
+"""
+from __future__ import annotations
+
+import math
+from functools import lru_cache
+
+import numpy as np
+
+from . import conventions
+from .bz import fold
+from .lattice import Lattice
+from .numeric import numeric_dynamical_matrix
+
+__all__ = ["SLOW_RTOL", "bond_arrays", "backward_error", "refine_slow", "error_bound", "condition_2x2"]
+
+#: Slow eigenvalues near Γ are refined (and bounded by the slow subspace) when the z
+#: smallest |λ| are all below this fraction of the largest.
+SLOW_RTOL = 1e-3
+#: Kernel of D(0): singular values below this fraction of the largest.
+KERNEL_RTOL = 1e-10
+_EPS = np.finfo(float).eps
+#: Points per block of the error-bound pass (bounds temporary memory).
+CHUNK = 1 << 14
+
+
+@lru_cache(maxsize=None)
+def bond_arrays(lattice: Lattice):
+    """Per-bond float data: tail and head indices, unit vectors, rest vectors, names."""
+    tails = np.array([lattice.site_index(b.tail) for b in lattice.bonds])
+    heads = np.array([lattice.site_index(b.head) for b in lattice.bonds])
+    d = np.array([[float(c) for c in lattice.bond_vector(b)] for b in lattice.bonds])
+    return tails, heads, d, tuple(b.k for b in lattice.bonds), tuple(b.ko for b in lattice.bonds)
+
+
+def _stiffness(lattice, params, N):
+    """K_b for every bond at N parameter points: (N, nb, 2, 2)."""
+    tails, heads, d, ks, kos = bond_arrays(lattice)
+    k = np.stack([np.broadcast_to(np.asarray(params[n], float), (N,)) for n in ks], axis=-1)
+    ko = np.stack([np.broadcast_to(np.asarray(params[n], float), (N,)) for n in kos], axis=-1)
+    return conventions.bond_stiffness(np.broadcast_to(d, (N,) + d.shape), k, ko), k, ko
+
+
+def backward_error(lattice: Lattice, q, params):
+    r"""η (N,) of the module docstring: :math:`4m\epsilon\sum_b\|K_b\|_F w_b(\mathbf q)`."""
+    q = np.asarray(q, float).reshape(-1, 2)
+    N = q.shape[0]
+    tails, heads, d, ks, kos = bond_arrays(lattice)
+    k = np.stack([np.broadcast_to(np.asarray(params[n], float), (N,)) for n in ks], axis=-1)
+    ko = np.stack([np.broadcast_to(np.asarray(params[n], float), (N,)) for n in kos], axis=-1)
+    w = np.where(tails == heads, 4 * np.sin(0.5 * (q @ d.T)) ** 2, 2.0)
+    return 4 * lattice.dim * _EPS * np.sum(np.hypot(k, ko) * w, axis=-1)
+
+
+def _cap(kappa, kg, eta):
+    """min(κη, 4 sqrt(η(κg + η))); the first term counts as infinite where κ is (an EP)."""
+    with np.errstate(invalid="ignore"):
+        first = np.where(np.isfinite(kappa), kappa * eta, np.inf)
+    return np.minimum(first, 4 * np.sqrt(eta * (kg + eta)))
+
+
+def condition_2x2(D):
+    r"""κ of both eigenvalues of 2x2 matrices (..., 2, 2), and κ·gap, in closed form.
+
+    :math:`\kappa^2 = \tfrac12 + \|B\|_F^2/|\mathrm{Disc}|`, :math:`B = D - \tfrac{\mathrm{tr}D}2`,
+    :math:`\mathrm{Disc} = (D_{00}-D_{11})^2 + 4D_{01}D_{10}`: from the Schur form
+    :math:`\begin{pmatrix}\lambda_1 & t\\0&\lambda_2\end{pmatrix}`, :math:`\kappa^2 = 1 +
+    |t|^2/|\lambda_1-\lambda_2|^2` and :math:`|t|^2 = \|B\|_F^2 - |\mathrm{Disc}|/2`.
+    Returns ``(kappa, kappa_gap)``; ``kappa_gap`` :math:`= \sqrt{|\mathrm{Disc}|/2 + \|B\|_F^2}`
+    stays finite at an EP.
+    """
+    a, b, c, d = D[..., 0, 0], D[..., 0, 1], D[..., 1, 0], D[..., 1, 1]
+    disc = np.abs((a - d) ** 2 + 4 * b * c)
+    nb = 0.5 * np.abs(a - d) ** 2 + np.abs(b) ** 2 + np.abs(c) ** 2
+    kg = np.sqrt(0.5 * disc + nb)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        kappa = np.where(disc > 0, kg / np.sqrt(np.where(disc > 0, disc, 1.0)), np.inf)
+    return kappa, kg
+
+
+def _general_bound(D, lam, eta):
+    r"""Bound (N, m) of the given eigenvalues ``lam`` of ``D`` (N, m, m) from a fresh eig.
+
+    κ_j and gaps g_j come from the fresh solve's left and right vectors. The given values
+    may come from another (equally backward-stable) route, so each is matched to the fresh
+    ones by distance :math:`d_i`; :math:`d_i` is added (the two solves disagree by about
+    their error), and κ, κg are the largest over the fresh eigenvalues within
+    :math:`2d_i + 4\eta` (a cluster is bounded by its worst member, not by whichever
+    value happens to be nearest).
+    """
+    ev, V = np.linalg.eig(D)
+    try:
+        W = np.linalg.inv(V)  # rows: left vectors with W V = 1
+        kap = np.linalg.norm(V, axis=-2) * np.linalg.norm(W, axis=-1)
+    except np.linalg.LinAlgError:
+        kap = np.full(ev.shape, np.inf)
+    kap = np.where(np.isfinite(kap), kap, np.inf)
+    m = ev.shape[-1]
+    diff = np.abs(ev[..., :, None] - ev[..., None, :])
+    diff[..., np.arange(m), np.arange(m)] = np.inf
+    gap = diff.min(axis=-1)
+    kg = np.where(np.isfinite(kap), kap * gap, 0.0)
+    dist = np.abs(lam[..., :, None] - ev[..., None, :])  # (N, given, fresh)
+    d = dist.min(axis=-1)
+    near = dist <= (2 * d + 4 * eta)[..., None]
+    kappa = np.where(near, kap[..., None, :], 0.0).max(axis=-1)
+    kgap = np.where(near, kg[..., None, :], 0.0).max(axis=-1)
+    return d + _cap(kappa, kgap, eta)
+
+
+def _plain_bound(lattice, q, params, lam):
+    """κη-type bound of every eigenvalue (N, m) at flat points ``q`` (N, 2)."""
+    f = numeric_dynamical_matrix(lattice)
+    D = f(q, **params).reshape(-1, lattice.dim, lattice.dim)
+    eta = backward_error(lattice, q, params)[:, None]
+    if lattice.dim == 2:
+        kappa, kg = condition_2x2(D)
+        return _cap(kappa[:, None], kg[:, None], eta)
+    return _general_bound(D, lam, eta)
+
+
+# -- the slow subspace ------------------------------------------------------------------
+def _kernels(lattice, params_rows):
+    """Slow-subspace bases at distinct parameter rows (U, nparams).
+
+    Returns a list of ``None`` (no usable kernel: D(0) defective at 0, or no kernel beyond
+    nothing) or ``(z, N, X, Xinv)``.
+    """
+    return [_kernel(lattice, tuple(float(x) for x in row)) for row in params_rows]
+
+
+@lru_cache(maxsize=4096)
+def _kernel(lattice, row):
+    """The slow basis at one parameter row (cached: every chunk of a sweep must use the
+    very same basis, or results would depend on the chunking in the last bit)."""
+    f = numeric_dynamical_matrix(lattice, "site")
+    names = lattice.parameters
+    out = []
+    for row in (row,):
+        D0 = f(np.zeros(2), **dict(zip(names, row)))
+        U, s, Vh = np.linalg.svd(D0)
+        z = int(np.sum(s <= KERNEL_RTOL * max(s.max(), np.finfo(float).tiny)))
+        if z == 0 or z == lattice.dim:
+            out.append(None)
+            continue
+        m = lattice.dim
+        N = Vh[m - z:].conj().T  # right kernel
+        Y = U[:, :m - z]  # orthogonal to the left kernel U[:, m-z:]
+        X = np.concatenate([N, Y], axis=1)
+        if np.linalg.cond(X) > 1e8:  # kernel and range not complementary: a Jordan block at 0
+            out.append(None)
+            continue
+        out.append((z, N, X, np.linalg.inv(X)))
+    return out[0]
+
+
+def _slow_blocks(lattice, q, params, basis):
+    """T, C, R, O (stable, per the module docstring) and the magnitudes of T and of C, R,
+    at points ``q`` (N, 2) sharing one slow basis."""
+    z, N, X, Xinv = basis
+    m = lattice.dim
+    tails, heads, d, ks, kos = bond_arrays(lattice)
+    npts = q.shape[0]
+    K, k, ko = _stiffness(lattice, params, npts)  # (N, nb, 2, 2)
+    phase = q[:, 0, None] * d[:, 0] + q[:, 1, None] * d[:, 1]  # (N, nb)
+    # scalar libm sin/cos: numpy's SIMD loops round differently by position in the array,
+    # and a point's refined value must not depend on which other points share the call
+    sin_h = _scalar(math.sin, 0.5 * phase)
+    cos_h = _scalar(math.cos, 0.5 * phase)
+    e_h = cos_h + 1j * sin_h
+    e = e_h * e_h
+    s = 2j * sin_h * e_h
+    Lh = Xinv[:z].conj().T  # columns of L (real up to round-off)
+    Zc = Xinv[z:].conj().T
+    Y = X[:, z:]
+
+    # a loop over bonds with per-point matmuls: the result of each point must not depend on
+    # how many points share the call (einsum's summation order does)
+    T = np.zeros((npts, z, z), complex)
+    C = np.zeros((npts, z, m - z), complex)
+    R = np.zeros((npts, m - z, z), complex)
+    for b_ in range(len(tails)):
+        h, t = heads[b_], tails[b_]
+        Kb = K[:, b_]
+        KN = Kb @ N[2 * h:2 * h + 2]  # K_b N_h, (N, 2, z)
+        LhT = Lh[2 * h:2 * h + 2].conj().T  # (z, 2)
+        T += (np.abs(s[:, b_]) ** 2)[:, None, None] * (LhT @ KN)
+        PY = e[:, b_, None, None] * Y[2 * h:2 * h + 2] - Y[2 * t:2 * t + 2]  # (N, 2, m-z)
+        C += s[:, b_].conj()[:, None, None] * (LhT @ (Kb @ PY))
+        PZ = e[:, b_, None, None] * Zc[2 * h:2 * h + 2] - Zc[2 * t:2 * t + 2]
+        R += s[:, b_][:, None, None] * (np.conj(np.swapaxes(PZ, -1, -2)) @ KN)
+    O = np.zeros((npts, m - z, m - z), complex)
+    for b_ in range(len(tails)):
+        h, t = heads[b_], tails[b_]
+        PY = e[:, b_, None, None] * Y[2 * h:2 * h + 2] - Y[2 * t:2 * t + 2]
+        PZ = e[:, b_, None, None] * Zc[2 * h:2 * h + 2] - Zc[2 * t:2 * t + 2]
+        O += np.conj(np.swapaxes(PZ, -1, -2)) @ (K[:, b_] @ PY)
+    nK = np.hypot(k, ko)  # ‖K_b‖_F, (N, nb)
+    mag_T = np.sum(nK * np.abs(s) ** 2, axis=-1)
+    mag_s = np.sum(nK * np.abs(s), axis=-1)  # scale of C and R (times the basis norms ~1)
+    return T, C, R, O, mag_T, mag_s
+
+
+def _scalar(fn, x):
+    return np.frompyfunc(fn, 1, 1)(x).astype(float)
+
+
+def _schur(T, C, R, O, mu):
+    eye = np.eye(O.shape[-1])
+    return T - C @ np.linalg.solve(O - mu[:, None, None] * eye, R)
+
+
+def _groups(lattice, params, N):
+    """Indices of points sharing a parameter row, and that row's slow basis."""
+    names = lattice.parameters
+    P = np.stack([np.broadcast_to(np.asarray(params[n], float), (N,)) for n in names], axis=-1)
+    rows, inverse = np.unique(P, axis=0, return_inverse=True)
+    inverse = np.asarray(inverse).reshape(-1)
+    bases = _kernels(lattice, rows)
+    return [(np.flatnonzero(inverse == u), bases[u]) for u in range(len(rows))]
+
+
+def _slow_selection(lam, z):
+    mag = np.abs(lam)
+    idx = np.argsort(mag, axis=-1)[:, :z]
+    sel = np.take_along_axis(mag, idx, axis=-1).max(axis=-1) <= SLOW_RTOL * mag.max(axis=-1)
+    return sel, idx
+
+
+def refine_slow(lattice: Lattice, q, params, lam, V, gauge):
+    r"""Recompute the z slow eigenpairs near Γ from the stable slow-subspace blocks.
+
+    Parameters
+    ----------
+    q : numpy.ndarray (N, 2); params : {name: array broadcastable to (N,)}
+    lam : numpy.ndarray (N, m), modified in place; V : (N, m, m) or None, in place.
+    gauge : {"cell", "site"}
+
+    Returns
+    -------
+    numpy.ndarray of bool (N,)
+        Points whose slow eigenvalues were refined (converged fixed points).
+    """
+    N = q.shape[0]
+    refined = np.zeros(N, dtype=bool)
+    if N == 0:
+        return refined
+    for pts, basis in _groups(lattice, params, N):
+        if basis is None:
+            continue
+        z = basis[0]
+        sel, idx = _slow_selection(lam[pts], z)
+        if not sel.any():
+            continue
+        rows = pts[sel]
+        idx = idx[sel]
+        sub = {n: np.broadcast_to(np.asarray(v, float), (N,))[rows] for n, v in params.items()}
+        qf = fold(lattice, q[rows])  # slow near every G, but the site-gauge blocks need q ≈ 0
+        T, C, R, O, _, _ = _slow_blocks(lattice, qf, sub, basis)
+        mu = np.linalg.eigvals(_schur(T, C, R, O, np.zeros(len(rows), complex)))
+        ok = np.ones(len(rows), dtype=bool)
+        for b in range(z):
+            m_ = mu[:, b].copy()
+            done = np.zeros(len(rows), dtype=bool)
+            for _ in range(60):
+                ev = np.linalg.eigvals(_schur(T, C, R, O, m_))
+                new = np.take_along_axis(ev, np.argmin(np.abs(ev - m_[:, None]), axis=-1)[:, None], -1)[:, 0]
+                done = np.abs(new - m_) <= 4 * _EPS * np.abs(new)
+                m_ = new
+                if done.all():
+                    break
+            ok &= done
+            mu[:, b] = m_
+        good = rows[ok]
+        lam[good[:, None], idx[ok]] = mu[ok]
+        if V is not None:
+            _slow_vectors(lattice, q[good], qf[ok], T[ok], C[ok], R[ok], O[ok], mu[ok], basis, V, good, idx[ok],
+                          gauge)
+        refined[good] = True
+    return refined
+
+
+def _slow_vectors(lattice, q, qf, T, C, R, O, mu, basis, V, rows, idx, gauge):
+    z, N, X, Xinv = basis
+    eye = np.eye(O.shape[-1])
+    used = [[] for _ in range(len(rows))]
+    tau = lattice.float_positions()
+    for b in range(z):
+        S = _schur(T, C, R, O, mu[:, b])
+        ev, vs = np.linalg.eig(S)
+        s = np.empty((len(rows), z), complex)
+        for n in range(len(rows)):
+            # degenerate branches (Γ: S = 0) take different eigenvectors of S
+            order = np.argsort(np.abs(ev[n] - mu[n, b]))
+            c = next(c for c in order if c not in used[n])
+            used[n].append(c)
+            s[n] = vs[n][:, c]
+        rest = -np.linalg.solve(O - mu[:, b, None, None] * eye, R @ s[..., None])[..., 0]
+        v = np.einsum("ij,nj->ni", X, np.concatenate([s, rest], axis=-1))  # site gauge at qf
+        # cell gauge: the same vector at q and at the folded qf = q - G (D_cell is periodic)
+        v = v * np.repeat(conventions.bloch_phase(qf[:, None, :], tau[None, :, :]), 2, axis=-1)
+        if gauge == "site":
+            v = v / np.repeat(conventions.bloch_phase(q[:, None, :], tau[None, :, :]), 2, axis=-1)
+        V[rows, :, idx[:, b]] = v
+
+
+def _slow_bound(lattice, q, params, lam):
+    """Slow-subspace bound of the z smallest |λ| at each point (others inf): (N, m)."""
+    N = q.shape[0]
+    out = np.full(lam.shape, np.inf)
+    for pts, basis in _groups(lattice, params, N):
+        if basis is None:
+            continue
+        z = basis[0]
+        sel, idx = _slow_selection(lam[pts], z)
+        if not sel.any():
+            continue
+        rows = pts[sel]
+        idx = idx[sel]
+        sub = {n: np.broadcast_to(np.asarray(v, float), (N,))[rows] for n, v in params.items()}
+        T, C, R, O, mag_T, mag_s = _slow_blocks(lattice, fold(lattice, q[rows]), sub, basis)
+        nX = np.linalg.norm(basis[2], 2) * np.linalg.norm(basis[3], 2)
+        cz = 4 * lattice.dim * _EPS * nX
+        for b in range(z):
+            li = lam[rows, idx[:, b]]
+            S = _schur(T, C, R, O, li)
+            Oinv = np.linalg.norm(np.linalg.inv(O - li[:, None, None] * np.eye(O.shape[-1])), 2, axis=(-2, -1))
+            eta = cz * (mag_T + mag_s ** 2 * Oinv + np.abs(li))
+            if z == 2:
+                kappa, kg = condition_2x2(S)
+                ev = np.linalg.eigvals(S)
+                bnd = _cap(kappa, kg, eta)
+            else:
+                ev = np.linalg.eigvals(S)
+                bnd = _general_bound(S, ev, eta[:, None])
+            c = np.argmin(np.abs(ev - li[:, None]), axis=-1)
+            resid = np.abs(np.take_along_axis(ev, c[:, None], -1)[:, 0] - li)
+            bb = bnd if bnd.ndim == 1 else np.take_along_axis(bnd, c[:, None], -1)[:, 0]
+            out[rows, idx[:, b]] = resid + bb
+    return out
+
+
+def error_bound(lattice: Lattice, q, params, lam):
+    """Per-eigenvalue error estimate (module docstring) of eigenvalues ``lam``.
+
+    Parameters
+    ----------
+    q : numpy.ndarray (N, 2)
+    params : {name: array broadcastable to (N,)}
+    lam : numpy.ndarray, complex (N, m)
+        The computed eigenvalues (any order; refined or not).
+
+    Returns
+    -------
+    numpy.ndarray, float (N, m)
+    """
+    q = np.asarray(q, float).reshape(-1, 2)
+    lam = np.asarray(lam).reshape(q.shape[0], lattice.dim)
+    N = q.shape[0]
+    out = np.empty(lam.shape)
+    for start in range(0, N, CHUNK):
+        sl = slice(start, start + CHUNK)
+        sub = {n: np.broadcast_to(np.asarray(v, float), (N,))[sl] for n, v in params.items()}
+        b = _plain_bound(lattice, q[sl], sub, lam[sl])
+        if lattice.n_sites > 1:
+            b = np.minimum(b, _slow_bound(lattice, q[sl], sub, lam[sl]))
+        out[sl] = b
+    return out
