@@ -41,9 +41,14 @@ A first-order a-posteriori estimate per eigenvalue, documented here once:
   its own image (the magnitude of the terms each entry of D is summed from; it bounds
   :math:`\|D\|_F`), and :math:`c = 4m` (m = matrix size) for the eigensolver's backward
   error;
-* the eigenvalue condition number :math:`\kappa_i = \|w_i\|\|v_i\|/|w_i^\dagger v_i|` from
-  the left and right vectors (2x2 in closed form, :math:`\kappa^2 = \tfrac12 +
-  \|D - \tfrac{\mathrm{tr}D}2\|_F^2/|\mathrm{Disc}|`, the same for both eigenvalues);
+* the eigenvalue condition number :math:`\kappa_i = \|w_i\|\|v_i\|/|w_i^\dagger v_i|`:
+  2x2 in closed form, :math:`\kappa^2 = \tfrac12 + \|D - \tfrac{\mathrm{tr}D}2\|_F^2/
+  |\mathrm{Disc}|` (the same for both eigenvalues); n x n first by Smith's bound
+  :math:`\kappa_i \le (1 + \mathrm{dep}^2/((m-1)g_i^2))^{(m-1)/2}` with the departure
+  from normality :math:`\mathrm{dep}^2 = \|D\|_F^2 - \sum|\lambda|^2` (no eigenvectors
+  needed), and where that exceeds ``KAPPA_CHEAP`` from a fresh eig's left and right
+  vectors (the given eigenvalue matched to the fresh ones at distance :math:`d_i`, which
+  is added; κ taken as the worst within :math:`2d_i + 4\eta`);
 * :math:`b_i = \min\big(\kappa_i\eta,\; 4\sqrt{\eta(\kappa_i g_i + \eta)}\big)` with
   :math:`g_i` the distance to the nearest other eigenvalue. The first term is the
   first-order bound; it grows like :math:`\delta^{-1/2}` toward an EP at distance δ. The
@@ -81,6 +86,8 @@ SLOW_RTOL = 1e-3
 #: Kernel of D(0): singular values below this fraction of the largest.
 KERNEL_RTOL = 1e-10
 _EPS = np.finfo(float).eps
+#: Above this Smith bound on κ, the error bound takes κ from a fresh eigen-solve.
+KAPPA_CHEAP = 100.0
 #: Points per block of the error-bound pass (bounds temporary memory).
 CHUNK = 1 << 14
 
@@ -177,7 +184,30 @@ def _plain_bound(lattice, q, params, lam):
     if lattice.dim == 2:
         kappa, kg = condition_2x2(D)
         return _cap(kappa[:, None], kg[:, None], eta)
-    return _general_bound(D, lam, eta)
+    # Smith's bound κ_i <= (1 + dep²/((m-1) g_i²))^((m-1)/2), dep² = ‖D‖_F² - Σ|λ|² the
+    # departure from normality: exact for m = 2, cheap (no eigenvectors), and tight
+    # enough where the eigenvalues are well conditioned. Elsewhere (it exceeds
+    # KAPPA_CHEAP) κ comes from a fresh eig's left and right vectors.
+    m = lattice.dim
+    fro2 = np.sum(np.abs(D) ** 2, axis=(-2, -1))
+    dep2 = np.maximum(fro2 - np.sum(np.abs(lam) ** 2, axis=-1), 4 * m * _EPS * fro2)[:, None]
+    diff = np.abs(lam[:, :, None] - lam[:, None, :])
+    diff[:, np.arange(m), np.arange(m)] = np.inf
+    gap = diff.min(axis=-1)
+    with np.errstate(divide="ignore", over="ignore"):
+        kappa = (1 + dep2 / ((m - 1) * gap ** 2)) ** (0.5 * (m - 1))
+    out = eta * kappa
+    hard = np.flatnonzero(np.any(~(kappa <= KAPPA_CHEAP), axis=-1))
+    if len(hard):
+        Dh = D[hard]
+        from . import fast
+
+        if fast.inversion_permutation(lattice) is not None:
+            # the real form is a unitary similarity (same κ), and real eig is cheaper
+            Dh = fast.real_matrices(lattice, q[hard], {n: np.broadcast_to(np.asarray(v, float), (len(q),))[hard]
+                                                       for n, v in params.items()})
+        out[hard] = _general_bound(Dh, lam[hard], eta[hard])
+    return out
 
 
 # -- the slow subspace ------------------------------------------------------------------
