@@ -78,7 +78,7 @@ from .bz import fold
 from .lattice import Lattice
 from .numeric import numeric_dynamical_matrix
 
-__all__ = ["SLOW_RTOL", "bond_arrays", "backward_error", "refine_slow", "error_bound", "condition_2x2"]
+__all__ = ["SLOW_RTOL", "bond_arrays", "backward_error", "refine_slow", "error_bound", "condition_2x2", "slow_matrix"]
 
 #: Slow eigenvalues near Γ are refined (and bounded by the slow subspace) when the z
 #: smallest |λ| are all below this fraction of the largest.
@@ -429,6 +429,26 @@ def _slow_bound(lattice, q, params, lam):
             bb = bnd if bnd.ndim == 1 else np.take_along_axis(bnd, c[:, None], -1)[:, 0]
             out[rows, idx[:, b]] = resid + bb
     return out
+
+
+def slow_matrix(lattice: Lattice, q, params, mu, lam):
+    """The z x z slow-subspace matrix S(μ) at one wavevector ``q`` (2,), if the eigenvalues
+    ``lam`` (m,) there are in the slow regime near Γ: ``(S, indices of the z slow ones)``;
+    else None."""
+    if lattice.n_sites == 1:
+        return None
+    names = lattice.parameters
+    row = tuple(float(np.asarray(params[n])) for n in names)
+    basis = _kernel(lattice, row)
+    if basis is None:
+        return None
+    lam = np.asarray(lam)[None]
+    sel, idx = _slow_selection(lam, basis[0])
+    if not sel[0]:
+        return None
+    sub = {n: np.array([v]) for n, v in zip(names, row)}
+    T, C, R, O, _, _ = _slow_blocks(lattice, fold(lattice, np.asarray(q, float).reshape(1, 2)), sub, basis)
+    return _schur(T, C, R, O, np.array([mu], complex))[0], [int(i) for i in idx[0]]
 
 
 def error_bound(lattice: Lattice, q, params, lam):

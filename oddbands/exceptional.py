@@ -48,12 +48,8 @@ __all__ = [
 KINDS = {0: "overdamped", 1: "waves", 2: "exceptional", 3: "diabolic", 4: "unstable"}
 _PRIORITY = [4, 2, 3, 1, 0]
 
-#: A pair is coalescent when |its discriminant factor| <= COALESCE_RTOL * max|λ|².
+#: Below this fraction of the indicator's scale a threshold search calls r_c zero.
 COALESCE_RTOL = 1e-12
-#: A coalescent pair is diabolic when its 2x2 compression is λ·1 to this fraction of max|λ|.
-DIABOLIC_RTOL = 1e-7
-#: Unstable when min Re λ < -STABLE_RTOL * max|λ| (translations sit at 0 ± round-off).
-STABLE_RTOL = 1e-12
 
 
 # -- which case a lattice is in --------------------------------------------------------
@@ -235,42 +231,99 @@ def _reference_scale(lattice, params):
     return float(np.abs(numeric_dynamical_matrix(lattice)(0.31 * b[0] + 0.17 * b[1], **params)).max())
 
 
-def _classify_matrix(D, ref=0.0):
-    """Kind code and diagnostics of one matrix; ``ref`` a scale of D over the zone."""
-    info = pair_discriminant(D)
-    lam = info["lam"]
-    scale = max(np.abs(lam).max(), 1e-12 * ref, np.finfo(float).tiny)
-    flags = {}
-    flags["unstable"] = bool(lam.real.min() < -STABLE_RTOL * scale)
-    coalescent = abs(info["disc"]) <= COALESCE_RTOL * scale**2
+def _matrix_bounds(D, lam, eta=None):
+    """Error bounds of the eigenvalues ``lam`` of one bare matrix (no lattice known):
+    backward error 4mε‖D‖_F and κ from the left and right vectors
+    (:func:`oddbands.accuracy.error_bound` documents the formula)."""
+    from .accuracy import _general_bound
+
+    m = D.shape[-1]
+    if eta is None:
+        eta = 4 * m * np.finfo(float).eps * np.linalg.norm(D)
+    return _general_bound(D[None], lam[None], np.full((1, 1), eta))[0]
+
+
+def _judge(lam, bound, block_of):
+    r"""Kind code and flags from eigenvalues, their error bounds and the closest pair's block.
+
+    Every verdict is judged against the error bound (pair-relative, not against max|λ|):
+
+    * the closest pair (i, j) is *coalescent* when its splitting is within the error,
+      :math:`|\lambda_i - \lambda_j| \le b_i + b_j`; then *diabolic* when its 2x2
+      compression B is :math:`\mu 1` within the error,
+      :math:`\|B - \mu 1\|_F \le 4(b_i + b_j)` (at an EP it is the coupling t, far above
+      the :math:`\sqrt{t\eta}` error), else *exceptional*;
+    * *unstable* when some :math:`\mathrm{Re}\,\lambda < -b`; *marginal* when not unstable
+      and some :math:`\mathrm{Re}\,\lambda \le b` (neutral within the error: zero modes,
+      purely odd lattices);
+    * *waves* when some :math:`|\mathrm{Im}\,\lambda| > b`.
+    """
+    m = len(lam)
+    gaps = np.abs(lam[:, None] - lam[None, :]) + np.diag(np.full(m, np.inf))
+    i, j = np.unravel_index(np.argmin(gaps), gaps.shape)
+    tol = bound[i] + bound[j]
+    coalescent = bool(abs(lam[i] - lam[j]) <= tol)
     diag = False
     if coalescent:
-        B = info["block"]
-        if B is None:
-            diag = False
-        else:
+        B = block_of(int(i), int(j))
+        if B is not None:
             mu = 0.5 * np.trace(B)
-            diag = np.linalg.norm(B - mu * np.eye(2)) <= DIABOLIC_RTOL * scale
-    flags["exceptional"] = bool(coalescent and not diag)
-    flags["diabolic"] = bool(coalescent and diag)
-    d = info["disc"]
-    pair_complex = (not coalescent) and (d.real < 0 and abs(d.imag) <= 1e-8 * abs(d))
-    i, j = info["pair"]
-    rest = [k for k in range(len(lam)) if k not in (i, j)]
-    other_complex = bool(rest) and np.abs(lam[rest].imag).max() > 1e-9 * scale
-    generic_complex = (not coalescent) and abs(d.imag) > 1e-8 * abs(d) and np.abs(lam.imag).max() > 1e-9 * scale
-    flags["waves"] = bool(pair_complex or other_complex or generic_complex)
+            diag = bool(np.linalg.norm(B - mu * np.eye(2)) <= 4 * tol)
+    flags = {"unstable": bool(np.any(lam.real < -bound)),
+             "exceptional": coalescent and not diag, "diabolic": coalescent and diag,
+             "waves": bool(np.any(np.abs(lam.imag) > bound))}
+    flags["marginal"] = (not flags["unstable"]) and bool(np.any(lam.real <= bound))
     code = 0
     for c in _PRIORITY:
-        name = KINDS[c]
-        if c == 0 or flags.get(name, False):
+        if c == 0 or flags.get(KINDS[c], False):
             code = c
             break
+    return code, flags, (int(i), int(j))
+
+
+def _classify_matrix(D, ref=0.0):
+    """Kind code, flags and pair diagnostics of one bare matrix (see :func:`_judge`)."""
+    info = pair_discriminant(D)
+    lam = info["lam"]
+    eta = 4 * D.shape[-1] * np.finfo(float).eps * max(np.linalg.norm(D), ref)
+    bound = _matrix_bounds(np.asarray(D, complex), lam, eta)
+
+    def block_of(i, j):
+        if {i, j} == set(info["pair"]):
+            return info["block"]
+        return _pair_block(D, lam, i, j)
+
+    code, flags, _ = _judge(lam, bound, block_of)
     return code, flags, info
+
+
+def _pair_block(M, lam, i, j):
+    """2x2 compression of M onto the invariant subspace of its eigenvalues i, j (ordered
+    Schur), or None where that pair is not separated from the rest."""
+    m = len(lam)
+    if m == 2:
+        return np.asarray(M, complex)
+    centre = 0.5 * (lam[i] + lam[j])
+    half = 0.5 * abs(lam[i] - lam[j])
+    others = [abs(lam[k] - centre) for k in range(m) if k not in (i, j)]
+    radius = half + 0.5 * (min(others) - half)
+    if radius <= half:
+        return None
+    T, Z, sdim = linalg.schur(np.asarray(M, complex), output="complex", sort=lambda z: abs(z - centre) <= radius)
+    if sdim != 2:
+        return None
+    Q2 = Z[:, :2]
+    return Q2.conj().T @ M @ Q2
 
 
 def classify(lattice: Lattice, q, **params):
     """Classify wavevectors as overdamped, waves, exceptional, diabolic or unstable.
+
+    Eigenvalues and their error bounds come from :func:`oddbands.spectrum` (so the slow
+    modes near Γ are the refined ones), and every verdict is judged against those bounds
+    (:func:`_judge`): a pair is coalescent when its splitting is below its own error, not
+    below a fraction of the largest eigenvalue, so the slow pair near Γ (splitting
+    O(q²)) is judged on its own scale.
 
     Parameters
     ----------
@@ -284,21 +337,46 @@ def classify(lattice: Lattice, q, **params):
     xarray.Dataset
         ``kind`` (int codes of ``KINDS``; attrs ``flag_values``/``flag_meanings``), the
         boolean flags ``waves``, ``exceptional``, ``diabolic``, ``unstable`` (a point can be
-        unstable and carry waves), and the stable pair discriminant ``pair_discriminant``.
+        unstable and carry waves), ``marginal`` (not unstable, but some Re λ is zero within
+        its error), the stable pair discriminant ``pair_discriminant`` and the closest
+        pair's ``splitting`` and its error ``splitting_error``. attrs record
+        ``real_characteristic_polynomial``.
     """
+    from .accuracy import slow_matrix
+    from .spectrum import spectrum
+
     q = as_wavevectors(q)
     values = check_parameters(lattice, params)
     for p, v in values.items():
         if v.ndim:
             raise ValueError(f"classify takes scalar parameters; {p} has shape {v.shape}")
+    flat = q.reshape(-1, 2)
+    ds = spectrum(lattice, flat, omega=False, **params)
+    lams = ds.eigenvalue.values.reshape(-1, lattice.dim)
+    bounds = ds.error_bound.values.reshape(-1, lattice.dim)
     f = numeric_dynamical_matrix(lattice)
-    D = f(q, **params).reshape(-1, lattice.dim, lattice.dim)
-    ref = _reference_scale(lattice, params)
-    codes, flags, discs = [], {k: [] for k in ("waves", "exceptional", "diabolic", "unstable")}, []
-    for M in D:
-        c, fl, info = _classify_matrix(M, ref)
+    D = f(flat, **params).reshape(-1, lattice.dim, lattice.dim)
+    names = ("waves", "exceptional", "diabolic", "unstable", "marginal")
+    codes, flags, discs, split, split_err = [], {k: [] for k in names}, [], [], []
+    for n, M in enumerate(D):
+        lam, bound = lams[n], bounds[n]
+
+        def block_of(i, j, M=M, lam=lam, n=n):
+            S = slow_matrix(lattice, flat[n], values, 0.5 * (lam[i] + lam[j]), lam)
+            if S is not None and S[1] is not None and {i, j} <= set(S[1]):
+                Sm, slow = S
+                sub = np.linalg.eigvals(Sm)
+                a = int(np.argmin(np.abs(sub - lam[i])))
+                b = int(np.argmin(np.abs(sub - lam[j]) + np.where(np.arange(len(sub)) == a, np.inf, 0)))
+                return _pair_block(Sm, sub, a, b)
+            return _pair_block(M, lam, i, j)
+
+        c, fl, (i, j) = _judge(lam, bound, block_of)
         codes.append(c)
-        discs.append(info["disc"])
+        blk = block_of(i, j)
+        discs.append(complex(_disc2(blk)) if blk is not None else complex((lam[i] - lam[j]) ** 2))
+        split.append(abs(lam[i] - lam[j]))
+        split_err.append(bound[i] + bound[j])
         for k in flags:
             flags[k].append(fl[k])
     shape = q.shape[:-1]
@@ -308,8 +386,11 @@ def classify(lattice: Lattice, q, **params):
     for k, v in flags.items():
         data[k] = (dims, np.array(v, bool).reshape(shape))
     data["pair_discriminant"] = (dims, np.array(discs).reshape(shape))
+    data["splitting"] = (dims, np.array(split).reshape(shape))
+    data["splitting_error"] = (dims, np.array(split_err).reshape(shape))
     return xr.Dataset(data, coords={"qx": (dims, q[..., 0]), "qy": (dims, q[..., 1])},
                       attrs={"lattice": lattice.name, "parameters": json.dumps({p: float(v) for p, v in values.items()}),
+                             "real_characteristic_polynomial": int(real_characteristic_polynomial(lattice)),
                              "conventions": conventions.CONVENTIONS_VERSION})
 
 
