@@ -33,14 +33,14 @@ import xarray as xr
 from scipy import linalg, optimize
 
 from . import conventions
-from .bz import bz_grid, bz_path, reciprocal_vectors
+from .bz import bz_grid, bz_path, fold, reciprocal_vectors
 from .lattice import Lattice
 from .numeric import as_wavevectors, check_parameters, numeric_dynamical_matrix
 from .symbolic import dynamical_matrix, qx, qy
 
 __all__ = [
     "real_characteristic_polynomial", "KINDS", "discriminant", "discriminant_values", "pair_discriminant", "classify",
-    "find_exceptional_points", "ep_signatures", "critical_ratio", "wave_region", "wave_fraction",
+    "find_exceptional_points", "CodimensionWarning", "ep_signatures", "critical_ratio", "wave_region", "wave_fraction",
     "ep_contour", "discriminant_winding", "ep_charge",
 ]
 
@@ -420,41 +420,147 @@ def _path_point(path_q, s):
     return np.stack([np.interp(s, sv, qv[:, 0]), np.interp(s, sv, qv[:, 1])], axis=-1)
 
 
-def find_exceptional_points(lattice: Lattice, vary, q, bracket, n_scan=400, **fixed):
-    r"""Parameter values in ``bracket`` where two eigenvalues of D coalesce.
+class CodimensionWarning(UserWarning):
+    """A search that cannot find EPs generically (a 1-parameter scan of a complex
+    characteristic polynomial, or a 2-D point search where EPs form lines)."""
+
+
+#: Certification of an EP: the measured splitting exponent within this of 1/2.
+EXPONENT_TOL = 0.05
+
+
+def _ep_dataset(lattice, names, rows, attrs):
+    """The result of :func:`find_exceptional_points` from certified records."""
+    n = len(rows)
+    data = {name: ("ep", np.array([r["coords"][k] for r in rows], float)) for k, name in enumerate(names)}
+    if len(names) == 1:
+        data["value"] = ("ep", np.array([r["coords"][0] for r in rows], float))  # the pre-2-D name
+    data.update({
+        "eigenvalue": ("ep", np.array([r["eigenvalue"] for r in rows], complex)),
+        "kind": ("ep", np.array(["exceptional"] * n, dtype="<U11")),
+        "splitting_exponent": ("ep", np.array([r["splitting_exponent"] for r in rows], float)),
+        "petermann": ("ep", np.array([r["petermann"] for r in rows], float)),
+        "phase_rigidity": ("ep", np.array([r["phase_rigidity"] for r in rows], float)),
+        "condition": ("ep", np.array([r["condition"] for r in rows], float)),
+        "charge": ("ep", np.array([r["charge"] for r in rows], int)),
+    })
+    attrs = {"lattice": lattice.name, "over": " ".join(names),
+             "real_characteristic_polynomial": int(real_characteristic_polynomial(lattice)),
+             "conventions": conventions.CONVENTIONS_VERSION, **attrs}
+    return xr.Dataset(data, coords={"ep": np.arange(n)}, attrs=attrs)
+
+
+def _certify(matrix_of, x0, scale, lattice_ref):
+    """Signatures of a candidate EP at ``x0`` of a 1-parameter family, or the reason it fails.
+
+    Certified when the pair is coalescent within its error bound and not diabolic
+    (:func:`_judge`), and the splitting grows like δ^(1/2 ± EXPONENT_TOL)."""
+    M = matrix_of(x0)
+    code, flags, info = _classify_matrix(M, lattice_ref)
+    if not flags["exceptional"]:
+        return None, "diabolic" if flags["diabolic"] else "gap does not close"
+    sig = ep_signatures(matrix_of, x0, scale=scale)
+    if not abs(sig["splitting_exponent"] - 0.5) <= EXPONENT_TOL:
+        return None, f"splitting exponent {sig['splitting_exponent']:.3g}"
+    block = info["block"] if info["block"] is not None else np.diag(info["lam"][list(info["pair"])])
+    return {**sig, "eigenvalue": complex(0.5 * np.trace(block))}, None
+
+
+def find_exceptional_points(lattice: Lattice, over, q=None, region=None, *, n_scan=400, n_grid=40, **params):
+    r"""Every exceptional point (EP) of D in a bracket (one coordinate) or a box (two).
+
+    Coordinates are ``"qx"``, ``"qy"``, any lattice parameter, or (alone) ``"s"``, the path
+    coordinate of ``q`` (a label string like ``"GMKG"`` or a :func:`oddbands.bz_path`).
+
+    *Which search applies* is decided by :func:`real_characteristic_polynomial`:
+
+    * real characteristic polynomial (every library lattice): the discriminant is real,
+      EPs have codimension 1 and form lines in a plane, so ``over`` is one name and EPs
+      are the sign changes of the wave indicator along it (scan of ``n_scan`` steps,
+      Brent's method to round-off). A pair of names is refused with a
+      :class:`CodimensionWarning` and an empty result (use :func:`ep_contour`).
+    * complex characteristic polynomial (no inversion symmetry): EPs are the common zeros
+      of the real and imaginary parts of the pair discriminant, codimension 2, so ``over``
+      is a pair. The box is covered by an ``n_grid`` x ``n_grid`` grid; each cell whose
+      boundary the discriminant's phase winds around (edges refined until each step turns
+      the phase by < π/4), and each grid minimum of |Disc|, seeds a Newton solve of the two
+      real equations, converged to round-off (≲ 1e-13 relative). A 1-parameter scan
+      returns no EP, with a :class:`CodimensionWarning` saying so.
+
+    A candidate is reported only when certified: the pair coalesces within its error
+    bound and is not diabolic, and the splitting grows like δ^(0.5 ± 0.05) along
+    ``over[0]``. Rejected candidates are counted in ``attrs["rejected"]`` with reasons.
 
     Parameters
     ----------
-    lattice : Lattice
-    vary : str
-        A parameter name (then ``q`` is one wavevector (2,)), or ``"s"``, the path
-        coordinate (then ``q`` is a path: a label string like ``"GMKG"`` or a
-        :func:`oddbands.bz_path` DataArray).
-    bracket : (float, float)
-    n_scan : int
-        Scan resolution for sign changes of the wave indicator (each refined by Brent's
-        method to round-off, ≲ 1e-15 relative for a simple EP).
-    **fixed : float
-        Every other parameter.
+    over : str or (str, str)
+    q : array_like (2,), path, or None
+        The wavevector when neither coordinate is a q component; the other component when
+        one is; the path for ``"s"``.
+    region : (lo, hi) or ((x0, x1), (y0, y1)) or None
+        Bracket or box. ``None``: the whole path for ``"s"``, the reciprocal cell (every
+        EP of the zone once, folded into the first zone) for ``("qx", "qy")``. Path
+        brackets are clipped to the path.
+    **params : float
+        Every parameter not in ``over``.
 
     Returns
     -------
     xarray.Dataset
-        On dim ``ep``: ``value`` (the parameter at the EP), ``eigenvalue`` (the coalesced
-        λ), ``kind`` ("exceptional" or "diabolic"), and the signatures of
-        :func:`ep_signatures` (``splitting_exponent``, ``petermann``, ``phase_rigidity``,
-        ``condition``).
+        On dim ``ep`` (length 0 when there is none): one variable per coordinate named as
+        in ``over`` (and ``value`` for one coordinate), ``eigenvalue`` (the coalesced λ,
+        the pair's mean), ``splitting_exponent``, ``petermann``, ``phase_rigidity``,
+        ``condition``, ``charge`` (winding of the discriminant's phase around the EP in
+        the ``over`` plane; 0 for a 1-D search), ``kind`` ("exceptional"). attrs:
+        ``real_characteristic_polynomial``, ``rejected``, ``message``.
     """
-    lo, hi = map(float, bracket)
-    if not (np.isfinite(lo) and np.isfinite(hi) and hi > lo):
-        raise ValueError(f"bracket must be two finite numbers lo < hi, got {bracket!r}")
+    import warnings
+
+    names = (over,) if isinstance(over, str) else tuple(over)
+    real = real_characteristic_polynomial(lattice)
+    if len(names) == 1:
+        if real:
+            return _find_1d(lattice, names[0], q, region, n_scan, params)
+        msg = (f"the characteristic polynomial of {lattice.name!r} is complex (no inversion symmetry): its EPs "
+               f"have codimension 2, so a scan of the single coordinate {names[0]!r} crosses none "
+               f"generically. Search a plane: find_exceptional_points(lattice, ('qx', 'qy'), ...) over the "
+               f"zone, or a pair of constants, e.g. ({names[0]!r}, '<another constant>') with a box region.")
+        warnings.warn(msg, CodimensionWarning, stacklevel=2)
+        return _ep_dataset(lattice, names, [], {"message": msg, "rejected": "[]"})
+    if len(names) != 2:
+        raise ValueError(f"over must be one name or a pair of names, got {over!r}")
+    if real:
+        msg = (f"the characteristic polynomial of {lattice.name!r} is real (single site or inversion "
+               f"symmetric): its EPs have codimension 1 and form lines in the {names} plane, not points. "
+               f"Use ep_contour for the lines in (qx, qy), or scan one coordinate.")
+        warnings.warn(msg, CodimensionWarning, stacklevel=2)
+        return _ep_dataset(lattice, names, [], {"message": msg, "rejected": "[]"})
+    return _find_2d(lattice, names, q, region, n_grid, params)
+
+
+def _find_1d(lattice, vary, q, bracket, n_scan, fixed):
     if vary == "s":
-        path_q = bz_path(lattice, q, 2000) if isinstance(q, (str, list, tuple)) else q
+        path_q = bz_path(lattice, "GMKG" if q is None else q, 2000) if q is None or isinstance(q, (str, list, tuple)) \
+            else q
+        s_end = float(path_q["s"].values[-1])
+        lo, hi = (0.0, s_end) if bracket is None else map(float, bracket)
+        if not (np.isfinite(lo) and np.isfinite(hi) and hi > lo):
+            raise ValueError(f"bracket must be two finite numbers lo < hi, got {bracket!r}")
+        clipped = lo < 0 or hi > s_end
+        lo, hi = max(lo, 0.0), min(hi, s_end)  # the path ends there: no extrapolation past it
+        if not hi > lo:
+            raise ValueError(f"bracket {bracket!r} lies outside the path, whose coordinate runs over [0, {s_end}]")
         check_parameters(lattice, fixed)
 
         def point(x):
             return _path_point(path_q, x), fixed
     else:
+        if bracket is None:
+            raise ValueError(f"give a bracket (lo, hi) for {vary!r}")
+        lo, hi = map(float, bracket)
+        if not (np.isfinite(lo) and np.isfinite(hi) and hi > lo):
+            raise ValueError(f"bracket must be two finite numbers lo < hi, got {bracket!r}")
+        clipped = False
         if vary not in lattice.parameters:
             raise ValueError(f"vary must be 's' or one of {list(lattice.parameters)}, got {vary!r}")
         q = as_wavevectors(q)
@@ -477,31 +583,203 @@ def find_exceptional_points(lattice: Lattice, vary, q, bracket, n_scan=400, **fi
             roots.append(optimize.brentq(g, a, b, xtol=1e-300, rtol=4 * np.finfo(float).eps, maxiter=500))
     if vals[-1] == 0:
         roots.append(hi)
-    records = []
     f = numeric_dynamical_matrix(lattice)
 
     def matrix_of(x):
         qq, pp = point(x)
         return f(qq, **pp)
 
+    records, rejected = [], []
     for r in roots:
-        code, flags, info = _classify_matrix(matrix_of(r), _reference_scale(lattice, point(r)[1]))
-        sig = ep_signatures(matrix_of, r, scale=max(abs(r), hi - lo))
-        block = info["block"] if info["block"] is not None else np.diag(info["lam"][list(info["pair"])])
-        records.append((r, 0.5 * np.trace(block),  # the pair's mean: accurate, unlike each λ
-                        "diabolic" if flags["diabolic"] else "exceptional", sig))
-    ep = np.arange(len(records))
-    return xr.Dataset(
-        {"value": ("ep", np.array([r[0] for r in records], float)),
-         "eigenvalue": ("ep", np.array([r[1] for r in records], complex)),
-         "kind": ("ep", np.array([r[2] for r in records], dtype="<U11")),
-         **{k: ("ep", np.array([r[3][k] for r in records], float))
-            for k in ("splitting_exponent", "petermann", "phase_rigidity", "condition")}},
-        coords={"ep": ep},
-        attrs={"lattice": lattice.name, "vary": vary, "bracket": [lo, hi],
-               "fixed": json.dumps({k: float(v) for k, v in fixed.items()}),
-               "conventions": conventions.CONVENTIONS_VERSION},
-    )
+        sig, why = _certify(matrix_of, r, max(abs(r), hi - lo), _reference_scale(lattice, point(r)[1]))
+        if sig is None:
+            rejected.append({vary: float(r), "reason": why})
+            continue
+        records.append({"coords": (float(r),), "charge": 0, **sig})
+    return _ep_dataset(lattice, (vary,), records,
+                       {"bracket": [lo, hi], "clipped_to_path": int(clipped), "rejected": json.dumps(rejected),
+                        "fixed": json.dumps({k: float(v) for k, v in fixed.items()}), "message": ""})
+
+
+def _snap_to_real_line(u, pair_disc, floor, denominators=(2, 3, 4, 6, 12)):
+    """Refine a zero that lies on a line of the plane where the discriminant is real.
+
+    A symmetry (e.g. a mirror line of the zone) can make the characteristic polynomial
+    real on a line; there Im Disc vanishes *quadratically* across the line, the zero is
+    not simple (winding 0) and Newton stalls ~sqrt(ε) off the line. If a coordinate
+    (in the unit box) is within 1e-5 of a simple fraction and Im Disc vanishes to
+    round-off along that line, solve Re Disc = 0 on the line by Brent's method instead."""
+    for axis in (0, 1):
+        for den in denominators:
+            c = np.round(u[axis] * den) / den
+            if abs(c - u[axis]) > 1e-5:
+                continue
+            v = u.copy()
+            v[axis] = c
+            other = 1 - axis
+
+            def on_line(t, v=v, other=other):
+                w = v.copy()
+                w[other] = v[other] + t
+                return pair_disc(w)
+
+            probes = [on_line(t) for t in (-1e-3, 0.0, 1e-3)]
+            if max(abs(z.imag) for z in probes) > 1e3 * floor:
+                continue
+            a, b = -1e-3, 1e-3
+            ga, gb = on_line(a).real, on_line(b).real
+            if ga * gb > 0:
+                continue
+            t = optimize.brentq(lambda t: on_line(t).real, a, b, xtol=1e-16, rtol=4 * np.finfo(float).eps)
+            v[other] += t
+            return v
+    return u
+
+
+def _find_2d(lattice, names, q, region, n_grid, params):
+    allowed = {"qx", "qy", *lattice.parameters}
+    if len(set(names)) != 2 or not set(names) <= allowed:
+        raise ValueError(f"over must be two different names among {sorted(allowed)}, got {names!r}")
+    qnames = [c for c in names if c in ("qx", "qy")]
+    zone = set(names) == {"qx", "qy"} and region is None
+    if len(qnames) < 2:
+        if q is None:
+            raise ValueError(f"give q, the wavevector (or its other component) fixed while {names} vary")
+        q_fixed = as_wavevectors(q)
+    else:
+        q_fixed = np.zeros(2)
+    check_parameters(lattice, {**params, **{c: 0.0 for c in names if c not in ("qx", "qy")}})
+    if zone:
+        b = reciprocal_vectors(lattice)
+        origin = -0.5 * (b[0] + b[1])
+        axes = np.array([b[0], b[1]]) if names == ("qx", "qy") else np.array([b[0][::-1], b[1][::-1]])
+        origin = origin if names == ("qx", "qy") else origin[::-1]
+    else:
+        if region is None:
+            raise ValueError(f"give a box region ((x0, x1), (y0, y1)) for {names}")
+        (x0, x1), (y0, y1) = region
+        if not all(np.isfinite([x0, x1, y0, y1])) or not (x1 > x0 and y1 > y0):
+            raise ValueError(f"region must be ((x0, x1), (y0, y1)) with x0 < x1, y0 < y1, got {region!r}")
+        origin = np.array([x0, y0], float)
+        axes = np.array([[x1 - x0, 0.0], [0.0, y1 - y0]])
+    f = numeric_dynamical_matrix(lattice)
+
+    def coords(u):  # unit-square coordinates -> the over-plane
+        return origin + u[0] * axes[0] + u[1] * axes[1]
+
+    def matrix_at(xy):
+        vals = dict(zip(names, xy))
+        qq = np.array([vals.get("qx", q_fixed[0]), vals.get("qy", q_fixed[1])])
+        pp = {**params, **{k: v for k, v in vals.items() if k not in ("qx", "qy")}}
+        return f(qq, **pp)
+
+    def disc_full(u):
+        return pair_discriminant(matrix_at(coords(u)))["full"]
+
+    n = int(n_grid)
+    grid = np.linspace(0.0, 1.0, n + 1)
+    F = np.array([[disc_full((a, b_)) for b_ in grid] for a in grid])
+    scale2 = np.abs(F).max()
+
+    def edge_turn(u0, u1, f0, f1, depth=0):
+        d = np.angle(f1 / f0) if f0 != 0 and f1 != 0 else np.pi
+        if abs(d) <= np.pi / 4 or depth > 12:
+            return d
+        um = 0.5 * (np.asarray(u0) + np.asarray(u1))
+        fm = disc_full(um)
+        return edge_turn(u0, um, f0, fm, depth + 1) + edge_turn(um, u1, fm, f1, depth + 1)
+
+    seeds = []
+    hturn = {}
+    for i in range(n):
+        for j in range(n + 1):
+            hturn[i, j] = edge_turn((grid[i], grid[j]), (grid[i + 1], grid[j]), F[i, j], F[i + 1, j])
+    vturn = {}
+    for i in range(n + 1):
+        for j in range(n):
+            vturn[i, j] = edge_turn((grid[i], grid[j]), (grid[i], grid[j + 1]), F[i, j], F[i, j + 1])
+    for i in range(n):
+        for j in range(n):
+            w = hturn[i, j] + vturn[i + 1, j] - hturn[i, j + 1] - vturn[i, j]
+            if abs(w) > np.pi:  # a non-zero winding: a zero inside
+                seeds.append(((grid[i] + grid[i + 1]) / 2, (grid[j] + grid[j + 1]) / 2))
+    A = np.abs(F)
+    for i in range(1, n):
+        for j in range(1, n):
+            if A[i, j] <= 1e-3 * scale2 and A[i, j] == A[i - 1:i + 2, j - 1:j + 2].min():
+                seeds.append((grid[i], grid[j]))
+
+    def pair_disc(u):
+        return pair_discriminant(matrix_at(coords(u)))["disc"]
+
+    h = 1e-7
+    found, rejected = [], []
+    for seed in seeds:
+        u = np.array(seed, float)
+        ok = False
+        for _ in range(60):
+            M = matrix_at(coords(u))
+            d0 = pair_discriminant(M)["disc"]
+            floor = 64 * np.finfo(float).eps * np.linalg.norm(M) ** 2  # the pair factor's round-off
+            J = np.empty((2, 2))
+            for k in range(2):
+                e = np.zeros(2)
+                e[k] = h
+                dd = (pair_disc(u + e) - pair_disc(u - e)) / (2 * h)
+                J[:, k] = dd.real, dd.imag
+            try:
+                step = np.linalg.solve(J, [-d0.real, -d0.imag])
+            except np.linalg.LinAlgError:
+                break
+            if np.linalg.norm(step) > 2.0 / n:  # stay near the seed's cell
+                step *= (2.0 / n) / np.linalg.norm(step)
+            u = u + step
+            if np.linalg.norm(step) <= 1e-14 or abs(d0) <= floor:
+                ok = True
+                if abs(d0) <= floor:
+                    # at the round-off floor: one last step, then stop (more only adds noise)
+                    break
+        if not ok and abs(pair_disc(u)) > 1e4 * floor:
+            rejected.append({"seed": list(map(float, coords(np.array(seed)))), "reason": "Newton did not converge"})
+            continue
+        u = _snap_to_real_line(u, pair_disc, floor)
+        inside = -1e-9 <= u[0] <= 1 + 1e-9 and -1e-9 <= u[1] <= 1 + 1e-9
+        if zone:
+            u = np.mod(u, 1.0)  # the reciprocal cell is periodic: every EP once
+            inside = True
+        if not inside:
+            continue
+        if any(np.linalg.norm(((u - v + 0.5) % 1.0) - 0.5 if zone else u - v) < 1e-7 for v in found):
+            continue
+        found.append(u)
+    records = []
+    xy_scale = np.abs(axes).max()
+    for k, u in enumerate(found):
+        xy = coords(u)
+        direction = axes[0] / np.linalg.norm(axes[0])
+
+        def along(t, xy=xy, direction=direction):
+            return matrix_at(xy + t * direction)
+
+        sig, why = _certify(along, 0.0, xy_scale, 0.0)
+        if sig is None:
+            rejected.append({**dict(zip(names, map(float, xy))), "reason": why})
+            continue
+        others = [np.linalg.norm(coords(v) - xy) for j, v in enumerate(found) if j != k]
+        radius = min([1e-3 * xy_scale] + [0.25 * d for d in others])
+        t = 2 * np.pi * np.arange(32) / 32
+        loop = np.stack([xy[0] + radius * np.cos(t), xy[1] + radius * np.sin(t)], axis=-1)
+        wind = discriminant_winding(lambda x, y: matrix_at(np.array([x, y])), loop)
+        if zone:
+            xy = fold(lattice, xy if names == ("qx", "qy") else xy[::-1])
+            xy = xy if names == ("qx", "qy") else xy[::-1]
+        records.append({"coords": tuple(map(float, xy)), "charge": int(wind["winding"]), **sig})
+    attrs = {"region": "zone" if zone else json.dumps([list(map(float, r)) for r in region]),
+             "n_grid": n, "seeds": len(seeds), "rejected": json.dumps(rejected), "message": "",
+             "fixed": json.dumps({k: float(v) for k, v in params.items()})}
+    if q is not None and len(qnames) < 2:
+        attrs["q"] = list(map(float, q_fixed))
+    return _ep_dataset(lattice, names, records, attrs)
 
 
 def ep_signatures(matrix_of, x0, scale=1.0, deltas=None):
