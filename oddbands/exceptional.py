@@ -40,7 +40,7 @@ from .symbolic import dynamical_matrix, qx, qy
 
 __all__ = [
     "real_characteristic_polynomial", "KINDS", "discriminant", "discriminant_values", "pair_discriminant", "classify",
-    "find_exceptional_points", "CodimensionWarning", "ep_signatures", "critical_ratio", "wave_region", "wave_fraction",
+    "find_exceptional_points", "CodimensionWarning", "ep_signatures", "critical_ratio", "wave_region", "wave_fraction", "ConvergenceWarning",
     "ep_contour", "discriminant_winding", "ep_charge",
 ]
 
@@ -935,22 +935,51 @@ def _negative_fraction(f):
     return total / (2 * f.size)
 
 
-def wave_fraction(lattice: Lattice, rtol=1e-4, n0=32, n_max=2048, **params):
+class ConvergenceWarning(UserWarning):
+    """An estimator stopped before reaching its requested accuracy."""
+
+
+def wave_fraction(lattice: Lattice, rtol=1e-4, n0=32, n_max=2048, *, strict=False, **params):
     r"""Fraction of the Brillouin zone where waves propagate, with an error estimate.
 
     Integrates the sign of a smooth wave indicator (the stable discriminant for 2x2) with
-    piecewise-linear triangles on periodic n x n grids, n = n0, 2 n0, …, and estimates the
-    error from successive values assuming the observed O(h²) convergence (Richardson).
-    Stops when the estimate is below ``rtol`` (absolute, as a fraction of the zone).
+    piecewise-linear triangles on periodic n x n grids, n = n0, 2 n0, …, and Richardson-
+    extrapolates successive values assuming O(h²) convergence, :math:`R_k = v_k +
+    (v_k - v_{k-1})/3`.
+
+    Convergence is claimed only when refinements agree: at least three grids, and both the
+    last Richardson correction :math:`|v_k - v_{k-1}|/3` and the change of the
+    extrapolated value :math:`|R_k - R_{k-1}|` are below ``rtol`` (absolute, as a fraction
+    of the zone). The reported ``error`` is the larger of the two (a single correction
+    alone under-reports when the grids are not yet in the asymptotic regime).
+
+    Parameters
+    ----------
+    n0 : int
+        First grid; at least 8 (a coarser grid cannot resolve a region, and its "agreement"
+        with the next would mean nothing).
+    strict : bool
+        Raise instead of warning when ``rtol`` is not reached by ``n_max``.
 
     Returns
     -------
     xarray.Dataset
-        ``value`` (Richardson-extrapolated), ``error`` (its estimate), ``raw`` fractions on
-        dim ``n`` and the attr ``converged``.
+        ``value``, ``error``, ``raw`` fractions on dim ``n``; attrs ``converged``, ``rtol``.
+
+    Warns
+    -----
+    ConvergenceWarning
+        When ``rtol`` is not reached, saying how far it got (or raises ``RuntimeError``
+        with ``strict=True``).
     """
+    import warnings
+
     check_parameters(lattice, params)
-    ns, vals = [], []
+    if not isinstance(n0, (int, np.integer)) or n0 < 8:
+        raise ValueError(f"n0 must be an integer >= 8, got {n0!r}")
+    if not (np.isfinite(rtol) and rtol > 0):
+        raise ValueError(f"rtol must be a positive number, got {rtol!r}")
+    ns, vals, rich = [], [], []
     n = n0
     err = np.inf
     value = np.nan
@@ -960,16 +989,25 @@ def wave_fraction(lattice: Lattice, rtol=1e-4, n0=32, n_max=2048, **params):
         vals.append(_negative_fraction(np.asarray(g)))
         ns.append(n)
         if len(vals) >= 2:
-            value = vals[-1] + (vals[-1] - vals[-2]) / 3  # h² Richardson
-            err = abs(vals[-1] - vals[-2]) / 3
+            rich.append(vals[-1] + (vals[-1] - vals[-2]) / 3)  # h² Richardson
+            value = rich[-1]
+            corr = abs(vals[-1] - vals[-2]) / 3
+            err = max(corr, abs(rich[-1] - rich[-2])) if len(rich) >= 2 else np.inf
             if err <= rtol:
                 break
         n *= 2
     if len(vals) == 1:
-        value, err = vals[0], np.inf
+        value = vals[0]
+    converged = bool(err <= rtol)
+    if not converged:
+        msg = (f"wave_fraction did not reach rtol={rtol:g} by n_max={n_max}: value {value:.6g}, error estimate "
+               f"{err:.3g} after grids {ns}; raise n_max or rtol")
+        if strict:
+            raise RuntimeError(msg)
+        warnings.warn(msg, ConvergenceWarning, stacklevel=2)
     return xr.Dataset({"value": value, "error": err, "raw": ("n", np.array(vals))}, coords={"n": ns},
                       attrs={"lattice": lattice.name, "parameters": json.dumps({k: float(v) for k, v in params.items()}),
-                             "converged": int(err <= rtol), "rtol": rtol})
+                             "converged": int(converged), "rtol": rtol})
 
 
 def ep_contour(lattice: Lattice, n=96, **params):

@@ -385,39 +385,53 @@ def bands(lattice: Lattice, path="GMKG", n=200, *, connect=False, **kwargs):
     return ds
 
 
-def stability(lattice: Lattice, n=48, *, refine=True, rtol=1e-10, **params):
-    r"""Least-stable mode over the Brillouin zone: :math:`\min_{\mathbf q,\,n}\mathrm{Re}\,\lambda_n`.
+def stability(lattice: Lattice, n=48, *, refine=True, rtol=0.0, **params):
+    r"""Least-stable mode over the Brillouin zone: :math:`\min_{\mathbf q,\,n}\mathrm{Re}\,\lambda_n`,
+    with a verdict that knows its own error.
 
     Scans an ``n`` x ``n`` zone grid, then (``refine``) minimises the smallest Re λ over q
-    from the best grid point (Nelder–Mead). A lattice is linearly stable when this minimum
-    is ``>= -rtol * max|λ|``: the translation modes at Γ are zero up to round-off. Even with
-    every k > 0 an odd lattice can be unstable when k^o is large.
+    from the best grid point (Nelder–Mead). Each eigenvalue carries its ``error_bound``
+    b (:mod:`oddbands.accuracy`), and the verdict is
+
+    * ``"unstable"`` when some mode has :math:`\mathrm{Re}\,\lambda < -b` (certainly
+      growing),
+    * ``"marginal"`` when none does but some mode away from Γ has
+      :math:`\mathrm{Re}\,\lambda \le b` (neutral within the error: floppy families, purely
+      odd springs with k = 0, whose exact Re λ is 0),
+    * ``"stable"`` otherwise (the translations at Γ itself are always neutral and are not
+      counted).
 
     Parameters
     ----------
     lattice : Lattice
     n : int
         Grid resolution.
+    rtol : float
+        An extra tolerance, as a fraction of max|λ|, added to every error bound (0: the
+        bounds alone decide).
     **params : float
         Scalar parameter values (sweep by calling repeatedly, or use :func:`spectrum`).
 
     Returns
     -------
     xarray.Dataset
-        Scalars ``min_re`` (the minimum Re λ), ``qx``, ``qy`` (where), ``band`` (which),
-        ``max_abs`` (the scale), and ``stable`` (bool).
+        Scalars ``min_re`` (the minimum Re λ off Γ), ``qx``, ``qy`` (where), ``band``
+        (which), ``error_bound`` (of that eigenvalue), ``max_abs`` (the scale), ``verdict``,
+        ``marginal`` and ``stable`` (True unless the verdict is "unstable": no mode grows).
     """
     values = check_parameters(lattice, params)
     for p, v in values.items():
         if v.ndim:
             raise ValueError(f"stability takes scalar parameters; {p} has shape {v.shape}")
     grid = bz_grid(lattice, n)
-    ds = spectrum(lattice, grid, **params)
-    re = ds.eigenvalue.real
+    ds = spectrum(lattice, grid, omega=False, **params)
+    re = ds.eigenvalue.real.values
     scale = float(np.abs(ds.eigenvalue).max())
-    # exclude Γ, where the translations sit at λ = 0 exactly
-    at_gamma = (np.hypot(ds.qx, ds.qy) == 0)
-    re_min = np.where(at_gamma.values, np.inf, re.isel(band=0).values)
+    bound = ds.error_bound.values + rtol * scale
+    at_gamma = (np.hypot(ds.qx, ds.qy) == 0).values
+    certified_grid = float(np.min(re + bound))  # < 0: some mode certainly grows
+    neutral_grid = float(np.min(np.where(at_gamma[..., None], np.inf, re - bound)))
+    re_min = np.where(at_gamma, np.inf, re[..., 0])
     idx = np.unravel_index(int(np.argmin(re_min)), re_min.shape)
     best_q = np.array([float(ds.qx.values[idx]), float(ds.qy.values[idx])])
     best = float(re_min[idx])
@@ -429,17 +443,25 @@ def stability(lattice: Lattice, n=48, *, refine=True, rtol=1e-10, **params):
         res = optimize.minimize(objective, best_q, method="Nelder-Mead",
                                 options={"xatol": 1e-10, "fatol": 1e-14 * max(scale, 1.0)})
         if res.fun < best and np.hypot(*res.x) > 0:
-            best, best_q = float(res.fun), res.x
-    lam = eig_sorted(f(best_q, **params))
+            best_q = res.x
+    at = spectrum(lattice, best_q, omega=False, **params)
+    lam, b = at.eigenvalue.values, at.error_bound.values + rtol * scale
     band = int(np.argmin(lam.real))
+    best = min(best, float(lam.real[band]))
+    certified = min(certified_grid, float(np.min(lam.real + b)))
+    neutral = min(neutral_grid, float(np.min(lam.real - b)))
+    verdict = "unstable" if certified < 0 else ("marginal" if neutral <= 0 else "stable")
     return xr.Dataset(
         {
             "min_re": best,
             "qx": float(best_q[0]),
             "qy": float(best_q[1]),
             "band": band,
+            "error_bound": float(b[band]),
             "max_abs": scale,
-            "stable": bool(best >= -rtol * scale),
+            "verdict": verdict,
+            "marginal": verdict == "marginal",
+            "stable": verdict != "unstable",
         },
         attrs={"lattice": lattice.name, "parameters": json.dumps({p: float(v) for p, v in values.items()}),
                "grid": n, "conventions": conventions.CONVENTIONS_VERSION},
