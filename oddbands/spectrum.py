@@ -447,7 +447,11 @@ def stability(lattice: Lattice, n=48, *, refine=True, rtol=0.0, **params):
     at = spectrum(lattice, best_q, omega=False, **params)
     lam, b = at.eigenvalue.values, at.error_bound.values + rtol * scale
     band = int(np.argmin(lam.real))
-    best = min(best, float(lam.real[band]))
+    if float(lam.real[band]) > best:  # the grid point stays the least stable one found
+        best_q = np.array([float(ds.qx.values[idx]), float(ds.qy.values[idx])])
+        lam, b = ds.eigenvalue.values[idx], bound[idx]
+        band = int(np.argmin(lam.real))
+    best = float(lam.real[band])  # reported from the bounded spectrum, not the plain search
     certified = min(certified_grid, float(np.min(lam.real + b)))
     neutral = min(neutral_grid, float(np.min(lam.real - b)))
     verdict = "unstable" if certified < 0 else ("marginal" if neutral <= 0 else "stable")

@@ -1,4 +1,6 @@
 """Per-eigenvalue error bounds and the slow-subspace refinement, against mpmath."""
+import functools
+
 import mpmath
 import numpy as np
 import pytest
@@ -22,15 +24,20 @@ RECT = rectangular_two_site()
 RECT_P = dict(kd1=1.0, kod1=0.3, kd2=0.5, kod2=-0.2, kd3=0.7, kod3=0.1, ka=0.4, koa=0.6)
 
 
-def mp_eigenvalues(lattice, q, params, dps=40):
-    """Eigenvalues of the symbolic D(q) in ``dps``-digit arithmetic (independent of numpy)."""
+@functools.lru_cache(maxsize=None)
+def _mp_function(lattice):
     D = ob.dynamical_matrix(lattice, "site")
-    subs = {ob.qx: sp.Float(q[0], dps), ob.qy: sp.Float(q[1], dps),
-            **{ob.parameter_symbol(p): sp.Float(v, dps) for p, v in params.items()}}
+    args = (ob.qx, ob.qy, *(ob.parameter_symbol(p) for p in lattice.parameters))
+    return sp.lambdify(args, D, modules="mpmath")
+
+
+def mp_eigenvalues(lattice, q, params, dps=40):
+    """Eigenvalues of the symbolic D(q) evaluated and solved in ``dps``-digit mpmath
+    arithmetic (independent of the numpy route)."""
     with mpmath.workdps(dps):
-        M = mpmath.matrix([[mpmath.mpmathify(complex(0)) + mpmath.mpmathify(str(sp.N(e.xreplace(subs), dps))
-                                                                            .replace("*I", "j"))
-                            for e in D.row(i)] for i in range(D.rows)])
+        vals = [mpmath.mpf(float(q[0])), mpmath.mpf(float(q[1]))] + [mpmath.mpf(float(params[p]))
+                                                                       for p in lattice.parameters]
+        M = mpmath.matrix(_mp_function(lattice)(*vals).tolist())
         return np.array([complex(e) for e in mpmath.eig(M, left=False, right=False)])
 
 

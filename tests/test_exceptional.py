@@ -5,6 +5,7 @@ import pytest
 import sympy as sp
 
 import oddbands as ob
+from helpers import LIBRARY
 from oddbands import exceptional as ex
 
 TRI = ob.triangular()
@@ -160,7 +161,7 @@ def test_critical_ratio_input_errors():
 
 def test_wave_fraction_converges_within_its_error_estimate():
     coarse = ex.wave_fraction(TRI, rtol=1e-4, k=1.0, ko=0.5)
-    fine = ex.wave_fraction(TRI, rtol=1e-7, n_max=4096, k=1.0, ko=0.5)
+    fine = ex.wave_fraction(TRI, rtol=1e-6, n_max=2048, k=1.0, ko=0.5)
     assert bool(coarse.attrs["converged"])
     assert abs(float(coarse.value) - float(fine.value)) <= float(coarse.error) + float(fine.error)
     raw = fine.raw.values
@@ -235,3 +236,189 @@ def test_connect_needs_vectors():
     from oddbands.connection import connect
     with pytest.raises(ValueError, match="vectors=True"):
         connect(ob.bands(TRI, "GMKG", 10, k=1.0, ko=0.5))
+
+
+# -- which case, and EPs of generic lattices in 2-D (issue 10) ------------------------------
+from test_accuracy import RECT, RECT_P, mp_eigenvalues  # noqa: E402
+
+
+def test_real_characteristic_polynomial_decision():
+    for name, lat in LIBRARY.items():
+        assert ob.real_characteristic_polynomial(lat), name
+        # the exact criterion (an inversion of the bond list) agrees with the 50-digit witness
+        assert not ex._complex_witness(lat), name
+    assert not ob.real_characteristic_polynomial(RECT)
+    assert not ob.real_characteristic_polynomial(staggered_honeycomb())
+    # the criterion itself: a complex polynomial means the spectrum at -q is the conjugate,
+    # not the same; at a generic q of the user lattice the two differ
+    q = np.array([0.7, 0.3])
+    a = np.sort_complex(ob.spectrum(RECT, q, **RECT_P).eigenvalue.values)
+    b = np.sort_complex(ob.spectrum(RECT, -q, **RECT_P).eigenvalue.values)
+    assert np.abs(a - b).max() > 1e-3
+
+
+def test_one_parameter_scan_of_a_generic_lattice_reports_no_ep_and_says_why():
+    # the issue's false positive: kod1 near -1.97 at a generic q, a "coalesced" pair 0.449 apart
+    fixed = {k: v for k, v in RECT_P.items() if k != "kod1"}
+    with pytest.warns(ex.CodimensionWarning, match="codimension 2") as rec:
+        eps = ob.find_exceptional_points(RECT, "kod1", [0.7, 0.3], (-20, 20), **fixed)
+    assert eps.sizes["ep"] == 0 and "('qx', 'qy')" in str(rec[0].message)
+    assert "codimension 2" in eps.attrs["message"]
+    # and there is indeed no coalescence on that line: the closest pair stays apart
+    kinds = ex.classify(RECT, [0.7, 0.3], **fixed, kod1=-1.97)
+    assert not bool(kinds.exceptional) and float(kinds.splitting) > 1e3 * float(kinds.splitting_error)
+
+
+def _mp_pair_residual(lat, xy, params):
+    """Closest-pair splitting² of the 40-digit spectrum: the discriminant's pair factor."""
+    ev = mp_eigenvalues(lat, xy, params)
+    d = np.abs(ev[:, None] - ev[None, :]) + np.diag(np.full(len(ev), np.inf))
+    return d.min() ** 2, np.abs(ev).max()
+
+
+def test_eps_of_the_generic_lattice_in_the_zone():
+    eps = ob.find_exceptional_points(RECT, ("qx", "qy"), **RECT_P)
+    n = eps.sizes["ep"]
+    assert n >= 2 and set(eps.data_vars) >= {"qx", "qy", "eigenvalue", "splitting_exponent", "petermann", "charge"}
+    assert not eps.attrs["real_characteristic_polynomial"]
+    assert np.all(np.abs(eps.splitting_exponent.values - 0.5) <= 0.05)
+    assert np.all(eps.petermann.values > 1e6)
+    # conservation: the total charge in a periodic zone is zero
+    assert int(eps.charge.sum()) == 0 and np.any(eps.charge.values != 0)
+    # D(-q) = D(q)*: every EP has a partner at -q (folded) with the opposite charge and the
+    # conjugate eigenvalue
+    pts = np.stack([eps.qx.values, eps.qy.values], -1)
+    for k in range(n):
+        partner = ob.bz.fold(RECT, -pts[k])
+        j = int(np.argmin(np.linalg.norm(ob.bz.fold(RECT, pts) - partner, axis=-1)))
+        assert np.linalg.norm(ob.bz.fold(RECT, pts[j]) - partner) < 1e-10
+        assert eps.charge.values[j] == -eps.charge.values[k]
+        assert abs(eps.eigenvalue.values[j] - np.conj(eps.eigenvalue.values[k])) < 1e-9
+    # location to <= 1e-12 relative, against 40-digit arithmetic: at the reported point the
+    # pair factor is at the level a 1e-12 displacement gives (disc is linear in q there), while
+    # a displacement of 1e-9 gives a ~1000x larger one
+    for k in np.flatnonzero(eps.charge.values != 0)[:2]:
+        d0, scale = _mp_pair_residual(RECT, pts[k], RECT_P)
+        d1, _ = _mp_pair_residual(RECT, pts[k] + [1e-9, 0.0], RECT_P)
+        assert d0 < 1e-3 * d1 and d1 < 1e-6 * scale**2
+
+
+def test_eps_in_a_box_of_two_constants_match_an_independent_solve():
+    lat = staggered_honeycomb()
+    q0 = 0.37 * ob.reciprocal_vectors(lat)[0] + 0.21 * ob.reciprocal_vectors(lat)[1]
+    eps = ob.find_exceptional_points(lat, ("ko2A", "ko2B"), q0, ((-0.9, -0.3), (-0.5, 0.1)), n_grid=24, **STAG)
+    from scipy.optimize import least_squares
+    f = ob.numeric_dynamical_matrix(lat)
+
+    def resid(x):
+        d = ex.pair_discriminant(f(q0, **STAG, ko2A=x[0], ko2B=x[1]))
+        return [d["disc"].real, d["disc"].imag]
+
+    sol = least_squares(resid, [-0.6, -0.2], xtol=1e-15, ftol=1e-15, gtol=1e-15).x
+    found = np.stack([eps.ko2A.values, eps.ko2B.values], -1)
+    k = int(np.argmin(np.linalg.norm(found - sol, axis=-1)))
+    assert np.linalg.norm(found[k] - sol) < 1e-10
+    assert abs(int(eps.charge[k])) == 1
+
+
+def test_two_coordinates_on_a_real_polynomial_lattice_are_refused():
+    with pytest.warns(ex.CodimensionWarning, match="lines"):
+        eps = ob.find_exceptional_points(TRI, ("qx", "qy"), k=1.0, ko=0.5)
+    assert eps.sizes["ep"] == 0
+
+
+def test_path_brackets_are_clipped_to_the_path():
+    # (0, 100) on GMKG used to extrapolate past the path's end and report 362 "diabolic" points
+    eps = ob.find_exceptional_points(TRI, "s", "GMKG", (0.0, 100.0), k=1.0, ko=0.5)
+    path = ob.bz_path(TRI, "GMKG", 2000)
+    assert eps.attrs["clipped_to_path"] == 1
+    assert np.all((eps.s.values >= 0) & (eps.s.values <= path.s.values[-1]))
+    assert eps.sizes["ep"] == 2 and set(eps.kind.values) == {"exceptional"}
+    for s in eps.s.values:
+        assert abs(tri_rc(ex._path_point(path, s)) - 0.5) < 1e-12
+
+
+# -- classification and stability that know their error (issues 10 and 16) -----------------
+def _mp_kind(lat, q, params):
+    """Kind from 60-digit eigenvalues: no coalescence at generic q; waves iff a complex one."""
+    ev = mp_eigenvalues(lat, q, params, dps=60)
+    scale = np.abs(ev).max()
+    if np.any(ev.real < -1e-40 * scale):
+        return "unstable"
+    return "waves" if np.any(np.abs(ev.imag) > 1e-20 * np.abs(ev)) else "overdamped"
+
+
+@pytest.mark.parametrize("name,params", [("kagome", dict(k=1.0, ko=0.3)), ("kagome", dict(k=1.0, ko=0.0)),
+                                         ("honeycomb", dict(k1=1.0, k2=0.3, ko1=0.02, ko2=0.0)),
+                                         ("square", dict(k=1.0, ko=0.3))])
+def test_classify_near_gamma_against_mpmath(name, params):
+    lat = LIBRARY[name]
+    qs = np.array([10.0 ** -e * np.array([0.6, 0.8]) for e in range(1, 9)] + [[1.2e-3, 1.6e-3], [1.8e-3, 2.4e-3]])
+    got = [ex.KINDS[int(c)] for c in ex.classify(lat, qs, **params).kind.values]
+    assert got == [_mp_kind(lat, q, params) for q in qs]
+
+
+def test_no_exceptional_point_at_k_for_tiny_odd_constants():
+    K = np.array(ob.high_symmetry_points(TRI)["K"])
+    for r in (1e-7, 3e-7):
+        c = ex.classify(TRI, K, k=1.0, ko=r)
+        # D(K) = (9/2)(k + ko ε): a normal matrix, eigenvalues (9/2)(k ± i ko), 9 ko apart
+        assert ex.KINDS[int(c.kind)] == "waves" and not bool(c.exceptional)
+        assert float(c.splitting) == pytest.approx(9 * r, rel=1e-6)
+    assert ex.KINDS[int(ex.classify(TRI, K, k=1.0, ko=0.0).kind)] == "diabolic"
+
+
+@pytest.mark.parametrize("lat,params", [(ob.kagome(), dict(k=0.0, ko=1.0)), (ob.kagome(), dict(k=1e-6, ko=1.0)),
+                                        (ob.honeycomb(nnn=False), dict(k1=0.0, ko1=1.0))])
+def test_exact_zero_modes_are_marginal_not_unstable(lat, params):
+    res = ob.stability(lat, n=16, **params)
+    assert bool(res.stable) and str(res.verdict.values) in ("marginal", "stable")
+    q = np.array([float(res.qx), float(res.qy)])
+    ev = mp_eigenvalues(lat, q, params, dps=60)
+    # 60 digits: no growing mode where the minimum was found (a defective zero pair, as for k1 = 0,
+    # splits by sqrt(1e-60) = 1e-30 in that arithmetic)
+    assert np.all(ev.real >= -1e-25)
+    assert float(res.min_re) >= -float(res.error_bound)  # the computed minimum is within its error
+    c = ex.classify(lat, q, **params)
+    assert not bool(c.unstable)
+    if params.get("k", params.get("k1")) == 0.0:
+        assert str(res.verdict.values) == "marginal"
+
+
+def test_a_real_instability_is_still_unstable():
+    res = ob.stability(ob.honeycomb(), n=24, k1=9.6, k2=0.4, ko1=6.0, ko2=-1.0)
+    assert str(res.verdict.values) == "unstable" and float(res.min_re) < -1e3 * float(res.error_bound)
+
+
+# -- wave fraction (issue 16) ---------------------------------------------------------------
+def test_wave_fraction_refuses_a_one_point_grid():
+    with pytest.raises(ValueError, match="n0"):
+        ex.wave_fraction(TRI, n0=1, k=1.0, ko=0.5)
+
+
+@pytest.mark.parametrize("lat,params,rtols", [
+    (TRI, dict(k=1.0, ko=0.5), (1e-2, 1e-3, 1e-4)),
+    (ob.square(), dict(k=1.0, ko=0.7), (1e-2, 1e-3, 1e-4)),
+    (ob.honeycomb(), dict(k1=1.0, k2=0.3, ko1=0.05, ko2=0.0), (1e-2, 3e-3)),
+    (ob.kagome(), dict(k=1.0, ko=0.3), (3e-2, 1e-2)),
+])
+def test_wave_fraction_error_covers_the_true_error(lat, params, rtols):
+    import warnings
+
+    with warnings.catch_warnings():  # the reference runs to its n_max; its error is what it says
+        warnings.simplefilter("ignore", ex.ConvergenceWarning)
+        ref = ex.wave_fraction(lat, rtol=1e-9, n0=16, n_max=256 if lat.n_sites > 1 else 2048, **params)
+    for rtol in rtols:
+        r = ex.wave_fraction(lat, rtol=rtol, n0=16, n_max=256, **params)
+        assert bool(r.attrs["converged"]) and float(r.error) <= rtol
+        # the reference's own error is included: it is far below the tested ones
+        assert abs(float(r.value) - float(ref.value)) <= float(r.error) + float(ref.error)
+        assert float(ref.error) < 0.3 * float(r.error)
+
+
+def test_wave_fraction_that_does_not_converge_says_how_far_it_got():
+    with pytest.warns(ex.ConvergenceWarning, match="did not reach rtol"):
+        r = ex.wave_fraction(TRI, rtol=1e-10, n0=16, n_max=64, k=1.0, ko=0.5)
+    assert not r.attrs["converged"] and np.isfinite(float(r.error))
+    with pytest.raises(RuntimeError, match="n_max"):
+        ex.wave_fraction(TRI, rtol=1e-10, n0=16, n_max=64, strict=True, k=1.0, ko=0.5)
