@@ -75,12 +75,15 @@ def section_speed(sizes, loop_max):
                 q = rng.uniform(-5, 5, (N, 2))
                 rep = 3 if N <= 100_000 else 1
                 t_odd, _ = best_of(lambda: ob.spectrum(lat, q, vectors=vectors, omega=False, **params), rep)
+                t_nobound, _ = best_of(lambda: ob.spectrum(lat, q, vectors=vectors, omega=False, error_bound=False,
+                                                           **params), rep)
                 t_lam, _ = best_of(lambda: lambdify_baseline(lat, q, params, vectors), rep)
                 nl = min(N, loop_max)
                 t_loop, _ = best_of(lambda: loop_baseline(lat, q[:nl], params, vectors), 1)
                 t_loop *= N / nl
                 rows.append({"lattice": name, "N": N, "mode": "vectors" if vectors else "values",
                              "oddbands_s": t_odd, "lambdify_s": t_lam, "loop_s": t_loop,
+                             "error_bound_share": (t_odd - t_nobound) / t_odd,
                              "loop_measured_points": nl,
                              "vs_loop": t_loop / t_odd, "vs_lambdify": t_lam / t_odd, "ns_per_point": 1e9 * t_odd / N})
                 print(f"  {name:10s} {rows[-1]['mode']:7s} N={N:>8d}  {rows[-1]['ns_per_point']:8.1f} ns/pt  "
@@ -316,6 +319,12 @@ def plot(ep_rows, small_rows, cb_rows, path):
     plt.close(fig)
 
 
+def _share(row):
+    """Fraction of the spectrum call spent on the default per-eigenvalue error_bound."""
+    v = row.get("error_bound_share")
+    return "not measured" if v is None else f"{100 * v:.0f}%"
+
+
 def report(res):
     m = res["machine"]
     L = ["# oddbands benchmark report", "",
@@ -330,11 +339,13 @@ def report(res):
          "`np.linalg.eigvals`/`eig` (how phonopy, PythTB and pybinding sweep k; for N = 1e6 timed on a "
          "measured subset and scaled linearly), (ii) `sympy.lambdify` of D plus batched `np.linalg.eigvals`/`eig`. "
          "oddbands is `spectrum(..., omega=False)` (sorted, gauge-fixed; with vectors also the biorthonormal left "
-         "vectors, which the baselines do not compute).", "",
-         "| lattice | mode | N | oddbands ns/pt | × per-point loop | × lambdify + batched |", "|---|---|---|---|---|---|"]
+         "vectors, which the baselines do not compute), with its default per-eigenvalue `error_bound`; the last "
+         "column is the share of the call that bound costs (`error_bound=False` saves it).", "",
+         "| lattice | mode | N | oddbands ns/pt | × per-point loop | × lambdify + batched | error_bound share |",
+         "|---|---|---|---|---|---|---|"]
     for r in res["speed"]:
         L.append(f"| {r['lattice']} | {r['mode']} | {r['N']:.0e} | {r['ns_per_point']:.1f} | {r['vs_loop']:.0f} | "
-                 f"{r['vs_lambdify']:.2f} |")
+                 f"{r['vs_lambdify']:.2f} | {_share(r)} |")
     floors = res["floors"]
     L += ["", "Floors: " + "; ".join(f"{k}: {'**met**' if v['met'] else '**NOT met**'} ({v['value']})"
                                       for k, v in floors.items()), "",

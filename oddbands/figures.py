@@ -326,6 +326,86 @@ def derivation_checks(out: Path, fast=False):
     return [md, js]
 
 
+def generic_two_site():
+    """A two-site lattice without inversion symmetry (complex characteristic polynomial):
+    rectangular cell a1 = (2, 0), a2 = (0, 1), sites (0, 0) and (1, 1/2), four bond
+    families with their own constants (the lattice of issue 10)."""
+    from fractions import Fraction
+
+    from .lattice import Bond, Lattice, Site
+
+    sites = [Site("A", (0, 0)), Site("B", (1, Fraction(1, 2)))]
+    bonds = [Bond("A", "B", (0, 0), "kd1", "kod1"), Bond("A", "B", (-1, 0), "kd2", "kod2"),
+             Bond("A", "B", (0, -1), "kd3", "kod3"), Bond("A", "A", (0, 1), "ka", "koa")]
+    return Lattice(((2, 0), (0, 1)), sites, bonds, name="generic-two-site")
+
+
+#: Constants of the figure's generic lattice.
+GENERIC_PARAMS = dict(kd1=1.0, kod1=0.3, kd2=0.5, kod2=-0.2, kd3=0.7, kod3=0.1, ka=0.4, koa=0.6)
+
+
+def ep_generic(out: Path, fast=False):
+    """EPs of a generic two-site lattice in the (qx, qy) zone with their charges, and the
+    per-eigenvalue error bound on the bands along a line through one of them.
+
+    Left: the phase of the discriminant (colour) on a zone grid (48² fast, 160²) with every
+    certified EP of :func:`find_exceptional_points` (charge +1 ▲, -1 ▼, 0 ●). Right: Re λ
+    of the two middle bands on a line through a charged EP (top) and their ``error_bound``
+    (bottom, log scale), which peaks like δ^(-1/2) toward the EP and stays finite on it.
+    """
+    import matplotlib.pyplot as plt
+    import xarray as xr
+
+    from .bz import bz_grid, reciprocal_vectors
+    from .exceptional import discriminant_values, find_exceptional_points
+    from .spectrum import spectrum
+
+    lat, p = generic_two_site(), GENERIC_PARAMS
+    eps = find_exceptional_points(lat, ("qx", "qy"), **p)
+    grid = bz_grid(lat, 48 if fast else 160)
+    disc = discriminant_values(lat, grid.values, **p)
+    charged = int(np.flatnonzero(eps.charge.values != 0)[0])
+    ep_q = np.array([float(eps.qx[charged]), float(eps.qy[charged])])
+    t = np.linspace(-0.25, 0.25, 201 if fast else 801)
+    line = xr.DataArray(ep_q + t[:, None] * np.array([1.0, 0.0]), dims=("q", "xy"),
+                        coords={"t": ("q", t), "xy": ["x", "y"]})
+    ds = spectrum(lat, line, **p)
+    fig, (ax0, ax1) = plt.subplots(1, 2, figsize=(9, 3.8))
+    ax0.scatter(grid.values[..., 0].ravel(), grid.values[..., 1].ravel(), c=np.angle(disc.values).ravel(),
+                cmap="twilight", s=2, rasterized=True)
+    for c, marker in ((1, "^"), (-1, "v"), (0, "o")):
+        sel = eps.charge.values == c
+        ax0.scatter(eps.qx.values[sel], eps.qy.values[sel], marker=marker, s=60, facecolor="white",
+                    edgecolor="black", label=f"charge {c:+d}" if c else "charge 0", zorder=3)
+    ax0.set_xlabel("$q_x$")
+    ax0.set_ylabel("$q_y$")
+    ax0.set_aspect("equal")
+    ax0.legend(fontsize=7, loc="upper right")
+    ax0.set_title("EPs and arg Disc, generic two-site lattice", fontsize=9)
+    ax1.remove()
+    top = fig.add_subplot(2, 2, 2)
+    bottom = fig.add_subplot(2, 2, 4, sharex=top)
+    lam = ds.eigenvalue.values
+    pair = np.argsort(np.abs(lam - complex(eps.eigenvalue[charged])), axis=-1)[:, :2]
+    for b in range(lat.dim):
+        top.plot(t, lam[:, b].real, color="0.7", lw=0.8)
+    for k in range(2):
+        sel_lam = np.take_along_axis(lam, pair[:, k:k + 1], -1)[:, 0]
+        sel_err = np.take_along_axis(ds.error_bound.values, pair[:, k:k + 1], -1)[:, 0]
+        top.plot(t, sel_lam.real, ".", ms=1.5, color=f"C{k}")
+        bottom.semilogy(t, sel_err, color=f"C{k}", lw=0.9)
+    top.set_ylabel(r"Re $\lambda$")
+    bottom.set_ylabel("error bound")
+    bottom.set_xlabel(r"$q_x - q_x^{\rm EP}$ (at $q_y^{\rm EP}$)")
+    top.set_title("bands through an EP and their error bound", fontsize=9)
+    fig.tight_layout()
+    png, nc = out / "ep_generic.png", out / "ep_generic.nc"
+    fig.savefig(png, dpi=150)
+    plt.close(fig)
+    io.save(eps.drop_vars("kind"), nc)
+    return [png, nc]
+
+
 #: Figures by name, in the order ``oddbands reproduce`` makes them.
 FIGURES = {"bands_triangular": bands_triangular, "fig2c": fig2c, "fig3": fig3, "fig3_animation": fig3_animation, "fig4a": fig4a,
-           "fig4b": fig4b, "fig4c": fig4c, "derivation_checks": derivation_checks}
+           "fig4b": fig4b, "fig4c": fig4c, "derivation_checks": derivation_checks, "ep_generic": ep_generic}
