@@ -82,10 +82,10 @@ def section_speed(sizes, loop_max):
                 t_loop, _ = best_of(lambda: loop_baseline(lat, q[:nl], params, vectors), 1)
                 t_loop *= N / nl
                 rows.append({"lattice": name, "N": N, "mode": "vectors" if vectors else "values",
-                             "oddbands_s": t_odd, "lambdify_s": t_lam, "loop_s": t_loop,
-                             "error_bound_share": (t_odd - t_nobound) / t_odd,
-                             "loop_measured_points": nl,
-                             "vs_loop": t_loop / t_odd, "vs_lambdify": t_lam / t_odd, "ns_per_point": 1e9 * t_odd / N})
+                             "oddbands_s": t_nobound, "with_error_bound_s": t_odd, "lambdify_s": t_lam,
+                             "loop_s": t_loop, "error_bound_share": (t_odd - t_nobound) / t_odd,
+                             "loop_measured_points": nl, "vs_loop": t_loop / t_nobound,
+                             "vs_lambdify": t_lam / t_nobound, "ns_per_point": 1e9 * t_nobound / N})
                 print(f"  {name:10s} {rows[-1]['mode']:7s} N={N:>8d}  {rows[-1]['ns_per_point']:8.1f} ns/pt  "
                       f"x{rows[-1]['vs_loop']:7.1f} loop  x{rows[-1]['vs_lambdify']:5.2f} lambdify", flush=True)
     return rows
@@ -339,8 +339,9 @@ def report(res):
          "`np.linalg.eigvals`/`eig` (how phonopy, PythTB and pybinding sweep k; for N = 1e6 timed on a "
          "measured subset and scaled linearly), (ii) `sympy.lambdify` of D plus batched `np.linalg.eigvals`/`eig`. "
          "oddbands is `spectrum(..., omega=False)` (sorted, gauge-fixed; with vectors also the biorthonormal left "
-         "vectors, which the baselines do not compute), with its default per-eigenvalue `error_bound`; the last "
-         "column is the share of the call that bound costs (`error_bound=False` saves it).", "",
+         "vectors, which the baselines do not compute) with `error_bound=False`, the work the baselines do; the last "
+         "column is the share of a default call (which adds the per-eigenvalue `error_bound`) that the bound costs.",
+         "",
          "| lattice | mode | N | oddbands ns/pt | × per-point loop | × lambdify + batched | error_bound share |",
          "|---|---|---|---|---|---|---|"]
     for r in res["speed"]:

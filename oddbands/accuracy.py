@@ -305,6 +305,8 @@ def _groups(lattice, params, N):
     """Indices of points sharing a parameter row, and that row's slow basis."""
     names = lattice.parameters
     P = np.stack([np.broadcast_to(np.asarray(params[n], float), (N,)) for n in names], axis=-1)
+    if N == 0 or np.all(P == P[0]):  # the common case: one set of constants (no sort needed)
+        return [(np.arange(N), _kernel(lattice, tuple(float(x) for x in P[0])) if N else None)]
     rows, inverse = np.unique(P, axis=0, return_inverse=True)
     inverse = np.asarray(inverse).reshape(-1)
     bases = _kernels(lattice, rows)
@@ -312,9 +314,15 @@ def _groups(lattice, params, N):
 
 
 def _slow_selection(lam, z):
+    """Points whose z smallest |λ| are all below SLOW_RTOL of the largest, and those z."""
     mag = np.abs(lam)
-    idx = np.argsort(mag, axis=-1)[:, :z]
-    sel = np.take_along_axis(mag, idx, axis=-1).max(axis=-1) <= SLOW_RTOL * mag.max(axis=-1)
+    sel = np.zeros(len(mag), dtype=bool)
+    idx = np.zeros((len(mag), z), dtype=int)
+    cand = np.flatnonzero(mag.min(axis=-1) <= SLOW_RTOL * mag.max(axis=-1))  # necessary; cheap
+    if len(cand):
+        i = np.argsort(mag[cand], axis=-1)[:, :z]
+        idx[cand] = i
+        sel[cand] = np.take_along_axis(mag[cand], i, axis=-1).max(axis=-1) <= SLOW_RTOL * mag[cand].max(axis=-1)
     return sel, idx
 
 
