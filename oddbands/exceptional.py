@@ -854,6 +854,7 @@ def critical_ratio(lattice: Lattice, q, r_max=1e7, **fixed):
     xarray.DataArray
         r_c on the q dims (with ``s`` for paths).
     """
+    _require_real(lattice, "critical_ratio")
     if isinstance(q, str):
         q = bz_path(lattice, q, 200)
     qda = q if isinstance(q, xr.DataArray) else None
@@ -894,9 +895,23 @@ def _critical_at(lattice, q, fixed, r_max):
     return np.inf
 
 
+def _require_real(lattice, what):
+    """The wave indicator (sign of Re(λi - λj)² over real-part neighbours) marks complex
+    *conjugate* pairs, which only a real characteristic polynomial guarantees. With a complex
+    one the eigenvalues are complex for any k^o ≠ 0 generically (no threshold, no wave
+    region boundary, EPs isolated points), so these tools do not apply."""
+    if not real_characteristic_polynomial(lattice):
+        raise ValueError(
+            f"{what} needs a real characteristic polynomial (single-site or inversion-symmetric lattice); "
+            f"{lattice.name!r} has a complex one, so its eigenvalues are generically complex for any k^o != 0 "
+            f"and its EPs are isolated points: use find_exceptional_points(lattice, ('qx', 'qy'), ...) and "
+            f"spectrum() instead")
+
+
 # -- regions of the Brillouin zone -----------------------------------------------------
 def wave_region(lattice: Lattice, n=128, **params):
     """Boolean map of the zone where waves propagate, on :func:`oddbands.bz_grid` (n x n)."""
+    _require_real(lattice, "wave_region")
     grid = bz_grid(lattice, n)
     g = _indicator(lattice, grid.values, params)
     return xr.DataArray(g < 0, dims=("q1", "q2"), coords={"qx": (("q1", "q2"), grid.values[..., 0]),
@@ -975,6 +990,7 @@ def wave_fraction(lattice: Lattice, rtol=1e-4, n0=32, n_max=2048, *, strict=Fals
     import warnings
 
     check_parameters(lattice, params)
+    _require_real(lattice, "wave_fraction")
     if not isinstance(n0, (int, np.integer)) or n0 < 8:
         raise ValueError(f"n0 must be an integer >= 8, got {n0!r}")
     if not (np.isfinite(rtol) and rtol > 0):
@@ -1026,6 +1042,7 @@ def ep_contour(lattice: Lattice, n=96, **params):
     import contourpy
 
     check_parameters(lattice, params)
+    _require_real(lattice, "ep_contour")
     b = reciprocal_vectors(lattice)
     f = np.arange(n + 1) / n
     F1, F2 = np.meshgrid(f, f, indexing="ij")

@@ -422,3 +422,16 @@ def test_wave_fraction_that_does_not_converge_says_how_far_it_got():
     assert not r.attrs["converged"] and np.isfinite(float(r.error))
     with pytest.raises(RuntimeError, match="n_max"):
         ex.wave_fraction(TRI, rtol=1e-10, n0=16, n_max=64, strict=True, k=1.0, ko=0.5)
+
+
+def test_threshold_tools_refuse_a_complex_characteristic_polynomial():
+    # r_c and the wave region assume conjugate pairs; the generic lattice's eigenvalues are
+    # complex as soon as k^o != 0 (first order: v^H D1 v is complex), so there is no threshold
+    lam = ob.spectrum(RECT, [0.7, 0.3], **{**RECT_P, **{k: 1e-3 * v for k, v in RECT_P.items() if k.startswith("ko")}})
+    assert np.all(np.abs(lam.eigenvalue.values[1:].imag) > 0)
+    k_only = {k: v for k, v in RECT_P.items() if not k.startswith("ko")}
+    for call in (lambda: ex.critical_ratio(RECT, [0.7, 0.3], **k_only),
+                 lambda: ex.wave_fraction(RECT, **RECT_P), lambda: ex.wave_region(RECT, 8, **RECT_P),
+                 lambda: ex.ep_contour(RECT, 8, **RECT_P)):
+        with pytest.raises(ValueError, match="complex one"):
+            call()
