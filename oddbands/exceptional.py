@@ -3,9 +3,12 @@ r"""Exceptional points: discriminants, classification, location, thresholds and 
 The discriminant of the characteristic polynomial of D(q),
 :math:`\mathrm{Disc} = \prod_{i<j}(\lambda_i - \lambda_j)^2`, vanishes where two
 eigenvalues coalesce. For a real characteristic polynomial (every library lattice: single
-sites give a real D(q), the others are inversion symmetric) it is real, and a coalescing
-pair is a complex pair (waves) where its factor is negative and a real pair (overdamped)
-where it is positive.
+sites give a real D(q), the others are inversion symmetric;
+:func:`real_characteristic_polynomial` decides it per lattice) it is real, EPs have
+codimension 1, and a coalescing pair is a complex pair (waves) where its factor is negative
+and a real pair (overdamped) where it is positive. For a complex one (a lattice without
+inversion symmetry) Disc is complex, EPs have codimension 2 (points in a plane, with a
+charge), and :func:`find_exceptional_points` searches two coordinates.
 
 Near an exceptional point (EP) the eigenvalues themselves are ill-conditioned (errors
 :math:`\sim\sqrt{\epsilon}\|D\|`), so the discriminant is never formed from them naively:

@@ -356,7 +356,7 @@ def ep_generic(out: Path, fast=False):
     import matplotlib.pyplot as plt
     import xarray as xr
 
-    from .bz import bz_grid, reciprocal_vectors
+    from .bz import bz_grid
     from .exceptional import discriminant_values, find_exceptional_points
     from .spectrum import spectrum
 

@@ -11,7 +11,6 @@ from __future__ import annotations
 import json
 import os
 from concurrent.futures import ThreadPoolExecutor
-from functools import lru_cache
 
 import numpy as np
 import xarray as xr
@@ -20,9 +19,7 @@ from scipy import optimize
 from . import conventions
 from .bz import bz_grid, bz_path
 from .lattice import Lattice
-from .numeric import (as_wavevectors, check_parameters, numeric_dynamical_matrix,
-                      numeric_translation_basis_matrix)
-from .symbolic import translation_basis
+from .numeric import as_wavevectors, check_parameters, numeric_dynamical_matrix
 
 __all__ = ["spectrum", "bands", "stability", "eig_sorted"]
 
@@ -77,55 +74,6 @@ def eig_sorted(D, vectors=False):
     """
     lam, V = _eig_raw(D, vectors)
     return _finish(lam, V)
-
-
-#: Refine the two acoustic eigenvalues when both are below this fraction of max |λ|:
-#: there a general eigensolver's absolute error ε‖D‖ is no longer small relative to them.
-ACOUSTIC_RTOL = 1e-3
-
-
-def _eig2(M):
-    """Eigenvalues of a stack of 2x2 matrices, each root without cancellation."""
-    a, b, c, d = M[..., 0, 0], M[..., 0, 1], M[..., 1, 0], M[..., 1, 1]
-    half = 0.5 * (a + d)
-    root = np.sqrt(0.25 * (a - d) ** 2 + b * c)  # = sqrt(tr²/4 - det) without its cancellation
-    root = np.where((np.conj(half) * root).real >= 0, root, -root)
-    big = half + root
-    det = a * d - b * c
-    small = np.divide(det, big, out=np.zeros_like(big), where=big != 0)
-    return np.stack([big, small], axis=-1)
-
-
-def _null2(M, mu):
-    """A null vector of the 2x2 matrices ``M - mu`` (the larger-norm of two candidates)."""
-    a, b, c, d = M[..., 0, 0] - mu, M[..., 0, 1], M[..., 1, 0], M[..., 1, 1] - mu
-    v1 = np.stack([b, -a], axis=-1)
-    v2 = np.stack([-d, c], axis=-1)
-    pick = (np.linalg.norm(v1, axis=-1) >= np.linalg.norm(v2, axis=-1))[..., None]
-    v = np.where(pick, v1, v2)
-    n = np.linalg.norm(v, axis=-1, keepdims=True)
-    return np.where(n > 0, v / np.where(n > 0, n, 1), np.array([1.0, 0.0]))
-
-
-@lru_cache(maxsize=None)
-def _extra_zero_modes(lattice):
-    """Number of zero modes of D(q=0) beyond the two translations (e.g. 1 for kagome).
-
-    These are the displacements that stretch no bond, the kernel of the compatibility
-    matrix; they do not depend on k or k^o. With any, the slow subspace near Γ is larger
-    than the translations and the acoustic refinement does not apply.
-    """
-    rows = []
-    for bond in lattice.bonds:
-        d = np.array([float(c) for c in lattice.bond_vector(bond)])
-        row = np.zeros(lattice.dim)
-        a, b = lattice.site_index(bond.tail), lattice.site_index(bond.head)
-        row[2 * b:2 * b + 2] += d / np.linalg.norm(d)
-        row[2 * a:2 * a + 2] -= d / np.linalg.norm(d)
-        rows.append(row)
-    sv = np.linalg.svd(np.array(rows), compute_uv=False)
-    rank = int(np.sum(sv > 1e-9 * sv.max()))
-    return lattice.dim - rank - 2
 
 
 def _refine_acoustic(lattice, q, params, lam, V, gauge):
@@ -205,10 +153,11 @@ def spectrum(lattice: Lattice, q, *, vectors=False, gamma=1.0, gauge=conventions
         form of inversion-symmetric lattices, solved on all cores). ``False`` runs the
         general solver on D(q) itself (the reference the fast paths are tested against).
     accurate_gamma : bool
-        Near Γ, where the two acoustic eigenvalues fall below ``ACOUSTIC_RTOL`` of the
-        largest, recompute them from the stable translation-basis matrix
+        Near Γ, where the slow eigenvalues (one per mode of the kernel of D(0): the
+        translations and any floppy mode) fall below ``oddbands.accuracy.SLOW_RTOL`` of the
+        largest, recompute them from the stable slow-subspace blocks
         (:func:`_refine_acoustic`), so that λ/|q|² keeps full relative accuracy down to
-        |q| ~ 1e-8 and below for multi-site lattices too. A general eigensolver alone has
+        |q| ~ 1e-8 and below for multi-site lattices too (kagome's twist included). A general eigensolver alone has
         absolute error ε‖D‖ there: at |q| = 1e-8 it returns noise, even spurious
         instabilities. Single-site lattices need nothing: their D(q) is itself stable.
     error_bound : bool
