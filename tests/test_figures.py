@@ -108,3 +108,13 @@ def test_fig2c_continuum_curves_and_sample_points(out):
     assert np.all(np.abs(ds.nu.values[stable] - pts["nu"][stable]) < 0.15)
     assert np.all(np.abs(ds.nu_odd.values[stable] - pts["nu_odd"][stable]) < 0.15)
     assert np.all(np.isnan(ds.nu.values[~stable]))
+
+
+@pytest.mark.slow
+def test_ep_generic_figure_data(out):
+    png, nc = figures.ep_generic(out, fast=True)
+    assert png.stat().st_size > 10_000
+    ds = io.load(nc)
+    assert ds.sizes["ep"] >= 2 and int(ds.charge.sum()) == 0  # a periodic zone holds zero net charge
+    assert np.all(np.abs(ds.splitting_exponent.values - 0.5) <= 0.05)
+    assert not ds.attrs["real_characteristic_polynomial"]
