@@ -3,9 +3,12 @@ r"""Exceptional points: discriminants, classification, location, thresholds and 
 The discriminant of the characteristic polynomial of D(q),
 :math:`\mathrm{Disc} = \prod_{i<j}(\lambda_i - \lambda_j)^2`, vanishes where two
 eigenvalues coalesce. For a real characteristic polynomial (every library lattice: single
-sites give a real D(q), the others are inversion symmetric) it is real, and a coalescing
-pair is a complex pair (waves) where its factor is negative and a real pair (overdamped)
-where it is positive.
+sites give a real D(q), the others are inversion symmetric;
+:func:`real_characteristic_polynomial` decides it per lattice) it is real, EPs have
+codimension 1, and a coalescing pair is a complex pair (waves) where its factor is negative
+and a real pair (overdamped) where it is positive. For a complex one (a lattice without
+inversion symmetry) Disc is complex, EPs have codimension 2 (points in a plane, with a
+charge), and :func:`find_exceptional_points` searches two coordinates.
 
 Near an exceptional point (EP) the eigenvalues themselves are ill-conditioned (errors
 :math:`\sim\sqrt{\epsilon}\|D\|`), so the discriminant is never formed from them naively:
@@ -25,6 +28,7 @@ diagonalisable, e.g. Γ, or the triangular K point at k^o = 0), unstable (Re λ 
 from __future__ import annotations
 
 import json
+from functools import lru_cache
 
 import numpy as np
 import sympy as sp
@@ -32,14 +36,14 @@ import xarray as xr
 from scipy import linalg, optimize
 
 from . import conventions
-from .bz import bz_grid, bz_path, reciprocal_vectors
+from .bz import bz_grid, bz_path, fold, reciprocal_vectors
 from .lattice import Lattice
 from .numeric import as_wavevectors, check_parameters, numeric_dynamical_matrix
-from .symbolic import dynamical_matrix
+from .symbolic import dynamical_matrix, qx, qy
 
 __all__ = [
-    "KINDS", "discriminant", "discriminant_values", "pair_discriminant", "classify",
-    "find_exceptional_points", "ep_signatures", "critical_ratio", "wave_region", "wave_fraction",
+    "real_characteristic_polynomial", "KINDS", "discriminant", "discriminant_values", "pair_discriminant", "classify",
+    "find_exceptional_points", "CodimensionWarning", "ep_signatures", "critical_ratio", "wave_region", "wave_fraction", "ConvergenceWarning",
     "ep_contour", "discriminant_winding", "ep_charge",
 ]
 
@@ -47,12 +51,91 @@ __all__ = [
 KINDS = {0: "overdamped", 1: "waves", 2: "exceptional", 3: "diabolic", 4: "unstable"}
 _PRIORITY = [4, 2, 3, 1, 0]
 
-#: A pair is coalescent when |its discriminant factor| <= COALESCE_RTOL * max|λ|².
+#: Below this fraction of the indicator's scale a threshold search calls r_c zero.
 COALESCE_RTOL = 1e-12
-#: A coalescent pair is diabolic when its 2x2 compression is λ·1 to this fraction of max|λ|.
-DIABOLIC_RTOL = 1e-7
-#: Unstable when min Re λ < -STABLE_RTOL * max|λ| (translations sit at 0 ± round-off).
-STABLE_RTOL = 1e-12
+
+
+# -- which case a lattice is in --------------------------------------------------------
+def _bond_keys(lattice, perm=None, flip=False):
+    """Orientation-free multiset of bonds (sites, rounded vector, constants), optionally with
+    the sites permuted and the vectors reversed."""
+    L = max(np.hypot(*[float(c) for c in lattice.bond_vector(b)]) for b in lattice.bonds)
+    keys = []
+    for b in lattice.bonds:
+        t, h = lattice.site_index(b.tail), lattice.site_index(b.head)
+        d = np.array([float(c) for c in lattice.bond_vector(b)])
+        if perm is not None:
+            t, h = perm[t], perm[h]
+        if flip:
+            d = -d
+        fwd = (t, h, tuple(np.round(d / L, 10) + 0.0))
+        rev = (h, t, tuple(np.round(-d / L, 10) + 0.0))
+        keys.append((min(fwd, rev), b.k, b.ko))
+    return sorted(keys)
+
+
+@lru_cache(maxsize=None)
+def real_characteristic_polynomial(lattice: Lattice) -> bool:
+    r"""Whether :math:`\det(\lambda - D(\mathbf q))` has real coefficients for every real
+    wavevector and every set of real constants.
+
+    Criterion. The real-space force constants are real, so :math:`D(-\mathbf q) =
+    \overline{D(\mathbf q)}` and the coefficients obey :math:`c_k(-\mathbf q) =
+    \overline{c_k(\mathbf q)}`: they are real for all q if and only if the characteristic
+    polynomial is even in q, :math:`p(\lambda; \mathbf q) = p(\lambda; -\mathbf q)`.
+
+    Decision, made once per lattice:
+
+    1. *Sufficient (exact)*: a permutation π of the sites that maps the bond list onto
+       itself with every bond vector reversed, :math:`(t, h, \mathbf d, k, k^o) \mapsto
+       (\pi t, \pi h, -\mathbf d, k, k^o)` (orientation-free; an inversion, which in 2D is
+       a proper rotation by π and so keeps :math:`k^o`). Then, in the site gauge
+       :math:`D = \sum_b P_b^\dagger K_b P_b` with :math:`P_b = e^{i\mathbf q\cdot\mathbf
+       d_b}E_h - E_t`, so :math:`D(-\mathbf q) = \Pi D(\mathbf q)\Pi^T` with
+       :math:`\Pi = \pi\otimes 1_2`: similar matrices, the same polynomial. Every
+       one-site lattice passes with π = 1 (each bond is its own reverse), so its D is real.
+    2. *Otherwise*, the coefficients are evaluated in 50-digit arithmetic (mpmath) at three
+       random wavevectors and constants. A non-zero imaginary part (above 1e-30 of the
+       coefficient's scale) is a witness, hence a proof, that the polynomial is complex;
+       the imaginary parts being trigonometric polynomials, vanishing at random points
+       means vanishing identically (with probability one).
+
+    Returns
+    -------
+    bool
+    """
+    n = lattice.n_sites
+    target = _bond_keys(lattice)
+    from itertools import permutations
+
+    if n <= 7:
+        for perm in permutations(range(n)):
+            if _bond_keys(lattice, perm, flip=True) == target:
+                return True
+    return not _complex_witness(lattice)
+
+
+def _complex_witness(lattice):
+    import mpmath
+
+    D = dynamical_matrix(lattice, "site")
+    rng = np.random.default_rng(2024)
+    syms = [sp.Symbol(p, real=True) for p in lattice.parameters]
+    with mpmath.workdps(50):
+        for _ in range(3):
+            subs = {qx: sp.Rational(int(rng.integers(1, 97)), int(rng.integers(7, 53))),
+                    qy: sp.Rational(int(rng.integers(1, 97)), int(rng.integers(7, 53))),
+                    **{s_: sp.Rational(int(rng.integers(1, 97)), int(rng.integers(7, 53))) for s_ in syms}}
+            M = mpmath.matrix([[mpmath.mpc(complex(0)) + mpmath.mpmathify(sp.N(e.xreplace(subs), 60))
+                                for e in D.row(i)] for i in range(D.rows)])
+            ev = mpmath.eig(M, left=False, right=False)
+            c = [mpmath.mpc(1)]
+            for e in ev:  # prod (x - e): coefficients by repeated multiplication
+                c = [a - e * b for a, b in zip(c + [0], [0] + c)]
+            scale = max(abs(x) for x in c)
+            if max(abs(x.imag) for x in c) > mpmath.mpf(10) ** -30 * scale:
+                return True
+    return False
 
 
 # -- the discriminant ------------------------------------------------------------------
@@ -151,42 +234,99 @@ def _reference_scale(lattice, params):
     return float(np.abs(numeric_dynamical_matrix(lattice)(0.31 * b[0] + 0.17 * b[1], **params)).max())
 
 
-def _classify_matrix(D, ref=0.0):
-    """Kind code and diagnostics of one matrix; ``ref`` a scale of D over the zone."""
-    info = pair_discriminant(D)
-    lam = info["lam"]
-    scale = max(np.abs(lam).max(), 1e-12 * ref, np.finfo(float).tiny)
-    flags = {}
-    flags["unstable"] = bool(lam.real.min() < -STABLE_RTOL * scale)
-    coalescent = abs(info["disc"]) <= COALESCE_RTOL * scale**2
+def _matrix_bounds(D, lam, eta=None):
+    """Error bounds of the eigenvalues ``lam`` of one bare matrix (no lattice known):
+    backward error 4mε‖D‖_F and κ from the left and right vectors
+    (:func:`oddbands.accuracy.error_bound` documents the formula)."""
+    from .accuracy import _general_bound
+
+    m = D.shape[-1]
+    if eta is None:
+        eta = 4 * m * np.finfo(float).eps * np.linalg.norm(D)
+    return _general_bound(D[None], lam[None], np.full((1, 1), eta))[0]
+
+
+def _judge(lam, bound, block_of):
+    r"""Kind code and flags from eigenvalues, their error bounds and the closest pair's block.
+
+    Every verdict is judged against the error bound (pair-relative, not against max|λ|):
+
+    * the closest pair (i, j) is *coalescent* when its splitting is within the error,
+      :math:`|\lambda_i - \lambda_j| \le b_i + b_j`; then *diabolic* when its 2x2
+      compression B is :math:`\mu 1` within the error,
+      :math:`\|B - \mu 1\|_F \le 4(b_i + b_j)` (at an EP it is the coupling t, far above
+      the :math:`\sqrt{t\eta}` error), else *exceptional*;
+    * *unstable* when some :math:`\mathrm{Re}\,\lambda < -b`; *marginal* when not unstable
+      and some :math:`\mathrm{Re}\,\lambda \le b` (neutral within the error: zero modes,
+      purely odd lattices);
+    * *waves* when some :math:`|\mathrm{Im}\,\lambda| > b`.
+    """
+    m = len(lam)
+    gaps = np.abs(lam[:, None] - lam[None, :]) + np.diag(np.full(m, np.inf))
+    i, j = np.unravel_index(np.argmin(gaps), gaps.shape)
+    tol = bound[i] + bound[j]
+    coalescent = bool(abs(lam[i] - lam[j]) <= tol)
     diag = False
     if coalescent:
-        B = info["block"]
-        if B is None:
-            diag = False
-        else:
+        B = block_of(int(i), int(j))
+        if B is not None:
             mu = 0.5 * np.trace(B)
-            diag = np.linalg.norm(B - mu * np.eye(2)) <= DIABOLIC_RTOL * scale
-    flags["exceptional"] = bool(coalescent and not diag)
-    flags["diabolic"] = bool(coalescent and diag)
-    d = info["disc"]
-    pair_complex = (not coalescent) and (d.real < 0 and abs(d.imag) <= 1e-8 * abs(d))
-    i, j = info["pair"]
-    rest = [k for k in range(len(lam)) if k not in (i, j)]
-    other_complex = bool(rest) and np.abs(lam[rest].imag).max() > 1e-9 * scale
-    generic_complex = (not coalescent) and abs(d.imag) > 1e-8 * abs(d) and np.abs(lam.imag).max() > 1e-9 * scale
-    flags["waves"] = bool(pair_complex or other_complex or generic_complex)
+            diag = bool(np.linalg.norm(B - mu * np.eye(2)) <= 4 * tol)
+    flags = {"unstable": bool(np.any(lam.real < -bound)),
+             "exceptional": coalescent and not diag, "diabolic": coalescent and diag,
+             "waves": bool(np.any(np.abs(lam.imag) > bound))}
+    flags["marginal"] = (not flags["unstable"]) and bool(np.any(lam.real <= bound))
     code = 0
     for c in _PRIORITY:
-        name = KINDS[c]
-        if c == 0 or flags.get(name, False):
+        if c == 0 or flags.get(KINDS[c], False):
             code = c
             break
+    return code, flags, (int(i), int(j))
+
+
+def _classify_matrix(D, ref=0.0):
+    """Kind code, flags and pair diagnostics of one bare matrix (see :func:`_judge`)."""
+    info = pair_discriminant(D)
+    lam = info["lam"]
+    eta = 4 * D.shape[-1] * np.finfo(float).eps * max(np.linalg.norm(D), ref)
+    bound = _matrix_bounds(np.asarray(D, complex), lam, eta)
+
+    def block_of(i, j):
+        if {i, j} == set(info["pair"]):
+            return info["block"]
+        return _pair_block(D, lam, i, j)
+
+    code, flags, _ = _judge(lam, bound, block_of)
     return code, flags, info
+
+
+def _pair_block(M, lam, i, j):
+    """2x2 compression of M onto the invariant subspace of its eigenvalues i, j (ordered
+    Schur), or None where that pair is not separated from the rest."""
+    m = len(lam)
+    if m == 2:
+        return np.asarray(M, complex)
+    centre = 0.5 * (lam[i] + lam[j])
+    half = 0.5 * abs(lam[i] - lam[j])
+    others = [abs(lam[k] - centre) for k in range(m) if k not in (i, j)]
+    radius = half + 0.5 * (min(others) - half)
+    if radius <= half:
+        return None
+    T, Z, sdim = linalg.schur(np.asarray(M, complex), output="complex", sort=lambda z: abs(z - centre) <= radius)
+    if sdim != 2:
+        return None
+    Q2 = Z[:, :2]
+    return Q2.conj().T @ M @ Q2
 
 
 def classify(lattice: Lattice, q, *, mass=None, **params):
     """Classify wavevectors as overdamped, waves, exceptional, diabolic or unstable.
+
+    Eigenvalues and their error bounds come from :func:`oddbands.spectrum` (so the slow
+    modes near Γ are the refined ones), and every verdict is judged against those bounds
+    (:func:`_judge`): a pair is coalescent when its splitting is below its own error, not
+    below a fraction of the largest eigenvalue, so the slow pair near Γ (splitting
+    O(q²)) is judged on its own scale.
 
     With ``mass`` (and optionally ``gamma``) the inertial problem is classified instead:
     :func:`oddbands.inertia.inertial_classify`.
@@ -203,26 +343,51 @@ def classify(lattice: Lattice, q, *, mass=None, **params):
     xarray.Dataset
         ``kind`` (int codes of ``KINDS``; attrs ``flag_values``/``flag_meanings``), the
         boolean flags ``waves``, ``exceptional``, ``diabolic``, ``unstable`` (a point can be
-        unstable and carry waves), and the stable pair discriminant ``pair_discriminant``.
+        unstable and carry waves), ``marginal`` (not unstable, but some Re λ is zero within
+        its error), the stable pair discriminant ``pair_discriminant`` and the closest
+        pair's ``splitting`` and its error ``splitting_error``. attrs record
+        ``real_characteristic_polynomial``.
     """
     from .inertia import needs_mass
     needs_mass("classify", mass, params)
     if mass is not None:
         from .inertia import inertial_classify
         return inertial_classify(lattice, q, mass=mass, **params)
+    from .accuracy import slow_matrix
+    from .spectrum import spectrum
+
     q = as_wavevectors(q)
     values = check_parameters(lattice, params)
     for p, v in values.items():
         if v.ndim:
             raise ValueError(f"classify takes scalar parameters; {p} has shape {v.shape}")
+    flat = q.reshape(-1, 2)
+    ds = spectrum(lattice, flat, omega=False, **params)
+    lams = ds.eigenvalue.values.reshape(-1, lattice.dim)
+    bounds = ds.error_bound.values.reshape(-1, lattice.dim)
     f = numeric_dynamical_matrix(lattice)
-    D = f(q, **params).reshape(-1, lattice.dim, lattice.dim)
-    ref = _reference_scale(lattice, params)
-    codes, flags, discs = [], {k: [] for k in ("waves", "exceptional", "diabolic", "unstable")}, []
-    for M in D:
-        c, fl, info = _classify_matrix(M, ref)
+    D = f(flat, **params).reshape(-1, lattice.dim, lattice.dim)
+    names = ("waves", "exceptional", "diabolic", "unstable", "marginal")
+    codes, flags, discs, split, split_err = [], {k: [] for k in names}, [], [], []
+    for n, M in enumerate(D):
+        lam, bound = lams[n], bounds[n]
+
+        def block_of(i, j, M=M, lam=lam, n=n):
+            S = slow_matrix(lattice, flat[n], values, 0.5 * (lam[i] + lam[j]), lam)
+            if S is not None and S[1] is not None and {i, j} <= set(S[1]):
+                Sm, slow = S
+                sub = np.linalg.eigvals(Sm)
+                a = int(np.argmin(np.abs(sub - lam[i])))
+                b = int(np.argmin(np.abs(sub - lam[j]) + np.where(np.arange(len(sub)) == a, np.inf, 0)))
+                return _pair_block(Sm, sub, a, b)
+            return _pair_block(M, lam, i, j)
+
+        c, fl, (i, j) = _judge(lam, bound, block_of)
         codes.append(c)
-        discs.append(info["disc"])
+        blk = block_of(i, j)
+        discs.append(complex(_disc2(blk)) if blk is not None else complex((lam[i] - lam[j]) ** 2))
+        split.append(abs(lam[i] - lam[j]))
+        split_err.append(bound[i] + bound[j])
         for k in flags:
             flags[k].append(fl[k])
     shape = q.shape[:-1]
@@ -232,8 +397,11 @@ def classify(lattice: Lattice, q, *, mass=None, **params):
     for k, v in flags.items():
         data[k] = (dims, np.array(v, bool).reshape(shape))
     data["pair_discriminant"] = (dims, np.array(discs).reshape(shape))
+    data["splitting"] = (dims, np.array(split).reshape(shape))
+    data["splitting_error"] = (dims, np.array(split_err).reshape(shape))
     return xr.Dataset(data, coords={"qx": (dims, q[..., 0]), "qy": (dims, q[..., 1])},
                       attrs={"lattice": lattice.name, "parameters": json.dumps({p: float(v) for p, v in values.items()}),
+                             "real_characteristic_polynomial": int(real_characteristic_polynomial(lattice)),
                              "conventions": conventions.CONVENTIONS_VERSION})
 
 
@@ -263,50 +431,157 @@ def _path_point(path_q, s):
     return np.stack([np.interp(s, sv, qv[:, 0]), np.interp(s, sv, qv[:, 1])], axis=-1)
 
 
-def find_exceptional_points(lattice: Lattice, vary, q, bracket, n_scan=400, *, mass=None, **fixed):
-    r"""Parameter values in ``bracket`` where two eigenvalues of D coalesce.
+class CodimensionWarning(UserWarning):
+    """A search that cannot find EPs generically (a 1-parameter scan of a complex
+    characteristic polynomial, or a 2-D point search where EPs form lines)."""
+
+
+#: Certification of an EP: the measured splitting exponent within this of 1/2.
+EXPONENT_TOL = 0.05
+
+
+def _ep_dataset(lattice, names, rows, attrs):
+    """The result of :func:`find_exceptional_points` from certified records."""
+    n = len(rows)
+    data = {name: ("ep", np.array([r["coords"][k] for r in rows], float)) for k, name in enumerate(names)}
+    if len(names) == 1:
+        data["value"] = ("ep", np.array([r["coords"][0] for r in rows], float))  # the pre-2-D name
+    data.update({
+        "eigenvalue": ("ep", np.array([r["eigenvalue"] for r in rows], complex)),
+        "kind": ("ep", np.array(["exceptional"] * n, dtype="<U11")),
+        "splitting_exponent": ("ep", np.array([r["splitting_exponent"] for r in rows], float)),
+        "petermann": ("ep", np.array([r["petermann"] for r in rows], float)),
+        "phase_rigidity": ("ep", np.array([r["phase_rigidity"] for r in rows], float)),
+        "condition": ("ep", np.array([r["condition"] for r in rows], float)),
+        "charge": ("ep", np.array([r["charge"] for r in rows], int)),
+    })
+    attrs = {"lattice": lattice.name, "over": " ".join(names),
+             "real_characteristic_polynomial": int(real_characteristic_polynomial(lattice)),
+             "conventions": conventions.CONVENTIONS_VERSION, **attrs}
+    return xr.Dataset(data, coords={"ep": np.arange(n)}, attrs=attrs)
+
+
+def _certify(matrix_of, x0, scale, lattice_ref):
+    """Signatures of a candidate EP at ``x0`` of a 1-parameter family, or the reason it fails.
+
+    Certified when the pair is coalescent within its error bound and not diabolic
+    (:func:`_judge`), and the splitting grows like δ^(1/2 ± EXPONENT_TOL)."""
+    M = matrix_of(x0)
+    code, flags, info = _classify_matrix(M, lattice_ref)
+    if not flags["exceptional"]:
+        return None, "diabolic" if flags["diabolic"] else "gap does not close"
+    sig = ep_signatures(matrix_of, x0, scale=scale)
+    if not abs(sig["splitting_exponent"] - 0.5) <= EXPONENT_TOL:
+        return None, f"splitting exponent {sig['splitting_exponent']:.3g}"
+    block = info["block"] if info["block"] is not None else np.diag(info["lam"][list(info["pair"])])
+    return {**sig, "eigenvalue": complex(0.5 * np.trace(block))}, None
+
+
+def find_exceptional_points(lattice: Lattice, over, q=None, region=None, *, n_scan=400, n_grid=40,
+                            mass=None, **params):
+    r"""Every exceptional point (EP) of D in a bracket (one coordinate) or a box (two).
+
+    Coordinates are ``"qx"``, ``"qy"``, any lattice parameter, or (alone) ``"s"``, the path
+    coordinate of ``q`` (a label string like ``"GMKG"`` or a :func:`oddbands.bz_path`).
+
+    *Which search applies* is decided by :func:`real_characteristic_polynomial`:
+
+    * real characteristic polynomial (every library lattice): the discriminant is real,
+      EPs have codimension 1 and form lines in a plane, so ``over`` is one name and EPs
+      are the sign changes of the wave indicator along it (scan of ``n_scan`` steps,
+      Brent's method to round-off). A pair of names is refused with a
+      :class:`CodimensionWarning` and an empty result (use :func:`ep_contour`).
+    * complex characteristic polynomial (no inversion symmetry): EPs are the common zeros
+      of the real and imaginary parts of the pair discriminant, codimension 2, so ``over``
+      is a pair. The box is covered by an ``n_grid`` x ``n_grid`` grid; each cell whose
+      boundary the discriminant's phase winds around (edges refined until each step turns
+      the phase by < π/4), and each grid minimum of |Disc|, seeds a Newton solve of the two
+      real equations, converged to round-off (≲ 1e-13 relative). A 1-parameter scan
+      returns no EP, with a :class:`CodimensionWarning` saying so.
+
+    A candidate is reported only when certified: the pair coalesces within its error
+    bound and is not diabolic, and the splitting grows like δ^(0.5 ± 0.05) along
+    ``over[0]``. Rejected candidates are counted in ``attrs["rejected"]`` with reasons.
 
     With ``mass`` (and optionally ``gamma``), or ``vary="mass"``, the EPs of the inertial
     problem instead: :func:`oddbands.inertia.inertial_exceptional_points`.
 
     Parameters
     ----------
-    lattice : Lattice
-    vary : str
-        A parameter name (then ``q`` is one wavevector (2,)), or ``"s"``, the path
-        coordinate (then ``q`` is a path: a label string like ``"GMKG"`` or a
-        :func:`oddbands.bz_path` DataArray).
-    bracket : (float, float)
-    n_scan : int
-        Scan resolution for sign changes of the wave indicator (each refined by Brent's
-        method to round-off, ≲ 1e-15 relative for a simple EP).
-    **fixed : float
-        Every other parameter.
+    over : str or (str, str)
+    q : array_like (2,), path, or None
+        The wavevector when neither coordinate is a q component; the other component when
+        one is; the path for ``"s"``.
+    region : (lo, hi) or ((x0, x1), (y0, y1)) or None
+        Bracket or box. ``None``: the whole path for ``"s"``, the reciprocal cell (every
+        EP of the zone once, folded into the first zone) for ``("qx", "qy")``. Path
+        brackets are clipped to the path.
+    **params : float
+        Every parameter not in ``over``.
 
     Returns
     -------
     xarray.Dataset
-        On dim ``ep``: ``value`` (the parameter at the EP), ``eigenvalue`` (the coalesced
-        λ), ``kind`` ("exceptional" or "diabolic"), and the signatures of
-        :func:`ep_signatures` (``splitting_exponent``, ``petermann``, ``phase_rigidity``,
-        ``condition``).
+        On dim ``ep`` (length 0 when there is none): one variable per coordinate named as
+        in ``over`` (and ``value`` for one coordinate), ``eigenvalue`` (the coalesced λ,
+        the pair's mean), ``splitting_exponent``, ``petermann``, ``phase_rigidity``,
+        ``condition``, ``charge`` (winding of the discriminant's phase around the EP in
+        the ``over`` plane; 0 for a 1-D search), ``kind`` ("exceptional"). attrs:
+        ``real_characteristic_polynomial``, ``rejected``, ``message``.
     """
     from .inertia import needs_mass
-    if vary != "mass":  # varying the mass needs no mass=; varying gamma does
-        needs_mass("find_exceptional_points", mass, {**fixed, "gamma": 0} if vary == "gamma" else fixed)
-    if mass is not None or vary == "mass":
+    if over != "mass":  # varying the mass needs no mass=; varying gamma does
+        needs_mass("find_exceptional_points", mass, {**params, "gamma": 0} if over == "gamma" else params)
+    if mass is not None or over == "mass":
         from .inertia import inertial_exceptional_points
-        return inertial_exceptional_points(lattice, vary, q, bracket, n_scan, mass=mass, **fixed)
-    lo, hi = map(float, bracket)
-    if not (np.isfinite(lo) and np.isfinite(hi) and hi > lo):
-        raise ValueError(f"bracket must be two finite numbers lo < hi, got {bracket!r}")
+        return inertial_exceptional_points(lattice, over, q, region, n_scan, mass=mass, **params)
+    import warnings
+
+    names = (over,) if isinstance(over, str) else tuple(over)
+    real = real_characteristic_polynomial(lattice)
+    if len(names) == 1:
+        if real:
+            return _find_1d(lattice, names[0], q, region, n_scan, params)
+        msg = (f"the characteristic polynomial of {lattice.name!r} is complex (no inversion symmetry): its EPs "
+               f"have codimension 2, so a scan of the single coordinate {names[0]!r} crosses none "
+               f"generically. Search a plane: find_exceptional_points(lattice, ('qx', 'qy'), ...) over the "
+               f"zone, or a pair of constants, e.g. ({names[0]!r}, '<another constant>') with a box region.")
+        warnings.warn(msg, CodimensionWarning, stacklevel=2)
+        return _ep_dataset(lattice, names, [], {"message": msg, "rejected": "[]"})
+    if len(names) != 2:
+        raise ValueError(f"over must be one name or a pair of names, got {over!r}")
+    if real:
+        msg = (f"the characteristic polynomial of {lattice.name!r} is real (single site or inversion "
+               f"symmetric): its EPs have codimension 1 and form lines in the {names} plane, not points. "
+               f"Use ep_contour for the lines in (qx, qy), or scan one coordinate.")
+        warnings.warn(msg, CodimensionWarning, stacklevel=2)
+        return _ep_dataset(lattice, names, [], {"message": msg, "rejected": "[]"})
+    return _find_2d(lattice, names, q, region, n_grid, params)
+
+
+def _find_1d(lattice, vary, q, bracket, n_scan, fixed):
     if vary == "s":
-        path_q = bz_path(lattice, q, 2000) if isinstance(q, (str, list, tuple)) else q
+        path_q = bz_path(lattice, "GMKG" if q is None else q, 2000) if q is None or isinstance(q, (str, list, tuple)) \
+            else q
+        s_end = float(path_q["s"].values[-1])
+        lo, hi = (0.0, s_end) if bracket is None else map(float, bracket)
+        if not (np.isfinite(lo) and np.isfinite(hi) and hi > lo):
+            raise ValueError(f"bracket must be two finite numbers lo < hi, got {bracket!r}")
+        clipped = lo < 0 or hi > s_end
+        lo, hi = max(lo, 0.0), min(hi, s_end)  # the path ends there: no extrapolation past it
+        if not hi > lo:
+            raise ValueError(f"bracket {bracket!r} lies outside the path, whose coordinate runs over [0, {s_end}]")
         check_parameters(lattice, fixed)
 
         def point(x):
             return _path_point(path_q, x), fixed
     else:
+        if bracket is None:
+            raise ValueError(f"give a bracket (lo, hi) for {vary!r}")
+        lo, hi = map(float, bracket)
+        if not (np.isfinite(lo) and np.isfinite(hi) and hi > lo):
+            raise ValueError(f"bracket must be two finite numbers lo < hi, got {bracket!r}")
+        clipped = False
         if vary not in lattice.parameters:
             raise ValueError(f"vary must be 's' or one of {list(lattice.parameters)}, got {vary!r}")
         q = as_wavevectors(q)
@@ -329,31 +604,203 @@ def find_exceptional_points(lattice: Lattice, vary, q, bracket, n_scan=400, *, m
             roots.append(optimize.brentq(g, a, b, xtol=1e-300, rtol=4 * np.finfo(float).eps, maxiter=500))
     if vals[-1] == 0:
         roots.append(hi)
-    records = []
     f = numeric_dynamical_matrix(lattice)
 
     def matrix_of(x):
         qq, pp = point(x)
         return f(qq, **pp)
 
+    records, rejected = [], []
     for r in roots:
-        code, flags, info = _classify_matrix(matrix_of(r), _reference_scale(lattice, point(r)[1]))
-        sig = ep_signatures(matrix_of, r, scale=max(abs(r), hi - lo))
-        block = info["block"] if info["block"] is not None else np.diag(info["lam"][list(info["pair"])])
-        records.append((r, 0.5 * np.trace(block),  # the pair's mean: accurate, unlike each λ
-                        "diabolic" if flags["diabolic"] else "exceptional", sig))
-    ep = np.arange(len(records))
-    return xr.Dataset(
-        {"value": ("ep", np.array([r[0] for r in records], float)),
-         "eigenvalue": ("ep", np.array([r[1] for r in records], complex)),
-         "kind": ("ep", np.array([r[2] for r in records], dtype="<U11")),
-         **{k: ("ep", np.array([r[3][k] for r in records], float))
-            for k in ("splitting_exponent", "petermann", "phase_rigidity", "condition")}},
-        coords={"ep": ep},
-        attrs={"lattice": lattice.name, "vary": vary, "bracket": [lo, hi],
-               "fixed": json.dumps({k: float(v) for k, v in fixed.items()}),
-               "conventions": conventions.CONVENTIONS_VERSION},
-    )
+        sig, why = _certify(matrix_of, r, max(abs(r), hi - lo), _reference_scale(lattice, point(r)[1]))
+        if sig is None:
+            rejected.append({vary: float(r), "reason": why})
+            continue
+        records.append({"coords": (float(r),), "charge": 0, **sig})
+    return _ep_dataset(lattice, (vary,), records,
+                       {"bracket": [lo, hi], "clipped_to_path": int(clipped), "rejected": json.dumps(rejected),
+                        "fixed": json.dumps({k: float(v) for k, v in fixed.items()}), "message": ""})
+
+
+def _snap_to_real_line(u, pair_disc, floor, denominators=(2, 3, 4, 6, 12)):
+    """Refine a zero that lies on a line of the plane where the discriminant is real.
+
+    A symmetry (e.g. a mirror line of the zone) can make the characteristic polynomial
+    real on a line; there Im Disc vanishes *quadratically* across the line, the zero is
+    not simple (winding 0) and Newton stalls ~sqrt(ε) off the line. If a coordinate
+    (in the unit box) is within 1e-5 of a simple fraction and Im Disc vanishes to
+    round-off along that line, solve Re Disc = 0 on the line by Brent's method instead."""
+    for axis in (0, 1):
+        for den in denominators:
+            c = np.round(u[axis] * den) / den
+            if abs(c - u[axis]) > 1e-5:
+                continue
+            v = u.copy()
+            v[axis] = c
+            other = 1 - axis
+
+            def on_line(t, v=v, other=other):
+                w = v.copy()
+                w[other] = v[other] + t
+                return pair_disc(w)
+
+            probes = [on_line(t) for t in (-1e-3, 0.0, 1e-3)]
+            if max(abs(z.imag) for z in probes) > 1e3 * floor:
+                continue
+            a, b = -1e-3, 1e-3
+            ga, gb = on_line(a).real, on_line(b).real
+            if ga * gb > 0:
+                continue
+            t = optimize.brentq(lambda t: on_line(t).real, a, b, xtol=1e-16, rtol=4 * np.finfo(float).eps)
+            v[other] += t
+            return v
+    return u
+
+
+def _find_2d(lattice, names, q, region, n_grid, params):
+    allowed = {"qx", "qy", *lattice.parameters}
+    if len(set(names)) != 2 or not set(names) <= allowed:
+        raise ValueError(f"over must be two different names among {sorted(allowed)}, got {names!r}")
+    qnames = [c for c in names if c in ("qx", "qy")]
+    zone = set(names) == {"qx", "qy"} and region is None
+    if len(qnames) < 2:
+        if q is None:
+            raise ValueError(f"give q, the wavevector (or its other component) fixed while {names} vary")
+        q_fixed = as_wavevectors(q)
+    else:
+        q_fixed = np.zeros(2)
+    check_parameters(lattice, {**params, **{c: 0.0 for c in names if c not in ("qx", "qy")}})
+    if zone:
+        b = reciprocal_vectors(lattice)
+        origin = -0.5 * (b[0] + b[1])
+        axes = np.array([b[0], b[1]]) if names == ("qx", "qy") else np.array([b[0][::-1], b[1][::-1]])
+        origin = origin if names == ("qx", "qy") else origin[::-1]
+    else:
+        if region is None:
+            raise ValueError(f"give a box region ((x0, x1), (y0, y1)) for {names}")
+        (x0, x1), (y0, y1) = region
+        if not all(np.isfinite([x0, x1, y0, y1])) or not (x1 > x0 and y1 > y0):
+            raise ValueError(f"region must be ((x0, x1), (y0, y1)) with x0 < x1, y0 < y1, got {region!r}")
+        origin = np.array([x0, y0], float)
+        axes = np.array([[x1 - x0, 0.0], [0.0, y1 - y0]])
+    f = numeric_dynamical_matrix(lattice)
+
+    def coords(u):  # unit-square coordinates -> the over-plane
+        return origin + u[0] * axes[0] + u[1] * axes[1]
+
+    def matrix_at(xy):
+        vals = dict(zip(names, xy))
+        qq = np.array([vals.get("qx", q_fixed[0]), vals.get("qy", q_fixed[1])])
+        pp = {**params, **{k: v for k, v in vals.items() if k not in ("qx", "qy")}}
+        return f(qq, **pp)
+
+    def disc_full(u):
+        return pair_discriminant(matrix_at(coords(u)))["full"]
+
+    n = int(n_grid)
+    grid = np.linspace(0.0, 1.0, n + 1)
+    F = np.array([[disc_full((a, b_)) for b_ in grid] for a in grid])
+    scale2 = np.abs(F).max()
+
+    def edge_turn(u0, u1, f0, f1, depth=0):
+        d = np.angle(f1 / f0) if f0 != 0 and f1 != 0 else np.pi
+        if abs(d) <= np.pi / 4 or depth > 12:
+            return d
+        um = 0.5 * (np.asarray(u0) + np.asarray(u1))
+        fm = disc_full(um)
+        return edge_turn(u0, um, f0, fm, depth + 1) + edge_turn(um, u1, fm, f1, depth + 1)
+
+    seeds = []
+    hturn = {}
+    for i in range(n):
+        for j in range(n + 1):
+            hturn[i, j] = edge_turn((grid[i], grid[j]), (grid[i + 1], grid[j]), F[i, j], F[i + 1, j])
+    vturn = {}
+    for i in range(n + 1):
+        for j in range(n):
+            vturn[i, j] = edge_turn((grid[i], grid[j]), (grid[i], grid[j + 1]), F[i, j], F[i, j + 1])
+    for i in range(n):
+        for j in range(n):
+            w = hturn[i, j] + vturn[i + 1, j] - hturn[i, j + 1] - vturn[i, j]
+            if abs(w) > np.pi:  # a non-zero winding: a zero inside
+                seeds.append(((grid[i] + grid[i + 1]) / 2, (grid[j] + grid[j + 1]) / 2))
+    A = np.abs(F)
+    for i in range(1, n):
+        for j in range(1, n):
+            if A[i, j] <= 1e-3 * scale2 and A[i, j] == A[i - 1:i + 2, j - 1:j + 2].min():
+                seeds.append((grid[i], grid[j]))
+
+    def pair_disc(u):
+        return pair_discriminant(matrix_at(coords(u)))["disc"]
+
+    h = 1e-7
+    found, rejected = [], []
+    for seed in seeds:
+        u = np.array(seed, float)
+        ok = False
+        for _ in range(60):
+            M = matrix_at(coords(u))
+            d0 = pair_discriminant(M)["disc"]
+            floor = 64 * np.finfo(float).eps * np.linalg.norm(M) ** 2  # the pair factor's round-off
+            J = np.empty((2, 2))
+            for k in range(2):
+                e = np.zeros(2)
+                e[k] = h
+                dd = (pair_disc(u + e) - pair_disc(u - e)) / (2 * h)
+                J[:, k] = dd.real, dd.imag
+            try:
+                step = np.linalg.solve(J, [-d0.real, -d0.imag])
+            except np.linalg.LinAlgError:
+                break
+            if np.linalg.norm(step) > 2.0 / n:  # stay near the seed's cell
+                step *= (2.0 / n) / np.linalg.norm(step)
+            u = u + step
+            if np.linalg.norm(step) <= 1e-14 or abs(d0) <= floor:
+                ok = True
+                if abs(d0) <= floor:
+                    # at the round-off floor: one last step, then stop (more only adds noise)
+                    break
+        if not ok and abs(pair_disc(u)) > 1e4 * floor:
+            rejected.append({"seed": list(map(float, coords(np.array(seed)))), "reason": "Newton did not converge"})
+            continue
+        u = _snap_to_real_line(u, pair_disc, floor)
+        inside = -1e-9 <= u[0] <= 1 + 1e-9 and -1e-9 <= u[1] <= 1 + 1e-9
+        if zone:
+            u = np.mod(u, 1.0)  # the reciprocal cell is periodic: every EP once
+            inside = True
+        if not inside:
+            continue
+        if any(np.linalg.norm(((u - v + 0.5) % 1.0) - 0.5 if zone else u - v) < 1e-7 for v in found):
+            continue
+        found.append(u)
+    records = []
+    xy_scale = np.abs(axes).max()
+    for k, u in enumerate(found):
+        xy = coords(u)
+        direction = axes[0] / np.linalg.norm(axes[0])
+
+        def along(t, xy=xy, direction=direction):
+            return matrix_at(xy + t * direction)
+
+        sig, why = _certify(along, 0.0, xy_scale, 0.0)
+        if sig is None:
+            rejected.append({**dict(zip(names, map(float, xy))), "reason": why})
+            continue
+        others = [np.linalg.norm(coords(v) - xy) for j, v in enumerate(found) if j != k]
+        radius = min([1e-3 * xy_scale] + [0.25 * d for d in others])
+        t = 2 * np.pi * np.arange(32) / 32
+        loop = np.stack([xy[0] + radius * np.cos(t), xy[1] + radius * np.sin(t)], axis=-1)
+        wind = discriminant_winding(lambda x, y: matrix_at(np.array([x, y])), loop)
+        if zone:
+            xy = fold(lattice, xy if names == ("qx", "qy") else xy[::-1])
+            xy = xy if names == ("qx", "qy") else xy[::-1]
+        records.append({"coords": tuple(map(float, xy)), "charge": int(wind["winding"]), **sig})
+    attrs = {"region": "zone" if zone else json.dumps([list(map(float, r)) for r in region]),
+             "n_grid": n, "seeds": len(seeds), "rejected": json.dumps(rejected), "message": "",
+             "fixed": json.dumps({k: float(v) for k, v in params.items()})}
+    if q is not None and len(qnames) < 2:
+        attrs["q"] = list(map(float, q_fixed))
+    return _ep_dataset(lattice, names, records, attrs)
 
 
 def ep_signatures(matrix_of, x0, scale=1.0, deltas=None):
@@ -434,6 +881,7 @@ def critical_ratio(lattice: Lattice, q, r_max=1e7, *, mass=None, **fixed):
     if mass is not None:
         from .inertia import inertial_critical_ratio
         return inertial_critical_ratio(lattice, q, r_max, mass=mass, **fixed)
+    _require_real(lattice, "critical_ratio")
     if isinstance(q, str):
         q = bz_path(lattice, q, 200)
     qda = q if isinstance(q, xr.DataArray) else None
@@ -474,9 +922,23 @@ def _critical_at(lattice, q, fixed, r_max):
     return np.inf
 
 
+def _require_real(lattice, what):
+    """The wave indicator (sign of Re(λi - λj)² over real-part neighbours) marks complex
+    *conjugate* pairs, which only a real characteristic polynomial guarantees. With a complex
+    one the eigenvalues are complex for any k^o ≠ 0 generically (no threshold, no wave
+    region boundary, EPs isolated points), so these tools do not apply."""
+    if not real_characteristic_polynomial(lattice):
+        raise ValueError(
+            f"{what} needs a real characteristic polynomial (single-site or inversion-symmetric lattice); "
+            f"{lattice.name!r} has a complex one, so its eigenvalues are generically complex for any k^o != 0 "
+            f"and its EPs are isolated points: use find_exceptional_points(lattice, ('qx', 'qy'), ...) and "
+            f"spectrum() instead")
+
+
 # -- regions of the Brillouin zone -----------------------------------------------------
 def wave_region(lattice: Lattice, n=128, **params):
     """Boolean map of the zone where waves propagate, on :func:`oddbands.bz_grid` (n x n)."""
+    _require_real(lattice, "wave_region")
     grid = bz_grid(lattice, n)
     g = _indicator(lattice, grid.values, params)
     return xr.DataArray(g < 0, dims=("q1", "q2"), coords={"qx": (("q1", "q2"), grid.values[..., 0]),
@@ -515,22 +977,52 @@ def _negative_fraction(f):
     return total / (2 * f.size)
 
 
-def wave_fraction(lattice: Lattice, rtol=1e-4, n0=32, n_max=2048, **params):
+class ConvergenceWarning(UserWarning):
+    """An estimator stopped before reaching its requested accuracy."""
+
+
+def wave_fraction(lattice: Lattice, rtol=1e-4, n0=32, n_max=2048, *, strict=False, **params):
     r"""Fraction of the Brillouin zone where waves propagate, with an error estimate.
 
     Integrates the sign of a smooth wave indicator (the stable discriminant for 2x2) with
-    piecewise-linear triangles on periodic n x n grids, n = n0, 2 n0, …, and estimates the
-    error from successive values assuming the observed O(h²) convergence (Richardson).
-    Stops when the estimate is below ``rtol`` (absolute, as a fraction of the zone).
+    piecewise-linear triangles on periodic n x n grids, n = n0, 2 n0, …, and Richardson-
+    extrapolates successive values assuming O(h²) convergence, :math:`R_k = v_k +
+    (v_k - v_{k-1})/3`.
+
+    Convergence is claimed only when refinements agree: at least three grids, and both the
+    last Richardson correction :math:`|v_k - v_{k-1}|/3` and the change of the
+    extrapolated value :math:`|R_k - R_{k-1}|` are below ``rtol`` (absolute, as a fraction
+    of the zone). The reported ``error`` is the larger of the two (a single correction
+    alone under-reports when the grids are not yet in the asymptotic regime).
+
+    Parameters
+    ----------
+    n0 : int
+        First grid; at least 8 (a coarser grid cannot resolve a region, and its "agreement"
+        with the next would mean nothing).
+    strict : bool
+        Raise instead of warning when ``rtol`` is not reached by ``n_max``.
 
     Returns
     -------
     xarray.Dataset
-        ``value`` (Richardson-extrapolated), ``error`` (its estimate), ``raw`` fractions on
-        dim ``n`` and the attr ``converged``.
+        ``value``, ``error``, ``raw`` fractions on dim ``n``; attrs ``converged``, ``rtol``.
+
+    Warns
+    -----
+    ConvergenceWarning
+        When ``rtol`` is not reached, saying how far it got (or raises ``RuntimeError``
+        with ``strict=True``).
     """
+    import warnings
+
     check_parameters(lattice, params)
-    ns, vals = [], []
+    _require_real(lattice, "wave_fraction")
+    if not isinstance(n0, (int, np.integer)) or n0 < 8:
+        raise ValueError(f"n0 must be an integer >= 8, got {n0!r}")
+    if not (np.isfinite(rtol) and rtol > 0):
+        raise ValueError(f"rtol must be a positive number, got {rtol!r}")
+    ns, vals, rich = [], [], []
     n = n0
     err = np.inf
     value = np.nan
@@ -540,16 +1032,25 @@ def wave_fraction(lattice: Lattice, rtol=1e-4, n0=32, n_max=2048, **params):
         vals.append(_negative_fraction(np.asarray(g)))
         ns.append(n)
         if len(vals) >= 2:
-            value = vals[-1] + (vals[-1] - vals[-2]) / 3  # h² Richardson
-            err = abs(vals[-1] - vals[-2]) / 3
+            rich.append(vals[-1] + (vals[-1] - vals[-2]) / 3)  # h² Richardson
+            value = rich[-1]
+            corr = abs(vals[-1] - vals[-2]) / 3
+            err = max(corr, abs(rich[-1] - rich[-2])) if len(rich) >= 2 else np.inf
             if err <= rtol:
                 break
         n *= 2
     if len(vals) == 1:
-        value, err = vals[0], np.inf
+        value = vals[0]
+    converged = bool(err <= rtol)
+    if not converged:
+        msg = (f"wave_fraction did not reach rtol={rtol:g} by n_max={n_max}: value {value:.6g}, error estimate "
+               f"{err:.3g} after grids {ns}; raise n_max or rtol")
+        if strict:
+            raise RuntimeError(msg)
+        warnings.warn(msg, ConvergenceWarning, stacklevel=2)
     return xr.Dataset({"value": value, "error": err, "raw": ("n", np.array(vals))}, coords={"n": ns},
                       attrs={"lattice": lattice.name, "parameters": json.dumps({k: float(v) for k, v in params.items()}),
-                             "converged": int(err <= rtol), "rtol": rtol})
+                             "converged": int(converged), "rtol": rtol})
 
 
 def ep_contour(lattice: Lattice, n=96, *, mass=None, **params):
@@ -574,6 +1075,7 @@ def ep_contour(lattice: Lattice, n=96, *, mass=None, **params):
     import contourpy
 
     check_parameters(lattice, params)
+    _require_real(lattice, "ep_contour")
     b = reciprocal_vectors(lattice)
     f = np.arange(n + 1) / n
     F1, F2 = np.meshgrid(f, f, indexing="ij")

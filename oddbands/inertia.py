@@ -530,8 +530,8 @@ def inertial_classify(lattice: Lattice, q, *, mass, gamma=1.0, **params):
     """Classify wavevectors of the inertial problem: overdamped, underdamped, exceptional, growing.
 
     A point is ``exceptional`` where two exponents coalesce into a non-diagonalisable pair
-    (the stable pair discriminant of the companion matrix, :func:`oddbands.exceptional.
-    pair_discriminant`, vanishes to ``exceptional.COALESCE_RTOL``), ``growing`` where some
+    (the closest pair of the companion matrix's eigenvalues meets within its error bound and
+    its 2x2 block is not diagonal, as judged by ``oddbands.exceptional``), ``growing`` where some
     Re s > 0 (Γ's translations excluded), ``underdamped`` where some mode oscillates.
 
     Returns
@@ -539,7 +539,7 @@ def inertial_classify(lattice: Lattice, q, *, mass, gamma=1.0, **params):
     xarray.Dataset
         ``kind`` (codes of ``POINT_KINDS``) and ``pair_discriminant`` (in units of σ²).
     """
-    from .exceptional import COALESCE_RTOL, DIABOLIC_RTOL, pair_discriminant
+    from .exceptional import _classify_matrix
 
     qa = as_wavevectors(q)
     values = check_parameters(lattice, params)
@@ -549,14 +549,10 @@ def inertial_classify(lattice: Lattice, q, *, mass, gamma=1.0, **params):
     L, sigma = companion_matrix(D, m_diag, g_diag)
     kinds, discs = [], []
     for Lk, kk in zip(L, ds.kind.values):
-        info = pair_discriminant(Lk)
-        scale = max(np.abs(info["lam"]).max(), 1.0)
-        coal = abs(info["disc"]) <= COALESCE_RTOL * scale**2
-        diag = False
-        if coal and info["block"] is not None:
-            B = info["block"]
-            diag = np.linalg.norm(B - 0.5 * np.trace(B) * np.eye(2)) <= DIABOLIC_RTOL * scale
-        code = 3 if np.any(kk == 2) else 2 if (coal and not diag) else 1 if np.any(kk == 1) else 0
+        # coalescence and diagonalisability judged against the pair's own error bound,
+        # as for the overdamped problem (exceptional._judge)
+        _, flags, info = _classify_matrix(Lk)
+        code = 3 if np.any(kk == 2) else 2 if flags["exceptional"] else 1 if np.any(kk == 1) else 0
         kinds.append(code)
         discs.append(info["disc"])
     shape = qa.shape[:-1]
@@ -778,7 +774,7 @@ def inertial_ep_contour(lattice: Lattice, n=96, *, mass, gamma=1.0, **params):
     import contourpy
 
     from .bz import reciprocal_vectors
-    from .exceptional import DIABOLIC_RTOL, pair_discriminant
+    from .exceptional import _classify_matrix
 
     values = check_parameters(lattice, params)
     m_diag, g_diag, _ = _diagonals(lattice, mass, gamma)
@@ -803,10 +799,7 @@ def inertial_ep_contour(lattice: Lattice, n=96, *, mass, gamma=1.0, **params):
                 if ind(p - step * u) * ind(p + step * u) < 0:
                     p = p + optimize.brentq(lambda t: ind(p + t * u), -step, step, xtol=1e-15 * np.linalg.norm(b[0])) * u
             L, sigma = companion_matrix(f(p, **params), m_diag, g_diag)
-            info = pair_discriminant(L * sigma)
-            B = info["block"]
-            sc = max(np.abs(info["lam"]).max(), 1e-300)
-            if B is not None and np.linalg.norm(B - 0.5 * np.trace(B) * np.eye(2)) <= DIABOLIC_RTOL * sc:
+            if _classify_matrix(L * sigma)[1]["diabolic"]:  # judged against the pair's own error
                 continue
             pts.append(p)
             seg.append(k)

@@ -11,7 +11,6 @@ from __future__ import annotations
 import json
 import os
 from concurrent.futures import ThreadPoolExecutor
-from functools import lru_cache
 
 import numpy as np
 import xarray as xr
@@ -20,9 +19,7 @@ from scipy import optimize
 from . import conventions
 from .bz import bz_grid, bz_path
 from .lattice import Lattice
-from .numeric import (as_wavevectors, check_parameters, numeric_dynamical_matrix,
-                      numeric_translation_basis_matrix)
-from .symbolic import translation_basis
+from .numeric import as_wavevectors, check_parameters, numeric_dynamical_matrix
 
 __all__ = ["spectrum", "bands", "stability", "eig_sorted"]
 
@@ -79,118 +76,19 @@ def eig_sorted(D, vectors=False):
     return _finish(lam, V)
 
 
-#: Refine the two acoustic eigenvalues when both are below this fraction of max |λ|:
-#: there a general eigensolver's absolute error ε‖D‖ is no longer small relative to them.
-ACOUSTIC_RTOL = 1e-3
-
-
-def _eig2(M):
-    """Eigenvalues of a stack of 2x2 matrices, each root without cancellation."""
-    a, b, c, d = M[..., 0, 0], M[..., 0, 1], M[..., 1, 0], M[..., 1, 1]
-    half = 0.5 * (a + d)
-    root = np.sqrt(0.25 * (a - d) ** 2 + b * c)  # = sqrt(tr²/4 - det) without its cancellation
-    root = np.where((np.conj(half) * root).real >= 0, root, -root)
-    big = half + root
-    det = a * d - b * c
-    small = np.divide(det, big, out=np.zeros_like(big), where=big != 0)
-    return np.stack([big, small], axis=-1)
-
-
-def _null2(M, mu):
-    """A null vector of the 2x2 matrices ``M - mu`` (the larger-norm of two candidates)."""
-    a, b, c, d = M[..., 0, 0] - mu, M[..., 0, 1], M[..., 1, 0], M[..., 1, 1] - mu
-    v1 = np.stack([b, -a], axis=-1)
-    v2 = np.stack([-d, c], axis=-1)
-    pick = (np.linalg.norm(v1, axis=-1) >= np.linalg.norm(v2, axis=-1))[..., None]
-    v = np.where(pick, v1, v2)
-    n = np.linalg.norm(v, axis=-1, keepdims=True)
-    return np.where(n > 0, v / np.where(n > 0, n, 1), np.array([1.0, 0.0]))
-
-
-@lru_cache(maxsize=None)
-def _extra_zero_modes(lattice):
-    """Number of zero modes of D(q=0) beyond the two translations (e.g. 1 for kagome).
-
-    These are the displacements that stretch no bond, the kernel of the compatibility
-    matrix; they do not depend on k or k^o. With any, the slow subspace near Γ is larger
-    than the translations and the acoustic refinement does not apply.
-    """
-    rows = []
-    for bond in lattice.bonds:
-        d = np.array([float(c) for c in lattice.bond_vector(bond)])
-        row = np.zeros(lattice.dim)
-        a, b = lattice.site_index(bond.tail), lattice.site_index(bond.head)
-        row[2 * b:2 * b + 2] += d / np.linalg.norm(d)
-        row[2 * a:2 * a + 2] -= d / np.linalg.norm(d)
-        rows.append(row)
-    sv = np.linalg.svd(np.array(rows), compute_uv=False)
-    rank = int(np.sum(sv > 1e-9 * sv.max()))
-    return lattice.dim - rank - 2
-
-
 def _refine_acoustic(lattice, q, params, lam, V, gauge):
-    r"""Recompute the two acoustic eigenpairs near Γ from the stable translation basis.
-
-    In the basis of :func:`oddbands.symbolic.translation_basis_matrix`,
-    :math:`D' = \begin{pmatrix}T & C\\ R & O\end{pmatrix}` with :math:`T = O(q^2)`,
-    :math:`C, R = O(q)` entry by entry. An acoustic eigenvalue solves the 2x2 problem
-    :math:`\lambda \in \mathrm{spec}\,[T - C(O-\lambda)^{-1}R]`, iterated to a fixed point
-    per branch; the contraction factor is :math:`O(|\lambda|/\mathrm{gap})`. Modifies
-    ``lam`` (N, m) and ``V`` (N, m, m) in place; returns the mask of refined points.
+    r"""Recompute the slow eigenpairs near Γ: every mode of the kernel of D(0) (the two
+    translations and any floppy mode, e.g. kagome's twist), from the stable slow-subspace
+    blocks of :func:`oddbands.accuracy.refine_slow` (its docstring has the derivation).
+    Modifies ``lam`` (N, m) and ``V`` (N, m, m) in place; returns the mask of refined points.
+    Points that cannot be refined keep the plain solver's values, and their ``error_bound``
+    says how accurate those are.
     """
-    n = lattice.n_sites
-    mag = np.abs(lam)
-    scale = mag.max(axis=-1)
-    idx = np.argsort(mag, axis=-1)[:, :2]
-    sel = np.take_along_axis(mag, idx, axis=-1).max(axis=-1) <= ACOUSTIC_RTOL * scale
-    if n == 1 or not sel.any() or _extra_zero_modes(lattice):
-        return np.zeros_like(sel)
-    f = numeric_translation_basis_matrix(lattice)
-    Dp = f(q[sel], **{k: np.broadcast_to(v, sel.shape)[sel] for k, v in params.items()})
-    T, C, R, O = Dp[:, :2, :2], Dp[:, :2, 2:], Dp[:, 2:, :2], Dp[:, 2:, 2:]
-    eye = np.eye(2 * n - 2)
+    if lattice.n_sites == 1:
+        return np.zeros(q.shape[0], dtype=bool)  # one site: D(q) itself is stable
+    from .accuracy import refine_slow
 
-    def schur(mu):
-        return T - C @ np.linalg.solve(O - mu[:, None, None] * eye, R)
-
-    mu = _eig2(schur(np.zeros(len(T), dtype=complex)))
-    ok = np.ones(len(T), dtype=bool)
-    for b in range(2):
-        m = mu[:, b].copy()
-        for _ in range(60):
-            ev = _eig2(schur(m))
-            new = np.take_along_axis(ev, np.argmin(np.abs(ev - m[:, None]), axis=-1)[:, None], -1)[:, 0]
-            done = np.abs(new - m) <= 4 * np.finfo(float).eps * np.abs(new)
-            m = new
-            if done.all():
-                break
-        ok &= done
-        mu[:, b] = m
-    rows = np.flatnonzero(sel)[ok]
-    lam[rows[:, None], idx[rows]] = mu[ok]
-    if V is not None:
-        U = np.kron(np.array(translation_basis(n).evalf(), dtype=float), np.eye(2))
-        tau = lattice.float_positions()
-        first = None
-        for b in range(2):
-            mb = mu[ok, b]
-            Mb = schur(mu[:, b])[ok]
-            s2 = _null2(Mb, mb)
-            if b == 1:
-                # a degenerate pair with a diagonalisable block (Γ itself: S = 0) gives the same
-                # null vector twice; the second branch then takes the orthogonal polarisation
-                same = np.abs(np.einsum("ni,ni->n", first.conj(), s2)) > 1 - 1e-12
-                s2[same] = np.stack([-first[same, 1].conj(), first[same, 0].conj()], axis=-1)
-            first = s2
-            rest = -np.linalg.solve(O[ok] - mb[:, None, None] * eye, R[ok] @ s2[..., None])[..., 0]
-            v = np.concatenate([s2, rest], axis=-1) @ U.T  # back to site order, site gauge
-            if gauge == "cell":
-                phase = conventions.bloch_phase(q[rows][:, None, :], tau[None, :, :])
-                v = v * np.repeat(phase, 2, axis=-1)
-            V[rows, :, idx[rows, b]] = v
-    refined = np.zeros_like(sel)
-    refined[rows] = True
-    return refined
+    return refine_slow(lattice, q, params, lam, V, gauge)
 
 
 def _q_dataarray(q):
@@ -232,7 +130,7 @@ def _parameter_dataarrays(lattice, params, qdims):
 
 
 def spectrum(lattice: Lattice, q, *, vectors=False, gamma=1.0, gauge=conventions.DEFAULT_GAUGE,
-             accurate_gamma=True, omega=True, fast=True, **params):
+             accurate_gamma=True, omega=True, fast=True, error_bound=True, **params):
     r"""Eigenvalues of D(q) (optionally eigenvectors) at any set of wavevectors.
 
     Parameters
@@ -257,12 +155,19 @@ def spectrum(lattice: Lattice, q, *, vectors=False, gamma=1.0, gauge=conventions
         form of inversion-symmetric lattices, solved on all cores). ``False`` runs the
         general solver on D(q) itself (the reference the fast paths are tested against).
     accurate_gamma : bool
-        Near Γ, where the two acoustic eigenvalues fall below ``ACOUSTIC_RTOL`` of the
-        largest, recompute them from the stable translation-basis matrix
+        Near Γ, where the slow eigenvalues (one per mode of the kernel of D(0): the
+        translations and any floppy mode) fall below ``oddbands.accuracy.SLOW_RTOL`` of the
+        largest, recompute them from the stable slow-subspace blocks
         (:func:`_refine_acoustic`), so that λ/|q|² keeps full relative accuracy down to
-        |q| ~ 1e-8 and below for multi-site lattices too. A general eigensolver alone has
+        |q| ~ 1e-8 and below for multi-site lattices too (kagome's twist included). A general eigensolver alone has
         absolute error ε‖D‖ there: at |q| = 1e-8 it returns noise, even spurious
         instabilities. Single-site lattices need nothing: their D(q) is itself stable.
+    error_bound : bool
+        Include ``error_bound`` (default): a first-order a-posteriori estimate of
+        \|λ_computed - λ_exact\| per eigenvalue (:mod:`oddbands.accuracy` documents it:
+        the backward error times the eigenvalue condition number from left and right
+        vectors, with the square-root regime at EPs and the slow-subspace bound near Γ).
+        Turning it off saves its cost (``benchmarks/REPORT.md``) on huge sweeps.
     **params : float, 1-D array or xarray.DataArray
         One value per parameter of the lattice. A 1-D array sweeps a dim named after the
         parameter; DataArrays bring their own dims. All broadcast against ``q``.
@@ -270,7 +175,8 @@ def spectrum(lattice: Lattice, q, *, vectors=False, gamma=1.0, gauge=conventions
     Returns
     -------
     xarray.Dataset
-        ``eigenvalue`` λ (..., band) and ``omega`` = -iλ/γ; with ``vectors``, ``right`` and
+        ``eigenvalue`` λ (..., band), ``error_bound`` (..., band) and ``omega`` = -iλ/γ;
+        with ``vectors``, ``right`` and
         ``left`` (..., component, band). Dims: parameter dims, then q dims, then matrix
         dims. Coords ``qx``, ``qy`` and every parameter. attrs record the lattice,
         parameters, gauge, γ and the conventions version.
@@ -317,6 +223,9 @@ def spectrum(lattice: Lattice, q, *, vectors=False, gamma=1.0, gauge=conventions
         "eigenvalue": (dims + ("band",), lam.reshape(shape + (m,)),
                        {"long_name": "eigenvalue λ of D(q)", "definition": "D u = λ u; u ∝ exp(-λ t/γ)"}),
     }
+    if error_bound:
+        data["error_bound"] = (dims + ("band",), _error_bound(lattice, flat_q, flat_p, lam).reshape(shape + (m,)),
+                               {"long_name": "error estimate of λ", "definition": "oddbands.accuracy.error_bound"})
     if omega:
         data["omega"] = (dims + ("band",), conventions.omega_from_eigenvalue(lam, gamma).reshape(shape + (m,)),
                          {"long_name": "complex frequency ω", "definition": "ω = -i λ / γ"})
@@ -340,6 +249,14 @@ def spectrum(lattice: Lattice, q, *, vectors=False, gamma=1.0, gauge=conventions
     }
     attrs.update({k: v for k, v in qda.attrs.items()})
     return xr.Dataset(data, coords=coords, attrs=attrs)
+
+
+def _error_bound(lattice, flat_q, flat_p, lam):
+    """Per-eigenvalue error estimate (N, m) of the computed ``lam``: kept apart from the
+    solver so that any fast path is bounded the same way (:func:`oddbands.accuracy.error_bound`)."""
+    from .accuracy import error_bound
+
+    return error_bound(lattice, flat_q, flat_p, lam)
 
 
 def _solve(lattice, flat_q, flat_p, vectors, gauge, accurate_gamma, use_fast):
@@ -425,39 +342,53 @@ def bands(lattice: Lattice, path="GMKG", n=200, *, connect=False, **kwargs):
     return ds
 
 
-def stability(lattice: Lattice, n=48, *, refine=True, rtol=1e-10, **params):
-    r"""Least-stable mode over the Brillouin zone: :math:`\min_{\mathbf q,\,n}\mathrm{Re}\,\lambda_n`.
+def stability(lattice: Lattice, n=48, *, refine=True, rtol=0.0, **params):
+    r"""Least-stable mode over the Brillouin zone: :math:`\min_{\mathbf q,\,n}\mathrm{Re}\,\lambda_n`,
+    with a verdict that knows its own error.
 
     Scans an ``n`` x ``n`` zone grid, then (``refine``) minimises the smallest Re λ over q
-    from the best grid point (Nelder–Mead). A lattice is linearly stable when this minimum
-    is ``>= -rtol * max|λ|``: the translation modes at Γ are zero up to round-off. Even with
-    every k > 0 an odd lattice can be unstable when k^o is large.
+    from the best grid point (Nelder–Mead). Each eigenvalue carries its ``error_bound``
+    b (:mod:`oddbands.accuracy`), and the verdict is
+
+    * ``"unstable"`` when some mode has :math:`\mathrm{Re}\,\lambda < -b` (certainly
+      growing),
+    * ``"marginal"`` when none does but some mode away from Γ has
+      :math:`\mathrm{Re}\,\lambda \le b` (neutral within the error: floppy families, purely
+      odd springs with k = 0, whose exact Re λ is 0),
+    * ``"stable"`` otherwise (the translations at Γ itself are always neutral and are not
+      counted).
 
     Parameters
     ----------
     lattice : Lattice
     n : int
         Grid resolution.
+    rtol : float
+        An extra tolerance, as a fraction of max|λ|, added to every error bound (0: the
+        bounds alone decide).
     **params : float
         Scalar parameter values (sweep by calling repeatedly, or use :func:`spectrum`).
 
     Returns
     -------
     xarray.Dataset
-        Scalars ``min_re`` (the minimum Re λ), ``qx``, ``qy`` (where), ``band`` (which),
-        ``max_abs`` (the scale), and ``stable`` (bool).
+        Scalars ``min_re`` (the minimum Re λ off Γ), ``qx``, ``qy`` (where), ``band``
+        (which), ``error_bound`` (of that eigenvalue), ``max_abs`` (the scale), ``verdict``,
+        ``marginal`` and ``stable`` (True unless the verdict is "unstable": no mode grows).
     """
     values = check_parameters(lattice, params)
     for p, v in values.items():
         if v.ndim:
             raise ValueError(f"stability takes scalar parameters; {p} has shape {v.shape}")
     grid = bz_grid(lattice, n)
-    ds = spectrum(lattice, grid, **params)
-    re = ds.eigenvalue.real
+    ds = spectrum(lattice, grid, omega=False, **params)
+    re = ds.eigenvalue.real.values
     scale = float(np.abs(ds.eigenvalue).max())
-    # exclude Γ, where the translations sit at λ = 0 exactly
-    at_gamma = (np.hypot(ds.qx, ds.qy) == 0)
-    re_min = np.where(at_gamma.values, np.inf, re.isel(band=0).values)
+    bound = ds.error_bound.values + rtol * scale
+    at_gamma = (np.hypot(ds.qx, ds.qy) == 0).values
+    certified_grid = float(np.min(re + bound))  # < 0: some mode certainly grows
+    neutral_grid = float(np.min(np.where(at_gamma[..., None], np.inf, re - bound)))
+    re_min = np.where(at_gamma, np.inf, re[..., 0])
     idx = np.unravel_index(int(np.argmin(re_min)), re_min.shape)
     best_q = np.array([float(ds.qx.values[idx]), float(ds.qy.values[idx])])
     best = float(re_min[idx])
@@ -469,17 +400,29 @@ def stability(lattice: Lattice, n=48, *, refine=True, rtol=1e-10, **params):
         res = optimize.minimize(objective, best_q, method="Nelder-Mead",
                                 options={"xatol": 1e-10, "fatol": 1e-14 * max(scale, 1.0)})
         if res.fun < best and np.hypot(*res.x) > 0:
-            best, best_q = float(res.fun), res.x
-    lam = eig_sorted(f(best_q, **params))
+            best_q = res.x
+    at = spectrum(lattice, best_q, omega=False, **params)
+    lam, b = at.eigenvalue.values, at.error_bound.values + rtol * scale
     band = int(np.argmin(lam.real))
+    if float(lam.real[band]) > best:  # the grid point stays the least stable one found
+        best_q = np.array([float(ds.qx.values[idx]), float(ds.qy.values[idx])])
+        lam, b = ds.eigenvalue.values[idx], bound[idx]
+        band = int(np.argmin(lam.real))
+    best = float(lam.real[band])  # reported from the bounded spectrum, not the plain search
+    certified = min(certified_grid, float(np.min(lam.real + b)))
+    neutral = min(neutral_grid, float(np.min(lam.real - b)))
+    verdict = "unstable" if certified < 0 else ("marginal" if neutral <= 0 else "stable")
     return xr.Dataset(
         {
             "min_re": best,
             "qx": float(best_q[0]),
             "qy": float(best_q[1]),
             "band": band,
+            "error_bound": float(b[band]),
             "max_abs": scale,
-            "stable": bool(best >= -rtol * scale),
+            "verdict": verdict,
+            "marginal": verdict == "marginal",
+            "stable": verdict != "unstable",
         },
         attrs={"lattice": lattice.name, "parameters": json.dumps({p: float(v) for p, v in values.items()}),
                "grid": n, "conventions": conventions.CONVENTIONS_VERSION},

@@ -157,3 +157,13 @@ def test_bands_inertial_data(out):
     i = int(np.argmin(np.abs(ds.path.values - ds.attrs["ticks"][1])))
     want = np.concatenate([-1 + 1j * np.sqrt([5, 9]), -1 - 1j * np.sqrt([5, 9])])
     np.testing.assert_allclose(np.sort_complex(ds.s.values[i]), np.sort_complex(want), atol=1e-9)
+
+
+@pytest.mark.slow
+def test_ep_generic_figure_data(out):
+    png, nc = figures.ep_generic(out, fast=True)
+    assert png.stat().st_size > 10_000
+    ds = io.load(nc)
+    assert ds.sizes["ep"] >= 2 and int(ds.charge.sum()) == 0  # a periodic zone holds zero net charge
+    assert np.all(np.abs(ds.splitting_exponent.values - 0.5) <= 0.05)
+    assert not ds.attrs["real_characteristic_polynomial"]
