@@ -22,6 +22,7 @@ import oddbands as ob
 from oddbands import exceptional as ex
 from oddbands import fast
 from oddbands.cauchy_born import numeric_stiffness
+from oddbands._atomic import savefig, write_text
 
 HERE = Path(__file__).resolve().parent
 
@@ -312,7 +313,7 @@ def plot(ep_rows, small_rows, cb_rows, path):
     ax.loglog([r["h"] for r in fd], [r["max_error"] for r in fd], "o-")
     ax.set_xlabel("strain step h"), ax.set_ylabel("max |K_FD - K_exact|"), ax.set_title("Cauchy–Born: FD vs symbolic")
     fig.tight_layout()
-    fig.savefig(path, dpi=120)
+    savefig(fig, path, dpi=120)
     plt.close(fig)
 
 
@@ -424,8 +425,8 @@ def main(argv=None):
                                                          "value": f"{res['distributed']['evaluations']:.1e}"},
     }
     plot(res["ep"], res["small_q"], res["cauchy_born"], HERE / "speed_error.png")
-    (HERE / ("REPORT_quick.md" if quick else "REPORT.md")).write_text(report(res))
-    stored.write_text(json.dumps(res, indent=1, default=str))
+    write_text(HERE / ("REPORT_quick.md" if quick else "REPORT.md"), report(res))
+    write_text(stored, json.dumps(res, indent=1, default=str))
     print(json.dumps(res["floors"], indent=1))
     return 0
 

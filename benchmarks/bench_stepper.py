@@ -355,7 +355,9 @@ def main(argv=None):
         print(f"[{name} done]", file=sys.stderr)
     text = "\n".join(lines) + "\n"
     print(text)
-    Path(a.out).write_text(text)
+    from oddbands._atomic import write_text
+
+    write_text(a.out, text)
 
 
 if __name__ == "__main__":

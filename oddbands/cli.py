@@ -1,19 +1,24 @@
 """Command line: ``oddbands bands ...``, ``oddbands check`` and ``oddbands reproduce``.
 
 Values given with ``--set name=value`` are parsed with ``float`` only: nothing a user types
-is ever evaluated (no ``eval``, no ``sympify``).
+is ever evaluated (no ``eval``, no ``sympify``). Every file is written atomically
+(:mod:`oddbands._atomic`); a file that cannot be written ends the command with a one-line
+message and exit status 1, leaving nothing behind.
 """
 from __future__ import annotations
 
 import argparse
 import math
+import shutil
 import sys
+import tempfile
 import time
 from pathlib import Path
 
 import numpy as np
 
 from . import io
+from ._atomic import replace, write_text
 from .library import LIBRARY
 from .spectrum import bands
 
@@ -47,8 +52,23 @@ def default_parameters(lattice):
     return {**{k: 1.0 for k in fam}, **{ko: 0.0 for ko in fam.values()}}
 
 
+#: The CLI's default path for each Bravais kind (``bz`` names the points).
+DEFAULT_PATHS = {"hexagonal": "GMKG", "square": "GXMG", "rectangular": "GXSYG"}
+
+
+def default_path(lattice):
+    """Γ-to-Γ path through the lattice's named points (oblique lattices have none)."""
+    from .bz import _kind
+
+    kind = _kind(lattice)
+    if kind not in DEFAULT_PATHS:
+        raise SystemExit(f"oddbands: lattice {lattice.name!r} is {kind}: give --path")
+    return DEFAULT_PATHS[kind]
+
+
 def cmd_bands(args):
     lattice = _lattice(args.lattice)
+    path = args.path or default_path(lattice)
     given = _parse_sets(args.set)
     unknown = sorted(set(given) - set(lattice.parameters))
     if unknown:
@@ -56,7 +76,7 @@ def cmd_bands(args):
                          f"its parameters are {list(lattice.parameters)}")
     params = {**default_parameters(lattice), **given}
     try:
-        ds = bands(lattice, args.path, args.n, vectors=args.vectors, **params)
+        ds = bands(lattice, path, args.n, vectors=args.vectors, **params)
     except ValueError as e:
         raise SystemExit(f"oddbands: {e}") from None
     if args.out:
@@ -85,10 +105,29 @@ def cmd_reproduce(args):
     for name in names:
         if name not in FIGURES:
             raise SystemExit(f"oddbands: unknown figure {name!r}; choose from {sorted(FIGURES)}")
+    for name in names:
         t0 = time.perf_counter()
-        written = FIGURES[name](out, fast=args.fast)
+        written = _staged(FIGURES[name], out, args.fast)
         print(f"{name}: {time.perf_counter() - t0:.2f} s -> {', '.join(str(w) for w in written)}")
     return 0
+
+
+def _staged(figure, out, fast):
+    """Run one figure function in a hidden staging folder inside ``out``, then move each
+    finished file over its target (fsync + rename): an interrupted ``reproduce`` leaves
+    every earlier file complete, whatever the figure function writes and however."""
+    stage = Path(tempfile.mkdtemp(dir=out, prefix=".reproduce-"))
+    try:
+        written = figure(stage, fast=fast)
+        final = []
+        for w in written:
+            target = out / Path(w).relative_to(stage)
+            target.parent.mkdir(parents=True, exist_ok=True)
+            replace(w, target)
+            final.append(target)
+        return final
+    finally:
+        shutil.rmtree(stage, ignore_errors=True)
 
 
 def cmd_check(args):
@@ -101,7 +140,7 @@ def cmd_check(args):
         raise SystemExit(f"oddbands: {e}") from None
     report = Path(args.report)
     report.parent.mkdir(parents=True, exist_ok=True)
-    report.write_text(checks.report_markdown(results))
+    write_text(report, checks.report_markdown(results))
     if args.json:
         print(checks.to_json(results))
         return 0
@@ -119,7 +158,8 @@ def main(argv=None):
 
     p = sub.add_parser("bands", help="eigenvalues along a Brillouin-zone path")
     p.add_argument("lattice", help=f"one of {sorted(LIBRARY)}")
-    p.add_argument("--path", default="GMKG", help="high-symmetry labels, e.g. GMKG (default)")
+    p.add_argument("--path", default=None,
+                   help="high-symmetry labels, e.g. GXMG (default: GMKG hexagonal, GXMG square)")
     p.add_argument("--n", type=int, default=200, help="number of points along the path")
     p.add_argument("--set", action="append", default=[], metavar="NAME=VALUE",
                    help="a spring constant (default: every k = 1, every ko = 0)")
@@ -141,7 +181,14 @@ def main(argv=None):
     c.set_defaults(func=cmd_check)
 
     args = parser.parse_args(argv)
-    return args.func(args)
+    try:
+        return args.func(args)
+    except OSError as e:  # unwritable folder, full disk, ...: one line, not a traceback
+        if isinstance(e, io.OutputError) or not e.filename:
+            message = str(e)
+        else:
+            message = f"{e.filename}: {e.strerror}"
+        raise SystemExit(f"oddbands: {message}") from None
 
 
 if __name__ == "__main__":  # pragma: no cover

@@ -9,6 +9,7 @@ from pathlib import Path
 import numpy as np
 
 from . import io
+from ._atomic import atomic_path, savefig, write_text
 from .library import triangular
 from .plotting import plot_bands
 from .spectrum import bands
@@ -29,7 +30,7 @@ def bands_triangular(out: Path, fast=False):
     ax1.set_title(r"triangular lattice, $k^o/k = 0.5$")
     fig.tight_layout()
     png, nc = out / "bands_triangular.png", out / "bands_triangular.nc"
-    fig.savefig(png, dpi=150)
+    savefig(fig, png, dpi=150)
     plt.close(fig)
     io.save(ds, nc)
     return [png, nc]
@@ -65,7 +66,7 @@ def fig4b(out: Path, fast=False):
     plot_zone_map(region, ax=inset, zone=brillouin_zone(lat))
     fig.tight_layout()
     png, nc = out / "fig4b.png", out / "fig4b.nc"
-    fig.savefig(png, dpi=150)
+    savefig(fig, png, dpi=150)
     plt.close(fig)
     io.save(xr.Dataset({"critical_ratio": rc.drop_attrs(), "waves": region.astype("int8").drop_attrs()},
                        attrs={"ticks": rc.attrs["ticks"], "tick_labels": rc.attrs["tick_labels"],
@@ -120,7 +121,7 @@ def fig4a(out: Path, fast=False):
     ax.set_title(r"white: overdamped, grey: waves, red: unstable ($\mu = B/2$)", fontsize=8)
     fig.tight_layout()
     png, nc = out / "fig4a.png", out / "fig4a.nc"
-    fig.savefig(png, dpi=150)
+    savefig(fig, png, dpi=150)
     plt.close(fig)
     data = pd.assign(triangular_Ko=("r", tri_K), triangular_A=("r", tri_A)).assign_coords(r=r)
     io.save(data, nc)
@@ -158,7 +159,7 @@ def fig4c(out: Path, fast=False):
     axes[0].set_ylabel("$S_2$")
     fig.tight_layout()
     png, nc = out / "fig4c.png", out / "fig4c.nc"
-    fig.savefig(png, dpi=150)
+    savefig(fig, png, dpi=150)
     plt.close(fig)
     io.save(xr.Dataset(data, coords={"shear": ["S1", "S2"]}, attrs={"ratios": list(cases.values())}), nc)
     return [png, nc]
@@ -198,7 +199,7 @@ def fig3(out: Path, fast=False):
     fig.colorbar(sc, ax=b, label="t")
     fig.tight_layout()
     png, nc = out / "fig3.png", out / "fig3.nc"
-    fig.savefig(png, dpi=150)
+    savefig(fig, png, dpi=150)
     plt.close(fig)
     io.save(pw.drop_vars("eigenvalue").assign_attrs(eigenvalue_re=float(np.real(pw.eigenvalue)),
                                                     eigenvalue_im=float(np.imag(pw.eigenvalue))), nc)
@@ -240,7 +241,8 @@ def fig3_animation(out: Path, fast=False):
 
     anim = FuncAnimation(fig, frame, frames=len(t))
     gif = out / "fig3.gif"
-    anim.save(gif, writer=PillowWriter(fps=10))
+    with atomic_path(gif) as tmp:  # Pillow picks GIF from the temporary name's suffix
+        anim.save(tmp, writer=PillowWriter(fps=10))
     plt.close(fig)
     return [gif]
 
@@ -289,7 +291,7 @@ def fig2c(out: Path, fast=False):
     a.legend(fontsize=7)
     fig.tight_layout()
     png, nc = out / "fig2c.png", out / "fig2c.nc"
-    fig.savefig(png, dpi=150)
+    savefig(fig, png, dpi=150)
     plt.close(fig)
     io.save(xr.Dataset({"nu": ("ko1", np.array(nu)), "nu_odd": ("ko1", np.array(nuo)),
                         "stable": ("ko1", np.array(stable)), "activity": ("ko1", act),
@@ -321,8 +323,8 @@ def derivation_checks(out: Path, fast=False):
 
     results = checks.check()
     md, js = out / "derivation_checks.md", out / "derivation_checks.json"
-    md.write_text(checks.report_markdown(results))
-    js.write_text(checks.to_json(results))
+    write_text(md, checks.report_markdown(results))
+    write_text(js, checks.to_json(results))
     return [md, js]
 
 
