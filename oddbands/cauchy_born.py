@@ -24,7 +24,10 @@ acoustic rates match the continuum, :math:`\lambda/\gamma = \lambda_c/\eta` with
 """
 from __future__ import annotations
 
+import math
+import numbers
 from dataclasses import dataclass, field
+from fractions import Fraction
 from functools import lru_cache
 
 import numpy as np
@@ -89,12 +92,33 @@ def _fixed_values(lattice, fixed):
     if unknown:
         raise ParameterError(f"lattice {lattice.name!r} has no parameter(s) {unknown}; "
                              f"its parameters are {list(lattice.parameters)}")
-    out = {}
-    for name, value in fixed.items():
-        if isinstance(value, (str, bytes)):
-            raise ParameterError(f"{name}: give a number or a sympy expression, not the string {value!r}")
-        out[parameter_symbol(name)] = value if isinstance(value, sp.Basic) else sp.nsimplify(value)
-    return out
+    return {parameter_symbol(name): _exact(value, name) for name, value in fixed.items()}
+
+
+def _exact(value, name):
+    """A sympy number from a sympy object or a real number; text is never parsed."""
+    if isinstance(value, sp.Basic):
+        return value
+    if isinstance(value, np.ndarray) and value.ndim == 0 and value.dtype.kind in "biuf":
+        value = value.item()
+    if isinstance(value, (str, bytes)):
+        raise ParameterError(f"{name}: give a number or a sympy expression, not the string {value!r}")
+    if isinstance(value, bool) or not isinstance(value, numbers.Real):
+        raise ParameterError(f"{name}: give a real number or a sympy expression, not "
+                             f"{type(value).__name__} {value!r}")
+    if isinstance(value, numbers.Integral):
+        return sp.Integer(int(value))
+    if isinstance(value, Fraction):
+        return sp.Rational(value.numerator, value.denominator)
+    x = float(value)
+    if not math.isfinite(x):
+        raise ParameterError(f"{name} must be finite, got {value!r}")
+    simple = sp.nsimplify(sp.Float(x))  # 0.1 -> 1/10
+    if float(simple) == x:
+        return simple
+    # nsimplify rounds tiny and huge floats (1e-300 -> 0): take the shortest decimal exactly
+    exact = Fraction(repr(x))
+    return sp.Rational(exact.numerator, exact.denominator)
 
 
 def _generic_values(syms, seed=7):

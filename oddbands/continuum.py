@@ -20,6 +20,7 @@ import sympy as sp
 import xarray as xr
 
 from . import conventions
+from .numeric import ParameterError, real_array
 
 __all__ = [
     "stiffness_tensor", "tau_matrix", "from_tau_matrix", "even_part", "odd_part",
@@ -37,14 +38,24 @@ class NoUniaxialState(ValueError):
 
 
 def _symbolic(*xs):
+    """True if any input is symbolic. Text anywhere in the inputs is refused here, before
+    it can reach sympy (which would parse, i.e. evaluate, it)."""
     def walk(x):
+        if isinstance(x, (str, bytes)):
+            raise ParameterError(f"give numbers or sympy expressions, not the string {x!r}")
+        if isinstance(x, np.ndarray):
+            if x.dtype.kind in "USV":
+                raise ParameterError(f"give numbers or sympy expressions, not the text array {x!r}")
+            if x.dtype.kind == "O":
+                return any([walk(y) for y in x.ravel()])
+            return False
         if isinstance(x, (sp.Basic, sp.NDimArray, sp.MatrixBase)):
             return True
         if isinstance(x, (list, tuple)):
-            return any(walk(y) for y in x)
+            return any([walk(y) for y in x])  # a list, not a generator: check every item
         return False
 
-    return any(walk(x) for x in xs)
+    return any([walk(x) for x in xs])
 
 
 def _tensor(fn, symbolic):
@@ -194,7 +205,7 @@ def continuum_matrix(K, q):
     -------
     numpy.ndarray (..., 2, 2) or sympy.Matrix
     """
-    if _symbolic(K, list(q) if not isinstance(q, np.ndarray) else []):
+    if _symbolic(K, q if isinstance(q, np.ndarray) else list(q)):
         return sp.Matrix(2, 2, lambda j, n: sp.expand(sum(q[i] * q[m] * K[i, j, m, n]
                                                           for i in range(2) for m in range(2))))
     return np.einsum("...i,...m,ijmn->...jn", np.asarray(q, float), np.asarray(q, float), np.asarray(K, float))
@@ -202,6 +213,7 @@ def continuum_matrix(K, q):
 
 def discriminant(B, mu, A, Ko):
     r""":math:`\Delta = (B/2)^2 - K^oA - (K^o)^2`: waves where Δ < 0, exceptional where Δ = 0."""
+    _symbolic(B, mu, A, Ko)  # refuses text before sympy arithmetic could parse it
     return (B / 2) ** 2 - Ko * A - Ko**2
 
 
@@ -212,6 +224,7 @@ def continuum_eigenvalues(B, mu, A, Ko, q=1.0):
     :math:`Q = q^2\begin{pmatrix}B+\mu & K^o\\ -K^o-A & \mu\end{pmatrix}`. ``q`` is |q|.
     Returns an array (..., 2) ordered (minus, plus) root, complex.
     """
+    _symbolic(q)
     d = np.asarray(discriminant(B, mu, A, Ko), dtype=complex)
     root = np.sqrt(d)
     centre = np.asarray(B / 2 + mu, dtype=complex)
@@ -285,12 +298,14 @@ def uniaxial_response(K, p=1):
         When no displacement gradient gives that stress (e.g. A ≠ 0: dilation then
         produces a torque density that a free, torque-free boundary cannot balance).
     """
-    symbolic = _symbolic(K)
+    symbolic = _symbolic(K, p)
     # unknowns u_xx, u_yx, u_yy (u_xy = 0); four stress equations
     cols = [(0, 0), (1, 0), (1, 1)]
-    if isinstance(p, (str, bytes)):
-        raise TypeError("p must be a number")
-    target = [0, 0, 0, sp.nsimplify(p) if symbolic else float(p)]  # σ_xx, σ_xy, σ_yx, σ_yy
+    if symbolic and not isinstance(p, sp.Basic):
+        from .cauchy_born import _exact
+
+        p = _exact(p, "p")
+    target = [0, 0, 0, p if symbolic else float(real_array(p, "p"))]  # σ_xx, σ_xy, σ_yx, σ_yy
     rows = [(0, 0), (0, 1), (1, 0), (1, 1)]
     if symbolic:
         L = sp.Matrix(4, 3, lambda r, c: K[rows[r][0], rows[r][1], cols[c][0], cols[c][1]])
@@ -320,6 +335,7 @@ def poisson_ratios(B, mu, Ko):
     :math:`\nu^o = \frac{K^oB}{(K^o)^2 + \mu^2 + B\mu}`,
     :math:`E = \frac{4B[(K^o)^2 + \mu^2]}{(K^o)^2 + \mu^2 + B\mu}`.
     """
+    _symbolic(B, mu, Ko)
     den = Ko**2 + mu**2 + B * mu
     return {"nu": (B * mu - Ko**2 - mu**2) / den, "nu_odd": Ko * B / den, "E": 4 * B * (Ko**2 + mu**2) / den}
 

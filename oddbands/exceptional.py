@@ -390,7 +390,10 @@ def _ratio_params(lattice, fixed, r):
     missing = [k for k in fam if k not in fixed]
     if missing:
         raise ValueError(f"critical_ratio needs the spring constants {missing}")
-    return {**{k: float(fixed[k]) for k in fam}, **{ko: r * float(fixed[k]) for k, ko in fam.items()}}
+    from .numeric import real_array
+
+    ks = {k: float(real_array(fixed[k], f"parameter {k}")) for k in fam}
+    return {**ks, **{ko: r * ks[k] for k, ko in fam.items()}}
 
 
 def critical_ratio(lattice: Lattice, q, r_max=1e7, **fixed):

@@ -30,6 +30,7 @@ __all__ = [
     "reference_dynamical_matrix",
     "check_parameters",
     "as_wavevectors",
+    "real_array",
 ]
 
 
@@ -56,27 +57,53 @@ def check_parameters(lattice: Lattice, params: dict) -> dict:
     missing = [p for p in known if p not in params]
     if missing:
         raise ParameterError(f"lattice {lattice.name!r} needs values for {missing}")
-    out = {}
-    for p in known:
-        value = params[p]
-        if isinstance(value, (str, bytes)):
-            raise ParameterError(f"parameter {p} must be numeric, got the string {value!r}")
-        try:
-            arr = np.asarray(value, dtype=float)
-        except (TypeError, ValueError):
-            raise ParameterError(f"parameter {p} must be real numbers, got {value!r}") from None
-        if not np.all(np.isfinite(arr)):
-            raise ParameterError(f"parameter {p} has non-finite values: {value!r}")
-        out[p] = arr
-    return out
+    return {p: real_array(params[p], f"parameter {p}") for p in known}
+
+
+def real_array(value, what="value", *, finite=True):
+    """``value`` as a finite float ndarray, from numeric input only.
+
+    Numbers, numpy numeric arrays, (nested) sequences of numbers and sympy numbers are
+    converted with ``float``; nothing is parsed or evaluated. Text (``str``, ``bytes``,
+    numpy string arrays, 0-d included, or sequences holding any) is refused, so is a
+    complex value with a nonzero imaginary part (it would otherwise be dropped).
+
+    Raises
+    ------
+    ParameterError
+        Text, complex, non-numeric or non-finite input; the message names ``what``.
+    """
+    if isinstance(value, (str, bytes)):
+        raise ParameterError(f"{what} must be numeric, got the string {value!r}")
+    try:
+        arr = np.asarray(value)
+    except (TypeError, ValueError):
+        raise ParameterError(f"{what} must be real numbers, got {value!r}") from None
+    if arr.dtype.kind in "USV":
+        raise ParameterError(f"{what} must be numeric, got text {value!r}")
+    if arr.dtype.kind == "O":
+        for x in arr.ravel():
+            if isinstance(x, (str, bytes)):
+                raise ParameterError(f"{what} must be numeric, got the string {x!r}")
+            if isinstance(x, complex) or (isinstance(x, sp.Basic) and x.is_real is False):
+                raise ParameterError(f"{what} must be real, got the complex value {x!r}")
+    if arr.dtype.kind == "c":
+        if np.any(arr.imag != 0):
+            raise ParameterError(f"{what} must be real, got complex values {value!r} (the imaginary "
+                                 "part would be dropped)")
+        arr = arr.real
+    try:
+        arr = arr.astype(float)
+    except (TypeError, ValueError):
+        raise ParameterError(f"{what} must be real numbers, got {value!r}") from None
+    if finite and not np.all(np.isfinite(arr)):
+        raise ParameterError(f"{what} has non-finite values: {value!r}")
+    return arr
 
 
 def as_wavevectors(q):
     """Cartesian wavevectors as a float array of shape (..., 2), validated."""
-    try:
-        arr = np.asarray(q, dtype=float)
-    except (TypeError, ValueError):
-        raise ValueError(f"wavevectors must be real numbers, got {q!r}") from None
+    arr = real_array(q, "wavevectors", finite=False)
     if arr.ndim == 0 or arr.shape[-1] != 2:
         raise ValueError(f"wavevectors need a trailing axis of length 2 (qx, qy); got shape {arr.shape}")
     if not np.all(np.isfinite(arr)):
