@@ -26,6 +26,7 @@ from __future__ import annotations
 
 import math
 import numbers
+import re
 from dataclasses import dataclass, field
 from fractions import Fraction
 from functools import lru_cache
@@ -79,10 +80,12 @@ class CauchyBorn:
         names = {"B": "B", "mu": r"\mu", "A": "A", "Ko": "K^o"}
         symbols = {}
         for p in self.lattice.parameters:
-            odd = p.startswith("ko")
-            index = p[2:] if odd else p[1:]
-            base = "k^o" if odd else "k"
-            symbols[parameter_symbol(p)] = f"{base}_{{{index}}}" if index else base
+            # only the library's k, ko, k1, ko1, k_2, ... get k^o notation; any other name
+            # (alpha, kappa, ...) is left to sympy, which knows Greek letters
+            m = re.fullmatch(r"k(o?)_?([0-9]*)", p)
+            if m:
+                base = "k^o" if m.group(1) else "k"
+                symbols[parameter_symbol(p)] = f"{base}_{{{m.group(2)}}}" if m.group(2) else base
         rows = [f"{names[n]} &= {sp.latex(sp.together(self.moduli[n]), symbol_names=symbols)}" for n in names]
         return "\\begin{aligned}\n" + " \\\\\n".join(rows) + "\n\\end{aligned}"
 

@@ -20,8 +20,49 @@ import sympy as sp
 
 __all__ = ["Site", "Bond", "Lattice", "LatticeError", "mirrored", "rotated"]
 
-#: Names the wavevector takes; no parameter may use them.
-RESERVED = frozenset({"qx", "qy", "q", "gamma"})
+#: Names no parameter may take, because results, code or signatures already use them:
+#: dims, coords and variables of results (a parameter sweeps a dim of its own name), the
+#: keyword arguments of the functions that take ``**params`` (``spectrum(..., omega=...)``),
+#: and the strain and internal-displacement symbols of :mod:`oddbands.cauchy_born`.
+#: Also reserved (see :func:`reserved_name`): Python keywords, names starting with ``_``
+#: or ``u_``/``w_``, and every public name of sympy and numpy (``sin``, ``exp``, ``sqrt``,
+#: ``pi``, ``I``, ``E``, ...), which the generated numeric code calls by name.
+RESERVED = frozenset({
+    # wavevector, result dims, coords and variables
+    "q", "q1", "q2", "q3", "qx", "qy", "xy", "reim", "band", "component", "site", "axis", "s", "n",
+    "time", "kind", "eigenvalue", "omega", "right", "left", "t",
+    # keyword arguments of functions taking **params
+    "accurate_gamma", "amplitude", "ax", "blowup_threshold", "bracket", "bulk", "cell", "cells",
+    "centre", "check_every", "check_sample", "chunks", "clamped", "client", "compute", "connect",
+    "ds", "dt", "fast", "force", "gamma", "gauge", "lattice", "law", "mass", "method", "n0", "n_max",
+    "n_scan", "n_steps", "observe", "part", "path", "plane", "progress", "q_index", "r_max", "radius",
+    "record_every", "refine", "relax", "rtol", "sample", "strain", "stress", "t_final", "times", "u",
+    "u0", "v0", "vary", "vectors", "verify",
+})
+
+
+def _namespace():
+    import numpy
+    names = {n for n in dir(sp) if not n.startswith("_")} | {n for n in dir(numpy) if not n.startswith("_")}
+    return frozenset(names)
+
+
+_NAMESPACE = _namespace()
+
+
+def reserved_name(name):
+    """Why ``name`` cannot be a parameter name, or ``None`` if it can."""
+    import keyword
+
+    if name in RESERVED:
+        return "it is a dim, coordinate or keyword argument name"
+    if keyword.iskeyword(name):
+        return "it is a Python keyword"
+    if name.startswith(("_", "u_", "w_")):
+        return "names starting with '_', 'u_' or 'w_' are internal symbols"
+    if name in _NAMESPACE:
+        return "it is a sympy/numpy name that the generated code calls (sin, cos, exp, sqrt, pi, I, E, ...)"
+    return None
 
 
 class LatticeError(ValueError):
@@ -114,8 +155,12 @@ class Bond:
             name = getattr(self, role)
             if not isinstance(name, str) or not name.isidentifier():
                 raise LatticeError(f"bond parameter name {role}={name!r} must be a Python identifier")
-            if name in RESERVED:
-                raise LatticeError(f"bond parameter name {name!r} is reserved (wavevector/drag)")
+            why = reserved_name(name)
+            if why:
+                raise LatticeError(
+                    f"bond parameter name {name!r} is reserved: {why}. Reserved are {sorted(RESERVED)}, "
+                    "Python keywords, names starting with '_', 'u_' or 'w_', and every public sympy "
+                    "or numpy name")
         if self.k == self.ko:
             raise LatticeError(f"a bond's k and ko must have different names, both are {self.k!r}")
 
