@@ -24,10 +24,27 @@ __all__ = ["reciprocal_vectors", "high_symmetry_points", "bz_path", "bz_grid", "
 _ALIASES = {"Γ": "G", "Gamma": "G", "GAMMA": "G"}
 
 
+def _power_of_two(x):
+    """The power of two nearest above ``x`` > 0 (1 for 0): dividing by it is exact."""
+    return math.ldexp(1.0, math.frexp(float(x))[1]) if x > 0 and math.isfinite(x) else 1.0
+
+
 def reciprocal_vectors(lattice: Lattice) -> np.ndarray:
     r"""Rows ``b1, b2`` with :math:`\mathbf a_i\cdot\mathbf b_j = 2\pi\delta_{ij}`; shape (2, 2)."""
     A = lattice.float_vectors()
-    return 2 * np.pi * np.linalg.inv(A).T
+    L = _power_of_two(np.abs(A).max())  # lengths 1e±200 must not over/underflow the inverse
+    return 2 * np.pi * np.linalg.inv(A / L).T / L
+
+
+def _unit_reciprocal(lattice):
+    """Reciprocal vectors in units of a power of two ``s`` near their size, and ``s``.
+
+    Zone geometry works with squared lengths; in these units they stay O(1) for lattice
+    lengths from 1e-300 to 1e300, and multiplying back by ``s`` is exact.
+    """
+    b = reciprocal_vectors(lattice)
+    s = _power_of_two(np.abs(b).max())
+    return b / s, s
 
 
 def _reduced(b):
@@ -51,7 +68,12 @@ def brillouin_zone(lattice: Lattice) -> np.ndarray:
     numpy.ndarray, shape (m, 2)
         ``m = 6`` for hexagonal, 4 otherwise (generic oblique lattices give 6).
     """
-    u, v = _reduced(reciprocal_vectors(lattice))
+    b, s = _unit_reciprocal(lattice)
+    return _zone(b) * s
+
+
+def _zone(b):
+    u, v = _reduced(b)
     G = np.array([i * u + j * v for i in range(-2, 3) for j in range(-2, 3) if (i, j) != (0, 0)])
     # Corners: intersections of pairs of bisector lines that satisfy every half-plane.
     corners = []
@@ -75,7 +97,7 @@ def _polar(p):
 
 
 def _kind(lattice):
-    u, v = _reduced(reciprocal_vectors(lattice))
+    u, v = _reduced(_unit_reciprocal(lattice)[0])
     nu, nv = math.sqrt(u @ u), math.sqrt(v @ v)
     cos = abs(u @ v) / (nu * nv)
     if abs(nu - nv) < 1e-9 * nu and abs(cos - 0.5) < 1e-9:
@@ -94,7 +116,8 @@ def high_symmetry_points(lattice: Lattice) -> dict:
         For an oblique lattice, which has no named points beyond Γ.
     """
     kind = _kind(lattice)
-    corners = brillouin_zone(lattice)
+    b, scale = _unit_reciprocal(lattice)
+    corners = _zone(b)
     mids = 0.5 * (corners + np.roll(corners, -1, axis=0))
     mids = mids[np.argsort(_polar(mids))]
     pts = {"G": (0.0, 0.0)}
@@ -103,14 +126,14 @@ def high_symmetry_points(lattice: Lattice) -> dict:
     elif kind == "square":
         pts.update(X=mids[0], M=corners[0])
     elif kind == "rectangular":
-        u, _ = _reduced(reciprocal_vectors(lattice))
+        u, _ = _reduced(b)
         along_u = [m for m in mids if abs(abs(m @ u) / (np.linalg.norm(m) * np.linalg.norm(u)) - 1) < 1e-9]
         along_v = [m for m in mids if abs(m @ u) < 1e-9 * np.linalg.norm(u) ** 2]
         pts.update(X=along_u[0], Y=along_v[0], S=corners[0])
     else:
         raise ValueError(f"lattice {lattice.name!r} is oblique: only 'G' is a named point; pass wavevectors")
     tiny = 1e-12 * np.linalg.norm(corners[0])
-    return {k: tuple(0.0 if abs(c) < tiny else float(c) for c in v) for k, v in pts.items()}
+    return {k: tuple(0.0 if abs(c) < tiny else float(c) * scale for c in v) for k, v in pts.items()}
 
 
 def _labels(path):
@@ -155,7 +178,8 @@ def bz_path(lattice: Lattice, path="GMKG", n=200) -> xr.DataArray:
         raise ValueError(f"unknown path label(s) {bad} for lattice {lattice.name!r}; known: {sorted(pts)}")
     if not isinstance(n, (int, np.integer)) or n < 2:
         raise ValueError(f"n must be an integer >= 2, got {n!r}")
-    verts = np.array([pts[lab] for lab in labels])
+    unit = _unit_reciprocal(lattice)[1]
+    verts = np.array([pts[lab] for lab in labels]) / unit  # O(1) numbers for any length scale
     seg = np.linalg.norm(np.diff(verts, axis=0), axis=1)
     if np.any(seg == 0):
         raise ValueError(f"path {labels} repeats a point in consecutive labels")
@@ -176,7 +200,9 @@ def bz_path(lattice: Lattice, path="GMKG", n=200) -> xr.DataArray:
         s0 += seg[i]
     qs.append(verts[-1:])
     s.append([s0])
-    q = np.concatenate(qs)
+    q = np.concatenate(qs) * unit
+    s = [np.asarray(x) * unit for x in s]
+    seg = seg * unit
     ticks = np.concatenate([[0.0], np.cumsum(seg)])
     return xr.DataArray(
         q,
@@ -189,15 +215,15 @@ def bz_path(lattice: Lattice, path="GMKG", n=200) -> xr.DataArray:
 
 def fold(lattice: Lattice, q):
     """Map wavevectors (..., 2) into the first Brillouin zone (subtracting the nearest G)."""
-    q = np.asarray(q, dtype=float)
-    b = reciprocal_vectors(lattice)
+    b, scale = _unit_reciprocal(lattice)
+    q = np.asarray(q, dtype=float) / scale
     u, v = _reduced(b)
     out = q.copy()
     for _ in range(3):  # converges in one step inside the reduced basis; repeat for safety
         G = np.array([i * u + j * v for i in range(-2, 3) for j in range(-2, 3)])
         d = np.linalg.norm(out[..., None, :] - G, axis=-1)
         out = out - G[np.argmin(d, axis=-1)]
-    return out
+    return out * scale
 
 
 def bz_grid(lattice: Lattice, n=64, *, folded=True) -> xr.DataArray:

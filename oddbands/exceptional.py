@@ -34,6 +34,7 @@ from scipy import linalg, optimize
 from . import conventions
 from .bz import bz_grid, bz_path, reciprocal_vectors
 from .lattice import Lattice
+from ._scale import scale_free
 from .numeric import as_wavevectors, check_parameters, numeric_dynamical_matrix
 from .symbolic import dynamical_matrix
 
@@ -185,6 +186,7 @@ def _classify_matrix(D, ref=0.0):
     return code, flags, info
 
 
+@scale_free({"pair_discriminant": 2})
 def classify(lattice: Lattice, q, **params):
     """Classify wavevectors as overdamped, waves, exceptional, diabolic or unstable.
 
@@ -255,6 +257,7 @@ def _path_point(path_q, s):
     return np.stack([np.interp(s, sv, qv[:, 0]), np.interp(s, sv, qv[:, 1])], axis=-1)
 
 
+@scale_free({"eigenvalue": 1}, vary_param_rates=True)
 def find_exceptional_points(lattice: Lattice, vary, q, bracket, n_scan=400, **fixed):
     r"""Parameter values in ``bracket`` where two eigenvalues of D coalesce.
 
@@ -396,6 +399,7 @@ def _ratio_params(lattice, fixed, r):
     return {**ks, **{ko: r * ks[k] for k, ko in fam.items()}}
 
 
+@scale_free()
 def critical_ratio(lattice: Lattice, q, r_max=1e7, **fixed):
     r"""Threshold :math:`r_c(\mathbf q) = |k^o/k|` above which waves propagate at q.
 
@@ -495,6 +499,7 @@ def _negative_fraction(f):
     return total / (2 * f.size)
 
 
+@scale_free()
 def wave_fraction(lattice: Lattice, rtol=1e-4, n0=32, n_max=2048, **params):
     r"""Fraction of the Brillouin zone where waves propagate, with an error estimate.
 

@@ -203,8 +203,12 @@ class Lattice:
             raise LatticeError(f"a 2D lattice needs 2 primitive vectors, got {len(vecs)}")
         vecs = tuple(_vector(v, f"primitive vector a{i + 1}") for i, v in enumerate(vecs))
         a1, a2 = (tuple(float(c) for c in v) for v in vecs)
-        cross = a1[0] * a2[1] - a1[1] * a2[0]
-        if abs(cross) <= 1e-12 * math.hypot(*a1) * math.hypot(*a2) or cross == 0:
+        # judge degeneracy in units of the longest component: at lengths 1e±200 the raw
+        # cross product over- or underflows (valid lattices span 1e-300..1e300)
+        unit = max(abs(c) for c in a1 + a2) or 1.0
+        u1, u2 = (tuple(c / unit for c in v) for v in (a1, a2))
+        cross = u1[0] * u2[1] - u1[1] * u2[0]
+        if abs(cross) <= 1e-12 * math.hypot(*u1) * math.hypot(*u2) or cross == 0:
             raise LatticeError(f"primitive vectors {a1} and {a2} are degenerate (zero cell area)")
         object.__setattr__(self, "vectors", vecs)
 

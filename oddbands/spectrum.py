@@ -23,6 +23,7 @@ from .lattice import Lattice
 from .numeric import (as_wavevectors, check_parameters, numeric_dynamical_matrix,
                       numeric_translation_basis_matrix)
 from .symbolic import translation_basis
+from ._scale import scale_free
 
 __all__ = ["spectrum", "bands", "stability", "eig_sorted"]
 
@@ -231,6 +232,7 @@ def _parameter_dataarrays(lattice, params, qdims):
     return out
 
 
+@scale_free({"eigenvalue": 1, "omega": 1, "error_bound": 1})
 def spectrum(lattice: Lattice, q, *, vectors=False, gamma=1.0, gauge=conventions.DEFAULT_GAUGE,
              accurate_gamma=True, omega=True, fast=True, **params):
     r"""Eigenvalues of D(q) (optionally eigenvectors) at any set of wavevectors.
@@ -417,6 +419,7 @@ def bands(lattice: Lattice, path="GMKG", n=200, *, connect=False, **kwargs):
     return ds
 
 
+@scale_free({"min_re": 1, "max_abs": 1, "error_bound": 1})
 def stability(lattice: Lattice, n=48, *, refine=True, rtol=1e-10, **params):
     r"""Least-stable mode over the Brillouin zone: :math:`\min_{\mathbf q,\,n}\mathrm{Re}\,\lambda_n`.
 

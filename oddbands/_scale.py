@@ -1,0 +1,215 @@
+r"""Scale-free entry points: results right for constants 1e-300..1e300, lengths 1e-200..1e200.
+
+D(q) is linear in every spring constant, :math:`D(q; c\,k) = c\,D(q; k)`, and depends on
+lengths only through bond directions and the phases :math:`\mathbf q\cdot\mathbf r`, so
+:math:`D_{L\,\text{lattice}}(\mathbf q) = D_{\text{lattice}}(L\mathbf q)`. The numerics
+inside (closed-form roots that square entries, tolerances such as ``1e-12 * scale``,
+Nelder–Mead's ``fatol``) are written for O(1) numbers: at k = 1e-300 the closed form
+underflows, at 1e300 it overflows to NaN. :func:`scale_free` wraps a public entry point so
+that it works in scaled units:
+
+* constants are divided by ``c``, the power of two with ``max|k| / c`` in [1, 2) (so
+  inputs whose largest constant is already in [1, 2) pass untouched), and rates (λ, ω,
+  min Re λ, error bounds; discriminants as ``c²``) are multiplied back;
+* a lattice whose longest primitive-vector component is outside [2^-16, 2^16] is replaced
+  by the same lattice in units ``L`` (a power of two), wavevector inputs are multiplied by
+  ``L`` and wavevector outputs (``qx``, ``qy``, the path coordinate ``s``, ``ticks``)
+  divided by it.
+
+Powers of two make both steps exact in binary floating point (away from subnormals): the
+wrapped function sees bit-for-bit the numbers it would see for an O(1) problem, and the
+property λ(c k) = c λ(k) holds to round-off for every c.
+"""
+from __future__ import annotations
+
+import functools
+import inspect
+import json
+import math
+from functools import lru_cache
+
+import numpy as np
+import sympy as sp
+import xarray as xr
+
+from .lattice import Lattice, Site
+from .numeric import ParameterError, real_array
+
+__all__ = ["scale_free", "unit_lattice", "constant_scale", "LENGTH_RANGE"]
+
+#: Lattices whose longest primitive-vector component is within [2^-16, 2^16] are used as given.
+LENGTH_RANGE = 16
+
+
+def _exponent(x):
+    """e with 2^e <= x < 2^(e+1)."""
+    return math.frexp(x)[1] - 1
+
+
+@lru_cache(maxsize=None)
+def unit_lattice(lattice: Lattice):
+    """``(lattice in units L, L)`` with L a power of two, or ``(lattice, 1.0)`` if O(1)."""
+    m = float(np.abs(lattice.float_vectors()).max())
+    e = _exponent(m)
+    if abs(e) <= LENGTH_RANGE:
+        return lattice, 1.0
+    f = sp.Integer(2) ** (-e)  # exact: sympy Floats and surds times a power of two
+
+    def scaled(v):
+        return tuple(c * f for c in v)
+
+    unit = Lattice(vectors=tuple(scaled(v) for v in lattice.vectors),
+                   sites=tuple(Site(s.name, scaled(s.position)) for s in lattice.sites),
+                   bonds=lattice.bonds, name=lattice.name)
+    return unit, math.ldexp(1.0, e)
+
+
+def constant_scale(lattice: Lattice, params: dict) -> float:
+    """The power of two ``c`` with ``max |param| / c`` in [1, 2) (1 if all are zero).
+
+    Raises ParameterError for non-numeric values (the caller then lets the wrapped function
+    report them in its own words)."""
+    m = 0.0
+    for name, v in params.items():
+        if name in lattice.parameters:
+            arr = real_array(v.values if isinstance(v, xr.DataArray) else v, f"parameter {name}")
+            if arr.size:
+                m = max(m, float(np.abs(arr).max()))
+    return math.ldexp(1.0, _exponent(m)) if m > 0 else 1.0
+
+
+def _divide(name, v, c):
+    if isinstance(v, xr.DataArray):
+        return v / c  # its coords (the swept values) are untouched
+    arr = real_array(v, f"parameter {name}")
+    if arr.ndim == 1:
+        # keep the caller's values as the coordinate; only the data is scaled
+        return xr.DataArray(arr / c, dims=(name,), coords={name: arr})
+    return arr / c if arr.ndim else float(arr) / c
+
+
+def _scale_q(q, L):
+    if isinstance(q, str) or q is None:
+        return q
+    if isinstance(q, xr.DataArray):
+        out = q * L
+        out.attrs = dict(q.attrs)
+        if "s" in out.coords:
+            out = out.assign_coords(s=out.s * L)
+        if "ticks" in out.attrs:
+            out.attrs["ticks"] = np.asarray(out.attrs["ticks"]) * L
+        return out
+    if isinstance(q, (list, tuple)) and q and all(isinstance(x, str) for x in q):
+        return q  # a list of path labels
+    return real_array(q, "wavevectors", finite=False) * L
+
+
+def _restore_json(text, lattice, c):
+    try:
+        doc = json.loads(text)
+    except (TypeError, ValueError):
+        return text
+    if not isinstance(doc, dict):
+        return text
+    return json.dumps({k: (v * c if k in lattice.parameters and isinstance(v, (int, float)) else v)
+                       for k, v in doc.items()})
+
+
+def _restore(out, lattice, originals, c, L, rates, lengths):
+    if not isinstance(out, (xr.Dataset, xr.DataArray)):
+        return out
+    if c != 1:
+        if isinstance(out, xr.Dataset):
+            for name, power in rates.items():
+                if name in out.data_vars:
+                    # c² of a discriminant may leave the float range (1e-300² = 0): that
+                    # is the representable answer, not an error
+                    with np.errstate(over="ignore", under="ignore", invalid="ignore"):
+                        factor = np.float64(c) ** power
+                        values = np.asarray(out[name].values)
+                        if np.iscomplexobj(values):  # parts apart: inf * (x + 0j) is not inf + nan j
+                            scaled = np.empty_like(values)
+                            scaled.real, scaled.imag = values.real * factor, values.imag * factor
+                        else:
+                            scaled = values * factor
+                        out[name] = out[name].copy(data=scaled)
+        for name, v in originals.items():
+            if name in out.coords and out.coords[name].ndim == 0:
+                out = out.assign_coords({name: float(real_array(v))})
+        for key in ("parameters", "fixed"):
+            if isinstance(out.attrs.get(key), str):
+                out.attrs[key] = _restore_json(out.attrs[key], lattice, c)
+    if L != 1:
+        for name in ("qx", "qy", "s", *lengths):
+            if name in out.coords:
+                out = out.assign_coords({name: out.coords[name] / L})
+            elif isinstance(out, xr.Dataset) and name in out.data_vars:
+                out[name] = out[name] / L
+        if "ticks" in out.attrs:
+            out.attrs["ticks"] = np.asarray(out.attrs["ticks"]) / L
+    return out
+
+
+def scale_free(rates=None, *, vary_param_rates=False):
+    """Decorator: run a ``(lattice, ..., **params)`` entry point in scaled units.
+
+    Parameters
+    ----------
+    rates : dict, optional
+        Output variables that scale like λ (``{"eigenvalue": 1}``; 2 for a discriminant).
+    vary_param_rates : bool
+        For :func:`find_exceptional_points`: ``bracket`` and ``value`` are in the units of
+        the varied parameter (scaled by ``c``) or of the path coordinate (scaled by 1/L).
+    """
+    rates = dict(rates or {})
+
+    def deco(func):
+        sig = inspect.signature(func)
+        varkw = next(n for n, p in sig.parameters.items() if p.kind is p.VAR_KEYWORD)
+
+        @functools.wraps(func)
+        def wrapper(*args, **kwargs):
+            try:
+                bound = sig.bind(*args, **kwargs)
+            except TypeError:
+                return func(*args, **kwargs)
+            lattice = bound.arguments.get("lattice")
+            params = dict(bound.arguments.get(varkw, {}))
+            if not isinstance(lattice, Lattice):
+                return func(*args, **kwargs)
+            try:
+                c = constant_scale(lattice, params)
+                unit, L = unit_lattice(lattice)
+                scaled = {k: (_divide(k, v, c) if k in lattice.parameters and c != 1 else v)
+                          for k, v in params.items()}
+                if "q" in bound.arguments and L != 1:
+                    bound.arguments["q"] = _scale_q(bound.arguments["q"], L)
+            except ParameterError:
+                return func(*args, **kwargs)  # the function reports bad input itself
+            if c == 1 and L == 1:
+                return func(*args, **kwargs)
+            bound.arguments["lattice"] = unit
+            bound.arguments[varkw] = scaled
+            local = dict(rates)
+            lengths = ()
+            if vary_param_rates:
+                vary = bound.arguments.get("vary")
+                lo, hi = map(float, bound.arguments["bracket"])
+                if vary in lattice.parameters:
+                    bound.arguments["bracket"] = (lo / c, hi / c)
+                    local["value"] = 1
+                elif vary == "s":
+                    bound.arguments["bracket"] = (lo * L, hi * L)
+                    lengths = ("value",)
+            out = func(*bound.args, **bound.kwargs)
+            out = _restore(out, lattice, params, c, L, local, lengths)
+            if vary_param_rates and "bracket" in getattr(out, "attrs", {}):
+                out.attrs["bracket"] = [lo, hi]
+            if isinstance(out, (xr.Dataset, xr.DataArray)) and "lattice" in out.attrs:
+                out.attrs["lattice"] = lattice.name
+            return out
+
+        wrapper.__wrapped_scale_free__ = True
+        return wrapper
+
+    return deco
