@@ -22,6 +22,15 @@ def test_every_claim_of_the_issue_is_checked(results):
     assert list(results) == IDS
     for r in results.values():
         assert r["verdict"] in ("agrees", "disagrees") and r["reference"] and r["detail"]
+        # the verdict must follow from the measured difference, not stand on its own: an
+        # agreeing claim differs by round-off at most (the one numeric claim: ~4e-14 of
+        # O(1) values), a disagreeing one by a finite amount and names its correction
+        if r["verdict"] == "agrees":
+            assert r["difference"] <= 1e-12, r["id"]
+        else:
+            assert r["difference"] > 1e-6 and "Corrected:" in r["detail"], r["id"]
+    # and which claims fail was derived by hand (DISAGREE below), not read off the code
+    assert {i for i, r in results.items() if r["verdict"] == "disagrees"} == DISAGREE
 
 
 # Verdicts derived by hand in the session notes (and by the test files named): the printed

@@ -1,5 +1,6 @@
 """The command line, run in-process."""
 import json
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -38,8 +39,37 @@ def test_bad_arguments_exit_with_a_message(argv, message):
         cli.main(argv)
 
 
+def assert_complete(path):
+    """Fail unless ``path`` is a whole, readable file of its type (not merely non-empty)."""
+    data = path.read_bytes()
+    if path.suffix == ".nc":
+        io.load(path)  # format tag + checksum of every variable: a short file is refused
+    elif path.suffix == ".png":
+        assert data.startswith(b"\x89PNG\r\n\x1a\n") and data.endswith(b"IEND\xaeB`\x82"), path
+    elif path.suffix == ".gif":
+        from PIL import Image
+
+        assert data.startswith(b"GIF89a") and data.endswith(b"\x3b"), path  # the GIF trailer
+        with Image.open(path) as im:
+            assert im.n_frames == 8, path  # fig3_animation: one period in 8 frames (fast)
+    elif path.suffix == ".json":
+        assert json.loads(data)
+    elif path.suffix == ".md":
+        assert data.decode().rstrip().endswith("claims agree."), path
+    else:
+        raise AssertionError(f"unexpected output {path}")
+
+
 def test_reproduce_writes_every_file_it_lists(tmp_path, capsys):
+    from oddbands.figures import FIGURES
+
     assert cli.main(["reproduce", "--fast", "--out", str(tmp_path)]) == 0
     printed = capsys.readouterr().out
-    files = [p.strip() for line in printed.splitlines() for p in line.split("->")[1].split(",")]
-    assert files and all((tmp_path / f.split("/")[-1]).stat().st_size > 0 for f in files)
+    lines = printed.splitlines()
+    assert [line.split(":")[0] for line in lines] == list(FIGURES)
+    files = [Path(p.strip()) for line in lines for p in line.split("->")[1].split(",")]
+    assert files and all(f.parent == tmp_path for f in files)
+    for f in files:
+        assert_complete(f)
+    # nothing but the listed files: no temporary or staging leftovers
+    assert sorted(p.name for p in tmp_path.iterdir()) == sorted(f.name for f in files)

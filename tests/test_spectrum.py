@@ -168,6 +168,11 @@ def test_triangular_lattice_is_stable_even_for_huge_odd_constants():
     for ko in (0.5, 10.0, 1e3):
         res = ob.stability(ob.triangular(), n=24, k=1.0, ko=ko)
         assert bool(res.stable) and float(res.min_re) >= -1e-10 * float(res.max_abs)
+        # the control that makes the verdict able to fail: with k < 0 the Hermitian part
+        # k A is negative and tr D = k tr A < 0, so some Re λ < 0; where the pair is complex
+        # Re λ = tr D / 2 = k tr A / 2, of order |k|, far beyond the round-off ~1e-16 max|λ|
+        bad = ob.stability(ob.triangular(), n=24, k=-0.05, ko=ko)
+        assert not bool(bad.stable) and float(bad.min_re) < -0.05
 
 
 def test_instability_found_at_the_right_place():
