@@ -92,7 +92,7 @@ def _canonical(value):
 
 
 def _checksum(ds: xr.Dataset) -> str:
-    """SHA-256 over the names, dims and values of every variable and over the attrs.
+    """SHA-256 over the names, dims, attrs and values of every variable and the global attrs.
 
     Values are hashed as float64 / int64 / UTF-8 text, so the dtype narrowing of netCDF-3
     (int64 -> int32, unicode -> char) does not change the checksum.
@@ -101,7 +101,9 @@ def _checksum(ds: xr.Dataset) -> str:
     for name in sorted(ds.variables):
         var = ds[name].variable
         values = np.asarray(var.values)
-        h.update(json.dumps([name, list(var.dims), list(values.shape), values.dtype.kind in "USO"]).encode())
+        vattrs = {k: _canonical(v) for k, v in var.attrs.items()}
+        h.update(json.dumps([name, list(var.dims), list(values.shape), values.dtype.kind in "USO", vattrs],
+                            sort_keys=True).encode())
         if values.dtype.kind == "f":
             h.update(np.ascontiguousarray(values, dtype="<f8").tobytes())
         elif values.dtype.kind in "biu":
