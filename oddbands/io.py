@@ -23,6 +23,7 @@ from __future__ import annotations
 import hashlib
 import json
 import math
+from io import BytesIO
 from pathlib import Path
 
 import numpy as np
@@ -148,8 +149,9 @@ def load(path, *, verify=True) -> xr.Dataset:
     path = Path(path)
     if not path.is_file():
         raise FileNotFoundError(f"no result file {path}")
+    raw = path.read_bytes()  # parse from memory: a damaged file must not leave a handle open
     try:
-        with xr.open_dataset(path, engine="scipy", mask_and_scale=True) as f:
+        with xr.open_dataset(BytesIO(raw), engine="scipy", mask_and_scale=True) as f:
             ds = f.load()
     except Exception as e:  # scipy raises anything from ValueError to IndexError on bad bytes
         reason = f"{type(e).__name__}: {e}".replace("\n", " ")

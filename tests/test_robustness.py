@@ -8,6 +8,7 @@ the unit-length lattice, exact symbolic moduli, the bytes of the file on disk.
 import errno
 import inspect
 import json
+import math
 
 import numpy as np
 import pytest
@@ -285,17 +286,25 @@ SCALES = [1e-300, 1e-200, 1e-154, 1e-20, 3.7, 1e20, 1e154, 1e200, 1e300]
 
 @pytest.mark.parametrize("lattice, params", [(TRI, dict(k=1.0, ko=0.5)), (STAG, STAG_P)], ids=["tri", "stag"])
 def test_scaling_every_constant_by_s_scales_every_eigenvalue_by_s(lattice, params):
-    # D(q; s k) = s D(q; k) exactly, so λ(s k) = s λ(k): the reference is the s = 1 run.
-    # Near Γ (|q| = 1e-6) the acoustic λ ~ 1e-12 |λ|max keep full relative accuracy too.
-    q = [[0.3, 0.2], [1.1, -0.4], [1e-6, 0.0]]
-    ref = ob.spectrum(lattice, q, **params)
-    for s in SCALES:
-        for fast in (True, False):
+    # D(q; s k) = s D(q; k) exactly, so λ(s k) = s λ(k); the reference is the s = 1 run of
+    # the same method. A power of two s changes no rounding at all: equality is bitwise.
+    # Other s change the rounding of D: the method's round-off, measured <= 2.3e-14 (the
+    # staggered lattice's eigenvalues are the worse conditioned). Where s λ is subnormal
+    # (1e-300 x 1e-12 near Γ) only the subnormal spacing 5e-324 is representable.
+    q = [[0.3, 0.2], [1.1, -0.4], [1e-3, 0.0], [1e-6, 0.0]]
+    tiny = np.finfo(float).smallest_subnormal
+    for fast in (True, False):
+        ref = ob.spectrum(lattice, q, fast=fast, **params)
+        for s in SCALES + [2.0**-900, 2.0**1000]:
             ds = ob.spectrum(lattice, q, fast=fast, **{p: s * v for p, v in params.items()})
             lam = ds.eigenvalue.values
-            assert np.all(np.isfinite(lam))
-            np.testing.assert_allclose(lam / s, ref.eigenvalue.values, rtol=1e-12, atol=0)
-            np.testing.assert_allclose(ds.omega.values / s, ref.omega.values, rtol=1e-12, atol=0)
+            assert np.all(np.isfinite(lam)) and np.all(np.abs(lam) > 0)
+            if math.frexp(s)[0] == 0.5:
+                np.testing.assert_array_equal(lam / s, ref.eigenvalue.values)
+            with np.errstate(under="ignore"):
+                exact = s * ref.eigenvalue.values
+            assert np.all(np.abs(lam - exact) <= 1e-13 * np.abs(exact) + 4 * tiny), (s, fast)
+            np.testing.assert_allclose(ds.omega.values, -1j * lam, rtol=0, atol=0)  # γ = 1
             assert json.loads(ds.attrs["parameters"]) == {p: s * v for p, v in params.items()}
             if "error_bound" in ds:  # the per-eigenvalue bound is a rate: it scales with λ
                 np.testing.assert_allclose(ds.error_bound.values / s, ref.error_bound.values, rtol=1e-6)
