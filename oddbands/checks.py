@@ -63,6 +63,20 @@ class Claim:
 
 
 # -- helpers ------------------------------------------------------------------------
+def _refuse_text(x, where):
+    """Transcriptions must be sympy objects or numbers: text would be parsed by sympify."""
+    from .numeric import ParameterError
+
+    if isinstance(x, (str, bytes)):
+        raise ParameterError(f"{where}: give sympy expressions or numbers, not the string {x!r}")
+    if isinstance(x, dict):
+        for k, v in x.items():
+            _refuse_text(v, f"{where}[{k!r}]")
+    elif isinstance(x, (list, tuple, set)) or (isinstance(x, np.ndarray) and x.dtype.kind in "USVO"):
+        for v in (x.ravel() if isinstance(x, np.ndarray) else x):
+            _refuse_text(v, where)
+
+
 def _zero(expr):
     return sp.expand(sp.sympify(expr).rewrite(sp.exp)) == 0
 
@@ -675,6 +689,8 @@ def check(ids=None, printed=None):
         ``difference`` and ``reading``.
     """
     printed = printed or {}
+    for cid, data in printed.items():
+        _refuse_text(data, f"printed[{cid!r}]")
     known = {c.id for c in CLAIMS}
     unknown = sorted(set(ids or []) - known) + sorted(set(printed) - known)
     if unknown:

@@ -267,6 +267,7 @@ ENTRY_POINTS = {
     "triangular(a=)": lambda v: ob.triangular(a=v),
     "Site": lambda v: ob.Site("A", (v, 0)),
     "rotated": lambda v: ob.rotated(TRI, v),
+    "check(printed=)": lambda v: ob.checks.check(["tri_moduli"], printed={"tri_moduli": {"B": v}}),
 }
 
 
