@@ -376,6 +376,13 @@ def test_zone_quantities_at_extreme_lengths(L):
     rc, rc1 = ob.critical_ratio(lat, "GMKG", k=1.0), ob.critical_ratio(TRI, "GMKG", k=1.0)
     np.testing.assert_allclose(rc.values, rc1.values, rtol=1e-12)
     np.testing.assert_allclose(rc.s.values * L, rc1.s.values, rtol=1e-14)
+    # EPs along the path where r_c(s) crosses k^o/k = 0.5: path coordinates scale as 1/L
+    ep = ob.find_exceptional_points(lat, "s", "GMKG", (0.1 / L, 9.8 / L), n_scan=100, k=1.0, ko=0.5)
+    ep1 = ob.find_exceptional_points(TRI, "s", "GMKG", (0.1, 9.8), n_scan=100, k=1.0, ko=0.5)
+    assert ep1.sizes["ep"] == 2 and list(ep.kind.values) == list(ep1.kind.values)
+    np.testing.assert_allclose(ep.value.values * L, ep1.value.values, rtol=1e-12)
+    np.testing.assert_allclose(ep.eigenvalue.values, ep1.eigenvalue.values, rtol=1e-12)
+    np.testing.assert_allclose(ep.attrs["bracket"], [0.1 / L, 9.8 / L], rtol=0)
     st, st1 = ob.stability(lat, n=8, k=-1.0, ko=0.0), ob.stability(TRI, n=8, k=-1.0, ko=0.0)
     np.testing.assert_allclose(float(st.min_re), float(st1.min_re), rtol=1e-9)
     np.testing.assert_allclose(np.hypot(float(st.qx), float(st.qy)) * L, np.hypot(float(st1.qx), float(st1.qy)),
