@@ -126,7 +126,10 @@ def _restore(out, lattice, originals, c, L, rates, lengths):
                     # is the representable answer, not an error
                     with np.errstate(over="ignore", under="ignore", invalid="ignore"):
                         factor = np.float64(c) ** power
-                        values = np.asarray(out[name].values)
+                        values = out[name].data
+                        if not isinstance(values, np.ndarray):  # lazy (dask): stay lazy
+                            out[name] = out[name] * factor
+                            continue
                         if np.iscomplexobj(values):  # parts apart: inf * (x + 0j) is not inf + nan j
                             scaled = np.empty_like(values)
                             scaled.real, scaled.imag = values.real * factor, values.imag * factor

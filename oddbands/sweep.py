@@ -21,6 +21,7 @@ import xarray as xr
 from . import conventions
 from .bz import bz_grid
 from .lattice import Lattice
+from ._scale import scale_free
 from .numeric import check_parameters
 
 __all__ = ["sweep", "wave_fraction_sweep"]
@@ -45,6 +46,7 @@ def _block_eigenvalues(qx, qy, *params, lattice, names, gauge):
     return lam.reshape(shape + (lattice.dim,))
 
 
+@scale_free({"eigenvalue": 1})
 def sweep(lattice: Lattice, q, *, chunks=None, client=None, compute=True,
           gauge=conventions.DEFAULT_GAUGE, **params):
     """Eigenvalues over wavevectors × parameters, as a dask-backed Dataset.

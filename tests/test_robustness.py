@@ -443,3 +443,17 @@ def test_cli_bands_uses_a_default_path_of_the_lattice(capsys):
         assert cli.main(["bands", name, "--n", "6"]) == 0
         out = capsys.readouterr().out
         assert out.startswith(f"# {name} {path}")
+
+
+def test_dask_sweeps_are_scale_free_too():
+    pytest.importorskip("dask")
+    from oddbands import sweep
+
+    g = ob.bz_grid(TRI, 8)
+    ref = sweep.sweep(TRI, g, k=1.0, ko=[0.1, 0.5]).eigenvalue.values
+    for s in (1e-300, 1e300):
+        for compute in (True, False):
+            ds = sweep.sweep(TRI, g, compute=compute, k=s, ko=np.array([0.1, 0.5]) * s)
+            np.testing.assert_array_equal(ds.ko.values, np.array([0.1, 0.5]) * s)
+            lam = ds.eigenvalue.values
+            np.testing.assert_allclose(lam / s, ref, rtol=1e-13, atol=1e-13 * np.abs(ref).max())
