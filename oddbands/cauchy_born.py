@@ -24,7 +24,11 @@ acoustic rates match the continuum, :math:`\lambda/\gamma = \lambda_c/\eta` with
 """
 from __future__ import annotations
 
+import math
+import numbers
+import re
 from dataclasses import dataclass, field
+from fractions import Fraction
 from functools import lru_cache
 
 import numpy as np
@@ -76,10 +80,12 @@ class CauchyBorn:
         names = {"B": "B", "mu": r"\mu", "A": "A", "Ko": "K^o"}
         symbols = {}
         for p in self.lattice.parameters:
-            odd = p.startswith("ko")
-            index = p[2:] if odd else p[1:]
-            base = "k^o" if odd else "k"
-            symbols[parameter_symbol(p)] = f"{base}_{{{index}}}" if index else base
+            # only the library's k, ko, k1, ko1, k_2, ... get k^o notation; any other name
+            # (alpha, kappa, ...) is left to sympy, which knows Greek letters
+            m = re.fullmatch(r"k(o?)_?([0-9]*)", p)
+            if m:
+                base = "k^o" if m.group(1) else "k"
+                symbols[parameter_symbol(p)] = f"{base}_{{{m.group(2)}}}" if m.group(2) else base
         rows = [f"{names[n]} &= {sp.latex(sp.together(self.moduli[n]), symbol_names=symbols)}" for n in names]
         return "\\begin{aligned}\n" + " \\\\\n".join(rows) + "\n\\end{aligned}"
 
@@ -89,25 +95,35 @@ def _fixed_values(lattice, fixed):
     if unknown:
         raise ParameterError(f"lattice {lattice.name!r} has no parameter(s) {unknown}; "
                              f"its parameters are {list(lattice.parameters)}")
-    out = {}
-    for name, value in fixed.items():
-        if isinstance(value, (str, bytes)):
-            raise ParameterError(f"{name}: give a number or a sympy expression, not the string {value!r}")
-        if not isinstance(value, sp.Basic) and not _finite_number(value):
-            raise ParameterError(f"{name}: parameter values must be finite, got {value!r}")
-        out[parameter_symbol(name)] = value if isinstance(value, sp.Basic) else sp.nsimplify(value)
-        if isinstance(value, sp.Basic) and value.has(sp.nan, sp.oo, -sp.oo, sp.zoo):
-            raise ParameterError(f"{name}: parameter values must be finite, got {value!r}")
-    return out
+    return {parameter_symbol(name): _exact(value, name) for name, value in fixed.items()}
 
 
-def _finite_number(value):
-    """Whether a non-sympy value is a finite real number (nan and ±inf would nsimplify to
-    sympy's nan/oo and give all-zero moduli, not an error)."""
-    try:
-        return bool(np.all(np.isfinite(np.asarray(value, dtype=float))))
-    except (TypeError, ValueError):
-        return True  # not a plain number: the symbolic route reports it
+def _exact(value, name):
+    """A sympy number from a sympy object or a real number; text is never parsed."""
+    if isinstance(value, sp.Basic):
+        if value.has(sp.nan, sp.oo, -sp.oo, sp.zoo):
+            raise ParameterError(f"{name}: parameter values must be finite, got {value!r}")
+        return value
+    if isinstance(value, np.ndarray) and value.ndim == 0 and value.dtype.kind in "biuf":
+        value = value.item()
+    if isinstance(value, (str, bytes)):
+        raise ParameterError(f"{name}: give a number or a sympy expression, not the string {value!r}")
+    if isinstance(value, bool) or not isinstance(value, numbers.Real):
+        raise ParameterError(f"{name}: give a real number or a sympy expression, not "
+                             f"{type(value).__name__} {value!r}")
+    if isinstance(value, numbers.Integral):
+        return sp.Integer(int(value))
+    if isinstance(value, Fraction):
+        return sp.Rational(value.numerator, value.denominator)
+    x = float(value)
+    if not math.isfinite(x):
+        raise ParameterError(f"{name} must be finite, got {value!r}")
+    simple = sp.nsimplify(sp.Float(x))  # 0.1 -> 1/10
+    if float(simple) == x:
+        return simple
+    # nsimplify rounds tiny and huge floats (1e-300 -> 0): take the shortest decimal exactly
+    exact = Fraction(repr(x))
+    return sp.Rational(exact.numerator, exact.denominator)
 
 
 def _generic_values(syms, seed=7):

@@ -17,6 +17,7 @@ so a deliberately wrong transcription of an agreeing claim must come out ``disag
 from __future__ import annotations
 
 import json
+import re
 from dataclasses import dataclass
 from typing import Callable
 
@@ -66,13 +67,56 @@ class Claim:
 
 
 # -- helpers ------------------------------------------------------------------------
+#: A plain word: what a claim that records a reading as a label ("clockwise", "gamma", a panel
+#: letter) may be given. It holds no brackets, quotes, dots or underscores, so it cannot be code.
+_LABEL = re.compile(r"[A-Za-z0-9 \-]{1,40}")
+
+
+def _refuse_text(x, where, labels=False):
+    """Transcriptions must be sympy objects or numbers: text would be parsed by sympify.
+
+    With ``labels`` (a claim whose printed data holds label fields, compared as labels and
+    never parsed) a plain word (:data:`_LABEL`) is accepted; any other text is refused."""
+    from .numeric import ParameterError
+
+    if isinstance(x, (str, bytes)):
+        if labels and isinstance(x, str) and _LABEL.fullmatch(x):
+            return
+        raise ParameterError(f"{where}: give sympy expressions or numbers, not the string {x!r}")
+    if isinstance(x, dict):
+        for k, v in x.items():
+            _refuse_text(v, f"{where}[{k!r}]", labels)
+    elif isinstance(x, (list, tuple, set)) or (isinstance(x, np.ndarray) and x.dtype.kind in "USVO"):
+        for v in (x.ravel() if isinstance(x, np.ndarray) else x):
+            _refuse_text(v, where, labels)
+
+
+def _has_text(x):
+    if isinstance(x, str):
+        return True
+    if isinstance(x, dict):
+        return any(_has_text(v) for v in x.values())
+    if isinstance(x, (list, tuple, set)):
+        return any(_has_text(v) for v in x)
+    return False
+
+
+def _expr(expr):
+    """A sympy object from a sympy object or a number; text is never parsed."""
+    from .numeric import ParameterError
+
+    if isinstance(expr, (str, bytes)):
+        raise ParameterError(f"expected a sympy expression or a number, got the string {expr!r}")
+    return sp.sympify(expr, strict=True)
+
+
 def _zero(expr):
-    return sp.expand(sp.sympify(expr).rewrite(sp.exp)) == 0
+    return sp.expand(_expr(expr).rewrite(sp.exp)) == 0
 
 
 def _size(expr, symbols, seed=0):
     """Max |expr| over random values of its symbols (a number for 'the size of the difference')."""
-    expr = sp.sympify(expr)
+    expr = _expr(expr)
     free = sorted(expr.free_symbols, key=str)
     if not free:
         return abs(complex(sp.N(expr)))
@@ -895,14 +939,16 @@ def _verify_mateq(printed):
 def _printed_numerics_strain():
     # "u_yy = ε, u_xx = −νε, u_yx = −ν^0 ε": the text does not say what u_xy is. "Affine strain" with three
     # components reads as the symmetric strain (u_xy = u_yx); u_ij ≡ ∂_iu_j elsewhere in the SI reads as the
-    # displacement gradient with the unnamed u_xy = 0 (the SI derivation's gauge). "uxy" records the reading.
-    return {"uxx_coef": -1, "uyx_coef": -1, "uxy": "symmetric"}
+    # displacement gradient with the unnamed u_xy = 0 (the SI derivation's gauge). "uxy_coef" records the
+    # reading as u_xy = uxy_coef·u_yx: 1 the symmetric strain, 0 the gradient (a number: printed values are
+    # never text, which would have to be parsed).
+    return {"uxx_coef": -1, "uyx_coef": -1, "uxy_coef": 1}
 
 
 def _numerics_initial_symmetric(printed, nu, nu_o):
-    """u^s (per ε) of the printed initial strain under the reading ``printed["uxy"]``."""
+    """u^s (per ε) of the printed initial strain under the reading u_xy = ``printed["uxy_coef"]``·u_yx."""
     uyx = printed["uyx_coef"] * nu_o
-    uxy = {"symmetric": uyx, 0: 0}[printed["uxy"]]
+    uxy = printed["uxy_coef"] * uyx
     return sp.Matrix([[printed["uxx_coef"] * nu, (uxy + uyx) / 2], [(uxy + uyx) / 2, 1]])
 
 
@@ -913,12 +959,12 @@ def _verify_numerics_strain(printed):
     # rigid rotation, which is stress-free (K^{α1} = 0), so it is the equilibrium the run should start from
     relaxed = sp.Matrix([[uxx, (uxy + uyx) / 2], [(uxy + uyx) / 2, uyy]]) / uyy
     diffs = {}
-    for reading in ("symmetric", 0):
-        d = (_numerics_initial_symmetric({**printed, "uxy": reading}, res["nu"], res["nu_odd"]) - relaxed)
+    for reading in (1, 0):
+        d = (_numerics_initial_symmetric({**printed, "uxy_coef": reading}, res["nu"], res["nu_odd"]) - relaxed)
         diffs[reading] = d.applyfunc(sp.simplify)
-    ok = diffs[printed["uxy"]] == sp.zeros(2, 2)
+    ok = diffs.get(printed["uxy_coef"]) == sp.zeros(2, 2)
     E_ok = sp.simplify(res["E"] * uyy - 1) == 0
-    name = {"symmetric": "symmetric strain, u_xy = u_yx", 0: "displacement gradient, u_xy = 0"}
+    name = {1: "symmetric strain, u_xy = u_yx", 0: "displacement gradient, u_xy = 0"}
     verdicts = {r: "agrees" if diffs[r] == sp.zeros(2, 2) else
                 f"disagrees (u^s_yx off by ({sp.simplify(diffs[r][0, 1] / res['nu_odd'])})ν^oε)" for r in diffs}
     nu_o = float(res["nu_odd"].subs({B_: 2 * np.sqrt(3), mu_: np.sqrt(3) / 5, Ko_: -np.sqrt(3) / 4}))
@@ -926,9 +972,9 @@ def _verify_numerics_strain(printed):
     detail = (f"the relaxed uniaxial state with ν, ν^o of Eqs. Pois, Oddrat has u^s_xx = ({sp.simplify(relaxed[0, 0] / res['nu'])})νε, "
               f"u^s_yx = ({sp.simplify(relaxed[0, 1] / res['nu_odd'])})ν^oε (u_yx = ({cy})ν^oε in the gauge u_xy = 0); "
               f"the printed u_xx = ({printed['uxx_coef']})νε, u_yx = ({printed['uyx_coef']})ν^oε, compared up to a "
-              f"stress-free rotation: as {name['symmetric']}: {verdicts['symmetric']}; as {name[0]}: {verdicts[0]}. "
+              f"stress-free rotation: as {name[1]}: {verdicts[1]}; as {name[0]}: {verdicts[0]}. "
               f"The load εE matches u^s_yy = ε: {E_ok}. E.g. Fig. 2 at k1^o = 3 (K^o = −√3/4): ν^o = {nu_o:.4f}")
-    size = float(max(abs(_size(e, None)) for e in diffs[printed["uxy"]])) if not ok else 0.0
+    size = float(max(abs(_size(e, None)) for e in diffs.get(printed["uxy_coef"], diffs[0]))) if not ok else 0.0
     return _result(ok and E_ok, detail, f"u_yx = ({cy})ν^o ε with u_xy = 0 (or u_xy = u_yx = −ν^o ε)", size)
 
 
@@ -1270,6 +1316,10 @@ def check(ids=None, printed=None):
         ``difference`` and ``reading``.
     """
     printed = printed or {}
+    by_id = {c.id: c for c in CLAIMS}
+    for cid, data in printed.items():
+        labels = cid in by_id and _has_text(by_id[cid].printed())
+        _refuse_text(data, f"printed[{cid!r}]", labels)
     known = {c.id for c in CLAIMS}
     unknown = sorted(set(ids or []) - known) + sorted(set(printed) - known)
     if unknown:

@@ -438,7 +438,7 @@ def open_matrix(s: Strip, length: int, *, ends="free", **params) -> sps.csr_arra
 DENSE_LIMIT = 2500
 
 
-def open_spectrum(s: Strip, length: int, *, ends="free", k=None, target=0.0, vectors=False, winding=False,
+def open_spectrum(s: Strip, length: int, *, ends="free", n_modes=None, target=0.0, vectors=False, winding=False,
                   **params) -> xr.Dataset:
     r"""Open-boundary spectrum of a piece of ``length`` cells of a strip, with skin weights.
 
@@ -449,11 +449,12 @@ def open_spectrum(s: Strip, length: int, *, ends="free", k=None, target=0.0, vec
         Cells along T.
     ends : {"free", "clamped"}
         See :func:`open_matrix`.
-    k : int or None
+    n_modes : int or None
         None: every eigenvalue (dense, up to ``DENSE_LIMIT`` degrees of freedom). An
-        integer: the k eigenvalues nearest ``target`` by sparse shift-invert (ARPACK).
+        integer: the ``n_modes`` eigenvalues nearest ``target`` by sparse shift-invert
+        (ARPACK). (Not ``k``, ARPACK's name: ``k`` is a spring constant.)
     target : complex
-        Shift for ``k``.
+        Shift for ``n_modes``.
     vectors : bool
         Keep the right eigenvectors.
     winding : bool
@@ -472,10 +473,10 @@ def open_spectrum(s: Strip, length: int, *, ends="free", k=None, target=0.0, vec
     D = open_matrix(s, length, ends=ends, **params)
     N = D.shape[0]
     m = s.dim
-    if k is None:
+    if n_modes is None:
         if N > DENSE_LIMIT:
             raise ValueError(f"an open piece of {N} degrees of freedom is above DENSE_LIMIT = {DENSE_LIMIT}; "
-                             "give k (and target) for a sparse shift-invert solve")
+                             "give n_modes (and target) for a sparse shift-invert solve")
         Dd = D.toarray()
         if not np.any(Dd.imag):
             Dd = Dd.real
@@ -484,11 +485,11 @@ def open_spectrum(s: Strip, length: int, *, ends="free", k=None, target=0.0, vec
     else:
         from scipy.sparse.linalg import eigs
 
-        if not isinstance(k, (int, np.integer)) or not 0 < k < N - 1:
-            raise ValueError(f"k must be an integer with 0 < k < {N - 1}, got {k!r}")
+        if not isinstance(n_modes, (int, np.integer)) or not 0 < n_modes < N - 1:
+            raise ValueError(f"n_modes must be an integer with 0 < n_modes < {N - 1}, got {n_modes!r}")
         sigma = complex(target)
-        lam, vr = eigs(D.astype(complex), k=int(k), sigma=sigma, which="LM")
-        laml, vl = eigs(D.conj().T.astype(complex), k=int(k), sigma=np.conj(sigma), which="LM")
+        lam, vr = eigs(D.astype(complex), k=int(n_modes), sigma=sigma, which="LM")
+        laml, vl = eigs(D.conj().T.astype(complex), k=int(n_modes), sigma=np.conj(sigma), which="LM")
         # pair each left vector with the right one of the same eigenvalue
         _, col = optimize.linear_sum_assignment(np.abs(lam[:, None] - np.conj(laml)[None, :]))
         vl = vl[:, col]
@@ -524,7 +525,7 @@ def open_spectrum(s: Strip, length: int, *, ends="free", k=None, target=0.0, vec
         data["winding"] = (("mode",), W)
         data["predicted_end"] = (("mode",), -np.sign(W), {"long_name": "-sign W: -1 start, +1 end, 0 none"})
     attrs = {"strip": json.dumps(s.describe()), "lattice": s.lattice.name, "length": int(length), "ends": ends,
-             "norm2": norm2, "solver": "dense LAPACK geev" if k is None else f"ARPACK shift-invert at {complex(target)}",
+             "norm2": norm2, "solver": "dense LAPACK geev" if n_modes is None else f"ARPACK shift-invert at {complex(target)}",
              "parameters": json.dumps({p: float(v) for p, v in params.items()}),
              "conventions": conventions.CONVENTIONS_VERSION}
     return xr.Dataset(data, coords={"mode": np.arange(len(lam)), "n": np.arange(length)}, attrs=attrs)

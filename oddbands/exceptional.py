@@ -38,6 +38,7 @@ from scipy import linalg, optimize
 from . import conventions
 from .bz import bz_grid, bz_path, fold, reciprocal_vectors
 from .lattice import Lattice
+from ._scale import scale_free
 from .numeric import as_wavevectors, check_parameters, numeric_dynamical_matrix
 from .symbolic import dynamical_matrix, qx, qy
 
@@ -319,6 +320,7 @@ def _pair_block(M, lam, i, j):
     return Q2.conj().T @ M @ Q2
 
 
+@scale_free({"pair_discriminant": 2, "splitting": 1, "splitting_error": 1})
 def classify(lattice: Lattice, q, *, mass=None, **params):
     """Classify wavevectors as overdamped, waves, exceptional, diabolic or unstable.
 
@@ -477,6 +479,7 @@ def _certify(matrix_of, x0, scale, lattice_ref):
     return {**sig, "eigenvalue": complex(0.5 * np.trace(block))}, None
 
 
+@scale_free({"eigenvalue": 1}, vary_param_rates=True)
 def find_exceptional_points(lattice: Lattice, over, q=None, region=None, *, n_scan=400, n_grid=40,
                             mass=None, **params):
     r"""Every exceptional point (EP) of D in a bracket (one coordinate) or a box (two).
@@ -854,9 +857,13 @@ def _ratio_params(lattice, fixed, r):
     missing = [k for k in fam if k not in fixed]
     if missing:
         raise ValueError(f"critical_ratio needs the spring constants {missing}")
-    return {**{k: float(fixed[k]) for k in fam}, **{ko: r * float(fixed[k]) for k, ko in fam.items()}}
+    from .numeric import real_array
+
+    ks = {k: float(real_array(fixed[k], f"parameter {k}")) for k in fam}
+    return {**ks, **{ko: r * ks[k] for k, ko in fam.items()}}
 
 
+@scale_free()
 def critical_ratio(lattice: Lattice, q, r_max=1e7, *, mass=None, **fixed):
     r"""Threshold :math:`r_c(\mathbf q) = |k^o/k|` above which waves propagate at q.
 
@@ -981,6 +988,7 @@ class ConvergenceWarning(UserWarning):
     """An estimator stopped before reaching its requested accuracy."""
 
 
+@scale_free()
 def wave_fraction(lattice: Lattice, rtol=1e-4, n0=32, n_max=2048, *, strict=False, **params):
     r"""Fraction of the Brillouin zone where waves propagate, with an error estimate.
 

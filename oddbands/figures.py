@@ -9,6 +9,7 @@ from pathlib import Path
 import numpy as np
 
 from . import io
+from ._atomic import atomic_path, savefig, write_text
 from .library import triangular
 from .plotting import plot_bands
 from .spectrum import bands
@@ -31,7 +32,7 @@ def bands_triangular(out: Path, fast=False):
     ax1.set_title(r"triangular lattice, $k^o/k = 0.5$")
     fig.tight_layout()
     png, nc = out / "bands_triangular.png", out / "bands_triangular.nc"
-    fig.savefig(png, dpi=150)
+    savefig(fig, png, dpi=150)
     plt.close(fig)
     io.save(ds, nc)
     return [png, nc]
@@ -67,7 +68,7 @@ def fig4b(out: Path, fast=False):
     plot_zone_map(region, ax=inset, zone=brillouin_zone(lat))
     fig.tight_layout()
     png, nc = out / "fig4b.png", out / "fig4b.nc"
-    fig.savefig(png, dpi=150)
+    savefig(fig, png, dpi=150)
     plt.close(fig)
     io.save(xr.Dataset({"critical_ratio": rc.drop_attrs(), "waves": region.astype("int8").drop_attrs()},
                        attrs={"ticks": rc.attrs["ticks"], "tick_labels": rc.attrs["tick_labels"],
@@ -122,7 +123,7 @@ def fig4a(out: Path, fast=False):
     ax.set_title(r"white: overdamped, grey: waves, red: unstable ($\mu = B/2$)", fontsize=8)
     fig.tight_layout()
     png, nc = out / "fig4a.png", out / "fig4a.nc"
-    fig.savefig(png, dpi=150)
+    savefig(fig, png, dpi=150)
     plt.close(fig)
     data = pd.assign(triangular_Ko=("r", tri_K), triangular_A=("r", tri_A)).assign_coords(r=r)
     io.save(data, nc)
@@ -188,7 +189,7 @@ def fig4c(out: Path, fast=False):
                fontsize=8, loc="lower center", ncol=3, bbox_to_anchor=(0.45, -0.06))
     fig.colorbar(axes[0].collections[-1], ax=axes, label=r"time $t$ ($\gamma/k$)", shrink=0.85)
     png, nc = out / "fig4c.png", out / "fig4c.nc"
-    fig.savefig(png, dpi=150, bbox_inches="tight")
+    savefig(fig, png, dpi=150, bbox_inches="tight")
     plt.close(fig)
     io.save(xr.Dataset(data, coords={"shear": ["S1", "S2"], "t": t},
                        attrs={"ratios": list(cases.values()), "time_unit": "gamma/k", "eta": eta}), nc)
@@ -261,7 +262,7 @@ def fig3(out: Path, fast=False):
     c.legend(fontsize=7, loc="lower left")
     fig.tight_layout()
     png, nc = out / "fig3.png", out / "fig3.nc"
-    fig.savefig(png, dpi=150)
+    savefig(fig, png, dpi=150)
     plt.close(fig)
     io.save(pw.drop_vars("eigenvalue").assign_attrs(eigenvalue_re=float(np.real(pw.eigenvalue)),
                                                     eigenvalue_im=float(np.imag(pw.eigenvalue))), nc)
@@ -303,7 +304,8 @@ def fig3_animation(out: Path, fast=False):
 
     anim = FuncAnimation(fig, frame, frames=len(t))
     gif = out / "fig3.gif"
-    anim.save(gif, writer=PillowWriter(fps=10))
+    with atomic_path(gif) as tmp:  # Pillow picks GIF from the temporary name's suffix
+        anim.save(tmp, writer=PillowWriter(fps=10))
     plt.close(fig)
     return [gif]
 
@@ -368,7 +370,7 @@ def fig2c(out: Path, fast=False):
     a.legend(fontsize=6, loc="lower left")
     fig.tight_layout()
     png, nc = out / "fig2c.png", out / "fig2c.nc"
-    fig.savefig(png, dpi=150)
+    savefig(fig, png, dpi=150)
     plt.close(fig)
     io.save(xr.Dataset({"nu": ("ko1", np.array(nu)), "nu_odd": ("ko1", np.array(nuo)),
                         "stable": ("ko1", np.array(stable)), "activity": ("ko1", act),
@@ -510,8 +512,8 @@ def derivation_checks(out: Path, fast=False):
 
     results = checks.check()
     md, js = out / "derivation_checks.md", out / "derivation_checks.json"
-    md.write_text(checks.report_markdown(results))
-    js.write_text(checks.to_json(results))
+    write_text(md, checks.report_markdown(results))
+    write_text(js, checks.to_json(results))
     return [md, js]
 
 

@@ -20,8 +20,53 @@ import sympy as sp
 
 __all__ = ["Site", "Bond", "Lattice", "LatticeError", "mirrored", "rotated"]
 
-#: Names the wavevector takes; no parameter may use them.
-RESERVED = frozenset({"qx", "qy", "q", "gamma"})
+#: Names no parameter may take, because results, code or signatures already use them:
+#: dims, coords and variables of results (a parameter sweeps a dim of its own name), the
+#: keyword arguments of the functions that take ``**params`` (``spectrum(..., omega=...)``),
+#: and the strain and internal-displacement symbols of :mod:`oddbands.cauchy_born`.
+#: Also reserved (see :func:`reserved_name`): Python keywords, names starting with ``_``
+#: or ``u_``/``w_``, and every public name of sympy and numpy (``sin``, ``exp``, ``sqrt``,
+#: ``pi``, ``I``, ``E``, ...), which the generated numeric code calls by name.
+RESERVED = frozenset({
+    # wavevector, result dims, coords and variables
+    "q", "q1", "q2", "q3", "qx", "qy", "xy", "reim", "band", "component", "site", "axis", "s", "n",
+    "time", "kind", "eigenvalue", "omega", "right", "left", "t",
+    # keyword arguments of functions taking **params
+    "accurate_gamma", "amplitude", "ax", "blowup_threshold", "bracket", "bulk", "cell", "cells",
+    "centre", "check_every", "check_sample", "chunks", "clamped", "client", "compute", "connect",
+    "ds", "dt", "fast", "force", "gamma", "gauge", "lattice", "law", "mass", "method", "n0", "n_max",
+    "n_scan", "n_steps", "observe", "part", "path", "plane", "progress", "q_index", "r_max", "radius",
+    "record_every", "refine", "relax", "rtol", "sample", "strain", "stress", "t_final", "times", "u",
+    "u0", "v0", "vary", "vectors", "verify",
+    "over", "region", "n_grid", "activity", "inertia", "odd", "stiffness", "ends", "n_modes", "length",
+    "target", "winding", "lambda_ref", "max_n", "beam_cut", "direction", "edges", "family", "n_q",
+    "width", "widths", "xtol", "continuum", "deformation", "panels", "quadrature", "strict",
+    "error_bound", "q_par", "q_hint", "q_min",
+})
+
+
+def _namespace():
+    import numpy
+    names = {n for n in dir(sp) if not n.startswith("_")} | {n for n in dir(numpy) if not n.startswith("_")}
+    return frozenset(names)
+
+
+_NAMESPACE = _namespace()
+
+
+def reserved_name(name):
+    """Why ``name`` cannot be a parameter name, or ``None`` if it can."""
+    import keyword
+
+    if name in RESERVED:
+        return "it is a dim, coordinate or keyword argument name"
+    if keyword.iskeyword(name):
+        return "it is a Python keyword"
+    if name.startswith(("_", "u_", "w_")):
+        return "names starting with '_', 'u_' or 'w_' are internal symbols"
+    if name in _NAMESPACE:
+        return "it is a sympy/numpy name that the generated code calls (sin, cos, exp, sqrt, pi, I, E, ...)"
+    return None
 
 
 class LatticeError(ValueError):
@@ -114,8 +159,12 @@ class Bond:
             name = getattr(self, role)
             if not isinstance(name, str) or not name.isidentifier():
                 raise LatticeError(f"bond parameter name {role}={name!r} must be a Python identifier")
-            if name in RESERVED:
-                raise LatticeError(f"bond parameter name {name!r} is reserved (wavevector/drag)")
+            why = reserved_name(name)
+            if why:
+                raise LatticeError(
+                    f"bond parameter name {name!r} is reserved: {why}. Reserved are {sorted(RESERVED)}, "
+                    "Python keywords, names starting with '_', 'u_' or 'w_', and every public sympy "
+                    "or numpy name")
         if self.k == self.ko:
             raise LatticeError(f"a bond's k and ko must have different names, both are {self.k!r}")
 
@@ -158,8 +207,12 @@ class Lattice:
             raise LatticeError(f"a 2D lattice needs 2 primitive vectors, got {len(vecs)}")
         vecs = tuple(_vector(v, f"primitive vector a{i + 1}") for i, v in enumerate(vecs))
         a1, a2 = (tuple(float(c) for c in v) for v in vecs)
-        cross = a1[0] * a2[1] - a1[1] * a2[0]
-        if abs(cross) <= 1e-12 * math.hypot(*a1) * math.hypot(*a2) or cross == 0:
+        # judge degeneracy in units of the longest component: at lengths 1e±200 the raw
+        # cross product over- or underflows (valid lattices span 1e-300..1e300)
+        unit = max(abs(c) for c in a1 + a2) or 1.0
+        u1, u2 = (tuple(c / unit for c in v) for v in (a1, a2))
+        cross = u1[0] * u2[1] - u1[1] * u2[0]
+        if abs(cross) <= 1e-12 * math.hypot(*u1) * math.hypot(*u2) or cross == 0:
             raise LatticeError(f"primitive vectors {a1} and {a2} are degenerate (zero cell area)")
         object.__setattr__(self, "vectors", vecs)
 

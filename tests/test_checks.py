@@ -25,6 +25,15 @@ def test_every_claim_of_the_issue_is_checked(results):
     assert list(results) == IDS
     for r in results.values():
         assert r["verdict"] in ("agrees", "disagrees") and r["reference"] and r["detail"]
+        # the verdict must follow from the measured difference, not stand on its own: an
+        # agreeing claim differs by round-off at most (the one numeric claim: ~4e-14 of
+        # O(1) values), a disagreeing one by a finite amount and names its correction
+        if r["verdict"] == "agrees":
+            assert r["difference"] <= 1e-12, r["id"]
+        else:
+            assert r["difference"] > 1e-6 and "Corrected:" in r["detail"], r["id"]
+    # and which claims fail was derived by hand (DISAGREE below), not read off the code
+    assert {i for i, r in results.items() if r["verdict"] == "disagrees"} == DISAGREE
 
 
 # Verdicts derived by hand in the session notes (and by the test files named): the printed
@@ -203,11 +212,11 @@ def test_numerics_initial_strain_agrees_only_under_the_symmetric_reading(results
     assert s_sym[1, 1] > 0 and np.allclose([s_sym[0, 0], s_sym[0, 1], s_sym[1, 0]], 0, atol=1e-12 * scale)
     assert abs(s_grad[0, 1]) > 1e-2 * scale  # the other reading is not uniaxial
     (other,) = checks.check(["numerics_initial_strain"],
-                            printed={"numerics_initial_strain": {**checks._printed_numerics_strain(), "uxy": 0}})
+                            printed={"numerics_initial_strain": {**checks._printed_numerics_strain(), "uxy_coef": 0}})
     assert other["verdict"] == "disagrees" and other["difference"] > 0
     # and the gradient reading with the relaxed u_yx = −2ν^oε is right
     (fixed,) = checks.check(["numerics_initial_strain"], printed={"numerics_initial_strain": {
-        "uxx_coef": -1, "uyx_coef": -2, "uxy": 0}})
+        "uxx_coef": -1, "uyx_coef": -2, "uxy_coef": 0}})
     assert fixed["verdict"] == "agrees"
 
 

@@ -240,7 +240,7 @@ def test_sparse_shift_invert_matches_dense():
     s = ob.strip(staggered_honeycomb(), "zigzag", 1)
     dense = ob.open_spectrum(s, 30, **STAG)
     target = 1.5 + 0.1j
-    sparse = ob.open_spectrum(s, 30, k=6, target=target, **STAG)
+    sparse = ob.open_spectrum(s, 30, n_modes=6, target=target, **STAG)
     near = dense.eigenvalue.values[np.argsort(np.abs(dense.eigenvalue.values - target))[:6]]
     bound = dense.error_bound.values.max()
     assert matched_distance(sparse.eigenvalue.values, near) < 10 * bound + 1e-12
@@ -276,8 +276,8 @@ def test_open_spectrum_rejects_bad_input():
     s = ob.strip(HC, "zigzag", 1)
     with pytest.raises(ValueError, match="length"):
         ob.open_spectrum(s, 0, **fig2(1.0))
-    with pytest.raises(ValueError, match="k must be"):
-        ob.open_spectrum(s, 5, k=100, **fig2(1.0))
+    with pytest.raises(ValueError, match="n_modes must be"):
+        ob.open_spectrum(s, 5, n_modes=100, **fig2(1.0))
     with pytest.raises(ob.ParameterError):
         ob.open_spectrum(s, 5, k1=1.0)
 
