@@ -2,26 +2,74 @@
 
 The data flows one way: lattice -> symbolic D(q) -> numeric sweep -> analysis -> figure.
 Every sign and normalisation is in :mod:`oddbands.conventions`.
+
+Submodules and public names are imported on first use (module ``__getattr__``, PEP 562),
+so ``import oddbands`` stays cheap: sympy, xarray, scipy and numba load only when a
+function that needs them is first touched.
 """
+import sys as _sys
+import types as _types
+from importlib import import_module as _import_module
+
 from . import conventions
-from . import checks, continuum, dynamics, exceptional, sample
-from .dynamics import (BlowUp, LinearlyUnstable, fit_strain, linear_stability, plane_wave_frequency,
-                       propagate_exact, run, static_response, uniaxial_compression, uniaxial_load)
-from .sample import (Sample, SampleError, allowed_wavevectors, bloch_wave, edge_sites, finite_sample,
-                     force_law, force_matrix, nonlinear_forces, rectangular_supercell, wavevector)
-from .exceptional import classify, critical_ratio, find_exceptional_points, wave_fraction
-from .checks import check
-from .cauchy_born import CauchyBornError, cauchy_born, long_wavelength_matrix
-from .bz import bz_grid, bz_path, high_symmetry_points, reciprocal_vectors
-from .lattice import Bond, Lattice, LatticeError, Site, mirrored, rotated
-from .library import honeycomb, kagome, square, triangular
-from .numeric import (NumericDynamicalMatrix, ParameterError, numeric_dynamical_matrix,
-                      reference_dynamical_matrix)
-from .plotting import plot_bands
-from .spectrum import bands, spectrum, stability
-from .symbolic import dynamical_matrix, parameter_symbol, qx, qy
 
 __version__ = "0.1.0"
+
+#: public name -> submodule that defines it
+_NAMES = {
+    "dynamics": ("BlowUp", "LinearlyUnstable", "fit_strain", "linear_stability", "plane_wave_frequency",
+                 "propagate_exact", "run", "static_response", "uniaxial_compression", "uniaxial_load"),
+    "sample": ("Sample", "SampleError", "allowed_wavevectors", "bloch_wave", "edge_sites", "finite_sample",
+               "force_law", "force_matrix", "nonlinear_forces", "rectangular_supercell", "wavevector"),
+    "exceptional": ("classify", "critical_ratio", "find_exceptional_points", "wave_fraction"),
+    "checks": ("check",),
+    "cauchy_born": ("CauchyBornError", "cauchy_born", "long_wavelength_matrix"),
+    "bz": ("bz_grid", "bz_path", "high_symmetry_points", "reciprocal_vectors"),
+    "lattice": ("Bond", "Lattice", "LatticeError", "Site", "mirrored", "rotated"),
+    "library": ("honeycomb", "kagome", "square", "triangular"),
+    "numeric": ("NumericDynamicalMatrix", "ParameterError", "numeric_dynamical_matrix",
+                "reference_dynamical_matrix"),
+    "plotting": ("plot_bands",),
+    "spectrum": ("bands", "spectrum", "stability"),
+    "symbolic": ("dynamical_matrix", "parameter_symbol", "qx", "qy"),
+}
+_WHERE = {name: mod for mod, names in _NAMES.items() for name in names}
+#: submodules reachable as attributes (``oddbands.dynamics`` ...), imported on first access
+_SUBMODULES = ("bz", "cauchy_born", "checks", "cli", "connection", "continuum", "conventions", "dynamics",
+               "exceptional", "fast", "figures", "io", "lattice", "library", "numeric", "plotting", "sample",
+               "spectrum", "sweep", "symbolic")
+
+
+#: names that are both a submodule and the function it exports: the function wins, as it did
+#: with eager imports (the import system would otherwise bind the submodule over it)
+_SHADOWED = frozenset(n for n in _WHERE if n in _SUBMODULES)
+
+
+class _Package(_types.ModuleType):
+    def __setattr__(self, name, value):
+        if name in _SHADOWED and isinstance(value, _types.ModuleType):
+            return  # the submodule stays reachable through sys.modules
+        super().__setattr__(name, value)
+
+
+def __getattr__(name):
+    mod = _WHERE.get(name)
+    if mod is not None:
+        value = getattr(_import_module(f".{mod}", __name__), name)
+    elif name in _SUBMODULES:
+        value = _import_module(f".{name}", __name__)
+    else:
+        raise AttributeError(f"module 'oddbands' has no attribute {name!r}")
+    globals()[name] = value  # later lookups skip this function
+    return value
+
+
+_sys.modules[__name__].__class__ = _Package
+
+
+def __dir__():
+    return sorted(set(globals()) | set(_WHERE) | set(_SUBMODULES))
+
 
 __all__ = [
     "conventions", "Bond", "Lattice", "LatticeError", "Site", "mirrored", "rotated",
