@@ -12,11 +12,30 @@ r"""Fast paths for sweeps, each tied to the symbolic D(q) by tests.
   and real conjugate pairs come out exactly conjugate.
 
 Both keep the sort order of ``conventions`` item 5.
+
+**Generated code is cached on disk.** The sources generated from sympy (the fused 2x2
+kernel and its numpy twin) are written once to a cache directory (``$ODDBANDS_CACHE_DIR``,
+else ``$XDG_CACHE_HOME/oddbands`` or ``~/.cache/oddbands``), keyed by the lattice's exact
+geometry, the package version, ``conventions.CONVENTIONS_VERSION`` and this module's own
+source, and compiled by numba with ``cache=True``: a fresh process loads machine code
+instead of recompiling (about 1.5 s). Only generated Python source is stored, never a
+pickle; an unwritable cache directory falls back to in-memory compilation.
+
+**Fork safety and small sweeps.** Each kernel exists serial and parallel. The parallel one
+runs only for large sweeps (``PARALLEL_MIN`` points) and never in a process forked from
+one that already started numba's threads: GNU OpenMP aborts a forked child that opens a
+parallel region, which made ``multiprocessing.Pool.map`` (fork) hang. A child therefore
+runs the serial kernels (``os.register_at_fork``).
 """
 from __future__ import annotations
 
+import hashlib
+import importlib.util
+import os
+import sys
 from functools import lru_cache
 from itertools import permutations
+from pathlib import Path
 
 import numpy as np
 import sympy as sp
@@ -29,16 +48,97 @@ from .symbolic import dynamical_matrix, parameter_symbol, qx, qy
 __all__ = ["closed_form_2x2", "eigenvalues_2x2", "inversion_permutation", "real_form", "numeric_real_form",
            "kernel_source", "HAVE_NUMBA"]
 
-try:  # optional: a fused compiled kernel; the numpy path below is the fallback
+# optional: a fused compiled kernel; the numpy path below is the fallback. Imported on the
+# first compiled sweep, not here: small calls never pay numba's ~0.3 s import.
+HAVE_NUMBA = importlib.util.find_spec("numba") is not None
+
+
+def _numba():
     import numba
 
-    HAVE_NUMBA = True
-except ImportError:  # pragma: no cover - exercised where numba is absent
-    numba = None
-    HAVE_NUMBA = False
+    return numba
+
 
 #: Points per block of the numpy path: keeps its temporaries in cache.
 BLOCK = 1 << 13
+#: Sweeps at least this long run the parallel kernel (below, thread start-up dominates).
+PARALLEL_MIN = 1 << 15
+#: Below this many points without a loaded numba kernel, the numpy path runs (no numba import).
+NUMPY_MAX = 256
+
+_FORKED = False
+
+
+def _after_fork_in_child():
+    global _FORKED
+    _FORKED = True
+
+
+if hasattr(os, "register_at_fork"):
+    os.register_at_fork(after_in_child=_after_fork_in_child)
+
+
+def use_parallel(n):
+    """Whether a sweep of ``n`` points runs the parallel kernel in this process."""
+    return n >= PARALLEL_MIN and not _FORKED
+
+
+# -- on-disk cache of generated source ------------------------------------------------------
+def cache_dir():
+    """Directory of generated kernels (created on demand); see the module docstring."""
+    env = os.environ.get("ODDBANDS_CACHE_DIR")
+    if env:
+        return Path(env)
+    base = os.environ.get("XDG_CACHE_HOME") or os.path.join(os.path.expanduser("~"), ".cache")
+    return Path(base) / "oddbands"
+
+
+@lru_cache(maxsize=None)
+def _generator_fingerprint():
+    return hashlib.sha256(Path(__file__).read_bytes()).hexdigest()
+
+
+def lattice_key(lattice: Lattice):
+    """Exact text of a lattice's geometry and constant names (``srepr``: floats to all bits)."""
+    parts = [sp.srepr(tuple(lattice.vectors))]
+    parts += [f"{s.name}:{sp.srepr(tuple(s.position))}" for s in lattice.sites]
+    parts += [f"{b.tail}>{b.head}@{tuple(b.cell)}:{b.k},{b.ko}" for b in lattice.bonds]
+    return "\n".join(parts)
+
+
+def _cache_key(kind, lattice):
+    from . import __version__
+
+    text = "\n".join([kind, lattice_key(lattice), __version__, conventions.CONVENTIONS_VERSION,
+                      _generator_fingerprint()])
+    return hashlib.sha256(text.encode()).hexdigest()[:24]
+
+
+def generated_module(kind, lattice, generate):
+    """The module of generated source ``generate()`` for (kind, lattice), from the disk cache.
+
+    Returns ``(module, on_disk)``. The file is written atomically (temporary file and
+    rename), so concurrent processes never read half a file.
+    """
+    name = f"oddbands_{kind}_{_cache_key(kind, lattice)}"
+    path = cache_dir() / f"{name}.py"
+    try:
+        if not path.exists():
+            path.parent.mkdir(parents=True, exist_ok=True)
+            tmp = path.with_suffix(f".{os.getpid()}.tmp")
+            tmp.write_text(generate())
+            os.replace(tmp, path)
+        spec = importlib.util.spec_from_file_location(name, path)
+        mod = importlib.util.module_from_spec(spec)
+        spec.loader.exec_module(mod)
+        sys.modules[name] = mod  # numba's cache re-imports a kernel's module by name
+        return mod, True
+    except OSError:
+        import types
+
+        mod = types.ModuleType(name)
+        exec(compile(generate(), f"<oddbands {kind} {lattice.name}>", "exec"), mod.__dict__)  # noqa: S102
+        return mod, False
 
 
 def _args(lattice):
@@ -52,13 +152,18 @@ def closed_form_2x2(lattice: Lattice):
     Returns a callable ``f(qx, qy, *params) -> (T, Disc, Det)`` (arguments sorted as in
     :func:`oddbands.numeric_dynamical_matrix`) and the three sympy expressions.
     """
+    exprs = _closed_form_exprs(lattice)
+    func = sp.lambdify(_args(lattice), exprs, modules="numpy", cse=True)
+    return func, exprs
+
+
+@lru_cache(maxsize=None)
+def _closed_form_exprs(lattice):
     D = dynamical_matrix(lattice)
     if D.shape != (2, 2):
         raise ValueError(f"closed_form_2x2 needs a one-site lattice; {lattice.name!r} has {lattice.n_sites}")
-    exprs = [D[0, 0] + D[1, 1], (D[0, 0] - D[1, 1]) ** 2 + 4 * D[0, 1] * D[1, 0],
-             D[0, 0] * D[1, 1] - D[0, 1] * D[1, 0]]
-    func = sp.lambdify(_args(lattice), exprs, modules="numpy", cse=True)
-    return func, exprs
+    return [D[0, 0] + D[1, 1], (D[0, 0] - D[1, 1]) ** 2 + 4 * D[0, 1] * D[1, 0],
+            D[0, 0] * D[1, 1] - D[0, 1] * D[1, 0]]
 
 
 def _roots_numpy(T, disc, det):
@@ -79,75 +184,146 @@ def _roots_numpy(T, disc, det):
     return out
 
 
-def eigenvalues_2x2(lattice: Lattice, q, params, *, use_numba=None):
+def eigenvalues_2x2(lattice: Lattice, q, params, *, use_numba=None, gamma=None):
     """Eigenvalues (..., 2), band-sorted, of a one-site lattice without forming D.
 
     ``q`` (..., 2) float array; ``params`` {name: array broadcastable to q[..., 0]}.
     One-site D(q) is real, so T, Disc and Det are real. ``use_numba`` (default: when
-    available) runs the fused compiled kernel of :func:`kernel_source`; otherwise numpy in
-    cache-sized blocks.
+    available and the sweep is not tiny) runs the fused compiled kernel of
+    :func:`kernel_source`; otherwise numpy in cache-sized blocks. With ``gamma``, also
+    returns ω = -iλ/γ (``conventions`` item 4), written by the same pass.
+    Scalar parameters are read in place (stride 0), never copied to the sweep's length.
     """
     names = lattice.parameters
     shape = np.broadcast_shapes(q.shape[:-1], *(np.shape(params[p]) for p in names))
-    # views, not copies: a 1e7-point sweep must not duplicate its wavevectors
-    qb = np.broadcast_to(q, shape + (2,)).reshape(-1, 2)
-    pb = [np.broadcast_to(np.asarray(params[p], float), shape).reshape(-1) for p in names]
-    n = qb.shape[0]
+    n = int(np.prod(shape))
     out = np.empty((n, 2), dtype=complex)
-    if (HAVE_NUMBA if use_numba is None else use_numba) and n:
-        _kernel(lattice)(qb[:, 0], qb[:, 1], *pb, out)
+    om = np.empty((n, 2), dtype=complex) if gamma is not None else out
+    if use_numba is None:
+        use_numba = HAVE_NUMBA and (n > NUMPY_MAX or _loaded_kernel(lattice))
+    if use_numba and n:
+        # views, not copies: a 1e7-point sweep must not duplicate its wavevectors
+        qb = q.reshape(-1, 2) if q.shape[:-1] == shape else np.broadcast_to(q, shape + (2,)).reshape(-1, 2)
+        pargs = []
+        for p in names:
+            v = np.asarray(params[p], float)
+            if v.size == 1:
+                pargs += [v.reshape(1), 0]
+            else:
+                pargs += [np.ascontiguousarray(np.broadcast_to(v, shape).reshape(-1)), 1]
+        kern = _kernel(lattice, use_parallel(n))
+        kern(qb[:, 0], qb[:, 1], *pargs, 1.0 if gamma is None else float(gamma), out, om, gamma is not None)
+    elif n:
+        qb = np.broadcast_to(q, shape + (2,)).reshape(-1, 2)
+        pb = [np.broadcast_to(np.asarray(params[p], float), shape).reshape(-1) for p in names]
+        block = _module_2x2(lattice).block
+        for start in range(0, n, BLOCK):
+            sl = slice(start, start + BLOCK)
+            T, disc, det = block(qb[sl, 0], qb[sl, 1], *(p[sl] for p in pb))
+            m = qb[sl].shape[0]
+            out[sl] = _roots_numpy(*(np.broadcast_to(np.asarray(x, float), (m,)) for x in (T, disc, det)))
+        if gamma is not None:
+            om[:] = conventions.omega_from_eigenvalue(out, gamma)
+    if gamma is None:
         return out.reshape(shape + (2,))
-    func, _ = closed_form_2x2(lattice)
-    for start in range(0, n, BLOCK):
-        sl = slice(start, start + BLOCK)
-        T, disc, det = func(qb[sl, 0], qb[sl, 1], *(p[sl] for p in pb))
-        m = qb[sl].shape[0]
-        out[sl] = _roots_numpy(*(np.broadcast_to(np.asarray(x, float), (m,)) for x in (T, disc, det)))
-    return out.reshape(shape + (2,))
+    return out.reshape(shape + (2,)), om.reshape(shape + (2,))
 
 
-def kernel_source(lattice: Lattice):
-    """Python source of the fused 2x2 kernel (scalar maths per q-point; compiled by numba).
-
-    Generated from the sympy trace, discriminant and determinant after common
-    subexpression elimination. Every symbol is renamed (``_qx``, ``_qy``, ``_p0``…) so
-    no user-supplied name reaches the code; only sympy-printed numbers and ``math``.
-    """
+def _kernel_body(lattice):
+    """Scalar code of T, disc, det at one point (indented 8), and the parameter count."""
     from sympy.printing.pycode import PythonCodePrinter
 
-    _, exprs = closed_form_2x2(lattice)
+    exprs = _closed_form_exprs(lattice)
     names = lattice.parameters
     rename = {qx: sp.Symbol("_qx"), qy: sp.Symbol("_qy"),
               **{parameter_symbol(p): sp.Symbol(f"_p{i}") for i, p in enumerate(names)}}
     exprs = [e.xreplace(rename) for e in exprs]
     reps, (T, disc, det) = sp.cse(exprs, symbols=sp.numbered_symbols("_c"))
     pr = PythonCodePrinter({"standard": "python3"})
-    args = ", ".join(["QX", "QY", *(f"P{i}" for i in range(len(names))), "OUT"])
-    lines = [f"def kernel({args}):", "    for i in prange(QX.shape[0]):",
+    lines = [f"        {pr.doprint(sym)} = {pr.doprint(val)}" for sym, val in reps]
+    lines += [f"        T = {pr.doprint(T)}", f"        disc = {pr.doprint(disc)}", f"        det = {pr.doprint(det)}"]
+    return lines, exprs, len(names)
+
+
+def kernel_source(lattice: Lattice, loop="prange", name="kernel"):
+    """Python source of the fused 2x2 kernel (scalar maths per q-point; compiled by numba).
+
+    Generated from the sympy trace, discriminant and determinant after common
+    subexpression elimination. Every symbol is renamed (``_qx``, ``_qy``, ``_p0``…) so
+    no user-supplied name reaches the code; only sympy-printed numbers and ``math``.
+    Arguments: ``QX, QY, P0, S0, P1, S1, …, G, OUT, OM, WITH_OMEGA`` with each parameter
+    read as ``P[i * S]`` (stride 0 for a scalar), γ = ``G``; ω = -iλ/γ goes to ``OM``.
+    """
+    body, _, npar = _kernel_body(lattice)
+    pargs = [x for i in range(npar) for x in (f"P{i}", f"S{i}")]
+    args = ", ".join(["QX", "QY", *pargs, "G", "OUT", "OM", "WITH_OMEGA"])
+    lines = [f"def {name}({args}):", f"    for i in {loop}(QX.shape[0]):",
              "        _qx = QX[i]", "        _qy = QY[i]"]
-    lines += [f"        _p{i} = P{i}[i]" for i in range(len(names))]
-    lines += [f"        {pr.doprint(sym)} = {pr.doprint(val)}" for sym, val in reps]
-    lines += [f"        T = {pr.doprint(T)}", f"        disc = {pr.doprint(disc)}", f"        det = {pr.doprint(det)}",
-              "        if disc >= 0.0:",
+    lines += [f"        _p{i} = P{i}[i * S{i}]" for i in range(npar)]
+    lines += body
+    lines += ["        if disc >= 0.0:",
               "            r = math.sqrt(disc)",
               "            big = 0.5 * (T + math.copysign(r, T))",
               "            small = det / big if big != 0.0 else 0.5 * (T - math.copysign(r, T))",
-              "            OUT[i, 0] = min(big, small)",
-              "            OUT[i, 1] = max(big, small)",
+              "            lo = min(big, small)",
+              "            hi = max(big, small)",
+              "            OUT[i, 0] = lo",
+              "            OUT[i, 1] = hi",
+              "            if WITH_OMEGA:",
+              "                OM[i, 0] = complex(0.0, -lo / G)",
+              "                OM[i, 1] = complex(0.0, -hi / G)",
               "        else:",
               "            r = 0.5 * math.sqrt(-disc)",
-              "            OUT[i, 0] = complex(0.5 * T, -r)",
-              "            OUT[i, 1] = complex(0.5 * T, r)"]
+              "            h = 0.5 * T",
+              "            OUT[i, 0] = complex(h, -r)",
+              "            OUT[i, 1] = complex(h, r)",
+              "            if WITH_OMEGA:",
+              "                OM[i, 0] = complex(-r / G, -h / G)",
+              "                OM[i, 1] = complex(r / G, -h / G)"]
     return "\n".join(lines) + "\n"
 
 
-@lru_cache(maxsize=None)
-def _kernel(lattice: Lattice):
-    import math
+def _numpy_source(lattice):
+    from sympy.printing.numpy import NumPyPrinter
 
-    namespace = {"math": math, "prange": numba.prange}
-    exec(compile(kernel_source(lattice), f"<oddbands kernel {lattice.name}>", "exec"), namespace)  # noqa: S102
-    return numba.njit(parallel=True, fastmath=False, cache=False)(namespace["kernel"])
+    _, exprs, npar = _kernel_body(lattice)
+    reps, (T, disc, det) = sp.cse(exprs, symbols=sp.numbered_symbols("_c"))
+    pr = NumPyPrinter({"standard": "python3"})
+    args = ", ".join(["_qx", "_qy", *(f"_p{i}" for i in range(npar))])
+    lines = [f"def block({args}):"]
+    lines += [f"    {pr.doprint(sym)} = {pr.doprint(val)}" for sym, val in reps]
+    lines += [f"    return ({pr.doprint(T)}, {pr.doprint(disc)}, {pr.doprint(det)})"]
+    return "\n".join(lines) + "\n"
+
+
+def _source_2x2(lattice):
+    return "\n".join([f"# generated by oddbands.fast for lattice {lattice.name!r}; do not edit",
+                       "import math", "import numpy", "prange = range  # replaced by numba.prange before compiling",
+                       "", _numpy_source(lattice), kernel_source(lattice, "range", "kernel_serial"),
+                       kernel_source(lattice, "prange", "kernel_parallel")])
+
+
+@lru_cache(maxsize=None)
+def _module_2x2(lattice: Lattice):
+    return generated_module("2x2", lattice, lambda: _source_2x2(lattice))[0]
+
+
+_KERNELS = {}
+
+
+def _loaded_kernel(lattice):
+    return any(key[0] == lattice for key in _KERNELS)
+
+
+def _kernel(lattice: Lattice, parallel=True):
+    key = (lattice, bool(parallel))
+    if key not in _KERNELS:
+        mod, on_disk = generated_module("2x2", lattice, lambda: _source_2x2(lattice))
+        numba = _numba()
+        mod.prange = numba.prange
+        fn = mod.kernel_parallel if parallel else mod.kernel_serial
+        _KERNELS[key] = numba.njit(parallel=bool(parallel), fastmath=False, cache=on_disk)(fn)
+    return _KERNELS[key]
 
 
 @lru_cache(maxsize=None)
@@ -185,8 +361,13 @@ def real_form(lattice: Lattice):
     S = (sp.eye(2 * n) + sp.I * P) / sp.sqrt(2)
     Sinv = (sp.eye(2 * n) - sp.I * P) / sp.sqrt(2)  # P² = 1
     D = dynamical_matrix(lattice, "site")
-    Dr = (Sinv * D * S).applyfunc(lambda e: sp.simplify(sp.re(sp.expand(e, complex=True))))
-    return Dr, S
+    # S^{-1} D S = (D + PDP)/2 + i(DP - PD)/2 = Re D - (Im D) P, since PDP = D*: only the
+    # real and imaginary parts of each entry are needed (no simplification; it took ~10 s)
+    parts = [sp.expand_complex(e) for e in D]
+    re = sp.Matrix(D.shape[0], D.shape[1], [sp.re(e) for e in parts])
+    im = sp.Matrix(D.shape[0], D.shape[1], [sp.im(e) for e in parts])
+    del Sinv
+    return re - im * P, S
 
 
 @lru_cache(maxsize=None)

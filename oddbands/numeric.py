@@ -79,7 +79,9 @@ def as_wavevectors(q):
         raise ValueError(f"wavevectors must be real numbers, got {q!r}") from None
     if arr.ndim == 0 or arr.shape[-1] != 2:
         raise ValueError(f"wavevectors need a trailing axis of length 2 (qx, qy); got shape {arr.shape}")
-    if not np.all(np.isfinite(arr)):
+    # a sum is a cheap pass that is finite whenever every entry is; only if it is not (a
+    # NaN/inf, or an overflow of huge finite entries) is the elementwise check needed
+    if not np.isfinite(arr.sum()) and not np.all(np.isfinite(arr)):
         raise ValueError("wavevectors contain non-finite values")
     return arr
 

@@ -15,7 +15,6 @@ from functools import lru_cache
 
 import numpy as np
 import xarray as xr
-from scipy import optimize
 
 from . import conventions
 from .bz import bz_grid, bz_path
@@ -295,9 +294,19 @@ def spectrum(lattice: Lattice, q, *, vectors=False, gamma=1.0, gauge=conventions
         flat_q = qda.values.reshape(-1, 2)  # a view: huge sweeps must not copy their wavevectors
     else:
         flat_q = np.stack([qxb.values.ravel(), qyb.values.ravel()], axis=-1)
-    flat_p = {n: b.values.ravel() for n, b in zip(names, pb)}
     N = flat_q.shape[0]
-    if vectors:
+    # scalars as stride-0 views: no parameter array as long as the sweep is built
+    flat_p = {n: (b.values.ravel() if pdas[n].ndim else np.broadcast_to(pdas[n].values, (N,)))
+              for n, b in zip(names, pb)}
+    om = None
+    if fast and m == 2 and not vectors:
+        from . import fast as _fast
+
+        # one compiled pass writes λ and ω; scalar constants are read in place, not copied
+        p2 = {n: (pdas[n].values if pdas[n].ndim == 0 else flat_p[n]) for n in names}
+        res = _fast.eigenvalues_2x2(lattice, flat_q, p2, gamma=gamma if omega else None)
+        lam, om = res if omega else (res, None)
+    elif vectors:
         lam, right, left = _solve(lattice, flat_q, flat_p, True, gauge, accurate_gamma, fast)
     else:
         lam = _solve(lattice, flat_q, flat_p, False, gauge, accurate_gamma, fast)
@@ -313,7 +322,9 @@ def spectrum(lattice: Lattice, q, *, vectors=False, gamma=1.0, gauge=conventions
                        {"long_name": "eigenvalue λ of D(q)", "definition": "D u = λ u; u ∝ exp(-λ t/γ)"}),
     }
     if omega:
-        data["omega"] = (dims + ("band",), conventions.omega_from_eigenvalue(lam, gamma).reshape(shape + (m,)),
+        if om is None:
+            om = conventions.omega_from_eigenvalue(lam, gamma)
+        data["omega"] = (dims + ("band",), om.reshape(shape + (m,)),
                          {"long_name": "complex frequency ω", "definition": "ω = -i λ / γ"})
     if vectors:
         comp = dims + ("component", "band")
@@ -455,6 +466,8 @@ def stability(lattice: Lattice, n=48, *, refine=True, rtol=1e-10, **params):
     best = float(re_min[idx])
     f = numeric_dynamical_matrix(lattice)
     if refine:
+        from scipy import optimize  # here, not at import: scipy.optimize costs ~0.5 s to load
+
         def objective(qv):
             return float(eig_sorted(f(qv, **params))[0].real)
 
