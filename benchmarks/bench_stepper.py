@@ -38,6 +38,7 @@ from oddbands import dynamics as dyn
 from oddbands import sample as smp
 
 HERE = Path(__file__).resolve().parent
+STEPPER_SUMMARY = {}
 FIG2 = dict(k1=9.6, k2=0.4)
 
 
@@ -63,8 +64,8 @@ def machine():
         f"- nproc: {os.cpu_count()} (usable: {affinity}); thread env: "
         + ", ".join(f"{k}={v}" for k, v in threads.items()) + f"; BLAS pools: {blas}",
         f"- python {platform.python_version()}, numpy {np.__version__}, scipy {scipy.__version__}",
-        "- the steppers and the solve_ivp runs are single-threaded Python loops over the same "
-        "numpy/scipy.sparse right-hand side",
+        "- every integrator runs single-threaded; solve_ivp gets either the package's compiled right-hand "
+        "side or a plain numpy one written as a user would",
     ]
 
 
@@ -86,74 +87,127 @@ def _final(sample, u0, dt, T, method, force=None, **params):
                    record_every=10**9, progress=False, **params).u.values[-1]
 
 
-def _versus_scipy(title, sample, u0, dt, T, params, force=None, rk4_dts=(), scale=1.0):
-    """RK2 at dt against solve_ivp RK23/RK45 at the loosest rtol that matches its error."""
-    F = smp.force_law(sample, "nonlinear", **params)
-    fe = np.zeros(sample.dim) if force is None else force.ravel()
+def user_rhs(sample, params, force=None):
+    """The nonlinear right-hand side as a user would write it with plain numpy (no package
+    parts): gather the two ends, minimum image through the box, the pair force, np.add.at."""
+    r0 = np.array(sample.positions, float)
+    tail, head = np.array(sample.tail), np.array(sample.head)
+    rest = np.hypot(*np.array(sample.rest, float).T)
+    fam = sample.lattice.families
+    k = np.array([params[name] for name in fam])[sample.family]
+    ko = np.array([params[fam[name]] for name in fam])[sample.family]
+    L = np.array(sample.box, float)
+    periodic = np.array(sample.periodic)
+    Winv = np.linalg.inv(L)
+    fe = np.zeros(r0.shape) if force is None else force
 
     def rhs(t, y):
-        return F(y) + fe
+        x = r0 + y.reshape(-1, 2)
+        dx = x[head] - x[tail]
+        frac = dx @ Winv
+        frac[:, ~periodic] = 0.0
+        dx -= np.round(frac) @ L
+        r = np.linalg.norm(dx, axis=1)
+        stretch = (r - rest) / r
+        star = np.stack([dx[:, 1], -dx[:, 0]], axis=1)  # ε Δx with ε_xy = +1
+        f = -(k[:, None] * dx + ko[:, None] * star) * stretch[:, None]
+        F = fe.copy()
+        np.add.at(F, head, f)
+        np.add.at(F, tail, -f)
+        return F.ravel()
 
-    ref, t_ref = timed(lambda: _final(sample, u0, dt / 4, T, "rk4", force, **params))
+    return rhs
+
+
+def _loosest(run, ref, target, ks=range(3, 15)):
+    """(rtol, seconds, error, evaluations) of the loosest rtol = 10^-k whose error <= target."""
+    for k in ks:
+        rtol = 10.0**-k
+        (y, nfev), tt = timed(lambda: run(rtol))
+        err = float(np.abs(y - ref).max())
+        if err <= target:
+            return rtol, tt, err, nfev
+    return None
+
+
+def _versus_scipy(title, sample, u0, dt, T, params, force=None, rk4_dts=(), scale=1.0):
+    """RK2 at dt, then at its final error: oddbands' adaptive run against solve_ivp."""
+    fe = np.zeros(sample.dim) if force is None else force.ravel()
+    F = smp.force_law(sample, "nonlinear", **params)
+    g = dyn._rhs_of(F, "nonlinear", sample.dim, 1.0, None, fe, np.ones(sample.dim))  # the package's RHS
+    plain = user_rhs(sample, params, None if force is None else force)
+    y = u0.ravel().copy()
+    # positions of order the box size cancel in the plain version: agreement to ~L ε, not ε
+    np.testing.assert_allclose(plain(0.0, y), g(y), rtol=0, atol=1e-10 * np.abs(g(y)).max())
+    pkg = lambda t, yy: g(yy)  # noqa: E731
+    ref_sol, t_ref = timed(lambda: solve_ivp(pkg, (0.0, T), y, method="DOP853", rtol=1e-13,
+                                             atol=1e-13 * scale, t_eval=[T]))
+    ref = ref_sol.y[:, -1].reshape(-1, 2)
     u2, t2 = timed(lambda: _final(sample, u0, dt, T, "rk2", force, **params))
     e2 = float(np.abs(u2 - ref).max())
     n2 = int(round(T / dt))
-    y = u0.ravel().copy()
-    n_eval = 200
-    _, t_eval = timed(lambda: [rhs(0.0, y) for _ in range(n_eval)])
+    n_eval = 300
+    _, t_eval = timed(lambda: [g(y) for _ in range(n_eval)])
+    _, t_plain = timed(lambda: [plain(0.0, y) for _ in range(n_eval)])
+    dyn.run(sample, u0, t_final=T, rtol=1e-6, law="nonlinear", force=force, **params)  # compile/cache
     rows = [["oddbands RK2 (Methods midpoint), fixed dt", f"dt = {dt:g}, {n2} steps", 2 * n2,
-             f"{t2:.3f}", f"{e2:.2e}", "1 (reference)"]]
-    summary = {}
-    for method in ("RK23", "RK45"):
-        chosen = None
-        for k in range(3, 14):
-            rtol = 10.0**-k
-            sol, tt = timed(lambda: solve_ivp(rhs, (0.0, T), u0.ravel(), method=method, rtol=rtol,
-                                              atol=rtol * scale, t_eval=[T]))
-            err = float(np.abs(sol.y[:, -1].reshape(-1, 2) - ref).max())
-            if err <= e2:
-                chosen = (rtol, tt, err, sol.nfev)
-                break
-        if chosen is None:
-            rows.append([f"solve_ivp {method}", "no rtol down to 1e-13 matched", "", "", "", ""])
-            continue
-        rtol, tt, err, nfev = chosen
-        summary[method] = tt / t2
-        rows.append([f"solve_ivp {method}, loosest rtol = 10^k matching", f"rtol = {rtol:.0e}, atol = {rtol * scale:.0e}",
-                     nfev, f"{tt:.3f}", f"{err:.2e}", f"{tt / t2:.3g}"])
+             f"{t2:.3f}", f"{e2:.2e}", "—"]]
+
+    def ours(rtol):
+        ds = dyn.run(sample, u0, t_final=T, dt=T, rtol=rtol, atol=rtol * scale, law="nonlinear", force=force,
+                     **params)
+        return ds.u.values[-1], ds.attrs["rhs_evaluations"]
+
+    summary = {"RK2": t2}
+    got = _loosest(ours, ref, e2)
+    if got:
+        rtol, tt, err, nfev = got
+        summary["oddbands"] = tt
+        rows.append(["oddbands run(rtol=…) (compiled Dormand–Prince 5(4)), loosest rtol = 10^-k matching",
+                     f"rtol = {rtol:.0e}, atol = {rtol * scale:.0e}", nfev, f"{tt:.4f}", f"{err:.2e}", "1"])
+    for label, fn in (("package RHS", pkg), ("plain numpy RHS", plain)):
+        for method in ("RK23", "RK45", "DOP853"):
+            def theirs(rtol, fn=fn, method=method):
+                sol = solve_ivp(fn, (0.0, T), y, method=method, rtol=rtol, atol=rtol * scale, t_eval=[T])
+                return sol.y[:, -1].reshape(-1, 2), sol.nfev
+            got = _loosest(theirs, ref, e2)
+            if got is None:
+                rows.append([f"solve_ivp {method}, {label}", "no rtol down to 1e-14 matched", "", "", "", ""])
+                continue
+            rtol, tt, err, nfev = got
+            summary[(label, method)] = tt
+            rel = f"{tt / summary['oddbands']:.3g}" if "oddbands" in summary else "—"
+            rows.append([f"solve_ivp {method}, {label}, loosest rtol = 10^-k matching",
+                         f"rtol = {rtol:.0e}, atol = {rtol * scale:.0e}", nfev, f"{tt:.4f}", f"{err:.2e}", rel])
     for dt4 in rk4_dts:  # coarsest fixed RK4 step that matches the RK2 error
         u4, t4 = timed(lambda: _final(sample, u0, dt4, T, "rk4", force, **params))
         e4 = float(np.abs(u4 - ref).max())
         if e4 <= e2:
+            rel = f"{t4 / summary['oddbands']:.3g}" if "oddbands" in summary else "—"
             rows.append([f"oddbands RK4, coarsest fixed dt in {list(rk4_dts)} matching", f"dt = {dt4:g}",
-                         4 * int(round(T / dt4)), f"{t4:.3f}", f"{e4:.2e}", f"{t4 / t2:.3g}"])
-            summary["RK4"] = t4 / t2
+                         4 * int(round(T / dt4)), f"{t4:.4f}", f"{e4:.2e}", rel])
             break
     lines = [f"### {title}", ""]
     lines += table(["integrator", "setting", "RHS evaluations", "wall time (s)", "final error",
-                    "time / RK2 time"], rows)
-    lines += ["", f"Reference: oddbands RK4 with dt/4 = {dt / 4:g} ({t_ref:.1f} s). Error: largest "
+                    "time / oddbands adaptive time"], rows)
+    lines += ["", f"Reference: solve_ivp DOP853 at rtol = 1e-13 on the package's RHS ({t_ref:.1f} s). Error: largest "
               "displacement difference at t_f from the reference. One RHS evaluation costs "
-              f"{t_eval / n_eval * 1e6:.0f} µs here ({sample.n_particles} particles, {sample.n_bonds} springs); "
-              "every integrator calls the same function."]
+              f"{t_eval / n_eval * 1e6:.1f} µs with the package's compiled bond loop and {t_plain / n_eval * 1e6:.0f} µs "
+              f"with the plain numpy one ({sample.n_particles} particles, {sample.n_bonds} springs). Single thread."]
     return lines, summary
 
 
 def _verdict(summ, omega):
-    met = all(summ.get(m, 0) >= 3 for m in ("RK23", "RK45"))
-    out = [f"**RK2 speed-up at matched error (solve_ivp time / RK2 time; target ≥ 3): RK23 "
-           f"{summ.get('RK23', float('nan')):.3g}, RK45 {summ.get('RK45', float('nan')):.3g}: "
-           f"{'met' if met else 'NOT met'}.**"]
-    if not met:
-        out += ["The paper's dt = 0.005 is far finer than this smooth, slow wave (Re ω = "
-                f"{omega:.3g}) needs: at the RK2 error the adaptive schemes take one to two orders of "
-                "magnitude fewer evaluations of the same right-hand side, and an evaluation costs the "
-                "same in both (the RK2 loop adds no measurable overhead)."]
-    if "RK4" in summ:
-        out += [f"At the same matched error the fixed-step RK4 of this module is "
-                f"{summ['RK23'] / summ['RK4']:.3g}x faster than RK23 and {summ['RK45'] / summ['RK4']:.3g}x "
-                "faster than RK45 (last row)." if "RK23" in summ and "RK45" in summ else ""]
-    return out + [""]
+    if "oddbands" not in summ:
+        return ["**oddbands adaptive run did not reach the RK2 error.**", ""]
+    o = summ["oddbands"]
+    best_pkg = min((v for k, v in summ.items() if isinstance(k, tuple) and k[0] == "package RHS"), default=np.nan)
+    best_plain = min((v for k, v in summ.items() if isinstance(k, tuple) and k[0] == "plain numpy RHS"), default=np.nan)
+    return [f"**At the final error of RK2 (dt = 0.005): oddbands `run(rtol=…)` is {best_pkg / o:.3g}x faster than the "
+            f"best solve_ivp on the package's RHS (target ≥ 3: {'met' if best_pkg / o >= 3 else 'NOT met'}), "
+            f"{best_plain / o:.3g}x faster than the best solve_ivp on a plain numpy RHS (target ≥ 10: "
+            f"{'met' if best_plain / o >= 10 else 'NOT met'}), and {summ['RK2'] / o:.3g}x faster than the "
+            "paper's RK2 itself.**", ""]
 
 
 def section_stepper(quick):
@@ -169,6 +223,7 @@ def section_stepper(quick):
     lines += part
     omega = float(complex(dyn.plane_wave(s, (0, -1), 1, 0.2, **P).omega).real)
     lines += [""] + _verdict(summ, omega)
+    STEPPER_SUMMARY.update({"movie2": {str(k): v for k, v in summ.items()}})
     hc = ob.honeycomb()
     cells = (10, 5) if quick else (30, 15)
     s2 = smp.finite_sample(hc, cells, periodic=False, cell="rectangular")
@@ -179,8 +234,7 @@ def section_stepper(quick):
                                 s2, np.zeros((s2.n_particles, 2)), 0.04, 20.0, P2, force=f, scale=1e-2)
     lines += part
     lines += ["", "Here every explicit scheme is held to its stability limit (λ_max dt ≲ 2-3), so the "
-              "fixed RK2 step and the adaptive ones need similar numbers of evaluations. solve_ivp time / "
-              "RK2 time: " + ", ".join(f"{k} {v:.3g}" for k, v in summ2.items()) + ".", ""]
+              "fixed RK2 step and the adaptive ones need similar numbers of evaluations."] + _verdict(summ2, None)
     return lines
 
 

@@ -60,8 +60,10 @@ __all__ = [
     "static_response", "fit_strain", "uniaxial_load", "uniaxial_compression",
 ]
 
-#: Integrators of :func:`run`.
+#: Fixed-step integrators of :func:`run`.
 METHODS = ("rk2", "rk4")
+#: Adaptive integrators of :func:`run` (with ``rtol``).
+ADAPTIVE = ("dopri5",)
 #: ``progress="auto"`` shows a bar when a run is projected to take longer than this (s).
 PROGRESS_AFTER_SECONDS = 3.0
 #: Open samples up to this many degrees of freedom get a dense eigen-solve in
@@ -314,7 +316,57 @@ def _rhs(sample, law, params, gamma, mass, fext, free):
     return g
 
 
+def _system_args(F, law, n, gamma, mass, fext, free):
+    """Arguments of ``stepper._system``: (law, lin, non, inertial, n_u, gamma, scale_v).
+
+    Linear: ``lin = (indptr, indices, data, b)`` of A with g = A u + b (drag and clamps
+    folded in when overdamped; A = -D, b = f when inertial). Nonlinear: ``non`` holds the
+    spring arrays (ends, constants, rest vectors and lengths), ``conventions.EPSILON``, the
+    scale and f.
+    """
+    empty_i, empty_f = np.zeros(1, np.int64), np.zeros(1)
+    inertial = mass is not None
+    scale = free / gamma if not inertial else free.astype(float)
+    scale_v = free / mass if inertial else empty_f
+    if law == "linear":
+        A = -F.matrix.tocsr() if inertial else -(sps.diags(scale) @ F.matrix).tocsr()
+        A.sort_indices()
+        b = fext.astype(float) if inertial else scale * fext
+        lin = (A.indptr.astype(np.int64), A.indices.astype(np.int64), A.data.astype(float), b)
+        non = (empty_i, empty_i, empty_f, empty_f, np.zeros((1, 3)), np.zeros((2, 2)), scale, fext.astype(float))
+        code = 0
+    else:
+        f = F.springs
+        lin = (np.zeros(2, np.int64), empty_i, empty_f, empty_f)
+        rest = np.column_stack([np.asarray(F.rest, float), f.length])  # d_x, d_y, |d| per spring
+        non = (f.tail.astype(np.int64), f.head.astype(np.int64), np.asarray(f.k, float), np.asarray(f.ko, float),
+               rest, conventions.EPSILON.astype(float), scale, fext.astype(float))
+        code = 1
+    return code, lin, non, inertial, n, float(gamma), scale_v
+
+
 def _rhs_of(F, law, n, gamma, mass, fext, free):
+    from . import stepper
+
+    args = _system_args(F, law, n, gamma, mass, fext, free) if law == "linear" or hasattr(F, "springs") else None
+    if stepper.HAVE_NUMBA and args is not None and law == "nonlinear":
+        # the compiled loop over springs (the linear law below is one scipy CSR product,
+        # as fast as a compiled one from Python); the adaptive integrator uses system_args
+        system = stepper._system
+
+        def g(y):
+            out = np.empty_like(y)
+            system(*args, y, out)
+            return out
+
+        g.system_args = args
+        return g
+    g = _rhs_numpy(F, law, n, gamma, mass, fext, free)
+    g.system_args = args
+    return g
+
+
+def _rhs_numpy(F, law, n, gamma, mass, fext, free):
     if mass is None:
         scale = free / gamma
         if law == "linear":
@@ -373,10 +425,11 @@ def _record_steps(n_steps, record_every):
     return np.array(steps)
 
 
-def run(sample: Sample, u0, *, dt, t_final=None, n_steps=None, law="linear", method="rk2",
+def run(sample: Sample, u0, *, dt=None, t_final=None, n_steps=None, law="linear", method=None,
         gamma=1.0, mass=None, v0=None, force=None, clamped=None, record_every=None,
-        observe=None, blowup_threshold=None, check_every=10, progress="auto", **params) -> xr.Dataset:
-    r"""Integrate the motion of a finite sample with a fixed time step.
+        observe=None, blowup_threshold=None, check_every=10, progress="auto", rtol=None, atol=None,
+        **params) -> xr.Dataset:
+    r"""Integrate the motion of a finite sample: fixed time step, or to a tolerance.
 
     Overdamped :math:`\gamma\dot{\mathbf u} = \mathbf F(\mathbf u) + \mathbf f`, or with
     ``mass``, :math:`m\ddot{\mathbf u} + \gamma\dot{\mathbf u} = \mathbf F(\mathbf u) + \mathbf f`.
@@ -387,13 +440,22 @@ def run(sample: Sample, u0, *, dt, t_final=None, n_steps=None, law="linear", met
     u0 : array_like, shape (N, 2)
         Initial displacements.
     dt : float
-        Time step.
+        Time step (fixed-step methods). With ``rtol``: the interval between snapshots
+        (optional; default ``t_final / 100``).
     t_final, n_steps : float or int
         Length of the run (exactly one; ``t_final`` must be a whole number of steps).
+        With ``rtol`` only ``t_final``.
     law : {"linear", "nonlinear"}
         Linearised force :math:`-D\mathbf u` or the full pair law with minimum images.
-    method : {"rk2", "rk4"}
-        ``"rk2"`` is the Methods midpoint scheme.
+    method : {"rk2", "rk4", "dopri5"}
+        ``"rk2"`` (default with ``dt``) is the Methods midpoint scheme. ``"dopri5"``
+        (default with ``rtol``, and only with it) is the Dormand–Prince 5(4) embedded pair,
+        compiled (:mod:`oddbands.stepper`): it chooses each step so that the local error
+        estimate of every component stays below ``atol + rtol |y|`` (RMS over components),
+        and lands exactly on the snapshot times.
+    rtol, atol : float, optional
+        Tolerances of the adaptive run. ``atol`` defaults to ``rtol`` times the largest
+        initial displacement (or, from rest, times 1e-3 of the mean bond length).
     gamma : float
         Drag γ > 0.
     mass, v0 : float and array_like (N, 2), optional
@@ -432,7 +494,17 @@ def run(sample: Sample, u0, *, dt, t_final=None, n_steps=None, law="linear", met
     ParameterError, SampleError, ValueError
         Bad parameters, shapes or step sizes.
     """
+    if rtol is not None or method in ADAPTIVE:
+        return _run_adaptive(sample, u0, dt=dt, t_final=t_final, n_steps=n_steps, law=law,
+                             method="dopri5" if method is None else method, gamma=gamma, mass=mass, v0=v0,
+                             force=force, clamped=clamped, record_every=record_every, observe=observe,
+                             blowup_threshold=blowup_threshold, rtol=rtol, atol=atol, params=params)
+    if atol is not None:
+        raise ValueError("atol needs rtol (the adaptive run)")
+    method = "rk2" if method is None else method
     _check_method(method)
+    if dt is None:
+        raise ValueError("give dt (a fixed-step run) or rtol (an adaptive run)")
     dt, n_steps = _steps(dt, t_final, n_steps)
     gamma = _positive(gamma, "gamma")
     if mass is not None:
@@ -513,6 +585,132 @@ def run(sample: Sample, u0, *, dt, t_final=None, n_steps=None, law="linear", met
                                  n_u=sample.dim, check_every=int(check_every), threshold=threshold,
                                  progress=progress, on_blowup=on_blowup)
     return dataset(records, steps, obs)
+
+
+def _blowup_message(sample, amp, threshold, t, law, what_method, rate, gamma, mass, clamped_idx, params, dt=None,
+                    method=None):
+    try:
+        pred = linear_stability(sample, gamma=gamma, mass=mass, dt=dt, method=method,
+                                clamped=clamped_idx if clamped_idx.size else None, **params)
+    except (ValueError, RuntimeError, np.linalg.LinAlgError, MemoryError):
+        pred = None  # the diagnosis must not hide the blow-up itself
+    what = "became non-finite" if not math.isfinite(amp) else f"reached {amp:.3g} > threshold {threshold:.3g}"
+    msg = (f"blow-up: the largest displacement {what} at t = {t:.6g}; measured growth rate {rate:.4g} per unit "
+           f"time (law {law!r}, {what_method}).")
+    if pred is not None:
+        msg += " " + pred.attrs["summary"]
+    return msg, pred
+
+
+def _run_adaptive(sample, u0, *, dt, t_final, n_steps, law, method, gamma, mass, v0, force, clamped,
+                  record_every, observe, blowup_threshold, rtol, atol, params):
+    """:func:`run` with the compiled Dormand–Prince 5(4) pair (see there)."""
+    from . import stepper
+
+    if method not in ADAPTIVE:
+        raise ValueError(f"rtol runs use an adaptive method {ADAPTIVE}; {method!r} takes a fixed dt")
+    if rtol is None:
+        raise ValueError(f"method {method!r} needs rtol")
+    rtol = _positive(rtol, "rtol")
+    if n_steps is not None:
+        raise ValueError("an adaptive run takes t_final, not n_steps")
+    if t_final is None:
+        raise ValueError("an adaptive run needs t_final")
+    t_final = _positive(t_final, "t_final")
+    if observe:
+        raise ValueError("observe records after every fixed step: give dt (a fixed-step run), not rtol")
+    if record_every is not None:
+        raise ValueError("record_every counts fixed steps; with rtol give dt, the snapshot interval")
+    interval = t_final / 100 if dt is None else _positive(dt, "dt")
+    n_out = int(math.floor(t_final / interval * (1 + 1e-12)))
+    t_out = np.arange(n_out + 1) * interval
+    if t_final - t_out[-1] > 1e-12 * t_final:
+        t_out = np.append(t_out, t_final)
+    t_out[-1] = t_final
+    gamma = _positive(gamma, "gamma")
+    if mass is not None:
+        mass = _positive(mass, "mass")
+    u0 = _check_displacement(sample, u0, "u0").ravel()
+    check_parameters(sample.lattice, params)
+    bond_constants(sample, params)
+    fext = _external(sample, force)
+    free, clamped_idx = _mask(sample, clamped)
+    if mass is None:
+        if v0 is not None:
+            raise ValueError("v0 needs inertial dynamics (give mass)")
+        y0 = u0
+    else:
+        v0 = np.zeros(sample.dim) if v0 is None else _check_displacement(sample, v0, "v0").ravel()
+        y0 = np.concatenate([u0, v0 * free])
+    if atol is None:
+        amp = float(np.max(np.abs(y0)))
+        atol = rtol * (amp if amp > 0 else 1e-3 * float(np.mean(np.hypot(*np.asarray(sample.rest).T))))
+    atol = _positive(atol, "atol")
+    if blowup_threshold is None:
+        size = float(np.linalg.norm(sample.box[0]) + np.linalg.norm(sample.box[1]))
+        blowup_threshold = max(100 * float(np.max(np.abs(u0))), size)
+    threshold = _positive(blowup_threshold, "blowup_threshold")
+    F = force_law(sample, law, **params)
+    args = _system_args(F, law, sample.dim, gamma, mass, fext, free)
+    # first step (Hairer, Nørsett & Wanner I, II.4): h0 = 0.01 |y0| / |g(y0)| in the error norm
+    g0 = np.empty_like(y0)
+    stepper._system(*args, y0, g0)
+    sc = atol + rtol * np.abs(y0)
+    d0, d1 = np.sqrt(np.mean((y0 / sc) ** 2)), np.sqrt(np.mean((g0 / sc) ** 2))
+    h0 = 1e-6 if d0 < 1e-5 or d1 < 1e-5 else 0.01 * d0 / d1
+    h0 = min(h0, t_final)
+    springs = getattr(F, "springs", None)
+    check_images = law == "nonlinear" and bool(springs.wrap)
+    if check_images:
+        img = (springs.r0, springs.tail.astype(np.int64), springs.head.astype(np.int64),
+               np.asarray(sample.rest, float), np.ascontiguousarray(springs.W), np.ascontiguousarray(springs.L),
+               np.array([1e-9 * np.abs(springs.L).max()]))
+    else:
+        img = (np.zeros((1, 2)), np.zeros(1, np.int64), np.zeros(1, np.int64), np.zeros((1, 2)), np.zeros((2, 2)),
+               np.zeros((2, 2)), np.zeros(1))
+    records = np.empty((len(t_out), len(y0)))
+    started = _time.perf_counter()
+    status, nrec, acc, rej, nfev, t_end = stepper.integrate_dopri5(
+        *args[:4], args[5], args[6], y0, args[4], t_out, rtol, atol, h0, threshold, check_images, img,
+        10_000_000, records)
+    elapsed = _time.perf_counter() - started
+    attrs = _attrs(sample, params, law=law, method=method, rtol=rtol, atol=atol, t_final=t_final,
+                   snapshot_interval=interval, gamma=gamma, steps_accepted=int(acc), steps_rejected=int(rej),
+                   rhs_evaluations=int(nfev), seconds=elapsed,
+                   dynamics="overdamped" if mass is None else "inertial",
+                   equation=("gamma du/dt = F(u) + f" if mass is None else "m d2u/dt2 + gamma du/dt = F(u) + f"),
+                   clamped=json.dumps(clamped_idx.tolist()), forced=int(np.any(fext != 0)))
+    if mass is not None:
+        attrs["mass"] = mass
+
+    def dataset(n):
+        N = sample.n_particles
+        data = {"u": (("time", "site", "xy"), records[:n, :sample.dim].reshape(n, N, 2),
+                      {"long_name": "displacement u = x - r"})}
+        if mass is not None:
+            data["v"] = (("time", "site", "xy"), records[:n, sample.dim:].reshape(n, N, 2), {"long_name": "velocity"})
+        coords = _coords(sample)
+        coords["time"] = t_out[:n].copy()
+        if n < len(t_out):
+            coords["time"][-1] = t_end
+        return xr.Dataset(data, coords=coords, attrs=attrs)
+
+    if status == stepper.BLOWUP:
+        hist = [(float(tt), float(np.max(np.abs(r[:sample.dim]))), float(np.linalg.norm(r[:sample.dim])))
+                for tt, r in zip(np.append(t_out[:nrec - 1], t_end), records[:nrec])]
+        rate = _growth_rate(hist)
+        amp = hist[-1][1]
+        msg, pred = _blowup_message(sample, amp, threshold, t_end, law, f"{method}, rtol = {rtol}", rate, gamma,
+                                    mass, clamped_idx, params)
+        raise BlowUp(msg, time=t_end, amplitude=amp, threshold=threshold, growth_rate=rate, predicted=pred,
+                     partial=dataset(nrec))
+    if status == stepper.IMAGE:
+        raise SampleError(
+            f"at t = {t_end:.6g} a spring spans half the periodic box: its minimum image is another "
+            "copy. The sample is too small for these displacements; use more cells")
+    if status == stepper.MAXSTEPS:
+        raise RuntimeError(f"the adaptive run took more than 1e7 steps and stopped at t = {t_end:.6g}")
+    return dataset(nrec)
 
 
 # ----------------------------------------------------------------------------------------

@@ -653,5 +653,7 @@ def force_law(sample: Sample, law: str = "nonlinear", **params):
 
     rest = np.asarray(sample.rest)
     nonlinear.images_ok = lambda u_flat: f.images_ok(u_flat.reshape(N, 2), rest)
+    nonlinear.springs = f  # arrays of the compiled bond loop (oddbands.stepper)
+    nonlinear.rest = rest
     return nonlinear
 

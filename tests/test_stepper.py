@@ -1,0 +1,96 @@
+"""The compiled right-hand sides and the adaptive run(rtol=...) (oddbands.stepper)."""
+import numpy as np
+import pytest
+
+import oddbands as ob
+from oddbands import dynamics as dyn
+from oddbands import sample as smp
+from oddbands import stepper
+
+HONEY, TRI = ob.honeycomb(), ob.triangular()
+HP = dict(k1=1.0, k2=0.3, ko1=0.8, ko2=-0.2)
+
+
+def _both(F, law, n, gamma, mass, fext, free, y):
+    """The compiled system and the vectorised numpy right-hand side at the same state."""
+    args = dyn._system_args(F, law, n, gamma, mass, fext, free)
+    out = np.empty_like(y)
+    stepper._system(*args, y, out)
+    return out, dyn._rhs_numpy(F, law, n, gamma, mass, fext, free)(y)
+
+
+@pytest.mark.parametrize("law", ["linear", "nonlinear"])
+@pytest.mark.parametrize("mass", [None, 0.7])
+@pytest.mark.parametrize("periodic", [True, False])
+def test_compiled_rhs_equals_the_vectorised_reference(law, mass, periodic):
+    """Clamps, an external force, drag, inertia and minimum images across the box: the
+    compiled CSR product / bond loop agree with scipy.sparse and conventions.bond_force."""
+    rng = np.random.default_rng(7)
+    s = smp.finite_sample(HONEY, (5, 4), periodic=periodic)
+    F = smp.force_law(s, law, **HP)
+    free, _ = dyn._mask(s, [0, 3, 7])
+    fext = rng.normal(size=s.dim)
+    # displacements of a fifth of a bond: nonlinear and, on the torus, across the box edges
+    y = 0.2 * rng.normal(size=s.dim if mass is None else 2 * s.dim)
+    a, b = _both(F, law, s.dim, 1.7, mass, fext, free, y)
+    np.testing.assert_allclose(a, b, rtol=1e-13, atol=1e-13 * np.abs(b).max())
+
+
+def test_adaptive_linear_run_meets_its_tolerance_against_the_exact_propagator():
+    rng = np.random.default_rng(8)
+    s = smp.finite_sample(HONEY, (4, 4))
+    u0 = 1e-2 * rng.normal(size=(s.n_particles, 2))
+    times = np.linspace(0, 3.0, 7)
+    exact = dyn.propagate_exact(s, u0, times, gamma=1.3, **HP).u.values
+    errs = []
+    for rtol in (1e-5, 1e-8, 1e-11):
+        ds = dyn.run(s, u0, dt=0.5, t_final=3.0, rtol=rtol, gamma=1.3, **HP)
+        np.testing.assert_allclose(ds.time.values, times, rtol=0, atol=1e-15)
+        errs.append(np.abs(ds.u.values - exact).max())
+        # rtol bounds a local (per-step, RMS) error; over the run the global error stays
+        # within a small multiple of rtol * amplitude (measured ~0.5); 10 allowed
+        assert errs[-1] < 10 * rtol * np.abs(u0).max(), (rtol, errs[-1])
+        assert ds.attrs["method"] == "dopri5" and ds.attrs["steps_accepted"] > 0
+    # tolerance proportionality: each 3 decades of rtol buy at least 2 decades of error
+    assert errs[0] > 100 * errs[1] and errs[1] > 100 * errs[2], errs
+
+
+def test_adaptive_nonlinear_and_inertial_runs_agree_with_fine_fixed_steps():
+    rng = np.random.default_rng(9)
+    s = smp.finite_sample(TRI, (6, 6))
+    u0 = 0.05 * rng.normal(size=(s.n_particles, 2))
+    v0 = 0.05 * rng.normal(size=(s.n_particles, 2))
+    for kw in (dict(law="nonlinear"), dict(law="nonlinear", mass=0.5, v0=v0), dict(law="linear", mass=0.5, v0=v0)):
+        fine = dyn.run(s, u0, dt=0.005, t_final=2.0, method="rk4", progress=False, k=1.0, ko=0.6, **kw)
+        ad = dyn.run(s, u0, t_final=2.0, rtol=1e-10, k=1.0, ko=0.6, **kw)
+        # RK4 at dt = 0.005 is accurate to ~1e-11 here (error ∝ dt⁴, |λ| dt ≤ 0.05)
+        assert np.abs(ad.u.values[-1] - fine.u.values[-1]).max() < 1e-9, kw
+        if "mass" in kw:
+            assert np.abs(ad.v.values[-1] - fine.v.values[-1]).max() < 1e-9
+
+
+def test_adaptive_run_reports_blowup_with_the_predicted_mode():
+    s = smp.finite_sample(HONEY, (6, 6))
+    p = dict(k1=9.6, k2=0.4, ko1=6.0, ko2=-1.0)
+    with pytest.raises(dyn.BlowUp, match="K") as info:
+        dyn.run(s, 1e-6 * np.random.default_rng(5).normal(size=(s.n_particles, 2)), t_final=400.0, rtol=1e-6, **p)
+    pred = dyn.linear_stability(s, **p)
+    assert abs(info.value.growth_rate - float(pred.growth_rate)) < 1e-2 * float(pred.growth_rate)
+    assert info.value.partial is not None
+
+
+def test_adaptive_run_refuses_what_only_fixed_steps_do():
+    s = smp.finite_sample(TRI, (3, 3))
+    u0 = np.zeros((s.n_particles, 2))
+    with pytest.raises(ValueError, match="observe"):
+        dyn.run(s, u0, t_final=1.0, rtol=1e-6, observe={"a": np.ones((s.n_particles, 2))}, k=1.0, ko=0.1)
+    with pytest.raises(ValueError, match="n_steps"):
+        dyn.run(s, u0, n_steps=10, rtol=1e-6, k=1.0, ko=0.1)
+    with pytest.raises(ValueError, match="needs rtol"):
+        dyn.run(s, u0, t_final=1.0, method="dopri5", k=1.0, ko=0.1)
+    with pytest.raises(ValueError, match="fixed dt"):
+        dyn.run(s, u0, t_final=1.0, rtol=1e-6, method="rk2", k=1.0, ko=0.1)
+    with pytest.raises(ValueError, match="give dt"):
+        dyn.run(s, u0, t_final=1.0, k=1.0, ko=0.1)
+    with pytest.raises(ValueError, match="rtol"):
+        dyn.run(s, u0, t_final=1.0, rtol=-1.0, k=1.0, ko=0.1)
