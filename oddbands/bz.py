@@ -13,6 +13,7 @@ with the smallest polar angle in :math:`[0, 2\pi)` taking the label.
 from __future__ import annotations
 
 import math
+from functools import lru_cache
 
 import numpy as np
 import xarray as xr
@@ -46,11 +47,18 @@ def _reduced(b):
 def brillouin_zone(lattice: Lattice) -> np.ndarray:
     """Corners of the first Brillouin zone, counter-clockwise from the smallest polar angle.
 
+    Computed once per lattice (a geometric construction, ~10 ms); each call returns a copy.
+
     Returns
     -------
     numpy.ndarray, shape (m, 2)
         ``m = 6`` for hexagonal, 4 otherwise (generic oblique lattices give 6).
     """
+    return _brillouin_zone(lattice).copy()
+
+
+@lru_cache(maxsize=None)
+def _brillouin_zone(lattice):
     u, v = _reduced(reciprocal_vectors(lattice))
     G = np.array([i * u + j * v for i in range(-2, 3) for j in range(-2, 3) if (i, j) != (0, 0)])
     # Corners: intersections of pairs of bisector lines that satisfy every half-plane.
@@ -93,6 +101,11 @@ def high_symmetry_points(lattice: Lattice) -> dict:
     ValueError
         For an oblique lattice, which has no named points beyond Γ.
     """
+    return dict(_high_symmetry_points(lattice))  # tuples of floats: the copy is enough
+
+
+@lru_cache(maxsize=None)
+def _high_symmetry_points(lattice):
     kind = _kind(lattice)
     corners = brillouin_zone(lattice)
     mids = 0.5 * (corners + np.roll(corners, -1, axis=0))

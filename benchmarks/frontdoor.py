@@ -1,0 +1,178 @@
+"""Baselines a user would write without oddbands, and the "front door" timings.
+
+* :func:`plain_loop`: numpy builds D(q) at each q from the bond list and calls
+  ``np.linalg.eigvals`` (no package code: geometry read off the lattice as floats once, the
+  stiffness K = (k 1 + k^o ε) d d^T / d^2 written out here).
+* :func:`ceiling_2x2`: the best hand-written numba kernel for the triangular closed form,
+  D = Σ_b 4 sin²(q·d_b/2) K_b, eigenvalues by the stable quadratic formula, no branches
+  in the common path, parallel over q. It is the ceiling the package's kernel is held to.
+* per-call and start-up figures of the public functions (warm, and fresh processes).
+"""
+from __future__ import annotations
+
+import os
+import subprocess
+import sys
+import tempfile
+import time
+
+import numpy as np
+
+EPS = np.array([[0.0, 1.0], [-1.0, 0.0]])  # ε_xy = +1
+
+
+def plain_bonds(lattice, params):
+    """(tail, head, K (2x2 real), phase vector) per bond, as floats: what a user sets up once."""
+    pos = {s.name: np.array([float(c) for c in s.position]) for s in lattice.sites}
+    idx = {s.name: i for i, s in enumerate(lattice.sites)}
+    A = np.array([[float(c) for c in v] for v in lattice.vectors])
+    out = []
+    for b in lattice.bonds:
+        R = np.array(b.cell, float) @ A
+        d = pos[b.head] + R - pos[b.tail]
+        K = (params[b.k] * np.eye(2) + params[b.ko] * EPS) @ np.outer(d, d) / (d @ d)
+        out.append((idx[b.tail], idx[b.head], K, R))
+    return out
+
+
+def plain_loop(lattice, params, q):
+    """Eigenvalues at each q: D(q) assembled by numpy from the bond list, then eigvals."""
+    bonds = plain_bonds(lattice, params)
+    m = 2 * lattice.n_sites
+    out = np.empty((len(q), m), complex)
+    for n, qq in enumerate(q):
+        D = np.zeros((m, m), complex)
+        for a, b, K, R in bonds:
+            e = np.exp(1j * (qq @ R))
+            D[2 * a:2 * a + 2, 2 * a:2 * a + 2] += K
+            D[2 * b:2 * b + 2, 2 * b:2 * b + 2] += K
+            D[2 * a:2 * a + 2, 2 * b:2 * b + 2] -= K * e
+            D[2 * b:2 * b + 2, 2 * a:2 * a + 2] -= K * np.conj(e)
+        out[n] = np.linalg.eigvals(D)
+    return out
+
+
+_CEILING = {}
+
+
+def ceiling_2x2(lattice, params):
+    """A compiled closed-form kernel for a one-site lattice: f(qx, qy, out (N, 2) complex)."""
+    import numba
+
+    bonds = plain_bonds(lattice, params)
+    d = np.array([R for _, _, _, R in bonds])  # one site: the bond vector is the cell vector
+    K = np.array([Kb for _, _, Kb, _ in bonds])
+    key = (lattice, tuple(sorted(params.items())))
+    if key in _CEILING:
+        return _CEILING[key]
+
+    @numba.njit(parallel=True, fastmath=False)
+    def kern(QX, QY, d, K, out):
+        nb = d.shape[0]
+        for i in numba.prange(QX.shape[0]):
+            a = b = c = e = 0.0
+            for j in range(nb):
+                s = np.sin(0.5 * (QX[i] * d[j, 0] + QY[i] * d[j, 1]))
+                w = 4.0 * s * s
+                a += w * K[j, 0, 0]
+                b += w * K[j, 0, 1]
+                c += w * K[j, 1, 0]
+                e += w * K[j, 1, 1]
+            T = a + e
+            disc = (a - e) * (a - e) + 4.0 * b * c
+            det = a * e - b * c
+            r = np.sqrt(abs(disc))
+            if disc >= 0.0:
+                big = 0.5 * (T + np.copysign(r, T))
+                small = det / big if big != 0.0 else 0.0
+                out[i, 0] = min(big, small)
+                out[i, 1] = max(big, small)
+            else:
+                out[i, 0] = complex(0.5 * T, -0.5 * r)
+                out[i, 1] = complex(0.5 * T, 0.5 * r)
+
+    def f(QX, QY, out):
+        kern(QX, QY, d, K, out)
+        return out
+
+    _CEILING[key] = f
+    return f
+
+
+def best_of(fn, repeat=5):
+    ts = []
+    out = None
+    for _ in range(repeat):
+        t = time.perf_counter()
+        out = fn()
+        ts.append(time.perf_counter() - t)
+    return min(ts), out
+
+
+def per_call():
+    """Warm per-call times of the public functions (best of several)."""
+    import oddbands as ob
+
+    tri, hc = ob.triangular(), ob.honeycomb()
+    pt, ph = {"k": 1.0, "ko": 0.5}, {"k1": 1.0, "k2": 0.3, "ko1": 0.3, "ko2": 0.09}
+    q1 = np.array([[0.7, 0.3]])
+    path200 = ob.bz_path(tri, "GMKG", 200)
+    rows = []
+
+    def add(name, target, fn, repeat=20):
+        fn()
+        t, _ = best_of(fn, repeat)
+        rows.append({"call": name, "seconds": t, "target_s": target})
+        print(f"  {name}: {t * 1e3:.3f} ms (target {target * 1e3 if target else float('nan'):g} ms)", flush=True)
+
+    add("spectrum(triangular, one q)", 100e-6, lambda: ob.spectrum(tri, q1, **pt))
+    add("spectrum(honeycomb, one q)", 100e-6, lambda: ob.spectrum(hc, q1, **ph))
+    add('bands(triangular, "GMKG", 100)', 1e-3, lambda: ob.bands(tri, "GMKG", 100, **pt))
+    add('bands(honeycomb, "GMKG", 100)', 1e-3, lambda: ob.bands(hc, "GMKG", 100, **ph))
+    add('bz_path(triangular, "GMKG", 100)', None, lambda: ob.bz_path(tri, "GMKG", 100))
+    add("critical_ratio(triangular, 200-point GMKG path)", 20e-3, lambda: ob.critical_ratio(tri, path200, k=1.0), 3)
+    add("wave_fraction(triangular, rtol=1e-4)", 20e-3, lambda: ob.wave_fraction(tri, rtol=1e-4, k=1.0, ko=0.5), 3)
+    add("find_exceptional_points(triangular, 'ko', one q)", 100e-6,
+        lambda: ob.find_exceptional_points(tri, "ko", np.array([1.0, 0.5]), (0.3, 1.0), k=1.0), 5)
+    return rows
+
+
+STARTUP = {
+    "import oddbands": "import oddbands",
+    "first spectrum, triangular (one q)": "import oddbands as ob; ob.spectrum(ob.triangular(), [[0.7, 0.3]], k=1.0, ko=0.5)",
+    "first spectrum, triangular (1e5 q, compiled kernel)": (
+        "import numpy as np, oddbands as ob; ob.spectrum(ob.triangular(), "
+        "np.random.default_rng(0).uniform(-4, 4, (100000, 2)), k=1.0, ko=0.5)"),
+    "first spectrum, honeycomb (one q)": (
+        "import oddbands as ob; ob.spectrum(ob.honeycomb(), [[0.7, 0.3]], k1=1.0, k2=0.3, ko1=0.3, ko2=0.09)"),
+}
+
+
+def _fresh(code, env):
+    t = time.perf_counter()
+    subprocess.run([sys.executable, "-c", code], check=True, env=env, capture_output=True)
+    return time.perf_counter() - t
+
+
+def startup(repeat=3):
+    """Wall time of fresh processes (interpreter start included), warm and cold cache."""
+    here = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+    rows = []
+    base = _fresh("pass", {**os.environ, "PYTHONPATH": here})
+    with tempfile.TemporaryDirectory() as cold_root:
+        items = dict(STARTUP)
+        items["oddbands bands honeycomb (CLI)"] = ("import sys; sys.argv = ['oddbands', 'bands', 'honeycomb']; "
+                                                   "import contextlib, io; from oddbands import cli\n"
+                                                   "with contextlib.redirect_stdout(io.StringIO()): cli.main()")
+        items["oddbands bands triangular (CLI)"] = items["oddbands bands honeycomb (CLI)"].replace("honeycomb", "triangular")
+        for name, code in items.items():
+            env_w = {**os.environ, "PYTHONPATH": here}
+            _fresh(code, env_w)  # fill the user's cache
+            warm = min(_fresh(code, env_w) for _ in range(repeat))
+            colds = []
+            for i in range(2):
+                d = os.path.join(cold_root, f"{len(rows)}_{i}")
+                colds.append(_fresh(code, {**env_w, "ODDBANDS_CACHE_DIR": d}))
+            rows.append({"what": name, "warm_s": warm, "cold_s": min(colds), "python_start_s": base})
+            print(f"  {name}: warm {warm:.2f} s, cold {min(colds):.2f} s (python itself {base:.2f} s)", flush=True)
+    return rows
