@@ -21,7 +21,10 @@ import sympy as sp
 import oddbands as ob
 from oddbands import exceptional as ex
 from oddbands import fast
+import oddbands.spectrum  # noqa: F401  (THREADS is read and set here)
 from oddbands.cauchy_born import numeric_stiffness
+
+from .frontdoor import ceiling_2x2, per_call, plain_bonds, plain_loop, startup
 
 HERE = Path(__file__).resolve().parent
 
@@ -37,11 +40,21 @@ def best_of(fn, repeat=3):
 
 # -- baselines --------------------------------------------------------------------------
 def loop_baseline(lattice, q, params, vectors):
-    """Per-point Python loop: build D with numpy at one q, call eigvals/eig (phonopy style)."""
-    f = ob.numeric_dynamical_matrix(lattice)
-    solve = np.linalg.eig if vectors else np.linalg.eigvals
+    """Per-point Python loop as a user would write it without oddbands: numpy assembles D(q)
+    from the bond list at each q and calls eigvals/eig (benchmarks/frontdoor.py)."""
+    if not vectors:
+        return plain_loop(lattice, params, q)
+    bonds = plain_bonds(lattice, params)
+    m = 2 * lattice.n_sites
     for qq in q:
-        solve(f(qq, **params))
+        D = np.zeros((m, m), complex)
+        for a, b, K, R in bonds:
+            e = np.exp(1j * (qq @ R))
+            D[2 * a:2 * a + 2, 2 * a:2 * a + 2] += K
+            D[2 * b:2 * b + 2, 2 * b:2 * b + 2] += K
+            D[2 * a:2 * a + 2, 2 * b:2 * b + 2] -= K * e
+            D[2 * b:2 * b + 2, 2 * a:2 * a + 2] -= K * np.conj(e)
+        np.linalg.eig(D)
 
 
 def lambdify_baseline(lattice, q, params, vectors):
@@ -61,30 +74,58 @@ lambdify_baseline.cache = {}
 
 
 # -- sections -----------------------------------------------------------------------------
-def section_speed(sizes, loop_max):
+def _set_threads(n):
+    """Threads of the package's parallel parts (numba kernels, chunked LAPACK)."""
+    spec = sys.modules["oddbands.spectrum"]
+    spec.THREADS = n
+    if fast.HAVE_NUMBA:
+        import numba
+        numba.set_num_threads(n)
+
+
+def section_speed(sizes, loop_max, threads=None):
     cases = [("triangular", ob.triangular(), {"k": 1.0, "ko": 0.5}),
              ("honeycomb", ob.honeycomb(), {"k1": 1.0, "k2": 0.3, "ko1": 0.3, "ko2": 0.09})]
     rows = []
     rng = np.random.default_rng(0)
-    for name, lat, params in cases:
-        ob.spectrum(lat, rng.uniform(-5, 5, (10, 2)), **params)  # compile / cache
-        ob.spectrum(lat, rng.uniform(-5, 5, (10, 2)), vectors=True, **params)
-        lambdify_baseline(lat, rng.uniform(-5, 5, (10, 2)), params, False)
-        for vectors in (False, True):
-            for N in sizes:
-                q = rng.uniform(-5, 5, (N, 2))
-                rep = 3 if N <= 100_000 else 1
-                t_odd, _ = best_of(lambda: ob.spectrum(lat, q, vectors=vectors, omega=False, **params), rep)
-                t_lam, _ = best_of(lambda: lambdify_baseline(lat, q, params, vectors), rep)
-                nl = min(N, loop_max)
-                t_loop, _ = best_of(lambda: loop_baseline(lat, q[:nl], params, vectors), 1)
-                t_loop *= N / nl
-                rows.append({"lattice": name, "N": N, "mode": "vectors" if vectors else "values",
-                             "oddbands_s": t_odd, "lambdify_s": t_lam, "loop_s": t_loop,
-                             "loop_measured_points": nl,
-                             "vs_loop": t_loop / t_odd, "vs_lambdify": t_lam / t_odd, "ns_per_point": 1e9 * t_odd / N})
-                print(f"  {name:10s} {rows[-1]['mode']:7s} N={N:>8d}  {rows[-1]['ns_per_point']:8.1f} ns/pt  "
-                      f"x{rows[-1]['vs_loop']:7.1f} loop  x{rows[-1]['vs_lambdify']:5.2f} lambdify", flush=True)
+    all_threads = os.cpu_count() or 1
+    for nthreads in (threads or [1, all_threads]):
+        _set_threads(nthreads)
+        for name, lat, params in cases:
+            ob.spectrum(lat, rng.uniform(-5, 5, (fast.PARALLEL_MIN + 1, 2)), **params)  # compile / cache
+            ob.spectrum(lat, rng.uniform(-5, 5, (10, 2)), vectors=True, **params)
+            lambdify_baseline(lat, rng.uniform(-5, 5, (10, 2)), params, False)
+            ceiling = ceiling_2x2(lat, params) if lat.n_sites == 1 and fast.HAVE_NUMBA else None
+            if ceiling is not None:
+                qc = rng.uniform(-5, 5, (1000, 2))
+                out = ceiling(qc[:, 0], qc[:, 1], np.empty((1000, 2), complex))
+                ref = ob.spectrum(lat, qc, **params).eigenvalue.values
+                assert np.abs(out - ref).max() <= 1e-13 * np.abs(ref).max()  # the same numbers
+            for vectors in (False, True):
+                for N in sizes:
+                    q = rng.uniform(-5, 5, (N, 2))
+                    rep = 3 if N <= 100_000 else 2
+                    # the public call with its defaults (omega included)
+                    t_odd, _ = best_of(lambda: ob.spectrum(lat, q, vectors=vectors, **params), rep)
+                    t_lam, _ = best_of(lambda: lambdify_baseline(lat, q, params, vectors), rep)
+                    nl = min(N, loop_max)
+                    t_loop, _ = best_of(lambda: loop_baseline(lat, q[:nl], params, vectors), 1)
+                    t_loop *= N / nl
+                    t_ceil = None
+                    if ceiling is not None and not vectors:
+                        buf = np.empty((N, 2), complex)
+                        t_ceil, _ = best_of(lambda: ceiling(q[:, 0], q[:, 1], buf), rep)
+                    rows.append({"lattice": name, "N": N, "mode": "vectors" if vectors else "values",
+                                 "threads": nthreads, "oddbands_s": t_odd, "lambdify_s": t_lam, "loop_s": t_loop,
+                                 "ceiling_s": t_ceil, "loop_measured_points": nl,
+                                 "vs_loop": t_loop / t_odd, "vs_lambdify": t_lam / t_odd,
+                                 "vs_ceiling": (t_odd / t_ceil) if t_ceil else None,
+                                 "ns_per_point": 1e9 * t_odd / N})
+                    r = rows[-1]
+                    extra = f"  {r['vs_ceiling']:.2f}x ceiling time" if t_ceil else ""
+                    print(f"  [{nthreads} thr] {name:10s} {r['mode']:7s} N={N:>8d}  {r['ns_per_point']:8.1f} ns/pt  "
+                          f"x{r['vs_loop']:7.1f} loop  x{r['vs_lambdify']:5.2f} lambdify{extra}", flush=True)
+    _set_threads(all_threads)
     return rows
 
 
@@ -113,7 +154,7 @@ print(base, hwm(), ds.eigenvalue.nbytes)
 
 def section_memory(N):
     out = []
-    for name, omega in (("triangular", True), ("triangular", False), ("honeycomb", False)):
+    for name, omega in (("triangular", True), ("honeycomb", True), ("honeycomb", False)):
         t = time.perf_counter()
         res = subprocess.run([sys.executable, "-c", MEM_SCRIPT, name, str(N), "1" if omega else "0"],
                              capture_output=True, text=True, check=True)
@@ -316,6 +357,10 @@ def plot(ep_rows, small_rows, cb_rows, path):
     plt.close(fig)
 
 
+def _fmt_t(t):
+    return f"{t * 1e6:.0f} µs" if t < 1e-3 else f"{t * 1e3:.2f} ms" if t < 1 else f"{t:.2f} s"
+
+
 def report(res):
     m = res["machine"]
     L = ["# oddbands benchmark report", "",
@@ -326,15 +371,39 @@ def report(res):
          f"{m['spectrum_threads']}, OPENBLAS_NUM_THREADS={m['OPENBLAS_NUM_THREADS']}. Every speed figure is a "
          "ratio of times measured in this one run; absolute times are context only (the machine is shared).", "",
          "## Spectral sweeps", "",
-         "Baselines, run in the same process: (i) a per-point Python loop building D with numpy and calling "
-         "`np.linalg.eigvals`/`eig` (how phonopy, PythTB and pybinding sweep k; for N = 1e6 timed on a "
-         "measured subset and scaled linearly), (ii) `sympy.lambdify` of D plus batched `np.linalg.eigvals`/`eig`. "
-         "oddbands is `spectrum(..., omega=False)` (sorted, gauge-fixed; with vectors also the biorthonormal left "
-         "vectors, which the baselines do not compute).", "",
-         "| lattice | mode | N | oddbands ns/pt | × per-point loop | × lambdify + batched |", "|---|---|---|---|---|---|"]
+         "Baselines, run in the same process, none built from the package's parts "
+         "(benchmarks/frontdoor.py): (i) a per-point Python loop as a user would write it: numpy assembles D(q) "
+         "from the bond list at each q and calls `np.linalg.eigvals`/`eig` (for N = 1e6 timed on a measured subset "
+         "and scaled linearly); (ii) `sympy.lambdify` of D plus batched `np.linalg.eigvals`/`eig`; (iii) for the "
+         "2x2 closed form, a hand-written numba kernel (parallel over q), the ceiling. oddbands is the public "
+         "`spectrum(...)` with its defaults (`omega` included; sorted, gauge-fixed; with vectors also the "
+         "biorthonormal left vectors, which the baselines do not compute). Threads: the package's numba kernels "
+         "and chunked LAPACK calls (and the ceiling) run on the stated number of threads.", "",
+         "| threads | lattice | mode | N | oddbands ns/pt | × per-point loop | × lambdify + batched | oddbands time / ceiling time |",
+         "|---|---|---|---|---|---|---|---|"]
     for r in res["speed"]:
-        L.append(f"| {r['lattice']} | {r['mode']} | {r['N']:.0e} | {r['ns_per_point']:.1f} | {r['vs_loop']:.0f} | "
-                 f"{r['vs_lambdify']:.2f} |")
+        ceil = f"{r['vs_ceiling']:.2f}" if r.get("vs_ceiling") else "—"
+        L.append(f"| {r.get('threads', '?')} | {r['lattice']} | {r['mode']} | {r['N']:.0e} | {r['ns_per_point']:.1f} | "
+                 f"{r['vs_loop']:.0f} | {r['vs_lambdify']:.2f} | {ceil} |")
+    if res.get("per_call"):
+        L += ["", "## Front door: per call (warm) and start-up", "",
+              "Per call: best of several warm calls of the public function, one process.", "",
+              "| call | time | target | met |", "|---|---|---|---|"]
+        for r in res["per_call"]:
+            tgt = r["target_s"]
+            L.append(f"| `{r['call']}` | {_fmt_t(r['seconds'])} | {_fmt_t(tgt) if tgt else '—'} | "
+                     f"{('yes' if r['seconds'] <= tgt else '**no**') if tgt else '—'} |")
+    if res.get("startup"):
+        su = res["startup"]
+        L += ["", f"Start-up: wall time of a fresh `python -c ...` (best of 3; the interpreter alone takes "
+              f"{su[0]['python_start_s']:.2f} s here). Warm: the kernel cache filled by an earlier run; cold: an empty "
+              "`ODDBANDS_CACHE_DIR` (first run after install: sympy derivation and numba compilation).", "",
+              "| what | warm cache | cold cache | target (warm) |", "|---|---|---|---|"]
+        targets = {"import oddbands": 0.3, "first spectrum, triangular (one q)": 0.3,
+                   "first spectrum, honeycomb (one q)": 1.0, "oddbands bands honeycomb (CLI)": 1.5}
+        for r in su:
+            t = targets.get(r["what"])
+            L.append(f"| {r['what']} | {r['warm_s']:.2f} s | {r['cold_s']:.2f} s | {f'{t:g} s' if t else '—'} |")
     floors = res["floors"]
     L += ["", "Floors: " + "; ".join(f"{k}: {'**met**' if v['met'] else '**NOT met**'} ({v['value']})"
                                       for k, v in floors.items()), "",
@@ -382,7 +451,7 @@ def report(res):
 def main(argv=None):
     ap = argparse.ArgumentParser(prog="python -m benchmarks")
     ap.add_argument("--quick", action="store_true", help="small sizes (checks the script)")
-    ap.add_argument("--only", choices=["speed", "memory", "error", "distributed"],
+    ap.add_argument("--only", choices=["speed", "memory", "error", "distributed", "frontdoor"],
                     help="re-measure one section, keep the others from results.json")
     args = ap.parse_args(argv)
     quick = args.quick
@@ -394,6 +463,10 @@ def main(argv=None):
         print("speed", flush=True)
         res["speed"] = section_speed([10_000, 20_000] if quick else [10_000, 100_000, 1_000_000],
                                      loop_max=2_000 if quick else 1_000_000)
+    if want("frontdoor"):
+        print("front door", flush=True)
+        res["per_call"] = per_call()
+        res["startup"] = startup(1 if quick else 3)
     if want("memory"):
         print("memory", flush=True)
         res["memory"] = section_memory(200_000 if quick else 10_000_000)
@@ -410,19 +483,30 @@ def main(argv=None):
         print("distributed", flush=True)
         res["distributed"] = section_distributed(4 if quick else 100, 200 if quick else 1000)
     big = [r for r in res["speed"] if r["N"] == max(x["N"] for x in res["speed"])]
-    get = lambda lat, mode: next(r for r in big if r["lattice"] == lat and r["mode"] == mode)  # noqa: E731
-    peak = max(r["peak_MB"] for r in res["memory"] if r["lattice"] == "triangular" and r["omega"])
-    res["floors"] = {
-        "2x2 values ≥ 100× loop": {"met": get("triangular", "values")["vs_loop"] >= 100,
-                                    "value": f"{get('triangular', 'values')['vs_loop']:.0f}×"},
-        "2x2 values ≥ 5× lambdify": {"met": get("triangular", "values")["vs_lambdify"] >= 5,
-                                      "value": f"{get('triangular', 'values')['vs_lambdify']:.1f}×"},
-        "4x4 values ≥ 2× lambdify": {"met": get("honeycomb", "values")["vs_lambdify"] >= 2,
-                                      "value": f"{get('honeycomb', 'values')['vs_lambdify']:.2f}×"},
-        "1e7 sweep ≤ 1.5 GB": {"met": peak <= 1536, "value": f"{peak:.0f} MB"},
-        "≥ 1e8 evaluations in the phase-diagram sweep": {"met": res["distributed"]["evaluations"] >= 1e8,
-                                                         "value": f"{res['distributed']['evaluations']:.1e}"},
-    }
+    nmax = max(r.get("threads", 1) for r in big)
+
+    def get(lat, mode, threads=nmax):
+        return next(r for r in big if r["lattice"] == lat and r["mode"] == mode and r.get("threads", 1) == threads)
+
+    peak = max(r["peak_MB"] for r in res["memory"] if r["omega"])  # the defaults
+    floors = {}
+    for th in sorted({r.get("threads", 1) for r in big}):
+        t2, h4 = get("triangular", "values", th), get("honeycomb", "values", th)
+        floors[f"2x2 spectrum() ≥ 500× per-point loop ({th} thr)"] = {"met": t2["vs_loop"] >= 500,
+                                                                      "value": f"{t2['vs_loop']:.0f}×"}
+        if t2.get("vs_ceiling"):
+            floors[f"2x2 spectrum() within 2× of the numba ceiling ({th} thr)"] = {
+                "met": t2["vs_ceiling"] <= 2, "value": f"{t2['vs_ceiling']:.2f}× its time"}
+        floors[f"4x4 ≥ 8× lambdify + batched eigvals ({th} thr)"] = {"met": h4["vs_lambdify"] >= 8,
+                                                                     "value": f"{h4['vs_lambdify']:.2f}×"}
+    floors["1e7 default sweep ≤ 1.5 GB"] = {"met": peak <= 1536, "value": f"{peak:.0f} MB"}
+    floors["≥ 1e8 evaluations in the phase-diagram sweep"] = {"met": res["distributed"]["evaluations"] >= 1e8,
+                                                              "value": f"{res['distributed']['evaluations']:.1e}"}
+    for r in res.get("per_call", []):
+        if r["target_s"]:
+            floors[f"{r['call']} ≤ {_fmt_t(r['target_s'])}"] = {"met": r["seconds"] <= r["target_s"],
+                                                                "value": _fmt_t(r["seconds"])}
+    res["floors"] = floors
     plot(res["ep"], res["small_q"], res["cauchy_born"], HERE / "speed_error.png")
     (HERE / ("REPORT_quick.md" if quick else "REPORT.md")).write_text(report(res))
     stored.write_text(json.dumps(res, indent=1, default=str))
