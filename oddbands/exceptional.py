@@ -416,20 +416,83 @@ def critical_ratio(lattice: Lattice, q, r_max=1e7, **fixed):
     qda = q if isinstance(q, xr.DataArray) else None
     qv = as_wavevectors(q.values if qda is not None else q)
     flat = qv.reshape(-1, 2)
-    out = np.empty(len(flat))
     scale = np.linalg.norm(reciprocal_vectors(lattice), axis=1).max()
+    flat = flat.copy()
     for n, qq in enumerate(flat):
         if np.hypot(*qq) == 0:
             nb = flat[n + 1] if n + 1 < len(flat) and np.hypot(*flat[n + 1]) > 0 else \
                 (flat[n - 1] if n > 0 and np.hypot(*flat[n - 1]) > 0 else np.array([1.0, 0.0]))
-            qq = 1e-5 * scale * nb / np.hypot(*nb)
-        out[n] = _critical_at(lattice, qq, fixed, r_max)
-    res = out.reshape(qv.shape[:-1])
+            flat[n] = 1e-5 * scale * nb / np.hypot(*nb)
+    res = _critical_many(lattice, flat, fixed, r_max).reshape(qv.shape[:-1])
     if qda is not None:
         dims = tuple(d for d in qda.dims if d != "xy")
         coords = {k: v for k, v in qda.coords.items() if k != "xy" and set(v.dims) <= set(dims)}
         return xr.DataArray(res, dims=dims, coords=coords, name="critical_ratio", attrs=dict(qda.attrs))
     return xr.DataArray(res, dims=_dims(res.ndim), name="critical_ratio")
+
+
+def _critical_many(lattice, q, fixed, r_max):
+    """:func:`_critical_at` at every row of q (n, 2) at once: the scan of r is one batched
+    evaluation of the indicator, the root a batched bisection of each sign change to
+    4 ulps (what brentq's rtol gives one point at a time)."""
+    _ratio_params(lattice, fixed, 0.0)  # validation
+    fam = lattice.families
+    n = len(q)
+    if n == 0:
+        return np.zeros(0)
+
+    def g(qs, r):
+        r = np.asarray(r, float)
+        params = {**{k: np.full(r.shape, float(fixed[k])) for k in fam},
+                  **{ko: r * float(fixed[k]) for k, ko in fam.items()}}
+        return np.asarray(_indicator(lattice, qs, params), float)
+
+    grid = np.concatenate([[0.0], np.logspace(-8, np.log10(r_max), 400)])
+    out = np.full(n, np.inf)
+    g0 = g(q, np.zeros(n))
+    zero = ((g0 <= COALESCE_RTOL * np.abs(g(q, np.ones(n)))) & (g0 <= 0)) | (g(q, np.full(n, 1e-12)) < 0)
+    out[zero] = 0.0
+    live = np.flatnonzero(~zero)
+    if live.size == 0:
+        return out
+    vals = np.empty((live.size, grid.size))
+    vals[:, 0] = g0[live]
+    block = max(1, (1 << 16) // grid.size)  # bounded temporaries: ~65k matrices per call
+    for i in range(0, live.size, block):
+        rows = live[i:i + block]
+        Q = np.repeat(q[rows], grid.size - 1, axis=0)
+        vals[i:i + block, 1:] = g(Q, np.tile(grid[1:], len(rows))).reshape(len(rows), -1)
+    neg = vals[:, 1:] < 0
+    has = neg.any(axis=1)
+    j = np.argmax(neg, axis=1) + 1
+    idx, lo, hi = live[has], grid[j[has] - 1], grid[j[has]]
+    eps4 = 4 * np.finfo(float).eps
+    # Illinois (regula falsi with the stale end's value halved): superlinear, and the
+    # bracket [lo, hi] (g(lo) >= 0 > g(hi)) is kept, so the root cannot be lost
+    flo = vals[has, j[has] - 1]
+    fhi = vals[has, j[has]]
+    side = np.zeros(idx.size, dtype=np.int8)
+    act = np.ones(idx.size, dtype=bool)
+    for it in range(400):
+        act &= (hi - lo) > eps4 * np.abs(hi) + 1e-300
+        if not act.any():
+            break
+        a = np.flatnonzero(act)
+        x = hi[a] - fhi[a] * (hi[a] - lo[a]) / (fhi[a] - flo[a])
+        bad = ~((x > lo[a]) & (x < hi[a])) | (it % 8 == 7)  # a bisection step now and then
+        x[bad] = 0.5 * (lo[a][bad] + hi[a][bad])
+        fx = g(q[idx[a]], x)
+        below = fx < 0
+        ab, aa = a[below], a[~below]
+        hi[ab], fhi[ab] = x[below], fx[below]
+        flo[ab[side[ab] == -1]] *= 0.5
+        side[ab] = -1
+        lo[aa], flo[aa] = x[~below], fx[~below]
+        fhi[aa[side[aa] == 1]] *= 0.5
+        side[aa] = 1
+    # the end of the bracket where the indicator is negative (brentq's side of a sign change)
+    out[idx] = hi
+    return out
 
 
 def _critical_at(lattice, q, fixed, r_max):
