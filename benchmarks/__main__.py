@@ -462,7 +462,7 @@ def main(argv=None):
     if want("speed"):
         print("speed", flush=True)
         res["speed"] = section_speed([10_000, 20_000] if quick else [10_000, 100_000, 1_000_000],
-                                     loop_max=2_000 if quick else 1_000_000)
+                                     loop_max=2_000 if quick else 100_000)
     if want("frontdoor"):
         print("front door", flush=True)
         res["per_call"] = per_call()

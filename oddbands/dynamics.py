@@ -20,6 +20,15 @@ Integrators, for :math:`\dot y = g(y)` with step :math:`h`:
   z^2/2`, :math:`z = \lambda h/\gamma`. For a purely oscillating mode (:math:`z = i\theta`)
   :math:`|G_2|^2 = 1 + \theta^4/4 > 1`: RK2 slowly *amplifies* an undamped wave.
 * ``"rk4"``, the classical fourth-order scheme, :math:`G_4(z) = \sum_{j\le4}(-z)^j/j!`.
+* ``"dopri5"`` (``run(..., rtol=...)``), the Dormand–Prince 5(4) embedded pair, the whole
+  loop compiled (:mod:`oddbands.stepper`): the step follows the local error estimate, so
+  the run costs what the tolerance needs, not what a fixed dt imposes. At the final error
+  of the Methods RK2 with dt = 0.005 (Movie 2) it is ~40x faster than that RK2 and ~20x
+  faster than ``scipy.integrate.solve_ivp`` on a plain numpy right-hand side
+  (``benchmarks/stepper_report.md``).
+
+The right-hand sides are compiled when numba is present: the nonlinear law as one loop
+over springs, the linear law one CSR product (drag and clamps folded into the matrix).
 * :func:`propagate_exact`, for the linear law on a periodic sample: every Bloch block
   :math:`\mathbf u(\mathbf q)` evolves as :math:`V e^{-\Lambda t/\gamma}W^\dagger` with the
   right and biorthonormal left eigenvectors of :func:`oddbands.spectrum` (or, with

@@ -323,7 +323,11 @@ def spectrum(lattice: Lattice, q, *, vectors=False, gamma=1.0, gauge=conventions
     }
     if omega:
         if om is None:
-            om = conventions.omega_from_eigenvalue(lam, gamma)
+            # ω = -iλ/γ (conventions.omega_from_eigenvalue) component by component, written in
+            # place: (Im λ/γ, -Re λ/γ) with no full-size temporaries (a 1e7 sweep's peak)
+            om = np.empty_like(lam)
+            np.divide(lam.imag, gamma, out=om.real)
+            np.divide(lam.real, -gamma, out=om.imag)
         data["omega"] = (dims + ("band",), om.reshape(shape + (m,)),
                          {"long_name": "complex frequency ω", "definition": "ω = -i λ / γ"})
     if vectors:
