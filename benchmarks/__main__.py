@@ -105,16 +105,20 @@ def section_speed(sizes, loop_max, threads=None):
                 for N in sizes:
                     q = rng.uniform(-5, 5, (N, 2))
                     rep = 3 if N <= 100_000 else 2
-                    # the public call with its defaults (omega included)
-                    t_odd, _ = best_of(lambda: ob.spectrum(lat, q, vectors=vectors, **params), rep)
+                    # the public call with its defaults (omega included); timed interleaved with
+                    # the ceiling (the machine's load drifts: the ratio needs the same moments)
+                    t_odd, t_ceil = np.inf, None
+                    buf = np.empty((N, 2), complex) if ceiling is not None and not vectors else None
+                    for _ in range(rep + 2 if buf is not None else 1):
+                        t_odd = min(t_odd, best_of(lambda: ob.spectrum(lat, q, vectors=vectors, **params),
+                                                   1 if buf is not None else rep)[0])
+                        if buf is not None:
+                            tc, _ = best_of(lambda: ceiling(q[:, 0], q[:, 1], buf), 1)
+                            t_ceil = tc if t_ceil is None else min(t_ceil, tc)
                     t_lam, _ = best_of(lambda: lambdify_baseline(lat, q, params, vectors), rep)
                     nl = min(N, loop_max)
                     t_loop, _ = best_of(lambda: loop_baseline(lat, q[:nl], params, vectors), 1)
                     t_loop *= N / nl
-                    t_ceil = None
-                    if ceiling is not None and not vectors:
-                        buf = np.empty((N, 2), complex)
-                        t_ceil, _ = best_of(lambda: ceiling(q[:, 0], q[:, 1], buf), rep)
                     rows.append({"lattice": name, "N": N, "mode": "vectors" if vectors else "values",
                                  "threads": nthreads, "oddbands_s": t_odd, "lambdify_s": t_lam, "loop_s": t_loop,
                                  "ceiling_s": t_ceil, "loop_measured_points": nl,
@@ -405,8 +409,9 @@ def report(res):
             t = targets.get(r["what"])
             L.append(f"| {r['what']} | {r['warm_s']:.2f} s | {r['cold_s']:.2f} s | {f'{t:g} s' if t else '—'} |")
     floors = res["floors"]
-    L += ["", "Floors: " + "; ".join(f"{k}: {'**met**' if v['met'] else '**NOT met**'} ({v['value']})"
-                                      for k, v in floors.items()), "",
+    L += ["", "### Floors (issue 11)", "", "| floor | measured | met |", "|---|---|---|"]
+    L += [f"| {k} | {v['value']} | {'yes' if v['met'] else '**no**'} |" for k, v in floors.items()]
+    L += ["",
           "## Peak memory of an N = 1e7 sweep", "",
           "Peak resident memory of a fresh process (imports included) running one `spectrum` call on 1e7 random q.", "",
           "| lattice | omega kept | peak MB | before the sweep MB | eigenvalue array MB |", "|---|---|---|---|---|"]
