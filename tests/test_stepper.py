@@ -94,3 +94,25 @@ def test_adaptive_run_refuses_what_only_fixed_steps_do():
         dyn.run(s, u0, t_final=1.0, k=1.0, ko=0.1)
     with pytest.raises(ValueError, match="rtol"):
         dyn.run(s, u0, t_final=1.0, rtol=-1.0, k=1.0, ko=0.1)
+
+
+def test_dormand_prince_tableau_satisfies_its_order_conditions():
+    """Row sums give the nodes; the 5th-order weights meet the conditions up to order 5 (the
+    bushy and tall trees checked), the embedded ones up to order 4; e = b - b* sums to 0."""
+    T = stepper.DOPRI5_TABLEAU
+    c = np.array(T["c"])
+    A = np.zeros((7, 7))
+    for i, row in enumerate(T["a"]):
+        A[i, :len(row)] = row
+    b, e = np.array(T["b"]), np.array(T["e"])
+    bs = b - e
+    np.testing.assert_allclose(A.sum(axis=1), c, atol=1e-15)
+    for w, order in ((b, 5), (bs, 4)):
+        for p in range(1, order + 1):
+            assert abs(w @ c ** (p - 1) - 1 / p) < 1e-14, (order, p)
+        assert abs(w @ (A @ c) - 1 / 6) < 1e-14
+        if order >= 4:
+            assert abs(w @ (A @ A @ c) - 1 / 24) < 1e-14
+            assert abs(w @ (c * (A @ c)) - 1 / 8) < 1e-14
+    assert abs(e.sum()) < 1e-15 and abs(b[6]) == 0  # FSAL: the last stage is the next first
+    np.testing.assert_allclose(A[6, :6], b[:6], atol=0)
