@@ -197,13 +197,13 @@ def _versus_scipy(title, sample, u0, dt, T, params, force=None, rk4_dts=(), scal
     return lines, summary
 
 
-def _verdict(summ, omega):
+def _verdict(summ, dt):
     if "oddbands" not in summ:
         return ["**oddbands adaptive run did not reach the RK2 error.**", ""]
     o = summ["oddbands"]
     best_pkg = min((v for k, v in summ.items() if isinstance(k, tuple) and k[0] == "package RHS"), default=np.nan)
     best_plain = min((v for k, v in summ.items() if isinstance(k, tuple) and k[0] == "plain numpy RHS"), default=np.nan)
-    return [f"**At the final error of RK2 (dt = 0.005): oddbands `run(rtol=…)` is {best_pkg / o:.3g}x faster than the "
+    return [f"**At the final error of RK2 (dt = {dt:g}): oddbands `run(rtol=…)` is {best_pkg / o:.3g}x faster than the "
             f"best solve_ivp on the package's RHS (target ≥ 3: {'met' if best_pkg / o >= 3 else 'NOT met'}), "
             f"{best_plain / o:.3g}x faster than the best solve_ivp on a plain numpy RHS (target ≥ 10: "
             f"{'met' if best_plain / o >= 10 else 'NOT met'}), and {summ['RK2'] / o:.3g}x faster than the "
@@ -222,7 +222,7 @@ def section_stepper(quick):
                                s, u0, 0.005, T, P, rk4_dts=(0.5, 0.4, 0.25, 0.2, 0.1, 0.05), scale=0.2)
     lines += part
     omega = float(complex(dyn.plane_wave(s, (0, -1), 1, 0.2, **P).omega).real)
-    lines += [""] + _verdict(summ, omega)
+    lines += [""] + _verdict(summ, 0.005)
     STEPPER_SUMMARY.update({"movie2": {str(k): v for k, v in summ.items()}})
     hc = ob.honeycomb()
     cells = (10, 5) if quick else (30, 15)
@@ -234,7 +234,7 @@ def section_stepper(quick):
                                 s2, np.zeros((s2.n_particles, 2)), 0.04, 20.0, P2, force=f, scale=1e-2)
     lines += part
     lines += ["", "Here every explicit scheme is held to its stability limit (λ_max dt ≲ 2-3), so the "
-              "fixed RK2 step and the adaptive ones need similar numbers of evaluations."] + _verdict(summ2, None)
+              "fixed RK2 step and the adaptive ones need similar numbers of evaluations."] + _verdict(summ2, 0.04)
     return lines
 
 
