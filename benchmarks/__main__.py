@@ -412,6 +412,21 @@ def report(res):
     L += ["", "### Floors (issue 11)", "", "| floor | measured | met |", "|---|---|---|"]
     L += [f"| {k} | {v['value']} | {'yes' if v['met'] else '**no**'} |" for k, v in floors.items()]
     L += ["",
+          "Where the time goes (cProfile, line timing), for the floors not met:", "",
+          "- one-q `spectrum`/`bands`: the xarray Dataset constructor is ≈ 0.6 ms of the ≈ 1.2 ms (the kernel "
+          "and validation are tens of µs); ≤ 100 µs needs a lighter result object than a Dataset.",
+          "- first call in a fresh process: importing sympy (the lattices are exact), xarray + pandas, and "
+          "dask.array, which xarray imports on the first DataArray it builds (its duck-array probe), is ≈ 1 s "
+          "of it; loading the cached kernel is ≈ 0.1 s; the honeycomb adds ≈ 0.3 s of symbolic D and lambdify.",
+          "- 4x4: LAPACK `dgeev` on the real form is most of the time; the compiled small-matrix eigensolver "
+          "(Hessenberg + Francis double shift) is not built yet.",
+          "- `find_exceptional_points` at one q: the parameter scan (400 points, one D evaluation each) in "
+          "oddbands/exceptional.py, left to the concurrent rewrite of that module (issue 10).",
+          "- stepper: with the package's compiled right-hand side (≈ 16–24 µs for 900 particles) solve_ivp's own "
+          "per-step overhead is about one right-hand side per evaluation, so at matched evaluation counts the "
+          "compiled Dormand–Prince loop is ≈ 1.5–2× faster, not 3×; against a plain numpy right-hand side it is 16×.",
+          "- `oddbands reproduce`: fig2c's 13 compressions of a 60 x 30 honeycomb are dominated (≈ 90 %) by the "
+          "ARPACK shift-invert searches of `linear_stability` (≈ 900 SuperLU solves each), not by the stepper.", "",
           "## Peak memory of an N = 1e7 sweep", "",
           "Peak resident memory of a fresh process (imports included) running one `spectrum` call on 1e7 random q.", "",
           "| lattice | omega kept | peak MB | before the sweep MB | eigenvalue array MB |", "|---|---|---|---|---|"]
