@@ -13,6 +13,7 @@ with the smallest polar angle in :math:`[0, 2\pi)` taking the label.
 from __future__ import annotations
 
 import math
+from functools import lru_cache
 
 import numpy as np
 import xarray as xr
@@ -63,12 +64,19 @@ def _reduced(b):
 def brillouin_zone(lattice: Lattice) -> np.ndarray:
     """Corners of the first Brillouin zone, counter-clockwise from the smallest polar angle.
 
+    Computed once per lattice (a geometric construction, ~10 ms); each call returns a copy.
+
     Returns
     -------
     numpy.ndarray, shape (m, 2)
         ``m = 6`` for hexagonal, 4 otherwise (generic oblique lattices give 6).
     """
-    b, s = _unit_reciprocal(lattice)
+    return _brillouin_zone(lattice).copy()
+
+
+@lru_cache(maxsize=256)
+def _brillouin_zone(lattice):
+    b, s = _unit_reciprocal(lattice)  # in units of the reciprocal vectors: any length scale
     return _zone(b) * s
 
 
@@ -115,6 +123,11 @@ def high_symmetry_points(lattice: Lattice) -> dict:
     ValueError
         For an oblique lattice, which has no named points beyond Γ.
     """
+    return dict(_high_symmetry_points(lattice))  # tuples of floats: the copy is enough
+
+
+@lru_cache(maxsize=None)
+def _high_symmetry_points(lattice):
     kind = _kind(lattice)
     b, scale = _unit_reciprocal(lattice)
     corners = _zone(b)
