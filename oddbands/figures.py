@@ -423,7 +423,7 @@ def strip_bands_fig2(out: Path, fast=False):
                  f"at $q_\\parallel$ = {abs(float(thr.q_par)):.4f}", fontsize=10)
     fig.tight_layout()
     png, nc = out / "strip_bands_fig2.png", out / "strip_bands_fig2.nc"
-    fig.savefig(png, dpi=150)
+    savefig(fig, png, dpi=150)
     plt.close(fig)
     import xarray as xr
 
@@ -484,7 +484,7 @@ def skin_effect(out: Path, fast=False):
     b.set_title("; ".join(shown) + " (as -sign W predicts)", fontsize=8)
     fig.tight_layout()
     png, nc = out / "skin_effect.png", out / "skin_effect.nc"
-    fig.savefig(png, dpi=150)
+    savefig(fig, png, dpi=150)
     plt.close(fig)
     io.save(op.assign_coords(theta=theta).assign(periodic=(("theta", "pband"), per)), nc)
     return [png, nc]
@@ -558,7 +558,7 @@ def inertial_phases(out: Path, fast=False):
     axes[0].legend(fontsize=7, loc="lower left")
     fig.tight_layout()
     png, nc = out / "inertial_phases.png", out / "inertial_phases.nc"
-    fig.savefig(png, dpi=150)
+    savefig(fig, png, dpi=150)
     plt.close(fig)
     merged = xr.concat(parts, dim="lattice", combine_attrs="drop")
     io.save(merged, nc)
@@ -593,7 +593,7 @@ def bands_inertial(out: Path, fast=False):
     fig.suptitle(r"triangular lattice, $k^o/k = 0.5$", fontsize=10)
     fig.tight_layout()
     png, nc = out / "bands_inertial.png", out / "bands_inertial.nc"
-    fig.savefig(png, dpi=150)
+    savefig(fig, png, dpi=150)
     plt.close(fig)
     io.save(inert, nc)
     return [png, nc]
@@ -673,7 +673,7 @@ def ep_generic(out: Path, fast=False):
     top.set_title("bands through an EP and their error bound", fontsize=9)
     fig.tight_layout()
     png, nc = out / "ep_generic.png", out / "ep_generic.nc"
-    fig.savefig(png, dpi=150)
+    savefig(fig, png, dpi=150)
     plt.close(fig)
     io.save(eps.drop_vars("kind"), nc)
     return [png, nc]

@@ -32,7 +32,7 @@ RESERVED = frozenset({
     "q", "q1", "q2", "q3", "qx", "qy", "xy", "reim", "band", "component", "site", "axis", "s", "n",
     "time", "kind", "eigenvalue", "omega", "right", "left", "t",
     # keyword arguments of functions taking **params
-    "accurate_gamma", "amplitude", "ax", "blowup_threshold", "bracket", "bulk", "cell", "cells",
+    "accurate_gamma", "amplitude", "atol", "ax", "blowup_threshold", "bracket", "bulk", "cell", "cells",
     "centre", "check_every", "check_sample", "chunks", "clamped", "client", "compute", "connect",
     "ds", "dt", "fast", "force", "gamma", "gauge", "lattice", "law", "mass", "method", "n0", "n_max",
     "n_scan", "n_steps", "observe", "part", "path", "plane", "progress", "q_index", "r_max", "radius",

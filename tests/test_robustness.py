@@ -408,12 +408,11 @@ def test_reserved_names_cover_every_keyword_of_the_functions_that_take_parameter
     import oddbands.sample
     import oddbands.spectrum
     import oddbands.sweep
-
-    missing = {}
     import oddbands.edges
     import oddbands.inertia
     import oddbands.work
 
+    missing = {}
     for mod in (ob, ob.dynamics, ob.sample, ob.spectrum, ob.exceptional, ob.sweep, ob.cauchy_born,
                 ob.edges, ob.inertia, ob.work):
         for fname, f in vars(mod).items():
