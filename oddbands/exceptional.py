@@ -660,6 +660,124 @@ def _snap_to_real_line(u, pair_disc, floor, denominators=(2, 3, 4, 6, 12)):
     return u
 
 
+#: A grid cell is searched further when the linear model's zero lies within this many
+#: cells of it (:func:`_near_zero`).
+NEAR_ZERO = 0.25
+#: ... or when min|F| at its corners is below this fraction of the largest change of F
+#: along one of its edges (~|grad F| h), which catches the cells a linear model misreads
+#: (two close zeros of opposite charge).
+NEAR_ZERO_RATIO = 0.3
+#: Levels of 2x2 subdivision of such cells (cell size / 8: separates the close pairs that
+#: cancel in one cell's winding).
+SUBDIVIDE = 3
+#: Grid doubling stops (with a ConvergenceWarning) at this multiple of the requested n_grid.
+STABLE_MAX_FACTOR = 8
+
+
+def _near_zero(c, ratio=True):
+    """Whether the cell with corner values c (F at its corners (0,0), (1,0), (1,1), (0,1))
+    may hold a zero: min|F| <= NEAR_ZERO_RATIO |ΔF|, or from some corner the Newton step of the linear model fitted to its
+    two edges, |δ| = |J⁻¹F| (of order min|F| / (|∇F| h) in cells), lands within NEAR_ZERO
+    cells of the cell. A simple zero inside a cell small enough for F to be linear across
+    it is the target from every corner; grid doubling checks that the cells are small
+    enough."""
+    c = np.asarray(c, complex)
+    if ratio and np.abs(c).min() <= NEAR_ZERO_RATIO * max(abs(c[(k + 1) % 4] - c[k]) for k in range(4)):
+        return True  # |F| small against |grad F| h: e.g. two close zeros (F not linear)
+    pts = np.array([[0, 0], [1, 0], [1, 1], [0, 1]], float)
+    nb = ((1, 3), (0, 2), (3, 1), (2, 0))  # corner -> (its x-neighbour, its y-neighbour)
+    for k in range(4):
+        kx, ky = nb[k]
+        dx = (c[kx] - c[k]) / (pts[kx, 0] - pts[k, 0])
+        dy = (c[ky] - c[k]) / (pts[ky, 1] - pts[k, 1])
+        J = np.array([[dx.real, dy.real], [dx.imag, dy.imag]])
+        if abs(np.linalg.det(J)) <= 1e-300:
+            return True
+        tgt = pts[k] + np.linalg.solve(J, [-c[k].real, -c[k].imag])
+        if np.all(tgt >= -NEAR_ZERO) and np.all(tgt <= 1 + NEAR_ZERO):
+            return True
+    return False
+
+
+def _subdivide(F, edge_turn, u0, h, c, depth):
+    """Seeds (unit-box points) inside the cell [u0, u0 + h]²: its centre if ``depth`` is 0,
+    else the seeds of those of its four children that wind or are near zero."""
+    x, y = u0
+    if depth == 0:
+        return [(x + h / 2, y + h / 2, h, 12)]
+    f = {(0, 0): c[0], (2, 0): c[1], (2, 2): c[2], (0, 2): c[3]}
+    keys = ((1, 0), (0, 1), (1, 1), (2, 1), (1, 2))
+    f.update(zip(keys, F([(x + k[0] * h / 2, y + k[1] * h / 2) for k in keys])))
+    out = []
+    for a in (0, 1):
+        for b in (0, 1):
+            ks = [(a, b), (a + 1, b), (a + 1, b + 1), (a, b + 1)]
+            cc = tuple(f[k] for k in ks)
+            pts = [(x + k[0] * h / 2, y + k[1] * h / 2) for k in ks]
+            w = sum(edge_turn(pts[k], pts[(k + 1) % 4], cc[k], cc[(k + 1) % 4]) for k in range(4))
+            if abs(w) > np.pi or _near_zero(cc, ratio=False):
+                out.extend(_subdivide(F, edge_turn, pts[0], h / 2, cc, depth - 1))
+    return out
+
+
+def _real_lines(F, denominators=(2, 3, 4, 6, 12)):
+    """Lines u[axis] = c (c a simple fraction, the candidates of :func:`_snap_to_real_line`)
+    of the unit box on which F is real: |Im F| <= 1e-9 |F| at five points of the line
+    (on a line where it is complex, Im F / |F| is O(1) at generic points)."""
+    from fractions import Fraction
+
+    cs = sorted({Fraction(m, d) for d in denominators for m in range(d + 1)})
+    probes = (0.0731, 0.2419, 0.4877, 0.6613, 0.9137)
+    lines = []
+    for axis in (0, 1):
+        for c in cs:
+            U = np.zeros((len(probes), 2))
+            U[:, axis], U[:, 1 - axis] = float(c), probes
+            vals = F(U)
+            if all(abs(v.imag) <= 1e-9 * abs(v) for v in vals):
+                lines.append((axis, float(c)))
+    return lines
+
+
+def _line_roots(F_many, F, lines, n):
+    """Sign changes of the real F along each real line (``n`` steps of the batched
+    ``F_many``), refined by Brent's method on the stable ``F``: the EPs on those lines,
+    where F does not wind (Im F vanishes there to second order across the line)."""
+    out = []
+    for axis, c in lines:
+        def g(t, axis=axis, c=c):
+            u = [0.0, 0.0]
+            u[axis], u[1 - axis] = c, t
+            return float(F(tuple(u)).real)
+
+        ts = np.linspace(0.0, 1.0, n + 1)
+        U = np.zeros((n + 1, 2))
+        U[:, axis], U[:, 1 - axis] = c, ts
+        vals = F_many(U).real
+        for a, b, ga, gb in zip(ts[:-1], ts[1:], vals[:-1], vals[1:]):
+            if ga * gb < 0:
+                t = optimize.brentq(g, a, b, xtol=1e-16, rtol=4 * np.finfo(float).eps, maxiter=200)
+                u = np.zeros(2)
+                u[axis], u[1 - axis] = c, t
+                out.append(u)
+    return out
+
+
+def _same_points(r1, r2, zone, axes):
+    """Whether two lists of certified records hold the same EPs (same count, each within
+    1e-8 of the box size of one in the other, with the same charge)."""
+    if len(r1) != len(r2):
+        return False
+    scale = np.abs(axes).max()
+    p2 = np.array([r["coords"] for r in r2]).reshape(-1, 2)
+    for r in r1:
+        d = np.linalg.norm(p2 - np.array(r["coords"]), axis=1)
+        k = int(np.argmin(d))
+        if d[k] > 1e-8 * scale or r2[k]["charge"] != r["charge"]:
+            return False
+    return True
+
+
 def _find_2d(lattice, names, q, region, n_grid, params):
     allowed = {"qx", "qy", *lattice.parameters}
     if len(set(names)) != 2 or not set(names) <= allowed:
@@ -700,106 +818,176 @@ def _find_2d(lattice, names, q, region, n_grid, params):
     def disc_full(u):
         return pair_discriminant(matrix_at(coords(u)))["full"]
 
-    n = int(n_grid)
-    grid = np.linspace(0.0, 1.0, n + 1)
-    F = np.array([[disc_full((a, b_)) for b_ in grid] for a in grid])
-    scale2 = np.abs(F).max()
-
-    def edge_turn(u0, u1, f0, f1, depth=0):
-        d = np.angle(f1 / f0) if f0 != 0 and f1 != 0 else np.pi
-        if abs(d) <= np.pi / 4 or depth > 12:
-            return d
-        um = 0.5 * (np.asarray(u0) + np.asarray(u1))
-        fm = disc_full(um)
-        return edge_turn(u0, um, f0, fm, depth + 1) + edge_turn(um, u1, fm, f1, depth + 1)
-
-    seeds = []
-    hturn = {}
-    for i in range(n):
-        for j in range(n + 1):
-            hturn[i, j] = edge_turn((grid[i], grid[j]), (grid[i + 1], grid[j]), F[i, j], F[i + 1, j])
-    vturn = {}
-    for i in range(n + 1):
-        for j in range(n):
-            vturn[i, j] = edge_turn((grid[i], grid[j]), (grid[i], grid[j + 1]), F[i, j], F[i, j + 1])
-    for i in range(n):
-        for j in range(n):
-            w = hturn[i, j] + vturn[i + 1, j] - hturn[i, j + 1] - vturn[i, j]
-            if abs(w) > np.pi:  # a non-zero winding: a zero inside
-                seeds.append(((grid[i] + grid[i + 1]) / 2, (grid[j] + grid[j + 1]) / 2))
-    A = np.abs(F)
-    for i in range(1, n):
-        for j in range(1, n):
-            if A[i, j] <= 1e-3 * scale2 and A[i, j] == A[i - 1:i + 2, j - 1:j + 2].min():
-                seeds.append((grid[i], grid[j]))
-
     def pair_disc(u):
         return pair_discriminant(matrix_at(coords(u)))["disc"]
 
-    h = 1e-7
-    found, rejected = [], []
-    for seed in seeds:
-        u = np.array(seed, float)
-        ok = False
-        for _ in range(60):
-            M = matrix_at(coords(u))
-            d0 = pair_discriminant(M)["disc"]
-            floor = 64 * np.finfo(float).eps * np.linalg.norm(M) ** 2  # the pair factor's round-off
-            J = np.empty((2, 2))
-            for k in range(2):
-                e = np.zeros(2)
-                e[k] = h
-                dd = (pair_disc(u + e) - pair_disc(u - e)) / (2 * h)
-                J[:, k] = dd.real, dd.imag
-            try:
-                step = np.linalg.solve(J, [-d0.real, -d0.imag])
-            except np.linalg.LinAlgError:
-                break
-            if np.linalg.norm(step) > 2.0 / n:  # stay near the seed's cell
-                step *= (2.0 / n) / np.linalg.norm(step)
-            u = u + step
-            if np.linalg.norm(step) <= 1e-14 or abs(d0) <= floor:
-                ok = True
-                if abs(d0) <= floor:
-                    # at the round-off floor: one last step, then stop (more only adds noise)
+    def disc_many(U):
+        """The whole discriminant at unit-box points U (m, 2), batched: the product of
+        (λa - λb)² from eigvals (a grid value: its relative error near an EP, ~sqrt(ε),
+        does not change a phase or a sign; Newton and Brent use the stable form)."""
+        U = np.asarray(U, float).reshape(-1, 2)
+        XY = origin + U[:, :1] * axes[0] + U[:, 1:] * axes[1]
+        vals = dict(zip(names, XY.T))
+        qq = np.stack([vals.get("qx", np.full(len(U), q_fixed[0])), vals.get("qy", np.full(len(U), q_fixed[1]))], -1)
+        pp = {**params, **{k: v for k, v in vals.items() if k not in ("qx", "qy")}}
+        D = f(qq, **pp)
+        if lattice.dim == 2:
+            return _disc2(D)
+        lam = np.linalg.eigvals(D)
+        a, b = np.triu_indices(lattice.dim, 1)
+        return np.prod((lam[:, a] - lam[:, b]) ** 2, axis=-1)
+
+    lines = _real_lines(disc_many)
+
+    def search(n):
+        """Candidate EPs (unit-box points) from an n x n grid: winding and near-zero
+        cells, subdivided; Newton from each; plus the 1-D scans of the real lines."""
+        grid = np.linspace(0.0, 1.0, n + 1)
+        G1, G2 = np.meshgrid(grid, grid, indexing="ij")
+        F = disc_many(np.stack([G1, G2], -1)).reshape(n + 1, n + 1)
+        scale2 = np.abs(F).max()
+
+        def edge_turn(u0, u1, f0, f1, depth=0):
+            d = np.angle(f1 / f0) if f0 != 0 and f1 != 0 else np.pi
+            if abs(d) <= np.pi / 4 or depth > 12:
+                return d
+            um = 0.5 * (np.asarray(u0) + np.asarray(u1))
+            fm = disc_many(um)[0]
+            return edge_turn(u0, um, f0, fm, depth + 1) + edge_turn(um, u1, fm, f1, depth + 1)
+
+        seeds = []
+        hturn = {}
+        for i in range(n):
+            for j in range(n + 1):
+                hturn[i, j] = edge_turn((grid[i], grid[j]), (grid[i + 1], grid[j]), F[i, j], F[i + 1, j])
+        vturn = {}
+        for i in range(n + 1):
+            for j in range(n):
+                vturn[i, j] = edge_turn((grid[i], grid[j]), (grid[i], grid[j + 1]), F[i, j], F[i, j + 1])
+        for i in range(n):
+            for j in range(n):
+                w = hturn[i, j] + vturn[i + 1, j] - hturn[i, j + 1] - vturn[i, j]
+                if abs(w) > np.pi:  # a non-zero winding: a zero inside
+                    seeds.append(((grid[i] + grid[i + 1]) / 2, (grid[j] + grid[j + 1]) / 2, 1.0 / n, 60))
+        A = np.abs(F)
+        for i in range(1, n):
+            for j in range(1, n):
+                if A[i, j] <= 1e-3 * scale2 and A[i, j] == A[i - 1:i + 2, j - 1:j + 2].min():
+                    seeds.append((grid[i], grid[j], 1.0 / n, 60))
+        # A zero winding does not mean no zero: an opposite-charge pair in one cell cancels,
+        # and a zero on a real line has winding 0. Cells where |F| is small against
+        # |grad F| h (the linear model's zero is in or next to the cell) are subdivided,
+        # SUBDIVIDE levels deep, keeping the children that wind or are again near zero.
+        for i in range(n):
+            for j in range(n):
+                c = (F[i, j], F[i + 1, j], F[i + 1, j + 1], F[i, j + 1])
+                if _near_zero(c):
+                    seeds.extend(_subdivide(disc_many, edge_turn, (grid[i], grid[j]), grid[1] - grid[0], c,
+                                            SUBDIVIDE))
+
+        h = 1e-7
+        found, rejected, ends = [], [], []
+        for *seed, size, iters in seeds:
+            # a leaf seed is within a leaf of its zero: Newton converges in a few steps, and
+            # one that does not is near Γ's multiple zero (D = 0), not an EP
+            u = np.array(seed, float)
+            if iters < 60 and any(np.max(np.abs(u - v)) <= 3 * size for v in ends):
+                continue  # a leaf next to a zero already solved for: the same zero
+            ok = False
+            for _ in range(iters):
+                M = matrix_at(coords(u))
+                d0 = pair_discriminant(M)["disc"]
+                floor = 64 * np.finfo(float).eps * np.linalg.norm(M) ** 2  # the pair factor's round-off
+                J = np.empty((2, 2))
+                for k in range(2):
+                    e = np.zeros(2)
+                    e[k] = h
+                    dd = (pair_disc(u + e) - pair_disc(u - e)) / (2 * h)
+                    J[:, k] = dd.real, dd.imag
+                try:
+                    step = np.linalg.solve(J, [-d0.real, -d0.imag])
+                except np.linalg.LinAlgError:
                     break
-        if not ok and abs(pair_disc(u)) > 1e4 * floor:
-            rejected.append({"seed": list(map(float, coords(np.array(seed)))), "reason": "Newton did not converge"})
-            continue
-        u = _snap_to_real_line(u, pair_disc, floor)
-        inside = -1e-9 <= u[0] <= 1 + 1e-9 and -1e-9 <= u[1] <= 1 + 1e-9
-        if zone:
-            u = np.mod(u, 1.0)  # the reciprocal cell is periodic: every EP once
-            inside = True
-        if not inside:
-            continue
-        if any(np.linalg.norm(((u - v + 0.5) % 1.0) - 0.5 if zone else u - v) < 1e-7 for v in found):
-            continue
-        found.append(u)
-    records = []
-    xy_scale = np.abs(axes).max()
-    for k, u in enumerate(found):
-        xy = coords(u)
-        direction = axes[0] / np.linalg.norm(axes[0])
+                if np.linalg.norm(step) > 2.0 * size:  # stay near the seed's cell
+                    step *= (2.0 * size) / np.linalg.norm(step)
+                u = u + step
+                if np.linalg.norm(step) <= 1e-14 or abs(d0) <= floor:
+                    ok = True
+                    if abs(d0) <= floor:
+                        # at the round-off floor: one last step, then stop (more only adds noise)
+                        break
+            ends.append(np.mod(u, 1.0) if zone else u.copy())
+            if not ok and abs(pair_disc(u)) > 1e4 * floor:
+                rejected.append({"seed": list(map(float, coords(np.array(seed)))), "reason": "Newton did not converge"})
+                continue
+            u = _snap_to_real_line(u, pair_disc, floor)
+            inside = -1e-9 <= u[0] <= 1 + 1e-9 and -1e-9 <= u[1] <= 1 + 1e-9
+            if zone:
+                u = np.mod(u, 1.0)  # the reciprocal cell is periodic: every EP once
+                inside = True
+            if not inside:
+                continue
+            if any(np.linalg.norm(((u - v + 0.5) % 1.0) - 0.5 if zone else u - v) < 1e-7 for v in found):
+                continue
+            found.append(u)
+        # on a line where the polynomial is real the EPs are sign changes of the real F
+        for u in _line_roots(disc_many, disc_full, lines, 8 * n):
+            if zone:
+                u = np.mod(u, 1.0)
+            if not any(np.linalg.norm(((u - v + 0.5) % 1.0) - 0.5 if zone else u - v) < 1e-7 for v in found):
+                found.append(u)
+        return found, rejected, len(seeds)
 
-        def along(t, xy=xy, direction=direction):
-            return matrix_at(xy + t * direction)
+    def certified(n):
+        found, rejected, n_seeds = search(n)
+        return _certify_2d(found, rejected), n_seeds
 
-        sig, why = _certify(along, 0.0, xy_scale, 0.0)
-        if sig is None:
-            rejected.append({**dict(zip(names, map(float, xy))), "reason": why})
-            continue
-        others = [np.linalg.norm(coords(v) - xy) for j, v in enumerate(found) if j != k]
-        radius = min([1e-3 * xy_scale] + [0.25 * d for d in others])
-        t = 2 * np.pi * np.arange(32) / 32
-        loop = np.stack([xy[0] + radius * np.cos(t), xy[1] + radius * np.sin(t)], axis=-1)
-        wind = discriminant_winding(lambda x, y: matrix_at(np.array([x, y])), loop)
-        if zone:
-            xy = fold(lattice, xy if names == ("qx", "qy") else xy[::-1])
-            xy = xy if names == ("qx", "qy") else xy[::-1]
-        records.append({"coords": tuple(map(float, xy)), "charge": int(wind["winding"]), **sig})
+    def _certify_2d(found, rejected):
+        records = []
+        xy_scale = np.abs(axes).max()
+        for k, u in enumerate(found):
+            xy = coords(u)
+            direction = axes[0] / np.linalg.norm(axes[0])
+
+            def along(t, xy=xy, direction=direction):
+                return matrix_at(xy + t * direction)
+
+            sig, why = _certify(along, 0.0, xy_scale, 0.0)
+            if sig is None:
+                rejected.append({**dict(zip(names, map(float, xy))), "reason": why})
+                continue
+            others = [np.linalg.norm(coords(v) - xy) for j, v in enumerate(found) if j != k]
+            radius = min([1e-3 * xy_scale] + [0.25 * d for d in others])
+            t = 2 * np.pi * np.arange(32) / 32
+            loop = np.stack([xy[0] + radius * np.cos(t), xy[1] + radius * np.sin(t)], axis=-1)
+            wind = discriminant_winding(lambda x, y: matrix_at(np.array([x, y])), loop)
+            if zone:
+                xy = fold(lattice, xy if names == ("qx", "qy") else xy[::-1])
+                xy = xy if names == ("qx", "qy") else xy[::-1]
+            records.append({"coords": tuple(map(float, xy)), "charge": int(wind["winding"]), **sig})
+        return records, rejected
+
+    # refine until the certified set is the same on the grid and on the doubled grid
+    n = int(n_grid)
+    if n < 2:
+        raise ValueError(f"n_grid must be an integer >= 2, got {n_grid!r}")
+    (records, rejected), n_seeds = certified(n)
+    stable, message = False, ""
+    while True:
+        (finer, rej2), seeds2 = certified(2 * n)
+        if _same_points(records, finer, zone, axes):
+            stable = True
+            break
+        n, records, rejected, n_seeds = 2 * n, finer, rej2, seeds2
+        if n >= STABLE_MAX_FACTOR * int(n_grid):
+            message = (f"the EP count did not settle under grid doubling up to n_grid={n}: some EPs may be "
+                       f"missed or doubled; pass a larger n_grid")
+            import warnings
+            warnings.warn(message, ConvergenceWarning, stacklevel=3)
+            break
     attrs = {"region": "zone" if zone else json.dumps([list(map(float, r)) for r in region]),
-             "n_grid": n, "seeds": len(seeds), "rejected": json.dumps(rejected), "message": "",
+             "n_grid": n, "n_grid_checked": 2 * n, "stable": int(stable), "real_lines": len(lines),
+             "seeds": n_seeds, "rejected": json.dumps(rejected), "message": message,
              "fixed": json.dumps({k: float(v) for k, v in params.items()})}
     if q is not None and len(qnames) < 2:
         attrs["q"] = list(map(float, q_fixed))

@@ -279,7 +279,10 @@ def _mp_pair_residual(lat, xy, params):
 def test_eps_of_the_generic_lattice_in_the_zone():
     eps = ob.find_exceptional_points(RECT, ("qx", "qy"), **RECT_P)
     n = eps.sizes["ep"]
-    assert n >= 2 and set(eps.data_vars) >= {"qx", "qy", "eigenvalue", "splitting_exponent", "petermann", "charge"}
+    # 12, counted independently by test_the_zone_search_misses_no_ep (least squares from
+    # many seeds): 8 charged, 4 of charge 0 on the real line qy = 0
+    assert n == 12 and set(eps.data_vars) >= {"qx", "qy", "eigenvalue", "splitting_exponent", "petermann", "charge"}
+    assert eps.attrs["stable"] == 1 and eps.attrs["n_grid_checked"] == 2 * eps.attrs["n_grid"]
     assert not eps.attrs["real_characteristic_polynomial"]
     assert np.all(np.abs(eps.splitting_exponent.values - 0.5) <= 0.05)
     assert np.all(eps.petermann.values > 1e6)
@@ -301,6 +304,63 @@ def test_eps_of_the_generic_lattice_in_the_zone():
         d0, scale = _mp_pair_residual(RECT, pts[k], RECT_P)
         d1, _ = _mp_pair_residual(RECT, pts[k] + [1e-9, 0.0], RECT_P)
         assert d0 < 1e-3 * d1 and d1 < 1e-6 * scale**2
+
+
+def _independent_zone_eps(lat, params, n_seeds=150):
+    """Zeros of the whole discriminant Π(λa - λb)² (numpy eigvals, not the library's Schur
+    pair factor) in the zone, by least squares on (Re, Im) from random seeds, away from Γ
+    (where D = 0). Zeros on a real line (charge 0, Im vanishing quadratically) converge only
+    linearly, to ~1e-6: duplicates are merged at 1e-4."""
+    from scipy.optimize import least_squares
+    f = ob.numeric_dynamical_matrix(lat)
+    a, b = np.triu_indices(lat.dim, 1)
+
+    def resid(x):
+        lam = np.linalg.eigvals(f(x, **params))
+        F = np.prod((lam[a] - lam[b]) ** 2)
+        return [F.real, F.imag]
+
+    B = np.array([np.pi, 2 * np.pi])  # the reciprocal cell of a1 = (2, 0), a2 = (0, 1)
+    sols = []
+    for s in np.random.default_rng(7).uniform(-0.5, 0.5, (n_seeds, 2)) * B:
+        r = least_squares(resid, s, xtol=1e-15, ftol=1e-15, gtol=1e-15)
+        x = (r.x + B / 2) % B - B / 2
+        if np.hypot(*r.fun) < 1e-9 and np.hypot(*x) > 0.05 and not any(np.linalg.norm(x - y) < 1e-4 for y in sols):
+            sols.append(x)
+    return np.array(sols)
+
+
+def _zone_points(eps):
+    return np.stack([eps.qx.values, eps.qy.values], -1)
+
+
+def test_the_zone_search_misses_no_ep():
+    # the reviewer's case: the default grid saw 8 of 12 (an opposite-winding-cancelling
+    # close pair at (±1.2313, ±2.5925) and the charge-0 EPs on qy = 0 at ±1.1336)
+    eps = ob.find_exceptional_points(RECT, ("qx", "qy"), **RECT_P)
+    ref = _independent_zone_eps(RECT, RECT_P)
+    assert len(ref) == 12 and eps.sizes["ep"] == len(ref)
+    pts = _zone_points(eps)
+    d = np.linalg.norm(pts[:, None] - ref[None], axis=-1)
+    assert np.all(d.min(axis=1) < 1e-5) and np.all(d.min(axis=0) < 1e-5)  # a bijection
+    for x in ([1.2313, -2.5925], [-1.2313, 2.5925], [1.1336, 0.0], [-1.1336, 0.0]):
+        assert np.linalg.norm(pts - x, axis=-1).min() < 1e-4
+    on_line = np.abs(pts[:, 1]) < 1e-12
+    assert on_line.sum() == 4 and np.all(eps.charge.values[on_line] == 0)
+    assert np.all(np.abs(eps.charge.values[~on_line]) == 1)
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("n_grid, c", [(80, 1.0), (40, 2.0 ** 900), (40, 2.0 ** -900), (40, 1e300), (40, 1e-300)])
+def test_the_zone_search_is_the_same_on_a_finer_grid_and_at_any_scale(n_grid, c):
+    base = ob.find_exceptional_points(RECT, ("qx", "qy"), **RECT_P)
+    other = ob.find_exceptional_points(RECT, ("qx", "qy"), n_grid=n_grid, **{k: c * v for k, v in RECT_P.items()})
+    assert other.sizes["ep"] == base.sizes["ep"] == 12
+    d = np.linalg.norm(_zone_points(other)[:, None] - _zone_points(base)[None], axis=-1)
+    k = d.argmin(axis=1)
+    assert np.all(d.min(axis=1) < 1e-9) and len(set(k)) == 12
+    assert np.array_equal(other.charge.values, base.charge.values[k])
+    assert np.allclose(other.eigenvalue.values, c * base.eigenvalue.values[k], rtol=1e-8)
 
 
 def test_eps_in_a_box_of_two_constants_match_an_independent_solve():
