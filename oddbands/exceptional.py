@@ -498,9 +498,16 @@ def find_exceptional_points(lattice: Lattice, over, q=None, region=None, *, n_sc
       of the real and imaginary parts of the pair discriminant, codimension 2, so ``over``
       is a pair. The box is covered by an ``n_grid`` x ``n_grid`` grid; each cell whose
       boundary the discriminant's phase winds around (edges refined until each step turns
-      the phase by < π/4), and each grid minimum of |Disc|, seeds a Newton solve of the two
-      real equations, converged to round-off (≲ 1e-13 relative). A 1-parameter scan
-      returns no EP, with a :class:`CodimensionWarning` saying so.
+      the phase by < π/4), each grid minimum of |Disc|, and each leaf of the cells where
+      |Disc| is small against its change across the cell (subdivided ``SUBDIVIDE`` levels:
+      a zero winding does not mean no zero, an opposite-charge pair in one cell cancels)
+      seeds a Newton solve of the two real equations, converged to round-off (≲ 1e-13
+      relative). On the lines of the box where the polynomial is real (a mirror line of
+      the zone; found by probing), the EPs have winding 0 and are the sign changes of the
+      real Disc along the line, found by a 1-D scan and Brent's method. The grid is
+      doubled until the certified set is the same on n and 2n (``attrs["n_grid"]``,
+      ``attrs["stable"]``; a :class:`ConvergenceWarning` if not by 8 ``n_grid``). A
+      1-parameter scan returns no EP, with a :class:`CodimensionWarning` saying so.
 
     A candidate is reported only when certified: the pair coalesces within its error
     bound and is not diabolic, and the splitting grows like δ^(0.5 ± 0.05) along
@@ -545,6 +552,11 @@ def find_exceptional_points(lattice: Lattice, over, q=None, region=None, *, n_sc
     if len(names) == 1:
         if real:
             return _find_1d(lattice, names[0], q, region, n_scan, params)
+        # complex in general, but maybe real all along this scan (a mirror line of the zone):
+        # then its EPs have codimension 1 there and the sign-change scan finds them
+        found = _find_1d(lattice, names[0], q, region, n_scan, params, only_if_real=True)
+        if found is not None:
+            return found
         msg = (f"the characteristic polynomial of {lattice.name!r} is complex (no inversion symmetry): its EPs "
                f"have codimension 2, so a scan of the single coordinate {names[0]!r} crosses none "
                f"generically. Search a plane: find_exceptional_points(lattice, ('qx', 'qy'), ...) over the "
@@ -562,7 +574,23 @@ def find_exceptional_points(lattice: Lattice, over, q=None, region=None, *, n_sc
     return _find_2d(lattice, names, q, region, n_grid, params)
 
 
-def _find_1d(lattice, vary, q, bracket, n_scan, fixed):
+def _real_on_scan(matrix_of, lo, hi):
+    r"""Whether the characteristic polynomial is real along a scan: the imaginary parts of
+    its coefficients c_k (``numpy.poly``, from a backward-stable eigensolve, so the error
+    is ~ε‖D‖^k even at an EP) are below 1e-10 ‖D‖^k at three interior points. On a scan
+    where it is complex they are O(‖D‖^k) at generic points; a polynomial real at three
+    generic points of a line and not on all of it would need a coincidence."""
+    for x in lo + (hi - lo) * np.array([0.137, 0.5, 0.863]):
+        M = matrix_of(x)
+        c = np.poly(M)
+        if np.any(np.abs(c.imag) > 1e-10 * np.linalg.norm(M) ** np.arange(len(c))):
+            return False
+    return True
+
+
+def _find_1d(lattice, vary, q, bracket, n_scan, fixed, only_if_real=False):
+    """The sign-change scan; with ``only_if_real``, None unless the characteristic
+    polynomial is real all along the scan (:func:`_real_on_scan`)."""
     if vary == "s":
         path_q = bz_path(lattice, "GMKG" if q is None else q, 2000) if q is None or isinstance(q, (str, list, tuple)) \
             else q
@@ -593,6 +621,11 @@ def _find_1d(lattice, vary, q, bracket, n_scan, fixed):
         def point(x):
             return q, {**fixed, vary: x}
 
+    if only_if_real:
+        f = numeric_dynamical_matrix(lattice)
+        if not _real_on_scan(lambda x: f(point(x)[0], **point(x)[1]), lo, hi):
+            return None
+
     def g(x):
         qq, pp = point(x)
         return float(np.asarray(_indicator(lattice, qq, pp)))
@@ -622,6 +655,7 @@ def _find_1d(lattice, vary, q, bracket, n_scan, fixed):
         records.append({"coords": (float(r),), "charge": 0, **sig})
     return _ep_dataset(lattice, (vary,), records,
                        {"bracket": [lo, hi], "clipped_to_path": int(clipped), "rejected": json.dumps(rejected),
+                        "real_on_scan": 1,
                         "fixed": json.dumps({k: float(v) for k, v in fixed.items()}), "message": ""})
 
 

@@ -269,6 +269,28 @@ def test_one_parameter_scan_of_a_generic_lattice_reports_no_ep_and_says_why():
     assert not bool(kinds.exceptional) and float(kinds.splitting) > 1e3 * float(kinds.splitting_error)
 
 
+def test_one_parameter_scan_on_a_real_line_of_a_generic_lattice_finds_its_ep():
+    # D(qx, 0) of the generic lattice has a real characteristic polynomial (the mirror line
+    # qy = 0): there EPs have codimension 1 and a scan of kd1 crosses one near kd1 = 1
+    fixed = {k: v for k, v in RECT_P.items() if k != "kd1"}
+    eps = ob.find_exceptional_points(RECT, "kd1", [0.74122, 0.0], (0.5, 1.5), **fixed)
+    assert eps.sizes["ep"] == 1 and eps.attrs["real_on_scan"] == 1
+    x = float(eps.kd1[0])
+    assert abs(eps.splitting_exponent[0] - 0.5) <= 0.05
+    # independently (40-digit eigenvalues): the closest pair is a complex-conjugate pair on
+    # one side of x and a real pair on the other
+    def pair(kd1):
+        ev = mp_eigenvalues(RECT, [0.74122, 0.0], {**fixed, "kd1": kd1})
+        d = np.abs(ev[:, None] - ev[None, :]) + np.diag(np.full(len(ev), np.inf))
+        i, j = np.unravel_index(np.argmin(d), d.shape)
+        return ev[i], ev[j]
+    sides = [pair(x - 1e-4), pair(x + 1e-4)]
+    kinds = sorted(bool(abs(a.imag) > 1e-8 and abs(a - np.conj(b)) < 1e-8) for a, b in sides)
+    assert kinds == [False, True]
+    real_side = [p for p in sides if abs(p[0].imag) <= 1e-8][0]
+    assert abs(real_side[1].imag) <= 1e-8 and abs(real_side[0] - real_side[1]) > 1e-4
+
+
 def _mp_pair_residual(lat, xy, params):
     """Closest-pair splitting² of the 40-digit spectrum: the discriminant's pair factor."""
     ev = mp_eigenvalues(lat, xy, params)
