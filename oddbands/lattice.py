@@ -42,6 +42,15 @@ RESERVED = frozenset({
     "target", "winding", "lambda_ref", "max_n", "beam_cut", "direction", "edges", "family", "n_q",
     "width", "widths", "xtol", "continuum", "deformation", "panels", "quadrature", "strict",
     "error_bound", "q_par", "q_hint", "q_min",
+    # dims, variables and attrs keys of the EP, classification, threshold and stability
+    # results (exceptional.py, spectrum.stability): a constant so named would collide
+    "ep", "point", "charge", "petermann", "splitting_exponent", "phase_rigidity", "condition",
+    "value", "error", "raw", "segment", "residual", "splitting", "splitting_error",
+    "pair_discriminant", "discriminant", "critical_ratio", "waves", "exceptional", "diabolic",
+    "unstable", "marginal", "verdict", "min_re", "max_abs", "stable", "converged", "grid",
+    "conventions", "fixed", "message", "rejected", "seeds", "n_grid_checked", "real_lines",
+    "real_on_scan", "real_characteristic_polynomial", "clipped_to_path", "parameters", "swept",
+    "tick_labels", "band_order", "flag_values", "flag_meanings",
 })
 
 

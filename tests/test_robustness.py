@@ -401,6 +401,40 @@ def test_reserved_parameter_names_are_refused_with_the_list(name):
     assert "'band'" in str(info.value) and "'omega'" in str(info.value) and "sympy" in str(info.value)
 
 
+@pytest.mark.parametrize("name", ["ep", "charge", "petermann", "splitting_exponent", "verdict", "min_re", "stable",
+                                  "pair_discriminant", "conventions", "fixed"])
+def test_result_names_are_refused_as_constants(name):
+    with pytest.raises(ob.LatticeError, match="reserved"):
+        ob.Bond("A", "A", (1, 0), name, "kother")
+
+
+def test_reserved_names_cover_the_names_in_ep_classification_and_stability_results():
+    import warnings
+    from oddbands.figures import GENERIC_PARAMS, generic_two_site
+
+    tri = TRI
+    gen = generic_two_site()
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        results = [
+            ob.find_exceptional_points(tri, "ko", [1.0, 0.5], (0.1, 5.0), k=1.0),
+            ob.find_exceptional_points(gen, ("qx", "qy"), region=((1.1, 1.15), (-0.05, 0.05)), n_grid=4,
+                                       **GENERIC_PARAMS),
+            ob.find_exceptional_points(gen, "kd1", [0.7, 0.3], (0.5, 1.5),
+                                       **{k: v for k, v in GENERIC_PARAMS.items() if k != "kd1"}),
+            ob.classify(tri, [[0.3, 0.1]], k=1.0, ko=0.5),
+            ob.stability(tri, n=8, k=1.0, ko=0.5),
+            ob.exceptional.ep_contour(tri, n=16, k=1.0, ko=2.0),
+        ]
+    names = set()
+    for r in results:
+        names |= set(r.dims) | set(r.data_vars) | set(r.coords) | set(r.attrs)
+        for v in r.data_vars.values():
+            names |= set(v.attrs)
+    # the variable named after a swept constant is the constant itself (the contract)
+    assert names - RESERVED - set(tri.parameters) - set(gen.parameters) == set()
+
+
 def test_reserved_names_cover_every_keyword_of_the_functions_that_take_parameters():
     # a parameter named like a keyword argument would be swallowed by it (omega=..., n=...)
     import oddbands.dynamics
