@@ -218,7 +218,8 @@ def scale_free(rates=None, *, vary_param_rates=False):
                     else:
                         factor = 1.0
                     if boxes is not None:
-                        lo, hi = map(float, boxes[k])
+                        from .numeric import bracket_numbers
+                        lo, hi = bracket_numbers(boxes[k], f"region for {name!r}")
                         scaled_box.append((lo * factor, hi * factor))
                 if boxes is not None:
                     bound.arguments["region"] = scaled_box[0] if len(names) == 1 else tuple(scaled_box)

@@ -39,7 +39,7 @@ from . import conventions
 from .bz import bz_grid, bz_path, fold, reciprocal_vectors
 from .lattice import Lattice
 from ._scale import scale_free
-from .numeric import as_wavevectors, check_parameters, numeric_dynamical_matrix
+from .numeric import ParameterError, as_wavevectors, bracket_numbers, check_parameters, numeric_dynamical_matrix
 from .symbolic import dynamical_matrix, qx, qy
 
 __all__ = [
@@ -595,9 +595,7 @@ def _find_1d(lattice, vary, q, bracket, n_scan, fixed, only_if_real=False):
         path_q = bz_path(lattice, "GMKG" if q is None else q, 2000) if q is None or isinstance(q, (str, list, tuple)) \
             else q
         s_end = float(path_q["s"].values[-1])
-        lo, hi = (0.0, s_end) if bracket is None else map(float, bracket)
-        if not (np.isfinite(lo) and np.isfinite(hi) and hi > lo):
-            raise ValueError(f"bracket must be two finite numbers lo < hi, got {bracket!r}")
+        lo, hi = (0.0, s_end) if bracket is None else bracket_numbers(bracket, "region (the bracket of 's')")
         clipped = lo < 0 or hi > s_end
         lo, hi = max(lo, 0.0), min(hi, s_end)  # the path ends there: no extrapolation past it
         if not hi > lo:
@@ -609,9 +607,7 @@ def _find_1d(lattice, vary, q, bracket, n_scan, fixed, only_if_real=False):
     else:
         if bracket is None:
             raise ValueError(f"give a bracket (lo, hi) for {vary!r}")
-        lo, hi = map(float, bracket)
-        if not (np.isfinite(lo) and np.isfinite(hi) and hi > lo):
-            raise ValueError(f"bracket must be two finite numbers lo < hi, got {bracket!r}")
+        lo, hi = bracket_numbers(bracket, f"region (the bracket of {vary!r})")
         clipped = False
         if vary not in lattice.parameters:
             raise ValueError(f"vary must be 's' or one of {list(lattice.parameters)}, got {vary!r}")
@@ -833,9 +829,12 @@ def _find_2d(lattice, names, q, region, n_grid, params):
     else:
         if region is None:
             raise ValueError(f"give a box region ((x0, x1), (y0, y1)) for {names}")
-        (x0, x1), (y0, y1) = region
-        if not all(np.isfinite([x0, x1, y0, y1])) or not (x1 > x0 and y1 > y0):
-            raise ValueError(f"region must be ((x0, x1), (y0, y1)) with x0 < x1, y0 < y1, got {region!r}")
+        try:
+            rx, ry = region
+        except (TypeError, ValueError):
+            raise ParameterError(f"region must be a box ((x0, x1), (y0, y1)) for {names}, got {region!r}") from None
+        x0, x1 = bracket_numbers(rx, f"region for {names[0]!r}")
+        y0, y1 = bracket_numbers(ry, f"region for {names[1]!r}")
         origin = np.array([x0, y0], float)
         axes = np.array([[x1 - x0, 0.0], [0.0, y1 - y0]])
     f = numeric_dynamical_matrix(lattice)
@@ -1074,11 +1073,11 @@ def _ratio_params(lattice, fixed, r):
     fam = lattice.families
     bad = sorted(set(fixed) - set(fam))
     if bad:
-        raise ValueError(f"critical_ratio sets every odd constant to r times its spring constant; "
+        raise ParameterError(f"critical_ratio sets every odd constant to r times its spring constant; "
                          f"give only spring constants {list(fam)}, not {bad}")
     missing = [k for k in fam if k not in fixed]
     if missing:
-        raise ValueError(f"critical_ratio needs the spring constants {missing}")
+        raise ParameterError(f"critical_ratio needs the spring constants {missing}")
     from .numeric import real_array
 
     ks = {k: float(real_array(fixed[k], f"parameter {k}")) for k in fam}

@@ -60,6 +60,24 @@ def check_parameters(lattice: Lattice, params: dict) -> dict:
     return {p: real_array(params[p], f"parameter {p}") for p in known}
 
 
+def bracket_numbers(b, what):
+    """``(lo, hi)`` as two finite floats, or a ParameterError naming ``what`` (a string or a
+    wrong-length entry is refused, never parsed)."""
+    try:
+        items = list(b)
+    except TypeError:
+        items = None
+    if items is None or len(items) != 2 or any(isinstance(v, (str, bytes)) for v in items):
+        raise ParameterError(f"{what} must be two finite numbers (lo, hi), got {b!r}")
+    try:
+        lo, hi = (float(v) for v in items)
+    except (TypeError, ValueError):
+        raise ParameterError(f"{what} must be two finite numbers (lo, hi), got {b!r}") from None
+    if not (np.isfinite(lo) and np.isfinite(hi) and hi > lo):
+        raise ParameterError(f"{what} must be two finite numbers lo < hi, got {b!r}")
+    return lo, hi
+
+
 def real_array(value, what="value", *, finite=True):
     """``value`` as a finite float ndarray, from numeric input only.
 

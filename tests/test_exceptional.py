@@ -155,8 +155,10 @@ def test_critical_ratio_along_the_path_against_the_closed_form():
 
 
 def test_critical_ratio_input_errors():
-    with pytest.raises(ValueError, match="only spring constants"):
+    with pytest.raises(ob.ParameterError, match="only spring constants.*'ko'"):
         ex.critical_ratio(TRI, [1.0, 0.0], k=1.0, ko=0.2)
+    with pytest.raises(ob.ParameterError, match="needs the spring constants.*'k'"):
+        ex.critical_ratio(TRI, [1.0, 0.0])
 
 
 def test_wave_fraction_converges_within_its_error_estimate():
@@ -517,3 +519,16 @@ def test_threshold_tools_refuse_a_complex_characteristic_polynomial():
                  lambda: ex.ep_contour(RECT, 8, **RECT_P)):
         with pytest.raises(ValueError, match="complex one"):
             call()
+
+
+@pytest.mark.parametrize("region", [("a", 5.0), (0.1, "5"), (0.1,), "ab", (5.0, 0.1), (0.1, float("nan"))])
+def test_a_bad_bracket_is_a_parameter_error_naming_it(region):
+    for k in (1.0, 1e300):  # unscaled and through the scale wrapper
+        with pytest.raises(ob.ParameterError, match="region .*'ko'"):
+            ob.find_exceptional_points(TRI, "ko", [1.0, 0.5], region, k=k)
+
+
+@pytest.mark.parametrize("region", [(("a", 1.0), (0.0, 1.0)), ((0.0, 1.0), (0.0, "1")), ((0.0, 1.0),), 3.0])
+def test_a_bad_box_is_a_parameter_error_naming_it(region):
+    with pytest.raises(ob.ParameterError, match="region"):
+        ob.find_exceptional_points(RECT, ("qx", "qy"), region=region, **RECT_P)
