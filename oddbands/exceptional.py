@@ -786,7 +786,15 @@ def _line_roots(F_many, F, lines, n):
         vals = F_many(U).real
         for a, b, ga, gb in zip(ts[:-1], ts[1:], vals[:-1], vals[1:]):
             if ga * gb < 0:
-                t = optimize.brentq(g, a, b, xtol=1e-16, rtol=4 * np.finfo(float).eps, maxiter=200)
+                # the batched values' sign can be off right next to the EP: bracket with the
+                # stable F, on a finer grid of the neighbourhood if need be
+                sub = np.linspace(max(a - (b - a), 0.0), min(b + (b - a), 1.0), 13)
+                gs = [g(x) for x in sub]
+                k = next((k for k in range(12) if gs[k] * gs[k + 1] <= 0), None)
+                if k is None:
+                    continue
+                t = sub[k] if gs[k] == 0 else optimize.brentq(g, sub[k], sub[k + 1], xtol=1e-16,
+                                                              rtol=4 * np.finfo(float).eps, maxiter=200)
                 u = np.zeros(2)
                 u[axis], u[1 - axis] = c, t
                 out.append(u)

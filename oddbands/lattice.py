@@ -50,7 +50,7 @@ RESERVED = frozenset({
     "unstable", "marginal", "verdict", "min_re", "max_abs", "stable", "converged", "grid",
     "conventions", "fixed", "message", "rejected", "seeds", "n_grid_checked", "real_lines",
     "real_on_scan", "real_characteristic_polynomial", "clipped_to_path", "parameters", "swept",
-    "tick_labels", "band_order", "flag_values", "flag_meanings",
+    "tick_labels", "band_order", "flag_values", "flag_meanings", "atol",
 })
 
 
