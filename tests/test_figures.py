@@ -164,6 +164,7 @@ def test_ep_generic_figure_data(out):
     png, nc = figures.ep_generic(out, fast=True)
     assert png.stat().st_size > 10_000
     ds = io.load(nc)
-    assert ds.sizes["ep"] >= 2 and int(ds.charge.sum()) == 0  # a periodic zone holds zero net charge
+    # 12: the count of test_exceptional.test_the_zone_search_misses_no_ep (independent solve)
+    assert ds.sizes["ep"] == 12 and int(ds.charge.sum()) == 0  # a periodic zone holds zero net charge
     assert np.all(np.abs(ds.splitting_exponent.values - 0.5) <= 0.05)
     assert not ds.attrs["real_characteristic_polynomial"]
