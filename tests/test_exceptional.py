@@ -155,8 +155,10 @@ def test_critical_ratio_along_the_path_against_the_closed_form():
 
 
 def test_critical_ratio_input_errors():
-    with pytest.raises(ValueError, match="only spring constants"):
+    with pytest.raises(ob.ParameterError, match="only spring constants.*'ko'"):
         ex.critical_ratio(TRI, [1.0, 0.0], k=1.0, ko=0.2)
+    with pytest.raises(ob.ParameterError, match="needs the spring constants.*'k'"):
+        ex.critical_ratio(TRI, [1.0, 0.0])
 
 
 def test_wave_fraction_converges_within_its_error_estimate():
@@ -269,6 +271,28 @@ def test_one_parameter_scan_of_a_generic_lattice_reports_no_ep_and_says_why():
     assert not bool(kinds.exceptional) and float(kinds.splitting) > 1e3 * float(kinds.splitting_error)
 
 
+def test_one_parameter_scan_on_a_real_line_of_a_generic_lattice_finds_its_ep():
+    # D(qx, 0) of the generic lattice has a real characteristic polynomial (the mirror line
+    # qy = 0): there EPs have codimension 1 and a scan of kd1 crosses one near kd1 = 1
+    fixed = {k: v for k, v in RECT_P.items() if k != "kd1"}
+    eps = ob.find_exceptional_points(RECT, "kd1", [0.74122, 0.0], (0.5, 1.5), **fixed)
+    assert eps.sizes["ep"] == 1 and eps.attrs["real_on_scan"] == 1
+    x = float(eps.kd1[0])
+    assert abs(eps.splitting_exponent[0] - 0.5) <= 0.05
+    # independently (40-digit eigenvalues): the closest pair is a complex-conjugate pair on
+    # one side of x and a real pair on the other
+    def pair(kd1):
+        ev = mp_eigenvalues(RECT, [0.74122, 0.0], {**fixed, "kd1": kd1})
+        d = np.abs(ev[:, None] - ev[None, :]) + np.diag(np.full(len(ev), np.inf))
+        i, j = np.unravel_index(np.argmin(d), d.shape)
+        return ev[i], ev[j]
+    sides = [pair(x - 1e-4), pair(x + 1e-4)]
+    kinds = sorted(bool(abs(a.imag) > 1e-8 and abs(a - np.conj(b)) < 1e-8) for a, b in sides)
+    assert kinds == [False, True]
+    real_side = [p for p in sides if abs(p[0].imag) <= 1e-8][0]
+    assert abs(real_side[1].imag) <= 1e-8 and abs(real_side[0] - real_side[1]) > 1e-4
+
+
 def _mp_pair_residual(lat, xy, params):
     """Closest-pair splitting² of the 40-digit spectrum: the discriminant's pair factor."""
     ev = mp_eigenvalues(lat, xy, params)
@@ -279,7 +303,10 @@ def _mp_pair_residual(lat, xy, params):
 def test_eps_of_the_generic_lattice_in_the_zone():
     eps = ob.find_exceptional_points(RECT, ("qx", "qy"), **RECT_P)
     n = eps.sizes["ep"]
-    assert n >= 2 and set(eps.data_vars) >= {"qx", "qy", "eigenvalue", "splitting_exponent", "petermann", "charge"}
+    # 12, counted independently by test_the_zone_search_misses_no_ep (least squares from
+    # many seeds): 8 charged, 4 of charge 0 on the real line qy = 0
+    assert n == 12 and set(eps.data_vars) >= {"qx", "qy", "eigenvalue", "splitting_exponent", "petermann", "charge"}
+    assert eps.attrs["stable"] == 1 and eps.attrs["n_grid_checked"] == 2 * eps.attrs["n_grid"]
     assert not eps.attrs["real_characteristic_polynomial"]
     assert np.all(np.abs(eps.splitting_exponent.values - 0.5) <= 0.05)
     assert np.all(eps.petermann.values > 1e6)
@@ -301,6 +328,63 @@ def test_eps_of_the_generic_lattice_in_the_zone():
         d0, scale = _mp_pair_residual(RECT, pts[k], RECT_P)
         d1, _ = _mp_pair_residual(RECT, pts[k] + [1e-9, 0.0], RECT_P)
         assert d0 < 1e-3 * d1 and d1 < 1e-6 * scale**2
+
+
+def _independent_zone_eps(lat, params, n_seeds=150):
+    """Zeros of the whole discriminant Π(λa - λb)² (numpy eigvals, not the library's Schur
+    pair factor) in the zone, by least squares on (Re, Im) from random seeds, away from Γ
+    (where D = 0). Zeros on a real line (charge 0, Im vanishing quadratically) converge only
+    linearly, to ~1e-6: duplicates are merged at 1e-4."""
+    from scipy.optimize import least_squares
+    f = ob.numeric_dynamical_matrix(lat)
+    a, b = np.triu_indices(lat.dim, 1)
+
+    def resid(x):
+        lam = np.linalg.eigvals(f(x, **params))
+        F = np.prod((lam[a] - lam[b]) ** 2)
+        return [F.real, F.imag]
+
+    B = np.array([np.pi, 2 * np.pi])  # the reciprocal cell of a1 = (2, 0), a2 = (0, 1)
+    sols = []
+    for s in np.random.default_rng(7).uniform(-0.5, 0.5, (n_seeds, 2)) * B:
+        r = least_squares(resid, s, xtol=1e-15, ftol=1e-15, gtol=1e-15)
+        x = (r.x + B / 2) % B - B / 2
+        if np.hypot(*r.fun) < 1e-9 and np.hypot(*x) > 0.05 and not any(np.linalg.norm(x - y) < 1e-4 for y in sols):
+            sols.append(x)
+    return np.array(sols)
+
+
+def _zone_points(eps):
+    return np.stack([eps.qx.values, eps.qy.values], -1)
+
+
+def test_the_zone_search_misses_no_ep():
+    # the reviewer's case: the default grid saw 8 of 12 (an opposite-winding-cancelling
+    # close pair at (±1.2313, ±2.5925) and the charge-0 EPs on qy = 0 at ±1.1336)
+    eps = ob.find_exceptional_points(RECT, ("qx", "qy"), **RECT_P)
+    ref = _independent_zone_eps(RECT, RECT_P)
+    assert len(ref) == 12 and eps.sizes["ep"] == len(ref)
+    pts = _zone_points(eps)
+    d = np.linalg.norm(pts[:, None] - ref[None], axis=-1)
+    assert np.all(d.min(axis=1) < 1e-5) and np.all(d.min(axis=0) < 1e-5)  # a bijection
+    for x in ([1.2313, -2.5925], [-1.2313, 2.5925], [1.1336, 0.0], [-1.1336, 0.0]):
+        assert np.linalg.norm(pts - x, axis=-1).min() < 1e-4
+    on_line = np.abs(pts[:, 1]) < 1e-12
+    assert on_line.sum() == 4 and np.all(eps.charge.values[on_line] == 0)
+    assert np.all(np.abs(eps.charge.values[~on_line]) == 1)
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("n_grid, c", [(80, 1.0), (40, 2.0 ** 900), (40, 2.0 ** -900), (40, 1e300), (40, 1e-300)])
+def test_the_zone_search_is_the_same_on_a_finer_grid_and_at_any_scale(n_grid, c):
+    base = ob.find_exceptional_points(RECT, ("qx", "qy"), **RECT_P)
+    other = ob.find_exceptional_points(RECT, ("qx", "qy"), n_grid=n_grid, **{k: c * v for k, v in RECT_P.items()})
+    assert other.sizes["ep"] == base.sizes["ep"] == 12
+    d = np.linalg.norm(_zone_points(other)[:, None] - _zone_points(base)[None], axis=-1)
+    k = d.argmin(axis=1)
+    assert np.all(d.min(axis=1) < 1e-9) and len(set(k)) == 12
+    assert np.array_equal(other.charge.values, base.charge.values[k])
+    assert np.allclose(other.eigenvalue.values, c * base.eigenvalue.values[k], rtol=1e-8)
 
 
 def test_eps_in_a_box_of_two_constants_match_an_independent_solve():
@@ -435,3 +519,16 @@ def test_threshold_tools_refuse_a_complex_characteristic_polynomial():
                  lambda: ex.ep_contour(RECT, 8, **RECT_P)):
         with pytest.raises(ValueError, match="complex one"):
             call()
+
+
+@pytest.mark.parametrize("region", [("a", 5.0), (0.1, "5"), (0.1,), "ab", (5.0, 0.1), (0.1, float("nan"))])
+def test_a_bad_bracket_is_a_parameter_error_naming_it(region):
+    for k in (1.0, 1e300):  # unscaled and through the scale wrapper
+        with pytest.raises(ob.ParameterError, match="region .*'ko'"):
+            ob.find_exceptional_points(TRI, "ko", [1.0, 0.5], region, k=k)
+
+
+@pytest.mark.parametrize("region", [(("a", 1.0), (0.0, 1.0)), ((0.0, 1.0), (0.0, "1")), ((0.0, 1.0),), 3.0])
+def test_a_bad_box_is_a_parameter_error_naming_it(region):
+    with pytest.raises(ob.ParameterError, match="region"):
+        ob.find_exceptional_points(RECT, ("qx", "qy"), region=region, **RECT_P)
