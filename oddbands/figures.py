@@ -650,11 +650,29 @@ def ep_generic(out: Path, fast=False):
         sel = eps.charge.values == c
         ax0.scatter(eps.qx.values[sel], eps.qy.values[sel], marker=marker, s=60, facecolor="white",
                     edgecolor="black", label=f"charge {c:+d}" if c else "charge 0", zorder=3)
+    # EPs closer than a marker would hide one another: say so next to them
+    pts = np.stack([eps.qx.values, eps.qy.values], axis=-1)
+    near = 0.15
+    done = np.zeros(len(pts), bool)
+    labelled = 0
+    for i in np.argsort(pts[:, 0]):
+        if done[i]:
+            continue
+        group = np.flatnonzero(np.hypot(*(pts - pts[i]).T) < near)
+        done[group] = True
+        if len(group) > 1:
+            charges = ", ".join(f"{int(c):+d}" if c else "0" for c in eps.charge.values[group])
+            # neighbouring labels alternate above and below their markers
+            ax0.annotate(f"{len(group)} EPs ({charges})", pts[group].mean(axis=0),
+                         xytext=(0, 9 if labelled % 2 == 0 else -15), textcoords="offset points",
+                         ha="center", fontsize=6,
+                         bbox={"boxstyle": "round,pad=0.15", "fc": "white", "ec": "none", "alpha": 0.8})
+            labelled += 1
     ax0.set_xlabel("$q_x$")
     ax0.set_ylabel("$q_y$")
     ax0.set_aspect("equal")
     ax0.legend(fontsize=7, loc="upper right")
-    ax0.set_title("EPs and arg Disc, generic two-site lattice", fontsize=9)
+    ax0.set_title(f"{eps.sizes['ep']} EPs and arg Disc, generic two-site lattice", fontsize=9)
     ax1.remove()
     top = fig.add_subplot(2, 2, 2)
     bottom = fig.add_subplot(2, 2, 4, sharex=top)
