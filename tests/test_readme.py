@@ -39,3 +39,24 @@ def test_readme_shows_the_honeycomb_moduli_as_computed():
     import oddbands as ob
 
     assert ob.cauchy_born(ob.honeycomb()).latex() in README
+
+
+def test_readme_zigzag_threshold_is_edge_thresholds_and_printed_to_its_error():
+    # the README's zigzag threshold is what edge_threshold computes for the semi-infinite
+    # edge (widths 6, 12, 24 as the table says; a narrow bracket around it to keep this fast:
+    # the threshold is the smallest crossing, which the default bracket (3, 6) finds too), and
+    # it is printed with enough digits: the rounding (half a unit of the last digit) must not
+    # exceed the stated error, and the value must lie within that error of the computed one
+    import numpy as np
+    import oddbands as ob
+
+    row = re.search(r"\| zigzag \| ([0-9.]+) ± ([0-9.e+-]+) \|", README)
+    assert row, "the README's threshold table has no zigzag row"
+    text, err = row.group(1), float(row.group(2))
+    value = float(text)
+    half_ulp = 0.5 * 10.0 ** -len(text.split(".")[1])
+    assert half_ulp <= err
+    fig2 = lambda t: dict(k1=9.6, k2=0.4, ko1=t, ko2=-t / 6)  # noqa: E731
+    thr = ob.edge_threshold(ob.honeycomb(), "zigzag", fig2, (3.8, 4.0), widths=(6, 12, 24), n_scan=3)
+    assert abs(value - float(thr.value)) <= float(thr.error) + half_ulp
+    assert np.isclose(float(thr.error), err, rtol=0.1)
