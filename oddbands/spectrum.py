@@ -191,7 +191,13 @@ def spectrum(lattice: Lattice, q, *, vectors=False, gamma=1.0, gauge=conventions
     """
     from .strips import Strip, strip_spectrum
     if isinstance(lattice, Strip):  # a ribbon: 1-D q_par, edge weights (oddbands.strips)
-        return strip_spectrum(lattice, q, vectors=vectors, gamma=gamma, omega=omega, fast=fast, **params)
+        if gauge != "cell":
+            # a strip's sites have no bulk positions to phase by across the width: only the
+            # cell gauge along T is defined (strip_spectrum documents its vectors)
+            raise ValueError(f"gauge={gauge!r} is not available for strips: their eigenvectors are in the "
+                             "cell gauge along the strip (gauge='cell')")
+        return strip_spectrum(lattice, q, vectors=vectors, gamma=gamma, omega=omega, fast=fast,
+                              error_bound=error_bound, **params)
     if not np.isfinite(gamma) or gamma <= 0:
         raise ValueError(f"gamma must be a positive finite number, got {gamma!r}")
     qda = _q_dataarray(q)

@@ -502,7 +502,7 @@ def _eig(s, q, D, fast=True, left=True):
 
 
 def strip_spectrum(s: Strip, q_par, *, vectors=False, gamma=1.0, omega=True, edge_depth=None, fast=True,
-                   **params):
+                   error_bound=True, **params):
     r"""Spectrum of a strip: eigenvalues, edge weights and localisation lengths on (q_par, band).
 
     Called by :func:`oddbands.spectrum` when given a :class:`Strip`. Eigenpairs of
@@ -513,12 +513,19 @@ def strip_spectrum(s: Strip, q_par, *, vectors=False, gamma=1.0, omega=True, edg
     times cheaper); ``False`` always uses the complex solver (the reference).
 
     Near q∥ = 0 the two acoustic eigenvalues keep the solver's absolute accuracy
-    ε‖D‖ (the bulk's translation-basis refinement is not applied to strips).
+    ε‖D‖ (the bulk's translation-basis refinement is not applied to strips), and
+    ``error_bound`` says so.
+
+    ``error_bound`` (default True): per eigenvalue, the first-order estimate of
+    :mod:`oddbands.accuracy` (``_general_bound``: κ_i from a fresh eig's left and right
+    vectors, capped by the square-root regime near an EP) with the backward error
+    :math:`\eta = 4m\epsilon\|D(q_\parallel)\|_F`, the bulk's constant for an m x m
+    eigensolve with ‖D‖_F in place of its bond-sum bound of ‖D‖_F.
 
     Returns
     -------
     xarray.Dataset
-        ``eigenvalue``, ``omega`` (q_par, band); ``edge_weight`` (q_par, edge, band) with
+        ``eigenvalue``, ``error_bound``, ``omega`` (q_par, band); ``edge_weight`` (q_par, edge, band) with
         ``edge = ["lower", "upper"]``; ``localisation_length`` (q_par, band); with
         ``vectors``, ``right`` and ``left`` (q_par, component, band) and per-component
         coords ``site``, ``axis``, ``cell``, ``h``. Swept parameters come first.
@@ -536,7 +543,8 @@ def strip_spectrum(s: Strip, q_par, *, vectors=False, gamma=1.0, omega=True, edg
         # a dim of the parameter's name
         name = next(iter(swept))
         parts = [strip_spectrum(s, q, vectors=vectors, gamma=gamma, omega=omega, edge_depth=edge_depth,
-                                fast=fast, **{**params, name: float(v)}) for v in swept[name]]
+                                fast=fast, error_bound=error_bound, **{**params, name: float(v)})
+                 for v in swept[name]]
         ds = xr.concat(parts, dim=name, coords="minimal", compat="override", join="override",
                        combine_attrs="override")
         ds.attrs["swept"] = " ".join(swept)
@@ -559,6 +567,13 @@ def strip_spectrum(s: Strip, q_par, *, vectors=False, gamma=1.0, omega=True, edg
         "localisation_length": (("q_par", "band"), xi,
                                 {"long_name": "2 × mean distance from the heavier edge", "units": "a"}),
     }
+    if error_bound:
+        from .accuracy import _general_bound
+
+        eta = 4 * m * np.finfo(float).eps * np.linalg.norm(D, axis=(-2, -1))[:, None]
+        data["error_bound"] = (("q_par", "band"), _general_bound(D, lam, eta),
+                               {"long_name": "error estimate of λ", "units": "k",
+                                "definition": "oddbands.accuracy (κ η, η = 4 m ε ‖D‖_F)"})
     if omega:
         data["omega"] = (("q_par", "band"), conventions.omega_from_eigenvalue(lam, gamma),
                          {"long_name": "complex frequency ω", "definition": "ω = -i λ / γ", "units": "k/γ"})

@@ -372,3 +372,25 @@ def test_width_extrapolation_error_covers_a_wider_strip():
     assert abs(float(r.value) - float(wide.value)) <= float(r.error) + 1e-5
     assert float(r.error) < 0.02
     assert abs(float(r.value) - r.value_by_width.values[-1]) <= float(r.error)
+
+
+def test_strip_spectrum_error_bound_covers_the_error_against_mpmath():
+    # a strip without inversion (complex characteristic polynomial), small enough for mpmath
+    s = ob.strip(staggered_honeycomb(), "zigzag", 2)
+    q = 0.83
+    ds = ob.spectrum(s, [q], **STAG)
+    assert ds.error_bound.dims == ds.eigenvalue.dims
+    D = strip_matrix(s, [q], **STAG)[0]
+    with mpmath.workdps(40):
+        exact = np.array([complex(z) for z in mpmath.eig(mpmath.matrix(D.tolist()), left=False, right=False)])
+    lam = ds.eigenvalue.values[0]
+    err = np.abs(lam[:, None] - exact[None, :]).min(axis=1)
+    bound = ds.error_bound.values[0]
+    assert np.all(err <= bound)
+    # informative: a few hundred ε‖D‖ at most for these well-separated eigenvalues
+    assert bound.max() < 1e3 * np.finfo(float).eps * np.abs(D).sum()
+    # the swept route carries it too, and a gauge strips do not have is refused
+    sw = ob.spectrum(s, [q], **{**STAG, "ko1": [0.2, 0.3]})
+    np.testing.assert_allclose(sw.error_bound.sel(ko1=0.2).values[0], bound, rtol=1e-6)
+    with pytest.raises(ValueError, match="gauge"):
+        ob.spectrum(s, [q], gauge="site", **STAG)
