@@ -2,7 +2,8 @@ r"""Edge instabilities, open-boundary spectra and the non-Hermitian skin effect 
 
 **Edge threshold.** A strip is linearly unstable when some mode grows,
 :math:`\min_{q_\parallel, n}\mathrm{Re}\,\lambda_n(q_\parallel) < 0` (``conventions`` item 4;
-the two translations at :math:`q_\parallel = 0` are exact zeros and excluded).
+with both edges free the two translations at :math:`q_\parallel = 0` are exact zeros and
+excluded; a clamped edge removes them, and then nothing is excluded).
 :func:`edge_threshold` finds the smallest value of a scalar t along a parameter family at
 which that happens, the unstable :math:`q_\parallel`, and whether the mode lives at the
 edges; ``width=None`` extrapolates to the semi-infinite edge.
@@ -68,12 +69,24 @@ def _symmetric_zone(s, params):
     return True
 
 
+def _translations(s):
+    """Exact zero modes at q_par = 0: the two rigid translations, present only when both edges
+    are free (a clamped edge pins the strip: every q_par = 0 mode is a real mode)."""
+    return 2 if tuple(s.edges) == ("free", "free") else 0
+
+
+def _drop_translations(s, ev):
+    """The eigenvalues ``ev`` at q_par = 0 without the translations (the smallest |λ|)."""
+    return ev[np.argsort(np.abs(ev))[_translations(s):]]
+
+
 def strip_min_re(s: Strip, n_q=64, *, q_hint=None, q_min=0.0, **params):
     r"""Least-stable mode of a strip: :math:`\min_{q_\parallel,n}\mathrm{Re}\,\lambda_n`.
 
     A grid of ``n_q`` points on the zone (half of it when the spectrum is even in
     q_par) plus ``q_hint``, then a bounded scalar minimisation around the best point.
-    The two translations at q_par = 0 are excluded, and so is ``|q_par| < q_min``.
+    The two translations at q_par = 0 are excluded (free edges only: a clamped strip has
+    none), and so is ``|q_par| < q_min``.
 
     Returns
     -------
@@ -92,14 +105,14 @@ def strip_min_re(s: Strip, n_q=64, *, q_hint=None, q_min=0.0, **params):
     re = lam.real.copy()
     z = np.flatnonzero(q == 0)
     for k in z:
-        re[k, np.argsort(np.abs(lam[k]))[:2]] = np.inf
+        re[k, np.argsort(np.abs(lam[k]))[:_translations(s)]] = np.inf
     i = int(np.argmin(re.min(axis=1)))
     best, qb = float(re[i].min()), float(q[i])
 
     def f(x):
         ev = strip_eigvals(s, [x], **params)[0]
         if x == 0:
-            ev = ev[np.argsort(np.abs(ev))[2:]]
+            ev = _drop_translations(s, ev)
         return float(ev.real.min())
 
     step = 2 * X / n_q
@@ -114,7 +127,7 @@ def strip_min_re(s: Strip, n_q=64, *, q_hint=None, q_min=0.0, **params):
             best, qb = float(res.fun), float(res.x)
     ev = strip_eigvals(s, [qb], **params)[0]
     if qb == 0:
-        ev = ev[np.argsort(np.abs(ev))[2:]]
+        ev = _drop_translations(s, ev)
     return {"min_re": best, "q_par": qb, "scale": scale, "eigenvalue": complex(ev[np.argmin(ev.real)])}
 
 
@@ -163,7 +176,7 @@ def _local_min_re(s, q0, step, params, q_min=0.0):
     def f(x):
         ev = strip_eigvals(s, [x], **params)[0]
         if abs(x) < 1e-12 * X:
-            ev = ev[np.argsort(np.abs(ev))[2:]]
+            ev = _drop_translations(s, ev)
         return float(ev.real.min())
 
     lo, hi = max(-X, q0 - step), min(X, q0 + step)
@@ -215,7 +228,8 @@ def _threshold_at(s, family, bracket, n_q, n_scan, xtol, q_hint=None, q_min=0.0)
     params = family(t + 10 * xtol)
     r = strip_min_re(s, n_q, q_hint=q_hint, q_min=q_min, **params)
     lam, right, _ = _eig_vectors(s, r["q_par"], params)
-    band = int(np.argmin(np.where(np.abs(lam) <= 1e-12 * r["scale"], np.inf, lam.real)))
+    zero = np.abs(lam) <= 1e-12 * r["scale"] if _translations(s) else np.zeros(lam.shape, bool)
+    band = int(np.argmin(np.where(zero, np.inf, lam.real)))
     weight, xi = edge_weights(s, right[None])
     # the criterion's tolerance moves t* by STABLE_RTOL max|λ| / |d min Re λ / dt|
     dt = 1e-4 * max(1.0, abs(t))
@@ -327,7 +341,8 @@ def edge_threshold(lattice: Lattice, direction, family, bracket, width=None, *, 
 def _result(s, t, err, r, w, xi, extra):
     attrs = {"strip": json.dumps(s.describe()), "lattice": s.lattice.name, "direction": list(s.direction),
              "edges": " ".join(s.edges), "conventions": conventions.CONVENTIONS_VERSION,
-             "criterion": f"min Re λ < -{STABLE_RTOL} max|λ| over q_par, translations at q_par = 0 excluded",
+             "criterion": f"min Re λ < -{STABLE_RTOL} max|λ| over q_par"
+                          + (", translations at q_par = 0 excluded" if _translations(s) else ""),
              **extra}
     return xr.Dataset(
         {"value": ((), float(t), {"long_name": "threshold t*"}),

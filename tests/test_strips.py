@@ -394,3 +394,29 @@ def test_strip_spectrum_error_bound_covers_the_error_against_mpmath():
     np.testing.assert_allclose(sw.error_bound.sel(ko1=0.2).values[0], bound, rtol=1e-6)
     with pytest.raises(ValueError, match="gauge"):
         ob.spectrum(s, [q], gauge="site", **STAG)
+
+
+@pytest.mark.parametrize("edge", ["clamped", ("free", "clamped")])
+def test_clamped_strips_keep_every_mode_at_q_par_zero(edge):
+    # a clamped edge pins the strip: no translations, so nothing at q_par = 0 is excluded;
+    # here (clamped zigzag, k1^o = 2) the least-stable mode of the zone is at q_par = 0 (the
+    # zone's minimum of min Re λ over a fine grid is there), and it must be reported there
+    from oddbands.strips import strip_eigvals
+
+    s = ob.strip(HC, "zigzag", 3, edge)
+    params = fig2(2.0)
+    q = np.linspace(-np.pi, np.pi, 401) / s.period
+    q[200] = 0.0
+    lam = strip_eigvals(s, q, **params)
+    assert np.argmin(lam.real.min(axis=1)) == 200
+    ev0 = lam[200]
+    assert np.abs(ev0).min() > 1e-3 * np.abs(lam).max()  # no zero mode at all
+    r = edges.strip_min_re(s, 16, **params)
+    assert r["q_par"] == 0.0
+    assert abs(r["eigenvalue"] - ev0[np.argmin(ev0.real)]) <= 1e-12 * np.abs(lam).max()
+    # with both edges free the two translations are the only modes dropped
+    f = ob.strip(HC, "zigzag", 3)
+    evf = strip_eigvals(f, [0.0], **params)[0]
+    kept = edges._drop_translations(f, evf)
+    assert len(kept) == len(evf) - 2 and np.abs(kept).min() > 1e-6 * np.abs(evf).max()
+    assert len(edges._drop_translations(s, ev0)) == len(ev0)
