@@ -420,3 +420,24 @@ def test_clamped_strips_keep_every_mode_at_q_par_zero(edge):
     kept = edges._drop_translations(f, evf)
     assert len(kept) == len(evf) - 2 and np.abs(kept).min() > 1e-6 * np.abs(evf).max()
     assert len(edges._drop_translations(s, ev0)) == len(ev0)
+
+
+def test_skin_side_from_an_open_sample_built_independently():
+    # the skin side checked on an open finite sample (oddbands.sample: its own bond
+    # assembly, not edges.open_matrix) of the lattice without inversion: each eigenvector's
+    # mean position along T, relative to the sample's centre, has the sign -sign W
+    # (W > 0: the start, the -T end); W by the companion-pencil roots
+    lat = staggered_honeycomb()
+    s = ob.strip(lat, "zigzag", 1)
+    L = 40
+    smp = finite_sample(lat, (L, 1), periodic=False, cell="primitive")
+    lam, V = np.linalg.eig(force_matrix(smp, **STAG).toarray())
+    x = np.asarray(smp.positions) @ s.tangent
+    rho = np.abs(V[0::2]) ** 2 + np.abs(V[1::2]) ** 2
+    rho = rho / rho.sum(axis=0)
+    shift = (x - 0.5 * (x.min() + x.max())) @ rho / (x.max() - x.min())  # in [-1/2, 1/2]
+    W = np.array([edges.winding_by_roots(s, z, **STAG) for z in lam])
+    wound = W != 0
+    assert wound.sum() > 0.8 * len(W)
+    assert np.all(np.sign(shift[wound]) == -np.sign(W[wound]))
+    assert np.median(np.abs(shift[wound])) > 0.3  # piled up at that end, not merely off-centre
