@@ -449,6 +449,39 @@ def open_matrix(s: Strip, length: int, *, ends="free", **params) -> sps.csr_arra
     return sps.csr_array(D)
 
 
+def _left_vectors(D, lam, floor, steps=8):
+    r"""Left eigenvectors of sparse ``D`` at its computed eigenvalues ``lam``, and each one's
+    residual :math:`\|D^\dagger w - \bar\lambda_i w\|` (w unit).
+
+    Inverse iteration on :math:`D^\dagger - \bar\lambda_i` (one sparse LU per eigenvalue), so
+    each left vector belongs to the very λ_i of its right vector. (A second ARPACK run on
+    :math:`D^\dagger` returns its own set of eigenvalues, which at κ ≳ 1e8 need not be the
+    same set: pairing the two mixed up the conditions by factors up to 1e6.) The shift is
+    λ_i itself, so a step or two converges, down to the backward error λ_i really has; the
+    iteration stops when the residual is below ``floor``.
+    """
+    from scipy.sparse.linalg import splu
+
+    N = D.shape[0]
+    A = sps.csc_array(D.conj().T.astype(complex))
+    eye = sps.eye_array(N, dtype=complex, format="csc")
+    rng = np.random.default_rng(0)
+    out = np.empty((N, len(lam)), dtype=complex)
+    res = np.empty(len(lam))
+    for i, z in enumerate(lam):
+        # off the computed λ by a round-off so that the LU is never exactly singular
+        lu = splu(sps.csc_array(A - (np.conj(z) + floor[i]) * eye))
+        w = rng.standard_normal(N) + 1j * rng.standard_normal(N)
+        for _ in range(steps):
+            w = lu.solve(w)
+            w = w / np.linalg.norm(w)
+            res[i] = np.linalg.norm(A @ w - np.conj(z) * w)
+            if res[i] <= floor[i]:
+                break
+        out[:, i] = w
+    return out, res
+
+
 #: Largest open piece solved densely by default.
 DENSE_LIMIT = 2500
 
@@ -481,7 +514,9 @@ def open_spectrum(s: Strip, length: int, *, ends="free", n_modes=None, target=0.
     xarray.Dataset on dim ``mode``
         ``eigenvalue``; ``condition`` κ_i; ``error_bound`` κ_i N ε ‖D‖₂ (first order, with
         the backward-error growth factor p(N) = N of the QR algorithm: what double
-        precision can promise for that eigenvalue); ``skin`` = Σ_n ρ_n
+        precision can promise for that eigenvalue; for ``n_modes``, with the larger of
+        that and the residuals of the right (ARPACK) and left (inverse iteration at the
+        same λ_i) vectors as the backward error); ``skin`` = Σ_n ρ_n
         sign(n − (L−1)/2) ∈ [−1, 1] (−1: all weight in the first half, at the start);
         ``profile`` (mode, n) the weight per cell; with ``vectors``, ``right``.
     """
@@ -504,27 +539,32 @@ def open_spectrum(s: Strip, length: int, *, ends="free", n_modes=None, target=0.
             raise ValueError(f"n_modes must be an integer with 0 < n_modes < {N - 1}, got {n_modes!r}")
         sigma = complex(target)
         lam, vr = eigs(D.astype(complex), k=int(n_modes), sigma=sigma, which="LM")
-        laml, vl = eigs(D.conj().T.astype(complex), k=int(n_modes), sigma=np.conj(sigma), which="LM")
-        # pair each left vector with the right one of the same eigenvalue
-        _, col = optimize.linear_sum_assignment(np.abs(lam[:, None] - np.conj(laml)[None, :]))
-        vl = vl[:, col]
         from scipy.sparse.linalg import svds
 
         norm2 = float(svds(D.astype(complex), k=1, return_singular_vectors=False)[0])
+        vr = vr / np.linalg.norm(vr, axis=0)
+        # ARPACK's λ_i have their own backward error (its tolerance acts on (D - σ)^-1): the
+        # right and left residuals join N ε ‖D‖ in the bound below
+        resid = np.linalg.norm(D @ vr - vr * lam, axis=0)
+        floor = np.maximum(resid, N * np.finfo(float).eps * norm2)
+        vl, resl = _left_vectors(D, lam, floor)
+        resid = np.maximum(resid, resl)
+    eps = np.finfo(float).eps
+    eta = np.full(len(lam), N * eps * norm2) if n_modes is None else np.maximum(resid, N * eps * norm2)
     order = conventions.sort_order(lam)
-    lam, vl, vr = lam[order].astype(complex), vl[:, order], vr[:, order]
+    lam, vl, vr, eta = lam[order].astype(complex), vl[:, order], vr[:, order], eta[order]
     vr = vr / np.linalg.norm(vr, axis=0)
     vl = vl / np.linalg.norm(vl, axis=0)
     with np.errstate(divide="ignore"):
         cond = 1.0 / np.abs(np.einsum("im,im->m", vl.conj(), vr))
-    eps = np.finfo(float).eps
     rho = (np.abs(vr) ** 2).reshape(length, m, -1).sum(axis=1)  # (n, mode)
     sign = np.sign(np.arange(length) - (length - 1) / 2)
     skin = sign @ rho
     data = {
         "eigenvalue": (("mode",), lam, {"long_name": "open-boundary eigenvalue λ", "units": "k"}),
         "condition": (("mode",), cond, {"long_name": "eigenvalue condition number ‖w‖‖v‖/|w^H v|"}),
-        "error_bound": (("mode",), cond * N * eps * norm2, {"long_name": "first-order bound κ N ε ‖D‖₂", "units": "k"}),
+        "error_bound": (("mode",), cond * eta, {"long_name": "first-order bound κ η, η = N ε ‖D‖₂ "
+                                                 "(sparse: or the pair's residual if larger)", "units": "k"}),
         "skin": (("mode",), skin, {"long_name": "Σ_n ρ_n sign(n - (L-1)/2): -1 start, +1 end"}),
         "profile": (("n", "mode"), rho, {"long_name": "weight |u|² per cell along T"}),
     }

@@ -441,3 +441,21 @@ def test_skin_side_from_an_open_sample_built_independently():
     assert wound.sum() > 0.8 * len(W)
     assert np.all(np.sign(shift[wound]) == -np.sign(W[wound]))
     assert np.median(np.abs(shift[wound])) > 0.3  # piled up at that end, not merely off-centre
+
+
+def test_sparse_conditions_pair_each_left_vector_with_its_own_eigenvalue():
+    # an open piece whose eigenvalues near the target have κ ~ 1e14: two separate ARPACK
+    # runs (D and D^H) return different sets there and pairing them misassigned κ by up to
+    # 1e6; left vectors by inverse iteration at each λ_i give the dense solver's κ (each
+    # an estimate to ~κε relative: a factor 2 allowed) and bounds that cover the difference
+    s = ob.strip(staggered_honeycomb(), "zigzag", 1)
+    dense = ob.open_spectrum(s, 60, **STAG)
+    for target, n_modes in ((2.8776082, 5), (2.8176101, 12)):
+        sp = ob.open_spectrum(s, 60, n_modes=n_modes, target=target, **STAG)
+        d = np.abs(sp.eigenvalue.values[:, None] - dense.eigenvalue.values[None, :])
+        k = d.argmin(axis=1)
+        assert len(set(k)) == n_modes
+        assert dense.condition.values[k].max() > 1e12  # the hard regime
+        ratio = sp.condition.values / dense.condition.values[k]
+        assert np.all((ratio > 0.5) & (ratio < 2))
+        assert np.all(d.min(axis=1) <= sp.error_bound.values + dense.error_bound.values[k])
