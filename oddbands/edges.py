@@ -32,6 +32,7 @@ first-order error bound :math:`\kappa_i\,N\varepsilon\,\|D\|_2` (N the size).
 from __future__ import annotations
 
 import json
+import numbers
 
 import numpy as np
 import scipy.linalg as sla
@@ -138,11 +139,38 @@ def _check_family(family, t):
     return p
 
 
-def _first_crossing(g, bracket, n_scan, xtol):
-    """Smallest root of a continuous g on [a, b] with g(a) >= 0: a scan, then Brent."""
-    a, b = (float(v) for v in bracket)
+def _bracket(bracket):
+    """(low, high) as floats: two finite real numbers with low < high, else a ValueError."""
+    try:
+        items = tuple(bracket)
+    except TypeError:
+        raise ValueError(f"bracket must be a pair (low, high) of numbers, got {bracket!r}") from None
+    if len(items) != 2 or any(isinstance(v, (str, bytes, bool)) for v in items):
+        raise ValueError(f"bracket must be a pair (low, high) of numbers, got {bracket!r}")
+    try:
+        a, b = (float(v) for v in items)
+    except (TypeError, ValueError):
+        raise ValueError(f"bracket must be a pair (low, high) of real numbers, got {bracket!r}") from None
+    if not (np.isfinite(a) and np.isfinite(b)):
+        raise ValueError(f"bracket must be finite, got {bracket!r}")
     if not b > a:
         raise ValueError(f"bracket must be (low, high) with low < high, got {bracket!r}")
+    return a, b
+
+
+def _complex_number(x, name):
+    """A user's complex number (never parsed from a string), finite."""
+    if isinstance(x, (str, bytes, bool)) or not isinstance(x, (numbers.Number, np.number)):
+        raise ValueError(f"{name} must be a number (complex allowed), got {x!r}")
+    z = complex(x)
+    if not np.isfinite(z):
+        raise ValueError(f"{name} must be finite, got {x!r}")
+    return z
+
+
+def _first_crossing(g, bracket, n_scan, xtol):
+    """Smallest root of a continuous g on [a, b] with g(a) >= 0: a scan, then Brent."""
+    a, b = _bracket(bracket)
     ts = np.linspace(a, b, n_scan)
     prev_t, prev_g = ts[0], g(ts[0])
     if prev_g < 0:
@@ -192,7 +220,7 @@ def _threshold_at(s, family, bracket, n_q, n_scan, xtol, q_hint=None, q_min=0.0)
         r = strip_min_re(s, n_q, q_hint=q_hint, q_min=q_min, **_check_family(family, t))
         return r["min_re"] + STABLE_RTOL * r["scale"]
 
-    a, b = (float(v) for v in bracket)
+    a, b = _bracket(bracket)
     for _ in range(3):
         # the scan finds the first unstable sample and its mode; Brent then follows that
         # mode only (a local search in q_par); a full check below t* guards against another
@@ -302,7 +330,14 @@ def edge_threshold(lattice: Lattice, direction, family, bracket, width=None, *, 
         s0 = strip(lattice, direction, 1, edges)
         w0 = max(WIDTHS[0], int(np.ceil(2 * np.pi / (0.5 * np.pi / s0.period) / s0.cell_width)))
         widths = (w0, 2 * w0, 4 * w0)
-    ws = tuple(int(v) for v in widths)
+    try:
+        items = tuple(widths)
+    except TypeError:
+        raise ValueError(f"widths must be three increasing integers, got {widths!r}") from None
+    if not all(isinstance(v, (int, np.integer)) and not isinstance(v, bool) and v >= 1 for v in items):
+        # a float width is not rounded silently: 4.5 cells is no strip
+        raise ValueError(f"widths must be positive integers (cells across), got {widths!r}")
+    ws = tuple(int(v) for v in items)
     if len(ws) != 3 or not all(b > a for a, b in zip(ws, ws[1:])):
         raise ValueError(f"widths must be three increasing integers, got {widths!r}")
     vals, qs, last = [], [], None
@@ -369,9 +404,7 @@ def spectral_winding(s: Strip, lambda_ref, *, n=256, max_n=1 << 12, **params) ->
     ValueError
         When ``lambda_ref`` is within 1e-8 max|λ| of the periodic spectrum (W undefined).
     """
-    lam_ref = complex(lambda_ref)
-    if not np.isfinite(lam_ref):
-        raise ValueError(f"lambda_ref must be finite, got {lambda_ref!r}")
+    lam_ref = _complex_number(lambda_ref, "lambda_ref")
     while True:
         theta = 2 * np.pi * np.arange(n) / n
         lam = np.linalg.eigvals(strip_matrix(s, theta / s.period, **params))
@@ -399,7 +432,7 @@ def winding_by_roots(s: Strip, lambda_ref, **params) -> int:
     R = int(alphas.max())
     m = s.dim
     C = [H[a].copy() for a in range(2 * R + 1)]  # coefficient of z^(alpha + R)
-    C[R] = C[R] - complex(lambda_ref) * np.eye(m)
+    C[R] = C[R] - _complex_number(lambda_ref, "lambda_ref") * np.eye(m)
     deg = 2 * R
     A = np.zeros((deg * m, deg * m), dtype=complex)
     B = np.eye(deg * m, dtype=complex)
@@ -421,7 +454,7 @@ def open_matrix(s: Strip, length: int, *, ends="free", **params) -> sps.csr_arra
     adds K to its ends' blocks and −K to the coupling, ``conventions`` item 3), is taken
     off. ``ends="clamped"`` keeps it (the cells beyond are fixed). Index ``n m + c``.
     """
-    if not isinstance(length, (int, np.integer)) or length < 1:
+    if not isinstance(length, (int, np.integer)) or isinstance(length, bool) or length < 1:
         raise ValueError(f"length must be a positive integer, got {length!r}")
     if ends not in ("free", "clamped"):
         raise ValueError(f"ends must be 'free' or 'clamped', got {ends!r}")
@@ -537,7 +570,7 @@ def open_spectrum(s: Strip, length: int, *, ends="free", n_modes=None, target=0.
 
         if not isinstance(n_modes, (int, np.integer)) or not 0 < n_modes < N - 1:
             raise ValueError(f"n_modes must be an integer with 0 < n_modes < {N - 1}, got {n_modes!r}")
-        sigma = complex(target)
+        sigma = _complex_number(target, "target")
         lam, vr = eigs(D.astype(complex), k=int(n_modes), sigma=sigma, which="LM")
         from scipy.sparse.linalg import svds
 

@@ -459,3 +459,22 @@ def test_sparse_conditions_pair_each_left_vector_with_its_own_eigenvalue():
         ratio = sp.condition.values / dense.condition.values[k]
         assert np.all((ratio > 0.5) & (ratio < 2))
         assert np.all(d.min(axis=1) <= sp.error_bound.values + dense.error_bound.values[k])
+
+
+def test_bad_strip_inputs_are_refused_by_name():
+    s = ob.strip(HC, "zigzag", 1)
+    with pytest.raises(ValueError, match="widths must be positive integers"):
+        ob.edge_threshold(HC, "zigzag", fig2, (3.0, 6.0), widths=(4.5, 8, 16))
+    with pytest.raises(ValueError, match="length"):
+        ob.open_spectrum(s, True, **fig2(1.0))
+    with pytest.raises(ValueError, match="lambda_ref must be a number"):
+        ob.spectral_winding(s, "1+2j", **fig2(1.0))
+    with pytest.raises(ValueError, match="lambda_ref must be a number"):
+        edges.winding_by_roots(s, "1+2j", **fig2(1.0))
+    with pytest.raises(ValueError, match="target must be a number"):
+        ob.open_spectrum(s, 20, n_modes=3, target="1", **fig2(1.0))
+    for bad in [(np.nan, 6.0), (3.0, np.inf), ("3", 6.0), (3.0,)]:
+        with pytest.raises(ValueError, match="bracket"):
+            ob.edge_threshold(HC, "zigzag", fig2, bad, width=2)
+    # numbers of any numeric type still work
+    assert ob.spectral_winding(s, np.complex128(-1.0), **fig2(1.0)) == 0
