@@ -478,3 +478,25 @@ def test_bad_strip_inputs_are_refused_by_name():
             ob.edge_threshold(HC, "zigzag", fig2, bad, width=2)
     # numbers of any numeric type still work
     assert ob.spectral_winding(s, np.complex128(-1.0), **fig2(1.0)) == 0
+
+
+def test_cached_strips_cannot_be_edited_in_place():
+    # strip() hands every caller the same cached Strip: none of its arrays may be writable
+    # (an edit would silently change every later strip of that lattice), nor its fields
+    import dataclasses
+
+    from oddbands.strips import _harmonics, inversion
+
+    s = ob.strip(HC, "zigzag", 3, "clamped")
+    assert ob.strip(HC, "zigzag", 3, "clamped") is s
+    for name in ("free", "cell", "h", "x", "tangent", "normal"):
+        arr = getattr(s, name)
+        with pytest.raises(ValueError, match="read-only"):
+            arr[0] = arr[0] + 1
+    with pytest.raises(ValueError, match="read-only"):
+        _harmonics(s)[1][0, 0, 0, 0] = 1.0
+    perm = inversion(ob.strip(HC, "zigzag", 3))
+    with pytest.raises(ValueError, match="read-only"):
+        perm[0] = 1
+    with pytest.raises(dataclasses.FrozenInstanceError):
+        s.width = 4
