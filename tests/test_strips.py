@@ -116,10 +116,11 @@ def test_strip_bands_fill_in_the_projected_bulk_bands():
     s0 = ob.strip(HC, "zigzag", 1)
     qperp = np.linspace(-6, 6, 241)
     qq = q_par * s0.tangent + qperp[:, None] * s0.normal
-    bulk = ob.spectrum(HC, qq, fast=False, **params).eigenvalue.values.ravel()
+    # eigenvalues only (error_bound=False): the bounds were most of this test's time
+    bulk = ob.spectrum(HC, qq, fast=False, error_bound=False, **params).eigenvalue.values.ravel()
     med, p90 = [], []
     for W in (6, 12, 24):
-        lam = ob.spectrum(ob.strip(HC, "zigzag", W), [q_par], **params).eigenvalue.values[0]
+        lam = ob.spectrum(ob.strip(HC, "zigzag", W), [q_par], error_bound=False, **params).eigenvalue.values[0]
         d = np.abs(bulk[:, None] - lam[None, :]).min(axis=1) / np.abs(bulk).max()
         med.append(np.median(d)), p90.append(np.quantile(d, 0.9))
     assert np.all(np.array(med[1:]) / med[:-1] < 0.7)
