@@ -367,10 +367,77 @@ def edge_threshold(lattice: Lattice, direction, family, bracket, width=None, *, 
     else:
         value, err = t3, max(abs(d32), abs(d21)) + xtol
         how = "not monotone in width: the widest strip, error the spread"
+    long_wave = None
+    if beam_cut and abs(abs(qs[-1]) - q_min) <= 1e-3 * q_min:
+        # the widest strip's least-stable mode sits at the beam cut: the edge's threshold falls
+        # toward long wavelengths, where a strip's own (beam) modes hide it; follow the
+        # edge-localised mode itself at a few fixed q_par below the cut and take q_par -> 0
+        s_mid = strip(lattice, direction, ws[1], edges)
+        t0, e0, q_lw, t_lw, (t_last, lam_last, w, xi) = _long_wave_limit(s, s_mid, family, bracket, n_scan, xtol)
+        value, err = t0, e0
+        how = ("long-wavelength limit: fixed-q_par thresholds of the edge-localised mode on the widest strip, "
+               "t0 + c q^2 + d q^4 at q_par -> 0; error: the quartic term's effect, the next narrower strip, xtol")
+        r = {**r, "q_par": 0.0, "eigenvalue": lam_last}
+        long_wave = (q_lw, t_lw)
     ds = _result(s, value, err, r, w, xi, {"extrapolation": how, "beam_cut": int(bool(beam_cut))})
     ds["value_by_width"] = ("width", np.array(vals))
     ds["q_par_by_width"] = ("width", np.array(qs))
+    if long_wave is not None:
+        ds["value_by_q"] = ("q_sample", long_wave[1], {"long_name": "edge-mode threshold at fixed q_par"})
+        ds = ds.assign_coords(q_sample=long_wave[0])
     return ds.assign_coords(width=np.array(ws))
+
+
+#: q_par / (π/|T|) of the fixed-wavevector thresholds extrapolated to q_par -> 0. Small:
+#: for the Fig. 2 armchair edge t(q) - t(0) follows c q² only below q ~ 0.01 π/|T| (at
+#: q = π/(32|T|)..π/(128|T|) a quartic fit is off by 2e-5).
+LONG_WAVE_Q = (1 / 256, 1 / 512, 1 / 1024)
+
+
+def _edge_threshold_at_q(s, family, bracket, q, n_scan, xtol):
+    r"""Smallest t at which an edge-localised mode (edge weight ≥ ``LOCALISED``) at the
+    fixed wavevector ``q`` has Re λ < 0 (a scan, then Brent); and that mode's weights."""
+    def modes(t):
+        lam, right, _ = _eig_vectors(s, q, family(t))
+        w, xi = edge_weights(s, right[None])
+        loc = w[0].sum(axis=0) >= LOCALISED
+        return lam, loc, w[0], xi[0]
+
+    def g(t):
+        lam, loc, _, _ = modes(t)
+        if not loc.any():
+            return np.inf
+        return float(lam.real[loc].min()) + STABLE_RTOL * float(np.abs(lam).max())
+
+    a, b = _bracket(bracket)
+    ts = np.linspace(a, b, 4 * n_scan)
+    prev = ts[0]
+    for t in ts[1:]:
+        if g(t) < 0:
+            t = optimize.brentq(g, prev, t, xtol=xtol, rtol=4 * np.finfo(float).eps)
+            lam, loc, w, xi = modes(t + 10 * xtol)
+            band = int(np.argmin(np.where(loc, lam.real, np.inf)))
+            return t, complex(lam[band]), w[:, band], float(xi[band])
+        prev = t
+    raise ValueError(f"no edge-localised mode at q_par = {q:.4g} goes unstable in the bracket {bracket!r}")
+
+
+def _long_wave_limit(s_wide, s_mid, family, bracket, n_scan, xtol):
+    r"""The edge-mode threshold as q_par -> 0: fixed-q thresholds t(q) of the edge-localised
+    mode on the widest strip at ``LONG_WAVE_Q``, fitted by :math:`t_0 + c q^2 + d q^4` (t is
+    even in q and smooth at an edge mode's q -> 0). Error: the change of t_0 when the
+    quartic term is dropped (the two smallest q, a quadratic), plus the change from the
+    next narrower strip at the smallest q, plus the root tolerance."""
+    X = np.pi / s_wide.period
+    qs = X * np.array(LONG_WAVE_Q)
+    res = [_edge_threshold_at_q(s_wide, family, bracket, q, n_scan, xtol) for q in qs]
+    ts = np.array([r[0] for r in res])
+    q2 = qs ** 2
+    t0 = np.linalg.solve(np.stack([np.ones(3), q2, q2 ** 2], axis=1), ts)[0]
+    t0_quad = ts[2] - (ts[1] - ts[2]) / (q2[1] - q2[2]) * q2[2]
+    t_mid = _edge_threshold_at_q(s_mid, family, bracket, qs[-1], n_scan, xtol)[0]
+    err = abs(t0 - t0_quad) + abs(ts[-1] - t_mid) + 2 * xtol
+    return t0, err, qs, ts, res[-1]
 
 
 def _result(s, t, err, r, w, xi, extra):

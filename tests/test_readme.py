@@ -4,6 +4,7 @@ import pathlib
 import re
 
 import matplotlib
+import pytest
 
 matplotlib.use("Agg")
 
@@ -60,3 +61,18 @@ def test_readme_zigzag_threshold_is_edge_thresholds_and_printed_to_its_error():
     thr = ob.edge_threshold(ob.honeycomb(), "zigzag", fig2, (3.8, 4.0), widths=(6, 12, 24), n_scan=3)
     assert abs(value - float(thr.value)) <= float(thr.error) + half_ulp
     assert np.isclose(float(thr.error), err, rtol=0.1)
+
+
+@pytest.mark.slow
+def test_readme_armchair_threshold_is_edge_thresholds():
+    # ~2 min: the default widths (14, 28, 56) and the long-wavelength limit
+    import oddbands as ob
+
+    row = re.search(r"\| armchair \| ([0-9.]+) ± ([0-9.e+-]+) \|", README)
+    assert row, "the README's threshold table has no armchair row"
+    text, err = row.group(1), float(row.group(2))
+    assert 0.5 * 10.0 ** -len(text.split(".")[1]) <= err
+    fig2 = lambda t: dict(k1=9.6, k2=0.4, ko1=t, ko2=-t / 6)  # noqa: E731
+    thr = ob.edge_threshold(ob.honeycomb(), "armchair", fig2, (3.0, 6.0))
+    assert abs(float(text) - float(thr.value)) <= float(thr.error) + 0.5 * 10.0 ** -len(text.split(".")[1])
+    assert abs(float(thr.error) - err) <= 0.1 * err

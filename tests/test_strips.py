@@ -501,3 +501,20 @@ def test_cached_strips_cannot_be_edited_in_place():
         perm[0] = 1
     with pytest.raises(dataclasses.FrozenInstanceError):
         s.width = 4
+
+
+def test_armchair_long_wavelength_limit_against_a_direct_small_q_threshold():
+    # the armchair edge's threshold falls toward q_par -> 0; the limit extrapolated from
+    # fixed-q_par thresholds (LONG_WAVE_Q) must agree, within its error, with a direct
+    # threshold at a much smaller q_par (q = π/(8192 |T|): c q² ~ 6e-8 left there) computed
+    # on the same strip. (Not on a much narrower one: there, at q_par ≲ 1e-3/(W w), the
+    # strip's own long-wavelength modes shift it, by 3.5e-4 for W = 14 at that q.)
+    s, s_mid = ob.strip(HC, "armchair", 28), ob.strip(HC, "armchair", 14)
+    bracket = (5.3, 5.6)
+    t0, err, qs, ts, last = edges._long_wave_limit(s, s_mid, fig2, bracket, 3, 1e-10)
+    assert np.all(np.diff(ts) < 0)  # it falls as q_par -> 0
+    assert err < 1e-5
+    q = np.pi / s.period / 8192
+    direct = edges._edge_threshold_at_q(s, fig2, bracket, q, 3, 1e-10)
+    assert abs(direct[0] - t0) <= err
+    assert direct[3] < 1.0  # the mode followed is edge-localised (ξ ≈ 0.74 a)
