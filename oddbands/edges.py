@@ -320,6 +320,10 @@ def edge_threshold(lattice: Lattice, direction, family, bracket, width=None, *, 
     (the edges couple through :math:`e^{-Ww/\xi}`: r ≪ 1); a long-wavelength edge mode
     whose threshold falls as q_par → 0 is limited by the beam cut and converges slowly
     (r ~ 1/2: a larger error). Anything else returns t3 with the spread as its error.
+    When the widest strip's minimum sits at the beam cut (the threshold still falling
+    toward long wavelengths), the limit q_par -> 0 of the edge-localised mode itself is
+    taken instead (:func:`_long_wave_limit`: fixed-q_par thresholds at ``LONG_WAVE_Q`` on
+    the widest strip, a fit in q²; ``value_by_q`` on dim ``q_sample``; ``q_par`` = 0).
     """
     if width is not None:
         s = strip(lattice, direction, width, edges)

@@ -501,6 +501,31 @@ def _eig(s, q, D, fast=True, left=True):
     return lam, V, None
 
 
+def _bound(lam, V, eta):
+    r"""Per-eigenvalue bound of :mod:`oddbands.accuracy` from this solve's own right vectors
+    ``V`` (the edge weights need them anyway; a fresh eig for the bound cost 2-7x the solve):
+    :math:`\kappa_i = \|v_i\|\|w_i\|` with the left vectors the rows of :math:`V^{-1}`,
+    :math:`g_i` the gap, a cluster within 4η bounded by its worst member, then
+    ``accuracy._cap`` (κη, or the square-root regime near an EP)."""
+    from .accuracy import _cap
+
+    try:
+        W = np.linalg.inv(V)
+        kap = np.linalg.norm(V, axis=-2) * np.linalg.norm(W, axis=-1)
+    except np.linalg.LinAlgError:
+        kap = np.full(lam.shape, np.inf)
+    kap = np.where(np.isfinite(kap), kap, np.inf)
+    m = lam.shape[-1]
+    diff = np.abs(lam[..., :, None] - lam[..., None, :])
+    near = diff <= 4 * eta[..., None]
+    diff[..., np.arange(m), np.arange(m)] = np.inf
+    gap = diff.min(axis=-1)
+    kg = np.where(np.isfinite(kap), kap * gap, 0.0)
+    kappa = np.where(near, kap[..., None, :], 0.0).max(axis=-1)
+    kgap = np.where(near, kg[..., None, :], 0.0).max(axis=-1)
+    return _cap(kappa, kgap, eta)
+
+
 def strip_spectrum(s: Strip, q_par, *, vectors=False, gamma=1.0, omega=True, edge_depth=None, fast=True,
                    error_bound=True, **params):
     r"""Spectrum of a strip: eigenvalues, edge weights and localisation lengths on (q_par, band).
@@ -517,8 +542,8 @@ def strip_spectrum(s: Strip, q_par, *, vectors=False, gamma=1.0, omega=True, edg
     ``error_bound`` says so.
 
     ``error_bound`` (default True): per eigenvalue, the first-order estimate of
-    :mod:`oddbands.accuracy` (``_general_bound``: κ_i from a fresh eig's left and right
-    vectors, capped by the square-root regime near an EP) with the backward error
+    :mod:`oddbands.accuracy` (κ_i from this solve's left and right vectors, capped by the
+    square-root regime near an EP: :func:`_bound`) with the backward error
     :math:`\eta = 4m\epsilon\|D(q_\parallel)\|_F`, the bulk's constant for an m x m
     eigensolve with ‖D‖_F in place of its bond-sum bound of ‖D‖_F.
 
@@ -568,10 +593,8 @@ def strip_spectrum(s: Strip, q_par, *, vectors=False, gamma=1.0, omega=True, edg
                                 {"long_name": "2 × mean distance from the heavier edge", "units": "a"}),
     }
     if error_bound:
-        from .accuracy import _general_bound
-
         eta = 4 * m * np.finfo(float).eps * np.linalg.norm(D, axis=(-2, -1))[:, None]
-        data["error_bound"] = (("q_par", "band"), _general_bound(D, lam, eta),
+        data["error_bound"] = (("q_par", "band"), _bound(lam, right, eta),
                                {"long_name": "error estimate of λ", "units": "k",
                                 "definition": "oddbands.accuracy (κ η, η = 4 m ε ‖D‖_F)"})
     if omega:
