@@ -2,7 +2,8 @@ r"""Edge instabilities, open-boundary spectra and the non-Hermitian skin effect 
 
 **Edge threshold.** A strip is linearly unstable when some mode grows,
 :math:`\min_{q_\parallel, n}\mathrm{Re}\,\lambda_n(q_\parallel) < 0` (``conventions`` item 4;
-the two translations at :math:`q_\parallel = 0` are exact zeros and excluded).
+with both edges free the two translations at :math:`q_\parallel = 0` are exact zeros and
+excluded; a clamped edge removes them, and then nothing is excluded).
 :func:`edge_threshold` finds the smallest value of a scalar t along a parameter family at
 which that happens, the unstable :math:`q_\parallel`, and whether the mode lives at the
 edges; ``width=None`` extrapolates to the semi-infinite edge.
@@ -31,6 +32,7 @@ first-order error bound :math:`\kappa_i\,N\varepsilon\,\|D\|_2` (N the size).
 from __future__ import annotations
 
 import json
+import numbers
 
 import numpy as np
 import scipy.linalg as sla
@@ -68,12 +70,24 @@ def _symmetric_zone(s, params):
     return True
 
 
+def _translations(s):
+    """Exact zero modes at q_par = 0: the two rigid translations, present only when both edges
+    are free (a clamped edge pins the strip: every q_par = 0 mode is a real mode)."""
+    return 2 if tuple(s.edges) == ("free", "free") else 0
+
+
+def _drop_translations(s, ev):
+    """The eigenvalues ``ev`` at q_par = 0 without the translations (the smallest |λ|)."""
+    return ev[np.argsort(np.abs(ev))[_translations(s):]]
+
+
 def strip_min_re(s: Strip, n_q=64, *, q_hint=None, q_min=0.0, **params):
     r"""Least-stable mode of a strip: :math:`\min_{q_\parallel,n}\mathrm{Re}\,\lambda_n`.
 
     A grid of ``n_q`` points on the zone (half of it when the spectrum is even in
     q_par) plus ``q_hint``, then a bounded scalar minimisation around the best point.
-    The two translations at q_par = 0 are excluded, and so is ``|q_par| < q_min``.
+    The two translations at q_par = 0 are excluded (free edges only: a clamped strip has
+    none), and so is ``|q_par| < q_min``.
 
     Returns
     -------
@@ -92,14 +106,14 @@ def strip_min_re(s: Strip, n_q=64, *, q_hint=None, q_min=0.0, **params):
     re = lam.real.copy()
     z = np.flatnonzero(q == 0)
     for k in z:
-        re[k, np.argsort(np.abs(lam[k]))[:2]] = np.inf
+        re[k, np.argsort(np.abs(lam[k]))[:_translations(s)]] = np.inf
     i = int(np.argmin(re.min(axis=1)))
     best, qb = float(re[i].min()), float(q[i])
 
     def f(x):
         ev = strip_eigvals(s, [x], **params)[0]
         if x == 0:
-            ev = ev[np.argsort(np.abs(ev))[2:]]
+            ev = _drop_translations(s, ev)
         return float(ev.real.min())
 
     step = 2 * X / n_q
@@ -114,7 +128,7 @@ def strip_min_re(s: Strip, n_q=64, *, q_hint=None, q_min=0.0, **params):
             best, qb = float(res.fun), float(res.x)
     ev = strip_eigvals(s, [qb], **params)[0]
     if qb == 0:
-        ev = ev[np.argsort(np.abs(ev))[2:]]
+        ev = _drop_translations(s, ev)
     return {"min_re": best, "q_par": qb, "scale": scale, "eigenvalue": complex(ev[np.argmin(ev.real)])}
 
 
@@ -125,11 +139,38 @@ def _check_family(family, t):
     return p
 
 
-def _first_crossing(g, bracket, n_scan, xtol):
-    """Smallest root of a continuous g on [a, b] with g(a) >= 0: a scan, then Brent."""
-    a, b = (float(v) for v in bracket)
+def _bracket(bracket):
+    """(low, high) as floats: two finite real numbers with low < high, else a ValueError."""
+    try:
+        items = tuple(bracket)
+    except TypeError:
+        raise ValueError(f"bracket must be a pair (low, high) of numbers, got {bracket!r}") from None
+    if len(items) != 2 or any(isinstance(v, (str, bytes, bool)) for v in items):
+        raise ValueError(f"bracket must be a pair (low, high) of numbers, got {bracket!r}")
+    try:
+        a, b = (float(v) for v in items)
+    except (TypeError, ValueError):
+        raise ValueError(f"bracket must be a pair (low, high) of real numbers, got {bracket!r}") from None
+    if not (np.isfinite(a) and np.isfinite(b)):
+        raise ValueError(f"bracket must be finite, got {bracket!r}")
     if not b > a:
         raise ValueError(f"bracket must be (low, high) with low < high, got {bracket!r}")
+    return a, b
+
+
+def _complex_number(x, name):
+    """A user's complex number (never parsed from a string), finite."""
+    if isinstance(x, (str, bytes, bool)) or not isinstance(x, (numbers.Number, np.number)):
+        raise ValueError(f"{name} must be a number (complex allowed), got {x!r}")
+    z = complex(x)
+    if not np.isfinite(z):
+        raise ValueError(f"{name} must be finite, got {x!r}")
+    return z
+
+
+def _first_crossing(g, bracket, n_scan, xtol):
+    """Smallest root of a continuous g on [a, b] with g(a) >= 0: a scan, then Brent."""
+    a, b = _bracket(bracket)
     ts = np.linspace(a, b, n_scan)
     prev_t, prev_g = ts[0], g(ts[0])
     if prev_g < 0:
@@ -163,7 +204,7 @@ def _local_min_re(s, q0, step, params, q_min=0.0):
     def f(x):
         ev = strip_eigvals(s, [x], **params)[0]
         if abs(x) < 1e-12 * X:
-            ev = ev[np.argsort(np.abs(ev))[2:]]
+            ev = _drop_translations(s, ev)
         return float(ev.real.min())
 
     lo, hi = max(-X, q0 - step), min(X, q0 + step)
@@ -179,7 +220,7 @@ def _threshold_at(s, family, bracket, n_q, n_scan, xtol, q_hint=None, q_min=0.0)
         r = strip_min_re(s, n_q, q_hint=q_hint, q_min=q_min, **_check_family(family, t))
         return r["min_re"] + STABLE_RTOL * r["scale"]
 
-    a, b = (float(v) for v in bracket)
+    a, b = _bracket(bracket)
     for _ in range(3):
         # the scan finds the first unstable sample and its mode; Brent then follows that
         # mode only (a local search in q_par); a full check below t* guards against another
@@ -215,7 +256,8 @@ def _threshold_at(s, family, bracket, n_q, n_scan, xtol, q_hint=None, q_min=0.0)
     params = family(t + 10 * xtol)
     r = strip_min_re(s, n_q, q_hint=q_hint, q_min=q_min, **params)
     lam, right, _ = _eig_vectors(s, r["q_par"], params)
-    band = int(np.argmin(np.where(np.abs(lam) <= 1e-12 * r["scale"], np.inf, lam.real)))
+    zero = np.abs(lam) <= 1e-12 * r["scale"] if _translations(s) else np.zeros(lam.shape, bool)
+    band = int(np.argmin(np.where(zero, np.inf, lam.real)))
     weight, xi = edge_weights(s, right[None])
     # the criterion's tolerance moves t* by STABLE_RTOL max|λ| / |d min Re λ / dt|
     dt = 1e-4 * max(1.0, abs(t))
@@ -278,6 +320,10 @@ def edge_threshold(lattice: Lattice, direction, family, bracket, width=None, *, 
     (the edges couple through :math:`e^{-Ww/\xi}`: r ≪ 1); a long-wavelength edge mode
     whose threshold falls as q_par → 0 is limited by the beam cut and converges slowly
     (r ~ 1/2: a larger error). Anything else returns t3 with the spread as its error.
+    When the widest strip's minimum sits at the beam cut (the threshold still falling
+    toward long wavelengths), the limit q_par -> 0 of the edge-localised mode itself is
+    taken instead (:func:`_long_wave_limit`: fixed-q_par thresholds at ``LONG_WAVE_Q`` on
+    the widest strip, a fit in q²; ``value_by_q`` on dim ``q_sample``; ``q_par`` = 0).
     """
     if width is not None:
         s = strip(lattice, direction, width, edges)
@@ -288,7 +334,14 @@ def edge_threshold(lattice: Lattice, direction, family, bracket, width=None, *, 
         s0 = strip(lattice, direction, 1, edges)
         w0 = max(WIDTHS[0], int(np.ceil(2 * np.pi / (0.5 * np.pi / s0.period) / s0.cell_width)))
         widths = (w0, 2 * w0, 4 * w0)
-    ws = tuple(int(v) for v in widths)
+    try:
+        items = tuple(widths)
+    except TypeError:
+        raise ValueError(f"widths must be three increasing integers, got {widths!r}") from None
+    if not all(isinstance(v, (int, np.integer)) and not isinstance(v, bool) and v >= 1 for v in items):
+        # a float width is not rounded silently: 4.5 cells is no strip
+        raise ValueError(f"widths must be positive integers (cells across), got {widths!r}")
+    ws = tuple(int(v) for v in items)
     if len(ws) != 3 or not all(b > a for a, b in zip(ws, ws[1:])):
         raise ValueError(f"widths must be three increasing integers, got {widths!r}")
     vals, qs, last = [], [], None
@@ -318,16 +371,84 @@ def edge_threshold(lattice: Lattice, direction, family, bracket, width=None, *, 
     else:
         value, err = t3, max(abs(d32), abs(d21)) + xtol
         how = "not monotone in width: the widest strip, error the spread"
+    long_wave = None
+    if beam_cut and abs(abs(qs[-1]) - q_min) <= 1e-3 * q_min:
+        # the widest strip's least-stable mode sits at the beam cut: the edge's threshold falls
+        # toward long wavelengths, where a strip's own (beam) modes hide it; follow the
+        # edge-localised mode itself at a few fixed q_par below the cut and take q_par -> 0
+        s_mid = strip(lattice, direction, ws[1], edges)
+        t0, e0, q_lw, t_lw, (t_last, lam_last, w, xi) = _long_wave_limit(s, s_mid, family, bracket, n_scan, xtol)
+        value, err = t0, e0
+        how = ("long-wavelength limit: fixed-q_par thresholds of the edge-localised mode on the widest strip, "
+               "t0 + c q^2 + d q^4 at q_par -> 0; error: the quartic term's effect, the next narrower strip, xtol")
+        r = {**r, "q_par": 0.0, "eigenvalue": lam_last}
+        long_wave = (q_lw, t_lw)
     ds = _result(s, value, err, r, w, xi, {"extrapolation": how, "beam_cut": int(bool(beam_cut))})
     ds["value_by_width"] = ("width", np.array(vals))
     ds["q_par_by_width"] = ("width", np.array(qs))
+    if long_wave is not None:
+        ds["value_by_q"] = ("q_sample", long_wave[1], {"long_name": "edge-mode threshold at fixed q_par"})
+        ds = ds.assign_coords(q_sample=long_wave[0])
     return ds.assign_coords(width=np.array(ws))
+
+
+#: q_par / (π/|T|) of the fixed-wavevector thresholds extrapolated to q_par -> 0. Small:
+#: for the Fig. 2 armchair edge t(q) - t(0) follows c q² only below q ~ 0.01 π/|T| (at
+#: q = π/(32|T|)..π/(128|T|) a quartic fit is off by 2e-5).
+LONG_WAVE_Q = (1 / 256, 1 / 512, 1 / 1024)
+
+
+def _edge_threshold_at_q(s, family, bracket, q, n_scan, xtol):
+    r"""Smallest t at which an edge-localised mode (edge weight ≥ ``LOCALISED``) at the
+    fixed wavevector ``q`` has Re λ < 0 (a scan, then Brent); and that mode's weights."""
+    def modes(t):
+        lam, right, _ = _eig_vectors(s, q, family(t))
+        w, xi = edge_weights(s, right[None])
+        loc = w[0].sum(axis=0) >= LOCALISED
+        return lam, loc, w[0], xi[0]
+
+    def g(t):
+        lam, loc, _, _ = modes(t)
+        if not loc.any():
+            return np.inf
+        return float(lam.real[loc].min()) + STABLE_RTOL * float(np.abs(lam).max())
+
+    a, b = _bracket(bracket)
+    ts = np.linspace(a, b, 4 * n_scan)
+    prev = ts[0]
+    for t in ts[1:]:
+        if g(t) < 0:
+            t = optimize.brentq(g, prev, t, xtol=xtol, rtol=4 * np.finfo(float).eps)
+            lam, loc, w, xi = modes(t + 10 * xtol)
+            band = int(np.argmin(np.where(loc, lam.real, np.inf)))
+            return t, complex(lam[band]), w[:, band], float(xi[band])
+        prev = t
+    raise ValueError(f"no edge-localised mode at q_par = {q:.4g} goes unstable in the bracket {bracket!r}")
+
+
+def _long_wave_limit(s_wide, s_mid, family, bracket, n_scan, xtol):
+    r"""The edge-mode threshold as q_par -> 0: fixed-q thresholds t(q) of the edge-localised
+    mode on the widest strip at ``LONG_WAVE_Q``, fitted by :math:`t_0 + c q^2 + d q^4` (t is
+    even in q and smooth at an edge mode's q -> 0). Error: the change of t_0 when the
+    quartic term is dropped (the two smallest q, a quadratic), plus the change from the
+    next narrower strip at the smallest q, plus the root tolerance."""
+    X = np.pi / s_wide.period
+    qs = X * np.array(LONG_WAVE_Q)
+    res = [_edge_threshold_at_q(s_wide, family, bracket, q, n_scan, xtol) for q in qs]
+    ts = np.array([r[0] for r in res])
+    q2 = qs ** 2
+    t0 = np.linalg.solve(np.stack([np.ones(3), q2, q2 ** 2], axis=1), ts)[0]
+    t0_quad = ts[2] - (ts[1] - ts[2]) / (q2[1] - q2[2]) * q2[2]
+    t_mid = _edge_threshold_at_q(s_mid, family, bracket, qs[-1], n_scan, xtol)[0]
+    err = abs(t0 - t0_quad) + abs(ts[-1] - t_mid) + 2 * xtol
+    return t0, err, qs, ts, res[-1]
 
 
 def _result(s, t, err, r, w, xi, extra):
     attrs = {"strip": json.dumps(s.describe()), "lattice": s.lattice.name, "direction": list(s.direction),
              "edges": " ".join(s.edges), "conventions": conventions.CONVENTIONS_VERSION,
-             "criterion": f"min Re λ < -{STABLE_RTOL} max|λ| over q_par, translations at q_par = 0 excluded",
+             "criterion": f"min Re λ < -{STABLE_RTOL} max|λ| over q_par"
+                          + (", translations at q_par = 0 excluded" if _translations(s) else ""),
              **extra}
     return xr.Dataset(
         {"value": ((), float(t), {"long_name": "threshold t*"}),
@@ -354,9 +475,7 @@ def spectral_winding(s: Strip, lambda_ref, *, n=256, max_n=1 << 12, **params) ->
     ValueError
         When ``lambda_ref`` is within 1e-8 max|λ| of the periodic spectrum (W undefined).
     """
-    lam_ref = complex(lambda_ref)
-    if not np.isfinite(lam_ref):
-        raise ValueError(f"lambda_ref must be finite, got {lambda_ref!r}")
+    lam_ref = _complex_number(lambda_ref, "lambda_ref")
     while True:
         theta = 2 * np.pi * np.arange(n) / n
         lam = np.linalg.eigvals(strip_matrix(s, theta / s.period, **params))
@@ -384,7 +503,7 @@ def winding_by_roots(s: Strip, lambda_ref, **params) -> int:
     R = int(alphas.max())
     m = s.dim
     C = [H[a].copy() for a in range(2 * R + 1)]  # coefficient of z^(alpha + R)
-    C[R] = C[R] - complex(lambda_ref) * np.eye(m)
+    C[R] = C[R] - _complex_number(lambda_ref, "lambda_ref") * np.eye(m)
     deg = 2 * R
     A = np.zeros((deg * m, deg * m), dtype=complex)
     B = np.eye(deg * m, dtype=complex)
@@ -406,7 +525,7 @@ def open_matrix(s: Strip, length: int, *, ends="free", **params) -> sps.csr_arra
     adds K to its ends' blocks and −K to the coupling, ``conventions`` item 3), is taken
     off. ``ends="clamped"`` keeps it (the cells beyond are fixed). Index ``n m + c``.
     """
-    if not isinstance(length, (int, np.integer)) or length < 1:
+    if not isinstance(length, (int, np.integer)) or isinstance(length, bool) or length < 1:
         raise ValueError(f"length must be a positive integer, got {length!r}")
     if ends not in ("free", "clamped"):
         raise ValueError(f"ends must be 'free' or 'clamped', got {ends!r}")
@@ -432,6 +551,39 @@ def open_matrix(s: Strip, length: int, *, ends="free", **params) -> sps.csr_arra
             corr[out] += onsite
         D = D + sps.block_diag(list(corr), format="csr")
     return sps.csr_array(D)
+
+
+def _left_vectors(D, lam, floor, steps=8):
+    r"""Left eigenvectors of sparse ``D`` at its computed eigenvalues ``lam``, and each one's
+    residual :math:`\|D^\dagger w - \bar\lambda_i w\|` (w unit).
+
+    Inverse iteration on :math:`D^\dagger - \bar\lambda_i` (one sparse LU per eigenvalue), so
+    each left vector belongs to the very λ_i of its right vector. (A second ARPACK run on
+    :math:`D^\dagger` returns its own set of eigenvalues, which at κ ≳ 1e8 need not be the
+    same set: pairing the two mixed up the conditions by factors up to 1e6.) The shift is
+    λ_i itself, so a step or two converges, down to the backward error λ_i really has; the
+    iteration stops when the residual is below ``floor``.
+    """
+    from scipy.sparse.linalg import splu
+
+    N = D.shape[0]
+    A = sps.csc_array(D.conj().T.astype(complex))
+    eye = sps.eye_array(N, dtype=complex, format="csc")
+    rng = np.random.default_rng(0)
+    out = np.empty((N, len(lam)), dtype=complex)
+    res = np.empty(len(lam))
+    for i, z in enumerate(lam):
+        # off the computed λ by a round-off so that the LU is never exactly singular
+        lu = splu(sps.csc_array(A - (np.conj(z) + floor[i]) * eye))
+        w = rng.standard_normal(N) + 1j * rng.standard_normal(N)
+        for _ in range(steps):
+            w = lu.solve(w)
+            w = w / np.linalg.norm(w)
+            res[i] = np.linalg.norm(A @ w - np.conj(z) * w)
+            if res[i] <= floor[i]:
+                break
+        out[:, i] = w
+    return out, res
 
 
 #: Largest open piece solved densely by default.
@@ -466,7 +618,9 @@ def open_spectrum(s: Strip, length: int, *, ends="free", n_modes=None, target=0.
     xarray.Dataset on dim ``mode``
         ``eigenvalue``; ``condition`` κ_i; ``error_bound`` κ_i N ε ‖D‖₂ (first order, with
         the backward-error growth factor p(N) = N of the QR algorithm: what double
-        precision can promise for that eigenvalue); ``skin`` = Σ_n ρ_n
+        precision can promise for that eigenvalue; for ``n_modes``, with the larger of
+        that and the residuals of the right (ARPACK) and left (inverse iteration at the
+        same λ_i) vectors as the backward error); ``skin`` = Σ_n ρ_n
         sign(n − (L−1)/2) ∈ [−1, 1] (−1: all weight in the first half, at the start);
         ``profile`` (mode, n) the weight per cell; with ``vectors``, ``right``.
     """
@@ -487,29 +641,34 @@ def open_spectrum(s: Strip, length: int, *, ends="free", n_modes=None, target=0.
 
         if not isinstance(n_modes, (int, np.integer)) or not 0 < n_modes < N - 1:
             raise ValueError(f"n_modes must be an integer with 0 < n_modes < {N - 1}, got {n_modes!r}")
-        sigma = complex(target)
+        sigma = _complex_number(target, "target")
         lam, vr = eigs(D.astype(complex), k=int(n_modes), sigma=sigma, which="LM")
-        laml, vl = eigs(D.conj().T.astype(complex), k=int(n_modes), sigma=np.conj(sigma), which="LM")
-        # pair each left vector with the right one of the same eigenvalue
-        _, col = optimize.linear_sum_assignment(np.abs(lam[:, None] - np.conj(laml)[None, :]))
-        vl = vl[:, col]
         from scipy.sparse.linalg import svds
 
         norm2 = float(svds(D.astype(complex), k=1, return_singular_vectors=False)[0])
+        vr = vr / np.linalg.norm(vr, axis=0)
+        # ARPACK's λ_i have their own backward error (its tolerance acts on (D - σ)^-1): the
+        # right and left residuals join N ε ‖D‖ in the bound below
+        resid = np.linalg.norm(D @ vr - vr * lam, axis=0)
+        floor = np.maximum(resid, N * np.finfo(float).eps * norm2)
+        vl, resl = _left_vectors(D, lam, floor)
+        resid = np.maximum(resid, resl)
+    eps = np.finfo(float).eps
+    eta = np.full(len(lam), N * eps * norm2) if n_modes is None else np.maximum(resid, N * eps * norm2)
     order = conventions.sort_order(lam)
-    lam, vl, vr = lam[order].astype(complex), vl[:, order], vr[:, order]
+    lam, vl, vr, eta = lam[order].astype(complex), vl[:, order], vr[:, order], eta[order]
     vr = vr / np.linalg.norm(vr, axis=0)
     vl = vl / np.linalg.norm(vl, axis=0)
     with np.errstate(divide="ignore"):
         cond = 1.0 / np.abs(np.einsum("im,im->m", vl.conj(), vr))
-    eps = np.finfo(float).eps
     rho = (np.abs(vr) ** 2).reshape(length, m, -1).sum(axis=1)  # (n, mode)
     sign = np.sign(np.arange(length) - (length - 1) / 2)
     skin = sign @ rho
     data = {
         "eigenvalue": (("mode",), lam, {"long_name": "open-boundary eigenvalue λ", "units": "k"}),
         "condition": (("mode",), cond, {"long_name": "eigenvalue condition number ‖w‖‖v‖/|w^H v|"}),
-        "error_bound": (("mode",), cond * N * eps * norm2, {"long_name": "first-order bound κ N ε ‖D‖₂", "units": "k"}),
+        "error_bound": (("mode",), cond * eta, {"long_name": "first-order bound κ η, η = N ε ‖D‖₂ "
+                                                 "(sparse: or the pair's residual if larger)", "units": "k"}),
         "skin": (("mode",), skin, {"long_name": "Σ_n ρ_n sign(n - (L-1)/2): -1 start, +1 end"}),
         "profile": (("n", "mode"), rho, {"long_name": "weight |u|² per cell along T"}),
     }

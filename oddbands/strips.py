@@ -501,8 +501,33 @@ def _eig(s, q, D, fast=True, left=True):
     return lam, V, None
 
 
+def _bound(lam, V, eta):
+    r"""Per-eigenvalue bound of :mod:`oddbands.accuracy` from this solve's own right vectors
+    ``V`` (the edge weights need them anyway; a fresh eig for the bound cost 2-7x the solve):
+    :math:`\kappa_i = \|v_i\|\|w_i\|` with the left vectors the rows of :math:`V^{-1}`,
+    :math:`g_i` the gap, a cluster within 4η bounded by its worst member, then
+    ``accuracy._cap`` (κη, or the square-root regime near an EP)."""
+    from .accuracy import _cap
+
+    try:
+        W = np.linalg.inv(V)
+        kap = np.linalg.norm(V, axis=-2) * np.linalg.norm(W, axis=-1)
+    except np.linalg.LinAlgError:
+        kap = np.full(lam.shape, np.inf)
+    kap = np.where(np.isfinite(kap), kap, np.inf)
+    m = lam.shape[-1]
+    diff = np.abs(lam[..., :, None] - lam[..., None, :])
+    near = diff <= 4 * eta[..., None]
+    diff[..., np.arange(m), np.arange(m)] = np.inf
+    gap = diff.min(axis=-1)
+    kg = np.where(np.isfinite(kap), kap * gap, 0.0)
+    kappa = np.where(near, kap[..., None, :], 0.0).max(axis=-1)
+    kgap = np.where(near, kg[..., None, :], 0.0).max(axis=-1)
+    return _cap(kappa, kgap, eta)
+
+
 def strip_spectrum(s: Strip, q_par, *, vectors=False, gamma=1.0, omega=True, edge_depth=None, fast=True,
-                   **params):
+                   error_bound=True, **params):
     r"""Spectrum of a strip: eigenvalues, edge weights and localisation lengths on (q_par, band).
 
     Called by :func:`oddbands.spectrum` when given a :class:`Strip`. Eigenpairs of
@@ -513,12 +538,19 @@ def strip_spectrum(s: Strip, q_par, *, vectors=False, gamma=1.0, omega=True, edg
     times cheaper); ``False`` always uses the complex solver (the reference).
 
     Near q∥ = 0 the two acoustic eigenvalues keep the solver's absolute accuracy
-    ε‖D‖ (the bulk's translation-basis refinement is not applied to strips).
+    ε‖D‖ (the bulk's translation-basis refinement is not applied to strips), and
+    ``error_bound`` says so.
+
+    ``error_bound`` (default True): per eigenvalue, the first-order estimate of
+    :mod:`oddbands.accuracy` (κ_i from this solve's left and right vectors, capped by the
+    square-root regime near an EP: :func:`_bound`) with the backward error
+    :math:`\eta = 4m\epsilon\|D(q_\parallel)\|_F`, the bulk's constant for an m x m
+    eigensolve with ‖D‖_F in place of its bond-sum bound of ‖D‖_F.
 
     Returns
     -------
     xarray.Dataset
-        ``eigenvalue``, ``omega`` (q_par, band); ``edge_weight`` (q_par, edge, band) with
+        ``eigenvalue``, ``error_bound``, ``omega`` (q_par, band); ``edge_weight`` (q_par, edge, band) with
         ``edge = ["lower", "upper"]``; ``localisation_length`` (q_par, band); with
         ``vectors``, ``right`` and ``left`` (q_par, component, band) and per-component
         coords ``site``, ``axis``, ``cell``, ``h``. Swept parameters come first.
@@ -536,7 +568,8 @@ def strip_spectrum(s: Strip, q_par, *, vectors=False, gamma=1.0, omega=True, edg
         # a dim of the parameter's name
         name = next(iter(swept))
         parts = [strip_spectrum(s, q, vectors=vectors, gamma=gamma, omega=omega, edge_depth=edge_depth,
-                                fast=fast, **{**params, name: float(v)}) for v in swept[name]]
+                                fast=fast, error_bound=error_bound, **{**params, name: float(v)})
+                 for v in swept[name]]
         ds = xr.concat(parts, dim=name, coords="minimal", compat="override", join="override",
                        combine_attrs="override")
         ds.attrs["swept"] = " ".join(swept)
@@ -559,6 +592,11 @@ def strip_spectrum(s: Strip, q_par, *, vectors=False, gamma=1.0, omega=True, edg
         "localisation_length": (("q_par", "band"), xi,
                                 {"long_name": "2 × mean distance from the heavier edge", "units": "a"}),
     }
+    if error_bound:
+        eta = 4 * m * np.finfo(float).eps * np.linalg.norm(D, axis=(-2, -1))[:, None]
+        data["error_bound"] = (("q_par", "band"), _bound(lam, right, eta),
+                               {"long_name": "error estimate of λ", "units": "k",
+                                "definition": "oddbands.accuracy (κ η, η = 4 m ε ‖D‖_F)"})
     if omega:
         data["omega"] = (("q_par", "band"), conventions.omega_from_eigenvalue(lam, gamma),
                          {"long_name": "complex frequency ω", "definition": "ω = -i λ / γ", "units": "k/γ"})

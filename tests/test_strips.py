@@ -116,10 +116,11 @@ def test_strip_bands_fill_in_the_projected_bulk_bands():
     s0 = ob.strip(HC, "zigzag", 1)
     qperp = np.linspace(-6, 6, 241)
     qq = q_par * s0.tangent + qperp[:, None] * s0.normal
-    bulk = ob.spectrum(HC, qq, fast=False, **params).eigenvalue.values.ravel()
+    # eigenvalues only (error_bound=False): the bounds were most of this test's time
+    bulk = ob.spectrum(HC, qq, fast=False, error_bound=False, **params).eigenvalue.values.ravel()
     med, p90 = [], []
     for W in (6, 12, 24):
-        lam = ob.spectrum(ob.strip(HC, "zigzag", W), [q_par], **params).eigenvalue.values[0]
+        lam = ob.spectrum(ob.strip(HC, "zigzag", W), [q_par], error_bound=False, **params).eigenvalue.values[0]
         d = np.abs(bulk[:, None] - lam[None, :]).min(axis=1) / np.abs(bulk).max()
         med.append(np.median(d)), p90.append(np.quantile(d, 0.9))
     assert np.all(np.array(med[1:]) / med[:-1] < 0.7)
@@ -372,3 +373,148 @@ def test_width_extrapolation_error_covers_a_wider_strip():
     assert abs(float(r.value) - float(wide.value)) <= float(r.error) + 1e-5
     assert float(r.error) < 0.02
     assert abs(float(r.value) - r.value_by_width.values[-1]) <= float(r.error)
+
+
+def test_strip_spectrum_error_bound_covers_the_error_against_mpmath():
+    # a strip without inversion (complex characteristic polynomial), small enough for mpmath
+    s = ob.strip(staggered_honeycomb(), "zigzag", 2)
+    q = 0.83
+    ds = ob.spectrum(s, [q], **STAG)
+    assert ds.error_bound.dims == ds.eigenvalue.dims
+    D = strip_matrix(s, [q], **STAG)[0]
+    with mpmath.workdps(40):
+        exact = np.array([complex(z) for z in mpmath.eig(mpmath.matrix(D.tolist()), left=False, right=False)])
+    lam = ds.eigenvalue.values[0]
+    err = np.abs(lam[:, None] - exact[None, :]).min(axis=1)
+    bound = ds.error_bound.values[0]
+    assert np.all(err <= bound)
+    # informative: a few hundred ε‖D‖ at most for these well-separated eigenvalues
+    assert bound.max() < 1e3 * np.finfo(float).eps * np.abs(D).sum()
+    # the swept route carries it too, and a gauge strips do not have is refused
+    sw = ob.spectrum(s, [q], **{**STAG, "ko1": [0.2, 0.3]})
+    np.testing.assert_allclose(sw.error_bound.sel(ko1=0.2).values[0], bound, rtol=1e-6)
+    with pytest.raises(ValueError, match="gauge"):
+        ob.spectrum(s, [q], gauge="site", **STAG)
+
+
+@pytest.mark.parametrize("edge", ["clamped", ("free", "clamped")])
+def test_clamped_strips_keep_every_mode_at_q_par_zero(edge):
+    # a clamped edge pins the strip: no translations, so nothing at q_par = 0 is excluded;
+    # here (clamped zigzag, k1^o = 2) the least-stable mode of the zone is at q_par = 0 (the
+    # zone's minimum of min Re λ over a fine grid is there), and it must be reported there
+    from oddbands.strips import strip_eigvals
+
+    s = ob.strip(HC, "zigzag", 3, edge)
+    params = fig2(2.0)
+    q = np.linspace(-np.pi, np.pi, 401) / s.period
+    q[200] = 0.0
+    lam = strip_eigvals(s, q, **params)
+    assert np.argmin(lam.real.min(axis=1)) == 200
+    ev0 = lam[200]
+    assert np.abs(ev0).min() > 1e-3 * np.abs(lam).max()  # no zero mode at all
+    r = edges.strip_min_re(s, 16, **params)
+    assert r["q_par"] == 0.0
+    assert abs(r["eigenvalue"] - ev0[np.argmin(ev0.real)]) <= 1e-12 * np.abs(lam).max()
+    # with both edges free the two translations are the only modes dropped
+    f = ob.strip(HC, "zigzag", 3)
+    evf = strip_eigvals(f, [0.0], **params)[0]
+    kept = edges._drop_translations(f, evf)
+    assert len(kept) == len(evf) - 2 and np.abs(kept).min() > 1e-6 * np.abs(evf).max()
+    assert len(edges._drop_translations(s, ev0)) == len(ev0)
+
+
+def test_skin_side_from_an_open_sample_built_independently():
+    # the skin side checked on an open finite sample (oddbands.sample: its own bond
+    # assembly, not edges.open_matrix) of the lattice without inversion: each eigenvector's
+    # mean position along T, relative to the sample's centre, has the sign -sign W
+    # (W > 0: the start, the -T end); W by the companion-pencil roots
+    lat = staggered_honeycomb()
+    s = ob.strip(lat, "zigzag", 1)
+    L = 40
+    smp = finite_sample(lat, (L, 1), periodic=False, cell="primitive")
+    lam, V = np.linalg.eig(force_matrix(smp, **STAG).toarray())
+    x = np.asarray(smp.positions) @ s.tangent
+    rho = np.abs(V[0::2]) ** 2 + np.abs(V[1::2]) ** 2
+    rho = rho / rho.sum(axis=0)
+    shift = (x - 0.5 * (x.min() + x.max())) @ rho / (x.max() - x.min())  # in [-1/2, 1/2]
+    W = np.array([edges.winding_by_roots(s, z, **STAG) for z in lam])
+    wound = W != 0
+    assert wound.sum() > 0.8 * len(W)
+    assert np.all(np.sign(shift[wound]) == -np.sign(W[wound]))
+    assert np.median(np.abs(shift[wound])) > 0.3  # piled up at that end, not merely off-centre
+
+
+def test_sparse_conditions_pair_each_left_vector_with_its_own_eigenvalue():
+    # an open piece whose eigenvalues near the target have κ ~ 1e14: two separate ARPACK
+    # runs (D and D^H) return different sets there and pairing them misassigned κ by up to
+    # 1e6; left vectors by inverse iteration at each λ_i give the dense solver's κ (each
+    # an estimate to ~κε relative: a factor 2 allowed) and bounds that cover the difference
+    s = ob.strip(staggered_honeycomb(), "zigzag", 1)
+    dense = ob.open_spectrum(s, 60, **STAG)
+    for target, n_modes in ((2.8776082, 5), (2.8176101, 12)):
+        sp = ob.open_spectrum(s, 60, n_modes=n_modes, target=target, **STAG)
+        d = np.abs(sp.eigenvalue.values[:, None] - dense.eigenvalue.values[None, :])
+        k = d.argmin(axis=1)
+        assert len(set(k)) == n_modes
+        assert dense.condition.values[k].max() > 1e12  # the hard regime
+        ratio = sp.condition.values / dense.condition.values[k]
+        assert np.all((ratio > 0.5) & (ratio < 2))
+        assert np.all(d.min(axis=1) <= sp.error_bound.values + dense.error_bound.values[k])
+
+
+def test_bad_strip_inputs_are_refused_by_name():
+    s = ob.strip(HC, "zigzag", 1)
+    with pytest.raises(ValueError, match="widths must be positive integers"):
+        ob.edge_threshold(HC, "zigzag", fig2, (3.0, 6.0), widths=(4.5, 8, 16))
+    with pytest.raises(ValueError, match="length"):
+        ob.open_spectrum(s, True, **fig2(1.0))
+    with pytest.raises(ValueError, match="lambda_ref must be a number"):
+        ob.spectral_winding(s, "1+2j", **fig2(1.0))
+    with pytest.raises(ValueError, match="lambda_ref must be a number"):
+        edges.winding_by_roots(s, "1+2j", **fig2(1.0))
+    with pytest.raises(ValueError, match="target must be a number"):
+        ob.open_spectrum(s, 20, n_modes=3, target="1", **fig2(1.0))
+    for bad in [(np.nan, 6.0), (3.0, np.inf), ("3", 6.0), (3.0,)]:
+        with pytest.raises(ValueError, match="bracket"):
+            ob.edge_threshold(HC, "zigzag", fig2, bad, width=2)
+    # numbers of any numeric type still work
+    assert ob.spectral_winding(s, np.complex128(-1.0), **fig2(1.0)) == 0
+
+
+def test_cached_strips_cannot_be_edited_in_place():
+    # strip() hands every caller the same cached Strip: none of its arrays may be writable
+    # (an edit would silently change every later strip of that lattice), nor its fields
+    import dataclasses
+
+    from oddbands.strips import _harmonics, inversion
+
+    s = ob.strip(HC, "zigzag", 3, "clamped")
+    assert ob.strip(HC, "zigzag", 3, "clamped") is s
+    for name in ("free", "cell", "h", "x", "tangent", "normal"):
+        arr = getattr(s, name)
+        with pytest.raises(ValueError, match="read-only"):
+            arr[0] = arr[0] + 1
+    with pytest.raises(ValueError, match="read-only"):
+        _harmonics(s)[1][0, 0, 0, 0] = 1.0
+    perm = inversion(ob.strip(HC, "zigzag", 3))
+    with pytest.raises(ValueError, match="read-only"):
+        perm[0] = 1
+    with pytest.raises(dataclasses.FrozenInstanceError):
+        s.width = 4
+
+
+def test_armchair_long_wavelength_limit_against_a_direct_small_q_threshold():
+    # the armchair edge's threshold falls toward q_par -> 0; the limit extrapolated from
+    # fixed-q_par thresholds (LONG_WAVE_Q) must agree, within its error, with a direct
+    # threshold at a much smaller q_par (q = π/(8192 |T|): c q² ~ 6e-8 left there) computed
+    # on the same strip. (Not on a much narrower one: there, at q_par ≲ 1e-3/(W w), the
+    # strip's own long-wavelength modes shift it, by 3.5e-4 for W = 14 at that q.)
+    s, s_mid = ob.strip(HC, "armchair", 28), ob.strip(HC, "armchair", 14)
+    bracket = (5.3, 5.6)
+    t0, err, qs, ts, last = edges._long_wave_limit(s, s_mid, fig2, bracket, 3, 1e-10)
+    assert np.all(np.diff(ts) < 0)  # it falls as q_par -> 0
+    assert err < 1e-5
+    q = np.pi / s.period / 8192
+    direct = edges._edge_threshold_at_q(s, fig2, bracket, q, 3, 1e-10)
+    assert abs(direct[0] - t0) <= err
+    assert direct[3] < 1.0  # the mode followed is edge-localised (ξ ≈ 0.74 a)
