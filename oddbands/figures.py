@@ -66,6 +66,7 @@ def fig4b(out: Path, fast=False):
     ax.set_ylim(0, 0.65)
     inset = ax.inset_axes([0.03, 0.04, 0.36, 0.62])
     plot_zone_map(region, ax=inset, zone=brillouin_zone(lat))
+    inset.set_title(r"waves at $k^o/k = 0.5$", fontsize=7, pad=2)
     fig.tight_layout()
     png, nc = out / "fig4b.png", out / "fig4b.nc"
     savefig(fig, png, dpi=150)

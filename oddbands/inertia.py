@@ -452,9 +452,12 @@ def inertial_stability(lattice: Lattice, *, mass, gamma=1.0, n=48, refine=True, 
             qs = np.atleast_2d(qs)
             lam = _solve_d(lattice, qs, {p: np.full(len(qs), float(v)) for p, v in values.items()},
                            False, "cell", True, False)
-            trans = (np.hypot(qs[:, 0], qs[:, 1]) == 0)[:, None] & (
-                np.abs(lam) <= 1e-9 * np.abs(lam).max(axis=-1, keepdims=True))
-            return np.where(trans, np.inf, critical_mass(np.where(trans, 1, lam), g0)).min(axis=-1)
+            # zero modes (Γ's translations, and floppy modes anywhere: kagome's) give the
+            # roots s = 0 and -γ/m, marginal at every mass: they set no m_c. (|λ| below 1e-9
+            # of the largest is zero to this tolerance; a true acoustic λ that small near Γ
+            # has m_c = γ²a/b² = O(1/q²), far above any other, so nothing is lost.)
+            zero = np.abs(lam) <= 1e-9 * np.abs(lam).max(axis=-1, keepdims=True)
+            return np.where(zero, np.inf, critical_mass(np.where(zero, 1, lam), g0)).min(axis=-1)
 
         mc = mc_at(pts)
         i = int(np.argmin(mc))

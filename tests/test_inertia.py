@@ -639,3 +639,16 @@ def test_ep_tools_with_mass_name_a_bad_mass():
                  lambda: ob.exceptional.ep_charge(staggered_honeycomb(), (1.0, 1.5), 0.1, mass="1", **STAG)):
         with pytest.raises(ParameterError, match="mass of site A must be"):
             call()
+
+
+def test_floppy_modes_are_marginal_in_the_closed_form_too():
+    """Kagome's floppy modes (λ = 0 exactly along lines of the zone) give s = 0 and -γ/m at
+    every mass: marginal. The closed form once counted them as a <= 0, m_c = 0 and called the
+    lattice unstable while the companion solve found no growing mode. Both verdicts must
+    agree on either side of m_c, which the companion solve alone brackets."""
+    lat, p = ob.kagome(), dict(k=1.0, ko=0.3)
+    mc = float(ob.inertial_stability(lat, mass=0.5, gamma=1.0, **p).critical_mass)
+    assert 0 < mc < np.inf
+    for m, stable in ((0.5, True), (0.95 * mc, True), (1.05 * mc, False)):
+        st = ob.inertial_stability(lat, mass=m, gamma=1.0, **p)
+        assert bool(st.stable) is stable and bool(st.stable_closed_form) is stable, (m, mc)
