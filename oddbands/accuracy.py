@@ -313,6 +313,22 @@ def _groups(lattice, params, N):
     return [(np.flatnonzero(inverse == u), bases[u]) for u in range(len(rows))]
 
 
+def _slow_points(lattice, q, params, lam):
+    """Per parameter group with a usable kernel: the rows whose z smallest |λ| are slow, their
+    band indices (rows, z), the basis, the folded q and the slow-subspace blocks there."""
+    N = q.shape[0]
+    for pts, basis in _groups(lattice, params, N):
+        if basis is None:
+            continue
+        sel, idx = _slow_selection(lam[pts], basis[0])
+        if not sel.any():
+            continue
+        rows = pts[sel]
+        sub = {n: np.broadcast_to(np.asarray(v, float), (N,))[rows] for n, v in params.items()}
+        qf = fold(lattice, q[rows])  # slow near every G, but the site-gauge blocks need q ≈ 0
+        yield rows, idx[sel], basis, qf, _slow_blocks(lattice, qf, sub, basis)
+
+
 def _slow_selection(lam, z):
     """Points whose z smallest |λ| are all below SLOW_RTOL of the largest, and those z."""
     mag = np.abs(lam)
@@ -344,18 +360,8 @@ def refine_slow(lattice: Lattice, q, params, lam, V, gauge):
     refined = np.zeros(N, dtype=bool)
     if N == 0:
         return refined
-    for pts, basis in _groups(lattice, params, N):
-        if basis is None:
-            continue
+    for rows, idx, basis, qf, (T, C, R, O, _, _) in _slow_points(lattice, q, params, lam):
         z = basis[0]
-        sel, idx = _slow_selection(lam[pts], z)
-        if not sel.any():
-            continue
-        rows = pts[sel]
-        idx = idx[sel]
-        sub = {n: np.broadcast_to(np.asarray(v, float), (N,))[rows] for n, v in params.items()}
-        qf = fold(lattice, q[rows])  # slow near every G, but the site-gauge blocks need q ≈ 0
-        T, C, R, O, _, _ = _slow_blocks(lattice, qf, sub, basis)
         mu = np.linalg.eigvals(_schur(T, C, R, O, np.zeros(len(rows), complex)))
         ok = np.ones(len(rows), dtype=bool)
         for b in range(z):
@@ -407,17 +413,8 @@ def _slow_bound(lattice, q, params, lam):
     """Slow-subspace bound of the z smallest |λ| at each point (others inf): (N, m)."""
     N = q.shape[0]
     out = np.full(lam.shape, np.inf)
-    for pts, basis in _groups(lattice, params, N):
-        if basis is None:
-            continue
+    for rows, idx, basis, _, (T, C, R, O, mag_T, mag_s) in _slow_points(lattice, q, params, lam):
         z = basis[0]
-        sel, idx = _slow_selection(lam[pts], z)
-        if not sel.any():
-            continue
-        rows = pts[sel]
-        idx = idx[sel]
-        sub = {n: np.broadcast_to(np.asarray(v, float), (N,))[rows] for n, v in params.items()}
-        T, C, R, O, mag_T, mag_s = _slow_blocks(lattice, fold(lattice, q[rows]), sub, basis)
         nX = np.linalg.norm(basis[2], 2) * np.linalg.norm(basis[3], 2)
         cz = 4 * lattice.dim * _EPS * nX
         for b in range(z):

@@ -577,16 +577,8 @@ def run(sample: Sample, u0, *, dt=None, t_final=None, n_steps=None, law="linear"
     def on_blowup(n, y, records, rsteps, history, obs):
         amp = history[-1][1]
         rate = _growth_rate(history)
-        try:
-            pred = linear_stability(sample, gamma=gamma, mass=mass, dt=dt, method=method,
-                                    clamped=clamped_idx if clamped_idx.size else None, **params)
-        except (ValueError, RuntimeError, np.linalg.LinAlgError, MemoryError):
-            pred = None  # the diagnosis must not hide the blow-up itself
-        what = "became non-finite" if not math.isfinite(amp) else f"reached {amp:.3g} > threshold {threshold:.3g}"
-        msg = (f"blow-up: the largest displacement {what} at t = {n * dt:.6g} (step {n}); measured "
-               f"growth rate {rate:.4g} per unit time (law {law!r}, {method}, dt = {dt}).")
-        if pred is not None:
-            msg += " " + pred.attrs["summary"]
+        msg, pred = _blowup_message(sample, amp, threshold, n * dt, law, f"{method}, dt = {dt}", rate, gamma, mass,
+                                    clamped_idx, params, dt=dt, method=method, step=n)
         raise BlowUp(msg, time=n * dt, amplitude=amp, threshold=threshold, growth_rate=rate,
                      predicted=pred, partial=dataset(records, rsteps) if len(rsteps) else None)
 
@@ -597,14 +589,15 @@ def run(sample: Sample, u0, *, dt=None, t_final=None, n_steps=None, law="linear"
 
 
 def _blowup_message(sample, amp, threshold, t, law, what_method, rate, gamma, mass, clamped_idx, params, dt=None,
-                    method=None):
+                    method=None, step=None):
     try:
         pred = linear_stability(sample, gamma=gamma, mass=mass, dt=dt, method=method,
                                 clamped=clamped_idx if clamped_idx.size else None, **params)
     except (ValueError, RuntimeError, np.linalg.LinAlgError, MemoryError):
         pred = None  # the diagnosis must not hide the blow-up itself
     what = "became non-finite" if not math.isfinite(amp) else f"reached {amp:.3g} > threshold {threshold:.3g}"
-    msg = (f"blow-up: the largest displacement {what} at t = {t:.6g}; measured growth rate {rate:.4g} per unit "
+    at = f"t = {t:.6g}" if step is None else f"t = {t:.6g} (step {step})"
+    msg = (f"blow-up: the largest displacement {what} at {at}; measured growth rate {rate:.4g} per unit "
            f"time (law {law!r}, {what_method}).")
     if pred is not None:
         msg += " " + pred.attrs["summary"]

@@ -588,6 +588,22 @@ def _real_on_scan(matrix_of, lo, hi):
     return True
 
 
+def sign_change_roots(g, lo, hi, n_scan):
+    """Zeros of a real function ``g`` on [lo, hi]: the sign changes of an ``n_scan``-step
+    scan, each refined to round-off by Brent's method (exact zeros of the scan kept)."""
+    xs = np.linspace(lo, hi, n_scan + 1)
+    vals = np.array([g(x) for x in xs])
+    roots = []
+    for a, b, ga, gb in zip(xs[:-1], xs[1:], vals[:-1], vals[1:]):
+        if ga == 0:
+            roots.append(a)
+        elif ga * gb < 0:
+            roots.append(optimize.brentq(g, a, b, xtol=1e-300, rtol=4 * np.finfo(float).eps, maxiter=500))
+    if vals[-1] == 0:
+        roots.append(hi)
+    return roots
+
+
 def _find_1d(lattice, vary, q, bracket, n_scan, fixed, only_if_real=False):
     """The sign-change scan; with ``only_if_real``, None unless the characteristic
     polynomial is real all along the scan (:func:`_real_on_scan`)."""
@@ -626,16 +642,7 @@ def _find_1d(lattice, vary, q, bracket, n_scan, fixed, only_if_real=False):
         qq, pp = point(x)
         return float(np.asarray(_indicator(lattice, qq, pp)))
 
-    xs = np.linspace(lo, hi, n_scan + 1)
-    vals = np.array([g(x) for x in xs])
-    roots = []
-    for a, b, ga, gb in zip(xs[:-1], xs[1:], vals[:-1], vals[1:]):
-        if ga == 0:
-            roots.append(a)
-        elif ga * gb < 0:
-            roots.append(optimize.brentq(g, a, b, xtol=1e-300, rtol=4 * np.finfo(float).eps, maxiter=500))
-    if vals[-1] == 0:
-        roots.append(hi)
+    roots = sign_change_roots(g, lo, hi, n_scan)
     f = numeric_dynamical_matrix(lattice)
 
     def matrix_of(x):

@@ -603,7 +603,7 @@ def inertial_exceptional_points(lattice: Lattice, vary, q, bracket, n_scan=400, 
     pair turning complex (or back); for a lattice with a complex characteristic polynomial (no
     inversion symmetry) EPs are not met in a generic one-parameter scan.
     """
-    from .exceptional import ep_signatures, pair_discriminant
+    from .exceptional import ep_signatures, pair_discriminant, sign_change_roots
 
     lo, hi = map(float, bracket)
     if not (np.isfinite(lo) and np.isfinite(hi) and hi > lo):
@@ -649,16 +649,7 @@ def inertial_exceptional_points(lattice: Lattice, vary, q, bracket, n_scan=400, 
     def g(x):
         return _ep_indicator(matrix_of(x))[0]
 
-    xs = np.linspace(lo, hi, n_scan + 1)
-    vals = np.array([g(x) for x in xs])
-    roots = []
-    for a, b, ga, gb in zip(xs[:-1], xs[1:], vals[:-1], vals[1:]):
-        if ga == 0:
-            roots.append(a)
-        elif ga * gb < 0:
-            roots.append(optimize.brentq(g, a, b, xtol=1e-300, rtol=4 * _EPS, maxiter=500))
-    if vals[-1] == 0:
-        roots.append(hi)
+    roots = sign_change_roots(g, lo, hi, n_scan)
     # a closest-pair switch is a jump, not a zero: keep only coalescences
     roots = [r for r in roots if abs(g(r)) <= EP_ACCEPT_RTOL * max(_ep_indicator(matrix_of(r))[1], 1e-300) ** 2]
     records = []
