@@ -79,16 +79,25 @@ def cmd_bands(args):
         ds = bands(lattice, path, args.n, vectors=args.vectors, **params)
     except ValueError as e:
         raise SystemExit(f"oddbands: {e}") from None
+    def table():
+        yield f"# {lattice.name} {ds.attrs['path']} {params}"
+        yield "# s  " + "  ".join(f"Re_w{b} Im_w{b}" for b in ds.band.values)
+        for s, w in zip(ds.s.values, ds.omega.values):
+            yield f"{s:.6f} " + " ".join(f"{x.real:.10g} {x.imag:.10g}" for x in w)
+
+    return _emit(ds, args, table)
+
+
+def _emit(ds, args, table):
+    """Write ``ds`` as netCDF (--out) and/or JSON (--json) or, with neither, print ``table()``."""
     if args.out:
         io.save(ds, args.out)
         print(f"wrote {args.out}", file=sys.stderr)
     if args.json:
         print(io.to_json(ds))
     elif not args.out:
-        print(f"# {lattice.name} {ds.attrs['path']} {params}")
-        print("# s  " + "  ".join(f"Re_w{b} Im_w{b}" for b in ds.band.values))
-        for s, w in zip(ds.s.values, ds.omega.values):
-            print(f"{s:.6f} " + " ".join(f"{x.real:.10g} {x.imag:.10g}" for x in w))
+        for line in table():
+            print(line)
     return 0
 
 
@@ -115,17 +124,13 @@ def cmd_strip(args):
         ds = bands(s, None, args.n, vectors=args.vectors, **params)
     except (ValueError, LatticeError) as e:
         raise SystemExit(f"oddbands: {e}") from None
-    if args.out:
-        io.save(ds, args.out)
-        print(f"wrote {args.out}", file=sys.stderr)
-    if args.json:
-        print(io.to_json(ds))
-    elif not args.out:
-        print(f"# {s!r} {params}; columns: q_par, then per band Re_w Im_w edge_weight")
+    def table():
+        yield f"# {s!r} {params}; columns: q_par, then per band Re_w Im_w edge_weight"
         w = ds.edge_weight.sum("edge").transpose("q_par", "band").values
         for q, om, ew in zip(ds.q_par.values, ds.omega.values, w):
-            print(f"{q:.6f} " + " ".join(f"{x.real:.10g} {x.imag:.10g} {e:.4f}" for x, e in zip(om, ew)))
-    return 0
+            yield f"{q:.6f} " + " ".join(f"{x.real:.10g} {x.imag:.10g} {e:.4f}" for x, e in zip(om, ew))
+
+    return _emit(ds, args, table)
 
 
 def cmd_reproduce(args):
