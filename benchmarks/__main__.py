@@ -25,7 +25,7 @@ import oddbands.spectrum  # noqa: F401  (THREADS is read and set here)
 from oddbands.cauchy_born import numeric_stiffness
 from oddbands._atomic import savefig, write_text
 
-from .frontdoor import ceiling_2x2, per_call, plain_bonds, plain_loop, startup
+from .frontdoor import ceiling_2x2, per_call, plain_loop, startup
 
 HERE = Path(__file__).resolve().parent
 
@@ -43,19 +43,7 @@ def best_of(fn, repeat=3):
 def loop_baseline(lattice, q, params, vectors):
     """Per-point Python loop as a user would write it without oddbands: numpy assembles D(q)
     from the bond list at each q and calls eigvals/eig (benchmarks/frontdoor.py)."""
-    if not vectors:
-        return plain_loop(lattice, params, q)
-    bonds = plain_bonds(lattice, params)
-    m = 2 * lattice.n_sites
-    for qq in q:
-        D = np.zeros((m, m), complex)
-        for a, b, K, R in bonds:
-            e = np.exp(1j * (qq @ R))
-            D[2 * a:2 * a + 2, 2 * a:2 * a + 2] += K
-            D[2 * b:2 * b + 2, 2 * b:2 * b + 2] += K
-            D[2 * a:2 * a + 2, 2 * b:2 * b + 2] -= K * e
-            D[2 * b:2 * b + 2, 2 * a:2 * a + 2] -= K * np.conj(e)
-        np.linalg.eig(D)
+    return plain_loop(lattice, params, q, vectors)
 
 
 def lambdify_baseline(lattice, q, params, vectors):

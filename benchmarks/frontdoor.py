@@ -35,8 +35,9 @@ def plain_bonds(lattice, params):
     return out
 
 
-def plain_loop(lattice, params, q):
-    """Eigenvalues at each q: D(q) assembled by numpy from the bond list, then eigvals."""
+def plain_loop(lattice, params, q, vectors=False):
+    """Eigenvalues at each q: D(q) assembled by numpy from the bond list, then eigvals
+    (``eig``, vectors too, with ``vectors``)."""
     bonds = plain_bonds(lattice, params)
     m = 2 * lattice.n_sites
     out = np.empty((len(q), m), complex)
@@ -48,7 +49,7 @@ def plain_loop(lattice, params, q):
             D[2 * b:2 * b + 2, 2 * b:2 * b + 2] += K
             D[2 * a:2 * a + 2, 2 * b:2 * b + 2] -= K * e
             D[2 * b:2 * b + 2, 2 * a:2 * a + 2] -= K * np.conj(e)
-        out[n] = np.linalg.eigvals(D)
+        out[n] = np.linalg.eig(D)[0] if vectors else np.linalg.eigvals(D)
     return out
 
 
