@@ -317,7 +317,8 @@ def _harmonics(s: Strip):
     idx = np.concatenate([2 * s.free[:, None] + np.arange(2)]).ravel()
     D = D[:, :, idx[:, None], idx[None, :]]
     alphas = np.arange(-R, R + 1)
-    phase = np.exp(-1j * np.outer(alphas, theta)) / M  # (2R+1, M)
+    # the Bloch sign of conventions item 3: D(θ) = Σ_α H_α e^{±iαθ}, so H_α is the inverse transform
+    phase = np.exp(-conventions.BLOCH_SIGN * 1j * np.outer(alphas, theta)) / M  # (2R+1, M)
     H = np.einsum("ak,kpij->paij", phase, D)
     # entries are sums of a few bond terms: below this they are Fourier round-off
     tiny = 64 * np.finfo(float).eps * np.abs(H).max(axis=(1, 2, 3), keepdims=True)
@@ -358,7 +359,7 @@ def strip_matrix(s: Strip, q_par, **params):
     """
     q = _q_par(q_par)
     alphas, H = hopping(s, **params)
-    ph = np.exp(1j * np.outer(q * s.period, alphas))
+    ph = np.exp(conventions.BLOCH_SIGN * 1j * np.outer(q * s.period, alphas))
     return np.einsum("na,aij->nij", ph, H)
 
 
@@ -459,7 +460,7 @@ m site}P)` real, as for the bulk (:mod:`oddbands.fast`).
 
 
 def _phases(s, q):
-    return np.repeat(np.exp(1j * np.outer(q, s.x)), 2, axis=-1)  # (N, m)
+    return np.repeat(np.exp(conventions.BLOCH_SIGN * 1j * np.outer(q, s.x)), 2, axis=-1)  # (N, m)
 
 
 def _to_site(s, q, D):
