@@ -21,8 +21,8 @@ import sympy as sp
 import oddbands as ob
 from oddbands import exceptional as ex
 from oddbands import fast
-import oddbands.spectrum  # noqa: F401  (THREADS is read and set here)
-from oddbands.cauchy_born import numeric_stiffness
+import oddbands.spectra  # noqa: F401  (THREADS is read and set here)
+from oddbands.moduli import numeric_stiffness
 from oddbands._atomic import savefig, write_text
 
 from .frontdoor import ceiling_2x2, per_call, plain_loop, startup
@@ -98,7 +98,7 @@ def section_strip(width, n_q):
 
 def _set_threads(n):
     """Threads of the package's parallel parts (numba kernels, chunked LAPACK)."""
-    spec = sys.modules["oddbands.spectrum"]
+    spec = sys.modules["oddbands.spectra"]
     spec.THREADS = n
     if fast.HAVE_NUMBA:
         import numba
@@ -354,7 +354,7 @@ def section_distributed(n_ratios, n_grid):
 def machine():
     info = {"platform": platform.platform(), "python": platform.python_version(), "cpus": os.cpu_count(),
             "numpy": np.__version__, "sympy": sp.__version__, "numba": None, "numba_threads": None,
-            "spectrum_threads": sys.modules["oddbands.spectrum"].THREADS,
+            "spectrum_threads": sys.modules["oddbands.spectra"].THREADS,
             "OPENBLAS_NUM_THREADS": os.environ.get("OPENBLAS_NUM_THREADS", "unset")}
     if fast.HAVE_NUMBA:
         import numba

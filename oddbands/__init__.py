@@ -29,21 +29,21 @@ _NAMES = {
     "strips": ("Strip", "strip"),
     "edges": ("bulk_threshold", "edge_threshold", "open_spectrum", "spectral_winding"),
     "checks": ("check",),
-    "cauchy_born": ("CauchyBornError", "cauchy_born", "long_wavelength_matrix"),
+    "moduli": ("CauchyBornError", "cauchy_born", "long_wavelength_matrix"),
     "bz": ("bz_grid", "bz_path", "high_symmetry_points", "reciprocal_vectors"),
     "lattice": ("Bond", "Lattice", "LatticeError", "Site", "mirrored", "rotated"),
     "library": ("honeycomb", "kagome", "square", "triangular"),
     "numeric": ("NumericDynamicalMatrix", "ParameterError", "numeric_dynamical_matrix",
                 "reference_dynamical_matrix"),
     "plotting": ("plot_bands",),
-    "spectrum": ("bands", "spectrum", "stability"),
+    "spectra": ("bands", "spectrum", "stability"),
     "symbolic": ("dynamical_matrix", "parameter_symbol", "qx", "qy"),
 }
 _WHERE = {name: mod for mod, names in _NAMES.items() for name in names}
 #: submodules reachable as attributes (``oddbands.dynamics`` ...), imported on first access
-_SUBMODULES = ("accuracy", "bz", "cauchy_born", "checks", "cli", "connection", "continuum", "conventions",
-               "dynamics", "edges", "exceptional", "fast", "figures", "inertia", "io", "lattice", "library",
-               "numeric", "plotting", "sample", "spectrum", "stepper", "strips", "sweep", "symbolic", "work")
+_SUBMODULES = ("accuracy", "bz", "checks", "cli", "connection", "continuum", "conventions",
+               "dynamics", "edges", "exceptional", "fast", "figures", "inertia", "lattice", "library", "moduli",
+               "numeric", "plotting", "sample", "spectra", "stepper", "storage", "strips", "sweep", "symbolic", "work")
 
 
 #: names that are both a submodule and the function it exports: the function wins, as it did

@@ -26,10 +26,10 @@ import sympy as sp
 
 from . import continuum as cont
 from .bz import high_symmetry_points
-from .cauchy_born import cauchy_born
+from .moduli import cauchy_born
 from .library import honeycomb, triangular
 from .numeric import numeric_dynamical_matrix
-from .spectrum import spectrum, stability
+from .spectra import spectrum, stability
 from .symbolic import dynamical_matrix, parameter_symbol, qx, qy
 
 __all__ = ["Claim", "CLAIMS", "check", "report_markdown"]

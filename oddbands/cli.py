@@ -17,10 +17,10 @@ from pathlib import Path
 
 import numpy as np
 
-from . import io
+from . import storage
 from ._atomic import replace, write_text
 from .library import LIBRARY
-from .spectrum import bands
+from .spectra import bands
 
 
 def _parse_sets(items):
@@ -91,10 +91,10 @@ def cmd_bands(args):
 def _emit(ds, args, table):
     """Write ``ds`` as netCDF (--out) and/or JSON (--json) or, with neither, print ``table()``."""
     if args.out:
-        io.save(ds, args.out)
+        storage.save(ds, args.out)
         print(f"wrote {args.out}", file=sys.stderr)
     if args.json:
-        print(io.to_json(ds))
+        print(storage.to_json(ds))
     elif not args.out:
         for line in table():
             print(line)
@@ -239,7 +239,7 @@ def main(argv=None):
     try:
         return args.func(args)
     except OSError as e:  # unwritable folder, full disk, ...: one line, not a traceback
-        if isinstance(e, io.OutputError) or not e.filename:
+        if isinstance(e, storage.OutputError) or not e.filename:
             message = str(e)
         else:
             message = f"{e.filename}: {e.strerror}"

@@ -321,7 +321,7 @@ def uniaxial_response(K, p=1):
     # unknowns u_xx, u_yx, u_yy (u_xy = 0); four stress equations
     cols = [(0, 0), (1, 0), (1, 1)]
     if symbolic and not isinstance(p, sp.Basic):
-        from .cauchy_born import _exact
+        from .moduli import _exact
 
         p = _exact(p, "p")
     target = [0, 0, 0, p if symbolic else float(real_array(p, "p"))]  # σ_xx, σ_xy, σ_yx, σ_yy

@@ -42,7 +42,7 @@ by :math:`G^n = e^{-i\omega_h nh}`, so the scheme's own frequency is
 
 Results are xarray Datasets with dims ``time``, ``site`` (the particle) and ``xy``; attrs
 record the sample, the law, the integrator, the parameters and
-``conventions.CONVENTIONS_VERSION``. Save them with :func:`oddbands.io.save`.
+``conventions.CONVENTIONS_VERSION``. Save them with :func:`oddbands.storage.save`.
 """
 from __future__ import annotations
 
@@ -61,7 +61,7 @@ from .bz import high_symmetry_points
 from .numeric import check_parameters, numeric_dynamical_matrix
 from .sample import (Sample, SampleError, _check_displacement, allowed_wavevectors, bond_constants,
                      edge_sites, finite_sample, force_law, force_matrix, wavevector)
-from .spectrum import eig_sorted, spectrum, stability
+from .spectra import eig_sorted, spectrum, stability
 
 __all__ = [
     "BlowUp", "LinearlyUnstable", "METHODS", "amplification_factor", "discrete_frequency",
@@ -1353,7 +1353,7 @@ def uniaxial_load(sample: Sample, stress) -> np.ndarray:
 
 
 def _moduli(lattice, params):
-    from .cauchy_born import cauchy_born
+    from .moduli import cauchy_born
     from .symbolic import parameter_symbol
 
     mod = cauchy_born(lattice).moduli

@@ -186,7 +186,7 @@ def _first_crossing(g, bracket, n_scan, xtol):
 def bulk_threshold(lattice: Lattice, family, bracket, *, n_scan=9, xtol=1e-10, n=48):
     r"""Smallest t in ``bracket`` at which the infinite lattice (:func:`oddbands.stability`)
     is linearly unstable along ``family``; a dict with ``value``, ``qx``, ``qy``."""
-    from .spectrum import stability
+    from .spectra import stability
 
     def g(t):
         st = stability(lattice, n=n, **_check_family(family, t))
@@ -268,7 +268,7 @@ def _threshold_at(s, family, bracket, n_q, n_scan, xtol, q_hint=None, q_min=0.0)
 
 
 def _eig_vectors(s, q, params):
-    from .spectrum import eig_sorted
+    from .spectra import eig_sorted
 
     lam, right, left = eig_sorted(strip_matrix(s, [q], **params), vectors=True)
     return lam[0], right[0], left[0]

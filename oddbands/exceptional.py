@@ -356,7 +356,7 @@ def classify(lattice: Lattice, q, *, mass=None, **params):
         from .inertia import inertial_classify
         return inertial_classify(lattice, q, mass=mass, **params)
     from .accuracy import slow_matrix
-    from .spectrum import spectrum
+    from .spectra import spectrum
 
     q = as_wavevectors(q)
     values = check_parameters(lattice, params)

@@ -8,11 +8,11 @@ from pathlib import Path
 
 import numpy as np
 
-from . import io
+from . import storage
 from ._atomic import atomic_path, savefig, write_text
 from .library import triangular
 from .plotting import plot_bands
-from .spectrum import bands
+from .spectra import bands
 
 
 def bands_triangular(out: Path, fast=False):
@@ -34,7 +34,7 @@ def bands_triangular(out: Path, fast=False):
     png, nc = out / "bands_triangular.png", out / "bands_triangular.nc"
     savefig(fig, png, dpi=150)
     plt.close(fig)
-    io.save(ds, nc)
+    storage.save(ds, nc)
     return [png, nc]
 
 
@@ -71,7 +71,7 @@ def fig4b(out: Path, fast=False):
     png, nc = out / "fig4b.png", out / "fig4b.nc"
     savefig(fig, png, dpi=150)
     plt.close(fig)
-    io.save(xr.Dataset({"critical_ratio": rc.drop_attrs(), "waves": region.astype("int8").drop_attrs()},
+    storage.save(xr.Dataset({"critical_ratio": rc.drop_attrs(), "waves": region.astype("int8").drop_attrs()},
                        attrs={"ticks": rc.attrs["ticks"], "tick_labels": rc.attrs["tick_labels"],
                               "ko_over_k_map": 0.5}), nc)
     return [png, nc]
@@ -81,7 +81,7 @@ def _triangular_moduli_of_r():
     """Continuum moduli of the triangular lattice as functions of r = k^o/k (k = 1)."""
     import sympy as sp
 
-    from .cauchy_born import cauchy_born
+    from .moduli import cauchy_born
     from .symbolic import parameter_symbol
 
     m = cauchy_born(triangular()).moduli
@@ -127,7 +127,7 @@ def fig4a(out: Path, fast=False):
     savefig(fig, png, dpi=150)
     plt.close(fig)
     data = pd.assign(triangular_Ko=("r", tri_K), triangular_A=("r", tri_A)).assign_coords(r=r)
-    io.save(data, nc)
+    storage.save(data, nc)
     return [png, nc]
 
 
@@ -192,7 +192,7 @@ def fig4c(out: Path, fast=False):
     png, nc = out / "fig4c.png", out / "fig4c.nc"
     savefig(fig, png, dpi=150, bbox_inches="tight")
     plt.close(fig)
-    io.save(xr.Dataset(data, coords={"shear": ["S1", "S2"], "t": t},
+    storage.save(xr.Dataset(data, coords={"shear": ["S1", "S2"], "t": t},
                        attrs={"ratios": list(cases.values()), "time_unit": "gamma/k", "eta": eta}), nc)
     return [png, nc]
 
@@ -265,7 +265,7 @@ def fig3(out: Path, fast=False):
     png, nc = out / "fig3.png", out / "fig3.nc"
     savefig(fig, png, dpi=150)
     plt.close(fig)
-    io.save(pw.drop_vars("eigenvalue").assign_attrs(eigenvalue_re=float(np.real(pw.eigenvalue)),
+    storage.save(pw.drop_vars("eigenvalue").assign_attrs(eigenvalue_re=float(np.real(pw.eigenvalue)),
                                                     eigenvalue_im=float(np.imag(pw.eigenvalue))), nc)
     return [png, nc]
 
@@ -373,7 +373,7 @@ def fig2c(out: Path, fast=False):
     png, nc = out / "fig2c.png", out / "fig2c.nc"
     savefig(fig, png, dpi=150)
     plt.close(fig)
-    io.save(xr.Dataset({"nu": ("ko1", np.array(nu)), "nu_odd": ("ko1", np.array(nuo)),
+    storage.save(xr.Dataset({"nu": ("ko1", np.array(nu)), "nu_odd": ("ko1", np.array(nuo)),
                         "stable": ("ko1", np.array(stable)), "activity": ("ko1", act),
                         "curve_nu": ("x", curve["nu"]), "curve_nu_odd": ("x", curve["nu_odd"]),
                         "curve_activity": ("x", act_curve)},
@@ -431,7 +431,7 @@ def strip_bands_fig2(out: Path, fast=False):
     data = xr.concat(parts, dim="ko1_case", coords="minimal", compat="override").drop_vars(["ko1", "ko2"],
                                                                                            errors="ignore")
     data.attrs = {"threshold": t_star, "threshold_q_par": float(thr.q_par), "width": W}
-    io.save(data, nc)
+    storage.save(data, nc)
     return [png, nc]
 
 
@@ -462,7 +462,7 @@ def skin_effect(out: Path, fast=False):
     params = dict(k1=1.0, ko1=0.2, k2A=0.3, k2B=0.3, ko2A=0.4, ko2B=-0.3)
     s = strip(_staggered_honeycomb(), "zigzag", 1)
     theta = np.linspace(0, 2 * np.pi, 200 if fast else 800)
-    from .spectrum import eig_sorted
+    from .spectra import eig_sorted
 
     per = eig_sorted(strip_matrix(s, theta / s.period, **params))
     op = open_spectrum(s, 30 if fast else 40, winding=True, **params)
@@ -487,7 +487,7 @@ def skin_effect(out: Path, fast=False):
     png, nc = out / "skin_effect.png", out / "skin_effect.nc"
     savefig(fig, png, dpi=150)
     plt.close(fig)
-    io.save(op.assign_coords(theta=theta).assign(periodic=(("theta", "pband"), per)), nc)
+    storage.save(op.assign_coords(theta=theta).assign(periodic=(("theta", "pband"), per)), nc)
     return [png, nc]
 
 
@@ -495,7 +495,7 @@ def _honeycomb_fig2_moduli(k1, k2):
     """(B, μ, K^o) of the honeycomb as functions of k1^o with k2^o = -k1^o/6 (A = 0)."""
     import sympy as sp
 
-    from .cauchy_born import cauchy_born
+    from .moduli import cauchy_born
     from .library import honeycomb
     from .symbolic import parameter_symbol
 
@@ -562,7 +562,7 @@ def inertial_phases(out: Path, fast=False):
     savefig(fig, png, dpi=150)
     plt.close(fig)
     merged = xr.concat(parts, dim="lattice", combine_attrs="drop")
-    io.save(merged, nc)
+    storage.save(merged, nc)
     return [png, nc]
 
 
@@ -596,7 +596,7 @@ def bands_inertial(out: Path, fast=False):
     png, nc = out / "bands_inertial.png", out / "bands_inertial.nc"
     savefig(fig, png, dpi=150)
     plt.close(fig)
-    io.save(inert, nc)
+    storage.save(inert, nc)
     return [png, nc]
 
 
@@ -632,7 +632,7 @@ def ep_generic(out: Path, fast=False):
 
     from .bz import bz_grid
     from .exceptional import discriminant_values, find_exceptional_points
-    from .spectrum import spectrum
+    from .spectra import spectrum
 
     lat, p = generic_two_site(), GENERIC_PARAMS
     eps = find_exceptional_points(lat, ("qx", "qy"), **p)
@@ -694,7 +694,7 @@ def ep_generic(out: Path, fast=False):
     png, nc = out / "ep_generic.png", out / "ep_generic.nc"
     savefig(fig, png, dpi=150)
     plt.close(fig)
-    io.save(eps.drop_vars("kind"), nc)
+    storage.save(eps.drop_vars("kind"), nc)
     return [png, nc]
 
 

@@ -68,8 +68,8 @@ from . import conventions
 from .bz import bz_grid, bz_path, high_symmetry_points
 from .lattice import Lattice
 from .numeric import ParameterError, as_wavevectors, check_parameters, numeric_dynamical_matrix
-from .spectrum import _solve as _solve_d
-from .spectrum import spectrum
+from .spectra import _solve as _solve_d
+from .spectra import spectrum
 
 __all__ = [
     "MODE_KINDS", "inertial_spectrum", "inertial_bands", "inertial_stability", "stability_condition",

@@ -23,7 +23,7 @@ __all__ = ["Site", "Bond", "Lattice", "LatticeError", "mirrored", "rotated"]
 #: Names no parameter may take, because results, code or signatures already use them:
 #: dims, coords and variables of results (a parameter sweeps a dim of its own name), the
 #: keyword arguments of the functions that take ``**params`` (``spectrum(..., omega=...)``),
-#: and the strain and internal-displacement symbols of :mod:`oddbands.cauchy_born`.
+#: and the strain and internal-displacement symbols of :mod:`oddbands.moduli`.
 #: Also reserved (see :func:`reserved_name`): Python keywords, names starting with ``_``
 #: or ``u_``/``w_``, and every public name of sympy and numpy (``sin``, ``exp``, ``sqrt``,
 #: ``pi``, ``I``, ``E``, ...), which the generated numeric code calls by name.

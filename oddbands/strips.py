@@ -483,7 +483,7 @@ def _eig(s, q, D, fast=True, left=True):
     """Band-sorted, gauge-fixed eigenpairs of the stack D(q) (cell gauge), and the
     biorthonormal left vectors if ``left`` (else None): the real form when the strip has an
     inversion centre (``fast``), else the general complex solver."""
-    from .spectrum import _finish
+    from .spectra import _finish
 
     perm = inversion(s) if fast else None
     if perm is None:

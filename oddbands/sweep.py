@@ -37,7 +37,7 @@ def _require_dask():
 
 def _block_eigenvalues(qx, qy, *params, lattice, names, gauge):
     """One block: flatten, solve with the package's paths, restore the block's shape."""
-    from .spectrum import _solve
+    from .spectra import _solve
 
     shape = np.broadcast_shapes(qx.shape, qy.shape, *(p.shape for p in params))
     q = np.stack([np.broadcast_to(qx, shape).ravel(), np.broadcast_to(qy, shape).ravel()], axis=-1)
@@ -69,7 +69,7 @@ def sweep(lattice: Lattice, q, *, chunks=None, client=None, compute=True,
         ``eigenvalue`` on (parameter dims, q dims, ``band``), attrs as :func:`oddbands.spectrum`.
     """
     _require_dask()
-    from .spectrum import _parameter_dataarrays, _q_dataarray
+    from .spectra import _parameter_dataarrays, _q_dataarray
 
     qda = _q_dataarray(q)
     qdims = tuple(d for d in qda.dims if d != "xy")
@@ -108,7 +108,7 @@ def sweep(lattice: Lattice, q, *, chunks=None, client=None, compute=True,
 
 def _count_waves(ratios, n, lattice, spring, block):
     """Number of zone-grid points with a complex pair, for each ratio (one task)."""
-    from .spectrum import _solve
+    from .spectra import _solve
 
     grid = bz_grid(lattice, n).values.reshape(-1, 2)
     fam = lattice.families

@@ -193,7 +193,7 @@ def _nodes(deformation, quadrature, panels):
 
 
 def _stiffness(lattice, values):
-    from .cauchy_born import cauchy_born
+    from .moduli import cauchy_born
     from .symbolic import parameter_symbol
 
     K = sp.Array(cauchy_born(lattice).K).subs({parameter_symbol(p): v for p, v in values.items()})

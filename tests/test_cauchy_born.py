@@ -4,7 +4,7 @@ import pytest
 import sympy as sp
 
 import oddbands as ob
-from oddbands.cauchy_born import long_wavelength_agrees, numeric_stiffness
+from oddbands.moduli import long_wavelength_agrees, numeric_stiffness
 
 S3 = sp.sqrt(3)
 P = {n: ob.parameter_symbol(n) for n in ("k", "ko", "k1", "ko1", "k2", "ko2")}

@@ -224,7 +224,7 @@ def test_fig_s1_torque_cancellation_in_real_space():
     """The Fig. S1 sub-check of bond_torque_handedness computes something that can fail: the torque
     density of the relaxed honeycomb cell cancels at k1^o = −6k2^o only. Independent reference: the
     Cauchy–Born A (σ^1 = 2Au^0, Eq. isoform2 with the corrected factor) of the symbolic D(q)."""
-    from oddbands.cauchy_born import cauchy_born
+    from oddbands.moduli import cauchy_born
     from oddbands.library import honeycomb
 
     A = cauchy_born(honeycomb()).moduli["A"]

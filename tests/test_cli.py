@@ -6,14 +6,14 @@ import numpy as np
 import pytest
 
 import oddbands as ob
-from oddbands import cli, io
+from oddbands import cli, storage
 
 
 def test_bands_netcdf_output_equals_the_api(tmp_path):
     out = tmp_path / "b.nc"
     assert cli.main(["bands", "triangular", "--path", "GMKG", "--n", "40", "--set", "ko=0.5", "--out", str(out)]) == 0
     ref = ob.bands(ob.triangular(), "GMKG", 40, k=1.0, ko=0.5)
-    np.testing.assert_array_equal(io.load(out).eigenvalue.values, ref.eigenvalue.values)
+    np.testing.assert_array_equal(storage.load(out).eigenvalue.values, ref.eigenvalue.values)
 
 
 def test_bands_json_and_text(capsys):
@@ -43,7 +43,7 @@ def assert_complete(path):
     """Fail unless ``path`` is a whole, readable file of its type (not merely non-empty)."""
     data = path.read_bytes()
     if path.suffix == ".nc":
-        io.load(path)  # format tag + checksum of every variable: a short file is refused
+        storage.load(path)  # format tag + checksum of every variable: a short file is refused
     elif path.suffix == ".png":
         assert data.startswith(b"\x89PNG\r\n\x1a\n") and data.endswith(b"IEND\xaeB`\x82"), path
     elif path.suffix == ".gif":

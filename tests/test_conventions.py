@@ -5,7 +5,7 @@ from scipy.linalg import expm
 
 import oddbands as ob
 from oddbands import conventions as C
-from oddbands.spectrum import eig_sorted
+from oddbands.spectra import eig_sorted
 
 
 def test_item1_epsilon_xy_is_plus_one_and_star_turns_clockwise():

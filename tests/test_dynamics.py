@@ -10,7 +10,7 @@ import scipy.linalg as sla
 import xarray as xr
 
 import oddbands as ob
-from oddbands import conventions, io
+from oddbands import conventions, storage
 from oddbands import dynamics as dyn
 from oddbands import sample as smp
 from oddbands.numeric import ParameterError
@@ -474,12 +474,12 @@ def test_run_result_is_labelled_and_round_trips_through_netcdf(tmp_path):
     assert out.time.values[-1] == pytest.approx(1.0)
     # the mean x displacement is conserved: forces are equal and opposite
     assert np.ptp(out.ux_mean.values.real) < 1e-15
-    io.save(out, tmp_path / "run.nc")
-    back = io.load(tmp_path / "run.nc")
+    storage.save(out, tmp_path / "run.nc")
+    back = storage.load(tmp_path / "run.nc")
     xr.testing.assert_identical(back.drop_attrs(), out.drop_attrs())
     pw = dyn.plane_wave_frequency(TRI, (6, 6), (0, 1), 0, 0.05, 1.0, 0.1, k=0.0, ko=1.0)
-    io.save(pw, tmp_path / "pw.nc")
-    assert complex(io.load(tmp_path / "pw.nc").measured) == complex(pw.measured)
+    storage.save(pw, tmp_path / "pw.nc")
+    assert complex(storage.load(tmp_path / "pw.nc").measured) == complex(pw.measured)
 
 
 def test_run_rejects_bad_input():

@@ -91,7 +91,7 @@ def test_no_real_form_without_inversion():
 def test_threaded_chunks_equal_one_chunk(monkeypatch):
     import sys
 
-    mod = sys.modules["oddbands.spectrum"]
+    mod = sys.modules["oddbands.spectra"]
     lat = ob.honeycomb()
     p = dict(k1=1.0, k2=0.3, ko1=0.3, ko2=0.09)
     q = np.random.default_rng(53).uniform(-5, 5, size=(3000, 2))

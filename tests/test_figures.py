@@ -5,7 +5,7 @@ matplotlib.use("Agg")
 import numpy as np  # noqa: E402
 import pytest  # noqa: E402
 
-from oddbands import figures, io  # noqa: E402
+from oddbands import figures, storage  # noqa: E402
 
 
 @pytest.fixture(scope="module")
@@ -16,7 +16,7 @@ def out(tmp_path_factory):
 def test_fig4b_data(out):
     png, nc = figures.fig4b(out, fast=True)
     assert png.stat().st_size > 10_000
-    ds = io.load(nc)
+    ds = storage.load(nc)
     rc, s = ds.critical_ratio.values, ds.s.values
     ticks = ds.attrs["ticks"]
     on_gm = s <= ticks[1]
@@ -27,7 +27,7 @@ def test_fig4b_data(out):
 
 def test_bands_figure_data(out):
     png, nc = figures.bands_triangular(out, fast=True)
-    ds = io.load(nc)
+    ds = storage.load(nc)
     # ω = -iλ with λ the eigenvalues of D: at M, λ = 3 and 5 for k = 1, k^o = 0.5
     # (tr D = tr A = 8, det D = (1 + 1/4) det A = 15)
     i = int(np.argmin(np.abs(ds.s.values - ds.attrs["ticks"][1])))
@@ -38,7 +38,7 @@ def test_fig4a_data_on_the_analytic_lines(out):
     from oddbands.continuum import exceptional_line
 
     png, nc = figures.fig4a(out, fast=True)
-    ds = io.load(nc)
+    ds = storage.load(nc)
     # the triangular lattice's line: A = 2K^o and B = 2μ (SI), so Ã = 2 K̃^o
     np.testing.assert_allclose(ds.triangular_A.values, 2 * ds.triangular_Ko.values, rtol=1e-12)
     np.testing.assert_allclose(ds.triangular_Ko.values, ds.r.values, rtol=1e-12)  # K̃^o = k^o/k
@@ -55,7 +55,7 @@ def test_fig4a_data_on_the_analytic_lines(out):
 
 def test_fig4c_orthogonal_colinear_spiral(out):
     png, nc = figures.fig4c(out, fast=True)
-    ds = io.load(nc)
+    ds = storage.load(nc)
     d0, d1 = ds.below_mode0.values[0], ds.below_mode1.values[0]
     assert abs(np.dot(d0, d1)) < 1e-12 * np.linalg.norm(d0) * np.linalg.norm(d1)  # orthogonal at k^o = 0
     a0, a1 = ds.at_mode0.values[0], ds.at_mode1.values[0]
@@ -74,7 +74,7 @@ def test_fig3_strain_circle_and_quarter_period_lag(out):
     from oddbands.continuum import continuum_eigenvalues
 
     png, nc = figures.fig3(out, fast=True)
-    ds = io.load(nc)
+    ds = storage.load(nc)
     lam = complex(ds.attrs["eigenvalue_re"], ds.attrs["eigenvalue_im"])
     q2 = (2 * np.pi) ** 2
     assert min(abs(lam - e) for e in continuum_eigenvalues(0.02, 0.02, 0.0, 1.0, 2 * np.pi)) < 1e-12 * q2
@@ -95,7 +95,7 @@ def test_fig2c_continuum_curves_and_sample_points(out):
     from oddbands.continuum import poisson_ratios
 
     png, nc = figures.fig2c(out, fast=True)
-    ds = io.load(nc)
+    ds = storage.load(nc)
     k1, k2 = 9.6, 0.4
     x = ds.x.values  # k1^o; k2^o = -k1^o/6 makes A = 0
     B = (k1 + 6 * k2) / (2 * np.sqrt(3))  # SI Eqs. HexB-HexK (checked by oddbands check)
@@ -122,7 +122,7 @@ def test_fig2c_continuum_curves_and_sample_points(out):
 def test_inertial_phases_data(out):
     png, nc = figures.inertial_phases(out, fast=True)
     assert png.stat().st_size > 10_000
-    ds = io.load(nc)
+    ds = storage.load(nc)
     tri = ds.sel(lattice="triangular")
     # k^o = 0: every mode is overdamped below m k/γ² = 1/(4 λ_max), λ_max = 6k at M
     assert float(tri.overdamped_limit.sel(activity=0.0)) == pytest.approx(1 / 24, rel=1e-12)
@@ -152,7 +152,7 @@ def test_inertial_phases_data(out):
 
 def test_bands_inertial_data(out):
     png, nc = figures.bands_inertial(out, fast=True)
-    ds = io.load(nc)
+    ds = storage.load(nc)
     # at M, λ = 3 and 5 (test_bands_figure_data); 0.5 s² + s + λ = 0 gives s = -1 ± i√(2λ-1)
     i = int(np.argmin(np.abs(ds.path.values - ds.attrs["ticks"][1])))
     want = np.concatenate([-1 + 1j * np.sqrt([5, 9]), -1 - 1j * np.sqrt([5, 9])])
@@ -163,7 +163,7 @@ def test_bands_inertial_data(out):
 def test_ep_generic_figure_data(out):
     png, nc = figures.ep_generic(out, fast=True)
     assert png.stat().st_size > 10_000
-    ds = io.load(nc)
+    ds = storage.load(nc)
     # 12: the count of test_exceptional.test_the_zone_search_misses_no_ep (independent solve)
     assert ds.sizes["ep"] == 12 and int(ds.charge.sum()) == 0  # a periodic zone holds zero net charge
     assert np.all(np.abs(ds.splitting_exponent.values - 0.5) <= 0.05)

@@ -16,7 +16,7 @@ import sympy as sp
 import xarray as xr
 
 import oddbands as ob
-from oddbands import _atomic, cli, continuum, io
+from oddbands import _atomic, cli, continuum, storage
 from oddbands.lattice import RESERVED
 
 TRI = ob.triangular()
@@ -57,71 +57,71 @@ def _partial_writer(exc):
 
 
 @pytest.mark.parametrize("exc, raised", [(KeyboardInterrupt(), KeyboardInterrupt),
-                                         (OSError(errno.ENOSPC, "No space left on device"), io.OutputError)])
+                                         (OSError(errno.ENOSPC, "No space left on device"), storage.OutputError)])
 def test_an_interrupted_save_leaves_the_old_file_or_nothing(tmp_path, small, monkeypatch, exc, raised):
     old = tmp_path / "old.nc"
-    io.save(small.isel(ko=0), old)
+    storage.save(small.isel(ko=0), old)
     before = old.read_bytes()
     monkeypatch.setattr(xr.Dataset, "to_netcdf", _partial_writer(exc))
     with pytest.raises(raised) as info:
-        io.save(small, old)
+        storage.save(small, old)
     with pytest.raises(raised):
-        io.save(small, tmp_path / "new.nc")
+        storage.save(small, tmp_path / "new.nc")
     assert listing(tmp_path) == ["old.nc"]  # no temporary file, no half-written new.nc
     assert old.read_bytes() == before
-    if raised is io.OutputError:
+    if raised is storage.OutputError:
         message = str(info.value)
         assert "\n" not in message and str(old) in message and "No space left" in message
 
 
 def test_a_truncated_or_altered_file_is_refused_naming_it(tmp_path, small):
     path = tmp_path / "b.nc"
-    io.save(small, path)
-    xr.testing.assert_identical(io.load(path).drop_attrs(), small.drop_attrs())
+    storage.save(small, path)
+    xr.testing.assert_identical(storage.load(path).drop_attrs(), small.drop_attrs())
     data = path.read_bytes()
     bad = tmp_path / "bad.nc"
     for cut in (0.1, 0.5, 0.9, 0.999):
         bad.write_bytes(data[: int(len(data) * cut)])
-        with pytest.raises(io.DamagedFileError, match="bad.nc"):
-            io.load(bad)
+        with pytest.raises(storage.DamagedFileError, match="bad.nc"):
+            storage.load(bad)
     # one flipped byte in every region of the file (header, coordinates, the data arrays)
     for where in np.linspace(0.05, 0.95, 12):
         flipped = bytearray(data)
         flipped[int(len(data) * where)] ^= 0x5A
         bad.write_bytes(bytes(flipped))
-        with pytest.raises(io.DamagedFileError, match="bad.nc"):
-            io.load(bad)
+        with pytest.raises(storage.DamagedFileError, match="bad.nc"):
+            storage.load(bad)
     bad.write_bytes(b"")
-    with pytest.raises(io.DamagedFileError, match="bad.nc"):
-        io.load(bad)
+    with pytest.raises(storage.DamagedFileError, match="bad.nc"):
+        storage.load(bad)
     with pytest.raises(FileNotFoundError, match="missing.nc"):
-        io.load(tmp_path / "missing.nc")
+        storage.load(tmp_path / "missing.nc")
 
 
 def test_a_foreign_netcdf_is_refused_unless_asked(tmp_path):
     path = tmp_path / "foreign.nc"
     xr.Dataset({"x": ("i", np.arange(3.0))}).to_netcdf(path, engine="scipy")
-    with pytest.raises(io.DamagedFileError, match="not written by oddbands"):
-        io.load(path)
-    np.testing.assert_array_equal(io.load(path, verify=False).x.values, [0.0, 1.0, 2.0])
+    with pytest.raises(storage.DamagedFileError, match="not written by oddbands"):
+        storage.load(path)
+    np.testing.assert_array_equal(storage.load(path, verify=False).x.values, [0.0, 1.0, 2.0])
 
 
 def test_unwritable_destinations_give_one_line_errors_and_leave_nothing(tmp_path, small, monkeypatch):
-    with pytest.raises(io.OutputError, match="does not exist") as info:
-        io.save(small, tmp_path / "no" / "such" / "dir" / "b.nc")
+    with pytest.raises(storage.OutputError, match="does not exist") as info:
+        storage.save(small, tmp_path / "no" / "such" / "dir" / "b.nc")
     assert "\n" not in str(info.value)
     (tmp_path / "file").write_text("x")
-    with pytest.raises(io.OutputError):
-        io.save(small, tmp_path / "file" / "b.nc")  # a file where the folder should be
+    with pytest.raises(storage.OutputError):
+        storage.save(small, tmp_path / "file" / "b.nc")  # a file where the folder should be
 
     def refuse(*args, **kwargs):
         raise PermissionError(errno.EACCES, "Permission denied")
 
     monkeypatch.setattr(_atomic.tempfile, "mkstemp", refuse)
-    with pytest.raises(io.OutputError, match="Permission denied"):
-        io.save(small, tmp_path / "b.nc")
-    with pytest.raises(io.OutputError, match="Permission denied"):
-        io.write_json(small, tmp_path / "b.json")
+    with pytest.raises(storage.OutputError, match="Permission denied"):
+        storage.save(small, tmp_path / "b.nc")
+    with pytest.raises(storage.OutputError, match="Permission denied"):
+        storage.write_json(small, tmp_path / "b.json")
     assert listing(tmp_path) == ["file"]
 
 
@@ -221,15 +221,15 @@ def test_json_is_strict_and_round_trips_non_finite_values(small):
     def no_constants(name):
         raise AssertionError(f"non-standard JSON constant {name}")
 
-    text = io.to_json(ds)
+    text = storage.to_json(ds)
     doc = json.loads(text, parse_constant=no_constants)
     assert doc["data_vars"]["r"]["data"][:3] == ["Infinity", "NaN", "-Infinity"]
-    back = io.from_json(text)
+    back = storage.from_json(text)
     np.testing.assert_array_equal(back.r.values, ds.r.values)  # NaN == NaN positionally
     np.testing.assert_array_equal(back.eigenvalue.values, ds.eigenvalue.values)
     assert back.attrs["limit"] == np.inf
-    with pytest.raises(io.DamagedFileError, match="not an oddbands JSON"):
-        io.from_json(text[: len(text) // 2])
+    with pytest.raises(storage.DamagedFileError, match="not an oddbands JSON"):
+        storage.from_json(text[: len(text) // 2])
 
 
 # -- 3. no code from data -------------------------------------------------------------------
@@ -440,7 +440,7 @@ def test_reserved_names_cover_every_keyword_of_the_functions_that_take_parameter
     import oddbands.dynamics
     import oddbands.exceptional
     import oddbands.sample
-    import oddbands.spectrum
+    import oddbands.spectra
     import oddbands.sweep
     import oddbands.edges
     import oddbands.inertia

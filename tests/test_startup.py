@@ -30,8 +30,8 @@ def test_every_exported_name_resolves_to_what_its_module_defines():
 
 
 def test_function_named_like_its_module_survives_the_submodule_import():
-    import oddbands.spectrum  # noqa: F401  (binding the submodule must not shadow the function)
-    import oddbands.cauchy_born  # noqa: F401
+    import oddbands.spectra  # noqa: F401  (binding the submodule must not shadow the function)
+    import oddbands.moduli  # noqa: F401
     assert callable(ob.spectrum) and not isinstance(ob.spectrum, types.ModuleType)
     assert callable(ob.cauchy_born) and not isinstance(ob.cauchy_born, types.ModuleType)
     assert "spectrum" in dir(ob)

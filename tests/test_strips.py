@@ -286,12 +286,12 @@ def test_open_spectrum_rejects_bad_input():
 # -- command line and figures -------------------------------------------------------------
 
 def test_cli_strip_writes_what_the_api_returns(tmp_path):
-    from oddbands import cli, io
+    from oddbands import cli, storage
 
     path = tmp_path / "s.nc"
     assert cli.main(["strip", "honeycomb", "--direction", "zigzag", "--width", "3", "--n", "5",
                      "--set", "ko1=0.5", "--out", str(path)]) == 0
-    ds = io.load(path)
+    ds = storage.load(path)
     ref = ob.bands(ob.strip(HC, "zigzag", 3), n=5, k1=1.0, k2=1.0, ko1=0.5, ko2=0.0)
     np.testing.assert_array_equal(ds.eigenvalue.values, ref.eigenvalue.values)
     assert ds.edge_weight.dims == ("q_par", "edge", "band")
@@ -305,14 +305,14 @@ def test_strip_figures_data(tmp_path):
     import matplotlib
 
     matplotlib.use("Agg")
-    from oddbands import figures, io
+    from oddbands import figures, storage
 
     png, nc = figures.strip_bands_fig2(tmp_path, fast=True)
-    ds = io.load(nc)
+    ds = storage.load(nc)
     growth = ds.omega.imag.max(["q_par", "band"]).values  # Im ω = -Re λ / γ
     assert growth[0] < 0 < growth[2] and abs(growth[1]) < 1e-6
     png, nc = figures.skin_effect(tmp_path, fast=True)
-    ds = io.load(nc)
+    ds = storage.load(nc)
     W = ds.winding.values
     wound = np.isfinite(W) & (W != 0)
     assert np.all(np.sign(ds.skin.values[wound]) == -np.sign(W[wound]))

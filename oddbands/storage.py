@@ -160,7 +160,7 @@ def load(path, *, verify=True) -> xr.Dataset:
     if verify:
         fmt = ds.attrs.get("oddbands_format")
         if fmt != FORMAT:
-            raise DamagedFileError(f"{path} was not written by oddbands.io.save (format tag {fmt!r}, "
+            raise DamagedFileError(f"{path} was not written by oddbands.storage.save (format tag {fmt!r}, "
                                    f"expected {FORMAT!r}); load(..., verify=False) reads it unchecked")
         if _checksum(ds) != ds.attrs.get(_CHECKSUM):
             raise DamagedFileError(f"{path} is damaged: its contents do not match the checksum "

@@ -1,0 +1,81 @@
+"""Bounded caches that hand out immutable values.
+
+Every per-lattice cache in the package goes through :func:`cached`: a cache that hands a
+mutable object to its callers lets one caller corrupt every later result
+(``D = dynamical_matrix(lat); D[0, 0] = 0``). So each value is frozen once, when it is
+computed: sympy matrices become ``ImmutableMatrix``, numpy arrays read-only, lists
+tuples, dicts read-only mappings, recursively. Objects of other types (compiled
+functions, frozen dataclasses) are returned as they are and must not be mutable.
+
+The bound keeps a long session that builds many lattices (a parameter study over
+geometries) from growing without limit; evicted entries are simply rebuilt.
+"""
+from __future__ import annotations
+
+import functools
+import types
+
+import numpy as np
+
+__all__ = ["cached", "freeze", "DEFAULT_MAXSIZE"]
+
+#: entries kept per cache; each entry is one lattice's derived object
+DEFAULT_MAXSIZE = 128
+
+
+def freeze(value):
+    """Return ``value`` made immutable (recursively for containers).
+
+    Parameters
+    ----------
+    value : object
+        A sympy matrix, numpy array, list, tuple, dict, or any other object.
+
+    Returns
+    -------
+    object
+        ``ImmutableMatrix`` for a sympy ``MutableDenseMatrix``/``MutableSparseMatrix``;
+        the same numpy array with ``writeable=False``; a tuple for a list or tuple; a
+        ``MappingProxyType`` over a frozen copy for a dict; other objects unchanged.
+    """
+    if isinstance(value, np.ndarray):
+        value.setflags(write=False)
+        return value
+    if isinstance(value, (list, tuple)) and not hasattr(value, "_fields"):
+        return tuple(freeze(v) for v in value)
+    if isinstance(value, tuple):  # a namedtuple: keep its type
+        return type(value)(*(freeze(v) for v in value))
+    if isinstance(value, dict):
+        return types.MappingProxyType({k: freeze(v) for k, v in value.items()})
+    mutable = getattr(value, "as_immutable", None)
+    if mutable is not None and type(value).__module__.startswith("sympy"):
+        return value.as_immutable()
+    return value
+
+
+def cached(maxsize: int | None = DEFAULT_MAXSIZE):
+    """Decorator: an ``lru_cache`` of at most ``maxsize`` entries whose values are frozen.
+
+    Parameters
+    ----------
+    maxsize : int
+        Entries kept (least recently used evicted first). ``None`` is refused: every
+        cache in the package is bounded.
+
+    Returns
+    -------
+    callable
+        The decorator. The wrapped function keeps ``cache_info`` and ``cache_clear``.
+    """
+    if maxsize is None or maxsize < 1:
+        raise ValueError("caches in oddbands are bounded: give maxsize >= 1")
+
+    def decorate(func):
+        @functools.lru_cache(maxsize=maxsize)
+        def frozen(*args, **kwargs):
+            return freeze(func(*args, **kwargs))
+
+        functools.update_wrapper(frozen, func)
+        return frozen
+
+    return decorate
