@@ -1,98 +1,116 @@
 """oddbands: spectra, exceptional points and moduli of 2D lattices of odd springs.
 
-The data flows one way: lattice -> symbolic D(q) -> numeric sweep -> analysis -> figure.
-Every sign and normalisation is in :mod:`oddbands.conventions`.
+The data flows one way: lattice -> symbolic D(q) -> numeric evaluator -> spectra and
+sweeps -> analysis -> figures (``docs/ARCHITECTURE.md``). Every sign and normalisation is
+in :mod:`oddbands.conventions`.
 
-Submodules and public names are imported on first use (module ``__getattr__``, PEP 562),
-so ``import oddbands`` stays cheap: sympy, xarray, scipy and numba load only when a
-function that needs them is first touched.
+The top level is the front door: the names a user needs, grouped below. Everything else
+lives in the submodule that owns it (``from oddbands.dynamics import run``); any submodule
+or subpackage is reachable as an attribute (``oddbands.edges``). Names and submodules are
+imported on first use (module ``__getattr__``, PEP 562), so ``import oddbands`` stays
+cheap: sympy, xarray, scipy and numba load only when a function that needs them is first
+touched.
 """
+import importlib.util as _util
 import sys as _sys
 import types as _types
+import warnings as _warnings
 from importlib import import_module as _import_module
 
 from . import conventions
 
 __version__ = "0.1.0"
 
-#: public name -> submodule that defines it
-_NAMES = {
-    "dynamics": ("BlowUp", "LinearlyUnstable", "fit_strain", "linear_stability", "plane_wave_frequency",
-                 "propagate_exact", "run", "static_response", "uniaxial_compression", "uniaxial_load"),
-    "sample": ("Sample", "SampleError", "allowed_wavevectors", "bloch_wave", "edge_sites", "finite_sample",
-               "force_law", "force_matrix", "nonlinear_forces", "rectangular_supercell", "wavevector"),
-    "exceptional": ("classify", "critical_ratio", "find_exceptional_points", "real_characteristic_polynomial",
-                    "wave_fraction"),
-    "inertia": ("inertial_bands", "inertial_exceptional_points", "inertial_phase_diagram", "inertial_spectrum",
-                "inertial_stability"),
-    "work": ("work_cycle",),
-    "strips": ("Strip", "strip"),
-    "edges": ("bulk_threshold", "edge_threshold", "open_spectrum", "spectral_winding"),
-    "checks": ("check",),
-    "moduli": ("CauchyBornError", "cauchy_born", "long_wavelength_matrix"),
-    "bz": ("bz_grid", "bz_path", "high_symmetry_points", "reciprocal_vectors"),
-    "lattice": ("Bond", "Lattice", "LatticeError", "Site", "mirrored", "rotated"),
-    "library": ("honeycomb", "kagome", "square", "triangular"),
-    "numeric": ("NumericDynamicalMatrix", "ParameterError", "numeric_dynamical_matrix",
-                "reference_dynamical_matrix"),
-    "plotting": ("plot_bands",),
-    "spectra": ("bands", "spectrum", "stability"),
-    "symbolic": ("dynamical_matrix", "parameter_symbol", "qx", "qy"),
+#: the front door: public name -> submodule that defines it
+_FRONT = {
+    # lattices: frozen value objects and the library of one-line factories
+    **dict.fromkeys(("Lattice", "Site", "Bond"), "lattice"),
+    **dict.fromkeys(("triangular", "honeycomb", "square", "kagome"), "library"),
+    # symbolic D(q): the exact sympy matrix and its wavevector symbols
+    **dict.fromkeys(("dynamical_matrix", "qx", "qy"), "symbolic"),
+    # zone: high-symmetry points, labelled paths and grids of wavevectors
+    **dict.fromkeys(("high_symmetry_points", "bz_path", "bz_grid"), "bz"),
+    # spectra: eigenvalues (and vectors) over wavevectors and parameters; the least-stable mode
+    **dict.fromkeys(("spectrum", "bands", "stability"), "spectra"),
+    # exceptional points: where waves set in, and the threshold and zone share of waves
+    **dict.fromkeys(("find_exceptional_points", "critical_ratio", "wave_fraction", "classify",
+                     "real_characteristic_polynomial"), "exceptional"),
+    # moduli and claims: Cauchy-Born moduli from forces; the paper's printed claims checked
+    "cauchy_born": "moduli",
+    "check": "checks",
+    # experiments on finite samples and strain cycles
+    **dict.fromkeys(("plane_wave_frequency", "uniaxial_compression"), "dynamics"),
+    "work_cycle": "work",
+    # strips and edges: ribbons, edge instabilities, the skin effect
+    "strip": "strips",
+    **dict.fromkeys(("edge_threshold", "spectral_winding", "open_spectrum"), "edges"),
+    # inertia: M u'' + Gamma u' = -D u
+    **dict.fromkeys(("inertial_spectrum", "inertial_stability"), "inertia"),
+    # plotting
+    "plot_bands": "plotting",
 }
-_WHERE = {name: mod for mod, names in _NAMES.items() for name in names}
-#: submodules reachable as attributes (``oddbands.dynamics`` ...), imported on first access
-_SUBMODULES = ("accuracy", "bz", "checks", "cli", "connection", "continuum", "conventions",
-               "dynamics", "edges", "exceptional", "fast", "figures", "inertia", "lattice", "library", "moduli",
-               "numeric", "plotting", "sample", "spectra", "stepper", "storage", "strips", "sweep", "symbolic", "work")
 
+#: exported at the top level before the front door; reachable there for one release with a
+#: DeprecationWarning naming the module that owns it (name -> that module)
+_DEPRECATED = {
+    **dict.fromkeys(("BlowUp", "LinearlyUnstable", "fit_strain", "linear_stability", "propagate_exact", "run",
+                     "static_response", "uniaxial_load"), "dynamics"),
+    **dict.fromkeys(("Sample", "SampleError", "allowed_wavevectors", "bloch_wave", "edge_sites", "finite_sample",
+                     "force_law", "force_matrix", "nonlinear_forces", "rectangular_supercell", "wavevector"),
+                    "sample"),
+    **dict.fromkeys(("inertial_bands", "inertial_exceptional_points", "inertial_phase_diagram"), "inertia"),
+    "Strip": "strips",
+    "bulk_threshold": "edges",
+    **dict.fromkeys(("CauchyBornError", "long_wavelength_matrix"), "moduli"),
+    "reciprocal_vectors": "bz",
+    **dict.fromkeys(("LatticeError", "mirrored", "rotated"), "lattice"),
+    **dict.fromkeys(("NumericDynamicalMatrix", "ParameterError", "numeric_dynamical_matrix",
+                     "reference_dynamical_matrix"), "numeric"),
+    "parameter_symbol": "symbolic",
+}
 
-#: names that are both a submodule and the function it exports: the function wins, as it did
-#: with eager imports (the import system would otherwise bind the submodule over it)
-_SHADOWED = frozenset(n for n in _WHERE if n in _SUBMODULES)
+__all__ = ["conventions", *_FRONT]
 
 
 class _Package(_types.ModuleType):
+    """The package module; importing a submodule never rebinds a public name.
+
+    The import system sets ``oddbands.<name>`` to each submodule it loads; a submodule
+    named like a public function (``spectrum`` before it was renamed ``spectra``) would
+    then shadow the function. Public names keep their value.
+    """
+
     def __setattr__(self, name, value):
-        if name in _SHADOWED and isinstance(value, _types.ModuleType):
+        if (name in _FRONT or name in _DEPRECATED) and isinstance(value, _types.ModuleType):
             return  # the submodule stays reachable through sys.modules
         super().__setattr__(name, value)
 
 
+def _is_submodule(name):
+    """True when ``oddbands/<name>.py`` or ``oddbands/<name>/`` exists (found, not imported)."""
+    if not name.isidentifier() or name.startswith("__"):
+        return False
+    return _util.find_spec(f"{__name__}.{name}") is not None
+
+
 def __getattr__(name):
-    mod = _WHERE.get(name)
+    mod = _FRONT.get(name)
     if mod is not None:
         value = getattr(_import_module(f".{mod}", __name__), name)
-    elif name in _SUBMODULES:
-        value = _import_module(f".{name}", __name__)
-    else:
-        raise AttributeError(f"module 'oddbands' has no attribute {name!r}")
-    globals()[name] = value  # later lookups skip this function
-    return value
-
-
-_sys.modules[__name__].__class__ = _Package
+        globals()[name] = value  # later lookups skip this function
+        return value
+    mod = _DEPRECATED.get(name)
+    if mod is not None:  # not cached: every top-level use warns
+        _warnings.warn(f"oddbands.{name} is deprecated; use oddbands.{mod}.{name}", DeprecationWarning,
+                       stacklevel=2)
+        return getattr(_import_module(f".{mod}", __name__), name)
+    if _is_submodule(name):
+        return _import_module(f".{name}", __name__)  # the import binds it as an attribute
+    raise AttributeError(f"module 'oddbands' has no attribute {name!r}")
 
 
 def __dir__():
-    return sorted(set(globals()) | set(_WHERE) | set(_SUBMODULES))
+    return sorted([*__all__, "__version__"])
 
 
-__all__ = [
-    "conventions", "Bond", "Lattice", "LatticeError", "Site", "mirrored", "rotated",
-    "triangular", "honeycomb", "square", "kagome",
-    "dynamical_matrix", "parameter_symbol", "qx", "qy",
-    "NumericDynamicalMatrix", "ParameterError", "numeric_dynamical_matrix", "reference_dynamical_matrix",
-    "reciprocal_vectors", "high_symmetry_points", "bz_path", "bz_grid",
-    "spectrum", "bands", "stability", "plot_bands",
-    "cauchy_born", "CauchyBornError", "long_wavelength_matrix", "check", "checks", "continuum",
-    "exceptional", "classify", "critical_ratio", "find_exceptional_points", "wave_fraction",
-    "real_characteristic_polynomial",
-    "dynamics", "sample", "Sample", "SampleError", "finite_sample", "rectangular_supercell", "edge_sites",
-    "wavevector", "allowed_wavevectors", "bloch_wave", "force_law", "force_matrix", "nonlinear_forces",
-    "run", "propagate_exact", "plane_wave_frequency", "linear_stability", "static_response",
-    "fit_strain", "uniaxial_load", "uniaxial_compression", "BlowUp", "LinearlyUnstable",
-    "work", "work_cycle",
-    "inertia", "inertial_spectrum", "inertial_bands", "inertial_stability", "inertial_exceptional_points",
-    "inertial_phase_diagram",
-    "Strip", "strip", "edge_threshold", "bulk_threshold", "spectral_winding", "open_spectrum",
-]
+_sys.modules[__name__].__class__ = _Package

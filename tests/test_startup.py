@@ -1,7 +1,12 @@
 """Start-up: lazy imports and the on-disk kernel cache (no timings: those are benchmarks)."""
+import importlib
+import pathlib
 import subprocess
 import sys
 import types
+import warnings
+
+import pytest
 
 import oddbands as ob
 
@@ -13,28 +18,87 @@ def _run(code, **env):
                           env=full, cwd=os.path.dirname(os.path.dirname(os.path.abspath(__file__)))).stdout
 
 
+FRONT_DOOR = (
+    "triangular", "honeycomb", "square", "kagome", "Lattice", "Site", "Bond", "dynamical_matrix", "qx", "qy",
+    "high_symmetry_points", "bz_path", "bz_grid", "spectrum", "bands", "stability", "find_exceptional_points",
+    "critical_ratio", "wave_fraction", "classify", "real_characteristic_polynomial", "cauchy_born", "check",
+    "plot_bands", "plane_wave_frequency", "uniaxial_compression", "work_cycle", "strip", "edge_threshold",
+    "spectral_winding", "open_spectrum", "inertial_spectrum", "inertial_stability",
+)
+PACKAGE = pathlib.Path(ob.__file__).parent
+
+
+def _submodule_names():
+    """Every module and subpackage in the oddbands directory, found on disk."""
+    return sorted({p.stem for p in PACKAGE.glob("*.py") if p.stem != "__init__"}
+                  | {p.name for p in PACKAGE.iterdir() if (p / "__init__.py").is_file()})
+
+
 def test_import_loads_no_heavy_dependency():
     out = _run("import sys, oddbands; print(' '.join(m for m in ('sympy', 'xarray', 'scipy', 'numba', "
-               "'matplotlib') if m in sys.modules))")
+               "'matplotlib', 'oddbands.checks') if m in sys.modules))")
     assert out.strip() == ""
 
 
-def test_every_exported_name_resolves_to_what_its_module_defines():
-    for name in ob.__all__:
+def test_the_front_door_is_exactly_the_decided_names():
+    assert sorted(ob.__all__) == sorted(("conventions",) + FRONT_DOOR)
+    assert dir(ob) == sorted(ob.__all__ + ["__version__"])
+
+
+def test_every_front_door_name_resolves_to_what_its_module_defines_without_warning():
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        for name in FRONT_DOOR:
+            value = getattr(ob, name)
+            assert not isinstance(value, types.ModuleType), name
+            assert value is getattr(importlib.import_module(f"oddbands.{ob._FRONT[name]}"), name)
+        assert ob.conventions is importlib.import_module("oddbands.conventions")
+
+
+@pytest.mark.parametrize("name", sorted(ob._DEPRECATED))
+def test_every_deprecated_name_warns_naming_its_home_and_is_the_same_object(name):
+    home = ob._DEPRECATED[name]
+    with pytest.warns(DeprecationWarning, match=rf"oddbands\.{name} is deprecated; use oddbands\.{home}\.{name}"):
         value = getattr(ob, name)
-        mod = ob._WHERE.get(name)
-        if mod is not None:
-            assert value is getattr(sys.modules[f"oddbands.{mod}"], name)
-        else:
-            assert isinstance(value, types.ModuleType)
+    assert value is getattr(importlib.import_module(f"oddbands.{home}"), name)
+    with pytest.warns(DeprecationWarning):  # every use warns, not only the first
+        getattr(ob, name)
+    assert name not in dir(ob) and name not in ob.__all__
 
 
-def test_function_named_like_its_module_survives_the_submodule_import():
-    import oddbands.spectra  # noqa: F401  (binding the submodule must not shadow the function)
+def test_every_submodule_is_an_attribute_by_the_generic_rule():
+    names = _submodule_names()
+    assert {"spectra", "moduli", "storage", "dynamics", "exceptional", "checks", "edges"} <= set(names)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        for name in names:
+            if name == "io":
+                continue
+            assert getattr(ob, name) is importlib.import_module(f"oddbands.{name}"), name
+    with pytest.raises(AttributeError, match="no attribute 'not_a_module'"):
+        ob.not_a_module
+
+
+def test_no_public_name_is_also_a_submodule_and_imports_do_not_rebind_them():
+    clashes = (set(FRONT_DOOR) | set(ob._DEPRECATED)) & set(_submodule_names())
+    assert not clashes, f"a module named like a public name would shadow it: {sorted(clashes)}"
+    import oddbands.spectra  # noqa: F401  (binding a submodule must not shadow a function)
     import oddbands.moduli  # noqa: F401
-    assert callable(ob.spectrum) and not isinstance(ob.spectrum, types.ModuleType)
-    assert callable(ob.cauchy_born) and not isinstance(ob.cauchy_born, types.ModuleType)
-    assert "spectrum" in dir(ob)
+    for name in FRONT_DOOR:
+        assert not isinstance(getattr(ob, name), types.ModuleType), name
+
+
+def test_io_is_a_deprecated_alias_of_storage():
+    out = _run("import warnings, sys\n"
+               "with warnings.catch_warnings(record=True) as w:\n"
+               "    warnings.simplefilter('always')\n"
+               "    import oddbands.io as old\n"
+               "import oddbands.storage as new\n"
+               "print([str(x.message) for x in w if x.category is DeprecationWarning])\n"
+               "print(all(getattr(old, n) is getattr(new, n) for n in new.__all__), old.__all__ == new.__all__)\n")
+    warned, same = out.strip().splitlines()
+    assert warned == "['oddbands.io is deprecated; use oddbands.storage']"
+    assert same == "True True"
 
 
 FORK_SCRIPT = r"""
