@@ -276,7 +276,7 @@ def long_wavelength_agrees(lattice: Lattice, **fixed):
     return diff == sp.zeros(2, 2)
 
 
-def numeric_stiffness(lattice: Lattice, h=1e-5, **params):
+def numeric_stiffness(lattice: Lattice, *, h=1e-5, **params):
     r"""Stiffness tensor by the slow, obvious route (a reference for :func:`cauchy_born`).
 
     Uses the *nonlinear* force law on a finitely strained cell: map positions by

@@ -4,10 +4,13 @@ import pytest
 import sympy as sp
 
 import oddbands as ob
+from oddbands.moduli import CauchyBornError, long_wavelength_matrix
+from oddbands.numeric import ParameterError
+from oddbands.symbolic import parameter_symbol
 from oddbands.moduli import long_wavelength_agrees, numeric_stiffness
 
 S3 = sp.sqrt(3)
-P = {n: ob.parameter_symbol(n) for n in ("k", "ko", "k1", "ko1", "k2", "ko2")}
+P = {n: parameter_symbol(n) for n in ("k", "ko", "k1", "ko1", "k2", "ko2")}
 
 
 def test_triangular_moduli_exact():
@@ -50,7 +53,7 @@ def test_cauchy_born_equals_nonlinear_numeric_route(lattice, fixed):
     cb = ob.cauchy_born(lattice)
     for _ in range(2):
         params = {p: (rng.uniform(-1, 1) if p.startswith("ko") else rng.uniform(0.3, 2)) for p in lattice.parameters}
-        subs = {ob.parameter_symbol(p): v for p, v in params.items()}
+        subs = {parameter_symbol(p): v for p, v in params.items()}
         exact = np.array(sp.Array(cb.K).subs(subs).tolist(), dtype=float)
         np.testing.assert_allclose(_numeric_K(lattice, params), exact, atol=1e-8)
 
@@ -67,7 +70,7 @@ def driven_zero_mode_lattice():
 
 
 def test_driven_zero_mode_raises_an_error_naming_the_mode():
-    with pytest.raises(ob.CauchyBornError, match=r"zero mode \[A: \(0, 0\), B: \(0, -?1\)\]"):
+    with pytest.raises(CauchyBornError, match=r"zero mode \[A: \(0, 0\), B: \(0, -?1\)\]"):
         ob.cauchy_born(driven_zero_mode_lattice())
 
 
@@ -79,7 +82,7 @@ def test_undriven_zero_mode_still_gives_a_unique_stress():
     bx, by = cb.zero_modes[0]["B"]
     assert abs(bx) < 1e-12 and abs(abs(by) - 1) < 1e-12 and cb.zero_modes[0]["A"] == (0.0, 0.0)
     params = {"k": 1.3, "ko": 0.2, "k2": 0.7, "ko2": -0.4, "ka": 1.0, "kb": 1.0, "koa": 0.3, "kob": 0.3}
-    subs = {ob.parameter_symbol(p): v for p, v in params.items()}
+    subs = {parameter_symbol(p): v for p, v in params.items()}
     exact = np.array(sp.Array(cb.K).subs(subs).tolist(), dtype=float)
     np.testing.assert_allclose(_numeric_K(lat, params), exact, atol=1e-8)
 
@@ -87,16 +90,16 @@ def test_undriven_zero_mode_still_gives_a_unique_stress():
 def test_kagome_twist_is_reported_and_blocks_the_dynamic_limit():
     cb = ob.cauchy_born(ob.kagome())
     assert len(cb.zero_modes) == 1  # the twist: statics unique (checked numerically above)
-    with pytest.raises(ob.CauchyBornError, match="slow near Γ"):
-        ob.long_wavelength_matrix(ob.kagome())
+    with pytest.raises(CauchyBornError, match="slow near Γ"):
+        long_wavelength_matrix(ob.kagome())
 
 
 def test_fixed_parameters_and_bad_names():
     cb = ob.cauchy_born(ob.honeycomb(), ko1=-6 * P["ko2"])
     assert cb.moduli["A"] == 0
-    with pytest.raises(ob.ParameterError, match="no parameter"):
+    with pytest.raises(ParameterError, match="no parameter"):
         ob.cauchy_born(ob.triangular(), k3=1)
-    with pytest.raises(ob.ParameterError, match="string"):
+    with pytest.raises(ParameterError, match="string"):
         ob.cauchy_born(ob.triangular(), k="1")
 
 
@@ -111,5 +114,5 @@ def test_latex_of_the_moduli():
 @pytest.mark.parametrize("bad", [float("nan"), float("inf"), -float("inf"), np.nan, sp.nan, sp.oo])
 def test_non_finite_parameters_raise_parameter_error(bad):
     # nan/inf used to nsimplify to sympy nan/oo and come back as all-zero moduli
-    with pytest.raises(ob.ParameterError, match="finite"):
+    with pytest.raises(ParameterError, match="finite"):
         ob.cauchy_born(ob.triangular(), ko=bad)

@@ -4,6 +4,8 @@ import pytest
 from scipy.linalg import expm
 
 import oddbands as ob
+from oddbands.bz import reciprocal_vectors
+from oddbands.numeric import numeric_dynamical_matrix
 from oddbands import conventions as C
 from oddbands.spectra import eig_sorted
 
@@ -51,7 +53,7 @@ def test_item3_force_on_a_bloch_wave_is_minus_D_times_it():
     lat = ob.honeycomb()
     params = dict(k1=1.0, ko1=0.3, k2=0.2, ko2=-0.1)
     N = 6  # a q allowed by an N x N periodic supercell
-    b = ob.reciprocal_vectors(lat)
+    b = reciprocal_vectors(lat)
     q = (2 * b[0] + 1 * b[1]) / N
     rng = np.random.default_rng(3)
     u0 = rng.normal(size=(2, 2)) + 1j * rng.normal(size=(2, 2))  # u[site, xy]
@@ -75,7 +77,7 @@ def test_item3_force_on_a_bloch_wave_is_minus_D_times_it():
         # F_α(R) = -(D u)_α times the same Bloch factor as u_α(R)
         own = np.array([C.bloch_phase(q, tau[s] if gauge == "site" else np.zeros(2)) for s in range(2)])
         F = F / own[:, None]
-        D = ob.numeric_dynamical_matrix(lat, gauge)(q, **params)
+        D = numeric_dynamical_matrix(lat, gauge)(q, **params)
         np.testing.assert_allclose(F.ravel(), -D @ u0.ravel(), atol=1e-13)
 
 
@@ -83,9 +85,9 @@ def test_item3_cell_gauge_is_periodic_and_site_gauge_is_a_unitary_transform():
     lat = ob.kagome()
     p = dict(k=1.0, ko=0.4)
     q = np.array([0.7, -1.9])
-    G = ob.reciprocal_vectors(lat)[0]
-    Dc = ob.numeric_dynamical_matrix(lat, "cell")
-    Ds = ob.numeric_dynamical_matrix(lat, "site")
+    G = reciprocal_vectors(lat)[0]
+    Dc = numeric_dynamical_matrix(lat, "cell")
+    Ds = numeric_dynamical_matrix(lat, "site")
     np.testing.assert_allclose(Dc(q + G, **p), Dc(q, **p), atol=1e-12)
     U = np.diag(np.repeat(C.bloch_phase(q, lat.float_positions()), 2))
     np.testing.assert_allclose(Ds(q, **p), U.conj().T @ Dc(q, **p) @ U, atol=1e-13)
@@ -95,7 +97,7 @@ def test_item4_eigenmode_decays_as_exp_minus_lambda_t_over_gamma():
     lat = ob.triangular()
     gamma, t = 2.5, 0.3
     ds = ob.spectrum(lat, [[1.0, 2.0]], vectors=True, gamma=gamma, k=1.0, ko=1.2)
-    D = ob.numeric_dynamical_matrix(lat)([1.0, 2.0], k=1.0, ko=1.2)
+    D = numeric_dynamical_matrix(lat)([1.0, 2.0], k=1.0, ko=1.2)
     for n in range(2):
         v = ds.right.values[0, :, n]
         lam = ds.eigenvalue.values[0, n]

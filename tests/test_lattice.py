@@ -6,7 +6,8 @@ import pytest
 import sympy as sp
 
 import oddbands as ob
-from oddbands import Bond, Lattice, LatticeError, Site
+from oddbands.lattice import LatticeError
+from oddbands import Bond, Lattice, Site
 
 
 def tri(bonds, vectors=((1, 0), (0.5, math.sqrt(3) / 2)), sites=(Site("A", (0, 0)),)):

@@ -16,6 +16,12 @@ import sympy as sp
 import xarray as xr
 
 import oddbands as ob
+from oddbands.bz import reciprocal_vectors
+from oddbands.lattice import LatticeError, rotated
+from oddbands.moduli import long_wavelength_matrix
+from oddbands.numeric import ParameterError, numeric_dynamical_matrix, reference_dynamical_matrix
+from oddbands.sample import finite_sample, force_matrix
+from oddbands.symbolic import parameter_symbol
 from oddbands import _atomic, cli, continuum, storage
 from oddbands.lattice import RESERVED
 
@@ -240,11 +246,11 @@ def _payloads(marker):
 
 
 _K = ob.cauchy_born(TRI).K
-_k = ob.parameter_symbol("k")
+_k = parameter_symbol("k")
 ENTRY_POINTS = {
     "cauchy_born": lambda v: ob.cauchy_born(TRI, k=v),
     "cauchy_born_ko": lambda v: ob.cauchy_born(ob.honeycomb(), ko1=v),
-    "long_wavelength_matrix": lambda v: ob.long_wavelength_matrix(ob.honeycomb(), k1=v),
+    "long_wavelength_matrix": lambda v: long_wavelength_matrix(ob.honeycomb(), k1=v),
     "uniaxial_response_p": lambda v: continuum.uniaxial_response(_K, p=v),
     "uniaxial_response_K": lambda v: continuum.uniaxial_response(v),
     "stiffness_tensor": lambda v: continuum.stiffness_tensor(_k, v, 0, 0),
@@ -261,12 +267,12 @@ ENTRY_POINTS = {
     "critical_ratio": lambda v: ob.critical_ratio(TRI, [[0.1, 0.2]], k=v),
     "find_exceptional_points": lambda v: ob.find_exceptional_points(TRI, "ko", [1.0, 0.2], (0, 2), n_scan=8, k=v),
     "wave_fraction": lambda v: ob.wave_fraction(TRI, n0=4, n_max=8, k=v, ko=0.1),
-    "reference_dynamical_matrix": lambda v: ob.reference_dynamical_matrix(TRI, [0.1, 0.2], k=v, ko=0.1),
-    "numeric_dynamical_matrix": lambda v: ob.numeric_dynamical_matrix(TRI)([0.1, 0.2], k=v, ko=0.1),
-    "force_matrix": lambda v: ob.force_matrix(ob.finite_sample(TRI, (3, 3)), k=v, ko=0.1),
+    "reference_dynamical_matrix": lambda v: reference_dynamical_matrix(TRI, [0.1, 0.2], k=v, ko=0.1),
+    "numeric_dynamical_matrix": lambda v: numeric_dynamical_matrix(TRI)([0.1, 0.2], k=v, ko=0.1),
+    "force_matrix": lambda v: force_matrix(finite_sample(TRI, (3, 3)), k=v, ko=0.1),
     "triangular(a=)": lambda v: ob.triangular(a=v),
     "Site": lambda v: ob.Site("A", (v, 0)),
-    "rotated": lambda v: ob.rotated(TRI, v),
+    "rotated": lambda v: rotated(TRI, v),
     "check(printed=)": lambda v: ob.checks.check(["tri_moduli"], printed={"tri_moduli": {"B": v}}),
 }
 
@@ -275,7 +281,7 @@ ENTRY_POINTS = {
 def test_no_entry_point_evaluates_text(tmp_path, name):
     marker = tmp_path / "PWNED"
     for value in _payloads(marker):
-        with pytest.raises((ob.ParameterError, ob.LatticeError, TypeError)) as info:
+        with pytest.raises((ParameterError, LatticeError, TypeError)) as info:
             ENTRY_POINTS[name](value)
         assert not marker.exists(), f"{name} ran code from {value!r}"
         assert "Traceback" not in str(info.value)
@@ -372,7 +378,7 @@ def test_lattices_at_extreme_lengths_are_accepted_and_give_the_same_bands(make, 
 @pytest.mark.parametrize("L", [1e-200, 1e200])
 def test_zone_quantities_at_extreme_lengths(L):
     lat = ob.triangular(a=L)
-    np.testing.assert_allclose(ob.reciprocal_vectors(lat) * L, ob.reciprocal_vectors(TRI), rtol=1e-15)
+    np.testing.assert_allclose(reciprocal_vectors(lat) * L, reciprocal_vectors(TRI), rtol=1e-15)
     hs, hs1 = ob.high_symmetry_points(lat), ob.high_symmetry_points(TRI)
     for name in hs1:
         np.testing.assert_allclose(np.array(hs[name]) * L, hs1[name], rtol=1e-15, atol=1e-15)
@@ -396,7 +402,7 @@ def test_zone_quantities_at_extreme_lengths(L):
 @pytest.mark.parametrize("name", ["band", "q", "component", "reim", "sin", "cos", "exp", "sqrt", "pi", "I",
                                   "omega", "lattice", "vectors", "gamma", "t", "lambda", "_x"])
 def test_reserved_parameter_names_are_refused_with_the_list(name):
-    with pytest.raises(ob.LatticeError, match="reserved") as info:
+    with pytest.raises(LatticeError, match="reserved") as info:
         ob.Bond("A", "A", (1, 0), name, "kother")
     assert "'band'" in str(info.value) and "'omega'" in str(info.value) and "sympy" in str(info.value)
 
@@ -404,7 +410,7 @@ def test_reserved_parameter_names_are_refused_with_the_list(name):
 @pytest.mark.parametrize("name", ["ep", "charge", "petermann", "splitting_exponent", "verdict", "min_re", "stable",
                                   "pair_discriminant", "conventions", "fixed"])
 def test_result_names_are_refused_as_constants(name):
-    with pytest.raises(ob.LatticeError, match="reserved"):
+    with pytest.raises(LatticeError, match="reserved"):
         ob.Bond("A", "A", (1, 0), name, "kother")
 
 
@@ -436,20 +442,22 @@ def test_reserved_names_cover_the_names_in_ep_classification_and_stability_resul
 
 
 def test_reserved_names_cover_every_keyword_of_the_functions_that_take_parameters():
-    # a parameter named like a keyword argument would be swallowed by it (omega=..., n=...)
-    import oddbands.dynamics
-    import oddbands.exceptional
-    import oddbands.sample
-    import oddbands.spectra
-    import oddbands.sweep
-    import oddbands.edges
-    import oddbands.inertia
-    import oddbands.work
+    # a parameter named like a keyword argument would be swallowed by it (omega=..., n=...);
+    # the front door's functions, and every function of the modules that take parameters
+    # (a subpackage with all its submodules)
+    import importlib
+    import pkgutil
 
+    mods = [ob]
+    for name in ("dynamics", "sample", "spectra", "exceptional", "sweep", "moduli", "edges", "inertia", "work"):
+        mod = importlib.import_module(f"oddbands.{name}")
+        mods.append(mod)
+        for info in pkgutil.walk_packages(getattr(mod, "__path__", []), prefix=f"{mod.__name__}."):
+            mods.append(importlib.import_module(info.name))
+    front = {n: getattr(ob, n) for n in ob.__all__}
     missing = {}
-    for mod in (ob, ob.dynamics, ob.sample, ob.spectrum, ob.exceptional, ob.sweep, ob.cauchy_born,
-                ob.edges, ob.inertia, ob.work):
-        for fname, f in vars(mod).items():
+    for mod in mods:
+        for fname, f in (front if mod is ob else vars(mod)).items():
             if fname.startswith("_") or not inspect.isfunction(f):
                 continue
             sig = inspect.signature(f).parameters
@@ -471,9 +479,9 @@ def test_allowed_names_still_work():
 
 @pytest.mark.parametrize("bad", [np.array([1.0 + 0.5j]), np.complex128(1 + 1e-3j), 1 + 2j, [1.0, 2j]])
 def test_complex_inputs_are_refused_not_truncated(bad):
-    with pytest.raises(ob.ParameterError, match="complex"):
+    with pytest.raises(ParameterError, match="complex"):
         ob.spectrum(TRI, [[0.1, 0.2]], k=1.0, ko=bad)
-    with pytest.raises(ob.ParameterError, match="complex"):
+    with pytest.raises(ParameterError, match="complex"):
         ob.stability(TRI, n=4, k=bad, ko=0.0)
     with pytest.raises(ValueError, match="complex"):
         ob.spectrum(TRI, np.array([[0.1 + 1j, 0.2]]), k=1.0, ko=0.0)
