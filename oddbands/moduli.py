@@ -27,14 +27,15 @@ from __future__ import annotations
 import math
 import numbers
 import re
+from collections.abc import Mapping
 from dataclasses import dataclass, field
 from fractions import Fraction
-from functools import lru_cache
 
 import numpy as np
 import sympy as sp
 
 from . import conventions
+from ._cache import cached, freeze
 from .continuum import continuum_matrix, isotropic_moduli
 from .lattice import Lattice
 from .numeric import ParameterError
@@ -57,23 +58,25 @@ class CauchyBorn:
     ----------
     K : sympy.ImmutableDenseNDimArray, shape (2, 2, 2, 2)
         Stiffness tensor, exact.
-    moduli : dict
+    moduli : mapping
         ``B``, ``mu``, ``A``, ``Ko`` and the ``remainder``/``anisotropy`` of
-        :func:`oddbands.continuum.isotropic_moduli`.
-    relaxation : dict
-        Internal displacement of each site (name -> 2-vector) in the strain symbols
+        :func:`oddbands.continuum.isotropic_moduli` (read-only: results are cached).
+    relaxation : mapping
+        Internal displacement of each site (name -> 2-tuple) in the strain symbols
         ``u_xx, u_xy, u_yx, u_yy``.
-    zero_modes : list of dict
+    zero_modes : tuple of mapping
         Internal modes that stretch no bond (site -> displacement). They leave the stress
         unique; they are listed, not hidden.
+    fixed : mapping
+        The parameters fixed before solving (name -> value).
     """
 
     lattice: Lattice
     K: object = field(repr=False)
-    moduli: dict = field(repr=False)
-    relaxation: dict = field(repr=False)
-    zero_modes: list = field(default_factory=list, repr=False)
-    fixed: dict = field(default_factory=dict)
+    moduli: Mapping = field(repr=False)
+    relaxation: Mapping = field(repr=False)
+    zero_modes: tuple = field(default=(), repr=False)
+    fixed: Mapping = field(default_factory=dict)
 
     def latex(self):
         """The isotropic moduli as a LaTeX ``aligned`` block (``ko1`` printed as ``k^o_{1}``)."""
@@ -166,7 +169,7 @@ def _solve_internal(lattice, C, r, unknowns, what):
     return dict(zip(unknowns, values)), modes if free else []
 
 
-@lru_cache(maxsize=None)
+@cached(maxsize=64)  # one exact solve per (lattice, fixed values); results are immutable
 def _cauchy_born(lattice, fixed_items):
     fixed = dict(fixed_items)
     n = lattice.n_sites
@@ -197,7 +200,9 @@ def _cauchy_born(lattice, fixed_items):
                                         for nn in range(2)] for m in range(2)] for j in range(2)] for i in range(2)])
     relaxation = {s.name: tuple(sp.simplify(c.subs(solution)) for c in w[s.name]) for s in lattice.sites}
     zero = [{s.name: tuple(float(x) for x in m[2 * i:2 * i + 2]) for i, s in enumerate(lattice.sites)} for m in modes]
-    return CauchyBorn(lattice, Kt, isotropic_moduli(Kt), relaxation, zero, {str(k): v for k, v in fixed.items()})
+    # the result is shared by every later call: its mappings and lists are frozen
+    return CauchyBorn(lattice, Kt, freeze(isotropic_moduli(Kt)), freeze(relaxation), freeze(zero),
+                      freeze({str(k): v for k, v in fixed.items()}))
 
 
 def cauchy_born(lattice: Lattice, **fixed) -> CauchyBorn:

@@ -1,0 +1,204 @@
+"""Caches are bounded and hand out immutable values (issue 12, item 3).
+
+Mutating anything a public function returns must not change a later result. Each test
+mutates a returned object in place, calls again, and compares with an expectation that
+does not come from the cache: an exact value or a copy taken before the mutation.
+"""
+import functools
+import importlib
+import pkgutil
+import warnings
+
+import numpy as np
+import pytest
+import sympy as sp
+
+import oddbands as ob
+
+#: Modules whose caches their owner had not yet converted to ``oddbands._cache.cached``
+#: when this file was written (each helper converts its own modules in parallel). The lead
+#: empties this set at merge: every test below then checks every module. A module listed
+#: here must still hold an unbounded cache, so a converted module that is left in the set
+#: fails with "remove it from _NOT_YET" rather than passing silently.
+_NOT_YET = {
+    "oddbands._scale", "oddbands.accuracy", "oddbands.bz", "oddbands.exceptional", "oddbands.fast",
+    "oddbands.numeric", "oddbands.sample", "oddbands.symbolic",
+}
+
+
+def _modules():
+    """Every module of the package, imported (the deprecated io alias excepted)."""
+    names = ["oddbands"] + [m.name for m in pkgutil.walk_packages(ob.__path__, prefix="oddbands.")]
+    return [importlib.import_module(n) for n in names if n != "oddbands.io"]
+
+
+def _lru_caches(module):
+    """(qualified name, wrapper) of every functools lru_cache wrapper defined in ``module``."""
+    found = []
+    for name, obj in vars(module).items():
+        members = [(name, obj)]
+        if isinstance(obj, type) and obj.__module__ == module.__name__:
+            members += [(f"{name}.{k}", getattr(v, "__func__", v)) for k, v in vars(obj).items()]
+        for qual, f in members:
+            if isinstance(f, property):
+                f = f.fget
+            if callable(getattr(f, "cache_info", None)) and getattr(f, "__module__", None) == module.__name__:
+                found.append((qual, f))
+    return found
+
+
+def test_every_cache_in_the_package_is_bounded():
+    unbounded, stale = [], []
+    for mod in _modules():
+        caches = _lru_caches(mod)
+        bad = [f"{mod.__name__}.{q}" for q, f in caches if f.cache_info().maxsize is None]
+        if mod.__name__ in _NOT_YET:
+            if not bad:
+                stale.append(mod.__name__)
+        else:
+            unbounded += bad
+    assert not unbounded, f"unbounded caches (use oddbands._cache.cached(maxsize=...)): {unbounded}"
+    assert not stale, f"these modules' caches are all bounded now: remove them from _NOT_YET: {stale}"
+
+
+def test_the_walk_finds_the_caches():
+    # the bounded test above would pass vacuously if the walk found nothing
+    from oddbands import moduli
+    assert ("_cauchy_born", moduli._cauchy_born) in _lru_caches(moduli)
+    assert len(_modules()) >= 25
+
+
+def _frozen_case(module, check):
+    """Run ``check`` (it mutates and compares) for a converted module; for one in _NOT_YET,
+    require that it is still mutable so that converting it forces the set to shrink."""
+    if module in _NOT_YET:
+        with pytest.raises(AssertionError):
+            check()
+        return
+    check()
+
+
+def test_dynamical_matrix_is_immutable():
+    lat = ob.triangular()
+    exact = sp.Matrix(ob.dynamical_matrix(lat))  # a mutable copy, taken before any mutation
+
+    def check():
+        D = ob.dynamical_matrix(lat)
+        try:
+            D[0, 0] = 0
+        except TypeError:
+            pass  # ImmutableMatrix: assignment raises
+        else:
+            raise AssertionError("dynamical_matrix handed out a mutable matrix")
+        assert ob.dynamical_matrix(lat) == exact and ob.dynamical_matrix(lat)[0, 0] != 0
+
+    _frozen_case("oddbands.symbolic", check)
+
+
+def test_cauchy_born_result_is_immutable():
+    lat = ob.triangular()
+    cb = ob.cauchy_born(lat)
+    k, ko = sp.Symbol("k", real=True), sp.Symbol("ko", real=True)
+    exact = {"B": sp.sqrt(3) * k / 2, "mu": sp.sqrt(3) * k / 4, "A": sp.sqrt(3) * ko / 2, "Ko": sp.sqrt(3) * ko / 4}
+    with pytest.raises(TypeError):
+        cb.moduli["B"] = 0
+    with pytest.raises(TypeError):
+        cb.relaxation["A"] = (1, 1)
+    with pytest.raises(TypeError):
+        cb.K[0, 0, 0, 0] = 0  # an ImmutableDenseNDimArray
+    with pytest.raises(AttributeError):
+        cb.moduli = {}  # a frozen dataclass
+    again = ob.cauchy_born(lat)
+    assert {n: sp.simplify(again.moduli[n] - exact[n]) for n in exact} == dict.fromkeys(exact, 0)
+    hc = ob.cauchy_born(ob.honeycomb())
+    with pytest.raises((TypeError, AttributeError)):
+        hc.zero_modes.append({})  # a tuple
+
+
+def test_high_symmetry_points_cannot_be_changed():
+    lat = ob.triangular()
+    # exact positions of Γ, M, K for the unit triangular lattice
+    expected = {"G": (0.0, 0.0), "M": (np.pi, np.pi / np.sqrt(3)), "K": (4 * np.pi / 3, 0.0)}
+
+    def check():
+        for mutate in (lambda p: p.__setitem__("M", (0.0, 0.0)), lambda p: p.pop("K"),
+                       lambda p: p["K"].__setitem__(0, 99.0)):
+            try:
+                mutate(ob.high_symmetry_points(lat))
+            except (TypeError, AttributeError, ValueError):
+                pass  # a read-only mapping, a tuple or a read-only array: fine too
+        again = ob.high_symmetry_points(lat)
+        for name, q in expected.items():
+            np.testing.assert_allclose(np.asarray(again[name], float), q, rtol=1e-15, atol=1e-15)
+
+    check()
+
+
+def test_bz_path_and_grid_arrays_cannot_change_later_results():
+    lat = ob.triangular()
+    path, grid = ob.bz_path(lat, "GMKG", 12), ob.bz_grid(lat, 4)
+    before = {"q": path.values.copy(), "s": path.s.values.copy(), "grid": grid.values.copy()}
+    for arr in (path.values, path.s.values, grid.values):
+        try:
+            arr[...] = 99.0
+        except ValueError:
+            pass  # read-only: fine too
+    again_path, again_grid = ob.bz_path(lat, "GMKG", 12), ob.bz_grid(lat, 4)
+    np.testing.assert_array_equal(again_path.values, before["q"])
+    np.testing.assert_array_equal(again_path.s.values, before["s"])
+    np.testing.assert_array_equal(again_grid.values, before["grid"])
+    # and the copy itself is right: Γ at both ends, length |ΓM| + |MK| + |KΓ| = 2π/√3 + 2π/3 + 4π/3
+    assert np.all(before["q"][[0, -1]] == 0)
+    assert np.isclose(before["s"][-1], 2 * np.pi / np.sqrt(3) + 2 * np.pi, rtol=1e-14)
+
+
+@pytest.mark.parametrize("call", ["spectrum", "bands"])
+def test_spectrum_and_bands_values_cannot_change_later_results(call):
+    lat = ob.triangular()
+    # at M with k = 1, k^o = 1/2: tr D = 8k, det D = 12(k² + k^o²), so λ = 3 and 5 exactly
+    M = ob.high_symmetry_points(lat)["M"]
+
+    def run():
+        if call == "spectrum":
+            return ob.spectrum(lat, [M], k=1.0, ko=0.5, vectors=True)
+        return ob.bands(lat, "GM", 8, k=1.0, ko=0.5, vectors=True)
+
+    ds = run()
+    before = {n: ds[n].values.copy() for n in list(ds.data_vars) + list(ds.coords)}
+    for n in before:
+        try:
+            ds[n].values[...] = 0
+        except (ValueError, TypeError):
+            pass
+    again = run()
+    for n, v in before.items():
+        np.testing.assert_array_equal(again[n].values, v, err_msg=n)
+    lam_M = again.eigenvalue.values.reshape(-1, 2)[-1]
+    np.testing.assert_allclose(lam_M, [3, 5], rtol=1e-14, atol=1e-14)
+
+
+def test_frozen_values_from_the_cache_helper():
+    from oddbands._cache import cached
+
+    calls = []
+
+    @cached(maxsize=2)
+    def make(n):
+        calls.append(n)
+        return {"m": sp.Matrix([[n]]), "a": np.arange(n), "l": [n, [n]]}
+
+    v = make(3)
+    with pytest.raises(TypeError):
+        v["m"][0, 0] = 0
+    with pytest.raises(ValueError):
+        v["a"][0] = 9
+    with pytest.raises(AttributeError):
+        v["l"][1].append(0)  # lists become tuples, recursively
+    assert make(3)["m"][0, 0] == 3 and calls == [3]
+    make(4), make(5), make(3)  # maxsize 2: 3 was evicted and is rebuilt
+    assert calls == [3, 4, 5, 3] and make.cache_info().maxsize == 2
+    with pytest.raises(ValueError, match="bounded"):
+        cached(maxsize=None)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        assert isinstance(make, functools._lru_cache_wrapper)
