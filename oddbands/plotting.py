@@ -51,15 +51,47 @@ def plot_zone_map(da, *, ax=None, zone=None, **style):
     return ax
 
 
-def plot_bands(ds, *, part="real", ax=None, **style):
-    """Draw Re ω or Im ω of a :func:`oddbands.bands` result along its path.
+def _line_coord(ds, da, x):
+    """The one dim ``da`` varies along besides ``band``, and the 1-D coordinate to plot it against.
+
+    Size-1 dims are dropped first (a spectrum at one q over a swept ``ko`` is a line in
+    ``ko``). The coordinate is ``x`` if given, else the path coordinate ``s``, else the dim's
+    own numeric coordinate (``q_par``, a swept parameter).
+    """
+    da = da.squeeze([d for d in da.dims if d != "band" and da.sizes[d] == 1])
+    dims = [d for d in da.dims if d != "band"]
+    if len(dims) > 1:
+        along = next((d for d in dims if "s" in ds.coords and ds["s"].dims == (d,)), dims[-1])
+        extra = [d for d in dims if d != along]
+        raise ValueError(f"select a single value of {extra} before plotting, e.g. ds.isel({extra[0]}=0)")
+    if not dims:
+        raise ValueError("nothing to draw a line along: the spectrum has one point")
+    (dim,) = dims
+    names = [x] if x is not None else ["s", dim]
+    for name in names:
+        if name in ds.coords and ds[name].dims == (dim,) and np.issubdtype(ds[name].dtype, np.number):
+            return da.transpose(dim, ...), name
+    if x is not None:
+        raise ValueError(f"x={x!r} is not a numeric coordinate along {dim!r}; coordinates: {sorted(ds.coords)}")
+    raise ValueError(f"plot_bands needs a path coordinate 's' or a numeric coordinate along {dim!r} "
+                     f"(a bands() or spectrum() result on a path, or a sweep); pass x=<coordinate name>")
+
+
+def plot_bands(ds, *, part="real", x=None, ax=None, **style):
+    """Draw Re ω or Im ω of a spectrum along its path or a scalar coordinate.
 
     Parameters
     ----------
     ds : xarray.Dataset
-        From :func:`oddbands.bands`: dims ``q`` and ``band`` only (select swept
-        parameters first, e.g. ``ds.sel(ko=0.5)``).
+        With ``omega`` on ``(..., band)``: a :func:`oddbands.bands` result, a
+        :func:`oddbands.spectrum` result on a path (coord ``s``), along a 1-D coordinate
+        (``q_par`` of a strip) or over one swept parameter at a single q. Exactly one dim
+        besides ``band`` may have more than one entry (select swept parameters first, e.g.
+        ``ds.sel(ko=0.5)``).
     part : {"real", "imag"}
+    x : str, optional
+        Coordinate for the horizontal axis; default the path coordinate ``s``, else the
+        varying dim's own coordinate.
     ax : matplotlib Axes, optional
     **style
         Passed to ``Axes.plot``.
@@ -67,23 +99,25 @@ def plot_bands(ds, *, part="real", ax=None, **style):
     Returns
     -------
     matplotlib.axes.Axes
+        With the path's tick labels when ``x`` is the path coordinate and ``ds`` has them,
+        else the coordinate's name as the x label.
     """
     import matplotlib.pyplot as plt
 
     if part not in _PARTS:
         raise ValueError(f"part must be one of {sorted(_PARTS)}, got {part!r}")
-    omega = ds["omega"]
-    extra = [d for d in omega.dims if d not in ("q", "band")]
-    if extra:
-        raise ValueError(f"select a single value of {extra} before plotting, e.g. ds.isel({extra[0]}=0)")
-    if "s" not in ds.coords or "ticks" not in ds.attrs:
-        raise ValueError("plot_bands needs a path result from oddbands.bands (coord 's', attrs 'ticks')")
+    if "omega" not in ds:
+        raise ValueError("plot_bands draws omega: compute the spectrum with omega=True")
+    omega, xname = _line_coord(ds, ds["omega"], x)
     if ax is None:
         _, ax = plt.subplots()
     attr, label = _PARTS[part]
     style = {"color": "k", "lw": 1.2, **style}
-    ax.plot(ds["s"].values, getattr(omega.values, attr), **style)
-    _path_axes(ax, ds.attrs)
+    ax.plot(ds[xname].values, getattr(omega.values, attr), **style)
+    if xname == "s" and "ticks" in ds.attrs:
+        _path_axes(ax, ds.attrs)
+    else:
+        ax.set_xlabel(xname)
     ax.set_ylabel(label)
     return ax
 

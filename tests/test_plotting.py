@@ -29,6 +29,50 @@ def test_plot_bands_refuses_unselected_sweeps():
     plt.close(ax.figure)
 
 
+def _drawn(ax, n):
+    lines = [ln for ln in ax.lines if len(ln.get_xdata()) == n]
+    return np.array([ln.get_xdata() for ln in lines]).T, np.array([ln.get_ydata() for ln in lines]).T
+
+
+def test_plot_bands_takes_a_spectrum_on_a_path_with_its_ticks():
+    lat = ob.triangular()
+    ds = ob.spectrum(lat, ob.bz_path(lat, "GMKG", 30), k=1.0, ko=0.5)
+    ax = ob.plot_bands(ds, part="imag")
+    xs, ys = _drawn(ax, 30)
+    np.testing.assert_array_equal(xs[:, 0], ds.s.values)
+    np.testing.assert_array_equal(ys, ds.omega.values.imag)
+    assert [t.get_text() for t in ax.get_xticklabels()] == [r"$\Gamma$", "M", "K", r"$\Gamma$"]
+    plt.close(ax.figure)
+
+
+def test_plot_bands_takes_a_scalar_coordinate():
+    lat = ob.triangular()
+    # one q over a swept k^o: a line in ko (the size-1 q dim is dropped)
+    ds = ob.spectrum(lat, [[1.0, 0.5]], k=1.0, ko=np.linspace(0, 1, 7))
+    ax = ob.plot_bands(ds)
+    xs, ys = _drawn(ax, 7)
+    np.testing.assert_array_equal(xs[:, 0], np.linspace(0, 1, 7))
+    np.testing.assert_array_equal(ys, ds.omega.values[:, 0, :].real)
+    assert ax.get_xlabel() == "ko"
+    plt.close(ax.figure)
+    # a strip's spectrum along q_par
+    st = ob.spectrum(ob.strip(lat, "zigzag", 3), np.linspace(0.1, 3, 5), k=1.0, ko=0.5)
+    ax = ob.plot_bands(st)
+    xs, ys = _drawn(ax, 5)
+    np.testing.assert_array_equal(xs[:, 0], st.q_par.values)
+    np.testing.assert_array_equal(ys, st.omega.values.real)
+    plt.close(ax.figure)
+    # points without a path coordinate: the error says what is needed, x= picks one
+    pts = ob.spectrum(lat, [[0.1, 0.2], [0.3, 0.1], [0.5, 0.0]], k=1.0, ko=0.5)
+    with pytest.raises(ValueError, match="path coordinate 's'.*x=<coordinate name>"):
+        ob.plot_bands(pts)
+    ax = ob.plot_bands(pts, x="qx")
+    np.testing.assert_array_equal(_drawn(ax, 3)[0][:, 0], [0.1, 0.3, 0.5])
+    with pytest.raises(ValueError, match="x='nope' is not a numeric coordinate"):
+        ob.plot_bands(pts, x="nope")
+    plt.close("all")
+
+
 def test_plot_trajectory_draws_the_given_points_coloured_by_time():
     t = np.linspace(0, 2, 30)
     xy = np.stack([np.cos(t), np.sin(t)], axis=-1)
