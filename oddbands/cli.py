@@ -1,7 +1,8 @@
 """Command line: ``oddbands bands ...``, ``oddbands check`` and ``oddbands reproduce``.
 
-Values given with ``--set name=value`` are parsed with ``float`` only: nothing a user types
-is ever evaluated (no ``eval``, no ``sympify``). Every file is written atomically
+Values given with ``--set name=value`` must be plain decimal numbers (a strict regular
+expression, then ``float``): nothing a user types is ever evaluated (no ``eval``, no
+``sympify``), and a repeated or malformed ``--set`` is an error naming the parameter. Every file is written atomically
 (:mod:`oddbands._atomic`); a file that cannot be written ends the command with a one-line
 message and exit status 1, leaving nothing behind.
 """
@@ -9,6 +10,8 @@ from __future__ import annotations
 
 import argparse
 import math
+import os
+import re
 import shutil
 import sys
 import tempfile
@@ -23,21 +26,56 @@ from .library import LIBRARY
 from .spectra import bands
 
 
+#: a decimal float as people type it: no underscores, no inf/nan, no hex, no spaces
+_FLOAT = re.compile(r"[+-]?(?:[0-9]+(?:\.[0-9]*)?|\.[0-9]+)(?:[eE][+-]?[0-9]+)?")
+
+
 def _parse_sets(items):
+    """``--set name=value`` items -> ``{name: float}``.
+
+    A value must match a plain decimal float (``_FLOAT``) and be finite once converted:
+    ``1_0``, ``nan``, ``inf``, ``0x1p3``, ``1e999`` and empty values are refused, as is a
+    name given twice. Nothing is evaluated.
+    """
     params = {}
     for item in items:
         name, sep, value = item.partition("=")
-        name = name.strip()
-        if not sep or not name:
+        if not sep:
             raise SystemExit(f"oddbands: --set expects name=value, got {item!r}")
-        try:
-            number = float(value)
-        except ValueError:
-            raise SystemExit(f"oddbands: --set {name}: {value!r} is not a number") from None
+        if not name.isidentifier():
+            raise SystemExit(f"oddbands: --set {item!r}: {name!r} is not a parameter name (name=value)")
+        if name in params:
+            raise SystemExit(f"oddbands: --set {name} is given twice ({params[name]!r} and {value!r}); give it once")
+        if not _FLOAT.fullmatch(value):
+            raise SystemExit(f"oddbands: --set {name}: {value!r} is not a number (a decimal such as 0.5 or 1e-3)")
+        number = float(value)
         if not math.isfinite(number):
-            raise SystemExit(f"oddbands: --set {name}: value must be finite, got {value!r}")
+            raise SystemExit(f"oddbands: --set {name}: {value!r} is not finite as a float64")
         params[name] = number
     return params
+
+
+def _parameters(lattice, items):
+    """The CLI defaults of ``lattice`` overridden by its ``--set`` items, names checked."""
+    given = _parse_sets(items)
+    unknown = sorted(set(given) - set(lattice.parameters))
+    if unknown:
+        raise SystemExit(f"oddbands: lattice {lattice.name!r} has no parameter(s) {unknown}; "
+                         f"its parameters are {list(lattice.parameters)}")
+    return {**default_parameters(lattice), **given}
+
+
+def _check_writable(out):
+    """Refuse an ``--out`` that cannot be written before computing anything."""
+    if not out:
+        return
+    folder = Path(out).resolve().parent
+    if not folder.is_dir():
+        raise SystemExit(f"oddbands: cannot write {out}: directory {folder} does not exist")
+    if not os.access(folder, os.W_OK | os.X_OK):
+        raise SystemExit(f"oddbands: cannot write {out}: directory {folder} is not writable")
+    if Path(out).is_dir():
+        raise SystemExit(f"oddbands: cannot write {out}: it is a directory")
 
 
 def _lattice(name):
@@ -69,12 +107,8 @@ def default_path(lattice):
 def cmd_bands(args):
     lattice = _lattice(args.lattice)
     path = args.path or default_path(lattice)
-    given = _parse_sets(args.set)
-    unknown = sorted(set(given) - set(lattice.parameters))
-    if unknown:
-        raise SystemExit(f"oddbands: lattice {lattice.name!r} has no parameter(s) {unknown}; "
-                         f"its parameters are {list(lattice.parameters)}")
-    params = {**default_parameters(lattice), **given}
+    params = _parameters(lattice, args.set)
+    _check_writable(args.out)
     try:
         ds = bands(lattice, path, args.n, vectors=args.vectors, **params)
     except ValueError as e:
@@ -107,12 +141,8 @@ def cmd_strip(args):
     from .strips import strip
 
     lattice = _lattice(args.lattice)
-    given = _parse_sets(args.set)
-    unknown = sorted(set(given) - set(lattice.parameters))
-    if unknown:
-        raise SystemExit(f"oddbands: lattice {lattice.name!r} has no parameter(s) {unknown}; "
-                         f"its parameters are {list(lattice.parameters)}")
-    params = {**default_parameters(lattice), **given}
+    params = _parameters(lattice, args.set)
+    _check_writable(args.out)
     direction = args.direction
     if "," in direction:
         try:
@@ -134,7 +164,7 @@ def cmd_strip(args):
 
 
 def cmd_reproduce(args):
-    """Regenerate figures. For now: the triangular Γ–M–K–Γ bands at k^o/k = 0.5."""
+    """Regenerate the figures of :data:`oddbands.figures.FIGURES` (all, or ``--only`` one) into ``--out``."""
     import matplotlib
 
     matplotlib.use("Agg")

@@ -31,12 +31,52 @@ def test_bands_json_and_text(capsys):
     (["bands", "triangular", "--set", "k2=1"], "no parameter"),
     (["bands", "triangular", "--set", "ko"], "name=value"),
     (["bands", "triangular", "--set", "ko=__import__('os')"], "not a number"),
-    (["bands", "triangular", "--set", "ko=nan"], "finite"),
+    (["bands", "triangular", "--set", "ko=nan"], "'nan' is not a number"),
+    (["bands", "triangular", "--set", "ko=inf"], "'inf' is not a number"),
+    (["bands", "triangular", "--set", "ko=1_0"], "ko: '1_0' is not a number"),  # float() reads 10
+    (["bands", "triangular", "--set", "ko="], "ko: '' is not a number"),
+    (["bands", "triangular", "--set", "ko= 1"], "ko: ' 1' is not a number"),
+    (["bands", "triangular", "--set", "ko=0x1p3"], "not a number"),
+    (["bands", "triangular", "--set", "ko=1e999"], "ko: '1e999' is not finite"),
+    (["bands", "triangular", "--set", "=1"], "'' is not a parameter name"),
+    (["bands", "triangular", "--set", "ko=0.5", "--set", "ko=0.7"], "--set ko is given twice"),
+    (["strip", "honeycomb", "--set", "ko1=1", "--set", "ko1=1"], "--set ko1 is given twice"),
+    (["strip", "honeycomb", "--set", "ko1=1_0"], "ko1: '1_0' is not a number"),
     (["bands", "triangular", "--path", "GXG"], "unknown path label"),
 ])
 def test_bad_arguments_exit_with_a_message(argv, message):
     with pytest.raises(SystemExit, match=message):
         cli.main(argv)
+
+
+def test_accepted_numbers_are_the_decimal_floats():
+    assert cli._parse_sets(["k=1", "ko=-.5", "k1=+2.", "k2=1e-3", "ko2=-0.0"]) == {
+        "k": 1.0, "ko": -0.5, "k1": 2.0, "k2": 1e-3, "ko2": 0.0}
+    assert np.signbit(cli._parse_sets(["ko=-0.0"])["ko"])
+
+
+@pytest.mark.parametrize("command", ["bands", "strip"])
+def test_unwritable_output_is_one_line_naming_the_path_before_any_work(command, capsys, monkeypatch):
+    import subprocess
+    import sys
+
+    # before computing: the spectrum is never reached
+    monkeypatch.setattr(cli, "bands", lambda *a, **k: pytest.fail("computed before checking --out"))
+    with pytest.raises(SystemExit, match=r"^oddbands: cannot write /nonexistent/x\.nc: directory /nonexistent "
+                                         r"does not exist$"):
+        cli.main([command, "triangular", "--n", "5", "--out", "/nonexistent/x.nc"])
+    # as a user sees it: one line on stderr, exit status 1, no traceback
+    res = subprocess.run([sys.executable, "-m", "oddbands.cli", command, "triangular", "--n", "5",
+                          "--out", "/nonexistent/x.nc"], capture_output=True, text=True,
+                         cwd=Path(__file__).resolve().parents[1])
+    assert res.returncode == 1 and res.stdout == ""
+    assert res.stderr.strip().splitlines() == ["oddbands: cannot write /nonexistent/x.nc: directory /nonexistent "
+                                               "does not exist"]
+
+
+def test_output_that_is_a_directory_is_refused(tmp_path):
+    with pytest.raises(SystemExit, match=f"cannot write {tmp_path}: it is a directory"):
+        cli.main(["bands", "triangular", "--n", "5", "--out", str(tmp_path)])
 
 
 def assert_complete(path):
