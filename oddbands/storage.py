@@ -67,13 +67,25 @@ def _encode(ds: xr.Dataset) -> xr.Dataset:
     return out
 
 
+def _complex(parts):
+    """Complex array from its trailing (re, im) axis, bit for bit.
+
+    ``re + 1j * im`` would not be: ``1j * im`` has real part ``0 * im``, which turns a
+    real part of -0.0 into +0.0 and is NaN where ``im`` is infinite.
+    """
+    parts = np.asarray(parts, dtype=float)
+    out = np.empty(parts.shape[:-1], dtype=complex)
+    out.real, out.imag = parts[..., 0], parts[..., 1]
+    return out
+
+
 def _decode(ds: xr.Dataset) -> xr.Dataset:
     out = ds.copy()
     for name in list(out.variables):
         var = out[name]
         if var.attrs.get("oddbands_complex") == 1:
             attrs = {k: v for k, v in var.attrs.items() if k != "oddbands_complex"}
-            values = var.values[..., 0] + 1j * var.values[..., 1]
+            values = _complex(var.values)
             out = out.drop_vars(name)
             out[name] = xr.Variable(var.dims[:-1], values, attrs)
         elif var.attrs.get("oddbands_bool") == 1:
@@ -244,8 +256,7 @@ def from_json(text: str) -> xr.Dataset:
             data = _restore(e["data"])
             arr = np.array(data)
             if e.get("complex"):
-                arr = np.asarray(arr, dtype=float)
-                arr = arr[..., 0] + 1j * arr[..., 1]
+                arr = _complex(arr)
             elif arr.dtype.kind in "U" and any(isinstance(v, float) for v in np.ravel(np.array(data, object))):
                 raise ValueError("mixed text and numbers in a numeric variable")
             return tuple(e["dims"]), arr

@@ -37,3 +37,50 @@ def test_json_document():
     np.testing.assert_array_equal(lam[..., 0] + 1j * lam[..., 1], ds.eigenvalue.values)
     assert doc["data_vars"]["eigenvalue"]["dims"] == ["q", "band"]
     assert doc["attrs"]["lattice"] == "triangular"
+
+
+def _specials():
+    """Floats whose bits a round trip must keep: signed zeros, infinities, NaN payloads."""
+    payload = np.array([0x7FF8000000000123, 0xFFF0000000000001], dtype=np.uint64).view(float)  # quiet, signalling
+    return np.concatenate([[0.0, -0.0, 1.5, -2.5e-300, np.inf, -np.inf, np.nan, -np.nan], payload])
+
+
+def _bits(a):
+    a = np.ascontiguousarray(a)
+    return a.view(np.uint64) if a.dtype == float else a.view(np.uint64).reshape(a.shape + (2,))
+
+
+def test_netcdf_round_trip_is_bit_identical_with_signed_zeros_and_nan_payloads(tmp_path):
+    x = _specials()
+    re, im = np.meshgrid(x, x, indexing="ij")  # every (re, im) pair, -0.0 in each part
+    c = np.empty(re.shape, complex)
+    c.real, c.imag = re, im
+    ds = xr.Dataset({"c": (("i", "j"), c), "r": ("i", x)}, coords={"s": ("i", x)}, attrs={"zero": -0.0})
+    storage.save(ds, tmp_path / "z.nc")
+    back = storage.load(tmp_path / "z.nc")
+    for name in ("c", "r", "s"):
+        assert back[name].dtype == ds[name].dtype
+        np.testing.assert_array_equal(_bits(back[name].values), _bits(ds[name].values), err_msg=name)
+    assert np.signbit(back.c.values.real).sum() == np.signbit(re).sum() > 0
+    assert np.array_equal(np.signbit(back.c.values.imag), np.signbit(im))
+    assert np.signbit(back.attrs["zero"])
+
+
+def test_netcdf_round_trip_of_a_spectrum_keeps_its_signed_zeros(tmp_path):
+    # at Γ the eigenvalues are exactly 0 and omega = -iλ/γ has signed-zero parts
+    ds = ob.bands(ob.triangular(), "GMKG", 12, k=1.0, ko=0.5)
+    assert np.signbit(ds.omega.values.imag).any() or np.signbit(ds.omega.values.real).any()
+    storage.save(ds, tmp_path / "b.nc")
+    back = storage.load(tmp_path / "b.nc")
+    for name in ds.variables:
+        if ds[name].dtype.kind in "fc":
+            np.testing.assert_array_equal(_bits(back[name].values), _bits(ds[name].values), err_msg=name)
+
+
+def test_json_round_trip_keeps_signed_zeros():
+    x = np.array([0.0, -0.0, 1.0, -np.inf])
+    c = np.empty(4, complex)
+    c.real, c.imag = x, x[::-1]
+    back = storage.from_json(storage.to_json(xr.Dataset({"c": ("i", c), "r": ("i", x)})))
+    np.testing.assert_array_equal(_bits(back.c.values), _bits(c))
+    np.testing.assert_array_equal(_bits(back.r.values), _bits(x))
