@@ -184,3 +184,34 @@ def test_serial_parallel_and_numpy_paths_agree():
             fast._kernel(lat, parallel)(q[:, 0], q[:, 1], np.ones(1), 0, p["ko"], 1, 2.0, out, om, True)
             np.testing.assert_array_equal(out, ref)
             np.testing.assert_array_equal(om, -1j * ref / 2.0)
+
+
+def test_every_third_party_import_is_a_declared_dependency():
+    """Each module the package imports from outside the standard library is named in
+    pyproject.toml (required or in an extra): nothing works only by accident of what
+    another dependency happens to pull in."""
+    import ast
+    import re
+    import tomllib
+
+    root = pathlib.Path(__file__).resolve().parents[1]
+    meta = tomllib.loads((root / "pyproject.toml").read_text())["project"]
+    declared = meta["dependencies"] + [d for extra in meta["optional-dependencies"].values() for d in extra]
+    import_name = {"pillow": "PIL"}  # distribution name -> import name, where they differ
+    names = {import_name.get(n, n) for n in (re.match(r"[A-Za-z0-9_.-]+", d).group(0).lower() for d in declared)}
+    imported = {}
+    for path in (root / "oddbands").rglob("*.py"):
+        for node in ast.walk(ast.parse(path.read_text())):
+            if isinstance(node, ast.Import):
+                mods = [a.name for a in node.names]
+            elif isinstance(node, ast.ImportFrom) and node.level == 0:
+                mods = [node.module]
+            else:
+                continue
+            for m in mods:
+                top = m.split(".")[0]
+                if top not in sys.stdlib_module_names and top != "oddbands":
+                    imported.setdefault(top, path.name)
+    undeclared = {m: f for m, f in imported.items() if m not in names}
+    assert not undeclared, f"imported but not declared in pyproject.toml: {undeclared}"
+    assert {"numpy", "contourpy", "numba"} <= set(imported)  # the scan sees lazy imports too
