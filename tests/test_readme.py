@@ -76,3 +76,42 @@ def test_readme_armchair_threshold_is_edge_thresholds():
     thr = ob.edge_threshold(ob.honeycomb(), "armchair", fig2, (3.0, 6.0))
     assert abs(float(text) - float(thr.value)) <= float(thr.error) + 0.5 * 10.0 ** -len(text.split(".")[1])
     assert abs(float(thr.error) - err) <= 0.1 * err
+
+
+def _code_texts():
+    """The README's python blocks and every notebook's code cells, by source."""
+    import json
+
+    texts = {"README.md": "\n".join(re.findall(r"```python\n(.*?)```", README, flags=re.S))}
+    for nb in sorted((ROOT / "notebooks").glob("*.ipynb")):
+        cells = json.loads(nb.read_text())["cells"]
+        texts[nb.name] = "\n".join("".join(c["source"]) for c in cells if c["cell_type"] == "code")
+    return texts
+
+
+def test_the_api_tour_and_notebooks_use_every_front_door_name():
+    import oddbands as ob
+
+    code = "\n".join(_code_texts().values())
+    unused = [n for n in ob.__all__ if not re.search(rf"\bob\.{n}\b", code)]
+    assert not unused, f"front-door names that no README example or notebook uses: {unused}"
+
+
+def test_examples_use_only_front_door_names_and_modules_at_the_top_level():
+    # a deprecated top-level name warns (an error here): examples import it from its module
+    import oddbands as ob
+
+    for where, code in _code_texts().items():
+        for name in set(re.findall(r"\bob\.([A-Za-z_]\w*)", code)):
+            ok = name in ob.__all__ or (ROOT / "oddbands" / f"{name}.py").is_file() or (ROOT / "oddbands" / name).is_dir()
+            assert ok, f"{where} uses ob.{name}: import it from its module (oddbands.{ob._DEPRECATED.get(name)})"
+
+
+def test_readme_points_to_the_notebooks_the_architecture_and_says_how_long_things_take():
+    assert "notebooks/" in README and (ROOT / "notebooks" / "README.md").is_file()
+    assert "docs/ARCHITECTURE.md" in README and (ROOT / "docs" / "ARCHITECTURE.md").is_file()
+    intro = README.split("## Five lines")[0]
+    assert re.search(r"regenerates the figures into\s+`figures/` \(about \d+ minutes?: ~\d+ s", intro), \
+        "how long `oddbands reproduce` takes"
+    assert re.search(r"runs the test suite .*?about [\d–]+ minutes,\s+[\d–]+ s", intro, flags=re.S), \
+        "how long the test suite takes"
