@@ -24,7 +24,7 @@ from .numeric import ParameterError, real_array
 
 __all__ = [
     "stiffness_tensor", "tau_matrix", "from_tau_matrix", "even_part", "odd_part",
-    "isotropic_moduli", "tau_components", "gradient_from_tau", "continuum_matrix",
+    "isotropic_moduli", "tau_components", "gradient_from_tau", "deformation_gradient", "continuum_matrix",
     "continuum_eigenvalues", "discriminant", "exceptional_line", "instability_line",
     "phase_diagram", "uniaxial_response", "poisson_ratios", "work", "work_closed_form",
     "rotation", "dilation", "shear", "cycle", "plane_wave", "NoUniaxialState",
@@ -177,6 +177,17 @@ def tau_components(u):
 def gradient_from_tau(u4):
     r""":math:`u_{ij} = \tfrac12\tau^\alpha_{ij}u^\alpha`: (..., 4) -> (..., 2, 2)."""
     return 0.5 * np.einsum("aij,...a->...ij", conventions.TAU, np.asarray(u4, float))
+
+
+def deformation_gradient(u):
+    r"""Deformation gradient :math:`F_{nm} = \delta_{nm} + u_{mn}` of a displacement gradient.
+
+    With :math:`u_{mn} = \partial_m u_n`, a material point moves as
+    :math:`x_n \to x_n + x_m u_{mn} = F_{nm}x_m`, so ``F @ x`` maps rest positions (and a
+    circle to the strain ellipse). Shapes (..., 2, 2) -> (..., 2, 2).
+    """
+    u = np.asarray(u, float)
+    return np.eye(2) + np.swapaxes(u, -1, -2)
 
 
 def rotation(theta):

@@ -41,7 +41,7 @@ RESERVED = frozenset({
     "over", "region", "n_grid", "activity", "inertia", "odd", "stiffness", "ends", "n_modes", "length",
     "target", "winding", "lambda_ref", "max_n", "beam_cut", "direction", "edges", "family", "n_q",
     "width", "widths", "xtol", "continuum", "deformation", "panels", "quadrature", "strict",
-    "error_bound", "q_par", "q_hint", "q_min", "h",
+    "error_bound", "q_par", "q_hint", "q_min", "h", "names", "coord",
     # dims, variables and attrs keys of the EP, classification, threshold and stability
     # results (exceptional.py, spectrum.stability): a constant so named would collide
     "ep", "point", "charge", "petermann", "splitting_exponent", "phase_rigidity", "condition",

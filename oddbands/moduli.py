@@ -41,7 +41,8 @@ from .lattice import Lattice
 from .numeric import ParameterError
 from .symbolic import dynamical_matrix, parameter_symbol, qx, qy, translation_basis
 
-__all__ = ["cauchy_born", "CauchyBorn", "CauchyBornError", "long_wavelength_matrix", "numeric_stiffness"]
+__all__ = ["cauchy_born", "CauchyBorn", "CauchyBornError", "moduli_function", "long_wavelength_matrix",
+           "numeric_stiffness"]
 
 _U = sp.Matrix(2, 2, lambda m, n: sp.Symbol(f"u_{'xy'[m]}{'xy'[n]}", real=True))
 
@@ -234,6 +235,53 @@ def cauchy_born(lattice: Lattice, **fixed) -> CauchyBorn:
     """
     values = _fixed_values(lattice, fixed)
     return _cauchy_born(lattice, tuple(sorted(values.items(), key=lambda kv: str(kv[0]))))
+
+
+def moduli_function(lattice: Lattice, names, over, **fixed):
+    r"""Cauchy–Born moduli along a line in parameter space, as a numeric function.
+
+    The parameters in ``over`` are :math:`p = c_p\,x` (exact coefficients), those in
+    ``fixed`` numbers; the exact moduli of :func:`cauchy_born` are then functions of the one
+    number x, compiled once (``sympy.lambdify``).
+
+    Parameters
+    ----------
+    lattice : Lattice
+    names : sequence of str
+        Moduli to return, from ``B``, ``mu``, ``A``, ``Ko``.
+    over : dict
+        Parameter name -> its coefficient ``c_p`` (int, Fraction or sympy number).
+    **fixed : number
+        Every other parameter of the lattice that the moduli depend on.
+
+    Returns
+    -------
+    callable
+        ``x -> tuple`` of float arrays shaped like ``x``, one per name.
+
+    Examples
+    --------
+    >>> import oddbands as ob
+    >>> f = moduli_function(ob.triangular(), ("B", "Ko"), {"ko": 1}, k=2)   # k^o = x, k = 2
+    >>> [round(float(v), 12) for v in f(0.5)]                              # √3 k/2, √3 k^o/4
+    [1.732050807569, 0.216506350946]
+    """
+    unknown = sorted(set(names) - {"B", "mu", "A", "Ko"})
+    if unknown:
+        raise ValueError(f"unknown moduli {unknown}; choose from B, mu, A, Ko")
+    both = sorted(set(over) & set(fixed))
+    if both:
+        raise ParameterError(f"parameter(s) {both} are both on the line (over) and fixed")
+    x = sp.Dummy("x", real=True)  # not a Symbol: a lattice may have a parameter named x
+    subs = _fixed_values(lattice, fixed)
+    subs.update({s: v * x for s, v in _fixed_values(lattice, over).items()})
+    moduli = cauchy_born(lattice).moduli
+    exprs = [moduli[n].subs(subs) for n in names]
+    free = sorted(set().union(*(e.free_symbols for e in exprs)) - {x}, key=str)
+    if free:
+        raise ParameterError(f"the moduli still depend on {[str(s) for s in free]}: fix them or put them in over")
+    funcs = [sp.lambdify(x, e, modules="numpy") for e in exprs]
+    return lambda v: tuple(np.broadcast_to(np.asarray(f(v), float), np.shape(v)).copy() for f in funcs)
 
 
 def long_wavelength_matrix(lattice: Lattice, **fixed):

@@ -51,11 +51,11 @@ def plot_zone_map(da, *, ax=None, zone=None, **style):
     return ax
 
 
-def _line_coord(ds, da, x):
+def _line_coord(ds, da, coord):
     """The one dim ``da`` varies along besides ``band``, and the 1-D coordinate to plot it against.
 
     Size-1 dims are dropped first (a spectrum at one q over a swept ``ko`` is a line in
-    ``ko``). The coordinate is ``x`` if given, else the path coordinate ``s``, else the dim's
+    ``ko``). The coordinate is ``coord`` if given, else the path coordinate ``s``, else the dim's
     own numeric coordinate (``q_par``, a swept parameter).
     """
     da = da.squeeze([d for d in da.dims if d != "band" and da.sizes[d] == 1])
@@ -67,17 +67,17 @@ def _line_coord(ds, da, x):
     if not dims:
         raise ValueError("nothing to draw a line along: the spectrum has one point")
     (dim,) = dims
-    names = [x] if x is not None else ["s", dim]
+    names = [coord] if coord is not None else ["s", dim]
     for name in names:
         if name in ds.coords and ds[name].dims == (dim,) and np.issubdtype(ds[name].dtype, np.number):
             return da.transpose(dim, ...), name
-    if x is not None:
-        raise ValueError(f"x={x!r} is not a numeric coordinate along {dim!r}; coordinates: {sorted(ds.coords)}")
+    if coord is not None:
+        raise ValueError(f"coord={coord!r} is not a numeric coordinate along {dim!r}; coordinates: {sorted(ds.coords)}")
     raise ValueError(f"plot_bands needs a path coordinate 's' or a numeric coordinate along {dim!r} "
-                     f"(a bands() or spectrum() result on a path, or a sweep); pass x=<coordinate name>")
+                     f"(a bands() or spectrum() result on a path, or a sweep); pass coord=<name>")
 
 
-def plot_bands(ds, *, part="real", x=None, ax=None, **style):
+def plot_bands(ds, *, part="real", coord=None, ax=None, **style):
     """Draw Re ω or Im ω of a spectrum along its path or a scalar coordinate.
 
     Parameters
@@ -89,7 +89,7 @@ def plot_bands(ds, *, part="real", x=None, ax=None, **style):
         besides ``band`` may have more than one entry (select swept parameters first, e.g.
         ``ds.sel(ko=0.5)``).
     part : {"real", "imag"}
-    x : str, optional
+    coord : str, optional
         Coordinate for the horizontal axis; default the path coordinate ``s``, else the
         varying dim's own coordinate.
     ax : matplotlib Axes, optional
@@ -99,7 +99,7 @@ def plot_bands(ds, *, part="real", x=None, ax=None, **style):
     Returns
     -------
     matplotlib.axes.Axes
-        With the path's tick labels when ``x`` is the path coordinate and ``ds`` has them,
+        With the path's tick labels when ``coord`` is the path coordinate and ``ds`` has them,
         else the coordinate's name as the x label.
     """
     import matplotlib.pyplot as plt
@@ -108,7 +108,7 @@ def plot_bands(ds, *, part="real", x=None, ax=None, **style):
         raise ValueError(f"part must be one of {sorted(_PARTS)}, got {part!r}")
     if "omega" not in ds:
         raise ValueError("plot_bands draws omega: compute the spectrum with omega=True")
-    omega, xname = _line_coord(ds, ds["omega"], x)
+    omega, xname = _line_coord(ds, ds["omega"], coord)
     if ax is None:
         _, ax = plt.subplots()
     attr, label = _PARTS[part]

@@ -27,9 +27,11 @@ _NOT_YET = {
 
 
 def _modules():
-    """Every module of the package, imported (the deprecated io alias excepted)."""
+    """Every module of the package, imported (deprecated aliases such as io warn: ignored)."""
     names = ["oddbands"] + [m.name for m in pkgutil.walk_packages(ob.__path__, prefix="oddbands.")]
-    return [importlib.import_module(n) for n in names if n != "oddbands.io"]
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", DeprecationWarning)
+        return [importlib.import_module(n) for n in names]
 
 
 def _lru_caches(module):

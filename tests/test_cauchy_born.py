@@ -116,3 +116,26 @@ def test_non_finite_parameters_raise_parameter_error(bad):
     # nan/inf used to nsimplify to sympy nan/oo and come back as all-zero moduli
     with pytest.raises(ParameterError, match="finite"):
         ob.cauchy_born(ob.triangular(), ko=bad)
+
+
+def test_moduli_function_is_the_exact_moduli_along_a_parameter_line():
+    from fractions import Fraction
+
+    from oddbands.moduli import moduli_function
+
+    # the Fig. 2 family k1^o = x, k2^o = -x/6 at k1 = 9.6, k2 = 0.4 (SI Eqs. HexB-HexK)
+    f = moduli_function(ob.honeycomb(), ("B", "mu", "A", "Ko"), {"ko1": 1, "ko2": Fraction(-1, 6)}, k1=9.6, k2=0.4)
+    x = np.linspace(-3, 6, 7)
+    B, mu, A, Ko = f(x)
+    s3 = np.sqrt(3)
+    np.testing.assert_allclose(B, s3 * (9.6 + 6 * 0.4) / 6 * np.ones_like(x), rtol=1e-14)
+    np.testing.assert_allclose(mu, s3 * 0.4 / 2 * np.ones_like(x), rtol=1e-14)
+    np.testing.assert_allclose(A, 0 * x, atol=1e-14)  # A = √3(k1^o + 6k2^o)/6 vanishes on this line
+    np.testing.assert_allclose(Ko, s3 / 2 * (-x / 6), rtol=1e-14, atol=1e-15)
+    assert all(v.shape == x.shape for v in (B, mu, A, Ko))
+    with pytest.raises(ParameterError, match=r"still depend on \['k2'\]"):
+        moduli_function(ob.honeycomb(), ("B",), {"ko1": 1}, k1=1.0)
+    with pytest.raises(ParameterError, match="both on the line"):
+        moduli_function(ob.triangular(), ("B",), {"k": 1}, k=1.0)
+    with pytest.raises(ValueError, match="unknown moduli"):
+        moduli_function(ob.triangular(), ("nu",), {"k": 1})

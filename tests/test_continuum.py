@@ -159,3 +159,15 @@ def test_paper_cycles_fig1c_and_fig1d():
 def test_normalisation_constants_in_conventions():
     assert conventions.MODULI_FACTOR == sp.Rational(1, 4)
     assert conventions.eta_from_gamma(2.0, 2, 0.5) == 8.0
+
+
+def test_deformation_gradient_maps_rest_positions():
+    # u_mn = ∂_m u_n: a small ccw rotation moves (1, 0) to (1, θ) and (0, 1) to (-θ, 1)
+    th = 1e-3
+    F = c.deformation_gradient(c.rotation(th))
+    np.testing.assert_allclose(F @ [1.0, 0.0], [1.0, th], rtol=0, atol=1e-18)
+    np.testing.assert_allclose(F @ [0.0, 1.0], [-th, 1.0], rtol=0, atol=1e-18)
+    # a dilation with area strain ε_V scales lengths by 1 + ε_V/2; stacks broadcast
+    Fs = c.deformation_gradient(np.stack([c.dilation(0.2), c.shear(0.1, 0.0)]))
+    np.testing.assert_allclose(Fs[0], 1.1 * np.eye(2), rtol=1e-15)
+    np.testing.assert_allclose(Fs[1] @ [1.0, 0.0], [1.05, 0.0], rtol=1e-15)

@@ -64,12 +64,12 @@ def test_plot_bands_takes_a_scalar_coordinate():
     plt.close(ax.figure)
     # points without a path coordinate: the error says what is needed, x= picks one
     pts = ob.spectrum(lat, [[0.1, 0.2], [0.3, 0.1], [0.5, 0.0]], k=1.0, ko=0.5)
-    with pytest.raises(ValueError, match="path coordinate 's'.*x=<coordinate name>"):
+    with pytest.raises(ValueError, match="path coordinate 's'.*coord=<name>"):
         ob.plot_bands(pts)
-    ax = ob.plot_bands(pts, x="qx")
+    ax = ob.plot_bands(pts, coord="qx")
     np.testing.assert_array_equal(_drawn(ax, 3)[0][:, 0], [0.1, 0.3, 0.5])
-    with pytest.raises(ValueError, match="x='nope' is not a numeric coordinate"):
-        ob.plot_bands(pts, x="nope")
+    with pytest.raises(ValueError, match="coord='nope' is not a numeric coordinate"):
+        ob.plot_bands(pts, coord="nope")
     plt.close("all")
 
 

@@ -69,12 +69,15 @@ def test_every_deprecated_name_warns_naming_its_home_and_is_the_same_object(name
 def test_every_submodule_is_an_attribute_by_the_generic_rule():
     names = _submodule_names()
     assert {"spectra", "moduli", "storage", "dynamics", "exceptional", "checks", "edges"} <= set(names)
-    with warnings.catch_warnings():
-        warnings.simplefilter("error")
-        for name in names:
-            if name == "io":
-                continue
+    for name in names:
+        with warnings.catch_warnings(record=True) as caught:
+            warnings.simplefilter("always")
             assert getattr(ob, name) is importlib.import_module(f"oddbands.{name}"), name
+        # only a deprecated alias (io, and shims other modules leave for one release) may
+        # warn, and then only that it is deprecated
+        for w in caught:
+            assert w.category is DeprecationWarning and str(w.message).startswith(f"oddbands.{name} is deprecated"), \
+                (name, str(w.message))
     with pytest.raises(AttributeError, match="no attribute 'not_a_module'"):
         ob.not_a_module
 
