@@ -115,3 +115,23 @@ def test_readme_points_to_the_notebooks_the_architecture_and_says_how_long_thing
         "how long `oddbands reproduce` takes"
     assert re.search(r"runs the test suite .*?about [\d–]+ minutes,\s+[\d–]+ s", intro, flags=re.S), \
         "how long the test suite takes"
+
+
+def test_architecture_names_every_public_module():
+    # docs/ARCHITECTURE.md must match the code: each public module or subpackage is placed in
+    # it (deprecated aliases, whose docstring says so, excepted)
+    import ast
+
+    doc = (ROOT / "docs" / "ARCHITECTURE.md").read_text()
+    package = ROOT / "oddbands"
+    names = [p.stem for p in package.glob("*.py")] + [p.name for p in package.iterdir() if (p / "__init__.py").is_file()]
+    missing = []
+    for name in sorted(set(names)):
+        if name.startswith("_"):
+            continue
+        path = package / f"{name}.py" if (package / f"{name}.py").is_file() else package / name / "__init__.py"
+        if (ast.get_docstring(ast.parse(path.read_text())) or "").startswith("Deprecated"):
+            continue
+        if not re.search(rf"`{name}/?`|\b{name}/?[ ,]", doc):
+            missing.append(name)
+    assert not missing, f"docs/ARCHITECTURE.md does not place these modules: {missing}"
