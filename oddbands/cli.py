@@ -224,33 +224,32 @@ def cmd_check(args):
     return 0
 
 
+def _spectrum_options(p, n_help):
+    """The options ``bands`` and ``strip`` share: resolution, constants and outputs."""
+    p.add_argument("lattice", help=f"one of {sorted(LIBRARY)}")
+    p.add_argument("--n", type=int, default=200, help=n_help)
+    p.add_argument("--set", action="append", default=[], metavar="NAME=VALUE",
+                   help="a spring constant, each name once (default: every k = 1, every ko = 0)")
+    p.add_argument("--vectors", action="store_true", help="also compute eigenvectors")
+    p.add_argument("--out", help="write netCDF (complex encoded as a trailing 'reim' dim)")
+    p.add_argument("--json", action="store_true", help="print JSON to stdout")
+
+
 def main(argv=None):
     parser = argparse.ArgumentParser(prog="oddbands", description="Spectra of lattices of odd springs.")
     sub = parser.add_subparsers(dest="command", required=True)
 
     p = sub.add_parser("bands", help="eigenvalues along a Brillouin-zone path")
-    p.add_argument("lattice", help=f"one of {sorted(LIBRARY)}")
+    _spectrum_options(p, "number of points along the path")
     p.add_argument("--path", default=None,
                    help="high-symmetry labels, e.g. GXMG (default: GMKG hexagonal, GXMG square)")
-    p.add_argument("--n", type=int, default=200, help="number of points along the path")
-    p.add_argument("--set", action="append", default=[], metavar="NAME=VALUE",
-                   help="a spring constant (default: every k = 1, every ko = 0)")
-    p.add_argument("--vectors", action="store_true", help="also compute eigenvectors")
-    p.add_argument("--out", help="write netCDF (complex encoded as a trailing 'reim' dim)")
-    p.add_argument("--json", action="store_true", help="print JSON to stdout")
     p.set_defaults(func=cmd_bands)
 
     st = sub.add_parser("strip", help="spectrum of a strip (ribbon) with edge weights")
-    st.add_argument("lattice", help=f"one of {sorted(LIBRARY)}")
+    _spectrum_options(st, "q_par points on [-pi/|T|, pi/|T|]")
     st.add_argument("--direction", default="zigzag", help="zigzag, armchair or n1,n2 (default zigzag)")
     st.add_argument("--width", type=int, default=20, help="cells across (default 20)")
     st.add_argument("--edges", default="free", choices=["free", "clamped"])
-    st.add_argument("--n", type=int, default=200, help="q_par points on [-pi/|T|, pi/|T|]")
-    st.add_argument("--set", action="append", default=[], metavar="NAME=VALUE",
-                    help="a spring constant (default: every k = 1, every ko = 0)")
-    st.add_argument("--vectors", action="store_true", help="also keep eigenvectors")
-    st.add_argument("--out", help="write netCDF (complex encoded as a trailing 'reim' dim)")
-    st.add_argument("--json", action="store_true", help="print JSON to stdout")
     st.set_defaults(func=cmd_strip)
 
     r = sub.add_parser("reproduce", help="regenerate the figures into figures/")

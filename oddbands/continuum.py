@@ -11,7 +11,9 @@ Definitions (signs and factors from :mod:`oddbands.conventions`, items 6–8):
 * Overdamped dynamics :math:`\eta\dot{\mathbf u} = -Q(\mathbf q)\mathbf u` with
   :math:`Q_{jn} = q_iq_mK_{ijmn}`; modes :math:`e^{-\lambda t/\eta}`, λ the eigenvalues of Q.
 
-Every function accepts numbers (numpy) or sympy expressions (exact results).
+The tensor, moduli and closed-form functions accept numbers (numpy) or sympy expressions
+(exact results); the maps over grids and times (phase diagram, plane waves, deformation
+gradients) are numeric.
 """
 from __future__ import annotations
 
