@@ -74,9 +74,11 @@ def _frozen_case(module, check):
     """Run ``check`` (it mutates and compares) for a converted module; for one in _NOT_YET,
     require that it is still mutable so that converting it forces the set to shrink."""
     if module in _NOT_YET:
-        with pytest.raises(AssertionError):
+        try:
             check()
-        return
+        except AssertionError:
+            return  # still mutable, as listed
+        raise AssertionError(f"{module} hands out frozen values now: remove it from _NOT_YET")
     check()
 
 
