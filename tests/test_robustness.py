@@ -453,7 +453,8 @@ def test_reserved_names_cover_every_keyword_of_the_functions_that_take_parameter
         mod = importlib.import_module(f"oddbands.{name}")
         mods.append(mod)
         for info in pkgutil.walk_packages(getattr(mod, "__path__", []), prefix=f"{mod.__name__}."):
-            mods.append(importlib.import_module(info.name))
+            if not info.name.rsplit(".", 1)[-1].startswith("_"):  # a private module's functions are internal
+                mods.append(importlib.import_module(info.name))
     front = {n: getattr(ob, n) for n in ob.__all__}
     missing = {}
     for mod in mods:
