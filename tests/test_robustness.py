@@ -457,8 +457,17 @@ def test_reserved_names_cover_every_keyword_of_the_functions_that_take_parameter
                 mods.append(importlib.import_module(info.name))
     front = {n: getattr(ob, n) for n in ob.__all__}
     missing = {}
+    def public(mod):
+        # a module's public functions: its __all__, else what it defines (not its helper imports)
+        if mod is ob:
+            return front
+        names = getattr(mod, "__all__", None)
+        if names is None:
+            names = [n for n, f in vars(mod).items() if getattr(f, "__module__", None) == mod.__name__]
+        return {n: getattr(mod, n) for n in names}
+
     for mod in mods:
-        for fname, f in (front if mod is ob else vars(mod)).items():
+        for fname, f in public(mod).items():
             if fname.startswith("_") or not inspect.isfunction(f):
                 continue
             sig = inspect.signature(f).parameters
