@@ -43,7 +43,7 @@ RESERVED = frozenset({
     "width", "widths", "xtol", "continuum", "deformation", "panels", "quadrature", "strict",
     "error_bound", "q_par", "q_hint", "q_min", "h", "names", "coord",
     # dims, variables and attrs keys of the EP, classification, threshold and stability
-    # results (exceptional.py, spectrum.stability): a constant so named would collide
+    # results (oddbands.exceptional, spectra.stability): a constant so named would collide
     "ep", "point", "charge", "petermann", "splitting_exponent", "phase_rigidity", "condition",
     "value", "error", "raw", "segment", "residual", "splitting", "splitting_error",
     "pair_discriminant", "discriminant", "critical_ratio", "waves", "exceptional", "diabolic",
