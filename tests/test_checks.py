@@ -5,6 +5,7 @@ import pytest
 import sympy as sp
 
 from oddbands import checks, cli
+from oddbands.checks import continuum_claims, dynamics_claims, lattice_claims
 from oddbands.checks import A_, B_, Ko_, k1, k2, ko, ko1, ko2, mu_, qx, qy
 
 IDS = ["tri_A_matrix", "tri_closed_form_spectrum", "tri_moduli", "hc_dynamical_matrix", "hc_moduli", "hc_A_zero",
@@ -75,8 +76,8 @@ def _perturb(claim_id):
         "eigenvectors": lambda d: (d[0], d[1], [(a, -b, n) for a, b, n in d[2]]),
         "critical_ratio": lambda d: 1 / sp.sqrt(2),
         "poisson_odd_young": lambda d: {**d, "nu_odd": Ko_ * mu_ / (Ko_**2 + mu_**2 + B_ * mu_)},
-        "nu_odd_definitions": lambda d: {**d, "main": -checks._uyx / checks._uyy},
-        "fig3_circle": lambda d: {**d, "radius": 2 * checks._q * checks._R},
+        "nu_odd_definitions": lambda d: {**d, "main": -continuum_claims._uyx / continuum_claims._uyy},
+        "fig3_circle": lambda d: {**d, "radius": 2 * dynamics_claims._q * dynamics_claims._R},
         "numerics_initial_strain": lambda d: {**d, "uyx_coef": -2},
     }[claim_id]
     return wrong(data) if wrong else None
@@ -90,27 +91,27 @@ def test_a_wrong_transcription_of_an_agreeing_claim_is_caught(claim_id):
 
 def test_the_corrected_forms_of_disagreeing_claims_agree():
     fixes = {
-        "tri_A_matrix": {**checks._printed_tri_A(), "yy": 3 - 3 * sp.cos(qx / 2) * sp.cos(sp.sqrt(3) * qy / 2)},
+        "tri_A_matrix": {**lattice_claims._printed_tri_A(), "yy": 3 - 3 * sp.cos(qx / 2) * sp.cos(sp.sqrt(3) * qy / 2)},
         "eta_relation": None,  # checked per lattice below
         "continuum_eom_components": {
-            c: {v: e.subs(A_, -A_) for v, e in d.items()} for c, d in checks._printed_eom().items()},
+            c: {v: e.subs(A_, -A_) for v, e in d.items()} for c, d in continuum_claims._printed_eom().items()},
         "work_cycle": {"coef01": A_, "coef23": -2 * Ko_},
         "fig1c_caption_work": {"torque_density": 2 * A_, "work_by_solid": -2 * A_},
         "fig2_stability": {"stable_for_all_k1o_in": (0.0, 5.5)},
         "micro_spectrum_equation": {"sign_of_D": -1, "closed_form_drag": "gamma"},
         "elastodynamics_fourier": {"sign": -1},
         "bond_torque_handedness": {"ko_sign": 1, "extension": "counterclockwise", "compression": "clockwise"},
-        "fig1b_rotation_sense": {**checks._printed_fig1b(), "caption_sense": "clockwise"},
+        "fig1b_rotation_sense": {**dynamics_claims._printed_fig1b(), "caption_sense": "clockwise"},
         "isoform_factor": {"factor": 1},
-        "mateq_strain_vector": {**checks._printed_mateq(), "u1": checks._u3,
-                                "uyx_from_tau": (checks._u1 + checks._u3) / 2},
-        "dissipation_balance": {**checks._printed_dissipation(),
-                                "dissipation": 2 * sp.pi * checks._eta * checks._w * checks._R**2},
-        "eigvecs_normalisation": {**checks._printed_eigvecs_movie2(),
-                                  "vector": lambda B, mu, A, Ko, sign: checks._eigvec_limit(B, A, Ko, sign)},
-        "fig2_numbers": {**checks._printed_fig2_numbers(), "t_final": 1000.0},
-        "fig_panel_references": {**checks._printed_panels(), "references": [
-            r if r[0] != "2" or r[1] in "ab" else ("2", "c") for r in checks._printed_panels()["references"]]},
+        "mateq_strain_vector": {**continuum_claims._printed_mateq(), "u1": continuum_claims._u3,
+                                "uyx_from_tau": (continuum_claims._u1 + continuum_claims._u3) / 2},
+        "dissipation_balance": {**dynamics_claims._printed_dissipation(),
+                                "dissipation": 2 * sp.pi * dynamics_claims._eta * dynamics_claims._w * dynamics_claims._R**2},
+        "eigvecs_normalisation": {**dynamics_claims._printed_eigvecs_movie2(),
+                                  "vector": lambda B, mu, A, Ko, sign: dynamics_claims._eigvec_limit(B, A, Ko, sign)},
+        "fig2_numbers": {**dynamics_claims._printed_fig2_numbers(), "t_final": 1000.0},
+        "fig_panel_references": {**dynamics_claims._printed_panels(), "references": [
+            r if r[0] != "2" or r[1] in "ab" else ("2", "c") for r in dynamics_claims._printed_panels()["references"]]},
     }
     for cid, data in fixes.items():
         if data is None:
@@ -140,13 +141,13 @@ def test_cli_json_and_report(tmp_path, capsys):
 
 def test_the_disagreeing_new_claims_still_catch_a_wrong_value_in_their_right_parts():
     # the parts of a disagreeing claim that hold are checked too: break one and the corrected form fails
-    fixed = {**checks._printed_mateq(), "u1": checks._u3, "uyx_from_tau": (checks._u1 + checks._u3) / 2}
+    fixed = {**continuum_claims._printed_mateq(), "u1": continuum_claims._u3, "uyx_from_tau": (continuum_claims._u1 + continuum_claims._u3) / 2}
     cases = {
         "mateq_strain_vector": {**fixed, "uxx": 2 * fixed["uxx"]},
-        "fig1b_rotation_sense": {**checks._printed_fig1b(), "caption_sense": "clockwise", "S1_strain_to_S2_stress": +1},
-        "dissipation_balance": {**checks._printed_dissipation(), "omega": 2 * checks.Ko_ * checks._q**2 / checks._eta,
-                                "dissipation": 2 * sp.pi * checks._eta * checks._w * checks._R**2},
-        "fig2_numbers": {**checks._printed_fig2_numbers(), "t_final": 1000.0, "dt": 0.1},
+        "fig1b_rotation_sense": {**dynamics_claims._printed_fig1b(), "caption_sense": "clockwise", "S1_strain_to_S2_stress": +1},
+        "dissipation_balance": {**dynamics_claims._printed_dissipation(), "omega": 2 * checks.Ko_ * dynamics_claims._q**2 / dynamics_claims._eta,
+                                "dissipation": 2 * sp.pi * dynamics_claims._eta * dynamics_claims._w * dynamics_claims._R**2},
+        "fig2_numbers": {**dynamics_claims._printed_fig2_numbers(), "t_final": 1000.0, "dt": 0.1},
         "micro_spectrum_equation": {"sign_of_D": -1, "closed_form_drag": "eta"},
     }
     for cid, data in cases.items():
@@ -169,12 +170,12 @@ def test_panel_transcription_matches_the_paper_source():
         name = {"fig:Sup2": "S1"}.get(block[1], block[1][3:])
         labels = set()
         for spec in re.findall(r"\{\\bf ([a-g](?:\.?-[a-g])?)\.~\}", block[0]):
-            labels |= checks._panel_set(spec.replace(".", ""))
+            labels |= dynamics_claims._panel_set(spec.replace(".", ""))
         captions[name] = "".join(sorted(labels))
     # references outside the captions, in the main text
     outside = re.sub(r"\\caption\{.*?\\label\{[^}]*\}", "", body, flags=re.S)
     refs = set(re.findall(r"Fig(?:ure|\.)~([1-4])([a-g](?:-[a-g])?)", outside))
-    printed = checks._printed_panels()
+    printed = dynamics_claims._printed_panels()
     assert captions == printed["captions"]
     assert refs == set(printed["references"])
 
@@ -212,7 +213,7 @@ def test_numerics_initial_strain_agrees_only_under_the_symmetric_reading(results
     assert s_sym[1, 1] > 0 and np.allclose([s_sym[0, 0], s_sym[0, 1], s_sym[1, 0]], 0, atol=1e-12 * scale)
     assert abs(s_grad[0, 1]) > 1e-2 * scale  # the other reading is not uniaxial
     (other,) = checks.check(["numerics_initial_strain"],
-                            printed={"numerics_initial_strain": {**checks._printed_numerics_strain(), "uxy_coef": 0}})
+                            printed={"numerics_initial_strain": {**dynamics_claims._printed_numerics_strain(), "uxy_coef": 0}})
     assert other["verdict"] == "disagrees" and other["difference"] > 0
     # and the gradient reading with the relaxed u_yx = −2ν^oε is right
     (fixed,) = checks.check(["numerics_initial_strain"], printed={"numerics_initial_strain": {
@@ -231,8 +232,8 @@ def test_fig_s1_torque_cancellation_in_real_space():
     for ko1_, ko2_ in ((1.0, 0.0), (0.0, -1 / 6), (1.0, -1 / 3), (0.4, 0.9)):
         ref = 2 * float(A.subs({ko1: ko1_, ko2: ko2_, k1: 1.0, k2: 0.4}))
         # central difference with h = 1e-5: O(h²) ~ 1e-10 plus round-off/h ~ 1e-11
-        assert checks._hc_torque_density(ko1_, ko2_, 0) == pytest.approx(ref, abs=1e-8)
+        assert lattice_claims._hc_torque_density(ko1_, ko2_, 0) == pytest.approx(ref, abs=1e-8)
         assert abs(ref) > 0.1
-    assert all(abs(checks._hc_torque_density(1.0, -1 / 6, a)) < 1e-8 for a in range(4))
+    assert all(abs(lattice_claims._hc_torque_density(1.0, -1 / 6, a)) < 1e-8 for a in range(4))
     (r,) = checks.check(["bond_torque_handedness"])
     assert "cancel for every linear deformation" in r["detail"]
