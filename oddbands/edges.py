@@ -8,44 +8,24 @@ excluded; a clamped edge removes them, and then nothing is excluded).
 which that happens, the unstable :math:`q_\parallel`, and whether the mode lives at the
 edges; ``width=None`` extrapolates to the semi-infinite edge.
 
-**Skin effect.** A strip is a 1-D system: :math:`(D\mathbf u)_n = \sum_\alpha H_\alpha
-\mathbf u_{n+\alpha}` over cells n along T (:mod:`oddbands.strips`), with Bloch matrix
-:math:`D(\theta) = \sum_\alpha H_\alpha e^{i\alpha\theta}`, :math:`\theta = q_\parallel|T|`.
-Its spectral winding about a reference point is
-
-.. math:: W(\lambda_{\rm ref}) = \frac{1}{2\pi}\oint_0^{2\pi} d\theta\,
-          \partial_\theta \arg\det\big(D(\theta) - \lambda_{\rm ref}\big).
-
-For a finite piece of L cells with open ends, eigenmodes at eigenvalues with
-:math:`W(\lambda) > 0` pile up at the **start** (cell 0, the :math:`-\mathbf T` end) and
-with :math:`W < 0` at the **end** (cell L-1). (Scalar check: :math:`D = a e^{i\theta} + b
-e^{-i\theta}`, :math:`|a| > |b|`, has W(0) = +1 and open modes :math:`u_n \propto
-(b/a)^{n/2}\sin(\ldots)`, decaying away from n = 0.) When the characteristic polynomial is
-real, :math:`\det(D(\theta) - \lambda) = \det(D(-\theta) - \lambda)` (e.g. a strip with
-an inversion centre), W = 0 everywhere and there is no skin effect.
-
-The open piece's matrix is far from normal when W ≠ 0: its eigenvalues are
-ill-conditioned, so :func:`open_spectrum` reports each eigenvalue's condition number
-:math:`\kappa_i = \|w_i\|\|v_i\|/|w_i^\dagger v_i|` (left/right eigenvectors) and the
-first-order error bound :math:`\kappa_i\,N\varepsilon\,\|D\|_2` (N the size).
+The open-boundary spectra and the skin effect of strips are in :mod:`oddbands.skin`
+(:func:`open_spectrum`, :func:`spectral_winding` are re-exported here).
 """
 from __future__ import annotations
 
 import json
-import numbers
 
 import numpy as np
-import scipy.linalg as sla
-import scipy.sparse as sps
 import xarray as xr
 from scipy import optimize
 
 from . import conventions
 from .lattice import Lattice
-from .strips import Strip, edge_weights, hopping, strip, strip_eigvals, strip_matrix
+from .skin import open_spectrum, spectral_winding  # noqa: F401 (re-exported: their home was here)
+from .strips import Strip, edge_weights, strip, strip_eigvals, strip_matrix
 
-__all__ = ["edge_threshold", "bulk_threshold", "strip_min_re", "spectral_winding", "winding_by_roots",
-           "open_matrix", "open_spectrum", "WIDTHS", "STABLE_RTOL"]
+__all__ = ["edge_threshold", "bulk_threshold", "strip_min_re", "spectral_winding", "open_spectrum", "WIDTHS",
+           "STABLE_RTOL"]
 
 #: Widths (cells) for the extrapolation to the semi-infinite edge.
 WIDTHS = (6, 12, 24)
@@ -141,31 +121,20 @@ def _check_family(family, t):
 
 def _bracket(bracket):
     """(low, high) as floats: two finite real numbers with low < high, else a ValueError."""
+    what = f"bracket must be a pair (low, high) of real numbers, got {bracket!r}"
+    if isinstance(bracket, (str, bytes)) or not hasattr(bracket, "__len__") or len(bracket) != 2:
+        raise ValueError(what)
+    if any(isinstance(v, (str, bytes, bool, np.bool_)) for v in bracket):
+        raise ValueError(what)  # True is not a number of the activity, and "3" is never parsed
     try:
-        items = tuple(bracket)
-    except TypeError:
-        raise ValueError(f"bracket must be a pair (low, high) of numbers, got {bracket!r}") from None
-    if len(items) != 2 or any(isinstance(v, (str, bytes, bool)) for v in items):
-        raise ValueError(f"bracket must be a pair (low, high) of numbers, got {bracket!r}")
-    try:
-        a, b = (float(v) for v in items)
+        a, b = (float(v) for v in bracket)
     except (TypeError, ValueError):
-        raise ValueError(f"bracket must be a pair (low, high) of real numbers, got {bracket!r}") from None
+        raise ValueError(what) from None
     if not (np.isfinite(a) and np.isfinite(b)):
         raise ValueError(f"bracket must be finite, got {bracket!r}")
     if not b > a:
         raise ValueError(f"bracket must be (low, high) with low < high, got {bracket!r}")
     return a, b
-
-
-def _complex_number(x, name):
-    """A user's complex number (never parsed from a string), finite."""
-    if isinstance(x, (str, bytes, bool)) or not isinstance(x, (numbers.Number, np.number)):
-        raise ValueError(f"{name} must be a number (complex allowed), got {x!r}")
-    z = complex(x)
-    if not np.isfinite(z):
-        raise ValueError(f"{name} must be finite, got {x!r}")
-    return z
 
 
 def _first_crossing(g, bracket, n_scan, xtol):
@@ -329,21 +298,7 @@ def edge_threshold(lattice: Lattice, direction, family, bracket, width=None, *, 
         s = strip(lattice, direction, width, edges)
         t, r, w, xi = _threshold_at(s, family, bracket, n_q, n_scan, xtol)
         return _result(s, t, xtol + r["offset"], r, w, xi, {})
-    if widths is None:
-        # the smallest width whose beam cut leaves half the zone, at least WIDTHS[0]; doubled twice
-        s0 = strip(lattice, direction, 1, edges)
-        w0 = max(WIDTHS[0], int(np.ceil(2 * np.pi / (0.5 * np.pi / s0.period) / s0.cell_width)))
-        widths = (w0, 2 * w0, 4 * w0)
-    try:
-        items = tuple(widths)
-    except TypeError:
-        raise ValueError(f"widths must be three increasing integers, got {widths!r}") from None
-    if not all(isinstance(v, (int, np.integer)) and not isinstance(v, bool) and v >= 1 for v in items):
-        # a float width is not rounded silently: 4.5 cells is no strip
-        raise ValueError(f"widths must be positive integers (cells across), got {widths!r}")
-    ws = tuple(int(v) for v in items)
-    if len(ws) != 3 or not all(b > a for a, b in zip(ws, ws[1:])):
-        raise ValueError(f"widths must be three increasing integers, got {widths!r}")
+    ws = _widths(lattice, direction, edges, widths)
     vals, qs, last = [], [], None
     for wdt in ws:
         s = strip(lattice, direction, wdt, edges)
@@ -355,30 +310,15 @@ def edge_threshold(lattice: Lattice, direction, family, bracket, width=None, *, 
                                     q_hint=None if last is None else [last, -last], q_min=q_min)
         vals.append(t), qs.append(r["q_par"])
         last = r["q_par"]
-    t1, t2, t3 = vals
     xtol = xtol + r["offset"]  # the widest strip's criterion offset joins the bisection tolerance
-    d21, d32 = t2 - t1, t3 - t2
-    ratio = d32 / d21 if d21 != 0 else 0.0
-    if abs(d32) <= xtol:
-        value, err = t3, 2 * xtol
-        how = "converged: the two widest strips agree to xtol"
-    elif 0 < ratio < 1:
-        # geometric convergence (exponential in W for an edge mode): Aitken's limit, error the
-        # size of its correction (at least the next term of the series)
-        corr = d32 * ratio / (1 - ratio)
-        value, err = t3 + corr, max(abs(corr), abs(d32) * ratio) + xtol
-        how = f"Aitken (geometric ratio {ratio:.3g} between successive widths); error the correction"
-    else:
-        value, err = t3, max(abs(d32), abs(d21)) + xtol
-        how = "not monotone in width: the widest strip, error the spread"
+    value, err, how = _extrapolate(vals, xtol)
     long_wave = None
     if beam_cut and abs(abs(qs[-1]) - q_min) <= 1e-3 * q_min:
         # the widest strip's least-stable mode sits at the beam cut: the edge's threshold falls
         # toward long wavelengths, where a strip's own (beam) modes hide it; follow the
         # edge-localised mode itself at a few fixed q_par below the cut and take q_par -> 0
         s_mid = strip(lattice, direction, ws[1], edges)
-        t0, e0, q_lw, t_lw, (t_last, lam_last, w, xi) = _long_wave_limit(s, s_mid, family, bracket, n_scan, xtol)
-        value, err = t0, e0
+        value, err, q_lw, t_lw, (_, lam_last, w, xi) = _long_wave_limit(s, s_mid, family, bracket, n_scan, xtol)
         how = ("long-wavelength limit: fixed-q_par thresholds of the edge-localised mode on the widest strip, "
                "t0 + c q^2 + d q^4 at q_par -> 0; error: the quartic term's effect, the next narrower strip, xtol")
         r = {**r, "q_par": 0.0, "eigenvalue": lam_last}
@@ -390,6 +330,43 @@ def edge_threshold(lattice: Lattice, direction, family, bracket, width=None, *, 
         ds["value_by_q"] = ("q_sample", long_wave[1], {"long_name": "edge-mode threshold at fixed q_par"})
         ds = ds.assign_coords(q_sample=long_wave[0])
     return ds.assign_coords(width=np.array(ws))
+
+
+def _widths(lattice, direction, edges, widths):
+    """Three increasing widths (cells) for the extrapolation: ``widths`` checked, or by default
+    the smallest width whose beam cut leaves half the zone (at least ``WIDTHS[0]``), doubled twice."""
+    if widths is None:
+        s0 = strip(lattice, direction, 1, edges)
+        w0 = max(WIDTHS[0], int(np.ceil(2 * np.pi / (0.5 * np.pi / s0.period) / s0.cell_width)))
+        return (w0, 2 * w0, 4 * w0)
+    try:
+        items = tuple(widths)
+    except TypeError:
+        raise ValueError(f"widths must be three increasing integers, got {widths!r}") from None
+    if not all(isinstance(v, (int, np.integer)) and not isinstance(v, bool) and v >= 1 for v in items):
+        # a float width is not rounded silently: 4.5 cells is no strip
+        raise ValueError(f"widths must be positive integers (cells across), got {widths!r}")
+    ws = tuple(int(v) for v in items)
+    if len(ws) != 3 or not all(b > a for a, b in zip(ws, ws[1:])):
+        raise ValueError(f"widths must be three increasing integers, got {widths!r}")
+    return ws
+
+
+def _extrapolate(vals, xtol):
+    """(value, error, how) of the semi-infinite edge from thresholds at three widths (Notes of
+    :func:`edge_threshold`)."""
+    t1, t2, t3 = vals
+    d21, d32 = t2 - t1, t3 - t2
+    ratio = d32 / d21 if d21 != 0 else 0.0
+    if abs(d32) <= xtol:
+        return t3, 2 * xtol, "converged: the two widest strips agree to xtol"
+    if 0 < ratio < 1:
+        # geometric convergence (exponential in W for an edge mode): Aitken's limit, error the
+        # size of its correction (at least the next term of the series)
+        corr = d32 * ratio / (1 - ratio)
+        return (t3 + corr, max(abs(corr), abs(d32) * ratio) + xtol,
+                f"Aitken (geometric ratio {ratio:.3g} between successive widths); error the correction")
+    return t3, max(abs(d32), abs(d21)) + xtol, "not monotone in width: the widest strip, error the spread"
 
 
 #: q_par / (π/|T|) of the fixed-wavevector thresholds extrapolated to q_par -> 0. Small:
@@ -460,231 +437,3 @@ def _result(s, t, err, r, w, xi, extra):
          "localisation_length": ((), float(xi), {"units": "a"}),
          "eigenvalue": ((), complex(r["eigenvalue"]), {"long_name": "least-stable λ just above t*"})},
         coords={"edge": ["lower", "upper"]}, attrs=attrs)
-
-
-# -- skin effect -------------------------------------------------------------------------
-
-def spectral_winding(s: Strip, lambda_ref, *, n=256, max_n=1 << 12, **params) -> int:
-    r"""Winding number of :math:`\det(D(\theta) - \lambda_{\rm ref})` as θ goes once round.
-
-    The phase of the determinant (from the eigenvalues, a product of unit factors: no
-    overflow) is followed on a θ grid, doubled until every step turns it by less than π/4.
-
-    Raises
-    ------
-    ValueError
-        When ``lambda_ref`` is within 1e-8 max|λ| of the periodic spectrum (W undefined).
-    """
-    lam_ref = _complex_number(lambda_ref, "lambda_ref")
-    while True:
-        theta = 2 * np.pi * np.arange(n) / n
-        lam = np.linalg.eigvals(strip_matrix(s, theta / s.period, **params))
-        d = lam - lam_ref
-        dist = np.abs(d)
-        if dist.min() <= 1e-8 * np.abs(lam).max():
-            raise ValueError(f"lambda_ref = {lam_ref} lies on the periodic spectrum (distance {dist.min():.3g}); "
-                             "the winding is undefined there")
-        phase = np.prod(d / dist, axis=-1)
-        step = np.angle(np.roll(phase, -1) * np.conj(phase))
-        if np.abs(step).max() < np.pi / 4 or n >= max_n:
-            break
-        n *= 2
-    if np.abs(step).max() >= np.pi / 4:
-        raise ValueError(f"lambda_ref = {lam_ref} is within {dist.min():.3g} of the periodic spectrum: the "
-                         f"determinant's phase is not resolved with {n} points (W is undefined on the spectrum)")
-    return int(np.rint(step.sum() / (2 * np.pi)))
-
-
-def winding_by_roots(s: Strip, lambda_ref, **params) -> int:
-    r"""The same winding from the roots of :math:`P(z) = z^{Rm}\det(\sum_\alpha H_\alpha z^\alpha
-    - \lambda_{\rm ref})`: (number of roots with :math:`|z| < 1`) − Rm (argument principle),
-    the roots from the block companion pencil. An independent route for tests."""
-    alphas, H = hopping(s, **params)
-    R = int(alphas.max())
-    m = s.dim
-    C = [H[a].copy() for a in range(2 * R + 1)]  # coefficient of z^(alpha + R)
-    C[R] = C[R] - _complex_number(lambda_ref, "lambda_ref") * np.eye(m)
-    deg = 2 * R
-    A = np.zeros((deg * m, deg * m), dtype=complex)
-    B = np.eye(deg * m, dtype=complex)
-    A[:-m, m:] = np.eye((deg - 1) * m)
-    for k in range(deg):
-        A[-m:, k * m:(k + 1) * m] = -C[k]
-    B[-m:, -m:] = C[deg]
-    z = sla.eig(A, B, right=False)
-    inside = np.sum(np.isfinite(z) & (np.abs(z) < 1))
-    return int(inside) - R * m
-
-
-def open_matrix(s: Strip, length: int, *, ends="free", **params) -> sps.csr_array:
-    r"""Real-space D of a piece of ``length`` cells of the strip, open at both ends.
-
-    :math:`D_{n, n+\alpha} = H_\alpha` for cells :math:`0\le n, n+\alpha < L`. With free
-    ends every bond that would leave the piece is removed: its contribution to the
-    diagonal block of its inner end, :math:`-\sum_b (H_\alpha)_{ab}` per site a (a bond
-    adds K to its ends' blocks and −K to the coupling, ``conventions`` item 3), is taken
-    off. ``ends="clamped"`` keeps it (the cells beyond are fixed). Index ``n m + c``.
-    """
-    if not isinstance(length, (int, np.integer)) or isinstance(length, bool) or length < 1:
-        raise ValueError(f"length must be a positive integer, got {length!r}")
-    if ends not in ("free", "clamped"):
-        raise ValueError(f"ends must be 'free' or 'clamped', got {ends!r}")
-    alphas, H = hopping(s, **params)
-    m = s.dim
-    L = int(length)
-    D = sps.csr_array((L * m, L * m), dtype=complex)
-    for a, Ha in zip(alphas, H):
-        if np.any(Ha):
-            D = D + sps.kron(sps.eye_array(L, k=int(a)), sps.csr_array(Ha), format="csr")
-    if ends == "free":
-        corr = np.zeros((L, m, m), dtype=complex)
-        for a, Ha in zip(alphas, H):
-            if a == 0:
-                continue
-            # the site-block row sums sum_b (H_alpha)_{ab}, on site a's own 2x2 block
-            rs = Ha.reshape(m // 2, 2, m // 2, 2).sum(axis=2)
-            onsite = np.zeros((m, m), dtype=complex)
-            for i in range(m // 2):
-                onsite[2 * i:2 * i + 2, 2 * i:2 * i + 2] = rs[i]
-            n = np.arange(L)
-            out = (n + a < 0) | (n + a >= L)
-            corr[out] += onsite
-        D = D + sps.block_diag(list(corr), format="csr")
-    return sps.csr_array(D)
-
-
-def _left_vectors(D, lam, floor, steps=8):
-    r"""Left eigenvectors of sparse ``D`` at its computed eigenvalues ``lam``, and each one's
-    residual :math:`\|D^\dagger w - \bar\lambda_i w\|` (w unit).
-
-    Inverse iteration on :math:`D^\dagger - \bar\lambda_i` (one sparse LU per eigenvalue), so
-    each left vector belongs to the very λ_i of its right vector. (A second ARPACK run on
-    :math:`D^\dagger` returns its own set of eigenvalues, which at κ ≳ 1e8 need not be the
-    same set: pairing the two mixed up the conditions by factors up to 1e6.) The shift is
-    λ_i itself, so a step or two converges, down to the backward error λ_i really has; the
-    iteration stops when the residual is below ``floor``.
-    """
-    from scipy.sparse.linalg import splu
-
-    N = D.shape[0]
-    A = sps.csc_array(D.conj().T.astype(complex))
-    eye = sps.eye_array(N, dtype=complex, format="csc")
-    rng = np.random.default_rng(0)
-    out = np.empty((N, len(lam)), dtype=complex)
-    res = np.empty(len(lam))
-    for i, z in enumerate(lam):
-        # off the computed λ by a round-off so that the LU is never exactly singular
-        lu = splu(sps.csc_array(A - (np.conj(z) + floor[i]) * eye))
-        w = rng.standard_normal(N) + 1j * rng.standard_normal(N)
-        for _ in range(steps):
-            w = lu.solve(w)
-            w = w / np.linalg.norm(w)
-            res[i] = np.linalg.norm(A @ w - np.conj(z) * w)
-            if res[i] <= floor[i]:
-                break
-        out[:, i] = w
-    return out, res
-
-
-#: Largest open piece solved densely by default.
-DENSE_LIMIT = 2500
-
-
-def open_spectrum(s: Strip, length: int, *, ends="free", n_modes=None, target=0.0, vectors=False, winding=False,
-                  **params) -> xr.Dataset:
-    r"""Open-boundary spectrum of a piece of ``length`` cells of a strip, with skin weights.
-
-    Parameters
-    ----------
-    s : Strip
-    length : int
-        Cells along T.
-    ends : {"free", "clamped"}
-        See :func:`open_matrix`.
-    n_modes : int or None
-        None: every eigenvalue (dense, up to ``DENSE_LIMIT`` degrees of freedom). An
-        integer: the ``n_modes`` eigenvalues nearest ``target`` by sparse shift-invert
-        (ARPACK). (Not ``k``, ARPACK's name: ``k`` is a spring constant.)
-    target : complex
-        Shift for ``n_modes``.
-    vectors : bool
-        Keep the right eigenvectors.
-    winding : bool
-        Also compute :func:`spectral_winding` at every eigenvalue (NaN where it is
-        undefined) and ``predicted_end`` = -sign(W): -1 the start (cell 0), +1 the end.
-
-    Returns
-    -------
-    xarray.Dataset on dim ``mode``
-        ``eigenvalue``; ``condition`` κ_i; ``error_bound`` κ_i N ε ‖D‖₂ (first order, with
-        the backward-error growth factor p(N) = N of the QR algorithm: what double
-        precision can promise for that eigenvalue; for ``n_modes``, with the larger of
-        that and the residuals of the right (ARPACK) and left (inverse iteration at the
-        same λ_i) vectors as the backward error); ``skin`` = Σ_n ρ_n
-        sign(n − (L−1)/2) ∈ [−1, 1] (−1: all weight in the first half, at the start);
-        ``profile`` (mode, n) the weight per cell; with ``vectors``, ``right``.
-    """
-    D = open_matrix(s, length, ends=ends, **params)
-    N = D.shape[0]
-    m = s.dim
-    if n_modes is None:
-        if N > DENSE_LIMIT:
-            raise ValueError(f"an open piece of {N} degrees of freedom is above DENSE_LIMIT = {DENSE_LIMIT}; "
-                             "give n_modes (and target) for a sparse shift-invert solve")
-        Dd = D.toarray()
-        if not np.any(Dd.imag):
-            Dd = Dd.real
-        lam, vl, vr = sla.eig(Dd, left=True, right=True)
-        norm2 = float(np.linalg.norm(Dd, 2))
-    else:
-        from scipy.sparse.linalg import eigs
-
-        if not isinstance(n_modes, (int, np.integer)) or not 0 < n_modes < N - 1:
-            raise ValueError(f"n_modes must be an integer with 0 < n_modes < {N - 1}, got {n_modes!r}")
-        sigma = _complex_number(target, "target")
-        lam, vr = eigs(D.astype(complex), k=int(n_modes), sigma=sigma, which="LM")
-        from scipy.sparse.linalg import svds
-
-        norm2 = float(svds(D.astype(complex), k=1, return_singular_vectors=False)[0])
-        vr = vr / np.linalg.norm(vr, axis=0)
-        # ARPACK's λ_i have their own backward error (its tolerance acts on (D - σ)^-1): the
-        # right and left residuals join N ε ‖D‖ in the bound below
-        resid = np.linalg.norm(D @ vr - vr * lam, axis=0)
-        floor = np.maximum(resid, N * np.finfo(float).eps * norm2)
-        vl, resl = _left_vectors(D, lam, floor)
-        resid = np.maximum(resid, resl)
-    eps = np.finfo(float).eps
-    eta = np.full(len(lam), N * eps * norm2) if n_modes is None else np.maximum(resid, N * eps * norm2)
-    order = conventions.sort_order(lam)
-    lam, vl, vr, eta = lam[order].astype(complex), vl[:, order], vr[:, order], eta[order]
-    vr = vr / np.linalg.norm(vr, axis=0)
-    vl = vl / np.linalg.norm(vl, axis=0)
-    with np.errstate(divide="ignore"):
-        cond = 1.0 / np.abs(np.einsum("im,im->m", vl.conj(), vr))
-    rho = (np.abs(vr) ** 2).reshape(length, m, -1).sum(axis=1)  # (n, mode)
-    sign = np.sign(np.arange(length) - (length - 1) / 2)
-    skin = sign @ rho
-    data = {
-        "eigenvalue": (("mode",), lam, {"long_name": "open-boundary eigenvalue λ", "units": "k"}),
-        "condition": (("mode",), cond, {"long_name": "eigenvalue condition number ‖w‖‖v‖/|w^H v|"}),
-        "error_bound": (("mode",), cond * eta, {"long_name": "first-order bound κ η, η = N ε ‖D‖₂ "
-                                                 "(sparse: or the pair's residual if larger)", "units": "k"}),
-        "skin": (("mode",), skin, {"long_name": "Σ_n ρ_n sign(n - (L-1)/2): -1 start, +1 end"}),
-        "profile": (("n", "mode"), rho, {"long_name": "weight |u|² per cell along T"}),
-    }
-    if vectors:
-        data["right"] = (("component", "mode"), vr)
-    if winding:
-        W = np.full(len(lam), np.nan)
-        for i, x in enumerate(lam):
-            try:
-                W[i] = spectral_winding(s, x, **params)
-            except ValueError:
-                pass
-        data["winding"] = (("mode",), W)
-        data["predicted_end"] = (("mode",), -np.sign(W), {"long_name": "-sign W: -1 start, +1 end, 0 none"})
-    attrs = {"strip": json.dumps(s.describe()), "lattice": s.lattice.name, "length": int(length), "ends": ends,
-             "norm2": norm2, "solver": "dense LAPACK geev" if n_modes is None else f"ARPACK shift-invert at {complex(target)}",
-             "parameters": json.dumps({p: float(v) for p, v in params.items()}),
-             "conventions": conventions.CONVENTIONS_VERSION}
-    return xr.Dataset(data, coords={"mode": np.arange(len(lam)), "n": np.arange(length)}, attrs=attrs)

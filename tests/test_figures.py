@@ -134,7 +134,9 @@ def test_inertial_phases_data(out):
     import oddbands as ob
 
     K = ob.high_symmetry_points(ob.triangular())["K"]
-    k, ko = ob.parameter_symbol("k"), ob.parameter_symbol("ko")
+    from oddbands.symbolic import parameter_symbol
+
+    k, ko = parameter_symbol("k"), parameter_symbol("ko")
     DK = ob.dynamical_matrix(ob.triangular()).subs({ob.qx: sp.nsimplify(K[0] / np.pi) * sp.pi, ob.qy: 0})
     lam = [sp.simplify(v) for v in DK.eigenvals()]
     assert {sp.simplify(v - sp.Rational(9, 2) * (k + sp.I * ko)) == 0 for v in lam} == {True, False}

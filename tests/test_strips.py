@@ -6,7 +6,10 @@ import pytest
 from scipy.optimize import linear_sum_assignment
 
 import oddbands as ob
-from oddbands import edges
+from oddbands import edges, skin
+from oddbands.dynamics import run
+from oddbands.lattice import LatticeError
+from oddbands.numeric import ParameterError, numeric_dynamical_matrix
 from oddbands.sample import finite_sample, force_matrix
 from oddbands.strips import strip_matrix
 
@@ -40,13 +43,13 @@ def test_directions_and_errors():
     assert ob.strip(HC, "zigzag", 3).direction == (1, 0)
     assert ob.strip(HC, "armchair", 3).direction == (1, 2)  # a1 + 2 a2 = (√3, 0)
     assert ob.strip(ob.triangular(), "armchair", 3).direction == (-1, 2)
-    with pytest.raises(ob.LatticeError, match="hexagonal"):
+    with pytest.raises(LatticeError, match="hexagonal"):
         ob.strip(ob.square(), "zigzag", 3)
-    with pytest.raises(ob.LatticeError, match="not primitive"):
+    with pytest.raises(LatticeError, match="not primitive"):
         ob.strip(HC, (2, 4), 3)
-    with pytest.raises(ob.LatticeError, match="positive integer"):
+    with pytest.raises(LatticeError, match="positive integer"):
         ob.strip(HC, "zigzag", 0)
-    with pytest.raises(ob.LatticeError, match="edges"):
+    with pytest.raises(LatticeError, match="edges"):
         ob.strip(HC, "zigzag", 3, edges="sticky")
     with pytest.raises(ValueError, match="1-D wavevector"):
         ob.spectrum(ob.strip(HC, "zigzag", 2), [[0.1, 0.2]], **fig2(1.0))
@@ -99,7 +102,7 @@ def test_clamped_edges_are_the_inner_block_of_a_wider_free_strip():
 
 def test_harmonics_reproduce_the_symbolic_matrix():
     s = ob.strip(staggered_honeycomb(), "armchair", 3)
-    f = ob.numeric_dynamical_matrix(s.supercell)
+    f = numeric_dynamical_matrix(s.supercell)
     q = np.array([0.0, 0.77, -1.3])
     sym = f(q[:, None] * s.tangent, **STAG)
     assert np.abs(strip_matrix(s, q, **STAG) - sym).max() < 1e-13 * np.abs(sym).max()
@@ -185,7 +188,7 @@ def test_time_stepper_growth_equals_the_strip_prediction():
         n = (smp.positions[p] @ s.tangent - s.x[j]) / s.period
         u0[p] = v[2 * j:2 * j + 2] * np.cos(np.pi * np.rint(n))
     T, dt = 20.0, 0.005
-    out = ob.run(smp, u0, dt=dt, t_final=T, law="linear", method="rk4", record_every=4000, progress=False, blowup_threshold=1e6,
+    out = run(smp, u0, dt=dt, t_final=T, law="linear", method="rk4", record_every=4000, progress=False, blowup_threshold=1e6,
                  **fig2(t))
     u = out.u.values
     rate = np.log(np.linalg.norm(u[-1]) / np.linalg.norm(u[0])) / T
@@ -200,7 +203,7 @@ def test_winding_by_phase_equals_winding_by_roots():
     theta = np.linspace(0, 2 * np.pi, 7, endpoint=False)
     pbc = np.linalg.eigvals(strip_matrix(s, theta, **STAG)).ravel()
     refs = [0.05 + 0.0j, 0.15 + 0.2j, 1.2, 3.0 + 0.1j, -1.0, 10.0] + list(pbc[::5] + 0.01 + 0.01j)
-    got = [(ob.spectral_winding(s, z, **STAG), edges.winding_by_roots(s, z, **STAG)) for z in refs]
+    got = [(ob.spectral_winding(s, z, **STAG), skin.winding_by_roots(s, z, **STAG)) for z in refs]
     assert all(a == b for a, b in got)
     assert {a for a, _ in got} - {0}  # some nonzero windings are tested
     with pytest.raises(ValueError, match="periodic spectrum"):
@@ -214,7 +217,7 @@ def test_real_characteristic_polynomial_means_no_skin_effect():
     params = fig2(2.0)
     refs = [0.5 + 0.5j, 5.0 - 1.0j, 20.0 + 0.3j, 30 + 2j, -1.0]
     assert all(ob.spectral_winding(s, z, **params) == 0 for z in refs)
-    assert all(edges.winding_by_roots(s, z, **params) == 0 for z in refs)
+    assert all(skin.winding_by_roots(s, z, **params) == 0 for z in refs)
     op = ob.open_spectrum(s, 16, **params)
     # inversion maps the open piece onto itself: a non-degenerate mode weighs both halves equally
     lam = op.eigenvalue.values
@@ -262,7 +265,7 @@ def test_open_spectrum_error_bounds_against_mpmath():
     s = ob.strip(staggered_honeycomb(), "zigzag", 1)
     L = 6
     op = ob.open_spectrum(s, L, **STAG)
-    D = edges.open_matrix(s, L, **STAG).toarray()
+    D = skin.open_matrix(s, L, **STAG).toarray()
     with mpmath.workdps(40):
         exact = np.array([complex(z) for z in mpmath.eig(mpmath.matrix(D.tolist()), left=False, right=False)])
     lam = op.eigenvalue.values
@@ -279,7 +282,7 @@ def test_open_spectrum_rejects_bad_input():
         ob.open_spectrum(s, 0, **fig2(1.0))
     with pytest.raises(ValueError, match="n_modes must be"):
         ob.open_spectrum(s, 5, n_modes=100, **fig2(1.0))
-    with pytest.raises(ob.ParameterError):
+    with pytest.raises(ParameterError):
         ob.open_spectrum(s, 5, k1=1.0)
 
 
@@ -437,7 +440,7 @@ def test_skin_side_from_an_open_sample_built_independently():
     rho = np.abs(V[0::2]) ** 2 + np.abs(V[1::2]) ** 2
     rho = rho / rho.sum(axis=0)
     shift = (x - 0.5 * (x.min() + x.max())) @ rho / (x.max() - x.min())  # in [-1/2, 1/2]
-    W = np.array([edges.winding_by_roots(s, z, **STAG) for z in lam])
+    W = np.array([skin.winding_by_roots(s, z, **STAG) for z in lam])
     wound = W != 0
     assert wound.sum() > 0.8 * len(W)
     assert np.all(np.sign(shift[wound]) == -np.sign(W[wound]))
@@ -471,7 +474,7 @@ def test_bad_strip_inputs_are_refused_by_name():
     with pytest.raises(ValueError, match="lambda_ref must be a number"):
         ob.spectral_winding(s, "1+2j", **fig2(1.0))
     with pytest.raises(ValueError, match="lambda_ref must be a number"):
-        edges.winding_by_roots(s, "1+2j", **fig2(1.0))
+        skin.winding_by_roots(s, "1+2j", **fig2(1.0))
     with pytest.raises(ValueError, match="target must be a number"):
         ob.open_spectrum(s, 20, n_modes=3, target="1", **fig2(1.0))
     for bad in [(np.nan, 6.0), (3.0, np.inf), ("3", 6.0), (3.0,)]:
