@@ -259,27 +259,38 @@ def work_cycle(lattice: Lattice, deformation, *, quadrature=8, panels=None, cont
     det = np.linalg.det(Fs)
     if np.any(det <= 0):
         raise ParameterError(f"the path inverts or collapses the cell: det F = {det.min():.3g} at a node")
-    cell = _Cell(lattice, values)
-    w = np.zeros(2 * (lattice.n_sites - 1))
-    integrand = np.empty(len(Fs))
-    for i, (F, Fp) in enumerate(zip(Fs, dF)):
-        w = cell.relax(F, w)  # warm start from the previous node
-        integrand[i] = np.sum(cell.piola(F, w) * Fp)
-    total = float(np.dot(ws, integrand))
+    total = _lattice_work(lattice, values, Fs, dF, ws)
     data = {"work": total}
     if continuum:
-        K = _stiffness(lattice, values)
-        if callable(deformation):
-            u = np.swapaxes(Fs, -1, -2) - np.eye(2)
-            sigma = np.einsum("ijmn,kmn->kij", K, u)
-            wc = float(np.dot(ws, np.einsum("kij,kji->k", sigma, dF)))  # du_ij = dF_ji
-        else:  # straight segments in F are straight in u = Fᵀ − 1: continuum.work is exact
-            wc = cont.work(K, np.swapaxes(np.asarray(deformation, float), -1, -2) - np.eye(2))
+        wc = _continuum_work(_stiffness(lattice, values), deformation, Fs, dF, ws)
         data.update(work_continuum=wc, difference=total - wc)
     return xr.Dataset(data, attrs={
         "lattice": lattice.name, "parameters": str(values), "nodes": len(Fs),
         "definition": "w = -(1/V0) ∮ Σ_b f_b·dd_b = ∮ P_ij dF_ij: work done ON the lattice per unit reference area",
         "conventions": conventions.CONVENTIONS_VERSION})
+
+
+def _lattice_work(lattice, values, Fs, dF, ws):
+    r""":math:`\sum_k w_k P_{ij}(F_k)\,F'_{ij}(s_k)` over the quadrature nodes, the internal
+    sites relaxed to force balance at each node (warm-started from the previous one)."""
+    cell = _Cell(lattice, values)
+    w = np.zeros(2 * (lattice.n_sites - 1))
+    integrand = np.empty(len(Fs))
+    for i, (F, Fp) in enumerate(zip(Fs, dF)):
+        w = cell.relax(F, w)
+        integrand[i] = np.sum(cell.piola(F, w) * Fp)
+    return float(np.dot(ws, integrand))
+
+
+def _continuum_work(K, deformation, Fs, dF, ws):
+    r"""The continuum :math:`\oint\sigma_{ij}du_{ij}`, :math:`u = F^T - 1`, :math:`\sigma = K u`:
+    on the quadrature nodes for a callable path, else :func:`oddbands.continuum.work` on the
+    vertices (straight segments in F are straight in u, where it is exact)."""
+    if callable(deformation):
+        u = np.swapaxes(Fs, -1, -2) - np.eye(2)
+        sigma = np.einsum("ijmn,kmn->kij", K, u)
+        return float(np.dot(ws, np.einsum("kij,kji->k", sigma, dF)))  # du_ij = dF_ji
+    return cont.work(K, np.swapaxes(np.asarray(deformation, float), -1, -2) - np.eye(2))
 
 
 def _rotation(theta):
