@@ -21,8 +21,8 @@ work cycles, numerics and figures), :mod:`.registry` (:data:`CLAIMS`, :func:`che
 ``Claim`` constant beside its ``_printed_``/``_verify_`` functions, and into that module's
 ``CLAIMS`` tuple, and its id into :data:`.registry.ORDER`.
 """
-from ..symbolic import qx, qy
-from .claim import A_, B_, EPS, S3, Claim, Ko_, k, k1, k2, ko, ko1, ko2, mu_, r_
+from ..symbolic import qx, qy  # noqa: F401 (re-exported for transcriptions)
+from .claim import A_, B_, EPS, S3, Claim, Ko_, k, k1, k2, ko, ko1, ko2, mu_, r_  # noqa: F401 (the shared symbols)
 from .registry import CLAIMS, check
 from .report import report_markdown, to_json, verdict_text
 
