@@ -437,3 +437,19 @@ def _result(s, t, err, r, w, xi, extra):
          "localisation_length": ((), float(xi), {"units": "a"}),
          "eigenvalue": ((), complex(r["eigenvalue"]), {"long_name": "least-stable λ just above t*"})},
         coords={"edge": ["lower", "upper"]}, attrs=attrs)
+
+
+#: names that moved to :mod:`oddbands.skin`; importable from here for one release
+_MOVED_TO_SKIN = ("open_matrix", "winding_by_roots", "DENSE_LIMIT")
+
+
+def __getattr__(name):
+    if name in _MOVED_TO_SKIN:
+        import warnings
+
+        from . import skin
+
+        warnings.warn(f"oddbands.edges.{name} moved to oddbands.skin.{name}; the old name goes in the next release",
+                      DeprecationWarning, stacklevel=2)
+        return getattr(skin, name)
+    raise AttributeError(f"module 'oddbands.edges' has no attribute {name!r}")

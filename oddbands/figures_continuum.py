@@ -213,6 +213,8 @@ def _draw_mesh(ax, pts, shape, disp, grad):
     G = grad.reshape(shape + (2, 2))
     for i in range(1, shape[0] - 1, 2):
         for j in range(1, shape[1] - 1, 2):
+            # TODO(lead): move to oddbands.continuum.deformation_gradient (F from the displacement
+            # gradient: an index convention, owned by conventions/continuum, restated here)
             F = np.eye(2) + G[i, j].T  # a circle mapped by x_n -> x_n + x_m u_mn
             e = 0.03 * F @ circle
             ax.plot(X[i, j, 0] + e[0], X[i, j, 1] + e[1], color="C3", lw=0.8)

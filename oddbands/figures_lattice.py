@@ -56,7 +56,7 @@ def fig2c(out: Path, fast=False):
     k1 = 9.6, k2 = 0.4, k1^o = -6 k2^o) and static uniaxial compressions of open samples
     (15 x 8 cells, k1^o step 1, fast; 60 x 30, step 0.5). Shaded: where the semi-infinite
     free zigzag edge (the samples' sides; :func:`oddbands.edge_threshold`, extrapolated in
-    width) and the bulk (:func:`oddbands.bulk_threshold`, at K) are linearly unstable. The
+    width) and the bulk (:func:`oddbands.edges.bulk_threshold`, at K) are linearly unstable. The
     finite sample's own threshold is bracketed by its sampled points (its finite edges
     cannot host the q_par = π mode exactly, so it holds a little beyond the edge threshold);
     the legend states it. The finite-size deviation is O(1/L) (see
@@ -249,7 +249,7 @@ def inertial_phases(out: Path, fast=False):
     inertia number m k/γ² (both dimensionless), for the triangular lattice and the Fig. 2
     honeycomb (uniform m, γ = 1).
 
-    Model: :func:`oddbands.inertial_phase_diagram`, the closed-form exponents of
+    Model: :func:`oddbands.inertia.inertial_phase_diagram`, the closed-form exponents of
     m s² + γ s + λ = 0 on an n x n zone grid plus Γ, M, K (n = 16 fast, 24), 33 (81)
     activities x 41 (81) inertia numbers from 1e-3 to 1e3. Colour: share of the zone with
     an oscillating mode; hatched: growing; red line: the closed-form growth threshold

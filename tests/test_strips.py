@@ -521,3 +521,12 @@ def test_armchair_long_wavelength_limit_against_a_direct_small_q_threshold():
     direct = edges._edge_threshold_at_q(s, fig2, bracket, q, 3, 1e-10)
     assert abs(direct[0] - t0) <= err
     assert direct[3] < 1.0  # the mode followed is edge-localised (ξ ≈ 0.74 a)
+
+
+def test_names_moved_to_skin_still_import_from_edges_with_a_warning():
+    # one release of grace for code written against oddbands.edges; the object is the same
+    for name in ("open_matrix", "winding_by_roots", "DENSE_LIMIT"):
+        with pytest.warns(DeprecationWarning, match=f"oddbands.skin.{name}"):
+            assert getattr(edges, name) is getattr(skin, name)
+    with pytest.raises(AttributeError, match="no attribute 'nonexistent'"):
+        edges.nonexistent
