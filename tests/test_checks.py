@@ -237,3 +237,15 @@ def test_fig_s1_torque_cancellation_in_real_space():
     assert all(abs(lattice_claims._hc_torque_density(1.0, -1 / 6, a)) < 1e-8 for a in range(4))
     (r,) = checks.check(["bond_torque_handedness"])
     assert "cancel for every linear deformation" in r["detail"]
+
+
+def test_checks_load_only_when_used():
+    """``import oddbands`` must not import the claims (sympy derivations, ~1 s): the package is
+    reached lazily, through ``oddbands.check`` or ``oddbands.checks``."""
+    import subprocess
+    import sys
+
+    code = ("import sys, oddbands; before = any(m.startswith('oddbands.checks') for m in sys.modules); "
+            "from oddbands.checks import check; print(before, callable(check))")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout.split()
+    assert out == ["False", "True"]
