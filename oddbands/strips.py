@@ -242,6 +242,8 @@ def _bound(lam, V, eta):
     ``accuracy._cap`` (κη, or the square-root regime near an EP)."""
     from .accuracy import _cap
 
+    # TODO(lead): the κ-and-gap lines below repeat accuracy._general_bound's; accuracy should
+    # expose them (e.g. accuracy.condition_numbers(lam, V) -> (kappa, kappa_gap)) and both call it
     try:
         W = np.linalg.inv(V)
         kap = np.linalg.norm(V, axis=-2) * np.linalg.norm(W, axis=-1)
