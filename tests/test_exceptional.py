@@ -7,6 +7,9 @@ import sympy as sp
 import oddbands as ob
 from helpers import LIBRARY
 from oddbands import exceptional as ex
+from oddbands.bz import reciprocal_vectors
+from oddbands.numeric import ParameterError, numeric_dynamical_matrix
+from oddbands.symbolic import parameter_symbol
 
 TRI = ob.triangular()
 S3 = np.sqrt(3)
@@ -50,19 +53,19 @@ def test_stable_discriminant_near_an_ep_against_50_digits():
     # tr² - 4 det cancels catastrophically and (a - d)² + 4bc does not
     q = np.array(ob.high_symmetry_points(TRI)["K"]) + [0.02, 0.01]
     rc = tri_rc(q)
-    k, ko = ob.parameter_symbol("k"), ob.parameter_symbol("ko")
+    k, ko = parameter_symbol("k"), parameter_symbol("ko")
     D = ob.dynamical_matrix(TRI)
     naive_errs, stable_errs = [], []
     for rel in (1e-6, 1e-9, 1e-12):
         r = rc * (1 + rel)
         subs = {ob.qx: sp.Float(q[0], 50), ob.qy: sp.Float(q[1], 50), k: 1, ko: sp.Float(r, 50)}
         exact = complex((D.trace() ** 2 - 4 * D.det()).evalf(50, subs=subs))
-        M = ob.numeric_dynamical_matrix(TRI)(q, k=1.0, ko=r)
+        M = numeric_dynamical_matrix(TRI)(q, k=1.0, ko=r)
         stable = complex(ex.discriminant_values(TRI, q, k=1.0, ko=r))
         naive = np.trace(M) ** 2 - 4 * np.linalg.det(M)
         stable_errs.append(abs(stable - exact))
         naive_errs.append(abs(naive - exact))
-    M = ob.numeric_dynamical_matrix(TRI)(q, k=1.0, ko=rc)
+    M = numeric_dynamical_matrix(TRI)(q, k=1.0, ko=rc)
     split = max(abs(M[0, 0] - M[1, 1]) ** 2, abs(4 * M[0, 1] * M[1, 0]))  # the pair's own scale
     assert max(stable_errs) < 1e-13 * split  # round-off relative to the splitting terms
     assert max(naive_errs) > 100 * max(stable_errs)  # tr² - 4 det: error ~ ε tr²
@@ -72,8 +75,8 @@ def test_multi_site_pair_discriminant_against_50_digits():
     lat = staggered_honeycomb()
     q = np.array([0.9, 1.3])
     params = dict(STAG, ko2A=0.25, ko2B=-0.1)
-    info = ex.pair_discriminant(ob.numeric_dynamical_matrix(lat)(q, **params))
-    syms = {ob.parameter_symbol(p): sp.Float(v, 50) for p, v in params.items()}
+    info = ex.pair_discriminant(numeric_dynamical_matrix(lat)(q, **params))
+    syms = {parameter_symbol(p): sp.Float(v, 50) for p, v in params.items()}
     M = mpmath.matrix(ob.dynamical_matrix(lat).evalf(50, subs={ob.qx: sp.Float(q[0], 50), ob.qy: sp.Float(q[1], 50),
                                                               **syms}).tolist())
     with mpmath.workdps(50):
@@ -155,9 +158,9 @@ def test_critical_ratio_along_the_path_against_the_closed_form():
 
 
 def test_critical_ratio_input_errors():
-    with pytest.raises(ob.ParameterError, match="only spring constants.*'ko'"):
+    with pytest.raises(ParameterError, match="only spring constants.*'ko'"):
         ex.critical_ratio(TRI, [1.0, 0.0], k=1.0, ko=0.2)
-    with pytest.raises(ob.ParameterError, match="needs the spring constants.*'k'"):
+    with pytest.raises(ParameterError, match="needs the spring constants.*'k'"):
         ex.critical_ratio(TRI, [1.0, 0.0])
 
 
@@ -190,10 +193,10 @@ def test_ep_contour_lies_on_the_threshold():
 
 def test_ep_winding_isolated_and_empty_loops():
     lat = staggered_honeycomb()
-    q0 = 0.37 * ob.reciprocal_vectors(lat)[0] + 0.21 * ob.reciprocal_vectors(lat)[1]
+    q0 = 0.37 * reciprocal_vectors(lat)[0] + 0.21 * reciprocal_vectors(lat)[1]
     # locate an isolated EP in the (ko2A, ko2B) plane: both parts of the discriminant vanish
     from scipy.optimize import least_squares
-    f = ob.numeric_dynamical_matrix(lat)
+    f = numeric_dynamical_matrix(lat)
 
     def resid(x):
         d = ex.pair_discriminant(f(q0, **STAG, ko2A=x[0], ko2B=x[1]))
@@ -229,7 +232,7 @@ def test_connected_bands_are_continuous_where_sorted_ones_jump():
     np.testing.assert_allclose(np.sort_complex(conn.eigenvalue.values), np.sort_complex(sorted_.eigenvalue.values),
                                atol=1e-12)
     conn_v = ob.bands(lat, "GMKG", 50, connect=True, vectors=True, **p)
-    D = ob.numeric_dynamical_matrix(lat)(ob.bz_path(lat, "GMKG", 50).values, **p)
+    D = numeric_dynamical_matrix(lat)(ob.bz_path(lat, "GMKG", 50).values, **p)
     lam, V = conn_v.eigenvalue.values, conn_v.right.values
     np.testing.assert_allclose(D @ V, V * lam[:, None, :], atol=1e-11)
 
@@ -336,7 +339,7 @@ def _independent_zone_eps(lat, params, n_seeds=150):
     (where D = 0). Zeros on a real line (charge 0, Im vanishing quadratically) converge only
     linearly, to ~1e-6: duplicates are merged at 1e-4."""
     from scipy.optimize import least_squares
-    f = ob.numeric_dynamical_matrix(lat)
+    f = numeric_dynamical_matrix(lat)
     a, b = np.triu_indices(lat.dim, 1)
 
     def resid(x):
@@ -389,10 +392,10 @@ def test_the_zone_search_is_the_same_on_a_finer_grid_and_at_any_scale(n_grid, c)
 
 def test_eps_in_a_box_of_two_constants_match_an_independent_solve():
     lat = staggered_honeycomb()
-    q0 = 0.37 * ob.reciprocal_vectors(lat)[0] + 0.21 * ob.reciprocal_vectors(lat)[1]
+    q0 = 0.37 * reciprocal_vectors(lat)[0] + 0.21 * reciprocal_vectors(lat)[1]
     eps = ob.find_exceptional_points(lat, ("ko2A", "ko2B"), q0, ((-0.9, -0.3), (-0.5, 0.1)), n_grid=24, **STAG)
     from scipy.optimize import least_squares
-    f = ob.numeric_dynamical_matrix(lat)
+    f = numeric_dynamical_matrix(lat)
 
     def resid(x):
         d = ex.pair_discriminant(f(q0, **STAG, ko2A=x[0], ko2B=x[1]))
@@ -524,11 +527,11 @@ def test_threshold_tools_refuse_a_complex_characteristic_polynomial():
 @pytest.mark.parametrize("region", [("a", 5.0), (0.1, "5"), (0.1,), "ab", (5.0, 0.1), (0.1, float("nan"))])
 def test_a_bad_bracket_is_a_parameter_error_naming_it(region):
     for k in (1.0, 1e300):  # unscaled and through the scale wrapper
-        with pytest.raises(ob.ParameterError, match="region .*'ko'"):
+        with pytest.raises(ParameterError, match="region .*'ko'"):
             ob.find_exceptional_points(TRI, "ko", [1.0, 0.5], region, k=k)
 
 
 @pytest.mark.parametrize("region", [(("a", 1.0), (0.0, 1.0)), ((0.0, 1.0), (0.0, "1")), ((0.0, 1.0),), 3.0])
 def test_a_bad_box_is_a_parameter_error_naming_it(region):
-    with pytest.raises(ob.ParameterError, match="region"):
+    with pytest.raises(ParameterError, match="region"):
         ob.find_exceptional_points(RECT, ("qx", "qy"), region=region, **RECT_P)

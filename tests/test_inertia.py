@@ -6,7 +6,10 @@ import sympy as sp
 
 import oddbands as ob
 from oddbands import inertia as I
-from oddbands.numeric import ParameterError
+from oddbands.dynamics import BlowUp, run
+from oddbands.sample import allowed_wavevectors, bloch_wave, finite_sample, wavevector
+from oddbands.numeric import ParameterError, numeric_dynamical_matrix
+from oddbands.symbolic import parameter_symbol
 
 from helpers import assert_same_spectrum
 
@@ -25,7 +28,7 @@ rng = np.random.default_rng(15)
 
 def _residuals(lat, ds, q, params, mass, gamma):
     """max |P(s)v|, |w^H P(s)| relative to ‖P(s)‖, and max |w^H P'(s) v - 1|."""
-    D = ob.numeric_dynamical_matrix(lat)(q, **params)
+    D = numeric_dynamical_matrix(lat)(q, **params)
     md, gd, _ = I._diagonals(lat, mass, gamma)
     s, V, W = ds.s.values, ds.right.values, ds.left.values
     worst = [0.0, 0.0, 0.0]
@@ -65,7 +68,7 @@ def test_exponents_against_60_digit_reference_within_the_error_bound(mass, gamma
     ds = I.inertial_spectrum(lat, q, mass=mass, gamma=gamma, vectors=True, **STAG)
     r, l_, n = _residuals(lat, ds, q, STAG, mass, gamma)
     assert r < 1e-13 and l_ < 1e-12 and n < 1e-10
-    D = ob.numeric_dynamical_matrix(lat)(q, **STAG)
+    D = numeric_dynamical_matrix(lat)(q, **STAG)
     md, gd, _ = I._diagonals(lat, mass, gamma)
     mpmath.mp.dps = 60
     for i in range(len(q)):
@@ -118,7 +121,7 @@ def test_undamped_normal_lattice_conserves_energy_and_gives_phonons():
     p = dict(k1=1.0, k2=0.3, ko1=0.0, ko2=0.0)
     q = rng.uniform(-3, 3, size=(5, 2))
     ds = I.inertial_spectrum(lat, q, mass={"A": 1.0, "B": 3.0}, gamma=0.0, **p)
-    D = ob.numeric_dynamical_matrix(lat)(q, **p)
+    D = numeric_dynamical_matrix(lat)(q, **p)
     Mh = np.diag(np.repeat([1.0, 3.0], 2) ** -0.5)
     for i in range(len(q)):
         w2 = np.linalg.eigvalsh(Mh @ D[i] @ Mh)  # mass-weighted phonon problem
@@ -201,7 +204,7 @@ def test_fig2_honeycomb_critical_mass_survives_refinement_near_gamma(r):
     p = dict(k1=k1, k2=0.4, ko1=r * k1, ko2=-r * k1 / 6)
     mc_exact = 1 / (3 * r**2 * k1)
     pts = np.concatenate([ob.bz_grid(lat, 96).values.reshape(-1, 2), [[0.0, 0.0]]])
-    lam = np.linalg.eigvals(ob.numeric_dynamical_matrix(lat)(pts, **p))
+    lam = np.linalg.eigvals(numeric_dynamical_matrix(lat)(pts, **p))
     gam = np.hypot(pts[:, 0], pts[:, 1]) == 0
     lam = lam[~(gam[:, None] & (np.abs(lam) < 1e-9))]  # Γ's translations
     with np.errstate(divide="ignore"):
@@ -232,7 +235,7 @@ def test_mass_ep_at_M_is_gamma_squared_over_four_lambda():
     lat = ob.triangular()
     M = ob.high_symmetry_points(lat)["M"]
     lam = sp.Matrix(ob.dynamical_matrix(lat).subs({ob.qx: sp.pi, ob.qy: sp.pi / sp.sqrt(3)})).subs(
-        {ob.parameter_symbol("k"): 1, ob.parameter_symbol("ko"): 0}).eigenvals()
+        {parameter_symbol("k"): 1, parameter_symbol("ko"): 0}).eigenvals()
     lmax = max(float(v) for v in lam)
     assert lmax == pytest.approx(6.0)
     for gamma in (1.0, 0.3):
@@ -362,7 +365,7 @@ def test_phase_diagram_against_the_companion_solver_on_its_own_points(lat, kw):
 # -- continuum limit ------------------------------------------------------------------
 def _moduli(lat, params):
     m = ob.cauchy_born(lat).moduli
-    subs = {ob.parameter_symbol(k): v for k, v in params.items()}
+    subs = {parameter_symbol(k): v for k, v in params.items()}
     return {n: float(m[n].subs(subs)) for n in ("B", "mu", "A", "Ko")}
 
 
@@ -416,7 +419,7 @@ def _inertial_plane_wave(sample, q, ds, j, amplitude):
     the amplitude a = (2/N_c) Σ_p conj(w e^{iq·R})·[(sM + Γ) u_p + M u̇_p]; a(0) = c.
     """
     s, v, w = complex(ds.s.values[0, j]), ds.right.values[0, :, j], ds.left.values[0, :, j]
-    bv, bw = ob.bloch_wave(sample, q, v), ob.bloch_wave(sample, q, w)
+    bv, bw = bloch_wave(sample, q, v), bloch_wave(sample, q, w)
     c = amplitude / np.abs(bv).max()
     return (c * bv).real, (c * s * bv).real, s, c, bw
 
@@ -432,8 +435,8 @@ def test_time_stepped_inertial_plane_wave_has_the_spectrums_exponent():
     lat = ob.triangular()
     p = dict(k=1.0, ko=0.5)
     m, gamma = 0.5, 0.3
-    sample = ob.finite_sample(lat, (8, 8))
-    q = ob.wavevector(sample, (1, 2))
+    sample = finite_sample(lat, (8, 8))
+    q = wavevector(sample, (1, 2))
     ds = I.inertial_spectrum(lat, [q], mass=m, gamma=gamma, vectors=True, **p)
     j = int(np.argmax(np.abs(ds.s.values[0].imag)))  # an underdamped, decaying wave
     assert ds.kind.values[0, j] == 1
@@ -443,7 +446,7 @@ def test_time_stepped_inertial_plane_wave_has_the_spectrums_exponent():
         errs[method] = []
         for dt in (0.02, 0.01):
             n = int(round(4.0 / dt))
-            res = ob.run(sample, u0, v0=v0, mass=m, gamma=gamma, dt=dt, n_steps=n, method=method,
+            res = run(sample, u0, v0=v0, mass=m, gamma=gamma, dt=dt, n_steps=n, method=method,
                          record_every=1, progress=False, **p)
             a = _project(res, bw, s, m, gamma, sample.n_cells)
             assert a[0] == pytest.approx(c, rel=1e-12)
@@ -464,8 +467,8 @@ def test_growing_inertial_wave_blows_up_naming_the_predicted_rate():
     lat = ob.triangular()
     p = dict(k=1.0, ko=0.6)
     m, gamma = 1.0, 0.3
-    sample = ob.finite_sample(lat, (6, 6))  # K is allowed by a 6 x 6 box
-    mq, qs = ob.allowed_wavevectors(sample)
+    sample = finite_sample(lat, (6, 6))  # K is allowed by a 6 x 6 box
+    mq, qs = allowed_wavevectors(sample)
     ds_all = I.inertial_spectrum(lat, qs, mass=m, gamma=gamma, fast=False, **p)
     re = ds_all.s.values.real
     kq, j = np.unravel_index(int(np.argmax(re)), re.shape)
@@ -477,8 +480,8 @@ def test_growing_inertial_wave_blows_up_naming_the_predicted_rate():
     assert ds.kind.values[0, jj] == 2
     u0, v0, s, c, bw = _inertial_plane_wave(sample, q, ds, jj, 1e-3)
     dt = 0.01
-    with pytest.raises(ob.BlowUp) as info:
-        ob.run(sample, u0, v0=v0, mass=m, gamma=gamma, dt=dt, t_final=100.0, method="rk4", progress=False, **p)
+    with pytest.raises(BlowUp) as info:
+        run(sample, u0, v0=v0, mass=m, gamma=gamma, dt=dt, t_final=100.0, method="rk4", progress=False, **p)
     err = info.value
     from oddbands.dynamics import amplification_factor
     s_h = np.log(amplification_factor(-s * dt, "rk4")) / dt
@@ -501,7 +504,7 @@ def test_eps_with_site_dependent_masses_are_square_root_branch_points():
     assert ep.sizes["ep"] == 2
     np.testing.assert_allclose(ep.splitting_exponent.values, 0.5, atol=0.02)
     md, gd, _ = I._diagonals(lat, kw["mass"], kw["gamma"])
-    f = ob.numeric_dynamical_matrix(lat)
+    f = numeric_dynamical_matrix(lat)
     for x in ep.value.values:
         sides = []
         for d in (-1e-6, 1e-6):
@@ -523,7 +526,7 @@ def test_eps_along_a_path_with_mass():
     assert exc.sum() >= 1
     for x, s in zip(ep.value.values[exc], ep.s.values[exc]):
         q = np.array([np.interp(x, path.s.values, path.values[:, j]) for j in range(2)])
-        lam = np.linalg.eigvalsh(ob.numeric_dynamical_matrix(lat)(q, k=1.0, ko=0.0).real)  # k^o = 0: symmetric
+        lam = np.linalg.eigvalsh(numeric_dynamical_matrix(lat)(q, k=1.0, ko=0.0).real)  # k^o = 0: symmetric
         assert np.min(np.abs(lam - 2.5)) < 1e-9
         assert s == pytest.approx(-5.0, rel=1e-6)  # -γ/2m
 
@@ -559,7 +562,7 @@ def test_critical_ratio_with_mass_between_its_two_limits():
     λ only fall as r grows (checked below), so the inertial threshold is D's while
     4m λ_max(r=0) < γ² and 0 once it is above; λ_max(0) from eigvalsh (k^o = 0: D symmetric)."""
     lat = ob.triangular()
-    f = ob.numeric_dynamical_matrix(lat)
+    f = numeric_dynamical_matrix(lat)
     q = np.array([[1.0, 0.3], [2.0, 0.5]])
     od = ob.critical_ratio(lat, q, k=1.0).values
     lmax = np.linalg.eigvalsh(f(q, k=1.0, ko=0.0).real).max(axis=-1)
@@ -578,7 +581,7 @@ def test_ep_contour_with_mass_lies_on_four_m_lambda_equals_gamma_squared(ko):
     """m = 1/12, γ = 1: the inertial EP lines are 4mλ(q) = γ², i.e. a real λ = 3 (λ from eigvals
     here); with m → 0 they become D's own EP lines (zero discriminant of the 2x2 D)."""
     lat = ob.triangular()
-    f = ob.numeric_dynamical_matrix(lat)
+    f = numeric_dynamical_matrix(lat)
     c = ob.exceptional.ep_contour(lat, n=32, mass=1 / 12, gamma=1.0, k=1.0, ko=ko)
     q = np.stack([c.qx.values, c.qy.values], axis=-1)
     assert len(q) > 30 and c.attrs["problem"] == "inertial"
@@ -598,7 +601,7 @@ def test_ep_charge_with_mass_winds_where_four_m_lambda_meets_gamma_squared():
     from scipy.optimize import brentq
 
     lat = staggered_honeycomb()
-    f = ob.numeric_dynamical_matrix(lat)
+    f = numeric_dynamical_matrix(lat)
 
     def lam0(q):
         lam = np.linalg.eigvals(f(np.asarray(q, float), **STAG))

@@ -1,0 +1,137 @@
+r"""A 2x2 constant scan in closed form: D(x) = D0 + x D1, root and certificate in scalars.
+
+A one-constant scan at one q is the hot case of :func:`find_exceptional_points` (tens of
+microseconds in all). D is linear in every constant, so the family is fixed by two
+matrices, and for 2x2 everything the search needs has a closed form in their entries:
+the stable discriminant :math:`g(x) = (\alpha_0 + \alpha_1 x)^2 + 4(b_0 + b_1x)(c_0 + c_1x)`,
+:math:`\alpha = D_{00} - D_{11}`, :math:`b = D_{01}`, :math:`c = D_{10}` (a quadratic, so
+a bracketed Newton iteration converges in a few steps), the eigenvalue condition number
+of :func:`oddbands.accuracy.condition_2x2`, and so :func:`judge._judge`'s verdict and
+:func:`judge.ep_signatures`' signatures. :class:`AffinePair` evaluates them in Python
+complex arithmetic (a numpy call per scalar costs more than the arithmetic); the tests
+check it against the batched and the general routes.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from ..numeric import numeric_dynamical_matrix
+from .judge import EXPONENT_TOL
+
+_EPS = float(np.finfo(float).eps)
+#: Offsets of the splitting fit, in units of the scan's scale (as ep_signatures').
+_DELTAS = tuple(10.0 ** k for k in range(-10, -3))
+
+
+def compiled_entries(lattice, q, values):
+    """The entries of D at one wavevector q (2,) and scalar constants ``values`` already
+    validated at the entry, row by row, as a tuple of Python complex numbers: the compiled
+    function of :func:`oddbands.numeric.numeric_dynamical_matrix` called directly (its
+    public call re-validates, which costs more than the evaluation)."""
+    f = numeric_dynamical_matrix(lattice)
+    raw = getattr(f, "_func", None)
+    if raw is None:  # an evaluator without the compiled entry list: its public call
+        return tuple(complex(e) for e in np.asarray(f(np.asarray(q, float), **values)).ravel())
+    return tuple(complex(e) for e in raw(float(q[0]), float(q[1]), *(float(values[p]) for p in lattice.parameters)))
+
+
+def _kappa(a, b, c, d):
+    """κ of both eigenvalues of [[a, b], [c, d]] and κ·gap (``accuracy.condition_2x2``)."""
+    disc = abs((a - d) ** 2 + 4 * b * c)
+    nb = 0.5 * abs(a - d) ** 2 + abs(b) ** 2 + abs(c) ** 2
+    kg = math.sqrt(0.5 * disc + nb)
+    return (kg / math.sqrt(disc) if disc > 0 else math.inf), kg, nb
+
+
+@dataclass(frozen=True)
+class AffinePair:
+    """The 2x2 family D0 + x D1 (and Dg0 + x Dg1 at the generic wavevector of the
+    reference norm), each given by its entries (a, b, c, d) as Python complex numbers."""
+
+    e0: tuple
+    e1: tuple
+    g0: tuple
+    g1: tuple
+
+    def entries(self, x):
+        """(a, b, c, d) of D(x) as Python complex numbers."""
+        return tuple(u + x * v for u, v in zip(self.e0, self.e1))
+
+    def discriminant(self, xs):
+        """The stable discriminant at scan points xs (array), batched."""
+        (a0, b0, c0, d0), (a1, b1, c1, d1) = self.e0, self.e1
+        al = (a0 - d0) + xs * (a1 - d1)
+        return al * al + 4 * (b0 + xs * b1) * (c0 + xs * c1)
+
+    def root(self, lo, hi, glo, ghi):
+        """The zero of Re g in [lo, hi] (g(lo) g(hi) < 0): Newton from the secant's root,
+        a step that leaves the bracket replaced by bisection, to a step of 2 ulps."""
+        (a0, b0, c0, d0), (a1, b1, c1, d1) = self.e0, self.e1
+        a0, a1 = a0 - d0, a1 - d1
+        lo, hi, glo, ghi = float(lo), float(hi), float(glo), float(ghi)
+        x = lo - glo * (hi - lo) / (ghi - glo)
+        for _ in range(200):
+            al, b, c = a0 + a1 * x, b0 + b1 * x, c0 + c1 * x
+            gx = (al * al + 4 * b * c).real
+            if gx == 0:
+                return x
+            if (gx < 0) == (glo < 0):
+                lo, glo = x, gx
+            else:
+                hi = x
+            dg = (2 * a1 * al + 4 * (b1 * c + c1 * b)).real
+            new = x - gx / dg if dg != 0 else 0.5 * (lo + hi)
+            if not lo < new < hi:
+                new = 0.5 * (lo + hi)
+            if abs(new - x) <= 2 * _EPS * abs(x) or hi - lo <= 2 * _EPS * abs(hi):
+                return new
+            x = new
+        return x
+
+    def verdict(self, x):
+        """``(exceptional, diabolic)`` at x: :func:`judge._judge_2x2` in scalars."""
+        a, b, c, d = self.entries(x)
+        ref = max(abs(u + x * v) for u, v in zip(self.g0, self.g1))
+        norm = math.sqrt(abs(a) ** 2 + abs(b) ** 2 + abs(c) ** 2 + abs(d) ** 2)
+        eta = 8 * _EPS * max(norm, ref)
+        kappa, kg, nb = _kappa(a, b, c, d)
+        bound = min(kappa * eta if math.isfinite(kappa) else math.inf, 4 * math.sqrt(eta * (kg + eta)))
+        coalescent = math.sqrt(abs((a - d) ** 2 + 4 * b * c)) <= 2 * bound
+        diag = math.sqrt(nb) <= 8 * bound
+        return coalescent and not diag, coalescent and diag
+
+    def signatures(self, x0, scale):
+        """:func:`judge._signatures_2x2` at one point, in scalars."""
+        logd = [math.log(scale * dl) for dl in _DELTAS]
+        best = None
+        for side in (1.0, -1.0):
+            split = []
+            for dl in _DELTAS:
+                a, b, c, d = self.entries(x0 + side * scale * dl)
+                split.append(math.sqrt(abs((a - d) ** 2 + 4 * b * c)))
+            if min(split) > 0:
+                y = [math.log(v) for v in split]
+                xm, ym = sum(logd) / len(logd), sum(y) / len(y)
+                slope = sum((u - xm) * (v - ym) for u, v in zip(logd, y)) / sum((u - xm) ** 2 for u in logd)
+                if best is None or split[-1] > best[1]:
+                    best = (slope, split[-1], side)
+        slope, side = (best[0], best[2]) if best else (math.nan, 1.0)
+        kappa = _kappa(*self.entries(x0 + side * scale * _DELTAS[0]))[0]
+        c = math.sqrt(max(1 - 1 / kappa**2, 0.0)) if kappa > 0 else 0.0
+        return {"splitting_exponent": slope, "petermann": kappa**2, "phase_rigidity": 1 / kappa,
+                "condition": (1 + c) * kappa}
+
+    def certify(self, x0, scale):
+        """:func:`judge._certify` at one candidate: (signatures with ``eigenvalue``, None)
+        or (None, the reason it fails)."""
+        exceptional, diabolic = self.verdict(x0)
+        if not exceptional:
+            return None, "diabolic" if diabolic else "gap does not close"
+        sig = self.signatures(x0, scale)
+        if not abs(sig["splitting_exponent"] - 0.5) <= EXPONENT_TOL:
+            return None, f"splitting exponent {sig['splitting_exponent']:.3g}"
+        a, _, _, d = self.entries(x0)
+        return {**sig, "eigenvalue": complex(0.5 * (a + d))}, None

@@ -1,0 +1,217 @@
+r"""The characteristic polynomial's case and the stable discriminant of D(q).
+
+:func:`real_characteristic_polynomial` decides once per lattice whether
+:math:`\det(\lambda - D(\mathbf q))` is real (EPs of codimension 1) or complex
+(codimension 2). The discriminant :math:`\prod_{i<j}(\lambda_i - \lambda_j)^2` is never
+formed from the ill-conditioned eigenvalues near an EP: for 2x2 it is
+:math:`(D_{00} - D_{11})^2 + 4D_{01}D_{10}` from the entries, for n x n the coalescing
+pair's factor is the 2x2 discriminant of the compression onto the pair's invariant
+subspace (:func:`pair_discriminant`; the package docstring gives the error argument).
+"""
+from __future__ import annotations
+
+from itertools import permutations
+
+import numpy as np
+import sympy as sp
+import xarray as xr
+from scipy import linalg
+
+from .._cache import cached
+from ..lattice import Lattice
+from ..numeric import as_wavevectors, numeric_dynamical_matrix
+from ..symbolic import dynamical_matrix, qx, qy
+
+
+# -- which case a lattice is in --------------------------------------------------------
+def _bond_keys(lattice, perm=None, flip=False):
+    """Orientation-free multiset of bonds (sites, rounded vector, constants), optionally with
+    the sites permuted and the vectors reversed."""
+    L = max(np.hypot(*[float(c) for c in lattice.bond_vector(b)]) for b in lattice.bonds)
+    keys = []
+    for b in lattice.bonds:
+        t, h = lattice.site_index(b.tail), lattice.site_index(b.head)
+        d = np.array([float(c) for c in lattice.bond_vector(b)])
+        if perm is not None:
+            t, h = perm[t], perm[h]
+        if flip:
+            d = -d
+        fwd = (t, h, tuple(np.round(d / L, 10) + 0.0))
+        rev = (h, t, tuple(np.round(-d / L, 10) + 0.0))
+        keys.append((min(fwd, rev), b.k, b.ko))
+    return sorted(keys)
+
+
+@cached(maxsize=256)
+def real_characteristic_polynomial(lattice: Lattice) -> bool:
+    r"""Whether :math:`\det(\lambda - D(\mathbf q))` has real coefficients for every real
+    wavevector and every set of real constants.
+
+    Criterion. The real-space force constants are real, so :math:`D(-\mathbf q) =
+    \overline{D(\mathbf q)}` and the coefficients obey :math:`c_k(-\mathbf q) =
+    \overline{c_k(\mathbf q)}`: they are real for all q if and only if the characteristic
+    polynomial is even in q, :math:`p(\lambda; \mathbf q) = p(\lambda; -\mathbf q)`.
+
+    Decision, made once per lattice:
+
+    1. *Sufficient (exact)*: a permutation π of the sites that maps the bond list onto
+       itself with every bond vector reversed, :math:`(t, h, \mathbf d, k, k^o) \mapsto
+       (\pi t, \pi h, -\mathbf d, k, k^o)` (orientation-free; an inversion, which in 2D is
+       a proper rotation by π and so keeps :math:`k^o`). Then, in the site gauge
+       :math:`D = \sum_b P_b^\dagger K_b P_b` with :math:`P_b = e^{i\mathbf q\cdot\mathbf
+       d_b}E_h - E_t`, so :math:`D(-\mathbf q) = \Pi D(\mathbf q)\Pi^T` with
+       :math:`\Pi = \pi\otimes 1_2`: similar matrices, the same polynomial. Every
+       one-site lattice passes with π = 1 (each bond is its own reverse), so its D is real.
+    2. *Otherwise*, the coefficients are evaluated in 50-digit arithmetic (mpmath) at three
+       random wavevectors and constants. A non-zero imaginary part (above 1e-30 of the
+       coefficient's scale) is a witness, hence a proof, that the polynomial is complex;
+       the imaginary parts being trigonometric polynomials, vanishing at random points
+       means vanishing identically (with probability one).
+
+    Returns
+    -------
+    bool
+    """
+    n = lattice.n_sites
+    target = _bond_keys(lattice)
+    if n <= 7:
+        for perm in permutations(range(n)):
+            if _bond_keys(lattice, perm, flip=True) == target:
+                return True
+    return not _complex_witness(lattice)
+
+
+def _complex_witness(lattice):
+    import mpmath
+
+    D = dynamical_matrix(lattice, "site")
+    rng = np.random.default_rng(2024)
+    syms = [sp.Symbol(p, real=True) for p in lattice.parameters]
+    with mpmath.workdps(50):
+        for _ in range(3):
+            subs = {qx: sp.Rational(int(rng.integers(1, 97)), int(rng.integers(7, 53))),
+                    qy: sp.Rational(int(rng.integers(1, 97)), int(rng.integers(7, 53))),
+                    **{s_: sp.Rational(int(rng.integers(1, 97)), int(rng.integers(7, 53))) for s_ in syms}}
+            M = mpmath.matrix([[mpmath.mpc(complex(0)) + mpmath.mpmathify(sp.N(e.xreplace(subs), 60))
+                                for e in D.row(i)] for i in range(D.rows)])
+            ev = mpmath.eig(M, left=False, right=False)
+            c = [mpmath.mpc(1)]
+            for e in ev:  # prod (x - e): coefficients by repeated multiplication
+                c = [a - e * b for a, b in zip(c + [0], [0] + c)]
+            scale = max(abs(x) for x in c)
+            if max(abs(x.imag) for x in c) > mpmath.mpf(10) ** -30 * scale:
+                return True
+    return False
+
+
+# -- the discriminant ------------------------------------------------------------------
+def _disc2(M):
+    """Stable discriminant of 2x2 matrices (..., 2, 2): (a - d)² + 4 b c."""
+    return (M[..., 0, 0] - M[..., 1, 1]) ** 2 + 4 * M[..., 0, 1] * M[..., 1, 0]
+
+
+def discriminant(lattice: Lattice):
+    r"""Symbolic discriminant of the characteristic polynomial of D(q).
+
+    2x2: :math:`(D_{00} - D_{11})^2 + 4D_{01}D_{10}`. n x n: the generic discriminant of a
+    degree-2n polynomial evaluated on the coefficients of ``D.charpoly`` (exact, but slow to
+    build for n >= 3 sites and, evaluated in floating point, cancelling: use
+    :func:`discriminant_values` for numbers).
+    """
+    D = dynamical_matrix(lattice)
+    if D.shape == (2, 2):
+        return sp.expand(_disc2(np.array(D.tolist(), dtype=object)))
+    x = sp.Symbol("lambda_")
+    coeffs = D.charpoly(x).all_coeffs()
+    a = sp.symbols(f"a0:{len(coeffs)}")
+    generic = sp.discriminant(sum(a[i] * x ** (len(coeffs) - 1 - i) for i in range(len(coeffs))), x)
+    return generic.subs(dict(zip(a, coeffs)), simultaneous=True)
+
+
+def pair_discriminant(D):
+    """The coalescing pair of one matrix and its stable discriminant factor.
+
+    Parameters
+    ----------
+    D : numpy.ndarray, shape (m, m)
+
+    Returns
+    -------
+    dict
+        ``pair`` (indices into ``lam``), ``lam`` (eigenvalues, unsorted), ``disc`` (the
+        pair's factor (λ_i - λ_j)², stably), ``block`` (the 2x2 compression on the pair's
+        invariant subspace), ``full`` (the whole discriminant, stably).
+    """
+    D = np.asarray(D)
+    lam = np.linalg.eigvals(D).astype(complex)
+    if D.shape == (2, 2):
+        d = complex(_disc2(D))
+        return {"pair": (0, 1), "lam": lam, "disc": d, "block": D.astype(complex), "full": d}
+    m = len(lam)
+    gaps = np.abs(lam[:, None] - lam[None, :]) + np.diag(np.full(m, np.inf))
+    i, j = (int(k) for k in np.unravel_index(np.argmin(gaps), gaps.shape))
+    block = _pair_block(D, lam, i, j)
+    disc = complex(_disc2(block)) if block is not None else complex((lam[i] - lam[j]) ** 2)
+    full = disc
+    for a in range(m):
+        for b in range(a + 1, m):
+            if {a, b} != {i, j}:
+                full *= (lam[a] - lam[b]) ** 2
+    return {"pair": (i, j), "lam": lam, "disc": disc, "block": block, "full": complex(full)}
+
+
+def discriminant_values(lattice: Lattice, q, **params):
+    """Stable discriminant of D at wavevectors ``q`` (..., 2) and parameter values.
+
+    Returns a complex ``xarray.DataArray`` over the broadcast shape (dims ``q`` or
+    ``q1, q2, …`` as in :func:`oddbands.spectrum`): the whole discriminant ``Π(λi - λj)²``.
+    """
+    f = numeric_dynamical_matrix(lattice)
+    D = f(as_wavevectors(q), **params)
+    if lattice.dim == 2:
+        d = _disc2(D)
+    else:
+        flat = D.reshape(-1, lattice.dim, lattice.dim)
+        d = np.array([pair_discriminant(M)["full"] for M in flat]).reshape(D.shape[:-2])
+    return xr.DataArray(d, dims=_dims(d.ndim), name="discriminant")
+
+
+def _dims(ndim):
+    return () if ndim == 0 else ("q",) if ndim == 1 else tuple(f"q{i + 1}" for i in range(ndim))
+
+
+def _wave_indicator_from_eigs(lam):
+    """min over real-part-adjacent pairs of Re (λ_i - λ_j)²: < 0 iff a complex pair exists."""
+    lam = np.asarray(lam)
+    order = np.argsort(lam.real, axis=-1, kind="stable")
+    s = np.take_along_axis(lam, order, axis=-1)
+    return np.min(((s[..., 1:] - s[..., :-1]) ** 2).real, axis=-1)
+
+
+def _indicator(lattice, q, params):
+    """A real function of (q, params) whose sign marks waves (< 0); stable for 2x2."""
+    f = numeric_dynamical_matrix(lattice)
+    D = f(q, **params)
+    if lattice.dim == 2:
+        d = _disc2(D)
+        return d.real
+    return _wave_indicator_from_eigs(np.linalg.eigvals(D))
+
+
+def _pair_block(M, lam, i, j):
+    """2x2 compression of M onto the invariant subspace of its eigenvalues i, j (ordered
+    Schur), or None where that pair is not separated from the rest."""
+    m = len(lam)
+    if m == 2:
+        return np.asarray(M, complex)
+    centre = 0.5 * (lam[i] + lam[j])
+    half = 0.5 * abs(lam[i] - lam[j])
+    others = [abs(lam[k] - centre) for k in range(m) if k not in (i, j)]
+    radius = half + 0.5 * (min(others) - half)
+    if not radius > half:  # not separated from the rest (a NaN too)
+        return None
+    _, Z, sdim = linalg.schur(np.asarray(M, complex), output="complex", sort=lambda z: abs(z - centre) <= radius)
+    if sdim != 2:
+        return None
+    Q2 = Z[:, :2]
+    return Q2.conj().T @ M @ Q2

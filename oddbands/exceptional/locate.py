@@ -1,0 +1,112 @@
+"""Locating exceptional points: the one entry point, which dispatches by codimension.
+
+A real characteristic polynomial gives EPs of codimension 1 (a 1-D scan,
+:mod:`oddbands.exceptional.scan`), a complex one codimension 2 (a plane search,
+:mod:`oddbands.exceptional.plane`); a search of the wrong dimension returns an empty,
+explained result with a :class:`CodimensionWarning`.
+"""
+from __future__ import annotations
+
+import warnings
+
+from .._scale import scale_free
+from ..lattice import Lattice
+from .discriminant import real_characteristic_polynomial
+from .plane import _find_2d
+from .results import CodimensionWarning, _ep_dataset
+from .scan import _find_1d
+
+__all__ = ["find_exceptional_points"]
+
+
+@scale_free({"eigenvalue": 1}, vary_param_rates=True)
+def find_exceptional_points(lattice: Lattice, over, q=None, region=None, *, n_scan=400, n_grid=40,
+                            mass=None, **params):
+    r"""Every exceptional point (EP) of D in a bracket (one coordinate) or a box (two).
+
+    Coordinates are ``"qx"``, ``"qy"``, any lattice parameter, or (alone) ``"s"``, the path
+    coordinate of ``q`` (a label string like ``"GMKG"`` or a :func:`oddbands.bz_path`).
+
+    *Which search applies* is decided by :func:`real_characteristic_polynomial`:
+
+    * real characteristic polynomial (every library lattice): the discriminant is real,
+      EPs have codimension 1 and form lines in a plane, so ``over`` is one name and EPs
+      are the sign changes of the wave indicator along it (scan of ``n_scan`` steps,
+      Brent's method to round-off). A pair of names is refused with a
+      :class:`CodimensionWarning` and an empty result (use :func:`ep_contour`).
+    * complex characteristic polynomial (no inversion symmetry): EPs are the common zeros
+      of the real and imaginary parts of the pair discriminant, codimension 2, so ``over``
+      is a pair. The box is covered by an ``n_grid`` x ``n_grid`` grid; each cell whose
+      boundary the discriminant's phase winds around (edges refined until each step turns
+      the phase by < π/4), each grid minimum of |Disc|, and each leaf of the cells where
+      |Disc| is small against its change across the cell (subdivided ``SUBDIVIDE`` levels:
+      a zero winding does not mean no zero, an opposite-charge pair in one cell cancels)
+      seeds a Newton solve of the two real equations, converged to round-off (≲ 1e-13
+      relative). On the lines of the box where the polynomial is real (a mirror line of
+      the zone; found by probing), the EPs have winding 0 and are the sign changes of the
+      real Disc along the line, found by a 1-D scan and Brent's method. The grid is
+      doubled until the certified set is the same on n and 2n (``attrs["n_grid"]``,
+      ``attrs["stable"]``; a :class:`ConvergenceWarning` if not by 8 ``n_grid``). A
+      1-parameter scan returns no EP, with a :class:`CodimensionWarning` saying so.
+
+    A candidate is reported only when certified: the pair coalesces within its error
+    bound and is not diabolic, and the splitting grows like δ^(0.5 ± 0.05) along
+    ``over[0]``. Rejected candidates are counted in ``attrs["rejected"]`` with reasons.
+
+    With ``mass`` (and optionally ``gamma``), or ``vary="mass"``, the EPs of the inertial
+    problem instead: :func:`oddbands.inertia.inertial_exceptional_points`.
+
+    Parameters
+    ----------
+    over : str or (str, str)
+    q : array_like (2,), path, or None
+        The wavevector when neither coordinate is a q component; the other component when
+        one is; the path for ``"s"``.
+    region : (lo, hi) or ((x0, x1), (y0, y1)) or None
+        Bracket or box. ``None``: the whole path for ``"s"``, the reciprocal cell (every
+        EP of the zone once, folded into the first zone) for ``("qx", "qy")``. Path
+        brackets are clipped to the path.
+    **params : float
+        Every parameter not in ``over``.
+
+    Returns
+    -------
+    xarray.Dataset
+        On dim ``ep`` (length 0 when there is none): one variable per coordinate named as
+        in ``over`` (and ``value`` for one coordinate), ``eigenvalue`` (the coalesced λ,
+        the pair's mean), ``splitting_exponent``, ``petermann``, ``phase_rigidity``,
+        ``condition``, ``charge`` (winding of the discriminant's phase around the EP in
+        the ``over`` plane; 0 for a 1-D search), ``kind`` ("exceptional"). attrs:
+        ``real_characteristic_polynomial``, ``rejected``, ``message``.
+    """
+    from ..inertia import needs_mass
+    if over != "mass":  # varying the mass needs no mass=; varying gamma does
+        needs_mass("find_exceptional_points", mass, {**params, "gamma": 0} if over == "gamma" else params)
+    if mass is not None or over == "mass":
+        from ..inertia import inertial_exceptional_points
+        return inertial_exceptional_points(lattice, over, q, region, n_scan, mass=mass, **params)
+    names = (over,) if isinstance(over, str) else tuple(over)
+    real = real_characteristic_polynomial(lattice)
+    if len(names) == 1:
+        if real:
+            return _find_1d(lattice, names[0], q, region, n_scan, params)
+        # complex in general, but maybe real all along this scan (a mirror line of the zone):
+        # then its EPs have codimension 1 there and the sign-change scan finds them
+        found = _find_1d(lattice, names[0], q, region, n_scan, params, only_if_real=True)
+        if found is not None:
+            return found
+        msg = (f"the characteristic polynomial of {lattice.name!r} is complex (no inversion symmetry): its EPs "
+               f"have codimension 2, so a scan of the single coordinate {names[0]!r} crosses none "
+               f"generically. Search a plane: find_exceptional_points(lattice, ('qx', 'qy'), ...) over the "
+               f"zone, or a pair of constants, e.g. ({names[0]!r}, '<another constant>') with a box region.")
+        warnings.warn(msg, CodimensionWarning, stacklevel=2)
+        return _ep_dataset(lattice, names, [], {"message": msg, "rejected": "[]"})
+    if len(names) != 2:
+        raise ValueError(f"over must be one name or a pair of names, got {over!r}")
+    if real:
+        msg = (f"the characteristic polynomial of {lattice.name!r} is real (single site or inversion "
+               f"symmetric): its EPs have codimension 1 and form lines in the {names} plane, not points. "
+               f"Use ep_contour for the lines in (qx, qy), or scan one coordinate.")
+        warnings.warn(msg, CodimensionWarning, stacklevel=2)
+        return _ep_dataset(lattice, names, [], {"message": msg, "rejected": "[]"})
+    return _find_2d(lattice, names, q, region, n_grid, params)

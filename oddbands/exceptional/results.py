@@ -1,0 +1,74 @@
+"""What the EP searches return: their warnings and their result Dataset, built cheaply.
+
+A single-q EP search takes tens of microseconds; the public ``xarray.Dataset``
+constructor alone takes ~400 µs (merging, alignment and index building for a dozen
+one-dimensional variables that need none of it). :func:`_ep_dataset` builds the same
+object from ready variables (:func:`_direct_dataset`); a test checks it is identical to
+the public constructor's.
+"""
+from __future__ import annotations
+
+import numpy as np
+import pandas as pd
+import xarray as xr
+
+from .. import conventions
+from .._cache import cached
+from .discriminant import real_characteristic_polynomial
+
+__all__ = ["CodimensionWarning", "ConvergenceWarning"]
+
+
+class CodimensionWarning(UserWarning):
+    """A search that cannot find EPs generically (a 1-parameter scan of a complex
+    characteristic polynomial, or a 2-D point search where EPs form lines)."""
+
+
+class ConvergenceWarning(UserWarning):
+    """An estimator stopped before reaching its requested accuracy."""
+
+
+#: The per-EP variables of :func:`find_exceptional_points` after the coordinates.
+_EP_FIELDS = (("eigenvalue", complex), ("splitting_exponent", float), ("petermann", float),
+              ("phase_rigidity", float), ("condition", float), ("charge", int))
+
+
+@cached(maxsize=32)
+def _range_index(dim, n):
+    """Index and index variable of the coordinate ``dim = arange(n)`` (immutable: shared)."""
+    values = np.arange(n)
+    return xr.indexes.PandasIndex(pd.Index(values), dim), xr.IndexVariable((dim,), values)
+
+
+def _direct_dataset(dim, n, data, attrs):
+    """``xr.Dataset({k: (dim, v)}, coords={dim: arange(n)}, attrs=attrs)`` for 1-D numpy
+    arrays ``v`` of length n, without the public constructor's merge (its result is the
+    same; ``tests/test_exceptional.py`` checks it). Falls back to the public constructor
+    if this xarray lacks the direct path."""
+    try:
+        index, ivar = _range_index(dim, n)
+        variables = {k: xr.Variable((dim,), np.asarray(v), fastpath=True) for k, v in data.items()}
+        variables[dim] = ivar
+        return xr.Dataset._construct_direct(variables, {dim}, dims={dim: n}, attrs=attrs, indexes={dim: index})
+    except (AttributeError, TypeError):  # an xarray without the direct path
+        return xr.Dataset({k: (dim, v) for k, v in data.items()}, coords={dim: np.arange(n)}, attrs=attrs)
+
+
+def _ep_dataset(lattice, names, rows, attrs):
+    """The result of :func:`find_exceptional_points` from certified records.
+
+    ``rows`` is a list of dicts with ``coords`` (one value per name) and the fields of
+    ``_EP_FIELDS``."""
+    n = len(rows)
+    coords = np.array([r["coords"] for r in rows], float).reshape(n, len(names))
+    data = {name: coords[:, k] for k, name in enumerate(names)}
+    if len(names) == 1:
+        data["value"] = coords[:, 0].copy()  # the pre-2-D name
+    data["eigenvalue"] = np.array([r["eigenvalue"] for r in rows], complex)
+    data["kind"] = np.full(n, "exceptional", dtype="<U11")
+    for name, kind in _EP_FIELDS[1:]:
+        data[name] = np.array([r[name] for r in rows], kind)
+    attrs = {"lattice": lattice.name, "over": " ".join(names),
+             "real_characteristic_polynomial": int(real_characteristic_polynomial(lattice)),
+             "conventions": conventions.CONVENTIONS_VERSION, **attrs}
+    return _direct_dataset("ep", n, data, attrs)

@@ -1,0 +1,198 @@
+r"""The 1-D EP search: certified sign changes of the wave indicator along one coordinate.
+
+With a real characteristic polynomial the EPs of a one-parameter family (a constant at
+one q, or the path coordinate ``s``) are the sign changes of the wave indicator (the
+stable discriminant :math:`(D_{00}-D_{11})^2 + 4D_{01}D_{10}` for 2x2). The family is
+evaluated once, batched, on the whole scan (:class:`_Family`); each sign change is
+refined to round-off (a bracketed Newton step on the stable discriminant for a 2x2
+constant scan, Brent's method otherwise) and certified (:func:`judge._certify_many`).
+
+A constant scan needs two evaluations of D only: D is linear in every constant
+(``conventions``: the bond stiffness is :math:`k\,1 + k^o\varepsilon`), so
+:math:`D(x) = D_0 + x D_1` exactly, with :math:`D_0` at x = 0 and :math:`D_1` the
+coefficient of x. A third evaluation at the bracket's midpoint checks it to round-off.
+"""
+from __future__ import annotations
+
+import json
+from dataclasses import dataclass
+
+import numpy as np
+from scipy import optimize
+
+from ..bz import bz_path
+from ..numeric import as_wavevectors, bracket_numbers, check_parameters, numeric_dynamical_matrix
+from .discriminant import _disc2, _wave_indicator_from_eigs
+from .affine import AffinePair, compiled_entries
+from .judge import _certify_many, _reference_scale, generic_wavevector
+from .results import _ep_dataset
+
+_EPS = np.finfo(float).eps
+
+
+def _path_point(path_q, s):
+    """Wavevector at path coordinate ``s`` on a bz_path DataArray (piecewise linear)."""
+    sv = path_q["s"].values
+    qv = path_q.values
+    return np.stack([np.interp(s, sv, qv[:, 0]), np.interp(s, sv, qv[:, 1])], axis=-1)
+
+
+@dataclass(frozen=True)
+class _Family:
+    """A one-parameter family of matrices on the bracket [lo, hi].
+
+    ``matrices(xs)`` maps coordinates (any shape) to D (..., m, m); ``ref(xs)`` gives the
+    reference norm ‖D‖ at a generic wavevector (the scale of "D ≈ 0") there; ``affine``
+    holds the entries (e0, e1, g0, g1) of D0, D1, Dg0, Dg1 when D(x) = D0 + x D1 and
+    D(q_generic, x) = Dg0 + x Dg1 (a constant scan), else None."""
+
+    matrices: object
+    ref: object
+    lo: float
+    hi: float
+    clipped: bool
+    affine: tuple = None
+
+
+def _path_family(lattice, q, bracket, fixed):
+    """The family along a zone path (``q`` labels or a bz_path) in its coordinate s."""
+    path_q = bz_path(lattice, "GMKG" if q is None else q, 2000) if q is None or isinstance(q, (str, list, tuple)) \
+        else q
+    s_end = float(path_q["s"].values[-1])
+    lo, hi = (0.0, s_end) if bracket is None else bracket_numbers(bracket, "region (the bracket of 's')")
+    clipped = lo < 0 or hi > s_end
+    lo, hi = max(lo, 0.0), min(hi, s_end)  # the path ends there: no extrapolation past it
+    if not hi > lo:
+        raise ValueError(f"bracket {bracket!r} lies outside the path, whose coordinate runs over [0, {s_end}]")
+    check_parameters(lattice, fixed)
+    f = numeric_dynamical_matrix(lattice)
+    ref = _reference_scale(lattice, fixed)
+
+    def matrices(xs):
+        return f(_path_point(path_q, np.asarray(xs, float)), **fixed)
+
+    return _Family(matrices, lambda xs: np.full(np.shape(xs), ref), lo, hi, clipped)
+
+
+def _constant_family(lattice, vary, q, bracket, fixed):
+    """The family D(x) = D0 + x D1 of one constant ``vary`` at one wavevector ``q``, from
+    five evaluations of D: at q with x = 0 and with only x = 1 set, the same at the
+    generic wavevector of the reference norm, and at q with x = the midpoint (the check).
+    ``affine`` holds their entries (e0, e1, g0, g1) (:class:`AffinePair`)."""
+    if bracket is None:
+        raise ValueError(f"give a bracket (lo, hi) for {vary!r}")
+    lo, hi = bracket_numbers(bracket, f"region (the bracket of {vary!r})")
+    if vary not in lattice.parameters:
+        raise ValueError(f"vary must be 's' or one of {list(lattice.parameters)}, got {vary!r}")
+    q = as_wavevectors(q)
+    if q.size != 2:
+        raise ValueError(f"a scan of {vary!r} takes one wavevector q (2,), got shape {q.shape}")
+    q = q.reshape(2)
+    values = check_parameters(lattice, {**fixed, vary: 0.0})
+    for p, v in values.items():
+        if v.ndim:
+            raise ValueError(f"find_exceptional_points takes scalar parameters; {p} has shape {v.shape}")
+    qg = generic_wavevector(lattice)
+    mid = 0.5 * (lo + hi)
+    at = {p: float(v) for p, v in values.items()}
+    only = {p: float(p == vary) for p in values}
+    e0, e1 = compiled_entries(lattice, q, at), compiled_entries(lattice, q, only)
+    g0, g1 = compiled_entries(lattice, qg, at), compiled_entries(lattice, qg, only)
+    emid = compiled_entries(lattice, q, {**at, vary: mid})
+    err = max(abs(w - (u + mid * v)) for u, v, w in zip(e0, e1, emid))
+    if not err <= 64 * _EPS * (max(map(abs, e0)) + abs(mid) * max(map(abs, e1))):
+        # not linear to round-off (never for odd springs): evaluate D directly instead
+        f = numeric_dynamical_matrix(lattice)
+        return _Family(lambda xs: f(q, **{**fixed, vary: np.asarray(xs, float)}),
+                       lambda xs: np.abs(f(qg, **{**fixed, vary: np.asarray(xs, float)})).max(axis=(-2, -1)),
+                       lo, hi, False)
+    m = lattice.dim
+    D0, D1, Dg0, Dg1 = (np.array(e, complex).reshape(m, m) for e in (e0, e1, g0, g1))
+
+    def matrices(xs):
+        return D0 + np.asarray(xs, float)[..., None, None] * D1
+
+    def ref(xs):
+        return np.abs(Dg0 + np.asarray(xs, float)[..., None, None] * Dg1).max(axis=(-2, -1))
+
+    return _Family(matrices, ref, lo, hi, False, (e0, e1, g0, g1))
+
+
+def _indicator_of(M):
+    """The wave indicator of matrices M (..., m, m): < 0 where a complex pair exists."""
+    if M.shape[-1] == 2:
+        return _disc2(M).real
+    return _wave_indicator_from_eigs(np.linalg.eigvals(M))
+
+
+def _real_on_scan(matrix_of, lo, hi):
+    r"""Whether the characteristic polynomial is real along a scan: the imaginary parts of
+    its coefficients c_k (``numpy.poly``, from a backward-stable eigensolve, so the error
+    is ~ε‖D‖^k even at an EP) are below 1e-10 ‖D‖^k at three interior points. On a scan
+    where it is complex they are O(‖D‖^k) at generic points; a polynomial real at three
+    generic points of a line and not on all of it would need a coincidence."""
+    for x in lo + (hi - lo) * np.array([0.137, 0.5, 0.863]):
+        M = matrix_of(x)
+        c = np.poly(M)
+        if np.any(np.abs(c.imag) > 1e-10 * np.linalg.norm(M) ** np.arange(len(c))):
+            return False
+    return True
+
+
+def sign_change_roots(g, lo, hi, n_scan, g_many=None):
+    """Zeros of a real function ``g`` on [lo, hi]: the sign changes of an ``n_scan``-step
+    scan, each refined to round-off by Brent's method (exact zeros of the scan kept).
+    ``g_many``, if given, evaluates g on the whole scan (an array) at once."""
+    xs = np.linspace(lo, hi, n_scan + 1)
+    vals = np.asarray(g_many(xs), float) if g_many is not None else np.array([g(x) for x in xs])
+    return _roots_from_scan(xs, vals, lambda a, b, ga, gb: optimize.brentq(
+        g, a, b, xtol=1e-300, rtol=4 * _EPS, maxiter=500))
+
+
+def _roots_from_scan(xs, vals, refine):
+    """Scan points where the values vanish, and ``refine(a, b, g(a), g(b))`` of each
+    interval where they change sign."""
+    roots = []
+    for k in np.flatnonzero((vals[:-1] == 0) | (vals[:-1] * vals[1:] < 0)):
+        roots.append(xs[k] if vals[k] == 0 else refine(xs[k], xs[k + 1], vals[k], vals[k + 1]))
+    if vals[-1] == 0:
+        roots.append(xs[-1])
+    return roots
+
+
+def _family(lattice, vary, q, bracket, fixed):
+    """The validated family of a 1-D search: a path or a constant at one wavevector."""
+    if vary == "s":
+        return _path_family(lattice, q, bracket, fixed)
+    return _constant_family(lattice, vary, q, bracket, fixed)
+
+
+def _find_1d(lattice, vary, q, bracket, n_scan, fixed, only_if_real=False):
+    """The sign-change scan of :func:`find_exceptional_points` over one coordinate; with
+    ``only_if_real``, None unless the characteristic polynomial is real all along the scan
+    (:func:`_real_on_scan`)."""
+    fam = _family(lattice, vary, q, bracket, fixed)
+    if only_if_real and not _real_on_scan(fam.matrices, fam.lo, fam.hi):
+        return None
+    xs = np.linspace(fam.lo, fam.hi, int(n_scan) + 1)
+    if fam.affine is not None and len(fam.affine[0]) == 4:
+        pair = AffinePair(*fam.affine)
+        roots = _roots_from_scan(xs, pair.discriminant(xs).real, pair.root)
+        verdicts = [pair.certify(r, max(abs(r), fam.hi - fam.lo)) for r in roots]
+    else:
+        def g(x):
+            return float(_indicator_of(fam.matrices(x)))
+
+        roots = np.array(_roots_from_scan(xs, _indicator_of(fam.matrices(xs)), lambda a, b, ga, gb: optimize.brentq(
+            g, a, b, xtol=1e-300, rtol=4 * _EPS, maxiter=500)), float)
+        verdicts = _certify_many(fam.matrices, roots, np.maximum(np.abs(roots), fam.hi - fam.lo), fam.ref(roots))
+    records, rejected = [], []
+    for r, (sig, why) in zip(roots, verdicts):
+        if sig is None:
+            rejected.append({vary: float(r), "reason": why})
+        else:
+            records.append({"coords": (float(r),), "charge": 0, **sig})
+    return _ep_dataset(lattice, (vary,), records,
+                       {"bracket": [fam.lo, fam.hi], "clipped_to_path": int(fam.clipped),
+                        "rejected": json.dumps(rejected), "real_on_scan": 1,
+                        "fixed": json.dumps({k: float(v) for k, v in fixed.items()}), "message": ""})

@@ -1,0 +1,128 @@
+"""The fast 1-D EP search: each fast path against its slow reference or an exact closed form.
+
+The constant scan at one q runs on D(x) = D0 + x D1 (D is linear in every constant), its
+root by a bracketed Newton step on the stable discriminant, its certificate in closed
+form (:class:`oddbands.exceptional.affine.AffinePair`), its result built without the
+public Dataset constructor. Each is checked here against the general route it replaces.
+"""
+import numpy as np
+import pytest
+import xarray as xr
+
+import oddbands as ob
+from oddbands import exceptional as ex
+from oddbands.exceptional import affine, judge, results, scan
+from oddbands.numeric import numeric_dynamical_matrix
+
+TRI = ob.triangular()
+S3 = np.sqrt(3)
+rng = np.random.default_rng(11)
+
+
+def tri_rc(q):
+    """Exact r_c of the triangular lattice (test_exceptional.tri_rc): D = (k + ko ε) A, so
+    tr² - 4 det = k²[(Axx - Ayy)² + 4Axy²] - 4 ko² det A vanishes at r_c."""
+    c = np.cos(q[0] / 2) * np.cos(S3 * q[1] / 2)
+    Axx, Ayy = 3 - 2 * np.cos(q[0]) - c, 3 - 3 * c
+    Axy = S3 * np.sin(q[0] / 2) * np.sin(S3 * q[1] / 2)
+    return np.sqrt(((Axx - Ayy) ** 2 + 4 * Axy**2) / (4 * (Axx * Ayy - Axy**2)))
+
+
+def random_q(n):
+    """Generic wavevectors inside the zone, away from Γ (where r_c is a limit)."""
+    r = rng.uniform(0.4, 2.5, n)
+    t = rng.uniform(0, 2 * np.pi, n)
+    return np.stack([r * np.cos(t), r * np.sin(t)], -1)
+
+
+@pytest.mark.parametrize("q", random_q(6))
+def test_constant_scan_root_matches_the_closed_form_to_round_off(q):
+    rc = tri_rc(q)
+    eps = ob.find_exceptional_points(TRI, "ko", q, (0.5 * rc, 2.0 * rc), k=1.0)
+    assert eps.sizes["ep"] == 1  # one threshold per sign of ko in the bracket
+    # the floor of issue 11 is 1e-13; the root is bracketed to 2 ulps, the closed form and
+    # the stable discriminant each carry a few ulps of rounding
+    assert abs(float(eps.ko[0]) - rc) <= 1e-13 * rc
+    assert float(eps.eigenvalue[0].imag) == 0.0 and abs(float(eps.splitting_exponent[0]) - 0.5) < 0.05
+
+
+def test_constant_family_is_d_itself():
+    # D0 + x D1 against D evaluated directly at random constants: linearity in ko (and k)
+    q = np.array([1.0, 0.5])
+    fam = scan._constant_family(TRI, "ko", q, (0.0, 2.0), {"k": 1.3})
+    f = numeric_dynamical_matrix(TRI)
+    for x in rng.uniform(-3, 3, 5):
+        D = f(q, k=1.3, ko=x)
+        np.testing.assert_allclose(fam.matrices(x), D, rtol=0, atol=16 * np.finfo(float).eps * np.abs(D).max())
+    e = affine.compiled_entries(TRI, q, {"k": 1.3, "ko": 0.7})
+    np.testing.assert_array_equal(np.array(e).reshape(2, 2), f(q, k=1.3, ko=0.7))
+
+
+def _general_certificate(M_of, x0, scale, ref):
+    """The general route: _classify_matrix (fresh eig, its error bounds) and ep_signatures."""
+    return judge._certify(M_of, x0, scale, ref)
+
+
+@pytest.mark.parametrize("q", random_q(4))
+def test_closed_form_certificate_matches_the_general_one(q):
+    rc = tri_rc(q)
+    fam = scan._constant_family(TRI, "ko", q, (0.5 * rc, 2.0 * rc), {"k": 1.0})
+    pair = affine.AffinePair(*fam.affine)
+    ref = float(fam.ref(rc))
+    fast, why = pair.certify(rc, rc)
+    slow, why_slow = _general_certificate(fam.matrices, rc, rc, ref)
+    batched = judge._certify_many(fam.matrices, [rc], [rc], [ref])[0][0]
+    assert why is None and why_slow is None
+    for got in (fast, batched):
+        assert abs(got["splitting_exponent"] - slow["splitting_exponent"]) < 1e-6
+        # κ from eig at 1e-10 of the EP carries an error ~ ε κ² ~ 1e-6 relative; the closed
+        # form uses the stable discriminant
+        for k in ("petermann", "phase_rigidity", "condition"):
+            assert got[k] == pytest.approx(slow[k], rel=1e-5)
+        assert abs(got["eigenvalue"] - slow["eigenvalue"]) <= 1e-14 * abs(slow["eigenvalue"])
+
+
+@pytest.mark.parametrize("where", ["ep", "diabolic", "generic", "gamma"])
+def test_closed_form_judge_matches_classify_matrix(where):
+    q = np.array([1.0, 0.5])
+    K = ob.high_symmetry_points(TRI)["K"]
+    f = numeric_dynamical_matrix(TRI)
+    M = {"ep": f(q, k=1.0, ko=tri_rc(q)), "diabolic": f(K, k=1.0, ko=0.0),
+         "generic": f(q, k=1.0, ko=0.3), "gamma": f(np.zeros(2), k=1.0, ko=0.4)}[where]
+    _, flags, _ = ex._classify_matrix(M, 1.0)
+    exc, dia = judge._judge_2x2(M[None], 1.0)
+    assert (bool(exc[0]), bool(dia[0])) == (flags["exceptional"], flags["diabolic"])
+    assert {"ep": (True, False), "diabolic": (False, True), "generic": (False, False),
+            "gamma": (False, True)}[where] == (flags["exceptional"], flags["diabolic"])
+    e, g = tuple(complex(v) for v in M.ravel()), (1.0 + 0j, 0j, 0j, 0j)
+    zero = (0j,) * 4
+    assert affine.AffinePair(e, zero, g, zero).verdict(0.0) == (flags["exceptional"], flags["diabolic"])
+
+
+def test_path_scan_certifies_like_the_general_route():
+    # the batched 2x2 certificate on a path family (not affine) against the general one
+    eps = ob.find_exceptional_points(TRI, "s", "GMKG", k=1.0, ko=0.5)
+    assert eps.sizes["ep"] >= 1
+    path = ob.bz_path(TRI, "GMKG", 2000)
+    f = numeric_dynamical_matrix(TRI)
+    for s in eps.s.values:
+        slow, _ = judge._certify(lambda x: f(ex._path_point(path, x), k=1.0, ko=0.5), s,
+                                 max(abs(s), float(path.s[-1])), ex._reference_scale(TRI, {"k": 1.0, "ko": 0.5}))
+        row = eps.sel(ep=eps.s.values.tolist().index(s))
+        assert float(row.petermann) == pytest.approx(slow["petermann"], rel=1e-5)
+        assert abs(float(row.splitting_exponent) - slow["splitting_exponent"]) < 1e-6
+
+
+def test_direct_dataset_is_the_public_constructors():
+    data = {"a": np.array([1.0, 2.0]), "b": np.array([1j, 2.0]), "kind": np.array(["x", "y"], dtype="<U11")}
+    attrs = {"lattice": "t", "n": 1}
+    got = results._direct_dataset("ep", 2, data, attrs)
+    want = xr.Dataset({k: ("ep", v) for k, v in data.items()}, coords={"ep": np.arange(2)}, attrs=attrs)
+    xr.testing.assert_identical(got, want)
+    assert list(got.data_vars) == list(want.data_vars)
+    # an empty result too, and the shared index cannot be changed through a result
+    xr.testing.assert_identical(results._direct_dataset("ep", 0, {"a": np.zeros(0)}, {}),
+                                xr.Dataset({"a": ("ep", np.zeros(0))}, coords={"ep": np.arange(0)}))
+    with pytest.raises((ValueError, TypeError)):
+        got["ep"].values[0] = 5
+    assert results._direct_dataset("ep", 2, data, attrs)["ep"].values[0] == 0
