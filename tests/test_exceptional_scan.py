@@ -54,8 +54,10 @@ def test_constant_family_is_d_itself():
     for x in rng.uniform(-3, 3, 5):
         D = f(q, k=1.3, ko=x)
         np.testing.assert_allclose(fam.matrices(x), D, rtol=0, atol=16 * np.finfo(float).eps * np.abs(D).max())
-    e = affine.compiled_entries(TRI, q, {"k": 1.3, "ko": 0.7})
-    np.testing.assert_array_equal(np.array(e).reshape(2, 2), f(q, k=1.3, ko=0.7))
+    ks, kos = rng.uniform(0.5, 2, 3), rng.uniform(-2, 2, 3)
+    qs = random_q(3)
+    for e, qq, k, ko in zip(affine.compiled_entries(TRI, qs, {"k": ks, "ko": kos}), qs, ks, kos):
+        np.testing.assert_array_equal(np.array(e).reshape(2, 2), f(qq, k=k, ko=ko))
 
 
 def _general_certificate(M_of, x0, scale, ref):
@@ -126,3 +128,26 @@ def test_direct_dataset_is_the_public_constructors():
     with pytest.raises((ValueError, TypeError)):
         got["ep"].values[0] = 5
     assert results._direct_dataset("ep", 2, data, attrs)["ep"].values[0] == 0
+
+
+@pytest.mark.parametrize("lat, fixed", [(TRI, {"k": 1.0}), (ob.honeycomb(), {"k1": 1.0, "k2": 0.3})])
+def test_threshold_scan_on_d0_plus_r_d1_matches_the_one_point_reference(lat, fixed):
+    # critical_ratio's batched scan runs on D0 + r D1 (two evaluations of D per q); the
+    # reference evaluates D afresh at every r, one q at a time (scan + brentq)
+    path = ob.bz_path(lat, "GMKG", 24)
+    fast = ob.critical_ratio(lat, path, **fixed).values
+    from oddbands.exceptional.thresholds import threshold_points
+    _, _, flat = threshold_points(lat, path)
+    slow = np.array([ex._critical_at(lat, q, fixed, 1e7) for q in flat])
+    assert np.array_equal(np.isfinite(fast), np.isfinite(slow)) and np.array_equal(fast == 0, slow == 0)
+    ok = np.isfinite(slow) & (slow > 0)
+    near = np.hypot(*flat.T) < 1e-3  # Γ, moved 1e-5 |b| along the path
+    # both refine to 4 ulps of r; the indicator's rounding differs by a few ulps of ‖D‖²
+    np.testing.assert_allclose(fast[ok & ~near], slow[ok & ~near], rtol=1e-12)
+    # next to Γ the eigenvalue indicator (m > 2) resolves the acoustic pair, λ ~ 1e-10 ‖D‖,
+    # only to ε‖D‖/λ ~ 1e-6 relative, in either route
+    np.testing.assert_allclose(fast[ok & near], slow[ok & near], rtol=1e-5)
+    if lat is TRI:
+        # the closed form itself cancels near Γ (A = O(q²) from 3 - 2cos - ...): compare away from it
+        far = ok & (np.hypot(*flat.T) > 1e-2)
+        np.testing.assert_allclose(fast[far], tri_rc(flat.T)[far], rtol=1e-12)

@@ -28,13 +28,16 @@ diagonalisable, e.g. Γ, or the triangular K point at k^o = 0), unstable (Re λ 
 Modules, one job each: :mod:`.discriminant` (the case of the characteristic polynomial
 and the stable discriminant), :mod:`.judge` (verdicts and certificates against error
 bounds), :mod:`.classify` (point kinds), :mod:`.scan` (the 1-D certified sign-change
-search), :mod:`.cells`, :mod:`.real_lines` and :mod:`.plane` (the 2-D search),
-:mod:`.locate` (:func:`find_exceptional_points`), :mod:`.thresholds`
-(:func:`critical_ratio`), :mod:`.regions` (wave region, its area, the EP lines),
-:mod:`.charge` (winding), :mod:`.results` (warnings and result Datasets).
+search) with :mod:`.affine` (a 2x2 constant scan in closed form), :mod:`.cells`,
+:mod:`.real_lines` and :mod:`.plane` (the 2-D search), :mod:`.locate`
+(:func:`find_exceptional_points`), :mod:`.thresholds` (:func:`critical_ratio`),
+:mod:`.regions` (wave region, its area, the EP lines), :mod:`.charge` (winding),
+:mod:`.results` (warnings and result Datasets).
 """
 from __future__ import annotations
 
+# Everything other modules, tests and notebooks import from oddbands.exceptional, private
+# names included, stays importable from here.
 from .cells import NEAR_ZERO, NEAR_ZERO_RATIO, SUBDIVIDE, _near_zero, _subdivide
 from .charge import discriminant_winding, ep_charge
 from .classify import classify

@@ -26,16 +26,23 @@ _EPS = float(np.finfo(float).eps)
 _DELTAS = tuple(10.0 ** k for k in range(-10, -3))
 
 
-def compiled_entries(lattice, q, values):
-    """The entries of D at one wavevector q (2,) and scalar constants ``values`` already
-    validated at the entry, row by row, as a tuple of Python complex numbers: the compiled
-    function of :func:`oddbands.numeric.numeric_dynamical_matrix` called directly (its
-    public call re-validates, which costs more than the evaluation)."""
+def compiled_entries(lattice, qs, values):
+    """The entries of D, row by row, at k points: wavevectors qs (k, 2) and constants
+    ``values`` (name -> (k,) array), already validated at the entry. Returns k tuples of
+    Python complex numbers. The compiled function of
+    :func:`oddbands.numeric.numeric_dynamical_matrix` is called directly, once for all k
+    (its public call re-validates, which costs more than the evaluation)."""
     f = numeric_dynamical_matrix(lattice)
+    qs = np.asarray(qs, float)
     raw = getattr(f, "_func", None)
     if raw is None:  # an evaluator without the compiled entry list: its public call
-        return tuple(complex(e) for e in np.asarray(f(np.asarray(q, float), **values)).ravel())
-    return tuple(complex(e) for e in raw(float(q[0]), float(q[1]), *(float(values[p]) for p in lattice.parameters)))
+        D = np.asarray(f(qs, **values)).reshape(len(qs), -1)
+        return [tuple(complex(e) for e in row) for row in D]
+    out = raw(qs[:, 0], qs[:, 1], *(np.asarray(values[p], float) for p in lattice.parameters))
+    k = len(qs)
+    # constant entries come back as scalars
+    cols = [np.asarray(e).astype(complex).tolist() if np.ndim(e) else [complex(e)] * k for e in out]
+    return list(zip(*cols))
 
 
 def _kappa(a, b, c, d):
@@ -103,19 +110,24 @@ class AffinePair:
         diag = math.sqrt(nb) <= 8 * bound
         return coalescent and not diag, coalescent and diag
 
+    def _splitting(self, x):
+        """|λ1 - λ2| = |g(x)|^{1/2} from the stable discriminant."""
+        (a0, b0, c0, d0), (a1, b1, c1, d1) = self.e0, self.e1
+        al = (a0 - d0) + x * (a1 - d1)
+        return math.sqrt(abs(al * al + 4 * (b0 + x * b1) * (c0 + x * c1)))
+
     def signatures(self, x0, scale):
         """:func:`judge._signatures_2x2` at one point, in scalars."""
         logd = [math.log(scale * dl) for dl in _DELTAS]
+        xm = sum(logd) / len(logd)
+        sxx = sum((u - xm) ** 2 for u in logd)
         best = None
         for side in (1.0, -1.0):
-            split = []
-            for dl in _DELTAS:
-                a, b, c, d = self.entries(x0 + side * scale * dl)
-                split.append(math.sqrt(abs((a - d) ** 2 + 4 * b * c)))
+            split = [self._splitting(x0 + side * scale * dl) for dl in _DELTAS]
             if min(split) > 0:
                 y = [math.log(v) for v in split]
-                xm, ym = sum(logd) / len(logd), sum(y) / len(y)
-                slope = sum((u - xm) * (v - ym) for u, v in zip(logd, y)) / sum((u - xm) ** 2 for u in logd)
+                ym = sum(y) / len(y)
+                slope = sum((u - xm) * (v - ym) for u, v in zip(logd, y)) / sxx
                 if best is None or split[-1] > best[1]:
                     best = (slope, split[-1], side)
         slope, side = (best[0], best[2]) if best else (math.nan, 1.0)

@@ -189,12 +189,22 @@ def _wave_indicator_from_eigs(lam):
 
 
 def _indicator(lattice, q, params):
-    """A real function of (q, params) whose sign marks waves (< 0); stable for 2x2."""
+    """A real function of (q, params) whose sign marks waves (< 0); stable for 2x2.
+
+    ``params`` must be validated already (at the public entry): for 2x2 the compiled
+    entries of D are called directly and the discriminant formed from them, without the
+    (N, 2, 2) complex array (this is the inner loop of the zone and threshold scans)."""
     f = numeric_dynamical_matrix(lattice)
+    raw = getattr(f, "_func", None)
+    if lattice.dim == 2 and raw is not None:
+        q = np.asarray(q, float)
+        values = [np.asarray(params[p], float) for p in lattice.parameters]
+        a, b, c, d = raw(q[..., 0], q[..., 1], *values)
+        shape = np.broadcast_shapes(q.shape[:-1], *(np.shape(v) for v in values))
+        return np.broadcast_to(((a - d) ** 2 + 4 * b * c).real, shape)
     D = f(q, **params)
     if lattice.dim == 2:
-        d = _disc2(D)
-        return d.real
+        return _disc2(D).real
     return _wave_indicator_from_eigs(np.linalg.eigvals(D))
 
 

@@ -14,6 +14,7 @@ import numpy as np
 import xarray as xr
 from scipy import optimize
 
+from .._cache import cached
 from .._scale import scale_free
 from ..bz import bz_grid, reciprocal_vectors
 from ..lattice import Lattice
@@ -28,6 +29,7 @@ __all__ = ["wave_region", "wave_fraction", "ep_contour"]
 
 def wave_region(lattice: Lattice, n=128, **params):
     """Boolean map of the zone where waves propagate, on :func:`oddbands.bz_grid` (n x n)."""
+    check_parameters(lattice, params)
     _require_real(lattice, "wave_region")
     grid = bz_grid(lattice, n)
     g = _indicator(lattice, grid.values, params)
@@ -111,10 +113,10 @@ def wave_fraction(lattice: Lattice, rtol=1e-4, n0=32, n_max=2048, *, strict=Fals
     n = n0
     err = np.inf
     value = np.nan
+    g = None
     while n <= n_max:
-        grid = bz_grid(lattice, n, folded=False)
-        g = _indicator(lattice, grid.values, params)
-        vals.append(_negative_fraction(np.asarray(g)))
+        g = _refined_indicator(lattice, n, params, g)
+        vals.append(_negative_fraction(g))
         ns.append(n)
         if len(vals) >= 2:
             rich.append(vals[-1] + (vals[-1] - vals[-2]) / 3)  # h² Richardson
@@ -136,6 +138,29 @@ def wave_fraction(lattice: Lattice, rtol=1e-4, n0=32, n_max=2048, *, strict=Fals
     return xr.Dataset({"value": value, "error": err, "raw": ("n", np.array(vals))}, coords={"n": ns},
                       attrs={"lattice": lattice.name, "parameters": json.dumps({k: float(v) for k, v in params.items()}),
                              "converged": int(converged), "rtol": rtol})
+
+
+def _refined_indicator(lattice, n, params, coarse=None):
+    """The wave indicator on the n x n grid q = (i/n) b1 + (j/n) b2 of the reciprocal cell
+    (:func:`oddbands.bz_grid` unfolded). ``coarse``, the values on the n/2 grid, are
+    reused: its points are the even (i, j) of this one, exactly ((2i)/(2n) and i/n round
+    to the same float), so only the other three quarters are evaluated."""
+    b = cell_vectors(lattice)
+    f = np.arange(n) / n
+    if coarse is None:
+        return np.asarray(_indicator(lattice, f[:, None, None] * b[0] + f[None, :, None] * b[1], params), float)
+    g = np.empty((n, n))
+    g[::2, ::2] = coarse
+    for si, sj in ((slice(1, None, 2), slice(0, None, 2)), (slice(0, None, 2), slice(1, None, 2)),
+                   (slice(1, None, 2), slice(1, None, 2))):
+        g[si, sj] = _indicator(lattice, f[si, None, None] * b[0] + f[None, sj, None] * b[1], params)
+    return g
+
+
+@cached(maxsize=128)
+def cell_vectors(lattice):
+    """:func:`oddbands.bz.reciprocal_vectors` (2, 2), kept per lattice (read-only)."""
+    return reciprocal_vectors(lattice)
 
 
 def ep_contour(lattice: Lattice, n=96, *, mass=None, **params):

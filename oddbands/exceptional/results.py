@@ -28,9 +28,9 @@ class ConvergenceWarning(UserWarning):
     """An estimator stopped before reaching its requested accuracy."""
 
 
-#: The per-EP variables of :func:`find_exceptional_points` after the coordinates.
-_EP_FIELDS = (("eigenvalue", complex), ("splitting_exponent", float), ("petermann", float),
-              ("phase_rigidity", float), ("condition", float), ("charge", int))
+#: The per-EP variables of :func:`find_exceptional_points` after ``eigenvalue`` and ``kind``.
+_EP_FIELDS = (("splitting_exponent", float), ("petermann", float), ("phase_rigidity", float),
+              ("condition", float), ("charge", int))
 
 
 @cached(maxsize=32)
@@ -57,8 +57,8 @@ def _direct_dataset(dim, n, data, attrs):
 def _ep_dataset(lattice, names, rows, attrs):
     """The result of :func:`find_exceptional_points` from certified records.
 
-    ``rows`` is a list of dicts with ``coords`` (one value per name) and the fields of
-    ``_EP_FIELDS``."""
+    ``rows`` is a list of dicts with ``coords`` (one value per name), ``eigenvalue`` and
+    the fields of ``_EP_FIELDS``."""
     n = len(rows)
     coords = np.array([r["coords"] for r in rows], float).reshape(n, len(names))
     data = {name: coords[:, k] for k, name in enumerate(names)}
@@ -66,7 +66,7 @@ def _ep_dataset(lattice, names, rows, attrs):
         data["value"] = coords[:, 0].copy()  # the pre-2-D name
     data["eigenvalue"] = np.array([r["eigenvalue"] for r in rows], complex)
     data["kind"] = np.full(n, "exceptional", dtype="<U11")
-    for name, kind in _EP_FIELDS[1:]:
+    for name, kind in _EP_FIELDS:
         data[name] = np.array([r[name] for r in rows], kind)
     attrs = {"lattice": lattice.name, "over": " ".join(names),
              "real_characteristic_polynomial": int(real_characteristic_polynomial(lattice)),

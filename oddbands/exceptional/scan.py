@@ -82,8 +82,9 @@ def _constant_family(lattice, vary, q, bracket, fixed):
     if bracket is None:
         raise ValueError(f"give a bracket (lo, hi) for {vary!r}")
     lo, hi = bracket_numbers(bracket, f"region (the bracket of {vary!r})")
-    if vary not in lattice.parameters:
-        raise ValueError(f"vary must be 's' or one of {list(lattice.parameters)}, got {vary!r}")
+    names = lattice.parameters
+    if vary not in names:
+        raise ValueError(f"vary must be 's' or one of {list(names)}, got {vary!r}")
     q = as_wavevectors(q)
     if q.size != 2:
         raise ValueError(f"a scan of {vary!r} takes one wavevector q (2,), got shape {q.shape}")
@@ -94,11 +95,10 @@ def _constant_family(lattice, vary, q, bracket, fixed):
             raise ValueError(f"find_exceptional_points takes scalar parameters; {p} has shape {v.shape}")
     qg = generic_wavevector(lattice)
     mid = 0.5 * (lo + hi)
-    at = {p: float(v) for p, v in values.items()}
-    only = {p: float(p == vary) for p in values}
-    e0, e1 = compiled_entries(lattice, q, at), compiled_entries(lattice, q, only)
-    g0, g1 = compiled_entries(lattice, qg, at), compiled_entries(lattice, qg, only)
-    emid = compiled_entries(lattice, q, {**at, vary: mid})
+    # rows: q at x = 0, q with only x = 1, the generic q likewise, q at the midpoint
+    rows = {p: np.array([v, 0.0, v, 0.0, v]) for p, v in values.items()}
+    rows[vary] = np.array([0.0, 1.0, 0.0, 1.0, mid])
+    e0, e1, g0, g1, emid = compiled_entries(lattice, np.stack([q, q, qg, qg, q]), rows)
     err = max(abs(w - (u + mid * v)) for u, v, w in zip(e0, e1, emid))
     if not err <= 64 * _EPS * (max(map(abs, e0)) + abs(mid) * max(map(abs, e1))):
         # not linear to round-off (never for odd springs): evaluate D directly instead
@@ -107,12 +107,13 @@ def _constant_family(lattice, vary, q, bracket, fixed):
                        lambda xs: np.abs(f(qg, **{**fixed, vary: np.asarray(xs, float)})).max(axis=(-2, -1)),
                        lo, hi, False)
     m = lattice.dim
-    D0, D1, Dg0, Dg1 = (np.array(e, complex).reshape(m, m) for e in (e0, e1, g0, g1))
 
-    def matrices(xs):
+    def matrices(xs):  # the general route (m > 2); a 2x2 scan runs on AffinePair instead
+        D0, D1 = (np.array(e, complex).reshape(m, m) for e in (e0, e1))
         return D0 + np.asarray(xs, float)[..., None, None] * D1
 
     def ref(xs):
+        Dg0, Dg1 = (np.array(e, complex).reshape(m, m) for e in (g0, g1))
         return np.abs(Dg0 + np.asarray(xs, float)[..., None, None] * Dg1).max(axis=(-2, -1))
 
     return _Family(matrices, ref, lo, hi, False, (e0, e1, g0, g1))

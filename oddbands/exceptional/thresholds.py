@@ -14,8 +14,8 @@ from scipy import optimize
 from .._scale import scale_free
 from ..bz import bz_path, reciprocal_vectors
 from ..lattice import Lattice
-from ..numeric import ParameterError, as_wavevectors, real_array
-from .discriminant import _dims, _indicator, real_characteristic_polynomial
+from ..numeric import ParameterError, as_wavevectors, numeric_dynamical_matrix, real_array
+from .discriminant import _dims, _indicator, _wave_indicator_from_eigs, real_characteristic_polynomial
 
 __all__ = ["critical_ratio", "COALESCE_RTOL"]
 
@@ -78,11 +78,10 @@ def threshold_points(lattice, q):
     qv = as_wavevectors(q.values if qda is not None else q)
     flat = qv.reshape(-1, 2).copy()
     scale = np.linalg.norm(reciprocal_vectors(lattice), axis=1).max()
-    for n, qq in enumerate(flat):
-        if np.hypot(*qq) == 0:
-            nb = flat[n + 1] if n + 1 < len(flat) and np.hypot(*flat[n + 1]) > 0 else \
-                (flat[n - 1] if n > 0 and np.hypot(*flat[n - 1]) > 0 else np.array([1.0, 0.0]))
-            flat[n] = 1e-5 * scale * nb / np.hypot(*nb)
+    for n in np.flatnonzero((flat[:, 0] == 0) & (flat[:, 1] == 0)):  # the points at Γ
+        nb = flat[n + 1] if n + 1 < len(flat) and np.hypot(*flat[n + 1]) > 0 else \
+            (flat[n - 1] if n > 0 and np.hypot(*flat[n - 1]) > 0 else np.array([1.0, 0.0]))
+        flat[n] = 1e-5 * scale * nb / np.hypot(*nb)
     return qda, qv, flat
 
 
@@ -100,39 +99,72 @@ def _critical_many(lattice, q, fixed, r_max):
     evaluation of the indicator, the root a batched bisection of each sign change to
     4 ulps (what brentq's rtol gives one point at a time)."""
     _ratio_params(lattice, fixed, 0.0)  # validation
-    fam = lattice.families
     n = len(q)
     if n == 0:
         return np.zeros(0)
 
-    def g(qs, r):
-        r = np.asarray(r, float)
-        params = {**{k: np.full(r.shape, float(fixed[k])) for k in fam},
-                  **{ko: r * float(fixed[k]) for k, ko in fam.items()}}
-        return np.asarray(_indicator(lattice, qs, params), float)
-
+    g = _ratio_family(lattice, q, fixed)
+    rows_all = np.arange(n)
     grid = np.concatenate([[0.0], np.logspace(-8, np.log10(r_max), 400)])
     out = np.full(n, np.inf)
-    g0 = g(q, np.zeros(n))
-    zero = ((g0 <= COALESCE_RTOL * np.abs(g(q, np.ones(n)))) & (g0 <= 0)) | (g(q, np.full(n, 1e-12)) < 0)
+    g0 = g(rows_all, np.zeros(n))
+    zero = ((g0 <= COALESCE_RTOL * np.abs(g(rows_all, np.ones(n)))) & (g0 <= 0)) | (g(rows_all, np.full(n, 1e-12)) < 0)
     out[zero] = 0.0
     live = np.flatnonzero(~zero)
     if live.size == 0:
         return out
     vals = np.empty((live.size, grid.size))
     vals[:, 0] = g0[live]
-    block = max(1, (1 << 16) // grid.size)  # bounded temporaries: ~65k matrices per call
+    block = max(1, (1 << 16) // grid.size)  # bounded temporaries: ~65k points per call
     for i in range(0, live.size, block):
         rows = live[i:i + block]
-        Q = np.repeat(q[rows], grid.size - 1, axis=0)
-        vals[i:i + block, 1:] = g(Q, np.tile(grid[1:], len(rows))).reshape(len(rows), -1)
+        vals[i:i + block, 1:] = g(rows[:, None], grid[None, 1:])
     neg = vals[:, 1:] < 0
     has = neg.any(axis=1)
     j = np.argmax(neg, axis=1) + 1
     idx = live[has]
-    out[idx] = _illinois(lambda rows, x: g(q[idx[rows]], x), grid[j[has] - 1], grid[j[has]],
+    out[idx] = _illinois(lambda rows, x: g(idx[rows], x), grid[j[has] - 1], grid[j[has]],
                          vals[has, j[has] - 1], vals[has, j[has]])
     return out
+
+
+def _ratio_family(lattice, q, fixed):
+    r"""``g(rows, r)``: the wave indicator at wavevectors ``q[rows]`` and activity r (integer
+    and float arrays that broadcast), from two evaluations of D per wavevector.
+
+    D is linear in the constants, so with every :math:`k^o_f = r k_f`,
+    :math:`D(\mathbf q; r) = D_0(\mathbf q) + r D_1(\mathbf q)` (:math:`D_0` with the odd
+    constants zero, :math:`D_1` with the spring constants zero and :math:`k^o_f = k_f`);
+    the scan over r and its refinement are then arithmetic on these, not fresh
+    evaluations of the trigonometric entries. Checked at r = 1 against D itself to
+    round-off (else the indicator is evaluated directly)."""
+    fam = lattice.families
+    ks = {k: float(real_array(fixed[k], f"parameter {k}")) for k in fam}
+    f = numeric_dynamical_matrix(lattice)
+    D0 = f(q, **ks, **{ko: 0.0 for ko in fam.values()})
+    D1 = f(q, **{k: 0.0 for k in fam}, **{ko: ks[k] for k, ko in fam.items()})
+    Dr = f(q, **_ratio_params(lattice, fixed, 1.0))
+    scale = np.abs(D0).max() + np.abs(D1).max()
+    if not np.abs(Dr - (D0 + D1)).max() <= 64 * np.finfo(float).eps * scale:
+        def direct(rows, r):  # not linear to round-off (never for odd springs)
+            r = np.asarray(r, float)
+            params = {**{k: np.full(r.shape, v) for k, v in ks.items()}, **{ko: r * ks[k] for k, ko in fam.items()}}
+            return np.asarray(_indicator(lattice, q[np.asarray(rows)], params), float)
+        return direct
+    if D0.shape[-1] == 2:
+        if not (np.any(D0.imag) or np.any(D1.imag)):
+            D0, D1 = D0.real, D1.real  # a real D (one site): real arithmetic, the same values
+        al0, al1 = D0[:, 0, 0] - D0[:, 1, 1], D1[:, 0, 0] - D1[:, 1, 1]
+        b0, b1, c0, c1 = D0[:, 0, 1], D1[:, 0, 1], D0[:, 1, 0], D1[:, 1, 0]
+
+        def disc(rows, r):  # the stable discriminant (α0 + r α1)² + 4 (b0 + r b1)(c0 + r c1)
+            al = al0[rows] + r * al1[rows]
+            return (al * al + 4 * (b0[rows] + r * b1[rows]) * (c0[rows] + r * c1[rows])).real
+        return disc
+
+    def eig_indicator(rows, r):
+        return _wave_indicator_from_eigs(np.linalg.eigvals(D0[rows] + np.asarray(r, float)[..., None, None] * D1[rows]))
+    return eig_indicator
 
 
 def _illinois(g, lo, hi, flo, fhi):
