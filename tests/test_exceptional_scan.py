@@ -151,3 +151,15 @@ def test_threshold_scan_on_d0_plus_r_d1_matches_the_one_point_reference(lat, fix
         # the closed form itself cancels near Γ (A = O(q²) from 3 - 2cos - ...): compare away from it
         far = ok & (np.hypot(*flat.T) > 1e-2)
         np.testing.assert_allclose(fast[far], tri_rc(flat.T)[far], rtol=1e-12)
+
+
+def test_mutating_a_result_cannot_change_a_later_one():
+    # the result shares only immutable parts (the cached index of "ep"); its data are fresh
+    q = np.array([1.0, 0.5])
+    first = ob.find_exceptional_points(TRI, "ko", q, (0.3, 1.0), k=1.0)
+    want = first.copy(deep=True)
+    for name in ("ko", "value", "petermann", "eigenvalue"):
+        first[name].values[...] = 0
+    first.attrs["bracket"].append(99.0)
+    xr.testing.assert_identical(ob.find_exceptional_points(TRI, "ko", q, (0.3, 1.0), k=1.0), want)
+    assert ex.real_characteristic_polynomial(TRI) is True

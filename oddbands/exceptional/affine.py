@@ -40,6 +40,9 @@ def compiled_entries(lattice, qs, values):
         return [tuple(complex(e) for e in row) for row in D]
     out = raw(qs[:, 0], qs[:, 1], *(np.asarray(values[p], float) for p in lattice.parameters))
     k = len(qs)
+    if not (isinstance(out, (list, tuple)) and len(out) == lattice.dim ** 2):  # not a list of entries
+        D = np.asarray(f(qs, **values)).reshape(k, -1)
+        return [tuple(complex(e) for e in row) for row in D]
     # constant entries come back as scalars
     cols = [np.asarray(e).astype(complex).tolist() if np.ndim(e) else [complex(e)] * k for e in out]
     return list(zip(*cols))

@@ -199,9 +199,11 @@ def _indicator(lattice, q, params):
     if lattice.dim == 2 and raw is not None:
         q = np.asarray(q, float)
         values = [np.asarray(params[p], float) for p in lattice.parameters]
-        a, b, c, d = raw(q[..., 0], q[..., 1], *values)
-        shape = np.broadcast_shapes(q.shape[:-1], *(np.shape(v) for v in values))
-        return np.broadcast_to(((a - d) ** 2 + 4 * b * c).real, shape)
+        entries = raw(q[..., 0], q[..., 1], *values)
+        if isinstance(entries, (list, tuple)) and len(entries) == 4:  # row-major D00, D01, D10, D11
+            a, b, c, d = entries
+            shape = np.broadcast_shapes(q.shape[:-1], *(np.shape(v) for v in values))
+            return np.broadcast_to(((a - d) ** 2 + 4 * b * c).real, shape)
     D = f(q, **params)
     if lattice.dim == 2:
         return _disc2(D).real

@@ -53,7 +53,8 @@ coalesce): for uniform m, γ they are :math:`\gamma^2 = 4m\lambda` with λ real,
 of D itself (each then a double root twice); :func:`inertial_exceptional_points` locates
 them in any one parameter on the companion matrix with the machinery of
 :mod:`oddbands.exceptional` (a sign change of a real pair indicator refined by Brent,
-confirmed by :func:`oddbands.exceptional.ep_signatures`).
+kept where the pair coalesces within its error bound, judged diabolic or exceptional as
+every EP of the package, and measured by :func:`oddbands.exceptional.ep_signatures`).
 
 Modules, one job each: :mod:`.companion` (masses, drags, the two solvers),
 :mod:`.modes` (:func:`inertial_spectrum`, :func:`inertial_bands`), :mod:`.stability`
@@ -67,8 +68,7 @@ from .companion import (_EPS, MODE_KINDS, MODE_RTOL, _diagonals, _flat_points, _
                         _site_values, _solve_general, _solve_uniform, companion_matrix)
 from .modes import inertial_bands, inertial_spectrum
 from .phases import PHASES, inertial_phase_diagram
-from .points import (EP_ACCEPT_RTOL, PAIR_RTOL, POINT_KINDS, _ep_indicator, inertial_classify,
-                     inertial_exceptional_points)
+from .points import PAIR_RTOL, POINT_KINDS, _ep_indicator, inertial_classify, inertial_exceptional_points
 from .stability import (RESOLVED_RTOL, _resolved, critical_mass, growth_rate_closed_form, inertial_stability,
                         stability_condition, stable_closed_form)
 from .tools import _exponents, _wave_indicator, inertial_critical_ratio, inertial_ep_charge, inertial_ep_contour, \

@@ -27,8 +27,6 @@ POINT_KINDS = {0: "overdamped", 1: "underdamped", 2: "exceptional", 3: "growing"
 
 #: Exponents are real, or conjugate to each other, to this × max|s| (:func:`_ep_indicator`).
 PAIR_RTOL = 1e-6
-#: A refined sign change of the closest-pair discriminant is an EP when |disc| <= this × max|s|².
-EP_ACCEPT_RTOL = 1e-8
 
 
 def _ep_indicator(L):
@@ -129,10 +127,12 @@ def inertial_exceptional_points(lattice: Lattice, vary, q, bracket, n_scan=400, 
     -----
     For uniform m, γ the EPs are where :math:`\gamma^2 = 4m\lambda` for a real eigenvalue λ
     of D, and the EPs of D itself. Sign changes of :func:`_ep_indicator` locate a real
-    pair turning complex (or back); for a lattice with a complex characteristic polynomial (no
+    pair turning complex (or back); one where the closest pair does not coalesce within its
+    error bound (:func:`oddbands.exceptional.judge._judge`) is a switch of which pair is
+    closest, not an EP, and is dropped. For a lattice with a complex characteristic polynomial (no
     inversion symmetry) EPs are not met in a generic one-parameter scan.
     """
-    from ..exceptional import _classify_matrix, ep_signatures, pair_discriminant, sign_change_roots
+    from ..exceptional import _classify_matrix, ep_signatures, sign_change_roots
 
     lo, hi = bracket_numbers(bracket, "bracket")
     matrix_of = _inertial_family(lattice, vary, q, lo, bracket, mass, gamma, fixed)
@@ -140,16 +140,16 @@ def inertial_exceptional_points(lattice: Lattice, vary, q, bracket, n_scan=400, 
     def g(x):
         return _ep_indicator(matrix_of(x))[0]
 
-    roots = sign_change_roots(g, lo, hi, n_scan)
-    # a closest-pair switch is a jump, not a zero: keep only coalescences
-    roots = [r for r in roots if abs(g(r)) <= EP_ACCEPT_RTOL * max(_ep_indicator(matrix_of(r))[1], 1e-300) ** 2]
     records = []
-    for r in roots:
+    for r in sign_change_roots(g, lo, hi, n_scan):
         L = matrix_of(r)
-        info = pair_discriminant(L)
+        # coalescent or not, diabolic or not: judged against the pair's own error bound, as
+        # every EP of the package (a closest-pair switch is a jump of g, not a coalescence)
+        _, flags, info = _classify_matrix(L)
+        if not (flags["exceptional"] or flags["diabolic"]):
+            continue
         block = info["block"] if info["block"] is not None else np.diag(info["lam"][list(info["pair"])])
-        # diabolic or not judged against the pair's own error bound, as every EP
-        diabolic = _classify_matrix(L)[1]["diabolic"]
+        diabolic = flags["diabolic"]
         sig = ep_signatures(matrix_of, r, scale=max(abs(r), hi - lo))
         records.append((r, 0.5 * np.trace(block), "diabolic" if diabolic else "exceptional", sig))
     return xr.Dataset(
