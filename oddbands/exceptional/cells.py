@@ -30,27 +30,32 @@ def _near_zero(c, ratio=True):
     cells of the cell. A simple zero inside a cell small enough for F to be linear across
     it is the target from every corner; grid doubling checks that the cells are small
     enough."""
-    c = np.asarray(c, complex)
-    if ratio and np.abs(c).min() <= NEAR_ZERO_RATIO * max(abs(c[(k + 1) % 4] - c[k]) for k in range(4)):
+    c = [complex(v) for v in c]
+    if ratio and min(map(abs, c)) <= NEAR_ZERO_RATIO * max(abs(c[(k + 1) % 4] - c[k]) for k in range(4)):
         return True  # |F| small against |grad F| h: e.g. two close zeros (F not linear)
-    pts = np.array([[0, 0], [1, 0], [1, 1], [0, 1]], float)
+    pts = ((0.0, 0.0), (1.0, 0.0), (1.0, 1.0), (0.0, 1.0))
     nb = ((1, 3), (0, 2), (3, 1), (2, 0))  # corner -> (its x-neighbour, its y-neighbour)
     for k in range(4):
         kx, ky = nb[k]
-        dx = (c[kx] - c[k]) / (pts[kx, 0] - pts[k, 0])
-        dy = (c[ky] - c[k]) / (pts[ky, 1] - pts[k, 1])
-        J = np.array([[dx.real, dy.real], [dx.imag, dy.imag]])
-        if abs(np.linalg.det(J)) <= 1e-300:
+        dx = (c[kx] - c[k]) / (pts[kx][0] - pts[k][0])
+        dy = (c[ky] - c[k]) / (pts[ky][1] - pts[k][1])
+        # the Newton step of the 2x2 real system J δ = -(Re F, Im F), J = [[Re dx, Re dy], [Im dx, Im dy]],
+        # by Cramer's rule (scalars: this runs for every grid cell)
+        det = dx.real * dy.imag - dy.real * dx.imag
+        if abs(det) <= 1e-300:
             return True
-        tgt = pts[k] + np.linalg.solve(J, [-c[k].real, -c[k].imag])
-        if np.all(tgt >= -NEAR_ZERO) and np.all(tgt <= 1 + NEAR_ZERO):
+        r0, r1 = -c[k].real, -c[k].imag
+        tx = pts[k][0] + (r0 * dy.imag - dy.real * r1) / det
+        ty = pts[k][1] + (dx.real * r1 - dx.imag * r0) / det
+        if -NEAR_ZERO <= tx <= 1 + NEAR_ZERO and -NEAR_ZERO <= ty <= 1 + NEAR_ZERO:
             return True
     return False
 
 
-def _subdivide(F, edge_turn, u0, h, c, depth):
+def _subdivide(F, cell_turn, u0, h, c, depth):
     """Seeds (unit-box points) inside the cell [u0, u0 + h]²: its centre if ``depth`` is 0,
-    else the seeds of those of its four children that wind or are near zero."""
+    else the seeds of those of its four children that wind (``cell_turn(corners, values)``,
+    the phase change around a cell) or are near zero."""
     x, y = u0
     if depth == 0:
         return [(x + h / 2, y + h / 2, h, 12)]
@@ -63,21 +68,35 @@ def _subdivide(F, edge_turn, u0, h, c, depth):
             ks = [(a, b), (a + 1, b), (a + 1, b + 1), (a, b + 1)]
             cc = tuple(f[k] for k in ks)
             pts = [(x + k[0] * h / 2, y + k[1] * h / 2) for k in ks]
-            w = sum(edge_turn(pts[k], pts[(k + 1) % 4], cc[k], cc[(k + 1) % 4]) for k in range(4))
+            w = cell_turn(np.array(pts), np.array(cc))
             if abs(w) > np.pi or _near_zero(cc, ratio=False):
-                out.extend(_subdivide(F, edge_turn, pts[0], h / 2, cc, depth - 1))
+                out.extend(_subdivide(F, cell_turn, pts[0], h / 2, cc, depth - 1))
     return out
 
 
-def edge_turn(F, u0, u1, f0, f1, depth=0):
-    """Phase change of F along the segment u0 -> u1 (values f0, f1 at its ends), halving
-    the segment until each piece turns by at most π/4 (12 levels at most)."""
-    d = np.angle(f1 / f0) if f0 != 0 and f1 != 0 else np.pi
-    if abs(d) <= np.pi / 4 or depth > 12:
-        return d
-    um = 0.5 * (np.asarray(u0) + np.asarray(u1))
-    fm = F(um)[0]
-    return edge_turn(F, u0, um, f0, fm, depth + 1) + edge_turn(F, um, u1, fm, f1, depth + 1)
+def edge_turns(F, u0, u1, f0, f1, max_depth=12):
+    """Phase change of F along each segment u0[e] -> u1[e] (arrays (E, 2), values f0, f1
+    (E,) at the ends), halving a segment until each piece turns by at most π/4 (at most
+    ``max_depth`` halvings). All segments are refined together: one batched evaluation of
+    F (U (k, 2) -> (k,)) per level of halving. Returns (E,) turns."""
+    u0, u1 = np.asarray(u0, float).reshape(-1, 2), np.asarray(u1, float).reshape(-1, 2)
+    fa, fb = np.asarray(f0, complex).ravel(), np.asarray(f1, complex).ravel()
+    total = np.zeros(len(u0))
+    idx = np.arange(len(u0))
+    for depth in range(max_depth + 2):
+        with np.errstate(divide="ignore", invalid="ignore"):
+            d = np.where((fa != 0) & (fb != 0), np.angle(fb / np.where(fa != 0, fa, 1)), np.pi)
+        done = (np.abs(d) <= np.pi / 4) | (depth > max_depth)
+        np.add.at(total, idx[done], d[done])
+        if done.all():
+            break
+        keep = ~done
+        mid = 0.5 * (u0[keep] + u1[keep])
+        fm = np.asarray(F(mid), complex).ravel()
+        idx = np.concatenate([idx[keep], idx[keep]])
+        u0, u1 = np.concatenate([u0[keep], mid]), np.concatenate([mid, u1[keep]])
+        fa, fb = np.concatenate([fa[keep], fm]), np.concatenate([fm, fb[keep]])
+    return total
 
 
 def grid_seeds(F, n):
@@ -89,13 +108,12 @@ def grid_seeds(F, n):
     G1, G2 = np.meshgrid(grid, grid, indexing="ij")
     V = F(np.stack([G1, G2], -1)).reshape(n + 1, n + 1)
 
-    def turn(u0, u1, f0, f1):
-        return edge_turn(F, u0, u1, f0, f1)
+    def cell_turn(pts, vals):  # the phase change around a cell's boundary (corners in order)
+        return edge_turns(F, pts, np.roll(pts, -1, axis=0), vals, np.roll(vals, -1)).sum()
 
-    hturn = {(i, j): turn((grid[i], grid[j]), (grid[i + 1], grid[j]), V[i, j], V[i + 1, j])
-             for i in range(n) for j in range(n + 1)}
-    vturn = {(i, j): turn((grid[i], grid[j]), (grid[i], grid[j + 1]), V[i, j], V[i, j + 1])
-             for i in range(n + 1) for j in range(n)}
+    G = np.stack([G1, G2], -1)
+    hturn = edge_turns(F, G[:-1, :], G[1:, :], V[:-1, :], V[1:, :]).reshape(n, n + 1)
+    vturn = edge_turns(F, G[:, :-1], G[:, 1:], V[:, :-1], V[:, 1:]).reshape(n + 1, n)
     seeds = []
     for i in range(n):
         for j in range(n):
@@ -111,5 +129,5 @@ def grid_seeds(F, n):
         for j in range(n):
             c = (V[i, j], V[i + 1, j], V[i + 1, j + 1], V[i, j + 1])
             if _near_zero(c):
-                seeds.extend(_subdivide(F, turn, (grid[i], grid[j]), grid[1] - grid[0], c, SUBDIVIDE))
+                seeds.extend(_subdivide(F, cell_turn, (grid[i], grid[j]), grid[1] - grid[0], c, SUBDIVIDE))
     return seeds

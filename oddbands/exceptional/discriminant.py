@@ -204,10 +204,31 @@ def _indicator(lattice, q, params):
             a, b, c, d = entries
             shape = np.broadcast_shapes(q.shape[:-1], *(np.shape(v) for v in values))
             return np.broadcast_to(((a - d) ** 2 + 4 * b * c).real, shape)
-    D = f(q, **params)
+    D = compiled_matrices(lattice, q, params)
     if lattice.dim == 2:
         return _disc2(D).real
     return _wave_indicator_from_eigs(np.linalg.eigvals(D))
+
+
+def compiled_matrices(lattice, q, params):
+    """D at wavevectors q (..., 2) and parameters (arrays that broadcast with q[..., 0])
+    validated at the entry: :func:`oddbands.numeric.numeric_dynamical_matrix`'s compiled
+    entries called directly (the inner loops of the searches call this thousands of times;
+    the public call would validate the same numbers each time)."""
+    f = numeric_dynamical_matrix(lattice)
+    raw = getattr(f, "_func", None)
+    m = lattice.dim
+    if raw is not None:
+        q = np.asarray(q, float)
+        values = [np.asarray(params[p], float) for p in lattice.parameters]
+        entries = raw(q[..., 0], q[..., 1], *values)
+        if isinstance(entries, (list, tuple)) and len(entries) == m * m:
+            shape = np.broadcast_shapes(q.shape[:-1], *(np.shape(v) for v in values))
+            out = np.empty(shape + (m, m), dtype=complex)
+            for k, e in enumerate(entries):
+                out[..., k // m, k % m] = e  # constant entries broadcast
+            return out
+    return f(q, **params)
 
 
 def _pair_block(M, lam, i, j):

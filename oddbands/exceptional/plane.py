@@ -17,10 +17,10 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..bz import fold, reciprocal_vectors
-from ..numeric import ParameterError, as_wavevectors, bracket_numbers, check_parameters, numeric_dynamical_matrix
+from ..numeric import ParameterError, as_wavevectors, bracket_numbers, check_parameters
 from .cells import grid_seeds
 from .charge import circle, discriminant_winding
-from .discriminant import _disc2, pair_discriminant
+from .discriminant import _disc2, compiled_matrices, pair_discriminant
 from .judge import _certify
 from .real_lines import _line_roots, _real_lines, _snap_to_real_line
 from .results import ConvergenceWarning, _ep_dataset
@@ -58,7 +58,7 @@ class _Plane:
         qq = np.stack([vals.get("qx", np.full(shape, self.q_fixed[0])),
                        vals.get("qy", np.full(shape, self.q_fixed[1]))], -1)
         pp = {**self.params, **{k: v for k, v in vals.items() if k not in ("qx", "qy")}}
-        return numeric_dynamical_matrix(self.lattice)(qq, **pp)
+        return compiled_matrices(self.lattice, qq, pp)  # validated once, in _plane
 
     def pair_disc(self, u):
         """The stable factor of the coalescing pair at one unit-box point."""
@@ -94,7 +94,7 @@ def _plane(lattice, names, q, region, params):
         q_fixed = as_wavevectors(q)
     else:
         q_fixed = np.zeros(2)
-    check_parameters(lattice, {**params, **{c: 0.0 for c in names if c not in ("qx", "qy")}})
+    values = check_parameters(lattice, {**params, **{c: 0.0 for c in names if c not in ("qx", "qy")}})
     if zone:
         b = reciprocal_vectors(lattice)
         origin = -0.5 * (b[0] + b[1])
@@ -112,7 +112,7 @@ def _plane(lattice, names, q, region, params):
         y0, y1 = bracket_numbers(ry, f"region for {names[1]!r}")
         origin = np.array([x0, y0], float)
         axes = np.array([[x1 - x0, 0.0], [0.0, y1 - y0]])
-    return _Plane(lattice, tuple(names), origin, axes, q_fixed, dict(params), zone)
+    return _Plane(lattice, tuple(names), origin, axes, q_fixed, {p: values[p] for p in params}, zone)
 
 
 def _newton(P, seed, size, iters, h=1e-7):
