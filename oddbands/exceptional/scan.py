@@ -22,7 +22,7 @@ from scipy import optimize
 
 from ..bz import bz_path
 from ..numeric import as_wavevectors, bracket_numbers, check_parameters, numeric_dynamical_matrix
-from .discriminant import _disc2, _wave_indicator_from_eigs
+from .discriminant import _disc2, _wave_indicator_from_eigs, compiled_matrices
 from .affine import AffinePair, compiled_entries
 from .judge import _certify_many, _reference_scale, generic_wavevector
 from .results import _ep_dataset
@@ -64,12 +64,11 @@ def _path_family(lattice, q, bracket, fixed):
     lo, hi = max(lo, 0.0), min(hi, s_end)  # the path ends there: no extrapolation past it
     if not hi > lo:
         raise ValueError(f"bracket {bracket!r} lies outside the path, whose coordinate runs over [0, {s_end}]")
-    check_parameters(lattice, fixed)
-    f = numeric_dynamical_matrix(lattice)
+    values = check_parameters(lattice, fixed)
     ref = _reference_scale(lattice, fixed)
 
-    def matrices(xs):
-        return f(_path_point(path_q, np.asarray(xs, float)), **fixed)
+    def matrices(xs):  # validated once, above
+        return compiled_matrices(lattice, _path_point(path_q, np.asarray(xs, float)), values)
 
     return _Family(matrices, lambda xs: np.full(np.shape(xs), ref), lo, hi, clipped)
 
