@@ -18,7 +18,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..numeric import numeric_dynamical_matrix
+from .discriminant import compiled_matrices
 from .judge import EXPONENT_TOL
 
 _EPS = float(np.finfo(float).eps)
@@ -28,24 +28,10 @@ _DELTAS = tuple(10.0 ** k for k in range(-10, -3))
 
 def compiled_entries(lattice, qs, values):
     """The entries of D, row by row, at k points: wavevectors qs (k, 2) and constants
-    ``values`` (name -> (k,) array), already validated at the entry. Returns k tuples of
-    Python complex numbers. The compiled function of
-    :func:`oddbands.numeric.numeric_dynamical_matrix` is called directly, once for all k
-    (its public call re-validates, which costs more than the evaluation)."""
-    f = numeric_dynamical_matrix(lattice)
+    ``values`` (name -> (k,) array), already validated at the entry, as k tuples of Python
+    complex numbers (:func:`oddbands.exceptional.discriminant.compiled_matrices`)."""
     qs = np.asarray(qs, float)
-    raw = getattr(f, "_func", None)
-    if raw is None:  # an evaluator without the compiled entry list: its public call
-        D = np.asarray(f(qs, **values)).reshape(len(qs), -1)
-        return [tuple(complex(e) for e in row) for row in D]
-    out = raw(qs[:, 0], qs[:, 1], *(np.asarray(values[p], float) for p in lattice.parameters))
-    k = len(qs)
-    if not (isinstance(out, (list, tuple)) and len(out) == lattice.dim ** 2):  # not a list of entries
-        D = np.asarray(f(qs, **values)).reshape(k, -1)
-        return [tuple(complex(e) for e in row) for row in D]
-    # constant entries come back as scalars
-    cols = [np.asarray(e).astype(complex).tolist() if np.ndim(e) else [complex(e)] * k for e in out]
-    return list(zip(*cols))
+    return [tuple(row) for row in compiled_matrices(lattice, qs, values).reshape(len(qs), -1).tolist()]
 
 
 def _kappa(a, b, c, d):
