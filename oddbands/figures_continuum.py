@@ -11,26 +11,9 @@ import numpy as np
 
 from ._atomic import atomic_path
 from ._figure_output import finish
+from .continuum import deformation_gradient
 from .library import triangular
-
-
-def _moduli_of(lattice, names, over, **fixed):
-    """Cauchy–Born moduli ``names`` of ``lattice`` as a function of one number x: the
-    parameters in ``over`` are ``coefficient * x`` (exact coefficients: int or Fraction),
-    those in ``fixed`` numbers. Returns ``x -> tuple of float arrays`` shaped like x."""
-    # TODO(lead): move to oddbands.moduli.moduli_function (a numeric view of cauchy_born's
-    # exact moduli along a parameter line); figures should only call it
-    import sympy as sp
-
-    from .moduli import cauchy_born
-    from .symbolic import parameter_symbol
-
-    x = sp.Symbol("x")
-    subs = {parameter_symbol(p): v for p, v in fixed.items()}
-    subs.update({parameter_symbol(p): sp.Rational(c.numerator, c.denominator) * x for p, c in over.items()})
-    m = cauchy_born(lattice).moduli
-    fs = [sp.lambdify(x, m[n].subs(subs)) for n in names]
-    return lambda v: tuple(np.broadcast_to(f(v), np.shape(v)).astype(float) for f in fs)
+from .moduli import moduli_function
 
 
 def fig4a(out: Path, fast=False):
@@ -50,7 +33,7 @@ def fig4a(out: Path, fast=False):
     At = np.linspace(-4.0, 4.0, 121 if fast else 481)
     pd = phase_diagram(Kt, At, mu_t)
     r = np.linspace(-2.5, 2.5, 201)
-    B, A, Ko = _moduli_of(triangular(), ("B", "A", "Ko"), {"ko": 1}, k=1)(r)  # k^o = r k, k = 1
+    B, A, Ko = moduli_function(triangular(), ("B", "A", "Ko"), {"ko": 1}, k=1)(r)  # k^o = r k, k = 1
     tri_K, tri_A = 2 * Ko / B, 2 * A / B
     kk = Kt[Kt != 0]
     fig, ax = plt.subplots(figsize=(5, 4.2))
@@ -85,7 +68,7 @@ def fig4c(out: Path, fast=False):
 
     lat = triangular()
     eta = eta_from_gamma(1.0, lat.n_sites, float(lat.area))
-    moduli = _moduli_of(lat, ("B", "mu", "A", "Ko"), {"ko": 1}, k=1)  # k^o = r k, k = 1
+    moduli = moduli_function(lat, ("B", "mu", "A", "Ko"), {"ko": 1}, k=1)  # k^o = r k, k = 1
     cases = {"below": 0.0, "at": 1 / np.sqrt(3), "above": 3.0}
     Ks = {label: stiffness_tensor(*(float(v) for v in moduli(r))) for label, r in cases.items()}
     lams = {(label, mode): complex(plane_wave(K, [1.0, 0.0], mode=mode, eta=eta).eigenvalue)
@@ -213,10 +196,7 @@ def _draw_mesh(ax, pts, shape, disp, grad):
     G = grad.reshape(shape + (2, 2))
     for i in range(1, shape[0] - 1, 2):
         for j in range(1, shape[1] - 1, 2):
-            # TODO(lead): move to oddbands.continuum.deformation_gradient (F from the displacement
-            # gradient: an index convention, owned by conventions/continuum, restated here)
-            F = np.eye(2) + G[i, j].T  # a circle mapped by x_n -> x_n + x_m u_mn
-            e = 0.03 * F @ circle
+            e = 0.03 * deformation_gradient(G[i, j]) @ circle  # the strain ellipse
             ax.plot(X[i, j, 0] + e[0], X[i, j, 1] + e[1], color="C3", lw=0.8)
     ax.set_aspect("equal")
     ax.set_xticks([]), ax.set_yticks([])

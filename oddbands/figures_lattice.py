@@ -12,7 +12,7 @@ from pathlib import Path
 import numpy as np
 
 from ._figure_output import finish
-from .figures_continuum import _moduli_of
+from .moduli import moduli_function
 from .library import triangular
 from .plotting import plot_bands
 from .spectra import bands
@@ -70,7 +70,7 @@ def fig2c(out: Path, fast=False):
     lat = honeycomb()
     k1, k2 = 9.6, 0.4
     # (B, μ, K^o) along the Fig. 2 family k1^o = x, k2^o = -x/6
-    mods = _moduli_of(lat, ("B", "mu", "Ko"), {"ko1": 1, "ko2": Fraction(-1, 6)}, k1=k1, k2=k2)
+    mods = moduli_function(lat, ("B", "mu", "Ko"), {"ko1": 1, "ko2": Fraction(-1, 6)}, k1=k1, k2=k2)
 
     def activity(t):  # the figure's abscissa |2K^o/B|
         B, _, Ko = mods(t)

@@ -40,7 +40,7 @@ from __future__ import annotations
 # names included, stays importable from here.
 from .cells import NEAR_ZERO, NEAR_ZERO_RATIO, SUBDIVIDE, _near_zero, _subdivide
 from .charge import discriminant_winding, ep_charge
-from .classify import classify
+from .kinds import classify
 from .discriminant import (_bond_keys, _complex_witness, _dims, _disc2, _indicator, _pair_block,
                            _wave_indicator_from_eigs, discriminant, discriminant_values, pair_discriminant,
                            real_characteristic_polynomial)
