@@ -69,14 +69,14 @@ that it covers the true error against mpmath on random lattices and hard cases.
 from __future__ import annotations
 
 import math
-from functools import lru_cache
 
 import numpy as np
 
 from . import conventions
 from .bz import fold
 from .lattice import Lattice
-from .numeric import numeric_dynamical_matrix
+from ._cache import cached
+from .evaluator.bloch import compiled_matrix, evaluator
 
 __all__ = ["SLOW_RTOL", "bond_arrays", "backward_error", "refine_slow", "error_bound", "condition_2x2", "slow_matrix"]
 
@@ -92,7 +92,7 @@ KAPPA_CHEAP = 100.0
 CHUNK = 1 << 14
 
 
-@lru_cache(maxsize=None)
+@cached(maxsize=128)
 def bond_arrays(lattice: Lattice):
     """Per-bond float data: tail and head indices, unit vectors, rest vectors, names."""
     tails = np.array([lattice.site_index(b.tail) for b in lattice.bonds])
@@ -178,8 +178,7 @@ def _general_bound(D, lam, eta):
 
 def _plain_bound(lattice, q, params, lam):
     """κη-type bound of every eigenvalue (N, m) at flat points ``q`` (N, 2)."""
-    f = numeric_dynamical_matrix(lattice)
-    D = f(q, **params).reshape(-1, lattice.dim, lattice.dim)
+    D = compiled_matrix(lattice)(q, params).reshape(-1, lattice.dim, lattice.dim)
     eta = backward_error(lattice, q, params)[:, None]
     if lattice.dim == 2:
         kappa, kg = condition_2x2(D)
@@ -200,11 +199,9 @@ def _plain_bound(lattice, q, params, lam):
     hard = np.flatnonzero(np.any(~(kappa <= KAPPA_CHEAP), axis=-1))
     if len(hard):
         Dh = D[hard]
-        from . import fast
-
-        if fast.inversion_permutation(lattice) is not None:
+        if evaluator(lattice).path == "real form":
             # the real form is a unitary similarity (same κ), and real eig is cheaper
-            Dh = fast.real_matrices(lattice, q[hard], {n: np.broadcast_to(np.asarray(v, float), (len(q),))[hard]
+            Dh = evaluator(lattice).real_matrices(q[hard], {n: np.broadcast_to(np.asarray(v, float), (len(q),))[hard]
                                                        for n, v in params.items()})
         out[hard] = _general_bound(Dh, lam[hard], eta[hard])
     return out
@@ -220,15 +217,15 @@ def _kernels(lattice, params_rows):
     return [_kernel(lattice, tuple(float(x) for x in row)) for row in params_rows]
 
 
-@lru_cache(maxsize=4096)
+@cached(maxsize=4096)
 def _kernel(lattice, row):
     """The slow basis at one parameter row (cached: every chunk of a sweep must use the
     very same basis, or results would depend on the chunking in the last bit)."""
-    f = numeric_dynamical_matrix(lattice, "site")
+    f = compiled_matrix(lattice, "site")
     names = lattice.parameters
     out = []
     for row in (row,):
-        D0 = f(np.zeros(2), **dict(zip(names, row)))
+        D0 = f(np.zeros(2), {n: np.float64(v) for n, v in zip(names, row)})
         U, s, Vh = np.linalg.svd(D0)
         z = int(np.sum(s <= KERNEL_RTOL * max(s.max(), np.finfo(float).tiny)))
         if z == 0 or z == lattice.dim:

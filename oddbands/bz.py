@@ -13,11 +13,11 @@ with the smallest polar angle in :math:`[0, 2\pi)` taking the label.
 from __future__ import annotations
 
 import math
-from functools import lru_cache
 
 import numpy as np
 import xarray as xr
 
+from ._cache import cached
 from .lattice import Lattice
 
 __all__ = ["reciprocal_vectors", "high_symmetry_points", "bz_path", "bz_grid", "brillouin_zone", "fold"]
@@ -74,7 +74,7 @@ def brillouin_zone(lattice: Lattice) -> np.ndarray:
     return _brillouin_zone(lattice).copy()
 
 
-@lru_cache(maxsize=256)
+@cached(maxsize=256)
 def _brillouin_zone(lattice):
     b, s = _unit_reciprocal(lattice)  # in units of the reciprocal vectors: any length scale
     return _zone(b) * s
@@ -126,7 +126,7 @@ def high_symmetry_points(lattice: Lattice) -> dict:
     return dict(_high_symmetry_points(lattice))  # tuples of floats: the copy is enough
 
 
-@lru_cache(maxsize=None)
+@cached(maxsize=256)
 def _high_symmetry_points(lattice):
     kind = _kind(lattice)
     b, scale = _unit_reciprocal(lattice)
@@ -164,14 +164,29 @@ def _labels(path):
     return [_ALIASES.get(p, p) for p in path]
 
 
+def _path_key(path):
+    """A hashable description of ``path``: ``("labels", labels)`` or ``("points", array bytes)``."""
+    if isinstance(path, str) or (isinstance(path, (list, tuple)) and path and all(isinstance(p, str) for p in path)):
+        return ("labels", tuple(_labels(path)))
+    from .validation import real_array
+
+    pts = real_array(path, "path points")
+    if pts.ndim != 2 or pts.shape[1] != 2:
+        raise ValueError(f"a path is labels (e.g. 'GMKG') or an array of points of shape (m, 2); got shape "
+                         f"{pts.shape}")
+    return ("points", np.ascontiguousarray(pts).tobytes())
+
+
 def bz_path(lattice: Lattice, path="GMKG", n=200) -> xr.DataArray:
-    """Wavevectors along a labelled path, spaced evenly in |q|.
+    """Wavevectors along a path through labelled points or given vertices, spaced evenly in |q|.
 
     Parameters
     ----------
     lattice : Lattice
-    path : str or sequence of str
-        Labels of :func:`high_symmetry_points`, e.g. ``"GMKG"`` or ``["G", "K'", "M"]``.
+    path : str, sequence of str, or array_like (m, 2)
+        Labels of :func:`high_symmetry_points`, e.g. ``"GMKG"`` or ``["G", "K'", "M"]``; or
+        the Cartesian vertices themselves (each labelled by the high-symmetry point it
+        is, else ``q0``, ``q1``, … by position).
     n : int
         Number of points (each segment gets intervals in proportion to its length, at
         least one; exactly ``n`` points unless there are more segments than ``n - 1``).
@@ -181,24 +196,62 @@ def bz_path(lattice: Lattice, path="GMKG", n=200) -> xr.DataArray:
     xarray.DataArray, dims ("q", "xy")
         Cartesian wavevectors; coords ``s`` (cumulative path length along ``q``), ``xy``.
         attrs ``path``, ``ticks`` (s at each vertex) and ``tick_labels`` (space-separated).
+        The construction is cached per (lattice, path, n); each call returns new arrays.
     """
-    labels = _labels(path)
-    if len(labels) < 2:
-        raise ValueError(f"a path needs at least two labels, got {labels}")
+    if not isinstance(n, (int, np.integer)) or isinstance(n, bool) or n < 2:
+        raise ValueError(f"n must be an integer >= 2, got {n!r}")
+    q, s, ticks, labels = _path_arrays(lattice, _path_key(path), int(n))
+    var = xr.Variable(("q", "xy"), q.copy(), fastpath=True)
+    coords = {"s": xr.Variable(("q",), s.copy(), fastpath=True), "xy": _xy_index()[1]}
+    out = xr.DataArray(var, coords=coords, name="q", indexes={"xy": _xy_index()[0]}, fastpath=True)
+    out.attrs.update(path="".join(labels), ticks=ticks.copy(), tick_labels=" ".join(labels))
+    return out
+
+
+@cached(maxsize=4)
+def _xy_index():
+    from xarray.core.indexes import PandasIndex
+
+    idx = PandasIndex(np.array(["x", "y"]), "xy")
+    return idx, idx.create_variables()["xy"]
+
+
+def _vertices(lattice, key):
+    """Vertex labels and coordinates (m, 2) of a path key."""
+    kind, value = key
+    if kind == "points":
+        verts = np.frombuffer(value, dtype=float).reshape(-1, 2)
+        try:
+            named = high_symmetry_points(lattice)
+        except ValueError:
+            named = {"G": (0.0, 0.0)}
+        scale = max(float(np.abs(reciprocal_vectors(lattice)).max()), np.finfo(float).tiny)
+        labels = []
+        for i, v in enumerate(verts):
+            hit = [k for k, p in named.items() if np.all(np.abs(np.asarray(p) - v) <= 1e-12 * scale)]
+            labels.append(hit[0] if hit else f"q{i}")
+        return labels, verts
+    labels = list(value)
     pts = high_symmetry_points(lattice)
     bad = [lab for lab in labels if lab not in pts]
     if bad:
         raise ValueError(f"unknown path label(s) {bad} for lattice {lattice.name!r}; known: {sorted(pts)}")
-    if not isinstance(n, (int, np.integer)) or n < 2:
-        raise ValueError(f"n must be an integer >= 2, got {n!r}")
+    return labels, np.array([pts[lab] for lab in labels], dtype=float).reshape(-1, 2)
+
+
+@cached(maxsize=256)
+def _path_arrays(lattice, key, n):
+    """``(q (n, 2), s (n,), ticks, labels)`` of a path (read-only: the cache hands them out)."""
+    labels, verts = _vertices(lattice, key)
+    if len(labels) < 2:
+        raise ValueError(f"a path needs at least two labels, got {labels}")
     unit = _unit_reciprocal(lattice)[1]
-    verts = np.array([pts[lab] for lab in labels]) / unit  # O(1) numbers for any length scale
+    verts = verts / unit  # O(1) numbers for any length scale
     seg = np.linalg.norm(np.diff(verts, axis=0), axis=1)
     if np.any(seg == 0):
         raise ValueError(f"path {labels} repeats a point in consecutive labels")
-    total = seg.sum()
     # largest-remainder apportionment of the n - 1 intervals, at least one per segment
-    share = (n - 1) * seg / total
+    share = (n - 1) * seg / seg.sum()
     counts = np.maximum(1, np.floor(share).astype(int))
     for i in np.argsort(-(share - np.floor(share))):
         if counts.sum() >= n - 1:
@@ -214,16 +267,9 @@ def bz_path(lattice: Lattice, path="GMKG", n=200) -> xr.DataArray:
     qs.append(verts[-1:])
     s.append([s0])
     q = np.concatenate(qs) * unit
-    s = [np.asarray(x) * unit for x in s]
-    seg = seg * unit
-    ticks = np.concatenate([[0.0], np.cumsum(seg)])
-    return xr.DataArray(
-        q,
-        dims=("q", "xy"),
-        coords={"s": ("q", np.concatenate(s)), "xy": ["x", "y"]},
-        name="q",
-        attrs={"path": "".join(labels), "ticks": ticks, "tick_labels": " ".join(labels)},
-    )
+    s = np.concatenate([np.asarray(x) * unit for x in s])
+    ticks = np.concatenate([[0.0], np.cumsum(seg * unit)])
+    return q, s, ticks, tuple(labels)
 
 
 def fold(lattice: Lattice, q):

@@ -33,7 +33,6 @@ import hashlib
 import importlib.util
 import os
 import sys
-from functools import lru_cache
 from itertools import permutations
 from pathlib import Path
 
@@ -42,7 +41,7 @@ import sympy as sp
 
 from . import conventions
 from .lattice import Lattice
-from .numeric import numeric_dynamical_matrix
+from ._cache import cached
 from .symbolic import dynamical_matrix, parameter_symbol, qx, qy
 
 __all__ = ["closed_form_2x2", "eigenvalues_2x2", "inversion_permutation", "real_form", "numeric_real_form",
@@ -93,7 +92,7 @@ def cache_dir():
     return Path(base) / "oddbands"
 
 
-@lru_cache(maxsize=None)
+@cached(maxsize=1)
 def _generator_fingerprint():
     return hashlib.sha256(Path(__file__).read_bytes()).hexdigest()
 
@@ -141,29 +140,27 @@ def generated_module(kind, lattice, generate):
         return mod, False
 
 
-def _args(lattice):
-    return (qx, qy, *(parameter_symbol(p) for p in lattice.parameters))
+@cached(maxsize=64)
+def closed_form_exprs(lattice: Lattice):
+    r"""Sympy ``[T, Disc, Det, B2, S]`` of a one-site lattice's (real) D(q).
 
-
-@lru_cache(maxsize=None)
-def closed_form_2x2(lattice: Lattice):
-    """Lambdified ``(T, Disc, Det)`` of a one-site lattice's D(q), broadcasting.
-
-    Returns a callable ``f(qx, qy, *params) -> (T, Disc, Det)`` (arguments sorted as in
-    :func:`oddbands.numeric_dynamical_matrix`) and the three sympy expressions.
+    T, Disc = :math:`(D_{00}-D_{11})^2 + 4D_{01}D_{10}` and Det give the eigenvalues;
+    :math:`B_2 = \|D - \tfrac{T}2\|_F^2 = \tfrac12(D_{00}-D_{11})^2 + D_{01}^2 + D_{10}^2` the
+    condition number and :math:`S = \sum_b \|K_b\|_F\,4\sin^2(\mathbf q\cdot\mathbf d_b/2)`
+    the backward error :math:`\eta = 8\epsilon S` of :mod:`oddbands.accuracy` (every bond
+    of a one-site lattice joins the site to its own image).
     """
-    exprs = _closed_form_exprs(lattice)
-    func = sp.lambdify(_args(lattice), exprs, modules="numpy", cse=True)
-    return func, exprs
-
-
-@lru_cache(maxsize=None)
-def _closed_form_exprs(lattice):
     D = dynamical_matrix(lattice)
     if D.shape != (2, 2):
         raise ValueError(f"closed_form_2x2 needs a one-site lattice; {lattice.name!r} has {lattice.n_sites}")
-    return [D[0, 0] + D[1, 1], (D[0, 0] - D[1, 1]) ** 2 + 4 * D[0, 1] * D[1, 0],
-            D[0, 0] * D[1, 1] - D[0, 1] * D[1, 0]]
+    a, b, c, d = D[0, 0], D[0, 1], D[1, 0], D[1, 1]
+    weight = []
+    for bond in lattice.bonds:
+        dv = lattice.bond_vector(bond)
+        nK = sp.sqrt(parameter_symbol(bond.k) ** 2 + parameter_symbol(bond.ko) ** 2)
+        weight.append(nK * 4 * sp.sin((qx * dv[0] + qy * dv[1]) / 2) ** 2)
+    return [a + d, (a - d) ** 2 + 4 * b * c, a * d - b * c,
+            sp.Rational(1, 2) * (a - d) ** 2 + b ** 2 + c ** 2, sp.Add(*weight)]
 
 
 def _roots_numpy(T, disc, det):
@@ -184,80 +181,59 @@ def _roots_numpy(T, disc, det):
     return out
 
 
-def eigenvalues_2x2(lattice: Lattice, q, params, *, use_numba=None, gamma=None):
-    """Eigenvalues (..., 2), band-sorted, of a one-site lattice without forming D.
+def bound_numpy(disc, b2, s):
+    r"""The 2x2 error bound of :mod:`oddbands.accuracy` from Disc, :math:`B_2` and S (numpy).
 
-    ``q`` (..., 2) float array; ``params`` {name: array broadcastable to q[..., 0]}.
-    One-site D(q) is real, so T, Disc and Det are real. ``use_numba`` (default: when
-    available and the sweep is not tiny) runs the fused compiled kernel of
-    :func:`kernel_source`; otherwise numpy in cache-sized blocks. With ``gamma``, also
-    returns ω = -iλ/γ (``conventions`` item 4), written by the same pass.
-    Scalar parameters are read in place (stride 0), never copied to the sweep's length.
+    :math:`\eta = 8\epsilon S`, :math:`\kappa g = \sqrt{|\mathrm{Disc}|/2 + B_2}`,
+    :math:`\kappa = \kappa g/\sqrt{|\mathrm{Disc}|}`, bound :math:`\min(\kappa\eta,
+    4\sqrt{\eta(\kappa g + \eta)})` (the first term infinite at an EP, Disc = 0).
+    The compiled kernel computes the same expression point by point.
     """
-    names = lattice.parameters
-    shape = np.broadcast_shapes(q.shape[:-1], *(np.shape(params[p]) for p in names))
-    n = int(np.prod(shape))
-    out = np.empty((n, 2), dtype=complex)
-    om = np.empty((n, 2), dtype=complex) if gamma is not None else out
-    if use_numba is None:
-        use_numba = HAVE_NUMBA and (n > NUMPY_MAX or _loaded_kernel(lattice))
-    if use_numba and n:
-        # views, not copies: a 1e7-point sweep must not duplicate its wavevectors
-        qb = q.reshape(-1, 2) if q.shape[:-1] == shape else np.broadcast_to(q, shape + (2,)).reshape(-1, 2)
-        pargs = []
-        for p in names:
-            v = np.asarray(params[p], float)
-            if v.size == 1:
-                pargs += [v.reshape(1), 0]
-            else:
-                pargs += [np.ascontiguousarray(np.broadcast_to(v, shape).reshape(-1)), 1]
-        kern = _kernel(lattice, use_parallel(n))
-        kern(qb[:, 0], qb[:, 1], *pargs, 1.0 if gamma is None else float(gamma), out, om, gamma is not None)
-    elif n:
-        qb = np.broadcast_to(q, shape + (2,)).reshape(-1, 2)
-        pb = [np.broadcast_to(np.asarray(params[p], float), shape).reshape(-1) for p in names]
-        block = _module_2x2(lattice).block
-        for start in range(0, n, BLOCK):
-            sl = slice(start, start + BLOCK)
-            T, disc, det = block(qb[sl, 0], qb[sl, 1], *(p[sl] for p in pb))
-            m = qb[sl].shape[0]
-            out[sl] = _roots_numpy(*(np.broadcast_to(np.asarray(x, float), (m,)) for x in (T, disc, det)))
-        if gamma is not None:
-            om[:] = conventions.omega_from_eigenvalue(out, gamma)
-    if gamma is None:
-        return out.reshape(shape + (2,))
-    return out.reshape(shape + (2,)), om.reshape(shape + (2,))
+    eta = EPS8 * s
+    ad = np.abs(disc)
+    kg = np.sqrt(0.5 * ad + b2)
+    second = 4.0 * np.sqrt(eta * (kg + eta))
+    with np.errstate(divide="ignore", invalid="ignore"):
+        first = np.where(ad > 0, kg / np.sqrt(np.where(ad > 0, ad, 1.0)) * eta, np.inf)
+    return np.minimum(first, second)
+
+
+#: 4 m ε for m = 2: the eigensolver backward-error constant of oddbands.accuracy
+EPS8 = 8 * np.finfo(float).eps
 
 
 def _kernel_body(lattice):
-    """Scalar code of T, disc, det at one point (indented 8), and the parameter count."""
+    """Scalar code of T, disc, det, b2, s at one point (indented 8), the renamed expressions and the
+    parameter count."""
     from sympy.printing.pycode import PythonCodePrinter
 
-    exprs = _closed_form_exprs(lattice)
+    exprs = closed_form_exprs(lattice)
     names = lattice.parameters
     rename = {qx: sp.Symbol("_qx"), qy: sp.Symbol("_qy"),
               **{parameter_symbol(p): sp.Symbol(f"_p{i}") for i, p in enumerate(names)}}
     exprs = [e.xreplace(rename) for e in exprs]
-    reps, (T, disc, det) = sp.cse(exprs, symbols=sp.numbered_symbols("_c"))
+    reps, final = sp.cse(exprs, symbols=sp.numbered_symbols("_c"))
     pr = PythonCodePrinter({"standard": "python3"})
     lines = [f"        {pr.doprint(sym)} = {pr.doprint(val)}" for sym, val in reps]
-    lines += [f"        T = {pr.doprint(T)}", f"        disc = {pr.doprint(disc)}", f"        det = {pr.doprint(det)}"]
+    lines += [f"        {name} = {pr.doprint(e)}" for name, e in zip(("T", "disc", "det", "b2", "s"), final)]
     return lines, exprs, len(names)
 
 
 def kernel_source(lattice: Lattice, loop="prange", name="kernel"):
     """Python source of the fused 2x2 kernel (scalar maths per q-point; compiled by numba).
 
-    Generated from the sympy trace, discriminant and determinant after common
+    Generated from the sympy expressions of :func:`closed_form_exprs` after common
     subexpression elimination. Every symbol is renamed (``_qx``, ``_qy``, ``_p0``…) so
     no user-supplied name reaches the code; only sympy-printed numbers and ``math``.
-    Arguments: ``QX, QY, P0, S0, P1, S1, …, G, OUT, OM, WITH_OMEGA`` with each parameter
-    read as ``P[i * S]`` (stride 0 for a scalar), γ = ``G``; ω = -iλ/γ goes to ``OM``.
+    Arguments: ``QX, QY, P0, S0, P1, S1, …, G, OUT, OM, WITH_OMEGA, BOUND, WITH_BOUND``
+    with each parameter read as ``P[i * S]`` (stride 0 for a scalar), γ = ``G``. One pass
+    writes λ to ``OUT`` (N, 2), ω = -iλ/γ (by a multiply with 1/γ) to ``OM`` and the
+    error bound of :func:`bound_numpy` to ``BOUND`` (N, 2) float.
     """
     body, _, npar = _kernel_body(lattice)
     pargs = [x for i in range(npar) for x in (f"P{i}", f"S{i}")]
-    args = ", ".join(["QX", "QY", *pargs, "G", "OUT", "OM", "WITH_OMEGA"])
-    lines = [f"def {name}({args}):", f"    for i in {loop}(QX.shape[0]):",
+    args = ", ".join(["QX", "QY", *pargs, "G", "OUT", "OM", "WITH_OMEGA", "BOUND", "WITH_BOUND"])
+    lines = [f"def {name}({args}):", "    GI = 1.0 / G", f"    for i in {loop}(QX.shape[0]):",
              "        _qx = QX[i]", "        _qy = QY[i]"]
     lines += [f"        _p{i} = P{i}[i * S{i}]" for i in range(npar)]
     lines += body
@@ -270,16 +246,25 @@ def kernel_source(lattice: Lattice, loop="prange", name="kernel"):
               "            OUT[i, 0] = lo",
               "            OUT[i, 1] = hi",
               "            if WITH_OMEGA:",
-              "                OM[i, 0] = complex(0.0, -lo / G)",
-              "                OM[i, 1] = complex(0.0, -hi / G)",
+              "                OM[i, 0] = complex(0.0, -lo * GI)",
+              "                OM[i, 1] = complex(0.0, -hi * GI)",
               "        else:",
               "            r = 0.5 * math.sqrt(-disc)",
               "            h = 0.5 * T",
               "            OUT[i, 0] = complex(h, -r)",
               "            OUT[i, 1] = complex(h, r)",
               "            if WITH_OMEGA:",
-              "                OM[i, 0] = complex(-r / G, -h / G)",
-              "                OM[i, 1] = complex(r / G, -h / G)"]
+              "                OM[i, 0] = complex(-r * GI, -h * GI)",
+              "                OM[i, 1] = complex(r * GI, -h * GI)",
+              "        if WITH_BOUND:",
+              f"            eta = {float(EPS8)!r} * s",
+              "            ad = abs(disc)",
+              "            kg = math.sqrt(0.5 * ad + b2)",
+              "            bnd = 4.0 * math.sqrt(eta * (kg + eta))",
+              "            if ad > 0.0:",
+              "                bnd = min(kg / math.sqrt(ad) * eta, bnd)",
+              "            BOUND[i, 0] = bnd",
+              "            BOUND[i, 1] = bnd"]
     return "\n".join(lines) + "\n"
 
 
@@ -287,59 +272,45 @@ def _numpy_source(lattice):
     from sympy.printing.numpy import NumPyPrinter
 
     _, exprs, npar = _kernel_body(lattice)
-    reps, (T, disc, det) = sp.cse(exprs, symbols=sp.numbered_symbols("_c"))
+    reps, final = sp.cse(exprs, symbols=sp.numbered_symbols("_c"))
     pr = NumPyPrinter({"standard": "python3"})
     args = ", ".join(["_qx", "_qy", *(f"_p{i}" for i in range(npar))])
     lines = [f"def block({args}):"]
     lines += [f"    {pr.doprint(sym)} = {pr.doprint(val)}" for sym, val in reps]
-    lines += [f"    return ({pr.doprint(T)}, {pr.doprint(disc)}, {pr.doprint(det)})"]
+    lines += [f"    return ({', '.join(pr.doprint(e) for e in final)})"]
     return "\n".join(lines) + "\n"
 
 
-def _source_2x2(lattice):
+def source_2x2(lattice: Lattice):
+    """The whole generated module of a one-site lattice: the numpy ``block`` and the serial and
+    parallel kernels of :func:`kernel_source` (compiled by :mod:`oddbands.evaluator.bloch`)."""
     return "\n".join([f"# generated by oddbands.fast for lattice {lattice.name!r}; do not edit",
                        "import math", "import numpy", "prange = range  # replaced by numba.prange before compiling",
                        "", _numpy_source(lattice), kernel_source(lattice, "range", "kernel_serial"),
                        kernel_source(lattice, "prange", "kernel_parallel")])
 
 
-@lru_cache(maxsize=None)
-def _module_2x2(lattice: Lattice):
-    return generated_module("2x2", lattice, lambda: _source_2x2(lattice))[0]
+def cache_key(kind, lattice):
+    """The on-disk key of generated source ``kind`` for ``lattice`` (see the module docstring)."""
+    return _cache_key(kind, lattice)
 
 
-_KERNELS = {}
-
-
-def _loaded_kernel(lattice):
-    return any(key[0] == lattice for key in _KERNELS)
-
-
-def _kernel(lattice: Lattice, parallel=True):
-    key = (lattice, bool(parallel))
-    if key not in _KERNELS:
-        mod, on_disk = generated_module("2x2", lattice, lambda: _source_2x2(lattice))
-        numba = _numba()
-        mod.prange = numba.prange
-        fn = mod.kernel_parallel if parallel else mod.kernel_serial
-        _KERNELS[key] = numba.njit(parallel=bool(parallel), fastmath=False, cache=on_disk)(fn)
-    return _KERNELS[key]
-
-
-@lru_cache(maxsize=None)
+@cached(maxsize=64)
 def inversion_permutation(lattice: Lattice):
     """The site permutation P with ``D_site(q)* = P D_site(q) P`` for all q and parameters,
     or None (checked numerically at random q and parameters, to round-off)."""
+    from .evaluator.bloch import compiled_matrix
+
     n = lattice.n_sites
     if n > 6:
         return None
-    f = numeric_dynamical_matrix(lattice, "site")
+    f = compiled_matrix(lattice, "site")
     rng = np.random.default_rng(0)
     samples = []
     for _ in range(3):
-        q = rng.uniform(-4, 4, 2)
-        p = {name: rng.uniform(0.3, 1.7) for name in lattice.parameters}
-        samples.append(f(q, **p))
+        q = rng.uniform(-4, 4, (1, 2))
+        p = {name: np.array([rng.uniform(0.3, 1.7)]) for name in lattice.parameters}
+        samples.append(f(q, p)[0])
     for perm in permutations(range(n)):
         P = np.kron(np.eye(n)[list(perm)], np.eye(2))
         if all(np.allclose(np.conj(D), P @ D @ P, atol=1e-12 * np.abs(D).max()) for D in samples):
@@ -347,7 +318,7 @@ def inversion_permutation(lattice: Lattice):
     return None
 
 
-@lru_cache(maxsize=None)
+@cached(maxsize=64)
 def real_form(lattice: Lattice):
     r"""Real sympy matrix :math:`D_r = S^{-1}D_{\rm site}S`, :math:`S = (1 + iP)/\sqrt2`, and S.
 
@@ -359,31 +330,56 @@ def real_form(lattice: Lattice):
     n = lattice.n_sites
     P = sp.kronecker_product(sp.Matrix(n, n, lambda i, j: 1 if perm[i] == j else 0), sp.eye(2))
     S = (sp.eye(2 * n) + sp.I * P) / sp.sqrt(2)
-    Sinv = (sp.eye(2 * n) - sp.I * P) / sp.sqrt(2)  # P² = 1
     D = dynamical_matrix(lattice, "site")
     # S^{-1} D S = (D + PDP)/2 + i(DP - PD)/2 = Re D - (Im D) P, since PDP = D*: only the
     # real and imaginary parts of each entry are needed (no simplification; it took ~10 s)
     parts = [sp.expand_complex(e) for e in D]
     re = sp.Matrix(D.shape[0], D.shape[1], [sp.re(e) for e in parts])
     im = sp.Matrix(D.shape[0], D.shape[1], [sp.im(e) for e in parts])
-    del Sinv
     return re - im * P, S
 
 
-@lru_cache(maxsize=None)
-def numeric_real_form(lattice: Lattice):
-    """Lambdified real form: ``f(qx, qy, *params) -> list of entries`` and the numeric S."""
-    Dr, S = real_form(lattice)
-    func = sp.lambdify(_args(lattice), list(Dr), modules="numpy", cse=True)
-    return func, np.array(S.evalf(), dtype=complex)
+# -- compiled forms: they live in oddbands.evaluator.bloch (the one numeric seam); these
+# names are kept for callers and tests that import them from here
+def eigenvalues_2x2(lattice: Lattice, q, params, *, use_numba=None, gamma=None):
+    """Eigenvalues (..., 2) of a one-site lattice; see :meth:`BlochEvaluator.eigenvalues_2x2`
+    (with ``gamma``, also ω = -iλ/γ)."""
+    from .evaluator import evaluator
+
+    lam, om, _ = evaluator(lattice).eigenvalues_2x2(q, params, use_numba=use_numba, gamma=gamma)
+    return lam if gamma is None else (lam, om)
 
 
 def real_matrices(lattice: Lattice, q, params):
-    """The real form D_r at q (N, 2) as a float array (N, m, m)."""
-    func, _ = numeric_real_form(lattice)
-    m = lattice.dim
-    entries = func(q[..., 0], q[..., 1], *(params[p] for p in lattice.parameters))
-    out = np.empty(q.shape[:-1] + (m, m))
-    for (i, j), e in zip(np.ndindex(m, m), entries):
-        out[..., i, j] = e
-    return out
+    """The real form D_r at q (..., 2) as a float array (..., m, m)."""
+    from .evaluator import evaluator
+
+    return evaluator(lattice).real_matrices(q, params)
+
+
+def numeric_real_form(lattice: Lattice):
+    """Lambdified real form ``f(qx, qy, *params) -> entries`` and the numeric S."""
+    from .evaluator.bloch import compiled_real_form
+
+    return compiled_real_form(lattice)
+
+
+def closed_form_2x2(lattice: Lattice):
+    """Lambdified ``(T, Disc, Det)`` of a one-site lattice's D(q), broadcasting, and the sympy
+    expressions (arguments sorted: ``qx, qy, *parameters``)."""
+    from .evaluator.bloch import compiled_closed_form
+
+    return compiled_closed_form(lattice)
+
+
+def _kernel(lattice: Lattice, parallel=True):
+    """The compiled λ/ω kernel without the bound (arguments as before the fused bound)."""
+    from .evaluator.bloch import numba_kernel
+
+    fused = numba_kernel(lattice, parallel=parallel)
+    nobound = np.empty((1, 2))
+
+    def kernel(*args):
+        return fused(*args, nobound, False)
+
+    return kernel

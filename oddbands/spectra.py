@@ -18,10 +18,12 @@ import xarray as xr
 from . import conventions
 from .bz import bz_grid, bz_path
 from .lattice import Lattice
-from .numeric import as_wavevectors, check_parameters, numeric_dynamical_matrix
+from . import _layout
+from .evaluator.bloch import compiled_matrix, evaluator, omega_into
 from ._scale import scale_free
+from .validation import check_parameters
 
-__all__ = ["spectrum", "bands", "stability", "eig_sorted"]
+__all__ = ["spectrum", "bands", "stability", "eig_sorted", "eigenvalues"]
 
 #: Matrices per batched eigen-solve: bounds temporary memory (~30 MB for 6x6).
 CHUNK = 1 << 14
@@ -57,7 +59,7 @@ def _eig_raw(D, vectors):
     return np.linalg.eigvals(D).astype(complex), None
 
 
-def eig_sorted(D, vectors=False):
+def eig_sorted(D, *, vectors=False):
     """Eigenvalues (and right/left eigenvectors) of a stack of matrices, in band order.
 
     Parameters
@@ -91,42 +93,17 @@ def _refine_acoustic(lattice, q, params, lam, V, gauge):
     return refine_slow(lattice, q, params, lam, V, gauge)
 
 
-def _q_dataarray(q):
-    """Wavevectors as a DataArray with a trailing 'xy' dim and named q dims."""
-    if isinstance(q, xr.DataArray):
-        if "xy" not in q.dims or q.sizes["xy"] != 2:
-            raise ValueError(f"a wavevector DataArray needs a dim 'xy' of length 2; has dims {q.dims}")
-        q = q.transpose(..., "xy")
-        as_wavevectors(q.values)
-        return q
-    arr = as_wavevectors(q)
-    lead = arr.shape[:-1]
-    dims = () if not lead else ("q",) if len(lead) == 1 else tuple(f"q{i + 1}" for i in range(len(lead)))
-    return xr.DataArray(arr, dims=dims + ("xy",), coords={"xy": ["x", "y"]})
+#: Results with more entries than this get ``omega`` computed on first access (a 1e7-point
+#: 4-band sweep would otherwise hold a second 640 MB array that most callers never read).
+LAZY_OMEGA = 1 << 22
 
-
-def _parameter_dataarrays(lattice, params, qdims):
-    check_parameters(lattice, {k: (v.values if isinstance(v, xr.DataArray) else v) for k, v in params.items()})
-    out = {}
-    for name, v in params.items():
-        if isinstance(v, xr.DataArray):
-            da = v.astype(float)
-        else:
-            arr = np.asarray(v, dtype=float)
-            if arr.ndim == 0:
-                da = xr.DataArray(arr)
-            elif arr.ndim == 1:
-                da = xr.DataArray(arr, dims=(name,), coords={name: arr})
-            else:
-                raise ValueError(
-                    f"parameter {name}: give a scalar, a 1-D array (a swept dim named {name!r}) "
-                    f"or an xarray.DataArray, not an array of shape {arr.shape}"
-                )
-        clash = set(da.dims) & set(qdims)
-        if clash:
-            raise ValueError(f"parameter {name} uses dims {sorted(clash)} that the wavevectors use")
-        out[name] = da
-    return out
+_ATTRS = {
+    "eigenvalue": {"long_name": "eigenvalue λ of D(q)", "definition": "D u = λ u; u ∝ exp(-λ t/γ)"},
+    "error_bound": {"long_name": "error estimate of λ", "definition": "oddbands.accuracy.error_bound"},
+    "omega": {"long_name": "complex frequency ω", "definition": "ω = -i λ / γ"},
+    "right": {"long_name": "right eigenvectors (columns)"},
+    "left": {"long_name": "left eigenvectors (columns), left^H right = 1"},
+}
 
 
 @scale_free({"eigenvalue": 1, "omega": 1, "error_bound": 1})
@@ -144,31 +121,34 @@ def spectrum(lattice: Lattice, q, *, vectors=False, gamma=1.0, gauge=conventions
         dims ``q1, q2``; a DataArray (e.g. from :func:`bz_path`, :func:`bz_grid`) keeps
         its dims and coords.
     vectors : bool
-        Also return right and biorthonormal left eigenvectors.
+        Also return right and biorthonormal left eigenvectors. The eigenvalues are the
+        same numbers (bit for bit) as without vectors.
     gamma : float
         Drag coefficient γ, only used for ``omega``.
     gauge : {"cell", "site"}
         Bloch gauge of the eigenvectors (eigenvalues do not depend on it).
     omega : bool
-        Include ``omega`` (a second array as large as ``eigenvalue``; drop it for huge sweeps).
+        Include ``omega``. For results of more than ``LAZY_OMEGA`` entries (n x n
+        lattices) it is computed from ``eigenvalue`` on first access, not stored upfront.
     fast : bool
-        Use the fast paths of :mod:`oddbands.fast` (closed-form 2x2 eigenvalues; the real
+        Use the fast routes of the lattice's :class:`~oddbands.evaluator.BlochEvaluator`
+        (closed-form 2x2 eigenvalues, error bounds and ω in one compiled pass; the real
         form of inversion-symmetric lattices, solved on all cores). ``False`` runs the
         general solver on D(q) itself (the reference the fast paths are tested against).
     accurate_gamma : bool
         Near Γ, where the slow eigenvalues (one per mode of the kernel of D(0): the
         translations and any floppy mode) fall below ``oddbands.accuracy.SLOW_RTOL`` of the
         largest, recompute them from the stable slow-subspace blocks
-        (:func:`_refine_acoustic`), so that λ/|q|² keeps full relative accuracy down to
-        |q| ~ 1e-8 and below for multi-site lattices too (kagome's twist included). A general eigensolver alone has
-        absolute error ε‖D‖ there: at |q| = 1e-8 it returns noise, even spurious
-        instabilities. Single-site lattices need nothing: their D(q) is itself stable.
+        (:func:`oddbands.accuracy.refine_slow`), so that λ/|q|² keeps full relative
+        accuracy down to |q| ~ 1e-8 and below for multi-site lattices too (kagome's twist
+        included). A general eigensolver alone has absolute error ε‖D‖ there: at
+        |q| = 1e-8 it returns noise, even spurious instabilities. Single-site lattices
+        need nothing: their D(q) is itself stable.
     error_bound : bool
         Include ``error_bound`` (default): a first-order a-posteriori estimate of
         \|λ_computed - λ_exact\| per eigenvalue (:mod:`oddbands.accuracy` documents it:
         the backward error times the eigenvalue condition number from left and right
         vectors, with the square-root regime at EPs and the slow-subspace bound near Γ).
-        Turning it off saves its cost (``benchmarks/REPORT.md``) on huge sweeps.
     **params : float, 1-D array or xarray.DataArray
         One value per parameter of the lattice. A 1-D array sweeps a dim named after the
         parameter; DataArrays bring their own dims. All broadcast against ``q``.
@@ -177,10 +157,9 @@ def spectrum(lattice: Lattice, q, *, vectors=False, gamma=1.0, gauge=conventions
     -------
     xarray.Dataset
         ``eigenvalue`` λ (..., band), ``error_bound`` (..., band) and ``omega`` = -iλ/γ;
-        with ``vectors``, ``right`` and
-        ``left`` (..., component, band). Dims: parameter dims, then q dims, then matrix
-        dims. Coords ``qx``, ``qy`` and every parameter. attrs record the lattice,
-        parameters, gauge, γ and the conventions version.
+        with ``vectors``, ``right`` and ``left`` (..., component, band). Dims: parameter
+        dims, then q dims, then matrix dims. Coords ``qx``, ``qy`` and every parameter.
+        attrs record the lattice, parameters, gauge, γ and the conventions version.
 
     Examples
     --------
@@ -200,114 +179,131 @@ def spectrum(lattice: Lattice, q, *, vectors=False, gamma=1.0, gauge=conventions
                               error_bound=error_bound, **params)
     if not np.isfinite(gamma) or gamma <= 0:
         raise ValueError(f"gamma must be a positive finite number, got {gamma!r}")
-    qda = _q_dataarray(q)
-    qdims = tuple(d for d in qda.dims if d != "xy")
-    pdas = _parameter_dataarrays(lattice, params, qdims)
-    qx_da, qy_da = qda.sel(xy="x", drop=True), qda.sel(xy="y", drop=True)
-    names = list(pdas)
-    *pb, qxb, qyb = xr.broadcast(*(pdas[n] for n in names), qx_da, qy_da)
-    dims = qxb.dims
-    shape = qxb.shape
-    m = lattice.dim
-    if all(pdas[n].ndim == 0 for n in names):
-        flat_q = qda.values.reshape(-1, 2)  # a view: huge sweeps must not copy their wavevectors
-    else:
-        flat_q = np.stack([qxb.values.ravel(), qyb.values.ravel()], axis=-1)
-    N = flat_q.shape[0]
-    # scalars as stride-0 views: no parameter array as long as the sweep is built
-    flat_p = {n: (b.values.ravel() if pdas[n].ndim else np.broadcast_to(pdas[n].values, (N,)))
-              for n, b in zip(names, pb)}
-    om = None
-    if fast and m == 2 and not vectors:
-        from . import fast as _fast
+    g = _layout.grid(lattice, q, params)
+    raw = _compute(lattice, g, vectors=vectors, gamma=gamma, gauge=gauge, accurate_gamma=accurate_gamma,
+                   omega=omega, use_fast=fast, bound=error_bound)
+    return _assemble(lattice, g, raw, gauge, gamma)
 
-        # one compiled pass writes λ and ω; scalar constants are read in place, not copied
-        p2 = {n: (pdas[n].values if pdas[n].ndim == 0 else flat_p[n]) for n in names}
-        res = _fast.eigenvalues_2x2(lattice, flat_q, p2, gamma=gamma if omega else None)
-        lam, om = res if omega else (res, None)
-    elif vectors:
-        lam, right, left = _solve(lattice, flat_q, flat_p, True, gauge, accurate_gamma, fast)
+
+def _compute(lattice, g, *, vectors, gamma, gauge, accurate_gamma, omega, use_fast, bound):
+    """Raw result arrays ``{name: (N, ...) array}`` at the flat points of grid ``g``.
+
+    Eigenvalues come from one route whether or not vectors are asked for: the closed form
+    for one-site lattices (``use_fast``), else the values-only solve; with ``vectors`` the
+    eigenvector solve's columns are matched to those eigenvalues.
+    """
+    m = lattice.dim
+    out = {}
+    if use_fast and m == 2:
+        # one compiled pass writes λ, ω and the bound; scalar constants are read in place
+        p2 = {n: (np.float64(g.scalars[n]) if n in g.scalars else g.flat_p[n]) for n in lattice.parameters}
+        lam, om, bnd = evaluator(lattice).eigenvalues_2x2(g.flat_q, p2, gamma=gamma if omega else None, bound=bound)
+        out["eigenvalue"], out["error_bound"] = lam, bnd
+        if omega:
+            out["omega"] = om
     else:
-        lam = _solve(lattice, flat_q, flat_p, False, gauge, accurate_gamma, fast)
-    coords = {n: c for n, c in qxb.coords.items()}
-    coords["qx"] = (dims, qxb.values)
-    coords["qy"] = (dims, qyb.values)
-    for n in names:
-        if pdas[n].ndim == 0:
-            coords[n] = float(pdas[n])
-    coords["band"] = np.arange(m)
-    data = {
-        "eigenvalue": (dims + ("band",), lam.reshape(shape + (m,)),
-                       {"long_name": "eigenvalue λ of D(q)", "definition": "D u = λ u; u ∝ exp(-λ t/γ)"}),
-    }
-    if error_bound:
-        data["error_bound"] = (dims + ("band",), _error_bound(lattice, flat_q, flat_p, lam).reshape(shape + (m,)),
-                               {"long_name": "error estimate of λ", "definition": "oddbands.accuracy.error_bound"})
-    if omega:
-        if om is None:
-            # ω = -iλ/γ (conventions.omega_from_eigenvalue) component by component, written in
-            # place: (Im λ/γ, -Re λ/γ) with no full-size temporaries (a 1e7 sweep's peak)
-            om = np.empty_like(lam)
-            np.divide(lam.imag, gamma, out=om.real)
-            np.divide(lam.real, -gamma, out=om.imag)
-        data["omega"] = (dims + ("band",), om.reshape(shape + (m,)),
-                         {"long_name": "complex frequency ω", "definition": "ω = -i λ / γ"})
+        lam = out["eigenvalue"] = _solve(lattice, g.flat_q, g.flat_p, False, gauge, accurate_gamma, use_fast)
+        if bound:
+            from .accuracy import error_bound
+
+            out["error_bound"] = error_bound(lattice, g.flat_q, g.flat_p, lam)
+        if omega:
+            out["omega"] = None  # from λ, at assembly (lazily for huge results)
     if vectors:
-        comp = dims + ("component", "band")
-        data["right"] = (comp, right.reshape(shape + (m, m)), {"long_name": "right eigenvectors (columns)"})
-        data["left"] = (comp, left.reshape(shape + (m, m)),
-                        {"long_name": "left eigenvectors (columns), left^H right = 1"})
-        coords["component"] = np.arange(m)
-        coords["site"] = ("component", [s.name for s in lattice.sites for _ in range(2)])
-        coords["axis"] = ("component", ["x", "y"] * lattice.n_sites)
-    scalars = {n: float(pdas[n]) for n in names if pdas[n].ndim == 0}
+        lam_v, right, left = _solve(lattice, g.flat_q, g.flat_p, True, gauge, accurate_gamma, use_fast)
+        out["right"], out["left"] = _match_columns(lam, lam_v, right, left)
+    return {k: v for k, v in out.items() if v is not None or k == "omega"}
+
+
+def _match_columns(lam, lam_v, right, left):
+    """Reorder eigenvector columns so that column n belongs to ``lam[:, n]`` (the values-only
+    route) rather than to ``lam_v[:, n]`` (the vector solve's own eigenvalues): the two agree
+    to round-off, but near a tie of the band order they may be sorted differently."""
+    d = np.abs(lam[:, :, None] - lam_v[:, None, :])
+    perm = np.argmin(d, axis=-1)
+    m = lam.shape[-1]
+    ok = np.all(np.sort(perm, axis=-1) == np.arange(m), axis=-1) & np.any(perm != np.arange(m), axis=-1)
+    if np.any(ok):
+        idx = np.flatnonzero(ok)
+        right[idx] = np.take_along_axis(right[idx], perm[idx][:, None, :], axis=-1)
+        left[idx] = np.take_along_axis(left[idx], perm[idx][:, None, :], axis=-1)
+    return right, left
+
+
+def _assemble(lattice, g, raw, gauge, gamma):
+    """The result Dataset from the raw arrays of :func:`_compute` (no re-validation)."""
+    m = lattice.dim
+    lam = raw["eigenvalue"]
+    data = {"eigenvalue": (("band",), lam, _ATTRS["eigenvalue"])}
+    if "error_bound" in raw:
+        data["error_bound"] = (("band",), raw["error_bound"], _ATTRS["error_bound"])
+    if "omega" in raw:
+        om = raw["omega"]
+        if om is None and lam.size > LAZY_OMEGA:
+            om = _layout.lazy(lambda x: omega_into(x, gamma), [lam], complex, g.shape + (m,))
+        elif om is None:
+            om = omega_into(lam, gamma)
+        data["omega"] = (("band",), om, _ATTRS["omega"])
+    extra, matrix_dims = None, ("band",)
+    if "right" in raw:
+        data["right"] = (("component", "band"), raw["right"], _ATTRS["right"])
+        data["left"] = (("component", "band"), raw["left"], _ATTRS["left"])
+        matrix_dims = ("band", "component")
+        extra = {"site": xr.Variable(("component",), [s.name for s in lattice.sites for _ in range(2)]),
+                 "axis": xr.Variable(("component",), ["x", "y"] * lattice.n_sites)}
     attrs = {
         "lattice": lattice.name,
-        "parameters": json.dumps(scalars),
-        "swept": " ".join(n for n in names if pdas[n].ndim > 0),
+        "parameters": json.dumps(g.scalars),
+        "swept": " ".join(g.swept),
         "gauge": gauge,
         "gamma": float(gamma),
         "conventions": conventions.CONVENTIONS_VERSION,
         "band_order": "ascending Re λ, ties by Im λ",
+        **g.q_attrs,
     }
-    attrs.update({k: v for k, v in qda.attrs.items()})
-    return xr.Dataset(data, coords=coords, attrs=attrs)
+    return _layout.dataset(g, data, attrs, matrix_dims=matrix_dims, m=m, extra=extra)
 
 
-def _error_bound(lattice, flat_q, flat_p, lam):
-    """Per-eigenvalue error estimate (N, m) of the computed ``lam``: kept apart from the
-    solver so that any fast path is bounded the same way (:func:`oddbands.accuracy.error_bound`)."""
-    from .accuracy import error_bound
+def _eig_real_batch(A):
+    """Eigenvalues (N, n) complex of real matrices A (N, n, n) float64, unsorted.
 
-    return error_bound(lattice, flat_q, flat_p, lam)
+    The single call site of the real-form eigensolver (the compiled small-matrix solver of
+    ``oddbands._smalleig`` is wired in here); real arithmetic returns exact conjugate pairs.
+    """
+    return np.linalg.eigvals(A).astype(complex)
+
+
+def eigenvalues(lattice: Lattice, flat_q, flat_p, *, gauge=conventions.DEFAULT_GAUGE, accurate_gamma=True,
+                fast=True):
+    """Band-sorted eigenvalues λ (N, m) at flat, already validated points: the raw-array inner
+    path of :func:`spectrum` (same routes, same numbers), for callers that validated once.
+
+    Parameters
+    ----------
+    flat_q : float (N, 2); flat_p : {name: float array broadcastable to (N,)}
+    """
+    return _solve(lattice, flat_q, flat_p, False, gauge, accurate_gamma, fast)
 
 
 def _solve(lattice, flat_q, flat_p, vectors, gauge, accurate_gamma, use_fast):
-    """Eigenpairs at flattened points: fast paths where they apply, else the general solver."""
-    from . import fast
+    """Eigenpairs at flattened points: fast paths where they apply, else the general solver.
 
+    ``flat_q`` (N, 2) and ``flat_p`` ``{name: (N,) view}`` validated by the caller. Returns
+    λ (N, m) sorted, and with ``vectors`` also right and left vectors (N, m, m).
+    """
     N, m = flat_q.shape[0], lattice.dim
+    ev = evaluator(lattice, gauge)
     if use_fast and m == 2 and not vectors:
-        return fast.eigenvalues_2x2(lattice, flat_q, flat_p)
-    real = use_fast and m > 2 and fast.inversion_permutation(lattice) is not None
-    f = numeric_dynamical_matrix(lattice, gauge)
+        return ev.eigenvalues_2x2(flat_q, flat_p)[0]
+    real = use_fast and m > 2 and ev.path == "real form"
     lam = np.empty((N, m), dtype=complex)
-    if vectors:
-        right = np.empty((N, m, m), dtype=complex)
-        left = np.empty((N, m, m), dtype=complex)
+    right = np.empty((N, m, m), dtype=complex) if vectors else None
+    left = np.empty((N, m, m), dtype=complex) if vectors else None
 
     def chunk(start):
         sl = slice(start, start + CHUNK)
         pchunk = {n: v[sl] for n, v in flat_p.items()}
-        if real:
-            raw, V = _eig_raw(fast.real_matrices(lattice, flat_q[sl], pchunk), vectors)
-            if V is not None:
-                V = fast.numeric_real_form(lattice)[1] @ V  # site gauge
-                if gauge == "cell":
-                    ph = conventions.bloch_phase(flat_q[sl][:, None, :], lattice.float_positions()[None])
-                    V = np.repeat(ph, 2, axis=-1)[..., None] * V
-        else:
-            raw, V = _eig_raw(f(flat_q[sl], **pchunk), vectors)
+        raw, V = _eig_chunk(lattice, ev, flat_q[sl], pchunk, vectors, real, gauge)
         if accurate_gamma:
             _refine_acoustic(lattice, flat_q[sl], pchunk, raw, V, gauge)
         if vectors:
@@ -324,6 +320,21 @@ def _solve(lattice, flat_q, flat_p, vectors, gauge, accurate_gamma, use_fast):
         for start in starts:
             chunk(start)
     return (lam, right, left) if vectors else lam
+
+
+def _eig_chunk(lattice, ev, q, p, vectors, real, gauge):
+    """Raw (unsorted) eigenvalues, and right vectors in ``gauge`` if ``vectors``, of one chunk."""
+    if not real:
+        return _eig_raw(ev.matrix(q, p), vectors)
+    Dr = ev.real_matrices(q, p)
+    if not vectors:
+        return _eig_real_batch(Dr), None
+    lam, V = np.linalg.eig(Dr)
+    V = ev.similarity @ V.astype(complex)  # site gauge
+    if gauge == "cell":
+        ph = conventions.bloch_phase(q[:, None, :], lattice.float_positions()[None])
+        V = np.repeat(ph, 2, axis=-1)[..., None] * V
+    return lam.astype(complex), V
 
 
 def bands(lattice: Lattice, path="GMKG", n=200, *, connect=False, **kwargs):
@@ -404,48 +415,28 @@ def stability(lattice: Lattice, n=48, *, refine=True, rtol=0.0, **params):
     for p, v in values.items():
         if v.ndim:
             raise ValueError(f"stability takes scalar parameters; {p} has shape {v.shape}")
-    grid = bz_grid(lattice, n)
-    ds = spectrum(lattice, grid, omega=False, **params)
-    re = ds.eigenvalue.real.values
-    scale = float(np.abs(ds.eigenvalue).max())
-    bound = ds.error_bound.values + rtol * scale
-    at_gamma = (np.hypot(ds.qx, ds.qy) == 0).values
-    certified_grid = float(np.min(re + bound))  # < 0: some mode certainly grows
-    neutral_grid = float(np.min(np.where(at_gamma[..., None], np.inf, re - bound)))
-    re_min = np.where(at_gamma, np.inf, re[..., 0])
-    idx = np.unravel_index(int(np.argmin(re_min)), re_min.shape)
-    best_q = np.array([float(ds.qx.values[idx]), float(ds.qy.values[idx])])
-    best = float(re_min[idx])
-    f = numeric_dynamical_matrix(lattice)
+    ds = spectrum(lattice, bz_grid(lattice, n), omega=False, **params)
+    scan = _grid_scan(ds, rtol)
+    best_q = scan["q"]
     if refine:
-        from scipy import optimize  # here, not at import: scipy.optimize costs ~0.5 s to load
-
-        def objective(qv):
-            return float(eig_sorted(f(qv, **params))[0].real)
-
-        res = optimize.minimize(objective, best_q, method="Nelder-Mead",
-                                options={"xatol": 1e-10, "fatol": 1e-14 * max(scale, 1.0)})
-        if res.fun < best and np.hypot(*res.x) > 0:
-            best_q = res.x
+        best_q = _refine_minimum(lattice, values, best_q, scan["re_min"], scan["scale"])
     at = spectrum(lattice, best_q, omega=False, **params)
-    lam, b = at.eigenvalue.values, at.error_bound.values + rtol * scale
+    lam, b = at.eigenvalue.values, at.error_bound.values + rtol * scan["scale"]
     band = int(np.argmin(lam.real))
-    if float(lam.real[band]) > best:  # the grid point stays the least stable one found
-        best_q = np.array([float(ds.qx.values[idx]), float(ds.qy.values[idx])])
-        lam, b = ds.eigenvalue.values[idx], bound[idx]
+    if float(lam.real[band]) > scan["re_min"]:  # the grid point stays the least stable one found
+        best_q, lam, b = scan["q"], scan["lam"], scan["bound"]
         band = int(np.argmin(lam.real))
-    best = float(lam.real[band])  # reported from the bounded spectrum, not the plain search
-    certified = min(certified_grid, float(np.min(lam.real + b)))
-    neutral = min(neutral_grid, float(np.min(lam.real - b)))
+    certified = min(scan["certified"], float(np.min(lam.real + b)))
+    neutral = min(scan["neutral"], float(np.min(lam.real - b)))
     verdict = "unstable" if certified < 0 else ("marginal" if neutral <= 0 else "stable")
     return xr.Dataset(
         {
-            "min_re": best,
+            "min_re": float(lam.real[band]),  # from the bounded spectrum, not the plain search
             "qx": float(best_q[0]),
             "qy": float(best_q[1]),
             "band": band,
             "error_bound": float(b[band]),
-            "max_abs": scale,
+            "max_abs": scan["scale"],
             "verdict": verdict,
             "marginal": verdict == "marginal",
             "stable": verdict != "unstable",
@@ -453,3 +444,35 @@ def stability(lattice: Lattice, n=48, *, refine=True, rtol=0.0, **params):
         attrs={"lattice": lattice.name, "parameters": json.dumps({p: float(v) for p, v in values.items()}),
                "grid": n, "conventions": conventions.CONVENTIONS_VERSION},
     )
+
+
+def _grid_scan(ds, rtol):
+    """The zone-grid part of :func:`stability`: the least stable grid point off Γ (its q, λ and
+    bounds), the scale max|λ|, and the grid's certified (min Re λ + b) and neutral
+    (min Re λ - b off Γ) margins."""
+    re = ds.eigenvalue.real.values
+    scale = float(np.abs(ds.eigenvalue).max())
+    bound = ds.error_bound.values + rtol * scale
+    at_gamma = (np.hypot(ds.qx, ds.qy) == 0).values
+    re_min = np.where(at_gamma, np.inf, re[..., 0])
+    idx = np.unravel_index(int(np.argmin(re_min)), re_min.shape)
+    return {"q": np.array([float(ds.qx.values[idx]), float(ds.qy.values[idx])]), "re_min": float(re_min[idx]),
+            "lam": ds.eigenvalue.values[idx], "bound": bound[idx], "scale": scale,
+            "certified": float(np.min(re + bound)),  # < 0: some mode certainly grows
+            "neutral": float(np.min(np.where(at_gamma[..., None], np.inf, re - bound)))}
+
+
+def _refine_minimum(lattice, values, q0, best, scale):
+    """Nelder–Mead on the smallest Re λ(q) from grid point ``q0``; the minimiser if it beats
+    ``best`` away from Γ, else ``q0``."""
+    from scipy import optimize  # here, not at import: scipy.optimize costs ~0.5 s to load
+
+    f = compiled_matrix(lattice)
+    p = {n: np.float64(v) for n, v in values.items()}
+
+    def objective(qv):
+        return float(eig_sorted(f(qv, p))[0].real)
+
+    res = optimize.minimize(objective, q0, method="Nelder-Mead",
+                            options={"xatol": 1e-10, "fatol": 1e-14 * max(scale, 1.0)})
+    return res.x if res.fun < best and np.hypot(*res.x) > 0 else q0

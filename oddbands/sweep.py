@@ -22,7 +22,7 @@ from . import conventions
 from .bz import bz_grid
 from .lattice import Lattice
 from ._scale import scale_free
-from .numeric import check_parameters
+from ._layout import parameter_dataarrays, q_dataarray
 
 __all__ = ["sweep", "wave_fraction_sweep"]
 
@@ -37,13 +37,12 @@ def _require_dask():
 
 def _block_eigenvalues(qx, qy, *params, lattice, names, gauge):
     """One block: flatten, solve with the package's paths, restore the block's shape."""
-    from .spectra import _solve
+    from .spectra import eigenvalues
 
     shape = np.broadcast_shapes(qx.shape, qy.shape, *(p.shape for p in params))
     q = np.stack([np.broadcast_to(qx, shape).ravel(), np.broadcast_to(qy, shape).ravel()], axis=-1)
     p = {n: np.broadcast_to(v, shape).ravel() for n, v in zip(names, params)}
-    lam = _solve(lattice, q, p, False, gauge, True, True)
-    return lam.reshape(shape + (lattice.dim,))
+    return eigenvalues(lattice, q, p, gauge=gauge).reshape(shape + (lattice.dim,))
 
 
 @scale_free({"eigenvalue": 1})
@@ -69,36 +68,34 @@ def sweep(lattice: Lattice, q, *, chunks=None, client=None, compute=True,
         ``eigenvalue`` on (parameter dims, q dims, ``band``), attrs as :func:`oddbands.spectrum`.
     """
     _require_dask()
-    from .spectra import _parameter_dataarrays, _q_dataarray
-
-    qda = _q_dataarray(q)
+    qda = q_dataarray(q)
     qdims = tuple(d for d in qda.dims if d != "xy")
-    pdas = _parameter_dataarrays(lattice, params, qdims)
+    pdas = parameter_dataarrays(lattice, params, qdims)  # validated: every name present and finite
     names = list(lattice.parameters)
-    missing = [n for n in names if n not in pdas]
-    if missing:
-        check_parameters(lattice, {n: 0.0 for n in pdas})  # raises the clear message
     chunks = dict(chunks or {})
     qx = qda.sel(xy="x", drop=True)
     qy = qda.sel(xy="y", drop=True)
-    order = list(pdas)
-    args = [pdas[n] for n in names]
-    # put every input on dask with the requested chunks (dims not named stay whole)
-    def chunked(da):
+
+    def chunked(da):  # every input on dask with the requested chunks (dims not named stay whole)
         return da.chunk({d: chunks.get(d, -1) for d in da.dims}) if da.dims else da
 
     lam = xr.apply_ufunc(
-        _block_eigenvalues, chunked(qx), chunked(qy), *(chunked(a) for a in args),
+        _block_eigenvalues, chunked(qx), chunked(qy), *(chunked(pdas[n]) for n in names),
         kwargs={"lattice": lattice, "names": names, "gauge": gauge},
         output_core_dims=[["band"]], dask="parallelized", output_dtypes=[complex],
         dask_gufunc_kwargs={"output_sizes": {"band": lattice.dim}},
     )
-    dims = [d for d in order if pdas[d].ndim] + [d for d in lam.dims if d not in pdas and d != "band"]
-    dims = [d for d in dims if d in lam.dims]
-    lam = lam.transpose(*dict.fromkeys([*dims, *lam.dims]))
-    ds = xr.Dataset({"eigenvalue": lam}, coords={"band": np.arange(lattice.dim)},
+    # dims as in spectrum: swept parameters (in the order given), then the q dims, then band
+    dims = [d for n in pdas if pdas[n].ndim for d in pdas[n].dims] + list(qdims)
+    lam = lam.transpose(*dict.fromkeys([d for d in dims if d in lam.dims] + list(lam.dims)))
+    lead = tuple(d for d in lam.dims if d != "band")
+    # coords as in spectrum: qx, qy on the result's leading dims, each scalar parameter
+    qxb, qyb = (b.transpose(*lead) for b in xr.broadcast(qx, qy, *(pdas[n] for n in pdas if pdas[n].ndim))[:2])
+    scalars = {n: float(v) for n, v in pdas.items() if v.ndim == 0}
+    coords = {"band": np.arange(lattice.dim), "qx": (lead, qxb.values), "qy": (lead, qyb.values), **scalars}
+    ds = xr.Dataset({"eigenvalue": lam}, coords=coords,
                     attrs={"lattice": lattice.name, "gauge": gauge, "conventions": conventions.CONVENTIONS_VERSION,
-                           "parameters": json.dumps({n: float(v) for n, v in pdas.items() if v.ndim == 0})})
+                           "parameters": json.dumps(scalars)})
     if not compute:
         return ds
     if client is not None:
@@ -108,7 +105,7 @@ def sweep(lattice: Lattice, q, *, chunks=None, client=None, compute=True,
 
 def _count_waves(ratios, n, lattice, spring, block):
     """Number of zone-grid points with a complex pair, for each ratio (one task)."""
-    from .spectra import _solve
+    from .spectra import eigenvalues
 
     grid = bz_grid(lattice, n).values.reshape(-1, 2)
     fam = lattice.families
@@ -117,7 +114,7 @@ def _count_waves(ratios, n, lattice, spring, block):
     q = grid[lo:hi]
     for i, r in enumerate(ratios):
         p = {**{k: np.full(len(q), spring[k]) for k in fam}, **{ko: np.full(len(q), r * spring[k]) for k, ko in fam.items()}}
-        lam = _solve(lattice, q, p, False, conventions.DEFAULT_GAUGE, False, True)
+        lam = eigenvalues(lattice, q, p, accurate_gamma=False)
         scale = np.abs(lam).max(axis=-1, keepdims=True)
         counts[i] = int(np.count_nonzero(np.any(np.abs(lam.imag) > 1e-12 * scale, axis=-1)))
     return counts

@@ -1,0 +1,214 @@
+"""The outer layer of the spectra: validated inputs in, one xarray Dataset out.
+
+:func:`grid` validates wavevectors and parameters once and flattens them to the raw
+arrays the compiled evaluators take (``flat_q`` (N, 2), parameters as length-N views,
+scalars read in place with stride 0); :func:`dataset` wraps the raw result arrays into an
+``xarray.Dataset`` without re-validating them (``xr.Variable(..., fastpath=True)`` and the
+Dataset's direct constructor; about 10x cheaper than the public constructor, which
+re-checks every variable, for the same object). Nothing between the two touches xarray.
+
+Coordinates: parameter dims, then q dims, then matrix dims; ``qx``, ``qy`` on the q dims
+(views of the wavevectors, not copies), each scalar parameter as a 0-d coordinate, every
+coordinate of a wavevector DataArray (path coordinate ``s``, grid fractions) kept.
+"""
+from __future__ import annotations
+
+from typing import NamedTuple
+
+import numpy as np
+import xarray as xr
+
+from ._cache import cached
+from .validation import as_wavevectors, check_parameters
+
+__all__ = ["Grid", "grid", "dataset", "lazy", "q_dataarray", "parameter_dataarrays"]
+
+
+class Grid(NamedTuple):
+    """Validated, flattened inputs of a spectrum.
+
+    dims, shape : the result's leading dims and their sizes (parameter dims, then q dims)
+    flat_q : float (N, 2); flat_p : {name: float (N,) view}; scalars : {name: float}
+    variables, indexes : coordinates (xarray Variables) and their indexes
+    swept : names of swept parameters; q_attrs : attrs of a wavevector DataArray
+    """
+
+    dims: tuple
+    shape: tuple
+    flat_q: np.ndarray
+    flat_p: dict
+    scalars: dict
+    variables: dict
+    indexes: dict
+    swept: tuple
+    q_attrs: dict
+
+
+def _var(dims, data, attrs=None):
+    return xr.Variable(dims, data, attrs, fastpath=True)
+
+
+def _q_dims(lead):
+    return () if not lead else ("q",) if len(lead) == 1 else tuple(f"q{i + 1}" for i in range(len(lead)))
+
+
+def _wavevector_array(q):
+    """Validated (..., 2) array of q, its dims, coordinate variables, indexes and attrs."""
+    if not isinstance(q, xr.DataArray):
+        arr = as_wavevectors(q)
+        return arr, _q_dims(arr.shape[:-1]), {}, {}, {}
+    if "xy" not in q.dims or q.sizes["xy"] != 2:
+        raise ValueError(f"a wavevector DataArray needs a dim 'xy' of length 2; has dims {q.dims}")
+    q = q.transpose(..., "xy")
+    arr = as_wavevectors(q.values)
+    keep = {k: v for k, v in q.coords.variables.items() if "xy" not in v.dims}
+    idx = {k: v for k, v in q.xindexes.items() if k in keep}
+    return arr, tuple(d for d in q.dims if d != "xy"), keep, idx, dict(q.attrs)
+
+
+def grid(lattice, q, params) -> Grid:
+    """Validate and flatten ``q`` and ``params`` once (see the module docstring).
+
+    Scalar parameters take a direct route (no xarray broadcasting); 1-D arrays (a swept dim
+    named after the parameter) and DataArrays are broadcast by xarray against ``q``.
+
+    Raises
+    ------
+    ParameterError, ValueError
+        Unknown, missing or non-finite parameters; malformed wavevectors; clashing dims.
+    """
+    if any(isinstance(v, xr.DataArray) or np.ndim(v) > 0 for v in params.values()):
+        return _broadcast_grid(lattice, q, params)
+    values = check_parameters(lattice, params)
+    arr, dims, variables, indexes, attrs = _wavevector_array(q)
+    flat_q = arr.reshape(-1, 2)
+    N = flat_q.shape[0]
+    scalars = {n: float(v) for n, v in values.items()}
+    variables = dict(variables)
+    variables["qx"], variables["qy"] = _var(dims, arr[..., 0]), _var(dims, arr[..., 1])
+    for n, v in scalars.items():
+        variables[n] = _var((), np.float64(v))
+    flat_p = {n: np.broadcast_to(values[n], (N,)) for n in lattice.parameters}
+    return Grid(dims, arr.shape[:-1], flat_q, flat_p, scalars, variables, dict(indexes), (), attrs)
+
+
+def parameter_dataarrays(lattice, params, qdims):
+    """Validated parameters as DataArrays: scalars 0-d, a 1-D array on a dim named after the
+    parameter, DataArrays as given (dims must not clash with the wavevectors' ``qdims``)."""
+    check_parameters(lattice, {k: (v.values if isinstance(v, xr.DataArray) else v) for k, v in params.items()})
+    out = {}
+    for name, v in params.items():
+        if isinstance(v, xr.DataArray):
+            da = v.astype(float)
+        else:
+            arr = np.asarray(v, dtype=float)
+            if arr.ndim == 0:
+                da = xr.DataArray(arr)
+            elif arr.ndim == 1:
+                da = xr.DataArray(arr, dims=(name,), coords={name: arr})
+            else:
+                raise ValueError(
+                    f"parameter {name}: give a scalar, a 1-D array (a swept dim named {name!r}) "
+                    f"or an xarray.DataArray, not an array of shape {arr.shape}"
+                )
+        clash = set(da.dims) & set(qdims)
+        if clash:
+            raise ValueError(f"parameter {name} uses dims {sorted(clash)} that the wavevectors use")
+        out[name] = da
+    return out
+
+
+def q_dataarray(q):
+    """Wavevectors as a validated DataArray with a trailing 'xy' dim and named q dims."""
+    arr, dims, variables, indexes, attrs = _wavevector_array(q)
+    if isinstance(q, xr.DataArray):
+        return q.transpose(..., "xy")
+    return xr.DataArray(arr, dims=dims + ("xy",), coords={"xy": ["x", "y"]})
+
+
+def _broadcast_grid(lattice, q, params):
+    qda = q_dataarray(q)
+    qdims = tuple(d for d in qda.dims if d != "xy")
+    pdas = parameter_dataarrays(lattice, params, qdims)
+    names = list(pdas)
+    *pb, qxb, qyb = xr.broadcast(*(pdas[n] for n in names), qda.sel(xy="x", drop=True), qda.sel(xy="y", drop=True))
+    if all(pdas[n].ndim == 0 for n in names):
+        flat_q = qda.values.reshape(-1, 2)  # a view: huge sweeps must not copy their wavevectors
+    else:
+        flat_q = np.stack([qxb.values.ravel(), qyb.values.ravel()], axis=-1)
+    N = flat_q.shape[0]
+    # scalars as stride-0 views: no parameter array as long as the sweep is built
+    flat_p = {n: (b.values.ravel() if pdas[n].ndim else np.broadcast_to(pdas[n].values, (N,)))
+              for n, b in zip(names, pb)}
+    variables = dict(qxb.coords.variables)
+    indexes = dict(qxb.xindexes)
+    variables["qx"], variables["qy"] = _var(qxb.dims, qxb.values), _var(qxb.dims, qyb.values)
+    scalars = {n: float(pdas[n]) for n in names if pdas[n].ndim == 0}
+    for n, v in scalars.items():
+        variables[n] = _var((), np.float64(v))
+    swept = tuple(n for n in names if pdas[n].ndim > 0)
+    return Grid(qxb.dims, qxb.shape, flat_q, flat_p, scalars, variables, indexes, swept, dict(qda.attrs))
+
+
+@cached(maxsize=64)
+def _range_index(name, m):
+    """The index variable ``name`` = 0..m-1 and its index (shared: both are immutable)."""
+    from xarray.core.indexes import PandasIndex
+
+    idx = PandasIndex(np.arange(m), name)
+    return idx, idx.create_variables()[name]
+
+
+def dataset(g: Grid, data: dict, attrs: dict, *, matrix_dims=("band",), m=1, extra=None) -> xr.Dataset:
+    """The result Dataset from raw arrays, without re-validation.
+
+    Parameters
+    ----------
+    g : Grid
+    data : {name: (trailing dims, array of shape (N, *trailing sizes) or (*g.shape, ...), attrs)}
+    attrs : dict
+    matrix_dims : dims of length ``m`` given a range index (``band``, ``component``)
+    extra : {name: xarray.Variable}, more coordinates (on matrix dims)
+    """
+    variables = dict(g.variables)
+    indexes = dict(g.indexes)
+    sizes = dict(zip(g.dims, g.shape))
+    for d in matrix_dims:
+        indexes[d], variables[d] = _range_index(d, m)
+        sizes[d] = m
+    variables.update(extra or {})
+    coord_names = set(variables)
+    for name, (trailing, arr, vattrs) in data.items():
+        shape = g.shape + tuple(sizes[d] for d in trailing)
+        arr = arr if isinstance(arr, xr.core.indexing.ExplicitlyIndexed) else arr.reshape(shape)
+        variables[name] = xr.Variable(g.dims + trailing, arr, vattrs, fastpath=True)
+    try:
+        return xr.Dataset._construct_direct(variables, coord_names, sizes, dict(attrs), indexes)
+    except AttributeError:  # pragma: no cover - an xarray without the direct constructor
+        return xr.Dataset({k: v for k, v in variables.items() if k not in coord_names},
+                          coords={k: variables[k] for k in coord_names}, attrs=attrs)
+
+
+class _Lazy(xr.backends.BackendArray):
+    """A read-only array computed from others on access (``fn(*arrays at key)``)."""
+
+    def __init__(self, fn, arrays, dtype):
+        self.fn, self.arrays = fn, arrays
+        self.shape, self.dtype = arrays[0].shape, np.dtype(dtype)
+
+    def __getitem__(self, key):
+        from xarray.core import indexing
+
+        return indexing.explicit_indexing_adapter(key, self.shape, indexing.IndexingSupport.BASIC, self._raw)
+
+    def _raw(self, key):
+        return self.fn(*(np.asarray(a[key]) for a in self.arrays))
+
+
+def lazy(fn, arrays, dtype, shape):
+    """Data for :func:`dataset` computed by ``fn`` from ``arrays`` (reshaped to ``shape``) on first
+    access and kept (a huge sweep never holds it unless it is used)."""
+    from xarray.core import indexing
+
+    arrays = [a.reshape(shape) for a in arrays]
+    return indexing.MemoryCachedArray(indexing.LazilyIndexedArray(_Lazy(fn, arrays, dtype)))

@@ -1,0 +1,282 @@
+r"""Compiled Bloch matrices: every numeric evaluation of D(q) is compiled here.
+
+One :class:`BlochEvaluator` per (lattice, gauge) says what it was built from and which
+route its sweeps take:
+
+* ``"closed-form 2x2"`` (one site per cell): the fused kernel of
+  :func:`oddbands.fast.kernel_source` writes λ, ω = -iλ/γ and the error bound of
+  :mod:`oddbands.accuracy` in one pass into preallocated arrays (numba; numpy in
+  cache-sized blocks for tiny sweeps or without numba);
+* ``"real form"`` (inversion symmetry): :math:`D_r = S^{-1}D_{\rm site}S` real, solved by
+  real eigensolvers (:func:`oddbands.fast.real_form` derives it);
+* ``"general"``: the lambdified complex D(q) itself.
+
+Everything compiled from sympy goes through this module: :func:`compiled_matrix` (D in
+either gauge, or the translation basis), :func:`compiled_real_form`,
+:func:`compiled_closed_form` and :func:`numba_kernel`. The functions here take validated
+float arrays (wavevectors (..., 2), parameters ``{name: array broadcastable}``): the
+public entry points validate once (:mod:`oddbands.validation`), inner loops call these
+directly.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+import sympy as sp
+
+from .. import conventions, fast
+from .._cache import cached
+from ..lattice import Lattice
+from ..symbolic import dynamical_matrix, parameter_symbol, qx, qy, translation_basis_matrix
+
+__all__ = ["BlochEvaluator", "evaluator", "compiled_matrix", "compiled_real_form", "compiled_closed_form",
+           "numba_kernel", "omega_into"]
+
+
+def _args(lattice):
+    """Argument order of every compiled function: ``qx, qy, *sorted parameters``."""
+    return (qx, qy, *(parameter_symbol(p) for p in lattice.parameters))
+
+
+def _fill(entries, shape, m, dtype):
+    """Entries of a lambdified m x m matrix into one (shape, m, m) array (constants and
+    lower-rank entries broadcast by numpy)."""
+    out = np.empty(shape + (m, m), dtype=dtype)
+    for (i, j), e in zip(np.ndindex(m, m), entries):
+        out[..., i, j] = e
+    return out
+
+
+@dataclass(frozen=True)
+class LambdifiedMatrix:
+    """A sympy matrix lambdified (common subexpressions shared) as ``f(q, params)``.
+
+    Attributes
+    ----------
+    matrix : sympy.ImmutableMatrix
+        The symbolic source.
+    args : tuple of sympy.Symbol
+        ``qx, qy, *sorted parameters``.
+    names : tuple of str
+        The parameter names in that order.
+    func : callable
+        The generated numpy function ``func(qx, qy, *params) -> list of entries``.
+    """
+
+    matrix: sp.Matrix = field(repr=False)
+    args: tuple
+    names: tuple
+    func: object = field(repr=False, compare=False)
+    dtype: type = complex
+
+    def __call__(self, q, params):
+        """D at wavevectors ``q`` (..., 2) and parameter arrays broadcastable to ``q[..., 0]``:
+        (broadcast shape, m, m). No validation (callers validated once)."""
+        inputs = [q[..., 0], q[..., 1], *(params[p] for p in self.names)]
+        shape = np.broadcast_shapes(*(np.shape(x) for x in inputs))
+        return _fill(self.func(*inputs), shape, self.matrix.shape[0], self.dtype)
+
+
+def _lambdify(lattice, M, dtype=complex):
+    func = sp.lambdify(_args(lattice), list(M), modules="numpy", cse=True)
+    return LambdifiedMatrix(sp.ImmutableMatrix(M), _args(lattice), tuple(lattice.parameters), func, dtype)
+
+
+@cached(maxsize=64)
+def compiled_matrix(lattice: Lattice, gauge: str = conventions.DEFAULT_GAUGE):
+    """D(q) of ``lattice`` in ``gauge`` (``"cell"``, ``"site"``; ``"translations"`` for
+    :func:`oddbands.symbolic.translation_basis_matrix`) as a :class:`LambdifiedMatrix`."""
+    if gauge == "translations":
+        return _lambdify(lattice, translation_basis_matrix(lattice))
+    return _lambdify(lattice, dynamical_matrix(lattice, gauge))
+
+
+@cached(maxsize=64)
+def compiled_real_form(lattice: Lattice):
+    """The real form D_r (:func:`oddbands.fast.real_form`) as a float :class:`LambdifiedMatrix`
+    and the numeric similarity S (complex, (m, m)) with D_site = S D_r S^{-1}."""
+    Dr, S = fast.real_form(lattice)
+    return _lambdify(lattice, Dr, float), np.array(S.evalf(), dtype=complex)
+
+
+@cached(maxsize=64)
+def compiled_closed_form(lattice: Lattice):
+    """``(f, exprs)``: ``f(qx, qy, *params) -> (T, Disc, Det)`` lambdified, broadcasting, and
+    the three sympy expressions."""
+    exprs = fast.closed_form_exprs(lattice)[:3]
+    return sp.lambdify(_args(lattice), list(exprs), modules="numpy", cse=True), exprs
+
+
+@cached(maxsize=64)
+def _module_2x2(lattice: Lattice):
+    return fast.generated_module("2x2", lattice, lambda: fast.source_2x2(lattice))
+
+
+_KERNELS = {}
+
+
+def numba_kernel(lattice: Lattice, *, parallel=True):
+    """The compiled fused 2x2 kernel (serial or parallel) of :func:`oddbands.fast.kernel_source`;
+    machine code cached on disk by numba when its source is (``fast.generated_module``)."""
+    key = (lattice, bool(parallel))
+    if key not in _KERNELS:
+        mod, on_disk = _module_2x2(lattice)
+        numba = fast._numba()
+        mod.prange = numba.prange
+        fn = mod.kernel_parallel if parallel else mod.kernel_serial
+        if len(_KERNELS) >= 256:  # bounded like every cache: evicted kernels reload from disk
+            _KERNELS.pop(next(iter(_KERNELS)))
+        _KERNELS[key] = numba.njit(parallel=bool(parallel), fastmath=False, cache=on_disk)(fn)
+    return _KERNELS[key]
+
+
+def omega_into(lam, gamma, out=None):
+    r"""ω = -iλ/γ (``conventions`` item 4) written part by part, by a multiply with 1/γ:
+    :math:`(\mathrm{Im}\,\lambda/\gamma, -\mathrm{Re}\,\lambda/\gamma)`, no full-size temporaries."""
+    gi = 1.0 / float(gamma)
+    out = np.empty_like(lam) if out is None else out
+    np.multiply(lam.imag, gi, out=out.real)
+    np.multiply(lam.real, -gi, out=out.imag)
+    return out
+
+
+class BlochEvaluator:
+    """The compiled D(q) of one (lattice, gauge), and the route its sweeps take.
+
+    Built once per (lattice, gauge) by :func:`evaluator`; ``repr`` and :meth:`describe` say
+    what it was built from. Methods take validated arrays and do not validate again.
+    """
+
+    __slots__ = ("lattice", "gauge", "path", "key", "names", "_kernels", "_module")
+
+    def __init__(self, lattice: Lattice, gauge: str = conventions.DEFAULT_GAUGE):
+        self.lattice, self.gauge = lattice, gauge
+        self.names = tuple(lattice.parameters)  # computed by the lattice on every access
+        if lattice.dim == 2:
+            self.path = "closed-form 2x2"
+        elif fast.inversion_permutation(lattice) is not None:
+            self.path = "real form"
+        else:
+            self.path = "general"
+        self.key = fast.cache_key("2x2" if lattice.dim == 2 else "bloch", lattice)
+        # compiled kernels held here too: a lattice hashes its exact sympy geometry, which
+        # costs more than a one-point kernel call, so the hot path looks nothing up by lattice
+        self._kernels, self._module = {}, None
+
+    def __repr__(self):
+        lat = self.lattice
+        return (f"BlochEvaluator(lattice={lat.name!r}, sites={lat.n_sites}, bonds={len(lat.bonds)}, "
+                f"gauge={self.gauge!r}, path={self.path!r}, key={self.key!r})")
+
+    def describe(self):
+        """Several lines: the lattice, its sites and bonds, argument order, route and cache key."""
+        lat = self.lattice
+        lines = [repr(self), f"  D(q): {lat.dim}x{lat.dim}, arguments (qx, qy, {', '.join(lat.parameters)})"]
+        lines += [f"  site {s.name} at {tuple(s.position)}" for s in lat.sites]
+        lines += [f"  bond {b.tail}->{b.head} cell {tuple(b.cell)}: {b.k}, {b.ko}" for b in lat.bonds]
+        lines.append({"closed-form 2x2": "  route: fused numba kernel (λ, ω, error bound in one pass)",
+                      "real form": "  route: real form S^-1 D_site S, real eigensolver",
+                      "general": "  route: lambdified complex D(q), general eigensolver"}[self.path])
+        return "\n".join(lines)
+
+    def matrix(self, q, params):
+        """D(q) in this gauge: complex (..., m, m)."""
+        return compiled_matrix(self.lattice, self.gauge)(q, params)
+
+    def real_matrices(self, q, params):
+        """The real form D_r(q): float (..., m, m) (``path == "real form"`` only)."""
+        return compiled_real_form(self.lattice)[0](q, params)
+
+    @property
+    def similarity(self):
+        """S (m, m) complex of the real form: D_site = S D_r S^{-1}."""
+        return compiled_real_form(self.lattice)[1]
+
+    def eigenvalues_2x2(self, q, params, *, use_numba=None, gamma=None, bound=False):
+        """λ (..., 2), band-sorted, of a one-site lattice, without forming D; ω and the bound.
+
+        Parameters
+        ----------
+        q : numpy.ndarray (..., 2) float
+        params : {name: float array broadcastable to q[..., 0]}
+            Scalars are read in place (stride 0), never copied to the sweep's length.
+        use_numba : bool, optional
+            Default: the fused kernel when numba is available and the sweep is not tiny
+            (or the kernel is already loaded); else numpy in cache-sized blocks.
+        gamma : float, optional
+            With it, ω = -iλ/γ (``conventions`` item 4) too, from the same pass.
+        bound : bool
+            Also the error bound of :mod:`oddbands.accuracy` (2x2 closed form), same pass.
+
+        Returns
+        -------
+        lam : complex (..., 2); om : complex (..., 2) or None; bnd : float (..., 2) or None
+        """
+        shape = np.broadcast_shapes(q.shape[:-1], *(np.shape(params[p]) for p in self.names))
+        n = math.prod(shape)
+        out = np.empty((n, 2), dtype=complex)
+        om = np.empty((n, 2), dtype=complex) if gamma is not None else None
+        bnd = np.empty((n, 2)) if bound else None
+        if use_numba is None:
+            use_numba = fast.HAVE_NUMBA and (n > fast.NUMPY_MAX or bool(self._kernels))
+        if n and (use_numba or n <= SCALAR_MAX):
+            # a handful of points: the kernel's own source run by Python (no numba, no numpy
+            # call per operation) is the cheapest route, and gives the same bits
+            self._run_kernel(q, params, shape, n, gamma, out, om, bnd, compiled=use_numba and n > SCALAR_MAX)
+        elif n:
+            self._run_numpy(q, params, shape, n, gamma, out, om, bnd)
+        return tuple(None if a is None else a.reshape(shape + (2,)) for a in (out, om, bnd))
+
+    @property
+    def module(self):
+        """The generated module of the 2x2 kernels (numpy ``block``, Python/numba kernels)."""
+        if self._module is None:
+            self._module = _module_2x2(self.lattice)[0]
+        return self._module
+
+    def _kernel(self, parallel):
+        if parallel not in self._kernels:
+            self._kernels[parallel] = numba_kernel(self.lattice, parallel=parallel)
+        return self._kernels[parallel]
+
+    def _run_kernel(self, q, params, shape, n, gamma, out, om, bnd, compiled=True):
+        # views, not copies: a 1e7-point sweep must not duplicate its wavevectors
+        qb = q.reshape(-1, 2) if q.shape[:-1] == shape else np.broadcast_to(q, shape + (2,)).reshape(-1, 2)
+        pargs = []
+        for p in self.names:
+            v = np.asarray(params[p], float)
+            if v.size == 1 or (v.ndim == 1 and v.strides == (0,)):  # a scalar, or a broadcast one
+                pargs += [np.ascontiguousarray(v.reshape(-1)[:1]), 0]
+            else:
+                pargs += [np.ascontiguousarray(np.broadcast_to(v, shape).reshape(-1)), 1]
+        kern = self._kernel(fast.use_parallel(n)) if compiled else self.module.kernel_serial
+        kern(qb[:, 0], qb[:, 1], *pargs, 1.0 if gamma is None else float(gamma), out,
+             out if om is None else om, om is not None, _NOBOUND if bnd is None else bnd, bnd is not None)
+
+    def _run_numpy(self, q, params, shape, n, gamma, out, om, bnd):
+        qb = np.broadcast_to(q, shape + (2,)).reshape(-1, 2)
+        pb = [np.broadcast_to(np.asarray(params[p], float), shape).reshape(-1) for p in self.names]
+        block = self.module.block
+        for start in range(0, n, fast.BLOCK):
+            sl = slice(start, start + fast.BLOCK)
+            m = qb[sl].shape[0]
+            T, disc, det, b2, s = (np.broadcast_to(np.asarray(x, float), (m,))
+                                   for x in block(qb[sl, 0], qb[sl, 1], *(p[sl] for p in pb)))
+            out[sl] = fast._roots_numpy(T, disc, det)
+            if bnd is not None:
+                bnd[sl] = fast.bound_numpy(disc, b2, s)[:, None]
+        if om is not None:
+            omega_into(out, gamma, om)
+
+
+_NOBOUND = np.empty((1, 2))
+#: Sweeps of at most this many points run the kernel's Python source (no numba import)
+SCALAR_MAX = 4
+
+
+@cached(maxsize=128)
+def evaluator(lattice: Lattice, gauge: str = conventions.DEFAULT_GAUGE) -> BlochEvaluator:
+    """The :class:`BlochEvaluator` of (lattice, gauge), built once (bounded cache)."""
+    return BlochEvaluator(lattice, gauge)

@@ -1,0 +1,155 @@
+"""Input validation for the whole package: the ground floor every public entry stands on.
+
+Public functions validate their input here once, at the entry; the inner loops they call
+take plain float arrays and do not validate again. This module imports nothing from the
+package (and not sympy): every other module may import it.
+
+* :class:`ParameterError`: parameters that do not match a lattice, or are not finite;
+* :func:`real_array`: numeric input only (text and complex values refused, never parsed);
+* :func:`check_parameters`: one value per parameter name of a lattice;
+* :func:`as_wavevectors`: Cartesian wavevectors, a trailing axis of length 2;
+* :func:`bracket_numbers`: an interval ``(lo, hi)``.
+"""
+from __future__ import annotations
+
+import numpy as np
+
+__all__ = ["ParameterError", "real_array", "check_parameters", "as_wavevectors", "bracket_numbers"]
+
+
+class ParameterError(ValueError):
+    """Parameters that do not match a lattice, or are not finite."""
+
+
+def check_parameters(lattice, params: dict) -> dict:
+    """Validate spring constants for ``lattice``.
+
+    Parameters
+    ----------
+    lattice : Lattice
+        Anything with a ``parameters`` tuple of names and a ``name``.
+    params : dict
+        ``{name: number or array}``.
+
+    Returns
+    -------
+    dict
+        ``{name: float ndarray}`` in the lattice's sorted parameter order.
+
+    Raises
+    ------
+    ParameterError
+        A name the lattice does not have, a missing name, or a non-finite value.
+    """
+    known = lattice.parameters
+    unknown = sorted(set(params) - set(known))
+    if unknown:
+        raise ParameterError(
+            f"lattice {lattice.name!r} has no parameter(s) {unknown}; its parameters are {list(known)}"
+        )
+    missing = [p for p in known if p not in params]
+    if missing:
+        raise ParameterError(f"lattice {lattice.name!r} needs values for {missing}")
+    return {p: real_array(params[p], f"parameter {p}") for p in known}
+
+
+def bracket_numbers(b, what):
+    """``(lo, hi)`` as two finite floats with lo < hi.
+
+    Raises
+    ------
+    ParameterError
+        Naming ``what``: a string, a wrong-length entry, non-numbers or lo >= hi (a string
+        is refused, never parsed).
+    """
+    try:
+        items = list(b)
+    except TypeError:
+        items = None
+    if items is None or len(items) != 2 or any(isinstance(v, (str, bytes)) for v in items):
+        raise ParameterError(f"{what} must be two finite numbers (lo, hi), got {b!r}")
+    try:
+        lo, hi = (float(v) for v in items)
+    except (TypeError, ValueError):
+        raise ParameterError(f"{what} must be two finite numbers (lo, hi), got {b!r}") from None
+    if not (np.isfinite(lo) and np.isfinite(hi) and hi > lo):
+        raise ParameterError(f"{what} must be two finite numbers lo < hi, got {b!r}")
+    return lo, hi
+
+
+def _is_complex_object(x):
+    """A Python complex, or a sympy number known not to be real (sympy is not imported)."""
+    if isinstance(x, complex):
+        return True
+    return type(x).__module__.startswith("sympy") and getattr(x, "is_real", None) is False
+
+
+def real_array(value, what="value", *, finite=True):
+    """``value`` as a finite float ndarray, from numeric input only.
+
+    Numbers, numpy numeric arrays, (nested) sequences of numbers and sympy numbers are
+    converted with ``float``; nothing is parsed or evaluated. Text (``str``, ``bytes``,
+    numpy string arrays, 0-d included, or sequences holding any) is refused, so is a
+    complex value with a nonzero imaginary part (it would otherwise be dropped). A float64
+    array is returned as it is (not copied).
+
+    Raises
+    ------
+    ParameterError
+        Text, complex, non-numeric or non-finite input; the message names ``what``.
+    """
+    if isinstance(value, (str, bytes)):
+        raise ParameterError(f"{what} must be numeric, got the string {value!r}")
+    try:
+        arr = np.asarray(value)
+    except (TypeError, ValueError):
+        raise ParameterError(f"{what} must be real numbers, got {value!r}") from None
+    if arr.dtype.kind in "USV":
+        raise ParameterError(f"{what} must be numeric, got text {value!r}")
+    if arr.dtype.kind == "O":
+        for x in arr.ravel():
+            if isinstance(x, (str, bytes)):
+                raise ParameterError(f"{what} must be numeric, got the string {x!r}")
+            if _is_complex_object(x):
+                raise ParameterError(f"{what} must be real, got the complex value {x!r}")
+    if arr.dtype.kind == "c":
+        if np.any(arr.imag != 0):
+            raise ParameterError(f"{what} must be real, got complex values {value!r} (the imaginary "
+                                 "part would be dropped)")
+        arr = arr.real
+    try:
+        arr = arr.astype(float, copy=False)  # a 1e7-point sweep must not copy its input
+    except (TypeError, ValueError):
+        raise ParameterError(f"{what} must be real numbers, got {value!r}") from None
+    if finite and not _all_finite(arr):
+        raise ParameterError(f"{what} has non-finite values: {value!r}")
+    return arr
+
+
+def _all_finite(arr):
+    # a sum is a cheap pass that is finite only if every entry is (inf - inf is NaN); only
+    # if it is not (a NaN/inf, or an overflow of huge finite entries) is the elementwise
+    # check needed
+    if arr.size >= 64:
+        with np.errstate(over="ignore", invalid="ignore"):
+            if np.isfinite(arr.sum()):
+                return True
+    return bool(np.all(np.isfinite(arr)))
+
+
+def as_wavevectors(q):
+    """Cartesian wavevectors as a float array of shape (..., 2), validated.
+
+    Raises
+    ------
+    ParameterError
+        Non-numeric input (a ``ValueError``).
+    ValueError
+        No trailing axis of length 2, or non-finite values.
+    """
+    arr = real_array(q, "wavevectors", finite=False)
+    if arr.ndim == 0 or arr.shape[-1] != 2:
+        raise ValueError(f"wavevectors need a trailing axis of length 2 (qx, qy); got shape {arr.shape}")
+    if not _all_finite(arr):
+        raise ValueError("wavevectors contain non-finite values")
+    return arr
