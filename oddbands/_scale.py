@@ -26,14 +26,14 @@ import functools
 import inspect
 import json
 import math
-from functools import lru_cache
 
 import numpy as np
 import sympy as sp
 import xarray as xr
 
+from ._cache import cached
 from .lattice import Lattice, Site
-from .numeric import ParameterError, real_array
+from .validation import ParameterError, bracket_numbers, real_array
 
 __all__ = ["scale_free", "unit_lattice", "constant_scale", "LENGTH_RANGE"]
 
@@ -46,7 +46,7 @@ def _exponent(x):
     return math.frexp(x)[1] - 1
 
 
-@lru_cache(maxsize=None)
+@cached(maxsize=128)
 def unit_lattice(lattice: Lattice):
     """``(lattice in units L, L)`` with L a power of two, or ``(lattice, 1.0)`` if O(1)."""
     m = float(np.abs(lattice.float_vectors()).max())
@@ -218,7 +218,6 @@ def scale_free(rates=None, *, vary_param_rates=False):
                     else:
                         factor = 1.0
                     if boxes is not None:
-                        from .numeric import bracket_numbers
                         lo, hi = bracket_numbers(boxes[k], f"region for {name!r}")
                         scaled_box.append((lo * factor, hi * factor))
                 if boxes is not None:

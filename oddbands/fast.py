@@ -207,13 +207,22 @@ def _kernel_body(lattice):
     parameter count."""
     from sympy.printing.pycode import PythonCodePrinter
 
+    class Printer(PythonCodePrinter):
+        # x**2 as x*x: what numba and numpy compute for a square; Python's float pow would
+        # round differently in the last bit, and every route must give the same bits
+        def _print_Pow(self, expr, rational=False):
+            if expr.exp == 2:
+                base = self.parenthesize(expr.base, 100)
+                return f"({base}*{base})"
+            return super()._print_Pow(expr, rational)
+
     exprs = closed_form_exprs(lattice)
     names = lattice.parameters
     rename = {qx: sp.Symbol("_qx"), qy: sp.Symbol("_qy"),
               **{parameter_symbol(p): sp.Symbol(f"_p{i}") for i, p in enumerate(names)}}
     exprs = [e.xreplace(rename) for e in exprs]
     reps, final = sp.cse(exprs, symbols=sp.numbered_symbols("_c"))
-    pr = PythonCodePrinter({"standard": "python3"})
+    pr = Printer({"standard": "python3"})
     lines = [f"        {pr.doprint(sym)} = {pr.doprint(val)}" for sym, val in reps]
     lines += [f"        {name} = {pr.doprint(e)}" for name, e in zip(("T", "disc", "det", "b2", "s"), final)]
     return lines, exprs, len(names)

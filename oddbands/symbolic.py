@@ -19,11 +19,10 @@ D(q) is linear in every spring constant: each entry is assembled as
 """
 from __future__ import annotations
 
-from functools import lru_cache
-
 import sympy as sp
 
 from . import conventions
+from ._cache import cached
 from .lattice import Lattice
 
 __all__ = ["qx", "qy", "parameter_symbol", "dynamical_matrix", "translation_basis", "translation_basis_matrix"]
@@ -42,7 +41,7 @@ def _check_gauge(gauge):
         raise ValueError(f"unknown gauge {gauge!r}; choose one of {conventions.GAUGES}")
 
 
-@lru_cache(maxsize=None)
+@cached(maxsize=128)
 def dynamical_matrix(lattice: Lattice, gauge: str = conventions.DEFAULT_GAUGE) -> sp.Matrix:
     r"""Exact dynamical matrix :math:`D(\mathbf q)` of ``lattice``.
 
@@ -54,7 +53,8 @@ def dynamical_matrix(lattice: Lattice, gauge: str = conventions.DEFAULT_GAUGE) -
 
     Returns
     -------
-    sympy.Matrix, shape (2n, 2n)
+    sympy.ImmutableMatrix, shape (2n, 2n)
+        Immutable: the result is cached per (lattice, gauge) and shared by every caller.
         In the symbols ``qx``, ``qy`` and the lattice's parameter names (all real).
         Index ``2 alpha + i``. The force on a Bloch wave is ``F(q) = -D(q) u(q)``.
 
@@ -123,7 +123,7 @@ def translation_basis(n):
     return U
 
 
-@lru_cache(maxsize=None)
+@cached(maxsize=128)
 def translation_basis_matrix(lattice: Lattice) -> sp.Matrix:
     r"""D(q) in the basis of centre-of-mass and relative motions, written stably.
 
@@ -138,7 +138,7 @@ def translation_basis_matrix(lattice: Lattice) -> sp.Matrix:
 
     Returns
     -------
-    sympy.Matrix, shape (2n, 2n)
+    sympy.ImmutableMatrix, shape (2n, 2n)
     """
     n = lattice.n_sites
     U = translation_basis(n)

@@ -8,6 +8,8 @@ import sympy as sp
 from helpers import LIBRARY, random_params
 
 import oddbands as ob
+from oddbands.numeric import reference_dynamical_matrix
+from oddbands.symbolic import parameter_symbol
 from oddbands import accuracy
 
 
@@ -27,7 +29,7 @@ RECT_P = dict(kd1=1.0, kod1=0.3, kd2=0.5, kod2=-0.2, kd3=0.7, kod3=0.1, ka=0.4, 
 @functools.lru_cache(maxsize=None)
 def _mp_function(lattice):
     D = ob.dynamical_matrix(lattice, "site")
-    args = (ob.qx, ob.qy, *(ob.parameter_symbol(p) for p in lattice.parameters))
+    args = (ob.qx, ob.qy, *(parameter_symbol(p) for p in lattice.parameters))
     return sp.lambdify(args, D, modules="mpmath")
 
 
@@ -121,7 +123,7 @@ def test_kagome_slow_eigenvectors_satisfy_the_eigen_relation():
     p = dict(k=1.0, ko=0.3)
     q = 1e-6 * np.array([0.6, 0.8])
     ds = ob.spectrum(lat, q, vectors=True, **p)
-    D = ob.reference_dynamical_matrix(lat, q, **p)
+    D = reference_dynamical_matrix(lat, q, **p)
     lam, V = ds.eigenvalue.values, ds.right.values
     for b in np.argsort(np.abs(lam))[:3]:
         # relative to the eigenvalue itself: the vectors of the O(q²) modes are right to that scale

@@ -4,13 +4,14 @@ import pytest
 from helpers import LIBRARY
 
 import oddbands as ob
+from oddbands.bz import reciprocal_vectors
 from oddbands.bz import brillouin_zone, fold
 
 
 @pytest.mark.parametrize("name", sorted(LIBRARY))
 def test_reciprocal_vectors(name):
     lat = LIBRARY[name]
-    np.testing.assert_allclose(lat.float_vectors() @ ob.reciprocal_vectors(lat).T, 2 * np.pi * np.eye(2), atol=1e-13)
+    np.testing.assert_allclose(lat.float_vectors() @ reciprocal_vectors(lat).T, 2 * np.pi * np.eye(2), atol=1e-13)
 
 
 def test_triangular_points_follow_its_orientation():
@@ -29,7 +30,7 @@ def test_square_points():
 @pytest.mark.parametrize("name", ["triangular", "honeycomb", "kagome"])
 def test_hexagonal_points_are_zone_corners_and_edge_midpoints(name):
     lat = LIBRARY[name]
-    b = ob.reciprocal_vectors(lat)
+    b = reciprocal_vectors(lat)
     G = np.array([i * b[0] + j * b[1] for i in range(-2, 3) for j in range(-2, 3) if (i, j) != (0, 0)])
     pts = {k: np.array(v) for k, v in ob.high_symmetry_points(lat).items()}
     dist = lambda p: np.sort(np.linalg.norm(p - G, axis=1))  # noqa: E731
@@ -83,7 +84,7 @@ def test_grid_is_in_the_first_zone_and_uniform(name):
     n = 12
     g = ob.bz_grid(lat, n)
     q = g.values.reshape(-1, 2)
-    b = ob.reciprocal_vectors(lat)
+    b = reciprocal_vectors(lat)
     G = np.array([i * b[0] + j * b[1] for i in range(-2, 3) for j in range(-2, 3)])
     d = np.linalg.norm(q[:, None, :] - G[None], axis=-1)
     assert np.all(np.linalg.norm(q, axis=1) <= d.min(axis=1) + 1e-9)  # closest to Γ
@@ -98,6 +99,6 @@ def test_grid_is_in_the_first_zone_and_uniform(name):
 
 def test_fold_maps_equivalent_points_together():
     lat = ob.triangular()
-    b = ob.reciprocal_vectors(lat)
+    b = reciprocal_vectors(lat)
     q = np.array([0.3, -0.7])
     np.testing.assert_allclose(fold(lat, q + 2 * b[0] - b[1]), q, atol=1e-12)

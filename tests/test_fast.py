@@ -6,13 +6,16 @@ import sympy as sp
 from helpers import LIBRARY, assert_same_spectrum, random_params
 
 import oddbands as ob
+from oddbands.numeric import numeric_dynamical_matrix
+from oddbands.symbolic import parameter_symbol
 from oddbands import fast
+from oddbands.evaluator import evaluator
 
 
 def _mp_eigs(lattice, q, params, dps=40):
     D = ob.dynamical_matrix(lattice)
     subs = {ob.qx: sp.Float(q[0], dps), ob.qy: sp.Float(q[1], dps),
-            **{ob.parameter_symbol(p): sp.Float(v, dps) for p, v in params.items()}}
+            **{parameter_symbol(p): sp.Float(v, dps) for p, v in params.items()}}
     with mpmath.workdps(dps):
         M = mpmath.matrix(D.evalf(dps, subs=subs).tolist())
         return np.array([complex(e) for e in mpmath.eig(M, left=False, right=False)])
@@ -62,7 +65,7 @@ def test_real_form_of_inversion_symmetric_lattices(name):
     rng = np.random.default_rng(52)
     params = random_params(lat, rng)
     q = rng.uniform(-5, 5, size=(60, 2))
-    f = ob.numeric_dynamical_matrix(lat, "site")
+    f = numeric_dynamical_matrix(lat, "site")
     Snum = np.array(S.evalf(), dtype=complex)
     Dreal = fast.real_matrices(lat, q, {k: np.float64(v) for k, v in params.items()})
     np.testing.assert_allclose(Snum @ Dreal @ np.linalg.inv(Snum), f(q, **params), atol=1e-13)
@@ -70,7 +73,7 @@ def test_real_form_of_inversion_symmetric_lattices(name):
     b = ob.spectrum(lat, q, vectors=True, fast=False, **params)
     for i in range(len(q)):
         assert_same_spectrum(a.eigenvalue.values[i], b.eigenvalue.values[i], atol=1e-12)
-    D = ob.numeric_dynamical_matrix(lat)(q, **params)
+    D = numeric_dynamical_matrix(lat)(q, **params)
     np.testing.assert_allclose(D @ a.right.values, a.right.values * a.eigenvalue.values[:, None, :], atol=1e-11)
 
 
@@ -99,3 +102,78 @@ def test_threaded_chunks_equal_one_chunk(monkeypatch):
     monkeypatch.setattr(mod, "CHUNK", 256)
     monkeypatch.setattr(mod, "THREADS", 2)
     np.testing.assert_array_equal(ob.spectrum(lat, q, **p).eigenvalue.values, ref)
+
+
+def _routes(lat, q, p, gamma):
+    """λ, ω, bound of the closed form by each route: numpy blocks, the kernel's Python source
+    (a few points at a time), and the compiled kernel (if numba is installed)."""
+    ev = evaluator(lat)
+    routes = {"numpy": ev.eigenvalues_2x2(q, p, gamma=gamma, bound=True, use_numba=False)}
+    parts = [ev.eigenvalues_2x2(q[i:i + 2], p, gamma=gamma, bound=True, use_numba=False) for i in range(0, len(q), 2)]
+    routes["python"] = tuple(np.concatenate([x[k] for x in parts]) for k in range(3))
+    if fast.HAVE_NUMBA:
+        routes["numba"] = ev.eigenvalues_2x2(q, p, gamma=gamma, bound=True, use_numba=True)
+    return routes
+
+
+def test_fused_bound_equals_the_unfused_error_bound_on_every_route():
+    from oddbands.accuracy import error_bound
+
+    lat = ob.triangular()
+    rng = np.random.default_rng(54)
+    q = rng.uniform(-6, 6, size=(600, 2))
+    for ko in (0.0, 0.3, 2.0):
+        p = {"k": np.float64(1.0), "ko": np.float64(ko)}
+        routes = _routes(lat, q, p, 1.7)
+        lam, om, bnd = routes["numpy"]
+        # the unfused bound (accuracy.error_bound: numeric D, condition_2x2, backward_error)
+        # evaluates the same formula from D's entries in another order; away from an EP
+        # (|Disc| ~ T², checked) the two agree to a few ulps of κ and η
+        ref = error_bound(lat, q, {"k": 1.0, "ko": ko}, lam)
+        np.testing.assert_allclose(bnd, ref, rtol=1e-11)
+        # ω = -iλ/γ by a multiply with 1/γ: within one rounding of the division
+        np.testing.assert_allclose(om, -1j * lam / 1.7, rtol=4 * np.finfo(float).eps, atol=0)
+        for name, (l2, o2, b2) in routes.items():  # every route computes the same bits
+            np.testing.assert_array_equal(l2, lam, err_msg=name)
+            np.testing.assert_array_equal(o2, om, err_msg=name)
+            np.testing.assert_array_equal(b2, bnd, err_msg=name)
+
+
+def test_spectrum_bound_is_the_fused_one_and_covers_the_error_at_an_ep():
+    from oddbands.accuracy import error_bound
+
+    lat = ob.triangular()
+    q0 = np.array([1.0, 0.5])
+    A = numeric_dynamical_matrix(lat)(q0, k=1.0, ko=0.0)
+    rc = float(np.sqrt(((A[0, 0] - A[1, 1]) ** 2 + 4 * A[0, 1] ** 2) / (4 * np.linalg.det(A))).real)
+    for ko in (rc * (1 - 1e-6), rc):  # near and at the EP of Eq. (closed form r_c)
+        ds = ob.spectrum(lat, q0, k=1.0, ko=ko)
+        lam = ds.eigenvalue.values
+        err = np.abs(np.sort_complex(lam) - np.sort_complex(_mp_eigs(lat, q0, {"k": 1.0, "ko": ko}, 60)))
+        assert np.all(err <= ds.error_bound.values) and np.all(np.isfinite(ds.error_bound.values))
+        unfused = error_bound(lat, q0[None], {"k": 1.0, "ko": ko}, lam[None])[0]
+        # at the EP the bound is the square-root regime, a formula of |Disc| ≈ 0: both routes
+        # evaluate it from their own rounding of Disc, so only the order of magnitude is shared
+        np.testing.assert_allclose(ds.error_bound.values, unfused, rtol=0.5)
+
+
+def test_evaluator_says_what_it_was_built_from():
+    tri = evaluator(ob.triangular())
+    text = repr(tri)
+    assert "triangular" in text and "sites=1" in text and "bonds=3" in text and "closed-form 2x2" in text
+    assert tri.key in text and "ko" in tri.describe() and "bond A->A" in tri.describe()
+    assert evaluator(ob.honeycomb()).path == "real form"
+    base = ob.honeycomb()
+    bonds = [b if b.k == "k1" else ob.Bond(b.tail, b.head, b.cell, f"k2{b.tail}", f"ko2{b.tail}") for b in base.bonds]
+    assert evaluator(ob.Lattice(base.vectors, base.sites, bonds, name="staggered")).path == "general"
+    assert evaluator(ob.triangular()) is tri  # one per (lattice, gauge)
+
+
+def test_validation_is_the_ground_floor():
+    import subprocess
+    import sys
+
+    code = ("import sys, oddbands.validation; "
+            "print(sorted(m for m in sys.modules if m.startswith('oddbands') or m == 'sympy'))")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout
+    assert set(eval(out)) <= {"oddbands", "oddbands.conventions", "oddbands.validation", "oddbands._cache"}  # noqa: S307

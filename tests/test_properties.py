@@ -5,6 +5,8 @@ from hypothesis import strategies as st
 from helpers import assert_same_spectrum, translations
 
 import oddbands as ob
+from oddbands.lattice import LatticeError, mirrored
+from oddbands.numeric import numeric_dynamical_matrix, reference_dynamical_matrix
 from oddbands import conventions
 
 coord = st.floats(-1.5, 1.5, allow_nan=False, allow_infinity=False)
@@ -30,7 +32,7 @@ def lattices(draw):
         bonds.append(b)
     try:
         lat = ob.Lattice((a1, a2), sites, bonds, name="random")
-    except ob.LatticeError:
+    except LatticeError:
         assume(False)
     # keep geometry well separated (no near-coincident sites or hair-thin bonds)
     d = [np.hypot(*map(float, lat.bond_vector(b))) for b in lat.bonds]
@@ -50,7 +52,7 @@ SETTINGS = settings(max_examples=25, deadline=None, suppress_health_check=[Healt
 @given(lattices(), st.integers(0, 2**32 - 1))
 def test_random_lattice_identities(lat, seed):
     rng = np.random.default_rng(seed)
-    f = ob.numeric_dynamical_matrix(lat)
+    f = numeric_dynamical_matrix(lat)
     p = params_for(lat, rng)
     q = rng.uniform(-6, 6, size=(6, 2))
     D = f(q, **p)
@@ -70,9 +72,9 @@ def test_random_lattice_identities(lat, seed):
     np.testing.assert_allclose(f(q, **psum), D + f(q, **p2), atol=1e-12)
     # fast = reference loop, both gauges
     for gauge in conventions.GAUGES:
-        fg = ob.numeric_dynamical_matrix(lat, gauge)
+        fg = numeric_dynamical_matrix(lat, gauge)
         for qq in q[:3]:
-            np.testing.assert_allclose(fg(qq, **p), ob.reference_dynamical_matrix(lat, qq, gauge, **p), atol=1e-12)
+            np.testing.assert_allclose(fg(qq, **p), reference_dynamical_matrix(lat, qq, gauge, **p), atol=1e-12)
 
 
 @SETTINGS
@@ -83,9 +85,9 @@ def test_random_lattice_mirror_and_spectrum(lat, seed):
     flipped = {k: (-v if k.startswith("ko") else v) for k, v in p.items()}
     P = np.kron(np.eye(lat.n_sites), np.diag([-1.0, 1.0]))
     q = rng.uniform(-6, 6, size=2)
-    Dm = ob.numeric_dynamical_matrix(ob.mirrored(lat))(q * [-1, 1], **p)
-    np.testing.assert_allclose(Dm, P @ ob.numeric_dynamical_matrix(lat)(q, **flipped) @ P, atol=1e-12)
+    Dm = numeric_dynamical_matrix(mirrored(lat))(q * [-1, 1], **p)
+    np.testing.assert_allclose(Dm, P @ numeric_dynamical_matrix(lat)(q, **flipped) @ P, atol=1e-12)
     # mirrored spectra are identical with ko -> -ko
-    a = ob.spectrum(ob.mirrored(lat), q * [-1, 1], **p).eigenvalue.values
+    a = ob.spectrum(mirrored(lat), q * [-1, 1], **p).eigenvalue.values
     b = ob.spectrum(lat, q, **flipped).eigenvalue.values
     assert_same_spectrum(a, b, atol=1e-10 * max(1, np.abs(b).max()))

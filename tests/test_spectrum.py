@@ -7,6 +7,8 @@ import xarray as xr
 from helpers import LIBRARY, assert_same_spectrum, random_params, spectral_distance
 
 import oddbands as ob
+from oddbands.numeric import ParameterError, numeric_dynamical_matrix, reference_dynamical_matrix
+from oddbands.symbolic import parameter_symbol
 from oddbands import conventions
 
 
@@ -39,7 +41,7 @@ def test_eigenpairs_satisfy_right_left_and_biorthogonality(name):
     params = random_params(lat, rng, scale=2)
     q = rng.uniform(-5, 5, size=(20, 2))
     ds = ob.spectrum(lat, q, vectors=True, **params)
-    D = np.array([ob.reference_dynamical_matrix(lat, qq, **params) for qq in q])
+    D = np.array([reference_dynamical_matrix(lat, qq, **params) for qq in q])
     lam, V, W = ds.eigenvalue.values, ds.right.values, ds.left.values
     scale = np.abs(D).max()
     np.testing.assert_allclose(D @ V, V * lam[:, None, :], atol=1e-12 * scale)
@@ -57,7 +59,7 @@ def test_without_odd_springs_equals_hermitian_solver(name):
     params = {p: (0.0 if p.startswith("ko") else rng.uniform(0.2, 2)) for p in lat.parameters}
     q = rng.uniform(-5, 5, size=(30, 2))
     lam = ob.spectrum(lat, q, **params).eigenvalue.values
-    D = ob.numeric_dynamical_matrix(lat)(q, **params)
+    D = numeric_dynamical_matrix(lat)(q, **params)
     ref = np.linalg.eigvalsh(D)  # legitimate only because every ko = 0
     np.testing.assert_allclose(lam.real, ref, atol=1e-12 * np.abs(ref).max())
     assert np.abs(lam.imag).max() < 1e-12 * np.abs(ref).max()
@@ -120,7 +122,7 @@ def test_lambda_over_q2_at_1e_8_equals_its_limit_multi_site(name):
 def _mp_matrix(lattice, q, params, dps, gauge="site"):
     D = ob.dynamical_matrix(lattice, gauge)
     subs = {ob.qx: sp.Float(q[0], dps), ob.qy: sp.Float(q[1], dps),
-            **{ob.parameter_symbol(p): sp.Float(v, dps) for p, v in params.items()}}
+            **{parameter_symbol(p): sp.Float(v, dps) for p, v in params.items()}}
     return mpmath.matrix([[mpmath.mpmathify(str(sp.N(e.subs(subs), dps)).replace("*I", "j"))
                            for e in D.row(i)] for i in range(D.rows)])
 
@@ -157,7 +159,7 @@ def test_naive_one_minus_cos_form_loses_the_small_q_eigenvalues():
     lat = ob.triangular()
     qhat = np.array([0.6, 0.8])
     params = dict(k=1.0, ko=0.3)
-    naive = np.linalg.eigvals(ob.reference_dynamical_matrix(lat, 1e-8 * qhat, **params)) / 1e-16
+    naive = np.linalg.eigvals(reference_dynamical_matrix(lat, 1e-8 * qhat, **params)) / 1e-16
     exact = _limit_single_site(lat, qhat, params)
     assert spectral_distance(naive, exact) > 1e-2 * np.abs(exact).max()
 
@@ -189,13 +191,13 @@ def test_instability_found_at_the_right_place():
 
 def test_bad_spectrum_inputs_raise_clear_errors():
     lat = ob.triangular()
-    with pytest.raises(ob.ParameterError, match="has no parameter"):
+    with pytest.raises(ParameterError, match="has no parameter"):
         ob.spectrum(lat, [0.1, 0.2], k=1, ko=0, k2=1)
-    with pytest.raises(ob.ParameterError, match="needs values"):
+    with pytest.raises(ParameterError, match="needs values"):
         ob.spectrum(lat, [0.1, 0.2], k=1)
-    with pytest.raises(ob.ParameterError, match="non-finite"):
+    with pytest.raises(ParameterError, match="non-finite"):
         ob.spectrum(lat, [0.1, 0.2], k=1, ko=np.nan)
-    with pytest.raises(ob.ParameterError, match="numeric"):
+    with pytest.raises(ParameterError, match="numeric"):
         ob.spectrum(lat, [0.1, 0.2], k=1, ko="0.5")
     with pytest.raises(ValueError, match="trailing axis of length 2"):
         ob.spectrum(lat, [0.1, 0.2, 0.3], k=1, ko=0)

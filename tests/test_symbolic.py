@@ -5,9 +5,12 @@ import sympy as sp
 from helpers import LIBRARY, assert_same_spectrum, is_zero, matrix_is_zero, random_params, translations
 
 import oddbands as ob
+from oddbands.lattice import mirrored, rotated
+from oddbands.numeric import numeric_dynamical_matrix, reference_dynamical_matrix
+from oddbands.symbolic import parameter_symbol
 
 qx, qy = ob.qx, ob.qy
-k, ko = ob.parameter_symbol("k"), ob.parameter_symbol("ko")
+k, ko = parameter_symbol("k"), parameter_symbol("ko")
 EPS = sp.Matrix([[0, 1], [-1, 0]])
 S3 = sp.sqrt(3)
 C = sp.cos(qx / 2) * sp.cos(S3 * qy / 2)
@@ -67,7 +70,7 @@ def test_paper_printed_honeycomb_blocks_which_parts_are_right():
     """SI Eq. hondyn: D = (k1 δ + ko1 ε) B + (k2 δ + ko2 ε) C, printed B and C blocks."""
     lat = ob.honeycomb()
     D = ob.dynamical_matrix(lat)
-    k1, ko1, k2, ko2 = (ob.parameter_symbol(n) for n in ("k1", "ko1", "k2", "ko2"))
+    k1, ko1, k2, ko2 = (parameter_symbol(n) for n in ("k1", "ko1", "k2", "ko2"))
     # Every entry has the (k δ + ko ε) structure with one geometric factor per family:
     Bg = D.subs({k1: 1, ko1: 0, k2: 0, ko2: 0})
     Cg = D.subs({k1: 0, ko1: 0, k2: 1, ko2: 0})
@@ -113,14 +116,14 @@ def test_trace_does_not_depend_on_odd_constants(name):
     lat = LIBRARY[name]
     tr = ob.dynamical_matrix(lat).trace()
     for ko_name in lat.families.values():
-        assert is_zero(sp.diff(tr, ob.parameter_symbol(ko_name)))
+        assert is_zero(sp.diff(tr, parameter_symbol(ko_name)))
 
 
 @pytest.mark.parametrize("name", sorted(LIBRARY))
 def test_linear_in_every_spring_constant(name):
     lat = LIBRARY[name]
     D = ob.dynamical_matrix(lat)
-    syms = [ob.parameter_symbol(p) for p in lat.parameters]
+    syms = [parameter_symbol(p) for p in lat.parameters]
     assert matrix_is_zero(D.subs({s: 0 for s in syms}))
     for s in syms:
         for t in syms:
@@ -133,7 +136,7 @@ def test_linear_in_every_spring_constant(name):
 def test_hermitian_positive_semidefinite_without_odd_springs(name):
     lat = LIBRARY[name]
     rng = np.random.default_rng(6)
-    f = ob.numeric_dynamical_matrix(lat)
+    f = numeric_dynamical_matrix(lat)
     params = {p: (0.0 if p.startswith("ko") else rng.uniform(0.1, 2)) for p in lat.parameters}
     D = f(rng.uniform(-7, 7, size=(50, 2)), **params)
     np.testing.assert_allclose(D, np.conj(np.swapaxes(D, -1, -2)), atol=1e-14)
@@ -148,7 +151,7 @@ def test_mirror_image_flips_odd_constants(name):
     params = random_params(lat, rng)
     flipped = {p: (-v if p.startswith("ko") else v) for p, v in params.items()}
     P = np.kron(np.eye(lat.n_sites), np.diag([-1.0, 1.0]))
-    f, fm = ob.numeric_dynamical_matrix(lat), ob.numeric_dynamical_matrix(ob.mirrored(lat))
+    f, fm = numeric_dynamical_matrix(lat), numeric_dynamical_matrix(mirrored(lat))
     for q in rng.uniform(-6, 6, size=(10, 2)):
         Pq = q * [-1, 1]
         np.testing.assert_allclose(fm(Pq, **params), P @ f(q, **flipped) @ P, atol=1e-13)
@@ -165,7 +168,7 @@ def test_rotation_covariance(name):
     Rb = np.kron(np.eye(lat.n_sites), R)
     rng = np.random.default_rng(8)
     params = random_params(lat, rng)
-    f, fr = ob.numeric_dynamical_matrix(lat), ob.numeric_dynamical_matrix(ob.rotated(lat, angle))
+    f, fr = numeric_dynamical_matrix(lat), numeric_dynamical_matrix(rotated(lat, angle))
     for q in rng.uniform(-6, 6, size=(10, 2)):
         np.testing.assert_allclose(fr(R @ q, **params), Rb @ f(q, **params) @ Rb.T, atol=1e-13)
 
@@ -176,26 +179,26 @@ def test_symbolic_lambdified_and_reference_loop_agree(name, gauge):
     lat = LIBRARY[name]
     rng = np.random.default_rng(9)
     D = ob.dynamical_matrix(lat, gauge)
-    f = ob.numeric_dynamical_matrix(lat, gauge)
+    f = numeric_dynamical_matrix(lat, gauge)
     for _ in range(5):
         q = rng.uniform(-12, 12, size=2)  # beyond the first zone: catches branch slips
         params = random_params(lat, rng, scale=3)
-        subs = {qx: q[0], qy: q[1], **{ob.parameter_symbol(p): v for p, v in params.items()}}
+        subs = {qx: q[0], qy: q[1], **{parameter_symbol(p): v for p, v in params.items()}}
         exact = np.array(D.evalf(30, subs=subs).tolist(), dtype=complex)
         np.testing.assert_allclose(f(q, **params), exact, atol=1e-13)
-        np.testing.assert_allclose(ob.reference_dynamical_matrix(lat, q, gauge, **params), exact, atol=1e-13)
+        np.testing.assert_allclose(reference_dynamical_matrix(lat, q, gauge, **params), exact, atol=1e-13)
 
 
 def test_numeric_broadcasts_over_q_and_parameter_arrays_including_constant_entries():
     lat = ob.honeycomb()
-    f = ob.numeric_dynamical_matrix(lat)
+    f = numeric_dynamical_matrix(lat)
     q = np.random.default_rng(10).uniform(-3, 3, size=(4, 3, 2))
     k2 = np.array([0.1, 0.2, 0.3, 0.4, 0.5])[:, None, None]
     D = f(q, k1=1.0, ko1=0.3, k2=k2, ko2=-0.05)
     assert D.shape == (5, 4, 3, 4, 4)
     for i in range(5):
         for j in range(4):
-            np.testing.assert_allclose(D[i, j, 2], ob.reference_dynamical_matrix(
+            np.testing.assert_allclose(D[i, j, 2], reference_dynamical_matrix(
                 lat, q[j, 2], k1=1.0, ko1=0.3, k2=float(k2[i, 0, 0]), ko2=-0.05), atol=1e-14)
     # constant entries (k1 terms on the diagonal blocks) are broadcast, not scalars
     D1 = f(q, k1=np.ones((5, 1, 1)), ko1=0.0, k2=0.0, ko2=0.0)
@@ -203,7 +206,7 @@ def test_numeric_broadcasts_over_q_and_parameter_arrays_including_constant_entri
 
 
 def test_numeric_object_prints_what_it_was_built_from():
-    f = ob.numeric_dynamical_matrix(ob.triangular())
+    f = numeric_dynamical_matrix(ob.triangular())
     assert "triangular" in repr(f) and "qx, qy, k, ko" in repr(f)
     assert f.matrix == ob.dynamical_matrix(ob.triangular())
     assert "def " in f.source and "sin" in f.source
