@@ -4,8 +4,7 @@ import pytest
 from helpers import LIBRARY
 
 import oddbands as ob
-from oddbands.bz import reciprocal_vectors
-from oddbands.bz import brillouin_zone, fold
+from oddbands.bz import brillouin_zone, fold, reciprocal_vectors
 
 
 @pytest.mark.parametrize("name", sorted(LIBRARY))
@@ -102,3 +101,22 @@ def test_fold_maps_equivalent_points_together():
     b = reciprocal_vectors(lat)
     q = np.array([0.3, -0.7])
     np.testing.assert_allclose(fold(lat, q + 2 * b[0] - b[1]), q, atol=1e-12)
+
+
+def test_an_array_of_points_is_a_path():
+    lat = ob.triangular()
+    pts = ob.high_symmetry_points(lat)
+    verts = np.array([pts["G"], pts["M"], pts["K"], pts["G"]])
+    a = ob.bz_path(lat, verts, 40)
+    b = ob.bz_path(lat, "GMKG", 40)
+    np.testing.assert_array_equal(a.values, b.values)
+    np.testing.assert_array_equal(a.s.values, b.s.values)
+    assert a.attrs["tick_labels"] == "G M K G"  # vertices that are named points take the name
+    other = ob.bz_path(lat, [[0.0, 0.0], [1.0, 0.5]], 5)
+    assert other.attrs["tick_labels"] == "G q1"
+    np.testing.assert_allclose(other.values[-1], [1.0, 0.5])
+    # and bands takes it: the spectrum along the path is the labelled one
+    ba = ob.bands(lat, verts, 40, k=1.0, ko=0.5)
+    np.testing.assert_array_equal(ba.eigenvalue.values, ob.bands(lat, "GMKG", 40, k=1.0, ko=0.5).eigenvalue.values)
+    with pytest.raises(ValueError, match="shape"):
+        ob.bz_path(lat, np.zeros((3, 3)), 10)

@@ -218,3 +218,63 @@ def test_eigenvectors_at_gamma_are_independent_and_biorthonormal(name):
     V, W = ds.right.values, ds.left.values
     np.testing.assert_allclose(W.conj().T @ V, np.eye(lat.dim), atol=1e-12)
     assert np.linalg.cond(V) < 1e3
+
+
+@pytest.mark.parametrize("name", ["triangular", "honeycomb", "kagome"])
+def test_eigenvalues_do_not_depend_on_vectors(name):
+    lat = LIBRARY[name]
+    params = random_params(lat, np.random.default_rng(13))
+    q = np.concatenate([np.random.default_rng(14).uniform(-5, 5, (40, 2)), 1e-7 * np.array([[0.6, 0.8]])])
+    a = ob.spectrum(lat, q, **params)
+    b = ob.spectrum(lat, q, vectors=True, **params)
+    np.testing.assert_array_equal(a.eigenvalue.values, b.eigenvalue.values)  # bit for bit
+    np.testing.assert_array_equal(a.error_bound.values, b.error_bound.values)
+    # and the vectors belong to those eigenvalues: D v = λ v
+    D = numeric_dynamical_matrix(lat)(q, **params)
+    scale = np.abs(D).max()
+    np.testing.assert_allclose(D @ b.right.values, b.right.values * b.eigenvalue.values[:, None, :], atol=1e-11 * scale)
+    pa = ob.bands(lat, "GMKG" if name != "square" else "GXMG", 30, **params)
+    pb = ob.bands(lat, "GMKG" if name != "square" else "GXMG", 30, vectors=True, **params)
+    np.testing.assert_array_equal(pa.eigenvalue.values, pb.eigenvalue.values)
+
+
+def test_lazy_omega_of_huge_results_equals_the_eager_one(monkeypatch):
+    import sys
+
+    lat = ob.honeycomb()
+    p = dict(k1=1.0, k2=0.3, ko1=0.3, ko2=0.09)
+    q = np.random.default_rng(15).uniform(-5, 5, (300, 2))
+    eager = ob.spectrum(lat, q, gamma=1.5, **p)
+    monkeypatch.setattr(sys.modules["oddbands.spectra"], "LAZY_OMEGA", 0)
+    lazy = ob.spectrum(lat, q, gamma=1.5, **p)
+    assert not isinstance(lazy.variables["omega"]._data, np.ndarray)  # not computed yet
+    assert lazy.omega.dims == eager.omega.dims and lazy.omega.attrs == eager.omega.attrs
+    np.testing.assert_array_equal(lazy.omega.isel(q=slice(3, 9)).values, eager.omega.values[3:9])
+    xr.testing.assert_identical(lazy.load(), eager)
+    # ω = -iλ/γ (conventions item 4), to one rounding of the division
+    np.testing.assert_allclose(eager.omega.values, -1j * eager.eigenvalue.values / 1.5, rtol=4 * np.finfo(float).eps)
+
+
+@pytest.mark.parametrize("vectors", [False, True])
+def test_result_dataset_equals_the_public_constructor(vectors):
+    lat = ob.honeycomb()
+    for q in (np.random.default_rng(16).uniform(-4, 4, (7, 2)), ob.bz_path(lat, "GMKG", 9), ob.bz_grid(lat, 3)):
+        ds = ob.spectrum(lat, q, vectors=vectors, k1=1.0, k2=0.3, ko1=0.3, ko2=0.09)
+        rebuilt = xr.Dataset({k: v.variable for k, v in ds.data_vars.items()},
+                             coords={k: v.variable for k, v in ds.coords.items()}, attrs=ds.attrs)
+        xr.testing.assert_identical(ds, rebuilt)
+
+
+def test_mutating_a_result_cannot_change_a_later_one():
+    lat = ob.triangular()
+    b = ob.bands(lat, "GMKG", 20, k=1.0, ko=0.5)
+    ref = b.copy(deep=True)
+    b.s.values[:] = 0.0
+    b.qx.values[:] = 0.0
+    b.attrs["ticks"][:] = 0.0
+    xr.testing.assert_identical(ob.bands(lat, "GMKG", 20, k=1.0, ko=0.5), ref)
+    path = ob.bz_path(lat, "GMKG", 20)
+    path.values[:] = 0.0
+    np.testing.assert_array_equal(ob.bz_path(lat, "GMKG", 20).values, ref.qx.values[:, None] * [1, 0] + ref.qy.values[:, None] * [0, 1])
+    with pytest.raises(TypeError):
+        ob.dynamical_matrix(lat)[0, 0] = 0

@@ -47,3 +47,15 @@ def test_wave_fraction_sweep_against_the_area_integral():
     # the point count converges to the triangulated area fraction (O(1/n) for counting)
     area = float(ob.wave_fraction(lat, rtol=1e-6, k=1.0, ko=0.5).value)
     assert abs(float(frac.sel(ratio=0.5)) - area) < 4 / 256
+
+
+def test_sweep_has_the_coords_of_spectrum():
+    lat = ob.honeycomb()
+    grid = ob.bz_grid(lat, 6)
+    p = dict(k1=1.0, ko1=[0.0, 0.2], k2=0.3, ko2=0.05)
+    ds = sweep(lat, grid, chunks={"q1": 3}, **p)
+    ref = ob.spectrum(lat, grid, **p)
+    assert set(ds.coords) == set(ref.coords)
+    for name in ref.coords:
+        assert ds[name].dims == ref[name].dims, name
+        np.testing.assert_array_equal(ds[name].values, ref[name].values)
