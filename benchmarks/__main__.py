@@ -23,6 +23,8 @@ from oddbands import exceptional as ex
 from oddbands import fast
 import oddbands.spectra  # noqa: F401  (THREADS is read and set here)
 from oddbands.moduli import numeric_stiffness
+from oddbands.numeric import numeric_dynamical_matrix, reference_dynamical_matrix
+from oddbands.symbolic import parameter_symbol
 from oddbands._atomic import savefig, write_text
 
 from .frontdoor import ceiling_2x2, per_call, plain_loop, startup
@@ -49,7 +51,7 @@ def loop_baseline(lattice, q, params, vectors):
 def lambdify_baseline(lattice, q, params, vectors):
     """sympy.lambdify of D (nested lists, constants broadcast by hand) + batched eigvals/eig."""
     D = ob.dynamical_matrix(lattice)
-    args = (ob.qx, ob.qy, *(ob.parameter_symbol(p) for p in lattice.parameters))
+    args = (ob.qx, ob.qy, *(parameter_symbol(p) for p in lattice.parameters))
     f = lambdify_baseline.cache.get(lattice)
     if f is None:
         f = lambdify_baseline.cache[lattice] = sp.lambdify(args, D.tolist(), "numpy")
@@ -74,7 +76,7 @@ def section_strip(width, n_q):
     t0 = time.perf_counter()
     D = ob.dynamical_matrix(s.supercell)  # the user's symbolic D of the ribbon
     t_sym = time.perf_counter() - t0
-    args = (ob.qx, ob.qy, *(ob.parameter_symbol(p) for p in s.parameters))
+    args = (ob.qx, ob.qy, *(parameter_symbol(p) for p in s.parameters))
 
     def baseline():
         f = sp.lambdify(args, D.tolist(), "numpy")
@@ -198,9 +200,9 @@ def section_memory(N):
 def section_ep_location():
     lat = ob.triangular()
     q0 = np.array([1.0, 0.5])
-    A = ob.numeric_dynamical_matrix(lat)(q0, k=1.0, ko=0.0)  # = A(q0) for k = 1
+    A = numeric_dynamical_matrix(lat)(q0, k=1.0, ko=0.0)  # = A(q0) for k = 1
     exact = np.sqrt(((A[0, 0] - A[1, 1]) ** 2 + 4 * A[0, 1] ** 2) / (4 * np.linalg.det(A))).real
-    f = ob.numeric_dynamical_matrix(lat)
+    f = numeric_dynamical_matrix(lat)
 
     def split(r):
         lam = np.linalg.eigvals(f(q0, k=1.0, ko=r))
@@ -233,7 +235,7 @@ def _mp_eigs(lattice, q, params, dps=40):
     import mpmath
     D = ob.dynamical_matrix(lattice)
     subs = {ob.qx: sp.Float(q[0], dps), ob.qy: sp.Float(q[1], dps),
-            **{ob.parameter_symbol(p): sp.Float(v, dps) for p, v in params.items()}}
+            **{parameter_symbol(p): sp.Float(v, dps) for p, v in params.items()}}
     with mpmath.workdps(dps):
         return np.array([complex(e) for e in mpmath.eig(mpmath.matrix(D.evalf(dps, subs=subs).tolist()),
                                                           left=False, right=False)])
@@ -312,7 +314,7 @@ def section_small_q():
         q = qq * qhat
         ref_t = np.sort(np.abs(_mp_eigs(tri, q, pt, 60)))[:2] / qq**2
         ref_h = np.sort(np.abs(_mp_eigs(hc, q, ph, 60)))[:2] / qq**2
-        naive_t = np.sort(np.abs(np.linalg.eigvals(ob.reference_dynamical_matrix(tri, q, **pt))))[:2] / qq**2
+        naive_t = np.sort(np.abs(np.linalg.eigvals(reference_dynamical_matrix(tri, q, **pt))))[:2] / qq**2
         stable_t = np.sort(np.abs(ob.spectrum(tri, q, **pt).eigenvalue.values))[:2] / qq**2
         plain_h = np.sort(np.abs(ob.spectrum(hc, q, accurate_gamma=False, **ph).eigenvalue.values))[:2] / qq**2
         refined_h = np.sort(np.abs(ob.spectrum(hc, q, **ph).eigenvalue.values))[:2] / qq**2
@@ -327,7 +329,7 @@ def section_cauchy_born():
     lat = ob.honeycomb()
     params = {"k1": 1.0, "k2": 0.3, "ko1": 0.4, "ko2": -0.07}
     t_sym, cb = best_of(lambda: ob.cauchy_born(lat), 1)
-    subs = {ob.parameter_symbol(p): v for p, v in params.items()}
+    subs = {parameter_symbol(p): v for p, v in params.items()}
     exact = np.array(sp.Array(cb.K).subs(subs).tolist(), dtype=float)
     rows.append({"method": "symbolic Cauchy–Born (exact; first call)", "h": None, "seconds": t_sym, "max_error": 0.0})
     for h in (1e-2, 1e-3, 1e-4, 1e-5, 1e-6, 1e-7):
