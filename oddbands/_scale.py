@@ -153,6 +153,34 @@ def _restore(out, lattice, originals, c, L, rates, lengths):
     return out
 
 
+def _scale_varied(arguments, lattice, c, L, local):
+    """For ``vary_param_rates``: the varied names (``over``), their units in ``local`` (rates
+    of a varied parameter; lengths of a wavevector or path coordinate), and ``region``
+    rewritten in scaled units in ``arguments``. Returns ``(lengths, names, boxes)``."""
+    over = arguments.get("over")
+    names = (over,) if isinstance(over, str) else tuple(over)
+    region = arguments.get("region")
+    boxes = None if region is None else ([region] if len(names) == 1 else list(region))
+    lengths, scaled_box = (), []
+    for k, name in enumerate(names):
+        if name in lattice.parameters:
+            factor = 1 / c
+            local[name] = 1
+            if len(names) == 1:
+                local["value"] = 1
+        elif name in ("s", "qx", "qy"):
+            factor = L
+            lengths += (name,) + (("value",) if len(names) == 1 else ())
+        else:
+            factor = 1.0
+        if boxes is not None:
+            lo, hi = bracket_numbers(boxes[k], f"region for {name!r}")
+            scaled_box.append((lo * factor, hi * factor))
+    if boxes is not None:
+        arguments["region"] = scaled_box[0] if len(names) == 1 else tuple(scaled_box)
+    return lengths, names, boxes
+
+
 def scale_free(rates=None, *, vary_param_rates=False):
     """Decorator: run a ``(lattice, ..., **params)`` entry point in scaled units.
 
@@ -199,35 +227,14 @@ def scale_free(rates=None, *, vary_param_rates=False):
             bound.arguments["lattice"] = unit
             bound.arguments[varkw] = scaled
             local = dict(rates)
-            lengths = ()
+            lengths, names, boxes = (), (), None
             if vary_param_rates:
-                over = bound.arguments.get("over")
-                names = (over,) if isinstance(over, str) else tuple(over)
-                region = bound.arguments.get("region")
-                boxes = None if region is None else ([region] if len(names) == 1 else list(region))
-                scaled_box = []
-                for k, name in enumerate(names):
-                    if name in lattice.parameters:
-                        factor = 1 / c
-                        local[name] = 1
-                        if len(names) == 1:
-                            local["value"] = 1
-                    elif name in ("s", "qx", "qy"):
-                        factor = L
-                        lengths += (name,) + (("value",) if len(names) == 1 else ())
-                    else:
-                        factor = 1.0
-                    if boxes is not None:
-                        lo, hi = bracket_numbers(boxes[k], f"region for {name!r}")
-                        scaled_box.append((lo * factor, hi * factor))
-                if boxes is not None:
-                    bound.arguments["region"] = scaled_box[0] if len(names) == 1 else tuple(scaled_box)
+                lengths, names, boxes = _scale_varied(bound.arguments, lattice, c, L, local)
             out = func(*bound.args, **bound.kwargs)
             out = _restore(out, lattice, params, c, L, local, lengths)
-            if vary_param_rates and boxes is not None:
-                if len(names) == 1 and "bracket" in getattr(out, "attrs", {}):
-                    back = c if names[0] in lattice.parameters else 1 / L if names[0] in ("s", "qx", "qy") else 1.0
-                    out.attrs["bracket"] = [float(x) * back for x in out.attrs["bracket"]]
+            if boxes is not None and len(names) == 1 and "bracket" in getattr(out, "attrs", {}):
+                back = c if names[0] in lattice.parameters else 1 / L if names[0] in ("s", "qx", "qy") else 1.0
+                out.attrs["bracket"] = [float(x) * back for x in out.attrs["bracket"]]
             if isinstance(out, (xr.Dataset, xr.DataArray)) and "lattice" in out.attrs:
                 out.attrs["lattice"] = lattice.name
             return out

@@ -1,15 +1,20 @@
-r"""Fast paths for sweeps, each tied to the symbolic D(q) by tests.
+r"""Fast paths for sweeps: the generated code and the symbolic forms behind them.
+
+This module writes code and derives forms; :mod:`oddbands.evaluator.bloch` compiles and
+runs them (the one numeric seam). Each fast path is tied to the symbolic D(q) by tests.
 
 * **2x2 (one site per cell)**: eigenvalues in closed form from the symbolic trace T,
-  determinant Δ and stable discriminant :math:`(D_{00} - D_{11})^2 + 4D_{01}D_{10}`,
-  lambdified together (common subexpressions shared), with the stable quadratic formula
+  determinant Δ and stable discriminant :math:`(D_{00} - D_{11})^2 + 4D_{01}D_{10}`
+  (:func:`closed_form_exprs`), with the stable quadratic formula
   :math:`\lambda_1 = T/2 + s\sqrt{\mathrm{Disc}}/2` (s chosen so there is no
-  cancellation), :math:`\lambda_2 = \Delta/\lambda_1`. No (N, 2, 2) stack is built.
+  cancellation), :math:`\lambda_2 = \Delta/\lambda_1`. No (N, 2, 2) stack is built. The
+  fused kernel (:func:`kernel_source`) also writes ω and the error bound of
+  :mod:`oddbands.accuracy` from the same common subexpressions.
 * **n x n with inversion symmetry**: D in the site gauge obeys
   :math:`D(\mathbf q)^* = P D(\mathbf q) P` for the site permutation P of the inversion,
   so :math:`S = (1 + iP)/\sqrt2` makes :math:`D_r = S^{-1}DS` real (:math:`S^*S^{-1} =
-  -iP`). Real eigen-solves (LAPACK ``dgeev``) are several times cheaper than complex ones,
-  and real conjugate pairs come out exactly conjugate.
+  -iP`; :func:`real_form`). Real eigen-solves are several times cheaper than complex
+  ones, and real conjugate pairs come out exactly conjugate.
 
 Both keep the sort order of ``conventions`` item 5.
 
@@ -44,8 +49,8 @@ from .lattice import Lattice
 from ._cache import cached
 from .symbolic import dynamical_matrix, parameter_symbol, qx, qy
 
-__all__ = ["closed_form_2x2", "eigenvalues_2x2", "inversion_permutation", "real_form", "numeric_real_form",
-           "kernel_source", "HAVE_NUMBA"]
+__all__ = ["closed_form_2x2", "closed_form_exprs", "eigenvalues_2x2", "inversion_permutation", "real_form",
+           "numeric_real_form", "kernel_source", "source_2x2", "bound_numpy", "HAVE_NUMBA"]
 
 # optional: a fused compiled kernel; the numpy path below is the fallback. Imported on the
 # first compiled sweep, not here: small calls never pay numba's ~0.3 s import.

@@ -3,8 +3,13 @@ r"""Complex spectra of D(q) as xarray objects.
 For a Bloch wave :math:`\gamma\dot{\mathbf u} = -D(\mathbf q)\mathbf u`, each eigenvalue
 :math:`\lambda` of :math:`D` is a mode :math:`\propto e^{-\lambda t/\gamma}`,
 :math:`\omega = -i\lambda/\gamma` (``conventions`` item 4). D is non-Hermitian: eigenpairs
-come from the general solver ``numpy.linalg.eig`` (real arithmetic where D(q) is real),
-never from ``eigh``, and are sorted and gauge-fixed by ``conventions`` item 5.
+come from the general solver (real arithmetic where D(q) is real), never from ``eigh``,
+and are sorted and gauge-fixed by ``conventions`` item 5.
+
+Layers of :func:`spectrum`: inputs validated and flattened once (:func:`oddbands._layout.grid`),
+raw arrays computed by the lattice's :class:`~oddbands.evaluator.BlochEvaluator`
+(:func:`_compute`; :func:`eigenvalues` is that inner path for callers that validated
+already), then one Dataset built around them (:func:`oddbands._layout.dataset`).
 """
 from __future__ import annotations
 
