@@ -59,7 +59,8 @@ def _wavevector_array(q):
         return arr, _q_dims(arr.shape[:-1]), {}, {}, {}
     if "xy" not in q.dims or q.sizes["xy"] != 2:
         raise ValueError(f"a wavevector DataArray needs a dim 'xy' of length 2; has dims {q.dims}")
-    q = q.transpose(..., "xy")
+    if q.dims[-1] != "xy":
+        q = q.transpose(..., "xy")
     arr = as_wavevectors(q.values)
     keep = {k: v for k, v in q.coords.variables.items() if "xy" not in v.dims}
     idx = {k: v for k, v in q.xindexes.items() if k in keep}

@@ -114,22 +114,15 @@ def _module_2x2(lattice: Lattice):
     return fast.generated_module("2x2", lattice, lambda: fast.source_2x2(lattice))
 
 
-_KERNELS = {}
-
-
+@cached(maxsize=256)
 def numba_kernel(lattice: Lattice, *, parallel=True):
     """The compiled fused 2x2 kernel (serial or parallel) of :func:`oddbands.fast.kernel_source`;
     machine code cached on disk by numba when its source is (``fast.generated_module``)."""
-    key = (lattice, bool(parallel))
-    if key not in _KERNELS:
-        mod, on_disk = _module_2x2(lattice)
-        numba = fast._numba()
-        mod.prange = numba.prange
-        fn = mod.kernel_parallel if parallel else mod.kernel_serial
-        if len(_KERNELS) >= 256:  # bounded like every cache: evicted kernels reload from disk
-            _KERNELS.pop(next(iter(_KERNELS)))
-        _KERNELS[key] = numba.njit(parallel=bool(parallel), fastmath=False, cache=on_disk)(fn)
-    return _KERNELS[key]
+    mod, on_disk = _module_2x2(lattice)
+    numba = fast._numba()
+    mod.prange = numba.prange
+    fn = mod.kernel_parallel if parallel else mod.kernel_serial
+    return numba.njit(parallel=bool(parallel), fastmath=False, cache=on_disk)(fn)
 
 
 def omega_into(lam, gamma, out=None):
