@@ -448,8 +448,10 @@ def report(res):
     L += [f"| {k} | {v['value']} | {'yes' if v['met'] else '**no**'} |" for k, v in floors.items()]
     L += ["",
           "Where the time goes (cProfile, line timing), for the floors not met:", "",
-          "- one-q `spectrum`/`bands`: the xarray Dataset constructor is ≈ 0.6 ms of the ≈ 1.2 ms (the kernel "
-          "and validation are tens of µs); ≤ 100 µs needs a lighter result object than a Dataset.",
+          "- one-q `spectrum`/`bands`: the result Dataset is built from raw arrays without re-validation "
+          "(oddbands/_layout.py, ≈ 10x cheaper than the public constructor); what remains is validation, "
+          "the scale-free wrapper and, for multi-site lattices, the numpy error bound and near-Γ refinement "
+          "(many small numpy calls per point).",
           "- first call in a fresh process: importing sympy (the lattices are exact), xarray + pandas, and "
           "dask.array, which xarray imports on the first DataArray it builds (its duck-array probe), is ≈ 1 s "
           "of it; loading the cached kernel is ≈ 0.1 s; the honeycomb adds ≈ 0.3 s of symbolic D and lambdify.",

@@ -131,6 +131,8 @@ def per_call():
     add('bands(triangular, "GMKG", 100)', 1e-3, lambda: ob.bands(tri, "GMKG", 100, **pt))
     add('bands(honeycomb, "GMKG", 100)', 1e-3, lambda: ob.bands(hc, "GMKG", 100, **ph))
     add('bz_path(triangular, "GMKG", 100)', None, lambda: ob.bz_path(tri, "GMKG", 100))
+    verts = np.array([ob.high_symmetry_points(tri)[k] for k in "GMKG"])
+    add("bands(triangular, array of 4 points, 100)", 1e-3, lambda: ob.bands(tri, verts, 100, **pt))
     add("critical_ratio(triangular, 200-point GMKG path)", 20e-3, lambda: ob.critical_ratio(tri, path200, k=1.0), 3)
     add("wave_fraction(triangular, rtol=1e-4)", 20e-3, lambda: ob.wave_fraction(tri, rtol=1e-4, k=1.0, ko=0.5), 3)
     add("find_exceptional_points(triangular, 'ko', one q)", 100e-6,

@@ -386,7 +386,7 @@ def closed_form_2x2(lattice: Lattice):
     return compiled_closed_form(lattice)
 
 
-def _kernel(lattice: Lattice, parallel=True):
+def _kernel(lattice: Lattice, parallel=True):  # noqa: FBT002 (the signature tests call positionally)
     """The compiled λ/ω kernel without the bound (arguments as before the fused bound)."""
     from .evaluator.bloch import numba_kernel
 

@@ -234,7 +234,7 @@ class BlochEvaluator:
             self._kernels[parallel] = numba_kernel(self.lattice, parallel=parallel)
         return self._kernels[parallel]
 
-    def _run_kernel(self, q, params, shape, n, gamma, out, om, bnd, compiled=True):
+    def _run_kernel(self, q, params, shape, n, gamma, out, om, bnd, *, compiled=True):
         # views, not copies: a 1e7-point sweep must not duplicate its wavevectors
         qb = q.reshape(-1, 2) if q.shape[:-1] == shape else np.broadcast_to(q, shape + (2,)).reshape(-1, 2)
         pargs = []
