@@ -13,6 +13,7 @@ already), then one Dataset built around them (:func:`oddbands._layout.dataset`).
 """
 from __future__ import annotations
 
+import functools
 import json
 import os
 from concurrent.futures import ThreadPoolExecutor
@@ -245,7 +246,8 @@ def _assemble(lattice, g, raw, gauge, gamma):
     if "omega" in raw:
         om = raw["omega"]
         if om is None and lam.size > LAZY_OMEGA:
-            om = _layout.lazy(lambda x: omega_into(x, gamma), [lam], complex, g.shape + (m,))
+            # a partial of a module function, not a lambda: the result stays picklable
+            om = _layout.lazy(functools.partial(omega_into, gamma=gamma), [lam], complex, g.shape + (m,))
         elif om is None:
             om = omega_into(lam, gamma)
         data["omega"] = (("band",), om, _ATTRS["omega"])

@@ -250,6 +250,9 @@ def test_lazy_omega_of_huge_results_equals_the_eager_one(monkeypatch):
     assert not isinstance(lazy.variables["omega"]._data, np.ndarray)  # not computed yet
     assert lazy.omega.dims == eager.omega.dims and lazy.omega.attrs == eager.omega.attrs
     np.testing.assert_array_equal(lazy.omega.isel(q=slice(3, 9)).values, eager.omega.values[3:9])
+    import pickle
+
+    xr.testing.assert_identical(pickle.loads(pickle.dumps(lazy)).load(), eager)  # picklable while lazy
     xr.testing.assert_identical(lazy.load(), eager)
     # ω = -iλ/γ (conventions item 4), to one rounding of the division
     np.testing.assert_allclose(eager.omega.values, -1j * eager.eigenvalue.values / 1.5, rtol=4 * np.finfo(float).eps)
