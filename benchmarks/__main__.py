@@ -107,9 +107,12 @@ def _set_threads(n):
         numba.set_num_threads(n)
 
 
-def section_speed(sizes, loop_max, threads=None):
+def section_speed(sizes, loop_max, threads=None, lattices=("triangular", "honeycomb"), modes=(False, True)):
+    """Sweep timings of ``spectrum`` against the baselines; ``lattices`` and ``modes`` (vectors
+    False/True) select a part (the whole section takes minutes on a shared machine)."""
     cases = [("triangular", ob.triangular(), {"k": 1.0, "ko": 0.5}),
              ("honeycomb", ob.honeycomb(), {"k1": 1.0, "k2": 0.3, "ko1": 0.3, "ko2": 0.09})]
+    cases = [c for c in cases if c[0] in lattices]
     rows = []
     rng = np.random.default_rng(0)
     all_threads = os.cpu_count() or 1
@@ -125,7 +128,7 @@ def section_speed(sizes, loop_max, threads=None):
                 out = ceiling(qc[:, 0], qc[:, 1], np.empty((1000, 2), complex))
                 ref = ob.spectrum(lat, qc, **params).eigenvalue.values
                 assert np.abs(out - ref).max() <= 1e-13 * np.abs(ref).max()  # the same numbers
-            for vectors in (False, True):
+            for vectors in modes:
                 for N in sizes:
                     q = rng.uniform(-5, 5, (N, 2))
                     rep = 3 if N <= 100_000 else 2

@@ -65,7 +65,9 @@ def sweep(lattice: Lattice, q, *, chunks=None, client=None, compute=True,
     Returns
     -------
     xarray.Dataset
-        ``eigenvalue`` on (parameter dims, q dims, ``band``), attrs as :func:`oddbands.spectrum`.
+        ``eigenvalue`` on (parameter dims, q dims, ``band``), the same numbers and coords as
+        :func:`oddbands.spectrum` (``qx``, ``qy``, every parameter, the wavevectors' own
+        coords); attrs ``lattice``, ``gauge``, ``conventions``, ``parameters``.
     """
     _require_dask()
     qda = q_dataarray(q)
