@@ -274,15 +274,22 @@ def _path_arrays(lattice, key, n):
 
 def fold(lattice: Lattice, q):
     """Map wavevectors (..., 2) into the first Brillouin zone (subtracting the nearest G)."""
-    b, scale = _unit_reciprocal(lattice)
+    G, scale = _fold_vectors(lattice)
     q = np.asarray(q, dtype=float) / scale
-    u, v = _reduced(b)
     out = q.copy()
     for _ in range(3):  # converges in one step inside the reduced basis; repeat for safety
-        G = np.array([i * u + j * v for i in range(-2, 3) for j in range(-2, 3)])
         d = np.linalg.norm(out[..., None, :] - G, axis=-1)
         out = out - G[np.argmin(d, axis=-1)]
     return out * scale
+
+
+@cached(maxsize=256)
+def _fold_vectors(lattice):
+    """The 25 reciprocal vectors ``i u + j v`` (|i|, |j| <= 2, reduced basis) in units of
+    ``scale``, and ``scale``."""
+    b, scale = _unit_reciprocal(lattice)
+    u, v = _reduced(b)
+    return np.array([i * u + j * v for i in range(-2, 3) for j in range(-2, 3)]), scale
 
 
 def bz_grid(lattice: Lattice, n=64, *, folded=True) -> xr.DataArray:
