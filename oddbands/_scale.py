@@ -70,11 +70,16 @@ def constant_scale(lattice: Lattice, params: dict) -> float:
     Raises ParameterError for non-numeric values (the caller then lets the wrapped function
     report them in its own words)."""
     m = 0.0
+    names = lattice.parameters  # computed by the lattice on each access: once here
     for name, v in params.items():
-        if name in lattice.parameters:
-            arr = real_array(v.values if isinstance(v, xr.DataArray) else v, f"parameter {name}")
-            if arr.size:
-                m = max(m, float(np.abs(arr).max()))
+        if name not in names:
+            continue
+        if type(v) in (float, int) and math.isfinite(v):  # the common one-point call, without numpy
+            m = max(m, abs(float(v)))
+            continue
+        arr = real_array(v.values if isinstance(v, xr.DataArray) else v, f"parameter {name}")
+        if arr.size:
+            m = max(m, float(np.abs(arr).max()))
     return math.ldexp(1.0, _exponent(m)) if m > 0 else 1.0
 
 
@@ -216,13 +221,15 @@ def scale_free(rates=None, *, vary_param_rates=False):
             try:
                 c = constant_scale(lattice, params)
                 unit, L = unit_lattice(lattice)
-                scaled = {k: (_divide(k, v, c) if k in lattice.parameters and c != 1 else v)
-                          for k, v in params.items()}
-                if "q" in bound.arguments and L != 1:
-                    bound.arguments["q"] = _scale_q(bound.arguments["q"], L)
+                scaled = None
+                if c != 1 or L != 1:
+                    names = lattice.parameters
+                    scaled = {k: (_divide(k, v, c) if k in names and c != 1 else v) for k, v in params.items()}
+                    if "q" in bound.arguments and L != 1:
+                        bound.arguments["q"] = _scale_q(bound.arguments["q"], L)
             except ParameterError:
                 return func(*args, **kwargs)  # the function reports bad input itself
-            if c == 1 and L == 1:
+            if scaled is None:  # already O(1): nothing to scale
                 return func(*args, **kwargs)
             bound.arguments["lattice"] = unit
             bound.arguments[varkw] = scaled

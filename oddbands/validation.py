@@ -12,6 +12,8 @@ package (and not sympy): every other module may import it.
 """
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
 __all__ = ["ParameterError", "real_array", "check_parameters", "as_wavevectors", "bracket_numbers"]
@@ -130,6 +132,8 @@ def _all_finite(arr):
     # a sum is a cheap pass that is finite only if every entry is (inf - inf is NaN); only
     # if it is not (a NaN/inf, or an overflow of huge finite entries) is the elementwise
     # check needed
+    if arr.size <= 8:  # one-point calls: Python floats are cheaper than a numpy reduction
+        return all(map(math.isfinite, arr.ravel().tolist()))
     if arr.size >= 64:
         with np.errstate(over="ignore", invalid="ignore"):
             if np.isfinite(arr.sum()):
