@@ -26,14 +26,14 @@ import functools
 import inspect
 import json
 import math
-from functools import lru_cache
 
 import numpy as np
 import sympy as sp
 import xarray as xr
 
+from ._cache import cached
 from .lattice import Lattice, Site
-from .numeric import ParameterError, real_array
+from .validation import ParameterError, bracket_numbers, real_array
 
 __all__ = ["scale_free", "unit_lattice", "constant_scale", "LENGTH_RANGE"]
 
@@ -46,7 +46,7 @@ def _exponent(x):
     return math.frexp(x)[1] - 1
 
 
-@lru_cache(maxsize=None)
+@cached(maxsize=128)
 def unit_lattice(lattice: Lattice):
     """``(lattice in units L, L)`` with L a power of two, or ``(lattice, 1.0)`` if O(1)."""
     m = float(np.abs(lattice.float_vectors()).max())
@@ -70,11 +70,16 @@ def constant_scale(lattice: Lattice, params: dict) -> float:
     Raises ParameterError for non-numeric values (the caller then lets the wrapped function
     report them in its own words)."""
     m = 0.0
+    names = lattice.parameters  # computed by the lattice on each access: once here
     for name, v in params.items():
-        if name in lattice.parameters:
-            arr = real_array(v.values if isinstance(v, xr.DataArray) else v, f"parameter {name}")
-            if arr.size:
-                m = max(m, float(np.abs(arr).max()))
+        if name not in names:
+            continue
+        if type(v) in (float, int) and math.isfinite(v):  # the common one-point call, without numpy
+            m = max(m, abs(float(v)))
+            continue
+        arr = real_array(v.values if isinstance(v, xr.DataArray) else v, f"parameter {name}")
+        if arr.size:
+            m = max(m, float(np.abs(arr).max()))
     return math.ldexp(1.0, _exponent(m)) if m > 0 else 1.0
 
 
@@ -153,6 +158,34 @@ def _restore(out, lattice, originals, c, L, rates, lengths):
     return out
 
 
+def _scale_varied(arguments, lattice, c, L, local):
+    """For ``vary_param_rates``: the varied names (``over``), their units in ``local`` (rates
+    of a varied parameter; lengths of a wavevector or path coordinate), and ``region``
+    rewritten in scaled units in ``arguments``. Returns ``(lengths, names, boxes)``."""
+    over = arguments.get("over")
+    names = (over,) if isinstance(over, str) else tuple(over)
+    region = arguments.get("region")
+    boxes = None if region is None else ([region] if len(names) == 1 else list(region))
+    lengths, scaled_box = (), []
+    for k, name in enumerate(names):
+        if name in lattice.parameters:
+            factor = 1 / c
+            local[name] = 1
+            if len(names) == 1:
+                local["value"] = 1
+        elif name in ("s", "qx", "qy"):
+            factor = L
+            lengths += (name,) + (("value",) if len(names) == 1 else ())
+        else:
+            factor = 1.0
+        if boxes is not None:
+            lo, hi = bracket_numbers(boxes[k], f"region for {name!r}")
+            scaled_box.append((lo * factor, hi * factor))
+    if boxes is not None:
+        arguments["region"] = scaled_box[0] if len(names) == 1 else tuple(scaled_box)
+    return lengths, names, boxes
+
+
 def scale_free(rates=None, *, vary_param_rates=False):
     """Decorator: run a ``(lattice, ..., **params)`` entry point in scaled units.
 
@@ -188,47 +221,27 @@ def scale_free(rates=None, *, vary_param_rates=False):
             try:
                 c = constant_scale(lattice, params)
                 unit, L = unit_lattice(lattice)
-                scaled = {k: (_divide(k, v, c) if k in lattice.parameters and c != 1 else v)
-                          for k, v in params.items()}
-                if "q" in bound.arguments and L != 1:
-                    bound.arguments["q"] = _scale_q(bound.arguments["q"], L)
+                scaled = None
+                if c != 1 or L != 1:
+                    names = lattice.parameters
+                    scaled = {k: (_divide(k, v, c) if k in names and c != 1 else v) for k, v in params.items()}
+                    if "q" in bound.arguments and L != 1:
+                        bound.arguments["q"] = _scale_q(bound.arguments["q"], L)
             except ParameterError:
                 return func(*args, **kwargs)  # the function reports bad input itself
-            if c == 1 and L == 1:
+            if scaled is None:  # already O(1): nothing to scale
                 return func(*args, **kwargs)
             bound.arguments["lattice"] = unit
             bound.arguments[varkw] = scaled
             local = dict(rates)
-            lengths = ()
+            lengths, names, boxes = (), (), None
             if vary_param_rates:
-                over = bound.arguments.get("over")
-                names = (over,) if isinstance(over, str) else tuple(over)
-                region = bound.arguments.get("region")
-                boxes = None if region is None else ([region] if len(names) == 1 else list(region))
-                scaled_box = []
-                for k, name in enumerate(names):
-                    if name in lattice.parameters:
-                        factor = 1 / c
-                        local[name] = 1
-                        if len(names) == 1:
-                            local["value"] = 1
-                    elif name in ("s", "qx", "qy"):
-                        factor = L
-                        lengths += (name,) + (("value",) if len(names) == 1 else ())
-                    else:
-                        factor = 1.0
-                    if boxes is not None:
-                        from .numeric import bracket_numbers
-                        lo, hi = bracket_numbers(boxes[k], f"region for {name!r}")
-                        scaled_box.append((lo * factor, hi * factor))
-                if boxes is not None:
-                    bound.arguments["region"] = scaled_box[0] if len(names) == 1 else tuple(scaled_box)
+                lengths, names, boxes = _scale_varied(bound.arguments, lattice, c, L, local)
             out = func(*bound.args, **bound.kwargs)
             out = _restore(out, lattice, params, c, L, local, lengths)
-            if vary_param_rates and boxes is not None:
-                if len(names) == 1 and "bracket" in getattr(out, "attrs", {}):
-                    back = c if names[0] in lattice.parameters else 1 / L if names[0] in ("s", "qx", "qy") else 1.0
-                    out.attrs["bracket"] = [float(x) * back for x in out.attrs["bracket"]]
+            if boxes is not None and len(names) == 1 and "bracket" in getattr(out, "attrs", {}):
+                back = c if names[0] in lattice.parameters else 1 / L if names[0] in ("s", "qx", "qy") else 1.0
+                out.attrs["bracket"] = [float(x) * back for x in out.attrs["bracket"]]
             if isinstance(out, (xr.Dataset, xr.DataArray)) and "lattice" in out.attrs:
                 out.attrs["lattice"] = lattice.name
             return out
