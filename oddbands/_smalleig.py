@@ -1,0 +1,613 @@
+r"""Compiled eigenvalues of stacks of small real matrices (n = 2..8), for the real form.
+
+For an inversion-symmetric lattice the dynamical matrix is made real by a unitary change
+of basis (:mod:`oddbands.fast`), :math:`D_r(\mathbf q) = S^{-1} D(\mathbf q) S \in
+\mathbb R^{n\times n}`, so its eigenvalues, the roots of :math:`\det(\lambda - D_r) = 0`,
+are real or complex-conjugate pairs. LAPACK's ``dgeev`` called once per matrix from
+``np.linalg.eigvals`` spends most of its time in per-call overhead at n = 4; here each
+matrix goes through the same algorithm inline, in a numba loop parallel over the batch:
+
+1. scaling by a power of two so that :math:`\max|a_{ij}| \in [1/2, 1)` (exact: the
+   computation on :math:`2^k A` is bit for bit that on :math:`A`, and nothing over- or
+   underflows for any finite input);
+2. Householder reduction to upper Hessenberg form (LAPACK ``dgehd2``);
+3. Francis double-shift QR with the Ahues--Kressner deflation test and exceptional shifts
+   (LAPACK ``dlahqr``, eigenvalues only); 2x2 blocks are split by ``dlanv2``, which makes
+   the two eigenvalues of a complex block exact conjugates.
+
+Every step is an orthogonal similarity, so the eigenvalues are those of
+:math:`A + E` with :math:`\|E\|_F \lesssim c\,n\,\epsilon\|A\|_F` (normwise backward
+stable, like ``dgeev``); the forward error of :math:`\lambda_i` is
+:math:`\lesssim \kappa_i \|E\|`, with the condition number :math:`\kappa_i` of
+:func:`condition_batch`, or :math:`O(\sqrt{\epsilon})` at a defective pair.
+
+A matrix on which the iteration does not converge in ``30 max(10, n)`` sweeps (LAPACK's
+limit), or whose result is not finite, is solved again by ``np.linalg.eigvals``; such
+fallbacks are counted (``return_fallbacks=True`` and :func:`fallback_count`), never
+silent.
+
+**Threads and caching** follow :mod:`oddbands.fast`: the kernels are compiled on first
+use (``cache=True``: a fresh process loads machine code); the parallel one runs only for
+at least ``PARALLEL_MIN`` matrices, and never in a process forked after numba's threads
+started (GNU OpenMP aborts such a child); there the serial one runs.
+"""
+from __future__ import annotations
+
+import math
+import os
+
+import numpy as np
+
+__all__ = ["eigvals_real_batch", "condition_batch", "eig_real_batch_with_bound", "fallback_count"]
+
+#: Batches at least this long run the parallel kernel (below, thread start-up dominates).
+PARALLEL_MIN = 1 << 15
+#: Matrices per parallel work item: one scratch allocation per item, not per matrix.
+BLOCK = 256
+#: Largest matrix size the compiled kernels accept (beyond it LAPACK's blocked code wins).
+N_MAX = 8
+
+_EPS = 2.0 ** -52  # LAPACK dlamch('P'), the unit in the last place of 1
+_SAFMIN = 2.0 ** -1022
+_FALLBACKS = 0
+_FORKED_CHILD = False
+
+
+def _mark_forked():
+    global _FORKED_CHILD
+    _FORKED_CHILD = True
+
+
+if hasattr(os, "register_at_fork"):
+    os.register_at_fork(after_in_child=_mark_forked)
+
+
+def fallback_count():
+    """Number of matrices handed to LAPACK since import (the QR iteration failed on them)."""
+    return _FALLBACKS
+
+
+# -- scalar kernels (plain Python, compiled by numba in _compiled) ---------------------------
+def _load_scaled(A, t, h):
+    """h = 2^-e A[t] with max|h| in [1/2, 1). Returns (e, status): status 0 for a zero
+    matrix (h not written), 1 done, 2 a non-finite entry."""
+    n = h.shape[0]
+    amax = 0.0
+    poison = 0.0  # x * 0 is ±0 for finite x and NaN for inf or NaN
+    for i in range(n):
+        for j in range(n):
+            x = A[t, i, j]
+            poison += x * 0.0
+            amax = max(amax, abs(x))
+    if poison != 0.0:
+        return 0, 2
+    if amax == 0.0:
+        return 0, 0
+    e = math.frexp(amax)[1]
+    if -1000 < e < 1000:
+        s = math.ldexp(1.0, -e)  # a normal power of two: the products are exact
+        for i in range(n):
+            for j in range(n):
+                h[i, j] = A[t, i, j] * s
+    else:
+        for i in range(n):
+            for j in range(n):
+                h[i, j] = math.ldexp(A[t, i, j], -e)
+    return e, 1
+
+
+def _norm2(a, b, c):
+    """sqrt(a² + b² + c²) without spurious under/overflow (the fast path is exact-scaling)."""
+    s = a * a + b * b + c * c
+    if 1e-280 < s < 1e280:
+        return math.sqrt(s)
+    return math.hypot(a, math.hypot(b, c))
+
+
+def _hessenberg(h):
+    """Reduce h (n, n) in place to upper Hessenberg form by Householder similarities."""
+    n = h.shape[0]
+    for k in range(n - 2):
+        alpha = h[k + 1, k]
+        x2 = 0.0
+        for i in range(k + 2, n):
+            x2 += h[i, k] * h[i, k]
+        if x2 == 0.0:
+            continue  # column already reduced (or below 1e-154 of the norm: negligible)
+        beta = -math.copysign(math.sqrt(alpha * alpha + x2), alpha)
+        tau = (beta - alpha) / beta
+        scal = 1.0 / (alpha - beta)
+        for i in range(k + 2, n):
+            h[i, k] *= scal  # v = (1, h[k+2:, k]) stored in place, as dgehd2 does
+        # right: h[:, k+1:] -= tau (h[:, k+1:] v) v^T
+        for i in range(n):
+            s = h[i, k + 1]
+            for j in range(k + 2, n):
+                s += h[i, j] * h[j, k]
+            s *= tau
+            h[i, k + 1] -= s
+            for j in range(k + 2, n):
+                h[i, j] -= s * h[j, k]
+        # left: h[k+1:, k+1:] -= tau v (v^T h[k+1:, k+1:])
+        for j in range(k + 1, n):
+            s = h[k + 1, j]
+            for i in range(k + 2, n):
+                s += h[i, k] * h[i, j]
+            s *= tau
+            h[k + 1, j] -= s
+            for i in range(k + 2, n):
+                h[i, j] -= s * h[i, k]
+        h[k + 1, k] = beta
+        for i in range(k + 2, n):
+            h[i, k] = 0.0
+
+
+def _deflation_row(h, l, i, smlnum):
+    """Largest k in (l, i] with h[k, k-1] negligible (Ahues & Kressner, as dlahqr), else l."""
+    n = h.shape[0]
+    k = i
+    while k > l:
+        hk = abs(h[k, k - 1])
+        if hk <= smlnum:
+            return k
+        tst = abs(h[k - 1, k - 1]) + abs(h[k, k])
+        if tst == 0.0:
+            if k - 2 >= 0:
+                tst += abs(h[k - 1, k - 2])
+            if k + 1 <= n - 1:
+                tst += abs(h[k + 1, k])
+        if hk <= _EPS * tst:
+            ab = max(hk, abs(h[k - 1, k]))
+            ba = min(hk, abs(h[k - 1, k]))
+            aa = max(abs(h[k, k]), abs(h[k - 1, k - 1] - h[k, k]))
+            bb = min(abs(h[k, k]), abs(h[k - 1, k - 1] - h[k, k]))
+            s = aa + ab
+            if ba * (ab / s) <= max(smlnum, _EPS * (bb * (aa / s))):
+                return k
+        k -= 1
+    return l
+
+
+def _shifts(h, l, i, kdefl):
+    """The two shifts (rt1r, rt1i, rt2r, rt2i) of a sweep on rows l..i (dlahqr; every 10th
+    sweep without deflation an exceptional shift breaks cycles)."""
+    if kdefl % 20 == 0:
+        s = abs(h[i, i - 1]) + abs(h[i - 1, i - 2])
+        h11 = 0.75 * s + h[i, i]
+        h12, h21, h22 = -0.4375 * s, s, h11
+    elif kdefl % 10 == 0:
+        s = abs(h[l + 1, l]) + abs(h[l + 2, l + 1])
+        h11 = 0.75 * s + h[l, l]
+        h12, h21, h22 = -0.4375 * s, s, h11
+    else:
+        h11, h12, h21, h22 = h[i - 1, i - 1], h[i - 1, i], h[i, i - 1], h[i, i]
+    s = abs(h11) + abs(h12) + abs(h21) + abs(h22)
+    if s == 0.0:
+        return 0.0, 0.0, 0.0, 0.0
+    h11 /= s
+    h12 /= s
+    h21 /= s
+    h22 /= s
+    tr = 0.5 * (h11 + h22)
+    det = (h11 - tr) * (h22 - tr) - h12 * h21
+    rtdisc = math.sqrt(abs(det))
+    if det >= 0.0:  # complex conjugate shifts
+        return tr * s, rtdisc * s, tr * s, -rtdisc * s
+    # real shifts: use twice the one nearer h22
+    r1, r2 = tr + rtdisc, tr - rtdisc
+    r = r1 * s if abs(r1 - h22) <= abs(r2 - h22) else r2 * s
+    return r, 0.0, r, 0.0
+
+
+def _start(h, l, i, rt1r, rt1i, rt2r, rt2i):
+    """Row m where the sweep starts (two consecutive small subdiagonals) and its first
+    column v of (H - σ1)(H - σ2) e_m, scaled (dlahqr)."""
+    m = i - 2
+    while True:
+        h21s = h[m + 1, m]
+        s = abs(h[m, m] - rt2r) + abs(rt2i) + abs(h21s)
+        h21s = h[m + 1, m] / s
+        v0 = h21s * h[m, m + 1] + (h[m, m] - rt1r) * ((h[m, m] - rt2r) / s) - rt1i * (rt2i / s)
+        v1 = h21s * (h[m, m] + h[m + 1, m + 1] - rt1r - rt2r)
+        v2 = h21s * h[m + 2, m + 1]
+        s = abs(v0) + abs(v1) + abs(v2)
+        v0, v1, v2 = v0 / s, v1 / s, v2 / s
+        if m == l:
+            return m, v0, v1, v2
+        h00 = abs(h[m, m - 1]) * (abs(v1) + abs(v2))
+        h01 = _EPS * abs(v0) * (abs(h[m - 1, m - 1]) + abs(h[m, m]) + abs(h[m + 1, m + 1]))
+        if h00 <= h01:
+            return m, v0, v1, v2
+        m -= 1
+
+
+def _sweep(h, l, i, m, v0, v1, v2):
+    """One implicit double-shift QR sweep (bulge chase) on rows/columns l..i, from row m."""
+    for k in range(m, i):
+        nr = min(3, i - k + 1)
+        if k > m:
+            v0, v1 = h[k, k - 1], h[k + 1, k - 1]
+            v2 = h[k + 2, k - 1] if nr == 3 else 0.0
+        # Householder reflector I - t1 (1, v1, v2)(1, v1, v2)^T mapping (v0, v1, v2) to (beta, 0, 0)
+        x2 = v1 * v1 + v2 * v2
+        if x2 == 0.0 and v1 == 0.0 and v2 == 0.0:
+            t1 = 0.0
+        else:
+            beta = -math.copysign(_norm2(v0, v1, v2), v0)
+            t1 = (beta - v0) / beta
+            sc = 1.0 / (v0 - beta)
+            v1 *= sc
+            v2 *= sc
+            v0 = beta
+        if k > m:
+            h[k, k - 1] = v0
+            h[k + 1, k - 1] = 0.0
+            if k < i - 1:
+                h[k + 2, k - 1] = 0.0
+        elif m > l:
+            h[k, k - 1] *= 1.0 - t1  # not -h: keeps it right when v1, v2 underflow (dlahqr)
+        t2 = t1 * v1
+        if nr == 3:
+            t3 = t1 * v2
+            for j in range(k, i + 1):
+                s = h[k, j] + v1 * h[k + 1, j] + v2 * h[k + 2, j]
+                h[k, j] -= s * t1
+                h[k + 1, j] -= s * t2
+                h[k + 2, j] -= s * t3
+            for j in range(l, min(k + 3, i) + 1):
+                s = h[j, k] + v1 * h[j, k + 1] + v2 * h[j, k + 2]
+                h[j, k] -= s * t1
+                h[j, k + 1] -= s * t2
+                h[j, k + 2] -= s * t3
+        else:
+            for j in range(k, i + 1):
+                s = h[k, j] + v1 * h[k + 1, j]
+                h[k, j] -= s * t1
+                h[k + 1, j] -= s * t2
+            for j in range(l, i + 1):
+                s = h[j, k] + v1 * h[j, k + 1]
+                h[j, k] -= s * t1
+                h[j, k + 1] -= s * t2
+
+
+def _lanv2(a, b, c, d):
+    r"""Eigenvalues (rt1r, rt1i, rt2r, rt2i) of the real 2x2 block [[a, b], [c, d]] by the
+    standardising rotation of LAPACK ``dlanv2``; a complex pair comes out as exact
+    conjugates :math:`p \pm i\sqrt{|b|}\sqrt{|c|}`. Entries are O(1) here (scaled input)."""
+    if c == 0.0:
+        pass
+    elif b == 0.0:
+        a, d, b, c = d, a, -c, 0.0
+    elif a - d == 0.0 and math.copysign(1.0, b) != math.copysign(1.0, c):
+        pass
+    else:
+        temp = a - d
+        p = 0.5 * temp
+        bcmax = max(abs(b), abs(c))
+        bcmis = min(abs(b), abs(c)) * math.copysign(1.0, b) * math.copysign(1.0, c)
+        scale = max(abs(p), bcmax)
+        z = (p / scale) * p + (bcmax / scale) * bcmis
+        if z >= 4.0 * _EPS:  # real eigenvalues
+            z = p + math.copysign(math.sqrt(scale) * math.sqrt(z), p)
+            a = d + z
+            d = d - (bcmax / z) * bcmis
+            b, c = b - c, 0.0
+        else:  # complex, or real (almost) equal: make the diagonal equal
+            sigma = b + c
+            tau = math.hypot(sigma, temp)
+            cs = math.sqrt(0.5 * (1.0 + abs(sigma) / tau))
+            sn = -(p / (tau * cs)) * math.copysign(1.0, sigma)
+            aa, bb = a * cs + b * sn, -a * sn + b * cs
+            cc, dd = c * cs + d * sn, -c * sn + d * cs
+            b = bb * cs + dd * sn
+            c = -aa * sn + cc * cs
+            temp = 0.5 * ((aa * cs + cc * sn) + (-bb * sn + dd * cs))
+            a = d = temp
+            if c != 0.0:
+                if b == 0.0:
+                    b, c = -c, 0.0
+                elif math.copysign(1.0, b) == math.copysign(1.0, c):  # real after all
+                    p = math.copysign(math.sqrt(abs(b)) * math.sqrt(abs(c)), c)
+                    a, d = temp + p, temp - p
+                    b, c = b - c, 0.0
+    if c == 0.0:
+        return a, 0.0, d, 0.0
+    im = math.sqrt(abs(b)) * math.sqrt(abs(c))
+    return a, im, a, -im
+
+
+def _hqr(h, wr, wi):
+    """Eigenvalues of the upper Hessenberg h (destroyed) into wr, wi; 0, or 1 if some
+    eigenvalue did not converge in LAPACK's iteration limit."""
+    n = h.shape[0]
+    smlnum = _SAFMIN * (n / _EPS)
+    itmax = 30 * max(10, n)
+    i = n - 1
+    while i >= 0:
+        l = 0
+        kdefl = 0
+        done = False
+        for _its in range(itmax + 1):
+            l = _deflation_row(h, l, i, smlnum)
+            if l > 0:
+                h[l, l - 1] = 0.0
+            if l >= i - 1:
+                done = True
+                break
+            kdefl += 1
+            rt1r, rt1i, rt2r, rt2i = _shifts(h, l, i, kdefl)
+            m, v0, v1, v2 = _start(h, l, i, rt1r, rt1i, rt2r, rt2i)
+            _sweep(h, l, i, m, v0, v1, v2)
+        if not done:
+            return 1
+        if l == i:
+            wr[i], wi[i] = h[i, i], 0.0
+        else:
+            wr[i - 1], wi[i - 1], wr[i], wi[i] = _lanv2(h[i - 1, i - 1], h[i - 1, i], h[i, i - 1], h[i, i])
+        i = l - 1
+    return 0
+
+
+def _solve_one(A, t, h, wr, wi, out):
+    """Eigenvalues of A[t] into out[t]; returns 0, 1 when LAPACK must redo this one, or
+    2 for a non-finite entry."""
+    n = h.shape[0]
+    e, status = _load_scaled(A, t, h)
+    if status != 1:
+        for k in range(n):
+            out[t, k] = 0.0
+        return status
+    _hessenberg(h)
+    if _hqr(h, wr, wi):
+        return 1
+    for k in range(n):
+        re, im = math.ldexp(wr[k], e), math.ldexp(wi[k], e)
+        if not (math.isfinite(re) and math.isfinite(im)):
+            return 1
+        out[t, k] = complex(re, im)
+    return 0
+
+
+def _batch_serial(A, out, failed):
+    n = A.shape[1]
+    h, wr, wi = np.empty((n, n)), np.empty(n), np.empty(n)
+    for t in range(A.shape[0]):
+        failed[t] = _solve_one(A, t, h, wr, wi, out)
+
+
+def _batch_parallel(A, out, failed):
+    N, n = A.shape[0], A.shape[1]
+    nblocks = (N + BLOCK - 1) // BLOCK
+    for b in prange(nblocks):  # noqa: F821 -- numba.prange, bound in _compiled
+        h, wr, wi = np.empty((n, n)), np.empty(n), np.empty(n)
+        for t in range(b * BLOCK, min(N, (b + 1) * BLOCK)):
+            failed[t] = _solve_one(A, t, h, wr, wi, out)
+
+
+def _minor_abs_det(M, r, c, W):
+    """|det| of M (n, n) without row r and column c, by Gaussian elimination with partial
+    pivoting in the scratch W (n-1, n-1)."""
+    n = M.shape[0]
+    p = 0
+    for i in range(n):
+        if i == r:
+            continue
+        q = 0
+        for j in range(n):
+            if j != c:
+                W[p, q] = M[i, j]
+                q += 1
+        p += 1
+    m = n - 1
+    det = 1.0
+    for k in range(m):
+        piv, best = k, abs(W[k, k])
+        for i in range(k + 1, m):
+            if abs(W[i, k]) > best:
+                piv, best = i, abs(W[i, k])
+        if best == 0.0:
+            return 0.0
+        if piv != k:
+            for j in range(k, m):
+                W[k, j], W[piv, j] = W[piv, j], W[k, j]
+        det *= best
+        for i in range(k + 1, m):
+            f = W[i, k] / W[k, k]
+            for j in range(k + 1, m):
+                W[i, j] -= f * W[k, j]
+    return det
+
+
+def _condition_one(A, lam, t, h, M, W, kappa):
+    r"""κ_i of A[t] at each lam[t, i]: :math:`\|\mathrm{adj}(\lambda_i - A)\|_F /
+    |\prod_{j\ne i}(\lambda_i - \lambda_j)|` (the scale 2^-e cancels in the ratio)."""
+    n = h.shape[0]
+    e, status = _load_scaled(A, t, h)
+    for i in range(n):
+        li = lam[t, i]
+        kappa[t, i] = -1.0
+        if li.imag != 0.0:
+            for j in range(i):  # a real matrix: κ(conj λ) = κ(λ)
+                if lam[t, j] == li.conjugate() and kappa[t, j] >= 0.0:
+                    kappa[t, i] = kappa[t, j]
+        if kappa[t, i] >= 0.0:
+            continue
+        if status == 0:  # the zero matrix is normal
+            kappa[t, i] = 1.0 if n == 1 else math.inf
+            continue
+        ls = complex(math.ldexp(li.real, -e), math.ldexp(li.imag, -e))
+        den = 1.0
+        for j in range(n):
+            if j != i:
+                lj = lam[t, j]
+                den *= abs(ls - complex(math.ldexp(lj.real, -e), math.ldexp(lj.imag, -e)))
+        if den == 0.0:
+            kappa[t, i] = math.inf
+            continue
+        for p in range(n):
+            for q in range(n):
+                M[p, q] = (ls if p == q else 0.0) - h[p, q]
+        s = 0.0
+        for r in range(n):
+            for c in range(n):
+                s += (_minor_abs_det(M, r, c, W) / den) ** 2
+        kappa[t, i] = math.sqrt(s) if n > 1 else 1.0
+
+
+def _condition_serial(A, lam, kappa):
+    n = A.shape[1]
+    h, M, W = np.empty((n, n)), np.empty((n, n), np.complex128), np.empty((max(n - 1, 1), max(n - 1, 1)), np.complex128)
+    for t in range(A.shape[0]):
+        _condition_one(A, lam, t, h, M, W, kappa)
+
+
+def _condition_parallel(A, lam, kappa):
+    N, n = A.shape[0], A.shape[1]
+    nblocks = (N + BLOCK - 1) // BLOCK
+    for b in prange(nblocks):  # noqa: F821 -- numba.prange, bound in _compiled
+        h, M = np.empty((n, n)), np.empty((n, n), np.complex128)
+        W = np.empty((max(n - 1, 1), max(n - 1, 1)), np.complex128)
+        for t in range(b * BLOCK, min(N, (b + 1) * BLOCK)):
+            _condition_one(A, lam, t, h, M, W, kappa)
+
+
+# -- compilation and the public wrappers ------------------------------------------------------
+_SCALAR = ("_load_scaled", "_norm2", "_hessenberg", "_deflation_row", "_shifts", "_start", "_sweep",
+           "_lanv2", "_hqr", "_solve_one", "_minor_abs_det", "_condition_one")
+_KERNELS = {}
+INLINE = os.environ.get("ODDBANDS_SMALLEIG_INLINE", "always")
+FASTMATH = set(os.environ.get("ODDBANDS_SMALLEIG_FM", "").split(",")) - {""}
+
+
+def _compiled():
+    """The four batch kernels, compiled on first use (numba imported only then)."""
+    if not _KERNELS:
+        import numba
+
+        g = globals()
+        # numba resolves a kernel's callees from this module's globals when it compiles, so
+        # the scalar helpers are replaced by their compiled dispatchers first
+        g["prange"] = numba.prange
+        # error_model="numpy": a division by zero gives inf/NaN (caught by the finiteness
+        # check, then LAPACK) instead of a branch to raise at every division; inlining the
+        # helpers removes a call per step of a 4x4 solve (about half its time otherwise)
+        opts = dict(cache=True, error_model="numpy", fastmath=FASTMATH)
+        for name in _SCALAR:
+            if not isinstance(g[name], numba.core.dispatcher.Dispatcher):
+                g[name] = numba.njit(inline=INLINE, **opts)(g[name])
+        _KERNELS.update(
+            eig_serial=numba.njit(**opts)(_batch_serial),
+            eig_parallel=numba.njit(parallel=True, **opts)(_batch_parallel),
+            cond_serial=numba.njit(**opts)(_condition_serial),
+            cond_parallel=numba.njit(parallel=True, **opts)(_condition_parallel))
+    return _KERNELS
+
+
+def _as_stack(A):
+    """A (..., n, n) real finite-typed -> contiguous float64 (N, n, n), and the batch shape."""
+    A = np.asarray(A)
+    if A.ndim < 2 or A.shape[-1] != A.shape[-2]:
+        raise ValueError(f"A must be a stack of square matrices (..., n, n); got shape {A.shape}")
+    if not 1 <= A.shape[-1] <= N_MAX:
+        raise ValueError(f"matrix size n = {A.shape[-1]} outside 1..{N_MAX} (use np.linalg.eigvals)")
+    if np.iscomplexobj(A) or not (np.issubdtype(A.dtype, np.floating) or np.issubdtype(A.dtype, np.integer)):
+        raise ValueError(f"A must be real (float or integer dtype); got dtype {A.dtype}")
+    n = A.shape[-1]
+    return np.ascontiguousarray(A.reshape(-1, n, n), dtype=np.float64), A.shape[:-2]
+
+
+def _parallel(N, parallel):
+    return (N >= PARALLEL_MIN and not _FORKED_CHILD) if parallel is None else bool(parallel and not _FORKED_CHILD)
+
+
+def eigvals_real_batch(A, *, return_fallbacks=False, parallel=None):
+    r"""Eigenvalues of each real matrix in a stack: the roots of :math:`\det(\lambda - A) = 0`.
+
+    Parameters
+    ----------
+    A : array_like, real, shape (..., n, n), 1 <= n <= 8
+        Finite entries (a NaN or inf raises ValueError).
+    return_fallbacks : bool
+        Also return how many matrices went to ``np.linalg.eigvals`` because the QR
+        iteration did not converge (see the module docstring).
+    parallel : bool or None
+        Run the threaded kernel; None: for at least ``PARALLEL_MIN`` matrices.
+
+    Returns
+    -------
+    lam : numpy.ndarray, complex128, shape (..., n)
+        In no particular order; a complex pair of a real matrix as exact conjugates.
+    fallbacks : int, only if ``return_fallbacks``
+    """
+    global _FALLBACKS
+    A, batch = _as_stack(A)
+    N, n = A.shape[0], A.shape[-1]
+    out = np.empty((N, n), np.complex128)
+    status = np.zeros(N, np.uint8)
+    if N:
+        k = _compiled()
+        (k["eig_parallel"] if _parallel(N, parallel) else k["eig_serial"])(A, out, status)
+    bad = np.flatnonzero(status == 2)
+    if bad.size:
+        raise ValueError(f"A has non-finite entries in {bad.size} of {N} matrices (first: index {bad[0]})")
+    redo = np.flatnonzero(status)
+    if redo.size:
+        out[redo] = np.linalg.eigvals(A[redo])
+        _FALLBACKS += redo.size
+    out = out.reshape(batch + (n,))
+    return (out, int(redo.size)) if return_fallbacks else out
+
+
+def condition_batch(A, lam, *, parallel=None):
+    r"""Eigenvalue condition numbers :math:`\kappa_i = \|x_i\|\|y_i\|/|y_i^H x_i|`, without
+    eigenvectors.
+
+    For a simple eigenvalue :math:`\mathrm{adj}(\lambda_i - A) = c\,x_i y_i^H` has rank one
+    and its trace is :math:`p'(\lambda_i) = \prod_{j\ne i}(\lambda_i - \lambda_j)`, so
+    :math:`\kappa_i = \|\mathrm{adj}(\lambda_i - A)\|_F / |\prod_{j\ne i}(\lambda_i -
+    \lambda_j)|`; the adjugate is formed from the (n-1)-minors (well defined also where
+    :math:`\lambda_i - A` is singular). inf where two given eigenvalues coincide exactly.
+    Accurate where the gaps :math:`|\lambda_i - \lambda_j|` are resolved (well above
+    :math:`\epsilon\|A\|`); below that κ is as uncertain as the eigenvalues themselves.
+
+    Parameters
+    ----------
+    A : array_like, real, shape (..., n, n)
+    lam : array_like, complex, shape (..., n)
+        All eigenvalues of each matrix (e.g. from :func:`eigvals_real_batch`).
+
+    Returns
+    -------
+    kappa : numpy.ndarray, float64, shape (..., n), each >= 1 up to rounding
+    """
+    A, batch = _as_stack(A)
+    N, n = A.shape[0], A.shape[-1]
+    lam = np.ascontiguousarray(np.asarray(lam, dtype=np.complex128).reshape(-1, n))
+    if lam.shape[0] != N:
+        raise ValueError(f"lam must have shape {batch + (n,)}; got {lam.shape}")
+    if not (np.all(np.isfinite(A)) and np.all(np.isfinite(lam))):
+        raise ValueError("A and lam must be finite")
+    kappa = np.empty((N, n))
+    if N:
+        k = _compiled()
+        (k["cond_parallel"] if _parallel(N, parallel) else k["cond_serial"])(A, lam, kappa)
+    return kappa.reshape(batch + (n,))
+
+
+def eig_real_batch_with_bound(A, *, parallel=None):
+    r"""Eigenvalues and their condition numbers, for the error bound
+    :math:`b_i \approx \kappa_i\,\eta` (:mod:`oddbands.accuracy`).
+
+    Parameters
+    ----------
+    A : array_like, real, shape (..., n, n)
+
+    Returns
+    -------
+    lam : numpy.ndarray, complex128, shape (..., n)
+        As :func:`eigvals_real_batch`.
+    kappa : numpy.ndarray, float64, shape (..., n)
+        As :func:`condition_batch`, in the order of ``lam``.
+    """
+    lam = eigvals_real_batch(A, parallel=parallel)
+    return lam, condition_batch(A, lam, parallel=parallel)
