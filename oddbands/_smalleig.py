@@ -307,13 +307,22 @@ def _lanv2(a, b, c, d):
                 if b == 0.0:
                     b, c = -c, 0.0
                 elif math.copysign(1.0, b) == math.copysign(1.0, c):  # real after all
-                    p = math.copysign(math.sqrt(abs(b)) * math.sqrt(abs(c)), c)
+                    p = math.copysign(_sqrt_abs_product(b, c), c)
                     a, d = temp + p, temp - p
                     b, c = b - c, 0.0
     if c == 0.0:
         return a, 0.0, d, 0.0
-    im = math.sqrt(abs(b)) * math.sqrt(abs(c))
+    im = _sqrt_abs_product(b, c)
     return a, im, a, -im
+
+
+def _sqrt_abs_product(b, c):
+    """sqrt(|b c|): one rounding fewer than dlanv2's sqrt|b| sqrt|c| (exact for |b| = |c|),
+    which is kept only where the product would underflow (entries are O(1) here)."""
+    bc = abs(b * c)
+    if bc > 1e-290:
+        return math.sqrt(bc)
+    return math.sqrt(abs(b)) * math.sqrt(abs(c))
 
 
 def _hqr(h, wr, wi):
@@ -473,7 +482,7 @@ def _condition_parallel(A, lam, kappa):
 
 # -- compilation and the public wrappers ------------------------------------------------------
 _SCALAR = ("_load_scaled", "_norm2", "_hessenberg", "_deflation_row", "_shifts", "_start", "_sweep",
-           "_lanv2", "_hqr", "_solve_one", "_minor_abs_det", "_condition_one")
+           "_sqrt_abs_product", "_lanv2", "_hqr", "_solve_one", "_minor_abs_det", "_condition_one")
 _KERNELS = {}
 INLINE = os.environ.get("ODDBANDS_SMALLEIG_INLINE", "always")
 FASTMATH = set(os.environ.get("ODDBANDS_SMALLEIG_FM", "").split(",")) - {""}
