@@ -393,41 +393,55 @@ def _batch_parallel(A, out, failed):
             failed[t] = _solve_one(A, t, h, wr, wi, out)
 
 
-def _minor_abs_det(M, r, c, W):
-    """|det| of M (n, n) without row r and column c, by Gaussian elimination with partial
-    pivoting in the scratch W (n-1, n-1)."""
+def _adjugate_norm(M, x, y):
+    r""":math:`\|\mathrm{adj}\,M\|_F` of a matrix M (n, n, complex; destroyed) of rank
+    about n - 1, from its LU factors with complete pivoting.
+
+    :math:`M = P^T L U Q^T` with the smallest pivot :math:`u_{nn}` last. Up to terms of
+    relative size :math:`|u_{nn}/u_{n-1,n-1}|`, :math:`\mathrm{adj}\,M = \pm\prod_{k<n}
+    u_{kk}\; Q x\, \ell^T P` with :math:`Ux = u_{nn}e_n`, :math:`x_n = 1`, and
+    :math:`\ell^T L = e_n^T`: rank one, so its norm is :math:`\prod_{k<n}|u_{kk}|\,
+    \|x\|\|\ell\|` (permutations keep norms), and no minor is formed."""
     n = M.shape[0]
-    p = 0
-    for i in range(n):
-        if i == r:
-            continue
-        q = 0
-        for j in range(n):
-            if j != c:
-                W[p, q] = M[i, j]
-                q += 1
-        p += 1
-    m = n - 1
-    det = 1.0
-    for k in range(m):
-        piv, best = k, abs(W[k, k])
-        for i in range(k + 1, m):
-            if abs(W[i, k]) > best:
-                piv, best = i, abs(W[i, k])
+    prod = 1.0
+    for k in range(n - 1):
+        p, q, best = k, k, -1.0
+        for i in range(k, n):
+            for j in range(k, n):
+                mag = abs(M[i, j].real) + abs(M[i, j].imag)
+                if mag > best:
+                    p, q, best = i, j, mag
         if best == 0.0:
-            return 0.0
-        if piv != k:
-            for j in range(k, m):
-                W[k, j], W[piv, j] = W[piv, j], W[k, j]
-        det *= best
-        for i in range(k + 1, m):
-            f = W[i, k] / W[k, k]
-            for j in range(k + 1, m):
-                W[i, j] -= f * W[k, j]
-    return det
+            return 0.0  # rank < n - 1: the adjugate vanishes
+        for j in range(n):
+            M[k, j], M[p, j] = M[p, j], M[k, j]
+        for i in range(n):
+            M[i, k], M[i, q] = M[i, q], M[i, k]
+        prod *= abs(M[k, k])
+        for i in range(k + 1, n):
+            M[i, k] /= M[k, k]
+            for j in range(k + 1, n):
+                M[i, j] -= M[i, k] * M[k, j]
+    # x by back substitution on U, l by forward substitution on the unit lower L, both
+    # with last entry 1
+    xs = 1.0
+    ls = 1.0
+    x[n - 1] = 1.0
+    y[n - 1] = 1.0
+    for k in range(n - 2, -1, -1):
+        sx = 0.0j
+        sy = 0.0j
+        for j in range(k + 1, n):
+            sx += M[k, j] * x[j]
+            sy += M[j, k] * y[j]
+        x[k] = -sx / M[k, k]
+        y[k] = -sy
+        xs += abs(x[k]) ** 2
+        ls += abs(y[k]) ** 2
+    return prod * math.sqrt(xs) * math.sqrt(ls)
 
 
-def _condition_one(A, lam, t, h, M, W, kappa):
+def _condition_one(A, lam, t, h, M, x, y, kappa):
     r"""κ_i of A[t] at each lam[t, i]: :math:`\|\mathrm{adj}(\lambda_i - A)\|_F /
     |\prod_{j\ne i}(\lambda_i - \lambda_j)|` (the scale 2^-e cancels in the ratio)."""
     n = h.shape[0]
@@ -441,8 +455,11 @@ def _condition_one(A, lam, t, h, M, W, kappa):
                     kappa[t, i] = kappa[t, j]
         if kappa[t, i] >= 0.0:
             continue
-        if status == 0:  # the zero matrix is normal
-            kappa[t, i] = 1.0 if n == 1 else math.inf
+        if n == 1:
+            kappa[t, i] = 1.0
+            continue
+        if status == 0:  # the zero matrix: λ = 0 is n-fold
+            kappa[t, i] = math.inf
             continue
         ls = complex(math.ldexp(li.real, -e), math.ldexp(li.imag, -e))
         den = 1.0
@@ -456,18 +473,14 @@ def _condition_one(A, lam, t, h, M, W, kappa):
         for p in range(n):
             for q in range(n):
                 M[p, q] = (ls if p == q else 0.0) - h[p, q]
-        s = 0.0
-        for r in range(n):
-            for c in range(n):
-                s += (_minor_abs_det(M, r, c, W) / den) ** 2
-        kappa[t, i] = math.sqrt(s) if n > 1 else 1.0
+        kappa[t, i] = _adjugate_norm(M, x, y) / den
 
 
 def _condition_serial(A, lam, kappa):
     n = A.shape[1]
-    h, M, W = np.empty((n, n)), np.empty((n, n), np.complex128), np.empty((max(n - 1, 1), max(n - 1, 1)), np.complex128)
+    h, M, x, y = np.empty((n, n)), np.empty((n, n), np.complex128), np.empty(n, np.complex128), np.empty(n, np.complex128)
     for t in range(A.shape[0]):
-        _condition_one(A, lam, t, h, M, W, kappa)
+        _condition_one(A, lam, t, h, M, x, y, kappa)
 
 
 def _condition_parallel(A, lam, kappa):
@@ -475,14 +488,14 @@ def _condition_parallel(A, lam, kappa):
     nblocks = (N + BLOCK - 1) // BLOCK
     for b in prange(nblocks):  # noqa: F821 -- numba.prange, bound in _compiled
         h, M = np.empty((n, n)), np.empty((n, n), np.complex128)
-        W = np.empty((max(n - 1, 1), max(n - 1, 1)), np.complex128)
+        x, y = np.empty(n, np.complex128), np.empty(n, np.complex128)
         for t in range(b * BLOCK, min(N, (b + 1) * BLOCK)):
-            _condition_one(A, lam, t, h, M, W, kappa)
+            _condition_one(A, lam, t, h, M, x, y, kappa)
 
 
 # -- compilation and the public wrappers ------------------------------------------------------
 _SCALAR = ("_load_scaled", "_norm2", "_hessenberg", "_deflation_row", "_shifts", "_start", "_sweep",
-           "_sqrt_abs_product", "_lanv2", "_hqr", "_solve_one", "_minor_abs_det", "_condition_one")
+           "_sqrt_abs_product", "_lanv2", "_hqr", "_solve_one", "_adjugate_norm", "_condition_one")
 _KERNELS = {}
 INLINE = os.environ.get("ODDBANDS_SMALLEIG_INLINE", "always")
 FASTMATH = set(os.environ.get("ODDBANDS_SMALLEIG_FM", "").split(",")) - {""}
@@ -574,8 +587,9 @@ def condition_batch(A, lam, *, parallel=None):
     For a simple eigenvalue :math:`\mathrm{adj}(\lambda_i - A) = c\,x_i y_i^H` has rank one
     and its trace is :math:`p'(\lambda_i) = \prod_{j\ne i}(\lambda_i - \lambda_j)`, so
     :math:`\kappa_i = \|\mathrm{adj}(\lambda_i - A)\|_F / |\prod_{j\ne i}(\lambda_i -
-    \lambda_j)|`; the adjugate is formed from the (n-1)-minors (well defined also where
-    :math:`\lambda_i - A` is singular). inf where two given eigenvalues coincide exactly.
+    \lambda_j)|`. The adjugate (well defined also where :math:`\lambda_i - A` is
+    singular) is formed in its rank-one form from an LU factorisation
+    with complete pivoting. inf where two given eigenvalues coincide exactly.
     Accurate where the gaps :math:`|\lambda_i - \lambda_j|` are resolved (well above
     :math:`\epsilon\|A\|`); below that κ is as uncertain as the eigenvalues themselves.
 
