@@ -73,13 +73,13 @@ def _load_scaled(A, t, h):
     matrix (h not written), 1 done, 2 a non-finite entry."""
     n = h.shape[0]
     amax = 0.0
-    poison = 0.0  # x * 0 is ±0 for finite x and NaN for inf or NaN
+    bad = False
     for i in range(n):
         for j in range(n):
             x = A[t, i, j]
-            poison += x * 0.0
+            bad |= x - x != 0.0  # NaN for inf or NaN, 0 for finite x
             amax = max(amax, abs(x))
-    if poison != 0.0:
+    if bad:
         return 0, 2
     if amax == 0.0:
         return 0, 0
@@ -184,10 +184,11 @@ def _shifts(h, l, i, kdefl):
     s = abs(h11) + abs(h12) + abs(h21) + abs(h22)
     if s == 0.0:
         return 0.0, 0.0, 0.0, 0.0
-    h11 /= s
-    h12 /= s
-    h21 /= s
-    h22 /= s
+    si = 1.0 / s  # one division: divisions and square roots are most of a sweep's latency
+    h11 *= si
+    h12 *= si
+    h21 *= si
+    h22 *= si
     tr = 0.5 * (h11 + h22)
     det = (h11 - tr) * (h22 - tr) - h12 * h21
     rtdisc = math.sqrt(abs(det))
@@ -205,13 +206,13 @@ def _start(h, l, i, rt1r, rt1i, rt2r, rt2i):
     m = i - 2
     while True:
         h21s = h[m + 1, m]
-        s = abs(h[m, m] - rt2r) + abs(rt2i) + abs(h21s)
-        h21s = h[m + 1, m] / s
-        v0 = h21s * h[m, m + 1] + (h[m, m] - rt1r) * ((h[m, m] - rt2r) / s) - rt1i * (rt2i / s)
+        si = 1.0 / (abs(h[m, m] - rt2r) + abs(rt2i) + abs(h21s))
+        h21s = h[m + 1, m] * si
+        v0 = h21s * h[m, m + 1] + (h[m, m] - rt1r) * ((h[m, m] - rt2r) * si) - rt1i * (rt2i * si)
         v1 = h21s * (h[m, m] + h[m + 1, m + 1] - rt1r - rt2r)
         v2 = h21s * h[m + 2, m + 1]
-        s = abs(v0) + abs(v1) + abs(v2)
-        v0, v1, v2 = v0 / s, v1 / s, v2 / s
+        si = 1.0 / (abs(v0) + abs(v1) + abs(v2))
+        v0, v1, v2 = v0 * si, v1 * si, v2 * si
         if m == l:
             return m, v0, v1, v2
         h00 = abs(h[m, m - 1]) * (abs(v1) + abs(v2))
