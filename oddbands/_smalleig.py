@@ -50,6 +50,8 @@ N_MAX = 8
 _EPS = 2.0 ** -52  # LAPACK dlamch('P'), the unit in the last place of 1
 _SAFMIN = 2.0 ** -1022
 _FALLBACKS = 0
+POLY_SHIFTS = os.environ.get("ODDBANDS_SMALLEIG_POLY", "1") == "1"
+BAIRSTOW_ITS = int(os.environ.get("ODDBANDS_SMALLEIG_BITS", "12"))
 _FORKED_CHILD = False
 
 
@@ -326,7 +328,65 @@ def _sqrt_abs_product(b, c):
     return math.sqrt(abs(b)) * math.sqrt(abs(c))
 
 
-def _hqr(h, wr, wi):
+def _charpoly(h, l, i, c):
+    r"""Coefficients of :math:`\det(\lambda - H_{l..i})` of the Hessenberg block rows and
+    columns l..i, descending, in c[i - l + 1, :i - l + 2], by the recurrence over its
+    leading blocks :math:`p_k = (\lambda - h_{kk})p_{k-1} - \sum_{r<k} h_{rk}
+    \prod_{j=r+1}^{k} h_{j,j-1}\, p_{r-1}`. Used only for shifts: its roundoff slows
+    convergence at worst, never the accuracy of the eigenvalues."""
+    c[0, 0] = 1.0
+    for k in range(1, i - l + 2):
+        d = l + k - 1
+        c[k, 0] = 1.0
+        for j in range(1, k):
+            c[k, j] = c[k - 1, j] - h[d, d] * c[k - 1, j - 1]
+        c[k, k] = -h[d, d] * c[k - 1, k - 1]
+        prod = 1.0
+        for r in range(k - 1, 0, -1):
+            prod *= h[l + r, l + r - 1]
+            coef = h[l + r - 1, d] * prod
+            for j in range(r):
+                c[k, k - r + 1 + j] -= coef * c[r - 1, j]
+
+
+def _polynomial_shifts(h, l, i, c):
+    r"""Shifts (rt1r, rt1i, rt2r, rt2i) of the first sweep on a new active block: a real
+    quadratic factor :math:`\lambda^2 - r\lambda - q` of its characteristic polynomial, by
+    Bairstow's iteration from the trailing 2x2 (the Francis shifts). On a 4x4 this costs a
+    fraction of a sweep and usually deflates a pair after one or two sweeps instead of
+    four; non-finite results fall back to the Francis shifts."""
+    m = i - l + 1
+    _charpoly(h, l, i, c)
+    r = h[i - 1, i - 1] + h[i, i]
+    q = h[i - 1, i] * h[i, i - 1] - h[i - 1, i - 1] * h[i, i]
+    for _ in range(BAIRSTOW_ITS):
+        b1 = b2 = c1 = c2 = c3 = 0.0  # b_{k-1}, b_{k-2}; c_{k-1}, c_{k-2}, c_{k-3}
+        for k in range(m + 1):
+            b = c[m, k] + r * b1 + q * b2
+            if k < m:
+                c1, c2, c3 = b + r * c1 + q * c2, c1, c2
+            b1, b2 = b, b1
+        # now b1 = b_m, b2 = b_{m-1}; c1 = c_{m-1}, c2 = c_{m-2}, c3 = c_{m-3}
+        det = c2 * c2 - c1 * c3
+        if det == 0.0:
+            break
+        dr = (-b2 * c2 + b1 * c3) / det
+        dq = (-b1 * c2 + b2 * c1) / det
+        r += dr
+        q += dq
+        if abs(dr) + abs(dq) <= 4 * _EPS * (abs(r) + abs(q)):
+            break
+    disc = 0.25 * r * r + q
+    if not (math.isfinite(r) and math.isfinite(disc)):
+        return _shifts(h, l, i, 1)
+    if disc < 0.0:
+        im = math.sqrt(-disc)
+        return 0.5 * r, im, 0.5 * r, -im
+    sd = math.sqrt(disc)
+    return 0.5 * r + sd, 0.0, 0.5 * r - sd, 0.0
+
+
+def _hqr(h, wr, wi, c):
     """Eigenvalues of the upper Hessenberg h (destroyed) into wr, wi; 0, or 1 if some
     eigenvalue did not converge in LAPACK's iteration limit."""
     n = h.shape[0]
@@ -345,7 +405,10 @@ def _hqr(h, wr, wi):
                 done = True
                 break
             kdefl += 1
-            rt1r, rt1i, rt2r, rt2i = _shifts(h, l, i, kdefl)
+            if kdefl == 1 and i - l >= 2 and POLY_SHIFTS:
+                rt1r, rt1i, rt2r, rt2i = _polynomial_shifts(h, l, i, c)
+            else:
+                rt1r, rt1i, rt2r, rt2i = _shifts(h, l, i, kdefl)
             m, v0, v1, v2 = _start(h, l, i, rt1r, rt1i, rt2r, rt2i)
             _sweep(h, l, i, m, v0, v1, v2)
         if not done:
@@ -358,7 +421,7 @@ def _hqr(h, wr, wi):
     return 0
 
 
-def _solve_one(A, t, h, wr, wi, out):
+def _solve_one(A, t, h, wr, wi, c, out):
     """Eigenvalues of A[t] into out[t]; returns 0, 1 when LAPACK must redo this one, or
     2 for a non-finite entry."""
     n = h.shape[0]
@@ -368,7 +431,7 @@ def _solve_one(A, t, h, wr, wi, out):
             out[t, k] = 0.0
         return status
     _hessenberg(h)
-    if _hqr(h, wr, wi):
+    if _hqr(h, wr, wi, c):
         return 1
     for k in range(n):
         re, im = math.ldexp(wr[k], e), math.ldexp(wi[k], e)
@@ -380,18 +443,18 @@ def _solve_one(A, t, h, wr, wi, out):
 
 def _batch_serial(A, out, failed):
     n = A.shape[1]
-    h, wr, wi = np.empty((n, n)), np.empty(n), np.empty(n)
+    h, wr, wi, c = np.empty((n, n)), np.empty(n), np.empty(n), np.empty((n + 1, n + 1))
     for t in range(A.shape[0]):
-        failed[t] = _solve_one(A, t, h, wr, wi, out)
+        failed[t] = _solve_one(A, t, h, wr, wi, c, out)
 
 
 def _batch_parallel(A, out, failed):
     N, n = A.shape[0], A.shape[1]
     nblocks = (N + BLOCK - 1) // BLOCK
     for b in prange(nblocks):  # noqa: F821 -- numba.prange, bound in _compiled
-        h, wr, wi = np.empty((n, n)), np.empty(n), np.empty(n)
+        h, wr, wi, c = np.empty((n, n)), np.empty(n), np.empty(n), np.empty((n + 1, n + 1))
         for t in range(b * BLOCK, min(N, (b + 1) * BLOCK)):
-            failed[t] = _solve_one(A, t, h, wr, wi, out)
+            failed[t] = _solve_one(A, t, h, wr, wi, c, out)
 
 
 def _adjugate_norm(M, x, y):
@@ -495,7 +558,7 @@ def _condition_parallel(A, lam, kappa):
 
 
 # -- compilation and the public wrappers ------------------------------------------------------
-_SCALAR = ("_load_scaled", "_norm2", "_hessenberg", "_deflation_row", "_shifts", "_start", "_sweep",
+_SCALAR = ("_load_scaled", "_norm2", "_hessenberg", "_deflation_row", "_shifts", "_charpoly", "_polynomial_shifts", "_start", "_sweep",
            "_sqrt_abs_product", "_lanv2", "_hqr", "_solve_one", "_adjugate_norm", "_condition_one")
 _KERNELS = {}
 INLINE = os.environ.get("ODDBANDS_SMALLEIG_INLINE", "always")
