@@ -38,18 +38,26 @@ from .__main__ import best_of, lambdify_baseline  # noqa: E402
 PARAMS = {"k1": 1.0, "k2": 0.3, "ko1": 0.3, "ko2": 0.09}  # as the sweep table of REPORT.md
 
 
-def _timings(lat, N, rng):
+def _timings(lat, N, rng, repeat=3):
+    """Best of ``repeat`` rounds; each round times every route once, in turn, so that all
+    see the same load of the shared machine."""
     q = rng.uniform(-5, 5, (N, 2))
     pv = {k: np.full(N, v) for k, v in PARAMS.items()}
-    rep = 3 if N <= 100_000 else 1
-    t_base, _ = best_of(lambda: lambdify_baseline(lat, q, PARAMS, False), rep)
-    t_build, A = best_of(lambda: fast.real_matrices(lat, q, pv), rep)
-    t_lapack, _ = best_of(lambda: np.linalg.eigvals(A), rep)
-    t_kernel, (_, fallbacks) = best_of(lambda: se.eigvals_real_batch(A, return_fallbacks=True), rep)
-    t_pipe, _ = best_of(lambda: se.eigvals_real_batch(fast.real_matrices(lat, q, pv)), rep)
-    t_bound, _ = best_of(lambda: se.eig_real_batch_with_bound(fast.real_matrices(lat, q, pv)), rep)
-    return dict(N=N, base=t_base, build=t_build, lapack=t_lapack, kernel=t_kernel, pipe=t_pipe,
-                bound=t_bound, fallbacks=fallbacks)
+    A = fast.real_matrices(lat, q, pv)
+    routes = {"base": lambda: lambdify_baseline(lat, q, PARAMS, False),
+              "build": lambda: fast.real_matrices(lat, q, pv),
+              "lapack": lambda: np.linalg.eigvals(A),
+              "kernel": lambda: se.eigvals_real_batch(A, return_fallbacks=True)[1],
+              "pipe": lambda: se.eigvals_real_batch(fast.real_matrices(lat, q, pv)),
+              "bound": lambda: se.eig_real_batch_with_bound(fast.real_matrices(lat, q, pv))}
+    best = dict.fromkeys(routes, np.inf)
+    for _ in range(repeat):
+        for name, fn in routes.items():
+            t, out = best_of(fn, 1)
+            best[name] = min(best[name], t)
+            if name == "kernel":
+                fallbacks = out
+    return dict(N=N, fallbacks=fallbacks, load=os.getloadavg()[0], **best)
 
 
 def _accuracy(lat, rng):
@@ -90,7 +98,7 @@ def main(argv=None):
     sizes = [10_000] if args.quick else [100_000, 1_000_000]
     lat = ob.honeycomb()
     rng = np.random.default_rng(0)
-    warm = rng.uniform(-5, 5, (se.PARALLEL_MIN + 1, 2))
+    warm = rng.uniform(-5, 5, (fast.PARALLEL_MIN + 1, 2))
     pw = {k: np.full(len(warm), v) for k, v in PARAMS.items()}
     se.eig_real_batch_with_bound(fast.real_matrices(lat, warm, pw))  # compile / load the cache
     se.eig_real_batch_with_bound(fast.real_matrices(lat, warm[:10], {k: v[:10] for k, v in pw.items()}))
@@ -114,13 +122,14 @@ def _report(rows, acc):
     lines = ["# 4x4 honeycomb sweep: compiled small eigensolver (`python -m benchmarks.smalleig`)", "",
              f"{platform.platform()}, {os.cpu_count()} CPUs, numpy {np.__version__}, numba {numba.__version__}, "
              f"OPENBLAS_NUM_THREADS={os.environ.get('OPENBLAS_NUM_THREADS')}. Ratios of times measured in this "
-             "one run; ns/q are context only (shared machine). Threads: numba threads of the kernel; the "
+             "one run (best of 3 interleaved rounds); ns/q are context only (shared machine; load average "
+             "on 2 cores in its column). Threads: numba threads of the kernel; the "
              "baseline, LAPACK and the numpy real-form build are single-threaded.", "",
-             "| threads | N | (i) lambdify + eigvals ns/q | D_r build ns/q | (ii) LAPACK on D_r | (iii) kernel on D_r "
+             "| threads | N | load avg | (i) lambdify + eigvals ns/q | D_r build ns/q | (ii) LAPACK on D_r | (iii) kernel on D_r "
              "| (iv) build + kernel | (v) + κ | (i)/(iv) | (i)/(v) | (ii)/(iii) | build share of (iv) | fallbacks |",
-             "|---|---|---|---|---|---|---|---|---|---|---|---|---|"]
+             "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|"]
     for r in rows:
-        lines.append(f"| {r['threads']} | {r['N']:.0e} | {ns(r, 'base')} | {ns(r, 'build')} | {ns(r, 'lapack')} | "
+        lines.append(f"| {r['threads']} | {r['N']:.0e} | {r['load']:.1f} | {ns(r, 'base')} | {ns(r, 'build')} | {ns(r, 'lapack')} | "
                      f"{ns(r, 'kernel')} | {ns(r, 'pipe')} | {ns(r, 'bound')} | **{r['base'] / r['pipe']:.1f}×** | "
                      f"{r['base'] / r['bound']:.1f}× | {r['lapack'] / r['kernel']:.1f}× | "
                      f"{r['build'] / r['pipe']:.0%} | {r['fallbacks']} |")

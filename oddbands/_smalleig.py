@@ -33,14 +33,13 @@ fallbacks are counted (``return_fallbacks=True`` and :func:`fallback_count`), ne
 silent.
 
 **Threads and caching** follow :mod:`oddbands.fast`: the kernels are compiled on first
-use (``cache=True``: a fresh process loads machine code); the parallel one runs only for
-at least ``PARALLEL_MIN`` matrices, and never in a process forked after numba's threads
-started (GNU OpenMP aborts such a child); there the serial one runs.
+use (``cache=True``: a fresh process loads machine code); whether the parallel one runs
+is ``fast.use_parallel`` (at least ``fast.PARALLEL_MIN`` matrices, and never in a
+process forked after numba's threads started: GNU OpenMP aborts such a child).
 """
 from __future__ import annotations
 
 import math
-import os
 
 import numpy as np
 
@@ -48,24 +47,12 @@ from . import _francis
 
 __all__ = ["eigvals_real_batch", "condition_batch", "eig_real_batch_with_bound", "fallback_count"]
 
-#: Batches at least this long run the parallel kernel (below, thread start-up dominates).
-PARALLEL_MIN = 1 << 15
 #: Matrices per parallel work item: one scratch allocation per item, not per matrix.
 BLOCK = 256
 #: Largest matrix size the compiled kernels accept (beyond it LAPACK's blocked code wins).
 N_MAX = 8
 
 _FALLBACKS = 0
-_FORKED_CHILD = False
-
-
-def _mark_forked():
-    global _FORKED_CHILD
-    _FORKED_CHILD = True
-
-
-if hasattr(os, "register_at_fork"):
-    os.register_at_fork(after_in_child=_mark_forked)
 
 
 def fallback_count():
@@ -232,7 +219,12 @@ def _as_stack(A):
 
 
 def _parallel(N, parallel):
-    return (N >= PARALLEL_MIN and not _FORKED_CHILD) if parallel is None else bool(parallel and not _FORKED_CHILD)
+    """Threaded kernel or not: the package's one rule (size and fork state) of fast.py."""
+    from . import fast
+
+    if parallel is None:
+        return fast.use_parallel(N)
+    return bool(parallel) and fast.use_parallel(fast.PARALLEL_MIN)
 
 
 def eigvals_real_batch(A, *, return_fallbacks=False, parallel=None):
@@ -246,7 +238,7 @@ def eigvals_real_batch(A, *, return_fallbacks=False, parallel=None):
         Also return how many matrices went to ``np.linalg.eigvals`` because the QR
         iteration did not converge (see the module docstring).
     parallel : bool or None
-        Run the threaded kernel; None: for at least ``PARALLEL_MIN`` matrices.
+        Run the threaded kernel; None: as ``fast.use_parallel`` decides (size, fork state).
 
     Returns
     -------

@@ -276,7 +276,7 @@ def _child_solve(A):
 
 
 def test_runs_in_a_forked_child_after_the_parallel_kernel():
-    A = np.random.default_rng(10).standard_normal((se.PARALLEL_MIN + 10, 4, 4))
+    A = np.random.default_rng(10).standard_normal((fast.PARALLEL_MIN + 10, 4, 4))
     lam = se.eigvals_real_batch(A)  # parallel kernel, threads started
     ctx = multiprocessing.get_context("fork")
     with ctx.Pool(1) as pool:
