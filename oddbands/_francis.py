@@ -383,8 +383,12 @@ def _solve_one(A, t, h, wr, wi, c, out):
     _hessenberg(h)
     if _hqr(h, wr, wi, c):
         return 1
+    sc = math.ldexp(1.0, e) if -1000 < e < 1000 else 0.0  # exact products, no libm call
     for k in range(n):
-        re, im = math.ldexp(wr[k], e), math.ldexp(wi[k], e)
+        if sc != 0.0:
+            re, im = wr[k] * sc, wi[k] * sc
+        else:
+            re, im = math.ldexp(wr[k], e), math.ldexp(wi[k], e)
         if not (math.isfinite(re) and math.isfinite(im)):
             return 1
         out[t, k] = complex(re, im)

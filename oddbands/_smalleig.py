@@ -144,12 +144,12 @@ def _condition_one(A, lam, t, h, M, x, y, kappa):
         if status == 0:  # the zero matrix: λ = 0 is n-fold
             kappa[t, i] = math.inf
             continue
+        # in the units of h (2^-e A): the scale cancels in κ, and no product overflows
         ls = complex(math.ldexp(li.real, -e), math.ldexp(li.imag, -e))
         den = 1.0
         for j in range(n):
             if j != i:
-                lj = lam[t, j]
-                den *= abs(ls - complex(math.ldexp(lj.real, -e), math.ldexp(lj.imag, -e)))
+                den *= math.ldexp(abs(li - lam[t, j]), -e)
         if den == 0.0:
             kappa[t, i] = math.inf
             continue
@@ -206,7 +206,7 @@ def _compiled():
 
 
 def _as_stack(A):
-    """A (..., n, n) real finite-typed -> contiguous float64 (N, n, n), and the batch shape."""
+    """A (..., n, n) of float or integer dtype -> contiguous float64 (N, n, n), and the batch shape."""
     A = np.asarray(A)
     if A.ndim < 2 or A.shape[-1] != A.shape[-2]:
         raise ValueError(f"A must be a stack of square matrices (..., n, n); got shape {A.shape}")
