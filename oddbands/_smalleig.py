@@ -18,7 +18,7 @@ matrix goes through the same algorithm inline, in a numba loop parallel over the
    first sweep on each new active block uses a real quadratic factor of the block's
    characteristic polynomial (Bairstow's iteration, a few flops), and two real
    eigenvalues of the trailing 2x2 are both used (Francis' original double shift;
-   ``dlahqr`` repeats the nearer one). On the honeycomb real form this takes 3.2 sweeps
+   ``dlahqr`` repeats the nearer one). On the honeycomb real form this takes 3.3 sweeps
    per 4x4 matrix instead of 5.9.
 
 Every step is an orthogonal similarity, so the eigenvalues are those of
@@ -161,7 +161,8 @@ def _condition_one(A, lam, t, h, M, x, y, kappa):
 
 def _condition_serial(A, lam, kappa):
     n = A.shape[1]
-    h, M, x, y = np.empty((n, n)), np.empty((n, n), np.complex128), np.empty(n, np.complex128), np.empty(n, np.complex128)
+    h, M = np.empty((n, n)), np.empty((n, n), np.complex128)
+    x, y = np.empty(n, np.complex128), np.empty(n, np.complex128)
     for t in range(A.shape[0]):
         _condition_one(A, lam, t, h, M, x, y, kappa)
 
