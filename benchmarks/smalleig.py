@@ -23,6 +23,7 @@ os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
 import argparse  # noqa: E402
 import platform  # noqa: E402
 import sys  # noqa: E402
+import time  # noqa: E402
 from pathlib import Path  # noqa: E402
 
 import numba  # noqa: E402
@@ -51,13 +52,17 @@ def _timings(lat, N, rng, repeat=3):
               "pipe": lambda: se.eigvals_real_batch(fast.real_matrices(lat, q, pv)),
               "bound": lambda: se.eig_real_batch_with_bound(fast.real_matrices(lat, q, pv))}
     best = dict.fromkeys(routes, np.inf)
+    cpu = dict.fromkeys(routes, np.inf)
     for _ in range(repeat):
         for name, fn in routes.items():
+            c0 = time.process_time()
             t, out = best_of(fn, 1)
+            cpu[name] = min(cpu[name], time.process_time() - c0)  # all threads' CPU time
             best[name] = min(best[name], t)
             if name == "kernel":
                 fallbacks = out
-    return dict(N=N, fallbacks=fallbacks, load=os.getloadavg()[0], **best)
+    return dict(N=N, fallbacks=fallbacks, load=os.getloadavg()[0],
+                cpu_ratio=cpu["base"] / cpu["pipe"], **best)
 
 
 def _accuracy(lat, rng):
@@ -123,14 +128,15 @@ def _report(rows, acc):
              f"{platform.platform()}, {os.cpu_count()} CPUs, numpy {np.__version__}, numba {numba.__version__}, "
              f"OPENBLAS_NUM_THREADS={os.environ.get('OPENBLAS_NUM_THREADS')}. Ratios of times measured in this "
              "one run (best of 3 interleaved rounds); ns/q are context only (shared machine; load average "
-             "on 2 cores in its column). Threads: numba threads of the kernel; the "
+             "on 2 cores in its column; the CPU-time ratio, less sensitive to that load, is the ratio of "
+             "process CPU seconds, all threads summed, so at 2 threads it does not show the threads' gain). Threads: numba threads of the kernel; the "
              "baseline, LAPACK and the numpy real-form build are single-threaded.", "",
              "| threads | N | load avg | (i) lambdify + eigvals ns/q | D_r build ns/q | (ii) LAPACK on D_r | (iii) kernel on D_r "
-             "| (iv) build + kernel | (v) + κ | (i)/(iv) | (i)/(v) | (ii)/(iii) | build share of (iv) | fallbacks |",
-             "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|"]
+             "| (iv) build + kernel | (v) + κ | (i)/(iv) | (i)/(iv) CPU time | (i)/(v) | (ii)/(iii) | build share of (iv) | fallbacks |",
+             "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|"]
     for r in rows:
         lines.append(f"| {r['threads']} | {r['N']:.0e} | {r['load']:.1f} | {ns(r, 'base')} | {ns(r, 'build')} | {ns(r, 'lapack')} | "
-                     f"{ns(r, 'kernel')} | {ns(r, 'pipe')} | {ns(r, 'bound')} | **{r['base'] / r['pipe']:.1f}×** | "
+                     f"{ns(r, 'kernel')} | {ns(r, 'pipe')} | {ns(r, 'bound')} | **{r['base'] / r['pipe']:.1f}×** | {r['cpu_ratio']:.1f}× | "
                      f"{r['base'] / r['bound']:.1f}× | {r['lapack'] / r['kernel']:.1f}× | "
                      f"{r['build'] / r['pipe']:.0%} | {r['fallbacks']} |")
     lines += ["", "Accuracy against 40-digit mpmath on the same real-form matrices (max over each set):", "",
