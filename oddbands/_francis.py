@@ -310,21 +310,34 @@ def _polynomial_shifts(h, l, i, c):
     r = h[i - 1, i - 1] + h[i, i]
     q = h[i - 1, i] * h[i, i - 1] - h[i - 1, i - 1] * h[i, i]
     for _ in range(BAIRSTOW_ITS):
-        b1 = b2 = c1 = c2 = c3 = 0.0  # b_{k-1}, b_{k-2}; c_{k-1}, c_{k-2}, c_{k-3}
-        for k in range(m + 1):
-            b = c[m, k] + r * b1 + q * b2
-            if k < m:
-                c1, c2, c3 = b + r * c1 + q * c2, c1, c2
-            b1, b2 = b, b1
+        if m == 4:  # the honeycomb case, unrolled
+            b1 = c[4, 1] + r
+            b2 = c[4, 2] + r * b1 + q
+            b3 = c[4, 3] + r * b2 + q * b1
+            b4 = c[4, 4] + r * b3 + q * b2
+            c1 = b1 + r
+            c2 = b2 + r * c1 + q
+            c3 = b3 + r * c2 + q * c1
+            b1, b2, c1, c2, c3 = b4, b3, c3, c2, c1
+        else:
+            b1 = b2 = c1 = c2 = c3 = 0.0  # b_{k-1}, b_{k-2}; c_{k-1}, c_{k-2}, c_{k-3}
+            for k in range(m + 1):
+                b = c[m, k] + r * b1 + q * b2
+                if k < m:
+                    c1, c2, c3 = b + r * c1 + q * c2, c1, c2
+                b1, b2 = b, b1
         # now b1 = b_m, b2 = b_{m-1}; c1 = c_{m-1}, c2 = c_{m-2}, c3 = c_{m-3}
         det = c2 * c2 - c1 * c3
         if det == 0.0:
             break
-        dr = (-b2 * c2 + b1 * c3) / det
-        dq = (-b1 * c2 + b2 * c1) / det
+        inv = 1.0 / det
+        dr = (-b2 * c2 + b1 * c3) * inv
+        dq = (-b1 * c2 + b2 * c1) * inv
         r += dr
         q += dq
-        if abs(dr) + abs(dq) <= 4 * _EPS * (abs(r) + abs(q)):
+        # Newton: after a step of relative size 1e-8 the factor is good to ~1e-16, which
+        # is all a shift needs (iterating on would only chase rounding)
+        if abs(dr) + abs(dq) <= 1e-8 * (abs(r) + abs(q)):
             break
     disc = 0.25 * r * r + q
     if not (math.isfinite(r) and math.isfinite(disc)):

@@ -192,8 +192,9 @@ def _compiled():
         # the scalar helpers are replaced by their compiled dispatchers first
         g["prange"] = numba.prange
         # error_model="numpy": a division by zero gives inf/NaN (caught by the finiteness
-        # check, then LAPACK) instead of a branch to raise at every division
-        opts = dict(cache=True, error_model="numpy")
+        # check, then LAPACK) instead of a branch to raise at every division; nogil: a
+        # caller's thread pool over chunks (as spectra's for LAPACK) runs them concurrently
+        opts = dict(cache=True, error_model="numpy", nogil=True)
         for ns, names in ((vars(_francis), _francis.SCALAR), (g, _SCALAR)):
             for name in names:
                 if not isinstance(ns[name], numba.core.dispatcher.Dispatcher):

@@ -282,3 +282,15 @@ def test_runs_in_a_forked_child_after_the_parallel_kernel():
     with ctx.Pool(1) as pool:
         child = pool.apply_async(_child_solve, (A[:5000],)).get(timeout=120)
     np.testing.assert_array_equal(child, lam[:5000])
+
+
+def test_concurrent_calls_from_a_thread_pool_agree():
+    """The kernels release the GIL (a caller may run chunks in threads); each call has its
+    own scratch, so concurrent chunks give the single call's result bit for bit."""
+    from concurrent.futures import ThreadPoolExecutor
+
+    A = np.random.default_rng(11).standard_normal((4000, 4, 4))
+    whole = se.eigvals_real_batch(A, parallel=False)
+    with ThreadPoolExecutor(2) as pool:
+        parts = list(pool.map(lambda s: se.eigvals_real_batch(A[s:s + 500], parallel=False), range(0, 4000, 500)))
+    np.testing.assert_array_equal(np.concatenate(parts), whole)
