@@ -139,7 +139,12 @@ def _report(rows, acc):
                      f"{ns(r, 'kernel')} | {ns(r, 'pipe')} | {ns(r, 'bound')} | **{r['base'] / r['pipe']:.1f}×** | {r['cpu_ratio']:.1f}× | "
                      f"{r['base'] / r['bound']:.1f}× | {r['lapack'] / r['kernel']:.1f}× | "
                      f"{r['build'] / r['pipe']:.0%} | {r['fallbacks']} |")
-    lines += ["", "Accuracy against 40-digit mpmath on the same real-form matrices (max over each set):", "",
+    big = [r for r in rows if r["N"] == max(x["N"] for x in rows)]
+    floor = ", ".join(f"{r['base'] / r['pipe']:.1f}× at {r['threads']} thread(s)" for r in big)
+    met = all(r["base"] / r["pipe"] >= 8 for r in big)
+    lines += ["", f"Floor of issue 11 item 3, (i)/(iv) ≥ 8× at N = {big[0]['N']:.0e}: **{'met' if met else 'NOT met'}** "
+              f"({floor}).",
+              "", "Accuracy against 40-digit mpmath on the same real-form matrices (max over each set):", "",
               "| set | kernel err / max|λ| | LAPACK err / max|λ| | kernel err / ‖D_r‖₂ | LAPACK err / ‖D_r‖₂ |",
               "|---|---|---|---|---|"]
     for name, k1, l1, k2, l2 in acc:
