@@ -271,12 +271,27 @@ def _assemble(lattice, g, raw, gauge, gamma):
     return _layout.dataset(g, data, attrs, matrix_dims=matrix_dims, m=m, extra=extra)
 
 
-def _eig_real_batch(A):
+#: fewest matrices for which the compiled small-matrix solver is used: below this a call is
+#: dominated by importing numba (~0.6 s in a fresh process), not by the solve
+SMALLEIG_MIN = 64
+
+
+def _eig_real_batch(A, *, in_pool=False):
     """Eigenvalues (N, n) complex of real matrices A (N, n, n) float64, unsorted.
 
-    The single call site of the real-form eigensolver (the compiled small-matrix solver of
-    ``oddbands._smalleig`` is wired in here); real arithmetic returns exact conjugate pairs.
+    The single call site of the real-form eigensolver: Hessenberg + Francis double-shift QR
+    compiled for small n (:func:`oddbands._smalleig.eigvals_real_batch`, ≈ 2.5x LAPACK
+    ``dgeev`` on 4x4 and as accurate, tested against mpmath) for n <= 8 and at least
+    :data:`SMALLEIG_MIN` matrices when numba is installed, else LAPACK. Both return exact
+    conjugate pairs. ``in_pool``: called from the chunk thread pool, so the kernel runs
+    serially (it releases the GIL; the pool supplies the parallelism).
     """
+    from . import fast
+
+    if fast.HAVE_NUMBA and 2 <= A.shape[-1] <= 8 and A.shape[0] >= SMALLEIG_MIN:
+        from ._smalleig import eigvals_real_batch
+
+        return eigvals_real_batch(A, parallel=False if in_pool else None)
     return np.linalg.eigvals(A).astype(complex)
 
 
@@ -310,7 +325,7 @@ def _solve(lattice, flat_q, flat_p, vectors, gauge, accurate_gamma, use_fast):
     def chunk(start):
         sl = slice(start, start + CHUNK)
         pchunk = {n: v[sl] for n, v in flat_p.items()}
-        raw, V = _eig_chunk(lattice, ev, flat_q[sl], pchunk, vectors, real, gauge)
+        raw, V = _eig_chunk(lattice, ev, flat_q[sl], pchunk, vectors, real, gauge, in_pool)
         if accurate_gamma:
             _refine_acoustic(lattice, flat_q[sl], pchunk, raw, V, gauge)
         if vectors:
@@ -319,7 +334,8 @@ def _solve(lattice, flat_q, flat_p, vectors, gauge, accurate_gamma, use_fast):
             lam[sl] = _finish(raw)
 
     starts = range(0, N, CHUNK)
-    if len(starts) > 1 and THREADS > 1:
+    in_pool = len(starts) > 1 and THREADS > 1
+    if in_pool:
         # LAPACK releases the GIL: independent chunks run on all cores
         with ThreadPoolExecutor(THREADS) as pool:
             list(pool.map(chunk, starts))
@@ -329,13 +345,13 @@ def _solve(lattice, flat_q, flat_p, vectors, gauge, accurate_gamma, use_fast):
     return (lam, right, left) if vectors else lam
 
 
-def _eig_chunk(lattice, ev, q, p, vectors, real, gauge):
+def _eig_chunk(lattice, ev, q, p, vectors, real, gauge, in_pool=False):
     """Raw (unsorted) eigenvalues, and right vectors in ``gauge`` if ``vectors``, of one chunk."""
     if not real:
         return _eig_raw(ev.matrix(q, p), vectors)
     Dr = ev.real_matrices(q, p)
     if not vectors:
-        return _eig_real_batch(Dr), None
+        return _eig_real_batch(Dr, in_pool=in_pool), None
     lam, V = np.linalg.eig(Dr)
     V = ev.similarity @ V.astype(complex)  # site gauge
     if gauge == "cell":

@@ -15,15 +15,9 @@ import sympy as sp
 
 import oddbands as ob
 
-#: Modules whose caches their owner had not yet converted to ``oddbands._cache.cached``
-#: when this file was written (each helper converts its own modules in parallel). The lead
-#: empties this set at merge: every test below then checks every module. A module listed
-#: here must still hold an unbounded cache, so a converted module that is left in the set
-#: fails with "remove it from _NOT_YET" rather than passing silently.
-_NOT_YET = {
-    "oddbands._scale", "oddbands.accuracy", "oddbands.bz", "oddbands.exceptional", "oddbands.fast",
-    "oddbands.numeric", "oddbands.sample", "oddbands.symbolic",
-}
+#: Modules allowed to hold an unbounded cache: none. (Kept as a set so that a module added
+#: here must still hold one: a converted module left in it fails with "remove it".)
+_NOT_YET: set = set()
 
 
 def _modules():
