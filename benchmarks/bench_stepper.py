@@ -36,6 +36,9 @@ from scipy.integrate import solve_ivp
 import oddbands as ob
 from oddbands import dynamics as dyn
 from oddbands import sample as smp
+from oddbands.dynamics._common import setup
+from oddbands.dynamics.compression import _moduli
+from oddbands.dynamics.system import rhs as system_rhs
 
 HERE = Path(__file__).resolve().parent
 STEPPER_SUMMARY = {}
@@ -133,8 +136,7 @@ def _loosest(run, ref, target, ks=range(3, 15)):
 def _versus_scipy(title, sample, u0, dt, T, params, force=None, rk4_dts=(), scale=1.0):
     """RK2 at dt, then at its final error: oddbands' adaptive run against solve_ivp."""
     fe = np.zeros(sample.dim) if force is None else force.ravel()
-    F = smp.force_law(sample, "nonlinear", **params)
-    g = dyn._rhs_of(F, "nonlinear", sample.dim, 1.0, None, fe, np.ones(sample.dim))  # the package's RHS
+    g = system_rhs(setup(sample, params, law="nonlinear", force=fe.reshape(-1, 2)))  # the package's RHS
     plain = user_rhs(sample, params, None if force is None else force)
     y = u0.ravel().copy()
     # positions of order the box size cancel in the plain version: agreement to ~L ε, not ε
@@ -296,7 +298,7 @@ def section_compression(quick):
     for ko1 in np.arange(0.0, 6.01, 0.5):
         P = fig2(ko1)
         bulk = ob.stability(hc, **P)
-        mod = dyn._moduli(hc, P)
+        mod = _moduli(hc, P)
         from oddbands.continuum import poisson_ratios
 
         pr = poisson_ratios(mod["B"], mod["mu"], mod["Ko"])

@@ -37,7 +37,7 @@ RESERVED = frozenset({
     "ds", "dt", "fast", "force", "gamma", "gauge", "lattice", "law", "mass", "method", "n0", "n_max",
     "n_scan", "n_steps", "observe", "part", "path", "plane", "progress", "q_index", "r_max", "radius",
     "record_every", "refine", "relax", "rtol", "sample", "strain", "stress", "t_final", "times", "u",
-    "u0", "v0", "vary", "vectors", "verify",
+    "u0", "v0", "vary", "vectors", "verify", "diagnose",
     "over", "region", "n_grid", "activity", "inertia", "odd", "stiffness", "ends", "n_modes", "length",
     "target", "winding", "lambda_ref", "max_n", "beam_cut", "direction", "edges", "family", "n_q",
     "width", "widths", "xtol", "continuum", "deformation", "panels", "quadrature", "strict",

@@ -1,22 +1,17 @@
-"""The compiled right-hand sides and the adaptive run(rtol=...) (oddbands.stepper)."""
+"""The compiled right-hand sides (oddbands.evaluator.realspace) and the adaptive run(rtol=...)."""
 import numpy as np
 import pytest
 
 import oddbands as ob
 from oddbands import dynamics as dyn
 from oddbands import sample as smp
-from oddbands import stepper
+from oddbands.dynamics._common import setup
+from oddbands.dynamics.schemes import DOPRI5_TABLEAU
+from oddbands.dynamics.system import kernel_args, numpy_rhs
+from oddbands.evaluator import realspace
 
 HONEY, TRI = ob.honeycomb(), ob.triangular()
 HP = dict(k1=1.0, k2=0.3, ko1=0.8, ko2=-0.2)
-
-
-def _both(F, law, n, gamma, mass, fext, free, y):
-    """The compiled system and the vectorised numpy right-hand side at the same state."""
-    args = dyn._system_args(F, law, n, gamma, mass, fext, free)
-    out = np.empty_like(y)
-    stepper._system(*args, y, out)
-    return out, dyn._rhs_numpy(F, law, n, gamma, mass, fext, free)(y)
 
 
 @pytest.mark.parametrize("law", ["linear", "nonlinear"])
@@ -27,12 +22,13 @@ def test_compiled_rhs_equals_the_vectorised_reference(law, mass, periodic):
     compiled CSR product / bond loop agree with scipy.sparse and conventions.bond_force."""
     rng = np.random.default_rng(7)
     s = smp.finite_sample(HONEY, (5, 4), periodic=periodic)
-    F = smp.force_law(s, law, **HP)
-    free, _ = dyn._mask(s, [0, 3, 7])
-    fext = rng.normal(size=s.dim)
+    fext = rng.normal(size=(s.n_particles, 2))
+    st = setup(s, HP, law=law, gamma=1.7, mass=mass, force=fext, clamped=[0, 3, 7])
     # displacements of a fifth of a bond: nonlinear and, on the torus, across the box edges
     y = 0.2 * rng.normal(size=s.dim if mass is None else 2 * s.dim)
-    a, b = _both(F, law, s.dim, 1.7, mass, fext, free, y)
+    a = np.empty_like(y)
+    realspace.system(*kernel_args(st), y, a)
+    b = numpy_rhs(st)(y)
     np.testing.assert_allclose(a, b, rtol=1e-13, atol=1e-13 * np.abs(b).max())
 
 
@@ -99,7 +95,7 @@ def test_adaptive_run_refuses_what_only_fixed_steps_do():
 def test_dormand_prince_tableau_satisfies_its_order_conditions():
     """Row sums give the nodes; the 5th-order weights meet the conditions up to order 5 (the
     bushy and tall trees checked), the embedded ones up to order 4; e = b - b* sums to 0."""
-    T = stepper.DOPRI5_TABLEAU
+    T = DOPRI5_TABLEAU
     c = np.array(T["c"])
     A = np.zeros((7, 7))
     for i, row in enumerate(T["a"]):
@@ -116,3 +112,13 @@ def test_dormand_prince_tableau_satisfies_its_order_conditions():
             assert abs(w @ (c * (A @ c)) - 1 / 8) < 1e-14
     assert abs(e.sum()) < 1e-15 and abs(b[6]) == 0  # FSAL: the last stage is the next first
     np.testing.assert_allclose(A[6, :6], b[:6], atol=0)
+
+
+def test_the_old_stepper_module_warns_and_still_points_at_the_kernels():
+    import importlib
+    import sys
+
+    sys.modules.pop("oddbands.stepper", None)
+    with pytest.warns(DeprecationWarning, match="oddbands.evaluator.realspace"):
+        old = importlib.import_module("oddbands.stepper")
+    assert old.integrate_dopri5 is not None and old.DOPRI5_TABLEAU is DOPRI5_TABLEAU

@@ -1,0 +1,206 @@
+r"""Compiled real-space right-hand sides of finite samples: the sparse D product and the bond loop.
+
+The numeric seam for samples (:mod:`oddbands.geometry`, :mod:`oddbands.forces`): every
+stepper evaluates the forces of a sample through these kernels. The first-order system is
+
+* overdamped, :math:`\dot{\mathbf u} = s\,(\mathbf F(\mathbf u) + \mathbf f)`, :math:`s` =
+  free mask / γ;
+* inertial, :math:`\dot{\mathbf u} = \mathbf v\,s_0`, :math:`\dot{\mathbf v} = (\mathbf F +
+  \mathbf f - \gamma\mathbf v)\,s_m`, :math:`s_m` = free mask / m;
+
+and :math:`\mathbf F` is
+
+* the linear law: one CSR product :math:`A\mathbf u + \mathbf b` with drag and clamps folded
+  into A (one pass over the non-zeros, no temporaries);
+* the nonlinear law: one loop over springs (gather, pair force, scatter; see
+  :func:`_forces` for the minimum image). The pair force is ``conventions.bond_force``
+  written per spring, with the Levi-Civita entries *passed in* from
+  ``conventions.EPSILON`` (nothing restated); tests pin it to the vectorised reference of
+  :mod:`oddbands.forces`.
+
+:func:`system_args` packs a sample's arrays into the plain tuple the kernels take (it prints
+what it was built from: :func:`describe`); :func:`system` evaluates it. Every kernel has
+``cache=True``: compiled once per machine, not per process.
+"""
+from __future__ import annotations
+
+import numpy as np
+import scipy.sparse as sps
+
+from .. import conventions
+
+try:
+    import numba
+
+    HAVE_NUMBA = True
+except ImportError:  # pragma: no cover
+    numba = None
+    HAVE_NUMBA = False
+
+__all__ = ["HAVE_NUMBA", "LINEAR", "NONLINEAR", "system_args", "system", "describe", "linear_rhs",
+           "nonlinear_rhs", "images_ok", "evaluator"]
+
+#: law codes of the kernels
+LINEAR, NONLINEAR = 0, 1
+
+
+def jit(fn):
+    """``numba.njit(cache=True)`` when numba is installed, else the Python function itself."""
+    return numba.njit(cache=True, fastmath=False)(fn) if HAVE_NUMBA else fn
+
+
+@jit
+def _linear_rhs(indptr, indices, data, b, y, out):
+    for i in range(out.shape[0]):
+        acc = b[i]
+        for j in range(indptr[i], indptr[i + 1]):
+            acc += data[j] * y[indices[j]]
+        out[i] = acc
+
+
+@jit
+def _forces(tail, head, k, ko, rest, E, u, f):
+    """Pair forces of the nonlinear law summed per particle: f (2N) from u (2N).
+
+    The separation is followed continuously from rest, Δx = d + u_h - u_t: that is the
+    minimum image for as long as every spring's minimum image is the spring itself, which
+    the integrators check (and stop when it fails), so no wrapping is needed here and no
+    absolute positions enter (no cancellation against the box size either).
+    """
+    for i in range(f.shape[0]):
+        f[i] = 0.0
+    for s in range(tail.shape[0]):
+        t, h = tail[s], head[s]
+        dx = rest[s, 0] + (u[2 * h] - u[2 * t])
+        dy = rest[s, 1] + (u[2 * h + 1] - u[2 * t + 1])
+        r = np.sqrt(dx * dx + dy * dy)
+        stretch = (r - rest[s, 2]) / r
+        sx = E[0, 0] * dx + E[0, 1] * dy
+        sy = E[1, 0] * dx + E[1, 1] * dy
+        fx = -(k[s] * dx + ko[s] * sx) * stretch
+        fy = -(k[s] * dy + ko[s] * sy) * stretch
+        f[2 * h] += fx
+        f[2 * h + 1] += fy
+        f[2 * t] -= fx
+        f[2 * t + 1] -= fy
+
+
+@jit
+def _nonlinear_rhs(tail, head, k, ko, rest, E, scale, fext, y, out):
+    _forces(tail, head, k, ko, rest, E, y, out)
+    for i in range(out.shape[0]):
+        out[i] = (out[i] + fext[i]) * scale[i]
+
+
+@jit
+def _images_ok(r0, tail, head, rest, W, L, u, tol):
+    for s in range(tail.shape[0]):
+        t, h = tail[s], head[s]
+        dx = (r0[h, 0] + u[2 * h]) - (r0[t, 0] + u[2 * t])
+        dy = (r0[h, 1] + u[2 * h + 1]) - (r0[t, 1] + u[2 * t + 1])
+        n0 = np.rint(dx * W[0, 0] + dy * W[1, 0])
+        n1 = np.rint(dx * W[0, 1] + dy * W[1, 1])
+        dx -= n0 * L[0, 0] + n1 * L[1, 0]
+        dy -= n0 * L[0, 1] + n1 * L[1, 1]
+        tx = rest[s, 0] + u[2 * h] - u[2 * t]
+        ty = rest[s, 1] + u[2 * h + 1] - u[2 * t + 1]
+        if abs(dx - tx) > tol or abs(dy - ty) > tol:
+            return False
+    return True
+
+
+@jit
+def _system(law, lin, non, inertial, n_u, gamma, scale_v, y, out):
+    """Right-hand side of the full state y (u, or u and v) into out."""
+    if not inertial:
+        if law == 0:
+            _linear_rhs(lin[0], lin[1], lin[2], lin[3], y, out)
+        else:
+            _nonlinear_rhs(non[0], non[1], non[2], non[3], non[4], non[5], non[6], non[7], y, out)
+        return
+    u = y[:n_u]
+    v = y[n_u:]
+    a = out[n_u:]
+    if law == 0:
+        _linear_rhs(lin[0], lin[1], lin[2], lin[3], u, a)  # A = -D, b = f (no drag, no mask)
+    else:
+        _forces(non[0], non[1], non[2], non[3], non[4], non[5], u, a)
+        for i in range(n_u):
+            a[i] += non[7][i]
+    for i in range(n_u):
+        out[i] = v[i] * non[6][i]
+        a[i] = (a[i] - gamma * v[i]) * scale_v[i]
+
+
+linear_rhs = _linear_rhs
+nonlinear_rhs = _nonlinear_rhs
+images_ok = _images_ok
+system = _system
+
+
+def system_args(law, matrix, springs, n, gamma, mass, fext, free):
+    """The plain tuple ``(law, lin, non, inertial, n_u, gamma, scale_v)`` that :func:`system` takes.
+
+    Parameters
+    ----------
+    law : {"linear", "nonlinear"}
+    matrix : scipy.sparse array (n, n) or None
+        D of the linear law (:func:`oddbands.forces.force_matrix`).
+    springs : oddbands.forces.Springs or None
+        The spring arrays of the nonlinear law.
+    n : int
+        Degrees of freedom of u, 2N.
+    gamma, mass : float, float or None
+    fext, free : numpy.ndarray, shape (n,)
+        Constant external force and free mask (0 on clamped degrees of freedom).
+
+    Returns
+    -------
+    tuple
+        Linear: ``lin = (indptr, indices, data, b)`` of A with g = A u + b (drag and clamps
+        folded in when overdamped; A = -D, b = f when inertial). Nonlinear: ``non`` holds
+        the spring arrays (ends, constants, rest vectors and lengths),
+        ``conventions.EPSILON``, the scale and f.
+    """
+    empty_i, empty_f = np.zeros(1, np.int64), np.zeros(1)
+    inertial = mass is not None
+    scale = free / gamma if not inertial else free.astype(float)
+    scale_v = free / mass if inertial else empty_f
+    if law == "linear":
+        A = -matrix.tocsr() if inertial else -(sps.diags(scale) @ matrix).tocsr()
+        A.sort_indices()
+        b = fext.astype(float) if inertial else scale * fext
+        lin = (A.indptr.astype(np.int64), A.indices.astype(np.int64), A.data.astype(float), b)
+        non = (empty_i, empty_i, empty_f, empty_f, np.zeros((1, 3)), np.zeros((2, 2)), scale, fext.astype(float))
+        code = LINEAR
+    else:
+        f = springs
+        lin = (np.zeros(2, np.int64), empty_i, empty_f, empty_f)
+        rest = np.column_stack([np.asarray(f.rest, float), f.length])  # d_x, d_y, |d| per spring
+        non = (f.tail.astype(np.int64), f.head.astype(np.int64), np.asarray(f.k, float), np.asarray(f.ko, float),
+               rest, conventions.EPSILON.astype(float), scale, fext.astype(float))
+        code = NONLINEAR
+    return code, lin, non, inertial, n, float(gamma), scale_v
+
+
+def describe(args):
+    """What a :func:`system_args` tuple was built from, as a short dict (for messages and attrs)."""
+    code, lin, non, inertial, n, gamma, _ = args
+    out = {"law": "linear" if code == LINEAR else "nonlinear", "dof": int(n), "gamma": gamma,
+           "inertial": bool(inertial), "kernel": "compiled" if HAVE_NUMBA else "python"}
+    if code == LINEAR:
+        out["nonzeros"] = int(len(lin[2]))
+    else:
+        out["springs"] = int(len(non[0]))
+    return out
+
+
+def evaluator(args):
+    """``g(y) -> dy/dt`` (a new array) over the compiled :func:`system`, for fixed-step loops."""
+    def g(y):
+        out = np.empty_like(y)
+        _system(*args, y, out)
+        return out
+
+    g.system_args = args
+    return g
