@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import numpy as np
 import scipy.linalg as sla
+import scipy.sparse as sps
 import scipy.sparse.linalg as spla
 import xarray as xr
 
@@ -24,6 +25,7 @@ from ..numeric import numeric_dynamical_matrix
 from ..spectra import eig_sorted, spectrum, stability
 from ._common import Setup, attrs, setup
 from .schemes import amplification_factor
+from .statics import rigid_modes
 
 __all__ = ["linear_stability", "diagnose_blowup", "DENSE_LIMIT", "SHIFT_FRACTIONS"]
 
@@ -34,6 +36,8 @@ DENSE_LIMIT = 2500
 #: Shifts of the sparse searches for unstable modes of large open samples, as fractions
 #: of the mean diagonal of D (:func:`linear_stability`): σ = -fraction * mean|D_ii|.
 SHIFT_FRACTIONS = (5e-3, 3e-2)
+#: ARPACK tolerances of the outer (strong instabilities) and inner (weak ones) searches.
+OUTER_TOL, INNER_TOL = 1e-3, 1e-8
 
 
 def point_label(lattice, q):
@@ -160,23 +164,65 @@ def _sparse(st):
 
     Too large for a dense solve: at a few shifts σ on the negative real axis each search
     returns every eigenvalue in the disk |λ - σ| < r, r the distance of the farthest one
-    returned (the rigid zeros sit on the rim); the infinite lattice covers the bulk.
+    returned; the infinite lattice covers the bulk. The rigid zero modes R (D R = 0) are
+    projected out exactly: in the basis (R, Z), Z orthonormal to R, D is block upper
+    triangular with blocks 0 and Z^T D Z, so the non-rigid spectrum is that of
+    Z^T D Z and :math:`(Z^TDZ - σ)^{-1} = Z^T(D - σ)^{-1}Z`. Without them on the rim the
+    search converges in a fraction of the solves.
+
+    The searches run from the largest shift down (``SHIFT_FRACTIONS`` reversed): the outer
+    one, at a loose tolerance, finds the strongly unstable modes (far from the acoustic
+    cluster at 0+, so they converge in a few dozen solves); the inner one, accurate,
+    resolves the weak instabilities next to the cluster. When the outer search already
+    found a growth rate above 2|σ| of the inner disk, the inner disk cannot hold a faster
+    mode and is skipped.
     """
-    A, _ = _free_block(st)
+    A, clamped = _free_block(st)
     A = A.tocsc()
     diag = float(np.abs(A.diagonal()).mean())
+    R = np.zeros((A.shape[0], 0)) if clamped else np.linalg.qr(rigid_modes(st.sample))[0]
     found, disks = [], []
-    for frac in SHIFT_FRACTIONS:
+    fracs = sorted(SHIFT_FRACTIONS, reverse=True)
+    for i, frac in enumerate(fracs):
         sigma = -frac * diag
-        try:
-            lam_s = spla.eigs(A, k=8, sigma=sigma, which="LM", return_eigenvectors=False, tol=1e-10)
-        except (spla.ArpackNoConvergence, spla.ArpackError, RuntimeError):
+        outer = i < len(fracs) - 1
+        tol = OUTER_TOL if outer else INNER_TOL
+        lam_s = _shift_invert(A, R, sigma, k=4 if outer else 8, tol=tol)
+        if lam_s is None:
             continue
+        lam_s = lam_s[np.abs(lam_s) > 1e-9 * diag]  # clamped samples: no projection, drop exact zeros
+        if outer:  # loose: keep only what is unstable beyond its accuracy, tol |σ|
+            lam_s = lam_s[lam_s.real < -tol * abs(sigma)]
         found.append(lam_s)
-        disks.append(f"|λ + {-sigma:.3g}| < {float(np.abs(lam_s - sigma).max()):.3g}")
+        disks.append(f"|λ + {-sigma:.3g}| < {float(np.abs(lam_s - sigma).max()) if lam_s.size else -sigma:.3g}")
+        rates = growth(lam_s, st.gamma, st.mass) if lam_s.size else np.zeros(1)
+        if outer and rates.max() * st.gamma > 2 * fracs[-1] * diag:
+            break
     found = np.concatenate(found) if found else np.zeros(0, dtype=complex)
-    nonzero = found[np.abs(found) > 1e-9 * diag]
-    return _with_bulk(st, nonzero, disks)
+    return _with_bulk(st, found, disks)
+
+
+def _shift_invert(A, R, sigma, *, k, tol):
+    """The k eigenvalues of A nearest σ outside span(R) (A R = 0), or None if ARPACK fails."""
+    n = A.shape[0]
+    try:
+        lu = spla.splu((A - sigma * sps.identity(n, format="csc")).tocsc())
+    except RuntimeError:
+        return None
+
+    def apply(x):
+        x = x - R @ (R.T @ x)
+        y = lu.solve(x)
+        return y - R @ (R.T @ y)
+
+    op = spla.LinearOperator((n, n), matvec=apply, dtype=float)
+    v0 = np.random.default_rng(0).normal(size=n)  # a fixed start: the same answer every call
+    v0 -= R @ (R.T @ v0)
+    try:
+        theta = spla.eigs(op, k=k, ncv=max(2 * k + 1, 20), which="LM", return_eigenvectors=False, tol=tol, v0=v0)
+    except (spla.ArpackNoConvergence, spla.ArpackError, RuntimeError):
+        return None
+    return sigma + 1.0 / theta[np.abs(theta) > 0]
 
 
 def _with_bulk(st, nonzero, disks):
