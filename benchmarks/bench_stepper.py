@@ -85,8 +85,8 @@ def table(header, rows):
 
 
 # -------------------------------------------------------------------------- stepper
-def _final(sample, u0, dt, T, method, force=None, **params):
-    return dyn.run(sample, u0, dt=dt, t_final=T, method=method, law="nonlinear", force=force,
+def _final(sample, u0, dt, T, method, force=None, law="nonlinear", **params):
+    return dyn.run(sample, u0, dt=dt, t_final=T, method=method, law=law, force=force,
                    record_every=10**9, progress=False, **params).u.values[-1]
 
 
@@ -123,40 +123,74 @@ def user_rhs(sample, params, force=None):
 
 
 def _loosest(run, ref, target, ks=range(3, 15)):
-    """(rtol, seconds, error, evaluations) of the loosest rtol = 10^-k whose error <= target."""
-    for k in ks:
-        rtol = 10.0**-k
+    """(rtol, seconds, error, evaluations) of the loosest rtol whose error <= target.
+
+    Decades 10^-k first, then quarter decades between the first matching decade and the one
+    before it, so that every integrator lands within a factor 10^(1/4) of the tolerance it
+    needs (a matched-error comparison, not one integrator 10x more accurate than another).
+    The time is the best of three runs of that setting (the machine is shared).
+    """
+    def attempt(rtol):
         (y, nfev), tt = timed(lambda: run(rtol))
-        err = float(np.abs(y - ref).max())
+        return tt, float(np.abs(y - ref).max()), nfev
+
+    for k in ks:
+        tt, err, nfev = attempt(10.0**-k)
         if err <= target:
-            return rtol, tt, err, nfev
-    return None
+            break
+    else:
+        return None
+    best = (10.0**-k, tt, err, nfev)
+    for j in (1, 2, 3):  # 10^-(k-1+j/4), loosest first
+        rtol = 10.0 ** -(k - 1 + j / 4)
+        tt, err, nfev = attempt(rtol)
+        if err <= target:
+            best = (rtol, tt, err, nfev)
+            break
+    rtol = best[0]
+    tt = min([best[1]] + [attempt(rtol)[0] for _ in range(2)])
+    return rtol, tt, best[2], best[3]
 
 
-def _versus_scipy(title, sample, u0, dt, T, params, force=None, rk4_dts=(), scale=1.0):
-    """RK2 at dt, then at its final error: oddbands' adaptive run against solve_ivp."""
+def _versus_scipy(title, sample, u0, dt, T, params, force=None, rk4_dts=(), scale=1.0, law="nonlinear"):
+    """RK2 at dt, then at its final error: oddbands' adaptive run against solve_ivp.
+
+    The reference is the exact propagator (oddbands.dynamics.propagate_exact, Bloch block
+    by Bloch block) for the linear law on a periodic sample, else solve_ivp DOP853 at
+    rtol = 1e-13.
+    """
     fe = np.zeros(sample.dim) if force is None else force.ravel()
-    g = system_rhs(setup(sample, params, law="nonlinear", force=fe.reshape(-1, 2)))  # the package's RHS
-    plain = user_rhs(sample, params, None if force is None else force)
+    g = system_rhs(setup(sample, params, law=law, force=fe.reshape(-1, 2)))  # the package's RHS
+    if law == "nonlinear":
+        plain = user_rhs(sample, params, None if force is None else force)
+    else:  # what a user would write for the linear law: a scipy.sparse CSR product
+        Dcsr = -smp.force_matrix(sample, **params).tocsr()
+        plain = lambda t, yy: Dcsr @ yy + fe  # noqa: E731
     y = u0.ravel().copy()
     # positions of order the box size cancel in the plain version: agreement to ~L ε, not ε
     np.testing.assert_allclose(plain(0.0, y), g(y), rtol=0, atol=1e-10 * np.abs(g(y)).max())
     pkg = lambda t, yy: g(yy)  # noqa: E731
-    ref_sol, t_ref = timed(lambda: solve_ivp(pkg, (0.0, T), y, method="DOP853", rtol=1e-13,
-                                             atol=1e-13 * scale, t_eval=[T]))
-    ref = ref_sol.y[:, -1].reshape(-1, 2)
-    u2, t2 = timed(lambda: _final(sample, u0, dt, T, "rk2", force, **params))
+    if law == "linear" and sample.fully_periodic and force is None:
+        ref_sol, t_ref = timed(lambda: dyn.propagate_exact(sample, u0, [T], **params))
+        ref = ref_sol.u.values[-1]
+        ref_name = "the exact propagator (Bloch blocks)"
+    else:
+        ref_sol, t_ref = timed(lambda: solve_ivp(pkg, (0.0, T), y, method="DOP853", rtol=1e-13,
+                                                 atol=1e-13 * scale, t_eval=[T]))
+        ref = ref_sol.y[:, -1].reshape(-1, 2)
+        ref_name = "solve_ivp DOP853 at rtol = 1e-13 on the package's RHS"
+    u2, t2 = timed(lambda: _final(sample, u0, dt, T, "rk2", force, law=law, **params))
     e2 = float(np.abs(u2 - ref).max())
     n2 = int(round(T / dt))
     n_eval = 300
     _, t_eval = timed(lambda: [g(y) for _ in range(n_eval)])
     _, t_plain = timed(lambda: [plain(0.0, y) for _ in range(n_eval)])
-    dyn.run(sample, u0, t_final=T, rtol=1e-6, law="nonlinear", force=force, **params)  # compile/cache
+    dyn.run(sample, u0, t_final=T, rtol=1e-6, law=law, force=force, **params)  # compile/cache
     rows = [["oddbands RK2 (Methods midpoint), fixed dt", f"dt = {dt:g}, {n2} steps", 2 * n2,
              f"{t2:.3f}", f"{e2:.2e}", "—"]]
 
     def ours(rtol):
-        ds = dyn.run(sample, u0, t_final=T, dt=T, rtol=rtol, atol=rtol * scale, law="nonlinear", force=force,
+        ds = dyn.run(sample, u0, t_final=T, dt=T, rtol=rtol, atol=rtol * scale, law=law, force=force,
                      **params)
         return ds.u.values[-1], ds.attrs["rhs_evaluations"]
 
@@ -165,9 +199,10 @@ def _versus_scipy(title, sample, u0, dt, T, params, force=None, rk4_dts=(), scal
     if got:
         rtol, tt, err, nfev = got
         summary["oddbands"] = tt
-        rows.append(["oddbands run(rtol=…) (compiled Dormand–Prince 5(4)), loosest rtol = 10^-k matching",
-                     f"rtol = {rtol:.0e}, atol = {rtol * scale:.0e}", nfev, f"{tt:.4f}", f"{err:.2e}", "1"])
-    for label, fn in (("package RHS", pkg), ("plain numpy RHS", plain)):
+        rows.append(["oddbands run(rtol=…) (compiled Dormand–Prince 5(4)), loosest matching rtol (quarter decades)",
+                     f"rtol = {rtol:.2g}, atol = {rtol * scale:.2g}", nfev, f"{tt:.4f}", f"{err:.2e}", "1"])
+    plain_label = "plain numpy RHS" if law == "nonlinear" else "scipy.sparse RHS"
+    for label, fn in (("package RHS", pkg), (plain_label, plain)):
         for method in ("RK23", "RK45", "DOP853"):
             def theirs(rtol, fn=fn, method=method):
                 sol = solve_ivp(fn, (0.0, T), y, method=method, rtol=rtol, atol=rtol * scale, t_eval=[T])
@@ -179,10 +214,10 @@ def _versus_scipy(title, sample, u0, dt, T, params, force=None, rk4_dts=(), scal
             rtol, tt, err, nfev = got
             summary[(label, method)] = tt
             rel = f"{tt / summary['oddbands']:.3g}" if "oddbands" in summary else "—"
-            rows.append([f"solve_ivp {method}, {label}, loosest rtol = 10^-k matching",
-                         f"rtol = {rtol:.0e}, atol = {rtol * scale:.0e}", nfev, f"{tt:.4f}", f"{err:.2e}", rel])
+            rows.append([f"solve_ivp {method}, {label}, loosest matching rtol (quarter decades)",
+                         f"rtol = {rtol:.2g}, atol = {rtol * scale:.2g}", nfev, f"{tt:.4f}", f"{err:.2e}", rel])
     for dt4 in rk4_dts:  # coarsest fixed RK4 step that matches the RK2 error
-        u4, t4 = timed(lambda: _final(sample, u0, dt4, T, "rk4", force, **params))
+        u4, t4 = timed(lambda: _final(sample, u0, dt4, T, "rk4", force, law=law, **params))
         e4 = float(np.abs(u4 - ref).max())
         if e4 <= e2:
             rel = f"{t4 / summary['oddbands']:.3g}" if "oddbands" in summary else "—"
@@ -192,7 +227,7 @@ def _versus_scipy(title, sample, u0, dt, T, params, force=None, rk4_dts=(), scal
     lines = [f"### {title}", ""]
     lines += table(["integrator", "setting", "RHS evaluations", "wall time (s)", "final error",
                     "time / oddbands adaptive time"], rows)
-    lines += ["", f"Reference: solve_ivp DOP853 at rtol = 1e-13 on the package's RHS ({t_ref:.1f} s). Error: largest "
+    lines += ["", f"Reference: {ref_name} ({t_ref:.1f} s). Error: largest "
               "displacement difference at t_f from the reference. One RHS evaluation costs "
               f"{t_eval / n_eval * 1e6:.1f} µs with the package's compiled bond loop and {t_plain / n_eval * 1e6:.0f} µs "
               f"with the plain numpy one ({sample.n_particles} particles, {sample.n_bonds} springs). Single thread."]
@@ -204,10 +239,10 @@ def _verdict(summ, dt):
         return ["**oddbands adaptive run did not reach the RK2 error.**", ""]
     o = summ["oddbands"]
     best_pkg = min((v for k, v in summ.items() if isinstance(k, tuple) and k[0] == "package RHS"), default=np.nan)
-    best_plain = min((v for k, v in summ.items() if isinstance(k, tuple) and k[0] == "plain numpy RHS"), default=np.nan)
+    best_plain = min((v for k, v in summ.items() if isinstance(k, tuple) and k[0] != "package RHS"), default=np.nan)
     return [f"**At the final error of RK2 (dt = {dt:g}): oddbands `run(rtol=…)` is {best_pkg / o:.3g}x faster than the "
             f"best solve_ivp on the package's RHS (target ≥ 3: {'met' if best_pkg / o >= 3 else 'NOT met'}), "
-            f"{best_plain / o:.3g}x faster than the best solve_ivp on a plain numpy RHS (target ≥ 10: "
+            f"{best_plain / o:.3g}x faster than the best solve_ivp on a plain numpy (or scipy.sparse) RHS (target ≥ 10: "
             f"{'met' if best_plain / o >= 10 else 'NOT met'}), and {summ['RK2'] / o:.3g}x faster than the "
             "paper's RK2 itself.**", ""]
 
@@ -223,9 +258,13 @@ def section_stepper(quick):
     part, summ = _versus_scipy(f"Movie 2: {n} x {n} triangular torus, nonlinear law, t_f = {T:g}",
                                s, u0, 0.005, T, P, rk4_dts=(0.5, 0.4, 0.25, 0.2, 0.1, 0.05), scale=0.2)
     lines += part
-    omega = float(complex(dyn.plane_wave(s, (0, -1), 1, 0.2, **P).omega).real)
     lines += [""] + _verdict(summ, 0.005)
     STEPPER_SUMMARY.update({"movie2": {str(k): v for k, v in summ.items()}})
+    part, summ_lin = _versus_scipy(f"Movie 2, linear law: {n} x {n} triangular torus, t_f = {T:g}, error against the "
+                                   "exact propagator", s, u0, 0.005, T, P, rk4_dts=(0.5, 0.4, 0.25, 0.2, 0.1, 0.05),
+                                   scale=0.2, law="linear")
+    lines += part + [""] + _verdict(summ_lin, 0.005)
+    STEPPER_SUMMARY.update({"movie2_linear": {str(k): v for k, v in summ_lin.items()}})
     hc = ob.honeycomb()
     cells = (10, 5) if quick else (30, 15)
     s2 = smp.finite_sample(hc, cells, periodic=False, cell="rectangular")

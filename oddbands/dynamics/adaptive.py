@@ -25,6 +25,8 @@ __all__ = ["AdaptiveRun", "schedule", "run_adaptive", "integrate_dopri5", "OK", 
 OK, BLOWUP, IMAGE, MAXSTEPS = 0, 1, 2, 3
 #: steps (accepted + rejected) after which an adaptive run gives up
 MAX_STEPS = 10_000_000
+#: exponents of the PI step-size controller: h_new = h * 0.9 err^-alpha err_old^beta
+PI_ALPHA, PI_BETA = 0.2 - 0.75 * 0.04, 0.04
 
 
 @dataclass(frozen=True)
@@ -175,6 +177,7 @@ def _dopri5(law, lin, non, inertial, gamma, scale_v, y0, n_u, t_out, rtol, atol,
     records[0, :] = y
     _system(law, lin, non, inertial, n_u, gamma, scale_v, y, k1)
     nfev, t, h, acc, rej, j, failed = 1, 0.0, h0, 0, 0, 1, False
+    err_old = 1e-4
     while j < t_out.shape[0]:
         if acc + rej >= max_steps:
             return MAXSTEPS, j, acc, rej, nfev, t
@@ -194,7 +197,12 @@ def _dopri5(law, lin, non, inertial, gamma, scale_v, y0, n_u, t_out, rtol, atol,
         acc += 1
         y[:] = yn
         k1[:] = k7
-        fac = 10.0 if err == 0.0 else min(10.0, 0.9 * err ** -0.2)
+        # PI control (Hairer, Nørsett & Wanner I, IV.2; dopri5.f with beta = 0.04): the
+        # memory of the last error damps the step-size oscillation an explicit scheme
+        # shows at its stability boundary, where a loose tolerance would otherwise cost
+        # more steps than a tight one
+        fac = 10.0 if err == 0.0 else min(10.0, max(0.2, 0.9 * err ** -PI_ALPHA * err_old ** PI_BETA))
+        err_old = max(err, 1e-4)
         if failed:
             fac = min(fac, 1.0)
         failed = False
