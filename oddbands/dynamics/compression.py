@@ -16,7 +16,8 @@ from ..geometry import finite_sample
 from ..numeric import check_parameters
 from ..spectra import stability
 from ._common import LinearlyUnstable, attrs
-from .stability import point_label, linear_stability
+from ._common import setup
+from .stability import point_label, stability_of
 from .statics import fit_strain, static_response, uniaxial_load
 from .stepper import run
 
@@ -56,7 +57,7 @@ def uniaxial_compression(lattice, cells, *, strain=0.01, stress=None, bulk=0.25,
     (:func:`oddbands.continuum.poisson_ratios`, valid for A = 0).
 
     With ``check_sample`` the finite sample itself is checked too
-    (:func:`linear_stability`): free edges can be unstable where the bulk is not (for
+    (:func:`oddbands.dynamics.linear_stability`): free edges can be unstable where the bulk is not (for
     the Fig. 2 honeycomb family the semi-infinite free zigzag edge is, from
     :math:`k^o_1 = 3.90264` (:func:`oddbands.edge_threshold`). The finite sample's own
     spectrum decides, not that threshold: a finite edge need not host the unstable
@@ -71,7 +72,7 @@ def uniaxial_compression(lattice, cells, *, strain=0.01, stress=None, bulk=0.25,
     """
     from ..continuum import poisson_ratios
 
-    _bulk_stable(lattice, params)
+    bulk_st = _bulk_stable(lattice, params)
     mod = _moduli(lattice, params)
     torque_free = abs(mod["A"]) <= 1e-12 * max(abs(mod["B"]), abs(mod["mu"]), 1e-300)
     pred = poisson_ratios(mod["B"], mod["mu"], mod["Ko"]) if torque_free else None
@@ -83,7 +84,7 @@ def uniaxial_compression(lattice, cells, *, strain=0.01, stress=None, bulk=0.25,
     sample = finite_sample(lattice, cells, periodic=False, cell=cell)
     values = scalar_parameters(sample, params)
     if check_sample:
-        _sample_stable(sample, cells, values)
+        _sample_stable(sample, cells, values, bulk_st)
     f = uniaxial_load(sample, p)
     if relax == "static":
         if law != "linear":
@@ -100,10 +101,10 @@ def uniaxial_compression(lattice, cells, *, strain=0.01, stress=None, bulk=0.25,
 
 
 def _bulk_stable(lattice, params):
-    """LinearlyUnstable, naming the mode, unless the infinite lattice is linearly stable."""
+    """The bulk's :func:`oddbands.stability`; LinearlyUnstable, naming the mode, unless it is stable."""
     st = stability(lattice, **params)
     if bool(st.stable):
-        return
+        return st
     q = [float(st.qx), float(st.qy)]
     label = point_label(lattice, q)
     raise LinearlyUnstable(
@@ -113,9 +114,9 @@ def _bulk_stable(lattice, params):
         "no static state exists, so no Poisson or odd ratio", stability=st)
 
 
-def _sample_stable(sample, cells, values):
+def _sample_stable(sample, cells, values, bulk_st):
     """LinearlyUnstable unless the open sample itself (free edges included) is linearly stable."""
-    ls = linear_stability(sample, **values)
+    ls = stability_of(setup(sample, values), bulk=bulk_st)
     if not bool(ls.stable):
         raise LinearlyUnstable(
             f"the open {cells[0]} x {cells[1]} sample of {sample.lattice.name} is linearly unstable although the "

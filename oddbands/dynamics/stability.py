@@ -93,15 +93,19 @@ def diagnose_blowup(st: Setup, *, dt=None, method=None):
     return stability_of(st, dt=dt, method=method)
 
 
-def stability_of(st: Setup, *, dt=None, method=None) -> xr.Dataset:
-    """:func:`linear_stability` of a validated setup (nothing is checked again)."""
+def stability_of(st: Setup, *, dt=None, method=None, bulk=None) -> xr.Dataset:
+    """:func:`linear_stability` of a validated setup (nothing is checked again).
+
+    ``bulk``: :func:`oddbands.stability` of the lattice at the same constants, when the
+    caller has it already (large open samples use it for the bulk modes).
+    """
     sample = st.sample
     if sample.fully_periodic:
         found = _periodic(st)
     elif sample.dim <= DENSE_LIMIT:
         found = _dense(st)
     else:
-        found = _sparse(st)
+        found = _sparse(st, bulk)
     worst, all_lam, scale, source, info = found
     rate = float(growth(worst, st.gamma, st.mass))
     stable = bool(rate <= 1e-10 * max(scale, 1e-300) / st.gamma)
@@ -159,7 +163,7 @@ def _dense(st):
             f"dense spectrum of the {'clamped ' if clamped else ''}sample", {})
 
 
-def _sparse(st):
+def _sparse(st, bulk=None):
     """Shift-invert searches of the sample's own sparse D near the origin, and the bulk.
 
     Too large for a dense solve: at a few shifts σ on the negative real axis each search
@@ -199,14 +203,17 @@ def _sparse(st):
         if outer and rates.max() * st.gamma > 2 * fracs[-1] * diag:
             break
     found = np.concatenate(found) if found else np.zeros(0, dtype=complex)
-    return _with_bulk(st, found, disks)
+    return _with_bulk(st, found, disks, bulk)
 
 
 def _shift_invert(A, R, sigma, *, k, tol):
     """The k eigenvalues of A nearest σ outside span(R) (A R = 0), or None if ARPACK fails."""
     n = A.shape[0]
     try:
-        lu = spla.splu((A - sigma * sps.identity(n, format="csc")).tocsc())
+        # D is structurally symmetric (each spring couples both ways): minimum degree on
+        # A + A^T fills the LU about a third less than the default COLAMD, and every
+        # ARPACK iteration is one solve with it
+        lu = spla.splu((A - sigma * sps.identity(n, format="csc")).tocsc(), permc_spec="MMD_AT_PLUS_A")
     except RuntimeError:
         return None
 
@@ -225,10 +232,10 @@ def _shift_invert(A, R, sigma, *, k, tol):
     return sigma + 1.0 / theta[np.abs(theta) > 0]
 
 
-def _with_bulk(st, nonzero, disks):
+def _with_bulk(st, nonzero, disks, bulk_st=None):
     """The worst of the sample's found eigenvalues ``nonzero`` and the infinite lattice's."""
     lat, gamma, mass = st.sample.lattice, st.gamma, st.mass
-    bulk_st = stability(lat, **st.values)
+    bulk_st = stability(lat, **st.values) if bulk_st is None else bulk_st
     qv = np.array([float(bulk_st.qx), float(bulk_st.qy)])
     lam_q = eig_sorted(numeric_dynamical_matrix(lat)(qv, **st.values))
     bulk = lam_q[int(np.argmin(lam_q.real))]
