@@ -226,16 +226,22 @@ def _representatives(M):
     return out
 
 
-def _check_cells(cells):
+def _integer_pair(value, what):
+    """``value`` as a tuple of two ints (no bools, no floats), or a SampleError saying ``what`` it must be."""
     try:
-        items = tuple(cells)
+        items = tuple(value)
     except TypeError:
-        raise SampleError(f"cells must be a pair of positive integers, got {cells!r}") from None
+        items = ()
     if len(items) != 2 or not all(isinstance(c, (int, np.integer)) and not isinstance(c, bool) for c in items):
-        raise SampleError(f"cells must be a pair of positive integers, got {cells!r}")
+        raise SampleError(f"{what}, got {value!r}")
+    return tuple(int(c) for c in items)
+
+
+def _check_cells(cells):
+    items = _integer_pair(cells, "cells must be a pair of positive integers")
     if min(items) < 1:
         raise SampleError(f"cells must be positive, got {cells!r}")
-    return tuple(int(c) for c in items)
+    return items
 
 
 def _check_periodic(periodic):
@@ -421,13 +427,7 @@ def edge_sites(sample: Sample, edge: str, layers: int = 1) -> np.ndarray:
 
 
 def _as_index(q_index):
-    try:
-        items = tuple(q_index)
-    except TypeError:
-        raise SampleError(f"q_index must be a pair of integers, got {q_index!r}") from None
-    if len(items) != 2 or not all(isinstance(m, (int, np.integer)) and not isinstance(m, bool) for m in items):
-        raise SampleError(f"q_index must be a pair of integers (m1, m2), got {q_index!r}")
-    return np.array([int(m) for m in items])
+    return np.array(_integer_pair(q_index, "q_index must be a pair of integers (m1, m2)"))
 
 
 def wavevector(sample: Sample, q_index) -> np.ndarray:

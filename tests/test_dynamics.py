@@ -368,3 +368,25 @@ def test_paper_size_sample_has_a_free_edge_instability():
     unstable = dyn.linear_stability(s, **fig2(4.5))
     assert not bool(unstable.stable) and "finite sample" in unstable.attrs["source"]
     assert bool(ob.stability(HONEY, **fig2(4.5)).stable)
+
+
+@pytest.mark.parametrize("ko1, stable", [(3.0, True), (5.5, False)])
+def test_sparse_stability_search_agrees_with_the_dense_spectrum(monkeypatch, ko1, stable):
+    """The shift-invert path of large open samples (rigid modes projected out) against the
+    dense eigen-solve of the same D: same verdict, and the fastest mode it reports is an
+    eigenvalue of D to round-off. 5.5 is bulk-stable with unstable free edges (growth ~0.13,
+    inside the searched disks, so the dense worst mode must be the one found)."""
+    from oddbands.dynamics import stability as stab
+
+    s = smp.finite_sample(HONEY, (8, 4), periodic=False, cell="rectangular")
+    dense = dyn.linear_stability(s, **fig2(ko1))
+    assert "dense" in dense.attrs["source"]
+    monkeypatch.setattr(stab, "DENSE_LIMIT", 10)
+    sparse = dyn.linear_stability(s, **fig2(ko1))
+    assert "shift-invert" in sparse.attrs["source"]
+    assert bool(sparse.stable) == bool(dense.stable) == stable
+    if not stable:
+        lam = sla.eigvals(smp.force_matrix(s, **fig2(ko1)).toarray())
+        found = complex(sparse.eigenvalue)
+        assert np.abs(lam - found).min() < 1e-8 * np.abs(lam).max()
+        assert abs(found - complex(dense.eigenvalue)) < 1e-8 or abs(found - np.conj(complex(dense.eigenvalue))) < 1e-8

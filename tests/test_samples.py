@@ -1,31 +1,22 @@
 """Finite samples and their force laws (oddbands.geometry, oddbands.forces; issue #5).
 
-Every number is checked against something independent: the symbolic D(q), a slow
-per-bond loop, a finite-difference Jacobian, a dense matrix exponential, the exact
-discrete propagator, the spectrum, the continuum moduli, or a convergence order.
+Checked against the symbolic D(q), a slow per-bond loop, a finite-difference Jacobian and
+brute-force searches.
 """
 import numpy as np
 import pytest
 
 import oddbands as ob
-from oddbands.lattice import rotated
-from oddbands.numeric import numeric_dynamical_matrix
 from oddbands import conventions
 from oddbands import sample as smp
-from oddbands.numeric import ParameterError
+from oddbands.lattice import rotated
+from oddbands.numeric import ParameterError, numeric_dynamical_matrix
 
 from helpers import LIBRARY, random_params
 
-TRI = ob.triangular()
-HONEY = ob.honeycomb()
-#: The paper's Fig. 2 constants, k1^o = -6 k2^o.
-FIG2 = dict(k1=9.6, k2=0.4)
+TRI, HONEY = ob.triangular(), ob.honeycomb()
 #: Generic parameters for the honeycomb: no symmetry makes any term vanish.
 HP = dict(k1=1.0, k2=0.3, ko1=0.8, ko2=-0.2)
-
-
-def fig2(ko1):
-    return dict(FIG2, ko1=ko1, ko2=-ko1 / 6)
 
 
 # ---------------------------------------------------------------------------- samples
