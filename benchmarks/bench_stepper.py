@@ -199,7 +199,7 @@ def _versus_scipy(title, sample, u0, dt, T, params, force=None, rk4_dts=(), scal
     if got:
         rtol, tt, err, nfev = got
         summary["oddbands"] = tt
-        rows.append(["oddbands run(rtol=…) (compiled Dormand–Prince 5(4)), loosest matching rtol (quarter decades)",
+        rows.append(["oddbands run(rtol=…) (compiled DOP853, the default), loosest matching rtol (quarter decades)",
                      f"rtol = {rtol:.2g}, atol = {rtol * scale:.2g}", nfev, f"{tt:.4f}", f"{err:.2e}", "1"])
     plain_label = "plain numpy RHS" if law == "nonlinear" else "scipy.sparse RHS"
     for label, fn in (("package RHS", pkg), (plain_label, plain)):

@@ -32,7 +32,8 @@ def test_compiled_rhs_equals_the_vectorised_reference(law, mass, periodic):
     np.testing.assert_allclose(a, b, rtol=1e-13, atol=1e-13 * np.abs(b).max())
 
 
-def test_adaptive_linear_run_meets_its_tolerance_against_the_exact_propagator():
+@pytest.mark.parametrize("method", ["dop853", "dopri5"])
+def test_adaptive_linear_run_meets_its_tolerance_against_the_exact_propagator(method):
     rng = np.random.default_rng(8)
     s = smp.finite_sample(HONEY, (4, 4))
     u0 = 1e-2 * rng.normal(size=(s.n_particles, 2))
@@ -40,13 +41,13 @@ def test_adaptive_linear_run_meets_its_tolerance_against_the_exact_propagator():
     exact = dyn.propagate_exact(s, u0, times, gamma=1.3, **HP).u.values
     errs = []
     for rtol in (1e-5, 1e-8, 1e-11):
-        ds = dyn.run(s, u0, dt=0.5, t_final=3.0, rtol=rtol, gamma=1.3, **HP)
+        ds = dyn.run(s, u0, dt=0.5, t_final=3.0, rtol=rtol, gamma=1.3, method=method, **HP)
         np.testing.assert_allclose(ds.time.values, times, rtol=0, atol=1e-15)
         errs.append(np.abs(ds.u.values - exact).max())
         # rtol bounds a local (per-step, RMS) error; over the run the global error stays
         # within a small multiple of rtol * amplitude (measured ~0.5); 10 allowed
         assert errs[-1] < 10 * rtol * np.abs(u0).max(), (rtol, errs[-1])
-        assert ds.attrs["method"] == "dopri5" and ds.attrs["steps_accepted"] > 0
+        assert ds.attrs["method"] == method and ds.attrs["steps_accepted"] > 0
     # tolerance proportionality: each 3 decades of rtol buy at least 2 decades of error
     assert errs[0] > 100 * errs[1] and errs[1] > 100 * errs[2], errs
 
@@ -84,6 +85,7 @@ def test_adaptive_run_refuses_what_only_fixed_steps_do():
         dyn.run(s, u0, n_steps=10, rtol=1e-6, k=1.0, ko=0.1)
     with pytest.raises(ValueError, match="needs rtol"):
         dyn.run(s, u0, t_final=1.0, method="dopri5", k=1.0, ko=0.1)
+    assert dyn.run(s, u0, t_final=1.0, rtol=1e-6, k=1.0, ko=0.1).attrs["method"] == "dop853"  # the default
     with pytest.raises(ValueError, match="fixed dt"):
         dyn.run(s, u0, t_final=1.0, rtol=1e-6, method="rk2", k=1.0, ko=0.1)
     with pytest.raises(ValueError, match="give dt"):
@@ -112,6 +114,22 @@ def test_dormand_prince_tableau_satisfies_its_order_conditions():
             assert abs(w @ (c * (A @ c)) - 1 / 8) < 1e-14
     assert abs(e.sum()) < 1e-15 and abs(b[6]) == 0  # FSAL: the last stage is the next first
     np.testing.assert_allclose(A[6, :6], b[:6], atol=0)
+
+
+def test_dop853_tableau_satisfies_its_order_conditions():
+    """The coefficients the compiled DOP853 takes: row sums are the nodes, the weights meet
+    the quadrature conditions up to order 8 and the first trees of orders 3-4, both error
+    weights annihilate constants (sum to 0), as an error estimate must."""
+    from oddbands.dynamics.schemes import tableau
+
+    T = tableau("dop853")
+    A, b, c = T["A"], T["b"], T["c"]
+    np.testing.assert_allclose(A.sum(axis=1), c, atol=1e-14)
+    for p in range(1, 9):
+        assert abs(b @ c ** (p - 1) - 1 / p) < 1e-13, p
+    assert abs(b @ (A @ c) - 1 / 6) < 1e-13 and abs(b @ (A @ A @ c) - 1 / 24) < 1e-13
+    assert abs(b @ (c * (A @ c)) - 1 / 8) < 1e-13
+    assert abs(T["e5"].sum()) < 1e-13 and abs(T["e3"].sum()) < 1e-13
 
 
 def test_the_old_stepper_module_warns_and_still_points_at_the_kernels():

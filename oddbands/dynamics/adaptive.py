@@ -1,10 +1,11 @@
-r"""``run(..., rtol=...)``: the compiled Dormand–Prince 5(4) pair, the step chosen by the tolerance.
+r"""``run(..., rtol=...)``: a compiled embedded Runge–Kutta pair, the step chosen by the tolerance.
 
-:func:`integrate_dopri5` is the Dormand–Prince 5(4) embedded pair
-(:data:`~oddbands.dynamics.schemes.DOPRI5_TABLEAU`; FSAL, the error of the 4th-order
-solution controls the step, local extrapolation), the whole loop compiled over the kernels
-of :mod:`oddbands.evaluator.realspace`: per step it costs six right-hand sides and nothing
-else. It stops on blow-up (largest displacement above a threshold, or non-finite) and, for
+:func:`integrate` runs Hairer's DOP853 (8th order, errors of 5th and 3rd order; the
+default) or the Dormand–Prince 5(4) pair (:data:`~oddbands.dynamics.schemes.DOPRI5_TABLEAU`),
+both first-same-as-last with local extrapolation, the whole loop compiled over the kernels
+of :mod:`oddbands.evaluator.realspace`: per step it costs 12 (6) right-hand sides and a few
+passes over the state, nothing else (no Python between stages, unlike
+``scipy.integrate.solve_ivp`` with the same coefficients). It stops on blow-up (largest displacement above a threshold, or non-finite) and, for
 periodic nonlinear samples, when a spring's minimum image stops being the spring itself.
 """
 from __future__ import annotations
@@ -17,16 +18,18 @@ import numpy as np
 
 from ..evaluator.realspace import _images_ok, _system, jit
 from ._common import Setup, positive
-from .schemes import ADAPTIVE
+from .schemes import ADAPTIVE, tableau
 
-__all__ = ["AdaptiveRun", "schedule", "run_adaptive", "integrate_dopri5", "OK", "BLOWUP", "IMAGE", "MAXSTEPS"]
+__all__ = ["AdaptiveRun", "schedule", "run_adaptive", "integrate", "integrate_dopri5", "OK", "BLOWUP", "IMAGE",
+           "MAXSTEPS"]
 
-#: status codes of :func:`integrate_dopri5`
+#: status codes of :func:`integrate`
 OK, BLOWUP, IMAGE, MAXSTEPS = 0, 1, 2, 3
 #: steps (accepted + rejected) after which an adaptive run gives up
 MAX_STEPS = 10_000_000
-#: exponents of the PI step-size controller: h_new = h * 0.9 err^-alpha err_old^beta
-PI_ALPHA, PI_BETA = 0.2 - 0.75 * 0.04, 0.04
+#: memory exponent beta of the PI step-size controller, h_new = h * 0.9 err^-alpha err_old^beta with
+#: alpha = 1/(order + 1) - 0.75 beta (the defaults of Hairer's dopri5.f and dop853.f)
+PI_BETA = {"dopri5": 0.04, "dop853": 0.0}
 
 
 @dataclass(frozen=True)
@@ -42,7 +45,7 @@ class AdaptiveRun:
 
 def schedule(st: Setup, y0, *, method, rtol, atol, dt, t_final, n_steps, observe, record_every) -> AdaptiveRun:
     """Validate the arguments of an adaptive run once and fix its output times."""
-    method = "dopri5" if method is None else method
+    method = ADAPTIVE[0] if method is None else method
     if method not in ADAPTIVE:
         raise ValueError(f"rtol runs use an adaptive method {ADAPTIVE}; {method!r} takes a fixed dt")
     if rtol is None:
@@ -103,9 +106,8 @@ def run_adaptive(st: Setup, y0, plan: AdaptiveRun, threshold, diagnose):
     records = np.empty((len(t_out), len(y0)))
     h0 = _first_step(args, y0, plan.rtol, plan.atol, float(t_out[-1]))
     started = _time.perf_counter()
-    status, nrec, acc, rej, nfev, t_end = integrate_dopri5(
-        *args[:4], args[5], args[6], y0, args[4], t_out, plan.rtol, plan.atol, h0, threshold, check_images, img,
-        MAX_STEPS, records)
+    status, nrec, acc, rej, nfev, t_end = integrate(plan.method, args, y0, t_out, plan.rtol, plan.atol, h0,
+                                                    threshold, check_images, img, records)
     labels = run_attrs(st, method=plan.method, rtol=plan.rtol, atol=plan.atol, t_final=float(t_out[-1]),
                        snapshot_interval=plan.interval, steps_accepted=int(acc), steps_rejected=int(rej),
                        rhs_evaluations=int(nfev), seconds=_time.perf_counter() - started)
@@ -126,58 +128,67 @@ def run_adaptive(st: Setup, y0, plan: AdaptiveRun, threshold, diagnose):
 
 
 @jit
-def _dopri5_step(law, lin, non, inertial, n_u, gamma, scale_v, y, hh, k1, k2, k3, k4, k5, k6, k7, ys, yn, rtol,
-                 atol):
-    """One Dormand–Prince step of size hh from (y, k1 = g(y)): yn, k2..k7, and the RMS error in tolerances."""
-    a21 = 1 / 5
-    a31, a32 = 3 / 40, 9 / 40
-    a41, a42, a43 = 44 / 45, -56 / 15, 32 / 9
-    a51, a52, a53, a54 = 19372 / 6561, -25360 / 2187, 64448 / 6561, -212 / 729
-    a61, a62, a63, a64, a65 = 9017 / 3168, -355 / 33, 46732 / 5247, 49 / 176, -5103 / 18656
-    b1, b3, b4, b5, b6 = 35 / 384, 500 / 1113, 125 / 192, -2187 / 6784, 11 / 84
-    e1, e3, e4, e5, e6, e7 = 71 / 57600, -71 / 16695, 71 / 1920, -17253 / 339200, 22 / 525, -1 / 40
+def _erk_step(law, lin, non, inertial, n_u, gamma, scale_v, y, h, K, A, b, e5, e3, ys, yn, rtol, atol):
+    """One step of an embedded explicit pair from (y, K[0] = g(y)): yn, K[1:], and the error in tolerances.
+
+    The stages are the generic ``y + h sum_j A_ij K_j``; K[s] = g(yn) is the next step's
+    K[0] (first same as last). The error is the RMS of ``h e5·K / scale`` or, with ``e3``,
+    Hairer's DOP853 combination ``|E5|² / sqrt(|E5|² + 0.01 |E3|²)``.
+    """
+    s = b.shape[0]
     n = y.shape[0]
-    for i in range(n):
-        ys[i] = y[i] + hh * a21 * k1[i]
-    _system(law, lin, non, inertial, n_u, gamma, scale_v, ys, k2)
-    for i in range(n):
-        ys[i] = y[i] + hh * (a31 * k1[i] + a32 * k2[i])
-    _system(law, lin, non, inertial, n_u, gamma, scale_v, ys, k3)
-    for i in range(n):
-        ys[i] = y[i] + hh * (a41 * k1[i] + a42 * k2[i] + a43 * k3[i])
-    _system(law, lin, non, inertial, n_u, gamma, scale_v, ys, k4)
-    for i in range(n):
-        ys[i] = y[i] + hh * (a51 * k1[i] + a52 * k2[i] + a53 * k3[i] + a54 * k4[i])
-    _system(law, lin, non, inertial, n_u, gamma, scale_v, ys, k5)
-    for i in range(n):
-        ys[i] = y[i] + hh * (a61 * k1[i] + a62 * k2[i] + a63 * k3[i] + a64 * k4[i] + a65 * k5[i])
-    _system(law, lin, non, inertial, n_u, gamma, scale_v, ys, k6)
-    for i in range(n):
-        yn[i] = y[i] + hh * (b1 * k1[i] + b3 * k3[i] + b4 * k4[i] + b5 * k5[i] + b6 * k6[i])
-    _system(law, lin, non, inertial, n_u, gamma, scale_v, yn, k7)
-    err = 0.0
-    for i in range(n):
-        sc = atol + rtol * max(abs(y[i]), abs(yn[i]))
-        d = hh * (e1 * k1[i] + e3 * k3[i] + e4 * k4[i] + e5 * k5[i] + e6 * k6[i] + e7 * k7[i]) / sc
-        err += d * d
-    err = np.sqrt(err / n)
+    for i in range(1, s):
+        for m in range(n):
+            acc = 0.0
+            for j in range(i):
+                acc += A[i, j] * K[j, m]
+            ys[m] = y[m] + h * acc
+        _system(law, lin, non, inertial, n_u, gamma, scale_v, ys, K[i])
+    for m in range(n):
+        acc = 0.0
+        for j in range(s):
+            acc += b[j] * K[j, m]
+        yn[m] = y[m] + h * acc
+    _system(law, lin, non, inertial, n_u, gamma, scale_v, yn, K[s])
+    two = False
+    for j in range(s + 1):
+        two = two or e3[j] != 0.0
+    err5, err3 = 0.0, 0.0
+    for m in range(n):
+        sc = atol + rtol * max(abs(y[m]), abs(yn[m]))
+        a5, a3 = 0.0, 0.0
+        for j in range(s + 1):
+            a5 += e5[j] * K[j, m]
+            a3 += e3[j] * K[j, m]
+        err5 += (a5 / sc) ** 2
+        err3 += (a3 / sc) ** 2
+    if not two:
+        err = abs(h) * np.sqrt(err5 / n)
+    elif err5 == 0.0 and err3 == 0.0:
+        err = 0.0
+    else:
+        err = abs(h) * err5 / np.sqrt((err5 + 0.01 * err3) * n)
     return err if np.isfinite(err) else 1e300
 
 
 @jit
-def _dopri5(law, lin, non, inertial, gamma, scale_v, y0, n_u, t_out, rtol, atol, h0, threshold,
-            check_images, img, max_steps, records):
+def _erk(law, lin, non, inertial, gamma, scale_v, y0, n_u, t_out, rtol, atol, h0, threshold,
+         check_images, img, max_steps, records, A, b, e5, e3, alpha, beta):
     """Integrate to each time of t_out (t_out[0] = 0), writing records[j]. Returns
-    (status, records written, steps accepted, steps rejected, rhs evaluations, t reached)."""
+    (status, records written, steps accepted, steps rejected, rhs evaluations, t reached).
+
+    Step control: h_new = h * 0.9 err^-alpha err_old^beta, within [0.2, 10] (PI control,
+    Hairer, Nørsett & Wanner I, IV.2: the memory of the last error damps the step-size
+    oscillation an explicit scheme shows at its stability boundary).
+    """
     n = y0.shape[0]
+    s = b.shape[0]
     y = y0.copy()
-    k1, k2, k3, k4, k5, k6, k7 = (np.empty(n), np.empty(n), np.empty(n), np.empty(n), np.empty(n), np.empty(n),
-                                  np.empty(n))
+    K = np.empty((s + 1, n))
     ys, yn = np.empty(n), np.empty(n)
     records[0, :] = y
-    _system(law, lin, non, inertial, n_u, gamma, scale_v, y, k1)
-    nfev, t, h, acc, rej, j, failed = 1, 0.0, h0, 0, 0, 1, False
-    err_old = 1e-4
+    _system(law, lin, non, inertial, n_u, gamma, scale_v, y, K[0])
+    nfev, t, h, acc, rej, j, failed, err_old = 1, 0.0, h0, 0, 0, 1, False, 1e-4
     while j < t_out.shape[0]:
         if acc + rej >= max_steps:
             return MAXSTEPS, j, acc, rej, nfev, t
@@ -185,31 +196,23 @@ def _dopri5(law, lin, non, inertial, gamma, scale_v, y0, n_u, t_out, rtol, atol,
         # land on the output time (a slightly longer step is fine; a sliver is not)
         last = t + h >= target * (1 - 1e-14) or t + 1.1 * h >= target
         hh = target - t if last else h
-        err = _dopri5_step(law, lin, non, inertial, n_u, gamma, scale_v, y, hh, k1, k2, k3, k4, k5, k6, k7, ys,
-                           yn, rtol, atol)
-        nfev += 6
+        err = _erk_step(law, lin, non, inertial, n_u, gamma, scale_v, y, hh, K, A, b, e5, e3, ys, yn, rtol, atol)
+        nfev += s
         if err > 1.0:
             rej += 1
             failed = True
-            h = hh * max(0.2, 0.9 * err ** -0.2)
+            h = hh * max(0.2, 0.9 * err ** -(alpha + 0.75 * beta))
             continue
         t = target if last else t + hh
         acc += 1
         y[:] = yn
-        k1[:] = k7
-        # PI control (Hairer, Nørsett & Wanner I, IV.2; dopri5.f with beta = 0.04): the
-        # memory of the last error damps the step-size oscillation an explicit scheme
-        # shows at its stability boundary, where a loose tolerance would otherwise cost
-        # more steps than a tight one
-        fac = 10.0 if err == 0.0 else min(10.0, max(0.2, 0.9 * err ** -PI_ALPHA * err_old ** PI_BETA))
+        K[0, :] = K[s]
+        fac = 10.0 if err == 0.0 else min(10.0, max(0.2, 0.9 * err ** -alpha * err_old ** beta))
         err_old = max(err, 1e-4)
         if failed:
             fac = min(fac, 1.0)
         failed = False
-        if not last:
-            h = hh * fac
-        else:
-            h = max(h, hh) if fac >= 1.0 else min(h, hh * fac)
+        h = hh * fac if not last else (max(h, hh) if fac >= 1.0 else min(h, hh * fac))
         amp = 0.0
         for i in range(n_u):
             amp = max(amp, abs(y[i]))
@@ -224,4 +227,20 @@ def _dopri5(law, lin, non, inertial, gamma, scale_v, y0, n_u, t_out, rtol, atol,
     return OK, j, acc, rej, nfev, t
 
 
-integrate_dopri5 = _dopri5
+def integrate(method, args, y0, t_out, rtol, atol, h0, threshold, check_images, img, records, max_steps=MAX_STEPS):
+    """Run the compiled pair ``method`` ("dopri5" or "dop853") on the kernels' tuple ``args``.
+
+    Returns (status, records written, steps accepted, steps rejected, rhs evaluations, t reached).
+    """
+    T = tableau(method)
+    beta = PI_BETA[method]
+    alpha = 1.0 / (T["order"] + 1) - 0.75 * beta
+    return _erk(*args[:4], args[5], args[6], y0, args[4], t_out, rtol, atol, h0, threshold, check_images, img,
+                max_steps, records, T["A"], T["b"], T["e5"], T["e3"], alpha, beta)
+
+
+def integrate_dopri5(law, lin, non, inertial, gamma, scale_v, y0, n_u, t_out, rtol, atol, h0, threshold,
+                     check_images, img, max_steps, records):
+    """The Dormand–Prince 5(4) run with the argument order of the old ``oddbands.stepper``."""
+    args = (law, lin, non, inertial, n_u, gamma, scale_v)
+    return integrate("dopri5", args, y0, t_out, rtol, atol, h0, threshold, check_images, img, records, max_steps)

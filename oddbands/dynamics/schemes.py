@@ -8,8 +8,9 @@ For :math:`\dot y = g(y)` with step :math:`h`:
   z^2/2`, :math:`z = \lambda h/\gamma`. For a purely oscillating mode (:math:`z = i\theta`)
   :math:`|G_2|^2 = 1 + \theta^4/4 > 1`: RK2 slowly *amplifies* an undamped wave.
 * ``"rk4"``, the classical fourth-order scheme, :math:`G_4(z) = \sum_{j\le4}(-z)^j/j!`.
-* ``"dopri5"``, the Dormand–Prince 5(4) embedded pair (:data:`DOPRI5_TABLEAU`), compiled in
-  :mod:`oddbands.dynamics.adaptive`.
+* ``"dopri5"``, the Dormand–Prince 5(4) embedded pair (:data:`DOPRI5_TABLEAU`), and
+  ``"dop853"``, Hairer's 8(5,3) pair (the coefficients of ``scipy.integrate.DOP853``),
+  both compiled in :mod:`oddbands.dynamics.adaptive` (:func:`tableau`).
 
 A mode :math:`\propto e^{-\lambda t/\gamma}` has :math:`\omega = -i\lambda/\gamma`
 (``conventions.omega_from_eigenvalue``); after :math:`n` RK steps it has been multiplied
@@ -21,13 +22,13 @@ from __future__ import annotations
 import numpy as np
 
 __all__ = ["METHODS", "ADAPTIVE", "DOPRI5_TABLEAU", "check_method", "amplification_factor",
-           "discrete_frequency", "STEPS"]
+           "discrete_frequency", "STEPS", "tableau"]
 
 #: Fixed-step integrators of :func:`run`.
 METHODS = ("rk2", "rk4")
 
 #: Adaptive integrators of :func:`run` (with ``rtol``).
-ADAPTIVE = ("dopri5",)
+ADAPTIVE = ("dop853", "dopri5")
 
 
 #: Dormand & Prince (1980), RK5(4)7M: nodes c, matrix a, weights b (5th order) and
@@ -93,3 +94,32 @@ def _rk4(rhs, y, dt):
 _STEPS = {"rk2": _rk2, "rk4": _rk4}
 
 STEPS = _STEPS
+
+
+def tableau(method):
+    """Arrays of an embedded explicit pair for the compiled integrator.
+
+    Returns
+    -------
+    dict
+        ``A`` (s, s), ``b`` (s,), ``c`` (s,): the stages; ``e5``, ``e3`` (s + 1,): error
+        weights on the s stages and the first-same-as-last stage f(y_new) (``e3`` zero
+        for a single estimator, else Hairer's combined DOP853 estimate);
+        ``order``: the order of the error estimate (the step scales as err^(-1/(order+1))).
+    """
+    if method == "dopri5":
+        T = DOPRI5_TABLEAU
+        A = np.zeros((6, 6))
+        for i, row in enumerate(T["a"][:6]):
+            A[i, :len(row)] = row
+        return {"A": A, "b": np.array(T["b"][:6]), "c": np.array(T["c"][:6]), "e5": np.array(T["e"]),
+                "e3": np.zeros(7), "order": 4}
+    if method == "dop853":
+        # Hairer's coefficients as scipy ships them (E. Hairer, S. P. Nørsett, G. Wanner,
+        # Solving ODEs I, II.10; dop853.f): 12 stages, 8th order, errors of 5th and 3rd
+        from scipy.integrate._ivp import dop853_coefficients as d
+
+        s = d.N_STAGES
+        return {"A": np.ascontiguousarray(d.A[:s, :s]), "b": np.array(d.B), "c": np.array(d.C[:s]),
+                "e5": np.array(d.E5), "e3": np.array(d.E3), "order": 7}
+    raise ValueError(f"unknown adaptive method {method!r}; choose one of {ADAPTIVE}")

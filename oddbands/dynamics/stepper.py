@@ -72,12 +72,13 @@ def run(sample, u0, *, dt=None, t_final=None, n_steps=None, law="linear", method
         With ``rtol`` only ``t_final``.
     law : {"linear", "nonlinear"}
         Linearised force :math:`-D\mathbf u` or the full pair law with minimum images.
-    method : {"rk2", "rk4", "dopri5"}
-        ``"rk2"`` (default with ``dt``) is the Methods midpoint scheme. ``"dopri5"``
-        (default with ``rtol``, and only with it) is the Dormand–Prince 5(4) embedded pair,
-        compiled (:mod:`oddbands.dynamics.adaptive`): it chooses each step so that the
-        local error estimate of every component stays below ``atol + rtol |y|`` (RMS over
-        components), and lands exactly on the snapshot times.
+    method : {"rk2", "rk4", "dop853", "dopri5"}
+        ``"rk2"`` (default with ``dt``) is the Methods midpoint scheme. ``"dop853"``
+        (default with ``rtol``) and ``"dopri5"`` (only with ``rtol``) are Hairer's 8(5,3)
+        and the Dormand–Prince 5(4) embedded pairs, compiled
+        (:mod:`oddbands.dynamics.adaptive`): each step is chosen so that the local error
+        estimate stays below ``atol + rtol |y|`` (RMS over components), landing exactly on
+        the snapshot times.
     rtol, atol : float, optional
         Tolerances of the adaptive run. ``atol`` defaults to ``rtol`` times the largest
         initial displacement (or, from rest, times 1e-3 of the mean bond length).
