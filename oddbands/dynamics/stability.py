@@ -178,8 +178,8 @@ def _sparse(st, bulk=None):
     one, at a loose tolerance, finds the strongly unstable modes (far from the acoustic
     cluster at 0+, so they converge in a few dozen solves); the inner one, accurate,
     resolves the weak instabilities next to the cluster. When the outer search already
-    found a growth rate above 2|σ| of the inner disk, the inner disk cannot hold a faster
-    mode and is skipped.
+    found an unstable mode the inner one is skipped: the verdict is made, and for a given
+    Im λ the modes nearest the outer σ are the fastest-growing.
     """
     A, clamped = _free_block(st)
     A = A.tocsc()
@@ -190,32 +190,34 @@ def _sparse(st, bulk=None):
     for i, frac in enumerate(fracs):
         sigma = -frac * diag
         outer = i < len(fracs) - 1
-        tol = OUTER_TOL if outer else INNER_TOL
-        lam_s = _shift_invert(A, R, sigma, k=4 if outer else 8, tol=tol)
+        lam_s, lu = _shift_invert(A, R, sigma, k=4 if outer else 8, tol=OUTER_TOL if outer else INNER_TOL)
         if lam_s is None:
             continue
         lam_s = lam_s[np.abs(lam_s) > 1e-9 * diag]  # clamped samples: no projection, drop exact zeros
         if outer:  # loose: keep only what is unstable beyond its accuracy, tol |σ|
-            lam_s = lam_s[lam_s.real < -tol * abs(sigma)]
+            lam_s = lam_s[lam_s.real < -OUTER_TOL * abs(sigma)]
+            if lam_s.size:  # unstable: the same factorisation again, to round-off this time
+                tight, _ = _shift_invert(A, R, sigma, k=4, tol=INNER_TOL, lu=lu)
+                lam_s = lam_s if tight is None else tight[tight.real < 0]
         found.append(lam_s)
         disks.append(f"|λ + {-sigma:.3g}| < {float(np.abs(lam_s - sigma).max()) if lam_s.size else -sigma:.3g}")
-        rates = growth(lam_s, st.gamma, st.mass) if lam_s.size else np.zeros(1)
-        if outer and rates.max() * st.gamma > 2 * fracs[-1] * diag:
-            break
+        if outer and lam_s.size:
+            break  # unstable already, and the modes nearest σ here grow fastest
     found = np.concatenate(found) if found else np.zeros(0, dtype=complex)
     return _with_bulk(st, found, disks, bulk)
 
 
-def _shift_invert(A, R, sigma, *, k, tol):
-    """The k eigenvalues of A nearest σ outside span(R) (A R = 0), or None if ARPACK fails."""
+def _shift_invert(A, R, sigma, *, k, tol, lu=None):
+    """The k eigenvalues of A nearest σ outside span(R) (A R = 0), or None if ARPACK fails; and the LU of A - σ."""
     n = A.shape[0]
-    try:
-        # D is structurally symmetric (each spring couples both ways): minimum degree on
-        # A + A^T fills the LU about a third less than the default COLAMD, and every
-        # ARPACK iteration is one solve with it
-        lu = spla.splu((A - sigma * sps.identity(n, format="csc")).tocsc(), permc_spec="MMD_AT_PLUS_A")
-    except RuntimeError:
-        return None
+    if lu is None:
+        try:
+            # D is structurally symmetric (each spring couples both ways): minimum degree on
+            # A + A^T fills the LU about a third less than the default COLAMD, and every
+            # ARPACK iteration is one solve with it
+            lu = spla.splu((A - sigma * sps.identity(n, format="csc")).tocsc(), permc_spec="MMD_AT_PLUS_A")
+        except RuntimeError:
+            return None, None
 
     def apply(x):
         x = x - R @ (R.T @ x)
@@ -228,8 +230,8 @@ def _shift_invert(A, R, sigma, *, k, tol):
     try:
         theta = spla.eigs(op, k=k, ncv=max(2 * k + 1, 20), which="LM", return_eigenvectors=False, tol=tol, v0=v0)
     except (spla.ArpackNoConvergence, spla.ArpackError, RuntimeError):
-        return None
-    return sigma + 1.0 / theta[np.abs(theta) > 0]
+        return None, lu
+    return sigma + 1.0 / theta[np.abs(theta) > 0], lu
 
 
 def _with_bulk(st, nonzero, disks, bulk_st=None):
