@@ -196,9 +196,13 @@ def _sparse(st, bulk=None):
         lam_s = lam_s[np.abs(lam_s) > 1e-9 * diag]  # clamped samples: no projection, drop exact zeros
         if outer:  # loose: keep only what is unstable beyond its accuracy, tol |σ|
             lam_s = lam_s[lam_s.real < -OUTER_TOL * abs(sigma)]
-            if lam_s.size:  # unstable: the same factorisation again, to round-off this time
-                tight, _ = _shift_invert(A, R, sigma, k=4, tol=INNER_TOL, lu=lu)
-                lam_s = lam_s if tight is None else tight[tight.real < 0]
+            # a loose Ritz value of a non-normal D may sit in its pseudospectrum, not at an
+            # eigenvalue: replace each candidate by the eigenvalue nearest it, from a tight
+            # shift-invert at the candidate itself (a few solves: it is the only one there)
+            cands = lam_s[lam_s.imag >= 0]  # one of a conjugate pair: the fastest candidate
+            cands = cands[np.argsort(cands.real)][:1]
+            lam_s = np.array([lam for lam in (_refine(A, R, mu) for mu in cands) if lam is not None and lam.real < 0],
+                             dtype=complex)
         found.append(lam_s)
         disks.append(f"|λ + {-sigma:.3g}| < {float(np.abs(lam_s - sigma).max()) if lam_s.size else -sigma:.3g}")
         if outer and lam_s.size:
@@ -224,14 +228,22 @@ def _shift_invert(A, R, sigma, *, k, tol, lu=None):
         y = lu.solve(x)
         return y - R @ (R.T @ y)
 
-    op = spla.LinearOperator((n, n), matvec=apply, dtype=float)
-    v0 = np.random.default_rng(0).normal(size=n)  # a fixed start: the same answer every call
+    dtype = complex if np.iscomplexobj(sigma) else float
+    op = spla.LinearOperator((n, n), matvec=apply, dtype=dtype)
+    v0 = np.random.default_rng(0).normal(size=n).astype(dtype)  # a fixed start: the same answer every call
     v0 -= R @ (R.T @ v0)
     try:
-        theta = spla.eigs(op, k=k, ncv=max(2 * k + 1, 20), which="LM", return_eigenvectors=False, tol=tol, v0=v0)
+        theta = spla.eigs(op, k=k, ncv=max(2 * k + 1, 20), which="LM", return_eigenvectors=False, tol=tol,
+                          v0=v0)
     except (spla.ArpackNoConvergence, spla.ArpackError, RuntimeError):
         return None, lu
     return sigma + 1.0 / theta[np.abs(theta) > 0], lu
+
+
+def _refine(A, R, mu):
+    """The eigenvalue of A nearest the complex shift μ, converged to ``INNER_TOL``, or None."""
+    lam, _ = _shift_invert(A, R, mu, k=1, tol=INNER_TOL)
+    return None if lam is None or not lam.size else complex(lam[0])
 
 
 def _with_bulk(st, nonzero, disks, bulk_st=None):
