@@ -228,13 +228,10 @@ def _representatives(M):
 
 def _integer_pair(value, what):
     """``value`` as a tuple of two ints (no bools, no floats), or a SampleError saying ``what`` it must be."""
-    try:
-        items = tuple(value)
-    except TypeError:
-        items = ()
-    if len(items) != 2 or not all(isinstance(c, (int, np.integer)) and not isinstance(c, bool) for c in items):
-        raise SampleError(f"{what}, got {value!r}")
-    return tuple(int(c) for c in items)
+    items = tuple(value) if np.iterable(value) and not isinstance(value, (str, bytes)) else ()
+    if len(items) == 2 and all(isinstance(c, (int, np.integer)) and not isinstance(c, bool) for c in items):
+        return tuple(int(c) for c in items)
+    raise SampleError(f"{what}, got {value!r}")
 
 
 def _check_cells(cells):
