@@ -140,3 +140,25 @@ def test_the_old_stepper_module_warns_and_still_points_at_the_kernels():
     with pytest.warns(DeprecationWarning, match="oddbands.evaluator.realspace"):
         old = importlib.import_module("oddbands.stepper")
     assert old.integrate_dopri5 is not None and old.DOPRI5_TABLEAU is DOPRI5_TABLEAU
+
+
+def test_blowup_diagnosis_is_a_hook_the_caller_can_replace():
+    """The stepper does no stability analysis itself: the message quotes whatever the hook
+    returns (the linear spectrum by default), and diagnose=None leaves it out."""
+    import xarray as xr
+
+    s = smp.finite_sample(HONEY, (6, 6))
+    p = dict(k1=9.6, k2=0.4, ko1=6.0, ko2=-1.0)  # bulk-unstable at K
+    u0 = 1e-6 * np.random.default_rng(5).normal(size=(s.n_particles, 2))
+    seen = []
+
+    def hook(st, **where):
+        seen.append((st.sample is s, st.values["ko1"]))
+        return xr.Dataset(attrs={"summary": "CUSTOM DIAGNOSIS"})
+
+    with pytest.raises(dyn.BlowUp, match="CUSTOM DIAGNOSIS") as info:
+        dyn.run(s, u0, t_final=400.0, rtol=1e-6, diagnose=hook, **p)
+    assert seen == [(True, 6.0)] and info.value.predicted.attrs["summary"] == "CUSTOM DIAGNOSIS"
+    with pytest.raises(dyn.BlowUp) as info:
+        dyn.run(s, u0, t_final=400.0, rtol=1e-6, diagnose=None, **p)
+    assert info.value.predicted is None and "Linear spectrum" not in str(info.value)
