@@ -11,14 +11,13 @@ import json
 import numpy as np
 import xarray as xr
 
-from ..forces import scalar_parameters
 from ..geometry import finite_sample
 from ..numeric import check_parameters
 from ..spectra import stability
 from ._common import LinearlyUnstable, attrs
 from ._common import setup
 from .stability import point_label, stability_of
-from .statics import fit_strain, static_response, uniaxial_load
+from .statics import fit_strain, static_of, uniaxial_load
 from .stepper import run
 
 __all__ = ["uniaxial_compression"]
@@ -82,14 +81,15 @@ def uniaxial_compression(lattice, cells, *, strain=0.01, stress=None, bulk=0.25,
         stress = -float(strain) * pred["E"]
     p = float(stress)
     sample = finite_sample(lattice, cells, periodic=False, cell=cell)
-    values = scalar_parameters(sample, params)
-    if check_sample:
-        _sample_stable(sample, cells, values, bulk_st)
     f = uniaxial_load(sample, p)
+    st = setup(sample, params, force=f)  # the one validation of the sample's constants
+    values = st.values
+    if check_sample:
+        _sample_stable(st, cells, bulk_st)
     if relax == "static":
         if law != "linear":
             raise ValueError("relax='static' is the linear answer; use relax='rk2' for the nonlinear law")
-        sr = static_response(sample, f, **values)
+        sr = static_of(st)
         u, drift = sr.u.values, float(sr.angular_velocity)
     elif relax == "rk2":
         u, drift = _paper_protocol(sample, f, p, pred, law=law, dt=dt, t_final=t_final, progress=progress,
@@ -114,9 +114,10 @@ def _bulk_stable(lattice, params):
         "no static state exists, so no Poisson or odd ratio", stability=st)
 
 
-def _sample_stable(sample, cells, values, bulk_st):
+def _sample_stable(st, cells, bulk_st):
     """LinearlyUnstable unless the open sample itself (free edges included) is linearly stable."""
-    ls = stability_of(setup(sample, values), bulk=bulk_st)
+    sample = st.sample
+    ls = stability_of(st, bulk=bulk_st)
     if not bool(ls.stable):
         raise LinearlyUnstable(
             f"the open {cells[0]} x {cells[1]} sample of {sample.lattice.name} is linearly unstable although the "

@@ -15,9 +15,9 @@ import xarray as xr
 from .. import conventions
 from ..forces import stiffness_matrix
 from ..geometry import SampleError, check_displacement, edge_sites
-from ._common import attrs, coords, setup
+from ._common import Setup, attrs, coords, setup
 
-__all__ = ["static_response", "fit_strain", "uniaxial_load", "rigid_modes"]
+__all__ = ["static_response", "static_of", "fit_strain", "uniaxial_load", "rigid_modes"]
 
 
 def rigid_modes(sample):
@@ -65,7 +65,12 @@ def static_response(sample, force, *, clamped=None, gamma=1.0, **params) -> xr.D
         The sample has zero modes beyond the rigid ones (a floppy sample): no unique
         static state.
     """
-    st = setup(sample, params, gamma=gamma, force=force, clamped=clamped)
+    return static_of(setup(sample, params, gamma=gamma, force=force, clamped=clamped))
+
+
+def static_of(st: Setup) -> xr.Dataset:
+    """:func:`static_response` of a validated setup (its force ``st.fext``; nothing checked again)."""
+    sample = st.sample
     D = stiffness_matrix(sample, st.k, st.ko)
     R = np.zeros((sample.dim, 0)) if st.clamped.size else rigid_modes(sample)
     pinned, keep = _pinned(sample, st, R)
