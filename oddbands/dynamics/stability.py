@@ -216,10 +216,9 @@ def _shift_invert(A, R, sigma, *, k, tol, lu=None):
     n = A.shape[0]
     if lu is None:
         try:
-            # D is structurally symmetric (each spring couples both ways): minimum degree on
-            # A + A^T fills the LU about a third less than the default COLAMD, and every
-            # ARPACK iteration is one solve with it
-            lu = spla.splu((A - sigma * sps.identity(n, format="csc")).tocsc(), permc_spec="MMD_AT_PLUS_A")
+            # the default COLAMD ordering: minimum degree on A + A^T fills a third less but
+            # takes twice as long to factorise (and far longer for the complex shifts)
+            lu = spla.splu((A - sigma * sps.identity(n, format="csc")).tocsc())
         except RuntimeError:
             return None, None
 

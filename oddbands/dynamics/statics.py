@@ -116,7 +116,7 @@ def _solve_static(D, f, R, pinned, keep):
     """(u, c, residual vector) of D u + R c = f, R^T u = 0, by one sparse LU of the free block."""
     A = D[keep][:, keep].tocsc()
     try:
-        lu = spla.splu(A, permc_spec="MMD_AT_PLUS_A")  # structurally symmetric: less fill than COLAMD
+        lu = spla.splu(A)
         X = lu.solve(np.column_stack([f[keep], R[keep]]))
     except RuntimeError as exc:
         raise SampleError(f"the static problem is singular ({exc}): the sample has zero modes beyond "
