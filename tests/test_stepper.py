@@ -1,22 +1,17 @@
-"""The compiled right-hand sides and the adaptive run(rtol=...) (oddbands.stepper)."""
+"""The compiled right-hand sides (oddbands.evaluator.realspace) and the adaptive run(rtol=...)."""
 import numpy as np
 import pytest
 
 import oddbands as ob
 from oddbands import dynamics as dyn
 from oddbands import sample as smp
-from oddbands import stepper
+from oddbands.dynamics._common import setup
+from oddbands.dynamics.schemes import DOPRI5_TABLEAU
+from oddbands.dynamics.system import kernel_args, numpy_rhs
+from oddbands.evaluator import realspace
 
 HONEY, TRI = ob.honeycomb(), ob.triangular()
 HP = dict(k1=1.0, k2=0.3, ko1=0.8, ko2=-0.2)
-
-
-def _both(F, law, n, gamma, mass, fext, free, y):
-    """The compiled system and the vectorised numpy right-hand side at the same state."""
-    args = dyn._system_args(F, law, n, gamma, mass, fext, free)
-    out = np.empty_like(y)
-    stepper._system(*args, y, out)
-    return out, dyn._rhs_numpy(F, law, n, gamma, mass, fext, free)(y)
 
 
 @pytest.mark.parametrize("law", ["linear", "nonlinear"])
@@ -27,16 +22,18 @@ def test_compiled_rhs_equals_the_vectorised_reference(law, mass, periodic):
     compiled CSR product / bond loop agree with scipy.sparse and conventions.bond_force."""
     rng = np.random.default_rng(7)
     s = smp.finite_sample(HONEY, (5, 4), periodic=periodic)
-    F = smp.force_law(s, law, **HP)
-    free, _ = dyn._mask(s, [0, 3, 7])
-    fext = rng.normal(size=s.dim)
+    fext = rng.normal(size=(s.n_particles, 2))
+    st = setup(s, HP, law=law, gamma=1.7, mass=mass, force=fext, clamped=[0, 3, 7])
     # displacements of a fifth of a bond: nonlinear and, on the torus, across the box edges
     y = 0.2 * rng.normal(size=s.dim if mass is None else 2 * s.dim)
-    a, b = _both(F, law, s.dim, 1.7, mass, fext, free, y)
+    a = np.empty_like(y)
+    realspace.system(*kernel_args(st), y, a)
+    b = numpy_rhs(st)(y)
     np.testing.assert_allclose(a, b, rtol=1e-13, atol=1e-13 * np.abs(b).max())
 
 
-def test_adaptive_linear_run_meets_its_tolerance_against_the_exact_propagator():
+@pytest.mark.parametrize("method", ["dop853", "dopri5"])
+def test_adaptive_linear_run_meets_its_tolerance_against_the_exact_propagator(method):
     rng = np.random.default_rng(8)
     s = smp.finite_sample(HONEY, (4, 4))
     u0 = 1e-2 * rng.normal(size=(s.n_particles, 2))
@@ -44,13 +41,13 @@ def test_adaptive_linear_run_meets_its_tolerance_against_the_exact_propagator():
     exact = dyn.propagate_exact(s, u0, times, gamma=1.3, **HP).u.values
     errs = []
     for rtol in (1e-5, 1e-8, 1e-11):
-        ds = dyn.run(s, u0, dt=0.5, t_final=3.0, rtol=rtol, gamma=1.3, **HP)
+        ds = dyn.run(s, u0, dt=0.5, t_final=3.0, rtol=rtol, gamma=1.3, method=method, **HP)
         np.testing.assert_allclose(ds.time.values, times, rtol=0, atol=1e-15)
         errs.append(np.abs(ds.u.values - exact).max())
         # rtol bounds a local (per-step, RMS) error; over the run the global error stays
         # within a small multiple of rtol * amplitude (measured ~0.5); 10 allowed
         assert errs[-1] < 10 * rtol * np.abs(u0).max(), (rtol, errs[-1])
-        assert ds.attrs["method"] == "dopri5" and ds.attrs["steps_accepted"] > 0
+        assert ds.attrs["method"] == method and ds.attrs["steps_accepted"] > 0
     # tolerance proportionality: each 3 decades of rtol buy at least 2 decades of error
     assert errs[0] > 100 * errs[1] and errs[1] > 100 * errs[2], errs
 
@@ -88,6 +85,7 @@ def test_adaptive_run_refuses_what_only_fixed_steps_do():
         dyn.run(s, u0, n_steps=10, rtol=1e-6, k=1.0, ko=0.1)
     with pytest.raises(ValueError, match="needs rtol"):
         dyn.run(s, u0, t_final=1.0, method="dopri5", k=1.0, ko=0.1)
+    assert dyn.run(s, u0, t_final=1.0, rtol=1e-6, k=1.0, ko=0.1).attrs["method"] == "dop853"  # the default
     with pytest.raises(ValueError, match="fixed dt"):
         dyn.run(s, u0, t_final=1.0, rtol=1e-6, method="rk2", k=1.0, ko=0.1)
     with pytest.raises(ValueError, match="give dt"):
@@ -99,7 +97,7 @@ def test_adaptive_run_refuses_what_only_fixed_steps_do():
 def test_dormand_prince_tableau_satisfies_its_order_conditions():
     """Row sums give the nodes; the 5th-order weights meet the conditions up to order 5 (the
     bushy and tall trees checked), the embedded ones up to order 4; e = b - b* sums to 0."""
-    T = stepper.DOPRI5_TABLEAU
+    T = DOPRI5_TABLEAU
     c = np.array(T["c"])
     A = np.zeros((7, 7))
     for i, row in enumerate(T["a"]):
@@ -116,3 +114,51 @@ def test_dormand_prince_tableau_satisfies_its_order_conditions():
             assert abs(w @ (c * (A @ c)) - 1 / 8) < 1e-14
     assert abs(e.sum()) < 1e-15 and abs(b[6]) == 0  # FSAL: the last stage is the next first
     np.testing.assert_allclose(A[6, :6], b[:6], atol=0)
+
+
+def test_dop853_tableau_satisfies_its_order_conditions():
+    """The coefficients the compiled DOP853 takes: row sums are the nodes, the weights meet
+    the quadrature conditions up to order 8 and the first trees of orders 3-4, both error
+    weights annihilate constants (sum to 0), as an error estimate must."""
+    from oddbands.dynamics.schemes import tableau
+
+    T = tableau("dop853")
+    A, b, c = T["A"], T["b"], T["c"]
+    np.testing.assert_allclose(A.sum(axis=1), c, atol=1e-14)
+    for p in range(1, 9):
+        assert abs(b @ c ** (p - 1) - 1 / p) < 1e-13, p
+    assert abs(b @ (A @ c) - 1 / 6) < 1e-13 and abs(b @ (A @ A @ c) - 1 / 24) < 1e-13
+    assert abs(b @ (c * (A @ c)) - 1 / 8) < 1e-13
+    assert abs(T["e5"].sum()) < 1e-13 and abs(T["e3"].sum()) < 1e-13
+
+
+def test_the_old_stepper_module_warns_and_still_points_at_the_kernels():
+    import importlib
+    import sys
+
+    sys.modules.pop("oddbands.stepper", None)
+    with pytest.warns(DeprecationWarning, match="oddbands.evaluator.realspace"):
+        old = importlib.import_module("oddbands.stepper")
+    assert old.integrate_dopri5 is not None and old.DOPRI5_TABLEAU is DOPRI5_TABLEAU
+
+
+def test_blowup_diagnosis_is_a_hook_the_caller_can_replace():
+    """The stepper does no stability analysis itself: the message quotes whatever the hook
+    returns (the linear spectrum by default), and diagnose=None leaves it out."""
+    import xarray as xr
+
+    s = smp.finite_sample(HONEY, (6, 6))
+    p = dict(k1=9.6, k2=0.4, ko1=6.0, ko2=-1.0)  # bulk-unstable at K
+    u0 = 1e-6 * np.random.default_rng(5).normal(size=(s.n_particles, 2))
+    seen = []
+
+    def hook(st, **where):
+        seen.append((st.sample is s, st.values["ko1"]))
+        return xr.Dataset(attrs={"summary": "CUSTOM DIAGNOSIS"})
+
+    with pytest.raises(dyn.BlowUp, match="CUSTOM DIAGNOSIS") as info:
+        dyn.run(s, u0, t_final=400.0, rtol=1e-6, diagnose=hook, **p)
+    assert seen == [(True, 6.0)] and info.value.predicted.attrs["summary"] == "CUSTOM DIAGNOSIS"
+    with pytest.raises(dyn.BlowUp) as info:
+        dyn.run(s, u0, t_final=400.0, rtol=1e-6, diagnose=None, **p)
+    assert info.value.predicted is None and "Linear spectrum" not in str(info.value)

@@ -1,0 +1,246 @@
+r"""``run(..., rtol=...)``: a compiled embedded Runge–Kutta pair, the step chosen by the tolerance.
+
+:func:`integrate` runs Hairer's DOP853 (8th order, errors of 5th and 3rd order; the
+default) or the Dormand–Prince 5(4) pair (:data:`~oddbands.dynamics.schemes.DOPRI5_TABLEAU`),
+both first-same-as-last with local extrapolation, the whole loop compiled over the kernels
+of :mod:`oddbands.evaluator.realspace`: per step it costs 12 (6) right-hand sides and a few
+passes over the state, nothing else (no Python between stages, unlike
+``scipy.integrate.solve_ivp`` with the same coefficients). It stops on blow-up (largest displacement above a threshold, or non-finite) and, for
+periodic nonlinear samples, when a spring's minimum image stops being the spring itself.
+"""
+from __future__ import annotations
+
+import math
+import time as _time
+from dataclasses import dataclass
+
+import numpy as np
+
+from ..evaluator.realspace import _images_ok, _system, jit
+from ._common import Setup, positive
+from .schemes import ADAPTIVE, tableau
+
+__all__ = ["AdaptiveRun", "schedule", "run_adaptive", "integrate", "integrate_dopri5", "OK", "BLOWUP", "IMAGE",
+           "MAXSTEPS"]
+
+#: status codes of :func:`integrate`
+OK, BLOWUP, IMAGE, MAXSTEPS = 0, 1, 2, 3
+#: steps (accepted + rejected) after which an adaptive run gives up
+MAX_STEPS = 10_000_000
+#: memory exponent beta of the PI step-size controller, h_new = h * 0.9 err^-alpha err_old^beta with
+#: alpha = 1/(order + 1) - 0.75 beta (the defaults of Hairer's dopri5.f and dop853.f)
+PI_BETA = {"dopri5": 0.04, "dop853": 0.0}
+
+
+@dataclass(frozen=True)
+class AdaptiveRun:
+    """A tolerance-driven schedule: output times ``t_out`` (t_out[0] = 0), ``rtol``, ``atol``."""
+
+    method: str
+    t_out: np.ndarray
+    rtol: float
+    atol: float
+    interval: float
+
+
+def schedule(st: Setup, y0, *, method, rtol, atol, dt, t_final, n_steps, observe, record_every) -> AdaptiveRun:
+    """Validate the arguments of an adaptive run once and fix its output times."""
+    method = ADAPTIVE[0] if method is None else method
+    if method not in ADAPTIVE:
+        raise ValueError(f"rtol runs use an adaptive method {ADAPTIVE}; {method!r} takes a fixed dt")
+    if rtol is None:
+        raise ValueError(f"method {method!r} needs rtol")
+    rtol = positive(rtol, "rtol")
+    if n_steps is not None:
+        raise ValueError("an adaptive run takes t_final, not n_steps")
+    if t_final is None:
+        raise ValueError("an adaptive run needs t_final")
+    t_final = positive(t_final, "t_final")
+    if observe:
+        raise ValueError("observe records after every fixed step: give dt (a fixed-step run), not rtol")
+    if record_every is not None:
+        raise ValueError("record_every counts fixed steps; with rtol give dt, the snapshot interval")
+    interval = t_final / 100 if dt is None else positive(dt, "dt")
+    n_out = int(math.floor(t_final / interval * (1 + 1e-12)))
+    t_out = np.arange(n_out + 1) * interval
+    if t_final - t_out[-1] > 1e-12 * t_final:
+        t_out = np.append(t_out, t_final)
+    t_out[-1] = t_final
+    if atol is None:
+        amp = float(np.max(np.abs(y0)))
+        rest = np.asarray(st.sample.rest)
+        atol = rtol * (amp if amp > 0 else 1e-3 * float(np.mean(np.hypot(rest[:, 0], rest[:, 1]))))
+    return AdaptiveRun(method, t_out, rtol, positive(atol, "atol"), interval)
+
+
+def _first_step(args, y0, rtol, atol, t_final):
+    """Hairer, Nørsett & Wanner I, II.4: h0 = 0.01 |y0| / |g(y0)| in the error norm."""
+    g0 = np.empty_like(y0)
+    _system(*args, y0, g0)
+    sc = atol + rtol * np.abs(y0)
+    d0, d1 = np.sqrt(np.mean((y0 / sc) ** 2)), np.sqrt(np.mean((g0 / sc) ** 2))
+    h0 = 1e-6 if d0 < 1e-5 or d1 < 1e-5 else 0.01 * d0 / d1
+    return min(h0, t_final)
+
+
+def _image_args(st: Setup, F):
+    """Arrays of the compiled minimum-image check, and whether it is needed at all."""
+    springs = getattr(F, "springs", None)
+    if st.law == "nonlinear" and bool(springs.wrap):
+        return True, (springs.r0, springs.tail.astype(np.int64), springs.head.astype(np.int64), springs.rest,
+                      np.ascontiguousarray(springs.W), np.ascontiguousarray(springs.L),
+                      np.array([1e-9 * np.abs(springs.L).max()]))
+    return False, (np.zeros((1, 2)), np.zeros(1, np.int64), np.zeros(1, np.int64), np.zeros((1, 2)),
+                   np.zeros((2, 2)), np.zeros((2, 2)), np.zeros(1))
+
+
+def run_adaptive(st: Setup, y0, plan: AdaptiveRun, threshold, diagnose):
+    """:func:`oddbands.dynamics.run` with ``rtol``: integrate, label, report a blow-up."""
+    from .stepper import blow_up, image_error, run_attrs, trajectory
+    from .system import force_function, kernel_args
+
+    F = force_function(st)
+    args = kernel_args(st, F)
+    check_images, img = _image_args(st, F)
+    t_out = plan.t_out
+    records = np.empty((len(t_out), len(y0)))
+    h0 = _first_step(args, y0, plan.rtol, plan.atol, float(t_out[-1]))
+    started = _time.perf_counter()
+    status, nrec, acc, rej, nfev, t_end = integrate(plan.method, args, y0, t_out, plan.rtol, plan.atol, h0,
+                                                    threshold, check_images, img, records)
+    labels = run_attrs(st, method=plan.method, rtol=plan.rtol, atol=plan.atol, t_final=float(t_out[-1]),
+                       snapshot_interval=plan.interval, steps_accepted=int(acc), steps_rejected=int(rej),
+                       rhs_evaluations=int(nfev), seconds=_time.perf_counter() - started)
+    times = t_out[:nrec].copy()
+    if nrec < len(t_out):
+        times[-1] = t_end
+    if status == BLOWUP:
+        n = st.sample.dim
+        history = [(float(tt), float(np.max(np.abs(r[:n]))), float(np.linalg.norm(r[:n])))
+                   for tt, r in zip(np.append(t_out[:nrec - 1], t_end), records[:nrec])]
+        blow_up(st, history, threshold, f"{plan.method}, rtol = {plan.rtol}", diagnose,
+                trajectory(st, records, times, labels))
+    if status == IMAGE:
+        raise image_error(t_end)
+    if status == MAXSTEPS:
+        raise RuntimeError(f"the adaptive run took more than {MAX_STEPS:.0e} steps and stopped at t = {t_end:.6g}")
+    return trajectory(st, records, times, labels)
+
+
+@jit
+def _erk_step(law, lin, non, inertial, n_u, gamma, scale_v, y, h, K, A, b, e5, e3, ys, yn, rtol, atol):
+    """One step of an embedded explicit pair from (y, K[0] = g(y)): yn, K[1:], and the error in tolerances.
+
+    The stages are the generic ``y + h sum_j A_ij K_j``; K[s] = g(yn) is the next step's
+    K[0] (first same as last). The error is the RMS of ``h e5·K / scale`` or, with ``e3``,
+    Hairer's DOP853 combination ``|E5|² / sqrt(|E5|² + 0.01 |E3|²)``.
+    """
+    s = b.shape[0]
+    n = y.shape[0]
+    for i in range(1, s):
+        for m in range(n):
+            acc = 0.0
+            for j in range(i):
+                acc += A[i, j] * K[j, m]
+            ys[m] = y[m] + h * acc
+        _system(law, lin, non, inertial, n_u, gamma, scale_v, ys, K[i])
+    for m in range(n):
+        acc = 0.0
+        for j in range(s):
+            acc += b[j] * K[j, m]
+        yn[m] = y[m] + h * acc
+    _system(law, lin, non, inertial, n_u, gamma, scale_v, yn, K[s])
+    two = False
+    for j in range(s + 1):
+        two = two or e3[j] != 0.0
+    err5, err3 = 0.0, 0.0
+    for m in range(n):
+        sc = atol + rtol * max(abs(y[m]), abs(yn[m]))
+        a5, a3 = 0.0, 0.0
+        for j in range(s + 1):
+            a5 += e5[j] * K[j, m]
+            a3 += e3[j] * K[j, m]
+        err5 += (a5 / sc) ** 2
+        err3 += (a3 / sc) ** 2
+    if not two:
+        err = abs(h) * np.sqrt(err5 / n)
+    elif err5 == 0.0 and err3 == 0.0:
+        err = 0.0
+    else:
+        err = abs(h) * err5 / np.sqrt((err5 + 0.01 * err3) * n)
+    return err if np.isfinite(err) else 1e300
+
+
+@jit
+def _erk(law, lin, non, inertial, gamma, scale_v, y0, n_u, t_out, rtol, atol, h0, threshold,
+         check_images, img, max_steps, records, A, b, e5, e3, alpha, beta):
+    """Integrate to each time of t_out (t_out[0] = 0), writing records[j]. Returns
+    (status, records written, steps accepted, steps rejected, rhs evaluations, t reached).
+
+    Step control: h_new = h * 0.9 err^-alpha err_old^beta, within [0.2, 10] (PI control,
+    Hairer, Nørsett & Wanner I, IV.2: the memory of the last error damps the step-size
+    oscillation an explicit scheme shows at its stability boundary).
+    """
+    n = y0.shape[0]
+    s = b.shape[0]
+    y = y0.copy()
+    K = np.empty((s + 1, n))
+    ys, yn = np.empty(n), np.empty(n)
+    records[0, :] = y
+    _system(law, lin, non, inertial, n_u, gamma, scale_v, y, K[0])
+    nfev, t, h, acc, rej, j, failed, err_old = 1, 0.0, h0, 0, 0, 1, False, 1e-4
+    while j < t_out.shape[0]:
+        if acc + rej >= max_steps:
+            return MAXSTEPS, j, acc, rej, nfev, t
+        target = t_out[j]
+        # land on the output time (a slightly longer step is fine; a sliver is not)
+        last = t + h >= target * (1 - 1e-14) or t + 1.1 * h >= target
+        hh = target - t if last else h
+        err = _erk_step(law, lin, non, inertial, n_u, gamma, scale_v, y, hh, K, A, b, e5, e3, ys, yn, rtol, atol)
+        nfev += s
+        if err > 1.0:
+            rej += 1
+            failed = True
+            h = hh * max(0.2, 0.9 * err ** -(alpha + 0.75 * beta))
+            continue
+        t = target if last else t + hh
+        acc += 1
+        y[:] = yn
+        K[0, :] = K[s]
+        fac = 10.0 if err == 0.0 else min(10.0, max(0.2, 0.9 * err ** -alpha * err_old ** beta))
+        err_old = max(err, 1e-4)
+        if failed:
+            fac = min(fac, 1.0)
+        failed = False
+        h = hh * fac if not last else (max(h, hh) if fac >= 1.0 else min(h, hh * fac))
+        amp = 0.0
+        for i in range(n_u):
+            amp = max(amp, abs(y[i]))
+        if not amp <= threshold:
+            records[j, :] = y
+            return BLOWUP, j + 1, acc, rej, nfev, t
+        if check_images and not _images_ok(img[0], img[1], img[2], img[3], img[4], img[5], y, img[6][0]):
+            return IMAGE, j, acc, rej, nfev, t
+        if last:
+            records[j, :] = y
+            j += 1
+    return OK, j, acc, rej, nfev, t
+
+
+def integrate(method, args, y0, t_out, rtol, atol, h0, threshold, check_images, img, records, max_steps=MAX_STEPS):
+    """Run the compiled pair ``method`` ("dopri5" or "dop853") on the kernels' tuple ``args``.
+
+    Returns (status, records written, steps accepted, steps rejected, rhs evaluations, t reached).
+    """
+    T = tableau(method)
+    beta = PI_BETA[method]
+    alpha = 1.0 / (T["order"] + 1) - 0.75 * beta
+    return _erk(*args[:4], args[5], args[6], y0, args[4], t_out, rtol, atol, h0, threshold, check_images, img,
+                max_steps, records, T["A"], T["b"], T["e5"], T["e3"], alpha, beta)
+
+
+def integrate_dopri5(law, lin, non, inertial, gamma, scale_v, y0, n_u, t_out, rtol, atol, h0, threshold,
+                     check_images, img, max_steps, records):
+    """The Dormand–Prince 5(4) run with the argument order of the old ``oddbands.stepper``."""
+    args = (law, lin, non, inertial, n_u, gamma, scale_v)
+    return integrate("dopri5", args, y0, t_out, rtol, atol, h0, threshold, check_images, img, records, max_steps)
