@@ -458,15 +458,20 @@ def report(res):
           "- first call in a fresh process: importing sympy (the lattices are exact), xarray + pandas, and "
           "dask.array, which xarray imports on the first DataArray it builds (its duck-array probe), is ≈ 1 s "
           "of it; loading the cached kernel is ≈ 0.1 s; the honeycomb adds ≈ 0.3 s of symbolic D and lambdify.",
-          "- 4x4: LAPACK `dgeev` on the real form is most of the time; the compiled small-matrix eigensolver "
-          "(Hessenberg + Francis double shift) is not built yet.",
-          "- `find_exceptional_points` at one q: the parameter scan (400 points, one D evaluation each) in "
-          "oddbands/exceptional.py, left to the concurrent rewrite of that module (issue 10).",
-          "- stepper: with the package's compiled right-hand side (≈ 16–24 µs for 900 particles) solve_ivp's own "
-          "per-step overhead is about one right-hand side per evaluation, so at matched evaluation counts the "
-          "compiled Dormand–Prince loop is ≈ 1.5–2× faster, not 3×; against a plain numpy right-hand side it is 16×.",
-          "- `oddbands reproduce`: fig2c's 13 compressions of a 60 x 30 honeycomb are dominated (≈ 90 %) by the "
-          "ARPACK shift-invert searches of `linear_stability` (≈ 900 SuperLU solves each), not by the stepper.", "",
+          "- 4x4: the real form's eigenvalues come from the compiled Hessenberg + Francis QR "
+          "(oddbands/_smalleig.py, ≈ 2.5x LAPACK `dgeev` on the same matrices, benchmarks/smalleig.md); what "
+          "remains is the QR itself (≈ 1.1–1.4 µs per matrix, ≈ 3.3 sweeps), the per-eigenvalue error bound "
+          "(the complex D evaluated a second time for Smith's bound) and the near-Γ refinement. 8x needs one "
+          "kernel that builds D_r, solves it and bounds it without intermediate arrays.",
+          "- `find_exceptional_points` at one q: the scan is one batched evaluation of D0 + x D1 with a "
+          "closed-form 2x2 root and certificate (oddbands/exceptional/affine.py); what remains is entry "
+          "validation and the scale-free wrapper (≈ 40–60 µs), the D entries (≈ 35 µs) and the Dataset.",
+          "- stepper: |λ|max t_f ≈ 450 for Movie 2, so at the target error every explicit scheme runs near its "
+          "stability limit and the evaluation counts agree (ours 733, DOP853 761, RK45 926); at equal counts the "
+          "ratio is solve_ivp's per-step overhead, ≈ one compiled right-hand side (benchmarks/stepper_report.md).",
+          "- `oddbands reproduce`: fig2c (13 compressions of a 60 x 30 honeycomb; `linear_stability`'s "
+          "shift-invert searches, ≈ 4,200 SuperLU solves in all) is about half; the claims report, the generic "
+          "EP search and the Fig. 3 animation most of the rest.", "",
           "## Peak memory of an N = 1e7 sweep", "",
           "Peak resident memory of a fresh process (imports included) running one `spectrum` call on 1e7 random q.", "",
           "| lattice | omega kept | peak MB | before the sweep MB | eigenvalue array MB |", "|---|---|---|---|---|"]
