@@ -271,24 +271,20 @@ def _assemble(lattice, g, raw, gauge, gamma):
     return _layout.dataset(g, data, attrs, matrix_dims=matrix_dims, m=m, extra=extra)
 
 
-#: fewest matrices for which the compiled small-matrix solver is used: below this a call is
-#: dominated by importing numba (~0.6 s in a fresh process), not by the solve
-SMALLEIG_MIN = 64
-
-
 def _eig_real_batch(A, *, in_pool=False):
     """Eigenvalues (N, n) complex of real matrices A (N, n, n) float64, unsorted.
 
     The single call site of the real-form eigensolver: Hessenberg + Francis double-shift QR
     compiled for small n (:func:`oddbands._smalleig.eigvals_real_batch`, ≈ 2.5x LAPACK
-    ``dgeev`` on 4x4 and as accurate, tested against mpmath) for n <= 8 and at least
-    :data:`SMALLEIG_MIN` matrices when numba is installed, else LAPACK. Both return exact
-    conjugate pairs. ``in_pool``: called from the chunk thread pool, so the kernel runs
+    ``dgeev`` on 4x4 and as accurate, tested against mpmath) for n <= 8 when numba is
+    installed, else LAPACK; at any batch size, so that a point's eigenvalues do not depend
+    on how many points are solved with it (sweep and spectrum agree bit for bit). Both
+    return exact conjugate pairs. ``in_pool``: called from the chunk thread pool, so the kernel runs
     serially (it releases the GIL; the pool supplies the parallelism).
     """
     from . import fast
 
-    if fast.HAVE_NUMBA and 2 <= A.shape[-1] <= 8 and A.shape[0] >= SMALLEIG_MIN:
+    if fast.HAVE_NUMBA and 2 <= A.shape[-1] <= 8:
         from ._smalleig import eigvals_real_batch
 
         return eigvals_real_batch(A, parallel=False if in_pool else None)

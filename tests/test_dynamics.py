@@ -286,7 +286,8 @@ def test_compression_ratios_agree_with_the_continuum(ko1):
 
 
 def test_unstable_compression_says_so_instead_of_giving_a_ratio():
-    with pytest.raises(dyn.LinearlyUnstable, match=r"linearly unstable.*K point.*no Poisson"):
+    # K and K' = -K are tied (λ(-q) = conj λ(q): the same Re λ); round-off picks either
+    with pytest.raises(dyn.LinearlyUnstable, match=r"linearly unstable.*K'? point.*no Poisson"):
         dyn.uniaxial_compression(HONEY, (15, 8), **fig2(6.0))
     # bulk-stable, but the free zigzag sides of the open sample are not
     with pytest.raises(dyn.LinearlyUnstable, match="free edges"):
