@@ -7,12 +7,17 @@ scalars read in place with stride 0); :func:`dataset` wraps the raw result array
 Dataset's direct constructor; about 10x cheaper than the public constructor, which
 re-checks every variable, for the same object). Nothing between the two touches xarray.
 
-Coordinates: parameter dims, then q dims, then matrix dims; ``qx``, ``qy`` on the q dims
-(views of the wavevectors, not copies), each scalar parameter as a 0-d coordinate, every
-coordinate of a wavevector DataArray (path coordinate ``s``, grid fractions) kept.
+Coordinates: parameter dims, then q dims, then matrix dims; ``qx``, ``qy`` on the q dims,
+each scalar parameter as a 0-d coordinate, every coordinate of a wavevector DataArray (path
+coordinate ``s``, grid fractions) kept. A result owns its coordinates: wavevectors the
+caller can still write are copied (one (N, 2) copy; a result must not change when the
+caller reuses its buffer), and so are a DataArray's coordinates (data, attrs, encoding);
+only arrays that are read-only down to their owner (what the package's caches hand out)
+are shared.
 """
 from __future__ import annotations
 
+import copy
 from typing import NamedTuple
 
 import numpy as np
@@ -61,19 +66,42 @@ def _q_dims(lead):
     return () if not lead else ("q",) if len(lead) == 1 else tuple(f"q{i + 1}" for i in range(len(lead)))
 
 
+def _read_only(arr):
+    """Whether no writeable array reaches the memory of ``arr``: read-only down to its owner
+    (the arrays the package's caches hand out), so a view of it cannot change later."""
+    while isinstance(arr, np.ndarray):
+        if arr.flags.writeable:
+            return False
+        arr = arr.base
+    return arr is None or isinstance(arr, bytes)
+
+
+def _own(arr):
+    """``arr``, copied unless :func:`_read_only`: the result's coordinates must not be views of
+    an array the caller may write again (a reused buffer)."""
+    return arr if _read_only(arr) else arr.copy()
+
+
+def _own_coordinate(v):
+    """A coordinate Variable of the caller's DataArray as the result's own: new attrs and
+    encoding, and its data copied unless it is an index (pandas-backed, immutable)."""
+    return v.copy(deep=not isinstance(v, xr.IndexVariable))
+
+
 def _wavevector_array(q):
-    """Validated (..., 2) array of q, its dims, coordinate variables, indexes and attrs."""
+    """Validated (..., 2) array of q (the result's own, see the module docstring), its dims,
+    coordinate variables, indexes and attrs."""
     if not isinstance(q, xr.DataArray):
-        arr = as_wavevectors(q)
+        arr = _own(as_wavevectors(q))
         return arr, _q_dims(arr.shape[:-1]), {}, {}, {}
     if "xy" not in q.dims or q.sizes["xy"] != 2:
         raise ValueError(f"a wavevector DataArray needs a dim 'xy' of length 2; has dims {q.dims}")
     if q.dims[-1] != "xy":
         q = q.transpose(..., "xy")
-    arr = as_wavevectors(q.values)
-    keep = {k: v for k, v in q.coords.variables.items() if "xy" not in v.dims}
+    arr = _own(as_wavevectors(q.values))
+    keep = {k: _own_coordinate(v) for k, v in q.coords.variables.items() if "xy" not in v.dims}
     idx = {k: v for k, v in q.xindexes.items() if k in keep}
-    return arr, tuple(d for d in q.dims if d != "xy"), keep, idx, dict(q.attrs)
+    return arr, tuple(d for d in q.dims if d != "xy"), keep, idx, copy.deepcopy(dict(q.attrs))
 
 
 def grid(lattice, q, params) -> Grid:
@@ -129,10 +157,11 @@ def parameter_dataarrays(lattice, params, qdims):
 
 
 def q_dataarray(q):
-    """Wavevectors as a validated DataArray with a trailing 'xy' dim and named q dims."""
+    """Wavevectors as a validated DataArray with a trailing 'xy' dim and named q dims, the
+    caller's own (data and coordinates copied unless read-only: see the module docstring)."""
     arr, dims, variables, indexes, attrs = _wavevector_array(q)
     if isinstance(q, xr.DataArray):
-        return q.transpose(..., "xy")
+        return q.transpose(..., "xy").copy(deep=True, data=arr)
     return xr.DataArray(arr, dims=dims + ("xy",), coords={"xy": ["x", "y"]})
 
 

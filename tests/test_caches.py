@@ -200,3 +200,59 @@ def test_frozen_values_from_the_cache_helper():
     with warnings.catch_warnings():
         warnings.simplefilter("error")
         assert isinstance(make, functools._lru_cache_wrapper)
+
+
+def _q_inputs(lat):
+    """Wavevectors a caller holds and may write again: a plain (N, 2) array, a bz_path and a
+    bz_grid DataArray (each a fresh, writeable object)."""
+    return {"array": np.array([[0.5, 0.0], [1.0, 0.25]]), "path": ob.bz_path(lat, "GM", 4),
+            "grid": ob.bz_grid(lat, 2)}
+
+
+@pytest.mark.parametrize("kind", ["array", "path", "grid"])
+@pytest.mark.parametrize("ko", [0.5, np.array([0.25, 0.5])], ids=["scalar", "swept"])
+def test_a_result_does_not_change_when_the_caller_reuses_its_wavevectors(kind, ko):
+    lat = ob.triangular()
+    q = _q_inputs(lat)[kind]
+    ds = ob.spectrum(lat, q, k=1.0, ko=ko)
+    qv = np.asarray(q.values if hasattr(q, "values") else q)
+    want = {"qx": qv[..., 0].copy(), "qy": qv[..., 1].copy()}
+    want.update({c: q[c].values.copy() for c in getattr(q, "coords", {}) if c != "xy"})
+    qv[...] = 99.0  # the caller reuses its buffer ...
+    for c in getattr(q, "coords", {}):
+        if c != "xy":
+            q[c].values[...] = 99.0
+    for name, v in want.items():  # ... the result keeps the wavevectors it was computed at
+        np.testing.assert_array_equal(np.broadcast_to(v, ds[name].shape), ds[name].values, err_msg=name)
+    for name in want:  # and writing the result's coordinates does not write the caller's
+        if ds[name].values.flags.writeable:  # (a swept result's qx is a read-only broadcast view)
+            ds[name].values[...] = -1.0
+    assert np.all(qv == 99.0)
+
+
+def test_a_reused_buffer_gives_each_result_its_own_wavevector():
+    # the review's reproducer: one (1, 2) buffer refilled between calls
+    lat, buf, res = ob.triangular(), np.zeros((1, 2)), []
+    for x in (0.5, 1.0, 1.5):
+        buf[0] = [x, 0.0]
+        res.append(ob.spectrum(lat, buf, k=1.0, ko=0.5))
+    assert [float(r.qx[0]) for r in res] == [0.5, 1.0, 1.5]
+    # and each eigenvalue belongs to its own q: D = Σ_b 2(1 - cos q·d_b) K_b over the three
+    # bond directions, tr K_b = k (the odd part is traceless), so Σλ = tr D = 2k Σ_b (1 - cos q·d_b)
+    d = np.array([[1.0, 0.0], [0.5, np.sqrt(3) / 2], [-0.5, np.sqrt(3) / 2]])
+    for x, r in zip((0.5, 1.0, 1.5), res):
+        tr = 2.0 * np.sum(1.0 - np.cos(d @ [x, 0.0]))
+        np.testing.assert_allclose(r.eigenvalue.values.sum().real, tr, rtol=1e-13)
+
+
+def test_package_owned_read_only_wavevectors_are_not_copied():
+    from oddbands._layout import grid
+
+    lat = ob.triangular()
+    q = np.array([[0.5, 0.0], [1.0, 0.25]])
+    q.flags.writeable = False  # read-only down to its owner: nothing can write it
+    g = grid(lat, q, {"k": 1.0, "ko": 0.5})
+    assert np.shares_memory(g.variables["qx"].data, q)
+    view = np.array([[0.5, 0.0]])[:, :]  # read-only view of a writeable owner: copied
+    view.flags.writeable = False
+    assert not np.shares_memory(grid(lat, view, {"k": 1.0, "ko": 0.5}).variables["qx"].data, view)

@@ -59,3 +59,12 @@ def test_sweep_has_the_coords_of_spectrum():
     for name in ref.coords:
         assert ds[name].dims == ref[name].dims, name
         np.testing.assert_array_equal(ds[name].values, ref[name].values)
+
+
+def test_a_sweep_keeps_its_wavevectors_when_the_caller_reuses_them():
+    lat = ob.triangular()
+    q = np.array([[0.5, 0.0], [1.0, 0.25]])
+    ds = sweep(lat, q, k=1.0, ko=np.array([0.25, 0.5]))
+    q[...] = 99.0  # a reused buffer must not move the result's coordinates
+    np.testing.assert_array_equal(ds.qx.values, [[0.5, 1.0]] * 2)
+    np.testing.assert_array_equal(ds.qy.values, [[0.0, 0.25]] * 2)
