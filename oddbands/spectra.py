@@ -103,6 +103,9 @@ def _refine_acoustic(lattice, q, params, lam, V, gauge):
 #: 4-band sweep would otherwise hold a second 640 MB array that most callers never read).
 LAZY_OMEGA = 1 << 22
 
+#: attrs note of a lazily computed ω
+_LAZY_NOTE = "from eigenvalue on first access; eigenvalue is read-only so the two cannot differ"
+
 _ATTRS = {
     "eigenvalue": {"long_name": "eigenvalue λ of D(q)", "definition": "D u = λ u; u ∝ exp(-λ t/γ)"},
     "error_bound": {"long_name": "error estimate of λ", "definition": "oddbands.accuracy.error_bound"},
@@ -135,7 +138,9 @@ def spectrum(lattice: Lattice, q, *, vectors=False, gamma=1.0, gauge=conventions
         Bloch gauge of the eigenvectors (eigenvalues do not depend on it).
     omega : bool
         Include ``omega``. For results of more than ``LAZY_OMEGA`` entries (n x n
-        lattices) it is computed from ``eigenvalue`` on first access, not stored upfront.
+        lattices) it is computed from ``eigenvalue`` on first access, not stored upfront;
+        the ``eigenvalue`` array of such a result is then read-only (so ω cannot disagree
+        with it; ``ds.copy(deep=True)`` to modify), and ``omega.attrs["computed"]`` says so.
     fast : bool
         Use the fast routes of the lattice's :class:`~oddbands.evaluator.BlochEvaluator`
         (closed-form 2x2 eigenvalues, error bounds and ω in one compiled pass; the real
@@ -244,13 +249,18 @@ def _assemble(lattice, g, raw, gauge, gamma):
     if "error_bound" in raw:
         data["error_bound"] = (("band",), raw["error_bound"], _ATTRS["error_bound"])
     if "omega" in raw:
-        om = raw["omega"]
+        om, om_attrs = raw["omega"], _ATTRS["omega"]
         if om is None and lam.size > LAZY_OMEGA:
+            # ω is computed from this very array on first access: it is made read-only, so
+            # that writing the eigenvalues cannot make ω differ from the eager result (a
+            # copy instead would cost the memory the lazy ω saves)
+            lam.flags.writeable = False
             # a partial of a module function, not a lambda: the result stays picklable
             om = _layout.lazy(functools.partial(omega_into, gamma=gamma), [lam], complex, g.shape + (m,))
+            om_attrs = {**om_attrs, "computed": _LAZY_NOTE}
         elif om is None:
             om = omega_into(lam, gamma)
-        data["omega"] = (("band",), om, _ATTRS["omega"])
+        data["omega"] = (("band",), om, om_attrs)
     extra, matrix_dims = None, ("band",)
     if "right" in raw:
         data["right"] = (("component", "band"), raw["right"], _ATTRS["right"])

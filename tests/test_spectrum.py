@@ -248,7 +248,10 @@ def test_lazy_omega_of_huge_results_equals_the_eager_one(monkeypatch):
     monkeypatch.setattr(sys.modules["oddbands.spectra"], "LAZY_OMEGA", 0)
     lazy = ob.spectrum(lat, q, gamma=1.5, **p)
     assert not isinstance(lazy.variables["omega"]._data, np.ndarray)  # not computed yet
-    assert lazy.omega.dims == eager.omega.dims and lazy.omega.attrs == eager.omega.attrs
+    assert lazy.omega.dims == eager.omega.dims
+    # the one documented difference: a lazy ω says how it is computed
+    assert lazy.omega.attrs.pop("computed").startswith("from eigenvalue on first access")
+    assert lazy.omega.attrs == eager.omega.attrs
     np.testing.assert_array_equal(lazy.omega.isel(q=slice(3, 9)).values, eager.omega.values[3:9])
     import pickle
 
@@ -256,6 +259,25 @@ def test_lazy_omega_of_huge_results_equals_the_eager_one(monkeypatch):
     xr.testing.assert_identical(lazy.load(), eager)
     # ω = -iλ/γ (conventions item 4), to one rounding of the division
     np.testing.assert_allclose(eager.omega.values, -1j * eager.eigenvalue.values / 1.5, rtol=4 * np.finfo(float).eps)
+
+
+def test_a_lazy_omega_cannot_differ_from_the_eager_one_after_writing_the_eigenvalues(monkeypatch):
+    import sys
+
+    lat = ob.honeycomb()
+    p = dict(k1=1.0, k2=0.3, ko1=0.3, ko2=0.09)
+    q = np.random.default_rng(1).uniform(-4, 4, (10, 2))
+    eager = ob.spectrum(lat, q, gamma=2.0, **p)
+    monkeypatch.setattr(sys.modules["oddbands.spectra"], "LAZY_OMEGA", 0)
+    lazy = ob.spectrum(lat, q, gamma=2.0, **p)
+    with pytest.raises(ValueError, match="read-only"):
+        lazy.eigenvalue.values[:] = 0  # ω, not computed yet, is computed from this array
+    # ω = -iλ/γ of the unchanged eigenvalues, to one rounding (conventions item 4)
+    np.testing.assert_allclose(lazy.omega.values, -1j * eager.eigenvalue.values / 2.0, rtol=4 * np.finfo(float).eps)
+    assert np.abs(lazy.omega.values).max() > 0.5  # far from the all-zero ω of the bug
+    mine = lazy.copy(deep=True)  # a deep copy is the caller's to write
+    mine.eigenvalue.values[:] = 0
+    np.testing.assert_array_equal(mine.omega.values, eager.omega.values)
 
 
 @pytest.mark.parametrize("vectors", [False, True])
