@@ -21,9 +21,9 @@ Both keep the sort order of ``conventions`` item 5.
 **Generated code is cached on disk.** The sources generated from sympy (the fused 2x2
 kernel and its numpy twin) are written once to a cache directory (``$ODDBANDS_CACHE_DIR``,
 else ``$XDG_CACHE_HOME/oddbands`` or ``~/.cache/oddbands``), keyed by the lattice's exact
-geometry, the package version, ``conventions.CONVENTIONS_VERSION`` and this module's own
-source, and compiled by numba with ``cache=True``: a fresh process loads machine code
-instead of recompiling (about 1.5 s). Only generated Python source is stored, never a
+geometry, the package version, ``conventions.CONVENTIONS_VERSION``, this module's own
+source and sympy's version, and compiled by numba with ``cache=True``: a fresh process
+loads machine code instead of recompiling (about 1.5 s). Only generated Python source is stored, never a
 pickle; an unwritable cache directory falls back to in-memory compilation.
 
 **Fork safety and small sweeps.** Each kernel exists serial and parallel. The parallel one
@@ -113,8 +113,10 @@ def lattice_key(lattice: Lattice):
 def _cache_key(kind, lattice):
     from . import __version__
 
+    # the generated text depends on this module (its printers) and on sympy's cse and
+    # printers: both are in the key, so a changed generator never loads a stale file
     text = "\n".join([kind, lattice_key(lattice), __version__, conventions.CONVENTIONS_VERSION,
-                      _generator_fingerprint()])
+                      _generator_fingerprint(), sp.__version__])
     return hashlib.sha256(text.encode()).hexdigest()[:24]
 
 
@@ -207,27 +209,53 @@ def bound_numpy(disc, b2, s):
 EPS8 = 8 * np.finfo(float).eps
 
 
+#: |n| up to which x**n is printed as explicit products (see :func:`_products`)
+PRODUCT_POWER_MAX = 8
+
+
+def _products(printer, expr):
+    """``x**n`` for an integer 2 <= |n| <= PRODUCT_POWER_MAX as explicit products
+    ``(x*x*...*x)`` (``1/(...)`` for n < 0), else None.
+
+    Every route of the 2x2 kernel must give the same bits: numba, numpy and Python's float
+    pow each round ``x**n`` their own way (the square lattice's B2 holds ``_c0**4``: 236 of
+    2000 bounds differed by 1 ulp), a chain of multiplies rounds the same everywhere.
+    """
+    n = expr.exp
+    if not (n.is_Integer and 2 <= abs(int(n)) <= PRODUCT_POWER_MAX):
+        return None
+    base = printer.parenthesize(expr.base, 100)
+    prod = "*".join([base] * abs(int(n)))
+    return f"({prod})" if n > 0 else f"(1.0/({prod}))"
+
+
+def _printers():
+    """The Python (numba) and numpy printers of the generated 2x2 sources, both printing small
+    integer powers by :func:`_products`."""
+    from sympy.printing.numpy import NumPyPrinter
+    from sympy.printing.pycode import PythonCodePrinter
+
+    class Python(PythonCodePrinter):
+        def _print_Pow(self, expr, rational=False):
+            return _products(self, expr) or super()._print_Pow(expr, rational)
+
+    class NumPy(NumPyPrinter):
+        def _print_Pow(self, expr, rational=False):
+            return _products(self, expr) or super()._print_Pow(expr, rational)
+
+    return Python({"standard": "python3"}), NumPy({"standard": "python3"})
+
+
 def _kernel_body(lattice):
     """Scalar code of T, disc, det, b2, s at one point (indented 8), the renamed expressions and the
     parameter count."""
-    from sympy.printing.pycode import PythonCodePrinter
-
-    class Printer(PythonCodePrinter):
-        # x**2 as x*x: what numba and numpy compute for a square; Python's float pow would
-        # round differently in the last bit, and every route must give the same bits
-        def _print_Pow(self, expr, rational=False):
-            if expr.exp == 2:
-                base = self.parenthesize(expr.base, 100)
-                return f"({base}*{base})"
-            return super()._print_Pow(expr, rational)
-
     exprs = closed_form_exprs(lattice)
     names = lattice.parameters
     rename = {qx: sp.Symbol("_qx"), qy: sp.Symbol("_qy"),
               **{parameter_symbol(p): sp.Symbol(f"_p{i}") for i, p in enumerate(names)}}
     exprs = [e.xreplace(rename) for e in exprs]
     reps, final = sp.cse(exprs, symbols=sp.numbered_symbols("_c"))
-    pr = Printer({"standard": "python3"})
+    pr = _printers()[0]
     lines = [f"        {pr.doprint(sym)} = {pr.doprint(val)}" for sym, val in reps]
     lines += [f"        {name} = {pr.doprint(e)}" for name, e in zip(("T", "disc", "det", "b2", "s"), final)]
     return lines, exprs, len(names)
@@ -283,11 +311,9 @@ def kernel_source(lattice: Lattice, loop="prange", name="kernel"):
 
 
 def _numpy_source(lattice):
-    from sympy.printing.numpy import NumPyPrinter
-
     _, exprs, npar = _kernel_body(lattice)
     reps, final = sp.cse(exprs, symbols=sp.numbered_symbols("_c"))
-    pr = NumPyPrinter({"standard": "python3"})
+    pr = _printers()[1]
     args = ", ".join(["_qx", "_qy", *(f"_p{i}" for i in range(npar))])
     lines = [f"def block({args}):"]
     lines += [f"    {pr.doprint(sym)} = {pr.doprint(val)}" for sym, val in reps]
