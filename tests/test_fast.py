@@ -8,7 +8,7 @@ from helpers import LIBRARY, assert_same_spectrum, random_params
 import oddbands as ob
 from oddbands.numeric import numeric_dynamical_matrix
 from oddbands.symbolic import parameter_symbol
-from oddbands import fast
+from oddbands import conventions, fast
 from oddbands.evaluator import evaluator
 
 
@@ -204,3 +204,46 @@ def test_the_disk_cache_serves_the_source_the_generator_writes_now(name):
 
     assert Path(mod.__file__).read_text() == source
     assert "**" not in source  # every power a chain of products (or a sqrt call)
+
+
+def test_a_shared_evaluator_cannot_be_changed():
+    lat = ob.triangular()
+    ev = evaluator(lat)
+    # one object however the gauge is given (the default is the cell gauge)
+    assert ev is evaluator(lat, "cell") is evaluator(lat, gauge="cell") is evaluator(lat, gauge=conventions.DEFAULT_GAUGE)
+    assert evaluator(lat, "site") is not ev and evaluator(lat, "site").gauge == "site"
+    with pytest.raises(ValueError, match="gauge"):
+        evaluator(lat, "Cell")
+    for name, value in [("names", ("ko", "k")), ("path", "general"), ("gauge", "site"), ("_compiled", {})]:
+        with pytest.raises(AttributeError, match="immutable"):
+            setattr(ev, name, value)
+    with pytest.raises(AttributeError, match="immutable"):
+        del ev.names
+    assert ev.names == ("k", "ko")
+    # and later results are right: at M with k = 1, k^o = 1/2, tr D = 8k and
+    # det D = 12(k² + k^o²), so λ = 3 and 5 exactly
+    lam = ob.bands(lat, "GM", 5, k=1.0, ko=0.5).eigenvalue.values[-1]
+    np.testing.assert_allclose(lam, [3, 5], rtol=1e-14, atol=1e-14)
+
+
+def test_one_bands_call_lambdifies_each_matrix_once(monkeypatch):
+    from oddbands.evaluator import bloch
+
+    calls = []
+    lambdify = bloch._lambdify
+
+    def counting(lattice, M, dtype=complex):
+        calls.append((lattice, sp.ImmutableMatrix(M), dtype))
+        return lambdify(lattice, M, dtype)
+
+    monkeypatch.setattr(bloch, "_lambdify", counting)
+    # geometries no other test builds (fresh cache entries): kagome (real form) and a
+    # honeycomb with staggered second springs (no inversion: the general route, which asks
+    # for D both as compiled_matrix(lat) and compiled_matrix(lat, gauge))
+    base = ob.honeycomb(1.2345)
+    bonds = [b if b.k == "k1" else ob.Bond(b.tail, b.head, b.cell, f"k2{b.tail}", f"ko2{b.tail}") for b in base.bonds]
+    stag = ob.Lattice(base.vectors, base.sites, bonds, name="staggered")
+    assert evaluator(stag).path == "general"
+    for lat in (ob.kagome(1.2345), stag):
+        ob.bands(lat, "GMKG", 12, **random_params(lat, np.random.default_rng(3)))
+    assert calls and len(calls) == len(set(calls)), [(c[0].name, c[2]) for c in calls]

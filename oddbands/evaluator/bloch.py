@@ -84,10 +84,24 @@ def _lambdify(lattice, M, dtype=complex):
     return LambdifiedMatrix(sp.ImmutableMatrix(M), _args(lattice), tuple(lattice.parameters), func, dtype)
 
 
-@cached(maxsize=64)
+def _gauge(gauge, allowed=conventions.GAUGES):
+    if not isinstance(gauge, str) or gauge not in allowed:
+        raise ValueError(f"gauge must be one of {list(allowed)}, got {gauge!r}")
+    return gauge
+
+
 def compiled_matrix(lattice: Lattice, gauge: str = conventions.DEFAULT_GAUGE):
     """D(q) of ``lattice`` in ``gauge`` (``"cell"``, ``"site"``; ``"translations"`` for
-    :func:`oddbands.symbolic.translation_basis_matrix`) as a :class:`LambdifiedMatrix`."""
+    :func:`oddbands.symbolic.translation_basis_matrix`) as a :class:`LambdifiedMatrix`.
+
+    Built once per (lattice, gauge) however it is asked for (``compiled_matrix(lat)``,
+    ``compiled_matrix(lat, "cell")`` and ``gauge="cell"`` are one cache entry: lambdifying
+    a kagome D costs ~0.1 s)."""
+    return _compiled_matrix(lattice, _gauge(gauge, (*conventions.GAUGES, "translations")))
+
+
+@cached(maxsize=64)
+def _compiled_matrix(lattice, gauge):
     if gauge == "translations":
         return _lambdify(lattice, translation_basis_matrix(lattice))
     return _lambdify(lattice, dynamical_matrix(lattice, gauge))
@@ -140,23 +154,36 @@ class BlochEvaluator:
 
     Built once per (lattice, gauge) by :func:`evaluator`; ``repr`` and :meth:`describe` say
     what it was built from. Methods take validated arrays and do not validate again.
+    Immutable (assigning an attribute raises ``AttributeError``): one evaluator is shared by
+    every later call on its lattice, so changing it (``names``, ``path``) would corrupt
+    them all.
     """
 
-    __slots__ = ("lattice", "gauge", "path", "key", "names", "_kernels", "_module")
+    __slots__ = ("lattice", "gauge", "path", "key", "names", "_compiled")
 
     def __init__(self, lattice: Lattice, gauge: str = conventions.DEFAULT_GAUGE):
-        self.lattice, self.gauge = lattice, gauge
-        self.names = tuple(lattice.parameters)  # computed by the lattice on every access
         if lattice.dim == 2:
-            self.path = "closed-form 2x2"
+            path = "closed-form 2x2"
         elif fast.inversion_permutation(lattice) is not None:
-            self.path = "real form"
+            path = "real form"
         else:
-            self.path = "general"
-        self.key = fast.cache_key("2x2" if lattice.dim == 2 else "bloch", lattice)
-        # compiled kernels held here too: a lattice hashes its exact sympy geometry, which
-        # costs more than a one-point kernel call, so the hot path looks nothing up by lattice
-        self._kernels, self._module = {}, None
+            path = "general"
+        fields = {"lattice": lattice, "gauge": _gauge(gauge), "path": path,
+                  "names": tuple(lattice.parameters),  # computed by the lattice on every access
+                  "key": fast.cache_key("2x2" if lattice.dim == 2 else "bloch", lattice),
+                  # compiled kernels and the generated module, filled on first use (private):
+                  # a lattice hashes its exact sympy geometry, which costs more than a
+                  # one-point kernel call, so the hot path looks nothing up by lattice
+                  "_compiled": {"kernels": {}, "module": None}}
+        for name, value in fields.items():
+            object.__setattr__(self, name, value)
+
+    def __setattr__(self, name, value):
+        raise AttributeError(f"a BlochEvaluator is immutable (shared by every call on its lattice); "
+                             f"cannot set {name!r}")
+
+    def __delattr__(self, name):
+        raise AttributeError(f"a BlochEvaluator is immutable; cannot delete {name!r}")
 
     def __repr__(self):
         lat = self.lattice
@@ -213,7 +240,7 @@ class BlochEvaluator:
         om = np.empty((n, 2), dtype=complex) if gamma is not None else None
         bnd = np.empty((n, 2)) if bound else None
         if use_numba is None:
-            use_numba = fast.HAVE_NUMBA and (n > fast.NUMPY_MAX or bool(self._kernels))
+            use_numba = fast.HAVE_NUMBA and (n > fast.NUMPY_MAX or bool(self._compiled["kernels"]))
         if n and (use_numba or n <= SCALAR_MAX):
             # a handful of points: the kernel's own source run by Python (no numba, no numpy
             # call per operation) is the cheapest route, and gives the same bits
@@ -225,14 +252,16 @@ class BlochEvaluator:
     @property
     def module(self):
         """The generated module of the 2x2 kernels (numpy ``block``, Python/numba kernels)."""
-        if self._module is None:
-            self._module = _module_2x2(self.lattice)[0]
-        return self._module
+        c = self._compiled
+        if c["module"] is None:
+            c["module"] = _module_2x2(self.lattice)[0]
+        return c["module"]
 
     def _kernel(self, parallel):
-        if parallel not in self._kernels:
-            self._kernels[parallel] = numba_kernel(self.lattice, parallel=parallel)
-        return self._kernels[parallel]
+        kernels = self._compiled["kernels"]
+        if parallel not in kernels:
+            kernels[parallel] = numba_kernel(self.lattice, parallel=parallel)
+        return kernels[parallel]
 
     def _run_kernel(self, q, params, shape, n, gamma, out, om, bnd, *, compiled=True):
         # views, not copies: a 1e7-point sweep must not duplicate its wavevectors
@@ -269,7 +298,18 @@ _NOBOUND = np.empty((1, 2))
 SCALAR_MAX = 4
 
 
-@cached(maxsize=128)
 def evaluator(lattice: Lattice, gauge: str = conventions.DEFAULT_GAUGE) -> BlochEvaluator:
-    """The :class:`BlochEvaluator` of (lattice, gauge), built once (bounded cache)."""
+    """The :class:`BlochEvaluator` of (lattice, gauge), built once (bounded cache): the same
+    object however the gauge is given (``evaluator(lat) is evaluator(lat, gauge="cell")``).
+
+    Raises
+    ------
+    ValueError
+        ``gauge`` not one of ``conventions.GAUGES``.
+    """
+    return _evaluator(lattice, _gauge(gauge))
+
+
+@cached(maxsize=128)
+def _evaluator(lattice, gauge):
     return BlochEvaluator(lattice, gauge)
