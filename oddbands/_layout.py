@@ -26,7 +26,8 @@ import xarray as xr
 from ._cache import cached
 from .validation import as_wavevectors, check_parameters
 
-__all__ = ["Grid", "grid", "dataset", "lazy", "q_dataarray", "parameter_dataarrays"]
+__all__ = ["Grid", "grid", "dataset", "lazy", "q_dataarray", "parameter_dataarrays", "range_coordinate",
+           "own_index_variable"]
 
 
 class Grid(NamedTuple):
@@ -189,13 +190,29 @@ def _broadcast_grid(lattice, q, params):
     return Grid(qxb.dims, qxb.shape, flat_q, flat_p, scalars, variables, indexes, swept, dict(qda.attrs))
 
 
+def own_index_variable(var):
+    """A new index Variable on the (immutable, shared) data of ``var``, with its own attrs and
+    encoding: a cached index Variable handed to every result would let one result's
+    ``ds.band.attrs[...] = ...`` (or ``.encoding``) show up on all later ones. ~3 µs."""
+    return xr.IndexVariable(var.dims, var._data, fastpath=True)
+
+
 @cached(maxsize=64)
 def _range_index(name, m):
-    """The index variable ``name`` = 0..m-1 and its index (shared: both are immutable)."""
+    """The index ``name`` = 0..m-1 and its index variable (cached; the variable is only a
+    template for :func:`range_coordinate`)."""
     from xarray.core.indexes import PandasIndex
 
     idx = PandasIndex(np.arange(m), name)
     return idx, idx.create_variables()[name]
+
+
+def range_coordinate(name, m):
+    """``(index, variable)`` of the coordinate ``name`` = 0..m-1 of one result: the index and
+    the data are shared between results (immutable), the variable is the result's own
+    (:func:`own_index_variable`)."""
+    idx, var = _range_index(name, m)
+    return idx, own_index_variable(var)
 
 
 def dataset(g: Grid, data: dict, attrs: dict, *, matrix_dims=("band",), m=1, extra=None) -> xr.Dataset:
@@ -213,7 +230,7 @@ def dataset(g: Grid, data: dict, attrs: dict, *, matrix_dims=("band",), m=1, ext
     indexes = dict(g.indexes)
     sizes = dict(zip(g.dims, g.shape))
     for d in matrix_dims:
-        indexes[d], variables[d] = _range_index(d, m)
+        indexes[d], variables[d] = range_coordinate(d, m)
         sizes[d] = m
     variables.update(extra or {})
     coord_names = set(variables)

@@ -18,6 +18,7 @@ import numpy as np
 import xarray as xr
 
 from ._cache import cached
+from ._layout import own_index_variable
 from .lattice import Lattice
 
 __all__ = ["reciprocal_vectors", "high_symmetry_points", "bz_path", "bz_grid", "brillouin_zone", "fold"]
@@ -202,7 +203,8 @@ def bz_path(lattice: Lattice, path="GMKG", n=200) -> xr.DataArray:
         raise ValueError(f"n must be an integer >= 2, got {n!r}")
     q, s, ticks, labels = _path_arrays(lattice, _path_key(path), int(n))
     var = xr.Variable(("q", "xy"), q.copy(), fastpath=True)
-    coords = {"s": xr.Variable(("q",), s.copy(), fastpath=True), "xy": _xy_index()[1]}
+    # the xy index is shared (immutable), its variable is this result's own (attrs, encoding)
+    coords = {"s": xr.Variable(("q",), s.copy(), fastpath=True), "xy": own_index_variable(_xy_index()[1])}
     out = xr.DataArray(var, coords=coords, name="q", indexes={"xy": _xy_index()[0]}, fastpath=True)
     out.attrs.update(path="".join(labels), ticks=ticks.copy(), tick_labels=" ".join(labels))
     return out

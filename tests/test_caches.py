@@ -256,3 +256,29 @@ def test_package_owned_read_only_wavevectors_are_not_copied():
     view = np.array([[0.5, 0.0]])[:, :]  # read-only view of a writeable owner: copied
     view.flags.writeable = False
     assert not np.shares_memory(grid(lat, view, {"k": 1.0, "ko": 0.5}).variables["qx"].data, view)
+
+
+_TRI, _SQ = ob.triangular(), ob.square()
+#: results whose index coordinate (the value's dim) has cached, shared data
+_INDEX_OWNERS = {
+    "bands-band": (lambda: ob.bands(_TRI, "GMKG", 10, k=1.0, ko=0.5), "band"),
+    "bands-band-square": (lambda: ob.bands(_SQ, "GXMG", 7, k=2.0, ko=0.1), "band"),
+    "spectrum-component": (lambda: ob.spectrum(ob.honeycomb(), [[0.3, 0.1]], vectors=True, k1=1.0, k2=0.3,
+                                               ko1=0.3, ko2=0.1), "component"),
+    "bz_path-xy": (lambda: ob.bz_path(_TRI, "GM", 4), "xy"),
+    "bz_path-xy-square": (lambda: ob.bz_path(_SQ, "GX", 5), "xy"),
+    # one q: a 1-parameter ko scan finds the EP of the closed form there
+    "eps-ep": (lambda: ob.find_exceptional_points(_TRI, "ko", [[1.0, 0.5]], (0.0, 3.0), k=1.0), "ep"),
+}
+
+
+@pytest.mark.parametrize("case", sorted(_INDEX_OWNERS))
+def test_index_coordinates_do_not_share_attrs_or_encoding_between_results(case):
+    make, dim = _INDEX_OWNERS[case]
+    old = make()
+    old[dim].attrs["long_name"] = "changed"
+    old[dim].encoding["dtype"] = "int8"
+    new = make()
+    assert new[dim].attrs == {} and new[dim].encoding == {}
+    np.testing.assert_array_equal(new[dim].values, old[dim].values)  # the same index values
+    assert old[dim].attrs["long_name"] == "changed"  # the change stays where it was made

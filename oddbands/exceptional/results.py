@@ -9,11 +9,10 @@ the public constructor's.
 from __future__ import annotations
 
 import numpy as np
-import pandas as pd
 import xarray as xr
 
 from .. import conventions
-from .._cache import cached
+from .._layout import range_coordinate
 from .discriminant import real_characteristic_polynomial
 
 __all__ = ["CodimensionWarning", "ConvergenceWarning"]
@@ -33,20 +32,13 @@ _EP_FIELDS = (("splitting_exponent", float), ("petermann", float), ("phase_rigid
               ("condition", float), ("charge", int))
 
 
-@cached(maxsize=32)
-def _range_index(dim, n):
-    """Index and index variable of the coordinate ``dim = arange(n)`` (immutable: shared)."""
-    values = np.arange(n)
-    return xr.indexes.PandasIndex(pd.Index(values), dim), xr.IndexVariable((dim,), values)
-
-
 def _direct_dataset(dim, n, data, attrs):
     """``xr.Dataset({k: (dim, v)}, coords={dim: arange(n)}, attrs=attrs)`` for 1-D numpy
     arrays ``v`` of length n, without the public constructor's merge (its result is the
     same; ``tests/test_exceptional.py`` checks it). Falls back to the public constructor
     if this xarray lacks the direct path."""
     try:
-        index, ivar = _range_index(dim, n)
+        index, ivar = range_coordinate(dim, n)  # the variable is this result's own
         variables = {k: xr.Variable((dim,), np.asarray(v), fastpath=True) for k, v in data.items()}
         variables[dim] = ivar
         return xr.Dataset._construct_direct(variables, {dim}, dims={dim: n}, attrs=attrs, indexes={dim: index})
