@@ -238,15 +238,18 @@ def test_eigenvalues_do_not_depend_on_vectors(name):
     np.testing.assert_array_equal(pa.eigenvalue.values, pb.eigenvalue.values)
 
 
-def test_lazy_omega_of_huge_results_equals_the_eager_one(monkeypatch):
+def _eager_and_lazy(monkeypatch, q, gamma):
+    """The honeycomb spectrum at ``q`` with ω stored, then with ω computed on first access."""
     import sys
 
-    lat = ob.honeycomb()
-    p = dict(k1=1.0, k2=0.3, ko1=0.3, ko2=0.09)
-    q = np.random.default_rng(15).uniform(-5, 5, (300, 2))
-    eager = ob.spectrum(lat, q, gamma=1.5, **p)
+    lat, p = ob.honeycomb(), dict(k1=1.0, k2=0.3, ko1=0.3, ko2=0.09)
+    eager = ob.spectrum(lat, q, gamma=gamma, **p)
     monkeypatch.setattr(sys.modules["oddbands.spectra"], "LAZY_OMEGA", 0)
-    lazy = ob.spectrum(lat, q, gamma=1.5, **p)
+    return eager, ob.spectrum(lat, q, gamma=gamma, **p)
+
+
+def test_lazy_omega_of_huge_results_equals_the_eager_one(monkeypatch):
+    eager, lazy = _eager_and_lazy(monkeypatch, np.random.default_rng(15).uniform(-5, 5, (300, 2)), 1.5)
     assert not isinstance(lazy.variables["omega"]._data, np.ndarray)  # not computed yet
     assert lazy.omega.dims == eager.omega.dims
     # the one documented difference: a lazy ω says how it is computed
@@ -262,14 +265,7 @@ def test_lazy_omega_of_huge_results_equals_the_eager_one(monkeypatch):
 
 
 def test_a_lazy_omega_cannot_differ_from_the_eager_one_after_writing_the_eigenvalues(monkeypatch):
-    import sys
-
-    lat = ob.honeycomb()
-    p = dict(k1=1.0, k2=0.3, ko1=0.3, ko2=0.09)
-    q = np.random.default_rng(1).uniform(-4, 4, (10, 2))
-    eager = ob.spectrum(lat, q, gamma=2.0, **p)
-    monkeypatch.setattr(sys.modules["oddbands.spectra"], "LAZY_OMEGA", 0)
-    lazy = ob.spectrum(lat, q, gamma=2.0, **p)
+    eager, lazy = _eager_and_lazy(monkeypatch, np.random.default_rng(1).uniform(-4, 4, (10, 2)), 2.0)
     with pytest.raises(ValueError, match="read-only"):
         lazy.eigenvalue.values[:] = 0  # ω, not computed yet, is computed from this array
     # ω = -iλ/γ of the unchanged eigenvalues, to one rounding (conventions item 4)
