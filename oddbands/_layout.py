@@ -173,7 +173,8 @@ def _broadcast_grid(lattice, q, params):
     names = list(pdas)
     *pb, qxb, qyb = xr.broadcast(*(pdas[n] for n in names), qda.sel(xy="x", drop=True), qda.sel(xy="y", drop=True))
     if all(pdas[n].ndim == 0 for n in names):
-        flat_q = qda.values.reshape(-1, 2)  # a view: huge sweeps must not copy their wavevectors
+        # a view of the result's own q (q_dataarray copied it once, if it had to): no second copy
+        flat_q = qda.values.reshape(-1, 2)
     else:
         flat_q = np.stack([qxb.values.ravel(), qyb.values.ravel()], axis=-1)
     N = flat_q.shape[0]

@@ -128,7 +128,10 @@ def spectrum(lattice: Lattice, q, *, vectors=False, gamma=1.0, gauge=conventions
     q : array_like (..., 2) or xarray.DataArray with a dim ``xy``
         Cartesian wavevectors. A plain array of shape (N, 2) gives a dim ``q``; (N1, N2, 2)
         dims ``q1, q2``; a DataArray (e.g. from :func:`bz_path`, :func:`bz_grid`) keeps
-        its dims and coords.
+        its dims and coords. The result keeps its own copy of the wavevectors (coords
+        ``qx``, ``qy``), so reusing the array later does not change it; a read-only array
+        (``q.setflags(write=False)``) is used in place, which saves that copy (16 bytes
+        per point) in huge sweeps.
     vectors : bool
         Also return right and biorthonormal left eigenvectors. The eigenvalues are the
         same numbers (bit for bit) as without vectors.
