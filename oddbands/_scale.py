@@ -140,6 +140,9 @@ def _restore(out, lattice, originals, c, L, rates, lengths):
                             scaled.real, scaled.imag = values.real * factor, values.imag * factor
                         else:
                             scaled = values * factor
+                        # a read-only array (eigenvalues a lazy ω reads) stays read-only
+                        if isinstance(scaled, np.ndarray) and not values.flags.writeable:
+                            scaled.flags.writeable = False
                         out[name] = out[name].copy(data=scaled)
         for name, v in originals.items():
             if name in out.coords and out.coords[name].ndim == 0:

@@ -265,6 +265,8 @@ def test_lazy_omega_of_huge_results_equals_the_eager_one(monkeypatch):
 
 
 def test_a_lazy_omega_cannot_differ_from_the_eager_one_after_writing_the_eigenvalues(monkeypatch):
+    import sys
+
     eager, lazy = _eager_and_lazy(monkeypatch, np.random.default_rng(1).uniform(-4, 4, (10, 2)), 2.0)
     with pytest.raises(ValueError, match="read-only"):
         lazy.eigenvalue.values[:] = 0  # ω, not computed yet, is computed from this array
@@ -274,6 +276,11 @@ def test_a_lazy_omega_cannot_differ_from_the_eager_one_after_writing_the_eigenva
     mine = lazy.copy(deep=True)  # a deep copy is the caller's to write
     mine.eigenvalue.values[:] = 0
     np.testing.assert_array_equal(mine.omega.values, eager.omega.values)
+
+    # constants not O(1) (run in scaled units, then scaled back): still read-only
+    monkeypatch.setattr(sys.modules["oddbands.spectra"], "LAZY_OMEGA", 0)
+    big = ob.spectrum(ob.honeycomb(), np.ones((3, 2)), k1=200.0, k2=60.0, ko1=60.0, ko2=18.0)
+    assert big.omega.attrs["computed"].startswith("from eigenvalue") and not big.eigenvalue.values.flags.writeable
 
 
 @pytest.mark.parametrize("vectors", [False, True])
