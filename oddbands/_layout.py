@@ -7,12 +7,17 @@ scalars read in place with stride 0); :func:`dataset` wraps the raw result array
 Dataset's direct constructor; about 10x cheaper than the public constructor, which
 re-checks every variable, for the same object). Nothing between the two touches xarray.
 
-Coordinates: parameter dims, then q dims, then matrix dims; ``qx``, ``qy`` on the q dims
-(views of the wavevectors, not copies), each scalar parameter as a 0-d coordinate, every
-coordinate of a wavevector DataArray (path coordinate ``s``, grid fractions) kept.
+Coordinates: parameter dims, then q dims, then matrix dims; ``qx``, ``qy`` on the q dims,
+each scalar parameter as a 0-d coordinate, every coordinate of a wavevector DataArray (path
+coordinate ``s``, grid fractions) kept. A result owns its coordinates: wavevectors the
+caller can still write are copied (one (N, 2) copy; a result must not change when the
+caller reuses its buffer), and so are a DataArray's coordinates (data, attrs, encoding);
+only arrays that are read-only down to their owner (what the package's caches hand out)
+are shared.
 """
 from __future__ import annotations
 
+import copy
 from typing import NamedTuple
 
 import numpy as np
@@ -21,7 +26,8 @@ import xarray as xr
 from ._cache import cached
 from .validation import as_wavevectors, check_parameters
 
-__all__ = ["Grid", "grid", "dataset", "lazy", "q_dataarray", "parameter_dataarrays"]
+__all__ = ["Grid", "grid", "dataset", "lazy", "q_dataarray", "parameter_dataarrays", "range_coordinate",
+           "own_index_variable"]
 
 
 class Grid(NamedTuple):
@@ -61,19 +67,42 @@ def _q_dims(lead):
     return () if not lead else ("q",) if len(lead) == 1 else tuple(f"q{i + 1}" for i in range(len(lead)))
 
 
+def _read_only(arr):
+    """Whether no writeable array reaches the memory of ``arr``: read-only down to its owner
+    (the arrays the package's caches hand out), so a view of it cannot change later."""
+    while isinstance(arr, np.ndarray):
+        if arr.flags.writeable:
+            return False
+        arr = arr.base
+    return arr is None or isinstance(arr, bytes)
+
+
+def _own(arr):
+    """``arr``, copied unless :func:`_read_only`: the result's coordinates must not be views of
+    an array the caller may write again (a reused buffer)."""
+    return arr if _read_only(arr) else arr.copy()
+
+
+def _own_coordinate(v):
+    """A coordinate Variable of the caller's DataArray as the result's own: new attrs and
+    encoding, and its data copied unless it is an index (pandas-backed, immutable)."""
+    return v.copy(deep=not isinstance(v, xr.IndexVariable))
+
+
 def _wavevector_array(q):
-    """Validated (..., 2) array of q, its dims, coordinate variables, indexes and attrs."""
+    """Validated (..., 2) array of q (the result's own, see the module docstring), its dims,
+    coordinate variables, indexes and attrs."""
     if not isinstance(q, xr.DataArray):
-        arr = as_wavevectors(q)
+        arr = _own(as_wavevectors(q))
         return arr, _q_dims(arr.shape[:-1]), {}, {}, {}
     if "xy" not in q.dims or q.sizes["xy"] != 2:
         raise ValueError(f"a wavevector DataArray needs a dim 'xy' of length 2; has dims {q.dims}")
     if q.dims[-1] != "xy":
         q = q.transpose(..., "xy")
-    arr = as_wavevectors(q.values)
-    keep = {k: v for k, v in q.coords.variables.items() if "xy" not in v.dims}
+    arr = _own(as_wavevectors(q.values))
+    keep = {k: _own_coordinate(v) for k, v in q.coords.variables.items() if "xy" not in v.dims}
     idx = {k: v for k, v in q.xindexes.items() if k in keep}
-    return arr, tuple(d for d in q.dims if d != "xy"), keep, idx, dict(q.attrs)
+    return arr, tuple(d for d in q.dims if d != "xy"), keep, idx, copy.deepcopy(dict(q.attrs))
 
 
 def grid(lattice, q, params) -> Grid:
@@ -129,10 +158,11 @@ def parameter_dataarrays(lattice, params, qdims):
 
 
 def q_dataarray(q):
-    """Wavevectors as a validated DataArray with a trailing 'xy' dim and named q dims."""
+    """Wavevectors as a validated DataArray with a trailing 'xy' dim and named q dims, the
+    caller's own (data and coordinates copied unless read-only: see the module docstring)."""
     arr, dims, variables, indexes, attrs = _wavevector_array(q)
     if isinstance(q, xr.DataArray):
-        return q.transpose(..., "xy")
+        return q.transpose(..., "xy").copy(deep=True, data=arr)
     return xr.DataArray(arr, dims=dims + ("xy",), coords={"xy": ["x", "y"]})
 
 
@@ -143,7 +173,8 @@ def _broadcast_grid(lattice, q, params):
     names = list(pdas)
     *pb, qxb, qyb = xr.broadcast(*(pdas[n] for n in names), qda.sel(xy="x", drop=True), qda.sel(xy="y", drop=True))
     if all(pdas[n].ndim == 0 for n in names):
-        flat_q = qda.values.reshape(-1, 2)  # a view: huge sweeps must not copy their wavevectors
+        # a view of the result's own q (q_dataarray copied it once, if it had to): no second copy
+        flat_q = qda.values.reshape(-1, 2)
     else:
         flat_q = np.stack([qxb.values.ravel(), qyb.values.ravel()], axis=-1)
     N = flat_q.shape[0]
@@ -160,13 +191,29 @@ def _broadcast_grid(lattice, q, params):
     return Grid(qxb.dims, qxb.shape, flat_q, flat_p, scalars, variables, indexes, swept, dict(qda.attrs))
 
 
+def own_index_variable(var):
+    """A new index Variable on the (immutable, shared) data of ``var``, with its own attrs and
+    encoding: a cached index Variable handed to every result would let one result's
+    ``ds.band.attrs[...] = ...`` (or ``.encoding``) show up on all later ones. ~3 µs."""
+    return xr.IndexVariable(var.dims, var._data, fastpath=True)
+
+
 @cached(maxsize=64)
 def _range_index(name, m):
-    """The index variable ``name`` = 0..m-1 and its index (shared: both are immutable)."""
+    """The index ``name`` = 0..m-1 and its index variable (cached; the variable is only a
+    template for :func:`range_coordinate`)."""
     from xarray.core.indexes import PandasIndex
 
     idx = PandasIndex(np.arange(m), name)
     return idx, idx.create_variables()[name]
+
+
+def range_coordinate(name, m):
+    """``(index, variable)`` of the coordinate ``name`` = 0..m-1 of one result: the index and
+    the data are shared between results (immutable), the variable is the result's own
+    (:func:`own_index_variable`)."""
+    idx, var = _range_index(name, m)
+    return idx, own_index_variable(var)
 
 
 def dataset(g: Grid, data: dict, attrs: dict, *, matrix_dims=("band",), m=1, extra=None) -> xr.Dataset:
@@ -184,7 +231,7 @@ def dataset(g: Grid, data: dict, attrs: dict, *, matrix_dims=("band",), m=1, ext
     indexes = dict(g.indexes)
     sizes = dict(zip(g.dims, g.shape))
     for d in matrix_dims:
-        indexes[d], variables[d] = _range_index(d, m)
+        indexes[d], variables[d] = range_coordinate(d, m)
         sizes[d] = m
     variables.update(extra or {})
     coord_names = set(variables)
