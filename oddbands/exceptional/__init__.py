@@ -25,9 +25,9 @@ Point classes (``KINDS``): overdamped (real, distinct), waves (a complex pair),
 exceptional (a coalescent, non-diagonalisable pair), diabolic (coalescent and
 diagonalisable, e.g. Γ, or the triangular K point at k^o = 0), unstable (Re λ < 0).
 
-Modules, one job each: :mod:`.discriminant` (the case of the characteristic polynomial
+Modules, one job each: :mod:`.polynomial` (the case of the characteristic polynomial
 and the stable discriminant), :mod:`.judge` (verdicts and certificates against error
-bounds), :mod:`.classify` (point kinds), :mod:`.scan` (the 1-D certified sign-change
+bounds), :mod:`.kinds` (point kinds), :mod:`.scan` (the 1-D certified sign-change
 search) with :mod:`.affine` (a 2x2 constant scan in closed form), :mod:`.cells`,
 :mod:`.real_lines` and :mod:`.plane` (the 2-D search), :mod:`.locate`
 (:func:`find_exceptional_points`), :mod:`.thresholds` (:func:`critical_ratio`),
@@ -41,13 +41,13 @@ from __future__ import annotations
 from .cells import NEAR_ZERO, NEAR_ZERO_RATIO, SUBDIVIDE, _near_zero, _subdivide
 from .charge import discriminant_winding, ep_charge
 from .kinds import classify
-from .discriminant import (_bond_keys, _complex_witness, _dims, _disc2, _indicator, _pair_block,
-                           _wave_indicator_from_eigs, discriminant, discriminant_values, pair_discriminant,
-                           real_characteristic_polynomial)
 from .judge import (EXPONENT_TOL, KINDS, _certify, _classify_matrix, _judge, _matrix_bounds, _reference_scale,
                     ep_signatures)
 from .locate import find_exceptional_points
 from .plane import STABLE_MAX_FACTOR, _find_2d, _same_points
+from .polynomial import (_bond_keys, _complex_witness, _dims, _disc2, _indicator, _pair_block,
+                         _wave_indicator_from_eigs, discriminant, discriminant_values, pair_discriminant,
+                         real_characteristic_polynomial)
 from .real_lines import _line_roots, _real_lines, _snap_to_real_line
 from .regions import _negative_fraction, ep_contour, wave_fraction, wave_region
 from .results import CodimensionWarning, ConvergenceWarning, _ep_dataset

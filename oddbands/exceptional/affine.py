@@ -18,7 +18,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .discriminant import compiled_matrices
+from .polynomial import compiled_matrices
 from .judge import EXPONENT_TOL
 
 _EPS = float(np.finfo(float).eps)
@@ -29,7 +29,7 @@ _DELTAS = tuple(10.0 ** k for k in range(-10, -3))
 def compiled_entries(lattice, qs, values):
     """The entries of D, row by row, at k points: wavevectors qs (k, 2) and constants
     ``values`` (name -> (k,) array), already validated at the entry, as k tuples of Python
-    complex numbers (:func:`oddbands.exceptional.discriminant.compiled_matrices`)."""
+    complex numbers (:func:`oddbands.exceptional.polynomial.compiled_matrices`)."""
     qs = np.asarray(qs, float)
     return [tuple(row) for row in compiled_matrices(lattice, qs, values).reshape(len(qs), -1).tolist()]
 

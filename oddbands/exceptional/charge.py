@@ -11,7 +11,7 @@ from scipy import optimize
 
 from ..lattice import Lattice
 from ..numeric import numeric_dynamical_matrix
-from .discriminant import pair_discriminant
+from .polynomial import pair_discriminant
 
 __all__ = ["discriminant_winding", "ep_charge"]
 

@@ -14,7 +14,7 @@ import numpy as np
 from .._cache import cached
 from ..bz import reciprocal_vectors
 from ..numeric import numeric_dynamical_matrix
-from .discriminant import _disc2, _pair_block, pair_discriminant
+from .polynomial import _disc2, _pair_block, pair_discriminant
 
 #: Classification codes, in order of priority (a point gets the highest that applies).
 KINDS = {0: "overdamped", 1: "waves", 2: "exceptional", 3: "diabolic", 4: "unstable"}

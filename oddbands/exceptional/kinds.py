@@ -10,7 +10,7 @@ from .. import conventions
 from .._scale import scale_free
 from ..lattice import Lattice
 from ..numeric import as_wavevectors, check_parameters, numeric_dynamical_matrix
-from .discriminant import _dims, _disc2, _pair_block, real_characteristic_polynomial
+from .polynomial import _dims, _disc2, _pair_block, real_characteristic_polynomial
 from .judge import KINDS, _judge
 
 __all__ = ["classify"]

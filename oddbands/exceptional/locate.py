@@ -11,7 +11,7 @@ import warnings
 
 from .._scale import scale_free
 from ..lattice import Lattice
-from .discriminant import real_characteristic_polynomial
+from .polynomial import real_characteristic_polynomial
 from .plane import _find_2d
 from .results import CodimensionWarning, _ep_dataset
 from .scan import _find_1d

@@ -20,7 +20,7 @@ from ..bz import fold, reciprocal_vectors
 from ..numeric import ParameterError, as_wavevectors, bracket_numbers, check_parameters
 from .cells import grid_seeds
 from .charge import circle, discriminant_winding
-from .discriminant import _disc2, compiled_matrices, pair_discriminant
+from .polynomial import _disc2, compiled_matrices, pair_discriminant
 from .judge import _certify
 from .real_lines import _line_roots, _real_lines, _snap_to_real_line
 from .results import ConvergenceWarning, _ep_dataset

@@ -19,7 +19,7 @@ from .._scale import scale_free
 from ..bz import bz_grid, reciprocal_vectors
 from ..lattice import Lattice
 from ..numeric import check_parameters, numeric_dynamical_matrix
-from .discriminant import _indicator
+from .polynomial import _indicator
 from .judge import KINDS, _classify_matrix, _reference_scale
 from .results import ConvergenceWarning
 from .thresholds import _require_real

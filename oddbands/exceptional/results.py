@@ -14,7 +14,7 @@ import xarray as xr
 
 from .. import conventions
 from .._cache import cached
-from .discriminant import real_characteristic_polynomial
+from .polynomial import real_characteristic_polynomial
 
 __all__ = ["CodimensionWarning", "ConvergenceWarning"]
 

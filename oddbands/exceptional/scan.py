@@ -22,7 +22,7 @@ from scipy import optimize
 
 from ..bz import bz_path
 from ..numeric import as_wavevectors, bracket_numbers, check_parameters, numeric_dynamical_matrix
-from .discriminant import _disc2, _wave_indicator_from_eigs, compiled_matrices
+from .polynomial import _disc2, _wave_indicator_from_eigs, compiled_matrices
 from .affine import AffinePair, compiled_entries
 from .judge import _certify_many, _reference_scale, generic_wavevector
 from .results import _ep_dataset

@@ -15,7 +15,7 @@ from .._scale import scale_free
 from ..bz import bz_path, reciprocal_vectors
 from ..lattice import Lattice
 from ..numeric import ParameterError, as_wavevectors, numeric_dynamical_matrix, real_array
-from .discriminant import _dims, _indicator, _wave_indicator_from_eigs, real_characteristic_polynomial
+from .polynomial import _dims, _indicator, _wave_indicator_from_eigs, real_characteristic_polynomial
 
 __all__ = ["critical_ratio", "COALESCE_RTOL"]
 
