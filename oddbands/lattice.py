@@ -51,6 +51,10 @@ RESERVED = frozenset({
     "conventions", "fixed", "message", "rejected", "seeds", "n_grid_checked", "real_lines",
     "real_on_scan", "real_characteristic_polynomial", "clipped_to_path", "parameters", "swept",
     "tick_labels", "band_order", "flag_values", "flag_meanings", "atol",
+    # keyword, dims, coords, variables and attrs of strip and open-chain spectra (oddbands.strips,
+    # oddbands.skin): a scalar constant becomes a coord of its name there
+    "edge_depth", "edge", "edge_weight", "localisation_length", "period", "strip", "mode", "norm2", "profile",
+    "predicted_end", "skin", "solver", "ticks", "definition", "units", "long_name",
 })
 
 

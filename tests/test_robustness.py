@@ -441,6 +441,29 @@ def test_reserved_names_cover_the_names_in_ep_classification_and_stability_resul
     assert names - RESERVED - set(tri.parameters) - set(gen.parameters) == set()
 
 
+def test_reserved_names_cover_the_names_in_strip_and_open_chain_results():
+    # a scalar constant becomes a coord of its name in a strip spectrum, a swept one a dim: a
+    # constant named "edge" or "edge_weight" would overwrite or collide with the result's own
+    hc = ob.honeycomb()
+    s = ob.strip(hc, "zigzag", 3)
+    p = dict(k1=1.0, k2=1.0, ko1=0.1, ko2=0.0)
+    results = [ob.spectrum(s, [0.1, 0.2], vectors=True, **{**p, "ko1": np.array([0.1, 0.2])}),
+               ob.bands(s, None, 5, **p), ob.open_spectrum(s, 4, vectors=True, winding=True, **p)]
+    names = set()
+    for r in results:
+        names |= set(r.dims) | set(r.data_vars) | set(r.coords) | set(r.attrs)
+        for v in r.data_vars.values():
+            names |= set(v.attrs)
+    assert names - RESERVED - set(hc.parameters) == set()
+
+
+def test_a_constant_named_like_a_strip_keyword_is_refused():
+    # edge_depth is a keyword of the strip spectrum: as a constant it would be swallowed by it
+    for name in ("edge_depth", "edge", "edge_weight"):
+        with pytest.raises(LatticeError, match="reserved"):
+            ob.Bond("A", "A", (1, 0), name, "kother")
+
+
 def test_reserved_names_cover_every_keyword_of_the_functions_that_take_parameters():
     # a parameter named like a keyword argument would be swallowed by it (omega=..., n=...);
     # the front door's functions, and every function of the modules that take parameters
@@ -449,7 +472,8 @@ def test_reserved_names_cover_every_keyword_of_the_functions_that_take_parameter
     import pkgutil
 
     mods = [ob]
-    for name in ("dynamics", "sample", "spectra", "exceptional", "sweep", "moduli", "edges", "inertia", "work"):
+    for name in ("dynamics", "sample", "spectra", "exceptional", "sweep", "moduli", "edges", "inertia", "work",
+                 "strips", "skin", "strip_geometry"):
         mod = importlib.import_module(f"oddbands.{name}")
         mods.append(mod)
         for info in pkgutil.walk_packages(getattr(mod, "__path__", []), prefix=f"{mod.__name__}."):
