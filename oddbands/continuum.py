@@ -33,8 +33,6 @@ __all__ = [
     "inertial_exponents",
 ]
 
-REGIONS = {0: "overdamped", 1: "waves", 2: "unstable"}
-
 
 class NoUniaxialState(ValueError):
     """No torque-free uniaxial-stress state exists (e.g. A ≠ 0)."""

@@ -167,8 +167,9 @@ def _complement(n1, n2):
         return (g, y, x - (a // b) * y)
 
     g, x, y = egcd(n1, n2)  # n1 x + n2 y = g = ±1
+    # no check of the result: n1 m2 - n2 m1 = (n1 x + n2 y) g = g² = 1, since the only caller
+    # passes a direction that _direction has made primitive (gcd 1, so Euclid ends at g = ±1)
     m2, m1 = x * g, -y * g
-    assert n1 * m2 - n2 * m1 == 1
     return (m1, m2)
 
 

@@ -71,3 +71,15 @@ def test_the_polynomial_module_is_reachable_by_its_dotted_name():
     import oddbands.exceptional.polynomial as poly
 
     assert callable(poly.compiled_matrices) and poly.discriminant is ob.exceptional.discriminant
+
+
+def test_no_assert_statement_guards_the_library_at_run_time():
+    # python -O strips assert statements: a guard written as one vanishes, so invariants are
+    # explicit checks raising a named error (doctest strings are not code and are not seen)
+    import pathlib
+
+    found = []
+    for path in sorted(pathlib.Path(ob.__file__).parent.rglob("*.py")):
+        tree = ast.parse(path.read_text(encoding="utf-8"))
+        found += [f"{path.name}:{node.lineno}" for node in ast.walk(tree) if isinstance(node, ast.Assert)]
+    assert not found, f"assert statements in the library: {found}"

@@ -530,3 +530,17 @@ def test_names_moved_to_skin_still_import_from_edges_with_a_warning():
             assert getattr(edges, name) is getattr(skin, name)
     with pytest.raises(AttributeError, match="no attribute 'nonexistent'"):
         edges.nonexistent
+
+
+def test_the_complement_of_every_primitive_direction_has_determinant_one():
+    # the (T, S) cell basis must be unimodular for every primitive direction (strip_geometry
+    # proves it in a comment instead of asserting it at run time): checked exhaustively here
+    from math import gcd
+
+    from oddbands.strip_geometry import _complement
+
+    for n1 in range(-25, 26):
+        for n2 in range(-25, 26):
+            if gcd(n1, n2) == 1:
+                m1, m2 = _complement(n1, n2)
+                assert n1 * m2 - n2 * m1 == 1, (n1, n2)
