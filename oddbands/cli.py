@@ -4,7 +4,10 @@ Values given with ``--set name=value`` must be plain decimal numbers (a strict r
 expression, then ``float``): nothing a user types is ever evaluated (no ``eval``, no
 ``sympify``), and a repeated or malformed ``--set`` is an error naming the parameter. Every file is written atomically
 (:mod:`oddbands._atomic`); a file that cannot be written ends the command with a one-line
-message and exit status 1, leaving nothing behind.
+message and exit status 1, leaving nothing behind. An output file a user names (``bands
+--out``, ``strip --out``, ``check --report``) is checked before any work, and its folder must
+exist: no folder is created on a user's behalf (a typo would otherwise grow a tree). Only a
+default location (``figures/``) and the folder ``reproduce --out`` names are created.
 """
 from __future__ import annotations
 
@@ -33,9 +36,10 @@ _FLOAT = re.compile(r"[+-]?(?:[0-9]+(?:\.[0-9]*)?|\.[0-9]+)(?:[eE][+-]?[0-9]+)?"
 def _parse_sets(items):
     """``--set name=value`` items -> ``{name: float}``.
 
-    A value must match a plain decimal float (``_FLOAT``) and be finite once converted:
-    ``1_0``, ``nan``, ``inf``, ``0x1p3``, ``1e999`` and empty values are refused, as is a
-    name given twice. Nothing is evaluated.
+    A value must match a plain decimal float (``_FLOAT``) and be finite and normal once
+    converted: ``1_0``, ``nan``, ``inf``, ``0x1p3``, ``1e999``, a non-zero value that
+    underflows to zero or to a subnormal (``1e-400``, ``1e-310``: its digits would be lost
+    silently) and empty values are refused, as is a name given twice. Nothing is evaluated.
     """
     params = {}
     for item in items:
@@ -51,6 +55,10 @@ def _parse_sets(items):
         number = float(value)
         if not math.isfinite(number):
             raise SystemExit(f"oddbands: --set {name}: {value!r} is not finite as a float64")
+        nonzero = any(c in "123456789" for c in re.split("[eE]", value)[0])
+        if nonzero and abs(number) < sys.float_info.min:
+            raise SystemExit(f"oddbands: --set {name}: {value!r} underflows as a float64 (to {number!r}; "
+                             f"the smallest normal float64 is {sys.float_info.min:.6g})")
         params[name] = number
     return params
 
@@ -65,12 +73,20 @@ def _parameters(lattice, items):
     return {**default_parameters(lattice), **given}
 
 
-def _check_writable(out):
-    """Refuse an ``--out`` that cannot be written before computing anything."""
-    if not out:
+def _check_writable(out, option="--out"):
+    """Refuse an output file that cannot be written, before computing anything: one line
+    naming the path. ``None`` (the option not given) passes; its folder must already exist."""
+    if out is None:
         return
+    if not out.strip():
+        raise SystemExit(f"oddbands: {option} {out!r} is empty: give a file name")
     folder = Path(out).resolve().parent
-    if not folder.is_dir():
+    existing = folder
+    while not existing.exists() and existing != existing.parent:
+        existing = existing.parent
+    if not existing.is_dir():  # a file where a folder should be: /etc/passwd/x.nc
+        raise SystemExit(f"oddbands: cannot write {out}: {existing} is not a directory")
+    if existing != folder:
         raise SystemExit(f"oddbands: cannot write {out}: directory {folder} does not exist")
     if not os.access(folder, os.W_OK | os.X_OK):
         raise SystemExit(f"oddbands: cannot write {out}: directory {folder} is not writable")
@@ -89,6 +105,9 @@ def default_parameters(lattice):
     fam = lattice.families
     return {**{k: 1.0 for k in fam}, **{ko: 0.0 for ko in fam.values()}}
 
+
+#: Where ``oddbands check`` writes its report unless ``--report`` says otherwise.
+DEFAULT_REPORT = "figures/derivation_checks.md"
 
 #: The CLI's default path for each Bravais kind (``bz`` names the points).
 DEFAULT_PATHS = {"hexagonal": "GMKG", "square": "GXMG", "rectangular": "GXSYG"}
@@ -170,6 +189,8 @@ def cmd_reproduce(args):
     matplotlib.use("Agg")
     from .figures import FIGURES
 
+    if not args.out.strip():
+        raise SystemExit(f"oddbands: --out {args.out!r} is empty: give a folder")
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     names = [args.only] if args.only else list(FIGURES)
@@ -205,12 +226,16 @@ def cmd_check(args):
     """Run the derivation checks of the paper's printed claims."""
     from . import checks
 
+    if args.report is None:  # the default location is created, as reproduce creates figures/
+        report = Path(DEFAULT_REPORT)
+        report.parent.mkdir(parents=True, exist_ok=True)
+    else:  # a path the user named: its folder must exist, checked before the checks run
+        _check_writable(args.report, "--report")
+        report = Path(args.report)
     try:
         results = checks.check(args.only or None)
     except ValueError as e:
         raise SystemExit(f"oddbands: {e}") from None
-    report = Path(args.report)
-    report.parent.mkdir(parents=True, exist_ok=True)
     write_text(report, checks.report_markdown(results))
     if args.json:
         print(checks.to_json(results))
@@ -260,7 +285,8 @@ def main(argv=None):
 
     c = sub.add_parser("check", help="check the paper's printed derivations")
     c.add_argument("--json", action="store_true", help="print a JSON list of {id, reference, verdict, reading, detail}")
-    c.add_argument("--report", default="figures/derivation_checks.md", help="Markdown report path")
+    c.add_argument("--report", default=None,
+                   help=f"Markdown report path, in an existing folder (default {DEFAULT_REPORT}, folder created)")
     c.add_argument("--only", action="append", metavar="ID", help="run only this claim (repeatable)")
     c.set_defaults(func=cmd_check)
 

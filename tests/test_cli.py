@@ -38,6 +38,9 @@ def test_bands_json_and_text(capsys):
     (["bands", "triangular", "--set", "ko= 1"], "ko: ' 1' is not a number"),
     (["bands", "triangular", "--set", "ko=0x1p3"], "not a number"),
     (["bands", "triangular", "--set", "ko=1e999"], "ko: '1e999' is not finite"),
+    (["bands", "triangular", "--set", "ko=1e-400"], r"ko: '1e-400' underflows as a float64 \(to 0\.0;"),
+    (["bands", "triangular", "--set", "ko=-2.5e-310"], r"ko: '-2\.5e-310' underflows as a float64 \(to -2\.5e-310;"),
+    (["strip", "honeycomb", "--set", "ko1=0.00001e-305"], "ko1: '0.00001e-305' underflows"),
     (["bands", "triangular", "--set", "=1"], "'' is not a parameter name"),
     (["bands", "triangular", "--set", "ko=0.5", "--set", "ko=0.7"], "--set ko is given twice"),
     (["strip", "honeycomb", "--set", "ko1=1", "--set", "ko1=1"], "--set ko1 is given twice"),
@@ -53,25 +56,91 @@ def test_accepted_numbers_are_the_decimal_floats():
     assert cli._parse_sets(["k=1", "ko=-.5", "k1=+2.", "k2=1e-3", "ko2=-0.0"]) == {
         "k": 1.0, "ko": -0.5, "k1": 2.0, "k2": 1e-3, "ko2": 0.0}
     assert np.signbit(cli._parse_sets(["ko=-0.0"])["ko"])
+    # a zero written with any exponent is zero, not an underflow; the smallest normal passes
+    assert cli._parse_sets(["k=0e-400", "ko=-0.000e-999", "k1=2.2250738585072014e-308"]) == {
+        "k": 0.0, "ko": 0.0, "k1": np.finfo(float).tiny}
 
 
 @pytest.mark.parametrize("command", ["bands", "strip"])
-def test_unwritable_output_is_one_line_naming_the_path_before_any_work(command, capsys, monkeypatch):
+def test_unwritable_output_is_one_line_naming_the_path_before_any_work(command, tmp_path, capsys, monkeypatch):
     import subprocess
     import sys
 
+    # a folder that cannot exist, whatever else runs on the machine: a fixed path such as
+    # /nonexistent is shared by every process (xdist workers, a user's `oddbands check --report
+    # /nonexistent/r.md`), and once any of them created it this test saw its own bug report
+    out = tmp_path / "missing" / "x.nc"
+    line = f"oddbands: cannot write {out}: directory {out.parent} does not exist"
     # before computing: the spectrum is never reached
     monkeypatch.setattr(cli, "bands", lambda *a, **k: pytest.fail("computed before checking --out"))
-    with pytest.raises(SystemExit, match=r"^oddbands: cannot write /nonexistent/x\.nc: directory /nonexistent "
-                                         r"does not exist$"):
-        cli.main([command, "triangular", "--n", "5", "--out", "/nonexistent/x.nc"])
+    with pytest.raises(SystemExit) as info:
+        cli.main([command, "triangular", "--n", "5", "--out", str(out)])
+    assert info.value.code == line
     # as a user sees it: one line on stderr, exit status 1, no traceback
     res = subprocess.run([sys.executable, "-m", "oddbands.cli", command, "triangular", "--n", "5",
-                          "--out", "/nonexistent/x.nc"], capture_output=True, text=True,
+                          "--out", str(out)], capture_output=True, text=True,
                          cwd=Path(__file__).resolve().parents[1])
     assert res.returncode == 1 and res.stdout == ""
-    assert res.stderr.strip().splitlines() == ["oddbands: cannot write /nonexistent/x.nc: directory /nonexistent "
-                                               "does not exist"]
+    assert res.stderr.strip().splitlines() == [line]
+    assert sorted(tmp_path.iterdir()) == []  # and no folder was created for it
+
+
+def _no_work(monkeypatch):
+    """Make computing anything fail the test (the spectrum, the claims)."""
+    from oddbands import checks
+
+    monkeypatch.setattr(cli, "bands", lambda *a, **k: pytest.fail("computed before checking the output"))
+    monkeypatch.setattr(checks, "check", lambda *a, **k: pytest.fail("checked before checking --report"))
+
+
+@pytest.mark.parametrize("argv", [
+    ["bands", "triangular", "--n", "5", "--out", "{file}/x.nc"],
+    ["strip", "honeycomb", "--n", "5", "--out", "{file}/x.nc"],
+    ["bands", "triangular", "--n", "5", "--out", "{file}/deeper/x.nc"],
+    ["check", "--only", "ep_line", "--report", "{file}/r.md"],
+])
+def test_output_below_a_file_says_the_file_is_not_a_directory(argv, tmp_path, monkeypatch):
+    # /etc/passwd/x.nc: "directory /etc/passwd does not exist" would be false, it exists (as a file)
+    f = tmp_path / "a_file"
+    f.write_text("")
+    _no_work(monkeypatch)
+    argv = [a.format(file=f) for a in argv]
+    with pytest.raises(SystemExit) as info:
+        cli.main(argv)
+    assert info.value.code == f"oddbands: cannot write {argv[-1]}: {f} is not a directory"
+
+
+@pytest.mark.parametrize("argv, option", [
+    (["bands", "triangular", "--n", "5", "--out", ""], "--out"),
+    (["strip", "honeycomb", "--n", "5", "--out", ""], "--out"),
+    (["bands", "triangular", "--n", "5", "--out", "  "], "--out"),
+    (["check", "--only", "ep_line", "--report", ""], "--report"),
+    (["reproduce", "--only", "fig1", "--out", ""], "--out"),
+])
+def test_an_empty_output_name_is_an_error_not_ignored(argv, option, monkeypatch, capsys):
+    # `--out ""` used to print the table as if no --out had been given
+    _no_work(monkeypatch)
+    with pytest.raises(SystemExit) as info:
+        cli.main(argv)
+    assert info.value.code == f"oddbands: {option} {argv[-1]!r} is empty: give a {'folder' if argv[0] == 'reproduce' else 'file name'}"
+    assert capsys.readouterr().out == ""
+
+
+def test_check_report_in_a_missing_folder_is_refused_like_bands_out(tmp_path, monkeypatch):
+    # `check --report` used to create the missing folders that `bands --out` refuses
+    _no_work(monkeypatch)
+    report = tmp_path / "missing" / "r.md"
+    with pytest.raises(SystemExit) as info:
+        cli.main(["check", "--only", "ep_line", "--report", str(report)])
+    assert info.value.code == f"oddbands: cannot write {report}: directory {report.parent} does not exist"
+    assert sorted(tmp_path.iterdir()) == []
+
+
+def test_check_writes_its_default_report_creating_figures(tmp_path, monkeypatch, capsys):
+    # the default location, named by no one, is created (as `reproduce` creates figures/)
+    monkeypatch.chdir(tmp_path)
+    assert cli.main(["check", "--only", "ep_line"]) == 0
+    assert (tmp_path / cli.DEFAULT_REPORT).read_text().startswith("#")
 
 
 def test_output_that_is_a_directory_is_refused(tmp_path):
