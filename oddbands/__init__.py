@@ -93,6 +93,14 @@ def _is_submodule(name):
     return _util.find_spec(f"{__name__}.{name}") is not None
 
 
+def _import_probe():
+    """True when ``__getattr__`` is called by the import system's ``hasattr`` check of a
+    ``from oddbands import name`` (``importlib._bootstrap._handle_fromlist``), which the
+    statement follows with its own lookup: warning on both warned twice for one use."""
+    caller = _sys._getframe(2).f_code
+    return caller.co_name == "_handle_fromlist" and "importlib" in caller.co_filename
+
+
 def __getattr__(name):
     mod = _FRONT.get(name)
     if mod is not None:
@@ -100,6 +108,8 @@ def __getattr__(name):
         globals()[name] = value  # later lookups skip this function
         return value
     mod = _DEPRECATED.get(name)
+    if mod is not None and _import_probe():  # from oddbands import name: the probe before the real lookup
+        return getattr(_import_module(f".{mod}", __name__), name)
     if mod is not None:  # not cached: every top-level use warns
         _warnings.warn(f"oddbands.{name} is deprecated; use oddbands.{mod}.{name}", DeprecationWarning,
                        stacklevel=2)

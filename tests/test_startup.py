@@ -66,6 +66,18 @@ def test_every_deprecated_name_warns_naming_its_home_and_is_the_same_object(name
     assert name not in dir(ob) and name not in ob.__all__
 
 
+@pytest.mark.parametrize("name", ["run", "ParameterError", "Strip"])
+def test_from_import_of_a_deprecated_name_warns_once(name):
+    # `from oddbands import run` looks the name up twice (the import system's hasattr probe,
+    # then the statement's own getattr): one statement, one warning, pointing at the statement
+    ns = {}
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        exec(compile(f"from oddbands import {name}", "user_code.py", "exec"), ns)
+    assert [(w.category, w.filename) for w in caught] == [(DeprecationWarning, "user_code.py")]
+    assert ns[name] is getattr(importlib.import_module(f"oddbands.{ob._DEPRECATED[name]}"), name)
+
+
 def test_every_submodule_is_an_attribute_by_the_generic_rule():
     names = _submodule_names()
     assert {"spectra", "moduli", "storage", "dynamics", "exceptional", "checks", "edges"} <= set(names)
