@@ -158,6 +158,44 @@ def _restore(out, lattice, originals, c, L, rates, lengths):
     return out
 
 
+def _coordinate_factor(name, lattice, c, L):
+    """The factor that takes a value of the search coordinate ``name`` from scaled units
+    back to the caller's: ``c`` for a lattice constant, ``1/L`` for a wavevector component
+    or path coordinate, 1 otherwise. The wrapper divides inputs by it (``region``) and
+    multiplies outputs by it (variables, ``bracket``, ``region``, ``rejected``)."""
+    if name in lattice.parameters:
+        return c
+    if name in ("s", "qx", "qy"):
+        return 1 / L
+    return 1.0
+
+
+def _restore_search_attrs(attrs, names, lattice, c, L):
+    """Put the parameter- and wavevector-valued attrs of a :func:`find_exceptional_points`
+    result back in the caller's units (in place): ``bracket``, the ``region`` box, each
+    candidate of ``rejected`` (its coordinates by name, or its 2-D ``seed``) and the fixed
+    wavevector ``q``. (``fixed`` is restored with ``parameters`` by :func:`_restore`.)"""
+    back = [_coordinate_factor(n, lattice, c, L) for n in names]
+    if len(names) == 1 and "bracket" in attrs:
+        attrs["bracket"] = [float(x) * back[0] for x in attrs["bracket"]]
+    if isinstance(attrs.get("region"), str) and attrs["region"] != "zone":
+        box = json.loads(attrs["region"])
+        attrs["region"] = json.dumps([[float(x) * f for x in side] for side, f in zip(box, back)])
+    if isinstance(attrs.get("rejected"), str):
+        rows = []
+        for row in json.loads(attrs["rejected"]):
+            row = dict(row)
+            for n, f in zip(names, back):
+                if isinstance(row.get(n), (int, float)):
+                    row[n] = float(row[n]) * f
+            if isinstance(row.get("seed"), list):
+                row["seed"] = [float(x) * f for x, f in zip(row["seed"], back)]
+            rows.append(row)
+        attrs["rejected"] = json.dumps(rows)
+    if "q" in attrs and L != 1:
+        attrs["q"] = [float(x) / L for x in attrs["q"]]
+
+
 def _scale_varied(arguments, lattice, c, L, local):
     """For ``vary_param_rates``: the varied names (``over``), their units in ``local`` (rates
     of a varied parameter; lengths of a wavevector or path coordinate), and ``region``
@@ -169,17 +207,14 @@ def _scale_varied(arguments, lattice, c, L, local):
     lengths, scaled_box = (), []
     for k, name in enumerate(names):
         if name in lattice.parameters:
-            factor = 1 / c
             local[name] = 1
             if len(names) == 1:
                 local["value"] = 1
         elif name in ("s", "qx", "qy"):
-            factor = L
             lengths += (name,) + (("value",) if len(names) == 1 else ())
-        else:
-            factor = 1.0
         if boxes is not None:
             lo, hi = bracket_numbers(boxes[k], f"region for {name!r}")
+            factor = 1 / _coordinate_factor(name, lattice, c, L)
             scaled_box.append((lo * factor, hi * factor))
     if boxes is not None:
         arguments["region"] = scaled_box[0] if len(names) == 1 else tuple(scaled_box)
@@ -239,9 +274,8 @@ def scale_free(rates=None, *, vary_param_rates=False):
                 lengths, names, boxes = _scale_varied(bound.arguments, lattice, c, L, local)
             out = func(*bound.args, **bound.kwargs)
             out = _restore(out, lattice, params, c, L, local, lengths)
-            if boxes is not None and len(names) == 1 and "bracket" in getattr(out, "attrs", {}):
-                back = c if names[0] in lattice.parameters else 1 / L if names[0] in ("s", "qx", "qy") else 1.0
-                out.attrs["bracket"] = [float(x) * back for x in out.attrs["bracket"]]
+            if vary_param_rates and isinstance(out, xr.Dataset):
+                _restore_search_attrs(out.attrs, names, lattice, c, L)
             if isinstance(out, (xr.Dataset, xr.DataArray)) and "lattice" in out.attrs:
                 out.attrs["lattice"] = lattice.name
             return out

@@ -1,4 +1,6 @@
 """Exceptional points: discriminant, classification, location, thresholds, charge, bands."""
+import json
+
 import mpmath
 import numpy as np
 import pytest
@@ -535,3 +537,54 @@ def test_a_bad_bracket_is_a_parameter_error_naming_it(region):
 def test_a_bad_box_is_a_parameter_error_naming_it(region):
     with pytest.raises(ParameterError, match="region"):
         ob.find_exceptional_points(RECT, ("qx", "qy"), region=region, **RECT_P)
+
+
+# -- scanned values and the units of the result's attrs -------------------------------------
+Q_REJECT = [2.142008554284189, -3.6382222214810502]  # a q where the pair's splitting exponent is 0.558
+
+
+@pytest.mark.parametrize("over, region, given", [
+    ("ko", (-1.0, 1.0), {"k": 1.0, "ko": 0.3}),
+    ("k", (0.5, 2.0), {"k": 1.0, "ko": 0.3}),
+])
+def test_a_value_given_for_the_scanned_constant_is_refused_naming_it(over, region, given):
+    # the scan replaces it: ko=0.3 used to be ignored without a word
+    with pytest.raises(ParameterError, match=rf"{over}={given[over]!r}: '{over}' is scanned"):
+        ob.find_exceptional_points(TRI, over, q=Q_REJECT, region=region, **given)
+    with pytest.raises(ParameterError, match=r"'ko2A' is scanned"):
+        ob.find_exceptional_points(staggered_honeycomb(), ("ko2A", "ko2B"), q=[0.3, 0.2],
+                                   region=((-1, 1), (-1, 1)), **{**STAG, "ko2A": 0.1})
+
+
+@pytest.mark.parametrize("k", [2.0**-10, 1e-3, 3e-7])
+def test_rejected_candidates_are_in_the_callers_units(k):
+    # D(c k) = c D(k), so the scan at (k, region) is the scan at (k / c, region / c) with every
+    # constant-valued output times c. The reference is the unscaled call at k / c (c the power
+    # of two the wrapper picks, so both see the same numbers): rejected was left c times too
+    # large (1024x at k = 1e-3)
+    c = 2.0 ** np.floor(np.log2(k))
+    got = ob.find_exceptional_points(TRI, "ko", q=Q_REJECT, region=(-1.0, 1.0), k=k)
+    ref = ob.find_exceptional_points(TRI, "ko", q=Q_REJECT, region=(-1.0 / c, 1.0 / c), k=k / c)
+    rej, rej_ref = json.loads(got.attrs["rejected"]), json.loads(ref.attrs["rejected"])
+    assert rej_ref  # at these k the bracket's candidates fail certification: something to compare
+    assert [r["reason"] for r in rej] == [r["reason"] for r in rej_ref]
+    assert [r["ko"] for r in rej] == [r["ko"] * c for r in rej_ref]
+    assert all(-1.0 <= r["ko"] <= 1.0 for r in rej)  # inside the bracket the caller gave
+    assert got.attrs["bracket"] == [-1.0, 1.0]
+    np.testing.assert_array_equal(got.ko.values, ref.ko.values * c)
+
+
+def test_every_search_attr_is_restored_by_its_coordinates_units():
+    # a 2-D result's box, seeds and fixed q, in scaled units, back in the caller's: constants
+    # times c, wavevector components and the fixed q divided by L
+    from oddbands._scale import _restore_search_attrs
+
+    lat = staggered_honeycomb()
+    attrs = {"region": json.dumps([[-1.0, 1.0], [0.5, 2.0]]), "q": [0.5, 4.0],
+             "rejected": json.dumps([{"seed": [0.25, 1.5], "reason": "Newton did not converge"},
+                                     {"qx": 0.5, "ko2A": 3.0, "reason": "diabolic"}])}
+    _restore_search_attrs(attrs, ("qx", "ko2A"), lat, 8.0, 4.0)
+    assert json.loads(attrs["region"]) == [[-0.25, 0.25], [4.0, 16.0]]
+    assert attrs["q"] == [0.125, 1.0]
+    assert json.loads(attrs["rejected"]) == [{"seed": [0.0625, 12.0], "reason": "Newton did not converge"},
+                                             {"qx": 0.125, "ko2A": 24.0, "reason": "diabolic"}]

@@ -11,12 +11,24 @@ import warnings
 
 from .._scale import scale_free
 from ..lattice import Lattice
+from ..validation import ParameterError
 from .polynomial import real_characteristic_polynomial
 from .plane import _find_2d
 from .results import CodimensionWarning, _ep_dataset
 from .scan import _find_1d
 
 __all__ = ["find_exceptional_points"]
+
+
+def _refuse_scanned_values(over, params):
+    """A value given for a coordinate that is being scanned would be silently replaced by
+    the scan (``over="ko", ko=0.3``): refuse it, naming it."""
+    names = (over,) if isinstance(over, str) else tuple(over)
+    both = [n for n in names if isinstance(n, str) and n in params]
+    if both:
+        given = ", ".join(f"{n}={params[n]!r}" for n in both)
+        raise ParameterError(f"{given}: {' and '.join(repr(n) for n in both)} is scanned (over={over!r}), so its "
+                             f"value comes from region; do not also pass it")
 
 
 @scale_free({"eigenvalue": 1}, vary_param_rates=True)
@@ -80,6 +92,7 @@ def find_exceptional_points(lattice: Lattice, over, q=None, region=None, *, n_sc
         ``real_characteristic_polynomial``, ``rejected``, ``message``.
     """
     from ..inertia import needs_mass
+    _refuse_scanned_values(over, params)
     if over != "mass":  # varying the mass needs no mass=; varying gamma does
         needs_mass("find_exceptional_points", mass, {**params, "gamma": 0} if over == "gamma" else params)
     if mass is not None or over == "mass":
