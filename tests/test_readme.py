@@ -135,3 +135,55 @@ def test_architecture_names_every_public_module():
         if not re.search(rf"`{name}/?`|\b{name}/?[ ,]", doc):
             missing.append(name)
     assert not missing, f"docs/ARCHITECTURE.md does not place these modules: {missing}"
+
+
+def _architecture_layers():
+    """The diagram of docs/ARCHITECTURE.md as {module: layer index} (0 = ground floor)."""
+    doc = (ROOT / "docs" / "ARCHITECTURE.md").read_text()
+    block = doc.split("## The layers")[1].split("```")[1]
+    layers, current = [], []
+    for line in block.strip().splitlines():
+        left = re.split(r"\s{2,}", line.strip())[0]  # the module column; the job is to its right
+        if left == "│":  # the arrow between two layers
+            layers.append(current)
+            current = []
+            continue
+        current += [n.strip() for n in left.split(",") if n.strip()]
+    layers.append(current)
+    return {n.rstrip("/").replace("/", "."): i for i, names in enumerate(layers) for n in names}
+
+
+def test_architecture_layers_match_the_module_level_imports():
+    # "at module level a module imports only from layers above it (or its own)": checked on
+    # the code, so the diagram cannot drift from it
+    import ast
+
+    layer = _architecture_layers()
+    package = ROOT / "oddbands"
+
+    def placed(dotted):
+        # a module, else its subpackage (dynamics.stepper -> dynamics), else None (a shim)
+        while dotted and dotted not in layer:
+            dotted = dotted.rpartition(".")[0]
+        return dotted or None
+
+    wrong = []
+    for path in sorted(package.rglob("*.py")):
+        parts = list(path.relative_to(package).with_suffix("").parts)
+        is_init = parts[-1] == "__init__"
+        name = ".".join(parts[:-1] if is_init else parts)
+        home = placed(name)
+        if home is None:
+            continue
+        pkg = parts[:-1]
+        for node in ast.parse(path.read_text()).body:
+            if not isinstance(node, ast.ImportFrom) or not node.level:
+                continue
+            base = pkg[:len(pkg) - (node.level - 1)]
+            targets = [".".join(base + [node.module])] if node.module else [".".join(base + [a.name]) for a in node.names]
+            for t in targets:
+                there = placed(t)
+                if there is not None and layer[there] > layer[home]:
+                    wrong.append(f"{name} imports {t} (layer {layer[there]} below {layer[home]})")
+    assert not wrong, wrong
+    assert {"conventions", "lattice", "spectra", "strips", "exceptional", "evaluator.bloch", "cli"} <= set(layer)
