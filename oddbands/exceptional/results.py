@@ -13,7 +13,7 @@ import xarray as xr
 
 from .. import conventions
 from .._layout import range_coordinate
-from .discriminant import real_characteristic_polynomial
+from .polynomial import real_characteristic_polynomial
 
 __all__ = ["CodimensionWarning", "ConvergenceWarning"]
 
