@@ -146,6 +146,27 @@ def condition_2x2(D):
     return kappa, kg
 
 
+def condition_numbers(lam, V):
+    r"""κ_i and κ_i g_i of eigenvalues ``lam`` (N, m) with right vectors ``V`` (N, m, m).
+
+    :math:`\kappa_i = \|v_i\|\|w_i\|`, the left vectors :math:`w_i` the rows of
+    :math:`V^{-1}` (so :math:`w_i v_i = 1`); :math:`g_i = \min_{j\ne i}|\lambda_i-\lambda_j|`.
+    κ is infinite where V is singular (an EP to machine precision), and κg is then 0 (the
+    square-root regime of :func:`_cap` takes over).
+    """
+    try:
+        W = np.linalg.inv(V)
+        kap = np.linalg.norm(V, axis=-2) * np.linalg.norm(W, axis=-1)
+    except np.linalg.LinAlgError:
+        kap = np.full(lam.shape, np.inf)
+    kap = np.where(np.isfinite(kap), kap, np.inf)
+    m = lam.shape[-1]
+    diff = np.abs(lam[..., :, None] - lam[..., None, :])
+    diff[..., np.arange(m), np.arange(m)] = np.inf
+    gap = diff.min(axis=-1)
+    return kap, np.where(np.isfinite(kap), kap * gap, 0.0)
+
+
 def _general_bound(D, lam, eta):
     r"""Bound (N, m) of the given eigenvalues ``lam`` of ``D`` (N, m, m) from a fresh eig.
 
@@ -157,17 +178,7 @@ def _general_bound(D, lam, eta):
     value happens to be nearest).
     """
     ev, V = np.linalg.eig(D)
-    try:
-        W = np.linalg.inv(V)  # rows: left vectors with W V = 1
-        kap = np.linalg.norm(V, axis=-2) * np.linalg.norm(W, axis=-1)
-    except np.linalg.LinAlgError:
-        kap = np.full(ev.shape, np.inf)
-    kap = np.where(np.isfinite(kap), kap, np.inf)
-    m = ev.shape[-1]
-    diff = np.abs(ev[..., :, None] - ev[..., None, :])
-    diff[..., np.arange(m), np.arange(m)] = np.inf
-    gap = diff.min(axis=-1)
-    kg = np.where(np.isfinite(kap), kap * gap, 0.0)
+    kap, kg = condition_numbers(ev, V)
     dist = np.abs(lam[..., :, None] - ev[..., None, :])  # (N, given, fresh)
     d = dist.min(axis=-1)
     near = dist <= (2 * d + 4 * eta)[..., None]

@@ -240,22 +240,11 @@ def _bound(lam, V, eta):
     :math:`\kappa_i = \|v_i\|\|w_i\|` with the left vectors the rows of :math:`V^{-1}`,
     :math:`g_i` the gap, a cluster within 4η bounded by its worst member, then
     ``accuracy._cap`` (κη, or the square-root regime near an EP)."""
-    from .accuracy import _cap
+    from .accuracy import _cap, condition_numbers
 
-    # TODO(lead): the κ-and-gap lines below repeat accuracy._general_bound's; accuracy should
-    # expose them (e.g. accuracy.condition_numbers(lam, V) -> (kappa, kappa_gap)) and both call it
-    try:
-        W = np.linalg.inv(V)
-        kap = np.linalg.norm(V, axis=-2) * np.linalg.norm(W, axis=-1)
-    except np.linalg.LinAlgError:
-        kap = np.full(lam.shape, np.inf)
-    kap = np.where(np.isfinite(kap), kap, np.inf)
-    m = lam.shape[-1]
+    kap, kg = condition_numbers(lam, V)
     diff = np.abs(lam[..., :, None] - lam[..., None, :])
-    near = diff <= 4 * eta[..., None]
-    diff[..., np.arange(m), np.arange(m)] = np.inf
-    gap = diff.min(axis=-1)
-    kg = np.where(np.isfinite(kap), kap * gap, 0.0)
+    near = diff <= 4 * eta[..., None]  # a cluster (the diagonal included) is bounded by its worst member
     kappa = np.where(near, kap[..., None, :], 0.0).max(axis=-1)
     kgap = np.where(near, kg[..., None, :], 0.0).max(axis=-1)
     return _cap(kappa, kgap, eta)
