@@ -20,7 +20,7 @@ from .plotting import plot_bands
 from .spectra import bands
 
 
-def bands_triangular(out: Path, fast=False):
+def bands_triangular(out: Path, *, fast=False):
     """Γ–M–K–Γ bands of the triangular lattice at k^o/k = 0.5 (k = 1, γ = 1).
 
     Resolution: 120 points (fast) or 600; the closed-form 2x2 eigenvalues are exact to
@@ -39,7 +39,7 @@ def bands_triangular(out: Path, fast=False):
     return finish(fig, out, "bands_triangular", ds)
 
 
-def derivation_checks(out: Path, fast=False):
+def derivation_checks(out: Path, *, fast=False):
     """The derivation-check report of the paper's printed claims (Markdown + JSON)."""
     from . import checks
 

@@ -16,7 +16,7 @@ from .library import triangular
 from .moduli import moduli_function
 
 
-def fig4a(out: Path, fast=False):
+def fig4a(out: Path, *, fast=False):
     """Phase diagram of the overdamped isotropic odd solid in the (K^o, A)/(B/2) plane at
     μ/(B/2) = 1, with the exceptional-point and instability lines and the line the
     triangular lattice traces as k^o/k varies (its moduli from Cauchy–Born).
@@ -50,7 +50,7 @@ def fig4a(out: Path, fast=False):
     return finish(fig, out, "fig4a", pd.assign(triangular_Ko=("r", tri_K), triangular_A=("r", tri_A)).assign_coords(r=r))
 
 
-def fig4c(out: Path, fast=False):
+def fig4c(out: Path, *, fast=False):
     """Eigenmode trajectories in shear space (S1 = u², S2 = u³) for the triangular lattice's
     continuum moduli below (k^o = 0), at (k^o/k = 1/√3) and above (k^o/k = 3) the
     exceptional point (q = 1/a along x, γ = 1 so η = nγ/V and times are in γ/k), over three
@@ -127,7 +127,7 @@ def _fig3_wave(fast):
     return K, q, xs.shape, pts, t, plane_wave(K, q, t=t, x=pts, amplitude=0.06).assign_attrs(period=period)
 
 
-def fig3(out: Path, fast=False):
+def fig3(out: Path, *, fast=False):
     """An overdamped odd elastic plane wave (K^o = 1 >> B = μ = 0.02, A = 0, q along x,
     wavelength 1, η = 1): (a) the deformed mesh with strain ellipses; (b) the strain and the
     stress of one material patch in shear space over a period (time by colour *and* by the
@@ -202,7 +202,7 @@ def _draw_mesh(ax, pts, shape, disp, grad):
     ax.set_xticks([]), ax.set_yticks([])
 
 
-def fig3_animation(out: Path, fast=False):
+def fig3_animation(out: Path, *, fast=False):
     """A GIF of the Fig. 3 wave over one period (8 or 40 frames)."""
     import matplotlib.pyplot as plt
     from matplotlib.animation import FuncAnimation, PillowWriter

@@ -18,7 +18,7 @@ from .plotting import plot_bands
 from .spectra import bands
 
 
-def fig4b(out: Path, fast=False):
+def fig4b(out: Path, *, fast=False):
     """Threshold r_c = |k^o/k| for waves along Γ–M–K–Γ of the triangular lattice, with an
     inset map of the zone where waves propagate at k^o/k = 0.5 (dashed line).
 
@@ -50,7 +50,7 @@ def fig4b(out: Path, fast=False):
     return finish(fig, out, "fig4b", data)
 
 
-def fig2c(out: Path, fast=False):
+def fig2c(out: Path, *, fast=False):
     """Poisson ratio ν and odd ratio ν^o against the activity |2K^o/B| (Fig. 2c): continuum
     curves (Methods Eqs. Pois, Oddrat with the Cauchy–Born moduli of the Fig. 2 honeycomb,
     k1 = 9.6, k2 = 0.4, k1^o = -6 k2^o) and static uniaxial compressions of open samples
@@ -140,7 +140,7 @@ def _fig2_family(t):
     return dict(k1=9.6, k2=0.4, ko1=float(t), ko2=-float(t) / 6)
 
 
-def strip_bands_fig2(out: Path, fast=False):
+def strip_bands_fig2(out: Path, *, fast=False):
     """Zigzag strip of the Fig. 2 honeycomb (width 16 cells, 10 fast; free edges): Re ω and Im ω
     against q_par below, at and above its edge threshold k1^o = t* (from
     :func:`oddbands.edge_threshold` at that width), coloured by the edge weight (fraction
@@ -191,7 +191,7 @@ def _staggered_honeycomb():
     return Lattice(base.vectors, base.sites, bonds, name="honeycomb-staggered")
 
 
-def skin_effect(out: Path, fast=False):
+def skin_effect(out: Path, *, fast=False):
     """Non-Hermitian skin effect of a zigzag strip (width 1) of the staggered honeycomb
     (k1 = 1, k1^o = 0.2, k2 = 0.3 on both NNN sublattices, k2^o = 0.4 on A, -0.3 on B: no
     inversion centre). Left: the periodic spectrum D(θ) (lines) and the open-boundary
@@ -244,7 +244,7 @@ def _inertial_cases(fast):
              act, r"activity $k_1^o/k_1$ ($k_2^o = -k_1^o/6$)", r"inertia number $mk_1/\gamma^2$")]
 
 
-def inertial_phases(out: Path, fast=False):
+def inertial_phases(out: Path, *, fast=False):
     """Inertial phase diagram: overdamped / underdamped / growing over activity and the
     inertia number m k/γ² (both dimensionless), for the triangular lattice and the Fig. 2
     honeycomb (uniform m, γ = 1).
@@ -275,7 +275,7 @@ def inertial_phases(out: Path, fast=False):
     return finish(fig, out, "inertial_phases", xr.concat(parts, dim="lattice", combine_attrs="drop"))
 
 
-def bands_inertial(out: Path, fast=False):
+def bands_inertial(out: Path, *, fast=False):
     """Γ–M–K–Γ bands of the triangular lattice at k^o/k = 0.5 (k = 1, γ = 1): overdamped
     (m = 0, ω = -iλ/γ) next to inertial (m = 0.5, ω = is, below the growth threshold
     m_c = 0.889, from oddbands.inertial_stability). Frequencies in units of k/γ. 120 (fast) or 600 path points, exact per
@@ -323,7 +323,7 @@ def generic_two_site():
 GENERIC_PARAMS = dict(kd1=1.0, kod1=0.3, kd2=0.5, kod2=-0.2, kd3=0.7, kod3=0.1, ka=0.4, koa=0.6)
 
 
-def ep_generic(out: Path, fast=False):
+def ep_generic(out: Path, *, fast=False):
     """EPs of a generic two-site lattice in the (qx, qy) zone with their charges, and the
     per-eigenvalue error bound on the bands along a line through one of them.
 

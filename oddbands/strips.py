@@ -200,7 +200,7 @@ def _to_site(s, q, D):
     return np.conj(ph)[:, :, None] * D * ph[:, None, :]
 
 
-def strip_eigvals(s: Strip, q_par, fast=True, **params):
+def strip_eigvals(s: Strip, q_par, *, fast=True, **params):
     """Eigenvalues of D(q_par), unsorted, shape (N, m): the real form where it exists."""
     q = _q_par(q_par)
     D = strip_matrix(s, q, **params)
