@@ -4,7 +4,10 @@ netCDF has no complex type. A complex variable ``x`` with dims ``(..., band)`` i
 as a real variable with one more trailing dim ``reim`` of length 2 (``reim = 0`` the real
 part, ``1`` the imaginary part) and the attribute ``oddbands_complex = 1``; :func:`load`
 undoes this. The file is plain netCDF-3 (the scipy engine, no extra dependency), readable
-by any netCDF tool. Boolean variables are stored as int8 with ``oddbands_bool = 1``.
+by any netCDF tool. Boolean variables are stored as int8 with ``oddbands_bool = 1``; every
+variable records its dtype (``oddbands_dtype``: int64 coords narrowed to int32, or to
+float64 when they exceed it, text as characters) and boolean attributes their names
+(``oddbands_bool_attrs``), so that :func:`load` gives back the same dtypes.
 
 Every file is written atomically (:mod:`oddbands._atomic`: a temporary file in the same
 directory, fsync, rename), so an interrupted or failed save leaves either the previous file
@@ -47,6 +50,16 @@ _RESERVED_ATTRS = {"oddbands_format", _CHECKSUM, "mode", "filename", "fp", "vers
                    "maskandscale", "_attributes", "_dims", "_recs", "_recsize"}
 
 
+def _narrow(name, values):
+    """Integers in a type netCDF-3 holds exactly (it has no 64-bit or unsigned 32-bit ones)."""
+    if values.size == 0 or (values.min() >= -2**31 and values.max() < 2**31):
+        return values.astype(np.int32)
+    if values.min() >= -2**53 and values.max() <= 2**53:
+        return values.astype(np.float64)  # exact: every integer up to 2**53 is a double
+    raise ValueError(f"variable {name!r} holds integers beyond ±2**53, which netCDF-3 cannot store "
+                     "exactly; save them as text or split them")
+
+
 def _encode(ds: xr.Dataset) -> xr.Dataset:
     clash = sorted(set(ds.attrs) & _RESERVED_ATTRS)
     if clash:
@@ -54,16 +67,24 @@ def _encode(ds: xr.Dataset) -> xr.Dataset:
     out = ds.copy()
     for name in list(out.variables):
         var = out[name]
+        # the dtype the file cannot keep (int64 -> int32, <U -> char, bool -> int8) is recorded
+        # and restored by load, so that a round trip gives back the same dtypes
+        attrs = dict(var.attrs, oddbands_dtype=var.dtype.str)
         if np.iscomplexobj(var.values):
             parts = np.stack([var.values.real, var.values.imag], axis=-1)
-            attrs = dict(var.attrs, oddbands_complex=1)
             out = out.drop_vars(name)
-            out[name] = xr.Variable(var.dims + ("reim",), parts, attrs)
+            out[name] = xr.Variable(var.dims + ("reim",), parts, dict(attrs, oddbands_complex=1))
         elif var.dtype == bool:
-            out[name] = xr.Variable(var.dims, var.values.astype(np.int8), dict(var.attrs, oddbands_bool=1))
-    for key, value in list(out.attrs.items()):
-        if isinstance(value, (bool, np.bool_)):
-            out.attrs[key] = int(value)
+            out[name] = xr.Variable(var.dims, var.values.astype(np.int8), dict(attrs, oddbands_bool=1))
+        elif var.dtype.kind in "iu":
+            out[name] = xr.Variable(var.dims, _narrow(name, var.values), attrs)
+        else:
+            out[name] = xr.Variable(var.dims, var.values, attrs)
+    bool_attrs = [k for k, v in out.attrs.items() if isinstance(v, (bool, np.bool_))]
+    for key in bool_attrs:
+        out.attrs[key] = int(out.attrs[key])
+    if bool_attrs:
+        out.attrs["oddbands_bool_attrs"] = json.dumps(bool_attrs)
     return out
 
 
@@ -83,14 +104,21 @@ def _decode(ds: xr.Dataset) -> xr.Dataset:
     out = ds.copy()
     for name in list(out.variables):
         var = out[name]
+        attrs = {k: v for k, v in var.attrs.items() if k not in ("oddbands_complex", "oddbands_bool", "oddbands_dtype")}
+        dtype = var.attrs.get("oddbands_dtype")
         if var.attrs.get("oddbands_complex") == 1:
-            attrs = {k: v for k, v in var.attrs.items() if k != "oddbands_complex"}
-            values = _complex(var.values)
+            values, dims = _complex(var.values), var.dims[:-1]
             out = out.drop_vars(name)
-            out[name] = xr.Variable(var.dims[:-1], values, attrs)
-        elif var.attrs.get("oddbands_bool") == 1:
-            attrs = {k: v for k, v in var.attrs.items() if k != "oddbands_bool"}
-            out[name] = xr.Variable(var.dims, var.values.astype(bool), attrs)
+        else:
+            values, dims = var.values, var.dims
+        if dtype is not None:
+            values = values.astype(np.dtype(dtype), copy=False)
+        elif var.attrs.get("oddbands_bool") == 1:  # files written before dtypes were recorded
+            values = values.astype(bool)
+        out[name] = xr.Variable(dims, values, attrs)
+    bool_attrs = json.loads(out.attrs.pop("oddbands_bool_attrs", "[]"))
+    for key in bool_attrs:
+        out.attrs[key] = bool(out.attrs[key])
     return out
 
 

@@ -2,6 +2,7 @@
 import json
 
 import numpy as np
+import pytest
 import xarray as xr
 
 import oddbands as ob
@@ -84,3 +85,24 @@ def test_json_round_trip_keeps_signed_zeros():
     back = storage.from_json(storage.to_json(xr.Dataset({"c": ("i", c), "r": ("i", x)})))
     np.testing.assert_array_equal(_bits(back.c.values), _bits(c))
     np.testing.assert_array_equal(_bits(back.r.values), _bits(x))
+
+
+def test_netcdf_round_trip_keeps_dtypes(tmp_path):
+    # netCDF-3 has no int64, no unicode arrays and no boolean attributes: each comes back as
+    # what it was saved as (int64 coords, <U text, bool attrs), and integers it cannot hold
+    # exactly are refused by name instead of failing inside the writer
+    ds = xr.Dataset({"a": ("x", np.array([1, 2**40], np.int64)), "s": ("x", np.array(["ab", "c"])),
+                     "u": ("x", np.array([3, 4], np.uint8))},
+                    coords={"x": np.array([0, 1], np.int64)}, attrs={"flag": True, "off": False})
+    storage.save(ds, tmp_path / "d.nc")
+    back = storage.load(tmp_path / "d.nc")
+    for name in ds.variables:
+        assert back[name].dtype == ds[name].dtype, name
+        np.testing.assert_array_equal(back[name].values, ds[name].values)
+    assert back.attrs["flag"] is True and back.attrs["off"] is False
+    b = ob.bands(ob.triangular(), "GMKG", 10, k=1.0, ko=0.5)
+    storage.save(b, tmp_path / "b.nc")
+    bb = storage.load(tmp_path / "b.nc")
+    assert {v: bb[v].dtype for v in b.variables} == {v: b[v].dtype for v in b.variables}
+    with pytest.raises(ValueError, match="'big' holds integers beyond"):
+        storage.save(xr.Dataset({"big": ("x", np.array([2**60]))}), tmp_path / "e.nc")
