@@ -267,6 +267,16 @@ def omega_from_eigenvalue(lam, gamma=1.0):
     return -1j * np.asarray(lam) / gamma
 
 
+def omega_into(lam, gamma, out=None):
+    r"""ω = -iλ/γ (item 4), as :func:`omega_from_eigenvalue`, written part by part, by a multiply with 1/γ:
+    :math:`(\mathrm{Im}\,\lambda/\gamma, -\mathrm{Re}\,\lambda/\gamma)`, no full-size temporaries."""
+    gi = 1.0 / float(gamma)
+    out = np.empty_like(lam) if out is None else out
+    np.multiply(lam.imag, gi, out=out.real)
+    np.multiply(lam.real, -gi, out=out.imag)
+    return out
+
+
 def sort_order(lam):
     """Indices that put eigenvalues in the band order of item 5.
 

@@ -49,8 +49,8 @@ from .lattice import Lattice
 from ._cache import cached
 from .symbolic import dynamical_matrix, parameter_symbol, qx, qy
 
-__all__ = ["closed_form_2x2", "closed_form_exprs", "eigenvalues_2x2", "inversion_permutation", "real_form",
-           "numeric_real_form", "kernel_source", "source_2x2", "bound_numpy", "HAVE_NUMBA"]
+__all__ = ["closed_form_exprs", "eigenvalues_2x2", "inversion_permutation", "real_form",
+           "kernel_source", "source_2x2", "bound_numpy", "HAVE_NUMBA"]
 
 # optional: a fused compiled kernel; the numpy path below is the fallback. Imported on the
 # first compiled sweep, not here: small calls never pay numba's ~0.3 s import.
@@ -395,21 +395,6 @@ def real_matrices(lattice: Lattice, q, params):
     from .evaluator import evaluator
 
     return evaluator(lattice).real_matrices(q, params)
-
-
-def numeric_real_form(lattice: Lattice):
-    """Lambdified real form ``f(qx, qy, *params) -> entries`` and the numeric S."""
-    from .evaluator.bloch import compiled_real_form
-
-    return compiled_real_form(lattice)
-
-
-def closed_form_2x2(lattice: Lattice):
-    """Lambdified ``(T, Disc, Det)`` of a one-site lattice's D(q), broadcasting, and the sympy
-    expressions (arguments sorted: ``qx, qy, *parameters``)."""
-    from .evaluator.bloch import compiled_closed_form
-
-    return compiled_closed_form(lattice)
 
 
 def _kernel(lattice: Lattice, parallel=True):  # noqa: FBT002 (the signature tests call positionally)

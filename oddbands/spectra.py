@@ -25,7 +25,8 @@ from . import conventions
 from .bz import bz_grid, bz_path
 from .lattice import Lattice
 from . import _layout
-from .evaluator.bloch import compiled_matrix, evaluator, omega_into
+from .conventions import omega_into
+from .evaluator.bloch import compiled_matrix, evaluator
 from ._scale import scale_free
 from .validation import check_parameters
 

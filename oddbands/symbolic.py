@@ -24,6 +24,7 @@ import sympy as sp
 from . import conventions
 from ._cache import cached
 from .lattice import Lattice
+from .validation import gauge_name
 
 __all__ = ["qx", "qy", "parameter_symbol", "dynamical_matrix", "translation_basis", "translation_basis_matrix"]
 
@@ -34,11 +35,6 @@ qx, qy = sp.symbols("qx qy", real=True)
 def parameter_symbol(name):
     """The real sympy symbol of a spring-constant name."""
     return sp.Symbol(name, real=True)
-
-
-def _check_gauge(gauge):
-    if gauge not in conventions.GAUGES:
-        raise ValueError(f"unknown gauge {gauge!r}; choose one of {conventions.GAUGES}")
 
 
 @cached(maxsize=128)
@@ -65,7 +61,7 @@ def dynamical_matrix(lattice: Lattice, gauge: str = conventions.DEFAULT_GAUGE) -
     >>> D[0, 1]
     4*ko*sin(qy/2)**2
     """
-    _check_gauge(gauge)
+    gauge_name(gauge)
 
     def factors(bond, a, b, d):
         phi = d if gauge == "site" else lattice.cell_vector(bond.cell)

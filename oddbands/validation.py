@@ -16,7 +16,7 @@ import math
 
 import numpy as np
 
-__all__ = ["ParameterError", "real_array", "check_parameters", "as_wavevectors", "bracket_numbers"]
+__all__ = ["ParameterError", "real_array", "check_parameters", "as_wavevectors", "bracket_numbers", "gauge_name"]
 
 
 class ParameterError(ValueError):
@@ -157,3 +157,12 @@ def as_wavevectors(q):
     if not _all_finite(arr):
         raise ValueError("wavevectors contain non-finite values")
     return arr
+
+
+def gauge_name(gauge, allowed=None):
+    """``gauge`` if it is one of ``allowed`` (default ``conventions.GAUGES``), else ValueError."""
+    if allowed is None:
+        from .conventions import GAUGES as allowed
+    if not isinstance(gauge, str) or gauge not in allowed:
+        raise ValueError(f"gauge must be one of {list(allowed)}, got {gauge!r}")
+    return gauge

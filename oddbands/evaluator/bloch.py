@@ -12,8 +12,8 @@ route its sweeps take:
 * ``"general"``: the lambdified complex D(q) itself.
 
 Everything compiled from sympy goes through this module: :func:`compiled_matrix` (D in
-either gauge, or the translation basis), :func:`compiled_real_form`,
-:func:`compiled_closed_form` and :func:`numba_kernel`. The functions here take validated
+either gauge, or the translation basis), :func:`compiled_real_form`
+and :func:`numba_kernel`. The functions here take validated
 float arrays (wavevectors (..., 2), parameters ``{name: array broadcastable}``): the
 public entry points validate once (:mod:`oddbands.validation`), inner loops call these
 directly.
@@ -29,10 +29,11 @@ import sympy as sp
 from .. import conventions, fast
 from .._cache import cached
 from ..lattice import Lattice
+from ..validation import gauge_name
 from ..symbolic import dynamical_matrix, parameter_symbol, qx, qy, translation_basis_matrix
 
-__all__ = ["BlochEvaluator", "evaluator", "compiled_matrix", "compiled_real_form", "compiled_closed_form",
-           "numba_kernel", "omega_into"]
+__all__ = ["BlochEvaluator", "evaluator", "compiled_matrix", "compiled_real_form",
+           "numba_kernel"]
 
 
 def _args(lattice):
@@ -84,12 +85,6 @@ def _lambdify(lattice, M, dtype=complex):
     return LambdifiedMatrix(sp.ImmutableMatrix(M), _args(lattice), tuple(lattice.parameters), func, dtype)
 
 
-def _gauge(gauge, allowed=conventions.GAUGES):
-    if not isinstance(gauge, str) or gauge not in allowed:
-        raise ValueError(f"gauge must be one of {list(allowed)}, got {gauge!r}")
-    return gauge
-
-
 def compiled_matrix(lattice: Lattice, gauge: str = conventions.DEFAULT_GAUGE):
     """D(q) of ``lattice`` in ``gauge`` (``"cell"``, ``"site"``; ``"translations"`` for
     :func:`oddbands.symbolic.translation_basis_matrix`) as a :class:`LambdifiedMatrix`.
@@ -97,7 +92,7 @@ def compiled_matrix(lattice: Lattice, gauge: str = conventions.DEFAULT_GAUGE):
     Built once per (lattice, gauge) however it is asked for (``compiled_matrix(lat)``,
     ``compiled_matrix(lat, "cell")`` and ``gauge="cell"`` are one cache entry: lambdifying
     a kagome D costs ~0.1 s)."""
-    return _compiled_matrix(lattice, _gauge(gauge, (*conventions.GAUGES, "translations")))
+    return _compiled_matrix(lattice, gauge_name(gauge, (*conventions.GAUGES, "translations")))
 
 
 @cached(maxsize=64)
@@ -116,14 +111,6 @@ def compiled_real_form(lattice: Lattice):
 
 
 @cached(maxsize=64)
-def compiled_closed_form(lattice: Lattice):
-    """``(f, exprs)``: ``f(qx, qy, *params) -> (T, Disc, Det)`` lambdified, broadcasting, and
-    the three sympy expressions."""
-    exprs = fast.closed_form_exprs(lattice)[:3]
-    return sp.lambdify(_args(lattice), list(exprs), modules="numpy", cse=True), exprs
-
-
-@cached(maxsize=64)
 def _module_2x2(lattice: Lattice):
     return fast.generated_module("2x2", lattice, lambda: fast.source_2x2(lattice))
 
@@ -137,16 +124,6 @@ def numba_kernel(lattice: Lattice, *, parallel=True):
     mod.prange = numba.prange
     fn = mod.kernel_parallel if parallel else mod.kernel_serial
     return numba.njit(parallel=bool(parallel), fastmath=False, cache=on_disk)(fn)
-
-
-def omega_into(lam, gamma, out=None):
-    r"""ω = -iλ/γ (``conventions`` item 4) written part by part, by a multiply with 1/γ:
-    :math:`(\mathrm{Im}\,\lambda/\gamma, -\mathrm{Re}\,\lambda/\gamma)`, no full-size temporaries."""
-    gi = 1.0 / float(gamma)
-    out = np.empty_like(lam) if out is None else out
-    np.multiply(lam.imag, gi, out=out.real)
-    np.multiply(lam.real, -gi, out=out.imag)
-    return out
 
 
 class BlochEvaluator:
@@ -168,7 +145,7 @@ class BlochEvaluator:
             path = "real form"
         else:
             path = "general"
-        fields = {"lattice": lattice, "gauge": _gauge(gauge), "path": path,
+        fields = {"lattice": lattice, "gauge": gauge_name(gauge), "path": path,
                   "names": tuple(lattice.parameters),  # computed by the lattice on every access
                   "key": fast.cache_key("2x2" if lattice.dim == 2 else "bloch", lattice),
                   # compiled kernels and the generated module, filled on first use (private):
@@ -290,7 +267,7 @@ class BlochEvaluator:
             if bnd is not None:
                 bnd[sl] = fast.bound_numpy(disc, b2, s)[:, None]
         if om is not None:
-            omega_into(out, gamma, om)
+            conventions.omega_into(out, gamma, om)
 
 
 _NOBOUND = np.empty((1, 2))
@@ -307,7 +284,7 @@ def evaluator(lattice: Lattice, gauge: str = conventions.DEFAULT_GAUGE) -> Bloch
     ValueError
         ``gauge`` not one of ``conventions.GAUGES``.
     """
-    return _evaluator(lattice, _gauge(gauge))
+    return _evaluator(lattice, gauge_name(gauge))
 
 
 @cached(maxsize=128)
