@@ -463,9 +463,9 @@ def plane_wave(K, q, *, mode=0, t=(0.0,), x=None, eta=1.0, amplitude=1.0):
     lam_m, v = lam[mode], V[:, mode]
     t = np.atleast_1d(np.asarray(t, float))
     x = np.zeros((1, 2)) if x is None else np.asarray(x, float).reshape(-1, 2)
-    phase = np.exp(1j * (x @ q))[None, :] * np.exp(-lam_m * t / eta)[:, None]  # (time, point)
+    phase = conventions.bloch_phase(q, x)[None, :] * np.exp(-lam_m * t / eta)[:, None]  # (time, point)
     disp = (amplitude * phase[..., None] * v).real
-    grad = (1j * amplitude * phase[..., None, None] * q[:, None] * v[None, :]).real  # u_ij = ∂_i u_j
+    grad = (conventions.BLOCH_SIGN * 1j * amplitude * phase[..., None, None] * q[:, None] * v[None, :]).real  # u_ij = ∂_i u_j
     stress = np.einsum("ijmn,tpmn->tpij", K, grad)
     return xr.Dataset(
         {"displacement": (("time", "point", "xy"), disp),

@@ -8,7 +8,6 @@ from .forces import LAWS, bond_constants, force_law, force_matrix, nonlinear_for
 from .geometry import (CELLS, LAYER_RTOL, Sample, SampleError, allowed_wavevectors, bloch_wave, check_displacement,
                        edge_sites, finite_sample, rectangular_supercell, wavevector, wavevector_index)
 
-_check_displacement = check_displacement  # the old private name, used by older callers
 
 __all__ = [
     "Sample", "SampleError", "finite_sample", "rectangular_supercell", "edge_sites",

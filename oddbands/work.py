@@ -329,5 +329,5 @@ def shear_cycle(s1, s2, *, reverse=False, n=1):
     :func:`oddbands.continuum.shear` (symmetric, so :math:`F = 1 + u`).
     """
     u = cont.cycle(cont.shear(s1, 0), cont.shear(0, s2), cont.shear(-s1, 0), cont.shear(0, -s2), n=n)
-    F = np.eye(2) + np.swapaxes(u, -1, -2)
+    F = cont.deformation_gradient(u)
     return F[::-1].copy() if reverse else F

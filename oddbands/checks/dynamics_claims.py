@@ -110,7 +110,7 @@ def _odd_stress(ko, u4):
     """Odd part of the real-space virial stress of the strained triangular lattice, τ components."""
     from ..work import _Cell
 
-    F = np.eye(2) + cont.gradient_from_tau(u4).T
+    F = cont.deformation_gradient(cont.gradient_from_tau(u4))
     out = []
     for k_o in (ko, 0.0):
         cell = _Cell(triangular(), {"k": 1.0, "ko": k_o})
@@ -384,7 +384,7 @@ def _verify_fig3_circle(printed):
     r, sense = 1e-3, np.sign(m["area23"])
 
     def F(s):
-        return np.eye(2) + cont.shear(r * np.cos(2 * np.pi * s), sense * r * np.sin(2 * np.pi * s)).T
+        return cont.deformation_gradient(cont.shear(r * np.cos(2 * np.pi * s), sense * r * np.sin(2 * np.pi * s)))
 
     Ko_tri = np.sqrt(3) / 4 * 0.9  # K^o = √3k^o/4 (tri_moduli)
     w = work_cycle(triangular(), F, panels=16, k=1.0, ko=0.9)

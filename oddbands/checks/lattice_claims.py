@@ -416,7 +416,7 @@ def _hc_torque_density(ko1, ko2, alpha, h=1e-5):
     cell = _Cell(honeycomb(), {"k1": 1.0, "ko1": ko1, "k2": 0.4, "ko2": ko2})
     out = []
     for sgn in (1, -1):
-        F = np.eye(2) + cont.gradient_from_tau(sgn * h * np.eye(4)[alpha]).T
+        F = cont.deformation_gradient(cont.gradient_from_tau(sgn * h * np.eye(4)[alpha]))
         w = cell.relax(F, np.zeros(2))
         sigma = F @ cell.piola(F, w).T / np.linalg.det(F)  # Cauchy stress σ = F Pᵀ / det F
         out.append(cont.tau_components(sigma)[1])

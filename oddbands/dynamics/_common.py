@@ -134,9 +134,7 @@ def steps(dt, t_final, n_steps):
         if n < 1 or abs(n * dt - t_final) > 1e-9 * t_final:
             raise ValueError(f"t_final = {t_final} is not a whole number of steps dt = {dt}")
         return dt, n
-    if isinstance(n_steps, bool) or not isinstance(n_steps, (int, np.integer)) or n_steps < 1:
-        raise ValueError(f"n_steps must be a positive integer, got {n_steps!r}")
-    return dt, int(n_steps)
+    return dt, positive_int(n_steps, "n_steps")
 
 
 def _mask(sample, clamped):
@@ -179,3 +177,10 @@ def attrs(sample, values, **extra):
     }
     out.update(extra)
     return out
+
+
+def positive_int(x, name):
+    """``x`` as an int if it is a positive integer (not a bool), else ValueError naming it."""
+    if isinstance(x, bool) or not isinstance(x, (int, np.integer)) or x < 1:
+        raise ValueError(f"{name} must be a positive integer, got {x!r}")
+    return int(x)

@@ -17,7 +17,7 @@ from ..geometry import SampleError, allowed_wavevectors, check_displacement
 from ..numeric import numeric_dynamical_matrix
 from ..spectra import spectrum
 from ._common import attrs, coords, positive, setup
-from .schemes import amplification_factor, check_method
+from .schemes import ORDER, amplification_factor, check_method
 
 __all__ = ["propagate_exact", "EIG_RTOL"]
 
@@ -41,7 +41,7 @@ def _block_propagator(A, t, dt, method):
     hA = A * dt
     G = np.eye(len(A), dtype=complex)
     term = np.eye(len(A), dtype=complex)
-    for j in range(2 if method == "rk2" else 4):
+    for j in range(ORDER[method]):
         term = term @ hA / (j + 1)
         G = G + term
     return np.linalg.matrix_power(G, n)

@@ -21,11 +21,13 @@ from __future__ import annotations
 
 import numpy as np
 
-__all__ = ["METHODS", "ADAPTIVE", "DOPRI5_TABLEAU", "check_method", "amplification_factor",
+__all__ = ["METHODS", "ORDER", "ADAPTIVE", "DOPRI5_TABLEAU", "check_method", "amplification_factor",
            "discrete_frequency", "STEPS", "tableau"]
 
 #: Fixed-step integrators of :func:`run`.
 METHODS = ("rk2", "rk4")
+#: order of each fixed-step scheme: its one-step factor is the Taylor polynomial of e^{-z} to this degree
+ORDER = {"rk2": 2, "rk4": 4}
 
 #: Adaptive integrators of :func:`run` (with ``rtol``).
 ADAPTIVE = ("dop853", "dopri5")
@@ -58,7 +60,7 @@ def amplification_factor(z, method="rk2"):
     """
     check_method(method)
     z = np.asarray(z, dtype=complex)
-    order = 2 if method == "rk2" else 4
+    order = ORDER[method]
     out = np.zeros_like(z)
     term = np.ones_like(z)
     for j in range(order + 1):

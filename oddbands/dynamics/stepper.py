@@ -26,7 +26,7 @@ import numpy as np
 import xarray as xr
 
 from ..geometry import SampleError, check_displacement
-from ._common import BlowUp, Setup, attrs, coords, positive, setup, steps
+from ._common import BlowUp, Setup, attrs, coords, positive, positive_int, setup, steps
 from .schemes import ADAPTIVE, STEPS, check_method
 from .stability import diagnose_blowup
 
@@ -166,17 +166,11 @@ def blowup_limit(st: Setup, y0, blowup_threshold):
     return positive(blowup_threshold, "blowup_threshold")
 
 
-def _positive_int(x, name):
-    if isinstance(x, bool) or not isinstance(x, (int, np.integer)) or x < 1:
-        raise ValueError(f"{name} must be a positive integer, got {x!r}")
-    return int(x)
-
-
 def _fixed_plan(st, y0, method, dt, n_steps, record_every, observe, check_every, progress):
-    check_every = _positive_int(check_every, "check_every")
+    check_every = positive_int(check_every, "check_every")
     if progress not in ("auto", True, False):
         raise ValueError(f"progress must be 'auto', True or False, got {progress!r}")
-    every = max(1, n_steps // 100) if record_every is None else _positive_int(record_every, "record_every")
+    every = max(1, n_steps // 100) if record_every is None else positive_int(record_every, "record_every")
     rec = list(range(0, n_steps + 1, every))
     if rec[-1] != n_steps:
         rec.append(n_steps)
