@@ -17,7 +17,7 @@ import types
 
 import numpy as np
 
-__all__ = ["cached", "freeze", "DEFAULT_MAXSIZE"]
+__all__ = ["cached", "cached_by_identity", "freeze", "DEFAULT_MAXSIZE"]
 
 #: entries kept per cache; each entry is one lattice's derived object
 DEFAULT_MAXSIZE = 128
@@ -77,5 +77,46 @@ def cached(maxsize: int | None = DEFAULT_MAXSIZE):
 
         functools.update_wrapper(frozen, func)
         return frozen
+
+    return decorate
+
+
+def cached_by_identity(maxsize: int = DEFAULT_MAXSIZE):
+    """Decorator: :func:`cached` for a function of one argument, looked up by identity first.
+
+    For the hot paths of one-point calls: a :class:`~oddbands.lattice.Lattice` hashes its
+    exact sympy geometry (3-5 µs, several times per call through value-keyed caches), while
+    the whole budget of a warm one-point :func:`~oddbands.spectrum` is ~100 µs. A hit on the
+    same object costs one dict lookup; a miss goes through the value-keyed :func:`cached`
+    (equal lattices still share one value). Each entry holds its argument, so its ``id``
+    cannot be reused while the entry lives; at most ``maxsize`` entries (oldest dropped).
+
+    Returns
+    -------
+    callable
+        The decorator; the wrapped function keeps ``cache_info`` (of the value-keyed
+        cache) and ``cache_clear`` (both levels).
+    """
+    def decorate(func):
+        by_value = cached(maxsize)(func)
+        memo = {}
+
+        def lookup(arg):
+            hit = memo.get(id(arg))
+            if hit is not None and hit[0] is arg:
+                return hit[1]
+            value = by_value(arg)
+            if len(memo) >= maxsize:
+                memo.pop(next(iter(memo), None), None)  # the oldest entry (dicts keep insertion order)
+            memo[id(arg)] = (arg, value)
+            return value
+
+        def cache_clear():
+            memo.clear()
+            by_value.cache_clear()
+
+        functools.update_wrapper(lookup, func)
+        lookup.cache_info, lookup.cache_clear = by_value.cache_info, cache_clear
+        return lookup
 
     return decorate

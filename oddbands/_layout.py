@@ -18,12 +18,13 @@ are shared.
 from __future__ import annotations
 
 import copy
+import math
 from typing import NamedTuple
 
 import numpy as np
 import xarray as xr
 
-from ._cache import cached
+from ._cache import cached, cached_by_identity
 from .validation import as_wavevectors, check_parameters
 
 __all__ = ["Grid", "grid", "dataset", "lazy", "q_dataarray", "parameter_dataarrays", "range_coordinate",
@@ -105,6 +106,40 @@ def _wavevector_array(q):
     return arr, tuple(d for d in q.dims if d != "xy"), keep, idx, copy.deepcopy(dict(q.attrs))
 
 
+#: Parameter values taken by the scalar route without numpy (the one-point calls); ints
+#: only where float() is exact.
+_PLAIN = (float, np.float64)
+_EXACT_INT = 2**53
+
+
+@cached_by_identity(maxsize=128)
+def parameter_names(lattice):
+    """The lattice's parameter names (sorted tuple), looked up by identity: ``lattice.parameters``
+    recomputes them from the bonds and a value-keyed cache hashes the sympy geometry, each a
+    few µs of a one-point call."""
+    return tuple(lattice.parameters)
+
+
+def _scalar_values(lattice, params):
+    """``{name: float}`` in the lattice's order if ``params`` are exactly its names, each a
+    finite Python or numpy float or int; else None (the general route validates and words
+    the error)."""
+    names = parameter_names(lattice)
+    if len(params) != len(names):
+        return None
+    try:
+        values = {n: params[n] for n in names}
+    except KeyError:
+        return None
+    for v in values.values():
+        if type(v) is int:
+            if not -_EXACT_INT <= v <= _EXACT_INT:
+                return None
+        elif type(v) not in _PLAIN or not math.isfinite(v):
+            return None
+    return {n: float(v) for n, v in values.items()}
+
+
 def grid(lattice, q, params) -> Grid:
     """Validate and flatten ``q`` and ``params`` once (see the module docstring).
 
@@ -116,18 +151,19 @@ def grid(lattice, q, params) -> Grid:
     ParameterError, ValueError
         Unknown, missing or non-finite parameters; malformed wavevectors; clashing dims.
     """
-    if any(isinstance(v, xr.DataArray) or np.ndim(v) > 0 for v in params.values()):
-        return _broadcast_grid(lattice, q, params)
-    values = check_parameters(lattice, params)
+    scalars = _scalar_values(lattice, params)
+    if scalars is None:
+        if any(isinstance(v, xr.DataArray) or np.ndim(v) > 0 for v in params.values()):
+            return _broadcast_grid(lattice, q, params)
+        scalars = {n: float(v) for n, v in check_parameters(lattice, params).items()}
     arr, dims, variables, indexes, attrs = _wavevector_array(q)
     flat_q = arr.reshape(-1, 2)
     N = flat_q.shape[0]
-    scalars = {n: float(v) for n, v in values.items()}
     variables = dict(variables)
     variables["qx"], variables["qy"] = _var(dims, arr[..., 0]), _var(dims, arr[..., 1])
     for n, v in scalars.items():
         variables[n] = _var((), np.float64(v))
-    flat_p = {n: _stride0(scalars[n], N) for n in values}
+    flat_p = {n: _stride0(v, N) for n, v in scalars.items()}
     return Grid(dims, arr.shape[:-1], flat_q, flat_p, scalars, variables, dict(indexes), (), attrs)
 
 

@@ -31,7 +31,7 @@ import numpy as np
 import sympy as sp
 import xarray as xr
 
-from ._cache import cached
+from ._cache import cached, cached_by_identity
 from .lattice import Lattice, Site
 from .validation import ParameterError, bracket_numbers, real_array
 
@@ -64,13 +64,23 @@ def unit_lattice(lattice: Lattice):
     return unit, math.ldexp(1.0, e)
 
 
-def constant_scale(lattice: Lattice, params: dict) -> float:
+@cached_by_identity(maxsize=128)
+def _front(lattice: Lattice):
+    """What the wrapper needs of a lattice on every call, by identity (no hashing of the
+    sympy geometry per call): ``(parameter names as a frozenset, unit lattice, L)``."""
+    unit, L = unit_lattice(lattice)
+    return frozenset(lattice.parameters), unit, L
+
+
+def constant_scale(lattice: Lattice, params: dict, names=None) -> float:
     """The power of two ``c`` with ``max |param| / c`` in [1, 2) (1 if all are zero).
 
-    Raises ParameterError for non-numeric values (the caller then lets the wrapped function
-    report them in its own words)."""
+    ``names``: the lattice's parameter names, if the caller has them. Raises ParameterError
+    for non-numeric values (the caller then lets the wrapped function report them in its
+    own words)."""
     m = 0.0
-    names = lattice.parameters  # computed by the lattice on each access: once here
+    if names is None:
+        names = lattice.parameters  # computed by the lattice on each access: once here
     for name, v in params.items():
         if name not in names:
             continue
@@ -224,6 +234,38 @@ def _scale_varied(arguments, lattice, c, L, local):
     return lengths, names, boxes
 
 
+class _QuickBinder:
+    """The arguments :func:`scale_free` reads (lattice, the ``**params``, ``mass``, ``over``)
+    from a call without ``inspect.Signature.bind``, for call shapes whose binding is plain:
+    at most as many positional arguments as the signature has positional parameters and no
+    keyword repeating one given positionally. Returns None for any other shape (the wrapper
+    then binds in full, so errors are inspect's and the function's own)."""
+
+    def __init__(self, sig):
+        kinds = [p.kind for p in sig.parameters.values()]
+        P = inspect.Parameter
+        self.varkw = next(n for n, p in sig.parameters.items() if p.kind is P.VAR_KEYWORD)
+        self.usable = P.VAR_POSITIONAL not in kinds and P.POSITIONAL_ONLY not in kinds
+        self.positional = tuple(n for n, p in sig.parameters.items() if p.kind is P.POSITIONAL_OR_KEYWORD)
+        self.named = frozenset(n for n, p in sig.parameters.items()
+                               if p.kind in (P.POSITIONAL_OR_KEYWORD, P.KEYWORD_ONLY))
+        self.at = {n: self.positional.index(n) for n in ("lattice", "mass", "over") if n in self.positional}
+
+    def _get(self, name, args, kwargs):
+        i = self.at.get(name)
+        return args[i] if i is not None and i < len(args) else kwargs.get(name)
+
+    def __call__(self, args, kwargs):
+        if not self.usable or len(args) > len(self.positional):
+            return None
+        if any(n in kwargs for n in self.positional[:len(args)]):
+            return None  # "multiple values for argument": let bind say so
+        named = self.named
+        params = {k: v for k, v in kwargs.items() if k not in named}
+        return (self._get("lattice", args, kwargs), params, self._get("mass", args, kwargs),
+                self._get("over", args, kwargs))
+
+
 def scale_free(rates=None, *, vary_param_rates=False):
     """Decorator: run a ``(lattice, ..., **params)`` entry point in scaled units.
 
@@ -240,10 +282,25 @@ def scale_free(rates=None, *, vary_param_rates=False):
 
     def deco(func):
         sig = inspect.signature(func)
-        varkw = next(n for n, p in sig.parameters.items() if p.kind is p.VAR_KEYWORD)
+        quick = _QuickBinder(sig)
+        varkw = quick.varkw
 
         @functools.wraps(func)
         def wrapper(*args, **kwargs):
+            # the common call shapes, read without inspect.Signature.bind (~10-40 µs of a
+            # one-point call's 100 µs budget); anything else takes the full bind below
+            found = quick(args, kwargs)
+            if found is not None:
+                lattice, params, mass, over = found
+                if not isinstance(lattice, Lattice) or mass is not None or over == "mass":
+                    return func(*args, **kwargs)  # see the full route below
+                try:
+                    names, _, L = _front(lattice)
+                    c = constant_scale(lattice, params, names)
+                except ParameterError:
+                    return func(*args, **kwargs)  # the function reports bad input itself
+                if c == 1 and L == 1:  # already O(1): nothing to scale
+                    return func(*args, **kwargs)
             try:
                 bound = sig.bind(*args, **kwargs)
             except TypeError:

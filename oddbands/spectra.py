@@ -183,16 +183,18 @@ def spectrum(lattice: Lattice, q, *, vectors=False, gamma=1.0, gauge=conventions
     >>> ds.eigenvalue.dims
     ('ko', 'q', 'band')
     """
-    from .strips import Strip, strip_spectrum
-    if isinstance(lattice, Strip):  # a ribbon: 1-D q_par, edge weights (oddbands.strips)
-        if gauge != "cell":
-            # a strip's sites have no bulk positions to phase by across the width: only the
-            # cell gauge along T is defined (strip_spectrum documents its vectors)
-            raise ValueError(f"gauge={gauge!r} is not available for strips: their eigenvectors are in the "
-                             "cell gauge along the strip (gauge='cell')")
-        return strip_spectrum(lattice, q, vectors=vectors, gamma=gamma, omega=omega, fast=fast,
-                              error_bound=error_bound, **params)
-    if not np.isfinite(gamma) or gamma <= 0:
+    if not isinstance(lattice, Lattice):  # the strips import only for what is not a Lattice
+        from .strips import Strip, strip_spectrum
+        if isinstance(lattice, Strip):  # a ribbon: 1-D q_par, edge weights (oddbands.strips)
+            if gauge != "cell":
+                # a strip's sites have no bulk positions to phase by across the width: only the
+                # cell gauge along T is defined (strip_spectrum documents its vectors)
+                raise ValueError(f"gauge={gauge!r} is not available for strips: their eigenvectors are in the "
+                                 "cell gauge along the strip (gauge='cell')")
+            return strip_spectrum(lattice, q, vectors=vectors, gamma=gamma, omega=omega, fast=fast,
+                                  error_bound=error_bound, **params)
+    # a positive finite float in one comparison (np.isfinite of a Python float costs ~1 µs)
+    if not (type(gamma) is float and 0 < gamma < np.inf) and (not np.isfinite(gamma) or gamma <= 0):
         raise ValueError(f"gamma must be a positive finite number, got {gamma!r}")
     g = _layout.grid(lattice, q, params)
     raw = _compute(lattice, g, vectors=vectors, gamma=gamma, gauge=gauge, accurate_gamma=accurate_gamma,
