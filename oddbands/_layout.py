@@ -28,7 +28,7 @@ from ._cache import cached, cached_by_identity
 from .validation import as_wavevectors, check_parameters
 
 __all__ = ["Grid", "grid", "dataset", "lazy", "q_dataarray", "parameter_dataarrays", "range_coordinate",
-           "own_index_variable"]
+           "own_index_variable", "variable", "parameter_names"]
 
 
 class Grid(NamedTuple):
@@ -51,8 +51,46 @@ class Grid(NamedTuple):
     q_attrs: dict
 
 
-def _var(dims, data, attrs=None):
+def _slots(cls):
+    return {name for c in cls.__mro__ for name in getattr(c, "__slots__", ())}
+
+
+def _direct_variable_works():
+    """Whether an ``xarray.Variable`` is exactly its four slots (``_data``, ``_dims``,
+    ``_attrs``, ``_encoding``) on this xarray: then :func:`variable` may fill them directly.
+    Checked once, against the constructor, on a sample; any other layout takes the constructor."""
+    try:
+        data, attrs = np.zeros((2, 1)), {"units": "1"}
+        ref = xr.Variable(("a", "b"), data, attrs, fastpath=True)
+        if _slots(xr.Variable) != {"_data", "_dims", "_attrs", "_encoding"} or hasattr(ref, "__dict__"):
+            return False
+        new = object.__new__(xr.Variable)
+        new._data, new._dims, new._attrs, new._encoding = data, ("a", "b"), dict(attrs), None
+        return (new._data is ref._data and new._dims == ref._dims and new._attrs == ref._attrs
+                and new._encoding == ref._encoding and new.identical(ref))
+    except Exception:  # pragma: no cover - an xarray with another layout
+        return False
+
+
+_DIRECT_VARIABLE = _direct_variable_works()
+_DIRECT_TYPES = (np.ndarray, np.float64)
+
+
+def variable(dims, data, attrs=None):
+    """``xarray.Variable(dims, data, attrs, fastpath=True)`` for a numpy array (or float64
+    scalar) and a tuple of distinct dims, its slots filled directly where this xarray
+    allows it (:func:`_direct_variable_works`): the constructor's dimension parsing costs
+    ~1 µs per variable, and a one-point result has eight of them. The same object either
+    way (``tests/test_spectrum.py`` compares them)."""
+    if (_DIRECT_VARIABLE and type(data) in _DIRECT_TYPES and type(dims) is tuple and len(dims) == data.ndim
+            and (len(dims) < 2 or len(set(dims)) == len(dims))):
+        v = object.__new__(xr.Variable)
+        v._data, v._dims, v._attrs, v._encoding = data, dims, (dict(attrs) if attrs else None), None
+        return v
     return xr.Variable(dims, data, attrs, fastpath=True)
+
+
+_var = variable
 
 
 def _stride0(value, n):
@@ -274,7 +312,7 @@ def dataset(g: Grid, data: dict, attrs: dict, *, matrix_dims=("band",), m=1, ext
     for name, (trailing, arr, vattrs) in data.items():
         shape = g.shape + tuple(sizes[d] for d in trailing)
         arr = arr if isinstance(arr, xr.core.indexing.ExplicitlyIndexed) else arr.reshape(shape)
-        variables[name] = xr.Variable(g.dims + trailing, arr, vattrs, fastpath=True)
+        variables[name] = variable(g.dims + trailing, arr, vattrs)
     try:
         return xr.Dataset._construct_direct(variables, coord_names, sizes, dict(attrs), indexes)
     except AttributeError:  # pragma: no cover - an xarray without the direct constructor

@@ -23,7 +23,7 @@ class ParameterError(ValueError):
     """Parameters that do not match a lattice, or are not finite."""
 
 
-def check_parameters(lattice, params: dict) -> dict:
+def check_parameters(lattice, params: dict, names=None) -> dict:
     """Validate spring constants for ``lattice``.
 
     Parameters
@@ -32,6 +32,8 @@ def check_parameters(lattice, params: dict) -> dict:
         Anything with a ``parameters`` tuple of names and a ``name``.
     params : dict
         ``{name: number or array}``.
+    names : tuple of str, optional
+        ``lattice.parameters``, if the caller has it already (the property recomputes it).
 
     Returns
     -------
@@ -43,7 +45,7 @@ def check_parameters(lattice, params: dict) -> dict:
     ParameterError
         A name the lattice does not have, a missing name, or a non-finite value.
     """
-    known = lattice.parameters
+    known = lattice.parameters if names is None else names
     unknown = sorted(set(params) - set(known))
     if unknown:
         raise ParameterError(
@@ -74,7 +76,7 @@ def bracket_numbers(b, what):
         lo, hi = (float(v) for v in items)
     except (TypeError, ValueError):
         raise ParameterError(f"{what} must be two finite numbers (lo, hi), got {b!r}") from None
-    if not (np.isfinite(lo) and np.isfinite(hi) and hi > lo):
+    if not (math.isfinite(lo) and math.isfinite(hi) and hi > lo):
         raise ParameterError(f"{what} must be two finite numbers lo < hi, got {b!r}")
     return lo, hi
 
@@ -100,6 +102,10 @@ def real_array(value, what="value", *, finite=True):
     ParameterError
         Text, complex, non-numeric or non-finite input; the message names ``what``.
     """
+    if type(value) is float:  # the common scalar: no numpy round trip through the checks below
+        if finite and not math.isfinite(value):
+            raise ParameterError(f"{what} has non-finite values: {value!r}")
+        return np.array(value)
     if isinstance(value, (str, bytes)):
         raise ParameterError(f"{what} must be numeric, got the string {value!r}")
     try:

@@ -15,22 +15,63 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import NamedTuple
 
 import numpy as np
 
-from .polynomial import compiled_matrices
-from .judge import EXPONENT_TOL
+from .._cache import cached, cached_by_identity
+from ..numeric import numeric_dynamical_matrix
+from .polynomial import compiled_matrices, real_characteristic_polynomial
+from .judge import EXPONENT_TOL, generic_wavevector
 
 _EPS = float(np.finfo(float).eps)
 #: Offsets of the splitting fit, in units of the scan's scale (as ep_signatures').
 _DELTAS = tuple(10.0 ** k for k in range(-10, -3))
 
 
+class LatticeFacts(NamedTuple):
+    """What a one-point search reads of its lattice on every call, looked up by identity
+    (:func:`lattice_facts`): parameter names (sorted), whether the characteristic
+    polynomial is real, the generic wavevector of the reference norm, the compiled entries
+    of D(q) (``raw(qx, qy, *values)``, row-major, or None) and m."""
+
+    names: tuple
+    real: bool
+    generic_q: np.ndarray
+    raw: object
+    dim: int
+
+
+@cached_by_identity(maxsize=128)
+def lattice_facts(lattice) -> LatticeFacts:
+    """:class:`LatticeFacts` of ``lattice``: one dict lookup per call instead of a value-keyed
+    cache per fact, each of which hashes the lattice's sympy geometry (3-5 µs)."""
+    raw = getattr(numeric_dynamical_matrix(lattice), "_func", None)
+    return LatticeFacts(tuple(lattice.parameters), bool(real_characteristic_polynomial(lattice)),
+                        generic_wavevector(lattice), raw, lattice.dim)
+
+
+@cached(maxsize=64)
+def scan_points(lo, hi, n):
+    """``numpy.linspace(lo, hi, n)``, read-only and cached (a repeated bracket is the rule)."""
+    return np.linspace(lo, hi, n)
+
+
 def compiled_entries(lattice, qs, values):
     """The entries of D, row by row, at k points: wavevectors qs (k, 2) and constants
     ``values`` (name -> (k,) array), already validated at the entry, as k tuples of Python
-    complex numbers (:func:`oddbands.exceptional.polynomial.compiled_matrices`)."""
+    complex numbers (:func:`oddbands.exceptional.polynomial.compiled_matrices`'s numbers,
+    without the (k, m, m) array in between)."""
     qs = np.asarray(qs, float)
+    facts = lattice_facts(lattice)
+    mm = facts.dim * facts.dim
+    if facts.raw is not None:
+        entries = facts.raw(qs[:, 0], qs[:, 1], *(np.asarray(values[p], float) for p in facts.names))
+        if isinstance(entries, (list, tuple)) and len(entries) == mm:
+            cols = np.empty((mm, len(qs)), dtype=complex)
+            for k, e in enumerate(entries):
+                cols[k] = e  # constant entries broadcast, as in compiled_matrices
+            return [tuple(row) for row in cols.T.tolist()]
     return [tuple(row) for row in compiled_matrices(lattice, qs, values).reshape(len(qs), -1).tolist()]
 
 
@@ -57,8 +98,12 @@ class AffinePair:
         return tuple(u + x * v for u, v in zip(self.e0, self.e1))
 
     def discriminant(self, xs):
-        """The stable discriminant at scan points xs (array), batched."""
+        """The stable discriminant at scan points xs (array), batched. Real entries (every
+        one-site lattice) are scanned in real arithmetic: with every imaginary part exactly
+        0 the complex products have the same real parts, bit for bit, at a third the cost."""
         (a0, b0, c0, d0), (a1, b1, c1, d1) = self.e0, self.e1
+        if not any(u.imag for u in self.e0 + self.e1):
+            a0, b0, c0, d0, a1, b1, c1, d1 = (u.real for u in self.e0 + self.e1)
         al = (a0 - d0) + xs * (a1 - d1)
         return al * al + 4 * (b0 + xs * b1) * (c0 + xs * c1)
 

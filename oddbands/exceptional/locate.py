@@ -12,7 +12,7 @@ import warnings
 from .._scale import scale_free
 from ..lattice import Lattice
 from ..validation import ParameterError
-from .polynomial import real_characteristic_polynomial
+from .affine import lattice_facts
 from .plane import _find_2d
 from .results import CodimensionWarning, _ep_dataset
 from .scan import _find_1d
@@ -99,7 +99,7 @@ def find_exceptional_points(lattice: Lattice, over, q=None, region=None, *, n_sc
         from ..inertia import inertial_exceptional_points
         return inertial_exceptional_points(lattice, over, q, region, n_scan, mass=mass, **params)
     names = (over,) if isinstance(over, str) else tuple(over)
-    real = real_characteristic_polynomial(lattice)
+    real = lattice_facts(lattice).real  # by identity: no hash of the lattice per call
     if len(names) == 1:
         if real:
             return _find_1d(lattice, names[0], q, region, n_scan, params)

@@ -12,8 +12,8 @@ import numpy as np
 import xarray as xr
 
 from .. import conventions
-from .._layout import range_coordinate
-from .polynomial import real_characteristic_polynomial
+from .._layout import range_coordinate, variable
+from .affine import lattice_facts
 
 __all__ = ["CodimensionWarning", "ConvergenceWarning"]
 
@@ -39,7 +39,7 @@ def _direct_dataset(dim, n, data, attrs):
     if this xarray lacks the direct path."""
     try:
         index, ivar = range_coordinate(dim, n)  # the variable is this result's own
-        variables = {k: xr.Variable((dim,), np.asarray(v), fastpath=True) for k, v in data.items()}
+        variables = {k: variable((dim,), np.asarray(v)) for k, v in data.items()}
         variables[dim] = ivar
         return xr.Dataset._construct_direct(variables, {dim}, dims={dim: n}, attrs=attrs, indexes={dim: index})
     except (AttributeError, TypeError):  # an xarray without the direct path
@@ -61,6 +61,6 @@ def _ep_dataset(lattice, names, rows, attrs):
     for name, kind in _EP_FIELDS:
         data[name] = np.array([r[name] for r in rows], kind)
     attrs = {"lattice": lattice.name, "over": " ".join(names),
-             "real_characteristic_polynomial": int(real_characteristic_polynomial(lattice)),
+             "real_characteristic_polynomial": int(lattice_facts(lattice).real),
              "conventions": conventions.CONVENTIONS_VERSION, **attrs}
     return _direct_dataset("ep", n, data, attrs)

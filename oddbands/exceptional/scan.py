@@ -23,8 +23,8 @@ from scipy import optimize
 from ..bz import bz_path
 from ..numeric import as_wavevectors, bracket_numbers, check_parameters, numeric_dynamical_matrix
 from .polynomial import _disc2, _wave_indicator_from_eigs, compiled_matrices
-from .affine import AffinePair, compiled_entries
-from .judge import _certify_many, _reference_scale, generic_wavevector
+from .affine import AffinePair, compiled_entries, lattice_facts, scan_points
+from .judge import _certify_many, _reference_scale
 from .results import _ep_dataset
 
 _EPS = np.finfo(float).eps
@@ -81,23 +81,26 @@ def _constant_family(lattice, vary, q, bracket, fixed):
     if bracket is None:
         raise ValueError(f"give a bracket (lo, hi) for {vary!r}")
     lo, hi = bracket_numbers(bracket, f"region (the bracket of {vary!r})")
-    names = lattice.parameters
+    facts = lattice_facts(lattice)  # names, generic q: looked up once, by identity
+    names = facts.names
     if vary not in names:
         raise ValueError(f"vary must be 's' or one of {list(names)}, got {vary!r}")
     q = as_wavevectors(q)
     if q.size != 2:
         raise ValueError(f"a scan of {vary!r} takes one wavevector q (2,), got shape {q.shape}")
     q = q.reshape(2)
-    values = check_parameters(lattice, {**fixed, vary: 0.0})
+    values = check_parameters(lattice, {**fixed, vary: 0.0}, names)
     for p, v in values.items():
         if v.ndim:
             raise ValueError(f"find_exceptional_points takes scalar parameters; {p} has shape {v.shape}")
-    qg = generic_wavevector(lattice)
+    qg = facts.generic_q
     mid = 0.5 * (lo + hi)
     # rows: q at x = 0, q with only x = 1, the generic q likewise, q at the midpoint
     rows = {p: np.array([v, 0.0, v, 0.0, v]) for p, v in values.items()}
     rows[vary] = np.array([0.0, 1.0, 0.0, 1.0, mid])
-    e0, e1, g0, g1, emid = compiled_entries(lattice, np.stack([q, q, qg, qg, q]), rows)
+    (qx, qy), (gx, gy) = q.tolist(), qg.tolist()
+    points = np.array([[qx, qy], [qx, qy], [gx, gy], [gx, gy], [qx, qy]])
+    e0, e1, g0, g1, emid = compiled_entries(lattice, points, rows)
     err = max(abs(w - (u + mid * v)) for u, v, w in zip(e0, e1, emid))
     if not err <= 64 * _EPS * (max(map(abs, e0)) + abs(mid) * max(map(abs, e1))):
         # not linear to round-off (never for odd springs): evaluate D directly instead
@@ -174,7 +177,7 @@ def _find_1d(lattice, vary, q, bracket, n_scan, fixed, only_if_real=False):
     fam = _family(lattice, vary, q, bracket, fixed)
     if only_if_real and not _real_on_scan(fam.matrices, fam.lo, fam.hi):
         return None
-    xs = np.linspace(fam.lo, fam.hi, int(n_scan) + 1)
+    xs = scan_points(fam.lo, fam.hi, int(n_scan) + 1)
     if fam.affine is not None and len(fam.affine[0]) == 4:
         pair = AffinePair(*fam.affine)
         roots = _roots_from_scan(xs, pair.discriminant(xs).real, pair.root)
