@@ -163,3 +163,48 @@ def test_mutating_a_result_cannot_change_a_later_one():
     first.attrs["bracket"].append(99.0)
     xr.testing.assert_identical(ob.find_exceptional_points(TRI, "ko", q, (0.3, 1.0), k=1.0), want)
     assert ex.real_characteristic_polynomial(TRI) is True
+
+
+def _complex_route(pair):
+    """The same AffinePair with its float route switched off (the complex arithmetic)."""
+    slow = affine.AffinePair(pair.e0, pair.e1, pair.g0, pair.g1)
+    object.__setattr__(slow, "_real", None)
+    return slow
+
+
+@pytest.mark.parametrize("q", random_q(5))
+def test_real_entry_certificate_is_the_complex_one_bit_for_bit(q):
+    # a one-site lattice has real D: the certificate runs in floats, and every number it
+    # returns must be the complex arithmetic's, exactly (the real parts are the same
+    # operations; only moduli are used)
+    rc = tri_rc(q)
+    fam = scan._constant_family(TRI, "ko", q, (0.5 * rc, 2.0 * rc), {"k": 1.3})
+    pair = affine.AffinePair(*fam.affine)
+    assert pair._real is not None
+    slow = _complex_route(pair)
+    xs = scan.scan_points(fam.lo, fam.hi, 401)
+    assert np.array_equal(pair.discriminant(xs), slow.discriminant(xs).real)
+    for x in (rc, rc * (1 + 1e-9), 0.7 * rc, 1.9 * rc):
+        assert pair.verdict(x) == slow.verdict(x)
+        assert pair.signatures(x, rc) == slow.signatures(x, rc)
+        assert pair.certify(x, rc) == slow.certify(x, rc)
+
+
+def test_lattice_facts_are_the_value_keyed_ones():
+    from oddbands.exceptional.polynomial import real_characteristic_polynomial
+    for lat in (TRI, ob.honeycomb(), ob.triangular()):  # a second, equal triangular object too
+        facts = affine.lattice_facts(lat)
+        assert facts.names == lat.parameters and facts.dim == lat.dim
+        assert facts.real == real_characteristic_polynomial(lat)
+        assert np.array_equal(facts.generic_q, judge.generic_wavevector(lat))
+    assert affine.lattice_facts(ob.triangular()) == affine.lattice_facts(TRI)
+
+
+def test_compiled_entries_are_compiled_matrices():
+    # entries without the (k, m, m) array: the same numbers as the array route
+    from oddbands.exceptional.polynomial import compiled_matrices
+    for lat, names in ((TRI, ("k", "ko")), (ob.honeycomb(), ("k1", "k2", "ko1", "ko2"))):
+        qs = random_q(5)
+        values = {n: rng.uniform(-2, 2, 5) for n in names}
+        want = compiled_matrices(lat, qs, values).reshape(5, -1).tolist()
+        assert affine.compiled_entries(lat, qs, values) == [tuple(r) for r in want]

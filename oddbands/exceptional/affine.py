@@ -77,7 +77,7 @@ def compiled_entries(lattice, qs, values):
 
 def _kappa(a, b, c, d):
     """κ of both eigenvalues of [[a, b], [c, d]] and κ·gap (``accuracy.condition_2x2``)."""
-    disc = abs((a - d) ** 2 + 4 * b * c)
+    disc = abs((a - d) * (a - d) + 4 * b * c)
     nb = 0.5 * abs(a - d) ** 2 + abs(b) ** 2 + abs(c) ** 2
     kg = math.sqrt(0.5 * disc + nb)
     return (kg / math.sqrt(disc) if disc > 0 else math.inf), kg, nb
@@ -93,9 +93,24 @@ class AffinePair:
     g0: tuple
     g1: tuple
 
+    def __post_init__(self):
+        # Real entries (every one-site lattice): the certificate's arithmetic in floats. With
+        # every imaginary part exactly 0 each complex product and sum has the same real part,
+        # bit for bit, and only moduli of it are used (squares written as products: a
+        # complex ** 2 is one); the eigenvalue stays complex arithmetic.
+        real = not any(u.imag for u in self.e0 + self.e1 + self.g0 + self.g1)
+        object.__setattr__(self, "_real", tuple(tuple(u.real for u in e) for e in (self.e0, self.e1, self.g0, self.g1))
+                           if real else None)
+
     def entries(self, x):
         """(a, b, c, d) of D(x) as Python complex numbers."""
         return tuple(u + x * v for u, v in zip(self.e0, self.e1))
+
+    def _moduli_entries(self, x):
+        """(a, b, c, d) of D(x) for quantities that use only moduli: floats if real."""
+        if self._real is None:
+            return self.entries(x)
+        return tuple(u + x * v for u, v in zip(self._real[0], self._real[1]))
 
     def discriminant(self, xs):
         """The stable discriminant at scan points xs (array), batched. Real entries (every
@@ -134,13 +149,14 @@ class AffinePair:
 
     def verdict(self, x):
         """``(exceptional, diabolic)`` at x: :func:`judge._judge_2x2` in scalars."""
-        a, b, c, d = self.entries(x)
-        ref = max(abs(u + x * v) for u, v in zip(self.g0, self.g1))
+        a, b, c, d = self._moduli_entries(x)
+        g0, g1 = (self.g0, self.g1) if self._real is None else self._real[2:]
+        ref = max(abs(u + x * v) for u, v in zip(g0, g1))
         norm = math.sqrt(abs(a) ** 2 + abs(b) ** 2 + abs(c) ** 2 + abs(d) ** 2)
         eta = 8 * _EPS * max(norm, ref)
         kappa, kg, nb = _kappa(a, b, c, d)
         bound = min(kappa * eta if math.isfinite(kappa) else math.inf, 4 * math.sqrt(eta * (kg + eta)))
-        coalescent = math.sqrt(abs((a - d) ** 2 + 4 * b * c)) <= 2 * bound
+        coalescent = math.sqrt(abs((a - d) * (a - d) + 4 * b * c)) <= 2 * bound
         diag = math.sqrt(nb) <= 8 * bound
         return coalescent and not diag, coalescent and diag
 
@@ -150,22 +166,37 @@ class AffinePair:
         al = (a0 - d0) + x * (a1 - d1)
         return math.sqrt(abs(al * al + 4 * (b0 + x * b1) * (c0 + x * c1)))
 
+    def _splittings(self, x0, steps):
+        """:meth:`_splitting` at ``x0 + h`` for each h of ``steps`` (the same operations,
+        the entries unpacked once)."""
+        (a0, b0, c0, d0), (a1, b1, c1, d1) = (self.e0, self.e1) if self._real is None else self._real[:2]
+        al0, al1, sqrt = a0 - d0, a1 - d1, math.sqrt
+        out = []
+        for h in steps:
+            x = x0 + h
+            al = al0 + x * al1
+            out.append(sqrt(abs(al * al + 4 * (b0 + x * b1) * (c0 + x * c1))))
+        return out
+
     def signatures(self, x0, scale):
         """:func:`judge._signatures_2x2` at one point, in scalars."""
-        logd = [math.log(scale * dl) for dl in _DELTAS]
-        xm = sum(logd) / len(logd)
-        sxx = sum((u - xm) ** 2 for u in logd)
+        log = math.log
+        logd = [log(scale * dl) for dl in _DELTAS]
+        n = len(logd)
+        xm = sum(logd) / n
+        dx = [u - xm for u in logd]
+        sxx = sum(u ** 2 for u in dx)
         best = None
         for side in (1.0, -1.0):
-            split = [self._splitting(x0 + side * scale * dl) for dl in _DELTAS]
+            split = self._splittings(x0, [side * scale * dl for dl in _DELTAS])
             if min(split) > 0:
-                y = [math.log(v) for v in split]
-                ym = sum(y) / len(y)
-                slope = sum((u - xm) * (v - ym) for u, v in zip(logd, y)) / sxx
+                y = [log(v) for v in split]
+                ym = sum(y) / n
+                slope = sum(u * (v - ym) for u, v in zip(dx, y)) / sxx
                 if best is None or split[-1] > best[1]:
                     best = (slope, split[-1], side)
         slope, side = (best[0], best[2]) if best else (math.nan, 1.0)
-        kappa = _kappa(*self.entries(x0 + side * scale * _DELTAS[0]))[0]
+        kappa = _kappa(*self._moduli_entries(x0 + side * scale * _DELTAS[0]))[0]
         c = math.sqrt(max(1 - 1 / kappa**2, 0.0)) if kappa > 0 else 0.0
         return {"splitting_exponent": slope, "petermann": kappa**2, "phase_rigidity": 1 / kappa,
                 "condition": (1 + c) * kappa}

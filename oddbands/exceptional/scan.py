@@ -197,5 +197,5 @@ def _find_1d(lattice, vary, q, bracket, n_scan, fixed, only_if_real=False):
             records.append({"coords": (float(r),), "charge": 0, **sig})
     return _ep_dataset(lattice, (vary,), records,
                        {"bracket": [fam.lo, fam.hi], "clipped_to_path": int(fam.clipped),
-                        "rejected": json.dumps(rejected), "real_on_scan": 1,
+                        "rejected": json.dumps(rejected) if rejected else "[]", "real_on_scan": 1,
                         "fixed": json.dumps({k: float(v) for k, v in fixed.items()}), "message": ""})
