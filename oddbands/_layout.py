@@ -66,8 +66,15 @@ def _direct_variable_works():
             return False
         new = object.__new__(xr.Variable)
         new._data, new._dims, new._attrs, new._encoding = data, ("a", "b"), dict(attrs), None
+        iref = xr.IndexVariable(("a",), np.arange(2), fastpath=True)
+        inew = object.__new__(xr.IndexVariable)
+        inew._data, inew._dims, inew._attrs, inew._encoding = iref._data, ("a",), None, None
+        iref = xr.IndexVariable(("a",), iref._data, fastpath=True)  # as own_index_variable builds it
         return (new._data is ref._data and new._dims == ref._dims and new._attrs == ref._attrs
-                and new._encoding == ref._encoding and new.identical(ref))
+                and new._encoding == ref._encoding and new.identical(ref)
+                and _slots(xr.IndexVariable) == _slots(xr.Variable) and not hasattr(iref, "__dict__")
+                and inew._data is iref._data and inew._dims == iref._dims and inew._attrs == iref._attrs
+                and inew._encoding == iref._encoding and inew.identical(iref))
     except Exception:  # pragma: no cover - an xarray with another layout
         return False
 
@@ -268,8 +275,15 @@ def _broadcast_grid(lattice, q, params):
 def own_index_variable(var):
     """A new index Variable on the (immutable, shared) data of ``var``, with its own attrs and
     encoding: a cached index Variable handed to every result would let one result's
-    ``ds.band.attrs[...] = ...`` (or ``.encoding``) show up on all later ones. ~3 µs."""
-    return xr.IndexVariable(var.dims, var._data, fastpath=True)
+    ``ds.band.attrs[...] = ...`` (or ``.encoding``) show up on all later ones. The slots
+    are filled directly where :func:`variable` may (the data is already the pandas adapter
+    the constructor would wrap it in); else the constructor (~3-8 µs)."""
+    data = var._data
+    if _DIRECT_VARIABLE and type(var) is xr.IndexVariable and len(var._dims) == 1:
+        v = object.__new__(xr.IndexVariable)
+        v._data, v._dims, v._attrs, v._encoding = data, var._dims, None, None
+        return v
+    return xr.IndexVariable(var.dims, data, fastpath=True)
 
 
 @cached(maxsize=64)

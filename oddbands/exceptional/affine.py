@@ -14,7 +14,6 @@ check it against the batched and the general routes.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
 from typing import NamedTuple
 
 import numpy as np
@@ -83,24 +82,26 @@ def _kappa(a, b, c, d):
     return (kg / math.sqrt(disc) if disc > 0 else math.inf), kg, nb
 
 
-@dataclass(frozen=True)
 class AffinePair:
     """The 2x2 family D0 + x D1 (and Dg0 + x Dg1 at the generic wavevector of the
-    reference norm), each given by its entries (a, b, c, d) as Python complex numbers."""
+    reference norm), each given by its entries (a, b, c, d) as Python complex numbers.
+    (A slotted class: one is built per search, and a frozen dataclass's ``__init__``
+    costs a few µs of a one-point search's ~100.)"""
 
-    e0: tuple
-    e1: tuple
-    g0: tuple
-    g1: tuple
+    __slots__ = ("e0", "e1", "g0", "g1", "_real")
 
-    def __post_init__(self):
+    def __init__(self, e0, e1, g0, g1):
+        self.e0, self.e1, self.g0, self.g1 = e0, e1, g0, g1
         # Real entries (every one-site lattice): the certificate's arithmetic in floats. With
         # every imaginary part exactly 0 each complex product and sum has the same real part,
         # bit for bit, and only moduli of it are used (squares written as products: a
         # complex ** 2 is one); the eigenvalue stays complex arithmetic.
-        real = not any(u.imag for u in self.e0 + self.e1 + self.g0 + self.g1)
-        object.__setattr__(self, "_real", tuple(tuple(u.real for u in e) for e in (self.e0, self.e1, self.g0, self.g1))
-                           if real else None)
+        every = e0 + e1 + g0 + g1
+        self._real = None if any(u.imag for u in every) else (
+            tuple(u.real for u in e0), tuple(u.real for u in e1), tuple(u.real for u in g0), tuple(u.real for u in g1))
+
+    def __repr__(self):
+        return f"AffinePair(e0={self.e0}, e1={self.e1}, g0={self.g0}, g1={self.g1})"
 
     def entries(self, x):
         """(a, b, c, d) of D(x) as Python complex numbers."""

@@ -91,9 +91,9 @@ def find_exceptional_points(lattice: Lattice, over, q=None, region=None, *, n_sc
         the ``over`` plane; 0 for a 1-D search), ``kind`` ("exceptional"). attrs:
         ``real_characteristic_polynomial``, ``rejected``, ``message``.
     """
-    from ..inertia import needs_mass
     _refuse_scanned_values(over, params)
-    if over != "mass":  # varying the mass needs no mass=; varying gamma does
+    if over != "mass" and (over == "gamma" or "gamma" in params):  # varying the mass needs no mass=; gamma does
+        from ..inertia import needs_mass  # (only where it can object: the one-point call skips the import)
         needs_mass("find_exceptional_points", mass, {**params, "gamma": 0} if over == "gamma" else params)
     if mass is not None or over == "mass":
         from ..inertia import inertial_exceptional_points
