@@ -66,7 +66,9 @@ def _direct_variable_works():
             return False
         new = object.__new__(xr.Variable)
         new._data, new._dims, new._attrs, new._encoding = data, ("a", "b"), dict(attrs), None
-        iref = xr.IndexVariable(("a",), np.arange(2), fastpath=True)
+        import pandas as pd  # a pandas Index, as _range_index builds: a numpy array would import dask
+
+        iref = xr.IndexVariable(("a",), pd.Index(np.arange(2)), fastpath=True)
         inew = object.__new__(xr.IndexVariable)
         inew._data, inew._dims, inew._attrs, inew._encoding = iref._data, ("a",), None, None
         iref = xr.IndexVariable(("a",), iref._data, fastpath=True)  # as own_index_variable builds it
@@ -290,9 +292,12 @@ def own_index_variable(var):
 def _range_index(name, m):
     """The index ``name`` = 0..m-1 and its index variable (cached; the variable is only a
     template for :func:`range_coordinate`)."""
+    import pandas as pd
     from xarray.core.indexes import PandasIndex
 
-    idx = PandasIndex(np.arange(m), name)
+    # from a pandas Index, not the numpy array: xarray casts an array through its duck-array
+    # checks, which import dask (~100-180 ms on the first result of a process) if installed
+    idx = PandasIndex(pd.Index(np.arange(m)), name)
     return idx, idx.create_variables()[name]
 
 

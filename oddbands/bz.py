@@ -212,9 +212,11 @@ def bz_path(lattice: Lattice, path="GMKG", n=200) -> xr.DataArray:
 
 @cached(maxsize=4)
 def _xy_index():
+    import pandas as pd
     from xarray.core.indexes import PandasIndex
 
-    idx = PandasIndex(np.array(["x", "y"]), "xy")
+    # a pandas Index: from a numpy array xarray's duck-array checks import dask (_layout._range_index)
+    idx = PandasIndex(pd.Index(np.array(["x", "y"])), "xy")
     return idx, idx.create_variables()["xy"]
 
 
