@@ -121,8 +121,13 @@ def per_call():
     rows = []
 
     def add(name, target, fn, repeat=20):
+        # timeit-style: calls under ~1 ms are timed in batches of ~2 ms (one call is too short
+        # to time alone on a shared machine), the best batch's mean per call reported
         fn()
-        t, _ = best_of(fn, repeat)
+        t1, _ = best_of(fn, 3)
+        number = max(1, int(2e-3 / max(t1, 1e-7)))
+        t, _ = best_of(lambda: [fn() for _ in range(number)], max(repeat, 20 if number > 1 else repeat))
+        t /= number
         rows.append({"call": name, "seconds": t, "target_s": target})
         print(f"  {name}: {t * 1e3:.3f} ms (target {target * 1e3 if target else float('nan'):g} ms)", flush=True)
 

@@ -131,9 +131,39 @@ def _own(arr):
     return arr if _read_only(arr) else arr.copy()
 
 
+#: attrs values that ``copy.deepcopy`` returns as they are
+_IMMUTABLE = (str, bytes, int, float, complex, bool, type(None))
+
+
+def _copy_attrs(attrs):
+    """``copy.deepcopy(attrs)`` for the attrs wavevectors carry (text, numbers, numeric
+    arrays: a path's ``ticks``) without deepcopy's generic machinery (~5 µs of every band
+    path); anything else through ``copy.deepcopy``. None stays None."""
+    if not attrs:
+        return copy.deepcopy(attrs)
+    out = {}
+    for k, v in attrs.items():
+        if type(v) in _IMMUTABLE:
+            out[k] = v
+        elif type(v) is np.ndarray and v.dtype.kind in "biufc":
+            out[k] = v.copy(order="K")  # what ndarray.__deepcopy__ returns for plain dtypes
+        else:
+            return copy.deepcopy(attrs)
+    return out
+
+
 def _own_coordinate(v):
     """A coordinate Variable of the caller's DataArray as the result's own: new attrs and
-    encoding, and its data copied unless it is an index (pandas-backed, immutable)."""
+    encoding, and its data copied unless it is an index (pandas-backed, immutable). A plain
+    numeric Variable is copied field by field where :func:`variable` may fill slots (what
+    ``v.copy(deep=True)`` returns, without its generic deepcopy)."""
+    if (_DIRECT_VARIABLE and type(v) is xr.Variable and type(v._data) is np.ndarray
+            and v._data.dtype.kind in "biufc"):
+        new = object.__new__(xr.Variable)
+        new._data, new._dims = v._data.copy(order="K"), v._dims
+        # as the constructor stores them: empty attrs as None, encoding a (deep-copied) dict
+        new._attrs, new._encoding = (_copy_attrs(v._attrs) or None), copy.deepcopy(v._encoding)
+        return new
     return v.copy(deep=not isinstance(v, xr.IndexVariable))
 
 
@@ -150,7 +180,7 @@ def _wavevector_array(q):
     arr = _own(as_wavevectors(q.values))
     keep = {k: _own_coordinate(v) for k, v in q.coords.variables.items() if "xy" not in v.dims}
     idx = {k: v for k, v in q.xindexes.items() if k in keep}
-    return arr, tuple(d for d in q.dims if d != "xy"), keep, idx, copy.deepcopy(dict(q.attrs))
+    return arr, tuple(d for d in q.dims if d != "xy"), keep, idx, _copy_attrs(dict(q.attrs))
 
 
 #: Parameter values taken by the scalar route without numpy (the one-point calls); ints

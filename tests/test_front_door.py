@@ -150,3 +150,23 @@ def test_first_result_in_a_fresh_process_does_not_import_dask():
     env = {**os.environ, "PYTHONPATH": os.path.dirname(os.path.dirname(os.path.abspath(ob.__file__)))}
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, env=env, check=True)
     assert out.stdout.strip() == "False"
+
+
+@pytest.mark.parametrize("attrs, encoding", [(None, None), ({}, {}), ({"units": "1/m", "ticks": np.arange(3.0)},
+                                                                     {"dtype": "f4"}), ({"nested": [1, [2]]}, None)])
+def test_owned_coordinate_is_a_deep_copy(attrs, encoding):
+    # the field-by-field copy of a wavevector DataArray's coordinate (the path's ``s``) is
+    # what Variable.copy(deep=True) returns, down to the pickled state
+    import pickle
+    v = xr.Variable(("q",), np.linspace(0, 1, 5), attrs, fastpath=True)
+    if encoding is not None:
+        v.encoding = encoding
+    got, want = _layout._own_coordinate(v), v.copy(deep=True)
+    assert got.identical(want) and pickle.dumps(got) == pickle.dumps(want)
+    assert not np.shares_memory(got.values, v.values)
+    if attrs:
+        copied = _layout._copy_attrs(attrs)
+        assert list(copied) == list(attrs)
+        for k, val in attrs.items():
+            if isinstance(val, (list, np.ndarray)):
+                assert copied[k] is not val
