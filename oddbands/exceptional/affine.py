@@ -187,16 +187,17 @@ class AffinePair:
         xm = sum(logd) / n
         dx = [u - xm for u in logd]
         sxx = sum(u ** 2 for u in dx)
-        best = None
+        best = None  # the side whose largest offset splits most (the fit only for that one)
         for side in (1.0, -1.0):
             split = self._splittings(x0, [side * scale * dl for dl in _DELTAS])
-            if min(split) > 0:
-                y = [log(v) for v in split]
-                ym = sum(y) / n
-                slope = sum(u * (v - ym) for u, v in zip(dx, y)) / sxx
-                if best is None or split[-1] > best[1]:
-                    best = (slope, split[-1], side)
-        slope, side = (best[0], best[2]) if best else (math.nan, 1.0)
+            if min(split) > 0 and (best is None or split[-1] > best[0][-1]):
+                best = (split, side)
+        if best:
+            y = [log(v) for v in best[0]]
+            ym = sum(y) / n
+            slope, side = sum(u * (v - ym) for u, v in zip(dx, y)) / sxx, best[1]
+        else:
+            slope, side = math.nan, 1.0
         kappa = _kappa(*self._moduli_entries(x0 + side * scale * _DELTAS[0]))[0]
         c = math.sqrt(max(1 - 1 / kappa**2, 0.0)) if kappa > 0 else 0.0
         return {"splitting_exponent": slope, "petermann": kappa**2, "phase_rigidity": 1 / kappa,
