@@ -249,21 +249,23 @@ class _QuickBinder:
         self.positional = tuple(n for n, p in sig.parameters.items() if p.kind is P.POSITIONAL_OR_KEYWORD)
         self.named = frozenset(n for n, p in sig.parameters.items()
                                if p.kind in (P.POSITIONAL_OR_KEYWORD, P.KEYWORD_ONLY))
-        self.at = {n: self.positional.index(n) for n in ("lattice", "mass", "over") if n in self.positional}
-
-    def _get(self, name, args, kwargs):
-        i = self.at.get(name)
-        return args[i] if i is not None and i < len(args) else kwargs.get(name)
+        # per number of positional arguments: the names they fill, and where each read
+        # argument comes from (a position in args, or None: from kwargs)
+        self.given = [frozenset(self.positional[:n]) for n in range(len(self.positional) + 1)]
+        self.at = [tuple(self.positional.index(name) if name in self.positional[:n] else None
+                         for name in ("lattice", "mass", "over")) for n in range(len(self.positional) + 1)]
 
     def __call__(self, args, kwargs):
-        if not self.usable or len(args) > len(self.positional):
+        n = len(args)
+        if not self.usable or n >= len(self.given):
             return None
-        if any(n in kwargs for n in self.positional[:len(args)]):
+        if kwargs and not self.given[n].isdisjoint(kwargs):
             return None  # "multiple values for argument": let bind say so
         named = self.named
         params = {k: v for k, v in kwargs.items() if k not in named}
-        return (self._get("lattice", args, kwargs), params, self._get("mass", args, kwargs),
-                self._get("over", args, kwargs))
+        li, mi, oi = self.at[n]
+        return (kwargs.get("lattice") if li is None else args[li], params,
+                kwargs.get("mass") if mi is None else args[mi], kwargs.get("over") if oi is None else args[oi])
 
 
 def scale_free(rates=None, *, vary_param_rates=False):
