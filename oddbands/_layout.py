@@ -3,9 +3,19 @@
 :func:`grid` validates wavevectors and parameters once and flattens them to the raw
 arrays the compiled evaluators take (``flat_q`` (N, 2), parameters as length-N views,
 scalars read in place with stride 0); :func:`dataset` wraps the raw result arrays into an
-``xarray.Dataset`` without re-validating them (``xr.Variable(..., fastpath=True)`` and the
-Dataset's direct constructor; about 10x cheaper than the public constructor, which
-re-checks every variable, for the same object). Nothing between the two touches xarray.
+``xarray.Dataset`` without re-validating them (:func:`variable`, which fills a Variable's
+four slots directly where this xarray's layout allows it, checked once at import, else
+``xr.Variable(..., fastpath=True)``; and the Dataset's direct constructor: about 10x
+cheaper than the public constructor, which re-checks every variable, for the same object).
+Nothing between the two touches xarray.
+
+One-point calls are all overhead (issue 11: a warm single-q spectrum in ≤ 100 µs), so the
+scalar route of :func:`grid` reads plain float parameters without numpy, the lattice's
+parameter names are looked up by identity (:func:`parameter_names`; ``lattice.parameters``
+recomputes them and a value-keyed cache hashes the sympy geometry), and indexes are built
+from pandas Indexes (from a numpy array xarray's duck-array checks import dask, ~0.1 s
+in a fresh process). ``tests/test_per_call.py`` checks each shortcut against the general
+route.
 
 Coordinates: parameter dims, then q dims, then matrix dims; ``qx``, ``qy`` on the q dims,
 each scalar parameter as a 0-d coordinate, every coordinate of a wavevector DataArray (path

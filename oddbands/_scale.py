@@ -19,6 +19,12 @@ that it works in scaled units:
 Powers of two make both steps exact in binary floating point (away from subnormals): the
 wrapped function sees bit-for-bit the numbers it would see for an O(1) problem, and the
 property λ(c k) = c λ(k) holds to round-off for every c.
+
+The wrapper runs on every public call, so the common case costs a few µs: the usual call
+shapes are read without ``inspect.Signature.bind`` (:class:`_QuickBinder`; ~10-40 µs
+otherwise), and the lattice's parameter names and unit lattice are looked up by identity
+(:func:`_front`); an O(1) problem then goes straight to the function. Everything else
+(scaling, unusual call shapes) binds in full.
 """
 from __future__ import annotations
 
