@@ -61,12 +61,17 @@ def user_root(q, lo=0.3, hi=1.0):
 def best(fn, repeat=7, number=None):
     """Best wall time per call over ``repeat`` rounds, and the result. On a shared machine
     the CPU time of this process (``time.process_time``) is the steadier figure: the
-    smaller of the two is reported (both count only this process's work when it runs)."""
+    smaller of the two is reported (both count only this process's work when it runs).
+    Calls under a millisecond run in rounds of ~5 ms, at least 30 of them (timeit's rule:
+    the best of many short rounds is the one the other processes disturbed least)."""
     fn()
     if number is None:
         t0 = time.perf_counter()
         fn()
-        number = max(1, int(0.05 / max(time.perf_counter() - t0, 1e-7)))
+        t1 = max(time.perf_counter() - t0, 1e-7)
+        number = max(1, int(5e-3 / t1))
+        if t1 < 1e-3:
+            repeat = max(repeat, 30)
     times = []
     for _ in range(repeat):
         t0, c0 = time.perf_counter(), time.process_time()
