@@ -38,7 +38,7 @@ from ._cache import cached, cached_by_identity
 from .validation import as_wavevectors, check_parameters
 
 __all__ = ["Grid", "grid", "dataset", "lazy", "q_dataarray", "parameter_dataarrays", "range_coordinate",
-           "own_index_variable", "variable", "parameter_names"]
+           "own_index_variable", "variable", "parameter_names", "scalar_values"]
 
 
 class Grid(NamedTuple):
@@ -207,7 +207,7 @@ def parameter_names(lattice):
     return tuple(lattice.parameters)
 
 
-def _scalar_values(lattice, params):
+def scalar_values(lattice, params):
     """``{name: float}`` in the lattice's order if ``params`` are exactly its names, each a
     finite Python or numpy float or int; else None (the general route validates and words
     the error)."""
@@ -238,7 +238,7 @@ def grid(lattice, q, params) -> Grid:
     ParameterError, ValueError
         Unknown, missing or non-finite parameters; malformed wavevectors; clashing dims.
     """
-    scalars = _scalar_values(lattice, params)
+    scalars = scalar_values(lattice, params)
     if scalars is None:
         if any(isinstance(v, xr.DataArray) or np.ndim(v) > 0 for v in params.values()):
             return _broadcast_grid(lattice, q, params)

@@ -388,9 +388,10 @@ def bands(lattice: Lattice, path="GMKG", n=200, *, connect=False, **kwargs):
     >>> b.attrs["tick_labels"]
     'G M K G'
     """
-    from .strips import Strip, strip_bands
-    if isinstance(lattice, Strip):  # path None: the strip's whole zone in q_par
-        return strip_bands(lattice, None if path == "GMKG" else path, n, connect=connect, **kwargs)
+    if not isinstance(lattice, Lattice):  # the strips import only for what is not a Lattice
+        from .strips import Strip, strip_bands
+        if isinstance(lattice, Strip):  # path None: the strip's whole zone in q_par
+            return strip_bands(lattice, None if path == "GMKG" else path, n, connect=connect, **kwargs)
     if not connect:
         return spectrum(lattice, bz_path(lattice, path, n), **kwargs)
     from .connection import connect as _connect

@@ -129,7 +129,7 @@ def test_scalar_parameter_route_is_the_validated_one(value):
                                            ({"k": True, "ko": 0.5}, None)])
 def test_parameters_off_the_scalar_route_keep_their_messages(params, words):
     if words is None:  # exact-int limit and bools: the general route, the same numbers
-        assert _layout._scalar_values(TRI, params) is None
+        assert _layout.scalar_values(TRI, params) is None
         _layout.grid(TRI, [[0.1, 0.2]], params)
         return
     with pytest.raises(ParameterError, match=words):

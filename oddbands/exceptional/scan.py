@@ -20,6 +20,7 @@ from typing import NamedTuple
 import numpy as np
 from scipy import optimize
 
+from .._layout import scalar_values
 from ..bz import bz_path
 from ..numeric import as_wavevectors, bracket_numbers, check_parameters, numeric_dynamical_matrix
 from .polynomial import _disc2, _wave_indicator_from_eigs, compiled_matrices
@@ -88,10 +89,13 @@ def _constant_family(lattice, vary, q, bracket, fixed):
     if q.size != 2:
         raise ValueError(f"a scan of {vary!r} takes one wavevector q (2,), got shape {q.shape}")
     q = q.reshape(2)
-    values = check_parameters(lattice, {**fixed, vary: 0.0}, names)
-    for p, v in values.items():
-        if v.ndim:
-            raise ValueError(f"find_exceptional_points takes scalar parameters; {p} has shape {v.shape}")
+    given = {**fixed, vary: 0.0}
+    values = scalar_values(lattice, given)  # plain finite numbers: no numpy round trip
+    if values is None:  # anything else: validated (and refused) in the general words
+        values = check_parameters(lattice, given, names)
+        for p, v in values.items():
+            if v.ndim:
+                raise ValueError(f"find_exceptional_points takes scalar parameters; {p} has shape {v.shape}")
     qg = facts.generic_q
     mid = 0.5 * (lo + hi)
     # rows: q at x = 0, q with only x = 1, the generic q likewise, q at the midpoint
