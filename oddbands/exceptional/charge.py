@@ -7,7 +7,6 @@ a small loop around it; going round the loop swaps the coalescing pair.
 from __future__ import annotations
 
 import numpy as np
-from scipy import optimize
 
 from ..lattice import Lattice
 from ..numeric import numeric_dynamical_matrix
@@ -33,6 +32,7 @@ def discriminant_winding(matrix_of, loop, max_step=np.pi / 8, max_refine=20):
         ``swapped`` (whether continuing the eigenvalues around the loop permutes them) and
         ``points`` used.
     """
+    from scipy import optimize  # here, not at import: scipy.optimize costs ~0.4 s to load
     pts = [np.asarray(p, float) for p in np.asarray(loop, float)]
     pts.append(pts[0])
 

@@ -15,7 +15,6 @@ from itertools import permutations
 import numpy as np
 import sympy as sp
 import xarray as xr
-from scipy import linalg
 
 from .._cache import cached
 from ..lattice import Lattice
@@ -234,6 +233,7 @@ def compiled_matrices(lattice, q, params):
 def _pair_block(M, lam, i, j):
     """2x2 compression of M onto the invariant subspace of its eigenvalues i, j (ordered
     Schur), or None where that pair is not separated from the rest."""
+    from scipy import linalg  # here, not at import: scipy.linalg costs ~0.4 s to load
     m = len(lam)
     if m == 2:
         return np.asarray(M, complex)

@@ -10,7 +10,6 @@ from __future__ import annotations
 from fractions import Fraction
 
 import numpy as np
-from scipy import optimize
 
 
 def _snap_to_real_line(u, pair_disc, floor, denominators=(2, 3, 4, 6, 12)):
@@ -21,6 +20,7 @@ def _snap_to_real_line(u, pair_disc, floor, denominators=(2, 3, 4, 6, 12)):
     not simple (winding 0) and Newton stalls ~sqrt(ε) off the line. If a coordinate
     (in the unit box) is within 1e-5 of a simple fraction and Im Disc vanishes to
     round-off along that line, solve Re Disc = 0 on the line by Brent's method instead."""
+    from scipy import optimize  # here, not at import: scipy.optimize costs ~0.4 s to load
     for axis in (0, 1):
         for den in denominators:
             c = np.round(u[axis] * den) / den
@@ -71,6 +71,7 @@ def _line_roots(F_many, F, lines, n):
     """Sign changes of the real F along each real line (``n`` steps of the batched
     ``F_many``), refined by Brent's method on the stable ``F``: the EPs on those lines,
     where F does not wind (Im F vanishes there to second order across the line)."""
+    from scipy import optimize  # here, not at import: scipy.optimize costs ~0.4 s to load
     out = []
     for axis, c in lines:
         def g(t, axis=axis, c=c):

@@ -12,7 +12,6 @@ import warnings
 
 import numpy as np
 import xarray as xr
-from scipy import optimize
 
 from .._cache import cached
 from .._scale import scale_free
@@ -209,6 +208,7 @@ def zero_lines(lattice, n, indicator, touching):
     points : (k, 2) float array, segment : (k,) int array (contour line index),
     residual : (k,) float array (|indicator| after refinement).
     """
+    from scipy import optimize  # here, not at import: scipy.optimize costs ~0.4 s to load
     import contourpy
 
     b = reciprocal_vectors(lattice)

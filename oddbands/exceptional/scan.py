@@ -18,7 +18,6 @@ import json
 from typing import NamedTuple
 
 import numpy as np
-from scipy import optimize
 
 from .._layout import scalar_values
 from ..bz import bz_path
@@ -149,6 +148,7 @@ def sign_change_roots(g, lo, hi, n_scan, g_many=None):
     """Zeros of a real function ``g`` on [lo, hi]: the sign changes of an ``n_scan``-step
     scan, each refined to round-off by Brent's method (exact zeros of the scan kept).
     ``g_many``, if given, evaluates g on the whole scan (an array) at once."""
+    from scipy import optimize  # here, not at import: scipy.optimize costs ~0.4 s to load
     xs = np.linspace(lo, hi, n_scan + 1)
     vals = np.asarray(g_many(xs), float) if g_many is not None else np.array([g(x) for x in xs])
     return _roots_from_scan(xs, vals, lambda a, b, ga, gb: optimize.brentq(
@@ -187,6 +187,8 @@ def _find_1d(lattice, vary, q, bracket, n_scan, fixed, only_if_real=False):
         roots = _roots_from_scan(xs, pair.discriminant(xs).real, pair.root)
         verdicts = [pair.certify(r, max(abs(r), fam.hi - fam.lo)) for r in roots]
     else:
+        from scipy import optimize  # here, not at import (~0.4 s): the 2x2 constant scan needs none
+
         def g(x):
             return float(_indicator_of(fam.matrices(x)))
 

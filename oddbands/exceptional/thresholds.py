@@ -9,7 +9,6 @@ from __future__ import annotations
 
 import numpy as np
 import xarray as xr
-from scipy import optimize
 
 from .._scale import scale_free
 from ..bz import bz_path, reciprocal_vectors
@@ -200,6 +199,7 @@ def _illinois(g, lo, hi, flo, fhi):
 def _critical_at(lattice, q, fixed, r_max):
     """r_c at one wavevector, one point at a time (scan and brentq): the reference of
     :func:`_critical_many`."""
+    from scipy import optimize  # here, not at import: scipy.optimize costs ~0.4 s to load
     def g(r):
         return float(np.asarray(_indicator(lattice, q, _ratio_params(lattice, fixed, r))))
 
