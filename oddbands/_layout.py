@@ -202,9 +202,12 @@ def own_index_variable(var):
 def _range_index(name, m):
     """The index ``name`` = 0..m-1 and its index variable (cached; the variable is only a
     template for :func:`range_coordinate`)."""
+    import pandas as pd
     from xarray.core.indexes import PandasIndex
 
-    idx = PandasIndex(np.arange(m), name)
+    # a pandas Index, not a raw array: xarray casts a raw array through a dask check that
+    # imports dask (~0.1 s of a fresh process's first call); the index is the same
+    idx = PandasIndex(pd.Index(np.arange(m)), name)
     return idx, idx.create_variables()[name]
 
 

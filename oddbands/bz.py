@@ -212,9 +212,10 @@ def bz_path(lattice: Lattice, path="GMKG", n=200) -> xr.DataArray:
 
 @cached(maxsize=4)
 def _xy_index():
+    import pandas as pd
     from xarray.core.indexes import PandasIndex
 
-    idx = PandasIndex(np.array(["x", "y"]), "xy")
+    idx = PandasIndex(pd.Index(np.array(["x", "y"])), "xy")  # pandas Index: no dask import (_layout)
     return idx, idx.create_variables()["xy"]
 
 
