@@ -103,11 +103,9 @@ def _generator_fingerprint():
 
 
 def lattice_key(lattice: Lattice):
-    """Exact text of a lattice's geometry and constant names (``srepr``: floats to all bits)."""
-    parts = [sp.srepr(tuple(lattice.vectors))]
-    parts += [f"{s.name}:{sp.srepr(tuple(s.position))}" for s in lattice.sites]
-    parts += [f"{b.tail}>{b.head}@{tuple(b.cell)}:{b.k},{b.ko}" for b in lattice.bonds]
-    return "\n".join(parts)
+    """Exact text of a lattice's geometry and constant names (:meth:`Lattice.exact_text`: a library
+    lattice's factory call, without sympy; else ``srepr``, floats to all bits)."""
+    return lattice.exact_text()
 
 
 def _cache_key(kind, lattice):

@@ -8,15 +8,26 @@ lattice is a force-free rest state of the force law in :mod:`oddbands.convention
 
 A bond carries the *names* of its spring constant and odd constant. All bonds of one
 family share a pair of names; numbers are supplied later, when a matrix is evaluated.
+
+**Deferred lattices.** The library's factories (:mod:`oddbands.library`) return lattices
+whose exact (sympy) geometry is built on first access of ``vectors`` or ``sites``: name,
+bonds, sites' names, parameters, float geometry, hash and the exact key text of
+:meth:`Lattice.exact_text` come from the factory's call without importing sympy (~0.3 s
+of a fresh process), so a first ``spectrum`` whose kernel is on disk need not import it.
+Such a lattice equals, hashes, prints and pickles like the one built eagerly; the first
+access of its geometry builds and validates exactly that one.
 """
 from __future__ import annotations
 
+import hashlib
 import math
 import numbers
 from dataclasses import dataclass, field
 from fractions import Fraction
+from pathlib import Path
+from typing import NamedTuple
 
-import sympy as sp
+from ._cache import cached
 
 __all__ = ["Site", "Bond", "Lattice", "LatticeError", "mirrored", "rotated"]
 
@@ -58,13 +69,14 @@ RESERVED = frozenset({
 })
 
 
+@cached(maxsize=1)
 def _namespace():
+    """Public names of sympy and numpy (on first use: a deferred library lattice never needs it)."""
     import numpy
+    import sympy as sp
+
     names = {n for n in dir(sp) if not n.startswith("_")} | {n for n in dir(numpy) if not n.startswith("_")}
     return frozenset(names)
-
-
-_NAMESPACE = _namespace()
 
 
 def reserved_name(name):
@@ -77,7 +89,7 @@ def reserved_name(name):
         return "it is a Python keyword"
     if name.startswith(("_", "u_", "w_")):
         return "names starting with '_', 'u_' or 'w_' are internal symbols"
-    if name in _NAMESPACE:
+    if name in _namespace():
         return "it is a sympy/numpy name that the generated code calls (sin, cos, exp, sqrt, pi, I, E, ...)"
     return None
 
@@ -88,6 +100,8 @@ class LatticeError(ValueError):
 
 def _number(x, what):
     """An exact-where-possible sympy number from a Python/numpy/sympy real number."""
+    import sympy as sp
+
     if isinstance(x, (bool, str, bytes)):
         raise TypeError(f"{what} must be a real number, not {type(x).__name__} {x!r}")
     if isinstance(x, sp.Basic):
@@ -272,19 +286,86 @@ class Lattice:
             raise LatticeError(f"odd constants {sorted(dup_ko)} are shared by several k families")
         object.__setattr__(self, "bonds", bonds)
 
+    # -- identity: cheap for deferred lattices, the same answers as the exact fields -------------
+    def __eq__(self, other):
+        # the dataclass's field-by-field equality, ordered so that a deferred lattice (library)
+        # builds its sympy geometry only when name, bonds and site names agree and the factory
+        # calls differ
+        if other is self:
+            return True
+        if other.__class__ is not self.__class__:
+            return NotImplemented
+        if (self.name, self.bonds, self.site_names) != (other.name, other.bonds, other.site_names):
+            return False
+        mine, theirs = self.__dict__.get("_recipe"), other.__dict__.get("_recipe")
+        if mine is not None and theirs is not None and mine.key == theirs.key:
+            return True  # one factory call: one exact lattice
+        return (self.vectors, self.sites) == (other.vectors, other.sites)
+
+    def __hash__(self):
+        # equal lattices have equal names, bonds and site names: a valid hash that needs no
+        # geometry (hashing the sympy numbers cost more than a one-point kernel call)
+        return hash((self.name, self.bonds, self.site_names))
+
+    def __getattr__(self, attr):
+        # reached only for attributes not set: the exact geometry of a deferred lattice
+        if attr in ("vectors", "sites") and "_recipe" in self.__dict__ and "sites" not in self.__dict__:
+            self._build_exact()
+            return self.__dict__[attr]
+        raise AttributeError(f"{type(self).__name__!r} object has no attribute {attr!r}")
+
+    @classmethod
+    def _deferred(cls, recipe, bonds, name):
+        """A lattice whose ``vectors`` and ``sites`` are built by ``recipe.build()`` on first access
+        (:class:`Recipe`; the library's factories, which pass only inputs that build a valid lattice)."""
+        lat = object.__new__(cls)
+        for attr, value in (("bonds", tuple(bonds)), ("name", name), ("_recipe", recipe)):
+            object.__setattr__(lat, attr, value)
+        return lat
+
+    def _build_exact(self):
+        full = self._recipe.build()
+        if (full.name, full.bonds, full.site_names) != (self.name, self.bonds, self._recipe.site_names):
+            raise RuntimeError(f"the factory of {self.name!r} built a different lattice than it described")
+        object.__setattr__(self, "vectors", full.vectors)
+        object.__setattr__(self, "sites", full.sites)
+
+    def exact_text(self):
+        """Exact text of the lattice (the key of its generated kernels on disk, ``oddbands.fast``).
+
+        A library lattice: its factory call (:class:`Recipe`), without sympy. Any other: the
+        ``srepr`` of its geometry (floats to all bits) and its site and bond lists.
+        """
+        recipe = self.__dict__.get("_recipe")
+        if recipe is not None:
+            return recipe.key
+        import sympy as sp
+
+        parts = [sp.srepr(tuple(self.vectors))]
+        parts += [f"{s.name}:{sp.srepr(tuple(s.position))}" for s in self.sites]
+        parts += [f"{b.tail}>{b.head}@{tuple(b.cell)}:{b.k},{b.ko}" for b in self.bonds]
+        return "\n".join(parts)
+
     # -- derived geometry -------------------------------------------------------------
     @property
+    def site_names(self):
+        """Site names in basis order."""
+        if "sites" in self.__dict__ or "_recipe" not in self.__dict__:
+            return tuple(s.name for s in self.sites)
+        return self._recipe.site_names
+
+    @property
     def n_sites(self):
-        return len(self.sites)
+        return len(self.site_names)
 
     @property
     def dim(self):
         """Size of the dynamical matrix, ``2 * n_sites``."""
-        return 2 * len(self.sites)
+        return 2 * self.n_sites
 
     def site_index(self, name):
-        for i, s in enumerate(self.sites):
-            if s.name == name:
+        for i, s in enumerate(self.site_names):
+            if s == name:
                 return i
         raise LatticeError(f"unknown site {name!r}")
 
@@ -295,6 +376,8 @@ class Lattice:
 
     def bond_vector(self, bond):
         """Exact rest bond vector ``d`` of ``bond`` (head minus tail)."""
+        import sympy as sp
+
         rt = self.sites[self.site_index(bond.tail)].position
         rh = self.sites[self.site_index(bond.head)].position
         R = self.cell_vector(bond.cell)
@@ -316,18 +399,71 @@ class Lattice:
     @property
     def area(self):
         """Exact unit-cell area ``|a1 × a2|``."""
+        import sympy as sp
+
         (a1x, a1y), (a2x, a2y) = self.vectors
         return sp.Abs(a1x * a2y - a1y * a2x)
 
     def float_vectors(self):
+        """Primitive vectors (2, 2) as floats, each the exact value correctly rounded."""
         import numpy as np
 
+        recipe = self.__dict__.get("_recipe")
+        if recipe is not None and recipe.float_vectors is not None:
+            return np.array(recipe.float_vectors)
         return np.array([[float(c) for c in v] for v in self.vectors])
 
     def float_positions(self):
+        """Site positions (n_sites, 2) as floats, each the exact value correctly rounded."""
         import numpy as np
 
+        recipe = self.__dict__.get("_recipe")
+        if recipe is not None and recipe.float_positions is not None:
+            return np.array(recipe.float_positions)
         return np.array([[float(c) for c in s.position] for s in self.sites])
+
+
+class Recipe(NamedTuple):
+    """How a library factory builds a lattice (:meth:`Lattice._deferred`).
+
+    Attributes
+    ----------
+    key : str
+        Exact text of the call (factory, exact arguments, fingerprint of the sources that turn
+        it into geometry): equal keys build equal lattices.
+    build : callable
+        ``build() -> Lattice``, the exact (sympy) lattice; picklable (a partial of a module
+        function).
+    site_names : tuple of str
+    float_vectors, float_positions : tuple of tuples of float, or None
+        The exact geometry correctly rounded (None: taken from the exact lattice).
+    """
+
+    key: str
+    build: object
+    site_names: tuple
+    float_vectors: tuple | None = None
+    float_positions: tuple | None = None
+
+
+@cached(maxsize=1)
+def source_fingerprint():
+    """Digest of the sources that turn a factory call into geometry (this module and the library):
+    part of every :class:`Recipe` key, so an edited factory never loads a stale kernel."""
+    here = Path(__file__).parent
+    return hashlib.sha256((here / "lattice.py").read_bytes() + (here / "library.py").read_bytes()).hexdigest()[:16]
+
+
+def trusted_bond(tail, head, cell=(0, 0), k="k", ko="ko"):
+    """A :class:`Bond` of the library's fixed tables, without the constructor's checks.
+
+    The checks' reserved-name test reads sympy's namespace, which a deferred lattice must not
+    import; the eager build of the same lattice checks the same bonds (tests build it for every
+    factory)."""
+    bond = object.__new__(Bond)
+    for attr, value in zip(("tail", "head", "cell", "k", "ko"), (tail, head, tuple(cell), k, ko)):
+        object.__setattr__(bond, attr, value)
+    return bond
 
 
 def _transform(lattice, matrix, name):
@@ -353,6 +489,8 @@ def mirrored(lattice):
 
 def rotated(lattice, angle):
     """``lattice`` rotated counter-clockwise by ``angle`` (radians, number or sympy)."""
+    import sympy as sp
+
     angle = _number(angle, "rotation angle")
     c, s = sp.cos(angle), sp.sin(angle)
     return _transform(lattice, ((c, -s), (s, c)), f"rotate({lattice.name}, {angle})")

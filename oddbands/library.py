@@ -2,16 +2,31 @@
 
 Geometry is exact (sympy). Each factory states its orientation, because the
 high-symmetry points of :func:`oddbands.high_symmetry_points` follow it.
+
+Each factory returns its lattice *deferred* (``oddbands.lattice``, "Deferred lattices")
+when the lattice constant is an integer or a fraction of moderate size: the exact geometry
+is then built by the same code on first access, and until then nothing imports sympy. The
+float geometry a deferred lattice hands out is computed here from a table of exact
+coefficients (:data:`_FLOATS`), each entry correctly rounded like ``float`` of the sympy
+number (tests compare every entry bit for bit).
 """
 from __future__ import annotations
 
-import sympy as sp
+import functools
+import math
+import numbers
+import sys
+from fractions import Fraction
 
-from .lattice import Bond, Lattice, Site, _number
+from .lattice import Bond, Lattice, Recipe, Site, _number, source_fingerprint, trusted_bond
 
 __all__ = ["triangular", "honeycomb", "square", "kagome"]
 
-_S3 = sp.sqrt(3)
+
+def _s3():
+    import sympy as sp
+
+    return sp.sqrt(3)
 
 
 def triangular(a=1):
@@ -20,11 +35,15 @@ def triangular(a=1):
     ``a1 = a (1, 0)``, ``a2 = a (1/2, √3/2)``; one site; bonds along ``a1``, ``a2`` and
     ``a2 - a1`` (the orientation of the paper's SI matrix A(q)). Lattice spacing ``a``.
     """
+    return _make("triangular", a)
+
+
+def _triangular(a):
     a = _number(a, "lattice spacing a")
     return Lattice(
-        vectors=((a, 0), (a / 2, a * _S3 / 2)),
+        vectors=((a, 0), (a / 2, a * _s3() / 2)),
         sites=(Site("A", (0, 0)),),
-        bonds=(Bond("A", "A", (1, 0)), Bond("A", "A", (0, 1)), Bond("A", "A", (-1, 1))),
+        bonds=tuple(Bond(*b) for b in _BONDS["triangular"]),
         name="triangular",
     )
 
@@ -46,17 +65,17 @@ def honeycomb(a=1, *, nnn=True):
     nnn : bool
         Include the next-nearest-neighbour springs (two triangular sublattices).
     """
+    return _make("honeycomb" if nnn else "honeycomb-nn", a)
+
+
+def _honeycomb(a, name):
     a = _number(a, "lattice constant a")
-    nn = (Bond("A", "B", (0, 0), "k1", "ko1"), Bond("A", "B", (1, 0), "k1", "ko1"),
-          Bond("A", "B", (0, -1), "k1", "ko1"))
-    second = tuple(
-        Bond(s, s, cell, "k2", "ko2") for s in ("A", "B") for cell in ((1, 0), (0, 1), (1, 1))
-    )
+    s3 = _s3()
     return Lattice(
-        vectors=((0, a), (a * _S3 / 2, -a / 2)),
-        sites=(Site("A", (0, 0)), Site("B", (a * _S3 / 6, -a / 2))),
-        bonds=nn + (second if nnn else ()),
-        name="honeycomb" if nnn else "honeycomb-nn",
+        vectors=((0, a), (a * s3 / 2, -a / 2)),
+        sites=(Site("A", (0, 0)), Site("B", (a * s3 / 6, -a / 2))),
+        bonds=tuple(Bond(*b) for b in _BONDS[name]),
+        name=name,
     )
 
 
@@ -66,17 +85,16 @@ def square(a=1, *, diagonals=False):
     Without diagonals the springs are ``k``, ``ko``; with diagonals the edges are ``k1``,
     ``ko1`` and the diagonals ``k2``, ``ko2``.
     """
+    return _make("square-diagonals" if diagonals else "square", a)
+
+
+def _square(a, name):
     a = _number(a, "lattice spacing a")
-    if not diagonals:
-        bonds = (Bond("A", "A", (1, 0)), Bond("A", "A", (0, 1)))
-    else:
-        bonds = (Bond("A", "A", (1, 0), "k1", "ko1"), Bond("A", "A", (0, 1), "k1", "ko1"),
-                 Bond("A", "A", (1, 1), "k2", "ko2"), Bond("A", "A", (-1, 1), "k2", "ko2"))
     return Lattice(
         vectors=((a, 0), (0, a)),
         sites=(Site("A", (0, 0)),),
-        bonds=bonds,
-        name="square-diagonals" if diagonals else "square",
+        bonds=tuple(Bond(*b) for b in _BONDS[name]),
+        name=name,
     )
 
 
@@ -86,18 +104,113 @@ def kagome(a=1):
     ``a1 = a (1, 0)``, ``a2 = a (1/2, √3/2)``; sites at ``0``, ``a1/2``, ``a2/2``; bond
     length ``a/2``.
     """
+    return _make("kagome", a)
+
+
+def _kagome(a):
     a = _number(a, "lattice constant a")
-    a1, a2 = (a, 0), (a / 2, a * _S3 / 2)
+    a1, a2 = (a, 0), (a / 2, a * _s3() / 2)
     half = lambda v: (v[0] / 2, v[1] / 2)  # noqa: E731
     return Lattice(
         vectors=(a1, a2),
         sites=(Site("A", (0, 0)), Site("B", half(a1)), Site("C", half(a2))),
-        bonds=(
-            Bond("A", "B"), Bond("A", "C"), Bond("B", "C"),
-            Bond("B", "A", (1, 0)), Bond("C", "A", (0, 1)), Bond("C", "B", (-1, 1)),
-        ),
+        bonds=tuple(Bond(*b) for b in _BONDS["kagome"]),
         name="kagome",
     )
+
+
+#: Bonds of each lattice as ``(tail, head, cell, k, ko)``.
+_BONDS = {
+    "triangular": (("A", "A", (1, 0), "k", "ko"), ("A", "A", (0, 1), "k", "ko"), ("A", "A", (-1, 1), "k", "ko")),
+    "honeycomb-nn": (("A", "B", (0, 0), "k1", "ko1"), ("A", "B", (1, 0), "k1", "ko1"),
+                     ("A", "B", (0, -1), "k1", "ko1")),
+    "square": (("A", "A", (1, 0), "k", "ko"), ("A", "A", (0, 1), "k", "ko")),
+    "square-diagonals": (("A", "A", (1, 0), "k1", "ko1"), ("A", "A", (0, 1), "k1", "ko1"),
+                         ("A", "A", (1, 1), "k2", "ko2"), ("A", "A", (-1, 1), "k2", "ko2")),
+    "kagome": (("A", "B", (0, 0), "k", "ko"), ("A", "C", (0, 0), "k", "ko"), ("B", "C", (0, 0), "k", "ko"),
+               ("B", "A", (1, 0), "k", "ko"), ("C", "A", (0, 1), "k", "ko"), ("C", "B", (-1, 1), "k", "ko")),
+}
+_BONDS["honeycomb"] = _BONDS["honeycomb-nn"] + tuple(
+    (s, s, cell, "k2", "ko2") for s in ("A", "B") for cell in ((1, 0), (0, 1), (1, 1)))
+
+#: The eager (sympy) build of each lattice name, a function of ``a``.
+_EXACT = {"triangular": _triangular, "kagome": _kagome,
+          **{n: functools.partial(_honeycomb, name=n) for n in ("honeycomb", "honeycomb-nn")},
+          **{n: functools.partial(_square, name=n) for n in ("square", "square-diagonals")}}
+
+_H, _Q, _S = Fraction(1, 2), Fraction(1, 4), Fraction(1, 6)
+#: The geometry of each lattice as multiples of ``a``: ``(vectors, {site: position})``, each
+#: coordinate ``(c, r)`` meaning ``c √r a`` (the same numbers as the exact builds above).
+_FLOATS = {
+    "triangular": ((((1, 1), (0, 1)), ((_H, 1), (_H, 3))), {"A": ((0, 1), (0, 1))}),
+    "honeycomb": ((((0, 1), (1, 1)), ((_H, 3), (-_H, 1))), {"A": ((0, 1), (0, 1)), "B": ((_S, 3), (-_H, 1))}),
+    "square": ((((1, 1), (0, 1)), ((0, 1), (1, 1))), {"A": ((0, 1), (0, 1))}),
+    "kagome": ((((1, 1), (0, 1)), ((_H, 1), (_H, 3))),
+               {"A": ((0, 1), (0, 1)), "B": ((_H, 1), (0, 1)), "C": ((_Q, 1), (_Q, 3))}),
+}
+_FLOATS["honeycomb-nn"], _FLOATS["square-diagonals"] = _FLOATS["honeycomb"], _FLOATS["square"]
+
+#: Lattice constants deferred: rationals with |a| in [2^-LOG2_RANGE, 2^LOG2_RANGE] (every
+#: check of the eager build passes for them; other inputs are built eagerly, as before).
+LOG2_RANGE = 400
+
+
+def _rational(a):
+    """``a`` as a Fraction if it is an int (not bool) or Fraction (not sympy), else None."""
+    if isinstance(a, bool) or type(a).__module__.startswith("sympy"):
+        return None
+    if isinstance(a, Fraction):
+        return a
+    if isinstance(a, numbers.Integral):
+        return Fraction(int(a))
+    return None
+
+
+def _exact_argument(a):
+    """Canonical exact text of a lattice constant, as ``_number`` reads it (after it accepted ``a``)."""
+    r = _rational(a)
+    sp = sys.modules.get("sympy")
+    if r is None and sp is not None and isinstance(a, sp.Basic):
+        r = Fraction(int(a.p), int(a.q)) if a.is_Rational else None
+        return f"rational {r.numerator}/{r.denominator}" if r is not None else f"sympy {sp.srepr(a)}"
+    if r is not None:
+        return f"rational {r.numerator}/{r.denominator}"
+    return f"float {float(a).hex()}"  # _number keeps other reals as 53-bit sympy Floats
+
+
+def _surd(c, r, a):
+    """``c √r a`` correctly rounded to a float, for rationals ``c``, ``a`` and an integer ``r``
+    (integer arithmetic: the root to >= 70 bits, with a sticky bit for an inexact root)."""
+    x = Fraction(c) * a
+    if r == 1 or x == 0:
+        return float(x)
+    sq = x * x * r  # (c √r a)² exactly
+    p, q = sq.numerator, sq.denominator
+    k = max(0, 70 - (p.bit_length() - q.bit_length()) // 2)
+    num = p << (2 * k)
+    n = math.isqrt(num // q)
+    inexact = n * n * q != num
+    return math.copysign(float(Fraction(2 * n + inexact, 1 << (k + 1))), x)
+
+
+def _make(name, a):
+    """The lattice ``name`` with constant ``a``: deferred when ``a`` is a moderate rational, else built."""
+    build = functools.partial(_EXACT[name], a)
+    r = _rational(a)
+    if r is None or r == 0 or abs(r.numerator.bit_length() - r.denominator.bit_length()) > LOG2_RANGE:
+        lat = build()  # validates a, and raises what it always raised
+        recipe = Recipe(_key(name, a), build, lat.site_names)
+        object.__setattr__(lat, "_recipe", recipe)
+        return lat
+    vectors, positions = _FLOATS[name]
+    recipe = Recipe(_key(name, a), build, tuple(positions),
+                    tuple(tuple(_surd(c, s, r) for c, s in v) for v in vectors),
+                    tuple(tuple(_surd(c, s, r) for c, s in p) for p in positions.values()))
+    return Lattice._deferred(recipe, tuple(trusted_bond(*b) for b in _BONDS[name]), name)
+
+
+def _key(name, a):
+    return f"oddbands.library {name}(a={_exact_argument(a)}) sources {source_fingerprint()}"
 
 
 #: Factories by name, for the command line.
