@@ -141,6 +141,12 @@ def per_call():
 
 
 STARTUP = {
+    # references: what any first call pays before the package does anything (a result is an
+    # xarray object, so "import xarray" is the floor of every first spectrum)
+    "python -c pass": "pass",
+    "import numpy, xarray (reference)": "import numpy, xarray",
+    "import numba (reference)": "import numba",
+    "import sympy (reference)": "import sympy",
     "import oddbands": "import oddbands",
     "first spectrum, triangular (one q)": "import oddbands as ob; ob.spectrum(ob.triangular(), [[0.7, 0.3]], k=1.0, ko=0.5)",
     "first spectrum, triangular (1e5 q, compiled kernel)": (
@@ -150,18 +156,34 @@ STARTUP = {
         "import oddbands as ob; ob.spectrum(ob.honeycomb(), [[0.7, 0.3]], k1=1.0, k2=0.3, ko1=0.3, ko2=0.09)"),
 }
 
+#: what each first call imports, printed by the child (a first call should import only what its route needs)
+_IMPORTED = "\nimport sys; print(' '.join(m for m in ('sympy', 'numba', 'scipy', 'dask') if m in sys.modules))"
+
 
 def _fresh(code, env):
+    """Wall and CPU (user + system) seconds of a fresh ``python -c code``, and the heavy modules it imported.
+
+    CPU time is reported beside wall time: on a loaded machine the wall time of a short process
+    is mostly waiting for a core."""
+    import resource
+
+    r0 = resource.getrusage(resource.RUSAGE_CHILDREN)
     t = time.perf_counter()
-    subprocess.run([sys.executable, "-c", code], check=True, env=env, capture_output=True)
-    return time.perf_counter() - t
+    out = subprocess.run([sys.executable, "-c", code + _IMPORTED], check=True, env=env, capture_output=True,
+                         text=True).stdout
+    wall = time.perf_counter() - t
+    r1 = resource.getrusage(resource.RUSAGE_CHILDREN)
+    cpu = (r1.ru_utime - r0.ru_utime) + (r1.ru_stime - r0.ru_stime)
+    return wall, cpu, (out.strip().splitlines() or [""])[-1]
 
 
 def startup(repeat=3):
-    """Wall time of fresh processes (interpreter start included), warm and cold cache."""
+    """Fresh processes (interpreter start included): best-of-``repeat`` wall and CPU time with the
+    kernel cache warm, best of 2 with a cold (empty) cache, and the heavy modules imported."""
     here = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
     rows = []
-    base = _fresh("pass", {**os.environ, "PYTHONPATH": here})
+    env_w = {**os.environ, "PYTHONPATH": here}
+    base = _fresh("pass", env_w)[0]
     with tempfile.TemporaryDirectory() as cold_root:
         items = dict(STARTUP)
         items["oddbands bands honeycomb (CLI)"] = ("import sys; sys.argv = ['oddbands', 'bands', 'honeycomb']; "
@@ -169,13 +191,15 @@ def startup(repeat=3):
                                                    "with contextlib.redirect_stdout(io.StringIO()): cli.main()")
         items["oddbands bands triangular (CLI)"] = items["oddbands bands honeycomb (CLI)"].replace("honeycomb", "triangular")
         for name, code in items.items():
-            env_w = {**os.environ, "PYTHONPATH": here}
             _fresh(code, env_w)  # fill the user's cache
-            warm = min(_fresh(code, env_w) for _ in range(repeat))
-            colds = []
-            for i in range(2):
-                d = os.path.join(cold_root, f"{len(rows)}_{i}")
-                colds.append(_fresh(code, {**env_w, "ODDBANDS_CACHE_DIR": d}))
-            rows.append({"what": name, "warm_s": warm, "cold_s": min(colds), "python_start_s": base})
-            print(f"  {name}: warm {warm:.2f} s, cold {min(colds):.2f} s (python itself {base:.2f} s)", flush=True)
+            warm = [_fresh(code, env_w) for _ in range(repeat)]
+            cold = [_fresh(code, {**env_w, "ODDBANDS_CACHE_DIR": os.path.join(cold_root, f"{len(rows)}_{i}")})
+                    for i in range(2)]
+            row = {"what": name, "warm_s": min(w[0] for w in warm), "warm_cpu_s": min(w[1] for w in warm),
+                   "cold_s": min(c[0] for c in cold), "cold_cpu_s": min(c[1] for c in cold),
+                   "python_start_s": base, "imports_warm": warm[-1][2]}
+            rows.append(row)
+            print(f"  {name}: warm {row['warm_s']:.2f} s (cpu {row['warm_cpu_s']:.2f} s), cold {row['cold_s']:.2f} s "
+                  f"(cpu {row['cold_cpu_s']:.2f} s); imports {row['imports_warm'] or '-'} "
+                  f"(python itself {base:.2f} s)", flush=True)
     return rows

@@ -298,8 +298,12 @@ class Lattice:
         if (self.name, self.bonds, self.site_names) != (other.name, other.bonds, other.site_names):
             return False
         mine, theirs = self.__dict__.get("_recipe"), other.__dict__.get("_recipe")
-        if mine is not None and theirs is not None and mine.key == theirs.key:
-            return True  # one factory call: one exact lattice
+        if mine is not None and theirs is not None:
+            if mine.key == theirs.key:
+                return True  # one factory call: one exact lattice
+            floats = ((mine.float_vectors, mine.float_positions), (theirs.float_vectors, theirs.float_positions))
+            if None not in floats[0] + floats[1] and floats[0] != floats[1]:
+                return False  # correctly rounded values differ only where the exact ones do
         return (self.vectors, self.sites) == (other.vectors, other.sites)
 
     def __hash__(self):

@@ -119,3 +119,102 @@ def test_lattices_are_hashable_values():
     assert ob.triangular() == ob.triangular() and hash(ob.triangular()) == hash(ob.triangular())
     with pytest.raises(AttributeError):
         ob.triangular().name = "x"
+
+
+# -- deferred library lattices: the same value as the eager build, in every attribute -------------
+from fractions import Fraction  # noqa: E402
+import pickle  # noqa: E402
+
+from oddbands import library  # noqa: E402
+from oddbands.lattice import trusted_bond  # noqa: E402
+
+CONSTANTS = (1, 2, -3, Fraction(3, 7), Fraction(-5, 11), 10**40, Fraction(1, 10**40), np.int64(5))
+FACTORIES = {"triangular": library.triangular, "honeycomb": library.honeycomb,
+             "honeycomb-nn": lambda a: library.honeycomb(a, nnn=False), "square": library.square,
+             "square-diagonals": lambda a: library.square(a, diagonals=True), "kagome": library.kagome}
+
+
+def _is_deferred(lat):
+    return "sites" not in vars(lat)
+
+
+@pytest.mark.parametrize("name", sorted(FACTORIES))
+@pytest.mark.parametrize("a", CONSTANTS, ids=str)
+def test_a_deferred_lattice_is_the_eager_one_in_every_attribute(name, a):
+    lazy, eager = FACTORIES[name](a), library._EXACT[name](a)  # _EXACT: the sympy build itself
+    assert _is_deferred(lazy) and not _is_deferred(eager)
+    # float geometry first, bit for bit, before the exact geometry exists
+    np.testing.assert_array_equal(lazy.float_vectors(), eager.float_vectors())
+    np.testing.assert_array_equal(lazy.float_positions(), eager.float_positions())
+    assert (lazy.name, lazy.bonds, lazy.site_names, lazy.n_sites, lazy.dim, lazy.parameters, lazy.families) == \
+        (eager.name, eager.bonds, eager.site_names, eager.n_sites, eager.dim, eager.parameters, eager.families)
+    assert hash(lazy) == hash(eager) and _is_deferred(lazy)  # the hash needs no geometry
+    assert lazy == eager and eager == lazy and not _is_deferred(lazy)  # equality against a hand-built one builds it
+    assert repr(lazy) == repr(eager) and lazy.vectors == eager.vectors and lazy.sites == eager.sites
+    assert all(lazy.bond_vector(b) == eager.bond_vector(b) for b in eager.bonds)
+    assert lazy.area == eager.area and [lazy.site_index(s) for s in lazy.site_names] == list(range(lazy.n_sites))
+    assert ob.dynamical_matrix(lazy) == ob.dynamical_matrix(eager)
+
+
+def test_deferred_float_geometry_is_correctly_rounded():
+    # the reference rounds an mpmath value at 200 bits (independent of the integer-root method)
+    import mpmath
+
+    rng = np.random.default_rng(7)
+    with mpmath.workprec(200):
+        for _ in range(300):
+            a = Fraction(int(rng.integers(-10**12, 10**12)) or 1, int(rng.integers(1, 10**12)))
+            for c, r in ((Fraction(1, 2), 3), (Fraction(1, 6), 3), (Fraction(-1, 4), 3), (Fraction(3, 2), 1)):
+                exact = mpmath.mpf(c.numerator) / c.denominator * mpmath.sqrt(r) * a.numerator / a.denominator
+                assert library._surd(c, r, a) == float(exact), (a, c, r)
+
+
+@pytest.mark.parametrize("a", [1, Fraction(3, 7)], ids=str)
+def test_the_kernel_key_of_a_deferred_lattice_is_the_eager_ones(a):
+    from oddbands import fast
+
+    lazy = ob.honeycomb(a)
+    key = fast.lattice_key(lazy)
+    eager = ob.honeycomb(sp.Rational(a.numerator, a.denominator) if isinstance(a, Fraction) else sp.Integer(a))
+    assert not _is_deferred(eager) and fast.lattice_key(eager) == key  # the factory call, however a is given
+    lazy.vectors  # building the exact geometry does not change the key
+    assert fast.lattice_key(lazy) == key and fast.cache_key("bloch", lazy) == fast.cache_key("bloch", eager)
+    assert fast.lattice_key(ob.honeycomb(2 * a)) != key and fast.lattice_key(ob.honeycomb(a, nnn=False)) != key
+    assert fast.lattice_key(ob.honeycomb(float(a))) != key  # a float constant is another exact lattice
+    # a lattice built by hand keys on its exact geometry (srepr), as before
+    hand = Lattice(eager.vectors, eager.sites, eager.bonds, name=eager.name)
+    assert hand == lazy and fast.lattice_key(hand).startswith(sp.srepr(tuple(eager.vectors)))
+
+
+def test_deferred_lattices_compare_pickle_and_stay_frozen():
+    a, b = ob.triangular(), ob.triangular(Fraction(1))
+    assert a == b and _is_deferred(a) and _is_deferred(b)  # one factory call: no geometry built
+    assert ob.triangular() != ob.square() and ob.honeycomb(1) != ob.honeycomb(2)
+    back = pickle.loads(pickle.dumps(ob.kagome()))
+    assert _is_deferred(back) and back == library._EXACT["kagome"](1) and back.sites == ob.kagome().sites
+    with pytest.raises(AttributeError):
+        ob.honeycomb().vectors = ((1, 0), (0, 1))
+    with pytest.raises(AttributeError, match="no attribute 'nonsense'"):
+        ob.honeycomb().nonsense
+    assert {ob.honeycomb(): 1}[library._EXACT["honeycomb"](1)] == 1
+
+
+def test_the_library_bonds_pass_the_bond_checks():
+    # deferred lattices build their bonds without the checks (which read sympy's namespace)
+    for specs in library._BONDS.values():
+        for spec in specs:
+            assert trusted_bond(*spec) == Bond(*spec)
+
+
+@pytest.mark.parametrize("bad, error", [(0, LatticeError), ("1", TypeError), (True, TypeError),
+                                        (float("nan"), LatticeError), (None, TypeError)])
+def test_factories_refuse_bad_constants_as_before(bad, error):
+    for factory in (ob.triangular, ob.honeycomb, ob.square, ob.kagome):
+        with pytest.raises(error):
+            factory(bad)
+
+
+def test_constants_outside_the_deferred_range_build_eagerly():
+    for a in (2.5, sp.sqrt(2), 2**500, Fraction(1, 2**500)):
+        lat = ob.honeycomb(a)
+        assert not _is_deferred(lat) and lat.float_vectors()[0, 1] == float(a)

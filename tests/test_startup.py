@@ -230,3 +230,47 @@ def test_every_third_party_import_is_a_declared_dependency():
     undeclared = {m: f for m, f in imported.items() if m not in names}
     assert not undeclared, f"imported but not declared in pyproject.toml: {undeclared}"
     assert {"numpy", "contourpy", "numba"} <= set(imported)  # the scan sees lazy imports too
+
+
+LIBRARY_WITHOUT_SYMPY = r"""
+import pickle, sys
+import oddbands as ob
+lats = [ob.triangular(), ob.honeycomb(), ob.honeycomb(nnn=False), ob.square(), ob.square(diagonals=True), ob.kagome()]
+info = [(l.name, l.n_sites, l.dim, l.parameters, l.float_vectors().sum(), l.float_positions().sum(), hash(l),
+         l.exact_text()) for l in lats]  # the body of fast.lattice_key (fast itself imports sympy)
+assert len({*lats}) == 6 and ob.honeycomb() == ob.honeycomb() and ob.honeycomb(1) != ob.honeycomb(2)
+pickle.loads(pickle.dumps(lats))
+print(' '.join(m for m in ('sympy', 'dask') if m in sys.modules))
+"""
+
+
+def test_library_lattices_their_keys_and_float_geometry_need_no_sympy():
+    """A library lattice's name, sizes, parameters, float geometry, hash, equality, pickle and
+    kernel key come from the factory call: sympy (~0.3 s) is not imported for them."""
+    assert _run(LIBRARY_WITHOUT_SYMPY).strip() == ""
+
+
+FIRST_CALLS = r"""
+import sys, oddbands as ob
+ob.spectrum(ob.triangular(), [[0.7, 0.3]], k=1.0, ko=0.5)
+ob.bands(ob.triangular(), "GMKG", 20, k=1.0, ko=0.5)
+after_triangular = [m for m in ('sympy', 'dask') if m in sys.modules]
+ob.bands(ob.honeycomb(), "GMKG", 20, k1=1.0, k2=0.3, ko1=0.3, ko2=0.09)
+print(' '.join(after_triangular) + '|' + ' '.join(m for m in ('dask',) if m in sys.modules))
+"""
+
+
+def test_first_spectrum_and_bands_do_not_import_dask(tmp_path):
+    """xarray asks dask whether a raw array is a dask collection, importing it (~0.1 s), when an
+    index is built from one: the package builds its indexes from pandas ones."""
+    _run(FIRST_CALLS, ODDBANDS_CACHE_DIR=str(tmp_path))  # fill the kernel cache
+    triangular, honeycomb = _run(FIRST_CALLS, ODDBANDS_CACHE_DIR=str(tmp_path)).strip().split("|")
+    assert "dask" not in triangular.split() and honeycomb == ""
+
+
+@pytest.mark.xfail(reason="oddbands.fast and oddbands.evaluator.bloch import sympy (and the sympy symbols "
+                          "qx, qy) at module level, so the first spectrum imports it however its kernel is "
+                          "found; the lattice side needs none (test above)", strict=False)
+def test_first_triangular_spectrum_with_a_warm_cache_does_not_import_sympy(tmp_path):
+    _run(FIRST_CALLS, ODDBANDS_CACHE_DIR=str(tmp_path))
+    assert _run(FIRST_CALLS, ODDBANDS_CACHE_DIR=str(tmp_path)).strip().split("|")[0] == ""
