@@ -16,24 +16,42 @@ its eigenvalues are :math:`O(q^2)`.
 
 D(q) is linear in every spring constant: each entry is assembled as
 :math:`\sum_p p\,(\text{geometry})`.
+
+sympy is imported by the functions here, and ``qx``, ``qy`` are made on first use (module
+``__getattr__``), so importing this module (every numeric module does) costs nothing: a
+first ``spectrum`` whose kernel is already on disk need not load sympy (~0.3 s).
 """
 from __future__ import annotations
-
-import sympy as sp
 
 from . import conventions
 from ._cache import cached
 from .lattice import Lattice
 from .validation import gauge_name
 
-__all__ = ["qx", "qy", "parameter_symbol", "dynamical_matrix", "translation_basis", "translation_basis_matrix"]
+__all__ = ["qx", "qy", "wavevector_symbols", "parameter_symbol", "dynamical_matrix", "translation_basis",
+           "translation_basis_matrix"]
 
-#: The Cartesian wavevector components (real symbols).
-qx, qy = sp.symbols("qx qy", real=True)
+@cached(maxsize=1)
+def wavevector_symbols():
+    """``(qx, qy)``: the Cartesian wavevector components (real sympy symbols), also reachable
+    as ``oddbands.symbolic.qx`` and ``qy``."""
+    import sympy as sp
+
+    return sp.symbols("qx qy", real=True)
+
+
+def __getattr__(name):
+    # PEP 562: qx, qy exist once asked for (then they are plain module globals)
+    if name in ("qx", "qy"):
+        globals().update(zip(("qx", "qy"), wavevector_symbols()))
+        return globals()[name]
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
 
 
 def parameter_symbol(name):
     """The real sympy symbol of a spring-constant name."""
+    import sympy as sp
+
     return sp.Symbol(name, real=True)
 
 
@@ -61,7 +79,10 @@ def dynamical_matrix(lattice: Lattice, gauge: str = conventions.DEFAULT_GAUGE) -
     >>> D[0, 1]
     4*ko*sin(qy/2)**2
     """
+    import sympy as sp
+
     gauge_name(gauge)
+    qx, qy = wavevector_symbols()
 
     def factors(bond, a, b, d):
         phi = d if gauge == "site" else lattice.cell_vector(bond.cell)
@@ -81,6 +102,8 @@ def _assemble(lattice, factors):
     Entries are built as sum_p p * Add(terms) by hand: sympy's ``collect`` rewrites
     exp(-i x/3) as exp(i x)**(-1/3), which is wrong off the principal branch.
     """
+    import sympy as sp
+
     terms = {p: {} for p in lattice.parameters}
     for bond in lattice.bonds:
         a = lattice.site_index(bond.tail)
@@ -109,6 +132,8 @@ def translation_basis(n):
     The other columns are the Helmert contrasts ``(1, ..., 1, -j, 0, ...)/√(j(j+1))``,
     which keep the centre of mass fixed.
     """
+    import sympy as sp
+
     U = sp.zeros(n, n)
     for i in range(n):
         U[i, 0] = 1 / sp.sqrt(n)
@@ -136,8 +161,11 @@ def translation_basis_matrix(lattice: Lattice) -> sp.Matrix:
     -------
     sympy.ImmutableMatrix, shape (2n, 2n)
     """
+    import sympy as sp
+
     n = lattice.n_sites
     U = translation_basis(n)
+    qx, qy = wavevector_symbols()
 
     def factors(bond, a_idx, b_idx, d):
         phi = conventions.BLOCH_SIGN * (qx * d[0] + qy * d[1])
