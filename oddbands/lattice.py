@@ -19,12 +19,10 @@ access of its geometry builds and validates exactly that one.
 """
 from __future__ import annotations
 
-import hashlib
 import math
 import numbers
 from dataclasses import dataclass, field
 from fractions import Fraction
-from pathlib import Path
 from typing import NamedTuple
 
 from ._cache import cached
@@ -448,26 +446,6 @@ class Recipe(NamedTuple):
     site_names: tuple
     float_vectors: tuple | None = None
     float_positions: tuple | None = None
-
-
-@cached(maxsize=1)
-def source_fingerprint():
-    """Digest of the sources that turn a factory call into geometry (this module and the library):
-    part of every :class:`Recipe` key, so an edited factory never loads a stale kernel."""
-    here = Path(__file__).parent
-    return hashlib.sha256((here / "lattice.py").read_bytes() + (here / "library.py").read_bytes()).hexdigest()[:16]
-
-
-def trusted_bond(tail, head, cell=(0, 0), k="k", ko="ko"):
-    """A :class:`Bond` of the library's fixed tables, without the constructor's checks.
-
-    The checks' reserved-name test reads sympy's namespace, which a deferred lattice must not
-    import; the eager build of the same lattice checks the same bonds (tests build it for every
-    factory)."""
-    bond = object.__new__(Bond)
-    for attr, value in zip(("tail", "head", "cell", "k", "ko"), (tail, head, tuple(cell), k, ko)):
-        object.__setattr__(bond, attr, value)
-    return bond
 
 
 def _transform(lattice, matrix, name):

@@ -13,12 +13,15 @@ number (tests compare every entry bit for bit).
 from __future__ import annotations
 
 import functools
+import hashlib
 import math
 import numbers
 import sys
 from fractions import Fraction
+from pathlib import Path
 
-from .lattice import Bond, Lattice, Recipe, Site, _number, source_fingerprint, trusted_bond
+from ._cache import cached
+from .lattice import Bond, Lattice, Recipe, Site, _number
 
 __all__ = ["triangular", "honeycomb", "square", "kagome"]
 
@@ -211,6 +214,26 @@ def _make(name, a):
 
 def _key(name, a):
     return f"oddbands.library {name}(a={_exact_argument(a)}) sources {source_fingerprint()}"
+
+
+@cached(maxsize=1)
+def source_fingerprint():
+    """Digest of the sources that turn a factory call into geometry (this module and
+    ``oddbands/lattice.py``): part of every :class:`~oddbands.lattice.Recipe` key, so an edited factory never loads a stale kernel."""
+    here = Path(__file__).parent
+    return hashlib.sha256((here / "lattice.py").read_bytes() + (here / "library.py").read_bytes()).hexdigest()[:16]
+
+
+def trusted_bond(tail, head, cell=(0, 0), k="k", ko="ko"):
+    """A :class:`Bond` of the library's fixed tables, without the constructor's checks.
+
+    The checks' reserved-name test reads sympy's namespace, which a deferred lattice must not
+    import; the eager build of the same lattice checks the same bonds (tests build it for every
+    factory)."""
+    bond = object.__new__(Bond)
+    for attr, value in zip(("tail", "head", "cell", "k", "ko"), (tail, head, tuple(cell), k, ko)):
+        object.__setattr__(bond, attr, value)
+    return bond
 
 
 #: Factories by name, for the command line.

@@ -126,7 +126,7 @@ from fractions import Fraction  # noqa: E402
 import pickle  # noqa: E402
 
 from oddbands import library  # noqa: E402
-from oddbands.lattice import trusted_bond  # noqa: E402
+from oddbands.library import trusted_bond  # noqa: E402
 
 CONSTANTS = (1, 2, -3, Fraction(3, 7), Fraction(-5, 11), 10**40, Fraction(1, 10**40), np.int64(5))
 FACTORIES = {"triangular": library.triangular, "honeycomb": library.honeycomb,
