@@ -85,7 +85,11 @@ def test_adaptive_run_refuses_what_only_fixed_steps_do():
         dyn.run(s, u0, n_steps=10, rtol=1e-6, k=1.0, ko=0.1)
     with pytest.raises(ValueError, match="needs rtol"):
         dyn.run(s, u0, t_final=1.0, method="dopri5", k=1.0, ko=0.1)
-    assert dyn.run(s, u0, t_final=1.0, rtol=1e-6, k=1.0, ko=0.1).attrs["method"] == "dop853"  # the default
+    # the defaults: the exact exponential for the (affine) linear law, DOP853 for the nonlinear one
+    assert dyn.run(s, u0, t_final=1.0, rtol=1e-6, k=1.0, ko=0.1).attrs["method"] == "krylov"
+    assert dyn.run(s, u0, t_final=1.0, rtol=1e-6, law="nonlinear", k=1.0, ko=0.1).attrs["method"] == "dop853"
+    with pytest.raises(ValueError, match="krylov.*linear"):
+        dyn.run(s, u0, t_final=1.0, rtol=1e-6, law="nonlinear", method="krylov", k=1.0, ko=0.1)
     with pytest.raises(ValueError, match="fixed dt"):
         dyn.run(s, u0, t_final=1.0, rtol=1e-6, method="rk2", k=1.0, ko=0.1)
     with pytest.raises(ValueError, match="give dt"):
@@ -162,3 +166,81 @@ def test_blowup_diagnosis_is_a_hook_the_caller_can_replace():
     with pytest.raises(dyn.BlowUp) as info:
         dyn.run(s, u0, t_final=400.0, rtol=1e-6, diagnose=None, **p)
     assert info.value.predicted is None and "Linear spectrum" not in str(info.value)
+
+
+def _rms(x):
+    return float(np.sqrt(np.mean(np.square(x))))
+
+
+def test_krylov_error_follows_the_tolerance_against_the_exact_propagator():
+    """The Krylov route's rtol bounds the global RMS error estimate (its docstring): against
+    the Bloch-block exact propagator the RMS error at every snapshot stays below
+    atol + rtol rms(u0) (damped sample: rms(y) only decays), the reported estimate is not an
+    underestimate by more than 10x where the error is above round-off, and looser
+    tolerances give larger errors."""
+    rng = np.random.default_rng(21)
+    s = smp.finite_sample(TRI, (12, 12))
+    p = dict(k=0.2, ko=1.0)
+    u0 = 0.05 * rng.normal(size=(s.n_particles, 2))
+    times = np.linspace(0.0, 20.0, 5)
+    exact = dyn.propagate_exact(s, u0, times, **p).u.values
+    errs = []
+    for rtol in (1e-4, 1e-7, 1e-10):
+        ds = dyn.run(s, u0, dt=5.0, t_final=20.0, rtol=rtol, **p)
+        assert ds.attrs["method"] == "krylov" and ds.attrs["error_estimate"] <= ds.attrs["atol"] + rtol * _rms(u0)
+        err = max(_rms(ds.u.values[i] - exact[i]) for i in range(len(times)))
+        assert err <= ds.attrs["atol"] + rtol * _rms(u0), (rtol, err)
+        if err > 1e-13 * _rms(u0):
+            assert err < 10 * ds.attrs["error_estimate"], (rtol, err, ds.attrs["error_estimate"])
+        errs.append(err)
+    assert errs[0] > 10 * errs[1] > 10 * errs[2] or errs[2] < 1e-13 * _rms(u0), errs
+
+
+def test_krylov_closes_on_a_plane_wave():
+    """Movie 2's start is a pair of eigenvectors of M: the Krylov space is invariant after two
+    dimensions, so t_f = 100 takes a handful of matrix-vector products (an explicit pair
+    needs ~10^3, bound by |lambda|max t_f = 450) and is exact to round-off."""
+    s = smp.finite_sample(TRI, (30, 30))
+    p = dict(k=0.0, ko=1.0)
+    u0 = dyn.plane_wave(s, (0, -1), 1, 0.2, **p).u.values
+    ref = dyn.propagate_exact(s, u0, [100.0], **p).u.values[-1]
+    ds = dyn.run(s, u0, t_final=100.0, dt=100.0, rtol=1e-10, **p)
+    assert ds.attrs["rhs_evaluations"] <= 20 and ds.attrs["krylov_dim_max"] <= 20
+    # the rtol bound in RMS, with a round-off floor: |λ|max t_f ε |u| accumulated by the expm
+    assert _rms(ds.u.values[-1] - ref) <= 1e-10 * _rms(u0) + 450 * 1e-16 * 0.2
+
+
+@pytest.mark.parametrize("mass", [None, 0.7])
+def test_krylov_forced_clamped_open_sample_equals_a_dense_matrix_exponential(mass):
+    """No inversion symmetry (staggered next-nearest constants), open edges, clamps, an
+    external force, drag and inertia: the Krylov run against scipy.linalg.expm of the dense
+    augmented matrix [[M, c], [0, 0]] built from forces.force_matrix (no kernel, no Krylov)."""
+    import scipy.linalg as sla
+
+    base = ob.honeycomb()
+    bonds = [b if b.k == "k1" else ob.Bond(b.tail, b.head, b.cell, f"k2{b.tail}", f"ko2{b.tail}") for b in base.bonds]
+    lat = ob.Lattice(base.vectors, base.sites, bonds, name="staggered")
+    p = dict(k1=1.0, ko1=0.2, k2A=0.3, ko2A=0.25, k2B=0.3, ko2B=-0.1)
+    s = smp.finite_sample(lat, (4, 3), periodic=False)
+    rng = np.random.default_rng(22)
+    N, gam = s.n_particles, 1.2
+    u0, f, clamped = 0.01 * rng.normal(size=(N, 2)), 0.02 * rng.normal(size=(N, 2)), [0, 5]
+    free = np.ones(2 * N)
+    free[[0, 1, 10, 11]] = 0.0
+    D = smp.force_matrix(s, **p).toarray()
+    if mass is None:
+        M, c, y0 = -(free / gam)[:, None] * D, free / gam * f.ravel(), u0.ravel()
+    else:
+        Z = np.zeros((2 * N, 2 * N))
+        M = np.block([[Z, np.diag(free)], [-(free / mass)[:, None] * D, -gam * np.diag(free / mass)]])
+        c, y0 = np.concatenate([np.zeros(2 * N), free / mass * f.ravel()]), np.concatenate([u0.ravel(), np.zeros(2 * N)])
+    n = len(y0)
+    aug = np.zeros((n + 1, n + 1))
+    aug[:n, :n], aug[:n, n] = M, c
+    ref = np.array([(sla.expm(aug * t) @ np.append(y0, 1.0))[:2 * N] for t in (1.0, 2.0)])
+    for rtol in (1e-6, 1e-9):
+        ds = dyn.run(s, u0, dt=1.0, t_final=2.0, rtol=rtol, gamma=gam, mass=mass, force=f, clamped=clamped, **p)
+        assert ds.attrs["method"] == "krylov"
+        err = _rms(ds.u.values[1:].reshape(2, -1) - ref)
+        assert err <= ds.attrs["atol"] + rtol * _rms(ref), (mass, rtol, err)
+        np.testing.assert_array_equal(ds.u.values[:, clamped], np.broadcast_to(u0[clamped], (3, 2, 2)))

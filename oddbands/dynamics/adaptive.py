@@ -18,7 +18,7 @@ import numpy as np
 
 from ..evaluator.realspace import _images_ok, _system, jit
 from ._common import Setup, positive
-from .schemes import ADAPTIVE, tableau
+from .schemes import ADAPTIVE, PAIRS, tableau
 
 __all__ = ["AdaptiveRun", "schedule", "run_adaptive", "integrate", "integrate_dopri5", "OK", "BLOWUP", "IMAGE",
            "MAXSTEPS"]
@@ -45,9 +45,13 @@ class AdaptiveRun:
 
 def schedule(st: Setup, y0, *, method, rtol, atol, dt, t_final, n_steps, observe, record_every) -> AdaptiveRun:
     """Validate the arguments of an adaptive run once and fix its output times."""
-    method = ADAPTIVE[0] if method is None else method
+    if method is None:  # the linear law is affine: its exact exponential (see run's docstring)
+        method = "krylov" if st.law == "linear" else "dop853"
     if method not in ADAPTIVE:
         raise ValueError(f"rtol runs use an adaptive method {ADAPTIVE}; {method!r} takes a fixed dt")
+    if method == "krylov" and st.law != "linear":
+        raise ValueError("method 'krylov' needs law='linear' (an affine system y' = M y + c); the nonlinear law "
+                         f"takes an embedded pair {PAIRS}")
     if rtol is None:
         raise ValueError(f"method {method!r} needs rtol")
     rtol = positive(rtol, "rtol")
@@ -101,16 +105,25 @@ def run_adaptive(st: Setup, y0, plan: AdaptiveRun, threshold, diagnose):
 
     F = force_function(st)
     args = kernel_args(st, F)
-    check_images, img = _image_args(st, F)
     t_out = plan.t_out
     records = np.empty((len(t_out), len(y0)))
-    h0 = _first_step(args, y0, plan.rtol, plan.atol, float(t_out[-1]))
     started = _time.perf_counter()
-    status, nrec, acc, rej, nfev, t_end = integrate(plan.method, args, y0, t_out, plan.rtol, plan.atol, h0,
-                                                    threshold, check_images, img, records)
+    if plan.method == "krylov":
+        from .krylov import MAX_DIM, krylov_integrate
+
+        status, nrec, acc, rej, nfev, t_end, err, dim = krylov_integrate(args, y0, t_out, plan.rtol, plan.atol,
+                                                                       threshold, records)
+        extra = dict(error_estimate=float(err), krylov_dim_max=int(dim), krylov_dim_limit=MAX_DIM,
+                     route="Krylov exponential of the affine linear system (exact up to the estimate)")
+    else:
+        check_images, img = _image_args(st, F)
+        h0 = _first_step(args, y0, plan.rtol, plan.atol, float(t_out[-1]))
+        status, nrec, acc, rej, nfev, t_end = integrate(plan.method, args, y0, t_out, plan.rtol, plan.atol, h0,
+                                                        threshold, check_images, img, records)
+        extra = dict(route="compiled embedded Runge-Kutta pair, local error per step <= atol + rtol |y|")
     labels = run_attrs(st, method=plan.method, rtol=plan.rtol, atol=plan.atol, t_final=float(t_out[-1]),
                        snapshot_interval=plan.interval, steps_accepted=int(acc), steps_rejected=int(rej),
-                       rhs_evaluations=int(nfev), seconds=_time.perf_counter() - started)
+                       rhs_evaluations=int(nfev), seconds=_time.perf_counter() - started, **extra)
     times = t_out[:nrec].copy()
     if nrec < len(t_out):
         times[-1] = t_end

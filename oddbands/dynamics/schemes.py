@@ -21,7 +21,7 @@ from __future__ import annotations
 
 import numpy as np
 
-__all__ = ["METHODS", "ORDER", "ADAPTIVE", "DOPRI5_TABLEAU", "check_method", "amplification_factor",
+__all__ = ["METHODS", "ORDER", "ADAPTIVE", "PAIRS", "DOPRI5_TABLEAU", "check_method", "amplification_factor",
            "discrete_frequency", "STEPS", "tableau"]
 
 #: Fixed-step integrators of :func:`run`.
@@ -29,8 +29,11 @@ METHODS = ("rk2", "rk4")
 #: order of each fixed-step scheme: its one-step factor is the Taylor polynomial of e^{-z} to this degree
 ORDER = {"rk2": 2, "rk4": 4}
 
-#: Adaptive integrators of :func:`run` (with ``rtol``).
-ADAPTIVE = ("dop853", "dopri5")
+#: Tolerance-driven integrators of :func:`run` (with ``rtol``): the embedded pairs (any law)
+#: and the Krylov exponential (the linear law only, :mod:`oddbands.dynamics.krylov`).
+ADAPTIVE = ("dop853", "dopri5", "krylov")
+#: the embedded Runge–Kutta pairs among them
+PAIRS = ("dop853", "dopri5")
 
 
 #: Dormand & Prince (1980), RK5(4)7M: nodes c, matrix a, weights b (5th order) and
@@ -124,4 +127,4 @@ def tableau(method):
         s = d.N_STAGES
         return {"A": np.ascontiguousarray(d.A[:s, :s]), "b": np.array(d.B), "c": np.array(d.C[:s]),
                 "e5": np.array(d.E5), "e3": np.array(d.E3), "order": 7}
-    raise ValueError(f"unknown adaptive method {method!r}; choose one of {ADAPTIVE}")
+    raise ValueError(f"unknown embedded pair {method!r}; choose one of {PAIRS}")

@@ -72,13 +72,30 @@ def run(sample, u0, *, dt=None, t_final=None, n_steps=None, law="linear", method
         With ``rtol`` only ``t_final``.
     law : {"linear", "nonlinear"}
         Linearised force :math:`-D\mathbf u` or the full pair law with minimum images.
-    method : {"rk2", "rk4", "dop853", "dopri5"}
-        ``"rk2"`` (default with ``dt``) is the Methods midpoint scheme. ``"dop853"``
-        (default with ``rtol``) and ``"dopri5"`` (only with ``rtol``) are Hairer's 8(5,3)
-        and the Dormand–Prince 5(4) embedded pairs, compiled
-        (:mod:`oddbands.dynamics.adaptive`): each step is chosen so that the local error
-        estimate stays below ``atol + rtol |y|`` (RMS over components), landing exactly on
-        the snapshot times.
+    method : {"rk2", "rk4", "dop853", "dopri5", "krylov"}
+        Fixed step (with ``dt``): ``"rk2"`` (the default) is the Methods midpoint scheme,
+        kept to reproduce the paper; ``"rk4"`` the classical scheme.
+        To a tolerance (with ``rtol``), the route depends on the law:
+
+        * ``law="linear"``: ``"krylov"`` (the default). The system is affine,
+          :math:`\dot y = My + c`, so each step is its exact exponential
+          :math:`e^{\tau M}y + \tau\varphi_1(\tau M)c`, computed in a Krylov space of the
+          compiled right-hand side (:mod:`oddbands.dynamics.krylov`); the step and the
+          dimension follow from the tolerance and the state's own spectral content, not
+          from the stability limit :math:`|\lambda|_{max}` of an explicit scheme.
+          ``rtol`` bounds the *global* error estimate: the result's attr
+          ``error_estimate`` (RMS over components, the per-step estimates summed) stays
+          below ``atol + rtol rms(y)``.
+        * ``law="nonlinear"``: ``"dop853"`` (the default) or ``"dopri5"``, Hairer's 8(5,3)
+          and the Dormand–Prince 5(4) embedded pairs, compiled
+          (:mod:`oddbands.dynamics.adaptive`): each step is chosen so that the *local*
+          error estimate stays below ``atol + rtol |y|`` (RMS over components). No
+          exponential route here: the nonlinear remainder has to be resolved in time
+          anyway (Movie 2 needs as many steps of an exponential integrator as of DOP853,
+          see ``benchmarks/stepper_report.md``). The pairs also take the linear law.
+
+        Every adaptive run lands exactly on the snapshot times; its attrs record
+        ``route``, ``rhs_evaluations`` (Krylov: matrix-vector products) and the steps.
     rtol, atol : float, optional
         Tolerances of the adaptive run. ``atol`` defaults to ``rtol`` times the largest
         initial displacement (or, from rest, times 1e-3 of the mean bond length).

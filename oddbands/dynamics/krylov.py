@@ -1,0 +1,271 @@
+r"""``run(..., rtol=...)`` for the linear law: the exact exponential, through a Krylov space.
+
+The linear law makes the first-order system affine, :math:`\dot y = My + c` (overdamped
+:math:`M = -sD`, :math:`c = s\mathbf f`; inertial the block matrix of
+:mod:`oddbands.dynamics.system`; clamps folded into both), so one step of length τ is
+
+.. math::
+
+    y(t + \tau) = e^{\tau M}y + \tau\varphi_1(\tau M)\,c
+    = \big[e^{\tau\tilde M}\tilde y\big]_{1..n}, \qquad
+    \tilde M = \begin{pmatrix}M & c/\eta\\ 0 & 0\end{pmatrix},\quad
+    \tilde y = \begin{pmatrix}y\\ \eta\end{pmatrix}
+
+(Sidje 1998, Expokit; η a scale). Arnoldi builds :math:`\tilde M V_j = V_j H_j + s\,v_{j+1}
+e_j^T` with one right-hand side per dimension (the compiled kernels of
+:mod:`oddbands.evaluator.realspace`, no Python per matvec), and the step is Saad's corrected
+approximation :math:`\beta V_{j+1}\exp(\tau\bar H)e_1`, :math:`\bar H = \begin{pmatrix}H_j & 0\\
+s e_j^T & 0\end{pmatrix}`, with the error estimate :math:`\beta|(\exp\tau\bar H)_{j+1,1}|`
+(the weight of the next, unused direction). The dimension grows until the estimate meets
+the tolerance for the whole remaining run (or ``MAX_DIM``, then τ shrinks on the same
+basis); every snapshot inside a step reuses its basis.
+
+Why it is fast where an explicit pair is not: an explicit s-stage scheme needs at least
+about one right-hand side per unit of :math:`|\lambda|_{max}t` (its stability interval on the
+imaginary axis), whatever the solution contains. The Krylov polynomial only has to be
+accurate on the part of the spectrum the state actually carries: for Movie 2 (a plane
+wave, an invariant pair of M) the space closes after two dimensions, for a smooth pulse
+after a few tens; for white noise it costs about as much as an explicit run (≈ one matvec
+per unit of :math:`|\lambda|_{max}t`), not more.
+
+Tolerance: each step's estimate is held below ``(atol + rtol rms(y)) sqrt(n) τ / t_final``
+(2-norm), so the estimates summed over the run, reported as the attr ``error_estimate``
+(RMS over components), stay below ``atol + rtol rms(y)``: ``rtol`` bounds the *global*
+error estimate at ``t_final``, not a per-step one as in the Runge–Kutta pairs.
+"""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from ..evaluator.realspace import _system, jit
+
+__all__ = ["MAX_DIM", "krylov_integrate", "OK", "BLOWUP"]
+
+#: status codes (those of :mod:`oddbands.dynamics.adaptive`)
+OK, BLOWUP = 0, 1
+#: largest Krylov dimension of one step (Expokit's default)
+MAX_DIM = 30
+#: dimensions at which the error estimate is tried (a small exponential each)
+_CHECKS = (1, 2, 3, 4, 6, 8, 10, 12, 15, 18, 21, 24, 27, 30)
+
+
+@jit
+def _expm(X):
+    """exp(X) of a small real matrix: diagonal Padé (6, 6) with scaling and squaring."""
+    k = X.shape[0]
+    nrm = 0.0
+    for i in range(k):
+        r = 0.0
+        for j in range(k):
+            r += abs(X[i, j])
+        nrm = max(nrm, r)
+    sq = 0
+    if nrm > 0.5:
+        sq = int(math.ceil(math.log2(nrm / 0.5)))
+    Y = X / 2.0 ** sq
+    # ||Y|| <= 1/2: the (6, 6) Padé error is ~ ||Y||^13 / (13! C(12,6)) < 1e-17
+    c = (1.0, 0.5, 5.0 / 44.0, 1.0 / 66.0, 1.0 / 792.0, 1.0 / 15840.0, 1.0 / 665280.0)
+    I = np.eye(k)
+    Y2 = Y @ Y
+    Y4 = Y2 @ Y2
+    Y6 = Y4 @ Y2
+    U = Y @ (c[1] * I + c[3] * Y2 + c[5] * Y4)
+    V = c[0] * I + c[2] * Y2 + c[4] * Y4 + c[6] * Y6
+    E = np.ascontiguousarray(np.linalg.solve(V - U, V + U))
+    for _ in range(sq):
+        E = E @ E
+    return E
+
+
+@jit
+def _first_column(H, j, s, tau):
+    """exp(τ H̄)[:, 0] for H̄ = [[H_j, 0], [s e_j^T, 0]] ((j + 1) entries)."""
+    Hb = np.zeros((j + 1, j + 1))
+    for a in range(j):
+        for b in range(j):
+            Hb[a, b] = tau * H[a, b]
+    Hb[j, j - 1] = tau * s
+    return _expm(Hb)[:, 0].copy()
+
+
+@jit
+def _combine(V, f, beta, j, n, out):
+    """out = beta * sum_i f_i V_i[:n] over the j + 1 basis vectors."""
+    for m in range(n):
+        out[m] = 0.0
+    for i in range(j + 1):
+        w = beta * f[i]
+        if w != 0.0:
+            for m in range(n):
+                out[m] += w * V[i, m]
+
+
+@jit
+def _hold(y, y0, free, n_u, inertial):
+    """Clamped degrees of freedom (free[i] == 0) keep y0 exactly (the basis sum would move
+    them by round-off); with inertia their velocities too."""
+    for i in range(n_u):
+        if free[i] == 0.0:
+            y[i] = y0[i]
+            if inertial:
+                y[n_u + i] = y0[n_u + i]
+
+
+@jit
+def _rms(y):
+    acc = 0.0
+    for m in range(y.shape[0]):
+        acc += y[m] * y[m]
+    return math.sqrt(acc / y.shape[0])
+
+
+@jit
+def _arnoldi_step(law, lin, non, inertial, n_u, gamma, scale_v, c, eta, V, H, j, w):
+    """Column j of the Arnoldi relation of M̃ (modified Gram–Schmidt): returns s = |w|.
+
+    A second pass only when the first removed most of w (Kahan–Parlett "twice is enough").
+    """
+    n = c.shape[0]
+    _system(law, lin, non, inertial, n_u, gamma, scale_v, V[j, :n], w[:n])
+    last = V[j, n] / eta
+    for m in range(n):
+        w[m] += c[m] * last
+    w[n] = 0.0
+    before = math.sqrt(np.sum(w * w))
+    s = 0.0
+    for rep in range(2):
+        for i in range(j + 1):
+            h = 0.0
+            for m in range(n + 1):
+                h += V[i, m] * w[m]
+            H[i, j] += h
+            for m in range(n + 1):
+                w[m] -= h * V[i, m]
+        s = math.sqrt(np.sum(w * w))
+        if s > 0.7 * before:
+            break
+        before = s
+    return s
+
+
+@jit
+def _estimate(H, j, s, tau, beta, eta, n, base, rms0):
+    """(f, error, allowed) of a step τ on a j-dimensional basis.
+
+    f = exp(τ H̄) e1; error = β |f_j| (2-norm); allowed = base τ max(1, rms(y_new)/rms(y)),
+    with |y_new|² = β² |f|² - η² (the basis is orthonormal; the last entry stays η).
+    """
+    f = _first_column(H, j, s, tau)
+    err = beta * abs(f[j])
+    new = math.sqrt(max(beta * beta * np.sum(f[:j] * f[:j]) - eta * eta, 0.0) / n)
+    return f, err, base * tau * max(1.0, new / max(rms0, 1e-300))
+
+
+@jit
+def _step(law, lin0, non, inertial, n_u, gamma, scale_v, c, eta, y, tau, full, base, max_dim, checks, V, H, w):
+    """One Krylov step from y over (at most) τ: (f, τ, j, s, error, matvecs, shrinks).
+
+    The basis grows until the estimate meets the tolerance at τ (checked at the dimensions
+    ``checks``; straight to ``max_dim`` when ``full``, the last step needed it), else τ
+    shrinks on the full basis, h ∝ (allowed/error)^(1/j) (the error grows as τ^(j+1)).
+    """
+    n = y.shape[0]
+    beta = math.sqrt(np.sum(y * y) + eta * eta)
+    V[0, :n] = y / beta
+    V[0, n] = eta / beta
+    H[:, :] = 0.0
+    rms0 = _rms(y)
+    j, s, ci, nmv, shrinks = 0, 0.0, 0, 0, 0
+    f, err, allowed = np.zeros(1), 0.0, 0.0
+    while True:
+        s = _arnoldi_step(law, lin0, non, inertial, n_u, gamma, scale_v, c, eta, V, H, j, w)
+        nmv += 1
+        H[j + 1, j] = s
+        breakdown = s <= 1e-13 * np.abs(H[:j + 1, j]).max() + 1e-300
+        for m in range(n + 1):
+            V[j + 1, m] = 0.0 if breakdown else w[m] / s
+        j += 1
+        while ci < checks.shape[0] and checks[ci] < j:
+            ci += 1
+        at_check = not full and ci < checks.shape[0] and checks[ci] == j
+        if breakdown or j == max_dim or at_check:
+            f, err, allowed = _estimate(H, j, s, tau, beta, eta, n, base, rms0)
+            if err <= allowed or breakdown or j == max_dim:
+                break
+    while err > allowed:  # NaN falls through: the caller reports the blow-up
+        tau *= max(0.1, 0.9 * (allowed / err) ** (1.0 / j))
+        f, err, allowed = _estimate(H, j, s, tau, beta, eta, n, base, rms0)
+        shrinks += 1
+    return f, tau, j, s, err, nmv, shrinks
+
+
+@jit
+def _krylov(law, lin, lin0, non, inertial, n_u, gamma, scale_v, y0, t_out, rtol, atol, threshold, max_dim,
+            records, checks):
+    """Integrate y' = M y + c to each t_out (t_out[0] = 0), writing records[j].
+
+    Returns (status, records written, steps, step shrinks, matvecs, t reached, summed
+    error estimate (RMS), largest dimension used).
+    """
+    n = y0.shape[0]
+    c = np.empty(n)
+    _system(law, lin, non, inertial, n_u, gamma, scale_v, np.zeros(n), c)  # g(0) = c
+    cn = math.sqrt(np.sum(c * c))
+    y = y0.copy()
+    records[0, :] = y
+    eta = math.sqrt(np.sum(y * y))
+    if eta == 0.0:
+        eta = 1.0 if cn == 0.0 else cn
+    V = np.zeros((max_dim + 1, n + 1))
+    H = np.zeros((max_dim + 1, max_dim))
+    w = np.empty(n + 1)
+    T = t_out[-1]
+    t, tau_try, jo, full = 0.0, T, 1, False
+    steps, shrinks, nmv, err_sum, dim_used = 0, 0, 0, 0.0, 0
+    while jo < t_out.shape[0]:
+        tau = min(tau_try, T - t)
+        if T - t - tau < 1e-12 * T:
+            tau = T - t
+        base = (atol + rtol * _rms(y)) * math.sqrt(n) / T  # allowed 2-norm error per unit time
+        beta = math.sqrt(np.sum(y * y) + eta * eta)
+        f, tau, j, s, err, mv, sh = _step(law, lin0, non, inertial, n_u, gamma, scale_v, c, eta, y, tau, full,
+                                          base, max_dim, checks, V, H, w)
+        nmv += mv
+        shrinks += sh
+        dim_used = max(dim_used, j)
+        # snapshots inside the step, from the same basis
+        while jo < t_out.shape[0] and t_out[jo] <= t + tau * (1 + 1e-13):
+            fo = f if abs(t_out[jo] - (t + tau)) <= 1e-13 * T else _first_column(H, j, s, t_out[jo] - t)
+            _combine(V, fo, beta, j, n, records[jo])
+            _hold(records[jo], y0, non[6], n_u, inertial)
+            amp = 0.0
+            for i in range(n_u):
+                amp = max(amp, abs(records[jo, i]))
+            if not amp <= threshold:
+                return BLOWUP, jo + 1, steps + 1, shrinks, nmv, t_out[jo], err_sum, dim_used
+            jo += 1
+        _combine(V, f, beta, j, n, y)
+        _hold(y, y0, non[6], n_u, inertial)
+        t = T if jo == t_out.shape[0] else t + tau
+        steps += 1
+        err_sum += err / math.sqrt(n)
+        full = j == max_dim and sh > 0
+        grow = 10.0 if err == 0.0 else min(10.0, 0.9 * (base * tau / err) ** (1.0 / j))
+        tau_try = tau * max(grow, 1.0) if j < max_dim else tau * grow
+    return OK, jo, steps, shrinks, nmv, t, err_sum, dim_used
+
+
+def krylov_integrate(args, y0, t_out, rtol, atol, threshold, records, max_dim=MAX_DIM):
+    """Run :func:`_krylov` on the kernels' tuple ``args`` (:func:`oddbands.evaluator.realspace.system_args`).
+
+    Returns (status, records written, steps, step shrinks, matvecs, t reached, error
+    estimate, largest dimension).
+    """
+    law, lin, non, inertial, n_u, gamma, scale_v = args
+    if law != 0:
+        raise ValueError("the Krylov route needs the linear law (an affine system y' = M y + c)")
+    lin0 = (lin[0], lin[1], lin[2], np.zeros_like(lin[3]))  # the same matrix without its constant
+    return _krylov(law, lin, lin0, non, inertial, n_u, gamma, scale_v, y0, t_out, rtol, atol, threshold,
+                   int(max_dim), records, np.array(_CHECKS, dtype=np.int64))
