@@ -189,18 +189,27 @@ def _versus_scipy(title, sample, u0, dt, T, params, force=None, rk4_dts=(), scal
     rows = [["oddbands RK2 (Methods midpoint), fixed dt", f"dt = {dt:g}, {n2} steps", 2 * n2,
              f"{t2:.3f}", f"{e2:.2e}", "—"]]
 
-    def ours(rtol):
-        ds = dyn.run(sample, u0, t_final=T, dt=T, rtol=rtol, atol=rtol * scale, law=law, force=force,
-                     **params)
-        return ds.u.values[-1], ds.attrs["rhs_evaluations"]
+    def ours_with(method):
+        def ours(rtol):
+            ds = dyn.run(sample, u0, t_final=T, dt=T, rtol=rtol, atol=rtol * scale, law=law, force=force,
+                         method=method, **params)
+            return ds.u.values[-1], ds.attrs["rhs_evaluations"]
+        return ours
 
     summary = {"RK2": t2}
-    got = _loosest(ours, ref, e2)
-    if got:
+    default = "krylov" if law == "linear" else "dop853"
+    names = {"krylov": "Krylov exponential, the linear-law default; evaluations = matvecs",
+             "dop853": "compiled DOP853" + (", the nonlinear-law default" if law == "nonlinear" else "")}
+    for method in ([default] + (["dop853"] if law == "linear" else [])):
+        got = _loosest(ours_with(method), ref, e2)
+        if not got:
+            continue
         rtol, tt, err, nfev = got
-        summary["oddbands"] = tt
-        rows.append(["oddbands run(rtol=…) (compiled DOP853, the default), loosest matching rtol (quarter decades)",
-                     f"rtol = {rtol:.2g}, atol = {rtol * scale:.2g}", nfev, f"{tt:.4f}", f"{err:.2e}", "1"])
+        if method == default:
+            summary["oddbands"] = tt
+        rel = "1" if method == default else (f"{tt / summary['oddbands']:.3g}" if "oddbands" in summary else "—")
+        rows.append([f"oddbands run(rtol=…) ({names[method]}), loosest matching rtol (quarter decades)",
+                     f"rtol = {rtol:.2g}, atol = {rtol * scale:.2g}", nfev, f"{tt:.4f}", f"{err:.2e}", rel])
     plain_label = "plain numpy RHS" if law == "nonlinear" else "scipy.sparse RHS"
     for label, fn in (("package RHS", pkg), (plain_label, plain)):
         for method in ("RK23", "RK45", "DOP853"):
@@ -265,6 +274,16 @@ def section_stepper(quick):
                                    scale=0.2, law="linear")
     lines += part + [""] + _verdict(summ_lin, 0.005)
     STEPPER_SUMMARY.update({"movie2_linear": {str(k): v for k, v in summ_lin.items()}})
+    # not an eigenvector: a Gaussian pulse (width 3 bonds) carries a band of the spectrum, so
+    # the Krylov space does not close after two dimensions
+    x = s.positions - s.positions.mean(axis=0)
+    g = 0.2 * np.exp(-(x ** 2).sum(axis=1) / (2 * 3.0 ** 2))
+    pulse = np.stack([g, 0.5 * g], axis=1)
+    part, summ_pulse = _versus_scipy(f"Linear law, a Gaussian pulse (width 3 bonds): {n} x {n} triangular torus, "
+                                     f"k = 0, k^o = 1, t_f = {T:g}, error against the exact propagator", s, pulse, 0.005,
+                                     T, P, rk4_dts=(0.5, 0.4, 0.25, 0.2, 0.1, 0.05), scale=0.2, law="linear")
+    lines += part + [""] + _verdict(summ_pulse, 0.005)
+    STEPPER_SUMMARY.update({"pulse_linear": {str(k): v for k, v in summ_pulse.items()}})
     hc = ob.honeycomb()
     cells = (10, 5) if quick else (30, 15)
     s2 = smp.finite_sample(hc, cells, periodic=False, cell="rectangular")

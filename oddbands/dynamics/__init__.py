@@ -7,7 +7,9 @@ One job per module:
 * :mod:`~oddbands.dynamics.system`: the first-order system :math:`\dot y = g(y)` of a
   sample (compiled kernels in :mod:`oddbands.evaluator.realspace`);
 * :mod:`~oddbands.dynamics.stepper`: :func:`run` at a fixed step;
-  :mod:`~oddbands.dynamics.adaptive`: ``run(..., rtol=...)``;
+  :mod:`~oddbands.dynamics.adaptive`: ``run(..., rtol=...)`` (the compiled embedded pairs,
+  any law); :mod:`~oddbands.dynamics.krylov`: its default route for the linear law, the
+  exact exponential of the affine system in a Krylov space;
 * :mod:`~oddbands.dynamics.exact`: :func:`propagate_exact`, the exact reference;
 * experiments: :mod:`~oddbands.dynamics.waves` (plane waves, Movie 2),
   :mod:`~oddbands.dynamics.stability` (:func:`linear_stability`),

@@ -141,7 +141,7 @@ def run_adaptive(st: Setup, y0, plan: AdaptiveRun, threshold, diagnose):
 
 
 @jit
-def _erk_step(law, lin, non, inertial, n_u, gamma, scale_v, y, h, K, A, b, e5, e3, ys, yn, rtol, atol):
+def _erk_step(law, lin, non, inertial, n_u, gamma, scale_v, y, h, K, A, b, e5, e3, ys, yn, w5, w3, rtol, atol):
     """One step of an embedded explicit pair from (y, K[0] = g(y)): yn, K[1:], and the error in tolerances.
 
     The stages are the generic ``y + h sum_j A_ij K_j``; K[s] = g(yn) is the next step's
@@ -150,31 +150,43 @@ def _erk_step(law, lin, non, inertial, n_u, gamma, scale_v, y, h, K, A, b, e5, e
     """
     s = b.shape[0]
     n = y.shape[0]
+    # stage sums as contiguous passes over the state, one per non-zero coefficient (SIMD;
+    # an inner loop over the stages j would stride by n)
     for i in range(1, s):
-        for m in range(n):
-            acc = 0.0
-            for j in range(i):
-                acc += A[i, j] * K[j, m]
-            ys[m] = y[m] + h * acc
+        ys[:] = y
+        for j in range(i):
+            a = h * A[i, j]
+            if a != 0.0:
+                Kj = K[j]
+                for m in range(n):
+                    ys[m] += a * Kj[m]
         _system(law, lin, non, inertial, n_u, gamma, scale_v, ys, K[i])
-    for m in range(n):
-        acc = 0.0
-        for j in range(s):
-            acc += b[j] * K[j, m]
-        yn[m] = y[m] + h * acc
+    yn[:] = y
+    for j in range(s):
+        a = h * b[j]
+        if a != 0.0:
+            Kj = K[j]
+            for m in range(n):
+                yn[m] += a * Kj[m]
     _system(law, lin, non, inertial, n_u, gamma, scale_v, yn, K[s])
     two = False
     for j in range(s + 1):
         two = two or e3[j] != 0.0
+    w5[:] = 0.0
+    w3[:] = 0.0
+    for j in range(s + 1):
+        Kj = K[j]
+        if e5[j] != 0.0:
+            for m in range(n):
+                w5[m] += e5[j] * Kj[m]
+        if e3[j] != 0.0:
+            for m in range(n):
+                w3[m] += e3[j] * Kj[m]
     err5, err3 = 0.0, 0.0
     for m in range(n):
         sc = atol + rtol * max(abs(y[m]), abs(yn[m]))
-        a5, a3 = 0.0, 0.0
-        for j in range(s + 1):
-            a5 += e5[j] * K[j, m]
-            a3 += e3[j] * K[j, m]
-        err5 += (a5 / sc) ** 2
-        err3 += (a3 / sc) ** 2
+        err5 += (w5[m] / sc) ** 2
+        err3 += (w3[m] / sc) ** 2
     if not two:
         err = abs(h) * np.sqrt(err5 / n)
     elif err5 == 0.0 and err3 == 0.0:
@@ -198,7 +210,7 @@ def _erk(law, lin, non, inertial, gamma, scale_v, y0, n_u, t_out, rtol, atol, h0
     s = b.shape[0]
     y = y0.copy()
     K = np.empty((s + 1, n))
-    ys, yn = np.empty(n), np.empty(n)
+    ys, yn, w5, w3 = np.empty(n), np.empty(n), np.empty(n), np.empty(n)
     records[0, :] = y
     _system(law, lin, non, inertial, n_u, gamma, scale_v, y, K[0])
     nfev, t, h, acc, rej, j, failed, err_old = 1, 0.0, h0, 0, 0, 1, False, 1e-4
@@ -209,7 +221,8 @@ def _erk(law, lin, non, inertial, gamma, scale_v, y0, n_u, t_out, rtol, atol, h0
         # land on the output time (a slightly longer step is fine; a sliver is not)
         last = t + h >= target * (1 - 1e-14) or t + 1.1 * h >= target
         hh = target - t if last else h
-        err = _erk_step(law, lin, non, inertial, n_u, gamma, scale_v, y, hh, K, A, b, e5, e3, ys, yn, rtol, atol)
+        err = _erk_step(law, lin, non, inertial, n_u, gamma, scale_v, y, hh, K, A, b, e5, e3, ys, yn, w5, w3, rtol,
+                        atol)
         nfev += s
         if err > 1.0:
             rej += 1
