@@ -122,34 +122,47 @@ def user_rhs(sample, params, force=None):
     return rhs
 
 
+#: timing rounds: every matched setting is run once per round, all settings interleaved,
+#: and each keeps its fastest round (the machine is shared: load changes over seconds, so
+#: timing one integrator after the other would compare different loads)
+ROUNDS = 7
+
+
 def _loosest(run, ref, target, ks=range(3, 15)):
-    """(rtol, seconds, error, evaluations) of the loosest rtol whose error <= target.
+    """(rtol, error, evaluations) of the loosest rtol whose error <= target, or None.
 
     Decades 10^-k first, then quarter decades between the first matching decade and the one
     before it, so that every integrator lands within a factor 10^(1/4) of the tolerance it
     needs (a matched-error comparison, not one integrator 10x more accurate than another).
-    The time is the best of three runs of that setting (the machine is shared).
+    Errors and counts are deterministic; the timing is done afterwards (:func:`_interleaved`).
     """
     def attempt(rtol):
-        (y, nfev), tt = timed(lambda: run(rtol))
-        return tt, float(np.abs(y - ref).max()), nfev
+        y, nfev = run(rtol)
+        return float(np.abs(y - ref).max()), nfev
 
     for k in ks:
-        tt, err, nfev = attempt(10.0**-k)
+        err, nfev = attempt(10.0**-k)
         if err <= target:
             break
     else:
         return None
-    best = (10.0**-k, tt, err, nfev)
+    best = (10.0**-k, err, nfev)
     for j in (1, 2, 3):  # 10^-(k-1+j/4), loosest first
         rtol = 10.0 ** -(k - 1 + j / 4)
-        tt, err, nfev = attempt(rtol)
+        err, nfev = attempt(rtol)
         if err <= target:
-            best = (rtol, tt, err, nfev)
+            best = (rtol, err, nfev)
             break
-    rtol = best[0]
-    tt = min([best[1]] + [attempt(rtol)[0] for _ in range(2)])
-    return rtol, tt, best[2], best[3]
+    return best
+
+
+def _interleaved(calls, rounds=ROUNDS):
+    """Fastest of ``rounds`` wall times of each callable, the callables interleaved per round."""
+    best = [np.inf] * len(calls)
+    for _ in range(rounds):
+        for i, fn in enumerate(calls):
+            best[i] = min(best[i], timed(fn)[1])
+    return best
 
 
 def _versus_scipy(title, sample, u0, dt, T, params, force=None, rk4_dts=(), scale=1.0, law="nonlinear"):
@@ -196,20 +209,17 @@ def _versus_scipy(title, sample, u0, dt, T, params, force=None, rk4_dts=(), scal
             return ds.u.values[-1], ds.attrs["rhs_evaluations"]
         return ours
 
-    summary = {"RK2": t2}
     default = "krylov" if law == "linear" else "dop853"
     names = {"krylov": "Krylov exponential, the linear-law default; evaluations = matvecs",
              "dop853": "compiled DOP853" + (", the nonlinear-law default" if law == "nonlinear" else "")}
+    entries = []  # (row label, key, rtol or dt, evaluations, error, callable)
     for method in ([default] + (["dop853"] if law == "linear" else [])):
-        got = _loosest(ours_with(method), ref, e2)
-        if not got:
-            continue
-        rtol, tt, err, nfev = got
-        if method == default:
-            summary["oddbands"] = tt
-        rel = "1" if method == default else (f"{tt / summary['oddbands']:.3g}" if "oddbands" in summary else "—")
-        rows.append([f"oddbands run(rtol=…) ({names[method]}), loosest matching rtol (quarter decades)",
-                     f"rtol = {rtol:.2g}, atol = {rtol * scale:.2g}", nfev, f"{tt:.4f}", f"{err:.2e}", rel])
+        run = ours_with(method)
+        got = _loosest(run, ref, e2)
+        if got:
+            key = "oddbands" if method == default else f"oddbands {method}"
+            entries.append((f"oddbands run(rtol=…) ({names[method]}), loosest matching rtol (quarter decades)", key,
+                            got, (lambda r=got[0], run=run: run(r))))
     plain_label = "plain numpy RHS" if law == "nonlinear" else "scipy.sparse RHS"
     for label, fn in (("package RHS", pkg), (plain_label, plain)):
         for method in ("RK23", "RK45", "DOP853"):
@@ -220,23 +230,27 @@ def _versus_scipy(title, sample, u0, dt, T, params, force=None, rk4_dts=(), scal
             if got is None:
                 rows.append([f"solve_ivp {method}, {label}", "no rtol down to 1e-14 matched", "", "", "", ""])
                 continue
-            rtol, tt, err, nfev = got
-            summary[(label, method)] = tt
-            rel = f"{tt / summary['oddbands']:.3g}" if "oddbands" in summary else "—"
-            rows.append([f"solve_ivp {method}, {label}, loosest matching rtol (quarter decades)",
-                         f"rtol = {rtol:.2g}, atol = {rtol * scale:.2g}", nfev, f"{tt:.4f}", f"{err:.2e}", rel])
+            entries.append((f"solve_ivp {method}, {label}, loosest matching rtol (quarter decades)", (label, method),
+                            got, (lambda r=got[0], th=theirs: th(r))))
     for dt4 in rk4_dts:  # coarsest fixed RK4 step that matches the RK2 error
-        u4, t4 = timed(lambda: _final(sample, u0, dt4, T, "rk4", force, law=law, **params))
-        e4 = float(np.abs(u4 - ref).max())
+        fixed = (lambda dt4=dt4: _final(sample, u0, dt4, T, "rk4", force, law=law, **params))
+        e4 = float(np.abs(fixed() - ref).max())
         if e4 <= e2:
-            rel = f"{t4 / summary['oddbands']:.3g}" if "oddbands" in summary else "—"
-            rows.append([f"oddbands RK4, coarsest fixed dt in {list(rk4_dts)} matching", f"dt = {dt4:g}",
-                         4 * int(round(T / dt4)), f"{t4:.4f}", f"{e4:.2e}", rel])
+            entries.append((f"oddbands RK4, coarsest fixed dt in {list(rk4_dts)} matching", "RK4",
+                            (dt4, e4, 4 * int(round(T / dt4))), fixed))
             break
+    times = _interleaved([e[3] for e in entries])
+    summary = {"RK2": t2}
+    summary.update({e[1]: tt for e, tt in zip(entries, times)})
+    for (label, key, (setting, err, nfev), _), tt in zip(entries, times):
+        rel = f"{tt / summary['oddbands']:.3g}" if "oddbands" in summary else "—"
+        what = f"dt = {setting:g}" if key == "RK4" else f"rtol = {setting:.2g}, atol = {setting * scale:.2g}"
+        rows.append([label, what, nfev, f"{tt:.4f}", f"{err:.2e}", rel])
     lines = [f"### {title}", ""]
     lines += table(["integrator", "setting", "RHS evaluations", "wall time (s)", "final error",
                     "time / oddbands adaptive time"], rows)
-    lines += ["", f"Reference: {ref_name} ({t_ref:.1f} s). Error: largest "
+    lines += ["", f"Times: the fastest of {ROUNDS} rounds, all rows interleaved in each round. "
+              f"Reference: {ref_name} ({t_ref:.1f} s). Error: largest "
               "displacement difference at t_f from the reference. One RHS evaluation costs "
               f"{t_eval / n_eval * 1e6:.1f} µs with the package's compiled bond loop and {t_plain / n_eval * 1e6:.0f} µs "
               f"with the plain numpy one ({sample.n_particles} particles, {sample.n_bonds} springs). Single thread."]

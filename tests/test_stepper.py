@@ -244,3 +244,19 @@ def test_krylov_forced_clamped_open_sample_equals_a_dense_matrix_exponential(mas
         err = _rms(ds.u.values[1:].reshape(2, -1) - ref)
         assert err <= ds.attrs["atol"] + rtol * _rms(ref), (mass, rtol, err)
         np.testing.assert_array_equal(ds.u.values[:, clamped], np.broadcast_to(u0[clamped], (3, 2, 2)))
+
+
+def test_small_matrix_exponential_of_the_krylov_route_equals_scipy():
+    """The compiled Padé (6, 6) with scaling and squaring on the Hessenberg-sized matrices the
+    Krylov steps exponentiate: rotations of up to 500 radians (the squaring multiplies the
+    rounding by ~2^10) and a damped non-normal block, against scipy.linalg.expm."""
+    import scipy.linalg as sla
+
+    from oddbands.dynamics.krylov import _expm
+
+    rng = np.random.default_rng(23)
+    for scale in (0.1, 3.0, 50.0, 500.0):
+        X = rng.normal(size=(12, 12))
+        X = scale * (X - X.T) / np.abs(X - X.T).sum(axis=1).max() - 0.05 * np.eye(12) + 0.1 * np.triu(X, 1)
+        ref = sla.expm(X)
+        np.testing.assert_allclose(_expm(X), ref, rtol=0, atol=1e-16 * 2 ** 10 * scale * np.abs(ref).max() + 1e-15)

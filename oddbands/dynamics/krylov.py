@@ -52,6 +52,44 @@ _CHECKS = (1, 2, 3, 4, 6, 8, 10, 12, 15, 18, 21, 24, 27, 30)
 
 
 @jit
+def _matmul(A, B):
+    """A @ B of small C-contiguous square matrices (BLAS; 5x the plain loop at 31 x 31)."""
+    return A @ B
+
+
+@jit
+def _solve(A, B):
+    """A^-1 B by Gaussian elimination with partial pivoting (A well conditioned: the Padé
+    denominator at ||X|| <= 1/2; numba's LAPACK binding costs tens of seconds to compile)."""
+    k = A.shape[0]
+    A = A.copy()
+    B = B.copy()
+    for c in range(k):
+        p = c
+        for r in range(c + 1, k):
+            if abs(A[r, c]) > abs(A[p, c]):
+                p = r
+        if p != c:
+            for j in range(k):
+                A[c, j], A[p, j] = A[p, j], A[c, j]
+                B[c, j], B[p, j] = B[p, j], B[c, j]
+        for r in range(c + 1, k):
+            m = A[r, c] / A[c, c]
+            if m != 0.0:
+                for j in range(c, k):
+                    A[r, j] -= m * A[c, j]
+                for j in range(k):
+                    B[r, j] -= m * B[c, j]
+    for c in range(k - 1, -1, -1):
+        for j in range(k):
+            acc = B[c, j]
+            for l in range(c + 1, k):
+                acc -= A[c, l] * B[l, j]
+            B[c, j] = acc / A[c, c]
+    return B
+
+
+@jit
 def _expm(X):
     """exp(X) of a small real matrix: diagonal Padé (6, 6) with scaling and squaring."""
     k = X.shape[0]
@@ -64,18 +102,31 @@ def _expm(X):
     sq = 0
     if nrm > 0.5:
         sq = int(math.ceil(math.log2(nrm / 0.5)))
-    Y = X / 2.0 ** sq
+    Y = X.copy()
+    _scale(Y, 0.5 ** sq)
     # ||Y|| <= 1/2: the (6, 6) Padé error is ~ ||Y||^13 / (13! C(12,6)) < 1e-17
     c = (1.0, 0.5, 5.0 / 44.0, 1.0 / 66.0, 1.0 / 792.0, 1.0 / 15840.0, 1.0 / 665280.0)
-    I = np.eye(k)
-    Y2 = Y @ Y
-    Y4 = Y2 @ Y2
-    Y6 = Y4 @ Y2
-    U = Y @ (c[1] * I + c[3] * Y2 + c[5] * Y4)
-    V = c[0] * I + c[2] * Y2 + c[4] * Y4 + c[6] * Y6
-    E = np.ascontiguousarray(np.linalg.solve(V - U, V + U))
+    Y2 = _matmul(Y, Y)
+    Y4 = _matmul(Y2, Y2)
+    Y6 = _matmul(Y4, Y2)
+    odd = np.empty((k, k))
+    even = np.empty((k, k))
+    for i in range(k):
+        for j in range(k):
+            odd[i, j] = c[3] * Y2[i, j] + c[5] * Y4[i, j]
+            even[i, j] = c[2] * Y2[i, j] + c[4] * Y4[i, j] + c[6] * Y6[i, j]
+        odd[i, i] += c[1]
+        even[i, i] += c[0]
+    U = _matmul(Y, odd)
+    P = np.empty((k, k))
+    Q = np.empty((k, k))
+    for i in range(k):
+        for j in range(k):
+            P[i, j] = even[i, j] - U[i, j]
+            Q[i, j] = even[i, j] + U[i, j]
+    E = _solve(P, Q)
     for _ in range(sq):
-        E = E @ E
+        E = _matmul(E, E)
     return E
 
 
@@ -114,6 +165,21 @@ def _hold(y, y0, free, n_u, inertial):
 
 
 @jit
+def _norm(y):
+    acc = 0.0
+    for m in range(y.shape[0]):
+        acc += y[m] * y[m]
+    return math.sqrt(acc)
+
+
+@jit
+def _scale(A, a):
+    for i in range(A.shape[0]):
+        for j in range(A.shape[1]):
+            A[i, j] *= a
+
+
+@jit
 def _rms(y):
     acc = 0.0
     for m in range(y.shape[0]):
@@ -133,7 +199,7 @@ def _arnoldi_step(law, lin, non, inertial, n_u, gamma, scale_v, c, eta, V, H, j,
     for m in range(n):
         w[m] += c[m] * last
     w[n] = 0.0
-    before = math.sqrt(np.sum(w * w))
+    before = _norm(w)
     s = 0.0
     for rep in range(2):
         for i in range(j + 1):
@@ -143,7 +209,7 @@ def _arnoldi_step(law, lin, non, inertial, n_u, gamma, scale_v, c, eta, V, H, j,
             H[i, j] += h
             for m in range(n + 1):
                 w[m] -= h * V[i, m]
-        s = math.sqrt(np.sum(w * w))
+        s = _norm(w)
         if s > 0.7 * before:
             break
         before = s
@@ -159,7 +225,10 @@ def _estimate(H, j, s, tau, beta, eta, n, base, rms0):
     """
     f = _first_column(H, j, s, tau)
     err = beta * abs(f[j])
-    new = math.sqrt(max(beta * beta * np.sum(f[:j] * f[:j]) - eta * eta, 0.0) / n)
+    fj = 0.0
+    for i in range(j):
+        fj += f[i] * f[i]
+    new = math.sqrt(max(beta * beta * fj - eta * eta, 0.0) / n)
     return f, err, base * tau * max(1.0, new / max(rms0, 1e-300))
 
 
@@ -172,18 +241,24 @@ def _step(law, lin0, non, inertial, n_u, gamma, scale_v, c, eta, y, tau, full, b
     shrinks on the full basis, h ∝ (allowed/error)^(1/j) (the error grows as τ^(j+1)).
     """
     n = y.shape[0]
-    beta = math.sqrt(np.sum(y * y) + eta * eta)
-    V[0, :n] = y / beta
+    beta = math.sqrt(_norm(y) ** 2 + eta * eta)
+    for m in range(n):
+        V[0, m] = y[m] / beta
     V[0, n] = eta / beta
-    H[:, :] = 0.0
     rms0 = _rms(y)
     j, s, ci, nmv, shrinks = 0, 0.0, 0, 0, 0
     f, err, allowed = np.zeros(1), 0.0, 0.0
+    for a in range(H.shape[0]):
+        for b in range(H.shape[1]):
+            H[a, b] = 0.0
     while True:
         s = _arnoldi_step(law, lin0, non, inertial, n_u, gamma, scale_v, c, eta, V, H, j, w)
         nmv += 1
         H[j + 1, j] = s
-        breakdown = s <= 1e-13 * np.abs(H[:j + 1, j]).max() + 1e-300
+        col = 0.0
+        for i in range(j + 1):
+            col = max(col, abs(H[i, j]))
+        breakdown = s <= 1e-13 * col + 1e-300
         for m in range(n + 1):
             V[j + 1, m] = 0.0 if breakdown else w[m] / s
         j += 1
@@ -212,10 +287,10 @@ def _krylov(law, lin, lin0, non, inertial, n_u, gamma, scale_v, y0, t_out, rtol,
     n = y0.shape[0]
     c = np.empty(n)
     _system(law, lin, non, inertial, n_u, gamma, scale_v, np.zeros(n), c)  # g(0) = c
-    cn = math.sqrt(np.sum(c * c))
+    cn = _norm(c)
     y = y0.copy()
     records[0, :] = y
-    eta = math.sqrt(np.sum(y * y))
+    eta = _norm(y)
     if eta == 0.0:
         eta = 1.0 if cn == 0.0 else cn
     V = np.zeros((max_dim + 1, n + 1))
@@ -229,7 +304,7 @@ def _krylov(law, lin, lin0, non, inertial, n_u, gamma, scale_v, y0, t_out, rtol,
         if T - t - tau < 1e-12 * T:
             tau = T - t
         base = (atol + rtol * _rms(y)) * math.sqrt(n) / T  # allowed 2-norm error per unit time
-        beta = math.sqrt(np.sum(y * y) + eta * eta)
+        beta = math.sqrt(_norm(y) ** 2 + eta * eta)
         f, tau, j, s, err, mv, sh = _step(law, lin0, non, inertial, n_u, gamma, scale_v, c, eta, y, tau, full,
                                           base, max_dim, checks, V, H, w)
         nmv += mv
