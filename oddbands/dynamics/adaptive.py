@@ -141,7 +141,7 @@ def run_adaptive(st: Setup, y0, plan: AdaptiveRun, threshold, diagnose):
 
 
 @jit
-def _erk_step(law, lin, non, inertial, n_u, gamma, scale_v, y, h, K, A, b, e5, e3, ys, yn, w5, w3, rtol, atol):
+def _erk_step(law, lin, non, inertial, n_u, gamma, scale_v, y, h, K, A, b, e5, e3, ys, yn, ws, w5, w3, rtol, atol):
     """One step of an embedded explicit pair from (y, K[0] = g(y)): yn, K[1:], and the error in tolerances.
 
     The stages are the generic ``y + h sum_j A_ij K_j``; K[s] = g(yn) is the next step's
@@ -151,23 +151,28 @@ def _erk_step(law, lin, non, inertial, n_u, gamma, scale_v, y, h, K, A, b, e5, e
     s = b.shape[0]
     n = y.shape[0]
     # stage sums as contiguous passes over the state, one per non-zero coefficient (SIMD;
-    # an inner loop over the stages j would stride by n)
+    # an inner loop over the stages j would stride by n), accumulated apart from y and
+    # added once, in the order of the plain sum (the same rounding as y + h sum_j a_ij K_j)
     for i in range(1, s):
-        ys[:] = y
+        ws[:] = 0.0
         for j in range(i):
-            a = h * A[i, j]
+            a = A[i, j]
             if a != 0.0:
                 Kj = K[j]
                 for m in range(n):
-                    ys[m] += a * Kj[m]
+                    ws[m] += a * Kj[m]
+        for m in range(n):
+            ys[m] = y[m] + h * ws[m]
         _system(law, lin, non, inertial, n_u, gamma, scale_v, ys, K[i])
-    yn[:] = y
+    ws[:] = 0.0
     for j in range(s):
-        a = h * b[j]
+        a = b[j]
         if a != 0.0:
             Kj = K[j]
             for m in range(n):
-                yn[m] += a * Kj[m]
+                ws[m] += a * Kj[m]
+    for m in range(n):
+        yn[m] = y[m] + h * ws[m]
     _system(law, lin, non, inertial, n_u, gamma, scale_v, yn, K[s])
     two = False
     for j in range(s + 1):
@@ -210,7 +215,7 @@ def _erk(law, lin, non, inertial, gamma, scale_v, y0, n_u, t_out, rtol, atol, h0
     s = b.shape[0]
     y = y0.copy()
     K = np.empty((s + 1, n))
-    ys, yn, w5, w3 = np.empty(n), np.empty(n), np.empty(n), np.empty(n)
+    ys, yn, ws, w5, w3 = np.empty(n), np.empty(n), np.empty(n), np.empty(n), np.empty(n)
     records[0, :] = y
     _system(law, lin, non, inertial, n_u, gamma, scale_v, y, K[0])
     nfev, t, h, acc, rej, j, failed, err_old = 1, 0.0, h0, 0, 0, 1, False, 1e-4
@@ -221,8 +226,8 @@ def _erk(law, lin, non, inertial, gamma, scale_v, y0, n_u, t_out, rtol, atol, h0
         # land on the output time (a slightly longer step is fine; a sliver is not)
         last = t + h >= target * (1 - 1e-14) or t + 1.1 * h >= target
         hh = target - t if last else h
-        err = _erk_step(law, lin, non, inertial, n_u, gamma, scale_v, y, hh, K, A, b, e5, e3, ys, yn, w5, w3, rtol,
-                        atol)
+        err = _erk_step(law, lin, non, inertial, n_u, gamma, scale_v, y, hh, K, A, b, e5, e3, ys, yn, ws, w5, w3,
+                        rtol, atol)
         nfev += s
         if err > 1.0:
             rej += 1

@@ -167,7 +167,10 @@ def system_args(law, matrix, springs, n, gamma, mass, fext, free):
     scale = free / gamma if not inertial else free.astype(float)
     scale_v = free / mass if inertial else empty_f
     if law == "linear":
-        A = -matrix.tocsr() if inertial else -(sps.diags(scale) @ matrix).tocsr()
+        D = sps.csr_array(matrix)
+        # row scaling folded into the data (sps.diags(scale) @ D costs a sparse product)
+        data = -D.data if inertial else -D.data * np.repeat(scale, np.diff(D.indptr))
+        A = sps.csr_array((data, D.indices.copy(), D.indptr.copy()), shape=D.shape)
         A.sort_indices()
         b = fext.astype(float) if inertial else scale * fext
         lin = (A.indptr.astype(np.int64), A.indices.astype(np.int64), A.data.astype(float), b)
