@@ -43,7 +43,17 @@ import math
 
 import numpy as np
 
-from ..evaluator.realspace import _system, jit
+from ..evaluator.realspace import HAVE_NUMBA, _system, jit
+
+if HAVE_NUMBA:
+    import numba
+
+    # reassociation lets the dot products of the orthogonalisation use SIMD lanes (each lane
+    # sums its own share); the round-off changes with the lane count, not the result's accuracy
+    _simd = numba.njit(cache=True, fastmath={"reassoc", "contract"})
+else:  # pragma: no cover
+    def _simd(fn):
+        return fn
 
 __all__ = ["MAX_DIM", "krylov_integrate", "OK", "BLOWUP"]
 
@@ -170,10 +180,7 @@ def _hold(y, y0, free, n_u, inertial):
 
 @jit
 def _norm(y):
-    acc = 0.0
-    for m in range(y.shape[0]):
-        acc += y[m] * y[m]
-    return math.sqrt(acc)
+    return math.sqrt(_dot(y, y))
 
 
 @jit
@@ -189,6 +196,14 @@ def _rms(y):
     for m in range(y.shape[0]):
         acc += y[m] * y[m]
     return math.sqrt(acc / y.shape[0])
+
+
+@_simd
+def _dot(a, b):
+    acc = 0.0
+    for m in range(a.shape[0]):
+        acc += a[m] * b[m]
+    return acc
 
 
 @jit
@@ -207,12 +222,11 @@ def _arnoldi_step(law, lin, non, inertial, n_u, gamma, scale_v, c, eta, V, H, j,
     s = 0.0
     for rep in range(2):
         for i in range(j + 1):
-            h = 0.0
-            for m in range(n + 1):
-                h += V[i, m] * w[m]
+            Vi = V[i]
+            h = _dot(Vi, w)
             H[i, j] += h
             for m in range(n + 1):
-                w[m] -= h * V[i, m]
+                w[m] -= h * Vi[m]
         s = _norm(w)
         if s > 0.7 * before:
             break
