@@ -25,12 +25,11 @@ about one right-hand side per unit of :math:`|\lambda|_{max}t` (its stability in
 imaginary axis), whatever the solution contains. The Krylov polynomial only has to be
 accurate on the part of the spectrum the state actually carries: for Movie 2 (a plane
 wave, an invariant pair of M) the space closes after two dimensions and t_f = 100 takes 3
-products against ~940 right-hand sides of DOP853. Where it is not: a state that carries a
-broad band of the spectrum (a Gaussian pulse three bonds wide on the 30 x 30 torus) still
-takes fewer products (608 against 1405 at the same error) but each one also pays the
-orthogonalisation against up to ``MAX_DIM`` vectors and a small exponential, about 4x a
-product here, so the compiled DOP853 (``method="dop853"``) is then ~2x faster in wall time
-(``benchmarks/stepper_report.md``).
+products against ~940 right-hand sides of DOP853. A state that carries a broad band of
+the spectrum (a Gaussian pulse three bonds wide on the 30 x 30 torus) gains less: 608
+products against 1405 at the same error, each also paying the orthogonalisation against up
+to ``MAX_DIM`` vectors (SIMD dot products) and a small exponential; 1.6x faster than the
+compiled DOP853 in wall time there (``benchmarks/stepper_report.md``).
 
 Tolerance: each step's estimate is held below ``(atol + rtol rms(y)) sqrt(n) τ / t_final``
 (2-norm), so the estimates summed over the run, reported as the attr ``error_estimate``

@@ -85,9 +85,10 @@ def run(sample, u0, *, dt=None, t_final=None, n_steps=None, law="linear", method
           from the stability limit :math:`|\lambda|_{max}` of an explicit scheme.
           ``rtol`` bounds the *global* error estimate: the result's attr
           ``error_estimate`` (RMS over components, the per-step estimates summed) stays
-          below ``atol + rtol rms(y)``. Fastest when the state carries a narrow band of
-          the spectrum (eigenmodes, plane waves, long-wave fields: Movie 2 takes 3 products);
-          for a broad-band state (a sharp pulse, noise) ``method="dop853"`` can be ~2x faster.
+          below ``atol + rtol rms(y)``. The gain is largest when the state carries a
+          narrow band of the spectrum (eigenmodes, plane waves, long-wave fields: Movie 2
+          takes 3 products); a broad-band state (a sharp pulse) takes about half the
+          products of DOP853, each dearer (measured 1.6x faster in wall time).
         * ``law="nonlinear"``: ``"dop853"`` (the default) or ``"dopri5"``, Hairer's 8(5,3)
           and the Dormand–Prince 5(4) embedded pairs, compiled
           (:mod:`oddbands.dynamics.adaptive`): each step is chosen so that the *local*
