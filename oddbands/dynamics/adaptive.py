@@ -18,7 +18,7 @@ import numpy as np
 
 from ..evaluator.realspace import _images_ok, _system, jit
 from ._common import Setup, positive
-from .schemes import ADAPTIVE, tableau
+from .schemes import ADAPTIVE, PAIRS, tableau
 
 __all__ = ["AdaptiveRun", "schedule", "run_adaptive", "integrate", "integrate_dopri5", "OK", "BLOWUP", "IMAGE",
            "MAXSTEPS"]
@@ -45,9 +45,13 @@ class AdaptiveRun:
 
 def schedule(st: Setup, y0, *, method, rtol, atol, dt, t_final, n_steps, observe, record_every) -> AdaptiveRun:
     """Validate the arguments of an adaptive run once and fix its output times."""
-    method = ADAPTIVE[0] if method is None else method
+    if method is None:  # the linear law is affine: its exact exponential (see run's docstring)
+        method = "krylov" if st.law == "linear" else "dop853"
     if method not in ADAPTIVE:
         raise ValueError(f"rtol runs use an adaptive method {ADAPTIVE}; {method!r} takes a fixed dt")
+    if method == "krylov" and st.law != "linear":
+        raise ValueError("method 'krylov' needs law='linear' (an affine system y' = M y + c); the nonlinear law "
+                         f"takes an embedded pair {PAIRS}")
     if rtol is None:
         raise ValueError(f"method {method!r} needs rtol")
     rtol = positive(rtol, "rtol")
@@ -101,16 +105,25 @@ def run_adaptive(st: Setup, y0, plan: AdaptiveRun, threshold, diagnose):
 
     F = force_function(st)
     args = kernel_args(st, F)
-    check_images, img = _image_args(st, F)
     t_out = plan.t_out
     records = np.empty((len(t_out), len(y0)))
-    h0 = _first_step(args, y0, plan.rtol, plan.atol, float(t_out[-1]))
     started = _time.perf_counter()
-    status, nrec, acc, rej, nfev, t_end = integrate(plan.method, args, y0, t_out, plan.rtol, plan.atol, h0,
-                                                    threshold, check_images, img, records)
+    if plan.method == "krylov":
+        from .krylov import MAX_DIM, krylov_integrate
+
+        status, nrec, acc, rej, nfev, t_end, err, dim = krylov_integrate(args, y0, t_out, plan.rtol, plan.atol,
+                                                                       threshold, records)
+        extra = dict(error_estimate=float(err), krylov_dim_max=int(dim), krylov_dim_limit=MAX_DIM,
+                     route="Krylov exponential of the affine linear system (exact up to the estimate)")
+    else:
+        check_images, img = _image_args(st, F)
+        h0 = _first_step(args, y0, plan.rtol, plan.atol, float(t_out[-1]))
+        status, nrec, acc, rej, nfev, t_end = integrate(plan.method, args, y0, t_out, plan.rtol, plan.atol, h0,
+                                                        threshold, check_images, img, records)
+        extra = dict(route="compiled embedded Runge-Kutta pair, local error per step <= atol + rtol |y|")
     labels = run_attrs(st, method=plan.method, rtol=plan.rtol, atol=plan.atol, t_final=float(t_out[-1]),
                        snapshot_interval=plan.interval, steps_accepted=int(acc), steps_rejected=int(rej),
-                       rhs_evaluations=int(nfev), seconds=_time.perf_counter() - started)
+                       rhs_evaluations=int(nfev), seconds=_time.perf_counter() - started, **extra)
     times = t_out[:nrec].copy()
     if nrec < len(t_out):
         times[-1] = t_end
@@ -128,7 +141,7 @@ def run_adaptive(st: Setup, y0, plan: AdaptiveRun, threshold, diagnose):
 
 
 @jit
-def _erk_step(law, lin, non, inertial, n_u, gamma, scale_v, y, h, K, A, b, e5, e3, ys, yn, rtol, atol):
+def _erk_step(law, lin, non, inertial, n_u, gamma, scale_v, y, h, K, A, b, e5, e3, ys, yn, ws, w5, w3, rtol, atol):
     """One step of an embedded explicit pair from (y, K[0] = g(y)): yn, K[1:], and the error in tolerances.
 
     The stages are the generic ``y + h sum_j A_ij K_j``; K[s] = g(yn) is the next step's
@@ -137,31 +150,48 @@ def _erk_step(law, lin, non, inertial, n_u, gamma, scale_v, y, h, K, A, b, e5, e
     """
     s = b.shape[0]
     n = y.shape[0]
+    # stage sums as contiguous passes over the state, one per non-zero coefficient (SIMD;
+    # an inner loop over the stages j would stride by n), accumulated apart from y and
+    # added once, in the order of the plain sum (the same rounding as y + h sum_j a_ij K_j)
     for i in range(1, s):
+        ws[:] = 0.0
+        for j in range(i):
+            a = A[i, j]
+            if a != 0.0:
+                Kj = K[j]
+                for m in range(n):
+                    ws[m] += a * Kj[m]
         for m in range(n):
-            acc = 0.0
-            for j in range(i):
-                acc += A[i, j] * K[j, m]
-            ys[m] = y[m] + h * acc
+            ys[m] = y[m] + h * ws[m]
         _system(law, lin, non, inertial, n_u, gamma, scale_v, ys, K[i])
+    ws[:] = 0.0
+    for j in range(s):
+        a = b[j]
+        if a != 0.0:
+            Kj = K[j]
+            for m in range(n):
+                ws[m] += a * Kj[m]
     for m in range(n):
-        acc = 0.0
-        for j in range(s):
-            acc += b[j] * K[j, m]
-        yn[m] = y[m] + h * acc
+        yn[m] = y[m] + h * ws[m]
     _system(law, lin, non, inertial, n_u, gamma, scale_v, yn, K[s])
     two = False
     for j in range(s + 1):
         two = two or e3[j] != 0.0
+    w5[:] = 0.0
+    w3[:] = 0.0
+    for j in range(s + 1):
+        Kj = K[j]
+        if e5[j] != 0.0:
+            for m in range(n):
+                w5[m] += e5[j] * Kj[m]
+        if e3[j] != 0.0:
+            for m in range(n):
+                w3[m] += e3[j] * Kj[m]
     err5, err3 = 0.0, 0.0
     for m in range(n):
         sc = atol + rtol * max(abs(y[m]), abs(yn[m]))
-        a5, a3 = 0.0, 0.0
-        for j in range(s + 1):
-            a5 += e5[j] * K[j, m]
-            a3 += e3[j] * K[j, m]
-        err5 += (a5 / sc) ** 2
-        err3 += (a3 / sc) ** 2
+        err5 += (w5[m] / sc) ** 2
+        err3 += (w3[m] / sc) ** 2
     if not two:
         err = abs(h) * np.sqrt(err5 / n)
     elif err5 == 0.0 and err3 == 0.0:
@@ -185,7 +215,7 @@ def _erk(law, lin, non, inertial, gamma, scale_v, y0, n_u, t_out, rtol, atol, h0
     s = b.shape[0]
     y = y0.copy()
     K = np.empty((s + 1, n))
-    ys, yn = np.empty(n), np.empty(n)
+    ys, yn, ws, w5, w3 = np.empty(n), np.empty(n), np.empty(n), np.empty(n), np.empty(n)
     records[0, :] = y
     _system(law, lin, non, inertial, n_u, gamma, scale_v, y, K[0])
     nfev, t, h, acc, rej, j, failed, err_old = 1, 0.0, h0, 0, 0, 1, False, 1e-4
@@ -196,7 +226,8 @@ def _erk(law, lin, non, inertial, gamma, scale_v, y0, n_u, t_out, rtol, atol, h0
         # land on the output time (a slightly longer step is fine; a sliver is not)
         last = t + h >= target * (1 - 1e-14) or t + 1.1 * h >= target
         hh = target - t if last else h
-        err = _erk_step(law, lin, non, inertial, n_u, gamma, scale_v, y, hh, K, A, b, e5, e3, ys, yn, rtol, atol)
+        err = _erk_step(law, lin, non, inertial, n_u, gamma, scale_v, y, hh, K, A, b, e5, e3, ys, yn, ws, w5, w3,
+                        rtol, atol)
         nfev += s
         if err > 1.0:
             rej += 1
