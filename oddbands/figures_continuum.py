@@ -183,23 +183,36 @@ def fig3(out: Path, *, fast=False):
     return finish(fig, out, "fig3", data)
 
 
-def _draw_mesh(ax, pts, shape, disp, grad):
+def _mesh_segments(pts, shape, disp, grad):
+    """Polylines of the reference mesh, the deformed mesh and the strain ellipses (every
+    second interior particle, radius 0.03): three lists of (n, 2) arrays."""
     X = (pts + disp).reshape(shape + (2,))
     P = pts.reshape(shape + (2,))
-    for k in range(shape[0]):
-        ax.plot(P[k, :, 0], P[k, :, 1], color="0.85", lw=0.6)
-        ax.plot(X[k, :, 0], X[k, :, 1], color="k", lw=1.0)
-    for k in range(shape[1]):
-        ax.plot(P[:, k, 0], P[:, k, 1], color="0.85", lw=0.6)
-        ax.plot(X[:, k, 0], X[:, k, 1], color="k", lw=1.0)
+    ref = [P[k] for k in range(shape[0])] + [P[:, k] for k in range(shape[1])]
+    deformed = [X[k] for k in range(shape[0])] + [X[:, k] for k in range(shape[1])]
     circle = np.stack([np.cos(np.linspace(0, 2 * np.pi, 40)), np.sin(np.linspace(0, 2 * np.pi, 40))])
     G = grad.reshape(shape + (2, 2))
-    for i in range(1, shape[0] - 1, 2):
-        for j in range(1, shape[1] - 1, 2):
-            e = 0.03 * deformation_gradient(G[i, j]) @ circle  # the strain ellipse
-            ax.plot(X[i, j, 0] + e[0], X[i, j, 1] + e[1], color="C3", lw=0.8)
+    ellipses = [X[i, j] + (0.03 * deformation_gradient(G[i, j]) @ circle).T  # the strain ellipse
+                for i in range(1, shape[0] - 1, 2) for j in range(1, shape[1] - 1, 2)]
+    return ref, deformed, ellipses
+
+
+#: Line styles of the mesh drawing: reference mesh, deformed mesh, strain ellipses.
+_MESH_STYLE = ({"color": "0.85", "lw": 0.6}, {"color": "k", "lw": 1.0}, {"color": "C3", "lw": 0.8})
+
+
+def _draw_mesh(ax, pts, shape, disp, grad):
+    """Draw the mesh on ``ax`` as three line collections (one artist each, not one per
+    line: the animation redraws them every frame) and return them."""
+    from matplotlib.collections import LineCollection
+
+    cols = [LineCollection(seg, **style) for seg, style in zip(_mesh_segments(pts, shape, disp, grad), _MESH_STYLE)]
+    for c in cols:
+        ax.add_collection(c)
+    ax.autoscale_view()
     ax.set_aspect("equal")
     ax.set_xticks([]), ax.set_yticks([])
+    return cols
 
 
 def fig3_animation(out: Path, *, fast=False):
@@ -209,11 +222,19 @@ def fig3_animation(out: Path, *, fast=False):
 
     K, q, shape, pts, t, pw = _fig3_wave(fast)
     fig, ax = plt.subplots(figsize=(6, 3.2))
+    cols = _draw_mesh(ax, pts, shape, pw.displacement.values[0], pw.strain.values[0])
+    # fixed limits over the whole period: the frames do not jump as the mesh moves
+    every = np.concatenate([np.concatenate(_mesh_segments(pts, shape, pw.displacement.values[i], pw.strain.values[i])[1])
+                            for i in range(len(t))])
+    pad = 0.05 * (every.max(axis=0) - every.min(axis=0))
+    ax.set_xlim(every[:, 0].min() - pad[0], every[:, 0].max() + pad[0])
+    ax.set_ylim(every[:, 1].min() - pad[1], every[:, 1].max() + pad[1])
 
     def frame(i):
-        ax.clear()
-        _draw_mesh(ax, pts, shape, pw.displacement.values[i], pw.strain.values[i])
+        for c, seg in zip(cols, _mesh_segments(pts, shape, pw.displacement.values[i], pw.strain.values[i])):
+            c.set_segments(seg)
         ax.set_title(f"$t/T$ = {t[i] / pw.attrs['period']:.3f}")
+        return cols
 
     anim = FuncAnimation(fig, frame, frames=len(t))
     gif = out / "fig3.gif"

@@ -38,6 +38,14 @@ DENSE_LIMIT = 2500
 SHIFT_FRACTIONS = (5e-3, 3e-2)
 #: ARPACK tolerances of the outer (strong instabilities) and inner (weak ones) searches.
 OUTER_TOL, INNER_TOL = 1e-3, 1e-8
+#: How the shifted D - σ is factorised. D has a symmetric sparsity pattern (each spring
+#: couples both its ends both ways), so minimum degree on A + A^T with pivots kept on the
+#: diagonal where they are not small (|a_jj| >= 0.1 max|a_ij| in the column; a shifted
+#: stiffness matrix is dominated by its diagonal) preserves the ordering: on the Fig. 2
+#: 60 x 30 sample it fills 2.3 M entries against 3.2-3.5 M for the default COLAMD with
+#: partial pivoting, factorises faster and solves 3x faster (the searches are ~200 solves
+#: each). Unrestricted partial pivoting destroyed that ordering (9 M entries at k1^o = 4).
+SPLU_OPTIONS = dict(permc_spec="MMD_AT_PLUS_A", diag_pivot_thresh=0.1, options=dict(SymmetricMode=True))
 
 
 def point_label(lattice, q):
@@ -216,9 +224,7 @@ def _shift_invert(A, R, sigma, *, k, tol, lu=None):
     n = A.shape[0]
     if lu is None:
         try:
-            # the default COLAMD ordering: minimum degree on A + A^T fills a third less but
-            # takes twice as long to factorise (and far longer for the complex shifts)
-            lu = spla.splu((A - sigma * sps.identity(n, format="csc")).tocsc())
+            lu = spla.splu((A - sigma * sps.identity(n, format="csc")).tocsc(), **SPLU_OPTIONS)
         except RuntimeError:
             return None, None
 
