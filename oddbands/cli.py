@@ -182,8 +182,20 @@ def cmd_strip(args):
     return _emit(ds, args, table)
 
 
+#: The longest figures (about 3/4 of the total, slowest first): started first when
+#: ``reproduce`` runs figures in parallel, so that no long one starts last.
+_SLOW_FIRST = ("fig2c", "derivation_checks", "ep_generic", "strip_bands_fig2", "fig3_animation")
+
+
 def cmd_reproduce(args):
-    """Regenerate the figures of :data:`oddbands.figures.FIGURES` (all, or ``--only`` one) into ``--out``."""
+    """Regenerate the figures of :data:`oddbands.figures.FIGURES` (all, or ``--only`` one) into ``--out``.
+
+    With ``--jobs`` > 1 (default: 2, or 1 on a single CPU) the figures run in that many
+    forked worker processes; they are independent (each computes through the public API
+    and writes its own files), so the files are the same as from one process. Lines are
+    printed in the order of ``FIGURES`` whichever finishes first; a figure that fails
+    stops the command there, after the earlier lines.
+    """
     import matplotlib
 
     matplotlib.use("Agg")
@@ -191,17 +203,61 @@ def cmd_reproduce(args):
 
     if not args.out.strip():
         raise SystemExit(f"oddbands: --out {args.out!r} is empty: give a folder")
+    if args.jobs is not None and args.jobs < 1:
+        raise SystemExit(f"oddbands: --jobs {args.jobs} must be at least 1")
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     names = [args.only] if args.only else list(FIGURES)
     for name in names:
         if name not in FIGURES:
             raise SystemExit(f"oddbands: unknown figure {name!r}; choose from {sorted(FIGURES)}")
-    for name in names:
-        t0 = time.perf_counter()
-        written = _staged(FIGURES[name], out, args.fast)
-        print(f"{name}: {time.perf_counter() - t0:.2f} s -> {', '.join(str(w) for w in written)}")
+    jobs = _default_jobs() if args.jobs is None else args.jobs
+    t0 = time.perf_counter()
+    for name, (written, seconds) in _reproduced(names, out, args.fast, jobs):
+        print(f"{name}: {seconds:.2f} s -> {', '.join(str(w) for w in written)}", flush=True)
+    print(f"reproduce: {len(names)} figure(s) in {time.perf_counter() - t0:.2f} s ({min(jobs, len(names))} process(es))",
+          file=sys.stderr)
     return 0
+
+
+def _default_jobs():
+    """2 worker processes, or 1 where only one CPU is available or ``fork`` is not."""
+    import multiprocessing as mp
+
+    cpus = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else (os.cpu_count() or 1)
+    return min(2, cpus) if "fork" in mp.get_all_start_methods() else 1
+
+
+def _reproduced(names, out, fast, jobs):
+    """Yield ``(name, (written, seconds))`` for each figure, in the order of ``names``."""
+    if jobs <= 1 or len(names) <= 1:
+        for name in names:
+            yield name, _stage_named(name, out, fast)
+        return
+    import multiprocessing as mp
+    from concurrent.futures import ProcessPoolExecutor
+
+    # fork: the workers inherit the figure registry as it is (no re-import, no pickling of
+    # figure functions) and the Agg backend chosen above
+    order = sorted(names, key=lambda n: _SLOW_FIRST.index(n) if n in _SLOW_FIRST else len(_SLOW_FIRST))
+    with ProcessPoolExecutor(max_workers=min(jobs, len(names)), mp_context=mp.get_context("fork")) as pool:
+        futures = {name: pool.submit(_stage_named, name, out, fast) for name in order}
+        try:
+            for name in names:
+                yield name, futures[name].result()
+        except BaseException:
+            for f in futures.values():
+                f.cancel()
+            raise
+
+
+def _stage_named(name, out, fast):
+    """Run the figure ``FIGURES[name]`` staged (:func:`_staged`): its files and seconds."""
+    from . import figures
+
+    t0 = time.perf_counter()
+    written = _staged(figures.FIGURES[name], out, fast)
+    return written, time.perf_counter() - t0
 
 
 def _staged(figure, out, fast):
@@ -281,6 +337,8 @@ def main(argv=None):
     r.add_argument("--out", default="figures")
     r.add_argument("--fast", action="store_true", help="coarse versions")
     r.add_argument("--only", help="one figure by name")
+    r.add_argument("--jobs", type=int, default=None,
+                   help="worker processes (default 2, or 1 on one CPU); the figures are independent")
     r.set_defaults(func=cmd_reproduce)
 
     c = sub.add_parser("check", help="check the paper's printed derivations")

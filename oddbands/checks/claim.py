@@ -92,6 +92,14 @@ def _zero(expr):
     return sp.expand(_expr(expr).rewrite(sp.exp)) == 0
 
 
+def _is_zero(expr):
+    """Whether ``expr`` is identically zero: exact expansion and rational normal form first
+    (cheap; a zero they find is a zero), :func:`sympy.simplify` only where they leave something. The verdict
+    is that of ``simplify(expr) == 0`` whenever expansion does not settle it."""
+    expr = _expr(expr)
+    return sp.expand(expr) == 0 or sp.cancel(expr) == 0 or _zero(expr) or sp.simplify(expr) == 0
+
+
 def _size(expr, symbols, seed=0):
     """Max |expr| over random values of its symbols (a number for 'the size of the difference')."""
     expr = _expr(expr)
@@ -111,7 +119,10 @@ def _compare_entries(printed, derived, labels):
     """Entry-wise comparison of dicts of expressions: (all agree, per-entry text, max size)."""
     bad, size = [], 0.0
     for key in labels:
-        d = sp.simplify(sp.expand(printed[key] - derived[key]))
+        d = printed[key] - derived[key]
+        if _zero(d):  # exactly zero already: simplify would only confirm it
+            continue
+        d = sp.simplify(sp.expand(d))
         if not _zero(d):
             bad.append(key)
             size = max(size, _size(d, None))

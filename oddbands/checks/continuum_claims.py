@@ -13,7 +13,7 @@ from ..library import triangular
 from ..spectra import spectrum
 from ..symbolic import qx, qy
 
-from .claim import A_, B_, Claim, Ko_, S3, _result, _size, k, ko, mu_
+from .claim import A_, B_, Claim, Ko_, S3, _is_zero, _result, _size, k, ko, mu_
 
 
 # -- the continuum --------------------------------------------------------------------
@@ -92,9 +92,11 @@ def _verify_matrix(printed):
     par = sp.Matrix(qh)
     perp = sp.Matrix([-qh[1], qh[0]])  # u_⊥ = ε_ij q̂_i u_j  =>  e_⊥ = (-q̂_y, q̂_x)
     R = sp.Matrix.hstack(par, perp)
-    derived = (R.T * Q * R).applyfunc(lambda e: sp.simplify(sp.trigsimp(e)))
-    diff = (printed - derived).applyfunc(sp.simplify)
-    ok = diff == sp.zeros(2, 2)
+    # sin² = 1 - cos² after expansion leaves the moduli (trigsimp gave the same, 100x slower)
+    derived = (R.T * Q * R).applyfunc(lambda e: sp.simplify(sp.expand(sp.expand(e).subs(sp.sin(t)**2, 1 - sp.cos(t)**2))))
+    diff = printed - derived
+    ok = all(_is_zero(e) for e in diff)
+    diff = diff if ok else diff.applyfunc(sp.simplify)
     return _result(ok, f"q̂·Q·q̂ basis (u_∥ = q̂·u, u_⊥ = ε_ij q̂_i u_j) gives {derived.tolist()}",
                    "" if ok else str(derived.tolist()), 0 if ok else _size(sum(sp.Abs(e) for e in diff), None))
 

@@ -15,7 +15,7 @@ from ..numeric import numeric_dynamical_matrix
 from ..spectra import spectrum, stability
 from ..symbolic import dynamical_matrix, parameter_symbol, qx, qy
 
-from .claim import Claim, EPS, S3, _compare_entries, _result, _size, _zero, k, k1, k2, ko, ko1, ko2, r_
+from .claim import Claim, EPS, S3, _compare_entries, _is_zero, _result, _size, _zero, k, k1, k2, ko, ko1, ko2, r_
 
 
 # -- the triangular lattice -----------------------------------------------------------
@@ -138,8 +138,8 @@ def _verify_hc_blocks(printed):
     for name in ("B00", "B01", "C00", "C01"):
         for i in range(2):
             for j in range(2):
-                d = sp.simplify(printed[name][i, j] - derived[name][i, j])
-                if not _zero(d):
+                d = printed[name][i, j] - derived[name][i, j]
+                if not _zero(d) and not _zero(d := sp.simplify(d)):  # simplify only what expansion leaves
                     notes.append(f"{name}[{'xy'[i]}{'xy'[j]}]")
                     size = max(size, _size(d, None))
     hermitian = _zero_matrix(Bg[2:4, 0:2] - Bg[0:2, 2:4].H) and _zero_matrix(Cg[2:4, 2:4] - Cg[0:2, 0:2])
@@ -207,22 +207,29 @@ def _coarse_graining_K(lattice, gauge, prefactor):
         for j in range(n):
             U[a, j] = sp.Rational(n - 1 if a == j else -1, n)
     P = sp.kronecker_product(U, sp.eye(2))
+    Pinv = P.inv()
     D = dynamical_matrix(lattice, gauge)
-    Dt = P * D * P.inv()
     qs = (qx, qy)
-    at0 = {qx: 0, qy: 0}
+
+    def tilde_at_0(M):
+        """U M U^-1 at q = 0: D~ = U D U^-1 with U constant, so its q-derivatives are
+        U (∂D) U^-1 (differentiating D's entries, not the products)."""
+        return P * M.subs({qx: 0, qy: 0}) * Pinv
+
+    dD = [D.diff(q) for q in qs]
     K = {}
-    C = Dt[2:, 2:].subs(at0)
+    C = tilde_at_0(D)[2:, 2:]
     Cinv = C.inv() if n > 1 else None
     for m in range(2):
         for nn in range(2):
-            A = sp.diff(Dt[0:2, 0:2], qs[m], qs[nn]).subs(at0) / 2
+            A = tilde_at_0(dD[m].diff(qs[nn]))[0:2, 0:2] / 2
             if n > 1:
-                T = sp.I * sp.diff(Dt[0:2, 2:], qs[m]).subs(at0)
-                S = -sp.I * sp.diff(Dt[2:, 0:2], qs[nn]).subs(at0)
+                T = sp.I * tilde_at_0(dD[m])[0:2, 2:]
+                S = -sp.I * tilde_at_0(dD[nn])[2:, 0:2]
                 A = A - T * Cinv * S
             K[m, nn] = A  # K_{m i n j} as the 2x2 (i, j) matrix
-    return sp.ImmutableDenseNDimArray([[[[sp.simplify(prefactor * K[m, nn][i, j]) for j in range(2)]
+    # at q = 0 the entries are rational functions of the constants: cancel is their exact normal form
+    return sp.ImmutableDenseNDimArray([[[[sp.cancel(prefactor * K[m, nn][i, j]) for j in range(2)]
                                          for nn in range(2)] for i in range(2)] for m in range(2)])
 
 
@@ -236,8 +243,10 @@ def _verify_coarse_graining(printed):
             # symmetric in the (m, n) pair only as a quadratic form: compare q q K
             Qf = cont.continuum_matrix(Kf, (qx, qy))
             Qr = cont.continuum_matrix(ref, (qx, qy))
-            diff = (Qf - Qr).applyfunc(sp.simplify)
-            agree = diff == sp.zeros(2, 2)
+            diff = Qf - Qr
+            agree = all(_is_zero(e) for e in diff)
+            if not agree:
+                diff = diff.applyfunc(sp.simplify)
             if gauge == "site":
                 ok &= agree
             if not agree:
