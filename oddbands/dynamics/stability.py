@@ -189,6 +189,12 @@ def _sparse(st, bulk=None):
     found an unstable mode the inner one is skipped: the verdict is made, and for a given
     Im λ the modes nearest the outer σ are the fastest-growing.
     """
+    if not np.any(st.ko) and np.all(st.k >= 0):
+        # D = Σ_b k_b e_b e_b^T (e_b the bond's stretch vector) is symmetric positive
+        # semidefinite: every eigenvalue is real and >= 0 (clamping keeps a principal
+        # submatrix, also semidefinite), so no mode grows and no search is needed
+        return _with_bulk(st, np.zeros(0, dtype=complex), [], bulk,
+                          search="the sample's D, symmetric positive semidefinite (k^o = 0, k >= 0)")
     A, clamped = _free_block(st)
     A = A.tocsc()
     diag = float(np.abs(A.diagonal()).mean())
@@ -251,15 +257,17 @@ def _refine(A, R, mu):
     return None if lam is None or not lam.size else complex(lam[0])
 
 
-def _with_bulk(st, nonzero, disks, bulk_st=None):
-    """The worst of the sample's found eigenvalues ``nonzero`` and the infinite lattice's."""
+def _with_bulk(st, nonzero, disks, bulk_st=None, search=None):
+    """The worst of the sample's found eigenvalues ``nonzero`` and the infinite lattice's
+    (``search``: what was searched, when not the shift-invert ``disks``)."""
     lat, gamma, mass = st.sample.lattice, st.gamma, st.mass
     bulk_st = stability(lat, **st.values) if bulk_st is None else bulk_st
     qv = np.array([float(bulk_st.qx), float(bulk_st.qy)])
     lam_q = eig_sorted(numeric_dynamical_matrix(lat)(qv, **st.values))
     bulk = lam_q[int(np.argmin(lam_q.real))]
-    search = (f"shift-invert search of the sample's D, complete within {' and '.join(disks)}"
-              if disks else "shift-invert search failed")
+    if search is None:
+        search = (f"shift-invert search of the sample's D, complete within {' and '.join(disks)}"
+                  if disks else "shift-invert search failed")
     cand = nonzero[np.argmax(growth(nonzero, gamma, mass))] if nonzero.size else None
     info = {}
     if cand is not None and growth(cand, gamma, mass) > growth(bulk, gamma, mass) and growth(cand, gamma, mass) > 0:
