@@ -2,9 +2,12 @@
 
 A figure module computes through the public API, draws, then calls :func:`finish`; what a
 figure writes (a 150 dpi PNG beside a netCDF of the data it plots) is decided here once.
+:func:`parallel_map` runs a figure's independent computations (the compressions of Fig. 2c)
+in worker processes.
 """
 from __future__ import annotations
 
+import os
 from pathlib import Path
 
 from . import storage
@@ -21,3 +24,31 @@ def finish(fig, out: Path, name: str, data, **savefig_kw):
     plt.close(fig)
     storage.save(data, nc)
     return [png, nc]
+
+
+#: Worker processes for :func:`parallel_map` (and ``oddbands reproduce``); None: :func:`default_jobs`.
+JOBS = None
+
+
+def default_jobs():
+    """2 worker processes, or 1 where only one CPU is available or ``fork`` is not."""
+    import multiprocessing as mp
+
+    cpus = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else (os.cpu_count() or 1)
+    return min(2, cpus) if "fork" in mp.get_all_start_methods() else 1
+
+
+def parallel_map(fn, items, jobs=None):
+    """``[fn(*args) for args in items]``, in up to ``jobs`` forked processes (default
+    :data:`JOBS`, else :func:`default_jobs`), in order. ``fn`` must be a module-level
+    function of picklable arguments with a picklable result. The computations are
+    independent, so the results are those of the plain loop, which runs when ``jobs`` is 1."""
+    items = [tuple(a) for a in items]
+    jobs = (JOBS or default_jobs()) if jobs is None else jobs
+    if jobs <= 1 or len(items) <= 1:
+        return [fn(*a) for a in items]
+    import multiprocessing as mp
+    from concurrent.futures import ProcessPoolExecutor
+
+    with ProcessPoolExecutor(max_workers=min(jobs, len(items)), mp_context=mp.get_context("fork")) as pool:
+        return list(pool.map(fn, *zip(*items)))

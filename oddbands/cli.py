@@ -211,21 +211,16 @@ def cmd_reproduce(args):
     for name in names:
         if name not in FIGURES:
             raise SystemExit(f"oddbands: unknown figure {name!r}; choose from {sorted(FIGURES)}")
-    jobs = _default_jobs() if args.jobs is None else args.jobs
+    from . import _figure_output
+
+    jobs = _figure_output.default_jobs() if args.jobs is None else args.jobs
+    _figure_output.JOBS = jobs  # a figure's own independent computations (Fig. 2c) use as many
     t0 = time.perf_counter()
     for name, (written, seconds) in _reproduced(names, out, args.fast, jobs):
         print(f"{name}: {seconds:.2f} s -> {', '.join(str(w) for w in written)}", flush=True)
     print(f"reproduce: {len(names)} figure(s) in {time.perf_counter() - t0:.2f} s ({min(jobs, len(names))} process(es))",
           file=sys.stderr)
     return 0
-
-
-def _default_jobs():
-    """2 worker processes, or 1 where only one CPU is available or ``fork`` is not."""
-    import multiprocessing as mp
-
-    cpus = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else (os.cpu_count() or 1)
-    return min(2, cpus) if "fork" in mp.get_all_start_methods() else 1
 
 
 def _reproduced(names, out, fast, jobs):

@@ -111,17 +111,24 @@ def fig2c(out: Path, *, fast=False):
 
 def _fig2c_samples(lat, cells, ko1s):
     """ν, ν^o of static uniaxial compressions of an open sample along the Fig. 2 family
-    (NaN where it is linearly unstable) and whether it was stable."""
+    (NaN where it is linearly unstable) and whether it was stable; the compressions are
+    independent, so they run in worker processes (:func:`parallel_map`)."""
+    from ._figure_output import parallel_map
+
+    rows = parallel_map(_fig2c_sample, [(lat, tuple(cells), float(ko1)) for ko1 in ko1s])
+    nu, nuo, stable = (np.array(c) for c in zip(*rows))
+    return nu, nuo, stable
+
+
+def _fig2c_sample(lat, cells, ko1):
+    """(ν, ν^o, True) of one compression of :func:`_fig2c_samples`, or (NaN, NaN, False) if unstable."""
     from .dynamics import LinearlyUnstable, uniaxial_compression
 
-    nu, nuo, stable = [], [], []
-    for ko1 in ko1s:
-        try:
-            r = uniaxial_compression(lat, cells, **_fig2_family(ko1))
-            nu.append(float(r.nu)), nuo.append(float(r.nu_odd)), stable.append(True)
-        except LinearlyUnstable:
-            nu.append(np.nan), nuo.append(np.nan), stable.append(False)
-    return np.array(nu), np.array(nuo), np.array(stable)
+    try:
+        r = uniaxial_compression(lat, cells, **_fig2_family(ko1))
+    except LinearlyUnstable:
+        return np.nan, np.nan, False
+    return float(r.nu), float(r.nu_odd), True
 
 
 def _fig2c_thresholds(lat, fast):

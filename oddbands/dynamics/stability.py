@@ -38,6 +38,10 @@ DENSE_LIMIT = 2500
 SHIFT_FRACTIONS = (5e-3, 3e-2)
 #: ARPACK tolerances of the outer (strong instabilities) and inner (weak ones) searches.
 OUTER_TOL, INNER_TOL = 1e-3, 1e-8
+#: Eigenvalues the inner search converges. The acoustic cluster at 0+ is dense (the 60 x 30
+#: Fig. 2 sample at k1^o = 4 has 16 modes with |λ| < 0.012): converging 16 of them with
+#: ncv = 40 takes 15-25 % fewer solves than 8 with ncv = 20, and certifies a larger disk.
+INNER_K = 16
 #: How the shifted D - σ is factorised. D has a symmetric sparsity pattern (each spring
 #: couples both its ends both ways), so minimum degree on A + A^T with pivots kept on the
 #: diagonal where they are not small (|a_jj| >= 0.1 max|a_ij| in the column; a shifted
@@ -204,7 +208,7 @@ def _sparse(st, bulk=None):
     for i, frac in enumerate(fracs):
         sigma = -frac * diag
         outer = i < len(fracs) - 1
-        lam_s, lu = _shift_invert(A, R, sigma, k=4 if outer else 8, tol=OUTER_TOL if outer else INNER_TOL)
+        lam_s, lu = _shift_invert(A, R, sigma, k=4 if outer else INNER_K, tol=OUTER_TOL if outer else INNER_TOL)
         if lam_s is None:
             continue
         lam_s = lam_s[np.abs(lam_s) > 1e-9 * diag]  # clamped samples: no projection, drop exact zeros
@@ -244,7 +248,7 @@ def _shift_invert(A, R, sigma, *, k, tol, lu=None):
     v0 = np.random.default_rng(0).normal(size=n).astype(dtype)  # a fixed start: the same answer every call
     v0 -= R @ (R.T @ v0)
     try:
-        theta = spla.eigs(op, k=k, ncv=max(2 * k + 1, 20), which="LM", return_eigenvectors=False, tol=tol,
+        theta = spla.eigs(op, k=k, ncv=max(2 * k + 8, 20), which="LM", return_eigenvectors=False, tol=tol,
                           v0=v0)
     except (spla.ArpackNoConvergence, spla.ArpackError, RuntimeError):
         return None, lu
