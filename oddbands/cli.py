@@ -232,8 +232,14 @@ def _reproduced(names, out, fast, jobs):
     import multiprocessing as mp
     from concurrent.futures import ProcessPoolExecutor
 
+    import matplotlib.pyplot  # noqa: F401  imported once here, inherited by every worker
+    import scipy.sparse.linalg  # noqa: F401
+    import xarray  # noqa: F401
+
+    from . import dynamics, spectra  # noqa: F401
+
     # fork: the workers inherit the figure registry as it is (no re-import, no pickling of
-    # figure functions) and the Agg backend chosen above
+    # figure functions), the Agg backend chosen above and the modules imported here
     order = sorted(names, key=lambda n: _SLOW_FIRST.index(n) if n in _SLOW_FIRST else len(_SLOW_FIRST))
     with ProcessPoolExecutor(max_workers=min(jobs, len(names)), mp_context=mp.get_context("fork")) as pool:
         futures = {name: pool.submit(_stage_named, name, out, fast) for name in order}

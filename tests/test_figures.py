@@ -170,3 +170,16 @@ def test_ep_generic_figure_data(out):
     assert ds.sizes["ep"] == 12 and int(ds.charge.sum()) == 0  # a periodic zone holds zero net charge
     assert np.all(np.abs(ds.splitting_exponent.values - 0.5) <= 0.05)
     assert not ds.attrs["real_characteristic_polynomial"]
+
+
+def test_parallel_map_is_the_plain_loop():
+    """Forked workers return what the loop returns, in order; a worker's error reaches the caller."""
+    import math
+
+    from oddbands._figure_output import parallel_map
+
+    items = [(3.0, 4.0), (5.0, 12.0), (1e-300, 1e-300), (8.0, 15.0)]
+    assert parallel_map(math.hypot, items, jobs=2) == [math.hypot(*a) for a in items]
+    assert parallel_map(math.hypot, items, jobs=1) == [math.hypot(*a) for a in items]
+    with pytest.raises(ValueError):
+        parallel_map(math.sqrt, [(1.0,), (-1.0,)], jobs=2)
