@@ -119,11 +119,25 @@ def _compare_entries(printed, derived, labels):
     """Entry-wise comparison of dicts of expressions: (all agree, per-entry text, max size)."""
     bad, size = [], 0.0
     for key in labels:
-        d = printed[key] - derived[key]
-        if _zero(d):  # exactly zero already: simplify would only confirm it
-            continue
-        d = sp.simplify(sp.expand(d))
-        if not _zero(d):
+        nonzero, d_size = _differs(printed[key] - derived[key])
+        if nonzero:
             bad.append(key)
-            size = max(size, _size(d, None))
+            size = max(size, d_size)
     return bad, size
+
+
+#: A difference this large at random values of its symbols proves it is not identically zero.
+_NONZERO = 1e-8
+
+
+def _differs(d):
+    """(d is not identically zero, its size :func:`_size`): zero after exact expansion, or
+    nonzero at random values of its symbols (an analytic function vanishing identically
+    cannot), settle it; only a difference that is neither is simplified, as before."""
+    if _zero(d):
+        return False, 0.0
+    size = _size(d, None)
+    if size > _NONZERO:
+        return True, size
+    d = sp.simplify(sp.expand(d))
+    return (False, 0.0) if _zero(d) else (True, _size(d, None))

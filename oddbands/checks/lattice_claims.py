@@ -15,7 +15,7 @@ from ..numeric import numeric_dynamical_matrix
 from ..spectra import spectrum, stability
 from ..symbolic import dynamical_matrix, parameter_symbol, qx, qy
 
-from .claim import Claim, EPS, S3, _compare_entries, _is_zero, _result, _size, _zero, k, k1, k2, ko, ko1, ko2, r_
+from .claim import Claim, EPS, S3, _compare_entries, _differs, _is_zero, _result, _size, _zero, k, k1, k2, ko, ko1, ko2, r_
 
 
 # -- the triangular lattice -----------------------------------------------------------
@@ -138,10 +138,10 @@ def _verify_hc_blocks(printed):
     for name in ("B00", "B01", "C00", "C01"):
         for i in range(2):
             for j in range(2):
-                d = printed[name][i, j] - derived[name][i, j]
-                if not _zero(d) and not _zero(d := sp.simplify(d)):  # simplify only what expansion leaves
+                nonzero, d_size = _differs(printed[name][i, j] - derived[name][i, j])
+                if nonzero:
                     notes.append(f"{name}[{'xy'[i]}{'xy'[j]}]")
-                    size = max(size, _size(d, None))
+                    size = max(size, d_size)
     hermitian = _zero_matrix(Bg[2:4, 0:2] - Bg[0:2, 2:4].H) and _zero_matrix(Cg[2:4, 2:4] - Cg[0:2, 0:2])
     A = _tri_A()
     C00_swapped = sp.Matrix([[A["yy"], A["xy"]], [A["xy"], A["xx"]]]).xreplace({qx: qy, qy: qx})
