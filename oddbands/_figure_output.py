@@ -39,16 +39,23 @@ def default_jobs():
 
 
 def parallel_map(fn, items, jobs=None):
-    """``[fn(*args) for args in items]``, in up to ``jobs`` forked processes (default
-    :data:`JOBS`, else :func:`default_jobs`), in order. ``fn`` must be a module-level
-    function of picklable arguments with a picklable result. The computations are
-    independent, so the results are those of the plain loop, which runs when ``jobs`` is 1."""
-    items = [tuple(a) for a in items]
+    """``[fn(*args) for args in items]``: :func:`parallel_calls` of one function."""
+    return parallel_calls([(fn, *a) for a in items], jobs)
+
+
+def parallel_calls(calls, jobs=None):
+    """``[fn(*args) for fn, *args in calls]``, in up to ``jobs`` forked processes (default
+    :data:`JOBS`, else :func:`default_jobs`), results in order; list the longest calls
+    first (they are started first). Each ``fn`` must be a module-level function of
+    picklable arguments with a picklable result. The calls are independent, so the results
+    are those of the plain loop, which runs when ``jobs`` is 1."""
+    calls = [tuple(c) for c in calls]
     jobs = (JOBS or default_jobs()) if jobs is None else jobs
-    if jobs <= 1 or len(items) <= 1:
-        return [fn(*a) for a in items]
+    if jobs <= 1 or len(calls) <= 1:
+        return [c[0](*c[1:]) for c in calls]
     import multiprocessing as mp
     from concurrent.futures import ProcessPoolExecutor
 
-    with ProcessPoolExecutor(max_workers=min(jobs, len(items)), mp_context=mp.get_context("fork")) as pool:
-        return list(pool.map(fn, *zip(*items)))
+    with ProcessPoolExecutor(max_workers=min(jobs, len(calls)), mp_context=mp.get_context("fork")) as pool:
+        futures = [pool.submit(c[0], *c[1:]) for c in calls]
+        return [f.result() for f in futures]

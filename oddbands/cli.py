@@ -191,8 +191,10 @@ def cmd_reproduce(args):
     """Regenerate the figures of :data:`oddbands.figures.FIGURES` (all, or ``--only`` one) into ``--out``.
 
     With ``--jobs`` > 1 (default: 2, or 1 on a single CPU) the figures run in that many
-    forked worker processes; they are independent (each computes through the public API
-    and writes its own files), so the files are the same as from one process. Lines are
+    forked worker processes, and so do the independent parts of a figure
+    (:func:`oddbands._figure_output.parallel_calls`: the compressions of Fig. 2c); they are
+    independent (each computes through the public API and writes its own files), so the
+    files are the same as from one process. Lines are
     printed in the order of ``FIGURES`` whichever finishes first; a figure that fails
     stops the command there, after the earlier lines.
     """
@@ -214,12 +216,14 @@ def cmd_reproduce(args):
     from . import _figure_output
 
     jobs = _figure_output.default_jobs() if args.jobs is None else args.jobs
-    _figure_output.JOBS = jobs  # a figure's own independent computations (Fig. 2c) use as many
+    previous, _figure_output.JOBS = _figure_output.JOBS, jobs  # and a figure's own independent parts
     t0 = time.perf_counter()
-    for name, (written, seconds) in _reproduced(names, out, args.fast, jobs):
-        print(f"{name}: {seconds:.2f} s -> {', '.join(str(w) for w in written)}", flush=True)
-    print(f"reproduce: {len(names)} figure(s) in {time.perf_counter() - t0:.2f} s ({min(jobs, len(names))} process(es))",
-          file=sys.stderr)
+    try:
+        for name, (written, seconds) in _reproduced(names, out, args.fast, jobs):
+            print(f"{name}: {seconds:.2f} s -> {', '.join(str(w) for w in written)}", flush=True)
+    finally:
+        _figure_output.JOBS = previous
+    print(f"reproduce: {len(names)} figure(s) in {time.perf_counter() - t0:.2f} s (--jobs {jobs})", file=sys.stderr)
     return 0
 
 

@@ -81,9 +81,8 @@ def fig2c(out: Path, *, fast=False):
     act_curve = activity(x)
     cells = (15, 8) if fast else (60, 30)
     ko1s = np.arange(0, 6.01, 1.0 if fast else 0.5)
-    nu, nuo, st = _fig2c_samples(lat, cells, ko1s)
+    (edge, bulk), (nu, nuo, st) = _fig2c_computations(lat, cells, ko1s, fast)
     act = activity(ko1s)
-    edge, bulk = _fig2c_thresholds(lat, fast)
     t_edge, t_bulk = float(edge.value), float(bulk["value"])
     x_edge, x_bulk = (float(activity(t)) for t in (t_edge, t_bulk))
     last_ok = ko1s[st].max() if st.any() else np.nan
@@ -109,19 +108,21 @@ def fig2c(out: Path, *, fast=False):
     return finish(fig, out, "fig2c", data)
 
 
-def _fig2c_samples(lat, cells, ko1s):
-    """ν, ν^o of static uniaxial compressions of an open sample along the Fig. 2 family
-    (NaN where it is linearly unstable) and whether it was stable; the compressions are
-    independent, so they run in worker processes (:func:`parallel_map`)."""
-    from ._figure_output import parallel_map
+def _fig2c_computations(lat, cells, ko1s, fast):
+    """The thresholds (:func:`_fig2c_thresholds`) and, for the static uniaxial compressions
+    of an open sample along the Fig. 2 family, ν, ν^o (NaN where it is linearly unstable)
+    and whether it was stable. All are independent: they run in worker processes
+    (:func:`parallel_calls`), the longest (the thresholds) first."""
+    from ._figure_output import parallel_calls
 
-    rows = parallel_map(_fig2c_sample, [(lat, tuple(cells), float(ko1)) for ko1 in ko1s])
-    nu, nuo, stable = (np.array(c) for c in zip(*rows))
-    return nu, nuo, stable
+    out = parallel_calls([(_fig2c_thresholds, lat, fast)]
+                         + [(_fig2c_sample, lat, tuple(cells), float(ko1)) for ko1 in ko1s])
+    nu, nuo, stable = (np.array(c) for c in zip(*out[1:]))
+    return out[0], (nu, nuo, stable)
 
 
 def _fig2c_sample(lat, cells, ko1):
-    """(ν, ν^o, True) of one compression of :func:`_fig2c_samples`, or (NaN, NaN, False) if unstable."""
+    """(ν, ν^o, True) of one compression of :func:`_fig2c_computations`, or (NaN, NaN, False) if unstable."""
     from .dynamics import LinearlyUnstable, uniaxial_compression
 
     try:
