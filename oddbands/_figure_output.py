@@ -49,11 +49,12 @@ def parallel_calls(calls, jobs=None):
     first (they are started first). Each ``fn`` must be a module-level function of
     picklable arguments with a picklable result. The calls are independent, so the results
     are those of the plain loop, which runs when ``jobs`` is 1."""
+    import multiprocessing as mp
+
     calls = [tuple(c) for c in calls]
     jobs = (JOBS or default_jobs()) if jobs is None else jobs
-    if jobs <= 1 or len(calls) <= 1:
+    if jobs <= 1 or len(calls) <= 1 or mp.current_process().daemon:  # a daemon may not fork workers
         return [c[0](*c[1:]) for c in calls]
-    import multiprocessing as mp
     from concurrent.futures import ProcessPoolExecutor
 
     with ProcessPoolExecutor(max_workers=min(jobs, len(calls)), mp_context=mp.get_context("fork")) as pool:

@@ -183,3 +183,26 @@ def test_parallel_map_is_the_plain_loop():
     assert parallel_map(math.hypot, items, jobs=1) == [math.hypot(*a) for a in items]
     with pytest.raises(ValueError):
         parallel_map(math.sqrt, [(1.0,), (-1.0,)], jobs=2)
+
+
+def _hypot_in_a_daemon(items, queue):
+    import math
+
+    from oddbands._figure_output import parallel_map
+
+    queue.put(parallel_map(math.hypot, items, jobs=2))
+
+
+def test_parallel_map_in_a_daemon_process_runs_the_loop():
+    """A daemonic process (a multiprocessing.Pool worker) may not have children: the loop runs."""
+    import math
+    import multiprocessing as mp
+
+    ctx = mp.get_context("fork")
+    items = [(3.0, 4.0), (5.0, 12.0)]
+    queue = ctx.Queue()
+    p = ctx.Process(target=_hypot_in_a_daemon, args=(items, queue), daemon=True)
+    p.start()
+    got = queue.get(timeout=60)
+    p.join(timeout=60)
+    assert got == [math.hypot(*a) for a in items] and p.exitcode == 0
