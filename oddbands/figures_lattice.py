@@ -114,7 +114,11 @@ def _fig2c_computations(lat, cells, ko1s, fast):
     and whether it was stable. All are independent: they run in worker processes
     (:func:`parallel_calls`), the longest (the thresholds) first."""
     from ._figure_output import parallel_calls
+    from .spectra import stability
 
+    # the compiled kernels of the honeycomb load here once (~1.3 s CPU), and the forked
+    # workers inherit them instead of each loading its own
+    stability(lat, **_fig2_family(0.0))
     out = parallel_calls([(_fig2c_thresholds, lat, fast)]
                          + [(_fig2c_sample, lat, tuple(cells), float(ko1)) for ko1 in ko1s])
     nu, nuo, stable = (np.array(c) for c in zip(*out[1:]))
