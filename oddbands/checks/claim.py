@@ -92,6 +92,14 @@ def _zero(expr):
     return sp.expand(_expr(expr).rewrite(sp.exp)) == 0
 
 
+def _is_zero(expr):
+    """Whether ``expr`` is identically zero: exact expansion and rational normal form first
+    (cheap; a zero they find is a zero), :func:`sympy.simplify` only where they leave something. The verdict
+    is that of ``simplify(expr) == 0`` whenever expansion does not settle it."""
+    expr = _expr(expr)
+    return sp.expand(expr) == 0 or sp.cancel(expr) == 0 or _zero(expr) or sp.simplify(expr) == 0
+
+
 def _size(expr, symbols, seed=0):
     """Max |expr| over random values of its symbols (a number for 'the size of the difference')."""
     expr = _expr(expr)
@@ -111,8 +119,25 @@ def _compare_entries(printed, derived, labels):
     """Entry-wise comparison of dicts of expressions: (all agree, per-entry text, max size)."""
     bad, size = [], 0.0
     for key in labels:
-        d = sp.simplify(sp.expand(printed[key] - derived[key]))
-        if not _zero(d):
+        nonzero, d_size = _differs(printed[key] - derived[key])
+        if nonzero:
             bad.append(key)
-            size = max(size, _size(d, None))
+            size = max(size, d_size)
     return bad, size
+
+
+#: A difference this large at random values of its symbols proves it is not identically zero.
+_NONZERO = 1e-8
+
+
+def _differs(d):
+    """(d is not identically zero, its size :func:`_size`): zero after exact expansion, or
+    nonzero at random values of its symbols (an analytic function vanishing identically
+    cannot), settle it; only a difference that is neither is simplified, as before."""
+    if _zero(d):
+        return False, 0.0
+    size = _size(d, None)
+    if size > _NONZERO:
+        return True, size
+    d = sp.simplify(sp.expand(d))
+    return (False, 0.0) if _zero(d) else (True, _size(d, None))

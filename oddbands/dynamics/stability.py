@@ -38,6 +38,18 @@ DENSE_LIMIT = 2500
 SHIFT_FRACTIONS = (5e-3, 3e-2)
 #: ARPACK tolerances of the outer (strong instabilities) and inner (weak ones) searches.
 OUTER_TOL, INNER_TOL = 1e-3, 1e-8
+#: Eigenvalues the inner search converges. The acoustic cluster at 0+ is dense (the 60 x 30
+#: Fig. 2 sample at k1^o = 4 has 16 modes with |λ| < 0.012): converging 16 of them with
+#: ncv = 40 takes 15-25 % fewer solves than 8 with ncv = 20, and certifies a larger disk.
+INNER_K = 16
+#: How the shifted D - σ is factorised. D has a symmetric sparsity pattern (each spring
+#: couples both its ends both ways), so minimum degree on A + A^T with pivots kept on the
+#: diagonal where they are not small (|a_jj| >= 0.1 max|a_ij| in the column; a shifted
+#: stiffness matrix is dominated by its diagonal) preserves the ordering: on the Fig. 2
+#: 60 x 30 sample it fills 2.3 M entries against 3.2-3.5 M for the default COLAMD with
+#: partial pivoting, factorises faster and solves 3x faster (the searches are ~200 solves
+#: each). Unrestricted partial pivoting destroyed that ordering (9 M entries at k1^o = 4).
+SPLU_OPTIONS = dict(permc_spec="MMD_AT_PLUS_A", diag_pivot_thresh=0.1, options=dict(SymmetricMode=True))
 
 
 def point_label(lattice, q):
@@ -181,6 +193,12 @@ def _sparse(st, bulk=None):
     found an unstable mode the inner one is skipped: the verdict is made, and for a given
     Im λ the modes nearest the outer σ are the fastest-growing.
     """
+    if not np.any(st.ko) and np.all(st.k >= 0):
+        # D = Σ_b k_b e_b e_b^T (e_b the bond's stretch vector) is symmetric positive
+        # semidefinite: every eigenvalue is real and >= 0 (clamping keeps a principal
+        # submatrix, also semidefinite), so no mode grows and no search is needed
+        return _with_bulk(st, np.zeros(0, dtype=complex), [], bulk,
+                          search="the sample's D, symmetric positive semidefinite (k^o = 0, k >= 0)")
     A, clamped = _free_block(st)
     A = A.tocsc()
     diag = float(np.abs(A.diagonal()).mean())
@@ -190,7 +208,7 @@ def _sparse(st, bulk=None):
     for i, frac in enumerate(fracs):
         sigma = -frac * diag
         outer = i < len(fracs) - 1
-        lam_s, lu = _shift_invert(A, R, sigma, k=4 if outer else 8, tol=OUTER_TOL if outer else INNER_TOL)
+        lam_s, lu = _shift_invert(A, R, sigma, k=4 if outer else INNER_K, tol=OUTER_TOL if outer else INNER_TOL)
         if lam_s is None:
             continue
         lam_s = lam_s[np.abs(lam_s) > 1e-9 * diag]  # clamped samples: no projection, drop exact zeros
@@ -216,9 +234,7 @@ def _shift_invert(A, R, sigma, *, k, tol, lu=None):
     n = A.shape[0]
     if lu is None:
         try:
-            # the default COLAMD ordering: minimum degree on A + A^T fills a third less but
-            # takes twice as long to factorise (and far longer for the complex shifts)
-            lu = spla.splu((A - sigma * sps.identity(n, format="csc")).tocsc())
+            lu = spla.splu((A - sigma * sps.identity(n, format="csc")).tocsc(), **SPLU_OPTIONS)
         except RuntimeError:
             return None, None
 
@@ -232,7 +248,7 @@ def _shift_invert(A, R, sigma, *, k, tol, lu=None):
     v0 = np.random.default_rng(0).normal(size=n).astype(dtype)  # a fixed start: the same answer every call
     v0 -= R @ (R.T @ v0)
     try:
-        theta = spla.eigs(op, k=k, ncv=max(2 * k + 1, 20), which="LM", return_eigenvectors=False, tol=tol,
+        theta = spla.eigs(op, k=k, ncv=max(2 * k + 8, 20), which="LM", return_eigenvectors=False, tol=tol,
                           v0=v0)
     except (spla.ArpackNoConvergence, spla.ArpackError, RuntimeError):
         return None, lu
@@ -245,15 +261,17 @@ def _refine(A, R, mu):
     return None if lam is None or not lam.size else complex(lam[0])
 
 
-def _with_bulk(st, nonzero, disks, bulk_st=None):
-    """The worst of the sample's found eigenvalues ``nonzero`` and the infinite lattice's."""
+def _with_bulk(st, nonzero, disks, bulk_st=None, search=None):
+    """The worst of the sample's found eigenvalues ``nonzero`` and the infinite lattice's
+    (``search``: what was searched, when not the shift-invert ``disks``)."""
     lat, gamma, mass = st.sample.lattice, st.gamma, st.mass
     bulk_st = stability(lat, **st.values) if bulk_st is None else bulk_st
     qv = np.array([float(bulk_st.qx), float(bulk_st.qy)])
     lam_q = eig_sorted(numeric_dynamical_matrix(lat)(qv, **st.values))
     bulk = lam_q[int(np.argmin(lam_q.real))]
-    search = (f"shift-invert search of the sample's D, complete within {' and '.join(disks)}"
-              if disks else "shift-invert search failed")
+    if search is None:
+        search = (f"shift-invert search of the sample's D, complete within {' and '.join(disks)}"
+                  if disks else "shift-invert search failed")
     cand = nonzero[np.argmax(growth(nonzero, gamma, mass))] if nonzero.size else None
     info = {}
     if cand is not None and growth(cand, gamma, mass) > growth(bulk, gamma, mass) and growth(cand, gamma, mass) > 0:
