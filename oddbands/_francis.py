@@ -349,9 +349,11 @@ def _polynomial_shifts(h, l, i, c):
     return 0.5 * r + sd, 0.0, 0.5 * r - sd, 0.0
 
 
-def _hqr(h, wr, wi, c):
+def _hqr(h, wr, wi, c, poly):
     """Eigenvalues of the upper Hessenberg h (destroyed) into wr, wi; 0, or 1 if some
-    eigenvalue did not converge in LAPACK's iteration limit."""
+    eigenvalue did not converge in LAPACK's iteration limit. ``poly``: the first sweep on
+    each new active block takes :func:`_polynomial_shifts` (False when the caller already
+    swept with accurate shifts: the trailing 2x2 then gives better ones for nothing)."""
     n = h.shape[0]
     smlnum = _SAFMIN * (n / _EPS)
     itmax = 30 * max(10, n)
@@ -368,7 +370,7 @@ def _hqr(h, wr, wi, c):
                 done = True
                 break
             kdefl += 1
-            if kdefl == 1 and i - l >= 2 and POLY_SHIFTS:
+            if kdefl == 1 and i - l >= 2 and POLY_SHIFTS and poly:
                 rt1r, rt1i, rt2r, rt2i = _polynomial_shifts(h, l, i, c)
             else:
                 rt1r, rt1i, rt2r, rt2i = _shifts(h, l, i, kdefl)
@@ -394,7 +396,7 @@ def _solve_one(A, t, h, wr, wi, c, out):
             out[t, k] = 0.0
         return status
     _hessenberg(h)
-    if _hqr(h, wr, wi, c):
+    if _eig_hessenberg(h, wr, wi, c):
         return 1
     sc = math.ldexp(1.0, e) if -1000 < e < 1000 else 0.0  # exact products, no libm call
     for k in range(n):
@@ -408,5 +410,76 @@ def _solve_one(A, t, h, wr, wi, c, out):
     return 0
 
 
+def _cubic_max_root(b, c, d):
+    """Largest real root of :math:`x^3 + bx^2 + cx + d` (Cardano, or the trigonometric form
+    for three real roots), with one Newton step."""
+    p = c - b * b / 3.0
+    q = 2.0 * b * b * b / 27.0 - b * c / 3.0 + d
+    disc = 0.25 * q * q + p * p * p / 27.0
+    if disc >= 0.0:
+        u = -0.5 * q - math.copysign(math.sqrt(disc), q)  # no cancellation
+        cu = math.copysign(abs(u) ** (1.0 / 3.0), u)
+        t = cu - p / (3.0 * cu) if cu != 0.0 else 0.0
+    else:  # p < 0 here
+        r = math.sqrt(-p / 3.0)
+        t = 2.0 * r * math.cos(math.acos(min(1.0, max(-1.0, 1.5 * q / (p * r)))) / 3.0)
+    x = t - b / 3.0
+    fp = (3.0 * x + 2.0 * b) * x + c
+    if fp != 0.0:
+        x -= (((x + b) * x + c) * x + d) / fp
+    return x
+
+
+def _quartic_shifts(h, c):
+    r"""Shifts (rt1r, rt1i, rt2r, rt2i) of the first sweep on a 4x4 Hessenberg h: the roots of a
+    real quadratic factor of :math:`\det(\lambda - h)` by Ferrari's method (a positive root m
+    of the resolvent cubic splits the depressed quartic :math:`y^4 + py^2 + qy + r` into
+    :math:`(y^2 + p/2 + m)^2 - (\sqrt{2m}\,y - q/(2\sqrt{2m}))^2`). On the honeycomb real
+    form they match eigenvalues to ~1e-15 (in the units of the scaled h), so one sweep
+    nearly deflates the trailing pair and a second (Francis shifts) finishes it: 2.0 sweeps
+    per matrix instead of 3.3 with Bairstow's iteration, and no iteration for the factor.
+    Non-finite results fall back to the Francis shifts."""
+    _charpoly(h, 0, 3, c)
+    a4 = 0.25 * c[4, 1]
+    b, cc, d = c[4, 2], c[4, 3], c[4, 4]
+    p = b - 6.0 * a4 * a4
+    q = cc - 2.0 * b * a4 + 8.0 * a4 * a4 * a4
+    r = d - cc * a4 + b * a4 * a4 - 3.0 * a4 * a4 * a4 * a4
+    # resolvent 8m^3 + 8pm^2 + (2p^2 - 8r)m - q^2 = 0: its largest root is >= 0
+    m = max(_cubic_max_root(p, 0.25 * p * p - r, -0.125 * q * q), 0.0)
+    sm = math.sqrt(2.0 * m)
+    if sm > 0.0:
+        c0 = 0.5 * p + m + q / (2.0 * sm)  # factor y^2 - sm y + c0
+    else:  # biquadratic y^4 + p y^2 + r
+        disc = 0.25 * p * p - r
+        c0 = 0.5 * p + math.sqrt(disc) if disc >= 0.0 else 0.5 * p
+    # back to x = y - a4: x^2 - rr x - ss
+    rr = sm - 2.0 * a4
+    ss = -(a4 * a4 - sm * a4 + c0)
+    disc = 0.25 * rr * rr + ss
+    if not (math.isfinite(rr) and math.isfinite(disc)):
+        return _shifts(h, 0, 3, 1)
+    if disc < 0.0:
+        im = math.sqrt(-disc)
+        return 0.5 * rr, im, 0.5 * rr, -im
+    sd = math.sqrt(disc)
+    return 0.5 * rr + sd, 0.0, 0.5 * rr - sd, 0.0
+
+
+def _eig_hessenberg(h, wr, wi, c):
+    """Eigenvalues of the upper Hessenberg h (destroyed) into wr, wi, as :func:`_hqr`; a 4x4
+    first takes one sweep with :func:`_quartic_shifts` (unless it already splits)."""
+    n = h.shape[0]
+    if n != 4 or not POLY_SHIFTS:
+        return _hqr(h, wr, wi, c, True)
+    if _deflation_row(h, 0, 3, _SAFMIN * (n / _EPS)) > 0:
+        return _hqr(h, wr, wi, c, True)
+    rt1r, rt1i, rt2r, rt2i = _quartic_shifts(h, c)
+    m, v0, v1, v2 = _start(h, 0, 3, rt1r, rt1i, rt2r, rt2i)
+    _sweep(h, 0, 3, m, v0, v1, v2)
+    return _hqr(h, wr, wi, c, False)
+
+
 SCALAR = ("_load_scaled", "_norm2", "_hessenberg", "_deflation_row", "_shifts", "_charpoly",
-          "_polynomial_shifts", "_start", "_sweep", "_sqrt_abs_product", "_lanv2", "_hqr", "_solve_one")
+          "_polynomial_shifts", "_start", "_sweep", "_sqrt_abs_product", "_lanv2", "_hqr", "_cubic_max_root",
+          "_quartic_shifts", "_eig_hessenberg", "_solve_one")

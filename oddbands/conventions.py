@@ -300,9 +300,8 @@ def sort_order(lam):
     for _ in range(n):  # odd-even transposition: n passes sort any tie group
         changed = False
         for j in range(n - 1):
+            swap = band_swap(s[..., j], s[..., j + 1])
             a, b = s[..., j], s[..., j + 1]
-            tie = np.abs(a.real - b.real) <= SORT_RTOL * np.maximum(np.abs(a), np.abs(b))
-            swap = tie & (a.imag > b.imag)
             if np.any(swap):
                 changed = True
                 s[..., j], s[..., j + 1] = np.where(swap, b, a), np.where(swap, a, b)
@@ -311,6 +310,38 @@ def sort_order(lam):
         if not changed:
             break
     return order
+
+
+def band_swap(a, b):
+    """Whether ``b``, right of its neighbour ``a`` after the sort by Re λ, goes first (item 5):
+    real parts tied within ``SORT_RTOL`` of the larger modulus, and Im a > Im b. Elementwise
+    on arrays, and plain arithmetic on scalars, so that compiled kernels call the same rule."""
+    return (abs(a.real - b.real) <= SORT_RTOL * np.maximum(abs(a), abs(b))) & (a.imag > b.imag)
+
+
+def sort_row(lam, order):
+    """:func:`sort_order` of one row of eigenvalues ``lam`` (n,), written into ``order`` (n,)
+    int, by scalar steps (compiled kernels call it per point): the same stable sort by
+    Re λ (insertion) and the same odd-even passes of :func:`band_swap`."""
+    n = lam.shape[0]
+    for j in range(n):
+        order[j] = j
+    for j in range(1, n):
+        o = order[j]
+        k = j
+        while k > 0 and lam[order[k - 1]].real > lam[o].real:
+            order[k] = order[k - 1]
+            k -= 1
+        order[k] = o
+    for _ in range(n):
+        changed = False
+        for j in range(n - 1):
+            a, b = lam[order[j]], lam[order[j + 1]]
+            if a.imag > b.imag and band_swap(a, b):  # the cheap half of the rule first
+                order[j], order[j + 1] = order[j + 1], order[j]
+                changed = True
+        if not changed:
+            break
 
 
 def fix_gauge(vectors):

@@ -216,6 +216,12 @@ def _compute(lattice, g, *, vectors, gamma, gauge, accurate_gamma, omega, use_fa
         out["eigenvalue"], out["error_bound"] = lam, bnd
         if omega:
             out["omega"] = om
+    elif _fused(lattice, use_fast):
+        # one compiled pass writes λ (sorted) and the plain bound; flagged points are redone
+        lam, out["error_bound"] = _fused_real(lattice, g.flat_q, g.flat_p, gauge, accurate_gamma, bound)
+        out["eigenvalue"] = lam
+        if omega:
+            out["omega"] = None  # from λ, at assembly (lazily for huge results)
     else:
         lam = out["eigenvalue"] = _solve(lattice, g.flat_q, g.flat_p, False, gauge, accurate_gamma, use_fast)
         if bound:
@@ -327,6 +333,8 @@ def _solve(lattice, flat_q, flat_p, vectors, gauge, accurate_gamma, use_fast):
     ev = evaluator(lattice, gauge)
     if use_fast and m == 2 and not vectors:
         return ev.eigenvalues_2x2(flat_q, flat_p)[0]
+    if not vectors and _fused(lattice, use_fast):
+        return _fused_real(lattice, flat_q, flat_p, gauge, accurate_gamma, False)[0]
     real = use_fast and m > 2 and ev.path == "real form"
     lam = np.empty((N, m), dtype=complex)
     right = np.empty((N, m, m), dtype=complex) if vectors else None
@@ -353,6 +361,54 @@ def _solve(lattice, flat_q, flat_p, vectors, gauge, accurate_gamma, use_fast):
         for start in starts:
             chunk(start)
     return (lam, right, left) if vectors else lam
+
+
+def _fused(lattice, use_fast):
+    """Whether the eigenvalues come from the fused real-form kernel (:mod:`oddbands._realkernel`):
+    a real form, a size the compiled solver takes, numba installed."""
+    from . import fast
+
+    return (use_fast and fast.HAVE_NUMBA and 2 < lattice.dim <= 8 and evaluator(lattice).path == "real form")
+
+
+def _fused_real(lattice, flat_q, flat_p, gauge, accurate_gamma, bound):
+    """Band-sorted λ (N, m) and, with ``bound``, the error bound (N, m) from the fused kernel.
+
+    The kernel flags the few points it does not finish (:mod:`oddbands._realkernel`); they
+    are redone here by the existing routes, on those points only: LAPACK where the QR did not
+    converge, the near-Γ refinement of :func:`oddbands.accuracy.refine_slow` (with
+    ``accurate_gamma``) where the smallest |λ| is small, and :func:`oddbands.accuracy.error_bound`
+    wherever the plain Smith bound does not stand alone (the fresh-eig bound for large κ,
+    the slow-subspace bound near Γ). Each point's result depends only on that point.
+    """
+    from . import accuracy
+    from ._realkernel import FAILED, HARD, NONFINITE, SLOW
+
+    ev = evaluator(lattice, gauge)
+    lam, bnd, flag = ev.eigenvalues_real(flat_q, flat_p, bound=bound, slow_rtol=accuracy.SLOW_RTOL,
+                                         kappa_cheap=accuracy.KAPPA_CHEAP)
+    if not flag.any():
+        return lam, bnd
+    N = lam.shape[0]
+
+    def sub(rows):
+        return flat_q[rows], {n: np.broadcast_to(np.asarray(v, float), (N,))[rows] for n, v in flat_p.items()}
+
+    bad = np.flatnonzero(flag & NONFINITE)
+    if bad.size:
+        raise ValueError(f"D_r(q) has non-finite entries at {bad.size} of {N} points (first: index {bad[0]})")
+    redo = np.flatnonzero(flag & FAILED)
+    if redo.size:
+        lam[redo] = _finish(np.linalg.eigvals(ev.real_matrices(*sub(redo))).astype(complex))
+    slow = np.flatnonzero(flag & (SLOW | FAILED))
+    if accurate_gamma and slow.size:
+        raw = lam[slow]
+        _refine_acoustic(lattice, *sub(slow), raw, None, gauge)
+        lam[slow] = _finish(raw)
+    rows = np.flatnonzero(flag & (HARD | FAILED | SLOW)) if bound else ()
+    if len(rows):
+        bnd[rows] = accuracy.error_bound(lattice, *sub(rows), lam[rows])
+    return lam, bnd
 
 
 def _eig_chunk(lattice, ev, q, p, vectors, real, gauge, in_pool=False):

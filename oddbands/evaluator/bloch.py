@@ -33,7 +33,7 @@ from ..validation import gauge_name
 from ..symbolic import dynamical_matrix, parameter_symbol, qx, qy, translation_basis_matrix
 
 __all__ = ["BlochEvaluator", "evaluator", "compiled_matrix", "compiled_real_form",
-           "numba_kernel"]
+           "numba_kernel", "real_kernel"]
 
 
 def _args(lattice):
@@ -124,6 +124,27 @@ def numba_kernel(lattice: Lattice, *, parallel=True):
     mod.prange = numba.prange
     fn = mod.kernel_parallel if parallel else mod.kernel_serial
     return numba.njit(parallel=bool(parallel), fastmath=False, cache=on_disk)(fn)
+
+
+@cached(maxsize=64)
+def _module_real(lattice: Lattice):
+    from .. import _realkernel
+
+    return fast.generated_module(_realkernel.source_key(), lattice, lambda: _realkernel.source(lattice))
+
+
+@cached(maxsize=256)
+def real_kernel(lattice: Lattice, *, parallel=True):
+    """The compiled fused real-form kernel (serial or parallel) of :mod:`oddbands._realkernel`;
+    machine code cached on disk by numba when its source is (``fast.generated_module``)."""
+    from .._realkernel import compiled_point
+
+    mod, on_disk = _module_real(lattice)
+    numba = fast._numba()
+    mod.prange = numba.prange
+    mod.point = compiled_point()
+    fn = mod.kernel_parallel if parallel else mod.kernel_serial
+    return numba.njit(parallel=bool(parallel), error_model="numpy", nogil=True, cache=on_disk)(fn)
 
 
 class BlochEvaluator:
@@ -240,7 +261,38 @@ class BlochEvaluator:
             kernels[parallel] = numba_kernel(self.lattice, parallel=parallel)
         return kernels[parallel]
 
-    def _run_kernel(self, q, params, shape, n, gamma, out, om, bnd, *, compiled=True):
+    def eigenvalues_real(self, q, params, *, bound=True, slow_rtol=0.0, kappa_cheap=math.inf):
+        """The fused real-form pass (:mod:`oddbands._realkernel`; ``path == "real form"``).
+
+        Parameters
+        ----------
+        q : numpy.ndarray (..., 2) float; params : {name: float array broadcastable to q[..., 0]}
+        bound : bool
+            Also the plain (Smith) error bound.
+        slow_rtol, kappa_cheap : float
+            ``oddbands.accuracy.SLOW_RTOL`` and ``KAPPA_CHEAP`` (the flags' thresholds).
+
+        Returns
+        -------
+        lam : complex (n, m) band-sorted; bnd : float (n, m) or None; flag : uint8 (n,)
+            ``n`` points of the broadcast shape, flattened; flag bits as in :mod:`oddbands._realkernel`.
+        """
+        shape = np.broadcast_shapes(q.shape[:-1], *(np.shape(params[p]) for p in self.names))
+        n, m = math.prod(shape), self.lattice.dim
+        lam = np.empty((n, m), dtype=complex)
+        bnd = np.empty((n, m)) if bound else np.empty((1, m))
+        flag = np.zeros(n, dtype=np.uint8)
+        if n:
+            qb, pargs = self._kernel_args(q, params, shape)
+            kern = self._compiled["kernels"].get(("real", fast.use_parallel(n)))
+            if kern is None:
+                kern = self._compiled["kernels"][("real", fast.use_parallel(n))] = real_kernel(
+                    self.lattice, parallel=fast.use_parallel(n))
+            kern(qb[:, 0], qb[:, 1], *pargs, float(slow_rtol), float(kappa_cheap), lam, bnd, bool(bound), flag)
+        return lam, (bnd if bound else None), flag
+
+    def _kernel_args(self, q, params, shape):
+        """Flat wavevectors (n, 2) and the ``P, S`` parameter arguments of a generated kernel."""
         # views, not copies: a 1e7-point sweep must not duplicate its wavevectors
         qb = q.reshape(-1, 2) if q.shape[:-1] == shape else np.broadcast_to(q, shape + (2,)).reshape(-1, 2)
         pargs = []
@@ -250,6 +302,10 @@ class BlochEvaluator:
                 pargs += [np.ascontiguousarray(v.reshape(-1)[:1]), 0]
             else:
                 pargs += [np.ascontiguousarray(np.broadcast_to(v, shape).reshape(-1)), 1]
+        return qb, pargs
+
+    def _run_kernel(self, q, params, shape, n, gamma, out, om, bnd, *, compiled=True):
+        qb, pargs = self._kernel_args(q, params, shape)
         kern = self._kernel(fast.use_parallel(n)) if compiled else self.module.kernel_serial
         kern(qb[:, 0], qb[:, 1], *pargs, 1.0 if gamma is None else float(gamma), out,
              out if om is None else om, om is not None, _NOBOUND if bnd is None else bnd, bnd is not None)

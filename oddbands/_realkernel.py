@@ -1,0 +1,221 @@
+r"""The fused real-form kernel: D_r(q), its eigenvalues, their error bound and band order in one pass.
+
+For an inversion-symmetric lattice (:func:`oddbands.fast.real_form`) the generated kernel
+(:func:`source`) does, per wavevector, with nothing stored but the results:
+
+1. the entries of :math:`D_r(\mathbf q) = S^{-1}D_{\rm site}(\mathbf q)S`, printed from the
+   sympy real form after common-subexpression elimination (scalar code, no lambdify), and
+   the backward error :math:`\eta = 4m\epsilon\sum_b\|K_b\|_F w_b(\mathbf q)` of
+   :mod:`oddbands.accuracy`;
+2. the eigenvalues by the compiled Hessenberg + Francis QR of :mod:`oddbands._francis`
+   (the solver of :func:`oddbands._smalleig.eigvals_real_batch`, the same bits on the same
+   matrix);
+3. Smith's bound of :mod:`oddbands.accuracy` (:func:`_point`): it needs :math:`\|D\|_F`
+   and :math:`\sum|\lambda|^2`. :math:`S = (1 + iP)/\sqrt2` with P the site permutation of
+   the inversion, an involution (:math:`P = P^T = P^{-1}`, checked by :func:`source`), so
+   :math:`SS^\dagger = (1 + P^2)/2 = 1`: S is unitary, :math:`\|D\|_F = \|D_r\|_F`, and the
+   eigenvalue condition numbers and the backward error of the solve carry over unchanged;
+4. the band order of ``conventions`` item 5 (:func:`oddbands.conventions.sort_row`).
+
+Each point gets flags (:data:`FAILED`, :data:`NONFINITE`, :data:`HARD`, :data:`SLOW`): the
+caller (:func:`oddbands.spectra._fused_real`) redoes the few flagged points with the
+existing routes (LAPACK where the QR did not converge, the fresh-eig bound where Smith's
+bound exceeds ``accuracy.KAPPA_CHEAP``, the near-Γ refinement and slow bound where the
+smallest |λ| is below ``accuracy.SLOW_RTOL`` of the largest). Every point is computed
+alone, so its results do not depend on the batch.
+"""
+from __future__ import annotations
+
+import hashlib
+import math
+import types
+from pathlib import Path
+
+import numpy as np
+import sympy as sp
+
+from . import _francis, conventions, fast
+from .lattice import Lattice
+from .symbolic import parameter_symbol, qx, qy
+
+__all__ = ["source", "source_key", "FAILED", "NONFINITE", "HARD", "SLOW"]
+
+#: Flag bits of a point: the QR did not converge (redo by LAPACK), D_r not finite, Smith's
+#: κ above ``accuracy.KAPPA_CHEAP`` (bound by a fresh eig), candidate of the near-Γ refinement
+FAILED, NONFINITE, HARD, SLOW = 1, 2, 4, 8
+#: Points per parallel work item (one set of scratch arrays each)
+BLOCK = 256
+_EPS = np.finfo(float).eps
+
+
+def _point(A, h, wr, wi, c, one, lam, order, bnd, eta, slow_rtol, kappa_cheap, OUT, BOUND, with_bound, i):
+    r"""Eigenvalues of ``A[0]`` (m, m) into ``OUT[i]`` in band order, the bound into ``BOUND[i]``;
+    returns the point's flags.
+
+    The bound is the plain one of :func:`oddbands.accuracy._plain_bound`: Smith's
+    :math:`\kappa_k \le (1 + \mathrm{dep}^2/((m-1)g_k^2))^{(m-1)/2}`,
+    :math:`\mathrm{dep}^2 = \max(\|D\|_F^2 - \sum|\lambda|^2, 4m\epsilon\|D\|_F^2)`,
+    :math:`b_k = \eta\kappa_k`; :data:`HARD` where some :math:`\kappa_k` exceeds
+    ``kappa_cheap`` (or is not finite), :data:`SLOW` where :math:`\min|\lambda| \le`
+    ``slow_rtol`` :math:`\max|\lambda|` (the necessary condition of
+    :func:`oddbands.accuracy._slow_selection`).
+    """
+    m = h.shape[0]
+    status = _francis._solve_one(A, 0, h, wr, wi, c, one)
+    if status != 0:
+        for k in range(m):
+            OUT[i, k] = 0.0
+            if with_bound:
+                BOUND[i, k] = math.inf
+        return FAILED if status == 1 else NONFINITE
+    for k in range(m):
+        lam[k] = one[0, k]
+    _sort_row(lam, order)
+    flag = 0
+    big = 0.0  # squared moduli throughout: no square root per eigenvalue or gap
+    small = math.inf
+    for k in range(m):
+        a = lam[k].real * lam[k].real + lam[k].imag * lam[k].imag
+        big = max(big, a)
+        small = min(small, a)
+    if small <= slow_rtol * slow_rtol * big:
+        flag |= SLOW
+    if with_bound:
+        fro2 = 0.0
+        for p in range(m):
+            for q in range(m):
+                fro2 += A[0, p, q] * A[0, p, q]
+        s2 = 0.0
+        for k in range(m):
+            s2 += lam[k].real * lam[k].real + lam[k].imag * lam[k].imag
+        dep2 = max(fro2 - s2, 4 * m * _EPS * fro2)
+        half = (m - 1) // 2
+        for k in range(m):
+            gap2 = math.inf
+            for j in range(m):
+                if j != k:
+                    dr = lam[k].real - lam[j].real
+                    di = lam[k].imag - lam[j].imag
+                    gap2 = min(gap2, dr * dr + di * di)
+            # (1 + x)^((m-1)/2) by multiplies and at most one square root
+            x = 1.0 + dep2 / ((m - 1) * gap2)
+            kappa = 1.0
+            for _ in range(half):
+                kappa *= x
+            if (m - 1) % 2:
+                kappa *= math.sqrt(x)
+            if not kappa <= kappa_cheap:
+                flag |= HARD
+            bnd[k] = eta * kappa
+    for k in range(m):
+        OUT[i, k] = lam[order[k]]
+        if with_bound:
+            BOUND[i, k] = bnd[order[k]]
+    return flag
+
+
+_sort_row = conventions.sort_row  # replaced by its compiled dispatcher in compiled_point
+_COMPILED = {}
+
+
+def compiled_point():
+    """:func:`_point` compiled by numba (with its callees; not cached on disk by itself: the
+    generated kernels that call it are, under a key that includes this module's source)."""
+    if "point" not in _COMPILED:
+        import numba
+
+        from ._smalleig import _compiled
+
+        _compiled()  # the _francis names become compiled dispatchers
+        g = globals()
+        opts = dict(error_model="numpy", nogil=True)
+        # the rule itself, compiled: sort_row and band_swap of conventions, the former
+        # rebound to call the compiled latter (numba resolves callees by the globals it sees)
+        swap = numba.njit(**opts)(conventions.band_swap)
+        row = conventions.sort_row
+        g["_sort_row"] = numba.njit(**opts)(types.FunctionType(row.__code__, {**row.__globals__, "band_swap": swap},
+                                                               row.__name__))
+        # inlined into each kernel: a call would pass its dozen arrays per point
+        _COMPILED["point"] = numba.njit(inline="always", **opts)(_point)
+    return _COMPILED["point"]
+
+
+def source_key():
+    """Text that changes whenever a callee of the generated kernel does (its disk-cache key)."""
+    files = [Path(__file__), Path(_francis.__file__), Path(conventions.__file__)]
+    return "real-" + hashlib.sha256(b"".join(f.read_bytes() for f in files)).hexdigest()[:16]
+
+
+def _entries(lattice):
+    """Scalar code (indent 12) of the real form's entries ``_d{i}_{j}`` and of η, and the
+    parameter count."""
+    Dr, _ = fast.real_form(lattice)
+    names = lattice.parameters
+    rename = {qx: sp.Symbol("_qx"), qy: sp.Symbol("_qy"),
+              **{parameter_symbol(p): sp.Symbol(f"_p{i}") for i, p in enumerate(names)}}
+    m = Dr.shape[0]
+    exprs = [Dr[i, j].xreplace(rename) for i in range(m) for j in range(m)]
+    reps, final = sp.cse(exprs, symbols=sp.numbered_symbols("_c"))
+    pr = fast._printers()[0]
+    ind = " " * 12
+    lines = [f"{ind}{pr.doprint(s)} = {pr.doprint(v)}" for s, v in reps]
+    lines += [f"{ind}A[0, {k // m}, {k % m}] = {pr.doprint(e)}" for k, e in enumerate(final)]
+    # η of oddbands.accuracy.backward_error: w_b = 2 between two sites, 4 sin²(q·d/2) to an image
+    terms = []
+    index = {p: i for i, p in enumerate(names)}
+    for n, b in enumerate(lattice.bonds):
+        dv = [float(x) for x in lattice.bond_vector(b)]
+        nk = f"math.hypot(_p{index[b.k]}, _p{index[b.ko]})"
+        if b.tail == b.head:
+            lines.append(f"{ind}_w{n} = math.sin(0.5 * (_qx * {dv[0]!r} + _qy * {dv[1]!r}))")
+            terms.append(f"{nk} * (4.0 * (_w{n} * _w{n}))")
+        else:
+            terms.append(f"{nk} * 2.0")
+    lines.append(f"{ind}eta = {float(4 * m * _EPS)!r} * ({' + '.join(terms) or '0.0'})")
+    return lines, len(names), m
+
+
+def _kernel_text(lattice, loop, name):
+    body, npar, m = _entries(lattice)
+    pargs = [x for i in range(npar) for x in (f"P{i}", f"S{i}")]
+    args = ", ".join(["QX", "QY", *pargs, "SLOW_RTOL", "KAPPA_CHEAP", "OUT", "BOUND", "WITH_BOUND", "FLAG"])
+    lines = [f"def {name}({args}):",
+             "    N = QX.shape[0]",
+             f"    for blk in {loop}((N + {BLOCK - 1}) // {BLOCK}):",
+             f"        A = numpy.empty((1, {m}, {m}))",
+             f"        h = numpy.empty(({m}, {m}))",
+             f"        wr = numpy.empty({m})",
+             f"        wi = numpy.empty({m})",
+             f"        c = numpy.empty(({m + 1}, {m + 1}))",
+             f"        one = numpy.empty((1, {m}), numpy.complex128)",
+             f"        lam = numpy.empty({m}, numpy.complex128)",
+             f"        order = numpy.empty({m}, numpy.int64)",
+             f"        bnd = numpy.empty({m})",
+             f"        for i in range(blk * {BLOCK}, min(N, (blk + 1) * {BLOCK})):",
+             "            _qx = QX[i]",
+             "            _qy = QY[i]"]
+    lines += [f"            _p{i} = P{i}[i * S{i}]" for i in range(npar)]
+    lines += body
+    lines += ["            FLAG[i] = point(A, h, wr, wi, c, one, lam, order, bnd, eta, SLOW_RTOL, KAPPA_CHEAP, "
+              "OUT, BOUND, WITH_BOUND, i)"]
+    return "\n".join(lines) + "\n"
+
+
+def source(lattice: Lattice):
+    """The generated module of the fused real-form kernels (serial and parallel) of ``lattice``.
+
+    Arguments of each kernel: ``QX, QY, P0, S0, …, SLOW_RTOL, KAPPA_CHEAP, OUT, BOUND,
+    WITH_BOUND, FLAG``, parameter i read as ``P[i * S]`` (stride 0 for a scalar); writes
+    ``OUT`` (N, m) complex in band order, ``BOUND`` (N, m) and ``FLAG`` (N,) uint8. Every
+    symbol is renamed (``_qx``, ``_p0``…): no user-supplied name reaches the code.
+    Raises ValueError for an inversion permutation that is not an involution (S would not
+    be unitary, and ‖D_r‖_F would not be ‖D‖_F).
+    """
+    perm = fast.inversion_permutation(lattice)
+    if perm is None or any(perm[perm[i]] != i for i in range(len(perm))):
+        raise ValueError(f"lattice {lattice.name!r}: no involutive inversion permutation, no fused real-form kernel")
+    return "\n".join([f"# generated by oddbands._realkernel for lattice {lattice.name!r}; do not edit",
+                      "import math", "import numpy", "prange = range  # replaced by numba.prange before compiling",
+                      "point = None  # the compiled oddbands._realkernel._point, bound before compiling", "",
+                      _kernel_text(lattice, "range", "kernel_serial"),
+                      _kernel_text(lattice, "prange", "kernel_parallel")])
