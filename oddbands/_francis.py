@@ -4,11 +4,14 @@ Plain Python, compiled by numba in :func:`oddbands._smalleig._compiled` (which r
 each function here by its compiled dispatcher, so that they call one another compiled).
 The algorithm, its accuracy and its two shift changes are described in
 :mod:`oddbands._smalleig`; the steps follow LAPACK ``dgehd2``, ``dlahqr`` and ``dlanv2``
-(0-based indices here).
+(0-based indices here). :mod:`oddbands._francis4` holds :func:`_sweep` written out for a whole
+4x4 (bit for bit the same sweep, without its loops).
 """
 from __future__ import annotations
 
 import math
+
+from ._francis4 import _sweep4
 
 _EPS = 2.0 ** -52  # LAPACK dlamch('P'), the unit in the last place of 1
 _SAFMIN = 2.0 ** -1022
@@ -375,7 +378,10 @@ def _hqr(h, wr, wi, c, poly):
             else:
                 rt1r, rt1i, rt2r, rt2i = _shifts(h, l, i, kdefl)
             m, v0, v1, v2 = _start(h, l, i, rt1r, rt1i, rt2r, rt2i)
-            _sweep(h, l, i, m, v0, v1, v2)
+            if n == 4 and l == 0 and i == 3:
+                _sweep4(h, m, v0, v1, v2)  # the same sweep, written out (the common case)
+            else:
+                _sweep(h, l, i, m, v0, v1, v2)
         if not done:
             return 1
         if l == i:
@@ -476,10 +482,10 @@ def _eig_hessenberg(h, wr, wi, c):
         return _hqr(h, wr, wi, c, True)
     rt1r, rt1i, rt2r, rt2i = _quartic_shifts(h, c)
     m, v0, v1, v2 = _start(h, 0, 3, rt1r, rt1i, rt2r, rt2i)
-    _sweep(h, 0, 3, m, v0, v1, v2)
+    _sweep4(h, m, v0, v1, v2)
     return _hqr(h, wr, wi, c, False)
 
 
 SCALAR = ("_load_scaled", "_norm2", "_hessenberg", "_deflation_row", "_shifts", "_charpoly",
           "_polynomial_shifts", "_start", "_sweep", "_sqrt_abs_product", "_lanv2", "_hqr", "_cubic_max_root",
-          "_quartic_shifts", "_eig_hessenberg", "_solve_one")
+          "_quartic_shifts", "_eig_hessenberg", "_solve_one", "_sweep4")

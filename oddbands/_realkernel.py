@@ -48,8 +48,10 @@ BLOCK = 256
 _EPS = np.finfo(float).eps
 
 
-def _point(A, h, wr, wi, c, one, lam, order, bnd, eta, slow_rtol, kappa_cheap, OUT, BOUND, with_bound, i):
-    r"""Eigenvalues of ``A[0]`` (m, m) into ``OUT[i]`` in band order, the bound into ``BOUND[i]``;
+def _point(A, h, wr, wi, c, one, lam, order, bnd, eta, slow_rtol, kappa_cheap, OUT, BOUND, with_bound, OM, gi,
+           with_omega, i):
+    r"""Eigenvalues of ``A[0]`` (m, m) into ``OUT[i]`` in band order, the bound into ``BOUND[i]``
+    and ω = -iλ/γ (``gi`` = 1/γ; ``conventions.omega_into``, the same multiplies) into ``OM[i]``;
     returns the point's flags.
 
     The bound is the plain one of :func:`oddbands.accuracy._plain_bound`: Smith's
@@ -67,6 +69,8 @@ def _point(A, h, wr, wi, c, one, lam, order, bnd, eta, slow_rtol, kappa_cheap, O
             OUT[i, k] = 0.0
             if with_bound:
                 BOUND[i, k] = math.inf
+            if with_omega:
+                OM[i, k] = 0.0
         return FAILED if status == 1 else NONFINITE
     for k in range(m):
         lam[k] = one[0, k]
@@ -108,9 +112,12 @@ def _point(A, h, wr, wi, c, one, lam, order, bnd, eta, slow_rtol, kappa_cheap, O
                 flag |= HARD
             bnd[k] = eta * kappa
     for k in range(m):
-        OUT[i, k] = lam[order[k]]
+        z = lam[order[k]]
+        OUT[i, k] = z
         if with_bound:
             BOUND[i, k] = bnd[order[k]]
+        if with_omega:
+            OM[i, k] = complex(z.imag * gi, z.real * -gi)
     return flag
 
 
@@ -142,7 +149,8 @@ def compiled_point():
 
 def source_key():
     """Text that changes whenever a callee of the generated kernel does (its disk-cache key)."""
-    files = [Path(__file__), Path(_francis.__file__), Path(conventions.__file__)]
+    here = Path(__file__).parent
+    files = [Path(__file__), here / "_francis.py", here / "_francis4.py", Path(conventions.__file__)]
     return "real-" + hashlib.sha256(b"".join(f.read_bytes() for f in files)).hexdigest()[:16]
 
 
@@ -178,7 +186,8 @@ def _entries(lattice):
 def _kernel_text(lattice, loop, name):
     body, npar, m = _entries(lattice)
     pargs = [x for i in range(npar) for x in (f"P{i}", f"S{i}")]
-    args = ", ".join(["QX", "QY", *pargs, "SLOW_RTOL", "KAPPA_CHEAP", "OUT", "BOUND", "WITH_BOUND", "FLAG"])
+    args = ", ".join(["QX", "QY", *pargs, "SLOW_RTOL", "KAPPA_CHEAP", "OUT", "BOUND", "WITH_BOUND", "OM", "GI",
+                          "WITH_OMEGA", "FLAG"])
     lines = [f"def {name}({args}):",
              "    N = QX.shape[0]",
              f"    for blk in {loop}((N + {BLOCK - 1}) // {BLOCK}):",
@@ -197,7 +206,7 @@ def _kernel_text(lattice, loop, name):
     lines += [f"            _p{i} = P{i}[i * S{i}]" for i in range(npar)]
     lines += body
     lines += ["            FLAG[i] = point(A, h, wr, wi, c, one, lam, order, bnd, eta, SLOW_RTOL, KAPPA_CHEAP, "
-              "OUT, BOUND, WITH_BOUND, i)"]
+              "OUT, BOUND, WITH_BOUND, OM, GI, WITH_OMEGA, i)"]
     return "\n".join(lines) + "\n"
 
 
@@ -205,8 +214,9 @@ def source(lattice: Lattice):
     """The generated module of the fused real-form kernels (serial and parallel) of ``lattice``.
 
     Arguments of each kernel: ``QX, QY, P0, S0, …, SLOW_RTOL, KAPPA_CHEAP, OUT, BOUND,
-    WITH_BOUND, FLAG``, parameter i read as ``P[i * S]`` (stride 0 for a scalar); writes
-    ``OUT`` (N, m) complex in band order, ``BOUND`` (N, m) and ``FLAG`` (N,) uint8. Every
+    WITH_BOUND, OM, GI, WITH_OMEGA, FLAG``, parameter i read as ``P[i * S]`` (stride 0 for a
+    scalar); writes ``OUT`` (N, m) complex in band order, ``BOUND`` (N, m), ω = -iλ·GI into
+    ``OM`` (N, m) and ``FLAG`` (N,) uint8. Every
     symbol is renamed (``_qx``, ``_p0``…): no user-supplied name reaches the code.
     Raises ValueError for an inversion permutation that is not an involution (S would not
     be unitary, and ‖D_r‖_F would not be ‖D‖_F).

@@ -217,11 +217,14 @@ def _compute(lattice, g, *, vectors, gamma, gauge, accurate_gamma, omega, use_fa
         if omega:
             out["omega"] = om
     elif _fused(lattice, use_fast):
-        # one compiled pass writes λ (sorted) and the plain bound; flagged points are redone
-        lam, out["error_bound"] = _fused_real(lattice, g.flat_q, g.flat_p, gauge, accurate_gamma, bound)
+        # one compiled pass writes λ (sorted), ω and the plain bound; flagged points are redone.
+        # ω of huge results is computed from λ on first access instead (see LAZY_OMEGA)
+        eager = omega and g.flat_q.shape[0] * m <= LAZY_OMEGA
+        lam, out["error_bound"], om = _fused_real(lattice, g.flat_q, g.flat_p, gauge, accurate_gamma, bound,
+                                                  gamma if eager else None)
         out["eigenvalue"] = lam
         if omega:
-            out["omega"] = None  # from λ, at assembly (lazily for huge results)
+            out["omega"] = om
     else:
         lam = out["eigenvalue"] = _solve(lattice, g.flat_q, g.flat_p, False, gauge, accurate_gamma, use_fast)
         if bound:
@@ -334,7 +337,7 @@ def _solve(lattice, flat_q, flat_p, vectors, gauge, accurate_gamma, use_fast):
     if use_fast and m == 2 and not vectors:
         return ev.eigenvalues_2x2(flat_q, flat_p)[0]
     if not vectors and _fused(lattice, use_fast):
-        return _fused_real(lattice, flat_q, flat_p, gauge, accurate_gamma, False)[0]
+        return _fused_real(lattice, flat_q, flat_p, gauge, accurate_gamma, False, None)[0]
     real = use_fast and m > 2 and ev.path == "real form"
     lam = np.empty((N, m), dtype=complex)
     right = np.empty((N, m, m), dtype=complex) if vectors else None
@@ -371,8 +374,9 @@ def _fused(lattice, use_fast):
     return (use_fast and fast.HAVE_NUMBA and 2 < lattice.dim <= 8 and evaluator(lattice).path == "real form")
 
 
-def _fused_real(lattice, flat_q, flat_p, gauge, accurate_gamma, bound):
-    """Band-sorted λ (N, m) and, with ``bound``, the error bound (N, m) from the fused kernel.
+def _fused_real(lattice, flat_q, flat_p, gauge, accurate_gamma, bound, gamma):
+    """Band-sorted λ (N, m), with ``bound`` the error bound (N, m), and with ``gamma`` ω = -iλ/γ
+    (N, m) from the fused kernel (None for what was not asked).
 
     The kernel flags the few points it does not finish (:mod:`oddbands._realkernel`); they
     are redone here by the existing routes, on those points only: LAPACK where the QR did not
@@ -385,10 +389,10 @@ def _fused_real(lattice, flat_q, flat_p, gauge, accurate_gamma, bound):
     from ._realkernel import FAILED, HARD, NONFINITE, SLOW
 
     ev = evaluator(lattice, gauge)
-    lam, bnd, flag = ev.eigenvalues_real(flat_q, flat_p, bound=bound, slow_rtol=accuracy.SLOW_RTOL,
-                                         kappa_cheap=accuracy.KAPPA_CHEAP)
+    lam, bnd, om, flag = ev.eigenvalues_real(flat_q, flat_p, bound=bound, gamma=gamma, slow_rtol=accuracy.SLOW_RTOL,
+                                             kappa_cheap=accuracy.KAPPA_CHEAP)
     if not flag.any():
-        return lam, bnd
+        return lam, bnd, om
     N = lam.shape[0]
 
     def sub(rows):
@@ -405,10 +409,12 @@ def _fused_real(lattice, flat_q, flat_p, gauge, accurate_gamma, bound):
         raw = lam[slow]
         _refine_acoustic(lattice, *sub(slow), raw, None, gauge)
         lam[slow] = _finish(raw)
+    if om is not None and slow.size:
+        om[slow] = omega_into(lam[slow], gamma)
     rows = np.flatnonzero(flag & (HARD | FAILED | SLOW)) if bound else ()
     if len(rows):
         bnd[rows] = accuracy.error_bound(lattice, *sub(rows), lam[rows])
-    return lam, bnd
+    return lam, bnd, om
 
 
 def _eig_chunk(lattice, ev, q, p, vectors, real, gauge, in_pool=False):

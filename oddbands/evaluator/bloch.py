@@ -261,7 +261,7 @@ class BlochEvaluator:
             kernels[parallel] = numba_kernel(self.lattice, parallel=parallel)
         return kernels[parallel]
 
-    def eigenvalues_real(self, q, params, *, bound=True, slow_rtol=0.0, kappa_cheap=math.inf):
+    def eigenvalues_real(self, q, params, *, bound=True, gamma=None, slow_rtol=0.0, kappa_cheap=math.inf):
         """The fused real-form pass (:mod:`oddbands._realkernel`; ``path == "real form"``).
 
         Parameters
@@ -269,18 +269,22 @@ class BlochEvaluator:
         q : numpy.ndarray (..., 2) float; params : {name: float array broadcastable to q[..., 0]}
         bound : bool
             Also the plain (Smith) error bound.
+        gamma : float, optional
+            With it, ω = -iλ/γ (``conventions`` item 4) too, from the same pass.
         slow_rtol, kappa_cheap : float
             ``oddbands.accuracy.SLOW_RTOL`` and ``KAPPA_CHEAP`` (the flags' thresholds).
 
         Returns
         -------
-        lam : complex (n, m) band-sorted; bnd : float (n, m) or None; flag : uint8 (n,)
+        lam : complex (n, m) band-sorted; bnd : float (n, m) or None; om : complex (n, m) or None;
+        flag : uint8 (n,)
             ``n`` points of the broadcast shape, flattened; flag bits as in :mod:`oddbands._realkernel`.
         """
         shape = np.broadcast_shapes(q.shape[:-1], *(np.shape(params[p]) for p in self.names))
         n, m = math.prod(shape), self.lattice.dim
         lam = np.empty((n, m), dtype=complex)
         bnd = np.empty((n, m)) if bound else np.empty((1, m))
+        om = np.empty((n, m), dtype=complex) if gamma is not None else np.empty((1, m), dtype=complex)
         flag = np.zeros(n, dtype=np.uint8)
         if n:
             qb, pargs = self._kernel_args(q, params, shape)
@@ -288,8 +292,9 @@ class BlochEvaluator:
             if kern is None:
                 kern = self._compiled["kernels"][("real", fast.use_parallel(n))] = real_kernel(
                     self.lattice, parallel=fast.use_parallel(n))
-            kern(qb[:, 0], qb[:, 1], *pargs, float(slow_rtol), float(kappa_cheap), lam, bnd, bool(bound), flag)
-        return lam, (bnd if bound else None), flag
+            kern(qb[:, 0], qb[:, 1], *pargs, float(slow_rtol), float(kappa_cheap), lam, bnd, bool(bound), om,
+                 1.0 / float(gamma or 1.0), gamma is not None, flag)
+        return lam, (bnd if bound else None), (om if gamma is not None else None), flag
 
     def _kernel_args(self, q, params, shape):
         """Flat wavevectors (n, 2) and the ``P, S`` parameter arguments of a generated kernel."""
