@@ -376,12 +376,15 @@ def refine_slow(lattice: Lattice, q, params, lam, V, gauge):
             m_ = mu[:, b].copy()
             done = np.zeros(len(rows), dtype=bool)
             for _ in range(60):
-                ev = np.linalg.eigvals(_schur(T, C, R, O, m_))
-                new = np.take_along_axis(ev, np.argmin(np.abs(ev - m_[:, None]), axis=-1)[:, None], -1)[:, 0]
-                done = np.abs(new - m_) <= 4 * _EPS * np.abs(new)
-                m_ = new
-                if done.all():
+                # a converged point stops iterating: its value must not depend on how long the
+                # other points of the call take (results are bitwise independent of the batch)
+                act = np.flatnonzero(~done)
+                if not act.size:
                     break
+                ev = np.linalg.eigvals(_schur(T[act], C[act], R[act], O[act], m_[act]))
+                new = np.take_along_axis(ev, np.argmin(np.abs(ev - m_[act, None]), axis=-1)[:, None], -1)[:, 0]
+                done[act] = np.abs(new - m_[act]) <= 4 * _EPS * np.abs(new)
+                m_[act] = new
             ok &= done
             mu[:, b] = m_
         good = rows[ok]

@@ -1,0 +1,183 @@
+"""The fused real-form kernel (oddbands._realkernel) against the route it replaces (lambdified
+D_r, the compiled solver, accuracy.error_bound and the near-Γ refinement, run here step by
+step), against 40-digit mpmath, and against its own invariants (band order, batch size).
+
+Tolerances: both routes are backward-stable solves of D_r evaluated two ways, so each
+eigenvalue is within its error bound of the exact one, and the two routes agree to the sum
+of their bounds; the issue's floor is an error <= 1e-14 max|λ| against mpmath away from an
+EP, and the bound must cover the true error everywhere (at an EP the error is sqrt-sized).
+"""
+import numpy as np
+import pytest
+from helpers import LIBRARY, random_params
+from test_accuracy import RECT, RECT_P, mp_eigenvalues, true_errors
+
+import oddbands as ob
+from oddbands import _realkernel, accuracy, conventions, fast, spectra
+from oddbands.evaluator import evaluator
+from oddbands.numeric import numeric_dynamical_matrix
+
+pytestmark = pytest.mark.skipif(not fast.HAVE_NUMBA, reason="numba not installed")
+
+HC = LIBRARY["honeycomb"]
+HC_P = {"k1": 1.0, "k2": 0.3, "ko1": 0.3, "ko2": 0.09}
+KAG = LIBRARY["kagome"]
+KAG_P = random_params(KAG, np.random.default_rng(17), scale=2.0)
+
+
+def existing_route(lat, q, p):
+    """λ (sorted) and bound by the unfused route: lambdified D_r, eigvals_real_batch, refinement
+    and accuracy.error_bound (the reference the kernel is tested against)."""
+    from oddbands._smalleig import eigvals_real_batch
+
+    pf = {n: np.full(len(q), float(v)) for n, v in p.items()}
+    raw = eigvals_real_batch(evaluator(lat).real_matrices(q, pf))
+    accuracy.refine_slow(lat, q, pf, raw, None, "cell")
+    lam = spectra._finish(raw)
+    return lam, accuracy.error_bound(lat, q, pf, lam)
+
+
+def hard_points(rng, n_random=12, n_gamma=10):
+    """Random q, and q near Γ with |q| log-uniform in 1e-8..1e-2 (random directions)."""
+    angle = rng.uniform(0, 2 * np.pi, n_gamma)
+    r = 10.0 ** rng.uniform(-8, -2, n_gamma)
+    near = r[:, None] * np.stack([np.cos(angle), np.sin(angle)], axis=-1)
+    return np.concatenate([rng.uniform(-5, 5, (n_random, 2)), near])
+
+
+@pytest.mark.parametrize("lat, p", [(HC, HC_P), (KAG, KAG_P)], ids=["honeycomb", "kagome"])
+def test_fused_against_the_existing_route_and_mpmath(lat, p):
+    assert spectra._fused(lat, True)
+    q = hard_points(np.random.default_rng(23))
+    ds = ob.spectrum(lat, q, **p)
+    lam, bnd = ds.eigenvalue.values, ds.error_bound.values
+    lam_ref, bnd_ref = existing_route(lat, q, p)
+    assert np.all(np.abs(lam - lam_ref) <= bnd + bnd_ref)
+    for i, qi in enumerate(q):
+        ref = mp_eigenvalues(lat, qi, p)
+        err = true_errors(lam[i], ref)
+        assert np.all(err <= bnd[i]), (qi, err, bnd[i])
+        assert err.max() <= 1e-14 * np.abs(ref).max(), (qi, err)
+        # not vacuous (kagome has points where every route bounds a pair at ~1.6e-12 max|λ|)
+        assert bnd[i].max() <= 1e-11 * np.abs(ref).max()
+        small = np.abs(ref) < 1e-3 * np.abs(ref).max()  # the refined slow branches near Γ
+        if small.any() and np.hypot(*qi) < 1e-2:
+            rel = np.array([np.min(np.abs(lam[i] - x)) / abs(x) for x in ref[small] if x != 0])
+            assert np.all(rel <= 1e-10), (qi, rel)
+    # ω from the same pass: exactly the multiplies of conventions.omega_into
+    np.testing.assert_array_equal(ds.omega.values, conventions.omega_into(lam, 1.0))
+
+
+def _ep_ko1(q, lo=0.0, hi=8.0):
+    """ko1 (ko2 = 0.3 ko1) where a real pair of the honeycomb D(q) meets and turns complex:
+    bisection on whether LAPACK's eigenvalues of the complex D are all real."""
+    D = numeric_dynamical_matrix(HC)
+
+    def complex_pair(x):
+        lam = np.linalg.eigvals(D(q, **{**HC_P, "ko1": x, "ko2": 0.3 * x}))
+        return bool(np.any(np.abs(lam.imag) > 1e-6))
+
+    assert not complex_pair(lo) and complex_pair(hi)
+    for _ in range(60):
+        mid = 0.5 * (lo + hi)
+        lo, hi = (lo, mid) if complex_pair(mid) else (mid, hi)
+    return lo
+
+
+def test_near_an_exceptional_point_within_the_bound():
+    q = np.array([1.3, 0.4])
+    x = _ep_ko1(q)
+    for ko1 in (x, x * (1 + 1e-8), x * (1 - 1e-6), x * (1 + 1e-3)):
+        p = {**HC_P, "ko1": ko1, "ko2": 0.3 * ko1}
+        ds = ob.spectrum(HC, q[None], **p)
+        lam, bnd = ds.eigenvalue.values[0], ds.error_bound.values[0]
+        ref = mp_eigenvalues(HC, q, p, dps=60)
+        err = true_errors(lam, ref)
+        assert np.all(err <= bnd), (ko1, err, bnd)
+        lam_ref, bnd_ref = existing_route(HC, q[None], p)
+        assert np.all(np.abs(lam - lam_ref[0]) <= bnd + bnd_ref[0])
+        general = ob.spectrum(HC, q[None], fast=False, **p)  # the complex LAPACK route
+        assert np.all(true_errors(general.eigenvalue.values[0], ref) <= general.error_bound.values[0])
+
+
+def test_without_inversion_the_general_route_meets_its_bound():
+    # no inversion: D_r is not real, the kernel does not apply (complex characteristic polynomial)
+    assert evaluator(RECT).path == "general" and not spectra._fused(RECT, True)
+    q = hard_points(np.random.default_rng(29), n_random=6, n_gamma=6)
+    ds = ob.spectrum(RECT, q, **RECT_P)
+    for i, qi in enumerate(q):
+        ref = mp_eigenvalues(RECT, qi, RECT_P)
+        err = true_errors(ds.eigenvalue.values[i], ref)
+        assert np.all(err <= ds.error_bound.values[i])
+        assert err.max() <= 1e-14 * np.abs(ref).max()
+
+
+def test_flagged_points_take_the_existing_bound_and_the_rest_smiths():
+    rng = np.random.default_rng(31)
+    q = hard_points(rng, n_random=200, n_gamma=20)
+    ev = evaluator(HC)
+    lam, bnd, _, flag = ev.eigenvalues_real(q, {n: np.float64(v) for n, v in HC_P.items()},
+                                            slow_rtol=accuracy.SLOW_RTOL, kappa_cheap=accuracy.KAPPA_CHEAP)
+    assert np.all(flag[-20:] & _realkernel.SLOW)  # every point near Γ is refined
+    assert not np.any(flag & (_realkernel.FAILED | _realkernel.NONFINITE))
+    ds = ob.spectrum(HC, q, **HC_P)
+    pf = {n: np.full(len(q), v) for n, v in HC_P.items()}
+    flagged = np.flatnonzero(flag)
+    np.testing.assert_array_equal(ds.error_bound.values[flagged],
+                                  accuracy.error_bound(HC, q[flagged], {n: v[flagged] for n, v in pf.items()},
+                                                       ds.eigenvalue.values[flagged]))
+    rest = np.flatnonzero(flag == 0)
+    # the same Smith bound from ‖D_r‖_F (S unitary) instead of ‖D‖_F: equal up to rounding
+    unfused = accuracy.error_bound(HC, q[rest], {n: v[rest] for n, v in pf.items()}, ds.eigenvalue.values[rest])
+    np.testing.assert_allclose(ds.error_bound.values[rest], unfused, rtol=1e-6)
+    np.testing.assert_array_equal(ds.eigenvalue.values[rest], lam[rest])
+
+
+def test_kernel_band_order_is_conventions_sort_order():
+    _realkernel.compiled_point()
+    compiled = _realkernel._sort_row
+    rng = np.random.default_rng(37)
+    rows = rng.standard_normal((400, 4)) + 1j * rng.standard_normal((400, 4))
+    rows[:100, 1] = rows[:100, 0].conjugate()  # exact conjugate pairs
+    rows[100:200, 1] = rows[100:200, 0].conjugate() + 1e-13  # real parts tied within SORT_RTOL
+    rows[200:300, 2] = rows[200:300, 0].real + 0.5j  # equal real parts, other imaginary part
+    rows[300:, :] = np.round(rows[300:, :], 1)  # many exact ties
+    ref = conventions.sort_order(rows)
+    order = np.empty(4, dtype=np.int64)
+    for row, want in zip(rows, ref):
+        compiled(row, order)
+        np.testing.assert_array_equal(order, want)
+        conventions.sort_row(row, order)  # the plain-Python rule itself
+        np.testing.assert_array_equal(order, want)
+
+
+def test_eigenvalues_independent_of_batch_threads_and_vectors():
+    rng = np.random.default_rng(41)
+    q = np.concatenate([hard_points(rng), rng.uniform(-5, 5, (fast.PARALLEL_MIN + 10, 2))])
+    whole = ob.spectrum(HC, q, **HC_P)  # parallel kernel
+    assert fast.use_parallel(len(q))
+    part = ob.spectrum(HC, q[:50], **HC_P)  # serial kernel, other neighbours
+    for name in ("eigenvalue", "error_bound", "omega"):
+        np.testing.assert_array_equal(part[name].values, whole[name].values[:50])
+    for i in (0, 13, 21):
+        one = ob.spectrum(HC, q[i:i + 1], **HC_P)
+        np.testing.assert_array_equal(one.eigenvalue.values[0], whole.eigenvalue.values[i])
+    vec = ob.spectrum(HC, q[:50], vectors=True, **HC_P)
+    np.testing.assert_array_equal(vec.eigenvalue.values, part.eigenvalue.values)
+    lam = vec.eigenvalue.values[:, None, :]
+    D = numeric_dynamical_matrix(HC)(q[:50], **HC_P)
+    np.testing.assert_allclose(D @ vec.right.values, vec.right.values * lam, atol=1e-11)
+    # the inner path (sweeps) gives the same numbers
+    np.testing.assert_array_equal(spectra.eigenvalues(HC, q[:50], {n: np.full(50, v) for n, v in HC_P.items()}),
+                                  part.eigenvalue.values)
+
+
+def test_generated_source_names_no_user_symbol():
+    lat = ob.Lattice(HC.vectors, HC.sites, [ob.Bond(b.tail, b.head, b.cell, f"zz_{b.k}", f"zz_{b.ko}")
+                                            for b in HC.bonds], name="renamed")
+    src = _realkernel.source(lat)
+    body = src.split("\n", 1)[1]  # the first line is a comment naming the lattice
+    assert "zz_" not in body and "renamed" not in body
+    p = {f"zz_{n}": v for n, v in HC_P.items()}
+    q = np.random.default_rng(43).uniform(-4, 4, (20, 2))
+    np.testing.assert_array_equal(ob.spectrum(lat, q, **p).eigenvalue.values, ob.spectrum(HC, q, **HC_P).eigenvalue.values)
