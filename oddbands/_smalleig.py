@@ -16,10 +16,10 @@ matrix goes through the same algorithm inline, in a numba loop parallel over the
    the two eigenvalues of a complex block exact conjugates. Two changes to the shifts,
    which decide only how fast the iteration converges, never what it converges to: the
    first sweep on each new active block uses a real quadratic factor of the block's
-   characteristic polynomial (Bairstow's iteration, a few flops), and two real
-   eigenvalues of the trailing 2x2 are both used (Francis' original double shift;
-   ``dlahqr`` repeats the nearer one). On the honeycomb real form this takes 3.3 sweeps
-   per 4x4 matrix instead of 5.9.
+   characteristic polynomial (for a 4x4 by Ferrari's method, else Bairstow's iteration),
+   and two real eigenvalues of the trailing 2x2 are both used (Francis' original double
+   shift; ``dlahqr`` repeats the nearer one). On the honeycomb real form this takes 2.0
+   sweeps per 4x4 matrix instead of 5.9 (3.3 with Bairstow's factor).
 
 Every step is an orthogonal similarity, so the eigenvalues are those of
 :math:`A + E` with :math:`\|E\|_F \lesssim c\,n\,\epsilon\|A\|_F` (normwise backward
