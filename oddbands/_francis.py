@@ -4,14 +4,14 @@ Plain Python, compiled by numba in :func:`oddbands._smalleig._compiled` (which r
 each function here by its compiled dispatcher, so that they call one another compiled).
 The algorithm, its accuracy and its two shift changes are described in
 :mod:`oddbands._smalleig`; the steps follow LAPACK ``dgehd2``, ``dlahqr`` and ``dlanv2``
-(0-based indices here). :mod:`oddbands._francis4` holds :func:`_sweep` written out for a whole
-4x4 (bit for bit the same sweep, without its loops).
+(0-based indices here). :mod:`oddbands._francis4` holds :func:`_hessenberg` and :func:`_sweep` written out for a
+whole 4x4 (bit for bit the same, without their loops).
 """
 from __future__ import annotations
 
 import math
 
-from ._francis4 import _sweep4
+from ._francis4 import _hessenberg4, _sweep4
 
 _EPS = 2.0 ** -52  # LAPACK dlamch('P'), the unit in the last place of 1
 _SAFMIN = 2.0 ** -1022
@@ -401,7 +401,10 @@ def _solve_one(A, t, h, wr, wi, c, out):
         for k in range(n):
             out[t, k] = 0.0
         return status
-    _hessenberg(h)
+    if n == 4:
+        _hessenberg4(h)  # the same reduction, written out
+    else:
+        _hessenberg(h)
     if _eig_hessenberg(h, wr, wi, c):
         return 1
     sc = math.ldexp(1.0, e) if -1000 < e < 1000 else 0.0  # exact products, no libm call
@@ -488,4 +491,4 @@ def _eig_hessenberg(h, wr, wi, c):
 
 SCALAR = ("_load_scaled", "_norm2", "_hessenberg", "_deflation_row", "_shifts", "_charpoly",
           "_polynomial_shifts", "_start", "_sweep", "_sqrt_abs_product", "_lanv2", "_hqr", "_cubic_max_root",
-          "_quartic_shifts", "_eig_hessenberg", "_solve_one", "_sweep4")
+          "_quartic_shifts", "_eig_hessenberg", "_solve_one", "_sweep4", "_hessenberg4")

@@ -1,4 +1,7 @@
-"""The Francis sweep of :mod:`oddbands._francis` written out for a whole 4x4 (generated)."""
+"""The Hessenberg reduction and the Francis sweep of :mod:`oddbands._francis` written out for a
+whole 4x4 (generated once from their loops): no loops, no index arithmetic, the entries in
+locals, and the same floating-point operations in the same order as the loops (the same bits;
+tests/test_smalleig.py checks both against the loops)."""
 import math
 
 
@@ -227,6 +230,124 @@ def _sweep4(h, m, v0, v1, v2):
         s = h32 + v1 * h33
         h32 -= s * t1
         h33 -= s * t2
+    h[0, 0], h[0, 1], h[0, 2], h[0, 3] = h00, h01, h02, h03
+    h[1, 0], h[1, 1], h[1, 2], h[1, 3] = h10, h11, h12, h13
+    h[2, 0], h[2, 1], h[2, 2], h[2, 3] = h20, h21, h22, h23
+    h[3, 0], h[3, 1], h[3, 2], h[3, 3] = h30, h31, h32, h33
+
+
+def _hessenberg4(h):
+    """:func:`oddbands._francis._hessenberg` of a 4x4 written out with the entries in locals: the
+    same operations in the same order (the same bits; tests/test_smalleig.py checks it).
+    Generated once from _hessenberg's loops; edit _hessenberg and regenerate, never this by hand."""
+    h00, h01, h02, h03 = h[0, 0], h[0, 1], h[0, 2], h[0, 3]
+    h10, h11, h12, h13 = h[1, 0], h[1, 1], h[1, 2], h[1, 3]
+    h20, h21, h22, h23 = h[2, 0], h[2, 1], h[2, 2], h[2, 3]
+    h30, h31, h32, h33 = h[3, 0], h[3, 1], h[3, 2], h[3, 3]
+    # k = 0
+    alpha = h10
+    x2 = 0.0
+    x2 += h20 * h20
+    x2 += h30 * h30
+    if x2 != 0.0:  # else the column is already reduced
+        beta = -math.copysign(math.sqrt(alpha * alpha + x2), alpha)
+        tau = (beta - alpha) / beta
+        scal = 1.0 / (alpha - beta)
+        h20 *= scal
+        h30 *= scal
+        s = h01
+        s += h02 * h20
+        s += h03 * h30
+        s *= tau
+        h01 -= s
+        h02 -= s * h20
+        h03 -= s * h30
+        s = h11
+        s += h12 * h20
+        s += h13 * h30
+        s *= tau
+        h11 -= s
+        h12 -= s * h20
+        h13 -= s * h30
+        s = h21
+        s += h22 * h20
+        s += h23 * h30
+        s *= tau
+        h21 -= s
+        h22 -= s * h20
+        h23 -= s * h30
+        s = h31
+        s += h32 * h20
+        s += h33 * h30
+        s *= tau
+        h31 -= s
+        h32 -= s * h20
+        h33 -= s * h30
+        s = h11
+        s += h20 * h21
+        s += h30 * h31
+        s *= tau
+        h11 -= s
+        h21 -= s * h20
+        h31 -= s * h30
+        s = h12
+        s += h20 * h22
+        s += h30 * h32
+        s *= tau
+        h12 -= s
+        h22 -= s * h20
+        h32 -= s * h30
+        s = h13
+        s += h20 * h23
+        s += h30 * h33
+        s *= tau
+        h13 -= s
+        h23 -= s * h20
+        h33 -= s * h30
+        h10 = beta
+        h20 = 0.0
+        h30 = 0.0
+    # k = 1
+    alpha = h21
+    x2 = 0.0
+    x2 += h31 * h31
+    if x2 != 0.0:  # else the column is already reduced
+        beta = -math.copysign(math.sqrt(alpha * alpha + x2), alpha)
+        tau = (beta - alpha) / beta
+        scal = 1.0 / (alpha - beta)
+        h31 *= scal
+        s = h02
+        s += h03 * h31
+        s *= tau
+        h02 -= s
+        h03 -= s * h31
+        s = h12
+        s += h13 * h31
+        s *= tau
+        h12 -= s
+        h13 -= s * h31
+        s = h22
+        s += h23 * h31
+        s *= tau
+        h22 -= s
+        h23 -= s * h31
+        s = h32
+        s += h33 * h31
+        s *= tau
+        h32 -= s
+        h33 -= s * h31
+        s = h22
+        s += h31 * h32
+        s *= tau
+        h22 -= s
+        h32 -= s * h31
+        s = h23
+        s += h31 * h33
+        s *= tau
+        h23 -= s
+        h33 -= s * h31
+        h21 = beta
+        h31 = 0.0
     h[0, 0], h[0, 1], h[0, 2], h[0, 3] = h00, h01, h02, h03
     h[1, 0], h[1, 1], h[1, 2], h[1, 3] = h10, h11, h12, h13
     h[2, 0], h[2, 1], h[2, 2], h[2, 3] = h20, h21, h22, h23

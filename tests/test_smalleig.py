@@ -294,3 +294,35 @@ def test_concurrent_calls_from_a_thread_pool_agree():
     with ThreadPoolExecutor(2) as pool:
         parts = list(pool.map(lambda s: se.eigvals_real_batch(A[s:s + 500], parallel=False), range(0, 4000, 500)))
     np.testing.assert_array_equal(np.concatenate(parts), whole)
+
+
+def test_written_out_4x4_steps_are_the_loops_bit_for_bit():
+    # oddbands._francis4 is generated from _hessenberg's and _sweep's loops: the same operations
+    # in the same order, so the same bits (run here as plain Python, independent of numba)
+    import importlib
+
+    fr = importlib.import_module("oddbands._francis")
+    fr4 = importlib.import_module("oddbands._francis4")
+    py = {name: getattr(f, "py_func", f) for name, f in vars(fr).items() if callable(f)}
+    hess, sweep, start = py["_hessenberg"], py["_sweep"], py["_start"]
+    hess4, sweep4 = (getattr(f, "py_func", f) for f in (fr4._hessenberg4, fr4._sweep4))
+    rng = np.random.default_rng(61)
+    mats = list(honeycomb_real(rng.uniform(-5, 5, (40, 2)))) + list(rng.standard_normal((40, 4, 4)))
+    mats += [np.triu(rng.standard_normal((4, 4)), -1), np.diag([1.0, 2.0, 3.0, 4.0])]
+    starts = set()
+    for n, a in enumerate(mats):
+        h1, h2 = a.copy(), a.copy()
+        hess(h1)
+        hess4(h2)
+        assert np.array_equal(h1, h2)
+        if n % 3 == 0:  # a negligible h[1, 0]: the sweep starts at row m = 1
+            h1[1, 0] = h2[1, 0] = 1e-20
+        shifts = (rng.standard_normal(), 0.0, rng.standard_normal(), 0.0) if rng.random() < 0.5 else \
+            (0.3, 0.7, 0.3, -0.7)
+        for _ in range(2):  # two sweeps: the second often starts at m = 1
+            m, v0, v1, v2 = start(h1, 0, 3, *shifts)
+            starts.add(m)
+            sweep(h1, 0, 3, m, v0, v1, v2)
+            sweep4(h2, m, v0, v1, v2)
+            assert np.array_equal(h1, h2)
+    assert starts == {0, 1}
