@@ -186,10 +186,10 @@ def _entries(lattice):
 def _kernel_text(lattice, loop, name):
     body, npar, m = _entries(lattice)
     pargs = [x for i in range(npar) for x in (f"P{i}", f"S{i}")]
-    args = ", ".join(["QX", "QY", *pargs, "SLOW_RTOL", "KAPPA_CHEAP", "OUT", "BOUND", "WITH_BOUND", "OM", "GI",
+    args = ", ".join(["Q", *pargs, "SLOW_RTOL", "KAPPA_CHEAP", "OUT", "BOUND", "WITH_BOUND", "OM", "GI",
                           "WITH_OMEGA", "FLAG"])
     lines = [f"def {name}({args}):",
-             "    N = QX.shape[0]",
+             "    N = Q.shape[0]",
              f"    for blk in {loop}((N + {BLOCK - 1}) // {BLOCK}):",
              f"        A = numpy.empty((1, {m}, {m}))",
              f"        h = numpy.empty(({m}, {m}))",
@@ -201,8 +201,8 @@ def _kernel_text(lattice, loop, name):
              f"        order = numpy.empty({m}, numpy.int64)",
              f"        bnd = numpy.empty({m})",
              f"        for i in range(blk * {BLOCK}, min(N, (blk + 1) * {BLOCK})):",
-             "            _qx = QX[i]",
-             "            _qy = QY[i]"]
+             "            _qx = Q[i, 0]",
+             "            _qy = Q[i, 1]"]
     lines += [f"            _p{i} = P{i}[i * S{i}]" for i in range(npar)]
     lines += body
     lines += ["            FLAG[i] = point(A, h, wr, wi, c, one, lam, order, bnd, eta, SLOW_RTOL, KAPPA_CHEAP, "
@@ -213,7 +213,7 @@ def _kernel_text(lattice, loop, name):
 def source(lattice: Lattice):
     """The generated module of the fused real-form kernels (serial and parallel) of ``lattice``.
 
-    Arguments of each kernel: ``QX, QY, P0, S0, …, SLOW_RTOL, KAPPA_CHEAP, OUT, BOUND,
+    Arguments of each kernel: ``Q`` (N, 2), ``P0, S0, …, SLOW_RTOL, KAPPA_CHEAP, OUT, BOUND,
     WITH_BOUND, OM, GI, WITH_OMEGA, FLAG``, parameter i read as ``P[i * S]`` (stride 0 for a
     scalar); writes ``OUT`` (N, m) complex in band order, ``BOUND`` (N, m), ω = -iλ·GI into
     ``OM`` (N, m) and ``FLAG`` (N,) uint8. Every

@@ -288,11 +288,20 @@ class BlochEvaluator:
         flag = np.zeros(n, dtype=np.uint8)
         if n:
             qb, pargs = self._kernel_args(q, params, shape)
+            # one machine-code signature whatever the caller's arrays: C-contiguous, read-only
+            # inputs (numba types layout and writability; each new combination would compile
+            # the kernel again, seconds)
+            inputs = [np.ascontiguousarray(qb)] + [np.ascontiguousarray(a) if i % 2 == 0 else a
+                                                   for i, a in enumerate(pargs)]
+            for i, a in enumerate(inputs):
+                if isinstance(a, np.ndarray):
+                    inputs[i] = a.view()
+                    inputs[i].flags.writeable = False
             kern = self._compiled["kernels"].get(("real", fast.use_parallel(n)))
             if kern is None:
                 kern = self._compiled["kernels"][("real", fast.use_parallel(n))] = real_kernel(
                     self.lattice, parallel=fast.use_parallel(n))
-            kern(qb[:, 0], qb[:, 1], *pargs, float(slow_rtol), float(kappa_cheap), lam, bnd, bool(bound), om,
+            kern(*inputs, float(slow_rtol), float(kappa_cheap), lam, bnd, bool(bound), om,
                  1.0 / float(gamma or 1.0), gamma is not None, flag)
         return lam, (bnd if bound else None), (om if gamma is not None else None), flag
 
