@@ -7,8 +7,10 @@ route its sweeps take:
   :func:`oddbands.fast.kernel_source` writes λ, ω = -iλ/γ and the error bound of
   :mod:`oddbands.accuracy` in one pass into preallocated arrays (numba; numpy in
   cache-sized blocks for tiny sweeps or without numba);
-* ``"real form"`` (inversion symmetry): :math:`D_r = S^{-1}D_{\rm site}S` real, solved by
-  real eigensolvers (:func:`oddbands.fast.real_form` derives it);
+* ``"real form"`` (inversion symmetry): :math:`D_r = S^{-1}D_{\rm site}S` real
+  (:func:`oddbands.fast.real_form` derives it); eigenvalues, ω and the plain error bound in
+  one pass of the fused kernel of :mod:`oddbands._realkernel` (:meth:`BlochEvaluator.eigenvalues_real`,
+  :func:`real_kernel`), eigenvectors by LAPACK on the lambdified D_r;
 * ``"general"``: the lambdified complex D(q) itself.
 
 Everything compiled from sympy goes through this module: :func:`compiled_matrix` (D in
@@ -195,7 +197,7 @@ class BlochEvaluator:
         lines += [f"  site {s.name} at {tuple(s.position)}" for s in lat.sites]
         lines += [f"  bond {b.tail}->{b.head} cell {tuple(b.cell)}: {b.k}, {b.ko}" for b in lat.bonds]
         lines.append({"closed-form 2x2": "  route: fused numba kernel (λ, ω, error bound in one pass)",
-                      "real form": "  route: real form S^-1 D_site S, real eigensolver",
+                      "real form": "  route: real form S^-1 D_site S: fused numba kernel (D_r, λ, ω, bound, order)",
                       "general": "  route: lambdified complex D(q), general eigensolver"}[self.path])
         return "\n".join(lines)
 
