@@ -7,8 +7,10 @@ route its sweeps take:
   :func:`oddbands.fast.kernel_source` writes λ, ω = -iλ/γ and the error bound of
   :mod:`oddbands.accuracy` in one pass into preallocated arrays (numba; numpy in
   cache-sized blocks for tiny sweeps or without numba);
-* ``"real form"`` (inversion symmetry): :math:`D_r = S^{-1}D_{\rm site}S` real, solved by
-  real eigensolvers (:func:`oddbands.fast.real_form` derives it);
+* ``"real form"`` (inversion symmetry): :math:`D_r = S^{-1}D_{\rm site}S` real
+  (:func:`oddbands.fast.real_form` derives it); eigenvalues, ω and the plain error bound in
+  one pass of the fused kernel of :mod:`oddbands._realkernel` (:meth:`BlochEvaluator.eigenvalues_real`,
+  :func:`real_kernel`), eigenvectors by LAPACK on the lambdified D_r;
 * ``"general"``: the lambdified complex D(q) itself.
 
 Everything compiled from sympy goes through this module: :func:`compiled_matrix` (D in
@@ -33,7 +35,7 @@ from ..validation import gauge_name
 from ..symbolic import dynamical_matrix, parameter_symbol, qx, qy, translation_basis_matrix
 
 __all__ = ["BlochEvaluator", "evaluator", "compiled_matrix", "compiled_real_form",
-           "numba_kernel"]
+           "numba_kernel", "real_kernel"]
 
 
 def _args(lattice):
@@ -126,6 +128,27 @@ def numba_kernel(lattice: Lattice, *, parallel=True):
     return numba.njit(parallel=bool(parallel), fastmath=False, cache=on_disk)(fn)
 
 
+@cached(maxsize=64)
+def _module_real(lattice: Lattice):
+    from .. import _realkernel
+
+    return fast.generated_module(_realkernel.source_key(), lattice, lambda: _realkernel.source(lattice))
+
+
+@cached(maxsize=256)
+def real_kernel(lattice: Lattice, *, parallel=True):
+    """The compiled fused real-form kernel (serial or parallel) of :mod:`oddbands._realkernel`;
+    machine code cached on disk by numba when its source is (``fast.generated_module``)."""
+    from .._realkernel import compiled_point
+
+    mod, on_disk = _module_real(lattice)
+    numba = fast._numba()
+    mod.prange = numba.prange
+    mod.point = compiled_point()
+    fn = mod.kernel_parallel if parallel else mod.kernel_serial
+    return numba.njit(parallel=bool(parallel), error_model="numpy", nogil=True, cache=on_disk)(fn)
+
+
 class BlochEvaluator:
     """The compiled D(q) of one (lattice, gauge), and the route its sweeps take.
 
@@ -174,7 +197,7 @@ class BlochEvaluator:
         lines += [f"  site {s.name} at {tuple(s.position)}" for s in lat.sites]
         lines += [f"  bond {b.tail}->{b.head} cell {tuple(b.cell)}: {b.k}, {b.ko}" for b in lat.bonds]
         lines.append({"closed-form 2x2": "  route: fused numba kernel (λ, ω, error bound in one pass)",
-                      "real form": "  route: real form S^-1 D_site S, real eigensolver",
+                      "real form": "  route: real form S^-1 D_site S: fused numba kernel (D_r, λ, ω, bound, order)",
                       "general": "  route: lambdified complex D(q), general eigensolver"}[self.path])
         return "\n".join(lines)
 
@@ -240,7 +263,52 @@ class BlochEvaluator:
             kernels[parallel] = numba_kernel(self.lattice, parallel=parallel)
         return kernels[parallel]
 
-    def _run_kernel(self, q, params, shape, n, gamma, out, om, bnd, *, compiled=True):
+    def eigenvalues_real(self, q, params, *, bound=True, gamma=None, slow_rtol=0.0, kappa_cheap=math.inf):
+        """The fused real-form pass (:mod:`oddbands._realkernel`; ``path == "real form"``).
+
+        Parameters
+        ----------
+        q : numpy.ndarray (..., 2) float; params : {name: float array broadcastable to q[..., 0]}
+        bound : bool
+            Also the plain (Smith) error bound.
+        gamma : float, optional
+            With it, ω = -iλ/γ (``conventions`` item 4) too, from the same pass.
+        slow_rtol, kappa_cheap : float
+            ``oddbands.accuracy.SLOW_RTOL`` and ``KAPPA_CHEAP`` (the flags' thresholds).
+
+        Returns
+        -------
+        lam : complex (n, m) band-sorted; bnd : float (n, m) or None; om : complex (n, m) or None;
+        flag : uint8 (n,)
+            ``n`` points of the broadcast shape, flattened; flag bits as in :mod:`oddbands._realkernel`.
+        """
+        shape = np.broadcast_shapes(q.shape[:-1], *(np.shape(params[p]) for p in self.names))
+        n, m = math.prod(shape), self.lattice.dim
+        lam = np.empty((n, m), dtype=complex)
+        bnd = np.empty((n, m)) if bound else np.empty((1, m))
+        om = np.empty((n, m), dtype=complex) if gamma is not None else np.empty((1, m), dtype=complex)
+        flag = np.zeros(n, dtype=np.uint8)
+        if n:
+            qb, pargs = self._kernel_args(q, params, shape)
+            # one machine-code signature whatever the caller's arrays: C-contiguous, read-only
+            # inputs (numba types layout and writability; each new combination would compile
+            # the kernel again, seconds)
+            inputs = [np.ascontiguousarray(qb)] + [np.ascontiguousarray(a) if i % 2 == 0 else a
+                                                   for i, a in enumerate(pargs)]
+            for i, a in enumerate(inputs):
+                if isinstance(a, np.ndarray):
+                    inputs[i] = a.view()
+                    inputs[i].flags.writeable = False
+            kern = self._compiled["kernels"].get(("real", fast.use_parallel(n)))
+            if kern is None:
+                kern = self._compiled["kernels"][("real", fast.use_parallel(n))] = real_kernel(
+                    self.lattice, parallel=fast.use_parallel(n))
+            kern(*inputs, float(slow_rtol), float(kappa_cheap), lam, bnd, bool(bound), om,
+                 1.0 / float(gamma or 1.0), gamma is not None, flag)
+        return lam, (bnd if bound else None), (om if gamma is not None else None), flag
+
+    def _kernel_args(self, q, params, shape):
+        """Flat wavevectors (n, 2) and the ``P, S`` parameter arguments of a generated kernel."""
         # views, not copies: a 1e7-point sweep must not duplicate its wavevectors
         qb = q.reshape(-1, 2) if q.shape[:-1] == shape else np.broadcast_to(q, shape + (2,)).reshape(-1, 2)
         pargs = []
@@ -250,6 +318,10 @@ class BlochEvaluator:
                 pargs += [np.ascontiguousarray(v.reshape(-1)[:1]), 0]
             else:
                 pargs += [np.ascontiguousarray(np.broadcast_to(v, shape).reshape(-1)), 1]
+        return qb, pargs
+
+    def _run_kernel(self, q, params, shape, n, gamma, out, om, bnd, *, compiled=True):
+        qb, pargs = self._kernel_args(q, params, shape)
         kern = self._kernel(fast.use_parallel(n)) if compiled else self.module.kernel_serial
         kern(qb[:, 0], qb[:, 1], *pargs, 1.0 if gamma is None else float(gamma), out,
              out if om is None else om, om is not None, _NOBOUND if bnd is None else bnd, bnd is not None)
