@@ -34,7 +34,6 @@ import json
 import math
 
 import numpy as np
-import sympy as sp
 import xarray as xr
 
 from ._cache import cached, cached_by_identity
@@ -59,6 +58,8 @@ def unit_lattice(lattice: Lattice):
     e = _exponent(m)
     if abs(e) <= LENGTH_RANGE:
         return lattice, 1.0
+    import sympy as sp
+
     f = sp.Integer(2) ** (-e)  # exact: sympy Floats and surds times a power of two
 
     def scaled(v):

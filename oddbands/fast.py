@@ -42,12 +42,11 @@ from itertools import permutations
 from pathlib import Path
 
 import numpy as np
-import sympy as sp
 
 from . import conventions
 from .lattice import Lattice
 from ._cache import cached
-from .symbolic import dynamical_matrix, parameter_symbol, qx, qy
+from .symbolic import dynamical_matrix, parameter_symbol, wavevector_symbols
 
 __all__ = ["closed_form_exprs", "eigenvalues_2x2", "inversion_permutation", "real_form",
            "kernel_source", "source_2x2", "bound_numpy", "HAVE_NUMBA"]
@@ -108,13 +107,26 @@ def lattice_key(lattice: Lattice):
     return lattice.exact_text()
 
 
+@cached(maxsize=1)
+def _sympy_version():
+    """sympy's release file (its version), read without importing sympy (~0.3 s): a process whose
+    kernels are all on disk never loads it."""
+    spec = importlib.util.find_spec("sympy")
+    release = Path(spec.origin).with_name("release.py") if spec and spec.origin else None
+    if release is not None and release.is_file():
+        return hashlib.sha256(release.read_bytes()).hexdigest()[:16]
+    import sympy
+
+    return sympy.__version__
+
+
 def _cache_key(kind, lattice):
     from . import __version__
 
     # the generated text depends on this module (its printers) and on sympy's cse and
     # printers: both are in the key, so a changed generator never loads a stale file
     text = "\n".join([kind, lattice_key(lattice), __version__, conventions.CONVENTIONS_VERSION,
-                      _generator_fingerprint(), sp.__version__])
+                      _generator_fingerprint(), _sympy_version()])
     return hashlib.sha256(text.encode()).hexdigest()[:24]
 
 
@@ -155,6 +167,9 @@ def closed_form_exprs(lattice: Lattice):
     the backward error :math:`\eta = 8\epsilon S` of :mod:`oddbands.accuracy` (every bond
     of a one-site lattice joins the site to its own image).
     """
+    import sympy as sp
+
+    qx, qy = wavevector_symbols()
     D = dynamical_matrix(lattice)
     if D.shape != (2, 2):
         raise ValueError(f"closed_form_2x2 needs a one-site lattice; {lattice.name!r} has {lattice.n_sites}")
@@ -247,6 +262,9 @@ def _printers():
 def _kernel_body(lattice):
     """Scalar code of T, disc, det, b2, s at one point (indented 8), the renamed expressions and the
     parameter count."""
+    import sympy as sp
+
+    qx, qy = wavevector_symbols()
     exprs = closed_form_exprs(lattice)
     names = lattice.parameters
     rename = {qx: sp.Symbol("_qx"), qy: sp.Symbol("_qy"),
@@ -309,6 +327,8 @@ def kernel_source(lattice: Lattice, loop="prange", name="kernel"):
 
 
 def _numpy_source(lattice):
+    import sympy as sp
+
     _, exprs, npar = _kernel_body(lattice)
     reps, final = sp.cse(exprs, symbols=sp.numbered_symbols("_c"))
     pr = _printers()[1]
@@ -362,6 +382,8 @@ def real_form(lattice: Lattice):
 
     Raises ValueError when the lattice has no inversion permutation.
     """
+    import sympy as sp
+
     perm = inversion_permutation(lattice)
     if perm is None:
         raise ValueError(f"lattice {lattice.name!r} has no inversion symmetry: no real form of D(q)")

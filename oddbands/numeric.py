@@ -17,7 +17,6 @@ import inspect
 from dataclasses import dataclass, field
 
 import numpy as np
-import sympy as sp
 
 from . import conventions
 from ._cache import cached
@@ -58,7 +57,7 @@ class NumericDynamicalMatrix:
 
     lattice: Lattice
     gauge: str
-    matrix: sp.Matrix = field(repr=False)
+    matrix: sympy.Matrix = field(repr=False)
     args: tuple
     _func: object = field(repr=False, compare=False)
 

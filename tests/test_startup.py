@@ -268,9 +268,6 @@ def test_first_spectrum_and_bands_do_not_import_dask(tmp_path):
     assert "dask" not in triangular.split() and honeycomb == ""
 
 
-@pytest.mark.xfail(reason="oddbands.fast and oddbands.evaluator.bloch import sympy (and the sympy symbols "
-                          "qx, qy) at module level, so the first spectrum imports it however its kernel is "
-                          "found; the lattice side needs none (test above)", strict=False)
 def test_first_triangular_spectrum_with_a_warm_cache_does_not_import_sympy(tmp_path):
     _run(FIRST_CALLS, ODDBANDS_CACHE_DIR=str(tmp_path))
     assert _run(FIRST_CALLS, ODDBANDS_CACHE_DIR=str(tmp_path)).strip().split("|")[0] == ""

@@ -26,13 +26,12 @@ import math
 from dataclasses import dataclass, field
 
 import numpy as np
-import sympy as sp
 
 from .. import conventions, fast
 from .._cache import cached
 from ..lattice import Lattice
 from ..validation import gauge_name
-from ..symbolic import dynamical_matrix, parameter_symbol, qx, qy, translation_basis_matrix
+from ..symbolic import dynamical_matrix, parameter_symbol, translation_basis_matrix, wavevector_symbols
 
 __all__ = ["BlochEvaluator", "evaluator", "compiled_matrix", "compiled_real_form",
            "numba_kernel", "real_kernel"]
@@ -40,7 +39,7 @@ __all__ = ["BlochEvaluator", "evaluator", "compiled_matrix", "compiled_real_form
 
 def _args(lattice):
     """Argument order of every compiled function: ``qx, qy, *sorted parameters``."""
-    return (qx, qy, *(parameter_symbol(p) for p in lattice.parameters))
+    return (*wavevector_symbols(), *(parameter_symbol(p) for p in lattice.parameters))
 
 
 def _fill(entries, shape, m, dtype):
@@ -68,7 +67,7 @@ class LambdifiedMatrix:
         The generated numpy function ``func(qx, qy, *params) -> list of entries``.
     """
 
-    matrix: sp.Matrix = field(repr=False)
+    matrix: sympy.Matrix = field(repr=False)
     args: tuple
     names: tuple
     func: object = field(repr=False, compare=False)
@@ -83,6 +82,8 @@ class LambdifiedMatrix:
 
 
 def _lambdify(lattice, M, dtype=complex):
+    import sympy as sp
+
     func = sp.lambdify(_args(lattice), list(M), modules="numpy", cse=True)
     return LambdifiedMatrix(sp.ImmutableMatrix(M), _args(lattice), tuple(lattice.parameters), func, dtype)
 
