@@ -163,16 +163,76 @@ def discriminant_values(lattice: Lattice, q, **params):
     """Stable discriminant of D at wavevectors ``q`` (..., 2) and parameter values.
 
     Returns a complex ``xarray.DataArray`` over the broadcast shape (dims ``q`` or
-    ``q1, q2, …`` as in :func:`oddbands.spectrum`): the whole discriminant ``Π(λi - λj)²``.
+    ``q1, q2, …`` as in :func:`oddbands.spectrum`): the whole discriminant ``Π(λi - λj)²``,
+    the coalescing pair's factor stably (absolute error O(ε‖D‖²) even at an EP; see
+    :func:`pair_discriminants`).
     """
     f = numeric_dynamical_matrix(lattice)
     D = f(as_wavevectors(q), **params)
     if lattice.dim == 2:
         d = _disc2(D)
     else:
-        flat = D.reshape(-1, lattice.dim, lattice.dim)
-        d = np.array([pair_discriminant(M)["full"] for M in flat]).reshape(D.shape[:-2])
+        d = pair_discriminants(D.reshape(-1, lattice.dim, lattice.dim)).reshape(D.shape[:-2])
     return xr.DataArray(d, dims=_dims(d.ndim), name="discriminant")
+
+
+def pair_discriminants(D):
+    r"""The whole stable discriminant of matrices D (N, m, m), batched: what
+    :func:`pair_discriminant`'s ``full`` is per matrix, in a few batched LAPACK calls.
+
+    Per matrix: eigenvalues (one batched ``eigvals``, the same LAPACK call per matrix as
+    :func:`pair_discriminant`), the closest pair (i, j) chosen as there, and its factor as
+    the 2x2 discriminant of the compression :math:`B = Q_2^\dagger D Q_2` onto the pair's
+    invariant subspace. Here that subspace is the range of
+    :math:`M = \prod_{k\ne i,j}(D - \lambda_k)` (which annihilates the other eigenvectors
+    and maps the pair's subspace onto itself), :math:`Q_2` its two leading left singular
+    vectors (a batched SVD) instead of ordered Schur vectors. The others' eigenvalues are
+    well conditioned (separated), so M's range is the subspace to O(ε) relative to its gap
+    :math:`\sigma_2(M)/\sigma_3(M)`, B is D's compression to O(ε‖D‖) and the factor has
+    the same O(ε‖D‖²) absolute error as the Schur route. Matrices whose pair is not
+    separated from the rest (the per-matrix route's own test) or whose M shows no clear rank
+    2 (:math:`\sigma_3 > 10^{-6}\sigma_2`) go through :func:`pair_discriminant` itself.
+    The other factors multiply in the per-matrix order.
+
+    Parameters
+    ----------
+    D : numpy.ndarray, shape (N, m, m), m >= 2
+
+    Returns
+    -------
+    numpy.ndarray, complex, shape (N,)
+    """
+    D = np.asarray(D)
+    n, m = len(D), D.shape[-1]
+    if m == 2:
+        return _disc2(D).astype(complex)
+    lam = np.linalg.eigvals(D).astype(complex)
+    gaps = np.abs(lam[:, :, None] - lam[:, None, :]) + np.diag(np.full(m, np.inf))
+    i, j = np.unravel_index(np.argmin(gaps.reshape(n, -1), axis=-1), (m, m))
+    rows = np.arange(n)
+    li, lj = lam[rows, i], lam[rows, j]
+    k = np.arange(m)
+    rest = np.sort(np.where((k == i[:, None]) | (k == j[:, None]), m, k), axis=-1)[:, :m - 2]
+    others = np.take_along_axis(lam, rest, -1)
+    centre, half = 0.5 * (li + lj), 0.5 * np.abs(li - lj)
+    with np.errstate(invalid="ignore"):
+        ok = half + 0.5 * (np.abs(others - centre[:, None]).min(-1) - half) > half
+    M = np.broadcast_to(np.eye(m, dtype=complex), D.shape).copy()
+    for c in range(m - 2):  # Π (D - λ_k), k over the others
+        M = M @ (D - others[:, c, None, None] * np.eye(m))
+    Dc = D.astype(complex)
+    with np.errstate(invalid="ignore", over="ignore"):
+        U, s, _ = np.linalg.svd(np.where(ok[:, None, None], M, np.eye(m)))
+    ok &= s[:, 2] <= 1e-6 * s[:, 1]
+    Q2 = U[:, :, :2]
+    full = _disc2(np.conj(np.swapaxes(Q2, -1, -2)) @ Dc @ Q2)
+    for a in range(m):
+        for b in range(a + 1, m):
+            pair = ((i == a) & (j == b)) | ((i == b) & (j == a))
+            full = np.where(pair, full, full * (lam[:, a] - lam[:, b]) ** 2)
+    for r in np.flatnonzero(~ok):  # not separated or no clear rank 2: the per-matrix route
+        full[r] = pair_discriminant(D[r])["full"]
+    return full
 
 
 def _dims(ndim):
