@@ -19,6 +19,14 @@ from ._common import Setup, attrs, coords, setup
 
 __all__ = ["static_response", "static_of", "fit_strain", "uniaxial_load", "rigid_modes"]
 
+#: How the free block D_FF is factorised: minimum degree on A + A^T with pivots kept on the
+#: diagonal where |a_jj| >= 0.1 max|a_ij| (the reasoning of ``stability.SPLU_OPTIONS``; not
+#: imported from there, which imports this module). D's pattern is symmetric up to entries
+#: that cancel to exact zeros. On the Fig. 2 60 x 30 sample (14397 free dofs) the LU holds
+#: 2.4-2.8 M entries against 3.3-3.5 M for the default COLAMD with partial pivoting,
+#: factorises in 0.23-0.35 s against 0.49-0.63 s (k1^o = 0, 3, 5.5), the residual no larger.
+SPLU_OPTIONS = dict(permc_spec="MMD_AT_PLUS_A", diag_pivot_thresh=0.1, options=dict(SymmetricMode=True))
+
 
 def rigid_modes(sample):
     """Columns: translations, and the rotation if no direction is periodic; (2N, 2 or 3)."""
@@ -112,11 +120,12 @@ def _pinned(sample, st, R):
     return pinned, np.setdiff1d(np.arange(sample.dim), pinned)
 
 
-def _solve_static(D, f, R, pinned, keep):
-    """(u, c, residual vector) of D u + R c = f, R^T u = 0, by one sparse LU of the free block."""
+def _solve_static(D, f, R, pinned, keep, splu_options=SPLU_OPTIONS):
+    """(u, c, residual vector) of D u + R c = f, R^T u = 0, by one sparse LU of the free block
+    (``splu_options``: scipy's ``splu`` keywords; ``{}`` is scipy's default, the reference)."""
     A = D[keep][:, keep].tocsc()
     try:
-        lu = spla.splu(A)
+        lu = spla.splu(A, **splu_options)
         X = lu.solve(np.column_stack([f[keep], R[keep]]))
     except RuntimeError as exc:
         raise SampleError(f"the static problem is singular ({exc}): the sample has zero modes beyond "
