@@ -81,3 +81,19 @@ def test_an_unseparated_pair_goes_through_the_per_matrix_route(monkeypatch):
     monkeypatch.setattr(poly, "pair_discriminant", lambda M: calls.append(M) or pair_discriminant(M))
     assert np.array_equal(pair_discriminants(D), expected)
     assert len(calls) == 1 and np.array_equal(calls[0], J)
+
+
+def test_the_sorted_schur_is_scipys_bitwise():
+    from scipy import linalg
+
+    from oddbands.exceptional.polynomial import _sorted_schur
+
+    rng = np.random.default_rng(5)
+    D = numeric_dynamical_matrix(LAT)(_points(), **GENERIC_PARAMS)
+    mats = list(D) + [rng.normal(size=(m, m)) + 1j * rng.normal(size=(m, m)) for m in (3, 4, 6)]
+    for a in mats:
+        c = np.linalg.eigvals(a)[0]
+        sel = lambda z: abs(z - c) <= 0.5  # noqa: E731
+        T, Z, sdim = linalg.schur(a.astype(complex), output="complex", sort=sel)
+        t, z, s = _sorted_schur(a.astype(complex), sel)
+        assert s == sdim and np.array_equal(t, T) and np.array_equal(z, Z)

@@ -293,7 +293,6 @@ def compiled_matrices(lattice, q, params):
 def _pair_block(M, lam, i, j):
     """2x2 compression of M onto the invariant subspace of its eigenvalues i, j (ordered
     Schur), or None where that pair is not separated from the rest."""
-    from scipy import linalg  # here, not at import: scipy.linalg costs ~0.4 s to load
     m = len(lam)
     if m == 2:
         return np.asarray(M, complex)
@@ -303,8 +302,33 @@ def _pair_block(M, lam, i, j):
     radius = half + 0.5 * (min(others) - half)
     if not radius > half:  # not separated from the rest (a NaN too)
         return None
-    _, Z, sdim = linalg.schur(np.asarray(M, complex), output="complex", sort=lambda z: abs(z - centre) <= radius)
+    _, Z, sdim = _sorted_schur(np.asarray(M, complex), lambda z: abs(z - centre) <= radius)
     if sdim != 2:
         return None
     Q2 = Z[:, :2]
     return Q2.conj().T @ M @ Q2
+
+
+def _sorted_schur(a, select):
+    """``scipy.linalg.schur(a, output="complex", sort=select)`` for a complex square array:
+    the same LAPACK ``zgees`` call with the same workspace (its size queried once per order
+    and kept), without the wrapper's per-call checks and second (workspace) ``zgees`` call,
+    which were half of the cost on 4x4 (the 2-D EP search calls this thousands of times)."""
+    from scipy import linalg  # here, not at import: scipy.linalg costs ~0.4 s to load
+
+    n = a.shape[0]
+    gees, = linalg.get_lapack_funcs(("gees",), (a,))
+    key = (gees.typecode, n)
+    if key not in _GEES_LWORK:
+        _GEES_LWORK[key] = gees(lambda x: None, a, lwork=-1)[-2][0].real.astype(np.int_)
+    t, sdim, _, z, _, info = gees(select, a, lwork=_GEES_LWORK[key], overwrite_a=False, sort_t=1)
+    if info == n + 1:
+        raise linalg.LinAlgError("Eigenvalues could not be separated for reordering.")
+    if info == n + 2:
+        raise linalg.LinAlgError("Leading eigenvalues do not satisfy sort condition.")
+    if info != 0:
+        raise linalg.LinAlgError(f"Schur form not found (zgees info {info}).")
+    return t, z, sdim
+
+
+_GEES_LWORK: dict = {}
