@@ -362,8 +362,12 @@ def ep_generic(out: Path, *, fast=False):
                         coords={"t": ("q", t), "xy": ["x", "y"]})
     ds = spectrum(lat, line, **p)
     fig, (ax0, ax1) = plt.subplots(1, 2, figsize=(9, 3.8))
-    ax0.scatter(grid.values[..., 0].ravel(), grid.values[..., 1].ravel(), c=np.angle(disc.values).ravel(),
-                cmap="twilight", s=2, rasterized=True)
+    # one cell per grid point, not 25600 scatter markers (~3-5x the drawing time); the grid
+    # wraps at the zone edge, so its rows and columns are put in order first (the rectangular
+    # cell's reciprocal vectors lie along x and y: axis 0 is qx, axis 1 is qy)
+    i, j = np.argsort(grid.values[:, 0, 0]), np.argsort(grid.values[0, :, 1])
+    gq, phase = grid.values[i][:, j], np.angle(disc.values)[i][:, j]
+    ax0.pcolormesh(gq[..., 0], gq[..., 1], phase, cmap="twilight", shading="nearest", rasterized=True)
     for c, marker in ((1, "^"), (-1, "v"), (0, "o")):
         sel = eps.charge.values == c
         ax0.scatter(eps.qx.values[sel], eps.qy.values[sel], marker=marker, s=60, facecolor="white",
