@@ -97,3 +97,24 @@ def test_the_sorted_schur_is_scipys_bitwise():
         T, Z, sdim = linalg.schur(a.astype(complex), output="complex", sort=sel)
         t, z, s = _sorted_schur(a.astype(complex), sel)
         assert s == sdim and np.array_equal(t, T) and np.array_equal(z, Z)
+
+
+def test_one_point_matrices_are_the_array_routes_bitwise():
+    # compiled_matrices at one q (numpy scalars) against the same compiled entries on 0-d
+    # and length-1 arrays, the route it short-cuts
+    from oddbands import library
+    from oddbands.exceptional.polynomial import compiled_matrices
+
+    rng = np.random.default_rng(9)
+    cases = [(LAT, GENERIC_PARAMS), (library.honeycomb(), dict(k1=9.6, k2=0.4, ko1=2.0, ko2=-1 / 3)),
+             (library.triangular(), dict(k=1.0, ko=0.4))]
+    for lat, params in cases:
+        raw, m = numeric_dynamical_matrix(lat)._func, lat.dim
+        for q in rng.uniform(-4, 4, (200, 2)) * rng.choice([1e-8, 1.0, 1e3], (200, 1)):
+            one = compiled_matrices(lat, q, params)
+            zero_d = raw(np.asarray(q[0]), np.asarray(q[1]), *(np.asarray(params[p]) for p in lat.parameters))
+            ref = np.empty((m, m), complex)
+            for k, e in enumerate(zero_d):
+                ref[k // m, k % m] = e
+            assert one.shape == (m, m) and np.array_equal(one, ref)
+            assert np.array_equal(one, compiled_matrices(lat, q[None], params)[0])

@@ -280,6 +280,13 @@ def compiled_matrices(lattice, q, params):
     if raw is not None:
         q = np.asarray(q, float)
         values = [np.asarray(params[p], float) for p in lattice.parameters]
+        if q.shape == (2,) and all(v.ndim == 0 for v in values):
+            # one point (the Newton steps and certificates of the 2-D search: thousands of
+            # calls): the entries from numpy scalars, not 0-d arrays (190 -> 120 µs for
+            # the generic 4x4), the same scalar ufunc loops (bitwise the 0-d route; tested)
+            entries = raw(float(q[0]), float(q[1]), *(float(v) for v in values))
+            if isinstance(entries, (list, tuple)) and len(entries) == m * m:
+                return np.array(entries, dtype=complex).reshape(m, m)
         entries = raw(q[..., 0], q[..., 1], *values)
         if isinstance(entries, (list, tuple)) and len(entries) == m * m:
             shape = np.broadcast_shapes(q.shape[:-1], *(np.shape(v) for v in values))
