@@ -325,10 +325,7 @@ def _sorted_schur(a, select):
 
     n = a.shape[0]
     gees, = linalg.get_lapack_funcs(("gees",), (a,))
-    key = (gees.typecode, n)
-    if key not in _GEES_LWORK:
-        _GEES_LWORK[key] = gees(lambda x: None, a, lwork=-1)[-2][0].real.astype(np.int_)
-    t, sdim, _, z, _, info = gees(select, a, lwork=_GEES_LWORK[key], overwrite_a=False, sort_t=1)
+    t, sdim, _, z, _, info = gees(select, a, lwork=_gees_lwork(a.dtype.char, n), overwrite_a=False, sort_t=1)
     if info == n + 1:
         raise linalg.LinAlgError("Eigenvalues could not be separated for reordering.")
     if info == n + 2:
@@ -338,4 +335,10 @@ def _sorted_schur(a, select):
     return t, z, sdim
 
 
-_GEES_LWORK: dict = {}
+@cached(maxsize=16)
+def _gees_lwork(typecode, n):
+    """zgees's optimal workspace for order n (LAPACK's query; it depends on n only)."""
+    from scipy import linalg
+
+    gees, = linalg.get_lapack_funcs(("gees",), (np.zeros((n, n), typecode),))
+    return int(gees(lambda x: None, np.zeros((n, n), typecode), lwork=-1)[-2][0].real)
