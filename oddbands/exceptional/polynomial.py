@@ -163,16 +163,76 @@ def discriminant_values(lattice: Lattice, q, **params):
     """Stable discriminant of D at wavevectors ``q`` (..., 2) and parameter values.
 
     Returns a complex ``xarray.DataArray`` over the broadcast shape (dims ``q`` or
-    ``q1, q2, …`` as in :func:`oddbands.spectrum`): the whole discriminant ``Π(λi - λj)²``.
+    ``q1, q2, …`` as in :func:`oddbands.spectrum`): the whole discriminant ``Π(λi - λj)²``,
+    the coalescing pair's factor stably (absolute error O(ε‖D‖²) even at an EP; see
+    :func:`pair_discriminants`).
     """
     f = numeric_dynamical_matrix(lattice)
     D = f(as_wavevectors(q), **params)
     if lattice.dim == 2:
         d = _disc2(D)
     else:
-        flat = D.reshape(-1, lattice.dim, lattice.dim)
-        d = np.array([pair_discriminant(M)["full"] for M in flat]).reshape(D.shape[:-2])
+        d = pair_discriminants(D.reshape(-1, lattice.dim, lattice.dim)).reshape(D.shape[:-2])
     return xr.DataArray(d, dims=_dims(d.ndim), name="discriminant")
+
+
+def pair_discriminants(D):
+    r"""The whole stable discriminant of matrices D (N, m, m), batched: what
+    :func:`pair_discriminant`'s ``full`` is per matrix, in a few batched LAPACK calls.
+
+    Per matrix: eigenvalues (one batched ``eigvals``, the same LAPACK call per matrix as
+    :func:`pair_discriminant`), the closest pair (i, j) chosen as there, and its factor as
+    the 2x2 discriminant of the compression :math:`B = Q_2^\dagger D Q_2` onto the pair's
+    invariant subspace. Here that subspace is the range of
+    :math:`M = \prod_{k\ne i,j}(D - \lambda_k)` (which annihilates the other eigenvectors
+    and maps the pair's subspace onto itself), :math:`Q_2` its two leading left singular
+    vectors (a batched SVD) instead of ordered Schur vectors. The others' eigenvalues are
+    well conditioned (separated), so M's range is the subspace to O(ε) relative to its gap
+    :math:`\sigma_2(M)/\sigma_3(M)`, B is D's compression to O(ε‖D‖) and the factor has
+    the same O(ε‖D‖²) absolute error as the Schur route. Matrices whose pair is not
+    separated from the rest (the per-matrix route's own test) or whose M shows no clear rank
+    2 (:math:`\sigma_3 > 10^{-6}\sigma_2`) go through :func:`pair_discriminant` itself.
+    The other factors multiply in the per-matrix order.
+
+    Parameters
+    ----------
+    D : numpy.ndarray, shape (N, m, m), m >= 2
+
+    Returns
+    -------
+    numpy.ndarray, complex, shape (N,)
+    """
+    D = np.asarray(D)
+    n, m = len(D), D.shape[-1]
+    if m == 2:
+        return _disc2(D).astype(complex)
+    lam = np.linalg.eigvals(D).astype(complex)
+    gaps = np.abs(lam[:, :, None] - lam[:, None, :]) + np.diag(np.full(m, np.inf))
+    i, j = np.unravel_index(np.argmin(gaps.reshape(n, -1), axis=-1), (m, m))
+    rows = np.arange(n)
+    li, lj = lam[rows, i], lam[rows, j]
+    k = np.arange(m)
+    rest = np.sort(np.where((k == i[:, None]) | (k == j[:, None]), m, k), axis=-1)[:, :m - 2]
+    others = np.take_along_axis(lam, rest, -1)
+    centre, half = 0.5 * (li + lj), 0.5 * np.abs(li - lj)
+    with np.errstate(invalid="ignore"):
+        ok = half + 0.5 * (np.abs(others - centre[:, None]).min(-1) - half) > half
+    M = np.broadcast_to(np.eye(m, dtype=complex), D.shape).copy()
+    for c in range(m - 2):  # Π (D - λ_k), k over the others
+        M = M @ (D - others[:, c, None, None] * np.eye(m))
+    Dc = D.astype(complex)
+    with np.errstate(invalid="ignore", over="ignore"):
+        U, s, _ = np.linalg.svd(np.where(ok[:, None, None], M, np.eye(m)))
+    ok &= s[:, 2] <= 1e-6 * s[:, 1]
+    Q2 = U[:, :, :2]
+    full = _disc2(np.conj(np.swapaxes(Q2, -1, -2)) @ Dc @ Q2)
+    for a in range(m):
+        for b in range(a + 1, m):
+            pair = ((i == a) & (j == b)) | ((i == b) & (j == a))
+            full = np.where(pair, full, full * (lam[:, a] - lam[:, b]) ** 2)
+    for r in np.flatnonzero(~ok):  # not separated or no clear rank 2: the per-matrix route
+        full[r] = pair_discriminant(D[r])["full"]
+    return full
 
 
 def _dims(ndim):
@@ -220,6 +280,13 @@ def compiled_matrices(lattice, q, params):
     if raw is not None:
         q = np.asarray(q, float)
         values = [np.asarray(params[p], float) for p in lattice.parameters]
+        if q.shape == (2,) and all(v.ndim == 0 for v in values):
+            # one point (the Newton steps and certificates of the 2-D search: thousands of
+            # calls): the entries from numpy scalars, not 0-d arrays (190 -> 120 µs for
+            # the generic 4x4), the same scalar ufunc loops (bitwise the 0-d route; tested)
+            entries = raw(float(q[0]), float(q[1]), *(float(v) for v in values))
+            if isinstance(entries, (list, tuple)) and len(entries) == m * m:
+                return np.array(entries, dtype=complex).reshape(m, m)
         entries = raw(q[..., 0], q[..., 1], *values)
         if isinstance(entries, (list, tuple)) and len(entries) == m * m:
             shape = np.broadcast_shapes(q.shape[:-1], *(np.shape(v) for v in values))
@@ -233,7 +300,6 @@ def compiled_matrices(lattice, q, params):
 def _pair_block(M, lam, i, j):
     """2x2 compression of M onto the invariant subspace of its eigenvalues i, j (ordered
     Schur), or None where that pair is not separated from the rest."""
-    from scipy import linalg  # here, not at import: scipy.linalg costs ~0.4 s to load
     m = len(lam)
     if m == 2:
         return np.asarray(M, complex)
@@ -243,8 +309,36 @@ def _pair_block(M, lam, i, j):
     radius = half + 0.5 * (min(others) - half)
     if not radius > half:  # not separated from the rest (a NaN too)
         return None
-    _, Z, sdim = linalg.schur(np.asarray(M, complex), output="complex", sort=lambda z: abs(z - centre) <= radius)
+    _, Z, sdim = _sorted_schur(np.asarray(M, complex), lambda z: abs(z - centre) <= radius)
     if sdim != 2:
         return None
     Q2 = Z[:, :2]
     return Q2.conj().T @ M @ Q2
+
+
+def _sorted_schur(a, select):
+    """``scipy.linalg.schur(a, output="complex", sort=select)`` for a complex square array:
+    the same LAPACK ``zgees`` call with the same workspace (its size queried once per order
+    and kept), without the wrapper's per-call checks and second (workspace) ``zgees`` call,
+    which were half of the cost on 4x4 (the 2-D EP search calls this thousands of times)."""
+    from scipy import linalg  # here, not at import: scipy.linalg costs ~0.4 s to load
+
+    n = a.shape[0]
+    gees, = linalg.get_lapack_funcs(("gees",), (a,))
+    t, sdim, _, z, _, info = gees(select, a, lwork=_gees_lwork(a.dtype.char, n), overwrite_a=False, sort_t=1)
+    if info == n + 1:
+        raise linalg.LinAlgError("Eigenvalues could not be separated for reordering.")
+    if info == n + 2:
+        raise linalg.LinAlgError("Leading eigenvalues do not satisfy sort condition.")
+    if info != 0:
+        raise linalg.LinAlgError(f"Schur form not found (zgees info {info}).")
+    return t, z, sdim
+
+
+@cached(maxsize=16)
+def _gees_lwork(typecode, n):
+    """zgees's optimal workspace for order n (LAPACK's query; it depends on n only)."""
+    from scipy import linalg
+
+    gees, = linalg.get_lapack_funcs(("gees",), (np.zeros((n, n), typecode),))
+    return int(gees(lambda x: None, np.zeros((n, n), typecode), lwork=-1)[-2][0].real)
