@@ -368,6 +368,12 @@ def ep_generic(out: Path, *, fast=False):
     i, j = np.argsort(grid.values[:, 0, 0]), np.argsort(grid.values[0, :, 1])
     gq, phase = grid.values[i][:, j], np.angle(disc.values)[i][:, j]
     ax0.pcolormesh(gq[..., 0], gq[..., 1], phase, cmap="twilight", shading="nearest", rasterized=True)
+    # a mesh pins the axes to its edges: pad them so the labels of EPs near the zone edge
+    # stay inside the panel, clear of the tick labels
+    lo, hi = gq.reshape(-1, 2).min(axis=0), gq.reshape(-1, 2).max(axis=0)
+    pad = 0.1 * (hi - lo)
+    ax0.set_xlim(lo[0] - pad[0], hi[0] + pad[0])
+    ax0.set_ylim(lo[1] - pad[1], hi[1] + pad[1])
     for c, marker in ((1, "^"), (-1, "v"), (0, "o")):
         sel = eps.charge.values == c
         ax0.scatter(eps.qx.values[sel], eps.qy.values[sel], marker=marker, s=60, facecolor="white",
