@@ -75,10 +75,11 @@ import numpy as np
 from . import conventions
 from .bz import fold
 from .lattice import Lattice
-from ._cache import cached
+from ._cache import cached, cached_by_identity
 from .evaluator.bloch import compiled_matrix, evaluator
 
-__all__ = ["SLOW_RTOL", "bond_arrays", "backward_error", "refine_slow", "error_bound", "condition_2x2", "slow_matrix"]
+__all__ = ["SLOW_RTOL", "bond_arrays", "backward_error", "refine_slow", "error_bound", "refine_and_bound",
+           "condition_2x2", "slow_matrix"]
 
 #: Slow eigenvalues near Γ are refined (and bounded by the slow subspace) when the z
 #: smallest |λ| are all below this fraction of the largest.
@@ -92,7 +93,7 @@ KAPPA_CHEAP = 100.0
 CHUNK = 1 << 14
 
 
-@cached(maxsize=128)
+@cached_by_identity(maxsize=128)
 def bond_arrays(lattice: Lattice):
     """Per-bond float data: tail and head indices, unit vectors, rest vectors, names."""
     tails = np.array([lattice.site_index(b.tail) for b in lattice.bonds])
@@ -101,11 +102,19 @@ def bond_arrays(lattice: Lattice):
     return tails, heads, d, tuple(b.k for b in lattice.bonds), tuple(b.ko for b in lattice.bonds)
 
 
+def _rows(v, N):
+    """Parameter ``v`` as a float array (N,): as it is when it already is one (the flagged-point
+    routes pass such arrays; np.broadcast_to costs ~5 µs a call)."""
+    if type(v) is np.ndarray and v.shape == (N,) and v.dtype == np.float64:
+        return v
+    return np.broadcast_to(np.asarray(v, float), (N,))
+
+
 def _stiffness(lattice, params, N):
     """K_b for every bond at N parameter points: (N, nb, 2, 2)."""
     tails, heads, d, ks, kos = bond_arrays(lattice)
-    k = np.stack([np.broadcast_to(np.asarray(params[n], float), (N,)) for n in ks], axis=-1)
-    ko = np.stack([np.broadcast_to(np.asarray(params[n], float), (N,)) for n in kos], axis=-1)
+    k = np.stack([_rows(params[n], N) for n in ks], axis=-1)
+    ko = np.stack([_rows(params[n], N) for n in kos], axis=-1)
     return conventions.bond_stiffness(np.broadcast_to(d, (N,) + d.shape), k, ko), k, ko
 
 
@@ -114,8 +123,8 @@ def backward_error(lattice: Lattice, q, params):
     q = np.asarray(q, float).reshape(-1, 2)
     N = q.shape[0]
     tails, heads, d, ks, kos = bond_arrays(lattice)
-    k = np.stack([np.broadcast_to(np.asarray(params[n], float), (N,)) for n in ks], axis=-1)
-    ko = np.stack([np.broadcast_to(np.asarray(params[n], float), (N,)) for n in kos], axis=-1)
+    k = np.stack([_rows(params[n], N) for n in ks], axis=-1)
+    ko = np.stack([_rows(params[n], N) for n in kos], axis=-1)
     w = np.where(tails == heads, 4 * np.sin(0.5 * (q @ d.T)) ** 2, 2.0)
     return 4 * lattice.dim * _EPS * np.sum(np.hypot(k, ko) * w, axis=-1)
 
@@ -212,8 +221,7 @@ def _plain_bound(lattice, q, params, lam):
         Dh = D[hard]
         if evaluator(lattice).path == "real form":
             # the real form is a unitary similarity (same κ), and real eig is cheaper
-            Dh = evaluator(lattice).real_matrices(q[hard], {n: np.broadcast_to(np.asarray(v, float), (len(q),))[hard]
-                                                       for n, v in params.items()})
+            Dh = evaluator(lattice).real_matrices(q[hard], {n: _rows(v, len(q))[hard] for n, v in params.items()})
         out[hard] = _general_bound(Dh, lam[hard], eta[hard])
     return out
 
@@ -312,7 +320,7 @@ def _schur(T, C, R, O, mu):
 def _groups(lattice, params, N):
     """Indices of points sharing a parameter row, and that row's slow basis."""
     names = lattice.parameters
-    P = np.stack([np.broadcast_to(np.asarray(params[n], float), (N,)) for n in names], axis=-1)
+    P = np.stack([_rows(params[n], N) for n in names], axis=-1)
     if N == 0 or np.all(P == P[0]):  # the common case: one set of constants (no sort needed)
         return [(np.arange(N), _kernel(lattice, tuple(float(x) for x in P[0])) if N else None)]
     rows, inverse = np.unique(P, axis=0, return_inverse=True)
@@ -321,20 +329,35 @@ def _groups(lattice, params, N):
     return [(np.flatnonzero(inverse == u), bases[u]) for u in range(len(rows))]
 
 
-def _slow_points(lattice, q, params, lam):
+def _slow_points(lattice, q, params, lam, groups=None, blocks=None):
     """Per parameter group with a usable kernel: the rows whose z smallest |λ| are slow, their
-    band indices (rows, z), the basis, the folded q and the slow-subspace blocks there."""
+    band indices (rows, z), the basis, the folded q and the slow-subspace blocks there.
+
+    ``groups`` (from :func:`_groups`) and ``blocks`` (a dict, filled here: group number ->
+    rows, folded q, blocks) let two passes over the same points (refinement, then the bound)
+    share one set of blocks; each point's blocks depend on that point only, so taking them
+    from a larger batch gives the same numbers bit for bit.
+    """
     N = q.shape[0]
-    for pts, basis in _groups(lattice, params, N):
-        if basis is None:
+    for u, (pts, basis) in enumerate(_groups(lattice, params, N) if groups is None else groups):
+        if basis is None or not len(pts):
             continue
         sel, idx = _slow_selection(lam[pts], basis[0])
         if not sel.any():
             continue
         rows = pts[sel]
-        sub = {n: np.broadcast_to(np.asarray(v, float), (N,))[rows] for n, v in params.items()}
+        have = None if blocks is None else blocks.get(u)
+        if have is not None:
+            pos = np.searchsorted(have[0], rows)
+            if np.all(pos < len(have[0])) and np.array_equal(have[0][np.minimum(pos, len(have[0]) - 1)], rows):
+                yield rows, idx[sel], basis, have[1][pos], tuple(b[pos] for b in have[2])
+                continue
+        sub = {n: _rows(v, N)[rows] for n, v in params.items()}
         qf = fold(lattice, q[rows])  # slow near every G, but the site-gauge blocks need q ≈ 0
-        yield rows, idx[sel], basis, qf, _slow_blocks(lattice, qf, sub, basis)
+        blk = _slow_blocks(lattice, qf, sub, basis)
+        if blocks is not None and have is None:
+            blocks[u] = (rows, qf, blk)
+        yield rows, idx[sel], basis, qf, blk
 
 
 def _slow_selection(lam, z):
@@ -350,7 +373,7 @@ def _slow_selection(lam, z):
     return sel, idx
 
 
-def refine_slow(lattice: Lattice, q, params, lam, V, gauge):
+def refine_slow(lattice: Lattice, q, params, lam, V, gauge, *, groups=None, blocks=None):
     r"""Recompute the z slow eigenpairs near Γ from the stable slow-subspace blocks.
 
     Parameters
@@ -358,6 +381,8 @@ def refine_slow(lattice: Lattice, q, params, lam, V, gauge):
     q : numpy.ndarray (N, 2); params : {name: array broadcastable to (N,)}
     lam : numpy.ndarray (N, m), modified in place; V : (N, m, m) or None, in place.
     gauge : {"cell", "site"}
+    groups, blocks : optional
+        Shared with a later :func:`error_bound` on the same points (:func:`_slow_points`).
 
     Returns
     -------
@@ -368,25 +393,8 @@ def refine_slow(lattice: Lattice, q, params, lam, V, gauge):
     refined = np.zeros(N, dtype=bool)
     if N == 0:
         return refined
-    for rows, idx, basis, qf, (T, C, R, O, _, _) in _slow_points(lattice, q, params, lam):
-        z = basis[0]
-        mu = np.linalg.eigvals(_schur(T, C, R, O, np.zeros(len(rows), complex)))
-        ok = np.ones(len(rows), dtype=bool)
-        for b in range(z):
-            m_ = mu[:, b].copy()
-            done = np.zeros(len(rows), dtype=bool)
-            for _ in range(60):
-                # a converged point stops iterating: its value must not depend on how long the
-                # other points of the call take (results are bitwise independent of the batch)
-                act = np.flatnonzero(~done)
-                if not act.size:
-                    break
-                ev = np.linalg.eigvals(_schur(T[act], C[act], R[act], O[act], m_[act]))
-                new = np.take_along_axis(ev, np.argmin(np.abs(ev - m_[act, None]), axis=-1)[:, None], -1)[:, 0]
-                done[act] = np.abs(new - m_[act]) <= 4 * _EPS * np.abs(new)
-                m_[act] = new
-            ok &= done
-            mu[:, b] = m_
+    for rows, idx, basis, qf, (T, C, R, O, _, _) in _slow_points(lattice, q, params, lam, groups, blocks):
+        mu, ok = _fixed_points(T, C, R, O, basis[0])
         good = rows[ok]
         lam[good[:, None], idx[ok]] = mu[ok]
         if V is not None:
@@ -394,6 +402,30 @@ def refine_slow(lattice: Lattice, q, params, lam, V, gauge):
                           gauge)
         refined[good] = True
     return refined
+
+
+def _fixed_points(T, C, R, O, z):
+    """The z slow eigenvalues μ (n, z) as fixed points μ ∈ spec S(μ), from μ ∈ spec S(0), and
+    whether every branch of a point converged (n,)."""
+    n = T.shape[0]
+    mu = np.linalg.eigvals(_schur(T, C, R, O, np.zeros(n, complex)))
+    ok = np.ones(n, dtype=bool)
+    for b in range(z):
+        m_ = mu[:, b].copy()
+        done = np.zeros(n, dtype=bool)
+        for _ in range(60):
+            # a converged point stops iterating: its value must not depend on how long the
+            # other points of the call take (results are bitwise independent of the batch)
+            act = np.flatnonzero(~done)
+            if not act.size:
+                break
+            ev = np.linalg.eigvals(_schur(T[act], C[act], R[act], O[act], m_[act]))
+            new = np.take_along_axis(ev, np.argmin(np.abs(ev - m_[act, None]), axis=-1)[:, None], -1)[:, 0]
+            done[act] = np.abs(new - m_[act]) <= 4 * _EPS * np.abs(new)
+            m_[act] = new
+        ok &= done
+        mu[:, b] = m_
+    return mu, ok
 
 
 def _slow_vectors(lattice, q, qf, T, C, R, O, mu, basis, V, rows, idx, gauge):
@@ -420,11 +452,10 @@ def _slow_vectors(lattice, q, qf, T, C, R, O, mu, basis, V, rows, idx, gauge):
         V[rows, :, idx[:, b]] = v
 
 
-def _slow_bound(lattice, q, params, lam):
+def _slow_bound(lattice, q, params, lam, groups=None, blocks=None):
     """Slow-subspace bound of the z smallest |λ| at each point (others inf): (N, m)."""
-    N = q.shape[0]
     out = np.full(lam.shape, np.inf)
-    for rows, idx, basis, _, (T, C, R, O, mag_T, mag_s) in _slow_points(lattice, q, params, lam):
+    for rows, idx, basis, _, (T, C, R, O, mag_T, mag_s) in _slow_points(lattice, q, params, lam, groups, blocks):
         z = basis[0]
         nX = np.linalg.norm(basis[2], 2) * np.linalg.norm(basis[3], 2)
         cz = 4 * lattice.dim * _EPS * nX
@@ -487,9 +518,85 @@ def error_bound(lattice: Lattice, q, params, lam):
     out = np.empty(lam.shape)
     for start in range(0, N, CHUNK):
         sl = slice(start, start + CHUNK)
-        sub = {n: np.broadcast_to(np.asarray(v, float), (N,))[sl] for n, v in params.items()}
-        b = _plain_bound(lattice, q[sl], sub, lam[sl])
-        if lattice.n_sites > 1:
-            b = np.minimum(b, _slow_bound(lattice, q[sl], sub, lam[sl]))
-        out[sl] = b
+        sub = {n: _rows(v, N)[sl] for n, v in params.items()}
+        out[sl] = _bound(lattice, q[sl], sub, lam[sl])
+    return out
+
+
+def _bound(lattice, q, params, lam, groups=None, blocks=None):
+    b = _plain_bound(lattice, q, params, lam)
+    if lattice.n_sites > 1:
+        b = np.minimum(b, _slow_bound(lattice, q, params, lam, groups, blocks))
+    return b
+
+
+def refine_and_bound(lattice: Lattice, q, params, lam, refine, bound, finish):
+    r"""The near-Γ work on a few flagged points in one pass: :func:`refine_slow` on the
+    points ``refine``, then :func:`error_bound` on the points ``bound``, the slow-subspace
+    blocks (and the parameter groups and bases) computed once and shared by the two.
+
+    The numbers are those of the two calls made separately, bit for bit: each point's
+    blocks, fixed point and bound depend on that point only (tests/test_accuracy.py).
+
+    Parameters
+    ----------
+    q : numpy.ndarray (n, 2); params : {name: float array (n,) or scalar}
+    lam : numpy.ndarray, complex (n, m), band-sorted; modified in place
+    refine, bound : numpy.ndarray of bool (n,)
+    finish : callable
+        The band sort of refined rows (``spectra._finish``).
+
+    Returns
+    -------
+    numpy.ndarray, float (n, m)
+        The bound at the points ``bound`` (other rows unspecified).
+    """
+    n = q.shape[0]
+    out = np.empty(lam.shape)
+    for start in range(0, n, CHUNK):  # chunks bound the temporaries, as in error_bound
+        sl = slice(start, start + CHUNK)
+        qs, ls = q[sl], lam[sl]
+        ps = {k: _rows(v, n)[sl] for k, v in params.items()}
+        groups = _groups(lattice, ps, qs.shape[0]) if lattice.n_sites > 1 else None
+        blocks = {}
+        r = np.flatnonzero(refine[sl])
+        if r.size:
+            if lattice.n_sites > 1:  # one site: D(q) itself is stable, nothing to refine
+                # the blocks of every point either pass needs: refinement changes only points
+                # already slow, so the bound's slow points are among these
+                need = np.flatnonzero(refine[sl] | bound[sl])
+                for _ in _slow_points(lattice, qs, ps, ls, _restrict(groups, need), blocks):
+                    pass
+                raw = ls[r]
+                refine_slow(lattice, qs[r], {k: v[r] for k, v in ps.items()}, raw, None, None,
+                            groups=_local(groups, r), blocks=_local_blocks(blocks, r))
+            else:
+                raw = ls[r]
+            ls[r] = finish(raw)
+        b = np.flatnonzero(bound[sl])
+        if b.size:
+            pb = {k: v[b] for k, v in ps.items()}
+            if lattice.n_sites > 1:
+                out[start + b] = _bound(lattice, qs[b], pb, ls[b], _local(groups, b), _local_blocks(blocks, b))
+            else:
+                out[start + b] = _plain_bound(lattice, qs[b], pb, ls[b])
+    return out
+
+
+def _restrict(groups, sel):
+    """Parameter groups (:func:`_groups`) cut to the sorted points ``sel`` (same numbering)."""
+    return [(pts[np.isin(pts, sel)], basis) for pts, basis in groups]
+
+
+def _local(groups, sel):
+    """Parameter groups cut to the sorted points ``sel``, renumbered as positions in ``sel``."""
+    return [(np.searchsorted(sel, pts[np.isin(pts, sel)]), basis) for pts, basis in groups]
+
+
+def _local_blocks(blocks, sel):
+    """Shared blocks (:func:`_slow_points`) cut to the sorted points ``sel`` and renumbered."""
+    out = {}
+    for u, (rows, qf, blk) in blocks.items():
+        keep = np.isin(rows, sel)
+        out[u] = (np.searchsorted(sel, rows[keep]), qf[keep], tuple(x[keep] for x in blk))
     return out

@@ -406,16 +406,19 @@ def _fused_real(lattice, flat_q, flat_p, gauge, accurate_gamma, bound, gamma):
     redo = np.flatnonzero(flag & FAILED)
     if redo.size:
         lam[redo] = _finish(np.linalg.eigvals(ev.real_matrices(*sub(redo))).astype(complex))
+    refine = (flag & (SLOW | FAILED) != 0) if accurate_gamma else np.zeros(N, dtype=bool)
+    bounded = (flag & (HARD | FAILED | SLOW) != 0) if bound else np.zeros(N, dtype=bool)
+    rows = np.flatnonzero(refine | bounded)
+    if rows.size:
+        # refinement and bound on the flagged points only, sharing their slow-subspace blocks
+        part = lam[rows]
+        b = accuracy.refine_and_bound(lattice, *sub(rows), part, refine[rows], bounded[rows], _finish)
+        lam[rows] = part
+        if bound:
+            bnd[rows[bounded[rows]]] = b[bounded[rows]]
     slow = np.flatnonzero(flag & (SLOW | FAILED))
-    if accurate_gamma and slow.size:
-        raw = lam[slow]
-        _refine_acoustic(lattice, *sub(slow), raw, None, gauge)
-        lam[slow] = _finish(raw)
     if om is not None and slow.size:
         om[slow] = omega_into(lam[slow], gamma)
-    rows = np.flatnonzero(flag & (HARD | FAILED | SLOW)) if bound else ()
-    if len(rows):
-        bnd[rows] = accuracy.error_bound(lattice, *sub(rows), lam[rows])
     return lam, bnd, om
 
 

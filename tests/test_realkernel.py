@@ -133,6 +133,48 @@ def test_flagged_points_take_the_existing_bound_and_the_rest_smiths():
     np.testing.assert_array_equal(ds.eigenvalue.values[rest], lam[rest])
 
 
+def _two_pass_route(lat, q, p, accurate_gamma=True, bound=True):
+    """The flagged-point work as it was before the shared pass: refine_slow on the SLOW|FAILED
+    points, then error_bound on the HARD|FAILED|SLOW points, each building its own groups,
+    bases and slow blocks (the reference of accuracy.refine_and_bound)."""
+    from oddbands._realkernel import FAILED, HARD, SLOW
+
+    ev = evaluator(lat)
+    pf = {n: np.full(len(q), float(v)) for n, v in p.items()}
+    lam, bnd, _, flag = ev.eigenvalues_real(q, pf, bound=bound, slow_rtol=accuracy.SLOW_RTOL,
+                                            kappa_cheap=accuracy.KAPPA_CHEAP)
+    redo = np.flatnonzero(flag & FAILED)
+    if redo.size:
+        lam[redo] = spectra._finish(np.linalg.eigvals(ev.real_matrices(q[redo], {n: v[redo] for n, v in pf.items()})))
+    slow = np.flatnonzero(flag & (SLOW | FAILED))
+    if accurate_gamma and slow.size:
+        raw = lam[slow]
+        accuracy.refine_slow(lat, q[slow], {n: v[slow] for n, v in pf.items()}, raw, None, "cell")
+        lam[slow] = spectra._finish(raw)
+    rows = np.flatnonzero(flag & (HARD | FAILED | SLOW))
+    if bound and rows.size:
+        bnd[rows] = accuracy.error_bound(lat, q[rows], {n: v[rows] for n, v in pf.items()}, lam[rows])
+    return lam, bnd, flag
+
+
+@pytest.mark.parametrize("lat, p", [(HC, HC_P), (KAG, KAG_P)], ids=["honeycomb", "kagome"])
+@pytest.mark.parametrize("accurate_gamma", [True, False])
+def test_shared_slow_blocks_equal_the_two_pass_route_bit_for_bit(lat, p, accurate_gamma):
+    # each point's blocks, fixed point and bound depend on that point only, so computing the
+    # blocks once for refinement and bound must not change a single bit
+    rng = np.random.default_rng(43)
+    q = np.concatenate([hard_points(rng, n_random=40, n_gamma=30), [[0.0, 0.0]],
+                        ob.bz_path(lat, "GMKG", 100).values])
+    ds = ob.spectrum(lat, q, accurate_gamma=accurate_gamma, **p)
+    lam, bnd, flag = _two_pass_route(lat, q, p, accurate_gamma=accurate_gamma)
+    assert np.count_nonzero(flag & _realkernel.SLOW) >= 30 and np.count_nonzero(flag & _realkernel.HARD)
+    np.testing.assert_array_equal(ds.eigenvalue.values, lam)
+    np.testing.assert_array_equal(ds.error_bound.values, bnd)
+    np.testing.assert_array_equal(ds.omega.values, conventions.omega_into(lam, 1.0))
+    no_bound = ob.spectrum(lat, q, accurate_gamma=accurate_gamma, error_bound=False, **p)
+    np.testing.assert_array_equal(no_bound.eigenvalue.values, lam)
+
+
 def test_kernel_band_order_is_conventions_sort_order():
     _realkernel.compiled_point()
     compiled = _realkernel._sort_row
