@@ -233,7 +233,42 @@ def _kernels(lattice, params_rows):
     Returns a list of ``None`` (no usable kernel: D(0) defective at 0, or no kernel beyond
     nothing) or ``(z, N, X, Xinv)``.
     """
-    return [_kernel(lattice, tuple(float(x) for x in row)) for row in params_rows]
+    return [_basis(lattice, tuple(float(x) for x in row)) for row in params_rows]
+
+
+#: (id(lattice), row) -> (lattice, basis): :func:`_kernel` without hashing the lattice on a
+#: hit (a value-keyed lookup hashes its bonds, several µs of a one-point call)
+_BASES: dict = {}
+
+
+def _basis(lattice, row):
+    """:func:`_kernel` looked up by the lattice's identity first (the same value: a miss asks
+    :func:`_kernel`, so equal lattices still share one basis). Each entry holds its lattice,
+    so its id cannot be reused while the entry lives; at most 4096 entries, oldest dropped."""
+    key = (id(lattice), row)
+    hit = _BASES.get(key)
+    if hit is not None and hit[0] is lattice:
+        return hit[1]
+    value = _kernel(lattice, row)
+    if len(_BASES) >= 4096:
+        _BASES.pop(next(iter(_BASES)), None)
+    _BASES[key] = (lattice, value)
+    return value
+
+
+def _basis_norm(basis):
+    """‖X‖₂‖X⁻¹‖₂ of a slow basis, once per basis (two SVDs a call otherwise)."""
+    hit = _NORMS.get(id(basis))
+    if hit is not None and hit[0] is basis:
+        return hit[1]
+    value = np.linalg.norm(basis[2], 2) * np.linalg.norm(basis[3], 2)
+    if len(_NORMS) >= 4096:
+        _NORMS.pop(next(iter(_NORMS)), None)
+    _NORMS[id(basis)] = (basis, value)
+    return value
+
+
+_NORMS: dict = {}
 
 
 @cached(maxsize=4096)
@@ -281,27 +316,33 @@ def _slow_blocks(lattice, q, params, basis):
     Zc = Xinv[z:].conj().T
     Y = X[:, z:]
 
-    # a loop over bonds with per-point matmuls: the result of each point must not depend on
-    # how many points share the call (einsum's summation order does)
+    # every bond at once, as per-point matmuls of stacked per-bond operands, then summed over
+    # bonds one at a time in bond order: the result of each point must not depend on how
+    # many points share the call (einsum's summation order does), and one call per
+    # operation instead of one per bond keeps the few flagged points of a call cheap
+    def rows2(A, idx):  # the 2-row blocks A[2i:2i+2] of each bond's site i: (nb, 2, ·)
+        return np.stack([A[2 * i:2 * i + 2] for i in idx])
+
+    Nh, Yh, Yt, Zh, Zt = rows2(N, heads), rows2(Y, heads), rows2(Y, tails), rows2(Zc, heads), rows2(Zc, tails)
+    LhT = np.conj(np.swapaxes(rows2(Lh, heads), -1, -2))  # (nb, z, 2)
+    e4 = e[:, :, None, None]
+    KN = K @ Nh  # K_b N_h, (N, nb, 2, z)
+    PY = e4 * Yh - Yt  # (N, nb, 2, m-z)
+    PZh = np.conj(np.swapaxes(e4 * Zh - Zt, -1, -2))  # (P_b Z)^†, (N, nb, m-z, 2)
+    KPY = K @ PY
+    Tb = (np.abs(s) ** 2)[:, :, None, None] * (LhT @ KN)
+    Cb = s.conj()[:, :, None, None] * (LhT @ KPY)
+    Rb = s[:, :, None, None] * (PZh @ KN)
+    Ob = PZh @ KPY
     T = np.zeros((npts, z, z), complex)
     C = np.zeros((npts, z, m - z), complex)
     R = np.zeros((npts, m - z, z), complex)
-    for b_ in range(len(tails)):
-        h, t = heads[b_], tails[b_]
-        Kb = K[:, b_]
-        KN = Kb @ N[2 * h:2 * h + 2]  # K_b N_h, (N, 2, z)
-        LhT = Lh[2 * h:2 * h + 2].conj().T  # (z, 2)
-        T += (np.abs(s[:, b_]) ** 2)[:, None, None] * (LhT @ KN)
-        PY = e[:, b_, None, None] * Y[2 * h:2 * h + 2] - Y[2 * t:2 * t + 2]  # (N, 2, m-z)
-        C += s[:, b_].conj()[:, None, None] * (LhT @ (Kb @ PY))
-        PZ = e[:, b_, None, None] * Zc[2 * h:2 * h + 2] - Zc[2 * t:2 * t + 2]
-        R += s[:, b_][:, None, None] * (np.conj(np.swapaxes(PZ, -1, -2)) @ KN)
     O = np.zeros((npts, m - z, m - z), complex)
     for b_ in range(len(tails)):
-        h, t = heads[b_], tails[b_]
-        PY = e[:, b_, None, None] * Y[2 * h:2 * h + 2] - Y[2 * t:2 * t + 2]
-        PZ = e[:, b_, None, None] * Zc[2 * h:2 * h + 2] - Zc[2 * t:2 * t + 2]
-        O += np.conj(np.swapaxes(PZ, -1, -2)) @ (K[:, b_] @ PY)
+        T += Tb[:, b_]
+        C += Cb[:, b_]
+        R += Rb[:, b_]
+        O += Ob[:, b_]
     nK = np.hypot(k, ko)  # ‖K_b‖_F, (N, nb)
     mag_T = np.sum(nK * np.abs(s) ** 2, axis=-1)
     mag_s = np.sum(nK * np.abs(s), axis=-1)  # scale of C and R (times the basis norms ~1)
@@ -322,7 +363,7 @@ def _groups(lattice, params, N):
     names = lattice.parameters
     P = np.stack([_rows(params[n], N) for n in names], axis=-1)
     if N == 0 or np.all(P == P[0]):  # the common case: one set of constants (no sort needed)
-        return [(np.arange(N), _kernel(lattice, tuple(float(x) for x in P[0])) if N else None)]
+        return [(np.arange(N), _basis(lattice, tuple(float(x) for x in P[0])) if N else None)]
     rows, inverse = np.unique(P, axis=0, return_inverse=True)
     inverse = np.asarray(inverse).reshape(-1)
     bases = _kernels(lattice, rows)
@@ -457,7 +498,7 @@ def _slow_bound(lattice, q, params, lam, groups=None, blocks=None):
     out = np.full(lam.shape, np.inf)
     for rows, idx, basis, _, (T, C, R, O, mag_T, mag_s) in _slow_points(lattice, q, params, lam, groups, blocks):
         z = basis[0]
-        nX = np.linalg.norm(basis[2], 2) * np.linalg.norm(basis[3], 2)
+        nX = _basis_norm(basis)
         cz = 4 * lattice.dim * _EPS * nX
         for b in range(z):
             li = lam[rows, idx[:, b]]
@@ -486,7 +527,7 @@ def slow_matrix(lattice: Lattice, q, params, mu, lam):
         return None
     names = lattice.parameters
     row = tuple(float(np.asarray(params[n])) for n in names)
-    basis = _kernel(lattice, row)
+    basis = _basis(lattice, row)
     if basis is None:
         return None
     lam = np.asarray(lam)[None]
@@ -585,18 +626,30 @@ def refine_and_bound(lattice: Lattice, q, params, lam, refine, bound, finish):
 
 def _restrict(groups, sel):
     """Parameter groups (:func:`_groups`) cut to the sorted points ``sel`` (same numbering)."""
-    return [(pts[np.isin(pts, sel)], basis) for pts, basis in groups]
+    if len(groups) == 1 and len(groups[0][0]) and groups[0][0][-1] == len(groups[0][0]) - 1:
+        return [(sel, groups[0][1])]  # one group of all points (one set of constants)
+    return [(pts[_member(pts, sel)], basis) for pts, basis in groups]
 
 
 def _local(groups, sel):
     """Parameter groups cut to the sorted points ``sel``, renumbered as positions in ``sel``."""
-    return [(np.searchsorted(sel, pts[np.isin(pts, sel)]), basis) for pts, basis in groups]
+    if len(groups) == 1 and len(groups[0][0]) and groups[0][0][-1] == len(groups[0][0]) - 1:
+        return [(np.arange(len(sel)), groups[0][1])]
+    return [(np.searchsorted(sel, pts[_member(pts, sel)]), basis) for pts, basis in groups]
 
 
 def _local_blocks(blocks, sel):
     """Shared blocks (:func:`_slow_points`) cut to the sorted points ``sel`` and renumbered."""
     out = {}
     for u, (rows, qf, blk) in blocks.items():
-        keep = np.isin(rows, sel)
+        keep = _member(rows, sel)
         out[u] = (np.searchsorted(sel, rows[keep]), qf[keep], tuple(x[keep] for x in blk))
     return out
+
+
+def _member(a, sel):
+    """Which of the indices ``a`` are among the sorted indices ``sel`` (np.isin costs ~10x more)."""
+    if not len(sel):
+        return np.zeros(len(a), dtype=bool)
+    pos = np.minimum(np.searchsorted(sel, a), len(sel) - 1)
+    return sel[pos] == a

@@ -1,5 +1,6 @@
 """Per-eigenvalue error bounds and the slow-subspace refinement, against mpmath."""
 import functools
+import math
 
 import mpmath
 import numpy as np
@@ -159,3 +160,53 @@ def test_error_bound_dims_on_bands_and_sweeps():
     assert b.error_bound.dims == b.eigenvalue.dims
     assert np.all(b.error_bound.values >= 0) and np.all(np.isfinite(b.error_bound.values))
     assert "error_bound" not in ob.spectrum(LIBRARY["triangular"], [0.1, 0.2], error_bound=False, k=1, ko=0)
+
+
+def _bond_loop_blocks(lattice, q, params, basis):
+    """T, C, R, O by the plain loop over bonds of the module docstring, one bond per step (the
+    form accuracy._slow_blocks had before its per-bond products were batched)."""
+    z, N, X, Xinv = basis
+    m = lattice.dim
+    tails, heads, d, _, _ = accuracy.bond_arrays(lattice)
+    K, _, _ = accuracy._stiffness(lattice, params, q.shape[0])
+    half = 0.5 * (q[:, 0, None] * d[:, 0] + q[:, 1, None] * d[:, 1])
+    sin_h, cos_h = accuracy._scalar(math.sin, half), accuracy._scalar(math.cos, half)
+    e_h = cos_h + 1j * sin_h
+    e, s = e_h * e_h, 2j * sin_h * e_h
+    Lh, Zc, Y = Xinv[:z].conj().T, Xinv[z:].conj().T, X[:, z:]
+    T = np.zeros((len(q), z, z), complex)
+    C = np.zeros((len(q), z, m - z), complex)
+    R = np.zeros((len(q), m - z, z), complex)
+    O = np.zeros((len(q), m - z, m - z), complex)
+    for b, (t, h) in enumerate(zip(tails, heads)):
+        KN = K[:, b] @ N[2 * h:2 * h + 2]
+        LhT = Lh[2 * h:2 * h + 2].conj().T
+        PY = e[:, b, None, None] * Y[2 * h:2 * h + 2] - Y[2 * t:2 * t + 2]
+        PZ = np.conj(np.swapaxes(e[:, b, None, None] * Zc[2 * h:2 * h + 2] - Zc[2 * t:2 * t + 2], -1, -2))
+        T += (np.abs(s[:, b]) ** 2)[:, None, None] * (LhT @ KN)
+        C += s[:, b].conj()[:, None, None] * (LhT @ (K[:, b] @ PY))
+        R += s[:, b][:, None, None] * (PZ @ KN)
+        O += PZ @ (K[:, b] @ PY)
+    return T, C, R, O
+
+
+@pytest.mark.parametrize("name", ["honeycomb", "kagome", "honeycomb-nn", "rect"])
+def test_batched_slow_blocks_equal_the_bond_loop(name):
+    # the per-bond products are the same matmuls, and the sum over bonds runs in the same
+    # order from the same zeros, so the batched form must agree bit for bit (not just to
+    # round-off: refined eigenvalues must not change when the code is reorganised)
+    lat = RECT if name == "rect" else LIBRARY[name]
+    p = RECT_P if name == "rect" else random_params(lat, np.random.default_rng(5), scale=2.0)
+    basis = accuracy._kernel(lat, tuple(float(p[n]) for n in lat.parameters))
+    assert basis is not None
+    rng = np.random.default_rng(47)
+    r = 10.0 ** rng.uniform(-9, -1, 60)
+    q = np.concatenate([r[:, None] * rng.standard_normal((60, 2)), [[0.0, 0.0]]])
+    pf = {n: np.full(len(q), float(v)) for n, v in p.items()}
+    got = accuracy._slow_blocks(lat, q, pf, basis)
+    for a, b in zip(got, _bond_loop_blocks(lat, q, pf, basis)):
+        np.testing.assert_array_equal(a, b)
+    for i in (0, 17, 60):  # and each point alone gives its numbers in the batch
+        one = accuracy._slow_blocks(lat, q[i:i + 1], {n: v[i:i + 1] for n, v in pf.items()}, basis)
+        for a, b in zip(one, got):
+            np.testing.assert_array_equal(a[0], b[i])
