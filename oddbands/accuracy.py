@@ -78,8 +78,7 @@ from .lattice import Lattice
 from ._cache import cached, cached_by_identity
 from .evaluator.bloch import compiled_matrix, evaluator
 
-__all__ = ["SLOW_RTOL", "bond_arrays", "backward_error", "refine_slow", "error_bound", "refine_and_bound",
-           "condition_2x2", "slow_matrix"]
+__all__ = ["SLOW_RTOL", "bond_arrays", "backward_error", "refine_slow", "error_bound", "condition_2x2", "slow_matrix"]
 
 #: Slow eigenvalues near Γ are refined (and bounded by the slow subspace) when the z
 #: smallest |λ| are all below this fraction of the largest.
@@ -236,39 +235,34 @@ def _kernels(lattice, params_rows):
     return [_basis(lattice, tuple(float(x) for x in row)) for row in params_rows]
 
 
-#: (id(lattice), row) -> (lattice, basis): :func:`_kernel` without hashing the lattice on a
-#: hit (a value-keyed lookup hashes its bonds, several µs of a one-point call)
+def _by_identity(memo, key, obj, compute):
+    """``compute()`` memoised under ``key`` while ``obj`` (held by the entry, so its id cannot
+    be reused) is the very object: a hit costs a dict lookup, not a hash of a lattice's bonds
+    (several µs of a one-point call). At most 4096 entries, oldest dropped."""
+    hit = memo.get(key)
+    if hit is not None and hit[0] is obj:
+        return hit[1]
+    value = compute()
+    if len(memo) >= 4096:
+        memo.pop(next(iter(memo)), None)
+    memo[key] = (obj, value)
+    return value
+
+
 _BASES: dict = {}
+_NORMS: dict = {}
 
 
 def _basis(lattice, row):
-    """:func:`_kernel` looked up by the lattice's identity first (the same value: a miss asks
-    :func:`_kernel`, so equal lattices still share one basis). Each entry holds its lattice,
-    so its id cannot be reused while the entry lives; at most 4096 entries, oldest dropped."""
-    key = (id(lattice), row)
-    hit = _BASES.get(key)
-    if hit is not None and hit[0] is lattice:
-        return hit[1]
-    value = _kernel(lattice, row)
-    if len(_BASES) >= 4096:
-        _BASES.pop(next(iter(_BASES)), None)
-    _BASES[key] = (lattice, value)
-    return value
+    """:func:`_kernel` looked up by the lattice's identity first (a miss asks :func:`_kernel`,
+    so equal lattices still share one basis)."""
+    return _by_identity(_BASES, (id(lattice), row), lattice, lambda: _kernel(lattice, row))
 
 
 def _basis_norm(basis):
     """‖X‖₂‖X⁻¹‖₂ of a slow basis, once per basis (two SVDs a call otherwise)."""
-    hit = _NORMS.get(id(basis))
-    if hit is not None and hit[0] is basis:
-        return hit[1]
-    value = np.linalg.norm(basis[2], 2) * np.linalg.norm(basis[3], 2)
-    if len(_NORMS) >= 4096:
-        _NORMS.pop(next(iter(_NORMS)), None)
-    _NORMS[id(basis)] = (basis, value)
-    return value
-
-
-_NORMS: dict = {}
+    return _by_identity(_NORMS, id(basis), basis,
+                        lambda: np.linalg.norm(basis[2], 2) * np.linalg.norm(basis[3], 2))
 
 
 @cached(maxsize=4096)
@@ -569,87 +563,3 @@ def _bound(lattice, q, params, lam, groups=None, blocks=None):
     if lattice.n_sites > 1:
         b = np.minimum(b, _slow_bound(lattice, q, params, lam, groups, blocks))
     return b
-
-
-def refine_and_bound(lattice: Lattice, q, params, lam, refine, bound, finish):
-    r"""The near-Γ work on a few flagged points in one pass: :func:`refine_slow` on the
-    points ``refine``, then :func:`error_bound` on the points ``bound``, the slow-subspace
-    blocks (and the parameter groups and bases) computed once and shared by the two.
-
-    The numbers are those of the two calls made separately, bit for bit: each point's
-    blocks, fixed point and bound depend on that point only (tests/test_accuracy.py).
-
-    Parameters
-    ----------
-    q : numpy.ndarray (n, 2); params : {name: float array (n,) or scalar}
-    lam : numpy.ndarray, complex (n, m), band-sorted; modified in place
-    refine, bound : numpy.ndarray of bool (n,)
-    finish : callable
-        The band sort of refined rows (``spectra._finish``).
-
-    Returns
-    -------
-    numpy.ndarray, float (n, m)
-        The bound at the points ``bound`` (other rows unspecified).
-    """
-    n = q.shape[0]
-    out = np.empty(lam.shape)
-    for start in range(0, n, CHUNK):  # chunks bound the temporaries, as in error_bound
-        sl = slice(start, start + CHUNK)
-        qs, ls = q[sl], lam[sl]
-        ps = {k: _rows(v, n)[sl] for k, v in params.items()}
-        groups = _groups(lattice, ps, qs.shape[0]) if lattice.n_sites > 1 else None
-        blocks = {}
-        r = np.flatnonzero(refine[sl])
-        if r.size:
-            if lattice.n_sites > 1:  # one site: D(q) itself is stable, nothing to refine
-                # the blocks of every point either pass needs: refinement changes only points
-                # already slow, so the bound's slow points are among these
-                need = np.flatnonzero(refine[sl] | bound[sl])
-                for _ in _slow_points(lattice, qs, ps, ls, _restrict(groups, need), blocks):
-                    pass
-                raw = ls[r]
-                refine_slow(lattice, qs[r], {k: v[r] for k, v in ps.items()}, raw, None, None,
-                            groups=_local(groups, r), blocks=_local_blocks(blocks, r))
-            else:
-                raw = ls[r]
-            ls[r] = finish(raw)
-        b = np.flatnonzero(bound[sl])
-        if b.size:
-            pb = {k: v[b] for k, v in ps.items()}
-            if lattice.n_sites > 1:
-                out[start + b] = _bound(lattice, qs[b], pb, ls[b], _local(groups, b), _local_blocks(blocks, b))
-            else:
-                out[start + b] = _plain_bound(lattice, qs[b], pb, ls[b])
-    return out
-
-
-def _restrict(groups, sel):
-    """Parameter groups (:func:`_groups`) cut to the sorted points ``sel`` (same numbering)."""
-    if len(groups) == 1 and len(groups[0][0]) and groups[0][0][-1] == len(groups[0][0]) - 1:
-        return [(sel, groups[0][1])]  # one group of all points (one set of constants)
-    return [(pts[_member(pts, sel)], basis) for pts, basis in groups]
-
-
-def _local(groups, sel):
-    """Parameter groups cut to the sorted points ``sel``, renumbered as positions in ``sel``."""
-    if len(groups) == 1 and len(groups[0][0]) and groups[0][0][-1] == len(groups[0][0]) - 1:
-        return [(np.arange(len(sel)), groups[0][1])]
-    return [(np.searchsorted(sel, pts[_member(pts, sel)]), basis) for pts, basis in groups]
-
-
-def _local_blocks(blocks, sel):
-    """Shared blocks (:func:`_slow_points`) cut to the sorted points ``sel`` and renumbered."""
-    out = {}
-    for u, (rows, qf, blk) in blocks.items():
-        keep = _member(rows, sel)
-        out[u] = (np.searchsorted(sel, rows[keep]), qf[keep], tuple(x[keep] for x in blk))
-    return out
-
-
-def _member(a, sel):
-    """Which of the indices ``a`` are among the sorted indices ``sel`` (np.isin costs ~10x more)."""
-    if not len(sel):
-        return np.zeros(len(a), dtype=bool)
-    pos = np.minimum(np.searchsorted(sel, a), len(sel) - 1)
-    return sel[pos] == a

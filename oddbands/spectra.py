@@ -388,6 +388,7 @@ def _fused_real(lattice, flat_q, flat_p, gauge, accurate_gamma, bound, gamma):
     the slow-subspace bound near Γ). Each point's result depends only on that point.
     """
     from . import accuracy
+    from ._flagged import refine_and_bound
     from ._realkernel import FAILED, HARD, NONFINITE, SLOW
 
     ev = evaluator(lattice, gauge)
@@ -412,7 +413,7 @@ def _fused_real(lattice, flat_q, flat_p, gauge, accurate_gamma, bound, gamma):
     if rows.size:
         # refinement and bound on the flagged points only, sharing their slow-subspace blocks
         part = lam[rows]
-        b = accuracy.refine_and_bound(lattice, *sub(rows), part, refine[rows], bounded[rows], _finish)
+        b = refine_and_bound(lattice, *sub(rows), part, refine[rows], bounded[rows], _finish)
         lam[rows] = part
         if bound:
             bnd[rows[bounded[rows]]] = b[bounded[rows]]

@@ -136,7 +136,7 @@ def test_flagged_points_take_the_existing_bound_and_the_rest_smiths():
 def _two_pass_route(lat, q, p, accurate_gamma=True, bound=True):
     """The flagged-point work as it was before the shared pass: refine_slow on the SLOW|FAILED
     points, then error_bound on the HARD|FAILED|SLOW points, each building its own groups,
-    bases and slow blocks (the reference of accuracy.refine_and_bound)."""
+    bases and slow blocks (the reference of oddbands._flagged.refine_and_bound)."""
     from oddbands._realkernel import FAILED, HARD, SLOW
 
     ev = evaluator(lat)

@@ -1,0 +1,94 @@
+"""The flagged points of the fused real-form route (:func:`oddbands.spectra._fused_real`):
+near-Γ refinement and error bound in one pass over them, sharing one set of slow-subspace
+blocks (:mod:`oddbands.accuracy` documents the refinement and the bound)."""
+from __future__ import annotations
+
+import numpy as np
+
+from .accuracy import CHUNK, _bound, _groups, _plain_bound, _rows, _slow_points, refine_slow
+
+__all__ = ["refine_and_bound"]
+
+
+def refine_and_bound(lattice, q, params, lam, refine, bound, finish):
+    r"""The near-Γ work on a few flagged points in one pass: :func:`refine_slow` on the
+    points ``refine``, then :func:`error_bound` on the points ``bound``, the slow-subspace
+    blocks (and the parameter groups and bases) computed once and shared by the two.
+
+    The numbers are those of the two calls made separately, bit for bit: each point's
+    blocks, fixed point and bound depend on that point only (tests/test_accuracy.py).
+
+    Parameters
+    ----------
+    q : numpy.ndarray (n, 2); params : {name: float array (n,) or scalar}
+    lam : numpy.ndarray, complex (n, m), band-sorted; modified in place
+    refine, bound : numpy.ndarray of bool (n,)
+    finish : callable
+        The band sort of refined rows (``spectra._finish``).
+
+    Returns
+    -------
+    numpy.ndarray, float (n, m)
+        The bound at the points ``bound`` (other rows unspecified).
+    """
+    n = q.shape[0]
+    out = np.empty(lam.shape)
+    for start in range(0, n, CHUNK):  # chunks bound the temporaries, as in error_bound
+        sl = slice(start, start + CHUNK)
+        qs, ls = q[sl], lam[sl]
+        ps = {k: _rows(v, n)[sl] for k, v in params.items()}
+        groups = _groups(lattice, ps, qs.shape[0]) if lattice.n_sites > 1 else None
+        blocks = {}
+        r = np.flatnonzero(refine[sl])
+        if r.size:
+            if lattice.n_sites > 1:  # one site: D(q) itself is stable, nothing to refine
+                # the blocks of every point either pass needs: refinement changes only points
+                # already slow, so the bound's slow points are among these
+                need = np.flatnonzero(refine[sl] | bound[sl])
+                for _ in _slow_points(lattice, qs, ps, ls, _restrict(groups, need), blocks):
+                    pass
+                raw = ls[r]
+                refine_slow(lattice, qs[r], {k: v[r] for k, v in ps.items()}, raw, None, None,
+                            groups=_local(groups, r), blocks=_local_blocks(blocks, r))
+            else:
+                raw = ls[r]
+            ls[r] = finish(raw)
+        b = np.flatnonzero(bound[sl])
+        if b.size:
+            pb = {k: v[b] for k, v in ps.items()}
+            if lattice.n_sites > 1:
+                out[start + b] = _bound(lattice, qs[b], pb, ls[b], _local(groups, b), _local_blocks(blocks, b))
+            else:
+                out[start + b] = _plain_bound(lattice, qs[b], pb, ls[b])
+    return out
+
+
+def _restrict(groups, sel):
+    """Parameter groups (:func:`_groups`) cut to the sorted points ``sel`` (same numbering)."""
+    if len(groups) == 1 and len(groups[0][0]) and groups[0][0][-1] == len(groups[0][0]) - 1:
+        return [(sel, groups[0][1])]  # one group of all points (one set of constants)
+    return [(pts[_member(pts, sel)], basis) for pts, basis in groups]
+
+
+def _local(groups, sel):
+    """Parameter groups cut to the sorted points ``sel``, renumbered as positions in ``sel``."""
+    if len(groups) == 1 and len(groups[0][0]) and groups[0][0][-1] == len(groups[0][0]) - 1:
+        return [(np.arange(len(sel)), groups[0][1])]
+    return [(np.searchsorted(sel, pts[_member(pts, sel)]), basis) for pts, basis in groups]
+
+
+def _local_blocks(blocks, sel):
+    """Shared blocks (:func:`_slow_points`) cut to the sorted points ``sel`` and renumbered."""
+    out = {}
+    for u, (rows, qf, blk) in blocks.items():
+        keep = _member(rows, sel)
+        out[u] = (np.searchsorted(sel, rows[keep]), qf[keep], tuple(x[keep] for x in blk))
+    return out
+
+
+def _member(a, sel):
+    """Which of the indices ``a`` are among the sorted indices ``sel`` (np.isin costs ~10x more)."""
+    if not len(sel):
+        return np.zeros(len(a), dtype=bool)
+    pos = np.minimum(np.searchsorted(sel, a), len(sel) - 1)
+    return sel[pos] == a
