@@ -441,26 +441,26 @@ def refine_slow(lattice: Lattice, q, params, lam, V, gauge, *, groups=None, bloc
 
 def _fixed_points(T, C, R, O, z):
     """The z slow eigenvalues μ (n, z) as fixed points μ ∈ spec S(μ), from μ ∈ spec S(0), and
-    whether every branch of a point converged (n,)."""
+    whether every branch of a point converged (n,).
+
+    The n z (point, branch) pairs iterate side by side, each on its own: a pair that has
+    converged stops (its value must not depend on how long the other pairs, of this point or
+    of other points of the call, take: results are bitwise independent of the batch)."""
     n = T.shape[0]
     mu = np.linalg.eigvals(_schur(T, C, R, O, np.zeros(n, complex)))
-    ok = np.ones(n, dtype=bool)
-    for b in range(z):
-        m_ = mu[:, b].copy()
-        done = np.zeros(n, dtype=bool)
-        for _ in range(60):
-            # a converged point stops iterating: its value must not depend on how long the
-            # other points of the call take (results are bitwise independent of the batch)
-            act = np.flatnonzero(~done)
-            if not act.size:
-                break
-            ev = np.linalg.eigvals(_schur(T[act], C[act], R[act], O[act], m_[act]))
-            new = np.take_along_axis(ev, np.argmin(np.abs(ev - m_[act, None]), axis=-1)[:, None], -1)[:, 0]
-            done[act] = np.abs(new - m_[act]) <= 4 * _EPS * np.abs(new)
-            m_[act] = new
-        ok &= done
-        mu[:, b] = m_
-    return mu, ok
+    pt = np.repeat(np.arange(n), z)  # the point of each (point, branch) pair
+    m_ = mu.reshape(-1).copy()
+    done = np.zeros(n * z, dtype=bool)
+    for _ in range(60):
+        act = np.flatnonzero(~done)
+        if not act.size:
+            break
+        p = pt[act]
+        ev = np.linalg.eigvals(_schur(T[p], C[p], R[p], O[p], m_[act]))
+        new = np.take_along_axis(ev, np.argmin(np.abs(ev - m_[act, None]), axis=-1)[:, None], -1)[:, 0]
+        done[act] = np.abs(new - m_[act]) <= 4 * _EPS * np.abs(new)
+        m_[act] = new
+    return m_.reshape(n, z), done.reshape(n, z).all(axis=-1)
 
 
 def _slow_vectors(lattice, q, qf, T, C, R, O, mu, basis, V, rows, idx, gauge):
@@ -488,28 +488,29 @@ def _slow_vectors(lattice, q, qf, T, C, R, O, mu, basis, V, rows, idx, gauge):
 
 
 def _slow_bound(lattice, q, params, lam, groups=None, blocks=None):
-    """Slow-subspace bound of the z smallest |λ| at each point (others inf): (N, m)."""
+    """Slow-subspace bound of the z smallest |λ| at each point (others inf): (N, m).
+
+    The z branches of every point are bounded side by side as n z (point, branch) pairs (each
+    pair's numbers depend on that pair only)."""
     out = np.full(lam.shape, np.inf)
     for rows, idx, basis, _, (T, C, R, O, mag_T, mag_s) in _slow_points(lattice, q, params, lam, groups, blocks):
         z = basis[0]
-        nX = _basis_norm(basis)
-        cz = 4 * lattice.dim * _EPS * nX
-        for b in range(z):
-            li = lam[rows, idx[:, b]]
-            S = _schur(T, C, R, O, li)
-            Oinv = np.linalg.norm(np.linalg.inv(O - li[:, None, None] * np.eye(O.shape[-1])), 2, axis=(-2, -1))
-            eta = cz * (mag_T + mag_s ** 2 * Oinv + np.abs(li))
-            if z == 2:
-                kappa, kg = condition_2x2(S)
-                ev = np.linalg.eigvals(S)
-                bnd = _cap(kappa, kg, eta)
-            else:
-                ev = np.linalg.eigvals(S)
-                bnd = _general_bound(S, ev, eta[:, None])
-            c = np.argmin(np.abs(ev - li[:, None]), axis=-1)
-            resid = np.abs(np.take_along_axis(ev, c[:, None], -1)[:, 0] - li)
-            bb = bnd if bnd.ndim == 1 else np.take_along_axis(bnd, c[:, None], -1)[:, 0]
-            out[rows, idx[:, b]] = resid + bb
+        cz = 4 * lattice.dim * _EPS * _basis_norm(basis)
+        pt = np.repeat(np.arange(len(rows)), z)
+        li = lam[rows[:, None], idx].reshape(-1)  # (n z,): point-major, branch-minor
+        S = _schur(T[pt], C[pt], R[pt], O[pt], li)
+        Oinv = np.linalg.norm(np.linalg.inv(O[pt] - li[:, None, None] * np.eye(O.shape[-1])), 2, axis=(-2, -1))
+        eta = cz * (mag_T[pt] + mag_s[pt] ** 2 * Oinv + np.abs(li))
+        ev = np.linalg.eigvals(S)
+        if z == 2:
+            kappa, kg = condition_2x2(S)
+            bnd = _cap(kappa, kg, eta)
+        else:
+            bnd = _general_bound(S, ev, eta[:, None])
+        c = np.argmin(np.abs(ev - li[:, None]), axis=-1)
+        resid = np.abs(np.take_along_axis(ev, c[:, None], -1)[:, 0] - li)
+        bb = bnd if bnd.ndim == 1 else np.take_along_axis(bnd, c[:, None], -1)[:, 0]
+        out[rows[:, None], idx] = (resid + bb).reshape(len(rows), z)
     return out
 
 
