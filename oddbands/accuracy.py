@@ -75,7 +75,7 @@ import numpy as np
 from . import conventions
 from .bz import fold
 from .lattice import Lattice
-from ._cache import cached
+from ._cache import cached, cached_by_identity
 from .evaluator.bloch import compiled_matrix, evaluator
 
 __all__ = ["SLOW_RTOL", "bond_arrays", "backward_error", "refine_slow", "error_bound", "condition_2x2", "slow_matrix"]
@@ -92,7 +92,7 @@ KAPPA_CHEAP = 100.0
 CHUNK = 1 << 14
 
 
-@cached(maxsize=128)
+@cached_by_identity(maxsize=128)
 def bond_arrays(lattice: Lattice):
     """Per-bond float data: tail and head indices, unit vectors, rest vectors, names."""
     tails = np.array([lattice.site_index(b.tail) for b in lattice.bonds])
@@ -101,11 +101,19 @@ def bond_arrays(lattice: Lattice):
     return tails, heads, d, tuple(b.k for b in lattice.bonds), tuple(b.ko for b in lattice.bonds)
 
 
+def _rows(v, N):
+    """Parameter ``v`` as a float array (N,): as it is when it already is one (the flagged-point
+    routes pass such arrays; np.broadcast_to costs ~5 µs a call)."""
+    if type(v) is np.ndarray and v.shape == (N,) and v.dtype == np.float64:
+        return v
+    return np.broadcast_to(np.asarray(v, float), (N,))
+
+
 def _stiffness(lattice, params, N):
     """K_b for every bond at N parameter points: (N, nb, 2, 2)."""
     tails, heads, d, ks, kos = bond_arrays(lattice)
-    k = np.stack([np.broadcast_to(np.asarray(params[n], float), (N,)) for n in ks], axis=-1)
-    ko = np.stack([np.broadcast_to(np.asarray(params[n], float), (N,)) for n in kos], axis=-1)
+    k = np.stack([_rows(params[n], N) for n in ks], axis=-1)
+    ko = np.stack([_rows(params[n], N) for n in kos], axis=-1)
     return conventions.bond_stiffness(np.broadcast_to(d, (N,) + d.shape), k, ko), k, ko
 
 
@@ -114,8 +122,8 @@ def backward_error(lattice: Lattice, q, params):
     q = np.asarray(q, float).reshape(-1, 2)
     N = q.shape[0]
     tails, heads, d, ks, kos = bond_arrays(lattice)
-    k = np.stack([np.broadcast_to(np.asarray(params[n], float), (N,)) for n in ks], axis=-1)
-    ko = np.stack([np.broadcast_to(np.asarray(params[n], float), (N,)) for n in kos], axis=-1)
+    k = np.stack([_rows(params[n], N) for n in ks], axis=-1)
+    ko = np.stack([_rows(params[n], N) for n in kos], axis=-1)
     w = np.where(tails == heads, 4 * np.sin(0.5 * (q @ d.T)) ** 2, 2.0)
     return 4 * lattice.dim * _EPS * np.sum(np.hypot(k, ko) * w, axis=-1)
 
@@ -212,8 +220,7 @@ def _plain_bound(lattice, q, params, lam):
         Dh = D[hard]
         if evaluator(lattice).path == "real form":
             # the real form is a unitary similarity (same κ), and real eig is cheaper
-            Dh = evaluator(lattice).real_matrices(q[hard], {n: np.broadcast_to(np.asarray(v, float), (len(q),))[hard]
-                                                       for n, v in params.items()})
+            Dh = evaluator(lattice).real_matrices(q[hard], {n: _rows(v, len(q))[hard] for n, v in params.items()})
         out[hard] = _general_bound(Dh, lam[hard], eta[hard])
     return out
 
@@ -225,7 +232,37 @@ def _kernels(lattice, params_rows):
     Returns a list of ``None`` (no usable kernel: D(0) defective at 0, or no kernel beyond
     nothing) or ``(z, N, X, Xinv)``.
     """
-    return [_kernel(lattice, tuple(float(x) for x in row)) for row in params_rows]
+    return [_basis(lattice, tuple(float(x) for x in row)) for row in params_rows]
+
+
+def _by_identity(memo, key, obj, compute):
+    """``compute()`` memoised under ``key`` while ``obj`` (held by the entry, so its id cannot
+    be reused) is the very object: a hit costs a dict lookup, not a hash of a lattice's bonds
+    (several µs of a one-point call). At most 4096 entries, oldest dropped."""
+    hit = memo.get(key)
+    if hit is not None and hit[0] is obj:
+        return hit[1]
+    value = compute()
+    if len(memo) >= 4096:
+        memo.pop(next(iter(memo)), None)
+    memo[key] = (obj, value)
+    return value
+
+
+_BASES: dict = {}
+_NORMS: dict = {}
+
+
+def _basis(lattice, row):
+    """:func:`_kernel` looked up by the lattice's identity first (a miss asks :func:`_kernel`,
+    so equal lattices still share one basis)."""
+    return _by_identity(_BASES, (id(lattice), row), lattice, lambda: _kernel(lattice, row))
+
+
+def _basis_norm(basis):
+    """‖X‖₂‖X⁻¹‖₂ of a slow basis, once per basis (two SVDs a call otherwise)."""
+    return _by_identity(_NORMS, id(basis), basis,
+                        lambda: np.linalg.norm(basis[2], 2) * np.linalg.norm(basis[3], 2))
 
 
 @cached(maxsize=4096)
@@ -273,27 +310,33 @@ def _slow_blocks(lattice, q, params, basis):
     Zc = Xinv[z:].conj().T
     Y = X[:, z:]
 
-    # a loop over bonds with per-point matmuls: the result of each point must not depend on
-    # how many points share the call (einsum's summation order does)
+    # every bond at once, as per-point matmuls of stacked per-bond operands, then summed over
+    # bonds one at a time in bond order: the result of each point must not depend on how
+    # many points share the call (einsum's summation order does), and one call per
+    # operation instead of one per bond keeps the few flagged points of a call cheap
+    def rows2(A, idx):  # the 2-row blocks A[2i:2i+2] of each bond's site i: (nb, 2, ·)
+        return np.stack([A[2 * i:2 * i + 2] for i in idx])
+
+    Nh, Yh, Yt, Zh, Zt = rows2(N, heads), rows2(Y, heads), rows2(Y, tails), rows2(Zc, heads), rows2(Zc, tails)
+    LhT = np.conj(np.swapaxes(rows2(Lh, heads), -1, -2))  # (nb, z, 2)
+    e4 = e[:, :, None, None]
+    KN = K @ Nh  # K_b N_h, (N, nb, 2, z)
+    PY = e4 * Yh - Yt  # (N, nb, 2, m-z)
+    PZh = np.conj(np.swapaxes(e4 * Zh - Zt, -1, -2))  # (P_b Z)^†, (N, nb, m-z, 2)
+    KPY = K @ PY
+    Tb = (np.abs(s) ** 2)[:, :, None, None] * (LhT @ KN)
+    Cb = s.conj()[:, :, None, None] * (LhT @ KPY)
+    Rb = s[:, :, None, None] * (PZh @ KN)
+    Ob = PZh @ KPY
     T = np.zeros((npts, z, z), complex)
     C = np.zeros((npts, z, m - z), complex)
     R = np.zeros((npts, m - z, z), complex)
-    for b_ in range(len(tails)):
-        h, t = heads[b_], tails[b_]
-        Kb = K[:, b_]
-        KN = Kb @ N[2 * h:2 * h + 2]  # K_b N_h, (N, 2, z)
-        LhT = Lh[2 * h:2 * h + 2].conj().T  # (z, 2)
-        T += (np.abs(s[:, b_]) ** 2)[:, None, None] * (LhT @ KN)
-        PY = e[:, b_, None, None] * Y[2 * h:2 * h + 2] - Y[2 * t:2 * t + 2]  # (N, 2, m-z)
-        C += s[:, b_].conj()[:, None, None] * (LhT @ (Kb @ PY))
-        PZ = e[:, b_, None, None] * Zc[2 * h:2 * h + 2] - Zc[2 * t:2 * t + 2]
-        R += s[:, b_][:, None, None] * (np.conj(np.swapaxes(PZ, -1, -2)) @ KN)
     O = np.zeros((npts, m - z, m - z), complex)
     for b_ in range(len(tails)):
-        h, t = heads[b_], tails[b_]
-        PY = e[:, b_, None, None] * Y[2 * h:2 * h + 2] - Y[2 * t:2 * t + 2]
-        PZ = e[:, b_, None, None] * Zc[2 * h:2 * h + 2] - Zc[2 * t:2 * t + 2]
-        O += np.conj(np.swapaxes(PZ, -1, -2)) @ (K[:, b_] @ PY)
+        T += Tb[:, b_]
+        C += Cb[:, b_]
+        R += Rb[:, b_]
+        O += Ob[:, b_]
     nK = np.hypot(k, ko)  # ‖K_b‖_F, (N, nb)
     mag_T = np.sum(nK * np.abs(s) ** 2, axis=-1)
     mag_s = np.sum(nK * np.abs(s), axis=-1)  # scale of C and R (times the basis norms ~1)
@@ -312,29 +355,44 @@ def _schur(T, C, R, O, mu):
 def _groups(lattice, params, N):
     """Indices of points sharing a parameter row, and that row's slow basis."""
     names = lattice.parameters
-    P = np.stack([np.broadcast_to(np.asarray(params[n], float), (N,)) for n in names], axis=-1)
+    P = np.stack([_rows(params[n], N) for n in names], axis=-1)
     if N == 0 or np.all(P == P[0]):  # the common case: one set of constants (no sort needed)
-        return [(np.arange(N), _kernel(lattice, tuple(float(x) for x in P[0])) if N else None)]
+        return [(np.arange(N), _basis(lattice, tuple(float(x) for x in P[0])) if N else None)]
     rows, inverse = np.unique(P, axis=0, return_inverse=True)
     inverse = np.asarray(inverse).reshape(-1)
     bases = _kernels(lattice, rows)
     return [(np.flatnonzero(inverse == u), bases[u]) for u in range(len(rows))]
 
 
-def _slow_points(lattice, q, params, lam):
+def _slow_points(lattice, q, params, lam, groups=None, blocks=None):
     """Per parameter group with a usable kernel: the rows whose z smallest |λ| are slow, their
-    band indices (rows, z), the basis, the folded q and the slow-subspace blocks there."""
+    band indices (rows, z), the basis, the folded q and the slow-subspace blocks there.
+
+    ``groups`` (from :func:`_groups`) and ``blocks`` (a dict, filled here: group number ->
+    rows, folded q, blocks) let two passes over the same points (refinement, then the bound)
+    share one set of blocks; each point's blocks depend on that point only, so taking them
+    from a larger batch gives the same numbers bit for bit.
+    """
     N = q.shape[0]
-    for pts, basis in _groups(lattice, params, N):
-        if basis is None:
+    for u, (pts, basis) in enumerate(_groups(lattice, params, N) if groups is None else groups):
+        if basis is None or not len(pts):
             continue
         sel, idx = _slow_selection(lam[pts], basis[0])
         if not sel.any():
             continue
         rows = pts[sel]
-        sub = {n: np.broadcast_to(np.asarray(v, float), (N,))[rows] for n, v in params.items()}
+        have = None if blocks is None else blocks.get(u)
+        if have is not None:
+            pos = np.searchsorted(have[0], rows)
+            if np.all(pos < len(have[0])) and np.array_equal(have[0][np.minimum(pos, len(have[0]) - 1)], rows):
+                yield rows, idx[sel], basis, have[1][pos], tuple(b[pos] for b in have[2])
+                continue
+        sub = {n: _rows(v, N)[rows] for n, v in params.items()}
         qf = fold(lattice, q[rows])  # slow near every G, but the site-gauge blocks need q ≈ 0
-        yield rows, idx[sel], basis, qf, _slow_blocks(lattice, qf, sub, basis)
+        blk = _slow_blocks(lattice, qf, sub, basis)
+        if blocks is not None and have is None:
+            blocks[u] = (rows, qf, blk)
+        yield rows, idx[sel], basis, qf, blk
 
 
 def _slow_selection(lam, z):
@@ -350,7 +408,7 @@ def _slow_selection(lam, z):
     return sel, idx
 
 
-def refine_slow(lattice: Lattice, q, params, lam, V, gauge):
+def refine_slow(lattice: Lattice, q, params, lam, V, gauge, *, groups=None, blocks=None):
     r"""Recompute the z slow eigenpairs near Γ from the stable slow-subspace blocks.
 
     Parameters
@@ -358,6 +416,8 @@ def refine_slow(lattice: Lattice, q, params, lam, V, gauge):
     q : numpy.ndarray (N, 2); params : {name: array broadcastable to (N,)}
     lam : numpy.ndarray (N, m), modified in place; V : (N, m, m) or None, in place.
     gauge : {"cell", "site"}
+    groups, blocks : optional
+        Shared with a later :func:`error_bound` on the same points (:func:`_slow_points`).
 
     Returns
     -------
@@ -368,25 +428,8 @@ def refine_slow(lattice: Lattice, q, params, lam, V, gauge):
     refined = np.zeros(N, dtype=bool)
     if N == 0:
         return refined
-    for rows, idx, basis, qf, (T, C, R, O, _, _) in _slow_points(lattice, q, params, lam):
-        z = basis[0]
-        mu = np.linalg.eigvals(_schur(T, C, R, O, np.zeros(len(rows), complex)))
-        ok = np.ones(len(rows), dtype=bool)
-        for b in range(z):
-            m_ = mu[:, b].copy()
-            done = np.zeros(len(rows), dtype=bool)
-            for _ in range(60):
-                # a converged point stops iterating: its value must not depend on how long the
-                # other points of the call take (results are bitwise independent of the batch)
-                act = np.flatnonzero(~done)
-                if not act.size:
-                    break
-                ev = np.linalg.eigvals(_schur(T[act], C[act], R[act], O[act], m_[act]))
-                new = np.take_along_axis(ev, np.argmin(np.abs(ev - m_[act, None]), axis=-1)[:, None], -1)[:, 0]
-                done[act] = np.abs(new - m_[act]) <= 4 * _EPS * np.abs(new)
-                m_[act] = new
-            ok &= done
-            mu[:, b] = m_
+    for rows, idx, basis, qf, (T, C, R, O, _, _) in _slow_points(lattice, q, params, lam, groups, blocks):
+        mu, ok = _fixed_points(T, C, R, O, basis[0])
         good = rows[ok]
         lam[good[:, None], idx[ok]] = mu[ok]
         if V is not None:
@@ -394,6 +437,30 @@ def refine_slow(lattice: Lattice, q, params, lam, V, gauge):
                           gauge)
         refined[good] = True
     return refined
+
+
+def _fixed_points(T, C, R, O, z):
+    """The z slow eigenvalues μ (n, z) as fixed points μ ∈ spec S(μ), from μ ∈ spec S(0), and
+    whether every branch of a point converged (n,).
+
+    The n z (point, branch) pairs iterate side by side, each on its own: a pair that has
+    converged stops (its value must not depend on how long the other pairs, of this point or
+    of other points of the call, take: results are bitwise independent of the batch)."""
+    n = T.shape[0]
+    mu = np.linalg.eigvals(_schur(T, C, R, O, np.zeros(n, complex)))
+    pt = np.repeat(np.arange(n), z)  # the point of each (point, branch) pair
+    m_ = mu.reshape(-1).copy()
+    done = np.zeros(n * z, dtype=bool)
+    for _ in range(60):
+        act = np.flatnonzero(~done)
+        if not act.size:
+            break
+        p = pt[act]
+        ev = np.linalg.eigvals(_schur(T[p], C[p], R[p], O[p], m_[act]))
+        new = np.take_along_axis(ev, np.argmin(np.abs(ev - m_[act, None]), axis=-1)[:, None], -1)[:, 0]
+        done[act] = np.abs(new - m_[act]) <= 4 * _EPS * np.abs(new)
+        m_[act] = new
+    return m_.reshape(n, z), done.reshape(n, z).all(axis=-1)
 
 
 def _slow_vectors(lattice, q, qf, T, C, R, O, mu, basis, V, rows, idx, gauge):
@@ -420,30 +487,30 @@ def _slow_vectors(lattice, q, qf, T, C, R, O, mu, basis, V, rows, idx, gauge):
         V[rows, :, idx[:, b]] = v
 
 
-def _slow_bound(lattice, q, params, lam):
-    """Slow-subspace bound of the z smallest |λ| at each point (others inf): (N, m)."""
-    N = q.shape[0]
+def _slow_bound(lattice, q, params, lam, groups=None, blocks=None):
+    """Slow-subspace bound of the z smallest |λ| at each point (others inf): (N, m).
+
+    The z branches of every point are bounded side by side as n z (point, branch) pairs (each
+    pair's numbers depend on that pair only)."""
     out = np.full(lam.shape, np.inf)
-    for rows, idx, basis, _, (T, C, R, O, mag_T, mag_s) in _slow_points(lattice, q, params, lam):
+    for rows, idx, basis, _, (T, C, R, O, mag_T, mag_s) in _slow_points(lattice, q, params, lam, groups, blocks):
         z = basis[0]
-        nX = np.linalg.norm(basis[2], 2) * np.linalg.norm(basis[3], 2)
-        cz = 4 * lattice.dim * _EPS * nX
-        for b in range(z):
-            li = lam[rows, idx[:, b]]
-            S = _schur(T, C, R, O, li)
-            Oinv = np.linalg.norm(np.linalg.inv(O - li[:, None, None] * np.eye(O.shape[-1])), 2, axis=(-2, -1))
-            eta = cz * (mag_T + mag_s ** 2 * Oinv + np.abs(li))
-            if z == 2:
-                kappa, kg = condition_2x2(S)
-                ev = np.linalg.eigvals(S)
-                bnd = _cap(kappa, kg, eta)
-            else:
-                ev = np.linalg.eigvals(S)
-                bnd = _general_bound(S, ev, eta[:, None])
-            c = np.argmin(np.abs(ev - li[:, None]), axis=-1)
-            resid = np.abs(np.take_along_axis(ev, c[:, None], -1)[:, 0] - li)
-            bb = bnd if bnd.ndim == 1 else np.take_along_axis(bnd, c[:, None], -1)[:, 0]
-            out[rows, idx[:, b]] = resid + bb
+        cz = 4 * lattice.dim * _EPS * _basis_norm(basis)
+        pt = np.repeat(np.arange(len(rows)), z)
+        li = lam[rows[:, None], idx].reshape(-1)  # (n z,): point-major, branch-minor
+        S = _schur(T[pt], C[pt], R[pt], O[pt], li)
+        Oinv = np.linalg.norm(np.linalg.inv(O[pt] - li[:, None, None] * np.eye(O.shape[-1])), 2, axis=(-2, -1))
+        eta = cz * (mag_T[pt] + mag_s[pt] ** 2 * Oinv + np.abs(li))
+        ev = np.linalg.eigvals(S)
+        if z == 2:
+            kappa, kg = condition_2x2(S)
+            bnd = _cap(kappa, kg, eta)
+        else:
+            bnd = _general_bound(S, ev, eta[:, None])
+        c = np.argmin(np.abs(ev - li[:, None]), axis=-1)
+        resid = np.abs(np.take_along_axis(ev, c[:, None], -1)[:, 0] - li)
+        bb = bnd if bnd.ndim == 1 else np.take_along_axis(bnd, c[:, None], -1)[:, 0]
+        out[rows[:, None], idx] = (resid + bb).reshape(len(rows), z)
     return out
 
 
@@ -455,7 +522,7 @@ def slow_matrix(lattice: Lattice, q, params, mu, lam):
         return None
     names = lattice.parameters
     row = tuple(float(np.asarray(params[n])) for n in names)
-    basis = _kernel(lattice, row)
+    basis = _basis(lattice, row)
     if basis is None:
         return None
     lam = np.asarray(lam)[None]
@@ -487,9 +554,13 @@ def error_bound(lattice: Lattice, q, params, lam):
     out = np.empty(lam.shape)
     for start in range(0, N, CHUNK):
         sl = slice(start, start + CHUNK)
-        sub = {n: np.broadcast_to(np.asarray(v, float), (N,))[sl] for n, v in params.items()}
-        b = _plain_bound(lattice, q[sl], sub, lam[sl])
-        if lattice.n_sites > 1:
-            b = np.minimum(b, _slow_bound(lattice, q[sl], sub, lam[sl]))
-        out[sl] = b
+        sub = {n: _rows(v, N)[sl] for n, v in params.items()}
+        out[sl] = _bound(lattice, q[sl], sub, lam[sl])
     return out
+
+
+def _bound(lattice, q, params, lam, groups=None, blocks=None):
+    b = _plain_bound(lattice, q, params, lam)
+    if lattice.n_sites > 1:
+        b = np.minimum(b, _slow_bound(lattice, q, params, lam, groups, blocks))
+    return b
