@@ -210,11 +210,14 @@ def test_krylov_closes_on_a_plane_wave():
     assert _rms(ds.u.values[-1] - ref) <= 1e-10 * _rms(u0) + 450 * 1e-16 * 0.2
 
 
+@pytest.mark.parametrize("start", [0.01, 0.0, 1e-9])
 @pytest.mark.parametrize("mass", [None, 0.7])
-def test_krylov_forced_clamped_open_sample_equals_a_dense_matrix_exponential(mass):
+def test_krylov_forced_clamped_open_sample_equals_a_dense_matrix_exponential(mass, start):
     """No inversion symmetry (staggered next-nearest constants), open edges, clamps, an
     external force, drag and inertia: the Krylov run against scipy.linalg.expm of the dense
-    augmented matrix [[M, c], [0, 0]] built from forces.force_matrix (no kernel, no Krylov)."""
+    augmented matrix [[M, c], [0, 0]] built from forces.force_matrix (no kernel, no Krylov).
+    Also from rest and from a start far smaller than the force's response (start = RMS scale
+    of u0), where the tolerance and the augmented column's scale cannot come from |u0|."""
     import scipy.linalg as sla
 
     base = ob.honeycomb()
@@ -224,7 +227,7 @@ def test_krylov_forced_clamped_open_sample_equals_a_dense_matrix_exponential(mas
     s = smp.finite_sample(lat, (4, 3), periodic=False)
     rng = np.random.default_rng(22)
     N, gam = s.n_particles, 1.2
-    u0, f, clamped = 0.01 * rng.normal(size=(N, 2)), 0.02 * rng.normal(size=(N, 2)), [0, 5]
+    u0, f, clamped = start * rng.normal(size=(N, 2)), 0.02 * rng.normal(size=(N, 2)), [0, 5]
     free = np.ones(2 * N)
     free[[0, 1, 10, 11]] = 0.0
     D = smp.force_matrix(s, **p).toarray()
@@ -239,11 +242,49 @@ def test_krylov_forced_clamped_open_sample_equals_a_dense_matrix_exponential(mas
     aug[:n, :n], aug[:n, n] = M, c
     ref = np.array([(sla.expm(aug * t) @ np.append(y0, 1.0))[:2 * N] for t in (1.0, 2.0)])
     for rtol in (1e-6, 1e-9):
-        ds = dyn.run(s, u0, dt=1.0, t_final=2.0, rtol=rtol, gamma=gam, mass=mass, force=f, clamped=clamped, **p)
+        ds = dyn.run(s, u0, dt=1.0, t_final=2.0, rtol=rtol, atol=1e-3 * rtol * _rms(ref), gamma=gam, mass=mass,
+                     force=f, clamped=clamped, **p)
         assert ds.attrs["method"] == "krylov"
         err = _rms(ds.u.values[1:].reshape(2, -1) - ref)
         assert err <= ds.attrs["atol"] + rtol * _rms(ref), (mass, rtol, err)
         np.testing.assert_array_equal(ds.u.values[:, clamped], np.broadcast_to(u0[clamped], (3, 2, 2)))
+
+
+@pytest.mark.parametrize("scale, t_final", [(0.0, 10.0), (1e-6, 10.0), (1e-12, 0.1)])
+def test_krylov_forced_run_from_rest_or_a_tiny_start_equals_a_dense_matrix_exponential(scale, t_final):
+    """A constant force on a damped (stable) triangular sample, from rest or from a start far
+    below the force's response: the Krylov run against scipy.linalg.expm of the dense
+    augmented matrix [[-D, f], [0, 0]] (overdamped, gamma = 1: u' = -D u + f). The RMS error
+    stays below atol + rtol rms(u(T)) (a damped non-normal M: the summed local estimates
+    are not a proof, so the check is against the dense exponential; the round-off floor
+    |lambda|max T eps rms(u) ~ 1e-15 is far below it)."""
+    import scipy.linalg as sla
+
+    s = smp.finite_sample(TRI, (6, 6))
+    N, n = s.n_particles, 2 * s.n_particles
+    p = dict(k=1.0, ko=0.3)
+    f = 0.02 * np.random.default_rng(24).normal(size=(N, 2))
+    u0 = scale * np.ones((N, 2))
+    aug = np.zeros((n + 1, n + 1))
+    aug[:n, :n], aug[:n, n] = -smp.force_matrix(s, **p).toarray(), f.ravel()
+    ref = (sla.expm(aug * t_final) @ np.append(u0.ravel(), 1.0))[:n]
+    # stable (the two translations are zero modes, driven linearly by the mean force): no blow-up
+    assert np.linalg.eigvals(aug[:n, :n]).real.max() < 1e-12
+    rtol, atol = 1e-8, 1e-12
+    ds = dyn.run(s, u0, dt=t_final, t_final=t_final, rtol=rtol, atol=atol, force=f, **p)
+    err = _rms(ds.u.values[-1].ravel() - ref)
+    assert err <= atol + rtol * _rms(ref), (err, _rms(ref), ds.attrs["error_estimate"])
+    assert ds.attrs["error_estimate"] <= atol + rtol * _rms(ref)
+
+
+def test_krylov_run_that_overflows_to_nan_reports_a_blowup():
+    """A state whose squared norm overflows (|u| ~ 1e155, below the default threshold
+    100 max|u0|) makes the Krylov basis NaN: the run must stop with BlowUp ("non-finite"),
+    not return NaN displacements (max(amp, nan) silently drops a NaN)."""
+    s = smp.finite_sample(TRI, (3, 3))
+    u0 = 1e155 * np.random.default_rng(25).normal(size=(s.n_particles, 2))
+    with pytest.raises(dyn.BlowUp, match="non-finite"):
+        dyn.run(s, u0, t_final=1.0, dt=1.0, rtol=1e-6, k=1.0, ko=0.1)
 
 
 def test_small_matrix_exponential_of_the_krylov_route_equals_scipy():

@@ -234,11 +234,13 @@ def _arnoldi_step(law, lin, non, inertial, n_u, gamma, scale_v, c, eta, V, H, j,
 
 
 @jit
-def _estimate(H, j, s, tau, beta, eta, n, base, rms0):
+def _estimate(H, j, s, tau, beta, eta, n, rtol, atol, T, rms0):
     """(f, error, allowed) of a step τ on a j-dimensional basis.
 
-    f = exp(τ H̄) e1; error = β |f_j| (2-norm); allowed = base τ max(1, rms(y_new)/rms(y)),
-    with |y_new|² = β² |f|² - η² (the basis is orthonormal; the last entry stays η).
+    f = exp(τ H̄) e1; error = β |f_j| (2-norm); allowed = (atol + rtol max(rms(y),
+    rms(y_new))) sqrt(n) τ / T, with |y_new|² = β² |f|² - η² (the basis is orthonormal; the
+    last entry stays η). Both ends, so that a run from rest (rms(y) = 0) is held to the size
+    of what the force builds up, and no ratio of the two can grow without bound.
     """
     f = _first_column(H, j, s, tau)
     err = beta * abs(f[j])
@@ -246,16 +248,19 @@ def _estimate(H, j, s, tau, beta, eta, n, base, rms0):
     for i in range(j):
         fj += f[i] * f[i]
     new = math.sqrt(max(beta * beta * fj - eta * eta, 0.0) / n)
-    return f, err, base * tau * max(1.0, new / max(rms0, 1e-300))
+    return f, err, (atol + rtol * max(rms0, new)) * math.sqrt(n) * tau / T
 
 
 @jit
-def _step(law, lin0, non, inertial, n_u, gamma, scale_v, c, eta, y, tau, full, base, max_dim, checks, V, H, w):
-    """One Krylov step from y over (at most) τ: (f, τ, j, s, error, matvecs, shrinks).
+def _step(law, lin0, non, inertial, n_u, gamma, scale_v, c, eta, y, tau, full, rtol, atol, T, max_dim, checks,
+          V, H, w):
+    """One Krylov step from y over (at most) τ: (f, τ, j, s, error, allowed, matvecs, shrinks).
 
     The basis grows until the estimate meets the tolerance at τ (checked at the dimensions
     ``checks``; straight to ``max_dim`` when ``full``, the last step needed it), else τ
-    shrinks on the full basis, h ∝ (allowed/error)^(1/j) (the error grows as τ^(j+1)).
+    shrinks on the full basis, h ∝ (allowed/error)^(1/j) (the error grows as τ^(j+1)); by
+    10x while the small exponential overflows (then the state itself outgrows the floats
+    over τ unless τ is shortened). A NaN falls through: the caller reports the blow-up.
     """
     n = y.shape[0]
     beta = math.sqrt(_norm(y) ** 2 + eta * eta)
@@ -283,14 +288,15 @@ def _step(law, lin0, non, inertial, n_u, gamma, scale_v, c, eta, y, tau, full, b
             ci += 1
         at_check = not full and ci < checks.shape[0] and checks[ci] == j
         if breakdown or j == max_dim or at_check:
-            f, err, allowed = _estimate(H, j, s, tau, beta, eta, n, base, rms0)
+            f, err, allowed = _estimate(H, j, s, tau, beta, eta, n, rtol, atol, T, rms0)
             if err <= allowed or breakdown or j == max_dim:
                 break
-    while err > allowed:  # NaN falls through: the caller reports the blow-up
-        tau *= max(0.1, 0.9 * (allowed / err) ** (1.0 / j))
-        f, err, allowed = _estimate(H, j, s, tau, beta, eta, n, base, rms0)
+    while not (err <= allowed and allowed < math.inf) and not math.isnan(err) and shrinks < 100:
+        finite = err < math.inf and allowed < math.inf
+        tau *= max(0.1, 0.9 * (allowed / err) ** (1.0 / j)) if finite else 0.1
+        f, err, allowed = _estimate(H, j, s, tau, beta, eta, n, rtol, atol, T, rms0)
         shrinks += 1
-    return f, tau, j, s, err, nmv, shrinks
+    return f, tau, j, s, err, allowed, nmv, shrinks
 
 
 @jit
@@ -307,9 +313,6 @@ def _krylov(law, lin, lin0, non, inertial, n_u, gamma, scale_v, y0, t_out, rtol,
     cn = _norm(c)
     y = y0.copy()
     records[0, :] = y
-    eta = _norm(y)
-    if eta == 0.0:
-        eta = 1.0 if cn == 0.0 else cn
     V = np.zeros((max_dim + 1, n + 1))
     H = np.zeros((max_dim + 1, max_dim))
     w = np.empty(n + 1)
@@ -320,10 +323,16 @@ def _krylov(law, lin, lin0, non, inertial, n_u, gamma, scale_v, y0, t_out, rtol,
         tau = min(tau_try, T - t)
         if T - t - tau < 1e-12 * T:
             tau = T - t
-        base = (atol + rtol * _rms(y)) * math.sqrt(n) / T  # allowed 2-norm error per unit time
-        beta = math.sqrt(_norm(y) ** 2 + eta * eta)
-        f, tau, j, s, err, mv, sh = _step(law, lin0, non, inertial, n_u, gamma, scale_v, c, eta, y, tau, full,
-                                          base, max_dim, checks, V, H, w)
+        # η is free per step: with η >= τ|c| the augmented column c/η adds at most 1 to
+        # |τ M̃| (a start far below the force's response would otherwise make it huge and
+        # the small exponential overflow); with η >= |y| neither part of ỹ is lost
+        yn = _norm(y)
+        eta = max(yn, tau * cn)
+        if eta == 0.0:
+            eta = 1.0
+        beta = math.sqrt(yn * yn + eta * eta)
+        f, tau, j, s, err, allowed, mv, sh = _step(law, lin0, non, inertial, n_u, gamma, scale_v, c, eta, y, tau,
+                                                   full, rtol, atol, T, max_dim, checks, V, H, w)
         nmv += mv
         shrinks += sh
         dim_used = max(dim_used, j)
@@ -344,7 +353,7 @@ def _krylov(law, lin, lin0, non, inertial, n_u, gamma, scale_v, y0, t_out, rtol,
         steps += 1
         err_sum += err / math.sqrt(n)
         full = j == max_dim and sh > 0
-        grow = 10.0 if err == 0.0 else min(10.0, 0.9 * (base * tau / err) ** (1.0 / j))
+        grow = 10.0 if err == 0.0 else min(10.0, 0.9 * (allowed / err) ** (1.0 / j))
         tau_try = tau * max(grow, 1.0) if j < max_dim else tau * grow
     return OK, jo, steps, shrinks, nmv, t, err_sum, dim_used
 
