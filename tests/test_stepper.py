@@ -283,7 +283,8 @@ def test_krylov_run_that_overflows_to_nan_reports_a_blowup():
     not return NaN displacements (max(amp, nan) silently drops a NaN)."""
     s = smp.finite_sample(TRI, (3, 3))
     u0 = 1e155 * np.random.default_rng(25).normal(size=(s.n_particles, 2))
-    with pytest.raises(dyn.BlowUp, match="non-finite"):
+    # errstate: the BlowUp history's np.linalg.norm of the 1e155 start overflows too
+    with pytest.raises(dyn.BlowUp, match="non-finite"), np.errstate(over="ignore"):
         dyn.run(s, u0, t_final=1.0, dt=1.0, rtol=1e-6, k=1.0, ko=0.1)
 
 

@@ -178,6 +178,18 @@ def _hold(y, y0, free, n_u, inertial):
 
 
 @jit
+def _blown(y, n_u, threshold):
+    """A displacement above the threshold, or any non-finite entry (velocities too).
+
+    Per component: ``max(amp, nan)`` would silently drop a NaN.
+    """
+    for i in range(y.shape[0]):
+        if not (abs(y[i]) <= (threshold if i < n_u else math.inf)):
+            return True
+    return False
+
+
+@jit
 def _norm(y):
     return math.sqrt(_dot(y, y))
 
@@ -341,14 +353,14 @@ def _krylov(law, lin, lin0, non, inertial, n_u, gamma, scale_v, y0, t_out, rtol,
             fo = f if abs(t_out[jo] - (t + tau)) <= 1e-13 * T else _first_column(H, j, s, t_out[jo] - t)
             _combine(V, fo, beta, j, n, records[jo])
             _hold(records[jo], y0, non[6], n_u, inertial)
-            amp = 0.0
-            for i in range(n_u):
-                amp = max(amp, abs(records[jo, i]))
-            if not amp <= threshold:
+            if _blown(records[jo], n_u, threshold):
                 return BLOWUP, jo + 1, steps + 1, shrinks, nmv, t_out[jo], err_sum, dim_used
             jo += 1
         _combine(V, f, beta, j, n, y)
         _hold(y, y0, non[6], n_u, inertial)
+        if jo < t_out.shape[0] and _blown(y, n_u, threshold):  # between snapshots (a NaN τ would never end)
+            records[jo, :] = y
+            return BLOWUP, jo + 1, steps + 1, shrinks, nmv, t + tau, err_sum, dim_used
         t = T if jo == t_out.shape[0] else t + tau
         steps += 1
         err_sum += err / math.sqrt(n)
