@@ -173,8 +173,9 @@ def _rms(x):
 
 
 def test_krylov_error_follows_the_tolerance_against_the_exact_propagator():
-    """The Krylov route's rtol bounds the global RMS error estimate (its docstring): against
-    the Bloch-block exact propagator the RMS error at every snapshot stays below
+    """The Krylov route's rtol targets the global RMS error (its docstring; the summed local
+    estimates are a bound only for a contraction, so the check is against the Bloch-block
+    exact propagator, not the estimate): the RMS error at every snapshot stays below
     atol + rtol rms(u0) (damped sample: rms(y) only decays), the reported estimate is not an
     underestimate by more than 10x where the error is above round-off, and looser
     tolerances give larger errors."""

@@ -31,10 +31,22 @@ products against 1405 at the same error, each also paying the orthogonalisation 
 to ``MAX_DIM`` vectors (SIMD dot products) and a small exponential; 1.6x faster than the
 compiled DOP853 in wall time there (``benchmarks/stepper_report.md``).
 
-Tolerance: each step's estimate is held below ``(atol + rtol rms(y)) sqrt(n) τ / t_final``
-(2-norm), so the estimates summed over the run, reported as the attr ``error_estimate``
-(RMS over components), stay below ``atol + rtol rms(y)``: ``rtol`` bounds the *global*
-error estimate at ``t_final``, not a per-step one as in the Runge–Kutta pairs.
+Tolerance: each step's local estimate is held below
+``(atol + rtol max(rms(y), rms(y_new))) sqrt(n) τ / t_final`` (2-norm; both ends, so a run
+from rest is held to what the force builds up), so the local estimates summed over the run,
+reported as the attr ``error_estimate`` (RMS over components), stay below
+``atol + rtol max_t rms(y)``: ``rtol`` targets the *global* error at ``t_final``, not a
+per-step one as in the Runge–Kutta pairs. The sum is an *estimate*, not a bound: an error
+made at t reaches ``t_final`` multiplied by :math:`e^{(t_f - t)M}`, which the sum leaves out
+(and each local term is itself the weight of the next Krylov direction, not a proof). It
+bounds the global error (as far as the local terms do) when M does not amplify,
+:math:`\|e^{tM}\|_2 \le 1` for t ≥ 0, i.e. :math:`M + M^T \preceq 0` (the overdamped law
+with :math:`k^o = 0`: D symmetric positive semidefinite, on the free degrees of freedom).
+With odd constants (non-normal D), with inertia, or for an unstable M an error can grow by
+up to
+:math:`\max_t\|e^{tM}\|_2 \le e^{\mu_2(M) t_f}` (:math:`\mu_2` the largest eigenvalue of
+:math:`(M + M^T)/2`) before ``t_final``; the tests check the error against exact
+propagators, not against this estimate.
 """
 from __future__ import annotations
 

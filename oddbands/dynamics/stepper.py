@@ -83,9 +83,12 @@ def run(sample, u0, *, dt=None, t_final=None, n_steps=None, law="linear", method
           compiled right-hand side (:mod:`oddbands.dynamics.krylov`); the step and the
           dimension follow from the tolerance and the state's own spectral content, not
           from the stability limit :math:`|\lambda|_{max}` of an explicit scheme.
-          ``rtol`` bounds the *global* error estimate: the result's attr
-          ``error_estimate`` (RMS over components, the per-step estimates summed) stays
-          below ``atol + rtol rms(y)``. The gain is largest when the state carries a
+          ``rtol`` targets the *global* error at ``t_final``: the per-step estimates,
+          summed into the attr ``error_estimate`` (RMS over components), stay below
+          ``atol + rtol max_t rms(y)``. The sum is an estimate, not a bound (local errors
+          are not propagated): it bounds only where :math:`\|e^{tM}\| \le 1` (e.g.
+          overdamped with :math:`k^o = 0`); with odd constants, inertia or an unstable M
+          the true error can exceed it. The gain is largest when the state carries a
           narrow band of the spectrum (eigenmodes, plane waves, long-wave fields: Movie 2
           takes 3 products); a broad-band state (a sharp pulse) takes about half the
           products of DOP853, each dearer (measured 1.6x faster in wall time).
