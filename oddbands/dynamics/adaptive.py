@@ -244,10 +244,12 @@ def _erk(law, lin, non, inertial, gamma, scale_v, y0, n_u, t_out, rtol, atol, h0
             fac = min(fac, 1.0)
         failed = False
         h = hh * fac if not last else (max(h, hh) if fac >= 1.0 else min(h, hh * fac))
-        amp = 0.0
-        for i in range(n_u):
-            amp = max(amp, abs(y[i]))
-        if not amp <= threshold:
+        blown = False
+        for i in range(n_u):  # per component: max() would drop a NaN and let it through
+            if not abs(y[i]) <= threshold:
+                blown = True
+                break
+        if blown:
             records[j, :] = y
             return BLOWUP, j + 1, acc, rej, nfev, t
         if check_images and not _images_ok(img[0], img[1], img[2], img[3], img[4], img[5], y, img[6][0]):
