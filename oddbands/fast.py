@@ -98,7 +98,12 @@ def cache_dir():
 
 @cached(maxsize=1)
 def _generator_fingerprint():
-    return hashlib.sha256(Path(__file__).read_bytes()).hexdigest()
+    # the generated text, and the constants written into it (the inversion permutation and
+    # S of the real form), depend on this module, on how D(q) is built (symbolic) and on the
+    # lattice's geometry helpers (lattice): all three are hashed into every key
+    here = Path(__file__).parent
+    return hashlib.sha256(b"".join((here / f).read_bytes() for f in ("fast.py", "symbolic.py", "lattice.py"))
+                          ).hexdigest()
 
 
 def lattice_key(lattice: Lattice):
@@ -130,31 +135,51 @@ def _cache_key(kind, lattice):
     return hashlib.sha256(text.encode()).hexdigest()[:24]
 
 
+def _module_path(kind, lattice):
+    name = f"oddbands_{kind}_{_cache_key(kind, lattice)}"
+    return name, cache_dir() / f"{name}.py"
+
+
+def _load(name, path):
+    if name in sys.modules:  # loaded already in this process (the file is only ever written once)
+        return sys.modules[name]
+    spec = importlib.util.spec_from_file_location(name, path)
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    sys.modules[name] = mod  # numba's cache re-imports a kernel's module by name
+    return mod
+
+
 def generated_module(kind, lattice, generate):
     """The module of generated source ``generate()`` for (kind, lattice), from the disk cache.
 
     Returns ``(module, on_disk)``. The file is written atomically (temporary file and
     rename), so concurrent processes never read half a file.
     """
-    name = f"oddbands_{kind}_{_cache_key(kind, lattice)}"
-    path = cache_dir() / f"{name}.py"
+    name, path = _module_path(kind, lattice)
     try:
         if not path.exists():
             path.parent.mkdir(parents=True, exist_ok=True)
             tmp = path.with_suffix(f".{os.getpid()}.tmp")
             tmp.write_text(generate())
             os.replace(tmp, path)
-        spec = importlib.util.spec_from_file_location(name, path)
-        mod = importlib.util.module_from_spec(spec)
-        spec.loader.exec_module(mod)
-        sys.modules[name] = mod  # numba's cache re-imports a kernel's module by name
-        return mod, True
+        return _load(name, path), True
     except OSError:
         import types
 
         mod = types.ModuleType(name)
         exec(compile(generate(), f"<oddbands {kind} {lattice.name}>", "exec"), mod.__dict__)  # noqa: S102
         return mod, False
+
+
+def stored_module(kind, lattice):
+    """The generated module of (kind, lattice) if its file is in the disk cache, else None
+    (nothing is generated: the warm path's way to read constants without sympy)."""
+    name, path = _module_path(kind, lattice)
+    try:
+        return _load(name, path) if path.is_file() else None
+    except OSError:
+        return None
 
 
 @cached(maxsize=64)
@@ -362,6 +387,9 @@ def inversion_permutation(lattice: Lattice):
     n = lattice.n_sites
     if n > 6:
         return None
+    stored = _stored_real(lattice)
+    if stored is not None:  # written by the generator from this very computation (no sympy now)
+        return tuple(stored.PERMUTATION)
     f = compiled_matrix(lattice, "site")
     rng = np.random.default_rng(0)
     samples = []
@@ -374,6 +402,29 @@ def inversion_permutation(lattice: Lattice):
         if all(np.allclose(np.conj(D), P @ D @ P, atol=1e-12 * np.abs(D).max()) for D in samples):
             return perm
     return None
+
+
+def _stored_real(lattice):
+    """The fused real-form kernel module of ``lattice`` if it is on disk (its constants
+    ``PERMUTATION``, ``SIMILARITY``, ``PARAMETER_COUNT``), else None."""
+    if lattice.dim <= 2:
+        return None
+    from . import _realkernel
+
+    mod = stored_module(_realkernel.source_key(), lattice)
+    if mod is None or getattr(mod, "PARAMETER_COUNT", None) != len(lattice.parameters):
+        return None
+    return mod
+
+
+@cached(maxsize=64)
+def similarity(lattice: Lattice):
+    r"""The numeric S (m, m) complex of :func:`real_form` (:math:`D_{\rm site} = S D_r S^{-1}`):
+    from the stored kernel module when it is on disk, else from sympy."""
+    stored = _stored_real(lattice)
+    if stored is not None:
+        return np.array(stored.SIMILARITY, dtype=complex)
+    return np.array(real_form(lattice)[1].evalf(), dtype=complex)
 
 
 @cached(maxsize=64)

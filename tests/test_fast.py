@@ -247,3 +247,64 @@ def test_one_bands_call_lambdifies_each_matrix_once(monkeypatch):
     for lat in (ob.kagome(1.2345), stag):
         ob.bands(lat, "GMKG", 12, **random_params(lat, np.random.default_rng(3)))
     assert calls and len(calls) == len(set(calls)), [(c[0].name, c[2]) for c in calls]
+
+
+TWIN_SCRIPT = r"""
+import numpy as np, oddbands as ob
+from oddbands import accuracy, _realkernel
+from oddbands.evaluator import bloch
+lat = ob.{name}()
+ev = bloch.evaluator(lat)
+rng = np.random.default_rng(5)
+N = 300
+q = rng.uniform(-4, 4, (N, 2))
+q[:60] *= 10.0 ** rng.uniform(-8, -2, (60, 1))  # near Gamma: the SLOW flag and tiny eigenvalues
+p = {{n: rng.uniform(0.2, 1.5, N) for n in lat.parameters}}
+qb, pargs = ev._kernel_args(q, p, (N,))
+mod = bloch._module_real(lat)[0]
+twin = _realkernel.make_twin(mod)  # before numba compiles the callees: pure Python throughout
+res = []
+for kern in (twin, bloch.real_kernel(lat, parallel=False)):
+    L, B, O, F = np.empty((N, lat.dim), complex), np.empty((N, lat.dim)), np.empty((N, lat.dim), complex), np.zeros(N, np.uint8)
+    kern(qb, *pargs, accuracy.SLOW_RTOL, accuracy.KAPPA_CHEAP, L, B, True, O, 1 / 1.3, True, F)
+    res.append(b"".join(a.tobytes() for a in (L, B, O, F)))
+print(res[0] == res[1], len(res[0]))
+"""
+
+
+@pytest.mark.parametrize("name", ["honeycomb", "kagome"])
+def test_python_twin_of_the_real_kernel_gives_the_compiled_bits(name, tmp_path):
+    """A fresh process's first small calls run the generated kernel in Python (no numba
+    start-up); every output (λ, bound, ω, flags) must be bitwise the compiled kernel's, so
+    results do not depend on which route ran."""
+    import os
+    import subprocess
+    import sys
+
+    res = subprocess.run([sys.executable, "-c", TWIN_SCRIPT.format(name=name)], capture_output=True, text=True,
+                         timeout=600, env={**os.environ, "ODDBANDS_CACHE_DIR": str(tmp_path)},
+                         cwd=os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
+    assert res.returncode == 0, res.stderr[-2000:]
+    assert res.stdout.split()[0] == "True"
+
+
+@pytest.mark.parametrize("name", ["honeycomb", "kagome"])
+def test_stored_real_form_constants_are_the_derived_ones(name):
+    """The permutation and S written into the kernel module (read by a warm process instead of
+    sympy) satisfy D* = P D P at random q and equal S of the sympy real form bit for bit."""
+    from oddbands.evaluator import bloch
+
+    lat = getattr(ob, name)()
+    bloch.real_kernel(lat, parallel=False)  # the module is generated (or on disk)
+    from oddbands import _realkernel
+
+    mod = fast.stored_module(_realkernel.source_key(), lat)
+    assert mod is not None
+    P = np.kron(np.eye(lat.n_sites)[list(mod.PERMUTATION)], np.eye(2))
+    rng = np.random.default_rng(11)
+    p = {n: rng.uniform(0.3, 1.7) for n in lat.parameters}
+    D = numeric_dynamical_matrix(lat, gauge="site")(rng.uniform(-4, 4, (5, 2)), **p)
+    np.testing.assert_allclose(np.conj(D), P @ D @ P, atol=1e-13 * np.abs(D).max())
+    S = np.array(fast.real_form(lat)[1].evalf(), dtype=complex)
+    assert np.array(mod.SIMILARITY, dtype=complex).tobytes() == S.tobytes()
+    assert fast.similarity(lat).tobytes() == S.tobytes()

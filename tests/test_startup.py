@@ -271,3 +271,23 @@ def test_first_spectrum_and_bands_do_not_import_dask(tmp_path):
 def test_first_triangular_spectrum_with_a_warm_cache_does_not_import_sympy(tmp_path):
     _run(FIRST_CALLS, ODDBANDS_CACHE_DIR=str(tmp_path))
     assert _run(FIRST_CALLS, ODDBANDS_CACHE_DIR=str(tmp_path)).strip().split("|")[0] == ""
+
+
+HC_FIRST = r"""
+import sys, numpy as np, oddbands as ob
+q = np.array([[0.7312, -1.2345], [2.1, 0.4]])
+ds = ob.spectrum(ob.honeycomb(), q, k1=1.0, k2=0.3, ko1=0.3, ko2=0.09, error_bound=True)
+print(ds.eigenvalue.values.tobytes().hex(), ds.omega.values.tobytes().hex(), ds.error_bound.values.tobytes().hex())
+print(" ".join(m for m in ("sympy", "numba") if m in sys.modules))
+"""
+
+
+def test_warm_first_honeycomb_spectrum_imports_no_sympy_and_matches_a_cold_process(tmp_path):
+    """A cold cache derives the real form with sympy and writes the kernel module (with the
+    inversion permutation and S as numbers); a warm process reads them back: no sympy, no
+    numba (the generated kernel run by Python for a few points), and the same bits."""
+    cold = _run(HC_FIRST, ODDBANDS_CACHE_DIR=str(tmp_path)).splitlines()
+    assert "sympy" in cold[1].split()  # the cold process really did derive it
+    warm = _run(HC_FIRST, ODDBANDS_CACHE_DIR=str(tmp_path)).splitlines()
+    assert warm[0] == cold[0]
+    assert warm[1].split() == []

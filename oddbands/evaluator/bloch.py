@@ -212,8 +212,8 @@ class BlochEvaluator:
 
     @property
     def similarity(self):
-        """S (m, m) complex of the real form: D_site = S D_r S^{-1}."""
-        return compiled_real_form(self.lattice)[1]
+        """S (m, m) complex of the real form: D_site = S D_r S^{-1} (:func:`oddbands.fast.similarity`)."""
+        return fast.similarity(self.lattice)
 
     def eigenvalues_2x2(self, q, params, *, use_numba=None, gamma=None, bound=False):
         """λ (..., 2), band-sorted, of a one-site lattice, without forming D; ω and the bound.
@@ -301,6 +301,12 @@ class BlochEvaluator:
                     inputs[i] = a.view()
                     inputs[i].flags.writeable = False
             kern = self._compiled["kernels"].get(("real", fast.use_parallel(n)))
+            if kern is None and n <= fast.NUMPY_MAX:
+                # a fresh process's first small calls: the generated kernel run by Python, the
+                # same bits without numba's start-up (_realkernel.python_twin)
+                from .._realkernel import python_twin
+
+                kern = python_twin(_module_real(self.lattice)[0], n)
             if kern is None:
                 kern = self._compiled["kernels"][("real", fast.use_parallel(n))] = real_kernel(
                     self.lattice, parallel=fast.use_parallel(n))
