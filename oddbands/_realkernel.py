@@ -185,7 +185,15 @@ def make_twin(module):
     shim.hypot = _libm_hypot
     glob = {**module.__dict__, "math": shim, "point": _point, "prange": range}
     fn = module.kernel_serial
-    return types.FunctionType(fn.__code__, glob, fn.__name__)
+    kernel = types.FunctionType(fn.__code__, glob, fn.__name__)
+
+    def twin(*args):
+        # numpy scalars warn where the compiled kernel (error_model="numpy") silently gives
+        # inf/NaN, e.g. a zero gap at Γ: the same values, without the warnings
+        with np.errstate(all="ignore"):
+            return kernel(*args)
+
+    return twin
 
 
 def source_key():
