@@ -146,10 +146,10 @@ def compiled_point():
 
 
 #: Points the Python twin (:func:`python_twin`) may run in one process before the compiled
-#: kernel takes over: about what loading numba and a cached kernel costs (~0.5-1 s at ~0.6 ms
-#: a point), so a fresh process's first small calls never start numba and a long-lived one
-#: pays it once, early
-PYTHON_BUDGET = 512
+#: kernel takes over (~0.6 ms a point: ~20 ms in all, against ~0.5-1 s to load numba and a
+#: cached kernel), so a fresh process's first few small calls never start numba, and a
+#: long-lived one (a loop of single-q calls) reaches the compiled kernel after a few calls
+PYTHON_BUDGET = 32
 _SPENT = [0]
 
 
