@@ -24,7 +24,11 @@ else ``$XDG_CACHE_HOME/oddbands`` or ``~/.cache/oddbands``), keyed by the lattic
 geometry, the package version, ``conventions.CONVENTIONS_VERSION``, this module's own
 source and sympy's version, and compiled by numba with ``cache=True``: a fresh process
 loads machine code instead of recompiling (about 1.5 s). Only generated Python source is stored, never a
-pickle; an unwritable cache directory falls back to in-memory compilation.
+pickle; an unwritable cache directory falls back to in-memory compilation. The real-form
+kernel's module also holds, as numbers written once by the generator, the inversion
+permutation and S (:func:`inversion_permutation` and :func:`similarity` read them back), so
+a warm process never imports sympy for a generic point; the key hashes this module,
+``symbolic`` and ``lattice`` (what those constants are derived with).
 
 **Fork safety and small sweeps.** Each kernel exists serial and parallel. The parallel one
 runs only for large sweeps (``PARALLEL_MIN`` points) and never in a process forked from
