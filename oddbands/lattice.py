@@ -120,6 +120,35 @@ def _number(x, what):
     return value
 
 
+def correctly_rounded(c):
+    """The float nearest to the exact real number ``c`` (a sympy number or expression, or a
+    Python/numpy real), ties to even.
+
+    ``float(c)`` of a sympy expression such as ``23*sqrt(3)/2`` evaluates it at 53 bits and can
+    be 1 ulp off; the library's deferred lattices round their geometry correctly, so the eager
+    build must too (equal lattices must give bit-identical floats). Rationals round through
+    :class:`fractions.Fraction`; other expressions are evaluated with ``evalf`` at increasing
+    precision until the interval of its error rounds to a single float.
+    """
+    if not hasattr(c, "evalf"):
+        return float(c)  # Python/numpy numbers: float() of an int or a Fraction rounds correctly
+    if c.is_Rational:
+        return float(Fraction(int(c.p), int(c.q)))
+    if c.is_Float:
+        return float(c)  # a Float is a binary number: its double is its nearest
+    import sympy as sp
+
+    for dps in (40, 80, 160, 320):
+        r = sp.Rational(c.evalf(dps))  # the binary value evalf returned, exactly
+        if r == 0:
+            return 0.0
+        err = abs(r) / 10 ** (dps - 5)  # evalf's error is below 10^(1-dps) relative
+        lo, hi = float(Fraction(int((r - err).p), int((r - err).q))), float(Fraction(int((r + err).p), int((r + err).q)))
+        if lo == hi:
+            return lo
+    return float(c.evalf(320))  # a value within 10^-315 relative of a rounding boundary
+
+
 def _vector(v, what):
     try:
         items = tuple(v)
@@ -413,7 +442,7 @@ class Lattice:
         recipe = self.__dict__.get("_recipe")
         if recipe is not None and recipe.float_vectors is not None:
             return np.array(recipe.float_vectors)
-        return np.array([[float(c) for c in v] for v in self.vectors])
+        return np.array([[correctly_rounded(c) for c in v] for v in self.vectors])
 
     def float_positions(self):
         """Site positions (n_sites, 2) as floats, each the exact value correctly rounded."""
@@ -422,7 +451,7 @@ class Lattice:
         recipe = self.__dict__.get("_recipe")
         if recipe is not None and recipe.float_positions is not None:
             return np.array(recipe.float_positions)
-        return np.array([[float(c) for c in s.position] for s in self.sites])
+        return np.array([[correctly_rounded(c) for c in s.position] for s in self.sites])
 
 
 class Recipe(NamedTuple):

@@ -128,7 +128,11 @@ import pickle  # noqa: E402
 from oddbands import library  # noqa: E402
 from oddbands.library import trusted_bond  # noqa: E402
 
-CONSTANTS = (1, 2, -3, Fraction(3, 7), Fraction(-5, 11), 10**40, Fraction(1, 10**40), np.int64(5))
+# 23 and the random rationals: float(23*sqrt(3)/2) at 53 bits is 1 ulp off the correctly
+# rounded value (~3% of rationals are); the eager build must round as the deferred one does
+_RNG = np.random.default_rng(2026)
+CONSTANTS = (1, 2, -3, 23, Fraction(3, 7), Fraction(-5, 11), 10**40, Fraction(1, 10**40), np.int64(5)) + tuple(
+    Fraction(int(_RNG.integers(1, 10**6)), int(_RNG.integers(1, 10**6))) for _ in range(12))
 FACTORIES = {"triangular": library.triangular, "honeycomb": library.honeycomb,
              "honeycomb-nn": lambda a: library.honeycomb(a, nnn=False), "square": library.square,
              "square-diagonals": lambda a: library.square(a, diagonals=True), "kagome": library.kagome}
