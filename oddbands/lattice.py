@@ -21,6 +21,7 @@ from __future__ import annotations
 
 import math
 import numbers
+import threading
 from dataclasses import dataclass, field
 from fractions import Fraction
 from typing import NamedTuple
@@ -28,6 +29,10 @@ from typing import NamedTuple
 from ._cache import cached
 
 __all__ = ["Site", "Bond", "Lattice", "LatticeError", "mirrored", "rotated"]
+
+#: Serialises the exact builds of deferred lattices (re-entrant: a factory's build may
+#: compare or build other library lattices).
+_BUILD_LOCK = threading.RLock()
 
 #: Names no parameter may take, because results, code or signatures already use them:
 #: dims, coords and variables of results (a parameter sweeps a dim of its own name), the
@@ -340,8 +345,13 @@ class Lattice:
 
     def __getattr__(self, attr):
         # reached only for attributes not set: the exact geometry of a deferred lattice
-        if attr in ("vectors", "sites") and "_recipe" in self.__dict__ and "sites" not in self.__dict__:
-            self._build_exact()
+        # (another thread may have built it since the lookup failed: build under a lock with a
+        # second check, and hand out what is stored, so every thread gets the same objects)
+        if attr in ("vectors", "sites") and "_recipe" in self.__dict__:
+            if "sites" not in self.__dict__:
+                with _BUILD_LOCK:
+                    if "sites" not in self.__dict__:
+                        self._build_exact()
             return self.__dict__[attr]
         raise AttributeError(f"{type(self).__name__!r} object has no attribute {attr!r}")
 

@@ -222,3 +222,18 @@ def test_constants_outside_the_deferred_range_build_eagerly():
     for a in (2.5, sp.sqrt(2), 2**500, Fraction(1, 2**500)):
         lat = ob.honeycomb(a)
         assert not _is_deferred(lat) and lat.float_vectors()[0, 1] == float(a)
+
+
+def test_the_lazy_build_hands_every_thread_the_same_geometry():
+    # a thread whose lookup failed before another finished the build must still get the geometry
+    # (deterministic form of the race: the build done, then the fallback reached anyway)
+    lat = ob.honeycomb(3)
+    vectors = lat.vectors
+    assert Lattice.__getattr__(lat, "sites") is lat.sites and Lattice.__getattr__(lat, "vectors") is vectors
+    from concurrent.futures import ThreadPoolExecutor
+
+    fresh = ob.kagome(Fraction(5, 3))
+    assert _is_deferred(fresh)
+    with ThreadPoolExecutor(8) as pool:
+        got = list(pool.map(lambda _: (fresh.sites, fresh.vectors), range(32)))
+    assert all(s is got[0][0] and v is got[0][1] for s, v in got)
