@@ -249,3 +249,17 @@ def test_checks_load_only_when_used():
             "from oddbands.checks import check; print(before, callable(check))")
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout.split()
     assert out == ["False", "True"]
+
+
+def test_an_identically_zero_difference_of_large_terms_is_not_a_discrepancy():
+    # 1/(√(k²+1) − k) = √(k²+1) + k exactly; times 1e9 the double rounding of the terms is
+    # ~1e-6, above the 1e-8 "nonzero" threshold, but at 50 digits the value is ~1e-40 of them
+    from oddbands.checks.claim import _differs
+
+    kk = sp.Symbol("k", positive=True)
+    zero = 10**9 * (1 / (sp.sqrt(kk**2 + 1) - kk) - (sp.sqrt(kk**2 + 1) + kk))
+    assert sp.simplify(zero) == 0  # the independent verdict
+    assert _differs(zero) == (False, 0.0)
+    # a true difference of the same terms is still found, and its size reported
+    nonzero, size = _differs(zero + kk / 10**6)
+    assert nonzero and size > 1e-7

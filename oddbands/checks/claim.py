@@ -107,8 +107,44 @@ def _size(expr, symbols, seed=0):
     if not free:
         return abs(complex(sp.N(expr)))
     f = sp.lambdify(free, expr, modules=[{"sqrt": np.emath.sqrt}, "numpy"])
+    with np.errstate(all="ignore"):  # a pole or overflow at a sample is a size, not a warning
+        return float(max(abs(complex(f(*x))) for x in _points(len(free), seed)))
+
+
+def _points(n, seed=0):
+    """The 20 random points in [-2, 2]^n at which :func:`_size` samples (the same every call)."""
     rng = np.random.default_rng(seed)
-    return float(max(abs(complex(f(*rng.uniform(-2, 2, len(free))))) for _ in range(20)))
+    return [rng.uniform(-2, 2, n) for _ in range(20)]
+
+
+#: Digits at which a double-precision "nonzero" is confirmed, and the fraction of the terms'
+#: magnitude the high-precision value must exceed to count as nonzero: 50 digits leave a
+#: rounding error ~1e-50 of the terms (times a modest cancellation factor), far below 1e-30.
+_CONFIRM_DPS, _CONFIRM_REL = 50, 1e-30
+
+
+def _confirmed_nonzero(d):
+    """Whether ``d`` is clearly nonzero at one of :func:`_points` where its double value is
+    above :data:`_NONZERO`, evaluated with mpmath at :data:`_CONFIRM_DPS` digits: an identically
+    zero difference of large terms rounds to a double "nonzero" (1e9·(1/(√(k²+1)−k) − √(k²+1) − k)
+    is ~1e-6 in doubles), never to one larger than 1e-30 of its terms at 50 digits."""
+    import mpmath
+
+    free = sorted(d.free_symbols, key=str)
+    terms = sp.Add.make_args(sp.expand(d))  # expanded: a product's cancelling factors show
+    f = sp.lambdify(free, d, modules=[{"sqrt": np.emath.sqrt}, "numpy"])
+    fm = sp.lambdify(free, [d, *terms], modules="mpmath")
+    with np.errstate(all="ignore"):
+        candidates = [x for x in _points(len(free)) if abs(complex(f(*x))) > _NONZERO]
+    with mpmath.workdps(_CONFIRM_DPS):
+        for x in candidates:
+            try:
+                value, *parts = fm(*(mpmath.mpf(float(v)) for v in x))
+            except (ZeroDivisionError, ValueError, TypeError):
+                return True  # mpmath cannot evaluate it there: keep the double's verdict
+            if abs(value) > 0 and abs(value) > _CONFIRM_REL * sum(abs(t) for t in parts):
+                return True
+    return False
 
 
 def _result(agrees, detail, corrected="", difference=0.0):
@@ -134,10 +170,11 @@ def _differs(d):
     """(d is not identically zero, its size :func:`_size`): zero after exact expansion, or
     nonzero at random values of its symbols (an analytic function vanishing identically
     cannot), settle it; only a difference that is neither is simplified, as before."""
+    d = _expr(d)
     if _zero(d):
         return False, 0.0
     size = _size(d, None)
-    if size > _NONZERO:
+    if size > _NONZERO and (not d.free_symbols or _confirmed_nonzero(d)):
         return True, size
     d = sp.simplify(sp.expand(d))
     return (False, 0.0) if _zero(d) else (True, _size(d, None))
