@@ -31,11 +31,36 @@ JOBS = None
 
 
 def default_jobs():
-    """2 worker processes, or 1 where only one CPU is available or ``fork`` is not."""
+    """2 worker processes on Linux, or 1 where only one CPU is available; 1 elsewhere.
+
+    Workers are forked (:func:`parallel_calls`); ``fork`` is offered on macOS too, but forking
+    a process that has started threads (Accelerate, the GUI frameworks) is unsafe there, so only
+    an explicit ``jobs`` forks off Linux.
+    """
+    import sys
+
+    if not sys.platform.startswith("linux") or not fork_available():
+        return 1
+    cpus = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else (os.cpu_count() or 1)
+    return min(2, cpus)
+
+
+def fork_available():
+    """Whether this platform can fork worker processes (not Windows)."""
     import multiprocessing as mp
 
-    cpus = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else (os.cpu_count() or 1)
-    return min(2, cpus) if "fork" in mp.get_all_start_methods() else 1
+    return "fork" in mp.get_all_start_methods()
+
+
+def check_jobs(jobs, what="jobs"):
+    """``jobs`` (an int >= 1) if this platform can run it, else a ValueError naming the reason:
+    more than one job forks workers, and without ``fork`` (Windows) there is no way to."""
+    import sys
+
+    if jobs > 1 and not fork_available():
+        raise ValueError(f"{what} {jobs} needs forked worker processes, which {sys.platform} cannot start "
+                         f"(no 'fork' start method): use {what} 1")
+    return jobs
 
 
 def parallel_map(fn, items, jobs=None):
@@ -48,15 +73,23 @@ def parallel_calls(calls, jobs=None):
     :data:`JOBS`, else :func:`default_jobs`), results in order; list the longest calls
     first (they are started first). Each ``fn`` must be a module-level function of
     picklable arguments with a picklable result. The calls are independent, so the results
-    are those of the plain loop, which runs when ``jobs`` is 1."""
+    are those of the plain loop, which runs when ``jobs`` is 1. The first call that fails
+    raises at once: the calls not yet started are cancelled (those running finish in the
+    background). ``jobs`` > 1 where ``fork`` is missing raises ValueError (:func:`check_jobs`)."""
     import multiprocessing as mp
 
     calls = [tuple(c) for c in calls]
-    jobs = (JOBS or default_jobs()) if jobs is None else jobs
+    jobs = check_jobs((JOBS or default_jobs()) if jobs is None else jobs)
     if jobs <= 1 or len(calls) <= 1 or mp.current_process().daemon:  # a daemon may not fork workers
         return [c[0](*c[1:]) for c in calls]
     from concurrent.futures import ProcessPoolExecutor
 
-    with ProcessPoolExecutor(max_workers=min(jobs, len(calls)), mp_context=mp.get_context("fork")) as pool:
+    pool = ProcessPoolExecutor(max_workers=min(jobs, len(calls)), mp_context=mp.get_context("fork"))
+    try:
         futures = [pool.submit(c[0], *c[1:]) for c in calls]
-        return [f.result() for f in futures]
+        results = [f.result() for f in futures]
+    except BaseException:
+        pool.shutdown(wait=False, cancel_futures=True)  # a with-block would wait for every call
+        raise
+    pool.shutdown()
+    return results

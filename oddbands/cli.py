@@ -190,7 +190,8 @@ _SLOW_FIRST = ("fig2c", "derivation_checks", "ep_generic", "strip_bands_fig2", "
 def cmd_reproduce(args):
     """Regenerate the figures of :data:`oddbands.figures.FIGURES` (all, or ``--only`` one) into ``--out``.
 
-    With ``--jobs`` > 1 (default: 2, or 1 on a single CPU) the figures run in that many
+    With ``--jobs`` > 1 (default: 2 on Linux, or 1 on a single CPU; 1 elsewhere; more than 1
+    is refused where processes cannot be forked, as on Windows) the figures run in that many
     forked worker processes, and so do the independent parts of a figure
     (:func:`oddbands._figure_output.parallel_calls`: the compressions of Fig. 2c); they are
     independent (each computes through the public API and writes its own files), so the
@@ -207,14 +208,18 @@ def cmd_reproduce(args):
         raise SystemExit(f"oddbands: --out {args.out!r} is empty: give a folder")
     if args.jobs is not None and args.jobs < 1:
         raise SystemExit(f"oddbands: --jobs {args.jobs} must be at least 1")
+    from . import _figure_output
+
+    try:  # an explicit --jobs > 1 where workers cannot be forked (Windows) is refused, not lowered
+        _figure_output.check_jobs(args.jobs or 1, "--jobs")
+    except ValueError as e:
+        raise SystemExit(f"oddbands: {e}") from None
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     names = [args.only] if args.only else list(FIGURES)
     for name in names:
         if name not in FIGURES:
             raise SystemExit(f"oddbands: unknown figure {name!r}; choose from {sorted(FIGURES)}")
-    from . import _figure_output
-
     jobs = _figure_output.default_jobs() if args.jobs is None else args.jobs
     previous, _figure_output.JOBS = _figure_output.JOBS, jobs  # and a figure's own independent parts
     t0 = time.perf_counter()
@@ -343,7 +348,8 @@ def main(argv=None):
     r.add_argument("--fast", action="store_true", help="coarse versions")
     r.add_argument("--only", help="one figure by name")
     r.add_argument("--jobs", type=int, default=None,
-                   help="worker processes (default 2, or 1 on one CPU); the figures are independent")
+                   help="worker processes (default 2 on Linux, or 1 on one CPU; 1 elsewhere; >1 needs fork); "
+                        "the figures are independent")
     r.set_defaults(func=cmd_reproduce)
 
     c = sub.add_parser("check", help="check the paper's printed derivations")
