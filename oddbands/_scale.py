@@ -91,7 +91,8 @@ def constant_scale(lattice: Lattice, params: dict, names=None) -> float:
     for name, v in params.items():
         if name not in names:
             continue
-        if type(v) in (float, int) and math.isfinite(v):  # the common one-point call, without numpy
+        if type(v) is float and math.isfinite(v) or type(v) is int and abs(v) < 2**1023:  # the common
+            # one-point call, without numpy (an int too large for a float goes to real_array's error)
             m = max(m, abs(float(v)))
             continue
         arr = real_array(v.values if isinstance(v, xr.DataArray) else v, f"parameter {name}")

@@ -88,19 +88,36 @@ def _is_complex_object(x):
     return type(x).__module__.startswith("sympy") and getattr(x, "is_real", None) is False
 
 
+def _short(value, limit=80):
+    """``repr(value)``, cut to ``limit`` characters (a 400-digit integer in a message is noise)."""
+    text = repr(value)
+    return text if len(text) <= limit else text[:limit - 3] + "..."
+
+
+def _refuse_non_real(x, what):
+    """ParameterError naming ``what`` if the scalar ``x`` is None, a bool or complex."""
+    if x is None:
+        raise ParameterError(f"{what} must be a real number, got None")
+    if isinstance(x, (bool, np.bool_)):
+        raise ParameterError(f"{what} must be a real number, got the bool {x!r}")
+    if _is_complex_object(x) or isinstance(x, np.complexfloating):
+        raise ParameterError(f"{what} must be real, got the complex value {x!r}")
+
+
 def real_array(value, what="value", *, finite=True):
     """``value`` as a finite float ndarray, from numeric input only.
 
     Numbers, numpy numeric arrays, (nested) sequences of numbers and sympy numbers are
     converted with ``float``; nothing is parsed or evaluated. Text (``str``, ``bytes``,
     numpy string arrays, 0-d included, or sequences holding any) is refused, so is a
-    complex value with a nonzero imaginary part (it would otherwise be dropped). A float64
-    array is returned as it is (not copied).
+    complex value or dtype (even with a zero imaginary part), booleans (``True`` is not 1.0)
+    and None. A float64 array is returned as it is (not copied).
 
     Raises
     ------
     ParameterError
-        Text, complex, non-numeric or non-finite input; the message names ``what``.
+        Text, complex, boolean, None, non-numeric, too large for a float or non-finite input;
+        the message names ``what``.
     """
     if type(value) is float:  # the common scalar: no numpy round trip through the checks below
         if finite and not math.isfinite(value):
@@ -108,27 +125,29 @@ def real_array(value, what="value", *, finite=True):
         return np.array(value)
     if isinstance(value, (str, bytes)):
         raise ParameterError(f"{what} must be numeric, got the string {value!r}")
+    _refuse_non_real(value, what)
     try:
         arr = np.asarray(value)
     except (TypeError, ValueError):
-        raise ParameterError(f"{what} must be real numbers, got {value!r}") from None
+        raise ParameterError(f"{what} must be real numbers, got {_short(value)}") from None
     if arr.dtype.kind in "USV":
         raise ParameterError(f"{what} must be numeric, got text {value!r}")
     if arr.dtype.kind == "O":
         for x in arr.ravel():
             if isinstance(x, (str, bytes)):
                 raise ParameterError(f"{what} must be numeric, got the string {x!r}")
-            if _is_complex_object(x):
-                raise ParameterError(f"{what} must be real, got the complex value {x!r}")
-    if arr.dtype.kind == "c":
-        if np.any(arr.imag != 0):
-            raise ParameterError(f"{what} must be real, got complex values {value!r} (the imaginary "
-                                 "part would be dropped)")
-        arr = arr.real
+            _refuse_non_real(x, what)
+    if arr.dtype.kind in "bc":
+        # a bool is not a spring constant (True would pass as 1.0), and a complex dtype is
+        # refused even with a zero imaginary part (the caller computed something complex)
+        kind = "booleans" if arr.dtype.kind == "b" else "complex values"
+        raise ParameterError(f"{what} must be real numbers, got {kind} {_short(value)}")
     try:
         arr = arr.astype(float, copy=False)  # a 1e7-point sweep must not copy its input
+    except OverflowError:
+        raise ParameterError(f"{what} = {_short(value)} is too large for a float") from None
     except (TypeError, ValueError):
-        raise ParameterError(f"{what} must be real numbers, got {value!r}") from None
+        raise ParameterError(f"{what} must be real numbers, got {_short(value)}") from None
     if finite and not _all_finite(arr):
         raise ParameterError(f"{what} has non-finite values: {value!r}")
     return arr

@@ -126,9 +126,9 @@ def test_scalar_parameter_route_is_the_validated_one(value):
 @pytest.mark.parametrize("params, words", [({"k": 1.0}, "needs values"), ({"k": 1.0, "ko": 0.1, "x": 1.0}, "no parameter"),
                                            ({"k": 1.0, "ko": float("nan")}, "non-finite"),
                                            ({"k": 1.0, "ko": "0.5"}, "string"), ({"k": 2**60, "ko": 0.5}, None),
-                                           ({"k": True, "ko": 0.5}, None)])
+                                           ({"k": True, "ko": 0.5}, "parameter k must be a real number, got the bool")])
 def test_parameters_off_the_scalar_route_keep_their_messages(params, words):
-    if words is None:  # exact-int limit and bools: the general route, the same numbers
+    if words is None:  # exact-int limit: the general route, the same numbers
         assert _layout.scalar_values(TRI, params) is None
         _layout.grid(TRI, [[0.1, 0.2]], params)
         return

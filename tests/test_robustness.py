@@ -521,6 +521,25 @@ def test_complex_inputs_are_refused_not_truncated(bad):
         ob.spectrum(TRI, np.array([[0.1 + 1j, 0.2]]), k=1.0, ko=0.0)
 
 
+@pytest.mark.parametrize("bad, words", [
+    (True, "parameter k must be a real number, got the bool True"),
+    (np.True_, "parameter k must be a real number, got the bool"),
+    (np.array([True, False]), "parameter k must be real numbers, got booleans"),
+    (1 + 0j, "parameter k must be real, got the complex value"),  # zero imaginary part: still refused
+    (np.array([1.0 + 0j]), "parameter k must be real numbers, got complex values"),
+    (10**400, r"parameter k = 1000.*\.\.\. is too large for a float"),
+    (None, "parameter k must be a real number, got None"),
+    ([1.0, None], "parameter k must be a real number, got None"),
+])
+def test_non_real_constants_are_refused_naming_the_parameter(bad, words):
+    # True is not 1.0, 1+0j is a complex result, 10**400 no float, None no value at all
+    for call in (lambda: ob.spectrum(TRI, [[0.1, 0.2]], k=bad, ko=0.5),
+                 lambda: ob.stability(TRI, n=4, k=bad, ko=0.0)):
+        with pytest.raises(ParameterError, match=words):
+            call()
+    assert ob.spectrum(TRI, [[0.1, 0.2]], k=1, ko=np.int64(0)).eigenvalue.shape == (1, 2)  # ints still pass
+
+
 def test_cli_bands_uses_a_default_path_of_the_lattice(capsys):
     for name, path in (("square", "GXMG"), ("triangular", "GMKG"), ("kagome", "GMKG")):
         assert cli.main(["bands", name, "--n", "6"]) == 0
