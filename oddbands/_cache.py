@@ -13,6 +13,7 @@ geometries) from growing without limit; evicted entries are simply rebuilt.
 from __future__ import annotations
 
 import functools
+import threading
 import types
 
 import numpy as np
@@ -100,19 +101,22 @@ def cached_by_identity(maxsize: int = DEFAULT_MAXSIZE):
     def decorate(func):
         by_value = cached(maxsize)(func)
         memo = {}
+        lock = threading.Lock()  # eviction iterates the dict: another thread must not resize it then
 
         def lookup(arg):
-            hit = memo.get(id(arg))
+            hit = memo.get(id(arg))  # a hit needs no lock (one atomic dict read)
             if hit is not None and hit[0] is arg:
                 return hit[1]
             value = by_value(arg)
-            if len(memo) >= maxsize:
-                memo.pop(next(iter(memo), None), None)  # the oldest entry (dicts keep insertion order)
-            memo[id(arg)] = (arg, value)
+            with lock:
+                if len(memo) >= maxsize:
+                    memo.pop(next(iter(memo), None), None)  # the oldest entry (dicts keep insertion order)
+                memo[id(arg)] = (arg, value)
             return value
 
         def cache_clear():
-            memo.clear()
+            with lock:
+                memo.clear()
             by_value.cache_clear()
 
         functools.update_wrapper(lookup, func)

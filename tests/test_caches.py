@@ -282,3 +282,50 @@ def test_index_coordinates_do_not_share_attrs_or_encoding_between_results(case):
     assert new[dim].attrs == {} and new[dim].encoding == {}
     np.testing.assert_array_equal(new[dim].values, old[dim].values)  # the same index values
     assert old[dim].attrs["long_name"] == "changed"  # the change stays where it was made
+
+
+class _Key:
+    def __init__(self, i):
+        self.i = i
+
+    def __hash__(self):
+        return self.i
+
+    def __eq__(self, other):
+        return self.i == other.i
+
+
+def test_identity_cache_eviction_is_thread_safe():
+    # eviction iterates the memo dict; unlocked, another thread inserting then raised
+    # "dictionary changed size during iteration" (seen within 1e5 calls at this switch interval)
+    import sys
+    import threading
+
+    from oddbands._cache import cached_by_identity
+
+    @cached_by_identity(maxsize=4)
+    def f(x):
+        return x.i
+
+    errors, wrong = [], []
+
+    def work(t):
+        try:
+            for j in range(20000):
+                key = _Key(j % 50 + 50 * t)
+                if f(key) != key.i:
+                    wrong.append(key.i)
+        except Exception as e:  # noqa: BLE001  collected for the assertion below
+            errors.append(repr(e))
+
+    old = sys.getswitchinterval()
+    sys.setswitchinterval(1e-6)
+    try:
+        threads = [threading.Thread(target=work, args=(t,)) for t in range(8)]
+        for t in threads:
+            t.start()
+        for t in threads:
+            t.join()
+    finally:
+        sys.setswitchinterval(old)
+    assert not errors and not wrong
