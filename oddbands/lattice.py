@@ -339,9 +339,28 @@ class Lattice:
         return (self.vectors, self.sites) == (other.vectors, other.sites)
 
     def __hash__(self):
-        # equal lattices have equal names, bonds and site names: a valid hash that needs no
-        # geometry (hashing the sympy numbers cost more than a one-point kernel call)
-        return hash((self.name, self.bonds, self.site_names))
+        # equal lattices have equal names, bonds, site names and exact geometry, so equal
+        # correctly rounded float geometry: a valid hash that tells apart lattices of one
+        # topology (triangular(1), triangular(2)) without hashing sympy numbers (that cost
+        # more than a one-point kernel call). Computed once per object (a library lattice's
+        # floats come with its recipe, no geometry is built).
+        h = self.__dict__.get("_hash")
+        if h is None:
+            recipe = self.__dict__.get("_recipe")
+            if recipe is not None and recipe.float_vectors is not None and recipe.float_positions is not None:
+                floats = (recipe.float_vectors, recipe.float_positions)  # the same tuples, no numpy
+            else:
+                floats = (tuple(map(tuple, self.float_vectors().tolist())),
+                          tuple(map(tuple, self.float_positions().tolist())))
+            h = hash((self.name, self.bonds, self.site_names, floats))
+            object.__setattr__(self, "_hash", h)
+        return h
+
+    def __getstate__(self):
+        # the cached hash is of this process's string hashes (PYTHONHASHSEED): not pickled
+        state = dict(self.__dict__)
+        state.pop("_hash", None)
+        return state
 
     def __getattr__(self, attr):
         # reached only for attributes not set: the exact geometry of a deferred lattice

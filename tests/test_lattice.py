@@ -237,3 +237,23 @@ def test_the_lazy_build_hands_every_thread_the_same_geometry():
     with ThreadPoolExecutor(8) as pool:
         got = list(pool.map(lambda _: (fresh.sites, fresh.vectors), range(32)))
     assert all(s is got[0][0] and v is got[0][1] for s, v in got)
+
+
+def test_lattices_of_one_topology_hash_apart_and_equal_ones_alike():
+    # the hash holds the correctly rounded float geometry: consistent with ==, and it separates
+    # lattice constants (it was name, bonds and site names only: every triangular(a) collided)
+    import subprocess
+    import sys
+
+    lats = [ob.triangular(a) for a in (1, 2, 3, Fraction(1, 3), 23)] + [library._EXACT["triangular"](a) for a in (2, 23)]
+    assert len({hash(x) for x in lats[:5]}) == 5
+    assert hash(lats[5]) == hash(lats[1]) and hash(lats[6]) == hash(lats[4])  # eager == deferred
+    hand = Lattice(lats[5].vectors, lats[5].sites, lats[5].bonds, name=lats[5].name)
+    assert hand == lats[1] and hash(hand) == hash(lats[1])
+    # a pickle does not carry this process's hash to another (string hashes are salted)
+    lat = ob.honeycomb(Fraction(3, 5))
+    hash(lat)
+    code = ("import pickle, sys; from fractions import Fraction; import oddbands as ob; "
+            "lat = pickle.loads(sys.stdin.buffer.read()); print(hash(lat) == hash(ob.honeycomb(Fraction(3, 5))))")
+    out = subprocess.run([sys.executable, "-c", code], input=pickle.dumps(lat), capture_output=True, check=True)
+    assert out.stdout.strip() == b"True"
