@@ -21,6 +21,7 @@ from __future__ import annotations
 
 import math
 import numbers
+import threading
 from dataclasses import dataclass, field
 from fractions import Fraction
 from typing import NamedTuple
@@ -28,6 +29,10 @@ from typing import NamedTuple
 from ._cache import cached
 
 __all__ = ["Site", "Bond", "Lattice", "LatticeError", "mirrored", "rotated"]
+
+#: Serialises the exact builds of deferred lattices (re-entrant: a factory's build may
+#: compare or build other library lattices).
+_BUILD_LOCK = threading.RLock()
 
 #: Names no parameter may take, because results, code or signatures already use them:
 #: dims, coords and variables of results (a parameter sweeps a dim of its own name), the
@@ -118,6 +123,35 @@ def _number(x, what):
     if f.imag != 0 or not math.isfinite(f.real):
         raise LatticeError(f"{what} must be finite and real, got {x!r}")
     return value
+
+
+def correctly_rounded(c):
+    """The float nearest to the exact real number ``c`` (a sympy number or expression, or a
+    Python/numpy real), ties to even.
+
+    ``float(c)`` of a sympy expression such as ``23*sqrt(3)/2`` evaluates it at 53 bits and can
+    be 1 ulp off; the library's deferred lattices round their geometry correctly, so the eager
+    build must too (equal lattices must give bit-identical floats). Rationals round through
+    :class:`fractions.Fraction`; other expressions are evaluated with ``evalf`` at increasing
+    precision until the interval of its error rounds to a single float.
+    """
+    if not hasattr(c, "evalf"):
+        return float(c)  # Python/numpy numbers: float() of an int or a Fraction rounds correctly
+    if c.is_Rational:
+        return float(Fraction(int(c.p), int(c.q)))
+    if c.is_Float:
+        return float(c)  # a Float is a binary number: its double is its nearest
+    import sympy as sp
+
+    for dps in (40, 80, 160, 320):
+        r = sp.Rational(c.evalf(dps))  # the binary value evalf returned, exactly
+        if r == 0:
+            return 0.0
+        err = abs(r) / 10 ** (dps - 5)  # evalf's error is below 10^(1-dps) relative
+        lo, hi = float(Fraction(int((r - err).p), int((r - err).q))), float(Fraction(int((r + err).p), int((r + err).q)))
+        if lo == hi:
+            return lo
+    return float(c.evalf(320))  # a value within 10^-315 relative of a rounding boundary
 
 
 def _vector(v, what):
@@ -305,14 +339,38 @@ class Lattice:
         return (self.vectors, self.sites) == (other.vectors, other.sites)
 
     def __hash__(self):
-        # equal lattices have equal names, bonds and site names: a valid hash that needs no
-        # geometry (hashing the sympy numbers cost more than a one-point kernel call)
-        return hash((self.name, self.bonds, self.site_names))
+        # equal lattices have equal names, bonds, site names and exact geometry, so equal
+        # correctly rounded float geometry: a valid hash that tells apart lattices of one
+        # topology (triangular(1), triangular(2)) without hashing sympy numbers (that cost
+        # more than a one-point kernel call). Computed once per object (a library lattice's
+        # floats come with its recipe, no geometry is built).
+        h = self.__dict__.get("_hash")
+        if h is None:
+            recipe = self.__dict__.get("_recipe")
+            if recipe is not None and recipe.float_vectors is not None and recipe.float_positions is not None:
+                floats = (recipe.float_vectors, recipe.float_positions)  # the same tuples, no numpy
+            else:
+                floats = (tuple(map(tuple, self.float_vectors().tolist())),
+                          tuple(map(tuple, self.float_positions().tolist())))
+            h = hash((self.name, self.bonds, self.site_names, floats))
+            object.__setattr__(self, "_hash", h)
+        return h
+
+    def __getstate__(self):
+        # the cached hash is of this process's string hashes (PYTHONHASHSEED): not pickled
+        state = dict(self.__dict__)
+        state.pop("_hash", None)
+        return state
 
     def __getattr__(self, attr):
         # reached only for attributes not set: the exact geometry of a deferred lattice
-        if attr in ("vectors", "sites") and "_recipe" in self.__dict__ and "sites" not in self.__dict__:
-            self._build_exact()
+        # (another thread may have built it since the lookup failed: build under a lock with a
+        # second check, and hand out what is stored, so every thread gets the same objects)
+        if attr in ("vectors", "sites") and "_recipe" in self.__dict__:
+            if "sites" not in self.__dict__:
+                with _BUILD_LOCK:
+                    if "sites" not in self.__dict__:
+                        self._build_exact()
             return self.__dict__[attr]
         raise AttributeError(f"{type(self).__name__!r} object has no attribute {attr!r}")
 
@@ -413,7 +471,7 @@ class Lattice:
         recipe = self.__dict__.get("_recipe")
         if recipe is not None and recipe.float_vectors is not None:
             return np.array(recipe.float_vectors)
-        return np.array([[float(c) for c in v] for v in self.vectors])
+        return np.array([[correctly_rounded(c) for c in v] for v in self.vectors])
 
     def float_positions(self):
         """Site positions (n_sites, 2) as floats, each the exact value correctly rounded."""
@@ -422,7 +480,7 @@ class Lattice:
         recipe = self.__dict__.get("_recipe")
         if recipe is not None and recipe.float_positions is not None:
             return np.array(recipe.float_positions)
-        return np.array([[float(c) for c in s.position] for s in self.sites])
+        return np.array([[correctly_rounded(c) for c in s.position] for s in self.sites])
 
 
 class Recipe(NamedTuple):

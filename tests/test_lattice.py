@@ -128,7 +128,11 @@ import pickle  # noqa: E402
 from oddbands import library  # noqa: E402
 from oddbands.library import trusted_bond  # noqa: E402
 
-CONSTANTS = (1, 2, -3, Fraction(3, 7), Fraction(-5, 11), 10**40, Fraction(1, 10**40), np.int64(5))
+# 23 and the random rationals: float(23*sqrt(3)/2) at 53 bits is 1 ulp off the correctly
+# rounded value (~3% of rationals are); the eager build must round as the deferred one does
+_RNG = np.random.default_rng(2026)
+CONSTANTS = (1, 2, -3, 23, Fraction(3, 7), Fraction(-5, 11), 10**40, Fraction(1, 10**40), np.int64(5)) + tuple(
+    Fraction(int(_RNG.integers(1, 10**6)), int(_RNG.integers(1, 10**6))) for _ in range(12))
 FACTORIES = {"triangular": library.triangular, "honeycomb": library.honeycomb,
              "honeycomb-nn": lambda a: library.honeycomb(a, nnn=False), "square": library.square,
              "square-diagonals": lambda a: library.square(a, diagonals=True), "kagome": library.kagome}
@@ -218,3 +222,38 @@ def test_constants_outside_the_deferred_range_build_eagerly():
     for a in (2.5, sp.sqrt(2), 2**500, Fraction(1, 2**500)):
         lat = ob.honeycomb(a)
         assert not _is_deferred(lat) and lat.float_vectors()[0, 1] == float(a)
+
+
+def test_the_lazy_build_hands_every_thread_the_same_geometry():
+    # a thread whose lookup failed before another finished the build must still get the geometry
+    # (deterministic form of the race: the build done, then the fallback reached anyway)
+    lat = ob.honeycomb(3)
+    vectors = lat.vectors
+    assert Lattice.__getattr__(lat, "sites") is lat.sites and Lattice.__getattr__(lat, "vectors") is vectors
+    from concurrent.futures import ThreadPoolExecutor
+
+    fresh = ob.kagome(Fraction(5, 3))
+    assert _is_deferred(fresh)
+    with ThreadPoolExecutor(8) as pool:
+        got = list(pool.map(lambda _: (fresh.sites, fresh.vectors), range(32)))
+    assert all(s is got[0][0] and v is got[0][1] for s, v in got)
+
+
+def test_lattices_of_one_topology_hash_apart_and_equal_ones_alike():
+    # the hash holds the correctly rounded float geometry: consistent with ==, and it separates
+    # lattice constants (it was name, bonds and site names only: every triangular(a) collided)
+    import subprocess
+    import sys
+
+    lats = [ob.triangular(a) for a in (1, 2, 3, Fraction(1, 3), 23)] + [library._EXACT["triangular"](a) for a in (2, 23)]
+    assert len({hash(x) for x in lats[:5]}) == 5
+    assert hash(lats[5]) == hash(lats[1]) and hash(lats[6]) == hash(lats[4])  # eager == deferred
+    hand = Lattice(lats[5].vectors, lats[5].sites, lats[5].bonds, name=lats[5].name)
+    assert hand == lats[1] and hash(hand) == hash(lats[1])
+    # a pickle does not carry this process's hash to another (string hashes are salted)
+    lat = ob.honeycomb(Fraction(3, 5))
+    hash(lat)
+    code = ("import pickle, sys; from fractions import Fraction; import oddbands as ob; "
+            "lat = pickle.loads(sys.stdin.buffer.read()); print(hash(lat) == hash(ob.honeycomb(Fraction(3, 5))))")
+    out = subprocess.run([sys.executable, "-c", code], input=pickle.dumps(lat), capture_output=True, check=True)
+    assert out.stdout.strip() == b"True"
