@@ -5,7 +5,7 @@ For an inversion-symmetric lattice (:func:`oddbands.fast.real_form`) the generat
 
 1. the entries of :math:`D_r(\mathbf q) = S^{-1}D_{\rm site}(\mathbf q)S`, printed from the
    sympy real form after common-subexpression elimination (scalar code, no lambdify), and
-   the backward error :math:`\eta = 4m\epsilon\sum_b\|K_b\|_F w_b(\mathbf q)` of
+   the backward error η of
    :mod:`oddbands.accuracy`;
 2. the eigenvalues by the compiled Hessenberg + Francis QR of :mod:`oddbands._francis`
    (the solver of :func:`oddbands._smalleig.eigvals_real_batch`, the same bits on the same
@@ -208,6 +208,7 @@ def _entries(lattice):
     parameter count."""
     import sympy as sp
 
+    from . import accuracy  # a layer above (and importing this module): PHASE_C of backward_error
     from .symbolic import parameter_symbol, qx, qy
 
     Dr, _ = fast.real_form(lattice)
@@ -222,17 +223,20 @@ def _entries(lattice):
     lines = [f"{ind}{pr.doprint(s)} = {pr.doprint(v)}" for s, v in reps]
     lines += [f"{ind}A[0, {k // m}, {k % m}] = {pr.doprint(e)}" for k, e in enumerate(final)]
     # η of oddbands.accuracy.backward_error: w_b = 2 between two sites, 4 sin²(q·d/2) to an image
-    terms = []
+    terms, phase = [], []
     index = {p: i for i, p in enumerate(names)}
     for n, b in enumerate(lattice.bonds):
         dv = [float(x) for x in lattice.bond_vector(b)]
         nk = f"math.hypot(_p{index[b.k]}, _p{index[b.ko]})"
+        # the phase-argument rounding term of backward_error (same formula, same order)
+        phase.append(f"{nk} * (abs(_qx * {dv[0]!r}) + abs(_qy * {dv[1]!r}))")
         if b.tail == b.head:
             lines.append(f"{ind}_w{n} = math.sin(0.5 * (_qx * {dv[0]!r} + _qy * {dv[1]!r}))")
             terms.append(f"{nk} * (4.0 * (_w{n} * _w{n}))")
         else:
             terms.append(f"{nk} * 2.0")
-    lines.append(f"{ind}eta = {float(4 * m * _EPS)!r} * ({' + '.join(terms) or '0.0'})")
+    lines.append(f"{ind}eta = {float(4 * m * _EPS)!r} * ({' + '.join(terms) or '0.0'}) + "
+                 f"{float(2 * accuracy.PHASE_C * _EPS)!r} * ({' + '.join(phase) or '0.0'})")
     return lines, len(names), m
 
 

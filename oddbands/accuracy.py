@@ -88,6 +88,9 @@ KERNEL_RTOL = 1e-10
 _EPS = np.finfo(float).eps
 #: Above this Smith bound on κ, the error bound takes κ from a fresh eigen-solve.
 KAPPA_CHEAP = 100.0
+#: Rounding of a phase argument q·d in units of ε(|q_x d_x| + |q_y d_y|): ~1.5 for the
+#: rounded d, product and sum; 2 allows for the printed expression's extra steps.
+PHASE_C = 2.0
 #: Points per block of the error-bound pass (bounds temporary memory).
 CHUNK = 1 << 14
 
@@ -118,14 +121,21 @@ def _stiffness(lattice, params, N):
 
 
 def backward_error(lattice: Lattice, q, params):
-    r"""η (N,) of the module docstring: :math:`4m\epsilon\sum_b\|K_b\|_F w_b(\mathbf q)`."""
+    r"""η (N,) of the module docstring: :math:`4m\epsilon\sum_b\|K_b\|_F w_b(\mathbf q)
+    + 2c_\phi\epsilon\sum_b\|K_b\|_F(|q_xd_{b,x}| + |q_yd_{b,y}|)`, the second term the
+    rounding of the phase arguments (``PHASE_C`` = :math:`c_\phi`; it dominates at large |q|)."""
     q = np.asarray(q, float).reshape(-1, 2)
     N = q.shape[0]
     tails, heads, d, ks, kos = bond_arrays(lattice)
     k = np.stack([_rows(params[n], N) for n in ks], axis=-1)
     ko = np.stack([_rows(params[n], N) for n in kos], axis=-1)
     w = np.where(tails == heads, 4 * np.sin(0.5 * (q @ d.T)) ** 2, 2.0)
-    return 4 * lattice.dim * _EPS * np.sum(np.hypot(k, ko) * w, axis=-1)
+    # the rounded phase argument: |δ(q·d_b)| <= PHASE_C ε (|q_x d_x| + |q_y d_y|) (d, the
+    # products and the sum each rounded, plus the printed form's own steps), and each phase
+    # factor (e^{±iq·d} between sites, 4 sin²(q·d/2) to an image) moves by at most 2|δ|
+    a = np.abs(q[:, None, 0] * d[:, 0]) + np.abs(q[:, None, 1] * d[:, 1])
+    nk = np.hypot(k, ko)
+    return 4 * lattice.dim * _EPS * np.sum(nk * w, axis=-1) + 2 * PHASE_C * _EPS * np.sum(nk * a, axis=-1)
 
 
 def _cap(kappa, kg, eta):

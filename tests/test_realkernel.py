@@ -223,3 +223,21 @@ def test_generated_source_names_no_user_symbol():
     p = {f"zz_{n}": v for n, v in HC_P.items()}
     q = np.random.default_rng(43).uniform(-4, 4, (20, 2))
     np.testing.assert_array_equal(ob.spectrum(lat, q, **p).eigenvalue.values, ob.spectrum(HC, q, **HC_P).eigenvalue.values)
+
+
+@pytest.mark.parametrize("scale", [1e3, 1e5, 1e8])
+def test_bound_covers_the_phase_rounding_at_large_q(scale):
+    # at large |q| the phase argument q·d is rounded (~eps|q·d| absolute): the bound of both
+    # routes must cover the error against mpmath at the same float q, and the two routes
+    # (fused kernel, general numpy) agree within the sum of their bounds
+    p = {n: 1.0 for n in HC.parameters}
+    q = np.array([[scale, 0.3 * scale], [-0.7 * scale, 0.2 * scale]])
+    fused = ob.spectrum(HC, q, **p)
+    general = ob.spectrum(HC, q, fast=False, **p)
+    for ds in (fused, general):
+        for i, qi in enumerate(q):
+            err = true_errors(ds.eigenvalue.values[i], mp_eigenvalues(HC, qi, p))
+            assert np.all(err <= ds.error_bound.values[i]), (qi, err, ds.error_bound.values[i])
+    assert np.all(np.abs(fused.eigenvalue.values - general.eigenvalue.values)
+                  <= fused.error_bound.values + general.error_bound.values)
+    np.testing.assert_allclose(fused.error_bound.values, general.error_bound.values, rtol=1e-6)
