@@ -64,8 +64,13 @@ def test_fused_against_the_existing_route_and_mpmath(lat, p):
         if small.any() and np.hypot(*qi) < 1e-2:
             rel = np.array([np.min(np.abs(lam[i] - x)) / abs(x) for x in ref[small] if x != 0])
             assert np.all(rel <= 1e-10), (qi, rel)
-    # ω from the same pass: exactly the multiplies of conventions.omega_into
+    # ω from the same pass: exactly the multiplies of conventions.omega_into; γ = 3 as well
+    # (γ = 1 cannot tell λ/γ from λγ), and against -iλ/γ written out (one rounding apart)
     np.testing.assert_array_equal(ds.omega.values, conventions.omega_into(lam, 1.0))
+    ds3 = ob.spectrum(lat, q, gamma=3.0, **p)
+    np.testing.assert_array_equal(ds3.eigenvalue.values, lam)
+    np.testing.assert_array_equal(ds3.omega.values, conventions.omega_into(lam, 3.0))
+    np.testing.assert_allclose(ds3.omega.values, -1j * lam / 3.0, rtol=4e-16, atol=0)
 
 
 def _ep_ko1(q, lo=0.0, hi=8.0):
@@ -241,3 +246,49 @@ def test_bound_covers_the_phase_rounding_at_large_q(scale):
     assert np.all(np.abs(fused.eigenvalue.values - general.eigenvalue.values)
                   <= fused.error_bound.values + general.error_bound.values)
     np.testing.assert_allclose(fused.error_bound.values, general.error_bound.values, rtol=1e-6)
+
+
+def _forced_flags(monkeypatch, lat, bits):
+    """Make the fused kernel report ``bits`` at every point (its λ, bound and ω poisoned)."""
+    ev = evaluator(lat)
+    orig = type(ev).eigenvalues_real
+
+    def fake(self, *a, **k):
+        lam, bnd, om, flag = orig(self, *a, **k)
+        lam[:] = 0
+        flag[:] |= bits
+        if bnd is not None:
+            bnd[:] = np.inf
+        if om is not None:
+            om[:] = 0
+        return lam, bnd, om, flag
+
+    monkeypatch.setattr(type(ev), "eigenvalues_real", fake)
+
+
+@pytest.mark.parametrize("accurate_gamma", [True, False])
+def test_failed_points_are_redone_by_lapack_like_the_normal_route(monkeypatch, accurate_gamma):
+    # every point FAILED: λ from LAPACK (+ refinement), the bound from accuracy.error_bound and
+    # ω from λ; against the unpatched route: λ within the sum of the bounds, the bounds alike
+    # (the same formulas on eigenvalues a round-off apart), ω = omega_into(λ, γ) exactly
+    rng = np.random.default_rng(1)
+    q = np.concatenate([rng.uniform(-4, 4, (6, 2)), 1e-6 * rng.normal(size=(4, 2))])
+    ref = ob.spectrum(HC, q, gamma=3.0, accurate_gamma=accurate_gamma, **HC_P)
+    _forced_flags(monkeypatch, HC, _realkernel.FAILED)
+    got = ob.spectrum(HC, q, gamma=3.0, accurate_gamma=accurate_gamma, **HC_P)
+    lam, bnd = got.eigenvalue.values, got.error_bound.values
+    assert np.all(np.isfinite(bnd))
+    assert np.all(np.abs(lam - ref.eigenvalue.values) <= bnd + ref.error_bound.values)
+    # the slow branches' bounds hold a fixed-point residual of λ, which LAPACK's and the
+    # kernel's solves leave differently: alike only to round-off of max|λ| there
+    scale = np.abs(ref.eigenvalue.values).max()
+    np.testing.assert_allclose(bnd, ref.error_bound.values, rtol=1e-3, atol=1e-15 * scale)
+    np.testing.assert_array_equal(got.omega.values, conventions.omega_into(lam, 3.0))
+    for i, qi in enumerate(q):
+        assert np.all(true_errors(lam[i], mp_eigenvalues(HC, qi, HC_P)) <= bnd[i])
+
+
+def test_nonfinite_points_raise_naming_the_problem(monkeypatch):
+    _forced_flags(monkeypatch, HC, _realkernel.NONFINITE)
+    with pytest.raises(ValueError, match="non-finite"):
+        ob.spectrum(HC, np.array([[0.3, 0.1], [1.0, 2.0]]), **HC_P)
