@@ -222,8 +222,10 @@ def _plain_bound(lattice, q, params, lam):
     diff = np.abs(lam[:, :, None] - lam[:, None, :])
     diff[:, np.arange(m), np.arange(m)] = np.inf
     gap = diff.min(axis=-1)
-    with np.errstate(divide="ignore", over="ignore"):
+    with np.errstate(divide="ignore", over="ignore", invalid="ignore"):
         kappa = (1 + dep2 / ((m - 1) * gap ** 2)) ** (0.5 * (m - 1))
+    # dep² = 0 (e.g. every constant zero, D = 0, all gaps 0): D is normal, κ = 1, not 0/0
+    kappa = np.where(dep2 == 0, 1.0, kappa)
     out = eta * kappa
     hard = np.flatnonzero(np.any(~(kappa <= KAPPA_CHEAP), axis=-1))
     if len(hard):

@@ -210,3 +210,15 @@ def test_batched_slow_blocks_equal_the_bond_loop(name):
         one = accuracy._slow_blocks(lat, q[i:i + 1], {n: v[i:i + 1] for n, v in pf.items()}, basis)
         for a, b in zip(one, got):
             np.testing.assert_array_equal(a[0], b[i])
+
+
+@pytest.mark.parametrize("fast", [True, False])
+def test_all_constants_zero_give_zeros_and_a_finite_bound(fast):
+    # D = 0: every eigenvalue exactly 0, D normal (κ = 1, not Smith's 0/0), so the bound is
+    # finite (0 here: η = 0); pytest turns the former "invalid value" warning into an error
+    hc = LIBRARY["honeycomb"]
+    q = np.array([[0.3, 0.2], [0.0, 0.0], [-2.0, 1.0]])
+    ds = ob.spectrum(hc, q, k1=0, k2=0, ko1=0, ko2=0, fast=fast)
+    np.testing.assert_array_equal(ds.eigenvalue.values, 0)
+    assert np.all(np.isfinite(ds.error_bound.values))
+    assert np.all(ds.error_bound.values >= 0)
