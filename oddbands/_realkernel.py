@@ -49,7 +49,7 @@ _EPS = np.finfo(float).eps
 def _point(A, h, wr, wi, c, one, lam, order, bnd, eta, slow_rtol, kappa_cheap, OUT, BOUND, with_bound, OM, gi,
            with_omega, i):
     r"""Eigenvalues of ``A[0]`` (m, m) into ``OUT[i]`` in band order, the bound into ``BOUND[i]``
-    and ω = -iλ/γ (``gi`` = 1/γ; ``conventions.omega_into``, the same multiplies) into ``OM[i]``;
+    and ω = -iλ/γ (``gi`` = 1/γ; ``conventions.omega_scalar``, the multiplies of ``omega_into``) into ``OM[i]``;
     returns the point's flags.
 
     The bound is the plain one of :func:`oddbands.accuracy._plain_bound`: Smith's
@@ -115,11 +115,12 @@ def _point(A, h, wr, wi, c, one, lam, order, bnd, eta, slow_rtol, kappa_cheap, O
         if with_bound:
             BOUND[i, k] = bnd[order[k]]
         if with_omega:
-            OM[i, k] = complex(z.imag * gi, z.real * -gi)
+            OM[i, k] = _omega_scalar(z, gi)
     return flag
 
 
 _sort_row = conventions.sort_row  # replaced by its compiled dispatcher in compiled_point
+_omega_scalar = conventions.omega_scalar  # likewise
 _COMPILED = {}
 
 
@@ -140,6 +141,7 @@ def compiled_point():
         row = conventions.sort_row
         g["_sort_row"] = numba.njit(**opts)(types.FunctionType(row.__code__, {**row.__globals__, "band_swap": swap},
                                                                row.__name__))
+        g["_omega_scalar"] = numba.njit(inline="always", **opts)(conventions.omega_scalar)
         # inlined into each kernel: a call would pass its dozen arrays per point
         _COMPILED["point"] = numba.njit(inline="always", **opts)(_point)
     return _COMPILED["point"]

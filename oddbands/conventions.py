@@ -277,6 +277,12 @@ def omega_into(lam, gamma, out=None):
     return out
 
 
+def omega_scalar(z, gi):
+    """ω = -iλ/γ (item 4) of one complex ``z`` = λ with ``gi`` = 1/γ: the multiplies of
+    :func:`omega_into` (the same bits), plain arithmetic so that compiled kernels call it."""
+    return complex(z.imag * gi, z.real * -gi)
+
+
 def sort_order(lam):
     """Indices that put eigenvalues in the band order of item 5.
 

@@ -107,6 +107,28 @@ def test_item4_eigenmode_decays_as_exp_minus_lambda_t_over_gamma():
         np.testing.assert_allclose(np.exp(-1j * omega * t), np.exp(-lam * t / gamma), rtol=1e-13)
 
 
+@pytest.mark.parametrize("gamma", [1.0, 3.0, 0.7])
+def test_item4_omega_scalar_is_omega_into_bit_for_bit(gamma):
+    # the scalar form the compiled kernels call, Python and (if numba is there) compiled,
+    # against the array form; and both within one rounding of -iλ/γ written out
+    rng = np.random.default_rng(4)
+    lam = rng.normal(size=40) * 10.0 ** rng.uniform(-8, 8, 40) + 1j * rng.normal(size=40)
+    lam[:4] = [0, -0.0, 1e-310 - 2j, -3.0 + 0j]
+    ref = C.omega_into(lam, gamma)
+    gi = 1.0 / gamma
+    fns = [C.omega_scalar]
+    try:
+        import numba
+    except ImportError:
+        numba = None
+    if numba is not None:
+        fns.append(numba.njit(C.omega_scalar))
+    for fn in fns:
+        got = np.array([fn(z, gi) for z in lam])
+        np.testing.assert_array_equal(got.view(np.uint64), ref.view(np.uint64))
+    np.testing.assert_allclose(ref, -1j * lam / gamma, rtol=4e-16, atol=0)
+
+
 def test_item5_sort_by_real_part_then_imaginary_part():
     lam = np.array([3 + 0j, 1 + 2j, 1 - 2j, -1 + 0j])
     np.testing.assert_array_equal(lam[C.sort_order(lam)], [-1, 1 - 2j, 1 + 2j, 3])
