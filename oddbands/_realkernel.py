@@ -199,9 +199,13 @@ def make_twin(module):
 
 
 def source_key():
-    """Text that changes whenever a callee of the generated kernel does (its disk-cache key)."""
+    """Text that changes whenever a callee of the generated kernel does (its disk-cache key):
+    this module, the solver (``_francis``, ``_francis4``, and ``_smalleig`` that compiles them),
+    ``conventions`` and ``accuracy`` (η's formula and ``PHASE_C`` are written into the kernel);
+    :func:`oddbands.fast.cache_key` adds ``fast``, ``symbolic`` and ``lattice``."""
     here = Path(__file__).parent
-    files = [Path(__file__), here / "_francis.py", here / "_francis4.py", Path(conventions.__file__)]
+    files = [Path(__file__), here / "_francis.py", here / "_francis4.py", here / "_smalleig.py",
+             here / "accuracy.py", Path(conventions.__file__)]
     return "real-" + hashlib.sha256(b"".join(f.read_bytes() for f in files)).hexdigest()[:16]
 
 

@@ -292,3 +292,34 @@ def test_nonfinite_points_raise_naming_the_problem(monkeypatch):
     _forced_flags(monkeypatch, HC, _realkernel.NONFINITE)
     with pytest.raises(ValueError, match="non-finite"):
         ob.spectrum(HC, np.array([[0.3, 0.1], [1.0, 2.0]]), **HC_P)
+
+
+#: Every file the generated real-form kernel's text, constants or compiled callees come from
+KEY_FILES = ["_realkernel.py", "_francis.py", "_francis4.py", "conventions.py", "accuracy.py", "_smalleig.py",
+             "fast.py", "symbolic.py", "lattice.py"]
+
+
+@pytest.mark.parametrize("name", KEY_FILES)
+def test_cache_key_changes_with_every_source_of_the_kernel(monkeypatch, name):
+    # the on-disk key of the fused kernel: the bytes of each file changed (the reader
+    # patched), the key must change, so an edited callee never loads a stale kernel
+    from pathlib import Path
+
+    def key():
+        fast._generator_fingerprint.cache_clear()
+        return fast.cache_key(_realkernel.source_key(), HC)
+
+    before = key()
+    real = Path.read_bytes
+
+    def edited(self):
+        data = real(self)
+        return data + b"\n# edited\n" if self.name == name and self.parent.name == "oddbands" else data
+
+    monkeypatch.setattr(Path, "read_bytes", edited)
+    try:
+        assert key() != before
+    finally:
+        monkeypatch.undo()
+        fast._generator_fingerprint.cache_clear()
+    assert key() == before
