@@ -235,14 +235,16 @@ def _entries(lattice):
         dv = [float(x) for x in lattice.bond_vector(b)]
         nk = f"math.hypot(_p{index[b.k]}, _p{index[b.ko]})"
         # the phase-argument rounding term of backward_error (same formula, same order)
-        phase.append(f"{nk} * (abs(_qx * {dv[0]!r}) + abs(_qy * {dv[1]!r}))")
+        arg = f"(abs(_qx * {dv[0]!r}) + abs(_qy * {dv[1]!r}))"
         if b.tail == b.head:
             lines.append(f"{ind}_w{n} = math.sin(0.5 * (_qx * {dv[0]!r} + _qy * {dv[1]!r}))")
             terms.append(f"{nk} * (4.0 * (_w{n} * _w{n}))")
+            phase.append(f"{nk} * (4.0 * abs(_w{n})) * {arg}")
         else:
             terms.append(f"{nk} * 2.0")
+            phase.append(f"{nk} * 2.0 * {arg}")
     lines.append(f"{ind}eta = {float(4 * m * _EPS)!r} * ({' + '.join(terms) or '0.0'}) + "
-                 f"{float(2 * accuracy.PHASE_C * _EPS)!r} * ({' + '.join(phase) or '0.0'})")
+                 f"{float(accuracy.PHASE_C * _EPS)!r} * ({' + '.join(phase) or '0.0'})")
     return lines, len(names), m
 
 

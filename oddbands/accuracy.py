@@ -122,20 +122,25 @@ def _stiffness(lattice, params, N):
 
 def backward_error(lattice: Lattice, q, params):
     r"""η (N,) of the module docstring: :math:`4m\epsilon\sum_b\|K_b\|_F w_b(\mathbf q)
-    + 2c_\phi\epsilon\sum_b\|K_b\|_F(|q_xd_{b,x}| + |q_yd_{b,y}|)`, the second term the
-    rounding of the phase arguments (``PHASE_C`` = :math:`c_\phi`; it dominates at large |q|)."""
+    + c_\phi\epsilon\sum_b\|K_b\|_F v_b(|q_xd_{b,x}| + |q_yd_{b,y}|)`, the second term the
+    rounding of the phase arguments (``PHASE_C`` = :math:`c_\phi`; it dominates at large |q|;
+    :math:`v_b = 2` between two sites, :math:`4|\sin(\mathbf q\cdot\mathbf d_b/2)|` to an image)."""
     q = np.asarray(q, float).reshape(-1, 2)
     N = q.shape[0]
     tails, heads, d, ks, kos = bond_arrays(lattice)
     k = np.stack([_rows(params[n], N) for n in ks], axis=-1)
     ko = np.stack([_rows(params[n], N) for n in kos], axis=-1)
-    w = np.where(tails == heads, 4 * np.sin(0.5 * (q @ d.T)) ** 2, 2.0)
+    image = tails == heads
+    s = np.sin(0.5 * (q @ d.T))
+    w = np.where(image, 4 * s ** 2, 2.0)
     # the rounded phase argument: |δ(q·d_b)| <= PHASE_C ε (|q_x d_x| + |q_y d_y|) (d, the
-    # products and the sum each rounded, plus the printed form's own steps), and each phase
-    # factor (e^{±iq·d} between sites, 4 sin²(q·d/2) to an image) moves by at most 2|δ|
+    # products and the sum each rounded, plus the printed form's own steps); the phase
+    # factors move by v_b|δ|: e^{±iq·d} between sites v_b = 2 (two entries), 4 sin²(q·d/2)
+    # to an image by 2|sin q·d||δ| <= 4|sin(q·d/2)||δ| (second order near Γ, like λ)
     a = np.abs(q[:, None, 0] * d[:, 0]) + np.abs(q[:, None, 1] * d[:, 1])
+    v = np.where(image, 4 * np.abs(s), 2.0)
     nk = np.hypot(k, ko)
-    return 4 * lattice.dim * _EPS * np.sum(nk * w, axis=-1) + 2 * PHASE_C * _EPS * np.sum(nk * a, axis=-1)
+    return 4 * lattice.dim * _EPS * np.sum(nk * w, axis=-1) + PHASE_C * _EPS * np.sum(nk * v * a, axis=-1)
 
 
 def _cap(kappa, kg, eta):

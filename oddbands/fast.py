@@ -28,7 +28,8 @@ pickle; an unwritable cache directory falls back to in-memory compilation. The r
 kernel's module also holds, as numbers written once by the generator, the inversion
 permutation and S (:func:`inversion_permutation` and :func:`similarity` read them back), so
 a warm process never imports sympy for a generic point; the key hashes this module,
-``symbolic`` and ``lattice`` (what those constants are derived with).
+``symbolic`` and ``lattice`` (what those constants are derived with) and ``accuracy``
+(the constants of η written into the kernels).
 
 **Fork safety and small sweeps.** Each kernel exists serial and parallel. The parallel one
 runs only for large sweeps (``PARALLEL_MIN`` points) and never in a process forked from
@@ -104,10 +105,11 @@ def cache_dir():
 def _generator_fingerprint():
     # the generated text, and the constants written into it (the inversion permutation and
     # S of the real form), depend on this module, on how D(q) is built (symbolic) and on the
-    # lattice's geometry helpers (lattice): all three are hashed into every key
+    # lattice's geometry helpers (lattice), and on accuracy (PHASE_C of the 2x2 η): all are
+    # hashed into every key
     here = Path(__file__).parent
-    return hashlib.sha256(b"".join((here / f).read_bytes() for f in ("fast.py", "symbolic.py", "lattice.py"))
-                          ).hexdigest()
+    files = ("fast.py", "symbolic.py", "lattice.py", "accuracy.py")
+    return hashlib.sha256(b"".join((here / f).read_bytes() for f in files)).hexdigest()
 
 
 def lattice_key(lattice: Lattice):
@@ -192,8 +194,8 @@ def closed_form_exprs(lattice: Lattice):
 
     T, Disc = :math:`(D_{00}-D_{11})^2 + 4D_{01}D_{10}` and Det give the eigenvalues;
     :math:`B_2 = \|D - \tfrac{T}2\|_F^2 = \tfrac12(D_{00}-D_{11})^2 + D_{01}^2 + D_{10}^2` the
-    condition number and :math:`S = \sum_b \|K_b\|_F\,4\sin^2(\mathbf q\cdot\mathbf d_b/2)`
-    the backward error :math:`\eta = 8\epsilon S` of :mod:`oddbands.accuracy` (every bond
+    condition number and :math:`S = \sum_b \|K_b\|_F\,(4s_b^2 + \tfrac{c_\phi}2|s_b|(|q_xd_{b,x}| +
+    |q_yd_{b,y}|))`, :math:`s_b = \sin(\mathbf q\cdot\mathbf d_b/2)`, the backward error :math:`\eta = 8\epsilon S` of :mod:`oddbands.accuracy` (every bond
     of a one-site lattice joins the site to its own image).
     """
     import sympy as sp
@@ -203,11 +205,16 @@ def closed_form_exprs(lattice: Lattice):
     if D.shape != (2, 2):
         raise ValueError(f"closed_form_2x2 needs a one-site lattice; {lattice.name!r} has {lattice.n_sites}")
     a, b, c, d = D[0, 0], D[0, 1], D[1, 0], D[1, 1]
+    from .accuracy import PHASE_C  # a layer above: the phase-rounding term of backward_error
+
+    # η = 8εS must be accuracy's η: its phase term PHASE_C·ε·Σ‖K_b‖·4|sin(q·d/2)|(|q_x d_x| + |q_y d_y|)
+    phase = sp.Rational(PHASE_C) / 2
     weight = []
     for bond in lattice.bonds:
         dv = lattice.bond_vector(bond)
         nK = sp.sqrt(parameter_symbol(bond.k) ** 2 + parameter_symbol(bond.ko) ** 2)
-        weight.append(nK * 4 * sp.sin((qx * dv[0] + qy * dv[1]) / 2) ** 2)
+        half = sp.sin((qx * dv[0] + qy * dv[1]) / 2)
+        weight.append(nK * (4 * half ** 2 + phase * sp.Abs(half) * (sp.Abs(qx * dv[0]) + sp.Abs(qy * dv[1]))))
     return [a + d, (a - d) ** 2 + 4 * b * c, a * d - b * c,
             sp.Rational(1, 2) * (a - d) ** 2 + b ** 2 + c ** 2, sp.Add(*weight)]
 

@@ -222,3 +222,19 @@ def test_all_constants_zero_give_zeros_and_a_finite_bound(fast):
     np.testing.assert_array_equal(ds.eigenvalue.values, 0)
     assert np.all(np.isfinite(ds.error_bound.values))
     assert np.all(ds.error_bound.values >= 0)
+
+
+@pytest.mark.parametrize("name", ["triangular", "honeycomb"])
+@pytest.mark.parametrize("scale", [1e3, 1e5, 1e8])
+def test_bound_covers_the_phase_rounding_at_large_q_on_every_route(name, scale):
+    # the phase argument q·d is rounded (~eps|q·d| absolute), which dominates the error at
+    # large |q|: every route's bound (one-site closed form, fused real form, general numpy)
+    # covers the 40-digit error at the same float q
+    lat = LIBRARY[name]
+    p = {n: 1.0 for n in lat.parameters}
+    q = np.array([[scale, 0.3 * scale], [-0.7 * scale, 0.2 * scale]])
+    for fast in (True, False):
+        ds = ob.spectrum(lat, q, fast=fast, **p)
+        for i, qi in enumerate(q):
+            err = true_errors(ds.eigenvalue.values[i], mp_eigenvalues(lat, qi, p))
+            assert np.all(err <= ds.error_bound.values[i]), (fast, qi, err, ds.error_bound.values[i])
