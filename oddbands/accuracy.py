@@ -145,9 +145,10 @@ def backward_error(lattice: Lattice, q, params):
 
 def _cap(kappa, kg, eta):
     """min(κη, 4 sqrt(η(κg + η))); the first term counts as infinite where κ is (an EP)."""
+    # the square root split: η·(κg + η) overflows for η ~ ε|q·d| at |q| ~ 1e300
     with np.errstate(invalid="ignore"):
         first = np.where(np.isfinite(kappa), kappa * eta, np.inf)
-    return np.minimum(first, 4 * np.sqrt(eta * (kg + eta)))
+    return np.minimum(first, 4 * (np.sqrt(eta) * np.sqrt(kg + eta)))
 
 
 def condition_2x2(D):

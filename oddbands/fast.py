@@ -248,7 +248,7 @@ def bound_numpy(disc, b2, s):
     eta = EPS8 * s
     ad = np.abs(disc)
     kg = np.sqrt(0.5 * ad + b2)
-    second = 4.0 * np.sqrt(eta * (kg + eta))
+    second = 4.0 * (np.sqrt(eta) * np.sqrt(kg + eta))
     with np.errstate(divide="ignore", invalid="ignore"):
         first = np.where(ad > 0, kg / np.sqrt(np.where(ad > 0, ad, 1.0)) * eta, np.inf)
     return np.minimum(first, second)
@@ -354,7 +354,7 @@ def kernel_source(lattice: Lattice, loop="prange", name="kernel"):
               f"            eta = {float(EPS8)!r} * s",
               "            ad = abs(disc)",
               "            kg = math.sqrt(0.5 * ad + b2)",
-              "            bnd = 4.0 * math.sqrt(eta * (kg + eta))",
+              "            bnd = 4.0 * (math.sqrt(eta) * math.sqrt(kg + eta))",
               "            if ad > 0.0:",
               "                bnd = min(kg / math.sqrt(ad) * eta, bnd)",
               "            BOUND[i, 0] = bnd",

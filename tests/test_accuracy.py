@@ -238,3 +238,17 @@ def test_bound_covers_the_phase_rounding_at_large_q_on_every_route(name, scale):
         for i, qi in enumerate(q):
             err = true_errors(ds.eigenvalue.values[i], mp_eigenvalues(lat, qi, p))
             assert np.all(err <= ds.error_bound.values[i]), (fast, qi, err, ds.error_bound.values[i])
+
+
+@pytest.mark.parametrize("name", ["triangular", "honeycomb"])
+def test_huge_q_routes_agree_within_finite_bounds(name):
+    # |q| = 1e300: the phase arguments are known only to ~eps|q·d|, so the bound is huge but
+    # finite (no overflow warning: pytest makes it an error), and the fused and general
+    # routes (which round q·d differently) agree within the sum of their bounds
+    lat = LIBRARY[name]
+    p = {n: 1.0 for n in lat.parameters}
+    q = np.array([[1e300, 1e300], [-3e299, 7e299]])
+    a, b = ob.spectrum(lat, q, **p), ob.spectrum(lat, q, fast=False, **p)
+    for ds in (a, b):
+        assert np.all(np.isfinite(ds.error_bound.values))
+    assert np.all(np.abs(a.eigenvalue.values - b.eigenvalue.values) <= a.error_bound.values + b.error_bound.values)
