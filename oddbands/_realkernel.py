@@ -5,7 +5,7 @@ For an inversion-symmetric lattice (:func:`oddbands.fast.real_form`) the generat
 
 1. the entries of :math:`D_r(\mathbf q) = S^{-1}D_{\rm site}(\mathbf q)S`, printed from the
    sympy real form after common-subexpression elimination (scalar code, no lambdify), and
-   the backward error :math:`\eta = 4m\epsilon\sum_b\|K_b\|_F w_b(\mathbf q)` of
+   the backward error η of
    :mod:`oddbands.accuracy`;
 2. the eigenvalues by the compiled Hessenberg + Francis QR of :mod:`oddbands._francis`
    (the solver of :func:`oddbands._smalleig.eigvals_real_batch`, the same bits on the same
@@ -49,7 +49,7 @@ _EPS = np.finfo(float).eps
 def _point(A, h, wr, wi, c, one, lam, order, bnd, eta, slow_rtol, kappa_cheap, OUT, BOUND, with_bound, OM, gi,
            with_omega, i):
     r"""Eigenvalues of ``A[0]`` (m, m) into ``OUT[i]`` in band order, the bound into ``BOUND[i]``
-    and ω = -iλ/γ (``gi`` = 1/γ; ``conventions.omega_into``, the same multiplies) into ``OM[i]``;
+    and ω = -iλ/γ (``gi`` = 1/γ; ``conventions.omega_scalar``, the multiplies of ``omega_into``) into ``OM[i]``;
     returns the point's flags.
 
     The bound is the plain one of :func:`oddbands.accuracy._plain_bound`: Smith's
@@ -115,11 +115,12 @@ def _point(A, h, wr, wi, c, one, lam, order, bnd, eta, slow_rtol, kappa_cheap, O
         if with_bound:
             BOUND[i, k] = bnd[order[k]]
         if with_omega:
-            OM[i, k] = complex(z.imag * gi, z.real * -gi)
+            OM[i, k] = _omega_scalar(z, gi)
     return flag
 
 
 _sort_row = conventions.sort_row  # replaced by its compiled dispatcher in compiled_point
+_omega_scalar = conventions.omega_scalar  # likewise
 _COMPILED = {}
 
 
@@ -140,6 +141,7 @@ def compiled_point():
         row = conventions.sort_row
         g["_sort_row"] = numba.njit(**opts)(types.FunctionType(row.__code__, {**row.__globals__, "band_swap": swap},
                                                                row.__name__))
+        g["_omega_scalar"] = numba.njit(inline="always", **opts)(conventions.omega_scalar)
         # inlined into each kernel: a call would pass its dozen arrays per point
         _COMPILED["point"] = numba.njit(inline="always", **opts)(_point)
     return _COMPILED["point"]
@@ -197,9 +199,13 @@ def make_twin(module):
 
 
 def source_key():
-    """Text that changes whenever a callee of the generated kernel does (its disk-cache key)."""
+    """Text that changes whenever a callee of the generated kernel does (its disk-cache key):
+    this module, the solver (``_francis``, ``_francis4``, and ``_smalleig`` that compiles them),
+    ``conventions`` and ``accuracy`` (η's formula and ``PHASE_C`` are written into the kernel);
+    :func:`oddbands.fast.cache_key` adds ``fast``, ``symbolic`` and ``lattice``."""
     here = Path(__file__).parent
-    files = [Path(__file__), here / "_francis.py", here / "_francis4.py", Path(conventions.__file__)]
+    files = [Path(__file__), here / "_francis.py", here / "_francis4.py", here / "_smalleig.py",
+             here / "accuracy.py", Path(conventions.__file__)]
     return "real-" + hashlib.sha256(b"".join(f.read_bytes() for f in files)).hexdigest()[:16]
 
 
@@ -208,6 +214,7 @@ def _entries(lattice):
     parameter count."""
     import sympy as sp
 
+    from . import accuracy  # a layer above (and importing this module): PHASE_C of backward_error
     from .symbolic import parameter_symbol, qx, qy
 
     Dr, _ = fast.real_form(lattice)
@@ -222,17 +229,22 @@ def _entries(lattice):
     lines = [f"{ind}{pr.doprint(s)} = {pr.doprint(v)}" for s, v in reps]
     lines += [f"{ind}A[0, {k // m}, {k % m}] = {pr.doprint(e)}" for k, e in enumerate(final)]
     # η of oddbands.accuracy.backward_error: w_b = 2 between two sites, 4 sin²(q·d/2) to an image
-    terms = []
+    terms, phase = [], []
     index = {p: i for i, p in enumerate(names)}
     for n, b in enumerate(lattice.bonds):
         dv = [float(x) for x in lattice.bond_vector(b)]
         nk = f"math.hypot(_p{index[b.k]}, _p{index[b.ko]})"
+        # the phase-argument rounding term of backward_error (same formula, same order)
+        arg = f"(abs(_qx * {dv[0]!r}) + abs(_qy * {dv[1]!r}))"
         if b.tail == b.head:
             lines.append(f"{ind}_w{n} = math.sin(0.5 * (_qx * {dv[0]!r} + _qy * {dv[1]!r}))")
             terms.append(f"{nk} * (4.0 * (_w{n} * _w{n}))")
+            phase.append(f"{nk} * (4.0 * abs(_w{n})) * {arg}")
         else:
             terms.append(f"{nk} * 2.0")
-    lines.append(f"{ind}eta = {float(4 * m * _EPS)!r} * ({' + '.join(terms) or '0.0'})")
+            phase.append(f"{nk} * 2.0 * {arg}")
+    lines.append(f"{ind}eta = {float(4 * m * _EPS)!r} * ({' + '.join(terms) or '0.0'}) + "
+                 f"{float(accuracy.PHASE_C * _EPS)!r} * ({' + '.join(phase) or '0.0'})")
     return lines, len(names), m
 
 

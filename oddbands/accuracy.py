@@ -88,6 +88,9 @@ KERNEL_RTOL = 1e-10
 _EPS = np.finfo(float).eps
 #: Above this Smith bound on κ, the error bound takes κ from a fresh eigen-solve.
 KAPPA_CHEAP = 100.0
+#: Rounding of a phase argument q·d in units of ε(|q_x d_x| + |q_y d_y|): ~1.5 for the
+#: rounded d, product and sum; 2 allows for the printed expression's extra steps.
+PHASE_C = 2.0
 #: Points per block of the error-bound pass (bounds temporary memory).
 CHUNK = 1 << 14
 
@@ -118,21 +121,34 @@ def _stiffness(lattice, params, N):
 
 
 def backward_error(lattice: Lattice, q, params):
-    r"""η (N,) of the module docstring: :math:`4m\epsilon\sum_b\|K_b\|_F w_b(\mathbf q)`."""
+    r"""η (N,) of the module docstring: :math:`4m\epsilon\sum_b\|K_b\|_F w_b(\mathbf q)
+    + c_\phi\epsilon\sum_b\|K_b\|_F v_b(|q_xd_{b,x}| + |q_yd_{b,y}|)`, the second term the
+    rounding of the phase arguments (``PHASE_C`` = :math:`c_\phi`; it dominates at large |q|;
+    :math:`v_b = 2` between two sites, :math:`4|\sin(\mathbf q\cdot\mathbf d_b/2)|` to an image)."""
     q = np.asarray(q, float).reshape(-1, 2)
     N = q.shape[0]
     tails, heads, d, ks, kos = bond_arrays(lattice)
     k = np.stack([_rows(params[n], N) for n in ks], axis=-1)
     ko = np.stack([_rows(params[n], N) for n in kos], axis=-1)
-    w = np.where(tails == heads, 4 * np.sin(0.5 * (q @ d.T)) ** 2, 2.0)
-    return 4 * lattice.dim * _EPS * np.sum(np.hypot(k, ko) * w, axis=-1)
+    image = tails == heads
+    s = np.sin(0.5 * (q @ d.T))
+    w = np.where(image, 4 * s ** 2, 2.0)
+    # the rounded phase argument: |δ(q·d_b)| <= PHASE_C ε (|q_x d_x| + |q_y d_y|) (d, the
+    # products and the sum each rounded, plus the printed form's own steps); the phase
+    # factors move by v_b|δ|: e^{±iq·d} between sites v_b = 2 (two entries), 4 sin²(q·d/2)
+    # to an image by 2|sin q·d||δ| <= 4|sin(q·d/2)||δ| (second order near Γ, like λ)
+    a = np.abs(q[:, None, 0] * d[:, 0]) + np.abs(q[:, None, 1] * d[:, 1])
+    v = np.where(image, 4 * np.abs(s), 2.0)
+    nk = np.hypot(k, ko)
+    return 4 * lattice.dim * _EPS * np.sum(nk * w, axis=-1) + PHASE_C * _EPS * np.sum(nk * v * a, axis=-1)
 
 
 def _cap(kappa, kg, eta):
     """min(κη, 4 sqrt(η(κg + η))); the first term counts as infinite where κ is (an EP)."""
+    # the square root split: η·(κg + η) overflows for η ~ ε|q·d| at |q| ~ 1e300
     with np.errstate(invalid="ignore"):
         first = np.where(np.isfinite(kappa), kappa * eta, np.inf)
-    return np.minimum(first, 4 * np.sqrt(eta * (kg + eta)))
+    return np.minimum(first, 4 * (np.sqrt(eta) * np.sqrt(kg + eta)))
 
 
 def condition_2x2(D):
@@ -212,8 +228,10 @@ def _plain_bound(lattice, q, params, lam):
     diff = np.abs(lam[:, :, None] - lam[:, None, :])
     diff[:, np.arange(m), np.arange(m)] = np.inf
     gap = diff.min(axis=-1)
-    with np.errstate(divide="ignore", over="ignore"):
+    with np.errstate(divide="ignore", over="ignore", invalid="ignore"):
         kappa = (1 + dep2 / ((m - 1) * gap ** 2)) ** (0.5 * (m - 1))
+    # dep² = 0 (e.g. every constant zero, D = 0, all gaps 0): D is normal, κ = 1, not 0/0
+    kappa = np.where(dep2 == 0, 1.0, kappa)
     out = eta * kappa
     hard = np.flatnonzero(np.any(~(kappa <= KAPPA_CHEAP), axis=-1))
     if len(hard):

@@ -210,3 +210,45 @@ def test_batched_slow_blocks_equal_the_bond_loop(name):
         one = accuracy._slow_blocks(lat, q[i:i + 1], {n: v[i:i + 1] for n, v in pf.items()}, basis)
         for a, b in zip(one, got):
             np.testing.assert_array_equal(a[0], b[i])
+
+
+@pytest.mark.parametrize("fast", [True, False])
+def test_all_constants_zero_give_zeros_and_a_finite_bound(fast):
+    # D = 0: every eigenvalue exactly 0, D normal (κ = 1, not Smith's 0/0), so the bound is
+    # finite (0 here: η = 0); pytest turns the former "invalid value" warning into an error
+    hc = LIBRARY["honeycomb"]
+    q = np.array([[0.3, 0.2], [0.0, 0.0], [-2.0, 1.0]])
+    ds = ob.spectrum(hc, q, k1=0, k2=0, ko1=0, ko2=0, fast=fast)
+    np.testing.assert_array_equal(ds.eigenvalue.values, 0)
+    assert np.all(np.isfinite(ds.error_bound.values))
+    assert np.all(ds.error_bound.values >= 0)
+
+
+@pytest.mark.parametrize("name", ["triangular", "honeycomb"])
+@pytest.mark.parametrize("scale", [1e3, 1e5, 1e8])
+def test_bound_covers_the_phase_rounding_at_large_q_on_every_route(name, scale):
+    # the phase argument q·d is rounded (~eps|q·d| absolute), which dominates the error at
+    # large |q|: every route's bound (one-site closed form, fused real form, general numpy)
+    # covers the 40-digit error at the same float q
+    lat = LIBRARY[name]
+    p = {n: 1.0 for n in lat.parameters}
+    q = np.array([[scale, 0.3 * scale], [-0.7 * scale, 0.2 * scale]])
+    for fast in (True, False):
+        ds = ob.spectrum(lat, q, fast=fast, **p)
+        for i, qi in enumerate(q):
+            err = true_errors(ds.eigenvalue.values[i], mp_eigenvalues(lat, qi, p))
+            assert np.all(err <= ds.error_bound.values[i]), (fast, qi, err, ds.error_bound.values[i])
+
+
+@pytest.mark.parametrize("name", ["triangular", "honeycomb"])
+def test_huge_q_routes_agree_within_finite_bounds(name):
+    # |q| = 1e300: the phase arguments are known only to ~eps|q·d|, so the bound is huge but
+    # finite (no overflow warning: pytest makes it an error), and the fused and general
+    # routes (which round q·d differently) agree within the sum of their bounds
+    lat = LIBRARY[name]
+    p = {n: 1.0 for n in lat.parameters}
+    q = np.array([[1e300, 1e300], [-3e299, 7e299]])
+    a, b = ob.spectrum(lat, q, **p), ob.spectrum(lat, q, fast=False, **p)
+    for ds in (a, b):
+        assert np.all(np.isfinite(ds.error_bound.values))
+    assert np.all(np.abs(a.eigenvalue.values - b.eigenvalue.values) <= a.error_bound.values + b.error_bound.values)

@@ -64,8 +64,13 @@ def test_fused_against_the_existing_route_and_mpmath(lat, p):
         if small.any() and np.hypot(*qi) < 1e-2:
             rel = np.array([np.min(np.abs(lam[i] - x)) / abs(x) for x in ref[small] if x != 0])
             assert np.all(rel <= 1e-10), (qi, rel)
-    # ω from the same pass: exactly the multiplies of conventions.omega_into
+    # ω from the same pass: exactly the multiplies of conventions.omega_into; γ = 3 as well
+    # (γ = 1 cannot tell λ/γ from λγ), and against -iλ/γ written out (one rounding apart)
     np.testing.assert_array_equal(ds.omega.values, conventions.omega_into(lam, 1.0))
+    ds3 = ob.spectrum(lat, q, gamma=3.0, **p)
+    np.testing.assert_array_equal(ds3.eigenvalue.values, lam)
+    np.testing.assert_array_equal(ds3.omega.values, conventions.omega_into(lam, 3.0))
+    np.testing.assert_allclose(ds3.omega.values, -1j * lam / 3.0, rtol=4e-16, atol=0)
 
 
 def _ep_ko1(q, lo=0.0, hi=8.0):
@@ -223,3 +228,98 @@ def test_generated_source_names_no_user_symbol():
     p = {f"zz_{n}": v for n, v in HC_P.items()}
     q = np.random.default_rng(43).uniform(-4, 4, (20, 2))
     np.testing.assert_array_equal(ob.spectrum(lat, q, **p).eigenvalue.values, ob.spectrum(HC, q, **HC_P).eigenvalue.values)
+
+
+@pytest.mark.parametrize("scale", [1e3, 1e5, 1e8])
+def test_bound_covers_the_phase_rounding_at_large_q(scale):
+    # at large |q| the phase argument q·d is rounded (~eps|q·d| absolute): the bound of both
+    # routes must cover the error against mpmath at the same float q, and the two routes
+    # (fused kernel, general numpy) agree within the sum of their bounds
+    p = {n: 1.0 for n in HC.parameters}
+    q = np.array([[scale, 0.3 * scale], [-0.7 * scale, 0.2 * scale]])
+    fused = ob.spectrum(HC, q, **p)
+    general = ob.spectrum(HC, q, fast=False, **p)
+    for ds in (fused, general):
+        for i, qi in enumerate(q):
+            err = true_errors(ds.eigenvalue.values[i], mp_eigenvalues(HC, qi, p))
+            assert np.all(err <= ds.error_bound.values[i]), (qi, err, ds.error_bound.values[i])
+    assert np.all(np.abs(fused.eigenvalue.values - general.eigenvalue.values)
+                  <= fused.error_bound.values + general.error_bound.values)
+    np.testing.assert_allclose(fused.error_bound.values, general.error_bound.values, rtol=1e-6)
+
+
+def _forced_flags(monkeypatch, lat, bits):
+    """Make the fused kernel report ``bits`` at every point (its λ, bound and ω poisoned)."""
+    ev = evaluator(lat)
+    orig = type(ev).eigenvalues_real
+
+    def fake(self, *a, **k):
+        lam, bnd, om, flag = orig(self, *a, **k)
+        lam[:] = 0
+        flag[:] |= bits
+        if bnd is not None:
+            bnd[:] = np.inf
+        if om is not None:
+            om[:] = 0
+        return lam, bnd, om, flag
+
+    monkeypatch.setattr(type(ev), "eigenvalues_real", fake)
+
+
+@pytest.mark.parametrize("accurate_gamma", [True, False])
+def test_failed_points_are_redone_by_lapack_like_the_normal_route(monkeypatch, accurate_gamma):
+    # every point FAILED: λ from LAPACK (+ refinement), the bound from accuracy.error_bound and
+    # ω from λ; against the unpatched route: λ within the sum of the bounds, the bounds alike
+    # (the same formulas on eigenvalues a round-off apart), ω = omega_into(λ, γ) exactly
+    rng = np.random.default_rng(1)
+    q = np.concatenate([rng.uniform(-4, 4, (6, 2)), 1e-6 * rng.normal(size=(4, 2))])
+    ref = ob.spectrum(HC, q, gamma=3.0, accurate_gamma=accurate_gamma, **HC_P)
+    _forced_flags(monkeypatch, HC, _realkernel.FAILED)
+    got = ob.spectrum(HC, q, gamma=3.0, accurate_gamma=accurate_gamma, **HC_P)
+    lam, bnd = got.eigenvalue.values, got.error_bound.values
+    assert np.all(np.isfinite(bnd))
+    assert np.all(np.abs(lam - ref.eigenvalue.values) <= bnd + ref.error_bound.values)
+    # the slow branches' bounds hold a fixed-point residual of λ, which LAPACK's and the
+    # kernel's solves leave differently: alike only to round-off of max|λ| there
+    scale = np.abs(ref.eigenvalue.values).max()
+    np.testing.assert_allclose(bnd, ref.error_bound.values, rtol=1e-3, atol=1e-15 * scale)
+    np.testing.assert_array_equal(got.omega.values, conventions.omega_into(lam, 3.0))
+    for i, qi in enumerate(q):
+        assert np.all(true_errors(lam[i], mp_eigenvalues(HC, qi, HC_P)) <= bnd[i])
+
+
+def test_nonfinite_points_raise_naming_the_problem(monkeypatch):
+    _forced_flags(monkeypatch, HC, _realkernel.NONFINITE)
+    with pytest.raises(ValueError, match="non-finite"):
+        ob.spectrum(HC, np.array([[0.3, 0.1], [1.0, 2.0]]), **HC_P)
+
+
+#: Every file the generated real-form kernel's text, constants or compiled callees come from
+KEY_FILES = ["_realkernel.py", "_francis.py", "_francis4.py", "conventions.py", "accuracy.py", "_smalleig.py",
+             "fast.py", "symbolic.py", "lattice.py"]
+
+
+@pytest.mark.parametrize("name", KEY_FILES)
+def test_cache_key_changes_with_every_source_of_the_kernel(monkeypatch, name):
+    # the on-disk key of the fused kernel: the bytes of each file changed (the reader
+    # patched), the key must change, so an edited callee never loads a stale kernel
+    from pathlib import Path
+
+    def key():
+        fast._generator_fingerprint.cache_clear()
+        return fast.cache_key(_realkernel.source_key(), HC)
+
+    before = key()
+    real = Path.read_bytes
+
+    def edited(self):
+        data = real(self)
+        return data + b"\n# edited\n" if self.name == name and self.parent.name == "oddbands" else data
+
+    monkeypatch.setattr(Path, "read_bytes", edited)
+    try:
+        assert key() != before
+    finally:
+        monkeypatch.undo()
+        fast._generator_fingerprint.cache_clear()
+    assert key() == before
