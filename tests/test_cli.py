@@ -169,6 +169,7 @@ def assert_complete(path):
         raise AssertionError(f"unexpected output {path}")
 
 
+@pytest.mark.slow  # long (figures / winding at every eigenvalue): run with -m slow (benchmarks/README.md)
 def test_reproduce_writes_every_file_it_lists(tmp_path, capsys):
     from oddbands.figures import FIGURES
 

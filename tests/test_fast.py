@@ -272,7 +272,7 @@ print(res[0] == res[1], len(res[0]))
 """
 
 
-@pytest.mark.parametrize("name", ["honeycomb", "kagome"])
+@pytest.mark.parametrize("name", ["honeycomb", pytest.param("kagome", marks=pytest.mark.slow)])
 def test_python_twin_of_the_real_kernel_gives_the_compiled_bits(name, tmp_path):
     """A fresh process's first small calls run the generated kernel in Python (no numba
     start-up); every output (λ, bound, ω, flags) must be bitwise the compiled kernel's, so

@@ -441,6 +441,7 @@ def test_reserved_names_cover_the_names_in_ep_classification_and_stability_resul
     assert names - RESERVED - set(tri.parameters) - set(gen.parameters) == set()
 
 
+@pytest.mark.slow  # long (figures / winding at every eigenvalue): run with -m slow (benchmarks/README.md)
 def test_reserved_names_cover_the_names_in_strip_and_open_chain_results():
     # a scalar constant becomes a coord of its name in a strip spectrum, a swept one a dim: a
     # constant named "edge" or "edge_weight" would overwrite or collide with the result's own
