@@ -122,11 +122,16 @@ def _module_2x2(lattice: Lattice):
 def numba_kernel(lattice: Lattice, *, parallel=True):
     """The compiled fused 2x2 kernel (serial or parallel) of :func:`oddbands.fast.kernel_source`;
     machine code cached on disk by numba when its source is (``fast.generated_module``)."""
-    mod, on_disk = _module_2x2(lattice)
+    return _compile(*_module_2x2(lattice), parallel, fastmath=False)
+
+
+def _compile(mod, on_disk, parallel, **options):
+    """``kernel_parallel`` or ``kernel_serial`` of a generated module, compiled by numba (machine
+    code cached on disk when the module's source is)."""
     numba = fast._numba()
     mod.prange = numba.prange
     fn = mod.kernel_parallel if parallel else mod.kernel_serial
-    return numba.njit(parallel=bool(parallel), fastmath=False, cache=on_disk)(fn)
+    return numba.njit(parallel=bool(parallel), cache=on_disk, **options)(fn)
 
 
 @cached(maxsize=64)
@@ -143,11 +148,8 @@ def real_kernel(lattice: Lattice, *, parallel=True):
     from .._realkernel import compiled_point
 
     mod, on_disk = _module_real(lattice)
-    numba = fast._numba()
-    mod.prange = numba.prange
     mod.point = compiled_point()
-    fn = mod.kernel_parallel if parallel else mod.kernel_serial
-    return numba.njit(parallel=bool(parallel), error_model="numpy", nogil=True, cache=on_disk)(fn)
+    return _compile(mod, on_disk, parallel, error_model="numpy", nogil=True)
 
 
 class BlochEvaluator:
