@@ -5,7 +5,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from .accuracy import CHUNK, _bound, _groups, _plain_bound, _rows, _slow_points, refine_slow
+from ._slow import _groups, _slow_points, refine_slow
+from .accuracy import CHUNK, _bound, _plain_bound, _rows
 
 __all__ = ["refine_and_bound"]
 

@@ -11,7 +11,7 @@ from helpers import LIBRARY, random_params
 import oddbands as ob
 from oddbands.numeric import reference_dynamical_matrix
 from oddbands.symbolic import parameter_symbol
-from oddbands import accuracy
+from oddbands import _slow, accuracy
 
 
 def rectangular_two_site():
@@ -170,7 +170,7 @@ def _bond_loop_blocks(lattice, q, params, basis):
     tails, heads, d, _, _ = accuracy.bond_arrays(lattice)
     K, _, _ = accuracy._stiffness(lattice, params, q.shape[0])
     half = 0.5 * (q[:, 0, None] * d[:, 0] + q[:, 1, None] * d[:, 1])
-    sin_h, cos_h = accuracy._scalar(math.sin, half), accuracy._scalar(math.cos, half)
+    sin_h, cos_h = _slow._scalar(math.sin, half), _slow._scalar(math.cos, half)
     e_h = cos_h + 1j * sin_h
     e, s = e_h * e_h, 2j * sin_h * e_h
     Lh, Zc, Y = Xinv[:z].conj().T, Xinv[z:].conj().T, X[:, z:]
@@ -197,17 +197,17 @@ def test_batched_slow_blocks_equal_the_bond_loop(name):
     # round-off: refined eigenvalues must not change when the code is reorganised)
     lat = RECT if name == "rect" else LIBRARY[name]
     p = RECT_P if name == "rect" else random_params(lat, np.random.default_rng(5), scale=2.0)
-    basis = accuracy._kernel(lat, tuple(float(p[n]) for n in lat.parameters))
+    basis = _slow._kernel(lat, tuple(float(p[n]) for n in lat.parameters))
     assert basis is not None
     rng = np.random.default_rng(47)
     r = 10.0 ** rng.uniform(-9, -1, 60)
     q = np.concatenate([r[:, None] * rng.standard_normal((60, 2)), [[0.0, 0.0]]])
     pf = {n: np.full(len(q), float(v)) for n, v in p.items()}
-    got = accuracy._slow_blocks(lat, q, pf, basis)
+    got = _slow._slow_blocks(lat, q, pf, basis)
     for a, b in zip(got, _bond_loop_blocks(lat, q, pf, basis)):
         np.testing.assert_array_equal(a, b)
     for i in (0, 17, 60):  # and each point alone gives its numbers in the batch
-        one = accuracy._slow_blocks(lat, q[i:i + 1], {n: v[i:i + 1] for n, v in pf.items()}, basis)
+        one = _slow._slow_blocks(lat, q[i:i + 1], {n: v[i:i + 1] for n, v in pf.items()}, basis)
         for a, b in zip(one, got):
             np.testing.assert_array_equal(a[0], b[i])
 
