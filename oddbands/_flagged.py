@@ -6,7 +6,7 @@ from __future__ import annotations
 import numpy as np
 
 from ._slow import _groups, _slow_points, refine_slow
-from .accuracy import CHUNK, _bound, _plain_bound, _rows
+from .accuracy import CHUNK, KAPPA_CHEAP, SLOW_RTOL, _bound, _plain_bound, _rows
 
 __all__ = ["refine_and_bound"]
 
@@ -93,3 +93,82 @@ def _member(a, sel):
         return np.zeros(len(a), dtype=bool)
     pos = np.minimum(np.searchsorted(sel, a), len(sel) - 1)
     return sel[pos] == a
+
+
+#: The compiled near-Γ route (:mod:`oddbands._nearkernel`) for the lattices and points it
+#: covers; False sends every flagged point through the numpy reference (tests compare the two)
+COMPILED = True
+
+
+def near_gamma(lattice, q, params, lam, bnd, refine, bound):
+    r"""The near-Γ flagged points through the compiled route, where it applies: two sites
+    (m = 4) and a slow basis with z = 2 at the point's parameter row.
+
+    Parameters
+    ----------
+    q : numpy.ndarray (n, 2); params : {name: float array (n,)}
+    lam : numpy.ndarray, complex (n, 4), band-sorted; refined (with ``refine``) and re-sorted
+        in place on the points done
+    bnd : numpy.ndarray, float (n, 4)
+        The bound (with ``bound``) written on the points done, in the same band order.
+    refine, bound : bool
+
+    Returns
+    -------
+    numpy.ndarray of bool (n,)
+        The points done (the others are left to :func:`refine_and_bound`).
+    """
+    from . import _nearkernel
+
+    n = q.shape[0]
+    done = np.zeros(n, dtype=bool)
+    if not COMPILED or lattice.dim != 4 or n == 0:
+        return done
+    if all(type(v) is np.ndarray and v.ndim == 1 and v.strides == (0,) for v in params.values()):
+        groups = [(np.arange(n), {k: v[0] for k, v in params.items()})]  # one row (the usual case)
+    else:
+        groups = [(pts, None) for pts, _ in _groups(lattice, params, n)]
+    for pts, row in groups:
+        row = row or {k: v[pts[0]] for k, v in params.items()}
+        args = _row_arguments(lattice, tuple(float(row[name]) for name in lattice.parameters))
+        if args is None:
+            continue
+        part = lam[pts]
+        b, status = _nearkernel.near_gamma_points(q[pts], part, args, refine=refine, bound=bound)
+        ok = status == 0
+        rows = pts[ok]
+        lam[rows] = part[ok]
+        if bound:
+            bnd[rows] = b[ok]
+        done[rows] = True
+    return done
+
+
+_ARGS: dict = {}
+
+
+def _row_arguments(lattice, row):
+    """The compiled route's constants at one parameter row (``row``: values in
+    ``lattice.parameters`` order), or None where it does not apply (no slow basis, z != 2);
+    once per (lattice, row)."""
+    from ._slow import _basis, _by_identity
+
+    def build():
+        from . import _nearkernel, conventions
+        from ._slow import _basis_norm
+        from .accuracy import PHASE_C, _EPS, bond_arrays
+        from .bz import _fold_vectors
+
+        basis = _basis(lattice, row)
+        if basis is None or basis[0] != 2:
+            return None
+        tails, heads, d, ks, kos = bond_arrays(lattice)
+        value = dict(zip(lattice.parameters, row))
+        k = np.array([value[name] for name in ks], float)
+        ko = np.array([value[name] for name in kos], float)
+        return _nearkernel.row_arguments((tails, heads, d), conventions.bond_stiffness(d, k, ko), np.hypot(k, ko),
+                                         basis, 16 * _EPS * _basis_norm(basis), _fold_vectors(lattice),
+                                         c_w=16 * _EPS, c_phase=PHASE_C * _EPS, slow_rtol=SLOW_RTOL,
+                                         kappa_cheap=KAPPA_CHEAP)
+
+    return _by_identity(_ARGS, (id(lattice), row), lattice, build)
