@@ -101,8 +101,9 @@ COMPILED = True
 
 
 def near_gamma(lattice, q, params, lam, bnd, refine, bound):
-    r"""The near-Γ flagged points through the compiled route, where it applies: two sites
-    (m = 4) and a slow basis with z = 2 at the point's parameter row.
+    r"""The near-Γ (``SLOW``) and large-κ (``HARD``) flagged points through the compiled route,
+    where it applies: two sites (m = 4) and a slow basis with z = 2 at the point's parameter
+    row (refinement and slow bound where the point is slow, the plain bound everywhere).
 
     Parameters
     ----------
@@ -156,7 +157,7 @@ def _row_arguments(lattice, row):
     def build():
         from . import _nearkernel, conventions
         from ._slow import _basis_norm
-        from .accuracy import PHASE_C, _EPS, bond_arrays
+        from .accuracy import FOLD_C, PHASE_C, _EPS, bond_arrays
         from .bz import _fold_vectors
 
         basis = _basis(lattice, row)
@@ -168,7 +169,8 @@ def _row_arguments(lattice, row):
         ko = np.array([value[name] for name in kos], float)
         return _nearkernel.row_arguments((tails, heads, d), conventions.bond_stiffness(d, k, ko), np.hypot(k, ko),
                                          basis, 16 * _EPS * _basis_norm(basis), _fold_vectors(lattice),
-                                         c_w=16 * _EPS, c_phase=PHASE_C * _EPS, slow_rtol=SLOW_RTOL,
+                                         c_w=16 * _EPS, c_phase=PHASE_C * _EPS, c_fold=FOLD_C * _EPS,
+                                         slow_rtol=SLOW_RTOL,
                                          kappa_cheap=KAPPA_CHEAP)
 
     return _by_identity(_ARGS, (id(lattice), row), lattice, build)

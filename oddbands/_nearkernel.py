@@ -20,10 +20,15 @@ scalar code on 2x2 complex blocks (tests/test_realkernel.py ties the two togethe
    of :func:`oddbands._smalleig.condition_batch`) with the cluster rule of
    ``accuracy._general_bound`` (its d_i is 0: the eigenvalues are the ones bounded); the
    slow branches then take the smaller of that and the slow-subspace bound (fixed-point
-   residual plus the 2x2 bound of S).
+   residual plus the 2x2 bound of S, plus the rounding of G away from Γ: ``accuracy.FOLD_C``).
 
 No sympy: the bond data and the slow basis come from float geometry (``_slow._kernel``).
 A point whose result is not finite gets status 1 and is left to the numpy route.
+
+Compiled on first use with ``cache=True`` (as :mod:`oddbands._smalleig`): numba keys the
+machine code by this file, not by its compiled callees (``conventions.sort_row`` through
+``_realkernel``, ``_smalleig._adjugate_norm``); after editing those, delete
+``oddbands/__pycache__/_nearkernel*.nb[ic]``.
 """
 from __future__ import annotations
 
@@ -248,8 +253,8 @@ def _fold(qx, qy, G, scale):
     return fx * scale, fy * scale
 
 
-def _one(i, Q, LAM, BND, G, scale, tails, heads, d, K, NK, X, XI, cz, c_w, c_phase, slow_rtol, kappa_cheap,
-         refine, bound, lam, B, S, D, M, x, y, out):
+def _one(i, Q, LAM, BND, G, scale, tails, heads, d, K, NK, X, XI, cz, c_w, c_phase, c_fold, slow_rtol,
+         kappa_cheap, refine, bound, lam, B, S, D, M, x, y, out):
     """Point ``i``: refined λ into ``lam`` (the kernel's slots), its bound into ``out``; returns
     the status (0 done, 1 not finite: left to the numpy route)."""
     qx, qy = Q[i, 0], Q[i, 1]
@@ -277,13 +282,16 @@ def _one(i, Q, LAM, BND, G, scale, tails, heads, d, K, NK, X, XI, cz, c_w, c_pha
     _site_matrix(fx, fy, tails, heads, d, K, D)
     _plain(D, lam, eta, kappa_cheap, M, x, y, out)
     if slow:
+        g = abs(qx - fx) + abs(qy - fy)  # G = q - q_f rounded: _slow._fold_term
+        r = math.hypot(fx, fy)
         for k in (i0, i1):
             li = lam[k]
+            fold = c_fold * abs(li) * g / r if g > 0.0 and r > 0.0 else 0.0
             oinv = _schur(B, li, S)
             eta_s = cz * (mag_t + mag_s * mag_s * oinv + abs(li))
             e1, e2 = _eig2(S[0, 0], S[0, 1], S[1, 0], S[1, 1])
             kappa, kg = _cond2(S[0, 0], S[0, 1], S[1, 0], S[1, 1])
-            slow_b = min(abs(e1 - li), abs(e2 - li)) + _cap(kappa, kg, eta_s)
+            slow_b = min(abs(e1 - li), abs(e2 - li)) + _cap(kappa, kg, eta_s) + fold
             if slow_b < out[k] or not math.isfinite(out[k]):
                 out[k] = slow_b
     for k in range(4):
@@ -301,7 +309,7 @@ def _sorted(i, LAM, BND, bound, lam, out, order):
             BND[i, k] = out[order[k]]
 
 
-def _batch(Q, LAM, BND, STATUS, G, scale, tails, heads, d, K, NK, X, XI, cz, c_w, c_phase, slow_rtol,
+def _batch(Q, LAM, BND, STATUS, G, scale, tails, heads, d, K, NK, X, XI, cz, c_w, c_phase, c_fold, slow_rtol,
            kappa_cheap, refine, bound):
     lam = np.empty(4, np.complex128)
     B = np.empty((4, 4), np.complex128)
@@ -313,8 +321,8 @@ def _batch(Q, LAM, BND, STATUS, G, scale, tails, heads, d, K, NK, X, XI, cz, c_w
     out = np.empty(4)
     order = np.empty(4, np.int64)
     for i in range(Q.shape[0]):
-        STATUS[i] = _one(i, Q, LAM, BND, G, scale, tails, heads, d, K, NK, X, XI, cz, c_w, c_phase, slow_rtol,
-                         kappa_cheap, refine, bound, lam, B, S, D, M, x, y, out)
+        STATUS[i] = _one(i, Q, LAM, BND, G, scale, tails, heads, d, K, NK, X, XI, cz, c_w, c_phase, c_fold,
+                         slow_rtol, kappa_cheap, refine, bound, lam, B, S, D, M, x, y, out)
         if STATUS[i] == 0:
             _sorted(i, LAM, BND, bound, lam, out, order)
 
@@ -364,7 +372,7 @@ def near_gamma_points(q, lam, args, *, refine, bound):
     return bnd, status
 
 
-def row_arguments(bonds, K, NK, basis, cz, fold_vectors, *, c_w, c_phase, slow_rtol, kappa_cheap):
+def row_arguments(bonds, K, NK, basis, cz, fold_vectors, *, c_w, c_phase, c_fold, slow_rtol, kappa_cheap):
     """The kernel's constant arguments for one parameter row (built once per row by the caller).
 
     Parameters
@@ -374,6 +382,8 @@ def row_arguments(bonds, K, NK, basis, cz, fold_vectors, *, c_w, c_phase, slow_r
     fold_vectors : (G (25, 2), scale) of ``bz._fold_vectors``
     c_w, c_phase : float
         η's constants, 4mε and ``PHASE_C`` ε (``accuracy.backward_error``).
+    c_fold : float
+        ``FOLD_C`` ε, the rounding of G in the slow bound (``_slow._fold_term``).
     slow_rtol, kappa_cheap : float
         ``accuracy.SLOW_RTOL`` and ``KAPPA_CHEAP``.
     """
@@ -382,8 +392,8 @@ def row_arguments(bonds, K, NK, basis, cz, fold_vectors, *, c_w, c_phase, slow_r
     args = (np.ascontiguousarray(G, float), float(scale), np.ascontiguousarray(tails, np.int64),
             np.ascontiguousarray(heads, np.int64), np.ascontiguousarray(d, float), np.ascontiguousarray(K, float),
             np.ascontiguousarray(NK, float), np.ascontiguousarray(basis[2], complex),
-            np.ascontiguousarray(basis[3], complex), float(cz), float(c_w), float(c_phase), float(slow_rtol),
-            float(kappa_cheap))
+            np.ascontiguousarray(basis[3], complex), float(cz), float(c_w), float(c_phase), float(c_fold),
+            float(slow_rtol), float(kappa_cheap))
     for a in args:
         if isinstance(a, np.ndarray):
             a.flags.writeable = False  # kept by the caller for every later call on the row

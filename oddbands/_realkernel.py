@@ -278,13 +278,17 @@ def _kernel_text(lattice, loop, name):
 def _constants(lattice, perm):
     """Lines of the numeric constants a warm process reads instead of deriving them with sympy:
     ``PERMUTATION`` (:func:`oddbands.fast.inversion_permutation`), ``SIMILARITY`` (S row by row,
-    as in :func:`oddbands.fast.similarity`) and ``PARAMETER_COUNT`` (checked on load; the names
-    are in the cache key, and no user-supplied name is written into code). ``repr`` of a float is exact, so the stored S is bitwise the computed one."""
+    as in :func:`oddbands.fast.similarity`), ``PARAMETER_COUNT`` (checked on load; the names
+    are in the cache key, and no user-supplied name is written into code) and ``BOND_VECTORS``
+    (the rest vectors d_b, ``float`` of the exact values: :func:`oddbands.accuracy.bond_arrays`
+    reads them here, the same floats, in a warm process without sympy). ``repr`` of a float is exact, so the stored S is bitwise the computed one."""
     S = np.array(fast.real_form(lattice)[1].evalf(), dtype=complex)
     rows = ", ".join("(" + ", ".join(repr(complex(z)) for z in row) + ",)" for row in S)
+    bonds = ", ".join("(" + ", ".join(repr(float(c)) for c in lattice.bond_vector(b)) + ")" for b in lattice.bonds)
     return [f"PERMUTATION = {tuple(int(i) for i in perm)!r}",
             f"SIMILARITY = ({rows},)",
-            f"PARAMETER_COUNT = {len(lattice.parameters)}"]
+            f"PARAMETER_COUNT = {len(lattice.parameters)}",
+            f"BOND_VECTORS = ({bonds},)  # as accuracy.bond_arrays rounds them, bond by bond"]
 
 
 def source(lattice: Lattice):

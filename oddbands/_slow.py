@@ -10,11 +10,11 @@ import math
 import numpy as np
 
 from . import conventions
-from .accuracy import KERNEL_RTOL, SLOW_RTOL, _EPS, _cap, _general_bound, _rows, _stiffness, bond_arrays, condition_2x2
+from .accuracy import (FOLD_C, KERNEL_RTOL, SLOW_RTOL, _EPS, _cap, _general_bound, _rows, _stiffness, bond_arrays,
+                       condition_2x2)
 from .bz import fold
 from .lattice import Lattice
 from ._cache import cached
-from .evaluator.bloch import compiled_matrix
 
 __all__ = ["refine_slow", "slow_matrix"]
 
@@ -62,11 +62,9 @@ def _basis_norm(basis):
 def _kernel(lattice, row):
     """The slow basis at one parameter row (cached: every chunk of a sweep must use the
     very same basis, or results would depend on the chunking in the last bit)."""
-    f = compiled_matrix(lattice, "site")
-    names = lattice.parameters
     out = []
     for row in (row,):
-        D0 = f(np.zeros(2), {n: np.float64(v) for n, v in zip(names, row)})
+        D0 = _gamma_matrix(lattice, row)
         U, s, Vh = np.linalg.svd(D0)
         z = int(np.sum(s <= KERNEL_RTOL * max(s.max(), np.finfo(float).tiny)))
         if z == 0 or z == lattice.dim:
@@ -81,6 +79,26 @@ def _kernel(lattice, row):
             continue
         out.append((z, N, X, np.linalg.inv(X)))
     return out[0]
+
+
+def _gamma_matrix(lattice, row):
+    r"""D(0) (m, m) complex from the bond form :math:`\sum_b P_b^T K_b P_b`, :math:`P_b\mathbf u =
+    \mathbf u_h - \mathbf u_t` (module docstring of :mod:`oddbands.accuracy`) at the parameter
+    ``row`` (values in ``lattice.parameters`` order): no symbolic D, so a warm process needs no
+    sympy here (the float bond data of :func:`oddbands.accuracy.bond_arrays`)."""
+    tails, heads, d, ks, kos = bond_arrays(lattice)
+    value = dict(zip(lattice.parameters, row))
+    K = conventions.bond_stiffness(d, np.array([value[n] for n in ks], float), np.array([value[n] for n in kos], float))
+    D0 = np.zeros((lattice.dim, lattice.dim))
+    for b, (t, h) in enumerate(zip(tails, heads)):
+        if t == h:  # a bond to the site's own image does not stretch at q = 0
+            continue
+        t, h = 2 * t, 2 * h
+        D0[t:t + 2, t:t + 2] += K[b]
+        D0[h:h + 2, h:h + 2] += K[b]
+        D0[t:t + 2, h:h + 2] -= K[b]
+        D0[h:h + 2, t:t + 2] -= K[b]
+    return D0.astype(complex)
 
 
 def _slow_blocks(lattice, q, params, basis):
@@ -286,7 +304,7 @@ def _slow_bound(lattice, q, params, lam, groups=None, blocks=None):
     The z branches of every point are bounded side by side as n z (point, branch) pairs (each
     pair's numbers depend on that pair only)."""
     out = np.full(lam.shape, np.inf)
-    for rows, idx, basis, _, (T, C, R, O, mag_T, mag_s) in _slow_points(lattice, q, params, lam, groups, blocks):
+    for rows, idx, basis, qf, (T, C, R, O, mag_T, mag_s) in _slow_points(lattice, q, params, lam, groups, blocks):
         z = basis[0]
         cz = 4 * lattice.dim * _EPS * _basis_norm(basis)
         pt = np.repeat(np.arange(len(rows)), z)
@@ -303,8 +321,17 @@ def _slow_bound(lattice, q, params, lam, groups=None, blocks=None):
         c = np.argmin(np.abs(ev - li[:, None]), axis=-1)
         resid = np.abs(np.take_along_axis(ev, c[:, None], -1)[:, 0] - li)
         bb = bnd if bnd.ndim == 1 else np.take_along_axis(bnd, c[:, None], -1)[:, 0]
-        out[rows[:, None], idx] = (resid + bb).reshape(len(rows), z)
+        out[rows[:, None], idx] = (resid + bb + _fold_term(q[rows][pt], qf[pt], li)).reshape(len(rows), z)
     return out
+
+
+def _fold_term(q, qf, li):
+    """The rounding of G = q - q_f in the slow bound (``accuracy.FOLD_C``): (n,) for λ ``li``
+    (n,) at points ``q``, folded ``qf`` (n, 2); 0 at q_f = q (no fold)."""
+    g = np.abs(q[:, 0] - qf[:, 0]) + np.abs(q[:, 1] - qf[:, 1])
+    r = np.hypot(qf[:, 0], qf[:, 1])
+    with np.errstate(divide="ignore", invalid="ignore"):
+        return np.where((g > 0) & (r > 0), FOLD_C * _EPS * np.abs(li) * g / np.where(r > 0, r, 1.0), 0.0)
 
 
 def slow_matrix(lattice: Lattice, q, params, mu, lam):

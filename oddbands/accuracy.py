@@ -61,7 +61,8 @@ A first-order a-posteriori estimate per eigenvalue, documented here once:
   :math:`|\lambda - \mathrm{eig}\,S(\lambda)|` plus the same formula for the z x z
   :math:`S`, whose backward error is :math:`c\epsilon` times the term magnitudes of
   :math:`T + C(O-\lambda)^{-1}R`. The residual makes it an a-posteriori bound: it holds
-  whether or not the eigenvalues were refined.
+  whether or not the eigenvalues were refined. Near a reciprocal vector G ≠ 0 (the blocks
+  are built at the folded :math:`\mathbf q - \mathbf G`) it adds the rounding of G, ``FOLD_C``.
 
 The bound is an estimate, not a proof (first order, constants as stated); tests check
 that it covers the true error against mpmath on random lattices and hard cases.
@@ -75,7 +76,8 @@ from .lattice import Lattice
 from ._cache import cached_by_identity
 from .evaluator.bloch import compiled_matrix, evaluator
 
-__all__ = ["SLOW_RTOL", "bond_arrays", "backward_error", "refine_slow", "error_bound", "condition_2x2", "slow_matrix"]  # noqa: F822 (refine_slow, slow_matrix: __getattr__)
+# refine_slow and slow_matrix resolve through __getattr__ (oddbands._slow)
+__all__ = ["SLOW_RTOL", "bond_arrays", "backward_error", "refine_slow", "error_bound", "condition_2x2", "slow_matrix"]
 
 #: Slow eigenvalues near Γ are refined (and bounded by the slow subspace) when the z
 #: smallest |λ| are all below this fraction of the largest.
@@ -88,6 +90,10 @@ KAPPA_CHEAP = 100.0
 #: Rounding of a phase argument q·d in units of ε(|q_x d_x| + |q_y d_y|): ~1.5 for the
 #: rounded d, product and sum; 2 allows for the printed expression's extra steps.
 PHASE_C = 2.0
+#: Near a reciprocal vector G ≠ 0 the slow subspace works at the folded q_f = q - G, G rounded
+#: (a few ulps of |G_x| + |G_y|): the slow bound adds :math:`c_G\epsilon|\lambda|(|G_x| +
+#: |G_y|)/|q_f|` (a slow λ is quadratic in q_f; 16 = 2 for the derivative, 8 ulps for G).
+FOLD_C = 16.0
 #: Points per block of the error-bound pass (bounds temporary memory).
 CHUNK = 1 << 14
 
@@ -97,8 +103,19 @@ def bond_arrays(lattice: Lattice):
     """Per-bond float data: tail and head indices, unit vectors, rest vectors, names."""
     tails = np.array([lattice.site_index(b.tail) for b in lattice.bonds])
     heads = np.array([lattice.site_index(b.head) for b in lattice.bonds])
-    d = np.array([[float(c) for c in lattice.bond_vector(b)] for b in lattice.bonds])
+    d = _stored_bond_vectors(lattice)
+    if d is None:
+        d = np.array([[float(c) for c in lattice.bond_vector(b)] for b in lattice.bonds])
     return tails, heads, d, tuple(b.k for b in lattice.bonds), tuple(b.ko for b in lattice.bonds)
+
+
+def _stored_bond_vectors(lattice):
+    """The rest vectors (nb, 2) stored in the fused real-form kernel's module when its file is in
+    the disk cache (the same floats as from the exact vectors, read without sympy), else None."""
+    from . import fast
+
+    d = getattr(fast._stored_real(lattice), "BOND_VECTORS", None)
+    return None if d is None or len(d) != len(lattice.bonds) else np.array(d, float).reshape(-1, 2)
 
 
 def _rows(v, N):

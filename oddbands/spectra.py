@@ -385,8 +385,8 @@ def _fused_real(lattice, flat_q, flat_p, gauge, accurate_gamma, bound, gamma):
     converge, the near-Γ refinement of :func:`oddbands.accuracy.refine_slow` (with
     ``accurate_gamma``) where the smallest |λ| is small, and :func:`oddbands.accuracy.error_bound`
     wherever the plain Smith bound does not stand alone (the fresh-eig bound for large κ,
-    the slow-subspace bound near Γ). The near-Γ points of two-site lattices go through the
-    compiled twin of those two (:func:`oddbands._flagged.near_gamma`) instead. Each point's
+    the slow-subspace bound near Γ). The near-Γ and large-κ points of two-site lattices go
+    through the compiled twin of those two (:func:`oddbands._flagged.near_gamma`). Each point's
     result depends only on that point.
     """
     from . import accuracy
@@ -411,14 +411,14 @@ def _fused_real(lattice, flat_q, flat_p, gauge, accurate_gamma, bound, gamma):
         lam[redo] = _finish(np.linalg.eigvals(ev.real_matrices(*sub(redo))).astype(complex))
     refine = (flag & (SLOW | FAILED) != 0) if accurate_gamma else np.zeros(N, dtype=bool)
     bounded = (flag & (HARD | FAILED | SLOW) != 0) if bound else np.zeros(N, dtype=bool)
-    near = np.flatnonzero((flag & SLOW != 0) & (flag & FAILED == 0) & (refine | bounded))
+    near = np.flatnonzero((flag & (SLOW | HARD) != 0) & (flag & FAILED == 0) & (refine | bounded))
     if near.size:
-        # near Γ: the compiled route where it applies (_flagged.near_gamma), the rest below
+        # near Γ and large κ: the compiled route where it applies (_flagged.near_gamma), the rest below
         part, pb = lam[near], np.empty((near.size, lam.shape[1]))
         # a scalar parameter stays a stride-0 view: one parameter row, no grouping to find
-        pn = {n: np.broadcast_to(np.asarray(v, float).reshape(-1)[:1], near.shape) if np.size(v) == 1
-              or np.ndim(v) == 1 and np.asarray(v).strides == (0,) else np.broadcast_to(np.asarray(v, float), (N,))[near]
-              for n, v in flat_p.items()}
+        pn = {n: np.broadcast_to(np.asarray(v, float).reshape(-1)[:1], near.shape)
+              if np.size(v) == 1 or np.ndim(v) == 1 and np.asarray(v).strides == (0,)
+              else np.broadcast_to(np.asarray(v, float), (N,))[near] for n, v in flat_p.items()}
         done = near_gamma(lattice, flat_q[near], pn, part, pb, accurate_gamma, bound)
         lam[near] = part
         if bound:

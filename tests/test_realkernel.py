@@ -13,7 +13,8 @@ from helpers import LIBRARY, random_params
 from test_accuracy import RECT, RECT_P, mp_eigenvalues, true_errors
 
 import oddbands as ob
-from oddbands import _realkernel, accuracy, conventions, fast, spectra
+from oddbands import _flagged, _nearkernel, _realkernel, _slow, accuracy, conventions, fast, spectra
+from oddbands.bz import reciprocal_vectors
 from oddbands.evaluator import evaluator
 from oddbands.numeric import numeric_dynamical_matrix
 
@@ -117,7 +118,8 @@ def test_without_inversion_the_general_route_meets_its_bound():
         assert err.max() <= 1e-14 * np.abs(ref).max()
 
 
-def test_flagged_points_take_the_existing_bound_and_the_rest_smiths():
+def test_flagged_points_take_the_existing_bound_and_the_rest_smiths(monkeypatch):
+    monkeypatch.setattr(_flagged, "COMPILED", False)  # the numpy reference of the flagged points
     rng = np.random.default_rng(31)
     q = hard_points(rng, n_random=200, n_gamma=20)
     ev = evaluator(HC)
@@ -164,9 +166,11 @@ def _two_pass_route(lat, q, p, accurate_gamma=True, bound=True):
 
 @pytest.mark.parametrize("lat, p", [(HC, HC_P), (KAG, KAG_P)], ids=["honeycomb", "kagome"])
 @pytest.mark.parametrize("accurate_gamma", [True, False])
-def test_shared_slow_blocks_equal_the_two_pass_route_bit_for_bit(lat, p, accurate_gamma):
+def test_shared_slow_blocks_equal_the_two_pass_route_bit_for_bit(monkeypatch, lat, p, accurate_gamma):
     # each point's blocks, fixed point and bound depend on that point only, so computing the
-    # blocks once for refinement and bound must not change a single bit
+    # blocks once for refinement and bound must not change a single bit (the numpy reference;
+    # the compiled near-Γ route is tied to it in test_compiled_near_gamma_route_*)
+    monkeypatch.setattr(_flagged, "COMPILED", False)
     rng = np.random.default_rng(43)
     q = np.concatenate([hard_points(rng, n_random=40, n_gamma=30), [[0.0, 0.0]],
                         ob.bz_path(lat, "GMKG", 100).values])
@@ -323,3 +327,135 @@ def test_cache_key_changes_with_every_source_of_the_kernel(monkeypatch, name):
         monkeypatch.undo()
         fast._generator_fingerprint.cache_clear()
     assert key() == before
+
+
+def _near_points(rng, n=24):
+    """Γ, |q| log-uniform in 1e-8..1e-2 and the path points next to Γ (Smith κ > KAPPA_CHEAP there,
+    not slow enough to refine)."""
+    angle = rng.uniform(0, 2 * np.pi, n)
+    r = 10.0 ** rng.uniform(-8, -2, n)
+    near = r[:, None] * np.stack([np.cos(angle), np.sin(angle)], axis=-1)
+    path = ob.bz_path(HC, "GMKG", 100).values
+    return np.concatenate([[[0.0, 0.0]], near, path[[1, 98]], near[:6] + reciprocal_vectors(HC)[0]])  # near another G
+
+
+@pytest.mark.parametrize("accurate_gamma, bound", [(True, True), (False, True), (True, False)])
+def test_compiled_near_gamma_route_against_the_numpy_reference_and_mpmath(monkeypatch, accurate_gamma, bound):
+    # the compiled route (_nearkernel) and the numpy reference (_slow + error_bound) do the same
+    # steps in different arithmetic (2x2 closed forms vs LAPACK; adjugate vs fresh-eig κ): λ
+    # agree within the sum of their bounds, the bounds alike (the fast pair's κ from the adjugate
+    # instead of a fresh eig, and no matching distance d_i: within 25 %), and both cover the
+    # 40-digit error (near G != 0 too: the rounding of G, accuracy.FOLD_C), with the refined slow
+    # branches near Γ at full relative accuracy
+    q = _near_points(np.random.default_rng(53))
+    got = ob.spectrum(HC, q, accurate_gamma=accurate_gamma, error_bound=True if bound else False, **HC_P)
+    monkeypatch.setattr(_flagged, "COMPILED", False)
+    ref = ob.spectrum(HC, q, accurate_gamma=accurate_gamma, **HC_P)
+    lam, lam_ref, bnd_ref = got.eigenvalue.values, ref.eigenvalue.values, ref.error_bound.values
+    np.testing.assert_array_equal(got.omega.values, conventions.omega_into(lam, 1.0))
+    if not bound:
+        assert np.all(np.abs(lam - lam_ref) <= 2 * bnd_ref)
+        return
+    bnd = got.error_bound.values
+    assert np.all(np.abs(lam - lam_ref) <= bnd + bnd_ref)
+    np.testing.assert_allclose(bnd, bnd_ref, rtol=0.25, atol=1e-300)
+    for i, qi in enumerate(q):
+        mp = mp_eigenvalues(HC, qi, HC_P)
+        err = true_errors(lam[i], mp)
+        scale = np.abs(mp).max()
+        assert np.all(err <= bnd[i] + 1e-30 * scale), (qi, err, bnd[i])  # Γ: bound 0, mpmath 1e-41
+        assert err.max() <= 1e-14 * scale, (qi, err)
+        small = (np.abs(mp) < 1e-3 * scale) & (np.abs(mp) > 1e-30 * scale)
+        # (near G != 0 relative accuracy is limited by the rounding of G: ε|G|/|q - G| ~ 1e-10)
+        if accurate_gamma and small.any() and np.hypot(*qi) < 1e-2:
+            rel = true_errors(mp[small], lam[i]) / np.abs(mp[small])
+            assert np.all(rel <= 1e-12), (qi, rel)
+
+
+def test_compiled_near_gamma_route_is_independent_of_the_batch():
+    q = _near_points(np.random.default_rng(59))
+    whole = ob.spectrum(HC, q, **HC_P)
+    for i in (0, 3, 25):
+        one = ob.spectrum(HC, q[i:i + 1], **HC_P)
+        np.testing.assert_array_equal(one.eigenvalue.values[0], whole.eigenvalue.values[i])
+        np.testing.assert_array_equal(one.error_bound.values[0], whole.error_bound.values[i])
+    # a swept parameter: each point's own parameter row (one group per row)
+    ko1 = np.full(len(q), HC_P["ko1"])
+    ko1[::2] = 0.5
+    pf = {n: np.full(len(q), float(v)) for n, v in HC_P.items()}
+    pf["ko1"] = ko1
+    lam = spectra.eigenvalues(HC, q, pf)
+    for i in (0, 1, 4):
+        pi = {n: v[i:i + 1] for n, v in pf.items()}
+        np.testing.assert_array_equal(spectra.eigenvalues(HC, q[i:i + 1], pi)[0], lam[i])
+
+
+def test_the_kernel_bond_form_is_the_dynamical_matrix():
+    # D(q) of the site gauge from the bond form (the compiled route's κ) and D(0) (the slow basis)
+    # against the lambdified symbolic D: the same matrix to round-off
+    from oddbands.evaluator.bloch import compiled_matrix
+
+    _nearkernel._compiled()
+    tails, heads, d, ks, kos = accuracy.bond_arrays(HC)
+    k = np.array([HC_P[n] for n in ks])
+    ko = np.array([HC_P[n] for n in kos])
+    K = conventions.bond_stiffness(d, k, ko)
+    f = compiled_matrix(HC, "site")
+    for q in np.random.default_rng(61).uniform(-4, 4, (6, 2)):
+        D = np.empty((4, 4), complex)
+        _nearkernel._site_matrix(q[0], q[1], tails, heads, d, K, D)
+        np.testing.assert_allclose(D, f(q, HC_P), rtol=0, atol=1e-14)
+    for lat in (HC, KAG):
+        p = HC_P if lat is HC else KAG_P
+        row = tuple(float(p[n]) for n in lat.parameters)
+        np.testing.assert_allclose(_slow._gamma_matrix(lat, row), f(np.zeros(2), p) if lat is HC
+                                   else compiled_matrix(lat, "site")(np.zeros(2), p), rtol=0, atol=1e-14)
+
+
+def test_stored_bond_vectors_are_the_exact_ones_rounded():
+    ob.spectrum(HC, np.array([[0.3, 0.2]]), **HC_P)  # the kernel module is on disk now
+    stored = accuracy._stored_bond_vectors(HC)
+    assert stored is not None
+    np.testing.assert_array_equal(stored, [[float(c) for c in HC.bond_vector(b)] for b in HC.bonds])
+
+
+def test_warm_honeycomb_bands_through_gamma_imports_no_sympy():
+    # the flagged points next to Γ need neither the symbolic D nor the exact bond vectors when
+    # the kernel module is on disk: a fresh process gives the same bits without sympy
+    import os
+    import subprocess
+    import sys
+
+    ds = ob.bands(HC, "GMKG", 100, **HC_P)  # fills this session's kernel cache
+    code = ("import sys, oddbands as ob\n"
+            "ds = ob.bands(ob.honeycomb(), 'GMKG', 100, k1=1.0, k2=0.3, ko1=0.3, ko2=0.09)\n"
+            "print(ds.eigenvalue.values.tobytes().hex(), ds.error_bound.values.tobytes().hex(),"
+            " 'sympy' in sys.modules)")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True,
+                         env=dict(os.environ), cwd=os.path.dirname(os.path.dirname(os.path.abspath(__file__)))).stdout.split()
+    assert out == [ds.eigenvalue.values.tobytes().hex(), ds.error_bound.values.tobytes().hex(), "False"]
+
+
+def test_compiled_route_at_a_degenerate_k_point_and_near_an_ep(monkeypatch):
+    # HARD points without SLOW: the Dirac point K with k^o = 0 (an exact double eigenvalue of a
+    # Hermitian D, where the adjugate κ is 0/0 noise and the square-root cap must hold the bound)
+    # and the honeycomb EP of test_near_an_exceptional_point_within_the_bound
+    K = np.array(ob.high_symmetry_points(HC)["K"], float)
+    x = _ep_ko1(np.array([1.3, 0.4]))
+    cases = [(np.array([K, K + [1e-9, 0.0]]), {"k1": 1.0, "k2": 1.0, "ko1": 0.0, "ko2": 0.0}),
+             (np.array([[1.3, 0.4]]), {**HC_P, "ko1": x, "ko2": 0.3 * x})]
+    for q, p in cases:
+        flag = evaluator(HC).eigenvalues_real(q, {n: np.float64(v) for n, v in p.items()},
+                                              slow_rtol=accuracy.SLOW_RTOL, kappa_cheap=accuracy.KAPPA_CHEAP)[3]
+        assert np.all(flag & _realkernel.HARD) and not np.any(flag & _realkernel.SLOW)
+        got = ob.spectrum(HC, q, **p)
+        with monkeypatch.context() as m:
+            m.setattr(_flagged, "COMPILED", False)
+            ref = ob.spectrum(HC, q, **p)
+        lam, bnd = got.eigenvalue.values, got.error_bound.values
+        np.testing.assert_array_equal(lam, ref.eigenvalue.values)  # the kernel's λ, not recomputed
+        for i, qi in enumerate(q):
+            err = true_errors(lam[i], mp_eigenvalues(HC, qi, p, dps=60))
+            assert np.all(err <= bnd[i]), (qi, err, bnd[i])
+            # not vacuous: within 8x of the fresh-eig bound (cap 4 sqrt(η(κg + η)) >= 4η at a tie)
+            assert np.all(bnd[i] <= 8 * ref.error_bound.values[i] + 1e-15), (bnd[i], ref.error_bound.values[i])
