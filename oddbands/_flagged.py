@@ -8,7 +8,7 @@ import numpy as np
 from ._slow import _groups, _slow_points, refine_slow
 from .accuracy import CHUNK, KAPPA_CHEAP, SLOW_RTOL, _bound, _plain_bound, _rows
 
-__all__ = ["refine_and_bound"]
+__all__ = ["refine_and_bound", "near_gamma", "rows_at"]
 
 
 def refine_and_bound(lattice, q, params, lam, refine, bound, finish):
@@ -131,7 +131,7 @@ def near_gamma(lattice, q, params, lam, bnd, refine, bound):
         groups = [(pts, None) for pts, _ in _groups(lattice, params, n)]
     for pts, row in groups:
         row = row or {k: v[pts[0]] for k, v in params.items()}
-        args = _row_arguments(lattice, tuple(float(row[name]) for name in lattice.parameters))
+        args = _row_arguments(lattice, tuple(sorted((name, float(v)) for name, v in row.items())))
         if args is None:
             continue
         part = lam[pts]
@@ -148,10 +148,9 @@ def near_gamma(lattice, q, params, lam, bnd, refine, bound):
 _ARGS: dict = {}
 
 
-def _row_arguments(lattice, row):
-    """The compiled route's constants at one parameter row (``row``: values in
-    ``lattice.parameters`` order), or None where it does not apply (no slow basis, z != 2);
-    once per (lattice, row)."""
+def _row_arguments(lattice, key):
+    """The compiled route's constants at one parameter row (``key``: sorted (name, value)
+    pairs), or None where it does not apply (no slow basis, z != 2); once per (lattice, row)."""
     from ._slow import _basis, _by_identity
 
     def build():
@@ -160,11 +159,11 @@ def _row_arguments(lattice, row):
         from .accuracy import FOLD_C, PHASE_C, _EPS, bond_arrays
         from .bz import _fold_vectors
 
-        basis = _basis(lattice, row)
+        value = dict(key)
+        basis = _basis(lattice, tuple(value[name] for name in lattice.parameters))
         if basis is None or basis[0] != 2:
             return None
         tails, heads, d, ks, kos = bond_arrays(lattice)
-        value = dict(zip(lattice.parameters, row))
         k = np.array([value[name] for name in ks], float)
         ko = np.array([value[name] for name in kos], float)
         return _nearkernel.row_arguments((tails, heads, d), conventions.bond_stiffness(d, k, ko), np.hypot(k, ko),
@@ -173,4 +172,15 @@ def _row_arguments(lattice, row):
                                          slow_rtol=SLOW_RTOL,
                                          kappa_cheap=KAPPA_CHEAP)
 
-    return _by_identity(_ARGS, (id(lattice), row), lattice, build)
+    return _by_identity(_ARGS, (id(lattice), key), lattice, build)
+
+
+def rows_at(v, rows, N):
+    """Parameter ``v`` (scalar, or broadcastable to (N,)) at the points ``rows``; a scalar or a
+    stride-0 view stays a stride-0 view (one parameter row: _flagged.near_gamma needs no grouping)."""
+    if type(v) is np.ndarray and v.ndim == 1 and v.strides == (0,) and v.dtype == np.float64:
+        return v[:rows.size]
+    v = np.asarray(v, float)
+    if v.size == 1:
+        return np.broadcast_to(v.reshape(-1), rows.shape)
+    return np.broadcast_to(v, (N,))[rows]

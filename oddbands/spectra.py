@@ -390,7 +390,7 @@ def _fused_real(lattice, flat_q, flat_p, gauge, accurate_gamma, bound, gamma):
     result depends only on that point.
     """
     from . import accuracy
-    from ._flagged import near_gamma, refine_and_bound
+    from ._flagged import near_gamma, refine_and_bound, rows_at
     from ._realkernel import FAILED, HARD, NONFINITE, SLOW
 
     ev = evaluator(lattice, gauge)
@@ -416,9 +416,7 @@ def _fused_real(lattice, flat_q, flat_p, gauge, accurate_gamma, bound, gamma):
         # near Γ and large κ: the compiled route where it applies (_flagged.near_gamma), the rest below
         part, pb = lam[near], np.empty((near.size, lam.shape[1]))
         # a scalar parameter stays a stride-0 view: one parameter row, no grouping to find
-        pn = {n: np.broadcast_to(np.asarray(v, float).reshape(-1)[:1], near.shape)
-              if np.size(v) == 1 or np.ndim(v) == 1 and np.asarray(v).strides == (0,)
-              else np.broadcast_to(np.asarray(v, float), (N,))[near] for n, v in flat_p.items()}
+        pn = {n: rows_at(v, near, N) for n, v in flat_p.items()}
         done = near_gamma(lattice, flat_q[near], pn, part, pb, accurate_gamma, bound)
         lam[near] = part
         if bound:
@@ -432,7 +430,7 @@ def _fused_real(lattice, flat_q, flat_p, gauge, accurate_gamma, bound, gamma):
         lam[rows] = part
         if bound:
             bnd[rows[bounded[rows]]] = b[bounded[rows]]
-    slow = np.flatnonzero(flag & (SLOW | FAILED))
+    slow = np.flatnonzero(flag & (SLOW | FAILED | (HARD if accurate_gamma else 0)))  # λ may have changed
     if om is not None and slow.size:
         om[slow] = omega_into(lam[slow], gamma)
     return lam, bnd, om
