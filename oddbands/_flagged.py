@@ -1,6 +1,12 @@
 """The flagged points of the fused real-form route (:func:`oddbands.spectra._fused_real`):
 near-Γ refinement and error bound in one pass over them, sharing one set of slow-subspace
-blocks (:mod:`oddbands.accuracy` documents the refinement and the bound)."""
+blocks (:mod:`oddbands.accuracy` documents the refinement and the bound).
+
+Two routes: :func:`near_gamma`, compiled (:mod:`oddbands._nearkernel`), for the near-Γ and
+large-κ points of two-site lattices with a two-dimensional slow subspace (honeycomb); and
+:func:`refine_and_bound`, the numpy reference (:mod:`oddbands._slow` and
+:func:`oddbands.accuracy.error_bound`), for every other point and lattice, and for all of them
+with ``COMPILED = False`` (tests/test_realkernel.py compares the two)."""
 from __future__ import annotations
 
 import numpy as np
