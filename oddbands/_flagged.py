@@ -172,10 +172,10 @@ def _row_arguments(lattice, key):
         tails, heads, d, ks, kos = bond_arrays(lattice)
         k = np.array([value[name] for name in ks], float)
         ko = np.array([value[name] for name in kos], float)
+        c_w = 4 * lattice.dim * _EPS  # η's and the slow bound's 4mε (accuracy.backward_error)
         return _nearkernel.row_arguments((tails, heads, d), conventions.bond_stiffness(d, k, ko), np.hypot(k, ko),
-                                         basis, 16 * _EPS * _basis_norm(basis), _fold_vectors(lattice),
-                                         c_w=16 * _EPS, c_phase=PHASE_C * _EPS, c_fold=FOLD_C * _EPS,
-                                         slow_rtol=SLOW_RTOL,
+                                         basis, c_w * _basis_norm(basis), _fold_vectors(lattice), c_w=c_w,
+                                         c_phase=PHASE_C * _EPS, c_fold=FOLD_C * _EPS, slow_rtol=SLOW_RTOL,
                                          kappa_cheap=KAPPA_CHEAP)
 
     return _by_identity(_ARGS, (id(lattice), key), lattice, build)
