@@ -289,6 +289,20 @@ def test_krylov_run_that_overflows_to_nan_reports_a_blowup():
         dyn.run(s, u0, t_final=1.0, dt=1.0, rtol=1e-6, k=1.0, ko=0.1)
 
 
+def test_coinciding_particles_stop_the_nonlinear_run_with_a_non_finite_blowup():
+    """Two particles on one spot: the pair force divides by r = 0 (IEEE in the SIMD
+    kernel: a non-finite force, no ZeroDivisionError). Both the fixed-step and the adaptive
+    run must stop with BlowUp ("non-finite"), not shrink the step forever."""
+    s = smp.finite_sample(TRI, (3, 3), periodic=False)
+    u0 = np.zeros((s.n_particles, 2))
+    t, h = int(s.tail[0]), int(s.head[0])
+    u0[h] = s.positions[t] - s.positions[h]  # the head sits on the tail
+    with pytest.raises(dyn.BlowUp, match="non-finite"), np.errstate(invalid="ignore", over="ignore"):
+        dyn.run(s, u0, t_final=1.0, dt=1.0, rtol=1e-6, law="nonlinear", k=1.0, ko=0.1)
+    with pytest.raises(dyn.BlowUp, match="non-finite"), np.errstate(invalid="ignore", over="ignore"):
+        dyn.run(s, u0, dt=0.01, t_final=0.1, law="nonlinear", k=1.0, ko=0.1, diagnose=None)
+
+
 def test_small_matrix_exponential_of_the_krylov_route_equals_scipy():
     """The compiled Padé (6, 6) with scaling and squaring on the Hessenberg-sized matrices the
     Krylov steps exponentiate: rotations of up to 500 radians (the squaring multiplies the

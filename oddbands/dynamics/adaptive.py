@@ -83,7 +83,7 @@ def _first_step(args, y0, rtol, atol, t_final):
     _system(*args, y0, g0)
     sc = atol + rtol * np.abs(y0)
     d0, d1 = np.sqrt(np.mean((y0 / sc) ** 2)), np.sqrt(np.mean((g0 / sc) ** 2))
-    h0 = 1e-6 if d0 < 1e-5 or d1 < 1e-5 else 0.01 * d0 / d1
+    h0 = 1e-6 if d0 < 1e-5 or not d1 >= 1e-5 else 0.01 * d0 / d1  # (a non-finite g0 too)
     return min(h0, t_final)
 
 
@@ -233,6 +233,11 @@ def _erk(law, lin, non, inertial, gamma, scale_v, y0, n_u, t_out, rtol, atol, h0
             rej += 1
             failed = True
             h = hh * max(0.2, 0.9 * err ** -(alpha + 0.75 * beta))
+            if not err < 1e300 and not h > 1e-12 * t_out[-1]:  # (a NaN h too)
+                # non-finite stages at every step size (e.g. coinciding particles: the
+                # pair force divides by r = 0): a blow-up, not ever-smaller steps
+                records[j, :] = yn
+                return BLOWUP, j + 1, acc, rej, nfev, t
             continue
         t = target if last else t + hh
         acc += 1

@@ -44,9 +44,16 @@ __all__ = ["HAVE_NUMBA", "LINEAR", "NONLINEAR", "system_args", "system", "descri
 LINEAR, NONLINEAR = 0, 1
 
 
-def jit(fn):
-    """``numba.njit(cache=True)`` when numba is installed, else the Python function itself."""
-    return numba.njit(cache=True, fastmath=False)(fn) if HAVE_NUMBA else fn
+def jit(fn=None, *, error_model="python"):
+    """``numba.njit(cache=True)`` when numba is installed, else the Python function itself.
+
+    ``error_model="numpy"`` (IEEE division: x/0 is ±inf or nan, no ZeroDivisionError
+    branch) is what lets LLVM put a loop with a division into SIMD lanes; it changes no
+    finite result (no fastmath, no reassociation: the lanes round as the scalar loop).
+    """
+    if fn is None:
+        return lambda f: jit(f, error_model=error_model)
+    return numba.njit(cache=True, fastmath=False, error_model=error_model)(fn) if HAVE_NUMBA else fn
 
 
 @jit
@@ -58,7 +65,7 @@ def _linear_rhs(indptr, indices, data, b, y, out):
         out[i] = acc
 
 
-@jit
+@jit(error_model="numpy")
 def _forces(tail, head, k, ko, rest, E, u, f):
     """Pair forces of the nonlinear law summed per particle: f (2N) from u (2N).
 
@@ -66,26 +73,41 @@ def _forces(tail, head, k, ko, rest, E, u, f):
     minimum image for as long as every spring's minimum image is the spring itself, which
     the integrators check (and stop when it fails), so no wrapping is needed here and no
     absolute positions enter (no cancellation against the box size either).
+
+    Three passes, not one loop: the gather of Δx and the scatter of the forces index u and
+    f through the spring ends (scalar), but the pair force between them (a square root and
+    a division per spring, most of the arithmetic) runs over contiguous arrays in SIMD
+    lanes (IEEE division, see :func:`jit`). Same operations in the same order per spring
+    and the same scatter order as the one-loop form: bit for bit its result, twice as fast.
+    Coinciding ends (r = 0) give a non-finite force, which the integrators report as a
+    blow-up.
     """
+    n_s = tail.shape[0]
+    dx = np.empty(n_s)
+    dy = np.empty(n_s)
+    for s in range(n_s):
+        t, h = tail[s], head[s]
+        dx[s] = rest[s, 0] + (u[2 * h] - u[2 * t])
+        dy[s] = rest[s, 1] + (u[2 * h + 1] - u[2 * t + 1])
+    e00, e01, e10, e11 = E[0, 0], E[0, 1], E[1, 0], E[1, 1]
+    for s in range(n_s):
+        x, y = dx[s], dy[s]
+        r = np.sqrt(x * x + y * y)
+        stretch = (r - rest[s, 2]) / r
+        dx[s] = -(k[s] * x + ko[s] * (e00 * x + e01 * y)) * stretch
+        dy[s] = -(k[s] * y + ko[s] * (e10 * x + e11 * y)) * stretch
     for i in range(f.shape[0]):
         f[i] = 0.0
-    for s in range(tail.shape[0]):
+    for s in range(n_s):
         t, h = tail[s], head[s]
-        dx = rest[s, 0] + (u[2 * h] - u[2 * t])
-        dy = rest[s, 1] + (u[2 * h + 1] - u[2 * t + 1])
-        r = np.sqrt(dx * dx + dy * dy)
-        stretch = (r - rest[s, 2]) / r
-        sx = E[0, 0] * dx + E[0, 1] * dy
-        sy = E[1, 0] * dx + E[1, 1] * dy
-        fx = -(k[s] * dx + ko[s] * sx) * stretch
-        fy = -(k[s] * dy + ko[s] * sy) * stretch
+        fx, fy = dx[s], dy[s]
         f[2 * h] += fx
         f[2 * h + 1] += fy
         f[2 * t] -= fx
         f[2 * t + 1] -= fy
 
 
-@jit
+@jit(error_model="numpy")
 def _nonlinear_rhs(tail, head, k, ko, rest, E, scale, fext, y, out):
     _forces(tail, head, k, ko, rest, E, y, out)
     for i in range(out.shape[0]):
