@@ -13,6 +13,8 @@ Sections (``--only`` picks some):
   with dt/4. Also a stiff case (an open honeycomb under load).
 * ``movie2``: the full Movie 2 run (t_f = 100): measured and predicted complex frequency,
   and the amplitude² scaling of the nonlinear shift.
+* ``exponential``: ETDRK4 over the Bloch blocks of the Movie-2 torus (linear part exact):
+  evaluations and wall time at the RK2 error (``benchmarks/bench_exponential.py``).
 * ``compression``: Fig. 2c, the 60 x 30 honeycomb sweep k1^o = 0 ... 6 with bulk and
   sample stability, the finite-size study, the free-edge instability threshold and the
   paper's own protocol (RK2 from the predicted affine strain for t_f = 1).
@@ -459,7 +461,15 @@ def section_compression(quick):
     return lines
 
 
-SECTIONS = {"stepper": section_stepper, "movie2": section_movie2, "compression": section_compression}
+def section_exponential(quick):
+    """ETDRK4 over the Bloch blocks of the torus: see benchmarks/bench_exponential.py."""
+    from .bench_exponential import section_exponential as run
+
+    return run(quick)
+
+
+SECTIONS = {"stepper": section_stepper, "movie2": section_movie2, "compression": section_compression,
+            "exponential": section_exponential}
 
 
 def main(argv=None):

@@ -95,10 +95,12 @@ def run(sample, u0, *, dt=None, t_final=None, n_steps=None, law="linear", method
         * ``law="nonlinear"``: ``"dop853"`` (the default) or ``"dopri5"``, Hairer's 8(5,3)
           and the Dormand–Prince 5(4) embedded pairs, compiled
           (:mod:`oddbands.dynamics.adaptive`): each step is chosen so that the *local*
-          error estimate stays below ``atol + rtol |y|`` (RMS over components). No
-          exponential route here: the nonlinear remainder has to be resolved in time
-          anyway (Movie 2 needs as many steps of an exponential integrator as of DOP853,
-          see ``benchmarks/stepper_report.md``). The pairs also take the linear law.
+          error estimate stays below ``atol + rtol |y|`` (RMS over components). On
+          weakly nonlinear waves these pairs sit at their stability limit (Movie 2:
+          709-757 evaluations for any rtol from 1e-3 to 1e-8); an exponential scheme
+          with the linear part exact needs ~4x fewer (ETDRK4: 200), but each evaluation
+          then pays for transforms of the linear part that cost more than the saving
+          here (see ``benchmarks/stepper_report.md``). The pairs also take the linear law.
 
         Every adaptive run lands exactly on the snapshot times; its attrs record
         ``route``, ``rhs_evaluations`` (Krylov: matrix-vector products) and the steps.
