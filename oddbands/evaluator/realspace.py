@@ -12,8 +12,8 @@ and :math:`\mathbf F` is
 
 * the linear law: one CSR product :math:`A\mathbf u + \mathbf b` with drag and clamps folded
   into A (one pass over the non-zeros, no temporaries);
-* the nonlinear law: one loop over springs (gather, pair force, scatter; see
-  :func:`_forces` for the minimum image). The pair force is ``conventions.bond_force``
+* the nonlinear law: three passes over the springs (gather, pair force in SIMD lanes,
+  scatter; see :func:`_forces`, also for the minimum image). The pair force is ``conventions.bond_force``
   written per spring, with the Levi-Civita entries *passed in* from
   ``conventions.EPSILON`` (nothing restated); tests pin it to the vectorised reference of
   :mod:`oddbands.forces`.
