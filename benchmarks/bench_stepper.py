@@ -159,11 +159,20 @@ def _loosest(run, ref, target, ks=range(3, 15)):
 
 
 def _interleaved(calls, rounds=ROUNDS):
-    """Fastest of ``rounds`` wall times of each callable, the callables interleaved per round."""
+    """Fastest of ``rounds`` wall times of each callable, the callables interleaved per round.
+
+    Also the fastest thread CPU time of each (``time.thread_time``; everything here runs in
+    this one thread): on a loaded machine the wall time of a 20 ms call includes the time it
+    waited for a core, which the fastest of 7 rounds removes only partly.
+    """
     best = [np.inf] * len(calls)
+    cpu = [np.inf] * len(calls)
     for _ in range(rounds):
         for i, fn in enumerate(calls):
+            c0 = time.thread_time()
             best[i] = min(best[i], timed(fn)[1])
+            cpu[i] = min(cpu[i], time.thread_time() - c0)
+    _interleaved.cpu = cpu
     return best
 
 
@@ -230,7 +239,7 @@ def _versus_scipy(title, sample, u0, dt, T, params, force=None, rk4_dts=(), scal
                 return sol.y[:, -1].reshape(-1, 2), sol.nfev
             got = _loosest(theirs, ref, e2)
             if got is None:
-                rows.append([f"solve_ivp {method}, {label}", "no rtol down to 1e-14 matched", "", "", "", ""])
+                rows.append([f"solve_ivp {method}, {label}", "no rtol down to 1e-14 matched", "", "", "", "", ""])
                 continue
             entries.append((f"solve_ivp {method}, {label}, loosest matching rtol (quarter decades)", (label, method),
                             got, (lambda r=got[0], th=theirs: th(r))))
@@ -242,16 +251,21 @@ def _versus_scipy(title, sample, u0, dt, T, params, force=None, rk4_dts=(), scal
                             (dt4, e4, 4 * int(round(T / dt4))), fixed))
             break
     times = _interleaved([e[3] for e in entries])
+    cpus = _interleaved.cpu
     summary = {"RK2": t2}
     summary.update({e[1]: tt for e, tt in zip(entries, times)})
-    for (label, key, (setting, err, nfev), _), tt in zip(entries, times):
+    summary["cpu"] = {e[1]: cc for e, cc in zip(entries, cpus)}
+    rows[0].insert(4, "")
+    for (label, key, (setting, err, nfev), _), tt, cc in zip(entries, times, cpus):
         rel = f"{tt / summary['oddbands']:.3g}" if "oddbands" in summary else "—"
+        rel_cpu = f"{cc / summary['cpu']['oddbands']:.3g}" if "oddbands" in summary else "—"
         what = f"dt = {setting:g}" if key == "RK4" else f"rtol = {setting:.2g}, atol = {setting * scale:.2g}"
-        rows.append([label, what, nfev, f"{tt:.4f}", f"{err:.2e}", rel])
+        rows.append([label, what, nfev, f"{tt:.4f}", f"{cc:.4f}", f"{err:.2e}", f"{rel} (CPU {rel_cpu})"])
     lines = [f"### {title}", ""]
-    lines += table(["integrator", "setting", "RHS evaluations", "wall time (s)", "final error",
+    lines += table(["integrator", "setting", "RHS evaluations", "wall time (s)", "CPU time (s)", "final error",
                     "time / oddbands adaptive time"], rows)
-    lines += ["", f"Times: the fastest of {ROUNDS} rounds, all rows interleaved in each round. "
+    lines += ["", f"Times: the fastest of {ROUNDS} rounds, all rows interleaved in each round (wall, and this "
+              "thread's CPU time). "
               f"Reference: {ref_name} ({t_ref:.1f} s). Error: largest "
               "displacement difference at t_f from the reference. One RHS evaluation costs "
               f"{t_eval / n_eval * 1e6:.1f} µs with the package's compiled bond loop and {t_plain / n_eval * 1e6:.0f} µs "
@@ -263,13 +277,16 @@ def _verdict(summ, dt):
     if "oddbands" not in summ:
         return ["**oddbands adaptive run did not reach the RK2 error.**", ""]
     o = summ["oddbands"]
+    cpu = summ["cpu"]
+    cpu_pkg = min((v for k, v in cpu.items() if isinstance(k, tuple) and k[0] == "package RHS"), default=np.nan)
     best_pkg = min((v for k, v in summ.items() if isinstance(k, tuple) and k[0] == "package RHS"), default=np.nan)
     best_plain = min((v for k, v in summ.items() if isinstance(k, tuple) and k[0] != "package RHS"), default=np.nan)
     return [f"**At the final error of RK2 (dt = {dt:g}): oddbands `run(rtol=…)` is {best_pkg / o:.3g}x faster than the "
             f"best solve_ivp on the package's RHS (target ≥ 3: {'met' if best_pkg / o >= 3 else 'NOT met'}), "
             f"{best_plain / o:.3g}x faster than the best solve_ivp on a plain numpy (or scipy.sparse) RHS (target ≥ 10: "
             f"{'met' if best_plain / o >= 10 else 'NOT met'}), and {summ['RK2'] / o:.3g}x faster than the "
-            "paper's RK2 itself.**", ""]
+            f"paper's RK2 itself.** In CPU time: {cpu_pkg / cpu['oddbands']:.3g}x the best solve_ivp on the "
+            "package's RHS.", ""]
 
 
 def section_stepper(quick):
@@ -284,12 +301,12 @@ def section_stepper(quick):
                                s, u0, 0.005, T, P, rk4_dts=(0.5, 0.4, 0.25, 0.2, 0.1, 0.05), scale=0.2)
     lines += part
     lines += [""] + _verdict(summ, 0.005)
-    STEPPER_SUMMARY.update({"movie2": {str(k): v for k, v in summ.items()}})
+    STEPPER_SUMMARY.update({"movie2": {str(k): v for k, v in summ.items() if k != "cpu"}})
     part, summ_lin = _versus_scipy(f"Movie 2, linear law: {n} x {n} triangular torus, t_f = {T:g}, error against the "
                                    "exact propagator", s, u0, 0.005, T, P, rk4_dts=(0.5, 0.4, 0.25, 0.2, 0.1, 0.05),
                                    scale=0.2, law="linear")
     lines += part + [""] + _verdict(summ_lin, 0.005)
-    STEPPER_SUMMARY.update({"movie2_linear": {str(k): v for k, v in summ_lin.items()}})
+    STEPPER_SUMMARY.update({"movie2_linear": {str(k): v for k, v in summ_lin.items() if k != "cpu"}})
     # not an eigenvector: a Gaussian pulse (width 3 bonds) carries a band of the spectrum, so
     # the Krylov space does not close after two dimensions
     x = s.positions - s.positions.mean(axis=0)
@@ -299,7 +316,7 @@ def section_stepper(quick):
                                      f"k = 0, k^o = 1, t_f = {T:g}, error against the exact propagator", s, pulse, 0.005,
                                      T, P, rk4_dts=(0.5, 0.4, 0.25, 0.2, 0.1, 0.05), scale=0.2, law="linear")
     lines += part + [""] + _verdict(summ_pulse, 0.005)
-    STEPPER_SUMMARY.update({"pulse_linear": {str(k): v for k, v in summ_pulse.items()}})
+    STEPPER_SUMMARY.update({"pulse_linear": {str(k): v for k, v in summ_pulse.items() if k != "cpu"}})
     hc = ob.honeycomb()
     cells = (10, 5) if quick else (30, 15)
     s2 = smp.finite_sample(hc, cells, periodic=False, cell="rectangular")
