@@ -195,9 +195,11 @@ def cmd_reproduce(args):
     forked worker processes, and so do the independent parts of a figure
     (:func:`oddbands._figure_output.parallel_calls`: the compressions of Fig. 2c); they are
     independent (each computes through the public API and writes its own files), so the
-    files are the same as from one process. Lines are
+    files are the same as from one process. Lines (``name: wall s, cpu s -> files``; the CPU
+    seconds, user + system, include the workers a figure forks) are
     printed in the order of ``FIGURES`` whichever finishes first; a figure that fails
-    stops the command there, after the earlier lines.
+    stops the command there, after the earlier lines. The last line (stderr) gives the wall
+    and CPU seconds of the whole process tree.
     """
     import matplotlib
 
@@ -222,18 +224,33 @@ def cmd_reproduce(args):
             raise SystemExit(f"oddbands: unknown figure {name!r}; choose from {sorted(FIGURES)}")
     jobs = _figure_output.default_jobs() if args.jobs is None else args.jobs
     previous, _figure_output.JOBS = _figure_output.JOBS, jobs  # and a figure's own independent parts
-    t0 = time.perf_counter()
+    t0, cpu0 = time.perf_counter(), _cpu_seconds()
     try:
-        for name, (written, seconds) in _reproduced(names, out, args.fast, jobs):
-            print(f"{name}: {seconds:.2f} s -> {', '.join(str(w) for w in written)}", flush=True)
+        for name, (written, seconds, cpu) in _reproduced(names, out, args.fast, jobs):
+            print(f"{name}: {seconds:.2f} s, cpu {cpu:.2f} s -> {', '.join(str(w) for w in written)}", flush=True)
     finally:
         _figure_output.JOBS = previous
-    print(f"reproduce: {len(names)} figure(s) in {time.perf_counter() - t0:.2f} s (--jobs {jobs})", file=sys.stderr)
+    # every worker has been joined here, so the children's CPU time is complete
+    print(f"reproduce: {len(names)} figure(s) in {time.perf_counter() - t0:.2f} s, cpu {_cpu_seconds() - cpu0:.2f} s "
+          f"(--jobs {jobs})", file=sys.stderr)
     return 0
 
 
+def _cpu_seconds():
+    """User + system CPU seconds of this process and of its children that have ended and been
+    waited for (the worker processes once joined); where ``resource`` is missing (Windows),
+    this process only. On a machine shared with other work, this is the figure's cost; wall
+    seconds also count the waiting for a core."""
+    try:
+        import resource
+    except ImportError:
+        return time.process_time()
+    own, children = resource.getrusage(resource.RUSAGE_SELF), resource.getrusage(resource.RUSAGE_CHILDREN)
+    return own.ru_utime + own.ru_stime + children.ru_utime + children.ru_stime
+
+
 def _reproduced(names, out, fast, jobs):
-    """Yield ``(name, (written, seconds))`` for each figure, in the order of ``names``."""
+    """Yield ``(name, (written, seconds, cpu_seconds))`` for each figure, in the order of ``names``."""
     if jobs <= 1 or len(names) <= 1:
         for name in names:
             yield name, _stage_named(name, out, fast)
@@ -262,12 +279,13 @@ def _reproduced(names, out, fast, jobs):
 
 
 def _stage_named(name, out, fast):
-    """Run the figure ``FIGURES[name]`` staged (:func:`_staged`): its files and seconds."""
+    """Run the figure ``FIGURES[name]`` staged (:func:`_staged`): its files, wall seconds and
+    CPU seconds (:func:`_cpu_seconds`: this process and the workers the figure forked itself)."""
     from . import figures
 
-    t0 = time.perf_counter()
+    t0, cpu0 = time.perf_counter(), _cpu_seconds()
     written = _staged(figures.FIGURES[name], out, fast)
-    return written, time.perf_counter() - t0
+    return written, time.perf_counter() - t0, _cpu_seconds() - cpu0
 
 
 def _staged(figure, out, fast):

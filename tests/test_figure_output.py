@@ -47,3 +47,47 @@ def test_a_failing_call_cancels_the_calls_not_started(tmp_path):
         _figure_output.parallel_calls(calls, jobs=2)
     started = len(list(tmp_path.glob("started*")))
     assert started < 10
+
+
+def _burn(seconds):
+    """Spin until this process has used ``seconds`` of CPU (its own clock); return that."""
+    t0 = time.process_time()
+    while time.process_time() - t0 < seconds:
+        pass
+    return time.process_time() - t0
+
+
+def _figure_burning(out, *, fast=False, forked=False):
+    """A stand-in figure: 0.3 s of CPU here, or in two workers it forks (0.3 s each)."""
+    if forked:
+        used = sum(_figure_output.parallel_calls([(_burn, 0.3), (_burn, 0.3)]))
+    else:
+        used = _burn(0.3)
+    path = out / f"burn{int(forked)}.txt"
+    path.write_text(f"{used}\n")
+    return [path]
+
+
+@pytest.mark.skipif("fork" not in mp.get_all_start_methods(), reason="needs fork")
+@pytest.mark.parametrize("jobs", [1, 2])
+def test_reproduce_reports_the_cpu_of_each_figure_and_its_workers(jobs, tmp_path, monkeypatch, capsys):
+    """Each line's CPU seconds hold what the figure's busy loops measured on their own process
+    clocks (its forked workers included); the total line holds their sum. Busy loops, so the
+    bounds hold on a loaded machine too (CPU time is not stretched by waiting for a core);
+    the slack is the kernel's accounting tick."""
+    from functools import partial
+
+    from oddbands import figures
+
+    fake = {"here": _figure_burning, "forked": partial(_figure_burning, forked=True)}
+    monkeypatch.setattr(figures, "FIGURES", fake)
+    assert cli.main(["reproduce", "--jobs", str(jobs), "--out", str(tmp_path)]) == 0
+    captured = capsys.readouterr()
+    lines = captured.out.splitlines()
+    assert [line.split(":")[0] for line in lines] == list(fake)
+    cpu = {line.split(":")[0]: float(line.split("cpu ")[1].split(" s")[0]) for line in lines}
+    used = {name: float((tmp_path / f"burn{i}.txt").read_text()) for i, name in enumerate(fake)}
+    for name in fake:
+        assert cpu[name] >= used[name] - 0.02, (name, cpu, used)
+    total = float(captured.err.split("cpu ")[1].split(" s")[0])
+    assert total >= sum(used.values()) - 0.04
