@@ -216,13 +216,15 @@ def _coarse_graining_K(lattice, gauge, prefactor):
         U (∂D) U^-1 (differentiating D's entries, not the products)."""
         return P * M.subs({qx: 0, qy: 0}) * Pinv
 
-    dD = [D.diff(q) for q in qs]
+    # entrywise: Matrix.diff goes through sympy's array-derivative machinery, ~3x slower for
+    # the same derivatives
+    dD = [D.applyfunc(lambda e, q=q: e.diff(q)) for q in qs]
     K = {}
     C = tilde_at_0(D)[2:, 2:]
     Cinv = C.inv() if n > 1 else None
     for m in range(2):
         for nn in range(2):
-            A = tilde_at_0(dD[m].diff(qs[nn]))[0:2, 0:2] / 2
+            A = tilde_at_0(dD[m].applyfunc(lambda e: e.diff(qs[nn])))[0:2, 0:2] / 2
             if n > 1:
                 T = sp.I * tilde_at_0(dD[m])[0:2, 2:]
                 S = -sp.I * tilde_at_0(dD[nn])[2:, 0:2]
