@@ -37,6 +37,16 @@ DENSE_LIMIT = 2500
 #: of the mean diagonal of D (:func:`linear_stability`): σ = -fraction * mean|D_ii|.
 SHIFT_FRACTIONS = (5e-3, 3e-2)
 #: ARPACK tolerances of the outer (strong instabilities) and inner (weak ones) searches.
+#: What the searches cost on the Fig. 2 60 x 30 sample (session 5, measured at k1^o = 1-4.5):
+#: a stable sample's outer search takes 150-320 solves, its inner one 180-200. The outer disk's
+#: rim passes the origin, where the acoustic eigenvalues lie dense along an arc of nearly equal
+#: |λ - σ| (the nearest four within 0.4 % of each other), and ARPACK spends its solves ordering
+#: that arc. Neither ncv 12-30, k 1-6, a tolerance of 1e-2, a start vector built from the inner
+#: search's eigenvectors nor deflating them (the arc continues past the inner disk) brought it
+#: below ~150; nor does the inner tolerance matter (1e-5 to 1e-8: 155-197 solves). At 1e-3 the
+#: four returned need not be the four nearest σ on that arc (k1^o = 4.5, ncv 12: a rim of 0.4673
+#: although an eigenvalue lies at 0.4620), so the outer disk in ``source`` is the rim of what
+#: was returned; the verdict near the axis rests on the accurate inner search.
 OUTER_TOL, INNER_TOL = 1e-3, 1e-8
 #: Eigenvalues the inner search converges. The acoustic cluster at 0+ is dense (the 60 x 30
 #: Fig. 2 sample at k1^o = 4 has 16 modes with |λ| < 0.012): converging 16 of them with
