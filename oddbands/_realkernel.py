@@ -148,10 +148,11 @@ def compiled_point():
 
 
 #: Points the Python twin (:func:`python_twin`) may run in one process before the compiled
-#: kernel takes over (~0.6 ms a point: ~20 ms in all, against ~0.5-1 s to load numba and a
-#: cached kernel), so a fresh process's first few small calls never start numba, and a
-#: long-lived one (a loop of single-q calls) reaches the compiled kernel after a few calls
-PYTHON_BUDGET = 32
+#: kernel takes over (~0.6 ms a point: ~0.15 s in all, below the ~0.5-1 s of loading numba
+#: and a cached kernel: rent, then buy), so a fresh process's small calls (a 200-point band
+#: path of the CLI included) never start numba, and a long-lived one (a loop of single-q
+#: calls) reaches the compiled kernel after at most that time
+PYTHON_BUDGET = 256
 _SPENT = [0]
 
 

@@ -100,7 +100,7 @@ def bond_arrays(lattice: Lattice):
     """Per-bond float data: tail and head indices, unit vectors, rest vectors, names."""
     tails = np.array([lattice.site_index(b.tail) for b in lattice.bonds])
     heads = np.array([lattice.site_index(b.head) for b in lattice.bonds])
-    d = np.array([[float(c) for c in lattice.bond_vector(b)] for b in lattice.bonds])
+    d = lattice.float_bond_vectors()  # correctly rounded; a library lattice's without sympy
     return tails, heads, d, tuple(b.k for b in lattice.bonds), tuple(b.ko for b in lattice.bonds)
 
 

@@ -473,6 +473,17 @@ class Lattice:
             return np.array(recipe.float_vectors)
         return np.array([[correctly_rounded(c) for c in v] for v in self.vectors])
 
+    def float_bond_vectors(self):
+        """Rest bond vectors d (n_bonds, 2), head minus tail, as floats: each exact coordinate
+        correctly rounded (a library lattice's from its recipe, without sympy)."""
+        import numpy as np
+
+        recipe = self.__dict__.get("_recipe")
+        if recipe is not None and recipe.float_bonds is not None:
+            return np.array(recipe.float_bonds, dtype=float).reshape(-1, 2)
+        return np.array([[correctly_rounded(c) for c in self.bond_vector(b)] for b in self.bonds],
+                        dtype=float).reshape(-1, 2)
+
     def float_positions(self):
         """Site positions (n_sites, 2) as floats, each the exact value correctly rounded."""
         import numpy as np
@@ -495,8 +506,9 @@ class Recipe(NamedTuple):
         ``build() -> Lattice``, the exact (sympy) lattice; picklable (a partial of a module
         function).
     site_names : tuple of str
-    float_vectors, float_positions : tuple of tuples of float, or None
-        The exact geometry correctly rounded (None: taken from the exact lattice).
+    float_vectors, float_positions, float_bonds : tuple of tuples of float, or None
+        The exact geometry (primitive vectors, site positions, rest bond vectors) correctly
+        rounded (None: taken from the exact lattice).
     """
 
     key: str
@@ -504,6 +516,7 @@ class Recipe(NamedTuple):
     site_names: tuple
     float_vectors: tuple | None = None
     float_positions: tuple | None = None
+    float_bonds: tuple | None = None
 
 
 def _transform(lattice, matrix, name):

@@ -208,8 +208,32 @@ def _make(name, a):
     vectors, positions = _FLOATS[name]
     recipe = Recipe(_key(name, a), build, tuple(positions),
                     tuple(tuple(_surd(c, s, r) for c, s in v) for v in vectors),
-                    tuple(tuple(_surd(c, s, r) for c, s in p) for p in positions.values()))
+                    tuple(tuple(_surd(c, s, r) for c, s in p) for p in positions.values()),
+                    _bond_floats(name, r))
     return Lattice._deferred(recipe, tuple(trusted_bond(*b) for b in _BONDS[name]), name)
+
+
+def _bond_floats(name, a):
+    """Rest bond vectors ``head + n1 a1 + n2 a2 - tail`` of lattice ``name`` correctly rounded,
+    from the ``c √r`` coordinates of ``_FLOATS`` (exact in Fractions), or None when a
+    coordinate mixes two surds (then the exact lattice gives them)."""
+    vectors, positions = _FLOATS[name]
+    out = []
+    for tail, head, cell, _, _ in _BONDS[name]:
+        d = []
+        for i in range(2):
+            terms = [positions[head][i], (cell[0] * vectors[0][i][0], vectors[0][i][1]),
+                     (cell[1] * vectors[1][i][0], vectors[1][i][1]), (-positions[tail][i][0], positions[tail][i][1])]
+            sums = {}
+            for c, s in terms:
+                if c:
+                    sums[s] = sums.get(s, 0) + Fraction(c)
+            sums = [(c, s) for s, c in sums.items() if c]
+            if len(sums) > 1:
+                return None
+            d.append(_surd(*sums[0], a) if sums else 0.0)
+        out.append(tuple(d))
+    return tuple(out)
 
 
 def _key(name, a):

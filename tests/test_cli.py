@@ -183,3 +183,34 @@ def test_reproduce_writes_every_file_it_lists(tmp_path, capsys):
         assert_complete(f)
     # nothing but the listed files: no temporary or staging leftovers
     assert sorted(p.name for p in tmp_path.iterdir()) == sorted(f.name for f in files)
+
+
+BANDS_HONEYCOMB = r"""
+import sys
+from oddbands import cli
+sys.argv = ["oddbands", "bands", "honeycomb"]
+cli.main()
+print(" ".join(m for m in ("sympy", "numba") if m in sys.modules))
+"""
+
+
+def test_bands_honeycomb_with_a_warm_cache_needs_no_sympy_and_prints_the_cold_numbers(tmp_path):
+    """Γ is on the path: its flagged points are redone from D(q) itself. A cold cache derives
+    D, D_site and the real form with sympy and stores their code; a warm process reads them
+    back (oddbands._matrixcode): no sympy, no numba (200 points run the kernel's Python twin),
+    and the same text, digit for digit, as the process that derived them."""
+    import os
+    import subprocess
+    import sys
+
+    env = {**os.environ, "ODDBANDS_CACHE_DIR": str(tmp_path)}
+    root = Path(__file__).resolve().parents[1]
+
+    def run():
+        return subprocess.run([sys.executable, "-c", BANDS_HONEYCOMB], capture_output=True, text=True, check=True,
+                              env=env, cwd=root).stdout.splitlines()
+
+    cold = run()
+    assert "sympy" in cold[-1].split()  # the cold process really derived them
+    warm = run()
+    assert warm[-1].split() == [] and warm[:-1] == cold[:-1] and len(cold) > 200

@@ -232,9 +232,9 @@ def test_one_bands_call_lambdifies_each_matrix_once(monkeypatch):
     calls = []
     lambdify = bloch._lambdify
 
-    def counting(lattice, M, dtype=complex):
-        calls.append((lattice, sp.ImmutableMatrix(M), dtype))
-        return lambdify(lattice, M, dtype)
+    def counting(lattice, kind, build, dtype=complex):
+        calls.append((lattice, kind, dtype))
+        return lambdify(lattice, kind, build, dtype)
 
     monkeypatch.setattr(bloch, "_lambdify", counting)
     # geometries no other test builds (fresh cache entries): kagome (real form) and a

@@ -210,3 +210,52 @@ def test_numeric_object_prints_what_it_was_built_from():
     assert "triangular" in repr(f) and "qx, qy, k, ko" in repr(f)
     assert f.matrix == ob.dynamical_matrix(ob.triangular())
     assert "def " in f.source and "sin" in f.source
+
+
+@pytest.mark.parametrize("gauge", ["cell", "site", "translations", "real"])
+def test_stored_matrix_code_is_lambdify_of_the_symbolic_matrix(gauge, tmp_path, monkeypatch):
+    """The code stored on disk (oddbands._matrixcode) is sympy.lambdify's own: the same numbers,
+    bit for bit, as a fresh lambdify of the symbolic matrix, whether just written or read back
+    by a later lookup; and D(q) itself agrees with the exact matrix evaluated at 30 digits."""
+    from oddbands import _matrixcode, fast
+
+    monkeypatch.setenv("ODDBANDS_CACHE_DIR", str(tmp_path))
+    lat = ob.kagome()
+    if gauge == "real":
+        M = fast.real_form(lat)[0]
+    elif gauge == "translations":
+        from oddbands.symbolic import translation_basis_matrix
+
+        M = translation_basis_matrix(lat)
+    else:
+        M = ob.dynamical_matrix(lat, gauge)
+    dtype = float if gauge == "real" else complex
+    written = _matrixcode.stored_matrix(gauge, lat, lambda: M, dtype)
+    assert list(tmp_path.glob(f"oddbands_matrix-{gauge}-*.py"))
+    built = []
+    read = _matrixcode.stored_matrix(gauge, lat, lambda: built.append(1) or M, dtype)
+    rng = np.random.default_rng(7)
+    q = rng.uniform(-5, 5, (20, 2))
+    p = random_params(lat, rng)
+    fresh = sp.lambdify(written.args, list(M), modules="numpy", cse=True)
+    ref = _matrixcode._fill(fresh(q[:, 0], q[:, 1], *(p[n] for n in written.names)), (20,), M.shape[0], dtype)
+    for f in (written, read):
+        got = f(q, p)
+        assert got.dtype == np.dtype(dtype) and got.tobytes() == ref.tobytes()
+    assert not built  # read back: the symbolic matrix was not needed ...
+    assert read.matrix == sp.ImmutableMatrix(M) and built  # ... until asked for
+    subs = {ob.qx: sp.Rational(7, 10), ob.qy: sp.Rational(-3, 10), **{parameter_symbol(n): sp.Rational(k + 2, 3)
+                                                                       for k, n in enumerate(written.names)}}
+    exact = np.array(M.evalf(30, subs=subs).tolist(), dtype=complex)
+    got = read(np.array([0.7, -0.3]), {n: float(sp.Rational(k + 2, 3)) for k, n in enumerate(written.names)})
+    # 1e-14 of the largest entry: a few roundings of O(1) terms, far below any real error
+    np.testing.assert_allclose(got, exact, rtol=0, atol=1e-14 * np.abs(exact).max())
+
+
+def test_stored_matrix_source_imports_only_numpy_functions():
+    from oddbands import _matrixcode
+
+    text = _matrixcode.matrix_source(ob.honeycomb(), ob.dynamical_matrix(ob.honeycomb(), "site"), "site")
+    imports = [line for line in text.splitlines() if line.startswith(("import", "from"))]
+    assert len(imports) == 1 and imports[0].startswith("from numpy import ")
+    assert "def func(qx, qy, k1, k2, ko1, ko2):" in text and "SIZE = 4" in text

@@ -23,7 +23,6 @@ directly.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
 
 import numpy as np
 
@@ -31,61 +30,17 @@ from .. import conventions, fast
 from .._cache import cached
 from ..lattice import Lattice
 from ..validation import gauge_name
-from ..symbolic import dynamical_matrix, parameter_symbol, translation_basis_matrix, wavevector_symbols
+from ..symbolic import dynamical_matrix, translation_basis_matrix
+from .._matrixcode import LambdifiedMatrix, stored_matrix
 
 __all__ = ["BlochEvaluator", "evaluator", "compiled_matrix", "compiled_real_form",
            "numba_kernel", "real_kernel"]
 
 
-def _args(lattice):
-    """Argument order of every compiled function: ``qx, qy, *sorted parameters``."""
-    return (*wavevector_symbols(), *(parameter_symbol(p) for p in lattice.parameters))
-
-
-def _fill(entries, shape, m, dtype):
-    """Entries of a lambdified m x m matrix into one (shape, m, m) array (constants and
-    lower-rank entries broadcast by numpy)."""
-    out = np.empty(shape + (m, m), dtype=dtype)
-    for (i, j), e in zip(np.ndindex(m, m), entries):
-        out[..., i, j] = e
-    return out
-
-
-@dataclass(frozen=True)
-class LambdifiedMatrix:
-    """A sympy matrix lambdified (common subexpressions shared) as ``f(q, params)``.
-
-    Attributes
-    ----------
-    matrix : sympy.ImmutableMatrix
-        The symbolic source.
-    args : tuple of sympy.Symbol
-        ``qx, qy, *sorted parameters``.
-    names : tuple of str
-        The parameter names in that order.
-    func : callable
-        The generated numpy function ``func(qx, qy, *params) -> list of entries``.
-    """
-
-    matrix: sympy.Matrix = field(repr=False)
-    args: tuple
-    names: tuple
-    func: object = field(repr=False, compare=False)
-    dtype: type = complex
-
-    def __call__(self, q, params):
-        """D at wavevectors ``q`` (..., 2) and parameter arrays broadcastable to ``q[..., 0]``:
-        (broadcast shape, m, m). No validation (callers validated once)."""
-        inputs = [q[..., 0], q[..., 1], *(params[p] for p in self.names)]
-        shape = np.broadcast_shapes(*(np.shape(x) for x in inputs))
-        return _fill(self.func(*inputs), shape, self.matrix.shape[0], self.dtype)
-
-
-def _lambdify(lattice, M, dtype=complex):
-    import sympy as sp
-
-    func = sp.lambdify(_args(lattice), list(M), modules="numpy", cse=True)
-    return LambdifiedMatrix(sp.ImmutableMatrix(M), _args(lattice), tuple(lattice.parameters), func, dtype)
+def _lambdify(lattice, kind, build, dtype=complex):
+    """The :class:`LambdifiedMatrix` of the sympy matrix ``build()``: its generated code stored
+    on disk (:mod:`oddbands._matrixcode`), so a warm process needs no sympy."""
+    return stored_matrix(kind, lattice, build, dtype)
 
 
 def compiled_matrix(lattice: Lattice, gauge: str = conventions.DEFAULT_GAUGE):
@@ -101,16 +56,15 @@ def compiled_matrix(lattice: Lattice, gauge: str = conventions.DEFAULT_GAUGE):
 @cached(maxsize=64)
 def _compiled_matrix(lattice, gauge):
     if gauge == "translations":
-        return _lambdify(lattice, translation_basis_matrix(lattice))
-    return _lambdify(lattice, dynamical_matrix(lattice, gauge))
+        return _lambdify(lattice, gauge, lambda: translation_basis_matrix(lattice))
+    return _lambdify(lattice, gauge, lambda: dynamical_matrix(lattice, gauge))
 
 
 @cached(maxsize=64)
 def compiled_real_form(lattice: Lattice):
     """The real form D_r (:func:`oddbands.fast.real_form`) as a float :class:`LambdifiedMatrix`
     and the numeric similarity S (complex, (m, m)) with D_site = S D_r S^{-1}."""
-    Dr, S = fast.real_form(lattice)
-    return _lambdify(lattice, Dr, float), np.array(S.evalf(), dtype=complex)
+    return _lambdify(lattice, "real", lambda: fast.real_form(lattice)[0], float), fast.similarity(lattice)
 
 
 @cached(maxsize=64)
