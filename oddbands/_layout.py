@@ -38,7 +38,7 @@ from ._cache import cached, cached_by_identity
 from .validation import as_wavevectors, check_parameters
 
 __all__ = ["Grid", "grid", "dataset", "lazy", "q_dataarray", "parameter_dataarrays", "range_coordinate",
-           "own_index_variable", "variable", "parameter_names", "scalar_values"]
+           "own_index_variable", "variable", "parameter_names", "scalar_values", "params_json"]
 
 
 class Grid(NamedTuple):
@@ -110,15 +110,6 @@ def variable(dims, data, attrs=None):
 
 
 _var = variable
-
-
-def _stride0(value, n):
-    """A read-only length-n view of one float (stride 0): a scalar parameter as a sweep's
-    column without copying it n times (the ndarray constructor: ~30x cheaper than
-    ``np.broadcast_to`` for the one-point calls that are all overhead)."""
-    out = np.ndarray((n,), float, np.array([value], float), 0, (0,))
-    out.flags.writeable = False
-    return out
 
 
 def _q_dims(lead):
@@ -248,10 +239,28 @@ def grid(lattice, q, params) -> Grid:
     N = flat_q.shape[0]
     variables = dict(variables)
     variables["qx"], variables["qy"] = _var(dims, arr[..., 0]), _var(dims, arr[..., 1])
-    for n, v in scalars.items():
-        variables[n] = _var((), np.float64(v))
-    flat_p = {n: _stride0(v, N) for n, v in scalars.items()}
+    # one read-only array of the values: each 0-d coordinate is one of its float64 items, each
+    # parameter column a stride-0 row of one (k, N) view of it (one ndarray constructor for
+    # all k columns: they are ~2 µs each of a one-point call)
+    vals = np.array(list(scalars.values()), dtype=float)
+    vals.flags.writeable = False
+    cols = np.ndarray((len(vals), N), float, vals, 0, (8, 0)) if len(vals) else ()
+    flat_p = {}
+    for i, n in enumerate(scalars):
+        variables[n] = _var((), vals[i])
+        flat_p[n] = cols[i]
     return Grid(dims, arr.shape[:-1], flat_q, flat_p, scalars, variables, dict(indexes), (), attrs)
+
+
+def params_json(scalars):
+    """``json.dumps(scalars)`` for ``{name: finite float}`` with plain names (identifiers):
+    the text json writes (``float.__repr__`` for each value), without its encoder (~4 µs of a
+    one-point call); anything else through ``json.dumps``."""
+    if all(type(v) is float and math.isfinite(v) and k.isidentifier() and k.isascii() for k, v in scalars.items()):
+        return "{" + ", ".join(f'"{k}": {v!r}' for k, v in scalars.items()) + "}"
+    import json
+
+    return json.dumps(scalars)
 
 
 def parameter_dataarrays(lattice, params, qdims):

@@ -91,6 +91,18 @@ def use_parallel(n):
     return n >= PARALLEL_MIN and not _FORKED
 
 
+def sweep_shape(q, params, names):
+    """``np.broadcast_shapes(q.shape[:-1], *(np.shape(params[n]) for n in names))``, read
+    directly when every parameter is a scalar or has q's own shape (every call the package
+    makes; broadcast_shapes costs ~3-7 µs of a one-point call)."""
+    lead = q.shape[:-1]
+    for n in names:
+        s = getattr(params[n], "shape", None)
+        if s != lead and s != ():
+            return np.broadcast_shapes(lead, *(np.shape(params[n]) for n in names))
+    return lead
+
+
 # -- on-disk cache of generated source ------------------------------------------------------
 def cache_dir():
     """Directory of generated kernels (created on demand); see the module docstring."""

@@ -22,9 +22,11 @@ import numpy as np
 import xarray as xr
 
 from . import conventions
+from . import fast as _fast  # (``fast`` is also a keyword of spectrum)
 from .bz import bz_grid, bz_path
 from .lattice import Lattice
 from . import _layout
+from ._cache import cached_by_identity
 from .conventions import omega_into
 from .evaluator.bloch import compiled_matrix, evaluator
 from ._scale import scale_free
@@ -258,8 +260,8 @@ def _match_columns(lam, lam_v, right, left):
 
 def _assemble(lattice, g, raw, gauge, gamma):
     """The result Dataset from the raw arrays of :func:`_compute` (no re-validation)."""
-    m = lattice.dim
     lam = raw["eigenvalue"]
+    m = lam.shape[-1]
     data = {"eigenvalue": (("band",), lam, _ATTRS["eigenvalue"])}
     if "error_bound" in raw:
         data["error_bound"] = (("band",), raw["error_bound"], _ATTRS["error_bound"])
@@ -285,7 +287,7 @@ def _assemble(lattice, g, raw, gauge, gamma):
                  "axis": xr.Variable(("component",), ["x", "y"] * lattice.n_sites)}
     attrs = {
         "lattice": lattice.name,
-        "parameters": json.dumps(g.scalars),
+        "parameters": _layout.params_json(g.scalars),
         "swept": " ".join(g.swept),
         "gauge": gauge,
         "gamma": float(gamma),
@@ -307,9 +309,7 @@ def _eig_real_batch(A, *, in_pool=False):
     return exact conjugate pairs. ``in_pool``: called from the chunk thread pool, so the kernel runs
     serially (it releases the GIL; the pool supplies the parallelism).
     """
-    from . import fast
-
-    if fast.HAVE_NUMBA and 2 <= A.shape[-1] <= 8:
+    if _fast.HAVE_NUMBA and 2 <= A.shape[-1] <= 8:
         from ._smalleig import eigvals_real_batch
 
         return eigvals_real_batch(A, parallel=False if in_pool else None)
@@ -371,9 +371,14 @@ def _solve(lattice, flat_q, flat_p, vectors, gauge, accurate_gamma, use_fast):
 def _fused(lattice, use_fast):
     """Whether the eigenvalues come from the fused real-form kernel (:mod:`oddbands._realkernel`):
     a real form, a size the compiled solver takes, numba installed."""
-    from . import fast
+    return use_fast and _fast.HAVE_NUMBA and _real_route(lattice)
 
-    return (use_fast and fast.HAVE_NUMBA and 2 < lattice.dim <= 8 and evaluator(lattice).path == "real form")
+
+@cached_by_identity(maxsize=128)
+def _real_route(lattice):
+    """Whether ``lattice`` has a real form of a size the compiled solver takes, looked up by
+    identity (the check of every call, without hashing the lattice or validating a gauge)."""
+    return 2 < lattice.dim <= 8 and evaluator(lattice).path == "real form"
 
 
 def _fused_real(lattice, flat_q, flat_p, gauge, accurate_gamma, bound, gamma):

@@ -123,6 +123,10 @@ def real_array(value, what="value", *, finite=True):
         if finite and not math.isfinite(value):
             raise ParameterError(f"{what} has non-finite values: {value!r}")
         return np.array(value)
+    if type(value) is np.ndarray and value.dtype == np.float64:  # the common array: nothing to refuse
+        if finite and not _all_finite(value):
+            raise ParameterError(f"{what} has non-finite values: {value!r}")
+        return value
     if isinstance(value, (str, bytes)):
         raise ParameterError(f"{what} must be numeric, got the string {value!r}")
     _refuse_non_real(value, what)
@@ -184,10 +188,19 @@ def as_wavevectors(q):
     return arr
 
 
+#: ``conventions.GAUGES``, read once (a function-level import costs ~1.5 µs, and every
+#: evaluator lookup of a one-point call checks its gauge here)
+_GAUGES = []
+
+
 def gauge_name(gauge, allowed=None):
     """``gauge`` if it is one of ``allowed`` (default ``conventions.GAUGES``), else ValueError."""
     if allowed is None:
-        from .conventions import GAUGES as allowed
+        if not _GAUGES:
+            from .conventions import GAUGES
+
+            _GAUGES.append(GAUGES)
+        allowed = _GAUGES[0]
     if not isinstance(gauge, str) or gauge not in allowed:
         raise ValueError(f"gauge must be one of {list(allowed)}, got {gauge!r}")
     return gauge

@@ -170,3 +170,26 @@ def test_owned_coordinate_is_a_deep_copy(attrs, encoding):
         for k, val in attrs.items():
             if isinstance(val, (list, np.ndarray)):
                 assert copied[k] is not val
+
+
+@pytest.mark.parametrize("scalars", [
+    {"k": 1.0, "ko": 0.5}, {"k1": -0.0, "k2": 5e-324, "ko1": 1e300, "ko2": 0.1 + 0.2}, {},
+    {"k": float("nan")}, {"k é": 1.0}, {'k"': 2.0}, {"k": 1}])
+def test_parameters_attr_is_the_json_text(scalars):
+    """The parameters attr of a result is ``json.dumps`` of the scalar parameters: the shortcut
+    writes the same text (and hands what it does not handle to json)."""
+    import json
+
+    assert _layout.params_json(scalars) == json.dumps(scalars)
+
+
+def test_scalar_parameter_columns_are_read_only_stride_0_views():
+    """Each scalar parameter reaches the kernels as a read-only stride-0 column of the sweep's
+    length (no copy per point) holding exactly the value, and its 0-d coordinate is that float."""
+    q = np.random.default_rng(2).uniform(-3, 3, (7, 2))
+    p = {"k1": 1.0, "k2": 0.3, "ko1": -0.25, "ko2": 0.09}
+    g = _layout.grid(ob.honeycomb(), q, p)
+    for n, v in p.items():
+        col = g.flat_p[n]
+        assert col.shape == (7,) and col.strides == (0,) and not col.flags.writeable and _layout._read_only(col)
+        assert np.all(col == v) and g.variables[n].values == v and g.variables[n].dims == ()

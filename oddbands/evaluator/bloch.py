@@ -239,7 +239,7 @@ class BlochEvaluator:
         flag : uint8 (n,)
             ``n`` points of the broadcast shape, flattened; flag bits as in :mod:`oddbands._realkernel`.
         """
-        shape = np.broadcast_shapes(q.shape[:-1], *(np.shape(params[p]) for p in self.names))
+        shape = fast.sweep_shape(q, params, self.names)
         n, m = math.prod(shape), self.lattice.dim
         lam = np.empty((n, m), dtype=complex)
         bnd = np.empty((n, m)) if bound else np.empty((1, m))
