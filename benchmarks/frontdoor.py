@@ -119,6 +119,11 @@ def per_call():
     q1 = np.array([[0.7, 0.3]])
     path200 = ob.bz_path(tri, "GMKG", 200)
     rows = []
+    # warm = the compiled kernels loaded: a process runs its first few hundred points through
+    # the kernels' Python twin (no numba start-up for small scripts), then loads them
+    warm_q = np.random.default_rng(0).uniform(-4, 4, (1024, 2))
+    ob.spectrum(tri, warm_q, **pt)
+    ob.spectrum(hc, warm_q, **ph)
 
     def add(name, target, fn, repeat=20):
         # timeit-style: calls under ~1 ms are timed in batches of ~2 ms (one call is too short
