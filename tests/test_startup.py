@@ -163,14 +163,15 @@ def test_kernel_cache_is_written_keyed_and_reloaded(tmp_path):
     env = {"ODDBANDS_CACHE_DIR": str(tmp_path)}
     first = float(_run(code, **env))
     files = sorted(p.name for p in tmp_path.glob("*.py"))
-    assert len(files) == 1 and files[0].startswith("oddbands_2x2_")
+    # the 2x2 kernel's source, and the stored code of D(q) that fast=False ran (oddbands._matrixcode)
+    assert len(files) == 2 and files[0].startswith("oddbands_2x2_") and files[1].startswith("oddbands_matrix-cell-")
     assert any(tmp_path.glob("__pycache__/*.nbi"))  # numba's machine code cached beside it
     second = float(_run(code, **env))
     assert sorted(p.name for p in tmp_path.glob("*.py")) == files
     # general complex eig against the closed form: both within a few ulps of max|λ|
     assert first == second and first < 1e-14
     _run("import oddbands as ob; ob.spectrum(ob.square(), [[0.3, 0.1]] * 300, k=1.0, ko=0.2)", **env)
-    assert len(list(tmp_path.glob("*.py"))) == 2  # another lattice, another key
+    assert len(list(tmp_path.glob("oddbands_2x2_*.py"))) == 2  # another lattice, another key
 
 
 def test_unwritable_cache_directory_falls_back_to_memory(tmp_path):
