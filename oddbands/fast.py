@@ -27,8 +27,8 @@ loads machine code instead of recompiling (about 1.5 s). Only generated Python s
 pickle; an unwritable cache directory falls back to in-memory compilation. The real-form
 kernel's module also holds, as numbers written once by the generator, the inversion
 permutation and S (:func:`inversion_permutation` and :func:`similarity` read them back), so
-a warm process never imports sympy for a generic point; the key hashes this module,
-``symbolic`` and ``lattice`` (what those constants are derived with) and ``accuracy``
+a warm process never imports sympy (the near-Γ redo routes' D(q): :mod:`oddbands._matrixcode`);
+the key hashes this module, ``symbolic`` and ``lattice`` (what those constants are derived with) and ``accuracy``
 (the constants of η written into the kernels).
 
 **Fork safety and small sweeps.** Each kernel exists serial and parallel. The parallel one
@@ -92,9 +92,8 @@ def use_parallel(n):
 
 
 def sweep_shape(q, params, names):
-    """``np.broadcast_shapes(q.shape[:-1], *(np.shape(params[n]) for n in names))``, read
-    directly when every parameter is a scalar or has q's own shape (every call the package
-    makes; broadcast_shapes costs ~3-7 µs of a one-point call)."""
+    """``np.broadcast_shapes(q.shape[:-1], *(np.shape(params[n]) for n in names))``, without it
+    (~3-7 µs of a one-point call) when each parameter is 0-d or of q's own leading shape."""
     lead = q.shape[:-1]
     for n in names:
         s = getattr(params[n], "shape", None)
