@@ -257,3 +257,23 @@ def test_lattices_of_one_topology_hash_apart_and_equal_ones_alike():
             "lat = pickle.loads(sys.stdin.buffer.read()); print(hash(lat) == hash(ob.honeycomb(Fraction(3, 5))))")
     out = subprocess.run([sys.executable, "-c", code], input=pickle.dumps(lat), capture_output=True, check=True)
     assert out.stdout.strip() == b"True"
+
+
+BOND_FACTORIES = {"triangular": ob.triangular, "honeycomb": ob.honeycomb,
+                  "honeycomb-nn": lambda a: ob.honeycomb(a, nnn=False), "square": ob.square,
+                  "square-diagonals": lambda a: ob.square(a, diagonals=True), "kagome": ob.kagome}
+
+
+@pytest.mark.parametrize("a", [1, 3, Fraction(7, 5), 23, Fraction(1, 3)])
+@pytest.mark.parametrize("name", sorted(BOND_FACTORIES))
+def test_library_float_bond_vectors_are_the_exact_ones_correctly_rounded(name, a):
+    """A deferred library lattice gives its rest bond vectors as floats from its factory's table
+    (no sympy): each the exact head - tail + cell vector, correctly rounded (at a = 23 plain
+    float() of the sympy value is 1 ulp off for some)."""
+    from oddbands.lattice import correctly_rounded
+
+    lat = BOND_FACTORIES[name](a)
+    assert lat._recipe.float_bonds is not None  # the sympy-free route is the one tested
+    exact = np.array([[correctly_rounded(c) for c in lat.bond_vector(b)] for b in lat.bonds])
+    assert lat.float_bond_vectors().tobytes() == exact.tobytes()
+    assert lat._recipe.build().float_bond_vectors().tobytes() == exact.tobytes()
