@@ -94,9 +94,11 @@ class LambdifiedMatrix:
 
 @cached(maxsize=1)
 def _own_key():
-    # the stored text is this module's way of writing lambdify's code: a change here must not
-    # load a file written by the old one (fast's key adds symbolic, lattice, fast, sympy)
-    return hashlib.sha256(Path(__file__).read_bytes()).hexdigest()[:12]
+    # the stored text is this module's way of writing lambdify's code, of a D(q) built with the
+    # signs of conventions: a change to either must not load a file written before it (fast's
+    # key adds symbolic, lattice, fast, accuracy, the lattice's exact text and sympy's version)
+    here = Path(__file__).parent
+    return hashlib.sha256(b"".join((here / f).read_bytes() for f in ("_matrixcode.py", "conventions.py"))).hexdigest()[:12]
 
 
 def _lambdified(lattice, M):
