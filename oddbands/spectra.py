@@ -209,7 +209,7 @@ def _compute(lattice, g, *, vectors, gamma, gauge, accurate_gamma, omega, use_fa
     for one-site lattices (``use_fast``), else the values-only solve; with ``vectors`` the
     eigenvector solve's columns are matched to those eigenvalues.
     """
-    m = lattice.dim
+    m = _route(lattice)[0]
     out = {}
     if use_fast and m == 2:
         # one compiled pass writes λ, ω and the bound; scalar constants are read in place
@@ -371,14 +371,15 @@ def _solve(lattice, flat_q, flat_p, vectors, gauge, accurate_gamma, use_fast):
 def _fused(lattice, use_fast):
     """Whether the eigenvalues come from the fused real-form kernel (:mod:`oddbands._realkernel`):
     a real form, a size the compiled solver takes, numba installed."""
-    return use_fast and _fast.HAVE_NUMBA and _real_route(lattice)
+    return use_fast and _fast.HAVE_NUMBA and _route(lattice)[1]
 
 
 @cached_by_identity(maxsize=128)
-def _real_route(lattice):
-    """Whether ``lattice`` has a real form of a size the compiled solver takes, looked up by
-    identity (the check of every call, without hashing the lattice or validating a gauge)."""
-    return 2 < lattice.dim <= 8 and evaluator(lattice).path == "real form"
+def _route(lattice):
+    """``(m, real)``: the size of D and whether ``lattice`` has a real form of a size the compiled
+    solver takes, looked up by identity (the checks of every call, without hashing the lattice,
+    validating a gauge or recounting its sites)."""
+    return lattice.dim, 2 < lattice.dim <= 8 and evaluator(lattice).path == "real form"
 
 
 def _fused_real(lattice, flat_q, flat_p, gauge, accurate_gamma, bound, gamma):
