@@ -154,6 +154,7 @@ STARTUP = {
     # references: what any first call pays before the package does anything (a result is an
     # xarray object, so "import xarray" is the floor of every first spectrum)
     "python -c pass": "pass",
+    "import numpy, pandas (reference)": "import numpy, pandas",  # xarray imports all of pandas
     "import numpy, xarray (reference)": "import numpy, xarray",
     "import numba (reference)": "import numba",
     "import sympy (reference)": "import sympy",
