@@ -391,10 +391,12 @@ def _fused_real(lattice, flat_q, flat_p, gauge, accurate_gamma, bound, gamma):
     converge, the near-Γ refinement of :func:`oddbands.accuracy.refine_slow` (with
     ``accurate_gamma``) where the smallest |λ| is small, and :func:`oddbands.accuracy.error_bound`
     wherever the plain Smith bound does not stand alone (the fresh-eig bound for large κ,
-    the slow-subspace bound near Γ). Each point's result depends only on that point.
+    the slow-subspace bound near Γ). The near-Γ and large-κ points of two-site lattices go
+    through the compiled twin of those two (:func:`oddbands._flagged.near_gamma`). Each point's
+    result depends only on that point.
     """
     from . import accuracy
-    from ._flagged import refine_and_bound
+    from ._flagged import near_gamma, refine_and_bound, rows_at
     from ._realkernel import FAILED, HARD, NONFINITE, SLOW
 
     ev = evaluator(lattice, gauge)
@@ -415,6 +417,17 @@ def _fused_real(lattice, flat_q, flat_p, gauge, accurate_gamma, bound, gamma):
         lam[redo] = _finish(np.linalg.eigvals(ev.real_matrices(*sub(redo))).astype(complex))
     refine = (flag & (SLOW | FAILED) != 0) if accurate_gamma else np.zeros(N, dtype=bool)
     bounded = (flag & (HARD | FAILED | SLOW) != 0) if bound else np.zeros(N, dtype=bool)
+    near = np.flatnonzero((flag & (SLOW | HARD) != 0) & (flag & FAILED == 0) & (refine | bounded))
+    if near.size:
+        # near Γ and large κ: the compiled route where it applies (_flagged.near_gamma), the rest below
+        part, pb = lam[near], np.empty((near.size, lam.shape[1]))
+        # a scalar parameter stays a stride-0 view: one parameter row, no grouping to find
+        pn = {n: rows_at(v, near, N) for n, v in flat_p.items()}
+        done = near_gamma(lattice, flat_q[near], pn, part, pb, accurate_gamma, bound)
+        lam[near] = part
+        if bound:
+            bnd[near[done]] = pb[done]
+        refine[near[done]] = bounded[near[done]] = False
     rows = np.flatnonzero(refine | bounded)
     if rows.size:
         # refinement and bound on the flagged points only, sharing their slow-subspace blocks
@@ -423,7 +436,7 @@ def _fused_real(lattice, flat_q, flat_p, gauge, accurate_gamma, bound, gamma):
         lam[rows] = part
         if bound:
             bnd[rows[bounded[rows]]] = b[bounded[rows]]
-    slow = np.flatnonzero(flag & (SLOW | FAILED))
+    slow = np.flatnonzero(flag & (SLOW | FAILED | (HARD if accurate_gamma else 0)))  # λ may have changed
     if om is not None and slow.size:
         om[slow] = omega_into(lam[slow], gamma)
     return lam, bnd, om
