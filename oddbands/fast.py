@@ -331,10 +331,15 @@ def kernel_source(lattice: Lattice, loop="prange", name="kernel"):
              "        _qx = QX[i]", "        _qy = QY[i]"]
     lines += [f"        _p{i} = P{i}[i * S{i}]" for i in range(npar)]
     lines += body
-    lines += ["        if disc >= 0.0:",
-              "            r = math.sqrt(disc)",
-              "            big = 0.5 * (T + math.copysign(r, T))",
-              "            small = det / big if big != 0.0 else 0.5 * (T - math.copysign(r, T))",
+    # one square root of |Disc| serves the roots and κ; the square-root term of the bound is
+    # evaluated only where it can be the smaller: kg·η < 8|Disc| gives κη ≤ √(8 kg η) <
+    # 4√η√(kg + η)/1.4, so min() returns κη bit for bit without it (kept split: η(kg + η)
+    # overflows at |q| ~ 1e300)
+    lines += ["        ad = abs(disc)",
+              "        ra = math.sqrt(ad)",
+              "        if disc >= 0.0:",
+              "            big = 0.5 * (T + math.copysign(ra, T))",
+              "            small = det / big if big != 0.0 else 0.5 * (T - math.copysign(ra, T))",
               "            lo = min(big, small)",
               "            hi = max(big, small)",
               "            OUT[i, 0] = lo",
@@ -343,7 +348,7 @@ def kernel_source(lattice: Lattice, loop="prange", name="kernel"):
               "                OM[i, 0] = complex(0.0, -lo * GI)",
               "                OM[i, 1] = complex(0.0, -hi * GI)",
               "        else:",
-              "            r = 0.5 * math.sqrt(-disc)",
+              "            r = 0.5 * ra",
               "            h = 0.5 * T",
               "            OUT[i, 0] = complex(h, -r)",
               "            OUT[i, 1] = complex(h, r)",
@@ -352,11 +357,13 @@ def kernel_source(lattice: Lattice, loop="prange", name="kernel"):
               "                OM[i, 1] = complex(r * GI, -h * GI)",
               "        if WITH_BOUND:",
               f"            eta = {float(EPS8)!r} * s",
-              "            ad = abs(disc)",
               "            kg = math.sqrt(0.5 * ad + b2)",
-              "            bnd = 4.0 * (math.sqrt(eta) * math.sqrt(kg + eta))",
-              "            if ad > 0.0:",
-              "                bnd = min(kg / math.sqrt(ad) * eta, bnd)",
+              "            if kg * eta < 8.0 * ad:",
+              "                bnd = kg / ra * eta",
+              "            else:",
+              "                bnd = 4.0 * (math.sqrt(eta) * math.sqrt(kg + eta))",
+              "                if ad > 0.0:",
+              "                    bnd = min(kg / ra * eta, bnd)",
               "            BOUND[i, 0] = bnd",
               "            BOUND[i, 1] = bnd"]
     return "\n".join(lines) + "\n"
