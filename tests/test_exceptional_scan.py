@@ -167,7 +167,7 @@ def test_mutating_a_result_cannot_change_a_later_one():
 
 def _complex_route(pair):
     """The same AffinePair with its float route switched off (the complex arithmetic)."""
-    slow = affine.AffinePair(pair.e0, pair.e1, pair.g0, pair.g1)
+    slow = affine.AffinePair(*(tuple(complex(u) for u in e) for e in (pair.e0, pair.e1, pair.g0, pair.g1)))
     object.__setattr__(slow, "_real", None)
     return slow
 
@@ -208,3 +208,25 @@ def test_compiled_entries_are_compiled_matrices():
         values = {n: rng.uniform(-2, 2, 5) for n in names}
         want = compiled_matrices(lat, qs, values).reshape(5, -1).tolist()
         assert affine.compiled_entries(lat, qs, values) == [tuple(r) for r in want]
+
+
+def test_point_entries_are_compiled_entries_to_a_few_ulps():
+    # the float route of a one-point search (math-module D of a one-site lattice) against the
+    # numpy route: the same expressions, each sin and product rounded by another library
+    # (a few ulps of ‖D‖); a multi-site lattice takes the numpy route itself, bit for bit
+    from oddbands.exceptional.polynomial import compiled_matrices
+    for lat in (TRI, ob.square(), ob.honeycomb()):
+        names = lat.parameters
+        qs = np.concatenate([random_q(6), [[0.0, 0.0], [1e-7, -3e-8], [40.0, -25.0]]])
+        vals = rng.uniform(-2, 2, (len(qs), len(names)))
+        want = compiled_matrices(lat, qs, {n: vals[:, i] for i, n in enumerate(names)}).reshape(len(qs), -1)
+        got = np.array(affine.point_entries(lat, [tuple(q) for q in qs], [tuple(v) for v in vals]), complex)
+        if lat.dim == 2:
+            assert affine.lattice_facts(lat).scalar is not None
+            scale = np.abs(vals).max(axis=1, keepdims=True) * 16  # ‖D‖ <= 4 Σ_b ‖K_b‖
+            assert np.all(np.abs(got - want) <= 8 * np.finfo(float).eps * scale)
+            # near Γ each entry is second order in q: relative accuracy kept there too
+            small = np.abs(got[-2]) > 0
+            assert np.all(np.abs(got[-2] - want[-2])[small] <= 1e-14 * np.abs(want[-2])[small])
+        else:
+            assert affine.lattice_facts(lat).scalar is None and np.array_equal(got, want)

@@ -26,6 +26,9 @@ from .judge import EXPONENT_TOL, generic_wavevector
 _EPS = float(np.finfo(float).eps)
 #: Offsets of the splitting fit, in units of the scan's scale (as ep_signatures').
 _DELTAS = tuple(10.0 ** k for k in range(-10, -3))
+# the fit's abscissae log(scale δ) centred: log(δ) - mean log(δ), whatever the scale
+_LOG_DX = tuple(math.log(d) - sum(map(math.log, _DELTAS)) / len(_DELTAS) for d in _DELTAS)
+_LOG_SXX = sum(u * u for u in _LOG_DX)
 
 
 class LatticeFacts(NamedTuple):
@@ -39,6 +42,7 @@ class LatticeFacts(NamedTuple):
     generic_q: np.ndarray
     raw: object
     dim: int
+    scalar: object = None
 
 
 @cached_by_identity(maxsize=128)
@@ -47,7 +51,39 @@ def lattice_facts(lattice) -> LatticeFacts:
     cache per fact, each of which hashes the lattice's sympy geometry (3-5 µs)."""
     raw = getattr(numeric_dynamical_matrix(lattice), "_func", None)
     return LatticeFacts(tuple(lattice.parameters), bool(real_characteristic_polynomial(lattice)),
-                        generic_wavevector(lattice), raw, lattice.dim)
+                        generic_wavevector(lattice), raw, lattice.dim, _scalar_entries(lattice))
+
+
+def _scalar_entries(lattice):
+    """The entries of a one-site lattice's D(q) as one function of Python floats,
+    ``f(qx, qy, *values) -> [D00, D01, D10, D11]`` (sympy's cell-gauge D printed for the
+    ``math`` module, common subexpressions shared), or None (more sites, or a D with
+    complex entries). A one-point search evaluates D at five points: numpy's per-call cost
+    on arrays of five (~1 µs an operation) is most of that, the float arithmetic ~1 µs."""
+    if lattice.dim != 2:
+        return None
+    import sympy as sp  # already loaded: numeric_dynamical_matrix lambdified the same D
+
+    from ..symbolic import dynamical_matrix, parameter_symbol, wavevector_symbols
+
+    D = dynamical_matrix(lattice)
+    if D.has(sp.I):
+        return None
+    args = (*wavevector_symbols(), *(parameter_symbol(p) for p in lattice.parameters))
+    return sp.lambdify(args, list(D), modules="math", cse=True)
+
+
+def point_entries(lattice, qs, rows):
+    """:func:`compiled_entries` at a few points in float arithmetic where
+    :func:`_scalar_entries` applies (the same expressions, rounded by ``math`` instead of
+    numpy: equal to a few ulps), else :func:`compiled_entries`. ``qs``: k (qx, qy) pairs of
+    floats; ``rows``: k tuples of parameter values in the lattice's order (validated)."""
+    f = lattice_facts(lattice).scalar
+    if f is None:
+        names = lattice_facts(lattice).names
+        return compiled_entries(lattice, np.array(qs, float),
+                                {p: np.array([r[i] for r in rows], float) for i, p in enumerate(names)})
+    return [tuple(f(qx, qy, *r)) for (qx, qy), r in zip(qs, rows)]
 
 
 @cached(maxsize=64)
@@ -97,6 +133,9 @@ class AffinePair:
         # bit for bit, and only moduli of it are used (squares written as products: a
         # complex ** 2 is one); the eigenvalue stays complex arithmetic.
         every = e0 + e1 + g0 + g1
+        if all(type(u) is float for u in every):  # point_entries' float route: real already
+            self._real = (e0, e1, g0, g1)
+            return
         self._real = None if any(u.imag for u in every) else (
             tuple(u.real for u in e0), tuple(u.real for u in e1), tuple(u.real for u in g0), tuple(u.real for u in g1))
 
@@ -120,8 +159,18 @@ class AffinePair:
         (a0, b0, c0, d0), (a1, b1, c1, d1) = self.e0, self.e1
         if not any(u.imag for u in self.e0 + self.e1):
             a0, b0, c0, d0, a1, b1, c1, d1 = (u.real for u in self.e0 + self.e1)
-        al = (a0 - d0) + xs * (a1 - d1)
-        return al * al + 4 * (b0 + xs * b1) * (c0 + xs * c1)
+        # al² + 4bc in place (three arrays, not nine): 4(b0 + x b1) = 4b0 + x(4b1) exactly
+        # (a power of two), so these are the bits of the formula as written
+        al = xs * (a1 - d1)
+        al += a0 - d0
+        bc = xs * (4 * b1)
+        bc += 4 * b0
+        c = xs * c1
+        c += c0
+        bc *= c
+        al *= al
+        al += bc
+        return al
 
     def root(self, lo, hi, glo, ghi):
         """The zero of Re g in [lo, hi] (g(lo) g(hi) < 0): Newton from the secant's root,
@@ -181,12 +230,7 @@ class AffinePair:
 
     def signatures(self, x0, scale):
         """:func:`judge._signatures_2x2` at one point, in scalars."""
-        log = math.log
-        logd = [log(scale * dl) for dl in _DELTAS]
-        n = len(logd)
-        xm = sum(logd) / n
-        dx = [u - xm for u in logd]
-        sxx = sum(u ** 2 for u in dx)
+        log, n, dx, sxx = math.log, len(_DELTAS), _LOG_DX, _LOG_SXX
         best = None  # the side whose largest offset splits most (the fit only for that one)
         for side in (1.0, -1.0):
             split = self._splittings(x0, [side * scale * dl for dl in _DELTAS])

@@ -23,7 +23,7 @@ from .._layout import scalar_values
 from ..bz import bz_path
 from ..numeric import as_wavevectors, bracket_numbers, check_parameters, numeric_dynamical_matrix
 from .polynomial import _disc2, _wave_indicator_from_eigs, compiled_matrices
-from .affine import AffinePair, compiled_entries, lattice_facts, scan_points
+from .affine import AffinePair, lattice_facts, point_entries, scan_points
 from .judge import _certify_many, _reference_scale
 from .results import _ep_dataset
 
@@ -95,22 +95,24 @@ def _constant_family(lattice, vary, q, bracket, fixed):
         for p, v in values.items():
             if v.ndim:
                 raise ValueError(f"find_exceptional_points takes scalar parameters; {p} has shape {v.shape}")
-    qg = facts.generic_q
     mid = 0.5 * (lo + hi)
     # rows: q at x = 0, q with only x = 1, the generic q likewise, q at the midpoint
-    rows = {p: np.array([v, 0.0, v, 0.0, v]) for p, v in values.items()}
-    rows[vary] = np.array([0.0, 1.0, 0.0, 1.0, mid])
-    (qx, qy), (gx, gy) = q.tolist(), qg.tolist()
-    points = np.array([[qx, qy], [qx, qy], [gx, gy], [gx, gy], [qx, qy]])
-    e0, e1, g0, g1, emid = compiled_entries(lattice, points, rows)
+    j = names.index(vary)
+    base = [float(values[p]) for p in names]
+    unit = [0.0] * len(names)
+    unit[j] = 1.0
+    at_mid = list(base)
+    at_mid[j] = mid
+    qq, qg = tuple(q.tolist()), tuple(facts.generic_q.tolist())
+    e0, e1, g0, g1, emid = point_entries(lattice, (qq, qq, qg, qg, qq), (base, unit, base, unit, at_mid))
     err = max(abs(w - (u + mid * v)) for u, v, w in zip(e0, e1, emid))
     if not err <= 64 * _EPS * (max(map(abs, e0)) + abs(mid) * max(map(abs, e1))):
         # not linear to round-off (never for odd springs): evaluate D directly instead
-        f = numeric_dynamical_matrix(lattice)
+        f, qg = numeric_dynamical_matrix(lattice), facts.generic_q
         return _Family(lambda xs: f(q, **{**fixed, vary: np.asarray(xs, float)}),
                        lambda xs: np.abs(f(qg, **{**fixed, vary: np.asarray(xs, float)})).max(axis=(-2, -1)),
                        lo, hi, False)
-    m = lattice.dim
+    m = facts.dim
 
     def matrices(xs):  # the general route (m > 2); a 2x2 scan runs on AffinePair instead
         D0, D1 = (np.array(e, complex).reshape(m, m) for e in (e0, e1))
