@@ -27,7 +27,7 @@ from oddbands.numeric import numeric_dynamical_matrix, reference_dynamical_matri
 from oddbands.symbolic import parameter_symbol
 from oddbands._atomic import savefig, write_text
 
-from .frontdoor import ceiling_2x2, per_call, plain_loop, startup
+from .frontdoor import ceiling_2x2, loop_seconds_per_point, per_call, plain_loop, startup
 
 HERE = Path(__file__).resolve().parent
 
@@ -146,8 +146,8 @@ def section_speed(sizes, loop_max, threads=None, lattices=("triangular", "honeyc
                     t_nobound, _ = best_of(lambda: ob.spectrum(lat, q, vectors=vectors, error_bound=False, **params), rep)
                     t_lam, _ = best_of(lambda: lambdify_baseline(lat, q, params, vectors), rep)
                     nl = min(N, loop_max)
-                    t_loop, _ = best_of(lambda: loop_baseline(lat, q[:nl], params, vectors), 1)
-                    t_loop *= N / nl
+                    # best of 4 parts of the nl points, as every other time here is a best of repeats
+                    t_loop = N * loop_seconds_per_point(lat, params, q[:nl], vectors, 4)
                     rows.append({"lattice": name, "N": N, "mode": "vectors" if vectors else "values",
                                  "threads": nthreads, "oddbands_s": t_odd, "lambdify_s": t_lam, "loop_s": t_loop,
                                  "ceiling_s": t_ceil, "loop_measured_points": nl,
@@ -415,7 +415,7 @@ def report(res):
          "Baselines, run in the same process, none built from the package's parts "
          "(benchmarks/frontdoor.py): (i) a per-point Python loop as a user would write it: numpy assembles D(q) "
          "from the bond list at each q and calls `np.linalg.eigvals`/`eig` (for N = 1e6 timed on a measured subset "
-         "and scaled linearly); (ii) `sympy.lambdify` of D plus batched `np.linalg.eigvals`/`eig`; (iii) for the "
+         "and scaled linearly; the best of 4 equal parts of it, as the other times are bests of repeats); (ii) `sympy.lambdify` of D plus batched `np.linalg.eigvals`/`eig`; (iii) for the "
          "2x2 closed form, a hand-written numba kernel (parallel over q), the ceiling. oddbands is the public "
          "`spectrum(...)` with its defaults (`omega` included; sorted, gauge-fixed; with vectors also the "
          "biorthonormal left vectors, which the baselines do not compute). Threads: the package's numba kernels "

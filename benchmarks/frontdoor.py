@@ -53,6 +53,19 @@ def plain_loop(lattice, params, q, vectors=False):
     return out
 
 
+def loop_seconds_per_point(lattice, params, q, vectors=False, parts=4):
+    """Seconds per point of :func:`plain_loop` over ``q``: the best of ``parts`` equal parts,
+    each timed alone (the best-of rule every other timing here follows: on a shared machine
+    the fastest repeat is the one other processes disturbed least; one long run timed once
+    would count every load spike against the baseline only)."""
+    best = np.inf
+    for part in np.array_split(q, max(1, min(parts, len(q)))):
+        t = time.perf_counter()
+        plain_loop(lattice, params, part, vectors)
+        best = min(best, (time.perf_counter() - t) / len(part))
+    return best
+
+
 _CEILING = {}
 
 
