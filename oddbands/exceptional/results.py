@@ -30,6 +30,7 @@ class ConvergenceWarning(UserWarning):
 #: The per-EP variables of :func:`find_exceptional_points` after ``eigenvalue`` and ``kind``.
 _EP_FIELDS = (("splitting_exponent", float), ("petermann", float), ("phase_rigidity", float),
               ("condition", float), ("charge", int))
+_FLOAT_FIELDS = tuple(name for name, kind in _EP_FIELDS if kind is float)
 
 
 def _direct_dataset(dim, n, data, attrs):
@@ -51,15 +52,19 @@ def _ep_dataset(lattice, names, rows, attrs):
 
     ``rows`` is a list of dicts with ``coords`` (one value per name), ``eigenvalue`` and
     the fields of ``_EP_FIELDS``."""
-    n = len(rows)
-    coords = np.array([r["coords"] for r in rows], float).reshape(n, len(names))
-    data = {name: coords[:, k] for k, name in enumerate(names)}
-    if len(names) == 1:
-        data["value"] = coords[:, 0].copy()  # the pre-2-D name
+    n, k = len(rows), len(names)
+    # the float columns (coordinates, then the float fields) from one numpy call, each a
+    # contiguous row of one transposed copy: a numpy call per column was most of a one-EP result
+    floats = np.array([(*r["coords"], *(r[f] for f in _FLOAT_FIELDS)) for r in rows], float)
+    cols = floats.reshape(n, k + len(_FLOAT_FIELDS)).T.copy()
+    data = {name: cols[j] for j, name in enumerate(names)}
+    if k == 1:
+        data["value"] = cols[0].copy()  # the pre-2-D name
     data["eigenvalue"] = np.array([r["eigenvalue"] for r in rows], complex)
     data["kind"] = np.array(["exceptional"] * n, dtype="<U11")  # np.full: the same, 3x the cost
-    for name, kind in _EP_FIELDS:
-        data[name] = np.array([r[name] for r in rows], kind)
+    for j, name in enumerate(_FLOAT_FIELDS):
+        data[name] = cols[k + j]
+    data["charge"] = np.array([r["charge"] for r in rows], int)
     attrs = {"lattice": lattice.name, "over": " ".join(names),
              "real_characteristic_polynomial": int(lattice_facts(lattice).real),
              "conventions": conventions.CONVENTIONS_VERSION, **attrs}
