@@ -231,11 +231,17 @@ class AffinePair:
     def signatures(self, x0, scale):
         """:func:`judge._signatures_2x2` at one point, in scalars."""
         log, n, dx, sxx = math.log, len(_DELTAS), _LOG_DX, _LOG_SXX
-        best = None  # the side whose largest offset splits most (the fit only for that one)
-        for side in (1.0, -1.0):
+        # the side whose largest offset splits most (+1 on a tie), among the sides that split
+        # at every offset: the largest offsets first, then the whole fit of one side only
+        # (of the other too only if the first fails to split somewhere)
+        big = scale * _DELTAS[-1]
+        up, down = self._splittings(x0, (big, -big))
+        best = None
+        for side in ((1.0, -1.0) if up >= down else (-1.0, 1.0)):
             split = self._splittings(x0, [side * scale * dl for dl in _DELTAS])
-            if min(split) > 0 and (best is None or split[-1] > best[0][-1]):
+            if min(split) > 0:
                 best = (split, side)
+                break
         if best:
             y = [log(v) for v in best[0]]
             ym = sum(y) / n

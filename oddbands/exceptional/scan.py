@@ -161,9 +161,14 @@ def _roots_from_scan(xs, vals, refine):
     """Scan points where the values vanish, and ``refine(a, b, g(a), g(b))`` of each
     interval where they change sign."""
     roots = []
-    v0 = vals[:-1]
-    for k in ((v0 == 0) | (v0 * vals[1:] < 0)).nonzero()[0].tolist():
-        roots.append(xs[k] if vals[k] == 0 else refine(xs[k], xs[k + 1], vals[k], vals[k + 1]))
+    # candidates: g(x_k) g(x_k+1) not > 0 (a sign change, a zero at either end, or a NaN
+    # product such as 0·inf); then the zero at x_k itself, or a sign change (a zero at x_k+1
+    # is the next interval's left end)
+    for k in np.flatnonzero(~(vals[:-1] * vals[1:] > 0)).tolist():
+        if vals[k] == 0:
+            roots.append(xs[k])
+        elif vals[k] * vals[k + 1] < 0:
+            roots.append(refine(xs[k], xs[k + 1], vals[k], vals[k + 1]))
     if vals[-1] == 0:
         roots.append(xs[-1])
     return roots
