@@ -332,9 +332,9 @@ def kernel_source(lattice: Lattice, loop="prange", name="kernel"):
     lines += [f"        _p{i} = P{i}[i * S{i}]" for i in range(npar)]
     lines += body
     # one square root of |Disc| serves the roots and κ; the square-root term of the bound is
-    # evaluated only where it can be the smaller: kg·η < 8|Disc| gives κη ≤ √(8 kg η) <
-    # 4√η√(kg + η)/1.4, so min() returns κη bit for bit without it (kept split: η(kg + η)
-    # overflows at |q| ~ 1e300)
+    # evaluated only where it can be the smaller: kg·η < 8|Disc| gives κη = kg·η/√|Disc| <
+    # √(8 kg η) ≤ 4√η√(kg + η)/√2, so min() returns κη bit for bit without it (a margin of
+    # √2, far beyond rounding; the product kept split: η(kg + η) overflows at |q| ~ 1e300)
     lines += ["        ad = abs(disc)",
               "        ra = math.sqrt(ad)",
               "        if disc >= 0.0:",
