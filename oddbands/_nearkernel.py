@@ -34,6 +34,8 @@ from __future__ import annotations
 
 import cmath
 import math
+import sys
+import types
 
 import numpy as np
 
@@ -335,7 +337,7 @@ def _compiled():
     """The batch kernel, compiled on first use (``cache=True``: a warm process loads machine
     code); the helpers become compiled dispatchers first (numba resolves callees by the
     globals it sees), and ``_smalleig``'s adjugate with them."""
-    if not _KERNELS:
+    if "batch" not in _KERNELS:
         import numba
 
         _smalleig._compiled()
@@ -347,6 +349,42 @@ def _compiled():
                 g[name] = numba.njit(**opts)(g[name])
         _KERNELS["batch"] = numba.njit(**opts)(_batch)
     return _KERNELS["batch"]
+
+
+#: Flagged points the Python twin (:func:`_python_batch`) may take in one process before the
+#: compiled kernel does (a few ms a point, against ~0.5-1 s of loading numba: rent, then buy),
+#: so a fresh process's small calls (the CLI's band path through Γ) never start numba
+PYTHON_BUDGET = 64
+_SPENT = [0]
+
+
+def _python_batch():
+    """:func:`_batch` run by Python with numba's arithmetic (:mod:`oddbands._twin`), its callees
+    (``_smalleig._adjugate_norm``, ``conventions.sort_row``) likewise: the compiled bits
+    (tests/test_realkernel.py), without numba."""
+    if "python" not in _KERNELS:
+        from . import _twin, conventions
+
+        sort = _twin.python_twins(conventions, ["band_swap", "sort_row"])["sort_row"]
+        adj = _twin.python_twins(_smalleig, ["_adjugate_norm"])["_adjugate_norm"]
+        batch = _twin.python_twins(sys.modules[__name__], [*_HELPERS, "_batch"],
+                                   _smalleig=types.SimpleNamespace(_adjugate_norm=adj),
+                                   _realkernel=types.SimpleNamespace(_sort_row=sort))["_batch"]
+
+        def python(*args):
+            with np.errstate(all="ignore"):  # numpy scalars warn where numba gives inf/NaN silently
+                return batch(*args)
+
+        _KERNELS["python"] = python
+    return _KERNELS["python"]
+
+
+def _kernel(n):
+    """The Python twin while the budget lasts and nothing here is compiled yet, else compiled."""
+    if "batch" not in _KERNELS and _SPENT[0] + n <= PYTHON_BUDGET:
+        _SPENT[0] += n
+        return _python_batch()
+    return _compiled()
 
 
 def near_gamma_points(q, lam, args, *, refine, bound):
@@ -368,7 +406,7 @@ def near_gamma_points(q, lam, args, *, refine, bound):
     n = q.shape[0]
     bnd = np.empty((n, 4))
     status = np.zeros(n, np.uint8)
-    _compiled()(np.ascontiguousarray(q, float), lam, bnd, status, *args, bool(refine), bool(bound))
+    _kernel(n)(np.ascontiguousarray(q, float), lam, bnd, status, *args, bool(refine), bool(bound))
     return bnd, status
 
 

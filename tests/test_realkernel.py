@@ -13,7 +13,7 @@ from helpers import LIBRARY, random_params
 from test_accuracy import RECT, RECT_P, mp_eigenvalues, true_errors
 
 import oddbands as ob
-from oddbands import _flagged, _nearkernel, _realkernel, _slow, accuracy, conventions, fast, spectra
+from oddbands import _flagged, _nearkernel, _realkernel, _slow, _smalleig, accuracy, conventions, fast, spectra
 from oddbands.bz import reciprocal_vectors
 from oddbands.evaluator import evaluator
 from oddbands.numeric import numeric_dynamical_matrix
@@ -434,6 +434,33 @@ def test_warm_honeycomb_bands_through_gamma_imports_no_sympy():
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True,
                          env=dict(os.environ), cwd=os.path.dirname(os.path.dirname(os.path.abspath(__file__)))).stdout.split()
     assert out == [ds.eigenvalue.values.tobytes().hex(), ds.error_bound.values.tobytes().hex(), "False"]
+
+
+@pytest.mark.parametrize("refine, bound", [(True, True), (True, False), (False, True)])
+def test_python_twin_of_the_near_gamma_route_gives_the_compiled_bits(refine, bound):
+    """A fresh process's few flagged points run the near-Γ kernel in Python (no numba start-up,
+    oddbands._twin); λ, bound and status must be bitwise the compiled kernel's, so results do
+    not depend on which route ran: Γ, |q| 1e-8..1e-2, path points next to Γ, near G != 0, the
+    degenerate (large-κ) K point with k^o = 0 and the honeycomb EP, at two parameter rows."""
+    K = np.array(ob.high_symmetry_points(HC)["K"], float)
+    x = _ep_ko1(np.array([1.3, 0.4]))
+    cases = [(_near_points(np.random.default_rng(67)), HC_P),
+             (np.array([K, K + [1e-9, 0.0], [0.0, 0.0], [1e-7, 2e-8]]), {"k1": 1.0, "k2": 1.0, "ko1": 0.0, "ko2": 0.0}),
+             (np.array([[1.3, 0.4], [1e-5, 0.0]]), {**HC_P, "ko1": x, "ko2": 0.3 * x})]
+    for q, p in cases:
+        pf = {n: np.full(len(q), float(v)) for n, v in p.items()}
+        lam0 = spectra._finish(_smalleig.eigvals_real_batch(evaluator(HC).real_matrices(q, pf)))
+        args = _flagged._row_arguments(HC, tuple(sorted((n, float(v)) for n, v in p.items())))
+        res = []
+        for kern in (_nearkernel._python_batch(), _nearkernel._compiled()):
+            lam, bnd, status = lam0.copy(), np.zeros((len(q), 4)), np.zeros(len(q), np.uint8)
+            kern(q, lam, bnd, status, *args, refine, bound)
+            res.append((lam, bnd, status))
+        assert np.all(res[1][2] == 0)
+        for a, b in zip(*res):
+            assert a.tobytes() == b.tobytes(), (q, p, a, b)
+        if refine:
+            assert not np.array_equal(res[1][0], lam0)  # the refinement ran (the twin's too)
 
 
 def test_compiled_route_at_a_degenerate_k_point_and_near_an_ep(monkeypatch):
