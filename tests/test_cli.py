@@ -190,15 +190,16 @@ import sys
 from oddbands import cli
 sys.argv = ["oddbands", "bands", "honeycomb"]
 cli.main()
-print(" ".join(m for m in ("sympy",) if m in sys.modules))
+print(" ".join(m for m in ("sympy", "numba") if m in sys.modules))
 """
 
 
-def test_bands_honeycomb_with_a_warm_cache_needs_no_sympy_and_prints_the_cold_numbers(tmp_path):
+def test_bands_honeycomb_with_a_warm_cache_needs_no_sympy_nor_numba_and_prints_the_cold_numbers(tmp_path):
     """Γ is on the path: its flagged points are redone by the near-Γ routes. A cold cache derives
     D, D_site and the real form with sympy and stores what the warm routes need (the kernels'
     constants, oddbands._matrixcode's code of each matrix); a warm process reads them back: no
-    sympy, and the same text, digit for digit, as the process that derived them."""
+    sympy, no numba (its few points run the kernels' Python twins), and the same text, digit for
+    digit, as the process that derived them."""
     import os
     import subprocess
     import sys
