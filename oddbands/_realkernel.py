@@ -232,8 +232,9 @@ def _entries(lattice):
     # η of oddbands.accuracy.backward_error: w_b = 2 between two sites, 4 sin²(q·d/2) to an image
     terms, phase = [], []
     index = {p: i for i, p in enumerate(names)}
+    bond_vectors = lattice.float_bond_vectors()  # correctly rounded, as BOND_VECTORS and bond_arrays
     for n, b in enumerate(lattice.bonds):
-        dv = [float(x) for x in lattice.bond_vector(b)]
+        dv = [float(x) for x in bond_vectors[n]]
         nk = f"math.hypot(_p{index[b.k]}, _p{index[b.ko]})"
         # the phase-argument rounding term of backward_error (same formula, same order)
         arg = f"(abs(_qx * {dv[0]!r}) + abs(_qy * {dv[1]!r}))"
@@ -281,11 +282,12 @@ def _constants(lattice, perm):
     ``PERMUTATION`` (:func:`oddbands.fast.inversion_permutation`), ``SIMILARITY`` (S row by row,
     as in :func:`oddbands.fast.similarity`), ``PARAMETER_COUNT`` (checked on load; the names
     are in the cache key, and no user-supplied name is written into code) and ``BOND_VECTORS``
-    (the rest vectors d_b, ``float`` of the exact values: :func:`oddbands.accuracy.bond_arrays`
+    (the rest vectors d_b, :meth:`Lattice.float_bond_vectors`, the exact values correctly
+    rounded: :func:`oddbands.accuracy.bond_arrays`
     reads them here, the same floats, in a warm process without sympy). ``repr`` of a float is exact, so the stored S is bitwise the computed one."""
     S = np.array(fast.real_form(lattice)[1].evalf(), dtype=complex)
     rows = ", ".join("(" + ", ".join(repr(complex(z)) for z in row) + ",)" for row in S)
-    bonds = ", ".join("(" + ", ".join(repr(float(c)) for c in lattice.bond_vector(b)) + ")" for b in lattice.bonds)
+    bonds = ", ".join("(" + ", ".join(repr(float(c)) for c in d) + ")" for d in lattice.float_bond_vectors())
     return [f"PERMUTATION = {tuple(int(i) for i in perm)!r}",
             f"SIMILARITY = ({rows},)",
             f"PARAMETER_COUNT = {len(lattice.parameters)}",

@@ -104,8 +104,8 @@ def bond_arrays(lattice: Lattice):
     tails = np.array([lattice.site_index(b.tail) for b in lattice.bonds])
     heads = np.array([lattice.site_index(b.head) for b in lattice.bonds])
     d = _stored_bond_vectors(lattice)
-    if d is None:
-        d = np.array([[float(c) for c in lattice.bond_vector(b)] for b in lattice.bonds])
+    if d is None:  # the same floats as the stored ones: each exact coordinate correctly rounded
+        d = lattice.float_bond_vectors()
     return tails, heads, d, tuple(b.k for b in lattice.bonds), tuple(b.ko for b in lattice.bonds)
 
 

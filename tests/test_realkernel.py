@@ -412,11 +412,19 @@ def test_the_kernel_bond_form_is_the_dynamical_matrix():
                                    else compiled_matrix(lat, "site")(np.zeros(2), p), rtol=0, atol=1e-14)
 
 
-def test_stored_bond_vectors_are_the_exact_ones_rounded():
-    ob.spectrum(HC, np.array([[0.3, 0.2]]), **HC_P)  # the kernel module is on disk now
-    stored = accuracy._stored_bond_vectors(HC)
+@pytest.mark.parametrize("a", [1, 23])
+def test_stored_bond_vectors_are_the_exact_ones_rounded(a):
+    # correctly rounded (lattice.correctly_rounded, checked there against 50-digit values), not
+    # float() of the sympy expression, 1 ulp off in 4 coordinates at a = 23 (23*sqrt(3)/2, ...)
+    lat = HC if a == 1 else ob.honeycomb(a)
+    ob.spectrum(lat, np.array([[0.3, 0.2]]), **HC_P)  # the kernel module is on disk now
+    stored = accuracy._stored_bond_vectors(lat)
     assert stored is not None
-    np.testing.assert_array_equal(stored, [[float(c) for c in HC.bond_vector(b)] for b in HC.bonds])
+    assert stored.tobytes() == lat.float_bond_vectors().tobytes()
+    assert accuracy.bond_arrays(lat)[2].tobytes() == stored.tobytes()
+    naive = np.array([[float(c) for c in lat.bond_vector(b)] for b in lat.bonds])
+    assert np.all(np.abs(naive - stored) <= np.spacing(np.abs(stored)))
+    assert (a == 1) == np.array_equal(naive, stored)
 
 
 def test_warm_honeycomb_bands_through_gamma_imports_no_sympy():
