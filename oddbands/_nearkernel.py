@@ -25,7 +25,10 @@ scalar code on 2x2 complex blocks (tests/test_realkernel.py ties the two togethe
 No sympy: the bond data and the slow basis come from float geometry (``_slow._kernel``).
 A point whose result is not finite gets status 1 and is left to the numpy route.
 
-Compiled on first use with ``cache=True`` (as :mod:`oddbands._smalleig`): numba keys the
+A process's first :data:`PYTHON_BUDGET` flagged points run this source as Python instead,
+with numba's arithmetic (:mod:`oddbands._twin`; the same bits, tests/test_realkernel.py), so
+that a few points near Γ do not load numba. Compiled on first use with ``cache=True`` (as
+:mod:`oddbands._smalleig`): numba keys the
 machine code by this file, not by its compiled callees (``conventions.sort_row`` through
 ``_realkernel``, ``_smalleig._adjugate_norm``); after editing those, delete
 ``oddbands/__pycache__/_nearkernel*.nb[ic]``.
