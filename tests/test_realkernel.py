@@ -13,7 +13,7 @@ from helpers import LIBRARY, random_params
 from test_accuracy import RECT, RECT_P, mp_eigenvalues, true_errors
 
 import oddbands as ob
-from oddbands import _flagged, _nearkernel, _realkernel, _slow, accuracy, conventions, fast, spectra
+from oddbands import _flagged, _nearkernel, _realkernel, _slow, _smalleig, accuracy, conventions, fast, spectra
 from oddbands.bz import reciprocal_vectors
 from oddbands.evaluator import evaluator
 from oddbands.numeric import numeric_dynamical_matrix
@@ -412,11 +412,19 @@ def test_the_kernel_bond_form_is_the_dynamical_matrix():
                                    else compiled_matrix(lat, "site")(np.zeros(2), p), rtol=0, atol=1e-14)
 
 
-def test_stored_bond_vectors_are_the_exact_ones_rounded():
-    ob.spectrum(HC, np.array([[0.3, 0.2]]), **HC_P)  # the kernel module is on disk now
-    stored = accuracy._stored_bond_vectors(HC)
+@pytest.mark.parametrize("a", [1, 23])
+def test_stored_bond_vectors_are_the_exact_ones_rounded(a):
+    # correctly rounded (lattice.correctly_rounded, checked there against 50-digit values), not
+    # float() of the sympy expression, 1 ulp off in 4 coordinates at a = 23 (23*sqrt(3)/2, ...)
+    lat = HC if a == 1 else ob.honeycomb(a)
+    ob.spectrum(lat, np.array([[0.3, 0.2]]), **HC_P)  # the kernel module is on disk now
+    stored = accuracy._stored_bond_vectors(lat)
     assert stored is not None
-    np.testing.assert_array_equal(stored, [[float(c) for c in HC.bond_vector(b)] for b in HC.bonds])
+    assert stored.tobytes() == lat.float_bond_vectors().tobytes()
+    assert accuracy.bond_arrays(lat)[2].tobytes() == stored.tobytes()
+    naive = np.array([[float(c) for c in lat.bond_vector(b)] for b in lat.bonds])
+    assert np.all(np.abs(naive - stored) <= np.spacing(np.abs(stored)))
+    assert (a == 1) == np.array_equal(naive, stored)
 
 
 def test_warm_honeycomb_bands_through_gamma_imports_no_sympy():
@@ -434,6 +442,33 @@ def test_warm_honeycomb_bands_through_gamma_imports_no_sympy():
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True,
                          env=dict(os.environ), cwd=os.path.dirname(os.path.dirname(os.path.abspath(__file__)))).stdout.split()
     assert out == [ds.eigenvalue.values.tobytes().hex(), ds.error_bound.values.tobytes().hex(), "False"]
+
+
+@pytest.mark.parametrize("refine, bound", [(True, True), (True, False), (False, True)])
+def test_python_twin_of_the_near_gamma_route_gives_the_compiled_bits(refine, bound):
+    """A fresh process's few flagged points run the near-Γ kernel in Python (no numba start-up,
+    oddbands._twin); λ, bound and status must be bitwise the compiled kernel's, so results do
+    not depend on which route ran: Γ, |q| 1e-8..1e-2, path points next to Γ, near G != 0, the
+    degenerate (large-κ) K point with k^o = 0 and the honeycomb EP, at two parameter rows."""
+    K = np.array(ob.high_symmetry_points(HC)["K"], float)
+    x = _ep_ko1(np.array([1.3, 0.4]))
+    cases = [(_near_points(np.random.default_rng(67)), HC_P),
+             (np.array([K, K + [1e-9, 0.0], [0.0, 0.0], [1e-7, 2e-8]]), {"k1": 1.0, "k2": 1.0, "ko1": 0.0, "ko2": 0.0}),
+             (np.array([[1.3, 0.4], [1e-5, 0.0]]), {**HC_P, "ko1": x, "ko2": 0.3 * x})]
+    for q, p in cases:
+        pf = {n: np.full(len(q), float(v)) for n, v in p.items()}
+        lam0 = spectra._finish(_smalleig.eigvals_real_batch(evaluator(HC).real_matrices(q, pf)))
+        args = _flagged._row_arguments(HC, tuple(sorted((n, float(v)) for n, v in p.items())))
+        res = []
+        for kern in (_nearkernel._python_batch(), _nearkernel._compiled()):
+            lam, bnd, status = lam0.copy(), np.zeros((len(q), 4)), np.zeros(len(q), np.uint8)
+            kern(q, lam, bnd, status, *args, refine, bound)
+            res.append((lam, bnd, status))
+        assert np.all(res[1][2] == 0)
+        for a, b in zip(*res):
+            assert a.tobytes() == b.tobytes(), (q, p, a, b)
+        if refine:
+            assert not np.array_equal(res[1][0], lam0)  # the refinement ran (the twin's too)
 
 
 def test_compiled_route_at_a_degenerate_k_point_and_near_an_ep(monkeypatch):
