@@ -273,7 +273,7 @@ print(res[0] == res[1], len(res[0]))
 
 
 @pytest.mark.parametrize("name", ["honeycomb", pytest.param("kagome", marks=pytest.mark.slow)])
-def test_python_twin_of_the_real_kernel_gives_the_compiled_bits(name, tmp_path):
+def test_python_twin_of_the_real_kernel_gives_the_compiled_bits(name):
     """A fresh process's first small calls run the generated kernel in Python (no numba
     start-up); every output (λ, bound, ω, flags) must be bitwise the compiled kernel's, so
     results do not depend on which route ran."""
@@ -282,7 +282,7 @@ def test_python_twin_of_the_real_kernel_gives_the_compiled_bits(name, tmp_path):
     import sys
 
     res = subprocess.run([sys.executable, "-c", TWIN_SCRIPT.format(name=name)], capture_output=True, text=True,
-                         timeout=600, env={**os.environ, "ODDBANDS_CACHE_DIR": str(tmp_path)},
+                         timeout=600, env=dict(os.environ),  # the session's kernel cache: warm or cold, the same bits
                          cwd=os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
     assert res.returncode == 0, res.stderr[-2000:]
     assert res.stdout.split()[0] == "True"

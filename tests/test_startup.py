@@ -138,13 +138,14 @@ print(res)
 """
 
 
-def test_fork_pool_after_a_parallel_sweep_returns(tmp_path):
+def test_fork_pool_after_a_parallel_sweep_returns():
     """A fork Pool after a parallel (OpenMP) sweep: children run the serial kernels and
-    reproduce the parent's eigenvalues bit for bit; the timeout makes a hang a failure."""
+    reproduce the parent's eigenvalues bit for bit; the timeout makes a hang a failure.
+    The session's kernel cache is shared (not a cold one: the point is the fork, not the cache)."""
     import os
 
     res = subprocess.run([sys.executable, "-c", FORK_SCRIPT], capture_output=True, text=True, timeout=300,
-                         env={**os.environ, "ODDBANDS_CACHE_DIR": str(tmp_path)},
+                         env=dict(os.environ),
                          cwd=os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
     assert res.returncode == 0, res.stderr[-2000:]
     assert "[(0.0, (50, 4)), (0.0, (50, 4))]" in res.stdout
@@ -169,7 +170,8 @@ def test_kernel_cache_is_written_keyed_and_reloaded(tmp_path):
     assert sorted(p.name for p in tmp_path.glob("*.py")) == files
     # general complex eig against the closed form: both within a few ulps of max|λ|
     assert first == second and first < 1e-14
-    _run("import oddbands as ob; ob.spectrum(ob.square(), [[0.3, 0.1]] * 300, k=1.0, ko=0.2)", **env)
+    # one point: the source is written (and run by Python) without compiling it
+    _run("import oddbands as ob; ob.spectrum(ob.square(), [[0.3, 0.1]], k=1.0, ko=0.2)", **env)
     assert len(list(tmp_path.glob("*.py"))) == 2  # another lattice, another key
 
 
@@ -260,17 +262,25 @@ print(' '.join(after_triangular) + '|' + ' '.join(m for m in ('dask',) if m in s
 """
 
 
-def test_first_spectrum_and_bands_do_not_import_dask(tmp_path):
+@pytest.fixture(scope="module")
+def first_calls_warm():
+    """FIRST_CALLS in a fresh process whose kernel cache is warm: run once to fill the
+    session's cache (a no-op when other tests filled it), then once more to observe.
+    Shared by the tests below: one warm observation serves both."""
+    _run(FIRST_CALLS)  # fill the kernel cache (the session's own: warm is the point here)
+    triangular, honeycomb = _run(FIRST_CALLS).strip().split("|")
+    return triangular.split(), honeycomb.split()
+
+
+def test_first_spectrum_and_bands_do_not_import_dask(first_calls_warm):
     """xarray asks dask whether a raw array is a dask collection, importing it (~0.1 s), when an
     index is built from one: the package builds its indexes from pandas ones."""
-    _run(FIRST_CALLS, ODDBANDS_CACHE_DIR=str(tmp_path))  # fill the kernel cache
-    triangular, honeycomb = _run(FIRST_CALLS, ODDBANDS_CACHE_DIR=str(tmp_path)).strip().split("|")
-    assert "dask" not in triangular.split() and honeycomb == ""
+    triangular, honeycomb = first_calls_warm
+    assert "dask" not in triangular and honeycomb == []
 
 
-def test_first_triangular_spectrum_with_a_warm_cache_does_not_import_sympy(tmp_path):
-    _run(FIRST_CALLS, ODDBANDS_CACHE_DIR=str(tmp_path))
-    assert _run(FIRST_CALLS, ODDBANDS_CACHE_DIR=str(tmp_path)).strip().split("|")[0] == ""
+def test_first_triangular_spectrum_with_a_warm_cache_does_not_import_sympy(first_calls_warm):
+    assert first_calls_warm[0] == []
 
 
 HC_FIRST = r"""
