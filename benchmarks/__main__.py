@@ -450,28 +450,30 @@ def report(res):
     L += ["", "### Floors (issue 11)", "", "| floor | measured | met |", "|---|---|---|"]
     L += [f"| {k} | {v['value']} | {'yes' if v['met'] else '**no**'} |" for k, v in floors.items()]
     L += ["",
-          "Where the time goes (cProfile, line timing), for the floors not met:", "",
-          "- one-q `spectrum`/`bands`: the result Dataset is built from raw arrays without re-validation "
-          "(oddbands/_layout.py, ≈ 10x cheaper than the public constructor); what remains is validation, "
-          "the scale-free wrapper and, for multi-site lattices, the numpy error bound and near-Γ refinement "
-          "(many small numpy calls per point).",
-          "- first call in a fresh process: importing sympy (the lattices are exact), xarray + pandas, and "
-          "dask.array, which xarray imports on the first DataArray it builds (its duck-array probe), is ≈ 1 s "
-          "of it; loading the cached kernel is ≈ 0.1 s; the honeycomb adds ≈ 0.3 s of symbolic D and lambdify.",
-          "- 4x4: the real form's eigenvalues come from the compiled Hessenberg + Francis QR "
-          "(oddbands/_smalleig.py, ≈ 2.5x LAPACK `dgeev` on the same matrices, benchmarks/smalleig.md); what "
-          "remains is the QR itself (≈ 1.1–1.4 µs per matrix, ≈ 3.3 sweeps), the per-eigenvalue error bound "
-          "(the complex D evaluated a second time for Smith's bound) and the near-Γ refinement. 8x needs one "
-          "kernel that builds D_r, solves it and bounds it without intermediate arrays.",
-          "- `find_exceptional_points` at one q: the scan is one batched evaluation of D0 + x D1 with a "
-          "closed-form 2x2 root and certificate (oddbands/exceptional/affine.py); what remains is entry "
-          "validation and the scale-free wrapper (≈ 40–60 µs), the D entries (≈ 35 µs) and the Dataset.",
-          "- stepper: |λ|max t_f ≈ 450 for Movie 2, so at the target error every explicit scheme runs near its "
-          "stability limit and the evaluation counts agree (ours 733, DOP853 761, RK45 926); at equal counts the "
-          "ratio is solve_ivp's per-step overhead, ≈ one compiled right-hand side (benchmarks/stepper_report.md).",
-          "- `oddbands reproduce`: fig2c (13 compressions of a 60 x 30 honeycomb; `linear_stability`'s "
-          "shift-invert searches, ≈ 4,200 SuperLU solves in all) is about half; the claims report, the generic "
-          "EP search and the Fig. 3 animation most of the rest.", "",
+          "Where the time goes (cProfile, line timing; session 5), for the floors not met or not met in "
+          "every run:", "",
+          "- 4x4 (honeycomb): one generated numba kernel per lattice (oddbands/_realkernel.py) builds D_r, runs "
+          "Hessenberg + Francis QR, Smith's bound and the band order in one pass; the points it flags (near "
+          "Γ, large κ) go through a second compiled kernel (oddbands/_nearkernel.py). The ratio to lambdify + "
+          "batched eigvals moves between ≈ 6x and 14x from run to run on this shared machine (the two "
+          "logical CPUs share a core, so even CPU time depends on the neighbour's load); what remains in the "
+          "kernel is the QR itself (≈ 2 sweeps per matrix).",
+          "- `find_exceptional_points` at one q: one-site lattices evaluate D's entries in float arithmetic "
+          "and the scan's fit in place; 70–80 µs per EP in quiet moments, 100–130 µs under load. What remains "
+          "is entry validation, the scale-free wrapper and the result Dataset (xarray's constructors).",
+          "- first triangular `spectrum` in a fresh process: numpy + xarray alone (the reference rows above) "
+          "take more than the 0.3 s floor here; the package adds ≈ 0.05–0.1 s (no sympy, numba or dask on a "
+          "warm cache: the first 256 points run the generated kernel's code in Python, bit for bit).",
+          "- stepper (nonlinear Movie 2): every explicit scheme runs at its stability limit (|λ|max t_f ≈ "
+          "450, DOP853 709–761 evaluations for any rtol 1e-3..1e-8); at equal counts the ratio is bounded by "
+          "the per-evaluation overheads (ours ≈ 6 µs, solve_ivp ≈ 13 µs on top of the same compiled RHS): "
+          "≤ 2.35x even for a free RHS. An exponential scheme needs 3.7x fewer evaluations but a compiled "
+          "FFT the package does not have (benchmarks/stepper_report.md).",
+          "- `oddbands reproduce`: ≈ 55 s of CPU, of it Fig. 2c ≈ 30 s (13 compressions of a 60 x 30 "
+          "honeycomb; the certified shift-invert searches of `linear_stability`, ≈ 3,600 SuperLU solves); "
+          "wall time is ≈ CPU / 2 with 2 workers on an idle machine (see oddbands/dynamics/stability.py for "
+          "what was tried against the outer search's cost).",
+          "- test suite: cold numba compiles are ≈ 100–110 s of its CPU (each kernel once per cache).", "",
           "## Peak memory of an N = 1e7 sweep", "",
           "Peak resident memory of a fresh process (imports included) running one `spectrum` call on 1e7 random q.", "",
           "| lattice | omega kept | peak MB | before the sweep MB | eigenvalue array MB |", "|---|---|---|---|---|"]
