@@ -245,8 +245,18 @@ def _slow_pair(lam, slow_rtol):
 
 
 def _fold(qx, qy, G, scale):
-    """:func:`oddbands.bz.fold` of one wavevector (``G``, ``scale``: ``bz._fold_vectors``)."""
+    """:func:`oddbands.bz.fold` of one wavevector (``G``, ``scale``: ``bz._fold_vectors``), the
+    same arithmetic: the integer part of the reduced-basis coordinates, then the nearest G."""
     fx, fy = qx / scale, qy / scale
+    u0, u1, v0, v1 = G[17, 0], G[17, 1], G[13, 0], G[13, 1]
+    det = u0 * v1 - u1 * v0
+    a = (fx * v1 - fy * v0) / det
+    b = (u0 * fy - u1 * fx) / det
+    if abs(a) < 2.0**51:  # bz._rint
+        a = (a + 6755399441055744.0) - 6755399441055744.0
+    if abs(b) < 2.0**51:
+        b = (b + 6755399441055744.0) - 6755399441055744.0
+    fx, fy = fx - (a * u0 + b * v0), fy - (a * u1 + b * v1)
     for _ in range(3):
         best, arg = math.inf, 0
         for j in range(G.shape[0]):

@@ -277,20 +277,41 @@ def _path_arrays(lattice, key, n):
 
 
 def fold(lattice: Lattice, q):
-    """Map wavevectors (..., 2) into the first Brillouin zone (subtracting the nearest G)."""
+    """Map wavevectors (..., 2) into the first Brillouin zone (subtracting the nearest G).
+
+    First the integer part of the coordinates in the reduced basis ``u``, ``v``
+    (``q = a u + b v``: ``q - rint(a) u - rint(b) v``, any multiple of G), then the nearest of
+    the 25 vectors ``i u + j v`` (|i|, |j| <= 2). Both steps round G to a few ulps of
+    |G_x| + |G_y| (``accuracy.FOLD_C``). ``_nearkernel._fold`` is the same arithmetic.
+    """
     G, scale = _fold_vectors(lattice)
     q = np.asarray(q, dtype=float) / scale
-    out = q.copy()
-    for _ in range(3):  # converges in one step inside the reduced basis; repeat for safety
+    u0, u1, v0, v1 = G[17, 0], G[17, 1], G[13, 0], G[13, 1]  # u = G[17] (i = 1), v = G[13] (j = 1)
+    det = u0 * v1 - u1 * v0
+    a = _rint((q[..., 0] * v1 - q[..., 1] * v0) / det)
+    b = _rint((u0 * q[..., 1] - u1 * q[..., 0]) / det)
+    out = np.stack([q[..., 0] - (a * u0 + b * v0), q[..., 1] - (a * u1 + b * v1)], axis=-1)
+    for _ in range(3):  # one step inside the reduced cell; repeat for safety
         d = np.linalg.norm(out[..., None, :] - G, axis=-1)
         out = out - G[np.argmin(d, axis=-1)]
     return out * scale
 
 
+#: 1.5 * 2**52: x + M - M rounds |x| < 2**51 to an integer in float arithmetic alone (the same
+#: bits in numba and numpy, no integer conversion to overflow; inf/NaN pass through)
+_RINT_M = 6755399441055744.0
+
+
+def _rint(x):
+    """Round half to even of floats; |x| >= 2**51 is an integer already."""
+    with np.errstate(invalid="ignore"):
+        return np.where(np.abs(x) < 2.0**51, (x + _RINT_M) - _RINT_M, x)
+
+
 @cached(maxsize=256)
 def _fold_vectors(lattice):
     """The 25 reciprocal vectors ``i u + j v`` (|i|, |j| <= 2, reduced basis) in units of
-    ``scale``, and ``scale``."""
+    ``scale``, and ``scale`` (``G[17] = u``, ``G[13] = v``)."""
     b, scale = _unit_reciprocal(lattice)
     u, v = _reduced(b)
     return np.array([i * u + j * v for i in range(-2, 3) for j in range(-2, 3)]), scale

@@ -103,6 +103,20 @@ def test_fold_maps_equivalent_points_together():
     np.testing.assert_allclose(fold(lat, q + 2 * b[0] - b[1]), q, atol=1e-12)
 
 
+@pytest.mark.parametrize("name", ["triangular", "honeycomb", "square"])
+def test_fold_is_complete_far_from_the_first_zone(name):
+    # q = m b1 + n b2 + δ with |m|, |n| up to 1e6: the fold must return δ (the point of the first
+    # zone), whatever the multiple, up to the rounding of G (a few ulps of |G|: accuracy.FOLD_C);
+    # the exact G here is m b1 + n b2 of the float b, so the reference is independent of fold
+    lat = LIBRARY[name]
+    b = reciprocal_vectors(lat)
+    d = np.array([0.013, -0.021]) * np.abs(b).max()
+    for m, n in [(7, 0), (0, -9), (100, 3), (-12345, 678), (10**6, -10**6 + 1), (10**7, 0)]:
+        G = m * b[0] + n * b[1]
+        got = fold(lat, G + d)
+        assert np.all(np.abs(got - d) <= 16 * np.finfo(float).eps * np.abs(G).sum()), (m, n, got, d)
+
+
 def test_an_array_of_points_is_a_path():
     lat = ob.triangular()
     pts = ob.high_symmetry_points(lat)

@@ -372,6 +372,33 @@ def test_compiled_near_gamma_route_against_the_numpy_reference_and_mpmath(monkey
             assert np.all(rel <= 1e-12), (qi, rel)
 
 
+@pytest.mark.parametrize("p", [HC_P, {"k1": 1e-6, "k2": 1.0, "ko1": 0.0, "ko2": 1.0}])
+def test_far_from_the_first_zone_both_routes_keep_the_slow_pair_within_the_bound(monkeypatch, p):
+    # q = m b1 + δ, |q| up to 1e7: the slow pair near G = m b1 must be found by both routes (an
+    # incomplete fold left q_f ≈ b1 + δ, where the refinement converged to a fast eigenvalue: error
+    # O(1) under a 1e-13 bound) and the bound (with the fold's rounding ε|G|/|δ|, accuracy.FOLD_C)
+    # must cover the 60-digit error. The second row has four small, nearly degenerate λ ~ 1e-6
+    # (HARD points), where the compiled route's adjugate κ at an unfolded q_f fell below the error
+    b = reciprocal_vectors(HC)
+    q = np.array([G + r * np.array(u) for G in (7 * b[1], 10 * b[0], 100 * b[1], 1e4 * b[1], 1e6 * b[1], 2.4e6 * b[1])
+                  for r, u in ((1e-2, (0.0, -1.0)), (1e-5, (0.6, 0.8)), (1e-7, (0.0, 1.0)), (1e-9, (0.6, 0.8)))])
+    got = ob.spectrum(HC, q, error_bound=True, **p)
+    monkeypatch.setattr(_flagged, "COMPILED", False)
+    ref = ob.spectrum(HC, q, error_bound=True, **p)
+    for ds in (got, ref):
+        lam, bnd = ds.eigenvalue.values, ds.error_bound.values
+        for i, qi in enumerate(q):
+            mp = mp_eigenvalues(HC, qi, p, dps=60)
+            err, scale = true_errors(lam[i], mp), np.abs(mp).max()
+            assert np.all(err <= bnd[i]), (qi, err, bnd[i])
+            # not vacuous: the phases' rounding ε|q·d| ~ 1e-9 of the stiffness is the largest term
+            assert bnd[i].max() <= 1e-6 * max(scale, *p.values()), (qi, bnd[i])
+    # the same bound up to the κ (adjugate vs fresh eig) of the HARD points' near-degenerate
+    # quadruple: within 3x (with the incomplete fold the compiled one was 500x too small)
+    ratio = got.error_bound.values / ref.error_bound.values
+    assert np.all((ratio >= 1 / 3) & (ratio <= 3)), ratio
+
+
 def test_compiled_near_gamma_route_is_independent_of_the_batch():
     q = _near_points(np.random.default_rng(59))
     whole = ob.spectrum(HC, q, **HC_P)
