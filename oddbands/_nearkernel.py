@@ -204,7 +204,9 @@ def _plain(D, lam, eta, kappa_cheap, M, x, y, out):
         for a in range(m):
             for r in range(m):
                 M[a, r] = (lam[i] if a == r else 0.0) - D[a, r]
-        kap[i] = _smalleig._adjugate_norm(M, x, y) / den if den > 0.0 else math.inf
+        # κ >= 1 (a condition number): an adjugate of exactly 0 (λ_i - D numerically of rank
+        # m - 2, a rounding-level cluster) is no κ of 0
+        kap[i] = max(_smalleig._adjugate_norm(M, x, y) / den, 1.0) if den > 0.0 else math.inf
         kg[i] = kap[i] * gap if math.isfinite(kap[i]) else 0.0
     for i in range(m):
         kk, gg = 0.0, 0.0

@@ -156,7 +156,7 @@ def _condition_one(A, lam, t, h, M, x, y, kappa):
         for p in range(n):
             for q in range(n):
                 M[p, q] = (ls if p == q else 0.0) - h[p, q]
-        kappa[t, i] = _adjugate_norm(M, x, y) / den
+        kappa[t, i] = max(_adjugate_norm(M, x, y) / den, 1.0)  # κ >= 1: an adjugate of 0 is rank loss
 
 
 def _condition_serial(A, lam, kappa):

@@ -330,27 +330,33 @@ def test_cache_key_changes_with_every_source_of_the_kernel(monkeypatch, name):
 
 
 def _near_points(rng, n=24):
-    """Γ, |q| log-uniform in 1e-8..1e-2 and the path points next to Γ (Smith κ > KAPPA_CHEAP there,
-    not slow enough to refine)."""
+    """Γ, |q| log-uniform in 1e-8..1e-2, the path points next to Γ (Smith κ > KAPPA_CHEAP there,
+    not slow enough to refine), points on the mirror axes (with k^o = 0 the slow pair is a
+    rounding-level cluster there: an adjugate κ of 0) and near G = b0, 7 b1 and 30 b0 (beyond
+    the ±6 G that the nearest-vector pass of the fold reaches alone)."""
     angle = rng.uniform(0, 2 * np.pi, n)
     r = 10.0 ** rng.uniform(-8, -2, n)
     near = r[:, None] * np.stack([np.cos(angle), np.sin(angle)], axis=-1)
     path = ob.bz_path(HC, "GMKG", 100).values
-    return np.concatenate([[[0.0, 0.0]], near, path[[1, 98]], near[:6] + reciprocal_vectors(HC)[0]])  # near another G
+    axes = np.array([[1e-8, 0.0], [3e-5, 0.0], [0.0, 1e-7], [0.0, -2e-3]])
+    b = reciprocal_vectors(HC)
+    return np.concatenate([[[0.0, 0.0]], near, path[[1, 98]], near[:6] + b[0],  # near another G
+                           axes, near[6:9] + 7 * b[1], near[9:12] + 30 * b[0]])
 
 
-@pytest.mark.parametrize("accurate_gamma, bound", [(True, True), (False, True), (True, False)])
-def test_compiled_near_gamma_route_against_the_numpy_reference_and_mpmath(monkeypatch, accurate_gamma, bound):
+@pytest.mark.parametrize("accurate_gamma, bound, p", [(True, True, HC_P), (False, True, HC_P), (True, False, HC_P),
+                                                      (True, True, {**HC_P, "ko1": 0.0, "ko2": 0.0})])
+def test_compiled_near_gamma_route_against_the_numpy_reference_and_mpmath(monkeypatch, accurate_gamma, bound, p):
     # the compiled route (_nearkernel) and the numpy reference (_slow + error_bound) do the same
     # steps in different arithmetic (2x2 closed forms vs LAPACK; adjugate vs fresh-eig κ): λ
     # agree within the sum of their bounds, the bounds alike (the fast pair's κ from the adjugate
     # instead of a fresh eig, and no matching distance d_i: within 25 %), and both cover the
     # 40-digit error (near G != 0 too: the rounding of G, accuracy.FOLD_C), with the refined slow
-    # branches near Γ at full relative accuracy
+    # branches near Γ at full relative accuracy; with k^o = 0 (a Hermitian D) on the mirror axes too
     q = _near_points(np.random.default_rng(53))
-    got = ob.spectrum(HC, q, accurate_gamma=accurate_gamma, error_bound=True if bound else False, **HC_P)
+    got = ob.spectrum(HC, q, accurate_gamma=accurate_gamma, error_bound=True if bound else False, **p)
     monkeypatch.setattr(_flagged, "COMPILED", False)
-    ref = ob.spectrum(HC, q, accurate_gamma=accurate_gamma, **HC_P)
+    ref = ob.spectrum(HC, q, accurate_gamma=accurate_gamma, **p)
     lam, lam_ref, bnd_ref = got.eigenvalue.values, ref.eigenvalue.values, ref.error_bound.values
     np.testing.assert_array_equal(got.omega.values, conventions.omega_into(lam, 1.0))
     if not bound:
@@ -358,9 +364,15 @@ def test_compiled_near_gamma_route_against_the_numpy_reference_and_mpmath(monkey
         return
     bnd = got.error_bound.values
     assert np.all(np.abs(lam - lam_ref) <= bnd + bnd_ref)
-    np.testing.assert_allclose(bnd, bnd_ref, rtol=0.25, atol=1e-300)
+    if p["ko1"] or p["ko2"]:
+        np.testing.assert_allclose(bnd, bnd_ref, rtol=0.25, atol=1e-300)
+    else:  # exact degenerate pairs (Γ's optical doublet): the fresh eig's κ = 1 of a Hermitian D,
+        # the adjugate's 0/0 (κ = inf) and the cap 4 sqrt(η(κg + η)) >= 4η instead: within 8x
+        ratio = bnd[1:] / bnd_ref[1:]
+        assert np.all((ratio >= 0.75) & (ratio <= 8)), ratio
+    assert np.all(bnd[1:] > 0)  # rounding is never exactly 0 off Γ (an adjugate κ of 0 gave 0)
     for i, qi in enumerate(q):
-        mp = mp_eigenvalues(HC, qi, HC_P)
+        mp = mp_eigenvalues(HC, qi, p)
         err = true_errors(lam[i], mp)
         scale = np.abs(mp).max()
         assert np.all(err <= bnd[i] + 1e-30 * scale), (qi, err, bnd[i])  # Γ: bound 0, mpmath 1e-41

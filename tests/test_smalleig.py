@@ -271,6 +271,17 @@ def test_condition_numbers_of_the_honeycomb_and_normal_matrices():
         np.testing.assert_allclose(se.eig_real_batch_with_bound(M)[1], 1.0, rtol=1e-10)
 
 
+def test_condition_numbers_are_at_least_one_where_the_adjugate_vanishes():
+    # λ - A of rank n - 2 (a double eigenvalue 0 of a symmetric A, given as the rounding-level
+    # cluster 0, 1e-20): the adjugate is exactly 0 but the gap product is not, so adj/den = 0;
+    # a condition number is >= 1 (a normal A: exactly 1), never 0 (an error bound of 0)
+    A = np.array([np.diag([0.0, 0.0, 3.0]), np.diag([2.0, 2.0, -1.0])])
+    lam = np.array([[0.0, 1e-20, 3.0], [2.0, 2.0 + 4e-16, -1.0]], complex)
+    kappa = se.condition_batch(A, lam)
+    assert np.all(kappa >= 1.0), kappa
+    np.testing.assert_array_equal(kappa[:, 2], 1.0)  # the simple eigenvalue of a normal matrix
+
+
 def _child_solve(A):
     return se.eigvals_real_batch(A)
 
