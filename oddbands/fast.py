@@ -248,13 +248,17 @@ def _roots_numpy(T, disc, det):
     return out
 
 
-def bound_numpy(disc, b2, s):
+def bound_numpy(disc, b2, s, lam=None, moved=None):
     r"""The 2x2 error bound of :mod:`oddbands.accuracy` from Disc, :math:`B_2` and S (numpy).
 
     :math:`\eta = 8\epsilon S`, :math:`\kappa g = \sqrt{|\mathrm{Disc}|/2 + B_2}`,
     :math:`\kappa = \kappa g/\sqrt{|\mathrm{Disc}|}`, bound :math:`\min(\kappa\eta,
     4\sqrt{\eta(\kappa g + \eta)})` (the first term infinite at an EP, Disc = 0).
-    The compiled kernel computes the same expression point by point.
+    Where S < ``UNDERFLOW_S`` (and q != 0: ``moved``) the products of D's entries (~S²) in
+    Disc and Det may underflow, which η does not model: there the bound is at least
+    :math:`\max_i(|\mathrm{Re}\,\lambda_i| + |\mathrm{Im}\,\lambda_i|) + 2S + 2^{-1074}`
+    (every exact eigenvalue is within :math:`\|D\|_F \le S` of 0), given the roots ``lam``
+    (n, 2). The compiled kernel computes the same expression point by point.
     """
     eta = EPS8 * s
     ad = np.abs(disc)
@@ -262,7 +266,16 @@ def bound_numpy(disc, b2, s):
     second = 4.0 * (np.sqrt(eta) * np.sqrt(kg + eta))
     with np.errstate(divide="ignore", invalid="ignore"):
         first = np.where(ad > 0, kg / np.sqrt(np.where(ad > 0, ad, 1.0)) * eta, np.inf)
-    return np.minimum(first, second)
+    bnd = np.minimum(first, second)
+    if lam is not None:
+        m = np.max(np.abs(lam.real) + np.abs(lam.imag), axis=-1)
+        bnd = np.where((s < UNDERFLOW_S) & moved, np.maximum(bnd, m + 2.0 * s + 5e-324), bnd)
+    return bnd
+
+
+#: Below this S (~ max|D_ij|) the products in Disc and Det (~S²) approach the subnormal range
+#: (S² < 2^-960: an absolute 2^-1074 per operation is no longer far below ε S²), see bound_numpy
+UNDERFLOW_S = 2.0 ** -480
 
 
 #: 4 m ε for m = 2: the eigensolver backward-error constant of oddbands.accuracy
@@ -338,7 +351,7 @@ def kernel_source(lattice: Lattice, loop="prange", name="kernel"):
     body, _, npar = _kernel_body(lattice)
     pargs = [x for i in range(npar) for x in (f"P{i}", f"S{i}")]
     args = ", ".join(["QX", "QY", *pargs, "G", "OUT", "OM", "WITH_OMEGA", "BOUND", "WITH_BOUND"])
-    lines = [f"def {name}({args}):", "    GI = 1.0 / G", f"    for i in {loop}(QX.shape[0]):",
+    lines = [f"def {name}({args}):", "    GI = 1.0 / G", f"    TINY = {UNDERFLOW_S!r}", f"    for i in {loop}(QX.shape[0]):",
              "        _qx = QX[i]", "        _qy = QY[i]"]
     lines += [f"        _p{i} = P{i}[i * S{i}]" for i in range(npar)]
     lines += body
@@ -375,6 +388,10 @@ def kernel_source(lattice: Lattice, loop="prange", name="kernel"):
               "                bnd = 4.0 * (math.sqrt(eta) * math.sqrt(kg + eta))",
               "                if ad > 0.0:",
               "                    bnd = min(kg / ra * eta, bnd)",
+              "            if s < TINY and (_qx != 0.0 or _qy != 0.0):  # bound_numpy: underflow",
+              "                l0, l1 = OUT[i, 0], OUT[i, 1]",
+              "                m = max(abs(l0.real) + abs(l0.imag), abs(l1.real) + abs(l1.imag))",
+              "                bnd = max(bnd, m + 2.0 * s + 5e-324)",
               "            BOUND[i, 0] = bnd",
               "            BOUND[i, 1] = bnd"]
     return "\n".join(lines) + "\n"

@@ -151,6 +151,33 @@ def test_fused_bound_equals_the_unfused_error_bound_on_every_route(name):
             np.testing.assert_array_equal(b2, bnd, err_msg=name)
 
 
+@pytest.mark.parametrize("name", sorted(_ONE_SITE))
+def test_fused_bound_covers_the_underflow_of_disc_and_det_at_tiny_q(name):
+    # D ~ q², so Disc, Det ~ q⁴ underflow for |q| <~ 1e-77: the roots lose all digits (λ = 0 for
+    # an exact 5e-201 at |q| = 1e-100) while η ∝ S ~ q² did not see it. Every route must give the
+    # same bits and a bound covering the 60-digit error (sympy evalf: adaptive precision); at
+    # |q| = 1e-200 (D itself underflows to 0) a positive bound; Γ itself stays exact (bound 0)
+    make, constants = _ONE_SITE[name]
+    lat = make()
+    r = np.array([1e-60, 1e-100, 1e-150, 1e-160, 1e-200, 1e-300])
+    q = r[:, None] * np.array([0.8, 0.6]) * np.array([[1.0, 1.0], [1.0, -1.0]])[:, None, :]
+    q = np.concatenate([[[0.0, 0.0]], q.reshape(-1, 2)])
+    for ko in (0.0, 0.3, 2.0):
+        p = {n: np.float64(v) for n, v in constants(ko).items()}
+        routes = _routes(lat, q, p, 1.7)
+        lam, _, bnd = routes["numpy"]
+        for route, (l2, _, b2) in routes.items():
+            np.testing.assert_array_equal(l2, lam, err_msg=route)
+            np.testing.assert_array_equal(b2, bnd, err_msg=route)
+        assert np.all(bnd[0] == 0) and np.all(bnd[1:] > 0), bnd
+        for i, qi in enumerate(q):
+            ref = _mp_eigs(lat, qi, constants(ko), 60)
+            err = np.array([np.min(np.abs(ref - x)) for x in lam[i]])
+            assert np.all(err <= bnd[i]), (qi, ko, lam[i], ref, err, bnd[i])
+        big = r[:, None].repeat(2, 1).T.reshape(-1) >= 1e-60  # no underflow: the bound stays tight
+        assert np.all(bnd[1:][big].max() <= 1e-12 * np.abs(lam[1:][big]).max())
+
+
 def test_spectrum_bound_is_the_fused_one_and_covers_the_error_at_an_ep():
     from oddbands.accuracy import error_bound
 

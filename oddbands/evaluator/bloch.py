@@ -300,7 +300,7 @@ class BlochEvaluator:
                                    for x in block(qb[sl, 0], qb[sl, 1], *(p[sl] for p in pb)))
             out[sl] = fast._roots_numpy(T, disc, det)
             if bnd is not None:
-                bnd[sl] = fast.bound_numpy(disc, b2, s)[:, None]
+                bnd[sl] = fast.bound_numpy(disc, b2, s, out[sl], np.any(qb[sl] != 0.0, axis=-1))[:, None]
         if om is not None:
             conventions.omega_into(out, gamma, om)
 
