@@ -411,6 +411,27 @@ def test_far_from_the_first_zone_both_routes_keep_the_slow_pair_within_the_bound
     assert np.all((ratio >= 1 / 3) & (ratio <= 3)), ratio
 
 
+def test_floppy_honeycomb_near_gamma_within_the_bound_at_full_resolution(monkeypatch):
+    # k2 = 0 (nearest springs only): an exact zero band for every q beside the acoustic λ ~ q²,
+    # so near Γ the slow pair is {0, ~1e-101} at |q| = 1e-50, still the z = 2 of D(0)'s kernel
+    # (D(0) = diag-like {0, 0, 3, 3}). The reference must resolve λ ~ 1e-101 next to 0 at
+    # ‖D‖ ~ 3: 250 digits (at 40-90 digits mpmath returns its own 1e-91 noise there, which
+    # read as an error of 1.4e-101 against a 4e-115 bound: review 5's F4)
+    p = {"k1": 1.0, "k2": 0.0, "ko1": 0.0, "ko2": 0.0}
+    q = np.array([[1e-50, 3e-51], [1e-20, -2e-21], [3e-6, 1e-6], [1e-8, 0.0], [0.0, 2e-3]])
+    for compiled in (True, False):
+        monkeypatch.setattr(_flagged, "COMPILED", compiled)
+        ds = ob.spectrum(HC, q, error_bound=True, **p)
+        lam, bnd = ds.eigenvalue.values, ds.error_bound.values
+        for i, qi in enumerate(q):
+            mp = mp_eigenvalues(HC, qi, p, dps=250)
+            assert np.sum(np.abs(mp) < 1e-3) == 2  # two slow modes, not three
+            err = true_errors(lam[i], mp)
+            assert np.all(err <= bnd[i]), (compiled, qi, err, bnd[i])
+            acoustic = mp[(np.abs(mp) > 1e-200) & (np.abs(mp) < 1e-3)]  # at full relative accuracy
+            assert np.all(true_errors(acoustic, lam[i]) <= 1e-12 * np.abs(acoustic)), (qi, acoustic, lam[i])
+
+
 def test_compiled_near_gamma_route_is_independent_of_the_batch():
     q = _near_points(np.random.default_rng(59))
     whole = ob.spectrum(HC, q, **HC_P)
