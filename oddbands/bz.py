@@ -290,10 +290,13 @@ def fold(lattice: Lattice, q):
     det = u0 * v1 - u1 * v0
     a = _rint((q[..., 0] * v1 - q[..., 1] * v0) / det)
     b = _rint((u0 * q[..., 1] - u1 * q[..., 0]) / det)
-    out = np.stack([q[..., 0] - (a * u0 + b * v0), q[..., 1] - (a * u1 + b * v1)], axis=-1)
-    for _ in range(3):  # one step inside the reduced cell; repeat for safety
-        d = np.linalg.norm(out[..., None, :] - G, axis=-1)
-        out = out - G[np.argmin(d, axis=-1)]
+    # inf - inf: a non-finite q folds to NaN; beyond |a| ~ 2^51 (no fractional part left) the
+    # remainder may be huge and its squared distances overflow (as q itself did before)
+    with np.errstate(invalid="ignore", over="ignore"):
+        out = np.stack([q[..., 0] - (a * u0 + b * v0), q[..., 1] - (a * u1 + b * v1)], axis=-1)
+        for _ in range(3):  # one step inside the reduced cell; repeat for safety
+            d = np.linalg.norm(out[..., None, :] - G, axis=-1)
+            out = out - G[np.argmin(d, axis=-1)]
     return out * scale
 
 
