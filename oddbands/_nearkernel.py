@@ -303,7 +303,8 @@ def _one(i, Q, LAM, BND, G, scale, tails, heads, d, K, NK, X, XI, cz, c_w, c_pha
         r = math.hypot(fx, fy)
         for k in (i0, i1):
             li = lam[k]
-            fold = c_fold * abs(li) * g / r if g > 0.0 and r > 0.0 else 0.0
+            t = c_fold * g / r if g > 0.0 and r > 0.0 else 0.0  # _slow._fold_term: |λ|(t + t²/4)
+            fold = abs(li) * (t + 0.25 * t * t)
             oinv = _schur(B, li, S)
             eta_s = cz * (mag_t + mag_s * mag_s * oinv + abs(li))
             e1, e2 = _eig2(S[0, 0], S[0, 1], S[1, 0], S[1, 1])

@@ -326,12 +326,18 @@ def _slow_bound(lattice, q, params, lam, groups=None, blocks=None):
 
 
 def _fold_term(q, qf, li):
-    """The rounding of G = q - q_f in the slow bound (``accuracy.FOLD_C``): (n,) for λ ``li``
-    (n,) at points ``q``, folded ``qf`` (n, 2); 0 at q_f = q (no fold)."""
+    r"""The rounding of G = q - q_f in the slow bound (``accuracy.FOLD_C``): (n,) for λ ``li``
+    (n,) at points ``q``, folded ``qf`` (n, 2); 0 at q_f = q (no fold).
+
+    A slow λ is quadratic in q_f, so a rounding δ = c ε|G|/2 of q_f moves it by at most
+    :math:`|\lambda|((1 + \delta/r)^2 - 1) = |\lambda|(t + t^2/4)`, t = 2δ/r = FOLD_C ε|G|/r:
+    the square matters where |q_f| is below the rounding of G (the relative error exceeds 1).
+    """
     g = np.abs(q[:, 0] - qf[:, 0]) + np.abs(q[:, 1] - qf[:, 1])
     r = np.hypot(qf[:, 0], qf[:, 1])
-    with np.errstate(divide="ignore", invalid="ignore"):
-        return np.where((g > 0) & (r > 0), FOLD_C * _EPS * np.abs(li) * g / np.where(r > 0, r, 1.0), 0.0)
+    with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
+        t = np.where((g > 0) & (r > 0), FOLD_C * _EPS * g / np.where(r > 0, r, 1.0), 0.0)
+        return np.abs(li) * (t + 0.25 * t * t)
 
 
 def slow_matrix(lattice: Lattice, q, params, mu, lam):

@@ -91,8 +91,9 @@ KAPPA_CHEAP = 100.0
 #: rounded d, product and sum; 2 allows for the printed expression's extra steps.
 PHASE_C = 2.0
 #: Near a reciprocal vector G ≠ 0 the slow subspace works at the folded q_f = q - G, G rounded
-#: (a few ulps of |G_x| + |G_y|): the slow bound adds :math:`c_G\epsilon|\lambda|(|G_x| +
-#: |G_y|)/|q_f|` (a slow λ is quadratic in q_f; 16 = 2 for the derivative, 8 ulps for G).
+#: (a few ulps of |G_x| + |G_y|): the slow bound adds :math:`|\lambda|(t + t^2/4)`,
+#: :math:`t = c_G\epsilon(|G_x| + |G_y|)/|q_f|` (a slow λ is quadratic in q_f; 16 = 2 for the
+#: derivative, 8 ulps for G; the square where |q_f| is below the rounding of G).
 FOLD_C = 16.0
 #: Points per block of the error-bound pass (bounds temporary memory).
 CHUNK = 1 << 14

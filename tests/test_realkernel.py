@@ -393,7 +393,8 @@ def test_far_from_the_first_zone_both_routes_keep_the_slow_pair_within_the_bound
     # (HARD points), where the compiled route's adjugate κ at an unfolded q_f fell below the error
     b = reciprocal_vectors(HC)
     q = np.array([G + r * np.array(u) for G in (7 * b[1], 10 * b[0], 100 * b[1], 1e4 * b[1], 1e6 * b[1], 2.4e6 * b[1])
-                  for r, u in ((1e-2, (0.0, -1.0)), (1e-5, (0.6, 0.8)), (1e-7, (0.0, 1.0)), (1e-9, (0.6, 0.8)))])
+                  for r, u in ((1e-2, (0.0, -1.0)), (1e-5, (0.6, 0.8)), (1e-7, (0.0, 1.0)), (1e-9, (0.6, 0.8)),
+                               (1e-13, (0.0, 1.0)))])  # |δ| below the rounding of G: a relative error >> 1
     got = ob.spectrum(HC, q, error_bound=True, **p)
     monkeypatch.setattr(_flagged, "COMPILED", False)
     ref = ob.spectrum(HC, q, error_bound=True, **p)
@@ -406,9 +407,11 @@ def test_far_from_the_first_zone_both_routes_keep_the_slow_pair_within_the_bound
             # not vacuous: the phases' rounding ε|q·d| ~ 1e-9 of the stiffness is the largest term
             assert bnd[i].max() <= 1e-6 * max(scale, *p.values()), (qi, bnd[i])
     # the same bound up to the κ (adjugate vs fresh eig) of the HARD points' near-degenerate
-    # quadruple: within 3x (with the incomplete fold the compiled one was 500x too small)
+    # quadruple (where the compiled cap 4 sqrt(η(κg + η)) >= 4η may replace a fresh κ ~ 1: up to
+    # 8x above) and the reference's matching distance (below): with the incomplete fold the
+    # compiled one was 500x too small
     ratio = got.error_bound.values / ref.error_bound.values
-    assert np.all((ratio >= 1 / 3) & (ratio <= 3)), ratio
+    assert np.all((ratio >= 1 / 3) & (ratio <= 8)), ratio
 
 
 def test_floppy_honeycomb_near_gamma_within_the_bound_at_full_resolution(monkeypatch):
