@@ -204,7 +204,9 @@ def _plain(D, lam, eta, kappa_cheap, M, x, y, out):
         for a in range(m):
             for r in range(m):
                 M[a, r] = (lam[i] if a == r else 0.0) - D[a, r]
-        kap[i] = _smalleig._adjugate_norm(M, x, y) / den if den > 0.0 else math.inf
+        # κ >= 1 (a condition number): an adjugate of exactly 0 (λ_i - D numerically of rank
+        # m - 2, a rounding-level cluster) is no κ of 0
+        kap[i] = max(_smalleig._adjugate_norm(M, x, y) / den, 1.0) if den > 0.0 else math.inf
         kg[i] = kap[i] * gap if math.isfinite(kap[i]) else 0.0
     for i in range(m):
         kk, gg = 0.0, 0.0
@@ -245,8 +247,18 @@ def _slow_pair(lam, slow_rtol):
 
 
 def _fold(qx, qy, G, scale):
-    """:func:`oddbands.bz.fold` of one wavevector (``G``, ``scale``: ``bz._fold_vectors``)."""
+    """:func:`oddbands.bz.fold` of one wavevector (``G``, ``scale``: ``bz._fold_vectors``), the
+    same arithmetic: the integer part of the reduced-basis coordinates, then the nearest G."""
     fx, fy = qx / scale, qy / scale
+    u0, u1, v0, v1 = G[17, 0], G[17, 1], G[13, 0], G[13, 1]
+    det = u0 * v1 - u1 * v0
+    a = (fx * v1 - fy * v0) / det
+    b = (u0 * fy - u1 * fx) / det
+    if abs(a) < 2.0**51:  # bz._rint
+        a = (a + 6755399441055744.0) - 6755399441055744.0
+    if abs(b) < 2.0**51:
+        b = (b + 6755399441055744.0) - 6755399441055744.0
+    fx, fy = fx - (a * u0 + b * v0), fy - (a * u1 + b * v1)
     for _ in range(3):
         best, arg = math.inf, 0
         for j in range(G.shape[0]):
@@ -291,7 +303,8 @@ def _one(i, Q, LAM, BND, G, scale, tails, heads, d, K, NK, X, XI, cz, c_w, c_pha
         r = math.hypot(fx, fy)
         for k in (i0, i1):
             li = lam[k]
-            fold = c_fold * abs(li) * g / r if g > 0.0 and r > 0.0 else 0.0
+            t = c_fold * g / r if g > 0.0 and r > 0.0 else 0.0  # _slow._fold_term: |λ|(t + t²/4)
+            fold = abs(li) * (t + 0.25 * t * t)
             oinv = _schur(B, li, S)
             eta_s = cz * (mag_t + mag_s * mag_s * oinv + abs(li))
             e1, e2 = _eig2(S[0, 0], S[0, 1], S[1, 0], S[1, 1])

@@ -330,27 +330,33 @@ def test_cache_key_changes_with_every_source_of_the_kernel(monkeypatch, name):
 
 
 def _near_points(rng, n=24):
-    """Γ, |q| log-uniform in 1e-8..1e-2 and the path points next to Γ (Smith κ > KAPPA_CHEAP there,
-    not slow enough to refine)."""
+    """Γ, |q| log-uniform in 1e-8..1e-2, the path points next to Γ (Smith κ > KAPPA_CHEAP there,
+    not slow enough to refine), points on the mirror axes (with k^o = 0 the slow pair is a
+    rounding-level cluster there: an adjugate κ of 0) and near G = b0, 7 b1 and 30 b0 (beyond
+    the ±6 G that the nearest-vector pass of the fold reaches alone)."""
     angle = rng.uniform(0, 2 * np.pi, n)
     r = 10.0 ** rng.uniform(-8, -2, n)
     near = r[:, None] * np.stack([np.cos(angle), np.sin(angle)], axis=-1)
     path = ob.bz_path(HC, "GMKG", 100).values
-    return np.concatenate([[[0.0, 0.0]], near, path[[1, 98]], near[:6] + reciprocal_vectors(HC)[0]])  # near another G
+    axes = np.array([[1e-8, 0.0], [3e-5, 0.0], [0.0, 1e-7], [0.0, -2e-3]])
+    b = reciprocal_vectors(HC)
+    return np.concatenate([[[0.0, 0.0]], near, path[[1, 98]], near[:6] + b[0],  # near another G
+                           axes, near[6:9] + 7 * b[1], near[9:12] + 30 * b[0]])
 
 
-@pytest.mark.parametrize("accurate_gamma, bound", [(True, True), (False, True), (True, False)])
-def test_compiled_near_gamma_route_against_the_numpy_reference_and_mpmath(monkeypatch, accurate_gamma, bound):
+@pytest.mark.parametrize("accurate_gamma, bound, p", [(True, True, HC_P), (False, True, HC_P), (True, False, HC_P),
+                                                      (True, True, {**HC_P, "ko1": 0.0, "ko2": 0.0})])
+def test_compiled_near_gamma_route_against_the_numpy_reference_and_mpmath(monkeypatch, accurate_gamma, bound, p):
     # the compiled route (_nearkernel) and the numpy reference (_slow + error_bound) do the same
     # steps in different arithmetic (2x2 closed forms vs LAPACK; adjugate vs fresh-eig κ): λ
     # agree within the sum of their bounds, the bounds alike (the fast pair's κ from the adjugate
     # instead of a fresh eig, and no matching distance d_i: within 25 %), and both cover the
     # 40-digit error (near G != 0 too: the rounding of G, accuracy.FOLD_C), with the refined slow
-    # branches near Γ at full relative accuracy
+    # branches near Γ at full relative accuracy; with k^o = 0 (a Hermitian D) on the mirror axes too
     q = _near_points(np.random.default_rng(53))
-    got = ob.spectrum(HC, q, accurate_gamma=accurate_gamma, error_bound=True if bound else False, **HC_P)
+    got = ob.spectrum(HC, q, accurate_gamma=accurate_gamma, error_bound=True if bound else False, **p)
     monkeypatch.setattr(_flagged, "COMPILED", False)
-    ref = ob.spectrum(HC, q, accurate_gamma=accurate_gamma, **HC_P)
+    ref = ob.spectrum(HC, q, accurate_gamma=accurate_gamma, **p)
     lam, lam_ref, bnd_ref = got.eigenvalue.values, ref.eigenvalue.values, ref.error_bound.values
     np.testing.assert_array_equal(got.omega.values, conventions.omega_into(lam, 1.0))
     if not bound:
@@ -358,9 +364,15 @@ def test_compiled_near_gamma_route_against_the_numpy_reference_and_mpmath(monkey
         return
     bnd = got.error_bound.values
     assert np.all(np.abs(lam - lam_ref) <= bnd + bnd_ref)
-    np.testing.assert_allclose(bnd, bnd_ref, rtol=0.25, atol=1e-300)
+    if p["ko1"] or p["ko2"]:
+        np.testing.assert_allclose(bnd, bnd_ref, rtol=0.25, atol=1e-300)
+    else:  # exact degenerate pairs (Γ's optical doublet): the fresh eig's κ = 1 of a Hermitian D,
+        # the adjugate's 0/0 (κ = inf) and the cap 4 sqrt(η(κg + η)) >= 4η instead: within 8x
+        ratio = bnd[1:] / bnd_ref[1:]
+        assert np.all((ratio >= 0.75) & (ratio <= 8)), ratio
+    assert np.all(bnd[1:] > 0)  # rounding is never exactly 0 off Γ (an adjugate κ of 0 gave 0)
     for i, qi in enumerate(q):
-        mp = mp_eigenvalues(HC, qi, HC_P)
+        mp = mp_eigenvalues(HC, qi, p)
         err = true_errors(lam[i], mp)
         scale = np.abs(mp).max()
         assert np.all(err <= bnd[i] + 1e-30 * scale), (qi, err, bnd[i])  # Γ: bound 0, mpmath 1e-41
@@ -370,6 +382,57 @@ def test_compiled_near_gamma_route_against_the_numpy_reference_and_mpmath(monkey
         if accurate_gamma and small.any() and np.hypot(*qi) < 1e-2:
             rel = true_errors(mp[small], lam[i]) / np.abs(mp[small])
             assert np.all(rel <= 1e-12), (qi, rel)
+
+
+@pytest.mark.parametrize("p", [HC_P, {"k1": 1e-6, "k2": 1.0, "ko1": 0.0, "ko2": 1.0}])
+def test_far_from_the_first_zone_both_routes_keep_the_slow_pair_within_the_bound(monkeypatch, p):
+    # q = m b1 + δ, |q| up to 1e7: the slow pair near G = m b1 must be found by both routes (an
+    # incomplete fold left q_f ≈ b1 + δ, where the refinement converged to a fast eigenvalue: error
+    # O(1) under a 1e-13 bound) and the bound (with the fold's rounding ε|G|/|δ|, accuracy.FOLD_C)
+    # must cover the 60-digit error. The second row has four small, nearly degenerate λ ~ 1e-6
+    # (HARD points), where the compiled route's adjugate κ at an unfolded q_f fell below the error
+    b = reciprocal_vectors(HC)
+    q = np.array([G + r * np.array(u) for G in (7 * b[1], 10 * b[0], 100 * b[1], 1e4 * b[1], 1e6 * b[1], 2.4e6 * b[1])
+                  for r, u in ((1e-2, (0.0, -1.0)), (1e-5, (0.6, 0.8)), (1e-7, (0.0, 1.0)), (1e-9, (0.6, 0.8)),
+                               (1e-13, (0.0, 1.0)))])  # |δ| below the rounding of G: a relative error >> 1
+    got = ob.spectrum(HC, q, error_bound=True, **p)
+    monkeypatch.setattr(_flagged, "COMPILED", False)
+    ref = ob.spectrum(HC, q, error_bound=True, **p)
+    for ds in (got, ref):
+        lam, bnd = ds.eigenvalue.values, ds.error_bound.values
+        for i, qi in enumerate(q):
+            mp = mp_eigenvalues(HC, qi, p, dps=60)
+            err, scale = true_errors(lam[i], mp), np.abs(mp).max()
+            assert np.all(err <= bnd[i]), (qi, err, bnd[i])
+            # not vacuous: the phases' rounding ε|q·d| ~ 1e-9 of the stiffness is the largest term
+            assert bnd[i].max() <= 1e-6 * max(scale, *p.values()), (qi, bnd[i])
+    # the same bound up to the κ (adjugate vs fresh eig) of the HARD points' near-degenerate
+    # quadruple (where the compiled cap 4 sqrt(η(κg + η)) >= 4η may replace a fresh κ ~ 1: up to
+    # 8x above) and the reference's matching distance (below): with the incomplete fold the
+    # compiled one was 500x too small
+    ratio = got.error_bound.values / ref.error_bound.values
+    assert np.all((ratio >= 1 / 3) & (ratio <= 8)), ratio
+
+
+def test_floppy_honeycomb_near_gamma_within_the_bound_at_full_resolution(monkeypatch):
+    # k2 = 0 (nearest springs only): an exact zero band for every q beside the acoustic λ ~ q²,
+    # so near Γ the slow pair is {0, ~1e-101} at |q| = 1e-50, still the z = 2 of D(0)'s kernel
+    # (D(0) = diag-like {0, 0, 3, 3}). The reference must resolve λ ~ 1e-101 next to 0 at
+    # ‖D‖ ~ 3: 250 digits (at 40-90 digits mpmath returns its own 1e-91 noise there, which
+    # read as an error of 1.4e-101 against a 4e-115 bound: review 5's F4)
+    p = {"k1": 1.0, "k2": 0.0, "ko1": 0.0, "ko2": 0.0}
+    q = np.array([[1e-50, 3e-51], [1e-20, -2e-21], [3e-6, 1e-6], [1e-8, 0.0], [0.0, 2e-3]])
+    for compiled in (True, False):
+        monkeypatch.setattr(_flagged, "COMPILED", compiled)
+        ds = ob.spectrum(HC, q, error_bound=True, **p)
+        lam, bnd = ds.eigenvalue.values, ds.error_bound.values
+        for i, qi in enumerate(q):
+            mp = mp_eigenvalues(HC, qi, p, dps=250)
+            assert np.sum(np.abs(mp) < 1e-3) == 2  # two slow modes, not three
+            err = true_errors(lam[i], mp)
+            assert np.all(err <= bnd[i]), (compiled, qi, err, bnd[i])
+            acoustic = mp[(np.abs(mp) > 1e-200) & (np.abs(mp) < 1e-3)]  # at full relative accuracy
+            assert np.all(true_errors(acoustic, lam[i]) <= 1e-12 * np.abs(acoustic)), (qi, acoustic, lam[i])
 
 
 def test_compiled_near_gamma_route_is_independent_of_the_batch():
