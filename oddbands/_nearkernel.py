@@ -364,15 +364,19 @@ _SPENT = [0]
 def _python_batch():
     """:func:`_batch` run by Python with numba's arithmetic (:mod:`oddbands._twin`), its callees
     (``_smalleig._adjugate_norm``, ``conventions.sort_row``) likewise: the compiled bits
-    (tests/test_realkernel.py), without numba."""
+    (tests/test_realkernel.py), without numba; None if :mod:`oddbands._twin` refuses a callee."""
     if "python" not in _KERNELS:
         from . import _twin, conventions
 
-        sort = _twin.python_twins(conventions, ["band_swap", "sort_row"])["sort_row"]
-        adj = _twin.python_twins(_smalleig, ["_adjugate_norm"])["_adjugate_norm"]
-        batch = _twin.python_twins(sys.modules[__name__], [*_HELPERS, "_batch"],
-                                   _smalleig=types.SimpleNamespace(_adjugate_norm=adj),
-                                   _realkernel=types.SimpleNamespace(_sort_row=sort))["_batch"]
+        try:
+            sort = _twin.python_twins(conventions, ["band_swap", "sort_row"])["sort_row"]
+            adj = _twin.python_twins(_smalleig, ["_adjugate_norm"])["_adjugate_norm"]
+            batch = _twin.python_twins(sys.modules[__name__], [*_HELPERS, "_batch"],
+                                       _smalleig=types.SimpleNamespace(_adjugate_norm=adj),
+                                       _realkernel=types.SimpleNamespace(_sort_row=sort))["_batch"]
+        except _twin.TwinError:  # a construct the twin would not compute with numba's bits
+            _KERNELS["python"] = None
+            return None
 
         def python(*args):
             with np.errstate(all="ignore"):  # numpy scalars warn where numba gives inf/NaN silently
@@ -383,10 +387,13 @@ def _python_batch():
 
 
 def _kernel(n):
-    """The Python twin while the budget lasts and nothing here is compiled yet, else compiled."""
+    """The Python twin while the budget lasts and nothing here is compiled yet, else compiled
+    (also when the twin refuses the source, :class:`oddbands._twin.TwinError`)."""
     if "batch" not in _KERNELS and _SPENT[0] + n <= PYTHON_BUDGET:
-        _SPENT[0] += n
-        return _python_batch()
+        twin = _python_batch()
+        if twin is not None:
+            _SPENT[0] += n
+            return twin
     return _compiled()
 
 
