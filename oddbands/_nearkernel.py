@@ -28,10 +28,10 @@ A point whose result is not finite gets status 1 and is left to the numpy route.
 A process's first :data:`PYTHON_BUDGET` flagged points run this source as Python instead,
 with numba's arithmetic (:mod:`oddbands._twin`; the same bits, tests/test_realkernel.py), so
 that a few points near Γ do not load numba. Compiled on first use with ``cache=True`` (as
-:mod:`oddbands._smalleig`): numba keys the
-machine code by this file, not by its compiled callees (``conventions.sort_row`` through
-``_realkernel``, ``_smalleig._adjugate_norm``); after editing those, delete
-``oddbands/__pycache__/_nearkernel*.nb[ic]``.
+:mod:`oddbands._smalleig`): numba checks only this file's stamp, so the cache files are
+named with a digest of the callees' files too (``_realkernel.source_key``: ``conventions.sort_row``
+through ``_realkernel``, ``_smalleig._adjugate_norm``; ``_smalleig.cache_tagged``), and an
+edit of a callee compiles afresh.
 """
 from __future__ import annotations
 
@@ -347,10 +347,13 @@ def _compiled():
         _realkernel.compiled_point()  # its _sort_row becomes the compiled band order
         g = globals()
         opts = dict(cache=True, error_model="numpy", nogil=True)
+        # cache files named by a digest of every callee's file (_smalleig, conventions,
+        # _realkernel... : the real kernel's key), as the generated kernels are keyed
+        tag = _realkernel.source_key().removeprefix("real-")
         for name in _HELPERS:
             if not isinstance(g[name], numba.core.dispatcher.Dispatcher):
-                g[name] = numba.njit(**opts)(g[name])
-        _KERNELS["batch"] = numba.njit(**opts)(_batch)
+                g[name] = numba.njit(**opts)(_smalleig.cache_tagged(g[name], tag))
+        _KERNELS["batch"] = numba.njit(**opts)(_smalleig.cache_tagged(_batch, tag))
     return _KERNELS["batch"]
 
 

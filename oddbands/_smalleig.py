@@ -33,13 +33,18 @@ fallbacks are counted (``return_fallbacks=True`` and :func:`fallback_count`), ne
 silent.
 
 **Threads and caching** follow :mod:`oddbands.fast`: the kernels are compiled on first
-use (``cache=True``: a fresh process loads machine code); whether the parallel one runs
+use (``cache=True``: a fresh process loads machine code, its cache files named with a digest
+of ``_francis``, ``_francis4`` and this file, :func:`cache_tagged`, so an edit of a callee
+never loads stale code); whether the parallel one runs
 is ``fast.use_parallel`` (at least ``fast.PARALLEL_MIN`` matrices, and never in a
 process forked after numba's threads started: GNU OpenMP aborts such a child).
 """
 from __future__ import annotations
 
+import hashlib
 import math
+import types
+from pathlib import Path
 
 import numpy as np
 
@@ -182,6 +187,25 @@ _SCALAR = ("_adjugate_norm", "_condition_one")
 _KERNELS = {}
 
 
+def callee_tag(files):
+    """sha256 (16 hex digits) of the package files ``files``: the sources compiled into a
+    kernel's machine code (its callees included), for :func:`cache_tagged`."""
+    here = Path(__file__).parent
+    return hashlib.sha256(b"".join((here / f).read_bytes() for f in files)).hexdigest()[:16]
+
+
+def cache_tagged(fn, tag):
+    """``fn`` (same code and globals) under the qualname ``<qualname>__<tag>``, for numba's
+    ``cache=True``: numba names a function's cache files by its qualname and checks only the
+    stamp of the function's own file, but the machine code it stores includes the callees
+    from other files. With ``tag`` a digest of all those files (:func:`callee_tag`), an edit of
+    any callee compiles afresh instead of loading stale machine code."""
+    f = types.FunctionType(fn.__code__, fn.__globals__, fn.__name__, fn.__defaults__, fn.__closure__)
+    f.__qualname__ = f"{fn.__qualname__}__{tag}"
+    f.__doc__ = fn.__doc__
+    return f
+
+
 def _compiled():
     """The four batch kernels, compiled on first use (numba imported only then)."""
     if not _KERNELS:
@@ -195,15 +219,16 @@ def _compiled():
         # check, then LAPACK) instead of a branch to raise at every division; nogil: a
         # caller's thread pool over chunks (as spectra's for LAPACK) runs them concurrently
         opts = dict(cache=True, error_model="numpy", nogil=True)
+        tag = callee_tag(("_francis.py", "_francis4.py", "_smalleig.py"))
         for ns, names in ((vars(_francis), _francis.SCALAR), (g, _SCALAR)):
             for name in names:
                 if not isinstance(ns[name], numba.core.dispatcher.Dispatcher):
-                    ns[name] = numba.njit(**opts)(ns[name])
+                    ns[name] = numba.njit(**opts)(cache_tagged(ns[name], tag))
         _KERNELS.update(
-            eig_serial=numba.njit(**opts)(_batch_serial),
-            eig_parallel=numba.njit(parallel=True, **opts)(_batch_parallel),
-            cond_serial=numba.njit(**opts)(_condition_serial),
-            cond_parallel=numba.njit(parallel=True, **opts)(_condition_parallel))
+            eig_serial=numba.njit(**opts)(cache_tagged(_batch_serial, tag)),
+            eig_parallel=numba.njit(parallel=True, **opts)(cache_tagged(_batch_parallel, tag)),
+            cond_serial=numba.njit(**opts)(cache_tagged(_condition_serial, tag)),
+            cond_parallel=numba.njit(parallel=True, **opts)(cache_tagged(_condition_parallel, tag)))
     return _KERNELS
 
 

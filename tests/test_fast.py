@@ -10,6 +10,7 @@ from oddbands.numeric import numeric_dynamical_matrix
 from oddbands.symbolic import parameter_symbol
 from oddbands import conventions, fast
 from oddbands.evaluator import evaluator
+from pathlib import Path
 
 
 def _mp_eigs(lattice, q, params, dps=40):
@@ -202,8 +203,62 @@ def test_the_disk_cache_serves_the_source_the_generator_writes_now(name):
         pytest.skip("cache directory not writable")
     from pathlib import Path
 
-    assert Path(mod.__file__).read_text() == source
+    head, _, body = Path(mod.__file__).read_text().partition("\n")
+    assert body == source and head.startswith("# oddbands sha256 ")  # its digest line, then the text
     assert "**" not in source  # every power a chain of products (or a sqrt call)
+
+
+@pytest.mark.parametrize("damage", ["edited", "emptied", "unstamped"])
+def test_a_damaged_cache_file_is_regenerated_not_executed(damage, tmp_path, monkeypatch):
+    """A stored file that is not the generator's text (a body returning zeros, an empty file, a
+    file without its digest line) is never run: a fresh load warns, regenerates it and serves
+    the generated numbers; the file is then the generator's again."""
+    import sys
+
+    monkeypatch.setenv("ODDBANDS_CACHE_DIR", str(tmp_path))
+    lat = ob.triangular()
+    source = "def value():\n    return 1.5\n"
+    kind = f"digest-test-{damage}"  # a module name of its own (sys.modules is per process)
+    mod, on_disk = fast.generated_module(kind, lat, lambda: source)
+    assert on_disk and mod.value() == 1.5
+    path = Path(mod.__file__)
+    text = path.read_text()
+    bad = {"edited": text.replace("1.5", "0.0"), "emptied": "", "unstamped": source.replace("1.5", "0.0")}[damage]
+    path.write_text(bad)
+    monkeypatch.delitem(sys.modules, mod.__name__)  # a fresh process's load
+    assert fast.stored_module(kind, lat) is None  # the read-only lookup refuses it too
+    with pytest.warns(RuntimeWarning, match="does not match its digest"):
+        again, on_disk = fast.generated_module(kind, lat, lambda: source)
+    assert on_disk and again.value() == 1.5 and path.read_text() == text
+    monkeypatch.delitem(sys.modules, again.__name__)
+    assert fast.stored_module(kind, lat).value() == 1.5  # a good file loads silently
+
+
+def test_a_tampered_stored_matrix_is_regenerated_with_the_right_numbers(tmp_path, monkeypatch):
+    """review 5: replacing the stored honeycomb D(q) by a function returning zeros made a later
+    process return 0j. Now the digest fails and D(q) is regenerated: a fresh lambdify's bits."""
+    import sys
+
+    from oddbands import _matrixcode
+
+    monkeypatch.setenv("ODDBANDS_CACHE_DIR", str(tmp_path))
+    lat = ob.honeycomb()
+    M = ob.dynamical_matrix(lat, "site")
+    _matrixcode.stored_matrix("site", lat, lambda: M)
+    (path,) = tmp_path.glob("oddbands_matrix-site-*.py")
+    head, _, body = path.read_text().partition("\n")
+    path.write_text(head + "\n" + body.replace("def func(", "def func(*a):\n    return [0j] * 16\n\n\ndef _old("))
+    monkeypatch.delitem(sys.modules, path.stem)
+    with pytest.warns(RuntimeWarning, match="does not match its digest"):
+        f = _matrixcode.stored_matrix("site", lat, lambda: M)
+    rng = np.random.default_rng(3)
+    q = rng.uniform(-4, 4, (6, 2))
+    p = random_params(lat, rng)
+    fresh = sp.lambdify(f.args, list(M), modules="numpy", cse=True)
+    want = np.array([np.broadcast_to(e, (6,)) for e in fresh(q[:, 0], q[:, 1], *(p[n] for n in f.names))])
+    got = f(q, p)
+    assert got.reshape(6, 16).T.tobytes() == want.astype(complex).tobytes()
+    assert np.abs(got).max() > 0.1
 
 
 def test_a_shared_evaluator_cannot_be_changed():
@@ -308,3 +363,30 @@ def test_stored_real_form_constants_are_the_derived_ones(name):
     S = np.array(fast.real_form(lat)[1].evalf(), dtype=complex)
     assert np.array(mod.SIMILARITY, dtype=complex).tobytes() == S.tobytes()
     assert fast.similarity(lat).tobytes() == S.tobytes()
+
+
+@pytest.mark.skipif(not fast.HAVE_NUMBA, reason="numba not installed")
+def test_numba_cache_files_are_named_by_every_callee_file():
+    """numba's cache=True checks only the stamp of a function's own file, but stores machine
+    code with its callees from other files compiled in: the near-Γ kernel and the small
+    eigensolver name their cache files (numba: by the qualname) with a digest of all of them,
+    so an edit of conventions.sort_row or _smalleig._adjugate_norm cannot load stale code."""
+    from oddbands import _nearkernel, _realkernel, _smalleig
+
+    batch = _nearkernel._compiled()
+    tag = _realkernel.source_key().removeprefix("real-")
+    assert batch.py_func.__qualname__ == f"_batch__{tag}"
+    assert all(getattr(_nearkernel, n).py_func.__qualname__ == f"{n}__{tag}" for n in _nearkernel._HELPERS)
+    assert batch.py_func.__code__ is _nearkernel._batch.py_func.__code__ if hasattr(_nearkernel._batch, "py_func") \
+        else batch.py_func.__code__ is _nearkernel._batch.__code__
+    # the key of the near-Γ kernel covers the files of its callees (a sha of their bytes)
+    import hashlib
+
+    here = Path(_realkernel.__file__).parent
+    files = ["_realkernel.py", "_francis.py", "_francis4.py", "_smalleig.py", "accuracy.py", "conventions.py"]
+    assert tag == hashlib.sha256(b"".join((here / f).read_bytes() for f in files)).hexdigest()[:16]
+    small = _smalleig.callee_tag(("_francis.py", "_francis4.py", "_smalleig.py"))
+    assert _smalleig._compiled()["eig_serial"].py_func.__qualname__ == f"_batch_serial__{small}"
+    from oddbands import _francis
+
+    assert all(getattr(_francis, n).py_func.__qualname__ == f"{n}__{small}" for n in _francis.SCALAR)
