@@ -57,37 +57,50 @@ def _burn(seconds):
     return time.process_time() - t0
 
 
-def _figure_burning(out, *, fast=False, forked=False):
-    """A stand-in figure: 0.3 s of CPU here, or in two workers it forks (0.3 s each)."""
+def _figure_burning(out, *, fast=False, forked=False, seconds=0.3):
+    """A stand-in figure: ``seconds`` of CPU here, or in two workers it forks (each)."""
     if forked:
-        used = sum(_figure_output.parallel_calls([(_burn, 0.3), (_burn, 0.3)]))
+        used = sum(_figure_output.parallel_calls([(_burn, seconds), (_burn, seconds)]))
     else:
-        used = _burn(0.3)
+        used = _burn(seconds)
     path = out / f"burn{int(forked)}.txt"
     path.write_text(f"{used}\n")
     return [path]
+
+
+def _reproduce_cpu(monkeypatch, capsys, out, jobs, seconds):
+    """Run ``reproduce`` on the two stand-in figures: ({name: reported cpu}, reported total,
+    {name: CPU its busy loops measured})."""
+    from functools import partial
+
+    from oddbands import figures
+
+    fake = {"here": partial(_figure_burning, seconds=seconds), "forked": partial(_figure_burning, forked=True,
+                                                                                  seconds=seconds)}
+    monkeypatch.setattr(figures, "FIGURES", fake)
+    out.mkdir()
+    assert cli.main(["reproduce", "--jobs", str(jobs), "--out", str(out)]) == 0
+    captured = capsys.readouterr()
+    lines = captured.out.splitlines()
+    assert [line.split(":")[0] for line in lines] == list(fake)
+    cpu = {line.split(":")[0]: float(line.split("cpu ")[1].split(" s")[0]) for line in lines}
+    used = {name: float((out / f"burn{i}.txt").read_text()) for i, name in enumerate(fake)}
+    return cpu, float(captured.err.split("cpu ")[1].split(" s")[0]), used
 
 
 @pytest.mark.skipif("fork" not in mp.get_all_start_methods(), reason="needs fork")
 @pytest.mark.parametrize("jobs", [1, 2])
 def test_reproduce_reports_the_cpu_of_each_figure_and_its_workers(jobs, tmp_path, monkeypatch, capsys):
     """Each line's CPU seconds hold what the figure's busy loops measured on their own process
-    clocks (its forked workers included); the total line holds their sum. Busy loops, so the
-    bounds hold on a loaded machine too (CPU time is not stretched by waiting for a core);
-    the slack is the kernel's accounting tick."""
-    from functools import partial
-
-    from oddbands import figures
-
-    fake = {"here": _figure_burning, "forked": partial(_figure_burning, forked=True)}
-    monkeypatch.setattr(figures, "FIGURES", fake)
-    assert cli.main(["reproduce", "--jobs", str(jobs), "--out", str(tmp_path)]) == 0
-    captured = capsys.readouterr()
-    lines = captured.out.splitlines()
-    assert [line.split(":")[0] for line in lines] == list(fake)
-    cpu = {line.split(":")[0]: float(line.split("cpu ")[1].split(" s")[0]) for line in lines}
-    used = {name: float((tmp_path / f"burn{i}.txt").read_text()) for i, name in enumerate(fake)}
-    for name in fake:
-        assert cpu[name] >= used[name] - 0.02, (name, cpu, used)
-    total = float(captured.err.split("cpu ")[1].split(" s")[0])
-    assert total >= sum(used.values()) - 0.04
+    clocks (its forked workers included), and not more than that plus the same figure's
+    overhead measured in a run with empty loops first (it also takes the one-time imports);
+    the total line likewise. Busy loops, so the bounds hold on a loaded machine too (CPU time
+    is not stretched by waiting for a core); the lower slack is the kernel's accounting tick.
+    The upper slack (0.1 s a figure) is below one worker's 0.3 s loop: reporting a worker
+    twice, or the process's cumulative CPU instead of the figure's difference (the session
+    has used seconds already), fails."""
+    base, base_total, _ = _reproduce_cpu(monkeypatch, capsys, tmp_path / "empty", jobs, 0.0)
+    cpu, total, used = _reproduce_cpu(monkeypatch, capsys, tmp_path / "busy", jobs, 0.3)
+    for name in cpu:
+        assert used[name] - 0.02 <= cpu[name] <= used[name] + base[name] + 0.1, (name, cpu, used, base)
+    assert sum(used.values()) - 0.04 <= total <= sum(used.values()) + base_total + 0.2, (total, used, base_total)
