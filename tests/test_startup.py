@@ -266,7 +266,8 @@ print(' '.join(after_triangular) + '|' + ' '.join(m for m in ('dask',) if m in s
 @pytest.fixture(scope="module")
 def first_calls_warm():
     """FIRST_CALLS in a fresh process whose kernel cache is warm: run once to fill the
-    session's cache (a no-op when other tests filled it), then once more to observe.
+    session's cache (tests/conftest.py: a pytest temporary directory; a no-op when other
+    tests filled it), then once more to observe.
     Shared by the tests below: one warm observation serves both."""
     _run(FIRST_CALLS)  # fill the kernel cache (the session's own: warm is the point here)
     triangular, honeycomb = _run(FIRST_CALLS).strip().split("|")
@@ -302,3 +303,13 @@ def test_warm_first_honeycomb_spectrum_imports_no_sympy_and_matches_a_cold_proce
     warm = _run(HC_FIRST, ODDBANDS_CACHE_DIR=str(tmp_path)).splitlines()
     assert warm[0] == cold[0]
     assert warm[1].split() == []
+
+
+def test_the_session_kernel_cache_is_a_pytest_temporary_directory(session_kernel_cache, tmp_path_factory):
+    # tests/conftest.py: no test writes into the user's ~/.cache/oddbands (review 5), and a
+    # subprocess that inherits os.environ shares the session's directory
+    from oddbands import fast
+
+    assert fast.cache_dir() == session_kernel_cache
+    assert session_kernel_cache.is_relative_to(tmp_path_factory.getbasetemp())
+    assert _run("from oddbands import fast; print(fast.cache_dir())").strip() == str(session_kernel_cache)
