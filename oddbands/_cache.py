@@ -82,45 +82,67 @@ def cached(maxsize: int | None = DEFAULT_MAXSIZE):
     return decorate
 
 
-def cached_by_identity(maxsize: int = DEFAULT_MAXSIZE):
-    """Decorator: :func:`cached` for a function of one argument, looked up by identity first.
+def cached_by_identity(maxsize: int = DEFAULT_MAXSIZE, *, by_value: bool = True):
+    """Decorator: :func:`cached` for a function of one object (and optional further hashable
+    arguments), looked up by the object's identity first.
 
     For the hot paths of one-point calls: a :class:`~oddbands.lattice.Lattice` hashes its
     exact sympy geometry (3-5 µs, several times per call through value-keyed caches), while
     the whole budget of a warm one-point :func:`~oddbands.spectrum` is ~100 µs. A hit on the
-    same object costs one dict lookup; a miss goes through the value-keyed :func:`cached`
-    (equal lattices still share one value). Each entry holds its argument, so its ``id``
-    cannot be reused while the entry lives; at most ``maxsize`` entries (oldest dropped).
+    same object (and equal further arguments, e.g. a parameter row) costs one dict lookup; a
+    miss goes through the value-keyed :func:`cached` (equal lattices still share one value).
+    Each entry holds its object, so its ``id`` cannot be reused while the entry lives; at most
+    ``maxsize`` entries (oldest dropped).
+
+    Parameters
+    ----------
+    maxsize : int
+        Entries kept at each level.
+    by_value : bool
+        False for an object that does not hash by value (a tuple of arrays): then identity
+        only, the value computed (and frozen) on each miss.
 
     Returns
     -------
     callable
         The decorator; the wrapped function keeps ``cache_info`` (of the value-keyed
-        cache) and ``cache_clear`` (both levels).
+        cache, or of the identity level without one) and ``cache_clear`` (both levels).
     """
+    if maxsize is None or maxsize < 1:
+        raise ValueError("caches in oddbands are bounded: give maxsize >= 1")
+
     def decorate(func):
-        by_value = cached(maxsize)(func)
+        by_val = cached(maxsize)(func) if by_value else None
         memo = {}
         lock = threading.Lock()  # eviction iterates the dict: another thread must not resize it then
+        counts = [0, 0]  # identity-level hits, misses (for cache_info without a value level)
 
-        def lookup(arg):
-            hit = memo.get(id(arg))  # a hit needs no lock (one atomic dict read)
+        def lookup(arg, *rest):
+            key = (id(arg), *rest)
+            hit = memo.get(key)  # a hit needs no lock (one atomic dict read)
             if hit is not None and hit[0] is arg:
+                counts[0] += 1
                 return hit[1]
-            value = by_value(arg)
+            counts[1] += 1
+            value = by_val(arg, *rest) if by_value else freeze(func(arg, *rest))
             with lock:
                 if len(memo) >= maxsize:
                     memo.pop(next(iter(memo), None), None)  # the oldest entry (dicts keep insertion order)
-                memo[id(arg)] = (arg, value)
+                memo[key] = (arg, value)
             return value
 
         def cache_clear():
             with lock:
                 memo.clear()
-            by_value.cache_clear()
+            if by_value:
+                by_val.cache_clear()
+
+        def identity_info():
+            return functools._CacheInfo(counts[0], counts[1], maxsize, len(memo))
 
         functools.update_wrapper(lookup, func)
-        lookup.cache_info, lookup.cache_clear = by_value.cache_info, cache_clear
+        lookup.cache_info = by_val.cache_info if by_value else identity_info
+        lookup.cache_clear = cache_clear
         return lookup
 
     return decorate

@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from ._cache import cached_by_identity
 from ._slow import _groups, _slow_points, refine_slow
 from .accuracy import CHUNK, KAPPA_CHEAP, SLOW_RTOL, _bound, _plain_bound, _rows
 
@@ -151,34 +152,27 @@ def near_gamma(lattice, q, params, lam, bnd, refine, bound):
     return done
 
 
-_ARGS: dict = {}
-
-
+@cached_by_identity(maxsize=4096)
 def _row_arguments(lattice, key):
     """The compiled route's constants at one parameter row (``key``: sorted (name, value)
     pairs), or None where it does not apply (no slow basis, z != 2); once per (lattice, row)."""
-    from ._slow import _basis, _by_identity
+    from . import _nearkernel, conventions
+    from ._slow import _basis, _basis_norm
+    from .accuracy import FOLD_C, PHASE_C, _EPS, bond_arrays
+    from .bz import _fold_vectors
 
-    def build():
-        from . import _nearkernel, conventions
-        from ._slow import _basis_norm
-        from .accuracy import FOLD_C, PHASE_C, _EPS, bond_arrays
-        from .bz import _fold_vectors
-
-        value = dict(key)
-        basis = _basis(lattice, tuple(value[name] for name in lattice.parameters))
-        if basis is None or basis[0] != 2:
-            return None
-        tails, heads, d, ks, kos = bond_arrays(lattice)
-        k = np.array([value[name] for name in ks], float)
-        ko = np.array([value[name] for name in kos], float)
-        c_w = 4 * lattice.dim * _EPS  # η's and the slow bound's 4mε (accuracy.backward_error)
-        return _nearkernel.row_arguments((tails, heads, d), conventions.bond_stiffness(d, k, ko), np.hypot(k, ko),
-                                         basis, c_w * _basis_norm(basis), _fold_vectors(lattice), c_w=c_w,
-                                         c_phase=PHASE_C * _EPS, c_fold=FOLD_C * _EPS, slow_rtol=SLOW_RTOL,
-                                         kappa_cheap=KAPPA_CHEAP)
-
-    return _by_identity(_ARGS, (id(lattice), key), lattice, build)
+    value = dict(key)
+    basis = _basis(lattice, tuple(value[name] for name in lattice.parameters))
+    if basis is None or basis[0] != 2:
+        return None
+    tails, heads, d, ks, kos = bond_arrays(lattice)
+    k = np.array([value[name] for name in ks], float)
+    ko = np.array([value[name] for name in kos], float)
+    c_w = 4 * lattice.dim * _EPS  # η's and the slow bound's 4mε (accuracy.backward_error)
+    return _nearkernel.row_arguments((tails, heads, d), conventions.bond_stiffness(d, k, ko), np.hypot(k, ko),
+                                     basis, c_w * _basis_norm(basis), _fold_vectors(lattice), c_w=c_w,
+                                     c_phase=PHASE_C * _EPS, c_fold=FOLD_C * _EPS, slow_rtol=SLOW_RTOL,
+                                     kappa_cheap=KAPPA_CHEAP)
 
 
 def rows_at(v, rows, N):

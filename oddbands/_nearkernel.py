@@ -90,7 +90,8 @@ def _schur(B, mu, S):
 
 def _blocks(qx, qy, tails, heads, d, K, NK, X, XI, B):
     """The slow-subspace blocks [[T, C], [R, O]] into B (4, 4) at q_f = (qx, qy) (the
-    per-bond terms of ``_slow._slow_blocks``, summed in bond order); returns (mag_T, mag_s)."""
+    per-bond terms of ``_slow._slow_blocks``, summed in bond order); returns (mag_T, mag_s).
+    The phase e = e^{iq·d} (eh = e^{iq·d/2}) is ``conventions.bloch_phase`` written inline."""
     for a in range(4):
         for r in range(4):
             B[a, r] = 0.0
@@ -132,7 +133,9 @@ def _blocks(qx, qy, tails, heads, d, K, NK, X, XI, B):
 
 
 def _site_matrix(qx, qy, tails, heads, d, K, D):
-    r"""D(q) (4, 4) of the site gauge, :math:`\sum_b P_b^\dagger K_b P_b`, into D."""
+    r"""D(q) (4, 4) of the site gauge, :math:`\sum_b P_b^\dagger K_b P_b`, into D. The Bloch
+    phase e = e^{iq·d} is ``conventions.bloch_phase`` (BLOCH_SIGN = +1) written inline for numba
+    (pinned to it by tests/test_realkernel.py)."""
     for a in range(4):
         for r in range(4):
             D[a, r] = 0.0

@@ -14,7 +14,7 @@ from .accuracy import (FOLD_C, KERNEL_RTOL, SLOW_RTOL, _EPS, _cap, _general_boun
                        condition_2x2)
 from .bz import fold
 from .lattice import Lattice
-from ._cache import cached
+from ._cache import cached, cached_by_identity
 
 __all__ = ["refine_slow", "slow_matrix"]
 
@@ -28,34 +28,18 @@ def _kernels(lattice, params_rows):
     return [_basis(lattice, tuple(float(x) for x in row)) for row in params_rows]
 
 
-def _by_identity(memo, key, obj, compute):
-    """``compute()`` memoised under ``key`` while ``obj`` (held by the entry, so its id cannot
-    be reused) is the very object: a hit costs a dict lookup, not a hash of a lattice's bonds
-    (several µs of a one-point call). At most 4096 entries, oldest dropped."""
-    hit = memo.get(key)
-    if hit is not None and hit[0] is obj:
-        return hit[1]
-    value = compute()
-    if len(memo) >= 4096:
-        memo.pop(next(iter(memo)), None)
-    memo[key] = (obj, value)
-    return value
-
-
-_BASES: dict = {}
-_NORMS: dict = {}
-
-
+@cached_by_identity(maxsize=4096)
 def _basis(lattice, row):
-    """:func:`_kernel` looked up by the lattice's identity first (a miss asks :func:`_kernel`,
+    """:func:`_kernel` looked up by the lattice's identity first (a hit costs a dict lookup, not
+    a hash of the lattice's bonds: several µs of a one-point call; a miss asks :func:`_kernel`,
     so equal lattices still share one basis)."""
-    return _by_identity(_BASES, (id(lattice), row), lattice, lambda: _kernel(lattice, row))
+    return _kernel(lattice, row)
 
 
+@cached_by_identity(maxsize=4096, by_value=False)  # a tuple of arrays: by identity only
 def _basis_norm(basis):
     """‖X‖₂‖X⁻¹‖₂ of a slow basis, once per basis (two SVDs a call otherwise)."""
-    return _by_identity(_NORMS, id(basis), basis,
-                        lambda: np.linalg.norm(basis[2], 2) * np.linalg.norm(basis[3], 2))
+    return np.linalg.norm(basis[2], 2) * np.linalg.norm(basis[3], 2)
 
 
 @cached(maxsize=4096)

@@ -329,3 +329,39 @@ def test_identity_cache_eviction_is_thread_safe():
     finally:
         sys.setswitchinterval(old)
     assert not errors and not wrong
+
+
+def test_identity_cache_with_a_row_and_by_identity_only():
+    """cached_by_identity with further hashable arguments (a parameter row: the near-Γ
+    constants, _flagged._row_arguments, and slow bases, _slow._basis) keys them by value; with
+    by_value=False (a tuple of arrays, _slow._basis_norm) by identity only. Both bounded,
+    both hand out frozen values."""
+    from oddbands import _flagged, _slow
+    from oddbands._cache import cached_by_identity
+
+    calls = []
+
+    @cached_by_identity(maxsize=2)
+    def f(x, row):
+        calls.append((x.i, row))
+        return [x.i, np.array(row, float)]
+
+    a, b = _Key(1), _Key(1)
+    first = f(a, (0.5, 1.0))
+    assert f(a, (0.5, 1.0)) is first and f(b, (0.5, 1.0)) is first  # equal objects share the value
+    assert f(a, (0.5, 2.0))[1][1] == 2.0 and calls == [(1, (0.5, 1.0)), (1, (0.5, 2.0))]
+    assert isinstance(first, tuple) and not first[1].flags.writeable
+
+    @cached_by_identity(maxsize=2, by_value=False)
+    def g(arrays):
+        calls.append("g")
+        return float(arrays[0].sum())
+
+    t = (np.ones(3),)  # not hashable by value
+    assert g(t) == g(t) == 3.0 and calls.count("g") == 1
+    assert g((np.ones(3),)) == 3.0 and calls.count("g") == 2  # another object: computed again
+    for k in range(5):
+        g((np.ones(k),))
+    assert g.cache_info().maxsize == 2 and g.cache_info().currsize <= 2
+    for fn in (_flagged._row_arguments, _slow._basis, _slow._basis_norm):
+        assert fn.cache_info().maxsize == 4096

@@ -412,6 +412,18 @@ def test_the_kernel_bond_form_is_the_dynamical_matrix():
                                    else compiled_matrix(lat, "site")(np.zeros(2), p), rtol=0, atol=1e-14)
 
 
+def test_the_kernels_inline_bloch_phase_is_the_conventions_one():
+    # the compiled kernel writes e^{iq·d} itself (numba); one bond between two sites gives the
+    # block D[t, h] = -e K_b: it must be -conventions.bloch_phase(q, d) K_b (item 3's sign)
+    _nearkernel._compiled()
+    K = np.array([[[1.0, 0.3], [-0.3, 1.0]]])
+    d = np.array([[0.4, -1.1]])
+    for q in np.random.default_rng(62).uniform(-4, 4, (5, 2)):
+        D = np.empty((4, 4), complex)
+        _nearkernel._site_matrix(q[0], q[1], np.array([0]), np.array([1]), d, K, D)
+        np.testing.assert_allclose(D[0:2, 2:4], -conventions.bloch_phase(q, d[0]) * K[0], rtol=0, atol=4e-16)
+
+
 @pytest.mark.parametrize("a", [1, 23])
 def test_stored_bond_vectors_are_the_exact_ones_rounded(a):
     # correctly rounded (lattice.correctly_rounded, checked there against 50-digit values), not
