@@ -148,7 +148,7 @@ def _nan_on_domain_error(f):
 _sqrt = _nan_on_domain_error(math.sqrt)
 MATH = types.SimpleNamespace(**{k: getattr(math, k) for k in dir(math) if not k.startswith("_")})
 MATH.hypot = _hypot
-for _name in ("sqrt", "sin", "cos", "tan", "log", "acos", "asin"):
+for _name in ("sqrt", "sin", "cos"):  # the others are refused (MATH_NAMES)
     setattr(MATH, _name, _nan_on_domain_error(getattr(math, _name)))
 CMATH = types.SimpleNamespace(sqrt=csqrt)
 #: the ``math``/``cmath`` names a twin may use: their Python form above gives numba's values

@@ -24,7 +24,8 @@ else ``$XDG_CACHE_HOME/oddbands`` or ``~/.cache/oddbands``), keyed by the lattic
 geometry, the package version, ``conventions.CONVENTIONS_VERSION``, this module's own
 source and sympy's version, and compiled by numba with ``cache=True``: a fresh process
 loads machine code instead of recompiling (about 1.5 s). Only generated Python source is stored, never a
-pickle; an unwritable cache directory falls back to in-memory compilation. The real-form
+pickle, each file checked against its sha256 before it runs; an unwritable cache directory falls back to
+in-memory compilation. The real-form
 kernel's module also holds, as numbers written once by the generator, the inversion
 permutation and S (:func:`inversion_permutation` and :func:`similarity` read them back), so
 a warm process never imports sympy (the near-Γ redo routes' D(q): :mod:`oddbands._matrixcode`);
@@ -158,8 +159,7 @@ def _module_path(kind, lattice):
 
 
 def _load(name, path):
-    """The module of the stored file ``path``, or None when its text is not what the generator
-    wrote (digest line missing or not matching: truncated, emptied, edited) or does not run."""
+    """The module of the stored file ``path``; None if its digest fails or it does not run."""
     if name in sys.modules:  # loaded already in this process (the file is only ever written once)
         return sys.modules[name]
     text = _stamped.read(path)
@@ -178,12 +178,10 @@ def _load(name, path):
 def generated_module(kind, lattice, generate):
     """The module of generated source ``generate()`` for (kind, lattice), from the disk cache.
 
-    Returns ``(module, on_disk)``. The file is written atomically (temporary file and
-    rename), with the sha256 of its text as its first line. A stored file whose digest does not
-    match (or that fails to run) is never executed: it is regenerated, with a RuntimeWarning
-    naming it (a corrupted or edited cache directory is worth knowing about; the result is
-    the freshly generated code's either way).
-    """
+    Returns ``(module, on_disk)``. The file is written atomically, its sha256 as its first line
+    (:mod:`oddbands._stamped`). A stored file whose digest fails is never run: it is regenerated
+    with a RuntimeWarning naming it (a damaged cache directory is worth knowing about; the
+    result is the fresh code's either way)."""
     name, path = _module_path(kind, lattice)
     try:
         if not path.exists():
