@@ -166,7 +166,11 @@ def test_kernel_cache_is_written_keyed_and_reloaded(tmp_path):
     files = sorted(p.name for p in tmp_path.glob("*.py"))
     # the 2x2 kernel's source, and the stored code of D(q) that fast=False ran (oddbands._matrixcode)
     assert len(files) == 2 and files[0].startswith("oddbands_2x2_") and files[1].startswith("oddbands_matrix-cell-")
-    assert any(tmp_path.glob("__pycache__/*.nbi"))  # numba's machine code cached beside it
+    # numba's machine code cached beside it, or under $NUMBA_CACHE_DIR in a folder named after it
+    numba_dir = os.environ.get("NUMBA_CACHE_DIR")
+    cached = (pathlib.Path(numba_dir).glob(f"{tmp_path.name}_*/oddbands_2x2_*.nbi") if numba_dir
+              else tmp_path.glob("__pycache__/oddbands_2x2_*.nbi"))
+    assert any(cached)
     second = float(_run(code, **env))
     assert sorted(p.name for p in tmp_path.glob("*.py")) == files
     # general complex eig against the closed form: both within a few ulps of max|λ|
