@@ -24,13 +24,15 @@ the same IEEE operations in the same order (no fastmath, so no fused multiply-ad
 ``min``/``max`` follow Python's rule in numba too. Tests compare each twin with the compiled
 kernel bit for bit (tests/test_realkernel.py).
 
-Everything else the twin refuses when it is built (:class:`TwinError`, so the caller takes
-the compiled route), because Python and numba differ there: ``//`` and ``%`` (inf/NaN against
+These the twin refuses when it is built (:class:`TwinError`, so the caller takes the
+compiled route), because Python and numba differ there: ``//`` and ``%`` (inf/NaN against
 ZeroDivisionError), a power with a negative or an integer-variable exponent (numba's
 ``1 / x**n`` and its integer powering loop against ``pow``), ``math``/``cmath`` functions
 other than the ones above (``log(0)`` is -inf in numba, ``exp(1000)`` inf: Python raises),
 and a function whose source file no longer compiles to the code it runs (edited on disk
-after import: the twin would be of other code than numba compiles).
+after import: the twin would be of other code than numba compiles). Builtins (``int``,
+``round``, ``abs``, ``min``…) and numpy calls are not checked: a kernel that uses a new one
+needs a case in the bit-for-bit tests (tests/test_realkernel.py, tests/test_twin.py).
 """
 from __future__ import annotations
 
