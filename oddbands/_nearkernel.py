@@ -380,8 +380,8 @@ def _python_batch():
             batch = _twin.python_twins(sys.modules[__name__], [*_HELPERS, "_batch"],
                                        _smalleig=types.SimpleNamespace(_adjugate_norm=adj),
                                        _realkernel=types.SimpleNamespace(_sort_row=sort))["_batch"]
-        except _twin.TwinError:  # a construct the twin would not compute with numba's bits
-            _KERNELS["python"] = None
+        except _twin.TwinError as err:  # a construct the twin would not compute with numba's bits
+            _KERNELS["python"], _KERNELS["refused"] = None, str(err)
             return None
 
         def python(*args):

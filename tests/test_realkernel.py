@@ -472,7 +472,9 @@ def test_python_twin_of_the_near_gamma_route_gives_the_compiled_bits(refine, bou
         lam0 = spectra._finish(_smalleig.eigvals_real_batch(evaluator(HC).real_matrices(q, pf)))
         args = _flagged._row_arguments(HC, tuple(sorted((n, float(v)) for n, v in p.items())))
         res = []
-        for kern in (_nearkernel._python_batch(), _nearkernel._compiled()):
+        twin = _nearkernel._python_batch()
+        assert twin is not None, _nearkernel._KERNELS.get("refused")  # oddbands._twin refused a construct
+        for kern in (twin, _nearkernel._compiled()):
             lam, bnd, status = lam0.copy(), np.zeros((len(q), 4)), np.zeros(len(q), np.uint8)
             kern(q, lam, bnd, status, *args, refine, bound)
             res.append((lam, bnd, status))
