@@ -28,10 +28,10 @@ A point whose result is not finite gets status 1 and is left to the numpy route.
 A process's first :data:`PYTHON_BUDGET` flagged points run this source as Python instead,
 with numba's arithmetic (:mod:`oddbands._twin`; the same bits, tests/test_realkernel.py), so
 that a few points near Γ do not load numba. Compiled on first use with ``cache=True`` (as
-:mod:`oddbands._smalleig`): numba keys the
-machine code by this file, not by its compiled callees (``conventions.sort_row`` through
-``_realkernel``, ``_smalleig._adjugate_norm``); after editing those, delete
-``oddbands/__pycache__/_nearkernel*.nb[ic]``.
+:mod:`oddbands._smalleig`): numba checks only this file's stamp, so the cache files are
+named with a digest of the callees' files too (``_realkernel.source_key``: ``conventions.sort_row``
+through ``_realkernel``, ``_smalleig._adjugate_norm``; ``_smalleig.cache_tagged``), and an
+edit of a callee compiles afresh.
 """
 from __future__ import annotations
 
@@ -90,7 +90,8 @@ def _schur(B, mu, S):
 
 def _blocks(qx, qy, tails, heads, d, K, NK, X, XI, B):
     """The slow-subspace blocks [[T, C], [R, O]] into B (4, 4) at q_f = (qx, qy) (the
-    per-bond terms of ``_slow._slow_blocks``, summed in bond order); returns (mag_T, mag_s)."""
+    per-bond terms of ``_slow._slow_blocks``, summed in bond order); returns (mag_T, mag_s).
+    The phase e = e^{iq·d} (eh = e^{iq·d/2}) is ``conventions.bloch_phase`` written inline."""
     for a in range(4):
         for r in range(4):
             B[a, r] = 0.0
@@ -132,7 +133,9 @@ def _blocks(qx, qy, tails, heads, d, K, NK, X, XI, B):
 
 
 def _site_matrix(qx, qy, tails, heads, d, K, D):
-    r"""D(q) (4, 4) of the site gauge, :math:`\sum_b P_b^\dagger K_b P_b`, into D."""
+    r"""D(q) (4, 4) of the site gauge, :math:`\sum_b P_b^\dagger K_b P_b`, into D. The Bloch
+    phase e = e^{iq·d} is ``conventions.bloch_phase`` (BLOCH_SIGN = +1) written inline for numba
+    (pinned to it by tests/test_realkernel.py)."""
     for a in range(4):
         for r in range(4):
             D[a, r] = 0.0
@@ -360,10 +363,13 @@ def _compiled():
         _realkernel.compiled_point()  # its _sort_row becomes the compiled band order
         g = globals()
         opts = dict(cache=True, error_model="numpy", nogil=True)
+        # cache files named by a digest of every callee's file (_smalleig, conventions,
+        # _realkernel... : the real kernel's key), as the generated kernels are keyed
+        tag = _realkernel.source_key().removeprefix("real-")
         for name in _HELPERS:
             if not isinstance(g[name], numba.core.dispatcher.Dispatcher):
-                g[name] = numba.njit(**opts)(g[name])
-        _KERNELS["batch"] = numba.njit(**opts)(_batch)
+                g[name] = numba.njit(**opts)(_smalleig.cache_tagged(g[name], tag))
+        _KERNELS["batch"] = numba.njit(**opts)(_smalleig.cache_tagged(_batch, tag))
     return _KERNELS["batch"]
 
 
@@ -377,15 +383,19 @@ _SPENT = [0]
 def _python_batch():
     """:func:`_batch` run by Python with numba's arithmetic (:mod:`oddbands._twin`), its callees
     (``_smalleig._adjugate_norm``, ``conventions.sort_row``) likewise: the compiled bits
-    (tests/test_realkernel.py), without numba."""
+    (tests/test_realkernel.py), without numba; None if :mod:`oddbands._twin` refuses a callee."""
     if "python" not in _KERNELS:
         from . import _twin, conventions
 
-        sort = _twin.python_twins(conventions, ["band_swap", "sort_row"])["sort_row"]
-        adj = _twin.python_twins(_smalleig, ["_adjugate_norm"])["_adjugate_norm"]
-        batch = _twin.python_twins(sys.modules[__name__], [*_HELPERS, "_batch"],
-                                   _smalleig=types.SimpleNamespace(_adjugate_norm=adj),
-                                   _realkernel=types.SimpleNamespace(_sort_row=sort))["_batch"]
+        try:
+            sort = _twin.python_twins(conventions, ["band_swap", "sort_row"])["sort_row"]
+            adj = _twin.python_twins(_smalleig, ["_adjugate_norm"])["_adjugate_norm"]
+            batch = _twin.python_twins(sys.modules[__name__], [*_HELPERS, "_batch"],
+                                       _smalleig=types.SimpleNamespace(_adjugate_norm=adj),
+                                       _realkernel=types.SimpleNamespace(_sort_row=sort))["_batch"]
+        except _twin.TwinError as err:  # a construct the twin would not compute with numba's bits
+            _KERNELS["python"], _KERNELS["refused"] = None, str(err)
+            return None
 
         def python(*args):
             with np.errstate(all="ignore"):  # numpy scalars warn where numba gives inf/NaN silently
@@ -396,10 +406,13 @@ def _python_batch():
 
 
 def _kernel(n):
-    """The Python twin while the budget lasts and nothing here is compiled yet, else compiled."""
+    """The Python twin while the budget lasts and nothing here is compiled yet, else compiled
+    (also when the twin refuses the source, :class:`oddbands._twin.TwinError`)."""
     if "batch" not in _KERNELS and _SPENT[0] + n <= PYTHON_BUDGET:
-        _SPENT[0] += n
-        return _python_batch()
+        twin = _python_batch()
+        if twin is not None:
+            _SPENT[0] += n
+            return twin
     return _compiled()
 
 
