@@ -134,17 +134,19 @@ def section_speed(sizes, loop_max, threads=None, lattices=("triangular", "honeyc
                     rep = 3 if N <= 100_000 else 2
                     # the public call with its defaults (omega included); timed interleaved with
                     # the ceiling (the machine's load drifts: the ratio needs the same moments)
-                    t_odd, t_ceil = np.inf, None
+                    # and with lambdify + batched eigvals: one kernel call's time swings 2-3x from
+                    # moment to moment on this shared host (the same call measured 0.98-2.7 µs/q
+                    # at 1e6 within a minute), so each ratio takes the best of interleaved rounds
+                    t_odd, t_ceil, t_lam = np.inf, None, np.inf
                     buf = np.empty((N, 2), complex) if ceiling is not None and not vectors else None
-                    for _ in range(rep + 2 if buf is not None else 1):
-                        t_odd = min(t_odd, best_of(lambda: ob.spectrum(lat, q, vectors=vectors, **params),
-                                                   1 if buf is not None else rep)[0])
+                    for _ in range(rep + 2):
+                        t_odd = min(t_odd, best_of(lambda: ob.spectrum(lat, q, vectors=vectors, **params), 1)[0])
                         if buf is not None:
                             tc, _ = best_of(lambda: ceiling(q[:, 0], q[:, 1], buf), 1)
                             t_ceil = tc if t_ceil is None else min(t_ceil, tc)
+                        t_lam = min(t_lam, best_of(lambda: lambdify_baseline(lat, q, params, vectors), 1)[0])
                     # the share of a default call that the per-eigenvalue error_bound costs
                     t_nobound, _ = best_of(lambda: ob.spectrum(lat, q, vectors=vectors, error_bound=False, **params), rep)
-                    t_lam, _ = best_of(lambda: lambdify_baseline(lat, q, params, vectors), rep)
                     nl = min(N, loop_max)
                     # best of 4 parts of the nl points, as every other time here is a best of repeats
                     t_loop = N * loop_seconds_per_point(lat, params, q[:nl], vectors, 4)
@@ -415,7 +417,7 @@ def report(res):
          "Baselines, run in the same process, none built from the package's parts "
          "(benchmarks/frontdoor.py): (i) a per-point Python loop as a user would write it: numpy assembles D(q) "
          "from the bond list at each q and calls `np.linalg.eigvals`/`eig` (for N = 1e6 timed on a measured subset "
-         "and scaled linearly; the best of 4 equal parts of it, as the other times are bests of repeats); (ii) `sympy.lambdify` of D plus batched `np.linalg.eigvals`/`eig`; (iii) for the "
+         "and scaled linearly; the best of 4 equal parts of it, as the other times are bests of repeats); (ii) `sympy.lambdify` of D plus batched `np.linalg.eigvals`/`eig`, timed in rounds interleaved with the package call (and the ceiling), each the best of its rounds; (iii) for the "
          "2x2 closed form, a hand-written numba kernel (parallel over q), the ceiling. oddbands is the public "
          "`spectrum(...)` with its defaults (`omega` included; sorted, gauge-fixed; with vectors also the "
          "biorthonormal left vectors, which the baselines do not compute). Threads: the package's numba kernels "
