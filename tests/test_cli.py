@@ -215,3 +215,26 @@ def test_bands_honeycomb_with_a_warm_cache_needs_no_sympy_nor_numba_and_prints_t
     assert "sympy" in cold[-1].split()  # the cold process really derived them
     warm = run()
     assert warm[-1].split() == [] and warm[:-1] == cold[:-1] and len(cold) > 200
+
+
+def test_reproduce_reruns_itself_with_single_threaded_blas_only_when_it_forks_and_none_is_set(monkeypatch):
+    # forked workers with multi-threaded BLAS oversubscribe the cores; the caller's choice is kept
+    assert cli.blas_environment(1, {}) is None
+    assert cli.blas_environment(2, {"OMP_NUM_THREADS": "4"}) is None
+    env = cli.blas_environment(2, {"PATH": "/bin"})
+    assert env == {"PATH": "/bin", "OPENBLAS_NUM_THREADS": "1", "OMP_NUM_THREADS": "1", "MKL_NUM_THREADS": "1"}
+    calls = []
+    monkeypatch.setattr(cli.os, "execve", lambda exe, argv, env: calls.append((exe, argv, env)) or (_ for _ in ()).throw(SystemExit(0)))
+    for v in cli.BLAS_THREAD_VARS:
+        monkeypatch.delenv(v, raising=False)
+    monkeypatch.setattr(cli.sys, "argv", ["oddbands", "reproduce", "--jobs", "2", "--out", "x"])
+    with pytest.raises(SystemExit):
+        cli.main()
+    (exe, argv, env), = calls
+    assert exe == cli.sys.executable and argv[1] == "-c" and argv[3:] == ["reproduce", "--jobs", "2", "--out", "x"]
+    assert env["OPENBLAS_NUM_THREADS"] == "1"
+    # the re-run itself (variables now set) and in-process calls (argv given) run as they are
+    calls.clear()
+    monkeypatch.setenv("OPENBLAS_NUM_THREADS", "1")
+    monkeypatch.setattr(cli, "cmd_reproduce", lambda args: 0)
+    assert cli.main() == 0 and not calls
