@@ -111,9 +111,9 @@ def test_readme_points_to_the_notebooks_the_architecture_and_says_how_long_thing
     assert "notebooks/" in README and (ROOT / "notebooks" / "README.md").is_file()
     assert "docs/ARCHITECTURE.md" in README and (ROOT / "docs" / "ARCHITECTURE.md").is_file()
     intro = README.split("## Five lines")[0]
-    assert re.search(r"regenerates the figures into\s+`figures/` \(about \d+ minutes?: ~\d+ s", intro), \
+    assert re.search(r"regenerates the figures into\s+`figures/` \(about \d+ (?:s\b|minutes?: ~\d+ s)", intro), \
         "how long `oddbands reproduce` takes"
-    assert re.search(r"runs the test suite .*?about [\d–]+ minutes,\s+[\d–]+ s", intro, flags=re.S), \
+    assert re.search(r"runs the test suite .*?about [\d.–]+ minutes?[,:]\s+(?:pytest )?[\d–]+ s", intro, flags=re.S), \
         "how long the test suite takes"
 
 
