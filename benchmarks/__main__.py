@@ -461,8 +461,9 @@ def report(res):
           "logical CPUs share a core, so even CPU time depends on the neighbour's load); what remains in the "
           "kernel is the QR itself (≈ 2 sweeps per matrix).",
           "- `find_exceptional_points` at one q: one-site lattices evaluate D's entries in float arithmetic "
-          "and the scan's fit in place; 70–80 µs per EP in quiet moments, 100–130 µs under load. What remains "
-          "is entry validation, the scale-free wrapper and the result Dataset (xarray's constructors).",
+          "and the scan's fit in place; 111–138 µs per EP for a new q array each call (as timed here), 74–77 "
+          "µs when the same array object comes again (a per-call identity cache hit). A fresh q pays D's "
+          "entry rows (five lambdified calls), the scan, the fit and the result Dataset.",
           "- first triangular `spectrum` in a fresh process: numpy + xarray alone (the reference rows above) "
           "take more than the 0.3 s floor here; the package adds ≈ 0.05–0.1 s (no sympy, numba or dask on a "
           "warm cache: the first 256 points run the generated kernel's code in Python, bit for bit).",
