@@ -33,7 +33,7 @@ from pathlib import Path
 
 import numpy as np
 
-from . import _francis, conventions, fast
+from . import _francis, _twin, conventions, fast
 from .lattice import Lattice
 
 __all__ = ["source", "source_key", "FAILED", "NONFINITE", "HARD", "SLOW"]
@@ -156,12 +156,6 @@ PYTHON_BUDGET = 256
 _SPENT = [0]
 
 
-def _libm_hypot(a, b):
-    # numba lowers math.hypot to the C library's hypot (as numpy's does); Python's own
-    # math.hypot rounds differently in the last bit for some inputs
-    return float(np.hypot(a, b))
-
-
 def python_twin(module, n):
     """The serial kernel of a generated ``module`` run by Python with the pure-Python
     :func:`_point`, or None when the compiled kernels should run instead: ``n`` points would
@@ -185,7 +179,7 @@ def make_twin(module):
     ``prange`` and ``math.hypot`` from the C library (its callees must still be the Python
     functions: call before numba's real-form kernels load, or see tests/test_fast.py)."""
     shim = types.SimpleNamespace(**{k: getattr(math, k) for k in dir(math) if not k.startswith("_")})
-    shim.hypot = _libm_hypot
+    shim.hypot = _twin._hypot  # the C library's hypot, as numba's (Python's rounds otherwise)
     glob = {**module.__dict__, "math": shim, "point": _point, "prange": range}
     fn = module.kernel_serial
     kernel = types.FunctionType(fn.__code__, glob, fn.__name__)
