@@ -10,6 +10,7 @@ periodic nonlinear samples, when a spring's minimum image stops being the spring
 """
 from __future__ import annotations
 
+import json
 import math
 import time as _time
 from dataclasses import dataclass
@@ -41,12 +42,15 @@ class AdaptiveRun:
     rtol: float
     atol: float
     interval: float
+    #: why this route (the default's choice, e.g. why a nonlinear run is not on ETDRK4)
+    choice: str = ""
+    #: the Bloch operator of the ETDRK4 route (built while choosing it)
+    operator: object = None
 
 
 def schedule(st: Setup, y0, *, method, rtol, atol, dt, t_final, n_steps, observe, record_every) -> AdaptiveRun:
     """Validate the arguments of an adaptive run once and fix its output times."""
-    if method is None:  # the linear law is affine: its exact exponential (see run's docstring)
-        method = "krylov" if st.law == "linear" else "dop853"
+    method, choice, op = _route(st, method)
     if method not in ADAPTIVE:
         raise ValueError(f"rtol runs use an adaptive method {ADAPTIVE}; {method!r} takes a fixed dt")
     if method == "krylov" and st.law != "linear":
@@ -74,7 +78,23 @@ def schedule(st: Setup, y0, *, method, rtol, atol, dt, t_final, n_steps, observe
         amp = float(np.max(np.abs(y0)))
         rest = np.asarray(st.sample.rest)
         atol = rtol * (amp if amp > 0 else 1e-3 * float(np.mean(np.hypot(rest[:, 0], rest[:, 1]))))
-    return AdaptiveRun(method, t_out, rtol, positive(atol, "atol"), interval)
+    return AdaptiveRun(method, t_out, rtol, positive(atol, "atol"), interval, choice, op)
+
+
+def _route(st: Setup, method):
+    """(method, why, Bloch operator or None): the default route of ``st``, or the one asked for, checked."""
+    if method is None and st.law == "linear":  # affine: its exact exponential (see run's docstring)
+        return "krylov", "default for the linear law", None
+    if method not in (None, "etdrk4"):
+        return method, "requested", None
+    from .exponential import bloch_operator
+
+    op, why = bloch_operator(st)
+    if op is not None:
+        return "etdrk4", "requested" if method else "default for periodic overdamped samples", op
+    if method == "etdrk4":
+        raise ValueError(f"method 'etdrk4' needs a fully periodic, overdamped, unclamped sample: {why}")
+    return "dop853", f"dop853, not etdrk4: {why}", None
 
 
 def _first_step(args, y0, rtol, atol, t_final):
@@ -115,6 +135,16 @@ def run_adaptive(st: Setup, y0, plan: AdaptiveRun, threshold, diagnose):
                                                                        threshold, records)
         extra = dict(error_estimate=float(err), krylov_dim_max=int(dim), krylov_dim_limit=MAX_DIM,
                      route="Krylov exponential of the affine linear system (exact up to the estimate)")
+    elif plan.method == "etdrk4":
+        from .exponential import etdrk4_integrate
+
+        check_images, img = _image_args(st, F)
+        status, nrec, acc, nfev, t_end, err, phis, pilots = etdrk4_integrate(
+            st, plan.operator, args, y0, t_out, plan.rtol, plan.atol, threshold, check_images, img, records)
+        rej = 0
+        extra = dict(error_estimate=float(err), step_sizes=json.dumps(sorted(float(h) for h in phis)), pilots=int(pilots),
+                     route="ETDRK4 over Bloch blocks, linear part exact; fixed step from a Richardson pilot, "
+                           "error_estimate = t_final C h^4 (RMS)")
     else:
         check_images, img = _image_args(st, F)
         h0 = _first_step(args, y0, plan.rtol, plan.atol, float(t_out[-1]))
@@ -123,7 +153,8 @@ def run_adaptive(st: Setup, y0, plan: AdaptiveRun, threshold, diagnose):
         extra = dict(route="compiled embedded Runge-Kutta pair, local error per step <= atol + rtol |y|")
     labels = run_attrs(st, method=plan.method, rtol=plan.rtol, atol=plan.atol, t_final=float(t_out[-1]),
                        snapshot_interval=plan.interval, steps_accepted=int(acc), steps_rejected=int(rej),
-                       rhs_evaluations=int(nfev), seconds=_time.perf_counter() - started, **extra)
+                       rhs_evaluations=int(nfev), seconds=_time.perf_counter() - started,
+                       route_choice=plan.choice, **extra)
     times = t_out[:nrec].copy()
     if nrec < len(t_out):
         times[-1] = t_end

@@ -30,8 +30,9 @@ METHODS = ("rk2", "rk4")
 ORDER = {"rk2": 2, "rk4": 4}
 
 #: Tolerance-driven integrators of :func:`run` (with ``rtol``): the embedded pairs (any law)
-#: and the Krylov exponential (the linear law only, :mod:`oddbands.dynamics.krylov`).
-ADAPTIVE = ("dop853", "dopri5", "krylov")
+#: the Krylov exponential (the linear law only, :mod:`oddbands.dynamics.krylov`) and ETDRK4 over
+#: Bloch blocks (periodic overdamped samples, :mod:`oddbands.dynamics.exponential`).
+ADAPTIVE = ("dop853", "dopri5", "krylov", "etdrk4")
 #: the embedded Runge–Kutta pairs among them
 PAIRS = ("dop853", "dopri5")
 

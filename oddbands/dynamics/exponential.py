@@ -1,0 +1,471 @@
+r"""``run(..., rtol=...)`` on periodic samples: ETDRK4 with the linear part exact, Bloch block by Bloch block.
+
+The overdamped system :math:`\dot y = g(y)` is split as :math:`g(y) = Ly + N(y)` with
+:math:`L = -D/\gamma` the package's own linearised force matrix at the reference
+configuration (:func:`oddbands.forces.stiffness_matrix`) and :math:`N = g - L` the rest (the
+nonlinear remainder and the external force). Cox & Matthews' ETDRK4 (J. Comput. Phys. 176,
+430 (2002)) takes :math:`L` exactly and needs four evaluations of g per step:
+
+.. math::
+
+    a &= e^{hL/2}u + \tfrac h2\varphi_1(\tfrac h2L)N(u), \quad
+    b = e^{hL/2}u + \tfrac h2\varphi_1(\tfrac h2L)N(a), \\
+    c &= e^{hL/2}a + \tfrac h2\varphi_1(\tfrac h2L)(2N(b) - N(u)), \\
+    u_{n+1} &= e^{hL}u + h\big[(\varphi_1 - 3\varphi_2 + 4\varphi_3)N(u)
+      + (2\varphi_2 - 4\varphi_3)(N(a) + N(b)) + (4\varphi_3 - \varphi_2)N(c)\big],
+
+:math:`\varphi_k = \varphi_k(hL)`, :math:`\varphi_0(z) = e^z`,
+:math:`\varphi_{k+1}(z) = (\varphi_k(z) - 1/k!)/z`. With :math:`N \equiv 0` it is the exact
+propagator; it is 4th order in h (the stiff-order conditions hold only weakly; measured
+4.0 on the tests' tori).
+
+Why it is fast where an explicit pair is not: an explicit scheme needs about one evaluation
+per unit of :math:`|\lambda|_{max}t` (Movie 2: ~740 for DOP853 at any tolerance); here the
+step is limited only by how fast :math:`N(u(t))` varies (Movie 2: 50 steps, 200 evaluations
+for the Methods RK2's final error).
+
+The blocks. On a fully periodic sample with the particles cell-major on its
+:math:`N_1\times N_2` grid, :math:`L` commutes with translations, so a 2D real FFT over the
+cell grid (``scipy.fft.rfft2``, the half plane :math:`N_2\times(N_1/2 + 1)`) makes it block
+diagonal with m x m blocks, m = the degrees of freedom per cell. The blocks are the FFTs of
+L's columns at cell 0 (no Bloch convention restated), built from the springs touching
+cell 0 (the full matrix is not needed); the route takes only samples whose particles are
+cell-major on the primitive grid (checked from ``cell_index`` and ``basis``; the tests
+check :math:`\mathcal F^{-1}\hat L\mathcal F x = Lx` against the full sparse L), and
+anything else (open or clamped samples, inertia, a rectangular cell)
+takes the compiled DOP853 (``run``'s attr ``route_choice`` says why).
+
+The φ-functions of each block are exact to round-off and never divide by an eigenvalue
+(the Γ block has zero eigenvalues; exceptional points are fine): Taylor series of
+:math:`\varphi_0..\varphi_3` of :math:`B = \tfrac h2\hat L/2^s` with :math:`\|B\|_1 \le 1/2`
+(degree 16: truncation below 1e-19 relative), then the doubling relation
+:math:`\varphi_k(2z) = 2^{-k}[\varphi_0(z)\varphi_k(z) + \sum_{j=1}^k\varphi_j(z)/(k-j)!]`
+s times (this is scaling and squaring of the augmented matrix exponential, done on the
+m x m blocks), compiled over the blocks.
+
+The step, from the tolerance. A fixed h for the run, set by a Richardson pilot (step
+doubling): from :math:`y_0`, one step of :math:`h_p` and two of :math:`h_p/2`; their RMS
+difference d gives the local error constant, :math:`d \approx \tfrac{15}{16}Ch_p^5`, and the
+global error at :math:`t_f` is modelled as the local errors added up,
+:math:`E(h) = t_fCh^4`. The run takes the largest h with
+:math:`E(h) \le` ``SAFETY`` :math:`\times` (``atol`` + ``rtol`` rms(:math:`y_0`)),
+rounded down to a whole number of steps per snapshot interval, and reports :math:`E(h)` as
+the attr ``error_estimate`` (RMS over components). The pilot is trusted for
+:math:`h \le 2h_p`; a larger h re-runs it at the larger step (at most ``PILOT_MAX`` pilots).
+Cost: 12 evaluations and two φ sets per pilot (Movie 2: one pilot; ~6 % of the run). It is
+an estimate, not a bound: it assumes the local errors add without growth and that
+:math:`y_0`'s first step is typical of the run (the tests measure the ratio of the true
+error to it).
+"""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import scipy.fft as sfft
+
+from ..evaluator.realspace import _images_ok, _system, jit
+from ..forces import stiffness_matrix
+
+__all__ = ["BlochOperator", "bloch_operator", "unsuitable", "phi_blocks", "etdrk4_integrate", "TAYLOR_DEGREE",
+           "SAFETY", "PILOT_MAX"]
+
+#: Taylor degree of the φ-functions of a block scaled to 1-norm <= SCALED_NORM
+TAYLOR_DEGREE = 16
+SCALED_NORM = 0.5
+#: the step is chosen for SAFETY times the tolerance (the error model is an estimate)
+SAFETY = 0.5
+#: Richardson pilots at most (each 12 evaluations)
+PILOT_MAX = 3
+#: status codes (those of :mod:`oddbands.dynamics.adaptive`)
+OK, BLOWUP, IMAGE = 0, 1, 2
+
+
+class BlochOperator:
+    """The transform pair of a periodic sample's state and the blocks of its linear part.
+
+    Attributes
+    ----------
+    grid : tuple of int
+        ``(N2, N1, m)``: the state reshaped to the cell grid (first cell index fastest).
+    blocks : numpy.ndarray, complex, shape (K, m, m)
+        :math:`\\hat L` at the K = N2 (N1//2 + 1) wavevectors of the real FFT's half plane.
+    """
+
+    def __init__(self, grid, blocks):
+        self.grid = grid
+        self.half = (grid[0], grid[1] // 2 + 1, grid[2])
+        self.blocks = blocks
+
+    def fwd(self, x, out=None):
+        """(2N,) real -> (K, m) complex (into ``out``, (K, m), if given)."""
+        o = None if out is None else out.reshape(self.half)
+        return _r2c(x.reshape(self.grid), o).reshape(-1, self.grid[2])
+
+    def bwd(self, X, out=None):
+        """(K, m) complex -> (2N,) real (into ``out``, (2N,), if given)."""
+        o = None if out is None else out.reshape(self.grid)
+        return _c2r(X.reshape(self.half), self.grid[1], o).reshape(-1)
+
+
+try:  # scipy.fft's own pocketfft without its Python dispatch (~7 of a 14 us transform here)
+    from scipy.fft._pocketfft import pypocketfft as _pp
+
+    def _r2c(x, out):
+        return _pp.r2c(x, (0, 1), True, 0, out, 1)
+
+    def _c2r(X, n1, out):
+        return _pp.c2r(X, (0, 1), n1, False, 2, out, 1)
+except (ImportError, AttributeError):  # pragma: no cover - the public calls, same transforms
+    def _r2c(x, out):
+        return sfft.rfft2(x, axes=(0, 1))
+
+    def _c2r(X, n1, out):
+        return sfft.irfft2(X, s=(X.shape[0], n1), axes=(0, 1))
+
+
+def unsuitable(st):
+    """Why the exponential route cannot take the setup ``st`` (a short reason), or None."""
+    sample = st.sample
+    if st.mass is not None:
+        return "inertial dynamics (the route has blocks of the overdamped system only)"
+    if not sample.fully_periodic:
+        return "the sample is not fully periodic (no Bloch blocks)"
+    if len(st.clamped):
+        return "clamped particles break translation invariance"
+    return None
+
+
+def _cell_major(sample):
+    """Whether particle ``c * n_sites + s`` is site s of grid cell (c mod N1, c // N1) (modulo the box)."""
+    n1, n2 = sample.cells
+    ns = sample.lattice.n_sites
+    if sample.cell != "primitive" or sample.n_particles != n1 * n2 * ns:
+        return False
+    c = np.arange(n1 * n2)
+    idx = np.asarray(sample.cell_index)
+    return bool(np.all(np.asarray(sample.basis) == np.tile(np.arange(ns), n1 * n2))
+                and np.all(np.mod(idx[::ns, 0], n1) == c % n1) and np.all(np.mod(idx[::ns, 1], n2) == c // n1)
+                and all(np.all(np.mod(idx[s::ns] - idx[::ns], (n1, n2)) == 0) for s in range(ns)))
+
+
+class _Springs:
+    """The springs of a sample that touch a set of particles (what :func:`stiffness_matrix` reads)."""
+
+    def __init__(self, sample, keep):
+        self.rest, self.tail, self.head = (np.asarray(a)[keep] for a in (sample.rest, sample.tail, sample.head))
+        self.dim = sample.dim
+
+
+def cell_columns(st):
+    """L's columns at cell 0's m degrees of freedom, (2N, m) real: from the springs touching cell 0 only.
+
+    A column of :math:`D` at particle p holds only the springs of p, so the stiffness matrix
+    of those springs has the same columns there (and costs ~1/N of the full one).
+    """
+    sample = st.sample
+    ns = sample.lattice.n_sites
+    keep = (np.asarray(sample.tail) < ns) | (np.asarray(sample.head) < ns)
+    D0 = stiffness_matrix(_Springs(sample, keep), st.k[keep], st.ko[keep])
+    return -D0[:, :2 * ns].toarray() / st.gamma
+
+
+def bloch_operator(st):
+    """The :class:`BlochOperator` of ``st``, or (None, reason).
+
+    Returns
+    -------
+    (BlochOperator or None, str or None)
+    """
+    why = unsuitable(st)
+    if why is not None:
+        return None, why
+    sample = st.sample
+    if not _cell_major(sample):
+        return None, f"the particles are not cell-major on a {sample.cells} grid of primitive cells"
+    n1, n2 = sample.cells
+    m = sample.dim // (n1 * n2)
+    grid = (n2, n1, m)
+    cols = cell_columns(st).T.reshape((m,) + grid)
+    blocks = np.ascontiguousarray(np.moveaxis(sfft.rfft2(cols, axes=(1, 2)), 0, -1).reshape(-1, m, m))
+    return BlochOperator(grid, blocks), None
+
+
+@jit
+def _mm(A, B, C):
+    """C = A @ B for small square complex blocks (no BLAS call per 2 x 2)."""
+    m = A.shape[0]
+    for i in range(m):
+        for j in range(m):
+            s = 0j
+            for p in range(m):
+                s += A[i, p] * B[p, j]
+            C[i, j] = s
+
+
+@jit
+def _double(src, dst, W):
+    """φ_0..φ_3 of 2z into dst (4, m, m) from those of z in src (may be dst itself).
+
+    φ_k(2z) = 2^-k [φ0 φk + sum_{j=1..k} φj / (k - j)!]; highest k first, since it reads the lower ones.
+    """
+    m = src.shape[1]
+    for k in range(3, -1, -1):
+        _mm(src[0], src[k], W)
+        c = 0.5 ** k
+        for i in range(m):
+            for q in range(m):
+                acc = W[i, q]
+                for j in range(1, k + 1):
+                    acc += src[j, i, q] / _FACT[k - j]
+                dst[k, i, q] = acc * c
+
+
+@jit
+def _phi_block(A, inv_fact, scaled, phi, pw, W):
+    """φ_0..φ_3 of 2^l A into phi[l] (phi: (levels, 4, m, m)): Taylor of A/2^s, then doublings.
+
+    ``inv_fact[j] = 1/j!`` for j <= degree + 3; pw (degree + 1, m, m) and W (m, m) are work.
+    """
+    m = A.shape[0]
+    deg = pw.shape[0] - 1
+    nrm = 0.0
+    for j in range(m):
+        c = 0.0
+        for i in range(m):
+            c += abs(A[i, j])
+        nrm = max(nrm, c)
+    s = 0
+    while nrm > scaled:
+        nrm *= 0.5
+        s += 1
+    f = 0.5 ** s
+    pw[0, :, :] = 0.0
+    for i in range(m):
+        pw[0, i, i] = 1.0
+    for i in range(m):
+        for j in range(m):
+            pw[1, i, j] = A[i, j] * f
+    for j in range(2, deg + 1):
+        _mm(pw[1], pw[j - 1], pw[j])
+    P = phi[0]
+    for p in range(4):  # φ_p(B) = sum_j B^j / (j + p)!, smallest terms first
+        for i in range(m):
+            for k in range(m):
+                acc = 0j
+                for j in range(deg, -1, -1):
+                    acc += pw[j, i, k] * inv_fact[j + p]
+                P[p, i, k] = acc
+    for _ in range(s):
+        _double(P, P, W)
+    for lev in range(1, phi.shape[0]):
+        _double(phi[lev - 1], phi[lev], W)
+
+
+@jit
+def _phi_all(blocks, h, inv_fact, deg, scaled, out):
+    """The coefficient blocks of ETDRK4 steps h 2^i (i < len(out)) into out (sets, 6, K, m, m).
+
+    Set i: e^{h_i L/2}, (h_i/2) φ1(h_i L/2), e^{h_i L}, h_i(φ1 - 3φ2 + 4φ3), h_i(2φ2 - 4φ3),
+    h_i(4φ3 - φ2), the last four at h_i L; all from one chain of doublings from (h/2) L.
+    """
+    K, m = blocks.shape[0], blocks.shape[1]
+    n_sets = out.shape[0]
+    phi = np.empty((n_sets + 1, 4, m, m), np.complex128)
+    pw = np.empty((deg + 1, m, m), np.complex128)
+    W = np.empty((m, m), np.complex128)
+    A = np.empty((m, m), np.complex128)
+    for k in range(K):
+        for i in range(m):
+            for j in range(m):
+                A[i, j] = blocks[k, i, j] * (0.5 * h)
+        _phi_block(A, inv_fact, scaled, phi, pw, W)
+        for l in range(n_sets):
+            hl = h * 2.0 ** l
+            lo, hi, o = phi[l], phi[l + 1], out[l]
+            for i in range(m):
+                for j in range(m):
+                    o[0, k, i, j] = lo[0, i, j]
+                    o[1, k, i, j] = (0.5 * hl) * lo[1, i, j]
+                    o[2, k, i, j] = hi[0, i, j]
+                    o[3, k, i, j] = hl * (hi[1, i, j] - 3.0 * hi[2, i, j] + 4.0 * hi[3, i, j])
+                    o[4, k, i, j] = hl * (2.0 * hi[2, i, j] - 4.0 * hi[3, i, j])
+                    o[5, k, i, j] = hl * (4.0 * hi[3, i, j] - hi[2, i, j])
+
+
+_INV_FACT = np.array([1.0 / math.factorial(j) for j in range(TAYLOR_DEGREE + 4)])
+_FACT = np.array([float(math.factorial(j)) for j in range(4)])
+
+
+def phi_blocks(blocks, h, sets=1):
+    """The six coefficient blocks of ETDRK4 steps h, 2h, ... (``sets`` of them), shape (sets, 6, K, m, m).
+
+    With ``sets=1`` the single set, shape (6, K, m, m).
+    """
+    out = np.empty((sets, 6) + blocks.shape, np.complex128)
+    _phi_all(blocks, float(h), _INV_FACT, TAYLOR_DEGREE, SCALED_NORM, out)
+    return out[0] if sets == 1 else out
+
+
+#: rows of the stepper's work array W (K, m) each
+_NU, _NA, _NB, _EU, _A, _B, _C, _U, _G = range(9)
+
+
+@jit
+def _stage(which, W, Lh, P):
+    """One stage's Fourier-space glue, block by block: N = G - L̂X, then the next stage's state.
+
+    ``W`` holds (Nu, Na, Nb, EU, A, B, C, U, G), G the transform of g at the stage's state X;
+    ``P`` the six coefficient blocks (E2, Q, E, F1, F2, F3) of :func:`phi_blocks`.
+
+    which = 0: X = U, Nu = N, EU = E2 U, A = EU + Q Nu
+            1: X = A, Na = N, B = EU + Q Na
+            2: X = B, Nb = N, C = E2 A + Q (2 Nb - Nu)
+            3: X = C, U = E U + F1 Nu + F2 (Na + Nb) + F3 N   (the step's result, over U)
+    """
+    K, m = W.shape[1], W.shape[2]
+    n = np.empty(m, np.complex128)
+    r = np.empty(m, np.complex128)
+    X = W[_U] if which == 0 else W[_A + which - 1]
+    G = W[_G]
+    for k in range(K):
+        for a in range(m):
+            s = 0j
+            for b in range(m):
+                s += Lh[k, a, b] * X[k, b]
+            n[a] = G[k, a] - s
+        for a in range(m):
+            s = 0j
+            if which == 0:
+                e = 0j
+                for b in range(m):
+                    e += P[0, k, a, b] * W[_U, k, b]
+                    s += P[1, k, a, b] * n[b]
+                r[a] = e + s
+                W[_EU, k, a] = e
+            elif which == 1:
+                for b in range(m):
+                    s += P[1, k, a, b] * n[b]
+                r[a] = W[_EU, k, a] + s
+            elif which == 2:
+                for b in range(m):
+                    s += P[0, k, a, b] * W[_A, k, b] + P[1, k, a, b] * (2.0 * n[b] - W[_NU, k, b])
+                r[a] = s
+            else:
+                for b in range(m):
+                    s += (P[2, k, a, b] * W[_U, k, b] + P[3, k, a, b] * W[_NU, k, b]
+                          + P[4, k, a, b] * (W[_NA, k, b] + W[_NB, k, b]) + P[5, k, a, b] * n[b])
+                r[a] = s
+        for a in range(m):  # after the block's sums: stage 3 writes over the U it reads
+            if which < 3:
+                W[_NU + which, k, a] = n[a]
+                W[_A + which, k, a] = r[a]
+            else:
+                W[_U, k, a] = r[a]
+
+
+class _Stepper:
+    """ETDRK4 steps of one setup: transforms into fixed buffers, g through the compiled kernel.
+
+    The step loop is Python (pocketfft is not callable from numba): per step four right-hand
+    sides, four forward and four inverse transforms and four calls of :func:`_stage`, no
+    allocation but the new state.
+    """
+
+    def __init__(self, op, args):
+        self.op, self.args = op, args
+        K, m = op.blocks.shape[:2]
+        n = int(np.prod(op.grid))
+        self.W = np.empty((9, K, m), np.complex128)
+        self.half = [w.reshape(op.half) for w in self.W]  # views the transforms write into / read
+        self.x, self.gx = np.empty(n), np.empty(n)
+        self.x3, self.g3 = self.x.reshape(op.grid), self.gx.reshape(op.grid)
+        self.nfev = 0
+
+    def start(self, y):
+        """Load the step's start state y (its transform into W[U])."""
+        _r2c(y.reshape(self.op.grid), self.half[_U])
+
+    def step(self, y, P):
+        """One step from y (W[U] its transform): the new y (a new array; W[U] its transform)."""
+        args, Lh, W, half, n1 = self.args, self.op.blocks, self.W, self.half, self.op.grid[1]
+        _system(*args, y, self.gx)
+        _r2c(self.g3, half[_G])
+        _stage(0, W, Lh, P)
+        for which in (1, 2, 3):
+            _c2r(half[_A + which - 1], n1, self.x3)
+            _system(*args, self.x, self.gx)
+            _r2c(self.g3, half[_G])
+            _stage(which, W, Lh, P)
+        self.nfev += 4
+        return _c2r(half[_U], n1, None).reshape(-1)
+
+    def advance(self, y, h, n, P=None):
+        """n steps of h from y (for the pilot): the final y."""
+        P = phi_blocks(self.op.blocks, h) if P is None else P
+        self.start(y)
+        for _ in range(n):
+            y = self.step(y, P)
+        return y
+
+
+def _rms(x):
+    return float(np.sqrt(np.mean(x * x)))
+
+
+def choose_step(stepper, y0, tol, t_final, h_max):
+    """Richardson pilot(s): (h, C, pilots) with the global error model E(h) = t_final C h^4.
+
+    The first pilot step is 8 / max_k ||L̂_k||_1 (a few periods of the fastest mode), capped
+    at ``h_max``; h is trusted up to twice the pilot's step.
+    """
+    rho = float(np.abs(stepper.op.blocks).sum(axis=1).max())
+    h_p = min(h_max, 8.0 / rho) if rho > 0 else h_max
+    for pilot in range(1, PILOT_MAX + 1):
+        fine_set, coarse_set = phi_blocks(stepper.op.blocks, h_p / 2, sets=2)
+        coarse = stepper.advance(y0, h_p, 1, coarse_set)
+        fine = stepper.advance(y0, h_p / 2, 2, fine_set)
+        C = _rms(coarse - fine) * 16.0 / 15.0 / h_p ** 5
+        h = (SAFETY * tol / (t_final * C)) ** 0.25 if C > 0 else math.inf
+        if not math.isfinite(C):
+            return h_p / 2, C, pilot  # a blow-up inside the pilot: the run itself will report it
+        if h <= 2 * h_p or h_p >= h_max or pilot == PILOT_MAX:
+            return min(h, 2 * h_p, h_max), C, pilot
+        h_p = min(h, 4 * h_p, h_max)
+    raise AssertionError("unreachable")
+
+
+def etdrk4_integrate(st, op, args, y0, t_out, rtol, atol, threshold, check_images, img, records):
+    """Run ETDRK4 to each time of ``t_out`` (t_out[0] = 0), writing ``records[j]``.
+
+    Returns
+    -------
+    (status, records written, steps, evaluations, t reached, error estimate, dict of h values, pilots)
+    """
+    stepper = _Stepper(op, args)
+    tol = atol + rtol * _rms(y0)
+    intervals = np.diff(t_out)
+    h_want, C, pilots = choose_step(stepper, y0, tol, float(t_out[-1]), float(intervals.max()))
+    phis, n_u = {}, st.sample.dim
+    y = np.array(y0, dtype=float)
+    stepper.start(y)
+    records[0] = y
+    t, steps, err = 0.0, 0, 0.0
+    for j, span in enumerate(intervals, start=1):
+        n = max(1, math.ceil(span / h_want * (1 - 1e-12)))
+        h = span / n
+        if h not in phis:  # at most two step sizes: the snapshot interval's and the last one's
+            phis[h] = phi_blocks(op.blocks, h)
+        for _ in range(n):
+            y = stepper.step(y, phis[h])
+            steps += 1
+            t += h
+            if not np.all(np.abs(y[:n_u]) <= threshold):  # also catches NaN
+                records[j] = y
+                return BLOWUP, j + 1, steps, stepper.nfev, t, err, phis, pilots
+            if check_images and not _images_ok(img[0], img[1], img[2], img[3], img[4], img[5], y, img[6][0]):
+                return IMAGE, j, steps, stepper.nfev, t, err, phis, pilots
+        err += span * C * h ** 4  # E = sum over segments of (length) C h^4
+        t = float(t_out[j])
+        records[j] = y
+    return OK, len(t_out), steps, stepper.nfev, t, err, phis, pilots
