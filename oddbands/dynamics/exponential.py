@@ -312,6 +312,17 @@ _NU, _NA, _NB, _EU, _A, _B, _C, _U, _G = range(9)
 
 
 @jit
+def _nonlinear_part(W, Lh, X, n, k):
+    """n = G[k] - L̂[k] X[k]: the remainder N at one block (G = W[_G])."""
+    m = n.shape[0]
+    for a in range(m):
+        s = W[_G, k, a]
+        for b in range(m):
+            s -= Lh[k, a, b] * X[k, b]
+        n[a] = s
+
+
+@jit
 def _stage(which, W, Lh, P):
     """One stage's Fourier-space glue, block by block: N = G - L̂X, then the next stage's state.
 
@@ -322,45 +333,54 @@ def _stage(which, W, Lh, P):
             1: X = A, Na = N, B = EU + Q Na
             2: X = B, Nb = N, C = E2 A + Q (2 Nb - Nu)
             3: X = C, U = E U + F1 Nu + F2 (Na + Nb) + F3 N   (the step's result, over U)
+
+    One loop per stage (the branch outside the block loop), each block's sums finished
+    before it is written (stage 3 writes over the U it reads).
     """
     K, m = W.shape[1], W.shape[2]
     n = np.empty(m, np.complex128)
     r = np.empty(m, np.complex128)
     X = W[_U] if which == 0 else W[_A + which - 1]
-    G = W[_G]
-    for k in range(K):
-        for a in range(m):
-            s = 0j
-            for b in range(m):
-                s += Lh[k, a, b] * X[k, b]
-            n[a] = G[k, a] - s
-        for a in range(m):
-            s = 0j
-            if which == 0:
+    if which == 0:
+        for k in range(K):
+            _nonlinear_part(W, Lh, X, n, k)
+            for a in range(m):
                 e = 0j
+                s = 0j
                 for b in range(m):
-                    e += P[0, k, a, b] * W[_U, k, b]
+                    e += P[0, k, a, b] * X[k, b]
                     s += P[1, k, a, b] * n[b]
-                r[a] = e + s
                 W[_EU, k, a] = e
-            elif which == 1:
+                W[_A, k, a] = e + s
+                W[_NU, k, a] = n[a]
+    elif which == 1:
+        for k in range(K):
+            _nonlinear_part(W, Lh, X, n, k)
+            for a in range(m):
+                s = W[_EU, k, a]
                 for b in range(m):
                     s += P[1, k, a, b] * n[b]
-                r[a] = W[_EU, k, a] + s
-            elif which == 2:
+                W[_B, k, a] = s
+                W[_NA, k, a] = n[a]
+    elif which == 2:
+        for k in range(K):
+            _nonlinear_part(W, Lh, X, n, k)
+            for a in range(m):
+                s = 0j
                 for b in range(m):
                     s += P[0, k, a, b] * W[_A, k, b] + P[1, k, a, b] * (2.0 * n[b] - W[_NU, k, b])
-                r[a] = s
-            else:
+                W[_C, k, a] = s
+                W[_NB, k, a] = n[a]
+    else:
+        for k in range(K):
+            _nonlinear_part(W, Lh, X, n, k)
+            for a in range(m):
+                s = 0j
                 for b in range(m):
                     s += (P[2, k, a, b] * W[_U, k, b] + P[3, k, a, b] * W[_NU, k, b]
                           + P[4, k, a, b] * (W[_NA, k, b] + W[_NB, k, b]) + P[5, k, a, b] * n[b])
                 r[a] = s
-        for a in range(m):  # after the block's sums: stage 3 writes over the U it reads
-            if which < 3:
-                W[_NU + which, k, a] = n[a]
-                W[_A + which, k, a] = r[a]
-            else:
+            for a in range(m):
                 W[_U, k, a] = r[a]
 
 

@@ -1,0 +1,169 @@
+"""ETDRK4 over Bloch blocks (oddbands.dynamics.exponential): against independent references.
+
+References: scipy's solve_ivp DOP853 at rtol 1e-13 on the vectorised numpy right-hand side
+(oddbands.dynamics.system.numpy_rhs, not the compiled kernels the route calls), the exact
+Bloch propagator (propagate_exact) for the linear law, scipy.linalg.expm of the augmented
+matrix for the φ-functions, and the full sparse force matrix for the blocks.
+"""
+import math
+
+import numpy as np
+import pytest
+import scipy.linalg as sla
+from scipy.integrate import solve_ivp
+
+import oddbands as ob
+from oddbands import dynamics as dyn
+from oddbands import sample as smp
+from oddbands.dynamics import exponential as ex
+from oddbands.dynamics._common import setup
+from oddbands.dynamics.system import kernel_args, numpy_rhs
+from oddbands.forces import stiffness_matrix
+
+TRI = ob.triangular()
+HONEY = ob.honeycomb()
+TRI_P = dict(k=1.0, ko=0.7)
+# k2 (A-A and B-B) and ko2 != 0: a generic two-site case with both odd constants
+HONEY_P = dict(k1=1.0, k2=0.3, ko1=0.8, ko2=-0.2)
+CASES = [(TRI, (6, 6), TRI_P), (HONEY, (4, 4), HONEY_P), (ob.kagome(), (3, 4), dict(k=1.0, ko=0.4))]
+
+
+def _reference(s, P, u0, T, times=None, **kw):
+    g = numpy_rhs(setup(s, P, law="nonlinear", **kw))
+    sol = solve_ivp(lambda t, y: g(y), (0.0, T), u0.ravel(), method="DOP853", rtol=1e-13, atol=1e-15,
+                    t_eval=times)
+    return sol.y[:, -1] if times is None else sol.y.T
+
+
+@pytest.mark.parametrize("lat, cells, P", CASES, ids=["triangular", "honeycomb", "kagome"])
+def test_bloch_blocks_reproduce_the_full_sparse_force_matrix(lat, cells, P):
+    s = smp.finite_sample(lat, cells)
+    st = setup(s, P, law="nonlinear", gamma=1.7)
+    op, why = ex.bloch_operator(st)
+    assert why is None
+    L = -stiffness_matrix(s, st.k, st.ko) / 1.7
+    x = np.random.default_rng(1).standard_normal(s.dim)
+    got = op.bwd(np.einsum("kab,kb->ka", op.blocks, op.fwd(x)))
+    np.testing.assert_allclose(got, L @ x, rtol=0, atol=1e-13 * np.abs(L @ x).max())
+
+
+def _augmented(A):
+    m = len(A)
+    Z = np.zeros((4 * m, 4 * m), complex)
+    Z[:m, :m] = A
+    for j in range(3):
+        Z[j * m:(j + 1) * m, (j + 1) * m:(j + 2) * m] = np.eye(m)
+    X = sla.expm(Z)
+    return [X[:m, j * m:(j + 1) * m] for j in range(4)]
+
+
+def test_phi_functions_match_the_augmented_exponential_at_zero_at_eps_and_large_norm():
+    rng = np.random.default_rng(4)
+    blocks = [np.zeros((2, 2)), np.array([[0.0, 1.0], [0.0, 0.0]]),  # λ = 0 and a Jordan block (an EP)
+              np.array([[-3.0, 2.0], [0.0, -3.0]]), 6 * (rng.normal(size=(2, 2)) + 1j * rng.normal(size=(2, 2))),
+              1e-9 * rng.normal(size=(2, 2)), rng.normal(size=(4, 4)) + 1j * rng.normal(size=(4, 4))]
+    for h in (0.3, 2.0):
+        for B in blocks:
+            P = ex.phi_blocks(np.asarray(B, complex)[None], h)[:, 0]
+            e2, p12, _, _ = _augmented(h / 2 * B)
+            e, p1, p2, p3 = _augmented(h * B)
+            want = [e2, h / 2 * p12, e, h * (p1 - 3 * p2 + 4 * p3), h * (2 * p2 - 4 * p3), h * (4 * p3 - p2)]
+            for got, ref in zip(P, want):
+                # both round at ~1e-16 of the largest entries; expm's own error grows with the norm
+                scale = max(1.0, np.abs(ref).max(), np.abs(h * B).max())
+                np.testing.assert_allclose(got, ref, rtol=0, atol=2e-14 * scale)
+
+
+def test_linear_law_is_the_exact_propagator():
+    """N ≡ 0: every ETDRK4 step is e^{hL} exactly, so the run matches the Bloch-block propagator to round-off."""
+    s = smp.finite_sample(TRI, (6, 6))
+    u0 = 0.1 * np.random.default_rng(2).normal(size=(s.n_particles, 2))
+    ds = dyn.run(s, u0, t_final=5.0, dt=5.0, rtol=1e-6, law="linear", method="etdrk4", **TRI_P)
+    ref = dyn.propagate_exact(s, u0, [5.0], **TRI_P).u.values[-1]
+    assert ds.attrs["method"] == "etdrk4"
+    np.testing.assert_allclose(ds.u.values[-1], ref, rtol=0, atol=1e-13 * np.abs(u0).max())
+
+
+@pytest.mark.parametrize("lat, cells, P", CASES[:2], ids=["triangular", "honeycomb"])
+def test_nonlinear_run_matches_an_independent_reference(lat, cells, P):
+    s = smp.finite_sample(lat, cells)
+    u0 = 0.05 * np.random.default_rng(3).normal(size=(s.n_particles, 2))
+    T = 4.0
+    ref = _reference(s, P, u0, T, gamma=1.3)
+    ds = dyn.run(s, u0, t_final=T, dt=1.0, rtol=1e-8, law="nonlinear", gamma=1.3, **P)
+    assert ds.attrs["method"] == "etdrk4" and len(ds.time) == 5
+    err = np.sqrt(np.mean((ds.u.values[-1].ravel() - ref) ** 2))
+    # the estimate is conservative (the first step's transient error is assumed to persist):
+    # measured here err / estimate ~ 1e-3 .. 2e-2; it must not be exceeded
+    assert err <= ds.attrs["error_estimate"]
+    assert ds.attrs["error_estimate"] <= ds.attrs["atol"] + 1e-8 * np.sqrt(np.mean(u0 ** 2))
+    # every snapshot (the route lands on them with whole steps) within the tolerance asked (RMS):
+    # the early ones carry the decaying transient's error (measured up to ~0.3 of it at t = 1)
+    every = _reference(s, P, u0, T, times=ds.time.values, gamma=1.3)
+    rms = np.sqrt(np.mean((ds.u.values.reshape(len(every), -1) - every) ** 2, axis=1))
+    assert np.all(rms <= ds.attrs["atol"] + 1e-8 * np.sqrt(np.mean(u0 ** 2))), rms
+
+
+def test_fourth_order_convergence():
+    """Halving h divides the error by ~16 (a weakly nonlinear torus wave, fixed steps through the stepper)."""
+    s = smp.finite_sample(TRI, (6, 6))
+    P = dict(k=0.0, ko=1.0)
+    u0 = dyn.plane_wave(s, (0, -1), 1, 0.3, **P).u.values
+    u0 = u0 + 0.02 * np.random.default_rng(8).normal(size=u0.shape)
+    T = 6.0
+    ref = _reference(s, P, u0, T)
+    st = setup(s, P, law="nonlinear")
+    op, _ = ex.bloch_operator(st)
+    errs = []
+    for n in (12, 24, 48):
+        stepper = ex._Stepper(op, kernel_args(st))
+        errs.append(np.abs(stepper.advance(u0.ravel().copy(), T / n, n) - ref).max())
+    orders = [math.log2(errs[i] / errs[i + 1]) for i in range(2)]
+    assert all(3.6 < p < 4.6 for p in orders), (errs, orders)
+
+
+def test_error_estimate_bounds_the_error_on_a_torus_wave():
+    """Movie 2 in small: a plane wave (no transient). Measured true RMS / estimate ~ 0.1-0.3; ≤ 1 required."""
+    s = smp.finite_sample(TRI, (8, 8))
+    P = dict(k=0.0, ko=1.0)
+    u0 = dyn.plane_wave(s, (0, -1), 1, 0.2, **P).u.values
+    T = 20.0
+    ref = _reference(s, P, u0, T)
+    for rtol in (1e-5, 1e-7):
+        ds = dyn.run(s, u0, t_final=T, dt=T, rtol=rtol, law="nonlinear", **P)
+        err = np.sqrt(np.mean((ds.u.values[-1].ravel() - ref) ** 2))
+        assert 1e-3 * ds.attrs["error_estimate"] < err <= ds.attrs["error_estimate"], (rtol, err, ds.attrs)
+
+
+def test_routes_choice_and_refusals():
+    s = smp.finite_sample(TRI, (4, 4))
+    u0 = 0.01 * np.random.default_rng(6).normal(size=(s.n_particles, 2))
+    kw = dict(t_final=1.0, rtol=1e-6, law="nonlinear", **TRI_P)
+    assert dyn.run(s, u0, **kw).attrs["route_choice"].startswith("default")
+    assert dyn.run(s, u0, method="dop853", **kw).attrs["method"] == "dop853"
+    with pytest.raises(ValueError, match="etdrk4.*inertial"):
+        dyn.run(s, u0, mass=1.0, method="etdrk4", **kw)
+    with pytest.raises(ValueError, match="etdrk4.*clamped"):
+        dyn.run(s, u0, clamped=[0], method="etdrk4", **kw)
+    # the default falls back, and says why
+    ds = dyn.run(s, u0, mass=1.0, **kw)
+    assert ds.attrs["method"] == "dop853" and "inertial" in ds.attrs["route_choice"]
+    op = smp.finite_sample(TRI, (4, 4), periodic=False)
+    ds = dyn.run(op, u0, **kw)
+    assert ds.attrs["method"] == "dop853" and "periodic" in ds.attrs["route_choice"]
+    with pytest.raises(ValueError, match="etdrk4.*periodic"):
+        dyn.run(op, u0, method="etdrk4", **kw)
+    rect = smp.finite_sample(TRI, (3, 2), cell="rectangular")
+    ds = dyn.run(rect, 0.01 * np.ones((rect.n_particles, 2)), **kw)
+    assert ds.attrs["method"] == "dop853" and "cell-major" in ds.attrs["route_choice"]
+    with pytest.raises(ValueError, match="rtol"):
+        dyn.run(s, u0, t_final=1.0, method="etdrk4", law="nonlinear", **TRI_P)
+
+
+def test_blowup_is_reported():
+    """A linearly unstable honeycomb (as in test_stepper), linear law: e^{hL} grows and the route stops with BlowUp."""
+    s = smp.finite_sample(HONEY, (6, 6))
+    p = dict(k1=9.6, k2=0.4, ko1=6.0, ko2=-1.0)
+    u0 = 1e-6 * np.random.default_rng(5).normal(size=(s.n_particles, 2))
+    with pytest.raises(dyn.BlowUp), np.errstate(over="ignore", invalid="ignore"):
+        dyn.run(s, u0, t_final=400.0, rtol=1e-6, law="linear", method="etdrk4", diagnose=None, **p)
