@@ -11,6 +11,7 @@ Sections (``--only`` picks some):
   ``scipy.integrate.solve_ivp`` (RK23, RK45) on the same right-hand side at matched final
   error; the error of each is its largest displacement difference at t = 100 from RK4
   with dt/4. Also a stiff case (an open honeycomb under load).
+* ``stepper_nonlinear``: only the first table of ``stepper`` (Movie 2, nonlinear law).
 * ``movie2``: the full Movie 2 run (t_f = 100): measured and predicted complex frequency,
   and the amplitude² scaling of the nonlinear shift.
 * ``exponential``: ETDRK4 over the Bloch blocks of the Movie-2 torus (linear part exact):
@@ -220,11 +221,14 @@ def _versus_scipy(title, sample, u0, dt, T, params, force=None, rk4_dts=(), scal
             return ds.u.values[-1], ds.attrs["rhs_evaluations"]
         return ours
 
-    default = "krylov" if law == "linear" else "dop853"
+    periodic = sample.fully_periodic
+    default = "krylov" if law == "linear" else ("etdrk4" if periodic else "dop853")
     names = {"krylov": "Krylov exponential, the linear-law default; evaluations = matvecs",
-             "dop853": "compiled DOP853" + (", the nonlinear-law default" if law == "nonlinear" else "")}
+             "etdrk4": "ETDRK4 over Bloch blocks, the default for periodic samples, nonlinear law; evaluations "
+                       "include the pilot's 12",
+             "dop853": "compiled DOP853" + (", the nonlinear-law default on open samples" if law == "nonlinear" else "")}
     entries = []  # (row label, key, rtol or dt, evaluations, error, callable)
-    for method in ([default] + (["dop853"] if law == "linear" else [])):
+    for method in ([default] + (["dop853"] if default != "dop853" else [])):
         run = ours_with(method)
         got = _loosest(run, ref, e2)
         if got:
@@ -289,19 +293,28 @@ def _verdict(summ, dt):
             "package's RHS.", ""]
 
 
-def section_stepper(quick):
+def _movie2_nonlinear(quick):
+    """The Movie-2 nonlinear table and its verdict; returns (lines, sample, u0, params, t_f, n)."""
     n = 12 if quick else 30
     T = 10.0 if quick else 100.0
-    tri = ob.triangular()
-    s = smp.finite_sample(tri, (n, n))
+    s = smp.finite_sample(ob.triangular(), (n, n))
     P = dict(k=0.0, ko=1.0)
     u0 = dyn.plane_wave(s, (0, -1), 1, 0.2, **P).u.values
-    lines = ["## Stepper against scipy.integrate.solve_ivp", ""]
     part, summ = _versus_scipy(f"Movie 2: {n} x {n} triangular torus, nonlinear law, t_f = {T:g}",
                                s, u0, 0.005, T, P, rk4_dts=(0.5, 0.4, 0.25, 0.2, 0.1, 0.05), scale=0.2)
-    lines += part
-    lines += [""] + _verdict(summ, 0.005)
     STEPPER_SUMMARY.update({"movie2": {str(k): v for k, v in summ.items() if k != "cpu"}})
+    return part + [""] + _verdict(summ, 0.005), s, u0, P, T, n
+
+
+def section_stepper_nonlinear(quick):
+    """Only the Movie-2 nonlinear table (the floor of issue 11 item 6)."""
+    return ["## Stepper against scipy.integrate.solve_ivp (Movie 2, nonlinear law only)", ""] + _movie2_nonlinear(quick)[0]
+
+
+def section_stepper(quick):
+    lines = ["## Stepper against scipy.integrate.solve_ivp", ""]
+    part, s, u0, P, T, n = _movie2_nonlinear(quick)
+    lines += part
     part, summ_lin = _versus_scipy(f"Movie 2, linear law: {n} x {n} triangular torus, t_f = {T:g}, error against the "
                                    "exact propagator", s, u0, 0.005, T, P, rk4_dts=(0.5, 0.4, 0.25, 0.2, 0.1, 0.05),
                                    scale=0.2, law="linear")
@@ -485,7 +498,7 @@ def section_exponential(quick):
     return run(quick)
 
 
-SECTIONS = {"stepper": section_stepper, "movie2": section_movie2, "compression": section_compression,
+SECTIONS = {"stepper": section_stepper, "stepper_nonlinear": section_stepper_nonlinear, "movie2": section_movie2, "compression": section_compression,
             "exponential": section_exponential}
 
 

@@ -94,11 +94,11 @@ def test_nonlinear_run_matches_an_independent_reference(lat, cells, P):
     assert ds.attrs["method"] == "etdrk4" and len(ds.time) == 5
     err = np.sqrt(np.mean((ds.u.values[-1].ravel() - ref) ** 2))
     # the estimate is conservative (the first step's transient error is assumed to persist):
-    # measured here err / estimate ~ 1e-3 .. 2e-2; it must not be exceeded
+    # measured here err / estimate 0.04 (triangular), 0.19 (honeycomb); it must not be exceeded
     assert err <= ds.attrs["error_estimate"]
     assert ds.attrs["error_estimate"] <= ds.attrs["atol"] + 1e-8 * np.sqrt(np.mean(u0 ** 2))
     # every snapshot (the route lands on them with whole steps) within the tolerance asked (RMS):
-    # the early ones carry the decaying transient's error (measured up to ~0.3 of it at t = 1)
+    # the early ones carry the decaying transient's error (measured 0.20-0.25 of it at t = 1)
     every = _reference(s, P, u0, T, times=ds.time.values, gamma=1.3)
     rms = np.sqrt(np.mean((ds.u.values.reshape(len(every), -1) - every) ** 2, axis=1))
     assert np.all(rms <= ds.attrs["atol"] + 1e-8 * np.sqrt(np.mean(u0 ** 2))), rms
@@ -167,3 +167,17 @@ def test_blowup_is_reported():
     u0 = 1e-6 * np.random.default_rng(5).normal(size=(s.n_particles, 2))
     with pytest.raises(dyn.BlowUp), np.errstate(over="ignore", invalid="ignore"):
         dyn.run(s, u0, t_final=400.0, rtol=1e-6, law="linear", method="etdrk4", diagnose=None, **p)
+
+
+def test_unrolled_two_by_two_stage_matches_the_generic_loops():
+    """_stage2 (m = 2) is the generic _stage unrolled: equal to round-off on every stage."""
+    rng = np.random.default_rng(11)
+    K = 7
+    P = rng.normal(size=(6, K, 2, 2)) + 1j * rng.normal(size=(6, K, 2, 2))
+    Lh = rng.normal(size=(K, 2, 2)) + 1j * rng.normal(size=(K, 2, 2))
+    W0 = rng.normal(size=(9, K, 2)) + 1j * rng.normal(size=(9, K, 2))
+    for which in range(4):
+        a, b = W0.copy(), W0.copy()
+        ex._stage(which, a, Lh, P)
+        ex._stage2(which, b, Lh, P)
+        np.testing.assert_allclose(b, a, rtol=0, atol=1e-14 * np.abs(a).max())

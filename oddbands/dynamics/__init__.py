@@ -10,6 +10,8 @@ One job per module:
   :mod:`~oddbands.dynamics.adaptive`: ``run(..., rtol=...)`` (the compiled embedded pairs,
   any law); :mod:`~oddbands.dynamics.krylov`: its default route for the linear law, the
   exact exponential of the affine system in a Krylov space;
+  :mod:`~oddbands.dynamics.exponential`: its default for the nonlinear law on periodic
+  samples, ETDRK4 with the linear part exact over Bloch blocks;
 * :mod:`~oddbands.dynamics.exact`: :func:`propagate_exact`, the exact reference;
 * experiments: :mod:`~oddbands.dynamics.waves` (plane waves, Movie 2),
   :mod:`~oddbands.dynamics.stability` (:func:`linear_stability`),

@@ -384,6 +384,47 @@ def _stage(which, W, Lh, P):
                 W[_U, k, a] = r[a]
 
 
+@jit
+def _mv2(P, j, k, x0, x1):
+    """(P[j, k] @ (x0, x1)) for a 2 x 2 block: its two components."""
+    return P[j, k, 0, 0] * x0 + P[j, k, 0, 1] * x1, P[j, k, 1, 0] * x0 + P[j, k, 1, 1] * x1
+
+
+@jit
+def _stage2(which, W, Lh, P):
+    """:func:`_stage` for m = 2 (one site per cell), unrolled: the same sums in the same order.
+
+    The generic loops keep N and the sums in memory (W aliases every operand), 3x slower here.
+    """
+    K = W.shape[1]
+    X = W[_U] if which == 0 else W[_A + which - 1]
+    for k in range(K):
+        x0, x1 = X[k, 0], X[k, 1]
+        n0 = W[_G, k, 0] - Lh[k, 0, 0] * x0 - Lh[k, 0, 1] * x1
+        n1 = W[_G, k, 1] - Lh[k, 1, 0] * x0 - Lh[k, 1, 1] * x1
+        if which == 0:
+            e0, e1 = _mv2(P, 0, k, x0, x1)
+            q0, q1 = _mv2(P, 1, k, n0, n1)
+            W[_EU, k, 0], W[_EU, k, 1] = e0, e1
+            W[_A, k, 0], W[_A, k, 1] = e0 + q0, e1 + q1
+            W[_NU, k, 0], W[_NU, k, 1] = n0, n1
+        elif which == 1:
+            q0, q1 = _mv2(P, 1, k, n0, n1)
+            W[_B, k, 0], W[_B, k, 1] = W[_EU, k, 0] + q0, W[_EU, k, 1] + q1
+            W[_NA, k, 0], W[_NA, k, 1] = n0, n1
+        elif which == 2:
+            e0, e1 = _mv2(P, 0, k, W[_A, k, 0], W[_A, k, 1])
+            q0, q1 = _mv2(P, 1, k, 2.0 * n0 - W[_NU, k, 0], 2.0 * n1 - W[_NU, k, 1])
+            W[_C, k, 0], W[_C, k, 1] = e0 + q0, e1 + q1
+            W[_NB, k, 0], W[_NB, k, 1] = n0, n1
+        else:
+            e0, e1 = _mv2(P, 2, k, W[_U, k, 0], W[_U, k, 1])
+            f0, f1 = _mv2(P, 3, k, W[_NU, k, 0], W[_NU, k, 1])
+            g0, g1 = _mv2(P, 4, k, W[_NA, k, 0] + W[_NB, k, 0], W[_NA, k, 1] + W[_NB, k, 1])
+            h0, h1 = _mv2(P, 5, k, n0, n1)
+            W[_U, k, 0], W[_U, k, 1] = e0 + f0 + g0 + h0, e1 + f1 + g1 + h1
+
+
 class _Stepper:
     """ETDRK4 steps of one setup: transforms into fixed buffers, g through the compiled kernel.
 
@@ -401,6 +442,7 @@ class _Stepper:
         self.x, self.gx = np.empty(n), np.empty(n)
         self.x3, self.g3 = self.x.reshape(op.grid), self.gx.reshape(op.grid)
         self.nfev = 0
+        self.stage = _stage2 if m == 2 else _stage
 
     def start(self, y):
         """Load the step's start state y (its transform into W[U])."""
@@ -408,15 +450,15 @@ class _Stepper:
 
     def step(self, y, P):
         """One step from y (W[U] its transform): the new y (a new array; W[U] its transform)."""
-        args, Lh, W, half, n1 = self.args, self.op.blocks, self.W, self.half, self.op.grid[1]
+        args, Lh, W, half, n1, stage = self.args, self.op.blocks, self.W, self.half, self.op.grid[1], self.stage
         _system(*args, y, self.gx)
         _r2c(self.g3, half[_G])
-        _stage(0, W, Lh, P)
+        stage(0, W, Lh, P)
         for which in (1, 2, 3):
             _c2r(half[_A + which - 1], n1, self.x3)
             _system(*args, self.x, self.gx)
             _r2c(self.g3, half[_G])
-            _stage(which, W, Lh, P)
+            stage(which, W, Lh, P)
         self.nfev += 4
         return _c2r(half[_U], n1, None).reshape(-1)
 

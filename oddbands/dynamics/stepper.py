@@ -72,7 +72,7 @@ def run(sample, u0, *, dt=None, t_final=None, n_steps=None, law="linear", method
         With ``rtol`` only ``t_final``.
     law : {"linear", "nonlinear"}
         Linearised force :math:`-D\mathbf u` or the full pair law with minimum images.
-    method : {"rk2", "rk4", "dop853", "dopri5", "krylov"}
+    method : {"rk2", "rk4", "dop853", "dopri5", "krylov", "etdrk4"}
         Fixed step (with ``dt``): ``"rk2"`` (the default) is the Methods midpoint scheme,
         kept to reproduce the paper; ``"rk4"`` the classical scheme.
         To a tolerance (with ``rtol``), the route depends on the law:
@@ -92,18 +92,30 @@ def run(sample, u0, *, dt=None, t_final=None, n_steps=None, law="linear", method
           narrow band of the spectrum (eigenmodes, plane waves, long-wave fields: Movie 2
           takes 3 products); a broad-band state (a sharp pulse) takes about half the
           products of DOP853, each dearer (measured 1.6x faster in wall time).
-        * ``law="nonlinear"``: ``"dop853"`` (the default) or ``"dopri5"``, Hairer's 8(5,3)
-          and the Dormand–Prince 5(4) embedded pairs, compiled
+        * ``law="nonlinear"`` on a fully periodic, overdamped, unclamped sample with
+          primitive cells: ``"etdrk4"`` (the default), Cox & Matthews' exponential RK4
+          with the linear part :math:`-D/\gamma` exact, Bloch block by Bloch block
+          (:mod:`oddbands.dynamics.exponential`). Its step is fixed for the run and set
+          from ``rtol`` by a Richardson pilot (12 evaluations): the modelled *global*
+          error at ``t_final``, reported as the attr ``error_estimate`` (RMS), is held
+          below half of ``atol + rtol rms(u0)``. It is not held to the stability limit of
+          an explicit scheme (Movie 2: 188 evaluations at the Methods RK2's final error,
+          against ~740 for DOP853), but each evaluation also pays two FFTs of the field
+          and the block products, so in time it gains less (see
+          ``benchmarks/stepper_report.md``). The estimate is conservative where the
+          start carries a decaying transient (it assumes the first step's error persists).
+        * ``law="nonlinear"`` otherwise (open, clamped or inertial samples; attr
+          ``route_choice`` says why), or when asked for: ``"dop853"`` or ``"dopri5"``,
+          Hairer's 8(5,3) and the Dormand–Prince 5(4) embedded pairs, compiled
           (:mod:`oddbands.dynamics.adaptive`): each step is chosen so that the *local*
           error estimate stays below ``atol + rtol |y|`` (RMS over components). On
           weakly nonlinear waves these pairs sit at their stability limit (Movie 2:
-          709-757 evaluations for any rtol from 1e-3 to 1e-8); an exponential scheme
-          with the linear part exact needs ~4x fewer (ETDRK4: 200), but each evaluation
-          then pays for transforms of the linear part that cost more than the saving
-          here (see ``benchmarks/stepper_report.md``). The pairs also take the linear law.
+          709-757 evaluations for any rtol from 1e-3 to 1e-8). The pairs also take the
+          linear law.
 
         Every adaptive run lands exactly on the snapshot times; its attrs record
-        ``route``, ``rhs_evaluations`` (Krylov: matrix-vector products) and the steps.
+        ``route``, ``route_choice``, ``rhs_evaluations`` (Krylov: matrix-vector products)
+        and the steps.
     rtol, atol : float, optional
         Tolerances of the adaptive run. ``atol`` defaults to ``rtol`` times the largest
         initial displacement (or, from rest, times 1e-3 of the mean bond length).
