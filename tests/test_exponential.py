@@ -90,7 +90,7 @@ def test_nonlinear_run_matches_an_independent_reference(lat, cells, P):
     u0 = 0.05 * np.random.default_rng(3).normal(size=(s.n_particles, 2))
     T = 4.0
     ref = _reference(s, P, u0, T, gamma=1.3)
-    ds = dyn.run(s, u0, t_final=T, dt=1.0, rtol=1e-8, law="nonlinear", gamma=1.3, **P)
+    ds = dyn.run(s, u0, t_final=T, dt=1.0, rtol=1e-8, law="nonlinear", gamma=1.3, method="etdrk4", **P)
     assert ds.attrs["method"] == "etdrk4" and len(ds.time) == 5
     err = np.sqrt(np.mean((ds.u.values[-1].ravel() - ref) ** 2))
     # the estimate is conservative (the first step's transient error is assumed to persist):
@@ -130,16 +130,31 @@ def test_error_estimate_bounds_the_error_on_a_torus_wave():
     T = 20.0
     ref = _reference(s, P, u0, T)
     for rtol in (1e-5, 1e-7):
-        ds = dyn.run(s, u0, t_final=T, dt=T, rtol=rtol, law="nonlinear", **P)
+        ds = dyn.run(s, u0, t_final=T, dt=T, rtol=rtol, law="nonlinear", method="etdrk4", **P)
         err = np.sqrt(np.mean((ds.u.values[-1].ravel() - ref) ** 2))
         assert 1e-3 * ds.attrs["error_estimate"] < err <= ds.attrs["error_estimate"], (rtol, err, ds.attrs)
+
+
+def test_movie2_defaults_to_etdrk4():
+    """The Movie-2 torus at the tolerance that meets the Methods RK2's error: the pilot predicts ETDRK4 cheaper."""
+    s = smp.finite_sample(TRI, (30, 30))
+    P = dict(k=0.0, ko=1.0)
+    u0 = dyn.plane_wave(s, (0, -1), 1, 0.2, **P).u.values
+    ds = dyn.run(s, u0, t_final=100.0, dt=100.0, rtol=1.8e-7, atol=3.6e-8, law="nonlinear", **P)
+    assert ds.attrs["method"] == "etdrk4" and ds.attrs["route_choice"].startswith("default")
+    assert ds.attrs["rhs_evaluations"] < 250  # DOP853 takes ~730 here (stepper_report.md)
 
 
 def test_routes_choice_and_refusals():
     s = smp.finite_sample(TRI, (4, 4))
     u0 = 0.01 * np.random.default_rng(6).normal(size=(s.n_particles, 2))
     kw = dict(t_final=1.0, rtol=1e-6, law="nonlinear", **TRI_P)
-    assert dyn.run(s, u0, **kw).attrs["route_choice"].startswith("default")
+    assert dyn.run(s, u0, method="etdrk4", **kw).attrs["route_choice"] == "requested"
+    # a decaying random state: the pilot's step is short (the transient), DOP853 predicted cheaper;
+    # the default takes it, says why, and counts the pilot's evaluations
+    ds = dyn.run(s, u0, **kw)
+    assert ds.attrs["method"] == "dop853" and "pilot" in ds.attrs["route_choice"]
+    assert ds.attrs["rhs_evaluations"] > dyn.run(s, u0, method="dop853", **kw).attrs["rhs_evaluations"]
     assert dyn.run(s, u0, method="dop853", **kw).attrs["method"] == "dop853"
     with pytest.raises(ValueError, match="etdrk4.*inertial"):
         dyn.run(s, u0, mass=1.0, method="etdrk4", **kw)

@@ -85,10 +85,10 @@ def test_adaptive_run_refuses_what_only_fixed_steps_do():
         dyn.run(s, u0, n_steps=10, rtol=1e-6, k=1.0, ko=0.1)
     with pytest.raises(ValueError, match="needs rtol"):
         dyn.run(s, u0, t_final=1.0, method="dopri5", k=1.0, ko=0.1)
-    # the defaults: the exact exponential for the (affine) linear law; for the nonlinear one ETDRK4 on
-    # periodic overdamped samples (oddbands.dynamics.exponential), DOP853 otherwise
+    # the defaults: the exact exponential for the (affine) linear law; for the nonlinear one DOP853
+    # unless ETDRK4's pilot predicts it cheaper (not from rest: tests/test_exponential.py)
     assert dyn.run(s, u0, t_final=1.0, rtol=1e-6, k=1.0, ko=0.1).attrs["method"] == "krylov"
-    assert dyn.run(s, u0, t_final=1.0, rtol=1e-6, law="nonlinear", k=1.0, ko=0.1).attrs["method"] == "etdrk4"
+    assert dyn.run(s, u0, t_final=1.0, rtol=1e-6, law="nonlinear", k=1.0, ko=0.1).attrs["method"] == "dop853"
     with pytest.raises(ValueError, match="krylov.*linear"):
         dyn.run(s, u0, t_final=1.0, rtol=1e-6, law="nonlinear", method="krylov", k=1.0, ko=0.1)
     with pytest.raises(ValueError, match="fixed dt"):

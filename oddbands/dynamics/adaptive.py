@@ -128,33 +128,39 @@ def run_adaptive(st: Setup, y0, plan: AdaptiveRun, threshold, diagnose):
     t_out = plan.t_out
     records = np.empty((len(t_out), len(y0)))
     started = _time.perf_counter()
-    if plan.method == "krylov":
+    method, choice, pre_nfev, extra = plan.method, plan.choice, 0, {}
+    if method == "etdrk4":
+        from .exponential import etdrk4_integrate, pilot
+
+        check_images, img = _image_args(st, F)
+        pl = pilot(plan.operator, args, y0, t_out, plan.rtol, plan.atol)
+        if pl.worthwhile or choice == "requested":
+            status, nrec, acc, nfev, t_end, err, steps = etdrk4_integrate(st, pl, y0, t_out, threshold, check_images,
+                                                                          img, records)
+            rej = 0
+            extra = dict(error_estimate=float(err), step_sizes=json.dumps(steps), pilots=int(pl.pilots),
+                         route="ETDRK4 over Bloch blocks, linear part exact; fixed step from a Richardson pilot, "
+                               "error_estimate = t_final C h^4 (RMS)")
+        else:  # the pilot predicts DOP853 to be cheaper: its evaluations are counted, not hidden
+            method, choice, pre_nfev = "dop853", f"dop853, not etdrk4: {pl.why}", pl.nfev
+    if method == "krylov":
         from .krylov import MAX_DIM, krylov_integrate
 
         status, nrec, acc, rej, nfev, t_end, err, dim = krylov_integrate(args, y0, t_out, plan.rtol, plan.atol,
                                                                        threshold, records)
         extra = dict(error_estimate=float(err), krylov_dim_max=int(dim), krylov_dim_limit=MAX_DIM,
                      route="Krylov exponential of the affine linear system (exact up to the estimate)")
-    elif plan.method == "etdrk4":
-        from .exponential import etdrk4_integrate
-
-        check_images, img = _image_args(st, F)
-        status, nrec, acc, nfev, t_end, err, phis, pilots = etdrk4_integrate(
-            st, plan.operator, args, y0, t_out, plan.rtol, plan.atol, threshold, check_images, img, records)
-        rej = 0
-        extra = dict(error_estimate=float(err), step_sizes=json.dumps(sorted(float(h) for h in phis)), pilots=int(pilots),
-                     route="ETDRK4 over Bloch blocks, linear part exact; fixed step from a Richardson pilot, "
-                           "error_estimate = t_final C h^4 (RMS)")
-    else:
+    elif method != "etdrk4":
         check_images, img = _image_args(st, F)
         h0 = _first_step(args, y0, plan.rtol, plan.atol, float(t_out[-1]))
-        status, nrec, acc, rej, nfev, t_end = integrate(plan.method, args, y0, t_out, plan.rtol, plan.atol, h0,
+        status, nrec, acc, rej, nfev, t_end = integrate(method, args, y0, t_out, plan.rtol, plan.atol, h0,
                                                         threshold, check_images, img, records)
+        nfev += pre_nfev
         extra = dict(route="compiled embedded Runge-Kutta pair, local error per step <= atol + rtol |y|")
-    labels = run_attrs(st, method=plan.method, rtol=plan.rtol, atol=plan.atol, t_final=float(t_out[-1]),
+    labels = run_attrs(st, method=method, rtol=plan.rtol, atol=plan.atol, t_final=float(t_out[-1]),
                        snapshot_interval=plan.interval, steps_accepted=int(acc), steps_rejected=int(rej),
                        rhs_evaluations=int(nfev), seconds=_time.perf_counter() - started,
-                       route_choice=plan.choice, **extra)
+                       route_choice=choice, **extra)
     times = t_out[:nrec].copy()
     if nrec < len(t_out):
         times[-1] = t_end
@@ -162,7 +168,7 @@ def run_adaptive(st: Setup, y0, plan: AdaptiveRun, threshold, diagnose):
         n = st.sample.dim
         history = [(float(tt), float(np.max(np.abs(r[:n]))), float(np.linalg.norm(r[:n])))
                    for tt, r in zip(np.append(t_out[:nrec - 1], t_end), records[:nrec])]
-        blow_up(st, history, threshold, f"{plan.method}, rtol = {plan.rtol}", diagnose,
+        blow_up(st, history, threshold, f"{method}, rtol = {plan.rtol}", diagnose,
                 trajectory(st, records, times, labels))
     if status == IMAGE:
         raise image_error(t_end)

@@ -67,8 +67,8 @@ import scipy.fft as sfft
 from ..evaluator.realspace import _images_ok, _system, jit
 from ..forces import stiffness_matrix
 
-__all__ = ["BlochOperator", "bloch_operator", "unsuitable", "phi_blocks", "etdrk4_integrate", "TAYLOR_DEGREE",
-           "SAFETY", "PILOT_MAX"]
+__all__ = ["BlochOperator", "bloch_operator", "unsuitable", "phi_blocks", "pilot", "Pilot", "etdrk4_integrate",
+           "TAYLOR_DEGREE", "SAFETY", "PILOT_MAX", "COST_RATIO", "DOP853_EVALS_PER_UNIT"]
 
 #: Taylor degree of the φ-functions of a block scaled to 1-norm <= SCALED_NORM
 TAYLOR_DEGREE = 16
@@ -497,17 +497,66 @@ def choose_step(stepper, y0, tol, t_final, h_max):
     raise AssertionError("unreachable")
 
 
-def etdrk4_integrate(st, op, args, y0, t_out, rtol, atol, threshold, check_images, img, records):
-    """Run ETDRK4 to each time of ``t_out`` (t_out[0] = 0), writing ``records[j]``.
+class Pilot:
+    """What the pilot found: the step wanted, the error constant, and whether the route pays.
 
-    Returns
-    -------
-    (status, records written, steps, evaluations, t reached, error estimate, dict of h values, pilots)
+    Attributes
+    ----------
+    stepper : _Stepper
+    h : float
+        The step wanted (before rounding to whole steps per snapshot interval).
+    C : float
+        Local error constant, local error ≈ C h^5.
+    pilots, nfev : int
+        Pilots run, and their right-hand-side evaluations.
+    lam_max : float
+        The largest |λ| over the blocks (eigenvalues of L̂).
+    worthwhile : bool
+        Whether the run is predicted cheaper than DOP853 (see :func:`pilot`); ``why`` says so in words.
+    """
+
+    def __init__(self, stepper, h, C, pilots, lam_max, t_final):
+        self.stepper, self.h, self.C, self.pilots, self.lam_max = stepper, h, C, pilots, lam_max
+        self.nfev = stepper.nfev
+        ours = COST_RATIO * 4 * math.ceil(t_final / h * (1 - 1e-12)) if h > 0 else math.inf
+        theirs = DOP853_EVALS_PER_UNIT * lam_max * t_final
+        self.worthwhile = bool(ours < theirs)
+        self.why = (f"the pilot's step h = {h:.3g} needs {ours / COST_RATIO:.0f} evaluations, costing as much as "
+                    f"{ours:.0f} of DOP853's; DOP853's stability limit alone takes ~{theirs:.0f} "
+                    f"(|λ|max = {lam_max:.3g})")
+
+
+#: cost of one ETDRK4 evaluation (the RHS, two FFTs of the field, the block products) over one of
+#: the compiled DOP853 (the RHS and its stage sums): 39 µs / 16 µs on the 30 x 30 torus (measured)
+COST_RATIO = 2.4
+#: DOP853's evaluations per unit of |λ|max t at its stability limit (Movie 2: 733 for |λ|max t_f = 450)
+DOP853_EVALS_PER_UNIT = 1.6
+
+
+def pilot(op, args, y0, t_out, rtol, atol):
+    """Richardson pilot(s) for an ETDRK4 run of the kernels' tuple ``args``: a :class:`Pilot`.
+
+    The default route takes ETDRK4 only where it is predicted cheaper than DOP853: its
+    ``4 t_f / h`` evaluations, each ``COST_RATIO`` times dearer, against DOP853's lower bound
+    ``DOP853_EVALS_PER_UNIT |λ|max t_f`` (its stability limit; accuracy can only add).
     """
     stepper = _Stepper(op, args)
     tol = atol + rtol * _rms(y0)
+    t_final = float(t_out[-1])
+    h, C, pilots = choose_step(stepper, y0, tol, t_final, float(np.diff(t_out).max()))
+    lam_max = float(np.abs(np.linalg.eigvals(op.blocks)).max())
+    return Pilot(stepper, h, C, pilots, lam_max, t_final)
+
+
+def etdrk4_integrate(st, pl, y0, t_out, threshold, check_images, img, records):
+    """Run ETDRK4 at the pilot's step to each time of ``t_out`` (t_out[0] = 0), writing ``records[j]``.
+
+    Returns
+    -------
+    (status, records written, steps, evaluations (pilot included), t reached, error estimate, step sizes)
+    """
+    stepper, op, h_want, C = pl.stepper, pl.stepper.op, pl.h, pl.C
     intervals = np.diff(t_out)
-    h_want, C, pilots = choose_step(stepper, y0, tol, float(t_out[-1]), float(intervals.max()))
     phis, n_u = {}, st.sample.dim
     y = np.array(y0, dtype=float)
     stepper.start(y)
@@ -524,10 +573,10 @@ def etdrk4_integrate(st, op, args, y0, t_out, rtol, atol, threshold, check_image
             t += h
             if not np.all(np.abs(y[:n_u]) <= threshold):  # also catches NaN
                 records[j] = y
-                return BLOWUP, j + 1, steps, stepper.nfev, t, err, phis, pilots
+                return BLOWUP, j + 1, steps, stepper.nfev, t, err, sorted(phis)
             if check_images and not _images_ok(img[0], img[1], img[2], img[3], img[4], img[5], y, img[6][0]):
-                return IMAGE, j, steps, stepper.nfev, t, err, phis, pilots
+                return IMAGE, j, steps, stepper.nfev, t, err, sorted(phis)
         err += span * C * h ** 4  # E = sum over segments of (length) C h^4
         t = float(t_out[j])
         records[j] = y
-    return OK, len(t_out), steps, stepper.nfev, t, err, phis, pilots
+    return OK, len(t_out), steps, stepper.nfev, t, err, sorted(phis)
