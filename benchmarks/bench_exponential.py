@@ -1,6 +1,8 @@
 r"""``python -m benchmarks.bench_stepper --only exponential``: how far an exponential scheme gets on Movie 2.
 
-Not collected by pytest; a measurement for ``stepper_report.md``, not a package route.
+Not collected by pytest; the first prototype (numpy.fft, einsum), kept as a measurement for
+``stepper_report.md``. The package route is :mod:`oddbands.dynamics.exponential` (``run(...,
+rtol=..., method="etdrk4")``), in the ``stepper`` tables.
 The nonlinear Movie 2 (30 x 30 triangular torus, k = 0, k^o = 1, plane wave of amplitude
 0.2, t_f = 100) holds every explicit pair at its stability limit, |λ|max t_f = 450. An
 exponential integrator takes the linear part :math:`L = -D` exactly and steps only the

@@ -224,9 +224,9 @@ def _versus_scipy(title, sample, u0, dt, T, params, force=None, rk4_dts=(), scal
     periodic = sample.fully_periodic
     default = "krylov" if law == "linear" else ("etdrk4" if periodic else "dop853")
     names = {"krylov": "Krylov exponential, the linear-law default; evaluations = matvecs",
-             "etdrk4": "ETDRK4 over Bloch blocks, the default for periodic samples, nonlinear law; evaluations "
-                       "include the pilot's 12",
-             "dop853": "compiled DOP853" + (", the nonlinear-law default on open samples" if law == "nonlinear" else "")}
+             "etdrk4": "ETDRK4 over Bloch blocks, the periodic nonlinear default where its pilot predicts it cheaper "
+                       "than DOP853; evaluations include the pilot's 12",
+             "dop853": "compiled DOP853" + (", the nonlinear-law default otherwise" if law == "nonlinear" else "")}
     entries = []  # (row label, key, rtol or dt, evaluations, error, callable)
     for method in ([default] + (["dop853"] if default != "dop853" else [])):
         run = ours_with(method)
