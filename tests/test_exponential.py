@@ -196,3 +196,26 @@ def test_unrolled_two_by_two_stage_matches_the_generic_loops():
         ex._stage(which, a, Lh, P)
         ex._stage2(which, b, Lh, P)
         np.testing.assert_allclose(b, a, rtol=0, atol=1e-14 * np.abs(a).max())
+
+
+def test_image_check_skip_is_sound_and_the_route_still_stops_on_a_spanning_spring():
+    """Below the safe amplitude the per-spring minimum-image check must pass (it is skipped there)."""
+    from oddbands.dynamics.adaptive import _image_args
+    from oddbands.dynamics.system import force_function
+    from oddbands.evaluator.realspace import _images_ok
+
+    for lat, cells, P in CASES:
+        s = smp.finite_sample(lat, cells)
+        st = setup(s, P, law="nonlinear")
+        _, img = _image_args(st, force_function(st))
+        safe = ex._image_safe_amplitude(img)
+        assert safe > 0.1
+        rng = np.random.default_rng(12)
+        for _ in range(20):  # worst cases: every component at ±safe
+            u = 0.999 * safe * rng.choice([-1.0, 1.0], size=s.dim)
+            assert _images_ok(img[0], img[1], img[2], img[3], img[4], img[5], u, img[6][0])
+    s = smp.finite_sample(TRI, (3, 3))
+    u0 = np.zeros((9, 2))
+    u0[4] = [0.9, 0.1]  # as in test_dynamics: a spring stretched past half the 3-wide box
+    with pytest.raises(smp.SampleError, match="spans half the periodic box"):
+        dyn.run(s, u0, t_final=0.2, rtol=1e-6, law="nonlinear", method="etdrk4", k=1.0, ko=0.0)

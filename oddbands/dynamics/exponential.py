@@ -64,7 +64,7 @@ import math
 import numpy as np
 import scipy.fft as sfft
 
-from ..evaluator.realspace import _images_ok, _system
+from ..evaluator.realspace import _images_ok, _system, jit
 from ..forces import stiffness_matrix
 from ._etdkernels import _A, _G, _U, _stage, _stage2, phi_blocks  # noqa: F401 (tests use _stage*)
 
@@ -261,6 +261,31 @@ def choose_step(stepper, y0, tol, t_final, h_max):
     raise AssertionError("unreachable")
 
 
+@jit
+def _absmax(y, n):
+    """max |y[:n]|, or NaN if any is NaN (a plain max would drop it)."""
+    m = 0.0
+    for i in range(n):
+        a = abs(y[i])
+        if not a <= m:
+            m = a  # a NaN is kept: NaN <= m is False, and nothing replaces it afterwards
+    return m
+
+
+def _image_safe_amplitude(img):
+    """Largest max|u| below which no spring can span half the box (the minimum-image check passes).
+
+    A spring's separation d + u_h - u_t has fractional box coordinates f_j with
+    |f_j| <= max_s |d_s W_j| + 2 max|u| (|W_0j| + |W_1j|); its minimum image is itself while
+    |f_j| < 1/2. Below this amplitude the per-spring check is skipped (it costs ~12 µs per
+    step on Movie 2), at or above it runs.
+    """
+    rest, W = img[3], img[4]
+    a = np.abs(rest @ W).max(axis=0)
+    b = np.abs(W).sum(axis=0)
+    return float(max(0.0, np.min((0.5 - 1e-6 - a) / (2 * b))))
+
+
 class Pilot:
     """What the pilot found: the step wanted, the error constant, and whether the route pays.
 
@@ -320,6 +345,7 @@ def etdrk4_integrate(st, pl, y0, t_out, threshold, check_images, img, records):
     (status, records written, steps, evaluations (pilot included), t reached, error estimate, step sizes)
     """
     stepper, op, h_want, C = pl.stepper, pl.stepper.op, pl.h, pl.C
+    safe = _image_safe_amplitude(img) if check_images else 0.0
     intervals = np.diff(t_out)
     phis, n_u = {}, st.sample.dim
     y = np.array(y0, dtype=float)
@@ -335,10 +361,12 @@ def etdrk4_integrate(st, pl, y0, t_out, threshold, check_images, img, records):
             y = stepper.step(y, phis[h])
             steps += 1
             t += h
-            if not np.all(np.abs(y[:n_u]) <= threshold):  # also catches NaN
+            amax = _absmax(y, n_u)
+            if not amax <= threshold:  # also catches NaN
                 records[j] = y
                 return BLOWUP, j + 1, steps, stepper.nfev, t, err, sorted(phis)
-            if check_images and not _images_ok(img[0], img[1], img[2], img[3], img[4], img[5], y, img[6][0]):
+            if check_images and not amax < safe and not _images_ok(img[0], img[1], img[2], img[3], img[4], img[5],
+                                                                   y, img[6][0]):
                 return IMAGE, j, steps, stepper.nfev, t, err, sorted(phis)
         err += span * C * h ** 4  # E = sum over segments of (length) C h^4
         t = float(t_out[j])
