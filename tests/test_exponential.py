@@ -25,7 +25,24 @@ HONEY = ob.honeycomb()
 TRI_P = dict(k=1.0, ko=0.7)
 # k2 (A-A and B-B) and ko2 != 0: a generic two-site case with both odd constants
 HONEY_P = dict(k1=1.0, k2=0.3, ko1=0.8, ko2=-0.2)
-CASES = [(TRI, (6, 6), TRI_P), (HONEY, (4, 4), HONEY_P), (ob.kagome(), (3, 4), dict(k=1.0, ko=0.4))]
+
+def _no_inversion():
+    """A honeycomb with next-nearest springs on the A sites only: inversion (A <-> B) is broken."""
+    import sympy as sp
+    from oddbands.lattice import Bond, Lattice, Site
+
+    half = sp.Rational(1, 2)
+    return Lattice(vectors=((0, 1), (sp.sqrt(3) / 2, -half)),
+                   sites=(Site("A", (0, 0)), Site("B", (sp.sqrt(3) / 6, -half))),
+                   bonds=(Bond("A", "B", (0, 0), "k1", "ko1"), Bond("A", "B", (1, 0), "k1", "ko1"),
+                          Bond("A", "B", (0, -1), "k1", "ko1"), Bond("A", "A", (1, 0), "k2", "ko2"),
+                          Bond("A", "A", (0, 1), "k2", "ko2"), Bond("A", "A", (-1, 1), "k2", "ko2")),
+                   name="honeycomb-A-nnn")
+
+
+CASES = [(TRI, (6, 6), TRI_P), (HONEY, (4, 4), HONEY_P), (ob.kagome(), (3, 4), dict(k=1.0, ko=0.4)),
+         (_no_inversion(), (4, 3), dict(k1=1.0, k2=0.4, ko1=0.6, ko2=0.3))]
+IDS = ["triangular", "honeycomb", "kagome", "no-inversion"]
 
 
 def _reference(s, P, u0, T, times=None, **kw):
@@ -35,7 +52,7 @@ def _reference(s, P, u0, T, times=None, **kw):
     return sol.y[:, -1] if times is None else sol.y.T
 
 
-@pytest.mark.parametrize("lat, cells, P", CASES, ids=["triangular", "honeycomb", "kagome"])
+@pytest.mark.parametrize("lat, cells, P", CASES, ids=IDS)
 def test_bloch_blocks_reproduce_the_full_sparse_force_matrix(lat, cells, P):
     s = smp.finite_sample(lat, cells)
     st = setup(s, P, law="nonlinear", gamma=1.7)
@@ -84,7 +101,7 @@ def test_linear_law_is_the_exact_propagator():
     np.testing.assert_allclose(ds.u.values[-1], ref, rtol=0, atol=1e-13 * np.abs(u0).max())
 
 
-@pytest.mark.parametrize("lat, cells, P", CASES[:2], ids=["triangular", "honeycomb"])
+@pytest.mark.parametrize("lat, cells, P", [CASES[i] for i in (0, 1, 3)], ids=[IDS[i] for i in (0, 1, 3)])
 def test_nonlinear_run_matches_an_independent_reference(lat, cells, P):
     s = smp.finite_sample(lat, cells)
     u0 = 0.05 * np.random.default_rng(3).normal(size=(s.n_particles, 2))
@@ -94,7 +111,7 @@ def test_nonlinear_run_matches_an_independent_reference(lat, cells, P):
     assert ds.attrs["method"] == "etdrk4" and len(ds.time) == 5
     err = np.sqrt(np.mean((ds.u.values[-1].ravel() - ref) ** 2))
     # the estimate is conservative (the first step's transient error is assumed to persist):
-    # measured here err / estimate 0.04 (triangular), 0.19 (honeycomb); it must not be exceeded
+    # measured here err / estimate 0.04 (triangular), 0.19 (honeycomb); it must not be exceeded (any case)
     assert err <= ds.attrs["error_estimate"]
     assert ds.attrs["error_estimate"] <= ds.attrs["atol"] + 1e-8 * np.sqrt(np.mean(u0 ** 2))
     # every snapshot (the route lands on them with whole steps) within the tolerance asked (RMS):
