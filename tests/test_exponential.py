@@ -81,7 +81,7 @@ def test_phi_functions_match_the_augmented_exponential_at_zero_at_eps_and_large_
               1e-9 * rng.normal(size=(2, 2)), rng.normal(size=(4, 4)) + 1j * rng.normal(size=(4, 4))]
     for h in (0.3, 2.0):
         for B in blocks:
-            P = ex.phi_blocks(np.asarray(B, complex)[None], h)[:, 0]
+            P = ex.phi_blocks(np.asarray(B, complex)[None], h)[:, 0]  # 2 x 2: the unrolled kernel
             e2, p12, _, _ = _augmented(h / 2 * B)
             e, p1, p2, p3 = _augmented(h * B)
             want = [e2, h / 2 * p12, e, h * (p1 - 3 * p2 + 4 * p3), h * (2 * p2 - 4 * p3), h * (4 * p3 - p2)]
@@ -236,3 +236,13 @@ def test_image_check_skip_is_sound_and_the_route_still_stops_on_a_spanning_sprin
     u0[4] = [0.9, 0.1]  # as in test_dynamics: a spring stretched past half the 3-wide box
     with pytest.raises(smp.SampleError, match="spans half the periodic box"):
         dyn.run(s, u0, t_final=0.2, rtol=1e-6, law="nonlinear", method="etdrk4", k=1.0, ko=0.0)
+
+
+def test_unrolled_two_by_two_phi_kernel_matches_the_generic_one():
+    rng = np.random.default_rng(13)
+    blocks = np.concatenate([np.zeros((1, 2, 2)), [[[0.0, 1.0], [0.0, 0.0]]],
+                             5 * (rng.normal(size=(6, 2, 2)) + 1j * rng.normal(size=(6, 2, 2)))]).astype(complex)
+    for h, sets in ((0.7, 1), (2.3, 2)):
+        a = ex.phi_blocks(blocks, h, sets=sets)
+        b = ex.phi_blocks(blocks, h, sets=sets, generic=True)
+        np.testing.assert_allclose(a, b, rtol=0, atol=1e-14 * max(1.0, np.abs(b).max()))

@@ -126,13 +126,76 @@ _INV_FACT = np.array([1.0 / math.factorial(j) for j in range(TAYLOR_DEGREE + 4)]
 _FACT = np.array([float(math.factorial(j)) for j in range(4)])
 
 
-def phi_blocks(blocks, h, sets=1):
+@jit
+def _mm2(a, b):
+    """2 x 2 product of row-major 4-tuples."""
+    return (a[0] * b[0] + a[1] * b[2], a[0] * b[1] + a[1] * b[3],
+            a[2] * b[0] + a[3] * b[2], a[2] * b[1] + a[3] * b[3])
+
+
+@jit
+def _phi_all2(blocks, h, inv_fact, deg, scaled, out):
+    """:func:`_phi_all` for 2 x 2 blocks, the matrices as 4-tuples in registers (the generic
+    loops over runtime m cost ~3x here); the same series, doublings and combinations."""
+    K, n_sets = blocks.shape[0], out.shape[0]
+    phi = np.empty((n_sets + 1, 4, 4), np.complex128)  # [level, φ_p, entry]
+    pw = np.empty((deg + 1, 4), np.complex128)
+    for k in range(K):
+        c = 0.5 * h
+        a = (blocks[k, 0, 0] * c, blocks[k, 0, 1] * c, blocks[k, 1, 0] * c, blocks[k, 1, 1] * c)
+        nrm = max(abs(a[0]) + abs(a[2]), abs(a[1]) + abs(a[3]))
+        s = 0
+        while nrm > scaled:
+            nrm *= 0.5
+            s += 1
+        f = 0.5 ** s
+        b = (a[0] * f, a[1] * f, a[2] * f, a[3] * f)
+        p = (1.0 + 0j, 0j, 0j, 1.0 + 0j)
+        for j in range(deg + 1):
+            for e in range(4):
+                pw[j, e] = p[e]
+            p = _mm2(b, p)
+        for q in range(4):  # φ_q(B) = sum_j B^j / (j + q)!, smallest terms first
+            for e in range(4):
+                acc = 0j
+                for j in range(deg, -1, -1):
+                    acc += pw[j, e] * inv_fact[j + q]
+                phi[0, q, e] = acc
+        for d in range(s + n_sets):
+            src = 0 if d < s else d - s
+            dst = 0 if d < s else d - s + 1
+            t0 = (phi[src, 0, 0], phi[src, 0, 1], phi[src, 0, 2], phi[src, 0, 3])
+            for kk in range(3, -1, -1):  # highest first: it reads the lower ones (when src is dst)
+                w = _mm2(t0, (phi[src, kk, 0], phi[src, kk, 1], phi[src, kk, 2], phi[src, kk, 3]))
+                cc = 0.5 ** kk
+                for e in range(4):
+                    acc = w[e]
+                    for j in range(1, kk + 1):
+                        acc += phi[src, j, e] / _FACT[kk - j]
+                    phi[dst, kk, e] = acc * cc
+        for l in range(n_sets):
+            hl = h * 2.0 ** l
+            for e in range(4):
+                i, j = e // 2, e % 2
+                lo1, hi0 = phi[l, 1, e], phi[l + 1, 0, e]
+                hi1, hi2, hi3 = phi[l + 1, 1, e], phi[l + 1, 2, e], phi[l + 1, 3, e]
+                out[l, 0, k, i, j] = phi[l, 0, e]
+                out[l, 1, k, i, j] = (0.5 * hl) * lo1
+                out[l, 2, k, i, j] = hi0
+                out[l, 3, k, i, j] = hl * (hi1 - 3.0 * hi2 + 4.0 * hi3)
+                out[l, 4, k, i, j] = hl * (2.0 * hi2 - 4.0 * hi3)
+                out[l, 5, k, i, j] = hl * (4.0 * hi3 - hi2)
+
+
+def phi_blocks(blocks, h, sets=1, generic=False):
     """The six coefficient blocks of ETDRK4 steps h, 2h, ... (``sets`` of them), shape (sets, 6, K, m, m).
 
-    With ``sets=1`` the single set, shape (6, K, m, m).
+    With ``sets=1`` the single set, shape (6, K, m, m). 2 x 2 blocks take the unrolled kernel
+    unless ``generic`` (the tests compare the two).
     """
     out = np.empty((sets, 6) + blocks.shape, np.complex128)
-    _phi_all(blocks, float(h), _INV_FACT, TAYLOR_DEGREE, SCALED_NORM, out)
+    kernel = _phi_all2 if blocks.shape[1] == 2 and not generic else _phi_all
+    kernel(blocks, float(h), _INV_FACT, TAYLOR_DEGREE, SCALED_NORM, out)
     return out[0] if sets == 1 else out
 
 
