@@ -17,16 +17,20 @@ nonlinear remainder and the external force). Cox & Matthews' ETDRK4 (J. Comput. 
 :math:`\varphi_k = \varphi_k(hL)`, :math:`\varphi_0(z) = e^z`,
 :math:`\varphi_{k+1}(z) = (\varphi_k(z) - 1/k!)/z`. With :math:`N \equiv 0` it is the exact
 propagator; it is 4th order in h (the stiff-order conditions hold only weakly; measured
-4.0 on the tests' tori).
+4.24 and 3.99 on a 6 x 6 torus wave, h = 0.5, 0.25, 0.125).
 
 Why it is fast where an explicit pair is not: an explicit scheme needs about one evaluation
 per unit of :math:`|\lambda|_{max}t` (Movie 2: ~740 for DOP853 at any tolerance); here the
-step is limited only by how fast :math:`N(u(t))` varies (Movie 2: 50 steps, 200 evaluations
-for the Methods RK2's final error).
+step is limited only by how fast :math:`N(u(t))` varies (Movie 2: 44 steps and the pilot,
+188 evaluations, for the Methods RK2's final error). Each evaluation costs more, though: the
+right-hand side plus a forward and an inverse FFT of the field and the block products,
+~32 µs against ~16 µs per evaluation of the compiled DOP853 on the 30 x 30 torus, and the run
+pays fixed costs (φ sets, the pilot); measured, Movie 2 takes about the time of the compiled
+DOP853 (``benchmarks/stepper_report.md``).
 
 The blocks. On a fully periodic sample with the particles cell-major on its
 :math:`N_1\times N_2` grid, :math:`L` commutes with translations, so a 2D real FFT over the
-cell grid (``scipy.fft.rfft2``, the half plane :math:`N_2\times(N_1/2 + 1)`) makes it block
+cell grid (scipy's pocketfft r2c / c2r, called directly; the half plane :math:`N_2\times(N_1/2 + 1)`) makes it block
 diagonal with m x m blocks, m = the degrees of freedom per cell. The blocks are the FFTs of
 L's columns at cell 0 (no Bloch convention restated), built from the springs touching
 cell 0 (the full matrix is not needed); the route takes only samples whose particles are
@@ -52,10 +56,18 @@ global error at :math:`t_f` is modelled as the local errors added up,
 rounded down to a whole number of steps per snapshot interval, and reports :math:`E(h)` as
 the attr ``error_estimate`` (RMS over components). The pilot is trusted for
 :math:`h \le 2h_p`; a larger h re-runs it at the larger step (at most ``PILOT_MAX`` pilots).
-Cost: 12 evaluations and two φ sets per pilot (Movie 2: one pilot; ~6 % of the run). It is
-an estimate, not a bound: it assumes the local errors add without growth and that
-:math:`y_0`'s first step is typical of the run (the tests measure the ratio of the true
-error to it).
+Cost: 12 evaluations and one chain of doublings (both φ sets) per pilot (Movie 2: one
+pilot, 12 of 188 evaluations). It is an estimate, not a bound: it assumes the local errors
+add without growth and that :math:`y_0`'s first step is typical of the run. Measured true
+error / estimate: 0.21 on Movie 2 (max-norm error), 0.04-0.19 (RMS) on decaying random
+states, where the first step sees the transient and the estimate is conservative.
+
+The default. Because of that conservatism and the dearer evaluations, ``run`` takes this
+route by default only where the pilot predicts it cheaper than DOP853 (:func:`pilot`:
+``4 t_f / h`` evaluations, each ``COST_RATIO`` times dearer, against DOP853's
+stability-limited ``DOP853_EVALS_PER_UNIT`` :math:`|\lambda|_{max}t_f`); otherwise DOP853
+runs, with the pilot's evaluations counted and the reason in ``route_choice``.
+``method="etdrk4"`` always takes it.
 """
 from __future__ import annotations
 
@@ -316,7 +328,8 @@ class Pilot:
 
 
 #: cost of one ETDRK4 evaluation (the RHS, two FFTs of the field, the block products) over one of
-#: the compiled DOP853 (the RHS and its stage sums): 39 µs / 16 µs on the 30 x 30 torus (measured)
+#: the compiled DOP853 (the RHS and its stage sums): 32 µs / 16 µs on the 30 x 30 torus (measured),
+#: plus ~20 % for the route's fixed costs (φ sets, the pilot) spread over a Movie-2 run
 COST_RATIO = 2.4
 #: DOP853's evaluations per unit of |λ|max t at its stability limit (Movie 2: 733 for |λ|max t_f = 450)
 DOP853_EVALS_PER_UNIT = 1.6
