@@ -5,6 +5,7 @@ References: scipy's solve_ivp DOP853 at rtol 1e-13 on the vectorised numpy right
 Bloch propagator (propagate_exact) for the linear law, scipy.linalg.expm of the augmented
 matrix for the φ-functions, and the full sparse force matrix for the blocks.
 """
+import json
 import math
 
 import numpy as np
@@ -246,3 +247,18 @@ def test_unrolled_two_by_two_phi_kernel_matches_the_generic_one():
         a = ex.phi_blocks(blocks, h, sets=sets)
         b = ex.phi_blocks(blocks, h, sets=sets, generic=True)
         np.testing.assert_allclose(a, b, rtol=0, atol=1e-14 * max(1.0, np.abs(b).max()))
+
+
+def test_a_shorter_last_snapshot_interval_takes_a_second_step_size():
+    """t_final = 2.5 with snapshots every 1.0: the last interval has its own step (a second φ set)."""
+    s = smp.finite_sample(TRI, (6, 6))
+    u0 = dyn.plane_wave(s, (0, -1), 1, 0.2, k=0.0, ko=1.0).u.values
+    ds = dyn.run(s, u0, t_final=2.5, dt=1.0, rtol=1e-9, law="nonlinear", method="etdrk4", k=0.0, ko=1.0)
+    np.testing.assert_allclose(ds.time.values, [0.0, 1.0, 2.0, 2.5], rtol=0, atol=1e-15)
+    assert len(json.loads(ds.attrs["step_sizes"])) == 2
+    ref = _reference(s, dict(k=0.0, ko=1.0), u0, 2.5)
+    err = np.sqrt(np.mean((ds.u.values[-1].ravel() - ref) ** 2))
+    # within the tolerance (the step is chosen for SAFETY = 1/2 of it); here the estimate is not
+    # an upper bound: measured err / estimate = 1.02 (at rtol 1e-6: 0.79), hence the factor 1.5
+    assert err <= ds.attrs["atol"] + 1e-9 * np.sqrt(np.mean(u0 ** 2))
+    assert err <= 1.5 * ds.attrs["error_estimate"]
