@@ -141,7 +141,7 @@ def test_fourth_order_convergence():
 
 
 def test_error_estimate_bounds_the_error_on_a_torus_wave():
-    """Movie 2 in small: a plane wave (no transient). Measured true RMS / estimate ~ 0.1-0.3; ≤ 1 required."""
+    """Movie 2 in small: a plane wave (no transient). Measured true RMS / estimate 0.51, 0.56; ≤ 1 required."""
     s = smp.finite_sample(TRI, (8, 8))
     P = dict(k=0.0, ko=1.0)
     u0 = dyn.plane_wave(s, (0, -1), 1, 0.2, **P).u.values
