@@ -262,3 +262,18 @@ def test_a_shorter_last_snapshot_interval_takes_a_second_step_size():
     # an upper bound: measured err / estimate = 1.02 (at rtol 1e-6: 0.79), hence the factor 1.5
     assert err <= ds.attrs["atol"] + 1e-9 * np.sqrt(np.mean(u0 ** 2))
     assert err <= 1.5 * ds.attrs["error_estimate"]
+
+
+def test_a_constant_external_force_is_part_of_the_remainder():
+    """N = g - Lu carries s f: a forced torus against the reference with the same force."""
+    s = smp.finite_sample(HONEY, (4, 4))
+    rng = np.random.default_rng(14)
+    u0 = 0.03 * rng.normal(size=(s.n_particles, 2))
+    f = 0.05 * rng.normal(size=(s.n_particles, 2))
+    ds = dyn.run(s, u0, t_final=2.0, dt=2.0, rtol=1e-9, law="nonlinear", method="etdrk4", force=f, **HONEY_P)
+    ref = _reference(s, HONEY_P, u0, 2.0, force=f)
+    err = np.sqrt(np.mean((ds.u.values[-1].ravel() - ref) ** 2))
+    # measured 1.07 of the tolerance (the error model leaves out growth); the force moves the
+    # state by ~1e-1, so a dropped force would fail by nine decades
+    assert err <= 2 * (ds.attrs["atol"] + 1e-9 * np.sqrt(np.mean(u0 ** 2))), err
+    assert np.abs(ref - _reference(s, HONEY_P, u0, 2.0)).max() > 1e-2
