@@ -61,7 +61,7 @@ pilot, 12 of 188 evaluations). It is an estimate, not a bound: it assumes the lo
 add without growth and that :math:`y_0`'s first step is typical of the run. Measured true
 error / estimate: 0.21 on Movie 2 (max-norm error), 0.8-1.02 (RMS) on a 6 x 6 torus wave
 run for 2.5 (so not a bound: the step is chosen for ``SAFETY`` = 1/2 of the tolerance; on a
-forced 4 x 4 honeycomb the error reached 1.07 of the tolerance itself), and
+forced 4 x 4 honeycomb the error reached 2.15 times the estimate, 1.07 of the tolerance), and
 0.04-0.19 (RMS) on decaying random states, where the first step sees the transient and the
 estimate is conservative.
 

@@ -99,7 +99,7 @@ def run(sample, u0, *, dt=None, t_final=None, n_steps=None, law="linear", method
           from ``rtol`` by a Richardson pilot (12 evaluations): the modelled *global*
           error at ``t_final``, reported as the attr ``error_estimate`` (RMS), is held
           below half of ``atol + rtol rms(u0)`` (a model, not a bound: measured true
-          errors 0.04-2 times the estimate). It is not held to the stability limit of
+          errors 0.04-2.2 times the estimate). It is not held to the stability limit of
           an explicit scheme (Movie 2: 188 evaluations at the Methods RK2's final error,
           against ~740 for DOP853), but each evaluation also pays two FFTs of the field
           and the block products, so in time it gains less (see
