@@ -93,7 +93,7 @@ def run(sample, u0, *, dt=None, t_final=None, n_steps=None, law="linear", method
           takes 3 products); a broad-band state (a sharp pulse) takes about half the
           products of DOP853, each dearer (measured 1.6x faster in wall time).
         * ``law="nonlinear"`` on a fully periodic, overdamped, unclamped sample with
-          primitive cells: ``"etdrk4"`` (the default), Cox & Matthews' exponential RK4
+          primitive cells: ``"etdrk4"``, Cox & Matthews' exponential RK4
           with the linear part :math:`-D/\gamma` exact, Bloch block by Bloch block
           (:mod:`oddbands.dynamics.exponential`). Its step is fixed for the run and set
           from ``rtol`` by a Richardson pilot (12 evaluations): the modelled *global*
@@ -103,8 +103,12 @@ def run(sample, u0, *, dt=None, t_final=None, n_steps=None, law="linear", method
           an explicit scheme (Movie 2: 188 evaluations at the Methods RK2's final error,
           against ~740 for DOP853), but each evaluation also pays two FFTs of the field
           and the block products, so in time it gains less (see
-          ``benchmarks/stepper_report.md``). The estimate is conservative where the
-          start carries a decaying transient (it assumes the first step's error persists).
+          ``benchmarks/stepper_report.md``; Movie 2 takes about the time of DOP853).
+          The estimate is conservative where the start carries a decaying transient (it
+          assumes the first step's error persists). It is the default where its pilot
+          predicts it cheaper than DOP853 (fewer evaluations x their cost than DOP853's
+          stability-limited count); otherwise DOP853 runs, the pilot's 12 evaluations
+          counted and the reason in the attr ``route_choice``.
         * ``law="nonlinear"`` otherwise (open, clamped or inertial samples; attr
           ``route_choice`` says why), or when asked for: ``"dop853"`` or ``"dopri5"``,
           Hairer's 8(5,3) and the Dormand–Prince 5(4) embedded pairs, compiled
