@@ -43,6 +43,7 @@ class LatticeFacts(NamedTuple):
     raw: object
     dim: int
     scalar: object = None
+    coefficients: object = None
 
 
 @cached_by_identity(maxsize=128)
@@ -50,8 +51,47 @@ def lattice_facts(lattice) -> LatticeFacts:
     """:class:`LatticeFacts` of ``lattice``: one dict lookup per call instead of a value-keyed
     cache per fact, each of which hashes the lattice's sympy geometry (3-5 µs)."""
     raw = getattr(numeric_dynamical_matrix(lattice), "_func", None)
+    generic_q = generic_wavevector(lattice)
     return LatticeFacts(tuple(lattice.parameters), bool(real_characteristic_polynomial(lattice)),
-                        generic_wavevector(lattice), raw, lattice.dim, _scalar_entries(lattice))
+                        generic_q, raw, lattice.dim, _scalar_entries(lattice), point_coefficients(lattice, generic_q))
+
+
+class PointCoefficients(NamedTuple):
+    r"""D(q) of a one-site lattice as :math:`\sum_p p\,C_p(q)`, one term per constant p
+    (D is linear in every constant: ``conventions``' bond stiffness :math:`k\,1 + k^o\varepsilon`).
+
+    ``at(qx, qy)`` returns the entries of every :math:`C_p` (row-major, p in the lattice's
+    parameter order: 4P Python floats) from one call; ``generic`` holds them at the generic
+    wavevector of the reference norm (a constant of the lattice, computed once)."""
+
+    at: object
+    generic: tuple
+
+
+def point_coefficients(lattice, generic_q):
+    r""":class:`PointCoefficients` of a one-site lattice with real D, or None (more sites, a D
+    with complex entries, or one not linear in its constants).
+
+    :math:`C_p = \partial D/\partial p` of sympy's D (the stable sin² entries), printed
+    for the ``math`` module with common subexpressions shared, so that a one-point search
+    reads D at its q for every value of the scanned constant from a single call;
+    linearity, :math:`D = \sum_p p\,C_p`, is checked symbolically here, once."""
+    if lattice.dim != 2:
+        return None
+    import sympy as sp  # already loaded: _scalar_entries printed the same D
+
+    from ..symbolic import dynamical_matrix, parameter_symbol, wavevector_symbols
+
+    D = dynamical_matrix(lattice)
+    if D.has(sp.I):
+        return None
+    syms = [parameter_symbol(p) for p in lattice.parameters]
+    parts = [D.diff(s) for s in syms]
+    rest = D - sum((s * C for s, C in zip(syms, parts)), sp.zeros(2, 2))
+    if any(sp.expand(e) != 0 for e in rest) or any(C.has(*syms) for C in parts):
+        return None
+    at = sp.lambdify(wavevector_symbols(), [e for C in parts for e in C], modules="math", cse=True)
+    return PointCoefficients(at, tuple(float(v) for v in at(*(float(c) for c in generic_q))))
 
 
 def _scalar_entries(lattice):

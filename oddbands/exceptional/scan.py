@@ -15,11 +15,12 @@ coefficient of x. A third evaluation at the bracket's midpoint checks it to roun
 from __future__ import annotations
 
 import json
+import math
 from typing import NamedTuple
 
 import numpy as np
 
-from .._layout import scalar_values
+from .._layout import _EXACT_INT, _PLAIN, scalar_values
 from ..bz import bz_path
 from ..numeric import as_wavevectors, bracket_numbers, check_parameters, numeric_dynamical_matrix
 from .polynomial import _disc2, _wave_indicator_from_eigs, compiled_matrices
@@ -181,18 +182,87 @@ def _family(lattice, vary, q, bracket, fixed):
     return _constant_family(lattice, vary, q, bracket, fixed)
 
 
+def _plain_pair(v):
+    """``(a, b)``, two finite floats, if ``v`` is two real numbers as a user writes them (a
+    float64 array of shape (2,) or (1, 2), or a list or tuple of two floats or exact ints),
+    else None: anything else takes the general route, which validates it and words any error."""
+    if type(v) is np.ndarray:
+        if v.dtype != np.float64 or v.size != 2 or v.shape[-1] != 2 or v.ndim > 2:
+            return None
+        a, b = v.reshape(2).tolist()
+    elif type(v) in (list, tuple) and len(v) == 2:
+        a, b = v
+        if not (type(a) in _PLAIN or type(a) is int and abs(a) <= _EXACT_INT) or \
+                not (type(b) in _PLAIN or type(b) is int and abs(b) <= _EXACT_INT):
+            return None
+        a, b = float(a), float(b)
+    else:
+        return None
+    return (a, b) if math.isfinite(a) and math.isfinite(b) else None
+
+
+def _point_pair(lattice, vary, q, bracket, fixed):
+    r"""The hot case of a 1-D search, a constant ``vary`` of a one-site lattice at one
+    wavevector with every argument plain, as ``(AffinePair, lo, hi)``; None for anything
+    else (the general :func:`_constant_family` then validates and words any error).
+
+    D(x) = D0 + x D1 from one call of the lattice's coefficient function
+    (:func:`affine.point_coefficients`): :math:`D_1 = C_x(q)`,
+    :math:`D_0 = \sum_{p \ne x} p\,C_p(q)`, and the same at the generic wavevector (a
+    constant of the lattice). No midpoint check: linearity was checked symbolically."""
+    facts = lattice_facts(lattice)
+    pc = facts.coefficients
+    names = facts.names
+    if pc is None or vary not in names or len(fixed) != len(names) - 1:
+        return None
+    qq, lohi = _plain_pair(q), _plain_pair(bracket)
+    if qq is None or lohi is None or not lohi[1] > lohi[0]:
+        return None
+    at, gen = pc.at(*qq), pc.generic
+    e0 = g0 = (0.0, 0.0, 0.0, 0.0)
+    for i, p in enumerate(names):
+        if p == vary:
+            j = 4 * i
+            e1, g1 = tuple(at[j:j + 4]), gen[j:j + 4]
+            continue
+        v = fixed.get(p)
+        if not (type(v) in _PLAIN or type(v) is int and abs(v) <= _EXACT_INT) or not math.isfinite(v):
+            return None
+        v, j = float(v), 4 * i
+        e0 = tuple(u + v * c for u, c in zip(e0, at[j:j + 4]))
+        g0 = tuple(u + v * c for u, c in zip(g0, gen[j:j + 4]))
+    return AffinePair(e0, e1, g0, g1), lohi[0], lohi[1]
+
+
+def _fixed_json(fixed):
+    """``json.dumps({k: float(v) for k, v in fixed.items()})``, written out (the same text:
+    names through json's own string encoder, floats by ``float.__repr__``, as json does for
+    finite floats) at a tenth of the cost; non-finite values through json itself."""
+    vals = [float(v) for v in fixed.values()]
+    if not all(map(math.isfinite, vals)):
+        return json.dumps(dict(zip(fixed, vals)))
+    enc = json.encoder.encode_basestring_ascii
+    return "{" + ", ".join(f"{enc(k)}: {float.__repr__(v)}" for k, v in zip(fixed, vals)) + "}"
+
+
 def _find_1d(lattice, vary, q, bracket, n_scan, fixed, only_if_real=False):
     """The sign-change scan of :func:`find_exceptional_points` over one coordinate; with
     ``only_if_real``, None unless the characteristic polynomial is real all along the scan
     (:func:`_real_on_scan`)."""
-    fam = _family(lattice, vary, q, bracket, fixed)
-    if only_if_real and not _real_on_scan(fam.matrices, fam.lo, fam.hi):
-        return None
-    xs = scan_points(fam.lo, fam.hi, int(n_scan) + 1)
-    if fam.affine is not None and len(fam.affine[0]) == 4:
-        pair = AffinePair(*fam.affine)
+    hot = None if vary == "s" or only_if_real else _point_pair(lattice, vary, q, bracket, fixed)
+    if hot is not None:
+        pair, lo, hi = hot
+        clipped = False
+    else:
+        fam = _family(lattice, vary, q, bracket, fixed)
+        if only_if_real and not _real_on_scan(fam.matrices, fam.lo, fam.hi):
+            return None
+        lo, hi, clipped = fam.lo, fam.hi, fam.clipped
+        pair = AffinePair(*fam.affine) if fam.affine is not None and len(fam.affine[0]) == 4 else None
+    xs = scan_points(lo, hi, int(n_scan) + 1)
+    if pair is not None:
         roots = _roots_from_scan(xs, pair.discriminant(xs).real, pair.root)
-        verdicts = [pair.certify(r, max(abs(r), fam.hi - fam.lo)) for r in roots]
+        verdicts = [pair.certify(r, max(abs(r), hi - lo)) for r in roots]
     else:
         from scipy import optimize  # here, not at import (~0.4 s): the 2x2 constant scan needs none
 
@@ -201,7 +271,7 @@ def _find_1d(lattice, vary, q, bracket, n_scan, fixed, only_if_real=False):
 
         roots = np.array(_roots_from_scan(xs, _indicator_of(fam.matrices(xs)), lambda a, b, ga, gb: optimize.brentq(
             g, a, b, xtol=1e-300, rtol=4 * _EPS, maxiter=500)), float)
-        verdicts = _certify_many(fam.matrices, roots, np.maximum(np.abs(roots), fam.hi - fam.lo), fam.ref(roots))
+        verdicts = _certify_many(fam.matrices, roots, np.maximum(np.abs(roots), hi - lo), fam.ref(roots))
     records, rejected = [], []
     for r, (sig, why) in zip(roots, verdicts):
         if sig is None:
@@ -209,6 +279,6 @@ def _find_1d(lattice, vary, q, bracket, n_scan, fixed, only_if_real=False):
         else:
             records.append({"coords": (float(r),), "charge": 0, **sig})
     return _ep_dataset(lattice, (vary,), records,
-                       {"bracket": [fam.lo, fam.hi], "clipped_to_path": int(fam.clipped),
+                       {"bracket": [lo, hi], "clipped_to_path": int(clipped),
                         "rejected": json.dumps(rejected) if rejected else "[]", "real_on_scan": 1,
-                        "fixed": json.dumps({k: float(v) for k, v in fixed.items()}), "message": ""})
+                        "fixed": _fixed_json(fixed), "message": ""})
