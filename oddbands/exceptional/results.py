@@ -12,7 +12,7 @@ import numpy as np
 import xarray as xr
 
 from .. import conventions
-from .._layout import range_coordinate, variable
+from .._layout import _DIRECT_VARIABLE, range_coordinate, variable
 from .affine import lattice_facts
 
 __all__ = ["CodimensionWarning", "ConvergenceWarning"]
@@ -40,7 +40,17 @@ def _direct_dataset(dim, n, data, attrs):
     if this xarray lacks the direct path."""
     try:
         index, ivar = range_coordinate(dim, n)  # the variable is this result's own
-        variables = {k: variable((dim,), np.asarray(v)) for k, v in data.items()}
+        dims, new, var_type = (dim,), object.__new__, xr.Variable
+        variables = {}
+        for k, v in data.items():
+            if _DIRECT_VARIABLE and type(v) is np.ndarray and v.ndim == 1:
+                # _layout.variable's direct route inlined (its call and checks were ~half of
+                # each variable's cost, and a one-EP result has ten)
+                var = new(var_type)
+                var._data, var._dims, var._attrs, var._encoding = v, dims, None, None
+            else:
+                var = variable(dims, np.asarray(v))
+            variables[k] = var
         variables[dim] = ivar
         return xr.Dataset._construct_direct(variables, {dim}, dims={dim: n}, attrs=attrs, indexes={dim: index})
     except (AttributeError, TypeError):  # an xarray without the direct path
@@ -53,17 +63,23 @@ def _ep_dataset(lattice, names, rows, attrs):
     ``rows`` is a list of dicts with ``coords`` (one value per name), ``eigenvalue`` and
     the fields of ``_EP_FIELDS``."""
     n, k = len(rows), len(names)
-    # the float columns (coordinates, then the float fields) from one numpy call, each a
-    # contiguous row of one transposed copy: a numpy call per column was most of a one-EP result
-    floats = np.array([(*r["coords"], *(r[f] for f in _FLOAT_FIELDS)) for r in rows], float)
-    cols = floats.reshape(n, k + len(_FLOAT_FIELDS)).T.copy()
+    # the float columns (coordinates, ``value`` for one coordinate, then the float fields)
+    # are the rows of one fresh (columns, n) array, filled by one numpy call: a numpy call
+    # per column was most of a one-EP result. Rows of one array share no element, so each
+    # variable's data is its own.
+    lead = 1 if k == 1 else 0
+    width = k + lead + len(_FLOAT_FIELDS)
+    flat = [(*r["coords"], *r["coords"][:lead], *(r[f] for f in _FLOAT_FIELDS)) for r in rows]
+    cols = np.array(flat[0] if n == 1 else flat, float).reshape(n, width).T
+    if n > 1:
+        cols = cols.copy()  # contiguous rows
     data = {name: cols[j] for j, name in enumerate(names)}
-    if k == 1:
-        data["value"] = cols[0].copy()  # the pre-2-D name
+    if lead:
+        data["value"] = cols[1]  # the pre-2-D name
     data["eigenvalue"] = np.array([r["eigenvalue"] for r in rows], complex)
     data["kind"] = np.array(["exceptional"] * n, dtype="<U11")  # np.full: the same, 3x the cost
-    for j, name in enumerate(_FLOAT_FIELDS):
-        data[name] = cols[k + j]
+    for j, name in enumerate(_FLOAT_FIELDS, k + lead):
+        data[name] = cols[j]
     data["charge"] = np.array([r["charge"] for r in rows], int)
     attrs = {"lattice": lattice.name, "over": " ".join(names),
              "real_characteristic_polynomial": int(lattice_facts(lattice).real),
