@@ -86,7 +86,9 @@ def run():
     q0 = np.array([1.0, 0.5])
     rows = []
     rc = float(exact_rc(q0))
-    t_fep, eps = best(lambda: ob.find_exceptional_points(tri, "ko", q0, (0.3, 1.0), k=1.0))
+    # a new q array each call, as a user calls it (one array object reused would hit
+    # per-call identity caches a user's calls never hit)
+    t_fep, eps = best(lambda: ob.find_exceptional_points(tri, "ko", np.array([1.0, 0.5]), (0.3, 1.0), k=1.0))
     n_ep = eps.sizes["ep"]
     t_user, r_user = best(lambda: user_root(q0))
     t_exact, _ = best(lambda: exact_rc(q0))

@@ -12,7 +12,7 @@ import xarray as xr
 import oddbands as ob
 from oddbands import exceptional as ex
 from oddbands.exceptional import affine, judge, results, scan
-from oddbands.numeric import numeric_dynamical_matrix
+from oddbands.numeric import ParameterError, numeric_dynamical_matrix
 
 TRI = ob.triangular()
 S3 = np.sqrt(3)
@@ -230,3 +230,134 @@ def test_point_entries_are_compiled_entries_to_a_few_ulps():
             assert np.all(np.abs(got[-2] - want[-2])[small] <= 1e-14 * np.abs(want[-2])[small])
         else:
             assert affine.lattice_facts(lat).scalar is None and np.array_equal(got, want)
+
+
+# -- the one-point route (a one-site lattice, plain arguments): D0, D1 from one call of the
+# coefficient function, no general validators; each against the general route it skips ----
+SQUARE = ob.square()
+
+
+def _general_route(monkeypatch, *args, **kwargs):
+    """find_exceptional_points with the one-point route switched off (D evaluated by
+    point_entries at five points, the midpoint check, the general validators)."""
+    with monkeypatch.context() as m:
+        m.setattr(scan, "_point_pair", lambda *a: None)
+        return ob.find_exceptional_points(*args, **kwargs)
+
+
+def square_kc(q, k):
+    """Exact threshold of the square lattice: D = [[4k sx², 4ko sy²], [-4ko sx², 4k sy²]]
+    (s = sin(q/2)), so (D00 - D11)² + 4 D01 D10 = 16k²(sx² - sy²)² - 64 ko² sx² sy² vanishes at
+    |ko| = |k| |sx² - sy²| / (2 |sx sy|)."""
+    sx, sy = np.sin(q[0] / 2) ** 2, np.sin(q[1] / 2) ** 2
+    return abs(k) * abs(sx - sy) / (2 * np.sqrt(sx * sy))
+
+
+@pytest.mark.parametrize("lat", [TRI, SQUARE])
+def test_one_point_route_is_the_general_route_to_round_off(lat, monkeypatch):
+    # the coefficient function and the five point evaluations print the same sin² entries
+    # (as Σ_p p C_p instead of D at x = 0 and x = 1): roots agree to a few ulps (a simple zero
+    # of the discriminant), κ-derived fields to ε κ² relative (κ² ~ 1e10 at 1e-10 of the EP)
+    exact = (lambda q: 1.3 * tri_rc(q)) if lat is TRI else (lambda q: square_kc(q, 1.3))
+    for q in np.concatenate([random_q(6), [[1e-4, 3e-5], [40.0, -25.0]]]):
+        rc = exact(q)
+        # tri_rc cancels near Γ (A = O(q²) from 3 - 2cos - ...); square_kc is in sin² form
+        closed = lat is SQUARE or np.hypot(*q) > 1e-2
+        for bracket in ((0.5 * rc, 2 * rc), (-2 * rc, 2 * rc), (1.1 * rc, 3 * rc)):
+            assert scan._point_pair(lat, "ko", q, bracket, {"k": 1.3}) is not None  # the route tested
+            fast = ob.find_exceptional_points(lat, "ko", q, bracket, k=1.3)
+            slow = _general_route(monkeypatch, lat, "ko", q, bracket, k=1.3)
+            assert fast.sizes == slow.sizes and fast.attrs == slow.attrs
+            assert list(fast.data_vars) == list(slow.data_vars)
+            np.testing.assert_allclose(fast.ko, slow.ko, rtol=8 * np.finfo(float).eps)
+            if closed:
+                np.testing.assert_allclose(np.abs(fast.ko), rc, rtol=1e-13)  # the closed form
+            np.testing.assert_allclose(fast.eigenvalue, slow.eigenvalue, rtol=1e-14)
+            np.testing.assert_allclose(fast.splitting_exponent, slow.splitting_exponent, atol=1e-6)
+            np.testing.assert_allclose(fast.petermann, slow.petermann, rtol=1e-4)
+            assert np.array_equal(fast.kind, slow.kind) and np.array_equal(fast.charge, slow.charge)
+
+
+def test_one_point_route_scans_any_constant_with_the_others_fixed(monkeypatch):
+    # k scanned at fixed ko: D1 = C_k, D0 = ko C_ko; the threshold is ko / r_c
+    q = np.array([0.9, -0.4])
+    rc = tri_rc(q)
+    fast = ob.find_exceptional_points(TRI, "k", q, (0.1, 5.0), ko=0.7)
+    slow = _general_route(monkeypatch, TRI, "k", q, (0.1, 5.0), ko=0.7)
+    assert fast.sizes["ep"] == 1 and abs(float(fast.k[0]) - 0.7 / rc) <= 1e-13 * 0.7 / rc
+    np.testing.assert_allclose(fast.k, slow.k, rtol=8 * np.finfo(float).eps)
+    assert fast.attrs == slow.attrs
+
+
+def test_point_coefficients_sum_to_d():
+    # Σ_p p C_p(q) against D by the numpy route, at random q and constants (a few ulps of ‖D‖)
+    from oddbands.exceptional.polynomial import compiled_matrices
+    for lat in (TRI, SQUARE):
+        pc = affine.lattice_facts(lat).coefficients
+        names = lat.parameters
+        qs = np.concatenate([random_q(5), [[1e-7, -3e-8], [40.0, -25.0]]])
+        vals = rng.uniform(-2, 2, (len(qs), len(names)))
+        want = compiled_matrices(lat, qs, {n: vals[:, i] for i, n in enumerate(names)}).reshape(len(qs), 4)
+        for q, v, w in zip(qs, vals, want):
+            C = np.array(pc.at(*q)).reshape(len(names), 4)
+            assert np.all(np.abs(v @ C - w) <= 8 * np.finfo(float).eps * 16 * np.abs(v).max())
+        g = np.array(pc.at(*judge.generic_wavevector(lat)))
+        assert np.array_equal(g, pc.generic)
+    assert affine.lattice_facts(ob.honeycomb()).coefficients is None  # 4x4: the general route
+
+
+@pytest.mark.parametrize("lat, over, q, region, params", [
+    (TRI, "ko", [1.0, 0.5], (0.3, 1.0), {"k": 1.0}),  # the one-point route
+    (ob.honeycomb(), "ko1", [1.0, 0.5], (0.05, 2.0), {"k1": 1.0, "k2": 0.3, "ko2": 0.09}),  # 4x4: general
+])
+def test_a_new_q_array_and_a_reused_one_give_the_same_result(lat, over, q, region, params):
+    # per-call caches must not make a result depend on whether q is a new object: a new
+    # array each call, one array reused, a list, a tuple, a (1, 2) array, after other calls
+    q0 = np.array(q)
+    first = ob.find_exceptional_points(lat, over, q0, region, **params)
+    ob.find_exceptional_points(lat, over, np.array([0.3, 0.2]), region, **params)
+    for qq in (q0, np.array(q), list(q), tuple(q), np.array([q]), q0.copy()):
+        xr.testing.assert_identical(ob.find_exceptional_points(lat, over, qq, region, **params), first)
+    q0[...] = [0.3, 0.2]  # the same array object, changed in place: the new values count
+    xr.testing.assert_identical(ob.find_exceptional_points(lat, over, q0, region, **params),
+                                ob.find_exceptional_points(lat, over, np.array([0.3, 0.2]), region, **params))
+
+
+def test_a_new_q_on_a_lattice_without_inversion_symmetry_gives_the_same_result():
+    # complex characteristic polynomial: the scan runs only where it is real (a mirror line)
+    from test_accuracy import RECT, RECT_P
+    fixed = {k: v for k, v in RECT_P.items() if k != "kd1"}
+    q0 = np.array([0.74122, 0.0])
+    first = ob.find_exceptional_points(RECT, "kd1", q0, (0.5, 1.5), **fixed)
+    assert first.sizes["ep"] == 1
+    for qq in (q0, np.array([0.74122, 0.0]), [0.74122, 0.0]):
+        xr.testing.assert_identical(ob.find_exceptional_points(RECT, "kd1", qq, (0.5, 1.5), **fixed), first)
+
+
+@pytest.mark.parametrize("q, region, params, error, match", [
+    ([np.nan, 0.5], (0.3, 1.0), {"k": 1.0}, ValueError, "non-finite"),
+    ([1.0, 0.5, 0.2], (0.3, 1.0), {"k": 1.0}, ValueError, "length 2"),
+    ("ab", (0.3, 1.0), {"k": 1.0}, ParameterError, "numeric"),
+    ([1.0, 0.5], (1.0, 0.3), {"k": 1.0}, ParameterError, "lo < hi"),
+    ([1.0, 0.5], (0.3, np.inf), {"k": 1.0}, ParameterError, "finite"),
+    ([1.0, 0.5], None, {"k": 1.0}, ValueError, "bracket"),
+    ([1.0, 0.5], (0.3, 1.0), {"k": np.nan}, ParameterError, "non-finite"),
+    ([1.0, 0.5], (0.3, 1.0), {"k": True}, ParameterError, "bool"),
+    ([1.0, 0.5], (0.3, 1.0), {}, ParameterError, "needs values"),
+    ([1.0, 0.5], (0.3, 1.0), {"k": 1.0, "kx": 2.0}, ParameterError, "no parameter"),
+])
+def test_bad_input_to_a_one_point_search_is_refused_naming_it(q, region, params, error, match):
+    with pytest.raises(error, match=match):
+        ob.find_exceptional_points(TRI, "ko", q, region, **params)
+    with pytest.raises(ValueError, match="vary must be"):
+        ob.find_exceptional_points(TRI, "kq", [1.0, 0.5], (0.3, 1.0), k=1.0)
+
+
+def test_an_integer_q_takes_the_general_route_to_the_same_answer():
+    # an int array or huge ints are not "plain": the general validators take them
+    assert scan._point_pair(SQUARE, "ko", np.array([1, 2]), (0.01, 5.0), {"k": 1.0}) is None
+    a = ob.find_exceptional_points(SQUARE, "ko", np.array([1, 2]), (0.01, 5.0), k=1.0)
+    b = ob.find_exceptional_points(SQUARE, "ko", np.array([1.0, 2.0]), (0.01, 5.0), k=1.0)
+    assert a.sizes["ep"] == 1
+    np.testing.assert_allclose(a.ko, b.ko, rtol=8 * np.finfo(float).eps)
+    np.testing.assert_allclose(a.ko, square_kc([1.0, 2.0], 1.0), rtol=1e-13)
