@@ -179,6 +179,15 @@ class AffinePair:
         self._real = None if any(u.imag for u in every) else (
             tuple(u.real for u in e0), tuple(u.real for u in e1), tuple(u.real for u in g0), tuple(u.real for u in g1))
 
+    @classmethod
+    def of_floats(cls, e0, e1, g0, g1):
+        """The pair of four tuples of Python floats (a real D: :func:`point_coefficients`),
+        without the type check of ``__init__``."""
+        self = object.__new__(cls)
+        self.e0, self.e1, self.g0, self.g1 = e0, e1, g0, g1
+        self._real = (e0, e1, g0, g1)
+        return self
+
     def __repr__(self):
         return f"AffinePair(e0={self.e0}, e1={self.e1}, g0={self.g0}, g1={self.g1})"
 

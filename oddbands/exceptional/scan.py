@@ -220,18 +220,24 @@ def _point_pair(lattice, vary, q, bracket, fixed):
         return None
     at, gen = pc.at(*qq), pc.generic
     e0 = g0 = (0.0, 0.0, 0.0, 0.0)
-    for i, p in enumerate(names):
+    first = True
+    for i, p in enumerate(names):  # written out per entry: tuple(generator) costs ~1 µs a tuple
+        j = 4 * i
         if p == vary:
-            j = 4 * i
-            e1, g1 = tuple(at[j:j + 4]), gen[j:j + 4]
+            e1, g1 = (at[j], at[j + 1], at[j + 2], at[j + 3]), gen[j:j + 4]
             continue
         v = fixed.get(p)
         if not (type(v) in _PLAIN or type(v) is int and abs(v) <= _EXACT_INT) or not math.isfinite(v):
             return None
-        v, j = float(v), 4 * i
-        e0 = tuple(u + v * c for u, c in zip(e0, at[j:j + 4]))
-        g0 = tuple(u + v * c for u, c in zip(g0, gen[j:j + 4]))
-    return AffinePair(e0, e1, g0, g1), lohi[0], lohi[1]
+        v = float(v)
+        if first:  # the first term alone (0 + v c is v c)
+            e0 = (v * at[j], v * at[j + 1], v * at[j + 2], v * at[j + 3])
+            g0 = (v * gen[j], v * gen[j + 1], v * gen[j + 2], v * gen[j + 3])
+            first = False
+        else:
+            e0 = (e0[0] + v * at[j], e0[1] + v * at[j + 1], e0[2] + v * at[j + 2], e0[3] + v * at[j + 3])
+            g0 = (g0[0] + v * gen[j], g0[1] + v * gen[j + 1], g0[2] + v * gen[j + 2], g0[3] + v * gen[j + 3])
+    return AffinePair.of_floats(e0, e1, g0, g1), lohi[0], lohi[1]
 
 
 def _fixed_json(fixed):
