@@ -361,3 +361,34 @@ def test_an_integer_q_takes_the_general_route_to_the_same_answer():
     assert a.sizes["ep"] == 1
     np.testing.assert_allclose(a.ko, b.ko, rtol=8 * np.finfo(float).eps)
     np.testing.assert_allclose(a.ko, square_kc([1.0, 2.0], 1.0), rtol=1e-13)
+
+
+def test_scan_roots_from_a_few_values_are_the_full_scans_bit_for_bit():
+    # AffinePair.scan_roots evaluates only the scan points around each root of the quadratic
+    # and shows the rest keep their sign; where it answers it must be the full scan's answer,
+    # exactly. Lattice pairs at random q (near Γ to the far zone) and constants, and
+    # small-integer pairs: exact zeros on scan points, double roots, D1 = 0, a linear g
+    r = np.random.default_rng(5)
+    answered = 0
+    cases = []
+    for lat in (TRI, SQUARE):
+        for _ in range(150):
+            q = r.uniform(-4, 4, 2) * 10.0 ** r.integers(-5, 2)
+            cases.append((scan._point_pair(lat, "ko", q, (-1.0, 1.0), {"k": r.uniform(-2, 2)})[0],
+                          *sorted(r.uniform(-3, 3, 2)), 400))
+    for _ in range(1500):
+        e = [tuple(float(v) for v in r.integers(-2, 3, 4)) for _ in range(4)]
+        lo, hi = sorted(r.choice(np.arange(-4.0, 5.0), 2, replace=False))
+        cases.append((affine.AffinePair.of_floats(*e), lo, hi, int(r.choice([4, 8, 40, 400]))))
+    for pair, lo, hi, n in cases:
+        xs = affine.scan_points(lo, hi, n + 1)
+        want = scan._roots_from_scan(xs, pair.discriminant(xs).real, pair.root)
+        got = pair.scan_roots(affine.scan_tuple(lo, hi, n + 1))
+        if got is not None:
+            answered += 1
+            assert [float(x) for x in got] == [float(x) for x in want], (pair, lo, hi, n)
+    assert answered >= 0.95 * len(cases)  # it answers nearly always (not a vacuous check)
+    # complex entries, too few points, D = 0: the full scan
+    zero = (0.0,) * 4
+    assert affine.AffinePair.of_floats(zero, zero, zero, zero).scan_roots(affine.scan_tuple(0.0, 1.0, 401)) is None
+    assert affine.AffinePair(*((1j, 0j, 0j, 0j),) * 4).scan_roots(affine.scan_tuple(0.0, 1.0, 401)) is None

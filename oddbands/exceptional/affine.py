@@ -132,6 +132,12 @@ def scan_points(lo, hi, n):
     return np.linspace(lo, hi, n)
 
 
+@cached(maxsize=64)
+def scan_tuple(lo, hi, n):
+    """:func:`scan_points` as a tuple of Python floats (for :meth:`AffinePair.scan_roots`)."""
+    return tuple(scan_points(lo, hi, n).tolist())
+
+
 def compiled_entries(lattice, qs, values):
     """The entries of D, row by row, at k points: wavevectors qs (k, 2) and constants
     ``values`` (name -> (k,) array), already validated at the entry, as k tuples of Python
@@ -220,6 +226,94 @@ class AffinePair:
         al *= al
         al += bc
         return al
+
+    def scan_roots(self, xs):
+        r"""The roots :func:`scan._roots_from_scan` finds from :meth:`discriminant` on the scan
+        points ``xs`` (a tuple of increasing floats), the same numbers bit for bit, from a
+        few scan values instead of all of them; None where that cannot be shown (complex
+        entries, an extreme scale, a near-double root), and the caller scans every point.
+
+        The scan's value at x is fl(al² + 4bc), al = α0 + xα1, 4b = 4b0 + x(4b1),
+        c = c0 + xc1; in exact arithmetic a quadratic :math:`G = Ax^2 + Bx + C`. Only the
+        four scan points around each real root of G (and the ends of the runs next to them)
+        are evaluated, with the scan's own operations in its order (the same bits). Every
+        other run of scan points has one sign and no zero, shown by the range of G over the
+        run (its ends, and its vertex if inside) clearing :math:`T = 32\varepsilon M(X)`:
+        with :math:`M(x) = (|\alpha_1||x| + |\alpha_0|)^2 + (4|b_1||x| + 4|b_0|)(|c_1||x| + |c_0|)`,
+        increasing in |x|, and X = max |xs|, the scan's rounding is below 6εM, that of A, B,
+        C below 3εM and that of evaluating G below 5εM. The roots of G only choose where to
+        look; a misplaced one fails the range check of its run (then None)."""
+        n = len(xs) - 1
+        if self._real is None or n < 4:
+            return None
+        (a0, b0, c0, d0), (a1, b1, c1, d1) = self._real[:2]
+        al0, al1, be0, be1 = a0 - d0, a1 - d1, 4 * b0, 4 * b1
+        x_lo, x_hi = xs[0], xs[-1]
+        X = max(abs(x_lo), abs(x_hi))
+        M = (abs(al1) * X + abs(al0)) ** 2 + (abs(be1) * X + abs(be0)) * (abs(c1) * X + abs(c0))
+        if not 1e-250 < M < 1e250:  # relative bounds fail near underflow (and M = 0: D = 0)
+            return None
+        T = 32 * _EPS * M
+        A, B, C = al1 * al1 + be1 * c1, 2 * al0 * al1 + be0 * c1 + be1 * c0, al0 * al0 + be0 * c0
+        guesses = []
+        if A != 0:
+            disc = B * B - 4 * A * C
+            if disc >= 0:
+                h = -0.5 * (B + math.copysign(math.sqrt(disc), B))
+                guesses = [h / A, C / h] if h != 0 else [0.0]
+        elif B != 0:
+            guesses = [-C / B]
+        step = (x_hi - x_lo) / n
+        pts = set()
+        for r in guesses:  # the two scan points around each root (a NaN or inf guess: none)
+            u = (r - x_lo) / step
+            if -1 < u < n + 1:
+                k = min(max(math.floor(u), 0), n - 1)
+                pts.update((k, k + 1))
+        pts = sorted(pts)
+        # the runs of scan points between them, each shown to keep one sign (sign[k] = ±1)
+        sign = {}
+        for k1, k2 in zip([0] + [k + 1 for k in pts], [k - 1 for k in pts] + [n]):
+            if k1 > k2:  # no run between two evaluated points
+                continue
+            p, q = xs[k1], xs[k2]
+            gp, gq = (A * p + B) * p + C, (A * q + B) * q + C
+            lo_g, hi_g = min(gp, gq), max(gp, gq)
+            if A != 0:
+                v = -B / (2 * A)
+                if p - 4 * _EPS * X <= v <= q + 4 * _EPS * X:
+                    gv = (A * v + B) * v + C
+                    lo_g, hi_g = min(lo_g, gv), max(hi_g, gv)
+            if not (lo_g > T or hi_g < -T):
+                return None
+            sign[k1] = sign[k2] = 1.0 if lo_g > T else -1.0  # the ends: where runs meet points
+
+        def value(k):  # the scan's value at xs[k]: its operations in its order
+            x = xs[k]
+            al = x * al1 + al0
+            return al * al + (x * be1 + be0) * (x * c1 + c0)
+
+        vals = {k: value(k) for k in pts}
+        lefts = sorted({j for k in pts for j in (k - 1, k) if 0 <= j < n})
+        roots = []
+        for j in lefts:  # the pairs (j, j + 1) that touch an evaluated point, in scan order
+            g, gn = vals.get(j), vals.get(j + 1)
+            if g is None or gn is None:  # one end in a run: its value only if the signs differ
+                known, run = (gn, sign[j]) if g is None else (g, sign[j + 1])
+                if known * run > 0:
+                    continue
+                if g is None:
+                    g = vals[j] = value(j)
+                else:
+                    gn = vals[j + 1] = value(j + 1)
+            if not g * gn > 0:
+                if g == 0:
+                    roots.append(xs[j])
+                elif g * gn < 0:
+                    roots.append(self.root(xs[j], xs[j + 1], g, gn))
+        if vals.get(n) == 0:  # (in a run, x_n is no zero)
+            roots.append(xs[n])
+        return roots
 
     def root(self, lo, hi, glo, ghi):
         """The zero of Re g in [lo, hi] (g(lo) g(hi) < 0): Newton from the secant's root,
