@@ -392,3 +392,16 @@ def test_scan_roots_from_a_few_values_are_the_full_scans_bit_for_bit():
     zero = (0.0,) * 4
     assert affine.AffinePair.of_floats(zero, zero, zero, zero).scan_roots(affine.scan_tuple(0.0, 1.0, 401)) is None
     assert affine.AffinePair(*((1j, 0j, 0j, 0j),) * 4).scan_roots(affine.scan_tuple(0.0, 1.0, 401)) is None
+
+
+def test_one_signed_range_check_of_a_quadratic():
+    # G = x² - x + c on [0, 1]: its minimum c - 1/4 is at the vertex 0.5, inside (the ends
+    # alone would say G >= c); an overflow in G's evaluation is never a sign
+    one = affine._one_signed
+    assert one((1.0, 0.0, 1.0), 0.0, 1.0, 1e-15, 0.0) == 1.0
+    assert one((-1.0, 0.0, -1.0), 0.0, 1.0, 1e-15, 0.0) == -1.0
+    assert one((1.0, -1.0, 0.25 + 1e-3), 0.0, 1.0, 1e-15, 0.0) == 1.0
+    assert one((1.0, -1.0, 0.25 - 1e-3), 0.0, 1.0, 1e-15, 0.0) == 0
+    assert one((1.0, -1.0, 0.25), 0.0, 1.0, 1e-15, 0.0) == 0  # within T of zero: not shown
+    assert one((1.0, 0.0, 0.1), 2.0, 3.0, 1e-15, 0.0) == 1.0
+    assert one((1e300, 0.0, 1.0), 1e10, 2e10, 1e-15, 0.0) == 0  # A p overflows

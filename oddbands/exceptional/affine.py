@@ -9,7 +9,10 @@ a bracketed Newton iteration converges in a few steps), the eigenvalue condition
 of :func:`oddbands.accuracy.condition_2x2`, and so :func:`judge._judge`'s verdict and
 :func:`judge.ep_signatures`' signatures. :class:`AffinePair` evaluates them in Python
 complex arithmetic (a numpy call per scalar costs more than the arithmetic); the tests
-check it against the batched and the general routes.
+check it against the batched and the general routes. For a one-site lattice the entries
+of D0 and D1 at any q come from one call (:func:`point_coefficients`, D = Σ_p p C_p), and
+the scan's sign changes from the values around the quadratic's roots
+(:meth:`AffinePair.scan_roots`).
 """
 from __future__ import annotations
 
@@ -164,6 +167,23 @@ def _kappa(a, b, c, d):
     return (kg / math.sqrt(disc) if disc > 0 else math.inf), kg, nb
 
 
+def _one_signed(abc, p, q, T, slack):
+    """+1 (-1) if the quadratic :math:`G = Ax^2 + Bx + C` exceeds T (is below -T) all over
+    [p, q], shown by its range there (the values at the ends, and at the vertex if it may
+    lie inside: within ``slack`` of [p, q], the rounding of -B/2A), else 0."""
+    A, B, C = abc
+    gp, gq = (A * p + B) * p + C, (A * q + B) * q + C
+    lo, hi = min(gp, gq), max(gp, gq)
+    if A != 0:
+        v = -B / (2 * A)
+        if p - slack <= v <= q + slack:
+            gv = (A * v + B) * v + C
+            lo, hi = min(lo, gv), max(hi, gv)
+    if not (math.isfinite(lo) and math.isfinite(hi)):  # an overflow in A p (a tiny bracket, huge A)
+        return 0
+    return 1.0 if lo > T else -1.0 if hi < -T else 0
+
+
 class AffinePair:
     """The 2x2 family D0 + x D1 (and Dg0 + x Dg1 at the generic wavevector of the
     reference norm), each given by its entries (a, b, c, d) as Python complex numbers.
@@ -276,17 +296,10 @@ class AffinePair:
         for k1, k2 in zip([0] + [k + 1 for k in pts], [k - 1 for k in pts] + [n]):
             if k1 > k2:  # no run between two evaluated points
                 continue
-            p, q = xs[k1], xs[k2]
-            gp, gq = (A * p + B) * p + C, (A * q + B) * q + C
-            lo_g, hi_g = min(gp, gq), max(gp, gq)
-            if A != 0:
-                v = -B / (2 * A)
-                if p - 4 * _EPS * X <= v <= q + 4 * _EPS * X:
-                    gv = (A * v + B) * v + C
-                    lo_g, hi_g = min(lo_g, gv), max(hi_g, gv)
-            if not (lo_g > T or hi_g < -T):
+            side = _one_signed((A, B, C), xs[k1], xs[k2], T, 4 * _EPS * X)
+            if side == 0:
                 return None
-            sign[k1] = sign[k2] = 1.0 if lo_g > T else -1.0  # the ends: where runs meet points
+            sign[k1] = sign[k2] = side  # the ends: where runs meet evaluated points
 
         def value(k):  # the scan's value at xs[k]: its operations in its order
             x = xs[k]
@@ -342,9 +355,14 @@ class AffinePair:
 
     def verdict(self, x):
         """``(exceptional, diabolic)`` at x: :func:`judge._judge_2x2` in scalars."""
-        a, b, c, d = self._moduli_entries(x)
-        g0, g1 = (self.g0, self.g1) if self._real is None else self._real[2:]
-        ref = max(abs(u + x * v) for u, v in zip(g0, g1))
+        real = self._real
+        if real is not None:  # written out: the same operations without three generators
+            (a0, b0, c0, d0), (a1, b1, c1, d1), (p0, q0, r0, s0), (p1, q1, r1, s1) = real
+            a, b, c, d = a0 + x * a1, b0 + x * b1, c0 + x * c1, d0 + x * d1
+            ref = max(abs(p0 + x * p1), abs(q0 + x * q1), abs(r0 + x * r1), abs(s0 + x * s1))
+        else:
+            a, b, c, d = self.entries(x)
+            ref = max(abs(u + x * v) for u, v in zip(self.g0, self.g1))
         norm = math.sqrt(abs(a) ** 2 + abs(b) ** 2 + abs(c) ** 2 + abs(d) ** 2)
         eta = 8 * _EPS * max(norm, ref)
         kappa, kg, nb = _kappa(a, b, c, d)
