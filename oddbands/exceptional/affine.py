@@ -399,7 +399,9 @@ class AffinePair:
         up, down = self._splittings(x0, (big, -big))
         best = None
         for side in ((1.0, -1.0) if up >= down else (-1.0, 1.0)):
-            split = self._splittings(x0, [side * scale * dl for dl in _DELTAS])
+            # the largest offset's splitting is known: side * scale * δ is ±big exactly
+            split = self._splittings(x0, [side * scale * dl for dl in _DELTAS[:-1]])
+            split.append(up if side > 0 else down)
             if min(split) > 0:
                 best = (split, side)
                 break

@@ -23,6 +23,8 @@ __all__ = ["find_exceptional_points"]
 def _refuse_scanned_values(over, params):
     """A value given for a coordinate that is being scanned would be silently replaced by
     the scan (``over="ko", ko=0.3``): refuse it, naming it."""
+    if type(over) is str and over not in params:  # the one-name call: nothing to refuse
+        return
     names = (over,) if isinstance(over, str) else tuple(over)
     both = [n for n in names if isinstance(n, str) and n in params]
     if both:

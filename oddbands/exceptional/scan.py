@@ -292,8 +292,9 @@ def _find_1d(lattice, vary, q, bracket, n_scan, fixed, only_if_real=False):
     for r, (sig, why) in zip(roots, verdicts):
         if sig is None:
             rejected.append({vary: float(r), "reason": why})
-        else:
-            records.append({"coords": (float(r),), "charge": 0, **sig})
+        else:  # (each certificate's dict is a fresh one: completed in place)
+            sig["coords"], sig["charge"] = (float(r),), 0
+            records.append(sig)
     return _ep_dataset(lattice, (vary,), records,
                        {"bracket": [lo, hi], "clipped_to_path": int(clipped),
                         "rejected": json.dumps(rejected) if rejected else "[]", "real_on_scan": 1,
