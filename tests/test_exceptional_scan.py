@@ -383,15 +383,15 @@ def test_scan_roots_from_a_few_values_are_the_full_scans_bit_for_bit():
     for pair, lo, hi, n in cases:
         xs = affine.scan_points(lo, hi, n + 1)
         want = scan._roots_from_scan(xs, pair.discriminant(xs).real, pair.root)
-        got = pair.scan_roots(affine.scan_tuple(lo, hi, n + 1))
+        got = pair.scan_roots(xs)
         if got is not None:
             answered += 1
             assert [float(x) for x in got] == [float(x) for x in want], (pair, lo, hi, n)
     assert answered >= 0.95 * len(cases)  # it answers nearly always (not a vacuous check)
     # complex entries, too few points, D = 0: the full scan
     zero = (0.0,) * 4
-    assert affine.AffinePair.of_floats(zero, zero, zero, zero).scan_roots(affine.scan_tuple(0.0, 1.0, 401)) is None
-    assert affine.AffinePair(*((1j, 0j, 0j, 0j),) * 4).scan_roots(affine.scan_tuple(0.0, 1.0, 401)) is None
+    assert affine.AffinePair.of_floats(zero, zero, zero, zero).scan_roots(affine.scan_points(0.0, 1.0, 401)) is None
+    assert affine.AffinePair(*((1j, 0j, 0j, 0j),) * 4).scan_roots(affine.scan_points(0.0, 1.0, 401)) is None
 
 
 def test_one_signed_range_check_of_a_quadratic():

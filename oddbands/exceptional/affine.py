@@ -135,12 +135,6 @@ def scan_points(lo, hi, n):
     return np.linspace(lo, hi, n)
 
 
-@cached(maxsize=64)
-def scan_tuple(lo, hi, n):
-    """:func:`scan_points` as a tuple of Python floats (for :meth:`AffinePair.scan_roots`)."""
-    return tuple(scan_points(lo, hi, n).tolist())
-
-
 def compiled_entries(lattice, qs, values):
     """The entries of D, row by row, at k points: wavevectors qs (k, 2) and constants
     ``values`` (name -> (k,) array), already validated at the entry, as k tuples of Python
@@ -249,7 +243,7 @@ class AffinePair:
 
     def scan_roots(self, xs):
         r"""The roots :func:`scan._roots_from_scan` finds from :meth:`discriminant` on the scan
-        points ``xs`` (a tuple of increasing floats), the same numbers bit for bit, from a
+        points ``xs`` (n,) (increasing), the same numbers bit for bit, from a
         few scan values instead of all of them; None where that cannot be shown (complex
         entries, an extreme scale, a near-double root), and the caller scans every point.
 
@@ -266,9 +260,10 @@ class AffinePair:
         n = len(xs) - 1
         if self._real is None or n < 4:
             return None
+        at = xs.item  # a scan point as a Python float (the array's own number)
         (a0, b0, c0, d0), (a1, b1, c1, d1) = self._real[:2]
         al0, al1, be0, be1 = a0 - d0, a1 - d1, 4 * b0, 4 * b1
-        x_lo, x_hi = xs[0], xs[-1]
+        x_lo, x_hi = at(0), at(n)
         X = max(abs(x_lo), abs(x_hi))
         M = (abs(al1) * X + abs(al0)) ** 2 + (abs(be1) * X + abs(be0)) * (abs(c1) * X + abs(c0))
         if not 1e-250 < M < 1e250:  # relative bounds fail near underflow (and M = 0: D = 0)
@@ -296,13 +291,13 @@ class AffinePair:
         for k1, k2 in zip([0] + [k + 1 for k in pts], [k - 1 for k in pts] + [n]):
             if k1 > k2:  # no run between two evaluated points
                 continue
-            side = _one_signed((A, B, C), xs[k1], xs[k2], T, 4 * _EPS * X)
+            side = _one_signed((A, B, C), at(k1), at(k2), T, 4 * _EPS * X)
             if side == 0:
                 return None
             sign[k1] = sign[k2] = side  # the ends: where runs meet evaluated points
 
-        def value(k):  # the scan's value at xs[k]: its operations in its order
-            x = xs[k]
+        def value(k):  # the scan's value at scan point k: its operations in its order
+            x = at(k)
             al = x * al1 + al0
             return al * al + (x * be1 + be0) * (x * c1 + c0)
 
@@ -321,11 +316,11 @@ class AffinePair:
                     gn = vals[j + 1] = value(j + 1)
             if not g * gn > 0:
                 if g == 0:
-                    roots.append(xs[j])
+                    roots.append(at(j))
                 elif g * gn < 0:
-                    roots.append(self.root(xs[j], xs[j + 1], g, gn))
+                    roots.append(self.root(at(j), at(j + 1), g, gn))
         if vals.get(n) == 0:  # (in a run, x_n is no zero)
-            roots.append(xs[n])
+            roots.append(x_hi)
         return roots
 
     def root(self, lo, hi, glo, ghi):
