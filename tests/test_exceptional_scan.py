@@ -245,6 +245,18 @@ def _general_route(monkeypatch, *args, **kwargs):
         return ob.find_exceptional_points(*args, **kwargs)
 
 
+def tri_rc_mp(q, dps=50):
+    """tri_rc in 50-digit mpmath: no cancellation near Γ (A = O(q²) there)."""
+    import mpmath as mp
+    with mp.workdps(dps):
+        qx, qy = mp.mpf(float(q[0])), mp.mpf(float(q[1]))
+        s3 = mp.sqrt(3)
+        c = mp.cos(qx / 2) * mp.cos(s3 * qy / 2)
+        Axx, Ayy = 3 - 2 * mp.cos(qx) - c, 3 - 3 * c
+        Axy = s3 * mp.sin(qx / 2) * mp.sin(s3 * qy / 2)
+        return float(mp.sqrt(((Axx - Ayy) ** 2 + 4 * Axy**2) / (4 * (Axx * Ayy - Axy**2))))
+
+
 def square_kc(q, k):
     """Exact threshold of the square lattice: D = [[4k sx², 4ko sy²], [-4ko sx², 4k sy²]]
     (s = sin(q/2)), so (D00 - D11)² + 4 D01 D10 = 16k²(sx² - sy²)² - 64 ko² sx² sy² vanishes at
@@ -258,11 +270,11 @@ def test_one_point_route_is_the_general_route_to_round_off(lat, monkeypatch):
     # the coefficient function and the five point evaluations print the same sin² entries
     # (as Σ_p p C_p instead of D at x = 0 and x = 1): roots agree to a few ulps (a simple zero
     # of the discriminant), κ-derived fields to ε κ² relative (κ² ~ 1e10 at 1e-10 of the EP)
-    exact = (lambda q: 1.3 * tri_rc(q)) if lat is TRI else (lambda q: square_kc(q, 1.3))
+    # the thresholds in closed form: 50-digit mpmath for the triangular lattice (its
+    # cos form cancels near Γ in floats), the sin² form of the square one in floats
+    exact = (lambda q: 1.3 * tri_rc_mp(q)) if lat is TRI else (lambda q: square_kc(q, 1.3))
     for q in np.concatenate([random_q(6), [[1e-4, 3e-5], [40.0, -25.0]]]):
         rc = exact(q)
-        # tri_rc cancels near Γ (A = O(q²) from 3 - 2cos - ...); square_kc is in sin² form
-        closed = lat is SQUARE or np.hypot(*q) > 1e-2
         for bracket in ((0.5 * rc, 2 * rc), (-2 * rc, 2 * rc), (1.1 * rc, 3 * rc)):
             assert scan._point_pair(lat, "ko", q, bracket, {"k": 1.3}) is not None  # the route tested
             fast = ob.find_exceptional_points(lat, "ko", q, bracket, k=1.3)
@@ -270,8 +282,7 @@ def test_one_point_route_is_the_general_route_to_round_off(lat, monkeypatch):
             assert fast.sizes == slow.sizes and fast.attrs == slow.attrs
             assert list(fast.data_vars) == list(slow.data_vars)
             np.testing.assert_allclose(fast.ko, slow.ko, rtol=8 * np.finfo(float).eps)
-            if closed:
-                np.testing.assert_allclose(np.abs(fast.ko), rc, rtol=1e-13)  # the closed form
+            np.testing.assert_allclose(np.abs(fast.ko), rc, rtol=1e-13)  # the floor of issue 11
             np.testing.assert_allclose(fast.eigenvalue, slow.eigenvalue, rtol=1e-14)
             np.testing.assert_allclose(fast.splitting_exponent, slow.splitting_exponent, atol=1e-6)
             np.testing.assert_allclose(fast.petermann, slow.petermann, rtol=1e-4)
