@@ -395,6 +395,7 @@ def test_scan_roots_from_a_few_values_are_the_full_scans_bit_for_bit():
         xs = affine.scan_points(lo, hi, n + 1)
         want = scan._roots_from_scan(xs, pair.discriminant(xs).real, pair.root)
         got = pair.scan_roots(xs)
+        assert got == pair.scan_roots(affine.linspace_points(lo, hi, n + 1))  # the array's points
         if got is not None:
             answered += 1
             assert [float(x) for x in got] == [float(x) for x in want], (pair, lo, hi, n)
@@ -416,3 +417,14 @@ def test_one_signed_range_check_of_a_quadratic():
     assert one((1.0, -1.0, 0.25), 0.0, 1.0, 1e-15, 0.0) == 0  # within T of zero: not shown
     assert one((1.0, 0.0, 0.1), 2.0, 3.0, 1e-15, 0.0) == 1.0
     assert one((1e300, 0.0, 1.0), 1e10, 2e10, 1e-15, 0.0) == 0  # A p overflows
+
+
+def test_linspace_points_are_linspaces():
+    # the scan's points one at a time must be numpy.linspace's, bit for bit
+    r = np.random.default_rng(8)
+    for _ in range(300):
+        lo, hi = sorted(r.uniform(-1, 1, 2) * 10.0 ** r.integers(-12, 12, 2))
+        n = int(r.integers(2, 900))
+        grid = affine.linspace_points(lo, hi, n)
+        assert len(grid) == n and [grid.item(k) for k in range(n)] == np.linspace(lo, hi, n).tolist()
+    assert affine.linspace_points(0.0, 1.0, 1) is None and affine.linspace_points(0.0, 5e-324, 3) is None

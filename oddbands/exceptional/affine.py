@@ -135,6 +135,43 @@ def scan_points(lo, hi, n):
     return np.linspace(lo, hi, n)
 
 
+class LinspacePoints:
+    """The points of ``numpy.linspace(lo, hi, n)`` one at a time, the same numbers, without
+    the array (a new bracket per call is common: a q-dependent bracket; the array and its
+    cache entry cost more than the few points :meth:`AffinePair.scan_roots` reads).
+    linspace's formula: point k < n - 1 is fl(fl(k step) + lo), step = fl(fl(hi - lo)/(n - 1)),
+    the last one hi. ``len`` and ``item(k)`` as for the array."""
+
+    __slots__ = ("lo", "hi", "step", "n")
+
+    def __init__(self, lo, hi, n):
+        self.lo, self.hi, self.n = lo, hi, n
+        self.step = (hi - lo) / (n - 1)
+
+    def __len__(self):
+        return self.n
+
+    def item(self, k):
+        return self.hi if k == self.n - 1 else k * self.step + self.lo
+
+
+_LINSPACE_CHECKED = []  # [True] once this numpy's linspace is shown to be that formula
+
+
+def linspace_points(lo, hi, n):
+    """:class:`LinspacePoints` of the scan, or None where it would not be linspace's numbers
+    (fewer than 2 points, a subnormal step, which linspace treats apart, or a numpy whose
+    linspace differs from the formula: checked once, on two scans, bit for bit)."""
+    if not _LINSPACE_CHECKED:
+        _LINSPACE_CHECKED.append(all(
+            np.linspace(a, b, m).tolist() == [LinspacePoints(a, b, m).item(k) for k in range(m)]
+            for a, b, m in ((0.3, 1.0, 401), (-2.7, 3.1e-3, 57))))
+    if n < 2 or not _LINSPACE_CHECKED[0]:
+        return None
+    grid = LinspacePoints(float(lo), float(hi), n)
+    return grid if grid.step != 0 and math.isfinite(grid.step) else None
+
+
 def compiled_entries(lattice, qs, values):
     """The entries of D, row by row, at k points: wavevectors qs (k, 2) and constants
     ``values`` (name -> (k,) array), already validated at the entry, as k tuples of Python
@@ -243,7 +280,7 @@ class AffinePair:
 
     def scan_roots(self, xs):
         r"""The roots :func:`scan._roots_from_scan` finds from :meth:`discriminant` on the scan
-        points ``xs`` (n,) (increasing), the same numbers bit for bit, from a
+        points ``xs`` (the (n,) array, or its :class:`LinspacePoints`), the same numbers bit for bit, from a
         few scan values instead of all of them; None where that cannot be shown (complex
         entries, an extreme scale, a near-double root), and the caller scans every point.
 

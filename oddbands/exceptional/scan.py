@@ -29,7 +29,7 @@ from .._layout import _EXACT_INT, _PLAIN, scalar_values
 from ..bz import bz_path
 from ..numeric import as_wavevectors, bracket_numbers, check_parameters, numeric_dynamical_matrix
 from .polynomial import _disc2, _wave_indicator_from_eigs, compiled_matrices
-from .affine import AffinePair, lattice_facts, point_entries, scan_points
+from .affine import AffinePair, lattice_facts, linspace_points, point_entries, scan_points
 from .judge import _certify_many, _reference_scale
 from .results import _ep_dataset
 
@@ -270,11 +270,13 @@ def _find_1d(lattice, vary, q, bracket, n_scan, fixed, only_if_real=False):
             return None
         lo, hi, clipped = fam.lo, fam.hi, fam.clipped
         pair = AffinePair(*fam.affine) if fam.affine is not None and len(fam.affine[0]) == 4 else None
-    xs = scan_points(lo, hi, int(n_scan) + 1)
+    n = int(n_scan) + 1
     if pair is not None:
         # the scan's roots from a few of its values where that is shown exact, else all of them
-        roots = pair.scan_roots(xs)
+        grid = linspace_points(lo, hi, n)
+        roots = None if grid is None else pair.scan_roots(grid)
         if roots is None:
+            xs = scan_points(lo, hi, n)
             roots = _roots_from_scan(xs, pair.discriminant(xs).real, pair.root)
         verdicts = [pair.certify(r, max(abs(r), hi - lo)) for r in roots]
     else:
@@ -283,6 +285,7 @@ def _find_1d(lattice, vary, q, bracket, n_scan, fixed, only_if_real=False):
         def g(x):
             return float(_indicator_of(fam.matrices(x)))
 
+        xs = scan_points(lo, hi, n)
         roots = np.array(_roots_from_scan(xs, _indicator_of(fam.matrices(xs)), lambda a, b, ga, gb: optimize.brentq(
             g, a, b, xtol=1e-300, rtol=4 * _EPS, maxiter=500)), float)
         verdicts = _certify_many(fam.matrices, roots, np.maximum(np.abs(roots), hi - lo), fam.ref(roots))
