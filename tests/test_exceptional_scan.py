@@ -12,7 +12,7 @@ import xarray as xr
 import oddbands as ob
 from oddbands import exceptional as ex
 from oddbands.exceptional import affine, judge, results, scan
-from oddbands.numeric import numeric_dynamical_matrix
+from oddbands.numeric import ParameterError, numeric_dynamical_matrix
 
 TRI = ob.triangular()
 S3 = np.sqrt(3)
@@ -230,3 +230,201 @@ def test_point_entries_are_compiled_entries_to_a_few_ulps():
             assert np.all(np.abs(got[-2] - want[-2])[small] <= 1e-14 * np.abs(want[-2])[small])
         else:
             assert affine.lattice_facts(lat).scalar is None and np.array_equal(got, want)
+
+
+# -- the one-point route (a one-site lattice, plain arguments): D0, D1 from one call of the
+# coefficient function, no general validators; each against the general route it skips ----
+SQUARE = ob.square()
+
+
+def _general_route(monkeypatch, *args, **kwargs):
+    """find_exceptional_points with the one-point route switched off (D evaluated by
+    point_entries at five points, the midpoint check, the general validators)."""
+    with monkeypatch.context() as m:
+        m.setattr(scan, "_point_pair", lambda *a: None)
+        return ob.find_exceptional_points(*args, **kwargs)
+
+
+def tri_rc_mp(q, dps=50):
+    """tri_rc in 50-digit mpmath: no cancellation near Γ (A = O(q²) there)."""
+    import mpmath as mp
+    with mp.workdps(dps):
+        qx, qy = mp.mpf(float(q[0])), mp.mpf(float(q[1]))
+        s3 = mp.sqrt(3)
+        c = mp.cos(qx / 2) * mp.cos(s3 * qy / 2)
+        Axx, Ayy = 3 - 2 * mp.cos(qx) - c, 3 - 3 * c
+        Axy = s3 * mp.sin(qx / 2) * mp.sin(s3 * qy / 2)
+        return float(mp.sqrt(((Axx - Ayy) ** 2 + 4 * Axy**2) / (4 * (Axx * Ayy - Axy**2))))
+
+
+def square_kc(q, k):
+    """Exact threshold of the square lattice: D = [[4k sx², 4ko sy²], [-4ko sx², 4k sy²]]
+    (s = sin(q/2)), so (D00 - D11)² + 4 D01 D10 = 16k²(sx² - sy²)² - 64 ko² sx² sy² vanishes at
+    |ko| = |k| |sx² - sy²| / (2 |sx sy|)."""
+    sx, sy = np.sin(q[0] / 2) ** 2, np.sin(q[1] / 2) ** 2
+    return abs(k) * abs(sx - sy) / (2 * np.sqrt(sx * sy))
+
+
+@pytest.mark.parametrize("lat", [TRI, SQUARE])
+def test_one_point_route_is_the_general_route_to_round_off(lat, monkeypatch):
+    # the coefficient function and the five point evaluations print the same sin² entries
+    # (as Σ_p p C_p instead of D at x = 0 and x = 1): roots agree to a few ulps (a simple zero
+    # of the discriminant), κ-derived fields to ε κ² relative (κ² ~ 1e10 at 1e-10 of the EP)
+    # the thresholds in closed form: 50-digit mpmath for the triangular lattice (its
+    # cos form cancels near Γ in floats), the sin² form of the square one in floats
+    exact = (lambda q: 1.3 * tri_rc_mp(q)) if lat is TRI else (lambda q: square_kc(q, 1.3))
+    for q in np.concatenate([random_q(6), [[1e-4, 3e-5], [40.0, -25.0]]]):
+        rc = exact(q)
+        for bracket in ((0.5 * rc, 2 * rc), (-2 * rc, 2 * rc), (1.1 * rc, 3 * rc)):
+            assert scan._point_pair(lat, "ko", q, bracket, {"k": 1.3}) is not None  # the route tested
+            fast = ob.find_exceptional_points(lat, "ko", q, bracket, k=1.3)
+            slow = _general_route(monkeypatch, lat, "ko", q, bracket, k=1.3)
+            assert fast.sizes == slow.sizes and fast.attrs == slow.attrs
+            assert list(fast.data_vars) == list(slow.data_vars)
+            np.testing.assert_allclose(fast.ko, slow.ko, rtol=8 * np.finfo(float).eps)
+            np.testing.assert_allclose(np.abs(fast.ko), rc, rtol=1e-13)  # the floor of issue 11
+            np.testing.assert_allclose(fast.eigenvalue, slow.eigenvalue, rtol=1e-14)
+            np.testing.assert_allclose(fast.splitting_exponent, slow.splitting_exponent, atol=1e-6)
+            np.testing.assert_allclose(fast.petermann, slow.petermann, rtol=1e-4)
+            assert np.array_equal(fast.kind, slow.kind) and np.array_equal(fast.charge, slow.charge)
+
+
+def test_one_point_route_scans_any_constant_with_the_others_fixed(monkeypatch):
+    # k scanned at fixed ko: D1 = C_k, D0 = ko C_ko; the threshold is ko / r_c
+    q = np.array([0.9, -0.4])
+    rc = tri_rc(q)
+    fast = ob.find_exceptional_points(TRI, "k", q, (0.1, 5.0), ko=0.7)
+    slow = _general_route(monkeypatch, TRI, "k", q, (0.1, 5.0), ko=0.7)
+    assert fast.sizes["ep"] == 1 and abs(float(fast.k[0]) - 0.7 / rc) <= 1e-13 * 0.7 / rc
+    np.testing.assert_allclose(fast.k, slow.k, rtol=8 * np.finfo(float).eps)
+    assert fast.attrs == slow.attrs
+
+
+def test_point_coefficients_sum_to_d():
+    # Σ_p p C_p(q) against D by the numpy route, at random q and constants (a few ulps of ‖D‖)
+    from oddbands.exceptional.polynomial import compiled_matrices
+    for lat in (TRI, SQUARE):
+        pc = affine.lattice_facts(lat).coefficients
+        names = lat.parameters
+        qs = np.concatenate([random_q(5), [[1e-7, -3e-8], [40.0, -25.0]]])
+        vals = rng.uniform(-2, 2, (len(qs), len(names)))
+        want = compiled_matrices(lat, qs, {n: vals[:, i] for i, n in enumerate(names)}).reshape(len(qs), 4)
+        for q, v, w in zip(qs, vals, want):
+            C = np.array(pc.at(*q)).reshape(len(names), 4)
+            assert np.all(np.abs(v @ C - w) <= 8 * np.finfo(float).eps * 16 * np.abs(v).max())
+        g = np.array(pc.at(*judge.generic_wavevector(lat)))
+        assert np.array_equal(g, pc.generic)
+    assert affine.lattice_facts(ob.honeycomb()).coefficients is None  # 4x4: the general route
+
+
+@pytest.mark.parametrize("lat, over, q, region, params", [
+    (TRI, "ko", [1.0, 0.5], (0.3, 1.0), {"k": 1.0}),  # the one-point route
+    (ob.honeycomb(), "ko1", [1.0, 0.5], (0.05, 2.0), {"k1": 1.0, "k2": 0.3, "ko2": 0.09}),  # 4x4: general
+])
+def test_a_new_q_array_and_a_reused_one_give_the_same_result(lat, over, q, region, params):
+    # per-call caches must not make a result depend on whether q is a new object: a new
+    # array each call, one array reused, a list, a tuple, a (1, 2) array, after other calls
+    q0 = np.array(q)
+    first = ob.find_exceptional_points(lat, over, q0, region, **params)
+    ob.find_exceptional_points(lat, over, np.array([0.3, 0.2]), region, **params)
+    for qq in (q0, np.array(q), list(q), tuple(q), np.array([q]), q0.copy()):
+        xr.testing.assert_identical(ob.find_exceptional_points(lat, over, qq, region, **params), first)
+    q0[...] = [0.3, 0.2]  # the same array object, changed in place: the new values count
+    xr.testing.assert_identical(ob.find_exceptional_points(lat, over, q0, region, **params),
+                                ob.find_exceptional_points(lat, over, np.array([0.3, 0.2]), region, **params))
+
+
+def test_a_new_q_on_a_lattice_without_inversion_symmetry_gives_the_same_result():
+    # complex characteristic polynomial: the scan runs only where it is real (a mirror line)
+    from test_accuracy import RECT, RECT_P
+    fixed = {k: v for k, v in RECT_P.items() if k != "kd1"}
+    q0 = np.array([0.74122, 0.0])
+    first = ob.find_exceptional_points(RECT, "kd1", q0, (0.5, 1.5), **fixed)
+    assert first.sizes["ep"] == 1
+    for qq in (q0, np.array([0.74122, 0.0]), [0.74122, 0.0]):
+        xr.testing.assert_identical(ob.find_exceptional_points(RECT, "kd1", qq, (0.5, 1.5), **fixed), first)
+
+
+@pytest.mark.parametrize("q, region, params, error, match", [
+    ([np.nan, 0.5], (0.3, 1.0), {"k": 1.0}, ValueError, "non-finite"),
+    ([1.0, 0.5, 0.2], (0.3, 1.0), {"k": 1.0}, ValueError, "length 2"),
+    ("ab", (0.3, 1.0), {"k": 1.0}, ParameterError, "numeric"),
+    ([1.0, 0.5], (1.0, 0.3), {"k": 1.0}, ParameterError, "lo < hi"),
+    ([1.0, 0.5], (0.3, np.inf), {"k": 1.0}, ParameterError, "finite"),
+    ([1.0, 0.5], None, {"k": 1.0}, ValueError, "bracket"),
+    ([1.0, 0.5], (0.3, 1.0), {"k": np.nan}, ParameterError, "non-finite"),
+    ([1.0, 0.5], (0.3, 1.0), {"k": True}, ParameterError, "bool"),
+    ([1.0, 0.5], (0.3, 1.0), {}, ParameterError, "needs values"),
+    ([1.0, 0.5], (0.3, 1.0), {"k": 1.0, "kx": 2.0}, ParameterError, "no parameter"),
+])
+def test_bad_input_to_a_one_point_search_is_refused_naming_it(q, region, params, error, match):
+    with pytest.raises(error, match=match):
+        ob.find_exceptional_points(TRI, "ko", q, region, **params)
+    with pytest.raises(ValueError, match="vary must be"):
+        ob.find_exceptional_points(TRI, "kq", [1.0, 0.5], (0.3, 1.0), k=1.0)
+
+
+def test_an_integer_q_takes_the_general_route_to_the_same_answer():
+    # an int array or huge ints are not "plain": the general validators take them
+    assert scan._point_pair(SQUARE, "ko", np.array([1, 2]), (0.01, 5.0), {"k": 1.0}) is None
+    a = ob.find_exceptional_points(SQUARE, "ko", np.array([1, 2]), (0.01, 5.0), k=1.0)
+    b = ob.find_exceptional_points(SQUARE, "ko", np.array([1.0, 2.0]), (0.01, 5.0), k=1.0)
+    assert a.sizes["ep"] == 1
+    np.testing.assert_allclose(a.ko, b.ko, rtol=8 * np.finfo(float).eps)
+    np.testing.assert_allclose(a.ko, square_kc([1.0, 2.0], 1.0), rtol=1e-13)
+
+
+def test_scan_roots_from_a_few_values_are_the_full_scans_bit_for_bit():
+    # AffinePair.scan_roots evaluates only the scan points around each root of the quadratic
+    # and shows the rest keep their sign; where it answers it must be the full scan's answer,
+    # exactly. Lattice pairs at random q (near Γ to the far zone) and constants, and
+    # small-integer pairs: exact zeros on scan points, double roots, D1 = 0, a linear g
+    r = np.random.default_rng(5)
+    answered = 0
+    cases = []
+    for lat in (TRI, SQUARE):
+        for _ in range(150):
+            q = r.uniform(-4, 4, 2) * 10.0 ** r.integers(-5, 2)
+            cases.append((scan._point_pair(lat, "ko", q, (-1.0, 1.0), {"k": r.uniform(-2, 2)})[0],
+                          *sorted(r.uniform(-3, 3, 2)), 400))
+    for _ in range(1500):
+        e = [tuple(float(v) for v in r.integers(-2, 3, 4)) for _ in range(4)]
+        lo, hi = sorted(r.choice(np.arange(-4.0, 5.0), 2, replace=False))
+        cases.append((affine.AffinePair.of_floats(*e), lo, hi, int(r.choice([4, 8, 40, 400]))))
+    for pair, lo, hi, n in cases:
+        xs = affine.scan_points(lo, hi, n + 1)
+        want = scan._roots_from_scan(xs, pair.discriminant(xs).real, pair.root)
+        got = pair.scan_roots(xs)
+        assert got == pair.scan_roots(affine.linspace_points(lo, hi, n + 1))  # the array's points
+        if got is not None:
+            answered += 1
+            assert [float(x) for x in got] == [float(x) for x in want], (pair, lo, hi, n)
+    assert answered >= 0.95 * len(cases)  # it answers nearly always (not a vacuous check)
+    # complex entries, too few points, D = 0: the full scan
+    zero = (0.0,) * 4
+    assert affine.AffinePair.of_floats(zero, zero, zero, zero).scan_roots(affine.scan_points(0.0, 1.0, 401)) is None
+    assert affine.AffinePair(*((1j, 0j, 0j, 0j),) * 4).scan_roots(affine.scan_points(0.0, 1.0, 401)) is None
+
+
+def test_one_signed_range_check_of_a_quadratic():
+    # G = x² - x + c on [0, 1]: its minimum c - 1/4 is at the vertex 0.5, inside (the ends
+    # alone would say G >= c); an overflow in G's evaluation is never a sign
+    one = affine._one_signed
+    assert one((1.0, 0.0, 1.0), 0.0, 1.0, 1e-15, 0.0) == 1.0
+    assert one((-1.0, 0.0, -1.0), 0.0, 1.0, 1e-15, 0.0) == -1.0
+    assert one((1.0, -1.0, 0.25 + 1e-3), 0.0, 1.0, 1e-15, 0.0) == 1.0
+    assert one((1.0, -1.0, 0.25 - 1e-3), 0.0, 1.0, 1e-15, 0.0) == 0
+    assert one((1.0, -1.0, 0.25), 0.0, 1.0, 1e-15, 0.0) == 0  # within T of zero: not shown
+    assert one((1.0, 0.0, 0.1), 2.0, 3.0, 1e-15, 0.0) == 1.0
+    assert one((1e300, 0.0, 1.0), 1e10, 2e10, 1e-15, 0.0) == 0  # A p overflows
+
+
+def test_linspace_points_are_linspaces():
+    # the scan's points one at a time must be numpy.linspace's, bit for bit
+    r = np.random.default_rng(8)
+    for _ in range(300):
+        lo, hi = sorted(r.uniform(-1, 1, 2) * 10.0 ** r.integers(-12, 12, 2))
+        n = int(r.integers(2, 900))
+        grid = affine.linspace_points(lo, hi, n)
+        assert len(grid) == n and [grid.item(k) for k in range(n)] == np.linspace(lo, hi, n).tolist()
+    assert affine.linspace_points(0.0, 1.0, 1) is None and affine.linspace_points(0.0, 5e-324, 3) is None

@@ -9,7 +9,10 @@ a bracketed Newton iteration converges in a few steps), the eigenvalue condition
 of :func:`oddbands.accuracy.condition_2x2`, and so :func:`judge._judge`'s verdict and
 :func:`judge.ep_signatures`' signatures. :class:`AffinePair` evaluates them in Python
 complex arithmetic (a numpy call per scalar costs more than the arithmetic); the tests
-check it against the batched and the general routes.
+check it against the batched and the general routes. For a one-site lattice the entries
+of D0 and D1 at any q come from one call (:func:`point_coefficients`, D = Σ_p p C_p), and
+the scan's sign changes from the values around the quadratic's roots
+(:meth:`AffinePair.scan_roots`).
 """
 from __future__ import annotations
 
@@ -43,6 +46,7 @@ class LatticeFacts(NamedTuple):
     raw: object
     dim: int
     scalar: object = None
+    coefficients: object = None
 
 
 @cached_by_identity(maxsize=128)
@@ -50,8 +54,47 @@ def lattice_facts(lattice) -> LatticeFacts:
     """:class:`LatticeFacts` of ``lattice``: one dict lookup per call instead of a value-keyed
     cache per fact, each of which hashes the lattice's sympy geometry (3-5 µs)."""
     raw = getattr(numeric_dynamical_matrix(lattice), "_func", None)
+    generic_q = generic_wavevector(lattice)
     return LatticeFacts(tuple(lattice.parameters), bool(real_characteristic_polynomial(lattice)),
-                        generic_wavevector(lattice), raw, lattice.dim, _scalar_entries(lattice))
+                        generic_q, raw, lattice.dim, _scalar_entries(lattice), point_coefficients(lattice, generic_q))
+
+
+class PointCoefficients(NamedTuple):
+    r"""D(q) of a one-site lattice as :math:`\sum_p p\,C_p(q)`, one term per constant p
+    (D is linear in every constant: ``conventions``' bond stiffness :math:`k\,1 + k^o\varepsilon`).
+
+    ``at(qx, qy)`` returns the entries of every :math:`C_p` (row-major, p in the lattice's
+    parameter order: 4P Python floats) from one call; ``generic`` holds them at the generic
+    wavevector of the reference norm (a constant of the lattice, computed once)."""
+
+    at: object
+    generic: tuple
+
+
+def point_coefficients(lattice, generic_q):
+    r""":class:`PointCoefficients` of a one-site lattice with real D, or None (more sites, a D
+    with complex entries, or one not linear in its constants).
+
+    :math:`C_p = \partial D/\partial p` of sympy's D (the stable sin² entries), printed
+    for the ``math`` module with common subexpressions shared, so that a one-point search
+    reads D at its q for every value of the scanned constant from a single call;
+    linearity, :math:`D = \sum_p p\,C_p`, is checked symbolically here, once."""
+    if lattice.dim != 2:
+        return None
+    import sympy as sp  # already loaded: _scalar_entries printed the same D
+
+    from ..symbolic import dynamical_matrix, parameter_symbol, wavevector_symbols
+
+    D = dynamical_matrix(lattice)
+    if D.has(sp.I):
+        return None
+    syms = [parameter_symbol(p) for p in lattice.parameters]
+    parts = [D.diff(s) for s in syms]
+    rest = D - sum((s * C for s, C in zip(syms, parts)), sp.zeros(2, 2))
+    if any(sp.expand(e) != 0 for e in rest) or any(C.has(*syms) for C in parts):
+        return None
+    at = sp.lambdify(wavevector_symbols(), [e for C in parts for e in C], modules="math", cse=True)
+    return PointCoefficients(at, tuple(float(v) for v in at(*(float(c) for c in generic_q))))
 
 
 def _scalar_entries(lattice):
@@ -92,6 +135,43 @@ def scan_points(lo, hi, n):
     return np.linspace(lo, hi, n)
 
 
+class LinspacePoints:
+    """The points of ``numpy.linspace(lo, hi, n)`` one at a time, the same numbers, without
+    the array (a new bracket per call is common: a q-dependent bracket; the array and its
+    cache entry cost more than the few points :meth:`AffinePair.scan_roots` reads).
+    linspace's formula: point k < n - 1 is fl(fl(k step) + lo), step = fl(fl(hi - lo)/(n - 1)),
+    the last one hi. ``len`` and ``item(k)`` as for the array."""
+
+    __slots__ = ("lo", "hi", "step", "n")
+
+    def __init__(self, lo, hi, n):
+        self.lo, self.hi, self.n = lo, hi, n
+        self.step = (hi - lo) / (n - 1)
+
+    def __len__(self):
+        return self.n
+
+    def item(self, k):
+        return self.hi if k == self.n - 1 else k * self.step + self.lo
+
+
+_LINSPACE_CHECKED = []  # [True] once this numpy's linspace is shown to be that formula
+
+
+def linspace_points(lo, hi, n):
+    """:class:`LinspacePoints` of the scan, or None where it would not be linspace's numbers
+    (fewer than 2 points, a subnormal step, which linspace treats apart, or a numpy whose
+    linspace differs from the formula: checked once, on two scans, bit for bit)."""
+    if not _LINSPACE_CHECKED:
+        _LINSPACE_CHECKED.append(all(
+            np.linspace(a, b, m).tolist() == [LinspacePoints(a, b, m).item(k) for k in range(m)]
+            for a, b, m in ((0.3, 1.0, 401), (-2.7, 3.1e-3, 57))))
+    if n < 2 or not _LINSPACE_CHECKED[0]:
+        return None
+    grid = LinspacePoints(float(lo), float(hi), n)
+    return grid if grid.step != 0 and math.isfinite(grid.step) else None
+
+
 def compiled_entries(lattice, qs, values):
     """The entries of D, row by row, at k points: wavevectors qs (k, 2) and constants
     ``values`` (name -> (k,) array), already validated at the entry, as k tuples of Python
@@ -118,6 +198,23 @@ def _kappa(a, b, c, d):
     return (kg / math.sqrt(disc) if disc > 0 else math.inf), kg, nb
 
 
+def _one_signed(abc, p, q, T, slack):
+    """+1 (-1) if the quadratic :math:`G = Ax^2 + Bx + C` exceeds T (is below -T) all over
+    [p, q], shown by its range there (the values at the ends, and at the vertex if it may
+    lie inside: within ``slack`` of [p, q], the rounding of -B/2A), else 0."""
+    A, B, C = abc
+    gp, gq = (A * p + B) * p + C, (A * q + B) * q + C
+    lo, hi = min(gp, gq), max(gp, gq)
+    if A != 0:
+        v = -B / (2 * A)
+        if p - slack <= v <= q + slack:
+            gv = (A * v + B) * v + C
+            lo, hi = min(lo, gv), max(hi, gv)
+    if not (math.isfinite(lo) and math.isfinite(hi)):  # an overflow in A p (a tiny bracket, huge A)
+        return 0
+    return 1.0 if lo > T else -1.0 if hi < -T else 0
+
+
 class AffinePair:
     """The 2x2 family D0 + x D1 (and Dg0 + x Dg1 at the generic wavevector of the
     reference norm), each given by its entries (a, b, c, d) as Python complex numbers.
@@ -138,6 +235,15 @@ class AffinePair:
             return
         self._real = None if any(u.imag for u in every) else (
             tuple(u.real for u in e0), tuple(u.real for u in e1), tuple(u.real for u in g0), tuple(u.real for u in g1))
+
+    @classmethod
+    def of_floats(cls, e0, e1, g0, g1):
+        """The pair of four tuples of Python floats (a real D: :func:`point_coefficients`),
+        without the type check of ``__init__``."""
+        self = object.__new__(cls)
+        self.e0, self.e1, self.g0, self.g1 = e0, e1, g0, g1
+        self._real = (e0, e1, g0, g1)
+        return self
 
     def __repr__(self):
         return f"AffinePair(e0={self.e0}, e1={self.e1}, g0={self.g0}, g1={self.g1})"
@@ -172,6 +278,88 @@ class AffinePair:
         al += bc
         return al
 
+    def scan_roots(self, xs):
+        r"""The roots :func:`scan._roots_from_scan` finds from :meth:`discriminant` on the scan
+        points ``xs`` (the (n,) array, or its :class:`LinspacePoints`), the same numbers bit for bit, from a
+        few scan values instead of all of them; None where that cannot be shown (complex
+        entries, an extreme scale, a near-double root), and the caller scans every point.
+
+        The scan's value at x is fl(al² + 4bc), al = α0 + xα1, 4b = 4b0 + x(4b1),
+        c = c0 + xc1; in exact arithmetic a quadratic :math:`G = Ax^2 + Bx + C`. Only the
+        four scan points around each real root of G (and the ends of the runs next to them)
+        are evaluated, with the scan's own operations in its order (the same bits). Every
+        other run of scan points has one sign and no zero, shown by the range of G over the
+        run (its ends, and its vertex if inside) clearing :math:`T = 32\varepsilon M(X)`:
+        with :math:`M(x) = (|\alpha_1||x| + |\alpha_0|)^2 + (4|b_1||x| + 4|b_0|)(|c_1||x| + |c_0|)`,
+        increasing in |x|, and X = max |xs|, the scan's rounding is below 6εM, that of A, B,
+        C below 3εM and that of evaluating G below 5εM. The roots of G only choose where to
+        look; a misplaced one fails the range check of its run (then None)."""
+        n = len(xs) - 1
+        if self._real is None or n < 4:
+            return None
+        at = xs.item  # a scan point as a Python float (the array's own number)
+        (a0, b0, c0, d0), (a1, b1, c1, d1) = self._real[:2]
+        al0, al1, be0, be1 = a0 - d0, a1 - d1, 4 * b0, 4 * b1
+        x_lo, x_hi = at(0), at(n)
+        X = max(abs(x_lo), abs(x_hi))
+        M = (abs(al1) * X + abs(al0)) ** 2 + (abs(be1) * X + abs(be0)) * (abs(c1) * X + abs(c0))
+        if not 1e-250 < M < 1e250:  # relative bounds fail near underflow (and M = 0: D = 0)
+            return None
+        T = 32 * _EPS * M
+        A, B, C = al1 * al1 + be1 * c1, 2 * al0 * al1 + be0 * c1 + be1 * c0, al0 * al0 + be0 * c0
+        guesses = []
+        if A != 0:
+            disc = B * B - 4 * A * C
+            if disc >= 0:
+                h = -0.5 * (B + math.copysign(math.sqrt(disc), B))
+                guesses = [h / A, C / h] if h != 0 else [0.0]
+        elif B != 0:
+            guesses = [-C / B]
+        step = (x_hi - x_lo) / n
+        pts = set()
+        for r in guesses:  # the two scan points around each root (a NaN or inf guess: none)
+            u = (r - x_lo) / step
+            if -1 < u < n + 1:
+                k = min(max(math.floor(u), 0), n - 1)
+                pts.update((k, k + 1))
+        pts = sorted(pts)
+        # the runs of scan points between them, each shown to keep one sign (sign[k] = ±1)
+        sign = {}
+        for k1, k2 in zip([0] + [k + 1 for k in pts], [k - 1 for k in pts] + [n]):
+            if k1 > k2:  # no run between two evaluated points
+                continue
+            side = _one_signed((A, B, C), at(k1), at(k2), T, 4 * _EPS * X)
+            if side == 0:
+                return None
+            sign[k1] = sign[k2] = side  # the ends: where runs meet evaluated points
+
+        def value(k):  # the scan's value at scan point k: its operations in its order
+            x = at(k)
+            al = x * al1 + al0
+            return al * al + (x * be1 + be0) * (x * c1 + c0)
+
+        vals = {k: value(k) for k in pts}
+        lefts = sorted({j for k in pts for j in (k - 1, k) if 0 <= j < n})
+        roots = []
+        for j in lefts:  # the pairs (j, j + 1) that touch an evaluated point, in scan order
+            g, gn = vals.get(j), vals.get(j + 1)
+            if g is None or gn is None:  # one end in a run: its value only if the signs differ
+                known, run = (gn, sign[j]) if g is None else (g, sign[j + 1])
+                if known * run > 0:
+                    continue
+                if g is None:
+                    g = vals[j] = value(j)
+                else:
+                    gn = vals[j + 1] = value(j + 1)
+            if not g * gn > 0:
+                if g == 0:
+                    roots.append(at(j))
+                elif g * gn < 0:
+                    roots.append(self.root(at(j), at(j + 1), g, gn))
+        if vals.get(n) == 0:  # (in a run, x_n is no zero)
+            roots.append(x_hi)
+        return roots
+
     def root(self, lo, hi, glo, ghi):
         """The zero of Re g in [lo, hi] (g(lo) g(hi) < 0): Newton from the secant's root,
         a step that leaves the bracket replaced by bisection, to a step of 2 ulps."""
@@ -199,9 +387,14 @@ class AffinePair:
 
     def verdict(self, x):
         """``(exceptional, diabolic)`` at x: :func:`judge._judge_2x2` in scalars."""
-        a, b, c, d = self._moduli_entries(x)
-        g0, g1 = (self.g0, self.g1) if self._real is None else self._real[2:]
-        ref = max(abs(u + x * v) for u, v in zip(g0, g1))
+        real = self._real
+        if real is not None:  # written out: the same operations without three generators
+            (a0, b0, c0, d0), (a1, b1, c1, d1), (p0, q0, r0, s0), (p1, q1, r1, s1) = real
+            a, b, c, d = a0 + x * a1, b0 + x * b1, c0 + x * c1, d0 + x * d1
+            ref = max(abs(p0 + x * p1), abs(q0 + x * q1), abs(r0 + x * r1), abs(s0 + x * s1))
+        else:
+            a, b, c, d = self.entries(x)
+            ref = max(abs(u + x * v) for u, v in zip(self.g0, self.g1))
         norm = math.sqrt(abs(a) ** 2 + abs(b) ** 2 + abs(c) ** 2 + abs(d) ** 2)
         eta = 8 * _EPS * max(norm, ref)
         kappa, kg, nb = _kappa(a, b, c, d)
@@ -238,7 +431,9 @@ class AffinePair:
         up, down = self._splittings(x0, (big, -big))
         best = None
         for side in ((1.0, -1.0) if up >= down else (-1.0, 1.0)):
-            split = self._splittings(x0, [side * scale * dl for dl in _DELTAS])
+            # the largest offset's splitting is known: side * scale * δ is ±big exactly
+            split = self._splittings(x0, [side * scale * dl for dl in _DELTAS[:-1]])
+            split.append(up if side > 0 else down)
             if min(split) > 0:
                 best = (split, side)
                 break
