@@ -27,7 +27,7 @@ from oddbands.numeric import numeric_dynamical_matrix, reference_dynamical_matri
 from oddbands.symbolic import parameter_symbol
 from oddbands._atomic import savefig, write_text
 
-from .frontdoor import ceiling_2x2, loop_seconds_per_point, per_call, plain_loop, startup
+from .frontdoor import ceiling_2x2, loop_seconds_per_point, per_call, plain_loop, startup, startup_increment
 
 HERE = Path(__file__).resolve().parent
 
@@ -448,6 +448,17 @@ def report(res):
         for r in su:
             t = targets.get(r["what"])
             L.append(f"| {r['what']} | {r['warm_s']:.2f} s | {r['cold_s']:.2f} s | {f'{t:g} s' if t else '—'} |")
+    if res.get("startup_increment"):
+        si = res["startup_increment"]
+        L += ["", f"Start-up increment (benchmarks/frontdoor.py `startup_increment`): fresh processes, warm caches, "
+              f"{si['repeat']} interleaved rounds; *bytecode*: the package's compiled modules cached (as installed), "
+              "*source*: `PYTHONDONTWRITEBYTECODE=1` (the package compiled in every process). Wall ms, median "
+              "[min, max] of the paired difference within a round.", "",
+              "| mode | what | above | increment (wall) | increment (CPU) |", "|---|---|---|---|---|"]
+        for r in si["increments"]:
+            w, c = r["wall_s"], r["cpu_s"]
+            L.append(f"| {r['mode']} | {r['what']} | `{r['above']}` | {1e3 * w['median']:+.0f} ms "
+                     f"[{1e3 * w['min']:+.0f}, {1e3 * w['max']:+.0f}] | {1e3 * c['median']:+.0f} ms |")
     floors = res["floors"]
     L += ["", "### Floors (issue 11)", "", "| floor | measured | met |", "|---|---|---|"]
     L += [f"| {k} | {v['value']} | {'yes' if v['met'] else '**no**'} |" for k, v in floors.items()]
@@ -555,6 +566,7 @@ def main(argv=None):
         print("front door", flush=True)
         res["per_call"] = per_call()
         res["startup"] = startup(1 if quick else 3)
+        res["startup_increment"] = startup_increment(2 if quick else 7)
     if want("memory"):
         print("memory", flush=True)
         res["memory"] = section_memory(200_000 if quick else 10_000_000)

@@ -227,3 +227,100 @@ def startup(repeat=3):
                   f"(cpu {row['cold_cpu_s']:.2f} s); imports {row['imports_warm'] or '-'} "
                   f"(python itself {base:.2f} s)", flush=True)
     return rows
+
+
+#: the start-up increment: references and the package's first calls, each in a fresh process
+INCREMENT = {
+    "python -c pass": "pass",
+    "import numpy": "import numpy",
+    "import numpy, xarray": "import numpy, xarray",
+    "import oddbands": "import oddbands",
+    "first spectrum, triangular (one q)": STARTUP["first spectrum, triangular (one q)"],
+    "first spectrum, honeycomb (one q)": STARTUP["first spectrum, honeycomb (one q)"],
+}
+
+#: (name, reference) of each increment reported: the package's cost above what it cannot avoid
+#: (a result is an xarray object; ``import oddbands`` imports numpy, not xarray)
+INCREMENTS = (("import oddbands", "import numpy"),
+              ("first spectrum, triangular (one q)", "import numpy, xarray"),
+              ("first spectrum, honeycomb (one q)", "import numpy, xarray"))
+
+
+def _bytecode_envs(pycache):
+    """The two ways a process finds the package's code, as child environments.
+
+    * ``bytecode``: compiled modules cached (under ``pycache``, a temporary
+      ``PYTHONPYCACHEPREFIX``, so nothing is written into the tree): what an installed package
+      or a checkout without ``PYTHONDONTWRITEBYTECODE`` runs, and how numpy and xarray run from
+      site-packages in either mode.
+    * ``source``: ``PYTHONDONTWRITEBYTECODE=1`` and no cache prefix: every process compiles the
+      package's modules from source (≈ 25–30 ms of the increment on a quiet machine); numpy's and
+      xarray's installed ``.pyc`` files are still read.
+    """
+    here = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+    base = {k: v for k, v in os.environ.items() if k not in ("PYTHONDONTWRITEBYTECODE", "PYTHONPYCACHEPREFIX")}
+    base["PYTHONPATH"] = here
+    return {"bytecode": {**base, "PYTHONPYCACHEPREFIX": pycache},
+            "source": {**base, "PYTHONDONTWRITEBYTECODE": "1"}}
+
+
+def _spread(xs):
+    xs = sorted(xs)
+    return {"median": float(np.median(xs)), "min": xs[0], "max": xs[-1]}
+
+
+def startup_increment(repeat=7, modes=("bytecode", "source")):
+    """The package's own start-up cost above the imports it cannot avoid, in fresh processes.
+
+    Each round runs every entry of :data:`INCREMENT` once per mode (:func:`_bytecode_envs`),
+    in an order rotated from round to round (so a load spike lands on a different entry each
+    time); the increment of a round is the difference of two processes of that round, and its
+    median and range over ``repeat`` rounds are reported beside the median wall time of each
+    entry. The kernel cache and the bytecode cache are warm (one unmeasured round first);
+    numba's cache is the caller's ``NUMBA_CACHE_DIR``.
+
+    Returns ``{"rows": [...], "increments": [...], "repeat": repeat}``: per (mode, entry) the
+    median, min and max wall and CPU seconds and the heavy modules imported; per (mode,
+    increment) the median, min and max of the paired difference.
+    """
+    names = list(INCREMENT)
+    with tempfile.TemporaryDirectory() as pycache:
+        envs = _bytecode_envs(pycache)
+        for mode in modes:  # fill the kernel and bytecode caches
+            for name in names:
+                _fresh(INCREMENT[name], envs[mode])
+        runs = {(m, n): [] for m in modes for n in names}
+        for r in range(repeat):
+            order = names[r % len(names):] + names[:r % len(names)]
+            for mode in (modes if r % 2 == 0 else modes[::-1]):
+                for name in order:
+                    runs[mode, name].append(_fresh(INCREMENT[name], envs[mode]))
+    rows = []
+    for (mode, name), rs in runs.items():
+        rows.append({"mode": mode, "what": name, "wall_s": _spread([w for w, _, _ in rs]),
+                     "cpu_s": _spread([c for _, c, _ in rs]), "imports": rs[-1][2]})
+    incs = []
+    for mode in modes:
+        for name, ref in INCREMENTS:
+            d = [a[0] - b[0] for a, b in zip(runs[mode, name], runs[mode, ref])]
+            dc = [a[1] - b[1] for a, b in zip(runs[mode, name], runs[mode, ref])]
+            incs.append({"mode": mode, "what": name, "above": ref, "wall_s": _spread(d), "cpu_s": _spread(dc)})
+    return {"rows": rows, "increments": incs, "repeat": repeat}
+
+
+def print_increment(res):
+    """The table of :func:`startup_increment`, in milliseconds."""
+    print(f"start-up, fresh processes, {res['repeat']} interleaved rounds; wall ms median [min, max]; cpu ms median")
+    for r in res["rows"]:
+        w, c = r["wall_s"], r["cpu_s"]
+        print(f"  {r['mode']:8s} {r['what']:36s} {1e3 * w['median']:7.0f} [{1e3 * w['min']:5.0f}, "
+              f"{1e3 * w['max']:5.0f}]  cpu {1e3 * c['median']:5.0f}  imports: {r['imports'] or '-'}")
+    for r in res["increments"]:
+        w, c = r["wall_s"], r["cpu_s"]
+        print(f"  {r['mode']:8s} {r['what']} - {r['above']}: {1e3 * w['median']:+.0f} ms "
+              f"[{1e3 * w['min']:+.0f}, {1e3 * w['max']:+.0f}]  cpu {1e3 * c['median']:+.0f} ms "
+              f"[{1e3 * c['min']:+.0f}, {1e3 * c['max']:+.0f}]")
+
+
+if __name__ == "__main__":  # python -m benchmarks.frontdoor [repeat]: the start-up increment alone
+    print_increment(startup_increment(int(sys.argv[1]) if len(sys.argv) > 1 else 7))
