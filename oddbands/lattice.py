@@ -16,6 +16,9 @@ bonds, sites' names, parameters, float geometry, hash and the exact key text of
 of a fresh process), so a first ``spectrum`` whose kernel is on disk need not import it.
 Such a lattice equals, hashes, prints and pickles like the one built eagerly; the first
 access of its geometry builds and validates exactly that one.
+
+The exact numbers of user input and their correct rounding (:func:`correctly_rounded`,
+:class:`LatticeError`) live in :mod:`oddbands._exact` and are re-exported here, their home.
 """
 from __future__ import annotations
 
@@ -23,10 +26,10 @@ import math
 import numbers
 import threading
 from dataclasses import dataclass, field
-from fractions import Fraction
 from typing import NamedTuple
 
 from ._cache import cached
+from ._exact import LatticeError, _number, _vector, correctly_rounded  # noqa: F401 (re-exported: their home)
 
 __all__ = ["Site", "Bond", "Lattice", "LatticeError", "mirrored", "rotated"]
 
@@ -95,73 +98,6 @@ def reserved_name(name):
     if name in _namespace():
         return "it is a sympy/numpy name that the generated code calls (sin, cos, exp, sqrt, pi, I, E, ...)"
     return None
-
-
-class LatticeError(ValueError):
-    """A lattice, site or bond that does not describe a valid rest state."""
-
-
-def _number(x, what):
-    """An exact-where-possible sympy number from a Python/numpy/sympy real number."""
-    import sympy as sp
-
-    if isinstance(x, (bool, str, bytes)):
-        raise TypeError(f"{what} must be a real number, not {type(x).__name__} {x!r}")
-    if isinstance(x, sp.Basic):
-        if x.free_symbols:
-            raise LatticeError(f"{what} must be a number; {x} has free symbols {x.free_symbols}")
-        value = x
-    elif isinstance(x, Fraction):
-        value = sp.Rational(x.numerator, x.denominator)
-    elif isinstance(x, numbers.Integral):
-        value = sp.Integer(int(x))
-    elif isinstance(x, numbers.Real):
-        value = sp.Float(float(x))
-    else:
-        raise TypeError(f"{what} must be a real number, not {type(x).__name__}")
-    f = complex(sp.N(value))
-    if f.imag != 0 or not math.isfinite(f.real):
-        raise LatticeError(f"{what} must be finite and real, got {x!r}")
-    return value
-
-
-def correctly_rounded(c):
-    """The float nearest to the exact real number ``c`` (a sympy number or expression, or a
-    Python/numpy real), ties to even.
-
-    ``float(c)`` of a sympy expression such as ``23*sqrt(3)/2`` evaluates it at 53 bits and can
-    be 1 ulp off; the library's deferred lattices round their geometry correctly, so the eager
-    build must too (equal lattices must give bit-identical floats). Rationals round through
-    :class:`fractions.Fraction`; other expressions are evaluated with ``evalf`` at increasing
-    precision until the interval of its error rounds to a single float.
-    """
-    if not hasattr(c, "evalf"):
-        return float(c)  # Python/numpy numbers: float() of an int or a Fraction rounds correctly
-    if c.is_Rational:
-        return float(Fraction(int(c.p), int(c.q)))
-    if c.is_Float:
-        return float(c)  # a Float is a binary number: its double is its nearest
-    import sympy as sp
-
-    for dps in (40, 80, 160, 320):
-        r = sp.Rational(c.evalf(dps))  # the binary value evalf returned, exactly
-        if r == 0:
-            return 0.0
-        err = abs(r) / 10 ** (dps - 5)  # evalf's error is below 10^(1-dps) relative
-        lo, hi = float(Fraction(int((r - err).p), int((r - err).q))), float(Fraction(int((r + err).p), int((r + err).q)))
-        if lo == hi:
-            return lo
-    return float(c.evalf(320))  # a value within 10^-315 relative of a rounding boundary
-
-
-def _vector(v, what):
-    try:
-        items = tuple(v)
-    except TypeError:
-        raise TypeError(f"{what} must be a pair of numbers, got {v!r}") from None
-    if len(items) != 2:
-        raise LatticeError(f"{what} must have 2 components, got {len(items)}")
-    return tuple(_number(c, f"{what}[{i}]") for i, c in enumerate(items))
 
 
 @dataclass(frozen=True)

@@ -242,10 +242,12 @@ def _key(name, a):
 
 @cached(maxsize=1)
 def source_fingerprint():
-    """Digest of the sources that turn a factory call into geometry (this module and
-    ``oddbands/lattice.py``): part of every :class:`~oddbands.lattice.Recipe` key, so an edited factory never loads a stale kernel."""
+    """Digest of the sources that turn a factory call into geometry (this module,
+    ``oddbands/lattice.py`` and its number helpers ``oddbands/_exact.py``): part of every
+    :class:`~oddbands.lattice.Recipe` key, so an edited factory never loads a stale kernel."""
     here = Path(__file__).parent
-    return hashlib.sha256((here / "lattice.py").read_bytes() + (here / "library.py").read_bytes()).hexdigest()[:16]
+    files = ("lattice.py", "_exact.py", "library.py")
+    return hashlib.sha256(b"".join((here / f).read_bytes() for f in files)).hexdigest()[:16]
 
 
 def trusted_bond(tail, head, cell=(0, 0), k="k", ko="ko"):
