@@ -21,16 +21,22 @@ import xarray as xr
 
 from . import conventions
 from . import fast as _fast  # (``fast`` is also a keyword of spectrum)
-from .bz import bz_path
 from .lattice import Lattice
 from . import _layout
 from ._cache import cached_by_identity
 from .conventions import omega_into
 from .evaluator.bloch import evaluator
-from ._least_stable import stability
 from ._scale import scale_free
 
 __all__ = ["spectrum", "bands", "stability", "eig_sorted", "eigenvalues"]
+
+
+def __getattr__(name):  # stability (_least_stable, bz) loads on first use: a first spectrum needs neither
+    if name != "stability":
+        raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+    from ._least_stable import stability
+    return globals().setdefault("stability", stability)
+
 
 #: Matrices per batched eigen-solve: bounds temporary memory (~30 MB for 6x6).
 CHUNK = 1 << 14
@@ -477,6 +483,7 @@ def bands(lattice: Lattice, path="GMKG", n=200, *, connect=False, **kwargs):
         from .strips import Strip, strip_bands
         if isinstance(lattice, Strip):  # path None: the strip's whole zone in q_par
             return strip_bands(lattice, None if path == "GMKG" else path, n, connect=connect, **kwargs)
+    from .bz import bz_path  # here, not at load: a first spectrum needs no zone path
     if not connect:
         return spectrum(lattice, bz_path(lattice, path, n), **kwargs)
     from .connection import connect as _connect

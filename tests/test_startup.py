@@ -257,13 +257,21 @@ def test_library_lattices_their_keys_and_float_geometry_need_no_sympy():
     assert _run(LIBRARY_WITHOUT_SYMPY).strip() == ""
 
 
-FIRST_CALLS = r"""
+#: what a first triangular spectrum on a warm cache has no use for: the symbolic and compiled
+#: routes (the kernel's first points run as Python), scipy, dask, and the package's zone paths,
+#: zone scan and error-bound modules (loaded by bands, stability and larger calls)
+NOT_FOR_A_FIRST_SPECTRUM = ("sympy", "numba", "scipy", "dask", "oddbands.bz", "oddbands._least_stable",
+                            "oddbands.accuracy")
+
+FIRST_CALLS = rf"""
 import sys, oddbands as ob
 ob.spectrum(ob.triangular(), [[0.7, 0.3]], k=1.0, ko=0.5)
+after_spectrum = [m for m in {NOT_FOR_A_FIRST_SPECTRUM!r} if m in sys.modules]
 ob.bands(ob.triangular(), "GMKG", 20, k=1.0, ko=0.5)
 after_triangular = [m for m in ('sympy', 'dask') if m in sys.modules]
 ob.bands(ob.honeycomb(), "GMKG", 20, k1=1.0, k2=0.3, ko1=0.3, ko2=0.09)
-print(' '.join(after_triangular) + '|' + ' '.join(m for m in ('dask',) if m in sys.modules))
+print(' '.join(after_triangular) + '|' + ' '.join(m for m in ('dask',) if m in sys.modules)
+      + '|' + ' '.join(after_spectrum))
 """
 
 
@@ -274,19 +282,25 @@ def first_calls_warm():
     tests filled it), then once more to observe.
     Shared by the tests below: one warm observation serves both."""
     _run(FIRST_CALLS)  # fill the kernel cache (the session's own: warm is the point here)
-    triangular, honeycomb = _run(FIRST_CALLS).strip().split("|")
-    return triangular.split(), honeycomb.split()
+    triangular, honeycomb, spectrum = _run(FIRST_CALLS).strip().split("|")
+    return triangular.split(), honeycomb.split(), spectrum.split()
 
 
 def test_first_spectrum_and_bands_do_not_import_dask(first_calls_warm):
     """xarray asks dask whether a raw array is a dask collection, importing it (~0.1 s), when an
     index is built from one: the package builds its indexes from pandas ones."""
-    triangular, honeycomb = first_calls_warm
+    triangular, honeycomb, _ = first_calls_warm
     assert "dask" not in triangular and honeycomb == []
 
 
 def test_first_triangular_spectrum_with_a_warm_cache_does_not_import_sympy(first_calls_warm):
     assert first_calls_warm[0] == []
+
+
+def test_first_triangular_spectrum_imports_no_module_it_does_not_run(first_calls_warm):
+    """Start-up floor (issue 11): above numpy and xarray (a result is a Dataset) the first call
+    loads only the modules of its route; benchmarks/frontdoor.py measures what that costs."""
+    assert first_calls_warm[2] == []
 
 
 HC_FIRST = r"""
