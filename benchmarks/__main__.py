@@ -452,13 +452,20 @@ def report(res):
         si = res["startup_increment"]
         L += ["", f"Start-up increment (benchmarks/frontdoor.py `startup_increment`): fresh processes, warm caches, "
               f"{si['repeat']} interleaved rounds; *bytecode*: the package's compiled modules cached (as installed), "
-              "*source*: `PYTHONDONTWRITEBYTECODE=1` (the package compiled in every process). Wall ms, median "
-              "[min, max] of the paired difference within a round.", "",
-              "| mode | what | above | increment (wall) | increment (CPU) |", "|---|---|---|---|---|"]
+              "*source*: `PYTHONDONTWRITEBYTECODE=1` (the package compiled in every process). Best: difference "
+              "of the two entries' fastest processes; paired: median [min, max] of the difference within a round.",
+              "", "| mode | what | above | best wall (CPU) | paired wall | paired CPU |", "|---|---|---|---|---|---|"]
         for r in si["increments"]:
             w, c = r["wall_s"], r["cpu_s"]
-            L.append(f"| {r['mode']} | {r['what']} | `{r['above']}` | {1e3 * w['median']:+.0f} ms "
+            L.append(f"| {r['mode']} | {r['what']} | `{r['above']}` | {1e3 * r['best_wall_s']:+.0f} ms "
+                     f"({1e3 * r['best_cpu_s']:+.0f} ms) | {1e3 * w['median']:+.0f} ms "
                      f"[{1e3 * w['min']:+.0f}, {1e3 * w['max']:+.0f}] | {1e3 * c['median']:+.0f} ms |")
+        for r in si["rows"]:
+            if "in_process" in r:
+                w, c = r["in_process"]["wall_s"], r["in_process"]["cpu_s"]
+                L.append(f"| {r['mode']} | {r['what']}, timed inside the process | `import numpy, xarray` done | "
+                         f"{1e3 * w['min']:.1f} ms ({1e3 * c['min']:.1f} ms) | {1e3 * w['median']:.1f} ms median | "
+                         f"{1e3 * c['median']:.1f} ms median |")
     floors = res["floors"]
     L += ["", "### Floors (issue 11)", "", "| floor | measured | met |", "|---|---|---|"]
     L += [f"| {k} | {v['value']} | {'yes' if v['met'] else '**no**'} |" for k, v in floors.items()]

@@ -185,7 +185,8 @@ _IMPORTED = "\nimport sys; print(' '.join(m for m in ('sympy', 'numba', 'scipy',
 
 
 def _fresh(code, env):
-    """Wall and CPU (user + system) seconds of a fresh ``python -c code``, and the heavy modules it imported.
+    """Wall and CPU (user + system) seconds of a fresh ``python -c code``, the heavy modules it
+    imported, and the ``(wall, cpu)`` a line ``segment <wall> <cpu>`` of its output reports (or None).
 
     CPU time is reported beside wall time: on a loaded machine the wall time of a short process
     is mostly waiting for a core."""
@@ -198,7 +199,9 @@ def _fresh(code, env):
     wall = time.perf_counter() - t
     r1 = resource.getrusage(resource.RUSAGE_CHILDREN)
     cpu = (r1.ru_utime - r0.ru_utime) + (r1.ru_stime - r0.ru_stime)
-    return wall, cpu, (out.strip().splitlines() or [""])[-1]
+    lines = out.split("\n")  # the last line printed is _IMPORTED's (empty when nothing heavy was imported)
+    seg = next((tuple(map(float, ln.split()[1:3])) for ln in lines if ln.startswith("segment ")), None)
+    return wall, cpu, lines[-2] if len(lines) > 1 else lines[-1], seg
 
 
 def startup(repeat=3):
@@ -230,13 +233,20 @@ def startup(repeat=3):
 
 
 #: the start-up increment: references and the package's first calls, each in a fresh process
+def _segment(code):
+    """``code`` after ``import numpy, xarray``, its own wall and CPU time printed: the package's
+    increment inside one process (interpreter start, numpy and xarray, and exit not in it)."""
+    return ("import time, numpy, xarray\n_t, _c = time.perf_counter(), time.process_time()\n" + code
+            + "\nprint('segment', time.perf_counter() - _t, time.process_time() - _c)")
+
+
 INCREMENT = {
     "python -c pass": "pass",
     "import numpy": "import numpy",
     "import numpy, xarray": "import numpy, xarray",
     "import oddbands": "import oddbands",
-    "first spectrum, triangular (one q)": STARTUP["first spectrum, triangular (one q)"],
-    "first spectrum, honeycomb (one q)": STARTUP["first spectrum, honeycomb (one q)"],
+    "first spectrum, triangular (one q)": _segment(STARTUP["first spectrum, triangular (one q)"]),
+    "first spectrum, honeycomb (one q)": _segment(STARTUP["first spectrum, honeycomb (one q)"]),
 }
 
 #: (name, reference) of each increment reported: the package's cost above what it cannot avoid
@@ -275,13 +285,14 @@ def startup_increment(repeat=7, modes=("bytecode", "source")):
     Each round runs every entry of :data:`INCREMENT` once per mode (:func:`_bytecode_envs`),
     in an order rotated from round to round (so a load spike lands on a different entry each
     time); the increment of a round is the difference of two processes of that round, and its
-    median and range over ``repeat`` rounds are reported beside the median wall time of each
-    entry. The kernel cache and the bytecode cache are warm (one unmeasured round first);
+    median and range over ``repeat`` rounds are reported, and beside it the difference of the
+    two entries' best times (the best-of rule of every other timing here: the fastest process
+    is the one the machine's load disturbed least). The kernel cache and the bytecode cache are warm (one unmeasured round first);
     numba's cache is the caller's ``NUMBA_CACHE_DIR``.
 
     Returns ``{"rows": [...], "increments": [...], "repeat": repeat}``: per (mode, entry) the
     median, min and max wall and CPU seconds and the heavy modules imported; per (mode,
-    increment) the median, min and max of the paired difference.
+    increment) the median, min and max of the paired difference and the difference of the bests.
     """
     names = list(INCREMENT)
     with tempfile.TemporaryDirectory() as pycache:
@@ -297,14 +308,19 @@ def startup_increment(repeat=7, modes=("bytecode", "source")):
                     runs[mode, name].append(_fresh(INCREMENT[name], envs[mode]))
     rows = []
     for (mode, name), rs in runs.items():
-        rows.append({"mode": mode, "what": name, "wall_s": _spread([w for w, _, _ in rs]),
-                     "cpu_s": _spread([c for _, c, _ in rs]), "imports": rs[-1][2]})
+        rows.append({"mode": mode, "what": name, "wall_s": _spread([x[0] for x in rs]),
+                     "cpu_s": _spread([x[1] for x in rs]), "imports": rs[-1][2]})
+        if rs[0][3] is not None:  # the same processes' own account of the package's part
+            rows[-1]["in_process"] = {"wall_s": _spread([x[3][0] for x in rs]), "cpu_s": _spread([x[3][1] for x in rs])}
     incs = []
     for mode in modes:
         for name, ref in INCREMENTS:
             d = [a[0] - b[0] for a, b in zip(runs[mode, name], runs[mode, ref])]
             dc = [a[1] - b[1] for a, b in zip(runs[mode, name], runs[mode, ref])]
-            incs.append({"mode": mode, "what": name, "above": ref, "wall_s": _spread(d), "cpu_s": _spread(dc)})
+            best = {k: min(x[i] for x in runs[mode, name]) - min(x[i] for x in runs[mode, ref])
+                    for i, k in ((0, "wall_s"), (1, "cpu_s"))}
+            incs.append({"mode": mode, "what": name, "above": ref, "wall_s": _spread(d), "cpu_s": _spread(dc),
+                         "best_wall_s": best["wall_s"], "best_cpu_s": best["cpu_s"]})
     return {"rows": rows, "increments": incs, "repeat": repeat}
 
 
@@ -315,10 +331,15 @@ def print_increment(res):
         w, c = r["wall_s"], r["cpu_s"]
         print(f"  {r['mode']:8s} {r['what']:36s} {1e3 * w['median']:7.0f} [{1e3 * w['min']:5.0f}, "
               f"{1e3 * w['max']:5.0f}]  cpu {1e3 * c['median']:5.0f}  imports: {r['imports'] or '-'}")
+        if "in_process" in r:
+            w, c = r["in_process"]["wall_s"], r["in_process"]["cpu_s"]
+            print(f"  {r['mode']:8s}   after import numpy, xarray, in the process: {1e3 * w['median']:.1f} ms "
+                  f"[{1e3 * w['min']:.1f}, {1e3 * w['max']:.1f}], cpu {1e3 * c['median']:.1f} ms")
     for r in res["increments"]:
         w, c = r["wall_s"], r["cpu_s"]
-        print(f"  {r['mode']:8s} {r['what']} - {r['above']}: {1e3 * w['median']:+.0f} ms "
-              f"[{1e3 * w['min']:+.0f}, {1e3 * w['max']:+.0f}]  cpu {1e3 * c['median']:+.0f} ms "
+        print(f"  {r['mode']:8s} {r['what']} - {r['above']}: best {1e3 * r['best_wall_s']:+.0f} ms "
+              f"(cpu {1e3 * r['best_cpu_s']:+.0f}); paired median {1e3 * w['median']:+.0f} ms "
+              f"[{1e3 * w['min']:+.0f}, {1e3 * w['max']:+.0f}], cpu {1e3 * c['median']:+.0f} ms "
               f"[{1e3 * c['min']:+.0f}, {1e3 * c['max']:+.0f}]")
 
 
