@@ -277,3 +277,20 @@ def test_library_float_bond_vectors_are_the_exact_ones_correctly_rounded(name, a
     exact = np.array([[correctly_rounded(c) for c in lat.bond_vector(b)] for b in lat.bonds])
     assert lat.float_bond_vectors().tobytes() == exact.tobytes()
     assert lat._recipe.build().float_bond_vectors().tobytes() == exact.tobytes()
+
+
+def test_the_exact_number_helpers_are_reexported_from_lattice_their_home():
+    # lattice.py was split (its size): _exact holds the number helpers; every name is still
+    # importable from lattice as the same object, and LatticeError reprs and pickles as lattice's
+    import pickle
+
+    from oddbands import _exact, lattice
+
+    for name in ("LatticeError", "correctly_rounded", "_number", "_vector"):
+        assert getattr(lattice, name) is getattr(_exact, name), name
+    assert lattice.__all__ == ["Site", "Bond", "Lattice", "LatticeError", "mirrored", "rotated"]
+    err = pickle.loads(pickle.dumps(LatticeError("bad cell")))
+    assert type(err) is LatticeError and str(err) == "bad cell"
+    assert f"{LatticeError.__module__}.{LatticeError.__qualname__}" == "oddbands.lattice.LatticeError"
+    with pytest.raises(LatticeError, match=r"position of site 'A'\[1\] must be finite"):
+        Site("A", (0, math.inf))
