@@ -287,12 +287,16 @@ def startup_increment(repeat=7, modes=("bytecode", "source")):
     time); the increment of a round is the difference of two processes of that round, and its
     median and range over ``repeat`` rounds are reported, and beside it the difference of the
     two entries' best times (the best-of rule of every other timing here: the fastest process
-    is the one the machine's load disturbed least). The kernel cache and the bytecode cache are warm (one unmeasured round first);
+    is the one the machine's load disturbed least). The first-spectrum entries also time
+    themselves after ``import numpy, xarray`` (:func:`_segment`): the package's increment
+    without the interpreter's start and exit, which alone vary by 100 ms and more on a loaded
+    machine. The kernel cache and the bytecode cache are warm (one unmeasured round first);
     numba's cache is the caller's ``NUMBA_CACHE_DIR``.
 
     Returns ``{"rows": [...], "increments": [...], "repeat": repeat}``: per (mode, entry) the
-    median, min and max wall and CPU seconds and the heavy modules imported; per (mode,
-    increment) the median, min and max of the paired difference and the difference of the bests.
+    median, min and max wall and CPU seconds, the heavy modules imported and (``in_process``)
+    the self-timed increment; per (mode, increment) the median, min and max of the paired
+    difference and the difference of the bests.
     """
     names = list(INCREMENT)
     with tempfile.TemporaryDirectory() as pycache:
