@@ -294,3 +294,29 @@ def test_the_exact_number_helpers_are_reexported_from_lattice_their_home():
     assert f"{LatticeError.__module__}.{LatticeError.__qualname__}" == "oddbands.lattice.LatticeError"
     with pytest.raises(LatticeError, match=r"position of site 'A'\[1\] must be finite"):
         Site("A", (0, math.inf))
+
+
+@pytest.mark.parametrize("name", ["lattice.py", "_exact.py", "library.py"])
+def test_library_recipe_fingerprint_changes_with_every_source_of_the_geometry(monkeypatch, name):
+    # a library lattice's kernel key holds this digest: an edit to any file that turns a
+    # factory call into geometry (the number helpers split into _exact included) must change it
+    from pathlib import Path
+
+    from oddbands import library
+
+    library.source_fingerprint.cache_clear()
+    before = library.source_fingerprint()
+    real = Path.read_bytes
+
+    def edited(self):
+        data = real(self)
+        return data + b"\n# edited\n" if self.name == name and self.parent.name == "oddbands" else data
+
+    monkeypatch.setattr(Path, "read_bytes", edited)
+    try:
+        library.source_fingerprint.cache_clear()
+        assert library.source_fingerprint() != before
+    finally:
+        monkeypatch.undo()
+        library.source_fingerprint.cache_clear()
+    assert library.source_fingerprint() == before
