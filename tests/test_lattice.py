@@ -277,3 +277,46 @@ def test_library_float_bond_vectors_are_the_exact_ones_correctly_rounded(name, a
     exact = np.array([[correctly_rounded(c) for c in lat.bond_vector(b)] for b in lat.bonds])
     assert lat.float_bond_vectors().tobytes() == exact.tobytes()
     assert lat._recipe.build().float_bond_vectors().tobytes() == exact.tobytes()
+
+
+def test_the_exact_number_helpers_are_reexported_from_lattice_their_home():
+    # lattice.py was split (its size): _exact holds the number helpers; every name is still
+    # importable from lattice as the same object, and LatticeError reprs and pickles as lattice's
+    import pickle
+
+    from oddbands import _exact, lattice
+
+    for name in ("LatticeError", "correctly_rounded", "_number", "_vector"):
+        assert getattr(lattice, name) is getattr(_exact, name), name
+    assert lattice.__all__ == ["Site", "Bond", "Lattice", "LatticeError", "mirrored", "rotated"]
+    err = pickle.loads(pickle.dumps(LatticeError("bad cell")))
+    assert type(err) is LatticeError and str(err) == "bad cell"
+    assert f"{LatticeError.__module__}.{LatticeError.__qualname__}" == "oddbands.lattice.LatticeError"
+    with pytest.raises(LatticeError, match=r"position of site 'A'\[1\] must be finite"):
+        Site("A", (0, math.inf))
+
+
+@pytest.mark.parametrize("name", ["lattice.py", "_exact.py", "library.py"])
+def test_library_recipe_fingerprint_changes_with_every_source_of_the_geometry(monkeypatch, name):
+    # a library lattice's kernel key holds this digest: an edit to any file that turns a
+    # factory call into geometry (the number helpers split into _exact included) must change it
+    from pathlib import Path
+
+    from oddbands import library
+
+    library.source_fingerprint.cache_clear()
+    before = library.source_fingerprint()
+    real = Path.read_bytes
+
+    def edited(self):
+        data = real(self)
+        return data + b"\n# edited\n" if self.name == name and self.parent.name == "oddbands" else data
+
+    monkeypatch.setattr(Path, "read_bytes", edited)
+    try:
+        library.source_fingerprint.cache_clear()
+        assert library.source_fingerprint() != before
+    finally:
+        monkeypatch.undo()
+        library.source_fingerprint.cache_clear()
+    assert library.source_fingerprint() == before
