@@ -20,7 +20,56 @@ transforms (Û to real space for g, g back); the history N̂ stays in Fourier sp
 s - 1 steps are H1's ETDRK4 at the same h (its stage 0 leaves N̂(u_n) in its work array).
 The per-step glue (N̂ = Ĝ - L̂Û, the combination, the ring of N̂) is one compiled pass.
 φ_0..φ_s of every block: Taylor series of the scaled block, then exact doublings (as H1's
-kernel, extended to φ_5).
+kernel, extended to φ_7; checked against scipy's expm of the augmented matrix), one chain for
+φ(hL̂) and φ(hL̂/2), so the ETDRK4 start-up needs no second set.
+
+Run: ``python -m benchmarks.bench_etdab`` (error against h), ``--stability`` (the scalar test),
+``--timing`` (interleaved CPU and wall against solve_ivp DOP853, three repeats).
+
+Findings (2026-12-20, session 6, one thread, load 2.8-4; Movie-2 reference: solve_ivp DOP853
+at rtol = 1e-13 on the package's RHS, as ``bench_stepper``; error = max |u - ref| at t_f):
+
+1. *The history must stay the transform of a real field.* c2r reads one of each conjugate pair
+   on the self-conjugate columns (k1 = 0, N1/2) and only the real part at the four
+   self-conjugate points; a non-real part of Û is invisible to g, and N̂ = Ĝ - L̂Û feeds it back
+   as -L̂Û: the test problem at hN' = -hL, which the extrapolation amplifies. Without the
+   projection (:func:`_hermitian`, 0.4 µs per call) ETD-AB4 blows up at h = 0.4 ... 1 and
+   IF-AB at every h. (A one-step scheme, H1's ETDRK4, does not suffer from it on Movie 2.)
+2. *ETD-AB alone is unstable on a purely imaginary spectrum.* With the projection, ETD-AB4
+   still fails for h = 0.625 ... 2.5 (6e-7 ... blow-up), and is order 4 only below: coarsest
+   match h = 0.5, **209 evaluations** (ETD-AB5: h = 0.4, 262; ETD-AB3: none). The scalar test
+   (hL = iθ, y = hN', :func:`stability_table`) gives the reason: for θ = |hλ| ≈ 1-4.5 the
+   scheme invents growth of 3-8 |y| per step (ETD-AB4 at θ = 3: +4.7e-2 per step at
+   |y| = 0.01, +0.32 at 0.1): an extrapolated history of a mode that rotates by θ per step.
+   So ETD-AB's stability for small N' is *not* uniform in hL here: Movie 2's |λ|max = 4.5
+   puts the fast modes at θ = 2-11 for h = 0.5-2.5. IF-AB (Lawson multistep, polynomial
+   through e^{-τL}N) is stable at every h tried but less accurate (IF-AB5 h = 0.4: 262).
+3. *Predictor–corrector fixes it.* ETD-AB(s) predictor, ETD-AM(s) corrector (nodes
+   t_{n+1}, ..., t_{n+2-s}), PECE (two evaluations per step): the invented growth drops to
+   0.3-0.8 |y| per step at θ = 2-3, and every h tried is stable. PEC (one evaluation: the
+   history keeps N(u^p)) is not (blow-up at h <= 1.25). Coarsest PECE matches: order 4
+   h = 1.25 (167 evaluations), **order 5 h = 2, 108 evaluations, error 4.51e-9** (h = 100/47:
+   102, 6.17e-9); orders 6, 7 gain little (h = 2.27: 98 evaluations, 5.7e-9; the error at large h
+   falls like h^5.5 whatever the order). H1's ETDRK4: 188. solve_ivp DOP853: 761.
+4. *Time* (``--timing``, fastest of 7 interleaved rounds, three repeats in one process, two
+   runs). PECE5 at h = 2 from the setup (operator, φ, start-up and steps included) against
+   solve_ivp DOP853 on the package's RHS (rtol 5.6e-9, atol 1.1e-9, 761 evaluations,
+   4.25e-9): run A (load 2.8) CPU **3.14x / 3.45x / 3.08x** (wall 2.8-3.1x); run B (load 4.7)
+   **2.64x / 2.73x / 2.47x** (wall 2.4-3.5x). In the same rounds H1's ``run(method="etdrk4")``
+   1.60-1.67x (A), 1.16-1.58x (B); ETD-AB4 at h = 0.5 1.56-1.69x. From (sample, params)
+   (``setup`` and the kernel tuple inside): 2.59-3.29x (A), 2.53-2.68x (B). Cost of the PECE5
+   run (thread time, a quiet moment): operator 0.34 ms, the φ chain 0.79 ms, start-up (4
+   ETDRK4 steps, 16 evaluations) 0.54 ms, coefficients 0.05 ms; per PECE step about
+   2 x (RHS 11.7 + r2c/c2r ~12) µs + glue ~10 µs (k-last passes) + Python ~8 µs.
+5. *Through run() the floor is not met.* The same run plus ``run(method="dop853",
+   t_final=0.01)`` (``run``'s validation, setup and Dataset, and 13 evaluations) in each
+   round: **2.05x / 2.02x / 2.18x** CPU (run B), and that is still without a step chosen from
+   rtol, which needs the error constant before the run (a trial at h_0: the start-up and one
+   PECE step, ~18 evaluations, and a second φ chain when h differs, ~1.5 ms). So a route
+   ``run(..., method="etdab5")`` would be ~1.3x faster than the ETDRK4 route, ~2x the best
+   solve_ivp, not 3x. 3x through ``run`` needs its fixed costs (run's own ~1-1.5 ms, the φ
+   chain, the start-up) below ~0.5 ms in total, or a cheaper transform pair per evaluation
+   (H1's note: the complex view u_x + i u_y, one c2c of 30 x 30 each way).
 """
 from __future__ import annotations
 
@@ -39,14 +88,14 @@ import oddbands as ob
 from oddbands import dynamics as dyn
 from oddbands import sample as smp
 from oddbands.dynamics._common import setup
-from oddbands.dynamics.exponential import _Stepper, _c2r, _r2c, bloch_operator, phi_blocks
 from oddbands.dynamics._etdkernels import _NU, _U
-from oddbands.dynamics.system import kernel_args, force_function, rhs as system_rhs
+from oddbands.dynamics.exponential import _absmax, _c2r, _r2c, _Stepper, bloch_operator, phi_blocks
+from oddbands.dynamics.system import force_function, kernel_args
+from oddbands.dynamics.system import rhs as system_rhs
 from oddbands.evaluator.realspace import _system, jit
-from oddbands.dynamics.exponential import _absmax
 
 DEG = 16  # Taylor degree at ||B||_1 <= 1/2 (H1's choice: truncation below 1e-19 relative)
-PMAX = 6  # φ_0 .. φ_5
+PMAX = 8  # φ_0 .. φ_7
 _INV = np.array([1.0 / math.factorial(j) for j in range(DEG + PMAX + 1)])
 _FACT = np.array([float(math.factorial(j)) for j in range(PMAX + 1)])
 
@@ -270,49 +319,6 @@ def _check_phis(blocks, h):
             assert np.abs(ph[q, k] - ref).max() <= 1e-13 * max(1.0, np.abs(ref).max()), (q, k)
 
 
-def stability_radius(s, thetas, n_dir=72, r_max=3.0):
-    """Largest r such that every root of the ETD-AB(s) recurrence for u' = iθ/h u + (λ'/h) u with
-    |hλ'| <= r (all directions) has modulus <= 1 + 1e-12, for each hL = iθ (scalar test problem).
-
-    r^s = e^{iθ} r^{s-1} + Σ_j b_j(iθ) y r^{s-1-j}, y = hλ'. Bisection on |y| per direction.
-    """
-    w = ab_weights(s)
-    out = []
-    for th in thetas:
-        z = 1j * th
-        Z = np.zeros((s + 2, s + 2), complex)
-        Z[0, 0] = z
-        for j in range(s + 1):
-            Z[j, j + 1] = 1.0
-        X = sla.expm(Z)
-        ph = X[0, 1:s + 1]  # φ_1..φ_s (z)
-        b = w @ ph  # b_j = Σ_k w_jk φ_{k+1}
-        e = np.exp(z)
-
-        def maxroot(y):
-            c = np.zeros(s + 1, complex)
-            c[0] = 1.0
-            c[1] = -(e + b[0] * y)
-            c[2:] = -b[1:] * y
-            return np.abs(np.roots(c)).max()
-        rads = []
-        for ang in np.linspace(0, 2 * np.pi, n_dir, endpoint=False):
-            d = np.exp(1j * ang)
-            if maxroot(1e-9 * d) > 1 + 1e-12 and maxroot(1e-6 * d) > 1:
-                rads.append(0.0)
-                continue
-            lo, hi = 0.0, r_max
-            if maxroot(hi * d) <= 1 + 1e-12:
-                rads.append(hi)
-                continue
-            for _ in range(40):
-                mid = 0.5 * (lo + hi)
-                lo, hi = (mid, hi) if maxroot(mid * d) <= 1 + 1e-12 else (lo, mid)
-            rads.append(lo)
-        out.append(rads)
-    return np.array(out)
-
-
 def movie2():
     s = smp.finite_sample(ob.triangular(), (30, 30))
     P = dict(k=0.0, ko=1.0)
@@ -365,6 +371,25 @@ def main(argv=None):
             print(f"{name}{order} h = {h:<7g} steps {n:4d} evaluations {nfev:4d} error {err:.3e} {'yes' if ok else 'no'}")
             if ok:
                 best[name, order] = (h, n, nfev, err)
+    try:
+        make_etdab(4, op, args, y0, 0.5, 200, project=False)()
+        print("ETD-AB4 h = 0.5 without the Hermitian projection: no blow-up")
+    except FloatingPointError:
+        print("ETD-AB4 h = 0.5 without the Hermitian projection: blow-up (max|u| > 1e3)")
+    for mode in ("PEC", "PECE"):
+        for order in (4, 5):
+            for h in (1.0, 1.25, 1.5625, 2.0, 2.5):
+                n = int(round(T / h))
+                try:
+                    y, nfev, d = make_pc(order, op, args, y0, h, n, mode=mode)()
+                    err = float(np.abs(y - ref).max())
+                except FloatingPointError:
+                    err, nfev, d = np.inf, 0, np.nan
+                ok = err <= target
+                print(f"ETD-AB{order}/AM{order} {mode} h = {h:<7g} evaluations {nfev:4d} error {err:.3e} "
+                      f"max RMS |corr - pred| {d:.1e} {'yes' if ok else 'no'}")
+                if ok:
+                    best[mode, order] = (h, n, nfev, err)
     return best
 
 
@@ -372,7 +397,9 @@ def make_pc(s, op, args, y0, h, n_steps, mode="PECE", threshold=1e3, project=Tru
     """Predictor–corrector, numpy glue (a correctness/stability probe, not timed): ETD-AB(s) predictor,
     ETD-AM(s) corrector (nodes 1, 0, ..., 2 - s). ``PECE`` re-evaluates N at the corrected u_{n+1}
     (2 evaluations per step), ``PEC`` keeps N(u^p_{n+1}) in the history (1 per step).
-    Returns a callable -> (y, nfev, max RMS |corrector - predictor|)."""
+    Returns a callable -> (y, nfev, max RMS |corrector - predictor| over the Fourier coefficients of the
+    unnormalised transform); nfev counts one evaluation more than :func:`make_pece_soa` (N̂ at the
+    start-up's end is evaluated again, not taken from the ETDRK4 stage)."""
     K, m = op.blocks.shape[:2]
     n1 = op.grid[1]
     Lh = op.blocks
@@ -425,103 +452,135 @@ def make_pc(s, op, args, y0, h, n_steps, mode="PECE", threshold=1e3, project=Tru
     return run
 
 
-def stability_growth(s, thetas, eps, mode="AB"):
-    """Spurious growth per step, log max|root| - Re(y), of the scalar test u' = (iθ + y)/h u with
-    y = i eps (a conservative perturbation: the exact |u| is constant), for ETD-AB(s)."""
-    w = ab_weights(s)
-    out = []
-    for th in thetas:
-        z = 1j * th
+def stability_growth(s, thetas, ys, mode="AB"):
+    """Spurious growth per step, log max|root| - max(Re y, 0), for the scalar test u' = (iθ + y)/h u (hL = iθ
+    purely imaginary, as at k = 0; y = hN'), of ETD-AB(s) (``mode="AB"``) or the ETD-AB(s)/AM(s) PECE
+    pair (``"PECE"``): the eigenvalues of the one-step map of (u_n, ..., u_{n-s+1}). The exact solution
+    grows by Re(y) per step, so a positive entry is growth the scheme invents (a decaying y that the
+    scheme leaves undamped counts as 0, not as growth). Returns (len(thetas), len(ys))."""
+    wp, wc = ab_weights(s, 0), ab_weights(s, 1)
+    out = np.empty((len(thetas), len(ys)))
+    for a, th in enumerate(thetas):
         Z = np.zeros((s + 2, s + 2), complex)
-        Z[0, 0] = z
+        Z[0, 0] = 1j * th
         for j in range(s + 1):
             Z[j, j + 1] = 1.0
-        ph = sla.expm(Z)[0, 1:s + 1]
-        b = w @ ph
-        row = []
-        for y in eps:
-            c = np.zeros(s + 1, complex)
-            c[0] = 1.0
-            c[1] = -(np.exp(z) + b[0] * y)
-            c[2:] = -b[1:] * y
-            row.append(np.log(np.abs(np.roots(c)).max()) - y.real)
-        out.append(row)
-    return np.array(out)
+        ph = sla.expm(Z)[0, :s + 1]  # φ_0..φ_s(iθ)
+        bp, bc = wp @ ph[1:], wc @ ph[1:]
+        for c, y in enumerate(ys):
+            M = np.zeros((s, s), complex)
+            M[1:, :-1] = np.eye(s - 1)
+            pred = bp * y
+            pred[0] += ph[0]
+            if mode == "AB":
+                M[0] = pred
+            else:  # u_{n+1} = e u_n + bc_0 y u^p + Σ_{j>=1} bc_j y u_{n+1-j}
+                M[0] = bc[0] * y * pred
+                M[0, 0] += ph[0]
+                M[0, :s - 1] += bc[1:] * y
+            out[a, c] = np.log(np.abs(np.linalg.eigvals(M)).max()) - max(y.real, 0.0)
+    return out
 
 
-@jit
-def _pece_predict(U, G, Lh, E, Bp, hist, idx, EU, Up):
-    """PECE, first pass, 2 x 2 blocks: N̂_n = Ĝ - L̂Û_n into hist[idx] (G = transform of g(u_n)),
-    then EU = E Û_n and the predictor Û^p = EU + Σ_j Bp_j N̂_{n-j}."""
-    K, s = U.shape[0], Bp.shape[0]
+@jit(error_model="numpy")
+def _predict_soa(Ur, Gr, L, E, Bp, Bc, hist, idx, accC, Upr):
+    """PECE, first pass (2 x 2 blocks, real arithmetic): N̂_n = Ĝ - L̂Û_n into hist[idx] (G the transform
+    of g(u_n)), the predictor Û^p = E Û_n + Σ_j Bp_j N̂_{n-j}, and the corrector's history part
+    accC = E Û_n + Σ_{j>=1} Bc_j N̂_{n+1-j}. Blocks, history and sums are k-last ("structure of arrays")
+    so that the k loops run in SIMD lanes: measured 17 against 33 µs for the k-major loop (interleaved).
+
+    Ur, Gr, Upr: (K, 4) float views [x0r, x0i, x1r, x1i]; L, E: (8, K) [entry (4) x re/im];
+    Bp, Bc: (s, 8, K); hist: (s, 4, K); accC: (4, K) (the corrector's part without N̂^p)."""
+    K = Ur.shape[0]
+    s = Bp.shape[0]
+    accP = np.empty((4, K))
     for k in range(K):
-        x0, x1 = U[k, 0], U[k, 1]
-        hist[idx, k, 0] = G[k, 0] - Lh[k, 0, 0] * x0 - Lh[k, 0, 1] * x1
-        hist[idx, k, 1] = G[k, 1] - Lh[k, 1, 0] * x0 - Lh[k, 1, 1] * x1
-        e0 = E[k, 0, 0] * x0 + E[k, 0, 1] * x1
-        e1 = E[k, 1, 0] * x0 + E[k, 1, 1] * x1
-        EU[k, 0], EU[k, 1] = e0, e1
-        for j in range(s):
-            i = idx - j
-            if i < 0:
-                i += s
-            n0, n1 = hist[i, k, 0], hist[i, k, 1]
-            e0 += Bp[j, k, 0, 0] * n0 + Bp[j, k, 0, 1] * n1
-            e1 += Bp[j, k, 1, 0] * n0 + Bp[j, k, 1, 1] * n1
-        Up[k, 0], Up[k, 1] = e0, e1
+        x0r, x0i, x1r, x1i = Ur[k, 0], Ur[k, 1], Ur[k, 2], Ur[k, 3]
+        hist[idx, 0, k] = Gr[k, 0] - (L[0, k] * x0r - L[1, k] * x0i + L[2, k] * x1r - L[3, k] * x1i)
+        hist[idx, 1, k] = Gr[k, 1] - (L[0, k] * x0i + L[1, k] * x0r + L[2, k] * x1i + L[3, k] * x1r)
+        hist[idx, 2, k] = Gr[k, 2] - (L[4, k] * x0r - L[5, k] * x0i + L[6, k] * x1r - L[7, k] * x1i)
+        hist[idx, 3, k] = Gr[k, 3] - (L[4, k] * x0i + L[5, k] * x0r + L[6, k] * x1i + L[7, k] * x1r)
+        e0r = E[0, k] * x0r - E[1, k] * x0i + E[2, k] * x1r - E[3, k] * x1i
+        e0i = E[0, k] * x0i + E[1, k] * x0r + E[2, k] * x1i + E[3, k] * x1r
+        e1r = E[4, k] * x0r - E[5, k] * x0i + E[6, k] * x1r - E[7, k] * x1i
+        e1i = E[4, k] * x0i + E[5, k] * x0r + E[6, k] * x1i + E[7, k] * x1r
+        accP[0, k] = e0r; accP[1, k] = e0i; accP[2, k] = e1r; accP[3, k] = e1i
+        accC[0, k] = e0r; accC[1, k] = e0i; accC[2, k] = e1r; accC[3, k] = e1i
+    for j in range(s):
+        i = idx - j
+        if i < 0:
+            i += s
+        H = hist[i]
+        for which in range(2):
+            if which == 1 and j == s - 1:
+                break
+            M = Bp[j] if which == 0 else Bc[j + 1]
+            A = accP if which == 0 else accC
+            for k in range(K):
+                n0r, n0i, n1r, n1i = H[0, k], H[1, k], H[2, k], H[3, k]
+                A[0, k] += M[0, k] * n0r - M[1, k] * n0i + M[2, k] * n1r - M[3, k] * n1i
+                A[1, k] += M[0, k] * n0i + M[1, k] * n0r + M[2, k] * n1i + M[3, k] * n1r
+                A[2, k] += M[4, k] * n0r - M[5, k] * n0i + M[6, k] * n1r - M[7, k] * n1i
+                A[3, k] += M[4, k] * n0i + M[5, k] * n0r + M[6, k] * n1i + M[7, k] * n1r
+    for k in range(K):
+        Upr[k, 0] = accP[0, k]; Upr[k, 1] = accP[1, k]; Upr[k, 2] = accP[2, k]; Upr[k, 3] = accP[3, k]
 
 
-@jit
-def _pece_correct(U, G, Lh, Bc, hist, idx, EU, Up):
-    """PECE, second pass: N̂^p = Ĝ - L̂Û^p (G = transform of g(u^p)), the corrector
-    Û_{n+1} = EU + Bc_0 N̂^p + Σ_{j>=1} Bc_j N̂_{n+1-j} into U; returns Σ |Û_{n+1} - Û^p|² (Milne)."""
-    K, s = U.shape[0], Bc.shape[0]
+def _soa(M):
+    """Complex blocks (..., K, 2, 2) -> float (..., 8, K), k last."""
+    f = M.view(np.float64).reshape(M.shape[:-3] + (M.shape[-3], 8))
+    return np.ascontiguousarray(np.moveaxis(f, -1, -2))
+
+
+@jit(error_model="numpy")
+def _correct_soa(Ur, Gr, L, B0, accC, Upr):
+    """Û_{n+1} = accC + Bc_0 (Ĝ - L̂Û^p) into Ur (k-last blocks); returns Σ |Û_{n+1} - Û^p|² (Milne)."""
+    K = Ur.shape[0]
     d = 0.0
     for k in range(K):
-        x0, x1 = Up[k, 0], Up[k, 1]
-        n0 = G[k, 0] - Lh[k, 0, 0] * x0 - Lh[k, 0, 1] * x1
-        n1 = G[k, 1] - Lh[k, 1, 0] * x0 - Lh[k, 1, 1] * x1
-        r0 = EU[k, 0] + Bc[0, k, 0, 0] * n0 + Bc[0, k, 0, 1] * n1
-        r1 = EU[k, 1] + Bc[0, k, 1, 0] * n0 + Bc[0, k, 1, 1] * n1
-        for j in range(1, s):
-            i = idx - j + 1
-            if i < 0:
-                i += s
-            n0, n1 = hist[i, k, 0], hist[i, k, 1]
-            r0 += Bc[j, k, 0, 0] * n0 + Bc[j, k, 0, 1] * n1
-            r1 += Bc[j, k, 1, 0] * n0 + Bc[j, k, 1, 1] * n1
-        d += abs(r0 - x0) ** 2 + abs(r1 - x1) ** 2
-        U[k, 0], U[k, 1] = r0, r1
+        x0r, x0i, x1r, x1i = Upr[k, 0], Upr[k, 1], Upr[k, 2], Upr[k, 3]
+        n0r = Gr[k, 0] - (L[0, k] * x0r - L[1, k] * x0i + L[2, k] * x1r - L[3, k] * x1i)
+        n0i = Gr[k, 1] - (L[0, k] * x0i + L[1, k] * x0r + L[2, k] * x1i + L[3, k] * x1r)
+        n1r = Gr[k, 2] - (L[4, k] * x0r - L[5, k] * x0i + L[6, k] * x1r - L[7, k] * x1i)
+        n1i = Gr[k, 3] - (L[4, k] * x0i + L[5, k] * x0r + L[6, k] * x1i + L[7, k] * x1r)
+        r0r = accC[0, k] + B0[0, k] * n0r - B0[1, k] * n0i + B0[2, k] * n1r - B0[3, k] * n1i
+        r0i = accC[1, k] + B0[0, k] * n0i + B0[1, k] * n0r + B0[2, k] * n1i + B0[3, k] * n1r
+        r1r = accC[2, k] + B0[4, k] * n0r - B0[5, k] * n0i + B0[6, k] * n1r - B0[7, k] * n1i
+        r1i = accC[3, k] + B0[4, k] * n0i + B0[5, k] * n0r + B0[6, k] * n1i + B0[7, k] * n1r
+        d += (r0r - x0r) ** 2 + (r0i - x0i) ** 2 + (r1r - x1r) ** 2 + (r1i - x1i) ** 2
+        Ur[k, 0], Ur[k, 1], Ur[k, 2], Ur[k, 3] = r0r, r0i, r1r, r1i
     return d
 
 
-def make_pece_fast(s, st, args, y0, h, n_steps, threshold=1e3):
-    """The whole compiled PECE run from the setup ``st``: Bloch operator, φ sets, s - 1 ETDRK4
-    start-up steps, then ETD-AB(s) / ETD-AM(s) PECE steps (two evaluations, four transforms,
-    two compiled passes each). A callable -> (y(T), nfev, Milne's RMS |corrector - predictor| max)."""
+def make_pece_soa(s, st, args, y0, h, n_steps, threshold=1e3):
+    """The whole compiled PECE run from the setup ``st``: Bloch operator, one φ chain (φ_0..φ_s at hL̂ and
+    hL̂/2), s - 1 ETDRK4 start-up steps, then ETD-AB(s) / ETD-AM(s) PECE steps (two evaluations, four
+    transforms and the two compiled passes :func:`_predict_soa` / :func:`_correct_soa` each).
+    A callable -> (y(T), nfev, Milne's largest RMS |corrector - predictor| per step, in units of u)."""
     n = st.sample.dim
 
     def run():
         op, _ = bloch_operator(st)
         K, m = op.blocks.shape[:2]
         n2, nh, n1 = op.half[0], op.half[1], op.grid[1]
-        ph = phis(op.blocks, h, s + 1)
-        wp, wc = ab_weights(s, 0), ab_weights(s, 1)
-        E = ph[0]
-        flat = ph[1:].reshape(s, -1)
-        Bp = (h * wp @ flat).reshape((s,) + op.blocks.shape)
-        Bc = (h * wc @ flat).reshape((s,) + op.blocks.shape)
+        ph, ph2 = phis(op.blocks, h, max(s + 1, 4), with_half=True)
+        flat = ph[1:s + 1].reshape(s, -1)
+        Bp = _soa((h * ab_weights(s, 0) @ flat).reshape((s,) + op.blocks.shape))
+        Bc = _soa((h * ab_weights(s, 1) @ flat).reshape((s,) + op.blocks.shape))
+        Ls, Es = _soa(op.blocks), _soa(ph[0])
         rk = _Stepper(op, args)
-        P4 = phi_blocks(op.blocks, h)
-        hist = np.empty((s, K, m), np.complex128)
+        P4 = etdrk4_set(ph, ph2, h)
+        hist = np.empty((s, 4, K))
         y = np.array(y0, float)
         rk.start(y)
         for i in range(s - 1):  # ETDRK4 start-up; its stage 0 leaves N̂(u_i) in W[_NU]
             y = rk.step(y, P4)
-            hist[i] = rk.W[_NU]
+            hist[i] = rk.W[_NU].view(np.float64).reshape(K, 4).T
         U = np.array(rk.W[_U])
-        EU, Up, G = (np.empty((K, m), np.complex128) for _ in range(3))
+        Up, G = np.empty((K, m), np.complex128), np.empty((K, m), np.complex128)
+        accC = np.empty((4, K))
         Uh, Uph, Gh = U.reshape(op.half), Up.reshape(op.half), G.reshape(op.half)
+        Ur, Upr, Gr = (a.view(np.float64).reshape(K, 4) for a in (U, Up, G))
         x, gx = np.empty(n), np.empty(n)
         x3, g3 = x.reshape(op.grid), gx.reshape(op.grid)
         idx, dmax = s - 1, 0.0
@@ -531,18 +590,26 @@ def make_pece_fast(s, st, args, y0, h, n_steps, threshold=1e3):
                 raise FloatingPointError("blow-up")
             _system(*args, x, gx)
             _r2c(g3, Gh)
-            _pece_predict(U, G, op.blocks, E, Bp, hist, idx, EU, Up)
+            _predict_soa(Ur, Gr, Ls, Es, Bp, Bc, hist, idx, accC, Upr)
             _hermitian(Up, n2, nh, n1)
             _c2r(Uph, n1, x3)
             _system(*args, x, gx)
             _r2c(g3, Gh)
-            d = _pece_correct(U, G, op.blocks, Bc, hist, idx, EU, Up)
+            dmax = max(dmax, _correct_soa(Ur, Gr, Ls, Bc[0], accC, Upr))
             _hermitian(U, n2, nh, n1)
-            dmax = max(dmax, d)
             idx = idx + 1 if idx + 1 < s else 0
         _c2r(Uh, n1, x3)
         return x.copy(), rk.nfev + 2 * (n_steps - (s - 1)), math.sqrt(dmax / (K * m)) / math.sqrt(n)
     return run
+
+
+def stability_table(thetas=(0.5, 1.0, 2.0, 3.0, 4.5, 6.0, 9.0), radii=(0.01, 0.1)):
+    """Print the worst spurious growth per step over 72 directions of y = hN' at |y| = radii, per θ = |hλ|."""
+    ang = np.exp(1j * np.linspace(0, 2 * np.pi, 72, endpoint=False))
+    for mode, s in (("AB", 4), ("AB", 5), ("PECE", 4), ("PECE", 5)):
+        worst = [stability_growth(s, thetas, list(r * ang), mode).max(axis=1) for r in radii]
+        print(f"ETD-{mode}{s}: " + "; ".join(f"θ = {t:g}: " + ", ".join(f"{w[i]:+.1e}" for w in worst)
+                                          for i, t in enumerate(thetas)))
 
 
 def timing(rounds=7, repeats=1):
@@ -558,7 +625,7 @@ def timing(rounds=7, repeats=1):
     args = kernel_args(st, force_function(st))
     y0 = u0.ravel().copy()
     g = system_rhs(st)
-    pece = make_pece_real(5, st, args, y0, 2.0, 50)
+    pece_soa = make_pece_soa(5, st, args, y0, 2.0, 50)
     op, _ = bloch_operator(st)
     ab4 = make_etdab(4, op, args, y0, 0.5, 200)
 
@@ -574,8 +641,20 @@ def timing(rounds=7, repeats=1):
     def etdrk4():
         ds = dyn.run(s, u0, t_final=T, dt=T, rtol=1.8e-7, atol=3.6e-8, law="nonlinear", method="etdrk4", **P)
         return ds.u.values[-1].ravel(), ds.attrs["rhs_evaluations"]
-    pece47 = make_pece_real(5, st, args, y0, T / 47, 47)
-    rows = {"ETD-AB5/AM5 PECE, h = 2": pece, "ETD-AB5/AM5 PECE, h = 100/47": pece47, "ETD-AB4, h = 0.5": ab4_whole,
+    pece47 = make_pece_soa(5, st, args, y0, T / 47, 47)
+    def pece_from_sample():  # what a route pays besides run()'s validation and Dataset: setup, kernel tuple
+        st1 = setup(s, P, law="nonlinear")
+        return make_pece_soa(5, st1, kernel_args(st1, force_function(st1)), y0, 2.0, 50)()
+    def run_overhead():  # run()'s own fixed cost: validation, setup, Dataset (+ 13 DOP853 evaluations)
+        return dyn.run(s, u0, t_final=0.01, dt=0.01, rtol=1e-3, law="nonlinear", method="dop853", **P)
+
+    def pece_with_run_overhead():  # a lower bound for a route through run(): no step selection
+        run_overhead()
+        return pece_from_sample()
+    rows = {"ETD-AB5/AM5 PECE, h = 2": pece_soa,
+            "the same from (sample, params)": pece_from_sample,
+            "the same + run(dop853, t_final=0.01)": pece_with_run_overhead,
+            "ETD-AB5/AM5 PECE, h = 100/47": pece47, "ETD-AB4, h = 0.5": ab4_whole,
             "run(method='etdrk4', rtol=1.8e-7) (H1)": etdrk4,
             f"solve_ivp DOP853, package RHS, rtol = {rt:.2g}": lambda: theirs(rt)}
     for name, fn in rows.items():
@@ -597,121 +676,10 @@ def timing(rounds=7, repeats=1):
                   f"solve_ivp/this: CPU {cpu[base] / cpu[name]:.2f}x, wall {wall[base] / wall[name]:.2f}x")
 
 
-@jit
-def _mv_acc(M, j, k, x0r, x0i, x1r, x1i, a0r, a0i, a1r, a1i):
-    """(a0, a1) + M[j, k] @ (x0, x1) in real arithmetic; M a float view (.., K, 2, 2, 2) of complex blocks."""
-    br, bi = M[j, k, 0, 0, 0], M[j, k, 0, 0, 1]
-    a0r += br * x0r - bi * x0i
-    a0i += br * x0i + bi * x0r
-    br, bi = M[j, k, 0, 1, 0], M[j, k, 0, 1, 1]
-    a0r += br * x1r - bi * x1i
-    a0i += br * x1i + bi * x1r
-    br, bi = M[j, k, 1, 0, 0], M[j, k, 1, 0, 1]
-    a1r += br * x0r - bi * x0i
-    a1i += br * x0i + bi * x0r
-    br, bi = M[j, k, 1, 1, 0], M[j, k, 1, 1, 1]
-    a1r += br * x1r - bi * x1i
-    a1i += br * x1i + bi * x1r
-    return a0r, a0i, a1r, a1i
-
-
-@jit
-def _pece_predict_r(U, G, LE, Bp, Bc, hist, idx, CU, Up):
-    """:func:`_pece_predict` in real arithmetic on float views (complex (K, 2) -> (K, 2, 2)), fused with
-    the corrector's history part: LE = (L̂, E) (2, K, 2, 2, 2); CU = E Û_n + Σ_{j>=1} Bc_j N̂_{n+1-j}
-    (everything of the corrector but its N̂^p term), Up = E Û_n + Σ_j Bp_j N̂_{n-j}."""
-    K, s = U.shape[0], Bp.shape[0]
-    for k in range(K):
-        x0r, x0i, x1r, x1i = U[k, 0, 0], U[k, 0, 1], U[k, 1, 0], U[k, 1, 1]
-        n0r, n0i, n1r, n1i = _mv_acc(LE, 0, k, x0r, x0i, x1r, x1i, 0.0, 0.0, 0.0, 0.0)
-        hist[idx, k, 0, 0] = G[k, 0, 0] - n0r
-        hist[idx, k, 0, 1] = G[k, 0, 1] - n0i
-        hist[idx, k, 1, 0] = G[k, 1, 0] - n1r
-        hist[idx, k, 1, 1] = G[k, 1, 1] - n1i
-        e0r, e0i, e1r, e1i = _mv_acc(LE, 1, k, x0r, x0i, x1r, x1i, 0.0, 0.0, 0.0, 0.0)
-        p0r, p0i, p1r, p1i = e0r, e0i, e1r, e1i
-        for j in range(s):
-            i = idx - j
-            if i < 0:
-                i += s
-            h0r, h0i, h1r, h1i = hist[i, k, 0, 0], hist[i, k, 0, 1], hist[i, k, 1, 0], hist[i, k, 1, 1]
-            p0r, p0i, p1r, p1i = _mv_acc(Bp, j, k, h0r, h0i, h1r, h1i, p0r, p0i, p1r, p1i)
-            if j < s - 1:
-                e0r, e0i, e1r, e1i = _mv_acc(Bc, j + 1, k, h0r, h0i, h1r, h1i, e0r, e0i, e1r, e1i)
-        CU[k, 0, 0], CU[k, 0, 1], CU[k, 1, 0], CU[k, 1, 1] = e0r, e0i, e1r, e1i
-        Up[k, 0, 0], Up[k, 0, 1], Up[k, 1, 0], Up[k, 1, 1] = p0r, p0i, p1r, p1i
-
-
-@jit
-def _pece_correct_r(U, G, LE, Bc, CU, Up):
-    """Û_{n+1} = CU + Bc_0 (Ĝ - L̂Û^p) into U (float views); returns Σ |Û_{n+1} - Û^p|² (Milne)."""
-    K = U.shape[0]
-    d = 0.0
-    for k in range(K):
-        x0r, x0i, x1r, x1i = Up[k, 0, 0], Up[k, 0, 1], Up[k, 1, 0], Up[k, 1, 1]
-        l0r, l0i, l1r, l1i = _mv_acc(LE, 0, k, x0r, x0i, x1r, x1i, 0.0, 0.0, 0.0, 0.0)
-        n0r, n0i, n1r, n1i = G[k, 0, 0] - l0r, G[k, 0, 1] - l0i, G[k, 1, 0] - l1r, G[k, 1, 1] - l1i
-        r0r, r0i, r1r, r1i = _mv_acc(Bc, 0, k, n0r, n0i, n1r, n1i, CU[k, 0, 0], CU[k, 0, 1], CU[k, 1, 0],
-                                     CU[k, 1, 1])
-        d += (r0r - x0r) ** 2 + (r0i - x0i) ** 2 + (r1r - x1r) ** 2 + (r1i - x1i) ** 2
-        U[k, 0, 0], U[k, 0, 1], U[k, 1, 0], U[k, 1, 1] = r0r, r0i, r1r, r1i
-    return d
-
-
-def _fv(a):
-    """Float view of a complex array: (..., ) -> (..., 2)."""
-    return a.view(np.float64).reshape(a.shape + (2,))
-
-
-def make_pece_real(s, st, args, y0, h, n_steps, threshold=1e3, shared=True):
-    """:func:`make_pece_fast` with the real-arithmetic fused passes (same sums, same results to round-off)."""
-    n = st.sample.dim
-
-    def run():
-        op, _ = bloch_operator(st)
-        K, m = op.blocks.shape[:2]
-        n2, nh, n1 = op.half[0], op.half[1], op.grid[1]
-        ph, ph2 = phis(op.blocks, h, max(s + 1, 4), with_half=True)
-        flat = ph[1:s + 1].reshape(s, -1)
-        Bp = _fv((h * ab_weights(s, 0) @ flat).reshape((s,) + op.blocks.shape))
-        Bc = _fv((h * ab_weights(s, 1) @ flat).reshape((s,) + op.blocks.shape))
-        LE = _fv(np.stack([op.blocks, ph[0]]))
-        rk = _Stepper(op, args)
-        P4 = etdrk4_set(ph, ph2, h) if shared else phi_blocks(op.blocks, h)
-        hist_c = np.empty((s, K, m), np.complex128)
-        y = np.array(y0, float)
-        rk.start(y)
-        for i in range(s - 1):  # ETDRK4 start-up; its stage 0 leaves N̂(u_i) in W[_NU]
-            y = rk.step(y, P4)
-            hist_c[i] = rk.W[_NU]
-        U = np.array(rk.W[_U])
-        CU, Up, G = (np.empty((K, m), np.complex128) for _ in range(3))
-        Uh, Uph, Gh = U.reshape(op.half), Up.reshape(op.half), G.reshape(op.half)
-        Ur, Upr, Gr, CUr, hist = _fv(U), _fv(Up), _fv(G), _fv(CU), _fv(hist_c)
-        x, gx = np.empty(n), np.empty(n)
-        x3, g3 = x.reshape(op.grid), gx.reshape(op.grid)
-        idx, dmax = s - 1, 0.0
-        for _ in range(n_steps - (s - 1)):
-            _c2r(Uh, n1, x3)
-            if not _absmax(x, n) <= threshold:
-                raise FloatingPointError("blow-up")
-            _system(*args, x, gx)
-            _r2c(g3, Gh)
-            _pece_predict_r(Ur, Gr, LE, Bp, Bc, hist, idx, CUr, Upr)
-            _hermitian(Up, n2, nh, n1)
-            _c2r(Uph, n1, x3)
-            _system(*args, x, gx)
-            _r2c(g3, Gh)
-            dmax = max(dmax, _pece_correct_r(Ur, Gr, LE, Bc, CUr, Upr))
-            _hermitian(U, n2, nh, n1)
-            idx = idx + 1 if idx + 1 < s else 0
-        _c2r(Uh, n1, x3)
-        return x.copy(), rk.nfev + 2 * (n_steps - (s - 1)), math.sqrt(dmax / (K * m)) / math.sqrt(n)
-    return run
-
-
 if __name__ == "__main__":
     if "--timing" in sys.argv:
         timing(repeats=3)
+    elif "--stability" in sys.argv:
+        stability_table()
     else:
         main(sys.argv[1:])
