@@ -37,12 +37,14 @@ def cache_dir():
 @cached(maxsize=1)
 def _generator_fingerprint():
     # the generated text, and the constants written into it (the inversion permutation and
-    # S of the real form), depend on this module, on how D(q) is built (symbolic) and on the
-    # lattice's geometry helpers (lattice), and on accuracy (PHASE_C of the 2x2 η): all are
-    # hashed into every key
+    # S of the real form), depend on the generator (fast), on how D(q) is built (symbolic) and
+    # on the lattice's geometry helpers (lattice, and _exact where lattice's exact-number
+    # helpers live once split out), and on accuracy (PHASE_C of the 2x2 η): all are hashed
+    # into every key (a file that does not exist contributes its name only)
     here = Path(__file__).parent
-    files = ("fast.py", "symbolic.py", "lattice.py", "accuracy.py")
-    return hashlib.sha256(b"".join((here / f).read_bytes() for f in files)).hexdigest()
+    files = ("fast.py", "symbolic.py", "lattice.py", "_exact.py", "accuracy.py")
+    return hashlib.sha256(b"".join(f.encode() + ((here / f).read_bytes() if (here / f).is_file() else b"")
+                                   for f in files)).hexdigest()
 
 
 def lattice_key(lattice: Lattice):

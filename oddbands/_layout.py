@@ -37,7 +37,7 @@ import xarray as xr
 from ._cache import cached, cached_by_identity
 from .validation import as_wavevectors, check_parameters
 
-__all__ = ["Grid", "grid", "dataset", "lazy", "q_dataarray", "parameter_dataarrays", "range_coordinate",
+__all__ = ["Grid", "grid", "grid_unchecked", "set_wavevectors", "dataset", "lazy", "q_dataarray", "parameter_dataarrays", "range_coordinate",
            "own_index_variable", "variable", "parameter_names", "scalar_values", "params_json"]
 
 
@@ -234,7 +234,33 @@ def grid(lattice, q, params) -> Grid:
         if any(isinstance(v, xr.DataArray) or np.ndim(v) > 0 for v in params.values()):
             return _broadcast_grid(lattice, q, params)
         scalars = {n: float(v) for n, v in check_parameters(lattice, params).items()}
-    arr, dims, variables, indexes, attrs = _wavevector_array(q)
+    return _scalar_grid(scalars, *_wavevector_array(q))
+
+
+def grid_unchecked(lattice, q, params):
+    """:func:`grid` of a plain float64 array ``q`` (n, 2) and scalar parameters, with q's finiteness
+    check and copy left to the caller (the fused 2x2 kernel does both in its parallel pass);
+    None for any other input (:func:`grid` validates it and words the errors).
+
+    Returns ``(g, owned)``: ``g.flat_q`` is ``q`` itself and ``qx``, ``qy`` are views of it;
+    unless ``owned`` (``q`` read-only down to its owner) the caller must replace them by its
+    copy (:func:`set_wavevectors`) and raise for non-finite values.
+    """
+    if type(q) is not np.ndarray or q.dtype != np.float64 or q.ndim != 2 or q.shape[1] != 2:
+        return None
+    scalars = scalar_values(lattice, params)
+    if scalars is None:
+        return None
+    return _scalar_grid(scalars, q, _q_dims(q.shape[:-1]), {}, {}, {}), _read_only(q)
+
+
+def set_wavevectors(g, arr):
+    """Point the ``qx``, ``qy`` coordinates of ``g`` (from :func:`grid_unchecked`) at ``arr`` (n, 2)."""
+    g.variables["qx"], g.variables["qy"] = _var(g.dims, arr[..., 0]), _var(g.dims, arr[..., 1])
+
+
+def _scalar_grid(scalars, arr, dims, variables, indexes, attrs):
+    """The Grid of checked wavevectors ``arr`` (..., 2) and scalar parameters (``{name: float}``)."""
     flat_q = arr.reshape(-1, 2)
     N = flat_q.shape[0]
     variables = dict(variables)

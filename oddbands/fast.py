@@ -237,63 +237,84 @@ def _kernel_body(lattice):
     return lines, exprs, len(names)
 
 
+def _roots_and_bound():
+    """Per-point code (unindented lines) after T, disc, det, b2, s: the roots into OUT, ω into
+    OM, the bound into BOUND (see :func:`kernel_source`)."""
+    # one square root of |Disc| serves the roots and κ; the square-root term of the bound is
+    # evaluated only where it can be the smaller: kg·η < 8|Disc| gives κη = kg·η/√|Disc| <
+    # √(8 kg η) ≤ 4√η√(kg + η)/√2, so min() returns κη bit for bit without it (a margin of
+    # √2, far beyond rounding; the product kept split: η(kg + η) overflows at |q| ~ 1e300)
+    return ["ad = abs(disc)",
+            "ra = math.sqrt(ad)",
+            "if disc >= 0.0:",
+            "    big = 0.5 * (T + math.copysign(ra, T))",
+            "    small = det / big if big != 0.0 else 0.5 * (T - math.copysign(ra, T))",
+            "    lo = min(big, small)",
+            "    hi = max(big, small)",
+            "    OUT[i, 0] = lo",
+            "    OUT[i, 1] = hi",
+            "    if WITH_OMEGA:",
+            "        OM[i, 0] = complex(0.0, -lo * GI)",
+            "        OM[i, 1] = complex(0.0, -hi * GI)",
+            "else:",
+            "    r = 0.5 * ra",
+            "    h = 0.5 * T",
+            "    OUT[i, 0] = complex(h, -r)",
+            "    OUT[i, 1] = complex(h, r)",
+            "    if WITH_OMEGA:",
+            "        OM[i, 0] = complex(-r * GI, -h * GI)",
+            "        OM[i, 1] = complex(r * GI, -h * GI)",
+            "if WITH_BOUND:",
+              f"    eta = {float(EPS8)!r} * s",
+            "    kg = math.sqrt(0.5 * ad + b2)",
+            "    if kg * eta < 8.0 * ad:",
+            "        bnd = kg / ra * eta",
+            "    else:",
+            "        bnd = 4.0 * (math.sqrt(eta) * math.sqrt(kg + eta))",
+            "        if ad > 0.0:",
+            "            bnd = min(kg / ra * eta, bnd)",
+            "    if s < TINY and (_qx != 0.0 or _qy != 0.0):  # bound_numpy: underflow",
+            "        l0, l1 = OUT[i, 0], OUT[i, 1]",
+            "        m = max(abs(l0.real) + abs(l0.imag), abs(l1.real) + abs(l1.imag))",
+            "        bnd = max(bnd, m + 2.0 * s + 5e-324)",
+            "    BOUND[i, 0] = bnd",
+            "    BOUND[i, 1] = bnd"]
+
+
+#: Points per block of the compiled 2x2 kernel: the parallel loop runs over blocks (each a
+#: contiguous run of outputs, first touched by the thread that computes it)
+KERNEL_BLOCK = 1 << 12
+
+
 def kernel_source(lattice: Lattice, loop="prange", name="kernel"):
     """Python source of the fused 2x2 kernel (scalar maths per q-point; compiled by numba).
 
     Generated from the sympy expressions of :func:`closed_form_exprs` after common
     subexpression elimination. Every symbol is renamed (``_qx``, ``_qy``, ``_p0``…) so
     no user-supplied name reaches the code; only sympy-printed numbers and ``math``.
-    Arguments: ``QX, QY, P0, S0, P1, S1, …, G, OUT, OM, WITH_OMEGA, BOUND, WITH_BOUND``
-    with each parameter read as ``P[i * S]`` (stride 0 for a scalar), γ = ``G``. One pass
-    writes λ to ``OUT`` (N, 2), ω = -iλ/γ (by a multiply with 1/γ) to ``OM`` and the
-    error bound of :func:`bound_numpy` to ``BOUND`` (N, 2) float.
+    Arguments: ``QX, QY, P0, S0, P1, S1, …, G, OUT, OM, WITH_OMEGA, BOUND, WITH_BOUND, QC,
+    WITH_COPY`` with each parameter read as ``P[i * S]`` (stride 0 for a scalar), γ = ``G``.
+    One pass over blocks of ``KERNEL_BLOCK`` points writes λ to ``OUT`` (N, 2), ω = -iλ/γ
+    (by a multiply with 1/γ) to ``OM``, the error bound of :func:`bound_numpy` to ``BOUND``
+    (N, 2) float and, with ``WITH_COPY``, the wavevectors to ``QC`` (N, 2) (the result's own
+    copy, written in the same pass). Returns the number of points whose q is not finite
+    (their outputs are those of q = 0: the caller raises).
     """
     body, _, npar = _kernel_body(lattice)
     pargs = [x for i in range(npar) for x in (f"P{i}", f"S{i}")]
-    args = ", ".join(["QX", "QY", *pargs, "G", "OUT", "OM", "WITH_OMEGA", "BOUND", "WITH_BOUND"])
-    lines = [f"def {name}({args}):", "    GI = 1.0 / G", f"    TINY = {UNDERFLOW_S!r}", f"    for i in {loop}(QX.shape[0]):",
-             "        _qx = QX[i]", "        _qy = QY[i]"]
-    lines += [f"        _p{i} = P{i}[i * S{i}]" for i in range(npar)]
-    lines += body
-    # one square root of |Disc| serves the roots and κ; the square-root term of the bound is
-    # evaluated only where it can be the smaller: kg·η < 8|Disc| gives κη = kg·η/√|Disc| <
-    # √(8 kg η) ≤ 4√η√(kg + η)/√2, so min() returns κη bit for bit without it (a margin of
-    # √2, far beyond rounding; the product kept split: η(kg + η) overflows at |q| ~ 1e300)
-    lines += ["        ad = abs(disc)",
-              "        ra = math.sqrt(ad)",
-              "        if disc >= 0.0:",
-              "            big = 0.5 * (T + math.copysign(ra, T))",
-              "            small = det / big if big != 0.0 else 0.5 * (T - math.copysign(ra, T))",
-              "            lo = min(big, small)",
-              "            hi = max(big, small)",
-              "            OUT[i, 0] = lo",
-              "            OUT[i, 1] = hi",
-              "            if WITH_OMEGA:",
-              "                OM[i, 0] = complex(0.0, -lo * GI)",
-              "                OM[i, 1] = complex(0.0, -hi * GI)",
-              "        else:",
-              "            r = 0.5 * ra",
-              "            h = 0.5 * T",
-              "            OUT[i, 0] = complex(h, -r)",
-              "            OUT[i, 1] = complex(h, r)",
-              "            if WITH_OMEGA:",
-              "                OM[i, 0] = complex(-r * GI, -h * GI)",
-              "                OM[i, 1] = complex(r * GI, -h * GI)",
-              "        if WITH_BOUND:",
-              f"            eta = {float(EPS8)!r} * s",
-              "            kg = math.sqrt(0.5 * ad + b2)",
-              "            if kg * eta < 8.0 * ad:",
-              "                bnd = kg / ra * eta",
-              "            else:",
-              "                bnd = 4.0 * (math.sqrt(eta) * math.sqrt(kg + eta))",
-              "                if ad > 0.0:",
-              "                    bnd = min(kg / ra * eta, bnd)",
-              "            if s < TINY and (_qx != 0.0 or _qy != 0.0):  # bound_numpy: underflow",
-              "                l0, l1 = OUT[i, 0], OUT[i, 1]",
-              "                m = max(abs(l0.real) + abs(l0.imag), abs(l1.real) + abs(l1.imag))",
-              "                bnd = max(bnd, m + 2.0 * s + 5e-324)",
-              "            BOUND[i, 0] = bnd",
-              "            BOUND[i, 1] = bnd"]
+    args = ", ".join(["QX", "QY", *pargs, "G", "OUT", "OM", "WITH_OMEGA", "BOUND", "WITH_BOUND", "QC", "WITH_COPY"])
+    point = ["_qx = QX[i]", "_qy = QY[i]",
+             "if WITH_COPY:", "    QC[i, 0] = _qx", "    QC[i, 1] = _qy",
+             "if not (math.isfinite(_qx) and math.isfinite(_qy)):",  # counted, then computed as q = 0
+             "    BAD += 1", "    _qx = 0.0", "    _qy = 0.0"]
+    point += [f"_p{i} = P{i}[i * S{i}]" for i in range(npar)]
+    point += [x[8:] for x in body] + _roots_and_bound()
+    lines = [f"def {name}({args}):", "    GI = 1.0 / G", f"    TINY = {UNDERFLOW_S!r}",
+             "    N = QX.shape[0]", "    NBAD = 0",
+             f"    for blk in {loop}((N + {KERNEL_BLOCK - 1}) // {KERNEL_BLOCK}):", "        BAD = 0",
+             f"        for i in range(blk * {KERNEL_BLOCK}, min(N, (blk + 1) * {KERNEL_BLOCK})):"]
+    lines += ["            " + x for x in point]
+    lines += ["        NBAD += BAD", "    return NBAD"]
     return "\n".join(lines) + "\n"
 
 
@@ -418,6 +439,6 @@ def _kernel(lattice: Lattice, parallel=True):  # noqa: FBT002 (the signature tes
     nobound = np.empty((1, 2))
 
     def kernel(*args):
-        return fused(*args, nobound, False)
+        return fused(*args, nobound, False, nobound, False)
 
     return kernel

@@ -29,6 +29,7 @@ from .conventions import omega_into
 from .evaluator.bloch import evaluator
 from ._least_stable import stability
 from ._scale import scale_free
+from ._sweep2x2 import sweep_2x2
 
 __all__ = ["spectrum", "bands", "stability", "eig_sorted", "eigenvalues"]
 
@@ -196,10 +197,15 @@ def spectrum(lattice: Lattice, q, *, vectors=False, gamma=1.0, gauge=conventions
     # a positive finite float in one comparison (np.isfinite of a Python float costs ~1 µs)
     if not (type(gamma) is float and 0 < gamma < np.inf) and (not np.isfinite(gamma) or gamma <= 0):
         raise ValueError(f"gamma must be a positive finite number, got {gamma!r}")
+    # a large plain sweep of a one-site lattice: q checked and copied inside the compiled pass
+    swept = sweep_2x2(lattice, q, params, gamma, omega, error_bound) if fast and not vectors else None
+    if swept is not None:
+        return _assemble(lattice, *swept, gauge, gamma)
     g = _layout.grid(lattice, q, params)
     raw = _compute(lattice, g, vectors=vectors, gamma=gamma, gauge=gauge, accurate_gamma=accurate_gamma,
                    omega=omega, use_fast=fast, bound=error_bound)
     return _assemble(lattice, g, raw, gauge, gamma)
+
 
 
 def _compute(lattice, g, *, vectors, gamma, gauge, accurate_gamma, omega, use_fast, bound):

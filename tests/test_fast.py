@@ -417,3 +417,59 @@ def test_numba_cache_files_are_named_by_every_callee_file():
     from oddbands import _francis
 
     assert all(getattr(_francis, n).py_func.__qualname__ == f"{n}__{small}" for n in _francis.SCALAR)
+
+
+@pytest.mark.skipif(not fast.HAVE_NUMBA, reason="numba not installed")
+@pytest.mark.parametrize("name", sorted(_ONE_SITE))
+def test_fused_sweep_equals_the_checked_route_bitwise(name):
+    # spectrum's large plain sweeps check and copy q inside the compiled pass (_sweep2x2);
+    # the result must be the general route's (grid, then eigenvalues_2x2), bit for bit and
+    # Dataset for Dataset, at block boundaries and for every thread count
+    import numba
+
+    from oddbands import _layout, spectra
+
+    make, params = _ONE_SITE[name]
+    lat, p = make(), params(0.6)
+    rng = np.random.default_rng(11)
+    n = 3 * fast.KERNEL_BLOCK + 17  # a partial last block
+    q = rng.uniform(-6, 6, (n, 2))
+    q[:5] = [[0.0, 0.0], [1e-9, 0.0], [1e-200, -1e-200], [40.0, 7.0], [-3.0, 1e-12]]
+    g = _layout.grid(lat, q, p)
+    raw = spectra._compute(lat, g, vectors=False, gamma=2.5, gauge="cell", accurate_gamma=True, omega=True,
+                           use_fast=True, bound=True)
+    ref = spectra._assemble(lat, g, raw, "cell", 2.5)
+    before = numba.get_num_threads()
+    try:
+        for threads in sorted({1, before}):
+            numba.set_num_threads(threads)
+            got = ob.spectrum(lat, q, gamma=2.5, **p)
+            assert got.identical(ref)
+            for v in ("eigenvalue", "omega", "error_bound", "qx", "qy"):
+                np.testing.assert_array_equal(got[v].values, ref[v].values)
+    finally:
+        numba.set_num_threads(before)
+    # the sweep owns its wavevectors: writing the caller's array afterwards changes nothing
+    got = ob.spectrum(lat, q, **p)
+    q[7] = 0.0
+    assert not np.shares_memory(got.qx.values, q) and got.qx.values[7] != 0.0
+    ro = q.copy()
+    ro.flags.writeable = False  # read-only down to its owner: used in place
+    assert np.shares_memory(ob.spectrum(lat, ro, **p).qx.values, ro)
+    # without omega and bound, the same eigenvalues
+    np.testing.assert_array_equal(ob.spectrum(lat, q, omega=False, error_bound=False, **p).eigenvalue.values,
+                                  ob.spectrum(lat, q, **p).eigenvalue.values)
+
+
+@pytest.mark.skipif(not fast.HAVE_NUMBA, reason="numba not installed")
+@pytest.mark.parametrize("bad", [np.nan, np.inf, -np.inf])
+def test_fused_sweep_refuses_non_finite_wavevectors(bad):
+    # the finiteness check moved into the kernel: a non-finite entry anywhere (first, last,
+    # mid-block, either component) still raises the general route's error
+    lat = ob.triangular()
+    q = np.random.default_rng(12).uniform(-5, 5, (2 * fast.KERNEL_BLOCK + 3, 2))
+    for i, j in [(0, 0), (len(q) - 1, 1), (fast.KERNEL_BLOCK + 5, 1)]:
+        qq = q.copy()
+        qq[i, j] = bad
+        with pytest.raises(ValueError, match="wavevectors contain non-finite values"):
+            ob.spectrum(lat, qq, k=1.0, ko=0.5)

@@ -287,7 +287,46 @@ class BlochEvaluator:
         qb, pargs = self._kernel_args(q, params, shape)
         kern = self._kernel(fast.use_parallel(n)) if compiled else self.module.kernel_serial
         kern(qb[:, 0], qb[:, 1], *pargs, 1.0 if gamma is None else float(gamma), out,
-             out if om is None else om, om is not None, _NOBOUND if bnd is None else bnd, bnd is not None)
+             out if om is None else om, om is not None, _NOBOUND if bnd is None else bnd, bnd is not None,
+             _NOBOUND, False)
+
+    def sweep_2x2(self, q, params, *, gamma=None, bound=True, copy_q=True):
+        """The compiled 2x2 pass of a whole sweep, q's finiteness check and copy included.
+
+        :meth:`eigenvalues_2x2` for wavevectors not yet checked: the kernel reads each q once,
+        writes the result's own copy of it (``copy_q``; first touched, like every output, by
+        the thread that computes that block) and counts the non-finite ones, so no serial pass
+        over q precedes the parallel one.
+
+        Parameters
+        ----------
+        q : numpy.ndarray (n, 2) float, not checked for finiteness
+        params : {name: float array broadcastable to (n,)} (checked)
+        gamma, bound : as for :meth:`eigenvalues_2x2`
+        copy_q : bool
+            Also return a copy of ``q`` (n, 2) written in the same pass (else None).
+
+        Returns
+        -------
+        lam : complex (n, 2); om : complex (n, 2) or None; bnd : float (n, 2) or None;
+        qc : float (n, 2) or None
+
+        Raises
+        ------
+        ValueError
+            ``q`` contains non-finite values (as :func:`oddbands.validation.as_wavevectors`).
+        """
+        n = q.shape[0]
+        lam = np.empty((n, 2), dtype=complex)
+        om = np.empty((n, 2), dtype=complex) if gamma is not None else lam
+        bnd = np.empty((n, 2)) if bound else _NOBOUND
+        qc = np.empty((n, 2)) if copy_q else _NOBOUND
+        _, pargs = self._kernel_args(q, params, (n,))
+        bad = self._kernel(fast.use_parallel(n))(q[:, 0], q[:, 1], *pargs, 1.0 if gamma is None else float(gamma),
+                                                 lam, om, gamma is not None, bnd, bool(bound), qc, bool(copy_q))
+        if bad:
+            raise ValueError("wavevectors contain non-finite values")
+        return lam, (om if gamma is not None else None), (bnd if bound else None), (qc if copy_q else None)
 
     def _run_numpy(self, q, params, shape, n, gamma, out, om, bnd):
         qb = np.broadcast_to(q, shape + (2,)).reshape(-1, 2)
