@@ -107,6 +107,11 @@ def _set_threads(n):
         numba.set_num_threads(n)
 
 
+#: Interleaved samples of the package call and the ceiling per round of the lambdify baseline
+#: (eigenvalue sweeps; with vectors, one)
+SHORT_ROUNDS = 3
+
+
 def section_speed(sizes, loop_max, threads=None, lattices=("triangular", "honeycomb"), modes=(False, True)):
     """Sweep timings of ``spectrum`` against the baselines; ``lattices`` and ``modes`` (vectors
     False/True) select a part (the whole section takes minutes on a shared machine)."""
@@ -137,13 +142,18 @@ def section_speed(sizes, loop_max, threads=None, lattices=("triangular", "honeyc
                     # and with lambdify + batched eigvals: one kernel call's time swings 2-3x from
                     # moment to moment on this shared host (the same call measured 0.98-2.7 µs/q
                     # at 1e6 within a minute), so each ratio takes the best of interleaved rounds
+                    # (the package call and the ceiling, ~0.1 s each, take SHORT_ROUNDS interleaved
+                    # samples per round of the lambdify baseline, which takes seconds and so
+                    # averages the load over its own run: the best-of rule needs more samples of a
+                    # short call to see a quiet moment, and both short calls get the same number)
                     t_odd, t_ceil, t_lam = np.inf, None, np.inf
                     buf = np.empty((N, 2), complex) if ceiling is not None and not vectors else None
                     for _ in range(rep + 2):
-                        t_odd = min(t_odd, best_of(lambda: ob.spectrum(lat, q, vectors=vectors, **params), 1)[0])
-                        if buf is not None:
-                            tc, _ = best_of(lambda: ceiling(q[:, 0], q[:, 1], buf), 1)
-                            t_ceil = tc if t_ceil is None else min(t_ceil, tc)
+                        for _ in range(1 if vectors else SHORT_ROUNDS):
+                            t_odd = min(t_odd, best_of(lambda: ob.spectrum(lat, q, vectors=vectors, **params), 1)[0])
+                            if buf is not None:
+                                tc, _ = best_of(lambda: ceiling(q[:, 0], q[:, 1], buf), 1)
+                                t_ceil = tc if t_ceil is None else min(t_ceil, tc)
                         t_lam = min(t_lam, best_of(lambda: lambdify_baseline(lat, q, params, vectors), 1)[0])
                     # the share of a default call that the per-eigenvalue error_bound costs
                     t_nobound, _ = best_of(lambda: ob.spectrum(lat, q, vectors=vectors, error_bound=False, **params), rep)
