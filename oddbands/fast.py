@@ -237,6 +237,40 @@ def _kernel_body(lattice):
     return lines, exprs, len(names)
 
 
+def _entry_code(lattice, printer):
+    """Lines (unindented) of D's entries ``_ea, _eb, _ec, _ed`` (D00, D01, D10, D11) at one point,
+    from the sympy D after common-subexpression elimination (names ``_e*``), for ``printer``."""
+    import sympy as sp
+
+    qx, qy = wavevector_symbols()
+    D = dynamical_matrix(lattice)
+    rename = {qx: sp.Symbol("_qx"), qy: sp.Symbol("_qy"),
+              **{parameter_symbol(p): sp.Symbol(f"_p{i}") for i, p in enumerate(lattice.parameters)}}
+    entries = [D[0, 0], D[0, 1], D[1, 0], D[1, 1]]
+    reps, final = sp.cse([e.xreplace(rename) for e in entries], symbols=sp.numbered_symbols("_e"))
+    lines = [f"{printer.doprint(sym)} = {printer.doprint(val)}" for sym, val in reps]
+    return lines + [f"{n} = {printer.doprint(e)}" for n, e in zip(("_ea", "_eb", "_ec", "_ed"), final)]
+
+
+def _scaled_branch(lattice):
+    r"""Per-point code (unindented) of the tiny-q branch: where S < ``UNDERFLOW_S`` (q != 0) the
+    products in Disc and Det (~S²) may underflow (at :math:`|q| \lesssim 10^{-77}` Disc does),
+    so T, Disc and Det are recomputed from D's entries scaled by a power of two (exact) into
+    [0.5, 1); the roots are scaled back by :math:`2^E` (``math.ldexp``, exact unless subnormal).
+    Elsewhere nothing changes (E = 0, ``rs = ra``: the bits of the plain formula)."""
+    py = _printers()[0]
+    ent = _entry_code(lattice, py)
+    return (["E = 0", "rs = ra", "if s < TINY and (_qx != 0.0 or _qy != 0.0):"]
+            + ["    " + x for x in ent]
+            + ["    E = math.frexp(max(abs(_ea), abs(_eb), abs(_ec), abs(_ed)))[1]",
+               "    _ea = math.ldexp(_ea, -E)", "    _eb = math.ldexp(_eb, -E)",
+               "    _ec = math.ldexp(_ec, -E)", "    _ed = math.ldexp(_ed, -E)",
+               # the same operations as tiny_roots (numpy route): the same bits
+               "    T = _ea + _ed", "    disc = (_ea - _ed) * (_ea - _ed) + 4.0 * (_eb * _ec)",
+               "    det = _ea * _ed - _eb * _ec",
+               "    rs = math.sqrt(abs(disc))"])
+
+
 def _roots_and_bound():
     """Per-point code (unindented lines) after T, disc, det, b2, s: the roots into OUT, ω into
     OM, the bound into BOUND (see :func:`kernel_source`)."""
@@ -244,21 +278,25 @@ def _roots_and_bound():
     # evaluated only where it can be the smaller: kg·η < 8|Disc| gives κη = kg·η/√|Disc| <
     # √(8 kg η) ≤ 4√η√(kg + η)/√2, so min() returns κη bit for bit without it (a margin of
     # √2, far beyond rounding; the product kept split: η(kg + η) overflows at |q| ~ 1e300)
-    return ["ad = abs(disc)",
-            "ra = math.sqrt(ad)",
-            "if disc >= 0.0:",
-            "    big = 0.5 * (T + math.copysign(ra, T))",
-            "    small = det / big if big != 0.0 else 0.5 * (T - math.copysign(ra, T))",
+    return ["if disc >= 0.0:",
+            "    big = 0.5 * (T + math.copysign(rs, T))",
+            "    small = det / big if big != 0.0 else 0.5 * (T - math.copysign(rs, T))",
             "    lo = min(big, small)",
             "    hi = max(big, small)",
+            "    if E != 0:",
+            "        lo = math.ldexp(lo, E)",
+            "        hi = math.ldexp(hi, E)",
             "    OUT[i, 0] = lo",
             "    OUT[i, 1] = hi",
             "    if WITH_OMEGA:",
             "        OM[i, 0] = complex(0.0, -lo * GI)",
             "        OM[i, 1] = complex(0.0, -hi * GI)",
             "else:",
-            "    r = 0.5 * ra",
+            "    r = 0.5 * rs",
             "    h = 0.5 * T",
+            "    if E != 0:",
+            "        r = math.ldexp(r, E)",
+            "        h = math.ldexp(h, E)",
             "    OUT[i, 0] = complex(h, -r)",
             "    OUT[i, 1] = complex(h, r)",
             "    if WITH_OMEGA:",
@@ -308,7 +346,9 @@ def kernel_source(lattice: Lattice, loop="prange", name="kernel"):
              "if not (math.isfinite(_qx) and math.isfinite(_qy)):",  # counted, then computed as q = 0
              "    BAD += 1", "    _qx = 0.0", "    _qy = 0.0"]
     point += [f"_p{i} = P{i}[i * S{i}]" for i in range(npar)]
-    point += [x[8:] for x in body] + _roots_and_bound()
+    # |Disc| and its root for the bound first: the tiny-q branch may replace T, disc, det
+    point += [x[8:] for x in body] + ["ad = abs(disc)", "ra = math.sqrt(ad)"] + _scaled_branch(lattice)
+    point += _roots_and_bound()
     lines = [f"def {name}({args}):", "    GI = 1.0 / G", f"    TINY = {UNDERFLOW_S!r}",
              "    N = QX.shape[0]", "    NBAD = 0",
              f"    for blk in {loop}((N + {KERNEL_BLOCK - 1}) // {KERNEL_BLOCK}):", "        BAD = 0",
@@ -316,6 +356,19 @@ def kernel_source(lattice: Lattice, loop="prange", name="kernel"):
     lines += ["            " + x for x in point]
     lines += ["        NBAD += BAD", "    return NBAD"]
     return "\n".join(lines) + "\n"
+
+
+def tiny_roots(entries, qx, qy, ps):
+    """Band-sorted roots (n, 2) at points of the tiny-q branch (numpy; the kernel's
+    :func:`_scaled_branch`, the same operations): T, Disc, Det from D's entries ``entries(qx, qy,
+    *ps)`` scaled by :math:`2^{-E}` into [0.5, 1), the roots scaled back by :math:`2^E`."""
+    ea, eb, ec, ed = (np.broadcast_to(np.asarray(x, float), qx.shape) for x in entries(qx, qy, *ps))
+    E = np.frexp(np.maximum(np.maximum(np.abs(ea), np.abs(eb)), np.maximum(np.abs(ec), np.abs(ed))))[1]
+    ea, eb, ec, ed = (np.ldexp(x, -E) for x in (ea, eb, ec, ed))
+    out = _roots_numpy(ea + ed, (ea - ed) * (ea - ed) + 4.0 * (eb * ec), ea * ed - eb * ec)
+    out.real = np.ldexp(out.real, E[:, None])
+    out.imag = np.ldexp(out.imag, E[:, None])
+    return out
 
 
 def _numpy_source(lattice):
@@ -327,7 +380,9 @@ def _numpy_source(lattice):
     args = ", ".join(["_qx", "_qy", *(f"_p{i}" for i in range(npar))])
     lines = [f"def block({args}):"]
     lines += [f"    {pr.doprint(sym)} = {pr.doprint(val)}" for sym, val in reps]
-    lines += [f"    return ({', '.join(pr.doprint(e) for e in final)})"]
+    lines += [f"    return ({', '.join(pr.doprint(e) for e in final)})", "", "",
+              f"def entries({args}):"]
+    lines += ["    " + x for x in _entry_code(lattice, pr)] + ["    return (_ea, _eb, _ec, _ed)"]
     return "\n".join(lines) + "\n"
 
 

@@ -473,3 +473,53 @@ def test_fused_sweep_refuses_non_finite_wavevectors(bad):
         qq[i, j] = bad
         with pytest.raises(ValueError, match="wavevectors contain non-finite values"):
             ob.spectrum(lat, qq, k=1.0, ko=0.5)
+
+
+@pytest.mark.parametrize("name", sorted(_ONE_SITE))
+def test_tiny_q_eigenvalues_from_the_scaled_discriminant_match_60_digits(name):
+    # below |q| ~ 1e-77 Disc and Det (~q⁴) underflow: the plain formula returned λ = 0 for an
+    # exact ~1e-200. D's entries (~q²) scaled by a power of two into [0.5, 1) give T, Disc,
+    # Det without underflow, the roots scaled back exactly: full relative accuracy while q² is
+    # a normal float (|q| >~ 1e-154), and λ = 0 below 1e-162 where the exact value (~q²) is
+    # below the smallest subnormal itself. Every route the same bits.
+    make, constants = _ONE_SITE[name]
+    lat = make()
+    r = np.array([1e-80, 1e-100, 1e-140, 1e-300])
+    dirs = np.array([[0.8, 0.6], [0.8, -0.6], [-0.28, 0.96]])
+    q = (r[:, None, None] * dirs[None]).reshape(-1, 2)
+    for ko in (0.0, 0.3, 2.0):
+        p = {n: np.float64(v) for n, v in constants(ko).items()}
+        routes = _routes(lat, q, p, 1.7)
+        lam = routes["numpy"][0]
+        for route, (l2, o2, _) in routes.items():
+            np.testing.assert_array_equal(l2, lam, err_msg=route)
+            np.testing.assert_array_equal(o2, routes["numpy"][1], err_msg=route)
+        for i, qi in enumerate(q):
+            ref = _mp_eigs(lat, qi, constants(ko), 60)
+            err = np.array([np.min(np.abs(ref - x)) for x in lam[i]])
+            if np.hypot(*qi) >= 1e-150:
+                # κ of the direction's A (D ≈ q² A) is modest for these ko: 1e-11 of max |λ|
+                assert err.max() <= 1e-11 * np.abs(ref).max(), (qi, ko, lam[i], ref)
+            else:  # the exact λ (~1e-600) rounds to 0
+                assert np.all(ref == 0) and np.all(lam[i] == 0), (qi, lam[i], ref)
+
+
+@pytest.mark.parametrize("name", sorted(_ONE_SITE))
+def test_tiny_q_branch_leaves_ordinary_q_bitwise(name):
+    # the scaled branch runs only where S < UNDERFLOW_S: everywhere else λ is the plain stable
+    # formula of the symbolic T, Disc, Det (fast._roots_numpy of the generated block), bit for
+    # bit, on every route; |q| log-uniform down to 1e-60 and random points of the zone
+    make, constants = _ONE_SITE[name]
+    lat = make()
+    rng = np.random.default_rng(57)
+    u = rng.normal(size=(600, 2))
+    q = np.concatenate([rng.uniform(-6, 6, (600, 2)), u / np.hypot(*u.T)[:, None] * 10 ** rng.uniform(-60, 0, (600, 1))])
+    for ko in (0.0, 0.7):
+        p = {n: np.float64(v) for n, v in constants(ko).items()}
+        mod = evaluator(lat).module
+        T, disc, det, _, s = (np.broadcast_to(np.asarray(x, float), (len(q),))
+                              for x in mod.block(q[:, 0], q[:, 1], *(p[n] for n in lat.parameters)))
+        assert np.all(s >= fast.UNDERFLOW_S)
+        plain = fast._roots_numpy(T, disc, det)
+        for route, (lam, _, _) in _routes(lat, q, p, 1.0).items():
+            np.testing.assert_array_equal(lam, plain, err_msg=route)

@@ -338,6 +338,10 @@ class BlochEvaluator:
             T, disc, det, b2, s = (np.broadcast_to(np.asarray(x, float), (m,))
                                    for x in block(qb[sl, 0], qb[sl, 1], *(p[sl] for p in pb)))
             out[sl] = fast._roots_numpy(T, disc, det)
+            tiny = np.flatnonzero((s < fast.UNDERFLOW_S) & np.any(qb[sl] != 0.0, axis=-1))
+            if tiny.size:  # Disc and Det may underflow: from scaled entries (the kernel's branch)
+                rows = qb[sl][tiny]
+                out[sl][tiny] = fast.tiny_roots(self.module.entries, rows[:, 0], rows[:, 1], [p[sl][tiny] for p in pb])
             if bnd is not None:
                 bnd[sl] = fast.bound_numpy(disc, b2, s, out[sl], np.any(qb[sl] != 0.0, axis=-1))[:, None]
         if om is not None:
