@@ -154,8 +154,10 @@ def test_fused_bound_equals_the_unfused_error_bound_on_every_route(name):
 
 @pytest.mark.parametrize("name", sorted(_ONE_SITE))
 def test_fused_bound_covers_the_underflow_of_disc_and_det_at_tiny_q(name):
-    # D ~ q², so Disc, Det ~ q⁴ underflow for |q| <~ 1e-77: the roots lose all digits (λ = 0 for
-    # an exact 5e-201 at |q| = 1e-100) while η ∝ S ~ q² did not see it. Every route must give the
+    # D ~ q², so Disc, Det ~ q⁴ underflow for |q| <~ 1e-77 (the plain roots lost all digits, λ = 0
+    # for an exact 5e-201 at |q| = 1e-100, now recomputed from scaled entries: see
+    # test_tiny_q_eigenvalues_from_the_scaled_discriminant_match_60_digits) while η ∝ S ~ q² does
+    # not see it: the bound keeps its floor there. Every route must give the
     # same bits and a bound covering the 60-digit error (sympy evalf: adaptive precision); at
     # |q| = 1e-200 (D itself underflows to 0) a positive bound; Γ itself stays exact (bound 0)
     make, constants = _ONE_SITE[name]
