@@ -252,58 +252,57 @@ def _entry_code(lattice, printer):
     return lines + [f"{n} = {printer.doprint(e)}" for n, e in zip(("_ea", "_eb", "_ec", "_ed"), final)]
 
 
-def _scaled_branch(lattice):
-    r"""Per-point code (unindented) of the tiny-q branch: where S < ``UNDERFLOW_S`` (q != 0) the
-    products in Disc and Det (~S²) may underflow (at :math:`|q| \lesssim 10^{-77}` Disc does),
-    so T, Disc and Det are recomputed from D's entries scaled by a power of two (exact) into
-    [0.5, 1); the roots are scaled back by :math:`2^E` (``math.ldexp``, exact unless subnormal).
-    Elsewhere nothing changes (E = 0, ``rs = ra``: the bits of the plain formula)."""
-    py = _printers()[0]
-    ent = _entry_code(lattice, py)
-    return (["E = 0", "rs = ra", "if s < TINY and (_qx != 0.0 or _qy != 0.0):"]
-            + ["    " + x for x in ent]
-            + ["    E = math.frexp(max(abs(_ea), abs(_eb), abs(_ec), abs(_ed)))[1]",
-               "    _ea = math.ldexp(_ea, -E)", "    _eb = math.ldexp(_eb, -E)",
-               "    _ec = math.ldexp(_ec, -E)", "    _ed = math.ldexp(_ed, -E)",
-               # the same operations as tiny_roots (numpy route): the same bits
-               "    T = _ea + _ed", "    disc = (_ea - _ed) * (_ea - _ed) + 4.0 * (_eb * _ec)",
-               "    det = _ea * _ed - _eb * _ec",
-               "    rs = math.sqrt(abs(disc))"])
-
-
-def _roots_and_bound():
-    """Per-point code (unindented lines) after T, disc, det, b2, s: the roots into OUT, ω into
-    OM, the bound into BOUND (see :func:`kernel_source`)."""
-    # one square root of |Disc| serves the roots and κ; the square-root term of the bound is
-    # evaluated only where it can be the smaller: kg·η < 8|Disc| gives κη = kg·η/√|Disc| <
-    # √(8 kg η) ≤ 4√η√(kg + η)/√2, so min() returns κη bit for bit without it (a margin of
-    # √2, far beyond rounding; the product kept split: η(kg + η) overflows at |q| ~ 1e300)
-    return ["if disc >= 0.0:",
-            "    big = 0.5 * (T + math.copysign(rs, T))",
-            "    small = det / big if big != 0.0 else 0.5 * (T - math.copysign(rs, T))",
-            "    lo = min(big, small)",
-            "    hi = max(big, small)",
-            "    if E != 0:",
-            "        lo = math.ldexp(lo, E)",
-            "        hi = math.ldexp(hi, E)",
+def _roots(T, disc, det, ra, scale=None):
+    """Per-point code (unindented) of the band-sorted roots of λ² - Tλ + det (variables named; ``ra``
+    = √|disc|) into OUT and ω into OM; with ``scale`` (a variable E) each root times 2^E (ldexp)."""
+    up = (lambda x: f"math.ldexp({x}, {scale})") if scale else (lambda x: x)  # noqa: E731
+    return [f"if {disc} >= 0.0:",
+            f"    big = 0.5 * ({T} + math.copysign({ra}, {T}))",
+            f"    small = {det} / big if big != 0.0 else 0.5 * ({T} - math.copysign({ra}, {T}))",
+            f"    lo = {up('min(big, small)')}",
+            f"    hi = {up('max(big, small)')}",
             "    OUT[i, 0] = lo",
             "    OUT[i, 1] = hi",
             "    if WITH_OMEGA:",
             "        OM[i, 0] = complex(0.0, -lo * GI)",
             "        OM[i, 1] = complex(0.0, -hi * GI)",
             "else:",
-            "    r = 0.5 * rs",
-            "    h = 0.5 * T",
-            "    if E != 0:",
-            "        r = math.ldexp(r, E)",
-            "        h = math.ldexp(h, E)",
+            f"    r = {up(f'0.5 * {ra}')}",
+            f"    h = {up(f'0.5 * {T}')}",
             "    OUT[i, 0] = complex(h, -r)",
             "    OUT[i, 1] = complex(h, r)",
             "    if WITH_OMEGA:",
             "        OM[i, 0] = complex(-r * GI, -h * GI)",
-            "        OM[i, 1] = complex(r * GI, -h * GI)",
-            "if WITH_BOUND:",
-              f"    eta = {float(EPS8)!r} * s",
+            "        OM[i, 1] = complex(r * GI, -h * GI)"]
+
+
+def _scaled_branch(lattice):
+    r"""Per-point code (unindented) of the tiny-q branch, after the plain roots are written: where
+    S < ``UNDERFLOW_S`` (q != 0) the products in Disc and Det (~S²) may underflow (at
+    :math:`|q| \lesssim 10^{-77}` Disc does), so the roots are rewritten from T, Disc and Det of
+    D's entries scaled by a power of two (exact) into [0.5, 1), scaled back by :math:`2^E`
+    (``math.ldexp``, exact unless subnormal). Elsewhere the plain formula's bits stand, and
+    the common path pays one comparison."""
+    ent = _entry_code(lattice, _printers()[0])
+    return (["if s < TINY and (_qx != 0.0 or _qy != 0.0):"]
+            + ["    " + x for x in ent]
+            + ["    E = math.frexp(max(abs(_ea), abs(_eb), abs(_ec), abs(_ed)))[1]",
+               "    _ea = math.ldexp(_ea, -E)", "    _eb = math.ldexp(_eb, -E)",
+               "    _ec = math.ldexp(_ec, -E)", "    _ed = math.ldexp(_ed, -E)",
+               # the same operations as tiny_roots (numpy route): the same bits
+               "    Ts = _ea + _ed", "    ds = (_ea - _ed) * (_ea - _ed) + 4.0 * (_eb * _ec)",
+               "    dts = _ea * _ed - _eb * _ec", "    rs = math.sqrt(abs(ds))"]
+            + ["    " + x for x in _roots("Ts", "ds", "dts", "rs", "E")])
+
+
+def _bound():
+    """Per-point code (unindented) of the bound into BOUND, after the roots (:func:`kernel_source`)."""
+    # one square root of |Disc| serves the roots and κ; the square-root term of the bound is
+    # evaluated only where it can be the smaller: kg·η < 8|Disc| gives κη = kg·η/√|Disc| <
+    # √(8 kg η) ≤ 4√η√(kg + η)/√2, so min() returns κη bit for bit without it (a margin of
+    # √2, far beyond rounding; the product kept split: η(kg + η) overflows at |q| ~ 1e300)
+    return ["if WITH_BOUND:",
+            f"    eta = {float(EPS8)!r} * s",
             "    kg = math.sqrt(0.5 * ad + b2)",
             "    if kg * eta < 8.0 * ad:",
             "        bnd = kg / ra * eta",
@@ -346,9 +345,8 @@ def kernel_source(lattice: Lattice, loop="prange", name="kernel"):
              "if not (math.isfinite(_qx) and math.isfinite(_qy)):",  # counted, then computed as q = 0
              "    BAD += 1", "    _qx = 0.0", "    _qy = 0.0"]
     point += [f"_p{i} = P{i}[i * S{i}]" for i in range(npar)]
-    # |Disc| and its root for the bound first: the tiny-q branch may replace T, disc, det
-    point += [x[8:] for x in body] + ["ad = abs(disc)", "ra = math.sqrt(ad)"] + _scaled_branch(lattice)
-    point += _roots_and_bound()
+    point += [x[8:] for x in body] + ["ad = abs(disc)", "ra = math.sqrt(ad)"] + _roots("T", "disc", "det", "ra")
+    point += _scaled_branch(lattice) + _bound()
     lines = [f"def {name}({args}):", "    GI = 1.0 / G", f"    TINY = {UNDERFLOW_S!r}",
              "    N = QX.shape[0]", "    NBAD = 0",
              f"    for blk in {loop}((N + {KERNEL_BLOCK - 1}) // {KERNEL_BLOCK}):", "        BAD = 0",
