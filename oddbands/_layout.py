@@ -37,8 +37,9 @@ import xarray as xr
 from ._cache import cached, cached_by_identity
 from .validation import as_wavevectors, check_parameters
 
-__all__ = ["Grid", "grid", "grid_unchecked", "set_wavevectors", "dataset", "lazy", "q_dataarray", "parameter_dataarrays", "range_coordinate",
-           "own_index_variable", "variable", "parameter_names", "scalar_values", "params_json"]
+__all__ = ["Grid", "grid", "grid_unchecked", "set_wavevectors", "dataset", "lazy", "q_dataarray",
+           "parameter_dataarrays", "range_coordinate", "own_index_variable", "variable", "parameter_names",
+           "scalar_values", "params_json"]
 
 
 class Grid(NamedTuple):

@@ -26,10 +26,10 @@ from .lattice import Lattice
 from . import _layout
 from ._cache import cached_by_identity
 from .conventions import omega_into
+from ._sweep2x2 import sweep_2x2
 from .evaluator.bloch import evaluator
 from ._least_stable import stability
 from ._scale import scale_free
-from ._sweep2x2 import sweep_2x2
 
 __all__ = ["spectrum", "bands", "stability", "eig_sorted", "eigenvalues"]
 
@@ -205,7 +205,6 @@ def spectrum(lattice: Lattice, q, *, vectors=False, gamma=1.0, gauge=conventions
     raw = _compute(lattice, g, vectors=vectors, gamma=gamma, gauge=gauge, accurate_gamma=accurate_gamma,
                    omega=omega, use_fast=fast, bound=error_bound)
     return _assemble(lattice, g, raw, gauge, gamma)
-
 
 
 def _compute(lattice, g, *, vectors, gamma, gauge, accurate_gamma, omega, use_fast, bound):
