@@ -18,19 +18,15 @@ runs them (the one numeric seam). Each fast path is tied to the symbolic D(q) by
 
 Both keep the sort order of ``conventions`` item 5.
 
-**Generated code is cached on disk.** The sources generated from sympy (the fused 2x2
-kernel and its numpy twin) are written once to a cache directory (``$ODDBANDS_CACHE_DIR``,
-else ``$XDG_CACHE_HOME/oddbands`` or ``~/.cache/oddbands``), keyed by the lattice's exact
-geometry, the package version, ``conventions.CONVENTIONS_VERSION``, this module's own
-source and sympy's version, and compiled by numba with ``cache=True``: a fresh process
-loads machine code instead of recompiling (about 1.5 s). Only generated Python source is stored, never a
-pickle, each file checked against its sha256 before it runs; an unwritable cache directory falls back to
-in-memory compilation. The real-form
-kernel's module also holds, as numbers written once by the generator, the inversion
-permutation and S (:func:`inversion_permutation` and :func:`similarity` read them back), so
-a warm process never imports sympy (the near-Γ redo routes' D(q): :mod:`oddbands._matrixcode`);
-the key hashes this module, ``symbolic`` and ``lattice`` (what those constants are derived with) and ``accuracy``
-(the constants of η written into the kernels).
+**Generated code is cached on disk** (:mod:`oddbands._gencache`, whose names this module
+re-exports): keyed by the lattice's exact geometry, the package version,
+``conventions.CONVENTIONS_VERSION``, this module's own source and sympy's version, compiled by
+numba with ``cache=True``, so a fresh process loads machine code instead of recompiling (about
+1.5 s). The real-form kernel's module also holds, as numbers written once by the generator, the
+inversion permutation and S (:func:`inversion_permutation` and :func:`similarity` read them
+back), so a warm process never imports sympy (the near-Γ redo routes' D(q):
+:mod:`oddbands._matrixcode`); the key hashes this module, ``symbolic`` and ``lattice`` (what
+those constants are derived with) and ``accuracy`` (the constants of η written into the kernels).
 
 **Fork safety and small sweeps.** Each kernel exists serial and parallel. The parallel one
 runs only for large sweeps (``PARALLEL_MIN`` points) and never in a process forked from
@@ -40,18 +36,17 @@ runs the serial kernels (``os.register_at_fork``).
 """
 from __future__ import annotations
 
-import hashlib
 import importlib.util
 import os
-import sys
 from itertools import permutations
-from pathlib import Path
 
 import numpy as np
 
-from . import _stamped, conventions
 from .lattice import Lattice
 from ._cache import cached
+# the disk cache of the generated text (its names are this module's for callers and tests)
+from ._gencache import (_generator_fingerprint, cache_dir, cache_key, generated_module,  # noqa: F401
+                        lattice_key, stored_module)
 from .symbolic import dynamical_matrix, parameter_symbol, wavevector_symbols
 
 __all__ = ["closed_form_exprs", "eigenvalues_2x2", "inversion_permutation", "real_form",
@@ -103,119 +98,7 @@ def sweep_shape(q, params, names):
     return lead
 
 
-# -- on-disk cache of generated source ------------------------------------------------------
-def cache_dir():
-    """Directory of generated kernels (created on demand); see the module docstring."""
-    env = os.environ.get("ODDBANDS_CACHE_DIR")
-    if env:
-        return Path(env)
-    base = os.environ.get("XDG_CACHE_HOME") or os.path.join(os.path.expanduser("~"), ".cache")
-    return Path(base) / "oddbands"
-
-
-@cached(maxsize=1)
-def _generator_fingerprint():
-    # the generated text, and the constants written into it (the inversion permutation and
-    # S of the real form), depend on this module, on how D(q) is built (symbolic) and on the
-    # lattice's geometry helpers (lattice), and on accuracy (PHASE_C of the 2x2 η): all are
-    # hashed into every key
-    here = Path(__file__).parent
-    files = ("fast.py", "symbolic.py", "lattice.py", "accuracy.py")
-    return hashlib.sha256(b"".join((here / f).read_bytes() for f in files)).hexdigest()
-
-
-def lattice_key(lattice: Lattice):
-    """Exact text of a lattice's geometry and constant names (:meth:`Lattice.exact_text`: a library
-    lattice's factory call, without sympy; else ``srepr``, floats to all bits)."""
-    return lattice.exact_text()
-
-
-@cached(maxsize=1)
-def _sympy_version():
-    """sympy's release file (its version), read without importing sympy (~0.3 s): a process whose
-    kernels are all on disk never loads it."""
-    spec = importlib.util.find_spec("sympy")
-    release = Path(spec.origin).with_name("release.py") if spec and spec.origin else None
-    if release is not None and release.is_file():
-        return hashlib.sha256(release.read_bytes()).hexdigest()[:16]
-    import sympy
-
-    return sympy.__version__
-
-
-def _cache_key(kind, lattice):
-    from . import __version__
-
-    # the generated text depends on this module (its printers) and on sympy's cse and
-    # printers: both are in the key, so a changed generator never loads a stale file
-    text = "\n".join([kind, lattice_key(lattice), __version__, conventions.CONVENTIONS_VERSION,
-                      _generator_fingerprint(), _sympy_version()])
-    return hashlib.sha256(text.encode()).hexdigest()[:24]
-
-
-def _module_path(kind, lattice):
-    name = f"oddbands_{kind}_{_cache_key(kind, lattice)}"
-    return name, cache_dir() / f"{name}.py"
-
-
-def _load(name, path):
-    """The module of the stored file ``path``; None if its digest fails or it does not run."""
-    if name in sys.modules:  # loaded already in this process (the file is only ever written once)
-        return sys.modules[name]
-    text = _stamped.read(path)
-    if text is None:
-        return None
-    spec = importlib.util.spec_from_file_location(name, path)
-    mod = importlib.util.module_from_spec(spec)
-    try:  # the checked text itself, compiled under the file's name (numba's cache stamps that file)
-        exec(compile(text, str(path), "exec"), mod.__dict__)  # noqa: S102 (the generator's own text)
-    except Exception:  # noqa: BLE001 (a file that matches its digest but fails: regenerated)
-        return None
-    sys.modules[name] = mod  # numba's cache re-imports a kernel's module by name
-    return mod
-
-
-def generated_module(kind, lattice, generate):
-    """The module of generated source ``generate()`` for (kind, lattice), from the disk cache.
-
-    Returns ``(module, on_disk)``. The file is written atomically, its sha256 as its first line
-    (:mod:`oddbands._stamped`). A stored file whose digest fails is never run: it is regenerated
-    with a RuntimeWarning naming it (a damaged cache directory is worth knowing about; the
-    result is the fresh code's either way)."""
-    name, path = _module_path(kind, lattice)
-    try:
-        if not path.exists():
-            _stamped.write(path, generate())
-        mod = _load(name, path)
-        if mod is None:
-            import warnings
-
-            warnings.warn(f"oddbands cache file {path} does not match its digest (or fails to run): "
-                          "regenerated", RuntimeWarning, stacklevel=2)
-            _stamped.write(path, generate())
-            mod = _load(name, path)
-        if mod is not None:
-            return mod, True
-    except OSError:
-        pass
-    import types
-
-    mod = types.ModuleType(name)
-    exec(compile(generate(), f"<oddbands {kind} {lattice.name}>", "exec"), mod.__dict__)  # noqa: S102
-    return mod, False
-
-
-def stored_module(kind, lattice):
-    """The generated module of (kind, lattice) if its file is in the disk cache and matches its
-    digest, else None (nothing is generated: the warm path's way to read constants without
-    sympy; a bad file is regenerated by the next :func:`generated_module`)."""
-    name, path = _module_path(kind, lattice)
-    try:
-        return _load(name, path) if path.is_file() else None
-    except OSError:
-        return None
-
-
+# -- the on-disk cache of generated source lives in oddbands._gencache (names re-exported)
 @cached(maxsize=64)
 def closed_form_exprs(lattice: Lattice):
     r"""Sympy ``[T, Disc, Det, B2, S]`` of a one-site lattice's (real) D(q).
@@ -354,64 +237,136 @@ def _kernel_body(lattice):
     return lines, exprs, len(names)
 
 
+def _entry_code(lattice, printer):
+    """Lines (unindented) of D's entries ``_ea, _eb, _ec, _ed`` (D00, D01, D10, D11) at one point,
+    from the sympy D after common-subexpression elimination (names ``_e*``), for ``printer``."""
+    import sympy as sp
+
+    qx, qy = wavevector_symbols()
+    D = dynamical_matrix(lattice)
+    rename = {qx: sp.Symbol("_qx"), qy: sp.Symbol("_qy"),
+              **{parameter_symbol(p): sp.Symbol(f"_p{i}") for i, p in enumerate(lattice.parameters)}}
+    entries = [D[0, 0], D[0, 1], D[1, 0], D[1, 1]]
+    reps, final = sp.cse([e.xreplace(rename) for e in entries], symbols=sp.numbered_symbols("_e"))
+    lines = [f"{printer.doprint(sym)} = {printer.doprint(val)}" for sym, val in reps]
+    return lines + [f"{n} = {printer.doprint(e)}" for n, e in zip(("_ea", "_eb", "_ec", "_ed"), final)]
+
+
+def _roots(T, disc, det, ra, scale=None):
+    """Per-point code (unindented) of the band-sorted roots of λ² - Tλ + det (variables named; ``ra``
+    = √|disc|) into OUT and ω into OM; with ``scale`` (a variable E) each root times 2^E (ldexp)."""
+    up = (lambda x: f"math.ldexp({x}, {scale})") if scale else (lambda x: x)  # noqa: E731
+    return [f"if {disc} >= 0.0:",
+            f"    big = 0.5 * ({T} + math.copysign({ra}, {T}))",
+            f"    small = {det} / big if big != 0.0 else 0.5 * ({T} - math.copysign({ra}, {T}))",
+            f"    lo = {up('min(big, small)')}",
+            f"    hi = {up('max(big, small)')}",
+            "    OUT[i, 0] = lo",
+            "    OUT[i, 1] = hi",
+            "    if WITH_OMEGA:",
+            "        OM[i, 0] = complex(0.0, -lo * GI)",
+            "        OM[i, 1] = complex(0.0, -hi * GI)",
+            "else:",
+            f"    r = {up(f'0.5 * {ra}')}",
+            f"    h = {up(f'0.5 * {T}')}",
+            "    OUT[i, 0] = complex(h, -r)",
+            "    OUT[i, 1] = complex(h, r)",
+            "    if WITH_OMEGA:",
+            "        OM[i, 0] = complex(-r * GI, -h * GI)",
+            "        OM[i, 1] = complex(r * GI, -h * GI)"]
+
+
+def _scaled_branch(lattice):
+    r"""Per-point code (unindented) of the tiny-q branch, after the plain roots are written: where
+    S < ``UNDERFLOW_S`` (q != 0) the products in Disc and Det (~S²) may underflow (at
+    :math:`|q| \lesssim 10^{-77}` Disc does), so the roots are rewritten from T, Disc and Det of
+    D's entries scaled by a power of two (exact) into [0.5, 1), scaled back by :math:`2^E`
+    (``math.ldexp``, exact unless subnormal). Elsewhere the plain formula's bits stand, and
+    the common path pays one comparison."""
+    ent = _entry_code(lattice, _printers()[0])
+    return (["if s < TINY and (_qx != 0.0 or _qy != 0.0):"]
+            + ["    " + x for x in ent]
+            + ["    E = math.frexp(max(abs(_ea), abs(_eb), abs(_ec), abs(_ed)))[1]",
+               "    _ea = math.ldexp(_ea, -E)", "    _eb = math.ldexp(_eb, -E)",
+               "    _ec = math.ldexp(_ec, -E)", "    _ed = math.ldexp(_ed, -E)",
+               # the same operations as tiny_roots (numpy route): the same bits
+               "    Ts = _ea + _ed", "    ds = (_ea - _ed) * (_ea - _ed) + 4.0 * (_eb * _ec)",
+               "    dts = _ea * _ed - _eb * _ec", "    rs = math.sqrt(abs(ds))"]
+            + ["    " + x for x in _roots("Ts", "ds", "dts", "rs", "E")])
+
+
+def _bound():
+    """Per-point code (unindented) of the bound into BOUND, after the roots (:func:`kernel_source`)."""
+    # one square root of |Disc| serves the roots and κ; the square-root term of the bound is
+    # evaluated only where it can be the smaller: kg·η < 8|Disc| gives κη = kg·η/√|Disc| <
+    # √(8 kg η) ≤ 4√η√(kg + η)/√2, so min() returns κη bit for bit without it (a margin of
+    # √2, far beyond rounding; the product kept split: η(kg + η) overflows at |q| ~ 1e300)
+    return ["if WITH_BOUND:",
+            f"    eta = {float(EPS8)!r} * s",
+            "    kg = math.sqrt(0.5 * ad + b2)",
+            "    if kg * eta < 8.0 * ad:",
+            "        bnd = kg / ra * eta",
+            "    else:",
+            "        bnd = 4.0 * (math.sqrt(eta) * math.sqrt(kg + eta))",
+            "        if ad > 0.0:",
+            "            bnd = min(kg / ra * eta, bnd)",
+            "    if s < TINY and (_qx != 0.0 or _qy != 0.0):  # bound_numpy: underflow",
+            "        l0, l1 = OUT[i, 0], OUT[i, 1]",
+            "        m = max(abs(l0.real) + abs(l0.imag), abs(l1.real) + abs(l1.imag))",
+            "        bnd = max(bnd, m + 2.0 * s + 5e-324)",
+            "    BOUND[i, 0] = bnd",
+            "    BOUND[i, 1] = bnd"]
+
+
+#: Points per block of the compiled 2x2 kernel: the parallel loop runs over blocks (each a
+#: contiguous run of outputs, first touched by the thread that computes it)
+KERNEL_BLOCK = 1 << 12
+
+
 def kernel_source(lattice: Lattice, loop="prange", name="kernel"):
     """Python source of the fused 2x2 kernel (scalar maths per q-point; compiled by numba).
 
     Generated from the sympy expressions of :func:`closed_form_exprs` after common
     subexpression elimination. Every symbol is renamed (``_qx``, ``_qy``, ``_p0``…) so
     no user-supplied name reaches the code; only sympy-printed numbers and ``math``.
-    Arguments: ``QX, QY, P0, S0, P1, S1, …, G, OUT, OM, WITH_OMEGA, BOUND, WITH_BOUND``
-    with each parameter read as ``P[i * S]`` (stride 0 for a scalar), γ = ``G``. One pass
-    writes λ to ``OUT`` (N, 2), ω = -iλ/γ (by a multiply with 1/γ) to ``OM`` and the
-    error bound of :func:`bound_numpy` to ``BOUND`` (N, 2) float.
+    Arguments: ``QX, QY, P0, S0, P1, S1, …, G, OUT, OM, WITH_OMEGA, BOUND, WITH_BOUND, QC,
+    WITH_COPY`` with each parameter read as ``P[i * S]`` (stride 0 for a scalar), γ = ``G``.
+    One pass over blocks of ``KERNEL_BLOCK`` points writes λ to ``OUT`` (N, 2), ω = -iλ/γ
+    (by a multiply with 1/γ) to ``OM``, the error bound of :func:`bound_numpy` to ``BOUND``
+    (N, 2) float and, with ``WITH_COPY``, the wavevectors to ``QC`` (N, 2) (the result's own
+    copy, written in the same pass). Returns the number of points whose q is not finite
+    (their outputs are those of q = 0: the caller raises).
     """
     body, _, npar = _kernel_body(lattice)
     pargs = [x for i in range(npar) for x in (f"P{i}", f"S{i}")]
-    args = ", ".join(["QX", "QY", *pargs, "G", "OUT", "OM", "WITH_OMEGA", "BOUND", "WITH_BOUND"])
-    lines = [f"def {name}({args}):", "    GI = 1.0 / G", f"    TINY = {UNDERFLOW_S!r}", f"    for i in {loop}(QX.shape[0]):",
-             "        _qx = QX[i]", "        _qy = QY[i]"]
-    lines += [f"        _p{i} = P{i}[i * S{i}]" for i in range(npar)]
-    lines += body
-    # one square root of |Disc| serves the roots and κ; the square-root term of the bound is
-    # evaluated only where it can be the smaller: kg·η < 8|Disc| gives κη = kg·η/√|Disc| <
-    # √(8 kg η) ≤ 4√η√(kg + η)/√2, so min() returns κη bit for bit without it (a margin of
-    # √2, far beyond rounding; the product kept split: η(kg + η) overflows at |q| ~ 1e300)
-    lines += ["        ad = abs(disc)",
-              "        ra = math.sqrt(ad)",
-              "        if disc >= 0.0:",
-              "            big = 0.5 * (T + math.copysign(ra, T))",
-              "            small = det / big if big != 0.0 else 0.5 * (T - math.copysign(ra, T))",
-              "            lo = min(big, small)",
-              "            hi = max(big, small)",
-              "            OUT[i, 0] = lo",
-              "            OUT[i, 1] = hi",
-              "            if WITH_OMEGA:",
-              "                OM[i, 0] = complex(0.0, -lo * GI)",
-              "                OM[i, 1] = complex(0.0, -hi * GI)",
-              "        else:",
-              "            r = 0.5 * ra",
-              "            h = 0.5 * T",
-              "            OUT[i, 0] = complex(h, -r)",
-              "            OUT[i, 1] = complex(h, r)",
-              "            if WITH_OMEGA:",
-              "                OM[i, 0] = complex(-r * GI, -h * GI)",
-              "                OM[i, 1] = complex(r * GI, -h * GI)",
-              "        if WITH_BOUND:",
-              f"            eta = {float(EPS8)!r} * s",
-              "            kg = math.sqrt(0.5 * ad + b2)",
-              "            if kg * eta < 8.0 * ad:",
-              "                bnd = kg / ra * eta",
-              "            else:",
-              "                bnd = 4.0 * (math.sqrt(eta) * math.sqrt(kg + eta))",
-              "                if ad > 0.0:",
-              "                    bnd = min(kg / ra * eta, bnd)",
-              "            if s < TINY and (_qx != 0.0 or _qy != 0.0):  # bound_numpy: underflow",
-              "                l0, l1 = OUT[i, 0], OUT[i, 1]",
-              "                m = max(abs(l0.real) + abs(l0.imag), abs(l1.real) + abs(l1.imag))",
-              "                bnd = max(bnd, m + 2.0 * s + 5e-324)",
-              "            BOUND[i, 0] = bnd",
-              "            BOUND[i, 1] = bnd"]
+    args = ", ".join(["QX", "QY", *pargs, "G", "OUT", "OM", "WITH_OMEGA", "BOUND", "WITH_BOUND", "QC", "WITH_COPY"])
+    point = ["_qx = QX[i]", "_qy = QY[i]",
+             "if WITH_COPY:", "    QC[i, 0] = _qx", "    QC[i, 1] = _qy",
+             "if not (math.isfinite(_qx) and math.isfinite(_qy)):",  # counted, then computed as q = 0
+             "    BAD += 1", "    _qx = 0.0", "    _qy = 0.0"]
+    point += [f"_p{i} = P{i}[i * S{i}]" for i in range(npar)]
+    point += [x[8:] for x in body] + ["ad = abs(disc)", "ra = math.sqrt(ad)"] + _roots("T", "disc", "det", "ra")
+    point += _scaled_branch(lattice) + _bound()
+    lines = [f"def {name}({args}):", "    GI = 1.0 / G", f"    TINY = {UNDERFLOW_S!r}",
+             "    N = QX.shape[0]", "    NBAD = 0",
+             f"    for blk in {loop}((N + {KERNEL_BLOCK - 1}) // {KERNEL_BLOCK}):", "        BAD = 0",
+             f"        for i in range(blk * {KERNEL_BLOCK}, min(N, (blk + 1) * {KERNEL_BLOCK})):"]
+    lines += ["            " + x for x in point]
+    lines += ["        NBAD += BAD", "    return NBAD"]
     return "\n".join(lines) + "\n"
+
+
+def tiny_roots(entries, qx, qy, ps):
+    """Band-sorted roots (n, 2) at points of the tiny-q branch (numpy; the kernel's
+    :func:`_scaled_branch`, the same operations): T, Disc, Det from D's entries ``entries(qx, qy,
+    *ps)`` scaled by :math:`2^{-E}` into [0.5, 1), the roots scaled back by :math:`2^E`."""
+    ea, eb, ec, ed = (np.broadcast_to(np.asarray(x, float), qx.shape) for x in entries(qx, qy, *ps))
+    E = np.frexp(np.maximum(np.maximum(np.abs(ea), np.abs(eb)), np.maximum(np.abs(ec), np.abs(ed))))[1]
+    ea, eb, ec, ed = (np.ldexp(x, -E) for x in (ea, eb, ec, ed))
+    out = _roots_numpy(ea + ed, (ea - ed) * (ea - ed) + 4.0 * (eb * ec), ea * ed - eb * ec)
+    out.real = np.ldexp(out.real, E[:, None])
+    out.imag = np.ldexp(out.imag, E[:, None])
+    return out
 
 
 def _numpy_source(lattice):
@@ -423,7 +378,9 @@ def _numpy_source(lattice):
     args = ", ".join(["_qx", "_qy", *(f"_p{i}" for i in range(npar))])
     lines = [f"def block({args}):"]
     lines += [f"    {pr.doprint(sym)} = {pr.doprint(val)}" for sym, val in reps]
-    lines += [f"    return ({', '.join(pr.doprint(e) for e in final)})"]
+    lines += [f"    return ({', '.join(pr.doprint(e) for e in final)})", "", "",
+              f"def entries({args}):"]
+    lines += ["    " + x for x in _entry_code(lattice, pr)] + ["    return (_ea, _eb, _ec, _ed)"]
     return "\n".join(lines) + "\n"
 
 
@@ -435,10 +392,6 @@ def source_2x2(lattice: Lattice):
                        "", _numpy_source(lattice), kernel_source(lattice, "range", "kernel_serial"),
                        kernel_source(lattice, "prange", "kernel_parallel")])
 
-
-def cache_key(kind, lattice):
-    """The on-disk key of generated source ``kind`` for ``lattice`` (see the module docstring)."""
-    return _cache_key(kind, lattice)
 
 
 @cached(maxsize=64)
@@ -539,6 +492,6 @@ def _kernel(lattice: Lattice, parallel=True):  # noqa: FBT002 (the signature tes
     nobound = np.empty((1, 2))
 
     def kernel(*args):
-        return fused(*args, nobound, False)
+        return fused(*args, nobound, False, nobound, False)
 
     return kernel

@@ -154,8 +154,10 @@ def test_fused_bound_equals_the_unfused_error_bound_on_every_route(name):
 
 @pytest.mark.parametrize("name", sorted(_ONE_SITE))
 def test_fused_bound_covers_the_underflow_of_disc_and_det_at_tiny_q(name):
-    # D ~ q², so Disc, Det ~ q⁴ underflow for |q| <~ 1e-77: the roots lose all digits (λ = 0 for
-    # an exact 5e-201 at |q| = 1e-100) while η ∝ S ~ q² did not see it. Every route must give the
+    # D ~ q², so Disc, Det ~ q⁴ underflow for |q| <~ 1e-77 (the plain roots lost all digits, λ = 0
+    # for an exact 5e-201 at |q| = 1e-100, now recomputed from scaled entries: see
+    # test_tiny_q_eigenvalues_from_the_scaled_discriminant_match_60_digits) while η ∝ S ~ q² does
+    # not see it: the bound keeps its floor there. Every route must give the
     # same bits and a bound covering the 60-digit error (sympy evalf: adaptive precision); at
     # |q| = 1e-200 (D itself underflows to 0) a positive bound; Γ itself stays exact (bound 0)
     make, constants = _ONE_SITE[name]
@@ -417,3 +419,109 @@ def test_numba_cache_files_are_named_by_every_callee_file():
     from oddbands import _francis
 
     assert all(getattr(_francis, n).py_func.__qualname__ == f"{n}__{small}" for n in _francis.SCALAR)
+
+
+@pytest.mark.skipif(not fast.HAVE_NUMBA, reason="numba not installed")
+@pytest.mark.parametrize("name", sorted(_ONE_SITE))
+def test_fused_sweep_equals_the_checked_route_bitwise(name):
+    # spectrum's large plain sweeps check and copy q inside the compiled pass (_sweep2x2);
+    # the result must be the general route's (grid, then eigenvalues_2x2), bit for bit and
+    # Dataset for Dataset, at block boundaries and for every thread count
+    import numba
+
+    from oddbands import _layout, spectra
+
+    make, params = _ONE_SITE[name]
+    lat, p = make(), params(0.6)
+    rng = np.random.default_rng(11)
+    n = 3 * fast.KERNEL_BLOCK + 17  # a partial last block
+    q = rng.uniform(-6, 6, (n, 2))
+    q[:5] = [[0.0, 0.0], [1e-9, 0.0], [1e-200, -1e-200], [40.0, 7.0], [-3.0, 1e-12]]
+    g = _layout.grid(lat, q, p)
+    raw = spectra._compute(lat, g, vectors=False, gamma=2.5, gauge="cell", accurate_gamma=True, omega=True,
+                           use_fast=True, bound=True)
+    ref = spectra._assemble(lat, g, raw, "cell", 2.5)
+    before = numba.get_num_threads()
+    try:
+        for threads in sorted({1, before}):
+            numba.set_num_threads(threads)
+            got = ob.spectrum(lat, q, gamma=2.5, **p)
+            assert got.identical(ref)
+            for v in ("eigenvalue", "omega", "error_bound", "qx", "qy"):
+                np.testing.assert_array_equal(got[v].values, ref[v].values)
+    finally:
+        numba.set_num_threads(before)
+    # the sweep owns its wavevectors: writing the caller's array afterwards changes nothing
+    got = ob.spectrum(lat, q, **p)
+    q[7] = 0.0
+    assert not np.shares_memory(got.qx.values, q) and got.qx.values[7] != 0.0
+    ro = q.copy()
+    ro.flags.writeable = False  # read-only down to its owner: used in place
+    assert np.shares_memory(ob.spectrum(lat, ro, **p).qx.values, ro)
+    # without omega and bound, the same eigenvalues
+    np.testing.assert_array_equal(ob.spectrum(lat, q, omega=False, error_bound=False, **p).eigenvalue.values,
+                                  ob.spectrum(lat, q, **p).eigenvalue.values)
+
+
+@pytest.mark.skipif(not fast.HAVE_NUMBA, reason="numba not installed")
+@pytest.mark.parametrize("bad", [np.nan, np.inf, -np.inf])
+def test_fused_sweep_refuses_non_finite_wavevectors(bad):
+    # the finiteness check moved into the kernel: a non-finite entry anywhere (first, last,
+    # mid-block, either component) still raises the general route's error
+    lat = ob.triangular()
+    q = np.random.default_rng(12).uniform(-5, 5, (2 * fast.KERNEL_BLOCK + 3, 2))
+    for i, j in [(0, 0), (len(q) - 1, 1), (fast.KERNEL_BLOCK + 5, 1)]:
+        qq = q.copy()
+        qq[i, j] = bad
+        with pytest.raises(ValueError, match="wavevectors contain non-finite values"):
+            ob.spectrum(lat, qq, k=1.0, ko=0.5)
+
+
+@pytest.mark.parametrize("name", sorted(_ONE_SITE))
+def test_tiny_q_eigenvalues_from_the_scaled_discriminant_match_60_digits(name):
+    # below |q| ~ 1e-77 Disc and Det (~q⁴) underflow: the plain formula returned λ = 0 for an
+    # exact ~1e-200. D's entries (~q²) scaled by a power of two into [0.5, 1) give T, Disc,
+    # Det without underflow, the roots scaled back exactly: full relative accuracy while q² is
+    # a normal float (|q| >~ 1e-154), and λ = 0 below 1e-162 where the exact value (~q²) is
+    # below the smallest subnormal itself. Every route the same bits.
+    make, constants = _ONE_SITE[name]
+    lat = make()
+    r = np.array([1e-80, 1e-100, 1e-140, 1e-300])
+    dirs = np.array([[0.8, 0.6], [0.8, -0.6], [-0.28, 0.96]])
+    q = (r[:, None, None] * dirs[None]).reshape(-1, 2)
+    for ko in (0.0, 0.3, 2.0):
+        p = {n: np.float64(v) for n, v in constants(ko).items()}
+        routes = _routes(lat, q, p, 1.7)
+        lam = routes["numpy"][0]
+        for route, (l2, o2, _) in routes.items():
+            np.testing.assert_array_equal(l2, lam, err_msg=route)
+            np.testing.assert_array_equal(o2, routes["numpy"][1], err_msg=route)
+        for i, qi in enumerate(q):
+            ref = _mp_eigs(lat, qi, constants(ko), 60)
+            err = np.array([np.min(np.abs(ref - x)) for x in lam[i]])
+            if np.hypot(*qi) >= 1e-150:
+                # κ of the direction's A (D ≈ q² A) is modest for these ko: 1e-11 of max |λ|
+                assert err.max() <= 1e-11 * np.abs(ref).max(), (qi, ko, lam[i], ref)
+            else:  # the exact λ (~1e-600) rounds to 0
+                assert np.all(ref == 0) and np.all(lam[i] == 0), (qi, lam[i], ref)
+
+
+@pytest.mark.parametrize("name", sorted(_ONE_SITE))
+def test_tiny_q_branch_leaves_ordinary_q_bitwise(name):
+    # the scaled branch runs only where S < UNDERFLOW_S: everywhere else λ is the plain stable
+    # formula of the symbolic T, Disc, Det (fast._roots_numpy of the generated block), bit for
+    # bit, on every route; |q| log-uniform down to 1e-60 and random points of the zone
+    make, constants = _ONE_SITE[name]
+    lat = make()
+    rng = np.random.default_rng(57)
+    u = rng.normal(size=(600, 2))
+    q = np.concatenate([rng.uniform(-6, 6, (600, 2)), u / np.hypot(*u.T)[:, None] * 10 ** rng.uniform(-60, 0, (600, 1))])
+    for ko in (0.0, 0.7):
+        p = {n: np.float64(v) for n, v in constants(ko).items()}
+        mod = evaluator(lat).module
+        T, disc, det, _, s = (np.broadcast_to(np.asarray(x, float), (len(q),))
+                              for x in mod.block(q[:, 0], q[:, 1], *(p[n] for n in lat.parameters)))
+        assert np.all(s >= fast.UNDERFLOW_S)
+        plain = fast._roots_numpy(T, disc, det)
+        for route, (lam, _, _) in _routes(lat, q, p, 1.0).items():
+            np.testing.assert_array_equal(lam, plain, err_msg=route)
