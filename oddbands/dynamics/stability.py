@@ -36,18 +36,23 @@ DENSE_LIMIT = 2500
 #: Shifts of the sparse searches for unstable modes of large open samples, as fractions
 #: of the mean diagonal of D (:func:`linear_stability`): σ = -fraction * mean|D_ii|.
 SHIFT_FRACTIONS = (5e-3, 3e-2)
-#: ARPACK tolerances of the outer (strong instabilities) and inner (weak ones) searches.
-#: What the searches cost on the Fig. 2 60 x 30 sample (session 5, measured at k1^o = 1-4.5):
-#: a stable sample's outer search takes 150-320 solves, its inner one 180-200. The outer disk's
-#: rim passes the origin, where the acoustic eigenvalues lie dense along an arc of nearly equal
-#: |λ - σ| (the nearest four within 0.4 % of each other), and ARPACK spends its solves ordering
-#: that arc. Neither ncv 12-30, k 1-6, a tolerance of 1e-2, a start vector built from the inner
-#: search's eigenvectors nor deflating them (the arc continues past the inner disk) brought it
-#: below ~150; nor does the inner tolerance matter (1e-5 to 1e-8: 155-197 solves). At 1e-3 the
-#: four returned need not be the four nearest σ on that arc (k1^o = 4.5, ncv 12: a rim of 0.4673
-#: although an eigenvalue lies at 0.4620), so the outer disk in ``source`` is the rim of what
-#: was returned; the verdict near the axis rests on the accurate inner search.
-OUTER_TOL, INNER_TOL = 1e-3, 1e-8
+#: ARPACK tolerances of the outer (strong instabilities) and inner (weak ones) searches, and
+#: how many eigenvalues the outer one returns. What the searches cost on the Fig. 2 60 x 30
+#: sample (session 5, measured at k1^o = 1-4.5): the outer disk's rim passes the origin, where
+#: the acoustic eigenvalues lie dense along an arc of nearly equal |λ - σ| (the nearest four
+#: within 0.4 % of each other), and ARPACK spends its solves ordering that arc: at 1e-3 a
+#: stable sample's outer search took 150-320 solves (neither ncv 12-30, k 1-6, a start vector
+#: built from the inner search's eigenvectors nor deflating them brought it below ~150), its
+#: inner one 180-200 (the inner tolerance does not matter: 1e-5 to 1e-8, 155-197 solves).
+#: Ordering that arc is not needed: the arc lies next to the origin, inside the inner disk,
+#: whose accurate eigenvalues check the outer search's loose ones (:func:`_outer_radius`), so the
+#: outer search runs at 3e-2 (session 6: 48-118 solves at k1^o = 1-4, against 144-319) and the
+#: disk it reports is the one it is complete in. At 1e-3 without that check the disk reported
+#: was the rim of what was returned, which could hold an eigenvalue it missed (k1^o = 4.5,
+#: ncv 12: a rim of 0.4673 although an eigenvalue lies at 0.4620).
+OUTER_TOL, INNER_TOL, OUTER_K = 3e-2, 1e-8, 4
+#: The outer search's tolerance once it has found a candidate unstable mode (to pick the fastest).
+UNSTABLE_TOL = 1e-3
 #: Eigenvalues the inner search converges. The acoustic cluster at 0+ is dense (the 60 x 30
 #: Fig. 2 sample at k1^o = 4 has 16 modes with |λ| < 0.012): converging 16 of them with
 #: ncv = 40 takes 15-25 % fewer solves than 8 with ncv = 20, and certifies a larger disk.
@@ -188,20 +193,21 @@ def _dense(st):
 def _sparse(st, bulk=None):
     """Shift-invert searches of the sample's own sparse D near the origin, and the bulk.
 
-    Too large for a dense solve: at a few shifts σ on the negative real axis each search
-    returns every eigenvalue in the disk |λ - σ| < r, r the distance of the farthest one
-    returned; the infinite lattice covers the bulk. The rigid zero modes R (D R = 0) are
+    Too large for a dense solve: at two shifts σ on the negative real axis each search
+    returns every eigenvalue in a disk |λ - σ| < r (:func:`search`); the infinite lattice
+    covers the bulk. The rigid zero modes R (D R = 0) are
     projected out exactly: in the basis (R, Z), Z orthonormal to R, D is block upper
     triangular with blocks 0 and Z^T D Z, so the non-rigid spectrum is that of
     Z^T D Z and :math:`(Z^TDZ - σ)^{-1} = Z^T(D - σ)^{-1}Z`. Without them on the rim the
     search converges in a fraction of the solves.
 
-    The searches run from the largest shift down (``SHIFT_FRACTIONS`` reversed): the outer
-    one, at a loose tolerance, finds the strongly unstable modes (far from the acoustic
-    cluster at 0+, so they converge in a few dozen solves); the inner one, accurate,
-    resolves the weak instabilities next to the cluster. When the outer search already
-    found an unstable mode the inner one is skipped: the verdict is made, and for a given
-    Im λ the modes nearest the outer σ are the fastest-growing.
+    The outer search (the larger shift, ``SHIFT_FRACTIONS``), at a loose tolerance, finds the
+    strongly unstable modes (far from the acoustic cluster at 0+, so they converge in a few
+    dozen solves); the inner one, accurate, resolves the weak instabilities next to the
+    cluster. When the outer search already found an unstable mode the inner one is skipped:
+    the verdict is made, and for a given Im λ the modes nearest the outer σ are the
+    fastest-growing. Each disk reported is one the search is complete in
+    (:func:`_outer_radius`), printed rounded inwards (:func:`_disk_text`).
     """
     if not np.any(st.ko) and np.all(st.k >= 0):
         # D = Σ_b k_b e_b e_b^T (e_b the bond's stretch vector) is symmetric positive
@@ -210,33 +216,119 @@ def _sparse(st, bulk=None):
         return _with_bulk(st, np.zeros(0, dtype=complex), [], bulk,
                           search="the sample's D, symmetric positive semidefinite (k^o = 0, k >= 0)")
     A, clamped = _free_block(st)
-    A = A.tocsc()
-    diag = float(np.abs(A.diagonal()).mean())
     R = np.zeros((A.shape[0], 0)) if clamped else np.linalg.qr(rigid_modes(st.sample))[0]
-    found, disks = [], []
-    fracs = sorted(SHIFT_FRACTIONS, reverse=True)
-    for i, frac in enumerate(fracs):
-        sigma = -frac * diag
-        outer = i < len(fracs) - 1
-        lam_s, lu = _shift_invert(A, R, sigma, k=4 if outer else INNER_K, tol=OUTER_TOL if outer else INNER_TOL)
-        if lam_s is None:
-            continue
-        lam_s = lam_s[np.abs(lam_s) > 1e-9 * diag]  # clamped samples: no projection, drop exact zeros
-        if outer:  # loose: keep only what is unstable beyond its accuracy, tol |σ|
-            lam_s = lam_s[lam_s.real < -OUTER_TOL * abs(sigma)]
-            # a loose Ritz value of a non-normal D may sit in its pseudospectrum, not at an
-            # eigenvalue: replace each candidate by the eigenvalue nearest it, from a tight
-            # shift-invert at the candidate itself (a few solves: it is the only one there)
-            cands = lam_s[lam_s.imag >= 0]  # one of a conjugate pair: the fastest candidate
-            cands = cands[np.argsort(cands.real)][:1]
-            lam_s = np.array([lam for lam in (_refine(A, R, mu) for mu in cands) if lam is not None and lam.real < 0],
-                             dtype=complex)
-        found.append(lam_s)
-        disks.append(f"|λ + {-sigma:.3g}| < {float(np.abs(lam_s - sigma).max()) if lam_s.size else -sigma:.3g}")
-        if outer and lam_s.size:
-            break  # unstable already, and the modes nearest σ here grow fastest
-    found = np.concatenate(found) if found else np.zeros(0, dtype=complex)
-    return _with_bulk(st, found, disks, bulk)
+    found, disks = search(A.tocsc(), R)
+    return _with_bulk(st, found, [_disk_text(sigma, rho) for sigma, rho in disks], bulk)
+
+
+def search(A, R):
+    r"""The eigenvalues of A near the origin that the two shift-invert searches find, and the
+    disks they are complete in.
+
+    Parameters
+    ----------
+    A : scipy.sparse.csc_matrix, shape (n, n)
+        D of the sample (its free block).
+    R : ndarray, shape (n, r)
+        Orthonormal rigid modes, A R = 0 (r = 0 for a clamped sample), projected out.
+
+    Returns
+    -------
+    found : ndarray of complex
+        Eigenvalues of A (not the rigid zeros), closed under conjugation (A is real).
+    disks : list of (sigma, rho)
+        Every eigenvalue of A with :math:`|\lambda - \sigma| < \rho` is in ``found``. The
+        outer disk rests on its loose Ritz values being checked against the inner search's
+        accurate eigenvalues, or refined (:func:`_outer_radius`); completeness itself is
+        Krylov's (the search returns the eigenvalues nearest σ), tested against dense
+        spectra of small samples.
+    """
+    diag = float(np.abs(A.diagonal()).mean())
+    s_out, s_in = -max(SHIFT_FRACTIONS) * diag, -min(SHIFT_FRACTIONS) * diag
+    ritz, lu = _shift_invert(A, R, s_out, k=OUTER_K, tol=OUTER_TOL)
+    ritz = None if ritz is None else _nonzero(ritz, diag)
+    tol = OUTER_TOL
+    if ritz is not None and np.any(ritz.real < -tol * abs(s_out)):
+        # a candidate: unstable, so the fastest mode is wanted, not just the verdict; the
+        # loose Ritz values are too rough to pick it (k1^o = 5 on the 60 x 30 sample: the
+        # refined mode grew 5 % slower than the fastest), so the search is tightened, same LU
+        tight, _ = _shift_invert(A, R, s_out, k=OUTER_K, tol=UNSTABLE_TOL, lu=lu)
+        if tight is not None:
+            ritz, tol = _nonzero(tight, diag), UNSTABLE_TOL
+    if ritz is not None:
+        # a Ritz value unstable beyond its accuracy (tol |σ|) is a candidate. A loose Ritz
+        # value of a non-normal D may sit in its pseudospectrum, not at an eigenvalue: the
+        # fastest candidate is replaced by the eigenvalue nearest it, from a tight
+        # shift-invert at the candidate itself (a few solves: it is the only one there)
+        cands = ritz[(ritz.real < -tol * abs(s_out)) & (ritz.imag >= 0)]
+        cands = cands[np.argsort(cands.real)][:1]
+        verified = _conjugates([lam for lam in (_refine(A, R, mu) for mu in cands) if lam is not None and lam.real < 0])
+        if verified.size:  # unstable already, and the modes nearest σ here grow fastest
+            return verified, [(s_out, _outer_radius(ritz, verified, s_out, tol))]
+    inner, _ = _shift_invert(A, R, s_in, k=INNER_K, tol=INNER_TOL)
+    found, disks = np.zeros(0, dtype=complex), []
+    if inner is not None:
+        found = _conjugates(_nonzero(inner, diag))
+        disks.append((s_in, float(np.abs(inner - s_in).max()) if inner.size else 0.0))
+    if ritz is not None:
+        disks.insert(0, (s_out, _outer_radius(ritz, found, s_out, tol)))
+    return found, disks
+
+
+def _nonzero(lam, diag):
+    """``lam`` without exact zeros (clamped samples: nothing is projected out)."""
+    return lam[np.abs(lam) > 1e-9 * diag]
+
+
+def _conjugates(lam):
+    """``lam`` and the conjugates it lacks (the spectrum of a real A is closed under conjugation)."""
+    lam = np.asarray(lam, dtype=complex).ravel()
+    extra = [np.conj(x) for x in lam if x.imag != 0 and np.abs(lam - np.conj(x)).min() > 1e-12 * abs(x)]
+    return np.concatenate([lam, np.asarray(extra, dtype=complex)])
+
+
+def _outer_radius(ritz, known, sigma, tol=None):
+    r"""ρ such that the loose outer search (Ritz values ``ritz`` at ``OUTER_TOL``, shift σ) is
+    complete in :math:`|\lambda - \sigma| < \rho`, given eigenvalues ``known`` accurately
+    (``tol``: the search's tolerance, default ``OUTER_TOL``).
+
+    A Ritz value counts only where it is one of ``known`` (the inner search's eigenvalues or
+    the refined candidate), matched one to one within its accuracy tol |t - σ|. ρ is
+    the smallest of: the farthest matched eigenvalue's distance; each unmatched Ritz value's
+    distance, less its accuracy (the eigenvalue behind it may be that much nearer); and the
+    distance of each known eigenvalue inside that which no Ritz value matched (the search
+    missed it, so it is not trusted from there out). An eigenvalue the outer search returned
+    but could not check thus never widens the disk.
+    """
+    tol = OUTER_TOL if tol is None else tol
+    if not ritz.size:  # the search returned nothing: it vouches for no disk
+        return 0.0
+    ritz = ritz[np.argsort(np.abs(ritz - sigma))]
+    pool = list(np.asarray(known, dtype=complex))
+    matched, rho = [], np.inf
+    for t in ritz:
+        d = abs(t - sigma)
+        near = int(np.argmin(np.abs(np.asarray(pool) - t))) if pool else -1
+        if near >= 0 and abs(pool[near] - t) <= tol * d:
+            matched.append(pool.pop(near))
+        else:
+            rho = min(rho, d * (1 - tol))
+    if matched:
+        rho = min(rho, max(abs(x - sigma) for x in matched))
+    missed = [abs(x - sigma) for x in pool if abs(x - sigma) < rho]
+    return float(min([rho, *missed]))
+
+
+def _disk_text(sigma, rho):
+    r"""``|λ + c| < r``, c and r to 4 significant digits, r rounded down so that the printed disk
+    lies inside the disk :math:`|\lambda - \sigma| < \rho` (a printed 0.4612 for 0.46115 would
+    claim eigenvalues the search never saw)."""
+    c = float(f"{-sigma:.4g}")
+    r = rho - abs(c + sigma)
+    if r > 0:
+        unit = 10.0 ** (np.floor(np.log10(r)) - 3)
+        r = np.floor(r / unit) * unit
+    return f"|λ + {c:.4g}| < {max(r, 0.0):.4g}"
 
 
 def _shift_invert(A, R, sigma, *, k, tol, lu=None):
