@@ -1,6 +1,7 @@
 """The sparse stability search of large open samples (oddbands.dynamics.stability): its
 shortcut for symmetric D, and its factorisation, against the dense spectrum of the same D."""
 import numpy as np
+import pytest
 import scipy.linalg as sla
 
 import oddbands as ob
@@ -56,3 +57,65 @@ def test_shift_invert_factorisation_solves_to_round_off():
     x = np.random.default_rng(0).normal(size=A.shape[0])
     y = lu.solve(x)
     assert np.linalg.norm(M @ y - x) < 1e-12 * np.linalg.norm(x)
+
+
+def _dense_nonrigid(A):
+    """Every eigenvalue of the dense A but the rigid zeros (|λ| at round-off)."""
+    lam = sla.eigvals(A.toarray())
+    return lam[np.abs(lam) > 1e-9 * np.abs(A.diagonal()).mean()]
+
+
+@pytest.mark.parametrize("cells, ko1", [((16, 8), 1.0), ((16, 8), 4.0), ((16, 8), 5.0), ((16, 8), 5.5),
+                                        ((8, 4), 3.0), ((8, 4), 5.5)])
+def test_every_eigenvalue_inside_a_reported_disk_was_found(cells, ko1):
+    """The disks the search reports against the dense spectrum of the same D (an independent
+    solve): no eigenvalue strictly inside a disk is missing from what the search found, each
+    found value is an eigenvalue, and the verdict is the dense one. Stable (1, 4) and unstable
+    samples (16 x 8 at 5.0: a weak instability the inner search finds; 5.5: a strong one the
+    outer search finds), 1024 and 256 degrees of freedom. Matching tolerance 1e-6 |σ|: the
+    inner search converges to 1e-8 relative in 1/(λ - σ), refined modes likewise."""
+    from oddbands.dynamics.statics import rigid_modes
+
+    s = smp.finite_sample(HONEY, cells, periodic=False, cell="rectangular")
+    A = smp.force_matrix(s, **fig2(ko1)).tocsc()
+    R = np.linalg.qr(rigid_modes(s))[0]
+    found, disks = stab.search(A, R)
+    lam = _dense_nonrigid(A)
+    tol = 1e-6 * abs(disks[0][0])
+    assert disks and all(rho > 0 for _, rho in disks)
+    for x in found:
+        assert np.abs(lam - x).min() < tol
+    for sigma, rho in disks:
+        inside = lam[np.abs(lam - sigma) < rho * (1 - 1e-12)]
+        missed = [x for x in inside if np.abs(found - x).min() > tol]
+        assert not missed, (sigma, rho, missed)
+    assert bool(found.real.min() < 0) == bool(lam.real.min() < -1e-10 * np.abs(lam).max())
+
+
+def test_outer_radius_trusts_only_what_it_checked():
+    """The outer disk (σ = -1) from hand-made Ritz values against known eigenvalues: a matched
+    set gives the farthest matched distance; a Ritz value no eigenvalue explains caps it at its
+    distance less its accuracy; a known eigenvalue inside that the search skipped caps it at
+    that eigenvalue's distance; nothing returned vouches for nothing."""
+    sigma, tol = -1.0, 1e-2
+    known = np.array([0.01, 0.02 + 0.01j, 0.02 - 0.01j, 0.05])
+    d = np.abs(known - sigma)
+    near = known[:3] + 1e-4  # loose Ritz values of the three nearest
+    assert stab._outer_radius(near, known, sigma, tol) == pytest.approx(d[1])
+    stray = np.append(near, -0.005 + 0.3j)  # explains nothing known: an unchecked value
+    assert stab._outer_radius(stray, known, sigma, tol) == pytest.approx(min(d[1], abs(-0.005 + 0.3j - sigma) * (1 - tol)))
+    skipped = np.array([known[0], known[3]]) + 1e-4  # the pair at 1.0224 was skipped
+    assert stab._outer_radius(skipped, known, sigma, tol) == pytest.approx(d[1])
+    assert stab._outer_radius(np.zeros(0, dtype=complex), known, sigma, tol) == 0.0
+
+
+@pytest.mark.parametrize("sigma, rho", [(-0.46100333, 0.46124), (-0.46100333, 0.4611599), (-0.0768339, 0.0840999),
+                                        (-1.23456789, 1e-3 + 1e-12), (-0.5, 0.5)])
+def test_printed_disk_lies_inside_the_searched_one(sigma, rho):
+    """The printed ``|λ + c| < r`` (4 significant digits) is inside |λ - σ| < ρ: r + |c + σ| <= ρ,
+    and r loses no more than one unit in its 4th digit plus the centre's rounding."""
+    import re
+
+    c, r = map(float, re.fullmatch(r"\|λ \+ (\S+)\| < (\S+)", stab._disk_text(sigma, rho)).groups())
+    assert r + abs(c + sigma) <= rho
+    assert rho - (r + abs(c + sigma)) <= 10 ** (np.floor(np.log10(rho)) - 3) + 2 * abs(c + sigma)
