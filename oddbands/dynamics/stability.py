@@ -50,9 +50,13 @@ SHIFT_FRACTIONS = (5e-3, 3e-2)
 #: disk it reports is the one it is complete in. At 1e-3 without that check the disk reported
 #: was the rim of what was returned, which could hold an eigenvalue it missed (k1^o = 4.5,
 #: ncv 12: a rim of 0.4673 although an eigenvalue lies at 0.4620).
-OUTER_TOL, INNER_TOL, OUTER_K = 3e-2, 1e-8, 4
-#: The outer search's tolerance once it has found a candidate unstable mode (to pick the fastest).
-UNSTABLE_TOL = 1e-3
+OUTER_TOL, INNER_TOL, OUTER_K = 3e-2, 1e-8, 4  # OUTER_K: the tightened pass (UNSTABLE_TOL)
+#: The outer search's tolerance once it has found a candidate unstable mode (to pick the fastest),
+#: and how many eigenvalues its first, loose pass asks for: the nearest σ is all the verdict
+#: needs there (an unstable mode well inside the disk is nearer than the arc at 0+; the weak ones
+#: next to the arc are the inner search's), and it takes 14 % fewer solves than four (k1^o = 1-5.5,
+#: same verdicts and modes, the disk 0.1 % smaller: tangent to the arc's nearest member).
+UNSTABLE_TOL, LOOSE_K = 1e-3, 1
 #: Eigenvalues the inner search converges. The acoustic cluster at 0+ is dense (the 60 x 30
 #: Fig. 2 sample at k1^o = 4 has 16 modes with |λ| < 0.012): converging 16 of them with
 #: ncv = 40 takes 15-25 % fewer solves than 8 with ncv = 20, and certifies a larger disk.
@@ -245,7 +249,7 @@ def search(A, R):
     """
     diag = float(np.abs(A.diagonal()).mean())
     s_out, s_in = -max(SHIFT_FRACTIONS) * diag, -min(SHIFT_FRACTIONS) * diag
-    ritz, lu = _shift_invert(A, R, s_out, k=OUTER_K, tol=OUTER_TOL)
+    ritz, lu = _shift_invert(A, R, s_out, k=LOOSE_K, tol=OUTER_TOL)
     ritz = None if ritz is None else _nonzero(ritz, diag)
     tol = OUTER_TOL
     if ritz is not None and np.any(ritz.real < -tol * abs(s_out)):
