@@ -10,7 +10,6 @@ from __future__ import annotations
 import os
 from pathlib import Path
 
-from . import storage
 from ._atomic import savefig
 
 
@@ -22,6 +21,8 @@ def finish(fig, out: Path, name: str, data, **savefig_kw):
     png, nc = out / f"{name}.png", out / f"{name}.nc"
     savefig(fig, png, dpi=150, **savefig_kw)
     plt.close(fig)
+    from . import storage  # xarray: not for the command line's first step (_launch)
+
     storage.save(data, nc)
     return [png, nc]
 

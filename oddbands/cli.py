@@ -25,6 +25,7 @@ import numpy as np
 
 from . import storage
 from ._atomic import replace, write_text
+from ._launch import BLAS_THREAD_VARS, blas_environment, rerun_if_forking  # noqa: F401 (cli's names)
 from .library import LIBRARY
 from .spectra import bands
 
@@ -344,35 +345,6 @@ def _spectrum_options(p, n_help):
     p.add_argument("--json", action="store_true", help="print JSON to stdout")
 
 
-#: The BLAS/OpenMP pool sizes a forked ``reproduce`` sets when the caller set none of them.
-BLAS_THREAD_VARS = ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS")
-
-
-def blas_environment(jobs, environ):
-    """The environment to re-run ``reproduce`` in, or None to run it as it is.
-
-    With ``jobs`` > 1 forked workers on as many cores, each worker's multi-threaded OpenBLAS
-    oversubscribes the cores (its threads spin on the other worker's core): on 2 cores the
-    full ``reproduce`` took 55 s wall and 103 s CPU with the default pools against 33 s and
-    61 s single-threaded. The pool size is read when numpy loads, before any option is
-    parsed, so the command re-runs itself once with the variables set. A variable the caller
-    set (any of :data:`BLAS_THREAD_VARS`) is their choice and is kept: then None.
-    """
-    if jobs <= 1 or any(v in environ for v in BLAS_THREAD_VARS):
-        return None
-    return {**environ, **{v: "1" for v in BLAS_THREAD_VARS}}
-
-
-def _reexec_with_single_threaded_blas(args):
-    from . import _figure_output
-
-    jobs = _figure_output.default_jobs() if args.jobs is None else args.jobs
-    env = blas_environment(jobs, os.environ)
-    if env is not None:
-        code = "import sys; from oddbands.cli import main; sys.exit(main())"
-        os.execve(sys.executable, [sys.executable, "-c", code, *sys.argv[1:]], env)
-
-
 def main(argv=None):
     parser = argparse.ArgumentParser(prog="oddbands", description="Spectra of lattices of odd springs.")
     sub = parser.add_subparsers(dest="command", required=True)
@@ -408,7 +380,7 @@ def main(argv=None):
 
     args = parser.parse_args(argv)
     if argv is None and args.command == "reproduce":  # this process is the command itself
-        _reexec_with_single_threaded_blas(args)
+        rerun_if_forking(args.jobs, sys.argv[1:])
     try:
         return args.func(args)
     except OSError as e:  # unwritable folder, full disk, ...: one line, not a traceback

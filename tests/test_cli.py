@@ -1,5 +1,8 @@
 """The command line, run in-process."""
 import json
+import os
+import subprocess
+import sys
 from pathlib import Path
 
 import numpy as np
@@ -238,3 +241,26 @@ def test_reproduce_reruns_itself_with_single_threaded_blas_only_when_it_forks_an
     monkeypatch.setenv("OPENBLAS_NUM_THREADS", "1")
     monkeypatch.setattr(cli, "cmd_reproduce", lambda args: 0)
     assert cli.main() == 0 and not calls
+
+
+def test_console_entry_reruns_reproduce_before_importing_the_cli(tmp_path):
+    # the console script's parent process only replaces itself: it must not pay for xarray,
+    # pandas and the library first (the re-run imports them again)
+    code = (
+        "import os, sys\n"
+        "sys.argv = ['oddbands', 'reproduce', '--jobs=2', '--out', 'x']\n"
+        "def execve(exe, argv, env):\n"
+        "    heavy = sorted(m for m in ('oddbands.cli', 'xarray', 'pandas', 'oddbands.spectra') if m in sys.modules)\n"
+        "    print(repr((argv[3:], env['OPENBLAS_NUM_THREADS'], heavy)))\n"
+        "    sys.exit(0)\n"
+        "os.execve = execve\n"
+        "from oddbands._launch import main\n"
+        "main()\n"
+    )
+    env = {k: v for k, v in os.environ.items() if k not in cli.BLAS_THREAD_VARS}
+    out = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True, check=True, cwd=tmp_path)
+    assert out.stdout.strip() == repr((["reproduce", "--jobs=2", "--out", "x"], "1", []))
+    # one worker: no fork, so no re-run; the full parser runs (here: its --help)
+    code1 = code.replace("'--jobs=2'", "'--jobs', '1'").replace("'--out', 'x'", "'--help'")
+    out = subprocess.run([sys.executable, "-c", code1], env=env, capture_output=True, text=True, check=True, cwd=tmp_path)
+    assert "--jobs" in out.stdout and "usage: oddbands reproduce" in out.stdout
