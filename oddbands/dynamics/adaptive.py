@@ -44,7 +44,8 @@ class AdaptiveRun:
     interval: float
     #: why this route (the default's choice, e.g. why a nonlinear run is not on ETDRK4)
     choice: str = ""
-    #: the Bloch operator of the ETDRK4 route (built while choosing it)
+    #: the exponential route's cached objects (:class:`oddbands.dynamics._prepared.Prepared`), built while
+    #: choosing it
     operator: object = None
 
 
@@ -87,11 +88,12 @@ def _route(st: Setup, method):
         return "krylov", "default for the linear law", None
     if method not in (None, "etdrk4"):
         return method, "requested", None
-    from .exponential import bloch_operator
+    from ._prepared import prepared
 
-    op, why = bloch_operator(st)
+    prep = prepared(st)  # cached per (sample, constants, law, force, clamps): see _prepared
+    op, why = prep.op, prep.why
     if op is not None:
-        return "etdrk4", "requested" if method else "default for periodic overdamped samples", op
+        return "etdrk4", "requested" if method else "default for periodic overdamped samples", prep
     if method == "etdrk4":
         raise ValueError(f"method 'etdrk4' needs a fully periodic, overdamped, unclamped sample: {why}")
     return "dop853", f"dop853, not etdrk4: {why}", None
@@ -123,17 +125,20 @@ def run_adaptive(st: Setup, y0, plan: AdaptiveRun, threshold, diagnose):
     from .stepper import blow_up, image_error, run_attrs, trajectory
     from .system import force_function, kernel_args
 
-    F = force_function(st)
-    args = kernel_args(st, F)
     t_out = plan.t_out
+    if plan.operator is not None:  # the exponential route: the force law's arrays are cached with it
+        F, args = plan.operator.F, plan.operator.args
+    else:
+        F = force_function(st)
+        args = kernel_args(st, F)
     records = np.empty((len(t_out), len(y0)))
     started = _time.perf_counter()
     method, choice, pre_nfev, extra = plan.method, plan.choice, 0, {}
     if method == "etdrk4":
         from .exponential import etdrk4_integrate, pilot
 
-        check_images, img = _image_args(st, F)
-        pl = pilot(plan.operator, args, y0, t_out, plan.rtol, plan.atol)
+        check_images, img = plan.operator.check_images, plan.operator.img
+        pl = pilot(plan.operator.op, args, y0, t_out, plan.rtol, plan.atol, plan.operator.lam_max)
         if pl.worthwhile or choice == "requested":
             status, nrec, acc, nfev, t_end, err, steps = etdrk4_integrate(st, pl, y0, t_out, threshold, check_images,
                                                                           img, records)

@@ -82,6 +82,7 @@ import scipy.fft as sfft
 from ..evaluator.realspace import _images_ok, _system, jit
 from ..forces import stiffness_matrix
 from ._etdkernels import _A, _G, _U, _stage, _stage2, phi_blocks  # noqa: F401 (tests use _stage*)
+from ._prepared import phi_set
 
 __all__ = ["BlochOperator", "bloch_operator", "unsuitable", "phi_blocks", "pilot", "Pilot", "etdrk4_integrate",
            "SAFETY", "PILOT_MAX", "COST_RATIO", "DOP853_EVALS_PER_UNIT"]
@@ -263,7 +264,7 @@ def choose_step(stepper, y0, tol, t_final, h_max):
     rho = float(np.abs(stepper.op.blocks).sum(axis=1).max())
     h_p = min(h_max, 8.0 / rho) if rho > 0 else h_max
     for pilot in range(1, PILOT_MAX + 1):
-        fine_set, coarse_set = phi_blocks(stepper.op.blocks, h_p / 2, sets=2)
+        fine_set, coarse_set = phi_set(stepper.op, h_p / 2, sets=2)
         coarse = stepper.advance(y0, h_p, 1, coarse_set)
         fine = stepper.advance(y0, h_p / 2, 2, fine_set)
         C = _rms(coarse - fine) * 16.0 / 15.0 / h_p ** 5
@@ -338,7 +339,7 @@ COST_RATIO = 2.4
 DOP853_EVALS_PER_UNIT = 1.6
 
 
-def pilot(op, args, y0, t_out, rtol, atol):
+def pilot(op, args, y0, t_out, rtol, atol, lam_max=None):
     """Richardson pilot(s) for an ETDRK4 run of the kernels' tuple ``args``: a :class:`Pilot`.
 
     The default route takes ETDRK4 only where it is predicted cheaper than DOP853: its
@@ -349,7 +350,7 @@ def pilot(op, args, y0, t_out, rtol, atol):
     tol = atol + rtol * _rms(y0)
     t_final = float(t_out[-1])
     h, C, pilots = choose_step(stepper, y0, tol, t_final, float(np.diff(t_out).max()))
-    lam_max = float(np.abs(np.linalg.eigvals(op.blocks)).max())
+    lam_max = float(np.abs(np.linalg.eigvals(op.blocks)).max()) if lam_max is None else lam_max
     return Pilot(stepper, h, C, pilots, lam_max, t_final)
 
 
@@ -372,7 +373,7 @@ def etdrk4_integrate(st, pl, y0, t_out, threshold, check_images, img, records):
         n = max(1, math.ceil(span / h_want * (1 - 1e-12)))
         h = span / n
         if h not in phis:  # at most two step sizes: the snapshot interval's and the last one's
-            phis[h] = phi_blocks(op.blocks, h)
+            phis[h] = phi_set(op, h)
         for _ in range(n):
             y = stepper.step(y, phis[h])
             steps += 1
