@@ -86,17 +86,27 @@ def _route(st: Setup, method):
     """(method, why, Bloch operator or None): the default route of ``st``, or the one asked for, checked."""
     if method is None and st.law == "linear":  # affine: its exact exponential (see run's docstring)
         return "krylov", "default for the linear law", None
-    if method not in (None, "etdrk4"):
+    if method not in (None, "etdrk4", "etdab5"):
         return method, "requested", None
     from ._prepared import prepared
 
     prep = prepared(st)  # cached per (sample, constants, law, force, clamps): see _prepared
     op, why = prep.op, prep.why
     if op is not None:
-        return "etdrk4", "requested" if method else "default for periodic overdamped samples", prep
-    if method == "etdrk4":
-        raise ValueError(f"method 'etdrk4' needs a fully periodic, overdamped, unclamped sample: {why}")
+        return method or "etdrk4", "requested" if method else "default for periodic overdamped samples", prep
+    if method in ("etdrk4", "etdab5"):
+        raise ValueError(f"method {method!r} needs a fully periodic, overdamped, unclamped sample: {why}")
     return "dop853", f"dop853, not etdrk4: {why}", None
+
+
+def _etdab5(st, plan, y0, threshold, records):
+    """The ETD-AB5/AM5 PECE run (:mod:`oddbands.dynamics.etdab`), or a ValueError naming why it cannot run."""
+    from .etdab import etdab5_integrate, unsuitable
+
+    why = unsuitable(plan.operator.op, plan.t_out)
+    if why is not None:
+        raise ValueError(f"method 'etdab5': {why}")
+    return etdab5_integrate(st, plan.operator, y0, plan.t_out, plan.rtol, plan.atol, threshold, records)
 
 
 def _first_step(args, y0, rtol, atol, t_final):
@@ -148,6 +158,12 @@ def run_adaptive(st: Setup, y0, plan: AdaptiveRun, threshold, diagnose):
                                "error_estimate = t_final C h^4 (RMS)")
         else:  # the pilot predicts DOP853 to be cheaper: its evaluations are counted, not hidden
             method, choice, pre_nfev = "dop853", f"dop853, not etdrk4: {pl.why}", pl.nfev
+    if method == "etdab5":
+        status, nrec, acc, nfev, t_end, err, h, trials = _etdab5(st, plan, y0, threshold, records)
+        rej = 0
+        extra = dict(error_estimate=float(err), step_sizes=json.dumps([h]), pilots=int(trials),
+                     route="ETD Adams-Bashforth/Moulton 5 PECE over Bloch blocks, linear part exact, ETDRK4 start; "
+                           "fixed step from a trial step; error_estimate = sum of Milne's local estimates (RMS)")
     if method == "krylov":
         from .krylov import MAX_DIM, krylov_integrate
 
@@ -155,7 +171,7 @@ def run_adaptive(st: Setup, y0, plan: AdaptiveRun, threshold, diagnose):
                                                                        threshold, records)
         extra = dict(error_estimate=float(err), krylov_dim_max=int(dim), krylov_dim_limit=MAX_DIM,
                      route="Krylov exponential of the affine linear system (exact up to the estimate)")
-    elif method != "etdrk4":
+    elif method not in ("etdrk4", "etdab5"):
         check_images, img = _image_args(st, F)
         h0 = _first_step(args, y0, plan.rtol, plan.atol, float(t_out[-1]))
         status, nrec, acc, rej, nfev, t_end = integrate(method, args, y0, t_out, plan.rtol, plan.atol, h0,

@@ -32,7 +32,7 @@ ORDER = {"rk2": 2, "rk4": 4}
 #: Tolerance-driven integrators of :func:`run` (with ``rtol``): the embedded pairs (any law)
 #: the Krylov exponential (the linear law only, :mod:`oddbands.dynamics.krylov`) and ETDRK4 over
 #: Bloch blocks (periodic overdamped samples, :mod:`oddbands.dynamics.exponential`).
-ADAPTIVE = ("dop853", "dopri5", "krylov", "etdrk4")
+ADAPTIVE = ("dop853", "dopri5", "krylov", "etdrk4", "etdab5")
 #: the embedded Runge–Kutta pairs among them
 PAIRS = ("dop853", "dopri5")
 
