@@ -75,6 +75,8 @@ def schedule(st: Setup, y0, *, method, rtol, atol, dt, t_final, n_steps, observe
     if t_final - t_out[-1] > 1e-12 * t_final:
         t_out = np.append(t_out, t_final)
     t_out[-1] = t_final
+    if method in ("etdrk4", "etdab5"):
+        method, choice = _multistep_or_not(op, t_out, method, choice)
     if atol is None:
         amp = float(np.max(np.abs(y0)))
         rest = np.asarray(st.sample.rest)
@@ -99,14 +101,17 @@ def _route(st: Setup, method):
     return "dop853", f"dop853, not etdrk4: {why}", None
 
 
-def _etdab5(st, plan, y0, threshold, records):
-    """The ETD-AB5/AM5 PECE run (:mod:`oddbands.dynamics.etdab`), or a ValueError naming why it cannot run."""
-    from .etdab import etdab5_integrate, unsuitable
+def _multistep_or_not(prep, t_out, method, choice):
+    """The default exponential route: ETD-AB5/AM5 PECE where it can run (one site per cell, equal
+    snapshot intervals), else ETDRK4; ``method="etdab5"`` where it cannot is a ValueError naming why."""
+    from .etdab import unsuitable
 
-    why = unsuitable(plan.operator.op, plan.t_out)
-    if why is not None:
+    why = unsuitable(prep.op, t_out)
+    if method == "etdab5" and why is not None:
         raise ValueError(f"method 'etdab5': {why}")
-    return etdab5_integrate(st, plan.operator, y0, plan.t_out, plan.rtol, plan.atol, threshold, records)
+    if method == "etdrk4" and choice != "requested":
+        return ("etdab5", choice) if why is None else ("etdrk4", f"{choice}; etdrk4, not etdab5: {why}")
+    return method, choice
 
 
 def _first_step(args, y0, rtol, atol, t_final):
@@ -157,13 +162,27 @@ def run_adaptive(st: Setup, y0, plan: AdaptiveRun, threshold, diagnose):
                          route="ETDRK4 over Bloch blocks, linear part exact; fixed step from a Richardson pilot, "
                                "error_estimate = t_final C h^4 (RMS)")
         else:  # the pilot predicts DOP853 to be cheaper: its evaluations are counted, not hidden
-            method, choice, pre_nfev = "dop853", f"dop853, not etdrk4: {pl.why}", pl.nfev
+            why_not = f"; {choice.split('; ', 1)[1]}" if "; " in choice else ""  # e.g. why not etdab5 either
+            method, choice, pre_nfev = "dop853", f"dop853, not etdrk4: {pl.why}{why_not}", pl.nfev
     if method == "etdab5":
-        status, nrec, acc, nfev, t_end, err, h, trials = _etdab5(st, plan, y0, threshold, records)
-        rej = 0
-        extra = dict(error_estimate=float(err), step_sizes=json.dumps([h]), pilots=int(trials),
-                     route="ETD Adams-Bashforth/Moulton 5 PECE over Bloch blocks, linear part exact, ETDRK4 start; "
-                           "fixed step from a trial step; error_estimate = sum of Milne's local estimates (RMS)")
+        from .etdab import GROWTH, UNSTABLE, Trial, etdab5_integrate
+
+        trial = Trial(plan.operator, y0, t_out, plan.rtol, plan.atol)
+        if trial.worthwhile or choice == "requested":
+            status, nrec, acc, nfev, t_end, err = etdab5_integrate(st, plan.operator, y0, t_out, threshold, records,
+                                                                   trial)
+            rej = 0
+        if not (trial.worthwhile or choice == "requested"):  # predicted dearer than DOP853
+            method, choice, pre_nfev = "dop853", f"dop853, not etdab5: {trial.why}", trial.nfev
+        elif status == UNSTABLE:  # the fixed step proved unstable: DOP853 from the start, all evaluations counted
+            method, pre_nfev = "dop853", nfev
+            choice = (f"dop853 after etdab5 stopped at t = {t_end:.4g}: Milne's estimate grew past "
+                      f"{GROWTH:g} x the trial's (the step h = {trial.h:.3g} is unstable for this state)")
+        else:
+            extra = dict(error_estimate=float(err), step_sizes=json.dumps([trial.h]), pilots=int(trial.trials),
+                         route="ETD Adams-Bashforth/Moulton 5 PECE over Bloch blocks, linear part exact, ETDRK4 "
+                               "start; fixed step from a trial step; error_estimate = sum of Milne's local "
+                               "estimates (RMS)")
     if method == "krylov":
         from .krylov import MAX_DIM, krylov_integrate
 

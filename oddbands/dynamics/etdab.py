@@ -53,7 +53,7 @@ from ._prepared import phi_set
 from ._etdkernels import _NU, _U
 from .exponential import _absmax, _c2r, _image_safe_amplitude, _r2c, _rms, _Stepper
 
-__all__ = ["weights", "unsuitable", "coefficients", "etdab5_integrate", "ORDER", "SAFETY", "MILNE"]
+__all__ = ["weights", "unsuitable", "coefficients", "Trial", "etdab5_integrate", "ORDER", "SAFETY", "MILNE"]
 
 #: steps in the history = order
 ORDER = 5
@@ -61,7 +61,11 @@ ORDER = 5
 SAFETY = 0.5
 #: Milne's factor |C_c| / |C_p - C_c| for AB5 (C_p = 95/288) and AM5 (C_c = -3/160)
 MILNE = float(Fraction(3, 160) / (Fraction(95, 288) + Fraction(3, 160)))
-OK, BLOWUP, IMAGE = 0, 1, 2
+OK, BLOWUP, IMAGE, UNSTABLE = 0, 1, 2, 4
+#: a step whose Milne estimate exceeds GROWTH times the trial's C h^6 stops the run (status UNSTABLE):
+#: the fixed step is unstable for this state (measured: a broad-band state on a k = 0 torus, where
+#: h |N'| is not small for the fast modes, grows at every h >= 0.5), and ``run`` falls back to DOP853
+GROWTH = 100.0
 _DEG, _P = 16, ORDER + 1  # Taylor degree at ||B||_1 <= 1/2 (as the ETDRK4 kernel), φ_0..φ_5
 _INV = np.array([1.0 / math.factorial(j) for j in range(_DEG + _P + 1)])
 _FACT = np.array([float(math.factorial(j)) for j in range(_P + 1)])
@@ -281,8 +285,10 @@ class _Multistep:
         P4 = phi_set(op, h)
         y = np.array(y0, dtype=float)
         rk.start(y)
+        self.startup = []  # u_1 .. u_{s-1} (snapshots may fall on them)
         for i in range(ORDER - 1):  # ETDRK4 start; its stage 0 leaves N̂(u_i) in W[_NU]
             y = rk.step(y, P4)
+            self.startup.append(y)
             self.hist[i] = rk.W[_NU].view(np.float64).reshape(K, 4).T
         self.nfev = rk.nfev
         self.U = np.array(rk.W[_U])
@@ -339,45 +345,84 @@ def _trial_step(op, args, y0, tol, t_final, h_max):
     raise AssertionError("unreachable")
 
 
-def etdab5_integrate(st, prep, y0, t_out, rtol, atol, threshold, records):
-    """The PECE run at the step from the tolerance, to each time of ``t_out`` (t_out[0] = 0), into ``records``.
+class Trial:
+    """What the trial found: the run's step, and whether the route pays against DOP853.
+
+    Attributes
+    ----------
+    h : float
+        The run's step: a whole number ``per`` of steps per snapshot interval.
+    C, trials, nfev : the error constant (E(h) = t_f C h^5), trials run and their evaluations.
+    evaluations : int
+        Predicted evaluations of the run (start, PECE steps; the trials not included).
+    worthwhile : bool
+        Whether the run is predicted cheaper than DOP853 (``why`` says so in words): its evaluations,
+        each ``COST_RATIO`` times dearer, against DOP853's stability-limited
+        ``DOP853_EVALS_PER_UNIT |λ|max t_f`` (the constants of :mod:`oddbands.dynamics.exponential`).
+    """
+
+    def __init__(self, prep, y0, t_out, rtol, atol):
+        from .exponential import COST_RATIO, DOP853_EVALS_PER_UNIT
+
+        tol = atol + rtol * _rms(y0)
+        span, t_final, n_iv = float(t_out[1] - t_out[0]), float(t_out[-1]), len(t_out) - 1
+        h_want, self.C, self.trials, self.nfev = _trial_step(prep.op, prep.args, y0, tol, t_final, span)
+        total = max(1, math.ceil(t_final / h_want * (1 - 1e-12))) if math.isfinite(self.C) else 1
+        self.per = max(1, math.ceil(total / n_iv * (1 - 1e-12)))  # whole steps per snapshot interval
+        self.h = span / self.per
+        steps = max(self.per * n_iv, ORDER - 1)
+        self.evaluations = 4 * (ORDER - 1) + 2 * (steps - ORDER + 1)
+        ours = COST_RATIO * self.evaluations if math.isfinite(self.C) else math.inf
+        theirs = DOP853_EVALS_PER_UNIT * prep.lam_max * t_final
+        self.worthwhile = bool(ours < theirs)
+        self.why = (f"the trial's step h = {self.h:.3g} needs {self.evaluations} evaluations, costing as much as "
+                    f"{ours:.0f} of DOP853's; DOP853's stability limit alone takes ~{theirs:.0f} "
+                    f"(|λ|max = {prep.lam_max:.3g})")
+
+
+def etdab5_integrate(st, prep, y0, t_out, threshold, records, trial):
+    """The PECE run at the trial's step to each time of ``t_out`` (t_out[0] = 0), into ``records``.
 
     Returns
     -------
-    (status, records written, steps, evaluations (trials included), t reached, error estimate, h, trials)
+    (status, records written, steps, evaluations (trials included), t reached, error estimate)
     """
     op, args = prep.op, prep.args
-    tol = atol + rtol * _rms(y0)
-    span = float(t_out[1] - t_out[0])
-    t_final = float(t_out[-1])
-    h_want, C, trials, nfev0 = _trial_step(op, args, y0, tol, t_final, span)
-    total = max(1, math.ceil(t_final / h_want * (1 - 1e-12))) if math.isfinite(C) else 1
-    per = max(1, math.ceil(total / (len(t_out) - 1) * (1 - 1e-12)))  # whole steps per snapshot interval
-    h = span / per
+    t_final, h, per, trials, nfev0 = float(t_out[-1]), trial.h, trial.per, trial.trials, trial.nfev
     safe = _image_safe_amplitude(prep.img) if prep.check_images else 0.0
     ms = _Multistep(op, args, h, y0)
     records[0] = y0
-    if per <= ORDER - 1:  # a snapshot inside the ETDRK4 start: its states are not kept
-        raise ValueError(f"etdab5 needs more than {ORDER - 1} steps per snapshot interval (the ETDRK4 start); "
-                         f"the tolerance asks h = {h_want:.3g} for dt = {span:.3g}: give a longer dt or a tighter rtol")
     n_u, img, err, j_next = st.sample.dim, prep.img, 0.0, 1
+    for i, y in enumerate(ms.startup, start=1):  # snapshots on the ETDRK4 start's steps
+        if not _absmax(y, n_u) <= threshold:
+            records[j_next] = y
+            return BLOWUP, j_next + 1, i, ms.nfev + nfev0, i * h, err
+        if i == per * j_next:
+            records[j_next] = y
+            j_next += 1
+            if j_next == len(t_out):
+                return OK, len(t_out), i, ms.nfev + nfev0, t_final, err
     t = (ORDER - 1) * h
+    limit = GROWTH * trial.C * h ** 6 if trial.C > 0 else math.inf
     x = ms.state()
     steps = ORDER - 1
     while j_next < len(t_out):
         amax = _absmax(x, n_u)
         if not amax <= threshold:
             records[j_next] = x
-            return BLOWUP, j_next + 1, steps, ms.nfev + nfev0, t, err, h, trials
+            return BLOWUP, j_next + 1, steps, ms.nfev + nfev0, t, err
         if prep.check_images and not amax < safe and not _images_ok(img[0], img[1], img[2], img[3], img[4], img[5],
                                                                     x, img[6][0]):
-            return IMAGE, j_next, steps, ms.nfev + nfev0, t, err, h, trials
-        err += ms.step()
+            return IMAGE, j_next, steps, ms.nfev + nfev0, t, err
+        local = ms.step()
+        err += local
         steps += 1
+        if not local <= limit:  # (a NaN too)
+            return UNSTABLE, j_next, steps, ms.nfev + nfev0, t, err
         t = steps * h
         x = ms.state()
         if steps == per * j_next:
             records[j_next] = x
             t = float(t_out[j_next])
             j_next += 1
-    return OK, len(t_out), steps, ms.nfev + nfev0, t, err, h, trials
+    return OK, len(t_out), steps, ms.nfev + nfev0, t, err
