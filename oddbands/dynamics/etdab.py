@@ -37,8 +37,23 @@ interval (trusted up to 2 h_0; beyond, one more trial at the larger step). The t
 evaluations are counted. During the run the same device gives each step's local estimate;
 their sum is the attr ``error_estimate`` (RMS).
 
+Stability is the catch. The scheme treats :math:`N` explicitly, and the PECE pair's stability in
+:math:`hN'` is not uniform in :math:`|h\lambda|` (``benchmarks/bench_etdab.py``'s scalar table).
+Movie 2 (a long plane wave on the 30 x 30 torus) is stable at h = 2; a 6 x 6 torus wave at the
+same strain is stable at h = 2 over t = 1000 but blows up at h = 1, and a wave with noise 1e-3
+grows at every h >= 0.5 (``tests/test_etdab.py``). So each step's Milne estimate is compared with
+the trial's :math:`Ch^6`: past ``GROWTH`` = 100 times it (or non-finite), the run stops with
+status ``UNSTABLE`` and ``run`` restarts with DOP853 (all evaluations counted, the reason in
+``route_choice``). The ETDRK4 start's own error is not in ``error_estimate``.
+
+Measured (Movie 2 at the Methods RK2's error, rtol = 10^-6.5): 124 evaluations (18 of them the
+trial), h = 100/49, error 5.0e-9, estimate 4.6e-8 (9x the true error). Cost: ~73 µs per
+PECE step (2 x (RHS 13 + r2c 7 + c2r 8) + the passes 17), the trial 0.7 ms, the ETDRK4 start
+0.56 ms; the coefficient blocks (1.6 ms) and the ETDRK4 set are cached per (operator, h).
+
 Scope: one site per cell (2 x 2 blocks; the compiled passes are unrolled for them), equal
-snapshot intervals. Anything else is a ValueError naming the reason for ``method="etdab5"``.
+snapshot intervals. Anything else is a ValueError naming the reason for ``method="etdab5"``
+(the default takes ETDRK4 there).
 """
 from __future__ import annotations
 
