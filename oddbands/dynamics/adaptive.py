@@ -101,6 +101,26 @@ def _route(st: Setup, method):
     return "dop853", f"dop853, not etdrk4: {why}", None
 
 
+def _etdab5_route(st: Setup, plan: AdaptiveRun, y0, threshold, records):
+    """The ETD-AB5/AM5 PECE run, or the reason to run DOP853 instead (predicted dearer, or unstable).
+
+    Returns (method, route_choice, evaluations spent before DOP853, the run's result tuple or None, attrs).
+    """
+    from .etdab import GROWTH, UNSTABLE, Trial, etdab5_integrate
+
+    trial = Trial(plan.operator, y0, plan.t_out, plan.rtol, plan.atol)
+    if not (trial.worthwhile or plan.choice == "requested"):  # its evaluations are counted, not hidden
+        return "dop853", f"dop853, not etdab5: {trial.why}", trial.nfev, None, {}
+    out = etdab5_integrate(st, plan.operator, y0, plan.t_out, threshold, records, trial)
+    if out[0] == UNSTABLE:  # the fixed step proved unstable: DOP853 from the start, all evaluations counted
+        return "dop853", (f"dop853 after etdab5 stopped at t = {out[4]:.4g}: Milne's estimate grew past {GROWTH:g} x "
+                          f"the trial's (the step h = {trial.h:.3g} is unstable for this state)"), out[3], None, {}
+    extra = dict(error_estimate=float(out[5]), step_sizes=json.dumps([trial.h]), pilots=int(trial.trials),
+                 route="ETD Adams-Bashforth/Moulton 5 PECE over Bloch blocks, linear part exact, ETDRK4 start; fixed "
+                       "step from a trial step; error_estimate = sum of Milne's local estimates (RMS)")
+    return "etdab5", plan.choice, 0, out, extra
+
+
 def _multistep_or_not(prep, t_out, method, choice):
     """The default exponential route: ETD-AB5/AM5 PECE where it can run (one site per cell, equal
     snapshot intervals), else ETDRK4; ``method="etdab5"`` where it cannot is a ValueError naming why."""
@@ -165,24 +185,10 @@ def run_adaptive(st: Setup, y0, plan: AdaptiveRun, threshold, diagnose):
             why_not = f"; {choice.split('; ', 1)[1]}" if "; " in choice else ""  # e.g. why not etdab5 either
             method, choice, pre_nfev = "dop853", f"dop853, not etdrk4: {pl.why}{why_not}", pl.nfev
     if method == "etdab5":
-        from .etdab import GROWTH, UNSTABLE, Trial, etdab5_integrate
-
-        trial = Trial(plan.operator, y0, t_out, plan.rtol, plan.atol)
-        if trial.worthwhile or choice == "requested":
-            status, nrec, acc, nfev, t_end, err = etdab5_integrate(st, plan.operator, y0, t_out, threshold, records,
-                                                                   trial)
+        method, choice, pre_nfev, out, extra = _etdab5_route(st, plan, y0, threshold, records)
+        if out is not None:
+            status, nrec, acc, nfev, t_end, err = out
             rej = 0
-        if not (trial.worthwhile or choice == "requested"):  # predicted dearer than DOP853
-            method, choice, pre_nfev = "dop853", f"dop853, not etdab5: {trial.why}", trial.nfev
-        elif status == UNSTABLE:  # the fixed step proved unstable: DOP853 from the start, all evaluations counted
-            method, pre_nfev = "dop853", nfev
-            choice = (f"dop853 after etdab5 stopped at t = {t_end:.4g}: Milne's estimate grew past "
-                      f"{GROWTH:g} x the trial's (the step h = {trial.h:.3g} is unstable for this state)")
-        else:
-            extra = dict(error_estimate=float(err), step_sizes=json.dumps([trial.h]), pilots=int(trial.trials),
-                         route="ETD Adams-Bashforth/Moulton 5 PECE over Bloch blocks, linear part exact, ETDRK4 "
-                               "start; fixed step from a trial step; error_estimate = sum of Milne's local "
-                               "estimates (RMS)")
     if method == "krylov":
         from .krylov import MAX_DIM, krylov_integrate
 
