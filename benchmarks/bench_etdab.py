@@ -70,6 +70,12 @@ at rtol = 1e-13 on the package's RHS, as ``bench_stepper``; error = max |u - ref
    solve_ivp, not 3x. 3x through ``run`` needs its fixed costs (run's own ~1-1.5 ms, the φ
    chain, the start-up) below ~0.5 ms in total, or a cheaper transform pair per evaluation
    (H1's note: the complex view u_x + i u_y, one c2c of 30 x 30 each way).
+6. *Since then (H7, same session)*: the route exists, ``run(..., method="etdab5")`` and the default
+   for one-site periodic nonlinear samples (``oddbands/dynamics/etdab.py``): the setup's objects and
+   the φ / coefficient sets cached by value, the step from a trial by Milne's device (18
+   evaluations). Movie 2: 124 evaluations, 2.43x / 2.64x / 2.54x (CPU and wall) the best solve_ivp
+   in three interleaved runs of ``bench_stepper --only stepper_nonlinear``: the floor is still not met
+   (``benchmarks/stepper_report.md``, H7's section).
 """
 from __future__ import annotations
 
