@@ -76,3 +76,16 @@ def test_the_cached_objects_equal_the_uncached_builders(torus):
     h = 0.37
     assert np.array_equal(pr.phi_set(prep.op, h), ex.phi_blocks(op.blocks, h))
     assert pr.phi_set(prep.op, h) is pr.phi_set(prep.op, h)
+
+
+def test_the_multistep_route_cached_is_bitwise_uncached(torus):
+    from oddbands.dynamics import etdab as ea
+
+    s, u0 = torus
+    kw = dict(t_final=4.0, dt=2.0, rtol=1e-6, law="nonlinear", method="etdab5", k=0.0, ko=1.0)
+    _clear()
+    ea._coefficients.cache_clear()
+    cold = dyn.run(s, 0.1 * u0, **kw)
+    warm = dyn.run(s, 0.1 * u0, **kw)
+    assert ea._coefficients.cache_info().hits >= 1
+    assert np.array_equal(cold.u.values, warm.u.values) and cold.attrs == {**warm.attrs, "seconds": cold.attrs["seconds"]}
