@@ -85,7 +85,8 @@ def test_the_multistep_route_cached_is_bitwise_uncached(torus):
     kw = dict(t_final=4.0, dt=2.0, rtol=1e-6, law="nonlinear", method="etdab5", k=0.0, ko=1.0)
     _clear()
     ea._coefficients.cache_clear()
-    cold = dyn.run(s, 0.1 * u0, **kw)
-    warm = dyn.run(s, 0.1 * u0, **kw)
-    assert ea._coefficients.cache_info().hits >= 1
+    wave = dyn.plane_wave(s, (0, -1), 1, 0.04, k=0.0, ko=1.0).u.values
+    cold = dyn.run(s, wave, **kw)
+    warm = dyn.run(s, wave, **kw)
+    assert cold.attrs["method"] == "etdab5" and ea._coefficients.cache_info().hits >= 1
     assert np.array_equal(cold.u.values, warm.u.values) and cold.attrs == {**warm.attrs, "seconds": cold.attrs["seconds"]}
