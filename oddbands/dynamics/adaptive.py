@@ -44,7 +44,8 @@ class AdaptiveRun:
     interval: float
     #: why this route (the default's choice, e.g. why a nonlinear run is not on ETDRK4)
     choice: str = ""
-    #: the Bloch operator of the ETDRK4 route (built while choosing it)
+    #: the exponential route's cached objects (:class:`oddbands.dynamics._prepared.Prepared`), built while
+    #: choosing it
     operator: object = None
 
 
@@ -74,6 +75,8 @@ def schedule(st: Setup, y0, *, method, rtol, atol, dt, t_final, n_steps, observe
     if t_final - t_out[-1] > 1e-12 * t_final:
         t_out = np.append(t_out, t_final)
     t_out[-1] = t_final
+    if method in ("etdrk4", "etdab5"):
+        method, choice = _multistep_or_not(op, t_out, method, choice)
     if atol is None:
         amp = float(np.max(np.abs(y0)))
         rest = np.asarray(st.sample.rest)
@@ -85,16 +88,50 @@ def _route(st: Setup, method):
     """(method, why, Bloch operator or None): the default route of ``st``, or the one asked for, checked."""
     if method is None and st.law == "linear":  # affine: its exact exponential (see run's docstring)
         return "krylov", "default for the linear law", None
-    if method not in (None, "etdrk4"):
+    if method not in (None, "etdrk4", "etdab5"):
         return method, "requested", None
-    from .exponential import bloch_operator
+    from ._prepared import prepared
 
-    op, why = bloch_operator(st)
+    prep = prepared(st)  # cached per (sample, constants, law, force, clamps): see _prepared
+    op, why = prep.op, prep.why
     if op is not None:
-        return "etdrk4", "requested" if method else "default for periodic overdamped samples", op
-    if method == "etdrk4":
-        raise ValueError(f"method 'etdrk4' needs a fully periodic, overdamped, unclamped sample: {why}")
+        return method or "etdrk4", "requested" if method else "default for periodic overdamped samples", prep
+    if method in ("etdrk4", "etdab5"):
+        raise ValueError(f"method {method!r} needs a fully periodic, overdamped, unclamped sample: {why}")
     return "dop853", f"dop853, not etdrk4: {why}", None
+
+
+def _etdab5_route(st: Setup, plan: AdaptiveRun, y0, threshold, records):
+    """The ETD-AB5/AM5 PECE run, or the reason to run DOP853 instead (predicted dearer, or unstable).
+
+    Returns (method, route_choice, evaluations spent before DOP853, the run's result tuple or None, attrs).
+    """
+    from .etdab import GROWTH, UNSTABLE, Trial, etdab5_integrate
+
+    trial = Trial(plan.operator, y0, plan.t_out, plan.rtol, plan.atol)
+    if not (trial.worthwhile or plan.choice == "requested"):  # its evaluations are counted, not hidden
+        return "dop853", f"dop853, not etdab5: {trial.why}", trial.nfev, None, {}
+    out = etdab5_integrate(st, plan.operator, y0, plan.t_out, threshold, records, trial)
+    if out[0] == UNSTABLE:  # the fixed step proved unstable: DOP853 from the start, all evaluations counted
+        return "dop853", (f"dop853 after etdab5 stopped at t = {out[4]:.4g}: Milne's estimate grew past {GROWTH:g} x "
+                          f"the trial's (the step h = {trial.h:.3g} is unstable for this state)"), out[3], None, {}
+    extra = dict(error_estimate=float(out[5]), step_sizes=json.dumps([trial.h]), pilots=int(trial.trials),
+                 route="ETD Adams-Bashforth/Moulton 5 PECE over Bloch blocks, linear part exact, ETDRK4 start; fixed "
+                       "step from a trial step; error_estimate = sum of Milne's local estimates (RMS)")
+    return "etdab5", plan.choice, 0, out, extra
+
+
+def _multistep_or_not(prep, t_out, method, choice):
+    """The default exponential route: ETD-AB5/AM5 PECE where it can run (one site per cell, equal
+    snapshot intervals), else ETDRK4; ``method="etdab5"`` where it cannot is a ValueError naming why."""
+    from .etdab import unsuitable
+
+    why = unsuitable(prep.op, t_out)
+    if method == "etdab5" and why is not None:
+        raise ValueError(f"method 'etdab5': {why}")
+    if method == "etdrk4" and choice != "requested":
+        return ("etdab5", choice) if why is None else ("etdrk4", f"{choice}; etdrk4, not etdab5: {why}")
+    return method, choice
 
 
 def _first_step(args, y0, rtol, atol, t_final):
@@ -123,17 +160,20 @@ def run_adaptive(st: Setup, y0, plan: AdaptiveRun, threshold, diagnose):
     from .stepper import blow_up, image_error, run_attrs, trajectory
     from .system import force_function, kernel_args
 
-    F = force_function(st)
-    args = kernel_args(st, F)
     t_out = plan.t_out
+    if plan.operator is not None:  # the exponential route: the force law's arrays are cached with it
+        F, args = plan.operator.F, plan.operator.args
+    else:
+        F = force_function(st)
+        args = kernel_args(st, F)
     records = np.empty((len(t_out), len(y0)))
     started = _time.perf_counter()
     method, choice, pre_nfev, extra = plan.method, plan.choice, 0, {}
     if method == "etdrk4":
         from .exponential import etdrk4_integrate, pilot
 
-        check_images, img = _image_args(st, F)
-        pl = pilot(plan.operator, args, y0, t_out, plan.rtol, plan.atol)
+        check_images, img = plan.operator.check_images, plan.operator.img
+        pl = pilot(plan.operator.op, args, y0, t_out, plan.rtol, plan.atol, plan.operator.lam_max)
         if pl.worthwhile or choice == "requested":
             status, nrec, acc, nfev, t_end, err, steps = etdrk4_integrate(st, pl, y0, t_out, threshold, check_images,
                                                                           img, records)
@@ -142,7 +182,13 @@ def run_adaptive(st: Setup, y0, plan: AdaptiveRun, threshold, diagnose):
                          route="ETDRK4 over Bloch blocks, linear part exact; fixed step from a Richardson pilot, "
                                "error_estimate = t_final C h^4 (RMS)")
         else:  # the pilot predicts DOP853 to be cheaper: its evaluations are counted, not hidden
-            method, choice, pre_nfev = "dop853", f"dop853, not etdrk4: {pl.why}", pl.nfev
+            why_not = f"; {choice.split('; ', 1)[1]}" if "; " in choice else ""  # e.g. why not etdab5 either
+            method, choice, pre_nfev = "dop853", f"dop853, not etdrk4: {pl.why}{why_not}", pl.nfev
+    if method == "etdab5":
+        method, choice, pre_nfev, out, extra = _etdab5_route(st, plan, y0, threshold, records)
+        if out is not None:
+            status, nrec, acc, nfev, t_end, err = out
+            rej = 0
     if method == "krylov":
         from .krylov import MAX_DIM, krylov_integrate
 
@@ -150,7 +196,7 @@ def run_adaptive(st: Setup, y0, plan: AdaptiveRun, threshold, diagnose):
                                                                        threshold, records)
         extra = dict(error_estimate=float(err), krylov_dim_max=int(dim), krylov_dim_limit=MAX_DIM,
                      route="Krylov exponential of the affine linear system (exact up to the estimate)")
-    elif method != "etdrk4":
+    elif method not in ("etdrk4", "etdab5"):
         check_images, img = _image_args(st, F)
         h0 = _first_step(args, y0, plan.rtol, plan.atol, float(t_out[-1]))
         status, nrec, acc, rej, nfev, t_end = integrate(method, args, y0, t_out, plan.rtol, plan.atol, h0,
