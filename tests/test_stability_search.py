@@ -93,20 +93,30 @@ def test_every_eigenvalue_inside_a_reported_disk_was_found(cells, ko1):
 
 
 def test_outer_radius_trusts_only_what_it_checked():
-    """The outer disk (σ = -1) from hand-made Ritz values against known eigenvalues: a matched
-    set gives the farthest matched distance; a Ritz value no eigenvalue explains caps it at its
-    distance less its accuracy; a known eigenvalue inside that the search skipped caps it at
-    that eigenvalue's distance; nothing returned vouches for nothing."""
+    """The outer disk from hand-made Ritz values against known eigenvalues. A Ritz value t at
+    d = |t - σ| stands for an eigenvalue at least d(1 - tol) from σ, and the search returns the
+    nearest ones: the disk reaches the nearest Ritz value less its accuracy, whatever known
+    eigenvalue it matches; a known eigenvalue inside that the search skipped stops it there;
+    nothing returned vouches for nothing. Review 6's case: a Ritz value matching a known x
+    (within 2.6 % of d, tol 3 %) but standing for an unfound eigenvalue nearer σ than x;
+    the disk must not contain that eigenvalue."""
     sigma, tol = -1.0, 1e-2
     known = np.array([0.01, 0.02 + 0.01j, 0.02 - 0.01j, 0.05])
     d = np.abs(known - sigma)
     near = known[:3] + 1e-4  # loose Ritz values of the three nearest
-    assert stab._outer_radius(near, known, sigma, tol) == pytest.approx(d[1])
-    stray = np.append(near, -0.005 + 0.3j)  # explains nothing known: an unchecked value
-    assert stab._outer_radius(stray, known, sigma, tol) == pytest.approx(min(d[1], abs(-0.005 + 0.3j - sigma) * (1 - tol)))
-    skipped = np.array([known[0], known[3]]) + 1e-4  # the pair at 1.0224 was skipped
-    assert stab._outer_radius(skipped, known, sigma, tol) == pytest.approx(d[1])
+    assert stab._outer_radius(near, known, sigma, tol) == pytest.approx(abs(near[0] - sigma) * (1 - tol))
+    stray = np.append(near, -0.005 + 0.1j)  # explains nothing known, and nearer σ than the rest
+    assert stab._outer_radius(stray, known, sigma, tol) == pytest.approx(abs(-0.005 + 0.1j - sigma) * (1 - tol))
+    skipped = known[3:] + 1e-4  # only the farthest returned: the three nearer were skipped
+    assert stab._outer_radius(skipped, known, sigma, tol) == pytest.approx(d[0])
     assert stab._outer_radius(np.zeros(0, dtype=complex), known, sigma, tol) == 0.0
+    # review 6, finding 4 (tol = OUTER_TOL = 3e-2): the eigenvalue behind t is lam_t, not x
+    sigma, lam_t, x = -0.03, 0.0002 + 0.008j, 0.001 + 0.0078j
+    t = lam_t * (1 + 1e-3)
+    assert abs(x - t) <= stab.OUTER_TOL * abs(t - sigma)  # t does match x within its accuracy
+    rho = stab._outer_radius(np.array([t, np.conj(t)]), np.array([x, np.conj(x)]), sigma)
+    assert rho <= abs(lam_t - sigma)  # lam_t, never found, is outside the "complete" disk
+    assert rho == pytest.approx(abs(t - sigma) * (1 - stab.OUTER_TOL))
 
 
 @pytest.mark.parametrize("sigma, rho", [(-0.46100333, 0.46124), (-0.46100333, 0.4611599), (-0.0768339, 0.0840999),

@@ -45,9 +45,9 @@ SHIFT_FRACTIONS = (5e-3, 3e-2)
 #: built from the inner search's eigenvectors nor deflating them brought it below ~150), its
 #: inner one 180-200 (the inner tolerance does not matter: 1e-5 to 1e-8, 155-197 solves).
 #: Ordering that arc is not needed: the arc lies next to the origin, inside the inner disk,
-#: whose accurate eigenvalues check the outer search's loose ones (:func:`_outer_radius`), so the
-#: outer search runs at 3e-2 (session 6: 48-118 solves at k1^o = 1-4, against 144-319) and the
-#: disk it reports is the one it is complete in. At 1e-3 without that check the disk reported
+#: which resolves it accurately, so the outer search runs at 3e-2 (session 6: 48-118 solves at
+#: k1^o = 1-4, against 144-319) and reports the disk its nearest Ritz value vouches for, less
+#: that accuracy (:func:`_outer_radius`). At 1e-3 without that check the disk reported
 #: was the rim of what was returned, which could hold an eigenvalue it missed (k1^o = 4.5,
 #: ncv 12: a rim of 0.4673 although an eigenvalue lies at 0.4620).
 OUTER_TOL, INNER_TOL, OUTER_K = 3e-2, 1e-8, 4  # OUTER_K: the tightened pass (UNSTABLE_TOL)
@@ -242,8 +242,8 @@ def search(A, R):
         Eigenvalues of A (not the rigid zeros), closed under conjugation (A is real).
     disks : list of (sigma, rho)
         Every eigenvalue of A with :math:`|\lambda - \sigma| < \rho` is in ``found``. The
-        outer disk rests on its loose Ritz values being checked against the inner search's
-        accurate eigenvalues, or refined (:func:`_outer_radius`); completeness itself is
+        outer disk reaches the nearest loose Ritz value less its accuracy, and stops at any
+        found eigenvalue the search skipped (:func:`_outer_radius`); completeness itself is
         Krylov's (the search returns the eigenvalues nearest σ), tested against dense
         spectra of small samples.
     """
@@ -296,30 +296,34 @@ def _outer_radius(ritz, known, sigma, tol=None):
     complete in :math:`|\lambda - \sigma| < \rho`, given eigenvalues ``known`` accurately
     (``tol``: the search's tolerance, default ``OUTER_TOL``).
 
-    A Ritz value counts only where it is one of ``known`` (the inner search's eigenvalues or
-    the refined candidate), matched one to one within its accuracy tol |t - σ|. ρ is
-    the smallest of: the farthest matched eigenvalue's distance; each unmatched Ritz value's
-    distance, less its accuracy (the eigenvalue behind it may be that much nearer); and the
-    distance of each known eigenvalue inside that which no Ritz value matched (the search
-    missed it, so it is not trusted from there out). An eigenvalue the outer search returned
-    but could not check thus never widens the disk.
+    .. math:: \rho = \min\Big(d_{\min}(1 - \mathrm{tol}),\;
+              \min_{x \in \mathrm{known},\, |x - \sigma| < d_{\min}(1 - \mathrm{tol})} |x - \sigma|\Big),
+              \qquad d_{\min} = \min_t |t - \sigma|.
+
+    Why: a shift-invert Ritz value t at d = |t - σ| lies within tol d of the eigenvalue λ it
+    stands for, so :math:`|\lambda - \sigma| \ge d(1 - \mathrm{tol})`; and the search returns
+    the eigenvalues nearest σ (Krylov's premise, tested against dense spectra). So no
+    eigenvalue lies nearer than the one behind the nearest Ritz value, which is at least
+    :math:`d_{\min}(1 - \mathrm{tol})` away. A known eigenvalue nearer than that cannot be behind
+    any Ritz value: the search missed it, the premise fails there, and ρ stops at it.
+
+    Matching a Ritz value t to a known x within tol d does not widen ρ to |x - σ|: t may stand
+    for another eigenvalue, unknown (outside the inner disk), also within tol d of t and
+    nearer σ than x. On the acoustic arc the outer search faces (members within 0.4 % of each
+    other, against tol = 3 %) such a match is ambiguous as a rule. Review 6 (finding 4): σ =
+    -0.03, an unfound λ = 0.0002 + 0.008i at 0.03124, its Ritz value λ(1 + 1e-3) matched to a
+    known 0.001 + 0.0078i gave ρ = 0.03197, a "complete" disk holding λ. Accepting only
+    matches with no other known eigenvalue near t does not help either: the eigenvalue at
+    stake is the unknown one. The sound radius costs little: on the Fig. 2c 60 x 30 samples
+    (k1^o = 0.5-4, stable) the outer disk went from 0.4611-0.4613 to 0.4480-0.4498 (< 3 %,
+    tol); the verdicts, the modes and the inner disks are unchanged (the arc at the old rim
+    lies inside the inner disk).
     """
     tol = OUTER_TOL if tol is None else tol
     if not ritz.size:  # the search returned nothing: it vouches for no disk
         return 0.0
-    ritz = ritz[np.argsort(np.abs(ritz - sigma))]
-    pool = list(np.asarray(known, dtype=complex))
-    matched, rho = [], np.inf
-    for t in ritz:
-        d = abs(t - sigma)
-        near = int(np.argmin(np.abs(np.asarray(pool) - t))) if pool else -1
-        if near >= 0 and abs(pool[near] - t) <= tol * d:
-            matched.append(pool.pop(near))
-        else:
-            rho = min(rho, d * (1 - tol))
-    if matched:
-        rho = min(rho, max(abs(x - sigma) for x in matched))
-    missed = [abs(x - sigma) for x in pool if abs(x - sigma) < rho]
+    rho = float(np.abs(np.asarray(ritz) - sigma).min()) * (1 - tol)
+    missed = [abs(x - sigma) for x in np.asarray(known, dtype=complex) if abs(x - sigma) < rho]
     return float(min([rho, *missed]))
 
 
