@@ -477,6 +477,39 @@ def test_fused_sweep_refuses_non_finite_wavevectors(bad):
             ob.spectrum(lat, qq, k=1.0, ko=0.5)
 
 
+@pytest.mark.skipif(not fast.HAVE_NUMBA, reason="numba not installed")
+def test_parallel_fused_sweep_refuses_non_finite_wavevectors(monkeypatch):
+    # the parallel kernel sums each block's count (NBAD += BAD over prange blocks): a NaN or
+    # inf in the first, a middle or the last block must still reach the caller, at 2 threads
+    # where there are 2 (the test above is below PARALLEL_MIN: serial kernel only)
+    import numba
+
+    if fast._FORKED:
+        pytest.skip("a forked process never runs the parallel kernel")
+    lat = ob.triangular()
+    n = fast.PARALLEL_MIN + 3
+    q = np.random.default_rng(13).uniform(-5, 5, (n, 2))
+    chosen = []
+    real = fast.use_parallel
+    monkeypatch.setattr(fast, "use_parallel", lambda m: chosen.append(real(m)) or chosen[-1])
+    before = numba.get_num_threads()
+    try:
+        numba.set_num_threads(min(2, numba.config.NUMBA_NUM_THREADS))
+        mid = (n // fast.KERNEL_BLOCK // 2) * fast.KERNEL_BLOCK + 17
+        for bad in (np.nan, np.inf, -np.inf):
+            for i, j in [(0, 0), (mid, 1), (n - 1, 0), (n - 1, 1)]:
+                qq = q.copy()
+                qq[i, j] = bad
+                with pytest.raises(ValueError, match="wavevectors contain non-finite values"):
+                    ob.spectrum(lat, qq, k=1.0, ko=0.5)
+        ob.spectrum(lat, q, k=1.0, ko=0.5)  # and a finite sweep of the same length passes
+    finally:
+        numba.set_num_threads(before)
+    # every call above took the prange kernel, compiled parallel
+    assert chosen and all(chosen)
+    assert evaluator(lat)._kernel(True).targetoptions["parallel"]
+
+
 @pytest.mark.parametrize("name", sorted(_ONE_SITE))
 def test_tiny_q_eigenvalues_from_the_scaled_discriminant_match_60_digits(name):
     # below |q| ~ 1e-77 Disc and Det (~q⁴) underflow: the plain formula returned λ = 0 for an
