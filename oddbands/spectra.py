@@ -26,6 +26,7 @@ from . import _layout
 from ._cache import cached_by_identity
 from .conventions import omega_into
 from ._sweep2x2 import sweep_2x2
+from ._eigsort import _eig_raw, _finish, eig_sorted  # noqa: F401 (spectra._finish, spectra.eig_sorted)
 from .evaluator.bloch import evaluator
 from ._scale import scale_free
 
@@ -43,53 +44,6 @@ def __getattr__(name):  # stability (_least_stable, bz) loads on first use: a fi
 CHUNK = 1 << 14
 #: Threads for independent chunks of the general solver.
 THREADS = os.cpu_count() or 1
-
-
-def _finish(lam, V=None):
-    """Sort (and gauge-fix, and add left vectors to) raw eigenpairs, conventions item 5."""
-    order = conventions.sort_order(lam)
-    lam = np.take_along_axis(lam, order, axis=-1).astype(complex)
-    if V is None:
-        return lam
-    V = conventions.fix_gauge(np.take_along_axis(V, order[..., None, :], axis=-1))
-    try:
-        Vinv = np.linalg.inv(V)
-    except np.linalg.LinAlgError:
-        # Exactly defective (an exceptional point to machine precision): no biorthogonal
-        # basis exists; the pseudo-inverse keeps the result finite and flags itself by
-        # its huge norm.
-        Vinv = np.linalg.pinv(V)
-    W = np.conj(np.swapaxes(Vinv, -1, -2))
-    return lam, V, W
-
-
-def _eig_raw(D, vectors):
-    D = np.asarray(D)
-    if np.iscomplexobj(D) and not np.any(D.imag):
-        D = D.real  # real arithmetic returns exact conjugate pairs
-    if vectors:
-        lam, V = np.linalg.eig(D)
-        return lam.astype(complex), V.astype(complex)
-    return np.linalg.eigvals(D).astype(complex), None
-
-
-def eig_sorted(D, *, vectors=False):
-    """Eigenvalues (and right/left eigenvectors) of a stack of matrices, in band order.
-
-    Parameters
-    ----------
-    D : numpy.ndarray, shape (..., m, m)
-    vectors : bool
-
-    Returns
-    -------
-    lam : numpy.ndarray, complex, shape (..., m)
-    right, left : numpy.ndarray, complex, shape (..., m, m), only if ``vectors``
-        Columns ``right[..., :, n]`` and ``left[..., :, n]`` with
-        ``left[..., :, n].conj() @ right[..., :, m] = δ_nm``.
-    """
-    lam, V = _eig_raw(D, vectors)
-    return _finish(lam, V)
 
 
 def _refine_acoustic(lattice, q, params, lam, V, gauge):

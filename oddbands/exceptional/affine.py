@@ -215,6 +215,40 @@ def _one_signed(abc, p, q, T, slack):
     return 1.0 if lo > T else -1.0 if hi < -T else 0
 
 
+def _points_around_roots(A, B, C, x_lo, step, n):
+    """Sorted indices of the two scan points (of ``x_lo + k step``, k = 0…n) around each real
+    root of :math:`Ax^2 + Bx + C` (a NaN or inf root: none)."""
+    guesses = []
+    if A != 0:
+        disc = B * B - 4 * A * C
+        if disc >= 0:
+            h = -0.5 * (B + math.copysign(math.sqrt(disc), B))
+            guesses = [h / A, C / h] if h != 0 else [0.0]
+    elif B != 0:
+        guesses = [-C / B]
+    pts = set()
+    for r in guesses:
+        u = (r - x_lo) / step
+        if -1 < u < n + 1:
+            k = min(max(math.floor(u), 0), n - 1)
+            pts.update((k, k + 1))
+    return sorted(pts)
+
+
+def _run_signs(abc, at, pts, n, T, slack):
+    """``{k: ±1}`` at the ends of the runs of scan points 0…n between the evaluated ``pts``,
+    each run shown by :func:`_one_signed` to keep one sign; None where one cannot be shown."""
+    sign = {}
+    for k1, k2 in zip([0] + [k + 1 for k in pts], [k - 1 for k in pts] + [n]):
+        if k1 > k2:  # no run between two evaluated points
+            continue
+        side = _one_signed(abc, at(k1), at(k2), T, slack)
+        if side == 0:
+            return None
+        sign[k1] = sign[k2] = side  # the ends: where runs meet evaluated points
+    return sign
+
+
 class AffinePair:
     """The 2x2 family D0 + x D1 (and Dg0 + x Dg1 at the generic wavevector of the
     reference norm), each given by its entries (a, b, c, d) as Python complex numbers.
@@ -307,31 +341,10 @@ class AffinePair:
             return None
         T = 32 * _EPS * M
         A, B, C = al1 * al1 + be1 * c1, 2 * al0 * al1 + be0 * c1 + be1 * c0, al0 * al0 + be0 * c0
-        guesses = []
-        if A != 0:
-            disc = B * B - 4 * A * C
-            if disc >= 0:
-                h = -0.5 * (B + math.copysign(math.sqrt(disc), B))
-                guesses = [h / A, C / h] if h != 0 else [0.0]
-        elif B != 0:
-            guesses = [-C / B]
-        step = (x_hi - x_lo) / n
-        pts = set()
-        for r in guesses:  # the two scan points around each root (a NaN or inf guess: none)
-            u = (r - x_lo) / step
-            if -1 < u < n + 1:
-                k = min(max(math.floor(u), 0), n - 1)
-                pts.update((k, k + 1))
-        pts = sorted(pts)
-        # the runs of scan points between them, each shown to keep one sign (sign[k] = ±1)
-        sign = {}
-        for k1, k2 in zip([0] + [k + 1 for k in pts], [k - 1 for k in pts] + [n]):
-            if k1 > k2:  # no run between two evaluated points
-                continue
-            side = _one_signed((A, B, C), at(k1), at(k2), T, 4 * _EPS * X)
-            if side == 0:
-                return None
-            sign[k1] = sign[k2] = side  # the ends: where runs meet evaluated points
+        pts = _points_around_roots(A, B, C, x_lo, (x_hi - x_lo) / n, n)
+        sign = _run_signs((A, B, C), at, pts, n, T, 4 * _EPS * X)
+        if sign is None:
+            return None
 
         def value(k):  # the scan's value at scan point k: its operations in its order
             x = at(k)
