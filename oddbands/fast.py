@@ -48,6 +48,8 @@ from ._cache import cached
 from ._gencache import (_generator_fingerprint, cache_dir, cache_key, generated_module,  # noqa: F401
                         lattice_key, stored_module)
 from .symbolic import dynamical_matrix, parameter_symbol, wavevector_symbols
+# the numpy route's roots and bound, and the constants the kernels share with it
+from ._roots2x2 import EPS8, SCALED_MIN_S, UNDERFLOW_S, _roots_numpy, bound_numpy, tiny_roots  # noqa: F401
 
 __all__ = ["closed_form_exprs", "eigenvalues_2x2", "inversion_permutation", "real_form",
            "kernel_source", "source_2x2", "bound_numpy", "HAVE_NUMBA"]
@@ -128,58 +130,6 @@ def closed_form_exprs(lattice: Lattice):
         weight.append(nK * (4 * half ** 2 + phase * sp.Abs(half) * (sp.Abs(qx * dv[0]) + sp.Abs(qy * dv[1]))))
     return [a + d, (a - d) ** 2 + 4 * b * c, a * d - b * c,
             sp.Rational(1, 2) * (a - d) ** 2 + b ** 2 + c ** 2, sp.Add(*weight)]
-
-
-def _roots_numpy(T, disc, det):
-    """Band-sorted roots of λ² - Tλ + det with real T, disc = T² - 4det (computed stably)."""
-    out = np.empty(T.shape + (2,), dtype=complex)
-    real = disc >= 0
-    r = np.sqrt(np.abs(disc))
-    # real pair: λ1 = (T + sign(T) r)/2 adds magnitudes; λ2 = det/λ1 (no cancellation)
-    big = 0.5 * (T + np.copysign(r, T))
-    with np.errstate(invalid="ignore", divide="ignore"):
-        small = np.where(big != 0, det / np.where(big != 0, big, 1.0), 0.5 * (T - np.copysign(r, T)))
-    lo, hi = np.minimum(big, small), np.maximum(big, small)
-    # complex pair: T/2 ∓ i r/2, exactly conjugate, ordered by Im λ (conventions item 5)
-    out.real[..., 0] = np.where(real, lo, 0.5 * T)
-    out.real[..., 1] = np.where(real, hi, 0.5 * T)
-    out.imag[..., 0] = np.where(real, 0.0, -0.5 * r)
-    out.imag[..., 1] = np.where(real, 0.0, 0.5 * r)
-    return out
-
-
-def bound_numpy(disc, b2, s, lam=None, moved=None):
-    r"""The 2x2 error bound of :mod:`oddbands.accuracy` from Disc, :math:`B_2` and S (numpy).
-
-    :math:`\eta = 8\epsilon S`, :math:`\kappa g = \sqrt{|\mathrm{Disc}|/2 + B_2}`,
-    :math:`\kappa = \kappa g/\sqrt{|\mathrm{Disc}|}`, bound :math:`\min(\kappa\eta,
-    4\sqrt{\eta(\kappa g + \eta)})` (the first term infinite at an EP, Disc = 0).
-    Where S < ``UNDERFLOW_S`` (and q != 0: ``moved``) the products of D's entries (~S²) in
-    Disc and Det may underflow, which η does not model: there the bound is at least
-    :math:`\max_i(|\mathrm{Re}\,\lambda_i| + |\mathrm{Im}\,\lambda_i|) + 2S + 2^{-1074}`
-    (every exact eigenvalue is within :math:`\|D\|_F \le S` of 0), given the roots ``lam``
-    (n, 2). The compiled kernel computes the same expression point by point.
-    """
-    eta = EPS8 * s
-    ad = np.abs(disc)
-    kg = np.sqrt(0.5 * ad + b2)
-    second = 4.0 * (np.sqrt(eta) * np.sqrt(kg + eta))
-    with np.errstate(divide="ignore", invalid="ignore"):
-        first = np.where(ad > 0, kg / np.sqrt(np.where(ad > 0, ad, 1.0)) * eta, np.inf)
-    bnd = np.minimum(first, second)
-    if lam is not None:
-        m = np.max(np.abs(lam.real) + np.abs(lam.imag), axis=-1)
-        bnd = np.where((s < UNDERFLOW_S) & moved, np.maximum(bnd, m + 2.0 * s + 5e-324), bnd)
-    return bnd
-
-
-#: Below this S (~ max|D_ij|) the products in Disc and Det (~S²) approach the subnormal range
-#: (S² < 2^-960: an absolute 2^-1074 per operation is no longer far below ε S²), see bound_numpy
-UNDERFLOW_S = 2.0 ** -480
-
-
-#: 4 m ε for m = 2: the eigensolver backward-error constant of oddbands.accuracy
-EPS8 = 8 * np.finfo(float).eps
 
 
 #: |n| up to which x**n is printed as explicit products (see :func:`_products`)
@@ -277,13 +227,17 @@ def _roots(T, disc, det, ra, scale=None):
 
 
 def _scaled_branch(lattice):
-    r"""Per-point code (unindented) of the tiny-q branch, after the plain roots are written: where
-    S < ``UNDERFLOW_S`` (q != 0) the products in Disc and Det (~S²) may underflow (at
-    :math:`|q| \lesssim 10^{-77}` Disc does), so the roots are rewritten from T, Disc and Det of
-    D's entries scaled by a power of two (exact) into [0.5, 1), scaled back by :math:`2^E`
-    (``math.ldexp``, exact unless subnormal). Elsewhere the plain formula's bits stand, and
-    the common path pays one comparison."""
+    r"""Per-point code (unindented) of the tiny-q branch, after the plain roots and bound are
+    written: where S < ``UNDERFLOW_S`` (q != 0) the products in Disc and Det (~S²) may
+    underflow (at :math:`|q| \lesssim 10^{-77}` Disc does), so the roots are rewritten from T,
+    Disc and Det of D's entries scaled by a power of two (exact) into [0.5, 1), scaled back by
+    :math:`2^E` (``math.ldexp``, exact unless subnormal), and the bound is that of the scaled
+    entries times :math:`2^E` where S >= ``SCALED_MIN_S``, else the underflow fallback
+    (:func:`bound_numpy`). Elsewhere the plain formula's bits stand, and the common path pays
+    one comparison."""
     ent = _entry_code(lattice, _printers()[0])
+    scaled = ["b2s = 0.5 * ((_ea - _ed) * (_ea - _ed)) + (_eb * _eb + _ec * _ec)",
+              f"etas = {float(EPS8)!r} * math.ldexp(s, -E)", "ads = abs(ds)"]
     return (["if s < TINY and (_qx != 0.0 or _qy != 0.0):"]
             + ["    " + x for x in ent]
             + ["    E = math.frexp(max(abs(_ea), abs(_eb), abs(_ec), abs(_ed)))[1]",
@@ -292,30 +246,42 @@ def _scaled_branch(lattice):
                # the same operations as tiny_roots (numpy route): the same bits
                "    Ts = _ea + _ed", "    ds = (_ea - _ed) * (_ea - _ed) + 4.0 * (_eb * _ec)",
                "    dts = _ea * _ed - _eb * _ec", "    rs = math.sqrt(abs(ds))"]
-            + ["    " + x for x in _roots("Ts", "ds", "dts", "rs", "E")])
+            + ["    " + x for x in _roots("Ts", "ds", "dts", "rs", "E")]
+            + ["    if WITH_BOUND and s >= SCALED_MIN:"]
+            + ["        " + x for x in scaled + _bound_formula("etas", "ads", "b2s", "rs")]
+            + ["        bnd = math.ldexp(bnd, E)",
+               "        BOUND[i, 0] = bnd",
+               "        BOUND[i, 1] = bnd",
+               "    elif WITH_BOUND:  # (BOUND holds the plain bound)",
+               "        l0, l1 = OUT[i, 0], OUT[i, 1]",
+               "        m = max(abs(l0.real) + abs(l0.imag), abs(l1.real) + abs(l1.imag))",
+               "        bnd = max(BOUND[i, 0], m + 2.0 * s + 5e-324)",
+               "        BOUND[i, 0] = bnd",
+               "        BOUND[i, 1] = bnd"])
 
 
-def _bound():
-    """Per-point code (unindented) of the bound into BOUND, after the roots (:func:`kernel_source`)."""
+def _bound_formula(eta, ad, b2, ra):
+    """Per-point code (unindented) of the bound ``bnd`` of :func:`bound_numpy` from η, |Disc|,
+    :math:`B_2` and ``ra`` = √|Disc| (variables named)."""
     # one square root of |Disc| serves the roots and κ; the square-root term of the bound is
     # evaluated only where it can be the smaller: kg·η < 8|Disc| gives κη = kg·η/√|Disc| <
     # √(8 kg η) ≤ 4√η√(kg + η)/√2, so min() returns κη bit for bit without it (a margin of
     # √2, far beyond rounding; the product kept split: η(kg + η) overflows at |q| ~ 1e300)
-    return ["if WITH_BOUND:",
-            f"    eta = {float(EPS8)!r} * s",
-            "    kg = math.sqrt(0.5 * ad + b2)",
-            "    if kg * eta < 8.0 * ad:",
-            "        bnd = kg / ra * eta",
-            "    else:",
-            "        bnd = 4.0 * (math.sqrt(eta) * math.sqrt(kg + eta))",
-            "        if ad > 0.0:",
-            "            bnd = min(kg / ra * eta, bnd)",
-            "    if s < TINY and (_qx != 0.0 or _qy != 0.0):  # bound_numpy: underflow",
-            "        l0, l1 = OUT[i, 0], OUT[i, 1]",
-            "        m = max(abs(l0.real) + abs(l0.imag), abs(l1.real) + abs(l1.imag))",
-            "        bnd = max(bnd, m + 2.0 * s + 5e-324)",
-            "    BOUND[i, 0] = bnd",
-            "    BOUND[i, 1] = bnd"]
+    return [f"kg = math.sqrt(0.5 * {ad} + {b2})",
+            f"if kg * {eta} < 8.0 * {ad}:",
+            f"    bnd = kg / {ra} * {eta}",
+            "else:",
+            f"    bnd = 4.0 * (math.sqrt({eta}) * math.sqrt(kg + {eta}))",
+            f"    if {ad} > 0.0:",
+            f"        bnd = min(kg / {ra} * {eta}, bnd)"]
+
+
+def _bound():
+    """Per-point code (unindented) of the plain bound into BOUND, after the roots
+    (:func:`kernel_source`; the tiny-q branch :func:`_scaled_branch` may rewrite it)."""
+    return (["if WITH_BOUND:", f"    eta = {float(EPS8)!r} * s"]
+            + ["    " + x for x in _bound_formula("eta", "ad", "b2", "ra")]
+            + ["    BOUND[i, 0] = bnd", "    BOUND[i, 1] = bnd"])
 
 
 #: Points per block of the compiled 2x2 kernel: the parallel loop runs over blocks (each a
@@ -346,27 +312,15 @@ def kernel_source(lattice: Lattice, loop="prange", name="kernel"):
              "    BAD += 1", "    _qx = 0.0", "    _qy = 0.0"]
     point += [f"_p{i} = P{i}[i * S{i}]" for i in range(npar)]
     point += [x[8:] for x in body] + ["ad = abs(disc)", "ra = math.sqrt(ad)"] + _roots("T", "disc", "det", "ra")
-    point += _scaled_branch(lattice) + _bound()
+    point += _bound() + _scaled_branch(lattice)
     lines = [f"def {name}({args}):", "    GI = 1.0 / G", f"    TINY = {UNDERFLOW_S!r}",
+             f"    SCALED_MIN = {SCALED_MIN_S!r}",
              "    N = QX.shape[0]", "    NBAD = 0",
              f"    for blk in {loop}((N + {KERNEL_BLOCK - 1}) // {KERNEL_BLOCK}):", "        BAD = 0",
              f"        for i in range(blk * {KERNEL_BLOCK}, min(N, (blk + 1) * {KERNEL_BLOCK})):"]
     lines += ["            " + x for x in point]
     lines += ["        NBAD += BAD", "    return NBAD"]
     return "\n".join(lines) + "\n"
-
-
-def tiny_roots(entries, qx, qy, ps):
-    """Band-sorted roots (n, 2) at points of the tiny-q branch (numpy; the kernel's
-    :func:`_scaled_branch`, the same operations): T, Disc, Det from D's entries ``entries(qx, qy,
-    *ps)`` scaled by :math:`2^{-E}` into [0.5, 1), the roots scaled back by :math:`2^E`."""
-    ea, eb, ec, ed = (np.broadcast_to(np.asarray(x, float), qx.shape) for x in entries(qx, qy, *ps))
-    E = np.frexp(np.maximum(np.maximum(np.abs(ea), np.abs(eb)), np.maximum(np.abs(ec), np.abs(ed))))[1]
-    ea, eb, ec, ed = (np.ldexp(x, -E) for x in (ea, eb, ec, ed))
-    out = _roots_numpy(ea + ed, (ea - ed) * (ea - ed) + 4.0 * (eb * ec), ea * ed - eb * ec)
-    out.real = np.ldexp(out.real, E[:, None])
-    out.imag = np.ldexp(out.imag, E[:, None])
-    return out
 
 
 def _numpy_source(lattice):

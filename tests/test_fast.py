@@ -517,26 +517,38 @@ def test_tiny_q_eigenvalues_from_the_scaled_discriminant_match_60_digits(name):
     # Det without underflow, the roots scaled back exactly: full relative accuracy while q² is
     # a normal float (|q| >~ 1e-154), and λ = 0 below 1e-162 where the exact value (~q²) is
     # below the smallest subnormal itself. Every route the same bits.
+    # The bound: while S >= SCALED_MIN_S (|q| >~ 1e-144 here) the plain bound of the scaled
+    # entries times 2^E (exact scalings, entries from normal floats), so it claims ~15 digits
+    # like at ordinary q (it must hold against 60 digits); below, the underflow fallback
+    # (>= max|λ|: no digit claimed, and still a bound)
     make, constants = _ONE_SITE[name]
     lat = make()
-    r = np.array([1e-80, 1e-100, 1e-140, 1e-300])
+    r = np.array([1e-80, 1e-100, 1e-140, 1e-150, 1e-300])
     dirs = np.array([[0.8, 0.6], [0.8, -0.6], [-0.28, 0.96]])
     q = (r[:, None, None] * dirs[None]).reshape(-1, 2)
     for ko in (0.0, 0.3, 2.0):
         p = {n: np.float64(v) for n, v in constants(ko).items()}
         routes = _routes(lat, q, p, 1.7)
-        lam = routes["numpy"][0]
-        for route, (l2, o2, _) in routes.items():
+        lam, _, bnd = routes["numpy"]
+        for route, (l2, o2, b2) in routes.items():
             np.testing.assert_array_equal(l2, lam, err_msg=route)
             np.testing.assert_array_equal(o2, routes["numpy"][1], err_msg=route)
+            np.testing.assert_array_equal(b2, bnd, err_msg=route)
+        s = evaluator(lat).module.block(q[:, 0], q[:, 1], *(p[n] for n in lat.parameters))[4]
         for i, qi in enumerate(q):
             ref = _mp_eigs(lat, qi, constants(ko), 60)
             err = np.array([np.min(np.abs(ref - x)) for x in lam[i]])
+            assert np.all(err <= bnd[i]), (qi, ko, err, bnd[i])
             if np.hypot(*qi) >= 1e-150:
                 # κ of the direction's A (D ≈ q² A) is modest for these ko: 1e-11 of max |λ|
                 assert err.max() <= 1e-11 * np.abs(ref).max(), (qi, ko, lam[i], ref)
             else:  # the exact λ (~1e-600) rounds to 0
                 assert np.all(ref == 0) and np.all(lam[i] == 0), (qi, lam[i], ref)
+            if s[i] >= fast.SCALED_MIN_S:  # measured ~1e-14 (κ modest, η = 8εS ~ 2e-15 |λ|)
+                assert 0 < bnd[i, 0] <= 1e-10 * np.abs(ref).max(), (qi, ko, bnd[i], ref)
+            else:
+                assert bnd[i, 0] >= np.abs(lam[i]).max(), (qi, ko, bnd[i], lam[i])
+        assert np.sum(s >= fast.SCALED_MIN_S) == 9  # 1e-80, 1e-100, 1e-140: the scaled bound ran
 
 
 @pytest.mark.parametrize("name", sorted(_ONE_SITE))

@@ -339,11 +339,14 @@ class BlochEvaluator:
                                    for x in block(qb[sl, 0], qb[sl, 1], *(p[sl] for p in pb)))
             out[sl] = fast._roots_numpy(T, disc, det)
             tiny = np.flatnonzero((s < fast.UNDERFLOW_S) & np.any(qb[sl] != 0.0, axis=-1))
+            scaled = None
             if tiny.size:  # Disc and Det may underflow: from scaled entries (the kernel's branch)
                 rows = qb[sl][tiny]
-                out[sl][tiny] = fast.tiny_roots(self.module.entries, rows[:, 0], rows[:, 1], [p[sl][tiny] for p in pb])
+                out[sl][tiny], sb = fast.tiny_roots(self.module.entries, rows[:, 0], rows[:, 1],
+                                                    [p[sl][tiny] for p in pb], s[tiny])
+                scaled = (tiny, sb)
             if bnd is not None:
-                bnd[sl] = fast.bound_numpy(disc, b2, s, out[sl], np.any(qb[sl] != 0.0, axis=-1))[:, None]
+                bnd[sl] = fast.bound_numpy(disc, b2, s, out[sl], np.any(qb[sl] != 0.0, axis=-1), scaled)[:, None]
         if om is not None:
             conventions.omega_into(out, gamma, om)
 
