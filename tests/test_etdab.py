@@ -145,7 +145,7 @@ def test_bad_input_names_the_problem():
     u = np.zeros((hc.n_particles, 2))
     with pytest.raises(ValueError, match="one site per cell"):
         dyn.run(hc, u, t_final=1.0, rtol=1e-6, law="nonlinear", method="etdab5", k1=1.0, k2=0.0, ko1=0.3, ko2=0.0)
-    # the default route takes ETDRK4 there and says why
+    # ETDRK4 takes it
     ds = dyn.run(hc, u + 1e-3, t_final=1.0, rtol=1e-4, law="nonlinear", method="etdrk4", k1=1.0, k2=0.0, ko1=0.3, ko2=0.0)
     assert ds.attrs["method"] == "etdrk4"
     s = smp.finite_sample(TRI, (6, 6))
@@ -159,14 +159,16 @@ def test_bad_input_names_the_problem():
         dyn.run(s, u, t_final=1.0, rtol=1e-6, law="nonlinear", method="etdab5", mass=1.0, **M2)
 
 
-def test_the_default_takes_the_multistep_route_only_where_it_can():
+def test_the_default_never_takes_the_multistep_route():
+    # opt-in only: its fixed step is not uniformly stable (test above), and its guard cannot rule out a
+    # slowly growing parasitic mode
     s = smp.finite_sample(TRI, (6, 6))
     ds = dyn.run(s, _wave(s), t_final=10.0, rtol=1e-6, law="nonlinear", **M2)
-    assert ds.attrs["method"] in ("etdab5", "dop853")
+    assert ds.attrs["method"] in ("etdrk4", "dop853")
     hc = smp.finite_sample(ob.honeycomb(), (4, 4))
     u = 1e-2 * np.random.default_rng(1).standard_normal((hc.n_particles, 2))
     ds = dyn.run(hc, u, t_final=1.0, rtol=1e-4, law="nonlinear", k1=1.0, k2=0.0, ko1=0.3, ko2=0.0)
-    assert "not etdab5: one site per cell" in ds.attrs["route_choice"]
+    assert ds.attrs["method"] in ("etdrk4", "dop853") and "etdab5" not in ds.attrs["route_choice"]
 
 
 @pytest.mark.filterwarnings("ignore::RuntimeWarning")

@@ -154,16 +154,16 @@ def test_error_estimate_bounds_the_error_on_a_torus_wave():
 
 
 def test_movie2_defaults_to_an_exponential_route():
-    """The Movie-2 torus at the tolerance that meets the Methods RK2's error: predicted cheaper than DOP853.
-    One site per cell: the multistep ETD-AB5/AM5 PECE (tests/test_etdab.py); ETDRK4 when asked."""
+    """The Movie-2 torus at the tolerance that meets the Methods RK2's error: ETDRK4 predicted cheaper than
+    DOP853, so the default. ETD-AB5/AM5 PECE only when asked (not uniformly stable: tests/test_etdab.py)."""
     s = smp.finite_sample(TRI, (30, 30))
     P = dict(k=0.0, ko=1.0)
     u0 = dyn.plane_wave(s, (0, -1), 1, 0.2, **P).u.values
     ds = dyn.run(s, u0, t_final=100.0, dt=100.0, rtol=1.8e-7, atol=3.6e-8, law="nonlinear", **P)
-    assert ds.attrs["method"] == "etdab5" and ds.attrs["route_choice"].startswith("default")
+    assert ds.attrs["method"] == "etdrk4" and ds.attrs["route_choice"].startswith("default")
     assert ds.attrs["rhs_evaluations"] < 250  # DOP853 takes ~730 here (stepper_report.md)
-    ds = dyn.run(s, u0, t_final=100.0, dt=100.0, rtol=1.8e-7, atol=3.6e-8, law="nonlinear", method="etdrk4", **P)
-    assert ds.attrs["method"] == "etdrk4" and ds.attrs["rhs_evaluations"] < 250
+    ds = dyn.run(s, u0, t_final=100.0, dt=100.0, rtol=1.8e-7, atol=3.6e-8, law="nonlinear", method="etdab5", **P)
+    assert ds.attrs["method"] == "etdab5" and ds.attrs["rhs_evaluations"] < 250
 
 
 def test_routes_choice_and_refusals():
@@ -174,7 +174,7 @@ def test_routes_choice_and_refusals():
     # a decaying random state: the pilot's step is short (the transient), DOP853 predicted cheaper;
     # the default takes it, says why, and counts the pilot's evaluations
     ds = dyn.run(s, u0, **kw)
-    assert ds.attrs["method"] == "dop853" and "not etdab5: the trial" in ds.attrs["route_choice"]
+    assert ds.attrs["method"] == "dop853" and "not etdrk4: the pilot" in ds.attrs["route_choice"]
     assert ds.attrs["rhs_evaluations"] > dyn.run(s, u0, method="dop853", **kw).attrs["rhs_evaluations"]
     assert dyn.run(s, u0, method="dop853", **kw).attrs["method"] == "dop853"
     with pytest.raises(ValueError, match="etdrk4.*inertial"):

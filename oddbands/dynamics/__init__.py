@@ -12,8 +12,8 @@ One job per module:
   exact exponential of the affine system in a Krylov space;
   :mod:`~oddbands.dynamics.exponential`: its default for the nonlinear law on periodic
   samples, ETDRK4 with the linear part exact over Bloch blocks, and
-  :mod:`~oddbands.dynamics.etdab` (one site per cell): the ETD-AB5/AM5 predictor–corrector
-  over the same blocks; :mod:`~oddbands.dynamics._prepared` caches what both build per setup;
+  :mod:`~oddbands.dynamics.etdab` (one site per cell, only when asked for): the ETD-AB5/AM5
+  predictor–corrector over the same blocks; :mod:`~oddbands.dynamics._prepared` caches what both build per setup;
 * :mod:`~oddbands.dynamics.exact`: :func:`propagate_exact`, the exact reference;
 * experiments: :mod:`~oddbands.dynamics.waves` (plane waves, Movie 2),
   :mod:`~oddbands.dynamics.stability` (:func:`linear_stability`),

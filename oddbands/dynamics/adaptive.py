@@ -102,15 +102,13 @@ def _route(st: Setup, method):
 
 
 def _etdab5_route(st: Setup, plan: AdaptiveRun, y0, threshold, records):
-    """The ETD-AB5/AM5 PECE run, or the reason to run DOP853 instead (predicted dearer, or unstable).
+    """The ETD-AB5/AM5 PECE run (only when asked for), or the reason to restart with DOP853 (unstable).
 
     Returns (method, route_choice, evaluations spent before DOP853, the run's result tuple or None, attrs).
     """
     from .etdab import GROWTH, UNSTABLE, Trial, etdab5_integrate
 
     trial = Trial(plan.operator, y0, plan.t_out, plan.rtol, plan.atol)
-    if not (trial.worthwhile or plan.choice == "requested"):  # its evaluations are counted, not hidden
-        return "dop853", f"dop853, not etdab5: {trial.why}", trial.nfev, None, {}
     out = etdab5_integrate(st, plan.operator, y0, plan.t_out, threshold, records, trial)
     if out[0] == UNSTABLE:  # the fixed step proved unstable: DOP853 from the start, all evaluations counted
         return "dop853", (f"dop853 after etdab5 stopped at t = {out[4]:.4g}: Milne's estimate grew past {GROWTH:g} x "
@@ -122,15 +120,15 @@ def _etdab5_route(st: Setup, plan: AdaptiveRun, y0, threshold, records):
 
 
 def _multistep_or_not(prep, t_out, method, choice):
-    """The default exponential route: ETD-AB5/AM5 PECE where it can run (one site per cell, equal
-    snapshot intervals), else ETDRK4; ``method="etdab5"`` where it cannot is a ValueError naming why."""
+    """The default exponential route is ETDRK4; ETD-AB5/AM5 PECE runs only when asked for
+    (``method="etdab5"``: its fixed step is not uniformly stable, see :mod:`oddbands.dynamics.etdab`),
+    and where it cannot run that is a ValueError naming why."""
     from .etdab import unsuitable
 
-    why = unsuitable(prep.op, t_out)
-    if method == "etdab5" and why is not None:
-        raise ValueError(f"method 'etdab5': {why}")
-    if method == "etdrk4" and choice != "requested":
-        return ("etdab5", choice) if why is None else ("etdrk4", f"{choice}; etdrk4, not etdab5: {why}")
+    if method == "etdab5":
+        why = unsuitable(prep.op, t_out)
+        if why is not None:
+            raise ValueError(f"method 'etdab5': {why}")
     return method, choice
 
 
@@ -182,8 +180,7 @@ def run_adaptive(st: Setup, y0, plan: AdaptiveRun, threshold, diagnose):
                          route="ETDRK4 over Bloch blocks, linear part exact; fixed step from a Richardson pilot, "
                                "error_estimate = t_final C h^4 (RMS)")
         else:  # the pilot predicts DOP853 to be cheaper: its evaluations are counted, not hidden
-            why_not = f"; {choice.split('; ', 1)[1]}" if "; " in choice else ""  # e.g. why not etdab5 either
-            method, choice, pre_nfev = "dop853", f"dop853, not etdrk4: {pl.why}{why_not}", pl.nfev
+            method, choice, pre_nfev = "dop853", f"dop853, not etdrk4: {pl.why}", pl.nfev
     if method == "etdab5":
         method, choice, pre_nfev, out, extra = _etdab5_route(st, plan, y0, threshold, records)
         if out is not None:

@@ -44,7 +44,9 @@ same strain is stable at h = 2 over t = 1000 but blows up at h = 1, and a wave w
 grows at every h >= 0.5 (``tests/test_etdab.py``). So each step's Milne estimate is compared with
 the trial's :math:`Ch^6`: past ``GROWTH`` = 100 times it (or non-finite), the run stops with
 status ``UNSTABLE`` and ``run`` restarts with DOP853 (all evaluations counted, the reason in
-``route_choice``). The ETDRK4 start's own error is not in ``error_estimate``.
+``route_choice``). The ETDRK4 start's own error is not in ``error_estimate``. The guard catches a
+fast blow-up, not a parasitic mode growing slowly within the factor 100, so the route is *opt-in
+only* (``method="etdab5"``): ``run``'s default is ETDRK4 or DOP853.
 
 Measured (Movie 2 at the Methods RK2's error, rtol = 10^-6.5): 124 evaluations (18 of them the
 trial), h = 100/49, error 5.0e-9, estimate 4.6e-8 (9x the true error). Cost: ~73 µs per
@@ -52,8 +54,7 @@ PECE step (2 x (RHS 13 + r2c 7 + c2r 8) + the passes 17), the trial 0.7 ms, the 
 0.56 ms; the coefficient blocks (1.6 ms) and the ETDRK4 set are cached per (operator, h).
 
 Scope: one site per cell (2 x 2 blocks; the compiled passes are unrolled for them), equal
-snapshot intervals. Anything else is a ValueError naming the reason for ``method="etdab5"``
-(the default takes ETDRK4 there).
+snapshot intervals. Anything else is a ValueError naming the reason.
 """
 from __future__ import annotations
 

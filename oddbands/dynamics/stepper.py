@@ -109,15 +109,16 @@ def run(sample, u0, *, dt=None, t_final=None, n_steps=None, law="linear", method
           predicts it cheaper than DOP853 (fewer evaluations x their cost than DOP853's
           stability-limited count); otherwise DOP853 runs, the pilot's 12 evaluations
           counted and the reason in the attr ``route_choice``.
-        * ``law="nonlinear"`` on such a sample with one site per cell and equal snapshot
-          intervals: ``"etdab5"`` is the default instead (where its trial predicts it
-          cheaper than DOP853), an exponential Adams–Bashforth/Moulton predictor–corrector
-          of order 5 over the same blocks, two evaluations per step, started by ETDRK4
-          (:mod:`oddbands.dynamics.etdab`; Movie 2: 124 evaluations, the trial's 18
-          included). Its step is set from a trial step by Milne's device; a step whose
-          estimate grows past 100 times the trial's (the fixed step is unstable for that
-          state: measured on broad-band states at some |hλ|) stops it and DOP853 restarts
-          (``route_choice`` says so, all evaluations counted).
+        * ``method="etdab5"`` (only when asked for) on such a sample with one site per
+          cell and equal snapshot intervals: an exponential Adams–Bashforth/Moulton
+          predictor–corrector of order 5 over the same blocks, two evaluations per step,
+          started by ETDRK4 (:mod:`oddbands.dynamics.etdab`; Movie 2: 124 evaluations, the
+          trial's 18 included). Its step is set from a trial step by Milne's device. It is
+          not the default because its fixed step is not uniformly stable (measured: a
+          6 x 6 torus wave blows up at h = 1 though stable at h = 2; with noise 1e-3 it
+          grows at every h >= 0.5); a step whose estimate grows past 100 times the trial's
+          stops it and DOP853 restarts (``route_choice`` says so, all evaluations
+          counted), but a slowly growing parasitic mode can pass that guard.
         * ``law="nonlinear"`` otherwise (open, clamped or inertial samples; attr
           ``route_choice`` says why), or when asked for: ``"dop853"`` or ``"dopri5"``,
           Hairer's 8(5,3) and the Dormand–Prince 5(4) embedded pairs, compiled
