@@ -280,3 +280,25 @@ def test_a_constant_external_force_is_part_of_the_remainder():
     # state by ~1e-1, so a dropped force would fail by nine decades
     assert err <= 2 * (ds.attrs["atol"] + 1e-9 * np.sqrt(np.mean(u0 ** 2))), err
     assert np.abs(ref - _reference(s, HONEY_P, u0, 2.0)).max() > 1e-2
+
+
+def test_a_linearly_unstable_sample_is_not_run_on_the_pilots_error_model():
+    """Review 6, finding 1: a small random start on an unstable torus (max Re λ(L̂) = +1.21) grows to ~0.05.
+    The pilot at y0 sees N ~ u² ~ 1e-16 and would pick a long step (measured: 2.1e-3 relative error at
+    rtol 1e-5). The default takes DOP853 and says why; method='etdrk4' is refused, naming the growth (method='etdab5'
+    takes the same check, adaptive._growing)."""
+    s = smp.finite_sample(HONEY, (6, 6))
+    p = dict(k1=1.0, k2=0.3, ko1=2.5, ko2=-1.0)
+    u0 = 1e-8 * np.random.default_rng(5).normal(size=(s.n_particles, 2))
+    T = 12.8  # ln(0.05 / 1e-8) / 1.2057
+    g = numpy_rhs(setup(s, p, law="nonlinear"))
+    ref = solve_ivp(lambda t, y: g(y), (0.0, T), u0.ravel(), method="DOP853", rtol=1e-13, atol=1e-17).y[:, -1]
+    assert 1e4 * np.abs(u0).max() < np.abs(ref).max() < 0.5  # it grew (by 2.5e5) and stays small
+    ds = dyn.run(s, u0, t_final=T, dt=T, rtol=1e-5, law="nonlinear", diagnose=None, **p)
+    assert ds.attrs["method"] == "dop853" and "linearly unstable" in ds.attrs["route_choice"]
+    err = np.sqrt(np.mean((ds.u.values[-1].ravel() - ref) ** 2)) / np.sqrt(np.mean(ref ** 2))
+    assert err <= 1e-5, err  # measured 1.5e-6 relative to the final state
+    with pytest.raises(ValueError, match="etdrk4.*linearly unstable.*σ t_f"):
+        dyn.run(s, u0, t_final=T, dt=T, rtol=1e-5, law="nonlinear", method="etdrk4", **p)
+    # tiny growth (σ t_f below GROWTH_LIMIT) is not refused
+    dyn.run(s, u0, t_final=1e-3, rtol=1e-5, law="nonlinear", method="etdrk4", **p)

@@ -55,8 +55,9 @@ class Prepared:
     ----------
     op : BlochOperator or None
         None when the route cannot take the setup; ``why`` then says why.
-    lam_max : float
-        max |λ| over the blocks' eigenvalues (closed form for 2 x 2 blocks).
+    lam_max, sigma : float
+        max |λ| and max Re λ over the blocks' eigenvalues (closed form for 2 x 2 blocks): sigma > 0 is
+        a linearly unstable sample (its growth rate).
     F, args : the force law and the compiled kernels' tuple (:mod:`oddbands.dynamics.system`).
     check_images, img : the minimum-image check's flag and arrays (:mod:`oddbands.dynamics.adaptive`).
     """
@@ -67,21 +68,23 @@ class Prepared:
         from .system import force_function, kernel_args
 
         self.op, self.why = bloch_operator(st)
-        self.lam_max = float("nan") if self.op is None else _lam_max(self.op.blocks)
+        self.lam_max, self.sigma = (float("nan"),) * 2 if self.op is None else _spectrum(self.op.blocks)
         self.F = force_function(st)
         self.args = kernel_args(st, self.F)
         self.check_images, self.img = _image_args(st, self.F)
 
 
-def _lam_max(blocks):
-    """max_k |λ| over the eigenvalues of the blocks (K, m, m): for m = 2 the quadratic's roots
-    (~30 µs for Movie 2's 480 blocks against 0.8 ms for LAPACK's batched eigvals)."""
+def _spectrum(blocks):
+    """(max_k |λ|, max_k Re λ) over the eigenvalues of the blocks (K, m, m): for m = 2 the quadratic's
+    roots (~30 µs for Movie 2's 480 blocks against 0.8 ms for LAPACK's batched eigvals)."""
     if blocks.shape[1] != 2:
-        return float(np.abs(np.linalg.eigvals(blocks)).max())
-    a, b, c, d = blocks[:, 0, 0], blocks[:, 0, 1], blocks[:, 1, 0], blocks[:, 1, 1]
-    half = 0.5 * (a + d)
-    disc = np.sqrt(0.25 * (a - d) ** 2 + b * c)  # (tr/2)^2 - det without the cancellation of tr^2 - 4 det
-    return float(max(np.abs(half + disc).max(), np.abs(half - disc).max()))
+        lam = np.linalg.eigvals(blocks)
+    else:
+        a, b, c, d = blocks[:, 0, 0], blocks[:, 0, 1], blocks[:, 1, 0], blocks[:, 1, 1]
+        half = 0.5 * (a + d)
+        disc = np.sqrt(0.25 * (a - d) ** 2 + b * c)  # (tr/2)^2 - det without the cancellation of tr^2 - 4 det
+        lam = np.concatenate([half + disc, half - disc])
+    return float(np.abs(lam).max()), float(lam.real.max())
 
 
 @cached(maxsize=16)

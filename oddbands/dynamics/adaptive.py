@@ -77,6 +77,11 @@ def schedule(st: Setup, y0, *, method, rtol, atol, dt, t_final, n_steps, observe
     t_out[-1] = t_final
     if method in ("etdrk4", "etdab5"):
         method, choice = _multistep_or_not(op, t_out, method, choice)
+        why = _growing(st, op, t_final)
+        if why is not None and choice == "requested":
+            raise ValueError(f"method {method!r}: {why}; use method='dop853' (its step follows the local error)")
+        if why is not None:
+            method, choice, op = "dop853", f"dop853, not etdrk4: {why}", None
     if atol is None:
         amp = float(np.max(np.abs(y0)))
         rest = np.asarray(st.sample.rest)
@@ -130,6 +135,31 @@ def _multistep_or_not(prep, t_out, method, choice):
         if why is not None:
             raise ValueError(f"method 'etdab5': {why}")
     return method, choice
+
+
+#: σ t_f (σ = max Re λ of the Bloch blocks) above which the exponential routes' error model is not trusted
+#: (below, growth changes the modelled error by < 1 %); σ must also exceed the blocks' eigenvalue round-off
+GROWTH_LIMIT = 1e-2
+
+
+def _growing(st: Setup, prep, t_final):
+    """Why the exponential routes' error model fails on this linearly unstable sample, or None.
+
+    Their step comes from one pilot at y0, the local errors summed without growth. With
+    σ = max Re λ(L̂) > 0 the state grows like e^{σt}, N(u) ~ u² like e^{2σt} and with it the local
+    error constant, and each error is amplified by e^{σ(t_f - t)}: E = C_0 h^4 e^{σt_f}(e^{σt_f} - 1)/σ,
+    but only while the unstable mode is small and dominant; once it saturates neither holds, so no
+    factor fixed at y0 is sound (review 6: errors 10^2-10^3 x rtol, 10^7 x the estimate). The linear
+    law is exempt: N is then constant (the force) and every step is exact.
+    """
+    if st.law == "linear":
+        return None
+    sigma = prep.sigma
+    # eigenvalue round-off of a block: ~eps |λ|max, ~sqrt(eps) |λ|max at an exceptional point
+    if sigma > 1e-7 * prep.lam_max and sigma * t_final > GROWTH_LIMIT:
+        return (f"linearly unstable (σ = max Re λ = {sigma:.3g}, σ t_f = {sigma * t_final:.3g}): the pilot's "
+                "error model assumes no growth")
+    return None
 
 
 def _first_step(args, y0, rtol, atol, t_final):

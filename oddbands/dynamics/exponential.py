@@ -70,7 +70,10 @@ route by default only where the pilot predicts it cheaper than DOP853 (:func:`pi
 ``4 t_f / h`` evaluations, each ``COST_RATIO`` times dearer, against DOP853's
 stability-limited ``DOP853_EVALS_PER_UNIT`` :math:`|\lambda|_{max}t_f`); otherwise DOP853
 runs, with the pilot's evaluations counted and the reason in ``route_choice``.
-``method="etdrk4"`` always takes it.
+``method="etdrk4"`` always takes it, except on a linearly unstable sample with the nonlinear law
+(:func:`oddbands.dynamics.adaptive._growing`: σ = max Re λ(L̂) > 0, σ t_f > 0.01), where the
+one-pilot model fails (N ~ e^{2σt}, errors amplified by e^{σ(t_f-t)}; review 6 measured errors
+10^2-10^3 x rtol): the default runs DOP853 there and the request is a ValueError.
 """
 from __future__ import annotations
 

@@ -108,7 +108,10 @@ def run(sample, u0, *, dt=None, t_final=None, n_steps=None, law="linear", method
           assumes the first step's error persists). It is the default where its pilot
           predicts it cheaper than DOP853 (fewer evaluations x their cost than DOP853's
           stability-limited count); otherwise DOP853 runs, the pilot's 12 evaluations
-          counted and the reason in the attr ``route_choice``.
+          counted and the reason in the attr ``route_choice``. On a linearly unstable
+          sample (some block has Re λ = σ > 0 with σ t_f > 0.01) the nonlinear law never
+          takes it: the pilot at u0 cannot see the growth (the default runs DOP853 and says
+          why; ``method="etdrk4"`` or ``"etdab5"`` is a ValueError).
         * ``method="etdab5"`` (only when asked for) on such a sample with one site per
           cell and equal snapshot intervals: an exponential Adams–Bashforth/Moulton
           predictor–corrector of order 5 over the same blocks, two evaluations per step,
