@@ -302,3 +302,19 @@ def test_a_linearly_unstable_sample_is_not_run_on_the_pilots_error_model():
         dyn.run(s, u0, t_final=T, dt=T, rtol=1e-5, law="nonlinear", method="etdrk4", **p)
     # tiny growth (σ t_f below GROWTH_LIMIT) is not refused
     dyn.run(s, u0, t_final=1e-3, rtol=1e-5, law="nonlinear", method="etdrk4", **p)
+
+
+def test_the_fixed_step_routes_stop_before_running_past_the_step_cap(monkeypatch):
+    """Review 6, finding 2: like the pairs' MAX_STEPS, checked before any step (the step is fixed for the run)."""
+    from oddbands.dynamics import adaptive
+
+    s = smp.finite_sample(TRI, (6, 6))
+    u0 = dyn.plane_wave(s, (0, -1), 1, 0.2, k=0.0, ko=1.0).u.values
+    kw = dict(t_final=20.0, dt=5.0, rtol=1e-9, law="nonlinear", k=0.0, ko=1.0)
+    for method in ("etdrk4", "etdab5"):
+        n = dyn.run(s, u0, method=method, **kw).attrs["steps_accepted"]  # (the ETDRK4 start's steps included)
+        monkeypatch.setattr(adaptive, "MAX_STEPS", n - 1)
+        with pytest.raises(RuntimeError, match=rf"{method} run would take {n} steps.*dop853.*looser rtol"):
+            dyn.run(s, u0, method=method, **kw)
+        monkeypatch.setattr(adaptive, "MAX_STEPS", n)
+        assert dyn.run(s, u0, method=method, **kw).attrs["steps_accepted"] == n

@@ -114,6 +114,7 @@ def _etdab5_route(st: Setup, plan: AdaptiveRun, y0, threshold, records):
     from .etdab import GROWTH, UNSTABLE, Trial, etdab5_integrate
 
     trial = Trial(plan.operator, y0, plan.t_out, plan.rtol, plan.atol)
+    _cap(trial.per * (len(plan.t_out) - 1), trial.h, "etdab5")
     out = etdab5_integrate(st, plan.operator, y0, plan.t_out, threshold, records, trial)
     if out[0] == UNSTABLE:  # the fixed step proved unstable: DOP853 from the start, all evaluations counted
         return "dop853", (f"dop853 after etdab5 stopped at t = {out[4]:.4g}: Milne's estimate grew past {GROWTH:g} x "
@@ -162,6 +163,14 @@ def _growing(st: Setup, prep, t_final):
     return None
 
 
+def _cap(steps, h, method):
+    """The fixed-step routes' step cap, checked before they run (the pairs count as they go): a
+    RuntimeError naming the count where it exceeds ``MAX_STEPS``."""
+    if steps > MAX_STEPS:
+        raise RuntimeError(f"the {method} run would take {steps} steps of h = {h:.3g} (more than "
+                           f"{MAX_STEPS}, the adaptive runs' cap); use method='dop853' or a looser rtol")
+
+
 def _first_step(args, y0, rtol, atol, t_final):
     """Hairer, Nørsett & Wanner I, II.4: h0 = 0.01 |y0| / |g(y0)| in the error norm."""
     g0 = np.empty_like(y0)
@@ -203,6 +212,7 @@ def run_adaptive(st: Setup, y0, plan: AdaptiveRun, threshold, diagnose):
         check_images, img = plan.operator.check_images, plan.operator.img
         pl = pilot(plan.operator.op, args, y0, t_out, plan.rtol, plan.atol, plan.operator.lam_max)
         if pl.worthwhile or choice == "requested":
+            _cap(sum(max(1, math.ceil(span / pl.h * (1 - 1e-12))) for span in np.diff(t_out)), pl.h, "etdrk4")
             status, nrec, acc, nfev, t_end, err, steps = etdrk4_integrate(st, pl, y0, t_out, threshold, check_images,
                                                                           img, records)
             rej = 0
