@@ -223,16 +223,17 @@ def _versus_scipy(title, sample, u0, dt, T, params, force=None, rk4_dts=(), scal
 
     periodic = sample.fully_periodic
     one_site = sample.lattice.n_sites == 1
-    default = "krylov" if law == "linear" else (("etdab5" if one_site else "etdrk4") if periodic else "dop853")
+    default = "krylov" if law == "linear" else ("etdrk4" if periodic else "dop853")  # etdab5: opt-in only
     names = {"krylov": "Krylov exponential, the linear-law default; evaluations = matvecs",
-             "etdab5": "ETD-AB5/AM5 PECE over Bloch blocks, the periodic one-site nonlinear default where its trial "
-                       "predicts it cheaper than DOP853; evaluations include the trial's 18",
+             "etdab5": "ETD-AB5/AM5 PECE over Bloch blocks, opt-in (method='etdab5': not uniformly stable); "
+                       "evaluations include the trial's 18",
              "etdrk4": "ETDRK4 over Bloch blocks" + (", the periodic nonlinear default where its pilot predicts it "
                                                      "cheaper than DOP853" if default == "etdrk4" else "")
                        + "; evaluations include the pilot's 12",
              "dop853": "compiled DOP853" + (", the nonlinear-law default otherwise" if law == "nonlinear" else "")}
     entries = []  # (row label, key, rtol or dt, evaluations, error, callable)
-    for method in ([default] + (["etdrk4"] if default == "etdab5" else []) + (["dop853"] if default != "dop853" else [])):
+    extra = ["etdab5"] if default == "etdrk4" and one_site else []
+    for method in ([default] + extra + (["dop853"] if default != "dop853" else [])):
         run = ours_with(method)
         got = _loosest(run, ref, e2)
         if got:

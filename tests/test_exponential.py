@@ -253,16 +253,19 @@ def test_unrolled_two_by_two_phi_kernel_matches_the_generic_one():
 
 
 def test_a_shorter_last_snapshot_interval_takes_a_second_step_size():
-    """t_final = 2.5 with snapshots every 1.0: the last interval has its own step (a second φ set)."""
+    """t_final = 2.3 with snapshots every 1.0: the last interval has its own step (a second φ set)."""
     s = smp.finite_sample(TRI, (6, 6))
     u0 = dyn.plane_wave(s, (0, -1), 1, 0.2, k=0.0, ko=1.0).u.values
-    ds = dyn.run(s, u0, t_final=2.5, dt=1.0, rtol=1e-9, law="nonlinear", method="etdrk4", k=0.0, ko=1.0)
-    np.testing.assert_allclose(ds.time.values, [0.0, 1.0, 2.0, 2.5], rtol=0, atol=1e-15)
+    ds = dyn.run(s, u0, t_final=2.3, dt=1.0, rtol=1e-9, law="nonlinear", method="etdrk4", k=0.0, ko=1.0)
+    np.testing.assert_allclose(ds.time.values, [0.0, 1.0, 2.0, 2.3], rtol=0, atol=1e-15)
     assert len(json.loads(ds.attrs["step_sizes"])) == 2
-    ref = _reference(s, dict(k=0.0, ko=1.0), u0, 2.5)
+    ref = _reference(s, dict(k=0.0, ko=1.0), u0, 2.3)
     err = np.sqrt(np.mean((ds.u.values[-1].ravel() - ref) ** 2))
-    # within the tolerance (the step is chosen for SAFETY = 1/2 of it); here the estimate is not
-    # an upper bound: measured err / estimate = 1.02 (at rtol 1e-6: 0.79), hence the factor 1.5
+    # rtol is a target for the global error from a model (as any integrator's rtol: the pairs control the
+    # local error). Measured err / tol (RMS, tol = atol + rtol rms(u0)): ETDRK4 0.26 (SAFETY = 1/4; 0.47
+    # with 1/2 at t_f 2.5), the package's DOP853 0.53, solve_ivp DOP853 0.57 (at rtol 1e-6: 0.19, 0.36,
+    # 0.60); held at 1 x tol. The estimate is a model, not a bound: err / estimate = 1.09 (rtol 1e-6:
+    # 0.86), hence 1.5
     assert err <= ds.attrs["atol"] + 1e-9 * np.sqrt(np.mean(u0 ** 2))
     assert err <= 1.5 * ds.attrs["error_estimate"]
 
@@ -276,9 +279,11 @@ def test_a_constant_external_force_is_part_of_the_remainder():
     ds = dyn.run(s, u0, t_final=2.0, dt=2.0, rtol=1e-9, law="nonlinear", method="etdrk4", force=f, **HONEY_P)
     ref = _reference(s, HONEY_P, u0, 2.0, force=f)
     err = np.sqrt(np.mean((ds.u.values[-1].ravel() - ref) ** 2))
-    # measured 1.07 of the tolerance (the error model leaves out growth); the force moves the
-    # state by ~1e-1, so a dropped force would fail by nine decades
-    assert err <= 2 * (ds.attrs["atol"] + 1e-9 * np.sqrt(np.mean(u0 ** 2))), err
+    # measured err / tol: ETDRK4 0.53 with SAFETY = 1/4 (1.07 with 1/2: err / estimate is 2.15 here, the
+    # model leaves out growth), the package's DOP853 0.013, solve_ivp DOP853 0.013 (at rtol 1e-6: 0.39,
+    # 0.0024, 0.0031); held at 1 x tol. The force moves the state by ~1e-1, so a dropped force would fail
+    # by nine decades
+    assert err <= ds.attrs["atol"] + 1e-9 * np.sqrt(np.mean(u0 ** 2)), err
     assert np.abs(ref - _reference(s, HONEY_P, u0, 2.0)).max() > 1e-2
 
 

@@ -21,8 +21,8 @@ propagator; it is 4th order in h (the stiff-order conditions hold only weakly; m
 
 Why it is fast where an explicit pair is not: an explicit scheme needs about one evaluation
 per unit of :math:`|\lambda|_{max}t` (Movie 2: ~740 for DOP853 at any tolerance); here the
-step is limited only by how fast :math:`N(u(t))` varies (Movie 2: 44 steps and the pilot,
-188 evaluations, for the Methods RK2's final error). Each evaluation costs more, though: the
+step is limited only by how fast :math:`N(u(t))` varies (Movie 2: 45 steps and the pilot,
+192 evaluations, for the Methods RK2's final error). Each evaluation costs more, though: the
 right-hand side plus a forward and an inverse FFT of the field and the block products,
 ~32 µs against ~16 µs per evaluation of the compiled DOP853 on the 30 x 30 torus, and the run
 pays fixed costs (φ sets, the pilot); measured, Movie 2 takes about the time of the compiled
@@ -57,13 +57,18 @@ rounded down to a whole number of steps per snapshot interval, and reports :math
 the attr ``error_estimate`` (RMS over components). The pilot is trusted for
 :math:`h \le 2h_p`; a larger h re-runs it at the larger step (at most ``PILOT_MAX`` pilots).
 Cost: 12 evaluations and one chain of doublings (both φ sets) per pilot (Movie 2: one
-pilot, 12 of 188 evaluations). It is an estimate, not a bound: it assumes the local errors
-add without growth and that :math:`y_0`'s first step is typical of the run. Measured true
-error / estimate: 0.21 on Movie 2 (max-norm error), 0.8-1.02 (RMS) on a 6 x 6 torus wave
-run for 2.5 (so not a bound: the step is chosen for ``SAFETY`` = 1/2 of the tolerance; on a
-forced 4 x 4 honeycomb the error reached 2.15 times the estimate, 1.07 of the tolerance), and
-0.04-0.19 (RMS) on decaying random states, where the first step sees the transient and the
-estimate is conservative.
+pilot, 12 of 192 evaluations). It is an estimate, not a bound: it assumes the local errors
+add without growth and that :math:`y_0`'s first step is typical of the run. So ``rtol`` here is
+a *target* for the global error from a model, as any integrator's rtol is (the pairs control the
+local error per step, not the global one). Measured true error / estimate: 0.21 on Movie 2
+(max-norm error), 0.86-1.09 (RMS) on a 6 x 6 torus wave run for 2.3, 2.0-2.15 on a forced 4 x 4
+honeycomb, 0.04-0.19 on decaying random states (where the first step sees the transient and
+the estimate is conservative). Hence ``SAFETY`` = 1/4: true error / tolerance (RMS,
+atol + rtol rms(y_0)) at rtol 1e-6 and 1e-9 is 0.19, 0.26 on the wave and 0.39, 0.53 on the
+forced honeycomb (with 1/2: up to 1.07), against 0.36, 0.53 and 0.0024, 0.013 for the
+package's DOP853 and 0.60, 0.57 and 0.0031, 0.013 for solve_ivp DOP853 at the same rtol, atol.
+On Movie 2 the cost is a quarter decade of rtol: at the Methods RK2's error the loosest rtol
+that meets it went from 1.8e-7 to 3.2e-7, 192 evaluations (was 188).
 
 The default. Because of that conservatism and the dearer evaluations, ``run`` takes this
 route by default only where the pilot predicts it cheaper than DOP853 (:func:`pilot`:
@@ -90,8 +95,9 @@ from ._prepared import phi_set
 __all__ = ["BlochOperator", "bloch_operator", "unsuitable", "phi_blocks", "pilot", "Pilot", "etdrk4_integrate",
            "SAFETY", "PILOT_MAX", "COST_RATIO", "DOP853_EVALS_PER_UNIT"]
 
-#: the step is chosen for SAFETY times the tolerance (the error model is an estimate)
-SAFETY = 0.5
+#: the step is chosen for SAFETY times the tolerance (the error model is an estimate: measured true error up
+#: to 2.15 x it on a forced honeycomb, so 1/4 keeps that case at 0.53 of the tolerance; 1/2 gave 1.07)
+SAFETY = 0.25
 #: Richardson pilots at most (each 12 evaluations)
 PILOT_MAX = 3
 #: status codes (those of :mod:`oddbands.dynamics.adaptive`)

@@ -98,9 +98,10 @@ def run(sample, u0, *, dt=None, t_final=None, n_steps=None, law="linear", method
           (:mod:`oddbands.dynamics.exponential`). Its step is fixed for the run and set
           from ``rtol`` by a Richardson pilot (12 evaluations): the modelled *global*
           error at ``t_final``, reported as the attr ``error_estimate`` (RMS), is held
-          below half of ``atol + rtol rms(u0)`` (a model, not a bound: measured true
-          errors 0.04-2.2 times the estimate). It is not held to the stability limit of
-          an explicit scheme (Movie 2: 188 evaluations at the Methods RK2's final error,
+          below a quarter of ``atol + rtol rms(u0)`` (a model, not a bound: measured true
+          errors 0.04-2.2 times the estimate, 0.13-0.53 times the tolerance on the tests'
+          cases; rtol is a target for the global error, as for any integrator). It is not held to the stability limit of
+          an explicit scheme (Movie 2: 192 evaluations at the Methods RK2's final error,
           against ~740 for DOP853), but each evaluation also pays two FFTs of the field
           and the block products, so in time it gains less (see
           ``benchmarks/stepper_report.md``; Movie 2 takes about the time of DOP853).
