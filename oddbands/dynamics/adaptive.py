@@ -209,12 +209,11 @@ def run_adaptive(st: Setup, y0, plan: AdaptiveRun, threshold, diagnose):
     if method == "etdrk4":
         from .exponential import etdrk4_integrate, pilot
 
-        check_images, img = plan.operator.check_images, plan.operator.img
         pl = pilot(plan.operator.op, args, y0, t_out, plan.rtol, plan.atol, plan.operator.lam_max)
         if pl.worthwhile or choice == "requested":
             _cap(sum(max(1, math.ceil(span / pl.h * (1 - 1e-12))) for span in np.diff(t_out)), pl.h, "etdrk4")
-            status, nrec, acc, nfev, t_end, err, steps = etdrk4_integrate(st, pl, y0, t_out, threshold, check_images,
-                                                                          img, records)
+            status, nrec, acc, nfev, t_end, err, steps = etdrk4_integrate(
+                st, pl, y0, t_out, threshold, plan.operator.check_images, plan.operator.img, records)
             rej = 0
             extra = dict(error_estimate=float(err), step_sizes=json.dumps(steps), pilots=int(pl.pilots),
                          route="ETDRK4 over Bloch blocks, linear part exact; fixed step from a Richardson pilot, "
