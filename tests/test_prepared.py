@@ -73,6 +73,15 @@ def test_the_cached_objects_equal_the_uncached_builders(torus):
     # the closed-form |λ|max of the 2 x 2 blocks against LAPACK (relative round-off of the roots)
     lam = np.abs(np.linalg.eigvals(op.blocks)).max()
     assert abs(prep.lam_max - lam) <= 1e-13 * lam
+    # and max Re λ (the growth rate the exponential routes refuse on): ~0 here (stable), +1.21 on the
+    # unstable honeycomb of test_exponential; the general m x m path is LAPACK itself
+    assert abs(prep.sigma - np.linalg.eigvals(op.blocks).real.max()) <= 1e-13 * lam
+    from oddbands.forces import stiffness_matrix
+
+    s6 = smp.finite_sample(ob.honeycomb(), (6, 6))
+    hc = setup(s6, dict(k1=1.0, k2=0.3, ko1=2.5, ko2=-1.0), law="nonlinear")
+    dense = np.linalg.eigvals(-stiffness_matrix(s6, hc.k, hc.ko).toarray() / hc.gamma).real.max()  # the full L
+    assert dense > 1.0 and abs(pr.prepared(hc).sigma - dense) <= 1e-12 * pr.prepared(hc).lam_max
     h = 0.37
     assert np.array_equal(pr.phi_set(prep.op, h), ex.phi_blocks(op.blocks, h))
     assert pr.phi_set(prep.op, h) is pr.phi_set(prep.op, h)
