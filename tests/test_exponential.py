@@ -154,16 +154,16 @@ def test_error_estimate_bounds_the_error_on_a_torus_wave():
 
 
 def test_movie2_defaults_to_an_exponential_route():
-    """The Movie-2 torus at the tolerance that meets the Methods RK2's error: predicted cheaper than DOP853.
-    One site per cell: the multistep ETD-AB5/AM5 PECE (tests/test_etdab.py); ETDRK4 when asked."""
+    """The Movie-2 torus at the tolerance that meets the Methods RK2's error: ETDRK4 predicted cheaper than
+    DOP853, so the default. ETD-AB5/AM5 PECE only when asked (not uniformly stable: tests/test_etdab.py)."""
     s = smp.finite_sample(TRI, (30, 30))
     P = dict(k=0.0, ko=1.0)
     u0 = dyn.plane_wave(s, (0, -1), 1, 0.2, **P).u.values
     ds = dyn.run(s, u0, t_final=100.0, dt=100.0, rtol=1.8e-7, atol=3.6e-8, law="nonlinear", **P)
-    assert ds.attrs["method"] == "etdab5" and ds.attrs["route_choice"].startswith("default")
+    assert ds.attrs["method"] == "etdrk4" and ds.attrs["route_choice"].startswith("default")
     assert ds.attrs["rhs_evaluations"] < 250  # DOP853 takes ~730 here (stepper_report.md)
-    ds = dyn.run(s, u0, t_final=100.0, dt=100.0, rtol=1.8e-7, atol=3.6e-8, law="nonlinear", method="etdrk4", **P)
-    assert ds.attrs["method"] == "etdrk4" and ds.attrs["rhs_evaluations"] < 250
+    ds = dyn.run(s, u0, t_final=100.0, dt=100.0, rtol=1.8e-7, atol=3.6e-8, law="nonlinear", method="etdab5", **P)
+    assert ds.attrs["method"] == "etdab5" and ds.attrs["rhs_evaluations"] < 250
 
 
 def test_routes_choice_and_refusals():
@@ -174,7 +174,7 @@ def test_routes_choice_and_refusals():
     # a decaying random state: the pilot's step is short (the transient), DOP853 predicted cheaper;
     # the default takes it, says why, and counts the pilot's evaluations
     ds = dyn.run(s, u0, **kw)
-    assert ds.attrs["method"] == "dop853" and "not etdab5: the trial" in ds.attrs["route_choice"]
+    assert ds.attrs["method"] == "dop853" and "not etdrk4: the pilot" in ds.attrs["route_choice"]
     assert ds.attrs["rhs_evaluations"] > dyn.run(s, u0, method="dop853", **kw).attrs["rhs_evaluations"]
     assert dyn.run(s, u0, method="dop853", **kw).attrs["method"] == "dop853"
     with pytest.raises(ValueError, match="etdrk4.*inertial"):
@@ -253,16 +253,19 @@ def test_unrolled_two_by_two_phi_kernel_matches_the_generic_one():
 
 
 def test_a_shorter_last_snapshot_interval_takes_a_second_step_size():
-    """t_final = 2.5 with snapshots every 1.0: the last interval has its own step (a second φ set)."""
+    """t_final = 2.3 with snapshots every 1.0: the last interval has its own step (a second φ set)."""
     s = smp.finite_sample(TRI, (6, 6))
     u0 = dyn.plane_wave(s, (0, -1), 1, 0.2, k=0.0, ko=1.0).u.values
-    ds = dyn.run(s, u0, t_final=2.5, dt=1.0, rtol=1e-9, law="nonlinear", method="etdrk4", k=0.0, ko=1.0)
-    np.testing.assert_allclose(ds.time.values, [0.0, 1.0, 2.0, 2.5], rtol=0, atol=1e-15)
+    ds = dyn.run(s, u0, t_final=2.3, dt=1.0, rtol=1e-9, law="nonlinear", method="etdrk4", k=0.0, ko=1.0)
+    np.testing.assert_allclose(ds.time.values, [0.0, 1.0, 2.0, 2.3], rtol=0, atol=1e-15)
     assert len(json.loads(ds.attrs["step_sizes"])) == 2
-    ref = _reference(s, dict(k=0.0, ko=1.0), u0, 2.5)
+    ref = _reference(s, dict(k=0.0, ko=1.0), u0, 2.3)
     err = np.sqrt(np.mean((ds.u.values[-1].ravel() - ref) ** 2))
-    # within the tolerance (the step is chosen for SAFETY = 1/2 of it); here the estimate is not
-    # an upper bound: measured err / estimate = 1.02 (at rtol 1e-6: 0.79), hence the factor 1.5
+    # rtol is a target for the global error from a model (as any integrator's rtol: the pairs control the
+    # local error). Measured err / tol (RMS, tol = atol + rtol rms(u0)): ETDRK4 0.26 (SAFETY = 1/4; 0.47
+    # with 1/2 at t_f 2.5), the package's DOP853 0.53, solve_ivp DOP853 0.57 (at rtol 1e-6: 0.19, 0.36,
+    # 0.60); held at 1 x tol. The estimate is a model, not a bound: err / estimate = 1.09 (rtol 1e-6:
+    # 0.86), hence 1.5
     assert err <= ds.attrs["atol"] + 1e-9 * np.sqrt(np.mean(u0 ** 2))
     assert err <= 1.5 * ds.attrs["error_estimate"]
 
@@ -276,7 +279,47 @@ def test_a_constant_external_force_is_part_of_the_remainder():
     ds = dyn.run(s, u0, t_final=2.0, dt=2.0, rtol=1e-9, law="nonlinear", method="etdrk4", force=f, **HONEY_P)
     ref = _reference(s, HONEY_P, u0, 2.0, force=f)
     err = np.sqrt(np.mean((ds.u.values[-1].ravel() - ref) ** 2))
-    # measured 1.07 of the tolerance (the error model leaves out growth); the force moves the
-    # state by ~1e-1, so a dropped force would fail by nine decades
-    assert err <= 2 * (ds.attrs["atol"] + 1e-9 * np.sqrt(np.mean(u0 ** 2))), err
+    # measured err / tol: ETDRK4 0.53 with SAFETY = 1/4 (1.07 with 1/2: err / estimate is 2.15 here, the
+    # model leaves out growth), the package's DOP853 0.013, solve_ivp DOP853 0.013 (at rtol 1e-6: 0.39,
+    # 0.0024, 0.0031); held at 1 x tol. The force moves the state by ~1e-1, so a dropped force would fail
+    # by nine decades
+    assert err <= ds.attrs["atol"] + 1e-9 * np.sqrt(np.mean(u0 ** 2)), err
     assert np.abs(ref - _reference(s, HONEY_P, u0, 2.0)).max() > 1e-2
+
+
+def test_a_linearly_unstable_sample_is_not_run_on_the_pilots_error_model():
+    """Review 6, finding 1: a small random start on an unstable torus (max Re λ(L̂) = +1.21) grows to ~0.05.
+    The pilot at y0 sees N ~ u² ~ 1e-16 and would pick a long step (measured: 2.1e-3 relative error at
+    rtol 1e-5). The default takes DOP853 and says why; method='etdrk4' is refused, naming the growth (method='etdab5'
+    takes the same check, adaptive._growing)."""
+    s = smp.finite_sample(HONEY, (6, 6))
+    p = dict(k1=1.0, k2=0.3, ko1=2.5, ko2=-1.0)
+    u0 = 1e-8 * np.random.default_rng(5).normal(size=(s.n_particles, 2))
+    T = 12.8  # ln(0.05 / 1e-8) / 1.2057
+    g = numpy_rhs(setup(s, p, law="nonlinear"))
+    ref = solve_ivp(lambda t, y: g(y), (0.0, T), u0.ravel(), method="DOP853", rtol=1e-13, atol=1e-17).y[:, -1]
+    assert 1e4 * np.abs(u0).max() < np.abs(ref).max() < 0.5  # it grew (by 2.5e5) and stays small
+    ds = dyn.run(s, u0, t_final=T, dt=T, rtol=1e-5, law="nonlinear", diagnose=None, **p)
+    assert ds.attrs["method"] == "dop853" and "linearly unstable" in ds.attrs["route_choice"]
+    err = np.sqrt(np.mean((ds.u.values[-1].ravel() - ref) ** 2)) / np.sqrt(np.mean(ref ** 2))
+    assert err <= 1e-5, err  # measured 1.5e-6 relative to the final state
+    with pytest.raises(ValueError, match="etdrk4.*linearly unstable.*σ t_f"):
+        dyn.run(s, u0, t_final=T, dt=T, rtol=1e-5, law="nonlinear", method="etdrk4", **p)
+    # tiny growth (σ t_f below GROWTH_LIMIT) is not refused
+    dyn.run(s, u0, t_final=1e-3, rtol=1e-5, law="nonlinear", method="etdrk4", **p)
+
+
+def test_the_fixed_step_routes_stop_before_running_past_the_step_cap(monkeypatch):
+    """Review 6, finding 2: like the pairs' MAX_STEPS, checked before any step (the step is fixed for the run)."""
+    from oddbands.dynamics import adaptive
+
+    s = smp.finite_sample(TRI, (6, 6))
+    u0 = dyn.plane_wave(s, (0, -1), 1, 0.2, k=0.0, ko=1.0).u.values
+    kw = dict(t_final=20.0, dt=5.0, rtol=1e-9, law="nonlinear", k=0.0, ko=1.0)
+    for method in ("etdrk4", "etdab5"):
+        n = dyn.run(s, u0, method=method, **kw).attrs["steps_accepted"]  # (the ETDRK4 start's steps included)
+        monkeypatch.setattr(adaptive, "MAX_STEPS", n - 1)
+        with pytest.raises(RuntimeError, match=rf"{method} run would take {n} steps.*dop853.*looser rtol"):
+            dyn.run(s, u0, method=method, **kw)
+        monkeypatch.setattr(adaptive, "MAX_STEPS", n)
+        assert dyn.run(s, u0, method=method, **kw).attrs["steps_accepted"] == n

@@ -77,6 +77,11 @@ def schedule(st: Setup, y0, *, method, rtol, atol, dt, t_final, n_steps, observe
     t_out[-1] = t_final
     if method in ("etdrk4", "etdab5"):
         method, choice = _multistep_or_not(op, t_out, method, choice)
+        why = _growing(st, op, t_final)
+        if why is not None and choice == "requested":
+            raise ValueError(f"method {method!r}: {why}; use method='dop853' (its step follows the local error)")
+        if why is not None:
+            method, choice, op = "dop853", f"dop853, not etdrk4: {why}", None
     if atol is None:
         amp = float(np.max(np.abs(y0)))
         rest = np.asarray(st.sample.rest)
@@ -102,15 +107,14 @@ def _route(st: Setup, method):
 
 
 def _etdab5_route(st: Setup, plan: AdaptiveRun, y0, threshold, records):
-    """The ETD-AB5/AM5 PECE run, or the reason to run DOP853 instead (predicted dearer, or unstable).
+    """The ETD-AB5/AM5 PECE run (only when asked for), or the reason to restart with DOP853 (unstable).
 
     Returns (method, route_choice, evaluations spent before DOP853, the run's result tuple or None, attrs).
     """
     from .etdab import GROWTH, UNSTABLE, Trial, etdab5_integrate
 
     trial = Trial(plan.operator, y0, plan.t_out, plan.rtol, plan.atol)
-    if not (trial.worthwhile or plan.choice == "requested"):  # its evaluations are counted, not hidden
-        return "dop853", f"dop853, not etdab5: {trial.why}", trial.nfev, None, {}
+    _cap(trial.per * (len(plan.t_out) - 1), trial.h, "etdab5")
     out = etdab5_integrate(st, plan.operator, y0, plan.t_out, threshold, records, trial)
     if out[0] == UNSTABLE:  # the fixed step proved unstable: DOP853 from the start, all evaluations counted
         return "dop853", (f"dop853 after etdab5 stopped at t = {out[4]:.4g}: Milne's estimate grew past {GROWTH:g} x "
@@ -122,16 +126,49 @@ def _etdab5_route(st: Setup, plan: AdaptiveRun, y0, threshold, records):
 
 
 def _multistep_or_not(prep, t_out, method, choice):
-    """The default exponential route: ETD-AB5/AM5 PECE where it can run (one site per cell, equal
-    snapshot intervals), else ETDRK4; ``method="etdab5"`` where it cannot is a ValueError naming why."""
+    """The default exponential route is ETDRK4; ETD-AB5/AM5 PECE runs only when asked for
+    (``method="etdab5"``: its fixed step is not uniformly stable, see :mod:`oddbands.dynamics.etdab`),
+    and where it cannot run that is a ValueError naming why."""
     from .etdab import unsuitable
 
-    why = unsuitable(prep.op, t_out)
-    if method == "etdab5" and why is not None:
-        raise ValueError(f"method 'etdab5': {why}")
-    if method == "etdrk4" and choice != "requested":
-        return ("etdab5", choice) if why is None else ("etdrk4", f"{choice}; etdrk4, not etdab5: {why}")
+    if method == "etdab5":
+        why = unsuitable(prep.op, t_out)
+        if why is not None:
+            raise ValueError(f"method 'etdab5': {why}")
     return method, choice
+
+
+#: σ t_f (σ = max Re λ of the Bloch blocks) above which the exponential routes' error model is not trusted
+#: (below, growth changes the modelled error by < 1 %); σ must also exceed the blocks' eigenvalue round-off
+GROWTH_LIMIT = 1e-2
+
+
+def _growing(st: Setup, prep, t_final):
+    """Why the exponential routes' error model fails on this linearly unstable sample, or None.
+
+    Their step comes from one pilot at y0, the local errors summed without growth. With
+    σ = max Re λ(L̂) > 0 the state grows like e^{σt}, N(u) ~ u² like e^{2σt} and with it the local
+    error constant, and each error is amplified by e^{σ(t_f - t)}: E = C_0 h^4 e^{σt_f}(e^{σt_f} - 1)/σ,
+    but only while the unstable mode is small and dominant; once it saturates neither holds, so no
+    factor fixed at y0 is sound (review 6: errors 10^2-10^3 x rtol, 10^7 x the estimate). The linear
+    law is exempt: N is then constant (the force) and every step is exact.
+    """
+    if st.law == "linear":
+        return None
+    sigma = prep.sigma
+    # eigenvalue round-off of a block: ~eps |λ|max, ~sqrt(eps) |λ|max at an exceptional point
+    if sigma > 1e-7 * prep.lam_max and sigma * t_final > GROWTH_LIMIT:
+        return (f"linearly unstable (σ = max Re λ = {sigma:.3g}, σ t_f = {sigma * t_final:.3g}): the pilot's "
+                "error model assumes no growth")
+    return None
+
+
+def _cap(steps, h, method):
+    """The fixed-step routes' step cap, checked before they run (the pairs count as they go): a
+    RuntimeError naming the count where it exceeds ``MAX_STEPS``."""
+    if steps > MAX_STEPS:
+        raise RuntimeError(f"the {method} run would take {steps} steps of h = {h:.3g} (more than "
+                           f"{MAX_STEPS}, the adaptive runs' cap); use method='dop853' or a looser rtol")
 
 
 def _first_step(args, y0, rtol, atol, t_final):
@@ -172,18 +209,17 @@ def run_adaptive(st: Setup, y0, plan: AdaptiveRun, threshold, diagnose):
     if method == "etdrk4":
         from .exponential import etdrk4_integrate, pilot
 
-        check_images, img = plan.operator.check_images, plan.operator.img
         pl = pilot(plan.operator.op, args, y0, t_out, plan.rtol, plan.atol, plan.operator.lam_max)
         if pl.worthwhile or choice == "requested":
-            status, nrec, acc, nfev, t_end, err, steps = etdrk4_integrate(st, pl, y0, t_out, threshold, check_images,
-                                                                          img, records)
+            _cap(sum(max(1, math.ceil(span / pl.h * (1 - 1e-12))) for span in np.diff(t_out)), pl.h, "etdrk4")
+            status, nrec, acc, nfev, t_end, err, steps = etdrk4_integrate(
+                st, pl, y0, t_out, threshold, plan.operator.check_images, plan.operator.img, records)
             rej = 0
             extra = dict(error_estimate=float(err), step_sizes=json.dumps(steps), pilots=int(pl.pilots),
                          route="ETDRK4 over Bloch blocks, linear part exact; fixed step from a Richardson pilot, "
                                "error_estimate = t_final C h^4 (RMS)")
         else:  # the pilot predicts DOP853 to be cheaper: its evaluations are counted, not hidden
-            why_not = f"; {choice.split('; ', 1)[1]}" if "; " in choice else ""  # e.g. why not etdab5 either
-            method, choice, pre_nfev = "dop853", f"dop853, not etdrk4: {pl.why}{why_not}", pl.nfev
+            method, choice, pre_nfev = "dop853", f"dop853, not etdrk4: {pl.why}", pl.nfev
     if method == "etdab5":
         method, choice, pre_nfev, out, extra = _etdab5_route(st, plan, y0, threshold, records)
         if out is not None:

@@ -98,9 +98,10 @@ def run(sample, u0, *, dt=None, t_final=None, n_steps=None, law="linear", method
           (:mod:`oddbands.dynamics.exponential`). Its step is fixed for the run and set
           from ``rtol`` by a Richardson pilot (12 evaluations): the modelled *global*
           error at ``t_final``, reported as the attr ``error_estimate`` (RMS), is held
-          below half of ``atol + rtol rms(u0)`` (a model, not a bound: measured true
-          errors 0.04-2.2 times the estimate). It is not held to the stability limit of
-          an explicit scheme (Movie 2: 188 evaluations at the Methods RK2's final error,
+          below a quarter of ``atol + rtol rms(u0)`` (a model, not a bound: measured true
+          errors 0.04-2.2 times the estimate, 0.13-0.53 times the tolerance on the tests'
+          cases; rtol is a target for the global error, as for any integrator). It is not held to the stability limit of
+          an explicit scheme (Movie 2: 192 evaluations at the Methods RK2's final error,
           against ~740 for DOP853), but each evaluation also pays two FFTs of the field
           and the block products, so in time it gains less (see
           ``benchmarks/stepper_report.md``; Movie 2 takes about the time of DOP853).
@@ -108,16 +109,20 @@ def run(sample, u0, *, dt=None, t_final=None, n_steps=None, law="linear", method
           assumes the first step's error persists). It is the default where its pilot
           predicts it cheaper than DOP853 (fewer evaluations x their cost than DOP853's
           stability-limited count); otherwise DOP853 runs, the pilot's 12 evaluations
-          counted and the reason in the attr ``route_choice``.
-        * ``law="nonlinear"`` on such a sample with one site per cell and equal snapshot
-          intervals: ``"etdab5"`` is the default instead (where its trial predicts it
-          cheaper than DOP853), an exponential Adams–Bashforth/Moulton predictor–corrector
-          of order 5 over the same blocks, two evaluations per step, started by ETDRK4
-          (:mod:`oddbands.dynamics.etdab`; Movie 2: 124 evaluations, the trial's 18
-          included). Its step is set from a trial step by Milne's device; a step whose
-          estimate grows past 100 times the trial's (the fixed step is unstable for that
-          state: measured on broad-band states at some |hλ|) stops it and DOP853 restarts
-          (``route_choice`` says so, all evaluations counted).
+          counted and the reason in the attr ``route_choice``. On a linearly unstable
+          sample (some block has Re λ = σ > 0 with σ t_f > 0.01) the nonlinear law never
+          takes it: the pilot at u0 cannot see the growth (the default runs DOP853 and says
+          why; ``method="etdrk4"`` or ``"etdab5"`` is a ValueError).
+        * ``method="etdab5"`` (only when asked for) on such a sample with one site per
+          cell and equal snapshot intervals: an exponential Adams–Bashforth/Moulton
+          predictor–corrector of order 5 over the same blocks, two evaluations per step,
+          started by ETDRK4 (:mod:`oddbands.dynamics.etdab`; Movie 2: 124 evaluations, the
+          trial's 18 included). Its step is set from a trial step by Milne's device. It is
+          not the default because its fixed step is not uniformly stable (measured: a
+          6 x 6 torus wave blows up at h = 1 though stable at h = 2; with noise 1e-3 it
+          grows at every h >= 0.5); a step whose estimate grows past 100 times the trial's
+          stops it and DOP853 restarts (``route_choice`` says so, all evaluations
+          counted), but a slowly growing parasitic mode can pass that guard.
         * ``law="nonlinear"`` otherwise (open, clamped or inertial samples; attr
           ``route_choice`` says why), or when asked for: ``"dop853"`` or ``"dopri5"``,
           Hairer's 8(5,3) and the Dormand–Prince 5(4) embedded pairs, compiled
