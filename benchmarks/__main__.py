@@ -383,12 +383,12 @@ def plot(ep_rows, small_rows, cb_rows, path):
     import matplotlib
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
-    fig, axes = plt.subplots(1, 3, figsize=(13, 3.8))
+    fig, axes = plt.subplots(1, 3, figsize=(13, 4.6))
     ax = axes[0]
     for r in ep_rows:
-        ax.loglog(r["seconds"], max(r["rel_error"], 1e-17), "o", label=r["method"].split("(")[0][:32])
+        ax.loglog(r["seconds"], max(r["rel_error"], 1e-17), "o", label=r["method"] if len(r["method"]) <= 60 else r["method"].split(" = ")[0])
     ax.set_xlabel("time [s]"), ax.set_ylabel("relative error of r_c"), ax.set_title("locating an EP")
-    ax.legend(fontsize=6)
+    ax.legend(fontsize=6, loc="upper center", bbox_to_anchor=(0.5, -0.2))  # below the axes: the points fill the frame
     ax = axes[1]
     qs = [r["q"] for r in small_rows]
     for key in ("tri_naive_1-cos", "tri_sin2", "hc_plain_eig", "hc_translation_basis"):
