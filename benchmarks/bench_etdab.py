@@ -99,6 +99,7 @@ from oddbands.dynamics.exponential import _absmax, _c2r, _r2c, _Stepper, bloch_o
 from oddbands.dynamics.system import force_function, kernel_args
 from oddbands.dynamics.system import rhs as system_rhs
 from oddbands.evaluator.realspace import _system, jit
+from oddbands.dynamics.etdab import _correct, _soa  # the route's own passes (this prototype was promoted into it)
 
 DEG = 16  # Taylor degree at ||B||_1 <= 1/2 (H1's choice: truncation below 1e-19 relative)
 PMAX = 8  # φ_0 .. φ_7
@@ -532,32 +533,6 @@ def _predict_soa(Ur, Gr, L, E, Bp, Bc, hist, idx, accC, Upr):
         Upr[k, 0] = accP[0, k]; Upr[k, 1] = accP[1, k]; Upr[k, 2] = accP[2, k]; Upr[k, 3] = accP[3, k]
 
 
-def _soa(M):
-    """Complex blocks (..., K, 2, 2) -> float (..., 8, K), k last."""
-    f = M.view(np.float64).reshape(M.shape[:-3] + (M.shape[-3], 8))
-    return np.ascontiguousarray(np.moveaxis(f, -1, -2))
-
-
-@jit(error_model="numpy")
-def _correct_soa(Ur, Gr, L, B0, accC, Upr):
-    """Û_{n+1} = accC + Bc_0 (Ĝ - L̂Û^p) into Ur (k-last blocks); returns Σ |Û_{n+1} - Û^p|² (Milne)."""
-    K = Ur.shape[0]
-    d = 0.0
-    for k in range(K):
-        x0r, x0i, x1r, x1i = Upr[k, 0], Upr[k, 1], Upr[k, 2], Upr[k, 3]
-        n0r = Gr[k, 0] - (L[0, k] * x0r - L[1, k] * x0i + L[2, k] * x1r - L[3, k] * x1i)
-        n0i = Gr[k, 1] - (L[0, k] * x0i + L[1, k] * x0r + L[2, k] * x1i + L[3, k] * x1r)
-        n1r = Gr[k, 2] - (L[4, k] * x0r - L[5, k] * x0i + L[6, k] * x1r - L[7, k] * x1i)
-        n1i = Gr[k, 3] - (L[4, k] * x0i + L[5, k] * x0r + L[6, k] * x1i + L[7, k] * x1r)
-        r0r = accC[0, k] + B0[0, k] * n0r - B0[1, k] * n0i + B0[2, k] * n1r - B0[3, k] * n1i
-        r0i = accC[1, k] + B0[0, k] * n0i + B0[1, k] * n0r + B0[2, k] * n1i + B0[3, k] * n1r
-        r1r = accC[2, k] + B0[4, k] * n0r - B0[5, k] * n0i + B0[6, k] * n1r - B0[7, k] * n1i
-        r1i = accC[3, k] + B0[4, k] * n0i + B0[5, k] * n0r + B0[6, k] * n1i + B0[7, k] * n1r
-        d += (r0r - x0r) ** 2 + (r0i - x0i) ** 2 + (r1r - x1r) ** 2 + (r1i - x1i) ** 2
-        Ur[k, 0], Ur[k, 1], Ur[k, 2], Ur[k, 3] = r0r, r0i, r1r, r1i
-    return d
-
-
 def make_pece_soa(s, st, args, y0, h, n_steps, threshold=1e3):
     """The whole compiled PECE run from the setup ``st``: Bloch operator, one φ chain (φ_0..φ_s at hL̂ and
     hL̂/2), s - 1 ETDRK4 start-up steps, then ETD-AB(s) / ETD-AM(s) PECE steps (two evaluations, four
@@ -601,7 +576,7 @@ def make_pece_soa(s, st, args, y0, h, n_steps, threshold=1e3):
             _c2r(Uph, n1, x3)
             _system(*args, x, gx)
             _r2c(g3, Gh)
-            dmax = max(dmax, _correct_soa(Ur, Gr, Ls, Bc[0], accC, Upr))
+            dmax = max(dmax, _correct(Ur, Gr, Ls, Bc[0], accC, Upr))
             _hermitian(U, n2, nh, n1)
             idx = idx + 1 if idx + 1 < s else 0
         _c2r(Uh, n1, x3)
