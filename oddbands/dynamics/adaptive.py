@@ -76,7 +76,7 @@ def schedule(st: Setup, y0, *, method, rtol, atol, dt, t_final, n_steps, observe
         t_out = np.append(t_out, t_final)
     t_out[-1] = t_final
     if method in ("etdrk4", "etdab5"):
-        method, choice = _multistep_or_not(op, t_out, method, choice)
+        _check_multistep(op, t_out, method)
         why = _growing(st, op, t_final)
         if why is not None and choice == "requested":
             raise ValueError(f"method {method!r}: {why}; use method='dop853' (its step follows the local error)")
@@ -125,17 +125,17 @@ def _etdab5_route(st: Setup, plan: AdaptiveRun, y0, threshold, records):
     return "etdab5", plan.choice, 0, out, extra
 
 
-def _multistep_or_not(prep, t_out, method, choice):
+def _check_multistep(prep, t_out, method):
     """The default exponential route is ETDRK4; ETD-AB5/AM5 PECE runs only when asked for
     (``method="etdab5"``: its fixed step is not uniformly stable, see :mod:`oddbands.dynamics.etdab`),
     and where it cannot run that is a ValueError naming why."""
+    if method != "etdab5":
+        return
     from .etdab import unsuitable
 
-    if method == "etdab5":
-        why = unsuitable(prep.op, t_out)
-        if why is not None:
-            raise ValueError(f"method 'etdab5': {why}")
-    return method, choice
+    why = unsuitable(prep.op, t_out)
+    if why is not None:
+        raise ValueError(f"method 'etdab5': {why}")
 
 
 #: σ t_f (σ = max Re λ of the Bloch blocks) above which the exponential routes' error model is not trusted
