@@ -56,3 +56,17 @@ def spectral_distance(a, b):
 def assert_same_spectrum(a, b, atol):
     worst = spectral_distance(a, b)
     assert worst <= atol, f"spectra differ by {worst:.3g} > {atol:.3g}: {a} vs {b}"
+
+
+def pretend_edited(monkeypatch, name):
+    """Make ``Path.read_bytes`` return ``oddbands/<name>`` with a line appended (a pretend edit of
+    that source file), for the tests that a cache key changes with every file it depends on."""
+    from pathlib import Path
+
+    real = Path.read_bytes
+
+    def edited(self):
+        data = real(self)
+        return data + b"\n# edited\n" if self.name == name and self.parent.name == "oddbands" else data
+
+    monkeypatch.setattr(Path, "read_bytes", edited)

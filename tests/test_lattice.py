@@ -127,6 +127,7 @@ import pickle  # noqa: E402
 
 from oddbands import library  # noqa: E402
 from oddbands.library import trusted_bond  # noqa: E402
+from helpers import pretend_edited  # noqa: E402
 
 # 23 and the random rationals: float(23*sqrt(3)/2) at 53 bits is 1 ulp off the correctly
 # rounded value (~3% of rationals are); the eager build must round as the deferred one does
@@ -300,19 +301,11 @@ def test_the_exact_number_helpers_are_reexported_from_lattice_their_home():
 def test_library_recipe_fingerprint_changes_with_every_source_of_the_geometry(monkeypatch, name):
     # a library lattice's kernel key holds this digest: an edit to any file that turns a
     # factory call into geometry (the number helpers split into _exact included) must change it
-    from pathlib import Path
-
     from oddbands import library
 
     library.source_fingerprint.cache_clear()
     before = library.source_fingerprint()
-    real = Path.read_bytes
-
-    def edited(self):
-        data = real(self)
-        return data + b"\n# edited\n" if self.name == name and self.parent.name == "oddbands" else data
-
-    monkeypatch.setattr(Path, "read_bytes", edited)
+    pretend_edited(monkeypatch, name)
     try:
         library.source_fingerprint.cache_clear()
         assert library.source_fingerprint() != before

@@ -9,7 +9,7 @@ EP, and the bound must cover the true error everywhere (at an EP the error is sq
 """
 import numpy as np
 import pytest
-from helpers import LIBRARY, random_params
+from helpers import LIBRARY, pretend_edited, random_params
 from test_accuracy import RECT, RECT_P, mp_eigenvalues, true_errors
 
 import oddbands as ob
@@ -307,20 +307,12 @@ KEY_FILES = ["_realkernel.py", "_francis.py", "_francis4.py", "conventions.py", 
 def test_cache_key_changes_with_every_source_of_the_kernel(monkeypatch, name):
     # the on-disk key of the fused kernel: the bytes of each file changed (the reader
     # patched), the key must change, so an edited callee never loads a stale kernel
-    from pathlib import Path
-
     def key():
         fast._generator_fingerprint.cache_clear()
         return fast.cache_key(_realkernel.source_key(), HC)
 
     before = key()
-    real = Path.read_bytes
-
-    def edited(self):
-        data = real(self)
-        return data + b"\n# edited\n" if self.name == name and self.parent.name == "oddbands" else data
-
-    monkeypatch.setattr(Path, "read_bytes", edited)
+    pretend_edited(monkeypatch, name)
     try:
         assert key() != before
     finally:
