@@ -318,3 +318,29 @@ def test_small_matrix_exponential_of_the_krylov_route_equals_scipy():
         X = scale * (X - X.T) / np.abs(X - X.T).sum(axis=1).max() - 0.05 * np.eye(12) + 0.1 * np.triu(X, 1)
         ref = sla.expm(X)
         np.testing.assert_allclose(_expm(X), ref, rtol=0, atol=1e-16 * 2 ** 10 * scale * np.abs(ref).max() + 1e-15)
+
+
+@pytest.mark.parametrize("mass, observe", [(None, False), (0.7, False), (None, True)])
+def test_result_dataset_built_directly_is_identical_to_the_public_constructor(mass, observe):
+    """run()'s Dataset skips xarray's merge for the sample's coordinates (built once per sample):
+    it must be what xarray's public constructor builds from the same data (values, dims, coords,
+    indexes, attrs), and two results must not share their coordinates' attrs."""
+    from oddbands.dynamics.stepper import _direct, _public
+
+    s = smp.finite_sample(HONEY, (3, 3))
+    T = 4
+    rec = np.random.default_rng(3).normal(size=(T, s.dim * (2 if mass else 1)))
+    data = {"u": (("time", "site", "xy"), rec[:, :s.dim].reshape(T, -1, 2), {"long_name": "u"})}
+    if mass:
+        data["v"] = (("time", "site", "xy"), rec[:, s.dim:].reshape(T, -1, 2), {"long_name": "v"})
+    extra = {"time": np.linspace(0, 1, T)}
+    if observe:
+        extra["obs_time"] = np.linspace(0, 1, 7)
+        data["w"] = ("obs_time", np.arange(7.0), {"long_name": "observable"})
+    a, b = _direct(s, data, extra, {"x": 1}), _public(s, data, extra, {"x": 1})
+    assert a.identical(b) and list(a.variables) == list(b.variables) and dict(a.sizes) == dict(b.sizes)
+    assert set(a.xindexes) == set(b.xindexes) == set(b.indexes)
+    a.x0.attrs["note"] = "mine"
+    assert "note" not in _direct(s, data, extra, {"x": 1}).x0.attrs
+    ds = dyn.run(s, np.zeros((s.n_particles, 2)), t_final=0.5, dt=0.25, rtol=1e-6, mass=mass, **HP)
+    assert list(ds.time.values) == [0.0, 0.25, 0.5] and ds.indexes["site"].equals(b.indexes["site"])

@@ -25,6 +25,7 @@ from dataclasses import dataclass
 import numpy as np
 import xarray as xr
 
+from .._cache import cached
 from ..geometry import SampleError, check_displacement
 from ._common import BlowUp, Setup, attrs, coords, positive, positive_int, setup, steps
 from .schemes import ADAPTIVE, STEPS, check_method
@@ -258,13 +259,58 @@ def trajectory(st: Setup, records, times, run_attrs_, obs=None, obs_times=None, 
     data = {"u": (("time", "site", "xy"), records[:T, :n].reshape(T, N, 2), {"long_name": "displacement u = x - r"})}
     if st.mass is not None:
         data["v"] = (("time", "site", "xy"), records[:T, n:].reshape(T, N, 2), {"long_name": "velocity"})
-    c = coords(st.sample)
-    c["time"] = np.asarray(times, dtype=float)
+    extra = {"time": np.asarray(times, dtype=float)}
     if obs is not None:
-        c["obs_time"] = obs_times
+        extra["obs_time"] = obs_times
         for j, name in enumerate(names):
             data[name] = ("obs_time", obs[:, j], {"long_name": f"observable {name}: sum W u"})
-    return xr.Dataset(data, coords=c, attrs=run_attrs_)
+    try:
+        return _direct(st.sample, data, extra, run_attrs_)
+    except (AttributeError, TypeError):  # pragma: no cover - an xarray without the direct constructor
+        return _public(st.sample, data, extra, run_attrs_)
+
+
+def _public(sample, data, extra, attrs_):
+    """The Dataset through xarray's public constructor (what :func:`_direct` must equal: tested)."""
+    c = coords(sample)
+    c.update(extra)
+    return xr.Dataset(data, coords=c, attrs=attrs_)
+
+
+class _SiteCoords:
+    """The sample's coordinate variables and indexes (site, xy, x0, y0, basis), built once."""
+
+    __slots__ = ("variables", "indexes")
+
+    def __init__(self, sample):
+        c = xr.Coordinates(coords(sample))
+        self.variables, self.indexes = dict(c.variables), dict(c.xindexes)
+
+
+@cached(maxsize=16)
+def _site_coords(sample):
+    return _SiteCoords(sample)
+
+
+def _direct(sample, data, extra, attrs_):
+    """The Dataset of :func:`_public` without xarray's merge and index building of the sample's
+    coordinates (~0.45 of 0.55 ms per run on Movie 2's torus): they are built once per sample, and
+    each result gets its own shallow copies (no attrs shared between results; the arrays are the
+    sample's read-only ones, as before)."""
+    base = _site_coords(sample)
+    new = xr.Coordinates(extra)
+    variables = {k: xr.Variable(*v) for k, v in data.items()}
+    coord_vars = {k: v.copy(deep=False) for k, v in base.variables.items()}
+    coord_vars.update(new.variables)
+    variables.update(coord_vars)
+    indexes = dict(base.indexes)
+    indexes.update(new.xindexes)
+    dims = {}
+    for v in variables.values():
+        for d, size in zip(v.dims, v.shape):
+            if dims.setdefault(d, size) != size:
+                raise ValueError(f"conflicting sizes for dimension {d!r}: {dims[d]} and {size}")
+    return xr.Dataset._construct_direct(variables, set(coord_vars), dims, dict(attrs_), indexes)
 
 
 def growth_rate(history):
