@@ -344,3 +344,22 @@ def test_result_dataset_built_directly_is_identical_to_the_public_constructor(ma
     assert "note" not in _direct(s, data, extra, {"x": 1}).x0.attrs
     ds = dyn.run(s, np.zeros((s.n_particles, 2)), t_final=0.5, dt=0.25, rtol=1e-6, mass=mass, **HP)
     assert list(ds.time.values) == [0.0, 0.25, 0.5] and ds.indexes["site"].equals(b.indexes["site"])
+
+
+@pytest.mark.parametrize("law", ["linear", "nonlinear"])
+@pytest.mark.parametrize("mass", [None, 0.7])
+def test_direct_overdamped_kernel_is_the_system_call_bit_for_bit(law, mass):
+    """The ETD loops and the public g call the law's kernel directly (one numba dispatch less);
+    it must be the branch system() takes, the same bits (and system itself when inertial)."""
+    rng = np.random.default_rng(5)
+    s = smp.finite_sample(HONEY, (4, 4))
+    st = setup(s, HP, law=law, gamma=1.3, mass=mass, force=rng.normal(size=(s.n_particles, 2)), clamped=[2])
+    args = kernel_args(st)
+    y = 0.1 * rng.normal(size=s.dim if mass is None else 2 * s.dim)
+    a, b = np.empty_like(y), np.empty_like(y)
+    kernel, kargs = realspace.overdamped_kernel(args)
+    kernel(*kargs, y, a)
+    realspace.system(*args, y, b)
+    assert (kernel is realspace.system) == (mass is not None)
+    np.testing.assert_array_equal(a, b)
+    np.testing.assert_array_equal(realspace.evaluator(args)(y), b)

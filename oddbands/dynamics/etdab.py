@@ -64,7 +64,7 @@ from fractions import Fraction
 import numpy as np
 
 from .._cache import cached
-from ..evaluator.realspace import _images_ok, _system, jit
+from ..evaluator.realspace import _images_ok, jit, overdamped_kernel
 from ._prepared import phi_set
 from ._etdkernels import _NU, _U
 from .exponential import _absmax, _c2r, _image_safe_amplitude, _r2c, _rms, _Stepper
@@ -292,6 +292,7 @@ class _Multistep:
 
     def __init__(self, op, args, h, y0):
         self.op, self.args, self.h = op, args, h
+        self.rhs, self.rhs_args = overdamped_kernel(args)  # g without the law branch's dispatch
         K = op.blocks.shape[0]
         self.c = coefficients(op, h)
         n = int(np.prod(op.grid))
@@ -327,12 +328,12 @@ class _Multistep:
     def step(self):
         """One PECE step (x must hold u_n: :meth:`state` first); Milne's local estimate of the step."""
         c, n1, half = self.c, self.op.grid[1], self.op.half
-        _system(*self.args, self.x, self.gx)
+        self.rhs(*self.rhs_args, self.x, self.gx)
         _r2c(self.g3, self.Gh)
         _predict(self.Ur, self.Gr, c.Ls, c.Es, c.Bp, c.Bc, self.hist, self.idx, self.accC, self.accP, self.Upr)
         _hermitian(self.Up, half[0], half[1], n1)
         _c2r(self.Uph, n1, self.x3)
-        _system(*self.args, self.x, self.gx)
+        self.rhs(*self.rhs_args, self.x, self.gx)
         _r2c(self.g3, self.Gh)
         d = _correct(self.Ur, self.Gr, c.Ls, c.Bc[0], self.accC, self.Upr)
         _hermitian(self.U, half[0], half[1], n1)

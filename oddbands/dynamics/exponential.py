@@ -87,7 +87,7 @@ import math
 import numpy as np
 import scipy.fft as sfft
 
-from ..evaluator.realspace import _images_ok, _system, jit
+from ..evaluator.realspace import _images_ok, jit, overdamped_kernel
 from ..forces import stiffness_matrix
 from ._etdkernels import _A, _G, _U, _stage, _stage2, phi_blocks  # noqa: F401 (tests use _stage*)
 from ._prepared import phi_set
@@ -224,6 +224,7 @@ class _Stepper:
 
     def __init__(self, op, args):
         self.op, self.args = op, args
+        self.rhs, self.rhs_args = overdamped_kernel(args)  # g(y) = rhs(*rhs_args, y, out), one dispatch less
         K, m = op.blocks.shape[:2]
         n = int(np.prod(op.grid))
         self.W = np.empty((9, K, m), np.complex128)
@@ -239,13 +240,14 @@ class _Stepper:
 
     def step(self, y, P):
         """One step from y (W[U] its transform): the new y (a new array; W[U] its transform)."""
-        args, Lh, W, half, n1, stage = self.args, self.op.blocks, self.W, self.half, self.op.grid[1], self.stage
-        _system(*args, y, self.gx)
+        rhs, args, Lh, W, half, n1, stage = (self.rhs, self.rhs_args, self.op.blocks, self.W, self.half,
+                                             self.op.grid[1], self.stage)
+        rhs(*args, y, self.gx)
         _r2c(self.g3, half[_G])
         stage(0, W, Lh, P)
         for which in (1, 2, 3):
             _c2r(half[_A + which - 1], n1, self.x3)
-            _system(*args, self.x, self.gx)
+            rhs(*args, self.x, self.gx)
             _r2c(self.g3, half[_G])
             stage(which, W, Lh, P)
         self.nfev += 4

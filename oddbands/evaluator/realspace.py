@@ -208,6 +208,20 @@ def system_args(law, matrix, springs, n, gamma, mass, fext, free):
     return code, lin, non, inertial, n, float(gamma), scale_v
 
 
+def overdamped_kernel(args):
+    """(kernel, arguments) with ``kernel(*arguments, y, out)`` = ``system(*args, y, out)`` for an
+    overdamped tuple (the branch :func:`system` would take), or (system, args) if inertial.
+
+    For Python loops calling g per stage (the ETD routes): numba's dispatch unboxes every array of
+    its arguments, and the law branch's unused tuple costs ~2 µs per call on Movie 2 (measured
+    against the direct kernel); the result is the same call, bit for bit.
+    """
+    code, lin, non, inertial = args[:4]
+    if inertial:
+        return _system, args
+    return (_linear_rhs, lin) if code == LINEAR else (_nonlinear_rhs, non)
+
+
 def describe(args):
     """What a :func:`system_args` tuple was built from, as a short dict (for messages and attrs)."""
     code, lin, non, inertial, n, gamma, _ = args
@@ -222,9 +236,11 @@ def describe(args):
 
 def evaluator(args):
     """``g(y) -> dy/dt`` (a new array) over the compiled :func:`system`, for fixed-step loops."""
+    kernel, kargs = overdamped_kernel(args)  # the same call as system(*args, ...), one dispatch less
+
     def g(y):
         out = np.empty_like(y)
-        _system(*args, y, out)
+        kernel(*kargs, y, out)
         return out
 
     g.system_args = args
