@@ -113,12 +113,16 @@ class BlochOperator:
         ``(N2, N1, m)``: the state reshaped to the cell grid (first cell index fastest).
     blocks : numpy.ndarray, complex, shape (K, m, m)
         :math:`\\hat L` at the K = N2 (N1//2 + 1) wavevectors of the real FFT's half plane.
+    rho : float
+        :math:`\\max_k \\|\\hat L_k\\|_1` (the pilot's first step is 8 / rho; kept here, with the cached
+        operator, not recomputed per run).
     """
 
     def __init__(self, grid, blocks):
         self.grid = grid
         self.half = (grid[0], grid[1] // 2 + 1, grid[2])
         self.blocks = blocks
+        self.rho = float(np.abs(blocks).sum(axis=1).max()) if len(blocks) else 0.0
 
     def fwd(self, x, out=None):
         """(2N,) real -> (K, m) complex (into ``out``, (K, m), if given)."""
@@ -272,7 +276,7 @@ def choose_step(stepper, y0, tol, t_final, h_max):
     The first pilot step is 8 / max_k ||L̂_k||_1 (a few periods of the fastest mode), capped
     at ``h_max``; h is trusted up to twice the pilot's step.
     """
-    rho = float(np.abs(stepper.op.blocks).sum(axis=1).max())
+    rho = stepper.op.rho
     h_p = min(h_max, 8.0 / rho) if rho > 0 else h_max
     for pilot in range(1, PILOT_MAX + 1):
         fine_set, coarse_set = phi_set(stepper.op, h_p / 2, sets=2)
