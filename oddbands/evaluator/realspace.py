@@ -38,7 +38,7 @@ except ImportError:  # pragma: no cover
     HAVE_NUMBA = False
 
 __all__ = ["HAVE_NUMBA", "LINEAR", "NONLINEAR", "system_args", "system", "describe", "linear_rhs",
-           "nonlinear_rhs", "images_ok", "evaluator"]
+           "nonlinear_rhs", "images_ok", "evaluator", "overdamped_kernel"]
 
 #: law codes of the kernels
 LINEAR, NONLINEAR = 0, 1
