@@ -8,6 +8,13 @@ kernel (``realspace.overdamped_kernel``) and the same transforms run in one njit
 Run: ``python -m benchmarks.bench_etdloop`` (single thread). Prints the Movie-2 step loop's cost
 per evaluation both ways, the whole run projected, and solve_ivp DOP853 on the package's RHS,
 interleaved, and the two loops' trajectories' difference.
+
+Measured (session 7, 06:07 UTC, load 6, single thread; benchmarks/stepper_report.md): the trajectory is
+bit for bit the Python loop's (rocket-fft's r2c / c2r give pocketfft's bits); per evaluation 27.5-28.6 µs
+against 32.4-34.1 µs (inside njit: RHS 10.5, r2c + c2r 10.9, stage glue 4.7); the run projected with
+every evaluation compiled is 2.43-2.49x DOP853 in CPU (now 2.14-2.16x, same process), and even with
+no stage glue at all 2.94-3.12x: below 3x with margin, so not made the route's loop. Compile: 3.8 s
+cold, 2.4 s per process with numba's cache (the dispatcher argument and rocket-fft's overloads).
 """
 from __future__ import annotations
 
@@ -135,9 +142,7 @@ def main():
     rhs_us, fft_us, glue_us = components(stp, op, Pset, y0)
     ev = 4 * steps
     print(f"per evaluation inside njit: RHS {rhs_us:.1f} µs, r2c + c2r {fft_us:.1f} µs, stage glue {glue_us:.1f} µs"
-          f" (sum {rhs_us + fft_us + glue_us:.1f}); lower bound with no glue at all: "
-          f"{(ds.attrs['rhs_evaluations']) * (rhs_us + fft_us) * 1e-3:.2f} ms for {ds.attrs['rhs_evaluations']} "
-          "evaluations, plus the run's fixed costs (route run() - python loop below)")
+          f" (sum {rhs_us + fft_us + glue_us:.1f})")
     calls = {"route run()": run, "python loop": python_loop, "compiled loop": compiled_loop, "solve_ivp DOP853": dop}
     for rep in range(int(os.environ.get("REPEATS", 3))):
         wall = {k: np.inf for k in calls}
@@ -148,14 +153,18 @@ def main():
                 fn()
                 wall[k] = min(wall[k], time.perf_counter() - t0)
                 cpu[k] = min(cpu[k], time.thread_time() - c0)
-        proj_w = wall["route run()"] - wall["python loop"] + wall["compiled loop"]
-        proj_c = cpu["route run()"] - cpu["python loop"] + cpu["compiled loop"]
-        print(f"repeat {rep + 1} load {os.getloadavg()[0]:.1f}: " + ", ".join(
+        # the run's costs other than evaluations: run() minus its loop minus the pilot's evaluations
+        nfev = ds.attrs["rhs_evaluations"]
+        fixed = cpu["route run()"] - cpu["python loop"] * nfev / ev
+        proj = fixed + cpu["compiled loop"] * nfev / ev  # every evaluation (pilot's too) in the compiled loop
+        bound = fixed + nfev * (rhs_us + fft_us) * 1e-6  # ... and no stage glue at all
+        dop = cpu["solve_ivp DOP853"]
+        print(f"repeat {rep + 1} load {os.getloadavg()[0]:.1f}, wall/CPU: " + ", ".join(
             f"{k} {wall[k] * 1e3:.2f}/{cpu[k] * 1e3:.2f} ms" for k in calls)
             + f" | per evaluation python {cpu['python loop'] / ev * 1e6:.1f} µs, compiled "
-              f"{cpu['compiled loop'] / ev * 1e6:.1f} µs | projected run {proj_w * 1e3:.2f}/{proj_c * 1e3:.2f} ms,"
-              f" DOP853 / projected {wall['solve_ivp DOP853'] / proj_w:.2f} wall, "
-              f"{cpu['solve_ivp DOP853'] / proj_c:.2f} CPU (current {cpu['solve_ivp DOP853'] / cpu['route run()']:.2f})")
+              f"{cpu['compiled loop'] / ev * 1e6:.1f} µs | fixed {fixed * 1e3:.2f} ms | CPU ratio DOP853 / run: "
+              f"current {dop / cpu['route run()']:.2f}, compiled loop (projected) {dop / proj:.2f}, "
+              f"compiled with zero glue (bound) {dop / bound:.2f}")
 
 
 if __name__ == "__main__":
