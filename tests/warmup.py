@@ -64,6 +64,10 @@ def dynamics():
     m2 = dict(k=1.0, ko=0.3)
     dyn.run(torus, u, t_final=1.0, rtol=1e-6, law="nonlinear", method="dop853", **m2)
     dyn.run(torus, u, t_final=1.0, rtol=1e-6, law="nonlinear", **m2)  # the default route
+    small = 1e-2 * rng.standard_normal((16, 2))  # a 4 x 4 sample's particles
+    for sample, extra in ((geometry.finite_sample(tri, (4, 4), periodic=False), {}),
+                          (geometry.finite_sample(tri, (4, 4)), {"mass": 1.0})):  # open; inertial
+        dyn.run(sample, small, t_final=1.0, rtol=1e-6, law="nonlinear", **extra, **m2)
     dyn.run(torus, u, t_final=1.0, rtol=1e-4, law="nonlinear", method="etdrk4", **m2)
     dyn.run(torus, u, t_final=4.0, dt=2.0, rtol=1e-7, law="nonlinear", method="etdab5", **m2)
     hc = geometry.finite_sample(ob.honeycomb(), (4, 4))
@@ -74,7 +78,10 @@ def dynamics():
         for read_only in (False, True):
             ob.spectrum(lattice, _q(rng, 2 * fast.NUMPY_MAX, read_only=read_only), **p)
     ob.spectrum(tri, _q(rng, fast.PARALLEL_MIN), **_params(tri, rng))
-
+    # parameters given as lists (a grid over them): the kernel gets read-only broadcast views,
+    # which numba types apart from a scalar's array
+    for n, k in ((fast.NUMPY_MAX, 1.0), (fast.NUMPY_MAX, [1.0, 1.2]), (fast.PARALLEL_MIN // 4, [1.0, 1.2])):
+        ob.spectrum(tri, _q(rng, n), k=k, ko=[0.1, 0.5])
 
 GROUPS = {"spectra": spectra, "dynamics": dynamics}
 
