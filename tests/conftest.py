@@ -92,19 +92,23 @@ def pytest_sessionstart(session):
 def session_kernel_cache(tmp_path_factory):
     """The session's kernel cache directory, set as ``ODDBANDS_CACHE_DIR`` for every test.
 
-    In an xdist worker it is a link, inside the worker's own temporary directory, to the
-    controller's directory: one directory for the run (numba keys its machine code by the
+    In an xdist worker it is a link, inside the worker's own temporary directory (a pytest
+    temporary directory of this process, as tests/test_startup.py checks), to the controller's: one directory for the run (numba keys its machine code by the
     generated file's content, and finds it in ``__pycache__`` beside the file, through the link).
     """
     shared = os.environ.get(_SHARED)
     base = tmp_path_factory.getbasetemp()
     if shared and Path(shared).is_relative_to(base):  # this process made it
         path = Path(shared)
-    elif shared and Path(shared).is_dir():
-        path = base / "oddbands-cache"
-        path.symlink_to(shared, target_is_directory=True)
     else:
-        path = tmp_path_factory.mktemp("oddbands-cache")
+        path = None
+        if shared and Path(shared).is_dir():
+            try:
+                path = base / "oddbands-cache"
+                path.symlink_to(shared, target_is_directory=True)
+            except OSError:  # no links here: a directory of this worker's own (compiles more)
+                path = None
+        path = path or tmp_path_factory.mktemp("oddbands-cache")
     patch = pytest.MonkeyPatch()
     patch.setenv("ODDBANDS_CACHE_DIR", str(path))
     yield path
