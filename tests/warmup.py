@@ -9,7 +9,8 @@ workers meet the same kernels at the same time.
 
 It only fills caches: nothing here is asserted, a failure here fails no test (the test that
 calls the same route reports it), and with warm caches each group only loads (a few seconds).
-The groups are balanced by their measured cold compile time (about 50 s of CPU each).
+The groups are balanced by their measured cold compile time (55-65 s of CPU each; warm, 3 s).
+A call that fails ends its group: the kernels after it are compiled by the tests, as without it.
 """
 import sys
 
