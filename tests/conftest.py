@@ -50,13 +50,14 @@ def _want_warmup(config):
 
 def _warmup(config, cache):
     """Run tests/warmup.py's groups side by side, importing the package the tests import."""
-    from warmup import GROUPS  # tests/ is on sys.path: this conftest's directory (rootdir-relative)
-
-    spec = importlib.util.find_spec("oddbands")
-    package_root = str(Path(spec.origin).parent.parent)
+    script = str(Path(__file__).with_name("warmup.py"))
+    spec = importlib.util.spec_from_file_location("oddbands_test_warmup", script)  # any import mode
+    warmup = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(warmup)
+    GROUPS = warmup.GROUPS
+    package_root = str(Path(importlib.util.find_spec("oddbands").origin).parent.parent)
     env = {**os.environ, "ODDBANDS_CACHE_DIR": str(cache),
            "PYTHONPATH": os.pathsep.join([package_root, *filter(None, [os.environ.get("PYTHONPATH")])])}
-    script = str(Path(__file__).with_name("warmup.py"))
     t0 = time.perf_counter()
     procs = {g: subprocess.Popen([sys.executable, script, g], env=env, cwd=package_root,
                                  stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
