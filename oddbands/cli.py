@@ -251,7 +251,16 @@ def _cpu_seconds():
 
 
 def _reproduced(names, out, fast, jobs):
-    """Yield ``(name, (written, seconds, cpu_seconds))`` for each figure, in the order of ``names``."""
+    """Yield ``(name, (written, seconds, cpu_seconds))`` for each figure, in the order of ``names``.
+
+    With ``jobs`` > 1 every figure is a job of one pool of forked workers, except a figure
+    that lists its independent calls (``figure.parts(fast)``, as Fig. 2c does): each call is
+    a job of its own, so that the figure's calls spread over every worker instead of
+    holding one, and the figure is drawn here from their results (``figure.assemble(out,
+    results, fast=)``) when its turn comes. Its line's wall seconds run from the start of
+    its first call, its CPU seconds add up its calls' and the drawing's."""
+    from . import figures
+
     if jobs <= 1 or len(names) <= 1:
         for name in names:
             yield name, _stage_named(name, out, fast)
@@ -269,14 +278,42 @@ def _reproduced(names, out, fast, jobs):
     # figure functions), the Agg backend chosen above and the modules imported here
     order = sorted(names, key=lambda n: _SLOW_FIRST.index(n) if n in _SLOW_FIRST else len(_SLOW_FIRST))
     with ProcessPoolExecutor(max_workers=min(jobs, len(names)), mp_context=mp.get_context("fork")) as pool:
-        futures = {name: pool.submit(_stage_named, name, out, fast) for name in order}
+        futures = {}
+        for name in order:
+            parts = getattr(figures.FIGURES[name], "parts", None)
+            futures[name] = ([pool.submit(_timed_call, *call) for call in parts(fast)] if parts is not None
+                             else pool.submit(_stage_named, name, out, fast))
         try:
             for name in names:
-                yield name, futures[name].result()
+                job = futures[name]
+                if isinstance(job, list):
+                    yield name, _assembled(figures.FIGURES[name], [f.result() for f in job], out, fast)
+                else:
+                    yield name, job.result()
         except BaseException:
-            for f in futures.values():
-                f.cancel()
+            for job in futures.values():
+                for f in job if isinstance(job, list) else [job]:
+                    f.cancel()
             raise
+
+
+def _timed_call(fn, *args):
+    """``(fn(*args), start, end, cpu_seconds)``: one call of a figure's ``parts`` in a worker
+    (``start``, ``end``: :func:`time.perf_counter`, the system's monotonic clock on Linux,
+    which the forked workers share with this process)."""
+    t0, cpu0 = time.perf_counter(), _cpu_seconds()
+    result = fn(*args)
+    return result, t0, time.perf_counter(), _cpu_seconds() - cpu0
+
+
+def _assembled(figure, timed, out, fast):
+    """``(written, seconds, cpu_seconds)`` of a figure drawn (staged, :func:`_staged`) from the
+    results of its calls (``timed``: :func:`_timed_call` results, in the order of its parts)."""
+    results = [t[0] for t in timed]
+    cpu0 = _cpu_seconds()
+    written = _staged(lambda stage, fast: figure.assemble(stage, results, fast=fast), out, fast)
+    seconds = time.perf_counter() - min(t[1] for t in timed)
+    return written, seconds, sum(t[3] for t in timed) + _cpu_seconds() - cpu0
 
 
 def _stage_named(name, out, fast):

@@ -104,3 +104,56 @@ def test_reproduce_reports_the_cpu_of_each_figure_and_its_workers(jobs, tmp_path
     for name in cpu:
         assert used[name] - 0.02 <= cpu[name] <= used[name] + base[name] + 0.1, (name, cpu, used, base)
     assert sum(used.values()) - 0.04 <= total <= sum(used.values()) + base_total + 0.2, (total, used, base_total)
+
+
+def _burn_where(seconds):
+    """A stand-in call of a figure's parts: (CPU burned, the process that burned it)."""
+    import os
+
+    return _burn(seconds), os.getpid()
+
+
+def _split_assemble(out, results, *, fast=False):
+    path = out / "split.txt"
+    path.write_text(" ".join(f"{used} {pid}" for used, pid in results) + "\n")
+    return [path]
+
+
+def _split_figure(out, *, fast=False):
+    """A stand-in figure listing its calls (``parts``) and drawn from their results (``assemble``)."""
+    return _split_assemble(out, [fn(*args) for fn, *args in _split_figure.parts(fast)], fast=fast)
+
+
+_split_figure.parts = lambda fast: [(_burn_where, 0.2), (_burn_where, 0.2), (_burn_where, 0.2)]
+_split_figure.assemble = _split_assemble
+
+
+@pytest.mark.skipif("fork" not in mp.get_all_start_methods(), reason="needs fork")
+def test_reproduce_runs_the_calls_of_a_split_figure_as_jobs_and_reports_their_cpu(tmp_path, monkeypatch, capsys):
+    """With 2 jobs a figure that lists its calls has them run in the pool's workers (not in the
+    command's own process) and is drawn from their results, in order; its line's CPU seconds
+    hold the CPU its calls burned (the slack: the kernel's tick below, the drawing above).
+    With 1 job the figure runs as it is, in this process."""
+    import os
+
+    from oddbands import figures
+
+    for jobs in (1, 2):
+        out = tmp_path / f"jobs{jobs}"
+        out.mkdir()
+        monkeypatch.setattr(figures, "FIGURES", {"split": _split_figure, "other": partial_burning(0.0)})
+        assert cli.main(["reproduce", "--jobs", str(jobs), "--out", str(out)]) == 0
+        lines = capsys.readouterr().out.splitlines()
+        assert [line.split(":")[0] for line in lines] == ["split", "other"]
+        fields = (out / "split.txt").read_text().split()
+        used, pids = [float(u) for u in fields[::2]], {int(p) for p in fields[1::2]}
+        assert len(used) == 3 and all(u >= 0.2 for u in used)
+        assert (os.getpid() in pids) == (jobs == 1)
+        cpu = float(lines[0].split("cpu ")[1].split(" s")[0])
+        assert sum(used) - 0.03 <= cpu <= sum(used) + 0.2, (cpu, used)
+
+
+def partial_burning(seconds):
+    from functools import partial
+
+    return partial(_figure_burning, seconds=seconds)
