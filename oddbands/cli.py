@@ -184,8 +184,10 @@ def cmd_strip(args):
 
 
 #: The longest figures (about 3/4 of the total, slowest first): started first when
-#: ``reproduce`` runs figures in parallel, so that no long one starts last.
-_SLOW_FIRST = ("fig2c", "derivation_checks", "ep_generic", "strip_bands_fig2", "fig3_animation")
+#: ``reproduce`` runs figures in parallel, so that no long one starts last. Fig. 2c (24 s of
+#: CPU in all) comes after the three whole figures of 4-7 s: its calls (2-4 s each) are jobs
+#: of their own (``fig2c.parts``), and shorter jobs behind longer ones even out the workers.
+_SLOW_FIRST = ("derivation_checks", "strip_bands_fig2", "ep_generic", "fig2c", "fig3_animation")
 
 
 def cmd_reproduce(args):
@@ -266,7 +268,7 @@ def _reproduced(names, out, fast, jobs):
             yield name, _stage_named(name, out, fast)
         return
     import multiprocessing as mp
-    from concurrent.futures import ProcessPoolExecutor
+    from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
 
     import matplotlib.pyplot  # noqa: F401  imported once here, inherited by every worker
     import scipy.sparse.linalg  # noqa: F401
@@ -283,17 +285,26 @@ def _reproduced(names, out, fast, jobs):
             parts = getattr(figures.FIGURES[name], "parts", None)
             futures[name] = ([pool.submit(_timed_call, *call) for call in parts(fast)] if parts is not None
                              else pool.submit(_stage_named, name, out, fast))
+        every = [f for job in futures.values() for f in (job if isinstance(job, list) else [job])]
+        split = [n for n in names if isinstance(futures[n], list)]
+        drawn = {}
         try:
             for name in names:
-                job = futures[name]
-                if isinstance(job, list):
-                    yield name, _assembled(figures.FIGURES[name], [f.result() for f in job], out, fast)
-                else:
-                    yield name, job.result()
+                while True:
+                    # a split figure is drawn as soon as its calls are in, not when its line is
+                    # due (then the drawing overlaps the workers); one whose call failed raises
+                    # in its turn, after the lines before it
+                    for n in split:
+                        if n not in drawn and all(f.done() for f in futures[n]) and (
+                                n == name or not any(f.exception() for f in futures[n])):
+                            drawn[n] = _assembled(figures.FIGURES[n], [f.result() for f in futures[n]], out, fast)
+                    if name in drawn or (name not in split and futures[name].done()):
+                        break
+                    wait([f for f in every if not f.done()], return_when=FIRST_COMPLETED)
+                yield name, drawn[name] if name in drawn else futures[name].result()
         except BaseException:
-            for job in futures.values():
-                for f in job if isinstance(job, list) else [job]:
-                    f.cancel()
+            for f in every:
+                f.cancel()
             raise
 
 

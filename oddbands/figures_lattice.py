@@ -187,7 +187,8 @@ def strip_bands_fig2(out: Path, *, fast=False):
     against q_par below, at and above its edge threshold k1^o = t* (from
     :func:`oddbands.edge_threshold` at that width), coloured by the edge weight (fraction
     of |u|² within two cell widths of an edge). Im ω > 0 grows. 120 (fast) or 400 q_par
-    points; each eigenvalue exact to round-off."""
+    points; each eigenvalue exact to round-off (the per-eigenvalue error bound is not computed:
+    nothing here shows it)."""
     import matplotlib.pyplot as plt
     import xarray as xr
 
@@ -205,7 +206,9 @@ def strip_bands_fig2(out: Path, *, fast=False):
     fig, axes = plt.subplots(2, 3, figsize=(11, 5.6), sharex=True, sharey="row")
     parts = []
     for col, (label, t) in enumerate(cases.items()):
-        ds = bands(s, n=120 if fast else 400, **_fig2_family(t))
+        # no error_bound: the figure draws and saves ω and the edge weights only (its bound, from
+        # V^-1 and the pairwise gaps of 128 bands at 400 q, was ~30 % of each call)
+        ds = bands(s, n=120 if fast else 400, error_bound=False, **_fig2_family(t))
         for row, part in enumerate(("real", "imag")):
             plot_strip_bands(ds, part=part, ax=axes[row, col], colorbar=(col == 2))
         axes[1, col].axhline(0, color="k", lw=0.6)

@@ -157,3 +157,24 @@ def partial_burning(seconds):
     from functools import partial
 
     return partial(_figure_burning, seconds=seconds)
+
+
+def _failing_split(out, *, fast=False):
+    return _split_assemble(out, [fn(*args) for fn, *args in _failing_split.parts(fast)], fast=fast)
+
+
+_failing_split.parts = lambda fast: [(_burn_where, 0.0), (_fail,)]
+_failing_split.assemble = _split_assemble
+
+
+@pytest.mark.skipif("fork" not in mp.get_all_start_methods(), reason="needs fork")
+def test_a_failing_call_of_a_split_figure_stops_reproduce_after_the_lines_before_it(tmp_path, monkeypatch, capsys):
+    # the failed call is done long before the first figure's 0.5 s: its error waits for its turn
+    from oddbands import figures
+
+    monkeypatch.setattr(figures, "FIGURES", {"first": partial_burning(0.5), "split": _failing_split,
+                                             "after": partial_burning(0.0)})
+    with pytest.raises(ArithmeticError, match="fails at once"):
+        cli.main(["reproduce", "--jobs", "2", "--out", str(tmp_path)])
+    assert [line.split(":")[0] for line in capsys.readouterr().out.splitlines()] == ["first"]
+    assert not (tmp_path / "split.txt").exists()
