@@ -263,3 +263,25 @@ def test_an_identically_zero_difference_of_large_terms_is_not_a_discrepancy():
     # a true difference of the same terms is still found, and its size reported
     nonzero, size = _differs(zero + kk / 10**6)
     assert nonzero and size > 1e-7
+
+
+def test_the_coarse_graining_two_jet_keeps_every_derivative_the_formula_uses():
+    # the slow reference: D's own entries differentiated, at q = 0, to second order, for both
+    # gauges of the triangular and honeycomb lattices (the claim's lattices)
+    from oddbands.library import honeycomb, triangular
+    from oddbands.symbolic import dynamical_matrix
+
+    for lat in (triangular(), honeycomb()):
+        for gauge in ("site", "cell"):
+            D = dynamical_matrix(lat, gauge)
+            J = lattice_claims._two_jet(D)
+            assert not any(e.atoms(sp.exp, sp.sin) for e in J)
+            for d in ((), (qx,), (qy,), (qx, qx), (qx, qy), (qy, qy)):
+                diff = (D.diff(*d) - J.diff(*d)).subs({qx: 0, qy: 0}) if d else (D - J).subs({qx: 0, qy: 0})
+                assert all(sp.simplify(e) == 0 for e in diff), (lat.name, gauge, d)
+
+
+def test_the_coarse_graining_two_jet_refuses_q_dependence_it_has_no_rule_for():
+    for bad in (sp.cos(qx), sp.exp(sp.I * qx + 1), sp.sin(qy + 2)):
+        with pytest.raises(ValueError, match="no second-order rule"):
+            lattice_claims._two_jet(sp.Matrix([[1 + bad]]))

@@ -208,7 +208,7 @@ def _coarse_graining_K(lattice, gauge, prefactor):
             U[a, j] = sp.Rational(n - 1 if a == j else -1, n)
     P = sp.kronecker_product(U, sp.eye(2))
     Pinv = P.inv()
-    D = dynamical_matrix(lattice, gauge)
+    D = _two_jet(dynamical_matrix(lattice, gauge))
     qs = (qx, qy)
 
     def tilde_at_0(M):
@@ -233,6 +233,22 @@ def _coarse_graining_K(lattice, gauge, prefactor):
     # at q = 0 the entries are rational functions of the constants: cancel is their exact normal form
     return sp.ImmutableDenseNDimArray([[[[sp.cancel(prefactor * K[m, nn][i, j]) for j in range(2)]
                                          for nn in range(2)] for i in range(2)] for m in range(2)])
+
+
+def _two_jet(D):
+    r"""D(q) with every q-dependent factor replaced by its Taylor polynomial to second order at
+    q = 0: :math:`e^{a} \to 1 + a + a^2/2` and :math:`\sin a \to a`, each argument a linear
+    in q and zero at q = 0 (``symbolic.dynamical_matrix``: Bloch phases and the sin² form). The
+    values and the first and second q-derivatives at q = 0 are exactly those of D (what is
+    dropped is O(q^3), in products too), and they are all the formula uses: differentiating
+    polynomials instead of D's exponentials took the claim from 1.8-2.1 s to 1.2-1.5 s of CPU
+    (K itself identical, entry by entry). Any other q-dependence is refused, not truncated."""
+    q = {qx, qy}
+    for e in D:
+        for f in e.atoms(sp.Function):
+            if f.free_symbols & q and (f.func not in (sp.exp, sp.sin) or f.args[0].subs({qx: 0, qy: 0}) != 0):
+                raise ValueError(f"D depends on q through {f}: no second-order rule for it")
+    return D.applyfunc(lambda e: e.replace(sp.exp, lambda a: 1 + a + a**2 / 2).replace(sp.sin, lambda a: a))
 
 
 def _verify_coarse_graining(printed):
