@@ -259,8 +259,10 @@ def _reproduced(names, out, fast, jobs):
     that lists its independent calls (``figure.parts(fast)``, as Fig. 2c does): each call is
     a job of its own, so that the figure's calls spread over every worker instead of
     holding one, and the figure is drawn here from their results (``figure.assemble(out,
-    results, fast=)``) when its turn comes. Its line's wall seconds run from the start of
-    its first call, its CPU seconds add up its calls' and the drawing's."""
+    results, fast=)``) as soon as they are in. Its line's wall seconds run from the start of
+    its first call, its CPU seconds add up its calls' and the drawing's. A figure's
+    ``figure.warm()``, if it has one, runs here before the workers are forked (they inherit
+    what it loads instead of each loading its own); its CPU is in the total line only."""
     from . import figures
 
     if jobs <= 1 or len(names) <= 1:
@@ -276,8 +278,13 @@ def _reproduced(names, out, fast, jobs):
 
     from . import dynamics, spectra  # noqa: F401
 
+    for name in names:  # what a figure's calls all load first, loaded once for every worker
+        warm = getattr(figures.FIGURES[name], "warm", None)
+        if warm is not None:
+            warm()
     # fork: the workers inherit the figure registry as it is (no re-import, no pickling of
-    # figure functions), the Agg backend chosen above and the modules imported here
+    # figure functions), the Agg backend chosen above, the modules imported and the caches
+    # filled here
     order = sorted(names, key=lambda n: _SLOW_FIRST.index(n) if n in _SLOW_FIRST else len(_SLOW_FIRST))
     with ProcessPoolExecutor(max_workers=min(jobs, len(names)), mp_context=mp.get_context("fork")) as pool:
         futures = {}

@@ -12,7 +12,7 @@ from pathlib import Path
 import numpy as np
 
 from ._figure_output import finish
-from .moduli import moduli_function
+from .moduli import cauchy_born, moduli_function
 from .library import triangular
 from .plotting import plot_bands
 from .spectra import bands
@@ -64,16 +64,25 @@ def fig2c(out: Path, *, fast=False):
 
     The computations are independent calls (:func:`_fig2c_parts`), run here in worker
     processes (:func:`parallel_calls`); ``oddbands reproduce`` runs them as jobs of its own
-    pool beside the other figures (``fig2c.parts``) and draws from their results
-    (``fig2c.assemble``): the same calls, so the same numbers."""
+    pool beside the other figures (``fig2c.parts``, after ``fig2c.warm`` in the process that
+    forks the workers) and draws from their results (``fig2c.assemble``): the same calls, so
+    the same numbers."""
     from ._figure_output import parallel_calls
+
+    _fig2c_warm()
+    return _fig2c_plot(out, parallel_calls(_fig2c_parts(fast)), fast=fast)
+
+
+def _fig2c_warm():
+    """Load what every call of :func:`_fig2c_parts` needs first, before workers are forked, so
+    that they inherit it instead of each loading its own: the honeycomb's compiled kernels
+    (1.2 s CPU) and its exact Cauchy–Born moduli (0.9 s; the compressions' continuum
+    stress). Both are per-process caches, the same values whoever fills them."""
     from .library import honeycomb
     from .spectra import stability
 
-    # the compiled kernels of the honeycomb load here once (~1.3 s CPU), and the forked
-    # workers inherit them instead of each loading its own
     stability(honeycomb(), **_fig2_family(0.0))
-    return _fig2c_plot(out, parallel_calls(_fig2c_parts(fast)), fast=fast)
+    cauchy_born(honeycomb())
 
 
 def _fig2c_parts(fast):
@@ -151,8 +160,9 @@ def _fig2c_plot(out, results, *, fast=False):
     return finish(fig, out, "fig2c", data)
 
 
-#: how ``oddbands reproduce`` spreads Fig. 2c over its pool: the calls, then the drawing
-fig2c.parts, fig2c.assemble = _fig2c_parts, _fig2c_plot
+#: how ``oddbands reproduce`` spreads Fig. 2c over its pool: what its workers inherit, the calls,
+#: then the drawing
+fig2c.warm, fig2c.parts, fig2c.assemble = _fig2c_warm, _fig2c_parts, _fig2c_plot
 
 
 def _fig2c_sample(lat, cells, ko1):
