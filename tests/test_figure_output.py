@@ -126,14 +126,16 @@ def _split_figure(out, *, fast=False):
 
 _split_figure.parts = lambda fast: [(_burn_where, 0.2), (_burn_where, 0.2), (_burn_where, 0.2)]
 _split_figure.assemble = _split_assemble
+_WARMED = []
+_split_figure.warm = lambda: _WARMED.append(__import__("os").getpid())
 
 
 @pytest.mark.skipif("fork" not in mp.get_all_start_methods(), reason="needs fork")
 def test_reproduce_runs_the_calls_of_a_split_figure_as_jobs_and_reports_their_cpu(tmp_path, monkeypatch, capsys):
     """With 2 jobs a figure that lists its calls has them run in the pool's workers (not in the
     command's own process) and is drawn from their results, in order; its line's CPU seconds
-    hold the CPU its calls burned (the slack: the kernel's tick below, the drawing above).
-    With 1 job the figure runs as it is, in this process."""
+    hold the CPU its calls burned (the slack: the kernel's tick below, the drawing above);
+    its ``warm`` ran once, here. With 1 job the figure runs as it is, in this process."""
     import os
 
     from oddbands import figures
@@ -149,6 +151,7 @@ def test_reproduce_runs_the_calls_of_a_split_figure_as_jobs_and_reports_their_cp
         used, pids = [float(u) for u in fields[::2]], {int(p) for p in fields[1::2]}
         assert len(used) == 3 and all(u >= 0.2 for u in used)
         assert (os.getpid() in pids) == (jobs == 1)
+        assert _WARMED == ([os.getpid()] if jobs == 2 else [])  # before the workers fork, in this process
         cpu = float(lines[0].split("cpu ")[1].split(" s")[0])
         assert sum(used) - 0.03 <= cpu <= sum(used) + 0.2, (cpu, used)
 
