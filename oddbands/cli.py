@@ -184,10 +184,8 @@ def cmd_strip(args):
 
 
 #: The longest figures (about 3/4 of the total, slowest first): started first when
-#: ``reproduce`` runs figures in parallel, so that no long one starts last. Fig. 2c (24 s of
-#: CPU in all) comes after the three whole figures of 4-7 s: its calls (2-4 s each) are jobs
-#: of their own (``fig2c.parts``), and shorter jobs behind longer ones even out the workers.
-_SLOW_FIRST = ("derivation_checks", "strip_bands_fig2", "ep_generic", "fig2c", "fig3_animation")
+#: ``reproduce`` runs figures in parallel, so that no long one starts last.
+_SLOW_FIRST = ("fig2c", "derivation_checks", "ep_generic", "strip_bands_fig2", "fig3_animation")
 
 
 def cmd_reproduce(args):
@@ -253,24 +251,13 @@ def _cpu_seconds():
 
 
 def _reproduced(names, out, fast, jobs):
-    """Yield ``(name, (written, seconds, cpu_seconds))`` for each figure, in the order of ``names``.
-
-    With ``jobs`` > 1 every figure is a job of one pool of forked workers, except a figure
-    that lists its independent calls (``figure.parts(fast)``, as Fig. 2c does): each call is
-    a job of its own, so that the figure's calls spread over every worker instead of
-    holding one, and the figure is drawn here from their results (``figure.assemble(out,
-    results, fast=)``) as soon as they are in. Its line's wall seconds run from the start of
-    its first call, its CPU seconds add up its calls' and the drawing's. A figure's
-    ``figure.warm()``, if it has one, runs here before the workers are forked (they inherit
-    what it loads instead of each loading its own); its CPU is in the total line only."""
-    from . import figures
-
+    """Yield ``(name, (written, seconds, cpu_seconds))`` for each figure, in the order of ``names``."""
     if jobs <= 1 or len(names) <= 1:
         for name in names:
             yield name, _stage_named(name, out, fast)
         return
     import multiprocessing as mp
-    from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
+    from concurrent.futures import ProcessPoolExecutor
 
     import matplotlib.pyplot  # noqa: F401  imported once here, inherited by every worker
     import scipy.sparse.linalg  # noqa: F401
@@ -278,60 +265,18 @@ def _reproduced(names, out, fast, jobs):
 
     from . import dynamics, spectra  # noqa: F401
 
-    for name in names:  # what a figure's calls all load first, loaded once for every worker
-        warm = getattr(figures.FIGURES[name], "warm", None)
-        if warm is not None:
-            warm()
     # fork: the workers inherit the figure registry as it is (no re-import, no pickling of
-    # figure functions), the Agg backend chosen above, the modules imported and the caches
-    # filled here
+    # figure functions), the Agg backend chosen above and the modules imported here
     order = sorted(names, key=lambda n: _SLOW_FIRST.index(n) if n in _SLOW_FIRST else len(_SLOW_FIRST))
     with ProcessPoolExecutor(max_workers=min(jobs, len(names)), mp_context=mp.get_context("fork")) as pool:
-        futures = {}
-        for name in order:
-            parts = getattr(figures.FIGURES[name], "parts", None)
-            futures[name] = ([pool.submit(_timed_call, *call) for call in parts(fast)] if parts is not None
-                             else pool.submit(_stage_named, name, out, fast))
-        every = [f for job in futures.values() for f in (job if isinstance(job, list) else [job])]
-        split = [n for n in names if isinstance(futures[n], list)]
-        drawn = {}
+        futures = {name: pool.submit(_stage_named, name, out, fast) for name in order}
         try:
             for name in names:
-                while True:
-                    # a split figure is drawn as soon as its calls are in, not when its line is
-                    # due (then the drawing overlaps the workers); one whose call failed raises
-                    # in its turn, after the lines before it
-                    for n in split:
-                        if n not in drawn and all(f.done() for f in futures[n]) and (
-                                n == name or not any(f.exception() for f in futures[n])):
-                            drawn[n] = _assembled(figures.FIGURES[n], [f.result() for f in futures[n]], out, fast)
-                    if name in drawn or (name not in split and futures[name].done()):
-                        break
-                    wait([f for f in every if not f.done()], return_when=FIRST_COMPLETED)
-                yield name, drawn[name] if name in drawn else futures[name].result()
+                yield name, futures[name].result()
         except BaseException:
-            for f in every:
+            for f in futures.values():
                 f.cancel()
             raise
-
-
-def _timed_call(fn, *args):
-    """``(fn(*args), start, end, cpu_seconds)``: one call of a figure's ``parts`` in a worker
-    (``start``, ``end``: :func:`time.perf_counter`, the system's monotonic clock on Linux,
-    which the forked workers share with this process)."""
-    t0, cpu0 = time.perf_counter(), _cpu_seconds()
-    result = fn(*args)
-    return result, t0, time.perf_counter(), _cpu_seconds() - cpu0
-
-
-def _assembled(figure, timed, out, fast):
-    """``(written, seconds, cpu_seconds)`` of a figure drawn (staged, :func:`_staged`) from the
-    results of its calls (``timed``: :func:`_timed_call` results, in the order of its parts)."""
-    results = [t[0] for t in timed]
-    cpu0 = _cpu_seconds()
-    written = _staged(lambda stage, fast: figure.assemble(stage, results, fast=fast), out, fast)
-    seconds = time.perf_counter() - min(t[1] for t in timed)
-    return written, seconds, sum(t[3] for t in timed) + _cpu_seconds() - cpu0
 
 
 def _stage_named(name, out, fast):

@@ -12,7 +12,7 @@ from pathlib import Path
 import numpy as np
 
 from ._figure_output import finish
-from .moduli import cauchy_born, moduli_function
+from .moduli import moduli_function
 from .library import triangular
 from .plotting import plot_bands
 from .spectra import bands
@@ -60,87 +60,35 @@ def fig2c(out: Path, *, fast=False):
     finite sample's own threshold is bracketed by its sampled points (its finite edges
     cannot host the q_par = π mode exactly, so it holds a little beyond the edge threshold);
     the legend states it. The finite-size deviation is O(1/L) (see
-    oddbands.dynamics.uniaxial_compression).
+    oddbands.dynamics.uniaxial_compression)."""
+    import matplotlib.pyplot as plt
+    import xarray as xr
 
-    The computations are independent calls (:func:`_fig2c_parts`), run here in worker
-    processes (:func:`parallel_calls`); ``oddbands reproduce`` runs them as jobs of its own
-    pool beside the other figures (``fig2c.parts``, after ``fig2c.warm`` in the process that
-    forks the workers) and draws from their results (``fig2c.assemble``): the same calls, so
-    the same numbers."""
-    from ._figure_output import parallel_calls
-
-    _fig2c_warm()
-    return _fig2c_plot(out, parallel_calls(_fig2c_parts(fast)), fast=fast)
-
-
-def _fig2c_warm():
-    """Load what every call of :func:`_fig2c_parts` needs first, before workers are forked, so
-    that they inherit it instead of each loading its own: the honeycomb's compiled kernels
-    (1.2 s CPU) and its exact Cauchy–Born moduli (0.9 s; the compressions' continuum
-    stress). Both are per-process caches, the same values whoever fills them."""
-    from .library import honeycomb
-    from .spectra import stability
-
-    stability(honeycomb(), **_fig2_family(0.0))
-    cauchy_born(honeycomb())
-
-
-def _fig2c_parts(fast):
-    """Fig. 2c's independent calls, the longest first: the thresholds and the continuum curves
-    (:func:`_fig2c_curves`), then one static uniaxial compression of the open sample per
-    sampled k1^o (:func:`_fig2c_sample`)."""
+    from .continuum import poisson_ratios
     from .library import honeycomb
 
     lat = honeycomb()
-    cells = (15, 8) if fast else (60, 30)
-    return [(_fig2c_curves, lat, fast)] + [(_fig2c_sample, lat, cells, float(ko1)) for ko1 in _fig2c_ko1s(fast)]
-
-
-def _fig2c_ko1s(fast):
-    """The sampled k1^o of Fig. 2c: 0 to 6, step 1 (fast) or 0.5."""
-    return np.arange(0, 6.01, 1.0 if fast else 0.5)
-
-
-def _fig2c_curves(lat, fast):
-    """Everything of Fig. 2c but the samples: the thresholds (:func:`_fig2c_thresholds`), the
-    continuum ν, ν^o on 301 points x = k1^o of [0, 6], and the activity |2K^o/B| (the
-    abscissa) at those points, at the sampled k1^o and at the two thresholds; a dict."""
-    from .continuum import poisson_ratios
-
-    edge, bulk = _fig2c_thresholds(lat, fast)
+    k1, k2 = 9.6, 0.4
     # (B, μ, K^o) along the Fig. 2 family k1^o = x, k2^o = -x/6
-    mods = moduli_function(lat, ("B", "mu", "Ko"), {"ko1": 1, "ko2": Fraction(-1, 6)}, k1=9.6, k2=0.4)
+    mods = moduli_function(lat, ("B", "mu", "Ko"), {"ko1": 1, "ko2": Fraction(-1, 6)}, k1=k1, k2=k2)
 
-    def activity(t):
+    def activity(t):  # the figure's abscissa |2K^o/B|
         B, _, Ko = mods(t)
         return np.abs(2 * Ko / B)
 
     x = np.linspace(0, 6, 301)
     curve = poisson_ratios(*mods(x))
-    t_edge, t_bulk = float(edge.value), float(bulk["value"])
-    return dict(edge=edge, bulk=bulk, x=x, curve_nu=curve["nu"], curve_nu_odd=curve["nu_odd"],
-                curve_activity=activity(x), activity=activity(_fig2c_ko1s(fast)),
-                x_edge=float(activity(t_edge)), x_bulk=float(activity(t_bulk)))
-
-
-def _fig2c_plot(out, results, *, fast=False):
-    """Draw Fig. 2c from the results of :func:`_fig2c_parts` (in their order) and save it."""
-    import matplotlib.pyplot as plt
-    import xarray as xr
-
-    c, samples = results[0], results[1:]
-    edge, x, curve_nu, curve_nuo, act_curve, act = (c[k] for k in ("edge", "x", "curve_nu", "curve_nu_odd",
-                                                                  "curve_activity", "activity"))
-    k1, k2 = 9.6, 0.4
+    act_curve = activity(x)
     cells = (15, 8) if fast else (60, 30)
-    ko1s = _fig2c_ko1s(fast)
-    nu, nuo, st = (np.array(v) for v in zip(*samples))
-    t_edge, t_bulk = float(edge.value), float(c["bulk"]["value"])
-    x_edge, x_bulk = c["x_edge"], c["x_bulk"]
+    ko1s = np.arange(0, 6.01, 1.0 if fast else 0.5)
+    (edge, bulk), (nu, nuo, st) = _fig2c_computations(lat, cells, ko1s, fast)
+    act = activity(ko1s)
+    t_edge, t_bulk = float(edge.value), float(bulk["value"])
+    x_edge, x_bulk = (float(activity(t)) for t in (t_edge, t_bulk))
     last_ok = ko1s[st].max() if st.any() else np.nan
     first_bad = ko1s[~st].min() if (~st).any() else np.nan
     fig, (a, b) = plt.subplots(1, 2, figsize=(8.4, 3.6), sharex=True)
-    for ax, cv, pts, name in ((a, curve_nu, nu, r"$\nu$"), (b, curve_nuo, nuo, r"$\nu^o$")):
+    for ax, cv, pts, name in ((a, curve["nu"], nu, r"$\nu$"), (b, curve["nu_odd"], nuo, r"$\nu^o$")):
         ax.axvspan(x_edge, x_bulk, color="#f4c7c3", lw=0,
                    label=f"free zigzag edge unstable ($k_1^o$ > {t_edge:.3f})")
         ax.axvspan(x_bulk, act_curve.max(), color="#d98880", lw=0, label=f"bulk unstable ($k_1^o$ > {t_bulk:.3f})")
@@ -152,7 +100,7 @@ def _fig2c_plot(out, results, *, fast=False):
     a.legend(fontsize=6, loc="lower left")
     fig.tight_layout()
     data = xr.Dataset({"nu": ("ko1", nu), "nu_odd": ("ko1", nuo), "stable": ("ko1", st), "activity": ("ko1", act),
-                       "curve_nu": ("x", curve_nu), "curve_nu_odd": ("x", curve_nuo),
+                       "curve_nu": ("x", curve["nu"]), "curve_nu_odd": ("x", curve["nu_odd"]),
                        "curve_activity": ("x", act_curve)},
                       coords={"ko1": ko1s, "x": x},
                       attrs={"cells": list(cells), "k1": k1, "k2": k2, "edge_threshold": t_edge,
@@ -160,13 +108,25 @@ def _fig2c_plot(out, results, *, fast=False):
     return finish(fig, out, "fig2c", data)
 
 
-#: how ``oddbands reproduce`` spreads Fig. 2c over its pool: what its workers inherit, the calls,
-#: then the drawing
-fig2c.warm, fig2c.parts, fig2c.assemble = _fig2c_warm, _fig2c_parts, _fig2c_plot
+def _fig2c_computations(lat, cells, ko1s, fast):
+    """The thresholds (:func:`_fig2c_thresholds`) and, for the static uniaxial compressions
+    of an open sample along the Fig. 2 family, ν, ν^o (NaN where it is linearly unstable)
+    and whether it was stable. All are independent: they run in worker processes
+    (:func:`parallel_calls`), the longest (the thresholds) first."""
+    from ._figure_output import parallel_calls
+    from .spectra import stability
+
+    # the compiled kernels of the honeycomb load here once (~1.3 s CPU), and the forked
+    # workers inherit them instead of each loading its own
+    stability(lat, **_fig2_family(0.0))
+    out = parallel_calls([(_fig2c_thresholds, lat, fast)]
+                         + [(_fig2c_sample, lat, tuple(cells), float(ko1)) for ko1 in ko1s])
+    nu, nuo, stable = (np.array(c) for c in zip(*out[1:]))
+    return out[0], (nu, nuo, stable)
 
 
 def _fig2c_sample(lat, cells, ko1):
-    """(ν, ν^o, True) of one compression of :func:`_fig2c_parts`, or (NaN, NaN, False) if unstable."""
+    """(ν, ν^o, True) of one compression of :func:`_fig2c_computations`, or (NaN, NaN, False) if unstable."""
     from .dynamics import LinearlyUnstable, uniaxial_compression
 
     try:
