@@ -22,6 +22,7 @@ from typing import NamedTuple
 import numpy as np
 
 from .._cache import cached, cached_by_identity
+from .._scale import unit_lattice
 from ..numeric import numeric_dynamical_matrix
 from .polynomial import compiled_matrices, real_characteristic_polynomial
 from .judge import EXPONENT_TOL, generic_wavevector
@@ -32,13 +33,15 @@ _DELTAS = tuple(10.0 ** k for k in range(-10, -3))
 # the fit's abscissae log(scale δ) centred: log(δ) - mean log(δ), whatever the scale
 _LOG_DX = tuple(math.log(d) - sum(map(math.log, _DELTAS)) / len(_DELTAS) for d in _DELTAS)
 _LOG_SXX = sum(u * u for u in _LOG_DX)
+_HEAD_DELTAS = _DELTAS[:-1]  # the largest offset's splitting is the side's end, computed first
 
 
 class LatticeFacts(NamedTuple):
     """What a one-point search reads of its lattice on every call, looked up by identity
     (:func:`lattice_facts`): parameter names (sorted), whether the characteristic
     polynomial is real, the generic wavevector of the reference norm, the compiled entries
-    of D(q) (``raw(qx, qy, *values)``, row-major, or None) and m."""
+    of D(q) (``raw(qx, qy, *values)``, row-major, or None), m, the scalar entries and point
+    coefficients of a one-site lattice (or None), and the unit L of :func:`~oddbands._scale.unit_lattice`."""
 
     names: tuple
     real: bool
@@ -47,6 +50,7 @@ class LatticeFacts(NamedTuple):
     dim: int
     scalar: object = None
     coefficients: object = None
+    unit_length: float = 1.0
 
 
 @cached_by_identity(maxsize=128)
@@ -56,7 +60,8 @@ def lattice_facts(lattice) -> LatticeFacts:
     raw = getattr(numeric_dynamical_matrix(lattice), "_func", None)
     generic_q = generic_wavevector(lattice)
     return LatticeFacts(tuple(lattice.parameters), bool(real_characteristic_polynomial(lattice)),
-                        generic_q, raw, lattice.dim, _scalar_entries(lattice), point_coefficients(lattice, generic_q))
+                        generic_q, raw, lattice.dim, _scalar_entries(lattice), point_coefficients(lattice, generic_q),
+                        unit_lattice(lattice)[1])
 
 
 class PointCoefficients(NamedTuple):
@@ -204,12 +209,14 @@ def _one_signed(abc, p, q, T, slack):
     lie inside: within ``slack`` of [p, q], the rounding of -B/2A), else 0."""
     A, B, C = abc
     gp, gq = (A * p + B) * p + C, (A * q + B) * q + C
-    lo, hi = min(gp, gq), max(gp, gq)
+    # min(u, w) and max(u, w) written out (the first unless the second is strictly beyond,
+    # as the builtins decide, NaN included): the builtins' argument parsing costs more
+    lo, hi = (gq if gq < gp else gp), (gq if gq > gp else gp)
     if A != 0:
         v = -B / (2 * A)
         if p - slack <= v <= q + slack:
             gv = (A * v + B) * v + C
-            lo, hi = min(lo, gv), max(hi, gv)
+            lo, hi = (gv if gv < lo else lo), (gv if gv > hi else hi)
     if not (math.isfinite(lo) and math.isfinite(hi)):  # an overflow in A p (a tiny bracket, huge A)
         return 0
     return 1.0 if lo > T else -1.0 if hi < -T else 0
@@ -230,7 +237,8 @@ def _points_around_roots(A, B, C, x_lo, step, n):
     for r in guesses:
         u = (r - x_lo) / step
         if -1 < u < n + 1:
-            k = min(max(math.floor(u), 0), n - 1)
+            k = math.floor(u)
+            k = 0 if k < 0 else n - 1 if k > n - 1 else k
             pts.update((k, k + 1))
     return sorted(pts)
 
@@ -239,13 +247,14 @@ def _run_signs(abc, at, pts, n, T, slack):
     """``{k: ±1}`` at the ends of the runs of scan points 0…n between the evaluated ``pts``,
     each run shown by :func:`_one_signed` to keep one sign; None where one cannot be shown."""
     sign = {}
-    for k1, k2 in zip([0] + [k + 1 for k in pts], [k - 1 for k in pts] + [n]):
-        if k1 > k2:  # no run between two evaluated points
-            continue
-        side = _one_signed(abc, at(k1), at(k2), T, slack)
-        if side == 0:
-            return None
-        sign[k1] = sign[k2] = side  # the ends: where runs meet evaluated points
+    k1 = 0  # the first point of the run that ends before the next evaluated point
+    for k2 in (*pts, n + 1):
+        if k1 <= k2 - 1:  # (else no run between two evaluated points)
+            side = _one_signed(abc, at(k1), at(k2 - 1), T, slack)
+            if side == 0:
+                return None
+            sign[k1] = sign[k2 - 1] = side  # the ends: where runs meet evaluated points
+        k1 = k2 + 1
     return sign
 
 
@@ -285,12 +294,6 @@ class AffinePair:
     def entries(self, x):
         """(a, b, c, d) of D(x) as Python complex numbers."""
         return tuple(u + x * v for u, v in zip(self.e0, self.e1))
-
-    def _moduli_entries(self, x):
-        """(a, b, c, d) of D(x) for quantities that use only moduli: floats if real."""
-        if self._real is None:
-            return self.entries(x)
-        return tuple(u + x * v for u, v in zip(self._real[0], self._real[1]))
 
     def discriminant(self, xs):
         """The stable discriminant at scan points xs (array), batched. Real entries (every
@@ -332,10 +335,10 @@ class AffinePair:
         if self._real is None or n < 4:
             return None
         at = xs.item  # a scan point as a Python float (the array's own number)
-        (a0, b0, c0, d0), (a1, b1, c1, d1) = self._real[:2]
+        (a0, b0, c0, d0), (a1, b1, c1, d1) = self._real[0], self._real[1]
         al0, al1, be0, be1 = a0 - d0, a1 - d1, 4 * b0, 4 * b1
         x_lo, x_hi = at(0), at(n)
-        X = max(abs(x_lo), abs(x_hi))
+        X = abs(x_lo) if abs(x_lo) >= abs(x_hi) else abs(x_hi)  # (both finite)
         M = (abs(al1) * X + abs(al0)) ** 2 + (abs(be1) * X + abs(be0)) * (abs(c1) * X + abs(c0))
         if not 1e-250 < M < 1e250:  # relative bounds fail near underflow (and M = 0: D = 0)
             return None
@@ -346,24 +349,27 @@ class AffinePair:
         if sign is None:
             return None
 
-        def value(k):  # the scan's value at scan point k: its operations in its order
+        vals, lefts = {}, []
+        for k in pts:  # the scan's value at each: its operations in its order (_value)
             x = at(k)
             al = x * al1 + al0
-            return al * al + (x * be1 + be0) * (x * c1 + c0)
-
-        vals = {k: value(k) for k in pts}
-        lefts = sorted({j for k in pts for j in (k - 1, k) if 0 <= j < n})
+            vals[k] = al * al + (x * be1 + be0) * (x * c1 + c0)
+            # the left ends j of the pairs (j, j + 1) that touch an evaluated point, in scan
+            # order (pts ascend, so these do: each new one is past the last or equal to it)
+            for j in (k - 1, k):
+                if 0 <= j < n and (not lefts or j > lefts[-1]):
+                    lefts.append(j)
         roots = []
-        for j in lefts:  # the pairs (j, j + 1) that touch an evaluated point, in scan order
+        for j in lefts:
             g, gn = vals.get(j), vals.get(j + 1)
             if g is None or gn is None:  # one end in a run: its value only if the signs differ
                 known, run = (gn, sign[j]) if g is None else (g, sign[j + 1])
                 if known * run > 0:
                     continue
                 if g is None:
-                    g = vals[j] = value(j)
+                    g = vals[j] = self._value(at(j))
                 else:
-                    gn = vals[j + 1] = value(j + 1)
+                    gn = vals[j + 1] = self._value(at(j + 1))
             if not g * gn > 0:
                 if g == 0:
                     roots.append(at(j))
@@ -372,6 +378,12 @@ class AffinePair:
         if vals.get(n) == 0:  # (in a run, x_n is no zero)
             roots.append(x_hi)
         return roots
+
+    def _value(self, x):
+        """The scan's value at x (:meth:`scan_roots`' operations in its order), real entries."""
+        (a0, b0, c0, d0), (a1, b1, c1, d1) = self._real[0], self._real[1]
+        al = x * (a1 - d1) + (a0 - d0)
+        return al * al + (x * (4 * b1) + 4 * b0) * (x * c1 + c0)
 
     def root(self, lo, hi, glo, ghi):
         """The zero of Re g in [lo, hi] (g(lo) g(hi) < 0): Newton from the secant's root,
@@ -416,59 +428,62 @@ class AffinePair:
         diag = math.sqrt(nb) <= 8 * bound
         return coalescent and not diag, coalescent and diag
 
-    def _splitting(self, x):
-        """|λ1 - λ2| = |g(x)|^{1/2} from the stable discriminant."""
-        (a0, b0, c0, d0), (a1, b1, c1, d1) = self.e0, self.e1
-        al = (a0 - d0) + x * (a1 - d1)
-        return math.sqrt(abs(al * al + 4 * (b0 + x * b1) * (c0 + x * c1)))
-
-    def _splittings(self, x0, steps):
-        """:meth:`_splitting` at ``x0 + h`` for each h of ``steps`` (the same operations,
-        the entries unpacked once)."""
+    def _signature_values(self, x0, scale):
+        """``(splitting exponent, κ)`` of :meth:`signatures`: the slope of log |λ1 - λ2|
+        against log δ over the offsets ``scale δ`` on one side of x0, and κ at the smallest."""
         (a0, b0, c0, d0), (a1, b1, c1, d1) = (self.e0, self.e1) if self._real is None else self._real[:2]
-        al0, al1, sqrt = a0 - d0, a1 - d1, math.sqrt
-        out = []
-        for h in steps:
-            x = x0 + h
-            al = al0 + x * al1
-            out.append(sqrt(abs(al * al + 4 * (b0 + x * b1) * (c0 + x * c1))))
-        return out
-
-    def signatures(self, x0, scale):
-        """:func:`judge._signatures_2x2` at one point, in scalars."""
-        log, n, dx, sxx = math.log, len(_DELTAS), _LOG_DX, _LOG_SXX
+        al0, al1, sqrt, log = a0 - d0, a1 - d1, math.sqrt, math.log
         # the side whose largest offset splits most (+1 on a tie), among the sides that split
         # at every offset: the largest offsets first, then the whole fit of one side only
         # (of the other too only if the first fails to split somewhere)
         big = scale * _DELTAS[-1]
-        up, down = self._splittings(x0, (big, -big))
-        best = None
-        for side in ((1.0, -1.0) if up >= down else (-1.0, 1.0)):
-            # the largest offset's splitting is known: side * scale * δ is ±big exactly
-            split = self._splittings(x0, [side * scale * dl for dl in _DELTAS[:-1]])
-            split.append(up if side > 0 else down)
+        ends = []
+        for h in (big, -big):  # |g(x0 + h)|^{1/2}, the same operations as at every offset below
+            x = x0 + h
+            al = al0 + x * al1
+            ends.append(sqrt(abs(al * al + 4 * (b0 + x * b1) * (c0 + x * c1))))
+        up, down = ends
+        slope, side = math.nan, 1.0
+        for s in ((1.0, -1.0) if up >= down else (-1.0, 1.0)):
+            split = []
+            for dl in _HEAD_DELTAS:
+                x = x0 + s * scale * dl
+                al = al0 + x * al1
+                split.append(sqrt(abs(al * al + 4 * (b0 + x * b1) * (c0 + x * c1))))
+            split.append(up if s > 0 else down)  # s * scale * δ is ±big exactly at the largest
             if min(split) > 0:
-                best = (split, side)
+                # the least-squares slope over the centred abscissae (sums of lists: C loops)
+                y = [log(v) for v in split]
+                ym = sum(y) / len(_DELTAS)
+                slope, side = sum([u * (v - ym) for u, v in zip(_LOG_DX, y)]) / _LOG_SXX, s
                 break
-        if best:
-            y = [log(v) for v in best[0]]
-            ym = sum(y) / n
-            slope, side = sum(u * (v - ym) for u, v in zip(dx, y)) / sxx, best[1]
-        else:
-            slope, side = math.nan, 1.0
-        kappa = _kappa(*self._moduli_entries(x0 + side * scale * _DELTAS[0]))[0]
+        x = x0 + side * scale * _DELTAS[0]  # (u + x v of each entry, as entries(), in floats if real)
+        return slope, _kappa(a0 + x * a1, b0 + x * b1, c0 + x * c1, d0 + x * d1)[0]
+
+    def signatures(self, x0, scale):
+        """:func:`judge._signatures_2x2` at one point, in scalars."""
+        slope, kappa = self._signature_values(x0, scale)
         c = math.sqrt(max(1 - 1 / kappa**2, 0.0)) if kappa > 0 else 0.0
         return {"splitting_exponent": slope, "petermann": kappa**2, "phase_rigidity": 1 / kappa,
                 "condition": (1 + c) * kappa}
 
+    def certificate(self, x0, scale):
+        """:meth:`certify` as a tuple: ``(splitting_exponent, petermann, phase_rigidity,
+        condition, eigenvalue)``, or the reason it fails (a str)."""
+        exceptional, diabolic = self.verdict(x0)
+        if not exceptional:
+            return "diabolic" if diabolic else "gap does not close"
+        slope, kappa = self._signature_values(x0, scale)
+        if not abs(slope - 0.5) <= EXPONENT_TOL:
+            return f"splitting exponent {slope:.3g}"
+        c = math.sqrt(max(1 - 1 / kappa**2, 0.0)) if kappa > 0 else 0.0
+        (a0, _, _, d0), (a1, _, _, d1) = self.e0, self.e1  # (D's entries at x0, as entries())
+        return slope, kappa**2, 1 / kappa, (1 + c) * kappa, complex(0.5 * ((a0 + x0 * a1) + (d0 + x0 * d1)))
+
     def certify(self, x0, scale):
         """:func:`judge._certify` at one candidate: (signatures with ``eigenvalue``, None)
         or (None, the reason it fails)."""
-        exceptional, diabolic = self.verdict(x0)
-        if not exceptional:
-            return None, "diabolic" if diabolic else "gap does not close"
-        sig = self.signatures(x0, scale)
-        if not abs(sig["splitting_exponent"] - 0.5) <= EXPONENT_TOL:
-            return None, f"splitting exponent {sig['splitting_exponent']:.3g}"
-        a, _, _, d = self.entries(x0)
-        return {**sig, "eigenvalue": complex(0.5 * (a + d))}, None
+        cert = self.certificate(x0, scale)
+        if type(cert) is str:
+            return None, cert
+        return dict(zip(("splitting_exponent", "petermann", "phase_rigidity", "condition", "eigenvalue"), cert)), None

@@ -9,13 +9,14 @@ from __future__ import annotations
 
 import warnings
 
+from .._layout import _EXACT_INT, _PLAIN
 from .._scale import scale_free
 from ..lattice import Lattice
 from ..validation import ParameterError
 from .affine import lattice_facts
 from .plane import _find_2d
 from .results import CodimensionWarning, _ep_dataset
-from .scan import _find_1d
+from .scan import _find_1d, one_point
 
 __all__ = ["find_exceptional_points"]
 
@@ -33,7 +34,6 @@ def _refuse_scanned_values(over, params):
                              f"value comes from region; do not also pass it")
 
 
-@scale_free({"eigenvalue": 1}, vary_param_rates=True)
 def find_exceptional_points(lattice: Lattice, over, q=None, region=None, *, n_scan=400, n_grid=40,
                             mass=None, **params):
     r"""Every exceptional point (EP) of D in a bracket (one coordinate) or a box (two).
@@ -93,6 +93,42 @@ def find_exceptional_points(lattice: Lattice, over, q=None, region=None, *, n_sc
         the ``over`` plane; 0 for a 1-D search), ``kind`` ("exceptional"). attrs:
         ``real_characteristic_polynomial``, ``rejected``, ``message``.
     """
+    # The hot call (one constant of a one-site lattice at one q, plain numbers already O(1),
+    # so that scale_free would pass it through unchanged) goes straight to its search: the
+    # wrapper's binding and the dispatch below were a tenth of it (issue 11). Anything else,
+    # and anything the search does not take, goes the whole way.
+    if mass is None and type(over) is str and over not in params and "gamma" not in params \
+            and isinstance(lattice, Lattice) and _unit_scale(lattice, params):
+        found = one_point(lattice, over, q, region, n_scan, params)
+        if found is not None:
+            return found
+    return _search(lattice, over, q, region, n_scan=n_scan, n_grid=n_grid, mass=mass, **params)
+
+
+def _unit_scale(lattice, params):
+    """Whether :func:`~oddbands._scale.scale_free` would run this call as given: a real
+    characteristic polynomial (the 1-D search), the lattice in O(1) units, and plain
+    numbers whose largest modulus is in [1, 2) (or all zero), so that the constants' scale
+    is 1. Anything else: False (the wrapper decides)."""
+    facts = lattice_facts(lattice)
+    if not facts.real or facts.unit_length != 1:
+        return False
+    m = 0.0
+    for v in params.values():
+        if type(v) in _PLAIN:
+            a = abs(v)
+        elif type(v) is int and abs(v) <= _EXACT_INT:
+            a = abs(float(v))
+        else:
+            return False
+        if a > m:
+            m = a
+    return m == 0 or 1 <= m < 2
+
+
+@scale_free({"eigenvalue": 1}, vary_param_rates=True)
+def _search(lattice: Lattice, over, q=None, region=None, *, n_scan=400, n_grid=40, mass=None, **params):
+    """:func:`find_exceptional_points` in scaled units (:func:`~oddbands._scale.scale_free`)."""
     _refuse_scanned_values(over, params)
     if over != "mass" and (over == "gamma" or "gamma" in params):  # varying the mass needs no mass=; gamma does
         from ..inertia import needs_mass  # (only where it can object: the one-point call skips the import)

@@ -33,6 +33,46 @@ _EP_FIELDS = (("splitting_exponent", float), ("petermann", float), ("phase_rigid
 _FLOAT_FIELDS = tuple(name for name, kind in _EP_FIELDS if kind is float)
 
 
+def _dataset_slots_work():
+    """Whether ``Dataset._construct_direct`` only fills the Dataset's slots through
+    xarray's ``__setattr__`` (a Python-level wrapper of ``object.__setattr__``): then
+    :func:`_direct_dataset` fills them itself, without seven Python calls. Checked once,
+    on a sample, against ``_construct_direct``; any other xarray takes ``_construct_direct``."""
+    try:
+        from xarray.core.common import AttrAccessMixin
+
+        v = xr.Variable(("a",), np.zeros(1))
+        ref = xr.Dataset._construct_direct({"v": v}, set(), {"a": 1}, {"x": 1}, {})
+        got = _fill_dataset({"v": v}, set(), {"a": 1}, {"x": 1}, {})
+        return (xr.Dataset.__setattr__ is AttrAccessMixin.__setattr__ and not hasattr(got, "__dict__")
+                and all(getattr(got, k) is getattr(ref, k) or getattr(got, k) == getattr(ref, k) for k in _DS_SLOTS)
+                and got.identical(ref))
+    except Exception:  # pragma: no cover - an xarray with another layout
+        return False
+
+
+#: The slots ``Dataset._construct_direct`` fills (``_cache`` it leaves unset).
+_DS_SLOTS = ("_variables", "_coord_names", "_dims", "_indexes", "_attrs", "_close", "_encoding")
+
+
+def _fill_dataset(variables, coord_names, dims, attrs, indexes):
+    """``Dataset._construct_direct(variables, coord_names, dims, attrs, indexes)``, its
+    slots set by ``object.__setattr__`` directly (xarray's ``__setattr__`` only wraps it)."""
+    obj = object.__new__(xr.Dataset)
+    put = object.__setattr__
+    put(obj, "_variables", variables)
+    put(obj, "_coord_names", coord_names)
+    put(obj, "_dims", dims)
+    put(obj, "_indexes", indexes)
+    put(obj, "_attrs", attrs)
+    put(obj, "_close", None)
+    put(obj, "_encoding", None)
+    return obj
+
+
+_DIRECT_DATASET = _dataset_slots_work()
+
+
 def _direct_dataset(dim, n, data, attrs):
     """``xr.Dataset({k: (dim, v)}, coords={dim: arange(n)}, attrs=attrs)`` for 1-D numpy
     arrays ``v`` of length n, without the public constructor's merge (its result is the
@@ -42,8 +82,9 @@ def _direct_dataset(dim, n, data, attrs):
         index, ivar = range_coordinate(dim, n)  # the variable is this result's own
         dims, new, var_type = (dim,), object.__new__, xr.Variable
         variables = {}
+        direct = _DIRECT_VARIABLE
         for k, v in data.items():
-            if _DIRECT_VARIABLE and type(v) is np.ndarray and v.ndim == 1:
+            if direct and type(v) is np.ndarray and v.ndim == 1:
                 # _layout.variable's direct route inlined (its call and checks were ~half of
                 # each variable's cost, and a one-EP result has ten)
                 var = new(var_type)
@@ -52,6 +93,8 @@ def _direct_dataset(dim, n, data, attrs):
                 var = variable(dims, np.asarray(v))
             variables[k] = var
         variables[dim] = ivar
+        if _DIRECT_DATASET:
+            return _fill_dataset(variables, {dim}, {dim: n}, attrs, {dim: index})
         return xr.Dataset._construct_direct(variables, {dim}, dims={dim: n}, attrs=attrs, indexes={dim: index})
     except (AttributeError, TypeError):  # an xarray without the direct path
         return xr.Dataset({k: (dim, v) for k, v in data.items()}, coords={dim: np.arange(n)}, attrs=attrs)
@@ -62,26 +105,40 @@ def _ep_dataset(lattice, names, rows, attrs):
 
     ``rows`` is a list of dicts with ``coords`` (one value per name), ``eigenvalue`` and
     the fields of ``_EP_FIELDS``."""
-    n, k = len(rows), len(names)
+    floats = [(*r["coords"], *(r[f] for f in _FLOAT_FIELDS)) for r in rows]
+    return _ep_table(lattice, names, floats, [r["eigenvalue"] for r in rows], [r["charge"] for r in rows], attrs)
+
+
+def _ep_table(lattice, names, floats, eigenvalues, charges, attrs):
+    """The result of :func:`find_exceptional_points` from its columns: ``floats`` holds one
+    tuple per EP (its coordinates, one per name, then the ``_FLOAT_FIELDS``), with
+    ``eigenvalues`` and ``charges`` lists; ``attrs`` follow the four every result has."""
+    n, k = len(floats), len(names)
     # the float columns (coordinates, ``value`` for one coordinate, then the float fields)
     # are the rows of one fresh (columns, n) array, filled by one numpy call: a numpy call
     # per column was most of a one-EP result. Rows of one array share no element, so each
     # variable's data is its own.
     lead = 1 if k == 1 else 0
     width = k + lead + len(_FLOAT_FIELDS)
-    flat = [(*r["coords"], *r["coords"][:lead], *(r[f] for f in _FLOAT_FIELDS)) for r in rows]
-    cols = np.array(flat[0] if n == 1 else flat, float).reshape(n, width).T
-    if n > 1:
-        cols = cols.copy()  # contiguous rows
+    if n == 1:
+        row = floats[0]
+        cols = np.array((row[0], *row) if lead else row, float).reshape(width, 1)
+    else:
+        flat = [(r[0], *r) for r in floats] if lead else floats
+        cols = np.array(flat, float).reshape(n, width).T.copy()  # contiguous rows
     data = {name: cols[j] for j, name in enumerate(names)}
     if lead:
         data["value"] = cols[1]  # the pre-2-D name
-    data["eigenvalue"] = np.array([r["eigenvalue"] for r in rows], complex)
-    data["kind"] = np.array(["exceptional"] * n, dtype="<U11")  # np.full: the same, 3x the cost
-    for j, name in enumerate(_FLOAT_FIELDS, k + lead):
-        data[name] = cols[j]
-    data["charge"] = np.array([r["charge"] for r in rows], int)
-    attrs = {"lattice": lattice.name, "over": " ".join(names),
+    data["eigenvalue"] = np.array(eigenvalues, complex)
+    data["kind"] = _KIND1.copy() if n == 1 else np.array(["exceptional"] * n, dtype="<U11")  # np.full: 3x the cost
+    j = k + lead
+    data["splitting_exponent"], data["petermann"], data["phase_rigidity"], data["condition"] = \
+        cols[j], cols[j + 1], cols[j + 2], cols[j + 3]
+    data["charge"] = np.array(charges, int)
+    attrs = {"lattice": lattice.name, "over": names[0] if lead else " ".join(names),
              "real_characteristic_polynomial": int(lattice_facts(lattice).real),
              "conventions": conventions.CONVENTIONS_VERSION, **attrs}
     return _direct_dataset("ep", n, data, attrs)
+
+
+_KIND1 = np.array(["exceptional"], dtype="<U11")  # copied into each one-EP result

@@ -25,15 +25,17 @@ from typing import NamedTuple
 
 import numpy as np
 
+from .._cache import cached
 from .._layout import _EXACT_INT, _PLAIN, scalar_values
 from ..bz import bz_path
 from ..numeric import as_wavevectors, bracket_numbers, check_parameters, numeric_dynamical_matrix
 from .polynomial import _disc2, _wave_indicator_from_eigs, compiled_matrices
 from .affine import AffinePair, lattice_facts, linspace_points, point_entries, scan_points
 from .judge import _certify_many, _reference_scale
-from .results import _ep_dataset
+from .results import _ep_dataset, _ep_table
 
 _EPS = np.finfo(float).eps
+_F64 = np.dtype(np.float64)
 
 
 def _path_point(path_q, s):
@@ -192,9 +194,10 @@ def _plain_pair(v):
     float64 array of shape (2,) or (1, 2), or a list or tuple of two floats or exact ints),
     else None: anything else takes the general route, which validates it and words any error."""
     if type(v) is np.ndarray:
-        if v.dtype != np.float64 or v.size != 2 or v.shape[-1] != 2 or v.ndim > 2:
+        shape, dt = v.shape, v.dtype
+        if not (shape == (2,) or shape == (1, 2)) or dt is not _F64 and dt != _F64:
             return None
-        a, b = v.reshape(2).tolist()
+        a, b = v.tolist() if len(shape) == 1 else v.tolist()[0]
     elif type(v) in (list, tuple) and len(v) == 2:
         a, b = v
         if not (type(a) in _PLAIN or type(a) is int and abs(a) <= _EXACT_INT) or \
@@ -252,43 +255,77 @@ def _fixed_json(fixed):
     vals = [float(v) for v in fixed.values()]
     if not all(map(math.isfinite, vals)):
         return json.dumps(dict(zip(fixed, vals)))
-    enc = json.encoder.encode_basestring_ascii
-    return "{" + ", ".join(f"{enc(k)}: {float.__repr__(v)}" for k, v in zip(fixed, vals)) + "}"
+    keys = _json_keys(tuple(fixed))
+    if len(vals) == 1:  # the one-constant call of a two-constant lattice
+        return "{" + keys[0] + float.__repr__(vals[0]) + "}"
+    return "{" + ", ".join([k + float.__repr__(v) for k, v in zip(keys, vals)]) + "}"
+
+
+@cached(maxsize=64)
+def _json_keys(names):
+    """``'"name": '`` for each name, as json writes a key (its own string encoder)."""
+    return tuple(json.encoder.encode_basestring_ascii(k) + ": " for k in names)
+
+
+def one_point(lattice, vary, q, bracket, n_scan, fixed):
+    """:func:`_find_1d`'s result for its hot case (:func:`_point_pair`: a constant of a
+    one-site lattice at one plain q, every argument plain), or None for anything else."""
+    hot = _point_pair(lattice, vary, q, bracket, fixed)
+    if hot is None or type(n_scan) is not int:
+        return None
+    pair, lo, hi = hot
+    return _pair_result(lattice, vary, pair, lo, hi, n_scan + 1, False, fixed)
+
+
+def _pair_result(lattice, vary, pair, lo, hi, n, clipped, fixed):
+    """The result of a 2x2 constant scan of ``n`` points on [lo, hi] (:class:`AffinePair`):
+    the scan's roots from a few of its values where that is shown exact, else from all of
+    them, each certified in closed form."""
+    grid = linspace_points(lo, hi, n)
+    roots = None if grid is None else pair.scan_roots(grid)
+    if roots is None:
+        xs = scan_points(lo, hi, n)
+        roots = _roots_from_scan(xs, pair.discriminant(xs).real, pair.root)
+    floats, eigenvalues, rejected = [], [], []
+    width = hi - lo
+    for r in roots:
+        r = float(r)
+        cert = pair.certificate(r, abs(r) if abs(r) > width else width)  # max(|r|, hi - lo)
+        if type(cert) is str:
+            rejected.append({vary: r, "reason": cert})
+        else:
+            floats.append((r, *cert[:4]))
+            eigenvalues.append(cert[4])
+    return _ep_table(lattice, (vary,), floats, eigenvalues, [0] * len(floats),
+                     {"bracket": [lo, hi], "clipped_to_path": int(clipped),
+                      "rejected": json.dumps(rejected) if rejected else "[]", "real_on_scan": 1,
+                      "fixed": _fixed_json(fixed), "message": ""})
 
 
 def _find_1d(lattice, vary, q, bracket, n_scan, fixed, only_if_real=False):
     """The sign-change scan of :func:`find_exceptional_points` over one coordinate; with
     ``only_if_real``, None unless the characteristic polynomial is real all along the scan
     (:func:`_real_on_scan`)."""
-    hot = None if vary == "s" or only_if_real else _point_pair(lattice, vary, q, bracket, fixed)
-    if hot is not None:
-        pair, lo, hi = hot
-        clipped = False
-    else:
-        fam = _family(lattice, vary, q, bracket, fixed)
-        if only_if_real and not _real_on_scan(fam.matrices, fam.lo, fam.hi):
-            return None
-        lo, hi, clipped = fam.lo, fam.hi, fam.clipped
-        pair = AffinePair(*fam.affine) if fam.affine is not None and len(fam.affine[0]) == 4 else None
+    if vary != "s" and not only_if_real:
+        found = one_point(lattice, vary, q, bracket, n_scan, fixed)
+        if found is not None:
+            return found
+    fam = _family(lattice, vary, q, bracket, fixed)
+    if only_if_real and not _real_on_scan(fam.matrices, fam.lo, fam.hi):
+        return None
+    lo, hi = fam.lo, fam.hi
     n = int(n_scan) + 1
-    if pair is not None:
-        # the scan's roots from a few of its values where that is shown exact, else all of them
-        grid = linspace_points(lo, hi, n)
-        roots = None if grid is None else pair.scan_roots(grid)
-        if roots is None:
-            xs = scan_points(lo, hi, n)
-            roots = _roots_from_scan(xs, pair.discriminant(xs).real, pair.root)
-        verdicts = [pair.certify(r, max(abs(r), hi - lo)) for r in roots]
-    else:
-        from scipy import optimize  # here, not at import (~0.4 s): the 2x2 constant scan needs none
+    if fam.affine is not None and len(fam.affine[0]) == 4:
+        return _pair_result(lattice, vary, AffinePair(*fam.affine), lo, hi, n, fam.clipped, fixed)
+    from scipy import optimize  # here, not at import (~0.4 s): the 2x2 constant scan needs none
 
-        def g(x):
-            return float(_indicator_of(fam.matrices(x)))
+    def g(x):
+        return float(_indicator_of(fam.matrices(x)))
 
-        xs = scan_points(lo, hi, n)
-        roots = np.array(_roots_from_scan(xs, _indicator_of(fam.matrices(xs)), lambda a, b, ga, gb: optimize.brentq(
-            g, a, b, xtol=1e-300, rtol=4 * _EPS, maxiter=500)), float)
-        verdicts = _certify_many(fam.matrices, roots, np.maximum(np.abs(roots), hi - lo), fam.ref(roots))
+    xs = scan_points(lo, hi, n)
+    roots = np.array(_roots_from_scan(xs, _indicator_of(fam.matrices(xs)), lambda a, b, ga, gb: optimize.brentq(
+        g, a, b, xtol=1e-300, rtol=4 * _EPS, maxiter=500)), float)
+    verdicts = _certify_many(fam.matrices, roots, np.maximum(np.abs(roots), hi - lo), fam.ref(roots))
     records, rejected = [], []
     for r, (sig, why) in zip(roots, verdicts):
         if sig is None:
@@ -297,6 +334,6 @@ def _find_1d(lattice, vary, q, bracket, n_scan, fixed, only_if_real=False):
             sig["coords"], sig["charge"] = (float(r),), 0
             records.append(sig)
     return _ep_dataset(lattice, (vary,), records,
-                       {"bracket": [lo, hi], "clipped_to_path": int(clipped),
+                       {"bracket": [lo, hi], "clipped_to_path": int(fam.clipped),
                         "rejected": json.dumps(rejected) if rejected else "[]", "real_on_scan": 1,
                         "fixed": _fixed_json(fixed), "message": ""})
