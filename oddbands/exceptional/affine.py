@@ -243,14 +243,15 @@ def _points_around_roots(A, B, C, x_lo, step, n):
     return sorted(pts)
 
 
-def _run_signs(abc, at, pts, n, T, slack):
+def _run_signs(abc, at, pts, n, T, slack, x_lo, x_hi):
     """``{k: ±1}`` at the ends of the runs of scan points 0…n between the evaluated ``pts``,
-    each run shown by :func:`_one_signed` to keep one sign; None where one cannot be shown."""
+    each run shown by :func:`_one_signed` to keep one sign; None where one cannot be shown.
+    ``x_lo``, ``x_hi``: the points 0 and n, known already."""
     sign = {}
     k1 = 0  # the first point of the run that ends before the next evaluated point
     for k2 in (*pts, n + 1):
         if k1 <= k2 - 1:  # (else no run between two evaluated points)
-            side = _one_signed(abc, at(k1), at(k2 - 1), T, slack)
+            side = _one_signed(abc, x_lo if k1 == 0 else at(k1), x_hi if k2 == n + 1 else at(k2 - 1), T, slack)
             if side == 0:
                 return None
             sign[k1] = sign[k2 - 1] = side  # the ends: where runs meet evaluated points
@@ -345,13 +346,13 @@ class AffinePair:
         T = 32 * _EPS * M
         A, B, C = al1 * al1 + be1 * c1, 2 * al0 * al1 + be0 * c1 + be1 * c0, al0 * al0 + be0 * c0
         pts = _points_around_roots(A, B, C, x_lo, (x_hi - x_lo) / n, n)
-        sign = _run_signs((A, B, C), at, pts, n, T, 4 * _EPS * X)
+        sign = _run_signs((A, B, C), at, pts, n, T, 4 * _EPS * X, x_lo, x_hi)
         if sign is None:
             return None
 
-        vals, lefts = {}, []
+        vals, points, lefts = {}, {}, []  # the scan's values and points where evaluated
         for k in pts:  # the scan's value at each: its operations in its order (_value)
-            x = at(k)
+            x = points[k] = at(k)
             al = x * al1 + al0
             vals[k] = al * al + (x * be1 + be0) * (x * c1 + c0)
             # the left ends j of the pairs (j, j + 1) that touch an evaluated point, in scan
@@ -366,15 +367,17 @@ class AffinePair:
                 known, run = (gn, sign[j]) if g is None else (g, sign[j + 1])
                 if known * run > 0:
                     continue
+                i = j if g is None else j + 1
+                x = points[i] = at(i)
                 if g is None:
-                    g = vals[j] = self._value(at(j))
+                    g = vals[j] = self._value(x)
                 else:
-                    gn = vals[j + 1] = self._value(at(j + 1))
+                    gn = vals[j + 1] = self._value(x)
             if not g * gn > 0:
                 if g == 0:
-                    roots.append(at(j))
+                    roots.append(points[j])
                 elif g * gn < 0:
-                    roots.append(self.root(at(j), at(j + 1), g, gn))
+                    roots.append(self.root(points[j], points[j + 1], g, gn))
         if vals.get(n) == 0:  # (in a run, x_n is no zero)
             roots.append(x_hi)
         return roots
@@ -416,14 +419,20 @@ class AffinePair:
         if real is not None:  # written out: the same operations without three generators
             (a0, b0, c0, d0), (a1, b1, c1, d1), (p0, q0, r0, s0), (p1, q1, r1, s1) = real
             a, b, c, d = a0 + x * a1, b0 + x * b1, c0 + x * c1, d0 + x * d1
-            ref = max(abs(p0 + x * p1), abs(q0 + x * q1), abs(r0 + x * r1), abs(s0 + x * s1))
+            ref = abs(p0 + x * p1)
+            for v in (abs(q0 + x * q1), abs(r0 + x * r1), abs(s0 + x * s1)):  # max(...) written out
+                if v > ref:
+                    ref = v
         else:
             a, b, c, d = self.entries(x)
             ref = max(abs(u + x * v) for u, v in zip(self.g0, self.g1))
+        # (builtin min/max of two written as conditionals with their semantics: on this
+        # Python each call parses keyword arguments, ~2k instructions)
         norm = math.sqrt(abs(a) ** 2 + abs(b) ** 2 + abs(c) ** 2 + abs(d) ** 2)
-        eta = 8 * _EPS * max(norm, ref)
+        eta = 8 * _EPS * (ref if ref > norm else norm)
         kappa, kg, nb = _kappa(a, b, c, d)
-        bound = min(kappa * eta if math.isfinite(kappa) else math.inf, 4 * math.sqrt(eta * (kg + eta)))
+        u, w = kappa * eta if math.isfinite(kappa) else math.inf, 4 * math.sqrt(eta * (kg + eta))
+        bound = w if w < u else u
         coalescent = math.sqrt(abs((a - d) * (a - d) + 4 * b * c)) <= 2 * bound
         diag = math.sqrt(nb) <= 8 * bound
         return coalescent and not diag, coalescent and diag
@@ -476,7 +485,8 @@ class AffinePair:
         slope, kappa = self._signature_values(x0, scale)
         if not abs(slope - 0.5) <= EXPONENT_TOL:
             return f"splitting exponent {slope:.3g}"
-        c = math.sqrt(max(1 - 1 / kappa**2, 0.0)) if kappa > 0 else 0.0
+        t = 1 - 1 / kappa**2 if kappa > 0 else 0.0
+        c = math.sqrt(0.0 if 0.0 > t else t)  # max(t, 0.0)
         (a0, _, _, d0), (a1, _, _, d1) = self.e0, self.e1  # (D's entries at x0, as entries())
         return slope, kappa**2, 1 / kappa, (1 + c) * kappa, complex(0.5 * ((a0 + x0 * a1) + (d0 + x0 * d1)))
 

@@ -81,17 +81,15 @@ def _direct_dataset(dim, n, data, attrs):
     try:
         index, ivar = range_coordinate(dim, n)  # the variable is this result's own
         dims, new, var_type = (dim,), object.__new__, xr.Variable
-        variables = {}
-        direct = _DIRECT_VARIABLE
-        for k, v in data.items():
-            if direct and type(v) is np.ndarray and v.ndim == 1:
-                # _layout.variable's direct route inlined (its call and checks were ~half of
-                # each variable's cost, and a one-EP result has ten)
-                var = new(var_type)
+        if _DIRECT_VARIABLE and all([type(v) is np.ndarray and v.ndim == 1 for v in data.values()]):
+            # _layout.variable's direct route inlined (its call and checks were ~half of
+            # each variable's cost, and a one-EP result has ten)
+            variables = {}
+            for k, v in data.items():
+                var = variables[k] = new(var_type)
                 var._data, var._dims, var._attrs, var._encoding = v, dims, None, None
-            else:
-                var = variable(dims, np.asarray(v))
-            variables[k] = var
+        else:
+            variables = {k: variable(dims, np.asarray(v)) for k, v in data.items()}
         variables[dim] = ivar
         if _DIRECT_DATASET:
             return _fill_dataset(variables, {dim}, {dim: n}, attrs, {dim: index})
