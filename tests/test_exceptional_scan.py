@@ -428,3 +428,57 @@ def test_linspace_points_are_linspaces():
         grid = affine.linspace_points(lo, hi, n)
         assert len(grid) == n and [grid.item(k) for k in range(n)] == np.linspace(lo, hi, n).tolist()
     assert affine.linspace_points(0.0, 1.0, 1) is None and affine.linspace_points(0.0, 5e-324, 3) is None
+
+
+@pytest.mark.parametrize("params", [{"k": 1.0}, {"k": 1}, {"k": 1.999}, {"k": -1.5}, {"k": np.float64(1.25)},
+                                    {"k": 0.0}, {"k": 2.0}, {"k": 0.75}, {"k": 3e-200}, {"k": True}, {"k": 2**60}])
+def test_the_front_door_shortcut_is_exactly_when_scale_free_passes_the_call_through(params):
+    # find_exceptional_points skips scale_free's binding only where the wrapper would call
+    # the search unchanged (constants' scale c = 1, lengths' L = 1); the two agree there
+    from oddbands._scale import constant_scale, unit_lattice
+    from oddbands.exceptional import locate
+    try:
+        through = constant_scale(TRI, params) == 1 and unit_lattice(TRI)[1] == 1
+    except ParameterError:  # (a bool: the search refuses it in its own words)
+        through = False
+    assert locate._unit_scale(TRI, params) == (through and type(params["k"]) is not bool)
+    q, region = np.array([1.0, 0.5]), (0.3, 1.0)
+    if params["k"] in (0.0, True) or abs(params["k"]) > 1e300:
+        return
+    region = tuple(abs(params["k"]) * r for r in region)
+    xr.testing.assert_identical(ob.find_exceptional_points(TRI, "ko", q, region, **params),
+                                locate._search(TRI, "ko", q, region, **params))
+
+
+def test_a_hot_call_that_the_shortcut_refuses_goes_the_whole_way():
+    # a value for the scanned constant, gamma, mass, a pair of names: the wrapped search decides
+    q = np.array([1.0, 0.5])
+    with pytest.raises(ParameterError, match="is scanned"):
+        ob.find_exceptional_points(TRI, "ko", q, (0.3, 1.0), k=1.0, ko=0.5)
+    with pytest.warns(ex.CodimensionWarning):
+        assert ob.find_exceptional_points(TRI, ("ko", "k"), q, ((0.3, 1.0), (0.5, 1.5))).sizes["ep"] == 0
+    assert ob.find_exceptional_points(TRI, "ko", q, (0.3, 1.0), k=1.0, n_scan=np.int64(400)).sizes["ep"] == 1
+
+
+@pytest.mark.parametrize("names, n", [(("ko",), 0), (("ko",), 1), (("ko",), 3), (("qx", "qy"), 1), (("qx", "qy"), 2)])
+def test_result_from_columns_is_the_public_constructors(names, n):
+    # _ep_table fills the Dataset's slots itself: the same object as xr.Dataset(...) from the rows
+    r = np.random.default_rng(n)
+    floats = [tuple(r.normal(size=len(names) + 4)) for _ in range(n)]
+    eigenvalues = [complex(*r.normal(size=2)) for _ in range(n)]
+    got = results._ep_table(TRI, names, floats, eigenvalues, [1] * n, {"message": "m"})
+    data = {name: ("ep", np.array([f[j] for f in floats], float)) for j, name in enumerate(names)}
+    if len(names) == 1:
+        data["value"] = data[names[0]]
+    data["eigenvalue"] = ("ep", np.array(eigenvalues, complex))
+    data["kind"] = ("ep", np.array(["exceptional"] * n, dtype="<U11"))
+    for j, name in enumerate(results._FLOAT_FIELDS, len(names)):
+        data[name] = ("ep", np.array([f[j] for f in floats], float))
+    data["charge"] = ("ep", np.ones(n, int))
+    want = xr.Dataset(data, coords={"ep": np.arange(n)},
+                      attrs={"lattice": "triangular", "over": " ".join(names), "real_characteristic_polynomial": 1,
+                             "conventions": ob.conventions.CONVENTIONS_VERSION, "message": "m"})
+    xr.testing.assert_identical(got, want)
+    assert list(got.data_vars) == list(want.data_vars) and results._DIRECT_DATASET
+    for name in got.data_vars:  # each variable's data is its own
+        assert not any(np.shares_memory(got[name].values, got[o].values) for o in got.data_vars if o != name)

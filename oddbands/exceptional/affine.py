@@ -446,19 +446,18 @@ class AffinePair:
         # at every offset: the largest offsets first, then the whole fit of one side only
         # (of the other too only if the first fails to split somewhere)
         big = scale * _DELTAS[-1]
-        ends = []
-        for h in (big, -big):  # |g(x0 + h)|^{1/2}, the same operations as at every offset below
-            x = x0 + h
-            al = al0 + x * al1
-            ends.append(sqrt(abs(al * al + 4 * (b0 + x * b1) * (c0 + x * c1))))
-        up, down = ends
+        # |g(x)|^{1/2} at x = x0 + h: al = al0 + x al1, then al² + 4 (b0 + x b1)(c0 + x c1)
+        x = x0 + big
+        al = al0 + x * al1
+        up = sqrt(abs(al * al + 4 * (b0 + x * b1) * (c0 + x * c1)))
+        x = x0 + -big
+        al = al0 + x * al1
+        down = sqrt(abs(al * al + 4 * (b0 + x * b1) * (c0 + x * c1)))
         slope, side = math.nan, 1.0
         for s in ((1.0, -1.0) if up >= down else (-1.0, 1.0)):
-            split = []
-            for dl in _HEAD_DELTAS:
-                x = x0 + s * scale * dl
-                al = al0 + x * al1
-                split.append(sqrt(abs(al * al + 4 * (b0 + x * b1) * (c0 + x * c1))))
+            sc = s * scale
+            split = [sqrt(abs((u := al0 + z * al1) * u + 4 * (b0 + z * b1) * (c0 + z * c1)))
+                     for z in [x0 + sc * dl for dl in _HEAD_DELTAS]]  # (the same operations)
             split.append(up if s > 0 else down)  # s * scale * δ is ±big exactly at the largest
             if min(split) > 0:
                 # the least-squares slope over the centred abscissae (sums of lists: C loops)

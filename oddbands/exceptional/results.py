@@ -127,16 +127,27 @@ def _ep_table(lattice, names, floats, eigenvalues, charges, attrs):
     data = {name: cols[j] for j, name in enumerate(names)}
     if lead:
         data["value"] = cols[1]  # the pre-2-D name
-    data["eigenvalue"] = np.array(eigenvalues, complex)
-    data["kind"] = _KIND1.copy() if n == 1 else np.array(["exceptional"] * n, dtype="<U11")  # np.full: 3x the cost
-    j = k + lead
+    if n == 1:  # copies of one-element templates, each set: a third cheaper than np.array of a list
+        data["eigenvalue"] = ev = _ONE_COMPLEX.copy()
+        ev[0] = eigenvalues[0]
+        data["kind"] = _KIND1.copy()
+    else:
+        data["eigenvalue"] = np.array(eigenvalues, complex)
+        data["kind"] = np.array(["exceptional"] * n, dtype="<U11")  # np.full: 3x the cost
+    j = k + lead  # the rows of the float fields, in _FLOAT_FIELDS' order
     data["splitting_exponent"], data["petermann"], data["phase_rigidity"], data["condition"] = \
         cols[j], cols[j + 1], cols[j + 2], cols[j + 3]
-    data["charge"] = np.array(charges, int)
+    if n == 1:
+        data["charge"] = ch = _ONE_INT.copy()
+        ch[0] = charges[0]
+    else:
+        data["charge"] = np.array(charges, int)
     attrs = {"lattice": lattice.name, "over": names[0] if lead else " ".join(names),
              "real_characteristic_polynomial": int(lattice_facts(lattice).real),
              "conventions": conventions.CONVENTIONS_VERSION, **attrs}
     return _direct_dataset("ep", n, data, attrs)
 
 
-_KIND1 = np.array(["exceptional"], dtype="<U11")  # copied into each one-EP result
+# copied into each one-EP result (np.array's dtypes for a list of str, complex and int)
+_KIND1, _ONE_COMPLEX, _ONE_INT = np.array(["exceptional"], dtype="<U11"), np.zeros(1, complex), np.zeros(1, int)
+assert _FLOAT_FIELDS == ("splitting_exponent", "petermann", "phase_rigidity", "condition")  # _ep_table's rows
