@@ -4,7 +4,8 @@
     python -m benchmarks.ep_speed [--json out.json]
 
 Timing: best of repeats, per call; on a shared machine the process's CPU time where it is
-below the wall time (another process holding the core is not this code's cost).
+below the wall time (another process holding the core is not this code's cost). The EP row
+also gives the median and best of 200 single calls timed alone (wall time, load included).
 Baselines are plain numpy + scipy, never the package's own parts: the triangular D(q) =
 (k + k^o ε) A(q) from its closed form (A below), the stable discriminant
 (D00 - D11)² + 4 D01 D10 root-found by ``scipy.optimize.brentq`` (what the issue's ~11 µs
@@ -81,6 +82,19 @@ def best(fn, repeat=7, number=None):
     return min(times), out
 
 
+def single_calls(fn, n=200):
+    """Median and best wall time of ``n`` single calls, each timed alone (what one call of a
+    user's loop costs on this host, its load included; the rounds of :func:`best` hide it)."""
+    fn()
+    ts = []
+    for _ in range(n):
+        t0 = time.perf_counter()
+        fn()
+        ts.append(time.perf_counter() - t0)
+    ts.sort()
+    return ts[n // 2], ts[0]
+
+
 def run():
     tri = ob.triangular()
     q0 = np.array([1.0, 0.5])
@@ -90,11 +104,13 @@ def run():
     # per-call identity caches a user's calls never hit)
     t_fep, eps = best(lambda: ob.find_exceptional_points(tri, "ko", np.array([1.0, 0.5]), (0.3, 1.0), k=1.0))
     n_ep = eps.sizes["ep"]
+    med, first = single_calls(lambda: ob.find_exceptional_points(tri, "ko", np.array([1.0, 0.5]), (0.3, 1.0), k=1.0))
     t_user, r_user = best(lambda: user_root(q0))
     t_exact, _ = best(lambda: exact_rc(q0))
     rows.append({"what": "find_exceptional_points(triangular, 'ko', one q), certified Dataset",
                  "seconds": t_fep, "per_ep": t_fep / max(n_ep, 1), "floor": 100e-6,
-                 "rel_error": abs(float(eps.ko[0]) - rc) / rc, "eps": n_ep})
+                 "rel_error": abs(float(eps.ko[0]) - rc) / rc, "eps": n_ep,
+                 "median_single_call": med, "best_single_call": first})
     rows.append({"what": "baseline: numpy D + brentq on the stable discriminant (no certificate)",
                  "seconds": t_user, "rel_error": abs(r_user - rc) / rc})
     rows.append({"what": "closed form r_c (the reference)", "seconds": t_exact, "rel_error": 0.0})

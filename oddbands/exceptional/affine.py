@@ -340,7 +340,8 @@ class AffinePair:
         al0, al1, be0, be1 = a0 - d0, a1 - d1, 4 * b0, 4 * b1
         x_lo, x_hi = at(0), at(n)
         X = abs(x_lo) if abs(x_lo) >= abs(x_hi) else abs(x_hi)  # (both finite)
-        M = (abs(al1) * X + abs(al0)) ** 2 + (abs(be1) * X + abs(be0)) * (abs(c1) * X + abs(c0))
+        m = abs(al1) * X + abs(al0)
+        M = m * m + (abs(be1) * X + abs(be0)) * (abs(c1) * X + abs(c0))  # (** 2 raises on overflow)
         if not 1e-250 < M < 1e250:  # relative bounds fail near underflow (and M = 0: D = 0)
             return None
         T = 32 * _EPS * M
