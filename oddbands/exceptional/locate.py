@@ -161,3 +161,8 @@ def _search(lattice: Lattice, over, q=None, region=None, *, n_scan=400, n_grid=4
         warnings.warn(msg, CodimensionWarning, stacklevel=2)
         return _ep_dataset(lattice, names, [], {"message": msg, "rejected": "[]"})
     return _find_2d(lattice, names, q, region, n_grid, params)
+
+
+# the search itself, unscaled, as functools.wraps would expose it (inspect.signature and
+# the tests read it): the front door above is the scale_free wrapper's shortcut
+find_exceptional_points.__wrapped__ = _search.__wrapped__
