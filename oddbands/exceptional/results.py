@@ -2,9 +2,10 @@
 
 A single-q EP search takes tens of microseconds; the public ``xarray.Dataset``
 constructor alone takes ~400 µs (merging, alignment and index building for a dozen
-one-dimensional variables that need none of it). :func:`_ep_dataset` builds the same
-object from ready variables (:func:`_direct_dataset`); a test checks it is identical to
-the public constructor's.
+one-dimensional variables that need none of it). :func:`_ep_table` builds the same
+object from its columns (:func:`_ep_dataset` from records), its variables and the
+Dataset's slots filled directly (:func:`_direct_dataset`, where this xarray's layout is
+the one checked once at import); tests check both against the public constructor.
 """
 from __future__ import annotations
 
@@ -76,7 +77,7 @@ _DIRECT_DATASET = _dataset_slots_work()
 def _direct_dataset(dim, n, data, attrs):
     """``xr.Dataset({k: (dim, v)}, coords={dim: arange(n)}, attrs=attrs)`` for 1-D numpy
     arrays ``v`` of length n, without the public constructor's merge (its result is the
-    same; ``tests/test_exceptional.py`` checks it). Falls back to the public constructor
+    same; ``tests/test_exceptional_scan.py`` checks it). Falls back to the public constructor
     if this xarray lacks the direct path."""
     try:
         index, ivar = range_coordinate(dim, n)  # the variable is this result's own

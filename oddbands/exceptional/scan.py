@@ -11,7 +11,8 @@ A constant scan needs two evaluations of D only: D is linear in every constant
 (``conventions``: the bond stiffness is :math:`k\,1 + k^o\varepsilon`), so
 :math:`D(x) = D_0 + x D_1` exactly, with :math:`D_0` at x = 0 and :math:`D_1` the
 coefficient of x. A third evaluation at the bracket's midpoint checks it to round-off.
-The hot case (a one-site lattice, every argument plain: :func:`_point_pair`) reads
+The hot case (a one-site lattice, every argument plain: :func:`one_point`, which
+:func:`~oddbands.exceptional.find_exceptional_points` calls first) reads
 D0 and D1 from one call of the lattice's coefficient function (linearity checked
 symbolically once) and the scan's roots from a few of its values
 (:meth:`AffinePair.scan_roots`, the full scan's roots bit for bit); anything else takes
