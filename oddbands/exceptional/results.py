@@ -82,9 +82,10 @@ def _direct_dataset(dim, n, data, attrs):
     try:
         index, ivar = range_coordinate(dim, n)  # the variable is this result's own
         dims, new, var_type = (dim,), object.__new__, xr.Variable
-        if _DIRECT_VARIABLE and all([type(v) is np.ndarray and v.ndim == 1 for v in data.values()]):
+        if _DIRECT_VARIABLE:
             # _layout.variable's direct route inlined (its call and checks were ~half of
-            # each variable's cost, and a one-EP result has ten)
+            # each variable's cost, and a one-EP result has ten; every caller hands 1-D
+            # numpy arrays, which is all that route needs)
             variables = {}
             for k, v in data.items():
                 var = variables[k] = new(var_type)
