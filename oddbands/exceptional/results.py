@@ -152,4 +152,6 @@ def _ep_table(lattice, names, floats, eigenvalues, charges, attrs):
 
 # copied into each one-EP result (np.array's dtypes for a list of str, complex and int)
 _KIND1, _ONE_COMPLEX, _ONE_INT = np.array(["exceptional"], dtype="<U11"), np.zeros(1, complex), np.zeros(1, int)
-assert _FLOAT_FIELDS == ("splitting_exponent", "petermann", "phase_rigidity", "condition")  # _ep_table's rows
+if _FLOAT_FIELDS != ("splitting_exponent", "petermann", "phase_rigidity", "condition"):
+    # _ep_table writes these rows by position
+    raise ImportError("exceptional.results: _FLOAT_FIELDS no longer matches _ep_table's rows")
