@@ -480,31 +480,36 @@ def report(res):
     L += ["", "### Floors (issue 11)", "", "| floor | measured | met |", "|---|---|---|"]
     L += [f"| {k} | {v['value']} | {'yes' if v['met'] else '**no**'} |" for k, v in floors.items()]
     L += ["",
-          "Where the time goes (cProfile, line timing; session 5), for the floors not met or not met in "
-          "every run:", "",
+          "Where the time goes (cProfile, line timing, instruction counts; sessions 5-7), for the floors "
+          "not met or not met in every run:", "",
           "- 4x4 (honeycomb): one generated numba kernel per lattice (oddbands/_realkernel.py) builds D_r, runs "
           "Hessenberg + Francis QR, Smith's bound and the band order in one pass; the points it flags (near "
           "Γ, large κ) go through a second compiled kernel (oddbands/_nearkernel.py). The ratio to lambdify + "
-          "batched eigvals moves between ≈ 6x and 14x from run to run on this shared machine (the two "
+          "batched eigvals moves between ≈ 6x and 25x from run to run on this shared machine (the two "
           "logical CPUs share a core, so even CPU time depends on the neighbour's load); what remains in the "
           "kernel is the QR itself (≈ 2 sweeps per matrix).",
-          "- `find_exceptional_points` at one q: one-site lattices evaluate D's entries in float arithmetic "
-          "and the scan's fit in place; 111–138 µs per EP for a new q array each call (as timed here), 74–77 "
-          "µs when the same array object comes again (a per-call identity cache hit). A fresh q pays D's "
-          "entry rows (five lambdified calls), the scan, the fit and the result Dataset.",
+          "- `find_exceptional_points` at one q (a new q array each call): D at q from one generated function "
+          "of the parameters' coefficients, the scan evaluated only around its quadratic's roots (bit for bit "
+          "the full scan), the common call (one constant, plain numbers, already scale-free) sent straight to "
+          "the search, the result built from columns: ≈ 290k instructions a call (valgrind; 400k in session "
+          "6, 574k before), all of it Python; a compiled certificate would halve it but bring numba onto the "
+          "EP path.",
           "- first triangular `spectrum` in a fresh process: numpy + xarray alone (the reference rows above) "
-          "take more than the 0.3 s floor here; the package adds ≈ 0.05–0.1 s (no sympy, numba or dask on a "
-          "warm cache: the first 256 points run the generated kernel's code in Python, bit for bit).",
-          "- stepper (nonlinear Movie 2): every explicit scheme runs at its stability limit (|λ|max t_f ≈ "
-          "450, DOP853 709–761 evaluations for any rtol 1e-3..1e-8); at equal counts the ratio is bounded by "
-          "the per-evaluation overheads (ours ≈ 6 µs, solve_ivp ≈ 13 µs on top of the same compiled RHS): "
-          "≤ 2.35x even for a free RHS. An exponential scheme needs 3.7x fewer evaluations but a compiled "
-          "FFT the package does not have (benchmarks/stepper_report.md).",
-          "- `oddbands reproduce`: ≈ 55 s of CPU, of it Fig. 2c ≈ 30 s (13 compressions of a 60 x 30 "
-          "honeycomb; the certified shift-invert searches of `linear_stability`, ≈ 3,600 SuperLU solves); "
-          "wall time is ≈ CPU / 2 with 2 workers on an idle machine (see oddbands/dynamics/stability.py for "
-          "what was tried against the outer search's cost).",
-          "- test suite: cold numba compiles are ≈ 100–110 s of its CPU (each kernel once per cache).", "",
+          "take more than the 0.3 s floor here; the package's own increment is the start-up increment table "
+          "(no sympy, numba or dask on a warm cache: the first 256 points run the generated kernel's code in "
+          "Python, bit for bit).",
+          "- stepper (nonlinear Movie 2): the default ETDRK4 route needs 192 evaluations against DOP853's 761 "
+          "(every explicit scheme runs at its stability limit, |λ|max t_f ≈ 450), but each carries an FFT pair "
+          "(≈ 11 µs) and the block arithmetic (≈ 5 µs) beside the RHS (≈ 11 µs); the whole loop compiled "
+          "with rocket-fft (benchmarks/bench_etdloop.py, bit for bit the route) projects to ≈ 2.45x, and a "
+          "faster RHS lowers the ratio (DOP853 uses it 4x as often): 3x needs ≤ ≈ 146 evaluations, an error "
+          "constant ≈ 3x below ETDRK4's (benchmarks/stepper_report.md).",
+          "- `oddbands reproduce`: ≈ 45-47 s of CPU, of it Fig. 2c ≈ 23 s (13 compressions of a 60 x 30 "
+          "honeycomb; the certified shift-invert searches of `linear_stability`, ≈ 2,000 SuperLU solves of "
+          "≈ 5 ms); wall time is ≈ CPU / 2 with 2 workers on an idle machine (see "
+          "oddbands/dynamics/stability.py for what was tried against the outer search's cost).",
+          "- test suite: numba compiling was 140–158 s of its CPU inside the workers; since session 7 the "
+          "suite's kernels are compiled once per run before the workers start (tests/warmup.py).", "",
           "## Peak memory of an N = 1e7 sweep", "",
           "Peak resident memory of a fresh process (imports included) running one `spectrum` call on 1e7 random q.", "",
           "| lattice | omega kept | peak MB | before the sweep MB | eigenvalue array MB |", "|---|---|---|---|---|"]
