@@ -344,6 +344,44 @@ def test_result_dataset_built_directly_is_identical_to_the_public_constructor(ma
     assert "note" not in _direct(s, data, extra, {"x": 1}).x0.attrs
     ds = dyn.run(s, np.zeros((s.n_particles, 2)), t_final=0.5, dt=0.25, rtol=1e-6, mass=mass, **HP)
     assert list(ds.time.values) == [0.0, 0.25, 0.5] and ds.indexes["site"].equals(b.indexes["site"])
+    # the coordinates' buffers are shared with the per-sample cache: a write into one result's
+    # must raise, and leave a later result and the cache as the public constructor builds them
+    names = np.array([site.name for site in s.lattice.sites])[s.basis]
+    for name in ("basis", "x0", "y0", "site", "xy"):
+        with pytest.raises(ValueError, match="read-only"):
+            ds[name].values[0] = ds[name].values[-1]
+        with pytest.raises((ValueError, TypeError)):  # numpy's read-only / view error, or an index's
+            a[name][0] = a[name].values[-1]
+    later = dyn.run(s, np.zeros((s.n_particles, 2)), t_final=0.5, dt=0.25, rtol=1e-6, mass=mass, **HP)
+    assert list(later.basis.values) == list(names) and not np.shares_memory(later.u.values, ds.u.values)
+    np.testing.assert_array_equal(later.x0.values, s.positions[:, 0])
+    assert _direct(s, data, extra, {"x": 1}).identical(_public(s, data, extra, {"x": 1}))
+
+
+@pytest.mark.parametrize("name", ["u", "v", "time", "obs_time", "site", "xy", "x0", "y0", "basis"])
+def test_an_observable_named_like_a_variable_or_coordinate_of_the_result_is_refused(name):
+    """Such an observable would replace the variable or vanish behind the coordinate (xarray's
+    public constructor raised); "v" is taken only with inertia. Other names stay accepted."""
+    from oddbands.dynamics.stepper import _direct
+
+    s = smp.finite_sample(TRI, (3, 3))
+    u0, W = 1e-2 * np.ones((s.n_particles, 2)), np.ones((s.n_particles, 2))
+    for mass in (None, 0.7):
+        if name == "v" and mass is None:
+            ds = dyn.run(s, u0, dt=0.05, n_steps=4, k=1.0, ko=0.1, observe={"v": W})
+            assert ds.v.dims == ("obs_time",)
+            continue
+        with pytest.raises(ValueError, match=f"observable name '{name}' is taken"):
+            dyn.run(s, u0, dt=0.05, n_steps=4, mass=mass, k=1.0, ko=0.1, observe={"mine": W, name: W})
+    # the direct build itself refuses the clash, as the public constructor does
+    if name not in ("u", "v"):
+        data = {name: ("obs_time", np.arange(3.0), {})}
+        extra = {"time": np.linspace(0, 1, 2), "obs_time": np.linspace(0, 1, 3)}
+        with pytest.raises(ValueError, match="both data_vars and coords"):
+            _direct(s, data, extra, {})
+    ds = dyn.run(s, u0, dt=0.05, n_steps=4, k=1.0, ko=0.1, observe={"mine": W})
+    # the observable is sum W u with W = 1 on every component: the sum of u
+    np.testing.assert_allclose(ds.mine.real, ds.u.sum(("site", "xy")).values, rtol=1e-13)
 
 
 @pytest.mark.parametrize("law", ["linear", "nonlinear"])

@@ -234,6 +234,7 @@ def _fixed_plan(st, y0, method, dt, n_steps, record_every, observe, check_every,
     names, P = (), None
     if observe:
         names = tuple(observe)
+        _check_observable_names(st, names)
         P = np.zeros((len(names), len(y0)), dtype=complex)
         for i, name in enumerate(names):
             w = np.asarray(observe[name])
@@ -278,18 +279,40 @@ def _public(sample, data, extra, attrs_):
 
 
 class _SiteCoords:
-    """The sample's coordinate variables and indexes (site, xy, x0, y0, basis), built once."""
+    """The sample's coordinate variables and indexes (site, xy, x0, y0, basis), built once.
+
+    Every result of the sample shares their buffers, so each is made read-only here: a write
+    into one result's ``basis`` must raise, not change later results and this cache (x0 and y0
+    are views of the sample's read-only positions; the index coordinates are read-only).
+    """
 
     __slots__ = ("variables", "indexes")
 
     def __init__(self, sample):
         c = xr.Coordinates(coords(sample))
         self.variables, self.indexes = dict(c.variables), dict(c.xindexes)
+        for name, v in self.variables.items():
+            if name not in self.indexes:
+                v.data.setflags(write=False)
 
 
 @cached(maxsize=16)
 def _site_coords(sample):
+    """The sample's :class:`_SiteCoords`, keyed by identity (``Sample(eq=False)``): up to 16
+    samples are kept alive."""
     return _SiteCoords(sample)
+
+
+def _check_observable_names(st, names):
+    """Refuse an observable named like a variable or coordinate of the result (it would replace
+    it, or be replaced: xarray's public constructor raises on the clash)."""
+    taken = set(_site_coords(st.sample).variables) | {"u", "time", "obs_time"}
+    if st.mass is not None:
+        taken.add("v")
+    clash = [name for name in names if name in taken]
+    if clash:
+        raise SampleError(f"observable name {clash[0]!r} is taken by the result's variables and coordinates "
+                          f"({', '.join(sorted(taken))}); choose another name")
 
 
 def _direct(sample, data, extra, attrs_):
@@ -302,6 +325,9 @@ def _direct(sample, data, extra, attrs_):
     variables = {k: xr.Variable(*v) for k, v in data.items()}
     coord_vars = {k: v.copy(deep=False) for k, v in base.variables.items()}
     coord_vars.update(new.variables)
+    clash = variables.keys() & coord_vars.keys()
+    if clash:  # the public constructor's error: a data variable must not vanish behind a coordinate
+        raise ValueError(f"variables {clash!r} are found in both data_vars and coords")
     variables.update(coord_vars)
     indexes = dict(base.indexes)
     indexes.update(new.xindexes)
