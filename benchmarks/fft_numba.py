@@ -18,7 +18,7 @@ X_y(k) = (Z(k) - conj Z(-k))/2i (numpy's rfft2 layout); the inverse packs the pa
 wavevector written once by its owner, real parts only at self-conjugate k (a c2r's rule). Each 1D
 pass is a self-sorting (Stockham) mixed-radix FFT, radices 4, 2, 3, 5, batched over the contiguous
 axis (real and imaginary planes split); the second axis comes to the front by a transpose.
-
+"""
 from __future__ import annotations
 
 import numpy as np

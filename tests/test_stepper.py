@@ -401,3 +401,15 @@ def test_direct_overdamped_kernel_is_the_system_call_bit_for_bit(law, mass):
     assert (kernel is realspace.system) == (mass is not None)
     np.testing.assert_array_equal(a, b)
     np.testing.assert_array_equal(realspace.evaluator(args)(y), b)
+
+
+def test_every_benchmark_script_parses():
+    """No test imports benchmarks/ (they are run by hand), so a script that does not parse
+    (an unclosed docstring) would go unnoticed: parse each one (milliseconds, nothing runs)."""
+    import ast
+    from pathlib import Path
+
+    scripts = sorted((Path(__file__).resolve().parents[1] / "benchmarks").glob("*.py"))
+    assert scripts
+    for path in scripts:
+        ast.parse(path.read_text(encoding="utf-8"), filename=str(path))
