@@ -282,6 +282,52 @@ def test_the_coarse_graining_two_jet_keeps_every_derivative_the_formula_uses():
 
 
 def test_the_coarse_graining_two_jet_refuses_q_dependence_it_has_no_rule_for():
-    for bad in (sp.cos(qx), sp.exp(sp.I * qx + 1), sp.sin(qy + 2)):
-        with pytest.raises(ValueError, match="no second-order rule"):
-            lattice_claims._two_jet(sp.Matrix([[1 + bad]]))
+    t = sp.Symbol("t")
+    refused = (
+        sp.cos(qx), sp.exp(sp.I * qx + 1), sp.sin(qy + 2), sp.exp(qx**2), sp.exp(sp.I * sp.sin(qx)),
+        # review 7 F3: division and roots, which a check of the function atoms alone let through
+        # (sin(qx)/qx has ∂²/∂qx² = -1/3 at 0; its naive jet qx/qx = 1 has 0)
+        sp.sin(qx) / qx, sp.sqrt(qx**2 + qy**2), 1 / (2 - sp.exp(sp.I * qx)),
+        # a quotient whose jet cancels to a polynomial (0) while its value at 0 is 1/6
+        (sp.exp(qx) - 1 - qx - qx**2 / 2) / qx**3, sp.exp(t * qx) ** sp.Rational(1, 2),
+    )
+    for bad in refused:
+        # in D[1, 0], beside well-formed entries: the error names the entry
+        D = sp.Matrix([[sp.exp(sp.I * qx), 0], [1 + bad, sp.sin(qy) ** 2]])
+        with pytest.raises(ValueError, match=r"D\[1, 0\] = .*no second-order rule"):
+            lattice_claims._two_jet(D)
+
+
+def test_the_coarse_graining_two_jet_leaves_q_free_factors_alone_and_stays_exact():
+    # review 7 F3: exp(iπ/7)·exp(iqx) (sympy keeps the product) became (1 + iπ/7 - π²/98)(...),
+    # and sin(t)·qx became t·qx. The reference: sympy's own derivatives of the unexpanded entries
+    t = sp.Symbol("t")
+    entries = [sp.exp(sp.I * sp.pi / 7) * sp.exp(sp.I * qx), sp.sin(t) * qx, sp.exp(t) * sp.sin(qx - 2 * qy) ** 2,
+               sp.sin(t) * sp.exp(sp.I * t * qx) / sp.exp(sp.I * qy) + sp.cos(t) * sp.sin(qy) ** 3]
+    D = sp.Matrix(2, 2, entries)
+    J = lattice_claims._two_jet(D)
+    at0 = {qx: 0, qy: 0}
+    for e, j in zip(D, J):
+        assert j.is_polynomial(qx, qy) and not j.has(sp.exp(sp.I * qx), sp.sin(qx))
+        assert e.atoms(sp.Function) - j.atoms(sp.Function) == {f for f in e.atoms(sp.Function) if f.has(qx, qy)}
+        for d in ((), (qx,), (qy,), (qx, qx), (qx, qy), (qy, qy)):
+            ref, jet = (e.diff(*d), j.diff(*d)) if d else (e, j)
+            assert sp.expand(ref.subs(at0) - jet.subs(at0)) == 0, (e, d)
+
+
+def test_the_coarse_graining_two_jet_gives_the_claims_K_entry_by_entry(monkeypatch):
+    # the slow reference: the SI formula on D itself, not on its two-jet
+    from oddbands.library import honeycomb, triangular
+
+    fast = {}
+    for lat in (triangular(), honeycomb()):
+        for gauge in ("site", "cell"):
+            fast[lat.name, gauge] = lattice_claims._coarse_graining_K(lat, gauge, lat.n_sites / lat.area)
+    monkeypatch.setattr(lattice_claims, "_two_jet", lambda D: D)
+    for lat in (triangular(), honeycomb()):
+        for gauge in ("site", "cell"):
+            slow = lattice_claims._coarse_graining_K(lat, gauge, lat.n_sites / lat.area)
+            # both are cancel()'s normal form of the same rational function: equal as trees
+            assert list(slow) == list(fast[lat.name, gauge]), (lat.name, gauge)
+
+

@@ -237,18 +237,53 @@ def _coarse_graining_K(lattice, gauge, prefactor):
 
 def _two_jet(D):
     r"""D(q) with every q-dependent factor replaced by its Taylor polynomial to second order at
-    q = 0: :math:`e^{a} \to 1 + a + a^2/2` and :math:`\sin a \to a`, each argument a linear
-    in q and zero at q = 0 (``symbolic.dynamical_matrix``: Bloch phases and the sin² form). The
-    values and the first and second q-derivatives at q = 0 are exactly those of D (what is
-    dropped is O(q^3), in products too), and they are all the formula uses: differentiating
-    polynomials instead of D's exponentials took the claim from 1.8-2.1 s to 1.2-1.5 s of CPU
-    (K itself identical, entry by entry). Any other q-dependence is refused, not truncated."""
-    q = {qx, qy}
-    for e in D:
-        for f in e.atoms(sp.Function):
-            if f.free_symbols & q and (f.func not in (sp.exp, sp.sin) or f.args[0].subs({qx: 0, qy: 0}) != 0):
-                raise ValueError(f"D depends on q through {f}: no second-order rule for it")
-    return D.applyfunc(lambda e: e.replace(sp.exp, lambda a: 1 + a + a**2 / 2).replace(sp.sin, lambda a: a))
+    q = 0: :math:`e^{a} \to 1 + a + a^2/2` and :math:`\sin a \to a`, each argument ``a``
+    linear in q with no constant term (``symbolic.dynamical_matrix``: Bloch phases and the sin²
+    form). Factors free of q (``exp(iπ/7)``, ``sin(t)``) are left alone.
+
+    Each entry must be a polynomial in q and in those exp/sin atoms; then what is dropped is
+    O(q^3), in products too, so the values and the first and second q-derivatives at q = 0 are
+    exactly those of D, and they are all the formula uses. Differentiating polynomials instead
+    of D's exponentials took the claim from 2.2 s to 1.8 s of CPU (K itself identical, entry by
+    entry). Anything else is refused with a ``ValueError`` naming the entry, not truncated:
+    another function of q (cos, sqrt, ...), a shifted argument (``exp(iq_x + 1)``), division by
+    q or by an atom (``sin(q_x)/q_x``), q under a root.
+
+    Parameters
+    ----------
+    D : sympy.Matrix, shape (2n, 2n)
+        Entries in ``qx``, ``qy`` and q-free constants.
+
+    Returns
+    -------
+    sympy.Matrix, shape (2n, 2n)
+        Entries polynomial in ``qx``, ``qy``.
+    """
+    return sp.Matrix(D.rows, D.cols, lambda i, j: _entry_two_jet(D[i, j], f"D[{i}, {j}] = {D[i, j]}"))
+
+
+def _entry_two_jet(e, name):
+    """The two-jet of one entry ``e`` (see ``_two_jet``); an error names it as ``name``."""
+    q = (qx, qy)
+    jets, marks = {}, {}
+    for f in e.atoms(sp.Function):
+        if not f.free_symbols & set(q):
+            continue  # a constant factor: exact as it stands
+        a = f.args[0] if f.func in (sp.exp, sp.sin) else None
+        if a is None or not a.is_polynomial(*q) or any(sum(m) != 1 for m in sp.Poly(a, *q).monoms()):
+            raise ValueError(f"{name} depends on q through {f}: no second-order rule for it "
+                             "(only exp and sin of arguments linear in q with no constant term)")
+        jets[f] = 1 + a + a**2 / 2 if f.func is sp.exp else a
+        marks[f] = sp.Dummy()
+    # the rule is exact to O(q^3) only if e is a polynomial in q and the atoms (no division, no
+    # root): checked on e itself, since after replacement a quotient can cancel to a polynomial
+    # ((e^x - 1 - x - x^2/2)/x^3 -> 0 while its value at 0 is 1/6)
+    if not e.xreplace(marks).is_polynomial(*q, *marks.values()):
+        raise ValueError(f"{name} is not a polynomial in q and its exp/sin factors: no second-order rule for it")
+    J = e.xreplace(jets)
+    if not J.is_polynomial(*q):  # implied by the two checks above; kept as the contract of the result
+        raise ValueError(f"{name}: its two-jet {J} is not a polynomial in q")
+    return J
 
 
 def _verify_coarse_graining(printed):
