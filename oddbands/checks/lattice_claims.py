@@ -259,19 +259,20 @@ def _two_jet(D):
     sympy.Matrix, shape (2n, 2n)
         Entries polynomial in ``qx``, ``qy``.
     """
-    return sp.Matrix(D.rows, D.cols, lambda i, j: _entry_two_jet(D[i, j], f"D[{i}, {j}] = {D[i, j]}"))
+    return sp.Matrix(D.rows, D.cols, lambda i, j: _entry_two_jet(D[i, j], (i, j)))
 
 
-def _entry_two_jet(e, name):
-    """The two-jet of one entry ``e`` (see ``_two_jet``); an error names it as ``name``."""
+def _entry_two_jet(e, ij):
+    """The two-jet of the entry ``e = D[ij]`` (see ``_two_jet``); an error names it."""
     q = (qx, qy)
+    name = lambda: f"D[{ij[0]}, {ij[1]}] = {e}"  # noqa: E731 -- printed only on error (printing is most of the cost)
     jets, marks = {}, {}
     for f in e.atoms(sp.Function):
         if not f.free_symbols & set(q):
             continue  # a constant factor: exact as it stands
         a = f.args[0] if f.func in (sp.exp, sp.sin) else None
         if a is None or not a.is_polynomial(*q) or any(sum(m) != 1 for m in sp.Poly(a, *q).monoms()):
-            raise ValueError(f"{name} depends on q through {f}: no second-order rule for it "
+            raise ValueError(f"{name()} depends on q through {f}: no second-order rule for it "
                              "(only exp and sin of arguments linear in q with no constant term)")
         jets[f] = 1 + a + a**2 / 2 if f.func is sp.exp else a
         marks[f] = sp.Dummy()
@@ -279,10 +280,10 @@ def _entry_two_jet(e, name):
     # root): checked on e itself, since after replacement a quotient can cancel to a polynomial
     # ((e^x - 1 - x - x^2/2)/x^3 -> 0 while its value at 0 is 1/6)
     if not e.xreplace(marks).is_polynomial(*q, *marks.values()):
-        raise ValueError(f"{name} is not a polynomial in q and its exp/sin factors: no second-order rule for it")
+        raise ValueError(f"{name()} is not a polynomial in q and its exp/sin factors: no second-order rule for it")
     J = e.xreplace(jets)
     if not J.is_polynomial(*q):  # implied by the two checks above; kept as the contract of the result
-        raise ValueError(f"{name}: its two-jet {J} is not a polynomial in q")
+        raise ValueError(f"{name()}: its two-jet {J} is not a polynomial in q")
     return J
 
 
