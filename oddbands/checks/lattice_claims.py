@@ -236,29 +236,15 @@ def _coarse_graining_K(lattice, gauge, prefactor):
 
 
 def _two_jet(D):
-    r"""D(q) with every q-dependent factor replaced by its Taylor polynomial to second order at
-    q = 0: :math:`e^{a} \to 1 + a + a^2/2` and :math:`\sin a \to a`, each argument ``a``
-    linear in q with no constant term (``symbolic.dynamical_matrix``: Bloch phases and the sin²
-    form). Factors free of q (``exp(iπ/7)``, ``sin(t)``) are left alone.
-
-    Each entry must be a polynomial in q and in those exp/sin atoms; then what is dropped is
-    O(q^3), in products too, so the values and the first and second q-derivatives at q = 0 are
-    exactly those of D, and they are all the formula uses. Differentiating polynomials instead
-    of D's exponentials took the claim from 2.2 s to 1.8 s of CPU (K itself identical, entry by
-    entry). Anything else is refused with a ``ValueError`` naming the entry, not truncated:
-    another function of q (cos, sqrt, ...), a shifted argument (``exp(iq_x + 1)``), division by
-    q or by an atom (``sin(q_x)/q_x``), q under a root.
-
-    Parameters
-    ----------
-    D : sympy.Matrix, shape (2n, 2n)
-        Entries in ``qx``, ``qy`` and q-free constants.
-
-    Returns
-    -------
-    sympy.Matrix, shape (2n, 2n)
-        Entries polynomial in ``qx``, ``qy``.
-    """
+    r"""D(q), shape (2n, 2n), with each q-dependent factor replaced by its Taylor polynomial to
+    second order at q = 0: :math:`e^{a} \to 1 + a + a^2/2`, :math:`\sin a \to a`, for ``a``
+    linear in q with no constant term (``symbolic.dynamical_matrix``: Bloch phases, the sin² form);
+    q-free factors (``exp(iπ/7)``, ``sin(t)``) are left alone. Each entry must be a polynomial in q
+    and those factors: then what is dropped is O(q^3), in products too, so the values and first
+    and second q-derivatives at q = 0, all the formula uses, are exactly D's. Differentiating the
+    polynomials instead of D's exponentials cut the K's CPU by ~25% (best of 9: 0.93-1.17 s ->
+    0.70-0.84 s; K identical, entry by entry). Anything else raises ``ValueError`` naming the entry: another
+    function of q (cos, sqrt), a shifted argument (``exp(iq_x + 1)``), division (``sin(q_x)/q_x``)."""
     return sp.Matrix(D.rows, D.cols, lambda i, j: _entry_two_jet(D[i, j], (i, j)))
 
 
@@ -274,15 +260,12 @@ def _entry_two_jet(e, ij):
         if a is None or not a.is_polynomial(*q) or any(sum(m) != 1 for m in sp.Poly(a, *q).monoms()):
             raise ValueError(f"{name()} depends on q through {f}: no second-order rule for it "
                              "(only exp and sin of arguments linear in q with no constant term)")
-        jets[f] = 1 + a + a**2 / 2 if f.func is sp.exp else a
-        marks[f] = sp.Dummy()
-    # the rule is exact to O(q^3) only if e is a polynomial in q and the atoms (no division, no
-    # root): checked on e itself, since after replacement a quotient can cancel to a polynomial
-    # ((e^x - 1 - x - x^2/2)/x^3 -> 0 while its value at 0 is 1/6)
+        jets[f], marks[f] = (1 + a + a**2 / 2 if f.func is sp.exp else a), sp.Dummy()
+    # checked on e, not on its jet: a quotient can cancel to a polynomial ((e^x - 1 - x - x²/2)/x³ -> 0, value 1/6)
     if not e.xreplace(marks).is_polynomial(*q, *marks.values()):
         raise ValueError(f"{name()} is not a polynomial in q and its exp/sin factors: no second-order rule for it")
     J = e.xreplace(jets)
-    if not J.is_polynomial(*q):  # implied by the two checks above; kept as the contract of the result
+    if not J.is_polynomial(*q):  # implied by the checks above; the result's contract
         raise ValueError(f"{name()}: its two-jet {J} is not a polynomial in q")
     return J
 
