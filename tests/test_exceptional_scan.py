@@ -443,11 +443,30 @@ def test_the_front_door_shortcut_is_exactly_when_scale_free_passes_the_call_thro
         through = False
     assert locate._unit_scale(TRI, params) == (through and type(params["k"]) is not bool)
     q, region = np.array([1.0, 0.5]), (0.3, 1.0)
-    if params["k"] in (0.0, True) or abs(params["k"]) > 1e300:
+    if type(params["k"]) is bool:  # (not `in (0.0, True)`: 1.0 == True, which skipped the hot call itself)
+        for find in (ob.find_exceptional_points, locate._search):  # the same refusal either way
+            with pytest.raises(ParameterError, match="^parameter k must be a real number, got the bool True$"):
+                find(TRI, "ko", q, region, **params)
         return
-    region = tuple(abs(params["k"]) * r for r in region)
+    if params["k"] != 0:  # ko's bracket in k's units: the same EP at every scale
+        region = tuple(abs(params["k"]) * r for r in region)
+    # where the front door takes the shortcut, the shortcut answers (the comparison below is of it)
+    assert scan.one_point(TRI, "ko", q, region, 400, params) is not None or not locate._unit_scale(TRI, params)
     xr.testing.assert_identical(ob.find_exceptional_points(TRI, "ko", q, region, **params),
                                 locate._search(TRI, "ko", q, region, **params))
+
+
+@pytest.mark.parametrize("args", [{"region": (0.3, True)}, {"region": (False, 1.0)}, {"n_scan": True},
+                                  {"q": [True, 0.5]}, {"q": [1, 0.5]}, {"region": (0, 1)}, {"n_scan": np.int64(400)}])
+def test_bools_are_not_plain_numbers_to_the_shortcut(args):
+    # True == 1 and hash(True) == hash(1), but a bool is not a number the user meant: the
+    # shortcut refuses it (exact type checks), so the wrapped search decides; exact ints it takes
+    from oddbands.exceptional import locate
+    a = {"q": np.array([1.0, 0.5]), "region": (0.3, 1.0), "n_scan": 400} | args
+    takes = all(type(v) is not bool and type(v) is not np.int64 for v in (*a["q"], *a["region"], a["n_scan"]))
+    assert (scan.one_point(TRI, "ko", a["q"], a["region"], a["n_scan"], {"k": 1.0}) is not None) == takes
+    xr.testing.assert_identical(ob.find_exceptional_points(TRI, "ko", a["q"], a["region"], n_scan=a["n_scan"], k=1.0),
+                                locate._search(TRI, "ko", a["q"], a["region"], n_scan=a["n_scan"], k=1.0))
 
 
 def test_a_hot_call_that_the_shortcut_refuses_goes_the_whole_way():
