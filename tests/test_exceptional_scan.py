@@ -392,7 +392,7 @@ def test_scan_roots_from_a_few_values_are_the_full_scans_bit_for_bit():
         lo, hi = sorted(r.choice(np.arange(-4.0, 5.0), 2, replace=False))
         cases.append((affine.AffinePair.of_floats(*e), lo, hi, int(r.choice([4, 8, 40, 400]))))
     for pair, lo, hi, n in cases:
-        xs = affine.scan_points(lo, hi, n + 1)
+        xs = scan.scan_points(lo, hi, n + 1)
         want = scan._roots_from_scan(xs, pair.discriminant(xs).real, pair.root)
         got = pair.scan_roots(xs)
         assert got == pair.scan_roots(affine.linspace_points(lo, hi, n + 1))  # the array's points
@@ -402,8 +402,8 @@ def test_scan_roots_from_a_few_values_are_the_full_scans_bit_for_bit():
     assert answered >= 0.95 * len(cases)  # it answers nearly always (not a vacuous check)
     # complex entries, too few points, D = 0: the full scan
     zero = (0.0,) * 4
-    assert affine.AffinePair.of_floats(zero, zero, zero, zero).scan_roots(affine.scan_points(0.0, 1.0, 401)) is None
-    assert affine.AffinePair(*((1j, 0j, 0j, 0j),) * 4).scan_roots(affine.scan_points(0.0, 1.0, 401)) is None
+    assert affine.AffinePair.of_floats(zero, zero, zero, zero).scan_roots(scan.scan_points(0.0, 1.0, 401)) is None
+    assert affine.AffinePair(*((1j, 0j, 0j, 0j),) * 4).scan_roots(scan.scan_points(0.0, 1.0, 401)) is None
 
 
 def test_one_signed_range_check_of_a_quadratic():

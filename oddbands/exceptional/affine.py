@@ -21,7 +21,7 @@ from typing import NamedTuple
 
 import numpy as np
 
-from .._cache import cached, cached_by_identity
+from .._cache import cached_by_identity
 from .._scale import unit_lattice
 from ..numeric import numeric_dynamical_matrix
 from .polynomial import compiled_matrices, real_characteristic_polynomial
@@ -132,12 +132,6 @@ def point_entries(lattice, qs, rows):
         return compiled_entries(lattice, np.array(qs, float),
                                 {p: np.array([r[i] for r in rows], float) for i, p in enumerate(names)})
     return [tuple(f(qx, qy, *r)) for (qx, qy), r in zip(qs, rows)]
-
-
-@cached(maxsize=64)
-def scan_points(lo, hi, n):
-    """``numpy.linspace(lo, hi, n)``, read-only and cached (a repeated bracket is the rule)."""
-    return np.linspace(lo, hi, n)
 
 
 class LinspacePoints:
@@ -396,7 +390,9 @@ class AffinePair:
         a0, a1 = a0 - d0, a1 - d1
         lo, hi, glo, ghi = float(lo), float(hi), float(glo), float(ghi)
         x = lo - glo * (hi - lo) / (ghi - glo)
-        for _ in range(200):
+        if not -math.inf < x < math.inf:  # glo (hi - lo) overflowed (a scan of |g| ~ 1e300): divide first
+            x = lo - glo / (ghi - glo) * (hi - lo)
+        for _ in range(2100):  # from far, each step halves the distance at worst: 2^2098 spans the floats
             al, b, c = a0 + a1 * x, b0 + b1 * x, c0 + c1 * x
             gx = (al * al + 4 * b * c).real
             if gx == 0:

@@ -31,12 +31,18 @@ from .._layout import _EXACT_INT, _PLAIN, scalar_values
 from ..bz import bz_path
 from ..numeric import as_wavevectors, bracket_numbers, check_parameters, numeric_dynamical_matrix
 from .polynomial import _disc2, _wave_indicator_from_eigs, compiled_matrices
-from .affine import AffinePair, lattice_facts, linspace_points, point_entries, scan_points
+from .affine import AffinePair, lattice_facts, linspace_points, point_entries
 from .judge import _certify_many, _reference_scale
 from .results import _ep_dataset, _ep_table
 
 _EPS = np.finfo(float).eps
 _F64 = np.dtype(np.float64)
+
+
+@cached(maxsize=64)
+def scan_points(lo, hi, n):
+    """``numpy.linspace(lo, hi, n)``, read-only and cached (a repeated bracket is the rule)."""
+    return np.linspace(lo, hi, n)
 
 
 def _path_point(path_q, s):
@@ -170,13 +176,15 @@ def _roots_from_scan(xs, vals, refine):
     """Scan points where the values vanish, and ``refine(a, b, g(a), g(b))`` of each
     interval where they change sign."""
     roots = []
-    # candidates: g(x_k) g(x_k+1) not > 0 (a sign change, a zero at either end, or a NaN
-    # product such as 0·inf); then the zero at x_k itself, or a sign change (a zero at x_k+1
-    # is the next interval's left end)
-    for k in np.flatnonzero(~(vals[:-1] * vals[1:] > 0)).tolist():
+    # candidates: sign g(x_k) sign g(x_k+1) not > 0 (a sign change, a zero at either end, or
+    # a NaN); then the zero at x_k itself, or a sign change (a zero at x_k+1 is the next
+    # interval's left end). Products of the signs, not of the values: those overflow (a
+    # warning) for |g| > 1e154, and where they do not, they have the same signs
+    signs = np.sign(vals)
+    for k in np.flatnonzero(~(signs[:-1] * signs[1:] > 0)).tolist():
         if vals[k] == 0:
             roots.append(xs[k])
-        elif vals[k] * vals[k + 1] < 0:
+        elif signs[k] * signs[k + 1] < 0:
             roots.append(refine(xs[k], xs[k + 1], vals[k], vals[k + 1]))
     if vals[-1] == 0:
         roots.append(xs[-1])
@@ -284,7 +292,9 @@ def _pair_result(lattice, vary, pair, lo, hi, n, clipped, fixed):
     them, each certified in closed form."""
     grid = linspace_points(lo, hi, n)
     roots = None if grid is None else pair.scan_roots(grid)
+    unit = 1.0
     if roots is None:
+        pair, unit = _unit_pair(pair, lo, hi)
         xs = scan_points(lo, hi, n)
         roots = _roots_from_scan(xs, pair.discriminant(xs).real, pair.root)
     floats, eigenvalues, rejected = [], [], []
@@ -296,11 +306,44 @@ def _pair_result(lattice, vary, pair, lo, hi, n, clipped, fixed):
             rejected.append({vary: r, "reason": cert})
         else:
             floats.append((r, *cert[:4]))
-            eigenvalues.append(cert[4])
+            eigenvalues.append(cert[4] if unit == 1.0 else cert[4] * unit)
     return _ep_table(lattice, (vary,), floats, eigenvalues, [0] * len(floats),
                      {"bracket": [lo, hi], "clipped_to_path": int(clipped),
                       "rejected": json.dumps(rejected) if rejected else "[]", "real_on_scan": 1,
                       "fixed": _fixed_json(fixed), "message": ""})
+
+
+#: log2 of the largest scan value the rescaled scan of :func:`_unit_pair` allows: finite
+#: with room for the rounding, and as large as that, so that the values at the small end
+#: of a bracket spanning 1 to 1e300 stay normal numbers (they are ~2^1016 / M there)
+_LOG2_TOP = 1016
+
+
+def _unit_pair(pair, lo, hi):
+    r"""``(pair, 1.0)`` where the scan of the stable discriminant
+    :math:`g = (\alpha_0 + x\alpha_1)^2 + 4(b_0 + xb_1)(c_0 + xc_1)` on [lo, hi] is finite by
+    bound: :math:`M = (|\alpha_1|X + |\alpha_0|)^2 + 4(|b_1|X + |b_0|)(|c_1|X + |c_0|)`,
+    X = max(|lo|, |hi|), below :math:`2^{1016}` (every scan that did not overflow before: its
+    numbers are unchanged). Else (a bracket ~1e154 times the constants' scale or wider, as
+    ``k=1e-300`` with ``ko`` in (0.1, 5), which scale_free makes O(1) and 1e300) the pair
+    with every entry times :math:`2^{-s}`, its scan values then :math:`2^{-2s} g` (a power of
+    two: exact, barring underflow) below :math:`2^{1016}`, and :math:`2^s`, the unit of
+    its eigenvalues. The signs of g, its roots and the certificate (ratios of entries) are
+    the same for both; only the eigenvalue scales."""
+    X = abs(lo) if abs(lo) >= abs(hi) else abs(hi)
+    t = math.frexp(X)[1]  # M in units of 4^t, which stay finite for any finite X (entries O(1))
+    (a0, b0, c0, d0), (a1, b1, c1, d1) = pair.e0, pair.e1
+    Y = math.ldexp(X, -t)
+    m = abs(a1 - d1) * Y + math.ldexp(abs(a0 - d0), -t)
+    Mt = m * m + 4 * (abs(b1) * Y + math.ldexp(abs(b0), -t)) * (abs(c1) * Y + math.ldexp(abs(c0), -t))
+    if not 0 < Mt < math.inf:  # D = 0 (no scale to set), or entries beyond any constant's scale
+        return pair, 1.0
+    s = (2 * t + math.frexp(Mt)[1] - _LOG2_TOP + 1) // 2  # M 4^-s <= 2^1016
+    if s <= 0:
+        return pair, 1.0
+    f = 2.0 ** -s  # (s <= ~530: a normal number)
+    e0, e1, g0, g1 = ([u * f for u in e] for e in (pair.e0, pair.e1, pair.g0, pair.g1))
+    return AffinePair(tuple(e0), tuple(e1), tuple(g0), tuple(g1)), 2.0 ** s
 
 
 def _find_1d(lattice, vary, q, bracket, n_scan, fixed, only_if_real=False):
