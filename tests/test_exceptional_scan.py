@@ -5,6 +5,8 @@ root by a bracketed Newton step on the stable discriminant, its certificate in c
 form (:class:`oddbands.exceptional.affine.AffinePair`), its result built without the
 public Dataset constructor. Each is checked here against the general route it replaces.
 """
+import json
+
 import numpy as np
 import pytest
 import xarray as xr
@@ -501,3 +503,60 @@ def test_result_from_columns_is_the_public_constructors(names, n):
     assert list(got.data_vars) == list(want.data_vars) and results._DIRECT_DATASET
     for name in got.data_vars:  # each variable's data is its own
         assert not any(np.shares_memory(got[name].values, got[o].values) for o in got.data_vars if o != name)
+
+
+def test_a_bracket_far_beyond_the_constants_scale_has_no_ep_and_no_overflow():
+    # k = 1e-300 with ko in (0.1, 5): scale_free makes k = 1 and the bracket ~1e300, where
+    # the discriminant (~ko²) overflows. D = (k + ko ε) A, so tr² - 4 det vanishes only at
+    # |ko| = r_c k (tri_rc), ~1e-300 here: no EP in the bracket, and nothing to reject
+    # (the sign of k² X - 4 ko² det A is negative all along it). Warnings are errors here.
+    q = np.array([1.0, 0.5])
+    assert 0.1 > tri_rc(q) * 1e-300
+    for k in (1e-300, 2.0**-996, 1e-200, 1e-150):
+        got = ob.find_exceptional_points(TRI, "ko", q, (0.1, 5), k=k)
+        assert got.sizes["ep"] == 0 and got.attrs["rejected"] == "[]" and got.attrs["bracket"] == [0.1, 5.0]
+
+
+@pytest.mark.parametrize("k", [1e-20, 1e-100, 1e-120, 1e-300])
+def test_a_wide_bracket_finds_both_roots_at_any_scale(k):
+    # ko in (-5, 5) at k: the roots of tr² - 4 det are ±r_c k (closed form), each in a scan
+    # interval 400 times narrower than the bracket, which is 1e20…1e300 times r_c k: the
+    # splitting over offsets of the bracket's scale is linear, so each is rejected (as at
+    # k = 1e-20, no overflow). (Before: 200 Newton halvings left a 1e298-wide interval's root
+    # at 1e238; the secant overflowed at 1e-120.) Each root to round-off (a few ulps of r_c)
+    q = np.array([1.0, 0.5])
+    got = ob.find_exceptional_points(TRI, "ko", q, (-5, 5), k=k)
+    rejected = json.loads(got.attrs["rejected"])
+    assert got.sizes["ep"] == 0 and [r["reason"] for r in rejected] == ["splitting exponent 1"] * 2
+    np.testing.assert_allclose([r["ko"] / k for r in rejected], [-tri_rc(q), tri_rc(q)], rtol=1e-14)
+
+
+def test_an_ep_at_1e300_is_certified_as_the_same_ep_at_1():
+    # D(x) = [[x, x], [x - x0, x]]: tr² - 4 det = 4x(x - x0), a Jordan block at x0 with λ = x0.
+    # D is homogeneous, D(x; x0) = x0 D(x/x0; 1), so at x0 = 1e300 (scan values ~1e600:
+    # the rescaled scan) the EP is the one at x0 = 1 times x0 and its signatures are the same
+    def found(x0):
+        e0, e1 = (0.0, 0.0, -x0, 0.0), (1.0, 1.0, 1.0, 1.0)
+        pair = affine.AffinePair.of_floats(e0, e1, e0, e1)
+        return scan._pair_result(TRI, "ko", pair, 0.5 * x0, 2 * x0, 401, False, {"k": 1.0})
+    big, one = found(1e300), found(1.0)
+    assert big.sizes["ep"] == one.sizes["ep"] == 1
+    np.testing.assert_allclose([big.ko.item() / 1e300, big.eigenvalue.item() / 1e300], [1.0, 1.0], rtol=4e-16)
+    # κ is read at x0 + 1e-10 x0: the offset is rounded to ε/1e-10 ~ 2e-6 of itself, κ² ~ 1/offset
+    for name in ("splitting_exponent", "petermann", "phase_rigidity", "condition"):
+        np.testing.assert_allclose(big[name].item(), one[name].item(), rtol=1e-5, err_msg=name)
+    assert abs(big.splitting_exponent.item() - 0.5) < 0.05
+
+
+def test_sign_changes_of_values_whose_products_overflow():
+    # the scan's sign changes come from its signs: values of 1e200 (products 1e400) give
+    # those of the same values times 2^-700 (products of normal numbers), with no warning
+    xs = np.arange(6.0)
+    vals = np.array([1e200, -1e200, -3e250, 0.0, 2e300, np.nan])
+    seen = []
+    def refine(a, b, ga, gb):
+        seen.append((a, b, ga, gb))
+        return 0.5 * (a + b)
+    assert scan._roots_from_scan(xs, vals, refine) == [0.5, 3.0]
+    assert scan._roots_from_scan(xs, vals * 2.0**-700, lambda *a: 0.5 * (a[0] + a[1])) == [0.5, 3.0]
+    assert seen == [(0.0, 1.0, 1e200, -1e200)]

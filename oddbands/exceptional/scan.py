@@ -323,8 +323,8 @@ def _unit_pair(pair, lo, hi):
     r"""``(pair, 1.0)`` where the scan of the stable discriminant
     :math:`g = (\alpha_0 + x\alpha_1)^2 + 4(b_0 + xb_1)(c_0 + xc_1)` on [lo, hi] is finite by
     bound: :math:`M = (|\alpha_1|X + |\alpha_0|)^2 + 4(|b_1|X + |b_0|)(|c_1|X + |c_0|)`,
-    X = max(|lo|, |hi|), below :math:`2^{1016}` (every scan that did not overflow before: its
-    numbers are unchanged). Else (a bracket ~1e154 times the constants' scale or wider, as
+    X = max(|lo|, |hi|), below :math:`2^{1016}` (then no value overflows: the scan as it
+    always was). Else (a bracket ~1e154 times the constants' scale or wider, as
     ``k=1e-300`` with ``ko`` in (0.1, 5), which scale_free makes O(1) and 1e300) the pair
     with every entry times :math:`2^{-s}`, its scan values then :math:`2^{-2s} g` (a power of
     two: exact, barring underflow) below :math:`2^{1016}`, and :math:`2^s`, the unit of
