@@ -5,6 +5,8 @@ root by a bracketed Newton step on the stable discriminant, its certificate in c
 form (:class:`oddbands.exceptional.affine.AffinePair`), its result built without the
 public Dataset constructor. Each is checked here against the general route it replaces.
 """
+import json
+
 import numpy as np
 import pytest
 import xarray as xr
@@ -392,7 +394,7 @@ def test_scan_roots_from_a_few_values_are_the_full_scans_bit_for_bit():
         lo, hi = sorted(r.choice(np.arange(-4.0, 5.0), 2, replace=False))
         cases.append((affine.AffinePair.of_floats(*e), lo, hi, int(r.choice([4, 8, 40, 400]))))
     for pair, lo, hi, n in cases:
-        xs = affine.scan_points(lo, hi, n + 1)
+        xs = scan.scan_points(lo, hi, n + 1)
         want = scan._roots_from_scan(xs, pair.discriminant(xs).real, pair.root)
         got = pair.scan_roots(xs)
         assert got == pair.scan_roots(affine.linspace_points(lo, hi, n + 1))  # the array's points
@@ -402,8 +404,8 @@ def test_scan_roots_from_a_few_values_are_the_full_scans_bit_for_bit():
     assert answered >= 0.95 * len(cases)  # it answers nearly always (not a vacuous check)
     # complex entries, too few points, D = 0: the full scan
     zero = (0.0,) * 4
-    assert affine.AffinePair.of_floats(zero, zero, zero, zero).scan_roots(affine.scan_points(0.0, 1.0, 401)) is None
-    assert affine.AffinePair(*((1j, 0j, 0j, 0j),) * 4).scan_roots(affine.scan_points(0.0, 1.0, 401)) is None
+    assert affine.AffinePair.of_floats(zero, zero, zero, zero).scan_roots(scan.scan_points(0.0, 1.0, 401)) is None
+    assert affine.AffinePair(*((1j, 0j, 0j, 0j),) * 4).scan_roots(scan.scan_points(0.0, 1.0, 401)) is None
 
 
 def test_one_signed_range_check_of_a_quadratic():
@@ -443,11 +445,30 @@ def test_the_front_door_shortcut_is_exactly_when_scale_free_passes_the_call_thro
         through = False
     assert locate._unit_scale(TRI, params) == (through and type(params["k"]) is not bool)
     q, region = np.array([1.0, 0.5]), (0.3, 1.0)
-    if params["k"] in (0.0, True) or abs(params["k"]) > 1e300:
+    if type(params["k"]) is bool:  # (not `in (0.0, True)`: 1.0 == True, which skipped the hot call itself)
+        for find in (ob.find_exceptional_points, locate._search):  # the same refusal either way
+            with pytest.raises(ParameterError, match="^parameter k must be a real number, got the bool True$"):
+                find(TRI, "ko", q, region, **params)
         return
-    region = tuple(abs(params["k"]) * r for r in region)
+    if params["k"] != 0:  # ko's bracket in k's units: the same EP at every scale
+        region = tuple(abs(params["k"]) * r for r in region)
+    # where the front door takes the shortcut, the shortcut answers (the comparison below is of it)
+    assert scan.one_point(TRI, "ko", q, region, 400, params) is not None or not locate._unit_scale(TRI, params)
     xr.testing.assert_identical(ob.find_exceptional_points(TRI, "ko", q, region, **params),
                                 locate._search(TRI, "ko", q, region, **params))
+
+
+@pytest.mark.parametrize("args", [{"region": (0.3, True)}, {"region": (False, 1.0)}, {"n_scan": True},
+                                  {"q": [True, 0.5]}, {"q": [1, 0.5]}, {"region": (0, 1)}, {"n_scan": np.int64(400)}])
+def test_bools_are_not_plain_numbers_to_the_shortcut(args):
+    # True == 1 and hash(True) == hash(1), but a bool is not a number the user meant: the
+    # shortcut refuses it (exact type checks), so the wrapped search decides; exact ints it takes
+    from oddbands.exceptional import locate
+    a = {"q": np.array([1.0, 0.5]), "region": (0.3, 1.0), "n_scan": 400} | args
+    takes = all(type(v) is not bool and type(v) is not np.int64 for v in (*a["q"], *a["region"], a["n_scan"]))
+    assert (scan.one_point(TRI, "ko", a["q"], a["region"], a["n_scan"], {"k": 1.0}) is not None) == takes
+    xr.testing.assert_identical(ob.find_exceptional_points(TRI, "ko", a["q"], a["region"], n_scan=a["n_scan"], k=1.0),
+                                locate._search(TRI, "ko", a["q"], a["region"], n_scan=a["n_scan"], k=1.0))
 
 
 def test_a_hot_call_that_the_shortcut_refuses_goes_the_whole_way():
@@ -482,3 +503,60 @@ def test_result_from_columns_is_the_public_constructors(names, n):
     assert list(got.data_vars) == list(want.data_vars) and results._DIRECT_DATASET
     for name in got.data_vars:  # each variable's data is its own
         assert not any(np.shares_memory(got[name].values, got[o].values) for o in got.data_vars if o != name)
+
+
+def test_a_bracket_far_beyond_the_constants_scale_has_no_ep_and_no_overflow():
+    # k = 1e-300 with ko in (0.1, 5): scale_free makes k = 1 and the bracket ~1e300, where
+    # the discriminant (~ko²) overflows. D = (k + ko ε) A, so tr² - 4 det vanishes only at
+    # |ko| = r_c k (tri_rc), ~1e-300 here: no EP in the bracket, and nothing to reject
+    # (the sign of k² X - 4 ko² det A is negative all along it). Warnings are errors here.
+    q = np.array([1.0, 0.5])
+    assert 0.1 > tri_rc(q) * 1e-300
+    for k in (1e-300, 2.0**-996, 1e-200, 1e-150):
+        got = ob.find_exceptional_points(TRI, "ko", q, (0.1, 5), k=k)
+        assert got.sizes["ep"] == 0 and got.attrs["rejected"] == "[]" and got.attrs["bracket"] == [0.1, 5.0]
+
+
+@pytest.mark.parametrize("k", [1e-20, 1e-100, 1e-120, 1e-300])
+def test_a_wide_bracket_finds_both_roots_at_any_scale(k):
+    # ko in (-5, 5) at k: the roots of tr² - 4 det are ±r_c k (closed form), each in a scan
+    # interval 400 times narrower than the bracket, which is 1e20…1e300 times r_c k: the
+    # splitting over offsets of the bracket's scale is linear, so each is rejected (as at
+    # k = 1e-20, no overflow). (Before: 200 Newton halvings left a 1e298-wide interval's root
+    # at 1e238; the secant overflowed at 1e-120.) Each root to round-off (a few ulps of r_c)
+    q = np.array([1.0, 0.5])
+    got = ob.find_exceptional_points(TRI, "ko", q, (-5, 5), k=k)
+    rejected = json.loads(got.attrs["rejected"])
+    assert got.sizes["ep"] == 0 and [r["reason"] for r in rejected] == ["splitting exponent 1"] * 2
+    np.testing.assert_allclose([r["ko"] / k for r in rejected], [-tri_rc(q), tri_rc(q)], rtol=1e-14)
+
+
+def test_an_ep_at_1e300_is_certified_as_the_same_ep_at_1():
+    # D(x) = [[x, x], [x - x0, x]]: tr² - 4 det = 4x(x - x0), a Jordan block at x0 with λ = x0.
+    # D is homogeneous, D(x; x0) = x0 D(x/x0; 1), so at x0 = 1e300 (scan values ~1e600:
+    # the rescaled scan) the EP is the one at x0 = 1 times x0 and its signatures are the same
+    def found(x0):
+        e0, e1 = (0.0, 0.0, -x0, 0.0), (1.0, 1.0, 1.0, 1.0)
+        pair = affine.AffinePair.of_floats(e0, e1, e0, e1)
+        return scan._pair_result(TRI, "ko", pair, 0.5 * x0, 2 * x0, 401, False, {"k": 1.0})
+    big, one = found(1e300), found(1.0)
+    assert big.sizes["ep"] == one.sizes["ep"] == 1
+    np.testing.assert_allclose([big.ko.item() / 1e300, big.eigenvalue.item() / 1e300], [1.0, 1.0], rtol=4e-16)
+    # κ is read at x0 + 1e-10 x0: the offset is rounded to ε/1e-10 ~ 2e-6 of itself, κ² ~ 1/offset
+    for name in ("splitting_exponent", "petermann", "phase_rigidity", "condition"):
+        np.testing.assert_allclose(big[name].item(), one[name].item(), rtol=1e-5, err_msg=name)
+    assert abs(big.splitting_exponent.item() - 0.5) < 0.05
+
+
+def test_sign_changes_of_values_whose_products_overflow():
+    # the scan's sign changes come from its signs: values of 1e200 (products 1e400) give
+    # those of the same values times 2^-700 (products of normal numbers), with no warning
+    xs = np.arange(6.0)
+    vals = np.array([1e200, -1e200, -3e250, 0.0, 2e300, np.nan])
+    seen = []
+    def refine(a, b, ga, gb):
+        seen.append((a, b, ga, gb))
+        return 0.5 * (a + b)
+    assert scan._roots_from_scan(xs, vals, refine) == [0.5, 3.0]
+    assert scan._roots_from_scan(xs, vals * 2.0**-700, lambda *a: 0.5 * (a[0] + a[1])) == [0.5, 3.0]
+    assert seen == [(0.0, 1.0, 1e200, -1e200)]
