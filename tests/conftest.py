@@ -16,11 +16,19 @@ workers compile the same kernels at the same time, one of them in vain. The warm
 caches (numba's, beside the package's sources, and this directory): it asserts nothing, its
 failure fails no test, and with warm caches it only loads (a few seconds).
 ``ODDBANDS_TEST_WARMUP=0`` skips it, ``=1`` runs it for any run.
+
+It hides nothing: its subprocesses import the copy of the package the workers import (the
+workers' ``sys.path``) under the suite's warning filters (``filterwarnings`` and ``-W``, warnings
+as errors). Numba warns only when it compiles, so a kernel whose compile warns or fails is not
+cached: the test that meets it compiles it and fails as it would without the warm-up, and the
+failed group is named in the terminal summary.
 """
 import importlib.util
+import json
 import os
 import subprocess
 import sys
+import tempfile
 import time
 from pathlib import Path
 
@@ -28,8 +36,34 @@ import pytest
 
 #: the controller's session cache directory, inherited by the xdist workers it starts
 _SHARED = "ODDBANDS_TEST_SESSION_CACHE"
-#: a warm-up group slower than this is stopped (its kernels are then compiled by the tests)
-WARMUP_TIMEOUT = 900
+#: one deadline for all groups together (a cold warm-up takes ~100 s wall on a loaded 2-core
+#: host); the groups still running then are stopped and their kernels compiled by the tests
+WARMUP_TIMEOUT = 300
+#: a warm-up subprocess's exit status when the package cannot be imported from the workers' path
+_NOT_IMPORTABLE = 3
+_REPORT = pytest.StashKey[list]()
+
+# The warm-up subprocess, before it runs tests/warmup.py: the workers' sys.path (so it imports
+# the copy they import), a check that the package is there at all (find_spec imports nothing),
+# then pytest's warning filters in pytest's order (_pytest.warnings.catch_warnings_for_item:
+# deprecations shown, then filterwarnings, then -W). argv: script, group; paths and filters
+# come as JSON in the environment.
+_BOOT = """\
+import importlib.util, json, os, runpy, sys, warnings
+sys.path[:] = json.loads(os.environ["ODDBANDS_WARMUP_SYS_PATH"])
+spec = importlib.util.find_spec("oddbands")
+if spec is None:
+    print("oddbands is not importable from the workers' sys.path")
+    sys.exit(%d)
+print("oddbands:", os.path.dirname(spec.origin), flush=True)
+from _pytest.config import apply_warning_filters
+if not sys.warnoptions:
+    warnings.filterwarnings("always", category=DeprecationWarning)
+    warnings.filterwarnings("always", category=PendingDeprecationWarning)
+apply_warning_filters(*json.loads(os.environ["ODDBANDS_WARMUP_FILTERS"]))
+sys.argv = sys.argv[1:]
+runpy.run_path(sys.argv[0], run_name="__main__")
+""" % _NOT_IMPORTABLE
 
 
 def _workers(config):
@@ -40,42 +74,112 @@ def _workers(config):
     return n if isinstance(n, int) else 0
 
 
+def _default_markexpr(config):
+    """The ``-m`` expression of the ini ``addopts`` (the suite's default selection), else ''."""
+    args = config.getini("addopts")
+    found = [args[i + 1] for i, a in enumerate(args[:-1]) if a == "-m"]
+    return found[-1] if found else ""
+
+
 def _want_warmup(config):
+    """Whether to warm up: the whole default suite (no paths, node ids or selection) on >= 2 workers.
+
+    A run of a few files or tests, ``-k``, another ``-m``, ``--lf``, ``--sw`` and ``--co``
+    compile only what they meet (warming everything would cost up to ~100 s for a handful
+    of tests). ``ODDBANDS_TEST_WARMUP=0``/``1`` overrides the rule.
+    """
     flag = os.environ.get("ODDBANDS_TEST_WARMUP")
     if flag in ("0", "1"):
         return flag == "1"
-    # the whole suite (testpaths) on several workers: a run of a few files compiles what it needs
-    return _workers(config) >= 2 and config.args_source == pytest.Config.ArgsSource.TESTPATHS
+    option = config.option
+    # pytest < 7.3 has no ArgsSource: it cannot tell testpaths from given paths, so no warm-up
+    testpaths = getattr(getattr(pytest.Config, "ArgsSource", None), "TESTPATHS", None)
+    whole = testpaths is not None and getattr(config, "args_source", None) == testpaths
+    selected = (getattr(option, "keyword", "") or getattr(option, "lf", False)
+                or getattr(option, "stepwise", False) or getattr(option, "collectonly", False)
+                or getattr(option, "markexpr", "") != _default_markexpr(config))
+    return _workers(config) >= 2 and whole and not selected
+
+
+def _worker_sys_path():
+    """The ``sys.path`` an xdist popen worker imports the package with.
+
+    xdist (3.9 here) gives each local worker the controller's ``sys.path`` as it was when
+    xdist loaded (``xdist.plugin._sys_path``; pytest's conftest insertions come later and are
+    repeated by each worker); releases without it put the worker's cwd (the controller's) first.
+    """
+    try:
+        from xdist.plugin import _sys_path
+    except ImportError:
+        return [os.getcwd(), *sys.path]
+    return list(_sys_path)
+
+
+def _warmup_env(config, cache):
+    """Environment of a warm-up subprocess: the session cache, the workers' path, pytest's filters."""
+    filters = [list(config.getini("filterwarnings")),
+               list(config.known_args_namespace.pythonwarnings or [])]
+    return {**os.environ, "ODDBANDS_CACHE_DIR": str(cache),
+            "ODDBANDS_WARMUP_SYS_PATH": json.dumps(_worker_sys_path()),
+            "ODDBANDS_WARMUP_FILTERS": json.dumps(filters)}
+
+
+def _run_groups(groups, env, timeout, script=None):
+    """Run each group of ``script`` (tests/warmup.py) in a subprocess, side by side, in one deadline.
+
+    Returns ``{group: (exit status or None when stopped at the deadline, output)}``. The
+    output goes to files, not pipes, so a chatty group cannot block on a full pipe.
+    """
+    script = script or str(Path(__file__).with_name("warmup.py"))
+    procs = {}
+    for g in groups:
+        out = tempfile.TemporaryFile("w+")
+        # cwd: the workers' (they run in the controller's); sys.path comes from env
+        procs[g] = (subprocess.Popen([sys.executable, "-c", _BOOT, script, g], env=env,
+                                     stdout=out, stderr=subprocess.STDOUT, text=True), out)
+    deadline = time.monotonic() + timeout
+    results = {}
+    for g, (p, out) in procs.items():
+        try:
+            status = p.wait(timeout=max(0.0, deadline - time.monotonic()))
+        except subprocess.TimeoutExpired:  # numba and _atomic write by tmp + replace: safe to kill
+            p.kill()
+            p.wait()
+            status = None
+        out.seek(0)
+        results[g] = (status, out.read())
+        out.close()
+    return results
+
+
+def _summarize(results, seconds):
+    """One status line for the session start and the failures' details for the terminal summary."""
+    if all(status == _NOT_IMPORTABLE for status, _ in results.values()):
+        return "kernel warm-up: skipped, oddbands is not importable from the workers' sys.path", []
+    copy = next((out.splitlines()[0].partition(": ")[2] for status, out in results.values()
+                 if out.startswith("oddbands: ")), "?")
+    failed = [(g, status, out) for g, (status, out) in results.items() if status != 0]
+    line = f"kernel warm-up: {len(results)} groups in {seconds:.1f} s, package {copy}"
+    if failed:
+        line += f"; FAILED: {', '.join(g for g, _, _ in failed)} (their tests compile; see the summary)"
+    details = [f"kernel warm-up group {g!r} "
+               + (f"stopped at the {WARMUP_TIMEOUT} s deadline" if status is None else f"failed (exit {status})")
+               + "; the tests compile its kernels and report the same error or warning:\n" + out[-3000:]
+               for g, status, out in failed]
+    return line, details
 
 
 def _warmup(config, cache):
-    """Run tests/warmup.py's groups side by side, importing the package the tests import."""
+    """Run tests/warmup.py's groups side by side, as the workers will import and warn."""
     script = str(Path(__file__).with_name("warmup.py"))
     spec = importlib.util.spec_from_file_location("oddbands_test_warmup", script)  # any import mode
     warmup = importlib.util.module_from_spec(spec)
     spec.loader.exec_module(warmup)
-    GROUPS = warmup.GROUPS
-    package_root = str(Path(importlib.util.find_spec("oddbands").origin).parent.parent)
-    env = {**os.environ, "ODDBANDS_CACHE_DIR": str(cache),
-           "PYTHONPATH": os.pathsep.join([package_root, *filter(None, [os.environ.get("PYTHONPATH")])])}
     t0 = time.perf_counter()
-    procs = {g: subprocess.Popen([sys.executable, script, g], env=env, cwd=package_root,
-                                 stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
-             for g in GROUPS}
-    report = []
-    for g, p in procs.items():
-        try:
-            out, _ = p.communicate(timeout=WARMUP_TIMEOUT)
-        except subprocess.TimeoutExpired:
-            p.kill()
-            out, _ = p.communicate()
-        if p.returncode:
-            report.append(f"kernel warm-up group {g!r} failed (exit {p.returncode}); its tests compile instead:\n"
-                          + out[-2000:])
-    report.append(f"kernel warm-up: {len(GROUPS)} groups in {time.perf_counter() - t0:.1f} s")
-    writer = config.get_terminal_writer()
-    for line in report:
-        writer.line(line)
+    results = _run_groups(warmup.GROUPS, _warmup_env(config, cache), WARMUP_TIMEOUT)
+    line, details = _summarize(results, time.perf_counter() - t0)
+    config.get_terminal_writer().line(line)
+    config.stash[_REPORT] = [line, *details] if details else []
 
 
 def pytest_sessionstart(session):
@@ -87,6 +191,15 @@ def pytest_sessionstart(session):
     os.environ[_SHARED] = str(path)  # the workers, started after this hook, inherit it
     if _want_warmup(config):
         _warmup(config, path)
+
+
+def pytest_terminal_summary(terminalreporter, config):
+    """A failed or stopped warm-up group, again at the end, where a CI log is read."""
+    report = config.stash.get(_REPORT, [])
+    if report:
+        terminalreporter.section("kernel warm-up")
+        for line in report:
+            terminalreporter.write_line(line)
 
 
 @pytest.fixture(scope="session", autouse=True)

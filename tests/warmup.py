@@ -10,7 +10,11 @@ workers meet the same kernels at the same time.
 It only fills caches: nothing here is asserted, a failure here fails no test (the test that
 calls the same route reports it), and with warm caches each group only loads (a few seconds).
 The groups are balanced by their measured cold compile time (55-65 s of CPU each; warm, 3 s).
-A call that fails ends its group: the kernels after it are compiled by the tests, as without it.
+A call that fails or warns (tests/conftest.py runs the groups under the suite's warning filters,
+warnings as errors) ends its group: the kernels after it are compiled by the tests, as without it.
+
+The groups must not compile the same kernel: numba's cache index is a read-modify-write, so two
+processes saving signatures of one function at once can mix up their machine code.
 """
 import sys
 
@@ -83,6 +87,7 @@ def dynamics():
     # which numba types apart from a scalar's array
     for n, k in ((fast.NUMPY_MAX, 1.0), (fast.NUMPY_MAX, [1.0, 1.2]), (fast.PARALLEL_MIN // 4, [1.0, 1.2])):
         ob.spectrum(tri, _q(rng, n), k=k, ko=[0.1, 0.5])
+
 
 GROUPS = {"spectra": spectra, "dynamics": dynamics}
 
