@@ -42,6 +42,7 @@ WARMUP_TIMEOUT = 300
 #: a warm-up subprocess's exit status when the package cannot be imported from the workers' path
 _NOT_IMPORTABLE = 3
 _REPORT = pytest.StashKey[list]()
+_CACHE = pytest.StashKey[Path]()
 
 # The warm-up subprocess, before it runs tests/warmup.py: the workers' sys.path (so it imports
 # the copy they import), a check that the package is there at all (find_spec imports nothing),
@@ -183,14 +184,26 @@ def _warmup(config, cache):
 
 
 def pytest_sessionstart(session):
-    """The controller (or a run without xdist): the session's cache directory, then the warm-up."""
+    """The controller (or a run without xdist): the session's cache directory."""
     config = session.config
     if hasattr(config, "workerinput"):  # an xdist worker: the controller did this
         return
     path = config._tmp_path_factory.mktemp("oddbands-cache")
     os.environ[_SHARED] = str(path)  # the workers, started after this hook, inherit it
-    if _want_warmup(config):
+    config.stash[_CACHE] = path
+    if _workers(config) == 0 and _want_warmup(config):  # ODDBANDS_TEST_WARMUP=1 without xdist
         _warmup(config, path)
+
+
+@pytest.hookimpl(optionalhook=True)
+def pytest_xdist_setupnodes(config, specs):
+    """The warm-up, just before xdist starts its workers.
+
+    Here rather than in :func:`pytest_sessionstart`, which runs before pytest starts the clock
+    of its "passed in ... s" line: the warm-up is part of the run's time.
+    """
+    if _want_warmup(config):
+        _warmup(config, config.stash[_CACHE])
 
 
 def pytest_terminal_summary(terminalreporter, config):
