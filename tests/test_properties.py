@@ -1,5 +1,6 @@
 """Property tests over random lattices (hypothesis): the identities hold for any geometry."""
 import numpy as np
+import pytest
 from hypothesis import HealthCheck, assume, given, settings
 from hypothesis import strategies as st
 from helpers import assert_same_spectrum, translations
@@ -77,9 +78,22 @@ def test_random_lattice_identities(lat, seed):
             np.testing.assert_allclose(fg(qq, **p), reference_dynamical_matrix(lat, qq, gauge, **p), atol=1e-12)
 
 
+@pytest.mark.slow  # 25 random lattices, each a cold kernel generation (~45 s); the sibling below runs 6
 @SETTINGS
 @given(lattices(), st.integers(0, 2**32 - 1))
 def test_random_lattice_mirror_and_spectrum(lat, seed):
+    _check_mirror_and_spectrum(lat, seed)
+
+
+@settings(SETTINGS, max_examples=6)
+@given(lattices(), st.integers(0, 2**32 - 1))
+def test_random_lattice_mirror_and_spectrum_few(lat, seed):
+    """The same property on 6 derandomized random lattices (the slow test above runs 25)."""
+    _check_mirror_and_spectrum(lat, seed)
+
+
+def _check_mirror_and_spectrum(lat, seed):
+    """D of the mirrored lattice at the mirrored q is P D(q; ko -> -ko) P, and so are the spectra."""
     rng = np.random.default_rng(seed)
     p = params_for(lat, rng)
     flipped = {k: (-v if k.startswith("ko") else v) for k, v in p.items()}
