@@ -136,9 +136,8 @@ def _ep_table(lattice, names, floats, eigenvalues, charges, attrs):
     else:
         data["eigenvalue"] = np.array(eigenvalues, complex)
         data["kind"] = np.array(["exceptional"] * n, dtype="<U11")  # np.full: 3x the cost
-    j = k + lead  # the rows of the float fields, in _FLOAT_FIELDS' order
-    data["splitting_exponent"], data["petermann"], data["phase_rigidity"], data["condition"] = \
-        cols[j], cols[j + 1], cols[j + 2], cols[j + 3]
+    for j, name in enumerate(_FLOAT_FIELDS, k + lead):
+        data[name] = cols[j]
     if n == 1:
         data["charge"] = ch = _ONE_INT.copy()
         ch[0] = charges[0]
@@ -152,6 +151,3 @@ def _ep_table(lattice, names, floats, eigenvalues, charges, attrs):
 
 # copied into each one-EP result (np.array's dtypes for a list of str, complex and int)
 _KIND1, _ONE_COMPLEX, _ONE_INT = np.array(["exceptional"], dtype="<U11"), np.zeros(1, complex), np.zeros(1, int)
-if _FLOAT_FIELDS != ("splitting_exponent", "petermann", "phase_rigidity", "condition"):
-    # _ep_table writes these rows by position
-    raise ImportError("exceptional.results: _FLOAT_FIELDS no longer matches _ep_table's rows")
