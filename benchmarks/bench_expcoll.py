@@ -23,8 +23,9 @@ the constant N(u_n) (``"start"``: one evaluation, a one-step method). Evaluation
 *Lawson*: :math:`u = e^{tL}v`, any explicit RK tableau on :math:`v' = e^{-tL}N(e^{tL}v)`; stage i is
 :math:`e^{c_ihL}(u_n + h\sum_j a_{ij}e^{-c_jhL}N_j)`.
 
-Run: ``python -m benchmarks.bench_expcoll`` (single thread, ~1-2 min): Movie 2's evaluations and final errors
-(against solve_ivp DOP853 at rtol 1e-13 on the package's RHS), the Picard increments of one step, and the
+Run: ``python -m benchmarks.bench_expcoll`` (single thread, ~1 min): Movie 2's evaluations and final errors
+(against solve_ivp DOP853 at rtol 1e-13 on the package's RHS), the Picard increments of one step, the
+spectral radius of the linearised Picard map, and the
 stability runs of tests/test_etdab.py's hard cases (a 6 x 6 torus wave at Movie 2's strain for t_f = 1000,
 and the same with 1e-3 noise).
 """
@@ -140,6 +141,31 @@ def picard(pb, M, steps, sweeps, predictor="history", increments=False):
     return pb.error(uh), pb.nfev
 
 
+def picard_growth(pb, M, H, sweeps=6, rounds=40, seed=3):
+    """Spectral radius of the linearised Picard map δU_i -> Σ_j W_ij N̂'(U_j) δU_j on Movie 2's first step.
+
+    Power iteration with central differences of N̂ around the node states after ``sweeps`` sweeps: (growth
+    factor per sweep, the three Bloch blocks carrying most of the dominant direction).
+    """
+    op, c = pb.op, gauss(M)
+    E, W = collocation_weights(pb.blocks, H, c)
+    uh = op.fwd(pb.u0)
+    Nn = np.array([pb.N(uh)] * M)
+    for _ in range(sweeps):
+        U = np.einsum("ikab,kb->ika", E[:M], uh) + np.einsum("ijkab,jkb->ika", W[:M], Nn)
+        Nn = np.array([pb.N(U[i]) for i in range(M)])
+    rng = np.random.default_rng(seed)
+    d = np.array([op.fwd(rng.standard_normal(pb.u0.shape)) for _ in range(M)])
+    norm = lambda X: math.sqrt(sum(float(np.sum(op.bwd(x) ** 2)) for x in X))  # noqa: E731 (real-space 2-norm)
+    eps, growth = 1e-7, []
+    for _ in range(rounds):
+        dN = np.array([(pb.N(U[j] + eps * d[j]) - pb.N(U[j] - eps * d[j])) / (2 * eps) for j in range(M)])
+        nxt = np.einsum("ijkab,jkb->ika", W[:M], dN)
+        growth.append(norm(nxt) / norm(d))
+        d = nxt / norm(nxt)
+    return float(np.mean(growth[-10:])), np.argsort(np.abs(d).sum(axis=(0, 2)))[::-1][:3]
+
+
 def lawson(pb, tableau, steps):
     """Lawson RK with a Butcher tableau (A, b, c): (final error, evaluations)."""
     A, b, c = tableau
@@ -182,6 +208,11 @@ def main():
         inc = picard(pb, 3, int(100 / H), 14, "start", increments=True)
         print(f"\nPicard increments max|U^(k+1) - U^(k)|, one step H = {H:g}, Gauss M = 3: "
               + " ".join(f"{x:.1e}" for x in inc))
+    lam = np.abs(np.linalg.eigvals(pb.blocks)).max(axis=1)
+    for H in (1.0, 100 / 45, 5.0, 10.0):
+        rho, where = picard_growth(pb, 3, H)
+        print(f"Linearised Picard map, Gauss M = 3, H = {H:.3g}: growth per sweep {rho:.3g}, in blocks {[int(k) for k in where]} "
+              f"(|λ| = {', '.join(f'{lam[k]:.3g}' for k in where)})")
     print("\n6 x 6 torus wave (amplitude 0.04 = Movie 2's strain), t_f = 1000: final error / amplitude\n")
     print("| noise | scheme | H = 0.5 | H = 2 | H = 8 |\n| --- | --- | --- | --- | --- |")
     for noise in (0.0, 1e-3):
