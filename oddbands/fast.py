@@ -43,6 +43,7 @@ from itertools import permutations
 import numpy as np
 
 from .lattice import Lattice
+from . import _fastsin
 from ._cache import cached
 # the disk cache of the generated text (its names are this module's for callers and tests)
 from ._gencache import (_generator_fingerprint, cache_dir, cache_key, generated_module,  # noqa: F401
@@ -169,9 +170,20 @@ def _printers():
     return Python({"standard": "python3"}), NumPy({"standard": "python3"})
 
 
+def _sine_args(exprs):
+    """The arguments of every ``sin`` in ``exprs``, sorted (sympy), where each is linear in q with no
+    constant term (sin(0) = 0: a non-finite q is computed as q = 0); others are left to libm."""
+    import sympy as sp
+
+    found = set().union(*(e.atoms(sp.sin) for e in exprs))
+    return sorted((f.args[0] for f in found if f.args[0].subs({sp.Symbol("_qx"): 0, sp.Symbol("_qy"): 0}) == 0),
+                  key=sp.default_sort_key)
+
+
 def _kernel_body(lattice):
-    """Scalar code of T, disc, det, b2, s at one point (indented 8), the renamed expressions and the
-    parameter count."""
+    """Scalar code of T, disc, det, b2, s at one point (indented 8), the renamed expressions, the
+    parameter count and the sine arguments: each ``sin(a_j)`` of the expressions is the variable
+    ``_s{j}`` (:mod:`oddbands._fastsin`, computed by the caller), ``a_j`` the j-th argument."""
     import sympy as sp
 
     qx, qy = wavevector_symbols()
@@ -180,11 +192,13 @@ def _kernel_body(lattice):
     rename = {qx: sp.Symbol("_qx"), qy: sp.Symbol("_qy"),
               **{parameter_symbol(p): sp.Symbol(f"_p{i}") for i, p in enumerate(names)}}
     exprs = [e.xreplace(rename) for e in exprs]
-    reps, final = sp.cse(exprs, symbols=sp.numbered_symbols("_c"))
+    args = _sine_args(exprs)
+    sines = {sp.sin(a): sp.Symbol(f"_s{j}") for j, a in enumerate(args)}
+    reps, final = sp.cse([e.xreplace(sines) for e in exprs], symbols=sp.numbered_symbols("_c"))
     pr = _printers()[0]
     lines = [f"        {pr.doprint(sym)} = {pr.doprint(val)}" for sym, val in reps]
     lines += [f"        {name} = {pr.doprint(e)}" for name, e in zip(("T", "disc", "det", "b2", "s"), final)]
-    return lines, exprs, len(names)
+    return lines, (reps, final, args), len(names)
 
 
 def _entry_code(lattice, printer):
@@ -303,34 +317,51 @@ def kernel_source(lattice: Lattice, loop="prange", name="kernel"):
     copy, written in the same pass). Returns the number of points whose q is not finite
     (their outputs are those of q = 0: the caller raises).
     """
-    body, _, npar = _kernel_body(lattice)
+    body, (_, _, sargs), npar = _kernel_body(lattice)
+    pr = _printers()[0]
+    sargs = [pr.doprint(a) for a in sargs]
     pargs = [x for i in range(npar) for x in (f"P{i}", f"S{i}")]
     args = ", ".join(["QX", "QY", *pargs, "G", "OUT", "OM", "WITH_OMEGA", "BOUND", "WITH_BOUND", "QC", "WITH_COPY"])
-    point = ["_qx = QX[i]", "_qy = QY[i]",
+    # first pass of a block: the sines of all its points, branch-free (numba vectorizes it)
+    # (the arguments first, then one contiguous loop of sines in place: strided loads of q and
+    # several sines in one loop body ran 5x slower, gathers and spilled registers)
+    sines = [f"SB = numpy.empty({max(len(sargs), 1)} * nb)"]
+    sines += [f"sb{j} = SB[{j} * nb:{j + 1} * nb]" for j in range(len(sargs))]
+    sines += ["for k in range(nb):", "    _qx = qxb[k]", "    _qy = qyb[k]"]
+    sines += [f"    sb{j}[k] = {a}" for j, a in enumerate(sargs)]
+    sines += ["for k in range(SB.shape[0]):"] + ["    " + x for x in _fastsin.scalar_lines("SB[k]", "SB[k]", "_f")]
+    point = ["i = b0 + k", "_qx = qxb[k]", "_qy = qyb[k]",
              "if WITH_COPY:", "    QC[i, 0] = _qx", "    QC[i, 1] = _qy",
-             "if not (math.isfinite(_qx) and math.isfinite(_qy)):",  # counted, then computed as q = 0
+             "_fin = math.isfinite(_qx) and math.isfinite(_qy)",
+             "if not _fin:",  # counted, then computed as q = 0
              "    BAD += 1", "    _qx = 0.0", "    _qy = 0.0"]
     point += [f"_p{i} = P{i}[i * S{i}]" for i in range(npar)]
+    for j, a in enumerate(sargs):  # libm's sine where the first pass's reduction does not reach
+        point += [f"_s{j} = sb{j}[k]", f"if not (_fin and abs({a}) <= {_fastsin.LIMIT!r}):",
+                  f"    _s{j} = math.sin({a})"]
     point += [x[8:] for x in body] + ["ad = abs(disc)", "ra = math.sqrt(ad)"] + _roots("T", "disc", "det", "ra")
     point += _bound() + _scaled_branch(lattice)
     lines = [f"def {name}({args}):", "    GI = 1.0 / G", f"    TINY = {UNDERFLOW_S!r}",
              f"    SCALED_MIN = {SCALED_MIN_S!r}",
              "    N = QX.shape[0]", "    NBAD = 0",
-             f"    for blk in {loop}((N + {KERNEL_BLOCK - 1}) // {KERNEL_BLOCK}):", "        BAD = 0",
-             f"        for i in range(blk * {KERNEL_BLOCK}, min(N, (blk + 1) * {KERNEL_BLOCK})):"]
-    lines += ["            " + x for x in point]
+             f"    for blk in {loop}((N + {KERNEL_BLOCK - 1}) // {KERNEL_BLOCK}):",
+             f"        b0 = blk * {KERNEL_BLOCK}", f"        nb = min(N, b0 + {KERNEL_BLOCK}) - b0",
+             "        qxb = QX[b0:b0 + nb]", "        qyb = QY[b0:b0 + nb]", "        BAD = 0"]
+    lines += ["        " + x for x in sines]
+    lines += ["        for k in range(nb):"] + ["            " + x for x in point]
     lines += ["        NBAD += BAD", "    return NBAD"]
     return "\n".join(lines) + "\n"
 
 
 def _numpy_source(lattice):
-    import sympy as sp
-
-    _, exprs, npar = _kernel_body(lattice)
-    reps, final = sp.cse(exprs, symbols=sp.numbered_symbols("_c"))
+    _, (reps, final, sargs), npar = _kernel_body(lattice)
     pr = _printers()[1]
     args = ", ".join(["_qx", "_qy", *(f"_p{i}" for i in range(npar))])
     lines = [f"def block({args}):"]
+    if sargs:  # every sine in one call of the kernels' sine (oddbands._fastsin), elementwise
+        names = ", ".join(f"_s{j}" for j in range(len(sargs)))
+        lines += [f"    {names}, = _sin(numpy.stack(numpy.broadcast_arrays("
+                  f"{', '.join(f'numpy.asarray({pr.doprint(a)}, dtype=float)' for a in sargs)})))"]
     lines += [f"    {pr.doprint(sym)} = {pr.doprint(val)}" for sym, val in reps]
     lines += [f"    return ({', '.join(pr.doprint(e) for e in final)})", "", "",
               f"def entries({args}):"]
@@ -343,7 +374,7 @@ def source_2x2(lattice: Lattice):
     parallel kernels of :func:`kernel_source` (compiled by :mod:`oddbands.evaluator.bloch`)."""
     return "\n".join([f"# generated by oddbands.fast for lattice {lattice.name!r}; do not edit",
                        "import math", "import numpy", "prange = range  # replaced by numba.prange before compiling",
-                       "", _numpy_source(lattice), kernel_source(lattice, "range", "kernel_serial"),
+                       "", _fastsin.NUMPY_SOURCE, _numpy_source(lattice), kernel_source(lattice, "range", "kernel_serial"),
                        kernel_source(lattice, "prange", "kernel_parallel")])
 
 
