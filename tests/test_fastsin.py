@@ -102,3 +102,36 @@ def test_beyond_the_limit_the_numpy_twin_is_libm():
     x = np.array([_fastsin.LIMIT * 1.0000001, -1e6, 1e300, -1e17])
     np.testing.assert_array_equal(_numpy_sin()(x), np.sin(x))
     assert all(_python_sin()(float(v)) == 0.0 for v in x)
+
+
+@pytest.mark.skipif(not fast.HAVE_NUMBA, reason="numba not installed")
+def test_kernel_paths_give_one_point_the_same_bits_alone_and_in_any_batch():
+    # the compiled 2x2 kernel runs the common path vectorized and redoes flagged points (an
+    # argument beyond LIMIT: libm's sine; tiny S) by its scalar code: a point's bits must not
+    # depend on its neighbours, its place in a block or the route (numpy twin, Python text)
+    import oddbands as ob
+    from oddbands.evaluator import evaluator
+
+    lat = ob.triangular()
+    p = {"k": np.float64(1.0), "ko": np.float64(0.6)}
+    rng = np.random.default_rng(72)
+    q = rng.uniform(-6, 6, (3 * fast.KERNEL_BLOCK + 5, 2))
+    special = [[2.0e6, 1.0], [-3.1e6, 4e5], [1.04e6, 0.0], [1.0e-160, 3e-161], [0.0, 0.0], [1e-9, -1e-9],
+               [2 * np.pi, 0.0], [4 * np.pi, 4 * np.pi / np.sqrt(3)]]
+    where = [0, 1, 17, fast.KERNEL_BLOCK - 1, fast.KERNEL_BLOCK, 2 * fast.KERNEL_BLOCK + 3, len(q) - 2, len(q) - 1]
+    q[where] = special
+    ev = evaluator(lat)
+    lam, om, bnd = ev.eigenvalues_2x2(q, p, use_numba=True, gamma=1.3, bound=True)
+    ref = ev.eigenvalues_2x2(q, p, use_numba=False, gamma=1.3, bound=True)
+    for a, b in zip((lam, om, bnd), ref):
+        np.testing.assert_array_equal(a, b)
+    for i in where + [5, 100]:
+        for n in (1, 3, 300):  # alone (Python text), small and larger batches (compiled)
+            one = ev.eigenvalues_2x2(q[[i] * n], p, use_numba=True, gamma=1.3, bound=True)
+            for a, b in zip((lam, om, bnd), one):
+                np.testing.assert_array_equal(a[i], b[0])
+                np.testing.assert_array_equal(a[i], b[-1])
+    # the far points are right too (libm's sine there): against the general solver
+    far = q[where[:3]]
+    gen = ob.spectrum(lat, far, fast=False, k=1.0, ko=0.6).eigenvalue.values
+    np.testing.assert_allclose(lam[where[:3]], gen, rtol=0, atol=1e-13 * np.abs(gen).max())

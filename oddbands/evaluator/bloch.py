@@ -76,7 +76,9 @@ def _module_2x2(lattice: Lattice):
 def numba_kernel(lattice: Lattice, *, parallel=True):
     """The compiled fused 2x2 kernel (serial or parallel) of :func:`oddbands.fast.kernel_source`;
     machine code cached on disk by numba when its source is (``fast.generated_module``)."""
-    return _compile(*_module_2x2(lattice), parallel, fastmath=False)
+    # numpy's error model: the common path divides on both sides of a select (its divisors are
+    # not zero where the quotient is used); Python's checks each divisor, a branch per division
+    return _compile(*_module_2x2(lattice), parallel, fastmath=False, error_model="numpy")
 
 
 def _compile(mod, on_disk, parallel, **options):
