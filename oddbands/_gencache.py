@@ -42,7 +42,7 @@ def _generator_fingerprint():
     # helpers live once split out), and on accuracy (PHASE_C of the 2x2 η): all are hashed
     # into every key (a file that does not exist contributes its name only)
     here = Path(__file__).parent
-    files = ("fast.py", "_roots2x2.py", "_fastsin.py", "symbolic.py", "lattice.py", "_exact.py", "accuracy.py")
+    files = ("fast.py", "_roots2x2.py", "_fastsin.py", "_passes2x2.py", "symbolic.py", "lattice.py", "_exact.py", "accuracy.py")
     return hashlib.sha256(b"".join(f.encode() + ((here / f).read_bytes() if (here / f).is_file() else b"")
                                    for f in files)).hexdigest()
 

@@ -44,6 +44,7 @@ import numpy as np
 
 from .lattice import Lattice
 from . import _fastsin
+from ._passes2x2 import block_passes
 from ._cache import cached
 # the disk cache of the generated text (its names are this module's for callers and tests)
 from ._gencache import (_generator_fingerprint, cache_dir, cache_key, generated_module,  # noqa: F401
@@ -311,11 +312,14 @@ def kernel_source(lattice: Lattice, loop="prange", name="kernel"):
     no user-supplied name reaches the code; only sympy-printed numbers and ``math``.
     Arguments: ``QX, QY, P0, S0, P1, S1, …, G, OUT, OM, WITH_OMEGA, BOUND, WITH_BOUND, QC,
     WITH_COPY`` with each parameter read as ``P[i * S]`` (stride 0 for a scalar), γ = ``G``.
-    One pass over blocks of ``KERNEL_BLOCK`` points writes λ to ``OUT`` (N, 2), ω = -iλ/γ
-    (by a multiply with 1/γ) to ``OM``, the error bound of :func:`bound_numpy` to ``BOUND``
-    (N, 2) float and, with ``WITH_COPY``, the wavevectors to ``QC`` (N, 2) (the result's own
-    copy, written in the same pass). Returns the number of points whose q is not finite
-    (their outputs are those of q = 0: the caller raises).
+    Blocks of ``KERNEL_BLOCK`` points (the parallel loop's unit) write λ to ``OUT`` (N, 2),
+    ω = -iλ/γ (by a multiply with 1/γ) to ``OM``, the error bound of :func:`bound_numpy` to
+    ``BOUND`` (N, 2) float and, with ``WITH_COPY``, the wavevectors to ``QC`` (N, 2) (the
+    result's own copy). Within a block the common path runs vectorized
+    (:func:`oddbands._passes2x2.block_passes`: the sines of :mod:`oddbands._fastsin`, then every
+    point branch-free), and the points it flags are redone by the complete scalar code written
+    here (libm's sine beyond the fast sine's reach, non-finite q, the tiny-q branch). Returns the
+    number of points whose q is not finite (their outputs are those of q = 0: the caller raises).
     """
     body, (_, _, sargs), npar = _kernel_body(lattice)
     pr = _printers()[0]
@@ -323,30 +327,8 @@ def kernel_source(lattice: Lattice, loop="prange", name="kernel"):
     pargs = [x for i in range(npar) for x in (f"P{i}", f"S{i}")]
     args = ", ".join(["QX", "QY", *pargs, "G", "OUT", "OM", "WITH_OMEGA", "BOUND", "WITH_BOUND", "QC", "WITH_COPY"])
     lim = repr(_fastsin.LIMIT)
-    J, off = len(sargs), 2 + npar  # rows of W: q_x, q_y, the parameters, the sines
-    # a block in three passes: (1) q, the parameters and the sine arguments into W, a flag where
-    # the common path cannot serve (q not finite, an argument beyond the vectorized sine's
-    # reach), then the sines in place, row by row; (2) every point by the common path,
-    # branch-free, from W into R (numba vectorizes both: one array read and one written, indexed
-    # by the bare loop variable; with an array per quantity LLVM's alias checks, a strided load or
-    # numba's negative-index wraparound on b0 + k each kept the loop scalar, 2-5x slower);
-    # (3) R copied out, and the flagged points again by the complete scalar code (libm's sine,
-    # the non-finite count, the tiny-q branch), which gives the common path's bits where it applies
-    ok = " & ".join([f"(abs({a}) <= {lim})" for a in sargs] + ["math.isfinite(_qx)", "math.isfinite(_qy)"])
-    sines = [f"W = numpy.empty(({off + J}, nb))", "R = numpy.empty((10, nb))", "FIX = numpy.empty(nb, numpy.uint8)"]
-    sines += ["for k in range(nb):", "    _qx = qxb[k]", "    _qy = qyb[k]", "    W[0, k] = _qx", "    W[1, k] = _qy",
-              "    if WITH_COPY:", "        QC[b0 + k, 0] = _qx", "        QC[b0 + k, 1] = _qy"]
-    sines += [f"    W[{2 + j}, k] = P{j}[(b0 + k) * S{j}]" for j in range(npar)]
-    sines += [f"    W[{off + j}, k] = {a}" for j, a in enumerate(sargs)] + [f"    FIX[k] = 0 if {ok} else 1"]
-    sines += [f"for j in range({off}, {off + J}):", "    for k in range(nb):"]
-    sines += ["        " + x for x in _fastsin.scalar_lines("W[j, k]", "W[j, k]", "_f")]
-    common = ["_qx = W[0, k]", "_qy = W[1, k]"]
-    common += [f"_p{i} = W[{2 + i}, k]" for i in range(npar)]
-    common += [f"_s{j} = W[{off + j}, k]" for j in range(J)]
-    common += [x[8:] for x in body] + _common_tail()
-    copy = ["i = b0 + k", "OUT[i, 0] = complex(R[0, k], R[1, k])", "OUT[i, 1] = complex(R[2, k], R[3, k])",
-            "if WITH_OMEGA:", "    OM[i, 0] = complex(R[4, k], R[5, k])", "    OM[i, 1] = complex(R[6, k], R[7, k])",
-            "if WITH_BOUND:", "    BOUND[i, 0] = R[8, k]", "    BOUND[i, 1] = R[8, k]"]
+    off = 2 + npar  # rows of the block array W: q_x, q_y, the parameters, the sines
+    sines, common, copy = block_passes(body, sargs, npar)
     point = ["i = b0 + k", "_qx = qxb[k]", "_qy = qyb[k]",
              "_fin = math.isfinite(_qx) and math.isfinite(_qy)",
              "if not _fin:",  # counted, then computed as q = 0
@@ -369,24 +351,6 @@ def kernel_source(lattice: Lattice, loop="prange", name="kernel"):
     lines += ["            if FIX[k] != 0 or R[9, k] != 0.0:"] + ["                " + x for x in point]
     lines += ["        NBAD += BAD", "    return NBAD"]
     return "\n".join(lines) + "\n"
-
-
-def _common_tail():
-    """Per-point code (unindented) of the common path after T, disc, det, b2, s: the roots, ω and
-    the plain bound of :func:`_roots` and :func:`_bound` without branches (both sides computed,
-    one selected: the same operations, so the same bits), and the tiny-S flag."""
-    return ["ad = abs(disc)", "ra = math.sqrt(ad)",
-            "big = 0.5 * (T + math.copysign(ra, T))",
-            "small = det / big if big != 0.0 else 0.5 * (T - math.copysign(ra, T))",
-            "lo = min(big, small)", "hi = max(big, small)", "r = 0.5 * ra", "h = 0.5 * T", "real = disc >= 0.0",
-            "R[0, k] = lo if real else h", "R[1, k] = 0.0 if real else -r",
-            "R[2, k] = hi if real else h", "R[3, k] = 0.0 if real else r",
-            "R[4, k] = 0.0 if real else -r * GI", "R[5, k] = -lo * GI if real else -h * GI",
-            "R[6, k] = 0.0 if real else r * GI", "R[7, k] = -hi * GI if real else -h * GI",
-            f"eta = {float(EPS8)!r} * s", "kg = math.sqrt(0.5 * ad + b2)",
-            "first = kg / (ra if ad > 0.0 else 1.0) * eta", "second = 4.0 * (math.sqrt(eta) * math.sqrt(kg + eta))",
-            "R[8, k] = first if kg * eta < 8.0 * ad else (min(first, second) if ad > 0.0 else second)",
-            "R[9, k] = 1.0 if (s < TINY) & ((_qx != 0.0) | (_qy != 0.0)) else 0.0"]
 
 
 def _numpy_source(lattice):

@@ -1,0 +1,67 @@
+"""The vectorized passes of the generated 2x2 kernel's block (:func:`oddbands.fast.kernel_source`).
+
+Text only: lines of the per-block code that numba vectorizes, the common path of every point
+whose q is finite, whose sine arguments are within :data:`oddbands._fastsin.LIMIT` and whose S is
+not tiny; :func:`oddbands.fast.kernel_source` writes the complete scalar code that redoes the
+others, and computes the same operations (so the same bits) where both apply.
+"""
+from __future__ import annotations
+
+from . import _fastsin
+from ._roots2x2 import EPS8
+
+__all__ = ["block_passes"]
+
+
+def block_passes(body, sargs, npar):
+    """``(sines, common, copy)``: lines (unindented, inside the block loop; ``b0``, ``nb``, ``qxb``,
+    ``qyb`` defined) of the first pass (W filled, the flags FIX, the sines in place), of the common
+    path's loop body (W into R) and of the copy-out loop body (R into OUT, OM, BOUND).
+
+    ``body``: the lines of T, disc, det, b2, s (indented 8; :func:`oddbands.fast._kernel_body`),
+    ``sargs`` the printed sine arguments, ``npar`` the parameter count.
+    """
+    lim = repr(_fastsin.LIMIT)
+    J, off = len(sargs), 2 + npar  # rows of W: q_x, q_y, the parameters, the sines
+    # a block in three passes: (1) q, the parameters and the sine arguments into W, a flag where
+    # the common path cannot serve (q not finite, an argument beyond the vectorized sine's
+    # reach), then the sines in place, row by row; (2) every point by the common path,
+    # branch-free, from W into R (numba vectorizes both: one array read and one written, indexed
+    # by the bare loop variable; with an array per quantity LLVM's alias checks, a strided load or
+    # numba's negative-index wraparound on b0 + k each kept the loop scalar, 2-5x slower);
+    # (3) R copied out, and the flagged points again by the complete scalar code (libm's sine,
+    # the non-finite count, the tiny-q branch), which gives the common path's bits where it applies
+    ok = " & ".join([f"(abs({a}) <= {lim})" for a in sargs] + ["math.isfinite(_qx)", "math.isfinite(_qy)"])
+    sines = [f"W = numpy.empty(({off + J}, nb))", "R = numpy.empty((10, nb))", "FIX = numpy.empty(nb, numpy.uint8)"]
+    sines += ["for k in range(nb):", "    _qx = qxb[k]", "    _qy = qyb[k]", "    W[0, k] = _qx", "    W[1, k] = _qy",
+              "    if WITH_COPY:", "        QC[b0 + k, 0] = _qx", "        QC[b0 + k, 1] = _qy"]
+    sines += [f"    W[{2 + j}, k] = P{j}[(b0 + k) * S{j}]" for j in range(npar)]
+    sines += [f"    W[{off + j}, k] = {a}" for j, a in enumerate(sargs)] + [f"    FIX[k] = 0 if {ok} else 1"]
+    sines += [f"for j in range({off}, {off + J}):", "    for k in range(nb):"]
+    sines += ["        " + x for x in _fastsin.scalar_lines("W[j, k]", "W[j, k]", "_f")]
+    common = ["_qx = W[0, k]", "_qy = W[1, k]"]
+    common += [f"_p{i} = W[{2 + i}, k]" for i in range(npar)]
+    common += [f"_s{j} = W[{off + j}, k]" for j in range(J)]
+    common += [x[8:] for x in body] + _common_tail()
+    copy = ["i = b0 + k", "OUT[i, 0] = complex(R[0, k], R[1, k])", "OUT[i, 1] = complex(R[2, k], R[3, k])",
+            "if WITH_OMEGA:", "    OM[i, 0] = complex(R[4, k], R[5, k])", "    OM[i, 1] = complex(R[6, k], R[7, k])",
+            "if WITH_BOUND:", "    BOUND[i, 0] = R[8, k]", "    BOUND[i, 1] = R[8, k]"]
+    return sines, common, copy
+
+
+def _common_tail():
+    """Per-point code (unindented) of the common path after T, disc, det, b2, s: the roots, ω and
+    the plain bound of ``oddbands.fast._roots`` and ``_bound`` without branches (both sides computed,
+    one selected: the same operations, so the same bits), and the tiny-S flag."""
+    return ["ad = abs(disc)", "ra = math.sqrt(ad)",
+            "big = 0.5 * (T + math.copysign(ra, T))",
+            "small = det / big if big != 0.0 else 0.5 * (T - math.copysign(ra, T))",
+            "lo = min(big, small)", "hi = max(big, small)", "r = 0.5 * ra", "h = 0.5 * T", "real = disc >= 0.0",
+            "R[0, k] = lo if real else h", "R[1, k] = 0.0 if real else -r",
+            "R[2, k] = hi if real else h", "R[3, k] = 0.0 if real else r",
+            "R[4, k] = 0.0 if real else -r * GI", "R[5, k] = -lo * GI if real else -h * GI",
+            "R[6, k] = 0.0 if real else r * GI", "R[7, k] = -hi * GI if real else -h * GI",
+            f"eta = {float(EPS8)!r} * s", "kg = math.sqrt(0.5 * ad + b2)",
+            "first = kg / (ra if ad > 0.0 else 1.0) * eta", "second = 4.0 * (math.sqrt(eta) * math.sqrt(kg + eta))",
+            "R[8, k] = first if kg * eta < 8.0 * ad else (min(first, second) if ad > 0.0 else second)",
+            "R[9, k] = 1.0 if (s < TINY) & ((_qx != 0.0) | (_qy != 0.0)) else 0.0"]
