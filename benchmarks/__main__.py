@@ -146,14 +146,19 @@ def section_speed(sizes, loop_max, threads=None, lattices=("triangular", "honeyc
                     # samples per round of the lambdify baseline, which takes seconds and so
                     # averages the load over its own run: the best-of rule needs more samples of a
                     # short call to see a quiet moment, and both short calls get the same number)
-                    t_odd, t_ceil, t_lam = np.inf, None, np.inf
+                    t_odd, t_ceil, t_lam, t_fresh = np.inf, None, np.inf, None
                     buf = np.empty((N, 2), complex) if ceiling is not None and not vectors else None
                     for _ in range(rep + 2):
                         for _ in range(1 if vectors else SHORT_ROUNDS):
                             t_odd = min(t_odd, best_of(lambda: ob.spectrum(lat, q, vectors=vectors, **params), 1)[0])
                             if buf is not None:
+                                # into a buffer reused across calls (the floor's ceiling: no page
+                                # faults), and into a fresh array per call, as a function returning
+                                # its result pays them (first touch of new memory, like spectrum's outputs)
                                 tc, _ = best_of(lambda: ceiling(q[:, 0], q[:, 1], buf), 1)
                                 t_ceil = tc if t_ceil is None else min(t_ceil, tc)
+                                tf, _ = best_of(lambda: ceiling(q[:, 0], q[:, 1], np.empty((N, 2), complex)), 1)
+                                t_fresh = tf if t_fresh is None else min(t_fresh, tf)
                         t_lam = min(t_lam, best_of(lambda: lambdify_baseline(lat, q, params, vectors), 1)[0])
                     # the share of a default call that the per-eigenvalue error_bound costs
                     t_nobound, _ = best_of(lambda: ob.spectrum(lat, q, vectors=vectors, error_bound=False, **params), rep)
@@ -162,14 +167,16 @@ def section_speed(sizes, loop_max, threads=None, lattices=("triangular", "honeyc
                     t_loop = N * loop_seconds_per_point(lat, params, q[:nl], vectors, 4)
                     rows.append({"lattice": name, "N": N, "mode": "vectors" if vectors else "values",
                                  "threads": nthreads, "oddbands_s": t_odd, "lambdify_s": t_lam, "loop_s": t_loop,
-                                 "ceiling_s": t_ceil, "loop_measured_points": nl,
+                                 "ceiling_s": t_ceil, "ceiling_fresh_s": t_fresh, "loop_measured_points": nl,
                                  "without_error_bound_s": t_nobound,
                                  "error_bound_share": max(t_odd - t_nobound, 0.0) / t_odd,
                                  "vs_loop": t_loop / t_odd, "vs_lambdify": t_lam / t_odd,
                                  "vs_ceiling": (t_odd / t_ceil) if t_ceil else None,
+                                 "vs_ceiling_fresh": (t_odd / t_fresh) if t_fresh else None,
                                  "ns_per_point": 1e9 * t_odd / N})
                     r = rows[-1]
-                    extra = f"  {r['vs_ceiling']:.2f}x ceiling time" if t_ceil else ""
+                    extra = (f"  {r['vs_ceiling']:.2f}x ceiling time ({r['vs_ceiling_fresh']:.2f}x with a fresh output)"
+                             if t_ceil else "")
                     print(f"  [{nthreads} thr] {name:10s} {r['mode']:7s} N={N:>8d}  {r['ns_per_point']:8.1f} ns/pt  "
                           f"x{r['vs_loop']:7.1f} loop  x{r['vs_lambdify']:5.2f} lambdify{extra}", flush=True)
     _set_threads(all_threads)
@@ -428,17 +435,21 @@ def report(res):
          "(benchmarks/frontdoor.py): (i) a per-point Python loop as a user would write it: numpy assembles D(q) "
          "from the bond list at each q and calls `np.linalg.eigvals`/`eig` (for N = 1e6 timed on a measured subset "
          "and scaled linearly; the best of 4 equal parts of it, as the other times are bests of repeats); (ii) `sympy.lambdify` of D plus batched `np.linalg.eigvals`/`eig`, timed in rounds interleaved with the package call (and the ceiling), each the best of its rounds; (iii) for the "
-         "2x2 closed form, a hand-written numba kernel (parallel over q), the ceiling. oddbands is the public "
+         "2x2 closed form, a hand-written numba kernel (parallel over q; the sines by a vectorized loop of its own, "
+         "as libm's `sin` is a call per value; eigenvalues only, into a buffer reused across calls), the ceiling "
+         "(the next column: the same kernel writing a fresh array per call, as a function returning its result "
+         "does, paying the first touch of new memory as spectrum's outputs do). oddbands is the public "
          "`spectrum(...)` with its defaults (`omega` included; sorted, gauge-fixed; with vectors also the "
          "biorthonormal left vectors, which the baselines do not compute). Threads: the package's numba kernels "
          "and chunked LAPACK calls (and the ceiling) run on the stated number of threads. The last column is the share "
          "of a default call that its per-eigenvalue `error_bound` costs (a call with `error_bound=False`).", "",
-         "| threads | lattice | mode | N | oddbands ns/pt | × per-point loop | × lambdify + batched | oddbands time / ceiling time | error_bound share |",
-         "|---|---|---|---|---|---|---|---|---|"]
+         "| threads | lattice | mode | N | oddbands ns/pt | × per-point loop | × lambdify + batched | oddbands time / ceiling time | / ceiling, fresh output | error_bound share |",
+         "|---|---|---|---|---|---|---|---|---|---|"]
     for r in res["speed"]:
         ceil = f"{r['vs_ceiling']:.2f}" if r.get("vs_ceiling") else "—"
+        fresh = f"{r['vs_ceiling_fresh']:.2f}" if r.get("vs_ceiling_fresh") else "—"
         L.append(f"| {r.get('threads', '?')} | {r['lattice']} | {r['mode']} | {r['N']:.0e} | {r['ns_per_point']:.1f} | "
-                 f"{r['vs_loop']:.0f} | {r['vs_lambdify']:.2f} | {ceil} | {_share(r)} |")
+                 f"{r['vs_loop']:.0f} | {r['vs_lambdify']:.2f} | {ceil} | {fresh} | {_share(r)} |")
     if res.get("per_call"):
         L += ["", "## Front door: per call (warm) and start-up", "",
               "Per call: best of several warm calls of the public function, one process.", "",

@@ -5,7 +5,8 @@
   stiffness K = (k 1 + k^o ε) d d^T / d^2 written out here).
 * :func:`ceiling_2x2`: the best hand-written numba kernel for the triangular closed form,
   D = Σ_b 4 sin²(q·d_b/2) K_b, eigenvalues by the stable quadratic formula, no branches
-  in the common path, parallel over q. It is the ceiling the package's kernel is held to.
+  in the common path, parallel over q, the sines by a vectorized loop of its own (libm's
+  ``sin`` is a call per value). It is the ceiling the package's kernel is held to.
 * per-call and start-up figures of the public functions (warm, and fresh processes).
 """
 from __future__ import annotations
@@ -68,9 +69,54 @@ def loop_seconds_per_point(lattice, params, q, vectors=False, parts=4):
 
 _CEILING = {}
 
+#: the ceiling's sine: Cody-Waite reduction by π/2 in three parts (33 + 33 + 53 bits; every n·C
+#: exact for |n| < 2^20) and fdlibm's minimax polynomials on [-π/4, π/4]; libm beyond SIN_MAX
+SIN_MAX = 2.0 ** 19
+_PIO2 = (1.5707963267341256, 6.077100506303966e-11, 2.0222662487959506e-21)
+_SINP = (-1.66666666666666324348e-01, 8.33333333332248946124e-03, -1.98412698298579493134e-04,
+         2.75573137070700676789e-06, -2.50507602534068634195e-08, 1.58969099521155010221e-10)
+_COSP = (4.16666666666666019037e-02, -1.38888888888741095749e-03, 2.48015872894767294178e-05,
+         -2.75573143513906633035e-07, 2.08757232129817482790e-09, -1.13596475577881948265e-11)
+
+
+def _vector_sine():
+    """``vsin(x, y)``: y = sin(x) elementwise, a loop numba vectorizes (no call, no branch), then
+    libm where |x| > SIN_MAX. libm's ``sin`` is one call per value (~30 ns here, ~3/4 of a
+    closed-form kernel that calls it 3 times a point), so a hand-written kernel writes its own."""
+    import math
+
+    import numba
+
+    c1, c2, c3 = _PIO2
+    s1, s2, s3, s4, s5, s6 = _SINP
+    k1, k2, k3, k4, k5, k6 = _COSP
+
+    @numba.njit(fastmath=False)
+    def vsin(x, y):
+        for k in range(x.shape[0]):
+            v = x[k]
+            v = v if abs(v) <= SIN_MAX else 0.0
+            n = (v * 0.6366197723675814 + 6755399441055744.0) - 6755399441055744.0
+            r = ((v - n * c1) - n * c2) - n * c3
+            z = r * r
+            sn = r + r * z * (s1 + z * (s2 + z * (s3 + z * (s4 + z * (s5 + z * s6)))))
+            cs = 1.0 - 0.5 * z + z * z * (k1 + z * (k2 + z * (k3 + z * (k4 + z * (k5 + z * k6)))))
+            i = int(n)
+            t = sn if (i & 1) == 0 else cs
+            y[k] = t if (i & 2) == 0 else -t
+        for k in range(x.shape[0]):
+            if not abs(x[k]) <= SIN_MAX:
+                y[k] = math.sin(x[k])
+
+    return vsin
+
 
 def ceiling_2x2(lattice, params):
-    """A compiled closed-form kernel for a one-site lattice: f(qx, qy, out (N, 2) complex)."""
+    """A compiled closed-form kernel for a one-site lattice: f(qx, qy, out (N, 2) complex).
+
+    Parallel over blocks of 1024 points; in each block the bond arguments q·d_b/2 are written
+    to one array, their sines computed by a vectorized loop (:func:`_vector_sine`), then D's
+    entries and the eigenvalues by the stable quadratic formula point by point."""
     import numba
 
     bonds = plain_bonds(lattice, params)
@@ -79,31 +125,44 @@ def ceiling_2x2(lattice, params):
     key = (lattice, tuple(sorted(params.items())))
     if key in _CEILING:
         return _CEILING[key]
+    vsin = _vector_sine()
 
     @numba.njit(parallel=True, fastmath=False)
     def kern(QX, QY, d, K, out):
         nb = d.shape[0]
-        for i in numba.prange(QX.shape[0]):
-            a = b = c = e = 0.0
+        N = QX.shape[0]
+        for blk in numba.prange((N + 1023) // 1024):
+            lo = blk * 1024
+            n = min(N, lo + 1024) - lo
+            x = np.empty(nb * n)
+            y = np.empty(nb * n)
             for j in range(nb):
-                s = np.sin(0.5 * (QX[i] * d[j, 0] + QY[i] * d[j, 1]))
-                w = 4.0 * s * s
-                a += w * K[j, 0, 0]
-                b += w * K[j, 0, 1]
-                c += w * K[j, 1, 0]
-                e += w * K[j, 1, 1]
-            T = a + e
-            disc = (a - e) * (a - e) + 4.0 * b * c
-            det = a * e - b * c
-            r = np.sqrt(abs(disc))
-            if disc >= 0.0:
-                big = 0.5 * (T + np.copysign(r, T))
-                small = det / big if big != 0.0 else 0.0
-                out[i, 0] = min(big, small)
-                out[i, 1] = max(big, small)
-            else:
-                out[i, 0] = complex(0.5 * T, -0.5 * r)
-                out[i, 1] = complex(0.5 * T, 0.5 * r)
+                dx, dy = 0.5 * d[j, 0], 0.5 * d[j, 1]
+                for k in range(n):
+                    x[j * n + k] = QX[lo + k] * dx + QY[lo + k] * dy
+            vsin(x, y)
+            for k in range(n):
+                a = b = c = e = 0.0
+                for j in range(nb):
+                    s = y[j * n + k]
+                    w = 4.0 * s * s
+                    a += w * K[j, 0, 0]
+                    b += w * K[j, 0, 1]
+                    c += w * K[j, 1, 0]
+                    e += w * K[j, 1, 1]
+                T = a + e
+                disc = (a - e) * (a - e) + 4.0 * b * c
+                det = a * e - b * c
+                r = np.sqrt(abs(disc))
+                i = lo + k
+                if disc >= 0.0:
+                    big = 0.5 * (T + np.copysign(r, T))
+                    small = det / big if big != 0.0 else 0.0
+                    out[i, 0] = min(big, small)
+                    out[i, 1] = max(big, small)
+                else:
+                    out[i, 0] = complex(0.5 * T, -0.5 * r)
+                    out[i, 1] = complex(0.5 * T, 0.5 * r)
 
     def f(QX, QY, out):
         kern(QX, QY, d, K, out)
