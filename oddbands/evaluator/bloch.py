@@ -86,6 +86,12 @@ def _compile(mod, on_disk, parallel, **options):
     code cached on disk when the module's source is)."""
     numba = fast._numba()
     mod.prange = numba.prange
+    if hasattr(mod, "_block2x2") and not hasattr(mod, "_block2x2_py"):
+        # the 2x2 kernels' block (fast.kernel_source), compiled once for both: its Python text is
+        # kept for the Python twin's first calls; once compiled, the twin calls the compiled block
+        # (the same machine code as the kernels, so the same bits)
+        mod._block2x2_py = mod._block2x2
+        mod._block2x2 = numba.njit(cache=on_disk, **options)(mod._block2x2_py)
     fn = mod.kernel_parallel if parallel else mod.kernel_serial
     return numba.njit(parallel=bool(parallel), cache=on_disk, **options)(fn)
 
