@@ -43,6 +43,8 @@ from itertools import permutations
 import numpy as np
 
 from .lattice import Lattice
+from . import _fastsin
+from ._passes2x2 import block_passes
 from ._cache import cached
 # the disk cache of the generated text (its names are this module's for callers and tests)
 from ._gencache import (_generator_fingerprint, cache_dir, cache_key, generated_module,  # noqa: F401
@@ -169,9 +171,20 @@ def _printers():
     return Python({"standard": "python3"}), NumPy({"standard": "python3"})
 
 
+def _sine_args(exprs):
+    """The arguments of every ``sin`` in ``exprs``, sorted (sympy), where each is linear in q with no
+    constant term (sin(0) = 0: a non-finite q is computed as q = 0); others are left to libm."""
+    import sympy as sp
+
+    found = set().union(*(e.atoms(sp.sin) for e in exprs))
+    return sorted((f.args[0] for f in found if f.args[0].subs({sp.Symbol("_qx"): 0, sp.Symbol("_qy"): 0}) == 0),
+                  key=sp.default_sort_key)
+
+
 def _kernel_body(lattice):
-    """Scalar code of T, disc, det, b2, s at one point (indented 8), the renamed expressions and the
-    parameter count."""
+    """Scalar code of T, disc, det, b2, s at one point (indented 8), the renamed expressions, the
+    parameter count and the sine arguments: each ``sin(a_j)`` of the expressions is the variable
+    ``_s{j}`` (:mod:`oddbands._fastsin`, computed by the caller), ``a_j`` the j-th argument."""
     import sympy as sp
 
     qx, qy = wavevector_symbols()
@@ -180,11 +193,13 @@ def _kernel_body(lattice):
     rename = {qx: sp.Symbol("_qx"), qy: sp.Symbol("_qy"),
               **{parameter_symbol(p): sp.Symbol(f"_p{i}") for i, p in enumerate(names)}}
     exprs = [e.xreplace(rename) for e in exprs]
-    reps, final = sp.cse(exprs, symbols=sp.numbered_symbols("_c"))
+    args = _sine_args(exprs)
+    sines = {sp.sin(a): sp.Symbol(f"_s{j}") for j, a in enumerate(args)}
+    reps, final = sp.cse([e.xreplace(sines) for e in exprs], symbols=sp.numbered_symbols("_c"))
     pr = _printers()[0]
     lines = [f"        {pr.doprint(sym)} = {pr.doprint(val)}" for sym, val in reps]
     lines += [f"        {name} = {pr.doprint(e)}" for name, e in zip(("T", "disc", "det", "b2", "s"), final)]
-    return lines, exprs, len(names)
+    return lines, (reps, final, args), len(names)
 
 
 def _entry_code(lattice, printer):
@@ -289,7 +304,7 @@ def _bound():
 KERNEL_BLOCK = 1 << 12
 
 
-def kernel_source(lattice: Lattice, loop="prange", name="kernel"):
+def kernel_source(lattice: Lattice, loop="prange", name="kernel", with_block=True):
     """Python source of the fused 2x2 kernel (scalar maths per q-point; compiled by numba).
 
     Generated from the sympy expressions of :func:`closed_form_exprs` after common
@@ -297,40 +312,64 @@ def kernel_source(lattice: Lattice, loop="prange", name="kernel"):
     no user-supplied name reaches the code; only sympy-printed numbers and ``math``.
     Arguments: ``QX, QY, P0, S0, P1, S1, …, G, OUT, OM, WITH_OMEGA, BOUND, WITH_BOUND, QC,
     WITH_COPY`` with each parameter read as ``P[i * S]`` (stride 0 for a scalar), γ = ``G``.
-    One pass over blocks of ``KERNEL_BLOCK`` points writes λ to ``OUT`` (N, 2), ω = -iλ/γ
-    (by a multiply with 1/γ) to ``OM``, the error bound of :func:`bound_numpy` to ``BOUND``
-    (N, 2) float and, with ``WITH_COPY``, the wavevectors to ``QC`` (N, 2) (the result's own
-    copy, written in the same pass). Returns the number of points whose q is not finite
-    (their outputs are those of q = 0: the caller raises).
+    Blocks of ``KERNEL_BLOCK`` points (the parallel loop's unit) write λ to ``OUT`` (N, 2),
+    ω = -iλ/γ (by a multiply with 1/γ) to ``OM``, the error bound of :func:`bound_numpy` to
+    ``BOUND`` (N, 2) float and, with ``WITH_COPY``, the wavevectors to ``QC`` (N, 2) (the
+    result's own copy). Within a block the common path runs vectorized
+    (:func:`oddbands._passes2x2.block_passes`: the sines of :mod:`oddbands._fastsin`, then every
+    point branch-free), and the points it flags are redone by the complete scalar code written
+    here (libm's sine beyond the fast sine's reach, non-finite q, the tiny-q branch). Returns the
+    number of points whose q is not finite (their outputs are those of q = 0: the caller raises).
+    The block is the function ``_block2x2`` (written unless ``with_block`` is False: the parallel
+    kernel of :func:`source_2x2` calls the serial one's).
     """
-    body, _, npar = _kernel_body(lattice)
+    body, (_, _, sargs), npar = _kernel_body(lattice)
+    pr = _printers()[0]
+    sargs = [pr.doprint(a) for a in sargs]
     pargs = [x for i in range(npar) for x in (f"P{i}", f"S{i}")]
     args = ", ".join(["QX", "QY", *pargs, "G", "OUT", "OM", "WITH_OMEGA", "BOUND", "WITH_BOUND", "QC", "WITH_COPY"])
-    point = ["_qx = QX[i]", "_qy = QY[i]",
-             "if WITH_COPY:", "    QC[i, 0] = _qx", "    QC[i, 1] = _qy",
-             "if not (math.isfinite(_qx) and math.isfinite(_qy)):",  # counted, then computed as q = 0
+    lim = repr(_fastsin.LIMIT)
+    off = 2 + npar  # rows of the block array W: q_x, q_y, the parameters, the sines
+    sines, common, copy = block_passes(body, sargs, npar)
+    point = ["i = b0 + k", "_qx = qxb[k]", "_qy = qyb[k]",
+             "_fin = math.isfinite(_qx) and math.isfinite(_qy)",
+             "if not _fin:",  # counted, then computed as q = 0
              "    BAD += 1", "    _qx = 0.0", "    _qy = 0.0"]
     point += [f"_p{i} = P{i}[i * S{i}]" for i in range(npar)]
+    for j, a in enumerate(sargs):  # libm's sine where the first pass's reduction does not reach
+        point += [f"_s{j} = W[{off + j}, k]", f"if not (_fin and abs({a}) <= {lim}):",
+                  f"    _s{j} = math.sin({a})"]
     point += [x[8:] for x in body] + ["ad = abs(disc)", "ra = math.sqrt(ad)"] + _roots("T", "disc", "det", "ra")
     point += _bound() + _scaled_branch(lattice)
-    lines = [f"def {name}({args}):", "    GI = 1.0 / G", f"    TINY = {UNDERFLOW_S!r}",
-             f"    SCALED_MIN = {SCALED_MIN_S!r}",
-             "    N = QX.shape[0]", "    NBAD = 0",
-             f"    for blk in {loop}((N + {KERNEL_BLOCK - 1}) // {KERNEL_BLOCK}):", "        BAD = 0",
-             f"        for i in range(blk * {KERNEL_BLOCK}, min(N, (blk + 1) * {KERNEL_BLOCK})):"]
-    lines += ["            " + x for x in point]
-    lines += ["        NBAD += BAD", "    return NBAD"]
-    return "\n".join(lines) + "\n"
+    # the block as a function of its own, called by the serial and the parallel loop: numba
+    # compiles the heavy code once, and the parallel kernel's parfor is only the loop of calls
+    # (the whole block inside the prange body took ~2.5x longer to compile than serially)
+    bargs = ", ".join(["b0", "nb", "QX", "QY", *pargs, "GI", "OUT", "OM", "WITH_OMEGA", "BOUND", "WITH_BOUND", "QC",
+                       "WITH_COPY"])
+    block = [f"def _block2x2({bargs}):", f"    TINY = {UNDERFLOW_S!r}", f"    SCALED_MIN = {SCALED_MIN_S!r}",
+             "    qxb = QX[b0:b0 + nb]", "    qyb = QY[b0:b0 + nb]", "    BAD = 0"]
+    block += ["    " + x for x in sines]
+    block += ["    for k in range(nb):"] + ["        " + x for x in common]
+    block += ["    for k in range(nb):"] + ["        " + x for x in copy]
+    block += ["        if FIX[k] != 0 or R[9, k] != 0.0:"] + ["            " + x for x in point]
+    block += ["    return BAD", "", ""]
+    lines = [f"def {name}({args}):", "    GI = 1.0 / G", "    N = QX.shape[0]", "    NBAD = 0",
+             f"    for blk in {loop}((N + {KERNEL_BLOCK - 1}) // {KERNEL_BLOCK}):",
+             f"        b0 = blk * {KERNEL_BLOCK}",
+             f"        NBAD += _block2x2({bargs.replace('b0, nb', f'b0, min(N, b0 + {KERNEL_BLOCK}) - b0')})",
+             "    return NBAD"]
+    return "\n".join((block if with_block else []) + lines) + "\n"
 
 
 def _numpy_source(lattice):
-    import sympy as sp
-
-    _, exprs, npar = _kernel_body(lattice)
-    reps, final = sp.cse(exprs, symbols=sp.numbered_symbols("_c"))
+    _, (reps, final, sargs), npar = _kernel_body(lattice)
     pr = _printers()[1]
     args = ", ".join(["_qx", "_qy", *(f"_p{i}" for i in range(npar))])
     lines = [f"def block({args}):"]
+    if sargs:  # every sine in one call of the kernels' sine (oddbands._fastsin), elementwise
+        names = ", ".join(f"_s{j}" for j in range(len(sargs)))
+        lines += [f"    {names}, = _sin(numpy.stack(numpy.broadcast_arrays("
+                  f"{', '.join(f'numpy.asarray({pr.doprint(a)}, dtype=float)' for a in sargs)})))"]
     lines += [f"    {pr.doprint(sym)} = {pr.doprint(val)}" for sym, val in reps]
     lines += [f"    return ({', '.join(pr.doprint(e) for e in final)})", "", "",
               f"def entries({args}):"]
@@ -343,8 +382,8 @@ def source_2x2(lattice: Lattice):
     parallel kernels of :func:`kernel_source` (compiled by :mod:`oddbands.evaluator.bloch`)."""
     return "\n".join([f"# generated by oddbands.fast for lattice {lattice.name!r}; do not edit",
                        "import math", "import numpy", "prange = range  # replaced by numba.prange before compiling",
-                       "", _numpy_source(lattice), kernel_source(lattice, "range", "kernel_serial"),
-                       kernel_source(lattice, "prange", "kernel_parallel")])
+                       "", _fastsin.NUMPY_SOURCE, _numpy_source(lattice), kernel_source(lattice, "range", "kernel_serial"),
+                       kernel_source(lattice, "prange", "kernel_parallel", with_block=False)])
 
 
 

@@ -76,7 +76,9 @@ def _module_2x2(lattice: Lattice):
 def numba_kernel(lattice: Lattice, *, parallel=True):
     """The compiled fused 2x2 kernel (serial or parallel) of :func:`oddbands.fast.kernel_source`;
     machine code cached on disk by numba when its source is (``fast.generated_module``)."""
-    return _compile(*_module_2x2(lattice), parallel, fastmath=False)
+    # numpy's error model: the common path divides on both sides of a select (its divisors are
+    # not zero where the quotient is used); Python's checks each divisor, a branch per division
+    return _compile(*_module_2x2(lattice), parallel, fastmath=False, error_model="numpy")
 
 
 def _compile(mod, on_disk, parallel, **options):
@@ -84,6 +86,12 @@ def _compile(mod, on_disk, parallel, **options):
     code cached on disk when the module's source is)."""
     numba = fast._numba()
     mod.prange = numba.prange
+    if hasattr(mod, "_block2x2") and not hasattr(mod, "_block2x2_py"):
+        # the 2x2 kernels' block (fast.kernel_source), compiled once for both: its Python text is
+        # kept for the Python twin's first calls; once compiled, the twin calls the compiled block
+        # (the same machine code as the kernels, so the same bits)
+        mod._block2x2_py = mod._block2x2
+        mod._block2x2 = numba.njit(cache=on_disk, **options)(mod._block2x2_py)
     fn = mod.kernel_parallel if parallel else mod.kernel_serial
     return numba.njit(parallel=bool(parallel), cache=on_disk, **options)(fn)
 
