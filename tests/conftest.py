@@ -13,7 +13,9 @@ a kernel generated or compiled by one worker is loaded by the other. For a whole
 (no paths given) on two or more workers the controller first compiles the suite's numba
 kernels in side-by-side subprocesses (``tests/warmup.py``, one per group): without it both
 workers compile the same kernels at the same time, one of them in vain. The warm-up only fills
-caches (numba's, beside the package's sources, and this directory): it asserts nothing, its
+caches (numba's, beside the package's sources or under ``$NUMBA_CACHE_DIR``, and this directory;
+with ``$NUMBA_CACHE_DIR`` each worker's numba folder for its link is linked to the directory's,
+:func:`_share_numba_cache_dir`): it asserts nothing, its
 failure fails no test, and with warm caches it only loads (a few seconds).
 ``ODDBANDS_TEST_WARMUP=0`` skips it, ``=1`` runs it for any run.
 
@@ -215,6 +217,31 @@ def pytest_terminal_summary(terminalreporter, config):
             terminalreporter.write_line(line)
 
 
+def _share_numba_cache_dir(link, target):
+    """With ``$NUMBA_CACHE_DIR`` set, make numba file ``link``'s kernels where it files ``target``'s.
+
+    numba's user-provided cache locator files machine code under a folder named after the
+    source's directory *path* (not the directory itself), so the worker's link and the
+    controller's directory would get two folders: the warm-up's machine code would never be
+    found (each worker compiled again, ~40 s of CPU a run). The link's folder is made a link to
+    the directory's; without ``$NUMBA_CACHE_DIR`` numba files it in ``__pycache__`` beside the
+    kernel, which the link already shares.
+    """
+    if not os.environ.get("NUMBA_CACHE_DIR"):
+        return
+    from numba.core import caching, config
+
+    def folder(directory):  # numba's own name for the folder of a file in `directory`
+        return Path(config.CACHE_DIR) / caching._CacheLocator.get_suitable_cache_subpath(str(directory / "k.py"))
+
+    try:
+        real, mine = folder(target), folder(link)
+        real.mkdir(parents=True, exist_ok=True)
+        mine.symlink_to(real, target_is_directory=True)
+    except (OSError, AttributeError):  # no links, or another numba: this worker compiles again
+        pass
+
+
 @pytest.fixture(scope="session", autouse=True)
 def session_kernel_cache(tmp_path_factory):
     """The session's kernel cache directory, set as ``ODDBANDS_CACHE_DIR`` for every test.
@@ -233,6 +260,7 @@ def session_kernel_cache(tmp_path_factory):
             try:
                 path = base / "oddbands-cache"
                 path.symlink_to(shared, target_is_directory=True)
+                _share_numba_cache_dir(path, Path(shared))
             except OSError:  # no links here: a directory of this worker's own (compiles more)
                 path = None
         path = path or tmp_path_factory.mktemp("oddbands-cache")

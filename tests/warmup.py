@@ -50,6 +50,19 @@ def spectra():
         ob.spectrum(lattice, _q(rng, 600, near_gamma=20), **p)
     lattice = ob.honeycomb()
     ob.spectrum(lattice, _q(rng, fast.PARALLEL_MIN), **_params(lattice, rng))
+    # one lattice's 2x2 kernel (self-contained: it calls no cached kernel of the package) here
+    # rather than in dynamics(), which was the longer group by about that much (68 s against 60 s)
+    _sweeps_2x2(ob.square(diagonals=True), rng)
+
+
+def _sweeps_2x2(lattice, rng):
+    """The serial 2x2 kernel of ``lattice`` for writable and read-only wavevectors."""
+    import oddbands as ob
+    from oddbands import fast
+
+    p = _params(lattice, rng)
+    for read_only in (False, True):
+        ob.spectrum(lattice, _q(rng, 2 * fast.NUMPY_MAX, read_only=read_only), **p)
 
 
 def dynamics():
@@ -78,10 +91,8 @@ def dynamics():
     hc = geometry.finite_sample(ob.honeycomb(), (4, 4))
     dyn.run(hc, 1e-3 + np.zeros((hc.n_particles, 2)), t_final=1.0, rtol=1e-4, law="nonlinear",
             method="etdrk4", k1=1.0, k2=0.0, ko1=0.3, ko2=0.0)
-    for lattice in (tri, ob.square(), ob.square(diagonals=True)):
-        p = _params(lattice, rng)
-        for read_only in (False, True):
-            ob.spectrum(lattice, _q(rng, 2 * fast.NUMPY_MAX, read_only=read_only), **p)
+    for lattice in (tri, ob.square()):
+        _sweeps_2x2(lattice, rng)
     ob.spectrum(tri, _q(rng, fast.PARALLEL_MIN), **_params(tri, rng))
     # parameters given as lists (a grid over them): the kernel gets read-only broadcast views,
     # which numba types apart from a scalar's array
