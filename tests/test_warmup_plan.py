@@ -106,3 +106,29 @@ def test_the_deadline_stops_every_group_without_failing_the_run(pytestconfig, tm
     assert [status for status, _ in results.values()] == [None, None]
     line, details = conftest._summarize(results, 1.0)
     assert "FAILED: a, b" in line and all("deadline" in d for d in details)
+
+
+def test_with_numba_cache_dir_a_workers_link_files_its_kernels_with_the_directorys(tmp_path, monkeypatch):
+    """numba's own locator names the folder after the directory's path: through the worker's link
+    it must land in the folder the warm-up (which writes through the real path) filled."""
+    caching = pytest.importorskip("numba.core.caching")
+    from numba.core import config
+
+    shared, link, numba_dir = tmp_path / "oddbands-cache0", tmp_path / "gw0" / "oddbands-cache", tmp_path / "nb"
+    shared.mkdir()
+    link.parent.mkdir()
+    link.symlink_to(shared, target_is_directory=True)
+    monkeypatch.setenv("NUMBA_CACHE_DIR", str(numba_dir))
+    monkeypatch.setattr(config, "CACHE_DIR", str(numba_dir))
+
+    def folder(directory):
+        return Path(caching.UserProvidedCacheLocator(test_the_deadline_stops_every_group_without_failing_the_run,
+                                                     str(directory / "k.py")).get_cache_path())
+
+    assert folder(link) != folder(shared)  # why the link is needed
+    conftest._share_numba_cache_dir(link, shared)
+    assert folder(link).resolve() == folder(shared).resolve() and folder(shared).is_dir()
+    conftest._share_numba_cache_dir(tmp_path / "gw1", shared)  # a second worker: its own link
+    monkeypatch.delenv("NUMBA_CACHE_DIR")
+    conftest._share_numba_cache_dir(tmp_path / "gw2", shared)  # numba's __pycache__ beside: nothing to do
+    assert sorted(p.name.split("_")[0] for p in numba_dir.iterdir()) == ["gw1", "oddbands-cache", "oddbands-cache0"]
