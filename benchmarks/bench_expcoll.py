@@ -45,6 +45,7 @@ from oddbands import dynamics as dyn
 from oddbands import sample as smp
 from oddbands.dynamics._common import setup
 from oddbands.dynamics._prepared import prepared
+from oddbands.dynamics.exponential import _Stepper
 from oddbands.evaluator.realspace import overdamped_kernel
 
 TARGET = 6.24e-9  # the Methods RK2's final error on Movie 2 at dt = 0.005 (stepper_report.md)
@@ -60,7 +61,7 @@ class Problem:
         if noise:
             u0 = u0 + noise * np.random.default_rng(5).standard_normal(u0.shape)
         prep = prepared(setup(s, P, law="nonlinear"))
-        self.op, self.blocks, self.t_final = prep.op, prep.op.blocks, t_final
+        self.op, self.blocks, self.t_final, self.prep_args = prep.op, prep.op.blocks, t_final, prep.args
         self.rhs, self.args = overdamped_kernel(prep.args)
         self.u0 = u0.ravel().copy()
         self.amp = float(np.abs(self.u0).max())
@@ -90,6 +91,12 @@ def gauss(M):
     return (legendre.leggauss(M)[0] + 1.0) / 2.0
 
 
+def lobatto(M):
+    """Gauss-Lobatto nodes on [0, 1]: the end points and the roots of P'_{M-1}."""
+    inner = np.sort(legendre.Legendre.basis(M - 1).deriv().roots().real)
+    return (np.concatenate(([-1.0], inner, [1.0])) + 1.0) / 2.0
+
+
 def _phis(Z, kmax):
     """φ_0..φ_kmax of every block of Z (K, m, m): expm of the augmented block matrix."""
     K, m, _ = Z.shape
@@ -114,9 +121,13 @@ def collocation_weights(blocks, H, c):
     return np.array(E), np.array(W)
 
 
-def picard(pb, M, steps, sweeps, predictor="history", increments=False):
-    """Exponential Gauss collocation, ``sweeps`` Picard sweeps per step: (final error, evaluations[, increments])."""
-    c = gauss(M)
+def picard(pb, M, steps, sweeps, predictor="history", increments=False, nodes=gauss):
+    """Exponential collocation on ``nodes(M)`` (Gauss by default), ``sweeps`` Picard sweeps per step.
+
+    Returns (final error, evaluations[, increments]); a run whose state turns non-finite stops there
+    (error nan).
+    """
+    c = nodes(M)
     H = pb.t_final / steps
     E, W = collocation_weights(pb.blocks, H, c)
     extrap = np.vander(c + 1.0, M, increasing=True) @ np.linalg.inv(np.vander(c, M, increasing=True))
@@ -138,7 +149,29 @@ def picard(pb, M, steps, sweeps, predictor="history", increments=False):
         prev = Nn
         if increments:
             return inc
+        if not np.all(np.isfinite(uh)):
+            return math.nan, pb.nfev
     return pb.error(uh), pb.nfev
+
+
+def etdrk4_fixed(pb, h):
+    """The route's ETDRK4 stepper (oddbands.dynamics.exponential._Stepper) at the fixed step h: final error."""
+    y = _Stepper(pb.op, pb.prep_args).advance(pb.u0.copy(), h, int(round(pb.t_final / h)))
+    return float(np.abs(y - pb.ref).max())
+
+
+def nprime_radius(pb, rounds=40, seed=3):
+    """|N'(u_0)|'s dominant eigenvalue: power iteration with central differences of N̂ around u_0."""
+    op = pb.op
+    uh = op.fwd(pb.u0)
+    d = op.fwd(np.random.default_rng(seed).standard_normal(pb.u0.shape))
+    norm = lambda x: math.sqrt(float(np.sum(op.bwd(x) ** 2)))  # noqa: E731 (real-space 2-norm)
+    eps, growth = 1e-7, []
+    for _ in range(rounds):
+        nxt = (pb.N(uh + eps * d) - pb.N(uh - eps * d)) / (2 * eps)
+        growth.append(norm(nxt) / norm(d))
+        d = nxt / norm(nxt)
+    return float(np.mean(growth[-10:]))
 
 
 def picard_growth(pb, M, H, sweeps=6, rounds=40, seed=3):
@@ -189,37 +222,70 @@ RK4 = (np.array([[0, 0, 0, 0], [0.5, 0, 0, 0], [0, 0.5, 0, 0], [0, 0, 1, 0]]), n
 DOP853 = (dop.A[:dop.N_STAGES, :dop.N_STAGES], dop.B, list(dop.C[:dop.N_STAGES]))
 
 
-def main():
-    warnings.simplefilter("ignore", RuntimeWarning)  # the unstable runs overflow, by design of the table
-    pb = Problem()
+def movie2_tables(pb):
+    """Movie 2's evaluations and final errors: collocation (the report's table and section 3's extra H), Lawson."""
     print(f"Movie 2 (30 x 30, t_f = 100), target {TARGET:.3g}; ETDRK4 (the route): 192 evaluations, 5.23e-9\n")
     print("| scheme | steps | H | sweeps | evaluations | final error |\n| --- | --- | --- | --- | --- | --- |")
     rows = [("history", 3, 20, 2), ("history", 3, 22, 2), ("history", 4, 14, 2), ("history", 3, 20, 3),
             ("history", 4, 10, 5), ("history", 3, 20, 5), ("start", 3, 20, 3), ("start", 2, 45, 2),
-            ("start", 3, 17, 4)]
+            ("start", 3, 17, 4),
+            # section 3 of the report: how small H must be for the target with 3 or 4 nodes
+            ("history", 3, 15, 2), ("history", 3, 10, 2), ("history", 4, 12, 2), ("history", 4, 12, 3)]
     for pred, M, n, K in rows:
         e, nf = picard(pb, M, n, K, pred)
-        print(f"| Gauss M = {M}, predictor {pred} | {n} | {100 / n:.3g} | {K} | {nf} | {e:.2e} |")
-    for name, tab, ns in (("RK4", RK4, (45, 200)), ("DOP853", DOP853, (10, 40, 80))):
+        print(f"| Gauss M = {M}, {pred} | {n} | {100 / n:.3g} | {K} | {nf} | {e:.2e} |")
+    for name, tab, ns in (("RK4", RK4, (45, 200, 400)), ("DOP853", DOP853, (10, 40, 80))):
         for n in ns:
             e, nf = lawson(pb, tab, n)
             print(f"| Lawson {name} | {n} | {100 / n:.3g} | - | {nf} | {e:.2e} |")
+
+
+def picard_diagnostics(pb):
+    """One step's Picard increments; the linearised map's radius (two seeds); |N'(u_0)|."""
     for H in (5.0, 10.0):
         inc = picard(pb, 3, int(100 / H), 14, "start", increments=True)
         print(f"\nPicard increments max|U^(k+1) - U^(k)|, one step H = {H:g}, Gauss M = 3: "
               + " ".join(f"{x:.1e}" for x in inc))
     lam = np.abs(np.linalg.eigvals(pb.blocks)).max(axis=1)
     for H in (1.0, 100 / 45, 5.0, 10.0):
-        rho, where = picard_growth(pb, 3, H)
-        print(f"Linearised Picard map, Gauss M = 3, H = {H:.3g}: growth per sweep {rho:.3g}, in blocks {[int(k) for k in where]} "
-              f"(|λ| = {', '.join(f'{lam[k]:.3g}' for k in where)})")
+        for seed in (3, 4):
+            rho, where = picard_growth(pb, 3, H, seed=seed)
+            print(f"Linearised Picard map, Gauss M = 3, H = {H:.3g}, seed {seed}: growth per sweep {rho:.3g}, "
+                  f"in blocks {[int(k) for k in where]} (|λ| = {', '.join(f'{lam[k]:.3g}' for k in where)})")
+    print(f"|N'(u_0)| (dominant eigenvalue, power iteration), Movie 2: {nprime_radius(pb):.3g}")
+
+
+def stability_tables():
+    """tests/test_etdab.py's hard cases: the report's table (Gauss M = 3, ETDRK4) and the M = 4 runs."""
+    Hs = (0.5, 2.0, 8.0)
     print("\n6 x 6 torus wave (amplitude 0.04 = Movie 2's strain), t_f = 1000: final error / amplitude\n")
     print("| noise | scheme | H = 0.5 | H = 2 | H = 8 |\n| --- | --- | --- | --- | --- |")
+    extra, radii = [], []
     for noise in (0.0, 1e-3):
         small = Problem(n=6, amp=0.04, noise=noise, t_final=1000.0)
+        radii.append(nprime_radius(small))
         for pred, K in (("history", 2), ("start", 3)):
-            errs = [picard(small, 3, int(1000 / H), K, pred)[0] / small.amp for H in (0.5, 2.0, 8.0)]
+            errs = [picard(small, 3, int(1000 / H), K, pred)[0] / small.amp for H in Hs]
             print(f"| {noise:g} | Gauss M = 3, {pred}, {K} sweeps | " + " | ".join(f"{e:.2e}" for e in errs) + " |")
+        errs = [etdrk4_fixed(small, H) / small.amp for H in Hs]
+        print(f"| {noise:g} | ETDRK4 (the route's stepper, fixed h) | " + " | ".join(f"{e:.2e}" for e in errs) + " |")
+        for name, nodes in (("Gauss", gauss), ("Lobatto", lobatto)):
+            for K in (2, 3):
+                errs = [picard(small, 4, int(1000 / H), K, "history", nodes=nodes)[0] / small.amp for H in Hs]
+                extra.append(f"| {noise:g} | {name} M = 4, history, {K} sweeps | "
+                             + " | ".join(f"{e:.2e}" for e in errs) + " |")
+    print("\nThe same with 4 nodes and the history predictor:\n")
+    print("| noise | scheme | H = 0.5 | H = 2 | H = 8 |\n| --- | --- | --- | --- | --- |\n" + "\n".join(extra))
+    print(f"\n|N'(u_0)| (dominant eigenvalue, power iteration), 6 x 6 wave, noise 0 / 1e-3: "
+          f"{radii[0]:.3g} / {radii[1]:.3g}")
+
+
+def main():
+    warnings.simplefilter("ignore", RuntimeWarning)  # the unstable runs overflow, by design of the table
+    pb = Problem()
+    movie2_tables(pb)
+    picard_diagnostics(pb)
+    stability_tables()
 
 
 if __name__ == "__main__":
