@@ -1,8 +1,9 @@
 r"""Prototype (session 8, H1): exponential collocation by Picard sweeps, and Lawson (integrating-factor) RK.
 
 Not part of the package; kept with its measurements (``benchmarks/stepper_report.md``, "Session 8"), because
-both were candidates for floor 6 (Movie 2's nonlinear run >= 3x the best solve_ivp, which needs <= ~146
-right-hand-side evaluations at the Methods RK2's error from a scheme stable at those steps).
+both were candidates for floor 6 (Movie 2's nonlinear run >= 3x the best solve_ivp, which needs <= ~143
+right-hand-side evaluations at the Methods RK2's error from a scheme stable at those steps; the report's
+"What 3x needs" has the arithmetic).
 
 *Exponential collocation* on a step of length H with nodes :math:`c_1..c_M` (Gauss-Legendre on [0, 1]):
 N(u(t)) is replaced by its Lagrange interpolant through the nodes, the linear flow is exact,
@@ -23,11 +24,16 @@ the constant N(u_n) (``"start"``: one evaluation, a one-step method). Evaluation
 *Lawson*: :math:`u = e^{tL}v`, any explicit RK tableau on :math:`v' = e^{-tL}N(e^{tL}v)`; stage i is
 :math:`e^{c_ihL}(u_n + h\sum_j a_{ij}e^{-c_jhL}N_j)`.
 
-Run: ``python -m benchmarks.bench_expcoll`` (single thread, ~1 min): Movie 2's evaluations and final errors
+*Real fields*: N̂ is F(g(F^{-1}û)) - L̂û on the half spectrum. A û that no real field has (the parts of the
+self-conjugate modes that F^{-1} drops) is seen by L̂û only, so N̂ then has a spurious linear part -L̂;
+``Problem(project=True)`` evaluates N̂ at F(F^{-1}û) instead. The report's session-8 tables were measured
+without it (the default); ``projected()`` repeats the history-predicted runs with it.
+
+Run: ``python -m benchmarks.bench_expcoll`` (single thread, ~20 s): Movie 2's evaluations and final errors
 (against solve_ivp DOP853 at rtol 1e-13 on the package's RHS), the Picard increments of one step, the
-spectral radius of the linearised Picard map, and the
-stability runs of tests/test_etdab.py's hard cases (a 6 x 6 torus wave at Movie 2's strain for t_f = 1000,
-and the same with 1e-3 noise).
+spectral radius of the linearised Picard map (two seeds), |N'(u_0)|, the stability runs of
+tests/test_etdab.py's hard cases (a 6 x 6 torus wave at Movie 2's strain for t_f = 1000, and the same with
+1e-3 noise; ETDRK4 at fixed h for comparison; 4 Gauss or Lobatto nodes), and the projected runs.
 """
 from __future__ import annotations
 
@@ -54,7 +60,7 @@ TARGET = 6.24e-9  # the Methods RK2's final error on Movie 2 at dt = 0.005 (step
 class Problem:
     """A triangular torus with a plane wave (Movie 2's constants k = 0, k^o = 1), its blocks, g and a reference."""
 
-    def __init__(self, n=30, amp=0.2, noise=0.0, t_final=100.0):
+    def __init__(self, n=30, amp=0.2, noise=0.0, t_final=100.0, project=False):
         s = smp.finite_sample(ob.triangular(), (n, n))
         P = dict(k=0.0, ko=1.0)
         u0 = dyn.plane_wave(s, (0, -1), 1, amp, **P).u.values
@@ -67,7 +73,7 @@ class Problem:
         self.amp = float(np.abs(self.u0).max())
         self.ref = solve_ivp(lambda t, y: self.g(y), (0.0, t_final), self.u0, method="DOP853", rtol=1e-13,
                              atol=1e-13 * amp).y[:, -1]
-        self.nfev = 0
+        self.nfev, self.project = 0, project
 
     def g(self, y):
         out = np.empty_like(y)
@@ -77,6 +83,8 @@ class Problem:
     def N(self, uh):
         """N̂ = F(g(u)) - L̂ û at the state with transform uh (one evaluation)."""
         self.nfev += 1
+        if self.project:  # drop the half-spectrum components no real field has (they are kept by L̂ û only)
+            uh = self.op.fwd(self.op.bwd(uh))
         return self.op.fwd(self.g(self.op.bwd(uh))) - _mv(self.blocks, uh)
 
     def error(self, uh):
@@ -168,7 +176,7 @@ def nprime_radius(pb, rounds=40, seed=3):
     norm = lambda x: math.sqrt(float(np.sum(op.bwd(x) ** 2)))  # noqa: E731 (real-space 2-norm)
     eps, growth = 1e-7, []
     for _ in range(rounds):
-        nxt = (pb.N(uh + eps * d) - pb.N(uh - eps * d)) / (2 * eps)
+        nxt = op.fwd(op.bwd((pb.N(uh + eps * d) - pb.N(uh - eps * d)) / (2 * eps)))  # real fields only
         growth.append(norm(nxt) / norm(d))
         d = nxt / norm(nxt)
     return float(np.mean(growth[-10:]))
@@ -280,12 +288,30 @@ def stability_tables():
           f"{radii[0]:.3g} / {radii[1]:.3g}")
 
 
+def projected():
+    """The same history-predicted runs with N evaluated on real fields (``project=True``; fix round F2)."""
+    pb = Problem(project=True)
+    print("\nWith N on real fields (node states projected by F(F^-1 U)), Movie 2:")
+    for M, n, K in ((3, 20, 2), (4, 14, 2), (3, 20, 5), (4, 10, 5)):
+        e, nf = picard(pb, M, n, K, "history")
+        print(f"| Gauss M = {M}, history, projected | {n} | {100 / n:.3g} | {K} | {nf} | {e:.2e} |")
+    print("Picard increments, H = 5: " + " ".join(f"{x:.1e}" for x in picard(pb, 3, 20, 14, "start", increments=True)))
+    for H in (100 / 45, 5.0):
+        print(f"Linearised Picard map, projected, H = {H:.3g}: growth per sweep {picard_growth(pb, 3, H)[0]:.3g}")
+    for noise in (0.0, 1e-3):
+        small = Problem(n=6, amp=0.04, noise=noise, t_final=1000.0, project=True)
+        for M, K in ((3, 2), (4, 2)):
+            errs = [picard(small, M, int(1000 / H), K, "history")[0] / small.amp for H in (0.5, 2.0, 8.0)]
+            print(f"| {noise:g} | Gauss M = {M}, history, {K} sweeps, projected | " + " | ".join(f"{e:.2e}" for e in errs) + " |")
+
+
 def main():
     warnings.simplefilter("ignore", RuntimeWarning)  # the unstable runs overflow, by design of the table
     pb = Problem()
     movie2_tables(pb)
     picard_diagnostics(pb)
     stability_tables()
+    projected()
 
 
 if __name__ == "__main__":
