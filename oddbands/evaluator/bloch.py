@@ -23,6 +23,7 @@ directly.
 from __future__ import annotations
 
 import math
+import types
 
 import numpy as np
 
@@ -87,13 +88,23 @@ def _compile(mod, on_disk, parallel, **options):
     numba = fast._numba()
     mod.prange = numba.prange
     if hasattr(mod, "_block2x2") and not hasattr(mod, "_block2x2_py"):
-        # the 2x2 kernels' block (fast.kernel_source), compiled once for both: its Python text is
-        # kept for the Python twin's first calls; once compiled, the twin calls the compiled block
-        # (the same machine code as the kernels, so the same bits)
+        # the 2x2 kernels' block (fast.kernel_source), compiled once for both (they find it as a
+        # global of their module); its Python text is kept for the Python twin (_python_2x2)
         mod._block2x2_py = mod._block2x2
         mod._block2x2 = numba.njit(cache=on_disk, **options)(mod._block2x2_py)
     fn = mod.kernel_parallel if parallel else mod.kernel_serial
     return numba.njit(parallel=bool(parallel), cache=on_disk, **options)(fn)
+
+
+def _python_2x2(mod):
+    """``kernel_serial`` of a generated 2x2 module run by Python, on the block's Python text even
+    once :func:`_compile` has made the module's ``_block2x2`` a numba dispatcher: called from
+    Python, the dispatcher would compile a specialisation of its own for arrays numba types
+    differently from the kernels' call (a one-point q is C-contiguous, read-only q, a parameter
+    array), seconds each. The same operations in the same order: the same bits (tests/test_fast.py)."""
+    fn = mod.kernel_serial
+    block = mod.__dict__.get("_block2x2_py", mod._block2x2)
+    return types.FunctionType(fn.__code__, {**mod.__dict__, "_block2x2": block}, fn.__name__)
 
 
 @cached(maxsize=64)
@@ -139,7 +150,7 @@ class BlochEvaluator:
                   # compiled kernels and the generated module, filled on first use (private):
                   # a lattice hashes its exact sympy geometry, which costs more than a
                   # one-point kernel call, so the hot path looks nothing up by lattice
-                  "_compiled": {"kernels": {}, "module": None}}
+                  "_compiled": {"kernels": {}, "module": None, "python": None}}
         for name, value in fields.items():
             object.__setattr__(self, name, value)
 
@@ -222,6 +233,12 @@ class BlochEvaluator:
             c["module"] = _module_2x2(self.lattice)[0]
         return c["module"]
 
+    def _python_kernel(self):
+        c = self._compiled
+        if c["python"] is None:
+            c["python"] = _python_2x2(self.module)
+        return c["python"]
+
     def _kernel(self, parallel):
         kernels = self._compiled["kernels"]
         if parallel not in kernels:
@@ -293,7 +310,7 @@ class BlochEvaluator:
 
     def _run_kernel(self, q, params, shape, n, gamma, out, om, bnd, *, compiled=True):
         qb, pargs = self._kernel_args(q, params, shape)
-        kern = self._kernel(fast.use_parallel(n)) if compiled else self.module.kernel_serial
+        kern = self._kernel(fast.use_parallel(n)) if compiled else self._python_kernel()
         kern(qb[:, 0], qb[:, 1], *pargs, 1.0 if gamma is None else float(gamma), out,
              out if om is None else om, om is not None, _NOBOUND if bnd is None else bnd, bnd is not None,
              _NOBOUND, False)
