@@ -7,24 +7,37 @@ the text of a branch-free sine — FreeBSD msun's ``__rem_pio2`` medium case and
 reduction carried in double-double — that LLVM vectorizes (~2-4 ns a value here).
 
 Reduction: :math:`x = n\pi/2 + y + t` with :math:`n = \mathrm{rint}(2x/\pi)` and π/2 split in
-33 + 33 + 33 + 53 bits (``C1``..``C4``): for :math:`|x| \le` ``LIMIT`` = 2^19 every
-:math:`n C_k` is exact, :math:`x - nC_1` is exact (Sterbenz), the next step is a TwoSum and the
-last two terms go into the tail :math:`t`, so :math:`y + t` carries the reduced argument to
-~2^-100 relative even next to a multiple of π/2 (152 bits of π/2 against |n| < 2^19).
-Measured against 50-digit mpmath: at most 0.77 ulp on 20,000 random arguments in each of
-[-1, 1], [-10, 10], [-1e3, 1e3], [-5e5, 5e5] and 0.5 ulp at arguments next to kπ/2
-(``tests/test_fastsin.py``; libm: 0.51 ulp). Beyond ``LIMIT`` (and for non-finite arguments)
-the callers use libm's sine, as before.
+33 + 33 + 33 + 53 bits (``C1``..``C4``). For :math:`|x| \le` ``LIMIT`` = 2^19, :math:`nC_1`,
+:math:`nC_2` and :math:`nC_3` are exact (|n| < 2^19, 33-bit parts), :math:`x - nC_1` is exact
+(Sterbenz) and the next step is a TwoSum; :math:`nC_3` and :math:`nC_4` (not exact: C4 is a 53-bit
+tail) are subtracted from that TwoSum's tail in ordinary rounding, which makes an absolute error
+of about :math:`2^{-53}|nC_3|` (~1e-31). Relative to the reduced argument that is ~2^-100 far
+from multiples of π/2, but only ~2^-55 at the hardest reductions below 2^19 (the doubles closest
+to a multiple: 183107.7278144811 is 4.5e-16 from 116570·π/2). Measured against 50-digit mpmath
+(``tests/test_fastsin.py``): at most 0.77 ulp on 20,000 random arguments in each of [-1, 1],
+[-10, 10], [-1e3, 1e3], [-5e5, 5e5]; at most 0.60 ulp on the hardest reductions (the 6,000 worst
+of all 333,773 multiples of π/2 below 2^19, both neighbouring doubles; libm 0.50 there). Beyond
+``LIMIT`` (and for non-finite arguments) the callers use libm's sine, as before.
+
+The sign of zero is not kept: sin(-0.0) is +0.0 (y = h + e adds -0.0 and +0.0). Harmless here:
+the kernels' expressions hold each sine as sin² or \|sin\| (D's entries of a one-site lattice are
+:math:`4K_b\sin^2(\mathbf q\cdot\mathbf d_b/2)`, the bound's S holds \|sin\|), where a zero's
+sign does not show; a test pins it.
 
 Every operation is a single IEEE double operation in a fixed order (no FMA: numba's kernels are
 compiled without ``fastmath``), so the compiled kernel, its text run by Python and the numpy
 twin :data:`NUMPY_SOURCE` give the same bits.
+
+Based on FreeBSD msun / fdlibm: Copyright (C) 1993 by Sun Microsystems, Inc. All rights
+reserved. Developed at SunPro, a Sun Microsystems, Inc. business. Permission to use, copy,
+modify, and distribute this software is freely granted, provided that this notice is
+preserved.
 """
 from __future__ import annotations
 
 __all__ = ["LIMIT", "scalar_lines", "NUMPY_SOURCE"]
 
-#: |x| up to which the reduction is exact enough (|n| < 2^19, every n·C_k exact)
+#: |x| up to which the fast sine runs (|n| < 2^19: n·C1, n·C2, n·C3 exact)
 LIMIT = 2.0 ** 19
 _INVPIO2 = 6.36619772367581382433e-01
 _MAGIC = 6755399441055744.0  # 1.5 * 2^52: (v + MAGIC) - MAGIC rounds v to an integer (|v| < 2^51)

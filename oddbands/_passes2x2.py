@@ -31,10 +31,14 @@ def block_passes(body, sargs, npar):
     # numba's negative-index wraparound on b0 + k each kept the loop scalar, 2-5x slower);
     # (3) R copied out, and the flagged points again by the complete scalar code (libm's sine,
     # the non-finite count, the tiny-q branch), which gives the common path's bits where it applies
-    ok = " & ".join([f"(abs({a}) <= {lim})" for a in sargs] + ["math.isfinite(_qx)", "math.isfinite(_qy)"])
+    # a q not finite is stored as q = 0 (flagged, and redone as q = 0 by the scalar code): the
+    # common path never meets inf or NaN, which the Python twin's numpy scalars would warn about
+    ok = " & ".join(["_fin"] + [f"(abs({a}) <= {lim})" for a in sargs])
     sines = [f"W = numpy.empty(({off + J}, nb))", "R = numpy.empty((10, nb))", "FIX = numpy.empty(nb, numpy.uint8)"]
-    sines += ["for k in range(nb):", "    _qx = qxb[k]", "    _qy = qyb[k]", "    W[0, k] = _qx", "    W[1, k] = _qy",
-              "    if WITH_COPY:", "        QC[b0 + k, 0] = _qx", "        QC[b0 + k, 1] = _qy"]
+    sines += ["for k in range(nb):", "    _qx = qxb[k]", "    _qy = qyb[k]",
+              "    if WITH_COPY:", "        QC[b0 + k, 0] = _qx", "        QC[b0 + k, 1] = _qy",
+              "    _fin = math.isfinite(_qx) & math.isfinite(_qy)",
+              "    _qx = _qx if _fin else 0.0", "    _qy = _qy if _fin else 0.0", "    W[0, k] = _qx", "    W[1, k] = _qy"]
     sines += [f"    W[{2 + j}, k] = P{j}[(b0 + k) * S{j}]" for j in range(npar)]
     sines += [f"    W[{off + j}, k] = {a}" for j, a in enumerate(sargs)] + [f"    FIX[k] = 0 if {ok} else 1"]
     sines += [f"for j in range({off}, {off + J}):", "    for k in range(nb):"]
