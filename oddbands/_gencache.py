@@ -4,8 +4,9 @@ Generated Python source (the fused 2x2 kernel and its numpy twin, the real-form 
 :mod:`oddbands._realkernel`) is written once to a cache directory (``$ODDBANDS_CACHE_DIR``,
 else ``$XDG_CACHE_HOME/oddbands`` or ``~/.cache/oddbands``), keyed by the lattice's exact
 geometry, the package version, ``conventions.CONVENTIONS_VERSION``, the generator's own
-source (``fast``, ``symbolic``, ``lattice``, ``accuracy``: :func:`_generator_fingerprint`) and
-sympy's version. Only source is stored, never a pickle, each file stamped with its sha256
+source (``fast``, ``_roots2x2``, ``_fastsin``, ``_passes2x2``, ``symbolic``, ``lattice``,
+``_exact``, ``accuracy``), the compiler's (``evaluator/bloch``: numba's options and what it
+compiles; :func:`_generator_fingerprint`) and sympy's version. Only source is stored, never a pickle, each file stamped with its sha256
 (:mod:`oddbands._stamped`) and checked before it runs; an unwritable cache directory falls back
 to in-memory compilation. numba's ``cache=True`` keys the machine code by the stored file.
 The names are re-exported by :mod:`oddbands.fast` (``fast.generated_module``, ``fast.cache_key``...).
@@ -39,10 +40,14 @@ def _generator_fingerprint():
     # the generated text, and the constants written into it (the inversion permutation and
     # S of the real form), depend on the generator (fast), on how D(q) is built (symbolic) and
     # on the lattice's geometry helpers (lattice, and _exact where lattice's exact-number
-    # helpers live once split out), and on accuracy (PHASE_C of the 2x2 η): all are hashed
-    # into every key (a file that does not exist contributes its name only)
+    # helpers live once split out), and on accuracy (PHASE_C of the 2x2 η); the machine code
+    # numba caches next to the text also depends on how evaluator/bloch compiles it (its
+    # options: error_model, fastmath; which functions are jitted), which numba's own index
+    # key (signature, codegen, bytecode) does not hold: all are hashed into every key (a file
+    # that does not exist contributes its name only)
     here = Path(__file__).parent
-    files = ("fast.py", "_roots2x2.py", "_fastsin.py", "_passes2x2.py", "symbolic.py", "lattice.py", "_exact.py", "accuracy.py")
+    files = ("fast.py", "_roots2x2.py", "_fastsin.py", "_passes2x2.py", "symbolic.py", "lattice.py", "_exact.py",
+             "accuracy.py", "evaluator/bloch.py")
     return hashlib.sha256(b"".join(f.encode() + ((here / f).read_bytes() if (here / f).is_file() else b"")
                                    for f in files)).hexdigest()
 

@@ -20,7 +20,8 @@ Both keep the sort order of ``conventions`` item 5.
 
 **Generated code is cached on disk** (:mod:`oddbands._gencache`, whose names this module
 re-exports): keyed by the lattice's exact geometry, the package version,
-``conventions.CONVENTIONS_VERSION``, this module's own source and sympy's version, compiled by
+``conventions.CONVENTIONS_VERSION``, this module's own source (with the other files
+:mod:`oddbands._gencache` lists) and sympy's version, compiled by
 numba with ``cache=True``, so a fresh process loads machine code instead of recompiling (about
 1.5 s). The real-form kernel's module also holds, as numbers written once by the generator, the
 inversion permutation and S (:func:`inversion_permutation` and :func:`similarity` read them

@@ -86,3 +86,29 @@ def test_small_calls_after_a_compile_add_no_numba_specialisation():
             for a, b in zip(got, ref):  # the Python text gives the compiled kernel's bits
                 np.testing.assert_array_equal(a.view(np.int64), b[:len(qq)].view(np.int64))
     assert [len(block.signatures)] + [len(k.signatures) for k in kernels] == before
+
+
+@pytest.mark.parametrize("name", ["fast.py", "_roots2x2.py", "_fastsin.py", "_passes2x2.py", "accuracy.py",
+                                  "evaluator/bloch.py"])
+def test_the_2x2_cache_key_changes_with_every_source_of_its_machine_code(monkeypatch, name):
+    # the generated text's sources, and bloch.py whose numba options (error_model, fastmath)
+    # shape the machine code numba caches by the text's file alone: a pretend edit of each
+    # (Path.read_bytes patched) must change the key, so no stale kernel loads
+    from pathlib import Path
+
+    lat = ob.triangular()
+    real = Path.read_bytes
+
+    def key():
+        fast._generator_fingerprint.cache_clear()
+        return fast.cache_key("2x2", lat)
+
+    before = key()
+    monkeypatch.setattr(Path, "read_bytes", lambda self: real(self) + b"\n# edited\n"
+                        if self.as_posix().endswith("oddbands/" + name) else real(self))
+    try:
+        assert key() != before
+    finally:
+        monkeypatch.undo()
+        fast._generator_fingerprint.cache_clear()
+    assert key() == before
