@@ -6,7 +6,12 @@
 * :func:`ceiling_2x2`: the best hand-written numba kernel for the triangular closed form,
   D = Σ_b 4 sin²(q·d_b/2) K_b, eigenvalues by the stable quadratic formula, no branches
   in the common path, parallel over q, the sines by a vectorized loop of its own (libm's
-  ``sin`` is a call per value). It is the ceiling the package's kernel is held to.
+  ``sin`` is a call per value). It is the ceiling the package's kernel is held to. It is
+  compiled without ``fastmath`` (IEEE operations, no FMA contraction or reassociation), as the
+  package's kernels are: they must give the same bits on every route (compiled, numpy, Python).
+  A user free of that constraint could use ``fastmath=True``: the same kernel then took 21.4
+  against 27.0 ms, and in a second run 14.6 against 25.6 ms (N = 1e6, one thread, each pair
+  from one run on the loaded host, session 8), so a fastmath ceiling would be ~1.3-1.8x lower.
 * per-call and start-up figures of the public functions (warm, and fresh processes).
 """
 from __future__ import annotations
@@ -69,8 +74,9 @@ def loop_seconds_per_point(lattice, params, q, vectors=False, parts=4):
 
 _CEILING = {}
 
-#: the ceiling's sine: Cody-Waite reduction by π/2 in three parts (33 + 33 + 53 bits; every n·C
-#: exact for |n| < 2^20) and fdlibm's minimax polynomials on [-π/4, π/4]; libm beyond SIN_MAX
+#: the ceiling's sine: Cody-Waite reduction by π/2 in three parts (33 + 33 + 53 bits: n·C1 and n·C2
+#: exact for |n| < 2^20, n·C3 rounded) and fdlibm's minimax polynomials on [-π/4, π/4]; libm
+#: beyond SIN_MAX
 SIN_MAX = 2.0 ** 19
 _PIO2 = (1.5707963267341256, 6.077100506303966e-11, 2.0222662487959506e-21)
 _SINP = (-1.66666666666666324348e-01, 8.33333333332248946124e-03, -1.98412698298579493134e-04,
@@ -80,9 +86,18 @@ _COSP = (4.16666666666666019037e-02, -1.38888888888741095749e-03, 2.480158728947
 
 
 def _vector_sine():
-    """``vsin(x, y)``: y = sin(x) elementwise, a loop numba vectorizes (no call, no branch), then
-    libm where |x| > SIN_MAX. libm's ``sin`` is one call per value (~30 ns here, ~3/4 of a
-    closed-form kernel that calls it 3 times a point), so a hand-written kernel writes its own."""
+    """The ceiling's sine, compiled: ``vsin(x, y)`` writes y = sin(x) elementwise.
+
+    A loop numba vectorizes (no call, no branch), then libm where |x| > SIN_MAX. libm's ``sin``
+    is one call per value (~30 ns here, ~3/4 of a closed-form kernel that calls it 3 times a
+    point), so a hand-written kernel writes its own. Compiled without ``fastmath`` (see the
+    module docstring).
+
+    Returns
+    -------
+    vsin : numba dispatcher ``(x, y) -> None``
+        ``x`` float (n,) the arguments, ``y`` float (n,) written with sin(x).
+    """
     import math
 
     import numba

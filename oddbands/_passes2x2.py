@@ -1,9 +1,23 @@
-"""The vectorized passes of the generated 2x2 kernel's block (:func:`oddbands.fast.kernel_source`).
+r"""The vectorized passes of the generated 2x2 kernel's block (:func:`oddbands.fast.kernel_source`).
 
 Text only: lines of the per-block code that numba vectorizes, the common path of every point
 whose q is finite, whose sine arguments are within :data:`oddbands._fastsin.LIMIT` and whose S is
 not tiny; :func:`oddbands.fast.kernel_source` writes the complete scalar code that redoes the
-others, and computes the same operations (so the same bits) where both apply.
+others.
+
+The common path computes, from T, Disc, Det, :math:`B_2` and S of
+:func:`oddbands.fast.closed_form_exprs`, the roots of :math:`\lambda^2 - T\lambda + \det D = 0`
+by the stable quadratic formula, :math:`\lambda_{\rm big} = \tfrac12\left(T + \mathrm{sign}(T)
+\sqrt{\mathrm{Disc}}\right)`, :math:`\lambda_{\rm small} = \det D/\lambda_{\rm big}` (Disc >= 0), else
+:math:`\lambda = \tfrac12\left(T \mp i\sqrt{-\mathrm{Disc}}\right)`; ω and the band order of
+``conventions`` (items 4 and 5); and the plain bound of :mod:`oddbands.accuracy`,
+:math:`\min\left(\kappa\eta,\ 4\sqrt{\eta}\sqrt{k_g + \eta}\right)` with :math:`\eta = 8\epsilon S`,
+:math:`k_g = \sqrt{|\mathrm{Disc}|/2 + B_2}`, :math:`\kappa = k_g/\sqrt{|\mathrm{Disc}|}`.
+
+It is the branch-free form of the scalar code's ``fast._roots`` and ``fast._bound`` (both sides
+of each branch computed, one selected): the same operations in the same order, so the same
+bits, which ``tests/test_fast2x2_routes.py`` pins on inputs covering both branches and both
+regimes of the bound. A change to one must be made to the other.
 """
 from __future__ import annotations
 
@@ -14,12 +28,24 @@ __all__ = ["block_passes"]
 
 
 def block_passes(body, sargs, npar):
-    """``(sines, common, copy)``: lines (unindented, inside the block loop; ``b0``, ``nb``, ``qxb``,
-    ``qyb`` defined) of the first pass (W filled, the flags FIX, the sines in place), of the common
-    path's loop body (W into R) and of the copy-out loop body (R into OUT, OM, BOUND).
+    """The three passes of a block, as text.
 
-    ``body``: the lines of T, disc, det, b2, s (indented 8; :func:`oddbands.fast._kernel_body`),
-    ``sargs`` the printed sine arguments, ``npar`` the parameter count.
+    Parameters
+    ----------
+    body : list of str
+        The lines of T, disc, det, b2, s at one point (indented 8; :func:`oddbands.fast._kernel_body`).
+    sargs : list of str
+        The printed sine arguments (``_s{j}`` is the sine of ``sargs[j]``).
+    npar : int
+        The parameter count.
+
+    Returns
+    -------
+    sines, common, copy : list of str
+        Lines (unindented, inside the block function; ``b0``, ``nb``, ``qxb``, ``qyb`` defined) of
+        the first pass (W (2 + npar + len(sargs), nb) filled, the flags FIX (nb,), the sines in
+        place), of the common path's loop body (W into R (10, nb)) and of the copy-out loop body
+        (R into OUT, OM, BOUND).
     """
     lim = repr(_fastsin.LIMIT)
     J, off = len(sargs), 2 + npar  # rows of W: q_x, q_y, the parameters, the sines
@@ -55,8 +81,9 @@ def block_passes(body, sargs, npar):
 
 def _common_tail():
     """Per-point code (unindented) of the common path after T, disc, det, b2, s: the roots, ω and
-    the plain bound of ``oddbands.fast._roots`` and ``_bound`` without branches (both sides computed,
-    one selected: the same operations, so the same bits), and the tiny-S flag."""
+    the plain bound of ``oddbands.fast._roots`` and ``_bound`` without branches (see the module
+    docstring; ω and the order as those write them, ``conventions`` items 4 and 5) into R[0:9, k]
+    (λ0, λ1, ω0, ω1 as real and imaginary parts, the bound), and the tiny-S flag into R[9, k]."""
     return ["ad = abs(disc)", "ra = math.sqrt(ad)",
             "big = 0.5 * (T + math.copysign(ra, T))",
             "small = det / big if big != 0.0 else 0.5 * (T - math.copysign(ra, T))",
