@@ -85,6 +85,20 @@ def test_small_calls_after_a_compile_add_no_numba_specialisation():
             got = ev.eigenvalues_2x2(qq, pp, use_numba=use, gamma=1.3, bound=True)
             for a, b in zip(got, ref):  # the Python text gives the compiled kernel's bits
                 np.testing.assert_array_equal(a.view(np.int64), b[:len(qq)].view(np.int64))
+    # nor do compiled calls whose q or parameters are read-only or broadcast (spectrum's grid
+    # hands a swept parameter over read-only): the kernels take read-only views of every input
+    qro = q.copy()
+    qro.flags.writeable = False
+    kro = np.full(len(q), 0.6)
+    kro.flags.writeable = False
+    for qq, pp in [(qro, p), (q, {"k": p["k"], "ko": kro}), (np.broadcast_to(q[:1], (50, 2)), p),
+                   (q[:9], {"k": np.full(9, 1.0), "ko": p["ko"]})]:
+        got = ev.eigenvalues_2x2(qq, pp, use_numba=True, gamma=1.3, bound=True)
+        one = ev.eigenvalues_2x2(qq[:1].copy(), p, use_numba=False, gamma=1.3, bound=True)
+        for a, b in zip(got, one):
+            np.testing.assert_array_equal(a[:1].view(np.int64), b.view(np.int64))
+    assert [len(block.signatures)] + [len(k.signatures) for k in kernels] == before
+    ob.spectrum(lat, q, k=1.0, ko=np.array([0.5, 0.6]))  # a swept parameter: the grid's arrays
     assert [len(block.signatures)] + [len(k.signatures) for k in kernels] == before
 
 

@@ -310,8 +310,9 @@ class BlochEvaluator:
 
     def _run_kernel(self, q, params, shape, n, gamma, out, om, bnd, *, compiled=True):
         qb, pargs = self._kernel_args(q, params, shape)
+        inputs = [qb[:, 0], qb[:, 1], *pargs]
         kern = self._kernel(fast.use_parallel(n)) if compiled else self._python_kernel()
-        kern(qb[:, 0], qb[:, 1], *pargs, 1.0 if gamma is None else float(gamma), out,
+        kern(*(_read_only(inputs) if compiled else inputs), 1.0 if gamma is None else float(gamma), out,
              out if om is None else om, om is not None, _NOBOUND if bnd is None else bnd, bnd is not None,
              _NOBOUND, False)
 
@@ -347,7 +348,8 @@ class BlochEvaluator:
         bnd = np.empty((n, 2)) if bound else _NOBOUND
         qc = np.empty((n, 2)) if copy_q else _NOBOUND
         _, pargs = self._kernel_args(q, params, (n,))
-        bad = self._kernel(fast.use_parallel(n))(q[:, 0], q[:, 1], *pargs, 1.0 if gamma is None else float(gamma),
+        bad = self._kernel(fast.use_parallel(n))(*_read_only([q[:, 0], q[:, 1], *pargs]),
+                                                 1.0 if gamma is None else float(gamma),
                                                  lam, om, gamma is not None, bnd, bool(bound), qc, bool(copy_q))
         if bad:
             raise ValueError("wavevectors contain non-finite values")
@@ -374,6 +376,19 @@ class BlochEvaluator:
                 bnd[sl] = fast.bound_numpy(disc, b2, s, out[sl], np.any(qb[sl] != 0.0, axis=-1), scaled)[:, None]
         if om is not None:
             conventions.omega_into(out, gamma, om)
+
+
+def _read_only(inputs):
+    """Read-only views of the array ``inputs`` of a compiled 2x2 kernel (ints pass through): one
+    machine-code signature whether the caller's q and parameters are writable, read-only or
+    broadcast (numba types writability; each new combination compiles the kernel again, seconds)."""
+    out = []
+    for a in inputs:
+        if isinstance(a, np.ndarray):
+            a = a.view()
+            a.flags.writeable = False
+        out.append(a)
+    return out
 
 
 _NOBOUND = np.empty((1, 2))
