@@ -75,9 +75,10 @@ def test_sine_is_within_an_ulp_of_50_digits():
     x = _arguments()
     got = _numpy_sin()(x)
     err = _ulps(x, got)
-    # FreeBSD's k_sin / k_cos are < 1 ulp on [-π/4, π/4]; the double-double reduction adds
-    # ~2^-100 relative away from multiples of π/2: measured max 0.77 ulp (libm 0.51). An ulp is
-    # what λ's tests assume of D's entries, so 1 ulp is the claim checked here
+    # FreeBSD's k_sin / k_cos are < 1 ulp on [-π/4, π/4]; the reduction's rounding is ~2^-53 of
+    # n·C3 (~1e-31 absolute; ~2^-100 relative where the reduced argument is of order 1, ~2^-55
+    # at the hardest reductions, tested next): measured max 0.77 ulp (libm 0.51). An ulp is what
+    # λ's tests assume of D's entries, so 1 ulp is the claim checked here
     assert err.max() < 1.0, (x[np.argmax(err)], err.max())
     assert np.all(np.abs(got) <= 1.0)
 
