@@ -1,9 +1,23 @@
-"""The vectorized passes of the generated 2x2 kernel's block (:func:`oddbands.fast.kernel_source`).
+r"""The vectorized passes of the generated 2x2 kernel's block (:func:`oddbands.fast.kernel_source`).
 
 Text only: lines of the per-block code that numba vectorizes, the common path of every point
 whose q is finite, whose sine arguments are within :data:`oddbands._fastsin.LIMIT` and whose S is
 not tiny; :func:`oddbands.fast.kernel_source` writes the complete scalar code that redoes the
-others, and computes the same operations (so the same bits) where both apply.
+others.
+
+The common path computes, from T, Disc, Det, :math:`B_2` and S of
+:func:`oddbands.fast.closed_form_exprs`, the roots of :math:`\lambda^2 - T\lambda + \det D = 0`
+by the stable quadratic formula, :math:`\lambda_{\rm big} = \tfrac12\left(T + \mathrm{sign}(T)
+\sqrt{\mathrm{Disc}}\right)`, :math:`\lambda_{\rm small} = \det D/\lambda_{\rm big}` (Disc >= 0), else
+:math:`\lambda = \tfrac12\left(T \mp i\sqrt{-\mathrm{Disc}}\right)`; ω and the band order of
+``conventions`` (items 4 and 5); and the plain bound of :mod:`oddbands.accuracy`,
+:math:`\min\left(\kappa\eta,\ 4\sqrt{\eta}\sqrt{k_g + \eta}\right)` with :math:`\eta = 8\epsilon S`,
+:math:`k_g = \sqrt{|\mathrm{Disc}|/2 + B_2}`, :math:`\kappa = k_g/\sqrt{|\mathrm{Disc}|}`.
+
+It is the branch-free form of the scalar code's ``fast._roots`` and ``fast._bound`` (both sides
+of each branch computed, one selected): the same operations in the same order, so the same
+bits, which ``tests/test_fast2x2_routes.py`` pins on inputs covering both branches and both
+regimes of the bound. A change to one must be made to the other.
 """
 from __future__ import annotations
 
@@ -14,12 +28,24 @@ __all__ = ["block_passes"]
 
 
 def block_passes(body, sargs, npar):
-    """``(sines, common, copy)``: lines (unindented, inside the block loop; ``b0``, ``nb``, ``qxb``,
-    ``qyb`` defined) of the first pass (W filled, the flags FIX, the sines in place), of the common
-    path's loop body (W into R) and of the copy-out loop body (R into OUT, OM, BOUND).
+    """The three passes of a block, as text.
 
-    ``body``: the lines of T, disc, det, b2, s (indented 8; :func:`oddbands.fast._kernel_body`),
-    ``sargs`` the printed sine arguments, ``npar`` the parameter count.
+    Parameters
+    ----------
+    body : list of str
+        The lines of T, disc, det, b2, s at one point (indented 8; :func:`oddbands.fast._kernel_body`).
+    sargs : list of str
+        The printed sine arguments (``_s{j}`` is the sine of ``sargs[j]``).
+    npar : int
+        The parameter count.
+
+    Returns
+    -------
+    sines, common, copy : list of str
+        Lines (unindented, inside the block function; ``b0``, ``nb``, ``qxb``, ``qyb`` defined) of
+        the first pass (W (2 + npar + len(sargs), nb) filled, the flags FIX (nb,), the sines in
+        place), of the common path's loop body (W into R (10, nb)) and of the copy-out loop body
+        (R into OUT, OM, BOUND).
     """
     lim = repr(_fastsin.LIMIT)
     J, off = len(sargs), 2 + npar  # rows of W: q_x, q_y, the parameters, the sines
@@ -31,10 +57,14 @@ def block_passes(body, sargs, npar):
     # numba's negative-index wraparound on b0 + k each kept the loop scalar, 2-5x slower);
     # (3) R copied out, and the flagged points again by the complete scalar code (libm's sine,
     # the non-finite count, the tiny-q branch), which gives the common path's bits where it applies
-    ok = " & ".join([f"(abs({a}) <= {lim})" for a in sargs] + ["math.isfinite(_qx)", "math.isfinite(_qy)"])
+    # a q not finite is stored as q = 0 (flagged, and redone as q = 0 by the scalar code): the
+    # common path never meets inf or NaN, which the Python twin's numpy scalars would warn about
+    ok = " & ".join(["_fin"] + [f"(abs({a}) <= {lim})" for a in sargs])
     sines = [f"W = numpy.empty(({off + J}, nb))", "R = numpy.empty((10, nb))", "FIX = numpy.empty(nb, numpy.uint8)"]
-    sines += ["for k in range(nb):", "    _qx = qxb[k]", "    _qy = qyb[k]", "    W[0, k] = _qx", "    W[1, k] = _qy",
-              "    if WITH_COPY:", "        QC[b0 + k, 0] = _qx", "        QC[b0 + k, 1] = _qy"]
+    sines += ["for k in range(nb):", "    _qx = qxb[k]", "    _qy = qyb[k]",
+              "    if WITH_COPY:", "        QC[b0 + k, 0] = _qx", "        QC[b0 + k, 1] = _qy",
+              "    _fin = math.isfinite(_qx) & math.isfinite(_qy)",
+              "    _qx = _qx if _fin else 0.0", "    _qy = _qy if _fin else 0.0", "    W[0, k] = _qx", "    W[1, k] = _qy"]
     sines += [f"    W[{2 + j}, k] = P{j}[(b0 + k) * S{j}]" for j in range(npar)]
     sines += [f"    W[{off + j}, k] = {a}" for j, a in enumerate(sargs)] + [f"    FIX[k] = 0 if {ok} else 1"]
     sines += [f"for j in range({off}, {off + J}):", "    for k in range(nb):"]
@@ -51,8 +81,9 @@ def block_passes(body, sargs, npar):
 
 def _common_tail():
     """Per-point code (unindented) of the common path after T, disc, det, b2, s: the roots, ω and
-    the plain bound of ``oddbands.fast._roots`` and ``_bound`` without branches (both sides computed,
-    one selected: the same operations, so the same bits), and the tiny-S flag."""
+    the plain bound of ``oddbands.fast._roots`` and ``_bound`` without branches (see the module
+    docstring; ω and the order as those write them, ``conventions`` items 4 and 5) into R[0:9, k]
+    (λ0, λ1, ω0, ω1 as real and imaginary parts, the bound), and the tiny-S flag into R[9, k]."""
     return ["ad = abs(disc)", "ra = math.sqrt(ad)",
             "big = 0.5 * (T + math.copysign(ra, T))",
             "small = det / big if big != 0.0 else 0.5 * (T - math.copysign(ra, T))",
