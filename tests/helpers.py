@@ -59,14 +59,27 @@ def assert_same_spectrum(a, b, atol):
 
 
 def pretend_edited(monkeypatch, name):
-    """Make ``Path.read_bytes`` return ``oddbands/<name>`` with a line appended (a pretend edit of
-    that source file), for the tests that a cache key changes with every file it depends on."""
+    """Make ``Path.read_bytes`` return ``oddbands/<name>`` (``name`` may hold a subfolder, e.g.
+    ``evaluator/bloch.py``) with a line appended (a pretend edit of that source file), for the
+    tests that a cache key changes with every file it depends on."""
     from pathlib import Path
 
     real = Path.read_bytes
 
     def edited(self):
         data = real(self)
-        return data + b"\n# edited\n" if self.name == name and self.parent.name == "oddbands" else data
+        return data + b"\n# edited\n" if self.as_posix().endswith("oddbands/" + name) else data
 
     monkeypatch.setattr(Path, "read_bytes", edited)
+
+
+def assert_key_follows_edit(monkeypatch, name, key):
+    """``key()`` changes under a pretend edit of ``oddbands/<name>`` (:func:`pretend_edited`) and
+    comes back once it is undone; ``key`` clears whatever caches the fingerprint itself."""
+    before = key()
+    pretend_edited(monkeypatch, name)
+    try:
+        assert key() != before
+    finally:
+        monkeypatch.undo()
+    assert key() == before

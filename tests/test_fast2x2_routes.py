@@ -14,6 +14,8 @@ import oddbands as ob
 from oddbands import _passes2x2, fast
 from oddbands.evaluator import evaluator
 
+from helpers import assert_key_follows_edit
+
 
 def _function(name, args, lines):
     ns = {"math": math}
@@ -108,21 +110,10 @@ def test_the_2x2_cache_key_changes_with_every_source_of_its_machine_code(monkeyp
     # the generated text's sources, and bloch.py whose numba options (error_model, fastmath)
     # shape the machine code numba caches by the text's file alone: a pretend edit of each
     # (Path.read_bytes patched) must change the key, so no stale kernel loads
-    from pathlib import Path
-
     lat = ob.triangular()
-    real = Path.read_bytes
 
     def key():
         fast._generator_fingerprint.cache_clear()
         return fast.cache_key("2x2", lat)
 
-    before = key()
-    monkeypatch.setattr(Path, "read_bytes", lambda self: real(self) + b"\n# edited\n"
-                        if self.as_posix().endswith("oddbands/" + name) else real(self))
-    try:
-        assert key() != before
-    finally:
-        monkeypatch.undo()
-        fast._generator_fingerprint.cache_clear()
-    assert key() == before
+    assert_key_follows_edit(monkeypatch, name, key)

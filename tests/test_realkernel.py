@@ -9,7 +9,7 @@ EP, and the bound must cover the true error everywhere (at an EP the error is sq
 """
 import numpy as np
 import pytest
-from helpers import LIBRARY, pretend_edited, random_params
+from helpers import LIBRARY, assert_key_follows_edit, random_params
 from test_accuracy import RECT, RECT_P, mp_eigenvalues, true_errors
 
 import oddbands as ob
@@ -311,14 +311,7 @@ def test_cache_key_changes_with_every_source_of_the_kernel(monkeypatch, name):
         fast._generator_fingerprint.cache_clear()
         return fast.cache_key(_realkernel.source_key(), HC)
 
-    before = key()
-    pretend_edited(monkeypatch, name)
-    try:
-        assert key() != before
-    finally:
-        monkeypatch.undo()
-        fast._generator_fingerprint.cache_clear()
-    assert key() == before
+    assert_key_follows_edit(monkeypatch, name, key)
 
 
 def _near_points(rng, n=24):
