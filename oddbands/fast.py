@@ -173,8 +173,9 @@ def _printers():
 
 
 def _sine_args(exprs):
-    """The arguments of every ``sin`` in ``exprs``, sorted (sympy), where each is linear in q with no
-    constant term (sin(0) = 0: a non-finite q is computed as q = 0); others are left to libm."""
+    """The arguments of every ``sin`` in ``exprs`` that vanish at q = 0, sorted (sympy): those the
+    kernels' fast sine serves (a non-finite q is computed as q = 0, where each is sin(0) = 0);
+    a sine of any other argument is left to libm."""
     import sympy as sp
 
     found = set().union(*(e.atoms(sp.sin) for e in exprs))
